@@ -1,0 +1,696 @@
+//! Typed configuration of netinspect.
+//!
+//! `config/default.toml` holds every parameter at the thesis's values; a
+//! scenario file (`config/scenarios/T1.toml` …) is merged over it, then
+//! `--set key=value` overrides. Unknown keys and out-of-range values are
+//! rejected before any process starts, with the dotted key, the value and the
+//! allowed range in the message.
+
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+mod validate;
+pub use validate::validate;
+
+/// The default configuration, compiled in so the binaries never depend on the
+/// current directory.
+pub const DEFAULT_TOML: &str = include_str!("../default.toml");
+
+/// Scenario files shipped with the project, by name.
+pub const SCENARIOS: &[(&str, &str)] = &[
+    ("T1", include_str!("../scenarios/T1.toml")),
+    ("T2", include_str!("../scenarios/T2.toml")),
+    ("T3", include_str!("../scenarios/T3.toml")),
+    ("T4", include_str!("../scenarios/T4.toml")),
+    ("T5", include_str!("../scenarios/T5.toml")),
+    ("T6", include_str!("../scenarios/T6.toml")),
+    ("T7", include_str!("../scenarios/T7.toml")),
+    ("T8", include_str!("../scenarios/T8.toml")),
+    ("T9", include_str!("../scenarios/T9.toml")),
+    ("steps", include_str!("../scenarios/steps.toml")),
+    ("smoke", include_str!("../scenarios/smoke.toml")),
+];
+
+/// Errors of loading and validating a configuration.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// A file could not be read.
+    #[error("cannot read config file {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// TOML syntax error.
+    #[error("{origin}: invalid TOML: {message}")]
+    Syntax {
+        /// File or override the text came from.
+        origin: String,
+        /// Parser message.
+        message: String,
+    },
+    /// A key that no section defines.
+    #[error("{origin}: unknown key `{key}`")]
+    UnknownKey {
+        /// Where it came from.
+        origin: String,
+        /// Dotted key.
+        key: String,
+    },
+    /// A value of the wrong type.
+    #[error("key `{key}`: {message}")]
+    BadValue {
+        /// Dotted key (best effort).
+        key: String,
+        /// What serde said.
+        message: String,
+    },
+    /// A numeric value outside its allowed range.
+    #[error("key `{key}` = {value} is out of range: allowed {allowed}")]
+    OutOfRange {
+        /// Dotted key.
+        key: String,
+        /// The value given.
+        value: String,
+        /// Allowed range, in words.
+        allowed: String,
+    },
+    /// A scenario name that is neither shipped nor a file.
+    #[error("unknown scenario `{0}`: not a shipped scenario ({1}) and not a readable file")]
+    UnknownScenario(String, String),
+    /// A `--set` argument without `=`.
+    #[error("override `{0}` must look like key=value")]
+    BadOverride(String),
+}
+
+/// Whole configuration of a run.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Scenario metadata and mission length.
+    pub mission: MissionConfig,
+    /// Clock and loop rates.
+    pub time: TimeConfig,
+    /// Vehicle parameters (Table 3.2).
+    pub vehicle: VehicleConfig,
+    /// Thrusters (Eq. 3.16–3.17).
+    pub thrusters: ThrusterConfig,
+    /// Environment: current and initial state.
+    pub environment: EnvironmentConfig,
+    /// Navigation output.
+    pub nav: NavConfig,
+    /// The net cage (Table 4.1).
+    pub scene: SceneConfig,
+    /// The sonar (Table 4.2) and its simulator.
+    pub sonar: SonarConfig,
+    /// The detector (Chapter 4).
+    pub detector: DetectorConfig,
+    /// The outer loop (Chapter 5.2–5.4, 6.1.3–6.1.4).
+    pub guidance: GuidanceConfig,
+    /// The inner loops (Chapter 5.1, Tables 6.2/6.3).
+    pub control: ControlConfig,
+    /// Deadline monitoring and failsafes.
+    pub monitor: MonitorConfig,
+    /// Supervision policy of the launcher.
+    pub supervision: SupervisionConfig,
+}
+
+/// Scenario metadata.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MissionConfig {
+    /// Scenario name (T1 … T9, steps).
+    pub name: String,
+    /// Text shown in reports.
+    pub description: String,
+    /// Simulated time after which the mission ends even if not done, s.
+    pub max_duration_s: f64,
+    /// Seed of every random generator of the run (speckle, nav noise).
+    pub seed: u64,
+    /// `inspection` (detect → encircle) or `steps` (Section 6.2.1).
+    pub kind: String,
+}
+
+/// Clock and loop rates.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TimeConfig {
+    /// Integration step of the plant, s (100 Hz or finer).
+    pub plant_step_s: f64,
+    /// Period of the inner loops, s (10 Hz, Section 6.1.2).
+    pub control_period_s: f64,
+    /// Period of the outer loop, s.
+    pub guidance_period_s: f64,
+    /// Ping period of the sonar, s (~0.8 s, Section 6.1.1).
+    pub sonar_period_s: f64,
+    /// Period of NavState, s.
+    pub nav_period_s: f64,
+    /// Modelled processing delay from ping to measurement, s. The thesis notes
+    /// a delay from rendering, filtering and fitting (Section 6.1.3) without a
+    /// number; this is an assumption.
+    pub detector_latency_s: f64,
+}
+
+/// Table 3.2 and Section 3.4.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleConfig {
+    /// m, kg.
+    pub mass_kg: f64,
+    /// I_z, kg m².
+    pub inertia_z_kgm2: f64,
+    /// X_u̇, kg.
+    pub x_udot_kg: f64,
+    /// Y_v̇, kg.
+    pub y_vdot_kg: f64,
+    /// Z_ẇ, kg.
+    pub z_wdot_kg: f64,
+    /// N_ṙ, kg m².
+    pub n_rdot_kgm2: f64,
+    /// X_u, kg/s.
+    pub x_u_kgps: f64,
+    /// Y_v, kg/s.
+    pub y_v_kgps: f64,
+    /// Z_w, kg/s.
+    pub z_w_kgps: f64,
+    /// N_r, kg m/s.
+    pub n_r_kgmps: f64,
+    /// X_|u|u, kg/m.
+    pub x_uu_kgpm: f64,
+    /// Y_|v|v, kg/m.
+    pub y_vv_kgpm: f64,
+    /// Z_|w|w, kg/m.
+    pub z_ww_kgpm: f64,
+    /// N_|r|r, kg m.
+    pub n_rr_kgm: f64,
+}
+
+/// BlueROV2 Heavy thrusters.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ThrusterConfig {
+    /// Maximum forward thrust of one thruster, N.
+    pub max_forward_n: f64,
+    /// Maximum reverse thrust of one thruster (positive number), N.
+    pub max_reverse_n: f64,
+    /// RPM at maximum forward thrust, for the RPM-equivalent (F ∝ rpm·|rpm|).
+    pub max_rpm: f64,
+    /// Horizontal thrusters' |x| and |y| moment arms in {B}, m.
+    pub horizontal_arm_m: [f64; 2],
+    /// Vertical thrusters' |x| and |y| moment arms in {B}, m.
+    pub vertical_arm_m: [f64; 2],
+}
+
+/// Environment of the run.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentConfig {
+    /// Constant irrotational current in {U}: north, east, m/s (Section 6.2.2).
+    pub current_ned_mps: [f64; 2],
+    /// Initial position, NED, m (Section 6.2.2: (15, 0)).
+    pub initial_position_ned_m: [f64; 3],
+    /// Initial yaw, degrees.
+    pub initial_yaw_deg: f64,
+}
+
+/// Navigation output.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct NavConfig {
+    /// Standard deviation of white position noise, m (0 = off).
+    pub position_noise_m: f64,
+    /// Standard deviation of white yaw noise, degrees (0 = off).
+    pub yaw_noise_deg: f64,
+    /// Standard deviation of white velocity noise, m/s (0 = off).
+    pub velocity_noise_mps: f64,
+}
+
+/// The net cage of Table 4.1 and the open assumptions of its model.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SceneConfig {
+    /// Centre of the cage in {U}, m (Section 6.2.2).
+    pub cage_center_ned_m: [f64; 2],
+    /// Diameter of the circle of posts, m (Table 4.1).
+    pub post_circle_diameter_m: f64,
+    /// Number of posts (Section 4.1).
+    pub post_count: u32,
+    /// Height of the posts from the surface, m (Table 4.1).
+    pub post_height_m: f64,
+    /// Post diameter, m. Assumption: not given by the thesis.
+    pub post_diameter_m: f64,
+    /// Height of the net spheroid, m (Table 4.1).
+    pub net_height_m: f64,
+    /// Depth of the net's widest section, m. Assumption from "pole and net
+    /// merge at 4 m depth" (Fig. 4.12).
+    pub net_equator_depth_m: f64,
+    /// Horizontal radius of the net at its equator, m. Assumption.
+    pub net_equator_radius_m: f64,
+    /// Post reflectivity (0–1). Assumption.
+    pub post_reflectivity: f64,
+    /// Net reflectivity (0–1). Assumption.
+    pub net_reflectivity: f64,
+    /// Water-surface reflectivity used for multipath lines (0–1). Assumption.
+    pub surface_reflectivity: f64,
+    /// Seabed depth, m; 0 disables the seabed.
+    pub seabed_depth_m: f64,
+    /// Seabed reflectivity (0–1).
+    pub seabed_reflectivity: f64,
+}
+
+impl SceneConfig {
+    /// Radius of the circle of posts r_m, m.
+    pub fn post_radius_m(&self) -> f64 {
+        self.post_circle_diameter_m / 2.0
+    }
+    /// Distance between neighbouring posts d_pole, m (chord).
+    pub fn post_spacing_m(&self) -> f64 {
+        let n = f64::from(self.post_count.max(1));
+        2.0 * self.post_radius_m() * (std::f64::consts::PI / n).sin()
+    }
+}
+
+/// Sensor (Table 4.2) and simulator parameters.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SonarConfig {
+    /// `sim`, `replay:FILE` or `external`.
+    pub producer: String,
+    /// Operating frequency, Hz.
+    pub frequency_hz: f64,
+    /// Horizontal field of view, degrees.
+    pub horizontal_fov_deg: f64,
+    /// Vertical field of view, degrees.
+    pub vertical_fov_deg: f64,
+    /// Number of beams.
+    pub n_beams: u32,
+    /// Number of range bins.
+    pub n_bins: u32,
+    /// Maximum range R, m.
+    pub range_max_m: f64,
+    /// Signal bandwidth, Hz (Δr = c / 2B).
+    pub bandwidth_hz: f64,
+    /// Speed of sound, m/s.
+    pub sound_speed_mps: f64,
+    /// Sonar position in {B}, m.
+    pub mount_position_body_m: [f64; 3],
+    /// Rays over each beam's vertical aperture.
+    pub rays_per_beam: u32,
+    /// Absorption, dB/m (two-way applied).
+    pub absorption_db_per_m: f64,
+    /// Background noise amplitude relative to a unit echo at 1 m.
+    pub noise_level: f64,
+    /// Gain applied before log compression, dB.
+    pub gain_db: f64,
+    /// Log compression: dB mapped onto the 0–255 range.
+    pub dynamic_range_db: f64,
+    /// Amplitude of the sinc coupling to neighbouring beams (0–1).
+    pub beam_coupling: f64,
+    /// Draw surface multipath lines.
+    pub surface_multipath: bool,
+}
+
+/// Detector parameters (Sections 4.3–4.5, 6.1.8).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DetectorConfig {
+    /// OpenCV `bilateralFilter` diameter d, px. Assumption.
+    pub bilateral_d: i32,
+    /// OpenCV sigmaColor (σ_r of Eq. 4.5), grey levels. Assumption.
+    pub bilateral_sigma_color: f64,
+    /// OpenCV sigmaSpace (σ_s of Eq. 4.5), px. Assumption.
+    pub bilateral_sigma_space: f64,
+    /// Binary threshold ξ (Eq. 4.8), grey level. Assumption.
+    pub threshold: u8,
+    /// Pole detection applies below this distance, m (Section 6.2.2: 2.9).
+    pub d_critical_m: f64,
+    /// Minimum blob area for the pole, px (Section 6.2.2: 100).
+    pub a_min_px: u32,
+    /// Maximum distance from the pole to a blob behind it, px. Assumption.
+    pub d_max_px: f64,
+    /// Tolerance around d_pole when looking for further poles, px. Assumption.
+    pub d_pole_tolerance_px: f64,
+    /// MSE threshold ε of the inner-point filter, px² (Section 6.2.2: 0.5).
+    pub mse_threshold_px2: f64,
+    /// Maximum rounds of the inner-point filter.
+    pub max_filter_rounds: u32,
+    /// Minimum points for a circle fit.
+    pub min_points: u32,
+    /// Blobs smaller than this are ignored as speckle, px. Assumption.
+    pub min_blob_area_px: u32,
+    /// Distance correction f(γ) = c0 + c1 γ + c2 γ² (Eq. 6.13), γ in rad, m.
+    pub distance_correction: [f64; 3],
+    /// Maximum jump of the centre between two detections, m, before the
+    /// estimate is flagged implausible. Assumption.
+    pub max_center_jump_m: f64,
+}
+
+/// Outer loop parameters.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GuidanceConfig {
+    /// Desired distance to the net d_desired, m (Table 6.1).
+    pub desired_distance_m: f64,
+    /// Nominal sway v_n, m/s (Table 6.1); positive = to starboard.
+    pub nominal_sway_mps: f64,
+    /// Inspection depths, m; one lap at each (T7: 1.5, 2.5, 4, 5.5).
+    pub depths_m: Vec<f64>,
+    /// Distance PI K_P (Table 6.2).
+    pub distance_kp: f64,
+    /// Distance PI K_I (Table 6.2).
+    pub distance_ki: f64,
+    /// Saturation of the surge reference, m/s (Section 6.2.2: 0.3).
+    pub surge_ref_max_mps: f64,
+    /// `on_condition` (T1–T5: v_n once at the desired condition) or `bump` (T6, Eq. 5.32–5.34).
+    pub sway_mode: String,
+    /// c_d of Eq. 5.32 (T6: 1.0), 1/m².
+    pub bump_c_d: f64,
+    /// c_ψ of Eq. 5.32 (T6: 0.0044), 1/deg².
+    pub bump_c_psi: f64,
+    /// Desired condition: |e_d| below this, m. Assumption.
+    pub condition_distance_tol_m: f64,
+    /// Desired condition: |ψ − ψ_d| below this, degrees. Assumption.
+    pub condition_yaw_tol_deg: f64,
+    /// Alignment done when |α| below this, degrees. Assumption.
+    pub align_tol_deg: f64,
+    /// Depth reached when |z − z_d| below this, m (T7). Assumption.
+    pub depth_tol_m: f64,
+    /// Apply the yaw correction of Eq. 6.3–6.6.
+    pub yaw_correction: bool,
+    /// Apply the linear smoothing of Eq. 6.7.
+    pub yaw_smoothing: bool,
+    /// Hold when no valid measurement arrived for this many sonar periods.
+    pub stale_measurement_periods: f64,
+}
+
+/// One PID loop with output saturation.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PidConfig {
+    /// K_P.
+    pub kp: f64,
+    /// K_I.
+    pub ki: f64,
+    /// K_D (0 for PI loops).
+    pub kd: f64,
+    /// Output saturation ±, N or N m (Eq. 6.1).
+    pub output_limit: f64,
+}
+
+/// Inner loops (Tables 6.2 / 6.3).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ControlConfig {
+    /// Surge PI with feed-forward (Eq. 5.10).
+    pub surge: PidConfig,
+    /// Sway PI with feed-forward (Eq. 5.16).
+    pub sway: PidConfig,
+    /// Yaw PID (Eq. 5.5), error in degrees as FAROL does.
+    pub yaw: PidConfig,
+    /// Depth PID (Eq. 5.23).
+    pub depth: PidConfig,
+    /// Back-calculation gain K_a = 1/δt, 1/s (Eq. 6.2); 0 = use 1/control period.
+    pub anti_windup_ka: f64,
+    /// References older than this put control in safe hold, s.
+    pub references_timeout_s: f64,
+}
+
+/// Deadline monitoring (DESIGN.md "Deadlines and health").
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MonitorConfig {
+    /// Deadline of a loop as a fraction of its period.
+    pub deadline_fraction: f64,
+    /// Minimum inner/outer rate ratio (Section 5.3: 5–10×).
+    pub min_rate_ratio: f64,
+    /// Health publication period, s.
+    pub health_period_s: f64,
+    /// Artificial busy time per control activation, s (tests of the monitor).
+    pub control_extra_exec_s: f64,
+}
+
+/// Supervision of the launcher.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SupervisionConfig {
+    /// Restarts allowed per process; 0 = a crash ends the mission.
+    pub max_restarts: u32,
+    /// Seconds (wall) the plant waits for an answer to a tick before it reports the participant as missing.
+    pub tick_timeout_s: f64,
+}
+
+/// Where the text of a config layer came from.
+#[derive(Debug, Clone)]
+pub enum Source {
+    /// Built-in defaults.
+    Default,
+    /// A shipped scenario, by name.
+    Scenario(String),
+    /// A file.
+    File(PathBuf),
+}
+
+impl Source {
+    fn label(&self) -> String {
+        match self {
+            Source::Default => "default.toml".into(),
+            Source::Scenario(n) => format!("scenario {n}"),
+            Source::File(p) => p.display().to_string(),
+        }
+    }
+}
+
+fn parse_table(text: &str, origin: &str) -> Result<toml::Table, ConfigError> {
+    text.parse::<toml::Table>().map_err(|e| ConfigError::Syntax {
+        origin: origin.to_string(),
+        message: e.to_string(),
+    })
+}
+
+/// Checks that every key of `layer` exists in `reference`, reporting the
+/// first unknown one with its dotted path.
+fn check_keys(
+    layer: &toml::Table,
+    reference: &toml::Table,
+    prefix: &str,
+    origin: &str,
+) -> Result<(), ConfigError> {
+    for (k, v) in layer {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match (reference.get(k), v) {
+            (None, _) => {
+                return Err(ConfigError::UnknownKey {
+                    origin: origin.to_string(),
+                    key,
+                })
+            }
+            (Some(toml::Value::Table(r)), toml::Value::Table(t)) => {
+                check_keys(t, r, &key, origin)?
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+fn merge(base: &mut toml::Table, layer: toml::Table) {
+    for (k, v) in layer {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(t)) => merge(b, t),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+/// Builds a configuration in layers: defaults, then the scenario (a shipped
+/// name or a file path), then `key=value` overrides.
+#[derive(Debug, Clone)]
+pub struct Loader {
+    table: toml::Table,
+    reference: toml::Table,
+}
+
+impl Loader {
+    /// Starts from the built-in defaults.
+    pub fn new() -> Result<Self, ConfigError> {
+        let table = parse_table(DEFAULT_TOML, "default.toml")?;
+        Ok(Self {
+            reference: table.clone(),
+            table,
+        })
+    }
+
+    /// Merges a layer of TOML text.
+    pub fn layer(&mut self, text: &str, source: &Source) -> Result<&mut Self, ConfigError> {
+        let origin = source.label();
+        let t = parse_table(text, &origin)?;
+        check_keys(&t, &self.reference, "", &origin)?;
+        merge(&mut self.table, t);
+        Ok(self)
+    }
+
+    /// Merges a shipped scenario by name, or a file if `name` is a path.
+    pub fn scenario(&mut self, name: &str) -> Result<&mut Self, ConfigError> {
+        if let Some((_, text)) = SCENARIOS.iter().find(|(n, _)| n.eq_ignore_ascii_case(name)) {
+            return self.layer(text, &Source::Scenario(name.to_string()));
+        }
+        let path = Path::new(name);
+        if path.is_file() {
+            return self.file(path);
+        }
+        let names: Vec<&str> = SCENARIOS.iter().map(|(n, _)| *n).collect();
+        Err(ConfigError::UnknownScenario(name.to_string(), names.join(", ")))
+    }
+
+    /// Merges a file.
+    pub fn file(&mut self, path: &Path) -> Result<&mut Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        self.layer(&text, &Source::File(path.to_path_buf()))
+    }
+
+    /// Applies `key=value`; the value is parsed as TOML, else taken as a string.
+    pub fn set(&mut self, assignment: &str) -> Result<&mut Self, ConfigError> {
+        let (key, raw) = assignment
+            .split_once('=')
+            .ok_or_else(|| ConfigError::BadOverride(assignment.to_string()))?;
+        let key = key.trim();
+        let raw = raw.trim();
+        let value: toml::Value = format!("v = {raw}")
+            .parse::<toml::Table>()
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+        let mut layer = toml::Table::new();
+        let parts: Vec<&str> = key.split('.').collect();
+        let mut cursor = &mut layer;
+        for (i, p) in parts.iter().enumerate() {
+            if i + 1 == parts.len() {
+                cursor.insert((*p).to_string(), value.clone());
+            } else {
+                cursor = match cursor
+                    .entry((*p).to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                {
+                    toml::Value::Table(t) => t,
+                    _ => return Err(ConfigError::BadOverride(assignment.to_string())),
+                };
+            }
+        }
+        let origin = format!("--set {assignment}");
+        check_keys(&layer, &self.reference, "", &origin)?;
+        merge(&mut self.table, layer);
+        Ok(self)
+    }
+
+    /// Deserialises and validates.
+    pub fn build(&self) -> Result<Config, ConfigError> {
+        let cfg: Config = toml::Value::Table(self.table.clone())
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::BadValue {
+                key: String::new(),
+                message: e.message().to_string(),
+            })?;
+        validate(&cfg)?;
+        Ok(cfg)
+    }
+}
+
+impl Config {
+    /// The defaults alone.
+    pub fn default_config() -> Result<Config, ConfigError> {
+        Loader::new()?.build()
+    }
+
+    /// Defaults + scenario + overrides.
+    pub fn for_scenario(scenario: &str, overrides: &[String]) -> Result<Config, ConfigError> {
+        let mut l = Loader::new()?;
+        l.scenario(scenario)?;
+        for o in overrides {
+            l.set(o)?;
+        }
+        l.build()
+    }
+
+    /// A complete resolved file (as the launcher hands to every process).
+    pub fn from_resolved_file(path: &Path) -> Result<Config, ConfigError> {
+        let mut l = Loader::new()?;
+        l.file(path)?;
+        l.build()
+    }
+
+    /// Serialises to TOML (complete, every key).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_and_every_scenario_load() {
+        Config::default_config().unwrap();
+        for (name, _) in SCENARIOS {
+            let c = Config::for_scenario(name, &[]).unwrap();
+            assert_eq!(&c.mission.name, name);
+        }
+    }
+
+    #[test]
+    fn resolved_round_trip() {
+        let c = Config::for_scenario("T8", &[]).unwrap();
+        let dir = std::env::temp_dir().join(format!("netinspect-cfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("resolved.toml");
+        std::fs::write(&p, c.to_toml()).unwrap();
+        let back = Config::from_resolved_file(&p).unwrap();
+        assert_eq!(c, back);
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = Config::for_scenario("T1", &["control.yaw.kpp=1".into()]).unwrap_err();
+        assert!(e.to_string().contains("control.yaw.kpp"), "{e}");
+        let mut l = Loader::new().unwrap();
+        let e = l
+            .layer("[guidance]\nfoo = 1\n", &Source::File("x.toml".into()))
+            .unwrap_err();
+        assert!(e.to_string().contains("guidance.foo"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_names_key_value_and_range() {
+        let e = Config::for_scenario("T1", &["control.yaw.kp=-3".into()]).unwrap_err();
+        let s = e.to_string();
+        assert!(s.contains("control.yaw.kp") && s.contains("-3") && s.contains("allowed"), "{s}");
+    }
+
+    #[test]
+    fn overrides_apply() {
+        let c = Config::for_scenario("T1", &["guidance.nominal_sway_mps=0.3".into()]).unwrap();
+        assert_eq!(c.guidance.nominal_sway_mps, 0.3);
+    }
+
+    #[test]
+    fn missing_file_is_an_error() {
+        let e = Config::for_scenario("/nonexistent/x.toml", &[]).unwrap_err();
+        assert!(matches!(e, ConfigError::UnknownScenario(..)));
+    }
+
+    #[test]
+    fn post_spacing_matches_table_4_1() {
+        let c = Config::default_config().unwrap();
+        assert!((c.scene.post_spacing_m() - 2.01).abs() < 0.03);
+    }
+}

@@ -1,0 +1,263 @@
+//! Range checks of every numeric parameter. Each error names the dotted key,
+//! the value and the allowed range.
+
+use crate::{Config, ConfigError, PidConfig};
+
+struct Checker {
+    first: Option<ConfigError>,
+}
+
+impl Checker {
+    fn f(&mut self, key: &str, v: f64, lo: f64, hi: f64) {
+        if self.first.is_some() {
+            return;
+        }
+        if !v.is_finite() || v < lo || v > hi {
+            self.first = Some(ConfigError::OutOfRange {
+                key: key.to_string(),
+                value: format!("{v}"),
+                allowed: format!("[{lo}, {hi}]"),
+            });
+        }
+    }
+    fn pos(&mut self, key: &str, v: f64, hi: f64) {
+        if self.first.is_some() {
+            return;
+        }
+        if !v.is_finite() || v <= 0.0 || v > hi {
+            self.first = Some(ConfigError::OutOfRange {
+                key: key.to_string(),
+                value: format!("{v}"),
+                allowed: format!("(0, {hi}]"),
+            });
+        }
+    }
+    fn u(&mut self, key: &str, v: u64, lo: u64, hi: u64) {
+        if self.first.is_some() {
+            return;
+        }
+        if v < lo || v > hi {
+            self.first = Some(ConfigError::OutOfRange {
+                key: key.to_string(),
+                value: format!("{v}"),
+                allowed: format!("[{lo}, {hi}]"),
+            });
+        }
+    }
+    fn one_of(&mut self, key: &str, v: &str, allowed: &[&str]) {
+        if self.first.is_some() {
+            return;
+        }
+        if !allowed.contains(&v) {
+            self.first = Some(ConfigError::OutOfRange {
+                key: key.to_string(),
+                value: format!("\"{v}\""),
+                allowed: format!("one of {allowed:?}"),
+            });
+        }
+    }
+    fn pid(&mut self, key: &str, p: &PidConfig) {
+        self.f(&format!("{key}.kp"), p.kp, 0.0, 1e4);
+        self.f(&format!("{key}.ki"), p.ki, 0.0, 1e4);
+        self.f(&format!("{key}.kd"), p.kd, 0.0, 1e4);
+        self.pos(&format!("{key}.output_limit"), p.output_limit, 1e4);
+    }
+}
+
+/// Validates every parameter; returns the first problem found.
+pub fn validate(c: &Config) -> Result<(), ConfigError> {
+    let mut k = Checker { first: None };
+    k.pos("mission.max_duration_s", c.mission.max_duration_s, 86_400.0);
+    k.one_of("mission.kind", &c.mission.kind, &["inspection", "steps"]);
+
+    let t = &c.time;
+    k.f("time.plant_step_s", t.plant_step_s, 1e-4, 0.01);
+    k.f("time.control_period_s", t.control_period_s, 0.01, 1.0);
+    k.f("time.guidance_period_s", t.guidance_period_s, 0.01, 1.0);
+    k.f("time.sonar_period_s", t.sonar_period_s, 0.05, 10.0);
+    k.f("time.nav_period_s", t.nav_period_s, 0.01, 1.0);
+    k.f("time.detector_latency_s", t.detector_latency_s, 0.0, 5.0);
+    // The lockstep barrier runs at the control period; every other period must
+    // be a whole multiple of it and of the plant step.
+    for (key, p, base) in [
+        ("time.control_period_s", t.control_period_s, t.plant_step_s),
+        ("time.guidance_period_s", t.guidance_period_s, t.control_period_s),
+        ("time.sonar_period_s", t.sonar_period_s, t.control_period_s),
+        ("time.nav_period_s", t.nav_period_s, t.control_period_s),
+        ("time.detector_latency_s", t.detector_latency_s, t.control_period_s),
+    ] {
+        let ratio = p / base;
+        if k.first.is_none() && (ratio - ratio.round()).abs() > 1e-6 {
+            k.first = Some(ConfigError::OutOfRange {
+                key: key.to_string(),
+                value: format!("{p}"),
+                allowed: format!("a whole multiple of {base} s"),
+            });
+        }
+    }
+
+    let v = &c.vehicle;
+    k.pos("vehicle.mass_kg", v.mass_kg, 1e4);
+    k.pos("vehicle.inertia_z_kgm2", v.inertia_z_kgm2, 1e4);
+    for (key, x) in [
+        ("vehicle.x_udot_kg", v.x_udot_kg),
+        ("vehicle.y_vdot_kg", v.y_vdot_kg),
+        ("vehicle.z_wdot_kg", v.z_wdot_kg),
+        ("vehicle.n_rdot_kgm2", v.n_rdot_kgm2),
+        ("vehicle.x_u_kgps", v.x_u_kgps),
+        ("vehicle.y_v_kgps", v.y_v_kgps),
+        ("vehicle.z_w_kgps", v.z_w_kgps),
+        ("vehicle.n_r_kgmps", v.n_r_kgmps),
+        ("vehicle.x_uu_kgpm", v.x_uu_kgpm),
+        ("vehicle.y_vv_kgpm", v.y_vv_kgpm),
+        ("vehicle.z_ww_kgpm", v.z_ww_kgpm),
+        ("vehicle.n_rr_kgm", v.n_rr_kgm),
+    ] {
+        // SNAME hydrodynamic derivatives are non-positive.
+        k.f(key, x, -1e4, 0.0);
+    }
+
+    let th = &c.thrusters;
+    k.pos("thrusters.max_forward_n", th.max_forward_n, 1e3);
+    k.pos("thrusters.max_reverse_n", th.max_reverse_n, 1e3);
+    k.pos("thrusters.max_rpm", th.max_rpm, 1e5);
+    k.pos("thrusters.horizontal_arm_m[0]", th.horizontal_arm_m[0], 5.0);
+    k.pos("thrusters.horizontal_arm_m[1]", th.horizontal_arm_m[1], 5.0);
+    k.pos("thrusters.vertical_arm_m[0]", th.vertical_arm_m[0], 5.0);
+    k.pos("thrusters.vertical_arm_m[1]", th.vertical_arm_m[1], 5.0);
+
+    let e = &c.environment;
+    k.f("environment.current_ned_mps[0]", e.current_ned_mps[0], -3.0, 3.0);
+    k.f("environment.current_ned_mps[1]", e.current_ned_mps[1], -3.0, 3.0);
+    for (i, p) in e.initial_position_ned_m.iter().enumerate() {
+        k.f(&format!("environment.initial_position_ned_m[{i}]"), *p, -1e4, 1e4);
+    }
+    k.f("environment.initial_yaw_deg", e.initial_yaw_deg, -360.0, 360.0);
+
+    let n = &c.nav;
+    k.f("nav.position_noise_m", n.position_noise_m, 0.0, 10.0);
+    k.f("nav.yaw_noise_deg", n.yaw_noise_deg, 0.0, 45.0);
+    k.f("nav.velocity_noise_mps", n.velocity_noise_mps, 0.0, 1.0);
+
+    let s = &c.scene;
+    k.f("scene.cage_center_ned_m[0]", s.cage_center_ned_m[0], -1e4, 1e4);
+    k.f("scene.cage_center_ned_m[1]", s.cage_center_ned_m[1], -1e4, 1e4);
+    k.f("scene.post_circle_diameter_m", s.post_circle_diameter_m, 1.0, 200.0);
+    k.u("scene.post_count", u64::from(s.post_count), 3, 200);
+    k.f("scene.post_height_m", s.post_height_m, 0.5, 100.0);
+    k.f("scene.post_diameter_m", s.post_diameter_m, 0.01, 2.0);
+    k.f("scene.net_height_m", s.net_height_m, 0.1, 100.0);
+    k.f("scene.net_equator_depth_m", s.net_equator_depth_m, 0.0, 100.0);
+    k.f(
+        "scene.net_equator_radius_m",
+        s.net_equator_radius_m,
+        0.1,
+        s.post_circle_diameter_m / 2.0,
+    );
+    k.f("scene.post_reflectivity", s.post_reflectivity, 0.0, 1.0);
+    k.f("scene.net_reflectivity", s.net_reflectivity, 0.0, 1.0);
+    k.f("scene.surface_reflectivity", s.surface_reflectivity, 0.0, 1.0);
+    k.f("scene.seabed_depth_m", s.seabed_depth_m, 0.0, 1e4);
+    k.f("scene.seabed_reflectivity", s.seabed_reflectivity, 0.0, 1.0);
+
+    let so = &c.sonar;
+    if k.first.is_none()
+        && !(so.producer == "sim" || so.producer == "external" || so.producer.starts_with("replay:"))
+    {
+        k.first = Some(ConfigError::OutOfRange {
+            key: "sonar.producer".into(),
+            value: format!("\"{}\"", so.producer),
+            allowed: "\"sim\", \"external\" or \"replay:FILE\"".into(),
+        });
+    }
+    k.f("sonar.frequency_hz", so.frequency_hz, 1e4, 1e7);
+    k.f("sonar.horizontal_fov_deg", so.horizontal_fov_deg, 1.0, 170.0);
+    k.f("sonar.vertical_fov_deg", so.vertical_fov_deg, 0.1, 90.0);
+    k.u("sonar.n_beams", u64::from(so.n_beams), 2, shared_max_beams());
+    k.u("sonar.n_bins", u64::from(so.n_bins), 2, shared_max_bins());
+    k.f("sonar.range_max_m", so.range_max_m, 0.5, 200.0);
+    k.f("sonar.bandwidth_hz", so.bandwidth_hz, 100.0, 1e7);
+    k.f("sonar.sound_speed_mps", so.sound_speed_mps, 1300.0, 1700.0);
+    for (i, p) in so.mount_position_body_m.iter().enumerate() {
+        k.f(&format!("sonar.mount_position_body_m[{i}]"), *p, -2.0, 2.0);
+    }
+    k.u("sonar.rays_per_beam", u64::from(so.rays_per_beam), 1, 64);
+    k.f("sonar.absorption_db_per_m", so.absorption_db_per_m, 0.0, 10.0);
+    k.f("sonar.noise_level", so.noise_level, 0.0, 10.0);
+    k.f("sonar.gain_db", so.gain_db, -100.0, 100.0);
+    k.f("sonar.dynamic_range_db", so.dynamic_range_db, 1.0, 200.0);
+    k.f("sonar.beam_coupling", so.beam_coupling, 0.0, 1.0);
+
+    let d = &c.detector;
+    k.u("detector.bilateral_d", d.bilateral_d.max(0) as u64, 1, 31);
+    k.f("detector.bilateral_sigma_color", d.bilateral_sigma_color, 0.1, 1000.0);
+    k.f("detector.bilateral_sigma_space", d.bilateral_sigma_space, 0.1, 1000.0);
+    k.u("detector.threshold", u64::from(d.threshold), 1, 255);
+    k.f("detector.d_critical_m", d.d_critical_m, 0.0, 50.0);
+    k.u("detector.a_min_px", u64::from(d.a_min_px), 1, 100_000);
+    k.f("detector.d_max_px", d.d_max_px, 1.0, 600.0);
+    k.f("detector.d_pole_tolerance_px", d.d_pole_tolerance_px, 0.0, 300.0);
+    k.pos("detector.mse_threshold_px2", d.mse_threshold_px2, 1e6);
+    k.u("detector.max_filter_rounds", u64::from(d.max_filter_rounds), 1, 100);
+    k.u("detector.min_points", u64::from(d.min_points), 3, 100_000);
+    k.u("detector.min_blob_area_px", u64::from(d.min_blob_area_px), 1, 100_000);
+    for (i, x) in d.distance_correction.iter().enumerate() {
+        k.f(&format!("detector.distance_correction[{i}]"), *x, -10.0, 10.0);
+    }
+    k.pos("detector.max_center_jump_m", d.max_center_jump_m, 1000.0);
+
+    let g = &c.guidance;
+    k.f("guidance.desired_distance_m", g.desired_distance_m, 1.0, 12.0);
+    k.f("guidance.nominal_sway_mps", g.nominal_sway_mps, -1.0, 1.0);
+    if k.first.is_none() && g.depths_m.is_empty() {
+        k.first = Some(ConfigError::OutOfRange {
+            key: "guidance.depths_m".into(),
+            value: "[]".into(),
+            allowed: "at least one depth".into(),
+        });
+    }
+    for (i, z) in g.depths_m.iter().enumerate() {
+        k.f(&format!("guidance.depths_m[{i}]"), *z, 0.2, 100.0);
+    }
+    k.f("guidance.distance_kp", g.distance_kp, 0.0, 10.0);
+    k.f("guidance.distance_ki", g.distance_ki, 0.0, 10.0);
+    k.pos("guidance.surge_ref_max_mps", g.surge_ref_max_mps, 2.0);
+    k.one_of("guidance.sway_mode", &g.sway_mode, &["on_condition", "bump"]);
+    k.f("guidance.bump_c_d", g.bump_c_d, 0.0, 1e3);
+    k.f("guidance.bump_c_psi", g.bump_c_psi, 0.0, 1e3);
+    k.pos("guidance.condition_distance_tol_m", g.condition_distance_tol_m, 5.0);
+    k.pos("guidance.condition_yaw_tol_deg", g.condition_yaw_tol_deg, 90.0);
+    k.pos("guidance.align_tol_deg", g.align_tol_deg, 90.0);
+    k.pos("guidance.depth_tol_m", g.depth_tol_m, 5.0);
+    k.f("guidance.stale_measurement_periods", g.stale_measurement_periods, 1.0, 100.0);
+
+    let ct = &c.control;
+    k.pid("control.surge", &ct.surge);
+    k.pid("control.sway", &ct.sway);
+    k.pid("control.yaw", &ct.yaw);
+    k.pid("control.depth", &ct.depth);
+    k.f("control.anti_windup_ka", ct.anti_windup_ka, 0.0, 1e4);
+    k.f("control.references_timeout_s", ct.references_timeout_s, 0.05, 60.0);
+
+    let m = &c.monitor;
+    k.f("monitor.deadline_fraction", m.deadline_fraction, 0.01, 10.0);
+    k.f("monitor.min_rate_ratio", m.min_rate_ratio, 0.0, 100.0);
+    k.f("monitor.health_period_s", m.health_period_s, 0.1, 60.0);
+    k.f("monitor.control_extra_exec_s", m.control_extra_exec_s, 0.0, 10.0);
+
+    let sv = &c.supervision;
+    k.u("supervision.max_restarts", u64::from(sv.max_restarts), 0, 100);
+    k.f("supervision.tick_timeout_s", sv.tick_timeout_s, 0.1, 600.0);
+
+    match k.first {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+const fn shared_max_beams() -> u64 {
+    512
+}
+const fn shared_max_bins() -> u64 {
+    598
+}
