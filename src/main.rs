@@ -1,1 +1,5 @@
-fn main() {}
+//! `netinspect`: the command-line front end (mission launcher, tools, benchmarks).
+
+fn main() -> anyhow::Result<()> {
+    netinspect_tools::cli::main()
+}

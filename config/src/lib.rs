@@ -257,6 +257,9 @@ pub struct SceneConfig {
     pub seabed_depth_m: f64,
     /// Seabed reflectivity (0–1).
     pub seabed_reflectivity: f64,
+    /// Amplitude transmitted through the net mesh per crossing (0–1). Assumption:
+    /// the net is a permeable mesh that echoes weakly and lets most sound through.
+    pub net_transmission: f64,
 }
 
 impl SceneConfig {
@@ -309,6 +312,15 @@ pub struct SonarConfig {
     pub beam_coupling: f64,
     /// Draw surface multipath lines.
     pub surface_multipath: bool,
+    /// Gaussian range spread of the band-limited pulse, in range bins (σ).
+    pub pulse_sigma_bins: f64,
+    /// Amplitude of the first sonar–surface–sonar reverberation line relative
+    /// to a unit echo at 1 m (0 = none); later orders fall off by the surface
+    /// reflectivity.
+    pub surface_reverb_level: f64,
+    /// Floor of the vertical beam pattern (amplitude) for echoes arriving from
+    /// outside the vertical aperture, e.g. surface-multipath ghosts.
+    pub vertical_sidelobe_level: f64,
 }
 
 /// Detector parameters (Sections 4.3–4.5, 6.1.8).
@@ -344,6 +356,12 @@ pub struct DetectorConfig {
     /// Maximum jump of the centre between two detections, m, before the
     /// estimate is flagged implausible. Assumption.
     pub max_center_jump_m: f64,
+    /// At most this many blob pixels go into one circle fit; more are
+    /// subsampled with a fixed stride (deterministic). Assumption.
+    pub max_fit_points: u32,
+    /// Eq. 4.24 distance to the nearest blob's centroid (the thesis) instead
+    /// of to its nearest pixel (the default: robust to pole/net merging).
+    pub distance_to_centroid: bool,
 }
 
 /// Outer loop parameters.

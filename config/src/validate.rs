@@ -159,6 +159,7 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     k.f("scene.surface_reflectivity", s.surface_reflectivity, 0.0, 1.0);
     k.f("scene.seabed_depth_m", s.seabed_depth_m, 0.0, 1e4);
     k.f("scene.seabed_reflectivity", s.seabed_reflectivity, 0.0, 1.0);
+    k.f("scene.net_transmission", s.net_transmission, 0.0, 1.0);
 
     let so = &c.sonar;
     if k.first.is_none()
@@ -187,6 +188,9 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     k.f("sonar.gain_db", so.gain_db, -100.0, 100.0);
     k.f("sonar.dynamic_range_db", so.dynamic_range_db, 1.0, 200.0);
     k.f("sonar.beam_coupling", so.beam_coupling, 0.0, 1.0);
+    k.f("sonar.pulse_sigma_bins", so.pulse_sigma_bins, 0.1, 20.0);
+    k.f("sonar.surface_reverb_level", so.surface_reverb_level, 0.0, 10.0);
+    k.f("sonar.vertical_sidelobe_level", so.vertical_sidelobe_level, 0.0, 1.0);
 
     let d = &c.detector;
     k.u("detector.bilateral_d", d.bilateral_d.max(0) as u64, 1, 31);
@@ -205,6 +209,7 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         k.f(&format!("detector.distance_correction[{i}]"), *x, -10.0, 10.0);
     }
     k.pos("detector.max_center_jump_m", d.max_center_jump_m, 1000.0);
+    k.u("detector.max_fit_points", u64::from(d.max_fit_points), 3, 1_000_000);
 
     let g = &c.guidance;
     k.f("guidance.desired_distance_m", g.desired_distance_m, 1.0, 12.0);

@@ -160,8 +160,14 @@ pub struct TickAck {
     pub tick_seq: u64,
     /// [`ProcessId`] of the participant.
     pub process: u32,
-    /// Explicit padding.
-    pub _pad: u32,
+    /// Bit set of [`ack_flags`].
+    pub flags: u32,
+}
+
+/// Flags of [`TickAck::flags`].
+pub mod ack_flags {
+    /// The participant asks plant to end the mission (e.g. all laps done).
+    pub const STOP_REQUEST: u32 = 1;
 }
 
 /// Navigation state as a navigation filter would give it (10 Hz).

@@ -1,1 +1,998 @@
-//! netinspect-guidance
+//! netinspect-guidance: the outer loop of Sections 5.2–5.4 and 6.1.3–6.1.5 as
+//! a plain state machine (phases of Section 1.2), plus the step-reference
+//! schedule of Section 6.2.1.
+//!
+//! Per step (10 Hz) [`Guidance::step`] takes the navigation data and, when the
+//! detector produced one since the last step, the NEW measurement; it returns
+//! the references for the inner loops and the mission events.
+//!
+//! Departures from the print (also commented at the code):
+//! - Eq. 5.29 writes ė_d = u; a forward surge CLOSES the distance, ė_d = −u,
+//!   so Eq. 5.30 with that sign would drive the vehicle away. Implemented:
+//!   u_d = K_P e_d + K_I ∫e_d (equivalently Eq. 5.30 with e_d = d_desired − d).
+//! - Eq. 6.4 writes r_n = −P/v_n, which is a time, not a rate. Implemented:
+//!   r_n = −v_n / (r_m + d_desired), the yaw rate of a vehicle circling at
+//!   radius R = r_m + d_desired while facing the centre with sway v_n (derived
+//!   at [`nominal_yaw_rate`]).
+//! - Eq. 6.6 uses the yaw at reception; here ψ_ref0 = ψ_ping + α with the yaw
+//!   at ping time when the measurement carries it (α was measured then), and
+//!   the correction's Δt then spans from the ping to the end of the smoothing
+//!   interval (now − ping + T). Without a ping yaw, ψ_ref0 = ψ_now + α and
+//!   Δt = T, as the thesis.
+//! - Eq. 5.33 writes x inside W; the argument is e_t.
+//! - Eq. 6.7 is implemented as "ψ_d moves linearly from its value at the new
+//!   measurement to the new ψ_ref over one sonar period T", the short way
+//!   round (wrap), then stays until the next measurement.
+
+pub mod process;
+
+use netinspect_config::{ControlConfig, GuidanceConfig};
+use shared_types::Phase;
+use std::f64::consts::{PI, TAU};
+
+/// Errors of guidance.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum GuidanceError {
+    /// A parameter is out of range.
+    #[error("invalid guidance parameter: {0}")]
+    InvalidParameter(String),
+}
+
+/// Navigation data used by the outer loop.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NavInput {
+    /// Yaw ψ, rad (any branch).
+    pub yaw_rad: f64,
+    /// Depth z, m.
+    pub z_m: f64,
+}
+
+/// One detector output, passed to [`Guidance::step`] once, when new.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MeasurementInput {
+    /// Ping time on the run's clock, s.
+    pub stamp_s: f64,
+    /// The estimate may be used.
+    pub valid: bool,
+    /// Bearing α to the centre, rad, positive to starboard (Eq. 5.26).
+    pub alpha_rad: f64,
+    /// Distance to the net, m (the corrected distance d' of Eq. 6.13).
+    pub distance_m: f64,
+    /// Vehicle yaw at ping time, rad; NaN when unknown.
+    pub ping_yaw_rad: f64,
+}
+
+/// References for the inner loops.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Refs {
+    /// u_d, m/s.
+    pub surge_mps: f64,
+    /// v_d, m/s (positive to starboard).
+    pub sway_mps: f64,
+    /// ψ_d, rad, in [0, 2π).
+    pub yaw_rad: f64,
+    /// z_d, m.
+    pub depth_m: f64,
+}
+
+/// Why guidance holds.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum HoldReason {
+    /// No valid measurement for `stale_measurement_periods` sonar periods.
+    StaleMeasurements,
+    /// Put in hold by an external monitor (e.g. rate separation violated).
+    External(String),
+}
+
+/// Mission events, reported at the step they happen.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GuidanceEvent {
+    /// The mission phase changed (Hold is reported with the hold events).
+    PhaseChanged {
+        /// Previous phase.
+        from: Phase,
+        /// New phase.
+        to: Phase,
+    },
+    /// A lap was completed.
+    LapCompleted {
+        /// Laps completed so far.
+        laps: u32,
+        /// Depth reference of the lap, m.
+        depth_m: f64,
+    },
+    /// Hold entered.
+    HoldEntered(HoldReason),
+    /// Hold left.
+    HoldExited(HoldReason),
+}
+
+/// Output of one step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GuidanceOutput {
+    /// References.
+    pub refs: Refs,
+    /// ψ_ref of the last measurement (Eq. 5.25 + 6.6), rad, [0, 2π).
+    pub yaw_ref_rad: f64,
+    /// e_d = d − d_desired of the last valid measurement, m (0 before one).
+    pub distance_error_m: f64,
+    /// Current phase (Hold while holding).
+    pub phase: Phase,
+    /// Completed laps.
+    pub laps: u32,
+    /// Signed heading change accumulated since encircling started at this depth, rad.
+    pub heading_travelled_rad: f64,
+    /// ψ̃ = ψ − ψ_d wrapped (Eq. 6.8), degrees.
+    pub yaw_error_deg: f64,
+    /// e_t of Eq. 5.32.
+    pub bump_e_t: f64,
+    /// Events of this step.
+    pub events: Vec<GuidanceEvent>,
+}
+
+/// Sway generation mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SwayMode {
+    /// T1–T5: v_n once at the desired condition, then stays on.
+    OnCondition,
+    /// T6: v_d = v_n W(e_t) (Eq. 5.32–5.34).
+    Bump,
+}
+
+/// Wraps to [0, 2π).
+pub fn wrap_2pi(a: f64) -> f64 {
+    let w = a.rem_euclid(TAU);
+    if w >= TAU {
+        0.0
+    } else {
+        w
+    }
+}
+
+/// Wraps to [−π, π).
+pub fn wrap_pi(a: f64) -> f64 {
+    (a + PI).rem_euclid(TAU) - PI
+}
+
+/// Bump function W of Eq. 5.33 (print writes x for e_t):
+/// W = exp(1 − 1/(1 − e_t²)) for e_t ∈ [0, 1), else 0.
+pub fn bump(e_t: f64) -> f64 {
+    if (0.0..1.0).contains(&e_t) {
+        (1.0 - 1.0 / (1.0 - e_t * e_t)).exp()
+    } else {
+        0.0
+    }
+}
+
+/// Nominal yaw rate of the encircling (replaces Eq. 6.4).
+///
+/// NED, vehicle at bearing θ from the centre C on a circle of radius R,
+/// facing the centre: ψ = θ + π. Its starboard axis in {U} is
+/// (−sin ψ, cos ψ) = (sin θ, −cos θ). Sway v (positive to starboard) moves it
+/// with velocity v (sin θ, −cos θ); on the circle ṗ = R θ̇ (−sin θ, cos θ),
+/// so R θ̇ = −v and ψ̇ = θ̇ = −v / R.
+pub fn nominal_yaw_rate(sway_mps: f64, radius_m: f64) -> f64 {
+    -sway_mps / radius_m
+}
+
+/// Duration of the [`step_references`] schedule, s.
+pub const STEPS_DURATION_S: f64 = 125.0;
+
+/// Step-response schedule of Section 6.2.1 (Figs. 6.4–6.5): surge
+/// 0 → 0.2 → 0.4 → 0 m/s, then sway 0 → 0.2 → 0.4 → 0 m/s, then yaw
+/// 0 → 30° → 90° → 0, while depth goes 2 → 3 → 2.5 m.
+pub fn step_references(t_s: f64) -> Refs {
+    let pick = |table: &[(f64, f64)]| {
+        table
+            .iter()
+            .rev()
+            .find(|(t0, _)| t_s >= *t0)
+            .map_or(table[0].1, |(_, v)| *v)
+    };
+    Refs {
+        surge_mps: pick(&[(0.0, 0.0), (5.0, 0.2), (20.0, 0.4), (35.0, 0.0)]),
+        sway_mps: pick(&[(0.0, 0.0), (45.0, 0.2), (60.0, 0.4), (75.0, 0.0)]),
+        yaw_rad: wrap_2pi(
+            pick(&[(0.0, 0.0), (80.0, 30.0), (95.0, 90.0), (110.0, 0.0)]).to_radians(),
+        ),
+        depth_m: pick(&[(0.0, 2.0), (10.0, 3.0), (60.0, 2.5)]),
+    }
+}
+
+/// The outer loop.
+#[derive(Debug, Clone)]
+pub struct Guidance {
+    cfg: GuidanceConfig,
+    mode: SwayMode,
+    ka: f64,
+    radius_m: f64,
+    sonar_period_s: f64,
+    // mission
+    phase: Phase,
+    depth_idx: usize,
+    laps: u32,
+    counting: bool,
+    heading_acc: f64,
+    // time and yaw
+    last_t: Option<f64>,
+    last_yaw: f64,
+    psi_d: f64,
+    psi_ref: f64,
+    slope: f64,
+    smooth_left_s: f64,
+    frozen_yaw: f64,
+    // measurements
+    e_d: f64,
+    alpha: f64,
+    last_stamp: f64,
+    last_valid_t: Option<f64>,
+    dist_integral: f64,
+    last_sway: f64,
+    // hold
+    stale: bool,
+    forced: Option<String>,
+    pending: Vec<GuidanceEvent>,
+}
+
+impl Guidance {
+    /// `post_radius_m` is r_m (half the post circle diameter, Table 4.1);
+    /// `sonar_period_s` the nominal interval between measurements T. The
+    /// distance PI's back-calculation gain is `control.anti_windup_ka`
+    /// (0 → 10 /s).
+    pub fn new(
+        cfg: &GuidanceConfig,
+        control: &ControlConfig,
+        post_radius_m: f64,
+        sonar_period_s: f64,
+    ) -> Result<Self, GuidanceError> {
+        let bad = |s: String| Err(GuidanceError::InvalidParameter(s));
+        if cfg.depths_m.is_empty() || !cfg.depths_m.iter().all(|d| d.is_finite()) {
+            return bad(format!("depths_m = {:?}", cfg.depths_m));
+        }
+        if !(post_radius_m.is_finite() && post_radius_m > 0.0) {
+            return bad(format!("post radius {post_radius_m}"));
+        }
+        if !(sonar_period_s.is_finite() && sonar_period_s > 0.0) {
+            return bad(format!("sonar period {sonar_period_s}"));
+        }
+        if !(cfg.desired_distance_m.is_finite() && cfg.desired_distance_m >= 0.0) {
+            return bad(format!("desired_distance_m = {}", cfg.desired_distance_m));
+        }
+        let mode = match cfg.sway_mode.as_str() {
+            "on_condition" => SwayMode::OnCondition,
+            "bump" => SwayMode::Bump,
+            other => return bad(format!("sway_mode = {other:?}")),
+        };
+        let ka = if control.anti_windup_ka > 0.0 {
+            control.anti_windup_ka
+        } else {
+            10.0
+        };
+        Ok(Guidance {
+            cfg: cfg.clone(),
+            mode,
+            ka,
+            radius_m: post_radius_m,
+            sonar_period_s,
+            phase: Phase::Detect,
+            depth_idx: 0,
+            laps: 0,
+            counting: false,
+            heading_acc: 0.0,
+            last_t: None,
+            last_yaw: 0.0,
+            psi_d: 0.0,
+            psi_ref: 0.0,
+            slope: 0.0,
+            smooth_left_s: 0.0,
+            frozen_yaw: 0.0,
+            e_d: 0.0,
+            alpha: 0.0,
+            last_stamp: f64::NEG_INFINITY,
+            last_valid_t: None,
+            dist_integral: 0.0,
+            last_sway: 0.0,
+            stale: false,
+            forced: None,
+            pending: vec![],
+        })
+    }
+
+    /// Mission phase ignoring hold.
+    pub fn mission_phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// True while holding (stale measurements or external).
+    pub fn in_hold(&self) -> bool {
+        self.stale || self.forced.is_some()
+    }
+
+    /// Puts guidance in hold until [`Guidance::release_hold`] (reported at the next step).
+    pub fn force_hold(&mut self, reason: &str) {
+        if self.forced.is_none() {
+            if !self.in_hold() {
+                self.frozen_yaw = self.psi_d;
+            }
+            self.forced = Some(reason.to_string());
+            self.pending
+                .push(GuidanceEvent::HoldEntered(HoldReason::External(
+                    reason.to_string(),
+                )));
+        }
+    }
+
+    /// Releases an external hold (a stale-measurement hold stays until data returns).
+    pub fn release_hold(&mut self) {
+        if let Some(r) = self.forced.take() {
+            self.pending
+                .push(GuidanceEvent::HoldExited(HoldReason::External(r)));
+            if !self.stale {
+                self.psi_d = self.frozen_yaw;
+            }
+        }
+    }
+
+    fn set_phase(&mut self, to: Phase, ev: &mut Vec<GuidanceEvent>) {
+        if self.phase != to {
+            ev.push(GuidanceEvent::PhaseChanged {
+                from: self.phase,
+                to,
+            });
+            self.phase = to;
+        }
+    }
+
+    /// One step at time `t_s` (run clock). `m` only when new since the last call
+    /// (repeats with an old stamp are ignored).
+    pub fn step(
+        &mut self,
+        t_s: f64,
+        nav: &NavInput,
+        m: Option<&MeasurementInput>,
+    ) -> GuidanceOutput {
+        let mut ev = std::mem::take(&mut self.pending);
+        let yaw_ok = nav.yaw_rad.is_finite();
+        let dt = match self.last_t {
+            None => {
+                // first step: hold the current heading
+                if yaw_ok {
+                    self.psi_d = wrap_2pi(nav.yaw_rad);
+                    self.psi_ref = self.psi_d;
+                    self.last_yaw = nav.yaw_rad;
+                }
+                0.0
+            }
+            Some(t0) => (t_s - t0).max(0.0),
+        };
+        self.last_t = Some(t_s);
+        let yaw_now = if yaw_ok { nav.yaw_rad } else { self.last_yaw };
+        let t_meas = self.sonar_period_s;
+
+        // Heading travelled (lap counting).
+        if self.counting {
+            self.heading_acc += wrap_pi(yaw_now - self.last_yaw);
+        }
+        self.last_yaw = yaw_now;
+
+        // --- new measurement -------------------------------------------------
+        if let Some(mi) = m {
+            let usable = mi.valid
+                && mi.stamp_s.is_finite()
+                && mi.alpha_rad.is_finite()
+                && mi.distance_m.is_finite()
+                && mi.stamp_s > self.last_stamp;
+            if usable {
+                self.last_stamp = mi.stamp_s;
+                self.last_valid_t = Some(t_s);
+                self.alpha = mi.alpha_rad;
+                self.e_d = mi.distance_m - self.cfg.desired_distance_m; // Eq. 5.27
+                                                                        // Eq. 5.25 with the yaw at ping time when known.
+                let (psi_base, dt_corr) = if mi.ping_yaw_rad.is_finite() {
+                    (mi.ping_yaw_rad, (t_s - mi.stamp_s).max(0.0) + t_meas)
+                } else {
+                    (yaw_now, t_meas)
+                };
+                let psi_ref0 = psi_base + mi.alpha_rad;
+                // Eq. 6.3–6.6, only while swaying.
+                let psi_c = if self.cfg.yaw_correction && self.last_sway != 0.0 {
+                    nominal_yaw_rate(self.last_sway, self.radius_m + self.cfg.desired_distance_m)
+                        * dt_corr
+                } else {
+                    0.0
+                };
+                self.psi_ref = wrap_2pi(psi_ref0 + psi_c);
+                if self.cfg.yaw_smoothing {
+                    // Eq. 6.7: linear from ψ_d to ψ_ref over T, the short way.
+                    let base = if self.in_hold() {
+                        self.frozen_yaw
+                    } else {
+                        self.psi_d
+                    };
+                    self.slope = wrap_pi(self.psi_ref - base) / t_meas;
+                    self.smooth_left_s = t_meas;
+                } else {
+                    self.slope = 0.0;
+                    self.smooth_left_s = 0.0;
+                    if !self.in_hold() {
+                        self.psi_d = self.psi_ref;
+                    }
+                }
+                if self.stale {
+                    self.stale = false;
+                    ev.push(GuidanceEvent::HoldExited(HoldReason::StaleMeasurements));
+                    if self.forced.is_none() {
+                        self.psi_d = self.frozen_yaw;
+                    }
+                }
+                if self.phase == Phase::Detect {
+                    self.set_phase(Phase::Align, &mut ev);
+                }
+            }
+        }
+
+        // --- stale measurements → hold --------------------------------------
+        if let Some(tv) = self.last_valid_t {
+            let active = !matches!(self.phase, Phase::Detect | Phase::Done);
+            if active
+                && !self.stale
+                && t_s - tv > self.cfg.stale_measurement_periods * self.sonar_period_s
+            {
+                if !self.in_hold() {
+                    self.frozen_yaw = self.psi_d;
+                }
+                self.stale = true;
+                ev.push(GuidanceEvent::HoldEntered(HoldReason::StaleMeasurements));
+            }
+        }
+
+        // --- smoothing of ψ_d ------------------------------------------------
+        if !self.in_hold() && self.smooth_left_s > 0.0 {
+            let h = dt.min(self.smooth_left_s);
+            self.psi_d = wrap_2pi(self.psi_d + self.slope * h);
+            self.smooth_left_s -= h;
+        }
+
+        let yaw_err_deg = wrap_pi(yaw_now - self.psi_d).to_degrees();
+        let e_t = self.cfg.bump_c_d * self.e_d * self.e_d
+            + self.cfg.bump_c_psi * yaw_err_deg * yaw_err_deg; // Eq. 5.32
+        let depth_ref = self.cfg.depths_m[self.depth_idx.min(self.cfg.depths_m.len() - 1)];
+
+        let mut refs = Refs {
+            surge_mps: 0.0,
+            sway_mps: 0.0,
+            yaw_rad: self.psi_d,
+            depth_m: depth_ref,
+        };
+
+        if self.in_hold() {
+            refs.yaw_rad = self.frozen_yaw;
+        } else {
+            let condition = self.e_d.abs() < self.cfg.condition_distance_tol_m
+                && yaw_err_deg.abs() < self.cfg.condition_yaw_tol_deg;
+            let bump_sway = self.cfg.nominal_sway_mps * bump(e_t); // Eq. 5.34
+            match self.phase {
+                Phase::Detect | Phase::Done | Phase::Hold | Phase::Steps => {}
+                Phase::Align => {
+                    if self.alpha.abs() < self.cfg.align_tol_deg.to_radians() {
+                        self.set_phase(Phase::Approach, &mut ev);
+                        refs.surge_mps = self.distance_pi(dt);
+                    }
+                }
+                Phase::Approach => {
+                    refs.surge_mps = self.distance_pi(dt);
+                    if self.mode == SwayMode::Bump {
+                        refs.sway_mps = bump_sway;
+                    }
+                    if condition {
+                        self.set_phase(Phase::Encircle, &mut ev);
+                        if self.mode == SwayMode::OnCondition {
+                            refs.sway_mps = self.cfg.nominal_sway_mps;
+                        }
+                    }
+                }
+                Phase::Encircle => {
+                    refs.surge_mps = self.distance_pi(dt);
+                    refs.sway_mps = match self.mode {
+                        SwayMode::OnCondition => self.cfg.nominal_sway_mps,
+                        SwayMode::Bump => bump_sway,
+                    };
+                }
+                Phase::ChangeDepth => {
+                    refs.surge_mps = self.distance_pi(dt);
+                    if (nav.z_m - depth_ref).abs() < self.cfg.depth_tol_m {
+                        self.set_phase(Phase::Encircle, &mut ev);
+                        self.heading_acc = 0.0;
+                        self.counting = true;
+                    }
+                }
+            }
+            if matches!(self.phase, Phase::Approach | Phase::Encircle)
+                && (refs.sway_mps != 0.0 || self.phase == Phase::Encircle)
+            {
+                self.counting = true;
+            }
+            // Lap counting.
+            if self.counting && self.heading_acc.abs() >= TAU {
+                self.laps += 1;
+                ev.push(GuidanceEvent::LapCompleted {
+                    laps: self.laps,
+                    depth_m: depth_ref,
+                });
+                self.counting = false;
+                self.heading_acc = 0.0;
+                refs.sway_mps = 0.0;
+                if self.depth_idx + 1 < self.cfg.depths_m.len() {
+                    self.depth_idx += 1;
+                    refs.depth_m = self.cfg.depths_m[self.depth_idx];
+                    self.set_phase(Phase::ChangeDepth, &mut ev);
+                } else {
+                    self.frozen_yaw = self.psi_d;
+                    refs.surge_mps = 0.0;
+                    self.set_phase(Phase::Done, &mut ev);
+                }
+            }
+            if self.phase == Phase::Done {
+                refs.yaw_rad = self.frozen_yaw;
+                refs.surge_mps = 0.0;
+                refs.sway_mps = 0.0;
+            }
+        }
+        self.last_sway = refs.sway_mps;
+
+        GuidanceOutput {
+            refs,
+            yaw_ref_rad: self.psi_ref,
+            distance_error_m: self.e_d,
+            phase: if self.in_hold() {
+                Phase::Hold
+            } else {
+                self.phase
+            },
+            laps: self.laps,
+            heading_travelled_rad: self.heading_acc,
+            yaw_error_deg: yaw_err_deg,
+            bump_e_t: e_t,
+            events: ev,
+        }
+    }
+
+    /// Distance PI (Eq. 5.27–5.31, sign fixed: forward surge closes the
+    /// distance), saturated at ±surge_ref_max with back-calculation. With
+    /// u_r = K_P e_d + K_I I, saturated high (e_p = u_r − u > 0) I must shrink:
+    /// İ = e_d − K_a e_p.
+    fn distance_pi(&mut self, dt: f64) -> f64 {
+        let lim = self.cfg.surge_ref_max_mps;
+        let u_r = self.cfg.distance_kp * self.e_d + self.cfg.distance_ki * self.dist_integral;
+        let u = u_r.clamp(-lim, lim);
+        self.dist_integral += (self.e_d - self.ka * (u_r - u)) * dt;
+        u
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use netinspect_config::Config;
+
+    fn cfgs() -> (GuidanceConfig, ControlConfig) {
+        let c = Config::default_config().unwrap();
+        (c.guidance, c.control)
+    }
+
+    /// Kinematic world: ideal inner loops (first-order yaw and depth), a cage
+    /// at (30, 0) with post radius 6.4 m, measurements every 0.8 s delivered
+    /// 0.2 s after the ping with the ping-time yaw.
+    struct World {
+        x: f64,
+        y: f64,
+        z: f64,
+        psi: f64,
+        c: [f64; 2],
+        r_m: f64,
+        pending: Vec<(f64, MeasurementInput)>,
+        blackout: Option<(f64, f64)>,
+    }
+
+    impl World {
+        fn new(psi_deg: f64) -> Self {
+            World {
+                x: 15.0,
+                y: 0.0,
+                z: 2.0,
+                psi: psi_deg.to_radians(),
+                c: [30.0, 0.0],
+                r_m: 6.4,
+                pending: vec![],
+                blackout: None,
+            }
+        }
+        fn measure(&self, t: f64) -> MeasurementInput {
+            let bearing = (self.c[1] - self.y).atan2(self.c[0] - self.x);
+            let d = ((self.c[0] - self.x).powi(2) + (self.c[1] - self.y).powi(2)).sqrt() - self.r_m;
+            MeasurementInput {
+                stamp_s: t,
+                valid: true,
+                alpha_rad: wrap_pi(bearing - self.psi),
+                distance_m: d,
+                ping_yaw_rad: wrap_2pi(self.psi),
+            }
+        }
+        fn advance(&mut self, r: &Refs, dt: f64) {
+            let n = 10;
+            let h = dt / n as f64;
+            for _ in 0..n {
+                self.psi += h * 1.5 * wrap_pi(r.yaw_rad - self.psi);
+                let (s, c) = self.psi.sin_cos();
+                self.x += h * (r.surge_mps * c - r.sway_mps * s);
+                self.y += h * (r.surge_mps * s + r.sway_mps * c);
+                self.z += h * (0.8 * (r.depth_m - self.z)).clamp(-0.3, 0.3);
+            }
+        }
+    }
+
+    fn run(g: &mut Guidance, w: &mut World, t_end: f64) -> Vec<(f64, GuidanceOutput)> {
+        let mut out = vec![];
+        let n = (t_end / 0.1).round() as usize;
+        for k in 0..n {
+            let t = k as f64 * 0.1;
+            if k % 8 == 0 && !w.blackout.is_some_and(|(a, b)| t >= a && t < b) {
+                let m = w.measure(t);
+                w.pending.push((t + 0.2, m));
+            }
+            let due: Option<MeasurementInput> = w
+                .pending
+                .iter()
+                .position(|(td, _)| *td <= t + 1e-9)
+                .map(|i| w.pending.remove(i).1);
+            let nav = NavInput {
+                yaw_rad: wrap_2pi(w.psi),
+                z_m: w.z,
+            };
+            let o = g.step(t, &nav, due.as_ref());
+            w.advance(&o.refs, 0.1);
+            out.push((t, o));
+        }
+        out
+    }
+
+    fn phases(tr: &[(f64, GuidanceOutput)]) -> Vec<Phase> {
+        let mut v: Vec<Phase> = vec![];
+        for (_, o) in tr {
+            if v.last() != Some(&o.phase) {
+                v.push(o.phase);
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn bump_function_values() {
+        assert_eq!(bump(0.0), 1.0);
+        assert!((bump(0.5) - (1.0f64 - 1.0 / 0.75).exp()).abs() < 1e-12);
+        assert_eq!(bump(1.0), 0.0);
+        assert_eq!(bump(3.0), 0.0);
+        assert!(bump(0.999) < 1e-100);
+    }
+
+    #[test]
+    fn nominal_yaw_rate_sign() {
+        // Sway to starboard while facing the centre: from (15,0) facing north
+        // to the centre at (30,0) the vehicle moves east; its bearing from the
+        // centre θ = π grows... the yaw decreases: ψ̇ = −v/R.
+        let r = nominal_yaw_rate(0.2, 8.9);
+        assert!((r + 0.2 / 8.9).abs() < 1e-12);
+        // Geometric check: one small step east from (21.1, 0) at R = 8.9.
+        let (cx, rr) = (30.0, 8.9);
+        let (x0, y0) = (cx - rr, 0.0f64);
+        let (x1, y1) = (x0, y0 + 0.2 * 0.1);
+        let psi0 = (0.0 - y0).atan2(cx - x0);
+        let psi1 = (0.0 - y1).atan2(cx - x1);
+        assert!(((psi1 - psi0) / 0.1 - r).abs() < 1e-4);
+    }
+
+    #[test]
+    fn align_before_approach_then_encircle_on_condition() {
+        let (gc, cc) = cfgs();
+        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let mut w = World::new(50.0); // facing 50° away from the cage
+        let tr = run(&mut g, &mut w, 120.0);
+        let ph = phases(&tr);
+        assert_eq!(
+            &ph[..4],
+            &[
+                Phase::Detect,
+                Phase::Align,
+                Phase::Approach,
+                Phase::Encircle
+            ],
+            "{ph:?}"
+        );
+        for (_, o) in &tr {
+            match o.phase {
+                Phase::Detect | Phase::Align => {
+                    assert_eq!(o.refs.surge_mps, 0.0);
+                    assert_eq!(o.refs.sway_mps, 0.0);
+                }
+                Phase::Approach => {
+                    assert_eq!(o.refs.sway_mps, 0.0, "no sway before the condition");
+                    assert!(o.refs.surge_mps.abs() <= 0.3 + 1e-12);
+                }
+                Phase::Encircle => assert_eq!(o.refs.sway_mps, 0.2),
+                _ => {}
+            }
+        }
+        // saturated approach at the start, then the distance converges
+        assert!(tr
+            .iter()
+            .any(|(_, o)| (o.refs.surge_mps - 0.3).abs() < 1e-12));
+        let first_approach = tr.iter().find(|(_, o)| o.phase == Phase::Approach).unwrap();
+        assert!(first_approach.1.yaw_error_deg.abs() < 10.0);
+        let last = &tr.last().unwrap().1;
+        assert!(
+            last.distance_error_m.abs() < 0.15,
+            "{}",
+            last.distance_error_m
+        );
+        // facing the centre while circling (yaw correction + smoothing)
+        let bearing = (w.c[1] - w.y).atan2(w.c[0] - w.x);
+        assert!(wrap_pi(bearing - w.psi).abs() < 5f64.to_radians());
+    }
+
+    #[test]
+    fn bump_mode_ramps_sway() {
+        let (mut gc, cc) = cfgs();
+        gc.sway_mode = "bump".into();
+        gc.nominal_sway_mps = 0.5;
+        gc.desired_distance_m = 5.0;
+        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let mut w = World::new(0.0);
+        let tr = run(&mut g, &mut w, 60.0);
+        // sway starts during Approach, smaller than v_n, and grows
+        let in_approach: Vec<f64> = tr
+            .iter()
+            .filter(|(_, o)| o.phase == Phase::Approach)
+            .map(|(_, o)| o.refs.sway_mps)
+            .collect();
+        assert!(
+            in_approach.iter().any(|s| *s > 0.0 && *s < 0.5),
+            "{in_approach:?}"
+        );
+        for (_, o) in &tr {
+            let expect = 0.5 * bump(o.bump_e_t);
+            if matches!(o.phase, Phase::Approach | Phase::Encircle) {
+                assert!((o.refs.sway_mps - expect).abs() < 1e-12);
+            }
+            assert!(o.refs.sway_mps >= 0.0 && o.refs.sway_mps <= 0.5);
+        }
+        // no sway while |e_d| ≥ 1 m (e_t ≥ 1)
+        for (_, o) in &tr {
+            if o.distance_error_m.abs() >= 1.0 {
+                assert_eq!(o.refs.sway_mps, 0.0);
+            }
+        }
+        assert!(tr.last().unwrap().1.refs.sway_mps > 0.45);
+    }
+
+    #[test]
+    fn t7_depth_schedule_and_laps() {
+        let (mut gc, cc) = cfgs();
+        gc.nominal_sway_mps = 0.5;
+        gc.depths_m = vec![1.5, 2.5, 4.0];
+        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let mut w = World::new(0.0);
+        w.z = 1.5;
+        let tr = run(&mut g, &mut w, 600.0);
+        let ph = phases(&tr);
+        assert_eq!(
+            ph,
+            vec![
+                Phase::Detect, // already facing the centre: Align lasts 0 steps
+                Phase::Approach,
+                Phase::Encircle,
+                Phase::ChangeDepth,
+                Phase::Encircle,
+                Phase::ChangeDepth,
+                Phase::Encircle,
+                Phase::Done
+            ]
+        );
+        let laps: Vec<(u32, f64)> = tr
+            .iter()
+            .flat_map(|(_, o)| o.events.iter())
+            .filter_map(|e| match e {
+                GuidanceEvent::LapCompleted { laps, depth_m } => Some((*laps, *depth_m)),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(laps, vec![(1, 1.5), (2, 2.5), (3, 4.0)]);
+        for (_, o) in &tr {
+            if o.phase == Phase::ChangeDepth {
+                assert_eq!(o.refs.sway_mps, 0.0);
+            }
+            if o.phase == Phase::Done {
+                assert_eq!(o.refs.sway_mps, 0.0);
+                assert_eq!(o.refs.surge_mps, 0.0);
+                assert_eq!(o.refs.depth_m, 4.0);
+            }
+        }
+        // one lap ≈ 2π(r_m + d)/v_n = 112 s of encircling per depth
+        let enc = tr
+            .iter()
+            .filter(|(_, o)| o.phase == Phase::Encircle)
+            .count() as f64
+            * 0.1;
+        assert!((enc - 3.0 * 112.0).abs() < 25.0, "{enc}");
+        assert!((w.z - 4.0).abs() < 0.1);
+    }
+
+    #[test]
+    fn stale_measurements_hold_and_recover() {
+        let (gc, cc) = cfgs();
+        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let mut w = World::new(0.0);
+        w.blackout = Some((100.0, 110.0));
+        let tr = run(&mut g, &mut w, 130.0);
+        let ev: Vec<(f64, GuidanceEvent)> = tr
+            .iter()
+            .flat_map(|(t, o)| o.events.iter().map(|e| (*t, e.clone())))
+            .filter(|(_, e)| {
+                matches!(
+                    e,
+                    GuidanceEvent::HoldEntered(_) | GuidanceEvent::HoldExited(_)
+                )
+            })
+            .collect();
+        assert_eq!(ev.len(), 2, "{ev:?}");
+        assert_eq!(
+            ev[0].1,
+            GuidanceEvent::HoldEntered(HoldReason::StaleMeasurements)
+        );
+        assert_eq!(
+            ev[1].1,
+            GuidanceEvent::HoldExited(HoldReason::StaleMeasurements)
+        );
+        // last ping 99.2 s delivered at 99.4 s: hold after 3.2 s more
+        assert!((ev[0].0 - 102.7).abs() < 0.15, "{}", ev[0].0);
+        assert!((ev[1].0 - 110.6).abs() < 0.15, "{}", ev[1].0);
+        let held: Vec<&GuidanceOutput> = tr
+            .iter()
+            .filter(|(t, _)| *t > ev[0].0 && *t < ev[1].0)
+            .map(|(_, o)| o)
+            .collect();
+        let y0 = held[0].refs.yaw_rad;
+        for o in &held {
+            assert_eq!(o.phase, Phase::Hold);
+            assert_eq!(o.refs.sway_mps, 0.0);
+            assert_eq!(o.refs.surge_mps, 0.0);
+            assert_eq!(o.refs.yaw_rad, y0);
+        }
+        let after = &tr.iter().find(|(t, _)| *t > ev[1].0 + 0.05).unwrap().1;
+        assert_eq!(after.phase, Phase::Encircle);
+        assert_eq!(after.refs.sway_mps, 0.2);
+    }
+
+    #[test]
+    fn external_hold() {
+        let (gc, cc) = cfgs();
+        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let mut w = World::new(0.0);
+        run(&mut g, &mut w, 60.0);
+        g.force_hold("rate ratio 3.1 < 5");
+        let nav = NavInput {
+            yaw_rad: w.psi,
+            z_m: w.z,
+        };
+        let o = g.step(60.0, &nav, None);
+        assert_eq!(o.phase, Phase::Hold);
+        assert_eq!(
+            o.events,
+            vec![GuidanceEvent::HoldEntered(HoldReason::External(
+                "rate ratio 3.1 < 5".into()
+            ))]
+        );
+        assert_eq!(o.refs.sway_mps, 0.0);
+        g.release_hold();
+        let o = g.step(60.1, &nav, None);
+        assert_ne!(o.phase, Phase::Hold);
+        assert_eq!(o.events.len(), 1);
+    }
+
+    #[test]
+    fn yaw_desired_wraps_across_zero() {
+        let (gc, cc) = cfgs();
+        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let yaw0 = 350f64.to_radians();
+        let nav = NavInput {
+            yaw_rad: yaw0,
+            z_m: 2.0,
+        };
+        let o = g.step(0.0, &nav, None);
+        assert!((o.refs.yaw_rad - yaw0).abs() < 1e-12);
+        let m = MeasurementInput {
+            stamp_s: 0.0,
+            valid: true,
+            alpha_rad: 20f64.to_radians(),
+            distance_m: 8.0,
+            ping_yaw_rad: yaw0,
+        };
+        let mut seen = vec![];
+        for k in 1..=12 {
+            let o = g.step(0.1 * k as f64, &nav, if k == 1 { Some(&m) } else { None });
+            assert!((0.0..TAU).contains(&o.refs.yaw_rad));
+            seen.push(o.refs.yaw_rad.to_degrees());
+        }
+        // passes 350 → 360/0 → 10 the short way, linearly over 0.8 s
+        assert!(
+            seen.iter().all(|d| *d >= 349.9 || *d <= 10.0 + 1e-9),
+            "{seen:?}"
+        );
+        assert!(
+            (seen[3] - 0.0).abs() < 1e-6 || (seen[3] - 360.0).abs() < 1e-6,
+            "{seen:?}"
+        );
+        assert!((seen.last().unwrap() - 10.0).abs() < 1e-9);
+        assert!((o_ref(&mut g) - 10.0).abs() < 1e-9);
+    }
+
+    fn o_ref(g: &mut Guidance) -> f64 {
+        g.psi_ref.to_degrees()
+    }
+
+    #[test]
+    fn lap_counting_from_heading() {
+        let (gc, cc) = cfgs();
+        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        // Force Encircle directly: feed measurements at the desired condition.
+        let mut t = 0.0;
+        let mut yaw: f64 = 0.0;
+        let mut laps_at = vec![];
+        for k in 0..4000 {
+            let m = MeasurementInput {
+                stamp_s: t,
+                valid: true,
+                alpha_rad: 0.0,
+                distance_m: 2.5,
+                ping_yaw_rad: f64::NAN,
+            };
+            let nav = NavInput {
+                yaw_rad: wrap_2pi(yaw),
+                z_m: 2.0,
+            };
+            let o = g.step(t, &nav, if k % 8 == 0 { Some(&m) } else { None });
+            if o.events
+                .iter()
+                .any(|e| matches!(e, GuidanceEvent::LapCompleted { .. }))
+            {
+                laps_at.push(o.laps);
+            }
+            if o.phase == Phase::Encircle {
+                yaw -= 0.01; // turning at −0.1 rad/s
+            }
+            t += 0.1;
+        }
+        assert_eq!(laps_at, vec![1]);
+        assert_eq!(g.mission_phase(), Phase::Done);
+    }
+
+    #[test]
+    fn step_schedule() {
+        assert_eq!(step_references(0.0).surge_mps, 0.0);
+        assert_eq!(step_references(10.0).surge_mps, 0.2);
+        assert_eq!(step_references(25.0).surge_mps, 0.4);
+        assert_eq!(step_references(50.0).sway_mps, 0.2);
+        assert!((step_references(100.0).yaw_rad - 90f64.to_radians()).abs() < 1e-12);
+        assert_eq!(step_references(30.0).depth_m, 3.0);
+        assert_eq!(step_references(STEPS_DURATION_S).depth_m, 2.5);
+    }
+
+    #[test]
+    fn bad_config_rejected() {
+        let (mut gc, cc) = cfgs();
+        gc.sway_mode = "zigzag".into();
+        assert!(Guidance::new(&gc, &cc, 6.4, 0.8).is_err());
+        let (mut gc, cc) = cfgs();
+        gc.depths_m.clear();
+        assert!(Guidance::new(&gc, &cc, 6.4, 0.8).is_err());
+    }
+}

@@ -1,1 +1,963 @@
-//! netinspect-sonar
+//! netinspect-sonar: forward-looking multibeam sonar simulator of the net-cage
+//! scene (thesis Sections 4.1–4.2, 6.1.1; DESIGN.md "Sonar simulation").
+//!
+//! A point-scattering model in the spirit of the NPS multibeam plugin of
+//! Choi et al. (2021):
+//!
+//! * every beam (azimuth `b`, uniform from −HFOV/2 at beam 0 (port) to +HFOV/2
+//!   at the last beam (starboard)) is sampled by `rays_per_beam` rays spread
+//!   uniformly over the vertical aperture;
+//! * every ray is intersected with analytic primitives: the vertical
+//!   cylinders of the posts (z in [0, post_height]), the net spheroid, the water
+//!   surface z = 0 and an optional flat seabed. Posts, surface and seabed are
+//!   opaque (they end the ray: posts shadow what is behind them). The net is a
+//!   permeable mesh: a ray crossing it leaves a weak echo at the near surface
+//!   *and* at the far surface, and its amplitude is multiplied by
+//!   `scene.net_transmission` at every crossing, so far posts are seen through
+//!   the net, dimmer;
+//! * echo amplitude per hit = ξ · √ρ · cos(incidence) · e^{−2αr} / r / √rays,
+//!   where ξ is a unit complex Gaussian (speckle, Rayleigh magnitude), ρ the
+//!   reflectivity, α the absorption, and 1/r the two-way spherical spreading of
+//!   an extended target filling the ray footprint (intensity ∝ r²/r⁴). The
+//!   source level is normalised so that a unit reflector at 1 m, normal
+//!   incidence, has amplitude 1 (0 dB);
+//! * every echo is deposited coherently into a complex (beam, bin) field with a
+//!   Gaussian band-limited pulse along range (`pulse_sigma_bins`, Δr = c/2B =
+//!   one bin) and a sinc beam pattern across beams: main lobe plus side lobes of
+//!   relative amplitude `beam_coupling` (the arcs around bright posts);
+//! * surface multipath: each direct hit gets a ghost via the mirror image of the
+//!   sonar in the surface (at the longer path's range, weighted by the surface
+//!   reflectivity and the vertical beam pattern), and the sonar–surface–sonar
+//!   reverberation makes lines of constant range at multiples of the depth;
+//! * complex Gaussian background noise (rms `noise_level`) is added per cell,
+//!   the magnitude is log-compressed to 8 bits: grey = 255 · (1 + (20 log10 A +
+//!   gain_db) / dynamic_range_db), clamped.
+//!
+//! Bin `i` has range `i · range_step_m` (`range_start_m` = 0), with
+//! `range_step_m = range_max_m / n_bins`.
+//!
+//! The per-cell loops use no transcendental functions (only one `exp` per ray
+//! hit, for absorption): speckle and noise come from a
+//! table of complex Gaussians indexed by a seeded xoshiro256++ generator, the
+//! log compression is a table indexed by the high bits of the f32 power.
+
+pub mod debug_view;
+
+use netinspect_config::{SceneConfig, SonarConfig};
+use shared_types::{SonarFrame, MAX_BEAMS, MAX_BINS};
+
+/// Producer name written into every frame.
+pub const PRODUCER_NAME: &str = "netinspect-sim";
+
+/// Errors of the simulator.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SonarError {
+    /// The configuration cannot be simulated.
+    #[error("sonar simulator config: {0}")]
+    Config(String),
+    /// A pose component is NaN or infinite.
+    #[error("sonar pose is not finite: position {position:?}, yaw {yaw}")]
+    NonFinitePose {
+        /// Vehicle position, NED, m.
+        position: [f64; 3],
+        /// Vehicle yaw, rad.
+        yaw: f64,
+    },
+    /// The sonar is above the water surface.
+    #[error("sonar is above the water surface: depth z = {z_m} m < 0")]
+    AboveSurface {
+        /// Depth of the sonar, m.
+        z_m: f64,
+    },
+    /// The sonar is inside the net cage (or inside a post).
+    #[error(
+        "sonar is inside the net cage: horizontal distance {distance_m:.3} m from the cage centre \
+         < {limit_m:.3} m at depth {z_m:.3} m"
+    )]
+    InsideCage {
+        /// Horizontal distance from the cage centre, m.
+        distance_m: f64,
+        /// Smallest allowed distance, m.
+        limit_m: f64,
+        /// Depth of the sonar, m.
+        z_m: f64,
+    },
+}
+
+/// Pose of the VEHICLE ({B}) at ping time; the simulator applies the mount
+/// offset of the sonar.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SonarPose {
+    /// Position of {B} in {U}, NED, m.
+    pub position_ned_m: [f64; 3],
+    /// Yaw of {B}, rad (roll and pitch are zero).
+    pub yaw_rad: f64,
+}
+
+/// What one render did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RenderStats {
+    /// Rays traced.
+    pub rays: u32,
+    /// Ray hits on posts.
+    pub post_hits: u32,
+    /// Ray crossings of the net surface within range.
+    pub net_hits: u32,
+    /// Ray hits on the water surface within range.
+    pub surface_hits: u32,
+    /// Ray hits on the seabed within range.
+    pub seabed_hits: u32,
+    /// Deposits that used the wide (side-lobe) beam kernel.
+    pub sidelobe_deposits: u32,
+    /// Largest echo amplitude of a hit (linear, before speckle).
+    pub max_echo_amplitude: f32,
+}
+
+/// Number of complex Gaussians in the speckle / noise table (16-bit index).
+const GAUSS_TABLE_LEN: usize = 1 << 16;
+/// Sub-positions of each ray inside its cell of the vertical aperture; a ray
+/// takes a random one per ping (stratified jitter: no discrete ray arcs).
+const RAY_SUBS: usize = 16;
+/// Sub-bin phases of the pulse table.
+const PULSE_PHASES: usize = 32;
+/// Half-width of the main-lobe beam kernel, beams.
+const MAIN_LOBE_HALF: usize = 4;
+/// Half-width of the side-lobe beam kernel, beams (ASSUMPTION: side lobes over
+/// ±12 % of the fan, the visible length of the arcs around a bright post).
+const SIDE_LOBE_HALF: usize = 64;
+/// Beams from the peak to the first null of the beam pattern (ASSUMPTION).
+const BEAM_NULL_BEAMS: f64 = 4.0;
+/// A hit whose side lobes would stay below this fraction of the noise rms uses
+/// the main-lobe kernel only (saves time, invisible in the image).
+const SIDELOBE_CUTOFF: f32 = 0.25;
+/// Ghosts / reverberation below this fraction of the noise rms are skipped
+/// (invisible under the speckle).
+const GHOST_CUTOFF: f32 = 0.3;
+
+/// One primitive hit along a ray.
+#[derive(Debug, Clone, Copy)]
+struct Hit {
+    t: f64,
+    kind: HitKind,
+    /// Amplitude factor of the hit itself: √ρ · cos(incidence).
+    factor: f64,
+    z: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum HitKind {
+    Post,
+    Net,
+    Surface,
+    Seabed,
+}
+
+/// The simulator: precomputed tables and reused buffers.
+#[derive(Debug)]
+pub struct Simulator {
+    // Scene.
+    posts: Vec<[f64; 2]>,
+    post_r: f64,
+    post_h: f64,
+    cage_c: [f64; 2],
+    net_a: f64,
+    net_c: f64,
+    net_cz: f64,
+    sqrt_post_refl: f64,
+    sqrt_net_refl: f64,
+    sqrt_surf_refl: f64,
+    surf_refl: f64,
+    sqrt_bed_refl: f64,
+    seabed_z: f64,
+    net_transmission: f64,
+    keep_out_r: f64,
+    keep_out_z: f64,
+    // Sonar.
+    n_beams: usize,
+    n_bins: usize,
+    range_step: f64,
+    range_max: f64,
+    sound_speed: f64,
+    frequency: f64,
+    vfov: f64,
+    mount: [f64; 3],
+    /// Two-way amplitude absorption, Np per m of one-way range.
+    alpha2: f64,
+    noise_rms: f32,
+    gain_sq: f32,
+    beam_coupling: f64,
+    surface_multipath: bool,
+    reverb_level: f64,
+    vsl: f64,
+    // Tables.
+    beam_az: Vec<f32>,
+    beam_cs: Vec<[f64; 2]>,
+    /// (cos e, sin e) of ray `k`, sub-position `s` at `k * RAY_SUBS + s`.
+    ray_ce_se: Vec<[f64; 2]>,
+    rays_per_beam: usize,
+    ray_weight: f64,
+    pulse: Vec<f32>,
+    pulse_taps: usize,
+    pulse_half: isize,
+    kern_main: Vec<f32>,
+    kern_side: Vec<f32>,
+    /// Largest |side lobe| of `kern_side` outside the main lobe.
+    side_peak: f32,
+    gauss: Vec<[f32; 2]>,
+    grey_lut: Vec<u8>,
+    // Buffers.
+    /// Complex field, real and imaginary planes, range-major.
+    field_re: Vec<f32>,
+    field_im: Vec<f32>,
+    hits: Vec<Hit>,
+}
+
+/// xoshiro256++ (Blackman & Vigna), seeded through SplitMix64.
+#[derive(Debug, Clone)]
+struct Rng {
+    s: [u64; 4],
+}
+
+fn splitmix64(x: &mut u64) -> u64 {
+    *x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *x;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+impl Rng {
+    fn new(seed: u64, stream: u64) -> Rng {
+        let mut x = seed ^ 0x6E65_7469_6E73_7063; // "netinspc"
+        let a = splitmix64(&mut x);
+        let mut y = stream.wrapping_mul(0xD1B5_4A32_D192_ED03) ^ a;
+        let mut s = [0u64; 4];
+        for v in &mut s {
+            *v = splitmix64(&mut y);
+        }
+        if s == [0; 4] {
+            s[0] = 1;
+        }
+        Rng { s }
+    }
+
+    #[inline(always)]
+    fn next_u64(&mut self) -> u64 {
+        let s = &mut self.s;
+        let result = (s[0].wrapping_add(s[3])).rotate_left(23).wrapping_add(s[0]);
+        let t = s[1] << 17;
+        s[2] ^= s[0];
+        s[3] ^= s[1];
+        s[1] ^= s[2];
+        s[0] ^= s[3];
+        s[2] ^= t;
+        s[3] = s[3].rotate_left(45);
+        result
+    }
+
+    /// Uniform in (0, 1].
+    fn uniform_open0(&mut self) -> f64 {
+        ((self.next_u64() >> 11) as f64 + 1.0) * (1.0 / (1u64 << 53) as f64)
+    }
+}
+
+fn check(cond: bool, what: &str) -> Result<(), SonarError> {
+    if cond {
+        Ok(())
+    } else {
+        Err(SonarError::Config(what.to_string()))
+    }
+}
+
+impl Simulator {
+    /// Builds the simulator: beam table, ray elevations, pulse and beam
+    /// kernels, speckle table, log-compression table and the field buffer.
+    pub fn new(scene: &SceneConfig, sonar: &SonarConfig) -> Result<Simulator, SonarError> {
+        let n_beams = sonar.n_beams as usize;
+        let n_bins = sonar.n_bins as usize;
+        check(
+            (2..=MAX_BEAMS).contains(&n_beams),
+            "sonar.n_beams must be in [2, 512]",
+        )?;
+        check(
+            (2..=MAX_BINS).contains(&n_bins),
+            "sonar.n_bins must be in [2, 598]",
+        )?;
+        let finite_pos = |v: f64| v.is_finite() && v > 0.0;
+        check(
+            finite_pos(sonar.range_max_m),
+            "sonar.range_max_m must be > 0",
+        )?;
+        check(
+            finite_pos(sonar.horizontal_fov_deg) && sonar.horizontal_fov_deg < 180.0,
+            "sonar.horizontal_fov_deg must be in (0, 180)",
+        )?;
+        check(
+            finite_pos(sonar.vertical_fov_deg) && sonar.vertical_fov_deg < 180.0,
+            "sonar.vertical_fov_deg must be in (0, 180)",
+        )?;
+        check(
+            (1..=64).contains(&sonar.rays_per_beam),
+            "sonar.rays_per_beam must be in [1, 64]",
+        )?;
+        check(
+            sonar.pulse_sigma_bins.is_finite() && (0.1..=20.0).contains(&sonar.pulse_sigma_bins),
+            "sonar.pulse_sigma_bins must be in [0.1, 20]",
+        )?;
+        check(
+            finite_pos(sonar.dynamic_range_db),
+            "sonar.dynamic_range_db must be > 0",
+        )?;
+        check(
+            sonar.gain_db.is_finite()
+                && sonar.noise_level.is_finite()
+                && sonar.noise_level >= 0.0
+                && sonar.absorption_db_per_m.is_finite()
+                && sonar.absorption_db_per_m >= 0.0
+                && sonar.beam_coupling.is_finite()
+                && (0.0..=1.0).contains(&sonar.beam_coupling)
+                && sonar.surface_reverb_level.is_finite()
+                && sonar.surface_reverb_level >= 0.0
+                && sonar.vertical_sidelobe_level.is_finite()
+                && (0.0..=1.0).contains(&sonar.vertical_sidelobe_level),
+            "sonar gain/noise/absorption/coupling/reverb/sidelobe values out of range",
+        )?;
+        check(
+            sonar.mount_position_body_m.iter().all(|v| v.is_finite()),
+            "sonar.mount_position_body_m must be finite",
+        )?;
+        check(
+            scene.post_count >= 1
+                && finite_pos(scene.post_circle_diameter_m)
+                && finite_pos(scene.post_diameter_m)
+                && finite_pos(scene.post_height_m)
+                && finite_pos(scene.net_height_m)
+                && finite_pos(scene.net_equator_radius_m)
+                && scene.net_equator_depth_m.is_finite()
+                && scene.cage_center_ned_m.iter().all(|v| v.is_finite()),
+            "scene geometry must be finite and positive",
+        )?;
+        for (name, v) in [
+            ("scene.post_reflectivity", scene.post_reflectivity),
+            ("scene.net_reflectivity", scene.net_reflectivity),
+            ("scene.surface_reflectivity", scene.surface_reflectivity),
+            ("scene.seabed_reflectivity", scene.seabed_reflectivity),
+            ("scene.net_transmission", scene.net_transmission),
+        ] {
+            check(
+                v.is_finite() && (0.0..=1.0).contains(&v),
+                &format!("{name} must be in [0, 1]"),
+            )?;
+        }
+        check(
+            scene.seabed_depth_m.is_finite() && scene.seabed_depth_m >= 0.0,
+            "scene.seabed_depth_m must be >= 0",
+        )?;
+
+        // Scene.
+        let cage_c = scene.cage_center_ned_m;
+        let rm = scene.post_radius_m();
+        let np = scene.post_count as usize;
+        let posts = (0..np)
+            .map(|i| {
+                let a = std::f64::consts::TAU * i as f64 / np as f64;
+                [cage_c[0] + rm * a.cos(), cage_c[1] + rm * a.sin()]
+            })
+            .collect::<Vec<_>>();
+        let post_r = scene.post_diameter_m / 2.0;
+        let net_bottom = scene.net_equator_depth_m + scene.net_height_m / 2.0;
+
+        // Beams: uniform, beam 0 at −HFOV/2 (port), last at +HFOV/2 (starboard).
+        let hfov = sonar.horizontal_fov_deg.to_radians();
+        let beam_az: Vec<f32> = (0..n_beams)
+            .map(|j| (-hfov / 2.0 + hfov * j as f64 / (n_beams - 1) as f64) as f32)
+            .collect();
+        let beam_cs = (0..n_beams)
+            .map(|j| {
+                let b = -hfov / 2.0 + hfov * j as f64 / (n_beams - 1) as f64;
+                [b.cos(), b.sin()]
+            })
+            .collect();
+        // Rays: cell centres of the vertical aperture (z down: +e looks down).
+        let vfov = sonar.vertical_fov_deg.to_radians();
+        let nr = sonar.rays_per_beam as usize;
+        let ray_ce_se = (0..nr * RAY_SUBS)
+            .map(|i| {
+                let (k, sub) = (i / RAY_SUBS, i % RAY_SUBS);
+                let cell = (k as f64 + (sub as f64 + 0.5) / RAY_SUBS as f64) / nr as f64;
+                let e = -vfov / 2.0 + vfov * cell;
+                [e.cos(), e.sin()]
+            })
+            .collect();
+
+        // Pulse: Gaussian of sigma `pulse_sigma_bins`, peak 1, ±2.7 sigma
+        // (tails below 2.6 %), per sub-bin phase.
+        let sigma = sonar.pulse_sigma_bins;
+        let pulse_half = (2.7 * sigma).ceil() as isize;
+        let pulse_taps = (2 * pulse_half + 2) as usize;
+        let mut pulse = vec![0.0f32; PULSE_PHASES * pulse_taps];
+        for q in 0..PULSE_PHASES {
+            let frac = (q as f64 + 0.5) / PULSE_PHASES as f64;
+            for t in 0..pulse_taps {
+                let x = (t as isize - pulse_half) as f64 - frac;
+                pulse[q * pulse_taps + t] = (-0.5 * (x / sigma).powi(2)).exp() as f32;
+            }
+        }
+
+        // Beam pattern: sinc with first null at BEAM_NULL_BEAMS; main lobe
+        // kernel plus a side-lobe kernel scaled so that the first side lobe has
+        // relative amplitude `beam_coupling`, tapered to zero at its ends.
+        let sinc = |x: f64| {
+            if x.abs() < 1e-12 {
+                1.0
+            } else {
+                (std::f64::consts::PI * x).sin() / (std::f64::consts::PI * x)
+            }
+        };
+        let first_side = 0.217_233_6; // |sinc| at its first side-lobe peak
+        let kern_main: Vec<f32> = (0..=2 * MAIN_LOBE_HALF)
+            .map(|i| {
+                let k = i as f64 - MAIN_LOBE_HALF as f64;
+                sinc(k / BEAM_NULL_BEAMS).max(0.0) as f32
+            })
+            .collect();
+        let mut side_peak = 0.0f32;
+        let kern_side: Vec<f32> = (0..=2 * SIDE_LOBE_HALF)
+            .map(|i| {
+                let k = i as f64 - SIDE_LOBE_HALF as f64;
+                let x = k / BEAM_NULL_BEAMS;
+                if x.abs() < 1.0 {
+                    sinc(x) as f32
+                } else {
+                    let taper = 0.5
+                        * (1.0 + (std::f64::consts::PI * k / (SIDE_LOBE_HALF as f64 + 1.0)).cos());
+                    let v = (sonar.beam_coupling / first_side * sinc(x) * taper) as f32;
+                    side_peak = side_peak.max(v.abs());
+                    v
+                }
+            })
+            .collect();
+
+        // Complex Gaussian table, E|g|² = 1, from a fixed seed (Box–Muller
+        // here, once, not in the hot loop).
+        let mut trng = Rng::new(0x5eed_5eed, 0);
+        let gauss = (0..GAUSS_TABLE_LEN)
+            .map(|_| {
+                let u1 = trng.uniform_open0();
+                let u2 = trng.uniform_open0();
+                let r = (-u1.ln()).sqrt(); // per-component sigma 1/√2
+                let th = std::f64::consts::TAU * u2;
+                [(r * th.cos()) as f32, (r * th.sin()) as f32]
+            })
+            .collect();
+
+        // Log compression table indexed by the top 16 bits of the f32 power.
+        let dr = sonar.dynamic_range_db;
+        let grey_lut = (0..=u16::MAX)
+            .map(|hi| {
+                let p = f32::from_bits((u32::from(hi) << 16) | 0x8000);
+                if !p.is_finite() {
+                    return if p.is_nan() || p < 0.0 { 0 } else { 255 };
+                }
+                if p <= 0.0 {
+                    return 0;
+                }
+                let db = 10.0 * f64::from(p).log10();
+                let g = 255.0 * (1.0 + db / dr);
+                g.clamp(0.0, 255.0).round() as u8
+            })
+            .collect();
+
+        let gain = 10f64.powf(sonar.gain_db / 20.0);
+        Ok(Simulator {
+            posts,
+            post_r,
+            post_h: scene.post_height_m,
+            cage_c,
+            net_a: scene.net_equator_radius_m,
+            net_c: scene.net_height_m / 2.0,
+            net_cz: scene.net_equator_depth_m,
+            sqrt_post_refl: scene.post_reflectivity.sqrt(),
+            sqrt_net_refl: scene.net_reflectivity.sqrt(),
+            sqrt_surf_refl: scene.surface_reflectivity.sqrt(),
+            surf_refl: scene.surface_reflectivity,
+            sqrt_bed_refl: scene.seabed_reflectivity.sqrt(),
+            seabed_z: scene.seabed_depth_m,
+            net_transmission: scene.net_transmission,
+            keep_out_r: rm + post_r + 0.05,
+            keep_out_z: scene.post_height_m.max(net_bottom),
+            n_beams,
+            n_bins,
+            range_step: sonar.range_max_m / n_bins as f64,
+            range_max: sonar.range_max_m,
+            sound_speed: sonar.sound_speed_mps,
+            frequency: sonar.frequency_hz,
+            vfov,
+            mount: sonar.mount_position_body_m,
+            alpha2: 2.0 * sonar.absorption_db_per_m * std::f64::consts::LN_10 / 20.0,
+            noise_rms: sonar.noise_level as f32,
+            gain_sq: (gain * gain) as f32,
+            beam_coupling: sonar.beam_coupling,
+            surface_multipath: sonar.surface_multipath,
+            reverb_level: sonar.surface_reverb_level,
+            vsl: sonar.vertical_sidelobe_level,
+            beam_az,
+            beam_cs,
+            ray_ce_se,
+            rays_per_beam: nr,
+            ray_weight: 1.0 / (nr as f64).sqrt(),
+            pulse,
+            pulse_taps,
+            pulse_half,
+            kern_main,
+            kern_side,
+            side_peak,
+            gauss,
+            grey_lut,
+            field_re: vec![0.0; n_beams * n_bins],
+            field_im: vec![0.0; n_beams * n_bins],
+            hits: Vec::with_capacity(16),
+        })
+    }
+
+    /// Number of beams of the frames this simulator renders.
+    pub fn n_beams(&self) -> usize {
+        self.n_beams
+    }
+
+    /// Number of range bins of the frames this simulator renders.
+    pub fn n_bins(&self) -> usize {
+        self.n_bins
+    }
+
+    /// Range step, m (`range_max_m / n_bins`; bin `i` is at `i * step`).
+    pub fn range_step_m(&self) -> f64 {
+        self.range_step
+    }
+
+    /// Beam azimuths, rad, positive to starboard.
+    pub fn beam_azimuths_rad(&self) -> &[f32] {
+        &self.beam_az
+    }
+
+    /// Sonar position in {U} for a vehicle pose (mount offset applied).
+    pub fn sonar_position_ned(&self, pose: &SonarPose) -> [f64; 3] {
+        let (s, c) = pose.yaw_rad.sin_cos();
+        let m = self.mount;
+        [
+            pose.position_ned_m[0] + c * m[0] - s * m[1],
+            pose.position_ned_m[1] + s * m[0] + c * m[1],
+            pose.position_ned_m[2] + m[2],
+        ]
+    }
+
+    fn check_pose(&self, pose: &SonarPose) -> Result<[f64; 3], SonarError> {
+        if !pose.position_ned_m.iter().all(|v| v.is_finite()) || !pose.yaw_rad.is_finite() {
+            return Err(SonarError::NonFinitePose {
+                position: pose.position_ned_m,
+                yaw: pose.yaw_rad,
+            });
+        }
+        let p = self.sonar_position_ned(pose);
+        if p[2] < 0.0 {
+            return Err(SonarError::AboveSurface { z_m: p[2] });
+        }
+        let d = ((p[0] - self.cage_c[0]).powi(2) + (p[1] - self.cage_c[1]).powi(2)).sqrt();
+        if d < self.keep_out_r && p[2] <= self.keep_out_z {
+            return Err(SonarError::InsideCage {
+                distance_m: d,
+                limit_m: self.keep_out_r,
+                z_m: p[2],
+            });
+        }
+        Ok(p)
+    }
+
+    /// Renders one ping into `frame` (metadata and `data`). Same
+    /// `(pose, seed, ping_seq)` → byte-identical frame. `frame.header` is left
+    /// to the caller.
+    pub fn render(
+        &mut self,
+        pose: &SonarPose,
+        seed: u64,
+        ping_seq: u64,
+        frame: &mut SonarFrame,
+    ) -> Result<RenderStats, SonarError> {
+        let stats = self.render_field(pose, seed, ping_seq, true)?;
+        self.compress_into(seed, ping_seq, &mut frame.data);
+        frame.set_producer_name(PRODUCER_NAME);
+        frame.n_beams = self.n_beams as u32;
+        frame.n_bins = self.n_bins as u32;
+        frame.range_start_m = 0.0;
+        frame.range_step_m = self.range_step;
+        frame.sound_speed_mps = self.sound_speed;
+        frame.frequency_hz = self.frequency;
+        frame.vertical_fov_rad = self.vfov;
+        let p = self.sonar_position_ned(pose);
+        frame.pose_ned = [p[0], p[1], p[2], 0.0, 0.0, pose.yaw_rad];
+        frame.pose_valid = 1;
+        frame.beam_azimuth_rad[..self.n_beams].copy_from_slice(&self.beam_az);
+        frame.beam_azimuth_rad[self.n_beams..].fill(0.0);
+        Ok(stats)
+    }
+
+    /// Debug: linear amplitudes (|signal + noise|, before gain and log
+    /// compression) of one ping, range-major like `SonarFrame::data`. With
+    /// `scene = false` only the background noise is drawn (empty scene).
+    pub fn debug_linear_amplitudes(
+        &mut self,
+        pose: &SonarPose,
+        seed: u64,
+        ping_seq: u64,
+        scene: bool,
+    ) -> Result<Vec<f32>, SonarError> {
+        self.render_field(pose, seed, ping_seq, scene)?;
+        let mut rng = Rng::new(seed, ping_seq ^ 0x8000_0000_0000_0000);
+        let nrms = self.noise_rms;
+        let mut out = Vec::with_capacity(self.field_re.len());
+        for (fr, fi) in self.field_re.iter().zip(&self.field_im) {
+            let g = self.gauss[(rng.next_u64() >> 48) as usize];
+            let re = fr + nrms * g[0];
+            let im = fi + nrms * g[1];
+            out.push((re * re + im * im).sqrt());
+        }
+        Ok(out)
+    }
+
+    /// Adds noise, compresses and writes the 8-bit image.
+    fn compress_into(&self, seed: u64, ping_seq: u64, data: &mut [u8]) {
+        let mut rng = Rng::new(seed, ping_seq ^ 0x8000_0000_0000_0000);
+        let nrms = self.noise_rms;
+        let g2 = self.gain_sq;
+        let n = self.field_re.len();
+        let out = &mut data[..n];
+        let gauss = &self.gauss[..GAUSS_TABLE_LEN];
+        let lut = &self.grey_lut[..=usize::from(u16::MAX)];
+        let mut rc = self.field_re.chunks_exact(4);
+        let mut ic = self.field_im.chunks_exact(4);
+        let mut ochunks = out.chunks_exact_mut(4);
+        for ((r4, i4), o4) in (&mut rc).zip(&mut ic).zip(&mut ochunks) {
+            let r = rng.next_u64();
+            for i in 0..4 {
+                let g = gauss[((r >> (16 * i)) & 0xFFFF) as usize];
+                let re = r4[i] + nrms * g[0];
+                let im = i4[i] + nrms * g[1];
+                let p = (re * re + im * im) * g2;
+                o4[i] = lut[(p.to_bits() >> 16) as usize];
+            }
+        }
+        for ((fr, fi), o) in rc
+            .remainder()
+            .iter()
+            .zip(ic.remainder())
+            .zip(ochunks.into_remainder())
+        {
+            let g = gauss[(rng.next_u64() >> 48) as usize];
+            let re = fr + nrms * g[0];
+            let im = fi + nrms * g[1];
+            let p = (re * re + im * im) * g2;
+            *o = lut[(p.to_bits() >> 16) as usize];
+        }
+    }
+
+    /// Traces all rays and fills the complex field (signal only).
+    fn render_field(
+        &mut self,
+        pose: &SonarPose,
+        seed: u64,
+        ping_seq: u64,
+        scene: bool,
+    ) -> Result<RenderStats, SonarError> {
+        let s = self.check_pose(pose)?;
+        self.field_re.fill(0.0);
+        self.field_im.fill(0.0);
+        let mut st = RenderStats::default();
+        if !scene {
+            return Ok(st);
+        }
+        let mut rng = Rng::new(seed, ping_seq);
+        let (sy, cy) = pose.yaw_rad.sin_cos();
+        let mirror_z = -s[2];
+        let nrms = self.noise_rms.max(1e-12);
+        let mut hits = std::mem::take(&mut self.hits);
+        for j in 0..self.n_beams {
+            let [cb, sb] = self.beam_cs[j];
+            // World azimuth ψ + b.
+            let ca = cy * cb - sy * sb;
+            let sa = sy * cb + cy * sb;
+            let mut sub_bits = 0u64;
+            for k in 0..self.rays_per_beam {
+                if k % 16 == 0 {
+                    sub_bits = rng.next_u64();
+                }
+                let sub = ((sub_bits >> (4 * (k % 16))) & 0xF) as usize % RAY_SUBS;
+                let [ce, se] = self.ray_ce_se[k * RAY_SUBS + sub];
+                let d = [ce * ca, ce * sa, se];
+                st.rays += 1;
+                self.trace(&s, &d, &mut hits);
+                let mut trans = 1.0;
+                for h in hits.iter() {
+                    let r = h.t;
+                    if r > self.range_max + 0.1 {
+                        break;
+                    }
+                    match h.kind {
+                        HitKind::Post => st.post_hits += 1,
+                        HitKind::Net => st.net_hits += 1,
+                        HitKind::Surface => st.surface_hits += 1,
+                        HitKind::Seabed => st.seabed_hits += 1,
+                    }
+                    let rr = r.max(0.05);
+                    let amp = self.ray_weight * trans * h.factor * (-self.alpha2 * rr).exp() / rr;
+                    if h.kind == HitKind::Net {
+                        trans *= self.net_transmission;
+                    }
+                    let amp32 = amp as f32;
+                    st.max_echo_amplitude = st.max_echo_amplitude.max(amp32);
+                    // Side lobes (envelope ≈ side_peak · 1.5 N / k at k beams)
+                    // only as far as they stay above the cutoff.
+                    let reach = amp32 * self.side_peak * (1.5 * BEAM_NULL_BEAMS as f32)
+                        / (SIDELOBE_CUTOFF * nrms);
+                    // Only posts get side lobes: the net and the surface are
+                    // extended along the arc, so their own main-lobe echoes in
+                    // the neighbouring beams hide their side lobes.
+                    let half = if h.kind == HitKind::Post
+                        && amp32 * self.side_peak > SIDELOBE_CUTOFF * nrms
+                    {
+                        st.sidelobe_deposits += 1;
+                        (reach as usize).clamp(MAIN_LOBE_HALF, SIDE_LOBE_HALF)
+                    } else {
+                        MAIN_LOBE_HALF
+                    };
+                    let g = self.gauss[(rng.next_u64() >> 48) as usize];
+                    self.deposit(j, r, [amp32 * g[0], amp32 * g[1]], half);
+                    // Surface multipath ghosts via the mirror image of the
+                    // sonar: one-bounce path (range (r + r2)/2) and two-bounce
+                    // path (range r2), weighted by the vertical beam pattern of
+                    // the arrival elevation.
+                    if self.surface_multipath && h.kind != HitKind::Surface && self.surf_refl > 0.0
+                    {
+                        let px = s[0] + d[0] * r;
+                        let py = s[1] + d[1] * r;
+                        let dz = h.z - mirror_z;
+                        let hor2 = (px - s[0]).powi(2) + (py - s[1]).powi(2);
+                        let r2 = (hor2 + dz * dz).sqrt();
+                        let sin_e2 = dz / r2.max(1e-9);
+                        let vpat = if sin_e2.abs() <= (self.vfov / 2.0).sin() {
+                            1.0
+                        } else {
+                            self.vsl
+                        };
+                        for (bounces, rg) in [(1, 0.5 * (r + r2)), (2, r2)] {
+                            if rg > self.range_max + 0.1 {
+                                continue;
+                            }
+                            let (refl, pat) = if bounces == 1 {
+                                (self.sqrt_surf_refl, vpat)
+                            } else {
+                                (self.surf_refl, vpat * vpat)
+                            };
+                            let ag =
+                                amp * refl * pat * (rr / rg) * (-self.alpha2 * (rg - rr)).exp();
+                            let ag32 = ag as f32;
+                            if ag32 < GHOST_CUTOFF * nrms {
+                                continue;
+                            }
+                            let g = self.gauss[(rng.next_u64() >> 48) as usize];
+                            self.deposit(j, rg, [ag32 * g[0], ag32 * g[1]], MAIN_LOBE_HALF);
+                        }
+                    }
+                }
+            }
+        }
+        self.hits = hits;
+
+        // Sonar–surface–sonar reverberation: lines of constant range at n·z.
+        if self.surface_multipath && self.reverb_level > 0.0 && s[2] > 2.0 * self.range_step {
+            let mut n = 1usize;
+            let mut level = self.reverb_level;
+            loop {
+                let r = n as f64 * s[2];
+                if r > self.range_max {
+                    break;
+                }
+                let a = level / n as f64;
+                if (a as f32) < GHOST_CUTOFF * nrms {
+                    break;
+                }
+                for j in 0..self.n_beams {
+                    let g = self.gauss[(rng.next_u64() >> 48) as usize];
+                    let a32 = a as f32;
+                    self.deposit(j, r, [a32 * g[0], a32 * g[1]], MAIN_LOBE_HALF);
+                }
+                level *= self.sqrt_surf_refl;
+                n += 1;
+            }
+        }
+        Ok(st)
+    }
+
+    /// All hits of one ray, sorted by range, ending at the first opaque one.
+    fn trace(&self, o: &[f64; 3], d: &[f64; 3], hits: &mut Vec<Hit>) {
+        hits.clear();
+        let tmax = self.range_max + 0.1;
+        let mut t_end = tmax;
+        let mut end: Option<Hit> = None;
+        // Posts: vertical cylinders.
+        let hh = d[0] * d[0] + d[1] * d[1];
+        if hh > 1e-12 {
+            let inv_hh = 1.0 / hh;
+            let r2 = self.post_r * self.post_r;
+            for p in &self.posts {
+                let ox = o[0] - p[0];
+                let oy = o[1] - p[1];
+                let b = ox * d[0] + oy * d[1];
+                if b >= 0.0 {
+                    continue; // moving away
+                }
+                let c = ox * ox + oy * oy - r2;
+                let disc = b * b - hh * c;
+                if disc < 0.0 {
+                    continue;
+                }
+                let t = (-b - disc.sqrt()) * inv_hh;
+                if t <= 0.0 || t >= t_end {
+                    continue;
+                }
+                let z = o[2] + t * d[2];
+                if z < 0.0 || z > self.post_h {
+                    continue;
+                }
+                let nx = (ox + t * d[0]) / self.post_r;
+                let ny = (oy + t * d[1]) / self.post_r;
+                let cosi = -(nx * d[0] + ny * d[1]);
+                t_end = t;
+                end = Some(Hit {
+                    t,
+                    kind: HitKind::Post,
+                    factor: self.sqrt_post_refl * cosi.max(0.0),
+                    z,
+                });
+            }
+        }
+        // Water surface.
+        if d[2] < -1e-9 {
+            let t = -o[2] / d[2];
+            if t > 0.0 && t < t_end {
+                t_end = t;
+                end = Some(Hit {
+                    t,
+                    kind: HitKind::Surface,
+                    factor: self.sqrt_surf_refl * (-d[2]),
+                    z: 0.0,
+                });
+            }
+        }
+        // Seabed.
+        if self.seabed_z > 0.0 && d[2] > 1e-9 {
+            let t = (self.seabed_z - o[2]) / d[2];
+            if t > 0.0 && t < t_end {
+                t_end = t;
+                end = Some(Hit {
+                    t,
+                    kind: HitKind::Seabed,
+                    factor: self.sqrt_bed_refl * d[2],
+                    z: self.seabed_z,
+                });
+            }
+        }
+        // Net spheroid: scale z by a/c to a sphere of radius a.
+        let k = self.net_a / self.net_c;
+        let ox = o[0] - self.cage_c[0];
+        let oy = o[1] - self.cage_c[1];
+        let oz = (o[2] - self.net_cz) * k;
+        let dz = d[2] * k;
+        let a = hh + dz * dz;
+        let b = ox * d[0] + oy * d[1] + oz * dz;
+        let c = ox * ox + oy * oy + oz * oz - self.net_a * self.net_a;
+        let disc = b * b - a * c;
+        if disc > 0.0 {
+            let sq = disc.sqrt();
+            for t in [(-b - sq) / a, (-b + sq) / a] {
+                if t <= 0.0 || t >= t_end {
+                    continue;
+                }
+                let z = o[2] + t * d[2];
+                if z < 0.0 {
+                    continue; // the part above the surface does not exist
+                }
+                // Gradient of the spheroid: (x/a², y/a², (z−cz)/c²).
+                let px = ox + t * d[0];
+                let py = oy + t * d[1];
+                let pz = z - self.net_cz;
+                let ia2 = 1.0 / (self.net_a * self.net_a);
+                let ic2 = 1.0 / (self.net_c * self.net_c);
+                let n = [px * ia2, py * ia2, pz * ic2];
+                let nn = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt().max(1e-12);
+                let cosi = ((n[0] * d[0] + n[1] * d[1] + n[2] * d[2]) / nn).abs();
+                hits.push(Hit {
+                    t,
+                    kind: HitKind::Net,
+                    factor: self.sqrt_net_refl * cosi,
+                    z,
+                });
+            }
+        }
+        if let Some(e) = end {
+            hits.push(e);
+        }
+        // At most three entries; sort by range.
+        hits.sort_unstable_by(|x, y| x.t.total_cmp(&y.t));
+    }
+
+    /// Adds one complex echo at range `r` of beam `beam`, spread by the pulse
+    /// along range and by the beam pattern across beams.
+    #[inline]
+    /// `half`: beams each side; the main-lobe kernel when ≤ `MAIN_LOBE_HALF`,
+    /// else the side-lobe kernel truncated to `half`.
+    fn deposit(&mut self, beam: usize, r: f64, a: [f32; 2], half: usize) {
+        let f = r / self.range_step;
+        let i0 = f.floor();
+        let frac = f - i0;
+        let q = ((frac * PULSE_PHASES as f64) as usize).min(PULSE_PHASES - 1);
+        let first_bin = i0 as isize - self.pulse_half;
+        let nb = self.n_bins as isize;
+        let t_lo = (-first_bin).max(0) as usize;
+        let t_hi = ((nb - first_bin).max(0) as usize).min(self.pulse_taps);
+        if t_lo >= t_hi {
+            return;
+        }
+        let taps = &self.pulse[q * self.pulse_taps..(q + 1) * self.pulse_taps];
+        let (kern, kc) = if half > MAIN_LOBE_HALF {
+            (&self.kern_side, SIDE_LOBE_HALF)
+        } else {
+            (&self.kern_main, MAIN_LOBE_HALF)
+        };
+        let half = half.min(kc);
+        let j_lo = beam.saturating_sub(half);
+        let j_hi = (beam + half + 1).min(self.n_beams);
+        let n_beams = self.n_beams;
+        for (t, &w) in taps.iter().enumerate().take(t_hi).skip(t_lo) {
+            let bin = (first_bin + t as isize) as usize;
+            let o = bin * n_beams;
+            let ar = a[0] * w;
+            let ai = a[1] * w;
+            let kofs = kc + j_lo - beam;
+            let k = &kern[kofs..kofs + (j_hi - j_lo)];
+            for (cell, &kw) in self.field_re[o + j_lo..o + j_hi].iter_mut().zip(k) {
+                *cell += ar * kw;
+            }
+            for (cell, &kw) in self.field_im[o + j_lo..o + j_hi].iter_mut().zip(k) {
+                *cell += ai * kw;
+            }
+        }
+    }
+
+    /// Beam coupling (first side-lobe relative amplitude) in use.
+    pub fn beam_coupling(&self) -> f64 {
+        self.beam_coupling
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,129 @@
+//! The `control` process: the inner loops at 10 Hz. At every activation it
+//! takes the navigation state of that instant and the references guidance
+//! published before it, runs [`InnerLoops`], and publishes the force command.
+//! References older than `control.references_timeout_s` put it in safe hold.
+
+use crate::{ControlError, HoldTransition, InnerLoops, NavInput, RefInput};
+use netinspect_config::Config;
+use netinspect_runtime::args::ProcessArgs;
+use netinspect_runtime::clock::Driver;
+use netinspect_runtime::monitor::LoopMonitor;
+use netinspect_runtime::ports::{Latest, Pub, Sub};
+use netinspect_runtime::{mono_ns, Mode, RunContext, RuntimeError};
+use shared_types::*;
+use std::time::Duration;
+
+/// Errors of the control process.
+#[derive(Debug, thiserror::Error)]
+pub enum ControlProcessError {
+    /// Runtime / IPC failure.
+    #[error(transparent)]
+    Runtime(#[from] RuntimeError),
+    /// Control law failure.
+    #[error(transparent)]
+    Control(#[from] ControlError),
+}
+
+fn ns(s: f64) -> u64 {
+    (s * 1e9).round() as u64
+}
+
+/// Runs the control process until the mission ends or a signal arrives.
+pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> {
+    let ctx = RunContext::new(&args.run, "control", args.mode)?;
+    let lockstep = args.mode == Mode::Lockstep;
+    let period_s = cfg.time.control_period_s;
+    let mut nav = Latest::new_plant_state(Sub::<NavState>::open(&ctx, topic::NAV_STATE)?);
+    let mut refs = Latest::new(Sub::<References>::open(&ctx, topic::REFERENCES)?);
+    let mut force_pub = Pub::<ForceCommand>::open(&ctx, topic::FORCE_COMMAND, ProcessId::Control)?;
+    let mut ev_pub = Pub::<MissionEvent>::open(&ctx, topic::EVENTS, ProcessId::Control)?;
+    let mut monitor = LoopMonitor::new(
+        &ctx,
+        ProcessId::Control,
+        "control",
+        ns(period_s),
+        ns(period_s * cfg.monitor.deadline_fraction),
+        ns(cfg.monitor.health_period_s),
+    )?;
+    let mut loops = InnerLoops::new(&cfg.control, &cfg.vehicle, period_s)?;
+    let mut driver = if lockstep {
+        Driver::lockstep(&ctx, ProcessId::Control, Duration::from_secs_f64(cfg.supervision.tick_timeout_s))?
+    } else {
+        Driver::realtime(period_s, mono_ns())
+    };
+    driver.ready()?;
+    let timeout_ns = ns(cfg.control.references_timeout_s);
+    let extra = Duration::from_secs_f64(cfg.monitor.control_extra_exec_s);
+    loop {
+        let act = match driver.next() {
+            Ok(a) => a,
+            Err(RuntimeError::Shutdown) => break,
+            Err(e) => return Err(e.into()),
+        };
+        if act.stop {
+            driver.done()?;
+            break;
+        }
+        monitor.begin(&act, !lockstep)?;
+        let now = act.now_ns;
+        nav.update(now, lockstep)?;
+        refs.update(now, lockstep)?;
+        let r = refs.get().copied();
+        let age_ns = r.map(|r| now.saturating_sub(r.header.stamp_ns)).unwrap_or(u64::MAX);
+        monitor.input_age(now, "references", age_ns.min(u64::MAX / 2), timeout_ns)?;
+        if let Some(n) = nav.get().copied() {
+            let input = NavInput {
+                yaw_rad: n.roll_pitch_yaw_rad[2],
+                r_radps: n.body_rate_radps[2],
+                u_mps: n.body_velocity_mps[0],
+                v_mps: n.body_velocity_mps[1],
+                w_mps: n.body_velocity_mps[2],
+                z_m: n.depth_m,
+            };
+            let ref_in = r.map(|r| RefInput {
+                surge_mps: r.surge_mps,
+                sway_mps: r.sway_mps,
+                yaw_rad: r.yaw_rad,
+                depth_m: r.depth_m,
+            });
+            let age_s = if r.is_some() { age_ns as f64 * 1e-9 } else { f64::INFINITY };
+            let out = loops.step(&input, ref_in.as_ref(), age_s, period_s)?;
+            if !extra.is_zero() {
+                // Test hook: an artificially slow loop (deadline monitor tests).
+                let until = mono_ns() + extra.as_nanos() as u64;
+                while mono_ns() < until {
+                    std::hint::spin_loop();
+                }
+            }
+            force_pub.publish_with(now, now, |f| {
+                f.tau_surge_n = out.tau[0];
+                f.tau_sway_n = out.tau[1];
+                f.tau_heave_n = out.tau[2];
+                f.tau_yaw_nm = out.tau[3];
+                f.references_age_ns = age_ns.min(u64::MAX / 2);
+                f.saturated_mask = out.saturated_mask;
+                f.safe_hold = u32::from(out.safe_hold);
+            })?;
+            if let Some(tr) = out.transition {
+                let (code, text) = match tr {
+                    HoldTransition::Entered => (
+                        event_code::FAILSAFE_ENTER,
+                        "control: references stale, holding depth and heading",
+                    ),
+                    HoldTransition::Exited => (event_code::FAILSAFE_EXIT, "control: references fresh again"),
+                };
+                tracing::info!("{text} at {:.1} s", now as f64 * 1e-9);
+                ev_pub.publish_with(now, now, |e| {
+                    e.code = code;
+                    e.process = ProcessId::Control as u32;
+                    e.value = age_ns.min(u64::MAX / 2) as f64 * 1e-9;
+                    e.text = fixed_str(text);
+                })?;
+            }
+            monitor.state = if out.safe_hold { health_state::DEGRADED } else { health_state::OK };
+        }
+        monitor.end(now)?;
+        driver.done()?;
+    }
+    Ok(())
+}

@@ -1,0 +1,547 @@
+//! OpenCV-exact bilateral filter (Eq. 4.5–4.7) and a fused, pruned
+//! bilateral + binary threshold (Eq. 4.8).
+//!
+//! Semantics are those of `cv2.bilateralFilter(src, d, sigmaColor,
+//! sigmaSpace)` on 8-bit single-channel images, generic (non-IPP) path of
+//! `modules/imgproc/src/bilateral_filter.*`: σ ≤ 0 → 1; radius = d/2, or
+//! cvRound(1.5·σs) when d ≤ 0, at least 1; the neighbourhood is the disk
+//! `sqrt(i²+j²) ≤ radius` enumerated row by row; space weight
+//! `(float)exp(r²·(−0.5/σs²))`, colour weight LUT `(float)exp(Δ²·(−0.5/σc²))`,
+//! Δ = 0..255; BORDER_REFLECT_101; per pixel `wsum += w; sum += val·w` in f32
+//! in that order (fused multiply-add where OpenCV's AVX2 dispatch uses
+//! `v_muladd`), result `cvRound(sum/wsum)` (round half to even).
+//! OpenCV special-cases the orders of radius 1 and 2 (maxk 5 and 13): only
+//! their f32 rounding can differ, by at most one grey level at exact ties.
+
+use crate::{DetectError, GrayCanvas};
+
+/// How the `sum += val·w` accumulation is rounded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Accumulation {
+    /// Fused multiply-add when the CPU has FMA (what OpenCV's AVX2/AVX-512
+    /// dispatch computes on such a CPU), separate otherwise.
+    Auto,
+    /// Always fused (`f32::mul_add`; slow without hardware FMA).
+    Fused,
+    /// Always a rounded product then a rounded sum (OpenCV's SSE path).
+    Separate,
+}
+
+/// A prepared bilateral filter: kernel tables and scratch buffers.
+#[derive(Debug, Clone)]
+pub struct Bilateral {
+    radius: usize,
+    /// (dy, dx) of each kernel tap, OpenCV order.
+    taps: Vec<(isize, isize)>,
+    space_w: Vec<f32>,
+    color_w: [f32; 256],
+    fused: bool,
+    tap_ofs: Vec<isize>,
+    padded: Vec<u8>,
+    pw: usize,
+    ph: usize,
+    nmax: Vec<u8>,
+    nmin: Vec<u8>,
+    tmp: Vec<u8>,
+    sum: Vec<f32>,
+    wsum: Vec<f32>,
+    /// Pixels computed exactly by the last [`Bilateral::filter_threshold`].
+    pub last_evaluated: usize,
+}
+
+/// OpenCV `borderInterpolate` for BORDER_REFLECT_101.
+fn reflect101(p: isize, len: usize) -> usize {
+    let len = len as isize;
+    if len <= 1 {
+        return 0;
+    }
+    let mut p = p;
+    while p < 0 || p >= len {
+        if p < 0 {
+            p = -p;
+        } else {
+            p = 2 * (len - 1) - p;
+        }
+    }
+    p as usize
+}
+
+/// cvRound of a double: round half to even.
+fn cv_round(x: f64) -> i64 {
+    x.round_ties_even() as i64
+}
+
+fn fma_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+impl Bilateral {
+    /// Prepares `cv2.bilateralFilter(_, d, sigma_color, sigma_space)`.
+    pub fn new(
+        d: i32,
+        sigma_color: f64,
+        sigma_space: f64,
+        accumulation: Accumulation,
+    ) -> Result<Self, DetectError> {
+        if !sigma_color.is_finite() || !sigma_space.is_finite() {
+            return Err(DetectError::BadParameter {
+                name: "bilateral sigma",
+                message: format!("sigma_color {sigma_color}, sigma_space {sigma_space}"),
+            });
+        }
+        let sc = if sigma_color <= 0.0 { 1.0 } else { sigma_color };
+        let ss = if sigma_space <= 0.0 { 1.0 } else { sigma_space };
+        let gc = -0.5 / (sc * sc);
+        let gs = -0.5 / (ss * ss);
+        let radius = if d <= 0 {
+            cv_round(ss * 1.5)
+        } else {
+            i64::from(d / 2)
+        }
+        .max(1);
+        if radius > 64 {
+            return Err(DetectError::BadParameter {
+                name: "bilateral d",
+                message: format!("radius {radius} > 64"),
+            });
+        }
+        let radius = radius as usize;
+        let mut color_w = [0f32; 256];
+        for (i, c) in color_w.iter_mut().enumerate() {
+            *c = ((i * i) as f64 * gc).exp() as f32;
+        }
+        let mut taps = Vec::new();
+        let mut space_w = Vec::new();
+        let ri = radius as isize;
+        for i in -ri..=ri {
+            for j in -ri..=ri {
+                let r = ((i * i + j * j) as f64).sqrt();
+                if r > radius as f64 {
+                    continue;
+                }
+                space_w.push((r * r * gs).exp() as f32);
+                taps.push((i, j));
+            }
+        }
+        let fused = match accumulation {
+            Accumulation::Auto => fma_available(),
+            Accumulation::Fused => true,
+            Accumulation::Separate => false,
+        };
+        Ok(Self {
+            radius,
+            taps,
+            space_w,
+            color_w,
+            fused,
+            tap_ofs: Vec::new(),
+            padded: Vec::new(),
+            pw: 0,
+            ph: 0,
+            nmax: Vec::new(),
+            nmin: Vec::new(),
+            tmp: Vec::new(),
+            sum: Vec::new(),
+            wsum: Vec::new(),
+            last_evaluated: 0,
+        })
+    }
+
+    /// Kernel radius, px.
+    pub fn radius(&self) -> usize {
+        self.radius
+    }
+
+    /// Number of kernel taps (OpenCV's `maxk`).
+    pub fn taps(&self) -> usize {
+        self.taps.len()
+    }
+
+    /// Whether sums are accumulated with fused multiply-add.
+    pub fn fused(&self) -> bool {
+        self.fused
+    }
+
+    fn pad(&mut self, src: &GrayCanvas) {
+        let (w, h, r) = (src.width(), src.height(), self.radius);
+        self.pw = w + 2 * r;
+        self.ph = h + 2 * r;
+        self.padded.resize(self.pw * self.ph, 0);
+        let pw = self.pw as isize;
+        self.tap_ofs = self.taps.iter().map(|&(dy, dx)| dy * pw + dx).collect();
+        let s = src.data();
+        let xmap: Vec<usize> = (0..self.pw)
+            .map(|x| reflect101(x as isize - r as isize, w))
+            .collect();
+        for py in 0..self.ph {
+            let sy = reflect101(py as isize - r as isize, h);
+            let srow = &s[sy * w..sy * w + w];
+            let drow = &mut self.padded[py * self.pw..(py + 1) * self.pw];
+            drow[r..r + w].copy_from_slice(srow);
+            for x in (0..r).chain(r + w..self.pw) {
+                drow[x] = srow[xmap[x]];
+            }
+        }
+    }
+
+    /// Exact filter of the pixels `x0..x1` of row `y` into `out[x0..x1]`.
+    fn span(&mut self, y: usize, x0: usize, x1: usize, out: &mut [u8]) {
+        let n = x1 - x0;
+        self.sum.clear();
+        self.sum.resize(n, 0.0);
+        self.wsum.clear();
+        self.wsum.resize(n, 0.0);
+        let args = SpanArgs {
+            padded: &self.padded,
+            pw: self.pw,
+            r: self.radius,
+            taps: &self.taps,
+            tap_ofs: &self.tap_ofs,
+            space_w: &self.space_w,
+            color_w: &self.color_w,
+            y,
+            x0,
+        };
+        #[cfg(target_arch = "x86_64")]
+        if self.fused && avx2_fma_available() {
+            // SAFETY: the CPU supports AVX2 and FMA (checked at runtime just
+            // above), the only requirement of `span_avx2`'s target features.
+            unsafe { span_avx2(&args, &mut self.sum, &mut self.wsum) };
+            finish(&self.sum, &self.wsum, &mut out[x0..x1]);
+            return;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if self.fused && fma_available() {
+            // SAFETY: the CPU supports FMA (checked at runtime just above),
+            // which is the only requirement of `span_fma`'s target feature.
+            unsafe { span_fma(&args, &mut self.sum, &mut self.wsum) };
+            finish(&self.sum, &self.wsum, &mut out[x0..x1]);
+            return;
+        }
+        if self.fused {
+            span_generic::<true>(&args, &mut self.sum, &mut self.wsum);
+        } else {
+            span_generic::<false>(&args, &mut self.sum, &mut self.wsum);
+        }
+        finish(&self.sum, &self.wsum, &mut out[x0..x1]);
+    }
+
+    /// Full filter of `src` into `dst` (resized as needed).
+    pub fn filter(&mut self, src: &GrayCanvas, dst: &mut GrayCanvas) {
+        dst.ensure_size(src.width(), src.height());
+        if src.width() == 0 || src.height() == 0 {
+            return;
+        }
+        self.pad(src);
+        let w = src.width();
+        for y in 0..src.height() {
+            let row = &mut dst.data_mut()[y * w..(y + 1) * w];
+            self.span(y, 0, w, row);
+        }
+        self.last_evaluated = w * src.height();
+    }
+
+    /// `threshold(filter(src), xi)` computed without filtering the pixels
+    /// whose result is decided by the neighbourhood's range: a bilateral
+    /// output is a convex combination of the neighbourhood's values, so it is
+    /// < ξ where the maximum over the (2r+1)² square ⊇ disk is < ξ and ≥ ξ
+    /// where the minimum is ≥ ξ. The remaining pixels are filtered exactly, so
+    /// the result is bit-identical to thresholding [`Bilateral::filter`].
+    pub fn filter_threshold(&mut self, src: &GrayCanvas, xi: u8, dst: &mut GrayCanvas) {
+        let (w, h) = (src.width(), src.height());
+        dst.ensure_size(w, h);
+        if w == 0 || h == 0 {
+            return;
+        }
+        self.pad(src);
+        self.neighbourhood_range(w, h);
+        let mut evaluated = 0;
+        let mut row = vec![0u8; w];
+        for y in 0..h {
+            let mut x = 0;
+            while x < w {
+                let i = y * w + x;
+                if self.nmax[i] < xi {
+                    row[x] = 0;
+                    x += 1;
+                } else if self.nmin[i] >= xi {
+                    row[x] = 255;
+                    x += 1;
+                } else {
+                    // A run of undecided pixels, merged with runs less than
+                    // 16 px further and widened to whole 16-px blocks: the
+                    // extra pixels are filtered exactly too, so thresholding
+                    // them gives the value the bounds would have given.
+                    let undecided = |x: usize| {
+                        let i = y * w + x;
+                        self.nmax[i] >= xi && self.nmin[i] < xi
+                    };
+                    let mut x0 = x;
+                    let mut last = x;
+                    while x < w && x - last < 16 {
+                        if undecided(x) {
+                            last = x;
+                        }
+                        x += 1;
+                    }
+                    x = last + 1;
+                    let len = (x - x0).div_ceil(16) * 16;
+                    if len <= w {
+                        if x0 + len <= w {
+                            x = x0 + len;
+                        } else {
+                            x = w;
+                            x0 = w - len;
+                        }
+                    }
+                    self.span(y, x0, x, &mut row);
+                    for v in &mut row[x0..x] {
+                        *v = if *v >= xi { 255 } else { 0 };
+                    }
+                    evaluated += x - x0;
+                }
+            }
+            dst.data_mut()[y * w..(y + 1) * w].copy_from_slice(&row);
+        }
+        self.last_evaluated = evaluated;
+    }
+
+    /// Max and min over the (2r+1)² square around each pixel (separable).
+    fn neighbourhood_range(&mut self, w: usize, h: usize) {
+        let (pw, r) = (self.pw, self.radius);
+        let k = 2 * r + 1;
+        // Horizontal pass on every padded row: tmp holds max then min.
+        self.tmp.resize(2 * self.ph * w, 0);
+        let (tmax, tmin) = self.tmp.split_at_mut(self.ph * w);
+        for py in 0..self.ph {
+            let prow = &self.padded[py * pw..(py + 1) * pw];
+            let omax = &mut tmax[py * w..(py + 1) * w];
+            let omin = &mut tmin[py * w..(py + 1) * w];
+            omax.copy_from_slice(&prow[..w]);
+            omin.copy_from_slice(&prow[..w]);
+            for d in 1..k {
+                let s = &prow[d..d + w];
+                for ((a, b), &v) in omax.iter_mut().zip(omin.iter_mut()).zip(s) {
+                    *a = (*a).max(v);
+                    *b = (*b).min(v);
+                }
+            }
+        }
+        self.nmax.resize(w * h, 0);
+        self.nmin.resize(w * h, 0);
+        for y in 0..h {
+            let omax = &mut self.nmax[y * w..(y + 1) * w];
+            let omin = &mut self.nmin[y * w..(y + 1) * w];
+            omax.copy_from_slice(&tmax[y * w..(y + 1) * w]);
+            omin.copy_from_slice(&tmin[y * w..(y + 1) * w]);
+            for d in 1..k {
+                let py = y + d;
+                let smax = &tmax[py * w..(py + 1) * w];
+                let smin = &tmin[py * w..(py + 1) * w];
+                for (a, &v) in omax.iter_mut().zip(smax) {
+                    *a = (*a).max(v);
+                }
+                for (b, &v) in omin.iter_mut().zip(smin) {
+                    *b = (*b).min(v);
+                }
+            }
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+struct SpanArgs<'a> {
+    padded: &'a [u8],
+    pw: usize,
+    r: usize,
+    taps: &'a [(isize, isize)],
+    /// Linear offset of each tap relative to the centre pixel.
+    tap_ofs: &'a [isize],
+    space_w: &'a [f32],
+    color_w: &'a [f32; 256],
+    y: usize,
+    x0: usize,
+}
+
+#[inline(always)]
+fn span_generic<const FUSED: bool>(a: &SpanArgs<'_>, sum: &mut [f32], wsum: &mut [f32]) {
+    let n = sum.len();
+    let cy = a.y + a.r;
+    let c0 = cy * a.pw + a.r + a.x0;
+    let centre = &a.padded[c0..c0 + n];
+    for (&(dy, dx), &sw) in a.taps.iter().zip(a.space_w) {
+        let k0 = ((cy as isize + dy) as usize) * a.pw + ((a.r + a.x0) as isize + dx) as usize;
+        let kv = &a.padded[k0..k0 + n];
+        for (((s, ws), &v), &c) in sum.iter_mut().zip(wsum.iter_mut()).zip(kv).zip(centre) {
+            let w = sw * a.color_w[usize::from(v.abs_diff(c))];
+            *ws += w;
+            let vf = f32::from(v);
+            *s = if FUSED {
+                vf.mul_add(w, *s)
+            } else {
+                *s + vf * w
+            };
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma,avx2")]
+unsafe fn span_fma(a: &SpanArgs<'_>, sum: &mut [f32], wsum: &mut [f32]) {
+    span_generic::<true>(a, sum, wsum);
+}
+
+#[cfg(target_arch = "x86_64")]
+fn avx2_fma_available() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
+/// AVX2 version of `span_generic::<true>`: 8 pixels per step, the kernel
+/// taps inner with the sums in registers. Per pixel and lane it performs the
+/// same IEEE operations in the same order (w = sw·cw[|Δ|]; wsum += w;
+/// sum = fma(val, w, sum)), so its results are bit-identical.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn span_avx2(a: &SpanArgs<'_>, sum: &mut [f32], wsum: &mut [f32]) {
+    use std::arch::x86_64::*;
+    let n = sum.len().min(wsum.len());
+    let n8 = n / 8 * 8;
+    let cy = a.y + a.r;
+    let c0 = cy * a.pw + a.r + a.x0;
+    let ofs = a.tap_ofs;
+    // Every byte any tap of this span reads lies inside `padded`.
+    let lo = c0 as isize + ofs.iter().copied().min().unwrap_or(0);
+    let hi = c0 as isize + n as isize + ofs.iter().copied().max().unwrap_or(0);
+    if lo < 0 || hi > a.padded.len() as isize {
+        span_generic::<true>(a, sum, wsum);
+        return;
+    }
+    let base = a.padded.as_ptr();
+    let cw = a.color_w.as_ptr();
+    let mut j = 0;
+    // Two blocks of 8 per step, to overlap the gathers' latency.
+    while j + 16 <= n8 {
+        let c = c0 + j;
+        // SAFETY: c + 16 <= c0 + n <= padded.len() (checked above via `hi`
+        // with the centre tap, offset 0); each _mm_loadl_epi64 reads 8 bytes.
+        let (cv0, cv1) = unsafe {
+            (
+                _mm256_cvtepu8_epi32(_mm_loadl_epi64(base.add(c) as *const __m128i)),
+                _mm256_cvtepu8_epi32(_mm_loadl_epi64(base.add(c + 8) as *const __m128i)),
+            )
+        };
+        let (mut vs0, mut vws0) = (_mm256_setzero_ps(), _mm256_setzero_ps());
+        let (mut vs1, mut vws1) = (_mm256_setzero_ps(), _mm256_setzero_ps());
+        for (&o, &sw) in ofs.iter().zip(a.space_w) {
+            // SAFETY: c + o >= lo >= 0 and c + o + 16 <= hi <= padded.len()
+            // (checked above); gather indices are |Δ| of two u8, in 0..=255,
+            // inside the 256-entry colour table.
+            unsafe {
+                let p = base.offset(c as isize + o);
+                let swv = _mm256_set1_ps(sw);
+                let v0 = _mm256_cvtepu8_epi32(_mm_loadl_epi64(p as *const __m128i));
+                let v1 = _mm256_cvtepu8_epi32(_mm_loadl_epi64(p.add(8) as *const __m128i));
+                let d0 = _mm256_abs_epi32(_mm256_sub_epi32(v0, cv0));
+                let d1 = _mm256_abs_epi32(_mm256_sub_epi32(v1, cv1));
+                let w0 = _mm256_mul_ps(swv, _mm256_i32gather_ps::<4>(cw, d0));
+                let w1 = _mm256_mul_ps(swv, _mm256_i32gather_ps::<4>(cw, d1));
+                vws0 = _mm256_add_ps(vws0, w0);
+                vs0 = _mm256_fmadd_ps(_mm256_cvtepi32_ps(v0), w0, vs0);
+                vws1 = _mm256_add_ps(vws1, w1);
+                vs1 = _mm256_fmadd_ps(_mm256_cvtepi32_ps(v1), w1, vs1);
+            }
+        }
+        // SAFETY: j + 16 <= n8 <= n <= sum.len(), wsum.len().
+        unsafe {
+            _mm256_storeu_ps(sum.as_mut_ptr().add(j), vs0);
+            _mm256_storeu_ps(wsum.as_mut_ptr().add(j), vws0);
+            _mm256_storeu_ps(sum.as_mut_ptr().add(j + 8), vs1);
+            _mm256_storeu_ps(wsum.as_mut_ptr().add(j + 8), vws1);
+        }
+        j += 16;
+    }
+    while j < n8 {
+        let c = c0 + j;
+        // SAFETY: c + 8 <= c0 + n <= padded.len() (checked above via `hi`
+        // with the centre tap, offset 0); _mm_loadl_epi64 reads 8 bytes.
+        let cv = unsafe { _mm256_cvtepu8_epi32(_mm_loadl_epi64(base.add(c) as *const __m128i)) };
+        let mut vs = _mm256_setzero_ps();
+        let mut vws = _mm256_setzero_ps();
+        for (&o, &sw) in ofs.iter().zip(a.space_w) {
+            // SAFETY: c + o >= lo >= 0 and c + o + 8 <= hi <= padded.len()
+            // (checked above); the gather indices are |Δ| of two u8 values,
+            // in 0..=255, inside the 256-entry colour table.
+            unsafe {
+                let p = base.offset(c as isize + o);
+                let v = _mm256_cvtepu8_epi32(_mm_loadl_epi64(p as *const __m128i));
+                let d = _mm256_abs_epi32(_mm256_sub_epi32(v, cv));
+                let w = _mm256_mul_ps(_mm256_set1_ps(sw), _mm256_i32gather_ps::<4>(cw, d));
+                vws = _mm256_add_ps(vws, w);
+                vs = _mm256_fmadd_ps(_mm256_cvtepi32_ps(v), w, vs);
+            }
+        }
+        // SAFETY: j + 8 <= n8 <= n <= sum.len(), wsum.len().
+        unsafe {
+            _mm256_storeu_ps(sum.as_mut_ptr().add(j), vs);
+            _mm256_storeu_ps(wsum.as_mut_ptr().add(j), vws);
+        }
+        j += 8;
+    }
+    if n8 < n {
+        let tail = SpanArgs {
+            x0: a.x0 + n8,
+            ..*a
+        };
+        span_generic::<true>(&tail, &mut sum[n8..n], &mut wsum[n8..n]);
+    }
+}
+
+fn finish(sum: &[f32], wsum: &[f32], out: &mut [u8]) {
+    for ((o, &s), &ws) in out.iter_mut().zip(sum).zip(wsum) {
+        *o = (s / ws).round_ties_even().clamp(0.0, 255.0) as u8;
+    }
+}
+
+/// `cv2.bilateralFilter(src, d, sigma_color, sigma_space)` (see the module docs).
+pub fn bilateral_filter(
+    src: &GrayCanvas,
+    d: i32,
+    sigma_color: f64,
+    sigma_space: f64,
+) -> Result<GrayCanvas, DetectError> {
+    let mut f = Bilateral::new(d, sigma_color, sigma_space, Accumulation::Auto)?;
+    let mut out = GrayCanvas::new(src.width(), src.height());
+    f.filter(src, &mut out);
+    Ok(out)
+}
+
+/// `threshold(bilateral_filter(src, …), xi)`, bit-identical, computing the
+/// filter only where the neighbourhood's range straddles ξ.
+pub fn bilateral_threshold_fast(
+    src: &GrayCanvas,
+    d: i32,
+    sigma_color: f64,
+    sigma_space: f64,
+    xi: u8,
+) -> Result<GrayCanvas, DetectError> {
+    let mut f = Bilateral::new(d, sigma_color, sigma_space, Accumulation::Auto)?;
+    let mut out = GrayCanvas::new(src.width(), src.height());
+    f.filter_threshold(src, xi, &mut out);
+    Ok(out)
+}
+
+/// Eq. 4.8: 255 where `v ≥ ξ`, else 0.
+pub fn threshold(src: &GrayCanvas, xi: u8) -> GrayCanvas {
+    let mut out = src.clone();
+    for v in out.data_mut() {
+        *v = if *v >= xi { 255 } else { 0 };
+    }
+    out
+}

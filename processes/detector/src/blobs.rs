@@ -1,0 +1,147 @@
+//! 8-connected blobs of a binary image, as horizontal runs.
+
+use crate::GrayCanvas;
+
+/// A horizontal run of white pixels `x0..x1` (exclusive) on row `y`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Run {
+    /// Row.
+    pub y: u32,
+    /// First column.
+    pub x0: u32,
+    /// One past the last column.
+    pub x1: u32,
+}
+
+/// One 8-connected component.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Blob {
+    /// Pixels.
+    pub area: u32,
+    /// Mean (x, y) of the pixels, px.
+    pub centroid: [f64; 2],
+    /// The blob's pixel nearest to the reference point given to
+    /// [`label_blobs`] (the sonar, (w/2, h)), px.
+    pub nearest_px: [f64; 2],
+    /// Distance of `nearest_px` to the reference point, px.
+    pub nearest_dist_px: f64,
+    /// The pixels, as runs in raster order.
+    pub runs: Vec<Run>,
+}
+
+impl Blob {
+    /// Iterates over the pixels (x, y) in raster order.
+    pub fn pixels(&self) -> impl Iterator<Item = [f64; 2]> + '_ {
+        self.runs
+            .iter()
+            .flat_map(|r| (r.x0..r.x1).map(move |x| [f64::from(x), f64::from(r.y)]))
+    }
+
+    /// Distance from the centroid to `p`, px.
+    pub fn centroid_dist(&self, p: [f64; 2]) -> f64 {
+        (self.centroid[0] - p[0]).hypot(self.centroid[1] - p[1])
+    }
+}
+
+fn find(parent: &mut [u32], mut i: u32) -> u32 {
+    while parent[i as usize] != i {
+        let p = parent[i as usize];
+        parent[i as usize] = parent[p as usize];
+        i = p;
+    }
+    i
+}
+
+/// Labels the 8-connected components of the non-zero pixels of `binary`;
+/// components smaller than `min_area` pixels are dropped. `reference` is the
+/// point to which each blob's nearest pixel is found (the sonar). Blobs come
+/// in raster order of their first pixel.
+pub fn label_blobs(binary: &GrayCanvas, min_area: u32, reference: [f64; 2]) -> Vec<Blob> {
+    let (w, h) = (binary.width(), binary.height());
+    let data = binary.data();
+    let mut runs: Vec<Run> = Vec::new();
+    let mut parent: Vec<u32> = Vec::new();
+    let mut prev_row: std::ops::Range<usize> = 0..0;
+    for y in 0..h {
+        let row = &data[y * w..(y + 1) * w];
+        let start = runs.len();
+        let mut x = 0;
+        while x < w {
+            if row[x] == 0 {
+                x += 1;
+                continue;
+            }
+            let x0 = x;
+            while x < w && row[x] != 0 {
+                x += 1;
+            }
+            runs.push(Run {
+                y: y as u32,
+                x0: x0 as u32,
+                x1: x as u32,
+            });
+            let id = (runs.len() - 1) as u32;
+            parent.push(id);
+            // 8-connectivity: a previous-row run (a0..a1) touches x0..x iff a0 <= x && x0 <= a1.
+            for p in prev_row.clone() {
+                let pr = runs[p];
+                if (pr.x0 as usize) <= x && x0 <= pr.x1 as usize {
+                    let a = find(&mut parent, p as u32);
+                    let b = find(&mut parent, id);
+                    if a != b {
+                        let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+                        parent[hi as usize] = lo;
+                    }
+                }
+            }
+        }
+        prev_row = start..runs.len();
+    }
+    // Gather runs per root.
+    let mut index_of_root: Vec<u32> = vec![u32::MAX; runs.len()];
+    let mut blobs: Vec<(Blob, f64, f64)> = Vec::new();
+    for (i, &r) in runs.iter().enumerate() {
+        let root = find(&mut parent, i as u32) as usize;
+        let bi = if index_of_root[root] == u32::MAX {
+            index_of_root[root] = blobs.len() as u32;
+            blobs.push((
+                Blob {
+                    area: 0,
+                    centroid: [0.0; 2],
+                    nearest_px: [0.0; 2],
+                    nearest_dist_px: f64::INFINITY,
+                    runs: Vec::new(),
+                },
+                0.0,
+                0.0,
+            ));
+            blobs.len() - 1
+        } else {
+            index_of_root[root] as usize
+        };
+        let (b, sx, sy) = &mut blobs[bi];
+        let n = f64::from(r.x1 - r.x0);
+        b.area += r.x1 - r.x0;
+        // Sum of x over x0..x1-1.
+        *sx += n * (f64::from(r.x0) + f64::from(r.x1 - 1)) / 2.0;
+        *sy += n * f64::from(r.y);
+        let nx = reference[0]
+            .clamp(f64::from(r.x0), f64::from(r.x1 - 1))
+            .round();
+        let d = (nx - reference[0]).hypot(f64::from(r.y) - reference[1]);
+        if d < b.nearest_dist_px {
+            b.nearest_dist_px = d;
+            b.nearest_px = [nx, f64::from(r.y)];
+        }
+        b.runs.push(r);
+    }
+    blobs
+        .into_iter()
+        .filter(|(b, _, _)| b.area >= min_area.max(1))
+        .map(|(mut b, sx, sy)| {
+            let a = f64::from(b.area);
+            b.centroid = [sx / a, sy / a];
+            b
+        })
+        .collect()
+}

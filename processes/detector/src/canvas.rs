@@ -1,0 +1,167 @@
+//! The Cartesian grey canvas the thesis's image-space equations run on.
+
+use std::path::Path;
+
+use shared_types::{CANVAS_HEIGHT_PX, CANVAS_WIDTH_PX};
+
+use crate::DetectError;
+
+/// A row-major 8-bit grey image. The thesis's canvas is 512 × 598 with the
+/// sonar at (w/2, h); other sizes are allowed for tests and tools.
+///
+/// Pixel `(x, y)` (column, row) is the image point `(x, y)` of Eq. 4.4/4.18:
+/// integer pixel indices are used as image coordinates throughout, so a blob
+/// centroid, a fitted centre and Eq. 4.18 share one convention.
+#[derive(Clone, PartialEq, Eq)]
+pub struct GrayCanvas {
+    width: usize,
+    height: usize,
+    data: Vec<u8>,
+}
+
+impl std::fmt::Debug for GrayCanvas {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GrayCanvas")
+            .field("width", &self.width)
+            .field("height", &self.height)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Default for GrayCanvas {
+    fn default() -> Self {
+        Self::thesis()
+    }
+}
+
+impl GrayCanvas {
+    /// A black canvas of the given size.
+    pub fn new(width: usize, height: usize) -> Self {
+        Self {
+            width,
+            height,
+            data: vec![0; width * height],
+        }
+    }
+
+    /// A black 512 × 598 canvas.
+    pub fn thesis() -> Self {
+        Self::new(CANVAS_WIDTH_PX, CANVAS_HEIGHT_PX)
+    }
+
+    /// Wraps existing row-major data.
+    pub fn from_vec(width: usize, height: usize, data: Vec<u8>) -> Result<Self, DetectError> {
+        if data.len() != width * height {
+            return Err(DetectError::BadParameter {
+                name: "data",
+                message: format!("{} bytes for {width}x{height}", data.len()),
+            });
+        }
+        Ok(Self {
+            width,
+            height,
+            data,
+        })
+    }
+
+    /// Width, px.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+    /// Height, px.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+    /// Row-major pixels.
+    pub fn data(&self) -> &[u8] {
+        &self.data
+    }
+    /// Row-major pixels, mutable.
+    pub fn data_mut(&mut self) -> &mut [u8] {
+        &mut self.data
+    }
+    /// Pixel at (x, y), or 0 outside.
+    pub fn get(&self, x: usize, y: usize) -> u8 {
+        if x < self.width && y < self.height {
+            self.data[y * self.width + x]
+        } else {
+            0
+        }
+    }
+    /// Sets pixel (x, y); ignored outside.
+    pub fn set(&mut self, x: usize, y: usize, v: u8) {
+        if x < self.width && y < self.height {
+            self.data[y * self.width + x] = v;
+        }
+    }
+    /// Sets every pixel to `v`.
+    pub fn fill(&mut self, v: u8) {
+        self.data.fill(v);
+    }
+
+    pub(crate) fn ensure_size(&mut self, width: usize, height: usize) {
+        if self.width != width || self.height != height {
+            *self = Self::new(width, height);
+        }
+    }
+
+    /// Reads a PNG of exactly 512 × 598 (any colour type). Colour images are
+    /// converted to grey: a red colormap (the thesis's display, G = B ≈ 0 or
+    /// monotone in R) keeps the maximum channel so intensity survives;
+    /// otherwise the ITU-R 601 luma is used.
+    pub fn from_png(path: &Path) -> Result<Self, DetectError> {
+        Self::from_png_sized(path, CANVAS_WIDTH_PX, CANVAS_HEIGHT_PX)
+    }
+
+    /// [`GrayCanvas::from_png`] for another expected size.
+    pub fn from_png_sized(path: &Path, width: usize, height: usize) -> Result<Self, DetectError> {
+        let err = |message: String| DetectError::Image {
+            path: path.to_path_buf(),
+            message,
+        };
+        let img = image::open(path).map_err(|e| err(e.to_string()))?;
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        if (w, h) != (width, height) {
+            return Err(err(format!(
+                "is {w}x{h}, expected {width}x{height} (the detector's canvas)"
+            )));
+        }
+        let data = match img {
+            image::DynamicImage::ImageLuma8(g) => g.into_raw(),
+            other => {
+                let rgb = other.to_rgb8();
+                let px: Vec<[u8; 3]> = rgb.pixels().map(|p| p.0).collect();
+                // A red colormap: green and blue never exceed red.
+                let red_map = px.iter().all(|p| p[1] <= p[0] && p[2] <= p[0]);
+                px.iter()
+                    .map(|p| {
+                        if red_map {
+                            p[0].max(p[1]).max(p[2])
+                        } else {
+                            let y = 0.299 * f64::from(p[0])
+                                + 0.587 * f64::from(p[1])
+                                + 0.114 * f64::from(p[2]);
+                            y.round().clamp(0.0, 255.0) as u8
+                        }
+                    })
+                    .collect()
+            }
+        };
+        Self::from_vec(w, h, data)
+    }
+
+    /// Writes an 8-bit grey PNG.
+    pub fn to_png(&self, path: &Path) -> Result<(), DetectError> {
+        image::save_buffer(
+            path,
+            &self.data,
+            self.width as u32,
+            self.height as u32,
+            image::ExtendedColorType::L8,
+        )
+        .map_err(|e| DetectError::Image {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
+    }
+}

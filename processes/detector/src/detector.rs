@@ -1,0 +1,571 @@
+//! The per-frame pipeline of Sections 4.3–4.5 and 6.1.8.
+
+use std::time::Instant;
+
+use netinspect_config::{DetectorConfig, SceneConfig};
+use shared_types::{invalid_reason, stage, NetMeasurement, SonarFrame};
+
+use crate::bilateral::{threshold, Accumulation, Bilateral};
+use crate::blobs::{label_blobs, Blob};
+use crate::fit::{fit_with_inner_filter, FilteredFit};
+use crate::{DetectError, GrayCanvas, ScanConverter};
+
+/// Everything one frame yields (all of [`NetMeasurement`] but the header,
+/// frame sequence and ping pose, which the caller copies from the frame).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Detection {
+    /// The estimate may be used.
+    pub valid: bool,
+    /// Code of [`shared_types::invalid_reason`].
+    pub reason: u32,
+    /// Centre (a, b) on the canvas, px.
+    pub center_px: [f64; 2],
+    /// Centre in {M}: x forward, y starboard, m.
+    pub center_m: [f64; 2],
+    /// Bearing to the centre (Eq. 5.26), rad, positive to starboard.
+    pub alpha_rad: f64,
+    /// Distance to the nearest blob (Eq. 4.24 + 4.3), m.
+    pub distance_m: f64,
+    /// `distance_m − f(γ)` (Eq. 6.13), m.
+    pub distance_corrected_m: f64,
+    /// γ of the nearest blob (Eq. 6.12), rad.
+    pub gamma_rad: f64,
+    /// Centroid of the nearest blob, px.
+    pub nearest_blob_px: [f64; 2],
+    /// MSE of the final fit (Eq. 4.20), px².
+    pub mse_px2: f64,
+    /// Points of the final fit.
+    pub n_points: u32,
+    /// Blobs at least `min_blob_area_px` large.
+    pub n_blobs: u32,
+    /// The pole of Section 4.4.3 was detected.
+    pub pole_detected: bool,
+    /// Blobs excluded as poles.
+    pub n_poles: u32,
+    /// LM residual evaluations of the final fit.
+    pub lm_iterations: u32,
+    /// Inner-point filter rounds run.
+    pub filter_rounds: u32,
+    /// ns per stage, [`shared_types::stage`] indices. In the fused fast path
+    /// the threshold is part of BILATERAL and THRESHOLD is 0.
+    pub stage_ns: [u64; stage::COUNT],
+}
+
+impl Detection {
+    fn invalid(reason: u32) -> Self {
+        Self {
+            valid: false,
+            reason,
+            center_px: [f64::NAN; 2],
+            center_m: [f64::NAN; 2],
+            alpha_rad: f64::NAN,
+            distance_m: f64::NAN,
+            distance_corrected_m: f64::NAN,
+            gamma_rad: f64::NAN,
+            nearest_blob_px: [f64::NAN; 2],
+            mse_px2: f64::NAN,
+            ..Self::default()
+        }
+    }
+
+    /// Copies the detection into a measurement (header, `frame_seq` and
+    /// `ping_pose*` are left to the caller).
+    pub fn write_to(&self, m: &mut NetMeasurement) {
+        m.center_px = self.center_px;
+        m.center_m = self.center_m;
+        m.alpha_rad = self.alpha_rad;
+        m.distance_m = self.distance_m;
+        m.distance_corrected_m = self.distance_corrected_m;
+        m.gamma_rad = self.gamma_rad;
+        m.nearest_blob_px = self.nearest_blob_px;
+        m.mse_px2 = self.mse_px2;
+        m.stage_ns = self.stage_ns;
+        m.valid = u32::from(self.valid);
+        m.reason = self.reason;
+        m.n_points = self.n_points;
+        m.n_blobs = self.n_blobs;
+        m.pole_detected = u32::from(self.pole_detected);
+        m.n_poles = self.n_poles;
+        m.lm_iterations = self.lm_iterations;
+    }
+}
+
+/// Intermediate images and geometry of one frame, for `--dump` and overlays.
+#[derive(Debug, Clone, Default)]
+pub struct Dump {
+    /// Grey canvas.
+    pub gray: GrayCanvas,
+    /// Full bilateral filter output.
+    pub bilateral: GrayCanvas,
+    /// Binary image (Eq. 4.8).
+    pub binary: GrayCanvas,
+    /// Points of the final fit, px.
+    pub points: Vec<[f64; 2]>,
+    /// Centroids of all blobs, px, and their areas.
+    pub blobs: Vec<([f64; 2], u32)>,
+    /// Centroids of the blobs excluded as poles, px (the first is the pole).
+    pub poles: Vec<[f64; 2]>,
+    /// Fitted centre before the pole adjustment, px.
+    pub center_before_adjust_px: Option<[f64; 2]>,
+    /// Circle radius r_px.
+    pub radius_px: f64,
+    /// The initial condition used, px.
+    pub prior_px: [f64; 2],
+}
+
+/// Eq. 4.16–4.18: the cage centre on the canvas from the vehicle pose.
+/// `mount_body` is the sonar position in {B} (only x, y are used); the canvas
+/// is the thesis's 512 × 598 with the sonar at (256, 598).
+pub fn prior_from_pose(
+    cage_center_ned: [f64; 2],
+    vehicle_xy: [f64; 2],
+    yaw_rad: f64,
+    mount_body: [f64; 3],
+    m_per_px: f64,
+) -> [f64; 2] {
+    let (dn, de) = (
+        cage_center_ned[0] - vehicle_xy[0],
+        cage_center_ned[1] - vehicle_xy[1],
+    );
+    let (s, c) = yaw_rad.sin_cos();
+    // ^B C = R_U^B (^U C − ^U P), R_U^B = R_z(ψ)ᵀ.
+    let bx = c * dn + s * de;
+    let by = -s * dn + c * de;
+    let m = [bx - mount_body[0], by - mount_body[1]];
+    m_to_px(m, m_per_px)
+}
+
+/// {M} metres → canvas px (Eq. 4.18/4.19).
+pub fn m_to_px(m: [f64; 2], m_per_px: f64) -> [f64; 2] {
+    let (w, h) = canvas_dims();
+    [m[1] / m_per_px + w / 2.0, -m[0] / m_per_px + h]
+}
+
+/// Canvas px → {M} metres (inverse of [`m_to_px`]).
+pub fn px_to_m(p: [f64; 2], m_per_px: f64) -> [f64; 2] {
+    let (w, h) = canvas_dims();
+    [(h - p[1]) * m_per_px, (p[0] - w / 2.0) * m_per_px]
+}
+
+fn canvas_dims() -> (f64, f64) {
+    (
+        shared_types::CANVAS_WIDTH_PX as f64,
+        shared_types::CANVAS_HEIGHT_PX as f64,
+    )
+}
+
+/// Least-squares quadratic f(γ) = c0 + c1 γ + c2 γ² through `(γ, error)`
+/// samples (Fig. 6.3b), for the correction of Eq. 6.13.
+pub fn fit_distance_correction(samples: &[(f64, f64)]) -> Result<[f64; 3], DetectError> {
+    let good: Vec<(f64, f64)> = samples
+        .iter()
+        .copied()
+        .filter(|(g, e)| g.is_finite() && e.is_finite())
+        .collect();
+    if good.len() < 3 {
+        return Err(DetectError::Degenerate(format!(
+            "{} finite samples, need at least 3",
+            good.len()
+        )));
+    }
+    let a = nalgebra::DMatrix::from_fn(good.len(), 3, |i, j| good[i].0.powi(j as i32));
+    let b = nalgebra::DVector::from_iterator(good.len(), good.iter().map(|s| s.1));
+    let svd = a.svd(true, true);
+    let smax = svd.singular_values.max();
+    let smin = svd.singular_values.min();
+    if smax.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) || smin <= smax * 1e-10 {
+        return Err(DetectError::Degenerate(
+            "gamma samples do not determine a quadratic (fewer than 3 distinct values)".into(),
+        ));
+    }
+    let x = svd
+        .solve(&b, smax * 1e-12)
+        .map_err(|e| DetectError::Degenerate(e.to_string()))?;
+    Ok([x[0], x[1], x[2]])
+}
+
+fn ns(t: Instant) -> u64 {
+    t.elapsed().as_nanos().min(u128::from(u64::MAX)) as u64
+}
+
+/// The detector: configuration, cached tables and the previous estimate
+/// (the next initial condition, Section 4.4.1).
+#[derive(Debug)]
+pub struct Detector {
+    cfg: DetectorConfig,
+    m_per_px: f64,
+    r_px: f64,
+    d_pole_px: f64,
+    converter: ScanConverter,
+    bilateral: Bilateral,
+    gray: GrayCanvas,
+    binary: GrayCanvas,
+    previous_px: Option<[f64; 2]>,
+}
+
+impl Detector {
+    /// A detector for the thesis canvas of a sonar of range `range_max_m`.
+    pub fn new(
+        cfg: &DetectorConfig,
+        scene: &SceneConfig,
+        range_max_m: f64,
+    ) -> Result<Self, DetectError> {
+        let bad = |name: &'static str, v: f64| DetectError::BadParameter {
+            name,
+            message: format!("{v}"),
+        };
+        if !(range_max_m.is_finite() && range_max_m > 0.0) {
+            return Err(bad("range_max_m", range_max_m));
+        }
+        let m_per_px = range_max_m / shared_types::CANVAS_HEIGHT_PX as f64;
+        let r_m = scene.post_radius_m();
+        if !(r_m.is_finite() && r_m > 0.0) {
+            return Err(bad("scene.post_circle_diameter_m", r_m * 2.0));
+        }
+        for (name, v) in [
+            ("detector.mse_threshold_px2", cfg.mse_threshold_px2),
+            ("detector.d_max_px", cfg.d_max_px),
+            ("detector.d_critical_m", cfg.d_critical_m),
+            ("detector.d_pole_tolerance_px", cfg.d_pole_tolerance_px),
+            ("detector.max_center_jump_m", cfg.max_center_jump_m),
+        ] {
+            if !v.is_finite() || v < 0.0 {
+                return Err(bad(name, v));
+            }
+        }
+        if cfg.distance_correction.iter().any(|c| !c.is_finite()) {
+            return Err(bad("detector.distance_correction", f64::NAN));
+        }
+        Ok(Self {
+            cfg: cfg.clone(),
+            m_per_px,
+            r_px: r_m / m_per_px,
+            d_pole_px: scene.post_spacing_m() / m_per_px,
+            converter: ScanConverter::thesis(range_max_m)?,
+            bilateral: Bilateral::new(
+                cfg.bilateral_d,
+                cfg.bilateral_sigma_color,
+                cfg.bilateral_sigma_space,
+                Accumulation::Auto,
+            )?,
+            gray: GrayCanvas::thesis(),
+            binary: GrayCanvas::thesis(),
+            previous_px: None,
+        })
+    }
+
+    /// Metres per canvas pixel.
+    pub fn m_per_px(&self) -> f64 {
+        self.m_per_px
+    }
+    /// r_px of Eq. 4.10.
+    pub fn radius_px(&self) -> f64 {
+        self.r_px
+    }
+    /// d_pole in px.
+    pub fn pole_spacing_px(&self) -> f64 {
+        self.d_pole_px
+    }
+    /// The previous valid estimate (next initial condition), px.
+    pub fn previous_px(&self) -> Option<[f64; 2]> {
+        self.previous_px
+    }
+    /// Sets or clears the stored initial condition, px.
+    pub fn set_previous_px(&mut self, p: Option<[f64; 2]>) {
+        self.previous_px = p;
+    }
+    /// A prior in {M} metres converted to px (for `--prior-center-m`).
+    pub fn prior_from_m(&self, center_m: [f64; 2]) -> [f64; 2] {
+        m_to_px(center_m, self.m_per_px)
+    }
+    /// The scan converter (e.g. to inspect rebuilds).
+    pub fn converter(&self) -> &ScanConverter {
+        &self.converter
+    }
+    /// The bilateral filter (e.g. `last_evaluated`).
+    pub fn bilateral(&self) -> &Bilateral {
+        &self.bilateral
+    }
+
+    /// Scan-converts and processes one polar frame.
+    pub fn process_frame(&mut self, frame: &SonarFrame, prior_px: Option<[f64; 2]>) -> Detection {
+        let t0 = Instant::now();
+        let mut gray = std::mem::take(&mut self.gray);
+        let res = self.converter.convert(frame, &mut gray);
+        let scan_ns = ns(t0);
+        let mut det = match res {
+            Ok(()) => self.run(&gray, prior_px, None),
+            Err(_) => Detection::invalid(invalid_reason::BAD_FRAME),
+        };
+        self.gray = gray;
+        det.stage_ns[stage::SCAN_CONVERSION] = scan_ns;
+        det.stage_ns[stage::TOTAL] = ns(t0);
+        det
+    }
+
+    /// Processes a Cartesian 512 × 598 canvas.
+    pub fn process_canvas(&mut self, canvas: &GrayCanvas, prior_px: Option<[f64; 2]>) -> Detection {
+        let t0 = Instant::now();
+        let mut det = self.run(canvas, prior_px, None);
+        det.stage_ns[stage::TOTAL] = ns(t0);
+        det
+    }
+
+    /// [`Detector::process_canvas`] also returning the intermediate images
+    /// (full bilateral filter, computed separately) and fit geometry.
+    pub fn process_canvas_with_dump(
+        &mut self,
+        canvas: &GrayCanvas,
+        prior_px: Option<[f64; 2]>,
+    ) -> (Detection, Dump) {
+        let t0 = Instant::now();
+        let mut dump = Dump {
+            gray: canvas.clone(),
+            radius_px: self.r_px,
+            ..Dump::default()
+        };
+        let mut det = self.run(canvas, prior_px, Some(&mut dump));
+        det.stage_ns[stage::TOTAL] = ns(t0);
+        (det, dump)
+    }
+
+    /// [`Detector::process_frame`] with the dump of
+    /// [`Detector::process_canvas_with_dump`].
+    pub fn process_frame_with_dump(
+        &mut self,
+        frame: &SonarFrame,
+        prior_px: Option<[f64; 2]>,
+    ) -> (Detection, Dump) {
+        let mut gray = GrayCanvas::thesis();
+        let t0 = Instant::now();
+        if self.converter.convert(frame, &mut gray).is_err() {
+            return (
+                Detection::invalid(invalid_reason::BAD_FRAME),
+                Dump::default(),
+            );
+        }
+        let scan_ns = ns(t0);
+        let (mut det, dump) = self.process_canvas_with_dump(&gray, prior_px);
+        det.stage_ns[stage::SCAN_CONVERSION] = scan_ns;
+        det.stage_ns[stage::TOTAL] += scan_ns;
+        (det, dump)
+    }
+
+    fn run(
+        &mut self,
+        canvas: &GrayCanvas,
+        prior_px: Option<[f64; 2]>,
+        mut dump: Option<&mut Dump>,
+    ) -> Detection {
+        let (w, h) = canvas_dims();
+        if canvas.width() != w as usize || canvas.height() != h as usize {
+            return Detection::invalid(invalid_reason::BAD_FRAME);
+        }
+        let mut stage_ns = [0u64; stage::COUNT];
+        let sonar = [w / 2.0, h];
+
+        // Bilateral + threshold (Eq. 4.5–4.8).
+        let t = Instant::now();
+        let mut binary = std::mem::take(&mut self.binary);
+        if let Some(d) = dump.as_deref_mut() {
+            let mut bf = GrayCanvas::thesis();
+            self.bilateral.filter(canvas, &mut bf);
+            stage_ns[stage::BILATERAL] = ns(t);
+            let t = Instant::now();
+            binary = threshold(&bf, self.cfg.threshold);
+            stage_ns[stage::THRESHOLD] = ns(t);
+            d.bilateral = bf;
+            d.binary = binary.clone();
+        } else {
+            self.bilateral
+                .filter_threshold(canvas, self.cfg.threshold, &mut binary);
+            stage_ns[stage::BILATERAL] = ns(t);
+        }
+
+        // Blobs.
+        let t = Instant::now();
+        let blobs = label_blobs(&binary, self.cfg.min_blob_area_px, sonar);
+        self.binary = binary;
+        stage_ns[stage::BLOBS] = ns(t);
+
+        let t = Instant::now();
+        let mut det = self.fit_stage(&blobs, sonar, prior_px, dump);
+        stage_ns[stage::FIT] = ns(t);
+        stage_ns[stage::SCAN_CONVERSION] = 0;
+        det.stage_ns = stage_ns;
+        if det.valid {
+            self.previous_px = Some(det.center_px);
+        }
+        det
+    }
+
+    fn fit_stage(
+        &self,
+        blobs: &[Blob],
+        sonar: [f64; 2],
+        prior_px: Option<[f64; 2]>,
+        mut dump: Option<&mut Dump>,
+    ) -> Detection {
+        let cfg = &self.cfg;
+        let mut det = Detection::invalid(invalid_reason::NO_BLOBS);
+        det.n_blobs = blobs.len() as u32;
+        if let Some(d) = dump.as_deref_mut() {
+            d.blobs = blobs.iter().map(|b| (b.centroid, b.area)).collect();
+        }
+        // Nearest blob to the sonar by centroid (Section 4.4.3 criterion 1, Eq. 4.24).
+        let Some((ni, nearest)) = blobs.iter().enumerate().min_by(|a, b| {
+            a.1.centroid_dist(sonar)
+                .total_cmp(&b.1.centroid_dist(sonar))
+        }) else {
+            return det;
+        };
+        let w_c = nearest.centroid;
+        det.nearest_blob_px = w_c;
+        // Eq. 4.24 with (x_sonar, y_sonar) (the print repeats y_sonar).
+        let d_px = if cfg.distance_to_centroid {
+            nearest.centroid_dist(sonar)
+        } else {
+            nearest.nearest_dist_px
+        };
+        det.distance_m = d_px * self.m_per_px;
+        // Eq. 6.12.
+        det.gamma_rad = (sonar[0] - w_c[0]).atan2(sonar[1] - w_c[1]);
+        let [c0, c1, c2] = cfg.distance_correction;
+        let g = det.gamma_rad;
+        det.distance_corrected_m = det.distance_m - (c0 + c1 * g + c2 * g * g);
+
+        // Initial condition (Section 4.4.1): explicit, else previous, else
+        // straight behind the nearest blob at r_px.
+        let given = prior_px
+            .filter(|p| p.iter().all(|v| v.is_finite()))
+            .or(self.previous_px);
+        let init = given.unwrap_or_else(|| {
+            let (dx, dy) = (w_c[0] - sonar[0], w_c[1] - sonar[1]);
+            let n = dx.hypot(dy).max(1e-9);
+            [w_c[0] + dx / n * self.r_px, w_c[1] + dy / n * self.r_px]
+        });
+        if let Some(d) = dump.as_deref_mut() {
+            d.prior_px = init;
+        }
+
+        // Pole detection (Section 4.4.3, Fig. 4.9).
+        let mut is_pole = vec![false; blobs.len()];
+        let mut pole_detected = false;
+        if det.distance_m < cfg.d_critical_m && nearest.area > cfg.a_min_px {
+            let d_w = nearest.centroid_dist(sonar);
+            let behind = blobs.iter().enumerate().any(|(i, b)| {
+                i != ni && b.centroid_dist(w_c) < cfg.d_max_px && b.centroid_dist(sonar) > d_w
+            });
+            if behind {
+                pole_detected = true;
+                is_pole[ni] = true;
+                for (i, b) in blobs.iter().enumerate() {
+                    if i != ni
+                        && (b.centroid_dist(w_c) - self.d_pole_px).abs() <= cfg.d_pole_tolerance_px
+                    {
+                        is_pole[i] = true;
+                    }
+                }
+            }
+        }
+        det.pole_detected = pole_detected;
+        det.n_poles = is_pole.iter().filter(|p| **p).count() as u32;
+        if let Some(d) = dump.as_deref_mut() {
+            d.poles = std::iter::once(w_c)
+                .filter(|_| pole_detected)
+                .chain(
+                    blobs
+                        .iter()
+                        .enumerate()
+                        .filter(|(i, _)| is_pole[*i] && *i != ni)
+                        .map(|(_, b)| b.centroid),
+                )
+                .collect();
+        }
+
+        // Points: every white pixel of the non-pole blobs, strided above max_fit_points.
+        let total: usize = blobs
+            .iter()
+            .zip(&is_pole)
+            .filter(|(_, p)| !**p)
+            .map(|(b, _)| b.area as usize)
+            .sum();
+        let stride = total.div_ceil(cfg.max_fit_points.max(1) as usize).max(1);
+        let points: Vec<[f64; 2]> = blobs
+            .iter()
+            .zip(&is_pole)
+            .filter(|(_, p)| !**p)
+            .flat_map(|(b, _)| b.pixels())
+            .step_by(stride)
+            .collect();
+        det.n_points = points.len() as u32;
+        if points.len() < cfg.min_points.max(3) as usize {
+            det.reason = invalid_reason::TOO_FEW_POINTS;
+            return det;
+        }
+
+        // Fit + inner-point filter (Eq. 4.11–4.20, Fig. 4.8).
+        let FilteredFit {
+            fit,
+            points,
+            rounds,
+        } = fit_with_inner_filter(
+            points,
+            self.r_px,
+            init,
+            cfg.mse_threshold_px2,
+            cfg.max_filter_rounds,
+            cfg.min_points as usize,
+        );
+        det.n_points = points.len() as u32;
+        det.lm_iterations = fit.iterations;
+        det.filter_rounds = rounds;
+        det.mse_px2 = fit.mse;
+        if let Some(d) = dump.as_deref_mut() {
+            d.points = points;
+        }
+        if !fit.converged {
+            det.reason = invalid_reason::FIT_FAILED;
+            return det;
+        }
+        let mut center = fit.center;
+
+        // Centre adjustment (Eq. 4.21–4.23). The print's
+        // h = arctan((a' − x_W)/(b' − y_W)) with a = a' + l cos h,
+        // b = b' + l sin h swaps the axes and loses the quadrant; the intended
+        // geometry (Fig. 4.11) is a translation by l along the line from the
+        // fitted centre β' towards the pole centroid W, which puts W on the
+        // circle: β = β' + l (W − β')/|W − β'|.
+        if pole_detected {
+            if let Some(d) = dump {
+                d.center_before_adjust_px = Some(center);
+            }
+            let (dx, dy) = (w_c[0] - center[0], w_c[1] - center[1]);
+            let dist = dx.hypot(dy);
+            if dist > 1e-9 {
+                let l = dist - self.r_px;
+                center = [center[0] + l * dx / dist, center[1] + l * dy / dist];
+            }
+        }
+
+        det.center_px = center;
+        det.center_m = px_to_m(center, self.m_per_px);
+        // Eq. 5.26.
+        det.alpha_rad = (-(sonar[0] - center[0])).atan2(sonar[1] - center[1]);
+
+        // Plausibility: finite, in front of the sonar, no jump from the prior.
+        let jump_m = given
+            .map(|p| (center[0] - p[0]).hypot(center[1] - p[1]) * self.m_per_px)
+            .unwrap_or(0.0);
+        if !center.iter().all(|v| v.is_finite())
+            || det.center_m[0] <= 0.0
+            || jump_m > cfg.max_center_jump_m
+        {
+            det.reason = invalid_reason::IMPLAUSIBLE;
+            return det;
+        }
+        det.valid = true;
+        det.reason = invalid_reason::NONE;
+        det
+    }
+}

@@ -1,0 +1,481 @@
+use super::*;
+use netinspect_config::Config;
+use shared_types::{invalid_reason, SonarFrame, MAX_BEAMS};
+
+fn cfg() -> Config {
+    Config::default_config().unwrap()
+}
+
+fn detector() -> Detector {
+    let c = cfg();
+    Detector::new(&c.detector, &c.scene, c.sonar.range_max_m).unwrap()
+}
+
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+/// Uniform frame: `nb` beams over ±30°, optionally right to left.
+fn frame(nb: usize, nr: usize, reversed: bool) -> Box<SonarFrame> {
+    let mut f = SonarFrame::new_boxed();
+    f.n_beams = nb as u32;
+    f.n_bins = nr as u32;
+    f.range_start_m = 0.0;
+    f.range_step_m = 15.0 / 598.0;
+    let half = 30f64.to_radians();
+    for i in 0..nb {
+        let u = -half + 2.0 * half * i as f64 / (nb - 1) as f64;
+        f.beam_azimuth_rad[i] = if reversed { -u } else { u } as f32;
+    }
+    f
+}
+
+#[test]
+fn scan_conversion_point_target_reversed_128_beams() {
+    let mut f = frame(128, 598, true);
+    let (beam, bin) = (20usize, 400usize);
+    f.data[bin * 128 + beam] = 255;
+    let mut sc = ScanConverter::thesis(15.0).unwrap();
+    let mut out = GrayCanvas::thesis();
+    sc.convert(&f, &mut out).unwrap();
+    let r = bin as f64 * f.range_step_m;
+    let th = f64::from(f.beam_azimuth_rad[beam]);
+    assert!(th > 0.0, "reversed order: beam 20 is to starboard");
+    let m = sc.m_per_px();
+    let expect = [r * th.sin() / m + 256.0, 598.0 - r * th.cos() / m];
+    let (mut best, mut bv) = ([0.0; 2], 0u8);
+    for y in 0..598 {
+        for x in 0..512 {
+            if out.get(x, y) > bv {
+                bv = out.get(x, y);
+                best = [x as f64, y as f64];
+            }
+        }
+    }
+    assert!(bv > 100, "peak {bv}");
+    assert!(dist(best, expect) <= 1.0, "{best:?} vs {expect:?}");
+    // Outside the fan is 0; the cache is reused.
+    assert_eq!(out.get(0, 597), 0);
+    sc.convert(&f, &mut out).unwrap();
+    assert_eq!(sc.rebuilds(), 1);
+    f.range_start_m = 0.5;
+    sc.convert(&f, &mut out).unwrap();
+    assert_eq!(sc.rebuilds(), 2);
+}
+
+#[test]
+fn scan_conversion_nonuniform_and_same_as_forward_order() {
+    // A frame and its beam-reversed copy convert to the same canvas.
+    let mut a = frame(64, 300, false);
+    let mut b = frame(64, 300, true);
+    let mut rng = synth::SplitMix::new(3);
+    for bin in 0..300 {
+        for beam in 0..64 {
+            let v = (rng.next_u64() & 0xff) as u8;
+            a.data[bin * 64 + beam] = v;
+            b.data[bin * 64 + (63 - beam)] = v;
+        }
+    }
+    let mut sc = ScanConverter::thesis(15.0).unwrap();
+    let (mut ca, mut cb) = (GrayCanvas::thesis(), GrayCanvas::thesis());
+    sc.convert(&a, &mut ca).unwrap();
+    sc.convert(&b, &mut cb).unwrap();
+    assert_eq!(ca, cb);
+    // Non-uniform spacing (denser in the middle) is accepted.
+    for i in 0..64 {
+        let u = -1.0 + 2.0 * i as f64 / 63.0;
+        a.beam_azimuth_rad[i] = (0.5 * u * u.abs()) as f32;
+    }
+    sc.convert(&a, &mut ca).unwrap();
+    assert!(ca.data().iter().any(|&v| v > 0));
+}
+
+#[test]
+fn bad_frames_are_errors_not_panics() {
+    let mut sc = ScanConverter::thesis(15.0).unwrap();
+    let mut out = GrayCanvas::thesis();
+    let mut d = detector();
+    let mut f = frame(512, 598, false);
+    f.n_beams = 0;
+    assert!(sc.convert(&f, &mut out).is_err());
+    assert_eq!(d.process_frame(&f, None).reason, invalid_reason::BAD_FRAME);
+    f.n_beams = (MAX_BEAMS + 1) as u32;
+    assert!(sc.convert(&f, &mut out).is_err());
+    f.n_beams = 512;
+    f.n_bins = 599;
+    assert!(sc.convert(&f, &mut out).is_err());
+    f.n_bins = 598;
+    f.range_step_m = f64::NAN;
+    assert_eq!(d.process_frame(&f, None).reason, invalid_reason::BAD_FRAME);
+    f.range_step_m = 0.025;
+    f.beam_azimuth_rad[7] = f32::NAN;
+    assert!(sc.convert(&f, &mut out).is_err());
+    f.beam_azimuth_rad[7] = f.beam_azimuth_rad[8];
+    assert!(sc.convert(&f, &mut out).is_err(), "duplicate azimuth");
+    // Empty (all-zero) and saturated frames.
+    let mut f = frame(512, 598, false);
+    assert_eq!(d.process_frame(&f, None).reason, invalid_reason::NO_BLOBS);
+    f.data.fill(255);
+    let det = d.process_frame(&f, None);
+    assert!(det.n_blobs == 1, "{det:?}");
+    // Wrong canvas size.
+    let det = d.process_canvas(&GrayCanvas::new(10, 10), None);
+    assert_eq!(det.reason, invalid_reason::BAD_FRAME);
+}
+
+fn assert_fast_equals_full(img: &GrayCanvas, d: i32, sc: f64, ss: f64) {
+    let full = bilateral_filter(img, d, sc, ss).unwrap();
+    for xi in [1u8, 40, 90, 128, 200, 255] {
+        let fast = bilateral_threshold_fast(img, d, sc, ss, xi).unwrap();
+        assert!(fast == threshold(&full, xi), "xi {xi} d {d}");
+    }
+}
+
+#[test]
+fn fast_threshold_is_identical() {
+    let c = cfg();
+    let img = synth::speckled_scene(7, [300.0, 180.0], 255.0, 30.0);
+    let dc = &c.detector;
+    assert_fast_equals_full(
+        &img,
+        dc.bilateral_d,
+        dc.bilateral_sigma_color,
+        dc.bilateral_sigma_space,
+    );
+    assert_fast_equals_full(&img, 5, 20.0, 3.0);
+    assert_fast_equals_full(&img, 0, 30.0, 2.0);
+    for (w, h) in [(1, 1), (2, 3), (5, 1), (9, 9)] {
+        let mut t = GrayCanvas::new(w, h);
+        for (i, v) in t.data_mut().iter_mut().enumerate() {
+            *v = (i * 97 % 256) as u8;
+        }
+        assert_fast_equals_full(&t, 9, 75.0, 75.0);
+    }
+    let flat = GrayCanvas::from_vec(20, 10, vec![77; 200]).unwrap();
+    assert!(bilateral_filter(&flat, 9, 75.0, 75.0).unwrap() == flat);
+}
+
+#[test]
+fn bilateral_matches_hand_computation() {
+    // 3x3 image, radius 1 (taps: the 5-point cross), reflect-101 borders.
+    let img = GrayCanvas::from_vec(3, 3, vec![10, 20, 30, 40, 50, 60, 70, 80, 90]).unwrap();
+    let out = bilateral_filter(&img, 3, 10.0, 1.0).unwrap();
+    let px = |x: isize, y: isize| {
+        let r = |p: isize| {
+            if p < 0 {
+                -p
+            } else if p > 2 {
+                4 - p
+            } else {
+                p
+            }
+        };
+        f32::from(img.get(r(x) as usize, r(y) as usize))
+    };
+    for y in 0..3isize {
+        for x in 0..3isize {
+            let c = px(x, y);
+            let (mut s, mut ws) = (0f32, 0f32);
+            for (dy, dx) in [(-1, 0), (0, -1), (0, 0), (0, 1), (1, 0)] {
+                let v = px(x + dx, y + dy);
+                let r2 = (dx * dx + dy * dy) as f64;
+                let w = ((r2 * -0.5f64).exp() as f32)
+                    * ((f64::from((v - c).abs()).powi(2) * -0.5 / 100.0).exp() as f32);
+                ws += w;
+                s = v.mul_add(w, s);
+            }
+            let e = (s / ws).round_ties_even() as u8;
+            assert!(
+                (i32::from(out.get(x as usize, y as usize)) - i32::from(e)).abs() <= 1,
+                "({x},{y})"
+            );
+        }
+    }
+}
+
+#[test]
+fn ring_of_disks_recovers_centre() {
+    let mut d = detector();
+    let r = d.radius_px();
+    // Vehicle ~4 m from the posts: centre 10.4 m ahead, 0.5 m to starboard.
+    let truth = m_to_px([10.4, 0.5], d.m_per_px());
+    let img = synth::ring_of_disks(truth, r, 20, 1.5, 255);
+    let det = d.process_canvas(&img, Some([truth[0] + 8.0, truth[1] - 6.0]));
+    assert!(det.valid, "{det:?}");
+    assert!(
+        dist(det.center_px, truth) < 1.0,
+        "{:?} vs {truth:?}",
+        det.center_px
+    );
+    assert!((det.center_m[0] - 10.4).abs() < 0.03 && (det.center_m[1] - 0.5).abs() < 0.03);
+    assert!(det.alpha_rad > 0.0, "centre to starboard: alpha > 0");
+    assert!((det.alpha_rad - (0.5f64).atan2(10.4)).abs() < 0.01);
+    assert!(!det.pole_detected);
+    assert_eq!(d.previous_px(), Some(det.center_px));
+    // The stored estimate is the next initial condition.
+    let det2 = d.process_canvas(&img, None);
+    assert!(det2.valid && dist(det2.center_px, truth) < 1.0);
+    // Bigger disks: the plain fit (no filter) is unbiased.
+    let img = synth::ring_of_disks(truth, r, 20, 4.0, 255);
+    let pts: Vec<[f64; 2]> = label_blobs(&img, 4, [256.0, 598.0])
+        .iter()
+        .flat_map(|b| b.pixels().collect::<Vec<_>>())
+        .collect();
+    let f = fit_circle(&pts, r, [truth[0] - 20.0, truth[1] + 15.0]);
+    assert!(f.converged && dist(f.center, truth) < 0.3, "{f:?}");
+}
+
+#[test]
+fn implausible_jump_and_prior_from_pose() {
+    let mut d = detector();
+    let m = d.m_per_px();
+    // Eq. 4.16-4.18: start of Section 6.2.2, cage 15 m north, sonar 0.2 m forward.
+    let p = prior_from_pose([30.0, 0.0], [15.0, 0.0], 0.0, [0.2, 0.0, 0.0], m);
+    assert!(dist(p, [256.0, 598.0 - 14.8 / m]) < 1e-9);
+    // Facing east, the cage to the north is on the port side (x < w/2).
+    let p = prior_from_pose(
+        [30.0, 0.0],
+        [20.0, 0.0],
+        std::f64::consts::FRAC_PI_2,
+        [0.0; 3],
+        m,
+    );
+    assert!(dist(p, [256.0 - 10.0 / m, 598.0]) < 1e-6);
+    assert!(dist(px_to_m(m_to_px([3.0, -1.0], m), m), [3.0, -1.0]) < 1e-12);
+    let truth = m_to_px([10.4, 0.0], m);
+    let img = synth::ring_of_disks(truth, d.radius_px(), 20, 1.5, 255);
+    // A prior 5 m away: the fit converges to the truth but the jump is implausible.
+    let det = d.process_canvas(&img, Some(d.prior_from_m([10.4, 5.0])));
+    assert_eq!(det.reason, invalid_reason::IMPLAUSIBLE, "{det:?}");
+    assert!(d.previous_px().is_none());
+}
+
+#[test]
+fn pole_in_front_of_an_arc_is_detected_and_centre_adjusted() {
+    let mut d = detector();
+    let (r, m) = (d.radius_px(), d.m_per_px());
+    // 1.8 m from the post circle: centre 8.2 m ahead.
+    let truth = m_to_px([8.2, 0.0], m);
+    let mut img = GrayCanvas::thesis();
+    let pole = [truth[0], truth[1] + r];
+    synth::draw_disk(&mut img, pole, 7.0, 255);
+    // Neighbouring posts (further poles) at the post spacing.
+    for s in [-1.0f64, 1.0] {
+        let a = std::f64::consts::FRAC_PI_2 + s * std::f64::consts::TAU / 20.0;
+        synth::draw_disk(
+            &mut img,
+            [truth[0] + r * a.cos(), truth[1] + r * a.sin()],
+            7.0,
+            255,
+        );
+    }
+    // Net: fragments of an arc 10 px (0.25 m) inside the posts.
+    let rn = r - 10.0;
+    for k in -14..=14 {
+        let a0 = std::f64::consts::FRAC_PI_2 + f64::from(k) * 0.035;
+        for t in 0..8 {
+            let a = a0 + f64::from(t) * 0.0035;
+            synth::draw_disk(
+                &mut img,
+                [truth[0] + rn * a.cos(), truth[1] + rn * a.sin()],
+                1.0,
+                200,
+            );
+        }
+    }
+    let (det, dump) = d.process_canvas_with_dump(&img, Some([truth[0] + 5.0, truth[1] - 5.0]));
+    assert!(det.valid, "{det:?}");
+    assert!(det.pole_detected);
+    // The pole, its two neighbours at d_pole and (as the thesis notes) any
+    // net fragment at that distance.
+    assert!(det.n_poles >= 3, "{det:?}");
+    assert!(dist(det.nearest_blob_px, pole) < 0.5);
+    // Distance to the nearest pixel of the pole: (598 - pole_y - 7) px.
+    assert!(
+        (det.distance_m - (598.0 - pole[1] - 7.0) * m).abs() < 0.03,
+        "{det:?}"
+    );
+    let before = dump.center_before_adjust_px.unwrap();
+    assert!(
+        dist(before, truth) > 5.0,
+        "fit on the net is offset: {before:?}"
+    );
+    assert!(
+        dist(det.center_px, truth) < 1.5,
+        "{:?} vs {truth:?}",
+        det.center_px
+    );
+    // The adjusted circle passes through the pole centroid.
+    assert!((dist(det.center_px, det.nearest_blob_px) - r).abs() < 1e-6);
+    assert!(dump.poles.len() == det.n_poles as usize && !dump.points.is_empty());
+    assert!(dump.binary == bilateral_threshold_fast(&img, 9, 75.0, 75.0, 90).unwrap());
+}
+
+#[test]
+fn degenerate_inputs_do_not_panic() {
+    let mut d = detector();
+    assert_eq!(
+        d.process_canvas(&GrayCanvas::thesis(), None).reason,
+        invalid_reason::NO_BLOBS
+    );
+    let mut one = GrayCanvas::thesis();
+    synth::draw_disk(&mut one, [256.0, 400.0], 1.0, 255);
+    let det = d.process_canvas(&one, None);
+    assert_eq!(det.reason, invalid_reason::TOO_FEW_POINTS, "{det:?}");
+    assert_eq!(det.n_blobs, 1);
+    // A straight line of pixels (collinear) and a single repeated point.
+    let mut line = GrayCanvas::thesis();
+    for x in 100..400 {
+        line.set(x, 300, 255);
+        line.set(x, 301, 255);
+    }
+    let _ = d.process_canvas(&line, None);
+    let _ = d.process_canvas(&line, Some([f64::NAN, 1.0]));
+    let same = vec![[10.0, 10.0]; 50];
+    let f = fit_circle(&same, 20.0, [10.0, 10.0]);
+    assert!(!f.center[0].is_nan());
+    let f = fit_circle(&[], 20.0, [0.0, 0.0]);
+    assert!(!f.converged);
+    let col: Vec<[f64; 2]> = (0..50).map(|i| [f64::from(i), 5.0]).collect();
+    let _ = fit_with_inner_filter(col, 1e9, [0.0, 1e12], 0.5, 10, 10);
+    // Bad parameters are typed errors.
+    assert!(Bilateral::new(9, f64::NAN, 1.0, Accumulation::Auto).is_err());
+    assert!(ScanConverter::new(512, 598, 0.0).is_err());
+    let c = cfg();
+    assert!(Detector::new(&c.detector, &c.scene, -1.0).is_err());
+}
+
+#[test]
+fn distance_correction_fit() {
+    let truth = [0.02, -0.05, 0.3];
+    let s: Vec<(f64, f64)> = (0..40)
+        .map(|i| {
+            let g = -0.5 + f64::from(i) * 0.025;
+            (g, truth[0] + truth[1] * g + truth[2] * g * g)
+        })
+        .collect();
+    let c = fit_distance_correction(&s).unwrap();
+    for i in 0..3 {
+        assert!((c[i] - truth[i]).abs() < 1e-9, "{c:?}");
+    }
+    assert!(fit_distance_correction(&s[..2]).is_err());
+    assert!(fit_distance_correction(&[(0.1, 1.0), (0.1, 2.0), (0.1, 3.0), (0.2, 1.0)]).is_err());
+    // Applied as d' = d - f(gamma).
+    let mut c2 = cfg();
+    c2.detector.distance_correction = [0.1, 0.0, 0.0];
+    let mut d = Detector::new(&c2.detector, &c2.scene, 15.0).unwrap();
+    let truth = m_to_px([10.4, 0.0], d.m_per_px());
+    let img = synth::ring_of_disks(truth, d.radius_px(), 20, 1.5, 255);
+    let det = d.process_canvas(&img, Some(truth));
+    assert!((det.distance_m - det.distance_corrected_m - 0.1).abs() < 1e-12);
+}
+
+#[test]
+fn png_round_trip_and_errors() {
+    let dir = std::env::temp_dir().join(format!("netinspect-det-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let img = synth::speckled_scene(1, [256.0, 100.0], 255.0, 30.0);
+    let p = dir.join("a.png");
+    img.to_png(&p).unwrap();
+    assert!(GrayCanvas::from_png(&p).unwrap() == img);
+    // Red colormap → grey keeps the intensity.
+    let rgb: Vec<u8> = img.data().iter().flat_map(|&v| [v, v / 3, 0]).collect();
+    let q = dir.join("red.png");
+    image::save_buffer(&q, &rgb, 512, 598, image::ExtendedColorType::Rgb8).unwrap();
+    assert!(GrayCanvas::from_png(&q).unwrap() == img);
+    let small = dir.join("small.png");
+    GrayCanvas::new(10, 10).to_png(&small).unwrap();
+    let e = GrayCanvas::from_png(&small).unwrap_err().to_string();
+    assert!(e.contains("10x10") && e.contains("512x598"), "{e}");
+    assert!(GrayCanvas::from_png(&dir.join("missing.png")).is_err());
+}
+
+/// Writes fixtures for tools/python/check_bilateral.py when
+/// NETINSPECT_BILATERAL_DIR is set.
+#[test]
+fn write_bilateral_fixtures() {
+    let Ok(dir) = std::env::var("NETINSPECT_BILATERAL_DIR") else {
+        return;
+    };
+    let dir = std::path::PathBuf::from(dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let c = cfg().detector;
+    for (name, bg) in [("speckle30", 30.0), ("speckle45", 45.0)] {
+        let img = synth::speckled_scene(11, [290.0, 190.0], 255.2, bg);
+        img.to_png(&dir.join(format!("{name}_input.png"))).unwrap();
+        for (tag, acc) in [
+            ("fma", Accumulation::Fused),
+            ("sep", Accumulation::Separate),
+        ] {
+            let mut f = Bilateral::new(
+                c.bilateral_d,
+                c.bilateral_sigma_color,
+                c.bilateral_sigma_space,
+                acc,
+            )
+            .unwrap();
+            let mut out = GrayCanvas::thesis();
+            f.filter(&img, &mut out);
+            out.to_png(&dir.join(format!("{name}_ours_{tag}.png")))
+                .unwrap();
+        }
+        bilateral_threshold_fast(
+            &img,
+            c.bilateral_d,
+            c.bilateral_sigma_color,
+            c.bilateral_sigma_space,
+            c.threshold,
+        )
+        .unwrap()
+        .to_png(&dir.join(format!("{name}_ours_binary.png")))
+        .unwrap();
+    }
+}
+
+/// `cargo test -p netinspect-detector --release -- --ignored --nocapture bench`
+#[test]
+#[ignore]
+fn bench_pipeline() {
+    let c = cfg();
+    let mut d = Detector::new(&c.detector, &c.scene, 15.0).unwrap();
+    for bg in [30.0, 45.0] {
+        let img = synth::speckled_scene(11, [290.0, 190.0], 255.2, bg);
+        let n = 200;
+        let mut best = u64::MAX;
+        let mut times = Vec::new();
+        let mut det = Detection::default();
+        for _ in 0..n {
+            d.set_previous_px(None);
+            det = d.process_canvas(&img, Some([290.0, 190.0]));
+            times.push(det.stage_ns[shared_types::stage::TOTAL]);
+            best = best.min(det.stage_ns[shared_types::stage::TOTAL]);
+        }
+        times.sort_unstable();
+        let mut full = GrayCanvas::thesis();
+        let mut f = Bilateral::new(9, 75.0, 75.0, Accumulation::Auto).unwrap();
+        let mut full_ms = f64::INFINITY;
+        for _ in 0..20 {
+            let t = std::time::Instant::now();
+            f.filter(&img, &mut full);
+            full_ms = full_ms.min(t.elapsed().as_secs_f64() * 1e3);
+        }
+        let mut bin = GrayCanvas::thesis();
+        let mut fast_ms = f64::INFINITY;
+        for _ in 0..50 {
+            let t = std::time::Instant::now();
+            f.filter_threshold(&img, 90, &mut bin);
+            fast_ms = fast_ms.min(t.elapsed().as_secs_f64() * 1e3);
+        }
+        println!("bg {bg}: fused bilateral+threshold min {fast_ms:.3} ms");
+        println!(
+            "bg {bg}: pipeline median {:.3} ms (min {:.3}), stages {:?}, evaluated {} px, valid {} err {:.2} px; full bilateral min {:.2} ms",
+            times[n / 2] as f64 / 1e6,
+            best as f64 / 1e6,
+            det.stage_ns,
+            d.bilateral().last_evaluated,
+            det.valid,
+            dist(det.center_px, [290.0, 190.0]),
+            full_ms
+        );
+    }
+}

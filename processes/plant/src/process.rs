@@ -1,0 +1,221 @@
+//! The `plant` process: owns the simulation clock. In lockstep it publishes
+//! ground truth and navigation for instant t, then the tick of t, waits until
+//! every participant answered, applies the force command control published at
+//! t and integrates to the next barrier. In realtime it does the same on the
+//! wall clock without waiting.
+
+use crate::{Plant, PlantError};
+use netinspect_config::Config;
+use netinspect_runtime::args::ProcessArgs;
+use netinspect_runtime::monitor::LoopMonitor;
+use netinspect_runtime::ports::{Latest, Pub, Sub};
+use netinspect_runtime::{mono_ns, shutdown, Mode, RunContext, RuntimeError};
+use rand::SeedableRng;
+use shared_types::*;
+use std::collections::BTreeSet;
+use std::time::Duration;
+
+/// Errors of the plant process.
+#[derive(Debug, thiserror::Error)]
+pub enum PlantProcessError {
+    /// Runtime / IPC failure.
+    #[error(transparent)]
+    Runtime(#[from] RuntimeError),
+    /// Model failure.
+    #[error(transparent)]
+    Plant(#[from] PlantError),
+    /// A lockstep participant did not answer.
+    #[error("lockstep: {0}")]
+    Barrier(String),
+    /// Bad arguments.
+    #[error("{0}")]
+    Args(String),
+}
+
+fn ns(s: f64) -> u64 {
+    (s * 1e9).round() as u64
+}
+
+struct Barrier {
+    acks: Sub<TickAck>,
+    expected: BTreeSet<u32>,
+    timeout: Duration,
+}
+
+impl Barrier {
+    /// Waits for an answer to `seq` from every participant; returns whether
+    /// any asked to stop.
+    fn wait(&mut self, seq: u64) -> Result<bool, PlantProcessError> {
+        let mut got = BTreeSet::new();
+        let mut stop = false;
+        let start = mono_ns();
+        loop {
+            while let Some(a) = self.acks.take()? {
+                if a.tick_seq == seq {
+                    got.insert(a.process);
+                    stop |= a.flags & ack_flags::STOP_REQUEST != 0;
+                }
+            }
+            if self.expected.is_subset(&got) {
+                return Ok(stop);
+            }
+            if shutdown::requested() {
+                return Err(RuntimeError::Shutdown.into());
+            }
+            let waited = Duration::from_nanos(mono_ns() - start);
+            if waited > self.timeout {
+                let missing: Vec<&str> = self
+                    .expected
+                    .difference(&got)
+                    .filter_map(|p| ProcessId::from_u32(*p).map(|p| p.name()))
+                    .collect();
+                let what = if seq == TICK_ACK_READY {
+                    "start".to_string()
+                } else {
+                    format!("tick {seq}")
+                };
+                return Err(PlantProcessError::Barrier(format!(
+                    "{} did not answer {what} within {:.1} s",
+                    missing.join(", "),
+                    waited.as_secs_f64()
+                )));
+            }
+            self.acks.wait(Duration::from_millis(100))?;
+        }
+    }
+}
+
+/// Runs the plant process until the mission ends or a signal arrives.
+pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
+    let ctx = RunContext::new(&args.run, "plant", args.mode)?;
+    let lockstep = args.mode == Mode::Lockstep;
+    let mut tick_pub = Pub::<Tick>::open(&ctx, topic::TICK, ProcessId::Plant)?;
+    let mut gt_pub = Pub::<GroundTruth>::open(&ctx, topic::GROUND_TRUTH, ProcessId::Plant)?;
+    let mut nav_pub = Pub::<NavState>::open(&ctx, topic::NAV_STATE, ProcessId::Plant)?;
+    let mut ev_pub = Pub::<MissionEvent>::open(&ctx, topic::EVENTS, ProcessId::Plant)?;
+    let mut force = Latest::new_plant_state(Sub::<ForceCommand>::open(&ctx, topic::FORCE_COMMAND)?);
+    let mut expected = BTreeSet::new();
+    for p in &args.participants {
+        let id = ProcessId::from_name(p)
+            .ok_or_else(|| PlantProcessError::Args(format!("unknown participant `{p}`")))?;
+        expected.insert(id as u32);
+    }
+    let mut barrier = Barrier {
+        acks: Sub::<TickAck>::open(&ctx, topic::TICK_ACK)?,
+        expected,
+        timeout: Duration::from_secs_f64(cfg.supervision.tick_timeout_s),
+    };
+    let t = &cfg.time;
+    let barrier_ns = ns(t.control_period_s);
+    let mut monitor = LoopMonitor::new(
+        &ctx,
+        ProcessId::Plant,
+        "plant",
+        barrier_ns,
+        ns(t.control_period_s * cfg.monitor.deadline_fraction),
+        ns(cfg.monitor.health_period_s),
+    )?;
+    let mut plant = Plant::new(&cfg.vehicle, &cfg.thrusters, &cfg.environment)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.mission.seed ^ 0x6e61_7673_7461_7465);
+    let substeps = ((t.control_period_s / t.plant_step_s).round() as u64).max(1);
+    let dt = t.control_period_s / substeps as f64;
+    let nav_every = ns(t.nav_period_s).max(1);
+    let max_ns = ns(cfg.mission.max_duration_s);
+
+    if lockstep {
+        barrier.wait(TICK_ACK_READY)?;
+    }
+    tracing::info!(
+        "plant: {} mode, {substeps} RK4 steps of {:.4} s per {:.3} s barrier, participants {:?}",
+        if lockstep { "lockstep" } else { "realtime" },
+        dt,
+        t.control_period_s,
+        args.participants
+    );
+    let origin = mono_ns();
+    let mut now = 0u64;
+    let mut seq = 0u64;
+    let mut stop_requested = false;
+    let mut last_rejected = 0u32;
+    loop {
+        if shutdown::requested() {
+            break;
+        }
+        let act_start = mono_ns();
+        gt_pub.publish(plant.ground_truth(), now, now)?;
+        if now % nav_every == 0 {
+            nav_pub.publish(plant.nav_state(&cfg.nav, &mut rng), now, now)?;
+        }
+        let stop = stop_requested || now >= max_ns;
+        let flags = if stop { tick_flags::STOP } else { 0 };
+        tick_pub.publish_with(now, now, |k| {
+            k.tick_seq = seq;
+            k.sim_time_ns = now;
+            k.flags = flags;
+        })?;
+        let act = netinspect_runtime::clock::Activation {
+            now_ns: now,
+            seq,
+            lateness_ns: if lockstep { 0 } else { act_start.saturating_sub(origin + now) },
+            stop,
+        };
+        monitor.begin(&act, !lockstep)?;
+        if lockstep {
+            match barrier.wait(seq) {
+                Ok(s) => stop_requested |= s,
+                Err(PlantProcessError::Runtime(RuntimeError::Shutdown)) => break,
+                Err(e) => return Err(e),
+            }
+        }
+        if stop {
+            monitor.end(now)?;
+            break;
+        }
+        force.update(now, lockstep)?;
+        if let Some(f) = force.get() {
+            let tau = [f.tau_surge_n, f.tau_sway_n, f.tau_heave_n, f.tau_yaw_nm];
+            if let Err(e) = plant.set_command(tau) {
+                tracing::warn!("plant: force command rejected: {e}");
+            }
+        }
+        if plant.rejected_commands() != last_rejected {
+            last_rejected = plant.rejected_commands();
+            ev_pub.publish_with(now, now, |e| {
+                e.code = event_code::REJECTED_COMMAND;
+                e.process = ProcessId::Plant as u32;
+                e.value = f64::from(last_rejected);
+                e.text = fixed_str("non-finite force command rejected; holding the last valid one");
+            })?;
+        }
+        for k in 0..substeps {
+            plant.step(dt)?;
+            let t_sub = now + ((k + 1) as f64 * dt * 1e9).round() as u64;
+            if k + 1 < substeps {
+                gt_pub.publish(plant.ground_truth(), t_sub, t_sub)?;
+            }
+        }
+        monitor.end(now)?;
+        now += barrier_ns;
+        seq += 1;
+        if !lockstep {
+            // Realtime: the next barrier instant on the wall clock.
+            let due = origin + now;
+            loop {
+                let m = mono_ns();
+                if m >= due || shutdown::requested() {
+                    break;
+                }
+                std::thread::sleep(Duration::from_nanos((due - m).min(50_000_000)));
+            }
+        }
+    }
+    let s = monitor.stats();
+    tracing::info!(
+        "plant: done at {:.1} s simulated, {} barriers, exec p99 {:.3} ms",
+        now as f64 * 1e-9,
+        seq,
+        s.exec_p99_ns as f64 / 1e6
+    );
+    monitor.publish_health(now)?;
+    Ok(())
+}

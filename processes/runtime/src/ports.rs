@@ -1,0 +1,434 @@
+//! Publishers and subscribers paired with an event service, with deliberate
+//! sizing per topic.
+//!
+//! Every publish is `send` + `notify`; every subscriber owns a listener that a
+//! process blocks on (or attaches to a WaitSet). Nothing busy-polls.
+
+use crate::clock::mono_ns;
+use crate::run::RunContext;
+use crate::{ipc_err, RuntimeError};
+use core::fmt::Debug;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use shared_types::{topic, Header, ProcessId};
+use shared_types::{DeadlineMiss, ForceCommand, GroundTruth, Health, MissionEvent, NavState};
+use shared_types::{NetMeasurement, References, SonarFrame, Tick, TickAck};
+use std::time::Duration;
+
+/// Access to the common header of every message.
+pub trait Message: Debug + ZeroCopySend + 'static {
+    /// The header.
+    fn header(&self) -> &Header;
+    /// The header, mutable.
+    fn header_mut(&mut self) -> &mut Header;
+}
+
+macro_rules! message {
+    ($($t:ty),*) => {$(
+        impl Message for $t {
+            fn header(&self) -> &Header { &self.header }
+            fn header_mut(&mut self) -> &mut Header { &mut self.header }
+        }
+    )*};
+}
+message!(
+    Tick,
+    TickAck,
+    NavState,
+    GroundTruth,
+    ForceCommand,
+    References,
+    NetMeasurement,
+    SonarFrame,
+    Health,
+    DeadlineMiss,
+    MissionEvent
+);
+
+/// Sizing of one service.
+#[derive(Debug, Clone, Copy)]
+pub struct Qos {
+    /// Publishers (a restarted process needs a free slot while its dead
+    /// predecessor is being cleaned, so there is headroom).
+    pub max_publishers: usize,
+    /// Subscribers: the consumers, the recorder, a latency tool, a spare.
+    pub max_subscribers: usize,
+    /// Samples queued per subscriber between two drains.
+    pub buffer: usize,
+    /// Late joiners get this many past samples.
+    pub history: usize,
+    /// Samples a subscriber may hold at once.
+    pub borrowed: usize,
+    /// Samples a publisher may loan at once.
+    pub loans: usize,
+}
+
+/// Sizing per topic. In lockstep every consumer drains its queues at every
+/// barrier (0.1 s), so `buffer` covers one barrier's worth with margin.
+pub fn qos(topic: &str) -> Qos {
+    let small = Qos {
+        max_publishers: 4,
+        max_subscribers: 8,
+        buffer: 16,
+        history: 1,
+        borrowed: 2,
+        loans: 2,
+    };
+    match topic {
+        topic::TICK => Qos {
+            max_publishers: 2,
+            history: 0,
+            buffer: 8,
+            ..small
+        },
+        topic::TICK_ACK => Qos {
+            max_publishers: 16,
+            max_subscribers: 2,
+            buffer: 64,
+            history: 0,
+            ..small
+        },
+        // 100 Hz: 10 samples per barrier.
+        topic::GROUND_TRUTH => Qos {
+            buffer: 64,
+            ..small
+        },
+        // 306 KB each: detector + recorder + one spare (latency tool or an
+        // external consumer). Preallocated per publisher:
+        // 3 × (2 + 2) + 0 + 1 = 13 frames ≈ 4 MB.
+        topic::SONAR_FRAME => Qos {
+            max_publishers: 3,
+            max_subscribers: 3,
+            buffer: 2,
+            history: 0,
+            borrowed: 2,
+            loans: 1,
+        },
+        topic::HEALTH | topic::DEADLINE_MISS | topic::EVENTS => Qos {
+            max_publishers: 16,
+            max_subscribers: 4,
+            buffer: 128,
+            history: 0,
+            ..small
+        },
+        _ => small,
+    }
+}
+
+fn event_service(
+    ctx: &RunContext,
+    topic: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, RuntimeError> {
+    let name = ServiceName::new(&format!("{}.event", ctx.service_name(topic)))
+        .map_err(ipc_err("service name"))?;
+    ctx.node
+        .service_builder(&name)
+        .event()
+        .max_listeners(16)
+        .max_notifiers(24)
+        .max_nodes(40)
+        .open_or_create()
+        .map_err(ipc_err(format!("event service {topic}")))
+}
+
+fn pubsub_service<T: Message>(
+    ctx: &RunContext,
+    topic: &str,
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+    RuntimeError,
+> {
+    let q = qos(topic);
+    let name = ServiceName::new(&ctx.service_name(topic)).map_err(ipc_err("service name"))?;
+    ctx.node
+        .service_builder(&name)
+        .publish_subscribe::<T>()
+        .max_publishers(q.max_publishers)
+        .max_subscribers(q.max_subscribers)
+        .subscriber_max_buffer_size(q.buffer)
+        .subscriber_max_borrowed_samples(q.borrowed)
+        .history_size(q.history)
+        .max_nodes(40)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(ipc_err(format!("publish-subscribe service {topic}")))
+}
+
+/// A publisher with its notifier.
+pub struct Pub<T: Message> {
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+    seq: u64,
+    source: u32,
+    pid: u32,
+    topic: String,
+}
+
+impl<T: Message> Pub<T> {
+    /// Opens (or creates) the topic's services and a publisher on them.
+    pub fn open(ctx: &RunContext, topic: &str, source: ProcessId) -> Result<Self, RuntimeError> {
+        let q = qos(topic);
+        let svc = pubsub_service::<T>(ctx, topic)?;
+        let publisher = svc
+            .publisher_builder()
+            .max_loaned_samples(q.loans)
+            .create()
+            .map_err(ipc_err(format!("publisher {topic}")))?;
+        let ev = event_service(ctx, topic)?;
+        let notifier = ev
+            .notifier_builder()
+            .create()
+            .map_err(ipc_err(format!("notifier {topic}")))?;
+        Ok(Self {
+            publisher,
+            notifier,
+            seq: 0,
+            source: source as u32,
+            pid: ctx.pid,
+            topic: topic.to_string(),
+        })
+    }
+
+    fn stamp(&mut self, h: &mut Header, stamp_ns: u64, publish_ns: u64) {
+        h.seq = self.seq;
+        h.stamp_ns = stamp_ns;
+        h.publish_ns = publish_ns;
+        h.source = self.source;
+        h.pid = self.pid;
+        h.sent_mono_ns = mono_ns();
+        self.seq += 1;
+    }
+
+    fn notify(&self) -> Result<(), RuntimeError> {
+        self.notifier
+            .notify()
+            .map(|_| ())
+            .map_err(ipc_err(format!("notify {}", self.topic)))
+    }
+
+    /// Number of messages published so far.
+    pub fn published(&self) -> u64 {
+        self.seq
+    }
+
+    /// The sequence number the next message will carry.
+    pub fn next_seq(&self) -> u64 {
+        self.seq
+    }
+}
+
+impl<T: Message + Copy> Pub<T> {
+    /// Publishes a copy of `msg` with a fresh header.
+    pub fn publish(&mut self, mut msg: T, stamp_ns: u64, publish_ns: u64) -> Result<T, RuntimeError> {
+        let mut h = *msg.header();
+        self.stamp(&mut h, stamp_ns, publish_ns);
+        *msg.header_mut() = h;
+        self.publisher
+            .send_copy(msg)
+            .map_err(ipc_err(format!("send {}", self.topic)))?;
+        self.notify()?;
+        Ok(msg)
+    }
+}
+
+impl<T: Message + Copy + Default> Pub<T> {
+    /// Publishes a default message filled in by `fill`.
+    pub fn publish_with(
+        &mut self,
+        stamp_ns: u64,
+        publish_ns: u64,
+        fill: impl FnOnce(&mut T),
+    ) -> Result<T, RuntimeError> {
+        let mut msg = T::default();
+        fill(&mut msg);
+        self.publish(msg, stamp_ns, publish_ns)
+    }
+}
+
+impl Pub<SonarFrame> {
+    /// Writes a frame in place in shared memory: the loaned sample is zeroed,
+    /// `fill` writes geometry and intensities directly into it, then it is
+    /// sent. No copy of the image is made.
+    pub fn publish_frame_in_place<E>(
+        &mut self,
+        stamp_ns: u64,
+        publish_ns: u64,
+        fill: impl FnOnce(&mut SonarFrame) -> Result<(), E>,
+    ) -> Result<Result<u64, E>, RuntimeError> {
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(ipc_err(format!("loan {}", self.topic)))?;
+        // SAFETY: `as_mut_ptr` points to the loaned, properly aligned
+        // shared-memory chunk of one SonarFrame; SonarFrame is plain old data,
+        // so all-zero bytes are a valid value.
+        unsafe { SonarFrame::zero_in_place(sample.payload_mut().as_mut_ptr()) };
+        // SAFETY: the payload was fully initialised just above.
+        let mut sample = unsafe { sample.assume_init() };
+        let frame = sample.payload_mut();
+        if let Err(e) = fill(frame) {
+            return Ok(Err(e));
+        }
+        let mut h = frame.header;
+        self.stamp(&mut h, stamp_ns, publish_ns);
+        frame.header = h;
+        let seq = h.seq;
+        sample
+            .send()
+            .map_err(ipc_err(format!("send {}", self.topic)))?;
+        self.notify()?;
+        Ok(Ok(seq))
+    }
+}
+
+/// A subscriber with its listener.
+pub struct Sub<T: Message> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+    topic: String,
+}
+
+impl<T: Message> Sub<T> {
+    /// Opens (or creates) the topic's services and a subscriber on them.
+    pub fn open(ctx: &RunContext, topic: &str) -> Result<Self, RuntimeError> {
+        let svc = pubsub_service::<T>(ctx, topic)?;
+        let subscriber = svc
+            .subscriber_builder()
+            .create()
+            .map_err(ipc_err(format!("subscriber {topic}")))?;
+        let ev = event_service(ctx, topic)?;
+        let listener = ev
+            .listener_builder()
+            .create()
+            .map_err(ipc_err(format!("listener {topic}")))?;
+        Ok(Self {
+            subscriber,
+            listener,
+            topic: topic.to_string(),
+        })
+    }
+
+    /// Next sample, zero-copy (the caller holds it in shared memory).
+    pub fn receive(&self) -> Result<Option<Sample<ipc::Service, T, ()>>, RuntimeError> {
+        self.subscriber
+            .receive()
+            .map_err(ipc_err(format!("receive {}", self.topic)))
+    }
+
+    /// Blocks until the publisher notifies or `timeout` passes; consumes the
+    /// pending notifications.
+    pub fn wait(&self, timeout: Duration) -> Result<(), RuntimeError> {
+        self.listener
+            .timed_wait(|_| {}, timeout)
+            .map(|_| ())
+            .map_err(ipc_err(format!("wait {}", self.topic)))
+    }
+
+    /// Consumes pending notifications without blocking.
+    pub fn clear_notifications(&self) -> Result<(), RuntimeError> {
+        self.listener
+            .try_wait(|_| {})
+            .map(|_| ())
+            .map_err(ipc_err(format!("try_wait {}", self.topic)))
+    }
+
+    /// The listener, to attach to a WaitSet.
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    /// Topic name.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+}
+
+impl<T: Message + Copy> Sub<T> {
+    /// Next message, copied out (small messages).
+    pub fn take(&self) -> Result<Option<T>, RuntimeError> {
+        Ok(self.receive()?.map(|s| *s.payload()))
+    }
+
+    /// Every queued message, copied out.
+    pub fn drain(&self, out: &mut Vec<T>) -> Result<usize, RuntimeError> {
+        let mut n = 0;
+        while let Some(m) = self.take()? {
+            out.push(m);
+            n += 1;
+        }
+        Ok(n)
+    }
+}
+
+/// The newest message with `publish_ns < t` from a stream, for the lockstep
+/// rule "consumers at tick t use only what was published before t".
+/// Messages published at `t` or later stay queued in `pending`.
+pub struct Latest<T: Message + Copy> {
+    sub: Sub<T>,
+    pending: std::collections::VecDeque<T>,
+    latest: Option<T>,
+    cap: usize,
+    same_tick: bool,
+}
+
+impl<T: Message + Copy> Latest<T> {
+    /// Wraps a subscriber of a participant's output: what it publishes at
+    /// tick `t` becomes visible at the next tick.
+    pub fn new(sub: Sub<T>) -> Self {
+        Self {
+            sub,
+            pending: std::collections::VecDeque::new(),
+            latest: None,
+            cap: 256,
+            same_tick: false,
+        }
+    }
+
+    /// Wraps a subscriber of plant's state, which plant publishes *before*
+    /// the tick of the same instant, so it is visible at that tick.
+    pub fn new_plant_state(sub: Sub<T>) -> Self {
+        Self {
+            same_tick: true,
+            ..Self::new(sub)
+        }
+    }
+
+    /// Updates from the queue; in lockstep only messages published before
+    /// `now_ns` count; in realtime (`lockstep = false`) everything does.
+    /// Returns the messages that became current, oldest first.
+    pub fn update(&mut self, now_ns: u64, lockstep: bool) -> Result<Vec<T>, RuntimeError> {
+        while let Some(m) = self.sub.take()? {
+            if self.pending.len() >= self.cap {
+                self.pending.pop_front();
+            }
+            self.pending.push_back(m);
+        }
+        self.sub.clear_notifications()?;
+        let mut fresh = Vec::new();
+        while let Some(m) = self.pending.front() {
+            let p = m.header().publish_ns;
+            if lockstep && (p > now_ns || (p == now_ns && !self.same_tick)) {
+                break;
+            }
+            let m = *m;
+            self.pending.pop_front();
+            self.latest = Some(m);
+            fresh.push(m);
+        }
+        Ok(fresh)
+    }
+
+    /// The current value.
+    pub fn get(&self) -> Option<&T> {
+        self.latest.as_ref()
+    }
+
+    /// The subscriber.
+    pub fn sub(&self) -> &Sub<T> {
+        &self.sub
+    }
+}

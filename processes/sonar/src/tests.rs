@@ -1,0 +1,488 @@
+use super::*;
+use crate::debug_view::{bilateral, to_cartesian, H, W};
+use netinspect_config::Config;
+
+fn cfg() -> Config {
+    Config::default_config().unwrap()
+}
+
+fn sim(c: &Config) -> Simulator {
+    Simulator::new(&c.scene, &c.sonar).unwrap()
+}
+
+fn pose(x: f64, y: f64, z: f64, yaw: f64) -> SonarPose {
+    SonarPose {
+        position_ned_m: [x, y, z],
+        yaw_rad: yaw,
+    }
+}
+
+/// Vehicle x such that the SONAR is `d` m in front of the post circle (on the
+/// cage's west side, facing north).
+fn x_at_distance(c: &Config, d: f64) -> f64 {
+    c.scene.cage_center_ned_m[0] - c.scene.post_radius_m() - d - c.sonar.mount_position_body_m[0]
+}
+
+/// Post centres in {M}: (range to the centre, bearing).
+fn posts_in_m(c: &Config, s: &Simulator, p: &SonarPose) -> Vec<(f64, f64)> {
+    let so = s.sonar_position_ned(p);
+    let n = c.scene.post_count as usize;
+    (0..n)
+        .map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / n as f64;
+            let px = c.scene.cage_center_ned_m[0] + c.scene.post_radius_m() * a.cos() - so[0];
+            let py = c.scene.cage_center_ned_m[1] + c.scene.post_radius_m() * a.sin() - so[1];
+            let (sy, cy) = p.yaw_rad.sin_cos();
+            let x = cy * px + sy * py;
+            let y = -sy * px + cy * py;
+            (x.hypot(y), y.atan2(x))
+        })
+        .collect()
+}
+
+fn beam_of(s: &Simulator, b: f64) -> usize {
+    let az = s.beam_azimuths_rad();
+    let (b0, b1) = (f64::from(az[0]), f64::from(az[az.len() - 1]));
+    (((b - b0) / (b1 - b0)) * (az.len() - 1) as f64).round() as usize
+}
+
+/// Max and mean grey in a polar window.
+fn window(f: &SonarFrame, bin: usize, beam: usize, dbin: usize, dbeam: usize) -> (u8, f64) {
+    let nb = f.n_beams as usize;
+    let nr = f.n_bins as usize;
+    let (mut mx, mut sum, mut n) = (0u8, 0.0, 0.0);
+    for i in bin.saturating_sub(dbin)..(bin + dbin + 1).min(nr) {
+        for j in beam.saturating_sub(dbeam)..(beam + dbeam + 1).min(nb) {
+            let v = f.data[i * nb + j];
+            mx = mx.max(v);
+            sum += f64::from(v);
+            n += 1.0;
+        }
+    }
+    (mx, sum / n)
+}
+
+/// Bilateral (d=9, 75, 75) + threshold of the Cartesian canvas.
+fn binary(c: &Config, f: &SonarFrame) -> Vec<bool> {
+    let cart = to_cartesian(f);
+    let bil = bilateral(&cart, W, H, 9, 75.0, 75.0);
+    bil.iter().map(|&v| v > c.detector.threshold).collect()
+}
+
+/// Connected components (4-neighbour) of a binary canvas: labels, sizes.
+fn components(b: &[bool]) -> (Vec<u32>, Vec<usize>) {
+    let mut lab = vec![0u32; b.len()];
+    let mut sizes = vec![0usize];
+    let mut stack = Vec::new();
+    for start in 0..b.len() {
+        if !b[start] || lab[start] != 0 {
+            continue;
+        }
+        let l = sizes.len() as u32;
+        sizes.push(0);
+        lab[start] = l;
+        stack.push(start);
+        while let Some(p) = stack.pop() {
+            sizes[l as usize] += 1;
+            let (x, y) = (p % W, p / W);
+            let mut nb = Vec::with_capacity(4);
+            if x > 0 {
+                nb.push(p - 1);
+            }
+            if x + 1 < W {
+                nb.push(p + 1);
+            }
+            if y > 0 {
+                nb.push(p - W);
+            }
+            if y + 1 < H {
+                nb.push(p + W);
+            }
+            for q in nb {
+                if b[q] && lab[q] == 0 {
+                    lab[q] = l;
+                    stack.push(q);
+                }
+            }
+        }
+    }
+    (lab, sizes)
+}
+
+/// Canvas pixel of a point of {M} (x fore, y starboard).
+fn px_of(step: f64, x: f64, y: f64) -> usize {
+    let (u, v) = debug_view::metres_to_px(x, y, step);
+    (v.round() as usize).min(H - 1) * W + (u.round() as usize).min(W - 1)
+}
+
+#[test]
+fn frame_metadata() {
+    let c = cfg();
+    let mut s = sim(&c);
+    let mut f = SonarFrame::new_boxed();
+    let p = pose(13.6, 0.0, 2.5, 0.3);
+    s.render(&p, 1, 0, &mut f).unwrap();
+    assert_eq!(f.n_beams, 512);
+    assert_eq!(f.n_bins, 598);
+    assert_eq!(f.range_start_m, 0.0);
+    assert!((f.range_step_m - 15.0 / 598.0).abs() < 1e-12);
+    assert_eq!(f.producer_name(), "netinspect-sim");
+    assert_eq!(f.pose_valid, 1);
+    assert!((f.beam_azimuth_rad[0] + 30f32.to_radians()).abs() < 1e-6);
+    assert!((f.beam_azimuth_rad[511] - 30f32.to_radians()).abs() < 1e-6);
+    assert!(f.beam_azimuth_rad.windows(2).all(|w| w[1] > w[0]));
+    let so = s.sonar_position_ned(&p);
+    assert!((so[0] - (13.6 + 0.2 * 0.3f64.cos())).abs() < 1e-12);
+    assert!((so[1] - 0.2 * 0.3f64.sin()).abs() < 1e-12);
+    assert_eq!(f.pose_ned, [so[0], so[1], so[2], 0.0, 0.0, 0.3]);
+    assert!((f.vertical_fov_rad - 10f64.to_radians()).abs() < 1e-12);
+}
+
+/// (1) 10 m from the cage: every post in the fan is a bright blob where the
+/// geometry puts it; the background is dark.
+#[test]
+fn posts_at_10m_where_geometry_predicts() {
+    let c = cfg();
+    let mut s = sim(&c);
+    let mut f = SonarFrame::new_boxed();
+    let p = pose(13.6, 0.0, 2.5, 0.0);
+    s.render(&p, 42, 3, &mut f).unwrap();
+    let step = f.range_step_m;
+    let r_post = c.scene.post_diameter_m / 2.0;
+    let mut seen = 0;
+    for (r, b) in posts_in_m(&c, &s, &p) {
+        if r + r_post > 14.9 || b.abs() > 29f64.to_radians() || r - r_post > 14.5 {
+            continue;
+        }
+        seen += 1;
+        let bin = ((r - r_post) / step).round() as usize;
+        let beam = beam_of(&s, b);
+        let (mx, mean) = window(&f, bin + 3, beam, 6, 6);
+        println!(
+            "post r={r:.2} b={:.1}: max {mx} mean {mean:.1}",
+            b.to_degrees()
+        );
+        assert!(
+            mx >= 165,
+            "post at r={r:.2} b={:.1}°: max {mx}",
+            b.to_degrees()
+        );
+        assert!(mean > 85.0, "post at r={r:.2}: mean {mean}");
+    }
+    assert_eq!(seen, 7, "posts in the fan at 10 m");
+    // Empty water between the sonar and the cage (3–8 m, away from the
+    // surface reverberation line at 2.5 m) is dark.
+    let (_, bg) = window(&f, (5.5 / step) as usize, 256, 80, 200);
+    assert!(bg < 70.0, "background mean {bg}");
+    // And the posts survive bilateral + threshold where they are.
+    let bin = binary(&c, &f);
+    for (r, b) in posts_in_m(&c, &s, &p) {
+        if r + r_post > 14.5 || b.abs() > 27f64.to_radians() {
+            continue;
+        }
+        let x = (r - r_post * 0.5) * b.cos();
+        let y = (r - r_post * 0.5) * b.sin();
+        let (u0, v0) = debug_view::metres_to_px(x, y, step);
+        let mut any = false;
+        for dv in -4i32..=4 {
+            for du in -6i32..=6 {
+                let (u, v) = (u0 as i32 + du, v0 as i32 + dv);
+                if u >= 0 && v >= 0 && (u as usize) < W && (v as usize) < H {
+                    any |= bin[v as usize * W + u as usize];
+                }
+            }
+        }
+        assert!(
+            any,
+            "post at r={r:.2} b={:.1}° not in the binary image",
+            b.to_degrees()
+        );
+    }
+    // Binary pixels in the empty water: (almost) none.
+    let empty = (0..H)
+        .filter(|&v| {
+            let x = (H - v) as f64 * step;
+            x > 3.2 && x < 8.5
+        })
+        .map(|v| (0..W).filter(|&u| bin[v * W + u]).count())
+        .sum::<usize>();
+    assert!(empty < 20, "{empty} binary pixels in empty water");
+}
+
+/// (2) + (5) 2 m from the net: only the nearest post is bright at short range,
+/// the net arc behind it is visible; post > net > background.
+#[test]
+fn at_2m_nearest_post_and_net_arc() {
+    let c = cfg();
+    let mut s = sim(&c);
+    let mut f = SonarFrame::new_boxed();
+    let z = 2.0;
+    let p = pose(x_at_distance(&c, 2.0), 0.0, z, 0.0);
+    s.render(&p, 5, 11, &mut f).unwrap();
+    let step = f.range_step_m;
+    let r_post = c.scene.post_diameter_m / 2.0;
+    // Nearest post: straight ahead at 2 m (centre), front face at 1.85 m.
+    let (pmx, pmean) = window(&f, ((2.0 - r_post) / step) as usize + 3, 256, 4, 20);
+    assert!(pmx == 255 && pmean > 170.0, "post max {pmx} mean {pmean}");
+    // The net in front of the vehicle at this depth: spheroid radius at z.
+    let sc = &c.scene;
+    let cz = (z - sc.net_equator_depth_m) / (sc.net_height_m / 2.0);
+    let r_net = sc.net_equator_radius_m * (1.0 - cz * cz).sqrt();
+    let x_net = sc.post_radius_m() - r_net + 2.0;
+    // Beams at ±12° (outside the post's shadow): the net is near x_net / cos.
+    let mut net_means = Vec::new();
+    for deg in [-12.0f64, -8.0, 8.0, 12.0] {
+        let b = deg.to_radians();
+        // Range to the net circle along bearing b (2-D).
+        let ox = -(sc.post_radius_m() + 2.0);
+        let dx = b.cos();
+        let bq = ox * dx;
+        let t = -bq - (bq * bq - (ox * ox - r_net * r_net)).sqrt();
+        let (mx, mean) = window(&f, (t / step) as usize, beam_of(&s, b), 8, 3);
+        assert!(mx > 180, "net at {deg}°, r={t:.2}: max {mx}");
+        net_means.push(mean);
+    }
+    let net_mean = net_means.iter().sum::<f64>() / net_means.len() as f64;
+    let (_, bg) = window(&f, (6.0 / step) as usize, 256, 60, 200);
+    assert!(pmean > net_mean + 20.0, "post {pmean} vs net {net_mean}");
+    assert!(net_mean > bg + 40.0, "net {net_mean} vs background {bg}");
+    assert!(x_net > 2.5, "geometry: net behind the post at {x_net}");
+    // Binary image: within 6 m only one compact bright blob (the post) besides
+    // the net arc; the post blob is large enough for A_min.
+    let bin = binary(&c, &f);
+    let (lab, sizes) = components(&bin);
+    let post_label = lab[px_of(step, 2.0 - r_post + 0.05, 0.0)];
+    assert!(post_label != 0, "post not in binary image");
+    assert!(
+        sizes[post_label as usize] >= c.detector.a_min_px as usize,
+        "post area {}",
+        sizes[post_label as usize]
+    );
+    let net_label = lab[px_of(
+        step,
+        x_net / 12f64.to_radians().cos(),
+        x_net * 12f64.to_radians().tan(),
+    )];
+    let _ = net_label;
+    let mut big_near = std::collections::BTreeSet::new();
+    for v in 0..H {
+        for u in 0..W {
+            let l = lab[v * W + u];
+            let x = (H - v) as f64 * step;
+            if l != 0 && x < 6.0 && sizes[l as usize] >= 30 {
+                big_near.insert(l);
+            }
+        }
+    }
+    // Post and the net arc (possibly split in two by the post's shadow).
+    assert!(big_near.contains(&post_label));
+    assert!(big_near.len() <= 4, "blobs within 6 m: {}", big_near.len());
+}
+
+/// Gap in canvas px between the nearest post's blob and the closest other
+/// bright pixel (0 when they merged).
+fn post_net_gap_px(c: &Config, s: &mut Simulator, d: f64, z: f64, seed: u64) -> f64 {
+    let mut f = SonarFrame::new_boxed();
+    let p = pose(x_at_distance(c, d), 0.0, z, 0.0);
+    s.render(&p, seed, 0, &mut f).unwrap();
+    let step = f.range_step_m;
+    let r_post = c.scene.post_diameter_m / 2.0;
+    let bin = binary(c, &f);
+    let (lab, _) = components(&bin);
+    let pl = lab[px_of(step, d - r_post + 0.05, 0.0)];
+    assert!(pl != 0, "post not detected at d={d} z={z}");
+    let mut post_px = Vec::new();
+    let mut other_px = Vec::new();
+    for v in 0..H {
+        for u in 0..W {
+            let l = lab[v * W + u];
+            let x = (H - v) as f64 * step;
+            if l == pl {
+                post_px.push((u, v));
+            } else if l != 0 && x < d + 3.0 {
+                other_px.push((u, v));
+            }
+        }
+    }
+    // Merged: the post blob reaches the net's range.
+    let mut gap = f64::INFINITY;
+    for &(u, v) in &post_px {
+        for &(a, b) in &other_px {
+            let g = ((u as f64 - a as f64).powi(2) + (v as f64 - b as f64).powi(2)).sqrt();
+            gap = gap.min(g);
+        }
+    }
+    let depth_px = post_px.iter().map(|p| p.1).max().unwrap_or(0)
+        - post_px.iter().map(|p| p.1).min().unwrap_or(0);
+    if depth_px as f64 * step > 0.45 {
+        0.0
+    } else {
+        gap
+    }
+}
+
+/// (3) 2.5 m from the net: at 4 m depth (net equator) post and net nearly
+/// merge; at 2 m depth there is a clear gap.
+#[test]
+fn post_and_net_merge_at_4m_depth() {
+    let c = cfg();
+    let mut s = sim(&c);
+    let g4 = post_net_gap_px(&c, &mut s, 2.5, 4.0, 9);
+    let g2 = post_net_gap_px(&c, &mut s, 2.5, 2.0, 9);
+    assert!(g4 < 10.0, "gap at 4 m depth {g4} px");
+    assert!(g2 > 25.0, "gap at 2 m depth {g2} px");
+}
+
+/// (4) Background before compression is Rayleigh: std/mean = sqrt(4/π − 1).
+#[test]
+fn background_is_rayleigh() {
+    let c = cfg();
+    let mut s = sim(&c);
+    let a = s
+        .debug_linear_amplitudes(&pose(13.6, 0.0, 2.5, 0.0), 3, 4, false)
+        .unwrap();
+    let n = a.len() as f64;
+    let mean = a.iter().map(|&v| f64::from(v)).sum::<f64>() / n;
+    let var = a
+        .iter()
+        .map(|&v| (f64::from(v) - mean).powi(2))
+        .sum::<f64>()
+        / n;
+    let ratio = var.sqrt() / mean;
+    assert!((ratio - 0.5227).abs() < 0.01, "std/mean {ratio}");
+    let sigma = c.sonar.noise_level;
+    assert!(
+        (mean / (sigma * std::f64::consts::PI.sqrt() / 2.0) - 1.0).abs() < 0.01,
+        "mean {mean}"
+    );
+    // Rayleigh CDF 1 − exp(−a²/σ²) at a few points (E|n|² = σ²).
+    for q in [0.5, 1.0, 1.5] {
+        let emp = a.iter().filter(|&&v| f64::from(v) < q * sigma).count() as f64 / n;
+        let th = 1.0 - (-(q * q)).exp();
+        assert!((emp - th).abs() < 0.01, "CDF at {q}σ: {emp} vs {th}");
+    }
+}
+
+/// (6) Same inputs → same bytes; other seed or ping → other speckle.
+#[test]
+fn deterministic_and_seeded() {
+    let c = cfg();
+    let mut s = sim(&c);
+    let p = pose(20.0, 1.0, 3.0, 0.1);
+    let mut f1 = SonarFrame::new_boxed();
+    let mut f2 = SonarFrame::new_boxed();
+    s.render(&p, 7, 100, &mut f1).unwrap();
+    s.render(&p, 8, 100, &mut f2).unwrap();
+    let n = 512 * 598;
+    let diff = f1.data[..n]
+        .iter()
+        .zip(&f2.data[..n])
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(diff > n / 2, "other seed changes only {diff} px");
+    s.render(&p, 7, 101, &mut f2).unwrap();
+    let diff = f1.data[..n]
+        .iter()
+        .zip(&f2.data[..n])
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(diff > n / 2, "other ping changes only {diff} px");
+    // A fresh simulator gives the same bytes.
+    let mut s2 = sim(&c);
+    s2.render(&p, 7, 100, &mut f2).unwrap();
+    assert!(f1.data[..] == f2.data[..]);
+    s.render(&p, 7, 100, &mut f2).unwrap();
+    assert!(f1.data[..] == f2.data[..]);
+}
+
+/// (7) Bad poses are errors, not panics.
+#[test]
+fn bad_poses() {
+    let c = cfg();
+    let mut s = sim(&c);
+    let mut f = SonarFrame::new_boxed();
+    let cases = [
+        pose(f64::NAN, 0.0, 2.0, 0.0),
+        pose(10.0, f64::INFINITY, 2.0, 0.0),
+        pose(10.0, 0.0, 2.0, f64::NAN),
+        pose(10.0, 0.0, -0.5, 0.0),
+        pose(30.0, 0.0, 2.0, 0.0),
+        pose(30.0 - 6.4, 0.0, 2.0, 0.0),
+    ];
+    for p in cases {
+        let e = s.render(&p, 1, 1, &mut f).unwrap_err();
+        assert!(!e.to_string().is_empty());
+    }
+    assert!(matches!(
+        s.render(&pose(10.0, 0.0, -0.5, 0.0), 1, 1, &mut f),
+        Err(SonarError::AboveSurface { .. })
+    ));
+    assert!(matches!(
+        s.render(&pose(30.0, 1.0, 2.0, 0.0), 1, 1, &mut f),
+        Err(SonarError::InsideCage { .. })
+    ));
+    // At the surface, below the cage, far away, facing anywhere: fine.
+    for p in [
+        pose(10.0, 0.0, 0.0, 1.0),
+        pose(30.0, 0.0, 12.0, 0.0),
+        pose(-1e3, 5e2, 50.0, -7.0),
+        pose(23.0, 0.0, 0.05, 0.0),
+    ] {
+        s.render(&p, 1, 1, &mut f).unwrap();
+    }
+    let mut bad = c.sonar.clone();
+    bad.n_beams = 1000;
+    assert!(matches!(
+        Simulator::new(&c.scene, &bad),
+        Err(SonarError::Config(_))
+    ));
+}
+
+/// CPU time of the calling thread, ns (first field of schedstat), so that the
+/// measurement is not inflated by other processes sharing the cores.
+fn thread_cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
+}
+
+/// Render time, one core: `cargo test -p netinspect-sonar --release -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn bench_render_time() {
+    let c = cfg();
+    let mut s = sim(&c);
+    let mut f = SonarFrame::new_boxed();
+    for (name, d, z) in [
+        ("10 m", 10.0, 2.5),
+        ("2 m", 2.0, 2.0),
+        ("2.5 m z4", 2.5, 4.0),
+    ] {
+        let p = pose(x_at_distance(&c, d), 0.0, z, 0.0);
+        let mut t = Vec::new();
+        let mut cpu = Vec::new();
+        for i in 0..100 {
+            let c0 = thread_cpu_ns();
+            let t0 = std::time::Instant::now();
+            s.render(&p, 1, i, &mut f).unwrap();
+            t.push(t0.elapsed().as_secs_f64() * 1e3);
+            cpu.push((thread_cpu_ns() - c0) as f64 * 1e-6);
+        }
+        cpu.sort_by(f64::total_cmp);
+        println!("  cpu p50 {:.2} ms, p99 {:.2} ms", cpu[49], cpu[98]);
+        let mut tf = Vec::new();
+        for i in 0..50 {
+            let t0 = std::time::Instant::now();
+            s.render_field(&p, 1, i, true).unwrap();
+            tf.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        tf.sort_by(f64::total_cmp);
+        println!("  field only p50 {:.2} ms", tf[25]);
+        t.sort_by(f64::total_cmp);
+        println!(
+            "render {name}: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+            t[49], t[98], t[99]
+        );
+    }
+}

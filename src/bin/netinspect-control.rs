@@ -1,0 +1,13 @@
+//! The `control` process: a thin main around `netinspect_control::process::run`.
+
+use anyhow::Context;
+
+fn main() -> anyhow::Result<()> {
+    netinspect_runtime::init_logging("control");
+    netinspect_runtime::shutdown::install();
+    let args = netinspect_runtime::args::ProcessArgs::from_env()?;
+    let cfg = netinspect_config::Config::from_resolved_file(&args.config)
+        .with_context(|| format!("control: loading {}", args.config.display()))?;
+    netinspect_control::process::run(&args, &cfg).context("control")?;
+    Ok(())
+}

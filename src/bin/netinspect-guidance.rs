@@ -1,0 +1,13 @@
+//! The `guidance` process: a thin main around `netinspect_guidance::process::run`.
+
+use anyhow::Context;
+
+fn main() -> anyhow::Result<()> {
+    netinspect_runtime::init_logging("guidance");
+    netinspect_runtime::shutdown::install();
+    let args = netinspect_runtime::args::ProcessArgs::from_env()?;
+    let cfg = netinspect_config::Config::from_resolved_file(&args.config)
+        .with_context(|| format!("guidance: loading {}", args.config.display()))?;
+    netinspect_guidance::process::run(&args, &cfg).context("guidance")?;
+    Ok(())
+}

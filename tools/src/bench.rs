@@ -1,0 +1,283 @@
+//! Benchmarks. `bench ipc`: one-way publish → receive latency between two
+//! processes for an 8-byte message, for a full `SonarFrame` written in place,
+//! and for the same frame through a copying baseline (a Unix-domain socket),
+//! all in one run, with the ratios.
+
+use anyhow::{anyhow, bail, Context, Result};
+use hdrhistogram::Histogram;
+use iceoryx2::prelude::*;
+use netinspect_runtime::{mono_ns, run};
+use serde_json::{json, Value};
+use shared_types::SonarFrame;
+use std::io::{Read, Write};
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+/// One benchmark result row.
+pub fn row(name: &str, h: &Histogram<u64>) -> Value {
+    json!({"name": name, "p50_ns": h.value_at_quantile(0.5), "p90_ns": h.value_at_quantile(0.9),
+           "p99_ns": h.value_at_quantile(0.99), "max_ns": h.max(), "n": h.len()})
+}
+
+fn node(run_name: &str, name: &str) -> Result<Node<ipc::Service>> {
+    let cfg = run::iox_config(run_name)?;
+    NodeBuilder::new()
+        .name(&NodeName::new(name).map_err(|e| anyhow!("{e:?}"))?)
+        .config(&cfg)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow!("node: {e:?}"))
+}
+
+fn svc_name(run_name: &str, t: &str) -> Result<ServiceName> {
+    ServiceName::new(&run::service_name(run_name, t)).map_err(|e| anyhow!("{e:?}"))
+}
+
+/// The receiving side, run as a child process (`netinspect bench-peer`).
+/// Prints one JSON object with the histogram quantiles on stdout.
+pub fn peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Result<()> {
+    let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+    match kind {
+        "small" | "frame" => {
+            let node = node(run_name, "bench-peer")?;
+            let ev = node
+                .service_builder(&svc_name(run_name, &format!("bench/{kind}.event"))?)
+                .event()
+                .open_or_create()
+                .map_err(|e| anyhow!("{e:?}"))?;
+            let listener = ev.listener_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+            let ready = node
+                .service_builder(&svc_name(run_name, "bench/ready")?)
+                .event()
+                .open_or_create()
+                .map_err(|e| anyhow!("{e:?}"))?
+                .notifier_builder()
+                .create()
+                .map_err(|e| anyhow!("{e:?}"))?;
+            if kind == "small" {
+                let s = node
+                    .service_builder(&svc_name(run_name, "bench/small")?)
+                    .publish_subscribe::<u64>()
+                    .subscriber_max_buffer_size(4)
+                    .open_or_create()
+                    .map_err(|e| anyhow!("{e:?}"))?;
+                let sub = s.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+                ready.notify().map_err(|e| anyhow!("{e:?}"))?;
+                let mut got = 0;
+                while got < n {
+                    listener
+                        .timed_wait(|_| {}, Duration::from_secs(10))
+                        .map_err(|e| anyhow!("{e:?}"))?;
+                    while let Some(sample) = sub.receive().map_err(|e| anyhow!("{e:?}"))? {
+                        let lat = mono_ns().saturating_sub(*sample.payload());
+                        h.record(lat.max(1))?;
+                        got += 1;
+                    }
+                }
+            } else {
+                let s = node
+                    .service_builder(&svc_name(run_name, "bench/frame")?)
+                    .publish_subscribe::<SonarFrame>()
+                    .max_subscribers(2)
+                    .subscriber_max_buffer_size(2)
+                    .open_or_create()
+                    .map_err(|e| anyhow!("{e:?}"))?;
+                let sub = s.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+                ready.notify().map_err(|e| anyhow!("{e:?}"))?;
+                let mut got = 0;
+                let mut check = 0u64;
+                while got < n {
+                    listener
+                        .timed_wait(|_| {}, Duration::from_secs(10))
+                        .map_err(|e| anyhow!("{e:?}"))?;
+                    while let Some(sample) = sub.receive().map_err(|e| anyhow!("{e:?}"))? {
+                        let f = sample.payload();
+                        let lat = mono_ns().saturating_sub(f.header.sent_mono_ns);
+                        check = check.wrapping_add(u64::from(f.data[0]) + u64::from(f.data[f.data.len() - 1]));
+                        h.record(lat.max(1))?;
+                        got += 1;
+                    }
+                }
+                std::hint::black_box(check);
+            }
+        }
+        "socket" => {
+            let path = socket.ok_or_else(|| anyhow!("--socket is required"))?;
+            let mut s = UnixStream::connect(path).with_context(|| format!("connecting {path}"))?;
+            let len = std::mem::size_of::<SonarFrame>();
+            let mut buf = vec![0u8; len];
+            for _ in 0..n {
+                s.read_exact(&mut buf)?;
+                let mut stamp = [0u8; 8];
+                stamp.copy_from_slice(&buf[24..32]);
+                let lat = mono_ns().saturating_sub(u64::from_le_bytes(stamp));
+                h.record(lat.max(1))?;
+            }
+        }
+        other => bail!("unknown bench peer kind `{other}`"),
+    }
+    println!("{}", row(kind, &h));
+    Ok(())
+}
+
+fn spawn_peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Result<std::process::Child> {
+    let exe = std::env::current_exe()?;
+    let mut c = Command::new(exe);
+    c.arg("bench-peer")
+        .arg("--run")
+        .arg(run_name)
+        .arg("--kind")
+        .arg(kind)
+        .arg("--n")
+        .arg(n.to_string())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit());
+    if let Some(s) = socket {
+        c.arg("--socket").arg(s);
+    }
+    Ok(c.spawn()?)
+}
+
+fn collect(child: std::process::Child) -> Result<Value> {
+    let out = child.wait_with_output()?;
+    if !out.status.success() {
+        bail!("bench peer failed: {}", out.status);
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().last().ok_or_else(|| anyhow!("bench peer printed nothing"))?;
+    Ok(serde_json::from_str(line)?)
+}
+
+/// `netinspect bench ipc`.
+pub fn ipc(n: usize, gap: Duration) -> Result<Value> {
+    let run_name = format!("bench-{}", std::process::id());
+    run::prepare_run(&run_name)?;
+    let result = ipc_inner(&run_name, n, gap);
+    let _ = run::scan_nodes(&run_name);
+    run::remove_run_files(&run_name);
+    result
+}
+
+fn wait_ready(node: &Node<ipc::Service>, run_name: &str) -> Result<iceoryx2::port::listener::Listener<ipc::Service>> {
+    node.service_builder(&svc_name(run_name, "bench/ready")?)
+        .event()
+        .open_or_create()
+        .map_err(|e| anyhow!("{e:?}"))?
+        .listener_builder()
+        .create()
+        .map_err(|e| anyhow!("{e:?}"))
+}
+
+fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
+    let node = node(run_name, "bench-main")?;
+    let ready = wait_ready(&node, run_name)?;
+    let mut results = Vec::new();
+
+    // 8-byte message.
+    {
+        let s = node
+            .service_builder(&svc_name(run_name, "bench/small")?)
+            .publish_subscribe::<u64>()
+            .subscriber_max_buffer_size(4)
+            .open_or_create()
+            .map_err(|e| anyhow!("{e:?}"))?;
+        let publisher = s.publisher_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+        let notifier = node
+            .service_builder(&svc_name(run_name, "bench/small.event")?)
+            .event()
+            .open_or_create()
+            .map_err(|e| anyhow!("{e:?}"))?
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow!("{e:?}"))?;
+        let child = spawn_peer(run_name, "small", n, None)?;
+        ready
+            .timed_wait(|_| {}, Duration::from_secs(20))
+            .map_err(|e| anyhow!("{e:?}"))?;
+        std::thread::sleep(Duration::from_millis(50));
+        for _ in 0..n {
+            publisher.send_copy(mono_ns()).map_err(|e| anyhow!("{e:?}"))?;
+            notifier.notify().map_err(|e| anyhow!("{e:?}"))?;
+            std::thread::sleep(gap);
+        }
+        results.push(collect(child)?);
+    }
+    // Full frame, written in place.
+    {
+        let s = node
+            .service_builder(&svc_name(run_name, "bench/frame")?)
+            .publish_subscribe::<SonarFrame>()
+            .max_subscribers(2)
+            .subscriber_max_buffer_size(2)
+            .open_or_create()
+            .map_err(|e| anyhow!("{e:?}"))?;
+        let publisher = s
+            .publisher_builder()
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| anyhow!("{e:?}"))?;
+        let notifier = node
+            .service_builder(&svc_name(run_name, "bench/frame.event")?)
+            .event()
+            .open_or_create()
+            .map_err(|e| anyhow!("{e:?}"))?
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow!("{e:?}"))?;
+        let child = spawn_peer(run_name, "frame", n, None)?;
+        ready
+            .timed_wait(|_| {}, Duration::from_secs(20))
+            .map_err(|e| anyhow!("{e:?}"))?;
+        std::thread::sleep(Duration::from_millis(50));
+        for i in 0..n {
+            let mut sample = publisher.loan_uninit().map_err(|e| anyhow!("{e:?}"))?;
+            // SAFETY: the pointer is the loaned, aligned chunk of one frame;
+            // SonarFrame is plain old data, all-zero is valid.
+            unsafe { SonarFrame::zero_in_place(sample.payload_mut().as_mut_ptr()) };
+            // SAFETY: initialised just above.
+            let mut sample = unsafe { sample.assume_init() };
+            let f = sample.payload_mut();
+            f.data[0] = (i & 0xff) as u8;
+            f.header.sent_mono_ns = mono_ns();
+            sample.send().map_err(|e| anyhow!("{e:?}"))?;
+            notifier.notify().map_err(|e| anyhow!("{e:?}"))?;
+            std::thread::sleep(gap);
+        }
+        results.push(collect(child)?);
+    }
+    // Copying baseline: the same frame through a Unix-domain socket.
+    {
+        let path = format!("/tmp/netinspect-bench-{}.sock", std::process::id());
+        let _ = std::fs::remove_file(&path);
+        let listener = UnixListener::bind(&path)?;
+        let child = spawn_peer(run_name, "socket", n, Some(&path))?;
+        let (mut stream, _) = listener.accept()?;
+        let mut frame = SonarFrame::new_boxed();
+        for i in 0..n {
+            frame.data[0] = (i & 0xff) as u8;
+            frame.header.sent_mono_ns = mono_ns();
+            // SAFETY: SonarFrame is repr(C) plain old data without padding
+            // bytes left uninitialised (it was zero-allocated), so viewing it
+            // as bytes is sound; the slice lives as long as `frame`.
+            let bytes = unsafe {
+                std::slice::from_raw_parts(
+                    (&*frame as *const SonarFrame).cast::<u8>(),
+                    std::mem::size_of::<SonarFrame>(),
+                )
+            };
+            stream.write_all(bytes)?;
+            std::thread::sleep(gap);
+        }
+        let mut r = collect(child)?;
+        r["name"] = json!("socket_copy");
+        results.push(r);
+        let _ = std::fs::remove_file(&path);
+    }
+    let p50 = |i: usize| results[i]["p50_ns"].as_f64().unwrap_or(f64::NAN);
+    let ratios = json!({
+        "frame_over_small": p50(1) / p50(0),
+        "copy_over_frame": p50(2) / p50(1),
+    });
+    Ok(json!({"bench": "ipc", "frame_bytes": std::mem::size_of::<SonarFrame>(), "results": results, "ratios": ratios}))
+}

@@ -1,0 +1,213 @@
+//! The `netinspect` command line. Every subcommand prints a human summary, or
+//! with `--json` a single JSON object on stdout; logs go to stderr.
+
+use crate::launcher::{run_mission, MissionOptions};
+use anyhow::{bail, Result};
+use clap::{Parser, Subcommand};
+use serde_json::{json, Value};
+use shared_types::ProcessId;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Sonar-guided autonomous net-cage inspection: a zero-copy multi-process stack.
+#[derive(Debug, Parser)]
+#[command(name = "netinspect", version, about)]
+pub struct Cli {
+    /// Print one JSON object on stdout instead of the human summary.
+    #[arg(long, global = true)]
+    pub json: bool,
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Run a whole mission (scenario T1..T9, steps, smoke, or a TOML file).
+    Mission {
+        /// Scenario name or file.
+        scenario: String,
+        /// Output folder (default runs/<run>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Run name: isolates the run's services (default <scenario>-<pid>).
+        #[arg(long)]
+        run: Option<String>,
+        /// Seed of every random generator.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Override a config key: --set guidance.nominal_sway_mps=0.3
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Wall-clock time instead of lockstep simulated time.
+        #[arg(long)]
+        realtime: bool,
+        /// Sonar producer: sim (default), external, replay:FILE.
+        #[arg(long)]
+        sonar: Option<String>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Configuration tools.
+    Config {
+        #[command(subcommand)]
+        cmd: ConfigCmd,
+    },
+    /// Benchmarks.
+    Bench {
+        #[command(subcommand)]
+        cmd: BenchCmd,
+    },
+    /// Print the C ABI of every message (offsets, sizes, type names).
+    Abi,
+    /// Internal: the receiving side of `bench ipc`.
+    #[command(hide = true)]
+    BenchPeer {
+        #[arg(long)]
+        run: String,
+        #[arg(long)]
+        kind: String,
+        #[arg(long)]
+        n: usize,
+        #[arg(long)]
+        socket: Option<String>,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum ConfigCmd {
+    /// Validate a config or scenario file (merged over the defaults).
+    Check {
+        /// TOML file or shipped scenario name.
+        file: String,
+        /// Extra overrides.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Print the resolved configuration of a scenario.
+    Show {
+        /// Scenario name or file.
+        scenario: String,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum BenchCmd {
+    /// Publish → receive latency: 8-byte message, SonarFrame zero-copy, SonarFrame over a socket.
+    Ipc {
+        /// Messages per case.
+        #[arg(long, default_value_t = 2000)]
+        n: usize,
+        /// Gap between messages, µs.
+        #[arg(long, default_value_t = 200)]
+        gap_us: u64,
+    },
+}
+
+fn print(json_out: bool, v: &Value, human: impl FnOnce(&Value) -> String) {
+    if json_out {
+        println!("{v}");
+    } else {
+        println!("{}", human(v));
+    }
+}
+
+/// Entry point of the `netinspect` binary.
+pub fn main() -> Result<()> {
+    netinspect_runtime::init_logging("netinspect");
+    let cli = Cli::parse();
+    let j = cli.json;
+    match cli.command {
+        Cmd::Mission {
+            scenario,
+            out,
+            run,
+            seed,
+            mut set,
+            realtime,
+            sonar,
+            quiet,
+        } => {
+            let mut processes = ProcessId::STACK.to_vec();
+            if let Some(s) = sonar {
+                set.push(format!("sonar.producer=\"{s}\""));
+                if s == "external" {
+                    processes.retain(|p| *p != ProcessId::Sonar);
+                }
+            }
+            let opts = MissionOptions {
+                scenario,
+                run,
+                out,
+                seed,
+                set,
+                realtime,
+                progress: !quiet && !j,
+                processes,
+            };
+            let o = run_mission(&opts)?;
+            let mut v = o.metrics.clone();
+            v["run"] = json!(o.run);
+            v["out"] = json!(o.out.display().to_string());
+            v["pids"] = json!(o
+                .pids
+                .iter()
+                .map(|(p, pid)| json!({"process": p.name(), "pid": pid}))
+                .collect::<Vec<_>>());
+            print(j, &v, crate::metrics_summary);
+            if o.interrupted {
+                bail!("mission interrupted by a signal; recording kept in {}", o.out.display());
+            }
+        }
+        Cmd::Config { cmd } => match cmd {
+            ConfigCmd::Check { file, set } => {
+                let c = netinspect_config::Config::for_scenario(&file, &set)?;
+                let v = json!({"file": file, "valid": true, "scenario": c.mission.name});
+                print(j, &v, |_| format!("{file}: ok (scenario {})", c.mission.name));
+            }
+            ConfigCmd::Show { scenario } => {
+                let c = netinspect_config::Config::for_scenario(&scenario, &[])?;
+                println!("{}", c.to_toml());
+            }
+        },
+        Cmd::Bench { cmd } => match cmd {
+            BenchCmd::Ipc { n, gap_us } => {
+                let v = crate::bench::ipc(n, Duration::from_micros(gap_us))?;
+                print(j, &v, bench_summary);
+            }
+        },
+        Cmd::Abi => {
+            let v = json!({"layout": crate::abi::layout(), "type_names": crate::abi::type_names()});
+            print(j, &v, |v| serde_json::to_string_pretty(v).unwrap_or_default());
+        }
+        Cmd::BenchPeer { run, kind, n, socket } => {
+            crate::bench::peer(&run, &kind, n, socket.as_deref())?;
+        }
+    }
+    Ok(())
+}
+
+/// Human table of a benchmark result.
+pub fn bench_summary(v: &Value) -> String {
+    let mut s = String::new();
+    s.push_str(&format!("{:<24} {:>10} {:>10} {:>10} {:>8}\n", "case", "p50 µs", "p99 µs", "max µs", "n"));
+    if let Some(rows) = v["results"].as_array() {
+        for r in rows {
+            let us = |k: &str| r[k].as_f64().unwrap_or(f64::NAN) / 1000.0;
+            s.push_str(&format!(
+                "{:<24} {:>10.2} {:>10.2} {:>10.2} {:>8}\n",
+                r["name"].as_str().unwrap_or("?"),
+                us("p50_ns"),
+                us("p99_ns"),
+                us("max_ns"),
+                r["n"]
+            ));
+        }
+    }
+    if let Some(o) = v["ratios"].as_object() {
+        for (k, x) in o {
+            s.push_str(&format!("ratio {k}: {:.2}\n", x.as_f64().unwrap_or(f64::NAN)));
+        }
+    }
+    s
+}

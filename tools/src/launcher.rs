@@ -1,0 +1,388 @@
+//! The mission launcher: spawns the five process binaries as separate OS
+//! processes, takes part in the lockstep barrier as the recorder, reaps the
+//! children, supervises them, stops everything cleanly on Ctrl-C and removes
+//! the run's shared memory at the end.
+
+use crate::record::Recorder;
+use anyhow::{anyhow, bail, Context, Result};
+use netinspect_config::Config;
+use netinspect_runtime::clock::Driver;
+use netinspect_runtime::{run, shutdown, Mode, RunContext, RuntimeError};
+use shared_types::{ack_flags, ProcessId};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Options of one mission run.
+#[derive(Debug, Clone)]
+pub struct MissionOptions {
+    /// Scenario name or file.
+    pub scenario: String,
+    /// Run name (service isolation); default `<scenario>-<pid>`.
+    pub run: Option<String>,
+    /// Output folder; default `runs/<run>`.
+    pub out: Option<PathBuf>,
+    /// Seed override.
+    pub seed: Option<u64>,
+    /// `key=value` overrides.
+    pub set: Vec<String>,
+    /// Wall-clock mode.
+    pub realtime: bool,
+    /// Progress output on stderr.
+    pub progress: bool,
+    /// Processes to start (default: all five).
+    pub processes: Vec<ProcessId>,
+}
+
+/// What a finished mission reports.
+#[derive(Debug, Clone)]
+pub struct MissionOutcome {
+    /// Run name.
+    pub run: String,
+    /// Output folder.
+    pub out: PathBuf,
+    /// PIDs of the children, by process.
+    pub pids: Vec<(ProcessId, u32)>,
+    /// Simulated time reached, s.
+    pub sim_time_s: f64,
+    /// Wall time, s.
+    pub wall_time_s: f64,
+    /// True when the mission ended because of Ctrl-C.
+    pub interrupted: bool,
+    /// Metrics object (also written to metrics.json).
+    pub metrics: serde_json::Value,
+}
+
+/// Resolves the configuration of a mission (defaults + scenario + overrides).
+pub fn resolve_config(opts: &MissionOptions) -> Result<Config> {
+    let mut set = opts.set.clone();
+    if let Some(seed) = opts.seed {
+        set.push(format!("mission.seed={seed}"));
+    }
+    if opts.processes.len() < ProcessId::STACK.len() && !opts.processes.contains(&ProcessId::Sonar) {
+        set.push("sonar.producer=\"external\"".to_string());
+    }
+    Ok(Config::for_scenario(&opts.scenario, &set)?)
+}
+
+/// Path of a process binary: next to the running `netinspect` executable.
+pub fn process_binary(p: ProcessId) -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("locating the netinspect executable")?;
+    let dir = exe
+        .parent()
+        .ok_or_else(|| anyhow!("executable {} has no parent folder", exe.display()))?;
+    // `cargo test` runs from target/<profile>/deps; the binaries are one level up.
+    let name = format!("netinspect-{}", p.name());
+    for d in [dir.to_path_buf(), dir.join("..")] {
+        let c = d.join(&name);
+        if c.is_file() {
+            return Ok(c);
+        }
+    }
+    bail!(
+        "process binary {name} not found next to {} (build with `cargo build --release`)",
+        exe.display()
+    )
+}
+
+struct Supervised {
+    process: ProcessId,
+    child: Child,
+    #[allow(dead_code)]
+    restarts: u32,
+}
+
+fn spawn(p: ProcessId, run: &str, cfg_path: &Path, realtime: bool, participants: &str) -> Result<Child> {
+    let bin = process_binary(p)?;
+    let mut cmd = Command::new(&bin);
+    cmd.arg("--run")
+        .arg(run)
+        .arg("--config")
+        .arg(cfg_path)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit());
+    if realtime {
+        cmd.arg("--realtime");
+    }
+    if p == ProcessId::Plant {
+        cmd.arg("--participants").arg(participants);
+    }
+    cmd.spawn()
+        .with_context(|| format!("starting {}", bin.display()))
+}
+
+fn terminate(children: &mut [Supervised], grace: Duration) {
+    for c in children.iter_mut() {
+        if let Ok(None) = c.child.try_wait() {
+            // SAFETY: kill(2) with a pid we spawned and have not reaped yet
+            // (try_wait returned None), so the pid cannot have been reused.
+            unsafe { libc::kill(c.child.id() as libc::pid_t, libc::SIGTERM) };
+        }
+    }
+    let start = Instant::now();
+    loop {
+        let all_done = children
+            .iter_mut()
+            .all(|c| matches!(c.child.try_wait(), Ok(Some(_))));
+        if all_done {
+            return;
+        }
+        if start.elapsed() > grace {
+            for c in children.iter_mut() {
+                if let Ok(None) = c.child.try_wait() {
+                    let _ = c.child.kill();
+                    let _ = c.child.wait();
+                }
+            }
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Runs a mission to its end. Config errors fail before any process starts.
+pub fn run_mission(opts: &MissionOptions) -> Result<MissionOutcome> {
+    let cfg = resolve_config(opts)?;
+    let run_name = opts
+        .run
+        .clone()
+        .unwrap_or_else(|| format!("{}-{}", cfg.mission.name, std::process::id()));
+    run::check_run_name(&run_name)?;
+    let out = opts
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join(&run_name));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let cfg_path = out.join("config.resolved.toml");
+    std::fs::write(&cfg_path, cfg.to_toml())
+        .with_context(|| format!("writing {}", cfg_path.display()))?;
+    let processes: Vec<ProcessId> = if opts.processes.is_empty() {
+        ProcessId::STACK.to_vec()
+    } else {
+        opts.processes.clone()
+    };
+    for p in &processes {
+        process_binary(*p)?;
+    }
+
+    let report = run::prepare_run(&run_name)?;
+    if report.alive_nodes > 0 {
+        bail!(
+            "run `{run_name}` is already active ({} live nodes); choose another --run name",
+            report.alive_nodes
+        );
+    }
+    if report.dead_nodes_cleaned + report.files_removed > 0 {
+        tracing::info!(
+            "cleaned {} dead nodes and {} stale files of a previous `{run_name}`",
+            report.dead_nodes_cleaned,
+            report.files_removed
+        );
+    }
+    shutdown::install();
+    let mode = if opts.realtime { Mode::Realtime } else { Mode::Lockstep };
+    let result = run_inner(opts, &cfg, &run_name, &out, &cfg_path, &processes, mode);
+    // Whatever happened, leave no shared memory of this run behind.
+    let _ = run::scan_nodes(&run_name);
+    let _ = run::remove_run_files(&run_name);
+    result
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_inner(
+    opts: &MissionOptions,
+    cfg: &Config,
+    run_name: &str,
+    out: &Path,
+    cfg_path: &Path,
+    processes: &[ProcessId],
+    mode: Mode,
+) -> Result<MissionOutcome> {
+    let wall0 = Instant::now();
+    let ctx = RunContext::new(run_name, "launcher", mode)?;
+    let mut recorder = Recorder::open(&ctx, cfg, out)?;
+    let mut driver = if opts.realtime {
+        // Realtime: the recorder drains at the control rate.
+        Driver::realtime(cfg.time.control_period_s, netinspect_runtime::mono_ns())
+    } else {
+        Driver::lockstep(
+            &ctx,
+            ProcessId::Launcher,
+            Duration::from_secs_f64(cfg.supervision.tick_timeout_s),
+        )?
+    };
+    let mut participants: Vec<&str> = processes
+        .iter()
+        .filter(|p| **p != ProcessId::Plant)
+        .map(|p| p.name())
+        .collect();
+    participants.push(ProcessId::Launcher.name());
+    let participants = participants.join(",");
+
+    // Our ports exist before any child starts, so nothing is missed.
+    driver.ready()?;
+    let mut children: Vec<Supervised> = Vec::new();
+    for p in processes.iter().filter(|p| **p != ProcessId::Plant) {
+        let child = spawn(*p, run_name, cfg_path, opts.realtime, &participants)?;
+        children.push(Supervised {
+            process: *p,
+            child,
+            restarts: 0,
+        });
+    }
+    if processes.contains(&ProcessId::Plant) {
+        let child = spawn(ProcessId::Plant, run_name, cfg_path, opts.realtime, &participants)?;
+        children.push(Supervised {
+            process: ProcessId::Plant,
+            child,
+            restarts: 0,
+        });
+    }
+    let pids: Vec<(ProcessId, u32)> = children.iter().map(|c| (c.process, c.child.id())).collect();
+    tracing::info!(
+        "run `{run_name}`: {}",
+        pids.iter()
+            .map(|(p, pid)| format!("{}={pid}", p.name()))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+
+    let mut interrupted = false;
+    let mut failure: Option<anyhow::Error> = None;
+    let mut sim_time_s = 0.0;
+    let mut last_progress = Instant::now();
+    let max_s = cfg.mission.max_duration_s;
+    loop {
+        // Reap children: a crashed process is seen at once.
+        for c in children.iter_mut() {
+            if let Ok(Some(status)) = c.child.try_wait() {
+                if !status.success() && failure.is_none() {
+                    failure = Some(anyhow!(
+                        "process {} (pid {}) exited with {status}",
+                        c.process.name(),
+                        c.child.id()
+                    ));
+                }
+            }
+        }
+        if failure.is_some() {
+            break;
+        }
+        let act = match driver.next() {
+            Ok(a) => a,
+            Err(RuntimeError::Shutdown) => {
+                interrupted = true;
+                break;
+            }
+            Err(RuntimeError::ClockTimeout(s)) => {
+                failure = Some(anyhow!("no tick from plant for {s:.1} s"));
+                break;
+            }
+            Err(e) => {
+                failure = Some(e.into());
+                break;
+            }
+        };
+        sim_time_s = act.now_ns as f64 * 1e-9;
+        recorder.drain(act.now_ns, driver.is_lockstep())?;
+        let stop_wanted = recorder.mission_done();
+        if let Driver::Lockstep { .. } = driver {
+            if stop_wanted {
+                driver_ack_with_flags(&mut driver, ack_flags::STOP_REQUEST)?;
+            } else {
+                driver.done()?;
+            }
+        }
+        if opts.progress && last_progress.elapsed() > Duration::from_millis(500) {
+            last_progress = Instant::now();
+            progress_line(sim_time_s, max_s, wall0.elapsed().as_secs_f64(), &recorder);
+        }
+        if act.stop {
+            break;
+        }
+        if opts.realtime && (sim_time_s >= max_s || stop_wanted) {
+            break;
+        }
+    }
+    if opts.progress {
+        progress_line(sim_time_s, max_s, wall0.elapsed().as_secs_f64(), &recorder);
+        eprintln!();
+    }
+    // Children finish on the STOP tick; give them a moment, then SIGTERM.
+    let grace = if interrupted || failure.is_some() || opts.realtime {
+        Duration::from_millis(0)
+    } else {
+        Duration::from_secs(5)
+    };
+    let start = Instant::now();
+    while start.elapsed() < grace
+        && !children
+            .iter_mut()
+            .all(|c| matches!(c.child.try_wait(), Ok(Some(_))))
+    {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    terminate(&mut children, Duration::from_secs(5));
+    // Last messages published before the children exited.
+    let _ = recorder.drain(u64::MAX, false);
+    let mut bad_exits = Vec::new();
+    for c in children.iter_mut() {
+        if let Ok(Some(status)) = c.child.try_wait() {
+            if !status.success() && !interrupted {
+                bad_exits.push(format!("{} exited with {status}", c.process.name()));
+            }
+        }
+    }
+    let wall_time_s = wall0.elapsed().as_secs_f64();
+    let metrics = recorder.finish(sim_time_s, wall_time_s, interrupted)?;
+    drop(driver);
+    drop(ctx);
+    if let Some(f) = failure {
+        return Err(f.context(format!("mission `{}` failed; recording kept in {}", cfg.mission.name, out.display())));
+    }
+    if !bad_exits.is_empty() {
+        bail!("mission `{}`: {}", cfg.mission.name, bad_exits.join("; "));
+    }
+    Ok(MissionOutcome {
+        run: run_name.to_string(),
+        out: out.to_path_buf(),
+        pids,
+        sim_time_s,
+        wall_time_s,
+        interrupted,
+        metrics,
+    })
+}
+
+fn driver_ack_with_flags(driver: &mut Driver, flags: u32) -> Result<()> {
+    if let Driver::Lockstep {
+        acks,
+        process,
+        pending,
+        ..
+    } = driver
+    {
+        if let Some(t) = pending.take() {
+            let p = *process as u32;
+            acks.publish_with(t.sim_time_ns, t.sim_time_ns, |a| {
+                a.tick_seq = t.tick_seq;
+                a.process = p;
+                a.flags = flags;
+            })?;
+        }
+    }
+    Ok(())
+}
+
+fn progress_line(sim_s: f64, max_s: f64, wall_s: f64, rec: &Recorder) {
+    let frac = (sim_s / max_s).clamp(0.0, 1.0);
+    let width = 30;
+    let filled = (frac * width as f64) as usize;
+    let bar: String = "#".repeat(filled) + &" ".repeat(width - filled);
+    eprint!(
+        "\r[{bar}] {sim_s:7.1}/{max_s:.0} s sim  {wall_s:6.1} s wall  {:5.1}x  {}",
+        if wall_s > 0.0 { sim_s / wall_s } else { 0.0 },
+        rec.status_line()
+    );
+}

@@ -1,0 +1,271 @@
+//! Mission metrics (thesis Section 6.1.6-6.1.7, Tables 6.4-6.7) computed from
+//! the recorded series. Plain functions, unit-tested without shared memory.
+
+use serde::Serialize;
+use std::f64::consts::PI;
+
+/// One sample per control period, from ground truth and the references in force.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Sample {
+    /// Simulated time, s.
+    pub t_s: f64,
+    /// Position NED, m.
+    pub x_m: f64,
+    /// East, m.
+    pub y_m: f64,
+    /// Depth, m.
+    pub z_m: f64,
+    /// Yaw (continuous), rad.
+    pub yaw_rad: f64,
+    /// Surge over ground, m/s.
+    pub u_mps: f64,
+    /// Sway over ground, m/s.
+    pub v_mps: f64,
+    /// Yaw rate, rad/s.
+    pub r_radps: f64,
+    /// Body current u_c, v_c, m/s.
+    pub uc_mps: f64,
+    /// Body current v_c, m/s.
+    pub vc_mps: f64,
+    /// Surge reference, m/s.
+    pub surge_ref_mps: f64,
+    /// Sway reference, m/s.
+    pub sway_ref_mps: f64,
+    /// Desired yaw ψ_d, rad.
+    pub yaw_d_rad: f64,
+    /// Depth reference, m.
+    pub depth_ref_m: f64,
+    /// Guidance phase code.
+    pub phase: u32,
+    /// Laps completed.
+    pub laps: u32,
+    /// True when references had been received.
+    pub has_refs: bool,
+    /// Actual distance (Eq. 6.11), m.
+    pub d_actual_m: f64,
+    /// Ideal yaw (Eq. 6.9), rad.
+    pub yaw_ideal_rad: f64,
+    /// Clearance to the nearest post surface, m.
+    pub post_clearance_m: f64,
+    /// Horizontal thruster RPM.
+    pub rpm: [f64; 4],
+}
+
+/// One detector output.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct MeasSample {
+    /// Ping time, s.
+    pub t_s: f64,
+    /// Valid.
+    pub valid: bool,
+    /// Raw distance, m.
+    pub d_m: f64,
+    /// Corrected distance, m.
+    pub d_corr_m: f64,
+    /// Actual distance at ping time, m.
+    pub d_actual_m: f64,
+    /// Centre estimate error against the truth, m (NaN when invalid).
+    pub center_err_m: f64,
+}
+
+/// Wraps an angle to (−π, π].
+pub fn wrap_pi(a: f64) -> f64 {
+    let mut x = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if x <= -PI {
+        x += 2.0 * PI;
+    }
+    x
+}
+
+/// Eq. 6.11: distance from the vehicle to the circle of posts.
+pub fn d_actual(x: f64, y: f64, center: [f64; 2], r_m: f64) -> f64 {
+    ((x - center[0]).powi(2) + (y - center[1]).powi(2)).sqrt() - r_m
+}
+
+/// Eq. 6.9: heading that points at the centre.
+pub fn yaw_ideal(x: f64, y: f64, center: [f64; 2]) -> f64 {
+    (center[1] - y).atan2(center[0] - x)
+}
+
+/// Clearance from the vehicle centre to the nearest post surface.
+pub fn post_clearance(x: f64, y: f64, center: [f64; 2], r_m: f64, n: u32, post_d_m: f64) -> f64 {
+    let mut best = f64::INFINITY;
+    for i in 0..n {
+        let a = 2.0 * PI * f64::from(i) / f64::from(n);
+        let px = center[0] + r_m * a.cos();
+        let py = center[1] + r_m * a.sin();
+        let d = ((x - px).powi(2) + (y - py).powi(2)).sqrt() - post_d_m / 2.0;
+        best = best.min(d);
+    }
+    best
+}
+
+fn rmse(xs: impl Iterator<Item = f64>) -> Option<f64> {
+    let (mut s, mut n) = (0.0, 0usize);
+    for x in xs {
+        if x.is_finite() {
+            s += x * x;
+            n += 1;
+        }
+    }
+    (n > 0).then(|| (s / n as f64).sqrt())
+}
+
+/// The metrics of a run (`metrics.json`).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Metrics {
+    /// Scenario.
+    pub scenario: String,
+    /// RMSE of the measured (corrected) distance against d_desired, m.
+    pub d_rmse_m: Option<f64>,
+    /// RMSE of the actual distance (Eq. 6.11) against d_desired, m.
+    pub d_actual_rmse_m: Option<f64>,
+    /// RMSE of the actual distance after it first reached d_desired, m.
+    pub d_actual_steady_state_m: Option<f64>,
+    /// RMSE of the measured distance after the actual distance first reached d_desired, m.
+    pub d_steady_state_m: Option<f64>,
+    /// RMSE of ψ_d − ψ_ideal (Eq. 6.10), degrees.
+    pub yaw_ref_error_rmse_deg: Option<f64>,
+    /// RMSE of u − u_d while references were in force, m/s.
+    pub surge_rmse_mps: Option<f64>,
+    /// RMSE of v − v_d while encircling, m/s.
+    pub sway_rmse_mps: Option<f64>,
+    /// Laps completed.
+    pub laps_completed: u32,
+    /// Minimum clearance to any post surface, m.
+    pub min_post_clearance_m: Option<f64>,
+    /// Detector outputs.
+    pub detections_total: u64,
+    /// Valid detector outputs.
+    pub detections_valid: u64,
+    /// Share of valid centre estimates within 0.5 m of the truth.
+    pub center_within_0_5m_pct: Option<f64>,
+    /// Deadline misses reported by all loops.
+    pub deadline_misses: u64,
+    /// Failsafe entries recorded.
+    pub failsafe_entries: u64,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Wall time, s.
+    pub wall_time_s: f64,
+    /// Simulated over wall time.
+    pub speedup_over_realtime: f64,
+    /// True when the run was stopped by Ctrl-C.
+    pub interrupted: bool,
+}
+
+/// Computes the metrics from the series.
+pub fn compute(
+    scenario: &str,
+    samples: &[Sample],
+    meas: &[MeasSample],
+    d_desired_m: f64,
+) -> Metrics {
+    let mut m = Metrics {
+        scenario: scenario.to_string(),
+        ..Default::default()
+    };
+    m.d_actual_rmse_m = rmse(samples.iter().map(|s| s.d_actual_m - d_desired_m));
+    // "Steady state": after the distance first reaches the desired value.
+    let first_reach = samples
+        .iter()
+        .position(|s| s.d_actual_m - d_desired_m <= 0.0)
+        .map(|i| samples[i].t_s);
+    if let Some(t0) = first_reach {
+        m.d_actual_steady_state_m = rmse(
+            samples
+                .iter()
+                .filter(|s| s.t_s >= t0)
+                .map(|s| s.d_actual_m - d_desired_m),
+        );
+        m.d_steady_state_m = rmse(
+            meas.iter()
+                .filter(|x| x.valid && x.t_s >= t0)
+                .map(|x| x.d_corr_m - d_desired_m),
+        );
+    }
+    m.d_rmse_m = rmse(meas.iter().filter(|x| x.valid).map(|x| x.d_corr_m - d_desired_m));
+    m.yaw_ref_error_rmse_deg = rmse(
+        samples
+            .iter()
+            .filter(|s| s.has_refs)
+            .map(|s| wrap_pi(s.yaw_d_rad - s.yaw_ideal_rad).to_degrees()),
+    );
+    m.surge_rmse_mps = rmse(
+        samples
+            .iter()
+            .filter(|s| s.has_refs)
+            .map(|s| s.u_mps - s.surge_ref_mps),
+    );
+    m.sway_rmse_mps = rmse(
+        samples
+            .iter()
+            .filter(|s| s.has_refs && s.sway_ref_mps != 0.0)
+            .map(|s| s.v_mps - s.sway_ref_mps),
+    );
+    m.laps_completed = samples.iter().map(|s| s.laps).max().unwrap_or(0);
+    m.min_post_clearance_m = samples
+        .iter()
+        .map(|s| s.post_clearance_m)
+        .fold(None, |a: Option<f64>, x| Some(a.map_or(x, |a| a.min(x))));
+    m.detections_total = meas.len() as u64;
+    m.detections_valid = meas.iter().filter(|x| x.valid).count() as u64;
+    let valid: Vec<&MeasSample> = meas.iter().filter(|x| x.valid).collect();
+    if !valid.is_empty() {
+        let ok = valid.iter().filter(|x| x.center_err_m <= 0.5).count();
+        m.center_within_0_5m_pct = Some(100.0 * ok as f64 / valid.len() as f64);
+    }
+    m
+}
+
+/// Thesis values per test: (d RMSE, d_actual RMSE, steady state d_actual, yaw ref RMSE deg,
+/// surge RMSE, sway RMSE) from Tables 6.4-6.7.
+pub fn thesis_values(scenario: &str) -> Option<[Option<f64>; 6]> {
+    let v = match scenario {
+        "T1" => [Some(0.85), Some(0.79), Some(0.03), Some(1.96), None, None],
+        "T2" => [Some(0.89), Some(0.83), Some(0.04), Some(2.21), None, None],
+        "T3" => [Some(1.35), Some(1.25), Some(0.09), Some(2.50), None, None],
+        "T4" => [Some(0.41), Some(0.36), Some(0.04), Some(1.60), None, None],
+        "T5" => [Some(0.62), Some(0.55), Some(0.05), Some(1.13), None, None],
+        "T6" => [Some(0.65), Some(0.57), Some(0.08), Some(1.76), None, None],
+        "T7" => [Some(0.48), Some(0.45), Some(0.06), Some(3.0), None, None],
+        "T8" => [Some(0.63), Some(0.55), Some(0.08), None, Some(0.02), Some(0.04)],
+        "T9" => [Some(0.61), Some(0.54), Some(0.07), None, Some(0.02), Some(0.03)],
+        _ => return None,
+    };
+    Some(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn geometry_helpers() {
+        assert!((d_actual(15.0, 0.0, [30.0, 0.0], 6.4) - 8.6).abs() < 1e-12);
+        assert!(yaw_ideal(15.0, 0.0, [30.0, 0.0]).abs() < 1e-12);
+        assert!((wrap_pi(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-12);
+        // Post at angle 180°: (23.6, 0); vehicle at (21.6, 0) → 2 m − 0.15 m.
+        let c = post_clearance(21.6, 0.0, [30.0, 0.0], 6.4, 20, 0.3);
+        assert!((c - 1.85).abs() < 1e-9, "{c}");
+    }
+
+    #[test]
+    fn steady_state_starts_at_first_reach() {
+        let mut s = Vec::new();
+        for i in 0..100 {
+            let t = f64::from(i);
+            let d = if i < 10 { 5.0 - 0.3 * t } else { 2.5 + if i % 2 == 0 { 0.1 } else { -0.1 } };
+            s.push(Sample {
+                t_s: t,
+                d_actual_m: d,
+                has_refs: true,
+                ..Default::default()
+            });
+        }
+        let m = compute("T1", &s, &[], 2.5);
+        let ss = m.d_actual_steady_state_m.unwrap();
+        assert!((ss - 0.1).abs() < 0.01, "{ss}");
+        assert!(m.d_actual_rmse_m.unwrap() > ss);
+    }
+}

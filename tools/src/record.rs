@@ -1,0 +1,422 @@
+//! The recorder: subscribes to every service of a run, writes every message
+//! to `recording.mcap` (JSON with JSON schemas; sonar frames as
+//! `foxglove.RawImage`), keeps the series the metrics and the report need,
+//! and writes `metrics.json`, `series.csv` and `ground_truth.csv` at the end.
+
+use crate::json::{self, ToJson};
+use crate::metrics::{self, MeasSample, Metrics, Sample};
+use anyhow::{Context, Result};
+use netinspect_config::Config;
+use netinspect_runtime::ports::{Message, Sub};
+use netinspect_runtime::RunContext;
+use serde_json::Value;
+use shared_types::*;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// Topics of the recording (MCAP channel names).
+pub const CHANNELS: &[(&str, &str)] = &[
+    (topic::TICK, "netinspect.Tick"),
+    (topic::GROUND_TRUTH, "netinspect.GroundTruth"),
+    (topic::NAV_STATE, "netinspect.NavState"),
+    (topic::FORCE_COMMAND, "netinspect.ForceCommand"),
+    (topic::REFERENCES, "netinspect.References"),
+    (topic::NET_MEASUREMENT, "netinspect.NetMeasurement"),
+    (topic::HEALTH, "netinspect.Health"),
+    (topic::DEADLINE_MISS, "netinspect.DeadlineMiss"),
+    (topic::EVENTS, "netinspect.MissionEvent"),
+];
+
+struct Mcap {
+    writer: mcap::Writer<BufWriter<File>>,
+    channels: BTreeMap<String, u16>,
+    seq: u32,
+}
+
+impl Mcap {
+    fn create(path: &Path) -> Result<Self> {
+        let f = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("")
+            .create(BufWriter::new(f))
+            .context("starting the MCAP writer")?;
+        Ok(Self {
+            writer,
+            channels: BTreeMap::new(),
+            seq: 0,
+        })
+    }
+
+    fn channel(&mut self, topic: &str, schema_name: &str, schema: &Value) -> Result<u16> {
+        if let Some(id) = self.channels.get(topic) {
+            return Ok(*id);
+        }
+        let schema_bytes = serde_json::to_vec(schema)?;
+        let sid = self
+            .writer
+            .add_schema(schema_name, "jsonschema", &schema_bytes)?;
+        let cid = self
+            .writer
+            .add_channel(sid, &format!("/{topic}"), "json", &BTreeMap::new())?;
+        self.channels.insert(topic.to_string(), cid);
+        Ok(cid)
+    }
+
+    fn write(&mut self, topic: &str, schema_name: &str, v: &Value, stamp_ns: u64, log_ns: u64) -> Result<()> {
+        let cid = match self.channels.get(topic) {
+            Some(c) => *c,
+            None => {
+                let s = if schema_name == "foxglove.RawImage" {
+                    json::raw_image_schema()
+                } else {
+                    json::schema_of(schema_name, v)
+                };
+                self.channel(topic, schema_name, &s)?
+            }
+        };
+        self.seq = self.seq.wrapping_add(1);
+        let data = serde_json::to_vec(v)?;
+        self.writer.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: cid,
+                sequence: self.seq,
+                log_time: log_ns,
+                publish_time: stamp_ns,
+            },
+            &data,
+        )?;
+        Ok(())
+    }
+}
+
+/// Records one run.
+pub struct Recorder {
+    out: PathBuf,
+    cfg: Config,
+    mcap: Mcap,
+    gt: Sub<GroundTruth>,
+    nav: Sub<NavState>,
+    force: Sub<ForceCommand>,
+    refs: Sub<References>,
+    meas: Sub<NetMeasurement>,
+    health: Sub<Health>,
+    miss: Sub<DeadlineMiss>,
+    events: Sub<MissionEvent>,
+    frames: Sub<SonarFrame>,
+    ticks: Sub<Tick>,
+    last_refs: Option<References>,
+    samples: Vec<Sample>,
+    meas_samples: Vec<MeasSample>,
+    gt_csv: BufWriter<File>,
+    events_log: Vec<Value>,
+    health_last: BTreeMap<String, Health>,
+    deadline_misses: u64,
+    failsafe_entries: u64,
+    frames_recorded: u64,
+    done: bool,
+    control_period_ns: u64,
+    last_gt: Option<GroundTruth>,
+}
+
+impl Recorder {
+    /// Opens every subscription and the output files.
+    pub fn open(ctx: &RunContext, cfg: &Config, out: &Path) -> Result<Self> {
+        let mcap = Mcap::create(&out.join("recording.mcap"))?;
+        let gt_path = out.join("ground_truth.csv");
+        let mut gt_csv = BufWriter::new(
+            File::create(&gt_path).with_context(|| format!("creating {}", gt_path.display()))?,
+        );
+        writeln!(gt_csv, "stamp_ns,x_m,y_m,z_m,yaw_rad,u_mps,v_mps,w_mps,r_radps,tau_u,tau_v,tau_w,tau_r")?;
+        Ok(Self {
+            out: out.to_path_buf(),
+            cfg: cfg.clone(),
+            mcap,
+            gt: Sub::open(ctx, topic::GROUND_TRUTH)?,
+            nav: Sub::open(ctx, topic::NAV_STATE)?,
+            force: Sub::open(ctx, topic::FORCE_COMMAND)?,
+            refs: Sub::open(ctx, topic::REFERENCES)?,
+            meas: Sub::open(ctx, topic::NET_MEASUREMENT)?,
+            health: Sub::open(ctx, topic::HEALTH)?,
+            miss: Sub::open(ctx, topic::DEADLINE_MISS)?,
+            events: Sub::open(ctx, topic::EVENTS)?,
+            frames: Sub::open(ctx, topic::SONAR_FRAME)?,
+            ticks: Sub::open(ctx, topic::TICK)?,
+            last_refs: None,
+            samples: Vec::new(),
+            meas_samples: Vec::new(),
+            gt_csv,
+            events_log: Vec::new(),
+            health_last: BTreeMap::new(),
+            deadline_misses: 0,
+            failsafe_entries: 0,
+            frames_recorded: 0,
+            done: false,
+            control_period_ns: (cfg.time.control_period_s * 1e9).round() as u64,
+            last_gt: None,
+        })
+    }
+
+    fn rec<T: Message + Copy + ToJson>(&mut self, topic: &str, schema: &str, m: &T) -> Result<()> {
+        let h = m.header();
+        let v = m.to_json();
+        self.mcap.write(topic, schema, &v, h.stamp_ns, h.publish_ns.max(h.stamp_ns))
+    }
+
+    /// Drains every subscription (called at every tick; `u64::MAX` at the end).
+    pub fn drain(&mut self, _now_ns: u64, _lockstep: bool) -> Result<()> {
+        while let Some(t) = self.ticks.take()? {
+            self.rec(topic::TICK, "netinspect.Tick", &t)?;
+        }
+        // References before ground truth: a sample at tick t uses the
+        // references in force at t (published at an earlier tick).
+        let mut refs = Vec::new();
+        self.refs.drain(&mut refs)?;
+        let mut gts = Vec::new();
+        self.gt.drain(&mut gts)?;
+        let mut ri = 0;
+        for g in &gts {
+            while ri < refs.len() && refs[ri].header.publish_ns < g.header.stamp_ns {
+                self.last_refs = Some(refs[ri]);
+                ri += 1;
+            }
+            self.on_gt(g)?;
+        }
+        for r in &refs[ri..] {
+            self.last_refs = Some(*r);
+        }
+        for r in &refs {
+            self.rec(topic::REFERENCES, "netinspect.References", r)?;
+            if r.phase == Phase::Done as u32 {
+                self.done = true;
+            }
+        }
+        while let Some(n) = self.nav.take()? {
+            self.rec(topic::NAV_STATE, "netinspect.NavState", &n)?;
+        }
+        while let Some(f) = self.force.take()? {
+            self.rec(topic::FORCE_COMMAND, "netinspect.ForceCommand", &f)?;
+        }
+        while let Some(m) = self.meas.take()? {
+            self.rec(topic::NET_MEASUREMENT, "netinspect.NetMeasurement", &m)?;
+            self.on_meas(&m);
+        }
+        while let Some(h) = self.health.take()? {
+            self.rec(topic::HEALTH, "netinspect.Health", &h)?;
+            let key = format!(
+                "{}/{}",
+                ProcessId::from_u32(h.process).map(|p| p.name()).unwrap_or("unknown"),
+                str_of(&h.loop_name)
+            );
+            self.health_last.insert(key, h);
+        }
+        while let Some(d) = self.miss.take()? {
+            self.rec(topic::DEADLINE_MISS, "netinspect.DeadlineMiss", &d)?;
+            self.deadline_misses += 1;
+        }
+        while let Some(e) = self.events.take()? {
+            self.rec(topic::EVENTS, "netinspect.MissionEvent", &e)?;
+            if e.code == event_code::FAILSAFE_ENTER {
+                self.failsafe_entries += 1;
+            }
+            self.events_log.push(e.to_json());
+        }
+        while let Some(s) = self.frames.receive()? {
+            let f = s.payload();
+            let stamp = f.header.stamp_ns;
+            let log = f.header.publish_ns.max(stamp);
+            self.mcap
+                .write("sonar/frame_meta", "netinspect.SonarFrameMeta", &json::frame_meta(f), stamp, log)?;
+            self.mcap
+                .write(topic::SONAR_FRAME, "foxglove.RawImage", &json::frame_raw_image(f), stamp, log)?;
+            self.frames_recorded += 1;
+        }
+        for s in [
+            self.ticks.listener(),
+            self.gt.listener(),
+            self.refs.listener(),
+            self.nav.listener(),
+            self.force.listener(),
+            self.meas.listener(),
+            self.health.listener(),
+            self.miss.listener(),
+            self.events.listener(),
+            self.frames.listener(),
+        ] {
+            let _ = s.try_wait(|_| {});
+        }
+        Ok(())
+    }
+
+    fn on_gt(&mut self, g: &GroundTruth) -> Result<()> {
+        self.rec(topic::GROUND_TRUTH, "netinspect.GroundTruth", g)?;
+        let p = g.position_ned_m;
+        let rpy = g.roll_pitch_yaw_rad;
+        let bv = g.body_velocity_mps;
+        let t = g.tau_achieved;
+        writeln!(
+            self.gt_csv,
+            "{},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.6},{:.6},{:.6},{:.6}",
+            g.header.stamp_ns, p[0], p[1], p[2], rpy[2], bv[0], bv[1], bv[2], g.body_rate_radps[2], t[0], t[1], t[2], t[3]
+        )?;
+        self.last_gt = Some(*g);
+        if self.control_period_ns > 0 && g.header.stamp_ns % self.control_period_ns != 0 {
+            return Ok(());
+        }
+        let sc = &self.cfg.scene;
+        let c = sc.cage_center_ned_m;
+        let r_m = sc.post_radius_m();
+        let mut s = Sample {
+            t_s: g.header.stamp_ns as f64 * 1e-9,
+            x_m: p[0],
+            y_m: p[1],
+            z_m: p[2],
+            yaw_rad: rpy[2],
+            u_mps: bv[0],
+            v_mps: bv[1],
+            r_radps: g.body_rate_radps[2],
+            uc_mps: g.current_body_mps[0],
+            vc_mps: g.current_body_mps[1],
+            d_actual_m: metrics::d_actual(p[0], p[1], c, r_m),
+            yaw_ideal_rad: metrics::yaw_ideal(p[0], p[1], c),
+            post_clearance_m: metrics::post_clearance(p[0], p[1], c, r_m, sc.post_count, sc.post_diameter_m),
+            rpm: [g.thruster_rpm[0], g.thruster_rpm[1], g.thruster_rpm[2], g.thruster_rpm[3]],
+            ..Default::default()
+        };
+        if let Some(r) = &self.last_refs {
+            s.has_refs = true;
+            s.surge_ref_mps = r.surge_mps;
+            s.sway_ref_mps = r.sway_mps;
+            s.yaw_d_rad = r.yaw_rad;
+            s.depth_ref_m = r.depth_m;
+            s.phase = r.phase;
+            s.laps = r.laps;
+        }
+        self.samples.push(s);
+        Ok(())
+    }
+
+    fn on_meas(&mut self, m: &NetMeasurement) {
+        let t_s = m.header.stamp_ns as f64 * 1e-9;
+        let sc = &self.cfg.scene;
+        let c = sc.cage_center_ned_m;
+        // Truth at ping time: the pose carried by the measurement (sonar pose).
+        let (d_act, cerr) = if m.ping_pose_valid == 1 {
+            let [sx, sy, _sz, yaw] = m.ping_pose;
+            let mount = self.cfg.sonar.mount_position_body_m;
+            let vx = sx - mount[0] * yaw.cos() + mount[1] * yaw.sin();
+            let vy = sy - mount[0] * yaw.sin() - mount[1] * yaw.cos();
+            let est_x = sx + m.center_m[0] * yaw.cos() - m.center_m[1] * yaw.sin();
+            let est_y = sy + m.center_m[0] * yaw.sin() + m.center_m[1] * yaw.cos();
+            (
+                metrics::d_actual(vx, vy, c, sc.post_radius_m()),
+                ((est_x - c[0]).powi(2) + (est_y - c[1]).powi(2)).sqrt(),
+            )
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        self.meas_samples.push(MeasSample {
+            t_s,
+            valid: m.valid == 1,
+            d_m: m.distance_m,
+            d_corr_m: m.distance_corrected_m,
+            d_actual_m: d_act,
+            center_err_m: if m.valid == 1 { cerr } else { f64::NAN },
+        });
+    }
+
+    /// True once guidance reported the mission done.
+    pub fn mission_done(&self) -> bool {
+        self.done
+    }
+
+    /// One short status line for the progress bar.
+    pub fn status_line(&self) -> String {
+        let phase = self
+            .last_refs
+            .and_then(|r| Phase::from_u32(r.phase))
+            .map(|p| p.name())
+            .unwrap_or("-");
+        let laps = self.last_refs.map(|r| r.laps).unwrap_or(0);
+        let valid = self.meas_samples.iter().filter(|m| m.valid).count();
+        format!(
+            "phase {phase:<12} laps {laps} frames {} valid {valid}/{}",
+            self.frames_recorded,
+            self.meas_samples.len()
+        )
+    }
+
+    /// The recorded samples.
+    pub fn samples(&self) -> &[Sample] {
+        &self.samples
+    }
+
+    /// Finishes the MCAP file and writes the metrics and series.
+    pub fn finish(&mut self, sim_time_s: f64, wall_time_s: f64, interrupted: bool) -> Result<Value> {
+        self.mcap.writer.finish().context("finishing recording.mcap")?;
+        self.gt_csv.flush()?;
+        let mut m: Metrics = metrics::compute(
+            &self.cfg.mission.name,
+            &self.samples,
+            &self.meas_samples,
+            self.cfg.guidance.desired_distance_m,
+        );
+        m.deadline_misses = self.deadline_misses;
+        m.failsafe_entries = self.failsafe_entries;
+        m.sim_time_s = sim_time_s;
+        m.wall_time_s = wall_time_s;
+        m.speedup_over_realtime = if wall_time_s > 0.0 { sim_time_s / wall_time_s } else { 0.0 };
+        m.interrupted = interrupted;
+        let mut v = serde_json::to_value(&m)?;
+        if let Value::Object(o) = &mut v {
+            let mut loops = serde_json::Map::new();
+            for (k, h) in &self.health_last {
+                loops.insert(
+                    k.clone(),
+                    serde_json::json!({"activations": h.activations, "misses": h.misses,
+                        "jitter_p99_ns": h.jitter_p99_ns, "exec_p99_ns": h.exec_p99_ns,
+                        "exec_max_ns": h.exec_max_ns}),
+                );
+            }
+            o.insert("loops".into(), Value::Object(loops));
+            o.insert("frames_recorded".into(), self.frames_recorded.into());
+            o.insert("events".into(), Value::Array(self.events_log.clone()));
+        }
+        std::fs::write(self.out.join("metrics.json"), serde_json::to_string_pretty(&v)?)?;
+        write_series(&self.out.join("series.csv"), &self.samples)?;
+        write_meas(&self.out.join("measurements.csv"), &self.meas_samples)?;
+        Ok(v)
+    }
+}
+
+fn write_series(path: &Path, s: &[Sample]) -> Result<()> {
+    let mut w = BufWriter::new(File::create(path)?);
+    writeln!(w, "t_s,x_m,y_m,z_m,yaw_rad,u_mps,v_mps,r_radps,uc_mps,vc_mps,surge_ref_mps,sway_ref_mps,yaw_d_rad,depth_ref_m,phase,laps,d_actual_m,yaw_ideal_rad,post_clearance_m,rpm0,rpm1,rpm2,rpm3")?;
+    for x in s {
+        writeln!(
+            w,
+            "{:.3},{:.5},{:.5},{:.5},{:.6},{:.5},{:.5},{:.6},{:.5},{:.5},{:.5},{:.5},{:.6},{:.4},{},{},{:.5},{:.6},{:.5},{:.1},{:.1},{:.1},{:.1}",
+            x.t_s, x.x_m, x.y_m, x.z_m, x.yaw_rad, x.u_mps, x.v_mps, x.r_radps, x.uc_mps, x.vc_mps,
+            x.surge_ref_mps, x.sway_ref_mps, x.yaw_d_rad, x.depth_ref_m, x.phase, x.laps,
+            x.d_actual_m, x.yaw_ideal_rad, x.post_clearance_m, x.rpm[0], x.rpm[1], x.rpm[2], x.rpm[3]
+        )?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+fn write_meas(path: &Path, s: &[MeasSample]) -> Result<()> {
+    let mut w = BufWriter::new(File::create(path)?);
+    writeln!(w, "t_s,valid,d_m,d_corr_m,d_actual_m,center_err_m")?;
+    for x in s {
+        writeln!(
+            w,
+            "{:.3},{},{:.5},{:.5},{:.5},{:.5}",
+            x.t_s, u8::from(x.valid), x.d_m, x.d_corr_m, x.d_actual_m, x.center_err_m
+        )?;
+    }
+    w.flush()?;
+    Ok(())
+}
