@@ -223,18 +223,20 @@ fn run_inner(
     // Our ports exist before any child starts, so nothing is missed.
     driver.ready()?;
     let mut children: Vec<Supervised> = Vec::new();
-    for p in processes.iter().filter(|p| **p != ProcessId::Plant) {
-        let child = spawn(*p, run_name, cfg_path, opts.realtime, &participants)?;
-        children.push(Supervised {
-            process: *p,
-            child,
-            restarts: 0,
-        });
-    }
+    // Plant first: its answer subscriber must exist before the participants
+    // announce themselves (the ack service also keeps one sample of history).
     if processes.contains(&ProcessId::Plant) {
         let child = spawn(ProcessId::Plant, run_name, cfg_path, opts.realtime, &participants)?;
         children.push(Supervised {
             process: ProcessId::Plant,
+            child,
+            restarts: 0,
+        });
+    }
+    for p in processes.iter().filter(|p| **p != ProcessId::Plant) {
+        let child = spawn(*p, run_name, cfg_path, opts.realtime, &participants)?;
+        children.push(Supervised {
+            process: *p,
             child,
             restarts: 0,
         });

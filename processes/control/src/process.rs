@@ -54,6 +54,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
     driver.ready()?;
     let timeout_ns = ns(cfg.control.references_timeout_s);
     let extra = Duration::from_secs_f64(cfg.monitor.control_extra_exec_s);
+    let mut hold_reported = false;
     loop {
         let act = match driver.next() {
             Ok(a) => a,
@@ -70,7 +71,12 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
         refs.update(now, lockstep)?;
         let r = refs.get().copied();
         let age_ns = r.map(|r| now.saturating_sub(r.header.stamp_ns)).unwrap_or(u64::MAX);
-        monitor.input_age(now, "references", age_ns.min(u64::MAX / 2), timeout_ns)?;
+        // Before guidance's first references can have arrived (start-up),
+        // missing references are expected, not a failure.
+        let startup = r.is_none() && now < timeout_ns;
+        if !startup {
+            monitor.input_age(now, "references", age_ns.min(u64::MAX / 2), timeout_ns)?;
+        }
         if let Some(n) = nav.get().copied() {
             let input = NavInput {
                 yaw_rad: n.roll_pitch_yaw_rad[2],
@@ -104,7 +110,19 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
                 f.saturated_mask = out.saturated_mask;
                 f.safe_hold = u32::from(out.safe_hold);
             })?;
-            if let Some(tr) = out.transition {
+            let report = match out.transition {
+                Some(HoldTransition::Entered) if startup => None,
+                Some(HoldTransition::Entered) => {
+                    hold_reported = true;
+                    out.transition
+                }
+                Some(HoldTransition::Exited) if hold_reported => {
+                    hold_reported = false;
+                    out.transition
+                }
+                _ => None,
+            };
+            if let Some(tr) = report {
                 let (code, text) = match tr {
                     HoldTransition::Entered => (
                         event_code::FAILSAFE_ENTER,

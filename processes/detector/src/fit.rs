@@ -3,7 +3,7 @@
 //! and the inner-point filter of Fig. 4.8.
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
-use nalgebra_lm::{storage::Owned, Dyn, Matrix, OMatrix, OVector, Vector2, U2};
+use nalgebra::{storage::Owned, Dyn, Matrix, OMatrix, OVector, Vector2, U2};
 
 /// Result of one fit.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -14,6 +14,7 @@
 //! (w/2, h) = (256, 598), and {M} ↔ image is Eq. 4.18/4.19.
 
 pub mod bilateral;
+pub mod process;
 pub mod blobs;
 mod canvas;
 mod detector;

@@ -123,7 +123,12 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
     let max_ns = ns(cfg.mission.max_duration_s);
 
     if lockstep {
-        barrier.wait(TICK_ACK_READY)?;
+        match barrier.wait(TICK_ACK_READY) {
+            Err(PlantProcessError::Runtime(RuntimeError::Shutdown)) => return Ok(()),
+            other => {
+                other?;
+            }
+        }
     }
     tracing::info!(
         "plant: {} mode, {substeps} RK4 steps of {:.4} s per {:.3} s barrier, participants {:?}",

@@ -58,6 +58,11 @@ pub enum Driver {
         timeout: Duration,
         /// The tick being processed.
         pending: Option<Tick>,
+        /// A first tick arrived (until then READY is repeated, since plant
+        /// may subscribe after we announced ourselves).
+        started: bool,
+        /// Last READY sent (mono ns).
+        last_ready_ns: u64,
     },
     /// Realtime: periodic activations on `CLOCK_MONOTONIC`.
     Realtime {
@@ -89,17 +94,41 @@ impl Driver {
             process,
             timeout,
             pending: None,
+            started: false,
+            last_ready_ns: 0,
         })
     }
 
     /// Sends the ready answer (lockstep); no-op in realtime.
     pub fn ready(&mut self) -> Result<(), RuntimeError> {
-        if let Driver::Lockstep { acks, process, .. } = self {
+        if let Driver::Lockstep {
+            acks,
+            process,
+            last_ready_ns,
+            ..
+        } = self
+        {
             let p = *process as u32;
             acks.publish_with(0, 0, |a| {
                 a.tick_seq = TICK_ACK_READY;
                 a.process = p;
             })?;
+            *last_ready_ns = mono_ns();
+        }
+        Ok(())
+    }
+
+    /// Repeats READY every 100 ms until the first tick arrives.
+    fn repeat_ready(&mut self) -> Result<(), RuntimeError> {
+        if let Driver::Lockstep {
+            started,
+            last_ready_ns,
+            ..
+        } = self
+        {
+            if !*started && mono_ns().saturating_sub(*last_ready_ns) > 100_000_000 {
+                return self.ready();
+            }
         }
         Ok(())
     }
@@ -117,6 +146,24 @@ impl Driver {
 
     /// Blocks until the next activation. Returns `Err(Shutdown)` on SIGINT/SIGTERM.
     pub fn next(&mut self) -> Result<Activation, RuntimeError> {
+        if self.is_lockstep() {
+            let start = mono_ns();
+            loop {
+                if let Some(a) = self.try_next()? {
+                    return Ok(a);
+                }
+                if shutdown::requested() {
+                    return Err(RuntimeError::Shutdown);
+                }
+                let waited = Duration::from_nanos(mono_ns() - start);
+                if let Driver::Lockstep { ticks, timeout, .. } = self {
+                    if waited > *timeout {
+                        return Err(RuntimeError::ClockTimeout(waited.as_secs_f64()));
+                    }
+                    ticks.wait(Duration::from_millis(100))?;
+                }
+            }
+        }
         match self {
             Driver::Lockstep {
                 ticks,
@@ -182,6 +229,30 @@ impl Driver {
                 })
             }
         }
+    }
+
+    /// Lockstep: the next tick if one is queued, without blocking.
+    pub fn try_next(&mut self) -> Result<Option<Activation>, RuntimeError> {
+        self.repeat_ready()?;
+        if let Driver::Lockstep {
+            ticks,
+            pending,
+            started,
+            ..
+        } = self
+        {
+            if let Some(t) = ticks.take()? {
+                *pending = Some(t);
+                *started = true;
+                return Ok(Some(Activation {
+                    now_ns: t.sim_time_ns,
+                    seq: t.tick_seq,
+                    lateness_ns: mono_ns().saturating_sub(t.header.sent_mono_ns),
+                    stop: t.flags & shared_types::tick_flags::STOP != 0,
+                }));
+            }
+        }
+        Ok(None)
     }
 
     /// Acknowledges the current activation (lockstep); no-op in realtime.

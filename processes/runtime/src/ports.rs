@@ -85,11 +85,13 @@ pub fn qos(topic: &str) -> Qos {
             buffer: 8,
             ..small
         },
+        // History 1: a plant that subscribes after a participant announced
+        // itself still gets the READY answer.
         topic::TICK_ACK => Qos {
             max_publishers: 16,
             max_subscribers: 2,
             buffer: 64,
-            history: 0,
+            history: 1,
             ..small
         },
         // 100 Hz: 10 samples per barrier.
@@ -156,6 +158,15 @@ fn pubsub_service<T: Message>(
         .enable_safe_overflow(true)
         .open_or_create()
         .map_err(ipc_err(format!("publish-subscribe service {topic}")))
+}
+
+/// An extra listener on a topic's event service (e.g. to attach to a WaitSet
+/// while the subscriber itself is owned elsewhere).
+pub fn listener(ctx: &RunContext, topic: &str) -> Result<Listener<ipc::Service>, RuntimeError> {
+    event_service(ctx, topic)?
+        .listener_builder()
+        .create()
+        .map_err(ipc_err(format!("listener {topic}")))
 }
 
 /// A publisher with its notifier.
@@ -322,10 +333,12 @@ impl<T: Message> Sub<T> {
     /// Blocks until the publisher notifies or `timeout` passes; consumes the
     /// pending notifications.
     pub fn wait(&self, timeout: Duration) -> Result<(), RuntimeError> {
-        self.listener
-            .timed_wait(|_| {}, timeout)
-            .map(|_| ())
-            .map_err(ipc_err(format!("wait {}", self.topic)))
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(_) => Ok(()),
+            // A signal interrupted the wait: the caller checks the shutdown flag.
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(()),
+            Err(e) => Err(ipc_err(format!("wait {}", self.topic))(e)),
+        }
     }
 
     /// Consumes pending notifications without blocking.

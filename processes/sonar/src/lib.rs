@@ -43,6 +43,8 @@
 
 pub mod debug_view;
 
+pub mod process;
+
 use netinspect_config::{SceneConfig, SonarConfig};
 use shared_types::{SonarFrame, MAX_BEAMS, MAX_BINS};
 

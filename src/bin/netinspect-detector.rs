@@ -1,0 +1,13 @@
+//! The `detector` process: a thin main around `netinspect_detector::process::run`.
+
+use anyhow::Context;
+
+fn main() -> anyhow::Result<()> {
+    netinspect_runtime::init_logging("detector");
+    netinspect_runtime::shutdown::install();
+    let args = netinspect_runtime::args::ProcessArgs::from_env()?;
+    let cfg = netinspect_config::Config::from_resolved_file(&args.config)
+        .with_context(|| format!("detector: loading {}", args.config.display()))?;
+    netinspect_detector::process::run(&args, &cfg).context("detector")?;
+    Ok(())
+}
