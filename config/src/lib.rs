@@ -480,10 +480,11 @@ impl Source {
 }
 
 fn parse_table(text: &str, origin: &str) -> Result<toml::Table, ConfigError> {
-    text.parse::<toml::Table>().map_err(|e| ConfigError::Syntax {
-        origin: origin.to_string(),
-        message: e.to_string(),
-    })
+    text.parse::<toml::Table>()
+        .map_err(|e| ConfigError::Syntax {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })
 }
 
 /// Checks that every key of `layer` exists in `reference`, reporting the
@@ -507,9 +508,7 @@ fn check_keys(
                     key,
                 })
             }
-            (Some(toml::Value::Table(r)), toml::Value::Table(t)) => {
-                check_keys(t, r, &key, origin)?
-            }
+            (Some(toml::Value::Table(r)), toml::Value::Table(t)) => check_keys(t, r, &key, origin)?,
             _ => {}
         }
     }
@@ -564,7 +563,10 @@ impl Loader {
             return self.file(path);
         }
         let names: Vec<&str> = SCENARIOS.iter().map(|(n, _)| *n).collect();
-        Err(ConfigError::UnknownScenario(name.to_string(), names.join(", ")))
+        Err(ConfigError::UnknownScenario(
+            name.to_string(),
+            names.join(", "),
+        ))
     }
 
     /// Merges a file.
@@ -612,12 +614,13 @@ impl Loader {
 
     /// Deserialises and validates.
     pub fn build(&self) -> Result<Config, ConfigError> {
-        let cfg: Config = toml::Value::Table(self.table.clone())
-            .try_into()
-            .map_err(|e: toml::de::Error| ConfigError::BadValue {
-                key: String::new(),
-                message: e.message().to_string(),
-            })?;
+        let cfg: Config =
+            toml::Value::Table(self.table.clone())
+                .try_into()
+                .map_err(|e: toml::de::Error| ConfigError::BadValue {
+                    key: String::new(),
+                    message: e.message().to_string(),
+                })?;
         validate(&cfg)?;
         Ok(cfg)
     }
@@ -691,7 +694,10 @@ mod tests {
     fn out_of_range_names_key_value_and_range() {
         let e = Config::for_scenario("T1", &["control.yaw.kp=-3".into()]).unwrap_err();
         let s = e.to_string();
-        assert!(s.contains("control.yaw.kp") && s.contains("-3") && s.contains("allowed"), "{s}");
+        assert!(
+            s.contains("control.yaw.kp") && s.contains("-3") && s.contains("allowed"),
+            "{s}"
+        );
     }
 
     #[test]

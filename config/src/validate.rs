@@ -81,10 +81,18 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     // be a whole multiple of it and of the plant step.
     for (key, p, base) in [
         ("time.control_period_s", t.control_period_s, t.plant_step_s),
-        ("time.guidance_period_s", t.guidance_period_s, t.control_period_s),
+        (
+            "time.guidance_period_s",
+            t.guidance_period_s,
+            t.control_period_s,
+        ),
         ("time.sonar_period_s", t.sonar_period_s, t.control_period_s),
         ("time.nav_period_s", t.nav_period_s, t.control_period_s),
-        ("time.detector_latency_s", t.detector_latency_s, t.control_period_s),
+        (
+            "time.detector_latency_s",
+            t.detector_latency_s,
+            t.control_period_s,
+        ),
     ] {
         let ratio = p / base;
         if k.first.is_none() && (ratio - ratio.round()).abs() > 1e-6 {
@@ -127,12 +135,32 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     k.pos("thrusters.vertical_arm_m[1]", th.vertical_arm_m[1], 5.0);
 
     let e = &c.environment;
-    k.f("environment.current_ned_mps[0]", e.current_ned_mps[0], -3.0, 3.0);
-    k.f("environment.current_ned_mps[1]", e.current_ned_mps[1], -3.0, 3.0);
+    k.f(
+        "environment.current_ned_mps[0]",
+        e.current_ned_mps[0],
+        -3.0,
+        3.0,
+    );
+    k.f(
+        "environment.current_ned_mps[1]",
+        e.current_ned_mps[1],
+        -3.0,
+        3.0,
+    );
     for (i, p) in e.initial_position_ned_m.iter().enumerate() {
-        k.f(&format!("environment.initial_position_ned_m[{i}]"), *p, -1e4, 1e4);
+        k.f(
+            &format!("environment.initial_position_ned_m[{i}]"),
+            *p,
+            -1e4,
+            1e4,
+        );
     }
-    k.f("environment.initial_yaw_deg", e.initial_yaw_deg, -360.0, 360.0);
+    k.f(
+        "environment.initial_yaw_deg",
+        e.initial_yaw_deg,
+        -360.0,
+        360.0,
+    );
 
     let n = &c.nav;
     k.f("nav.position_noise_m", n.position_noise_m, 0.0, 10.0);
@@ -140,14 +168,34 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     k.f("nav.velocity_noise_mps", n.velocity_noise_mps, 0.0, 1.0);
 
     let s = &c.scene;
-    k.f("scene.cage_center_ned_m[0]", s.cage_center_ned_m[0], -1e4, 1e4);
-    k.f("scene.cage_center_ned_m[1]", s.cage_center_ned_m[1], -1e4, 1e4);
-    k.f("scene.post_circle_diameter_m", s.post_circle_diameter_m, 1.0, 200.0);
+    k.f(
+        "scene.cage_center_ned_m[0]",
+        s.cage_center_ned_m[0],
+        -1e4,
+        1e4,
+    );
+    k.f(
+        "scene.cage_center_ned_m[1]",
+        s.cage_center_ned_m[1],
+        -1e4,
+        1e4,
+    );
+    k.f(
+        "scene.post_circle_diameter_m",
+        s.post_circle_diameter_m,
+        1.0,
+        200.0,
+    );
     k.u("scene.post_count", u64::from(s.post_count), 3, 200);
     k.f("scene.post_height_m", s.post_height_m, 0.5, 100.0);
     k.f("scene.post_diameter_m", s.post_diameter_m, 0.01, 2.0);
     k.f("scene.net_height_m", s.net_height_m, 0.1, 100.0);
-    k.f("scene.net_equator_depth_m", s.net_equator_depth_m, 0.0, 100.0);
+    k.f(
+        "scene.net_equator_depth_m",
+        s.net_equator_depth_m,
+        0.0,
+        100.0,
+    );
     k.f(
         "scene.net_equator_radius_m",
         s.net_equator_radius_m,
@@ -156,14 +204,21 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     );
     k.f("scene.post_reflectivity", s.post_reflectivity, 0.0, 1.0);
     k.f("scene.net_reflectivity", s.net_reflectivity, 0.0, 1.0);
-    k.f("scene.surface_reflectivity", s.surface_reflectivity, 0.0, 1.0);
+    k.f(
+        "scene.surface_reflectivity",
+        s.surface_reflectivity,
+        0.0,
+        1.0,
+    );
     k.f("scene.seabed_depth_m", s.seabed_depth_m, 0.0, 1e4);
     k.f("scene.seabed_reflectivity", s.seabed_reflectivity, 0.0, 1.0);
     k.f("scene.net_transmission", s.net_transmission, 0.0, 1.0);
 
     let so = &c.sonar;
     if k.first.is_none()
-        && !(so.producer == "sim" || so.producer == "external" || so.producer.starts_with("replay:"))
+        && !(so.producer == "sim"
+            || so.producer == "external"
+            || so.producer.starts_with("replay:"))
     {
         k.first = Some(ConfigError::OutOfRange {
             key: "sonar.producer".into(),
@@ -172,9 +227,19 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         });
     }
     k.f("sonar.frequency_hz", so.frequency_hz, 1e4, 1e7);
-    k.f("sonar.horizontal_fov_deg", so.horizontal_fov_deg, 1.0, 170.0);
+    k.f(
+        "sonar.horizontal_fov_deg",
+        so.horizontal_fov_deg,
+        1.0,
+        170.0,
+    );
     k.f("sonar.vertical_fov_deg", so.vertical_fov_deg, 0.1, 90.0);
-    k.u("sonar.n_beams", u64::from(so.n_beams), 2, shared_max_beams());
+    k.u(
+        "sonar.n_beams",
+        u64::from(so.n_beams),
+        2,
+        shared_max_beams(),
+    );
     k.u("sonar.n_bins", u64::from(so.n_bins), 2, shared_max_bins());
     k.f("sonar.range_max_m", so.range_max_m, 0.5, 200.0);
     k.f("sonar.bandwidth_hz", so.bandwidth_hz, 100.0, 1e7);
@@ -183,36 +248,91 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         k.f(&format!("sonar.mount_position_body_m[{i}]"), *p, -2.0, 2.0);
     }
     k.u("sonar.rays_per_beam", u64::from(so.rays_per_beam), 1, 64);
-    k.f("sonar.absorption_db_per_m", so.absorption_db_per_m, 0.0, 10.0);
+    k.f(
+        "sonar.absorption_db_per_m",
+        so.absorption_db_per_m,
+        0.0,
+        10.0,
+    );
     k.f("sonar.noise_level", so.noise_level, 0.0, 10.0);
     k.f("sonar.gain_db", so.gain_db, -100.0, 100.0);
     k.f("sonar.dynamic_range_db", so.dynamic_range_db, 1.0, 200.0);
     k.f("sonar.beam_coupling", so.beam_coupling, 0.0, 1.0);
     k.f("sonar.pulse_sigma_bins", so.pulse_sigma_bins, 0.1, 20.0);
-    k.f("sonar.surface_reverb_level", so.surface_reverb_level, 0.0, 10.0);
-    k.f("sonar.vertical_sidelobe_level", so.vertical_sidelobe_level, 0.0, 1.0);
+    k.f(
+        "sonar.surface_reverb_level",
+        so.surface_reverb_level,
+        0.0,
+        10.0,
+    );
+    k.f(
+        "sonar.vertical_sidelobe_level",
+        so.vertical_sidelobe_level,
+        0.0,
+        1.0,
+    );
 
     let d = &c.detector;
     k.u("detector.bilateral_d", d.bilateral_d.max(0) as u64, 1, 31);
-    k.f("detector.bilateral_sigma_color", d.bilateral_sigma_color, 0.1, 1000.0);
-    k.f("detector.bilateral_sigma_space", d.bilateral_sigma_space, 0.1, 1000.0);
+    k.f(
+        "detector.bilateral_sigma_color",
+        d.bilateral_sigma_color,
+        0.1,
+        1000.0,
+    );
+    k.f(
+        "detector.bilateral_sigma_space",
+        d.bilateral_sigma_space,
+        0.1,
+        1000.0,
+    );
     k.u("detector.threshold", u64::from(d.threshold), 1, 255);
     k.f("detector.d_critical_m", d.d_critical_m, 0.0, 50.0);
     k.u("detector.a_min_px", u64::from(d.a_min_px), 1, 100_000);
     k.f("detector.d_max_px", d.d_max_px, 1.0, 600.0);
-    k.f("detector.d_pole_tolerance_px", d.d_pole_tolerance_px, 0.0, 300.0);
+    k.f(
+        "detector.d_pole_tolerance_px",
+        d.d_pole_tolerance_px,
+        0.0,
+        300.0,
+    );
     k.pos("detector.mse_threshold_px2", d.mse_threshold_px2, 1e6);
-    k.u("detector.max_filter_rounds", u64::from(d.max_filter_rounds), 1, 100);
+    k.u(
+        "detector.max_filter_rounds",
+        u64::from(d.max_filter_rounds),
+        1,
+        100,
+    );
     k.u("detector.min_points", u64::from(d.min_points), 3, 100_000);
-    k.u("detector.min_blob_area_px", u64::from(d.min_blob_area_px), 1, 100_000);
+    k.u(
+        "detector.min_blob_area_px",
+        u64::from(d.min_blob_area_px),
+        1,
+        100_000,
+    );
     for (i, x) in d.distance_correction.iter().enumerate() {
-        k.f(&format!("detector.distance_correction[{i}]"), *x, -10.0, 10.0);
+        k.f(
+            &format!("detector.distance_correction[{i}]"),
+            *x,
+            -10.0,
+            10.0,
+        );
     }
     k.pos("detector.max_center_jump_m", d.max_center_jump_m, 1000.0);
-    k.u("detector.max_fit_points", u64::from(d.max_fit_points), 3, 1_000_000);
+    k.u(
+        "detector.max_fit_points",
+        u64::from(d.max_fit_points),
+        3,
+        1_000_000,
+    );
 
     let g = &c.guidance;
-    k.f("guidance.desired_distance_m", g.desired_distance_m, 1.0, 12.0);
+    k.f(
+        "guidance.desired_distance_m",
+        g.desired_distance_m,
+        1.0,
+        12.0,
+    );
     k.f("guidance.nominal_sway_mps", g.nominal_sway_mps, -1.0, 1.0);
     if k.first.is_none() && g.depths_m.is_empty() {
         k.first = Some(ConfigError::OutOfRange {
@@ -227,14 +347,31 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     k.f("guidance.distance_kp", g.distance_kp, 0.0, 10.0);
     k.f("guidance.distance_ki", g.distance_ki, 0.0, 10.0);
     k.pos("guidance.surge_ref_max_mps", g.surge_ref_max_mps, 2.0);
-    k.one_of("guidance.sway_mode", &g.sway_mode, &["on_condition", "bump"]);
+    k.one_of(
+        "guidance.sway_mode",
+        &g.sway_mode,
+        &["on_condition", "bump"],
+    );
     k.f("guidance.bump_c_d", g.bump_c_d, 0.0, 1e3);
     k.f("guidance.bump_c_psi", g.bump_c_psi, 0.0, 1e3);
-    k.pos("guidance.condition_distance_tol_m", g.condition_distance_tol_m, 5.0);
-    k.pos("guidance.condition_yaw_tol_deg", g.condition_yaw_tol_deg, 90.0);
+    k.pos(
+        "guidance.condition_distance_tol_m",
+        g.condition_distance_tol_m,
+        5.0,
+    );
+    k.pos(
+        "guidance.condition_yaw_tol_deg",
+        g.condition_yaw_tol_deg,
+        90.0,
+    );
     k.pos("guidance.align_tol_deg", g.align_tol_deg, 90.0);
     k.pos("guidance.depth_tol_m", g.depth_tol_m, 5.0);
-    k.f("guidance.stale_measurement_periods", g.stale_measurement_periods, 1.0, 100.0);
+    k.f(
+        "guidance.stale_measurement_periods",
+        g.stale_measurement_periods,
+        1.0,
+        100.0,
+    );
 
     let ct = &c.control;
     k.pid("control.surge", &ct.surge);
@@ -242,16 +379,31 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     k.pid("control.yaw", &ct.yaw);
     k.pid("control.depth", &ct.depth);
     k.f("control.anti_windup_ka", ct.anti_windup_ka, 0.0, 1e4);
-    k.f("control.references_timeout_s", ct.references_timeout_s, 0.05, 60.0);
+    k.f(
+        "control.references_timeout_s",
+        ct.references_timeout_s,
+        0.05,
+        60.0,
+    );
 
     let m = &c.monitor;
     k.f("monitor.deadline_fraction", m.deadline_fraction, 0.01, 10.0);
     k.f("monitor.min_rate_ratio", m.min_rate_ratio, 0.0, 100.0);
     k.f("monitor.health_period_s", m.health_period_s, 0.1, 60.0);
-    k.f("monitor.control_extra_exec_s", m.control_extra_exec_s, 0.0, 10.0);
+    k.f(
+        "monitor.control_extra_exec_s",
+        m.control_extra_exec_s,
+        0.0,
+        10.0,
+    );
 
     let sv = &c.supervision;
-    k.u("supervision.max_restarts", u64::from(sv.max_restarts), 0, 100);
+    k.u(
+        "supervision.max_restarts",
+        u64::from(sv.max_restarts),
+        0,
+        100,
+    );
     k.f("supervision.tick_timeout_s", sv.tick_timeout_s, 0.1, 600.0);
 
     match k.first {

@@ -743,7 +743,10 @@ mod tests {
         assert_eq!(offset_of!(SonarFrame, pose_valid), 168);
         assert_eq!(offset_of!(SonarFrame, beam_azimuth_rad), 176);
         assert_eq!(offset_of!(SonarFrame, data), 176 + 4 * MAX_BEAMS);
-        assert_eq!(size_of::<SonarFrame>(), 176 + 4 * MAX_BEAMS + FRAME_DATA_LEN);
+        assert_eq!(
+            size_of::<SonarFrame>(),
+            176 + 4 * MAX_BEAMS + FRAME_DATA_LEN
+        );
         assert_eq!(core::mem::align_of::<SonarFrame>(), 8);
     }
 
@@ -752,7 +755,10 @@ mod tests {
         assert_eq!(size_of::<Tick>(), 40 + 24);
         assert_eq!(size_of::<TickAck>(), 40 + 16);
         assert_eq!(size_of::<NavState>(), 40 + 13 * 8);
-        assert_eq!(size_of::<GroundTruth>(), 40 + (3 * 5 + 2 + 2 + 4 + 4 + 16) * 8 + 8);
+        assert_eq!(
+            size_of::<GroundTruth>(),
+            40 + (3 * 5 + 2 + 2 + 4 + 4 + 16) * 8 + 8
+        );
         assert_eq!(size_of::<ForceCommand>(), 40 + 5 * 8 + 8);
         assert_eq!(size_of::<References>(), 40 + 7 * 8 + 8 + 8);
         assert_eq!(size_of::<NetMeasurement>(), 40 + 8 + 15 * 8 + 8 * 8 + 8 * 4);

@@ -1,1 +1,56 @@
+//! End-to-end tests: they run the real binaries as separate OS processes
+//! talking through real iceoryx2 shared memory. One test binary (as ripgrep
+//! does), one module per concern, a distinct run name per test.
 
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod cli;
+mod lifecycle;
+mod stack;
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+/// The `netinspect` binary under test.
+pub fn netinspect() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_netinspect"));
+    c.env("RUST_BACKTRACE", "0");
+    c
+}
+
+/// A fresh temporary folder for a test.
+pub fn tmp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("netinspect-it-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("tmp dir");
+    d
+}
+
+/// A run name unique to this test process.
+pub fn run_name(name: &str) -> String {
+    format!("it-{name}-{}", std::process::id())
+}
+
+/// Output as text, for assertion messages.
+pub fn text(o: &Output) -> String {
+    format!(
+        "status {}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// True while a process with this pid exists (and is not a zombie we own).
+pub fn alive(pid: u32) -> bool {
+    // SAFETY: kill with signal 0 only checks for existence/permission.
+    let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
+    if r != 0 {
+        return false;
+    }
+    // A zombie still "exists"; read its state.
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| s.split_whitespace().nth(2).is_none_or(|st| st != "Z"))
+        .unwrap_or(false)
+}

@@ -46,7 +46,10 @@ pub fn peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Resul
                 .event()
                 .open_or_create()
                 .map_err(|e| anyhow!("{e:?}"))?;
-            let listener = ev.listener_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+            let listener = ev
+                .listener_builder()
+                .create()
+                .map_err(|e| anyhow!("{e:?}"))?;
             let ready = node
                 .service_builder(&svc_name(run_name, "bench/ready")?)
                 .event()
@@ -62,7 +65,10 @@ pub fn peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Resul
                     .subscriber_max_buffer_size(4)
                     .open_or_create()
                     .map_err(|e| anyhow!("{e:?}"))?;
-                let sub = s.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+                let sub = s
+                    .subscriber_builder()
+                    .create()
+                    .map_err(|e| anyhow!("{e:?}"))?;
                 ready.notify().map_err(|e| anyhow!("{e:?}"))?;
                 let mut got = 0;
                 while got < n {
@@ -83,7 +89,10 @@ pub fn peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Resul
                     .subscriber_max_buffer_size(2)
                     .open_or_create()
                     .map_err(|e| anyhow!("{e:?}"))?;
-                let sub = s.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+                let sub = s
+                    .subscriber_builder()
+                    .create()
+                    .map_err(|e| anyhow!("{e:?}"))?;
                 ready.notify().map_err(|e| anyhow!("{e:?}"))?;
                 let mut got = 0;
                 let mut check = 0u64;
@@ -94,7 +103,9 @@ pub fn peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Resul
                     while let Some(sample) = sub.receive().map_err(|e| anyhow!("{e:?}"))? {
                         let f = sample.payload();
                         let lat = mono_ns().saturating_sub(f.header.sent_mono_ns);
-                        check = check.wrapping_add(u64::from(f.data[0]) + u64::from(f.data[f.data.len() - 1]));
+                        check = check.wrapping_add(
+                            u64::from(f.data[0]) + u64::from(f.data[f.data.len() - 1]),
+                        );
                         h.record(lat.max(1))?;
                         got += 1;
                     }
@@ -121,7 +132,12 @@ pub fn peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Resul
     Ok(())
 }
 
-fn spawn_peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Result<std::process::Child> {
+fn spawn_peer(
+    run_name: &str,
+    kind: &str,
+    n: usize,
+    socket: Option<&str>,
+) -> Result<std::process::Child> {
     let exe = std::env::current_exe()?;
     let mut c = Command::new(exe);
     c.arg("bench-peer")
@@ -145,7 +161,10 @@ fn collect(child: std::process::Child) -> Result<Value> {
         bail!("bench peer failed: {}", out.status);
     }
     let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().last().ok_or_else(|| anyhow!("bench peer printed nothing"))?;
+    let line = text
+        .lines()
+        .last()
+        .ok_or_else(|| anyhow!("bench peer printed nothing"))?;
     Ok(serde_json::from_str(line)?)
 }
 
@@ -159,7 +178,10 @@ pub fn ipc(n: usize, gap: Duration) -> Result<Value> {
     result
 }
 
-fn wait_ready(node: &Node<ipc::Service>, run_name: &str) -> Result<iceoryx2::port::listener::Listener<ipc::Service>> {
+fn wait_ready(
+    node: &Node<ipc::Service>,
+    run_name: &str,
+) -> Result<iceoryx2::port::listener::Listener<ipc::Service>> {
     node.service_builder(&svc_name(run_name, "bench/ready")?)
         .event()
         .open_or_create()
@@ -182,7 +204,10 @@ fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
             .subscriber_max_buffer_size(4)
             .open_or_create()
             .map_err(|e| anyhow!("{e:?}"))?;
-        let publisher = s.publisher_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+        let publisher = s
+            .publisher_builder()
+            .create()
+            .map_err(|e| anyhow!("{e:?}"))?;
         let notifier = node
             .service_builder(&svc_name(run_name, "bench/small.event")?)
             .event()
@@ -197,7 +222,9 @@ fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
             .map_err(|e| anyhow!("{e:?}"))?;
         std::thread::sleep(Duration::from_millis(50));
         for _ in 0..n {
-            publisher.send_copy(mono_ns()).map_err(|e| anyhow!("{e:?}"))?;
+            publisher
+                .send_copy(mono_ns())
+                .map_err(|e| anyhow!("{e:?}"))?;
             notifier.notify().map_err(|e| anyhow!("{e:?}"))?;
             std::thread::sleep(gap);
         }
@@ -279,5 +306,7 @@ fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
         "frame_over_small": p50(1) / p50(0),
         "copy_over_frame": p50(2) / p50(1),
     });
-    Ok(json!({"bench": "ipc", "frame_bytes": std::mem::size_of::<SonarFrame>(), "results": results, "ratios": ratios}))
+    Ok(
+        json!({"bench": "ipc", "frame_bytes": std::mem::size_of::<SonarFrame>(), "results": results, "ratios": ratios}),
+    )
 }

@@ -60,6 +60,51 @@ enum Cmd {
     },
     /// Print the C ABI of every message (offsets, sizes, type names).
     Abi,
+    /// Render one simulated sonar frame (Cartesian 512x598 canvas or polar).
+    Render {
+        /// Vehicle pose X,Y,Z,YAW_DEG (NED metres, degrees).
+        #[arg(long, allow_hyphen_values = true)]
+        pose: String,
+        /// Scenario whose scene/sonar config to use.
+        #[arg(long, default_value = "T1")]
+        scenario: String,
+        /// Output PNG.
+        #[arg(long, default_value = "frame.png")]
+        out: PathBuf,
+        /// Write the raw polar frame (beams x bins) instead of the fan.
+        #[arg(long)]
+        polar: bool,
+        /// Also write the raw SonarFrame bytes (input of `detect`).
+        #[arg(long)]
+        raw: Option<PathBuf>,
+        /// Ping number (speckle seed).
+        #[arg(long, default_value_t = 0)]
+        ping: u64,
+        /// Override a config key.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Offline detection on Cartesian PNG canvases or raw polar frames.
+    Detect {
+        /// Input files (.png canvases, or raw frames written by `render --raw`).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Initial condition: centre in the sonar frame {M}, X,Y metres (x forward, y starboard).
+        #[arg(long, allow_hyphen_values = true)]
+        prior_center_m: Option<String>,
+        /// Initial condition: centre on the canvas, A,B pixels.
+        #[arg(long, allow_hyphen_values = true)]
+        prior_center_px: Option<String>,
+        /// Scenario or config file for the detector parameters.
+        #[arg(long, default_value = "T1")]
+        config: String,
+        /// Write gray/bilateral/binary/overlay PNGs here.
+        #[arg(long)]
+        dump: Option<PathBuf>,
+        /// Override a config key.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
     /// Internal: the receiving side of `bench ipc`.
     #[command(hide = true)]
     BenchPeer {
@@ -156,14 +201,19 @@ pub fn main() -> Result<()> {
                 .collect::<Vec<_>>());
             print(j, &v, crate::metrics_summary);
             if o.interrupted {
-                bail!("mission interrupted by a signal; recording kept in {}", o.out.display());
+                bail!(
+                    "mission interrupted by a signal; recording kept in {}",
+                    o.out.display()
+                );
             }
         }
         Cmd::Config { cmd } => match cmd {
             ConfigCmd::Check { file, set } => {
                 let c = netinspect_config::Config::for_scenario(&file, &set)?;
                 let v = json!({"file": file, "valid": true, "scenario": c.mission.name});
-                print(j, &v, |_| format!("{file}: ok (scenario {})", c.mission.name));
+                print(j, &v, |_| {
+                    format!("{file}: ok (scenario {})", c.mission.name)
+                });
             }
             ConfigCmd::Show { scenario } => {
                 let c = netinspect_config::Config::for_scenario(&scenario, &[])?;
@@ -178,9 +228,87 @@ pub fn main() -> Result<()> {
         },
         Cmd::Abi => {
             let v = json!({"layout": crate::abi::layout(), "type_names": crate::abi::type_names()});
-            print(j, &v, |v| serde_json::to_string_pretty(v).unwrap_or_default());
+            print(j, &v, |v| {
+                serde_json::to_string_pretty(v).unwrap_or_default()
+            });
         }
-        Cmd::BenchPeer { run, kind, n, socket } => {
+        Cmd::Render {
+            pose,
+            scenario,
+            out,
+            polar,
+            raw,
+            ping,
+            set,
+        } => {
+            let cfg = netinspect_config::Config::for_scenario(&scenario, &set)?;
+            let p = crate::offline::parse_floats(&pose, 4, "--pose")?;
+            let (frame, _) = crate::offline::render_frame(&cfg, [p[0], p[1], p[2], p[3]], ping)?;
+            let v = crate::offline::render(
+                &cfg,
+                [p[0], p[1], p[2], p[3]],
+                &out,
+                polar,
+                raw.as_deref(),
+            )?;
+            drop(frame);
+            print(j, &v, |v| {
+                format!(
+                    "wrote {} ({}x{}), render {:.2} ms",
+                    v["out"].as_str().unwrap_or("?"),
+                    v["width"],
+                    v["height"],
+                    v["render_ms"].as_f64().unwrap_or(f64::NAN)
+                )
+            });
+        }
+        Cmd::Detect {
+            files,
+            prior_center_m,
+            prior_center_px,
+            config,
+            dump,
+            set,
+        } => {
+            let cfg = netinspect_config::Config::for_scenario(&config, &set)?;
+            let pm = prior_center_m
+                .map(|s| {
+                    crate::offline::parse_floats(&s, 2, "--prior-center-m").map(|v| [v[0], v[1]])
+                })
+                .transpose()?;
+            let pp = prior_center_px
+                .map(|s| {
+                    crate::offline::parse_floats(&s, 2, "--prior-center-px").map(|v| [v[0], v[1]])
+                })
+                .transpose()?;
+            let rows = crate::offline::detect(&cfg, &files, pm, pp, dump.as_deref())?;
+            for r in rows {
+                if j {
+                    println!("{r}");
+                } else {
+                    println!(
+                        "{}: {} centre_m {} distance {:.3} m ({} points, {} blobs, pole {})",
+                        r["file"].as_str().unwrap_or("?"),
+                        if r["valid"].as_bool() == Some(true) {
+                            "valid"
+                        } else {
+                            r["reason"].as_str().unwrap_or("invalid")
+                        },
+                        r["center_m"],
+                        r["distance_corrected_m"].as_f64().unwrap_or(f64::NAN),
+                        r["n_points"],
+                        r["n_blobs"],
+                        r["pole_detected"]
+                    );
+                }
+            }
+        }
+        Cmd::BenchPeer {
+            run,
+            kind,
+            n,
+            socket,
+        } => {
             crate::bench::peer(&run, &kind, n, socket.as_deref())?;
         }
     }
@@ -190,7 +318,10 @@ pub fn main() -> Result<()> {
 /// Human table of a benchmark result.
 pub fn bench_summary(v: &Value) -> String {
     let mut s = String::new();
-    s.push_str(&format!("{:<24} {:>10} {:>10} {:>10} {:>8}\n", "case", "p50 µs", "p99 µs", "max µs", "n"));
+    s.push_str(&format!(
+        "{:<24} {:>10} {:>10} {:>10} {:>8}\n",
+        "case", "p50 µs", "p99 µs", "max µs", "n"
+    ));
     if let Some(rows) = v["results"].as_array() {
         for r in rows {
             let us = |k: &str| r[k].as_f64().unwrap_or(f64::NAN) / 1000.0;
@@ -206,7 +337,10 @@ pub fn bench_summary(v: &Value) -> String {
     }
     if let Some(o) = v["ratios"].as_object() {
         for (k, x) in o {
-            s.push_str(&format!("ratio {k}: {:.2}\n", x.as_f64().unwrap_or(f64::NAN)));
+            s.push_str(&format!(
+                "ratio {k}: {:.2}\n",
+                x.as_f64().unwrap_or(f64::NAN)
+            ));
         }
     }
     s

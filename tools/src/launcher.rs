@@ -59,7 +59,8 @@ pub fn resolve_config(opts: &MissionOptions) -> Result<Config> {
     if let Some(seed) = opts.seed {
         set.push(format!("mission.seed={seed}"));
     }
-    if opts.processes.len() < ProcessId::STACK.len() && !opts.processes.contains(&ProcessId::Sonar) {
+    if opts.processes.len() < ProcessId::STACK.len() && !opts.processes.contains(&ProcessId::Sonar)
+    {
         set.push("sonar.producer=\"external\"".to_string());
     }
     Ok(Config::for_scenario(&opts.scenario, &set)?)
@@ -92,7 +93,13 @@ struct Supervised {
     restarts: u32,
 }
 
-fn spawn(p: ProcessId, run: &str, cfg_path: &Path, realtime: bool, participants: &str) -> Result<Child> {
+fn spawn(
+    p: ProcessId,
+    run: &str,
+    cfg_path: &Path,
+    realtime: bool,
+    participants: &str,
+) -> Result<Child> {
     let bin = process_binary(p)?;
     let mut cmd = Command::new(&bin);
     cmd.arg("--run")
@@ -167,10 +174,10 @@ pub fn run_mission(opts: &MissionOptions) -> Result<MissionOutcome> {
     }
 
     let report = run::prepare_run(&run_name)?;
-    if report.alive_nodes > 0 {
+    if report.alive_stack_nodes > 0 {
         bail!(
-            "run `{run_name}` is already active ({} live nodes); choose another --run name",
-            report.alive_nodes
+            "run `{run_name}` is already active ({} live processes); choose another --run name",
+            report.alive_stack_nodes
         );
     }
     if report.dead_nodes_cleaned + report.files_removed > 0 {
@@ -181,11 +188,19 @@ pub fn run_mission(opts: &MissionOptions) -> Result<MissionOutcome> {
         );
     }
     shutdown::install();
-    let mode = if opts.realtime { Mode::Realtime } else { Mode::Lockstep };
+    let mode = if opts.realtime {
+        Mode::Realtime
+    } else {
+        Mode::Lockstep
+    };
     let result = run_inner(opts, &cfg, &run_name, &out, &cfg_path, &processes, mode);
-    // Whatever happened, leave no shared memory of this run behind.
-    let _ = run::scan_nodes(&run_name);
-    let _ = run::remove_run_files(&run_name);
+    // Whatever happened, leave no shared memory of this run behind (unless
+    // an observer, e.g. `netinspect latency`, is still attached).
+    if let Ok(r) = run::scan_nodes(&run_name) {
+        if r.alive_nodes == 0 {
+            run::remove_run_files(&run_name);
+        }
+    }
     result
 }
 
@@ -226,7 +241,13 @@ fn run_inner(
     // Plant first: its answer subscriber must exist before the participants
     // announce themselves (the ack service also keeps one sample of history).
     if processes.contains(&ProcessId::Plant) {
-        let child = spawn(ProcessId::Plant, run_name, cfg_path, opts.realtime, &participants)?;
+        let child = spawn(
+            ProcessId::Plant,
+            run_name,
+            cfg_path,
+            opts.realtime,
+            &participants,
+        )?;
         children.push(Supervised {
             process: ProcessId::Plant,
             child,
@@ -271,7 +292,7 @@ fn run_inner(
         if failure.is_some() {
             break;
         }
-        let act = match driver.next() {
+        let act = match driver.wait_next() {
             Ok(a) => a,
             Err(RuntimeError::Shutdown) => {
                 interrupted = true;
@@ -341,7 +362,11 @@ fn run_inner(
     drop(driver);
     drop(ctx);
     if let Some(f) = failure {
-        return Err(f.context(format!("mission `{}` failed; recording kept in {}", cfg.mission.name, out.display())));
+        return Err(f.context(format!(
+            "mission `{}` failed; recording kept in {}",
+            cfg.mission.name,
+            out.display()
+        )));
     }
     if !bad_exits.is_empty() {
         bail!("mission `{}`: {}", cfg.mission.name, bad_exits.join("; "));

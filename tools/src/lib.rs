@@ -7,6 +7,7 @@ pub mod cli;
 pub mod json;
 pub mod launcher;
 pub mod metrics;
+pub mod offline;
 pub mod record;
 
 /// Human summary of a mission's metrics.
@@ -28,7 +29,10 @@ pub fn metrics_summary(v: &serde_json::Value) -> String {
         f("speedup_over_realtime"),
         v["out"].as_str().unwrap_or("-")
     );
-    s.push_str(&format!("{:<34} {:>10} {:>10}\n", "metric", "this run", "thesis"));
+    s.push_str(&format!(
+        "{:<34} {:>10} {:>10}\n",
+        "metric", "this run", "thesis"
+    ));
     for (k, i) in [
         ("d_rmse_m", 0),
         ("d_actual_rmse_m", 1),

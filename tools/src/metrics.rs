@@ -66,6 +66,12 @@ pub struct MeasSample {
     pub d_actual_m: f64,
     /// Centre estimate error against the truth, m (NaN when invalid).
     pub center_err_m: f64,
+    /// Reason code when invalid.
+    pub reason: u32,
+    /// Points used.
+    pub n_points: u32,
+    /// Pole detected.
+    pub pole: bool,
 }
 
 /// Wraps an angle to (−π, π].
@@ -184,7 +190,11 @@ pub fn compute(
                 .map(|x| x.d_corr_m - d_desired_m),
         );
     }
-    m.d_rmse_m = rmse(meas.iter().filter(|x| x.valid).map(|x| x.d_corr_m - d_desired_m));
+    m.d_rmse_m = rmse(
+        meas.iter()
+            .filter(|x| x.valid)
+            .map(|x| x.d_corr_m - d_desired_m),
+    );
     m.yaw_ref_error_rmse_deg = rmse(
         samples
             .iter()
@@ -229,8 +239,22 @@ pub fn thesis_values(scenario: &str) -> Option<[Option<f64>; 6]> {
         "T5" => [Some(0.62), Some(0.55), Some(0.05), Some(1.13), None, None],
         "T6" => [Some(0.65), Some(0.57), Some(0.08), Some(1.76), None, None],
         "T7" => [Some(0.48), Some(0.45), Some(0.06), Some(3.0), None, None],
-        "T8" => [Some(0.63), Some(0.55), Some(0.08), None, Some(0.02), Some(0.04)],
-        "T9" => [Some(0.61), Some(0.54), Some(0.07), None, Some(0.02), Some(0.03)],
+        "T8" => [
+            Some(0.63),
+            Some(0.55),
+            Some(0.08),
+            None,
+            Some(0.02),
+            Some(0.04),
+        ],
+        "T9" => [
+            Some(0.61),
+            Some(0.54),
+            Some(0.07),
+            None,
+            Some(0.02),
+            Some(0.03),
+        ],
         _ => return None,
     };
     Some(v)
@@ -255,7 +279,11 @@ mod tests {
         let mut s = Vec::new();
         for i in 0..100 {
             let t = f64::from(i);
-            let d = if i < 10 { 5.0 - 0.3 * t } else { 2.5 + if i % 2 == 0 { 0.1 } else { -0.1 } };
+            let d = if i < 10 {
+                5.0 - 0.3 * t
+            } else {
+                2.5 + if i % 2 == 0 { 0.1 } else { -0.1 }
+            };
             s.push(Sample {
                 t_s: t,
                 d_actual_m: d,

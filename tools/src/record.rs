@@ -65,7 +65,14 @@ impl Mcap {
         Ok(cid)
     }
 
-    fn write(&mut self, topic: &str, schema_name: &str, v: &Value, stamp_ns: u64, log_ns: u64) -> Result<()> {
+    fn write(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        v: &Value,
+        stamp_ns: u64,
+        log_ns: u64,
+    ) -> Result<()> {
         let cid = match self.channels.get(topic) {
             Some(c) => *c,
             None => {
@@ -129,7 +136,10 @@ impl Recorder {
         let mut gt_csv = BufWriter::new(
             File::create(&gt_path).with_context(|| format!("creating {}", gt_path.display()))?,
         );
-        writeln!(gt_csv, "stamp_ns,x_m,y_m,z_m,yaw_rad,u_mps,v_mps,w_mps,r_radps,tau_u,tau_v,tau_w,tau_r")?;
+        writeln!(
+            gt_csv,
+            "stamp_ns,x_m,y_m,z_m,yaw_rad,u_mps,v_mps,w_mps,r_radps,tau_u,tau_v,tau_w,tau_r"
+        )?;
         Ok(Self {
             out: out.to_path_buf(),
             cfg: cfg.clone(),
@@ -162,7 +172,8 @@ impl Recorder {
     fn rec<T: Message + Copy + ToJson>(&mut self, topic: &str, schema: &str, m: &T) -> Result<()> {
         let h = m.header();
         let v = m.to_json();
-        self.mcap.write(topic, schema, &v, h.stamp_ns, h.publish_ns.max(h.stamp_ns))
+        self.mcap
+            .write(topic, schema, &v, h.stamp_ns, h.publish_ns.max(h.stamp_ns))
     }
 
     /// Drains every subscription (called at every tick; `u64::MAX` at the end).
@@ -207,7 +218,9 @@ impl Recorder {
             self.rec(topic::HEALTH, "netinspect.Health", &h)?;
             let key = format!(
                 "{}/{}",
-                ProcessId::from_u32(h.process).map(|p| p.name()).unwrap_or("unknown"),
+                ProcessId::from_u32(h.process)
+                    .map(|p| p.name())
+                    .unwrap_or("unknown"),
                 str_of(&h.loop_name)
             );
             self.health_last.insert(key, h);
@@ -227,10 +240,20 @@ impl Recorder {
             let f = s.payload();
             let stamp = f.header.stamp_ns;
             let log = f.header.publish_ns.max(stamp);
-            self.mcap
-                .write("sonar/frame_meta", "netinspect.SonarFrameMeta", &json::frame_meta(f), stamp, log)?;
-            self.mcap
-                .write(topic::SONAR_FRAME, "foxglove.RawImage", &json::frame_raw_image(f), stamp, log)?;
+            self.mcap.write(
+                "sonar/frame_meta",
+                "netinspect.SonarFrameMeta",
+                &json::frame_meta(f),
+                stamp,
+                log,
+            )?;
+            self.mcap.write(
+                topic::SONAR_FRAME,
+                "foxglove.RawImage",
+                &json::frame_raw_image(f),
+                stamp,
+                log,
+            )?;
             self.frames_recorded += 1;
         }
         for s in [
@@ -259,10 +282,22 @@ impl Recorder {
         writeln!(
             self.gt_csv,
             "{},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.6},{:.6},{:.6},{:.6}",
-            g.header.stamp_ns, p[0], p[1], p[2], rpy[2], bv[0], bv[1], bv[2], g.body_rate_radps[2], t[0], t[1], t[2], t[3]
+            g.header.stamp_ns,
+            p[0],
+            p[1],
+            p[2],
+            rpy[2],
+            bv[0],
+            bv[1],
+            bv[2],
+            g.body_rate_radps[2],
+            t[0],
+            t[1],
+            t[2],
+            t[3]
         )?;
         self.last_gt = Some(*g);
-        if self.control_period_ns > 0 && g.header.stamp_ns % self.control_period_ns != 0 {
+        if self.control_period_ns > 0 && !g.header.stamp_ns.is_multiple_of(self.control_period_ns) {
             return Ok(());
         }
         let sc = &self.cfg.scene;
@@ -281,8 +316,20 @@ impl Recorder {
             vc_mps: g.current_body_mps[1],
             d_actual_m: metrics::d_actual(p[0], p[1], c, r_m),
             yaw_ideal_rad: metrics::yaw_ideal(p[0], p[1], c),
-            post_clearance_m: metrics::post_clearance(p[0], p[1], c, r_m, sc.post_count, sc.post_diameter_m),
-            rpm: [g.thruster_rpm[0], g.thruster_rpm[1], g.thruster_rpm[2], g.thruster_rpm[3]],
+            post_clearance_m: metrics::post_clearance(
+                p[0],
+                p[1],
+                c,
+                r_m,
+                sc.post_count,
+                sc.post_diameter_m,
+            ),
+            rpm: [
+                g.thruster_rpm[0],
+                g.thruster_rpm[1],
+                g.thruster_rpm[2],
+                g.thruster_rpm[3],
+            ],
             ..Default::default()
         };
         if let Some(r) = &self.last_refs {
@@ -324,6 +371,9 @@ impl Recorder {
             d_corr_m: m.distance_corrected_m,
             d_actual_m: d_act,
             center_err_m: if m.valid == 1 { cerr } else { f64::NAN },
+            reason: m.reason,
+            n_points: m.n_points,
+            pole: m.pole_detected == 1,
         });
     }
 
@@ -354,8 +404,16 @@ impl Recorder {
     }
 
     /// Finishes the MCAP file and writes the metrics and series.
-    pub fn finish(&mut self, sim_time_s: f64, wall_time_s: f64, interrupted: bool) -> Result<Value> {
-        self.mcap.writer.finish().context("finishing recording.mcap")?;
+    pub fn finish(
+        &mut self,
+        sim_time_s: f64,
+        wall_time_s: f64,
+        interrupted: bool,
+    ) -> Result<Value> {
+        self.mcap
+            .writer
+            .finish()
+            .context("finishing recording.mcap")?;
         self.gt_csv.flush()?;
         let mut m: Metrics = metrics::compute(
             &self.cfg.mission.name,
@@ -367,7 +425,11 @@ impl Recorder {
         m.failsafe_entries = self.failsafe_entries;
         m.sim_time_s = sim_time_s;
         m.wall_time_s = wall_time_s;
-        m.speedup_over_realtime = if wall_time_s > 0.0 { sim_time_s / wall_time_s } else { 0.0 };
+        m.speedup_over_realtime = if wall_time_s > 0.0 {
+            sim_time_s / wall_time_s
+        } else {
+            0.0
+        };
         m.interrupted = interrupted;
         let mut v = serde_json::to_value(&m)?;
         if let Value::Object(o) = &mut v {
@@ -384,7 +446,10 @@ impl Recorder {
             o.insert("frames_recorded".into(), self.frames_recorded.into());
             o.insert("events".into(), Value::Array(self.events_log.clone()));
         }
-        std::fs::write(self.out.join("metrics.json"), serde_json::to_string_pretty(&v)?)?;
+        std::fs::write(
+            self.out.join("metrics.json"),
+            serde_json::to_string_pretty(&v)?,
+        )?;
         write_series(&self.out.join("series.csv"), &self.samples)?;
         write_meas(&self.out.join("measurements.csv"), &self.meas_samples)?;
         Ok(v)
@@ -409,12 +474,23 @@ fn write_series(path: &Path, s: &[Sample]) -> Result<()> {
 
 fn write_meas(path: &Path, s: &[MeasSample]) -> Result<()> {
     let mut w = BufWriter::new(File::create(path)?);
-    writeln!(w, "t_s,valid,d_m,d_corr_m,d_actual_m,center_err_m")?;
+    writeln!(
+        w,
+        "t_s,valid,reason,d_m,d_corr_m,d_actual_m,center_err_m,n_points,pole"
+    )?;
     for x in s {
         writeln!(
             w,
-            "{:.3},{},{:.5},{:.5},{:.5},{:.5}",
-            x.t_s, u8::from(x.valid), x.d_m, x.d_corr_m, x.d_actual_m, x.center_err_m
+            "{:.3},{},{},{:.5},{:.5},{:.5},{:.5},{},{}",
+            x.t_s,
+            u8::from(x.valid),
+            shared_types::invalid_reason::name(x.reason),
+            x.d_m,
+            x.d_corr_m,
+            x.d_actual_m,
+            x.center_err_m,
+            x.n_points,
+            u8::from(x.pole)
         )?;
     }
     w.flush()?;

@@ -47,7 +47,11 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
     )?;
     let mut loops = InnerLoops::new(&cfg.control, &cfg.vehicle, period_s)?;
     let mut driver = if lockstep {
-        Driver::lockstep(&ctx, ProcessId::Control, Duration::from_secs_f64(cfg.supervision.tick_timeout_s))?
+        Driver::lockstep(
+            &ctx,
+            ProcessId::Control,
+            Duration::from_secs_f64(cfg.supervision.tick_timeout_s),
+        )?
     } else {
         Driver::realtime(period_s, mono_ns())
     };
@@ -56,7 +60,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
     let extra = Duration::from_secs_f64(cfg.monitor.control_extra_exec_s);
     let mut hold_reported = false;
     loop {
-        let act = match driver.next() {
+        let act = match driver.wait_next() {
             Ok(a) => a,
             Err(RuntimeError::Shutdown) => break,
             Err(e) => return Err(e.into()),
@@ -70,7 +74,9 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
         nav.update(now, lockstep)?;
         refs.update(now, lockstep)?;
         let r = refs.get().copied();
-        let age_ns = r.map(|r| now.saturating_sub(r.header.stamp_ns)).unwrap_or(u64::MAX);
+        let age_ns = r
+            .map(|r| now.saturating_sub(r.header.stamp_ns))
+            .unwrap_or(u64::MAX);
         // Before guidance's first references can have arrived (start-up),
         // missing references are expected, not a failure.
         let startup = r.is_none() && now < timeout_ns;
@@ -92,7 +98,11 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
                 yaw_rad: r.yaw_rad,
                 depth_m: r.depth_m,
             });
-            let age_s = if r.is_some() { age_ns as f64 * 1e-9 } else { f64::INFINITY };
+            let age_s = if r.is_some() {
+                age_ns as f64 * 1e-9
+            } else {
+                f64::INFINITY
+            };
             let out = loops.step(&input, ref_in.as_ref(), age_s, period_s)?;
             if !extra.is_zero() {
                 // Test hook: an artificially slow loop (deadline monitor tests).
@@ -128,7 +138,9 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
                         event_code::FAILSAFE_ENTER,
                         "control: references stale, holding depth and heading",
                     ),
-                    HoldTransition::Exited => (event_code::FAILSAFE_EXIT, "control: references fresh again"),
+                    HoldTransition::Exited => {
+                        (event_code::FAILSAFE_EXIT, "control: references fresh again")
+                    }
                 };
                 tracing::info!("{text} at {:.1} s", now as f64 * 1e-9);
                 ev_pub.publish_with(now, now, |e| {
@@ -138,7 +150,11 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
                     e.text = fixed_str(text);
                 })?;
             }
-            monitor.state = if out.safe_hold { health_state::DEGRADED } else { health_state::OK };
+            monitor.state = if out.safe_hold {
+                health_state::DEGRADED
+            } else {
+                health_state::OK
+            };
         }
         monitor.end(now)?;
         driver.done()?;

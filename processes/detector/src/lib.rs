@@ -14,12 +14,12 @@
 //! (w/2, h) = (256, 598), and {M} ↔ image is Eq. 4.18/4.19.
 
 pub mod bilateral;
-pub mod process;
 pub mod blobs;
 mod canvas;
 mod detector;
 mod error;
 pub mod fit;
+pub mod process;
 mod scan;
 pub mod synth;
 

@@ -14,7 +14,7 @@
 //! pings (from the poses in the frames, i.e. the navigation solution) — the
 //! thesis used the previous estimate as is.
 
-use crate::{prior_from_pose, Detection, Detector, DetectError};
+use crate::{prior_from_pose, DetectError, Detection, Detector};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::{Activation, Driver};
@@ -68,14 +68,26 @@ impl PriorTracker {
         let yaw = f.pose_ned[5];
         let (s, c) = yaw.sin_cos();
         let [mx, my, _] = self.mount_body;
-        Some(([f.pose_ned[0] - (c * mx - s * my), f.pose_ned[1] - (s * mx + c * my)], yaw))
+        Some((
+            [
+                f.pose_ned[0] - (c * mx - s * my),
+                f.pose_ned[1] - (s * mx + c * my),
+            ],
+            yaw,
+        ))
     }
 
     /// The prior (px) for this frame, or None to let the detector use its own.
     pub fn prior_px(&self, f: &SonarFrame) -> Option<[f64; 2]> {
         let (xy, yaw) = self.vehicle_pose(f)?;
         let target = self.last_world.unwrap_or(self.cage_center_ned);
-        Some(prior_from_pose(target, xy, yaw, self.mount_body, self.m_per_px))
+        Some(prior_from_pose(
+            target,
+            xy,
+            yaw,
+            self.mount_body,
+            self.m_per_px,
+        ))
     }
 
     /// Remembers a valid estimate.
@@ -103,7 +115,8 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), DetectorProcessError>
     let ctx = RunContext::new(&args.run, "detector", args.mode)?;
     let lockstep = args.mode == Mode::Lockstep;
     let frames = Sub::<SonarFrame>::open(&ctx, topic::SONAR_FRAME)?;
-    let mut meas_pub = Pub::<NetMeasurement>::open(&ctx, topic::NET_MEASUREMENT, ProcessId::Detector)?;
+    let mut meas_pub =
+        Pub::<NetMeasurement>::open(&ctx, topic::NET_MEASUREMENT, ProcessId::Detector)?;
     let sonar_period_ns = ns(cfg.time.sonar_period_s);
     let mut monitor = LoopMonitor::new(
         &ctx,
@@ -217,7 +230,8 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), DetectorProcessError>
         while let Some(act) = drv.try_next()? {
             got_tick = true;
             // Frames due at this tick were published before plant sent it.
-            frames_seen += process_frames(&mut pending, &mut monitor, &mut meas_pub, act.now_ns)? as u64;
+            frames_seen +=
+                process_frames(&mut pending, &mut monitor, &mut meas_pub, act.now_ns)? as u64;
             while pending.front().is_some_and(|p| p.due_ns <= act.now_ns) {
                 if let Some(p) = pending.pop_front() {
                     meas_pub.publish(p.msg, p.msg.header.stamp_ns, act.now_ns)?;

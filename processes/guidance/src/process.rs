@@ -99,7 +99,11 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
     )?;
     let steps = cfg.mission.kind == "steps";
     let mut driver = if lockstep {
-        Driver::lockstep(&ctx, ProcessId::Guidance, Duration::from_secs_f64(cfg.supervision.tick_timeout_s))?
+        Driver::lockstep(
+            &ctx,
+            ProcessId::Guidance,
+            Duration::from_secs_f64(cfg.supervision.tick_timeout_s),
+        )?
     } else {
         Driver::realtime(period_s, mono_ns())
     };
@@ -111,7 +115,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
     let every = ((cfg.time.guidance_period_s / cfg.time.control_period_s).round() as u64).max(1);
     let mut ratio = 0.0;
     loop {
-        let act = match driver.next() {
+        let act = match driver.wait_next() {
             Ok(a) => a,
             Err(RuntimeError::Shutdown) => break,
             Err(e) => return Err(e.into()),
@@ -124,7 +128,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
         nav.update(now, lockstep)?;
         let new_meas = meas.update(now, lockstep)?;
         let new_force = force.update(now, lockstep)?;
-        if lockstep && act.seq % every != 0 {
+        if lockstep && !act.seq.is_multiple_of(every) {
             driver.done()?;
             continue;
         }
@@ -133,7 +137,8 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
         if let Some(r) = rates.ratio() {
             ratio = r;
             // Only judge once the window is full of inner-loop activations.
-            let violated = now > ns(5.0 * cfg.time.sonar_period_s) && r < cfg.monitor.min_rate_ratio;
+            let violated =
+                now > ns(5.0 * cfg.time.sonar_period_s) && r < cfg.monitor.min_rate_ratio;
             if violated && !rate_hold {
                 monitor.rate_separation_violated(now, r, cfg.monitor.min_rate_ratio)?;
                 g.force_hold("rate separation below minimum");
@@ -145,7 +150,12 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
         }
         monitor.rate_ratio = ratio;
         if let Some(m) = meas.get() {
-            monitor.input_age(now, "measurement", now.saturating_sub(m.header.stamp_ns), stale_ns)?;
+            monitor.input_age(
+                now,
+                "measurement",
+                now.saturating_sub(m.header.stamp_ns),
+                stale_ns,
+            )?;
         }
         let Some(n) = nav.get().copied() else {
             monitor.end(now)?;
@@ -165,7 +175,11 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
                 x.yaw_rad = r.yaw_rad;
                 x.depth_m = r.depth_m;
                 x.yaw_ref_rad = r.yaw_rad;
-                x.phase = if t_s >= crate::STEPS_DURATION_S { Phase::Done } else { Phase::Steps } as u32;
+                x.phase = if t_s >= crate::STEPS_DURATION_S {
+                    Phase::Done
+                } else {
+                    Phase::Steps
+                } as u32;
             })?;
         } else {
             let m_in = new_meas.last().map(|m| MeasurementInput {
@@ -173,7 +187,11 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
                 valid: m.valid == 1,
                 alpha_rad: m.alpha_rad,
                 distance_m: m.distance_corrected_m,
-                ping_yaw_rad: if m.ping_pose_valid == 1 { m.ping_pose[3] } else { f64::NAN },
+                ping_yaw_rad: if m.ping_pose_valid == 1 {
+                    m.ping_pose[3]
+                } else {
+                    f64::NAN
+                },
             });
             let out = g.step(t_s, &nav_in, m_in.as_ref());
             refs_pub.publish_with(now, now, |x| {
@@ -188,7 +206,11 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
                 x.laps = out.laps;
                 x.rate_ratio = ratio;
             })?;
-            monitor.state = if g.in_hold() { health_state::DEGRADED } else { health_state::OK };
+            monitor.state = if g.in_hold() {
+                health_state::DEGRADED
+            } else {
+                health_state::OK
+            };
             for e in &out.events {
                 let (code, value, text) = match e {
                     GuidanceEvent::PhaseChanged { from, to } => (
@@ -201,12 +223,16 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
                         f64::from(*laps),
                         format!("guidance: lap {laps} done at {depth_m:.1} m"),
                     ),
-                    GuidanceEvent::HoldEntered(r) => {
-                        (event_code::FAILSAFE_ENTER, 0.0, format!("guidance: hold ({r:?})"))
-                    }
-                    GuidanceEvent::HoldExited(r) => {
-                        (event_code::FAILSAFE_EXIT, 0.0, format!("guidance: hold released ({r:?})"))
-                    }
+                    GuidanceEvent::HoldEntered(r) => (
+                        event_code::FAILSAFE_ENTER,
+                        0.0,
+                        format!("guidance: hold ({r:?})"),
+                    ),
+                    GuidanceEvent::HoldExited(r) => (
+                        event_code::FAILSAFE_EXIT,
+                        0.0,
+                        format!("guidance: hold released ({r:?})"),
+                    ),
                 };
                 tracing::info!("{text} at {t_s:.1} s");
                 ev_pub.publish_with(now, now, |x| {

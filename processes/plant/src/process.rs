@@ -148,7 +148,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
         }
         let act_start = mono_ns();
         gt_pub.publish(plant.ground_truth(), now, now)?;
-        if now % nav_every == 0 {
+        if now.is_multiple_of(nav_every) {
             nav_pub.publish(plant.nav_state(&cfg.nav, &mut rng), now, now)?;
         }
         let stop = stop_requested || now >= max_ns;
@@ -161,7 +161,11 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
         let act = netinspect_runtime::clock::Activation {
             now_ns: now,
             seq,
-            lateness_ns: if lockstep { 0 } else { act_start.saturating_sub(origin + now) },
+            lateness_ns: if lockstep {
+                0
+            } else {
+                act_start.saturating_sub(origin + now)
+            },
             stop,
         };
         monitor.begin(&act, !lockstep)?;

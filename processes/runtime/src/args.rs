@@ -40,18 +40,27 @@ impl ProcessArgs {
     /// Parses an argument list (without the program name).
     pub fn parse(args: impl IntoIterator<Item = String>) -> Result<Self, ArgsError> {
         let mut it = args.into_iter();
-        let (mut run, mut config, mut mode, mut participants) = (None, None, Mode::Lockstep, Vec::new());
+        let (mut run, mut config, mut mode, mut participants) =
+            (None, None, Mode::Lockstep, Vec::new());
         while let Some(a) = it.next() {
             match a.as_str() {
-                "--run" => run = Some(it.next().ok_or_else(|| ArgsError::MissingValue(a.clone()))?),
+                "--run" => {
+                    run = Some(
+                        it.next()
+                            .ok_or_else(|| ArgsError::MissingValue(a.clone()))?,
+                    )
+                }
                 "--config" => {
                     config = Some(PathBuf::from(
-                        it.next().ok_or_else(|| ArgsError::MissingValue(a.clone()))?,
+                        it.next()
+                            .ok_or_else(|| ArgsError::MissingValue(a.clone()))?,
                     ))
                 }
                 "--realtime" => mode = Mode::Realtime,
                 "--participants" => {
-                    let v = it.next().ok_or_else(|| ArgsError::MissingValue(a.clone()))?;
+                    let v = it
+                        .next()
+                        .ok_or_else(|| ArgsError::MissingValue(a.clone()))?;
                     participants = v
                         .split(',')
                         .filter(|s| !s.is_empty())

@@ -45,6 +45,8 @@ pub struct Activation {
 }
 
 /// Drives a participant: waits for the next activation and acknowledges it.
+// One driver per process: the size difference between variants is irrelevant.
+#[allow(clippy::large_enum_variant)]
 pub enum Driver {
     /// Lockstep participant.
     Lockstep {
@@ -145,7 +147,7 @@ impl Driver {
     }
 
     /// Blocks until the next activation. Returns `Err(Shutdown)` on SIGINT/SIGTERM.
-    pub fn next(&mut self) -> Result<Activation, RuntimeError> {
+    pub fn wait_next(&mut self) -> Result<Activation, RuntimeError> {
         if self.is_lockstep() {
             let start = mono_ns();
             loop {
@@ -164,71 +166,43 @@ impl Driver {
                 }
             }
         }
-        match self {
-            Driver::Lockstep {
-                ticks,
-                timeout,
-                pending,
-                ..
-            } => {
-                let start = mono_ns();
-                loop {
-                    if shutdown::requested() {
-                        return Err(RuntimeError::Shutdown);
-                    }
-                    if let Some(t) = ticks.take()? {
-                        *pending = Some(t);
-                        let lateness = mono_ns().saturating_sub(t.header.sent_mono_ns);
-                        return Ok(Activation {
-                            now_ns: t.sim_time_ns,
-                            seq: t.tick_seq,
-                            lateness_ns: lateness,
-                            stop: t.flags & shared_types::tick_flags::STOP != 0,
-                        });
-                    }
-                    let waited = Duration::from_nanos(mono_ns() - start);
-                    if waited > *timeout {
-                        return Err(RuntimeError::ClockTimeout(waited.as_secs_f64()));
-                    }
-                    ticks.wait(Duration::from_millis(100))?;
-                }
+        let Driver::Realtime {
+            period_ns,
+            origin_ns,
+            next_ns,
+            seq,
+        } = self
+        else {
+            return Err(RuntimeError::Shutdown);
+        };
+        loop {
+            if shutdown::requested() {
+                return Err(RuntimeError::Shutdown);
             }
-            Driver::Realtime {
-                period_ns,
-                origin_ns,
-                next_ns,
-                seq,
-            } => {
-                loop {
-                    if shutdown::requested() {
-                        return Err(RuntimeError::Shutdown);
-                    }
-                    let now = mono_ns();
-                    if now >= *next_ns {
-                        break;
-                    }
-                    let left = (*next_ns - now).min(100_000_000);
-                    std::thread::sleep(Duration::from_nanos(left));
-                }
-                let now = mono_ns();
-                let lateness = now - *next_ns;
-                let scheduled = *next_ns;
-                *next_ns += *period_ns;
-                // A loop that fell behind by more than a period skips the lost
-                // activations instead of bursting (they count as misses).
-                if now > *next_ns {
-                    let behind = (now - *next_ns) / *period_ns + 1;
-                    *next_ns += behind * *period_ns;
-                }
-                *seq += 1;
-                Ok(Activation {
-                    now_ns: scheduled - *origin_ns,
-                    seq: *seq,
-                    lateness_ns: lateness,
-                    stop: false,
-                })
+            let now = mono_ns();
+            if now >= *next_ns {
+                break;
             }
+            let left = (*next_ns - now).min(100_000_000);
+            std::thread::sleep(Duration::from_nanos(left));
         }
+        let now = mono_ns();
+        let lateness = now - *next_ns;
+        let scheduled = *next_ns;
+        *next_ns += *period_ns;
+        // A loop that fell behind by more than a period skips the lost
+        // activations instead of bursting (they count as misses).
+        if now > *next_ns {
+            let behind = (now - *next_ns) / *period_ns + 1;
+            *next_ns += behind * *period_ns;
+        }
+        *seq += 1;
+        Ok(Activation {
+            now_ns: scheduled - *origin_ns,
+            seq: *seq,
+            lateness_ns: lateness,
+            stop: false,
+        })
     }
 
     /// Lockstep: the next tick if one is queued, without blocking.

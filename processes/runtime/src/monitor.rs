@@ -11,7 +11,9 @@ use crate::ports::Pub;
 use crate::run::RunContext;
 use crate::RuntimeError;
 use hdrhistogram::Histogram;
-use shared_types::{fixed_str, health_state, miss_kind, str_of, topic, DeadlineMiss, Health, ProcessId};
+use shared_types::{
+    fixed_str, health_state, miss_kind, str_of, topic, DeadlineMiss, Health, ProcessId,
+};
 
 /// Statistics of one loop, also returned for summaries.
 #[derive(Debug, Clone, Copy, Default)]
@@ -89,7 +91,14 @@ impl LoopMonitor {
         })
     }
 
-    fn report_miss(&mut self, now_ns: u64, name: [u8; 16], kind: u32, bound_ns: u64, measured_ns: u64) -> Result<(), RuntimeError> {
+    fn report_miss(
+        &mut self,
+        now_ns: u64,
+        name: [u8; 16],
+        kind: u32,
+        bound_ns: u64,
+        measured_ns: u64,
+    ) -> Result<(), RuntimeError> {
         self.misses += 1;
         let process = self.process as u32;
         self.miss.publish_with(now_ns, now_ns, |m| {
@@ -116,7 +125,13 @@ impl LoopMonitor {
         let _ = self.jitter.record(act.lateness_ns.max(1));
         if realtime && act.lateness_ns > self.deadline_ns {
             let name = self.name;
-            self.report_miss(act.now_ns, name, miss_kind::ACTIVATION, self.deadline_ns, act.lateness_ns)?;
+            self.report_miss(
+                act.now_ns,
+                name,
+                miss_kind::ACTIVATION,
+                self.deadline_ns,
+                act.lateness_ns,
+            )?;
         }
         Ok(())
     }
@@ -140,7 +155,13 @@ impl LoopMonitor {
     /// Records the age of an input against its freshness bound; a miss is
     /// reported when the input becomes stale (once per stale episode).
     /// Returns true when the input is fresh.
-    pub fn input_age(&mut self, now_ns: u64, input: &str, age_ns: u64, bound_ns: u64) -> Result<bool, RuntimeError> {
+    pub fn input_age(
+        &mut self,
+        now_ns: u64,
+        input: &str,
+        age_ns: u64,
+        bound_ns: u64,
+    ) -> Result<bool, RuntimeError> {
         self.input_age_max_ns = self.input_age_max_ns.max(age_ns);
         let stale = age_ns > bound_ns;
         let idx = match self.stale.iter().position(|(n, _)| n == input) {
@@ -151,14 +172,25 @@ impl LoopMonitor {
             }
         };
         if stale && !self.stale[idx].1 {
-            self.report_miss(now_ns, fixed_str(input), miss_kind::STALE_INPUT, bound_ns, age_ns)?;
+            self.report_miss(
+                now_ns,
+                fixed_str(input),
+                miss_kind::STALE_INPUT,
+                bound_ns,
+                age_ns,
+            )?;
         }
         self.stale[idx].1 = stale;
         Ok(!stale)
     }
 
     /// Reports a violated rate separation (Section 5.3).
-    pub fn rate_separation_violated(&mut self, now_ns: u64, ratio: f64, min_ratio: f64) -> Result<(), RuntimeError> {
+    pub fn rate_separation_violated(
+        &mut self,
+        now_ns: u64,
+        ratio: f64,
+        min_ratio: f64,
+    ) -> Result<(), RuntimeError> {
         self.report_miss(
             now_ns,
             fixed_str("rate_separation"),

@@ -234,7 +234,12 @@ impl<T: Message> Pub<T> {
 
 impl<T: Message + Copy> Pub<T> {
     /// Publishes a copy of `msg` with a fresh header.
-    pub fn publish(&mut self, mut msg: T, stamp_ns: u64, publish_ns: u64) -> Result<T, RuntimeError> {
+    pub fn publish(
+        &mut self,
+        mut msg: T,
+        stamp_ns: u64,
+        publish_ns: u64,
+    ) -> Result<T, RuntimeError> {
         let mut h = *msg.header();
         self.stamp(&mut h, stamp_ns, publish_ns);
         *msg.header_mut() = h;

@@ -3,6 +3,7 @@
 
 use crate::clock::Mode;
 use crate::{ipc_err, RuntimeError};
+use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
 /// Root directory of iceoryx2's files for every netinspect run. Short, since a
@@ -95,6 +96,9 @@ pub fn service_name(run: &str, topic: &str) -> String {
 pub struct CleanupReport {
     /// Nodes of this run still alive.
     pub alive_nodes: usize,
+    /// Of those, nodes of the stack itself (plant, sonar, detector,
+    /// guidance, control, launcher); the others are observers.
+    pub alive_stack_nodes: usize,
     /// Dead nodes whose resources were removed.
     pub dead_nodes_cleaned: usize,
     /// Leftover files removed from /dev/shm and the iceoryx2 root.
@@ -107,7 +111,23 @@ pub fn scan_nodes(run: &str) -> Result<CleanupReport, RuntimeError> {
     let mut report = CleanupReport::default();
     Node::<ipc::Service>::list(&cfg, |state| {
         match state {
-            NodeState::Alive(_) => report.alive_nodes += 1,
+            NodeState::Alive(view) => {
+                report.alive_nodes += 1;
+                let is_stack = view
+                    .details()
+                    .as_ref()
+                    .map(|d| {
+                        let n = d.name().as_str();
+                        [
+                            "plant", "sonar", "detector", "guidance", "control", "launcher",
+                        ]
+                        .contains(&n)
+                    })
+                    .unwrap_or(true);
+                if is_stack {
+                    report.alive_stack_nodes += 1;
+                }
+            }
             NodeState::Dead(view) => {
                 if view.try_remove_stale_resources().is_ok() {
                     report.dead_nodes_cleaned += 1;
@@ -126,7 +146,12 @@ pub fn scan_nodes(run: &str) -> Result<CleanupReport, RuntimeError> {
 pub fn remove_run_files(run: &str) -> usize {
     let prefix = prefix_of(run);
     let mut removed = 0;
-    for dir in ["/dev/shm", IOX_ROOT, &format!("{IOX_ROOT}services"), &format!("{IOX_ROOT}nodes")] {
+    for dir in [
+        "/dev/shm",
+        IOX_ROOT,
+        &format!("{IOX_ROOT}services"),
+        &format!("{IOX_ROOT}nodes"),
+    ] {
         let Ok(entries) = std::fs::read_dir(dir) else {
             continue;
         };

@@ -2,7 +2,7 @@
 //! renders the scene from the ground-truth pose of that instant directly into
 //! a loaned shared-memory `SonarFrame` and publishes it (zero-copy).
 
-use crate::{SonarError, SonarPose, Simulator};
+use crate::{Simulator, SonarError, SonarPose};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::Driver;
@@ -45,7 +45,11 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), SonarProcessError> {
     )?;
     let mut sim = Simulator::new(&cfg.scene, &cfg.sonar)?;
     let mut driver = if lockstep {
-        Driver::lockstep(&ctx, ProcessId::Sonar, Duration::from_secs_f64(cfg.supervision.tick_timeout_s))?
+        Driver::lockstep(
+            &ctx,
+            ProcessId::Sonar,
+            Duration::from_secs_f64(cfg.supervision.tick_timeout_s),
+        )?
     } else {
         Driver::realtime(cfg.time.sonar_period_s, mono_ns())
     };
@@ -53,7 +57,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), SonarProcessError> {
     let mut ping_seq = 0u64;
     let mut last_error: Option<String> = None;
     loop {
-        let act = match driver.next() {
+        let act = match driver.wait_next() {
             Ok(a) => a,
             Err(RuntimeError::Shutdown) => break,
             Err(e) => return Err(e.into()),
@@ -64,7 +68,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), SonarProcessError> {
         }
         let now = act.now_ns;
         gt.update(now, lockstep)?;
-        let due = !lockstep || now % period_ns == 0;
+        let due = !lockstep || now.is_multiple_of(period_ns);
         if !due {
             driver.done()?;
             continue;
@@ -77,7 +81,9 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), SonarProcessError> {
             };
             let seed = cfg.mission.seed;
             let seq = ping_seq;
-            let r = frames.publish_frame_in_place(now, now, |f| sim.render(&pose, seed, seq, f).map(|_| ()))?;
+            let r = frames.publish_frame_in_place(now, now, |f| {
+                sim.render(&pose, seed, seq, f).map(|_| ())
+            })?;
             match r {
                 Ok(_) => {
                     ping_seq += 1;

@@ -1,0 +1,147 @@
+//! Command-line behaviour that needs no running stack.
+
+use crate::{netinspect, text, tmp_dir};
+use std::io::Write;
+use std::process::Stdio;
+
+#[test]
+fn config_check_accepts_every_scenario() {
+    for s in [
+        "T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9", "steps",
+    ] {
+        let o = netinspect().args(["config", "check", s]).output().unwrap();
+        assert!(o.status.success(), "{s}: {}", text(&o));
+    }
+}
+
+#[test]
+fn bad_config_fails_before_any_process_starts() {
+    let out = tmp_dir("badcfg");
+    let cases: [(&[&str], &str); 4] = [
+        (&["--set", "control.yaw.kpp=1"], "control.yaw.kpp"),
+        (&["--set", "control.yaw.kp=-5"], "control.yaw.kp"),
+        (
+            &["--set", "guidance.nominal_sway_mps=7"],
+            "guidance.nominal_sway_mps",
+        ),
+        (
+            &["--set", "time.sonar_period_s=0.75"],
+            "time.sonar_period_s",
+        ),
+    ];
+    for (args, key) in cases {
+        let o = netinspect()
+            .args(["mission", "T1", "--quiet", "--out"])
+            .arg(&out)
+            .args(args)
+            .output()
+            .unwrap();
+        let t = text(&o);
+        assert!(!o.status.success(), "{t}");
+        assert!(t.contains(key), "error must name {key}: {t}");
+        assert!(!t.contains("run `"), "no process may start: {t}");
+    }
+    let o = netinspect()
+        .args(["mission", "/nonexistent/scenario.toml", "--quiet"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("/nonexistent/scenario.toml"),
+        "{}",
+        text(&o)
+    );
+    // A file with an unknown key.
+    let f = out.join("bad.toml");
+    std::fs::write(&f, "[guidance]\ndesired_distance_m = 2.5\nwobble = 3\n").unwrap();
+    let o = netinspect()
+        .args(["config", "check"])
+        .arg(&f)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(text(&o).contains("guidance.wobble"), "{}", text(&o));
+}
+
+#[test]
+fn abi_matches_the_python_ctypes_mirror() {
+    let o = netinspect().args(["abi", "--json"]).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tools/python/check_abi.py");
+    let mut py = std::process::Command::new("python3")
+        .arg(script)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/tools/python"))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("python3 is required for the ABI check");
+    py.stdin.take().unwrap().write_all(&o.stdout).unwrap();
+    let r = py.wait_with_output().unwrap();
+    assert!(r.status.success(), "{}", text(&r));
+}
+
+#[test]
+fn render_and_detect_offline() {
+    let d = tmp_dir("render");
+    let png = d.join("f.png");
+    let raw = d.join("f.bin");
+    let o = netinspect()
+        .args(["render", "--pose", "16.6,0,2.5,0", "--json", "--out"])
+        .arg(&png)
+        .arg("--raw")
+        .arg(&raw)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["width"], 512);
+    assert_eq!(v["height"], 598);
+    let dump = d.join("dump");
+    let o = netinspect()
+        .args(["detect", "--json", "--prior-center-m", "13.2,0", "--dump"])
+        .arg(&dump)
+        .arg(&raw)
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    for l in &lines {
+        for k in [
+            "file",
+            "valid",
+            "reason",
+            "center_px",
+            "center_m",
+            "alpha_rad",
+            "distance_m",
+            "distance_corrected_m",
+            "n_points",
+            "mse",
+            "params",
+            "stage_ns",
+        ] {
+            assert!(l.get(k).is_some(), "missing {k} in {l}");
+        }
+        // 7 m from the posts (13.4 m from the centre; the sonar is 0.2 m ahead).
+        assert_eq!(l["valid"], true, "{l}");
+        let x = l["center_m"][0].as_f64().unwrap();
+        let y = l["center_m"][1].as_f64().unwrap();
+        assert!((x - 13.2).abs() < 0.5 && y.abs() < 0.5, "{l}");
+    }
+    for f in ["gray.png", "bilateral.png", "binary.png", "overlay.png"] {
+        assert!(dump.join("0000").join(f).is_file(), "{f}");
+    }
+    // Unreadable input: clear error, non-zero exit, no panic.
+    let bad = d.join("bad.png");
+    std::fs::write(&bad, b"not a png").unwrap();
+    let o = netinspect().args(["detect"]).arg(&bad).output().unwrap();
+    assert!(!o.status.success());
+    let t = text(&o);
+    assert!(t.contains("bad.png") && !t.contains("panicked"), "{t}");
+}

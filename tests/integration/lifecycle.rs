@@ -1,0 +1,124 @@
+//! Start, stop and crash behaviour of the launcher.
+
+use crate::{alive, netinspect, run_name, text, tmp_dir};
+use std::time::{Duration, Instant};
+
+fn wait_for_file(p: &std::path::Path, timeout: Duration) -> bool {
+    let start = Instant::now();
+    while start.elapsed() < timeout {
+        if p.is_file() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    false
+}
+
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    if let Ok(rd) = std::fs::read_dir("/proc") {
+        for e in rd.flatten() {
+            let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
+                continue;
+            };
+            if let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) {
+                // pid (comm) state ppid ...
+                if let Some(rest) = stat.rsplit(") ").next() {
+                    let ppid: u32 = rest
+                        .split_whitespace()
+                        .nth(1)
+                        .and_then(|x| x.parse().ok())
+                        .unwrap_or(0);
+                    if ppid == pid {
+                        out.push(p);
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+fn wait_children(pid: u32, n: usize) -> Vec<u32> {
+    let start = Instant::now();
+    loop {
+        let c = children_of(pid);
+        if c.len() >= n || start.elapsed() > Duration::from_secs(30) {
+            return c;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// SIGINT to the launcher: every process ends, no shared memory of the run
+/// is left, and the recording up to that moment is readable.
+#[test]
+fn sigint_leaves_no_process_and_no_shared_memory() {
+    let run = run_name("sigint");
+    let out = tmp_dir("sigint");
+    let mut child = netinspect()
+        .args(["mission", "T1", "--quiet", "--run", &run, "--out"])
+        .arg(&out)
+        .spawn()
+        .unwrap();
+    let kids = wait_children(child.id(), 5);
+    assert_eq!(kids.len(), 5, "five processes expected, got {kids:?}");
+    std::thread::sleep(Duration::from_millis(1500));
+    // SAFETY: signalling a child we spawned and have not reaped.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+    let status = child.wait().unwrap();
+    assert!(!status.success(), "an interrupted mission reports it");
+    for k in &kids {
+        assert!(!alive(*k), "process {k} still alive after SIGINT");
+    }
+    let left = netinspect_runtime::run::shm_files_of(&run);
+    assert!(left.is_empty(), "shared memory left behind: {left:?}");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["interrupted"], true);
+    assert!(m["sim_time_s"].as_f64().unwrap() > 1.0, "{m}");
+    let mcap = std::fs::read(out.join("recording.mcap")).unwrap();
+    // A finished MCAP file starts and ends with the magic.
+    assert_eq!(&mcap[..8], b"\x89MCAP0\r\n");
+    assert_eq!(&mcap[mcap.len() - 8..], b"\x89MCAP0\r\n");
+}
+
+/// `kill -9` of every process of a run; the next run with the same name
+/// starts without manual cleanup.
+#[test]
+fn run_after_kill9_of_everything_works() {
+    let run = run_name("kill9");
+    let out = tmp_dir("kill9");
+    let mut child = netinspect()
+        .args(["mission", "T1", "--quiet", "--run", &run, "--out"])
+        .arg(&out)
+        .spawn()
+        .unwrap();
+    let kids = wait_children(child.id(), 5);
+    assert_eq!(kids.len(), 5, "{kids:?}");
+    assert!(wait_for_file(
+        &out.join("config.resolved.toml"),
+        Duration::from_secs(10)
+    ));
+    std::thread::sleep(Duration::from_millis(1000));
+    for k in &kids {
+        // SAFETY: SIGKILL to processes of our own test run.
+        unsafe { libc::kill(*k as libc::pid_t, libc::SIGKILL) };
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    // Reap-free orphans die with SIGKILL; give the kernel a moment.
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(
+        !netinspect_runtime::run::shm_files_of(&run).is_empty(),
+        "the crash should have left shared memory behind (else this test proves nothing)"
+    );
+    let out2 = tmp_dir("kill9-again");
+    let o = netinspect()
+        .args(["mission", "smoke", "--quiet", "--run", &run, "--out"])
+        .arg(&out2)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(netinspect_runtime::run::shm_files_of(&run).is_empty());
+}

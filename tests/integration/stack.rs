@@ -1,0 +1,184 @@
+//! The whole stack as separate processes exchanging real messages.
+
+use crate::{netinspect, run_name, text, tmp_dir};
+use netinspect_runtime::ports::{Message, Sub};
+use netinspect_runtime::{Mode, RunContext};
+use shared_types::*;
+use std::collections::{BTreeMap, BTreeSet};
+use std::time::{Duration, Instant};
+
+fn pids_of(v: &serde_json::Value) -> BTreeMap<String, u32> {
+    v["pids"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            (
+                p["process"].as_str().unwrap().to_string(),
+                p["pid"].as_u64().unwrap() as u32,
+            )
+        })
+        .collect()
+}
+
+fn note<T: Message + Copy>(sub: &Sub<T>, seen: &mut BTreeSet<(u32, u32)>) {
+    while let Ok(Some(m)) = sub.take() {
+        seen.insert((m.header().source, m.header().pid));
+    }
+}
+
+/// The test subscribes to the run's services itself and sees messages from
+/// five different processes, whose PIDs are the ones the launcher reports.
+#[test]
+fn five_processes_talk_through_shared_memory() {
+    let run = run_name("stack");
+    let out = tmp_dir("stack");
+    // Our own node and subscribers exist before the stack starts.
+    let ctx = RunContext::new(&run, "observer", Mode::Lockstep).unwrap();
+    let nav = Sub::<NavState>::open(&ctx, topic::NAV_STATE).unwrap();
+    let frames = Sub::<SonarFrame>::open(&ctx, topic::SONAR_FRAME).unwrap();
+    let meas = Sub::<NetMeasurement>::open(&ctx, topic::NET_MEASUREMENT).unwrap();
+    let refs = Sub::<References>::open(&ctx, topic::REFERENCES).unwrap();
+    let force = Sub::<ForceCommand>::open(&ctx, topic::FORCE_COMMAND).unwrap();
+    let mut child = netinspect()
+        .args([
+            "mission",
+            "smoke",
+            "--json",
+            "--set",
+            "mission.max_duration_s=40",
+            "--run",
+            &run,
+            "--out",
+        ])
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut seen = BTreeSet::new();
+    let mut frame_pids = BTreeSet::new();
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() && start.elapsed() < Duration::from_secs(120) {
+        note(&nav, &mut seen);
+        note(&meas, &mut seen);
+        note(&refs, &mut seen);
+        note(&force, &mut seen);
+        while let Ok(Some(s)) = frames.receive() {
+            let h = s.payload().header;
+            frame_pids.insert((h.source, h.pid));
+            // Zero-copy: the payload lives in the shared-memory segment.
+            assert_eq!(s.payload().n_beams, 512);
+        }
+        let _ = nav.wait(Duration::from_millis(2));
+    }
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value =
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|_| panic!("{}", text(&o)));
+    let pids = pids_of(&v);
+    assert_eq!(pids.len(), 5, "{v}");
+    let distinct: BTreeSet<u32> = pids.values().copied().collect();
+    assert_eq!(distinct.len(), 5, "five distinct PIDs: {pids:?}");
+    seen.extend(frame_pids);
+    for (proc_name, id) in [
+        ("plant", ProcessId::Plant),
+        ("sonar", ProcessId::Sonar),
+        ("detector", ProcessId::Detector),
+        ("guidance", ProcessId::Guidance),
+        ("control", ProcessId::Control),
+    ] {
+        let pid = pids[proc_name];
+        assert!(
+            seen.contains(&(id as u32, pid)),
+            "no message from {proc_name} (pid {pid}) seen; saw {seen:?}"
+        );
+    }
+    assert!(v["detections_valid"].as_u64().unwrap() > 10, "{v}");
+    assert!(out.join("recording.mcap").is_file());
+    assert!(out.join("metrics.json").is_file());
+    drop(ctx);
+}
+
+fn ground_truth_of(name: &str, hog: bool) -> Vec<u8> {
+    let out = tmp_dir(name);
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let hog_thread = hog.then(|| {
+        let s = stop.clone();
+        std::thread::spawn(move || {
+            let mut x = 0u64;
+            while !s.load(std::sync::atomic::Ordering::Relaxed) {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+                std::hint::black_box(x);
+            }
+        })
+    });
+    let o = netinspect()
+        .args([
+            "mission",
+            "smoke",
+            "--quiet",
+            "--seed",
+            "7",
+            "--run",
+            &run_name(name),
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    if let Some(h) = hog_thread {
+        h.join().unwrap();
+    }
+    assert!(o.status.success(), "{}", text(&o));
+    std::fs::read(out.join("ground_truth.csv")).unwrap()
+}
+
+/// Same scenario and seed, once with a CPU hog on the other core: the
+/// recorded ground truth is byte-identical (lockstep simulated time).
+#[test]
+fn lockstep_is_deterministic_under_load() {
+    let a = ground_truth_of("det-a", false);
+    let b = ground_truth_of("det-b", true);
+    assert!(
+        a.len() > 10_000,
+        "ground truth too short: {} bytes",
+        a.len()
+    );
+    assert!(
+        a == b,
+        "ground truth differs between an idle and a loaded run"
+    );
+}
+
+/// The step-response scenario runs the inner loops without the sonar loop
+/// and completes.
+#[test]
+fn steps_scenario_completes() {
+    let out = tmp_dir("steps");
+    let o = netinspect()
+        .args([
+            "mission",
+            "steps",
+            "--json",
+            "--run",
+            &run_name("steps"),
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let series = std::fs::read_to_string(out.join("series.csv")).unwrap();
+    // The surge reference steps away from zero and the vehicle follows.
+    let mut max_u: f64 = 0.0;
+    for l in series.lines().skip(1) {
+        let f: Vec<f64> = l
+            .split(',')
+            .map(|x| x.parse().unwrap_or(f64::NAN))
+            .collect();
+        max_u = max_u.max(f[5]);
+    }
+    assert!(max_u > 0.15, "surge never followed its step: max u {max_u}");
+}

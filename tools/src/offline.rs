@@ -1,0 +1,240 @@
+//! Offline tools: `render` (one simulated frame) and `detect` (the detection
+//! pipeline on Cartesian PNG canvases or raw polar frames).
+
+use anyhow::{anyhow, bail, Context, Result};
+use netinspect_config::Config;
+use netinspect_detector::{Detection, Detector, Dump, GrayCanvas, ScanConverter};
+use netinspect_sonar::{Simulator, SonarPose};
+use serde_json::{json, Value};
+use shared_types::{
+    invalid_reason, stage, SonarFrame, CANVAS_HEIGHT_PX, CANVAS_WIDTH_PX, FRAME_DATA_LEN,
+};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Parses "a,b,c" into floats.
+pub fn parse_floats(s: &str, n: usize, what: &str) -> Result<Vec<f64>> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| anyhow!("{what}: `{s}` is not {n} comma-separated numbers ({e})"))?;
+    if v.len() != n || v.iter().any(|x| !x.is_finite()) {
+        bail!("{what}: `{s}` must be {n} finite comma-separated numbers");
+    }
+    Ok(v)
+}
+
+/// Renders one frame at a vehicle pose (x, y, z in NED m, yaw in degrees).
+pub fn render_frame(cfg: &Config, pose: [f64; 4], ping: u64) -> Result<(Box<SonarFrame>, f64)> {
+    let mut sim = Simulator::new(&cfg.scene, &cfg.sonar)?;
+    let mut frame = SonarFrame::new_boxed();
+    let p = SonarPose {
+        position_ned_m: [pose[0], pose[1], pose[2]],
+        yaw_rad: pose[3].to_radians(),
+    };
+    let t0 = Instant::now();
+    sim.render(&p, cfg.mission.seed, ping, &mut frame)?;
+    let ms = t0.elapsed().as_secs_f64() * 1e3;
+    Ok((frame, ms))
+}
+
+/// The Cartesian canvas of a frame.
+pub fn canvas_of(cfg: &Config, frame: &SonarFrame) -> Result<GrayCanvas> {
+    let mut conv = ScanConverter::thesis(cfg.sonar.range_max_m)?;
+    let mut canvas = GrayCanvas::new(CANVAS_WIDTH_PX, CANVAS_HEIGHT_PX);
+    conv.convert(frame, &mut canvas)?;
+    Ok(canvas)
+}
+
+/// Writes the polar frame as a PNG (rows = range bins, nearest at the top).
+pub fn write_polar_png(frame: &SonarFrame, path: &Path) -> Result<()> {
+    let w = frame.n_beams as usize;
+    let h = frame.n_bins as usize;
+    image::save_buffer(
+        path,
+        &frame.data[..w * h],
+        w as u32,
+        h as u32,
+        image::ExtendedColorType::L8,
+    )
+    .with_context(|| format!("writing {}", path.display()))
+}
+
+/// Writes a raw polar frame file: the `SonarFrame` bytes as laid out in shared memory.
+pub fn write_raw_frame(frame: &SonarFrame, path: &Path) -> Result<()> {
+    // SAFETY: SonarFrame is repr(C) plain old data; every byte of a boxed,
+    // zero-initialised frame is initialised.
+    let bytes = unsafe {
+        std::slice::from_raw_parts(
+            (frame as *const SonarFrame).cast::<u8>(),
+            std::mem::size_of::<SonarFrame>(),
+        )
+    };
+    std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Reads a raw polar frame file written by [`write_raw_frame`].
+pub fn read_raw_frame(path: &Path) -> Result<Box<SonarFrame>> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let size = std::mem::size_of::<SonarFrame>();
+    if bytes.len() != size {
+        bail!(
+            "{}: a raw frame is {size} bytes (SonarFrame), this file has {}",
+            path.display(),
+            bytes.len()
+        );
+    }
+    let mut f = SonarFrame::new_boxed();
+    // SAFETY: the destination is one SonarFrame of exactly `size` bytes;
+    // any byte pattern is a valid SonarFrame (plain old data).
+    unsafe {
+        std::ptr::copy_nonoverlapping(
+            bytes.as_ptr(),
+            (&mut *f as *mut SonarFrame).cast::<u8>(),
+            size,
+        );
+    }
+    let _ = FRAME_DATA_LEN;
+    Ok(f)
+}
+
+/// `netinspect render`.
+pub fn render(
+    cfg: &Config,
+    pose: [f64; 4],
+    out: &Path,
+    polar: bool,
+    raw: Option<&Path>,
+) -> Result<Value> {
+    let (frame, ms) = render_frame(cfg, pose, 0)?;
+    if polar {
+        write_polar_png(&frame, out)?;
+    } else {
+        canvas_of(cfg, &frame)?.to_png(out)?;
+    }
+    if let Some(r) = raw {
+        write_raw_frame(&frame, r)?;
+    }
+    Ok(json!({
+        "out": out.display().to_string(), "polar": polar,
+        "width": if polar { frame.n_beams as usize } else { CANVAS_WIDTH_PX },
+        "height": if polar { frame.n_bins as usize } else { CANVAS_HEIGHT_PX },
+        "n_beams": frame.n_beams, "n_bins": frame.n_bins, "range_step_m": frame.range_step_m,
+        "sonar_pose_ned": frame.pose_ned, "render_ms": ms,
+    }))
+}
+
+/// JSON line of one detection (DESIGN.md CLI table).
+pub fn detection_json(file: &str, d: &Detection, cfg: &Config) -> Value {
+    let mut stages = serde_json::Map::new();
+    for (i, n) in stage::NAMES.iter().enumerate() {
+        stages.insert((*n).to_string(), json!(d.stage_ns[i]));
+    }
+    let dc = &cfg.detector;
+    json!({
+        "file": file, "valid": d.valid, "reason": invalid_reason::name(d.reason),
+        "center_px": d.center_px, "center_m": d.center_m, "alpha_rad": d.alpha_rad,
+        "distance_m": d.distance_m, "distance_corrected_m": d.distance_corrected_m,
+        "gamma_rad": d.gamma_rad, "nearest_blob_px": d.nearest_blob_px,
+        "n_points": d.n_points, "n_blobs": d.n_blobs, "pole_detected": d.pole_detected,
+        "n_poles": d.n_poles, "mse": d.mse_px2, "lm_iterations": d.lm_iterations,
+        "params": {"d": dc.bilateral_d, "sigma_color": dc.bilateral_sigma_color,
+                   "sigma_space": dc.bilateral_sigma_space, "threshold": dc.threshold},
+        "stage_ns": stages,
+    })
+}
+
+fn put(img: &mut image::RgbImage, x: f64, y: f64, c: [u8; 3]) {
+    if x.is_finite() && y.is_finite() && x >= 0.0 && y >= 0.0 {
+        let (xi, yi) = (x as u32, y as u32);
+        if xi < img.width() && yi < img.height() {
+            img.put_pixel(xi, yi, image::Rgb(c));
+        }
+    }
+}
+
+/// Overlay of the fit on the grey canvas (Figs. 4.6, 4.10): fit points green,
+/// circle blue, pole blobs red, centre yellow.
+pub fn overlay(d: &Detection, dump: &Dump) -> image::RgbImage {
+    let g = &dump.gray;
+    let mut img = image::RgbImage::new(g.width() as u32, g.height() as u32);
+    for (i, v) in g.data().iter().enumerate() {
+        let (x, y) = ((i % g.width()) as u32, (i / g.width()) as u32);
+        img.put_pixel(x, y, image::Rgb([*v, *v, *v]));
+    }
+    for p in &dump.points {
+        put(&mut img, p[0], p[1], [0, 255, 0]);
+    }
+    for p in &dump.poles {
+        for dx in -2..=2 {
+            for dy in -2..=2 {
+                put(
+                    &mut img,
+                    p[0] + f64::from(dx),
+                    p[1] + f64::from(dy),
+                    [255, 0, 0],
+                );
+            }
+        }
+    }
+    let [a, b] = d.center_px;
+    let r = dump.radius_px;
+    for k in 0..3600 {
+        let t = f64::from(k) * std::f64::consts::TAU / 3600.0;
+        put(&mut img, a + r * t.cos(), b + r * t.sin(), [64, 128, 255]);
+    }
+    for dx in -3..=3 {
+        put(&mut img, a + f64::from(dx), b, [255, 255, 0]);
+        put(&mut img, a, b + f64::from(dx), [255, 255, 0]);
+    }
+    img
+}
+
+/// Loads an input: a Cartesian PNG canvas, or a raw polar frame (`.bin`/`.frame`).
+pub fn load_input(cfg: &Config, path: &Path) -> Result<GrayCanvas> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    if ext.eq_ignore_ascii_case("png") {
+        Ok(GrayCanvas::from_png(path)?)
+    } else {
+        let f = read_raw_frame(path)?;
+        canvas_of(cfg, &f)
+    }
+}
+
+/// `netinspect detect`: one JSON object per input.
+pub fn detect(
+    cfg: &Config,
+    files: &[PathBuf],
+    prior_m: Option<[f64; 2]>,
+    prior_px: Option<[f64; 2]>,
+    dump: Option<&Path>,
+) -> Result<Vec<Value>> {
+    let mut det = Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
+    let prior = match (prior_px, prior_m) {
+        (Some(p), _) => Some(p),
+        (None, Some(m)) => Some(det.prior_from_m(m)),
+        (None, None) => None,
+    };
+    let mut out = Vec::new();
+    for (i, f) in files.iter().enumerate() {
+        let canvas = load_input(cfg, f)?;
+        let (d, dmp) = det.process_canvas_with_dump(&canvas, prior);
+        if let Some(dir) = dump {
+            let sub = if files.len() > 1 {
+                dir.join(format!("{i:04}"))
+            } else {
+                dir.to_path_buf()
+            };
+            std::fs::create_dir_all(&sub)?;
+            dmp.gray.to_png(&sub.join("gray.png"))?;
+            dmp.bilateral.to_png(&sub.join("bilateral.png"))?;
+            dmp.binary.to_png(&sub.join("binary.png"))?;
+            overlay(&d, &dmp)
+                .save(sub.join("overlay.png"))
+                .with_context(|| format!("writing {}", sub.join("overlay.png").display()))?;
+        }
+        out.push(detection_json(&f.display().to_string(), &d, cfg));
+    }
+    Ok(out)
+}
