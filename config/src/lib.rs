@@ -362,6 +362,19 @@ pub struct DetectorConfig {
     /// Eq. 4.24 distance to the nearest blob's centroid (the thesis) instead
     /// of to its nearest pixel (the default: robust to pole/net merging).
     pub distance_to_centroid: bool,
+    /// IMPROVEMENT (not in the thesis): when an initial condition is known,
+    /// only blob pixels within this radial distance of the prior circle
+    /// (|f(tᵢ; β₀) − r| ≤ gate) enter the fit — a validation gate that keeps
+    /// the net band well inside the posts and speckle out of the fit. m;
+    /// 0 = off (the thesis).
+    #[serde(default)]
+    pub fit_gate_m: f64,
+    /// IMPROVEMENT (not in the thesis): the inner-point filter (Fig. 4.8)
+    /// stops before it would keep fewer than this fraction of the points it
+    /// started with (with ε = 0.5 px² it otherwise peels a thick band down to
+    /// a handful of pixels). 0 = only `min_points` (the thesis).
+    #[serde(default)]
+    pub inner_filter_min_keep: f64,
 }
 
 /// Outer loop parameters.

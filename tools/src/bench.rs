@@ -38,6 +38,13 @@ fn svc_name(run_name: &str, t: &str) -> Result<ServiceName> {
 /// Prints one JSON object with the histogram quantiles on stdout.
 pub fn peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Result<()> {
     let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+    let spin = kind.ends_with("-spin");
+    let kind = kind.trim_end_matches("-spin");
+    let label = if spin {
+        format!("{kind}_spin")
+    } else {
+        format!("{kind}_event")
+    };
     match kind {
         "small" | "frame" => {
             let node = node(run_name, "bench-peer")?;
@@ -71,11 +78,17 @@ pub fn peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Resul
                     .map_err(|e| anyhow!("{e:?}"))?;
                 ready.notify().map_err(|e| anyhow!("{e:?}"))?;
                 let mut got = 0;
-                while got < n {
-                    listener
-                        .timed_wait(|_| {}, Duration::from_secs(10))
-                        .map_err(|e| anyhow!("{e:?}"))?;
+                // Samples overwritten in a full queue are lost (safe
+                // overflow); stop after 2 s without traffic.
+                let mut idle_since = mono_ns();
+                while got < n && mono_ns() - idle_since < 2_000_000_000 {
+                    if !spin {
+                        listener
+                            .timed_wait(|_| {}, Duration::from_millis(200))
+                            .map_err(|e| anyhow!("{e:?}"))?;
+                    }
                     while let Some(sample) = sub.receive().map_err(|e| anyhow!("{e:?}"))? {
+                        idle_since = mono_ns();
                         let lat = mono_ns().saturating_sub(*sample.payload());
                         h.record(lat.max(1))?;
                         got += 1;
@@ -96,11 +109,15 @@ pub fn peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Resul
                 ready.notify().map_err(|e| anyhow!("{e:?}"))?;
                 let mut got = 0;
                 let mut check = 0u64;
-                while got < n {
-                    listener
-                        .timed_wait(|_| {}, Duration::from_secs(10))
-                        .map_err(|e| anyhow!("{e:?}"))?;
+                let mut idle_since = mono_ns();
+                while got < n && mono_ns() - idle_since < 2_000_000_000 {
+                    if !spin {
+                        listener
+                            .timed_wait(|_| {}, Duration::from_millis(200))
+                            .map_err(|e| anyhow!("{e:?}"))?;
+                    }
                     while let Some(sample) = sub.receive().map_err(|e| anyhow!("{e:?}"))? {
+                        idle_since = mono_ns();
                         let f = sample.payload();
                         let lat = mono_ns().saturating_sub(f.header.sent_mono_ns);
                         check = check.wrapping_add(
@@ -128,7 +145,12 @@ pub fn peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Resul
         }
         other => bail!("unknown bench peer kind `{other}`"),
     }
-    println!("{}", row(kind, &h));
+    let name = if kind == "socket" {
+        "socket_copy".to_string()
+    } else {
+        label
+    };
+    println!("{}", row(&name, &h));
     Ok(())
 }
 
@@ -196,82 +218,84 @@ fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
     let ready = wait_ready(&node, run_name)?;
     let mut results = Vec::new();
 
-    // 8-byte message.
-    {
-        let s = node
-            .service_builder(&svc_name(run_name, "bench/small")?)
-            .publish_subscribe::<u64>()
-            .subscriber_max_buffer_size(4)
-            .open_or_create()
-            .map_err(|e| anyhow!("{e:?}"))?;
-        let publisher = s
-            .publisher_builder()
-            .create()
-            .map_err(|e| anyhow!("{e:?}"))?;
-        let notifier = node
-            .service_builder(&svc_name(run_name, "bench/small.event")?)
-            .event()
-            .open_or_create()
-            .map_err(|e| anyhow!("{e:?}"))?
-            .notifier_builder()
-            .create()
-            .map_err(|e| anyhow!("{e:?}"))?;
-        let child = spawn_peer(run_name, "small", n, None)?;
-        ready
-            .timed_wait(|_| {}, Duration::from_secs(20))
-            .map_err(|e| anyhow!("{e:?}"))?;
-        std::thread::sleep(Duration::from_millis(50));
-        for _ in 0..n {
-            publisher
-                .send_copy(mono_ns())
+    for spin in [false, true] {
+        // 8-byte message.
+        {
+            let s = node
+                .service_builder(&svc_name(run_name, "bench/small")?)
+                .publish_subscribe::<u64>()
+                .subscriber_max_buffer_size(4)
+                .open_or_create()
                 .map_err(|e| anyhow!("{e:?}"))?;
-            notifier.notify().map_err(|e| anyhow!("{e:?}"))?;
-            std::thread::sleep(gap);
+            let publisher = s
+                .publisher_builder()
+                .create()
+                .map_err(|e| anyhow!("{e:?}"))?;
+            let notifier = node
+                .service_builder(&svc_name(run_name, "bench/small.event")?)
+                .event()
+                .open_or_create()
+                .map_err(|e| anyhow!("{e:?}"))?
+                .notifier_builder()
+                .create()
+                .map_err(|e| anyhow!("{e:?}"))?;
+            let child = spawn_peer(run_name, if spin { "small-spin" } else { "small" }, n, None)?;
+            ready
+                .timed_wait(|_| {}, Duration::from_secs(20))
+                .map_err(|e| anyhow!("{e:?}"))?;
+            std::thread::sleep(Duration::from_millis(50));
+            for _ in 0..n {
+                publisher
+                    .send_copy(mono_ns())
+                    .map_err(|e| anyhow!("{e:?}"))?;
+                notifier.notify().map_err(|e| anyhow!("{e:?}"))?;
+                std::thread::sleep(gap);
+            }
+            results.push(collect(child)?);
         }
-        results.push(collect(child)?);
-    }
-    // Full frame, written in place.
-    {
-        let s = node
-            .service_builder(&svc_name(run_name, "bench/frame")?)
-            .publish_subscribe::<SonarFrame>()
-            .max_subscribers(2)
-            .subscriber_max_buffer_size(2)
-            .open_or_create()
-            .map_err(|e| anyhow!("{e:?}"))?;
-        let publisher = s
-            .publisher_builder()
-            .max_loaned_samples(1)
-            .create()
-            .map_err(|e| anyhow!("{e:?}"))?;
-        let notifier = node
-            .service_builder(&svc_name(run_name, "bench/frame.event")?)
-            .event()
-            .open_or_create()
-            .map_err(|e| anyhow!("{e:?}"))?
-            .notifier_builder()
-            .create()
-            .map_err(|e| anyhow!("{e:?}"))?;
-        let child = spawn_peer(run_name, "frame", n, None)?;
-        ready
-            .timed_wait(|_| {}, Duration::from_secs(20))
-            .map_err(|e| anyhow!("{e:?}"))?;
-        std::thread::sleep(Duration::from_millis(50));
-        for i in 0..n {
-            let mut sample = publisher.loan_uninit().map_err(|e| anyhow!("{e:?}"))?;
-            // SAFETY: the pointer is the loaned, aligned chunk of one frame;
-            // SonarFrame is plain old data, all-zero is valid.
-            unsafe { SonarFrame::zero_in_place(sample.payload_mut().as_mut_ptr()) };
-            // SAFETY: initialised just above.
-            let mut sample = unsafe { sample.assume_init() };
-            let f = sample.payload_mut();
-            f.data[0] = (i & 0xff) as u8;
-            f.header.sent_mono_ns = mono_ns();
-            sample.send().map_err(|e| anyhow!("{e:?}"))?;
-            notifier.notify().map_err(|e| anyhow!("{e:?}"))?;
-            std::thread::sleep(gap);
+        // Full frame, written in place.
+        {
+            let s = node
+                .service_builder(&svc_name(run_name, "bench/frame")?)
+                .publish_subscribe::<SonarFrame>()
+                .max_subscribers(2)
+                .subscriber_max_buffer_size(2)
+                .open_or_create()
+                .map_err(|e| anyhow!("{e:?}"))?;
+            let publisher = s
+                .publisher_builder()
+                .max_loaned_samples(1)
+                .create()
+                .map_err(|e| anyhow!("{e:?}"))?;
+            let notifier = node
+                .service_builder(&svc_name(run_name, "bench/frame.event")?)
+                .event()
+                .open_or_create()
+                .map_err(|e| anyhow!("{e:?}"))?
+                .notifier_builder()
+                .create()
+                .map_err(|e| anyhow!("{e:?}"))?;
+            let child = spawn_peer(run_name, if spin { "frame-spin" } else { "frame" }, n, None)?;
+            ready
+                .timed_wait(|_| {}, Duration::from_secs(20))
+                .map_err(|e| anyhow!("{e:?}"))?;
+            std::thread::sleep(Duration::from_millis(50));
+            for i in 0..n {
+                let mut sample = publisher.loan_uninit().map_err(|e| anyhow!("{e:?}"))?;
+                // SAFETY: the pointer is the loaned, aligned chunk of one frame;
+                // SonarFrame is plain old data, all-zero is valid.
+                unsafe { SonarFrame::zero_in_place(sample.payload_mut().as_mut_ptr()) };
+                // SAFETY: initialised just above.
+                let mut sample = unsafe { sample.assume_init() };
+                let f = sample.payload_mut();
+                f.data[0] = (i & 0xff) as u8;
+                f.header.sent_mono_ns = mono_ns();
+                sample.send().map_err(|e| anyhow!("{e:?}"))?;
+                notifier.notify().map_err(|e| anyhow!("{e:?}"))?;
+                std::thread::sleep(gap);
+            }
+            results.push(collect(child)?);
         }
-        results.push(collect(child)?);
     }
     // Copying baseline: the same frame through a Unix-domain socket.
     {
@@ -296,17 +320,78 @@ fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
             stream.write_all(bytes)?;
             std::thread::sleep(gap);
         }
-        let mut r = collect(child)?;
-        r["name"] = json!("socket_copy");
-        results.push(r);
+        results.push(collect(child)?);
         let _ = std::fs::remove_file(&path);
     }
+    // results: small_event, frame_event, small_spin, frame_spin, socket_copy.
+    // The transport ratios use the spinning subscriber (the event wake-up is
+    // the same for any payload size and is reported separately).
     let p50 = |i: usize| results[i]["p50_ns"].as_f64().unwrap_or(f64::NAN);
     let ratios = json!({
-        "frame_over_small": p50(1) / p50(0),
-        "copy_over_frame": p50(2) / p50(1),
+        "frame_over_small": p50(3) / p50(2),
+        "copy_over_frame": p50(4) / p50(3),
+        "frame_over_small_event": p50(1) / p50(0),
+        "copy_over_frame_event": p50(4) / p50(1),
     });
     Ok(
         json!({"bench": "ipc", "frame_bytes": std::mem::size_of::<SonarFrame>(), "results": results, "ratios": ratios}),
     )
+}
+
+/// `netinspect bench render`: render time per frame at the thesis's poses
+/// (10 m, 2 m, and 2.5 m at 4 m depth from the net), one core.
+pub fn render(n: usize) -> Result<Value> {
+    let cfg = netinspect_config::Config::for_scenario("T1", &[])?;
+    let mut sim = netinspect_sonar::Simulator::new(&cfg.scene, &cfg.sonar)?;
+    let mut frame = SonarFrame::new_boxed();
+    let poses = [
+        ("render_10m", 13.6, 2.5),
+        ("render_2m", 21.4, 2.0),
+        ("render_2.5m_4m_depth", 21.1, 4.0),
+    ];
+    let mut results = Vec::new();
+    let mut all = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+    for (name, x, z) in poses {
+        let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+        let pose = netinspect_sonar::SonarPose {
+            position_ned_m: [x, 0.0, z],
+            yaw_rad: 0.0,
+        };
+        for i in 0..n.max(1) {
+            let t0 = mono_ns();
+            sim.render(&pose, 1, i as u64, &mut frame)?;
+            let dt = (mono_ns() - t0).max(1);
+            h.record(dt)?;
+            all.record(dt)?;
+        }
+        results.push(row(name, &h));
+    }
+    results.push(row("render_all", &all));
+    let period_ns = cfg.time.sonar_period_s * 1e9;
+    Ok(json!({"bench": "render", "results": results,
+              "ratios": {"ping_period_over_render_p50": period_ns / all.value_at_quantile(0.5) as f64,
+                         "ping_period_over_render_p99": period_ns / all.value_at_quantile(0.99) as f64}}))
+}
+
+/// `netinspect bench sim`: a whole lockstep mission with all processes.
+pub fn sim(scenario: &str, duration_s: f64) -> Result<Value> {
+    let opts = crate::launcher::MissionOptions {
+        scenario: scenario.to_string(),
+        run: Some(format!("bench-sim-{}", std::process::id())),
+        out: Some(
+            std::env::temp_dir().join(format!("netinspect-bench-sim-{}", std::process::id())),
+        ),
+        seed: None,
+        set: vec![format!("mission.max_duration_s={duration_s}")],
+        realtime: false,
+        progress: false,
+        processes: shared_types::ProcessId::STACK.to_vec(),
+    };
+    let o = crate::launcher::run_mission(&opts)?;
+    let speedup = o.sim_time_s / o.wall_time_s;
+    let ns = (o.wall_time_s * 1e9) as u64;
+    Ok(json!({"bench": "sim", "scenario": scenario,
+              "results": [{"name": format!("mission_{scenario}_{duration_s}s"), "p50_ns": ns, "p99_ns": ns, "n": 1,
+                           "sim_time_s": o.sim_time_s, "wall_time_s": o.wall_time_s}],
+              "ratios": {"speedup_over_realtime": speedup}}))
 }

@@ -48,6 +48,20 @@ enum Cmd {
         #[arg(long)]
         quiet: bool,
     },
+    /// Write report.md and SVG plots (plots/) of a mission run folder.
+    Report {
+        /// Run folder (holds series.csv, measurements.csv, metrics.json).
+        dir: PathBuf,
+    },
+    /// Compare run folders with Tables 6.4-6.7 of the thesis and the beyond-thesis goals.
+    Compare {
+        /// Run folders (their metrics.json name the test).
+        #[arg(long, num_args = 1..)]
+        runs: Vec<PathBuf>,
+        /// Run the tests T1..T9 that no given folder covers (default options).
+        #[arg(long)]
+        run_missing: bool,
+    },
     /// Configuration tools.
     Config {
         #[command(subcommand)]
@@ -105,6 +119,47 @@ enum Cmd {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Centre-estimation accuracy around the cage (Table 4.3).
+    Accuracy {
+        /// Distance to the circle of posts (Eq. 6.11), m.
+        #[arg(long, default_value_t = 2.5)]
+        distance: f64,
+        /// Depth, m.
+        #[arg(long, default_value_t = 2.0)]
+        depth: f64,
+        /// Frames per row.
+        #[arg(long, default_value_t = crate::accuracy::DEFAULT_N)]
+        n: usize,
+        /// All 7 rows of Table 4.3 (ignores --distance/--depth).
+        #[arg(long)]
+        table: bool,
+        /// Offset DN,DE (m) of the cage position the first prior is computed
+        /// from (robustness to a wrong initial condition).
+        #[arg(long, allow_hyphen_values = true)]
+        prior_offset: Option<String>,
+        /// Instead: fit detector.distance_correction (Eq. 6.13) from the
+        /// frames of the row (or of the table) and print the coefficients.
+        #[arg(long)]
+        calibrate: bool,
+        /// Scenario or config file.
+        #[arg(long, default_value = "T1")]
+        config: String,
+        /// Override a config key.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Per-stage latency of a running stack (attaches as an observer).
+    Latency {
+        /// Run name (default: the only active run).
+        #[arg(long)]
+        run: Option<String>,
+        /// Seconds (wall) to observe.
+        #[arg(long, default_value_t = 10.0)]
+        duration: f64,
+        /// Write a Chrome/Perfetto trace JSON.
+        #[arg(long)]
+        trace: Option<PathBuf>,
+    },
     /// Internal: the receiving side of `bench ipc`.
     #[command(hide = true)]
     BenchPeer {
@@ -146,6 +201,21 @@ enum BenchCmd {
         /// Gap between messages, µs.
         #[arg(long, default_value_t = 200)]
         gap_us: u64,
+    },
+    /// Per-frame render time of the sonar simulator at thesis poses.
+    Render {
+        /// Frames per pose.
+        #[arg(long, default_value_t = 100)]
+        n: usize,
+    },
+    /// Speed-up over real time of a lockstep mission with all processes.
+    Sim {
+        /// Simulated seconds.
+        #[arg(long, default_value_t = 300.0)]
+        duration_s: f64,
+        /// Scenario.
+        #[arg(long, default_value = "T1")]
+        scenario: String,
     },
 }
 
@@ -207,6 +277,21 @@ pub fn main() -> Result<()> {
                 );
             }
         }
+        Cmd::Report { dir } => {
+            let r = crate::report::generate(&dir)?;
+            print(j, &r.to_json(), |v| {
+                let n = v["plots"].as_array().map_or(0, |a| a.len());
+                format!(
+                    "wrote {} and {n} plots in {}",
+                    r.report.display(),
+                    dir.join("plots").display()
+                )
+            });
+        }
+        Cmd::Compare { runs, run_missing } => {
+            let v = crate::report::compare(&runs, run_missing)?;
+            print(j, &v, crate::report::compare_summary);
+        }
         Cmd::Config { cmd } => match cmd {
             ConfigCmd::Check { file, set } => {
                 let c = netinspect_config::Config::for_scenario(&file, &set)?;
@@ -223,6 +308,17 @@ pub fn main() -> Result<()> {
         Cmd::Bench { cmd } => match cmd {
             BenchCmd::Ipc { n, gap_us } => {
                 let v = crate::bench::ipc(n, Duration::from_micros(gap_us))?;
+                print(j, &v, bench_summary);
+            }
+            BenchCmd::Render { n } => {
+                let v = crate::bench::render(n)?;
+                print(j, &v, bench_summary);
+            }
+            BenchCmd::Sim {
+                duration_s,
+                scenario,
+            } => {
+                let v = crate::bench::sim(&scenario, duration_s)?;
                 print(j, &v, bench_summary);
             }
         },
@@ -302,6 +398,53 @@ pub fn main() -> Result<()> {
                     );
                 }
             }
+        }
+        Cmd::Accuracy {
+            distance,
+            depth,
+            n,
+            table,
+            prior_offset,
+            calibrate,
+            config,
+            set,
+        } => {
+            let cfg = netinspect_config::Config::for_scenario(&config, &set)?;
+            let off = match prior_offset {
+                Some(s) => {
+                    let v = crate::offline::parse_floats(&s, 2, "--prior-offset")?;
+                    [v[0], v[1]]
+                }
+                None => [0.0; 2],
+            };
+            let cases: Vec<(f64, f64)> = if table {
+                crate::accuracy::TABLE_4_3
+                    .iter()
+                    .map(|r| (r.0, r.1))
+                    .collect()
+            } else {
+                vec![(distance, depth)]
+            };
+            if calibrate {
+                let v = crate::accuracy::calibrate_distance(&cfg, &cases, n)?;
+                print(j, &v, |v| v.to_string());
+                return Ok(());
+            }
+            let rows = crate::accuracy::rows(&cfg, &cases, n, off)?;
+            let v = crate::accuracy::rows_json(&rows);
+            print(j, &v, crate::accuracy::rows_summary);
+        }
+        Cmd::Latency {
+            run,
+            duration,
+            trace,
+        } => {
+            let v = crate::latency::attach(
+                run.as_deref(),
+                Duration::from_secs_f64(duration),
+                trace.as_deref(),
+            )?;
+            print(j, &v, crate::latency::summary_table);
         }
         Cmd::BenchPeer {
             run,

@@ -359,6 +359,10 @@ fn run_inner(
     }
     let wall_time_s = wall0.elapsed().as_secs_f64();
     let metrics = recorder.finish(sim_time_s, wall_time_s, interrupted)?;
+    // The report is a convenience: never fail the mission because of it.
+    if let Err(e) = crate::report::write_report(out) {
+        tracing::warn!("writing the report of {} failed: {e:#}", out.display());
+    }
     drop(driver);
     drop(ctx);
     if let Some(f) = failure {

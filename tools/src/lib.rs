@@ -2,13 +2,16 @@
 //! offline detection and rendering, benchmarks, config checks, ABI dump.
 
 pub mod abi;
+pub mod accuracy;
 pub mod bench;
 pub mod cli;
 pub mod json;
+pub mod latency;
 pub mod launcher;
 pub mod metrics;
 pub mod offline;
 pub mod record;
+pub mod report;
 
 /// Human summary of a mission's metrics.
 pub fn metrics_summary(v: &serde_json::Value) -> String {

@@ -126,6 +126,7 @@ pub struct Recorder {
     done: bool,
     control_period_ns: u64,
     last_gt: Option<GroundTruth>,
+    latency: crate::latency::Analyzer,
 }
 
 impl Recorder {
@@ -166,6 +167,10 @@ impl Recorder {
             done: false,
             control_period_ns: (cfg.time.control_period_s * 1e9).round() as u64,
             last_gt: None,
+            latency: crate::latency::Analyzer::new(
+                ctx.mode == netinspect_runtime::Mode::Lockstep,
+                false,
+            )?,
         })
     }
 
@@ -180,6 +185,7 @@ impl Recorder {
     pub fn drain(&mut self, _now_ns: u64, _lockstep: bool) -> Result<()> {
         while let Some(t) = self.ticks.take()? {
             self.rec(topic::TICK, "netinspect.Tick", &t)?;
+            self.latency.on_tick(&t);
         }
         // References before ground truth: a sample at tick t uses the
         // references in force at t (published at an earlier tick).
@@ -198,7 +204,39 @@ impl Recorder {
         for r in &refs[ri..] {
             self.last_refs = Some(*r);
         }
+        // Latency chain order: frames, measurements, references, forces.
+        let mut frame_headers = Vec::new();
+        while let Some(s) = self.frames.receive()? {
+            let f = s.payload();
+            frame_headers.push(f.header);
+            let stamp = f.header.stamp_ns;
+            let log = f.header.publish_ns.max(stamp);
+            self.mcap.write(
+                "sonar/frame_meta",
+                "netinspect.SonarFrameMeta",
+                &json::frame_meta(f),
+                stamp,
+                log,
+            )?;
+            self.mcap.write(
+                topic::SONAR_FRAME,
+                "foxglove.RawImage",
+                &json::frame_raw_image(f),
+                stamp,
+                log,
+            )?;
+            self.frames_recorded += 1;
+        }
+        for h in &frame_headers {
+            self.latency.on_frame(h);
+        }
+        while let Some(m) = self.meas.take()? {
+            self.rec(topic::NET_MEASUREMENT, "netinspect.NetMeasurement", &m)?;
+            self.on_meas(&m);
+            self.latency.on_measurement(&m);
+        }
         for r in &refs {
+            self.latency.on_references(r);
             self.rec(topic::REFERENCES, "netinspect.References", r)?;
             if r.phase == Phase::Done as u32 {
                 self.done = true;
@@ -209,10 +247,7 @@ impl Recorder {
         }
         while let Some(f) = self.force.take()? {
             self.rec(topic::FORCE_COMMAND, "netinspect.ForceCommand", &f)?;
-        }
-        while let Some(m) = self.meas.take()? {
-            self.rec(topic::NET_MEASUREMENT, "netinspect.NetMeasurement", &m)?;
-            self.on_meas(&m);
+            self.latency.on_force(&f);
         }
         while let Some(h) = self.health.take()? {
             self.rec(topic::HEALTH, "netinspect.Health", &h)?;
@@ -224,6 +259,7 @@ impl Recorder {
                 str_of(&h.loop_name)
             );
             self.health_last.insert(key, h);
+            self.latency.on_health(&h);
         }
         while let Some(d) = self.miss.take()? {
             self.rec(topic::DEADLINE_MISS, "netinspect.DeadlineMiss", &d)?;
@@ -444,6 +480,7 @@ impl Recorder {
             }
             o.insert("loops".into(), Value::Object(loops));
             o.insert("frames_recorded".into(), self.frames_recorded.into());
+            o.insert("latency".into(), self.latency.summary());
             o.insert("events".into(), Value::Array(self.events_log.clone()));
         }
         std::fs::write(

@@ -228,10 +228,17 @@ impl Detector {
             ("detector.d_critical_m", cfg.d_critical_m),
             ("detector.d_pole_tolerance_px", cfg.d_pole_tolerance_px),
             ("detector.max_center_jump_m", cfg.max_center_jump_m),
+            ("detector.fit_gate_m", cfg.fit_gate_m),
         ] {
             if !v.is_finite() || v < 0.0 {
                 return Err(bad(name, v));
             }
+        }
+        if !(0.0..=1.0).contains(&cfg.inner_filter_min_keep) {
+            return Err(bad(
+                "detector.inner_filter_min_keep",
+                cfg.inner_filter_min_keep,
+            ));
         }
         if cfg.distance_correction.iter().any(|c| !c.is_finite()) {
             return Err(bad("detector.distance_correction", f64::NAN));
@@ -483,26 +490,36 @@ impl Detector {
                 .collect();
         }
 
-        // Points: every white pixel of the non-pole blobs, strided above max_fit_points.
-        let total: usize = blobs
-            .iter()
-            .zip(&is_pole)
-            .filter(|(_, p)| !**p)
-            .map(|(b, _)| b.area as usize)
-            .sum();
-        let stride = total.div_ceil(cfg.max_fit_points.max(1) as usize).max(1);
-        let points: Vec<[f64; 2]> = blobs
+        // Points: every white pixel of the non-pole blobs (Fig. 4.6).
+        // IMPROVEMENT (`fit_gate_m`, not in the thesis): with a known initial
+        // condition only the pixels within the gate around the prior circle
+        // are used. Above max_fit_points they are subsampled with a stride.
+        let gate_px =
+            (cfg.fit_gate_m > 0.0 && given.is_some()).then_some(cfg.fit_gate_m / self.m_per_px);
+        let in_gate = |q: &[f64; 2]| {
+            gate_px.is_none_or(|g| ((q[0] - init[0]).hypot(q[1] - init[1]) - self.r_px).abs() <= g)
+        };
+        let candidates: Vec<[f64; 2]> = blobs
             .iter()
             .zip(&is_pole)
             .filter(|(_, p)| !**p)
             .flat_map(|(b, _)| b.pixels())
-            .step_by(stride)
+            .filter(|q| in_gate(q))
             .collect();
+        let stride = candidates
+            .len()
+            .div_ceil(cfg.max_fit_points.max(1) as usize)
+            .max(1);
+        let points: Vec<[f64; 2]> = candidates.into_iter().step_by(stride).collect();
         det.n_points = points.len() as u32;
         if points.len() < cfg.min_points.max(3) as usize {
             det.reason = invalid_reason::TOO_FEW_POINTS;
             return det;
         }
+        // IMPROVEMENT (`inner_filter_min_keep`): the filter keeps at least this
+        // share of the points.
+        let min_keep = (cfg.min_points as usize)
+            .max((cfg.inner_filter_min_keep * points.len() as f64).ceil() as usize);
 
         // Fit + inner-point filter (Eq. 4.11–4.20, Fig. 4.8).
         let FilteredFit {
@@ -515,7 +532,7 @@ impl Detector {
             init,
             cfg.mse_threshold_px2,
             cfg.max_filter_rounds,
-            cfg.min_points as usize,
+            min_keep,
         );
         det.n_points = points.len() as u32;
         det.lm_iterations = fit.iterations;

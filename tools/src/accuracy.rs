@@ -1,0 +1,360 @@
+//! `netinspect accuracy`: the centre-estimation accuracy of Table 4.3.
+//!
+//! The vehicle moves once around the cage at a distance `D` from the circle
+//! of posts (Eq. 6.11: |P − C| − r = D) and depth `Z`, facing the centre; `n`
+//! frames are spread evenly over the lap. Each pose gets a small seeded
+//! jitter (ASSUMPTION: ±3° yaw error, ±0.1 m radial and ±0.05 m tangential
+//! position error, uniform) so that the frames are not all perfectly centred.
+//! The detector runs as the detector process runs it: the first frame's prior
+//! is the known cage centre seen from the frame's pose (Eq. 4.16–4.18), later
+//! ones the previous valid estimate carried through the vehicle's motion
+//! ([`PriorTracker`]). An estimate is accurate when it is valid and within
+//! 0.5 m of the true centre (Section 4.4.4); invalid detections are misses.
+
+use anyhow::{Context, Result};
+use netinspect_config::Config;
+use netinspect_detector::process::PriorTracker;
+use netinspect_detector::Detector;
+use netinspect_sonar::{Simulator, SonarPose};
+use serde::Serialize;
+use serde_json::{json, Value};
+use shared_types::SonarFrame;
+use std::f64::consts::TAU;
+
+/// Error bound of an accurate estimate (Section 4.4.4), m.
+pub const ACCURACY_BOUND_M: f64 = 0.5;
+
+/// The rows of Table 4.3: (distance m, depth m, thesis accuracy %).
+pub const TABLE_4_3: [(f64, f64, f64); 7] = [
+    (2.5, 2.0, 92.8),
+    (2.5, 4.0, 79.8),
+    (2.5, 5.5, 88.65),
+    (4.0, 2.5, 88.95),
+    (6.0, 2.5, 96.45),
+    (8.0, 2.5, 91.25),
+    (10.0, 2.5, 83.60),
+];
+
+/// Frames of a row when `--n` is not given.
+pub const DEFAULT_N: usize = 200;
+
+/// One row of Table 4.3.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Row {
+    /// Distance to the circle of posts (Eq. 6.11), m.
+    pub distance_m: f64,
+    /// Vehicle depth, m.
+    pub depth_m: f64,
+    /// Frames.
+    pub n: usize,
+    /// Valid estimates within 0.5 m of the true centre, % of `n`.
+    pub accuracy_pct: f64,
+    /// Valid estimates, % of `n`.
+    pub valid_pct: f64,
+    /// Median centre error of the valid estimates, m (NaN if none).
+    pub median_error_m: f64,
+}
+
+/// splitmix64: a tiny seeded generator for the pose jitter.
+struct Mix(u64);
+
+impl Mix {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [−1, 1).
+    fn sym(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+}
+
+/// Pose jitter amplitudes: yaw (rad), radial (m), tangential (m). ASSUMPTION.
+const JITTER: (f64, f64, f64) = (3.0 * std::f64::consts::PI / 180.0, 0.1, 0.05);
+
+/// Vehicle pose (x, y, z, yaw) of frame `i` of `n` and the true centre in {M}.
+fn pose_of(
+    cfg: &Config,
+    distance_m: f64,
+    depth_m: f64,
+    i: usize,
+    n: usize,
+    rng: &mut Mix,
+) -> ([f64; 4], [f64; 2]) {
+    let c = cfg.scene.cage_center_ned_m;
+    let r_post = cfg.scene.post_radius_m();
+    let theta = TAU * i as f64 / n.max(1) as f64;
+    let radial = r_post + distance_m + JITTER.1 * rng.sym();
+    let tangential = JITTER.2 * rng.sym();
+    let (s, co) = theta.sin_cos();
+    // Position on the circle (bearing theta from the centre) + tangential offset.
+    let x = c[0] + radial * co - tangential * s;
+    let y = c[1] + radial * s + tangential * co;
+    // Facing the centre (Eq. 6.9) with a yaw error.
+    let yaw = (c[1] - y).atan2(c[0] - x) + JITTER.0 * rng.sym();
+    // True centre in {M} (Eq. 4.16–4.17).
+    let (dn, de) = (c[0] - x, c[1] - y);
+    let (sy, cy) = yaw.sin_cos();
+    let m = cfg.sonar.mount_position_body_m;
+    let truth = [cy * dn + sy * de - m[0], -sy * dn + cy * de - m[1]];
+    ([x, y, depth_m, yaw], truth)
+}
+
+/// One row of Table 4.3: `n` frames around the cage at `distance_m`, `depth_m`.
+pub fn accuracy_row(cfg: &Config, distance_m: f64, depth_m: f64, n: usize) -> Result<Row> {
+    accuracy_row_with_offset(cfg, distance_m, depth_m, n, [0.0; 2])
+}
+
+/// [`accuracy_row`] with the first prior computed from a cage position
+/// offset by `prior_offset_m` (NED, m), see [`row_errors`].
+pub fn accuracy_row_with_offset(
+    cfg: &Config,
+    distance_m: f64,
+    depth_m: f64,
+    n: usize,
+    prior_offset_m: [f64; 2],
+) -> Result<Row> {
+    let errors = row_errors(cfg, distance_m, depth_m, n, prior_offset_m)?;
+    Ok(summarise(distance_m, depth_m, n, &errors))
+}
+
+/// The centre error (m) of each frame of a row; `None` for an invalid
+/// detection. `prior_offset_m` (NED) is added to the cage position the first
+/// prior is computed from (0 = the known position; non-zero tests how far off
+/// an initial condition the tracking recovers from).
+pub fn row_errors(
+    cfg: &Config,
+    distance_m: f64,
+    depth_m: f64,
+    n: usize,
+    prior_offset_m: [f64; 2],
+) -> Result<Vec<Option<f64>>> {
+    Ok(run_row(cfg, distance_m, depth_m, n, prior_offset_m)?
+        .into_iter()
+        .map(|f| f.center_error_m)
+        .collect())
+}
+
+/// What one frame of a row yields.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameResult {
+    /// Centre error, m; `None` for an invalid detection.
+    pub center_error_m: Option<f64>,
+    /// γ of the nearest blob (Eq. 6.12), rad (NaN without blobs).
+    pub gamma_rad: f64,
+    /// Measured (uncorrected) distance minus d_actual (Eq. 6.11), m.
+    pub distance_error_m: f64,
+}
+
+/// Runs the frames of a row (see [`row_errors`]).
+pub fn run_row(
+    cfg: &Config,
+    distance_m: f64,
+    depth_m: f64,
+    n: usize,
+    prior_offset_m: [f64; 2],
+) -> Result<Vec<FrameResult>> {
+    let mut sim = Simulator::new(&cfg.scene, &cfg.sonar).context("sonar simulator")?;
+    let mut det = Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
+    let mut tracker_cfg = cfg.clone();
+    tracker_cfg.scene.cage_center_ned_m[0] += prior_offset_m[0];
+    tracker_cfg.scene.cage_center_ned_m[1] += prior_offset_m[1];
+    let mut tracker = PriorTracker::new(&tracker_cfg);
+    let mut frame = SonarFrame::new_boxed();
+    // Distinct jitter per row, reproducible from the mission seed.
+    let mut rng =
+        Mix(cfg.mission.seed ^ (distance_m.to_bits().rotate_left(17)) ^ depth_m.to_bits());
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        let (p, truth) = pose_of(cfg, distance_m, depth_m, i, n, &mut rng);
+        let pose = SonarPose {
+            position_ned_m: [p[0], p[1], p[2]],
+            yaw_rad: p[3],
+        };
+        sim.render(&pose, cfg.mission.seed, i as u64, &mut frame)
+            .with_context(|| format!("rendering frame {i} at {p:?}"))?;
+        let prior = tracker.prior_px(&frame);
+        let d = det.process_frame(&frame, prior);
+        tracker.update(&frame, &d);
+        let c = cfg.scene.cage_center_ned_m;
+        let d_actual = (p[0] - c[0]).hypot(p[1] - c[1]) - cfg.scene.post_radius_m();
+        out.push(FrameResult {
+            center_error_m: d
+                .valid
+                .then(|| (d.center_m[0] - truth[0]).hypot(d.center_m[1] - truth[1])),
+            gamma_rad: d.gamma_rad,
+            distance_error_m: d.distance_m - d_actual,
+        });
+    }
+    Ok(out)
+}
+
+fn summarise(distance_m: f64, depth_m: f64, n: usize, errors: &[Option<f64>]) -> Row {
+    let mut valid: Vec<f64> = errors.iter().flatten().copied().collect();
+    valid.sort_by(f64::total_cmp);
+    let good = valid.iter().filter(|e| **e <= ACCURACY_BOUND_M).count();
+    let pct = |k: usize| {
+        if n == 0 {
+            0.0
+        } else {
+            100.0 * k as f64 / n as f64
+        }
+    };
+    let median = if valid.is_empty() {
+        f64::NAN
+    } else if valid.len() % 2 == 1 {
+        valid[valid.len() / 2]
+    } else {
+        0.5 * (valid[valid.len() / 2 - 1] + valid[valid.len() / 2])
+    };
+    Row {
+        distance_m,
+        depth_m,
+        n,
+        accuracy_pct: pct(good),
+        valid_pct: pct(valid.len()),
+        median_error_m: median,
+    }
+}
+
+/// The 7 rows of Table 4.3 (rows run in parallel on the available cores).
+pub fn table(cfg: &Config, n: usize) -> Result<Vec<Row>> {
+    rows(cfg, &TABLE_4_3.map(|(d, z, _)| (d, z)), n, [0.0; 2])
+}
+
+/// Several rows, run in parallel on the available cores, in input order.
+pub fn rows(
+    cfg: &Config,
+    cases: &[(f64, f64)],
+    n: usize,
+    prior_offset_m: [f64; 2],
+) -> Result<Vec<Row>> {
+    let workers = std::thread::available_parallelism()
+        .map(|p| p.get())
+        .unwrap_or(1)
+        .min(cases.len())
+        .max(1);
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: Vec<std::sync::Mutex<Option<Result<Row>>>> =
+        cases.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    std::thread::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|| loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(&(d, z)) = cases.get(k) else { break };
+                let r = accuracy_row_with_offset(cfg, d, z, n, prior_offset_m);
+                if let Ok(mut slot) = results[k].lock() {
+                    *slot = Some(r);
+                }
+            });
+        }
+    });
+    results
+        .into_iter()
+        .map(|m| {
+            m.into_inner()
+                .ok()
+                .flatten()
+                .unwrap_or_else(|| Err(anyhow::anyhow!("accuracy worker panicked")))
+        })
+        .collect()
+}
+
+/// Fits f(γ) of Eq. 6.13 (`detector.distance_correction`) from `(γ, d − d_actual)`
+/// of the frames of rows at the given (distance, depth) cases.
+pub fn calibrate_distance(cfg: &Config, cases: &[(f64, f64)], n: usize) -> Result<Value> {
+    let mut samples = Vec::new();
+    for &(d, z) in cases {
+        for f in run_row(cfg, d, z, n, [0.0; 2])? {
+            if f.gamma_rad.is_finite() && f.distance_error_m.is_finite() {
+                samples.push((f.gamma_rad, f.distance_error_m));
+            }
+        }
+    }
+    let c = netinspect_detector::fit_distance_correction(&samples)?;
+    let resid: Vec<f64> = samples
+        .iter()
+        .map(|(g, e)| e - (c[0] + c[1] * g + c[2] * g * g))
+        .collect();
+    let rms = (resid.iter().map(|r| r * r).sum::<f64>() / resid.len().max(1) as f64).sqrt();
+    let mean_err = samples.iter().map(|s| s.1).sum::<f64>() / samples.len().max(1) as f64;
+    Ok(json!({
+        "distance_correction": c, "samples": samples.len(),
+        "mean_error_m": mean_err, "residual_rms_m": rms,
+        "cases": cases.iter().map(|(d, z)| json!([d, z])).collect::<Vec<_>>(),
+    }))
+}
+
+/// Thesis accuracy of a Table 4.3 row, %.
+pub fn thesis_pct(distance_m: f64, depth_m: f64) -> Option<f64> {
+    TABLE_4_3
+        .iter()
+        .find(|(d, z, _)| (d - distance_m).abs() < 1e-9 && (z - depth_m).abs() < 1e-9)
+        .map(|t| t.2)
+}
+
+/// JSON of rows: `{"rows":[{distance_m, depth_m, n, accuracy_pct, ...}]}`.
+pub fn rows_json(rows: &[Row]) -> Value {
+    json!({
+        "rows": rows.iter().map(|r| json!({
+            "distance_m": r.distance_m, "depth_m": r.depth_m, "n": r.n,
+            "accuracy_pct": r.accuracy_pct, "valid_pct": r.valid_pct,
+            "median_error_m": if r.median_error_m.is_finite() { json!(r.median_error_m) } else { Value::Null },
+            "thesis_pct": thesis_pct(r.distance_m, r.depth_m),
+        })).collect::<Vec<_>>()
+    })
+}
+
+/// Human table of [`rows_json`].
+pub fn rows_summary(v: &Value) -> String {
+    let mut s = format!(
+        "{:>8} {:>8} {:>6} {:>10} {:>8} {:>10} {:>8}\n",
+        "dist_m", "depth_m", "n", "accuracy%", "valid%", "median_m", "thesis%"
+    );
+    let f = |x: &Value, p: usize| x.as_f64().map_or("-".to_string(), |v| format!("{v:.p$}"));
+    for r in v["rows"].as_array().into_iter().flatten() {
+        s.push_str(&format!(
+            "{:>8} {:>8} {:>6} {:>10} {:>8} {:>10} {:>8}\n",
+            f(&r["distance_m"], 1),
+            f(&r["depth_m"], 1),
+            r["n"],
+            f(&r["accuracy_pct"], 2),
+            f(&r["valid_pct"], 2),
+            f(&r["median_error_m"], 3),
+            f(&r["thesis_pct"], 2),
+        ));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn poses_are_at_the_distance_and_face_the_centre() {
+        let cfg = Config::for_scenario("T1", &[]).expect("default config");
+        let mut rng = Mix(7);
+        for i in 0..16 {
+            let (p, truth) = pose_of(&cfg, 4.0, 2.5, i, 16, &mut rng);
+            let c = cfg.scene.cage_center_ned_m;
+            let d = (p[0] - c[0]).hypot(p[1] - c[1]) - cfg.scene.post_radius_m();
+            assert!((d - 4.0).abs() < 0.12, "distance {d}");
+            // Centre nearly straight ahead: bearing within the yaw jitter.
+            let bearing = truth[1].atan2(truth[0]);
+            assert!(bearing.abs() < 3.2f64.to_radians(), "bearing {bearing}");
+            assert!((truth[0].hypot(truth[1]) - (d + 6.4 - 0.2)).abs() < 0.05);
+        }
+    }
+
+    #[test]
+    fn summary_counts_invalid_as_misses() {
+        let r = summarise(2.5, 2.0, 4, &[Some(0.1), None, Some(0.7), Some(0.3)]);
+        assert_eq!(r.accuracy_pct, 50.0);
+        assert_eq!(r.valid_pct, 75.0);
+        assert!((r.median_error_m - 0.3).abs() < 1e-12);
+    }
+}

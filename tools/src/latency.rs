@@ -1,0 +1,444 @@
+//! Per-stage latency of a running stack, from the headers' `sent_mono_ns`
+//! (`CLOCK_MONOTONIC` at publish, one timeline for every process):
+//! ping → frame published, frame → measurement, measurement → references,
+//! references → force, and ping → force end to end; plus each loop's period
+//! jitter and misses from `Health`.
+//!
+//! [`Analyzer`] is a plain state machine fed with headers: `netinspect
+//! latency` feeds it live as an observer (never a lockstep participant, so it
+//! cannot slow the stack), the recorder feeds it during a mission so the
+//! report carries the same table.
+
+use anyhow::{bail, Result};
+use hdrhistogram::Histogram;
+use netinspect_runtime::ports::Sub;
+use netinspect_runtime::{mono_ns, shutdown, Mode, RunContext};
+use serde_json::{json, Value};
+use shared_types::*;
+use std::collections::{BTreeMap, VecDeque};
+use std::path::Path;
+use std::time::Duration;
+
+/// Stage names, in pipeline order.
+pub const STAGES: [&str; 6] = [
+    "ping_to_frame",
+    "frame_to_measurement",
+    "detector_processing",
+    "measurement_to_references",
+    "references_to_force",
+    "ping_to_force",
+];
+
+struct Chain {
+    ping_stamp_ns: u64,
+    ping_mono_ns: u64,
+    frame_mono_ns: u64,
+    frame_pid: u32,
+    meas_mono_ns: Option<u64>,
+    meas_publish_ns: u64,
+    refs: Option<(u64, u64, u32)>,
+}
+
+/// Trace event (Chrome / Perfetto "X" event).
+#[derive(Debug, Clone)]
+pub struct TraceEvent {
+    /// Stage.
+    pub name: &'static str,
+    /// Start, `CLOCK_MONOTONIC` ns.
+    pub start_ns: u64,
+    /// Duration, ns.
+    pub dur_ns: u64,
+    /// OS pid of the process doing the stage.
+    pub pid: u32,
+}
+
+/// Latency analyser fed with message headers.
+pub struct Analyzer {
+    hist: BTreeMap<&'static str, Histogram<u64>>,
+    tick_mono: VecDeque<(u64, u64)>,
+    frames: BTreeMap<u64, Chain>,
+    loops: BTreeMap<String, Value>,
+    trace: Vec<TraceEvent>,
+    keep_trace: bool,
+    lockstep: bool,
+}
+
+impl Analyzer {
+    /// A new analyser; `lockstep` tells how to find the mono time of a ping.
+    pub fn new(lockstep: bool, keep_trace: bool) -> Result<Self> {
+        let mut hist = BTreeMap::new();
+        for s in STAGES {
+            hist.insert(
+                s,
+                Histogram::<u64>::new_with_bounds(1, 1_000_000_000_000, 3)?,
+            );
+        }
+        Ok(Self {
+            hist,
+            tick_mono: VecDeque::new(),
+            frames: BTreeMap::new(),
+            loops: BTreeMap::new(),
+            trace: Vec::new(),
+            keep_trace,
+            lockstep,
+        })
+    }
+
+    fn rec(&mut self, stage: &'static str, start: u64, end: u64, pid: u32) {
+        if end < start {
+            return;
+        }
+        let d = (end - start).max(1);
+        if let Some(h) = self.hist.get_mut(stage) {
+            let _ = h.record(d);
+        }
+        if self.keep_trace {
+            self.trace.push(TraceEvent {
+                name: stage,
+                start_ns: start,
+                dur_ns: d,
+                pid,
+            });
+        }
+    }
+
+    /// A lockstep tick (gives the mono time of each simulated instant).
+    pub fn on_tick(&mut self, t: &Tick) {
+        self.tick_mono
+            .push_back((t.sim_time_ns, t.header.sent_mono_ns));
+        if self.tick_mono.len() > 4096 {
+            self.tick_mono.pop_front();
+        }
+    }
+
+    fn ping_mono(&self, stamp_ns: u64) -> Option<u64> {
+        if self.lockstep {
+            self.tick_mono
+                .iter()
+                .rev()
+                .find(|(s, _)| *s == stamp_ns)
+                .map(|(_, m)| *m)
+        } else {
+            Some(stamp_ns)
+        }
+    }
+
+    /// A frame header.
+    pub fn on_frame(&mut self, h: &Header) {
+        let Some(ping) = self.ping_mono(h.stamp_ns) else {
+            return;
+        };
+        self.rec("ping_to_frame", ping, h.sent_mono_ns, h.pid);
+        self.frames.insert(
+            h.seq,
+            Chain {
+                ping_stamp_ns: h.stamp_ns,
+                ping_mono_ns: ping,
+                frame_mono_ns: h.sent_mono_ns,
+                frame_pid: h.pid,
+                meas_mono_ns: None,
+                meas_publish_ns: 0,
+                refs: None,
+            },
+        );
+        while self.frames.len() > 64 {
+            self.frames.pop_first();
+        }
+    }
+
+    /// A measurement.
+    pub fn on_measurement(&mut self, m: &NetMeasurement) {
+        let total = m.stage_ns[stage::TOTAL];
+        if let Some(c) = self.frames.get_mut(&m.frame_seq) {
+            if c.ping_stamp_ns == m.header.stamp_ns && c.meas_mono_ns.is_none() {
+                c.meas_mono_ns = Some(m.header.sent_mono_ns);
+                c.meas_publish_ns = m.header.publish_ns;
+                let (f, p) = (c.frame_mono_ns, m.header.pid);
+                self.rec("frame_to_measurement", f, m.header.sent_mono_ns, p);
+                self.rec("detector_processing", f, f + total, p);
+            }
+        }
+    }
+
+    /// References: the first published after a measurement closes its stage.
+    pub fn on_references(&mut self, r: &References) {
+        let mut recs = Vec::new();
+        for c in self.frames.values_mut() {
+            if let (Some(mm), None) = (c.meas_mono_ns, c.refs) {
+                if r.header.publish_ns > c.meas_publish_ns
+                    || (!self.lockstep && r.header.sent_mono_ns > mm)
+                {
+                    c.refs = Some((r.header.sent_mono_ns, r.header.publish_ns, r.header.pid));
+                    recs.push((
+                        "measurement_to_references",
+                        mm,
+                        r.header.sent_mono_ns,
+                        r.header.pid,
+                    ));
+                }
+            }
+        }
+        for (s, a, b, p) in recs {
+            self.rec(s, a, b, p);
+        }
+    }
+
+    /// Force: the first published after the references closes the chain.
+    pub fn on_force(&mut self, f: &ForceCommand) {
+        let mut done = Vec::new();
+        let mut recs = Vec::new();
+        for (seq, c) in &self.frames {
+            if let Some((rm, rp, _)) = c.refs {
+                if f.header.publish_ns > rp || (!self.lockstep && f.header.sent_mono_ns > rm) {
+                    recs.push((
+                        "references_to_force",
+                        rm,
+                        f.header.sent_mono_ns,
+                        f.header.pid,
+                    ));
+                    recs.push((
+                        "ping_to_force",
+                        c.ping_mono_ns,
+                        f.header.sent_mono_ns,
+                        c.frame_pid,
+                    ));
+                    done.push(*seq);
+                }
+            }
+        }
+        for (s, a, b, p) in recs {
+            self.rec(s, a, b, p);
+        }
+        for s in done {
+            self.frames.remove(&s);
+        }
+    }
+
+    /// Loop health.
+    pub fn on_health(&mut self, h: &Health) {
+        let name = format!(
+            "{}/{}",
+            ProcessId::from_u32(h.process)
+                .map(|p| p.name())
+                .unwrap_or("unknown"),
+            str_of(&h.loop_name)
+        );
+        self.loops.insert(
+            name,
+            json!({"jitter_p99_ns": h.jitter_p99_ns, "misses": h.misses, "activations": h.activations,
+                   "exec_p99_ns": h.exec_p99_ns, "exec_max_ns": h.exec_max_ns, "period_ns": h.period_ns}),
+        );
+    }
+
+    /// The summary object (`stages`, `loops`).
+    pub fn summary(&self) -> Value {
+        let mut stages = serde_json::Map::new();
+        for s in STAGES {
+            if let Some(h) = self.hist.get(s) {
+                stages.insert(
+                    s.to_string(),
+                    json!({"p50_ns": h.value_at_quantile(0.5), "p90_ns": h.value_at_quantile(0.9),
+                           "p99_ns": h.value_at_quantile(0.99), "max_ns": h.max(), "n": h.len()}),
+                );
+            }
+        }
+        json!({"stages": stages, "loops": self.loops})
+    }
+
+    /// Chrome / Perfetto trace JSON of the recorded stages.
+    pub fn trace_json(&self) -> Value {
+        let ev: Vec<Value> = self
+            .trace
+            .iter()
+            .map(|e| {
+                json!({"name": e.name, "ph": "X", "ts": e.start_ns as f64 / 1e3, "dur": e.dur_ns as f64 / 1e3,
+                       "pid": e.pid, "tid": e.pid, "cat": "netinspect"})
+            })
+            .collect();
+        json!({"traceEvents": ev, "displayTimeUnit": "ms"})
+    }
+}
+
+/// Human table of a latency summary.
+pub fn summary_table(v: &Value) -> String {
+    let mut s = format!(
+        "{:<28} {:>10} {:>10} {:>10} {:>10} {:>6}\n",
+        "stage", "p50 ms", "p90 ms", "p99 ms", "max ms", "n"
+    );
+    for st in STAGES {
+        let r = &v["stages"][st];
+        let ms = |k: &str| r[k].as_f64().unwrap_or(f64::NAN) / 1e6;
+        s.push_str(&format!(
+            "{st:<28} {:>10.3} {:>10.3} {:>10.3} {:>10.3} {:>6}\n",
+            ms("p50_ns"),
+            ms("p90_ns"),
+            ms("p99_ns"),
+            ms("max_ns"),
+            r["n"]
+        ));
+    }
+    if let Some(o) = v["loops"].as_object() {
+        s.push_str(&format!(
+            "{:<28} {:>14} {:>8}\n",
+            "loop", "jitter p99 ms", "misses"
+        ));
+        for (k, l) in o {
+            s.push_str(&format!(
+                "{k:<28} {:>14.3} {:>8}\n",
+                l["jitter_p99_ns"].as_f64().unwrap_or(f64::NAN) / 1e6,
+                l["misses"]
+            ));
+        }
+    }
+    s
+}
+
+/// Finds the single active run in /dev/shm when `--run` is not given.
+fn find_run() -> Result<String> {
+    let mut runs = std::collections::BTreeSet::new();
+    if let Ok(rd) = std::fs::read_dir("/dev/shm") {
+        for e in rd.flatten() {
+            if let Some(n) = e.file_name().to_str() {
+                if let Some(rest) = n.strip_prefix("ni_") {
+                    if let Some((run, _)) =
+                        rest.split_once("_iox2_").or_else(|| rest.rsplit_once('_'))
+                    {
+                        runs.insert(run.to_string());
+                    }
+                }
+            }
+        }
+    }
+    match runs.len() {
+        1 => Ok(runs.into_iter().next().unwrap_or_default()),
+        0 => bail!("no running netinspect stack found; pass --run NAME"),
+        _ => bail!("several runs are active ({runs:?}); pass --run NAME"),
+    }
+}
+
+/// `netinspect latency`: attaches to a running stack for `duration`.
+pub fn attach(run: Option<&str>, duration: Duration, trace: Option<&Path>) -> Result<Value> {
+    let run = match run {
+        Some(r) => r.to_string(),
+        None => find_run()?,
+    };
+    shutdown::install();
+    let ctx = RunContext::new(&run, "latency", Mode::Lockstep)?;
+    let ticks = Sub::<Tick>::open(&ctx, topic::TICK)?;
+    let frames = Sub::<SonarFrame>::open(&ctx, topic::SONAR_FRAME)?;
+    let meas = Sub::<NetMeasurement>::open(&ctx, topic::NET_MEASUREMENT)?;
+    let refs = Sub::<References>::open(&ctx, topic::REFERENCES)?;
+    let force = Sub::<ForceCommand>::open(&ctx, topic::FORCE_COMMAND)?;
+    let health = Sub::<Health>::open(&ctx, topic::HEALTH)?;
+    // Realtime stacks publish no ticks; lockstep is detected from the first tick.
+    let mut an: Option<Analyzer> = None;
+    let start = mono_ns();
+    let mut seen_any = false;
+    while mono_ns() - start < duration.as_nanos() as u64 && !shutdown::requested() {
+        let mut tick_batch = Vec::new();
+        ticks.drain(&mut tick_batch)?;
+        if an.is_none() && (!tick_batch.is_empty() || mono_ns() - start > 2_000_000_000) {
+            an = Some(Analyzer::new(!tick_batch.is_empty(), trace.is_some())?);
+        }
+        let Some(a) = an.as_mut() else {
+            ticks.wait(Duration::from_millis(20))?;
+            continue;
+        };
+        for t in &tick_batch {
+            a.on_tick(t);
+        }
+        while let Some(s) = frames.receive()? {
+            a.on_frame(&s.payload().header);
+            seen_any = true;
+        }
+        while let Some(m) = meas.take()? {
+            a.on_measurement(&m);
+        }
+        while let Some(r) = refs.take()? {
+            a.on_references(&r);
+        }
+        while let Some(f) = force.take()? {
+            a.on_force(&f);
+            seen_any = true;
+        }
+        while let Some(h) = health.take()? {
+            a.on_health(&h);
+        }
+        force.wait(Duration::from_millis(5))?;
+    }
+    let Some(a) = an else {
+        bail!(
+            "run `{run}`: no traffic seen in {:.1} s",
+            duration.as_secs_f64()
+        );
+    };
+    if !seen_any {
+        bail!("run `{run}`: no frames or force commands seen; is the stack running?");
+    }
+    if let Some(p) = trace {
+        std::fs::write(p, serde_json::to_vec(&a.trace_json())?)?;
+    }
+    let mut v = a.summary();
+    v["run"] = json!(run);
+    Ok(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hdr(seq: u64, stamp: u64, publish: u64, mono: u64, pid: u32) -> Header {
+        Header {
+            seq,
+            stamp_ns: stamp,
+            publish_ns: publish,
+            sent_mono_ns: mono,
+            source: 0,
+            pid,
+        }
+    }
+
+    #[test]
+    fn chain_of_one_ping() {
+        let mut a = Analyzer::new(true, true).unwrap();
+        a.on_tick(&Tick {
+            header: hdr(0, 800, 800, 1_000, 1),
+            sim_time_ns: 800,
+            ..Default::default()
+        });
+        a.on_frame(&hdr(5, 800, 800, 3_000, 2));
+        let mut m = NetMeasurement {
+            header: hdr(0, 800, 1000, 10_000, 3),
+            frame_seq: 5,
+            ..Default::default()
+        };
+        m.stage_ns[stage::TOTAL] = 4_000;
+        a.on_measurement(&m);
+        a.on_references(&References {
+            header: hdr(0, 1100, 1100, 12_000, 4),
+            ..Default::default()
+        });
+        a.on_force(&ForceCommand {
+            header: hdr(0, 1200, 1200, 15_000, 5),
+            ..Default::default()
+        });
+        let s = a.summary();
+        // HdrHistogram with 3 significant digits: within 0.1 %.
+        let p50 = |k: &str| s["stages"][k]["p50_ns"].as_f64().unwrap();
+        for (k, want) in [
+            ("ping_to_frame", 2_000.0),
+            ("frame_to_measurement", 7_000.0),
+            ("detector_processing", 4_000.0),
+            ("measurement_to_references", 2_000.0),
+            ("references_to_force", 3_000.0),
+            ("ping_to_force", 14_000.0),
+        ] {
+            assert!(
+                (p50(k) - want).abs() <= want * 1e-3,
+                "{k}: {} vs {want}",
+                p50(k)
+            );
+        }
+        assert_eq!(a.trace_json()["traceEvents"].as_array().unwrap().len(), 6);
+    }
+}
