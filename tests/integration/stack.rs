@@ -182,3 +182,63 @@ fn steps_scenario_completes() {
     }
     assert!(max_u > 0.15, "surge never followed its step: max u {max_u}");
 }
+
+fn mission_json(name: &str, sets: &[&str]) -> serde_json::Value {
+    let out = tmp_dir(name);
+    let mut c = netinspect();
+    c.args([
+        "mission",
+        "smoke",
+        "--json",
+        "--run",
+        &run_name(name),
+        "--out",
+    ])
+    .arg(&out);
+    for s in sets {
+        c.args(["--set", s]);
+    }
+    let o = c.output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|_| panic!("{}", text(&o)))
+}
+
+/// A control loop made too slow (70 ms of work in a 100 ms period with a
+/// 50 ms deadline) is reported as missing its deadline.
+#[test]
+fn slow_loop_misses_its_deadline() {
+    let v = mission_json(
+        "slow",
+        &[
+            "mission.max_duration_s=3",
+            "monitor.control_extra_exec_s=0.07",
+        ],
+    );
+    assert!(v["deadline_misses"].as_u64().unwrap() >= 10, "{v}");
+    assert!(
+        v["loops"]["control/control"]["misses"].as_u64().unwrap() >= 10,
+        "{v}"
+    );
+}
+
+/// Measurements as fast as the inner loop (sonar at 10 Hz): the rate
+/// separation of Section 5.3 is violated, reported, and guidance holds.
+#[test]
+fn rate_separation_violation_is_reported_and_holds() {
+    let v = mission_json(
+        "ratesep",
+        &[
+            "mission.max_duration_s=6",
+            "time.sonar_period_s=0.1",
+            "time.detector_latency_s=0.1",
+        ],
+    );
+    assert!(v["deadline_misses"].as_u64().unwrap() >= 1, "{v}");
+    let events = v["events"].as_array().unwrap();
+    assert!(
+        events
+            .iter()
+            .any(|e| e["text"].as_str().unwrap_or("").contains("rate separation")),
+        "no hold for the rate separation: {events:?}"
+    );
+}

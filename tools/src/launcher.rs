@@ -219,7 +219,7 @@ fn run_inner(
     let mut recorder = Recorder::open(&ctx, cfg, out)?;
     let mut driver = if opts.realtime {
         // Realtime: the recorder drains at the control rate.
-        Driver::realtime(cfg.time.control_period_s, netinspect_runtime::mono_ns())
+        Driver::realtime(cfg.time.control_period_s, 0)
     } else {
         Driver::lockstep(
             &ctx,
@@ -275,6 +275,7 @@ fn run_inner(
     let mut failure: Option<anyhow::Error> = None;
     let mut sim_time_s = 0.0;
     let mut last_progress = Instant::now();
+    let mut rt_origin: Option<u64> = None;
     let max_s = cfg.mission.max_duration_s;
     loop {
         // Reap children: a crashed process is seen at once.
@@ -307,7 +308,9 @@ fn run_inner(
                 break;
             }
         };
-        sim_time_s = act.now_ns as f64 * 1e-9;
+        // Realtime activations carry CLOCK_MONOTONIC; report time since start.
+        let origin = *rt_origin.get_or_insert(if opts.realtime { act.now_ns } else { 0 });
+        sim_time_s = act.now_ns.saturating_sub(origin) as f64 * 1e-9;
         recorder.drain(act.now_ns, driver.is_lockstep())?;
         let stop_wanted = recorder.mission_done();
         if let Driver::Lockstep { .. } = driver {

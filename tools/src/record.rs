@@ -127,6 +127,9 @@ pub struct Recorder {
     control_period_ns: u64,
     last_gt: Option<GroundTruth>,
     latency: crate::latency::Analyzer,
+    /// Realtime: first ground-truth stamp (CLOCK_MONOTONIC), so series start at 0.
+    t0_ns: Option<u64>,
+    realtime: bool,
 }
 
 impl Recorder {
@@ -171,6 +174,8 @@ impl Recorder {
                 ctx.mode == netinspect_runtime::Mode::Lockstep,
                 false,
             )?,
+            t0_ns: None,
+            realtime: ctx.mode == netinspect_runtime::Mode::Realtime,
         })
     }
 
@@ -333,14 +338,22 @@ impl Recorder {
             t[3]
         )?;
         self.last_gt = Some(*g);
-        if self.control_period_ns > 0 && !g.header.stamp_ns.is_multiple_of(self.control_period_ns) {
+        if !self.realtime
+            && self.control_period_ns > 0
+            && !g.header.stamp_ns.is_multiple_of(self.control_period_ns)
+        {
             return Ok(());
         }
         let sc = &self.cfg.scene;
         let c = sc.cage_center_ned_m;
         let r_m = sc.post_radius_m();
+        let t0 = if self.realtime {
+            *self.t0_ns.get_or_insert(g.header.stamp_ns)
+        } else {
+            0
+        };
         let mut s = Sample {
-            t_s: g.header.stamp_ns as f64 * 1e-9,
+            t_s: g.header.stamp_ns.saturating_sub(t0) as f64 * 1e-9,
             x_m: p[0],
             y_m: p[1],
             z_m: p[2],
@@ -382,7 +395,7 @@ impl Recorder {
     }
 
     fn on_meas(&mut self, m: &NetMeasurement) {
-        let t_s = m.header.stamp_ns as f64 * 1e-9;
+        let t_s = m.header.stamp_ns.saturating_sub(self.t0_ns.unwrap_or(0)) as f64 * 1e-9;
         let sc = &self.cfg.scene;
         let c = sc.cage_center_ned_m;
         // Truth at ping time: the pose carried by the measurement (sonar pose).

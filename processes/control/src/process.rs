@@ -53,7 +53,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
             Duration::from_secs_f64(cfg.supervision.tick_timeout_s),
         )?
     } else {
-        Driver::realtime(period_s, mono_ns())
+        Driver::realtime(period_s, 0)
     };
     driver.ready()?;
     let timeout_ns = ns(cfg.control.references_timeout_s);

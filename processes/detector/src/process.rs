@@ -219,7 +219,8 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), DetectorProcessError>
         );
         let _ = frames.clear_notifications();
         let now_rt = mono_ns();
-        frames_seen += process_frames(&mut pending, &mut monitor, &mut meas_pub, 0)? as u64;
+        let now_run = if lockstep { 0 } else { now_rt };
+        frames_seen += process_frames(&mut pending, &mut monitor, &mut meas_pub, now_run)? as u64;
         let Some(drv) = driver.as_mut() else {
             continue;
         };

@@ -10,7 +10,7 @@ use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::Driver;
 use netinspect_runtime::monitor::LoopMonitor;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
-use netinspect_runtime::{mono_ns, Mode, RunContext, RuntimeError};
+use netinspect_runtime::{Mode, RunContext, RuntimeError};
 use shared_types::*;
 use std::collections::VecDeque;
 use std::time::Duration;
@@ -105,7 +105,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
             Duration::from_secs_f64(cfg.supervision.tick_timeout_s),
         )?
     } else {
-        Driver::realtime(period_s, mono_ns())
+        Driver::realtime(period_s, 0)
     };
     driver.ready()?;
     // Rate separation over 5 sonar periods.

@@ -138,6 +138,9 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
         args.participants
     );
     let origin = mono_ns();
+    // Run clock: simulated time in lockstep; CLOCK_MONOTONIC in realtime
+    // (the same timeline in every process).
+    let base = if lockstep { 0 } else { origin };
     let mut now = 0u64;
     let mut seq = 0u64;
     let mut stop_requested = false;
@@ -147,13 +150,13 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
             break;
         }
         let act_start = mono_ns();
-        gt_pub.publish(plant.ground_truth(), now, now)?;
+        gt_pub.publish(plant.ground_truth(), base + now, base + now)?;
         if now.is_multiple_of(nav_every) {
-            nav_pub.publish(plant.nav_state(&cfg.nav, &mut rng), now, now)?;
+            nav_pub.publish(plant.nav_state(&cfg.nav, &mut rng), base + now, base + now)?;
         }
         let stop = stop_requested || now >= max_ns;
         let flags = if stop { tick_flags::STOP } else { 0 };
-        tick_pub.publish_with(now, now, |k| {
+        tick_pub.publish_with(base + now, base + now, |k| {
             k.tick_seq = seq;
             k.sim_time_ns = now;
             k.flags = flags;
@@ -200,7 +203,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
             plant.step(dt)?;
             let t_sub = now + ((k + 1) as f64 * dt * 1e9).round() as u64;
             if k + 1 < substeps {
-                gt_pub.publish(plant.ground_truth(), t_sub, t_sub)?;
+                gt_pub.publish(plant.ground_truth(), base + t_sub, base + t_sub)?;
             }
         }
         monitor.end(now)?;

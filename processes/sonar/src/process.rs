@@ -8,7 +8,7 @@ use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::Driver;
 use netinspect_runtime::monitor::LoopMonitor;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
-use netinspect_runtime::{mono_ns, Mode, RunContext, RuntimeError};
+use netinspect_runtime::{Mode, RunContext, RuntimeError};
 use shared_types::*;
 use std::time::Duration;
 
@@ -51,7 +51,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), SonarProcessError> {
             Duration::from_secs_f64(cfg.supervision.tick_timeout_s),
         )?
     } else {
-        Driver::realtime(cfg.time.sonar_period_s, mono_ns())
+        Driver::realtime(cfg.time.sonar_period_s, 0)
     };
     driver.ready()?;
     let mut ping_seq = 0u64;
