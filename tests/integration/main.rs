@@ -7,6 +7,7 @@
 
 mod cli;
 mod lifecycle;
+mod missions;
 mod stack;
 
 use std::path::PathBuf;

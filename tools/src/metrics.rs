@@ -160,6 +160,9 @@ pub struct Metrics {
     pub interrupted: bool,
 }
 
+/// The distance "reaches" the desired value when within this of it, m.
+pub const REACH_TOL_M: f64 = 0.05;
+
 /// Computes the metrics from the series.
 pub fn compute(
     scenario: &str,
@@ -172,10 +175,11 @@ pub fn compute(
         ..Default::default()
     };
     m.d_actual_rmse_m = rmse(samples.iter().map(|s| s.d_actual_m - d_desired_m));
-    // "Steady state": after the distance first reaches the desired value.
+    // "Steady state": after the distance first reaches the desired value
+    // (within REACH_TOL_M, so that a small steady offset still counts).
     let first_reach = samples
         .iter()
-        .position(|s| s.d_actual_m - d_desired_m <= 0.0)
+        .position(|s| s.d_actual_m - d_desired_m <= REACH_TOL_M)
         .map(|i| samples[i].t_s);
     if let Some(t0) = first_reach {
         m.d_actual_steady_state_m = rmse(

@@ -244,10 +244,53 @@ fn implausible_jump_and_prior_from_pose() {
     assert!(dist(px_to_m(m_to_px([3.0, -1.0], m), m), [3.0, -1.0]) < 1e-12);
     let truth = m_to_px([10.4, 0.0], m);
     let img = synth::ring_of_disks(truth, d.radius_px(), 20, 1.5, 255);
-    // A prior 5 m away: the fit converges to the truth but the jump is implausible.
+    // A prior 5 m away: with the fit gate (default) no pixel is near the
+    // prior circle, so nothing is fitted.
+    let det = d.process_canvas(&img, Some(d.prior_from_m([10.4, 5.0])));
+    assert_eq!(det.reason, invalid_reason::TOO_FEW_POINTS, "{det:?}");
+    assert!(d.previous_px().is_none());
+    // Without the gate (the thesis): the fit converges to the truth but the
+    // jump is implausible.
+    let mut c = cfg();
+    c.detector.fit_gate_m = 0.0;
+    let mut d = Detector::new(&c.detector, &c.scene, c.sonar.range_max_m).unwrap();
     let det = d.process_canvas(&img, Some(d.prior_from_m([10.4, 5.0])));
     assert_eq!(det.reason, invalid_reason::IMPLAUSIBLE, "{det:?}");
     assert!(d.previous_px().is_none());
+}
+
+#[test]
+fn fit_gate_ignores_the_net_band_inside_the_posts() {
+    let mut d = detector();
+    let (r, m) = (d.radius_px(), d.m_per_px());
+    // 2.5 m from the posts: one post ahead, a thick net band 1.0-1.6 m inside
+    // the post circle (the spheroid net at 2 m depth) and far posts.
+    let truth = m_to_px([8.7, 0.0], m);
+    let mut img = GrayCanvas::thesis();
+    for p in synth::post_positions(truth, r, 20, std::f64::consts::FRAC_PI_2) {
+        if synth::in_fan(p[0], p[1], 512.0, 598.0) {
+            synth::draw_disk(&mut img, p, 3.0, 255);
+        }
+    }
+    for k in -40..=40 {
+        let a = std::f64::consts::FRAC_PI_2 + f64::from(k) * 0.004;
+        for t in 0..24 {
+            let rr = r - 1.0 / m - f64::from(t);
+            synth::draw_disk(
+                &mut img,
+                [truth[0] + rr * a.cos(), truth[1] + rr * a.sin()],
+                1.0,
+                255,
+            );
+        }
+    }
+    let det = d.process_canvas(&img, Some([truth[0] + 4.0, truth[1] - 4.0]));
+    assert!(det.valid, "{det:?}");
+    assert!(
+        dist(det.center_px, truth) < 0.5 / m,
+        "{:?} vs {truth:?}",
+        det.center_px
+    );
 }
 
 #[test]

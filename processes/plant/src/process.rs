@@ -171,7 +171,6 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
             },
             stop,
         };
-        monitor.begin(&act, !lockstep)?;
         if lockstep {
             match barrier.wait(seq) {
                 Ok(s) => stop_requested |= s,
@@ -179,6 +178,9 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
                 Err(e) => return Err(e),
             }
         }
+        // Plant's own work (command, integration) is what its deadline
+        // bounds; waiting for the barrier is not.
+        monitor.begin(&act, !lockstep)?;
         if stop {
             monitor.end(now)?;
             break;
