@@ -353,6 +353,10 @@ pub struct DetectorConfig {
     pub min_blob_area_px: u32,
     /// Distance correction f(γ) = c0 + c1 γ + c2 γ² (Eq. 6.13), γ in rad, m.
     pub distance_correction: [f64; 3],
+    /// Range-proportional part of the correction, m per m of raw distance
+    /// beyond 2.5 m (improvement over Eq. 6.13; 0 = thesis).
+    #[serde(default)]
+    pub distance_correction_per_m: f64,
     /// Maximum jump of the centre between two detections, m, before the
     /// estimate is flagged implausible. Assumption.
     pub max_center_jump_m: f64,
@@ -445,6 +449,9 @@ pub struct ControlConfig {
     pub anti_windup_ka: f64,
     /// References older than this put control in safe hold, s.
     pub references_timeout_s: f64,
+    /// Feed the rate of ψ_d forward into the yaw derivative term (improvement
+    /// over Eq. 5.5, which lags a ramping reference by K_D·ψ̇_d/K_P).
+    pub yaw_rate_feedforward: bool,
 }
 
 /// Deadline monitoring (DESIGN.md "Deadlines and health").

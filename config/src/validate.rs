@@ -319,6 +319,12 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         );
     }
     k.pos("detector.max_center_jump_m", d.max_center_jump_m, 1000.0);
+    k.f(
+        "detector.distance_correction_per_m",
+        d.distance_correction_per_m,
+        -1.0,
+        1.0,
+    );
     k.u(
         "detector.max_fit_points",
         u64::from(d.max_fit_points),

@@ -195,6 +195,7 @@ pub struct InnerLoops {
     period_s: f64,
     hold: Option<RefInput>,
     started: bool,
+    yaw_rate_ff_radps: f64,
 }
 
 impl InnerLoops {
@@ -236,7 +237,14 @@ impl InnerLoops {
             period_s,
             hold: None,
             started: false,
+            yaw_rate_ff_radps: 0.0,
         })
+    }
+
+    /// Sets the rate ψ̇_d of the yaw reference (feed-forward of the yaw
+    /// derivative term), rad/s; 0 disables it.
+    pub fn set_yaw_rate_ff(&mut self, r_radps: f64) {
+        self.yaw_rate_ff_radps = if r_radps.is_finite() { r_radps } else { 0.0 };
     }
 
     /// Nominal period, s.
@@ -314,9 +322,23 @@ impl InnerLoops {
 
         // Yaw PID, Eq. 5.5 with the wrap of Eq. 6.8, degrees.
         let yaw_err_deg = wrap_deg_180((nav.yaw_rad - target.yaw_rad).to_degrees());
-        let (tau_r, s) = self
-            .yaw
-            .update(yaw_err_deg, nav.r_radps.to_degrees(), m.m_r, 0.0, dt_s);
+        // Derivative term: Eq. 5.5 damps ψ̇ itself, which against a ramping
+        // ψ_d (encircling, Eq. 6.7) leaves a steady lag of K_D·ψ̇_d/K_P
+        // (≈ 2.7° at 0.5 m/s and 2.5 m). With the reference-rate feed-forward
+        // (`control.yaw_rate_feedforward`) the term damps ψ̇ − ψ̇_d instead;
+        // zero while holding.
+        let r_ff = if fresh.is_some() {
+            self.yaw_rate_ff_radps
+        } else {
+            0.0
+        };
+        let (tau_r, s) = self.yaw.update(
+            yaw_err_deg,
+            (nav.r_radps - r_ff).to_degrees(),
+            m.m_r,
+            0.0,
+            dt_s,
+        );
         if s {
             mask |= sat::YAW;
         }

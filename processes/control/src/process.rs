@@ -59,6 +59,8 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
     let timeout_ns = ns(cfg.control.references_timeout_s);
     let extra = Duration::from_secs_f64(cfg.monitor.control_extra_exec_s);
     let mut hold_reported = false;
+    let mut last_ref: Option<References> = None;
+    let mut prev_ref: Option<References> = None;
     loop {
         let act = match driver.wait_next() {
             Ok(a) => a,
@@ -72,7 +74,10 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
         monitor.begin(&act, !lockstep)?;
         let now = act.now_ns;
         nav.update(now, lockstep)?;
-        refs.update(now, lockstep)?;
+        for fresh in refs.update(now, lockstep)? {
+            prev_ref = last_ref;
+            last_ref = Some(fresh);
+        }
         let r = refs.get().copied();
         let age_ns = r
             .map(|r| now.saturating_sub(r.header.stamp_ns))
@@ -103,6 +108,23 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
             } else {
                 f64::INFINITY
             };
+            // ψ̇_d from the two newest references (guidance's ψ_d is
+            // piecewise linear, Eq. 6.7).
+            let rate = match (last_ref, prev_ref) {
+                (Some(cur), Some(prev)) if cfg.control.yaw_rate_feedforward => {
+                    let dt = cur.header.stamp_ns.saturating_sub(prev.header.stamp_ns) as f64 * 1e-9;
+                    if dt > 0.0 && dt < 1.0 {
+                        let d = (cur.yaw_rad - prev.yaw_rad + std::f64::consts::PI)
+                            .rem_euclid(std::f64::consts::TAU)
+                            - std::f64::consts::PI;
+                        d / dt
+                    } else {
+                        0.0
+                    }
+                }
+                _ => 0.0,
+            };
+            loops.set_yaw_rate_ff(rate);
             let out = loops.step(&input, ref_in.as_ref(), age_s, period_s)?;
             if !extra.is_zero() {
                 // Test hook: an artificially slow loop (deadline monitor tests).

@@ -439,7 +439,12 @@ impl Detector {
         det.gamma_rad = (sonar[0] - w_c[0]).atan2(sonar[1] - w_c[1]);
         let [c0, c1, c2] = cfg.distance_correction;
         let g = det.gamma_rad;
-        det.distance_corrected_m = det.distance_m - (c0 + c1 * g + c2 * g * g);
+        // Eq. 6.13, plus a range-proportional term (improvement: the
+        // measurement bias grows with range, +0.05 m at 5 m with f fitted at
+        // 2.5 m); 0 = the thesis's f(γ) alone.
+        let k = cfg.distance_correction_per_m;
+        det.distance_corrected_m =
+            det.distance_m - (c0 + c1 * g + c2 * g * g + k * (det.distance_m - 2.5));
 
         // Initial condition (Section 4.4.1): explicit, else previous, else
         // straight behind the nearest blob at r_px.

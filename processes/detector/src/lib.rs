@@ -10,6 +10,10 @@
 //! (Eq. 5.26) and plausibility. [`Detector`] wires them and keeps the previous
 //! estimate as the next initial condition (Section 4.4.1).
 //!
+//! Departures (config `[detector]`, 0 = the thesis): `fit_gate_m` fits only
+//! the pixels near the prior circle (validation gate), `inner_filter_min_keep`
+//! stops the inner-point filter before it keeps too few points.
+//!
 //! Image convention: pixel indices are image coordinates, the sonar is at
 //! (w/2, h) = (256, 598), and {M} ↔ image is Eq. 4.18/4.19.
 

@@ -406,6 +406,7 @@ fn distance_correction_fit() {
     // Applied as d' = d - f(gamma).
     let mut c2 = cfg();
     c2.detector.distance_correction = [0.1, 0.0, 0.0];
+    c2.detector.distance_correction_per_m = 0.0;
     let mut d = Detector::new(&c2.detector, &c2.scene, 15.0).unwrap();
     let truth = m_to_px([10.4, 0.0], d.m_per_px());
     let img = synth::ring_of_disks(truth, d.radius_px(), 20, 1.5, 255);
