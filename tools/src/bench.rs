@@ -395,3 +395,105 @@ pub fn sim(scenario: &str, duration_s: f64) -> Result<Value> {
                            "sim_time_s": o.sim_time_s, "wall_time_s": o.wall_time_s}],
               "ratios": {"speedup_over_realtime": speedup}}))
 }
+
+/// `netinspect bench detector`: the whole per-frame pipeline (scan
+/// conversion → measurement) on rendered frames, against OpenCV's
+/// `cv2.bilateralFilter` alone on the same canvases and parameters, both
+/// single-threaded, in one run (`tools/python/check_bilateral.py` drives
+/// OpenCV; it also reports the filter's mean absolute difference).
+pub fn detector(n: usize) -> Result<Value> {
+    let cfg = netinspect_config::Config::for_scenario("T1", &[])?;
+    let dir = std::env::temp_dir().join(format!("netinspect-bench-det-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let mut sim = netinspect_sonar::Simulator::new(&cfg.scene, &cfg.sonar)?;
+    let mut det =
+        netinspect_detector::Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
+    let mut frame = SonarFrame::new_boxed();
+    let dc = &cfg.detector;
+    let mut results = Vec::new();
+    let mut all = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+    for (name, x, z) in [
+        ("d10m", 13.6, 2.5),
+        ("d4m", 19.6, 2.5),
+        ("d2_5m", 21.1, 2.0),
+    ] {
+        let pose = netinspect_sonar::SonarPose {
+            position_ned_m: [x, 0.0, z],
+            yaw_rad: 0.0,
+        };
+        sim.render(&pose, 1, 0, &mut frame)?;
+        let canvas = crate::offline::canvas_of(&cfg, &frame)?;
+        canvas.to_png(&dir.join(format!("{name}_input.png")))?;
+        netinspect_detector::bilateral_filter(
+            &canvas,
+            dc.bilateral_d,
+            dc.bilateral_sigma_color,
+            dc.bilateral_sigma_space,
+        )?
+        .to_png(&dir.join(format!("{name}_ours_fma.png")))?;
+        let prior = Some(netinspect_detector::prior_from_pose(
+            cfg.scene.cage_center_ned_m,
+            [x, 0.0],
+            0.0,
+            cfg.sonar.mount_position_body_m,
+            cfg.sonar.range_max_m / shared_types::CANVAS_HEIGHT_PX as f64,
+        ));
+        let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+        for _ in 0..n.max(1) {
+            let t0 = mono_ns();
+            let d = det.process_frame(&frame, prior);
+            let dt = (mono_ns() - t0).max(1);
+            std::hint::black_box(d.valid);
+            h.record(dt)?;
+            all.record(dt)?;
+        }
+        results.push(row(&format!("pipeline_{name}"), &h));
+    }
+    results.push(row("pipeline_all", &all));
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("python/check_bilateral.py");
+    let out = Command::new("python3")
+        .arg(&script)
+        .arg(&dir)
+        .args(["--d", &dc.bilateral_d.to_string()])
+        .args(["--sigma-color", &dc.bilateral_sigma_color.to_string()])
+        .args(["--sigma-space", &dc.bilateral_sigma_space.to_string()])
+        .args(["--threshold", &dc.threshold.to_string(), "--runs", &n.max(5).to_string()])
+        .output()
+        .context("running python3 tools/python/check_bilateral.py (needs: pip install opencv-python-headless numpy)")?;
+    if !out.status.success() {
+        bail!(
+            "OpenCV side failed (pip install opencv-python-headless numpy): {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let cv: Value = serde_json::from_slice(&out.stdout)?;
+    let mut cv_ms = Vec::new();
+    let mut mads = Vec::new();
+    if let Some(imgs) = cv["images"].as_array() {
+        for im in imgs {
+            if let Some(ms) = im["ms_ipp_1thread"]["median_ms"].as_f64() {
+                cv_ms.push(ms);
+            }
+            if let Some(m) = im["ipp_vs_fma"]["mad"].as_f64() {
+                mads.push(m);
+            }
+        }
+    }
+    let cv_med = if cv_ms.is_empty() {
+        f64::NAN
+    } else {
+        cv_ms.iter().sum::<f64>() / cv_ms.len() as f64
+    };
+    let mad_max = mads.iter().cloned().fold(0.0, f64::max);
+    let ours_ms = all.value_at_quantile(0.5) as f64 / 1e6;
+    results.push(
+        json!({"name": "opencv_bilateral_1thread", "p50_ns": (cv_med * 1e6) as u64,
+                        "p99_ns": (cv_med * 1e6) as u64, "n": n, "per_image": cv["images"]}),
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(
+        json!({"bench": "detector", "opencv": cv["opencv"], "results": results,
+              "bilateral_mad_max_grey_levels": mad_max,
+              "ratios": {"pipeline_over_opencv_bilateral": ours_ms / cv_med}}),
+    )
+}

@@ -202,6 +202,12 @@ enum BenchCmd {
         #[arg(long, default_value_t = 200)]
         gap_us: u64,
     },
+    /// Whole detection pipeline vs OpenCV's bilateral filter alone (python3 + opencv).
+    Detector {
+        /// Runs per canvas.
+        #[arg(long, default_value_t = 30)]
+        n: usize,
+    },
     /// Per-frame render time of the sonar simulator at thesis poses.
     Render {
         /// Frames per pose.
@@ -308,6 +314,10 @@ pub fn main() -> Result<()> {
         Cmd::Bench { cmd } => match cmd {
             BenchCmd::Ipc { n, gap_us } => {
                 let v = crate::bench::ipc(n, Duration::from_micros(gap_us))?;
+                print(j, &v, bench_summary);
+            }
+            BenchCmd::Detector { n } => {
+                let v = crate::bench::detector(n)?;
                 print(j, &v, bench_summary);
             }
             BenchCmd::Render { n } => {
