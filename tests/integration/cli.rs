@@ -145,3 +145,46 @@ fn render_and_detect_offline() {
     let t = text(&o);
     assert!(t.contains("bad.png") && !t.contains("panicked"), "{t}");
 }
+
+#[test]
+fn accuracy_row_and_calibration_command() {
+    let o = netinspect()
+        .args([
+            "accuracy",
+            "--distance",
+            "4.0",
+            "--depth",
+            "2.5",
+            "--n",
+            "40",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let row = &v["rows"][0];
+    assert_eq!(row["n"], 40);
+    assert!(row["accuracy_pct"].as_f64().unwrap() >= 95.0, "{v}");
+    let d = tmp_dir("calib");
+    let f = d.join("cal.toml");
+    std::fs::write(
+        &f,
+        "[detector]\nthreshold = 90\ndistance_correction = [0.0, 0.0, 0.0]\n",
+    )
+    .unwrap();
+    let o = netinspect()
+        .args(["accuracy", "--calibrate", "--n", "30", "--json", "--write"])
+        .arg(&f)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let written = std::fs::read_to_string(&f).unwrap();
+    assert!(!written.contains("[0.0, 0.0, 0.0]"), "{written}");
+    let o = netinspect()
+        .args(["config", "check"])
+        .arg(&f)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+}

@@ -358,3 +358,45 @@ mod tests {
         assert!((r.median_error_m - 0.3).abs() < 1e-12);
     }
 }
+
+/// Writes `distance_correction = [c0, c1, c2]` into a TOML file: replaces
+/// the existing line, or appends a `[detector]` section. The result is
+/// validated as a config layer before it is written.
+pub fn write_distance_correction(path: &std::path::Path, c: &Value) -> Result<()> {
+    let arr = c
+        .as_array()
+        .filter(|a| a.len() == 3 && a.iter().all(|x| x.as_f64().is_some_and(f64::is_finite)))
+        .ok_or_else(|| anyhow::anyhow!("calibration produced no finite coefficients: {c}"))?;
+    let line = format!(
+        "distance_correction = [{:.4}, {:.4}, {:.4}]",
+        arr[0].as_f64().unwrap_or(0.0),
+        arr[1].as_f64().unwrap_or(0.0),
+        arr[2].as_f64().unwrap_or(0.0)
+    );
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let mut replaced = false;
+    let mut out: Vec<String> = text
+        .lines()
+        .map(|l| {
+            if !replaced && l.trim_start().starts_with("distance_correction =") {
+                replaced = true;
+                line.clone()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    if !replaced {
+        out.push(String::new());
+        out.push("[detector]".to_string());
+        out.push("# fitted by `netinspect accuracy --calibrate --write`".to_string());
+        out.push(line);
+    }
+    let new_text = out.join("\n") + "\n";
+    netinspect_config::Loader::new()?.layer(
+        &new_text,
+        &netinspect_config::Source::File(path.to_path_buf()),
+    )?;
+    std::fs::write(path, new_text)?;
+    Ok(())
+}

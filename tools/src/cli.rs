@@ -141,6 +141,11 @@ enum Cmd {
         /// frames of the row (or of the table) and print the coefficients.
         #[arg(long)]
         calibrate: bool,
+        /// With --calibrate: write the fitted coefficients into this TOML
+        /// file (e.g. config/default.toml or a scenario), replacing its
+        /// `distance_correction` line or adding a [detector] section.
+        #[arg(long)]
+        write: Option<PathBuf>,
         /// Scenario or config file.
         #[arg(long, default_value = "T1")]
         config: String,
@@ -416,6 +421,7 @@ pub fn main() -> Result<()> {
             table,
             prior_offset,
             calibrate,
+            write,
             config,
             set,
         } => {
@@ -436,7 +442,12 @@ pub fn main() -> Result<()> {
                 vec![(distance, depth)]
             };
             if calibrate {
-                let v = crate::accuracy::calibrate_distance(&cfg, &cases, n)?;
+                let mut v = crate::accuracy::calibrate_distance(&cfg, &cases, n)?;
+                if let Some(path) = write {
+                    let c = &v["distance_correction"];
+                    crate::accuracy::write_distance_correction(&path, c)?;
+                    v["written_to"] = json!(path.display().to_string());
+                }
                 print(j, &v, |v| v.to_string());
                 return Ok(());
             }
