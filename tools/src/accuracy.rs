@@ -330,35 +330,6 @@ pub fn rows_summary(v: &Value) -> String {
     s
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn poses_are_at_the_distance_and_face_the_centre() {
-        let cfg = Config::for_scenario("T1", &[]).expect("default config");
-        let mut rng = Mix(7);
-        for i in 0..16 {
-            let (p, truth) = pose_of(&cfg, 4.0, 2.5, i, 16, &mut rng);
-            let c = cfg.scene.cage_center_ned_m;
-            let d = (p[0] - c[0]).hypot(p[1] - c[1]) - cfg.scene.post_radius_m();
-            assert!((d - 4.0).abs() < 0.12, "distance {d}");
-            // Centre nearly straight ahead: bearing within the yaw jitter.
-            let bearing = truth[1].atan2(truth[0]);
-            assert!(bearing.abs() < 3.2f64.to_radians(), "bearing {bearing}");
-            assert!((truth[0].hypot(truth[1]) - (d + 6.4 - 0.2)).abs() < 0.05);
-        }
-    }
-
-    #[test]
-    fn summary_counts_invalid_as_misses() {
-        let r = summarise(2.5, 2.0, 4, &[Some(0.1), None, Some(0.7), Some(0.3)]);
-        assert_eq!(r.accuracy_pct, 50.0);
-        assert_eq!(r.valid_pct, 75.0);
-        assert!((r.median_error_m - 0.3).abs() < 1e-12);
-    }
-}
-
 /// Writes `distance_correction = [c0, c1, c2]` into a TOML file: replaces
 /// the existing line, or appends a `[detector]` section. The result is
 /// validated as a config layer before it is written.
@@ -399,4 +370,33 @@ pub fn write_distance_correction(path: &std::path::Path, c: &Value) -> Result<()
     )?;
     std::fs::write(path, new_text)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn poses_are_at_the_distance_and_face_the_centre() {
+        let cfg = Config::for_scenario("T1", &[]).expect("default config");
+        let mut rng = Mix(7);
+        for i in 0..16 {
+            let (p, truth) = pose_of(&cfg, 4.0, 2.5, i, 16, &mut rng);
+            let c = cfg.scene.cage_center_ned_m;
+            let d = (p[0] - c[0]).hypot(p[1] - c[1]) - cfg.scene.post_radius_m();
+            assert!((d - 4.0).abs() < 0.12, "distance {d}");
+            // Centre nearly straight ahead: bearing within the yaw jitter.
+            let bearing = truth[1].atan2(truth[0]);
+            assert!(bearing.abs() < 3.2f64.to_radians(), "bearing {bearing}");
+            assert!((truth[0].hypot(truth[1]) - (d + 6.4 - 0.2)).abs() < 0.05);
+        }
+    }
+
+    #[test]
+    fn summary_counts_invalid_as_misses() {
+        let r = summarise(2.5, 2.0, 4, &[Some(0.1), None, Some(0.7), Some(0.3)]);
+        assert_eq!(r.accuracy_pct, 50.0);
+        assert_eq!(r.valid_pct, 75.0);
+        assert!((r.median_error_m - 0.3).abs() < 1e-12);
+    }
 }
