@@ -634,6 +634,9 @@ pub mod event_code {
     pub const RESTART: u32 = 5;
     /// A force command was rejected (non-finite).
     pub const REJECTED_COMMAND: u32 = 6;
+    /// A lockstep participant is gone (crashed or killed): plant stops
+    /// waiting for it; `process` names it. It rejoins by announcing READY.
+    pub const PARTICIPANT_LEFT: u32 = 7;
     /// Text of a code.
     pub const fn name(code: u32) -> &'static str {
         match code {
@@ -644,6 +647,7 @@ pub mod event_code {
             FAULT => "fault",
             RESTART => "restart",
             REJECTED_COMMAND => "rejected_command",
+            PARTICIPANT_LEFT => "participant_left",
             _ => "unknown",
         }
     }

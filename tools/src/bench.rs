@@ -386,6 +386,7 @@ pub fn sim(scenario: &str, duration_s: f64) -> Result<Value> {
         realtime: false,
         progress: false,
         processes: shared_types::ProcessId::STACK.to_vec(),
+        faults: Vec::new(),
     };
     let o = crate::launcher::run_mission(&opts)?;
     let speedup = o.sim_time_s / o.wall_time_s;

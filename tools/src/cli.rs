@@ -47,6 +47,9 @@ enum Cmd {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Inject a fault: kill:PROCESS@Ts (e.g. kill:detector@120s).
+        #[arg(long = "fault", value_name = "KIND:TARGET@TIME")]
+        fault: Vec<String>,
     },
     /// Write report.md and SVG plots (plots/) of a mission run folder.
     Report {
@@ -253,7 +256,12 @@ pub fn main() -> Result<()> {
             realtime,
             sonar,
             quiet,
+            fault,
         } => {
+            let faults = fault
+                .iter()
+                .map(|f| crate::launcher::parse_fault(f))
+                .collect::<Result<Vec<_>>>()?;
             let mut processes = ProcessId::STACK.to_vec();
             if let Some(s) = sonar {
                 set.push(format!("sonar.producer=\"{s}\""));
@@ -270,6 +278,7 @@ pub fn main() -> Result<()> {
                 realtime,
                 progress: !quiet && !j,
                 processes,
+                faults,
             };
             let o = run_mission(&opts)?;
             let mut v = o.metrics.clone();

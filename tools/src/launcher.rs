@@ -7,8 +7,9 @@ use crate::record::Recorder;
 use anyhow::{anyhow, bail, Context, Result};
 use netinspect_config::Config;
 use netinspect_runtime::clock::Driver;
+use netinspect_runtime::ports::Pub;
 use netinspect_runtime::{run, shutdown, Mode, RunContext, RuntimeError};
-use shared_types::{ack_flags, ProcessId};
+use shared_types::{ack_flags, event_code, fixed_str, topic, MissionEvent, ProcessId};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -32,6 +33,8 @@ pub struct MissionOptions {
     pub progress: bool,
     /// Processes to start (default: all five).
     pub processes: Vec<ProcessId>,
+    /// Faults to inject.
+    pub faults: Vec<Fault>,
 }
 
 /// What a finished mission reports.
@@ -89,7 +92,6 @@ pub fn process_binary(p: ProcessId) -> Result<PathBuf> {
 struct Supervised {
     process: ProcessId,
     child: Child,
-    #[allow(dead_code)]
     restarts: u32,
 }
 
@@ -277,40 +279,77 @@ fn run_inner(
     let mut last_progress = Instant::now();
     let mut rt_origin: Option<u64> = None;
     let max_s = cfg.mission.max_duration_s;
-    loop {
-        // Reap children: a crashed process is seen at once.
-        for c in children.iter_mut() {
-            if let Ok(Some(status)) = c.child.try_wait() {
-                if !status.success() && failure.is_none() {
-                    failure = Some(anyhow!(
-                        "process {} (pid {}) exited with {status}",
-                        c.process.name(),
-                        c.child.id()
-                    ));
+    let mut events = Pub::<MissionEvent>::open(&ctx, topic::EVENTS, ProcessId::Launcher)?;
+    let mut faults = opts.faults.clone();
+    let tick_timeout = Duration::from_secs_f64(cfg.supervision.tick_timeout_s);
+    let mut now_ns = 0u64;
+    'mission: loop {
+        // Wait for the next activation while supervising the children: a
+        // crashed process is seen at once, reaped, taken out of the lockstep
+        // barrier and restarted according to `supervision.max_restarts`.
+        let wait_start = Instant::now();
+        let act = loop {
+            if let Err(e) = supervise(
+                &mut children,
+                &mut events,
+                &ctx,
+                now_ns,
+                cfg.supervision.max_restarts,
+                run_name,
+                cfg_path,
+                opts.realtime,
+                &participants,
+            ) {
+                failure = Some(e);
+                break 'mission;
+            }
+            if shutdown::requested() {
+                interrupted = true;
+                break 'mission;
+            }
+            if opts.realtime {
+                match driver.wait_next() {
+                    Ok(a) => break a,
+                    Err(RuntimeError::Shutdown) => {
+                        interrupted = true;
+                        break 'mission;
+                    }
+                    Err(e) => {
+                        failure = Some(e.into());
+                        break 'mission;
+                    }
                 }
             }
-        }
-        if failure.is_some() {
-            break;
-        }
-        let act = match driver.wait_next() {
-            Ok(a) => a,
-            Err(RuntimeError::Shutdown) => {
-                interrupted = true;
-                break;
+            match driver.try_next() {
+                Ok(Some(a)) => break a,
+                Ok(None) => {}
+                Err(e) => {
+                    failure = Some(e.into());
+                    break 'mission;
+                }
             }
-            Err(RuntimeError::ClockTimeout(s)) => {
-                failure = Some(anyhow!("no tick from plant for {s:.1} s"));
-                break;
+            if wait_start.elapsed() > tick_timeout {
+                failure = Some(anyhow!(
+                    "no tick from plant for {:.1} s",
+                    wait_start.elapsed().as_secs_f64()
+                ));
+                break 'mission;
             }
-            Err(e) => {
-                failure = Some(e.into());
-                break;
+            if let Some(t) = driver.tick_sub() {
+                t.wait(Duration::from_millis(20))?;
             }
         };
+        now_ns = act.now_ns;
         // Realtime activations carry CLOCK_MONOTONIC; report time since start.
         let origin = *rt_origin.get_or_insert(if opts.realtime { act.now_ns } else { 0 });
         sim_time_s = act.now_ns.saturating_sub(origin) as f64 * 1e-9;
+        inject_faults(
+            &mut faults,
+            sim_time_s,
+            &mut children,
+            &mut events,
+            act.now_ns,
+        )?;
         recorder.drain(act.now_ns, driver.is_lockstep())?;
         let stop_wanted = recorder.mission_done();
         if let Driver::Lockstep { .. } = driver {
@@ -387,6 +426,153 @@ fn run_inner(
         interrupted,
         metrics,
     })
+}
+
+/// A fault to inject (`--fault kill:PROCESS@Ts`).
+#[derive(Debug, Clone)]
+pub struct Fault {
+    /// Process to kill.
+    pub process: ProcessId,
+    /// Simulated time, s.
+    pub at_s: f64,
+    /// Already injected.
+    pub done: bool,
+}
+
+/// Parses `kill:PROCESS@Ts` (e.g. `kill:detector@120s`).
+pub fn parse_fault(s: &str) -> Result<Fault> {
+    let (kind, rest) = s.split_once(':').ok_or_else(|| {
+        anyhow!("--fault `{s}`: expected KIND:TARGET@TIMEs, e.g. kill:detector@120s")
+    })?;
+    if kind != "kill" {
+        bail!("--fault `{s}`: only `kill:PROCESS@Ts` is implemented (stall, drop and corrupt are not yet)");
+    }
+    let (target, at) = rest
+        .split_once('@')
+        .ok_or_else(|| anyhow!("--fault `{s}`: missing @TIME, e.g. kill:detector@120s"))?;
+    let process = ProcessId::from_name(target)
+        .filter(|p| ProcessId::STACK.contains(p) && *p != ProcessId::Plant)
+        .ok_or_else(|| {
+            anyhow!("--fault `{s}`: `{target}` is not one of sonar, detector, guidance, control")
+        })?;
+    let at_s: f64 = at
+        .trim_end_matches('s')
+        .parse()
+        .map_err(|_| anyhow!("--fault `{s}`: `{at}` is not a time in seconds"))?;
+    if !(at_s.is_finite() && at_s >= 0.0) {
+        bail!("--fault `{s}`: time must be >= 0");
+    }
+    Ok(Fault {
+        process,
+        at_s,
+        done: false,
+    })
+}
+
+fn event(
+    events: &mut Pub<MissionEvent>,
+    now_ns: u64,
+    code: u32,
+    process: ProcessId,
+    text: &str,
+) -> Result<()> {
+    events.publish_with(now_ns, now_ns, |e| {
+        e.code = code;
+        e.process = process as u32;
+        e.text = fixed_str(text);
+    })?;
+    Ok(())
+}
+
+fn inject_faults(
+    faults: &mut [Fault],
+    sim_s: f64,
+    children: &mut [Supervised],
+    events: &mut Pub<MissionEvent>,
+    now_ns: u64,
+) -> Result<()> {
+    for f in faults.iter_mut().filter(|f| !f.done && sim_s >= f.at_s) {
+        f.done = true;
+        if let Some(c) = children.iter_mut().find(|c| c.process == f.process) {
+            tracing::warn!(
+                "fault: kill -9 {} (pid {}) at {sim_s:.1} s",
+                f.process.name(),
+                c.child.id()
+            );
+            let _ = c.child.kill();
+            event(
+                events,
+                now_ns,
+                event_code::FAULT,
+                f.process,
+                &format!("fault: kill {}", f.process.name()),
+            )?;
+            event(
+                events,
+                now_ns,
+                event_code::PARTICIPANT_LEFT,
+                f.process,
+                "participant left",
+            )?;
+        }
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn supervise(
+    children: &mut [Supervised],
+    events: &mut Pub<MissionEvent>,
+    ctx: &RunContext,
+    now_ns: u64,
+    max_restarts: u32,
+    run_name: &str,
+    cfg_path: &Path,
+    realtime: bool,
+    participants: &str,
+) -> Result<()> {
+    for c in children.iter_mut() {
+        let Ok(Some(status)) = c.child.try_wait() else {
+            continue;
+        };
+        if status.success() {
+            continue;
+        }
+        let name = c.process.name();
+        if c.process == ProcessId::Plant {
+            bail!("process plant (pid {}) exited with {status}", c.child.id());
+        }
+        if c.restarts >= max_restarts {
+            bail!(
+                "process {name} (pid {}) exited with {status}; {} restarts used (supervision.max_restarts)",
+                c.child.id(),
+                c.restarts
+            );
+        }
+        tracing::warn!(
+            "{name} (pid {}) exited with {status}; restarting",
+            c.child.id()
+        );
+        event(
+            events,
+            now_ns,
+            event_code::PARTICIPANT_LEFT,
+            c.process,
+            "participant left",
+        )?;
+        // The dead node's ports still hold service slots until cleaned.
+        let _ = ctx.cleanup_dead_nodes();
+        c.child = spawn(c.process, run_name, cfg_path, realtime, participants)?;
+        c.restarts += 1;
+        event(
+            events,
+            now_ns,
+            event_code::RESTART,
+            c.process,
+            &format!("restarted {name}"),
+        )?;
+    }
+    Ok(())
 }
 
 fn driver_ack_with_flags(driver: &mut Driver, flags: u32) -> Result<()> {

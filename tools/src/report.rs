@@ -1164,6 +1164,7 @@ pub fn compare(dirs: &[PathBuf], run_missing: bool) -> Result<Value> {
                 realtime: false,
                 progress: false,
                 processes: shared_types::ProcessId::STACK.to_vec(),
+                faults: Vec::new(),
             };
             let o = crate::launcher::run_mission(&opts)?;
             sources.insert((*t).to_string(), o.out.display().to_string());

@@ -38,7 +38,11 @@ fn ns(s: f64) -> u64 {
 
 struct Barrier {
     acks: Sub<TickAck>,
+    events: Sub<MissionEvent>,
     expected: BTreeSet<u32>,
+    /// Participants that announced themselves during the run (a restarted
+    /// process): they join at the next tick.
+    joining: BTreeSet<u32>,
     timeout: Duration,
 }
 
@@ -50,10 +54,25 @@ impl Barrier {
         let mut stop = false;
         let start = mono_ns();
         loop {
+            while let Some(e) = self.events.take()? {
+                if e.code == event_code::PARTICIPANT_LEFT && self.expected.remove(&e.process) {
+                    tracing::warn!(
+                        "plant: {} left the lockstep barrier",
+                        ProcessId::from_u32(e.process)
+                            .map(|p| p.name())
+                            .unwrap_or("?")
+                    );
+                }
+            }
             while let Some(a) = self.acks.take()? {
                 if a.tick_seq == seq {
                     got.insert(a.process);
                     stop |= a.flags & ack_flags::STOP_REQUEST != 0;
+                } else if a.tick_seq == TICK_ACK_READY
+                    && seq != TICK_ACK_READY
+                    && !self.expected.contains(&a.process)
+                {
+                    self.joining.insert(a.process);
                 }
             }
             if self.expected.is_subset(&got) {
@@ -102,7 +121,9 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
     }
     let mut barrier = Barrier {
         acks: Sub::<TickAck>::open(&ctx, topic::TICK_ACK)?,
+        events: Sub::<MissionEvent>::open(&ctx, topic::EVENTS)?,
         expected,
+        joining: BTreeSet::new(),
         timeout: Duration::from_secs_f64(cfg.supervision.tick_timeout_s),
     };
     let t = &cfg.time;
@@ -121,6 +142,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
     let dt = t.control_period_s / substeps as f64;
     let nav_every = ns(t.nav_period_s).max(1);
     let max_ns = ns(cfg.mission.max_duration_s);
+    let force_timeout_ns = ns(cfg.control.references_timeout_s);
 
     if lockstep {
         match barrier.wait(TICK_ACK_READY) {
@@ -185,9 +207,23 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
             monitor.end(now)?;
             break;
         }
-        force.update(now, lockstep)?;
+        for p in std::mem::take(&mut barrier.joining) {
+            tracing::info!(
+                "plant: {} joins the lockstep barrier",
+                ProcessId::from_u32(p).map(|p| p.name()).unwrap_or("?")
+            );
+            barrier.expected.insert(p);
+        }
+        force.update(base + now, lockstep)?;
         if let Some(f) = force.get() {
-            let tau = [f.tau_surge_n, f.tau_sway_n, f.tau_heave_n, f.tau_yaw_nm];
+            let age = (base + now).saturating_sub(f.header.stamp_ns);
+            // A missing controller must not leave the thrusters running on
+            // its last command (as a thruster watchdog does on the vehicle).
+            let tau = if age > force_timeout_ns {
+                [0.0; 4]
+            } else {
+                [f.tau_surge_n, f.tau_sway_n, f.tau_heave_n, f.tau_yaw_nm]
+            };
             if let Err(e) = plant.set_command(tau) {
                 tracing::warn!("plant: force command rejected: {e}");
             }
