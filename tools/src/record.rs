@@ -277,26 +277,6 @@ impl Recorder {
             }
             self.events_log.push(e.to_json());
         }
-        while let Some(s) = self.frames.receive()? {
-            let f = s.payload();
-            let stamp = f.header.stamp_ns;
-            let log = f.header.publish_ns.max(stamp);
-            self.mcap.write(
-                "sonar/frame_meta",
-                "netinspect.SonarFrameMeta",
-                &json::frame_meta(f),
-                stamp,
-                log,
-            )?;
-            self.mcap.write(
-                topic::SONAR_FRAME,
-                "foxglove.RawImage",
-                &json::frame_raw_image(f),
-                stamp,
-                log,
-            )?;
-            self.frames_recorded += 1;
-        }
         for s in [
             self.ticks.listener(),
             self.gt.listener(),

@@ -6,6 +6,7 @@
 use crate::{ControlError, HoldTransition, InnerLoops, NavInput, RefInput};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
+use netinspect_runtime::clock::ns;
 use netinspect_runtime::clock::Driver;
 use netinspect_runtime::monitor::LoopMonitor;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
@@ -22,10 +23,6 @@ pub enum ControlProcessError {
     /// Control law failure.
     #[error(transparent)]
     Control(#[from] ControlError),
-}
-
-fn ns(s: f64) -> u64 {
-    (s * 1e9).round() as u64
 }
 
 /// Runs the control process until the mission ends or a signal arrives.

@@ -17,6 +17,7 @@
 use crate::{prior_from_pose, DetectError, Detection, Detector};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
+use netinspect_runtime::clock::ns;
 use netinspect_runtime::clock::{Activation, Driver};
 use netinspect_runtime::monitor::LoopMonitor;
 use netinspect_runtime::ports::{Pub, Sub};
@@ -34,10 +35,6 @@ pub enum DetectorProcessError {
     /// Detector set-up failure.
     #[error(transparent)]
     Detect(#[from] DetectError),
-}
-
-fn ns(s: f64) -> u64 {
-    (s * 1e9).round() as u64
 }
 
 /// Carries the detector's estimate from one ping to the next.

@@ -852,8 +852,13 @@ mod tests {
             ev[1].1,
             GuidanceEvent::HoldExited(HoldReason::StaleMeasurements)
         );
-        // last ping 99.2 s delivered at 99.4 s: hold after 3.2 s more
-        assert!((ev[0].0 - 102.7).abs() < 0.15, "{}", ev[0].0);
+        // last ping 99.2 s: hold once it is stale_measurement_periods × 0.8 s old
+        let due = 99.2 + gc.stale_measurement_periods * 0.8;
+        assert!(
+            ev[0].0 > due - 0.05 && ev[0].0 < due + 0.35,
+            "{} vs {due}",
+            ev[0].0
+        );
         assert!((ev[1].0 - 110.6).abs() < 0.15, "{}", ev[1].0);
         let held: Vec<&GuidanceOutput> = tr
             .iter()

@@ -7,6 +7,7 @@
 use crate::{step_references, Guidance, GuidanceError, GuidanceEvent, MeasurementInput, NavInput};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
+use netinspect_runtime::clock::ns;
 use netinspect_runtime::clock::Driver;
 use netinspect_runtime::monitor::LoopMonitor;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
@@ -24,10 +25,6 @@ pub enum GuidanceProcessError {
     /// Guidance law failure.
     #[error(transparent)]
     Guidance(#[from] GuidanceError),
-}
-
-fn ns(s: f64) -> u64 {
-    (s * 1e9).round() as u64
 }
 
 /// Measured rate separation: inner-loop activations per second over new

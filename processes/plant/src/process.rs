@@ -7,6 +7,7 @@
 use crate::{Plant, PlantError};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
+use netinspect_runtime::clock::ns;
 use netinspect_runtime::monitor::LoopMonitor;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::{mono_ns, shutdown, Mode, RunContext, RuntimeError};
@@ -30,10 +31,6 @@ pub enum PlantProcessError {
     /// Bad arguments.
     #[error("{0}")]
     Args(String),
-}
-
-fn ns(s: f64) -> u64 {
-    (s * 1e9).round() as u64
 }
 
 struct Barrier {

@@ -22,6 +22,11 @@ pub fn mono_ns() -> u64 {
     (ts.tv_sec as u64) * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// Seconds to nanoseconds, rounded (config periods to clock units).
+pub fn ns(s: f64) -> u64 {
+    (s * 1e9).round() as u64
+}
+
 /// Time mode of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {

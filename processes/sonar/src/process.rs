@@ -5,6 +5,7 @@
 use crate::{Simulator, SonarError, SonarPose};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
+use netinspect_runtime::clock::ns;
 use netinspect_runtime::clock::Driver;
 use netinspect_runtime::monitor::LoopMonitor;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
@@ -21,10 +22,6 @@ pub enum SonarProcessError {
     /// Simulator set-up failure.
     #[error(transparent)]
     Sonar(#[from] SonarError),
-}
-
-fn ns(s: f64) -> u64 {
-    (s * 1e9).round() as u64
 }
 
 /// Runs the sonar process until the mission ends or a signal arrives.
