@@ -95,8 +95,40 @@ fn five_processes_talk_through_shared_memory() {
         );
     }
     assert!(v["detections_valid"].as_u64().unwrap() > 10, "{v}");
-    assert!(out.join("recording.mcap").is_file());
     assert!(out.join("metrics.json").is_file());
+    // The official Python `mcap` reader reads every topic back.
+    let r = std::process::Command::new("python3")
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tools/python/read_mcap.py"
+        ))
+        .arg(out.join("recording.mcap"))
+        .output()
+        .expect("python3");
+    assert!(
+        r.status.success(),
+        "read_mcap.py (pip install mcap): {}",
+        text(&r)
+    );
+    let m: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    for t in [
+        "/clock/tick",
+        "/plant/ground_truth",
+        "/plant/nav_state",
+        "/sonar/frame",
+        "/sonar/frame_meta",
+        "/detector/measurement",
+        "/guidance/references",
+        "/control/force",
+        "/monitor/health",
+        "/monitor/events",
+    ] {
+        assert!(
+            m["topics"][t]["count"].as_u64().unwrap_or(0) > 0,
+            "topic {t} missing: {m}"
+        );
+    }
+    assert_eq!(m["topics"]["/sonar/frame"]["schema"], "foxglove.RawImage");
     drop(ctx);
 }
 
