@@ -274,3 +274,34 @@ fn rate_separation_violation_is_reported_and_holds() {
         "no hold for the rate separation: {events:?}"
     );
 }
+
+/// `--sonar external` with no producer: four processes, no detections, and
+/// the vehicle stays where it started (guidance never leaves Detect).
+#[test]
+fn external_sonar_without_producer_holds() {
+    let out = tmp_dir("ext");
+    let o = netinspect()
+        .args([
+            "mission",
+            "smoke",
+            "--sonar",
+            "external",
+            "--json",
+            "--set",
+            "mission.max_duration_s=8",
+        ])
+        .args(["--run", &run_name("ext"), "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("waiting for SonarFrame"), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["pids"].as_array().unwrap().len(), 4, "{v}");
+    assert_eq!(v["detections_total"], 0);
+    // Start (15, 0): 8.6 m from the posts' circle, 8.45 m from the nearest post surface.
+    assert!(
+        (v["min_post_clearance_m"].as_f64().unwrap() - 8.45).abs() < 0.05,
+        "{v}"
+    );
+}

@@ -162,6 +162,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), DetectorProcessError>
     let tick_timeout = Duration::from_secs_f64(cfg.supervision.tick_timeout_s);
     let mut last_activity = mono_ns();
     let mut frames_seen = 0u64;
+    let mut next_wait_note_ns = 2_000_000_000u64;
 
     // Processes every queued frame; returns how many.
     let mut process_frames = |pending: &mut VecDeque<Pending>,
@@ -234,6 +235,14 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), DetectorProcessError>
                 if let Some(p) = pending.pop_front() {
                     meas_pub.publish(p.msg, p.msg.header.stamp_ns, act.now_ns)?;
                 }
+            }
+            // No producer yet (e.g. `--sonar external`): say so every 10 s.
+            if frames_seen == 0 && act.now_ns >= next_wait_note_ns {
+                tracing::info!(
+                    "detector: waiting for SonarFrame on {} (no producer has published yet)",
+                    ctx.service_name(topic::SONAR_FRAME)
+                );
+                next_wait_note_ns = act.now_ns + 10_000_000_000;
             }
             let stop = act.stop;
             drv.done()?;
