@@ -305,3 +305,52 @@ fn external_sonar_without_producer_holds() {
         "{v}"
     );
 }
+
+/// `netinspect latency` attached to a running lockstep stack reports the
+/// same per-stage numbers as the recorder computes from the recording.
+#[test]
+fn latency_profiler_agrees_with_the_recording() {
+    let run = run_name("lat");
+    let out = tmp_dir("lat");
+    let mission = netinspect()
+        .args([
+            "mission",
+            "smoke",
+            "--quiet",
+            "--json",
+            "--set",
+            "mission.max_duration_s=150",
+            "--run",
+            &run,
+            "--out",
+        ])
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let prof = netinspect()
+        .args(["latency", "--json", "--duration", "60", "--run", &run])
+        .output()
+        .unwrap();
+    let m = mission.wait_with_output().unwrap();
+    assert!(m.status.success());
+    assert!(prof.status.success(), "{}", text(&prof));
+    let p: serde_json::Value = serde_json::from_slice(&prof.stdout).unwrap();
+    let r: serde_json::Value = serde_json::from_slice(&m.stdout).unwrap();
+    for stage in [
+        "detector_processing",
+        "frame_to_measurement",
+        "ping_to_frame",
+    ] {
+        let a = p["stages"][stage]["p50_ns"].as_f64().unwrap();
+        let b = r["latency"]["stages"][stage]["p50_ns"].as_f64().unwrap();
+        assert!(p["stages"][stage]["n"].as_u64().unwrap() >= 20, "{p}");
+        assert!(a > 0.0 && b > 0.0, "{stage}: {a} {b}");
+        assert!(
+            (a - b).abs() <= 0.25 * b,
+            "{stage}: profiler p50 {a} ns vs recording {b} ns"
+        );
+    }
+}

@@ -334,7 +334,12 @@ pub fn attach(run: Option<&str>, duration: Duration, trace: Option<&Path>) -> Re
     let mut an: Option<Analyzer> = None;
     let start = mono_ns();
     let mut seen_any = false;
+    let mut last_traffic = mono_ns();
     while mono_ns() - start < duration.as_nanos() as u64 && !shutdown::requested() {
+        // The stack ended: stop early once it has been quiet for 2 s.
+        if seen_any && mono_ns() - last_traffic > 2_000_000_000 {
+            break;
+        }
         let mut tick_batch = Vec::new();
         ticks.drain(&mut tick_batch)?;
         if an.is_none() && (!tick_batch.is_empty() || mono_ns() - start > 2_000_000_000) {
@@ -350,6 +355,7 @@ pub fn attach(run: Option<&str>, duration: Duration, trace: Option<&Path>) -> Re
         while let Some(s) = frames.receive()? {
             a.on_frame(&s.payload().header);
             seen_any = true;
+            last_traffic = mono_ns();
         }
         while let Some(m) = meas.take()? {
             a.on_measurement(&m);
@@ -360,6 +366,7 @@ pub fn attach(run: Option<&str>, duration: Duration, trace: Option<&Path>) -> Re
         while let Some(f) = force.take()? {
             a.on_force(&f);
             seen_any = true;
+            last_traffic = mono_ns();
         }
         while let Some(h) = health.take()? {
             a.on_health(&h);
