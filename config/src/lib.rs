@@ -476,6 +476,9 @@ pub struct SupervisionConfig {
     pub max_restarts: u32,
     /// Seconds (wall) the plant waits for an answer to a tick before it reports the participant as missing.
     pub tick_timeout_s: f64,
+    /// Simulated seconds between a crash and the restart (lockstep; in
+    /// realtime the restart is immediate and takes what it takes).
+    pub restart_delay_s: f64,
 }
 
 /// Where the text of a config layer came from.

@@ -411,6 +411,7 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         100,
     );
     k.f("supervision.tick_timeout_s", sv.tick_timeout_s, 0.1, 600.0);
+    k.f("supervision.restart_delay_s", sv.restart_delay_s, 0.0, 60.0);
 
     match k.first {
         Some(e) => Err(e),

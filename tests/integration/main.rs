@@ -7,6 +7,7 @@
 
 mod cli;
 mod faults;
+mod hil;
 mod lifecycle;
 mod missions;
 mod stack;

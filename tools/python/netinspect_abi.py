@@ -104,4 +104,9 @@ STRUCTS = {c.__name__: c for c in [Header, Tick, TickAck, NavState, GroundTruth,
 
 TYPE_NAMES = {name: "netinspect::" + name for name in STRUCTS}
 
+# iceoryx2's Python binding takes a payload's type name from a `type_name()`
+# classmethod; these are the `#[type_name(...)]` names of the Rust types.
+for _name, _cls in STRUCTS.items():
+    _cls.type_name = classmethod(lambda cls, _n=TYPE_NAMES[_name]: _n)
+
 PROCESS_IDS = {"plant": 0, "sonar": 1, "detector": 2, "guidance": 3, "control": 4, "launcher": 5, "external": 6}

@@ -264,7 +264,7 @@ pub fn main() -> Result<()> {
                 .collect::<Result<Vec<_>>>()?;
             let mut processes = ProcessId::STACK.to_vec();
             if let Some(s) = sonar {
-                set.push(format!("sonar.producer=\"{s}\""));
+                set.push(format!("sonar.producer=\"{}\"", sonar_producer(&s)?));
                 if s == "external" {
                     processes.retain(|p| *p != ProcessId::Sonar);
                 }
@@ -517,4 +517,28 @@ pub fn bench_summary(v: &Value) -> String {
         }
     }
     s
+}
+
+/// Checks a `--sonar` choice; a replay file is made absolute (the processes
+/// may run elsewhere) and must exist.
+fn sonar_producer(s: &str) -> Result<String> {
+    match s.strip_prefix("replay:") {
+        Some(file) => {
+            let p = std::path::Path::new(file);
+            let abs = p.canonicalize().map_err(|e| {
+                anyhow::anyhow!("--sonar replay:{file}: cannot open the recording: {e}")
+            })?;
+            let abs = abs.to_str().ok_or_else(|| {
+                anyhow::anyhow!("--sonar replay:{file}: the path is not valid UTF-8")
+            })?;
+            if abs.contains('"') || abs.contains('\\') {
+                bail!(
+                    "--sonar replay:{file}: quotes and backslashes are not supported in the path"
+                );
+            }
+            Ok(format!("replay:{abs}"))
+        }
+        None if s == "sim" || s == "external" => Ok(s.to_string()),
+        None => bail!("--sonar `{s}`: expected sim, external or replay:RUN_DIR/recording.mcap"),
+    }
 }

@@ -7,9 +7,9 @@ use crate::record::Recorder;
 use anyhow::{anyhow, bail, Context, Result};
 use netinspect_config::Config;
 use netinspect_runtime::clock::Driver;
-use netinspect_runtime::ports::Pub;
+use netinspect_runtime::ports::{Pub, Sub};
 use netinspect_runtime::{run, shutdown, Mode, RunContext, RuntimeError};
-use shared_types::{ack_flags, event_code, fixed_str, topic, MissionEvent, ProcessId};
+use shared_types::{ack_flags, event_code, fixed_str, topic, MissionEvent, ProcessId, TickAck};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -93,6 +93,23 @@ struct Supervised {
     process: ProcessId,
     child: Child,
     restarts: u32,
+    /// Crashed: restart at this run time (lockstep: simulated, after
+    /// `supervision.restart_delay_s`).
+    restart_at_ns: Option<u64>,
+    /// Restarted: the barrier is held until it announces itself.
+    awaiting_ready: bool,
+}
+
+impl Supervised {
+    fn new(process: ProcessId, child: Child) -> Self {
+        Self {
+            process,
+            child,
+            restarts: 0,
+            restart_at_ns: None,
+            awaiting_ready: false,
+        }
+    }
 }
 
 fn spawn(
@@ -250,19 +267,11 @@ fn run_inner(
             opts.realtime,
             &participants,
         )?;
-        children.push(Supervised {
-            process: ProcessId::Plant,
-            child,
-            restarts: 0,
-        });
+        children.push(Supervised::new(ProcessId::Plant, child));
     }
     for p in processes.iter().filter(|p| **p != ProcessId::Plant) {
         let child = spawn(*p, run_name, cfg_path, opts.realtime, &participants)?;
-        children.push(Supervised {
-            process: *p,
-            child,
-            restarts: 0,
-        });
+        children.push(Supervised::new(*p, child));
     }
     let pids: Vec<(ProcessId, u32)> = children.iter().map(|c| (c.process, c.child.id())).collect();
     tracing::info!(
@@ -280,6 +289,16 @@ fn run_inner(
     let mut rt_origin: Option<u64> = None;
     let max_s = cfg.mission.max_duration_s;
     let mut events = Pub::<MissionEvent>::open(&ctx, topic::EVENTS, ProcessId::Launcher)?;
+    let spawner = Spawner {
+        run_name,
+        cfg_path,
+        realtime: opts.realtime,
+        participants: &participants,
+        max_restarts: cfg.supervision.max_restarts,
+        restart_delay_ns: netinspect_runtime::clock::ns(cfg.supervision.restart_delay_s),
+    };
+    // READY answers of restarted processes (lockstep).
+    let acks = Sub::<TickAck>::open(&ctx, topic::TICK_ACK)?;
     let mut faults = opts.faults.clone();
     let tick_timeout = Duration::from_secs_f64(cfg.supervision.tick_timeout_s);
     let mut now_ns = 0u64;
@@ -289,17 +308,7 @@ fn run_inner(
         // barrier and restarted according to `supervision.max_restarts`.
         let wait_start = Instant::now();
         let act = loop {
-            if let Err(e) = supervise(
-                &mut children,
-                &mut events,
-                &ctx,
-                now_ns,
-                cfg.supervision.max_restarts,
-                run_name,
-                cfg_path,
-                opts.realtime,
-                &participants,
-            ) {
+            if let Err(e) = supervise(&mut children, &mut events, &ctx, now_ns, &spawner) {
                 failure = Some(e);
                 break 'mission;
             }
@@ -348,8 +357,23 @@ fn run_inner(
             sim_time_s,
             &mut children,
             &mut events,
+            &ctx,
             act.now_ns,
+            &spawner,
         )?;
+        // Restarts due at this instant, then (lockstep) hold this tick until
+        // the restarted processes are back.
+        if let Err(e) = supervise(&mut children, &mut events, &ctx, act.now_ns, &spawner) {
+            failure = Some(e);
+            break 'mission;
+        }
+        if driver.is_lockstep() {
+            while acks.take()?.is_some() && !children.iter().any(|c| c.awaiting_ready) {}
+            if let Err(e) = await_rejoin(&mut children, &acks, tick_timeout) {
+                failure = Some(e);
+                break 'mission;
+            }
+        }
         recorder.drain(act.now_ns, driver.is_lockstep())?;
         let stop_wanted = recorder.mission_done();
         if let Driver::Lockstep { .. } = driver {
@@ -489,7 +513,9 @@ fn inject_faults(
     sim_s: f64,
     children: &mut [Supervised],
     events: &mut Pub<MissionEvent>,
+    ctx: &RunContext,
     now_ns: u64,
+    sp: &Spawner,
 ) -> Result<()> {
     for f in faults.iter_mut().filter(|f| !f.done && sim_s >= f.at_s) {
         f.done = true;
@@ -499,7 +525,6 @@ fn inject_faults(
                 f.process.name(),
                 c.child.id()
             );
-            let _ = c.child.kill();
             event(
                 events,
                 now_ns,
@@ -507,70 +532,159 @@ fn inject_faults(
                 f.process,
                 &format!("fault: kill {}", f.process.name()),
             )?;
-            event(
-                events,
-                now_ns,
-                event_code::PARTICIPANT_LEFT,
-                f.process,
-                "participant left",
-            )?;
+            let _ = c.child.kill();
+            // Reap it now, so the outage starts at this instant on any machine.
+            if let Ok(status) = c.child.wait() {
+                if c.restart_at_ns.is_none() {
+                    on_exit(c, status, events, ctx, now_ns, sp)?;
+                }
+            }
         }
     }
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What a restart needs to start a process again.
+struct Spawner<'a> {
+    run_name: &'a str,
+    cfg_path: &'a Path,
+    realtime: bool,
+    participants: &'a str,
+    max_restarts: u32,
+    restart_delay_ns: u64,
+}
+
+impl Spawner<'_> {
+    fn spawn(&self, p: ProcessId) -> Result<Child> {
+        spawn(
+            p,
+            self.run_name,
+            self.cfg_path,
+            self.realtime,
+            self.participants,
+        )
+    }
+}
+
+/// A child has exited with `status` at run time `now_ns`: it leaves the
+/// barrier and its restart is scheduled (or the mission fails).
+fn on_exit(
+    c: &mut Supervised,
+    status: std::process::ExitStatus,
+    events: &mut Pub<MissionEvent>,
+    ctx: &RunContext,
+    now_ns: u64,
+    sp: &Spawner,
+) -> Result<()> {
+    let name = c.process.name();
+    if c.process == ProcessId::Plant {
+        bail!("process plant (pid {}) exited with {status}", c.child.id());
+    }
+    if c.restarts >= sp.max_restarts {
+        bail!(
+            "process {name} (pid {}) exited with {status}; {} restarts used (supervision.max_restarts)",
+            c.child.id(),
+            c.restarts
+        );
+    }
+    tracing::warn!(
+        "{name} (pid {}) exited with {status}; restarting",
+        c.child.id()
+    );
+    event(
+        events,
+        now_ns,
+        event_code::PARTICIPANT_LEFT,
+        c.process,
+        "participant left",
+    )?;
+    // The dead node's ports still hold service slots until cleaned.
+    let _ = ctx.cleanup_dead_nodes();
+    c.restart_at_ns = Some(if sp.realtime {
+        now_ns
+    } else {
+        now_ns + sp.restart_delay_ns
+    });
+    Ok(())
+}
+
+/// Reaps crashed children and restarts those whose restart is due.
 fn supervise(
     children: &mut [Supervised],
     events: &mut Pub<MissionEvent>,
     ctx: &RunContext,
     now_ns: u64,
-    max_restarts: u32,
-    run_name: &str,
-    cfg_path: &Path,
-    realtime: bool,
-    participants: &str,
+    sp: &Spawner,
 ) -> Result<()> {
     for c in children.iter_mut() {
+        if c.restart_at_ns.is_some() {
+            continue;
+        }
         let Ok(Some(status)) = c.child.try_wait() else {
             continue;
         };
         if status.success() {
             continue;
         }
-        let name = c.process.name();
-        if c.process == ProcessId::Plant {
-            bail!("process plant (pid {}) exited with {status}", c.child.id());
+        on_exit(c, status, events, ctx, now_ns, sp)?;
+    }
+    for c in children.iter_mut() {
+        if c.restart_at_ns.is_some_and(|t| t <= now_ns) {
+            c.restart_at_ns = None;
+            c.child = sp.spawn(c.process)?;
+            c.restarts += 1;
+            c.awaiting_ready = !sp.realtime;
+            event(
+                events,
+                now_ns,
+                event_code::RESTART,
+                c.process,
+                &format!("restarted {}", c.process.name()),
+            )?;
         }
-        if c.restarts >= max_restarts {
+    }
+    Ok(())
+}
+
+/// Lockstep: holds the current tick (the launcher has not answered it yet)
+/// until every restarted child has announced itself, so it rejoins the
+/// barrier at the next tick whatever the machine's load.
+fn await_rejoin(children: &mut [Supervised], acks: &Sub<TickAck>, timeout: Duration) -> Result<()> {
+    let start = Instant::now();
+    while children.iter().any(|c| c.awaiting_ready) {
+        while let Some(a) = acks.take()? {
+            if a.tick_seq != shared_types::TICK_ACK_READY {
+                continue;
+            }
+            for c in children.iter_mut() {
+                if c.awaiting_ready && a.process == c.process as u32 && a.header.pid == c.child.id()
+                {
+                    c.awaiting_ready = false;
+                }
+            }
+        }
+        for c in children.iter_mut().filter(|c| c.awaiting_ready) {
+            // Died again while starting: the next supervise() handles it.
+            if matches!(c.child.try_wait(), Ok(Some(_))) {
+                c.awaiting_ready = false;
+            }
+        }
+        if shutdown::requested() {
+            return Err(RuntimeError::Shutdown.into());
+        }
+        if start.elapsed() > timeout {
+            let names: Vec<&str> = children
+                .iter()
+                .filter(|c| c.awaiting_ready)
+                .map(|c| c.process.name())
+                .collect();
             bail!(
-                "process {name} (pid {}) exited with {status}; {} restarts used (supervision.max_restarts)",
-                c.child.id(),
-                c.restarts
+                "restarted {} did not announce itself within {:.1} s",
+                names.join(", "),
+                timeout.as_secs_f64()
             );
         }
-        tracing::warn!(
-            "{name} (pid {}) exited with {status}; restarting",
-            c.child.id()
-        );
-        event(
-            events,
-            now_ns,
-            event_code::PARTICIPANT_LEFT,
-            c.process,
-            "participant left",
-        )?;
-        // The dead node's ports still hold service slots until cleaned.
-        let _ = ctx.cleanup_dead_nodes();
-        c.child = spawn(c.process, run_name, cfg_path, realtime, participants)?;
-        c.restarts += 1;
-        event(
-            events,
-            now_ns,
-            event_code::RESTART,
-            c.process,
-            &format!("restarted {name}"),
-        )?;
+        acks.wait(Duration::from_millis(20))?;
     }
     Ok(())
 }

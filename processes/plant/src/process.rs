@@ -62,14 +62,12 @@ impl Barrier {
                 }
             }
             while let Some(a) = self.acks.take()? {
-                if a.tick_seq == seq {
+                if a.tick_seq == TICK_ACK_READY && !self.expected.contains(&a.process) {
+                    // Not (or no longer) a participant: joins at the next tick.
+                    self.joining.insert(a.process);
+                } else if a.tick_seq == seq {
                     got.insert(a.process);
                     stop |= a.flags & ack_flags::STOP_REQUEST != 0;
-                } else if a.tick_seq == TICK_ACK_READY
-                    && seq != TICK_ACK_READY
-                    && !self.expected.contains(&a.process)
-                {
-                    self.joining.insert(a.process);
                 }
             }
             if self.expected.is_subset(&got) {
@@ -164,9 +162,35 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
     let mut seq = 0u64;
     let mut stop_requested = false;
     let mut last_rejected = 0u32;
+    // `--sonar external` in lockstep: while no outside producer takes part in
+    // the barrier, simulated time runs no faster than the wall clock, so a
+    // producer started by hand finds the stack holding, not finished; once it
+    // joins, the run is full speed and deterministic again.
+    let pace_external = lockstep && cfg.sonar.producer == "external";
+    let mut pace_anchor: Option<(u64, u64)> = None;
     loop {
         if shutdown::requested() {
             break;
+        }
+        if pace_external && !barrier.expected.contains(&(ProcessId::Sonar as u32)) {
+            let (wall0, sim0) = *pace_anchor.get_or_insert((mono_ns(), now));
+            let target = wall0 + (now - sim0);
+            while mono_ns() < target && !shutdown::requested() {
+                std::thread::sleep(Duration::from_nanos(
+                    target.saturating_sub(mono_ns()).min(20_000_000),
+                ));
+            }
+        } else {
+            pace_anchor = None;
+        }
+        // A participant that announced itself (a restarted process, an
+        // external producer) is waited for from the next tick on.
+        for p in std::mem::take(&mut barrier.joining) {
+            tracing::info!(
+                "plant: {} joins the lockstep barrier",
+                ProcessId::from_u32(p).map(|p| p.name()).unwrap_or("?")
+            );
+            barrier.expected.insert(p);
         }
         let act_start = mono_ns();
         gt_pub.publish(plant.ground_truth(), base + now, base + now)?;
@@ -203,13 +227,6 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
         if stop {
             monitor.end(now)?;
             break;
-        }
-        for p in std::mem::take(&mut barrier.joining) {
-            tracing::info!(
-                "plant: {} joins the lockstep barrier",
-                ProcessId::from_u32(p).map(|p| p.name()).unwrap_or("?")
-            );
-            barrier.expected.insert(p);
         }
         force.update(base + now, lockstep)?;
         if let Some(f) = force.get() {

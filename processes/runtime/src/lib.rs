@@ -10,11 +10,14 @@
 //! - [`monitor`]: the deadline monitor carried by every periodic loop.
 //! - [`shutdown`]: the one SIGINT/SIGTERM mechanism (ctrlc, iceoryx2's own
 //!   handling disabled everywhere).
+//! - [`rt`]: `SCHED_FIFO` priority, CPU affinity and memory locking from
+//!   `NETINSPECT_*` environment variables, with a quiet fallback.
 
 pub mod args;
 pub mod clock;
 pub mod monitor;
 pub mod ports;
+pub mod rt;
 pub mod run;
 pub mod shutdown;
 

@@ -89,7 +89,8 @@ pub fn qos(topic: &str) -> Qos {
         // itself still gets the READY answer.
         topic::TICK_ACK => Qos {
             max_publishers: 16,
-            max_subscribers: 2,
+            // plant, the launcher (waits for a restarted process), a spare.
+            max_subscribers: 3,
             buffer: 64,
             history: 1,
             ..small

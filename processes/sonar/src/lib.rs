@@ -41,9 +41,12 @@
 //! table of complex Gaussians indexed by a seeded xoshiro256++ generator, the
 //! log compression is a table indexed by the high bits of the f32 power.
 
+pub mod adapters;
+
 pub mod debug_view;
 
 pub mod process;
+pub mod replay;
 
 use netinspect_config::{SceneConfig, SonarConfig};
 use shared_types::{SonarFrame, MAX_BEAMS, MAX_BINS};

@@ -1,6 +1,10 @@
 //! The `sonar` process: the simulated FLS producer. At every ping instant it
 //! renders the scene from the ground-truth pose of that instant directly into
 //! a loaned shared-memory `SonarFrame` and publishes it (zero-copy).
+//!
+//! With `sonar.producer = "replay:FILE"` it publishes the frames of a
+//! recording instead (see [`crate::replay`]); nothing else in the stack
+//! changes.
 
 use crate::{Simulator, SonarError, SonarPose};
 use netinspect_config::Config;
@@ -22,6 +26,9 @@ pub enum SonarProcessError {
     /// Simulator set-up failure.
     #[error(transparent)]
     Sonar(#[from] SonarError),
+    /// Replay file failure.
+    #[error(transparent)]
+    Replay(#[from] crate::replay::ReplayError),
 }
 
 /// Runs the sonar process until the mission ends or a signal arrives.
@@ -41,6 +48,14 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), SonarProcessError> {
         ns(cfg.monitor.health_period_s),
     )?;
     let mut sim = Simulator::new(&cfg.scene, &cfg.sonar)?;
+    let mut replay = match crate::replay::replay_path(&cfg.sonar.producer) {
+        Some(p) => {
+            let r = crate::replay::Replay::open(p)?;
+            tracing::info!("sonar: replaying the frames of {}", p.display());
+            Some(r)
+        }
+        None => None,
+    };
     let mut driver = if lockstep {
         Driver::lockstep(
             &ctx,
@@ -71,7 +86,21 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), SonarProcessError> {
             continue;
         }
         monitor.begin(&act, !lockstep)?;
-        if let Some(g) = gt.get().copied() {
+        if let Some(r) = replay.as_mut() {
+            if let Some(rec) = r.due(now)? {
+                let stamp = rec.header.stamp_ns;
+                frames.publish_frame_in_place(stamp, now, |f| {
+                    // One copy from the decoded recording into shared memory.
+                    // SAFETY: both point to valid, aligned, non-overlapping
+                    // SonarFrames (one on the heap, one loaned).
+                    unsafe { core::ptr::copy_nonoverlapping(&*rec as *const SonarFrame, f, 1) };
+                    Ok::<(), SonarError>(())
+                })??;
+                if r.finished() {
+                    tracing::info!("sonar: replay finished after {} frames", r.published());
+                }
+            }
+        } else if let Some(g) = gt.get().copied() {
             let pose = SonarPose {
                 position_ned_m: g.position_ned_m,
                 yaw_rad: g.roll_pitch_yaw_rad[2],

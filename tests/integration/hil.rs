@@ -1,0 +1,174 @@
+//! Hardware-in-the-loop swap of the sonar producer: replay of a recording,
+//! and an outside producer written in Python against the iceoryx2 package
+//! from PyPI. Nothing else in the stack changes between them.
+
+use crate::{netinspect, run_name, text, tmp_dir};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Runs the 20 s smoke mission with the simulated sonar; returns its folder.
+fn reference_run(name: &str) -> PathBuf {
+    let out = tmp_dir(name);
+    let o = netinspect()
+        .args([
+            "mission",
+            "smoke",
+            "--quiet",
+            "--json",
+            "--run",
+            &run_name(name),
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    out
+}
+
+/// measurements.csv rows as columns by name.
+fn measurements(dir: &Path) -> Vec<std::collections::BTreeMap<String, String>> {
+    let s = std::fs::read_to_string(dir.join("measurements.csv")).unwrap();
+    let mut lines = s.lines();
+    let head: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    lines
+        .map(|l| {
+            head.iter()
+                .cloned()
+                .zip(l.split(',').map(str::to_string))
+                .collect()
+        })
+        .collect()
+}
+
+/// A replayed run publishes the recorded frames at their original instants:
+/// the detector's measurements are reproduced exactly, and so (the closed
+/// loop being deterministic) is the whole trajectory.
+#[test]
+fn replay_reproduces_the_original_measurements_exactly() {
+    let a = reference_run("replay-src");
+    let b = tmp_dir("replay-dst");
+    let rec = a.join("recording.mcap");
+    let o = netinspect()
+        .args(["mission", "smoke", "--quiet", "--json"])
+        .arg("--sonar")
+        .arg(format!("replay:{}", rec.display()))
+        .args(["--run", &run_name("replay-dst"), "--out"])
+        .arg(&b)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("replaying the frames of"), "{}", text(&o));
+    let ma = std::fs::read_to_string(a.join("measurements.csv")).unwrap();
+    let mb = std::fs::read_to_string(b.join("measurements.csv")).unwrap();
+    assert!(ma.lines().count() > 20, "{ma}");
+    assert_eq!(ma, mb, "replayed measurements differ");
+    let ga = std::fs::read_to_string(a.join("ground_truth.csv")).unwrap();
+    let gb = std::fs::read_to_string(b.join("ground_truth.csv")).unwrap();
+    assert!(ga == gb, "replayed trajectory differs");
+}
+
+#[test]
+fn replay_of_a_missing_or_bad_file_is_a_clear_error() {
+    let o = netinspect()
+        .args([
+            "mission",
+            "smoke",
+            "--sonar",
+            "replay:/nonexistent/recording.mcap",
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("/nonexistent/recording.mcap"), "{e}");
+    let o = netinspect()
+        .args(["mission", "smoke", "--sonar", "sonarx"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("expected sim, external or replay"));
+}
+
+fn python_ready() {
+    let o = Command::new("python3")
+        .args(["-c", "import iceoryx2, mcap"])
+        .output()
+        .expect("python3 is needed for the external-producer test");
+    assert!(
+        o.status.success(),
+        "the external-producer test needs `python3 -m pip install 'iceoryx2==0.10.0' mcap` \
+         (.ci/run installs them): {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// `--sonar external` fed by the Python producer (iceoryx2 from PyPI) with
+/// the frames the Rust producer rendered: the detector's measurements equal
+/// those of the same frames through the Rust producer. Before the producer
+/// joins, the stack holds and says it waits for frames; then the mission
+/// proceeds.
+#[test]
+fn python_producer_frames_give_the_rust_producer_measurements() {
+    python_ready();
+    let a = reference_run("py-src");
+    let b = tmp_dir("py-dst");
+    let run = run_name("py-dst");
+    let mission = netinspect()
+        .args([
+            "mission", "smoke", "--quiet", "--json", "--sonar", "external",
+        ])
+        .args(["--run", &run, "--out"])
+        .arg(&b)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Let the stack hold for a while without frames (it is paced at wall
+    // time until the producer joins).
+    std::thread::sleep(Duration::from_millis(2500));
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/python/sonar_producer.py");
+    let started = Instant::now();
+    let producer = Command::new("python3")
+        .arg(&script)
+        .args(["--run", &run, "--mcap"])
+        .arg(a.join("recording.mcap"))
+        .output()
+        .unwrap();
+    let o = mission.wait_with_output().unwrap();
+    assert!(
+        producer.status.success(),
+        "producer after {:.1} s: {}",
+        started.elapsed().as_secs_f64(),
+        text(&producer)
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let log = text(&o);
+    assert!(log.contains("waiting for SonarFrame"), "{log}");
+    assert!(log.contains("sonar joins the lockstep barrier"), "{log}");
+
+    let ra = measurements(&a);
+    let rb = measurements(&b);
+    assert!(rb.len() >= 10, "only {} measurements: {log}", rb.len());
+    // Frame k of the producer is frame k of the reference run; the stamps
+    // are shifted by the time the stack held before the producer joined.
+    for (k, (x, y)) in ra.iter().zip(&rb).enumerate() {
+        for col in ["valid", "reason", "d_m", "d_corr_m", "n_points", "pole"] {
+            assert_eq!(
+                x[col], y[col],
+                "measurement {k}, column {col}: {x:?} vs {y:?}"
+            );
+        }
+    }
+    // The mission proceeded: it approached the net (from 8.6 m).
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["detections_valid"].as_u64(), Some(rb.len() as u64), "{v}");
+    let last_d: f64 = rb.last().unwrap()["d_actual_m"].parse().unwrap();
+    assert!(last_d < 8.0, "vehicle did not approach: d = {last_d}");
+}
