@@ -114,7 +114,58 @@ pub struct Config {
     pub monitor: MonitorConfig,
     /// Supervision policy of the launcher.
     pub supervision: SupervisionConfig,
+    /// Faults injected into topics (`--fault drop:…`, `--fault corrupt:…`).
+    #[serde(default)]
+    pub faults: FaultsConfig,
 }
+
+/// Topic faults of a run, written by the launcher from `--fault` so that the
+/// resolved config reproduces the run. Times are run-clock seconds
+/// (simulated in lockstep; since `origin_mono_ns` in realtime).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FaultsConfig {
+    /// Messages of a topic not published during a window.
+    #[serde(default)]
+    pub drop: Vec<DropFault>,
+    /// One message of a topic published corrupted.
+    #[serde(default)]
+    pub corrupt: Vec<CorruptFault>,
+    /// Realtime: CLOCK_MONOTONIC (ns) of time 0 for the fault times.
+    #[serde(default)]
+    pub origin_mono_ns: u64,
+}
+
+/// `drop:TOPIC@Ts+Ds`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DropFault {
+    /// Short topic name: frames, measurements, references, forces, nav.
+    pub topic: String,
+    /// Start, s.
+    pub start_s: f64,
+    /// Length, s.
+    pub duration_s: f64,
+}
+
+/// `corrupt:TOPIC@Ts`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CorruptFault {
+    /// Short topic name (only `frames`).
+    pub topic: String,
+    /// The first message at or after this time is corrupted, s.
+    pub at_s: f64,
+}
+
+/// Short topic names of `--fault drop:`/`corrupt:` and their services.
+pub const FAULT_TOPICS: [(&str, &str); 5] = [
+    ("frames", "sonar/frame"),
+    ("measurements", "detector/measurement"),
+    ("references", "guidance/references"),
+    ("forces", "control/force"),
+    ("nav", "plant/nav_state"),
+];
 
 /// Scenario metadata.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -130,6 +181,9 @@ pub struct MissionConfig {
     pub seed: u64,
     /// `inspection` (detect → encircle) or `steps` (Section 6.2.1).
     pub kind: String,
+    /// Run until SIGTERM/SIGINT (`netinspect up`): `max_duration_s` and the
+    /// end of the laps do not end the run.
+    pub endless: bool,
 }
 
 /// Clock and loop rates.

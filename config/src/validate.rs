@@ -32,6 +32,15 @@ impl Checker {
             });
         }
     }
+    fn bad(&mut self, key: &str, value: &str, allowed: &str) {
+        if self.first.is_none() {
+            self.first = Some(ConfigError::OutOfRange {
+                key: key.to_string(),
+                value: value.to_string(),
+                allowed: allowed.to_string(),
+            });
+        }
+    }
     fn u(&mut self, key: &str, v: u64, lo: u64, hi: u64) {
         if self.first.is_some() {
             return;
@@ -412,6 +421,37 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     );
     k.f("supervision.tick_timeout_s", sv.tick_timeout_s, 0.1, 600.0);
     k.f("supervision.restart_delay_s", sv.restart_delay_s, 0.0, 60.0);
+    for (i, d) in c.faults.drop.iter().enumerate() {
+        if !crate::FAULT_TOPICS.iter().any(|(n, _)| *n == d.topic) {
+            k.bad(
+                &format!("faults.drop[{i}].topic"),
+                &format!("\"{}\"", d.topic),
+                "one of frames, measurements, references, forces, nav",
+            );
+        }
+        k.f(
+            &format!("faults.drop[{i}].start_s"),
+            d.start_s,
+            0.0,
+            86_400.0,
+        );
+        k.f(
+            &format!("faults.drop[{i}].duration_s"),
+            d.duration_s,
+            0.0,
+            86_400.0,
+        );
+    }
+    for (i, d) in c.faults.corrupt.iter().enumerate() {
+        if d.topic != "frames" {
+            k.bad(
+                &format!("faults.corrupt[{i}].topic"),
+                &format!("\"{}\"", d.topic),
+                "frames (the only topic with a corruption model)",
+            );
+        }
+        k.f(&format!("faults.corrupt[{i}].at_s"), d.at_s, 0.0, 86_400.0);
+    }
 
     match k.first {
         Some(e) => Err(e),

@@ -141,8 +141,10 @@ pub struct Tick {
     pub sim_time_ns: u64,
     /// Bit set of [`tick_flags`].
     pub flags: u32,
-    /// Explicit padding.
-    pub _pad: u32,
+    /// The participants plant waits for at this tick: bit `1 << ProcessId`.
+    /// A process that finds its bit clear (it was stalled or restarted and
+    /// dropped out of the barrier) announces itself again with READY.
+    pub participants: u32,
 }
 
 /// `TickAck::tick_seq` value a participant sends once its ports exist.

@@ -5,21 +5,17 @@
 use crate::{netinspect, run_name, text, tmp_dir};
 
 fn run_with_fault(name: &str, fault: &str) -> (serde_json::Value, std::path::PathBuf) {
+    run_with_faults(name, &[fault])
+}
+
+fn run_with_faults(name: &str, faults: &[&str]) -> (serde_json::Value, std::path::PathBuf) {
     let out = tmp_dir(name);
-    let o = netinspect()
-        .args([
-            "mission",
-            "T4",
-            "--json",
-            "--fault",
-            fault,
-            "--run",
-            &run_name(name),
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let mut cmd = netinspect();
+    cmd.args(["mission", "T4", "--json", "--run", &run_name(name)]);
+    for f in faults {
+        cmd.args(["--fault", f]);
+    }
+    let o = cmd.arg("--out").arg(&out).output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
     (
         serde_json::from_slice(&o.stdout).unwrap_or_else(|_| panic!("{}", text(&o))),
@@ -85,4 +81,131 @@ fn unknown_fault_is_a_clear_error() {
         .unwrap();
     assert!(!o.status.success());
     assert!(text(&o).contains("melt:detector@3s"), "{}", text(&o));
+}
+
+/// Measurement stamps (s) and validity from measurements.csv.
+fn measurements(out: &std::path::Path) -> Vec<(f64, bool, String)> {
+    std::fs::read_to_string(out.join("measurements.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            (c[0].parse().unwrap(), c[1] == "1", c[2].to_string())
+        })
+        .collect()
+}
+
+fn event_times(v: &serde_json::Value, code: &str, process: &str) -> Vec<f64> {
+    v["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["code"] == code && e["process"] == process)
+        .map(|e| e["header"]["stamp_ns"].as_f64().unwrap() * 1e-9)
+        .collect()
+}
+
+/// SIGSTOP of the sonar for 5 s: the rest of the stack goes on, guidance
+/// holds within one frame period, the sonar rejoins on SIGCONT, measurements
+/// resume, the lap completes, and the recording shows exactly that outage.
+#[test]
+fn sonar_stalled_by_sigstop_guidance_holds_and_resumes() {
+    let (v, out) = run_with_fault("stall-sonar", "stall:sonar@60s+5s");
+    assert!(v["laps_completed"].as_u64().unwrap() >= 1, "{v}");
+    assert!(v["min_post_clearance_m"].as_f64().unwrap() > 1.0, "{v}");
+    // The sonar finishes its 60.0 s ping, then stops: the first missing
+    // measurement is the one of the 60.8 s ping, due at 61.0 s.
+    let hold = event_times(&v, "failsafe_enter", "guidance");
+    assert!(
+        hold.iter().any(|t| *t > 61.0 && *t <= 61.8),
+        "hold within one frame period: {hold:?}"
+    );
+    let resume = event_times(&v, "failsafe_exit", "guidance");
+    assert!(resume.iter().any(|t| *t > 65.0 && *t < 67.0), "{resume:?}");
+    let m = measurements(&out);
+    let gaps: Vec<(f64, f64)> = m
+        .windows(2)
+        .filter(|w| w[1].0 - w[0].0 > 0.85)
+        .map(|w| (w[0].0, w[1].0))
+        .collect();
+    assert_eq!(gaps.len(), 1, "one outage only: {gaps:?}");
+    assert!(
+        (gaps[0].0 - 60.0).abs() < 1e-6 && gaps[0].1 >= 65.0 && gaps[0].1 < 66.5,
+        "{gaps:?}"
+    );
+}
+
+/// SIGSTOP of control for 3 s: the plant's thruster watchdog and guidance's
+/// hold keep the vehicle clear; control rejoins and the lap completes.
+#[test]
+fn control_stalled_by_sigstop_rejoins() {
+    let (v, _) = run_with_fault("stall-ctl", "stall:control@60s+3s");
+    assert!(v["laps_completed"].as_u64().unwrap() >= 1, "{v}");
+    assert!(v["min_post_clearance_m"].as_f64().unwrap() > 1.0, "{v}");
+    assert_eq!(
+        event_times(&v, "fault", "control").len(),
+        2,
+        "stall and its end"
+    );
+    assert!(
+        event_times(&v, "failsafe_enter", "guidance")
+            .iter()
+            .any(|t| *t > 60.0 && *t < 63.0),
+        "{v}"
+    );
+}
+
+/// Dropped frames for 5 s and one corrupted frame later: no measurement in
+/// the drop window, one invalid `bad_frame` measurement for the corrupt
+/// frame, every other frame measured; the mission completes.
+#[test]
+fn dropped_and_corrupted_frames_are_survived_and_recorded() {
+    let (v, out) = run_with_faults(
+        "drop-corrupt",
+        &["drop:frames@60s+5s", "corrupt:frames@100s"],
+    );
+    assert!(v["laps_completed"].as_u64().unwrap() >= 1, "{v}");
+    assert!(v["min_post_clearance_m"].as_f64().unwrap() > 1.0, "{v}");
+    let m = measurements(&out);
+    assert!(
+        m.iter().all(|(t, _, _)| !(60.0..65.0).contains(t)),
+        "measured in the drop window"
+    );
+    assert!(
+        m.iter().any(|(t, _, _)| (65.0..66.0).contains(t)),
+        "frames resume after the drop"
+    );
+    let bad: Vec<&(f64, bool, String)> = m.iter().filter(|x| !x.1).collect();
+    assert_eq!(bad.len(), 1, "{bad:?}");
+    assert!(
+        (bad[0].0 - 100.0).abs() < 0.85 && bad[0].2 == "bad_frame",
+        "{bad:?}"
+    );
+    let faults: Vec<String> = v["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["code"] == "fault")
+        .map(|e| e["text"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(faults.len(), 3, "drop, its end, corrupt: {faults:?}");
+}
+
+#[test]
+fn malformed_faults_name_the_problem() {
+    for (f, want) in [
+        ("stall:sonar@60s", "missing +DURATION"),
+        ("corrupt:forces@3s", "only frames"),
+        ("drop:pressure@3s+1s", "not one of frames"),
+        ("kill:plant@3s", "not one of sonar"),
+    ] {
+        let o = netinspect()
+            .args(["mission", "T4", "--fault", f])
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{f}");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(f) && e.contains(want), "{f}: {e}");
+    }
 }

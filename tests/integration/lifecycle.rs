@@ -122,3 +122,51 @@ fn run_after_kill9_of_everything_works() {
     assert!(o.status.success(), "{}", text(&o));
     assert!(netinspect_runtime::run::shm_files_of(&run).is_empty());
 }
+
+/// `netinspect up`: the long-lived stack has no mission end (it runs past
+/// the scenario's `max_duration_s`), and SIGTERM stops it cleanly: exit 0,
+/// no process or shared memory left, a readable recording.
+#[test]
+fn up_runs_until_sigterm_and_stops_cleanly() {
+    let run = run_name("up");
+    let out = tmp_dir("up");
+    let mut child = netinspect()
+        .args(["up", "--config", "smoke", "--json", "--run", &run, "--out"])
+        .arg(&out)
+        .args(["--set", "mission.max_duration_s=2"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let kids = wait_children(child.id(), 5);
+    assert_eq!(kids.len(), 5, "five processes expected, got {kids:?}");
+    // Lockstep runs much faster than real time: well past 2 s simulated.
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(3) {
+        assert!(child.try_wait().unwrap().is_none(), "up ended by itself");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // SAFETY: signalling a child we spawned and have not reaped.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["stopped_by_signal"], true, "{v}");
+    assert!(v["sim_time_s"].as_f64().unwrap() > 2.5, "{v}");
+    for k in &kids {
+        assert!(!alive(*k), "process {k} still alive after SIGTERM");
+    }
+    let left = netinspect_runtime::run::shm_files_of(&run);
+    assert!(left.is_empty(), "shared memory left behind: {left:?}");
+    let mcap = std::fs::read(out.join("recording.mcap")).unwrap();
+    assert_eq!(&mcap[mcap.len() - 8..], b"\x89MCAP0\r\n");
+}
+
+#[test]
+fn up_without_plant_needs_realtime() {
+    let o = netinspect()
+        .args(["up", "--config", "smoke", "--no-plant"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--no-plant needs --realtime"));
+}

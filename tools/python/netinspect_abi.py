@@ -27,7 +27,7 @@ class Header(C.Structure):
 
 class Tick(C.Structure):
     _fields_ = [("header", Header), ("tick_seq", C.c_uint64), ("sim_time_ns", C.c_uint64),
-                ("flags", C.c_uint32), ("_pad", C.c_uint32)]
+                ("flags", C.c_uint32), ("participants", C.c_uint32)]
 
 
 class TickAck(C.Structure):

@@ -20,7 +20,7 @@ macro_rules! fields {
 pub fn layout() -> Value {
     json!({
         "Header": fields!(Header; seq: "u64", stamp_ns: "u64", publish_ns: "u64", sent_mono_ns: "u64", source: "u32", pid: "u32"),
-        "Tick": fields!(Tick; header: "Header", tick_seq: "u64", sim_time_ns: "u64", flags: "u32", _pad: "u32"),
+        "Tick": fields!(Tick; header: "Header", tick_seq: "u64", sim_time_ns: "u64", flags: "u32", participants: "u32"),
         "TickAck": fields!(TickAck; header: "Header", tick_seq: "u64", process: "u32", flags: "u32"),
         "NavState": fields!(NavState; header: "Header", position_ned_m: "f64[3]", roll_pitch_yaw_rad: "f64[3]",
             body_velocity_mps: "f64[3]", body_rate_radps: "f64[3]", depth_m: "f64"),

@@ -47,9 +47,36 @@ enum Cmd {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
-        /// Inject a fault: kill:PROCESS@Ts (e.g. kill:detector@120s).
+        /// Inject a fault: kill:PROCESS@Ts, stall:PROCESS@Ts+Ds, drop:TOPIC@Ts+Ds,
+        /// corrupt:frames@Ts (e.g. kill:detector@120s, stall:sonar@60s+5s).
         #[arg(long = "fault", value_name = "KIND:TARGET@TIME")]
         fault: Vec<String>,
+    },
+    /// Run the long-lived stack (on the vehicle): supervised, recorded, no
+    /// mission end; stops cleanly on SIGTERM/SIGINT (exit 0). See deploy/.
+    Up {
+        /// Configuration: a TOML file (e.g. /etc/netinspect/vehicle.toml) or a scenario name.
+        #[arg(long)]
+        config: String,
+        /// Wall-clock time (the vehicle); without it, lockstep simulated time.
+        #[arg(long)]
+        realtime: bool,
+        /// Run name: the services are netinspect/<run>/... (default `vehicle`).
+        #[arg(long, default_value = "vehicle")]
+        run: String,
+        /// Output folder (default runs/<run>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Sonar producer: sim, external (the sonar driver is another process), replay:FILE.
+        #[arg(long)]
+        sonar: Option<String>,
+        /// Do not start plant: a vehicle bridge publishes NavState and
+        /// GroundTruth and consumes ForceCommand on the run's services (needs --realtime).
+        #[arg(long)]
+        no_plant: bool,
+        /// Override a config key.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Write report.md and SVG plots (plots/) of a mission run folder.
     Report {
@@ -296,6 +323,47 @@ pub fn main() -> Result<()> {
                     o.out.display()
                 );
             }
+        }
+        Cmd::Up {
+            config,
+            realtime,
+            run,
+            out,
+            sonar,
+            no_plant,
+            mut set,
+        } => {
+            if no_plant && !realtime {
+                bail!("--no-plant needs --realtime: without plant there is no simulated clock");
+            }
+            set.push("mission.endless=true".to_string());
+            let mut processes = ProcessId::STACK.to_vec();
+            if no_plant {
+                processes.retain(|p| *p != ProcessId::Plant);
+            }
+            if let Some(s) = sonar {
+                set.push(format!("sonar.producer=\"{}\"", sonar_producer(&s)?));
+                if s == "external" {
+                    processes.retain(|p| *p != ProcessId::Sonar);
+                }
+            }
+            let opts = MissionOptions {
+                scenario: config,
+                run: Some(run),
+                out,
+                seed: None,
+                set,
+                realtime,
+                progress: false,
+                processes,
+                faults: Vec::new(),
+            };
+            let o = run_mission(&opts)?;
+            let mut v = o.metrics.clone();
+            v["run"] = json!(o.run);
+            v["out"] = json!(o.out.display().to_string());
+            v["stopped_by_signal"] = json!(o.interrupted);
+            print(j, &v, crate::metrics_summary);
         }
         Cmd::Report { dir } => {
             let r = crate::report::generate(&dir)?;

@@ -24,7 +24,8 @@ pub trait ToJson {
 impl ToJson for Tick {
     fn to_json(&self) -> Value {
         json!({"header": header(&self.header), "tick_seq": self.tick_seq,
-               "sim_time_ns": self.sim_time_ns, "flags": self.flags})
+               "sim_time_ns": self.sim_time_ns, "flags": self.flags,
+               "participants": self.participants})
     }
 }
 

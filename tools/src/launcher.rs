@@ -169,7 +169,11 @@ fn terminate(children: &mut [Supervised], grace: Duration) {
 
 /// Runs a mission to its end. Config errors fail before any process starts.
 pub fn run_mission(opts: &MissionOptions) -> Result<MissionOutcome> {
-    let cfg = resolve_config(opts)?;
+    let mut cfg = resolve_config(opts)?;
+    add_topic_faults(&mut cfg, &opts.faults);
+    if opts.realtime {
+        cfg.faults.origin_mono_ns = netinspect_runtime::mono_ns();
+    }
     let run_name = opts
         .run
         .clone()
@@ -302,6 +306,9 @@ fn run_inner(
     let mut faults = opts.faults.clone();
     let tick_timeout = Duration::from_secs_f64(cfg.supervision.tick_timeout_s);
     let mut now_ns = 0u64;
+    // CPU and memory of every process, sampled once a second (wall).
+    let mut footprint = crate::footprint::Footprint::new();
+    let mut last_footprint = Instant::now();
     'mission: loop {
         // Wait for the next activation while supervising the children: a
         // crashed process is seen at once, reaped, taken out of the lockstep
@@ -350,7 +357,12 @@ fn run_inner(
         };
         now_ns = act.now_ns;
         // Realtime activations carry CLOCK_MONOTONIC; report time since start.
-        let origin = *rt_origin.get_or_insert(if opts.realtime { act.now_ns } else { 0 });
+        // (from the same origin as the fault times of the config).
+        let origin = *rt_origin.get_or_insert(if opts.realtime {
+            cfg.faults.origin_mono_ns.min(act.now_ns)
+        } else {
+            0
+        });
         sim_time_s = act.now_ns.saturating_sub(origin) as f64 * 1e-9;
         inject_faults(
             &mut faults,
@@ -360,6 +372,9 @@ fn run_inner(
             &ctx,
             act.now_ns,
             &spawner,
+            driver
+                .is_lockstep()
+                .then_some((&acks, act.seq, tick_timeout)),
         )?;
         // Restarts due at this instant, then (lockstep) hold this tick until
         // the restarted processes are back.
@@ -375,7 +390,16 @@ fn run_inner(
             }
         }
         recorder.drain(act.now_ns, driver.is_lockstep())?;
-        let stop_wanted = recorder.mission_done();
+        if last_footprint.elapsed() >= Duration::from_secs(1) {
+            last_footprint = Instant::now();
+            let mut pids: Vec<(&str, u32)> = children
+                .iter()
+                .map(|c| (c.process.name(), c.child.id()))
+                .collect();
+            pids.push(("launcher", std::process::id()));
+            footprint.sample(&pids);
+        }
+        let stop_wanted = recorder.mission_done() && !cfg.mission.endless;
         if let Driver::Lockstep { .. } = driver {
             if stop_wanted {
                 driver_ack_with_flags(&mut driver, ack_flags::STOP_REQUEST)?;
@@ -390,7 +414,7 @@ fn run_inner(
         if act.stop {
             break;
         }
-        if opts.realtime && (sim_time_s >= max_s || stop_wanted) {
+        if opts.realtime && ((sim_time_s >= max_s && !cfg.mission.endless) || stop_wanted) {
             break;
         }
     }
@@ -424,7 +448,12 @@ fn run_inner(
         }
     }
     let wall_time_s = wall0.elapsed().as_secs_f64();
-    let metrics = recorder.finish(sim_time_s, wall_time_s, interrupted)?;
+    let metrics = recorder.finish(
+        sim_time_s,
+        wall_time_s,
+        interrupted,
+        vec![("footprint", footprint.summary())],
+    )?;
     // The report is a convenience: never fail the mission because of it.
     if let Err(e) = crate::report::write_report(out) {
         tracing::warn!("writing the report of {} failed: {e:#}", out.display());
@@ -452,45 +481,188 @@ fn run_inner(
     })
 }
 
-/// A fault to inject (`--fault kill:PROCESS@Ts`).
+/// What a fault does.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FaultKind {
+    /// `kill:PROCESS@T`: SIGKILL; supervision restarts it.
+    Kill,
+    /// `stall:PROCESS@T+D`: SIGSTOP for D seconds, then SIGCONT. In lockstep
+    /// the stalled process leaves the barrier (the rest of the stack goes
+    /// on without it) and rejoins when it resumes.
+    Stall {
+        /// Seconds stopped.
+        duration_s: f64,
+    },
+    /// `drop:TOPIC@T+D`: the publisher of TOPIC sends nothing for D seconds.
+    Drop {
+        /// Short topic name.
+        topic: String,
+        /// Seconds.
+        duration_s: f64,
+    },
+    /// `corrupt:frames@T`: the first frame at or after T is corrupted.
+    Corrupt {
+        /// Short topic name.
+        topic: String,
+    },
+}
+
+/// A fault to inject (`--fault KIND:TARGET@T[+D]`).
 #[derive(Debug, Clone)]
 pub struct Fault {
-    /// Process to kill.
-    pub process: ProcessId,
-    /// Simulated time, s.
+    /// What it does.
+    pub kind: FaultKind,
+    /// The process (kill, stall); None for topic faults.
+    pub process: Option<ProcessId>,
+    /// Run-clock time, s.
     pub at_s: f64,
     /// Already injected.
     pub done: bool,
+    /// Its end (stall, drop) already handled.
+    pub end_done: bool,
 }
 
-/// Parses `kill:PROCESS@Ts` (e.g. `kill:detector@120s`).
-pub fn parse_fault(s: &str) -> Result<Fault> {
-    let (kind, rest) = s.split_once(':').ok_or_else(|| {
-        anyhow!("--fault `{s}`: expected KIND:TARGET@TIMEs, e.g. kill:detector@120s")
-    })?;
-    if kind != "kill" {
-        bail!("--fault `{s}`: only `kill:PROCESS@Ts` is implemented (stall, drop and corrupt are not yet)");
+impl Fault {
+    fn end_s(&self) -> Option<f64> {
+        match &self.kind {
+            FaultKind::Stall { duration_s } | FaultKind::Drop { duration_s, .. } => {
+                Some(self.at_s + duration_s)
+            }
+            _ => None,
+        }
     }
-    let (target, at) = rest
-        .split_once('@')
-        .ok_or_else(|| anyhow!("--fault `{s}`: missing @TIME, e.g. kill:detector@120s"))?;
-    let process = ProcessId::from_name(target)
-        .filter(|p| ProcessId::STACK.contains(p) && *p != ProcessId::Plant)
-        .ok_or_else(|| {
-            anyhow!("--fault `{s}`: `{target}` is not one of sonar, detector, guidance, control")
-        })?;
-    let at_s: f64 = at
+
+    fn describe(&self) -> String {
+        let target = self
+            .process
+            .map(|p| p.name().to_string())
+            .unwrap_or_default();
+        match &self.kind {
+            FaultKind::Kill => format!("fault: kill {target}"),
+            FaultKind::Stall { duration_s } => format!("fault: stall {target} {duration_s} s"),
+            FaultKind::Drop { topic, duration_s } => format!("fault: drop {topic} {duration_s} s"),
+            FaultKind::Corrupt { topic } => format!("fault: corrupt {topic}"),
+        }
+    }
+}
+
+const FAULT_SYNTAX: &str = "kill:PROCESS@Ts, stall:PROCESS@Ts+Ds, drop:TOPIC@Ts+Ds or corrupt:frames@Ts \
+(PROCESS: sonar, detector, guidance, control; TOPIC: frames, measurements, references, forces, nav)";
+
+fn parse_seconds(s: &str, whole: &str) -> Result<f64> {
+    let v: f64 = s
         .trim_end_matches('s')
         .parse()
-        .map_err(|_| anyhow!("--fault `{s}`: `{at}` is not a time in seconds"))?;
-    if !(at_s.is_finite() && at_s >= 0.0) {
-        bail!("--fault `{s}`: time must be >= 0");
+        .map_err(|_| anyhow!("--fault `{whole}`: `{s}` is not a time in seconds"))?;
+    if !(v.is_finite() && v >= 0.0) {
+        bail!("--fault `{whole}`: time `{s}` must be >= 0");
     }
+    Ok(v)
+}
+
+/// Parses `kill:detector@120s`, `stall:sonar@60s+5s`, `drop:frames@200s+10s`,
+/// `corrupt:frames@300s`.
+pub fn parse_fault(s: &str) -> Result<Fault> {
+    let (kind, rest) = s
+        .split_once(':')
+        .ok_or_else(|| anyhow!("--fault `{s}`: expected {FAULT_SYNTAX}"))?;
+    let (target, when) = rest
+        .split_once('@')
+        .ok_or_else(|| anyhow!("--fault `{s}`: missing @TIME; expected {FAULT_SYNTAX}"))?;
+    let (at, dur) = match when.split_once('+') {
+        Some((a, d)) => (a, Some(d)),
+        None => (when, None),
+    };
+    let at_s = parse_seconds(at, s)?;
+    let duration = |d: Option<&str>| -> Result<f64> {
+        let d = d.ok_or_else(|| {
+            anyhow!("--fault `{s}`: missing +DURATION, e.g. {kind}:{target}@{at}+5s")
+        })?;
+        let v = parse_seconds(d, s)?;
+        if v <= 0.0 {
+            bail!("--fault `{s}`: duration must be > 0");
+        }
+        Ok(v)
+    };
+    let process = || {
+        ProcessId::from_name(target)
+            .filter(|p| ProcessId::STACK.contains(p) && *p != ProcessId::Plant)
+            .ok_or_else(|| {
+                anyhow!(
+                    "--fault `{s}`: `{target}` is not one of sonar, detector, guidance, control"
+                )
+            })
+    };
+    let topic = || {
+        if netinspect_config::FAULT_TOPICS
+            .iter()
+            .any(|(n, _)| *n == target)
+        {
+            Ok(target.to_string())
+        } else {
+            Err(anyhow!(
+                "--fault `{s}`: `{target}` is not one of frames, measurements, references, forces, nav"
+            ))
+        }
+    };
+    let (kind, process) = match kind {
+        "kill" => {
+            if dur.is_some() {
+                bail!("--fault `{s}`: kill takes no duration");
+            }
+            (FaultKind::Kill, Some(process()?))
+        }
+        "stall" => (
+            FaultKind::Stall {
+                duration_s: duration(dur)?,
+            },
+            Some(process()?),
+        ),
+        "drop" => (
+            FaultKind::Drop {
+                topic: topic()?,
+                duration_s: duration(dur)?,
+            },
+            None,
+        ),
+        "corrupt" => {
+            if target != "frames" {
+                bail!("--fault `{s}`: only frames have a corruption model (corrupt:frames@Ts)");
+            }
+            (FaultKind::Corrupt { topic: topic()? }, None)
+        }
+        _ => bail!("--fault `{s}`: unknown kind `{kind}`; expected {FAULT_SYNTAX}"),
+    };
     Ok(Fault {
+        kind,
         process,
         at_s,
         done: false,
+        end_done: false,
     })
+}
+
+/// Writes the topic faults into the run's config (the publishers inject
+/// them; the resolved config reproduces the run).
+pub fn add_topic_faults(cfg: &mut Config, faults: &[Fault]) {
+    for f in faults {
+        match &f.kind {
+            FaultKind::Drop { topic, duration_s } => {
+                cfg.faults.drop.push(netinspect_config::DropFault {
+                    topic: topic.clone(),
+                    start_s: f.at_s,
+                    duration_s: *duration_s,
+                })
+            }
+            FaultKind::Corrupt { topic } => {
+                cfg.faults.corrupt.push(netinspect_config::CorruptFault {
+                    topic: topic.clone(),
+                    at_s: f.at_s,
+                })
+            }
+            _ => {}
+        }
+    }
 }
 
 fn event(
@@ -508,6 +680,7 @@ fn event(
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
 fn inject_faults(
     faults: &mut [Fault],
     sim_s: f64,
@@ -516,27 +689,68 @@ fn inject_faults(
     ctx: &RunContext,
     now_ns: u64,
     sp: &Spawner,
+    tick: Option<(&Sub<TickAck>, u64, Duration)>,
 ) -> Result<()> {
-    for f in faults.iter_mut().filter(|f| !f.done && sim_s >= f.at_s) {
-        f.done = true;
-        if let Some(c) = children.iter_mut().find(|c| c.process == f.process) {
-            tracing::warn!(
-                "fault: kill -9 {} (pid {}) at {sim_s:.1} s",
-                f.process.name(),
-                c.child.id()
-            );
-            event(
-                events,
-                now_ns,
-                event_code::FAULT,
-                f.process,
-                &format!("fault: kill {}", f.process.name()),
-            )?;
-            let _ = c.child.kill();
-            // Reap it now, so the outage starts at this instant on any machine.
-            if let Ok(status) = c.child.wait() {
-                if c.restart_at_ns.is_none() {
-                    on_exit(c, status, events, ctx, now_ns, sp)?;
+    for f in faults.iter_mut() {
+        let target = f.process.unwrap_or(ProcessId::Launcher);
+        if !f.done && sim_s >= f.at_s {
+            f.done = true;
+            tracing::warn!("{} at {sim_s:.1} s", f.describe());
+            event(events, now_ns, event_code::FAULT, target, &f.describe())?;
+            let child = f
+                .process
+                .and_then(|p| children.iter_mut().find(|c| c.process == p));
+            match (&f.kind, child) {
+                (FaultKind::Kill, Some(c)) => {
+                    let _ = c.child.kill();
+                    // Reap it now, so the outage starts at this instant on any machine.
+                    if let Ok(status) = c.child.wait() {
+                        if c.restart_at_ns.is_none() {
+                            on_exit(c, status, events, ctx, now_ns, sp)?;
+                        }
+                    }
+                }
+                (FaultKind::Stall { .. }, Some(c)) => {
+                    // Lockstep: let it finish this tick first, so what it
+                    // published before the stall is the same on any machine.
+                    if let Some((acks, seq, timeout)) = tick {
+                        let start = Instant::now();
+                        'ack: while start.elapsed() < timeout {
+                            while let Some(a) = acks.take()? {
+                                if a.tick_seq == seq && a.process == c.process as u32 {
+                                    break 'ack;
+                                }
+                            }
+                            acks.wait(Duration::from_millis(5))?;
+                        }
+                    }
+                    // SAFETY: signalling a child we spawned and have not reaped.
+                    unsafe { libc::kill(c.child.id() as libc::pid_t, libc::SIGSTOP) };
+                    if !sp.realtime {
+                        // The rest of the stack goes on without it.
+                        event(
+                            events,
+                            now_ns,
+                            event_code::PARTICIPANT_LEFT,
+                            c.process,
+                            "participant left (stalled)",
+                        )?;
+                    }
+                }
+                _ => {}
+            }
+        }
+        if f.done && !f.end_done && f.end_s().is_some_and(|e| sim_s >= e) {
+            f.end_done = true;
+            let text = format!("fault end: {}", f.describe().trim_start_matches("fault: "));
+            tracing::warn!("{text} at {sim_s:.1} s");
+            event(events, now_ns, event_code::FAULT, target, &text)?;
+            if let (FaultKind::Stall { .. }, Some(p)) = (&f.kind, f.process) {
+                if let Some(c) = children.iter_mut().find(|c| c.process == p) {
+                    // SAFETY: as above.
+                    unsafe { libc::kill(c.child.id() as libc::pid_t, libc::SIGCONT) };
+                    // Lockstep: hold this tick until it has announced itself.
+                    c.awaiting_ready = !sp.realtime;
                 }
             }
         }

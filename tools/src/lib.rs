@@ -5,6 +5,7 @@ pub mod abi;
 pub mod accuracy;
 pub mod bench;
 pub mod cli;
+pub mod footprint;
 pub mod json;
 pub mod latency;
 pub mod launcher;
@@ -62,6 +63,16 @@ pub fn metrics_summary(v: &serde_json::Value) -> String {
             f(k)
         };
         s.push_str(&format!("{k:<34} {txt:>10}\n"));
+    }
+    let fp = &v["footprint"];
+    if let (Some(cpu), Some(pss)) = (
+        fp["total_cpu_pct_of_one_core"].as_f64(),
+        fp["total_pss_max_mb"].as_f64(),
+    ) {
+        s.push_str(&format!(
+            "{:<34} {cpu:>10.2}\n{:<34} {pss:>10.1}\n",
+            "stack_cpu_pct_of_one_core", "stack_pss_max_mb"
+        ));
     }
     s
 }

@@ -438,6 +438,7 @@ impl Recorder {
         sim_time_s: f64,
         wall_time_s: f64,
         interrupted: bool,
+        extra: Vec<(&str, Value)>,
     ) -> Result<Value> {
         self.mcap
             .writer
@@ -475,6 +476,9 @@ impl Recorder {
             o.insert("frames_recorded".into(), self.frames_recorded.into());
             o.insert("latency".into(), self.latency.summary());
             o.insert("events".into(), Value::Array(self.events_log.clone()));
+            for (k, x) in extra {
+                o.insert(k.into(), x);
+            }
         }
         std::fs::write(
             self.out.join("metrics.json"),

@@ -27,7 +27,7 @@ pub enum ControlProcessError {
 
 /// Runs the control process until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> {
-    let ctx = RunContext::new(&args.run, "control", args.mode)?;
+    let ctx = RunContext::new(&args.run, "control", args.mode)?.with_faults(&cfg.faults);
     let lockstep = args.mode == Mode::Lockstep;
     let period_s = cfg.time.control_period_s;
     let mut nav = Latest::new_plant_state(Sub::<NavState>::open(&ctx, topic::NAV_STATE)?);

@@ -109,7 +109,7 @@ struct Pending {
 
 /// Runs the detector process until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), DetectorProcessError> {
-    let ctx = RunContext::new(&args.run, "detector", args.mode)?;
+    let ctx = RunContext::new(&args.run, "detector", args.mode)?.with_faults(&cfg.faults);
     let lockstep = args.mode == Mode::Lockstep;
     let frames = Sub::<SonarFrame>::open(&ctx, topic::SONAR_FRAME)?;
     let mut meas_pub =

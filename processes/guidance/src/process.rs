@@ -72,7 +72,7 @@ impl RateSeparation {
 
 /// Runs the guidance process until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError> {
-    let ctx = RunContext::new(&args.run, "guidance", args.mode)?;
+    let ctx = RunContext::new(&args.run, "guidance", args.mode)?.with_faults(&cfg.faults);
     let lockstep = args.mode == Mode::Lockstep;
     let period_s = cfg.time.guidance_period_s;
     let mut nav = Latest::new_plant_state(Sub::<NavState>::open(&ctx, topic::NAV_STATE)?);

@@ -101,7 +101,7 @@ impl Barrier {
 
 /// Runs the plant process until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
-    let ctx = RunContext::new(&args.run, "plant", args.mode)?;
+    let ctx = RunContext::new(&args.run, "plant", args.mode)?.with_faults(&cfg.faults);
     let lockstep = args.mode == Mode::Lockstep;
     let mut tick_pub = Pub::<Tick>::open(&ctx, topic::TICK, ProcessId::Plant)?;
     let mut gt_pub = Pub::<GroundTruth>::open(&ctx, topic::GROUND_TRUTH, ProcessId::Plant)?;
@@ -136,7 +136,11 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
     let substeps = ((t.control_period_s / t.plant_step_s).round() as u64).max(1);
     let dt = t.control_period_s / substeps as f64;
     let nav_every = ns(t.nav_period_s).max(1);
-    let max_ns = ns(cfg.mission.max_duration_s);
+    let max_ns = if cfg.mission.endless {
+        u64::MAX
+    } else {
+        ns(cfg.mission.max_duration_s)
+    };
     let force_timeout_ns = ns(cfg.control.references_timeout_s);
 
     if lockstep {
@@ -199,10 +203,16 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
         }
         let stop = stop_requested || now >= max_ns;
         let flags = if stop { tick_flags::STOP } else { 0 };
+        let mask = barrier
+            .expected
+            .iter()
+            .filter(|p| **p < 32)
+            .fold(0u32, |m, p| m | (1 << p));
         tick_pub.publish_with(base + now, base + now, |k| {
             k.tick_seq = seq;
             k.sim_time_ns = now;
             k.flags = flags;
+            k.participants = mask;
         })?;
         let act = netinspect_runtime::clock::Activation {
             now_ns: now,

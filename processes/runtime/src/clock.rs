@@ -215,14 +215,34 @@ impl Driver {
         self.repeat_ready()?;
         if let Driver::Lockstep {
             ticks,
+            acks,
             pending,
             started,
+            process,
+            last_ready_ns,
             ..
         } = self
         {
-            if let Some(t) = ticks.take()? {
+            // Normally at most one tick is queued (plant waits for us). After a
+            // stall several may be: only the newest is the present.
+            let mut newest = None;
+            while let Some(t) = ticks.take()? {
+                newest = Some(t);
+            }
+            if let Some(t) = newest {
                 *pending = Some(t);
                 *started = true;
+                let p = *process as u32;
+                // Dropped out of the barrier (stalled, or plant saw us leave):
+                // announce ourselves again; plant waits for us from the next tick.
+                let left_out = p < 32 && t.participants & (1 << p) == 0;
+                if left_out && mono_ns().saturating_sub(*last_ready_ns) > 100_000_000 {
+                    acks.publish_with(0, 0, |a| {
+                        a.tick_seq = TICK_ACK_READY;
+                        a.process = p;
+                    })?;
+                    *last_ready_ns = mono_ns();
+                }
                 return Ok(Some(Activation {
                     now_ns: t.sim_time_ns,
                     seq: t.tick_seq,

@@ -178,6 +178,11 @@ pub struct Pub<T: Message> {
     source: u32,
     pid: u32,
     topic: String,
+    /// Injected faults: windows [start, end) of dropped messages (run clock).
+    drops: Vec<(u64, u64)>,
+    /// Injected faults: corrupt the first message at or after each time.
+    corrupt_at: Vec<u64>,
+    dropped: u64,
 }
 
 impl<T: Message> Pub<T> {
@@ -202,7 +207,50 @@ impl<T: Message> Pub<T> {
             source: source as u32,
             pid: ctx.pid,
             topic: topic.to_string(),
+            drops: ctx
+                .faults
+                .drops
+                .iter()
+                .filter(|(t, _, _)| t == topic)
+                .map(|(_, a, b)| (*a, *b))
+                .collect(),
+            corrupt_at: ctx
+                .faults
+                .corrupt
+                .iter()
+                .filter(|(t, _)| t == topic)
+                .map(|(_, a)| *a)
+                .collect(),
+            dropped: 0,
         })
+    }
+
+    /// An injected `drop` fault covers `publish_ns`: the message is not sent.
+    fn dropped_at(&mut self, publish_ns: u64) -> bool {
+        let d = self
+            .drops
+            .iter()
+            .any(|(a, b)| publish_ns >= *a && publish_ns < *b);
+        if d {
+            self.dropped += 1;
+        }
+        d
+    }
+
+    /// An injected `corrupt` fault is due at `publish_ns` (once each).
+    fn corrupt_due(&mut self, publish_ns: u64) -> bool {
+        match self.corrupt_at.iter().position(|a| publish_ns >= *a) {
+            Some(i) => {
+                self.corrupt_at.remove(i);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Messages not sent because of an injected `drop` fault.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
     }
 
     fn stamp(&mut self, h: &mut Header, stamp_ns: u64, publish_ns: u64) {
@@ -241,6 +289,9 @@ impl<T: Message + Copy> Pub<T> {
         stamp_ns: u64,
         publish_ns: u64,
     ) -> Result<T, RuntimeError> {
+        if self.dropped_at(publish_ns) {
+            return Ok(msg);
+        }
         let mut h = *msg.header();
         self.stamp(&mut h, stamp_ns, publish_ns);
         *msg.header_mut() = h;
@@ -276,6 +327,9 @@ impl Pub<SonarFrame> {
         publish_ns: u64,
         fill: impl FnOnce(&mut SonarFrame) -> Result<(), E>,
     ) -> Result<Result<u64, E>, RuntimeError> {
+        if self.dropped_at(publish_ns) {
+            return Ok(Ok(self.seq));
+        }
         let mut sample = self
             .publisher
             .loan_uninit()
@@ -289,6 +343,9 @@ impl Pub<SonarFrame> {
         let frame = sample.payload_mut();
         if let Err(e) = fill(frame) {
             return Ok(Err(e));
+        }
+        if self.corrupt_due(publish_ns) {
+            corrupt_frame(frame);
         }
         let mut h = frame.header;
         self.stamp(&mut h, stamp_ns, publish_ns);
@@ -449,5 +506,22 @@ impl<T: Message + Copy> Latest<T> {
     /// The subscriber.
     pub fn sub(&self) -> &Sub<T> {
         &self.sub
+    }
+}
+
+/// The corruption model of `--fault corrupt:frames@T`: what a broken driver
+/// or a torn write could deliver. An impossible beam count, a NaN range step,
+/// a non-monotonic beam table and scrambled intensities; the consumer must
+/// reject the frame with a reason and go on.
+pub fn corrupt_frame(f: &mut SonarFrame) {
+    f.n_beams = shared_types::MAX_BEAMS as u32 + 1;
+    f.range_step_m = f64::NAN;
+    f.beam_azimuth_rad.reverse();
+    let mut x = 0x9e37_79b9_7f4a_7c15u64;
+    for b in f.data.iter_mut() {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        *b = x as u8;
     }
 }

@@ -22,6 +22,49 @@ pub struct RunContext {
     pub mode: Mode,
     /// OS pid, copied into every header.
     pub pid: u32,
+    /// Topic faults this process's publishers inject (config `[faults]`).
+    pub faults: TopicFaults,
+}
+
+/// Topic faults, by service topic, on the run clock (ns).
+#[derive(Debug, Clone, Default)]
+pub struct TopicFaults {
+    /// (topic, start, end): messages published in [start, end) are dropped.
+    pub drops: Vec<(String, u64, u64)>,
+    /// (topic, at): the first message published at or after `at` is corrupted.
+    pub corrupt: Vec<(String, u64)>,
+}
+
+impl TopicFaults {
+    /// From config; realtime times count from `origin_mono_ns`.
+    pub fn from_config(f: &netinspect_config::FaultsConfig, mode: Mode) -> Self {
+        let origin = if mode == Mode::Realtime {
+            f.origin_mono_ns
+        } else {
+            0
+        };
+        let service = |short: &str| {
+            netinspect_config::FAULT_TOPICS
+                .iter()
+                .find(|(n, _)| *n == short)
+                .map(|(_, t)| t.to_string())
+        };
+        let ns = |s: f64| origin + crate::clock::ns(s);
+        TopicFaults {
+            drops: f
+                .drop
+                .iter()
+                .filter_map(|d| {
+                    service(&d.topic).map(|t| (t, ns(d.start_s), ns(d.start_s + d.duration_s)))
+                })
+                .collect(),
+            corrupt: f
+                .corrupt
+                .iter()
+                .filter_map(|c| service(&c.topic).map(|t| (t, ns(c.at_s))))
+                .collect(),
+        }
+    }
 }
 
 /// Checks that a run name is usable in file and service names.
@@ -71,7 +114,14 @@ impl RunContext {
             node,
             mode,
             pid: std::process::id(),
+            faults: TopicFaults::default(),
         })
+    }
+
+    /// Sets the topic faults of this process's publishers from config.
+    pub fn with_faults(mut self, f: &netinspect_config::FaultsConfig) -> Self {
+        self.faults = TopicFaults::from_config(f, self.mode);
+        self
     }
 
     /// Full service name of a topic: `netinspect/<run>/<topic>`.

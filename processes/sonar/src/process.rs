@@ -33,7 +33,7 @@ pub enum SonarProcessError {
 
 /// Runs the sonar process until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), SonarProcessError> {
-    let ctx = RunContext::new(&args.run, "sonar", args.mode)?;
+    let ctx = RunContext::new(&args.run, "sonar", args.mode)?.with_faults(&cfg.faults);
     let lockstep = args.mode == Mode::Lockstep;
     let period_ns = ns(cfg.time.sonar_period_s);
     let mut gt = Latest::new_plant_state(Sub::<GroundTruth>::open(&ctx, topic::GROUND_TRUTH)?);
