@@ -469,6 +469,9 @@ pub struct GuidanceConfig {
     pub yaw_correction: bool,
     /// Apply the linear smoothing of Eq. 6.7.
     pub yaw_smoothing: bool,
+    /// Limit on the rate at which the sway reference grows, m/s² (0 = the
+    /// thesis's step from 0 to v_n). Decreases (laps, holds) stay immediate.
+    pub sway_accel_limit_mps2: f64,
     /// Hold when no valid measurement arrived for this many sonar periods.
     pub stale_measurement_periods: f64,
 }
@@ -506,6 +509,28 @@ pub struct ControlConfig {
     /// Feed the rate of ψ_d forward into the yaw derivative term (improvement
     /// over Eq. 5.5, which lags a ramping reference by K_D·ψ̇_d/K_P).
     pub yaw_rate_feedforward: bool,
+    /// Feed m_v·v̇_d (rate of the sway reference) forward into the sway law.
+    pub sway_accel_feedforward: bool,
+    /// Water-current estimator feeding the surge and sway feed-forward
+    /// (beyond the thesis, whose Eq. 5.10/5.16 feed forward the damping of
+    /// the over-ground velocity and leave a current to the small K_I).
+    pub current_observer: CurrentObserverConfig,
+}
+
+/// Estimator of a constant, irrotational water current (Eq. 3.14 with
+/// ν_r = ν − ν_c, the current constant in NED as in Eq. 6.15).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CurrentObserverConfig {
+    /// False = the thesis's feed-forward of the over-ground velocity.
+    pub enabled: bool,
+    /// Gain L of the body-velocity innovation of the observer, 1/s.
+    pub velocity_gain_per_s: f64,
+    /// Gain k with which the innovation, rotated to NED, moves the current
+    /// estimate, 1/s (estimate rate per m/s of innovation).
+    pub current_gain_per_s: f64,
+    /// Bound on the magnitude of the current estimate, m/s.
+    pub max_current_mps: f64,
 }
 
 /// Deadline monitoring (DESIGN.md "Deadlines and health").

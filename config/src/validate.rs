@@ -382,6 +382,12 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     k.pos("guidance.align_tol_deg", g.align_tol_deg, 90.0);
     k.pos("guidance.depth_tol_m", g.depth_tol_m, 5.0);
     k.f(
+        "guidance.sway_accel_limit_mps2",
+        g.sway_accel_limit_mps2,
+        0.0,
+        10.0,
+    );
+    k.f(
         "guidance.stale_measurement_periods",
         g.stale_measurement_periods,
         1.0,
@@ -399,6 +405,26 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         ct.references_timeout_s,
         0.05,
         60.0,
+    );
+
+    let co = &ct.current_observer;
+    k.f(
+        "control.current_observer.velocity_gain_per_s",
+        co.velocity_gain_per_s,
+        0.01,
+        100.0,
+    );
+    k.f(
+        "control.current_observer.current_gain_per_s",
+        co.current_gain_per_s,
+        0.0,
+        100.0,
+    );
+    k.f(
+        "control.current_observer.max_current_mps",
+        co.max_current_mps,
+        0.0,
+        5.0,
     );
 
     let m = &c.monitor;

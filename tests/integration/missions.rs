@@ -26,7 +26,7 @@ fn run(scenario: &str) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).unwrap_or_else(|_| panic!("{}", text(&o)))
 }
 
-fn check(scenario: &str, steady_max_m: f64, yaw_ref_max_deg: Option<f64>) {
+fn check(scenario: &str, steady_max_m: f64, yaw_ref_max_deg: Option<f64>) -> serde_json::Value {
     let v = run(scenario);
     assert!(
         v["laps_completed"].as_u64().unwrap() >= 1,
@@ -50,6 +50,7 @@ fn check(scenario: &str, steady_max_m: f64, yaw_ref_max_deg: Option<f64>) {
         v["detections_total"], v["detections_valid"],
         "{scenario}: invalid detections: {v}"
     );
+    v
 }
 
 // Thesis Tables 6.4 and 6.5.
@@ -77,11 +78,14 @@ fn t5() {
 fn t6() {
     check("T6", 0.08, Some(1.76));
 }
-// T8 (current (0, 0.1) m/s, gains of Table 6.2): a lap, clearance and valid
-// detections. Its steady-state distance error (measured 0.081 m, thesis
-// 0.08 m) and sway RMSE (0.07 vs 0.04 m/s) are not yet at the thesis's level
-// and are reported by `netinspect compare`, not asserted.
+// T8 (current (0, 0.1) m/s, gains of Table 6.2), Table 6.6: surge and sway
+// RMSE no worse than the thesis's 0.02 and 0.04 m/s (the current observer
+// and the sway ramp do it; without them sway was 0.071 m/s).
 #[test]
 fn t8() {
-    check("T8", f64::INFINITY, None);
+    let v = check("T8", 0.08, None);
+    for (key, thesis) in [("surge_rmse_mps", 0.02), ("sway_rmse_mps", 0.04)] {
+        let x = v[key].as_f64().unwrap();
+        assert!(x <= thesis, "T8: {key} {x} > thesis {thesis}");
+    }
 }

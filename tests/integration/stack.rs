@@ -129,6 +129,22 @@ fn five_processes_talk_through_shared_memory() {
         );
     }
     assert_eq!(m["topics"]["/sonar/frame"]["schema"], "foxglove.RawImage");
+    // Every message validates against its schema; the frames against the
+    // official foxglove.RawImage schema (what Foxglove needs to open the
+    // recording without conversion).
+    let r = std::process::Command::new("python3")
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tools/python/check_foxglove.py"
+        ))
+        .arg(out.join("recording.mcap"))
+        .output()
+        .expect("python3");
+    assert!(
+        r.status.success(),
+        "check_foxglove.py (pip install mcap jsonschema): {}",
+        text(&r)
+    );
     drop(ctx);
 }
 

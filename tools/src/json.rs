@@ -156,14 +156,17 @@ pub fn raw_image_schema() -> Value {
         "title": "foxglove.RawImage",
         "type": "object",
         "properties": {
-            "timestamp": {"type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}}},
+            "timestamp": {"type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}}},
             "frame_id": {"type": "string"},
             "width": {"type": "integer", "minimum": 0},
             "height": {"type": "integer", "minimum": 0},
             "encoding": {"type": "string"},
             "step": {"type": "integer", "minimum": 0},
             "data": {"type": "string", "contentEncoding": "base64"}
-        }
+        },
+        // As the official schema (@foxglove/schemas 2.1.0, checked by
+        // tools/python/check_foxglove.py).
+        "required": ["timestamp", "frame_id", "width", "height", "encoding", "step", "data"]
     })
 }
 

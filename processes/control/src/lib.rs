@@ -18,12 +18,17 @@
 //!   Eq. 5.16, so τ_u = (−K_P ũ − K_I∫ũ) + d_u u − m_v v r is implemented
 //!   (closed loop u̇ = −(K_P/m_u) ũ …, time constant ≈ 1 s).
 //! - Eq. 5.14 writes 1/m_u for the sway axis; the sway mass m_v is used.
+//!
+//! Beyond the thesis: [`CurrentObserver`] estimates a constant NED current
+//! and the surge/sway feed-forward then uses the velocity relative to the
+//! water (Eq. 3.14), so the PI parts of Table 6.2 no longer fight the
+//! damping mismatch that a current causes (T8, T9).
 //! - The yaw error is in DEGREES (FAROL, Section 6.1.5), wrapped to
 //!   [−180, 180] by Eq. 6.8; the derivative term uses ψ̇ = r in deg/s.
 
 pub mod process;
 
-use netinspect_config::{ControlConfig, PidConfig, VehicleConfig};
+use netinspect_config::{ControlConfig, CurrentObserverConfig, PidConfig, VehicleConfig};
 
 /// Errors of the inner loops.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -114,6 +119,8 @@ pub struct ControlOutput {
     pub refs_used: RefInput,
     /// Yaw error ψ̃ of Eq. 6.8, degrees.
     pub yaw_error_deg: f64,
+    /// Current estimate [V_N, V_E], m/s (zero when the observer is off).
+    pub current_ned_mps: [f64; 2],
 }
 
 /// Wraps degrees to [−180, 180] (Eq. 6.8): the short way round.
@@ -172,6 +179,92 @@ impl PidAxis {
     }
 }
 
+/// Observer of a constant, irrotational current V_c (NED), from the surge
+/// and sway dynamics of Eq. 3.14 with ν_r = ν − ν_c and the body components
+/// of Eq. 6.15 (u_c = V_N cos ψ + V_E sin ψ, v_c = −V_N sin ψ + V_E cos ψ).
+///
+/// It predicts the over-ground body velocity one step ahead,
+/// ν̂⁺ = ν + δt·(ν̇_r(ν − ν̂_c, τ) + (r v̂_c, −r û_c)) + δt·L·ε, with the
+/// innovation ε = ν − ν̂, and integrates ε rotated to NED into the estimate:
+/// V̂_c⁺ = V̂_c + δt·k·R(ψ)ε. Because V_c is constant in NED while the
+/// vehicle turns round the cage, the sway channel (strongly damped at
+/// inspection speed) observes every direction of V_c in one lap. The error
+/// dynamics linearise to s² + L s + k·d′/m, with d′/m ≈ 1/s at 0.5 m/s.
+/// Updates pause while surge or sway is saturated (the applied force is then
+/// not the commanded one).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurrentObserver {
+    l_per_s: f64,
+    k_per_s: f64,
+    max_mps: f64,
+    predicted: Option<[f64; 2]>,
+    current_ned_mps: [f64; 2],
+}
+
+impl CurrentObserver {
+    /// From its config.
+    pub fn new(c: &CurrentObserverConfig) -> Self {
+        CurrentObserver {
+            l_per_s: c.velocity_gain_per_s,
+            k_per_s: c.current_gain_per_s,
+            max_mps: c.max_current_mps,
+            predicted: None,
+            current_ned_mps: [0.0, 0.0],
+        }
+    }
+
+    /// The estimate [V_N, V_E], m/s.
+    pub fn current_ned_mps(&self) -> [f64; 2] {
+        self.current_ned_mps
+    }
+
+    /// Body components (u_c, v_c) of the estimate at yaw ψ (Eq. 6.15).
+    pub fn current_body_mps(&self, yaw_rad: f64) -> [f64; 2] {
+        let [vn, ve] = self.current_ned_mps;
+        let (s, c) = yaw_rad.sin_cos();
+        [vn * c + ve * s, -vn * s + ve * c]
+    }
+
+    /// Correction with the measured velocity: moves the estimate by the
+    /// innovation of the last prediction. Returns the innovation [u, v].
+    fn correct(&mut self, nav: &NavInput, dt_s: f64, frozen: bool) -> [f64; 2] {
+        let Some([pu, pv]) = self.predicted else {
+            return [0.0, 0.0];
+        };
+        let eps = [nav.u_mps - pu, nav.v_mps - pv];
+        if !frozen {
+            let (s, c) = nav.yaw_rad.sin_cos();
+            // R(ψ)ε: body innovation in NED.
+            let en = eps[0] * c - eps[1] * s;
+            let ee = eps[0] * s + eps[1] * c;
+            let mut vn = self.current_ned_mps[0] + dt_s * self.k_per_s * en;
+            let mut ve = self.current_ned_mps[1] + dt_s * self.k_per_s * ee;
+            let mag = vn.hypot(ve);
+            if mag > self.max_mps && mag > 0.0 {
+                vn *= self.max_mps / mag;
+                ve *= self.max_mps / mag;
+            }
+            self.current_ned_mps = [vn, ve];
+        }
+        eps
+    }
+
+    /// Prediction of the over-ground [u, v] one step ahead under the
+    /// force [τ_u, τ_v] (Eq. 3.14 with the current estimate).
+    fn predict(&mut self, nav: &NavInput, m: &Masses, tau_uv: [f64; 2], eps: [f64; 2], dt_s: f64) {
+        let [uc, vc] = self.current_body_mps(nav.yaw_rad);
+        let (ur, vr, r) = (nav.u_mps - uc, nav.v_mps - vc, nav.r_radps);
+        let urd = (tau_uv[0] + m.m_v * vr * r - m.d_u(ur) * ur) / m.m_u;
+        let vrd = (tau_uv[1] - m.m_u * ur * r - m.d_v(vr) * vr) / m.m_v;
+        let ud = urd + r * vc;
+        let vd = vrd - r * uc;
+        self.predicted = Some([
+            nav.u_mps + dt_s * (ud + self.l_per_s * eps[0]),
+            nav.v_mps + dt_s * (vd + self.l_per_s * eps[1]),
+        ]);
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Masses {
     m_u: f64,
@@ -181,6 +274,17 @@ struct Masses {
     du_quad: f64,
     dv_lin: f64,
     dv_quad: f64,
+}
+
+impl Masses {
+    /// d_u(u) = −X_u − X_|u|u |u| (Eq. 3.13).
+    fn d_u(&self, u: f64) -> f64 {
+        self.du_lin + self.du_quad * u.abs()
+    }
+    /// d_v(v) = −Y_v − Y_|v|v |v| (Eq. 3.13).
+    fn d_v(&self, v: f64) -> f64 {
+        self.dv_lin + self.dv_quad * v.abs()
+    }
 }
 
 /// The four inner loops.
@@ -196,6 +300,9 @@ pub struct InnerLoops {
     hold: Option<RefInput>,
     started: bool,
     yaw_rate_ff_radps: f64,
+    sway_accel_ff_mps2: f64,
+    observer: Option<CurrentObserver>,
+    last_saturated_uv: bool,
 }
 
 impl InnerLoops {
@@ -238,6 +345,12 @@ impl InnerLoops {
             hold: None,
             started: false,
             yaw_rate_ff_radps: 0.0,
+            sway_accel_ff_mps2: 0.0,
+            observer: c
+                .current_observer
+                .enabled
+                .then(|| CurrentObserver::new(&c.current_observer)),
+            last_saturated_uv: false,
         })
     }
 
@@ -245,6 +358,12 @@ impl InnerLoops {
     /// derivative term), rad/s; 0 disables it.
     pub fn set_yaw_rate_ff(&mut self, r_radps: f64) {
         self.yaw_rate_ff_radps = if r_radps.is_finite() { r_radps } else { 0.0 };
+    }
+
+    /// Sets the rate v̇_d of the sway reference, m/s² (feed-forward m_v·v̇_d
+    /// of the sway law); 0 disables it.
+    pub fn set_sway_accel_ff(&mut self, a_mps2: f64) {
+        self.sway_accel_ff_mps2 = if a_mps2.is_finite() { a_mps2 } else { 0.0 };
     }
 
     /// Nominal period, s.
@@ -343,10 +462,23 @@ impl InnerLoops {
             mask |= sat::YAW;
         }
 
+        // Current estimate (observer off: zero, the thesis's feed-forward).
+        let frozen = self.last_saturated_uv;
+        let eps = match self.observer.as_mut() {
+            Some(o) => o.correct(nav, dt_s, frozen),
+            None => [0.0, 0.0],
+        };
+        let [uc, vc] = self
+            .observer
+            .as_ref()
+            .map_or([0.0, 0.0], |o| o.current_body_mps(nav.yaw_rad));
+        let (ur, vr, r) = (nav.u_mps - uc, nav.v_mps - vc, nav.r_radps);
+
         // Surge PI + feed-forward, Eq. 5.10 without the m_u factor (crate docs):
-        // τ_u = −K_P ũ − K_I∫ũ + d_u u − m_v v r.
-        let d_u = m.du_lin + m.du_quad * nav.u_mps.abs();
-        let ff_u = d_u * nav.u_mps - m.m_v * nav.v_mps * nav.r_radps;
+        // τ_u = −K_P ũ − K_I∫ũ + d_u u − m_v v r, with u, v relative to the
+        // water and the term −m_u r v_c that keeps u̇ = u̇_r + r v_c at 0
+        // when a current is estimated (both vanish without one).
+        let ff_u = m.d_u(ur) * ur - m.m_v * vr * r - m.m_u * r * vc;
         let (tau_u, s) = self
             .surge
             .update(nav.u_mps - target.surge_mps, 0.0, 1.0, ff_u, dt_s);
@@ -354,13 +486,24 @@ impl InnerLoops {
             mask |= sat::SURGE;
         }
 
-        // Sway PI + feed-forward, Eq. 5.16: τ_v = −K_P ṽ − K_I∫ṽ + d_v v.
-        let d_v = m.dv_lin + m.dv_quad * nav.v_mps.abs();
-        let (tau_v, s) =
-            self.sway
-                .update(nav.v_mps - target.sway_mps, 0.0, 1.0, d_v * nav.v_mps, dt_s);
+        // Sway PI + feed-forward, Eq. 5.16: τ_v = −K_P ṽ − K_I∫ṽ + d_v v,
+        // v relative to the water, plus m_v r u_c (v̇ = v̇_r − r u_c) and,
+        // beyond Eq. 5.16, m_v v̇_d for a ramping reference (zero in hold).
+        let a_ff = if fresh.is_some() {
+            self.sway_accel_ff_mps2
+        } else {
+            0.0
+        };
+        let ff_v = m.d_v(vr) * vr + m.m_v * r * uc + m.m_v * a_ff;
+        let (tau_v, s) = self
+            .sway
+            .update(nav.v_mps - target.sway_mps, 0.0, 1.0, ff_v, dt_s);
         if s {
             mask |= sat::SWAY;
+        }
+        self.last_saturated_uv = mask & (sat::SURGE | sat::SWAY) != 0;
+        if let Some(o) = self.observer.as_mut() {
+            o.predict(nav, &m, [tau_u, tau_v], eps, dt_s);
         }
 
         // Depth PID, Eq. 5.23, derivative on the measured ż = w (z_d constant).
@@ -378,6 +521,10 @@ impl InnerLoops {
             transition,
             refs_used: target,
             yaw_error_deg: yaw_err_deg,
+            current_ned_mps: self
+                .observer
+                .as_ref()
+                .map_or([0.0, 0.0], CurrentObserver::current_ned_mps),
         })
     }
 }
@@ -797,5 +944,72 @@ mod with_plant {
         assert!(s.v_mps.abs() < 0.01);
         assert!((s.z_m - 3.0).abs() < 0.02);
         assert!(max_z < 3.15 && max_u < 0.21);
+    }
+
+    /// Circling sideways at 0.5 m/s in a (0, 0.1) m/s current on the full
+    /// plant, yaw following a ramp as when encircling (T8's speeds). Returns
+    /// (sway RMSE after 60 s, current estimate).
+    fn circle(current_ned_mps: [f64; 2], observer: bool) -> (f64, [f64; 2]) {
+        let mut c = Config::default_config().unwrap();
+        c.environment.current_ned_mps = current_ned_mps;
+        c.control.current_observer.enabled = observer;
+        let mut plant = Plant::new(&c.vehicle, &c.thrusters, &c.environment).unwrap();
+        let mut il = InnerLoops::new(&c.control, &c.vehicle, 0.1).unwrap();
+        let yaw_rate = 0.5 / 11.4; // 0.5 m/s on an 11.4 m circle
+        let (mut se, mut n) = (0.0, 0);
+        for k in 0..3000 {
+            let t = f64::from(k) * 0.1;
+            let s = plant.state();
+            let nav = NavInput {
+                yaw_rad: s.yaw_rad.rem_euclid(std::f64::consts::TAU),
+                r_radps: s.r_radps,
+                u_mps: s.u_mps,
+                v_mps: s.v_mps,
+                w_mps: s.w_mps,
+                z_m: s.z_m,
+            };
+            if t >= 60.0 {
+                se += (nav.v_mps - 0.5).powi(2);
+                n += 1;
+            }
+            let refs = RefInput {
+                surge_mps: 0.0,
+                sway_mps: 0.5,
+                yaw_rad: yaw_rate * t,
+                depth_m: s.z_m,
+            };
+            il.set_yaw_rate_ff(yaw_rate);
+            let o = il.step(&nav, Some(&refs), 0.0, 0.1).unwrap();
+            plant.set_command(o.tau).unwrap();
+            plant.advance(0.1, 0.01).unwrap();
+        }
+        let est = il.observer.map_or([0.0; 2], |o| o.current_ned_mps());
+        ((se / f64::from(n)).sqrt(), est)
+    }
+
+    #[test]
+    fn current_observer_finds_the_current_and_cuts_the_sway_error() {
+        let (off, _) = circle([0.0, 0.1], false);
+        let (on, est) = circle([0.0, 0.1], true);
+        eprintln!(
+            "sway RMSE in current: observer off {off:.4} m/s, on {on:.4} m/s; estimate {est:?}"
+        );
+        assert!(
+            est[0].abs() < 0.01 && (est[1] - 0.1).abs() < 0.01,
+            "estimate {est:?}"
+        );
+        assert!(
+            on < 0.25 * off,
+            "sway RMSE with observer {on}, without {off}"
+        );
+    }
+
+    #[test]
+    fn current_observer_stays_near_zero_without_current() {
+        let (off, _) = circle([0.0, 0.0], false);
+        let (on, est) = circle([0.0, 0.0], true);
+        eprintln!("sway RMSE without current: observer off {off:.4} m/s, on {on:.4} m/s; estimate {est:?}");
+        assert!(est[0].hypot(est[1]) < 0.01, "estimate {est:?}");
+        assert!(on <= off + 0.002, "observer on {on}, off {off}");
     }
 }

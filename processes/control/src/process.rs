@@ -58,6 +58,9 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
     let mut hold_reported = false;
     let mut last_ref: Option<References> = None;
     let mut prev_ref: Option<References> = None;
+    // Run-clock time of the first activation (realtime clocks do not start at 0).
+    let mut start_ns: Option<u64> = None;
+    let mut current_ned_mps = [0.0_f64; 2];
     loop {
         let act = match driver.wait_next() {
             Ok(a) => a,
@@ -70,6 +73,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
         }
         monitor.begin(&act, !lockstep)?;
         let now = act.now_ns;
+        let since_start_ns = now.saturating_sub(*start_ns.get_or_insert(now));
         nav.update(now, lockstep)?;
         for fresh in refs.update(now, lockstep)? {
             prev_ref = last_ref;
@@ -81,7 +85,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
             .unwrap_or(u64::MAX);
         // Before guidance's first references can have arrived (start-up),
         // missing references are expected, not a failure.
-        let startup = r.is_none() && now < timeout_ns;
+        let startup = r.is_none() && since_start_ns < timeout_ns;
         if !startup {
             monitor.input_age(now, "references", age_ns.min(u64::MAX / 2), timeout_ns)?;
         }
@@ -122,6 +126,22 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
                 _ => 0.0,
             };
             loops.set_yaw_rate_ff(rate);
+            // v̇_d from the same two references (guidance ramps v_d up),
+            // bounded by the ramp limit: the steps down (laps, holds) are not
+            // accelerations to feed forward.
+            let a_max = cfg.guidance.sway_accel_limit_mps2;
+            let accel = match (last_ref, prev_ref) {
+                (Some(cur), Some(prev)) if cfg.control.sway_accel_feedforward => {
+                    let dt = cur.header.stamp_ns.saturating_sub(prev.header.stamp_ns) as f64 * 1e-9;
+                    if dt > 0.0 && dt < 1.0 {
+                        ((cur.sway_mps - prev.sway_mps) / dt).clamp(-a_max, a_max)
+                    } else {
+                        0.0
+                    }
+                }
+                _ => 0.0,
+            };
+            loops.set_sway_accel_ff(accel);
             let out = loops.step(&input, ref_in.as_ref(), age_s, period_s)?;
             if !extra.is_zero() {
                 // Test hook: an artificially slow loop (deadline monitor tests).
@@ -169,6 +189,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
                     e.text = fixed_str(text);
                 })?;
             }
+            current_ned_mps = out.current_ned_mps;
             monitor.state = if out.safe_hold {
                 health_state::DEGRADED
             } else {
@@ -177,6 +198,13 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
         }
         monitor.end(now)?;
         driver.done()?;
+    }
+    if cfg.control.current_observer.enabled {
+        tracing::info!(
+            "control: current estimate at exit V_N {:.3} m/s, V_E {:.3} m/s",
+            current_ned_mps[0],
+            current_ned_mps[1]
+        );
     }
     Ok(())
 }

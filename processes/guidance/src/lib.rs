@@ -538,6 +538,14 @@ impl Guidance {
                 refs.sway_mps = 0.0;
             }
         }
+        // Ramp on the growth of the sway reference (guidance.sway_accel_limit_mps2).
+        let a = self.cfg.sway_accel_limit_mps2;
+        if a > 0.0 && refs.sway_mps.abs() > self.last_sway.abs() {
+            let step = a * dt;
+            refs.sway_mps = refs
+                .sway_mps
+                .clamp(self.last_sway - step, self.last_sway + step);
+        }
         self.last_sway = refs.sway_mps;
 
         GuidanceOutput {
@@ -718,8 +726,28 @@ mod tests {
                     assert_eq!(o.refs.sway_mps, 0.0, "no sway before the condition");
                     assert!(o.refs.surge_mps.abs() <= 0.3 + 1e-12);
                 }
-                Phase::Encircle => assert_eq!(o.refs.sway_mps, 0.2),
+                Phase::Encircle => assert!(o.refs.sway_mps > 0.0 && o.refs.sway_mps <= 0.2),
                 _ => {}
+            }
+        }
+        // The sway reference ramps to v_n at sway_accel_limit_mps2, then stays.
+        let sway: Vec<(f64, f64)> = tr
+            .iter()
+            .filter(|(_, o)| o.phase == Phase::Encircle)
+            .map(|(t, o)| (*t, o.refs.sway_mps))
+            .collect();
+        let t0 = sway[0].0;
+        for w in sway.windows(2) {
+            let rate = (w[1].1 - w[0].1) / (w[1].0 - w[0].0);
+            assert!(
+                rate >= 0.0 && rate <= gc.sway_accel_limit_mps2 + 1e-9,
+                "{rate}"
+            );
+        }
+        let ramp_s = 0.2 / gc.sway_accel_limit_mps2;
+        for (t, s) in &sway {
+            if *t > t0 + ramp_s + 0.15 {
+                assert_eq!(*s, 0.2, "at {t}");
             }
         }
         // saturated approach at the start, then the distance converges
@@ -745,6 +773,7 @@ mod tests {
         gc.sway_mode = "bump".into();
         gc.nominal_sway_mps = 0.5;
         gc.desired_distance_m = 5.0;
+        gc.sway_accel_limit_mps2 = 0.0; // Eq. 5.34 exactly
         let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
         let mut w = World::new(0.0);
         let tr = run(&mut g, &mut w, 60.0);
@@ -874,7 +903,10 @@ mod tests {
         }
         let after = &tr.iter().find(|(t, _)| *t > ev[1].0 + 0.05).unwrap().1;
         assert_eq!(after.phase, Phase::Encircle);
-        assert_eq!(after.refs.sway_mps, 0.2);
+        // sway ramps up again from 0 after the hold
+        assert!(after.refs.sway_mps > 0.0 && after.refs.sway_mps < 0.2);
+        let later = &tr.iter().find(|(t, _)| *t > ev[1].0 + 2.5).unwrap().1;
+        assert_eq!(later.refs.sway_mps, 0.2);
     }
 
     #[test]

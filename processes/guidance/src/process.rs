@@ -111,6 +111,8 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
     let stale_ns = ns(cfg.guidance.stale_measurement_periods * cfg.time.sonar_period_s);
     let every = ((cfg.time.guidance_period_s / cfg.time.control_period_s).round() as u64).max(1);
     let mut ratio = 0.0;
+    // Run-clock time of the first activation (realtime clocks do not start at 0).
+    let mut start_ns: Option<u64> = None;
     loop {
         let act = match driver.wait_next() {
             Ok(a) => a,
@@ -122,6 +124,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
             break;
         }
         let now = act.now_ns;
+        let since_start_ns = now.saturating_sub(*start_ns.get_or_insert(now));
         nav.update(now, lockstep)?;
         let new_meas = meas.update(now, lockstep)?;
         let new_force = force.update(now, lockstep)?;
@@ -134,8 +137,8 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
         if let Some(r) = rates.ratio() {
             ratio = r;
             // Only judge once the window is full of inner-loop activations.
-            let violated =
-                now > ns(5.0 * cfg.time.sonar_period_s) && r < cfg.monitor.min_rate_ratio;
+            let violated = since_start_ns > ns(5.0 * cfg.time.sonar_period_s)
+                && r < cfg.monitor.min_rate_ratio;
             if violated && !rate_hold {
                 monitor.rate_separation_violated(now, r, cfg.monitor.min_rate_ratio)?;
                 g.force_hold("rate separation below minimum");
