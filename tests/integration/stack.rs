@@ -97,19 +97,8 @@ fn five_processes_talk_through_shared_memory() {
     assert!(v["detections_valid"].as_u64().unwrap() > 10, "{v}");
     assert!(out.join("metrics.json").is_file());
     // The official Python `mcap` reader reads every topic back.
-    let r = std::process::Command::new("python3")
-        .arg(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/tools/python/read_mcap.py"
-        ))
-        .arg(out.join("recording.mcap"))
-        .output()
-        .expect("python3");
-    assert!(
-        r.status.success(),
-        "read_mcap.py (pip install mcap): {}",
-        text(&r)
-    );
+    let rec = out.join("recording.mcap");
+    let r = python_tool("read_mcap.py", &rec);
     let m: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
     for t in [
         "/clock/tick",
@@ -132,20 +121,27 @@ fn five_processes_talk_through_shared_memory() {
     // Every message validates against its schema; the frames against the
     // official foxglove.RawImage schema (what Foxglove needs to open the
     // recording without conversion).
+    python_tool("check_foxglove.py", &rec);
+    drop(ctx);
+}
+
+/// Runs `tools/python/<script> <file>` and asserts that it succeeded
+/// (the scripts need `pip install mcap jsonschema`, as the README says).
+fn python_tool(script: &str, file: &std::path::Path) -> std::process::Output {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tools/python")
+        .join(script);
     let r = std::process::Command::new("python3")
-        .arg(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/tools/python/check_foxglove.py"
-        ))
-        .arg(out.join("recording.mcap"))
+        .arg(path)
+        .arg(file)
         .output()
         .expect("python3");
     assert!(
         r.status.success(),
-        "check_foxglove.py (pip install mcap jsonschema): {}",
+        "{script} (pip install mcap jsonschema): {}",
         text(&r)
     );
-    drop(ctx);
+    r
 }
 
 fn ground_truth_of(name: &str, hog: bool) -> Vec<u8> {
@@ -252,7 +248,9 @@ fn mission_json(name: &str, sets: &[&str]) -> serde_json::Value {
 }
 
 /// A control loop made too slow (70 ms of work in a 100 ms period with a
-/// 50 ms deadline) is reported as missing its deadline.
+/// 50 ms deadline) is reported as missing its deadline. In lockstep the
+/// overrun is wall time: recorded as a DeadlineMiss, counted apart from the
+/// deterministic misses.
 #[test]
 fn slow_loop_misses_its_deadline() {
     let v = mission_json(
@@ -262,7 +260,8 @@ fn slow_loop_misses_its_deadline() {
             "monitor.control_extra_exec_s=0.07",
         ],
     );
-    assert!(v["deadline_misses"].as_u64().unwrap() >= 10, "{v}");
+    assert!(v["exec_overruns_wall"].as_u64().unwrap() >= 10, "{v}");
+    assert_eq!(v["deadline_misses"].as_u64(), Some(0), "{v}");
     assert!(
         v["loops"]["control/control"]["misses"].as_u64().unwrap() >= 10,
         "{v}"

@@ -54,6 +54,7 @@ pub fn metrics_summary(v: &serde_json::Value) -> String {
         "detections_valid",
         "center_within_0_5m_pct",
         "deadline_misses",
+        "exec_overruns_wall",
         "failsafe_entries",
     ] {
         let x = &v[k];

@@ -146,8 +146,12 @@ pub struct Metrics {
     pub detections_valid: u64,
     /// Share of valid centre estimates within 0.5 m of the truth.
     pub center_within_0_5m_pct: Option<f64>,
-    /// Deadline misses reported by all loops.
+    /// Deadline misses reported by all loops: stale inputs, rate separation,
+    /// and (realtime only) late activations and execution overruns.
     pub deadline_misses: u64,
+    /// Lockstep only: activations whose wall-clock execution exceeded the
+    /// deadline (machine-dependent, reported, not acted on).
+    pub exec_overruns_wall: u64,
     /// Failsafe entries recorded.
     pub failsafe_entries: u64,
     /// Simulated time, s.

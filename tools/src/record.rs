@@ -121,6 +121,7 @@ pub struct Recorder {
     events_log: Vec<Value>,
     health_last: BTreeMap<String, Health>,
     deadline_misses: u64,
+    exec_overruns_wall: u64,
     failsafe_entries: u64,
     frames_recorded: u64,
     done: bool,
@@ -165,6 +166,7 @@ impl Recorder {
             events_log: Vec::new(),
             health_last: BTreeMap::new(),
             deadline_misses: 0,
+            exec_overruns_wall: 0,
             failsafe_entries: 0,
             frames_recorded: 0,
             done: false,
@@ -268,7 +270,13 @@ impl Recorder {
         }
         while let Some(d) = self.miss.take()? {
             self.rec(topic::DEADLINE_MISS, "netinspect.DeadlineMiss", &d)?;
-            self.deadline_misses += 1;
+            // In lockstep, execution times are wall time: reported (recorded,
+            // counted apart), not part of the deterministic miss count.
+            if !self.realtime && d.kind == miss_kind::EXECUTION {
+                self.exec_overruns_wall += 1;
+            } else {
+                self.deadline_misses += 1;
+            }
         }
         while let Some(e) = self.events.take()? {
             self.rec(topic::EVENTS, "netinspect.MissionEvent", &e)?;
@@ -452,6 +460,7 @@ impl Recorder {
             self.cfg.guidance.desired_distance_m,
         );
         m.deadline_misses = self.deadline_misses;
+        m.exec_overruns_wall = self.exec_overruns_wall;
         m.failsafe_entries = self.failsafe_entries;
         m.sim_time_s = sim_time_s;
         m.wall_time_s = wall_time_s;

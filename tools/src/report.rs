@@ -979,6 +979,11 @@ const METRIC_ROWS: &[(&str, &str, Option<usize>)] = &[
         None,
     ),
     ("deadline_misses", "deadline misses", None),
+    (
+        "exec_overruns_wall",
+        "execution overruns, wall time (lockstep)",
+        None,
+    ),
     ("failsafe_entries", "failsafe entries", None),
     ("sim_time_s", "simulated time [s]", None),
     ("wall_time_s", "wall time [s]", None),
