@@ -140,7 +140,21 @@ fn sonar_stalled_by_sigstop_guidance_holds_and_resumes() {
 /// hold keep the vehicle clear; control rejoins and the lap completes.
 #[test]
 fn control_stalled_by_sigstop_rejoins() {
-    let (v, _) = run_with_fault("stall-ctl", "stall:control@60s+3s");
+    let (v, out) = run_with_fault("stall-ctl", "stall:control@60s+3s");
+    // The rejoin is deterministic: the same fault with a CPU hog beside the
+    // stack gives the same trajectory to the last digit.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let s = stop.clone();
+    let hog = std::thread::spawn(move || {
+        while !s.load(std::sync::atomic::Ordering::Relaxed) {
+            std::hint::spin_loop();
+        }
+    });
+    let (_, out2) = run_with_fault("stall-ctl-2", "stall:control@60s+3s");
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    hog.join().unwrap();
+    let gt = |d: &std::path::Path| std::fs::read_to_string(d.join("ground_truth.csv")).unwrap();
+    assert!(gt(&out) == gt(&out2), "stall rejoin not deterministic");
     assert!(v["laps_completed"].as_u64().unwrap() >= 1, "{v}");
     assert!(v["min_post_clearance_m"].as_f64().unwrap() > 1.0, "{v}");
     assert_eq!(
@@ -154,6 +168,23 @@ fn control_stalled_by_sigstop_rejoins() {
             .any(|t| *t > 60.0 && *t < 63.0),
         "{v}"
     );
+}
+
+/// A second stall soon after the first rejoin, and a kill during a stall:
+/// the process rejoins each time (no 30 s barrier timeout) and the lap
+/// completes.
+#[test]
+fn repeated_stall_and_kill_during_stall_rejoin() {
+    let (v, _) = run_with_faults(
+        "stall-twice",
+        &["stall:control@60s+1s", "stall:control@61.5s+1s"],
+    );
+    assert!(v["laps_completed"].as_u64().unwrap() >= 1, "{v}");
+    assert_eq!(event_times(&v, "fault", "control").len(), 4, "{v}");
+    let (v, _) = run_with_faults("stall-kill", &["stall:control@60s+5s", "kill:control@62s"]);
+    assert!(v["laps_completed"].as_u64().unwrap() >= 1, "{v}");
+    assert!(has_event(&v, "restart", "control").is_some(), "{v}");
+    assert!(v["min_post_clearance_m"].as_f64().unwrap() > 1.0, "{v}");
 }
 
 /// Dropped frames for 5 s and one corrupted frame later: no measurement in

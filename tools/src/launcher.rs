@@ -171,6 +171,8 @@ fn terminate(children: &mut [Supervised], grace: Duration) {
 pub fn run_mission(opts: &MissionOptions) -> Result<MissionOutcome> {
     let mut cfg = resolve_config(opts)?;
     add_topic_faults(&mut cfg, &opts.faults);
+    // The faults from the command line obey the same ranges as the file's.
+    netinspect_config::validate(&cfg)?;
     if opts.realtime {
         cfg.faults.origin_mono_ns = netinspect_runtime::mono_ns();
     }
@@ -520,6 +522,8 @@ pub struct Fault {
     pub done: bool,
     /// Its end (stall, drop) already handled.
     pub end_done: bool,
+    /// The pid a stall stopped (its end continues only that process).
+    pub stalled_pid: Option<u32>,
 }
 
 impl Fault {
@@ -639,6 +643,7 @@ pub fn parse_fault(s: &str) -> Result<Fault> {
         at_s,
         done: false,
         end_done: false,
+        stalled_pid: None,
     })
 }
 
@@ -710,7 +715,7 @@ fn inject_faults(
                         }
                     }
                 }
-                (FaultKind::Stall { .. }, Some(c)) => {
+                (FaultKind::Stall { .. }, Some(c)) if c.restart_at_ns.is_none() => {
                     // Lockstep: let it finish this tick first, so what it
                     // published before the stall is the same on any machine.
                     if let Some((acks, seq, timeout)) = tick {
@@ -726,6 +731,7 @@ fn inject_faults(
                     }
                     // SAFETY: signalling a child we spawned and have not reaped.
                     unsafe { libc::kill(c.child.id() as libc::pid_t, libc::SIGSTOP) };
+                    f.stalled_pid = Some(c.child.id());
                     if !sp.realtime {
                         // The rest of the stack goes on without it.
                         event(
@@ -746,7 +752,13 @@ fn inject_faults(
             tracing::warn!("{text} at {sim_s:.1} s");
             event(events, now_ns, event_code::FAULT, target, &text)?;
             if let (FaultKind::Stall { .. }, Some(p)) = (&f.kind, f.process) {
-                if let Some(c) = children.iter_mut().find(|c| c.process == p) {
+                // Only the process the stall stopped: one killed and restarted
+                // meanwhile is already running (and back in the barrier).
+                if let Some(c) = children.iter_mut().find(|c| {
+                    c.process == p
+                        && c.restart_at_ns.is_none()
+                        && f.stalled_pid == Some(c.child.id())
+                }) {
                     // SAFETY: as above.
                     unsafe { libc::kill(c.child.id() as libc::pid_t, libc::SIGCONT) };
                     // Lockstep: hold this tick until it has announced itself.

@@ -303,6 +303,7 @@ pub struct InnerLoops {
     sway_accel_ff_mps2: f64,
     observer: Option<CurrentObserver>,
     last_saturated_uv: bool,
+    nav_step_ok: bool,
 }
 
 impl InnerLoops {
@@ -351,6 +352,7 @@ impl InnerLoops {
                 .enabled
                 .then(|| CurrentObserver::new(&c.current_observer)),
             last_saturated_uv: false,
+            nav_step_ok: true,
         })
     }
 
@@ -358,6 +360,13 @@ impl InnerLoops {
     /// derivative term), rad/s; 0 disables it.
     pub fn set_yaw_rate_ff(&mut self, r_radps: f64) {
         self.yaw_rate_ff_radps = if r_radps.is_finite() { r_radps } else { 0.0 };
+    }
+
+    /// Whether this step's navigation sample follows the previous step's by
+    /// one period (default true). False restarts the current observer's
+    /// prediction instead of correcting the estimate with a wrong innovation.
+    pub fn set_nav_step_ok(&mut self, ok: bool) {
+        self.nav_step_ok = ok;
     }
 
     /// Sets the rate v̇_d of the sway reference, m/s² (feed-forward m_v·v̇_d
@@ -465,7 +474,11 @@ impl InnerLoops {
         // Current estimate (observer off: zero, the thesis's feed-forward).
         let frozen = self.last_saturated_uv;
         let eps = match self.observer.as_mut() {
-            Some(o) => o.correct(nav, dt_s, frozen),
+            Some(o) if self.nav_step_ok => o.correct(nav, dt_s, frozen),
+            Some(o) => {
+                o.predicted = None;
+                [0.0, 0.0]
+            }
             None => [0.0, 0.0],
         };
         let [uc, vc] = self
@@ -494,7 +507,14 @@ impl InnerLoops {
         } else {
             0.0
         };
-        let ff_v = m.d_v(vr) * vr + m.m_v * r * uc + m.m_v * a_ff;
+        // With the observer, also the Coriolis term m_u u_r r of Eq. 3.14
+        // (Eq. 5.16 omits it; with a current it no longer cancels m_v r u_c).
+        let cross_v = if self.observer.is_some() {
+            m.m_u * ur * r
+        } else {
+            0.0
+        };
+        let ff_v = m.d_v(vr) * vr + cross_v + m.m_v * r * uc + m.m_v * a_ff;
         let (tau_v, s) = self
             .sway
             .update(nav.v_mps - target.sway_mps, 0.0, 1.0, ff_v, dt_s);

@@ -61,6 +61,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
     // Run-clock time of the first activation (realtime clocks do not start at 0).
     let mut start_ns: Option<u64> = None;
     let mut current_ned_mps = [0.0_f64; 2];
+    let mut last_nav_stamp_ns: Option<u64> = None;
     loop {
         let act = match driver.wait_next() {
             Ok(a) => a,
@@ -74,7 +75,19 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
         monitor.begin(&act, !lockstep)?;
         let now = act.now_ns;
         let since_start_ns = now.saturating_sub(*start_ns.get_or_insert(now));
-        nav.update(now, lockstep)?;
+        // The current observer compares consecutive navigation samples one
+        // control period apart; anything else (no new sample, a gap after a
+        // stall or a dropped topic) restarts it instead.
+        let mut nav_step_ok = false;
+        if let Some(n) = nav.update(now, lockstep)?.last() {
+            let stamp = n.header.stamp_ns;
+            nav_step_ok = last_nav_stamp_ns.is_some_and(|s: u64| {
+                let gap = stamp.saturating_sub(s) as f64 * 1e-9;
+                gap > 0.5 * period_s && gap < 1.5 * period_s
+            });
+            last_nav_stamp_ns = Some(stamp);
+        }
+        loops.set_nav_step_ok(nav_step_ok);
         for fresh in refs.update(now, lockstep)? {
             prev_ref = last_ref;
             last_ref = Some(fresh);
@@ -133,7 +146,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
             let accel = match (last_ref, prev_ref) {
                 (Some(cur), Some(prev)) if cfg.control.sway_accel_feedforward => {
                     let dt = cur.header.stamp_ns.saturating_sub(prev.header.stamp_ns) as f64 * 1e-9;
-                    if dt > 0.0 && dt < 1.0 {
+                    if dt > 0.0 && dt < 1.0 && cur.sway_mps.abs() > prev.sway_mps.abs() {
                         ((cur.sway_mps - prev.sway_mps) / dt).clamp(-a_max, a_max)
                     } else {
                         0.0

@@ -49,6 +49,13 @@ pub struct Activation {
     pub stop: bool,
 }
 
+/// What one look at the tick queue found.
+enum Poll {
+    Activation(Activation),
+    LeftOut,
+    Nothing,
+}
+
 /// Drives a participant: waits for the next activation and acknowledges it.
 // One driver per process: the size difference between variants is irrelevant.
 #[allow(clippy::large_enum_variant)]
@@ -70,6 +77,8 @@ pub enum Driver {
         started: bool,
         /// Last READY sent (mono ns).
         last_ready_ns: u64,
+        /// Consecutive ticks that left us out of the barrier.
+        left_out_ticks: u64,
     },
     /// Realtime: periodic activations on `CLOCK_MONOTONIC`.
     Realtime {
@@ -103,6 +112,7 @@ impl Driver {
             pending: None,
             started: false,
             last_ready_ns: 0,
+            left_out_ticks: 0,
         })
     }
 
@@ -154,10 +164,13 @@ impl Driver {
     /// Blocks until the next activation. Returns `Err(Shutdown)` on SIGINT/SIGTERM.
     pub fn wait_next(&mut self) -> Result<Activation, RuntimeError> {
         if self.is_lockstep() {
-            let start = mono_ns();
+            let mut start = mono_ns();
             loop {
-                if let Some(a) = self.try_next()? {
-                    return Ok(a);
+                match self.poll()? {
+                    Poll::Activation(a) => return Ok(a),
+                    // Ticks are flowing; we are waiting to be let back in.
+                    Poll::LeftOut => start = mono_ns(),
+                    Poll::Nothing => {}
                 }
                 if shutdown::requested() {
                     return Err(RuntimeError::Shutdown);
@@ -212,6 +225,13 @@ impl Driver {
 
     /// Lockstep: the next tick if one is queued, without blocking.
     pub fn try_next(&mut self) -> Result<Option<Activation>, RuntimeError> {
+        Ok(match self.poll()? {
+            Poll::Activation(a) => Some(a),
+            Poll::LeftOut | Poll::Nothing => None,
+        })
+    }
+
+    fn poll(&mut self) -> Result<Poll, RuntimeError> {
         self.repeat_ready()?;
         if let Driver::Lockstep {
             ticks,
@@ -220,6 +240,7 @@ impl Driver {
             started,
             process,
             last_ready_ns,
+            left_out_ticks,
             ..
         } = self
         {
@@ -230,28 +251,39 @@ impl Driver {
                 newest = Some(t);
             }
             if let Some(t) = newest {
-                *pending = Some(t);
                 *started = true;
                 let p = *process as u32;
-                // Dropped out of the barrier (stalled, or plant saw us leave):
-                // announce ourselves again; plant waits for us from the next tick.
+                let stop = t.flags & shared_types::tick_flags::STOP != 0;
+                // Dropped out of the barrier (stalled, restarted, or plant saw
+                // us leave): announce ourselves and sit this tick out. Plant
+                // does not wait for us at this tick, so outputs published now
+                // would race with its use of them; from the next tick on it
+                // waits for us and the run stays deterministic. READY again
+                // every 10 left-out ticks (simulated time, not wall time).
                 let left_out = p < 32 && t.participants & (1 << p) == 0;
-                if left_out && mono_ns().saturating_sub(*last_ready_ns) > 100_000_000 {
-                    acks.publish_with(0, 0, |a| {
-                        a.tick_seq = TICK_ACK_READY;
-                        a.process = p;
-                    })?;
-                    *last_ready_ns = mono_ns();
+                if left_out && !stop {
+                    if *left_out_ticks % 10 == 0 {
+                        acks.publish_with(0, 0, |a| {
+                            a.tick_seq = TICK_ACK_READY;
+                            a.process = p;
+                        })?;
+                        *last_ready_ns = mono_ns();
+                    }
+                    *left_out_ticks += 1;
+                    *pending = None;
+                    return Ok(Poll::LeftOut);
                 }
-                return Ok(Some(Activation {
+                *left_out_ticks = 0;
+                *pending = Some(t);
+                return Ok(Poll::Activation(Activation {
                     now_ns: t.sim_time_ns,
                     seq: t.tick_seq,
                     lateness_ns: mono_ns().saturating_sub(t.header.sent_mono_ns),
-                    stop: t.flags & shared_types::tick_flags::STOP != 0,
+                    stop,
                 }));
             }
         }
-        Ok(None)
+        Ok(Poll::Nothing)
     }
 
     /// Acknowledges the current activation (lockstep); no-op in realtime.
