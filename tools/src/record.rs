@@ -124,7 +124,11 @@ pub struct Recorder {
     exec_overruns_wall: u64,
     failsafe_entries: u64,
     frames_recorded: u64,
-    done: bool,
+    /// publish_ns of the first `Done` references seen.
+    done_publish_ns: Option<u64>,
+    /// The instant of the last drain and its mode.
+    drained_at_ns: u64,
+    drained_lockstep: bool,
     control_period_ns: u64,
     last_gt: Option<GroundTruth>,
     latency: crate::latency::Analyzer,
@@ -169,7 +173,9 @@ impl Recorder {
             exec_overruns_wall: 0,
             failsafe_entries: 0,
             frames_recorded: 0,
-            done: false,
+            done_publish_ns: None,
+            drained_at_ns: 0,
+            drained_lockstep: false,
             control_period_ns: (cfg.time.control_period_s * 1e9).round() as u64,
             last_gt: None,
             latency: crate::latency::Analyzer::new(
@@ -189,7 +195,9 @@ impl Recorder {
     }
 
     /// Drains every subscription (called at every tick; `u64::MAX` at the end).
-    pub fn drain(&mut self, _now_ns: u64, _lockstep: bool) -> Result<()> {
+    pub fn drain(&mut self, now_ns: u64, lockstep: bool) -> Result<()> {
+        self.drained_at_ns = now_ns;
+        self.drained_lockstep = lockstep;
         while let Some(t) = self.ticks.take()? {
             self.rec(topic::TICK, "netinspect.Tick", &t)?;
             self.latency.on_tick(&t);
@@ -245,8 +253,8 @@ impl Recorder {
         for r in &refs {
             self.latency.on_references(r);
             self.rec(topic::REFERENCES, "netinspect.References", r)?;
-            if r.phase == Phase::Done as u32 {
-                self.done = true;
+            if r.phase == Phase::Done as u32 && self.done_publish_ns.is_none() {
+                self.done_publish_ns = Some(r.header.publish_ns);
             }
         }
         while let Some(n) = self.nav.take()? {
@@ -415,8 +423,12 @@ impl Recorder {
     }
 
     /// True once guidance reported the mission done.
+    /// In lockstep by the visibility rule (published before this tick), so
+    /// the mission ends at the same tick whether guidance's `Done` of this
+    /// tick has already arrived or not.
     pub fn mission_done(&self) -> bool {
-        self.done
+        self.done_publish_ns
+            .is_some_and(|p| !self.drained_lockstep || p < self.drained_at_ns)
     }
 
     /// One short status line for the progress bar.

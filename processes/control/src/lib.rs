@@ -304,6 +304,7 @@ pub struct InnerLoops {
     observer: Option<CurrentObserver>,
     last_saturated_uv: bool,
     nav_step_ok: bool,
+    planar_force_limit_n: f64,
 }
 
 impl InnerLoops {
@@ -353,6 +354,7 @@ impl InnerLoops {
                 .then(|| CurrentObserver::new(&c.current_observer)),
             last_saturated_uv: false,
             nav_step_ok: true,
+            planar_force_limit_n: f64::INFINITY,
         })
     }
 
@@ -367,6 +369,16 @@ impl InnerLoops {
     /// prediction instead of correcting the estimate with a wrong innovation.
     pub fn set_nav_step_ok(&mut self, ok: bool) {
         self.nav_step_ok = ok;
+    }
+
+    /// The |τ_u| + |τ_v| beyond which the thruster allocation may saturate
+    /// (4 cos 45° × the weaker thruster direction for the BlueROV2 Heavy's
+    /// vectored layout); above it the current observer pauses, since the
+    /// applied force is then not the commanded one.
+    pub fn set_planar_force_limit(&mut self, limit_n: f64) {
+        if limit_n.is_finite() && limit_n > 0.0 {
+            self.planar_force_limit_n = limit_n;
+        }
     }
 
     /// Sets the rate v̇_d of the sway reference, m/s² (feed-forward m_v·v̇_d
@@ -521,7 +533,8 @@ impl InnerLoops {
         if s {
             mask |= sat::SWAY;
         }
-        self.last_saturated_uv = mask & (sat::SURGE | sat::SWAY) != 0;
+        self.last_saturated_uv = mask & (sat::SURGE | sat::SWAY) != 0
+            || tau_u.abs() + tau_v.abs() > self.planar_force_limit_n;
         if let Some(o) = self.observer.as_mut() {
             o.predict(nav, &m, [tau_u, tau_v], eps, dt_s);
         }

@@ -43,6 +43,10 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
         ns(cfg.monitor.health_period_s),
     )?;
     let mut loops = InnerLoops::new(&cfg.control, &cfg.vehicle, period_s)?;
+    loops.set_planar_force_limit(
+        4.0 * std::f64::consts::FRAC_1_SQRT_2
+            * cfg.thrusters.max_forward_n.min(cfg.thrusters.max_reverse_n),
+    );
     let mut driver = if lockstep {
         Driver::lockstep(
             &ctx,
