@@ -933,6 +933,19 @@ mod with_plant {
     use netinspect_config::Config;
     use netinspect_plant::Plant;
 
+    /// What navigation reports of the plant's state.
+    fn nav_of(plant: &Plant) -> NavInput {
+        let s = plant.state();
+        NavInput {
+            yaw_rad: s.yaw_rad.rem_euclid(std::f64::consts::TAU),
+            r_radps: s.r_radps,
+            u_mps: s.u_mps,
+            v_mps: s.v_mps,
+            w_mps: s.w_mps,
+            z_m: s.z_m,
+        }
+    }
+
     #[test]
     fn steps_on_the_full_plant() {
         let c = Config::default_config().unwrap();
@@ -946,15 +959,7 @@ mod with_plant {
         };
         let (mut max_yaw, mut max_z, mut max_u) = (f64::MIN, f64::MIN, f64::MIN);
         for _ in 0..600 {
-            let s = plant.state();
-            let nav = NavInput {
-                yaw_rad: s.yaw_rad.rem_euclid(std::f64::consts::TAU),
-                r_radps: s.r_radps,
-                u_mps: s.u_mps,
-                v_mps: s.v_mps,
-                w_mps: s.w_mps,
-                z_m: s.z_m,
-            };
+            let nav = nav_of(&plant);
             let o = il.step(&nav, Some(&refs), 0.0, 0.1).unwrap();
             plant.set_command(o.tau).unwrap();
             plant.advance(0.1, 0.01).unwrap();
@@ -993,14 +998,7 @@ mod with_plant {
         for k in 0..3000 {
             let t = f64::from(k) * 0.1;
             let s = plant.state();
-            let nav = NavInput {
-                yaw_rad: s.yaw_rad.rem_euclid(std::f64::consts::TAU),
-                r_radps: s.r_radps,
-                u_mps: s.u_mps,
-                v_mps: s.v_mps,
-                w_mps: s.w_mps,
-                z_m: s.z_m,
-            };
+            let nav = nav_of(&plant);
             if t >= 60.0 {
                 se += (nav.v_mps - 0.5).powi(2);
                 n += 1;
