@@ -126,35 +126,35 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
             } else {
                 f64::INFINITY
             };
-            // ψ̇_d from the two newest references (guidance's ψ_d is
-            // piecewise linear, Eq. 6.7).
-            let rate = match (last_ref, prev_ref) {
-                (Some(cur), Some(prev)) if cfg.control.yaw_rate_feedforward => {
+            // The two newest references, when they are a usable interval
+            // apart: rates of ψ_d (piecewise linear, Eq. 6.7) and of v_d
+            // (guidance ramps it up) for the feed-forward terms.
+            let pair = match (last_ref, prev_ref) {
+                (Some(cur), Some(prev)) => {
                     let dt = cur.header.stamp_ns.saturating_sub(prev.header.stamp_ns) as f64 * 1e-9;
-                    if dt > 0.0 && dt < 1.0 {
-                        let d = (cur.yaw_rad - prev.yaw_rad + std::f64::consts::PI)
-                            .rem_euclid(std::f64::consts::TAU)
-                            - std::f64::consts::PI;
-                        d / dt
-                    } else {
-                        0.0
-                    }
+                    (dt > 0.0 && dt < 1.0).then_some((cur, prev, dt))
+                }
+                _ => None,
+            };
+            let rate = match pair {
+                Some((cur, prev, dt)) if cfg.control.yaw_rate_feedforward => {
+                    let d = (cur.yaw_rad - prev.yaw_rad + std::f64::consts::PI)
+                        .rem_euclid(std::f64::consts::TAU)
+                        - std::f64::consts::PI;
+                    d / dt
                 }
                 _ => 0.0,
             };
             loops.set_yaw_rate_ff(rate);
-            // v̇_d from the same two references (guidance ramps v_d up),
-            // bounded by the ramp limit: the steps down (laps, holds) are not
-            // accelerations to feed forward.
+            // v̇_d bounded by the ramp limit; the steps down (laps, holds)
+            // are not accelerations to feed forward.
             let a_max = cfg.guidance.sway_accel_limit_mps2;
-            let accel = match (last_ref, prev_ref) {
-                (Some(cur), Some(prev)) if cfg.control.sway_accel_feedforward => {
-                    let dt = cur.header.stamp_ns.saturating_sub(prev.header.stamp_ns) as f64 * 1e-9;
-                    if dt > 0.0 && dt < 1.0 && cur.sway_mps.abs() > prev.sway_mps.abs() {
-                        ((cur.sway_mps - prev.sway_mps) / dt).clamp(-a_max, a_max)
-                    } else {
-                        0.0
-                    }
+            let accel = match pair {
+                Some((cur, prev, dt))
+                    if cfg.control.sway_accel_feedforward
+                        && cur.sway_mps.abs() > prev.sway_mps.abs() =>
+                {
+                    ((cur.sway_mps - prev.sway_mps) / dt).clamp(-a_max, a_max)
                 }
                 _ => 0.0,
             };
