@@ -472,6 +472,20 @@ pub struct GuidanceConfig {
     /// Limit on the rate at which the sway reference grows, m/s² (0 = the
     /// thesis's step from 0 to v_n). Decreases (laps, holds) stay immediate.
     pub sway_accel_limit_mps2: f64,
+    /// Beyond the thesis: cruise speed of the approach profile, m/s (phase
+    /// approach only; 0 = the thesis's distance PI capped at
+    /// `surge_ref_max_mps` in the approach too).
+    pub approach_speed_max_mps: f64,
+    /// Approach profile: linear gain near the desired distance, 1/s.
+    pub approach_gain_per_s: f64,
+    /// Approach profile: braking deceleration of its square-root part, m/s².
+    pub approach_brake_mps2: f64,
+    /// Limit on the rate at which |u_d| grows, m/s² (0 = steps). Decreases
+    /// stay immediate.
+    pub surge_accel_limit_mps2: f64,
+    /// Propagate e_d between measurements with ė_d = −u (Eq. 5.29, sign as
+    /// implemented) from the ping time on, instead of holding it.
+    pub distance_prediction: bool,
     /// Hold when no valid measurement arrived for this many sonar periods.
     pub stale_measurement_periods: f64,
 }
@@ -511,6 +525,9 @@ pub struct ControlConfig {
     pub yaw_rate_feedforward: bool,
     /// Feed m_v·v̇_d (rate of the sway reference) forward into the sway law.
     pub sway_accel_feedforward: bool,
+    /// Beyond Eq. 5.10: add m_u·u̇_d while the surge reference ramps or
+    /// follows the approach profile's braking curve.
+    pub surge_accel_feedforward: bool,
     /// Water-current estimator feeding the surge and sway feed-forward
     /// (beyond the thesis, whose Eq. 5.10/5.16 feed forward the damping of
     /// the over-ground velocity and leave a current to the small K_I).

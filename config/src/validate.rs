@@ -388,6 +388,20 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         10.0,
     );
     k.f(
+        "guidance.approach_speed_max_mps",
+        g.approach_speed_max_mps,
+        0.0,
+        2.0,
+    );
+    k.pos("guidance.approach_gain_per_s", g.approach_gain_per_s, 5.0);
+    k.pos("guidance.approach_brake_mps2", g.approach_brake_mps2, 2.0);
+    k.f(
+        "guidance.surge_accel_limit_mps2",
+        g.surge_accel_limit_mps2,
+        0.0,
+        10.0,
+    );
+    k.f(
         "guidance.stale_measurement_periods",
         g.stale_measurement_periods,
         1.0,

@@ -1,10 +1,12 @@
 //! Thesis scenarios end to end through the real multi-process stack
-//! (Section 6.2.2): each completes a lap, keeps clear of the posts, and beats
-//! the thesis on the metrics that do not depend on how long the test ran.
+//! (Section 6.2.2): each completes a lap, keeps clear of the posts, and is no
+//! worse than the thesis on every metric the thesis gives for it (Tables
+//! 6.4–6.7).
 //!
-//! The thesis's whole-run distance RMSE (Tables 6.4, 6.7) averages the
-//! approach transient over a test length the thesis does not give; it is
-//! reported by `netinspect compare`, not asserted here.
+//! The whole-run distance RMSE is mostly the approach transient: it beats
+//! the thesis's through guidance's approach profile (beyond the thesis; with
+//! the thesis's 0.3 m/s-capped PI, T1 gives 0.985 m against 0.79, see the
+//! README).
 
 use crate::{netinspect, run_name, text, tmp_dir};
 
@@ -26,7 +28,20 @@ fn run(scenario: &str) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).unwrap_or_else(|_| panic!("{}", text(&o)))
 }
 
-fn check(scenario: &str, steady_max_m: f64, yaw_ref_max_deg: Option<f64>) -> serde_json::Value {
+/// The thesis's values for one test; `None` where it gives none.
+struct Thesis {
+    /// Table 6.7: measured distance d RMSE, m.
+    d_rmse_m: f64,
+    /// Tables 6.4/6.6/6.7: actual distance RMSE, m.
+    d_actual_rmse_m: f64,
+    /// Table 6.5: steady-state d_actual error, m (T8: Table 6.5 has none,
+    /// T5's 0.05 is used, the same test without the current).
+    steady_state_m: f64,
+    /// Table 6.4: yaw reference error RMSE, degrees.
+    yaw_ref_deg: Option<f64>,
+}
+
+fn check(scenario: &str, thesis: Thesis) -> serde_json::Value {
     let v = run(scenario);
     assert!(
         v["laps_completed"].as_u64().unwrap() >= 1,
@@ -37,14 +52,17 @@ fn check(scenario: &str, steady_max_m: f64, yaw_ref_max_deg: Option<f64>) -> ser
         clearance > 1.0,
         "{scenario}: came within {clearance} m of a post"
     );
-    let ss = v["d_actual_steady_state_m"].as_f64().unwrap();
-    assert!(
-        ss <= steady_max_m,
-        "{scenario}: steady-state {ss} m > thesis {steady_max_m} m"
-    );
-    if let Some(y) = yaw_ref_max_deg {
-        let e = v["yaw_ref_error_rmse_deg"].as_f64().unwrap();
-        assert!(e <= y, "{scenario}: yaw reference error {e}° > thesis {y}°");
+    let mut limits = vec![
+        ("d_rmse_m", thesis.d_rmse_m),
+        ("d_actual_rmse_m", thesis.d_actual_rmse_m),
+        ("d_actual_steady_state_m", thesis.steady_state_m),
+    ];
+    if let Some(y) = thesis.yaw_ref_deg {
+        limits.push(("yaw_ref_error_rmse_deg", y));
+    }
+    for (key, limit) in limits {
+        let x = v[key].as_f64().unwrap();
+        assert!(x <= limit, "{scenario}: {key} {x} > thesis {limit}");
     }
     assert_eq!(
         v["detections_total"], v["detections_valid"],
@@ -53,37 +71,92 @@ fn check(scenario: &str, steady_max_m: f64, yaw_ref_max_deg: Option<f64>) -> ser
     v
 }
 
-// Thesis Tables 6.4 and 6.5.
 #[test]
 fn t1() {
-    check("T1", 0.03, Some(1.96));
+    check(
+        "T1",
+        Thesis {
+            d_rmse_m: 0.85,
+            d_actual_rmse_m: 0.79,
+            steady_state_m: 0.03,
+            yaw_ref_deg: Some(1.96),
+        },
+    );
 }
 #[test]
 fn t2() {
-    check("T2", 0.04, Some(2.21));
+    check(
+        "T2",
+        Thesis {
+            d_rmse_m: 0.89,
+            d_actual_rmse_m: 0.83,
+            steady_state_m: 0.04,
+            yaw_ref_deg: Some(2.21),
+        },
+    );
 }
 #[test]
 fn t3() {
-    check("T3", 0.09, Some(2.50));
+    check(
+        "T3",
+        Thesis {
+            d_rmse_m: 1.35,
+            d_actual_rmse_m: 1.25,
+            steady_state_m: 0.09,
+            yaw_ref_deg: Some(2.50),
+        },
+    );
 }
 #[test]
 fn t4() {
-    check("T4", 0.04, Some(1.60));
+    check(
+        "T4",
+        Thesis {
+            d_rmse_m: 0.41,
+            d_actual_rmse_m: 0.36,
+            steady_state_m: 0.04,
+            yaw_ref_deg: Some(1.60),
+        },
+    );
 }
 #[test]
 fn t5() {
-    check("T5", 0.05, Some(1.13));
+    check(
+        "T5",
+        Thesis {
+            d_rmse_m: 0.62,
+            d_actual_rmse_m: 0.55,
+            steady_state_m: 0.05,
+            yaw_ref_deg: Some(1.13),
+        },
+    );
 }
 #[test]
 fn t6() {
-    check("T6", 0.08, Some(1.76));
+    check(
+        "T6",
+        Thesis {
+            d_rmse_m: 0.65,
+            d_actual_rmse_m: 0.57,
+            steady_state_m: 0.08,
+            yaw_ref_deg: Some(1.76),
+        },
+    );
 }
 // T8 (current (0, 0.1) m/s, gains of Table 6.2), Table 6.6: surge and sway
 // RMSE no worse than the thesis's 0.02 and 0.04 m/s (the current observer
 // and the sway ramp do it; without them sway was 0.071 m/s).
 #[test]
 fn t8() {
-    let v = check("T8", 0.08, None);
+    let v = check(
+        "T8",
+        Thesis {
+            d_rmse_m: 0.63,
+            d_actual_rmse_m: 0.55,
+            steady_state_m: 0.05,
+            yaw_ref_deg: None,
+        },
+    );
     for (key, thesis) in [("surge_rmse_mps", 0.02), ("sway_rmse_mps", 0.04)] {
         let x = v[key].as_f64().unwrap();
         assert!(x <= thesis, "T8: {key} {x} > thesis {thesis}");

@@ -301,6 +301,7 @@ pub struct InnerLoops {
     started: bool,
     yaw_rate_ff_radps: f64,
     sway_accel_ff_mps2: f64,
+    surge_accel_ff_mps2: f64,
     observer: Option<CurrentObserver>,
     last_saturated_uv: bool,
     nav_step_ok: bool,
@@ -348,6 +349,7 @@ impl InnerLoops {
             started: false,
             yaw_rate_ff_radps: 0.0,
             sway_accel_ff_mps2: 0.0,
+            surge_accel_ff_mps2: 0.0,
             observer: c
                 .current_observer
                 .enabled
@@ -385,6 +387,11 @@ impl InnerLoops {
     /// of the sway law); 0 disables it.
     pub fn set_sway_accel_ff(&mut self, a_mps2: f64) {
         self.sway_accel_ff_mps2 = if a_mps2.is_finite() { a_mps2 } else { 0.0 };
+    }
+
+    /// u̇_d for the next step, m/s² (`control.surge_accel_feedforward`; 0 = none).
+    pub fn set_surge_accel_ff(&mut self, a_mps2: f64) {
+        self.surge_accel_ff_mps2 = if a_mps2.is_finite() { a_mps2 } else { 0.0 };
     }
 
     /// Nominal period, s.
@@ -503,7 +510,13 @@ impl InnerLoops {
         // τ_u = −K_P ũ − K_I∫ũ + d_u u − m_v v r, with u, v relative to the
         // water and the term −m_u r v_c that keeps u̇ = u̇_r + r v_c at 0
         // when a current is estimated (both vanish without one).
-        let ff_u = m.d_u(ur) * ur - m.m_v * vr * r - m.m_u * r * vc;
+        // Beyond Eq. 5.10: m_u u̇_d while u_d ramps or brakes (zero in hold).
+        let a_ff_u = if fresh.is_some() {
+            self.surge_accel_ff_mps2
+        } else {
+            0.0
+        };
+        let ff_u = m.d_u(ur) * ur - m.m_v * vr * r - m.m_u * r * vc + m.m_u * a_ff_u;
         let (tau_u, s) = self
             .surge
             .update(nav.u_mps - target.surge_mps, 0.0, 1.0, ff_u, dt_s);
@@ -1033,6 +1046,43 @@ mod with_plant {
             on < 0.25 * off,
             "sway RMSE with observer {on}, without {off}"
         );
+    }
+
+    /// Surge RMSE on the full plant following a trapezoid like guidance's
+    /// approach profile: ramp to 0.7 m/s at 0.5 m/s², cruise, brake at
+    /// 0.1 m/s² to 0, with or without the m_u·u̇_d feed-forward.
+    fn trapezoid_surge_rmse(feed_forward: bool) -> f64 {
+        let c = Config::default_config().unwrap();
+        let mut plant = Plant::new(&c.vehicle, &c.thrusters, &c.environment).unwrap();
+        let mut il = InnerLoops::new(&c.control, &c.vehicle, 0.1).unwrap();
+        let u_d = |t: f64| (0.5 * t).min(0.7).min((0.1 * (20.0 - t)).max(0.0));
+        let (mut se, mut n) = (0.0, 0);
+        for k in 0..300 {
+            let t = f64::from(k) * 0.1;
+            let nav = nav_of(&plant);
+            se += (nav.u_mps - u_d(t)).powi(2);
+            n += 1;
+            let refs = RefInput {
+                surge_mps: u_d(t),
+                sway_mps: 0.0,
+                yaw_rad: 0.0,
+                depth_m: plant.state().z_m,
+            };
+            let a = (u_d(t + 0.1) - u_d(t)) / 0.1;
+            il.set_surge_accel_ff(if feed_forward { a } else { 0.0 });
+            let o = il.step(&nav, Some(&refs), 0.0, 0.1).unwrap();
+            plant.set_command(o.tau).unwrap();
+            plant.advance(0.1, 0.01).unwrap();
+        }
+        (se / f64::from(n)).sqrt()
+    }
+
+    #[test]
+    fn surge_acceleration_feed_forward_cuts_the_ramp_error() {
+        let off = trapezoid_surge_rmse(false);
+        let on = trapezoid_surge_rmse(true);
+        eprintln!("surge RMSE on the approach trapezoid: ff off {off:.4} m/s, on {on:.4} m/s");
+        assert!(on < 0.5 * off, "with feed-forward {on}, without {off}");
     }
 
     #[test]

@@ -159,6 +159,27 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
                 _ => 0.0,
             };
             loops.set_sway_accel_ff(accel);
+            // u̇_d while guidance's approach profile ramps or brakes it (phase
+            // approach); faster changes are steps (holds, phase changes), not
+            // accelerations, and the thesis's PI of the other phases gets none.
+            let g = &cfg.guidance;
+            let a_u_max = g.surge_accel_limit_mps2.max(g.approach_brake_mps2);
+            let accel_u = match pair {
+                Some((cur, prev, dt))
+                    if cfg.control.surge_accel_feedforward
+                        && cur.phase == Phase::Approach as u32
+                        && prev.phase == Phase::Approach as u32 =>
+                {
+                    let a = (cur.surge_mps - prev.surge_mps) / dt;
+                    if a.abs() <= a_u_max * (1.0 + 1e-6) {
+                        a
+                    } else {
+                        0.0
+                    }
+                }
+                _ => 0.0,
+            };
+            loops.set_surge_accel_ff(accel_u);
             let out = loops.step(&input, ref_in.as_ref(), age_s, period_s)?;
             if !extra.is_zero() {
                 // Test hook: an artificially slow loop (deadline monitor tests).

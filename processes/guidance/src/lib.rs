@@ -45,6 +45,8 @@ pub struct NavInput {
     pub yaw_rad: f64,
     /// Depth z, m.
     pub z_m: f64,
+    /// Surge u, m/s (NaN when unknown: e_d is then held between measurements).
+    pub u_mps: f64,
 }
 
 /// One detector output, passed to [`Guidance::step`] once, when new.
@@ -114,7 +116,8 @@ pub struct GuidanceOutput {
     pub refs: Refs,
     /// ψ_ref of the last measurement (Eq. 5.25 + 6.6), rad, [0, 2π).
     pub yaw_ref_rad: f64,
-    /// e_d = d − d_desired of the last valid measurement, m (0 before one).
+    /// e_d = d − d_desired of the last valid measurement, m (0 before one),
+    /// propagated to now with ė_d = −u when `distance_prediction` is on.
     pub distance_error_m: f64,
     /// Current phase (Hold while holding).
     pub phase: Phase,
@@ -199,6 +202,22 @@ pub fn step_references(t_s: f64) -> Refs {
     }
 }
 
+/// Approach profile (beyond the thesis): the square-root controller of
+/// ArduPilot's `AC_PosControl`. Linear, u = k e, for |e| ≤ a/k²; beyond,
+/// u = sign(e)·√(2a(|e| − a/(2k²))), the speed from which braking at `a`
+/// (m/s²) ends where the linear part takes over. Continuous, with a
+/// continuous slope at the join; e in m, k in 1/s, result in m/s.
+pub fn approach_profile(e_m: f64, k_per_s: f64, a_mps2: f64) -> f64 {
+    let lin_m = a_mps2 / (k_per_s * k_per_s);
+    let mag = e_m.abs();
+    let u = if mag <= lin_m {
+        k_per_s * mag
+    } else {
+        (2.0 * a_mps2 * (mag - 0.5 * lin_m)).sqrt()
+    };
+    u.copysign(e_m)
+}
+
 /// The outer loop.
 #[derive(Debug, Clone)]
 pub struct Guidance {
@@ -228,6 +247,7 @@ pub struct Guidance {
     last_valid_t: Option<f64>,
     dist_integral: f64,
     last_sway: f64,
+    last_surge: f64,
     // hold
     stale: bool,
     forced: Option<String>,
@@ -292,6 +312,7 @@ impl Guidance {
             last_valid_t: None,
             dist_integral: 0.0,
             last_sway: 0.0,
+            last_surge: 0.0,
             stale: false,
             forced: None,
             pending: vec![],
@@ -368,6 +389,15 @@ impl Guidance {
         self.last_t = Some(t_s);
         let yaw_now = if yaw_ok { nav.yaw_rad } else { self.last_yaw };
         let t_meas = self.sonar_period_s;
+        // ė_d = −u (Eq. 5.29 with the sign as implemented) between measurements.
+        let u_pred = if self.cfg.distance_prediction && nav.u_mps.is_finite() {
+            nav.u_mps
+        } else {
+            0.0
+        };
+        if self.last_valid_t.is_some() {
+            self.e_d -= u_pred * dt;
+        }
 
         // Heading travelled (lap counting).
         if self.counting {
@@ -386,8 +416,11 @@ impl Guidance {
                 self.last_stamp = mi.stamp_s;
                 self.last_valid_t = Some(t_s);
                 self.alpha = mi.alpha_rad;
-                self.e_d = mi.distance_m - self.cfg.desired_distance_m; // Eq. 5.27
-                                                                        // Eq. 5.25 with the yaw at ping time when known.
+                // Eq. 5.27 at the ping, propagated to now.
+                self.e_d = mi.distance_m
+                    - self.cfg.desired_distance_m
+                    - u_pred * (t_s - mi.stamp_s).max(0.0);
+                // Eq. 5.25 with the yaw at ping time when known.
                 let (psi_base, dt_corr) = if mi.ping_yaw_rad.is_finite() {
                     (mi.ping_yaw_rad, (t_s - mi.stamp_s).max(0.0) + t_meas)
                 } else {
@@ -476,11 +509,11 @@ impl Guidance {
                 Phase::Align => {
                     if self.alpha.abs() < self.cfg.align_tol_deg.to_radians() {
                         self.set_phase(Phase::Approach, &mut ev);
-                        refs.surge_mps = self.distance_pi(dt);
+                        refs.surge_mps = self.approach_surge(dt);
                     }
                 }
                 Phase::Approach => {
-                    refs.surge_mps = self.distance_pi(dt);
+                    refs.surge_mps = self.approach_surge(dt);
                     if self.mode == SwayMode::Bump {
                         refs.sway_mps = bump_sway;
                     }
@@ -547,6 +580,15 @@ impl Guidance {
                 .clamp(self.last_sway - step, self.last_sway + step);
         }
         self.last_sway = refs.sway_mps;
+        // Ramp on the growth of |u_d| (guidance.surge_accel_limit_mps2).
+        let a = self.cfg.surge_accel_limit_mps2;
+        if a > 0.0 && refs.surge_mps.abs() > self.last_surge.abs() {
+            let step = a * dt;
+            refs.surge_mps = refs
+                .surge_mps
+                .clamp(self.last_surge - step, self.last_surge + step);
+        }
+        self.last_surge = refs.surge_mps;
 
         GuidanceOutput {
             refs,
@@ -562,6 +604,23 @@ impl Guidance {
             yaw_error_deg: yaw_err_deg,
             bump_e_t: e_t,
             events: ev,
+        }
+    }
+
+    /// Surge reference in phase approach: the approach profile
+    /// ([`approach_profile`]) when `approach_speed_max_mps` > 0, else the
+    /// thesis's distance PI.
+    fn approach_surge(&mut self, dt: f64) -> f64 {
+        let u_max = self.cfg.approach_speed_max_mps;
+        if u_max > 0.0 {
+            approach_profile(
+                self.e_d,
+                self.cfg.approach_gain_per_s,
+                self.cfg.approach_brake_mps2,
+            )
+            .clamp(-u_max, u_max)
+        } else {
+            self.distance_pi(dt)
         }
     }
 
@@ -596,6 +655,7 @@ mod tests {
         y: f64,
         z: f64,
         psi: f64,
+        u: f64,
         c: [f64; 2],
         r_m: f64,
         pending: Vec<(f64, MeasurementInput)>,
@@ -609,6 +669,7 @@ mod tests {
                 y: 0.0,
                 z: 2.0,
                 psi: psi_deg.to_radians(),
+                u: 0.0,
                 c: [30.0, 0.0],
                 r_m: 6.4,
                 pending: vec![],
@@ -629,6 +690,7 @@ mod tests {
         fn advance(&mut self, r: &Refs, dt: f64) {
             let n = 10;
             let h = dt / n as f64;
+            self.u = r.surge_mps;
             for _ in 0..n {
                 self.psi += h * 1.5 * wrap_pi(r.yaw_rad - self.psi);
                 let (s, c) = self.psi.sin_cos();
@@ -656,6 +718,7 @@ mod tests {
             let nav = NavInput {
                 yaw_rad: wrap_2pi(w.psi),
                 z_m: w.z,
+                u_mps: w.u,
             };
             let o = g.step(t, &nav, due.as_ref());
             w.advance(&o.refs, 0.1);
@@ -724,7 +787,7 @@ mod tests {
                 }
                 Phase::Approach => {
                     assert_eq!(o.refs.sway_mps, 0.0, "no sway before the condition");
-                    assert!(o.refs.surge_mps.abs() <= 0.3 + 1e-12);
+                    assert!(o.refs.surge_mps.abs() <= gc.approach_speed_max_mps + 1e-12);
                 }
                 Phase::Encircle => assert!(o.refs.sway_mps > 0.0 && o.refs.sway_mps <= 0.2),
                 _ => {}
@@ -750,10 +813,10 @@ mod tests {
                 assert_eq!(*s, 0.2, "at {t}");
             }
         }
-        // saturated approach at the start, then the distance converges
+        // cruise of the approach profile at the start, then the distance converges
         assert!(tr
             .iter()
-            .any(|(_, o)| (o.refs.surge_mps - 0.3).abs() < 1e-12));
+            .any(|(_, o)| (o.refs.surge_mps - gc.approach_speed_max_mps).abs() < 1e-12));
         let first_approach = tr.iter().find(|(_, o)| o.phase == Phase::Approach).unwrap();
         assert!(first_approach.1.yaw_error_deg.abs() < 10.0);
         let last = &tr.last().unwrap().1;
@@ -765,6 +828,121 @@ mod tests {
         // facing the centre while circling (yaw correction + smoothing)
         let bearing = (w.c[1] - w.y).atan2(w.c[0] - w.x);
         assert!(wrap_pi(bearing - w.psi).abs() < 5f64.to_radians());
+    }
+
+    #[test]
+    fn approach_profile_joins_smoothly_and_brakes_to_the_join() {
+        let (k, a) = (0.3, 0.1);
+        let lin = a / (k * k);
+        for side in [-1.0, 1.0] {
+            let e = side * lin;
+            let below = approach_profile(e * (1.0 - 1e-9), k, a);
+            let above = approach_profile(e * (1.0 + 1e-9), k, a);
+            assert!((below - k * e).abs() < 1e-8 && (above - k * e).abs() < 1e-8);
+            // slope k on both sides of the join
+            let h = 1e-6;
+            let s_in =
+                (approach_profile(e, k, a) - approach_profile(e - side * h, k, a)) / (side * h);
+            let s_out =
+                (approach_profile(e + side * h, k, a) - approach_profile(e, k, a)) / (side * h);
+            assert!(
+                (s_in - k).abs() < 1e-4 && (s_out - k).abs() < 1e-4,
+                "{s_in} {s_out}"
+            );
+        }
+        // From the profile's speed at e, braking at a reaches the join's speed
+        // k·lin exactly at the join: (u² − (k lin)²)/(2a) = e − lin.
+        for e in [1.2, 2.0, 6.1, 20.0] {
+            let u = approach_profile(e, k, a);
+            let brake_m = (u * u - (k * lin).powi(2)) / (2.0 * a);
+            assert!((brake_m - (e - lin)).abs() < 1e-9, "{e}: {brake_m}");
+            assert_eq!(approach_profile(-e, k, a), -u);
+        }
+        assert_eq!(approach_profile(0.0, k, a), 0.0);
+    }
+
+    /// Runs from the start until encircling begins; returns the trace and
+    /// the smallest distance error seen (negative = overshoot).
+    fn approach(gc: &GuidanceConfig, cc: &ControlConfig) -> (Vec<(f64, GuidanceOutput)>, f64) {
+        let mut g = Guidance::new(gc, cc, 6.4, 0.8).unwrap();
+        let mut w = World::new(0.0);
+        let tr = run(&mut g, &mut w, 60.0);
+        let mut w2 = World::new(0.0);
+        let mut e_min = f64::INFINITY;
+        for (_, o) in &tr {
+            w2.advance(&o.refs, 0.1);
+            let d = ((w2.c[0] - w2.x).powi(2) + (w2.c[1] - w2.y).powi(2)).sqrt() - w2.r_m;
+            e_min = e_min.min(d - gc.desired_distance_m);
+        }
+        (tr, e_min)
+    }
+
+    #[test]
+    fn approach_profile_ramps_cruises_and_brakes_without_overshoot() {
+        let (gc, cc) = cfgs();
+        assert!(gc.approach_speed_max_mps > gc.surge_ref_max_mps);
+        let (tr, e_min) = approach(&gc, &cc);
+        let surge: Vec<(f64, f64)> = tr.iter().map(|(t, o)| (*t, o.refs.surge_mps)).collect();
+        for w in surge.windows(2) {
+            let rate = (w[1].1 - w[0].1) / (w[1].0 - w[0].0);
+            assert!(
+                rate <= gc.surge_accel_limit_mps2 + 1e-9,
+                "ramp {rate} at {}",
+                w[1].0
+            );
+        }
+        let top = surge.iter().map(|x| x.1).fold(0.0, f64::max);
+        assert!((top - gc.approach_speed_max_mps).abs() < 1e-12, "{top}");
+        assert!(e_min > -0.05, "overshoot {e_min} m");
+        let t_enc = |tr: &[(f64, GuidanceOutput)]| {
+            tr.iter()
+                .find(|(_, o)| o.phase == Phase::Encircle)
+                .map(|x| x.0)
+        };
+        // The thesis's approach (PI capped at 0.3 m/s, steps, held e_d).
+        let mut thesis = gc.clone();
+        thesis.approach_speed_max_mps = 0.0;
+        thesis.surge_accel_limit_mps2 = 0.0;
+        thesis.distance_prediction = false;
+        let (tr_t, e_min_t) = approach(&thesis, &cc);
+        let top_t = tr_t.iter().map(|x| x.1.refs.surge_mps).fold(0.0, f64::max);
+        assert_eq!(top_t, thesis.surge_ref_max_mps);
+        assert!(e_min_t > -0.05, "thesis overshoot {e_min_t} m");
+        let (a, b) = (t_enc(&tr).unwrap(), t_enc(&tr_t).unwrap());
+        assert!(a < b - 5.0, "profile encircles at {a} s, thesis at {b} s");
+    }
+
+    #[test]
+    fn distance_error_is_propagated_between_measurements() {
+        let (mut gc, cc) = cfgs();
+        let m = MeasurementInput {
+            stamp_s: 0.0,
+            valid: true,
+            alpha_rad: 0.0,
+            distance_m: 6.0,
+            ping_yaw_rad: 0.0,
+        };
+        for predict in [true, false] {
+            gc.distance_prediction = predict;
+            let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+            let nav = |u| NavInput {
+                yaw_rad: 0.0,
+                z_m: 2.0,
+                u_mps: u,
+            };
+            // received 0.2 s after the ping, moving at 0.5 m/s
+            g.step(0.0, &nav(0.5), None);
+            let o = g.step(0.2, &nav(0.5), Some(&m));
+            let e0 = 6.0 - gc.desired_distance_m;
+            let want = if predict { e0 - 0.1 } else { e0 };
+            assert!((o.distance_error_m - want).abs() < 1e-12, "{predict}");
+            let o = g.step(0.3, &nav(0.5), None);
+            let want = if predict { e0 - 0.15 } else { e0 };
+            assert!((o.distance_error_m - want).abs() < 1e-12, "{predict}");
+            // unknown surge: held
+            let o = g.step(0.4, &nav(f64::NAN), None);
+            assert!((o.distance_error_m - want).abs() < 1e-12, "{predict}");
+        }
     }
 
     #[test]
@@ -919,6 +1097,7 @@ mod tests {
         let nav = NavInput {
             yaw_rad: w.psi,
             z_m: w.z,
+            u_mps: w.u,
         };
         let o = g.step(60.0, &nav, None);
         assert_eq!(o.phase, Phase::Hold);
@@ -943,6 +1122,7 @@ mod tests {
         let nav = NavInput {
             yaw_rad: yaw0,
             z_m: 2.0,
+            u_mps: f64::NAN,
         };
         let o = g.step(0.0, &nav, None);
         assert!((o.refs.yaw_rad - yaw0).abs() < 1e-12);
@@ -995,6 +1175,7 @@ mod tests {
             let nav = NavInput {
                 yaw_rad: wrap_2pi(yaw),
                 z_m: 2.0,
+                u_mps: 0.0,
             };
             let o = g.step(t, &nav, if k % 8 == 0 { Some(&m) } else { None });
             if o.events

@@ -166,6 +166,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
         let nav_in = NavInput {
             yaw_rad: n.roll_pitch_yaw_rad[2],
             z_m: n.depth_m,
+            u_mps: n.body_velocity_mps[0],
         };
         if steps {
             let r = step_references(t_s);
