@@ -23,6 +23,12 @@
 //! - Eq. 6.7 is implemented as "ψ_d moves linearly from its value at the new
 //!   measurement to the new ψ_ref over one sonar period T", the short way
 //!   round (wrap), then stays until the next measurement.
+//!
+//! Beyond the thesis (config switches, default on; all off = the thesis):
+//! the approach profile [`approach_profile`] in phase approach
+//! (`approach_speed_max_mps`), a ramp on the growth of |u_d|
+//! (`surge_accel_limit_mps2`), the sway ramp (`sway_accel_limit_mps2`) and
+//! e_d propagated between measurements with ė_d = −u (`distance_prediction`).
 
 pub mod process;
 
