@@ -1,6 +1,7 @@
 //! Typed configuration of netinspect.
 //!
-//! `config/default.toml` holds every parameter at the thesis's values; a
+//! `config/default.toml` holds every parameter, at the thesis's values
+//! where it gives them (the beyond-thesis switches are commented there); a
 //! scenario file (`config/scenarios/T1.toml` …) is merged over it, then
 //! `--set key=value` overrides. Unknown keys and out-of-range values are
 //! rejected before any process starts, with the dotted key, the value and the
@@ -483,8 +484,9 @@ pub struct GuidanceConfig {
     /// Limit on the rate at which |u_d| grows, m/s² (0 = steps). Decreases
     /// stay immediate.
     pub surge_accel_limit_mps2: f64,
-    /// Propagate e_d between measurements with ė_d = −u (Eq. 5.29, sign as
-    /// implemented) from the ping time on, instead of holding it.
+    /// Propagate e_d between measurements with ė_d = −(u cos α + v sin α)
+    /// (Eq. 5.29, sign as implemented, along the line of sight) from the ping
+    /// time on, instead of holding it.
     pub distance_prediction: bool,
     /// Hold when no valid measurement arrived for this many sonar periods.
     pub stale_measurement_periods: f64,
@@ -526,7 +528,7 @@ pub struct ControlConfig {
     /// Feed m_v·v̇_d (rate of the sway reference) forward into the sway law.
     pub sway_accel_feedforward: bool,
     /// Beyond Eq. 5.10: add m_u·u̇_d while the surge reference ramps or
-    /// follows the approach profile's braking curve.
+    /// follows the approach profile's braking curve (phase approach only).
     pub surge_accel_feedforward: bool,
     /// Water-current estimator feeding the surge and sway feed-forward
     /// (beyond the thesis, whose Eq. 5.10/5.16 feed forward the damping of

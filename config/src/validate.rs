@@ -393,8 +393,18 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         0.0,
         2.0,
     );
-    k.pos("guidance.approach_gain_per_s", g.approach_gain_per_s, 5.0);
-    k.pos("guidance.approach_brake_mps2", g.approach_brake_mps2, 2.0);
+    k.f(
+        "guidance.approach_gain_per_s",
+        g.approach_gain_per_s,
+        0.01,
+        5.0,
+    );
+    k.f(
+        "guidance.approach_brake_mps2",
+        g.approach_brake_mps2,
+        0.001,
+        2.0,
+    );
     k.f(
         "guidance.surge_accel_limit_mps2",
         g.surge_accel_limit_mps2,

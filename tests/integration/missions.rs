@@ -34,8 +34,8 @@ struct Thesis {
     d_rmse_m: f64,
     /// Tables 6.4/6.6/6.7: actual distance RMSE, m.
     d_actual_rmse_m: f64,
-    /// Table 6.5: steady-state d_actual error, m (T8: Table 6.5 has none,
-    /// T5's 0.05 is used, the same test without the current).
+    /// Table 6.5: steady-state d_actual error, m (T8: the text of its
+    /// section, 0.08 m).
     steady_state_m: f64,
     /// Table 6.4: yaw reference error RMSE, degrees.
     yaw_ref_deg: Option<f64>,
@@ -153,7 +153,7 @@ fn t8() {
         Thesis {
             d_rmse_m: 0.63,
             d_actual_rmse_m: 0.55,
-            steady_state_m: 0.05,
+            steady_state_m: 0.08,
             yaw_ref_deg: None,
         },
     );

@@ -287,6 +287,41 @@ impl Masses {
     }
 }
 
+/// Surge acceleration u̇_d to feed forward as m_u·u̇_d (beyond Eq. 5.10),
+/// m/s², from the two newest references `prev_mps` → `cur_mps`, `dt_s`
+/// apart. Only while both are in phase approach (`in_approach`: guidance's
+/// approach profile; the thesis's PI of the other phases gets none). A growth
+/// of |u_d| faster than `up_mps2` (`guidance.surge_accel_limit_mps2`, whose
+/// ramp bounds it; 0 = the reference steps) is a step, not an acceleration:
+/// none. A decrease is clamped to `down_mps2` (the profile brakes at
+/// a·u/u_d, above its a while the vehicle lags; a correction at a new
+/// measurement can be faster).
+pub fn surge_accel_ff(
+    prev_mps: f64,
+    cur_mps: f64,
+    dt_s: f64,
+    in_approach: bool,
+    up_mps2: f64,
+    down_mps2: f64,
+) -> f64 {
+    if !in_approach || dt_s.is_nan() || dt_s <= 0.0 {
+        return 0.0;
+    }
+    let a = (cur_mps - prev_mps) / dt_s;
+    if !a.is_finite() {
+        return 0.0;
+    }
+    if cur_mps.abs() > prev_mps.abs() {
+        if up_mps2 > 0.0 && a.abs() <= up_mps2 * (1.0 + 1e-6) {
+            a
+        } else {
+            0.0
+        }
+    } else {
+        a.clamp(-down_mps2.abs(), down_mps2.abs())
+    }
+}
+
 /// The four inner loops.
 #[derive(Debug, Clone)]
 pub struct InnerLoops {
@@ -1055,7 +1090,7 @@ mod with_plant {
         let c = Config::default_config().unwrap();
         let mut plant = Plant::new(&c.vehicle, &c.thrusters, &c.environment).unwrap();
         let mut il = InnerLoops::new(&c.control, &c.vehicle, 0.1).unwrap();
-        let u_d = |t: f64| (0.5 * t).min(0.7).min((0.1 * (20.0 - t)).max(0.0));
+        let u_d = |t: f64| (0.5 * t).clamp(0.0, 0.7).min((0.1 * (20.0 - t)).max(0.0));
         let (mut se, mut n) = (0.0, 0);
         for k in 0..300 {
             let t = f64::from(k) * 0.1;
@@ -1068,13 +1103,31 @@ mod with_plant {
                 yaw_rad: 0.0,
                 depth_m: plant.state().z_m,
             };
-            let a = (u_d(t + 0.1) - u_d(t)) / 0.1;
-            il.set_surge_accel_ff(if feed_forward { a } else { 0.0 });
+            // as control's process does: from the two newest references
+            let a = surge_accel_ff(u_d(t - 0.1), u_d(t), 0.1, feed_forward, 0.5, 0.2);
+            il.set_surge_accel_ff(a);
             let o = il.step(&nav, Some(&refs), 0.0, 0.1).unwrap();
             plant.set_command(o.tau).unwrap();
             plant.advance(0.1, 0.01).unwrap();
         }
         (se / f64::from(n)).sqrt()
+    }
+
+    #[test]
+    fn surge_acceleration_feed_forward_only_for_ramps_and_braking_in_approach() {
+        // ramp within the limit: fed forward
+        assert!((surge_accel_ff(0.30, 0.35, 0.1, true, 0.5, 0.2) - 0.5).abs() < 1e-12);
+        // braking: fed forward, clamped to the decrease limit
+        assert!((surge_accel_ff(0.50, 0.49, 0.1, true, 0.5, 0.2) + 0.1).abs() < 1e-12);
+        assert_eq!(surge_accel_ff(0.50, 0.30, 0.1, true, 0.5, 0.2), -0.2);
+        // a step up (faster than the ramp, or no ramp configured): none
+        assert_eq!(surge_accel_ff(0.0, 0.3, 0.1, true, 0.5, 0.2), 0.0);
+        assert_eq!(surge_accel_ff(0.0, 0.03, 0.1, true, 0.0, 0.2), 0.0);
+        // outside phase approach (hold, encircle, a phase change): none
+        assert_eq!(surge_accel_ff(0.30, 0.35, 0.1, false, 0.5, 0.2), 0.0);
+        // no usable interval
+        assert_eq!(surge_accel_ff(0.30, 0.35, 0.0, true, 0.5, 0.2), 0.0);
+        assert_eq!(surge_accel_ff(0.30, f64::NAN, 0.1, true, 0.5, 0.2), 0.0);
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //! published before it, runs [`InnerLoops`], and publishes the force command.
 //! References older than `control.references_timeout_s` put it in safe hold.
 
-use crate::{ControlError, HoldTransition, InnerLoops, NavInput, RefInput};
+use crate::{surge_accel_ff, ControlError, HoldTransition, InnerLoops, NavInput, RefInput};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
@@ -92,9 +92,11 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
             last_nav_stamp_ns = Some(stamp);
         }
         loops.set_nav_step_ok(nav_step_ok);
+        let mut new_ref = false;
         for fresh in refs.update(now, lockstep)? {
             prev_ref = last_ref;
             last_ref = Some(fresh);
+            new_ref = true;
         }
         let r = refs.get().copied();
         let age_ns = r
@@ -149,9 +151,11 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
             // v̇_d bounded by the ramp limit; the steps down (laps, holds)
             // are not accelerations to feed forward.
             let a_max = cfg.guidance.sway_accel_limit_mps2;
+            // Accelerations only at the step their reference arrived.
             let accel = match pair {
                 Some((cur, prev, dt))
-                    if cfg.control.sway_accel_feedforward
+                    if new_ref
+                        && cfg.control.sway_accel_feedforward
                         && cur.sway_mps.abs() > prev.sway_mps.abs() =>
                 {
                     ((cur.sway_mps - prev.sway_mps) / dt).clamp(-a_max, a_max)
@@ -159,23 +163,17 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> 
                 _ => 0.0,
             };
             loops.set_sway_accel_ff(accel);
-            // u̇_d while guidance's approach profile ramps or brakes it (phase
-            // approach); faster changes are steps (holds, phase changes), not
-            // accelerations, and the thesis's PI of the other phases gets none.
             let g = &cfg.guidance;
-            let a_u_max = g.surge_accel_limit_mps2.max(g.approach_brake_mps2);
             let accel_u = match pair {
-                Some((cur, prev, dt))
-                    if cfg.control.surge_accel_feedforward
-                        && cur.phase == Phase::Approach as u32
-                        && prev.phase == Phase::Approach as u32 =>
-                {
-                    let a = (cur.surge_mps - prev.surge_mps) / dt;
-                    if a.abs() <= a_u_max * (1.0 + 1e-6) {
-                        a
-                    } else {
-                        0.0
-                    }
+                Some((cur, prev, dt)) if new_ref && cfg.control.surge_accel_feedforward => {
+                    surge_accel_ff(
+                        prev.surge_mps,
+                        cur.surge_mps,
+                        dt,
+                        cur.phase == Phase::Approach as u32 && prev.phase == Phase::Approach as u32,
+                        g.surge_accel_limit_mps2,
+                        2.0 * g.approach_brake_mps2,
+                    )
                 }
                 _ => 0.0,
             };

@@ -51,8 +51,11 @@ pub struct NavInput {
     pub yaw_rad: f64,
     /// Depth z, m.
     pub z_m: f64,
-    /// Surge u, m/s (NaN when unknown: e_d is then held between measurements).
+    /// Surge u, m/s (NaN when unknown or stale: e_d is then held between
+    /// measurements).
     pub u_mps: f64,
+    /// Sway v, m/s (NaN when unknown or stale; counts as 0).
+    pub v_mps: f64,
 }
 
 /// One detector output, passed to [`Guidance::step`] once, when new.
@@ -224,6 +227,18 @@ pub fn approach_profile(e_m: f64, k_per_s: f64, a_mps2: f64) -> f64 {
     u.copysign(e_m)
 }
 
+/// Limits the growth of a reference's magnitude to `step` per call, while
+/// any decrease toward 0 is immediate: the result lies in
+/// [min(last, 0) − step, max(last, 0) + step], so a reversal first drops to
+/// 0 and then grows at the limit. `step` ≤ 0 disables the limit.
+pub fn ramp_growth(last: f64, target: f64, step: f64) -> f64 {
+    if step > 0.0 {
+        target.clamp(last.min(0.0) - step, last.max(0.0) + step)
+    } else {
+        target
+    }
+}
+
 /// The outer loop.
 #[derive(Debug, Clone)]
 pub struct Guidance {
@@ -283,6 +298,28 @@ impl Guidance {
         }
         if !(cfg.desired_distance_m.is_finite() && cfg.desired_distance_m >= 0.0) {
             return bad(format!("desired_distance_m = {}", cfg.desired_distance_m));
+        }
+        let u_max = cfg.approach_speed_max_mps;
+        if !(u_max.is_finite() && u_max >= 0.0) {
+            return bad(format!("approach_speed_max_mps = {u_max}"));
+        }
+        if u_max > 0.0 {
+            for (key, x, lo) in [
+                ("approach_gain_per_s", cfg.approach_gain_per_s, 0.01),
+                ("approach_brake_mps2", cfg.approach_brake_mps2, 0.001),
+            ] {
+                if !(x.is_finite() && x >= lo) {
+                    return bad(format!("{key} = {x} (at least {lo})"));
+                }
+            }
+        }
+        for (key, x) in [
+            ("surge_accel_limit_mps2", cfg.surge_accel_limit_mps2),
+            ("sway_accel_limit_mps2", cfg.sway_accel_limit_mps2),
+        ] {
+            if !(x.is_finite() && x >= 0.0) {
+                return bad(format!("{key} = {x}"));
+            }
         }
         let mode = match cfg.sway_mode.as_str() {
             "on_condition" => SwayMode::OnCondition,
@@ -395,14 +432,27 @@ impl Guidance {
         self.last_t = Some(t_s);
         let yaw_now = if yaw_ok { nav.yaw_rad } else { self.last_yaw };
         let t_meas = self.sonar_period_s;
-        // ė_d = −u (Eq. 5.29 with the sign as implemented) between measurements.
-        let u_pred = if self.cfg.distance_prediction && nav.u_mps.is_finite() {
-            nav.u_mps
-        } else {
-            0.0
+        // ė_d = −u (Eq. 5.29 with the sign as implemented), generalised to
+        // the velocity along the line of sight to the centre at bearing α:
+        // ė_d = −(u cos α + v sin α). Only between measurements of an active
+        // mission (not in a stale hold, whose horizon would be unbounded).
+        let closing_mps = |alpha: f64| {
+            let v = if nav.v_mps.is_finite() {
+                nav.v_mps
+            } else {
+                0.0
+            };
+            if self.cfg.distance_prediction && nav.u_mps.is_finite() {
+                nav.u_mps * alpha.cos() + v * alpha.sin()
+            } else {
+                0.0
+            }
         };
-        if self.last_valid_t.is_some() {
-            self.e_d -= u_pred * dt;
+        let predicting = self.last_valid_t.is_some()
+            && !self.stale
+            && !matches!(self.phase, Phase::Detect | Phase::Done);
+        if predicting {
+            self.e_d -= closing_mps(self.alpha) * dt;
         }
 
         // Heading travelled (lap counting).
@@ -425,7 +475,7 @@ impl Guidance {
                 // Eq. 5.27 at the ping, propagated to now.
                 self.e_d = mi.distance_m
                     - self.cfg.desired_distance_m
-                    - u_pred * (t_s - mi.stamp_s).max(0.0);
+                    - closing_mps(mi.alpha_rad) * (t_s - mi.stamp_s).max(0.0);
                 // Eq. 5.25 with the yaw at ping time when known.
                 let (psi_base, dt_corr) = if mi.ping_yaw_rad.is_finite() {
                     (mi.ping_yaw_rad, (t_s - mi.stamp_s).max(0.0) + t_meas)
@@ -577,23 +627,19 @@ impl Guidance {
                 refs.sway_mps = 0.0;
             }
         }
-        // Ramp on the growth of the sway reference (guidance.sway_accel_limit_mps2).
-        let a = self.cfg.sway_accel_limit_mps2;
-        if a > 0.0 && refs.sway_mps.abs() > self.last_sway.abs() {
-            let step = a * dt;
-            refs.sway_mps = refs
-                .sway_mps
-                .clamp(self.last_sway - step, self.last_sway + step);
-        }
+        // Ramps on the growth of |v_d| and |u_d| (guidance.sway_accel_limit_mps2,
+        // guidance.surge_accel_limit_mps2).
+        refs.sway_mps = ramp_growth(
+            self.last_sway,
+            refs.sway_mps,
+            self.cfg.sway_accel_limit_mps2 * dt,
+        );
         self.last_sway = refs.sway_mps;
-        // Ramp on the growth of |u_d| (guidance.surge_accel_limit_mps2).
-        let a = self.cfg.surge_accel_limit_mps2;
-        if a > 0.0 && refs.surge_mps.abs() > self.last_surge.abs() {
-            let step = a * dt;
-            refs.surge_mps = refs
-                .surge_mps
-                .clamp(self.last_surge - step, self.last_surge + step);
-        }
+        refs.surge_mps = ramp_growth(
+            self.last_surge,
+            refs.surge_mps,
+            self.cfg.surge_accel_limit_mps2 * dt,
+        );
         self.last_surge = refs.surge_mps;
 
         GuidanceOutput {
@@ -662,6 +708,7 @@ mod tests {
         z: f64,
         psi: f64,
         u: f64,
+        v: f64,
         c: [f64; 2],
         r_m: f64,
         pending: Vec<(f64, MeasurementInput)>,
@@ -676,6 +723,7 @@ mod tests {
                 z: 2.0,
                 psi: psi_deg.to_radians(),
                 u: 0.0,
+                v: 0.0,
                 c: [30.0, 0.0],
                 r_m: 6.4,
                 pending: vec![],
@@ -697,6 +745,7 @@ mod tests {
             let n = 10;
             let h = dt / n as f64;
             self.u = r.surge_mps;
+            self.v = r.sway_mps;
             for _ in 0..n {
                 self.psi += h * 1.5 * wrap_pi(r.yaw_rad - self.psi);
                 let (s, c) = self.psi.sin_cos();
@@ -725,6 +774,7 @@ mod tests {
                 yaw_rad: wrap_2pi(w.psi),
                 z_m: w.z,
                 u_mps: w.u,
+                v_mps: w.v,
             };
             let o = g.step(t, &nav, due.as_ref());
             w.advance(&o.refs, 0.1);
@@ -867,8 +917,8 @@ mod tests {
         assert_eq!(approach_profile(0.0, k, a), 0.0);
     }
 
-    /// Runs from the start until encircling begins; returns the trace and
-    /// the smallest distance error seen (negative = overshoot).
+    /// Runs 60 s from the start (approach, then encircling); returns the
+    /// trace and the smallest true distance error seen (negative = overshoot).
     fn approach(gc: &GuidanceConfig, cc: &ControlConfig) -> (Vec<(f64, GuidanceOutput)>, f64) {
         let mut g = Guidance::new(gc, cc, 6.4, 0.8).unwrap();
         let mut w = World::new(0.0);
@@ -935,6 +985,7 @@ mod tests {
                 yaw_rad: 0.0,
                 z_m: 2.0,
                 u_mps: u,
+                v_mps: 0.0,
             };
             // received 0.2 s after the ping, moving at 0.5 m/s
             g.step(0.0, &nav(0.5), None);
@@ -948,7 +999,57 @@ mod tests {
             // unknown surge: held
             let o = g.step(0.4, &nav(f64::NAN), None);
             assert!((o.distance_error_m - want).abs() < 1e-12, "{predict}");
+            // no propagation once the measurements are stale (hold after
+            // 1.5 periods = 1.2 s without one): e_d stays where the hold found it
+            let mut at_hold = None;
+            for k in 5..30 {
+                let o = g.step(f64::from(k) * 0.1, &nav(0.5), None);
+                if o.phase == Phase::Hold {
+                    let e = *at_hold.get_or_insert(o.distance_error_m);
+                    assert_eq!(o.distance_error_m, e, "{predict}: moved in hold");
+                }
+            }
+            assert!(at_hold.is_some(), "{predict}: never held");
         }
+        // Off the axis the closing speed is the velocity along the line of
+        // sight: u cos α + v sin α.
+        gc.distance_prediction = true;
+        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let nav = NavInput {
+            yaw_rad: 0.0,
+            z_m: 2.0,
+            u_mps: 0.3,
+            v_mps: 0.4,
+        };
+        let alpha = 0.5f64;
+        g.step(0.0, &nav, None);
+        let o = g.step(
+            0.1,
+            &nav,
+            Some(&MeasurementInput {
+                alpha_rad: alpha,
+                ..m
+            }),
+        );
+        let e0 = 6.0 - gc.desired_distance_m;
+        let closing = 0.3 * alpha.cos() + 0.4 * alpha.sin();
+        assert!((o.distance_error_m - (e0 - closing * 0.1)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn ramp_growth_limits_growth_and_reversals_only() {
+        let s = 0.05;
+        assert_eq!(ramp_growth(0.0, 0.7, s), 0.05);
+        assert_eq!(ramp_growth(0.3, 0.7, s), 0.35);
+        // decreases toward 0 are immediate
+        assert_eq!(ramp_growth(0.7, 0.2, s), 0.2);
+        assert_eq!(ramp_growth(0.7, 0.0, s), 0.0);
+        assert_eq!(ramp_growth(-0.7, -0.1, s), -0.1);
+        // a reversal drops to 0 at once and then grows at the limit
+        assert_eq!(ramp_growth(0.3, -0.3, s), -0.05);
+        assert_eq!(ramp_growth(-0.3, 0.2, s), 0.05);
+        // no limit
+        assert_eq!(ramp_growth(0.0, 0.7, 0.0), 0.7);
     }
 
     #[test]
@@ -1104,6 +1205,7 @@ mod tests {
             yaw_rad: w.psi,
             z_m: w.z,
             u_mps: w.u,
+            v_mps: w.v,
         };
         let o = g.step(60.0, &nav, None);
         assert_eq!(o.phase, Phase::Hold);
@@ -1129,6 +1231,7 @@ mod tests {
             yaw_rad: yaw0,
             z_m: 2.0,
             u_mps: f64::NAN,
+            v_mps: f64::NAN,
         };
         let o = g.step(0.0, &nav, None);
         assert!((o.refs.yaw_rad - yaw0).abs() < 1e-12);
@@ -1182,6 +1285,7 @@ mod tests {
                 yaw_rad: wrap_2pi(yaw),
                 z_m: 2.0,
                 u_mps: 0.0,
+                v_mps: 0.0,
             };
             let o = g.step(t, &nav, if k % 8 == 0 { Some(&m) } else { None });
             if o.events

@@ -163,10 +163,15 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
             continue;
         };
         let t_s = now as f64 * 1e-9;
+        // Velocities older than 1.5 guidance periods (a stopped nav stream)
+        // are not integrated into e_d.
+        let nav_fresh = now.saturating_sub(n.header.stamp_ns) as f64 * 1e-9 <= 1.5 * period_s;
+        let vel = |x: f64| if nav_fresh { x } else { f64::NAN };
         let nav_in = NavInput {
             yaw_rad: n.roll_pitch_yaw_rad[2],
             z_m: n.depth_m,
-            u_mps: n.body_velocity_mps[0],
+            u_mps: vel(n.body_velocity_mps[0]),
+            v_mps: vel(n.body_velocity_mps[1]),
         };
         if steps {
             let r = step_references(t_s);
