@@ -713,6 +713,8 @@ mod tests {
         r_m: f64,
         pending: Vec<(f64, MeasurementInput)>,
         blackout: Option<(f64, f64)>,
+        /// Smallest true distance to the post circle after a step, m.
+        d_min_m: f64,
     }
 
     impl World {
@@ -728,11 +730,15 @@ mod tests {
                 r_m: 6.4,
                 pending: vec![],
                 blackout: None,
+                d_min_m: f64::INFINITY,
             }
+        }
+        fn distance_m(&self) -> f64 {
+            ((self.c[0] - self.x).powi(2) + (self.c[1] - self.y).powi(2)).sqrt() - self.r_m
         }
         fn measure(&self, t: f64) -> MeasurementInput {
             let bearing = (self.c[1] - self.y).atan2(self.c[0] - self.x);
-            let d = ((self.c[0] - self.x).powi(2) + (self.c[1] - self.y).powi(2)).sqrt() - self.r_m;
+            let d = self.distance_m();
             MeasurementInput {
                 stamp_s: t,
                 valid: true,
@@ -753,6 +759,7 @@ mod tests {
                 self.y += h * (r.surge_mps * s + r.sway_mps * c);
                 self.z += h * (0.8 * (r.depth_m - self.z)).clamp(-0.3, 0.3);
             }
+            self.d_min_m = self.d_min_m.min(self.distance_m());
         }
     }
 
@@ -923,14 +930,7 @@ mod tests {
         let mut g = Guidance::new(gc, cc, 6.4, 0.8).unwrap();
         let mut w = World::new(0.0);
         let tr = run(&mut g, &mut w, 60.0);
-        let mut w2 = World::new(0.0);
-        let mut e_min = f64::INFINITY;
-        for (_, o) in &tr {
-            w2.advance(&o.refs, 0.1);
-            let d = ((w2.c[0] - w2.x).powi(2) + (w2.c[1] - w2.y).powi(2)).sqrt() - w2.r_m;
-            e_min = e_min.min(d - gc.desired_distance_m);
-        }
-        (tr, e_min)
+        (tr, w.d_min_m - gc.desired_distance_m)
     }
 
     #[test]
