@@ -1,16 +1,5 @@
-//! The `control` process: a thin main around `netinspect_control::process::run`.
+//! The `control` process: [`netinspect_control::process::run`] in the runtime's process main.
 
-use anyhow::Context;
-
-fn main() -> anyhow::Result<()> {
-    netinspect_runtime::init_logging("control");
-    netinspect_runtime::shutdown::install();
-    // Real-time priority / CPU affinity from NETINSPECT_RT_PRIORITY, NETINSPECT_CPUS
-    // (deploy/); what the OS refuses is logged once and the process runs on.
-    netinspect_runtime::rt::setup("control")?;
-    let args = netinspect_runtime::args::ProcessArgs::from_env()?;
-    let cfg = netinspect_config::Config::from_resolved_file(&args.config)
-        .with_context(|| format!("control: loading {}", args.config.display()))?;
-    netinspect_control::process::run(&args, &cfg).context("control")?;
-    Ok(())
+fn main() -> std::process::ExitCode {
+    netinspect_runtime::process_main("control", netinspect_control::process::run)
 }

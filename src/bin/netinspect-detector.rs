@@ -1,16 +1,5 @@
-//! The `detector` process: a thin main around `netinspect_detector::process::run`.
+//! The `detector` process: [`netinspect_detector::process::run`] in the runtime's process main.
 
-use anyhow::Context;
-
-fn main() -> anyhow::Result<()> {
-    netinspect_runtime::init_logging("detector");
-    netinspect_runtime::shutdown::install();
-    // Real-time priority / CPU affinity from NETINSPECT_RT_PRIORITY, NETINSPECT_CPUS
-    // (deploy/); what the OS refuses is logged once and the process runs on.
-    netinspect_runtime::rt::setup("detector")?;
-    let args = netinspect_runtime::args::ProcessArgs::from_env()?;
-    let cfg = netinspect_config::Config::from_resolved_file(&args.config)
-        .with_context(|| format!("detector: loading {}", args.config.display()))?;
-    netinspect_detector::process::run(&args, &cfg).context("detector")?;
-    Ok(())
+fn main() -> std::process::ExitCode {
+    netinspect_runtime::process_main("detector", netinspect_detector::process::run)
 }

@@ -1,16 +1,5 @@
-//! The `guidance` process: a thin main around `netinspect_guidance::process::run`.
+//! The `guidance` process: [`netinspect_guidance::process::run`] in the runtime's process main.
 
-use anyhow::Context;
-
-fn main() -> anyhow::Result<()> {
-    netinspect_runtime::init_logging("guidance");
-    netinspect_runtime::shutdown::install();
-    // Real-time priority / CPU affinity from NETINSPECT_RT_PRIORITY, NETINSPECT_CPUS
-    // (deploy/); what the OS refuses is logged once and the process runs on.
-    netinspect_runtime::rt::setup("guidance")?;
-    let args = netinspect_runtime::args::ProcessArgs::from_env()?;
-    let cfg = netinspect_config::Config::from_resolved_file(&args.config)
-        .with_context(|| format!("guidance: loading {}", args.config.display()))?;
-    netinspect_guidance::process::run(&args, &cfg).context("guidance")?;
-    Ok(())
+fn main() -> std::process::ExitCode {
+    netinspect_runtime::process_main("guidance", netinspect_guidance::process::run)
 }

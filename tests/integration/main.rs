@@ -7,6 +7,7 @@
 
 mod cli;
 mod faults;
+mod golden;
 mod hil;
 mod lifecycle;
 mod missions;

@@ -10,6 +10,8 @@
 
 use crate::{netinspect, run_name, text, tmp_dir};
 
+/// Runs a scenario; its ground truth must be the recorded one
+/// (`crate::golden`).
 fn run(scenario: &str) -> serde_json::Value {
     let out = tmp_dir(&format!("mission-{scenario}"));
     let o = netinspect()
@@ -25,6 +27,7 @@ fn run(scenario: &str) -> serde_json::Value {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
+    crate::golden::assert_ground_truth(scenario, &out);
     serde_json::from_slice(&o.stdout).unwrap_or_else(|_| panic!("{}", text(&o)))
 }
 
@@ -160,5 +163,14 @@ fn t8() {
     for (key, thesis) in [("surge_rmse_mps", 0.02), ("sway_rmse_mps", 0.04)] {
         let x = v[key].as_f64().unwrap();
         assert!(x <= thesis, "T8: {key} {x} > thesis {thesis}");
+    }
+}
+
+// T7 (four laps at four depths), T9, the open-loop steps and the smoke
+// scenario: their ground truth is the recorded one.
+#[test]
+fn t7_t9_steps_smoke_ground_truth() {
+    for s in ["T7", "T9", "steps", "smoke"] {
+        run(s);
     }
 }

@@ -9,7 +9,7 @@ use netinspect_config::Config;
 use netinspect_runtime::clock::Driver;
 use netinspect_runtime::ports::{Pub, Sub};
 use netinspect_runtime::{run, shutdown, Mode, RunContext, RuntimeError};
-use shared_types::{ack_flags, event_code, fixed_str, topic, MissionEvent, ProcessId, TickAck};
+use shared_types::{event_code, fixed_str, topic, MissionEvent, ProcessId, TickAck};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -353,9 +353,7 @@ fn run_inner(
                 ));
                 break 'mission;
             }
-            if let Some(t) = driver.tick_sub() {
-                t.wait(Duration::from_millis(20))?;
-            }
+            driver.wait_for_tick(Duration::from_millis(20))?;
         };
         now_ns = act.now_ns;
         // Realtime activations carry CLOCK_MONOTONIC; report time since start.
@@ -402,12 +400,10 @@ fn run_inner(
             footprint.sample(&pids);
         }
         let stop_wanted = recorder.mission_done() && !cfg.mission.endless;
-        if let Driver::Lockstep { .. } = driver {
-            if stop_wanted {
-                driver_ack_with_flags(&mut driver, ack_flags::STOP_REQUEST)?;
-            } else {
-                driver.done()?;
-            }
+        if stop_wanted {
+            driver.done_requesting_stop()?;
+        } else {
+            driver.done()?;
         }
         if opts.progress && last_progress.elapsed() > Duration::from_millis(500) {
             last_progress = Instant::now();
@@ -911,26 +907,6 @@ fn await_rejoin(children: &mut [Supervised], acks: &Sub<TickAck>, timeout: Durat
             );
         }
         acks.wait(Duration::from_millis(20))?;
-    }
-    Ok(())
-}
-
-fn driver_ack_with_flags(driver: &mut Driver, flags: u32) -> Result<()> {
-    if let Driver::Lockstep {
-        acks,
-        process,
-        pending,
-        ..
-    } = driver
-    {
-        if let Some(t) = pending.take() {
-            let p = *process as u32;
-            acks.publish_with(t.sim_time_ns, t.sim_time_ns, |a| {
-                a.tick_seq = t.tick_seq;
-                a.process = p;
-                a.flags = flags;
-            })?;
-        }
     }
     Ok(())
 }

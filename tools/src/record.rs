@@ -293,20 +293,16 @@ impl Recorder {
             }
             self.events_log.push(e.to_json());
         }
-        for s in [
-            self.ticks.listener(),
-            self.gt.listener(),
-            self.refs.listener(),
-            self.nav.listener(),
-            self.force.listener(),
-            self.meas.listener(),
-            self.health.listener(),
-            self.miss.listener(),
-            self.events.listener(),
-            self.frames.listener(),
-        ] {
-            let _ = s.try_wait(|_| {});
-        }
+        self.ticks.clear_notifications()?;
+        self.gt.clear_notifications()?;
+        self.refs.clear_notifications()?;
+        self.nav.clear_notifications()?;
+        self.force.clear_notifications()?;
+        self.meas.clear_notifications()?;
+        self.health.clear_notifications()?;
+        self.miss.clear_notifications()?;
+        self.events.clear_notifications()?;
+        self.frames.clear_notifications()?;
         Ok(())
     }
 

@@ -13,18 +13,20 @@
 //! estimate, carried forward through the vehicle's motion between the two
 //! pings (from the poses in the frames, i.e. the navigation solution) — the
 //! thesis used the previous estimate as is.
+//!
+//! It runs in the runtime's node harness as an event-driven node
+//! ([`netinspect_runtime::node::EventNode`]).
 
 use crate::{prior_from_pose, DetectError, Detection, Detector};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
-use netinspect_runtime::clock::{Activation, Driver};
-use netinspect_runtime::monitor::LoopMonitor;
 use netinspect_runtime::ports::{Pub, Sub};
-use netinspect_runtime::{mono_ns, shutdown, Mode, RunContext, RuntimeError};
+use netinspect_runtime::{
+    Activation, EventNode, LoopMonitor, LoopSpec, Mode, Reactive, RunContext, RuntimeError,
+};
 use shared_types::*;
 use std::collections::VecDeque;
-use std::time::Duration;
 
 /// Errors of the detector process.
 #[derive(Debug, thiserror::Error)]
@@ -107,155 +109,252 @@ struct Pending {
     msg: NetMeasurement,
 }
 
-/// Runs the detector process until the mission ends or a signal arrives.
-pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), DetectorProcessError> {
-    let ctx = RunContext::new(&args.run, "detector", args.mode)?.with_faults(&cfg.faults);
-    let lockstep = args.mode == Mode::Lockstep;
-    let frames = Sub::<SonarFrame>::open(&ctx, topic::SONAR_FRAME)?;
-    let mut meas_pub =
-        Pub::<NetMeasurement>::open(&ctx, topic::NET_MEASUREMENT, ProcessId::Detector)?;
-    let sonar_period_ns = ns(cfg.time.sonar_period_s);
-    let mut monitor = LoopMonitor::new(
-        &ctx,
-        ProcessId::Detector,
-        "detector",
-        sonar_period_ns,
-        ns(cfg.time.detector_latency_s.max(cfg.time.control_period_s)),
-        ns(cfg.monitor.health_period_s),
-    )?;
-    let mut det = Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
-    let mut tracker = PriorTracker::new(cfg);
-    let latency_ns = ns(cfg.time.detector_latency_s);
-    let mut driver = if lockstep {
-        Some(Driver::lockstep(
-            &ctx,
-            ProcessId::Detector,
-            Duration::from_secs_f64(cfg.supervision.tick_timeout_s),
-        )?)
-    } else {
-        None
-    };
-    if let Some(d) = driver.as_mut() {
-        d.ready()?;
-    }
-    let waitset = iceoryx2::prelude::WaitSetBuilder::new()
-        .signal_handling_mode(iceoryx2::prelude::SignalHandlingMode::Disabled)
-        .create::<iceoryx2::prelude::ipc::Service>()
-        .map_err(netinspect_runtime::ipc_err("waitset"))?;
-    let _g_frames = waitset
-        .attach_notification(frames.listener())
-        .map_err(netinspect_runtime::ipc_err("attach frames"))?;
-    let tick_listener = if lockstep {
-        Some(netinspect_runtime::ports::listener(&ctx, topic::TICK)?)
-    } else {
-        None
-    };
-    let _g_ticks = match tick_listener.as_ref() {
-        Some(l) => Some(
-            waitset
-                .attach_notification(l)
-                .map_err(netinspect_runtime::ipc_err("attach ticks"))?,
-        ),
-        None => None,
-    };
-    let mut pending: VecDeque<Pending> = VecDeque::new();
-    let tick_timeout = Duration::from_secs_f64(cfg.supervision.tick_timeout_s);
-    let mut last_activity = mono_ns();
-    let mut frames_seen = 0u64;
-    let mut next_wait_note_ns = 2_000_000_000u64;
+/// The detector node: the pipeline, the prior tracker and the measurements
+/// waiting for their modelled latency (lockstep).
+pub struct DetectorNode {
+    lockstep: bool,
+    frames: Sub<SonarFrame>,
+    meas_pub: Pub<NetMeasurement>,
+    det: Detector,
+    tracker: PriorTracker,
+    latency_ns: u64,
+    pending: VecDeque<Pending>,
+    frames_seen: u64,
+    next_wait_note_ns: u64,
+    frame_service: String,
+}
 
-    // Processes every queued frame; returns how many.
-    let mut process_frames = |pending: &mut VecDeque<Pending>,
-                              monitor: &mut LoopMonitor,
-                              meas_pub: &mut Pub<NetMeasurement>,
-                              now_ns: u64|
-     -> Result<usize, DetectorProcessError> {
-        let mut n = 0;
-        while let Some(sample) = frames.receive()? {
+/// The loop of the detector process: one activation per frame, bounded by
+/// the modelled latency (at least one control period).
+pub fn spec(cfg: &Config) -> LoopSpec {
+    LoopSpec {
+        deadline_s: cfg.time.detector_latency_s.max(cfg.time.control_period_s),
+        ..LoopSpec::periodic(ProcessId::Detector, cfg.time.sonar_period_s, cfg)
+    }
+}
+
+impl DetectorNode {
+    /// Opens the node's ports on `ctx`.
+    pub fn new(ctx: &RunContext, cfg: &Config) -> Result<Self, DetectorProcessError> {
+        Ok(Self {
+            lockstep: ctx.mode == Mode::Lockstep,
+            frames: Sub::<SonarFrame>::open(ctx, topic::SONAR_FRAME)?,
+            meas_pub: Pub::<NetMeasurement>::open(
+                ctx,
+                topic::NET_MEASUREMENT,
+                ProcessId::Detector,
+            )?,
+            det: Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?,
+            tracker: PriorTracker::new(cfg),
+            latency_ns: ns(cfg.time.detector_latency_s),
+            pending: VecDeque::new(),
+            frames_seen: 0,
+            next_wait_note_ns: 2_000_000_000,
+            frame_service: ctx.service_name(topic::SONAR_FRAME),
+        })
+    }
+
+    /// Frames processed so far.
+    pub fn frames_seen(&self) -> u64 {
+        self.frames_seen
+    }
+
+    /// Measurements computed and not yet due (lockstep).
+    pub fn pending(&self) -> usize {
+        self.pending.len()
+    }
+
+    /// The measurement of one frame, read in place.
+    fn measure(&mut self, f: &SonarFrame) -> NetMeasurement {
+        let prior = self.tracker.prior_px(f);
+        let d = self.det.process_frame(f, prior);
+        self.tracker.update(f, &d);
+        let mut m = NetMeasurement::default();
+        d.write_to(&mut m);
+        m.frame_seq = f.header.seq;
+        m.ping_pose_valid = f.pose_valid;
+        m.ping_pose = [f.pose_ned[0], f.pose_ned[1], f.pose_ned[2], f.pose_ned[5]];
+        m.header.stamp_ns = f.header.stamp_ns;
+        m
+    }
+}
+
+impl EventNode for DetectorNode {
+    type Error = DetectorProcessError;
+
+    fn wake_topics(&self) -> Vec<&'static str> {
+        vec![topic::SONAR_FRAME]
+    }
+
+    /// Processes every queued frame. Each frame is one activation of the
+    /// monitor, which times the whole pipeline.
+    fn on_input(
+        &mut self,
+        now_ns: u64,
+        monitor: &mut LoopMonitor,
+    ) -> Result<(), DetectorProcessError> {
+        while let Some(sample) = self.frames.receive()? {
             let f = sample.payload();
-            let t0 = mono_ns();
-            let prior = tracker.prior_px(f);
-            let d = det.process_frame(f, prior);
-            tracker.update(f, &d);
-            let mut m = NetMeasurement::default();
-            d.write_to(&mut m);
-            m.frame_seq = f.header.seq;
-            m.ping_pose_valid = f.pose_valid;
-            m.ping_pose = [f.pose_ned[0], f.pose_ned[1], f.pose_ned[2], f.pose_ned[5]];
-            m.header.stamp_ns = f.header.stamp_ns;
-            let exec = mono_ns() - t0;
-            let act = Activation {
-                now_ns,
-                seq: f.header.seq,
-                lateness_ns: 0,
-                stop: false,
-            };
-            monitor.begin(&act, false)?;
-            let _ = exec;
-            if lockstep {
-                pending.push_back(Pending {
-                    due_ns: f.header.stamp_ns + latency_ns,
+            monitor.begin(
+                &Activation {
+                    now_ns,
+                    seq: f.header.seq,
+                    lateness_ns: 0,
+                    stop: false,
+                },
+                false,
+            )?;
+            let m = self.measure(f);
+            drop(sample);
+            if self.lockstep {
+                self.pending.push_back(Pending {
+                    due_ns: m.header.stamp_ns + self.latency_ns,
                     msg: m,
                 });
             } else {
-                let now = f.header.stamp_ns.max(now_ns);
-                meas_pub.publish(m, m.header.stamp_ns, now)?;
+                let now = m.header.stamp_ns.max(now_ns);
+                self.meas_pub.publish(m, m.header.stamp_ns, now)?;
             }
             monitor.end(now_ns)?;
-            n += 1;
+            self.frames_seen += 1;
         }
-        Ok(n)
-    };
-
-    'outer: loop {
-        if shutdown::requested() {
-            break;
-        }
-        let _ = waitset.wait_and_process_once_with_timeout(
-            |_| iceoryx2::prelude::CallbackProgression::Continue,
-            Duration::from_millis(100),
-        );
-        let _ = frames.clear_notifications();
-        let now_rt = mono_ns();
-        let now_run = if lockstep { 0 } else { now_rt };
-        frames_seen += process_frames(&mut pending, &mut monitor, &mut meas_pub, now_run)? as u64;
-        let Some(drv) = driver.as_mut() else {
-            continue;
-        };
-        if let Some(l) = tick_listener.as_ref() {
-            let _ = l.try_wait(|_| {});
-        }
-        let mut got_tick = false;
-        while let Some(act) = drv.try_next()? {
-            got_tick = true;
-            // Frames due at this tick were published before plant sent it.
-            frames_seen +=
-                process_frames(&mut pending, &mut monitor, &mut meas_pub, act.now_ns)? as u64;
-            while pending.front().is_some_and(|p| p.due_ns <= act.now_ns) {
-                if let Some(p) = pending.pop_front() {
-                    meas_pub.publish(p.msg, p.msg.header.stamp_ns, act.now_ns)?;
-                }
-            }
-            // No producer yet (e.g. `--sonar external`): say so every 10 s.
-            if frames_seen == 0 && act.now_ns >= next_wait_note_ns {
-                tracing::info!(
-                    "detector: waiting for SonarFrame on {} (no producer has published yet)",
-                    ctx.service_name(topic::SONAR_FRAME)
-                );
-                next_wait_note_ns = act.now_ns + 10_000_000_000;
-            }
-            let stop = act.stop;
-            drv.done()?;
-            if stop {
-                break 'outer;
-            }
-        }
-        if got_tick {
-            last_activity = now_rt;
-        } else if now_rt.saturating_sub(last_activity) > tick_timeout.as_nanos() as u64 {
-            return Err(RuntimeError::ClockTimeout(tick_timeout.as_secs_f64()).into());
-        }
+        Ok(())
     }
-    tracing::info!("detector: {frames_seen} frames processed");
+
+    /// Publishes the measurements due at this tick (their frames were
+    /// published before plant sent it).
+    fn on_tick(
+        &mut self,
+        act: &Activation,
+        _monitor: &mut LoopMonitor,
+    ) -> Result<(), DetectorProcessError> {
+        while self.pending.front().is_some_and(|p| p.due_ns <= act.now_ns) {
+            if let Some(p) = self.pending.pop_front() {
+                self.meas_pub
+                    .publish(p.msg, p.msg.header.stamp_ns, act.now_ns)?;
+            }
+        }
+        // No producer yet (e.g. `--sonar external`): say so every 10 s.
+        if self.frames_seen == 0 && act.now_ns >= self.next_wait_note_ns {
+            tracing::info!(
+                "detector: waiting for SonarFrame on {} (no producer has published yet)",
+                self.frame_service
+            );
+            self.next_wait_note_ns = act.now_ns + 10_000_000_000;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, _monitor: &mut LoopMonitor) -> Result<(), DetectorProcessError> {
+        tracing::info!("detector: {} frames processed", self.frames_seen);
+        Ok(())
+    }
+}
+
+/// Runs the detector process until the mission ends or a signal arrives.
+pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), DetectorProcessError> {
+    let ctx = RunContext::new(&args.run, "detector", args.mode)?.with_faults(&cfg.faults);
+    let node = DetectorNode::new(&ctx, cfg)?;
+    Reactive::new(&ctx, &spec(cfg), node)?.run()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    //! The detector node's logic on the in-memory bus, through the harness
+    //! and the lockstep driver (no shared memory), on frames of the
+    //! simulator.
+    use super::*;
+    use netinspect_runtime::testing::TestClock;
+    use netinspect_runtime::{Flow, MemBus, Turn};
+    use netinspect_sonar::{Simulator, SonarPose};
+
+    const MS: u64 = 1_000_000;
+
+    #[test]
+    fn measurement_published_at_the_first_tick_after_the_modelled_latency() {
+        let cfg = Config::for_scenario("T1", &[]).unwrap();
+        let bus = MemBus::new();
+        let mut clock = TestClock::new(&bus).unwrap();
+        let mut frames =
+            Pub::<SonarFrame>::open(&clock.ctx, topic::SONAR_FRAME, ProcessId::Sonar).unwrap();
+        let meas = Sub::<NetMeasurement>::open(&clock.ctx, topic::NET_MEASUREMENT).unwrap();
+        let ctx = RunContext::in_memory(&bus, "t", Mode::Lockstep);
+        let mut node =
+            Reactive::new(&ctx, &spec(&cfg), DetectorNode::new(&ctx, &cfg).unwrap()).unwrap();
+        let mut sim = Simulator::new(&cfg.scene, &cfg.sonar).unwrap();
+        // T1's start: 15 m north of the origin facing the cage centre at
+        // (30, 0), 8.6 m from the posts.
+        let pose = SonarPose {
+            position_ned_m: [15.0, 0.0, 2.0],
+            yaw_rad: 0.0,
+        };
+        let mut got = Vec::new();
+        for k in 0..4u64 {
+            let t = k * 100 * MS;
+            if k == 0 {
+                frames
+                    .publish_frame_in_place(t, t, |f| sim.render(&pose, 1, 0, f).map(|_| ()))
+                    .unwrap()
+                    .unwrap();
+            }
+            clock.tick(t).unwrap();
+            assert_eq!(node.run_once().unwrap(), Turn::Ran(Flow::Continue));
+            while let Some(m) = meas.take().unwrap() {
+                got.push((t, m));
+            }
+        }
+        assert_eq!(node.node().frames_seen(), 1);
+        assert_eq!(got.len(), 1);
+        let (t, m) = got[0];
+        assert_eq!(t, 200 * MS, "time.detector_latency_s = 0.2 after the ping");
+        assert_eq!(m.header.stamp_ns, 0);
+        assert_eq!(m.header.publish_ns, 200 * MS);
+        assert_eq!(m.valid, 1, "reason {}", invalid_reason::name(m.reason));
+        assert!(
+            (m.distance_m - 8.6).abs() < 0.6,
+            "distance {} m",
+            m.distance_m
+        );
+        assert_eq!(m.ping_pose_valid, 1);
+        // The pipeline is timed: one activation of the detector's loop.
+        let s = node.monitor().stats();
+        assert_eq!(s.activations, 1);
+        assert!(s.exec_max_ns > 0);
+        assert_eq!(clock.answers().unwrap().len(), 5, "READY and four ticks");
+    }
+
+    #[test]
+    fn a_corrupt_frame_is_an_invalid_measurement_with_its_reason() {
+        let mut cfg = Config::for_scenario("T1", &[]).unwrap();
+        cfg.faults.corrupt.push(netinspect_config::CorruptFault {
+            topic: "frames".into(),
+            at_s: 0.0,
+        });
+        let bus = MemBus::new();
+        let mut clock = TestClock::new(&bus).unwrap();
+        let producer = RunContext::in_memory(&bus, "p", Mode::Lockstep).with_faults(&cfg.faults);
+        let mut frames =
+            Pub::<SonarFrame>::open(&producer, topic::SONAR_FRAME, ProcessId::Sonar).unwrap();
+        let meas = Sub::<NetMeasurement>::open(&clock.ctx, topic::NET_MEASUREMENT).unwrap();
+        let ctx = RunContext::in_memory(&bus, "t", Mode::Lockstep);
+        let mut node =
+            Reactive::new(&ctx, &spec(&cfg), DetectorNode::new(&ctx, &cfg).unwrap()).unwrap();
+        let mut sim = Simulator::new(&cfg.scene, &cfg.sonar).unwrap();
+        let pose = SonarPose {
+            position_ned_m: [15.0, 0.0, 2.0],
+            yaw_rad: 0.0,
+        };
+        frames
+            .publish_frame_in_place(0, 0, |f| sim.render(&pose, 1, 0, f).map(|_| ()))
+            .unwrap()
+            .unwrap();
+        for k in 0..3u64 {
+            clock.tick(k * 100 * MS).unwrap();
+            node.run_once().unwrap();
+        }
+        let m = meas.take().unwrap().expect("a measurement, not a crash");
+        assert_eq!(m.valid, 0);
+        assert_eq!(m.reason, invalid_reason::BAD_FRAME);
+    }
 }

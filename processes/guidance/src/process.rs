@@ -3,18 +3,18 @@
 //! it, runs [`Guidance`], and publishes the references. It also measures the
 //! rate separation of Section 5.3 (inner-loop activations per new
 //! measurement) and holds when it falls below `monitor.min_rate_ratio`.
+//! It runs in the runtime's node harness ([`netinspect_runtime::node`]).
 
 use crate::{step_references, Guidance, GuidanceError, GuidanceEvent, MeasurementInput, NavInput};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
-use netinspect_runtime::clock::Driver;
-use netinspect_runtime::monitor::LoopMonitor;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
-use netinspect_runtime::{Mode, RunContext, RuntimeError};
+use netinspect_runtime::{
+    Activation, Flow, LoopMonitor, LoopSpec, Mode, Periodic, PeriodicNode, RunContext, RuntimeError,
+};
 use shared_types::*;
 use std::collections::VecDeque;
-use std::time::Duration;
 
 /// Errors of the guidance process.
 #[derive(Debug, thiserror::Error)]
@@ -70,102 +70,174 @@ impl RateSeparation {
     }
 }
 
-/// Runs the guidance process until the mission ends or a signal arrives.
-pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError> {
-    let ctx = RunContext::new(&args.run, "guidance", args.mode)?.with_faults(&cfg.faults);
-    let lockstep = args.mode == Mode::Lockstep;
-    let period_s = cfg.time.guidance_period_s;
-    let mut nav = Latest::new_plant_state(Sub::<NavState>::open(&ctx, topic::NAV_STATE)?);
-    let mut meas = Latest::new(Sub::<NetMeasurement>::open(&ctx, topic::NET_MEASUREMENT)?);
-    let mut force = Latest::new(Sub::<ForceCommand>::open(&ctx, topic::FORCE_COMMAND)?);
-    let mut refs_pub = Pub::<References>::open(&ctx, topic::REFERENCES, ProcessId::Guidance)?;
-    let mut ev_pub = Pub::<MissionEvent>::open(&ctx, topic::EVENTS, ProcessId::Guidance)?;
-    let mut monitor = LoopMonitor::new(
-        &ctx,
-        ProcessId::Guidance,
-        "guidance",
-        ns(period_s),
-        ns(period_s * cfg.monitor.deadline_fraction),
-        ns(cfg.monitor.health_period_s),
-    )?;
-    let mut g = Guidance::new(
-        &cfg.guidance,
-        &cfg.control,
-        cfg.scene.post_radius_m(),
-        cfg.time.sonar_period_s,
-    )?;
-    let steps = cfg.mission.kind == "steps";
-    let mut driver = if lockstep {
-        Driver::lockstep(
-            &ctx,
-            ProcessId::Guidance,
-            Duration::from_secs_f64(cfg.supervision.tick_timeout_s),
-        )?
-    } else {
-        Driver::realtime(period_s, 0)
-    };
-    driver.ready()?;
-    // Rate separation over 5 sonar periods.
-    let mut rates = RateSeparation::new(5.0 * cfg.time.sonar_period_s);
-    let mut rate_hold = false;
-    let stale_ns = ns(cfg.guidance.stale_measurement_periods * cfg.time.sonar_period_s);
-    let every = ((cfg.time.guidance_period_s / cfg.time.control_period_s).round() as u64).max(1);
-    let mut ratio = 0.0;
-    // Run-clock time of the first activation (realtime clocks do not start at 0).
-    let mut start_ns: Option<u64> = None;
-    loop {
-        let act = match driver.wait_next() {
-            Ok(a) => a,
-            Err(RuntimeError::Shutdown) => break,
-            Err(e) => return Err(e.into()),
-        };
-        if act.stop {
-            driver.done()?;
-            break;
+/// The guidance node: its ports, the outer loop and the rate-separation
+/// monitor.
+pub struct GuidanceNode {
+    cfg: Config,
+    lockstep: bool,
+    period_s: f64,
+    nav: Latest<NavState>,
+    meas: Latest<NetMeasurement>,
+    force: Latest<ForceCommand>,
+    refs_pub: Pub<References>,
+    ev_pub: Pub<MissionEvent>,
+    g: Guidance,
+    steps: bool,
+    /// Rate separation over 5 sonar periods.
+    rates: RateSeparation,
+    rate_hold: bool,
+    stale_ns: u64,
+    /// Lockstep: guidance is due every `every` barriers.
+    every: u64,
+    ratio: f64,
+    /// Run-clock time of the first activation (realtime clocks do not start at 0).
+    start_ns: Option<u64>,
+    /// Measurements and force commands that became visible since the last
+    /// due activation.
+    new_meas: Vec<NetMeasurement>,
+    new_force: usize,
+}
+
+/// The loop of the guidance process.
+pub fn spec(cfg: &Config) -> LoopSpec {
+    LoopSpec::periodic(ProcessId::Guidance, cfg.time.guidance_period_s, cfg)
+}
+
+impl GuidanceNode {
+    /// Opens the node's ports on `ctx`.
+    pub fn new(ctx: &RunContext, cfg: &Config) -> Result<Self, GuidanceProcessError> {
+        let g = Guidance::new(
+            &cfg.guidance,
+            &cfg.control,
+            cfg.scene.post_radius_m(),
+            cfg.time.sonar_period_s,
+        )?;
+        Ok(Self {
+            cfg: cfg.clone(),
+            lockstep: ctx.mode == Mode::Lockstep,
+            period_s: cfg.time.guidance_period_s,
+            nav: Latest::new_plant_state(Sub::<NavState>::open(ctx, topic::NAV_STATE)?),
+            meas: Latest::new(Sub::<NetMeasurement>::open(ctx, topic::NET_MEASUREMENT)?),
+            force: Latest::new(Sub::<ForceCommand>::open(ctx, topic::FORCE_COMMAND)?),
+            refs_pub: Pub::<References>::open(ctx, topic::REFERENCES, ProcessId::Guidance)?,
+            ev_pub: Pub::<MissionEvent>::open(ctx, topic::EVENTS, ProcessId::Guidance)?,
+            g,
+            steps: cfg.mission.kind == "steps",
+            rates: RateSeparation::new(5.0 * cfg.time.sonar_period_s),
+            rate_hold: false,
+            stale_ns: ns(cfg.guidance.stale_measurement_periods * cfg.time.sonar_period_s),
+            every: ((cfg.time.guidance_period_s / cfg.time.control_period_s).round() as u64).max(1),
+            ratio: 0.0,
+            start_ns: None,
+            new_meas: Vec::new(),
+            new_force: 0,
+        })
+    }
+
+    /// The outer loop's state (tests).
+    pub fn guidance(&self) -> &Guidance {
+        &self.g
+    }
+
+    fn publish_events(
+        &mut self,
+        now: u64,
+        t_s: f64,
+        events: &[GuidanceEvent],
+    ) -> Result<(), RuntimeError> {
+        for e in events {
+            let (code, value, text) = match e {
+                GuidanceEvent::PhaseChanged { from, to } => (
+                    event_code::PHASE,
+                    f64::from(*to as u32),
+                    format!("guidance: {} -> {}", from.name(), to.name()),
+                ),
+                GuidanceEvent::LapCompleted { laps, depth_m } => (
+                    event_code::LAP,
+                    f64::from(*laps),
+                    format!("guidance: lap {laps} done at {depth_m:.1} m"),
+                ),
+                GuidanceEvent::HoldEntered(r) => (
+                    event_code::FAILSAFE_ENTER,
+                    0.0,
+                    format!("guidance: hold ({r:?})"),
+                ),
+                GuidanceEvent::HoldExited(r) => (
+                    event_code::FAILSAFE_EXIT,
+                    0.0,
+                    format!("guidance: hold released ({r:?})"),
+                ),
+            };
+            tracing::info!("{text} at {t_s:.1} s");
+            self.ev_pub.publish_with(now, now, |x| {
+                x.code = code;
+                x.value = value;
+                x.process = ProcessId::Guidance as u32;
+                x.text = fixed_str(&text);
+            })?;
         }
+        Ok(())
+    }
+}
+
+impl PeriodicNode for GuidanceNode {
+    type Error = GuidanceProcessError;
+
+    fn observe(&mut self, act: &Activation) -> Result<(), GuidanceProcessError> {
         let now = act.now_ns;
-        let since_start_ns = now.saturating_sub(*start_ns.get_or_insert(now));
-        nav.update(now, lockstep)?;
-        let new_meas = meas.update(now, lockstep)?;
-        let new_force = force.update(now, lockstep)?;
-        if lockstep && !act.seq.is_multiple_of(every) {
-            driver.done()?;
-            continue;
-        }
-        monitor.begin(&act, !lockstep)?;
-        rates.record(now, new_force.len(), new_meas.len());
-        if let Some(r) = rates.ratio() {
-            ratio = r;
+        self.start_ns.get_or_insert(now);
+        self.nav.update(now, self.lockstep)?;
+        let fresh = self.meas.update(now, self.lockstep)?;
+        self.new_meas.extend(fresh);
+        self.new_force += self.force.update(now, self.lockstep)?.len();
+        Ok(())
+    }
+
+    fn due(&self, act: &Activation) -> bool {
+        !self.lockstep || act.seq.is_multiple_of(self.every)
+    }
+
+    fn step(
+        &mut self,
+        act: &Activation,
+        monitor: &mut LoopMonitor,
+    ) -> Result<Flow, GuidanceProcessError> {
+        let now = act.now_ns;
+        let since_start_ns = now.saturating_sub(self.start_ns.unwrap_or(now));
+        let new_meas = std::mem::take(&mut self.new_meas);
+        let new_force = std::mem::take(&mut self.new_force);
+        let sonar_period_s = self.cfg.time.sonar_period_s;
+        let min_ratio = self.cfg.monitor.min_rate_ratio;
+        self.rates.record(now, new_force, new_meas.len());
+        if let Some(r) = self.rates.ratio() {
+            self.ratio = r;
             // Only judge once the window is full of inner-loop activations.
-            let violated = since_start_ns > ns(5.0 * cfg.time.sonar_period_s)
-                && r < cfg.monitor.min_rate_ratio;
-            if violated && !rate_hold {
-                monitor.rate_separation_violated(now, r, cfg.monitor.min_rate_ratio)?;
-                g.force_hold("rate separation below minimum");
-                rate_hold = true;
-            } else if !violated && rate_hold {
-                g.release_hold();
-                rate_hold = false;
+            let violated = since_start_ns > ns(5.0 * sonar_period_s) && r < min_ratio;
+            if violated && !self.rate_hold {
+                monitor.rate_separation_violated(now, r, min_ratio)?;
+                self.g.force_hold("rate separation below minimum");
+                self.rate_hold = true;
+            } else if !violated && self.rate_hold {
+                self.g.release_hold();
+                self.rate_hold = false;
             }
         }
-        monitor.rate_ratio = ratio;
-        if let Some(m) = meas.get() {
+        monitor.rate_ratio = self.ratio;
+        if let Some(m) = self.meas.get() {
             monitor.input_age(
                 now,
                 "measurement",
                 now.saturating_sub(m.header.stamp_ns),
-                stale_ns,
+                self.stale_ns,
             )?;
         }
-        let Some(n) = nav.get().copied() else {
-            monitor.end(now)?;
-            driver.done()?;
-            continue;
+        let Some(n) = self.nav.get().copied() else {
+            return Ok(Flow::Continue);
         };
         let t_s = now as f64 * 1e-9;
         // Velocities older than 1.5 guidance periods (a stopped nav stream)
         // are not integrated into e_d.
-        let nav_fresh = now.saturating_sub(n.header.stamp_ns) as f64 * 1e-9 <= 1.5 * period_s;
+        let nav_fresh = now.saturating_sub(n.header.stamp_ns) as f64 * 1e-9 <= 1.5 * self.period_s;
         let vel = |x: f64| if nav_fresh { x } else { f64::NAN };
         let nav_in = NavInput {
             yaw_rad: n.roll_pitch_yaw_rad[2],
@@ -173,9 +245,9 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
             u_mps: vel(n.body_velocity_mps[0]),
             v_mps: vel(n.body_velocity_mps[1]),
         };
-        if steps {
+        if self.steps {
             let r = step_references(t_s);
-            refs_pub.publish_with(now, now, |x| {
+            self.refs_pub.publish_with(now, now, |x| {
                 x.surge_mps = r.surge_mps;
                 x.sway_mps = r.sway_mps;
                 x.yaw_rad = r.yaw_rad;
@@ -187,70 +259,166 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError>
                     Phase::Steps
                 } as u32;
             })?;
-        } else {
-            let m_in = new_meas.last().map(|m| MeasurementInput {
-                stamp_s: m.header.stamp_ns as f64 * 1e-9,
-                valid: m.valid == 1,
-                alpha_rad: m.alpha_rad,
-                distance_m: m.distance_corrected_m,
-                ping_yaw_rad: if m.ping_pose_valid == 1 {
-                    m.ping_pose[3]
-                } else {
-                    f64::NAN
-                },
-            });
-            let out = g.step(t_s, &nav_in, m_in.as_ref());
-            refs_pub.publish_with(now, now, |x| {
-                x.surge_mps = out.refs.surge_mps;
-                x.sway_mps = out.refs.sway_mps;
-                x.yaw_rad = out.refs.yaw_rad;
-                x.depth_m = out.refs.depth_m;
-                x.yaw_ref_rad = out.yaw_ref_rad;
-                x.distance_error_m = out.distance_error_m;
-                x.heading_travelled_rad = out.heading_travelled_rad;
-                x.phase = out.phase as u32;
-                x.laps = out.laps;
-                x.rate_ratio = ratio;
-            })?;
-            monitor.state = if g.in_hold() {
-                health_state::DEGRADED
-            } else {
-                health_state::OK
-            };
-            for e in &out.events {
-                let (code, value, text) = match e {
-                    GuidanceEvent::PhaseChanged { from, to } => (
-                        event_code::PHASE,
-                        f64::from(*to as u32),
-                        format!("guidance: {} -> {}", from.name(), to.name()),
-                    ),
-                    GuidanceEvent::LapCompleted { laps, depth_m } => (
-                        event_code::LAP,
-                        f64::from(*laps),
-                        format!("guidance: lap {laps} done at {depth_m:.1} m"),
-                    ),
-                    GuidanceEvent::HoldEntered(r) => (
-                        event_code::FAILSAFE_ENTER,
-                        0.0,
-                        format!("guidance: hold ({r:?})"),
-                    ),
-                    GuidanceEvent::HoldExited(r) => (
-                        event_code::FAILSAFE_EXIT,
-                        0.0,
-                        format!("guidance: hold released ({r:?})"),
-                    ),
-                };
-                tracing::info!("{text} at {t_s:.1} s");
-                ev_pub.publish_with(now, now, |x| {
-                    x.code = code;
-                    x.value = value;
-                    x.process = ProcessId::Guidance as u32;
-                    x.text = fixed_str(&text);
-                })?;
-            }
+            return Ok(Flow::Continue);
         }
-        monitor.end(now)?;
-        driver.done()?;
+        let m_in = new_meas.last().map(|m| MeasurementInput {
+            stamp_s: m.header.stamp_ns as f64 * 1e-9,
+            valid: m.valid == 1,
+            alpha_rad: m.alpha_rad,
+            distance_m: m.distance_corrected_m,
+            ping_yaw_rad: if m.ping_pose_valid == 1 {
+                m.ping_pose[3]
+            } else {
+                f64::NAN
+            },
+        });
+        let out = self.g.step(t_s, &nav_in, m_in.as_ref());
+        let ratio = self.ratio;
+        self.refs_pub.publish_with(now, now, |x| {
+            x.surge_mps = out.refs.surge_mps;
+            x.sway_mps = out.refs.sway_mps;
+            x.yaw_rad = out.refs.yaw_rad;
+            x.depth_m = out.refs.depth_m;
+            x.yaw_ref_rad = out.yaw_ref_rad;
+            x.distance_error_m = out.distance_error_m;
+            x.heading_travelled_rad = out.heading_travelled_rad;
+            x.phase = out.phase as u32;
+            x.laps = out.laps;
+            x.rate_ratio = ratio;
+        })?;
+        monitor.state = if self.g.in_hold() {
+            health_state::DEGRADED
+        } else {
+            health_state::OK
+        };
+        self.publish_events(now, t_s, &out.events)?;
+        Ok(Flow::Continue)
     }
+}
+
+/// Runs the guidance process until the mission ends or a signal arrives.
+pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError> {
+    let ctx = RunContext::new(&args.run, "guidance", args.mode)?.with_faults(&cfg.faults);
+    let node = GuidanceNode::new(&ctx, cfg)?;
+    Periodic::new(&ctx, &spec(cfg), node)?.run()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    //! The guidance node's per-tick logic on the in-memory bus, through the
+    //! harness and the lockstep driver (no shared memory).
+    use super::*;
+    use netinspect_runtime::testing::TestClock;
+    use netinspect_runtime::{MemBus, Turn};
+
+    const MS: u64 = 1_000_000;
+
+    struct World {
+        clock: TestClock,
+        nav: Pub<NavState>,
+        meas: Pub<NetMeasurement>,
+        force: Pub<ForceCommand>,
+        refs: Sub<References>,
+        misses: Sub<DeadlineMiss>,
+        node: Periodic<GuidanceNode>,
+    }
+
+    fn world(overrides: &[&str]) -> World {
+        let set: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        let cfg = Config::for_scenario("T1", &set).unwrap();
+        let bus = MemBus::new();
+        let clock = TestClock::new(&bus).unwrap();
+        let c = &clock.ctx;
+        let nav = Pub::open(c, topic::NAV_STATE, ProcessId::Plant).unwrap();
+        let meas = Pub::open(c, topic::NET_MEASUREMENT, ProcessId::Detector).unwrap();
+        let force = Pub::open(c, topic::FORCE_COMMAND, ProcessId::Control).unwrap();
+        let refs = Sub::open(c, topic::REFERENCES).unwrap();
+        let misses = Sub::open(c, topic::DEADLINE_MISS).unwrap();
+        let ctx = RunContext::in_memory(&bus, "t", Mode::Lockstep);
+        let node =
+            Periodic::new(&ctx, &spec(&cfg), GuidanceNode::new(&ctx, &cfg).unwrap()).unwrap();
+        World {
+            clock,
+            nav,
+            meas,
+            force,
+            refs,
+            misses,
+            node,
+        }
+    }
+
+    impl World {
+        /// One barrier at `t`: plant's navigation, control's force command
+        /// of the previous tick, the tick, guidance's turn.
+        fn tick(&mut self, t: u64) -> References {
+            self.nav.publish_with(t, t, |n| n.depth_m = 2.0).unwrap();
+            self.clock.tick(t).unwrap();
+            assert_eq!(self.node.run_once().unwrap(), Turn::Ran(Flow::Continue));
+            self.force.publish_with(t, t, |_| {}).unwrap();
+            let r = self.refs.take().unwrap().expect("references every tick");
+            assert!(self.refs.take().unwrap().is_none());
+            r
+        }
+        /// A valid detection of the cage straight ahead, `d` m to the net,
+        /// from a ping at `ping` published at `t`.
+        fn detect(&mut self, ping: u64, t: u64, d: f64) {
+            self.meas
+                .publish(
+                    NetMeasurement {
+                        valid: 1,
+                        distance_m: d,
+                        distance_corrected_m: d,
+                        ping_pose_valid: 1,
+                        ..Default::default()
+                    },
+                    ping,
+                    t,
+                )
+                .unwrap();
+        }
+    }
+
+    #[test]
+    fn a_detection_starts_the_approach_at_the_next_tick() {
+        let mut w = world(&[]);
+        assert_eq!(w.tick(0).phase, Phase::Detect as u32);
+        // A measurement published during tick 1 is used from tick 2 on.
+        w.detect(0, 100 * MS, 8.0);
+        assert_eq!(w.tick(100 * MS).phase, Phase::Detect as u32);
+        let mut r = w.tick(200 * MS);
+        let mut t = 200 * MS;
+        while r.phase == Phase::Align as u32 && t < 5_000 * MS {
+            t += 100 * MS;
+            r = w.tick(t);
+        }
+        assert_eq!(r.phase, Phase::Approach as u32);
+        assert!(r.surge_mps > 0.0, "closing in: u_d = {}", r.surge_mps);
+        assert!(
+            (r.distance_error_m - (8.0 - 2.5)).abs() < 0.5,
+            "{}",
+            r.distance_error_m
+        );
+        assert_eq!(r.depth_m, 2.0);
+    }
+
+    #[test]
+    fn rate_separation_below_the_minimum_holds() {
+        // A detector that (wrongly) delivers a measurement at every tick
+        // while control answers at every tick: ratio 1 < 5.
+        let mut w = world(&[]);
+        let mut t = 0;
+        let mut held = false;
+        for _ in 0..60 {
+            w.detect(t, t, 8.0);
+            let r = w.tick(t);
+            held |= r.phase == Phase::Hold as u32;
+            t += 100 * MS;
+        }
+        assert!(held, "guidance holds on a violated rate separation");
+        let m = w.misses.take().unwrap().expect("a DeadlineMiss");
+        assert_eq!(m.kind, miss_kind::RATE_SEPARATION);
+        assert!((0.9..1.1).contains(&(m.measured_ns as f64 / 1000.0)));
+    }
 }

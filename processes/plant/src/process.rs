@@ -8,9 +8,8 @@ use crate::{Plant, PlantError};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
-use netinspect_runtime::monitor::LoopMonitor;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
-use netinspect_runtime::{mono_ns, shutdown, Mode, RunContext, RuntimeError};
+use netinspect_runtime::{mono_ns, shutdown, LoopSpec, Mode, RunContext, RuntimeError};
 use rand::SeedableRng;
 use shared_types::*;
 use std::collections::BTreeSet;
@@ -123,14 +122,8 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
     };
     let t = &cfg.time;
     let barrier_ns = ns(t.control_period_s);
-    let mut monitor = LoopMonitor::new(
-        &ctx,
-        ProcessId::Plant,
-        "plant",
-        barrier_ns,
-        ns(t.control_period_s * cfg.monitor.deadline_fraction),
-        ns(cfg.monitor.health_period_s),
-    )?;
+    let mut monitor =
+        LoopSpec::periodic(ProcessId::Plant, t.control_period_s, cfg).monitor(&ctx)?;
     let mut plant = Plant::new(&cfg.vehicle, &cfg.thrusters, &cfg.environment)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.mission.seed ^ 0x6e61_7673_7461_7465);
     let substeps = ((t.control_period_s / t.plant_step_s).round() as u64).max(1);

@@ -8,6 +8,10 @@
 //! - [`clock`]: `CLOCK_MONOTONIC`, and the lockstep/realtime [`clock::Driver`]
 //!   that activates a process's periodic work.
 //! - [`monitor`]: the deadline monitor carried by every periodic loop.
+//! - [`node`]: the node harness every process runs in (periodic and
+//!   event-driven nodes, lockstep and realtime), and `process_main`.
+//! - [`mem`], [`testing`]: the in-memory transport and test clock that run a
+//!   node's per-tick logic in a unit test without shared memory.
 //! - [`shutdown`]: the one SIGINT/SIGTERM mechanism (ctrlc, iceoryx2's own
 //!   handling disabled everywhere).
 //! - [`rt`]: `SCHED_FIFO` priority, CPU affinity and memory locking from
@@ -15,13 +19,19 @@
 
 pub mod args;
 pub mod clock;
+pub mod mem;
 pub mod monitor;
+pub mod node;
 pub mod ports;
 pub mod rt;
 pub mod run;
 pub mod shutdown;
+pub mod testing;
 
-pub use clock::{mono_ns, Driver, Mode};
+pub use clock::{mono_ns, Activation, Driver, Mode};
+pub use mem::MemBus;
+pub use monitor::LoopMonitor;
+pub use node::{process_main, EventNode, Flow, LoopSpec, Periodic, PeriodicNode, Reactive, Turn};
 pub use ports::{Pub, Sub};
 pub use run::RunContext;
 

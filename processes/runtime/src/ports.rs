@@ -5,7 +5,8 @@
 //! process blocks on (or attaches to a WaitSet). Nothing busy-polls.
 
 use crate::clock::mono_ns;
-use crate::run::RunContext;
+use crate::mem::{self, MemBus};
+use crate::run::{RunContext, Transport};
 use crate::{ipc_err, RuntimeError};
 use core::fmt::Debug;
 use iceoryx2::port::listener::Listener;
@@ -17,10 +18,11 @@ use iceoryx2::sample::Sample;
 use shared_types::{topic, Header, ProcessId};
 use shared_types::{DeadlineMiss, ForceCommand, GroundTruth, Health, MissionEvent, NavState};
 use shared_types::{NetMeasurement, References, SonarFrame, Tick, TickAck};
+use std::sync::Arc;
 use std::time::Duration;
 
 /// Access to the common header of every message.
-pub trait Message: Debug + ZeroCopySend + 'static {
+pub trait Message: Debug + ZeroCopySend + Send + Sync + 'static {
     /// The header.
     fn header(&self) -> &Header;
     /// The header, mutable.
@@ -123,13 +125,13 @@ pub fn qos(topic: &str) -> Qos {
 }
 
 fn event_service(
+    node: &iceoryx2::node::Node<ipc::Service>,
     ctx: &RunContext,
     topic: &str,
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, RuntimeError> {
     let name = ServiceName::new(&format!("{}.event", ctx.service_name(topic)))
         .map_err(ipc_err("service name"))?;
-    ctx.node
-        .service_builder(&name)
+    node.service_builder(&name)
         .event()
         .max_listeners(16)
         .max_notifiers(24)
@@ -139,6 +141,7 @@ fn event_service(
 }
 
 fn pubsub_service<T: Message>(
+    node: &iceoryx2::node::Node<ipc::Service>,
     ctx: &RunContext,
     topic: &str,
 ) -> Result<
@@ -147,8 +150,7 @@ fn pubsub_service<T: Message>(
 > {
     let q = qos(topic);
     let name = ServiceName::new(&ctx.service_name(topic)).map_err(ipc_err("service name"))?;
-    ctx.node
-        .service_builder(&name)
+    node.service_builder(&name)
         .publish_subscribe::<T>()
         .max_publishers(q.max_publishers)
         .max_subscribers(q.max_subscribers)
@@ -161,10 +163,24 @@ fn pubsub_service<T: Message>(
         .map_err(ipc_err(format!("publish-subscribe service {topic}")))
 }
 
-/// An extra listener on a topic's event service (e.g. to attach to a WaitSet
-/// while the subscriber itself is owned elsewhere).
+/// Where a publisher sends.
+// The shared-memory variant is the one every process uses; boxing it would
+// add an indirection to every publish for the sake of unit tests.
+#[allow(clippy::large_enum_variant)]
+enum PubBackend<T: Message> {
+    /// iceoryx2 shared memory, with the notifier of the paired event service.
+    Shm {
+        publisher: Publisher<ipc::Service, T, ()>,
+        notifier: Notifier<ipc::Service>,
+    },
+    /// The in-memory bus of a unit test.
+    Mem(MemBus),
+}
+
+/// An extra listener on a topic's event service (to attach to a WaitSet
+/// while the subscriber itself is owned elsewhere). Shared memory only.
 pub fn listener(ctx: &RunContext, topic: &str) -> Result<Listener<ipc::Service>, RuntimeError> {
-    event_service(ctx, topic)?
+    event_service(ctx.shm_node()?, ctx, topic)?
         .listener_builder()
         .create()
         .map_err(ipc_err(format!("listener {topic}")))
@@ -172,8 +188,7 @@ pub fn listener(ctx: &RunContext, topic: &str) -> Result<Listener<ipc::Service>,
 
 /// A publisher with its notifier.
 pub struct Pub<T: Message> {
-    publisher: Publisher<ipc::Service, T, ()>,
-    notifier: Notifier<ipc::Service>,
+    backend: PubBackend<T>,
     seq: u64,
     source: u32,
     pid: u32,
@@ -188,21 +203,28 @@ pub struct Pub<T: Message> {
 impl<T: Message> Pub<T> {
     /// Opens (or creates) the topic's services and a publisher on them.
     pub fn open(ctx: &RunContext, topic: &str, source: ProcessId) -> Result<Self, RuntimeError> {
-        let q = qos(topic);
-        let svc = pubsub_service::<T>(ctx, topic)?;
-        let publisher = svc
-            .publisher_builder()
-            .max_loaned_samples(q.loans)
-            .create()
-            .map_err(ipc_err(format!("publisher {topic}")))?;
-        let ev = event_service(ctx, topic)?;
-        let notifier = ev
-            .notifier_builder()
-            .create()
-            .map_err(ipc_err(format!("notifier {topic}")))?;
+        let backend = match ctx.transport() {
+            Transport::Shm(node) => {
+                let q = qos(topic);
+                let svc = pubsub_service::<T>(node, ctx, topic)?;
+                let publisher = svc
+                    .publisher_builder()
+                    .max_loaned_samples(q.loans)
+                    .create()
+                    .map_err(ipc_err(format!("publisher {topic}")))?;
+                let notifier = event_service(node, ctx, topic)?
+                    .notifier_builder()
+                    .create()
+                    .map_err(ipc_err(format!("notifier {topic}")))?;
+                PubBackend::Shm {
+                    publisher,
+                    notifier,
+                }
+            }
+            Transport::Mem(bus) => PubBackend::Mem(bus.clone()),
+        };
         Ok(Self {
-            publisher,
-            notifier,
+            backend,
             seq: 0,
             source: source as u32,
             pid: ctx.pid,
@@ -263,20 +285,15 @@ impl<T: Message> Pub<T> {
         self.seq += 1;
     }
 
-    fn notify(&self) -> Result<(), RuntimeError> {
-        self.notifier
+    fn notify(notifier: &Notifier<ipc::Service>, topic: &str) -> Result<(), RuntimeError> {
+        notifier
             .notify()
             .map(|_| ())
-            .map_err(ipc_err(format!("notify {}", self.topic)))
+            .map_err(ipc_err(format!("notify {topic}")))
     }
 
-    /// Number of messages published so far.
+    /// Number of messages published so far (the next message's `seq`).
     pub fn published(&self) -> u64 {
-        self.seq
-    }
-
-    /// The sequence number the next message will carry.
-    pub fn next_seq(&self) -> u64 {
         self.seq
     }
 }
@@ -295,10 +312,20 @@ impl<T: Message + Copy> Pub<T> {
         let mut h = *msg.header();
         self.stamp(&mut h, stamp_ns, publish_ns);
         *msg.header_mut() = h;
-        self.publisher
-            .send_copy(msg)
-            .map_err(ipc_err(format!("send {}", self.topic)))?;
-        self.notify()?;
+        match &self.backend {
+            PubBackend::Shm {
+                publisher,
+                notifier,
+            } => {
+                publisher
+                    .send_copy(msg)
+                    .map_err(ipc_err(format!("send {}", self.topic)))?;
+                Self::notify(notifier, &self.topic)?;
+            }
+            PubBackend::Mem(bus) => {
+                bus.publish(&self.topic, Arc::new(msg), qos(&self.topic).history)
+            }
+        }
         Ok(msg)
     }
 }
@@ -320,7 +347,8 @@ impl<T: Message + Copy + Default> Pub<T> {
 impl Pub<SonarFrame> {
     /// Writes a frame in place in shared memory: the loaned sample is zeroed,
     /// `fill` writes geometry and intensities directly into it, then it is
-    /// sent. No copy of the image is made.
+    /// sent. No copy of the image is made. (On the in-memory bus the frame is
+    /// a zeroed heap allocation shared by the subscribers.)
     pub fn publish_frame_in_place<E>(
         &mut self,
         stamp_ns: u64,
@@ -330,91 +358,191 @@ impl Pub<SonarFrame> {
         if self.dropped_at(publish_ns) {
             return Ok(Ok(self.seq));
         }
-        let mut sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(ipc_err(format!("loan {}", self.topic)))?;
-        // SAFETY: `as_mut_ptr` points to the loaned, properly aligned
-        // shared-memory chunk of one SonarFrame; SonarFrame is plain old data,
-        // so all-zero bytes are a valid value.
-        unsafe { SonarFrame::zero_in_place(sample.payload_mut().as_mut_ptr()) };
-        // SAFETY: the payload was fully initialised just above.
-        let mut sample = unsafe { sample.assume_init() };
-        let frame = sample.payload_mut();
-        if let Err(e) = fill(frame) {
-            return Ok(Err(e));
+        match &mut self.backend {
+            PubBackend::Shm { publisher, .. } => {
+                let mut sample = publisher
+                    .loan_uninit()
+                    .map_err(ipc_err(format!("loan {}", self.topic)))?;
+                // SAFETY: `as_mut_ptr` points to the loaned, properly aligned
+                // shared-memory chunk of one SonarFrame; SonarFrame is plain
+                // old data, so all-zero bytes are a valid value.
+                unsafe { SonarFrame::zero_in_place(sample.payload_mut().as_mut_ptr()) };
+                // SAFETY: the payload was fully initialised just above.
+                let mut sample = unsafe { sample.assume_init() };
+                let seq = match self.fill_frame(sample.payload_mut(), stamp_ns, publish_ns, fill) {
+                    Ok(seq) => seq,
+                    Err(e) => return Ok(Err(e)),
+                };
+                sample
+                    .send()
+                    .map_err(ipc_err(format!("send {}", self.topic)))?;
+                if let PubBackend::Shm { notifier, .. } = &self.backend {
+                    Self::notify(notifier, &self.topic)?;
+                }
+                Ok(Ok(seq))
+            }
+            PubBackend::Mem(_) => {
+                let mut frame = Box::<SonarFrame>::new_uninit();
+                // SAFETY: a fresh, aligned heap allocation of one SonarFrame;
+                // all-zero bytes are a valid SonarFrame.
+                unsafe { SonarFrame::zero_in_place(frame.as_mut_ptr()) };
+                // SAFETY: initialised just above.
+                let mut frame = unsafe { frame.assume_init() };
+                let seq = match self.fill_frame(&mut frame, stamp_ns, publish_ns, fill) {
+                    Ok(seq) => seq,
+                    Err(e) => return Ok(Err(e)),
+                };
+                if let PubBackend::Mem(bus) = &self.backend {
+                    let frame: Arc<SonarFrame> = Arc::from(frame);
+                    bus.publish(&self.topic, frame, qos(&self.topic).history);
+                }
+                Ok(Ok(seq))
+            }
         }
+    }
+
+    /// Fills a zeroed frame, applies an injected corruption and stamps it.
+    fn fill_frame<E>(
+        &mut self,
+        frame: &mut SonarFrame,
+        stamp_ns: u64,
+        publish_ns: u64,
+        fill: impl FnOnce(&mut SonarFrame) -> Result<(), E>,
+    ) -> Result<u64, E> {
+        fill(frame)?;
         if self.corrupt_due(publish_ns) {
             corrupt_frame(frame);
         }
         let mut h = frame.header;
         self.stamp(&mut h, stamp_ns, publish_ns);
         frame.header = h;
-        let seq = h.seq;
-        sample
-            .send()
-            .map_err(ipc_err(format!("send {}", self.topic)))?;
-        self.notify()?;
-        Ok(Ok(seq))
+        Ok(h.seq)
     }
+}
+
+/// A received sample: in shared memory (zero-copy) or on the in-memory bus.
+pub enum Received<T: Message> {
+    /// Held in shared memory until dropped.
+    Shm(Sample<ipc::Service, T, ()>),
+    /// Shared with the other in-memory subscribers.
+    Mem(Arc<T>),
+}
+
+impl<T: Message> Received<T> {
+    /// The message.
+    pub fn payload(&self) -> &T {
+        match self {
+            Received::Shm(s) => s.payload(),
+            Received::Mem(m) => m,
+        }
+    }
+}
+
+/// Where a subscriber receives from.
+// As for `PubBackend`: the shared-memory variant is the hot one.
+#[allow(clippy::large_enum_variant)]
+enum SubBackend<T: Message> {
+    /// iceoryx2 shared memory, with a listener on the paired event service.
+    Shm {
+        subscriber: Subscriber<ipc::Service, T, ()>,
+        listener: Listener<ipc::Service>,
+    },
+    /// A queue on the in-memory bus of a unit test.
+    Mem(mem::Queue),
 }
 
 /// A subscriber with its listener.
 pub struct Sub<T: Message> {
-    subscriber: Subscriber<ipc::Service, T, ()>,
-    listener: Listener<ipc::Service>,
+    backend: SubBackend<T>,
     topic: String,
 }
 
 impl<T: Message> Sub<T> {
     /// Opens (or creates) the topic's services and a subscriber on them.
     pub fn open(ctx: &RunContext, topic: &str) -> Result<Self, RuntimeError> {
-        let svc = pubsub_service::<T>(ctx, topic)?;
-        let subscriber = svc
-            .subscriber_builder()
-            .create()
-            .map_err(ipc_err(format!("subscriber {topic}")))?;
-        let ev = event_service(ctx, topic)?;
-        let listener = ev
-            .listener_builder()
-            .create()
-            .map_err(ipc_err(format!("listener {topic}")))?;
+        let backend = match ctx.transport() {
+            Transport::Shm(node) => {
+                let subscriber = pubsub_service::<T>(node, ctx, topic)?
+                    .subscriber_builder()
+                    .create()
+                    .map_err(ipc_err(format!("subscriber {topic}")))?;
+                let listener = event_service(node, ctx, topic)?
+                    .listener_builder()
+                    .create()
+                    .map_err(ipc_err(format!("listener {topic}")))?;
+                SubBackend::Shm {
+                    subscriber,
+                    listener,
+                }
+            }
+            Transport::Mem(bus) => SubBackend::Mem(bus.subscribe(topic, qos(topic).buffer)),
+        };
         Ok(Self {
-            subscriber,
-            listener,
+            backend,
             topic: topic.to_string(),
         })
     }
 
     /// Next sample, zero-copy (the caller holds it in shared memory).
-    pub fn receive(&self) -> Result<Option<Sample<ipc::Service, T, ()>>, RuntimeError> {
-        self.subscriber
-            .receive()
-            .map_err(ipc_err(format!("receive {}", self.topic)))
+    pub fn receive(&self) -> Result<Option<Received<T>>, RuntimeError> {
+        match &self.backend {
+            SubBackend::Shm { subscriber, .. } => Ok(subscriber
+                .receive()
+                .map_err(ipc_err(format!("receive {}", self.topic)))?
+                .map(Received::Shm)),
+            SubBackend::Mem(q) => {
+                let Some(item) = mem::lock(q).pop_front() else {
+                    return Ok(None);
+                };
+                // Every sample of a topic has the topic's type; anything
+                // else would be a bug of the test that published it.
+                item.downcast::<T>()
+                    .map(|m| Some(Received::Mem(m)))
+                    .map_err(|_| RuntimeError::Ipc {
+                        what: format!("receive {}", self.topic),
+                        detail: "a sample of another type on the in-memory bus".into(),
+                    })
+            }
+        }
     }
 
     /// Blocks until the publisher notifies or `timeout` passes; consumes the
-    /// pending notifications.
+    /// pending notifications. (In memory: returns at once when a sample is
+    /// queued, else after at most 1 ms, since nothing else runs meanwhile.)
     pub fn wait(&self, timeout: Duration) -> Result<(), RuntimeError> {
-        match self.listener.timed_wait(|_| {}, timeout) {
-            Ok(_) => Ok(()),
-            // A signal interrupted the wait: the caller checks the shutdown flag.
-            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(()),
-            Err(e) => Err(ipc_err(format!("wait {}", self.topic))(e)),
+        match &self.backend {
+            SubBackend::Shm { listener, .. } => match listener.timed_wait(|_| {}, timeout) {
+                Ok(_) => Ok(()),
+                // A signal interrupted the wait: the caller checks the shutdown flag.
+                Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(()),
+                Err(e) => Err(ipc_err(format!("wait {}", self.topic))(e)),
+            },
+            SubBackend::Mem(q) => {
+                if mem::lock(q).is_empty() {
+                    std::thread::sleep(timeout.min(Duration::from_millis(1)));
+                }
+                Ok(())
+            }
         }
     }
 
     /// Consumes pending notifications without blocking.
     pub fn clear_notifications(&self) -> Result<(), RuntimeError> {
-        self.listener
-            .try_wait(|_| {})
-            .map(|_| ())
-            .map_err(ipc_err(format!("try_wait {}", self.topic)))
+        match &self.backend {
+            SubBackend::Shm { listener, .. } => listener
+                .try_wait(|_| {})
+                .map(|_| ())
+                .map_err(ipc_err(format!("try_wait {}", self.topic))),
+            SubBackend::Mem(_) => Ok(()),
+        }
     }
 
-    /// The listener, to attach to a WaitSet.
-    pub fn listener(&self) -> &Listener<ipc::Service> {
-        &self.listener
+    /// The listener, to attach to a WaitSet (None on the in-memory bus).
+    pub fn listener(&self) -> Option<&Listener<ipc::Service>> {
+        match &self.backend {
+            SubBackend::Shm { listener, .. } => Some(listener),
+            SubBackend::Mem(_) => None,
+        }
     }
 
     /// Topic name.

@@ -2,6 +2,7 @@
 //! creation and cleanup of what dead nodes or crashed runs left behind.
 
 use crate::clock::Mode;
+use crate::mem::MemBus;
 use crate::{ipc_err, RuntimeError};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
@@ -10,14 +11,21 @@ use iceoryx2::prelude::*;
 /// listener's unix socket path must fit in 108 bytes.
 pub const IOX_ROOT: &str = "/tmp/netinspect/";
 
+/// How a process's ports talk.
+pub(crate) enum Transport {
+    /// iceoryx2 shared memory: this process's node (created with the
+    /// run's explicit configuration, [`iox_config`]).
+    Shm(Node<ipc::Service>),
+    /// The in-memory bus of a unit test.
+    Mem(MemBus),
+}
+
 /// Everything a process needs to talk on one run's services.
 pub struct RunContext {
     /// Run name (isolates concurrent runs and tests).
     pub run: String,
-    /// The explicit iceoryx2 configuration of this run.
-    pub iox: iceoryx2::config::Config,
-    /// This process's node.
-    pub node: Node<ipc::Service>,
+    /// Shared memory, or the in-memory bus of a test.
+    transport: Transport,
     /// Lockstep or realtime.
     pub mode: Mode,
     /// OS pid, copied into every header.
@@ -110,12 +118,43 @@ impl RunContext {
             .map_err(ipc_err(format!("create node {node_name}")))?;
         Ok(RunContext {
             run: run.to_string(),
-            iox,
-            node,
+            transport: Transport::Shm(node),
             mode,
             pid: std::process::id(),
             faults: TopicFaults::default(),
         })
+    }
+
+    /// A context on an in-memory bus (unit tests of a node's logic): the
+    /// same ports, no shared memory.
+    pub fn in_memory(bus: &MemBus, run: &str, mode: Mode) -> RunContext {
+        RunContext {
+            run: run.to_string(),
+            transport: Transport::Mem(bus.clone()),
+            mode,
+            pid: std::process::id(),
+            faults: TopicFaults::default(),
+        }
+    }
+
+    pub(crate) fn transport(&self) -> &Transport {
+        &self.transport
+    }
+
+    /// This process's iceoryx2 node (an error on the in-memory bus).
+    pub fn shm_node(&self) -> Result<&Node<ipc::Service>, RuntimeError> {
+        match &self.transport {
+            Transport::Shm(node) => Ok(node),
+            Transport::Mem(_) => Err(RuntimeError::Ipc {
+                what: "node".into(),
+                detail: "this context is on the in-memory bus".into(),
+            }),
+        }
+    }
+
+    /// True when the ports use shared memory.
+    pub fn is_shared_memory(&self) -> bool {
+        matches!(self.transport, Transport::Shm(_))
     }
 
     /// Sets the topic faults of this process's publishers from config.
@@ -131,8 +170,13 @@ impl RunContext {
 
     /// Removes the resources of dead nodes of this run (after a crash).
     pub fn cleanup_dead_nodes(&self) -> (u64, u64) {
-        let s = self.node.try_cleanup_dead_nodes();
-        (s.cleanups, s.failed_cleanups)
+        match &self.transport {
+            Transport::Shm(node) => {
+                let s = node.try_cleanup_dead_nodes();
+                (s.cleanups, s.failed_cleanups)
+            }
+            Transport::Mem(_) => (0, 0),
+        }
     }
 }
 

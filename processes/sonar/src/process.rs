@@ -4,18 +4,18 @@
 //!
 //! With `sonar.producer = "replay:FILE"` it publishes the frames of a
 //! recording instead (see [`crate::replay`]); nothing else in the stack
-//! changes.
+//! changes. It runs in the runtime's node harness
+//! ([`netinspect_runtime::node`]).
 
 use crate::{Simulator, SonarError, SonarPose};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
-use netinspect_runtime::clock::Driver;
-use netinspect_runtime::monitor::LoopMonitor;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
-use netinspect_runtime::{Mode, RunContext, RuntimeError};
+use netinspect_runtime::{
+    Activation, Flow, LoopMonitor, LoopSpec, Mode, Periodic, PeriodicNode, RunContext, RuntimeError,
+};
 use shared_types::*;
-use std::time::Duration;
 
 /// Errors of the sonar process.
 #[derive(Debug, thiserror::Error)]
@@ -31,65 +31,83 @@ pub enum SonarProcessError {
     Replay(#[from] crate::replay::ReplayError),
 }
 
-/// Runs the sonar process until the mission ends or a signal arrives.
-pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), SonarProcessError> {
-    let ctx = RunContext::new(&args.run, "sonar", args.mode)?.with_faults(&cfg.faults);
-    let lockstep = args.mode == Mode::Lockstep;
-    let period_ns = ns(cfg.time.sonar_period_s);
-    let mut gt = Latest::new_plant_state(Sub::<GroundTruth>::open(&ctx, topic::GROUND_TRUTH)?);
-    let mut frames = Pub::<SonarFrame>::open(&ctx, topic::SONAR_FRAME, ProcessId::Sonar)?;
-    let mut ev_pub = Pub::<MissionEvent>::open(&ctx, topic::EVENTS, ProcessId::Sonar)?;
-    let mut monitor = LoopMonitor::new(
-        &ctx,
-        ProcessId::Sonar,
-        "sonar",
-        period_ns,
-        ns(cfg.time.sonar_period_s * cfg.monitor.deadline_fraction),
-        ns(cfg.monitor.health_period_s),
-    )?;
-    let mut sim = Simulator::new(&cfg.scene, &cfg.sonar)?;
-    let mut replay = match crate::replay::replay_path(&cfg.sonar.producer) {
-        Some(p) => {
-            let r = crate::replay::Replay::open(p)?;
-            tracing::info!("sonar: replaying the frames of {}", p.display());
-            Some(r)
-        }
-        None => None,
-    };
-    let mut driver = if lockstep {
-        Driver::lockstep(
-            &ctx,
-            ProcessId::Sonar,
-            Duration::from_secs_f64(cfg.supervision.tick_timeout_s),
-        )?
-    } else {
-        Driver::realtime(cfg.time.sonar_period_s, 0)
-    };
-    driver.ready()?;
-    let mut ping_seq = 0u64;
-    let mut last_error: Option<String> = None;
-    loop {
-        let act = match driver.wait_next() {
-            Ok(a) => a,
-            Err(RuntimeError::Shutdown) => break,
-            Err(e) => return Err(e.into()),
+/// The sonar node: the simulator (or a replayed recording) and its ports.
+pub struct SonarNode {
+    lockstep: bool,
+    period_ns: u64,
+    seed: u64,
+    gt: Latest<GroundTruth>,
+    frames: Pub<SonarFrame>,
+    ev_pub: Pub<MissionEvent>,
+    sim: Simulator,
+    replay: Option<crate::replay::Replay>,
+    ping_seq: u64,
+    last_error: Option<String>,
+}
+
+/// The loop of the sonar process.
+pub fn spec(cfg: &Config) -> LoopSpec {
+    LoopSpec::periodic(ProcessId::Sonar, cfg.time.sonar_period_s, cfg)
+}
+
+impl SonarNode {
+    /// Opens the node's ports on `ctx` (and the replayed recording, if any).
+    pub fn new(ctx: &RunContext, cfg: &Config) -> Result<Self, SonarProcessError> {
+        let gt = Latest::new_plant_state(Sub::<GroundTruth>::open(ctx, topic::GROUND_TRUTH)?);
+        let frames = Pub::<SonarFrame>::open(ctx, topic::SONAR_FRAME, ProcessId::Sonar)?;
+        let ev_pub = Pub::<MissionEvent>::open(ctx, topic::EVENTS, ProcessId::Sonar)?;
+        let sim = Simulator::new(&cfg.scene, &cfg.sonar)?;
+        let replay = match crate::replay::replay_path(&cfg.sonar.producer) {
+            Some(p) => {
+                let r = crate::replay::Replay::open(p)?;
+                tracing::info!("sonar: replaying the frames of {}", p.display());
+                Some(r)
+            }
+            None => None,
         };
-        if act.stop {
-            driver.done()?;
-            break;
-        }
+        Ok(Self {
+            lockstep: ctx.mode == Mode::Lockstep,
+            period_ns: ns(cfg.time.sonar_period_s),
+            seed: cfg.mission.seed,
+            gt,
+            frames,
+            ev_pub,
+            sim,
+            replay,
+            ping_seq: 0,
+            last_error: None,
+        })
+    }
+
+    /// Frames rendered so far.
+    pub fn pings(&self) -> u64 {
+        self.ping_seq
+    }
+}
+
+impl PeriodicNode for SonarNode {
+    type Error = SonarProcessError;
+
+    fn observe(&mut self, act: &Activation) -> Result<(), SonarProcessError> {
+        self.gt.update(act.now_ns, self.lockstep)?;
+        Ok(())
+    }
+
+    /// Lockstep ticks come every control period; a ping every sonar period.
+    fn due(&self, act: &Activation) -> bool {
+        !self.lockstep || act.now_ns.is_multiple_of(self.period_ns)
+    }
+
+    fn step(
+        &mut self,
+        act: &Activation,
+        _monitor: &mut LoopMonitor,
+    ) -> Result<Flow, SonarProcessError> {
         let now = act.now_ns;
-        gt.update(now, lockstep)?;
-        let due = !lockstep || now.is_multiple_of(period_ns);
-        if !due {
-            driver.done()?;
-            continue;
-        }
-        monitor.begin(&act, !lockstep)?;
-        if let Some(r) = replay.as_mut() {
+        if let Some(r) = self.replay.as_mut() {
             if let Some(rec) = r.due(now)? {
                 let stamp = rec.header.stamp_ns;
-                frames.publish_frame_in_place(stamp, now, |f| {
+                self.frames.publish_frame_in_place(stamp, now, |f| {
                     // One copy from the decoded recording into shared memory.
                     // SAFETY: both point to valid, aligned, non-overlapping
                     // SonarFrames (one on the heap, one loaned).
@@ -100,39 +118,113 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), SonarProcessError> {
                     tracing::info!("sonar: replay finished after {} frames", r.published());
                 }
             }
-        } else if let Some(g) = gt.get().copied() {
-            let pose = SonarPose {
-                position_ned_m: g.position_ned_m,
-                yaw_rad: g.roll_pitch_yaw_rad[2],
-            };
-            let seed = cfg.mission.seed;
-            let seq = ping_seq;
-            let r = frames.publish_frame_in_place(now, now, |f| {
-                sim.render(&pose, seed, seq, f).map(|_| ())
-            })?;
-            match r {
-                Ok(_) => {
-                    ping_seq += 1;
-                    last_error = None;
-                }
-                Err(e) => {
-                    // A pose the simulator cannot render (above the surface,
-                    // inside the cage): no frame, reported once per episode.
-                    let text = format!("sonar: no frame: {e}");
-                    if last_error.as_deref() != Some(text.as_str()) {
-                        tracing::warn!("{text}");
-                        ev_pub.publish_with(now, now, |x| {
-                            x.code = event_code::FAILSAFE_ENTER;
-                            x.process = ProcessId::Sonar as u32;
-                            x.text = fixed_str(&text);
-                        })?;
-                        last_error = Some(text);
-                    }
+            return Ok(Flow::Continue);
+        }
+        let Some(g) = self.gt.get().copied() else {
+            return Ok(Flow::Continue);
+        };
+        let pose = SonarPose {
+            position_ned_m: g.position_ned_m,
+            yaw_rad: g.roll_pitch_yaw_rad[2],
+        };
+        let (seed, seq) = (self.seed, self.ping_seq);
+        let sim = &mut self.sim;
+        let r = self
+            .frames
+            .publish_frame_in_place(now, now, |f| sim.render(&pose, seed, seq, f).map(|_| ()))?;
+        match r {
+            Ok(_) => {
+                self.ping_seq += 1;
+                self.last_error = None;
+            }
+            Err(e) => {
+                // A pose the simulator cannot render (above the surface,
+                // inside the cage): no frame, reported once per episode.
+                let text = format!("sonar: no frame: {e}");
+                if self.last_error.as_deref() != Some(text.as_str()) {
+                    tracing::warn!("{text}");
+                    self.ev_pub.publish_with(now, now, |x| {
+                        x.code = event_code::FAILSAFE_ENTER;
+                        x.process = ProcessId::Sonar as u32;
+                        x.text = fixed_str(&text);
+                    })?;
+                    self.last_error = Some(text);
                 }
             }
         }
-        monitor.end(now)?;
-        driver.done()?;
+        Ok(Flow::Continue)
     }
+}
+
+/// Runs the sonar process until the mission ends or a signal arrives.
+pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), SonarProcessError> {
+    let ctx = RunContext::new(&args.run, "sonar", args.mode)?.with_faults(&cfg.faults);
+    let node = SonarNode::new(&ctx, cfg)?;
+    Periodic::new(&ctx, &spec(cfg), node)?.run()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    //! The sonar node's per-tick logic on the in-memory bus, through the
+    //! harness and the lockstep driver (no shared memory).
+    use super::*;
+    use netinspect_runtime::testing::TestClock;
+    use netinspect_runtime::{MemBus, Turn};
+
+    const MS: u64 = 1_000_000;
+
+    #[test]
+    fn one_frame_per_ping_rendered_from_the_pose_of_that_instant() {
+        let cfg = Config::for_scenario("T1", &[]).unwrap();
+        let bus = MemBus::new();
+        let mut clock = TestClock::new(&bus).unwrap();
+        let mut gt =
+            Pub::<GroundTruth>::open(&clock.ctx, topic::GROUND_TRUTH, ProcessId::Plant).unwrap();
+        let frames = Sub::<SonarFrame>::open(&clock.ctx, topic::SONAR_FRAME).unwrap();
+        let events = Sub::<MissionEvent>::open(&clock.ctx, topic::EVENTS).unwrap();
+        let ctx = RunContext::in_memory(&bus, "t", Mode::Lockstep);
+        let mut node =
+            Periodic::new(&ctx, &spec(&cfg), SonarNode::new(&ctx, &cfg).unwrap()).unwrap();
+        let mut stamps = Vec::new();
+        for k in 0..17u64 {
+            let t = k * 100 * MS;
+            // Plant: 15 m north of the origin, moving north at 0.1 m/s; at
+            // t = 1.6 s it has surfaced (z < 0), where no frame can be made.
+            let z = if k < 16 { 2.0 } else { -0.5 };
+            gt.publish_with(t, t, |g| {
+                g.position_ned_m = [15.0 + 0.01 * k as f64, 0.0, z];
+            })
+            .unwrap();
+            clock.tick(t).unwrap();
+            assert_eq!(node.run_once().unwrap(), Turn::Ran(Flow::Continue));
+            while let Some(f) = frames.receive().unwrap() {
+                let f = f.payload();
+                stamps.push(f.header.stamp_ns);
+                assert_eq!(f.header.publish_ns, t);
+                assert_eq!(f.pose_valid, 1);
+                assert!((f.pose_ned[0] - (15.0 + 0.01 * k as f64)).abs() < 0.5);
+                assert!(f.n_beams >= 2 && f.n_bins >= 2);
+                let bytes = (f.n_beams * f.n_bins) as usize;
+                assert!(f.data[..bytes].iter().any(|&b| b > 0), "an image");
+            }
+        }
+        assert_eq!(
+            stamps,
+            vec![0, 800 * MS],
+            "a ping every 0.8 s, none at 1.6 s"
+        );
+        assert_eq!(node.node().pings(), 2);
+        let e = events
+            .take()
+            .unwrap()
+            .expect("the surfaced pose is reported");
+        assert_eq!(e.code, event_code::FAILSAFE_ENTER);
+        assert!(
+            str_of(&e.text).starts_with("sonar: no frame"),
+            "{}",
+            str_of(&e.text)
+        );
+        assert_eq!(clock.answers().unwrap().len(), 18, "READY and every tick");
+    }
 }

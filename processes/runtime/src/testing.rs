@@ -1,0 +1,96 @@
+//! Unit-test support: the in-memory stand-in for plant's clock, so a node
+//! runs tick by tick on a [`MemBus`] through the real harness and driver
+//! (READY, participant set, answers), with no shared memory.
+//!
+//! ```text
+//! let bus = MemBus::new();
+//! let ctx = RunContext::in_memory(&bus, "t", Mode::Lockstep);
+//! let mut node = Periodic::new(&ctx, &spec, MyNode::new(&ctx, &cfg)?)?;
+//! let mut clock = TestClock::new(&bus)?;
+//! let mut out = Sub::<References>::open(&clock.ctx, topic::REFERENCES)?;
+//! clock.tick(0)?;
+//! node.run_once()?;
+//! assert_eq!(clock.answers()?, vec![0]);
+//! ```
+
+use crate::clock::Mode;
+use crate::mem::MemBus;
+use crate::ports::{Pub, Sub};
+use crate::run::RunContext;
+use crate::RuntimeError;
+use shared_types::{tick_flags, topic, ProcessId, Tick, TickAck, TICK_ACK_READY};
+
+/// Plays plant's clock on an in-memory bus.
+pub struct TestClock {
+    /// The test's context on the bus (open more ports on it to feed a node
+    /// and read its outputs).
+    pub ctx: RunContext,
+    ticks: Pub<Tick>,
+    acks: Sub<TickAck>,
+    seq: u64,
+    /// Bit set of the participants plant waits for (default: everyone).
+    pub participants: u32,
+}
+
+/// One answer seen by the clock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Answer {
+    /// Who answered.
+    pub process: u32,
+    /// The tick answered, or None for READY.
+    pub tick_seq: Option<u64>,
+    /// `ack_flags`.
+    pub flags: u32,
+}
+
+impl TestClock {
+    /// A clock on `bus`.
+    pub fn new(bus: &MemBus) -> Result<Self, RuntimeError> {
+        let ctx = RunContext::in_memory(bus, "test", Mode::Lockstep);
+        let ticks = Pub::<Tick>::open(&ctx, topic::TICK, ProcessId::Plant)?;
+        let acks = Sub::<TickAck>::open(&ctx, topic::TICK_ACK)?;
+        Ok(Self {
+            ctx,
+            ticks,
+            acks,
+            seq: 0,
+            participants: u32::MAX,
+        })
+    }
+
+    fn send(&mut self, now_ns: u64, flags: u32) -> Result<u64, RuntimeError> {
+        let seq = self.seq;
+        let participants = self.participants;
+        self.ticks.publish_with(now_ns, now_ns, |k| {
+            k.tick_seq = seq;
+            k.sim_time_ns = now_ns;
+            k.flags = flags;
+            k.participants = participants;
+        })?;
+        self.seq += 1;
+        Ok(seq)
+    }
+
+    /// Publishes the tick of `now_ns`; returns its sequence number.
+    pub fn tick(&mut self, now_ns: u64) -> Result<u64, RuntimeError> {
+        self.send(now_ns, 0)
+    }
+
+    /// Publishes the last tick (STOP).
+    pub fn stop(&mut self, now_ns: u64) -> Result<u64, RuntimeError> {
+        self.send(now_ns, tick_flags::STOP)
+    }
+
+    /// Every answer received since the last call.
+    pub fn answers(&mut self) -> Result<Vec<Answer>, RuntimeError> {
+        let mut out = Vec::new();
+        while let Some(a) = self.acks.take()? {
+            out.push(Answer {
+                process: a.process,
+                tick_seq: (a.tick_seq != TICK_ACK_READY).then_some(a.tick_seq),
+                flags: a.flags,
+            });
+        }
+        Ok(out)
+    }
+}
