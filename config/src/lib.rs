@@ -255,6 +255,9 @@ pub struct ThrusterConfig {
     pub horizontal_arm_m: [f64; 2],
     /// Vertical thrusters' |x| and |y| moment arms in {B}, m.
     pub vertical_arm_m: [f64; 2],
+    /// Thruster watchdog: a force command older than this is replaced by
+    /// zero thrust, s.
+    pub command_timeout_s: f64,
 }
 
 /// Environment of the run.
@@ -481,6 +484,9 @@ pub struct GuidanceConfig {
     pub approach_gain_per_s: f64,
     /// Approach profile: braking deceleration of its square-root part, m/s².
     pub approach_brake_mps2: f64,
+    /// Back-calculation gain K_a of the distance PI's anti-windup, 1/s
+    /// (0 → 10 /s, the thesis's 1/Δt).
+    pub distance_anti_windup_ka: f64,
     /// Limit on the rate at which |u_d| grows, m/s² (0 = steps). Decreases
     /// stay immediate.
     pub surge_accel_limit_mps2: f64,

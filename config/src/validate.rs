@@ -142,6 +142,7 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     k.pos("thrusters.horizontal_arm_m[1]", th.horizontal_arm_m[1], 5.0);
     k.pos("thrusters.vertical_arm_m[0]", th.vertical_arm_m[0], 5.0);
     k.pos("thrusters.vertical_arm_m[1]", th.vertical_arm_m[1], 5.0);
+    k.pos("thrusters.command_timeout_s", th.command_timeout_s, 60.0);
 
     let e = &c.environment;
     k.f(
@@ -404,6 +405,12 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         g.approach_brake_mps2,
         0.001,
         2.0,
+    );
+    k.f(
+        "guidance.distance_anti_windup_ka",
+        g.distance_anti_windup_ka,
+        0.0,
+        1e4,
     );
     k.f(
         "guidance.surge_accel_limit_mps2",

@@ -331,6 +331,15 @@ pub struct References {
     pub laps: u32,
     /// Measured inner/outer rate ratio (inner loop Hz / new measurements per second).
     pub rate_ratio: f64,
+    /// ψ̇_d over the interval that ends at this reference, rad/s: the slope
+    /// of the smoothed yaw reference (Eq. 6.7); 0 when ψ_d is held or steps.
+    pub yaw_rate_radps: f64,
+    /// u̇_d over the interval that ends at this reference, m/s²: the approach
+    /// profile's ramp or braking (phase approach only); 0 for a step.
+    pub surge_accel_mps2: f64,
+    /// v̇_d over the interval that ends at this reference, m/s²: the sway
+    /// ramp (`guidance.sway_accel_limit_mps2`); 0 for a step or a decrease.
+    pub sway_accel_mps2: f64,
 }
 
 /// Reasons a [`NetMeasurement`] is invalid.

@@ -59,7 +59,8 @@ class References(C.Structure):
     _fields_ = [("header", Header), ("surge_mps", C.c_double), ("sway_mps", C.c_double), ("yaw_rad", C.c_double),
                 ("depth_m", C.c_double), ("yaw_ref_rad", C.c_double), ("distance_error_m", C.c_double),
                 ("heading_travelled_rad", C.c_double), ("phase", C.c_uint32), ("laps", C.c_uint32),
-                ("rate_ratio", C.c_double)]
+                ("rate_ratio", C.c_double), ("yaw_rate_radps", C.c_double), ("surge_accel_mps2", C.c_double),
+                ("sway_accel_mps2", C.c_double)]
 
 
 class NetMeasurement(C.Structure):

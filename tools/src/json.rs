@@ -75,7 +75,9 @@ impl ToJson for References {
                "distance_error_m": self.distance_error_m,
                "heading_travelled_rad": self.heading_travelled_rad,
                "phase": Phase::from_u32(self.phase).map(|p| p.name()).unwrap_or("unknown"),
-               "laps": self.laps, "rate_ratio": self.rate_ratio})
+               "laps": self.laps, "rate_ratio": self.rate_ratio,
+               "yaw_rate_radps": self.yaw_rate_radps, "surge_accel_mps2": self.surge_accel_mps2,
+               "sway_accel_mps2": self.sway_accel_mps2})
     }
 }
 

@@ -59,6 +59,11 @@ pub struct NavInput {
     pub w_mps: f64,
     /// Depth z, m.
     pub z_m: f64,
+    /// The previous step's sample is not one period before this one (first
+    /// sample, no new sample, a gap after a stall or a dropped topic): the
+    /// current observer restarts its prediction instead of correcting the
+    /// estimate with a wrong innovation.
+    pub gap_before: bool,
 }
 
 /// References from the outer loop.
@@ -72,6 +77,15 @@ pub struct RefInput {
     pub yaw_rad: f64,
     /// z_d, m.
     pub depth_m: f64,
+    /// ψ̇_d, rad/s (guidance's `References.yaw_rate_radps`): the yaw D term
+    /// damps ψ̇ − ψ̇_d (`control.yaw_rate_feedforward`); 0 = none.
+    pub yaw_rate_radps: f64,
+    /// u̇_d, m/s² (`References.surge_accel_mps2`): m_u·u̇_d is fed forward
+    /// (`control.surge_accel_feedforward`); 0 = none.
+    pub surge_accel_mps2: f64,
+    /// v̇_d, m/s² (`References.sway_accel_mps2`): m_v·v̇_d is fed forward
+    /// (`control.sway_accel_feedforward`); 0 = none.
+    pub sway_accel_mps2: f64,
 }
 
 impl RefInput {
@@ -287,41 +301,6 @@ impl Masses {
     }
 }
 
-/// Surge acceleration u̇_d to feed forward as m_u·u̇_d (beyond Eq. 5.10),
-/// m/s², from the two newest references `prev_mps` → `cur_mps`, `dt_s`
-/// apart. Only while both are in phase approach (`in_approach`: guidance's
-/// approach profile; the thesis's PI of the other phases gets none). A growth
-/// of |u_d| faster than `up_mps2` (`guidance.surge_accel_limit_mps2`, whose
-/// ramp bounds it; 0 = the reference steps) is a step, not an acceleration:
-/// none. A decrease is clamped to `down_mps2` (the profile brakes at
-/// a·u/u_d, above its a while the vehicle lags; a correction at a new
-/// measurement can be faster).
-pub fn surge_accel_ff(
-    prev_mps: f64,
-    cur_mps: f64,
-    dt_s: f64,
-    in_approach: bool,
-    up_mps2: f64,
-    down_mps2: f64,
-) -> f64 {
-    if !in_approach || dt_s.is_nan() || dt_s <= 0.0 {
-        return 0.0;
-    }
-    let a = (cur_mps - prev_mps) / dt_s;
-    if !a.is_finite() {
-        return 0.0;
-    }
-    if cur_mps.abs() > prev_mps.abs() {
-        if up_mps2 > 0.0 && a.abs() <= up_mps2 * (1.0 + 1e-6) {
-            a
-        } else {
-            0.0
-        }
-    } else {
-        a.clamp(-down_mps2.abs(), down_mps2.abs())
-    }
-}
-
 /// The four inner loops.
 #[derive(Debug, Clone)]
 pub struct InnerLoops {
@@ -334,12 +313,10 @@ pub struct InnerLoops {
     period_s: f64,
     hold: Option<RefInput>,
     started: bool,
-    yaw_rate_ff_radps: f64,
-    sway_accel_ff_mps2: f64,
-    surge_accel_ff_mps2: f64,
+    /// `control.{yaw_rate,surge_accel,sway_accel}_feedforward`.
+    feedforward: [bool; 3],
     observer: Option<CurrentObserver>,
     last_saturated_uv: bool,
-    nav_step_ok: bool,
     planar_force_limit_n: f64,
 }
 
@@ -382,30 +359,18 @@ impl InnerLoops {
             period_s,
             hold: None,
             started: false,
-            yaw_rate_ff_radps: 0.0,
-            sway_accel_ff_mps2: 0.0,
-            surge_accel_ff_mps2: 0.0,
+            feedforward: [
+                c.yaw_rate_feedforward,
+                c.surge_accel_feedforward,
+                c.sway_accel_feedforward,
+            ],
             observer: c
                 .current_observer
                 .enabled
                 .then(|| CurrentObserver::new(&c.current_observer)),
             last_saturated_uv: false,
-            nav_step_ok: true,
             planar_force_limit_n: f64::INFINITY,
         })
-    }
-
-    /// Sets the rate ψ̇_d of the yaw reference (feed-forward of the yaw
-    /// derivative term), rad/s; 0 disables it.
-    pub fn set_yaw_rate_ff(&mut self, r_radps: f64) {
-        self.yaw_rate_ff_radps = if r_radps.is_finite() { r_radps } else { 0.0 };
-    }
-
-    /// Whether this step's navigation sample follows the previous step's by
-    /// one period (default true). False restarts the current observer's
-    /// prediction instead of correcting the estimate with a wrong innovation.
-    pub fn set_nav_step_ok(&mut self, ok: bool) {
-        self.nav_step_ok = ok;
     }
 
     /// The |τ_u| + |τ_v| beyond which the thruster allocation may saturate
@@ -416,17 +381,6 @@ impl InnerLoops {
         if limit_n.is_finite() && limit_n > 0.0 {
             self.planar_force_limit_n = limit_n;
         }
-    }
-
-    /// Sets the rate v̇_d of the sway reference, m/s² (feed-forward m_v·v̇_d
-    /// of the sway law); 0 disables it.
-    pub fn set_sway_accel_ff(&mut self, a_mps2: f64) {
-        self.sway_accel_ff_mps2 = if a_mps2.is_finite() { a_mps2 } else { 0.0 };
-    }
-
-    /// u̇_d for the next step, m/s² (`control.surge_accel_feedforward`; 0 = none).
-    pub fn set_surge_accel_ff(&mut self, a_mps2: f64) {
-        self.surge_accel_ff_mps2 = if a_mps2.is_finite() { a_mps2 } else { 0.0 };
     }
 
     /// Nominal period, s.
@@ -491,6 +445,7 @@ impl InnerLoops {
                         sway_mps: 0.0,
                         yaw_rad: nav.yaw_rad,
                         depth_m: nav.z_m,
+                        ..RefInput::default()
                     });
                     // The first step without references is a hold too, and reported.
                     transition = Some(HoldTransition::Entered);
@@ -509,11 +464,12 @@ impl InnerLoops {
         // (≈ 2.7° at 0.5 m/s and 2.5 m). With the reference-rate feed-forward
         // (`control.yaw_rate_feedforward`) the term damps ψ̇ − ψ̇_d instead;
         // zero while holding.
-        let r_ff = if fresh.is_some() {
-            self.yaw_rate_ff_radps
-        } else {
-            0.0
+        let [ff_yaw, ff_surge, ff_sway] = self.feedforward;
+        let rate = |on: bool, x: f64| match fresh {
+            Some(_) if on && x.is_finite() => x,
+            _ => 0.0,
         };
+        let r_ff = rate(ff_yaw, target.yaw_rate_radps);
         let (tau_r, s) = self.yaw.update(
             yaw_err_deg,
             (nav.r_radps - r_ff).to_degrees(),
@@ -528,7 +484,7 @@ impl InnerLoops {
         // Current estimate (observer off: zero, the thesis's feed-forward).
         let frozen = self.last_saturated_uv;
         let eps = match self.observer.as_mut() {
-            Some(o) if self.nav_step_ok => o.correct(nav, dt_s, frozen),
+            Some(o) if !nav.gap_before => o.correct(nav, dt_s, frozen),
             Some(o) => {
                 o.predicted = None;
                 [0.0, 0.0]
@@ -546,11 +502,7 @@ impl InnerLoops {
         // water and the term −m_u r v_c that keeps u̇ = u̇_r + r v_c at 0
         // when a current is estimated (both vanish without one).
         // Beyond Eq. 5.10: m_u u̇_d while u_d ramps or brakes (zero in hold).
-        let a_ff_u = if fresh.is_some() {
-            self.surge_accel_ff_mps2
-        } else {
-            0.0
-        };
+        let a_ff_u = rate(ff_surge, target.surge_accel_mps2);
         let ff_u = m.d_u(ur) * ur - m.m_v * vr * r - m.m_u * r * vc + m.m_u * a_ff_u;
         let (tau_u, s) = self
             .surge
@@ -562,11 +514,7 @@ impl InnerLoops {
         // Sway PI + feed-forward, Eq. 5.16: τ_v = −K_P ṽ − K_I∫ṽ + d_v v,
         // v relative to the water, plus m_v r u_c (v̇ = v̇_r − r u_c) and,
         // beyond Eq. 5.16, m_v v̇_d for a ramping reference (zero in hold).
-        let a_ff = if fresh.is_some() {
-            self.sway_accel_ff_mps2
-        } else {
-            0.0
-        };
+        let a_ff = rate(ff_sway, target.sway_accel_mps2);
         // With the observer, also the Coriolis term m_u u_r r of Eq. 3.14
         // (Eq. 5.16 omits it; with a current it no longer cancels m_v r u_c).
         let cross_v = if self.observer.is_some() {
@@ -659,6 +607,7 @@ mod tests {
                 v_mps: s.v,
                 w_mps: s.w,
                 z_m: s.z,
+                gap_before: false,
             };
             let r = refs(t);
             let o = il.step(&nav, Some(&r), 0.0, 0.1).unwrap();
@@ -686,6 +635,7 @@ mod tests {
             sway_mps: 0.0,
             yaw_rad: 0.0,
             depth_m: 2.0,
+            ..RefInput::default()
         }
     }
 
@@ -840,6 +790,7 @@ mod tests {
                     sway_mps: -0.2,
                     yaw_rad: 1.0,
                     depth_m: 2.5,
+                    ..RefInput::default()
                 },
                 init(),
                 80.0,
@@ -932,6 +883,7 @@ mod tests {
             sway_mps: 0.2,
             yaw_rad: 2.0,
             depth_m: 4.0,
+            ..RefInput::default()
         };
         let o = il.step(&nav, Some(&r), 0.1, 0.1).unwrap();
         assert!(!o.safe_hold && o.transition.is_none());
@@ -991,6 +943,7 @@ mod with_plant {
             v_mps: s.v_mps,
             w_mps: s.w_mps,
             z_m: s.z_m,
+            gap_before: false,
         }
     }
 
@@ -1004,6 +957,7 @@ mod with_plant {
             sway_mps: 0.0,
             yaw_rad: 30f64.to_radians(),
             depth_m: 3.0,
+            ..RefInput::default()
         };
         let (mut max_yaw, mut max_z, mut max_u) = (f64::MIN, f64::MIN, f64::MIN);
         for _ in 0..600 {
@@ -1056,8 +1010,9 @@ mod with_plant {
                 sway_mps: 0.5,
                 yaw_rad: yaw_rate * t,
                 depth_m: s.z_m,
+                yaw_rate_radps: yaw_rate,
+                ..RefInput::default()
             };
-            il.set_yaw_rate_ff(yaw_rate);
             let o = il.step(&nav, Some(&refs), 0.0, 0.1).unwrap();
             plant.set_command(o.tau).unwrap();
             plant.advance(0.1, 0.01).unwrap();
@@ -1097,37 +1052,25 @@ mod with_plant {
             let nav = nav_of(&plant);
             se += (nav.u_mps - u_d(t)).powi(2);
             n += 1;
+            // u̇_d over the step that ends at t, as guidance publishes it.
+            let a = if feed_forward {
+                (u_d(t) - u_d(t - 0.1)) / 0.1
+            } else {
+                0.0
+            };
             let refs = RefInput {
                 surge_mps: u_d(t),
                 sway_mps: 0.0,
                 yaw_rad: 0.0,
                 depth_m: plant.state().z_m,
+                surge_accel_mps2: a,
+                ..RefInput::default()
             };
-            // as control's process does: from the two newest references
-            let a = surge_accel_ff(u_d(t - 0.1), u_d(t), 0.1, feed_forward, 0.5, 0.2);
-            il.set_surge_accel_ff(a);
             let o = il.step(&nav, Some(&refs), 0.0, 0.1).unwrap();
             plant.set_command(o.tau).unwrap();
             plant.advance(0.1, 0.01).unwrap();
         }
         (se / f64::from(n)).sqrt()
-    }
-
-    #[test]
-    fn surge_acceleration_feed_forward_only_for_ramps_and_braking_in_approach() {
-        // ramp within the limit: fed forward
-        assert!((surge_accel_ff(0.30, 0.35, 0.1, true, 0.5, 0.2) - 0.5).abs() < 1e-12);
-        // braking: fed forward, clamped to the decrease limit
-        assert!((surge_accel_ff(0.50, 0.49, 0.1, true, 0.5, 0.2) + 0.1).abs() < 1e-12);
-        assert_eq!(surge_accel_ff(0.50, 0.30, 0.1, true, 0.5, 0.2), -0.2);
-        // a step up (faster than the ramp, or no ramp configured): none
-        assert_eq!(surge_accel_ff(0.0, 0.3, 0.1, true, 0.5, 0.2), 0.0);
-        assert_eq!(surge_accel_ff(0.0, 0.03, 0.1, true, 0.0, 0.2), 0.0);
-        // outside phase approach (hold, encircle, a phase change): none
-        assert_eq!(surge_accel_ff(0.30, 0.35, 0.1, false, 0.5, 0.2), 0.0);
-        // no usable interval
-        assert_eq!(surge_accel_ff(0.30, 0.35, 0.0, true, 0.5, 0.2), 0.0);
-        assert_eq!(surge_accel_ff(0.30, f64::NAN, 0.1, true, 0.5, 0.2), 0.0);
     }
 
     #[test]

@@ -4,7 +4,7 @@
 //! References older than `control.references_timeout_s` put it in safe hold.
 //! It runs in the runtime's node harness ([`netinspect_runtime::node`]).
 
-use crate::{surge_accel_ff, ControlError, HoldTransition, InnerLoops, NavInput, RefInput};
+use crate::{ControlError, HoldTransition, InnerLoops, NavInput, RefInput};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
@@ -41,8 +41,6 @@ pub struct ControlNode {
     timeout_ns: u64,
     extra: Duration,
     hold_reported: bool,
-    last_ref: Option<References>,
-    prev_ref: Option<References>,
     /// Run-clock time of the first activation (realtime clocks do not start at 0).
     start_ns: Option<u64>,
     current_ned_mps: [f64; 2],
@@ -75,8 +73,6 @@ impl ControlNode {
             timeout_ns: ns(cfg.control.references_timeout_s),
             extra: Duration::from_secs_f64(cfg.monitor.control_extra_exec_s),
             hold_reported: false,
-            last_ref: None,
-            prev_ref: None,
             start_ns: None,
             current_ned_mps: [0.0; 2],
             last_nav_stamp_ns: None,
@@ -97,7 +93,6 @@ impl PeriodicNode for ControlNode {
         act: &Activation,
         monitor: &mut LoopMonitor,
     ) -> Result<Flow, ControlProcessError> {
-        let cfg = &self.cfg;
         let lockstep = self.lockstep;
         let period_s = self.period_s;
         let now = act.now_ns;
@@ -114,13 +109,9 @@ impl PeriodicNode for ControlNode {
             });
             self.last_nav_stamp_ns = Some(stamp);
         }
-        self.loops.set_nav_step_ok(nav_step_ok);
-        let mut new_ref = false;
-        for fresh in self.refs.update(now, lockstep)? {
-            self.prev_ref = self.last_ref;
-            self.last_ref = Some(fresh);
-            new_ref = true;
-        }
+        // The rates a reference carries belong to the step it arrived at;
+        // a reference held (none new) has none.
+        let new_ref = !self.refs.update(now, lockstep)?.is_empty();
         let r = self.refs.get().copied();
         let age_ns = r
             .map(|r| now.saturating_sub(r.header.stamp_ns))
@@ -141,68 +132,23 @@ impl PeriodicNode for ControlNode {
             v_mps: n.body_velocity_mps[1],
             w_mps: n.body_velocity_mps[2],
             z_m: n.depth_m,
+            gap_before: !nav_step_ok,
         };
+        let rate = |x: f64| if new_ref { x } else { 0.0 };
         let ref_in = r.map(|r| RefInput {
             surge_mps: r.surge_mps,
             sway_mps: r.sway_mps,
             yaw_rad: r.yaw_rad,
             depth_m: r.depth_m,
+            yaw_rate_radps: rate(r.yaw_rate_radps),
+            surge_accel_mps2: rate(r.surge_accel_mps2),
+            sway_accel_mps2: rate(r.sway_accel_mps2),
         });
         let age_s = if r.is_some() {
             age_ns as f64 * 1e-9
         } else {
             f64::INFINITY
         };
-        // The two newest references, when they are a usable interval
-        // apart: rates of ψ_d (piecewise linear, Eq. 6.7) and of v_d
-        // (guidance ramps it up) for the feed-forward terms.
-        let pair = match (self.last_ref, self.prev_ref) {
-            (Some(cur), Some(prev)) => {
-                let dt = cur.header.stamp_ns.saturating_sub(prev.header.stamp_ns) as f64 * 1e-9;
-                (dt > 0.0 && dt < 1.0).then_some((cur, prev, dt))
-            }
-            _ => None,
-        };
-        let rate = match pair {
-            Some((cur, prev, dt)) if cfg.control.yaw_rate_feedforward => {
-                let d = (cur.yaw_rad - prev.yaw_rad + std::f64::consts::PI)
-                    .rem_euclid(std::f64::consts::TAU)
-                    - std::f64::consts::PI;
-                d / dt
-            }
-            _ => 0.0,
-        };
-        self.loops.set_yaw_rate_ff(rate);
-        // v̇_d bounded by the ramp limit; the steps down (laps, holds)
-        // are not accelerations to feed forward.
-        let a_max = cfg.guidance.sway_accel_limit_mps2;
-        // Accelerations only at the step their reference arrived.
-        let accel = match pair {
-            Some((cur, prev, dt))
-                if new_ref
-                    && cfg.control.sway_accel_feedforward
-                    && cur.sway_mps.abs() > prev.sway_mps.abs() =>
-            {
-                ((cur.sway_mps - prev.sway_mps) / dt).clamp(-a_max, a_max)
-            }
-            _ => 0.0,
-        };
-        self.loops.set_sway_accel_ff(accel);
-        let g = &cfg.guidance;
-        let accel_u = match pair {
-            Some((cur, prev, dt)) if new_ref && cfg.control.surge_accel_feedforward => {
-                surge_accel_ff(
-                    prev.surge_mps,
-                    cur.surge_mps,
-                    dt,
-                    cur.phase == Phase::Approach as u32 && prev.phase == Phase::Approach as u32,
-                    g.surge_accel_limit_mps2,
-                    2.0 * g.approach_brake_mps2,
-                )
-            }
-            _ => 0.0,
-        };
-        self.loops.set_surge_accel_ff(accel_u);
         let out = self.loops.step(&input, ref_in.as_ref(), age_s, period_s)?;
         if !self.extra.is_zero() {
             // Test hook: an artificially slow loop (deadline monitor tests).

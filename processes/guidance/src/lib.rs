@@ -32,7 +32,7 @@
 
 pub mod process;
 
-use netinspect_config::{ControlConfig, GuidanceConfig};
+use netinspect_config::GuidanceConfig;
 use shared_types::Phase;
 use std::f64::consts::{PI, TAU};
 
@@ -84,6 +84,65 @@ pub struct Refs {
     pub yaw_rad: f64,
     /// z_d, m.
     pub depth_m: f64,
+    /// ψ̇_d over the step that ends here, rad/s (the slope of Eq. 6.7 while
+    /// smoothing; 0 while ψ_d is held or when it steps).
+    pub yaw_rate_radps: f64,
+    /// u̇_d over the step that ends here, m/s², in phase approach only
+    /// ([`surge_accel`]); 0 otherwise.
+    pub surge_accel_mps2: f64,
+    /// v̇_d over the step that ends here, m/s²: the sway ramp's growth of
+    /// |v_d| (at most `sway_accel_limit_mps2`); 0 for a step or a decrease.
+    pub sway_accel_mps2: f64,
+}
+
+/// u̇_d of the approach profile over one step `prev_mps` → `cur_mps`,
+/// `dt_s` long, m/s² (what control feeds forward as m_u·u̇_d, beyond
+/// Eq. 5.10). Only while both references are in phase approach
+/// (`in_approach`: the thesis's PI of the other phases gets none). A growth
+/// of |u_d| faster than `up_mps2` (`guidance.surge_accel_limit_mps2`, whose
+/// ramp bounds it; 0 = the reference steps) is a step, not an acceleration:
+/// none. A decrease is clamped to `down_mps2` (the profile brakes at
+/// a·u/u_d, above its a while the vehicle lags; a correction at a new
+/// measurement can be faster).
+pub fn surge_accel(
+    prev_mps: f64,
+    cur_mps: f64,
+    dt_s: f64,
+    in_approach: bool,
+    up_mps2: f64,
+    down_mps2: f64,
+) -> f64 {
+    if !in_approach || dt_s.is_nan() || dt_s <= 0.0 {
+        return 0.0;
+    }
+    let a = (cur_mps - prev_mps) / dt_s;
+    if !a.is_finite() {
+        return 0.0;
+    }
+    if cur_mps.abs() > prev_mps.abs() {
+        if up_mps2 > 0.0 && a.abs() <= up_mps2 * (1.0 + 1e-6) {
+            a
+        } else {
+            0.0
+        }
+    } else {
+        a.clamp(-down_mps2.abs(), down_mps2.abs())
+    }
+}
+
+/// v̇_d of the sway ramp over one step `prev_mps` → `cur_mps`, m/s²: the
+/// growth of |v_d|, bounded by `limit_mps2`; 0 for a decrease (laps,
+/// holds) or when there is no ramp (`limit_mps2 = 0`: the reference steps).
+pub fn sway_accel(prev_mps: f64, cur_mps: f64, dt_s: f64, limit_mps2: f64) -> f64 {
+    if dt_s.is_nan() || dt_s <= 0.0 || cur_mps.abs() <= prev_mps.abs() {
+        return 0.0;
+    }
+    let a = (cur_mps - prev_mps) / dt_s;
+    if a.is_finite() {
+        a.clamp(-limit_mps2, limit_mps2)
+    } else {
+        0.0
+    }
 }
 
 /// Why guidance holds.
@@ -208,6 +267,8 @@ pub fn step_references(t_s: f64) -> Refs {
             pick(&[(0.0, 0.0), (80.0, 30.0), (95.0, 90.0), (110.0, 0.0)]).to_radians(),
         ),
         depth_m: pick(&[(0.0, 2.0), (10.0, 3.0), (60.0, 2.5)]),
+        // Steps: no rate to feed forward.
+        ..Refs::default()
     }
 }
 
@@ -269,6 +330,8 @@ pub struct Guidance {
     dist_integral: f64,
     last_sway: f64,
     last_surge: f64,
+    /// The phase published at the previous step (Hold while holding).
+    last_phase_out: Phase,
     // hold
     stale: bool,
     forced: Option<String>,
@@ -278,11 +341,10 @@ pub struct Guidance {
 impl Guidance {
     /// `post_radius_m` is r_m (half the post circle diameter, Table 4.1);
     /// `sonar_period_s` the nominal interval between measurements T. The
-    /// distance PI's back-calculation gain is `control.anti_windup_ka`
-    /// (0 → 10 /s).
+    /// distance PI's back-calculation gain is
+    /// `guidance.distance_anti_windup_ka` (0 → 10 /s).
     pub fn new(
         cfg: &GuidanceConfig,
-        control: &ControlConfig,
         post_radius_m: f64,
         sonar_period_s: f64,
     ) -> Result<Self, GuidanceError> {
@@ -326,8 +388,8 @@ impl Guidance {
             "bump" => SwayMode::Bump,
             other => return bad(format!("sway_mode = {other:?}")),
         };
-        let ka = if control.anti_windup_ka > 0.0 {
-            control.anti_windup_ka
+        let ka = if cfg.distance_anti_windup_ka > 0.0 {
+            cfg.distance_anti_windup_ka
         } else {
             10.0
         };
@@ -356,6 +418,7 @@ impl Guidance {
             dist_integral: 0.0,
             last_sway: 0.0,
             last_surge: 0.0,
+            last_phase_out: Phase::Detect,
             stale: false,
             forced: None,
             pending: vec![],
@@ -536,10 +599,14 @@ impl Guidance {
         }
 
         // --- smoothing of ψ_d ------------------------------------------------
+        let mut yaw_rate_radps = 0.0;
         if !self.in_hold() && self.smooth_left_s > 0.0 {
             let h = dt.min(self.smooth_left_s);
             self.psi_d = wrap_2pi(self.psi_d + self.slope * h);
             self.smooth_left_s -= h;
+            if dt > 0.0 {
+                yaw_rate_radps = self.slope * h / dt;
+            }
         }
 
         let yaw_err_deg = wrap_pi(yaw_now - self.psi_d).to_degrees();
@@ -552,10 +619,14 @@ impl Guidance {
             sway_mps: 0.0,
             yaw_rad: self.psi_d,
             depth_m: depth_ref,
+            yaw_rate_radps,
+            surge_accel_mps2: 0.0,
+            sway_accel_mps2: 0.0,
         };
 
         if self.in_hold() {
             refs.yaw_rad = self.frozen_yaw;
+            refs.yaw_rate_radps = 0.0;
         } else {
             let condition = self.e_d.abs() < self.cfg.condition_distance_tol_m
                 && yaw_err_deg.abs() < self.cfg.condition_yaw_tol_deg;
@@ -623,6 +694,7 @@ impl Guidance {
             }
             if self.phase == Phase::Done {
                 refs.yaw_rad = self.frozen_yaw;
+                refs.yaw_rate_radps = 0.0;
                 refs.surge_mps = 0.0;
                 refs.sway_mps = 0.0;
             }
@@ -634,23 +706,39 @@ impl Guidance {
             refs.sway_mps,
             self.cfg.sway_accel_limit_mps2 * dt,
         );
+        refs.sway_accel_mps2 = sway_accel(
+            self.last_sway,
+            refs.sway_mps,
+            dt,
+            self.cfg.sway_accel_limit_mps2,
+        );
         self.last_sway = refs.sway_mps;
         refs.surge_mps = ramp_growth(
             self.last_surge,
             refs.surge_mps,
             self.cfg.surge_accel_limit_mps2 * dt,
         );
+        let phase_out = if self.in_hold() {
+            Phase::Hold
+        } else {
+            self.phase
+        };
+        refs.surge_accel_mps2 = surge_accel(
+            self.last_surge,
+            refs.surge_mps,
+            dt,
+            self.last_phase_out == Phase::Approach && phase_out == Phase::Approach,
+            self.cfg.surge_accel_limit_mps2,
+            2.0 * self.cfg.approach_brake_mps2,
+        );
         self.last_surge = refs.surge_mps;
+        self.last_phase_out = phase_out;
 
         GuidanceOutput {
             refs,
             yaw_ref_rad: self.psi_ref,
             distance_error_m: self.e_d,
-            phase: if self.in_hold() {
-                Phase::Hold
-            } else {
-                self.phase
-            },
+            phase: phase_out,
             laps: self.laps,
             heading_travelled_rad: self.heading_acc,
             yaw_error_deg: yaw_err_deg,
@@ -694,9 +782,38 @@ mod tests {
     use super::*;
     use netinspect_config::Config;
 
-    fn cfgs() -> (GuidanceConfig, ControlConfig) {
-        let c = Config::default_config().unwrap();
-        (c.guidance, c.control)
+    #[test]
+    fn surge_acceleration_only_for_ramps_and_braking_in_approach() {
+        // ramp within the limit: fed forward
+        assert!((surge_accel(0.30, 0.35, 0.1, true, 0.5, 0.2) - 0.5).abs() < 1e-12);
+        // braking: fed forward, clamped to the decrease limit
+        assert!((surge_accel(0.50, 0.49, 0.1, true, 0.5, 0.2) + 0.1).abs() < 1e-12);
+        assert_eq!(surge_accel(0.50, 0.30, 0.1, true, 0.5, 0.2), -0.2);
+        // a step up (faster than the ramp, or no ramp configured): none
+        assert_eq!(surge_accel(0.0, 0.3, 0.1, true, 0.5, 0.2), 0.0);
+        assert_eq!(surge_accel(0.0, 0.03, 0.1, true, 0.0, 0.2), 0.0);
+        // outside phase approach (hold, encircle, a phase change): none
+        assert_eq!(surge_accel(0.30, 0.35, 0.1, false, 0.5, 0.2), 0.0);
+        // no usable interval
+        assert_eq!(surge_accel(0.30, 0.35, 0.0, true, 0.5, 0.2), 0.0);
+        assert_eq!(surge_accel(0.30, f64::NAN, 0.1, true, 0.5, 0.2), 0.0);
+    }
+
+    #[test]
+    fn sway_acceleration_is_the_ramp_growth_only() {
+        assert!((sway_accel(0.10, 0.11, 0.1, 0.1) - 0.1).abs() < 1e-12);
+        assert!((sway_accel(-0.10, -0.11, 0.1, 0.1) + 0.1).abs() < 1e-12);
+        // a step (no ramp configured, or faster than it) is clamped to the limit
+        assert_eq!(sway_accel(0.0, 0.2, 0.1, 0.0), 0.0);
+        assert!((sway_accel(0.0, 0.2, 0.1, 0.1) - 0.1).abs() < 1e-12);
+        // a decrease (lap end, hold) is not fed forward
+        assert_eq!(sway_accel(0.2, 0.0, 0.1, 0.1), 0.0);
+        assert_eq!(sway_accel(0.2, 0.2, 0.1, 0.1), 0.0);
+        assert_eq!(sway_accel(0.0, 0.1, 0.0, 0.1), 0.0);
+    }
+
+    fn cfgs() -> GuidanceConfig {
+        Config::default_config().unwrap().guidance
     }
 
     /// Kinematic world: ideal inner loops (first-order yaw and depth), a cage
@@ -827,8 +944,8 @@ mod tests {
 
     #[test]
     fn align_before_approach_then_encircle_on_condition() {
-        let (gc, cc) = cfgs();
-        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let gc = cfgs();
+        let mut g = Guidance::new(&gc, 6.4, 0.8).unwrap();
         let mut w = World::new(50.0); // facing 50° away from the cage
         let tr = run(&mut g, &mut w, 120.0);
         let ph = phases(&tr);
@@ -926,8 +1043,8 @@ mod tests {
 
     /// Runs 60 s from the start (approach, then encircling); returns the
     /// trace and the smallest true distance error seen (negative = overshoot).
-    fn approach(gc: &GuidanceConfig, cc: &ControlConfig) -> (Vec<(f64, GuidanceOutput)>, f64) {
-        let mut g = Guidance::new(gc, cc, 6.4, 0.8).unwrap();
+    fn approach(gc: &GuidanceConfig) -> (Vec<(f64, GuidanceOutput)>, f64) {
+        let mut g = Guidance::new(gc, 6.4, 0.8).unwrap();
         let mut w = World::new(0.0);
         let tr = run(&mut g, &mut w, 60.0);
         (tr, w.d_min_m - gc.desired_distance_m)
@@ -935,9 +1052,9 @@ mod tests {
 
     #[test]
     fn approach_profile_ramps_cruises_and_brakes_without_overshoot() {
-        let (gc, cc) = cfgs();
+        let gc = cfgs();
         assert!(gc.approach_speed_max_mps > gc.surge_ref_max_mps);
-        let (tr, e_min) = approach(&gc, &cc);
+        let (tr, e_min) = approach(&gc);
         let surge: Vec<(f64, f64)> = tr.iter().map(|(t, o)| (*t, o.refs.surge_mps)).collect();
         for w in surge.windows(2) {
             let rate = (w[1].1 - w[0].1) / (w[1].0 - w[0].0);
@@ -960,7 +1077,7 @@ mod tests {
         thesis.approach_speed_max_mps = 0.0;
         thesis.surge_accel_limit_mps2 = 0.0;
         thesis.distance_prediction = false;
-        let (tr_t, e_min_t) = approach(&thesis, &cc);
+        let (tr_t, e_min_t) = approach(&thesis);
         let top_t = tr_t.iter().map(|x| x.1.refs.surge_mps).fold(0.0, f64::max);
         assert_eq!(top_t, thesis.surge_ref_max_mps);
         assert!(e_min_t > -0.05, "thesis overshoot {e_min_t} m");
@@ -970,7 +1087,7 @@ mod tests {
 
     #[test]
     fn distance_error_is_propagated_between_measurements() {
-        let (mut gc, cc) = cfgs();
+        let mut gc = cfgs();
         let m = MeasurementInput {
             stamp_s: 0.0,
             valid: true,
@@ -980,7 +1097,7 @@ mod tests {
         };
         for predict in [true, false] {
             gc.distance_prediction = predict;
-            let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+            let mut g = Guidance::new(&gc, 6.4, 0.8).unwrap();
             let nav = |u| NavInput {
                 yaw_rad: 0.0,
                 z_m: 2.0,
@@ -1014,7 +1131,7 @@ mod tests {
         // Off the axis the closing speed is the velocity along the line of
         // sight: u cos α + v sin α.
         gc.distance_prediction = true;
-        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let mut g = Guidance::new(&gc, 6.4, 0.8).unwrap();
         let nav = NavInput {
             yaw_rad: 0.0,
             z_m: 2.0,
@@ -1054,12 +1171,12 @@ mod tests {
 
     #[test]
     fn bump_mode_ramps_sway() {
-        let (mut gc, cc) = cfgs();
+        let mut gc = cfgs();
         gc.sway_mode = "bump".into();
         gc.nominal_sway_mps = 0.5;
         gc.desired_distance_m = 5.0;
         gc.sway_accel_limit_mps2 = 0.0; // Eq. 5.34 exactly
-        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let mut g = Guidance::new(&gc, 6.4, 0.8).unwrap();
         let mut w = World::new(0.0);
         let tr = run(&mut g, &mut w, 60.0);
         // sway starts during Approach, smaller than v_n, and grows
@@ -1090,10 +1207,10 @@ mod tests {
 
     #[test]
     fn t7_depth_schedule_and_laps() {
-        let (mut gc, cc) = cfgs();
+        let mut gc = cfgs();
         gc.nominal_sway_mps = 0.5;
         gc.depths_m = vec![1.5, 2.5, 4.0];
-        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let mut g = Guidance::new(&gc, 6.4, 0.8).unwrap();
         let mut w = World::new(0.0);
         w.z = 1.5;
         let tr = run(&mut g, &mut w, 600.0);
@@ -1142,8 +1259,8 @@ mod tests {
 
     #[test]
     fn stale_measurements_hold_and_recover() {
-        let (gc, cc) = cfgs();
-        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let gc = cfgs();
+        let mut g = Guidance::new(&gc, 6.4, 0.8).unwrap();
         let mut w = World::new(0.0);
         w.blackout = Some((100.0, 110.0));
         let tr = run(&mut g, &mut w, 130.0);
@@ -1196,8 +1313,8 @@ mod tests {
 
     #[test]
     fn external_hold() {
-        let (gc, cc) = cfgs();
-        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let gc = cfgs();
+        let mut g = Guidance::new(&gc, 6.4, 0.8).unwrap();
         let mut w = World::new(0.0);
         run(&mut g, &mut w, 60.0);
         g.force_hold("rate ratio 3.1 < 5");
@@ -1224,8 +1341,8 @@ mod tests {
 
     #[test]
     fn yaw_desired_wraps_across_zero() {
-        let (gc, cc) = cfgs();
-        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let gc = cfgs();
+        let mut g = Guidance::new(&gc, 6.4, 0.8).unwrap();
         let yaw0 = 350f64.to_radians();
         let nav = NavInput {
             yaw_rad: yaw0,
@@ -1267,8 +1384,8 @@ mod tests {
 
     #[test]
     fn lap_counting_from_heading() {
-        let (gc, cc) = cfgs();
-        let mut g = Guidance::new(&gc, &cc, 6.4, 0.8).unwrap();
+        let gc = cfgs();
+        let mut g = Guidance::new(&gc, 6.4, 0.8).unwrap();
         // Force Encircle directly: feed measurements at the desired condition.
         let mut t = 0.0;
         let mut yaw: f64 = 0.0;
@@ -1316,11 +1433,11 @@ mod tests {
 
     #[test]
     fn bad_config_rejected() {
-        let (mut gc, cc) = cfgs();
+        let mut gc = cfgs();
         gc.sway_mode = "zigzag".into();
-        assert!(Guidance::new(&gc, &cc, 6.4, 0.8).is_err());
-        let (mut gc, cc) = cfgs();
+        assert!(Guidance::new(&gc, 6.4, 0.8).is_err());
+        let mut gc = cfgs();
         gc.depths_m.clear();
-        assert!(Guidance::new(&gc, &cc, 6.4, 0.8).is_err());
+        assert!(Guidance::new(&gc, 6.4, 0.8).is_err());
     }
 }

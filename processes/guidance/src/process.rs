@@ -108,7 +108,6 @@ impl GuidanceNode {
     pub fn new(ctx: &RunContext, cfg: &Config) -> Result<Self, GuidanceProcessError> {
         let g = Guidance::new(
             &cfg.guidance,
-            &cfg.control,
             cfg.scene.post_radius_m(),
             cfg.time.sonar_period_s,
         )?;
@@ -285,6 +284,9 @@ impl PeriodicNode for GuidanceNode {
             x.phase = out.phase as u32;
             x.laps = out.laps;
             x.rate_ratio = ratio;
+            x.yaw_rate_radps = out.refs.yaw_rate_radps;
+            x.surge_accel_mps2 = out.refs.surge_accel_mps2;
+            x.sway_accel_mps2 = out.refs.sway_accel_mps2;
         })?;
         monitor.state = if self.g.in_hold() {
             health_state::DEGRADED

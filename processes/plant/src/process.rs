@@ -134,7 +134,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
     } else {
         ns(cfg.mission.max_duration_s)
     };
-    let force_timeout_ns = ns(cfg.control.references_timeout_s);
+    let force_timeout_ns = ns(cfg.thrusters.command_timeout_s);
 
     if lockstep {
         match barrier.wait(TICK_ACK_READY) {
