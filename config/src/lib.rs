@@ -822,6 +822,31 @@ mod tests {
     }
 
     #[test]
+    fn out_of_range_messages_are_exact() {
+        for (set, msg) in [
+            (
+                "time.sonar_period_s=0.85",
+                "key `time.sonar_period_s` = 0.85 is out of range: allowed a whole multiple of 0.1 s",
+            ),
+            (
+                "scene.post_count=2",
+                "key `scene.post_count` = 2 is out of range: allowed [3, 200]",
+            ),
+            (
+                "guidance.sway_mode=\"zigzag\"",
+                "key `guidance.sway_mode` = \"zigzag\" is out of range: allowed one of [\"on_condition\", \"bump\"]",
+            ),
+            (
+                "control.depth.output_limit=0",
+                "key `control.depth.output_limit` = 0 is out of range: allowed (0, 10000]",
+            ),
+        ] {
+            let e = Config::for_scenario("T1", &[set.into()]).unwrap_err();
+            assert_eq!(e.to_string(), msg, "--set {set}");
+        }
+    }
+
+    #[test]
     fn overrides_apply() {
         let c = Config::for_scenario("T1", &["guidance.nominal_sway_mps=0.3".into()]).unwrap();
         assert_eq!(c.guidance.nominal_sway_mps, 0.3);

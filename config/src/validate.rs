@@ -1,7 +1,11 @@
 //! Range checks of every numeric parameter. Each error names the dotted key,
 //! the value and the allowed range.
 
-use crate::{Config, ConfigError, PidConfig};
+use crate::{
+    Config, ConfigError, ControlConfig, DetectorConfig, EnvironmentConfig, FaultsConfig,
+    GuidanceConfig, MissionConfig, MonitorConfig, NavConfig, PidConfig, SceneConfig, SonarConfig,
+    SupervisionConfig, ThrusterConfig, TimeConfig, VehicleConfig,
+};
 
 struct Checker {
     first: Option<ConfigError>,
@@ -73,13 +77,38 @@ impl Checker {
     }
 }
 
-/// Validates every parameter; returns the first problem found.
+/// Validates every parameter; returns the first problem found (the
+/// sections in file order, each section's keys in declaration order).
 pub fn validate(c: &Config) -> Result<(), ConfigError> {
     let mut k = Checker { first: None };
-    k.pos("mission.max_duration_s", c.mission.max_duration_s, 86_400.0);
-    k.one_of("mission.kind", &c.mission.kind, &["inspection", "steps"]);
+    mission(&mut k, &c.mission);
+    time(&mut k, &c.time);
+    vehicle(&mut k, &c.vehicle);
+    thrusters(&mut k, &c.thrusters);
+    environment(&mut k, &c.environment);
+    nav(&mut k, &c.nav);
+    scene(&mut k, &c.scene);
+    sonar(&mut k, &c.sonar);
+    detector(&mut k, &c.detector);
+    guidance(&mut k, &c.guidance);
+    control(&mut k, &c.control);
+    monitor(&mut k, &c.monitor);
+    supervision(&mut k, &c.supervision);
+    faults(&mut k, &c.faults);
+    match k.first {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
 
-    let t = &c.time;
+/// `[mission]`.
+fn mission(k: &mut Checker, mi: &MissionConfig) {
+    k.pos("mission.max_duration_s", mi.max_duration_s, 86_400.0);
+    k.one_of("mission.kind", &mi.kind, &["inspection", "steps"]);
+}
+
+/// `[time]`: the loop periods, each a whole multiple of the lockstep barrier's.
+fn time(k: &mut Checker, t: &TimeConfig) {
     k.f("time.plant_step_s", t.plant_step_s, 1e-4, 0.01);
     k.f("time.control_period_s", t.control_period_s, 0.01, 1.0);
     k.f("time.guidance_period_s", t.guidance_period_s, 0.01, 1.0);
@@ -112,8 +141,10 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
             });
         }
     }
+}
 
-    let v = &c.vehicle;
+/// `[vehicle]`: mass, inertia and the (non-positive) hydrodynamic derivatives.
+fn vehicle(k: &mut Checker, v: &VehicleConfig) {
     k.pos("vehicle.mass_kg", v.mass_kg, 1e4);
     k.pos("vehicle.inertia_z_kgm2", v.inertia_z_kgm2, 1e4);
     for (key, x) in [
@@ -133,8 +164,10 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         // SNAME hydrodynamic derivatives are non-positive.
         k.f(key, x, -1e4, 0.0);
     }
+}
 
-    let th = &c.thrusters;
+/// `[thrusters]`.
+fn thrusters(k: &mut Checker, th: &ThrusterConfig) {
     k.pos("thrusters.max_forward_n", th.max_forward_n, 1e3);
     k.pos("thrusters.max_reverse_n", th.max_reverse_n, 1e3);
     k.pos("thrusters.max_rpm", th.max_rpm, 1e5);
@@ -142,8 +175,10 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     k.pos("thrusters.horizontal_arm_m[1]", th.horizontal_arm_m[1], 5.0);
     k.pos("thrusters.vertical_arm_m[0]", th.vertical_arm_m[0], 5.0);
     k.pos("thrusters.vertical_arm_m[1]", th.vertical_arm_m[1], 5.0);
+}
 
-    let e = &c.environment;
+/// `[environment]`: current and initial state.
+fn environment(k: &mut Checker, e: &EnvironmentConfig) {
     k.f(
         "environment.current_ned_mps[0]",
         e.current_ned_mps[0],
@@ -170,13 +205,17 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         -360.0,
         360.0,
     );
+}
 
-    let n = &c.nav;
+/// `[nav]`: navigation noise.
+fn nav(k: &mut Checker, n: &NavConfig) {
     k.f("nav.position_noise_m", n.position_noise_m, 0.0, 10.0);
     k.f("nav.yaw_noise_deg", n.yaw_noise_deg, 0.0, 45.0);
     k.f("nav.velocity_noise_mps", n.velocity_noise_mps, 0.0, 1.0);
+}
 
-    let s = &c.scene;
+/// `[scene]`: the net cage.
+fn scene(k: &mut Checker, s: &SceneConfig) {
     k.f(
         "scene.cage_center_ned_m[0]",
         s.cage_center_ned_m[0],
@@ -222,8 +261,10 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     k.f("scene.seabed_depth_m", s.seabed_depth_m, 0.0, 1e4);
     k.f("scene.seabed_reflectivity", s.seabed_reflectivity, 0.0, 1.0);
     k.f("scene.net_transmission", s.net_transmission, 0.0, 1.0);
+}
 
-    let so = &c.sonar;
+/// `[sonar]`: producer and simulator.
+fn sonar(k: &mut Checker, so: &SonarConfig) {
     if k.first.is_none()
         && !(so.producer == "sim"
             || so.producer == "external"
@@ -280,8 +321,10 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         0.0,
         1.0,
     );
+}
 
-    let d = &c.detector;
+/// `[detector]`.
+fn detector(k: &mut Checker, d: &DetectorConfig) {
     k.u("detector.bilateral_d", d.bilateral_d.max(0) as u64, 1, 31);
     k.f(
         "detector.bilateral_sigma_color",
@@ -340,8 +383,10 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         3,
         1_000_000,
     );
+}
 
-    let g = &c.guidance;
+/// `[guidance]`.
+fn guidance(k: &mut Checker, g: &GuidanceConfig) {
     k.f(
         "guidance.desired_distance_m",
         g.desired_distance_m,
@@ -417,8 +462,10 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         1.0,
         100.0,
     );
+}
 
-    let ct = &c.control;
+/// `[control]` and `[control.current_observer]`.
+fn control(k: &mut Checker, ct: &ControlConfig) {
     k.pid("control.surge", &ct.surge);
     k.pid("control.sway", &ct.sway);
     k.pid("control.yaw", &ct.yaw);
@@ -450,8 +497,10 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         0.0,
         5.0,
     );
+}
 
-    let m = &c.monitor;
+/// `[monitor]`.
+fn monitor(k: &mut Checker, m: &MonitorConfig) {
     k.f("monitor.deadline_fraction", m.deadline_fraction, 0.01, 10.0);
     k.f("monitor.min_rate_ratio", m.min_rate_ratio, 0.0, 100.0);
     k.f("monitor.health_period_s", m.health_period_s, 0.1, 60.0);
@@ -461,8 +510,10 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         0.0,
         10.0,
     );
+}
 
-    let sv = &c.supervision;
+/// `[supervision]`.
+fn supervision(k: &mut Checker, sv: &SupervisionConfig) {
     k.u(
         "supervision.max_restarts",
         u64::from(sv.max_restarts),
@@ -471,7 +522,11 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     );
     k.f("supervision.tick_timeout_s", sv.tick_timeout_s, 0.1, 600.0);
     k.f("supervision.restart_delay_s", sv.restart_delay_s, 0.0, 60.0);
-    for (i, d) in c.faults.drop.iter().enumerate() {
+}
+
+/// `[faults]`: topic faults.
+fn faults(k: &mut Checker, f: &FaultsConfig) {
+    for (i, d) in f.drop.iter().enumerate() {
         if !crate::FAULT_TOPICS.iter().any(|(n, _)| *n == d.topic) {
             k.bad(
                 &format!("faults.drop[{i}].topic"),
@@ -492,7 +547,7 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
             86_400.0,
         );
     }
-    for (i, d) in c.faults.corrupt.iter().enumerate() {
+    for (i, d) in f.corrupt.iter().enumerate() {
         if d.topic != "frames" {
             k.bad(
                 &format!("faults.corrupt[{i}].topic"),
@@ -501,11 +556,6 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
             );
         }
         k.f(&format!("faults.corrupt[{i}].at_s"), d.at_s, 0.0, 86_400.0);
-    }
-
-    match k.first {
-        Some(e) => Err(e),
-        None => Ok(()),
     }
 }
 
