@@ -1,0 +1,225 @@
+//! `netinspect compare`: the runs of T1-T9 beside Tables 6.4-6.7 of the
+//! thesis, plus the beyond-thesis goals.
+
+use crate::metrics::thesis_values;
+use anyhow::{Context, Result};
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// The thesis tests.
+pub const TESTS: &[&str] = &["T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9"];
+
+fn thesis_at(test: &str, i: usize) -> Option<f64> {
+    thesis_values(test).and_then(|v| v[i])
+}
+
+fn cell(test: &str, key: &str, i: usize, runs: &BTreeMap<String, Value>) -> Value {
+    json!({
+        "thesis": thesis_at(test, i),
+        "run": runs.get(test).and_then(|m| m[key].as_f64()),
+    })
+}
+
+fn table(
+    title: &str,
+    tests: &[&str],
+    cols: &[(&str, usize)],
+    runs: &BTreeMap<String, Value>,
+) -> Value {
+    let rows: Vec<Value> = tests
+        .iter()
+        .map(|t| {
+            let mut o = serde_json::Map::new();
+            o.insert("test".into(), json!(t));
+            for (k, i) in cols {
+                o.insert((*k).into(), cell(t, k, *i, runs));
+            }
+            Value::Object(o)
+        })
+        .collect();
+    json!({"title": title, "rows": rows})
+}
+
+/// Reads the runs, runs the missing T1..T9 when asked, and builds Tables
+/// 6.4-6.7 beside the project's values plus the beyond-thesis goals.
+pub fn compare(dirs: &[PathBuf], run_missing: bool) -> Result<Value> {
+    let mut runs: BTreeMap<String, Value> = BTreeMap::new();
+    let mut sources: BTreeMap<String, String> = BTreeMap::new();
+    for d in dirs {
+        let p = d.join("metrics.json");
+        let text =
+            std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
+        let v: Value =
+            serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
+        let sc = v["scenario"]
+            .as_str()
+            .map(str::to_string)
+            .with_context(|| format!("{}: no scenario", p.display()))?;
+        sources.insert(sc.clone(), d.display().to_string());
+        runs.insert(sc, v);
+    }
+    if run_missing {
+        for t in TESTS {
+            if runs.contains_key(*t) {
+                continue;
+            }
+            tracing::info!("compare: running missing test {t}");
+            let opts = crate::launcher::MissionOptions {
+                scenario: (*t).to_string(),
+                run: None,
+                out: None,
+                seed: None,
+                set: Vec::new(),
+                realtime: false,
+                progress: false,
+                processes: shared_types::ProcessId::STACK.to_vec(),
+                faults: Vec::new(),
+            };
+            let o = crate::launcher::run_mission(&opts)?;
+            sources.insert((*t).to_string(), o.out.display().to_string());
+            runs.insert((*t).to_string(), o.metrics);
+        }
+    }
+    let t16 = &TESTS[..6];
+    let tables = json!({
+        "6.4": table("Table 6.4: RMSE values, T1-T6", t16,
+            &[("d_actual_rmse_m", 1), ("yaw_ref_error_rmse_deg", 3)], &runs),
+        "6.5": table("Table 6.5: distance steady-state error, T1-T6", t16,
+            &[("d_actual_steady_state_m", 2)], &runs),
+        "6.6": table("Table 6.6: RMSE, T8-T9 (with current)", &["T8", "T9"],
+            &[("d_actual_rmse_m", 1), ("surge_rmse_mps", 4), ("sway_rmse_mps", 5)], &runs),
+        "6.7": table("Table 6.7: RMSE of the measured and actual distance", TESTS,
+            &[("d_rmse_m", 0), ("d_actual_rmse_m", 1)], &runs),
+    });
+    let mut goals = Vec::new();
+    let mut goal = |test: &str, key: &str, limit: f64, at_least: bool, text: String| {
+        let value = runs.get(test).and_then(|m| m[key].as_f64());
+        let reached = value.map(|v| if at_least { v >= limit } else { v <= limit });
+        goals.push(
+            json!({"goal": text, "test": test, "metric": key, "limit": limit,
+            "value": value, "reached": reached}),
+        );
+    };
+    for t in t16 {
+        goal(
+            t,
+            "yaw_ref_error_rmse_deg",
+            1.0,
+            false,
+            format!("{t}: yaw reference error RMSE ≤ 1.0°"),
+        );
+    }
+    for t in t16 {
+        goal(
+            t,
+            "d_actual_steady_state_m",
+            0.03,
+            false,
+            format!("{t}: d_actual steady-state error ≤ 0.03 m"),
+        );
+    }
+    goal(
+        "T8",
+        "sway_rmse_mps",
+        0.02,
+        false,
+        "T8: sway RMSE ≤ 0.02 m/s".into(),
+    );
+    goal(
+        "T7",
+        "laps_completed",
+        4.0,
+        true,
+        "T7: four laps completed".into(),
+    );
+    Ok(json!({"tables": tables, "goals": goals, "runs": sources}))
+}
+
+/// Human text of [`compare`]'s result.
+pub fn compare_summary(v: &Value) -> String {
+    let mut s = String::new();
+    let num = |x: &Value| match x.as_f64() {
+        Some(f) => format!("{f:.3}"),
+        None => "-".into(),
+    };
+    for id in ["6.4", "6.5", "6.6", "6.7"] {
+        let t = &v["tables"][id];
+        let _ = writeln!(s, "{}", t["title"].as_str().unwrap_or(id));
+        let Some(rows) = t["rows"].as_array() else {
+            continue;
+        };
+        let keys: Vec<String> = rows
+            .first()
+            .and_then(|r| r.as_object())
+            .map(|o| o.keys().filter(|k| *k != "test").cloned().collect())
+            .unwrap_or_default();
+        let _ = write!(s, "  {:<5}", "test");
+        for k in &keys {
+            let _ = write!(s, " {:>24}", format!("{k} thesis/run"));
+        }
+        let _ = writeln!(s);
+        for r in rows {
+            let _ = write!(s, "  {:<5}", r["test"].as_str().unwrap_or("?"));
+            for k in &keys {
+                let c = &r[k.as_str()];
+                let _ = write!(
+                    s,
+                    " {:>24}",
+                    format!("{} / {}", num(&c["thesis"]), num(&c["run"]))
+                );
+            }
+            let _ = writeln!(s);
+        }
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(s, "Beyond-thesis goals");
+    if let Some(goals) = v["goals"].as_array() {
+        for g in goals {
+            let state = match g["reached"].as_bool() {
+                Some(true) => "reached",
+                Some(false) => "not reached",
+                None => "no run",
+            };
+            let _ = writeln!(
+                s,
+                "  {:<46} {:>10}  {}",
+                g["goal"].as_str().unwrap_or("?"),
+                num(&g["value"]),
+                state
+            );
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::tests::synthetic_run;
+
+    #[test]
+    fn compare_of_a_synthetic_run() {
+        let t1 = std::env::temp_dir().join(format!("netinspect-cmp-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&t1);
+        synthetic_run(&t1, "T1");
+        let v = compare(std::slice::from_ref(&t1), false).unwrap();
+        let row = &v["tables"]["6.4"]["rows"][0];
+        assert_eq!(row["test"], "T1");
+        assert_eq!(row["d_actual_rmse_m"]["thesis"], 0.79);
+        assert_eq!(row["d_actual_rmse_m"]["run"], 0.8);
+        let goals = v["goals"].as_array().unwrap();
+        let g = goals
+            .iter()
+            .find(|g| g["test"] == "T1" && g["metric"] == "yaw_ref_error_rmse_deg")
+            .unwrap();
+        assert_eq!(g["reached"], false);
+        let g7 = goals.iter().find(|g| g["test"] == "T7").unwrap();
+        assert!(g7["reached"].is_null());
+        let txt = compare_summary(&v);
+        assert!(txt.contains("Table 6.7"));
+        assert!(txt.contains("not reached"));
+        let _ = std::fs::remove_dir_all(&t1);
+    }
+}

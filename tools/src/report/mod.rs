@@ -1,0 +1,579 @@
+//! Mission report: reads a run folder (`series.csv`, `measurements.csv`,
+//! `metrics.json`, `config.resolved.toml`) and writes `report.md` with SVG
+//! plots in `plots/` (thesis Figs. 6.4-6.54), and the cross-test comparison
+//! of Tables 6.4-6.7 (`netinspect compare`).
+//!
+//! Parts: [`svg`] (the plot helper), [`csv_table`] (the run folder's CSV
+//! columns), [`compare`](mod@compare) (Tables 6.4-6.7 across runs); this module writes
+//! the report of one run.
+
+pub mod compare;
+pub mod csv_table;
+pub mod svg;
+
+pub use compare::{compare, compare_summary, TESTS};
+pub use csv_table::Table;
+pub use svg::{Axes, Circle, Plot, Series, Style, PALETTE};
+
+use crate::metrics::{thesis_values, wrap_pi};
+use anyhow::{bail, Context, Result};
+use netinspect_config::Config;
+use serde_json::{json, Value};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+fn zip(a: &[f64], b: &[f64]) -> Vec<(f64, f64)> {
+    a.iter().copied().zip(b.iter().copied()).collect()
+}
+
+fn deg360(rad: f64) -> f64 {
+    rad.to_degrees().rem_euclid(360.0)
+}
+
+/// What `write_report` produced.
+#[derive(Debug, Clone)]
+pub struct Report {
+    /// `DIR/report.md`.
+    pub report: PathBuf,
+    /// The SVG files written, in report order.
+    pub plots: Vec<PathBuf>,
+}
+
+impl Report {
+    /// `{"report": path, "plots": [...]}`.
+    pub fn to_json(&self) -> Value {
+        json!({
+            "report": self.report.display().to_string(),
+            "plots": self.plots.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        })
+    }
+}
+
+/// Writes `DIR/report.md` and `DIR/plots/*.svg`; returns the report path.
+pub fn write_report(dir: &Path) -> Result<PathBuf> {
+    Ok(generate(dir)?.report)
+}
+
+fn f3(v: &Value) -> String {
+    match v.as_f64() {
+        Some(x) if x.is_finite() => format!("{x:.3}"),
+        _ => "-".to_string(),
+    }
+}
+
+/// Writes the report and plots of one run folder.
+pub fn generate(dir: &Path) -> Result<Report> {
+    let series_path = dir.join("series.csv");
+    if !series_path.is_file() {
+        bail!(
+            "{} has no series.csv (not a mission run folder?)",
+            dir.display()
+        );
+    }
+    let s = Table::read(&series_path)?;
+    let meas_path = dir.join("measurements.csv");
+    let m = if meas_path.is_file() {
+        Table::read(&meas_path)?
+    } else {
+        Table::default()
+    };
+    let metrics_path = dir.join("metrics.json");
+    let metrics: Value = if metrics_path.is_file() {
+        let text = std::fs::read_to_string(&metrics_path)
+            .with_context(|| format!("reading {}", metrics_path.display()))?;
+        serde_json::from_str(&text)
+            .with_context(|| format!("parsing {}", metrics_path.display()))?
+    } else {
+        Value::Null
+    };
+    let cfg_path = dir.join("config.resolved.toml");
+    let cfg = match Config::from_resolved_file(&cfg_path) {
+        Ok(c) => c,
+        Err(e) => {
+            let sc = metrics["scenario"].as_str().unwrap_or("T1");
+            tracing::warn!(
+                "{}: {e}; using the shipped scenario `{sc}`",
+                cfg_path.display()
+            );
+            Config::for_scenario(sc, &[])?
+        }
+    };
+    let scenario = metrics["scenario"]
+        .as_str()
+        .map(str::to_string)
+        .unwrap_or_else(|| cfg.mission.name.clone());
+    let steps = scenario == "steps" || cfg.mission.kind == "steps";
+
+    let plots_dir = dir.join("plots");
+    std::fs::create_dir_all(&plots_dir)
+        .with_context(|| format!("creating {}", plots_dir.display()))?;
+
+    let t = s.col("t_s");
+    let col = |n: &str| s.col(n);
+    let deg = |n: &str| s.col(n).into_iter().map(deg360).collect::<Vec<_>>();
+    let deg180 = |n: &str| {
+        s.col(n)
+            .into_iter()
+            .map(|a| wrap_pi(a).to_degrees())
+            .collect::<Vec<_>>()
+    };
+    let mut figs: Vec<(&str, String, Plot)> = Vec::new();
+    let traj = trajectory_plot(&cfg, &col("x_m"), &col("y_m"));
+    let rpm = Plot::new("Horizontal thruster commands", "t [s]", "RPM")
+        .line("thruster 0", zip(&t, &col("rpm0")))
+        .line("thruster 1", zip(&t, &col("rpm1")))
+        .line("thruster 2", zip(&t, &col("rpm2")))
+        .line("thruster 3", zip(&t, &col("rpm3")));
+    if steps {
+        figs.push((
+            "step_surge",
+            "Surge step response (cf. thesis Fig. 6.4a)".into(),
+            Plot::new("Surge step response", "t [s]", "u [m/s]")
+                .line("u", zip(&t, &col("u_mps")))
+                .dashed("u_d", zip(&t, &col("surge_ref_mps"))),
+        ));
+        figs.push((
+            "step_sway",
+            "Sway step response (cf. thesis Fig. 6.4b)".into(),
+            Plot::new("Sway step response", "t [s]", "v [m/s]")
+                .line("v", zip(&t, &col("v_mps")))
+                .dashed("v_d", zip(&t, &col("sway_ref_mps"))),
+        ));
+        figs.push((
+            "step_yaw",
+            "Yaw step response (cf. thesis Fig. 6.5a)".into(),
+            Plot::new("Yaw step response", "t [s]", "ψ [deg]")
+                .line("ψ", zip(&t, &deg180("yaw_rad")))
+                .dashed("ψ_d", zip(&t, &deg180("yaw_d_rad")))
+                .break_jumps(180.0),
+        ));
+        figs.push((
+            "step_depth",
+            "Depth step response (cf. thesis Fig. 6.5b)".into(),
+            Plot::new("Depth step response", "t [s]", "z [m]")
+                .line("z", zip(&t, &col("z_m")))
+                .dashed("z_d", zip(&t, &col("depth_ref_m"))),
+        ));
+        figs.push(("trajectory", "Trajectory in the x-y plane".into(), traj));
+        figs.push(("rpm", "Horizontal thruster RPM commands".into(), rpm));
+    } else {
+        let d_des = cfg.guidance.desired_distance_m;
+        let mt = m.col("t_s");
+        let valid = m.col("valid");
+        let d_corr = m.col("d_corr_m");
+        let meas_pts: Vec<(f64, f64)> = mt
+            .iter()
+            .zip(valid.iter().zip(d_corr.iter()))
+            .filter(|(_, (v, _))| **v == 1.0)
+            .map(|(t, (_, d))| (*t, *d))
+            .collect();
+        let t_span: Vec<(f64, f64)> = match (t.first(), t.last()) {
+            (Some(a), Some(b)) => vec![(*a, d_des), (*b, d_des)],
+            _ => Vec::new(),
+        };
+        figs.push((
+            "trajectory",
+            "Trajectory in the x-y plane with the posts and the net (cf. thesis Fig. 6.7)".into(),
+            traj,
+        ));
+        figs.push((
+            "distance",
+            "Measured, actual and desired distance to the net (cf. Fig. 6.8)".into(),
+            Plot::new("Distance to the net", "t [s]", "d [m]")
+                .scatter("d measured (valid)", meas_pts)
+                .line("d actual", zip(&t, &col("d_actual_m")))
+                .dashed("d desired", t_span),
+        ));
+        figs.push((
+            "surge",
+            "Surge velocity and its reference (cf. Fig. 6.9)".into(),
+            Plot::new("Surge", "t [s]", "u [m/s]")
+                .line("u", zip(&t, &col("u_mps")))
+                .dashed("u_d", zip(&t, &col("surge_ref_mps"))),
+        ));
+        figs.push((
+            "sway",
+            "Sway velocity and its reference (cf. Fig. 6.10)".into(),
+            Plot::new("Sway", "t [s]", "v [m/s]")
+                .line("v", zip(&t, &col("v_mps")))
+                .dashed("v_d", zip(&t, &col("sway_ref_mps"))),
+        ));
+        figs.push((
+            "yaw",
+            "Yaw ψ and desired yaw ψ_d (cf. Fig. 6.11)".into(),
+            Plot::new("Yaw", "t [s]", "ψ [deg]")
+                .line("ψ", zip(&t, &deg("yaw_rad")))
+                .dashed("ψ_d", zip(&t, &deg("yaw_d_rad")))
+                .break_jumps(180.0)
+                .y_range(0.0, 360.0)
+                .y_step(60.0),
+        ));
+        // Yaw reference error (Eq. 6.10) while references were in force.
+        let has_refs = refs_in_force(&s);
+        let yd = col("yaw_d_rad");
+        let yi = col("yaw_ideal_rad");
+        let err: Vec<(f64, f64)> = (0..t.len())
+            .map(|i| {
+                let e = if has_refs[i] {
+                    wrap_pi(yd[i] - yi[i]).to_degrees()
+                } else {
+                    f64::NAN
+                };
+                (t[i], e)
+            })
+            .collect();
+        figs.push((
+            "yaw_ref_error",
+            "Yaw reference error ψ_d − ψ_ideal (cf. Fig. 6.12)".into(),
+            Plot::new("Yaw reference error", "t [s]", "ψ_d − ψ_ideal [deg]")
+                .line("ψ_d − ψ_ideal", err)
+                .break_jumps(180.0),
+        ));
+        figs.push((
+            "depth",
+            "Depth and its reference (cf. Fig. 6.37)".into(),
+            Plot::new("Depth", "t [s]", "z [m]")
+                .line("z", zip(&t, &col("z_m")))
+                .dashed("z_d", zip(&t, &col("depth_ref_m"))),
+        ));
+        figs.push((
+            "rpm",
+            "Horizontal thruster RPM commands (cf. Fig. 6.34)".into(),
+            rpm,
+        ));
+        let uc = col("uc_mps");
+        let vc = col("vc_mps");
+        if uc
+            .iter()
+            .chain(vc.iter())
+            .any(|x| x.is_finite() && *x != 0.0)
+        {
+            figs.push((
+                "current",
+                "Ocean current in the body frame (cf. Fig. 6.44)".into(),
+                Plot::new("Body-frame current", "t [s]", "[m/s]")
+                    .line("u_c", zip(&t, &uc))
+                    .line("v_c", zip(&t, &vc)),
+            ));
+        }
+    }
+
+    let mut plots = Vec::new();
+    let mut images = String::new();
+    for (name, caption, plot) in &figs {
+        if plot.is_empty() && *name != "trajectory" {
+            continue;
+        }
+        let p = plots_dir.join(format!("{name}.svg"));
+        std::fs::write(&p, plot.to_svg()).with_context(|| format!("writing {}", p.display()))?;
+        let _ = writeln!(images, "### {caption}\n\n![{caption}](plots/{name}.svg)\n");
+        plots.push(p);
+    }
+
+    let md = markdown(&scenario, &cfg, &metrics, s.len(), m.len(), &images);
+    let report = dir.join("report.md");
+    std::fs::write(&report, md).with_context(|| format!("writing {}", report.display()))?;
+    Ok(Report { report, plots })
+}
+
+/// Rows where guidance references had been received (any reference field set).
+fn refs_in_force(s: &Table) -> Vec<bool> {
+    let cols: Vec<Vec<f64>> = [
+        "surge_ref_mps",
+        "sway_ref_mps",
+        "yaw_d_rad",
+        "depth_ref_m",
+        "phase",
+        "laps",
+    ]
+    .iter()
+    .map(|c| s.col(c))
+    .collect();
+    let mut seen = false;
+    (0..s.len())
+        .map(|i| {
+            seen = seen || cols.iter().any(|c| c[i].is_finite() && c[i] != 0.0);
+            seen
+        })
+        .collect()
+}
+
+fn trajectory_plot(cfg: &Config, x: &[f64], y: &[f64]) -> Plot {
+    // East (y) to the right, North (x) up.
+    let sc = &cfg.scene;
+    let c = sc.cage_center_ned_m;
+    let mut p = Plot::new(
+        &format!("Trajectory ({})", cfg.mission.name),
+        "y (East) [m]",
+        "x (North) [m]",
+    )
+    .line("vehicle", zip(y, x))
+    .scatter(
+        "start",
+        y.iter()
+            .zip(x.iter())
+            .find(|(a, b)| a.is_finite() && b.is_finite())
+            .map(|(a, b)| vec![(*a, *b)])
+            .unwrap_or_default(),
+    )
+    .equal_aspect()
+    .circle(c[1], c[0], sc.net_equator_radius_m, false, "#555555")
+    .circle(c[1], c[0], sc.post_radius_m(), false, "#bbbbbb");
+    let n = sc.post_count.max(1);
+    for i in 0..n {
+        let a = 2.0 * std::f64::consts::PI * f64::from(i) / f64::from(n);
+        p = p.circle(
+            c[1] + sc.post_radius_m() * a.sin(),
+            c[0] + sc.post_radius_m() * a.cos(),
+            sc.post_diameter_m / 2.0,
+            true,
+            "#333333",
+        );
+    }
+    p
+}
+
+const METRIC_ROWS: &[(&str, &str, Option<usize>)] = &[
+    ("d_rmse_m", "measured distance d RMSE [m]", Some(0)),
+    (
+        "d_actual_rmse_m",
+        "actual distance d_actual RMSE [m]",
+        Some(1),
+    ),
+    (
+        "d_actual_steady_state_m",
+        "d_actual steady-state error [m]",
+        Some(2),
+    ),
+    ("d_steady_state_m", "d steady-state error [m]", None),
+    (
+        "yaw_ref_error_rmse_deg",
+        "yaw reference error ψ_d − ψ_ideal RMSE [°]",
+        Some(3),
+    ),
+    ("surge_rmse_mps", "surge u RMSE [m/s]", Some(4)),
+    ("sway_rmse_mps", "sway v RMSE [m/s]", Some(5)),
+    ("laps_completed", "laps completed", None),
+    ("min_post_clearance_m", "minimum post clearance [m]", None),
+    ("detections_total", "detector outputs", None),
+    ("detections_valid", "valid detections", None),
+    (
+        "center_within_0_5m_pct",
+        "centre estimates within 0.5 m [%]",
+        None,
+    ),
+    ("deadline_misses", "deadline misses", None),
+    (
+        "exec_overruns_wall",
+        "execution overruns, wall time (lockstep)",
+        None,
+    ),
+    ("failsafe_entries", "failsafe entries", None),
+    ("sim_time_s", "simulated time [s]", None),
+    ("wall_time_s", "wall time [s]", None),
+    ("speedup_over_realtime", "speed-up over real time", None),
+];
+
+fn markdown(
+    scenario: &str,
+    cfg: &Config,
+    metrics: &Value,
+    n_series: usize,
+    n_meas: usize,
+    images: &str,
+) -> String {
+    let mut md = String::new();
+    let _ = writeln!(md, "# Mission report: {scenario}\n");
+    let _ = writeln!(md, "{}\n", cfg.mission.description);
+    let g = &cfg.guidance;
+    let e = &cfg.environment;
+    let _ = writeln!(md, "| parameter | value |\n|---|---|");
+    let _ = writeln!(md, "| scenario | {scenario} ({}) |", cfg.mission.kind);
+    if scenario != "steps" {
+        let _ = writeln!(md, "| desired distance | {} m |", g.desired_distance_m);
+        let _ = writeln!(md, "| nominal sway | {} m/s |", g.nominal_sway_mps);
+        let _ = writeln!(md, "| depths | {:?} m |", g.depths_m);
+    }
+    let _ = writeln!(
+        md,
+        "| initial position NED | {:?} m, yaw {}° |",
+        e.initial_position_ned_m, e.initial_yaw_deg
+    );
+    let _ = writeln!(md, "| current NED | {:?} m/s |", e.current_ned_mps);
+    let _ = writeln!(md, "| seed | {} |", cfg.mission.seed);
+    let _ = writeln!(
+        md,
+        "| series rows / detector outputs | {n_series} / {n_meas} |"
+    );
+    if metrics["interrupted"].as_bool() == Some(true) {
+        let _ = writeln!(md, "| interrupted | yes (Ctrl-C) |");
+    }
+    let _ = writeln!(md, "\n## Metrics\n");
+    if metrics.is_null() {
+        let _ = writeln!(md, "metrics.json is missing.\n");
+    } else {
+        let thesis = thesis_values(scenario);
+        let _ = writeln!(md, "| metric | this run | thesis |\n|---|---:|---:|");
+        for (key, label, ti) in METRIC_ROWS {
+            let v = &metrics[*key];
+            let txt = match v.as_u64() {
+                Some(u) => u.to_string(),
+                None => f3(v),
+            };
+            let th = match (thesis, ti) {
+                (Some(tv), Some(i)) => tv[*i].map_or("-".into(), |x| format!("{x:.2}")),
+                _ => "-".to_string(),
+            };
+            let _ = writeln!(md, "| {label} | {txt} | {th} |");
+        }
+        if thesis.is_none() {
+            let _ = writeln!(md, "\nThe thesis gives no table values for `{scenario}`.");
+        }
+    }
+    let _ = writeln!(md, "\n## Events\n");
+    match metrics["events"].as_array() {
+        Some(ev) if !ev.is_empty() => {
+            for e in ev {
+                let t_s = e["header"]["stamp_ns"].as_f64().map(|n| n * 1e-9);
+                let _ = writeln!(
+                    md,
+                    "- t = {} s: {} ({}, {}, value {})",
+                    t_s.map_or("?".into(), |t| format!("{t:.1}")),
+                    e["text"].as_str().unwrap_or(""),
+                    e["code"].as_str().unwrap_or("?"),
+                    e["process"].as_str().unwrap_or("?"),
+                    f3(&e["value"])
+                );
+            }
+        }
+        _ => {
+            let _ = writeln!(md, "No events recorded.");
+        }
+    }
+    let _ = writeln!(md, "\n## Loops\n");
+    match metrics["loops"].as_object() {
+        Some(lp) if !lp.is_empty() => {
+            let _ = writeln!(
+                md,
+                "| loop | activations | misses | jitter p99 [µs] | exec p99 [µs] | exec max [µs] |\n|---|---:|---:|---:|---:|---:|"
+            );
+            let us = |v: &Value| {
+                v.as_f64()
+                    .map_or("-".to_string(), |x| format!("{:.1}", x / 1000.0))
+            };
+            for (k, v) in lp {
+                let _ = writeln!(
+                    md,
+                    "| {k} | {} | {} | {} | {} | {} |",
+                    v["activations"],
+                    v["misses"],
+                    us(&v["jitter_p99_ns"]),
+                    us(&v["exec_p99_ns"]),
+                    us(&v["exec_max_ns"])
+                );
+            }
+        }
+        _ => {
+            let _ = writeln!(md, "No loop health recorded.");
+        }
+    }
+    let _ = writeln!(md, "\n## Plots\n");
+    md.push_str(images);
+    md
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::report::svg::tests::no_bad_numbers;
+
+    pub(crate) fn synthetic_run(dir: &Path, scenario: &str) {
+        std::fs::create_dir_all(dir).unwrap();
+        let cfg = Config::for_scenario(scenario, &[]).unwrap();
+        std::fs::write(dir.join("config.resolved.toml"), cfg.to_toml()).unwrap();
+        let mut s = String::from("t_s,x_m,y_m,z_m,yaw_rad,u_mps,v_mps,r_radps,uc_mps,vc_mps,surge_ref_mps,sway_ref_mps,yaw_d_rad,depth_ref_m,phase,laps,d_actual_m,yaw_ideal_rad,post_clearance_m,rpm0,rpm1,rpm2,rpm3\n");
+        for i in 0..50 {
+            let t = f64::from(i) * 0.1;
+            let _ = writeln!(
+                s,
+                "{t:.3},{:.3},0.1,2.0,{:.4},0.1,0.0,0.0,0.0,0.05,0.1,0.2,{:.4},2.0,2,0,{:.3},0.0,3.0,100,-100,50,-50",
+                15.0 + t,
+                -0.1 + 0.01 * t,
+                0.02,
+                8.6 - t
+            );
+        }
+        std::fs::write(dir.join("series.csv"), s).unwrap();
+        let meas = "t_s,valid,reason,d_m,d_corr_m,d_actual_m,center_err_m,n_points,pole\n\
+                    1.000,1,ok,8.0,7.9,7.6,0.2,40,0\n\
+                    2.000,0,too_few_points,nan,nan,nan,nan,3,0\n\
+                    3.000,1,ok,6.0,5.9,5.6,0.1,50,1\n";
+        std::fs::write(dir.join("measurements.csv"), meas).unwrap();
+        let metrics = json!({"scenario": scenario, "d_rmse_m": 0.9, "d_actual_rmse_m": 0.8,
+            "d_actual_steady_state_m": null, "yaw_ref_error_rmse_deg": 1.5,
+            "laps_completed": 0, "detections_total": 3, "detections_valid": 2,
+            "deadline_misses": 0, "sim_time_s": 4.9, "wall_time_s": 1.0,
+            "loops": {"control/control": {"activations": 49, "misses": 0,
+                "jitter_p99_ns": 1000, "exec_p99_ns": 20000, "exec_max_ns": 30000}},
+            "events": [{"header": {"stamp_ns": 1_500_000_000u64}, "text": "approach started",
+                "code": "phase", "process": "guidance", "value": 2.0}]});
+        std::fs::write(dir.join("metrics.json"), metrics.to_string()).unwrap();
+    }
+
+    #[test]
+    fn report_of_a_synthetic_run() {
+        let dir = std::env::temp_dir().join(format!("netinspect-report-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        synthetic_run(&dir, "T1");
+        let r = generate(&dir).unwrap();
+        assert_eq!(r.report, dir.join("report.md"));
+        let md = std::fs::read_to_string(&r.report).unwrap();
+        assert!(md.contains("# Mission report: T1"));
+        assert!(md.contains("| actual distance d_actual RMSE [m] | 0.800 | 0.79 |"));
+        assert!(md.contains("approach started"));
+        assert!(md.contains("| control/control | 49 |"));
+        for name in [
+            "trajectory",
+            "distance",
+            "surge",
+            "sway",
+            "yaw",
+            "yaw_ref_error",
+            "depth",
+            "rpm",
+            "current",
+        ] {
+            let p = dir.join("plots").join(format!("{name}.svg"));
+            assert!(r.plots.contains(&p), "{name} missing");
+            let svg = std::fs::read_to_string(&p).unwrap();
+            assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+            no_bad_numbers(&svg);
+            assert!(md.contains(&format!("(plots/{name}.svg)")));
+        }
+        // The trajectory draws the 20 posts plus the net and post circles.
+        let traj = std::fs::read_to_string(dir.join("plots/trajectory.svg")).unwrap();
+        assert!(traj.matches("<circle").count() >= 22);
+        let j = r.to_json();
+        assert_eq!(j["plots"].as_array().unwrap().len(), 9);
+        assert_eq!(write_report(&dir).unwrap(), dir.join("report.md"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn report_of_steps() {
+        let dir = std::env::temp_dir().join(format!("netinspect-steps-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        synthetic_run(&dir, "steps");
+        let r = generate(&dir).unwrap();
+        let names: Vec<String> = r
+            .plots
+            .iter()
+            .filter_map(|p| p.file_stem().map(|s| s.to_string_lossy().into_owned()))
+            .collect();
+        assert!(names.contains(&"step_surge".to_string()));
+        assert!(names.contains(&"step_depth".to_string()));
+        assert!(!names.contains(&"distance".to_string()));
+
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
