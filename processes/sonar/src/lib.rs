@@ -41,8 +41,6 @@
 //! table of complex Gaussians indexed by a seeded xoshiro256++ generator, the
 //! log compression is a table indexed by the high bits of the f32 power.
 
-pub mod adapters;
-
 pub mod debug_view;
 
 pub mod process;
