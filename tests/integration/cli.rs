@@ -137,6 +137,26 @@ fn render_and_detect_offline() {
     for f in ["gray.png", "bilateral.png", "binary.png", "overlay.png"] {
         assert!(dump.join("0000").join(f).is_file(), "{f}");
     }
+    // Without --dump, detect takes the stack's fast path (fused bilateral +
+    // threshold, frames scan-converted by the detector): the same detections.
+    let o = netinspect()
+        .args(["detect", "--json", "--prior-center-m", "13.2,0"])
+        .arg(&raw)
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let fast: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(fast.len(), 2);
+    for (a, b) in fast.iter().zip(&lines) {
+        let (mut a, mut b) = (a.clone(), b.clone());
+        a.as_object_mut().unwrap().remove("stage_ns");
+        b.as_object_mut().unwrap().remove("stage_ns");
+        assert_eq!(a, b, "fast path vs --dump");
+    }
     // Unreadable input: clear error, non-zero exit, no panic.
     let bad = d.join("bad.png");
     std::fs::write(&bad, b"not a png").unwrap();

@@ -3,7 +3,7 @@
 
 use anyhow::{anyhow, bail, Context, Result};
 use netinspect_config::Config;
-use netinspect_detector::{Detection, Detector, Dump, GrayCanvas, ScanConverter};
+use netinspect_detector::{validate_frame, Detection, Detector, Dump, GrayCanvas, ScanConverter};
 use netinspect_sonar::{Simulator, SonarPose};
 use serde_json::{json, Value};
 use shared_types::{
@@ -191,18 +191,36 @@ pub fn overlay(d: &Detection, dump: &Dump) -> image::RgbImage {
     img
 }
 
+/// One input of `detect`: a Cartesian canvas or a raw polar frame.
+pub enum Input {
+    /// A 512 × 598 PNG canvas.
+    Canvas(GrayCanvas),
+    /// A raw `SonarFrame` (scan-converted by the detector).
+    Frame(Box<SonarFrame>),
+}
+
 /// Loads an input: a Cartesian PNG canvas, or a raw polar frame (`.bin`/`.frame`).
-pub fn load_input(cfg: &Config, path: &Path) -> Result<GrayCanvas> {
+pub fn load_input(path: &Path) -> Result<Input> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
     if ext.eq_ignore_ascii_case("png") {
-        Ok(GrayCanvas::from_png(path)?)
+        Ok(Input::Canvas(GrayCanvas::from_png(path)?))
     } else {
         let f = read_raw_frame(path)?;
-        canvas_of(cfg, &f)
+        // A frame the scan conversion rejects is an error naming the file,
+        // as for a canvas that does not decode.
+        validate_frame(&f).with_context(|| format!("{}", path.display()))?;
+        Ok(Input::Frame(f))
     }
 }
 
 /// `netinspect detect`: one JSON object per input.
+///
+/// The same path as the stack and `bench detector`: one [`Detector`] for
+/// all files (scan-conversion tables, bilateral weights and work canvases
+/// built once) and the fused bilateral + threshold; the full bilateral image
+/// and the other intermediate images are only computed for `--dump`. A
+/// second thread reads and decodes the next inputs meanwhile (at most
+/// [`DECODE_AHEAD`] ahead).
 pub fn detect(
     cfg: &Config,
     files: &[PathBuf],
@@ -216,25 +234,75 @@ pub fn detect(
         (None, Some(m)) => Some(det.prior_from_m(m)),
         (None, None) => None,
     };
-    let mut out = Vec::new();
-    for (i, f) in files.iter().enumerate() {
-        let canvas = load_input(cfg, f)?;
-        let (d, dmp) = det.process_canvas_with_dump(&canvas, prior);
-        if let Some(dir) = dump {
-            let sub = if files.len() > 1 {
-                dir.join(format!("{i:04}"))
-            } else {
-                dir.to_path_buf()
-            };
-            std::fs::create_dir_all(&sub)?;
-            dmp.gray.to_png(&sub.join("gray.png"))?;
-            dmp.bilateral.to_png(&sub.join("bilateral.png"))?;
-            dmp.binary.to_png(&sub.join("binary.png"))?;
-            overlay(&d, &dmp)
-                .save(sub.join("overlay.png"))
-                .with_context(|| format!("writing {}", sub.join("overlay.png").display()))?;
+    std::thread::scope(|scope| {
+        let (tx, rx) = std::sync::mpsc::sync_channel(DECODE_AHEAD);
+        scope.spawn(move || {
+            for f in files {
+                // A closed channel: the detection loop stopped at an error.
+                if tx.send(load_input(f)).is_err() {
+                    break;
+                }
+            }
+        });
+        let mut out = Vec::with_capacity(files.len());
+        for (i, (f, input)) in files.iter().zip(rx).enumerate() {
+            let sub = dump.map(|dir| {
+                if files.len() > 1 {
+                    dir.join(format!("{i:04}"))
+                } else {
+                    dir.to_path_buf()
+                }
+            });
+            out.push(detect_one(
+                &mut det,
+                cfg,
+                f,
+                &input?,
+                prior,
+                sub.as_deref(),
+            )?);
         }
-        out.push(detection_json(&f.display().to_string(), &d, cfg));
-    }
-    Ok(out)
+        Ok(out)
+    })
+}
+
+/// Inputs decoded ahead of the detection by `detect`'s reader thread.
+pub const DECODE_AHEAD: usize = 2;
+
+/// One input of `detect`; with `dump`, its intermediate images go there.
+fn detect_one(
+    det: &mut Detector,
+    cfg: &Config,
+    f: &Path,
+    input: &Input,
+    prior: Option<[f64; 2]>,
+    dump: Option<&Path>,
+) -> Result<Value> {
+    let d = match dump {
+        None => match input {
+            Input::Canvas(c) => det.process_canvas(c, prior),
+            Input::Frame(fr) => det.process_frame(fr, prior),
+        },
+        Some(dir) => {
+            let (d, dmp) = match input {
+                Input::Canvas(c) => det.process_canvas_with_dump(c, prior),
+                Input::Frame(fr) => det.process_frame_with_dump(fr, prior),
+            };
+            write_dump(dir, &d, &dmp)?;
+            d
+        }
+    };
+    Ok(detection_json(&f.display().to_string(), &d, cfg))
+}
+
+/// Writes the intermediate images of one detection into `dir`.
+fn write_dump(dir: &Path, d: &Detection, dmp: &Dump) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    dmp.gray.to_png(&dir.join("gray.png"))?;
+    dmp.bilateral.to_png(&dir.join("bilateral.png"))?;
+    dmp.binary.to_png(&dir.join("binary.png"))?;
+    let overlay_png = dir.join("overlay.png");
+    overlay(d, dmp)
+        .save(&overlay_png)
+        .with_context(|| format!("writing {}", overlay_png.display()))
 }
