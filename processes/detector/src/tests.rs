@@ -117,7 +117,20 @@ fn bad_frames_are_errors_not_panics() {
     assert_eq!(d.process_frame(&f, None).reason, invalid_reason::NO_BLOBS);
     f.data.fill(255);
     let det = d.process_frame(&f, None);
-    assert!(det.n_blobs == 1, "{det:?}");
+    // A saturated frame is one blob, the whole fan, touching the sonar: the
+    // distance is one pixel. KNOWN DEFECT, pinned as it is: the frame is
+    // accepted as a valid measurement (the fit of the fan's pixels ends far
+    // above mse_threshold_px2 since the inner-point filter stops at
+    // inner_filter_min_keep, and no plausibility rule looks at the final MSE
+    // or at a saturated fan), so guidance would see the net at 0.025 m.
+    assert_eq!(det.n_blobs, 1, "{det:?}");
+    assert!((det.distance_m - d.m_per_px()).abs() < 1e-12, "{det:?}");
+    assert!(!det.pole_detected, "{det:?}");
+    assert!(
+        det.mse_px2 > 1000.0 * cfg().detector.mse_threshold_px2,
+        "{det:?}"
+    );
+    assert!(det.valid && det.reason == invalid_reason::NONE, "{det:?}");
     // Wrong canvas size.
     let det = d.process_canvas(&GrayCanvas::new(10, 10), None);
     assert_eq!(det.reason, invalid_reason::BAD_FRAME);
@@ -434,19 +447,29 @@ fn png_round_trip_and_errors() {
     assert!(GrayCanvas::from_png(&dir.join("missing.png")).is_err());
 }
 
-/// Writes fixtures for tools/python/check_bilateral.py when
-/// NETINSPECT_BILATERAL_DIR is set.
+/// The fixtures of tools/python/check_bilateral.py (into
+/// `NETINSPECT_BILATERAL_DIR` when set, else a temporary folder): the input,
+/// the filter with fused and with separate accumulation, and the binary image
+/// of the fused fast path. Each file reads back as written, the binary image
+/// is the threshold of the full filter, and the two accumulations differ by
+/// rounding only.
 #[test]
 fn write_bilateral_fixtures() {
-    let Ok(dir) = std::env::var("NETINSPECT_BILATERAL_DIR") else {
-        return;
-    };
-    let dir = std::path::PathBuf::from(dir);
+    let dir = std::env::var_os("NETINSPECT_BILATERAL_DIR").map_or_else(
+        || std::env::temp_dir().join(format!("netinspect-bf-{}", std::process::id())),
+        std::path::PathBuf::from,
+    );
     std::fs::create_dir_all(&dir).unwrap();
     let c = cfg().detector;
+    let written = |name: String, img: &GrayCanvas| {
+        let p = dir.join(name);
+        img.to_png(&p).unwrap();
+        assert!(GrayCanvas::from_png(&p).unwrap() == *img, "{}", p.display());
+    };
     for (name, bg) in [("speckle30", 30.0), ("speckle45", 45.0)] {
         let img = synth::speckled_scene(11, [290.0, 190.0], 255.2, bg);
-        img.to_png(&dir.join(format!("{name}_input.png"))).unwrap();
+        written(format!("{name}_input.png"), &img);
+        let mut filtered = Vec::new();
         for (tag, acc) in [
             ("fma", Accumulation::Fused),
             ("sep", Accumulation::Separate),
@@ -460,66 +483,79 @@ fn write_bilateral_fixtures() {
             .unwrap();
             let mut out = GrayCanvas::thesis();
             f.filter(&img, &mut out);
-            out.to_png(&dir.join(format!("{name}_ours_{tag}.png")))
-                .unwrap();
+            written(format!("{name}_ours_{tag}.png"), &out);
+            filtered.push(out);
         }
-        bilateral_threshold_fast(
+        let max_diff = filtered[0]
+            .data()
+            .iter()
+            .zip(filtered[1].data())
+            .map(|(a, b)| a.abs_diff(*b))
+            .max()
+            .unwrap();
+        assert!(max_diff <= 1, "{name}: fma vs sep differ by {max_diff}");
+        let binary = bilateral_threshold_fast(
             &img,
             c.bilateral_d,
             c.bilateral_sigma_color,
             c.bilateral_sigma_space,
             c.threshold,
         )
-        .unwrap()
-        .to_png(&dir.join(format!("{name}_ours_binary.png")))
         .unwrap();
+        let full = bilateral_filter(
+            &img,
+            c.bilateral_d,
+            c.bilateral_sigma_color,
+            c.bilateral_sigma_space,
+        )
+        .unwrap();
+        assert!(binary == threshold(&full, c.threshold), "{name}");
+        written(format!("{name}_ours_binary.png"), &binary);
+    }
+    if std::env::var_os("NETINSPECT_BILATERAL_DIR").is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
 
-/// `cargo test -p netinspect-detector --release -- --ignored --nocapture bench`
+/// The pipeline on a speckled scene (its timing is `netinspect bench
+/// detector`): the fused bilateral + threshold computes the filter only where
+/// the neighbourhood straddles the threshold yet gives the full filter's
+/// binary image, and the detection finds the centre, on a dark and on a
+/// brighter background.
 #[test]
-#[ignore]
-fn bench_pipeline() {
+fn fused_filter_computes_a_fraction_of_the_canvas_and_finds_the_centre() {
     let c = cfg();
-    let mut d = Detector::new(&c.detector, &c.scene, 15.0).unwrap();
-    for bg in [30.0, 45.0] {
-        let img = synth::speckled_scene(11, [290.0, 190.0], 255.2, bg);
-        let n = 200;
-        let mut best = u64::MAX;
-        let mut times = Vec::new();
-        let mut det = Detection::default();
-        for _ in 0..n {
-            d.set_previous_px(None);
-            det = d.process_canvas(&img, Some([290.0, 190.0]));
-            times.push(det.stage_ns[shared_types::stage::TOTAL]);
-            best = best.min(det.stage_ns[shared_types::stage::TOTAL]);
-        }
-        times.sort_unstable();
-        let mut full = GrayCanvas::thesis();
-        let mut f = Bilateral::new(9, 75.0, 75.0, Accumulation::Auto).unwrap();
-        let mut full_ms = f64::INFINITY;
-        for _ in 0..20 {
-            let t = std::time::Instant::now();
-            f.filter(&img, &mut full);
-            full_ms = full_ms.min(t.elapsed().as_secs_f64() * 1e3);
-        }
-        let mut bin = GrayCanvas::thesis();
-        let mut fast_ms = f64::INFINITY;
-        for _ in 0..50 {
-            let t = std::time::Instant::now();
-            f.filter_threshold(&img, 90, &mut bin);
-            fast_ms = fast_ms.min(t.elapsed().as_secs_f64() * 1e3);
-        }
-        println!("bg {bg}: fused bilateral+threshold min {fast_ms:.3} ms");
-        println!(
-            "bg {bg}: pipeline median {:.3} ms (min {:.3}), stages {:?}, evaluated {} px, valid {} err {:.2} px; full bilateral min {:.2} ms",
-            times[n / 2] as f64 / 1e6,
-            best as f64 / 1e6,
-            det.stage_ns,
-            d.bilateral().last_evaluated,
-            det.valid,
-            dist(det.center_px, [290.0, 190.0]),
-            full_ms
+    let dc = &c.detector;
+    let mut d = Detector::new(dc, &c.scene, 15.0).unwrap();
+    let truth = [290.0, 190.0];
+    // Share of the canvas filtered exactly (measured: 12 % and 62 %).
+    for (bg, max_share) in [(30.0, 0.25), (45.0, 0.75)] {
+        let img = synth::speckled_scene(11, truth, 255.2, bg);
+        let det = d.process_canvas(&img, Some(truth));
+        assert!(det.valid, "bg {bg}: {det:?}");
+        assert!(dist(det.center_px, truth) < 5.0, "bg {bg}: {det:?}");
+        let evaluated = d.bilateral().last_evaluated;
+        let total = img.width() * img.height();
+        assert!(
+            evaluated > 0 && (evaluated as f64) < max_share * total as f64,
+            "bg {bg}: {evaluated} of {total} px"
         );
+        let full = bilateral_filter(
+            &img,
+            dc.bilateral_d,
+            dc.bilateral_sigma_color,
+            dc.bilateral_sigma_space,
+        )
+        .unwrap();
+        let mut fused = GrayCanvas::thesis();
+        let mut f = Bilateral::new(
+            dc.bilateral_d,
+            dc.bilateral_sigma_color,
+            dc.bilateral_sigma_space,
+            Accumulation::Auto,
+        )
+        .unwrap();
+        f.filter_threshold(&img, dc.threshold, &mut fused);
+        assert!(fused == threshold(&full, dc.threshold), "bg {bg}");
     }
 }
