@@ -68,14 +68,14 @@ fn abi_matches_the_python_ctypes_mirror() {
     let o = netinspect().args(["abi", "--json"]).output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tools/python/check_abi.py");
-    let mut py = std::process::Command::new("python3")
+    let mut py = crate::python::python()
         .arg(script)
         .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/tools/python"))
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .expect("python3 is required for the ABI check");
+        .expect("the virtual environment's python");
     py.stdin.take().unwrap().write_all(&o.stdout).unwrap();
     let r = py.wait_with_output().unwrap();
     assert!(r.status.success(), "{}", text(&r));

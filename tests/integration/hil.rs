@@ -4,7 +4,7 @@
 
 use crate::{netinspect, run_name, text, tmp_dir};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 /// Runs the 20 s smoke mission with the simulated sonar; returns its folder.
@@ -96,19 +96,6 @@ fn replay_of_a_missing_or_bad_file_is_a_clear_error() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("expected sim, external or replay"));
 }
 
-fn python_ready() {
-    let o = Command::new("python3")
-        .args(["-c", "import iceoryx2, mcap"])
-        .output()
-        .expect("python3 is needed for the external-producer test");
-    assert!(
-        o.status.success(),
-        "the external-producer test needs `python3 -m pip install 'iceoryx2==0.10.0' mcap` \
-         (.ci/run installs them): {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
-
 /// `--sonar external` fed by the Python producer (iceoryx2 from PyPI) with
 /// the frames the Rust producer rendered: the detector's measurements equal
 /// those of the same frames through the Rust producer. Before the producer
@@ -116,7 +103,8 @@ fn python_ready() {
 /// proceeds.
 #[test]
 fn python_producer_frames_give_the_rust_producer_measurements() {
-    python_ready();
+    // Before the stack starts: the first call creates the virtual environment.
+    let mut producer = crate::python::python();
     let a = reference_run("py-src");
     let b = tmp_dir("py-dst");
     let run = run_name("py-dst");
@@ -135,7 +123,7 @@ fn python_producer_frames_give_the_rust_producer_measurements() {
     std::thread::sleep(Duration::from_millis(2500));
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/python/sonar_producer.py");
     let started = Instant::now();
-    let producer = Command::new("python3")
+    let producer = producer
         .arg(&script)
         .args(["--run", &run, "--mcap"])
         .arg(a.join("recording.mcap"))

@@ -10,6 +10,7 @@ mod faults;
 mod hil;
 mod lifecycle;
 mod missions;
+mod python;
 mod stack;
 
 use std::path::PathBuf;

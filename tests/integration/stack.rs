@@ -125,22 +125,18 @@ fn five_processes_talk_through_shared_memory() {
     drop(ctx);
 }
 
-/// Runs `tools/python/<script> <file>` and asserts that it succeeded
-/// (the scripts need `pip install mcap jsonschema`, as the README says).
+/// Runs `tools/python/<script> <file>` (in the tests' virtual environment)
+/// and asserts that it succeeded.
 fn python_tool(script: &str, file: &std::path::Path) -> std::process::Output {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tools/python")
         .join(script);
-    let r = std::process::Command::new("python3")
+    let r = crate::python::python()
         .arg(path)
         .arg(file)
         .output()
-        .expect("python3");
-    assert!(
-        r.status.success(),
-        "{script} (pip install mcap jsonschema): {}",
-        text(&r)
-    );
+        .expect("the virtual environment's python");
+    assert!(r.status.success(), "{script}: {}", text(&r));
     r
 }
 
