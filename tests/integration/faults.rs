@@ -2,7 +2,7 @@
 //! taken out of the lockstep barrier, restarted, and rejoins; guidance (or
 //! the plant's thruster watchdog) holds meanwhile; the lap completes.
 
-use crate::{netinspect, run_name, text, tmp_dir};
+use crate::{csv_rows, netinspect, run_name, text, tmp_dir};
 
 fn run_with_fault(name: &str, fault: &str) -> (serde_json::Value, std::path::PathBuf) {
     run_with_faults(name, &[fault])
@@ -47,12 +47,7 @@ fn detector_killed_mid_mission_is_restarted_and_guidance_holds() {
     );
     // The recording shows the outage and nothing lost outside it: pings are
     // 0.8 s apart except one gap around the kill.
-    let meas = std::fs::read_to_string(out.join("measurements.csv")).unwrap();
-    let t: Vec<f64> = meas
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect();
+    let t: Vec<f64> = measurements(&out).iter().map(|m| m.0).collect();
     let gaps: Vec<(f64, f64)> = t
         .windows(2)
         .filter(|w| w[1] - w[0] > 0.85)
@@ -83,15 +78,16 @@ fn unknown_fault_is_a_clear_error() {
     assert!(text(&o).contains("melt:detector@3s"), "{}", text(&o));
 }
 
-/// Measurement stamps (s) and validity from measurements.csv.
+/// Measurement stamps (s), validity and reason from measurements.csv.
 fn measurements(out: &std::path::Path) -> Vec<(f64, bool, String)> {
-    std::fs::read_to_string(out.join("measurements.csv"))
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let c: Vec<&str> = l.split(',').collect();
-            (c[0].parse().unwrap(), c[1] == "1", c[2].to_string())
+    csv_rows(&out.join("measurements.csv"))
+        .iter()
+        .map(|r| {
+            (
+                r["t_s"].parse().unwrap(),
+                r["valid"] == "1",
+                r["reason"].clone(),
+            )
         })
         .collect()
 }

@@ -2,7 +2,7 @@
 //! and an outside producer written in Python against the iceoryx2 package
 //! from PyPI. Nothing else in the stack changes between them.
 
-use crate::{netinspect, run_name, text, tmp_dir};
+use crate::{csv_rows, netinspect, run_name, text, tmp_dir};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -29,22 +29,7 @@ fn reference_run(name: &str) -> PathBuf {
 
 /// measurements.csv rows as columns by name.
 fn measurements(dir: &Path) -> Vec<std::collections::BTreeMap<String, String>> {
-    let s = std::fs::read_to_string(dir.join("measurements.csv")).unwrap();
-    let mut lines = s.lines();
-    let head: Vec<String> = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    lines
-        .map(|l| {
-            head.iter()
-                .cloned()
-                .zip(l.split(',').map(str::to_string))
-                .collect()
-        })
-        .collect()
+    csv_rows(&dir.join("measurements.csv"))
 }
 
 /// A replayed run publishes the recorded frames at their original instants:

@@ -13,7 +13,8 @@ mod missions;
 mod python;
 mod stack;
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// The `netinspect` binary under test.
@@ -34,6 +35,22 @@ pub fn tmp_dir(name: &str) -> PathBuf {
 /// A run name unique to this test process.
 pub fn run_name(name: &str) -> String {
     format!("it-{name}-{}", std::process::id())
+}
+
+/// The rows of a CSV file with a header line (`series.csv`,
+/// `measurements.csv`), each cell by its column's name.
+pub fn csv_rows(path: &Path) -> Vec<BTreeMap<String, String>> {
+    let s = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = s.lines();
+    let head: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    lines
+        .map(|l| {
+            head.iter()
+                .map(|h| h.to_string())
+                .zip(l.split(',').map(str::to_string))
+                .collect()
+        })
+        .collect()
 }
 
 /// Output as text, for assertion messages.

@@ -1,6 +1,6 @@
 //! The whole stack as separate processes exchanging real messages.
 
-use crate::{netinspect, run_name, text, tmp_dir};
+use crate::{csv_rows, netinspect, run_name, text, tmp_dir};
 use netinspect_runtime::ports::{Message, Sub};
 use netinspect_runtime::{Mode, RunContext};
 use shared_types::*;
@@ -210,16 +210,11 @@ fn steps_scenario_completes() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
-    let series = std::fs::read_to_string(out.join("series.csv")).unwrap();
     // The surge reference steps away from zero and the vehicle follows.
-    let mut max_u: f64 = 0.0;
-    for l in series.lines().skip(1) {
-        let f: Vec<f64> = l
-            .split(',')
-            .map(|x| x.parse().unwrap_or(f64::NAN))
-            .collect();
-        max_u = max_u.max(f[5]);
-    }
+    let max_u = csv_rows(&out.join("series.csv"))
+        .iter()
+        .map(|r| r["u_mps"].parse::<f64>().unwrap_or(f64::NAN))
+        .fold(0.0, f64::max);
     assert!(max_u > 0.15, "surge never followed its step: max u {max_u}");
 }
 
