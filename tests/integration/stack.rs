@@ -1,6 +1,6 @@
 //! The whole stack as separate processes exchanging real messages.
 
-use crate::{netinspect, run_name, text, tmp_dir};
+use crate::{csv_rows, netinspect, run_name, text, tmp_dir};
 use netinspect_runtime::ports::{Message, Sub};
 use netinspect_runtime::{Mode, RunContext};
 use shared_types::*;
@@ -125,22 +125,18 @@ fn five_processes_talk_through_shared_memory() {
     drop(ctx);
 }
 
-/// Runs `tools/python/<script> <file>` and asserts that it succeeded
-/// (the scripts need `pip install mcap jsonschema`, as the README says).
+/// Runs `tools/python/<script> <file>` (in the tests' virtual environment)
+/// and asserts that it succeeded.
 fn python_tool(script: &str, file: &std::path::Path) -> std::process::Output {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tools/python")
         .join(script);
-    let r = std::process::Command::new("python3")
+    let r = crate::python::python()
         .arg(path)
         .arg(file)
         .output()
-        .expect("python3");
-    assert!(
-        r.status.success(),
-        "{script} (pip install mcap jsonschema): {}",
-        text(&r)
-    );
+        .expect("the virtual environment's python");
+    assert!(r.status.success(), "{script}: {}", text(&r));
     r
 }
 
@@ -214,16 +210,11 @@ fn steps_scenario_completes() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
-    let series = std::fs::read_to_string(out.join("series.csv")).unwrap();
     // The surge reference steps away from zero and the vehicle follows.
-    let mut max_u: f64 = 0.0;
-    for l in series.lines().skip(1) {
-        let f: Vec<f64> = l
-            .split(',')
-            .map(|x| x.parse().unwrap_or(f64::NAN))
-            .collect();
-        max_u = max_u.max(f[5]);
-    }
+    let max_u = csv_rows(&out.join("series.csv"))
+        .iter()
+        .map(|r| r["u_mps"].parse::<f64>().unwrap_or(f64::NAN))
+        .fold(0.0, f64::max);
     assert!(max_u > 0.15, "surge never followed its step: max u {max_u}");
 }
 
