@@ -558,7 +558,7 @@ pub struct CurrentObserverConfig {
     pub max_current_mps: f64,
 }
 
-/// Deadline monitoring (DESIGN.md "Deadlines and health").
+/// Deadline monitoring (ARCHITECTURE.md §6 "Deadline monitoring").
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct MonitorConfig {

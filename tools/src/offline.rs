@@ -125,7 +125,7 @@ pub fn render(
     }))
 }
 
-/// JSON line of one detection (DESIGN.md CLI table).
+/// JSON line of one detection (`netinspect detect --json`, ARCHITECTURE.md §8).
 pub fn detection_json(file: &str, d: &Detection, cfg: &Config) -> Value {
     let mut stages = serde_json::Map::new();
     for (i, n) in stage::NAMES.iter().enumerate() {

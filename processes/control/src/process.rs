@@ -246,22 +246,17 @@ mod tests {
 
     fn world() -> World {
         let cfg = Config::default_config().unwrap();
-        let bus = MemBus::new();
-        let clock = TestClock::new(&bus).unwrap();
-        let c = &clock.ctx;
-        let nav = Pub::open(c, topic::NAV_STATE, ProcessId::Plant).unwrap();
-        let refs = Pub::open(c, topic::REFERENCES, ProcessId::Guidance).unwrap();
-        let force = Sub::open(c, topic::FORCE_COMMAND).unwrap();
-        let events = Sub::open(c, topic::EVENTS).unwrap();
-        let ctx = RunContext::in_memory(&bus, "t", Mode::Lockstep);
-        let node = Periodic::new(&ctx, &spec(&cfg), ControlNode::new(&ctx, &cfg).unwrap()).unwrap();
+        let clock = TestClock::new(&MemBus::new()).unwrap();
+        let ctx = clock.node_ctx();
         World {
+            nav: clock.publisher(topic::NAV_STATE, ProcessId::Plant).unwrap(),
+            refs: clock
+                .publisher(topic::REFERENCES, ProcessId::Guidance)
+                .unwrap(),
+            force: clock.subscriber(topic::FORCE_COMMAND).unwrap(),
+            events: clock.subscriber(topic::EVENTS).unwrap(),
+            node: Periodic::new(&ctx, &spec(&cfg), ControlNode::new(&ctx, &cfg).unwrap()).unwrap(),
             clock,
-            nav,
-            refs,
-            force,
-            events,
-            node,
         }
     }
 

@@ -271,40 +271,66 @@ mod tests {
 
     const MS: u64 = 1_000_000;
 
+    /// The detector node on a bus with a clock, a sonar publisher (with the
+    /// config's topic faults) and a measurement subscriber.
+    struct World {
+        clock: TestClock,
+        frames: Pub<SonarFrame>,
+        meas: Sub<NetMeasurement>,
+        node: Reactive<DetectorNode>,
+        sim: Simulator,
+    }
+
+    fn world(cfg: &Config) -> World {
+        let clock = TestClock::new(&MemBus::new()).unwrap();
+        let producer = clock.node_ctx().with_faults(&cfg.faults);
+        let ctx = clock.node_ctx();
+        World {
+            frames: Pub::open(&producer, topic::SONAR_FRAME, ProcessId::Sonar).unwrap(),
+            meas: clock.subscriber(topic::NET_MEASUREMENT).unwrap(),
+            node: Reactive::new(&ctx, &spec(cfg), DetectorNode::new(&ctx, cfg).unwrap()).unwrap(),
+            sim: Simulator::new(&cfg.scene, &cfg.sonar).unwrap(),
+            clock,
+        }
+    }
+
+    impl World {
+        /// The frame of T1's start, pinged and published at 0: 15 m north
+        /// of the origin facing the cage centre at (30, 0), 8.6 m from the
+        /// posts.
+        fn ping_at_start(&mut self) {
+            let pose = SonarPose {
+                position_ned_m: [15.0, 0.0, 2.0],
+                yaw_rad: 0.0,
+            };
+            let sim = &mut self.sim;
+            self.frames
+                .publish_frame_in_place(0, 0, |f| sim.render(&pose, 1, 0, f).map(|_| ()))
+                .unwrap()
+                .unwrap();
+        }
+
+        /// Ticks 0, 0.1 s, …: the measurements published at each.
+        fn ticks(&mut self, n: u64) -> Vec<(u64, NetMeasurement)> {
+            let mut got = Vec::new();
+            for k in 0..n {
+                let t = k * 100 * MS;
+                self.clock.tick(t).unwrap();
+                assert_eq!(self.node.run_once().unwrap(), Turn::Ran(Flow::Continue));
+                while let Some(m) = self.meas.take().unwrap() {
+                    got.push((t, m));
+                }
+            }
+            got
+        }
+    }
+
     #[test]
     fn measurement_published_at_the_first_tick_after_the_modelled_latency() {
-        let cfg = Config::for_scenario("T1", &[]).unwrap();
-        let bus = MemBus::new();
-        let mut clock = TestClock::new(&bus).unwrap();
-        let mut frames =
-            Pub::<SonarFrame>::open(&clock.ctx, topic::SONAR_FRAME, ProcessId::Sonar).unwrap();
-        let meas = Sub::<NetMeasurement>::open(&clock.ctx, topic::NET_MEASUREMENT).unwrap();
-        let ctx = RunContext::in_memory(&bus, "t", Mode::Lockstep);
-        let mut node =
-            Reactive::new(&ctx, &spec(&cfg), DetectorNode::new(&ctx, &cfg).unwrap()).unwrap();
-        let mut sim = Simulator::new(&cfg.scene, &cfg.sonar).unwrap();
-        // T1's start: 15 m north of the origin facing the cage centre at
-        // (30, 0), 8.6 m from the posts.
-        let pose = SonarPose {
-            position_ned_m: [15.0, 0.0, 2.0],
-            yaw_rad: 0.0,
-        };
-        let mut got = Vec::new();
-        for k in 0..4u64 {
-            let t = k * 100 * MS;
-            if k == 0 {
-                frames
-                    .publish_frame_in_place(t, t, |f| sim.render(&pose, 1, 0, f).map(|_| ()))
-                    .unwrap()
-                    .unwrap();
-            }
-            clock.tick(t).unwrap();
-            assert_eq!(node.run_once().unwrap(), Turn::Ran(Flow::Continue));
-            while let Some(m) = meas.take().unwrap() {
-                got.push((t, m));
-            }
-        }
-        assert_eq!(node.node().frames_seen(), 1);
+        let mut w = world(&Config::for_scenario("T1", &[]).unwrap());
+        w.ping_at_start();
+        let got = w.ticks(4);
+        assert_eq!(w.node.node().frames_seen(), 1);
         assert_eq!(got.len(), 1);
         let (t, m) = got[0];
         assert_eq!(t, 200 * MS, "time.detector_latency_s = 0.2 after the ping");
@@ -318,10 +344,17 @@ mod tests {
         );
         assert_eq!(m.ping_pose_valid, 1);
         // The pipeline is timed: one activation of the detector's loop.
-        let s = node.monitor().stats();
+        let s = w.node.monitor().stats();
         assert_eq!(s.activations, 1);
         assert!(s.exec_max_ns > 0);
-        assert_eq!(clock.answers().unwrap().len(), 5, "READY and four ticks");
+        let ticks: Vec<_> = w
+            .clock
+            .tick_answers()
+            .unwrap()
+            .iter()
+            .filter_map(|a| a.tick_seq)
+            .collect();
+        assert_eq!(ticks, vec![0, 1, 2, 3], "every tick answered");
     }
 
     #[test]
@@ -331,30 +364,11 @@ mod tests {
             topic: "frames".into(),
             at_s: 0.0,
         });
-        let bus = MemBus::new();
-        let mut clock = TestClock::new(&bus).unwrap();
-        let producer = RunContext::in_memory(&bus, "p", Mode::Lockstep).with_faults(&cfg.faults);
-        let mut frames =
-            Pub::<SonarFrame>::open(&producer, topic::SONAR_FRAME, ProcessId::Sonar).unwrap();
-        let meas = Sub::<NetMeasurement>::open(&clock.ctx, topic::NET_MEASUREMENT).unwrap();
-        let ctx = RunContext::in_memory(&bus, "t", Mode::Lockstep);
-        let mut node =
-            Reactive::new(&ctx, &spec(&cfg), DetectorNode::new(&ctx, &cfg).unwrap()).unwrap();
-        let mut sim = Simulator::new(&cfg.scene, &cfg.sonar).unwrap();
-        let pose = SonarPose {
-            position_ned_m: [15.0, 0.0, 2.0],
-            yaw_rad: 0.0,
-        };
-        frames
-            .publish_frame_in_place(0, 0, |f| sim.render(&pose, 1, 0, f).map(|_| ()))
-            .unwrap()
-            .unwrap();
-        for k in 0..3u64 {
-            clock.tick(k * 100 * MS).unwrap();
-            node.run_once().unwrap();
-        }
-        let m = meas.take().unwrap().expect("a measurement, not a crash");
-        assert_eq!(m.valid, 0);
-        assert_eq!(m.reason, invalid_reason::BAD_FRAME);
+        let mut w = world(&cfg);
+        w.ping_at_start();
+        let got = w.ticks(3);
+        assert_eq!(got.len(), 1, "a measurement, not a crash");
+        assert_eq!(got[0].1.valid, 0);
+        assert_eq!(got[0].1.reason, invalid_reason::BAD_FRAME);
     }
 }

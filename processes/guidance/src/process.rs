@@ -329,25 +329,20 @@ mod tests {
     fn world(overrides: &[&str]) -> World {
         let set: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
         let cfg = Config::for_scenario("T1", &set).unwrap();
-        let bus = MemBus::new();
-        let clock = TestClock::new(&bus).unwrap();
-        let c = &clock.ctx;
-        let nav = Pub::open(c, topic::NAV_STATE, ProcessId::Plant).unwrap();
-        let meas = Pub::open(c, topic::NET_MEASUREMENT, ProcessId::Detector).unwrap();
-        let force = Pub::open(c, topic::FORCE_COMMAND, ProcessId::Control).unwrap();
-        let refs = Sub::open(c, topic::REFERENCES).unwrap();
-        let misses = Sub::open(c, topic::DEADLINE_MISS).unwrap();
-        let ctx = RunContext::in_memory(&bus, "t", Mode::Lockstep);
-        let node =
-            Periodic::new(&ctx, &spec(&cfg), GuidanceNode::new(&ctx, &cfg).unwrap()).unwrap();
+        let clock = TestClock::new(&MemBus::new()).unwrap();
+        let ctx = clock.node_ctx();
         World {
+            nav: clock.publisher(topic::NAV_STATE, ProcessId::Plant).unwrap(),
+            meas: clock
+                .publisher(topic::NET_MEASUREMENT, ProcessId::Detector)
+                .unwrap(),
+            force: clock
+                .publisher(topic::FORCE_COMMAND, ProcessId::Control)
+                .unwrap(),
+            refs: clock.subscriber(topic::REFERENCES).unwrap(),
+            misses: clock.subscriber(topic::DEADLINE_MISS).unwrap(),
+            node: Periodic::new(&ctx, &spec(&cfg), GuidanceNode::new(&ctx, &cfg).unwrap()).unwrap(),
             clock,
-            nav,
-            meas,
-            force,
-            refs,
-            misses,
-            node,
         }
     }
 

@@ -1,5 +1,5 @@
-//! Deadline monitor carried by every periodic loop (DESIGN.md "Deadlines and
-//! health"): activation jitter, execution time, input age, miss counters,
+//! Deadline monitor carried by every periodic loop (ARCHITECTURE.md §6
+//! "Deadline monitoring"): activation jitter, execution time, input age, miss counters,
 //! `Health` at a fixed period and `DeadlineMiss` at once.
 //!
 //! In lockstep, input ages are measured on the simulated clock

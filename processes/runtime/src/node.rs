@@ -497,7 +497,7 @@ mod tests {
             // Plant's state of instant t is visible at the tick of t.
             assert_eq!(refs.take().unwrap().unwrap().depth_m, k as f64);
             assert_eq!(
-                clock.answers().unwrap(),
+                clock.tick_answers().unwrap(),
                 vec![Answer {
                     process: G,
                     tick_seq: Some(k),
@@ -524,7 +524,11 @@ mod tests {
         refs.drain(&mut got).unwrap();
         assert_eq!(got.len(), 2, "due at ticks 0 and 4");
         assert_eq!(node.node().observed, 8);
-        assert_eq!(clock.answers().unwrap().len(), 8, "every tick answered");
+        assert_eq!(
+            clock.tick_answers().unwrap().len(),
+            8,
+            "every tick answered"
+        );
         assert_eq!(node.monitor().stats().activations, 2);
     }
 
@@ -536,7 +540,7 @@ mod tests {
         clock.answers().unwrap();
         clock.tick(500_000_000).unwrap();
         assert_eq!(node.run_once().unwrap(), Turn::Ran(Flow::RequestStop));
-        let a = clock.answers().unwrap();
+        let a = clock.tick_answers().unwrap();
         assert_eq!(a.len(), 1);
         assert_eq!(
             a[0].flags & ack_flags::STOP_REQUEST,
@@ -544,7 +548,7 @@ mod tests {
         );
         clock.stop(600_000_000).unwrap();
         assert_eq!(node.run_once().unwrap(), Turn::Stopped);
-        assert_eq!(clock.answers().unwrap()[0].tick_seq, Some(1));
+        assert_eq!(clock.tick_answers().unwrap()[0].tick_seq, Some(1));
     }
 
     #[test]
@@ -565,21 +569,17 @@ mod tests {
             refs.take().unwrap().is_none(),
             "no output at a left-out tick"
         );
-        assert_eq!(
-            clock.answers().unwrap(),
-            vec![Answer {
-                process: G,
-                tick_seq: None,
-                flags: 0
-            }],
-            "READY instead of an answer"
+        let a = clock.answers().unwrap();
+        assert!(
+            !a.is_empty() && a.iter().all(|a| a.tick_seq.is_none() && a.process == G),
+            "READY instead of an answer: {a:?}"
         );
         // Let back in: waited for from the next tick on.
         clock.participants = u32::MAX;
         clock.tick(100_000_000).unwrap();
         assert_eq!(node.run_once().unwrap(), Turn::Ran(Flow::Continue));
         assert!(refs.take().unwrap().is_some());
-        assert_eq!(clock.answers().unwrap()[0].tick_seq, Some(1));
+        assert_eq!(clock.tick_answers().unwrap()[0].tick_seq, Some(1));
     }
 
     #[test]

@@ -291,11 +291,6 @@ impl<T: Message> Pub<T> {
             .map(|_| ())
             .map_err(ipc_err(format!("notify {topic}")))
     }
-
-    /// Number of messages published so far (the next message's `seq`).
-    pub fn published(&self) -> u64 {
-        self.seq
-    }
 }
 
 impl<T: Message + Copy> Pub<T> {

@@ -15,7 +15,7 @@
 
 use crate::clock::Mode;
 use crate::mem::MemBus;
-use crate::ports::{Pub, Sub};
+use crate::ports::{Message, Pub, Sub};
 use crate::run::RunContext;
 use crate::RuntimeError;
 use shared_types::{tick_flags, topic, ProcessId, Tick, TickAck, TICK_ACK_READY};
@@ -25,6 +25,7 @@ pub struct TestClock {
     /// The test's context on the bus (open more ports on it to feed a node
     /// and read its outputs).
     pub ctx: RunContext,
+    bus: MemBus,
     ticks: Pub<Tick>,
     acks: Sub<TickAck>,
     seq: u64,
@@ -51,11 +52,31 @@ impl TestClock {
         let acks = Sub::<TickAck>::open(&ctx, topic::TICK_ACK)?;
         Ok(Self {
             ctx,
+            bus: bus.clone(),
             ticks,
             acks,
             seq: 0,
             participants: u32::MAX,
         })
+    }
+
+    /// A lockstep context on the same bus for the node under test.
+    pub fn node_ctx(&self) -> RunContext {
+        RunContext::in_memory(&self.bus, "node", Mode::Lockstep)
+    }
+
+    /// A publisher on the bus, as `source` (the process the test plays).
+    pub fn publisher<T: Message>(
+        &self,
+        topic: &str,
+        source: ProcessId,
+    ) -> Result<Pub<T>, RuntimeError> {
+        Pub::open(&self.ctx, topic, source)
+    }
+
+    /// A subscriber on the bus (to read the node's outputs).
+    pub fn subscriber<T: Message>(&self, topic: &str) -> Result<Sub<T>, RuntimeError> {
+        Sub::open(&self.ctx, topic)
     }
 
     fn send(&mut self, now_ns: u64, flags: u32) -> Result<u64, RuntimeError> {
@@ -92,5 +113,16 @@ impl TestClock {
             });
         }
         Ok(out)
+    }
+
+    /// The tick answers received since the last call; READY answers are
+    /// left out (a driver repeats READY every 100 ms of wall time until its
+    /// first tick, so their count depends on the machine's load).
+    pub fn tick_answers(&mut self) -> Result<Vec<Answer>, RuntimeError> {
+        Ok(self
+            .answers()?
+            .into_iter()
+            .filter(|a| a.tick_seq.is_some())
+            .collect())
     }
 }

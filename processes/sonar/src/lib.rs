@@ -1,5 +1,5 @@
 //! netinspect-sonar: forward-looking multibeam sonar simulator of the net-cage
-//! scene (thesis Sections 4.1–4.2, 6.1.1; DESIGN.md "Sonar simulation").
+//! scene (thesis Sections 4.1–4.2, 6.1.1; ARCHITECTURE.md §2, the sonar process).
 //!
 //! A point-scattering model in the spirit of the NPS multibeam plugin of
 //! Choi et al. (2021):

@@ -225,6 +225,12 @@ mod tests {
             "{}",
             str_of(&e.text)
         );
-        assert_eq!(clock.answers().unwrap().len(), 18, "READY and every tick");
+        let ticks: Vec<u64> = clock
+            .tick_answers()
+            .unwrap()
+            .iter()
+            .filter_map(|a| a.tick_seq)
+            .collect();
+        assert_eq!(ticks, (0..17).collect::<Vec<u64>>(), "every tick answered");
     }
 }
