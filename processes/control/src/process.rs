@@ -10,21 +10,19 @@ use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::{
-    mono_ns, Activation, Flow, LoopMonitor, LoopSpec, Mode, Periodic, PeriodicNode, RunContext,
-    RuntimeError,
+    mono_ns, run_periodic, Activation, Flow, LoopMonitor, LoopSpec, Mode, NodeError, PeriodicNode,
+    RunContext,
 };
 use shared_types::*;
 use std::time::Duration;
 
-/// Errors of the control process.
-#[derive(Debug, thiserror::Error)]
-pub enum ControlProcessError {
-    /// Runtime / IPC failure.
-    #[error(transparent)]
-    Runtime(#[from] RuntimeError),
-    /// Control law failure.
-    #[error(transparent)]
-    Control(#[from] ControlError),
+/// Errors of the control process: the runtime's or the control law's.
+pub type ControlProcessError = NodeError<ControlError>;
+
+impl From<ControlError> for NodeError<ControlError> {
+    fn from(e: ControlError) -> Self {
+        NodeError::Node(e)
+    }
 }
 
 /// The control node: its ports, the inner loops and the state kept between
@@ -219,10 +217,7 @@ impl PeriodicNode for ControlNode {
 
 /// Runs the control process until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> {
-    let ctx = RunContext::new(&args.run, "control", args.mode)?.with_faults(&cfg.faults);
-    let node = ControlNode::new(&ctx, cfg)?;
-    Periodic::new(&ctx, &spec(cfg), node)?.run()?;
-    Ok(())
+    run_periodic(args, cfg, &spec(cfg), |ctx| ControlNode::new(ctx, cfg))
 }
 
 #[cfg(test)]
@@ -230,10 +225,8 @@ mod tests {
     //! The control node's per-tick logic on the in-memory bus, through the
     //! harness and the lockstep driver (no shared memory).
     use super::*;
-    use netinspect_runtime::testing::TestClock;
-    use netinspect_runtime::{MemBus, Turn};
-
-    const MS: u64 = 1_000_000;
+    use netinspect_runtime::testing::{TestClock, MS};
+    use netinspect_runtime::{MemBus, Periodic, Turn};
 
     struct World {
         clock: TestClock,
@@ -247,7 +240,6 @@ mod tests {
     fn world() -> World {
         let cfg = Config::default_config().unwrap();
         let clock = TestClock::new(&MemBus::new()).unwrap();
-        let ctx = clock.node_ctx();
         World {
             nav: clock.publisher(topic::NAV_STATE, ProcessId::Plant).unwrap(),
             refs: clock
@@ -255,7 +247,9 @@ mod tests {
                 .unwrap(),
             force: clock.subscriber(topic::FORCE_COMMAND).unwrap(),
             events: clock.subscriber(topic::EVENTS).unwrap(),
-            node: Periodic::new(&ctx, &spec(&cfg), ControlNode::new(&ctx, &cfg).unwrap()).unwrap(),
+            node: clock
+                .periodic(&spec(&cfg), |c| ControlNode::new(c, &cfg))
+                .unwrap(),
             clock,
         }
     }
@@ -264,8 +258,8 @@ mod tests {
         /// Plant's part of a barrier: navigation at t, the tick, control's turn.
         fn tick(&mut self, t: u64) -> ForceCommand {
             self.nav.publish_with(t, t, |n| n.depth_m = 2.0).unwrap();
-            self.clock.tick(t).unwrap();
-            assert_eq!(self.node.run_once().unwrap(), Turn::Ran(Flow::Continue));
+            let turn = self.clock.run_tick(&mut self.node, t).unwrap();
+            assert_eq!(turn, Turn::Ran(Flow::Continue));
             let f = self
                 .force
                 .take()

@@ -23,20 +23,18 @@ use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Pub, Sub};
 use netinspect_runtime::{
-    Activation, EventNode, LoopMonitor, LoopSpec, Mode, Reactive, RunContext, RuntimeError,
+    run_reactive, Activation, EventNode, LoopMonitor, LoopSpec, Mode, NodeError, RunContext,
 };
 use shared_types::*;
 use std::collections::VecDeque;
 
-/// Errors of the detector process.
-#[derive(Debug, thiserror::Error)]
-pub enum DetectorProcessError {
-    /// Runtime / IPC failure.
-    #[error(transparent)]
-    Runtime(#[from] RuntimeError),
-    /// Detector set-up failure.
-    #[error(transparent)]
-    Detect(#[from] DetectError),
+/// Errors of the detector process: the runtime's or the detector's set-up.
+pub type DetectorProcessError = NodeError<DetectError>;
+
+impl From<DetectError> for NodeError<DetectError> {
+    fn from(e: DetectError) -> Self {
+        NodeError::Node(e)
+    }
 }
 
 /// Carries the detector's estimate from one ping to the next.
@@ -253,10 +251,7 @@ impl EventNode for DetectorNode {
 
 /// Runs the detector process until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), DetectorProcessError> {
-    let ctx = RunContext::new(&args.run, "detector", args.mode)?.with_faults(&cfg.faults);
-    let node = DetectorNode::new(&ctx, cfg)?;
-    Reactive::new(&ctx, &spec(cfg), node)?.run()?;
-    Ok(())
+    run_reactive(args, cfg, &spec(cfg), |ctx| DetectorNode::new(ctx, cfg))
 }
 
 #[cfg(test)]
@@ -265,11 +260,9 @@ mod tests {
     //! and the lockstep driver (no shared memory), on frames of the
     //! simulator.
     use super::*;
-    use netinspect_runtime::testing::TestClock;
-    use netinspect_runtime::{Flow, MemBus, Turn};
+    use netinspect_runtime::testing::{TestClock, MS};
+    use netinspect_runtime::{Flow, MemBus, Reactive, Turn};
     use netinspect_sonar::{Simulator, SonarPose};
-
-    const MS: u64 = 1_000_000;
 
     /// The detector node on a bus with a clock, a sonar publisher (with the
     /// config's topic faults) and a measurement subscriber.
@@ -284,11 +277,12 @@ mod tests {
     fn world(cfg: &Config) -> World {
         let clock = TestClock::new(&MemBus::new()).unwrap();
         let producer = clock.node_ctx().with_faults(&cfg.faults);
-        let ctx = clock.node_ctx();
         World {
             frames: Pub::open(&producer, topic::SONAR_FRAME, ProcessId::Sonar).unwrap(),
             meas: clock.subscriber(topic::NET_MEASUREMENT).unwrap(),
-            node: Reactive::new(&ctx, &spec(cfg), DetectorNode::new(&ctx, cfg).unwrap()).unwrap(),
+            node: clock
+                .reactive(&spec(cfg), |c| DetectorNode::new(c, cfg))
+                .unwrap(),
             sim: Simulator::new(&cfg.scene, &cfg.sonar).unwrap(),
             clock,
         }

@@ -11,20 +11,19 @@ use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::{
-    Activation, Flow, LoopMonitor, LoopSpec, Mode, Periodic, PeriodicNode, RunContext, RuntimeError,
+    run_periodic, Activation, Flow, LoopMonitor, LoopSpec, Mode, NodeError, PeriodicNode,
+    RunContext, RuntimeError,
 };
 use shared_types::*;
 use std::collections::VecDeque;
 
-/// Errors of the guidance process.
-#[derive(Debug, thiserror::Error)]
-pub enum GuidanceProcessError {
-    /// Runtime / IPC failure.
-    #[error(transparent)]
-    Runtime(#[from] RuntimeError),
-    /// Guidance law failure.
-    #[error(transparent)]
-    Guidance(#[from] GuidanceError),
+/// Errors of the guidance process: the runtime's or the guidance law's.
+pub type GuidanceProcessError = NodeError<GuidanceError>;
+
+impl From<GuidanceError> for NodeError<GuidanceError> {
+    fn from(e: GuidanceError) -> Self {
+        NodeError::Node(e)
+    }
 }
 
 /// Measured rate separation: inner-loop activations per second over new
@@ -300,10 +299,7 @@ impl PeriodicNode for GuidanceNode {
 
 /// Runs the guidance process until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError> {
-    let ctx = RunContext::new(&args.run, "guidance", args.mode)?.with_faults(&cfg.faults);
-    let node = GuidanceNode::new(&ctx, cfg)?;
-    Periodic::new(&ctx, &spec(cfg), node)?.run()?;
-    Ok(())
+    run_periodic(args, cfg, &spec(cfg), |ctx| GuidanceNode::new(ctx, cfg))
 }
 
 #[cfg(test)]
@@ -311,10 +307,8 @@ mod tests {
     //! The guidance node's per-tick logic on the in-memory bus, through the
     //! harness and the lockstep driver (no shared memory).
     use super::*;
-    use netinspect_runtime::testing::TestClock;
-    use netinspect_runtime::{MemBus, Turn};
-
-    const MS: u64 = 1_000_000;
+    use netinspect_runtime::testing::{TestClock, MS};
+    use netinspect_runtime::{MemBus, Periodic, Turn};
 
     struct World {
         clock: TestClock,
@@ -330,7 +324,6 @@ mod tests {
         let set: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
         let cfg = Config::for_scenario("T1", &set).unwrap();
         let clock = TestClock::new(&MemBus::new()).unwrap();
-        let ctx = clock.node_ctx();
         World {
             nav: clock.publisher(topic::NAV_STATE, ProcessId::Plant).unwrap(),
             meas: clock
@@ -341,7 +334,9 @@ mod tests {
                 .unwrap(),
             refs: clock.subscriber(topic::REFERENCES).unwrap(),
             misses: clock.subscriber(topic::DEADLINE_MISS).unwrap(),
-            node: Periodic::new(&ctx, &spec(&cfg), GuidanceNode::new(&ctx, &cfg).unwrap()).unwrap(),
+            node: clock
+                .periodic(&spec(&cfg), |c| GuidanceNode::new(c, &cfg))
+                .unwrap(),
             clock,
         }
     }
@@ -351,8 +346,8 @@ mod tests {
         /// of the previous tick, the tick, guidance's turn.
         fn tick(&mut self, t: u64) -> References {
             self.nav.publish_with(t, t, |n| n.depth_m = 2.0).unwrap();
-            self.clock.tick(t).unwrap();
-            assert_eq!(self.node.run_once().unwrap(), Turn::Ran(Flow::Continue));
+            let turn = self.clock.run_tick(&mut self.node, t).unwrap();
+            assert_eq!(turn, Turn::Ran(Flow::Continue));
             self.force.publish_with(t, t, |_| {}).unwrap();
             let r = self.refs.take().unwrap().expect("references every tick");
             assert!(self.refs.take().unwrap().is_none());

@@ -31,7 +31,10 @@ pub mod testing;
 pub use clock::{mono_ns, Activation, Driver, Mode};
 pub use mem::MemBus;
 pub use monitor::LoopMonitor;
-pub use node::{process_main, EventNode, Flow, LoopSpec, Periodic, PeriodicNode, Reactive, Turn};
+pub use node::{
+    process_main, run_periodic, run_reactive, EventNode, Flow, LoopSpec, NodeError, Periodic,
+    PeriodicNode, Reactive, Turn,
+};
 pub use ports::{Pub, Sub};
 pub use run::RunContext;
 

@@ -362,6 +362,42 @@ impl<N: EventNode> Reactive<N> {
     }
 }
 
+/// The error of a process: its node's own, or the runtime's.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError<E: std::error::Error + 'static> {
+    /// Runtime / IPC failure.
+    #[error(transparent)]
+    Runtime(#[from] RuntimeError),
+    /// The node's own failure (set-up, model, files).
+    #[error(transparent)]
+    Node(E),
+}
+
+/// Runs the process `spec.process` of the run `args.run` as a periodic node
+/// built by `new` on its context, until the mission ends or a signal arrives.
+pub fn run_periodic<N: PeriodicNode>(
+    args: &ProcessArgs,
+    cfg: &Config,
+    spec: &LoopSpec,
+    new: impl FnOnce(&RunContext) -> Result<N, N::Error>,
+) -> Result<(), N::Error> {
+    let ctx = RunContext::new(&args.run, spec.process.name(), args.mode)?.with_faults(&cfg.faults);
+    let node = new(&ctx)?;
+    Periodic::new(&ctx, spec, node)?.run().map(drop)
+}
+
+/// As [`run_periodic`], for an event-driven node.
+pub fn run_reactive<N: EventNode>(
+    args: &ProcessArgs,
+    cfg: &Config,
+    spec: &LoopSpec,
+    new: impl FnOnce(&RunContext) -> Result<N, N::Error>,
+) -> Result<(), N::Error> {
+    let ctx = RunContext::new(&args.run, spec.process.name(), args.mode)?.with_faults(&cfg.faults);
+    let node = new(&ctx)?;
+    Reactive::new(&ctx, spec, node)?.run().map(drop)
+}
+
 /// The `main` of every process binary: logging, signal handling, real-time
 /// set-up (`NETINSPECT_RT_PRIORITY`, `NETINSPECT_CPUS`; what the OS refuses
 /// is logged once and the process runs on), the command line, the resolved

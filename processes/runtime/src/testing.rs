@@ -15,10 +15,14 @@
 
 use crate::clock::Mode;
 use crate::mem::MemBus;
+use crate::node::{EventNode, LoopSpec, Periodic, PeriodicNode, Reactive, Turn};
 use crate::ports::{Message, Pub, Sub};
 use crate::run::RunContext;
 use crate::RuntimeError;
 use shared_types::{tick_flags, topic, ProcessId, Tick, TickAck, TICK_ACK_READY};
+
+/// One millisecond in run-clock nanoseconds (tick times in tests).
+pub const MS: u64 = 1_000_000;
 
 /// Plays plant's clock on an in-memory bus.
 pub struct TestClock {
@@ -63,6 +67,47 @@ impl TestClock {
     /// A lockstep context on the same bus for the node under test.
     pub fn node_ctx(&self) -> RunContext {
         RunContext::in_memory(&self.bus, "node", Mode::Lockstep)
+    }
+
+    /// The periodic node under test, built by `new` on [`TestClock::node_ctx`].
+    pub fn periodic<N: PeriodicNode>(
+        &self,
+        spec: &LoopSpec,
+        new: impl FnOnce(&RunContext) -> Result<N, N::Error>,
+    ) -> Result<Periodic<N>, N::Error> {
+        let ctx = self.node_ctx();
+        let node = new(&ctx)?;
+        Periodic::new(&ctx, spec, node)
+    }
+
+    /// The event-driven node under test, built by `new` on [`TestClock::node_ctx`].
+    pub fn reactive<N: EventNode>(
+        &self,
+        spec: &LoopSpec,
+        new: impl FnOnce(&RunContext) -> Result<N, N::Error>,
+    ) -> Result<Reactive<N>, N::Error> {
+        self.reactive_on(&self.node_ctx(), spec, new)
+    }
+
+    /// As [`TestClock::reactive`], on a given context (e.g. with faults).
+    pub fn reactive_on<N: EventNode>(
+        &self,
+        ctx: &RunContext,
+        spec: &LoopSpec,
+        new: impl FnOnce(&RunContext) -> Result<N, N::Error>,
+    ) -> Result<Reactive<N>, N::Error> {
+        let node = new(ctx)?;
+        Reactive::new(ctx, spec, node)
+    }
+
+    /// Publishes the tick of `now_ns` and runs the node's turn at it.
+    pub fn run_tick<N: PeriodicNode>(
+        &mut self,
+        node: &mut Periodic<N>,
+        now_ns: u64,
+    ) -> Result<Turn, N::Error> {
+        self.tick(now_ns)?;
+        node.run_once()
     }
 
     /// A publisher on the bus, as `source` (the process the test plays).

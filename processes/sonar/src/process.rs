@@ -13,7 +13,7 @@ use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::{
-    Activation, Flow, LoopMonitor, LoopSpec, Mode, Periodic, PeriodicNode, RunContext, RuntimeError,
+    Activation, Flow, LoopMonitor, LoopSpec, Mode, PeriodicNode, RunContext, RuntimeError,
 };
 use shared_types::*;
 
@@ -158,10 +158,7 @@ impl PeriodicNode for SonarNode {
 
 /// Runs the sonar process until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), SonarProcessError> {
-    let ctx = RunContext::new(&args.run, "sonar", args.mode)?.with_faults(&cfg.faults);
-    let node = SonarNode::new(&ctx, cfg)?;
-    Periodic::new(&ctx, &spec(cfg), node)?.run()?;
-    Ok(())
+    netinspect_runtime::run_periodic(args, cfg, &spec(cfg), |ctx| SonarNode::new(ctx, cfg))
 }
 
 #[cfg(test)]
@@ -169,10 +166,8 @@ mod tests {
     //! The sonar node's per-tick logic on the in-memory bus, through the
     //! harness and the lockstep driver (no shared memory).
     use super::*;
-    use netinspect_runtime::testing::TestClock;
-    use netinspect_runtime::{MemBus, Turn};
-
-    const MS: u64 = 1_000_000;
+    use netinspect_runtime::testing::{TestClock, MS};
+    use netinspect_runtime::{MemBus, Periodic, Turn};
 
     #[test]
     fn one_frame_per_ping_rendered_from_the_pose_of_that_instant() {
@@ -196,8 +191,8 @@ mod tests {
                 g.position_ned_m = [15.0 + 0.01 * k as f64, 0.0, z];
             })
             .unwrap();
-            clock.tick(t).unwrap();
-            assert_eq!(node.run_once().unwrap(), Turn::Ran(Flow::Continue));
+            let turn = clock.run_tick(&mut node, t).unwrap();
+            assert_eq!(turn, Turn::Ran(Flow::Continue));
             while let Some(f) = frames.receive().unwrap() {
                 let f = f.payload();
                 stamps.push(f.header.stamp_ns);
