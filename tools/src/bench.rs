@@ -66,67 +66,25 @@ pub fn peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Resul
                 .create()
                 .map_err(|e| anyhow!("{e:?}"))?;
             if kind == "small" {
-                let s = node
-                    .service_builder(&svc_name(run_name, "bench/small")?)
-                    .publish_subscribe::<u64>()
-                    .subscriber_max_buffer_size(4)
-                    .open_or_create()
-                    .map_err(|e| anyhow!("{e:?}"))?;
-                let sub = s
+                let sub = small_service(&node, run_name)?
                     .subscriber_builder()
                     .create()
                     .map_err(|e| anyhow!("{e:?}"))?;
                 ready.notify().map_err(|e| anyhow!("{e:?}"))?;
-                let mut got = 0;
-                // Samples overwritten in a full queue are lost (safe
-                // overflow); stop after 2 s without traffic.
-                let mut idle_since = mono_ns();
-                while got < n && mono_ns() - idle_since < 2_000_000_000 {
-                    if !spin {
-                        listener
-                            .timed_wait(|_| {}, Duration::from_millis(200))
-                            .map_err(|e| anyhow!("{e:?}"))?;
-                    }
-                    while let Some(sample) = sub.receive().map_err(|e| anyhow!("{e:?}"))? {
-                        idle_since = mono_ns();
-                        let lat = mono_ns().saturating_sub(*sample.payload());
-                        h.record(lat.max(1))?;
-                        got += 1;
-                    }
-                }
+                receive_n(&sub, &listener, spin, n, |x: &u64| *x, &mut h)?;
             } else {
-                let s = node
-                    .service_builder(&svc_name(run_name, "bench/frame")?)
-                    .publish_subscribe::<SonarFrame>()
-                    .max_subscribers(2)
-                    .subscriber_max_buffer_size(2)
-                    .open_or_create()
-                    .map_err(|e| anyhow!("{e:?}"))?;
-                let sub = s
+                let sub = frame_service(&node, run_name)?
                     .subscriber_builder()
                     .create()
                     .map_err(|e| anyhow!("{e:?}"))?;
                 ready.notify().map_err(|e| anyhow!("{e:?}"))?;
-                let mut got = 0;
                 let mut check = 0u64;
-                let mut idle_since = mono_ns();
-                while got < n && mono_ns() - idle_since < 2_000_000_000 {
-                    if !spin {
-                        listener
-                            .timed_wait(|_| {}, Duration::from_millis(200))
-                            .map_err(|e| anyhow!("{e:?}"))?;
-                    }
-                    while let Some(sample) = sub.receive().map_err(|e| anyhow!("{e:?}"))? {
-                        idle_since = mono_ns();
-                        let f = sample.payload();
-                        let lat = mono_ns().saturating_sub(f.header.sent_mono_ns);
-                        check = check.wrapping_add(
-                            u64::from(f.data[0]) + u64::from(f.data[f.data.len() - 1]),
-                        );
-                        h.record(lat.max(1))?;
-                        got += 1;
-                    }
-                }
+                let sent = |f: &SonarFrame| {
+                    check = check
+                        .wrapping_add(u64::from(f.data[0]) + u64::from(f.data[f.data.len() - 1]));
+                    f.header.sent_mono_ns
+                };
+                receive_n(&sub, &listener, spin, n, sent, &mut h)?;
                 std::hint::black_box(check);
             }
         }
@@ -213,6 +171,88 @@ fn wait_ready(
         .map_err(|e| anyhow!("{e:?}"))
 }
 
+/// Receives up to `n` samples, waiting on `listener` unless `spin`, and
+/// records each one's latency from the send time `sent_ns` gives; stops
+/// after 2 s without traffic (samples overwritten in a full queue are lost:
+/// safe overflow).
+fn receive_n<T: std::fmt::Debug + ZeroCopySend>(
+    sub: &iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+    listener: &iceoryx2::port::listener::Listener<ipc::Service>,
+    spin: bool,
+    n: usize,
+    mut sent_ns: impl FnMut(&T) -> u64,
+    h: &mut Histogram<u64>,
+) -> Result<()> {
+    let mut got = 0;
+    let mut idle_since = mono_ns();
+    while got < n && mono_ns() - idle_since < 2_000_000_000 {
+        if !spin {
+            listener
+                .timed_wait(|_| {}, Duration::from_millis(200))
+                .map_err(|e| anyhow!("{e:?}"))?;
+        }
+        while let Some(sample) = sub.receive().map_err(|e| anyhow!("{e:?}"))? {
+            idle_since = mono_ns();
+            let lat = mono_ns().saturating_sub(sent_ns(sample.payload()));
+            h.record(lat.max(1))?;
+            got += 1;
+        }
+    }
+    Ok(())
+}
+
+type Factory<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+
+/// The 8-byte service of the bench run.
+fn small_service(node: &Node<ipc::Service>, run_name: &str) -> Result<Factory<u64>> {
+    node.service_builder(&svc_name(run_name, "bench/small")?)
+        .publish_subscribe::<u64>()
+        .subscriber_max_buffer_size(4)
+        .open_or_create()
+        .map_err(|e| anyhow!("{e:?}"))
+}
+
+/// The frame service of the bench run.
+fn frame_service(node: &Node<ipc::Service>, run_name: &str) -> Result<Factory<SonarFrame>> {
+    node.service_builder(&svc_name(run_name, "bench/frame")?)
+        .publish_subscribe::<SonarFrame>()
+        .max_subscribers(2)
+        .subscriber_max_buffer_size(2)
+        .open_or_create()
+        .map_err(|e| anyhow!("{e:?}"))
+}
+
+/// A notifier on the event service `<topic>.event` of the bench run.
+fn bench_notifier(
+    node: &Node<ipc::Service>,
+    run_name: &str,
+    topic: &str,
+) -> Result<iceoryx2::port::notifier::Notifier<ipc::Service>> {
+    node.service_builder(&svc_name(run_name, &format!("{topic}.event"))?)
+        .event()
+        .open_or_create()
+        .map_err(|e| anyhow!("{e:?}"))?
+        .notifier_builder()
+        .create()
+        .map_err(|e| anyhow!("{e:?}"))
+}
+
+/// Starts the peer process of `kind` and waits until it has subscribed.
+fn start_peer(
+    ready: &iceoryx2::port::listener::Listener<ipc::Service>,
+    run_name: &str,
+    kind: &str,
+    n: usize,
+) -> Result<std::process::Child> {
+    let child = spawn_peer(run_name, kind, n, None)?;
+    ready
+        .timed_wait(|_| {}, Duration::from_secs(20))
+        .map_err(|e| anyhow!("{e:?}"))?;
+    std::thread::sleep(Duration::from_millis(50));
+    Ok(child)
+}
+
 fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
     let node = node(run_name, "bench-main")?;
     let ready = wait_ready(&node, run_name)?;
@@ -221,29 +261,13 @@ fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
     for spin in [false, true] {
         // 8-byte message.
         {
-            let s = node
-                .service_builder(&svc_name(run_name, "bench/small")?)
-                .publish_subscribe::<u64>()
-                .subscriber_max_buffer_size(4)
-                .open_or_create()
-                .map_err(|e| anyhow!("{e:?}"))?;
-            let publisher = s
+            let publisher = small_service(&node, run_name)?
                 .publisher_builder()
                 .create()
                 .map_err(|e| anyhow!("{e:?}"))?;
-            let notifier = node
-                .service_builder(&svc_name(run_name, "bench/small.event")?)
-                .event()
-                .open_or_create()
-                .map_err(|e| anyhow!("{e:?}"))?
-                .notifier_builder()
-                .create()
-                .map_err(|e| anyhow!("{e:?}"))?;
-            let child = spawn_peer(run_name, if spin { "small-spin" } else { "small" }, n, None)?;
-            ready
-                .timed_wait(|_| {}, Duration::from_secs(20))
-                .map_err(|e| anyhow!("{e:?}"))?;
-            std::thread::sleep(Duration::from_millis(50));
+            let notifier = bench_notifier(&node, run_name, "bench/small")?;
+            let kind = if spin { "small-spin" } else { "small" };
+            let child = start_peer(&ready, run_name, kind, n)?;
             for _ in 0..n {
                 publisher
                     .send_copy(mono_ns())
@@ -255,31 +279,14 @@ fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
         }
         // Full frame, written in place.
         {
-            let s = node
-                .service_builder(&svc_name(run_name, "bench/frame")?)
-                .publish_subscribe::<SonarFrame>()
-                .max_subscribers(2)
-                .subscriber_max_buffer_size(2)
-                .open_or_create()
-                .map_err(|e| anyhow!("{e:?}"))?;
-            let publisher = s
+            let publisher = frame_service(&node, run_name)?
                 .publisher_builder()
                 .max_loaned_samples(1)
                 .create()
                 .map_err(|e| anyhow!("{e:?}"))?;
-            let notifier = node
-                .service_builder(&svc_name(run_name, "bench/frame.event")?)
-                .event()
-                .open_or_create()
-                .map_err(|e| anyhow!("{e:?}"))?
-                .notifier_builder()
-                .create()
-                .map_err(|e| anyhow!("{e:?}"))?;
-            let child = spawn_peer(run_name, if spin { "frame-spin" } else { "frame" }, n, None)?;
-            ready
-                .timed_wait(|_| {}, Duration::from_secs(20))
-                .map_err(|e| anyhow!("{e:?}"))?;
-            std::thread::sleep(Duration::from_millis(50));
+            let notifier = bench_notifier(&node, run_name, "bench/frame")?;
+            let kind = if spin { "frame-spin" } else { "frame" };
+            let child = start_peer(&ready, run_name, kind, n)?;
             for i in 0..n {
                 let mut sample = publisher.loan_uninit().map_err(|e| anyhow!("{e:?}"))?;
                 // SAFETY: the pointer is the loaned, aligned chunk of one frame;
