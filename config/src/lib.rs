@@ -10,7 +10,9 @@
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+mod choice;
 mod validate;
+pub use choice::{ChoiceError, MissionKind, SonarProducer, SwayMode};
 pub use validate::validate;
 
 /// The default configuration, compiled in so the binaries never depend on the
@@ -181,7 +183,7 @@ pub struct MissionConfig {
     /// Seed of every random generator of the run (speckle, nav noise).
     pub seed: u64,
     /// `inspection` (detect → encircle) or `steps` (Section 6.2.1).
-    pub kind: String,
+    pub kind: MissionKind,
     /// Run until SIGTERM/SIGINT (`netinspect up`): `max_duration_s` and the
     /// end of the laps do not end the run.
     pub endless: bool,
@@ -337,7 +339,7 @@ impl SceneConfig {
 #[serde(deny_unknown_fields)]
 pub struct SonarConfig {
     /// `sim`, `replay:FILE` or `external`.
-    pub producer: String,
+    pub producer: SonarProducer,
     /// Operating frequency, Hz.
     pub frequency_hz: f64,
     /// Horizontal field of view, degrees.
@@ -456,7 +458,7 @@ pub struct GuidanceConfig {
     /// Saturation of the surge reference, m/s (Section 6.2.2: 0.3).
     pub surge_ref_max_mps: f64,
     /// `on_condition` (T1–T5: v_n once at the desired condition) or `bump` (T6, Eq. 5.32–5.34).
-    pub sway_mode: String,
+    pub sway_mode: SwayMode,
     /// c_d of Eq. 5.32 (T6: 1.0), 1/m².
     pub bump_c_d: f64,
     /// c_ψ of Eq. 5.32 (T6: 0.0044), 1/deg².
@@ -653,6 +655,31 @@ fn merge(base: &mut toml::Table, layer: toml::Table) {
     }
 }
 
+/// Parses the string at the dotted `key` of `table` as a `T`, so that an
+/// unknown value is reported with the key and the allowed values (serde's own
+/// error knows neither). A missing key or a non-string is left to serde.
+fn check_choice<T: std::str::FromStr<Err = ChoiceError>>(
+    table: &toml::Table,
+    key: &str,
+) -> Result<(), ConfigError> {
+    let mut parts = key.split('.');
+    let mut value = parts.next().and_then(|p| table.get(p));
+    for p in parts {
+        value = value.and_then(|v| v.get(p));
+    }
+    match value {
+        Some(toml::Value::String(s)) => match s.parse::<T>() {
+            Ok(_) => Ok(()),
+            Err(e) => Err(ConfigError::OutOfRange {
+                key: key.to_string(),
+                value: format!("\"{s}\""),
+                allowed: e.allowed,
+            }),
+        },
+        _ => Ok(()),
+    }
+}
+
 /// Builds a configuration in layers: defaults, then the scenario (a shipped
 /// name or a file path), then `key=value` overrides.
 #[derive(Debug, Clone)]
@@ -739,8 +766,12 @@ impl Loader {
         Ok(self)
     }
 
-    /// Deserialises and validates.
+    /// Deserialises and validates. The string-valued keys are checked first
+    /// (as serde checks types), then every range in [`validate`].
     pub fn build(&self) -> Result<Config, ConfigError> {
+        check_choice::<MissionKind>(&self.table, "mission.kind")?;
+        check_choice::<SonarProducer>(&self.table, "sonar.producer")?;
+        check_choice::<SwayMode>(&self.table, "guidance.sway_mode")?;
         let cfg: Config =
             toml::Value::Table(self.table.clone())
                 .try_into()
@@ -807,6 +838,35 @@ mod tests {
     }
 
     #[test]
+    fn string_keys_are_typed_and_round_trip() {
+        let c = Config::for_scenario("T6", &["sonar.producer=replay:/r/recording.mcap".into()])
+            .unwrap();
+        assert_eq!(c.guidance.sway_mode, SwayMode::Bump);
+        assert_eq!(c.mission.kind, MissionKind::Inspection);
+        assert_eq!(
+            c.sonar.producer.replay_path(),
+            Some(Path::new("/r/recording.mcap"))
+        );
+        let text = c.to_toml();
+        assert!(
+            text.contains("producer = \"replay:/r/recording.mcap\""),
+            "{text}"
+        );
+        assert!(text.contains("sway_mode = \"bump\""), "{text}");
+        let mut l = Loader::new().unwrap();
+        l.layer(&text, &Source::File("resolved.toml".into()))
+            .unwrap();
+        assert_eq!(l.build().unwrap(), c);
+        let s = Config::for_scenario("steps", &["sonar.producer=external".into()]).unwrap();
+        assert_eq!(s.mission.kind, MissionKind::Steps);
+        assert_eq!(s.sonar.producer, SonarProducer::External);
+        assert_eq!(
+            Config::default_config().unwrap().sonar.producer,
+            SonarProducer::Sim
+        );
+    }
+
+    #[test]
     fn unknown_key_is_named() {
         let e = Config::for_scenario("T1", &["control.yaw.kpp=1".into()]).unwrap_err();
         assert!(e.to_string().contains("control.yaw.kpp"), "{e}");
@@ -841,6 +901,14 @@ mod tests {
             (
                 "guidance.sway_mode=\"zigzag\"",
                 "key `guidance.sway_mode` = \"zigzag\" is out of range: allowed one of [\"on_condition\", \"bump\"]",
+            ),
+            (
+                "mission.kind=\"survey\"",
+                "key `mission.kind` = \"survey\" is out of range: allowed one of [\"inspection\", \"steps\"]",
+            ),
+            (
+                "sonar.producer=camera",
+                "key `sonar.producer` = \"camera\" is out of range: allowed \"sim\", \"external\" or \"replay:FILE\"",
             ),
             (
                 "control.depth.output_limit=0",

@@ -57,18 +57,6 @@ impl Checker {
             });
         }
     }
-    fn one_of(&mut self, key: &str, v: &str, allowed: &[&str]) {
-        if self.first.is_some() {
-            return;
-        }
-        if !allowed.contains(&v) {
-            self.first = Some(ConfigError::OutOfRange {
-                key: key.to_string(),
-                value: format!("\"{v}\""),
-                allowed: format!("one of {allowed:?}"),
-            });
-        }
-    }
     fn pid(&mut self, key: &str, p: &PidConfig) {
         self.f(&format!("{key}.kp"), p.kp, 0.0, 1e4);
         self.f(&format!("{key}.ki"), p.ki, 0.0, 1e4);
@@ -104,7 +92,6 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
 /// `[mission]`.
 fn mission(k: &mut Checker, mi: &MissionConfig) {
     k.pos("mission.max_duration_s", mi.max_duration_s, 86_400.0);
-    k.one_of("mission.kind", &mi.kind, &["inspection", "steps"]);
 }
 
 /// `[time]`: the loop periods, each a whole multiple of the lockstep barrier's.
@@ -264,19 +251,8 @@ fn scene(k: &mut Checker, s: &SceneConfig) {
     k.f("scene.net_transmission", s.net_transmission, 0.0, 1.0);
 }
 
-/// `[sonar]`: producer and simulator.
+/// `[sonar]`: the simulator (the producer is typed, [`crate::SonarProducer`]).
 fn sonar(k: &mut Checker, so: &SonarConfig) {
-    if k.first.is_none()
-        && !(so.producer == "sim"
-            || so.producer == "external"
-            || so.producer.starts_with("replay:"))
-    {
-        k.first = Some(ConfigError::OutOfRange {
-            key: "sonar.producer".into(),
-            value: format!("\"{}\"", so.producer),
-            allowed: "\"sim\", \"external\" or \"replay:FILE\"".into(),
-        });
-    }
     k.f("sonar.frequency_hz", so.frequency_hz, 1e4, 1e7);
     k.f(
         "sonar.horizontal_fov_deg",
@@ -408,11 +384,6 @@ fn guidance(k: &mut Checker, g: &GuidanceConfig) {
     k.f("guidance.distance_kp", g.distance_kp, 0.0, 10.0);
     k.f("guidance.distance_ki", g.distance_ki, 0.0, 10.0);
     k.pos("guidance.surge_ref_max_mps", g.surge_ref_max_mps, 2.0);
-    k.one_of(
-        "guidance.sway_mode",
-        &g.sway_mode,
-        &["on_condition", "bump"],
-    );
     k.f("guidance.bump_c_d", g.bump_c_d, 0.0, 1e3);
     k.f("guidance.bump_c_psi", g.bump_c_psi, 0.0, 1e3);
     k.pos(

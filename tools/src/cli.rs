@@ -4,6 +4,7 @@
 use crate::launcher::{run_mission, MissionOptions};
 use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
+use netinspect_config::SonarProducer;
 use serde_json::{json, Value};
 use shared_types::ProcessId;
 use std::path::PathBuf;
@@ -589,24 +590,22 @@ pub fn bench_summary(v: &Value) -> String {
 
 /// Checks a `--sonar` choice; a replay file is made absolute (the processes
 /// may run elsewhere) and must exist.
-fn sonar_producer(s: &str) -> Result<String> {
-    match s.strip_prefix("replay:") {
-        Some(file) => {
-            let p = std::path::Path::new(file);
-            let abs = p.canonicalize().map_err(|e| {
-                anyhow::anyhow!("--sonar replay:{file}: cannot open the recording: {e}")
-            })?;
-            let abs = abs.to_str().ok_or_else(|| {
-                anyhow::anyhow!("--sonar replay:{file}: the path is not valid UTF-8")
-            })?;
-            if abs.contains('"') || abs.contains('\\') {
-                bail!(
-                    "--sonar replay:{file}: quotes and backslashes are not supported in the path"
-                );
-            }
-            Ok(format!("replay:{abs}"))
-        }
-        None if s == "sim" || s == "external" => Ok(s.to_string()),
-        None => bail!("--sonar `{s}`: expected sim, external or replay:RUN_DIR/recording.mcap"),
+fn sonar_producer(s: &str) -> Result<SonarProducer> {
+    let producer: SonarProducer = s.parse().map_err(|_| {
+        anyhow::anyhow!("--sonar `{s}`: expected sim, external or replay:RUN_DIR/recording.mcap")
+    })?;
+    let Some(p) = producer.replay_path() else {
+        return Ok(producer);
+    };
+    let file = p.display();
+    let abs = p
+        .canonicalize()
+        .map_err(|e| anyhow::anyhow!("--sonar replay:{file}: cannot open the recording: {e}"))?;
+    let abs = abs
+        .to_str()
+        .ok_or_else(|| anyhow::anyhow!("--sonar replay:{file}: the path is not valid UTF-8"))?;
+    if abs.contains('"') || abs.contains('\\') {
+        bail!("--sonar replay:{file}: quotes and backslashes are not supported in the path");
     }
+    Ok(SonarProducer::Replay(PathBuf::from(abs)))
 }

@@ -5,7 +5,7 @@
 
 use crate::record::Recorder;
 use anyhow::{anyhow, bail, Context, Result};
-use netinspect_config::Config;
+use netinspect_config::{Config, SonarProducer};
 use netinspect_runtime::clock::Driver;
 use netinspect_runtime::ports::{Pub, Sub};
 use netinspect_runtime::{run, shutdown, Mode, RunContext, RuntimeError};
@@ -64,7 +64,7 @@ pub fn resolve_config(opts: &MissionOptions) -> Result<Config> {
     }
     if opts.processes.len() < ProcessId::STACK.len() && !opts.processes.contains(&ProcessId::Sonar)
     {
-        set.push("sonar.producer=\"external\"".to_string());
+        set.push(format!("sonar.producer=\"{}\"", SonarProducer::External));
     }
     Ok(Config::for_scenario(&opts.scenario, &set)?)
 }

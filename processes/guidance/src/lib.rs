@@ -33,6 +33,8 @@
 pub mod process;
 
 use netinspect_config::GuidanceConfig;
+/// Sway generation mode (`guidance.sway_mode`).
+pub use netinspect_config::SwayMode;
 use shared_types::Phase;
 use std::f64::consts::{PI, TAU};
 
@@ -199,15 +201,6 @@ pub struct GuidanceOutput {
     pub bump_e_t: f64,
     /// Events of this step.
     pub events: Vec<GuidanceEvent>,
-}
-
-/// Sway generation mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SwayMode {
-    /// T1–T5: v_n once at the desired condition, then stays on.
-    OnCondition,
-    /// T6: v_d = v_n W(e_t) (Eq. 5.32–5.34).
-    Bump,
 }
 
 /// Wraps to [0, 2π).
@@ -383,11 +376,6 @@ impl Guidance {
                 return bad(format!("{key} = {x}"));
             }
         }
-        let mode = match cfg.sway_mode.as_str() {
-            "on_condition" => SwayMode::OnCondition,
-            "bump" => SwayMode::Bump,
-            other => return bad(format!("sway_mode = {other:?}")),
-        };
         let ka = if cfg.distance_anti_windup_ka > 0.0 {
             cfg.distance_anti_windup_ka
         } else {
@@ -395,7 +383,7 @@ impl Guidance {
         };
         Ok(Guidance {
             cfg: cfg.clone(),
-            mode,
+            mode: cfg.sway_mode,
             ka,
             radius_m: post_radius_m,
             sonar_period_s,
@@ -1172,7 +1160,7 @@ mod tests {
     #[test]
     fn bump_mode_ramps_sway() {
         let mut gc = cfgs();
-        gc.sway_mode = "bump".into();
+        gc.sway_mode = SwayMode::Bump;
         gc.nominal_sway_mps = 0.5;
         gc.desired_distance_m = 5.0;
         gc.sway_accel_limit_mps2 = 0.0; // Eq. 5.34 exactly
@@ -1433,9 +1421,6 @@ mod tests {
 
     #[test]
     fn bad_config_rejected() {
-        let mut gc = cfgs();
-        gc.sway_mode = "zigzag".into();
-        assert!(Guidance::new(&gc, 6.4, 0.8).is_err());
         let mut gc = cfgs();
         gc.depths_m.clear();
         assert!(Guidance::new(&gc, 6.4, 0.8).is_err());

@@ -6,7 +6,7 @@
 //! It runs in the runtime's node harness ([`netinspect_runtime::node`]).
 
 use crate::{step_references, Guidance, GuidanceError, GuidanceEvent, MeasurementInput, NavInput};
-use netinspect_config::Config;
+use netinspect_config::{Config, MissionKind};
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
@@ -121,7 +121,7 @@ impl GuidanceNode {
             refs_pub: Pub::<References>::open(ctx, topic::REFERENCES, ProcessId::Guidance)?,
             ev_pub: Pub::<MissionEvent>::open(ctx, topic::EVENTS, ProcessId::Guidance)?,
             g,
-            steps: cfg.mission.kind == "steps",
+            steps: cfg.mission.kind == MissionKind::Steps,
             rates: RateSeparation::new(5.0 * cfg.time.sonar_period_s),
             rate_hold: false,
             stale_ns: ns(cfg.guidance.stale_measurement_periods * cfg.time.sonar_period_s),

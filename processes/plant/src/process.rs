@@ -5,7 +5,7 @@
 //! wall clock without waiting.
 
 use crate::{Plant, PlantError};
-use netinspect_config::Config;
+use netinspect_config::{Config, SonarProducer};
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
@@ -163,7 +163,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
     // the barrier, simulated time runs no faster than the wall clock, so a
     // producer started by hand finds the stack holding, not finished; once it
     // joins, the run is full speed and deterministic again.
-    let pace_external = lockstep && cfg.sonar.producer == "external";
+    let pace_external = lockstep && cfg.sonar.producer == SonarProducer::External;
     let mut pace_anchor: Option<(u64, u64)> = None;
     loop {
         if shutdown::requested() {

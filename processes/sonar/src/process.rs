@@ -57,7 +57,7 @@ impl SonarNode {
         let frames = Pub::<SonarFrame>::open(ctx, topic::SONAR_FRAME, ProcessId::Sonar)?;
         let ev_pub = Pub::<MissionEvent>::open(ctx, topic::EVENTS, ProcessId::Sonar)?;
         let sim = Simulator::new(&cfg.scene, &cfg.sonar)?;
-        let replay = match crate::replay::replay_path(&cfg.sonar.producer) {
+        let replay = match cfg.sonar.producer.replay_path() {
             Some(p) => {
                 let r = crate::replay::Replay::open(p)?;
                 tracing::info!("sonar: replaying the frames of {}", p.display());

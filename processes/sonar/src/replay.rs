@@ -269,23 +269,9 @@ impl Replay {
     }
 }
 
-/// The file of a `replay:FILE` producer setting, if it is one.
-pub fn replay_path(producer: &str) -> Option<&Path> {
-    producer.strip_prefix("replay:").map(Path::new)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn replay_path_parses_the_producer_setting() {
-        assert_eq!(
-            replay_path("replay:/a/b.mcap"),
-            Some(Path::new("/a/b.mcap"))
-        );
-        assert_eq!(replay_path("sim"), None);
-    }
 
     #[test]
     fn missing_and_non_mcap_files_are_named_errors() {

@@ -17,7 +17,7 @@ pub use svg::{Axes, Circle, Plot, Series, Style, PALETTE};
 
 use crate::metrics::{thesis_values, wrap_pi};
 use anyhow::{bail, Context, Result};
-use netinspect_config::Config;
+use netinspect_config::{Config, MissionKind};
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -102,7 +102,7 @@ pub fn generate(dir: &Path) -> Result<Report> {
         .as_str()
         .map(str::to_string)
         .unwrap_or_else(|| cfg.mission.name.clone());
-    let steps = scenario == "steps" || cfg.mission.kind == "steps";
+    let steps = scenario == "steps" || cfg.mission.kind == MissionKind::Steps;
 
     let plots_dir = dir.join("plots");
     std::fs::create_dir_all(&plots_dir)

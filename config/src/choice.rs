@@ -1,0 +1,213 @@
+//! The string-valued keys, typed: `mission.kind`, `sonar.producer`,
+//! `guidance.sway_mode`. Each (de)serialises as the string of the TOML file,
+//! so `config.resolved.toml` reads and writes the same text as before; an
+//! unknown string is reported by [`crate::Loader::build`] as out of range with
+//! the dotted key and the allowed values.
+
+use serde::{de, Deserialize, Deserializer, Serialize, Serializer};
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+/// A string that is none of a key's choices.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("\"{value}\" is not allowed: {allowed}")]
+pub struct ChoiceError {
+    /// The string given.
+    pub value: String,
+    /// The allowed values, in words (as the out-of-range message shows them).
+    pub allowed: String,
+}
+
+impl ChoiceError {
+    fn one_of(value: &str, names: &[&str]) -> Self {
+        ChoiceError {
+            value: value.to_string(),
+            allowed: format!("one of {names:?}"),
+        }
+    }
+}
+
+/// An enum of unit variants, each named by one string.
+macro_rules! string_enum {
+    ($(#[$meta:meta])* pub enum $name:ident { $($(#[$vmeta:meta])* $variant:ident = $text:literal,)+ }) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum $name {
+            $($(#[$vmeta])* $variant,)+
+        }
+
+        impl $name {
+            /// Every value, in the order the allowed values are listed.
+            pub const ALL: &'static [$name] = &[$($name::$variant,)+];
+
+            /// The string of the TOML file.
+            pub fn as_str(self) -> &'static str {
+                match self {
+                    $($name::$variant => $text,)+
+                }
+            }
+        }
+
+        impl fmt::Display for $name {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.as_str())
+            }
+        }
+
+        impl FromStr for $name {
+            type Err = ChoiceError;
+            fn from_str(s: &str) -> Result<Self, ChoiceError> {
+                match s {
+                    $($text => Ok($name::$variant),)+
+                    _ => Err(ChoiceError::one_of(s, &[$($text),+])),
+                }
+            }
+        }
+
+        impl Serialize for $name {
+            fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                s.serialize_str(self.as_str())
+            }
+        }
+
+        impl<'de> Deserialize<'de> for $name {
+            fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                String::deserialize(d)?.parse().map_err(de::Error::custom)
+            }
+        }
+    };
+}
+
+string_enum! {
+    /// `mission.kind`: what guidance does.
+    pub enum MissionKind {
+        /// Detect → align → approach → encircle (→ change depth) → done.
+        Inspection = "inspection",
+        /// The step-reference schedule of Section 6.2.1.
+        Steps = "steps",
+    }
+}
+
+string_enum! {
+    /// `guidance.sway_mode`: how the sway reference is generated.
+    pub enum SwayMode {
+        /// T1–T5: v_n once at the desired condition, then stays on.
+        OnCondition = "on_condition",
+        /// T6: v_d = v_n W(e_t) (Eq. 5.32–5.34).
+        Bump = "bump",
+    }
+}
+
+/// `sonar.producer`: who publishes the sonar frames. In the TOML file
+/// `"sim"`, `"external"` or `"replay:FILE"`.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub enum SonarProducer {
+    /// The simulator renders frames from the ground truth.
+    Sim,
+    /// No producer is started: another process publishes the frames.
+    External,
+    /// The frames of a recording (`recording.mcap`), at their instants.
+    Replay(PathBuf),
+}
+
+impl SonarProducer {
+    const ALLOWED: &'static str = "\"sim\", \"external\" or \"replay:FILE\"";
+    const REPLAY_PREFIX: &'static str = "replay:";
+
+    /// The recording of a replay producer.
+    pub fn replay_path(&self) -> Option<&Path> {
+        match self {
+            SonarProducer::Replay(p) => Some(p),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for SonarProducer {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SonarProducer::Sim => f.write_str("sim"),
+            SonarProducer::External => f.write_str("external"),
+            SonarProducer::Replay(p) => write!(f, "{}{}", Self::REPLAY_PREFIX, p.display()),
+        }
+    }
+}
+
+impl FromStr for SonarProducer {
+    type Err = ChoiceError;
+    fn from_str(s: &str) -> Result<Self, ChoiceError> {
+        match s {
+            "sim" => Ok(SonarProducer::Sim),
+            "external" => Ok(SonarProducer::External),
+            _ => match s.strip_prefix(Self::REPLAY_PREFIX) {
+                Some(file) => Ok(SonarProducer::Replay(PathBuf::from(file))),
+                None => Err(ChoiceError {
+                    value: s.to_string(),
+                    allowed: Self::ALLOWED.to_string(),
+                }),
+            },
+        }
+    }
+}
+
+impl Serialize for SonarProducer {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            SonarProducer::Replay(p) => {
+                let file = p.to_str().ok_or_else(|| {
+                    serde::ser::Error::custom(format!(
+                        "sonar.producer: the replay path {} is not valid UTF-8",
+                        p.display()
+                    ))
+                })?;
+                s.collect_str(&format_args!("{}{file}", Self::REPLAY_PREFIX))
+            }
+            other => s.collect_str(other),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for SonarProducer {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?.parse().map_err(de::Error::custom)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strings_round_trip() {
+        for k in MissionKind::ALL {
+            assert_eq!(k.as_str().parse::<MissionKind>(), Ok(*k));
+        }
+        for m in SwayMode::ALL {
+            assert_eq!(m.to_string().parse::<SwayMode>(), Ok(*m));
+        }
+        for p in ["sim", "external", "replay:/a/b.mcap", "replay:"] {
+            assert_eq!(p.parse::<SonarProducer>().unwrap().to_string(), p);
+        }
+        assert_eq!(
+            "replay:/a/b.mcap"
+                .parse::<SonarProducer>()
+                .unwrap()
+                .replay_path(),
+            Some(Path::new("/a/b.mcap"))
+        );
+        assert_eq!(SonarProducer::Sim.replay_path(), None);
+    }
+
+    #[test]
+    fn unknown_strings_name_the_choices() {
+        let e = "zigzag".parse::<SwayMode>().unwrap_err();
+        assert_eq!(e.allowed, "one of [\"on_condition\", \"bump\"]");
+        let e = "camera".parse::<SonarProducer>().unwrap_err();
+        assert_eq!(e.allowed, "\"sim\", \"external\" or \"replay:FILE\"");
+        assert_eq!(
+            e.to_string(),
+            "\"camera\" is not allowed: \"sim\", \"external\" or \"replay:FILE\""
+        );
+    }
+}
