@@ -775,7 +775,7 @@ mod tests {
             40 + (3 * 5 + 2 + 2 + 4 + 4 + 16) * 8 + 8
         );
         assert_eq!(size_of::<ForceCommand>(), 40 + 5 * 8 + 8);
-        assert_eq!(size_of::<References>(), 40 + 7 * 8 + 8 + 8);
+        assert_eq!(size_of::<References>(), 40 + 7 * 8 + 8 + 8 + 3 * 8);
         assert_eq!(size_of::<NetMeasurement>(), 40 + 8 + 15 * 8 + 8 * 8 + 8 * 4);
         assert_eq!(size_of::<Health>(), 40 + 16 + 9 * 8 + 8);
         assert_eq!(size_of::<DeadlineMiss>(), 40 + 16 + 16 + 8);
