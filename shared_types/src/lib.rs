@@ -4,7 +4,8 @@
 //! stable C ABI (documented field by field in `shared_types/ABI.md` and mirrored
 //! in `tools/python/netinspect_abi.py`). A producer written in C, C++ or Python
 //! can publish them. This crate holds no logic beyond constructors of empty
-//! messages and name tables.
+//! messages, name tables and named accessors of the array fields (e.g.
+//! [`SonarFrame::pose_yaw_rad`] for `pose_ned[5]`).
 //!
 //! Conventions: SI units, radians, NED world frame {U}, body {B} (x fore,
 //! y starboard, z down), sonar {M} (same axes as {B}, translated).
@@ -191,6 +192,20 @@ pub struct NavState {
     pub depth_m: f64,
 }
 
+impl NavState {
+    /// Yaw ψ, rad, in [0, 2π) (`roll_pitch_yaw_rad[2]`).
+    #[inline]
+    pub fn yaw_rad(&self) -> f64 {
+        self.roll_pitch_yaw_rad[2]
+    }
+
+    /// Yaw rate r, rad/s (`body_rate_radps[2]`).
+    #[inline]
+    pub fn yaw_rate_radps(&self) -> f64 {
+        self.body_rate_radps[2]
+    }
+}
+
 /// Number of thrusters of the BlueROV2 Heavy.
 pub const N_THRUSTERS: usize = 8;
 
@@ -227,6 +242,20 @@ pub struct GroundTruth {
     pub thruster_saturated_mask: u32,
     /// Count of force commands rejected as non-finite so far.
     pub rejected_commands: u32,
+}
+
+impl GroundTruth {
+    /// Yaw ψ, rad, continuous (`roll_pitch_yaw_rad[2]`).
+    #[inline]
+    pub fn yaw_rad(&self) -> f64 {
+        self.roll_pitch_yaw_rad[2]
+    }
+
+    /// Yaw rate r, rad/s (`body_rate_radps[2]`).
+    #[inline]
+    pub fn yaw_rate_radps(&self) -> f64 {
+        self.body_rate_radps[2]
+    }
 }
 
 /// Generalised force command of the inner loops (10 Hz).
@@ -444,6 +473,27 @@ pub struct NetMeasurement {
     pub ping_pose_valid: u32,
 }
 
+impl NetMeasurement {
+    /// Sonar position at ping time, NED, m (`ping_pose[0..3]`).
+    #[inline]
+    pub fn ping_position_ned_m(&self) -> [f64; 3] {
+        [self.ping_pose[0], self.ping_pose[1], self.ping_pose[2]]
+    }
+
+    /// Vehicle (and sonar) yaw at ping time, rad (`ping_pose[3]`).
+    #[inline]
+    pub fn ping_yaw_rad(&self) -> f64 {
+        self.ping_pose[3]
+    }
+
+    /// Stores the sonar pose at ping time (`ping_pose_valid` is left alone).
+    #[inline]
+    pub fn set_ping_pose(&mut self, position_ned_m: [f64; 3], yaw_rad: f64) {
+        let [x, y, z] = position_ned_m;
+        self.ping_pose = [x, y, z, yaw_rad];
+    }
+}
+
 /// Maximum length of a producer name in [`SonarFrame::producer`].
 pub const PRODUCER_LEN: usize = 32;
 
@@ -527,6 +577,26 @@ impl SonarFrame {
     pub unsafe fn zero_in_place(ptr: *mut SonarFrame) {
         // SAFETY: guaranteed by the caller; all-zero is a valid SonarFrame.
         unsafe { core::ptr::write_bytes(ptr, 0, 1) };
+    }
+
+    /// Sonar position at ping time, NED, m (`pose_ned[0..3]`).
+    #[inline]
+    pub fn pose_position_ned_m(&self) -> [f64; 3] {
+        [self.pose_ned[0], self.pose_ned[1], self.pose_ned[2]]
+    }
+
+    /// Sonar yaw at ping time, rad (`pose_ned[5]`).
+    #[inline]
+    pub fn pose_yaw_rad(&self) -> f64 {
+        self.pose_ned[5]
+    }
+
+    /// Stores a sonar pose with roll and pitch 0 and marks it valid.
+    #[inline]
+    pub fn set_pose(&mut self, position_ned_m: [f64; 3], yaw_rad: f64) {
+        let [x, y, z] = position_ned_m;
+        self.pose_ned = [x, y, z, 0.0, 0.0, yaw_rad];
+        self.pose_valid = 1;
     }
 
     /// The producer name as text (up to the first NUL).
@@ -780,6 +850,33 @@ mod tests {
         assert_eq!(size_of::<Health>(), 40 + 16 + 9 * 8 + 8);
         assert_eq!(size_of::<DeadlineMiss>(), 40 + 16 + 16 + 8);
         assert_eq!(size_of::<MissionEvent>(), 40 + 64 + 8 + 8);
+    }
+
+    #[test]
+    fn pose_accessors_name_the_array_positions() {
+        let mut f = SonarFrame::new_boxed();
+        f.set_pose([1.0, 2.0, 3.0], 0.5);
+        assert_eq!(f.pose_ned, [1.0, 2.0, 3.0, 0.0, 0.0, 0.5]);
+        assert_eq!(f.pose_valid, 1);
+        assert_eq!(f.pose_position_ned_m(), [1.0, 2.0, 3.0]);
+        assert_eq!(f.pose_yaw_rad(), 0.5);
+        let mut m = NetMeasurement::default();
+        m.set_ping_pose(f.pose_position_ned_m(), f.pose_yaw_rad());
+        assert_eq!(m.ping_pose, [1.0, 2.0, 3.0, 0.5]);
+        assert_eq!(m.ping_position_ned_m(), [1.0, 2.0, 3.0]);
+        assert_eq!(m.ping_yaw_rad(), 0.5);
+        let n = NavState {
+            roll_pitch_yaw_rad: [0.0, 0.0, 1.5],
+            body_rate_radps: [0.0, 0.0, 0.25],
+            ..NavState::default()
+        };
+        assert_eq!((n.yaw_rad(), n.yaw_rate_radps()), (1.5, 0.25));
+        let g = GroundTruth {
+            roll_pitch_yaw_rad: [0.0, 0.0, -7.0],
+            body_rate_radps: [0.0, 0.0, -0.5],
+            ..GroundTruth::default()
+        };
+        assert_eq!((g.yaw_rad(), g.yaw_rate_radps()), (-7.0, -0.5));
     }
 
     #[test]

@@ -309,7 +309,6 @@ impl Recorder {
     fn on_gt(&mut self, g: &GroundTruth) -> Result<()> {
         self.rec(topic::GROUND_TRUTH, "netinspect.GroundTruth", g)?;
         let p = g.position_ned_m;
-        let rpy = g.roll_pitch_yaw_rad;
         let bv = g.body_velocity_mps;
         let t = g.tau_achieved;
         writeln!(
@@ -319,11 +318,11 @@ impl Recorder {
             p[0],
             p[1],
             p[2],
-            rpy[2],
+            g.yaw_rad(),
             bv[0],
             bv[1],
             bv[2],
-            g.body_rate_radps[2],
+            g.yaw_rate_radps(),
             t[0],
             t[1],
             t[2],
@@ -349,10 +348,10 @@ impl Recorder {
             x_m: p[0],
             y_m: p[1],
             z_m: p[2],
-            yaw_rad: rpy[2],
+            yaw_rad: g.yaw_rad(),
             u_mps: bv[0],
             v_mps: bv[1],
-            r_radps: g.body_rate_radps[2],
+            r_radps: g.yaw_rate_radps(),
             uc_mps: g.current_body_mps[0],
             vc_mps: g.current_body_mps[1],
             d_actual_m: metrics::d_actual(p[0], p[1], c, r_m),
@@ -392,7 +391,8 @@ impl Recorder {
         let c = sc.cage_center_ned_m;
         // Truth at ping time: the pose carried by the measurement (sonar pose).
         let (d_act, cerr) = if m.ping_pose_valid == 1 {
-            let [sx, sy, _sz, yaw] = m.ping_pose;
+            let [sx, sy, _] = m.ping_position_ned_m();
+            let yaw = m.ping_yaw_rad();
             let mount = self.cfg.sonar.mount_position_body_m;
             let vx = sx - mount[0] * yaw.cos() + mount[1] * yaw.sin();
             let vy = sy - mount[0] * yaw.sin() - mount[1] * yaw.cos();

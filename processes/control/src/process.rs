@@ -125,12 +125,13 @@ impl PeriodicNode for ControlNode {
         let Some(n) = self.nav.get().copied() else {
             return Ok(Flow::Continue);
         };
+        let [u_mps, v_mps, w_mps] = n.body_velocity_mps;
         let input = NavInput {
-            yaw_rad: n.roll_pitch_yaw_rad[2],
-            r_radps: n.body_rate_radps[2],
-            u_mps: n.body_velocity_mps[0],
-            v_mps: n.body_velocity_mps[1],
-            w_mps: n.body_velocity_mps[2],
+            yaw_rad: n.yaw_rad(),
+            r_radps: n.yaw_rate_radps(),
+            u_mps,
+            v_mps,
+            w_mps,
             z_m: n.depth_m,
             gap_before: !nav_step_ok,
         };

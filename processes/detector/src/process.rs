@@ -64,16 +64,11 @@ impl PriorTracker {
         if f.pose_valid != 1 || f.pose_ned.iter().any(|x| !x.is_finite()) {
             return None;
         }
-        let yaw = f.pose_ned[5];
+        let yaw = f.pose_yaw_rad();
         let (s, c) = yaw.sin_cos();
         let [mx, my, _] = self.mount_body;
-        Some((
-            [
-                f.pose_ned[0] - (c * mx - s * my),
-                f.pose_ned[1] - (s * mx + c * my),
-            ],
-            yaw,
-        ))
+        let [px, py, _] = f.pose_position_ned_m();
+        Some(([px - (c * mx - s * my), py - (s * mx + c * my)], yaw))
     }
 
     /// The prior (px) for this frame, or None to let the detector use its own.
@@ -173,7 +168,7 @@ impl DetectorNode {
         d.write_to(&mut m);
         m.frame_seq = f.header.seq;
         m.ping_pose_valid = f.pose_valid;
-        m.ping_pose = [f.pose_ned[0], f.pose_ned[1], f.pose_ned[2], f.pose_ned[5]];
+        m.set_ping_pose(f.pose_position_ned_m(), f.pose_yaw_rad());
         m.header.stamp_ns = f.header.stamp_ns;
         m
     }

@@ -238,11 +238,12 @@ impl PeriodicNode for GuidanceNode {
         // are not integrated into e_d.
         let nav_fresh = now.saturating_sub(n.header.stamp_ns) as f64 * 1e-9 <= 1.5 * self.period_s;
         let vel = |x: f64| if nav_fresh { x } else { f64::NAN };
+        let [u_mps, v_mps, _] = n.body_velocity_mps;
         let nav_in = NavInput {
-            yaw_rad: n.roll_pitch_yaw_rad[2],
+            yaw_rad: n.yaw_rad(),
             z_m: n.depth_m,
-            u_mps: vel(n.body_velocity_mps[0]),
-            v_mps: vel(n.body_velocity_mps[1]),
+            u_mps: vel(u_mps),
+            v_mps: vel(v_mps),
         };
         if self.steps {
             let r = step_references(t_s);
@@ -266,7 +267,7 @@ impl PeriodicNode for GuidanceNode {
             alpha_rad: m.alpha_rad,
             distance_m: m.distance_corrected_m,
             ping_yaw_rad: if m.ping_pose_valid == 1 {
-                m.ping_pose[3]
+                m.ping_yaw_rad()
             } else {
                 f64::NAN
             },

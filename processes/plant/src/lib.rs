@@ -660,7 +660,7 @@ mod tests {
         assert!(rel[0].abs() < 1e-3 && rel[1].abs() < 1e-3);
         let gt = p.ground_truth();
         // the yaw may have moved during the transient (Munk moment): Eq. 6.15 at the actual yaw
-        let psi = gt.roll_pitch_yaw_rad[2];
+        let psi = gt.yaw_rad();
         let [uc, vc] = gt.current_body_mps;
         assert!((uc - 0.1 * psi.sin()).abs() < 1e-9 && (vc - 0.1 * psi.cos()).abs() < 1e-9);
         assert!((gt.body_velocity_mps[0] - uc).abs() < 1e-3);
@@ -765,7 +765,7 @@ mod tests {
         });
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let n = p.nav_state(&c.nav, &mut rng);
-        assert!((n.roll_pitch_yaw_rad[2] - (TAU - 0.5)).abs() < 1e-12);
+        assert!((n.yaw_rad() - (TAU - 0.5)).abs() < 1e-12);
         assert_eq!(n.depth_m, 3.0);
         let mut noisy = c.nav.clone();
         noisy.position_noise_m = 0.1;
@@ -774,6 +774,6 @@ mod tests {
         let b = p.nav_state(&noisy, &mut ChaCha8Rng::seed_from_u64(3));
         assert_eq!(a, b);
         assert_ne!(a.position_ned_m, [0.0, 0.0, 3.0]);
-        assert!((0.0..TAU).contains(&a.roll_pitch_yaw_rad[2]));
+        assert!((0.0..TAU).contains(&a.yaw_rad()));
     }
 }

@@ -597,8 +597,7 @@ impl Simulator {
         frame.frequency_hz = self.frequency;
         frame.vertical_fov_rad = self.vfov;
         let p = self.sonar_position_ned(pose);
-        frame.pose_ned = [p[0], p[1], p[2], 0.0, 0.0, pose.yaw_rad];
-        frame.pose_valid = 1;
+        frame.set_pose(p, pose.yaw_rad);
         frame.beam_azimuth_rad[..self.n_beams].copy_from_slice(&self.beam_az);
         frame.beam_azimuth_rad[self.n_beams..].fill(0.0);
         Ok(stats)

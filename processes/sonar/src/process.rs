@@ -125,7 +125,7 @@ impl PeriodicNode for SonarNode {
         };
         let pose = SonarPose {
             position_ned_m: g.position_ned_m,
-            yaw_rad: g.roll_pitch_yaw_rad[2],
+            yaw_rad: g.yaw_rad(),
         };
         let (seed, seq) = (self.seed, self.ping_seq);
         let sim = &mut self.sim;
@@ -203,7 +203,7 @@ mod tests {
                 stamps.push(f.header.stamp_ns);
                 assert_eq!(f.header.publish_ns, t);
                 assert_eq!(f.pose_valid, 1);
-                assert!((f.pose_ned[0] - (15.0 + 0.01 * k as f64)).abs() < 0.5);
+                assert!((f.pose_position_ned_m()[0] - (15.0 + 0.01 * k as f64)).abs() < 0.5);
                 assert!(f.n_beams >= 2 && f.n_bins >= 2);
                 let bytes = (f.n_beams * f.n_bins) as usize;
                 assert!(f.data[..bytes].iter().any(|&b| b > 0), "an image");
