@@ -2,6 +2,7 @@
 //! the recorded series. Plain functions, unit-tested without shared memory.
 
 use serde::Serialize;
+use shared_types::angle::wrap_pi;
 use std::f64::consts::PI;
 
 /// One sample per control period, from ground truth and the references in force.
@@ -72,15 +73,6 @@ pub struct MeasSample {
     pub n_points: u32,
     /// Pole detected.
     pub pole: bool,
-}
-
-/// Wraps an angle to (−π, π].
-pub fn wrap_pi(a: f64) -> f64 {
-    let mut x = (a + PI).rem_euclid(2.0 * PI) - PI;
-    if x <= -PI {
-        x += 2.0 * PI;
-    }
-    x
 }
 
 /// Eq. 6.11: distance from the vehicle to the circle of posts.
@@ -207,6 +199,7 @@ pub fn compute(
         samples
             .iter()
             .filter(|s| s.has_refs)
+            // Squared: a half turn counts the same as −180° or +180°.
             .map(|s| wrap_pi(s.yaw_d_rad - s.yaw_ideal_rad).to_degrees()),
     );
     m.surge_rmse_mps = rmse(
@@ -276,7 +269,6 @@ mod tests {
     fn geometry_helpers() {
         assert!((d_actual(15.0, 0.0, [30.0, 0.0], 6.4) - 8.6).abs() < 1e-12);
         assert!(yaw_ideal(15.0, 0.0, [30.0, 0.0]).abs() < 1e-12);
-        assert!((wrap_pi(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-12);
         // Post at angle 180°: (23.6, 0); vehicle at (21.6, 0) → 2 m − 0.15 m.
         let c = post_clearance(21.6, 0.0, [30.0, 0.0], 6.4, 20, 0.3);
         assert!((c - 1.85).abs() < 1e-9, "{c}");

@@ -29,6 +29,7 @@
 pub mod process;
 
 use netinspect_config::{ControlConfig, CurrentObserverConfig, PidConfig, VehicleConfig};
+use shared_types::angle::wrap_deg_180;
 
 /// Errors of the inner loops.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -135,17 +136,6 @@ pub struct ControlOutput {
     pub yaw_error_deg: f64,
     /// Current estimate [V_N, V_E], m/s (zero when the observer is off).
     pub current_ned_mps: [f64; 2],
-}
-
-/// Wraps degrees to [−180, 180] (Eq. 6.8): the short way round.
-pub fn wrap_deg_180(e: f64) -> f64 {
-    let w = (e + 180.0).rem_euclid(360.0) - 180.0;
-    // keep +180 rather than −180 for an exact half turn of positive sign
-    if w == -180.0 && e > 0.0 {
-        180.0
-    } else {
-        w
-    }
 }
 
 /// One loop: a_r = s·(−K_P e − K_I ∫ − K_D ė) + ff, saturated (Eq. 6.1),
@@ -562,6 +552,7 @@ impl InnerLoops {
 mod tests {
     use super::*;
     use netinspect_config::Config;
+    use shared_types::angle::wrap_2pi;
 
     fn cfg() -> Config {
         Config::default_config().unwrap()
@@ -601,7 +592,7 @@ mod tests {
         for k in 0..n {
             let t = k as f64 * 0.1;
             let nav = NavInput {
-                yaw_rad: s.psi.rem_euclid(std::f64::consts::TAU),
+                yaw_rad: wrap_2pi(s.psi),
                 r_radps: s.r,
                 u_mps: s.u,
                 v_mps: s.v,
@@ -692,9 +683,6 @@ mod tests {
 
     #[test]
     fn yaw_wrap_takes_short_way() {
-        assert_eq!(wrap_deg_180(340.0), -20.0);
-        assert_eq!(wrap_deg_180(-350.0), 10.0);
-        assert_eq!(wrap_deg_180(180.0), 180.0);
         let cc = cfg().control;
         // from 350° to 10°: must pass through 0/360, never below 350°
         let tr = simulate(
@@ -932,12 +920,13 @@ mod with_plant {
     use super::*;
     use netinspect_config::Config;
     use netinspect_plant::Plant;
+    use shared_types::angle::wrap_2pi;
 
     /// What navigation reports of the plant's state.
     fn nav_of(plant: &Plant) -> NavInput {
         let s = plant.state();
         NavInput {
-            yaw_rad: s.yaw_rad.rem_euclid(std::f64::consts::TAU),
+            yaw_rad: wrap_2pi(s.yaw_rad),
             r_radps: s.r_radps,
             u_mps: s.u_mps,
             v_mps: s.v_mps,

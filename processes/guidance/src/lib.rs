@@ -35,8 +35,9 @@ pub mod process;
 use netinspect_config::GuidanceConfig;
 /// Sway generation mode (`guidance.sway_mode`).
 pub use netinspect_config::SwayMode;
+use shared_types::angle::{wrap_2pi, wrap_pi};
 use shared_types::Phase;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::TAU;
 
 /// Errors of guidance.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -201,21 +202,6 @@ pub struct GuidanceOutput {
     pub bump_e_t: f64,
     /// Events of this step.
     pub events: Vec<GuidanceEvent>,
-}
-
-/// Wraps to [0, 2π).
-pub fn wrap_2pi(a: f64) -> f64 {
-    let w = a.rem_euclid(TAU);
-    if w >= TAU {
-        0.0
-    } else {
-        w
-    }
-}
-
-/// Wraps to [−π, π).
-pub fn wrap_pi(a: f64) -> f64 {
-    (a + PI).rem_euclid(TAU) - PI
 }
 
 /// Bump function W of Eq. 5.33 (print writes x for e_t):

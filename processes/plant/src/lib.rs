@@ -52,8 +52,9 @@ pub mod process;
 use nalgebra::{DMatrix, DVector};
 use netinspect_config::{EnvironmentConfig, NavConfig, ThrusterConfig, VehicleConfig};
 use rand::Rng;
+use shared_types::angle::wrap_2pi;
 use shared_types::{GroundTruth, NavState, N_THRUSTERS};
-use std::f64::consts::{FRAC_1_SQRT_2, PI, TAU};
+use std::f64::consts::{FRAC_1_SQRT_2, PI};
 
 /// Errors of the plant.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -549,16 +550,6 @@ impl Plant {
     }
 }
 
-/// Wraps an angle to [0, 2π).
-pub fn wrap_2pi(a: f64) -> f64 {
-    let w = a.rem_euclid(TAU);
-    if w >= TAU {
-        0.0
-    } else {
-        w
-    }
-}
-
 /// Standard normal sample (Box–Muller), so no extra distribution crate.
 fn gaussian<R: Rng + ?Sized>(rng: &mut R) -> f64 {
     let u1: f64 = rng.gen_range(f64::MIN_POSITIVE..1.0);
@@ -572,6 +563,7 @@ mod tests {
     use netinspect_config::Config;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+    use std::f64::consts::TAU;
 
     fn cfg() -> Config {
         Config::default_config().unwrap()

@@ -15,10 +15,11 @@ pub use compare::{compare, compare_summary, TESTS};
 pub use csv_table::Table;
 pub use svg::{Axes, Circle, Plot, Series, Style, PALETTE};
 
-use crate::metrics::{thesis_values, wrap_pi};
+use crate::metrics::thesis_values;
 use anyhow::{bail, Context, Result};
 use netinspect_config::{Config, MissionKind};
 use serde_json::{json, Value};
+use shared_types::angle::{wrap_deg_360, wrap_pi_upper};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -27,7 +28,7 @@ fn zip(a: &[f64], b: &[f64]) -> Vec<(f64, f64)> {
 }
 
 fn deg360(rad: f64) -> f64 {
-    rad.to_degrees().rem_euclid(360.0)
+    wrap_deg_360(rad.to_degrees())
 }
 
 /// What `write_report` produced.
@@ -114,7 +115,7 @@ pub fn generate(dir: &Path) -> Result<Report> {
     let deg180 = |n: &str| {
         s.col(n)
             .into_iter()
-            .map(|a| wrap_pi(a).to_degrees())
+            .map(|a| wrap_pi_upper(a).to_degrees())
             .collect::<Vec<_>>()
     };
     let mut figs: Vec<(&str, String, Plot)> = Vec::new();
@@ -215,7 +216,7 @@ pub fn generate(dir: &Path) -> Result<Report> {
         let err: Vec<(f64, f64)> = (0..t.len())
             .map(|i| {
                 let e = if has_refs[i] {
-                    wrap_pi(yd[i] - yi[i]).to_degrees()
+                    wrap_pi_upper(yd[i] - yi[i]).to_degrees()
                 } else {
                     f64::NAN
                 };
