@@ -33,8 +33,11 @@
 pub mod process;
 
 use netinspect_config::GuidanceConfig;
+/// Sway generation mode (`guidance.sway_mode`).
+pub use netinspect_config::SwayMode;
+use shared_types::angle::{wrap_2pi, wrap_pi};
 use shared_types::Phase;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::TAU;
 
 /// Errors of guidance.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -201,30 +204,6 @@ pub struct GuidanceOutput {
     pub events: Vec<GuidanceEvent>,
 }
 
-/// Sway generation mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SwayMode {
-    /// T1–T5: v_n once at the desired condition, then stays on.
-    OnCondition,
-    /// T6: v_d = v_n W(e_t) (Eq. 5.32–5.34).
-    Bump,
-}
-
-/// Wraps to [0, 2π).
-pub fn wrap_2pi(a: f64) -> f64 {
-    let w = a.rem_euclid(TAU);
-    if w >= TAU {
-        0.0
-    } else {
-        w
-    }
-}
-
-/// Wraps to [−π, π).
-pub fn wrap_pi(a: f64) -> f64 {
-    (a + PI).rem_euclid(TAU) - PI
-}
-
 /// Bump function W of Eq. 5.33 (print writes x for e_t):
 /// W = exp(1 − 1/(1 − e_t²)) for e_t ∈ [0, 1), else 0.
 pub fn bump(e_t: f64) -> f64 {
@@ -383,11 +362,6 @@ impl Guidance {
                 return bad(format!("{key} = {x}"));
             }
         }
-        let mode = match cfg.sway_mode.as_str() {
-            "on_condition" => SwayMode::OnCondition,
-            "bump" => SwayMode::Bump,
-            other => return bad(format!("sway_mode = {other:?}")),
-        };
         let ka = if cfg.distance_anti_windup_ka > 0.0 {
             cfg.distance_anti_windup_ka
         } else {
@@ -395,7 +369,7 @@ impl Guidance {
         };
         Ok(Guidance {
             cfg: cfg.clone(),
-            mode,
+            mode: cfg.sway_mode,
             ka,
             radius_m: post_radius_m,
             sonar_period_s,
@@ -1172,7 +1146,7 @@ mod tests {
     #[test]
     fn bump_mode_ramps_sway() {
         let mut gc = cfgs();
-        gc.sway_mode = "bump".into();
+        gc.sway_mode = SwayMode::Bump;
         gc.nominal_sway_mps = 0.5;
         gc.desired_distance_m = 5.0;
         gc.sway_accel_limit_mps2 = 0.0; // Eq. 5.34 exactly
@@ -1433,9 +1407,6 @@ mod tests {
 
     #[test]
     fn bad_config_rejected() {
-        let mut gc = cfgs();
-        gc.sway_mode = "zigzag".into();
-        assert!(Guidance::new(&gc, 6.4, 0.8).is_err());
         let mut gc = cfgs();
         gc.depths_m.clear();
         assert!(Guidance::new(&gc, 6.4, 0.8).is_err());

@@ -6,7 +6,7 @@
 //! It runs in the runtime's node harness ([`netinspect_runtime::node`]).
 
 use crate::{step_references, Guidance, GuidanceError, GuidanceEvent, MeasurementInput, NavInput};
-use netinspect_config::Config;
+use netinspect_config::{Config, MissionKind};
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
@@ -120,7 +120,7 @@ impl GuidanceNode {
             refs_pub: Pub::<References>::open(ctx, topic::REFERENCES, ProcessId::Guidance)?,
             ev_pub: Pub::<MissionEvent>::open(ctx, topic::EVENTS, ProcessId::Guidance)?,
             g,
-            steps: cfg.mission.kind == "steps",
+            steps: cfg.mission.kind == MissionKind::Steps,
             rates: RateSeparation::new(5.0 * cfg.time.sonar_period_s),
             rate_hold: false,
             stale_ns: ns(cfg.guidance.stale_measurement_periods * cfg.time.sonar_period_s),
@@ -237,11 +237,12 @@ impl PeriodicNode for GuidanceNode {
         // are not integrated into e_d.
         let nav_fresh = now.saturating_sub(n.header.stamp_ns) as f64 * 1e-9 <= 1.5 * self.period_s;
         let vel = |x: f64| if nav_fresh { x } else { f64::NAN };
+        let [u_mps, v_mps, _] = n.body_velocity_mps;
         let nav_in = NavInput {
-            yaw_rad: n.roll_pitch_yaw_rad[2],
+            yaw_rad: n.yaw_rad(),
             z_m: n.depth_m,
-            u_mps: vel(n.body_velocity_mps[0]),
-            v_mps: vel(n.body_velocity_mps[1]),
+            u_mps: vel(u_mps),
+            v_mps: vel(v_mps),
         };
         if self.steps {
             let r = step_references(t_s);
@@ -265,7 +266,7 @@ impl PeriodicNode for GuidanceNode {
             alpha_rad: m.alpha_rad,
             distance_m: m.distance_corrected_m,
             ping_yaw_rad: if m.ping_pose_valid == 1 {
-                m.ping_pose[3]
+                m.ping_yaw_rad()
             } else {
                 f64::NAN
             },

@@ -52,8 +52,9 @@ pub mod process;
 use nalgebra::{DMatrix, DVector};
 use netinspect_config::{EnvironmentConfig, NavConfig, ThrusterConfig, VehicleConfig};
 use rand::Rng;
+use shared_types::angle::wrap_2pi;
 use shared_types::{GroundTruth, NavState, N_THRUSTERS};
-use std::f64::consts::{FRAC_1_SQRT_2, PI, TAU};
+use std::f64::consts::{FRAC_1_SQRT_2, PI};
 
 /// Errors of the plant.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -549,16 +550,6 @@ impl Plant {
     }
 }
 
-/// Wraps an angle to [0, 2π).
-pub fn wrap_2pi(a: f64) -> f64 {
-    let w = a.rem_euclid(TAU);
-    if w >= TAU {
-        0.0
-    } else {
-        w
-    }
-}
-
 /// Standard normal sample (Box–Muller), so no extra distribution crate.
 fn gaussian<R: Rng + ?Sized>(rng: &mut R) -> f64 {
     let u1: f64 = rng.gen_range(f64::MIN_POSITIVE..1.0);
@@ -572,6 +563,7 @@ mod tests {
     use netinspect_config::Config;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+    use std::f64::consts::TAU;
 
     fn cfg() -> Config {
         Config::default_config().unwrap()
@@ -660,7 +652,7 @@ mod tests {
         assert!(rel[0].abs() < 1e-3 && rel[1].abs() < 1e-3);
         let gt = p.ground_truth();
         // the yaw may have moved during the transient (Munk moment): Eq. 6.15 at the actual yaw
-        let psi = gt.roll_pitch_yaw_rad[2];
+        let psi = gt.yaw_rad();
         let [uc, vc] = gt.current_body_mps;
         assert!((uc - 0.1 * psi.sin()).abs() < 1e-9 && (vc - 0.1 * psi.cos()).abs() < 1e-9);
         assert!((gt.body_velocity_mps[0] - uc).abs() < 1e-3);
@@ -765,7 +757,7 @@ mod tests {
         });
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let n = p.nav_state(&c.nav, &mut rng);
-        assert!((n.roll_pitch_yaw_rad[2] - (TAU - 0.5)).abs() < 1e-12);
+        assert!((n.yaw_rad() - (TAU - 0.5)).abs() < 1e-12);
         assert_eq!(n.depth_m, 3.0);
         let mut noisy = c.nav.clone();
         noisy.position_noise_m = 0.1;
@@ -774,6 +766,6 @@ mod tests {
         let b = p.nav_state(&noisy, &mut ChaCha8Rng::seed_from_u64(3));
         assert_eq!(a, b);
         assert_ne!(a.position_ned_m, [0.0, 0.0, 3.0]);
-        assert!((0.0..TAU).contains(&a.roll_pitch_yaw_rad[2]));
+        assert!((0.0..TAU).contains(&a.yaw_rad()));
     }
 }
