@@ -1,5 +1,7 @@
 //! `netinspect`: the command-line front end (mission launcher, tools, benchmarks).
 
+mod cli;
+
 fn main() -> anyhow::Result<()> {
-    netinspect_tools::cli::main()
+    cli::main()
 }

@@ -375,7 +375,7 @@ pub fn render(n: usize) -> Result<Value> {
 
 /// `netinspect bench sim`: a whole lockstep mission with all processes.
 pub fn sim(scenario: &str, duration_s: f64) -> Result<Value> {
-    let opts = crate::launcher::MissionOptions {
+    let opts = netinspect_launcher::MissionOptions {
         scenario: scenario.to_string(),
         run: Some(format!("bench-sim-{}", std::process::id())),
         out: Some(
@@ -387,8 +387,9 @@ pub fn sim(scenario: &str, duration_s: f64) -> Result<Value> {
         progress: false,
         processes: shared_types::ProcessId::STACK.to_vec(),
         faults: Vec::new(),
+        report: Some(crate::report::write_report),
     };
-    let o = crate::launcher::run_mission(&opts)?;
+    let o = netinspect_launcher::run_mission(&opts)?;
     let speedup = o.sim_time_s / o.wall_time_s;
     let ns = (o.wall_time_s * 1e9) as u64;
     Ok(json!({"bench": "sim", "scenario": scenario,

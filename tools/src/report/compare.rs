@@ -1,8 +1,8 @@
 //! `netinspect compare`: the runs of T1-T9 beside Tables 6.4-6.7 of the
 //! thesis, plus the beyond-thesis goals.
 
-use crate::metrics::thesis_values;
 use anyhow::{Context, Result};
+use netinspect_launcher::metrics::thesis_values;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -66,7 +66,7 @@ pub fn compare(dirs: &[PathBuf], run_missing: bool) -> Result<Value> {
                 continue;
             }
             tracing::info!("compare: running missing test {t}");
-            let opts = crate::launcher::MissionOptions {
+            let opts = netinspect_launcher::MissionOptions {
                 scenario: (*t).to_string(),
                 run: None,
                 out: None,
@@ -76,8 +76,9 @@ pub fn compare(dirs: &[PathBuf], run_missing: bool) -> Result<Value> {
                 progress: false,
                 processes: shared_types::ProcessId::STACK.to_vec(),
                 faults: Vec::new(),
+                report: Some(super::write_report),
             };
-            let o = crate::launcher::run_mission(&opts)?;
+            let o = netinspect_launcher::run_mission(&opts)?;
             sources.insert((*t).to_string(), o.out.display().to_string());
             runs.insert((*t).to_string(), o.metrics);
         }

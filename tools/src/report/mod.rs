@@ -15,9 +15,9 @@ pub use compare::{compare, compare_summary, TESTS};
 pub use csv_table::Table;
 pub use svg::{Axes, Circle, Plot, Series, Style, PALETTE};
 
-use crate::metrics::{thesis_values, wrap_pi};
 use anyhow::{bail, Context, Result};
 use netinspect_config::Config;
+use netinspect_launcher::metrics::{thesis_values, wrap_pi};
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

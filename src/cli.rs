@@ -1,9 +1,10 @@
 //! The `netinspect` command line. Every subcommand prints a human summary, or
 //! with `--json` a single JSON object on stdout; logs go to stderr.
 
-use crate::launcher::{run_mission, MissionOptions};
 use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
+use netinspect_launcher::{run_mission, MissionOptions};
+use netinspect_tools as tools;
 use serde_json::{json, Value};
 use shared_types::ProcessId;
 use std::path::PathBuf;
@@ -158,7 +159,7 @@ enum Cmd {
         #[arg(long, default_value_t = 2.0)]
         depth: f64,
         /// Frames per row.
-        #[arg(long, default_value_t = crate::accuracy::DEFAULT_N)]
+        #[arg(long, default_value_t = tools::accuracy::DEFAULT_N)]
         n: usize,
         /// All 7 rows of Table 4.3 (ignores --distance/--depth).
         #[arg(long)]
@@ -287,7 +288,7 @@ pub fn main() -> Result<()> {
         } => {
             let faults = fault
                 .iter()
-                .map(|f| crate::launcher::parse_fault(f))
+                .map(|f| netinspect_launcher::parse_fault(f))
                 .collect::<Result<Vec<_>>>()?;
             let mut processes = ProcessId::STACK.to_vec();
             if let Some(s) = sonar {
@@ -306,6 +307,7 @@ pub fn main() -> Result<()> {
                 progress: !quiet && !j,
                 processes,
                 faults,
+                report: Some(tools::report::write_report),
             };
             let o = run_mission(&opts)?;
             let mut v = o.metrics.clone();
@@ -316,7 +318,7 @@ pub fn main() -> Result<()> {
                 .iter()
                 .map(|(p, pid)| json!({"process": p.name(), "pid": pid}))
                 .collect::<Vec<_>>());
-            print(j, &v, crate::metrics_summary);
+            print(j, &v, mission_summary);
             if o.interrupted {
                 bail!(
                     "mission interrupted by a signal; recording kept in {}",
@@ -357,16 +359,17 @@ pub fn main() -> Result<()> {
                 progress: false,
                 processes,
                 faults: Vec::new(),
+                report: Some(tools::report::write_report),
             };
             let o = run_mission(&opts)?;
             let mut v = o.metrics.clone();
             v["run"] = json!(o.run);
             v["out"] = json!(o.out.display().to_string());
             v["stopped_by_signal"] = json!(o.interrupted);
-            print(j, &v, crate::metrics_summary);
+            print(j, &v, mission_summary);
         }
         Cmd::Report { dir } => {
-            let r = crate::report::generate(&dir)?;
+            let r = tools::report::generate(&dir)?;
             print(j, &r.to_json(), |v| {
                 let n = v["plots"].as_array().map_or(0, |a| a.len());
                 format!(
@@ -377,8 +380,8 @@ pub fn main() -> Result<()> {
             });
         }
         Cmd::Compare { runs, run_missing } => {
-            let v = crate::report::compare(&runs, run_missing)?;
-            print(j, &v, crate::report::compare_summary);
+            let v = tools::report::compare(&runs, run_missing)?;
+            print(j, &v, tools::report::compare_summary);
         }
         Cmd::Config { cmd } => match cmd {
             ConfigCmd::Check { file, set } => {
@@ -395,27 +398,27 @@ pub fn main() -> Result<()> {
         },
         Cmd::Bench { cmd } => match cmd {
             BenchCmd::Ipc { n, gap_us } => {
-                let v = crate::bench::ipc(n, Duration::from_micros(gap_us))?;
+                let v = tools::bench::ipc(n, Duration::from_micros(gap_us))?;
                 print(j, &v, bench_summary);
             }
             BenchCmd::Detector { n } => {
-                let v = crate::bench::detector(n)?;
+                let v = tools::bench::detector(n)?;
                 print(j, &v, bench_summary);
             }
             BenchCmd::Render { n } => {
-                let v = crate::bench::render(n)?;
+                let v = tools::bench::render(n)?;
                 print(j, &v, bench_summary);
             }
             BenchCmd::Sim {
                 duration_s,
                 scenario,
             } => {
-                let v = crate::bench::sim(&scenario, duration_s)?;
+                let v = tools::bench::sim(&scenario, duration_s)?;
                 print(j, &v, bench_summary);
             }
         },
         Cmd::Abi => {
-            let v = json!({"layout": crate::abi::layout(), "type_names": crate::abi::type_names()});
+            let v = json!({"layout": tools::abi::layout(), "type_names": tools::abi::type_names()});
             print(j, &v, |v| {
                 serde_json::to_string_pretty(v).unwrap_or_default()
             });
@@ -430,9 +433,9 @@ pub fn main() -> Result<()> {
             set,
         } => {
             let cfg = netinspect_config::Config::for_scenario(&scenario, &set)?;
-            let p = crate::offline::parse_floats(&pose, 4, "--pose")?;
-            let (frame, _) = crate::offline::render_frame(&cfg, [p[0], p[1], p[2], p[3]], ping)?;
-            let v = crate::offline::render(
+            let p = tools::offline::parse_floats(&pose, 4, "--pose")?;
+            let (frame, _) = tools::offline::render_frame(&cfg, [p[0], p[1], p[2], p[3]], ping)?;
+            let v = tools::offline::render(
                 &cfg,
                 [p[0], p[1], p[2], p[3]],
                 &out,
@@ -461,15 +464,15 @@ pub fn main() -> Result<()> {
             let cfg = netinspect_config::Config::for_scenario(&config, &set)?;
             let pm = prior_center_m
                 .map(|s| {
-                    crate::offline::parse_floats(&s, 2, "--prior-center-m").map(|v| [v[0], v[1]])
+                    tools::offline::parse_floats(&s, 2, "--prior-center-m").map(|v| [v[0], v[1]])
                 })
                 .transpose()?;
             let pp = prior_center_px
                 .map(|s| {
-                    crate::offline::parse_floats(&s, 2, "--prior-center-px").map(|v| [v[0], v[1]])
+                    tools::offline::parse_floats(&s, 2, "--prior-center-px").map(|v| [v[0], v[1]])
                 })
                 .transpose()?;
-            let rows = crate::offline::detect(&cfg, &files, pm, pp, dump.as_deref())?;
+            let rows = tools::offline::detect(&cfg, &files, pm, pp, dump.as_deref())?;
             for r in rows {
                 if j {
                     println!("{r}");
@@ -505,13 +508,13 @@ pub fn main() -> Result<()> {
             let cfg = netinspect_config::Config::for_scenario(&config, &set)?;
             let off = match prior_offset {
                 Some(s) => {
-                    let v = crate::offline::parse_floats(&s, 2, "--prior-offset")?;
+                    let v = tools::offline::parse_floats(&s, 2, "--prior-offset")?;
                     [v[0], v[1]]
                 }
                 None => [0.0; 2],
             };
             let cases: Vec<(f64, f64)> = if table {
-                crate::accuracy::TABLE_4_3
+                tools::accuracy::TABLE_4_3
                     .iter()
                     .map(|r| (r.0, r.1))
                     .collect()
@@ -519,30 +522,30 @@ pub fn main() -> Result<()> {
                 vec![(distance, depth)]
             };
             if calibrate {
-                let mut v = crate::accuracy::calibrate_distance(&cfg, &cases, n)?;
+                let mut v = tools::accuracy::calibrate_distance(&cfg, &cases, n)?;
                 if let Some(path) = write {
                     let c = &v["distance_correction"];
-                    crate::accuracy::write_distance_correction(&path, c)?;
+                    tools::accuracy::write_distance_correction(&path, c)?;
                     v["written_to"] = json!(path.display().to_string());
                 }
                 print(j, &v, |v| v.to_string());
                 return Ok(());
             }
-            let rows = crate::accuracy::rows(&cfg, &cases, n, off)?;
-            let v = crate::accuracy::rows_json(&rows);
-            print(j, &v, crate::accuracy::rows_summary);
+            let rows = tools::accuracy::rows(&cfg, &cases, n, off)?;
+            let v = tools::accuracy::rows_json(&rows);
+            print(j, &v, tools::accuracy::rows_summary);
         }
         Cmd::Latency {
             run,
             duration,
             trace,
         } => {
-            let v = crate::latency::attach(
+            let v = netinspect_launcher::latency::attach(
                 run.as_deref(),
                 Duration::from_secs_f64(duration),
                 trace.as_deref(),
             )?;
-            print(j, &v, crate::latency::summary_table);
+            print(j, &v, netinspect_launcher::latency::summary_table);
         }
         Cmd::BenchPeer {
             run,
@@ -550,7 +553,7 @@ pub fn main() -> Result<()> {
             n,
             socket,
         } => {
-            crate::bench::peer(&run, &kind, n, socket.as_deref())?;
+            tools::bench::peer(&run, &kind, n, socket.as_deref())?;
         }
     }
     Ok(())
@@ -609,4 +612,68 @@ fn sonar_producer(s: &str) -> Result<String> {
         None if s == "sim" || s == "external" => Ok(s.to_string()),
         None => bail!("--sonar `{s}`: expected sim, external or replay:RUN_DIR/recording.mcap"),
     }
+}
+
+/// Human summary of a mission's metrics.
+fn mission_summary(v: &Value) -> String {
+    let f = |k: &str| match v[k].as_f64() {
+        Some(x) => format!("{x:.3}"),
+        None => "-".to_string(),
+    };
+    let scenario = v["scenario"].as_str().unwrap_or("?");
+    let thesis = netinspect_launcher::metrics::thesis_values(scenario);
+    let t = |i: usize| match thesis.and_then(|t| t[i]) {
+        Some(x) => format!("{x:.2}"),
+        None => "-".to_string(),
+    };
+    let mut s = format!(
+        "mission {scenario}: {} s simulated in {} s wall ({}x real time), out {}\n",
+        f("sim_time_s"),
+        f("wall_time_s"),
+        f("speedup_over_realtime"),
+        v["out"].as_str().unwrap_or("-")
+    );
+    s.push_str(&format!(
+        "{:<34} {:>10} {:>10}\n",
+        "metric", "this run", "thesis"
+    ));
+    for (k, i) in [
+        ("d_rmse_m", 0),
+        ("d_actual_rmse_m", 1),
+        ("d_actual_steady_state_m", 2),
+        ("yaw_ref_error_rmse_deg", 3),
+        ("surge_rmse_mps", 4),
+        ("sway_rmse_mps", 5),
+    ] {
+        s.push_str(&format!("{k:<34} {:>10} {:>10}\n", f(k), t(i)));
+    }
+    for k in [
+        "laps_completed",
+        "min_post_clearance_m",
+        "detections_total",
+        "detections_valid",
+        "center_within_0_5m_pct",
+        "deadline_misses",
+        "exec_overruns_wall",
+        "failsafe_entries",
+    ] {
+        let x = &v[k];
+        let txt = if let Some(u) = x.as_u64() {
+            u.to_string()
+        } else {
+            f(k)
+        };
+        s.push_str(&format!("{k:<34} {txt:>10}\n"));
+    }
+    let fp = &v["footprint"];
+    if let (Some(cpu), Some(pss)) = (
+        fp["total_cpu_pct_of_one_core"].as_f64(),
+        fp["total_pss_max_mb"].as_f64(),
+    ) {
+        s.push_str(&format!(
+            "{:<34} {cpu:>10.2}\n{:<34} {pss:>10.1}\n",
+            "stack_cpu_pct_of_one_core", "stack_pss_max_mb"
+        ));
+    }
+    s
 }

@@ -1,0 +1,30 @@
+//! The launcher: the stack's sixth participant. It spawns the five process
+//! binaries, takes part in the lockstep barrier as the recorder, supervises
+//! and restarts the children, injects faults, asks for the mission end and
+//! writes the run folder (`netinspect mission` / `netinspect up`).
+//!
+//! - [`mission`]: the run loop ([`run_mission`]): configuration, spawning,
+//!   the wait/record/answer loop, the end of the run.
+//! - [`faults`]: `--fault` parsing and injection (kill, stall, drop, corrupt).
+//! - `supervise` (private): the children: spawn, reap, restart, rejoin the
+//!   barrier, terminate.
+//! - [`record`]: the recorder (`recording.mcap`, the series, `metrics.json`),
+//!   with the JSON views of the messages ([`json`]) and the metrics computed
+//!   from the series ([`metrics`]).
+//! - [`footprint`]: CPU and memory of every process of the run, from `/proc`.
+//! - [`latency`]: per-stage latency from the message headers, fed by the
+//!   recorder during a mission or live by `netinspect latency`, an observer
+//!   attached to a running stack.
+
+pub mod faults;
+pub mod footprint;
+pub mod json;
+pub mod latency;
+pub mod metrics;
+pub mod mission;
+pub mod record;
+mod supervise;
+
+pub use faults::{parse_fault, Fault, FaultKind};
+pub use mission::{resolve_config, run_mission, MissionOptions, MissionOutcome, ReportWriter};
+pub use supervise::process_binary;
