@@ -15,9 +15,9 @@ pub use compare::{compare, compare_summary, TESTS};
 pub use csv_table::Table;
 pub use svg::{Axes, Circle, Plot, Series, Style, PALETTE};
 
-use crate::metrics::thesis_values;
 use anyhow::{bail, Context, Result};
 use netinspect_config::{Config, MissionKind};
+use netinspect_launcher::metrics::thesis_values;
 use serde_json::{json, Value};
 use shared_types::angle::{wrap_deg_360, wrap_pi_upper};
 use std::fmt::Write as _;
