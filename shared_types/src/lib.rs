@@ -6,12 +6,13 @@
 //! can publish them. This crate holds no logic beyond constructors of empty
 //! messages, name tables and named accessors of the array fields (e.g.
 //! [`SonarFrame::pose_yaw_rad`] for `pose_ned[5]`), plus the pure helpers
-//! every process shares: [`angle`] wrapping.
+//! every process shares: [`angle`] wrapping and [`time`] conversions.
 //!
 //! Conventions: SI units, radians, NED world frame {U}, body {B} (x fore,
 //! y starboard, z down), sonar {M} (same axes as {B}, translated).
 
 pub mod angle;
+pub mod time;
 
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;

@@ -9,6 +9,7 @@ use netinspect_config::{Config, SonarProducer};
 use netinspect_runtime::clock::Driver;
 use netinspect_runtime::ports::{Pub, Sub};
 use netinspect_runtime::{run, shutdown, Mode, RunContext, RuntimeError};
+use shared_types::time::ns_to_s;
 use shared_types::{event_code, fixed_str, topic, MissionEvent, ProcessId, TickAck};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -363,7 +364,7 @@ fn run_inner(
         } else {
             0
         });
-        sim_time_s = act.now_ns.saturating_sub(origin) as f64 * 1e-9;
+        sim_time_s = ns_to_s(act.now_ns.saturating_sub(origin));
         inject_faults(
             &mut faults,
             sim_time_s,

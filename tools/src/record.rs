@@ -10,6 +10,7 @@ use netinspect_config::Config;
 use netinspect_runtime::ports::{Message, Sub};
 use netinspect_runtime::RunContext;
 use serde_json::Value;
+use shared_types::time::{ns_to_s, s_to_ns};
 use shared_types::*;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -176,7 +177,7 @@ impl Recorder {
             done_publish_ns: None,
             drained_at_ns: 0,
             drained_lockstep: false,
-            control_period_ns: (cfg.time.control_period_s * 1e9).round() as u64,
+            control_period_ns: s_to_ns(cfg.time.control_period_s),
             last_gt: None,
             latency: crate::latency::Analyzer::new(
                 ctx.mode == netinspect_runtime::Mode::Lockstep,
@@ -344,7 +345,7 @@ impl Recorder {
             0
         };
         let mut s = Sample {
-            t_s: g.header.stamp_ns.saturating_sub(t0) as f64 * 1e-9,
+            t_s: ns_to_s(g.header.stamp_ns.saturating_sub(t0)),
             x_m: p[0],
             y_m: p[1],
             z_m: p[2],
@@ -386,7 +387,7 @@ impl Recorder {
     }
 
     fn on_meas(&mut self, m: &NetMeasurement) {
-        let t_s = m.header.stamp_ns.saturating_sub(self.t0_ns.unwrap_or(0)) as f64 * 1e-9;
+        let t_s = ns_to_s(m.header.stamp_ns.saturating_sub(self.t0_ns.unwrap_or(0)));
         let sc = &self.cfg.scene;
         let c = sc.cage_center_ned_m;
         // Truth at ping time: the pose carried by the measurement (sonar pose).

@@ -13,6 +13,7 @@ use netinspect_runtime::{
     mono_ns, Activation, Flow, LoopMonitor, LoopSpec, Mode, Periodic, PeriodicNode, RunContext,
     RuntimeError,
 };
+use shared_types::time::ns_to_s;
 use shared_types::*;
 use std::time::Duration;
 
@@ -104,7 +105,7 @@ impl PeriodicNode for ControlNode {
         if let Some(n) = self.nav.update(now, lockstep)?.last() {
             let stamp = n.header.stamp_ns;
             nav_step_ok = self.last_nav_stamp_ns.is_some_and(|s: u64| {
-                let gap = stamp.saturating_sub(s) as f64 * 1e-9;
+                let gap = ns_to_s(stamp.saturating_sub(s));
                 gap > 0.5 * period_s && gap < 1.5 * period_s
             });
             self.last_nav_stamp_ns = Some(stamp);
@@ -146,7 +147,7 @@ impl PeriodicNode for ControlNode {
             sway_accel_mps2: rate(r.sway_accel_mps2),
         });
         let age_s = if r.is_some() {
-            age_ns as f64 * 1e-9
+            ns_to_s(age_ns)
         } else {
             f64::INFINITY
         };
@@ -189,11 +190,11 @@ impl PeriodicNode for ControlNode {
                     (event_code::FAILSAFE_EXIT, "control: references fresh again")
                 }
             };
-            tracing::info!("{text} at {:.1} s", now as f64 * 1e-9);
+            tracing::info!("{text} at {:.1} s", ns_to_s(now));
             self.ev_pub.publish_with(now, now, |e| {
                 e.code = code;
                 e.process = ProcessId::Control as u32;
-                e.value = age_ns.min(u64::MAX / 2) as f64 * 1e-9;
+                e.value = ns_to_s(age_ns.min(u64::MAX / 2));
                 e.text = fixed_str(text);
             })?;
         }

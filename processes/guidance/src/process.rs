@@ -13,6 +13,7 @@ use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::{
     Activation, Flow, LoopMonitor, LoopSpec, Mode, Periodic, PeriodicNode, RunContext, RuntimeError,
 };
+use shared_types::time::ns_to_s;
 use shared_types::*;
 use std::collections::VecDeque;
 
@@ -233,10 +234,10 @@ impl PeriodicNode for GuidanceNode {
         let Some(n) = self.nav.get().copied() else {
             return Ok(Flow::Continue);
         };
-        let t_s = now as f64 * 1e-9;
+        let t_s = ns_to_s(now);
         // Velocities older than 1.5 guidance periods (a stopped nav stream)
         // are not integrated into e_d.
-        let nav_fresh = now.saturating_sub(n.header.stamp_ns) as f64 * 1e-9 <= 1.5 * self.period_s;
+        let nav_fresh = ns_to_s(now.saturating_sub(n.header.stamp_ns)) <= 1.5 * self.period_s;
         let vel = |x: f64| if nav_fresh { x } else { f64::NAN };
         let [u_mps, v_mps, _] = n.body_velocity_mps;
         let nav_in = NavInput {
@@ -262,7 +263,7 @@ impl PeriodicNode for GuidanceNode {
             return Ok(Flow::Continue);
         }
         let m_in = new_meas.last().map(|m| MeasurementInput {
-            stamp_s: m.header.stamp_ns as f64 * 1e-9,
+            stamp_s: ns_to_s(m.header.stamp_ns),
             valid: m.valid == 1,
             alpha_rad: m.alpha_rad,
             distance_m: m.distance_corrected_m,

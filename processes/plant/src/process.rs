@@ -11,6 +11,7 @@ use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::{mono_ns, shutdown, LoopSpec, Mode, RunContext, RuntimeError};
 use rand::SeedableRng;
+use shared_types::time::ns_to_s;
 use shared_types::*;
 use std::collections::BTreeSet;
 use std::time::Duration;
@@ -256,7 +257,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
         }
         for k in 0..substeps {
             plant.step(dt)?;
-            let t_sub = now + ((k + 1) as f64 * dt * 1e9).round() as u64;
+            let t_sub = now + ns((k + 1) as f64 * dt);
             if k + 1 < substeps {
                 gt_pub.publish(plant.ground_truth(), base + t_sub, base + t_sub)?;
             }
@@ -279,7 +280,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
     let s = monitor.stats();
     tracing::info!(
         "plant: done at {:.1} s simulated, {} barriers, exec p99 {:.3} ms",
-        now as f64 * 1e-9,
+        ns_to_s(now),
         seq,
         s.exec_p99_ns as f64 / 1e6
     );

@@ -22,10 +22,9 @@ pub fn mono_ns() -> u64 {
     (ts.tv_sec as u64) * 1_000_000_000 + ts.tv_nsec as u64
 }
 
-/// Seconds to nanoseconds, rounded (config periods to clock units).
-pub fn ns(s: f64) -> u64 {
-    (s * 1e9).round() as u64
-}
+/// Seconds to nanoseconds, rounded (config periods to clock units):
+/// [`shared_types::time::s_to_ns`] under its short name.
+pub use shared_types::time::s_to_ns as ns;
 
 /// Time mode of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -247,7 +246,7 @@ impl Driver {
 
     /// A realtime driver with the given period.
     pub fn realtime(period_s: f64, origin_ns: u64) -> Driver {
-        let period_ns = (period_s * 1e9).round().max(1.0) as u64;
+        let period_ns = ns(period_s).max(1);
         Driver {
             kind: Kind::Realtime(RealtimeState {
                 period_ns,

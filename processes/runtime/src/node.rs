@@ -22,6 +22,7 @@ use crate::{ipc_err, shutdown, RuntimeError};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::{ipc, CallbackProgression, SignalHandlingMode, WaitSetBuilder};
 use netinspect_config::Config;
+use shared_types::time::ns_to_s;
 use shared_types::ProcessId;
 use std::time::Duration;
 
@@ -300,7 +301,7 @@ impl<N: EventNode> Reactive<N> {
         if got_tick {
             self.last_tick_mono_ns = now_rt;
         } else if now_rt.saturating_sub(self.last_tick_mono_ns) > self.tick_timeout_ns {
-            return Err(RuntimeError::ClockTimeout(self.tick_timeout_ns as f64 * 1e-9).into());
+            return Err(RuntimeError::ClockTimeout(ns_to_s(self.tick_timeout_ns)).into());
         }
         Ok(Turn::Ran(Flow::Continue))
     }
