@@ -283,7 +283,6 @@ pub fn ramp_growth(last: f64, target: f64, step: f64) -> f64 {
 #[derive(Debug, Clone)]
 pub struct Guidance {
     cfg: GuidanceConfig,
-    mode: SwayMode,
     ka: f64,
     radius_m: f64,
     sonar_period_s: f64,
@@ -369,7 +368,6 @@ impl Guidance {
         };
         Ok(Guidance {
             cfg: cfg.clone(),
-            mode: cfg.sway_mode,
             ka,
             radius_m: post_radius_m,
             sonar_period_s,
@@ -453,141 +451,23 @@ impl Guidance {
         m: Option<&MeasurementInput>,
     ) -> GuidanceOutput {
         let mut ev = std::mem::take(&mut self.pending);
-        let yaw_ok = nav.yaw_rad.is_finite();
-        let dt = match self.last_t {
-            None => {
-                // first step: hold the current heading
-                if yaw_ok {
-                    self.psi_d = wrap_2pi(nav.yaw_rad);
-                    self.psi_ref = self.psi_d;
-                    self.last_yaw = nav.yaw_rad;
-                }
-                0.0
-            }
-            Some(t0) => (t_s - t0).max(0.0),
+        let dt = self.advance_clock(t_s, nav);
+        let yaw_now = if nav.yaw_rad.is_finite() {
+            nav.yaw_rad
+        } else {
+            self.last_yaw
         };
-        self.last_t = Some(t_s);
-        let yaw_now = if yaw_ok { nav.yaw_rad } else { self.last_yaw };
-        let t_meas = self.sonar_period_s;
-        // ė_d = −u (Eq. 5.29 with the sign as implemented), generalised to
-        // the velocity along the line of sight to the centre at bearing α:
-        // ė_d = −(u cos α + v sin α). Only between measurements of an active
-        // mission (not in a stale hold, whose horizon would be unbounded).
-        let closing_mps = |alpha: f64| {
-            let v = if nav.v_mps.is_finite() {
-                nav.v_mps
-            } else {
-                0.0
-            };
-            if self.cfg.distance_prediction && nav.u_mps.is_finite() {
-                nav.u_mps * alpha.cos() + v * alpha.sin()
-            } else {
-                0.0
-            }
-        };
-        let predicting = self.last_valid_t.is_some()
-            && !self.stale
-            && !matches!(self.phase, Phase::Detect | Phase::Done);
-        if predicting {
-            self.e_d -= closing_mps(self.alpha) * dt;
-        }
-
-        // Heading travelled (lap counting).
-        if self.counting {
-            self.heading_acc += wrap_pi(yaw_now - self.last_yaw);
-        }
-        self.last_yaw = yaw_now;
-
-        // --- new measurement -------------------------------------------------
+        self.predict_distance_error(nav, dt);
+        self.track_heading(yaw_now);
         if let Some(mi) = m {
-            let usable = mi.valid
-                && mi.stamp_s.is_finite()
-                && mi.alpha_rad.is_finite()
-                && mi.distance_m.is_finite()
-                && mi.stamp_s > self.last_stamp;
-            if usable {
-                self.last_stamp = mi.stamp_s;
-                self.last_valid_t = Some(t_s);
-                self.alpha = mi.alpha_rad;
-                // Eq. 5.27 at the ping, propagated to now.
-                self.e_d = mi.distance_m
-                    - self.cfg.desired_distance_m
-                    - closing_mps(mi.alpha_rad) * (t_s - mi.stamp_s).max(0.0);
-                // Eq. 5.25 with the yaw at ping time when known.
-                let (psi_base, dt_corr) = if mi.ping_yaw_rad.is_finite() {
-                    (mi.ping_yaw_rad, (t_s - mi.stamp_s).max(0.0) + t_meas)
-                } else {
-                    (yaw_now, t_meas)
-                };
-                let psi_ref0 = psi_base + mi.alpha_rad;
-                // Eq. 6.3–6.6, only while swaying.
-                let psi_c = if self.cfg.yaw_correction && self.last_sway != 0.0 {
-                    nominal_yaw_rate(self.last_sway, self.radius_m + self.cfg.desired_distance_m)
-                        * dt_corr
-                } else {
-                    0.0
-                };
-                self.psi_ref = wrap_2pi(psi_ref0 + psi_c);
-                if self.cfg.yaw_smoothing {
-                    // Eq. 6.7: linear from ψ_d to ψ_ref over T, the short way.
-                    let base = if self.in_hold() {
-                        self.frozen_yaw
-                    } else {
-                        self.psi_d
-                    };
-                    self.slope = wrap_pi(self.psi_ref - base) / t_meas;
-                    self.smooth_left_s = t_meas;
-                } else {
-                    self.slope = 0.0;
-                    self.smooth_left_s = 0.0;
-                    if !self.in_hold() {
-                        self.psi_d = self.psi_ref;
-                    }
-                }
-                if self.stale {
-                    self.stale = false;
-                    ev.push(GuidanceEvent::HoldExited(HoldReason::StaleMeasurements));
-                    if self.forced.is_none() {
-                        self.psi_d = self.frozen_yaw;
-                    }
-                }
-                if self.phase == Phase::Detect {
-                    self.set_phase(Phase::Align, &mut ev);
-                }
-            }
+            self.take_measurement(t_s, nav, yaw_now, mi, &mut ev);
         }
-
-        // --- stale measurements → hold --------------------------------------
-        if let Some(tv) = self.last_valid_t {
-            let active = !matches!(self.phase, Phase::Detect | Phase::Done);
-            if active
-                && !self.stale
-                && t_s - tv > self.cfg.stale_measurement_periods * self.sonar_period_s
-            {
-                if !self.in_hold() {
-                    self.frozen_yaw = self.psi_d;
-                }
-                self.stale = true;
-                ev.push(GuidanceEvent::HoldEntered(HoldReason::StaleMeasurements));
-            }
-        }
-
-        // --- smoothing of ψ_d ------------------------------------------------
-        let mut yaw_rate_radps = 0.0;
-        if !self.in_hold() && self.smooth_left_s > 0.0 {
-            let h = dt.min(self.smooth_left_s);
-            self.psi_d = wrap_2pi(self.psi_d + self.slope * h);
-            self.smooth_left_s -= h;
-            if dt > 0.0 {
-                yaw_rate_radps = self.slope * h / dt;
-            }
-        }
+        self.hold_on_stale_measurements(t_s, &mut ev);
+        let yaw_rate_radps = self.smooth_yaw_reference(dt);
 
         let yaw_err_deg = wrap_pi(yaw_now - self.psi_d).to_degrees();
-        let e_t = self.cfg.bump_c_d * self.e_d * self.e_d
-            + self.cfg.bump_c_psi * yaw_err_deg * yaw_err_deg; // Eq. 5.32
+        let e_t = self.bump_argument(yaw_err_deg);
         let depth_ref = self.cfg.depths_m[self.depth_idx.min(self.cfg.depths_m.len() - 1)];
-
         let mut refs = Refs {
             surge_mps: 0.0,
             sway_mps: 0.0,
@@ -597,75 +477,12 @@ impl Guidance {
             surge_accel_mps2: 0.0,
             sway_accel_mps2: 0.0,
         };
-
         if self.in_hold() {
             refs.yaw_rad = self.frozen_yaw;
             refs.yaw_rate_radps = 0.0;
         } else {
-            let condition = self.e_d.abs() < self.cfg.condition_distance_tol_m
-                && yaw_err_deg.abs() < self.cfg.condition_yaw_tol_deg;
-            let bump_sway = self.cfg.nominal_sway_mps * bump(e_t); // Eq. 5.34
-            match self.phase {
-                Phase::Detect | Phase::Done | Phase::Hold | Phase::Steps => {}
-                Phase::Align => {
-                    if self.alpha.abs() < self.cfg.align_tol_deg.to_radians() {
-                        self.set_phase(Phase::Approach, &mut ev);
-                        refs.surge_mps = self.approach_surge(dt);
-                    }
-                }
-                Phase::Approach => {
-                    refs.surge_mps = self.approach_surge(dt);
-                    if self.mode == SwayMode::Bump {
-                        refs.sway_mps = bump_sway;
-                    }
-                    if condition {
-                        self.set_phase(Phase::Encircle, &mut ev);
-                        if self.mode == SwayMode::OnCondition {
-                            refs.sway_mps = self.cfg.nominal_sway_mps;
-                        }
-                    }
-                }
-                Phase::Encircle => {
-                    refs.surge_mps = self.distance_pi(dt);
-                    refs.sway_mps = match self.mode {
-                        SwayMode::OnCondition => self.cfg.nominal_sway_mps,
-                        SwayMode::Bump => bump_sway,
-                    };
-                }
-                Phase::ChangeDepth => {
-                    refs.surge_mps = self.distance_pi(dt);
-                    if (nav.z_m - depth_ref).abs() < self.cfg.depth_tol_m {
-                        self.set_phase(Phase::Encircle, &mut ev);
-                        self.heading_acc = 0.0;
-                        self.counting = true;
-                    }
-                }
-            }
-            if matches!(self.phase, Phase::Approach | Phase::Encircle)
-                && (refs.sway_mps != 0.0 || self.phase == Phase::Encircle)
-            {
-                self.counting = true;
-            }
-            // Lap counting.
-            if self.counting && self.heading_acc.abs() >= TAU {
-                self.laps += 1;
-                ev.push(GuidanceEvent::LapCompleted {
-                    laps: self.laps,
-                    depth_m: depth_ref,
-                });
-                self.counting = false;
-                self.heading_acc = 0.0;
-                refs.sway_mps = 0.0;
-                if self.depth_idx + 1 < self.cfg.depths_m.len() {
-                    self.depth_idx += 1;
-                    refs.depth_m = self.cfg.depths_m[self.depth_idx];
-                    self.set_phase(Phase::ChangeDepth, &mut ev);
-                } else {
-                    self.frozen_yaw = self.psi_d;
-                    refs.surge_mps = 0.0;
-                    self.set_phase(Phase::Done, &mut ev);
-                }
-            }
+            self.run_phases(nav, dt, yaw_err_deg, e_t, &mut refs, &mut ev);
+            self.count_laps(depth_ref, &mut refs, &mut ev);
             if self.phase == Phase::Done {
                 refs.yaw_rad = self.frozen_yaw;
                 refs.yaw_rate_radps = 0.0;
@@ -673,39 +490,9 @@ impl Guidance {
                 refs.sway_mps = 0.0;
             }
         }
-        // Ramps on the growth of |v_d| and |u_d| (guidance.sway_accel_limit_mps2,
-        // guidance.surge_accel_limit_mps2).
-        refs.sway_mps = ramp_growth(
-            self.last_sway,
-            refs.sway_mps,
-            self.cfg.sway_accel_limit_mps2 * dt,
-        );
-        refs.sway_accel_mps2 = sway_accel(
-            self.last_sway,
-            refs.sway_mps,
-            dt,
-            self.cfg.sway_accel_limit_mps2,
-        );
-        self.last_sway = refs.sway_mps;
-        refs.surge_mps = ramp_growth(
-            self.last_surge,
-            refs.surge_mps,
-            self.cfg.surge_accel_limit_mps2 * dt,
-        );
-        let phase_out = if self.in_hold() {
-            Phase::Hold
-        } else {
-            self.phase
-        };
-        refs.surge_accel_mps2 = surge_accel(
-            self.last_surge,
-            refs.surge_mps,
-            dt,
-            self.last_phase_out == Phase::Approach && phase_out == Phase::Approach,
-            self.cfg.surge_accel_limit_mps2,
-            2.0 * self.cfg.approach_brake_mps2,
-        );
-        self.last_surge = refs.surge_mps;
+        let phase_out = self.published_phase();
+        self.ramp_sway(dt, &mut refs);
+        self.ramp_surge(dt, phase_out, &mut refs);
         self.last_phase_out = phase_out;
 
         GuidanceOutput {
@@ -719,6 +506,316 @@ impl Guidance {
             bump_e_t: e_t,
             events: ev,
         }
+    }
+
+    /// Records `t_s` as the time of this step and returns Δt since the
+    /// previous one (never negative). The first step returns 0 and holds the
+    /// current heading: ψ_d = ψ_ref = ψ.
+    fn advance_clock(&mut self, t_s: f64, nav: &NavInput) -> f64 {
+        let dt = match self.last_t {
+            None => {
+                if nav.yaw_rad.is_finite() {
+                    self.psi_d = wrap_2pi(nav.yaw_rad);
+                    self.psi_ref = self.psi_d;
+                    self.last_yaw = nav.yaw_rad;
+                }
+                0.0
+            }
+            Some(t0) => (t_s - t0).max(0.0),
+        };
+        self.last_t = Some(t_s);
+        dt
+    }
+
+    /// ė_d = −u (Eq. 5.29 with the sign as implemented), generalised to the
+    /// velocity along the line of sight to the centre at bearing α: the
+    /// closing speed u cos α + v sin α, m/s (an unknown v counts as 0); 0
+    /// without `distance_prediction` or without a surge velocity.
+    fn closing_speed_mps(&self, nav: &NavInput, alpha: f64) -> f64 {
+        let v = if nav.v_mps.is_finite() {
+            nav.v_mps
+        } else {
+            0.0
+        };
+        if self.cfg.distance_prediction && nav.u_mps.is_finite() {
+            nav.u_mps * alpha.cos() + v * alpha.sin()
+        } else {
+            0.0
+        }
+    }
+
+    /// Propagates e_d over `dt` with the closing speed, only between the
+    /// measurements of an active mission (not in a stale hold, whose horizon
+    /// would be unbounded).
+    fn predict_distance_error(&mut self, nav: &NavInput, dt: f64) {
+        let predicting = self.last_valid_t.is_some()
+            && !self.stale
+            && !matches!(self.phase, Phase::Detect | Phase::Done);
+        if predicting {
+            self.e_d -= self.closing_speed_mps(nav, self.alpha) * dt;
+        }
+    }
+
+    /// Adds the heading turned since the last step to the lap counter's
+    /// total while it counts, the short way round.
+    fn track_heading(&mut self, yaw_now: f64) {
+        if self.counting {
+            self.heading_acc += wrap_pi(yaw_now - self.last_yaw);
+        }
+        self.last_yaw = yaw_now;
+    }
+
+    /// A new measurement: if usable (valid, finite, newer than the last),
+    /// e_d (Eq. 5.27) and ψ_ref (Eq. 5.25, 6.3–6.6) from it, the smoothing of
+    /// ψ_d toward ψ_ref started (Eq. 6.7), a stale-measurement hold left and
+    /// phase detect left for align.
+    fn take_measurement(
+        &mut self,
+        t_s: f64,
+        nav: &NavInput,
+        yaw_now: f64,
+        mi: &MeasurementInput,
+        ev: &mut Vec<GuidanceEvent>,
+    ) {
+        let usable = mi.valid
+            && mi.stamp_s.is_finite()
+            && mi.alpha_rad.is_finite()
+            && mi.distance_m.is_finite()
+            && mi.stamp_s > self.last_stamp;
+        if !usable {
+            return;
+        }
+        self.last_stamp = mi.stamp_s;
+        self.last_valid_t = Some(t_s);
+        self.alpha = mi.alpha_rad;
+        // Eq. 5.27 at the ping, propagated to now.
+        self.e_d = mi.distance_m
+            - self.cfg.desired_distance_m
+            - self.closing_speed_mps(nav, mi.alpha_rad) * (t_s - mi.stamp_s).max(0.0);
+        self.psi_ref = self.yaw_reference(t_s, yaw_now, mi);
+        self.start_yaw_smoothing();
+        if self.stale {
+            self.stale = false;
+            ev.push(GuidanceEvent::HoldExited(HoldReason::StaleMeasurements));
+            if self.forced.is_none() {
+                self.psi_d = self.frozen_yaw;
+            }
+        }
+        if self.phase == Phase::Detect {
+            self.set_phase(Phase::Align, ev);
+        }
+    }
+
+    /// ψ_ref of a measurement, in [0, 2π): Eq. 5.25 with the yaw at ping
+    /// time when known, plus the correction of Eq. 6.3–6.6 while swaying
+    /// (its Δt from the ping to the end of the smoothing interval).
+    fn yaw_reference(&self, t_s: f64, yaw_now: f64, mi: &MeasurementInput) -> f64 {
+        let t_meas = self.sonar_period_s;
+        let (psi_base, dt_corr) = if mi.ping_yaw_rad.is_finite() {
+            (mi.ping_yaw_rad, (t_s - mi.stamp_s).max(0.0) + t_meas)
+        } else {
+            (yaw_now, t_meas)
+        };
+        let psi_ref0 = psi_base + mi.alpha_rad;
+        let psi_c = if self.cfg.yaw_correction && self.last_sway != 0.0 {
+            nominal_yaw_rate(self.last_sway, self.radius_m + self.cfg.desired_distance_m) * dt_corr
+        } else {
+            0.0
+        };
+        wrap_2pi(psi_ref0 + psi_c)
+    }
+
+    /// Eq. 6.7: ψ_d moves linearly to the new ψ_ref over one sonar period,
+    /// the short way, from ψ_d (or the frozen yaw while holding); without
+    /// `yaw_smoothing` ψ_d steps to ψ_ref (unless holding).
+    fn start_yaw_smoothing(&mut self) {
+        let t_meas = self.sonar_period_s;
+        if self.cfg.yaw_smoothing {
+            let base = if self.in_hold() {
+                self.frozen_yaw
+            } else {
+                self.psi_d
+            };
+            self.slope = wrap_pi(self.psi_ref - base) / t_meas;
+            self.smooth_left_s = t_meas;
+        } else {
+            self.slope = 0.0;
+            self.smooth_left_s = 0.0;
+            if !self.in_hold() {
+                self.psi_d = self.psi_ref;
+            }
+        }
+    }
+
+    /// Enters the stale-measurement hold when an active mission had no valid
+    /// measurement for `stale_measurement_periods` sonar periods, freezing
+    /// ψ_d (unless already holding).
+    fn hold_on_stale_measurements(&mut self, t_s: f64, ev: &mut Vec<GuidanceEvent>) {
+        if let Some(tv) = self.last_valid_t {
+            let active = !matches!(self.phase, Phase::Detect | Phase::Done);
+            if active
+                && !self.stale
+                && t_s - tv > self.cfg.stale_measurement_periods * self.sonar_period_s
+            {
+                if !self.in_hold() {
+                    self.frozen_yaw = self.psi_d;
+                }
+                self.stale = true;
+                ev.push(GuidanceEvent::HoldEntered(HoldReason::StaleMeasurements));
+            }
+        }
+    }
+
+    /// Moves ψ_d along the smoothing slope for what is left of the smoothing
+    /// interval (not while holding); returns ψ̇_d over this step, rad/s (0
+    /// when ψ_d did not move).
+    fn smooth_yaw_reference(&mut self, dt: f64) -> f64 {
+        let mut yaw_rate_radps = 0.0;
+        if !self.in_hold() && self.smooth_left_s > 0.0 {
+            let h = dt.min(self.smooth_left_s);
+            self.psi_d = wrap_2pi(self.psi_d + self.slope * h);
+            self.smooth_left_s -= h;
+            if dt > 0.0 {
+                yaw_rate_radps = self.slope * h / dt;
+            }
+        }
+        yaw_rate_radps
+    }
+
+    /// e_t of Eq. 5.32 from e_d and ψ − ψ_d in degrees.
+    fn bump_argument(&self, yaw_err_deg: f64) -> f64 {
+        self.cfg.bump_c_d * self.e_d * self.e_d + self.cfg.bump_c_psi * yaw_err_deg * yaw_err_deg
+    }
+
+    /// The phase machine (not holding): the surge and sway references of
+    /// the phase and its transitions: align → approach when |α| is small,
+    /// approach → encircle at the desired condition, change depth →
+    /// encircle at the new depth (`refs.depth_m`, the lap counter
+    /// restarted).
+    fn run_phases(
+        &mut self,
+        nav: &NavInput,
+        dt: f64,
+        yaw_err_deg: f64,
+        e_t: f64,
+        refs: &mut Refs,
+        ev: &mut Vec<GuidanceEvent>,
+    ) {
+        let condition = self.e_d.abs() < self.cfg.condition_distance_tol_m
+            && yaw_err_deg.abs() < self.cfg.condition_yaw_tol_deg;
+        let bump_sway = self.cfg.nominal_sway_mps * bump(e_t); // Eq. 5.34
+        match self.phase {
+            Phase::Detect | Phase::Done | Phase::Hold | Phase::Steps => {}
+            Phase::Align => {
+                if self.alpha.abs() < self.cfg.align_tol_deg.to_radians() {
+                    self.set_phase(Phase::Approach, ev);
+                    refs.surge_mps = self.approach_surge(dt);
+                }
+            }
+            Phase::Approach => {
+                refs.surge_mps = self.approach_surge(dt);
+                if self.cfg.sway_mode == SwayMode::Bump {
+                    refs.sway_mps = bump_sway;
+                }
+                if condition {
+                    self.set_phase(Phase::Encircle, ev);
+                    if self.cfg.sway_mode == SwayMode::OnCondition {
+                        refs.sway_mps = self.cfg.nominal_sway_mps;
+                    }
+                }
+            }
+            Phase::Encircle => {
+                refs.surge_mps = self.distance_pi(dt);
+                refs.sway_mps = match self.cfg.sway_mode {
+                    SwayMode::OnCondition => self.cfg.nominal_sway_mps,
+                    SwayMode::Bump => bump_sway,
+                };
+            }
+            Phase::ChangeDepth => {
+                refs.surge_mps = self.distance_pi(dt);
+                if (nav.z_m - refs.depth_m).abs() < self.cfg.depth_tol_m {
+                    self.set_phase(Phase::Encircle, ev);
+                    self.heading_acc = 0.0;
+                    self.counting = true;
+                }
+            }
+        }
+    }
+
+    /// Lap counting: counts the heading from the first sway (or encircling)
+    /// on; a full turn completes a lap, stops the sway and goes to the next
+    /// depth (change depth) or, after the last, to done with ψ_d frozen.
+    fn count_laps(&mut self, depth_ref: f64, refs: &mut Refs, ev: &mut Vec<GuidanceEvent>) {
+        if matches!(self.phase, Phase::Approach | Phase::Encircle)
+            && (refs.sway_mps != 0.0 || self.phase == Phase::Encircle)
+        {
+            self.counting = true;
+        }
+        if self.counting && self.heading_acc.abs() >= TAU {
+            self.laps += 1;
+            ev.push(GuidanceEvent::LapCompleted {
+                laps: self.laps,
+                depth_m: depth_ref,
+            });
+            self.counting = false;
+            self.heading_acc = 0.0;
+            refs.sway_mps = 0.0;
+            if self.depth_idx + 1 < self.cfg.depths_m.len() {
+                self.depth_idx += 1;
+                refs.depth_m = self.cfg.depths_m[self.depth_idx];
+                self.set_phase(Phase::ChangeDepth, ev);
+            } else {
+                self.frozen_yaw = self.psi_d;
+                refs.surge_mps = 0.0;
+                self.set_phase(Phase::Done, ev);
+            }
+        }
+    }
+
+    /// The phase this step publishes: Hold while holding.
+    fn published_phase(&self) -> Phase {
+        if self.in_hold() {
+            Phase::Hold
+        } else {
+            self.phase
+        }
+    }
+
+    /// The ramp on the growth of |v_d| (`guidance.sway_accel_limit_mps2`)
+    /// and the v̇_d it gives.
+    fn ramp_sway(&mut self, dt: f64, refs: &mut Refs) {
+        refs.sway_mps = ramp_growth(
+            self.last_sway,
+            refs.sway_mps,
+            self.cfg.sway_accel_limit_mps2 * dt,
+        );
+        refs.sway_accel_mps2 = sway_accel(
+            self.last_sway,
+            refs.sway_mps,
+            dt,
+            self.cfg.sway_accel_limit_mps2,
+        );
+        self.last_sway = refs.sway_mps;
+    }
+
+    /// The ramp on the growth of |u_d| (`guidance.surge_accel_limit_mps2`)
+    /// and the u̇_d it gives, fed forward only while this step and the last
+    /// were published in phase approach.
+    fn ramp_surge(&mut self, dt: f64, phase_out: Phase, refs: &mut Refs) {
+        refs.surge_mps = ramp_growth(
+            self.last_surge,
+            refs.surge_mps,
+            self.cfg.surge_accel_limit_mps2 * dt,
+        );
+        refs.surge_accel_mps2 = surge_accel(
+            self.last_surge,
+            refs.surge_mps,
+            dt,
+            self.last_phase_out == Phase::Approach && phase_out == Phase::Approach,
+            self.cfg.surge_accel_limit_mps2,
+            2.0 * self.cfg.approach_brake_mps2,
+        );
+        self.last_surge = refs.surge_mps;
     }
 
     /// Surge reference in phase approach: the approach profile
