@@ -10,6 +10,7 @@ use crate::supervise::{
 };
 use anyhow::{anyhow, bail, Context, Result};
 use netinspect_config::{Config, SonarProducer};
+use shared_types::time::ns_to_s;
 use netinspect_runtime::clock::Driver;
 use netinspect_runtime::ports::{Pub, Sub};
 use netinspect_runtime::{run, shutdown, Mode, RunContext, RuntimeError};
@@ -276,7 +277,7 @@ fn run_inner(
         } else {
             0
         });
-        sim_time_s = act.now_ns.saturating_sub(origin) as f64 * 1e-9;
+        sim_time_s = ns_to_s(act.now_ns.saturating_sub(origin));
         inject_faults(
             &mut faults,
             sim_time_s,
