@@ -10,10 +10,10 @@ use crate::supervise::{
 };
 use anyhow::{anyhow, bail, Context, Result};
 use netinspect_config::{Config, SonarProducer};
-use shared_types::time::ns_to_s;
 use netinspect_runtime::clock::Driver;
 use netinspect_runtime::ports::{Pub, Sub};
 use netinspect_runtime::{run, shutdown, Mode, RunContext, RuntimeError};
+use shared_types::time::ns_to_s;
 use shared_types::{topic, MissionEvent, ProcessId, TickAck};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
