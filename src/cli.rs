@@ -3,11 +3,12 @@
 
 use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
+use netinspect_launcher::metrics::Metrics;
 use netinspect_launcher::{run_mission, MissionOptions};
 use netinspect_tools as tools;
 use serde_json::{json, Value};
 use shared_types::ProcessId;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// Sonar-guided autonomous net-cage inspection: a zero-copy multi-process stack.
@@ -310,7 +311,7 @@ pub fn main() -> Result<()> {
                 report: Some(tools::report::write_report),
             };
             let o = run_mission(&opts)?;
-            let mut v = o.metrics.clone();
+            let mut v = o.metrics.to_json();
             v["run"] = json!(o.run);
             v["out"] = json!(o.out.display().to_string());
             v["pids"] = json!(o
@@ -318,7 +319,7 @@ pub fn main() -> Result<()> {
                 .iter()
                 .map(|(p, pid)| json!({"process": p.name(), "pid": pid}))
                 .collect::<Vec<_>>());
-            print(j, &v, mission_summary);
+            print(j, &v, |_| mission_summary(&o.metrics, &o.out));
             if o.interrupted {
                 bail!(
                     "mission interrupted by a signal; recording kept in {}",
@@ -362,11 +363,11 @@ pub fn main() -> Result<()> {
                 report: Some(tools::report::write_report),
             };
             let o = run_mission(&opts)?;
-            let mut v = o.metrics.clone();
+            let mut v = o.metrics.to_json();
             v["run"] = json!(o.run);
             v["out"] = json!(o.out.display().to_string());
             v["stopped_by_signal"] = json!(o.interrupted);
-            print(j, &v, mission_summary);
+            print(j, &v, |_| mission_summary(&o.metrics, &o.out));
         }
         Cmd::Report { dir } => {
             let r = tools::report::generate(&dir)?;
@@ -615,12 +616,13 @@ fn sonar_producer(s: &str) -> Result<String> {
 }
 
 /// Human summary of a mission's metrics.
-fn mission_summary(v: &Value) -> String {
-    let f = |k: &str| match v[k].as_f64() {
-        Some(x) => format!("{x:.3}"),
-        None => "-".to_string(),
+fn mission_summary(m: &Metrics, out: &Path) -> String {
+    // As JSON would have it: a value that is not finite prints as none.
+    let f = |x: Option<f64>| match x {
+        Some(x) if x.is_finite() => format!("{x:.3}"),
+        _ => "-".to_string(),
     };
-    let scenario = v["scenario"].as_str().unwrap_or("?");
+    let scenario = &m.scenario;
     let thesis = netinspect_launcher::metrics::thesis_values(scenario);
     let t = |i: usize| match thesis.and_then(|t| t[i]) {
         Some(x) => format!("{x:.2}"),
@@ -628,52 +630,44 @@ fn mission_summary(v: &Value) -> String {
     };
     let mut s = format!(
         "mission {scenario}: {} s simulated in {} s wall ({}x real time), out {}\n",
-        f("sim_time_s"),
-        f("wall_time_s"),
-        f("speedup_over_realtime"),
-        v["out"].as_str().unwrap_or("-")
+        f(Some(m.sim_time_s)),
+        f(Some(m.wall_time_s)),
+        f(Some(m.speedup_over_realtime)),
+        out.display()
     );
     s.push_str(&format!(
         "{:<34} {:>10} {:>10}\n",
         "metric", "this run", "thesis"
     ));
-    for (k, i) in [
-        ("d_rmse_m", 0),
-        ("d_actual_rmse_m", 1),
-        ("d_actual_steady_state_m", 2),
-        ("yaw_ref_error_rmse_deg", 3),
-        ("surge_rmse_mps", 4),
-        ("sway_rmse_mps", 5),
+    for (k, x, i) in [
+        ("d_rmse_m", m.d_rmse_m, 0),
+        ("d_actual_rmse_m", m.d_actual_rmse_m, 1),
+        ("d_actual_steady_state_m", m.d_actual_steady_state_m, 2),
+        ("yaw_ref_error_rmse_deg", m.yaw_ref_error_rmse_deg, 3),
+        ("surge_rmse_mps", m.surge_rmse_mps, 4),
+        ("sway_rmse_mps", m.sway_rmse_mps, 5),
     ] {
-        s.push_str(&format!("{k:<34} {:>10} {:>10}\n", f(k), t(i)));
+        s.push_str(&format!("{k:<34} {:>10} {:>10}\n", f(x), t(i)));
     }
-    for k in [
-        "laps_completed",
-        "min_post_clearance_m",
-        "detections_total",
-        "detections_valid",
-        "center_within_0_5m_pct",
-        "deadline_misses",
-        "exec_overruns_wall",
-        "failsafe_entries",
+    for (k, txt) in [
+        ("laps_completed", m.laps_completed.to_string()),
+        ("min_post_clearance_m", f(m.min_post_clearance_m)),
+        ("detections_total", m.detections_total.to_string()),
+        ("detections_valid", m.detections_valid.to_string()),
+        ("center_within_0_5m_pct", f(m.center_within_0_5m_pct)),
+        ("deadline_misses", m.deadline_misses.to_string()),
+        ("exec_overruns_wall", m.exec_overruns_wall.to_string()),
+        ("failsafe_entries", m.failsafe_entries.to_string()),
     ] {
-        let x = &v[k];
-        let txt = if let Some(u) = x.as_u64() {
-            u.to_string()
-        } else {
-            f(k)
-        };
         s.push_str(&format!("{k:<34} {txt:>10}\n"));
     }
-    let fp = &v["footprint"];
-    if let (Some(cpu), Some(pss)) = (
-        fp["total_cpu_pct_of_one_core"].as_f64(),
-        fp["total_pss_max_mb"].as_f64(),
-    ) {
-        s.push_str(&format!(
-            "{:<34} {cpu:>10.2}\n{:<34} {pss:>10.1}\n",
-            "stack_cpu_pct_of_one_core", "stack_pss_max_mb"
-        ));
-    }
+    let fp = &m.footprint;
+    s.push_str(&format!(
+        "{:<34} {:>10.2}\n{:<34} {:>10.1}\n",
+        "stack_cpu_pct_of_one_core",
+        fp.total_cpu_pct_of_one_core,
+        "stack_pss_max_mb",
+        fp.total_pss_max_mb
+    ));
     s
 }

@@ -2,13 +2,14 @@
 //! taken out of the lockstep barrier, restarted, and rejoins; guidance (or
 //! the plant's thruster watchdog) holds meanwhile; the lap completes.
 
-use crate::{csv_rows, netinspect, run_name, text, tmp_dir};
+use crate::{csv_rows, metrics_of, netinspect, run_name, text, tmp_dir};
+use netinspect_launcher::metrics::Metrics;
 
-fn run_with_fault(name: &str, fault: &str) -> (serde_json::Value, std::path::PathBuf) {
+fn run_with_fault(name: &str, fault: &str) -> (Metrics, std::path::PathBuf) {
     run_with_faults(name, &[fault])
 }
 
-fn run_with_faults(name: &str, faults: &[&str]) -> (serde_json::Value, std::path::PathBuf) {
+fn run_with_faults(name: &str, faults: &[&str]) -> (Metrics, std::path::PathBuf) {
     let out = tmp_dir(name);
     let mut cmd = netinspect();
     cmd.args(["mission", "T4", "--json", "--run", &run_name(name)]);
@@ -17,33 +18,27 @@ fn run_with_faults(name: &str, faults: &[&str]) -> (serde_json::Value, std::path
     }
     let o = cmd.arg("--out").arg(&out).output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
-    (
-        serde_json::from_slice(&o.stdout).unwrap_or_else(|_| panic!("{}", text(&o))),
-        out,
-    )
+    (metrics_of(&o), out)
 }
 
-fn has_event(v: &serde_json::Value, code: &str, process: &str) -> Option<f64> {
-    v["events"].as_array().unwrap().iter().find_map(|e| {
-        (e["code"] == code && e["process"] == process)
-            .then(|| e["header"]["stamp_ns"].as_f64().unwrap() * 1e-9)
-    })
+fn has_event(v: &Metrics, code: &str, process: &str) -> Option<f64> {
+    v.events_of(code, process).next().map(|e| e.t_s())
 }
 
 #[test]
 fn detector_killed_mid_mission_is_restarted_and_guidance_holds() {
     let (v, out) = run_with_fault("kill-det", "kill:detector@60s");
-    assert!(v["laps_completed"].as_u64().unwrap() >= 1, "{v}");
-    assert!(v["min_post_clearance_m"].as_f64().unwrap() > 1.0, "{v}");
-    assert!(has_event(&v, "fault", "detector").is_some(), "{v}");
-    assert!(has_event(&v, "restart", "detector").is_some(), "{v}");
+    assert!(v.laps_completed >= 1, "{v:?}");
+    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
+    assert!(has_event(&v, "fault", "detector").is_some(), "{v:?}");
+    assert!(has_event(&v, "restart", "detector").is_some(), "{v:?}");
     let hold = has_event(&v, "failsafe_enter", "guidance").expect("guidance must hold");
     // The measurement due at 60.0 s (+0.2 s latency) is missing; the hold
     // comes within one frame period of it.
     assert!(hold > 60.0 && hold <= 61.2, "hold at {hold} s");
     assert!(
         has_event(&v, "failsafe_exit", "guidance").is_some(),
-        "measurements resume: {v}"
+        "measurements resume: {v:?}"
     );
     // The recording shows the outage and nothing lost outside it: pings are
     // 0.8 s apart except one gap around the kill.
@@ -63,9 +58,9 @@ fn detector_killed_mid_mission_is_restarted_and_guidance_holds() {
 #[test]
 fn control_killed_mid_mission_is_restarted() {
     let (v, _) = run_with_fault("kill-ctl", "kill:control@60s");
-    assert!(v["laps_completed"].as_u64().unwrap() >= 1, "{v}");
-    assert!(v["min_post_clearance_m"].as_f64().unwrap() > 1.0, "{v}");
-    assert!(has_event(&v, "restart", "control").is_some(), "{v}");
+    assert!(v.laps_completed >= 1, "{v:?}");
+    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
+    assert!(has_event(&v, "restart", "control").is_some(), "{v:?}");
 }
 
 #[test]
@@ -92,14 +87,8 @@ fn measurements(out: &std::path::Path) -> Vec<(f64, bool, String)> {
         .collect()
 }
 
-fn event_times(v: &serde_json::Value, code: &str, process: &str) -> Vec<f64> {
-    v["events"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|e| e["code"] == code && e["process"] == process)
-        .map(|e| e["header"]["stamp_ns"].as_f64().unwrap() * 1e-9)
-        .collect()
+fn event_times(v: &Metrics, code: &str, process: &str) -> Vec<f64> {
+    v.events_of(code, process).map(|e| e.t_s()).collect()
 }
 
 /// SIGSTOP of the sonar for 5 s: the rest of the stack goes on, guidance
@@ -108,8 +97,8 @@ fn event_times(v: &serde_json::Value, code: &str, process: &str) -> Vec<f64> {
 #[test]
 fn sonar_stalled_by_sigstop_guidance_holds_and_resumes() {
     let (v, out) = run_with_fault("stall-sonar", "stall:sonar@60s+5s");
-    assert!(v["laps_completed"].as_u64().unwrap() >= 1, "{v}");
-    assert!(v["min_post_clearance_m"].as_f64().unwrap() > 1.0, "{v}");
+    assert!(v.laps_completed >= 1, "{v:?}");
+    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
     // The sonar finishes its 60.0 s ping, then stops: the first missing
     // measurement is the one of the 60.8 s ping, due at 61.0 s.
     let hold = event_times(&v, "failsafe_enter", "guidance");
@@ -151,8 +140,8 @@ fn control_stalled_by_sigstop_rejoins() {
     hog.join().unwrap();
     let gt = |d: &std::path::Path| std::fs::read_to_string(d.join("ground_truth.csv")).unwrap();
     assert!(gt(&out) == gt(&out2), "stall rejoin not deterministic");
-    assert!(v["laps_completed"].as_u64().unwrap() >= 1, "{v}");
-    assert!(v["min_post_clearance_m"].as_f64().unwrap() > 1.0, "{v}");
+    assert!(v.laps_completed >= 1, "{v:?}");
+    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
     assert_eq!(
         event_times(&v, "fault", "control").len(),
         2,
@@ -162,7 +151,7 @@ fn control_stalled_by_sigstop_rejoins() {
         event_times(&v, "failsafe_enter", "guidance")
             .iter()
             .any(|t| *t > 60.0 && *t < 63.0),
-        "{v}"
+        "{v:?}"
     );
 }
 
@@ -175,12 +164,12 @@ fn repeated_stall_and_kill_during_stall_rejoin() {
         "stall-twice",
         &["stall:control@60s+1s", "stall:control@61.5s+1s"],
     );
-    assert!(v["laps_completed"].as_u64().unwrap() >= 1, "{v}");
-    assert_eq!(event_times(&v, "fault", "control").len(), 4, "{v}");
+    assert!(v.laps_completed >= 1, "{v:?}");
+    assert_eq!(event_times(&v, "fault", "control").len(), 4, "{v:?}");
     let (v, _) = run_with_faults("stall-kill", &["stall:control@60s+5s", "kill:control@62s"]);
-    assert!(v["laps_completed"].as_u64().unwrap() >= 1, "{v}");
-    assert!(has_event(&v, "restart", "control").is_some(), "{v}");
-    assert!(v["min_post_clearance_m"].as_f64().unwrap() > 1.0, "{v}");
+    assert!(v.laps_completed >= 1, "{v:?}");
+    assert!(has_event(&v, "restart", "control").is_some(), "{v:?}");
+    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
 }
 
 /// Dropped frames for 5 s and one corrupted frame later: no measurement in
@@ -192,8 +181,8 @@ fn dropped_and_corrupted_frames_are_survived_and_recorded() {
         "drop-corrupt",
         &["drop:frames@60s+5s", "corrupt:frames@100s"],
     );
-    assert!(v["laps_completed"].as_u64().unwrap() >= 1, "{v}");
-    assert!(v["min_post_clearance_m"].as_f64().unwrap() > 1.0, "{v}");
+    assert!(v.laps_completed >= 1, "{v:?}");
+    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
     let m = measurements(&out);
     assert!(
         m.iter().all(|(t, _, _)| !(60.0..65.0).contains(t)),
@@ -209,12 +198,11 @@ fn dropped_and_corrupted_frames_are_survived_and_recorded() {
         (bad[0].0 - 100.0).abs() < 0.85 && bad[0].2 == "bad_frame",
         "{bad:?}"
     );
-    let faults: Vec<String> = v["events"]
-        .as_array()
-        .unwrap()
+    let faults: Vec<&str> = v
+        .events
         .iter()
-        .filter(|e| e["code"] == "fault")
-        .map(|e| e["text"].as_str().unwrap().to_string())
+        .filter(|e| e.code == "fault")
+        .map(|e| e.text.as_str())
         .collect();
     assert_eq!(faults.len(), 3, "drop, its end, corrupt: {faults:?}");
 }

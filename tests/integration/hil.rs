@@ -2,7 +2,7 @@
 //! and an outside producer written in Python against the iceoryx2 package
 //! from PyPI. Nothing else in the stack changes between them.
 
-use crate::{csv_rows, netinspect, run_name, text, tmp_dir};
+use crate::{csv_rows, metrics_of, netinspect, run_name, text, tmp_dir};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -140,8 +140,8 @@ fn python_producer_frames_give_the_rust_producer_measurements() {
         }
     }
     // The mission proceeded: it approached the net (from 8.6 m).
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(v["detections_valid"].as_u64(), Some(rb.len() as u64), "{v}");
+    let v = metrics_of(&o);
+    assert_eq!(v.detections_valid, rb.len() as u64, "{v:?}");
     let last_d: f64 = rb.last().unwrap()["d_actual_m"].parse().unwrap();
     assert!(last_d < 8.0, "vehicle did not approach: d = {last_d}");
 }

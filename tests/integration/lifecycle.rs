@@ -1,6 +1,7 @@
 //! Start, stop and crash behaviour of the launcher.
 
-use crate::{alive, netinspect, run_name, text, tmp_dir};
+use crate::{alive, metrics_of, netinspect, run_name, text, tmp_dir};
+use netinspect_launcher::metrics::Metrics;
 use std::time::{Duration, Instant};
 
 fn wait_for_file(p: &std::path::Path, timeout: Duration) -> bool {
@@ -73,10 +74,9 @@ fn sigint_leaves_no_process_and_no_shared_memory() {
     }
     let left = netinspect_runtime::run::shm_files_of(&run);
     assert!(left.is_empty(), "shared memory left behind: {left:?}");
-    let m: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
-    assert_eq!(m["interrupted"], true);
-    assert!(m["sim_time_s"].as_f64().unwrap() > 1.0, "{m}");
+    let m = Metrics::read(&out.join("metrics.json")).unwrap();
+    assert!(m.interrupted);
+    assert!(m.sim_time_s > 1.0, "{m:?}");
     let mcap = std::fs::read(out.join("recording.mcap")).unwrap();
     // A finished MCAP file starts and ends with the magic.
     assert_eq!(&mcap[..8], b"\x89MCAP0\r\n");
@@ -149,9 +149,10 @@ fn up_runs_until_sigterm_and_stops_cleanly() {
     unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
     let o = child.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
+    // `stopped_by_signal` is the command line's, beside the metrics.
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["stopped_by_signal"], true, "{v}");
-    assert!(v["sim_time_s"].as_f64().unwrap() > 2.5, "{v}");
+    assert!(metrics_of(&o).sim_time_s > 2.5, "{v}");
     for k in &kids {
         assert!(!alive(*k), "process {k} still alive after SIGTERM");
     }

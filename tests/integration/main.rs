@@ -54,6 +54,13 @@ pub fn csv_rows(path: &Path) -> Vec<BTreeMap<String, String>> {
         .collect()
 }
 
+/// The metrics a `mission --json` or `up --json` printed on stdout (the
+/// command line adds `run`, `out` and `pids` or `stopped_by_signal`, which
+/// the typed struct does not carry).
+pub fn metrics_of(o: &Output) -> netinspect_launcher::metrics::Metrics {
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(o)))
+}
+
 /// Output as text, for assertion messages.
 pub fn text(o: &Output) -> String {
     format!(

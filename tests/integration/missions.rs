@@ -8,11 +8,12 @@
 //! the thesis's 0.3 m/s-capped PI, T1 gives 0.985 m against 0.79, see the
 //! README).
 
-use crate::{netinspect, run_name, text, tmp_dir};
+use crate::{metrics_of, netinspect, run_name, text, tmp_dir};
+use netinspect_launcher::metrics::Metrics;
 
 /// Runs a scenario; its ground truth must be the recorded one
 /// (`crate::golden`).
-fn run(scenario: &str) -> serde_json::Value {
+fn run(scenario: &str) -> Metrics {
     let out = tmp_dir(&format!("mission-{scenario}"));
     let o = netinspect()
         .args([
@@ -28,7 +29,7 @@ fn run(scenario: &str) -> serde_json::Value {
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
     crate::golden::assert_ground_truth(scenario, &out);
-    serde_json::from_slice(&o.stdout).unwrap_or_else(|_| panic!("{}", text(&o)))
+    metrics_of(&o)
 }
 
 /// The thesis's values for one test; `None` where it gives none.
@@ -44,32 +45,33 @@ struct Thesis {
     yaw_ref_deg: Option<f64>,
 }
 
-fn check(scenario: &str, thesis: Thesis) -> serde_json::Value {
+fn check(scenario: &str, thesis: Thesis) -> Metrics {
     let v = run(scenario);
-    assert!(
-        v["laps_completed"].as_u64().unwrap() >= 1,
-        "{scenario}: no full lap: {v}"
-    );
-    let clearance = v["min_post_clearance_m"].as_f64().unwrap();
+    assert!(v.laps_completed >= 1, "{scenario}: no full lap: {v:?}");
+    let clearance = v.min_post_clearance_m.unwrap();
     assert!(
         clearance > 1.0,
         "{scenario}: came within {clearance} m of a post"
     );
     let mut limits = vec![
-        ("d_rmse_m", thesis.d_rmse_m),
-        ("d_actual_rmse_m", thesis.d_actual_rmse_m),
-        ("d_actual_steady_state_m", thesis.steady_state_m),
+        ("d_rmse_m", v.d_rmse_m, thesis.d_rmse_m),
+        ("d_actual_rmse_m", v.d_actual_rmse_m, thesis.d_actual_rmse_m),
+        (
+            "d_actual_steady_state_m",
+            v.d_actual_steady_state_m,
+            thesis.steady_state_m,
+        ),
     ];
     if let Some(y) = thesis.yaw_ref_deg {
-        limits.push(("yaw_ref_error_rmse_deg", y));
+        limits.push(("yaw_ref_error_rmse_deg", v.yaw_ref_error_rmse_deg, y));
     }
-    for (key, limit) in limits {
-        let x = v[key].as_f64().unwrap();
+    for (key, x, limit) in limits {
+        let x = x.unwrap();
         assert!(x <= limit, "{scenario}: {key} {x} > thesis {limit}");
     }
     assert_eq!(
-        v["detections_total"], v["detections_valid"],
-        "{scenario}: invalid detections: {v}"
+        v.detections_total, v.detections_valid,
+        "{scenario}: invalid detections: {v:?}"
     );
     v
 }
@@ -160,8 +162,11 @@ fn t8() {
             yaw_ref_deg: None,
         },
     );
-    for (key, thesis) in [("surge_rmse_mps", 0.02), ("sway_rmse_mps", 0.04)] {
-        let x = v[key].as_f64().unwrap();
+    for (key, x, thesis) in [
+        ("surge_rmse_mps", v.surge_rmse_mps, 0.02),
+        ("sway_rmse_mps", v.sway_rmse_mps, 0.04),
+    ] {
+        let x = x.unwrap();
         assert!(x <= thesis, "T8: {key} {x} > thesis {thesis}");
     }
 }

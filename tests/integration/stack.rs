@@ -1,6 +1,8 @@
 //! The whole stack as separate processes exchanging real messages.
 
-use crate::{csv_rows, netinspect, run_name, text, tmp_dir};
+use crate::{csv_rows, metrics_of, netinspect, run_name, text, tmp_dir};
+use netinspect_launcher::latency::LatencySummary;
+use netinspect_launcher::metrics::Metrics;
 use netinspect_runtime::ports::{Message, Sub};
 use netinspect_runtime::{Mode, RunContext};
 use shared_types::*;
@@ -74,6 +76,7 @@ fn five_processes_talk_through_shared_memory() {
     }
     let o = child.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
+    // The command line's own keys beside the metrics.
     let v: serde_json::Value =
         serde_json::from_slice(&o.stdout).unwrap_or_else(|_| panic!("{}", text(&o)));
     let pids = pids_of(&v);
@@ -94,8 +97,9 @@ fn five_processes_talk_through_shared_memory() {
             "no message from {proc_name} (pid {pid}) seen; saw {seen:?}"
         );
     }
-    assert!(v["detections_valid"].as_u64().unwrap() > 10, "{v}");
-    assert!(out.join("metrics.json").is_file());
+    let m = metrics_of(&o);
+    assert!(m.detections_valid > 10, "{m:?}");
+    assert_eq!(Metrics::read(&out.join("metrics.json")).unwrap(), m);
     // The official Python `mcap` reader reads every topic back.
     let rec = out.join("recording.mcap");
     let r = python_tool("read_mcap.py", &rec);
@@ -218,7 +222,7 @@ fn steps_scenario_completes() {
     assert!(max_u > 0.15, "surge never followed its step: max u {max_u}");
 }
 
-fn mission_json(name: &str, sets: &[&str]) -> serde_json::Value {
+fn mission_json(name: &str, sets: &[&str]) -> Metrics {
     let out = tmp_dir(name);
     let mut c = netinspect();
     c.args([
@@ -235,7 +239,7 @@ fn mission_json(name: &str, sets: &[&str]) -> serde_json::Value {
     }
     let o = c.output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
-    serde_json::from_slice(&o.stdout).unwrap_or_else(|_| panic!("{}", text(&o)))
+    metrics_of(&o)
 }
 
 /// A control loop made too slow (70 ms of work in a 100 ms period with a
@@ -251,12 +255,9 @@ fn slow_loop_misses_its_deadline() {
             "monitor.control_extra_exec_s=0.07",
         ],
     );
-    assert!(v["exec_overruns_wall"].as_u64().unwrap() >= 10, "{v}");
-    assert_eq!(v["deadline_misses"].as_u64(), Some(0), "{v}");
-    assert!(
-        v["loops"]["control/control"]["misses"].as_u64().unwrap() >= 10,
-        "{v}"
-    );
+    assert!(v.exec_overruns_wall >= 10, "{v:?}");
+    assert_eq!(v.deadline_misses, 0, "{v:?}");
+    assert!(v.loops["control/control"].misses >= 10, "{v:?}");
 }
 
 /// Measurements as fast as the inner loop (sonar at 10 Hz): the rate
@@ -271,13 +272,11 @@ fn rate_separation_violation_is_reported_and_holds() {
             "time.detector_latency_s=0.1",
         ],
     );
-    assert!(v["deadline_misses"].as_u64().unwrap() >= 1, "{v}");
-    let events = v["events"].as_array().unwrap();
+    assert!(v.deadline_misses >= 1, "{v:?}");
     assert!(
-        events
-            .iter()
-            .any(|e| e["text"].as_str().unwrap_or("").contains("rate separation")),
-        "no hold for the rate separation: {events:?}"
+        v.events.iter().any(|e| e.text.contains("rate separation")),
+        "no hold for the rate separation: {:?}",
+        v.events
     );
 }
 
@@ -303,12 +302,13 @@ fn external_sonar_without_producer_holds() {
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("waiting for SonarFrame"), "{}", text(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(v["pids"].as_array().unwrap().len(), 4, "{v}");
-    assert_eq!(v["detections_total"], 0);
+    assert_eq!(pids_of(&v).len(), 4, "{v}");
+    let m = metrics_of(&o);
+    assert_eq!(m.detections_total, 0);
     // Start (15, 0): 8.6 m from the posts' circle, 8.45 m from the nearest post surface.
     assert!(
-        (v["min_post_clearance_m"].as_f64().unwrap() - 8.45).abs() < 0.05,
-        "{v}"
+        (m.min_post_clearance_m.unwrap() - 8.45).abs() < 0.05,
+        "{m:?}"
     );
 }
 
@@ -343,16 +343,16 @@ fn latency_profiler_agrees_with_the_recording() {
     let m = mission.wait_with_output().unwrap();
     assert!(m.status.success());
     assert!(prof.status.success(), "{}", text(&prof));
-    let p: serde_json::Value = serde_json::from_slice(&prof.stdout).unwrap();
-    let r: serde_json::Value = serde_json::from_slice(&m.stdout).unwrap();
+    let p: LatencySummary = serde_json::from_slice(&prof.stdout).unwrap();
+    let r = metrics_of(&m);
     for stage in [
         "detector_processing",
         "frame_to_measurement",
         "ping_to_frame",
     ] {
-        let a = p["stages"][stage]["p50_ns"].as_f64().unwrap();
-        let b = r["latency"]["stages"][stage]["p50_ns"].as_f64().unwrap();
-        assert!(p["stages"][stage]["n"].as_u64().unwrap() >= 20, "{p}");
+        let a = p.stages[stage].p50_ns as f64;
+        let b = r.latency.stages[stage].p50_ns as f64;
+        assert!(p.stages[stage].n >= 20, "{p:?}");
         assert!(a > 0.0 && b > 0.0, "{stage}: {a} {b}");
         assert!(
             (a - b).abs() <= 0.25 * b,

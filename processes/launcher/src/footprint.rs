@@ -8,9 +8,41 @@
 //!   mapping it in equal parts, so the sum of PSS over the stack counts
 //!   shared memory once; the sum of RSS counts it once per process.
 
-use serde_json::{json, Value};
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::time::Instant;
+
+/// The footprint of a run (`footprint` in metrics.json).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct FootprintSummary {
+    /// Samples taken (one a second of wall time).
+    pub samples: u64,
+    /// Per process name (restarted processes under their one name).
+    pub processes: BTreeMap<String, ProcessFootprint>,
+    /// Sum over the processes of their CPU share, % of one core.
+    pub total_cpu_pct_of_one_core: f64,
+    /// Largest per-sample sum of PSS over the processes, MB.
+    pub total_pss_max_mb: f64,
+    /// Mean per-sample sum of PSS, MB.
+    pub total_pss_mean_mb: f64,
+}
+
+/// The footprint of one process.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ProcessFootprint {
+    /// CPU time over the wall time it was observed, % of one core.
+    pub cpu_pct_of_one_core: f64,
+    /// CPU time (user + system), s.
+    pub cpu_s: f64,
+    /// Largest RSS, MB.
+    pub rss_max_mb: f64,
+    /// Largest PSS, MB.
+    pub pss_max_mb: f64,
+    /// Mean PSS, MB.
+    pub pss_mean_mb: f64,
+}
 
 #[derive(Debug, Default, Clone)]
 struct PerProcess {
@@ -107,8 +139,8 @@ impl Footprint {
     }
 
     /// The summary (`footprint` in metrics.json).
-    pub fn summary(&self) -> Value {
-        let mut per = serde_json::Map::new();
+    pub fn summary(&self) -> FootprintSummary {
+        let mut per = BTreeMap::new();
         let mut cpu_total = 0.0;
         for (name, p) in &self.procs {
             // Several pids of one name (restarts) are observed in parallel
@@ -121,22 +153,30 @@ impl Footprint {
             cpu_total += cpu_pct;
             per.insert(
                 name.clone(),
-                json!({
-                    "cpu_pct_of_one_core": round2(cpu_pct),
-                    "cpu_s": round2(p.cpu_s),
-                    "rss_max_mb": round2(p.rss_max_kib as f64 / 1024.0),
-                    "pss_max_mb": round2(p.pss_max_kib as f64 / 1024.0),
-                    "pss_mean_mb": round2(if p.samples > 0 { p.pss_sum_kib / p.samples as f64 / 1024.0 } else { 0.0 }),
-                }),
+                ProcessFootprint {
+                    cpu_pct_of_one_core: round2(cpu_pct),
+                    cpu_s: round2(p.cpu_s),
+                    rss_max_mb: round2(p.rss_max_kib as f64 / 1024.0),
+                    pss_max_mb: round2(p.pss_max_kib as f64 / 1024.0),
+                    pss_mean_mb: round2(if p.samples > 0 {
+                        p.pss_sum_kib / p.samples as f64 / 1024.0
+                    } else {
+                        0.0
+                    }),
+                },
             );
         }
-        json!({
-            "samples": self.total_samples,
-            "processes": per,
-            "total_cpu_pct_of_one_core": round2(cpu_total),
-            "total_pss_max_mb": round2(self.total_pss_max_kib as f64 / 1024.0),
-            "total_pss_mean_mb": round2(if self.total_samples > 0 { self.total_pss_sum_kib / self.total_samples as f64 / 1024.0 } else { 0.0 }),
-        })
+        FootprintSummary {
+            samples: self.total_samples,
+            processes: per,
+            total_cpu_pct_of_one_core: round2(cpu_total),
+            total_pss_max_mb: round2(self.total_pss_max_kib as f64 / 1024.0),
+            total_pss_mean_mb: round2(if self.total_samples > 0 {
+                self.total_pss_sum_kib / self.total_samples as f64 / 1024.0
+            } else {
+                0.0
+            }),
+        }
     }
 }
 
@@ -161,17 +201,17 @@ mod tests {
         assert!(x > 0);
         f.sample(&[("me", me)]);
         let s = f.summary();
-        let p = &s["processes"]["me"];
-        assert!(p["rss_max_mb"].as_f64().unwrap() > 0.5, "{s}");
-        assert!(p["pss_max_mb"].as_f64().unwrap() > 0.1, "{s}");
-        assert!(p["cpu_s"].as_f64().unwrap() >= 0.0, "{s}");
-        assert_eq!(s["samples"], 2);
+        let p = &s.processes["me"];
+        assert!(p.rss_max_mb > 0.5, "{s:?}");
+        assert!(p.pss_max_mb > 0.1, "{s:?}");
+        assert!(p.cpu_s >= 0.0, "{s:?}");
+        assert_eq!(s.samples, 2);
     }
 
     #[test]
     fn a_vanished_pid_is_skipped() {
         let mut f = Footprint::new();
         f.sample(&[("gone", u32::MAX - 1)]);
-        assert_eq!(f.summary()["processes"]["gone"]["rss_max_mb"], 0.0);
+        assert_eq!(f.summary().processes["gone"].rss_max_mb, 0.0);
     }
 }

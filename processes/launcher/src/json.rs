@@ -1,18 +1,85 @@
 //! JSON views of the messages (MCAP recording, `--json` output) and JSON
 //! schemas derived from them.
 
+use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
 use shared_types::*;
 
+/// The JSON view of a message [`Header`] (every recorded message has one).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct HeaderJson {
+    /// Per-publisher sequence number.
+    pub seq: u64,
+    /// Run time the data refers to, ns.
+    pub stamp_ns: u64,
+    /// Run time of publication, ns.
+    pub publish_ns: u64,
+    /// `CLOCK_MONOTONIC` at publish, ns.
+    pub sent_mono_ns: u64,
+    /// Publisher's process name (`unknown` for an unknown id).
+    pub source: String,
+    /// Publisher's OS pid.
+    pub pid: u32,
+}
+
+impl From<&Header> for HeaderJson {
+    fn from(h: &Header) -> Self {
+        Self {
+            seq: h.seq,
+            stamp_ns: h.stamp_ns,
+            publish_ns: h.publish_ns,
+            sent_mono_ns: h.sent_mono_ns,
+            source: process_name(h.source).to_string(),
+            pid: h.pid,
+        }
+    }
+}
+
+/// The JSON view of a [`MissionEvent`] (the recording, `events` in
+/// metrics.json).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct EventJson {
+    /// Its header.
+    pub header: HeaderJson,
+    /// Text.
+    pub text: String,
+    /// Value (None when not finite, `null` in JSON).
+    pub value: Option<f64>,
+    /// Code name (`event_code::name`).
+    pub code: String,
+    /// Process it is about.
+    pub process: String,
+}
+
+impl From<&MissionEvent> for EventJson {
+    fn from(e: &MissionEvent) -> Self {
+        Self {
+            header: HeaderJson::from(&e.header),
+            text: str_of(&e.text).to_string(),
+            value: e.value.is_finite().then_some(e.value),
+            code: event_code::name(e.code).to_string(),
+            process: process_name(e.process).to_string(),
+        }
+    }
+}
+
+impl EventJson {
+    /// Run time of the event, s.
+    pub fn t_s(&self) -> f64 {
+        self.header.stamp_ns as f64 * 1e-9
+    }
+}
+
+fn process_name(id: u32) -> &'static str {
+    ProcessId::from_u32(id)
+        .map(|p| p.name())
+        .unwrap_or("unknown")
+}
+
 fn header(h: &Header) -> Value {
-    json!({
-        "seq": h.seq,
-        "stamp_ns": h.stamp_ns,
-        "publish_ns": h.publish_ns,
-        "sent_mono_ns": h.sent_mono_ns,
-        "source": ProcessId::from_u32(h.source).map(|p| p.name()).unwrap_or("unknown"),
-        "pid": h.pid,
-    })
+    serde_json::to_value(HeaderJson::from(h)).unwrap_or_default()
 }
 
 /// A message with a JSON form.
@@ -123,9 +190,7 @@ impl ToJson for DeadlineMiss {
 
 impl ToJson for MissionEvent {
     fn to_json(&self) -> Value {
-        json!({"header": header(&self.header), "text": str_of(&self.text), "value": self.value,
-               "code": event_code::name(self.code),
-               "process": ProcessId::from_u32(self.process).map(|p| p.name()).unwrap_or("unknown")})
+        serde_json::to_value(EventJson::from(self)).unwrap_or_default()
     }
 }
 

@@ -13,6 +13,7 @@ use anyhow::{bail, Result};
 use hdrhistogram::Histogram;
 use netinspect_runtime::ports::Sub;
 use netinspect_runtime::{mono_ns, shutdown, Mode, RunContext};
+use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use shared_types::*;
 use std::collections::{BTreeMap, VecDeque};
@@ -39,6 +40,51 @@ struct Chain {
     refs: Option<(u64, u64, u32)>,
 }
 
+/// The latency summary (`latency` in metrics.json; `netinspect latency
+/// --json` adds the run name).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LatencySummary {
+    /// Per stage (the names of [`STAGES`]).
+    pub stages: BTreeMap<String, StageLatency>,
+    /// The last Health of every loop, by `process/loop`.
+    pub loops: BTreeMap<String, LoopLatency>,
+}
+
+/// The latency of one stage, ns.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct StageLatency {
+    /// Median.
+    pub p50_ns: u64,
+    /// 90th percentile.
+    pub p90_ns: u64,
+    /// 99th percentile.
+    pub p99_ns: u64,
+    /// Largest.
+    pub max_ns: u64,
+    /// Chains measured.
+    pub n: u64,
+}
+
+/// One loop's period jitter, execution time and misses, from its Health.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LoopLatency {
+    /// p99 of the period jitter, ns.
+    pub jitter_p99_ns: u64,
+    /// Deadline misses.
+    pub misses: u64,
+    /// Activations.
+    pub activations: u64,
+    /// p99 of the execution time, ns.
+    pub exec_p99_ns: u64,
+    /// Longest execution, ns.
+    pub exec_max_ns: u64,
+    /// Period, ns.
+    pub period_ns: u64,
+}
+
 /// Trace event (Chrome / Perfetto "X" event).
 #[derive(Debug, Clone)]
 pub struct TraceEvent {
@@ -57,7 +103,7 @@ pub struct Analyzer {
     hist: BTreeMap<&'static str, Histogram<u64>>,
     tick_mono: VecDeque<(u64, u64)>,
     frames: BTreeMap<u64, Chain>,
-    loops: BTreeMap<String, Value>,
+    loops: BTreeMap<String, LoopLatency>,
     trace: Vec<TraceEvent>,
     keep_trace: bool,
     lockstep: bool,
@@ -225,24 +271,38 @@ impl Analyzer {
         );
         self.loops.insert(
             name,
-            json!({"jitter_p99_ns": h.jitter_p99_ns, "misses": h.misses, "activations": h.activations,
-                   "exec_p99_ns": h.exec_p99_ns, "exec_max_ns": h.exec_max_ns, "period_ns": h.period_ns}),
+            LoopLatency {
+                jitter_p99_ns: h.jitter_p99_ns,
+                misses: h.misses,
+                activations: h.activations,
+                exec_p99_ns: h.exec_p99_ns,
+                exec_max_ns: h.exec_max_ns,
+                period_ns: h.period_ns,
+            },
         );
     }
 
-    /// The summary object (`stages`, `loops`).
-    pub fn summary(&self) -> Value {
-        let mut stages = serde_json::Map::new();
+    /// The summary (`stages`, `loops`).
+    pub fn summary(&self) -> LatencySummary {
+        let mut stages = BTreeMap::new();
         for s in STAGES {
             if let Some(h) = self.hist.get(s) {
                 stages.insert(
                     s.to_string(),
-                    json!({"p50_ns": h.value_at_quantile(0.5), "p90_ns": h.value_at_quantile(0.9),
-                           "p99_ns": h.value_at_quantile(0.99), "max_ns": h.max(), "n": h.len()}),
+                    StageLatency {
+                        p50_ns: h.value_at_quantile(0.5),
+                        p90_ns: h.value_at_quantile(0.9),
+                        p99_ns: h.value_at_quantile(0.99),
+                        max_ns: h.max(),
+                        n: h.len(),
+                    },
                 );
             }
         }
-        json!({"stages": stages, "loops": self.loops})
+        LatencySummary {
+            stages,
+            loops: self.loops.clone(),
+        }
     }
 
     /// Chrome / Perfetto trace JSON of the recorded stages.
@@ -385,7 +445,7 @@ pub fn attach(run: Option<&str>, duration: Duration, trace: Option<&Path>) -> Re
     if let Some(p) = trace {
         std::fs::write(p, serde_json::to_vec(&a.trace_json())?)?;
     }
-    let mut v = a.summary();
+    let mut v = serde_json::to_value(a.summary())?;
     v["run"] = json!(run);
     Ok(v)
 }
@@ -431,7 +491,7 @@ mod tests {
         });
         let s = a.summary();
         // HdrHistogram with 3 significant digits: within 0.1 %.
-        let p50 = |k: &str| s["stages"][k]["p50_ns"].as_f64().unwrap();
+        let p50 = |k: &str| s.stages[k].p50_ns as f64;
         for (k, want) in [
             ("ping_to_frame", 2_000.0),
             ("frame_to_measurement", 7_000.0),

@@ -1,8 +1,18 @@
 //! Mission metrics (thesis Section 6.1.6-6.1.7, Tables 6.4-6.7) computed from
 //! the recorded series. Plain functions, unit-tested without shared memory.
+//!
+//! [`Metrics`] is what a run measured, one typed struct from the recorder
+//! (`metrics.json`) through [`crate::MissionOutcome`] to the command line,
+//! the report, `compare` and the tests.
 
-use serde::Serialize;
+use crate::footprint::FootprintSummary;
+use crate::json::EventJson;
+use crate::latency::LatencySummary;
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::f64::consts::PI;
+use std::path::Path;
 
 /// One sample per control period, from ground truth and the references in force.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
@@ -117,8 +127,10 @@ fn rmse(xs: impl Iterator<Item = f64>) -> Option<f64> {
     (n > 0).then(|| (s / n as f64).sqrt())
 }
 
-/// The metrics of a run (`metrics.json`).
-#[derive(Debug, Clone, Default, Serialize)]
+/// The metrics of a run (`metrics.json`). The field names are the file's
+/// keys; a key missing from a file reads as its default.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Metrics {
     /// Scenario.
     pub scenario: String,
@@ -162,6 +174,65 @@ pub struct Metrics {
     pub speedup_over_realtime: f64,
     /// True when the run was stopped by Ctrl-C.
     pub interrupted: bool,
+    /// The last Health of every loop, by `process/loop`.
+    pub loops: BTreeMap<String, LoopStats>,
+    /// Sonar frames recorded.
+    pub frames_recorded: u64,
+    /// Per-stage latency and each loop's jitter (wall clock).
+    pub latency: LatencySummary,
+    /// Every MissionEvent of the run, in arrival order.
+    pub events: Vec<EventJson>,
+    /// CPU and memory of every process (wall clock).
+    pub footprint: FootprintSummary,
+}
+
+/// One loop's counters from its last Health (`loops` in metrics.json).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LoopStats {
+    /// Activations.
+    pub activations: u64,
+    /// Deadline misses.
+    pub misses: u64,
+    /// p99 of the period jitter, ns.
+    pub jitter_p99_ns: u64,
+    /// p99 of the execution time, ns.
+    pub exec_p99_ns: u64,
+    /// Longest execution, ns.
+    pub exec_max_ns: u64,
+}
+
+impl Metrics {
+    /// The JSON object of `metrics.json` (serde_json's map: keys sorted,
+    /// at every level).
+    pub fn to_json(&self) -> serde_json::Value {
+        // A struct of numbers, strings and maps with string keys cannot fail.
+        serde_json::to_value(self).unwrap_or_default()
+    }
+
+    /// Writes `metrics.json` (pretty-printed [`Metrics::to_json`]).
+    pub fn write(&self, path: &Path) -> Result<()> {
+        std::fs::write(path, serde_json::to_string_pretty(&self.to_json())?)
+            .with_context(|| format!("writing {}", path.display()))
+    }
+
+    /// Reads a `metrics.json`.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
+    }
+
+    /// The events with this code and process, in order.
+    pub fn events_of<'a>(
+        &'a self,
+        code: &'a str,
+        process: &'a str,
+    ) -> impl Iterator<Item = &'a EventJson> + 'a {
+        self.events
+            .iter()
+            .filter(move |e| e.code == code && e.process == process)
+    }
 }
 
 /// The distance "reaches" the desired value when within this of it, m.

@@ -4,6 +4,7 @@
 //! memory at the end.
 
 use crate::faults::{add_topic_faults, inject_faults, Fault};
+use crate::metrics::Metrics;
 use crate::record::Recorder;
 use crate::supervise::{
     await_rejoin, process_binary, spawn, supervise, terminate, Spawner, Supervised,
@@ -63,8 +64,8 @@ pub struct MissionOutcome {
     pub wall_time_s: f64,
     /// True when the mission ended because of Ctrl-C.
     pub interrupted: bool,
-    /// Metrics object (also written to metrics.json).
-    pub metrics: serde_json::Value,
+    /// What the run measured (also written to metrics.json).
+    pub metrics: Metrics,
 }
 
 /// Resolves the configuration of a mission (defaults + scenario + overrides).
@@ -359,12 +360,7 @@ fn run_inner(
         }
     }
     let wall_time_s = wall0.elapsed().as_secs_f64();
-    let metrics = recorder.finish(
-        sim_time_s,
-        wall_time_s,
-        interrupted,
-        vec![("footprint", footprint.summary())],
-    )?;
+    let metrics = recorder.finish(sim_time_s, wall_time_s, interrupted, footprint.summary())?;
     // The report is a convenience: never fail the mission because of it.
     if let Some(write_report) = opts.report {
         if let Err(e) = write_report(out) {

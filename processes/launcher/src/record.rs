@@ -3,8 +3,9 @@
 //! `foxglove.RawImage`), keeps the series the metrics and the report need,
 //! and writes `metrics.json`, `series.csv` and `ground_truth.csv` at the end.
 
-use crate::json::{self, ToJson};
-use crate::metrics::{self, MeasSample, Metrics, Sample};
+use crate::footprint::FootprintSummary;
+use crate::json::{self, EventJson, ToJson};
+use crate::metrics::{self, LoopStats, MeasSample, Metrics, Sample};
 use anyhow::{Context, Result};
 use netinspect_config::Config;
 use netinspect_runtime::ports::{Message, Sub};
@@ -118,7 +119,7 @@ pub struct Recorder {
     samples: Vec<Sample>,
     meas_samples: Vec<MeasSample>,
     gt_csv: BufWriter<File>,
-    events_log: Vec<Value>,
+    events_log: Vec<EventJson>,
     health_last: BTreeMap<String, Health>,
     deadline_misses: u64,
     exec_overruns_wall: u64,
@@ -291,7 +292,7 @@ impl Recorder {
             if e.code == event_code::FAILSAFE_ENTER {
                 self.failsafe_entries += 1;
             }
-            self.events_log.push(e.to_json());
+            self.events_log.push(EventJson::from(&e));
         }
         self.ticks.clear_notifications()?;
         self.gt.clear_notifications()?;
@@ -454,8 +455,8 @@ impl Recorder {
         sim_time_s: f64,
         wall_time_s: f64,
         interrupted: bool,
-        extra: Vec<(&str, Value)>,
-    ) -> Result<Value> {
+        footprint: FootprintSummary,
+    ) -> Result<Metrics> {
         self.mcap
             .writer
             .finish()
@@ -478,32 +479,28 @@ impl Recorder {
             0.0
         };
         m.interrupted = interrupted;
-        let mut v = serde_json::to_value(&m)?;
-        if let Value::Object(o) = &mut v {
-            let mut loops = serde_json::Map::new();
-            for (k, h) in &self.health_last {
-                loops.insert(
-                    k.clone(),
-                    serde_json::json!({"activations": h.activations, "misses": h.misses,
-                        "jitter_p99_ns": h.jitter_p99_ns, "exec_p99_ns": h.exec_p99_ns,
-                        "exec_max_ns": h.exec_max_ns}),
-                );
-            }
-            o.insert("loops".into(), Value::Object(loops));
-            o.insert("frames_recorded".into(), self.frames_recorded.into());
-            o.insert("latency".into(), self.latency.summary());
-            o.insert("events".into(), Value::Array(self.events_log.clone()));
-            for (k, x) in extra {
-                o.insert(k.into(), x);
-            }
-        }
-        std::fs::write(
-            self.out.join("metrics.json"),
-            serde_json::to_string_pretty(&v)?,
-        )?;
+        m.loops = self
+            .health_last
+            .iter()
+            .map(|(k, h)| {
+                let stats = LoopStats {
+                    activations: h.activations,
+                    misses: h.misses,
+                    jitter_p99_ns: h.jitter_p99_ns,
+                    exec_p99_ns: h.exec_p99_ns,
+                    exec_max_ns: h.exec_max_ns,
+                };
+                (k.clone(), stats)
+            })
+            .collect();
+        m.frames_recorded = self.frames_recorded;
+        m.latency = self.latency.summary();
+        m.events = self.events_log.clone();
+        m.footprint = footprint;
+        m.write(&self.out.join("metrics.json"))?;
         write_series(&self.out.join("series.csv"), &self.samples)?;
         write_meas(&self.out.join("measurements.csv"), &self.meas_samples)?;
-        Ok(v)
+        Ok(m)
     }
 }
 

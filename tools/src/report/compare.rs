@@ -1,8 +1,8 @@
 //! `netinspect compare`: the runs of T1-T9 beside Tables 6.4-6.7 of the
 //! thesis, plus the beyond-thesis goals.
 
-use anyhow::{Context, Result};
-use netinspect_launcher::metrics::thesis_values;
+use anyhow::{bail, Result};
+use netinspect_launcher::metrics::{thesis_values, Metrics};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -15,26 +15,72 @@ fn thesis_at(test: &str, i: usize) -> Option<f64> {
     thesis_values(test).and_then(|v| v[i])
 }
 
-fn cell(test: &str, key: &str, i: usize, runs: &BTreeMap<String, Value>) -> Value {
+/// A column of a table: its metric (key in metrics.json), the value of a
+/// run, and the thesis's column.
+struct Column {
+    key: &'static str,
+    run: fn(&Metrics) -> Option<f64>,
+    thesis: Option<usize>,
+}
+
+/// A run's value as metrics.json would give it: not finite is none.
+fn run_value(m: &Metrics, get: fn(&Metrics) -> Option<f64>) -> Option<f64> {
+    get(m).filter(|x| x.is_finite())
+}
+
+const D_RMSE: Column = Column {
+    key: "d_rmse_m",
+    run: |m| m.d_rmse_m,
+    thesis: Some(0),
+};
+const D_ACTUAL_RMSE: Column = Column {
+    key: "d_actual_rmse_m",
+    run: |m| m.d_actual_rmse_m,
+    thesis: Some(1),
+};
+const STEADY_STATE: Column = Column {
+    key: "d_actual_steady_state_m",
+    run: |m| m.d_actual_steady_state_m,
+    thesis: Some(2),
+};
+const YAW_REF: Column = Column {
+    key: "yaw_ref_error_rmse_deg",
+    run: |m| m.yaw_ref_error_rmse_deg,
+    thesis: Some(3),
+};
+const SURGE: Column = Column {
+    key: "surge_rmse_mps",
+    run: |m| m.surge_rmse_mps,
+    thesis: Some(4),
+};
+const SWAY: Column = Column {
+    key: "sway_rmse_mps",
+    run: |m| m.sway_rmse_mps,
+    thesis: Some(5),
+};
+
+/// Not in the thesis's tables: a goal's metric only.
+const LAPS: Column = Column {
+    key: "laps_completed",
+    run: |m| Some(f64::from(m.laps_completed)),
+    thesis: None,
+};
+
+fn cell(test: &str, col: &Column, runs: &BTreeMap<String, Metrics>) -> Value {
     json!({
-        "thesis": thesis_at(test, i),
-        "run": runs.get(test).and_then(|m| m[key].as_f64()),
+        "thesis": col.thesis.and_then(|i| thesis_at(test, i)),
+        "run": runs.get(test).and_then(|m| run_value(m, col.run)),
     })
 }
 
-fn table(
-    title: &str,
-    tests: &[&str],
-    cols: &[(&str, usize)],
-    runs: &BTreeMap<String, Value>,
-) -> Value {
+fn table(title: &str, tests: &[&str], cols: &[Column], runs: &BTreeMap<String, Metrics>) -> Value {
     let rows: Vec<Value> = tests
         .iter()
         .map(|t| {
             let mut o = serde_json::Map::new();
             o.insert("test".into(), json!(t));
-            for (k, i) in cols {
-                o.insert((*k).into(), cell(t, k, *i, runs));
+            for c in cols {
+                o.insert(c.key.into(), cell(t, c, runs));
             }
             Value::Object(o)
         })
@@ -45,20 +91,16 @@ fn table(
 /// Reads the runs, runs the missing T1..T9 when asked, and builds Tables
 /// 6.4-6.7 beside the project's values plus the beyond-thesis goals.
 pub fn compare(dirs: &[PathBuf], run_missing: bool) -> Result<Value> {
-    let mut runs: BTreeMap<String, Value> = BTreeMap::new();
+    let mut runs: BTreeMap<String, Metrics> = BTreeMap::new();
     let mut sources: BTreeMap<String, String> = BTreeMap::new();
     for d in dirs {
         let p = d.join("metrics.json");
-        let text =
-            std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
-        let v: Value =
-            serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
-        let sc = v["scenario"]
-            .as_str()
-            .map(str::to_string)
-            .with_context(|| format!("{}: no scenario", p.display()))?;
-        sources.insert(sc.clone(), d.display().to_string());
-        runs.insert(sc, v);
+        let m = Metrics::read(&p)?;
+        if m.scenario.is_empty() {
+            bail!("{}: no scenario", p.display());
+        }
+        sources.insert(m.scenario.clone(), d.display().to_string());
+        runs.insert(m.scenario.clone(), m);
     }
     if run_missing {
         for t in TESTS {
@@ -86,17 +128,18 @@ pub fn compare(dirs: &[PathBuf], run_missing: bool) -> Result<Value> {
     let t16 = &TESTS[..6];
     let tables = json!({
         "6.4": table("Table 6.4: RMSE values, T1-T6", t16,
-            &[("d_actual_rmse_m", 1), ("yaw_ref_error_rmse_deg", 3)], &runs),
+            &[D_ACTUAL_RMSE, YAW_REF], &runs),
         "6.5": table("Table 6.5: distance steady-state error, T1-T6", t16,
-            &[("d_actual_steady_state_m", 2)], &runs),
+            &[STEADY_STATE], &runs),
         "6.6": table("Table 6.6: RMSE, T8-T9 (with current)", &["T8", "T9"],
-            &[("d_actual_rmse_m", 1), ("surge_rmse_mps", 4), ("sway_rmse_mps", 5)], &runs),
+            &[D_ACTUAL_RMSE, SURGE, SWAY], &runs),
         "6.7": table("Table 6.7: RMSE of the measured and actual distance", TESTS,
-            &[("d_rmse_m", 0), ("d_actual_rmse_m", 1)], &runs),
+            &[D_RMSE, D_ACTUAL_RMSE], &runs),
     });
     let mut goals = Vec::new();
-    let mut goal = |test: &str, key: &str, limit: f64, at_least: bool, text: String| {
-        let value = runs.get(test).and_then(|m| m[key].as_f64());
+    let mut goal = |test: &str, col: &Column, limit: f64, at_least: bool, text: String| {
+        let key = col.key;
+        let value = runs.get(test).and_then(|m| run_value(m, col.run));
         let reached = value.map(|v| if at_least { v >= limit } else { v <= limit });
         goals.push(
             json!({"goal": text, "test": test, "metric": key, "limit": limit,
@@ -106,7 +149,7 @@ pub fn compare(dirs: &[PathBuf], run_missing: bool) -> Result<Value> {
     for t in t16 {
         goal(
             t,
-            "yaw_ref_error_rmse_deg",
+            &YAW_REF,
             1.0,
             false,
             format!("{t}: yaw reference error RMSE ≤ 1.0°"),
@@ -115,26 +158,14 @@ pub fn compare(dirs: &[PathBuf], run_missing: bool) -> Result<Value> {
     for t in t16 {
         goal(
             t,
-            "d_actual_steady_state_m",
+            &STEADY_STATE,
             0.03,
             false,
             format!("{t}: d_actual steady-state error ≤ 0.03 m"),
         );
     }
-    goal(
-        "T8",
-        "sway_rmse_mps",
-        0.02,
-        false,
-        "T8: sway RMSE ≤ 0.02 m/s".into(),
-    );
-    goal(
-        "T7",
-        "laps_completed",
-        4.0,
-        true,
-        "T7: four laps completed".into(),
-    );
+    goal("T8", &SWAY, 0.02, false, "T8: sway RMSE ≤ 0.02 m/s".into());
+    goal("T7", &LAPS, 4.0, true, "T7: four laps completed".into());
     Ok(json!({"tables": tables, "goals": goals, "runs": sources}))
 }
 

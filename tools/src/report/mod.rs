@@ -17,7 +17,7 @@ pub use svg::{Axes, Circle, Plot, Series, Style, PALETTE};
 
 use anyhow::{bail, Context, Result};
 use netinspect_config::Config;
-use netinspect_launcher::metrics::{thesis_values, wrap_pi};
+use netinspect_launcher::metrics::{thesis_values, wrap_pi, Metrics};
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -54,8 +54,8 @@ pub fn write_report(dir: &Path) -> Result<PathBuf> {
     Ok(generate(dir)?.report)
 }
 
-fn f3(v: &Value) -> String {
-    match v.as_f64() {
+fn f3(v: Option<f64>) -> String {
+    match v {
         Some(x) if x.is_finite() => format!("{x:.3}"),
         _ => "-".to_string(),
     }
@@ -78,19 +78,20 @@ pub fn generate(dir: &Path) -> Result<Report> {
         Table::default()
     };
     let metrics_path = dir.join("metrics.json");
-    let metrics: Value = if metrics_path.is_file() {
-        let text = std::fs::read_to_string(&metrics_path)
-            .with_context(|| format!("reading {}", metrics_path.display()))?;
-        serde_json::from_str(&text)
-            .with_context(|| format!("parsing {}", metrics_path.display()))?
+    let metrics = if metrics_path.is_file() {
+        Some(Metrics::read(&metrics_path)?)
     } else {
-        Value::Null
+        None
     };
     let cfg_path = dir.join("config.resolved.toml");
     let cfg = match Config::from_resolved_file(&cfg_path) {
         Ok(c) => c,
         Err(e) => {
-            let sc = metrics["scenario"].as_str().unwrap_or("T1");
+            let sc = metrics
+                .as_ref()
+                .map(|m| m.scenario.as_str())
+                .filter(|s| !s.is_empty())
+                .unwrap_or("T1");
             tracing::warn!(
                 "{}: {e}; using the shipped scenario `{sc}`",
                 cfg_path.display()
@@ -98,9 +99,10 @@ pub fn generate(dir: &Path) -> Result<Report> {
             Config::for_scenario(sc, &[])?
         }
     };
-    let scenario = metrics["scenario"]
-        .as_str()
-        .map(str::to_string)
+    let scenario = metrics
+        .as_ref()
+        .map(|m| m.scenario.clone())
+        .filter(|s| !s.is_empty())
         .unwrap_or_else(|| cfg.mission.name.clone());
     let steps = scenario == "steps" || cfg.mission.kind == "steps";
 
@@ -270,7 +272,7 @@ pub fn generate(dir: &Path) -> Result<Report> {
         plots.push(p);
     }
 
-    let md = markdown(&scenario, &cfg, &metrics, s.len(), m.len(), &images);
+    let md = markdown(&scenario, &cfg, metrics.as_ref(), s.len(), m.len(), &images);
     let report = dir.join("report.md");
     std::fs::write(&report, md).with_context(|| format!("writing {}", report.display()))?;
     Ok(Report { report, plots })
@@ -333,51 +335,64 @@ fn trajectory_plot(cfg: &Config, x: &[f64], y: &[f64]) -> Plot {
     p
 }
 
-const METRIC_ROWS: &[(&str, &str, Option<usize>)] = &[
-    ("d_rmse_m", "measured distance d RMSE [m]", Some(0)),
-    (
-        "d_actual_rmse_m",
-        "actual distance d_actual RMSE [m]",
-        Some(1),
-    ),
-    (
-        "d_actual_steady_state_m",
-        "d_actual steady-state error [m]",
-        Some(2),
-    ),
-    ("d_steady_state_m", "d steady-state error [m]", None),
-    (
-        "yaw_ref_error_rmse_deg",
-        "yaw reference error ψ_d − ψ_ideal RMSE [°]",
-        Some(3),
-    ),
-    ("surge_rmse_mps", "surge u RMSE [m/s]", Some(4)),
-    ("sway_rmse_mps", "sway v RMSE [m/s]", Some(5)),
-    ("laps_completed", "laps completed", None),
-    ("min_post_clearance_m", "minimum post clearance [m]", None),
-    ("detections_total", "detector outputs", None),
-    ("detections_valid", "valid detections", None),
-    (
-        "center_within_0_5m_pct",
-        "centre estimates within 0.5 m [%]",
-        None,
-    ),
-    ("deadline_misses", "deadline misses", None),
-    (
-        "exec_overruns_wall",
-        "execution overruns, wall time (lockstep)",
-        None,
-    ),
-    ("failsafe_entries", "failsafe entries", None),
-    ("sim_time_s", "simulated time [s]", None),
-    ("wall_time_s", "wall time [s]", None),
-    ("speedup_over_realtime", "speed-up over real time", None),
-];
+/// The report's metrics table: label, this run's value, and the column of
+/// the thesis's values it is compared with.
+fn metric_rows(m: &Metrics) -> Vec<(&'static str, String, Option<usize>)> {
+    let n = |x: u64| x.to_string();
+    vec![
+        ("measured distance d RMSE [m]", f3(m.d_rmse_m), Some(0)),
+        (
+            "actual distance d_actual RMSE [m]",
+            f3(m.d_actual_rmse_m),
+            Some(1),
+        ),
+        (
+            "d_actual steady-state error [m]",
+            f3(m.d_actual_steady_state_m),
+            Some(2),
+        ),
+        ("d steady-state error [m]", f3(m.d_steady_state_m), None),
+        (
+            "yaw reference error ψ_d − ψ_ideal RMSE [°]",
+            f3(m.yaw_ref_error_rmse_deg),
+            Some(3),
+        ),
+        ("surge u RMSE [m/s]", f3(m.surge_rmse_mps), Some(4)),
+        ("sway v RMSE [m/s]", f3(m.sway_rmse_mps), Some(5)),
+        ("laps completed", n(m.laps_completed.into()), None),
+        (
+            "minimum post clearance [m]",
+            f3(m.min_post_clearance_m),
+            None,
+        ),
+        ("detector outputs", n(m.detections_total), None),
+        ("valid detections", n(m.detections_valid), None),
+        (
+            "centre estimates within 0.5 m [%]",
+            f3(m.center_within_0_5m_pct),
+            None,
+        ),
+        ("deadline misses", n(m.deadline_misses), None),
+        (
+            "execution overruns, wall time (lockstep)",
+            n(m.exec_overruns_wall),
+            None,
+        ),
+        ("failsafe entries", n(m.failsafe_entries), None),
+        ("simulated time [s]", f3(Some(m.sim_time_s)), None),
+        ("wall time [s]", f3(Some(m.wall_time_s)), None),
+        (
+            "speed-up over real time",
+            f3(Some(m.speedup_over_realtime)),
+            None,
+        ),
+    ]
+}
 
 fn markdown(
     scenario: &str,
     cfg: &Config,
-    metrics: &Value,
+    metrics: Option<&Metrics>,
     n_series: usize,
     n_meas: usize,
     images: &str,
@@ -405,23 +420,16 @@ fn markdown(
         md,
         "| series rows / detector outputs | {n_series} / {n_meas} |"
     );
-    if metrics["interrupted"].as_bool() == Some(true) {
+    if metrics.is_some_and(|m| m.interrupted) {
         let _ = writeln!(md, "| interrupted | yes (Ctrl-C) |");
     }
     let _ = writeln!(md, "\n## Metrics\n");
-    if metrics.is_null() {
-        let _ = writeln!(md, "metrics.json is missing.\n");
-    } else {
+    if let Some(metrics) = metrics {
         let thesis = thesis_values(scenario);
         let _ = writeln!(md, "| metric | this run | thesis |\n|---|---:|---:|");
-        for (key, label, ti) in METRIC_ROWS {
-            let v = &metrics[*key];
-            let txt = match v.as_u64() {
-                Some(u) => u.to_string(),
-                None => f3(v),
-            };
+        for (label, txt, ti) in metric_rows(metrics) {
             let th = match (thesis, ti) {
-                (Some(tv), Some(i)) => tv[*i].map_or("-".into(), |x| format!("{x:.2}")),
+                (Some(tv), Some(i)) => tv[i].map_or("-".into(), |x| format!("{x:.2}")),
                 _ => "-".to_string(),
             };
             let _ = writeln!(md, "| {label} | {txt} | {th} |");
@@ -429,20 +437,21 @@ fn markdown(
         if thesis.is_none() {
             let _ = writeln!(md, "\nThe thesis gives no table values for `{scenario}`.");
         }
+    } else {
+        let _ = writeln!(md, "metrics.json is missing.\n");
     }
     let _ = writeln!(md, "\n## Events\n");
-    match metrics["events"].as_array() {
+    match metrics.map(|m| &m.events) {
         Some(ev) if !ev.is_empty() => {
             for e in ev {
-                let t_s = e["header"]["stamp_ns"].as_f64().map(|n| n * 1e-9);
                 let _ = writeln!(
                     md,
-                    "- t = {} s: {} ({}, {}, value {})",
-                    t_s.map_or("?".into(), |t| format!("{t:.1}")),
-                    e["text"].as_str().unwrap_or(""),
-                    e["code"].as_str().unwrap_or("?"),
-                    e["process"].as_str().unwrap_or("?"),
-                    f3(&e["value"])
+                    "- t = {:.1} s: {} ({}, {}, value {})",
+                    e.t_s(),
+                    e.text,
+                    e.code,
+                    e.process,
+                    f3(e.value)
                 );
             }
         }
@@ -451,25 +460,22 @@ fn markdown(
         }
     }
     let _ = writeln!(md, "\n## Loops\n");
-    match metrics["loops"].as_object() {
+    match metrics.map(|m| &m.loops) {
         Some(lp) if !lp.is_empty() => {
             let _ = writeln!(
                 md,
                 "| loop | activations | misses | jitter p99 [µs] | exec p99 [µs] | exec max [µs] |\n|---|---:|---:|---:|---:|---:|"
             );
-            let us = |v: &Value| {
-                v.as_f64()
-                    .map_or("-".to_string(), |x| format!("{:.1}", x / 1000.0))
-            };
+            let us = |ns: u64| format!("{:.1}", ns as f64 / 1000.0);
             for (k, v) in lp {
                 let _ = writeln!(
                     md,
                     "| {k} | {} | {} | {} | {} | {} |",
-                    v["activations"],
-                    v["misses"],
-                    us(&v["jitter_p99_ns"]),
-                    us(&v["exec_p99_ns"]),
-                    us(&v["exec_max_ns"])
+                    v.activations,
+                    v.misses,
+                    us(v.jitter_p99_ns),
+                    us(v.exec_p99_ns),
+                    us(v.exec_max_ns)
                 );
             }
         }
