@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 use netinspect_launcher::metrics::Metrics;
 use netinspect_launcher::{run_mission, MissionOptions};
 use netinspect_tools as tools;
+use netinspect_tools::thesis::Metric;
 use serde_json::{json, Value};
 use shared_types::ProcessId;
 use std::path::{Path, PathBuf};
@@ -623,8 +624,7 @@ fn mission_summary(m: &Metrics, out: &Path) -> String {
         _ => "-".to_string(),
     };
     let scenario = &m.scenario;
-    let thesis = netinspect_launcher::metrics::thesis_values(scenario);
-    let t = |i: usize| match thesis.and_then(|t| t[i]) {
+    let t = |k: Metric| match k.thesis(scenario) {
         Some(x) => format!("{x:.2}"),
         None => "-".to_string(),
     };
@@ -639,15 +639,13 @@ fn mission_summary(m: &Metrics, out: &Path) -> String {
         "{:<34} {:>10} {:>10}\n",
         "metric", "this run", "thesis"
     ));
-    for (k, x, i) in [
-        ("d_rmse_m", m.d_rmse_m, 0),
-        ("d_actual_rmse_m", m.d_actual_rmse_m, 1),
-        ("d_actual_steady_state_m", m.d_actual_steady_state_m, 2),
-        ("yaw_ref_error_rmse_deg", m.yaw_ref_error_rmse_deg, 3),
-        ("surge_rmse_mps", m.surge_rmse_mps, 4),
-        ("sway_rmse_mps", m.sway_rmse_mps, 5),
-    ] {
-        s.push_str(&format!("{k:<34} {:>10} {:>10}\n", f(x), t(i)));
+    for k in Metric::THESIS {
+        s.push_str(&format!(
+            "{:<34} {:>10} {:>10}\n",
+            k.key(),
+            f(k.of(m)),
+            t(k)
+        ));
     }
     for (k, txt) in [
         ("laps_completed", m.laps_completed.to_string()),

@@ -1,7 +1,7 @@
 //! Thesis scenarios end to end through the real multi-process stack
 //! (Section 6.2.2): each completes a lap, keeps clear of the posts, and is no
 //! worse than the thesis on every metric the thesis gives for it (Tables
-//! 6.4–6.7).
+//! 6.4–6.7, from `netinspect_tools::thesis`, the numbers `compare` prints).
 //!
 //! The whole-run distance RMSE is mostly the approach transient: it beats
 //! the thesis's through guidance's approach profile (beyond the thesis; with
@@ -10,6 +10,7 @@
 
 use crate::{metrics_of, netinspect, run_name, text, tmp_dir};
 use netinspect_launcher::metrics::Metrics;
+use netinspect_tools::thesis;
 
 /// Runs a scenario; its ground truth must be the recorded one
 /// (`crate::golden`).
@@ -32,20 +33,11 @@ fn run(scenario: &str) -> Metrics {
     metrics_of(&o)
 }
 
-/// The thesis's values for one test; `None` where it gives none.
-struct Thesis {
-    /// Table 6.7: measured distance d RMSE, m.
-    d_rmse_m: f64,
-    /// Tables 6.4/6.6/6.7: actual distance RMSE, m.
-    d_actual_rmse_m: f64,
-    /// Table 6.5: steady-state d_actual error, m (T8: the text of its
-    /// section, 0.08 m).
-    steady_state_m: f64,
-    /// Table 6.4: yaw reference error RMSE, degrees.
-    yaw_ref_deg: Option<f64>,
-}
-
-fn check(scenario: &str, thesis: Thesis) -> Metrics {
+/// A thesis test: it completes a lap, keeps clear of the posts, has no
+/// invalid detection, is no worse than the thesis on every metric the thesis
+/// gives for it (`netinspect_tools::thesis`) and reaches the beyond-thesis
+/// goals set on it.
+fn check(scenario: &str) -> Metrics {
     let v = run(scenario);
     assert!(v.laps_completed >= 1, "{scenario}: no full lap: {v:?}");
     let clearance = v.min_post_clearance_m.unwrap();
@@ -53,22 +45,15 @@ fn check(scenario: &str, thesis: Thesis) -> Metrics {
         clearance > 1.0,
         "{scenario}: came within {clearance} m of a post"
     );
-    let mut limits = vec![
-        ("d_rmse_m", v.d_rmse_m, thesis.d_rmse_m),
-        ("d_actual_rmse_m", v.d_actual_rmse_m, thesis.d_actual_rmse_m),
-        (
-            "d_actual_steady_state_m",
-            v.d_actual_steady_state_m,
-            thesis.steady_state_m,
-        ),
-    ];
-    if let Some(y) = thesis.yaw_ref_deg {
-        limits.push(("yaw_ref_error_rmse_deg", v.yaw_ref_error_rmse_deg, y));
-    }
-    for (key, x, limit) in limits {
-        let x = x.unwrap();
+    let thesis = thesis::reference(scenario).unwrap();
+    for (metric, limit) in thesis.given() {
+        let key = metric.key();
+        let x = metric
+            .of(&v)
+            .unwrap_or_else(|| panic!("{scenario}: no {key}"));
         assert!(x <= limit, "{scenario}: {key} {x} > thesis {limit}");
     }
+    assert_goals(scenario, &v);
     assert_eq!(
         v.detections_total, v.detections_valid,
         "{scenario}: invalid detections: {v:?}"
@@ -76,106 +61,59 @@ fn check(scenario: &str, thesis: Thesis) -> Metrics {
     v
 }
 
+/// The beyond-thesis goals of `compare` for one test are reached.
+fn assert_goals(scenario: &str, v: &Metrics) {
+    for g in thesis::goals_of(scenario) {
+        let x = g.metric.of(v);
+        assert!(
+            x.is_some_and(|x| g.reached_by(x)),
+            "{}: {:?} (goal limit {})",
+            g.text,
+            x,
+            g.limit
+        );
+    }
+}
+
 #[test]
 fn t1() {
-    check(
-        "T1",
-        Thesis {
-            d_rmse_m: 0.85,
-            d_actual_rmse_m: 0.79,
-            steady_state_m: 0.03,
-            yaw_ref_deg: Some(1.96),
-        },
-    );
+    check("T1");
 }
 #[test]
 fn t2() {
-    check(
-        "T2",
-        Thesis {
-            d_rmse_m: 0.89,
-            d_actual_rmse_m: 0.83,
-            steady_state_m: 0.04,
-            yaw_ref_deg: Some(2.21),
-        },
-    );
+    check("T2");
 }
 #[test]
 fn t3() {
-    check(
-        "T3",
-        Thesis {
-            d_rmse_m: 1.35,
-            d_actual_rmse_m: 1.25,
-            steady_state_m: 0.09,
-            yaw_ref_deg: Some(2.50),
-        },
-    );
+    check("T3");
 }
 #[test]
 fn t4() {
-    check(
-        "T4",
-        Thesis {
-            d_rmse_m: 0.41,
-            d_actual_rmse_m: 0.36,
-            steady_state_m: 0.04,
-            yaw_ref_deg: Some(1.60),
-        },
-    );
+    check("T4");
 }
 #[test]
 fn t5() {
-    check(
-        "T5",
-        Thesis {
-            d_rmse_m: 0.62,
-            d_actual_rmse_m: 0.55,
-            steady_state_m: 0.05,
-            yaw_ref_deg: Some(1.13),
-        },
-    );
+    check("T5");
 }
 #[test]
 fn t6() {
-    check(
-        "T6",
-        Thesis {
-            d_rmse_m: 0.65,
-            d_actual_rmse_m: 0.57,
-            steady_state_m: 0.08,
-            yaw_ref_deg: Some(1.76),
-        },
-    );
+    check("T6");
 }
 // T8 (current (0, 0.1) m/s, gains of Table 6.2), Table 6.6: surge and sway
 // RMSE no worse than the thesis's 0.02 and 0.04 m/s (the current observer
 // and the sway ramp do it; without them sway was 0.071 m/s).
 #[test]
 fn t8() {
-    let v = check(
-        "T8",
-        Thesis {
-            d_rmse_m: 0.63,
-            d_actual_rmse_m: 0.55,
-            steady_state_m: 0.08,
-            yaw_ref_deg: None,
-        },
-    );
-    for (key, x, thesis) in [
-        ("surge_rmse_mps", v.surge_rmse_mps, 0.02),
-        ("sway_rmse_mps", v.sway_rmse_mps, 0.04),
-    ] {
-        let x = x.unwrap();
-        assert!(x <= thesis, "T8: {key} {x} > thesis {thesis}");
-    }
+    check("T8");
 }
 
 // T7 (four laps at four depths), T9, the open-loop steps and the smoke
-// scenario: their ground truth is the recorded one.
+// scenario: their ground truth is the recorded one; T7 completes its four
+// laps (a beyond-thesis goal).
 #[test]
 fn t7_t9_steps_smoke_ground_truth() {
     for s in ["T7", "T9", "steps", "smoke"] {
-        run(s);
+        let v = run(s);
+        assert_goals(s, &v);
     }
 }

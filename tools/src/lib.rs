@@ -9,3 +9,4 @@ pub mod accuracy;
 pub mod bench;
 pub mod offline;
 pub mod report;
+pub mod thesis;

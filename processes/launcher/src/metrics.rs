@@ -307,38 +307,6 @@ pub fn compute(
     m
 }
 
-/// Thesis values per test: (d RMSE, d_actual RMSE, steady state d_actual, yaw ref RMSE deg,
-/// surge RMSE, sway RMSE) from Tables 6.4-6.7.
-pub fn thesis_values(scenario: &str) -> Option<[Option<f64>; 6]> {
-    let v = match scenario {
-        "T1" => [Some(0.85), Some(0.79), Some(0.03), Some(1.96), None, None],
-        "T2" => [Some(0.89), Some(0.83), Some(0.04), Some(2.21), None, None],
-        "T3" => [Some(1.35), Some(1.25), Some(0.09), Some(2.50), None, None],
-        "T4" => [Some(0.41), Some(0.36), Some(0.04), Some(1.60), None, None],
-        "T5" => [Some(0.62), Some(0.55), Some(0.05), Some(1.13), None, None],
-        "T6" => [Some(0.65), Some(0.57), Some(0.08), Some(1.76), None, None],
-        "T7" => [Some(0.48), Some(0.45), Some(0.06), Some(3.0), None, None],
-        "T8" => [
-            Some(0.63),
-            Some(0.55),
-            Some(0.08),
-            None,
-            Some(0.02),
-            Some(0.04),
-        ],
-        "T9" => [
-            Some(0.61),
-            Some(0.54),
-            Some(0.07),
-            None,
-            Some(0.02),
-            Some(0.03),
-        ],
-        _ => return None,
-    };
-    Some(v)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

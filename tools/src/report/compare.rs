@@ -1,86 +1,29 @@
 //! `netinspect compare`: the runs of T1-T9 beside Tables 6.4-6.7 of the
 //! thesis, plus the beyond-thesis goals.
 
+use crate::thesis::{self, Metric, TESTS};
 use anyhow::{bail, Result};
-use netinspect_launcher::metrics::{thesis_values, Metrics};
+use netinspect_launcher::metrics::Metrics;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-/// The thesis tests.
-pub const TESTS: &[&str] = &["T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9"];
-
-fn thesis_at(test: &str, i: usize) -> Option<f64> {
-    thesis_values(test).and_then(|v| v[i])
-}
-
-/// A column of a table: its metric (key in metrics.json), the value of a
-/// run, and the thesis's column.
-struct Column {
-    key: &'static str,
-    run: fn(&Metrics) -> Option<f64>,
-    thesis: Option<usize>,
-}
-
-/// A run's value as metrics.json would give it: not finite is none.
-fn run_value(m: &Metrics, get: fn(&Metrics) -> Option<f64>) -> Option<f64> {
-    get(m).filter(|x| x.is_finite())
-}
-
-const D_RMSE: Column = Column {
-    key: "d_rmse_m",
-    run: |m| m.d_rmse_m,
-    thesis: Some(0),
-};
-const D_ACTUAL_RMSE: Column = Column {
-    key: "d_actual_rmse_m",
-    run: |m| m.d_actual_rmse_m,
-    thesis: Some(1),
-};
-const STEADY_STATE: Column = Column {
-    key: "d_actual_steady_state_m",
-    run: |m| m.d_actual_steady_state_m,
-    thesis: Some(2),
-};
-const YAW_REF: Column = Column {
-    key: "yaw_ref_error_rmse_deg",
-    run: |m| m.yaw_ref_error_rmse_deg,
-    thesis: Some(3),
-};
-const SURGE: Column = Column {
-    key: "surge_rmse_mps",
-    run: |m| m.surge_rmse_mps,
-    thesis: Some(4),
-};
-const SWAY: Column = Column {
-    key: "sway_rmse_mps",
-    run: |m| m.sway_rmse_mps,
-    thesis: Some(5),
-};
-
-/// Not in the thesis's tables: a goal's metric only.
-const LAPS: Column = Column {
-    key: "laps_completed",
-    run: |m| Some(f64::from(m.laps_completed)),
-    thesis: None,
-};
-
-fn cell(test: &str, col: &Column, runs: &BTreeMap<String, Metrics>) -> Value {
+fn cell(test: &str, metric: Metric, runs: &BTreeMap<String, Metrics>) -> Value {
     json!({
-        "thesis": col.thesis.and_then(|i| thesis_at(test, i)),
-        "run": runs.get(test).and_then(|m| run_value(m, col.run)),
+        "thesis": metric.thesis(test),
+        "run": runs.get(test).and_then(|m| metric.of(m)),
     })
 }
 
-fn table(title: &str, tests: &[&str], cols: &[Column], runs: &BTreeMap<String, Metrics>) -> Value {
+fn table(title: &str, tests: &[&str], cols: &[Metric], runs: &BTreeMap<String, Metrics>) -> Value {
     let rows: Vec<Value> = tests
         .iter()
         .map(|t| {
             let mut o = serde_json::Map::new();
             o.insert("test".into(), json!(t));
             for c in cols {
-                o.insert(c.key.into(), cell(t, c, runs));
+                o.insert(c.key().into(), cell(t, *c, runs));
             }
             Value::Object(o)
         })
@@ -104,12 +47,12 @@ pub fn compare(dirs: &[PathBuf], run_missing: bool) -> Result<Value> {
     }
     if run_missing {
         for t in TESTS {
-            if runs.contains_key(*t) {
+            if runs.contains_key(t) {
                 continue;
             }
             tracing::info!("compare: running missing test {t}");
             let opts = netinspect_launcher::MissionOptions {
-                scenario: (*t).to_string(),
+                scenario: t.to_string(),
                 run: None,
                 out: None,
                 seed: None,
@@ -121,51 +64,30 @@ pub fn compare(dirs: &[PathBuf], run_missing: bool) -> Result<Value> {
                 report: Some(super::write_report),
             };
             let o = netinspect_launcher::run_mission(&opts)?;
-            sources.insert((*t).to_string(), o.out.display().to_string());
-            runs.insert((*t).to_string(), o.metrics);
+            sources.insert(t.to_string(), o.out.display().to_string());
+            runs.insert(t.to_string(), o.metrics);
         }
     }
     let t16 = &TESTS[..6];
     let tables = json!({
         "6.4": table("Table 6.4: RMSE values, T1-T6", t16,
-            &[D_ACTUAL_RMSE, YAW_REF], &runs),
+            &[Metric::DActualRmse, Metric::YawRefErrorRmse], &runs),
         "6.5": table("Table 6.5: distance steady-state error, T1-T6", t16,
-            &[STEADY_STATE], &runs),
+            &[Metric::DActualSteadyState], &runs),
         "6.6": table("Table 6.6: RMSE, T8-T9 (with current)", &["T8", "T9"],
-            &[D_ACTUAL_RMSE, SURGE, SWAY], &runs),
-        "6.7": table("Table 6.7: RMSE of the measured and actual distance", TESTS,
-            &[D_RMSE, D_ACTUAL_RMSE], &runs),
+            &[Metric::DActualRmse, Metric::SurgeRmse, Metric::SwayRmse], &runs),
+        "6.7": table("Table 6.7: RMSE of the measured and actual distance", &TESTS,
+            &[Metric::DRmse, Metric::DActualRmse], &runs),
     });
-    let mut goals = Vec::new();
-    let mut goal = |test: &str, col: &Column, limit: f64, at_least: bool, text: String| {
-        let key = col.key;
-        let value = runs.get(test).and_then(|m| run_value(m, col.run));
-        let reached = value.map(|v| if at_least { v >= limit } else { v <= limit });
-        goals.push(
-            json!({"goal": text, "test": test, "metric": key, "limit": limit,
-            "value": value, "reached": reached}),
-        );
-    };
-    for t in t16 {
-        goal(
-            t,
-            &YAW_REF,
-            1.0,
-            false,
-            format!("{t}: yaw reference error RMSE ≤ 1.0°"),
-        );
-    }
-    for t in t16 {
-        goal(
-            t,
-            &STEADY_STATE,
-            0.03,
-            false,
-            format!("{t}: d_actual steady-state error ≤ 0.03 m"),
-        );
-    }
-    goal("T8", &SWAY, 0.02, false, "T8: sway RMSE ≤ 0.02 m/s".into());
-    goal("T7", &LAPS, 4.0, true, "T7: four laps completed".into());
+    let goals: Vec<Value> = thesis::goals()
+        .into_iter()
+        .map(|g| {
+            let value = runs.get(g.test).and_then(|m| g.metric.of(m));
+            let reached = value.map(|v| g.reached_by(v));
+            json!({"goal": g.text, "test": g.test, "metric": g.metric.key(),
+                "limit": g.limit, "value": value, "reached": reached})
+        })
+        .collect();
     Ok(json!({"tables": tables, "goals": goals, "runs": sources}))
 }
 

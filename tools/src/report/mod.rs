@@ -11,13 +11,14 @@ pub mod compare;
 pub mod csv_table;
 pub mod svg;
 
-pub use compare::{compare, compare_summary, TESTS};
+pub use compare::{compare, compare_summary};
 pub use csv_table::Table;
 pub use svg::{Axes, Circle, Plot, Series, Style, PALETTE};
 
+use crate::thesis::{self, Metric};
 use anyhow::{bail, Context, Result};
 use netinspect_config::Config;
-use netinspect_launcher::metrics::{thesis_values, wrap_pi, Metrics};
+use netinspect_launcher::metrics::{wrap_pi, Metrics};
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -335,30 +336,42 @@ fn trajectory_plot(cfg: &Config, x: &[f64], y: &[f64]) -> Plot {
     p
 }
 
-/// The report's metrics table: label, this run's value, and the column of
-/// the thesis's values it is compared with.
-fn metric_rows(m: &Metrics) -> Vec<(&'static str, String, Option<usize>)> {
+/// The report's metrics table: label, this run's value, and the metric of
+/// the thesis's it is compared with.
+fn metric_rows(m: &Metrics) -> Vec<(&'static str, String, Option<Metric>)> {
     let n = |x: u64| x.to_string();
     vec![
-        ("measured distance d RMSE [m]", f3(m.d_rmse_m), Some(0)),
+        (
+            "measured distance d RMSE [m]",
+            f3(m.d_rmse_m),
+            Some(Metric::DRmse),
+        ),
         (
             "actual distance d_actual RMSE [m]",
             f3(m.d_actual_rmse_m),
-            Some(1),
+            Some(Metric::DActualRmse),
         ),
         (
             "d_actual steady-state error [m]",
             f3(m.d_actual_steady_state_m),
-            Some(2),
+            Some(Metric::DActualSteadyState),
         ),
         ("d steady-state error [m]", f3(m.d_steady_state_m), None),
         (
             "yaw reference error ψ_d − ψ_ideal RMSE [°]",
             f3(m.yaw_ref_error_rmse_deg),
-            Some(3),
+            Some(Metric::YawRefErrorRmse),
         ),
-        ("surge u RMSE [m/s]", f3(m.surge_rmse_mps), Some(4)),
-        ("sway v RMSE [m/s]", f3(m.sway_rmse_mps), Some(5)),
+        (
+            "surge u RMSE [m/s]",
+            f3(m.surge_rmse_mps),
+            Some(Metric::SurgeRmse),
+        ),
+        (
+            "sway v RMSE [m/s]",
+            f3(m.sway_rmse_mps),
+            Some(Metric::SwayRmse),
+        ),
         ("laps completed", n(m.laps_completed.into()), None),
         (
             "minimum post clearance [m]",
@@ -425,11 +438,11 @@ fn markdown(
     }
     let _ = writeln!(md, "\n## Metrics\n");
     if let Some(metrics) = metrics {
-        let thesis = thesis_values(scenario);
+        let thesis = thesis::reference(scenario);
         let _ = writeln!(md, "| metric | this run | thesis |\n|---|---:|---:|");
-        for (label, txt, ti) in metric_rows(metrics) {
-            let th = match (thesis, ti) {
-                (Some(tv), Some(i)) => tv[i].map_or("-".into(), |x| format!("{x:.2}")),
+        for (label, txt, metric) in metric_rows(metrics) {
+            let th = match (thesis, metric) {
+                (Some(r), Some(k)) => r.get(k).map_or("-".into(), |x| format!("{x:.2}")),
                 _ => "-".to_string(),
             };
             let _ = writeln!(md, "| {label} | {txt} | {th} |");
