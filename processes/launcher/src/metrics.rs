@@ -1,9 +1,19 @@
 //! Mission metrics (thesis Section 6.1.6-6.1.7, Tables 6.4-6.7) computed from
 //! the recorded series. Plain functions, unit-tested without shared memory.
+//!
+//! [`Metrics`] is what a run measured, one typed struct from the recorder
+//! (`metrics.json`) through [`crate::MissionOutcome`] to the command line,
+//! the report, `compare` and the tests.
 
-use serde::Serialize;
+use crate::footprint::FootprintSummary;
+use crate::json::EventJson;
+use crate::latency::LatencySummary;
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
 use shared_types::angle::wrap_pi;
+use std::collections::BTreeMap;
 use std::f64::consts::PI;
+use std::path::Path;
 
 /// One sample per control period, from ground truth and the references in force.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
@@ -109,8 +119,10 @@ fn rmse(xs: impl Iterator<Item = f64>) -> Option<f64> {
     (n > 0).then(|| (s / n as f64).sqrt())
 }
 
-/// The metrics of a run (`metrics.json`).
-#[derive(Debug, Clone, Default, Serialize)]
+/// The metrics of a run (`metrics.json`). The field names are the file's
+/// keys; a key missing from a file reads as its default.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Metrics {
     /// Scenario.
     pub scenario: String,
@@ -154,6 +166,65 @@ pub struct Metrics {
     pub speedup_over_realtime: f64,
     /// True when the run was stopped by Ctrl-C.
     pub interrupted: bool,
+    /// The last Health of every loop, by `process/loop`.
+    pub loops: BTreeMap<String, LoopStats>,
+    /// Sonar frames recorded.
+    pub frames_recorded: u64,
+    /// Per-stage latency and each loop's jitter (wall clock).
+    pub latency: LatencySummary,
+    /// Every MissionEvent of the run, in arrival order.
+    pub events: Vec<EventJson>,
+    /// CPU and memory of every process (wall clock).
+    pub footprint: FootprintSummary,
+}
+
+/// One loop's counters from its last Health (`loops` in metrics.json).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LoopStats {
+    /// Activations.
+    pub activations: u64,
+    /// Deadline misses.
+    pub misses: u64,
+    /// p99 of the period jitter, ns.
+    pub jitter_p99_ns: u64,
+    /// p99 of the execution time, ns.
+    pub exec_p99_ns: u64,
+    /// Longest execution, ns.
+    pub exec_max_ns: u64,
+}
+
+impl Metrics {
+    /// The JSON object of `metrics.json` (serde_json's map: keys sorted,
+    /// at every level).
+    pub fn to_json(&self) -> serde_json::Value {
+        // A struct of numbers, strings and maps with string keys cannot fail.
+        serde_json::to_value(self).unwrap_or_default()
+    }
+
+    /// Writes `metrics.json` (pretty-printed [`Metrics::to_json`]).
+    pub fn write(&self, path: &Path) -> Result<()> {
+        std::fs::write(path, serde_json::to_string_pretty(&self.to_json())?)
+            .with_context(|| format!("writing {}", path.display()))
+    }
+
+    /// Reads a `metrics.json`.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
+    }
+
+    /// The events with this code and process, in order.
+    pub fn events_of<'a>(
+        &'a self,
+        code: &'a str,
+        process: &'a str,
+    ) -> impl Iterator<Item = &'a EventJson> + 'a {
+        self.events
+            .iter()
+            .filter(move |e| e.code == code && e.process == process)
+    }
 }
 
 /// The distance "reaches" the desired value when within this of it, m.
@@ -227,38 +298,6 @@ pub fn compute(
         m.center_within_0_5m_pct = Some(100.0 * ok as f64 / valid.len() as f64);
     }
     m
-}
-
-/// Thesis values per test: (d RMSE, d_actual RMSE, steady state d_actual, yaw ref RMSE deg,
-/// surge RMSE, sway RMSE) from Tables 6.4-6.7.
-pub fn thesis_values(scenario: &str) -> Option<[Option<f64>; 6]> {
-    let v = match scenario {
-        "T1" => [Some(0.85), Some(0.79), Some(0.03), Some(1.96), None, None],
-        "T2" => [Some(0.89), Some(0.83), Some(0.04), Some(2.21), None, None],
-        "T3" => [Some(1.35), Some(1.25), Some(0.09), Some(2.50), None, None],
-        "T4" => [Some(0.41), Some(0.36), Some(0.04), Some(1.60), None, None],
-        "T5" => [Some(0.62), Some(0.55), Some(0.05), Some(1.13), None, None],
-        "T6" => [Some(0.65), Some(0.57), Some(0.08), Some(1.76), None, None],
-        "T7" => [Some(0.48), Some(0.45), Some(0.06), Some(3.0), None, None],
-        "T8" => [
-            Some(0.63),
-            Some(0.55),
-            Some(0.08),
-            None,
-            Some(0.02),
-            Some(0.04),
-        ],
-        "T9" => [
-            Some(0.61),
-            Some(0.54),
-            Some(0.07),
-            None,
-            Some(0.02),
-            Some(0.03),
-        ],
-        _ => return None,
-    };
-    Some(v)
 }
 
 #[cfg(test)]

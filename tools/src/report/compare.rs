@@ -1,40 +1,29 @@
 //! `netinspect compare`: the runs of T1-T9 beside Tables 6.4-6.7 of the
 //! thesis, plus the beyond-thesis goals.
 
-use anyhow::{Context, Result};
-use netinspect_launcher::metrics::thesis_values;
+use crate::thesis::{self, Metric, TESTS};
+use anyhow::{bail, Result};
+use netinspect_launcher::metrics::Metrics;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-/// The thesis tests.
-pub const TESTS: &[&str] = &["T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9"];
-
-fn thesis_at(test: &str, i: usize) -> Option<f64> {
-    thesis_values(test).and_then(|v| v[i])
-}
-
-fn cell(test: &str, key: &str, i: usize, runs: &BTreeMap<String, Value>) -> Value {
+fn cell(test: &str, metric: Metric, runs: &BTreeMap<String, Metrics>) -> Value {
     json!({
-        "thesis": thesis_at(test, i),
-        "run": runs.get(test).and_then(|m| m[key].as_f64()),
+        "thesis": metric.thesis(test),
+        "run": runs.get(test).and_then(|m| metric.of(m)),
     })
 }
 
-fn table(
-    title: &str,
-    tests: &[&str],
-    cols: &[(&str, usize)],
-    runs: &BTreeMap<String, Value>,
-) -> Value {
+fn table(title: &str, tests: &[&str], cols: &[Metric], runs: &BTreeMap<String, Metrics>) -> Value {
     let rows: Vec<Value> = tests
         .iter()
         .map(|t| {
             let mut o = serde_json::Map::new();
             o.insert("test".into(), json!(t));
-            for (k, i) in cols {
-                o.insert((*k).into(), cell(t, k, *i, runs));
+            for c in cols {
+                o.insert(c.key().into(), cell(t, *c, runs));
             }
             Value::Object(o)
         })
@@ -45,29 +34,25 @@ fn table(
 /// Reads the runs, runs the missing T1..T9 when asked, and builds Tables
 /// 6.4-6.7 beside the project's values plus the beyond-thesis goals.
 pub fn compare(dirs: &[PathBuf], run_missing: bool) -> Result<Value> {
-    let mut runs: BTreeMap<String, Value> = BTreeMap::new();
+    let mut runs: BTreeMap<String, Metrics> = BTreeMap::new();
     let mut sources: BTreeMap<String, String> = BTreeMap::new();
     for d in dirs {
         let p = d.join("metrics.json");
-        let text =
-            std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
-        let v: Value =
-            serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?;
-        let sc = v["scenario"]
-            .as_str()
-            .map(str::to_string)
-            .with_context(|| format!("{}: no scenario", p.display()))?;
-        sources.insert(sc.clone(), d.display().to_string());
-        runs.insert(sc, v);
+        let m = Metrics::read(&p)?;
+        if m.scenario.is_empty() {
+            bail!("{}: no scenario", p.display());
+        }
+        sources.insert(m.scenario.clone(), d.display().to_string());
+        runs.insert(m.scenario.clone(), m);
     }
     if run_missing {
         for t in TESTS {
-            if runs.contains_key(*t) {
+            if runs.contains_key(t) {
                 continue;
             }
             tracing::info!("compare: running missing test {t}");
             let opts = netinspect_launcher::MissionOptions {
-                scenario: (*t).to_string(),
+                scenario: t.to_string(),
                 run: None,
                 out: None,
                 seed: None,
@@ -79,62 +64,30 @@ pub fn compare(dirs: &[PathBuf], run_missing: bool) -> Result<Value> {
                 report: Some(super::write_report),
             };
             let o = netinspect_launcher::run_mission(&opts)?;
-            sources.insert((*t).to_string(), o.out.display().to_string());
-            runs.insert((*t).to_string(), o.metrics);
+            sources.insert(t.to_string(), o.out.display().to_string());
+            runs.insert(t.to_string(), o.metrics);
         }
     }
     let t16 = &TESTS[..6];
     let tables = json!({
         "6.4": table("Table 6.4: RMSE values, T1-T6", t16,
-            &[("d_actual_rmse_m", 1), ("yaw_ref_error_rmse_deg", 3)], &runs),
+            &[Metric::DActualRmse, Metric::YawRefErrorRmse], &runs),
         "6.5": table("Table 6.5: distance steady-state error, T1-T6", t16,
-            &[("d_actual_steady_state_m", 2)], &runs),
+            &[Metric::DActualSteadyState], &runs),
         "6.6": table("Table 6.6: RMSE, T8-T9 (with current)", &["T8", "T9"],
-            &[("d_actual_rmse_m", 1), ("surge_rmse_mps", 4), ("sway_rmse_mps", 5)], &runs),
-        "6.7": table("Table 6.7: RMSE of the measured and actual distance", TESTS,
-            &[("d_rmse_m", 0), ("d_actual_rmse_m", 1)], &runs),
+            &[Metric::DActualRmse, Metric::SurgeRmse, Metric::SwayRmse], &runs),
+        "6.7": table("Table 6.7: RMSE of the measured and actual distance", &TESTS,
+            &[Metric::DRmse, Metric::DActualRmse], &runs),
     });
-    let mut goals = Vec::new();
-    let mut goal = |test: &str, key: &str, limit: f64, at_least: bool, text: String| {
-        let value = runs.get(test).and_then(|m| m[key].as_f64());
-        let reached = value.map(|v| if at_least { v >= limit } else { v <= limit });
-        goals.push(
-            json!({"goal": text, "test": test, "metric": key, "limit": limit,
-            "value": value, "reached": reached}),
-        );
-    };
-    for t in t16 {
-        goal(
-            t,
-            "yaw_ref_error_rmse_deg",
-            1.0,
-            false,
-            format!("{t}: yaw reference error RMSE ≤ 1.0°"),
-        );
-    }
-    for t in t16 {
-        goal(
-            t,
-            "d_actual_steady_state_m",
-            0.03,
-            false,
-            format!("{t}: d_actual steady-state error ≤ 0.03 m"),
-        );
-    }
-    goal(
-        "T8",
-        "sway_rmse_mps",
-        0.02,
-        false,
-        "T8: sway RMSE ≤ 0.02 m/s".into(),
-    );
-    goal(
-        "T7",
-        "laps_completed",
-        4.0,
-        true,
-        "T7: four laps completed".into(),
-    );
+    let goals: Vec<Value> = thesis::goals()
+        .into_iter()
+        .map(|g| {
+            let value = runs.get(g.test).and_then(|m| g.metric.of(m));
+            let reached = value.map(|v| g.reached_by(v));
+            json!({"goal": g.text, "test": g.test, "metric": g.metric.key(),
+                "limit": g.limit, "value": value, "reached": reached})
+        })
+        .collect();
     Ok(json!({"tables": tables, "goals": goals, "runs": sources}))
 }
 
