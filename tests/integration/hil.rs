@@ -103,9 +103,31 @@ fn python_producer_frames_give_the_rust_producer_measurements() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Let the stack hold for a while without frames (it is paced at wall
-    // time until the producer joins).
-    std::thread::sleep(Duration::from_millis(2500));
+    // Let the stack hold without frames (paced at wall time until the
+    // producer joins) until the detector says it waits for them: read its
+    // log as it comes, not after a fixed sleep (a loaded machine starts the
+    // stack slower).
+    let mut mission = mission;
+    let stderr = mission.stderr.take().unwrap();
+    let (waiting_tx, waiting_rx) = std::sync::mpsc::sync_channel::<()>(1);
+    let reader = std::thread::spawn(move || {
+        use std::io::BufRead;
+        let mut all = Vec::new();
+        for line in std::io::BufReader::new(stderr).lines() {
+            let Ok(line) = line else { break };
+            if line.contains("waiting for SonarFrame") {
+                let _ = waiting_tx.try_send(());
+            }
+            all.extend_from_slice(line.as_bytes());
+            all.push(b'\n');
+        }
+        all
+    });
+    let waited = waiting_rx.recv_timeout(Duration::from_secs(60));
+    assert!(
+        waited.is_ok(),
+        "the detector never said it waits for frames"
+    );
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/python/sonar_producer.py");
     let started = Instant::now();
     let producer = producer
@@ -114,7 +136,8 @@ fn python_producer_frames_give_the_rust_producer_measurements() {
         .arg(a.join("recording.mcap"))
         .output()
         .unwrap();
-    let o = mission.wait_with_output().unwrap();
+    let mut o = mission.wait_with_output().unwrap();
+    o.stderr = reader.join().unwrap();
     assert!(
         producer.status.success(),
         "producer after {:.1} s: {}",
