@@ -196,19 +196,30 @@ pub struct NavState {
     pub depth_m: f64,
 }
 
-impl NavState {
-    /// Yaw ψ, rad, in [0, 2π) (`roll_pitch_yaw_rad[2]`).
-    #[inline]
-    pub fn yaw_rad(&self) -> f64 {
-        self.roll_pitch_yaw_rad[2]
-    }
+/// `yaw_rad()` and `yaw_rate_radps()` of a state message with
+/// `roll_pitch_yaw_rad` and `body_rate_radps`.
+macro_rules! yaw_accessors {
+    ($t:ty, $yaw_doc:literal) => {
+        impl $t {
+            #[doc = $yaw_doc]
+            #[inline]
+            pub fn yaw_rad(&self) -> f64 {
+                self.roll_pitch_yaw_rad[2]
+            }
 
-    /// Yaw rate r, rad/s (`body_rate_radps[2]`).
-    #[inline]
-    pub fn yaw_rate_radps(&self) -> f64 {
-        self.body_rate_radps[2]
-    }
+            /// Yaw rate r, rad/s (`body_rate_radps[2]`).
+            #[inline]
+            pub fn yaw_rate_radps(&self) -> f64 {
+                self.body_rate_radps[2]
+            }
+        }
+    };
 }
+
+yaw_accessors!(
+    NavState,
+    "Yaw ψ, rad, in [0, 2π) (`roll_pitch_yaw_rad[2]`)."
+);
 
 /// Number of thrusters of the BlueROV2 Heavy.
 pub const N_THRUSTERS: usize = 8;
@@ -248,19 +259,10 @@ pub struct GroundTruth {
     pub rejected_commands: u32,
 }
 
-impl GroundTruth {
-    /// Yaw ψ, rad, continuous (`roll_pitch_yaw_rad[2]`).
-    #[inline]
-    pub fn yaw_rad(&self) -> f64 {
-        self.roll_pitch_yaw_rad[2]
-    }
-
-    /// Yaw rate r, rad/s (`body_rate_radps[2]`).
-    #[inline]
-    pub fn yaw_rate_radps(&self) -> f64 {
-        self.body_rate_radps[2]
-    }
-}
+yaw_accessors!(
+    GroundTruth,
+    "Yaw ψ, rad, continuous (`roll_pitch_yaw_rad[2]`)."
+);
 
 /// Generalised force command of the inner loops (10 Hz).
 #[repr(C)]

@@ -178,21 +178,9 @@ pub struct Metrics {
     pub footprint: FootprintSummary,
 }
 
-/// One loop's counters from its last Health (`loops` in metrics.json).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct LoopStats {
-    /// Activations.
-    pub activations: u64,
-    /// Deadline misses.
-    pub misses: u64,
-    /// p99 of the period jitter, ns.
-    pub jitter_p99_ns: u64,
-    /// p99 of the execution time, ns.
-    pub exec_p99_ns: u64,
-    /// Longest execution, ns.
-    pub exec_max_ns: u64,
-}
+/// One loop's counters from its last Health (`loops` in metrics.json): the
+/// monitor's own statistics type.
+pub use netinspect_runtime::monitor::LoopStats;
 
 impl Metrics {
     /// The JSON object of `metrics.json` (serde_json's map: keys sorted,

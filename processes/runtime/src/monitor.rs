@@ -15,8 +15,10 @@ use shared_types::{
     fixed_str, health_state, miss_kind, str_of, topic, DeadlineMiss, Health, ProcessId,
 };
 
-/// Statistics of one loop, also returned for summaries.
-#[derive(Debug, Clone, Copy, Default)]
+/// Statistics of one loop, also returned for summaries and recorded from
+/// its last Health (`loops` in metrics.json).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct LoopStats {
     /// Activations.
     pub activations: u64,
