@@ -128,6 +128,21 @@ enum Cmd {
         /// Ping number (speckle seed).
         #[arg(long, default_value_t = 0)]
         ping: u64,
+        /// Instant, s since the mission's start (where the fish are, the
+        /// tether's meander).
+        #[arg(long, default_value_t = 0.0)]
+        time: f64,
+        /// Vehicle velocity through the water in {B}, U,V,W m/s (the tether
+        /// streams with it).
+        #[arg(long, allow_hyphen_values = true)]
+        velocity: Option<String>,
+        /// Clutter level: none, typical or heavy (same as --set clutter.level=LEVEL).
+        #[arg(long)]
+        clutter: Option<String>,
+        /// Leave the pen's structure out: only fish and clutter (a frame with
+        /// no cage in view).
+        #[arg(long)]
+        no_structure: bool,
         /// Override a config key.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
@@ -433,19 +448,26 @@ pub fn main() -> Result<()> {
             polar,
             raw,
             ping,
-            set,
+            time,
+            velocity,
+            clutter,
+            no_structure,
+            mut set,
         } => {
+            if let Some(level) = clutter {
+                set.insert(0, format!("clutter.level={level}"));
+            }
             let cfg = netinspect_config::Config::for_scenario(&scenario, &set)?;
             let p = tools::offline::parse_floats(&pose, 4, "--pose")?;
-            let (frame, _) = tools::offline::render_frame(&cfg, [p[0], p[1], p[2], p[3]], ping)?;
-            let v = tools::offline::render(
-                &cfg,
-                [p[0], p[1], p[2], p[3]],
-                &out,
-                polar,
-                raw.as_deref(),
-            )?;
-            drop(frame);
+            let mut req = tools::offline::RenderRequest::at([p[0], p[1], p[2], p[3]]);
+            req.ping = ping;
+            req.time_s = time;
+            req.structure = !no_structure;
+            if let Some(v) = velocity {
+                let v = tools::offline::parse_floats(&v, 3, "--velocity")?;
+                req.velocity_body_mps = [v[0], v[1], v[2]];
+            }
+            let v = tools::offline::render(&cfg, &req, &out, polar, raw.as_deref())?;
             print(j, &v, |v| {
                 format!(
                     "wrote {} ({}x{}), render {:.2} ms",

@@ -99,6 +99,29 @@ string_enum! {
     }
 }
 
+string_enum! {
+    /// `clutter.level`: a preset of the clutter densities (ARCHITECTURE.md §13).
+    pub enum ClutterLevel {
+        /// Nothing but the structure (T1–T9).
+        None = "none",
+        /// Fish in about a quarter of the frames, light particles, the tether.
+        Typical = "typical",
+        /// Fish in most frames, dense particles and bubbles.
+        Heavy = "heavy",
+    }
+}
+
+string_enum! {
+    /// `pen.net_shape`: the net's surface.
+    pub enum NetShape {
+        /// The thesis's spheroid (`scene.net_*`).
+        Spheroid = "spheroid",
+        /// A commercial pen: vertical wall to `pen.wall_depth_m`, then a cone
+        /// to `pen.cone_depth_m` below it.
+        CylinderCone = "cylinder_cone",
+    }
+}
+
 /// `sonar.producer`: who publishes the sonar frames. In the TOML file
 /// `"sim"`, `"external"` or `"replay:FILE"`.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]

@@ -12,8 +12,10 @@ use std::path::{Path, PathBuf};
 
 mod choice;
 mod validate;
-pub use choice::{ChoiceError, MissionKind, SonarProducer, SwayMode};
+mod world;
+pub use choice::{ChoiceError, ClutterLevel, MissionKind, NetShape, SonarProducer, SwayMode};
 pub use validate::validate;
+pub use world::{ClutterConfig, ClutterParams, PenConfig};
 
 /// The default configuration, compiled in so the binaries never depend on the
 /// current directory.
@@ -105,6 +107,14 @@ pub struct Config {
     pub nav: NavConfig,
     /// The net cage (Table 4.1).
     pub scene: SceneConfig,
+    /// The pen as it is beyond the thesis's model: net shape, mesh texture,
+    /// fouling, deformation in current, floating collar (all off by default).
+    #[serde(default)]
+    pub pen: PenConfig,
+    /// What else is in the water: fish, particles, bubbles, the tether
+    /// (`clutter.level`; "none" by default).
+    #[serde(default)]
+    pub clutter: ClutterConfig,
     /// The sonar (Table 4.2) and its simulator.
     pub sonar: SonarConfig,
     /// The detector (Chapter 4).
@@ -772,6 +782,8 @@ impl Loader {
         check_choice::<MissionKind>(&self.table, "mission.kind")?;
         check_choice::<SonarProducer>(&self.table, "sonar.producer")?;
         check_choice::<SwayMode>(&self.table, "guidance.sway_mode")?;
+        check_choice::<ClutterLevel>(&self.table, "clutter.level")?;
+        check_choice::<NetShape>(&self.table, "pen.net_shape")?;
         let cfg: Config =
             toml::Value::Table(self.table.clone())
                 .try_into()

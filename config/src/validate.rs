@@ -2,9 +2,9 @@
 //! the value and the allowed range.
 
 use crate::{
-    Config, ConfigError, ControlConfig, DetectorConfig, EnvironmentConfig, FaultsConfig,
-    GuidanceConfig, MissionConfig, MonitorConfig, NavConfig, PidConfig, SceneConfig, SonarConfig,
-    SupervisionConfig, ThrusterConfig, TimeConfig, VehicleConfig,
+    ClutterConfig, Config, ConfigError, ControlConfig, DetectorConfig, EnvironmentConfig,
+    FaultsConfig, GuidanceConfig, MissionConfig, MonitorConfig, NavConfig, PenConfig, PidConfig,
+    SceneConfig, SonarConfig, SupervisionConfig, ThrusterConfig, TimeConfig, VehicleConfig,
 };
 
 struct Checker {
@@ -76,6 +76,8 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     environment(&mut k, &c.environment);
     nav(&mut k, &c.nav);
     scene(&mut k, &c.scene);
+    pen(&mut k, &c.pen);
+    clutter(&mut k, &c.clutter);
     sonar(&mut k, &c.sonar);
     detector(&mut k, &c.detector);
     guidance(&mut k, &c.guidance);
@@ -249,6 +251,95 @@ fn scene(k: &mut Checker, s: &SceneConfig) {
     k.f("scene.seabed_depth_m", s.seabed_depth_m, 0.0, 1e4);
     k.f("scene.seabed_reflectivity", s.seabed_reflectivity, 0.0, 1.0);
     k.f("scene.net_transmission", s.net_transmission, 0.0, 1.0);
+}
+
+/// `[pen]`: the net as it is.
+fn pen(k: &mut Checker, p: &PenConfig) {
+    k.pos("pen.wall_depth_m", p.wall_depth_m, 200.0);
+    k.f("pen.cone_depth_m", p.cone_depth_m, 0.0, 200.0);
+    k.f("pen.mesh_size_m", p.mesh_size_m, 0.0, 1.0);
+    k.f("pen.mesh_contrast", p.mesh_contrast, 0.0, 1.0);
+    k.f("pen.fouling_share", p.fouling_share, 0.0, 1.0);
+    k.f("pen.fouling_gain", p.fouling_gain, 1.0, 100.0);
+    k.pos("pen.fouling_patch_m", p.fouling_patch_m, 100.0);
+    k.f("pen.drift_m_per_mps2", p.drift_m_per_mps2, 0.0, 100.0);
+    k.f("pen.lift_per_mps2", p.lift_per_mps2, 0.0, 10.0);
+    k.f(
+        "pen.collar_pipe_diameter_m",
+        p.collar_pipe_diameter_m,
+        0.0,
+        2.0,
+    );
+    k.f("pen.collar_offset_m", p.collar_offset_m, 0.0, 10.0);
+    k.f("pen.collar_depth_m", p.collar_depth_m, -1.0, 2.0);
+    k.f("pen.collar_reflectivity", p.collar_reflectivity, 0.0, 1.0);
+}
+
+/// A density key: −1 (the level's value) or a value in [0, hi].
+fn level_or(k: &mut Checker, key: &str, v: f64, hi: f64) {
+    if v != -1.0 {
+        k.f(key, v, 0.0, hi);
+    }
+}
+
+/// A range [lo, hi] with lo <= hi, both within [min, max].
+fn span(k: &mut Checker, key: &str, v: [f64; 2], min: f64, max: f64) {
+    k.f(&format!("{key}[0]"), v[0], min, max);
+    k.f(&format!("{key}[1]"), v[1], v[0], max);
+}
+
+/// `[clutter]`.
+fn clutter(k: &mut Checker, c: &ClutterConfig) {
+    level_or(
+        k,
+        "clutter.fish_schools_per_1000m3",
+        c.fish_schools_per_1000m3,
+        1000.0,
+    );
+    if c.fish_per_school != -1 {
+        k.u(
+            "clutter.fish_per_school",
+            u64::try_from(c.fish_per_school).unwrap_or(u64::MAX),
+            0,
+            500,
+        );
+    }
+    level_or(
+        k,
+        "clutter.fish_outside_per_100m",
+        c.fish_outside_per_100m,
+        1000.0,
+    );
+    level_or(k, "clutter.particles_per_m3", c.particles_per_m3, 1000.0);
+    level_or(k, "clutter.bubbles_per_m3", c.bubbles_per_m3, 1000.0);
+    level_or(k, "clutter.bubble_layer_m", c.bubble_layer_m, 20.0);
+    level_or(k, "clutter.tether_length_m", c.tether_length_m, 500.0);
+    k.pos("clutter.school_radius_m", c.school_radius_m, 50.0);
+    span(k, "clutter.fish_length_m", c.fish_length_m, 0.05, 5.0);
+    span(
+        k,
+        "clutter.fish_reflectivity",
+        c.fish_reflectivity,
+        0.0,
+        1.0,
+    );
+    span(k, "clutter.fish_speed_mps", c.fish_speed_mps, 0.0, 5.0);
+    k.pos("clutter.particle_range_m", c.particle_range_m, 100.0);
+    k.f(
+        "clutter.particle_amplitude",
+        c.particle_amplitude,
+        0.0,
+        10.0,
+    );
+    k.f("clutter.bubble_amplitude", c.bubble_amplitude, 0.0, 10.0);
+    k.pos("clutter.tether_diameter_m", c.tether_diameter_m, 0.5);
+    k.f(
+        "clutter.tether_reflectivity",
+        c.tether_reflectivity,
+        0.0,
+        1.0,
+    );
+    k.f("clutter.tether_meander_m", c.tether_meander_m, 0.0, 50.0);
 }
 
 /// `[sonar]`: the simulator (the producer is typed, [`crate::SonarProducer`]).

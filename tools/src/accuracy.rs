@@ -157,7 +157,7 @@ pub fn run_row(
     n: usize,
     prior_offset_m: [f64; 2],
 ) -> Result<Vec<FrameResult>> {
-    let mut sim = Simulator::new(&cfg.scene, &cfg.sonar).context("sonar simulator")?;
+    let mut sim = Simulator::new(cfg).context("sonar simulator")?;
     let mut det = Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
     let mut tracker_cfg = cfg.clone();
     tracker_cfg.scene.cage_center_ned_m[0] += prior_offset_m[0];

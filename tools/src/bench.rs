@@ -346,38 +346,70 @@ fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
 }
 
 /// `netinspect bench render`: render time per frame at the thesis's poses
-/// (10 m, 2 m, and 2.5 m at 4 m depth from the net), one core.
+/// (10 m, 2 m, and 2.5 m at 4 m depth from the net), one core, on the clean
+/// scene and at each clutter level (the "heavy" world also has the textured,
+/// fouled net deformed in 0.15 m/s current and the collar: the R2 world).
 pub fn render(n: usize) -> Result<Value> {
-    let cfg = netinspect_config::Config::for_scenario("T1", &[])?;
-    let mut sim = netinspect_sonar::Simulator::new(&cfg.scene, &cfg.sonar)?;
-    let mut frame = SonarFrame::new_boxed();
     let poses = [
         ("render_10m", 13.6, 2.5),
         ("render_2m", 21.4, 2.0),
         ("render_2.5m_4m_depth", 21.1, 4.0),
     ];
+    let worlds: [(&str, &[&str]); 3] = [
+        ("", &[]),
+        ("_typical", &["clutter.level=typical"]),
+        (
+            "_heavy",
+            &[
+                "clutter.level=heavy",
+                "pen.mesh_size_m=0.05",
+                "pen.mesh_contrast=0.8",
+                "pen.fouling_share=0.25",
+                "pen.drift_m_per_mps2=10",
+                "pen.lift_per_mps2=2",
+                "environment.current_ned_mps=[0.0, 0.15]",
+                "pen.collar_pipe_diameter_m=0.45",
+            ],
+        ),
+    ];
     let mut results = Vec::new();
-    let mut all = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
-    for (name, x, z) in poses {
-        let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
-        let pose = netinspect_sonar::SonarPose {
-            position_ned_m: [x, 0.0, z],
-            yaw_rad: 0.0,
-        };
-        for i in 0..n.max(1) {
-            let t0 = mono_ns();
-            sim.render(&pose, 1, i as u64, &mut frame)?;
-            let dt = (mono_ns() - t0).max(1);
-            h.record(dt)?;
-            all.record(dt)?;
+    let mut p50 = Vec::new();
+    let mut period_ns = 0.8e9;
+    for (suffix, set) in worlds {
+        let set: Vec<String> = set.iter().map(|x| x.to_string()).collect();
+        let cfg = netinspect_config::Config::for_scenario("T1", &set)?;
+        period_ns = cfg.time.sonar_period_s * 1e9;
+        let mut sim = netinspect_sonar::Simulator::new(&cfg)?;
+        let mut frame = SonarFrame::new_boxed();
+        let mut all = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+        for (name, x, z) in poses {
+            let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+            let pose = netinspect_sonar::SonarPose {
+                position_ned_m: [x, 0.0, z],
+                yaw_rad: 0.0,
+            };
+            for i in 0..n.max(1) {
+                let ctx = netinspect_sonar::PingContext {
+                    time_s: i as f64 * cfg.time.sonar_period_s,
+                    velocity_rel_water_body_mps: [0.0, 0.2, 0.0],
+                    structure: true,
+                };
+                let t0 = mono_ns();
+                sim.render_at(&pose, &ctx, 1, i as u64, &mut frame)?;
+                let dt = (mono_ns() - t0).max(1);
+                h.record(dt)?;
+                all.record(dt)?;
+            }
+            results.push(row(&format!("{name}{suffix}"), &h));
         }
-        results.push(row(name, &h));
+        results.push(row(&format!("render_all{suffix}"), &all));
+        p50.push(all.value_at_quantile(0.5) as f64);
     }
-    results.push(row("render_all", &all));
-    let period_ns = cfg.time.sonar_period_s * 1e9;
     Ok(json!({"bench": "render", "results": results,
-              "ratios": {"ping_period_over_render_p50": period_ns / all.value_at_quantile(0.5) as f64,
-                         "ping_period_over_render_p99": period_ns / all.value_at_quantile(0.99) as f64}}))
+              "ratios": {"ping_period_over_render_p50": period_ns / p50[0],
+                         "typical_over_clean_p50": p50[1] / p50[0],
+                         "heavy_over_clean_p50": p50[2] / p50[0],
+                         "ping_period_over_heavy_p50": period_ns / p50[2]}}))
 }
 
 /// `netinspect bench sim`: a whole lockstep mission with all processes.
@@ -414,7 +446,7 @@ pub fn detector(n: usize) -> Result<Value> {
     let cfg = netinspect_config::Config::for_scenario("T1", &[])?;
     let dir = std::env::temp_dir().join(format!("netinspect-bench-det-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
-    let mut sim = netinspect_sonar::Simulator::new(&cfg.scene, &cfg.sonar)?;
+    let mut sim = netinspect_sonar::Simulator::new(&cfg)?;
     let mut det =
         netinspect_detector::Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
     let mut frame = SonarFrame::new_boxed();

@@ -4,7 +4,7 @@
 use anyhow::{anyhow, bail, Context, Result};
 use netinspect_config::Config;
 use netinspect_detector::{validate_frame, Detection, Detector, Dump, GrayCanvas, ScanConverter};
-use netinspect_sonar::{Simulator, SonarPose};
+use netinspect_sonar::{PingContext, RenderStats, Simulator, SonarPose};
 use serde_json::{json, Value};
 use shared_types::{
     invalid_reason, stage, SonarFrame, CANVAS_HEIGHT_PX, CANVAS_WIDTH_PX, FRAME_DATA_LEN,
@@ -25,18 +25,54 @@ pub fn parse_floats(s: &str, n: usize, what: &str) -> Result<Vec<f64>> {
     Ok(v)
 }
 
-/// Renders one frame at a vehicle pose (x, y, z in NED m, yaw in degrees).
-pub fn render_frame(cfg: &Config, pose: [f64; 4], ping: u64) -> Result<(Box<SonarFrame>, f64)> {
-    let mut sim = Simulator::new(&cfg.scene, &cfg.sonar)?;
+/// One frame to render: where, when and what.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderRequest {
+    /// Vehicle x, y, z (NED, m) and yaw (degrees).
+    pub pose: [f64; 4],
+    /// Ping number (speckle, particles).
+    pub ping: u64,
+    /// Instant, s since the mission's start (fish, tether).
+    pub time_s: f64,
+    /// Vehicle velocity relative to the water in {B}, m/s (the tether).
+    pub velocity_body_mps: [f64; 3],
+    /// Render the pen's structure (false: only fish and clutter).
+    pub structure: bool,
+}
+
+impl RenderRequest {
+    /// A frame at `pose` (x, y, z in NED m, yaw in degrees), ping 0, t = 0.
+    pub fn at(pose: [f64; 4]) -> Self {
+        RenderRequest {
+            pose,
+            ping: 0,
+            time_s: 0.0,
+            velocity_body_mps: [0.0; 3],
+            structure: true,
+        }
+    }
+}
+
+/// Renders one frame; also the render time, ms, and what the render did.
+pub fn render_frame(
+    cfg: &Config,
+    req: &RenderRequest,
+) -> Result<(Box<SonarFrame>, f64, RenderStats)> {
+    let mut sim = Simulator::new(cfg)?;
     let mut frame = SonarFrame::new_boxed();
     let p = SonarPose {
-        position_ned_m: [pose[0], pose[1], pose[2]],
-        yaw_rad: pose[3].to_radians(),
+        position_ned_m: [req.pose[0], req.pose[1], req.pose[2]],
+        yaw_rad: req.pose[3].to_radians(),
+    };
+    let ctx = PingContext {
+        time_s: req.time_s,
+        velocity_rel_water_body_mps: req.velocity_body_mps,
+        structure: req.structure,
     };
     let t0 = Instant::now();
-    sim.render(&p, cfg.mission.seed, ping, &mut frame)?;
+    let stats = sim.render_at(&p, &ctx, cfg.mission.seed, req.ping, &mut frame)?;
     let ms = t0.elapsed().as_secs_f64() * 1e3;
-    Ok((frame, ms))
+    Ok((frame, ms, stats))
 }
 
 /// The Cartesian canvas of a frame.
@@ -102,12 +138,12 @@ pub fn read_raw_frame(path: &Path) -> Result<Box<SonarFrame>> {
 /// `netinspect render`.
 pub fn render(
     cfg: &Config,
-    pose: [f64; 4],
+    req: &RenderRequest,
     out: &Path,
     polar: bool,
     raw: Option<&Path>,
 ) -> Result<Value> {
-    let (frame, ms) = render_frame(cfg, pose, 0)?;
+    let (frame, ms, st) = render_frame(cfg, req)?;
     if polar {
         write_polar_png(&frame, out)?;
     } else {
@@ -122,6 +158,13 @@ pub fn render(
         "height": if polar { frame.n_bins as usize } else { CANVAS_HEIGHT_PX },
         "n_beams": frame.n_beams, "n_bins": frame.n_bins, "range_step_m": frame.range_step_m,
         "sonar_pose_ned": frame.pose_ned, "render_ms": ms,
+        "time_s": req.time_s, "ping": req.ping, "structure": req.structure,
+        "clutter_level": cfg.clutter.level.as_str(),
+        "stats": {"rays": st.rays, "post_hits": st.post_hits, "net_hits": st.net_hits,
+                  "surface_hits": st.surface_hits, "seabed_hits": st.seabed_hits,
+                  "fish_ray_hits": st.fish_ray_hits, "fish_in_view": st.fish_in_view,
+                  "fish_echoes": st.fish_echoes, "tether_echoes": st.tether_echoes,
+                  "collar_echoes": st.collar_echoes, "volume_scatterers": st.volume_scatterers},
     }))
 }
 

@@ -278,7 +278,7 @@ mod tests {
             node: clock
                 .reactive(&spec(cfg), |c| DetectorNode::new(c, cfg))
                 .unwrap(),
-            sim: Simulator::new(&cfg.scene, &cfg.sonar).unwrap(),
+            sim: Simulator::new(cfg).unwrap(),
             clock,
         }
     }

@@ -65,7 +65,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or_else(|| "/tmp/sonar_png".into());
     std::fs::create_dir_all(&dir)?;
     let cfg = netinspect_config::Config::default_config()?;
-    let mut sim = Simulator::new(&cfg.scene, &cfg.sonar)?;
+    let mut sim = Simulator::new(&cfg)?;
     let mut frame = SonarFrame::new_boxed();
     let rm = cfg.scene.post_radius_m();
     let cx = cfg.scene.cage_center_ned_m[0];

@@ -46,7 +46,8 @@ pub mod debug_view;
 pub mod process;
 pub mod replay;
 
-use netinspect_config::{SceneConfig, SonarConfig};
+use netinspect_config::Config;
+use netinspect_world::{FishState, Rng, Scatterer, World};
 use shared_types::{SonarFrame, MAX_BEAMS, MAX_BINS};
 
 /// Producer name written into every frame.
@@ -97,6 +98,31 @@ pub struct SonarPose {
     pub yaw_rad: f64,
 }
 
+/// What else a ping depends on besides the pose: the instant (fish swim,
+/// the tether meanders) and the vehicle's velocity through the water (the
+/// tether streams with it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PingContext {
+    /// Ping instant, s since the mission's start.
+    pub time_s: f64,
+    /// Vehicle velocity relative to the water in {B}, m/s.
+    pub velocity_rel_water_body_mps: [f64; 3],
+    /// Render the pen's structure (posts, net, collar); false renders only
+    /// what else is in the water (fish, tether, particles): a frame with no
+    /// cage in view.
+    pub structure: bool,
+}
+
+impl Default for PingContext {
+    fn default() -> Self {
+        PingContext {
+            time_s: 0.0,
+            velocity_rel_water_body_mps: [0.0; 3],
+            structure: true,
+        }
+    }
+}
+
 /// What one render did.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RenderStats {
@@ -112,6 +138,18 @@ pub struct RenderStats {
     pub seabed_hits: u32,
     /// Deposits that used the wide (side-lobe) beam kernel.
     pub sidelobe_deposits: u32,
+    /// Ray hits on fish (their shadows).
+    pub fish_ray_hits: u32,
+    /// Fish echoes deposited (fish in view, summed over beams).
+    pub fish_echoes: u32,
+    /// Distinct fish with an echo in this frame.
+    pub fish_in_view: u32,
+    /// Tether echoes deposited (beams).
+    pub tether_echoes: u32,
+    /// Collar echoes deposited (beams).
+    pub collar_echoes: u32,
+    /// Particles and bubbles deposited.
+    pub volume_scatterers: u32,
     /// Largest echo amplitude of a hit (linear, before speckle).
     pub max_echo_amplitude: f32,
 }
@@ -153,19 +191,24 @@ enum HitKind {
     Net,
     Surface,
     Seabed,
+    /// A fish ends the ray (its shadow); its echo is deposited per beam.
+    Fish,
+}
+
+/// A fish in the fan this ping: index into the fish states and the beams
+/// its outline can cover.
+#[derive(Debug, Clone, Copy)]
+struct FishCand {
+    idx: usize,
+    j_lo: usize,
+    j_hi: usize,
 }
 
 /// The simulator: precomputed tables and reused buffers.
 #[derive(Debug)]
 pub struct Simulator {
     // Scene.
-    posts: Vec<[f64; 2]>,
-    post_r: f64,
-    post_h: f64,
-    cage_c: [f64; 2],
-    net_a: f64,
-    net_c: f64,
-    net_cz: f64,
+    world: World,
     sqrt_post_refl: f64,
     sqrt_net_refl: f64,
     sqrt_surf_refl: f64,
@@ -213,55 +256,13 @@ pub struct Simulator {
     field_re: Vec<f32>,
     field_im: Vec<f32>,
     hits: Vec<Hit>,
-}
-
-/// xoshiro256++ (Blackman & Vigna), seeded through SplitMix64.
-#[derive(Debug, Clone)]
-struct Rng {
-    s: [u64; 4],
-}
-
-fn splitmix64(x: &mut u64) -> u64 {
-    *x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *x;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-impl Rng {
-    fn new(seed: u64, stream: u64) -> Rng {
-        let mut x = seed ^ 0x6E65_7469_6E73_7063; // "netinspc"
-        let a = splitmix64(&mut x);
-        let mut y = stream.wrapping_mul(0xD1B5_4A32_D192_ED03) ^ a;
-        let mut s = [0u64; 4];
-        for v in &mut s {
-            *v = splitmix64(&mut y);
-        }
-        if s == [0; 4] {
-            s[0] = 1;
-        }
-        Rng { s }
-    }
-
-    #[inline(always)]
-    fn next_u64(&mut self) -> u64 {
-        let s = &mut self.s;
-        let result = (s[0].wrapping_add(s[3])).rotate_left(23).wrapping_add(s[0]);
-        let t = s[1] << 17;
-        s[2] ^= s[0];
-        s[3] ^= s[1];
-        s[1] ^= s[2];
-        s[0] ^= s[3];
-        s[2] ^= t;
-        s[3] = s[3].rotate_left(45);
-        result
-    }
-
-    /// Uniform in (0, 1].
-    fn uniform_open0(&mut self) -> f64 {
-        ((self.next_u64() >> 11) as f64 + 1.0) * (1.0 / (1u64 << 53) as f64)
-    }
+    fish_now: Vec<FishState>,
+    fish_cands: Vec<FishCand>,
+    fish_beam: Vec<usize>,
+    fish_seen: Vec<bool>,
+    tether_pts: Vec<[f64; 3]>,
+    scatterers: Vec<Scatterer>,
+    ray_end_t: Vec<f64>,
 }
 
 fn check(cond: bool, what: &str) -> Result<(), SonarError> {
@@ -275,7 +276,8 @@ fn check(cond: bool, what: &str) -> Result<(), SonarError> {
 impl Simulator {
     /// Builds the simulator: beam table, ray elevations, pulse and beam
     /// kernels, speckle table, log-compression table and the field buffer.
-    pub fn new(scene: &SceneConfig, sonar: &SonarConfig) -> Result<Simulator, SonarError> {
+    pub fn new(cfg: &Config) -> Result<Simulator, SonarError> {
+        let (scene, sonar) = (&cfg.scene, &cfg.sonar);
         let n_beams = sonar.n_beams as usize;
         let n_bins = sonar.n_bins as usize;
         check(
@@ -330,8 +332,7 @@ impl Simulator {
             "sonar.mount_position_body_m must be finite",
         )?;
         check(
-            scene.post_count >= 1
-                && finite_pos(scene.post_circle_diameter_m)
+            finite_pos(scene.post_circle_diameter_m)
                 && finite_pos(scene.post_diameter_m)
                 && finite_pos(scene.post_height_m)
                 && finite_pos(scene.net_height_m)
@@ -358,17 +359,9 @@ impl Simulator {
         )?;
 
         // Scene.
-        let cage_c = scene.cage_center_ned_m;
-        let rm = scene.post_radius_m();
-        let np = scene.post_count as usize;
-        let posts = (0..np)
-            .map(|i| {
-                let a = std::f64::consts::TAU * i as f64 / np as f64;
-                [cage_c[0] + rm * a.cos(), cage_c[1] + rm * a.sin()]
-            })
-            .collect::<Vec<_>>();
-        let post_r = scene.post_diameter_m / 2.0;
-        let net_bottom = scene.net_equator_depth_m + scene.net_height_m / 2.0;
+        let world = World::from_config(cfg);
+        let keep_out_r = world.structure.outer_radius_m() + 0.05;
+        let keep_out_z = scene.post_height_m.max(world.structure.net_bottom_m());
 
         // Beams: uniform, beam 0 at −HFOV/2 (port), last at +HFOV/2 (starboard).
         let hfov = sonar.horizontal_fov_deg.to_radians();
@@ -473,13 +466,7 @@ impl Simulator {
 
         let gain = 10f64.powf(sonar.gain_db / 20.0);
         Ok(Simulator {
-            posts,
-            post_r,
-            post_h: scene.post_height_m,
-            cage_c,
-            net_a: scene.net_equator_radius_m,
-            net_c: scene.net_height_m / 2.0,
-            net_cz: scene.net_equator_depth_m,
+            world,
             sqrt_post_refl: scene.post_reflectivity.sqrt(),
             sqrt_net_refl: scene.net_reflectivity.sqrt(),
             sqrt_surf_refl: scene.surface_reflectivity.sqrt(),
@@ -487,8 +474,8 @@ impl Simulator {
             sqrt_bed_refl: scene.seabed_reflectivity.sqrt(),
             seabed_z: scene.seabed_depth_m,
             net_transmission: scene.net_transmission,
-            keep_out_r: rm + post_r + 0.05,
-            keep_out_z: scene.post_height_m.max(net_bottom),
+            keep_out_r,
+            keep_out_z,
             n_beams,
             n_bins,
             range_step: sonar.range_max_m / n_bins as f64,
@@ -520,6 +507,13 @@ impl Simulator {
             field_re: vec![0.0; n_beams * n_bins],
             field_im: vec![0.0; n_beams * n_bins],
             hits: Vec::with_capacity(16),
+            fish_now: Vec::new(),
+            fish_cands: Vec::new(),
+            fish_beam: Vec::new(),
+            fish_seen: Vec::new(),
+            tether_pts: Vec::new(),
+            scatterers: Vec::new(),
+            ray_end_t: vec![0.0; nr],
         })
     }
 
@@ -565,7 +559,8 @@ impl Simulator {
         if p[2] < 0.0 {
             return Err(SonarError::AboveSurface { z_m: p[2] });
         }
-        let d = ((p[0] - self.cage_c[0]).powi(2) + (p[1] - self.cage_c[1]).powi(2)).sqrt();
+        let c = self.world.structure.center;
+        let d = ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt();
         if d < self.keep_out_r && p[2] <= self.keep_out_z {
             return Err(SonarError::InsideCage {
                 distance_m: d,
@@ -586,7 +581,20 @@ impl Simulator {
         ping_seq: u64,
         frame: &mut SonarFrame,
     ) -> Result<RenderStats, SonarError> {
-        let stats = self.render_field(pose, seed, ping_seq, true)?;
+        self.render_at(pose, &PingContext::default(), seed, ping_seq, frame)
+    }
+
+    /// [`Simulator::render`] at an instant and vehicle velocity (fish, tether).
+    /// Same `(pose, ctx, seed, ping_seq)` → byte-identical frame.
+    pub fn render_at(
+        &mut self,
+        pose: &SonarPose,
+        ctx: &PingContext,
+        seed: u64,
+        ping_seq: u64,
+        frame: &mut SonarFrame,
+    ) -> Result<RenderStats, SonarError> {
+        let stats = self.render_field(pose, ctx, seed, ping_seq, true)?;
         self.compress_into(seed, ping_seq, &mut frame.data);
         frame.set_producer_name(PRODUCER_NAME);
         frame.n_beams = self.n_beams as u32;
@@ -613,7 +621,7 @@ impl Simulator {
         ping_seq: u64,
         scene: bool,
     ) -> Result<Vec<f32>, SonarError> {
-        self.render_field(pose, seed, ping_seq, scene)?;
+        self.render_field(pose, &PingContext::default(), seed, ping_seq, scene)?;
         let mut rng = Rng::new(seed, ping_seq ^ 0x8000_0000_0000_0000);
         let nrms = self.noise_rms;
         let mut out = Vec::with_capacity(self.field_re.len());
@@ -666,6 +674,7 @@ impl Simulator {
     fn render_field(
         &mut self,
         pose: &SonarPose,
+        ctx: &PingContext,
         seed: u64,
         ping_seq: u64,
         scene: bool,
@@ -682,12 +691,23 @@ impl Simulator {
         let mirror_z = -s[2];
         let nrms = self.noise_rms.max(1e-12);
         let mut hits = std::mem::take(&mut self.hits);
+        self.prepare_objects(&s, pose, ctx);
+        let mut fish_beam = std::mem::take(&mut self.fish_beam);
+        let mut ray_end_t = std::mem::take(&mut self.ray_end_t);
         for j in 0..self.n_beams {
+            fish_beam.clear();
+            fish_beam.extend(
+                self.fish_cands
+                    .iter()
+                    .filter(|c| (c.j_lo..=c.j_hi).contains(&j))
+                    .map(|c| c.idx),
+            );
             let [cb, sb] = self.beam_cs[j];
             // World azimuth ψ + b.
             let ca = cy * cb - sy * sb;
             let sa = sy * cb + cy * sb;
             let mut sub_bits = 0u64;
+            #[allow(clippy::needless_range_loop)] // k also picks the ray's elevation
             for k in 0..self.rays_per_beam {
                 if k % 16 == 0 {
                     sub_bits = rng.next_u64();
@@ -696,7 +716,14 @@ impl Simulator {
                 let [ce, se] = self.ray_ce_se[k * RAY_SUBS + sub];
                 let d = [ce * ca, ce * sa, se];
                 st.rays += 1;
-                self.trace(&s, &d, &mut hits);
+                self.trace(&s, &d, ctx.structure, &fish_beam, &mut hits);
+                ray_end_t[k] = hits.last().map_or(f64::INFINITY, |h| {
+                    if h.kind == HitKind::Net {
+                        f64::INFINITY
+                    } else {
+                        h.t
+                    }
+                });
                 let mut trans = 1.0;
                 for h in hits.iter() {
                     let r = h.t;
@@ -708,6 +735,10 @@ impl Simulator {
                         HitKind::Net => st.net_hits += 1,
                         HitKind::Surface => st.surface_hits += 1,
                         HitKind::Seabed => st.seabed_hits += 1,
+                        HitKind::Fish => {
+                            st.fish_ray_hits += 1;
+                            break; // opaque, its echo comes per beam below
+                        }
                     }
                     let rr = r.max(0.05);
                     let amp = self.ray_weight * trans * h.factor * (-self.alpha2 * rr).exp() / rr;
@@ -771,8 +802,29 @@ impl Simulator {
                     }
                 }
             }
+            if !fish_beam.is_empty()
+                || self.world.tether.is_some()
+                || self.world.structure.collar.is_some()
+            {
+                // Own stream per (ping, beam): the structure's speckle is the
+                // same with and without clutter.
+                let mut crng = Rng::new(seed ^ 0x636C_7574_7465_7200, (ping_seq << 12) | j as u64);
+                self.beam_objects(
+                    j,
+                    &s,
+                    [ca, sa],
+                    &fish_beam,
+                    &ray_end_t,
+                    ctx.structure,
+                    &mut crng,
+                    &mut st,
+                );
+            }
         }
         self.hits = hits;
+        self.fish_beam = fish_beam;
+        self.ray_end_t = ray_end_t;
+        self.deposit_volume(&s, ctx, seed, ping_seq, &mut st);
 
         // Sonar–surface–sonar reverberation: lines of constant range at n·z.
         if self.surface_multipath && self.reverb_level > 0.0 && s[2] > 2.0 * self.range_step {
@@ -800,39 +852,25 @@ impl Simulator {
     }
 
     /// All hits of one ray, sorted by range, ending at the first opaque one.
-    fn trace(&self, o: &[f64; 3], d: &[f64; 3], hits: &mut Vec<Hit>) {
+    /// `structure`: trace the pen (posts, net); `fish`: indices of the fish
+    /// that may cross this beam.
+    fn trace(
+        &self,
+        o: &[f64; 3],
+        d: &[f64; 3],
+        structure: bool,
+        fish: &[usize],
+        hits: &mut Vec<Hit>,
+    ) {
         hits.clear();
         let tmax = self.range_max + 0.1;
         let mut t_end = tmax;
         let mut end: Option<Hit> = None;
-        // Posts: vertical cylinders.
-        let hh = d[0] * d[0] + d[1] * d[1];
-        if hh > 1e-12 {
-            let inv_hh = 1.0 / hh;
-            let r2 = self.post_r * self.post_r;
-            for p in &self.posts {
-                let ox = o[0] - p[0];
-                let oy = o[1] - p[1];
-                let b = ox * d[0] + oy * d[1];
-                if b >= 0.0 {
-                    continue; // moving away
-                }
-                let c = ox * ox + oy * oy - r2;
-                let disc = b * b - hh * c;
-                if disc < 0.0 {
-                    continue;
-                }
-                let t = (-b - disc.sqrt()) * inv_hh;
-                if t <= 0.0 || t >= t_end {
-                    continue;
-                }
-                let z = o[2] + t * d[2];
-                if z < 0.0 || z > self.post_h {
-                    continue;
-                }
-                let nx = (ox + t * d[0]) / self.post_r;
-                let ny = (oy + t * d[1]) / self.post_r;
-                let cosi = -(nx * d[0] + ny * d[1]);
+        let st = &self.world.structure;
+        let (ou, du) = st.ray_to_rigid(o, d);
+        // Posts: vertical cylinders (leaning with the net in current).
+        if structure {
+            if let Some((t, z, cosi)) = st.trace_posts(d, &ou, &du, t_end) {
                 t_end = t;
                 end = Some(Hit {
                     t,
@@ -868,48 +906,316 @@ impl Simulator {
                 });
             }
         }
-        // Net spheroid: scale z by a/c to a sphere of radius a.
-        let k = self.net_a / self.net_c;
-        let ox = o[0] - self.cage_c[0];
-        let oy = o[1] - self.cage_c[1];
-        let oz = (o[2] - self.net_cz) * k;
-        let dz = d[2] * k;
-        let a = hh + dz * dz;
-        let b = ox * d[0] + oy * d[1] + oz * dz;
-        let c = ox * ox + oy * oy + oz * oz - self.net_a * self.net_a;
-        let disc = b * b - a * c;
-        if disc > 0.0 {
-            let sq = disc.sqrt();
-            for t in [(-b - sq) / a, (-b + sq) / a] {
-                if t <= 0.0 || t >= t_end {
-                    continue;
+        // Fish: opaque, they cast the shadow.
+        for &i in fish {
+            if let Some((t, _)) = self.fish_now[i].intersect(o, d) {
+                if t < t_end {
+                    t_end = t;
+                    end = Some(Hit {
+                        t,
+                        kind: HitKind::Fish,
+                        factor: 0.0,
+                        z: o[2] + t * d[2],
+                    });
                 }
-                let z = o[2] + t * d[2];
-                if z < 0.0 {
-                    continue; // the part above the surface does not exist
-                }
-                // Gradient of the spheroid: (x/a², y/a², (z−cz)/c²).
-                let px = ox + t * d[0];
-                let py = oy + t * d[1];
-                let pz = z - self.net_cz;
-                let ia2 = 1.0 / (self.net_a * self.net_a);
-                let ic2 = 1.0 / (self.net_c * self.net_c);
-                let n = [px * ia2, py * ia2, pz * ic2];
-                let nn = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt().max(1e-12);
-                let cosi = ((n[0] * d[0] + n[1] * d[1] + n[2] * d[2]) / nn).abs();
-                hits.push(Hit {
-                    t,
-                    kind: HitKind::Net,
-                    factor: self.sqrt_net_refl * cosi,
-                    z,
-                });
             }
+        }
+        // The net: permeable, a weak echo at every crossing.
+        if structure {
+            let sqrt_net_refl = self.sqrt_net_refl;
+            let textured = st.texture.is_some();
+            st.trace_net(d, &ou, &du, t_end, |h| {
+                let w = if textured { h.weight.sqrt() } else { 1.0 };
+                hits.push(Hit {
+                    t: h.t,
+                    kind: HitKind::Net,
+                    factor: if textured {
+                        sqrt_net_refl * h.cos_inc * w
+                    } else {
+                        sqrt_net_refl * h.cos_inc
+                    },
+                    z: h.z,
+                });
+            });
         }
         if let Some(e) = end {
             hits.push(e);
         }
         // At most three entries; sort by range.
         hits.sort_unstable_by(|x, y| x.t.total_cmp(&y.t));
+    }
+
+    /// The fish in this ping's fan (and the beams each may cover), and the
+    /// tether's shape.
+    fn prepare_objects(&mut self, s: &[f64; 3], pose: &SonarPose, ctx: &PingContext) {
+        self.fish_cands.clear();
+        self.tether_pts.clear();
+        if !self.world.fish.is_empty() {
+            self.world
+                .fish
+                .at(&self.world.structure, ctx.time_s, &mut self.fish_now);
+            let (sy, cy) = pose.yaw_rad.sin_cos();
+            let hfov = f64::from(self.beam_az[self.n_beams - 1] - self.beam_az[0]);
+            let b0 = f64::from(self.beam_az[0]);
+            let per_beam = (self.n_beams - 1) as f64 / hfov;
+            for (idx, f) in self.fish_now.iter().enumerate() {
+                let p = f.position_ned_m;
+                let (dx, dy, dz) = (p[0] - s[0], p[1] - s[1], p[2] - s[2]);
+                let h = dx.hypot(dy);
+                let r = (h * h + dz * dz).sqrt();
+                // Fish keep clear of the vehicle; out of range is out of view.
+                if r < 0.3 || r - f.half_length_m > self.range_max {
+                    continue;
+                }
+                if (dz.abs() - f.half_length_m) / h.max(1e-6) > (self.vfov / 2.0).tan() * 1.5 + 0.05
+                {
+                    continue; // far above or below the fan
+                }
+                let x = cy * dx + sy * dy;
+                let y = -sy * dx + cy * dy;
+                let bearing = y.atan2(x);
+                let half = (f.half_length_m / h.max(f.half_length_m)).min(1.0).asin() + 0.01;
+                let lo = (bearing - half - b0) * per_beam;
+                let hi = (bearing + half - b0) * per_beam;
+                if hi < 0.0 || lo > (self.n_beams - 1) as f64 {
+                    continue;
+                }
+                self.fish_cands.push(FishCand {
+                    idx,
+                    j_lo: lo.max(0.0).floor() as usize,
+                    j_hi: (hi.ceil() as usize).min(self.n_beams - 1),
+                });
+            }
+            self.fish_seen.clear();
+            self.fish_seen.resize(self.fish_now.len(), false);
+        }
+        if let Some(t) = &self.world.tether {
+            t.shape(
+                pose.position_ned_m,
+                pose.yaw_rad,
+                ctx.velocity_rel_water_body_mps,
+                ctx.time_s,
+                &mut self.tether_pts,
+            );
+        }
+    }
+
+    /// Vertical beam pattern (amplitude) at elevation `e` off the axis.
+    #[inline]
+    fn vertical_pattern(&self, e: f64) -> f64 {
+        if e.abs() <= self.vfov / 2.0 {
+            1.0
+        } else {
+            self.vsl
+        }
+    }
+
+    /// Echoes of beam `j` from the objects thinner than the ray spacing:
+    /// fish (their outline in the beam's vertical plane, the share of the
+    /// aperture they fill, dimmed by what blocks the beam before them and by
+    /// the net they are behind), the tether and the collar (where they cross
+    /// the beam's plane, through the vertical side lobes outside the
+    /// aperture).
+    #[allow(clippy::too_many_arguments)]
+    fn beam_objects(
+        &mut self,
+        j: usize,
+        s: &[f64; 3],
+        dir: [f64; 2],
+        fish: &[usize],
+        ray_end_t: &[f64],
+        structure: bool,
+        rng: &mut Rng,
+        st: &mut RenderStats,
+    ) {
+        let nrms = self.noise_rms.max(1e-12);
+        let [ca, sa] = dir;
+        let sonar_outside = {
+            let c = self.world.structure.center;
+            let r = (s[0] - c[0]).hypot(s[1] - c[1]);
+            r > self
+                .world
+                .structure
+                .net_radius_at(s[2], (s[1] - c[1]).atan2(s[0] - c[0]))
+        };
+        let mut echoes: [(f64, f32, bool); 8] = [(0.0, 0.0, false); 8];
+        let mut n_echo = 0usize;
+        for &i in fish {
+            let f = self.fish_now[i];
+            let p = f.position_ned_m;
+            let h = (p[0] - s[0]).hypot(p[1] - s[1]);
+            let e = (p[2] - s[2]).atan2(h);
+            let (se, ce) = e.sin_cos();
+            let d = [ce * ca, ce * sa, se];
+            let Some((t, cosi)) = f.intersect(s, &d) else {
+                continue;
+            };
+            if t > self.range_max {
+                continue;
+            }
+            // Share of the vertical aperture the body fills.
+            let half = f.half_height_m / t;
+            let lo = (e - half).max(-self.vfov / 2.0);
+            let hi = (e + half).min(self.vfov / 2.0);
+            let fill = ((hi - lo) / self.vfov).max(0.0);
+            if fill <= 0.0 {
+                continue;
+            }
+            let open = ray_end_t.iter().filter(|&&x| x >= t - 0.05).count() as f64
+                / ray_end_t.len().max(1) as f64;
+            if open <= 0.0 {
+                continue;
+            }
+            let net = if f.inside && sonar_outside && structure {
+                self.net_transmission
+            } else {
+                1.0
+            };
+            let amp = (fill * open).sqrt() * f.sqrt_refl * cosi * net * (-self.alpha2 * t).exp()
+                / t.max(0.05);
+            if n_echo < echoes.len() {
+                echoes[n_echo] = (t, amp as f32, true);
+                n_echo += 1;
+            }
+            st.fish_echoes += 1;
+            if !self.fish_seen[i] {
+                self.fish_seen[i] = true;
+                st.fish_in_view += 1;
+            }
+        }
+        if let Some(teth) = self.world.tether {
+            let n = [-sa, ca];
+            let pts = &self.tether_pts;
+            for w in pts.windows(2) {
+                let d0 = n[0] * (w[0][0] - s[0]) + n[1] * (w[0][1] - s[1]);
+                let d1 = n[0] * (w[1][0] - s[0]) + n[1] * (w[1][1] - s[1]);
+                if (d0 > 0.0) == (d1 > 0.0) || d0 == d1 {
+                    continue;
+                }
+                let a = d0 / (d0 - d1);
+                let q = [
+                    w[0][0] + a * (w[1][0] - w[0][0]) - s[0],
+                    w[0][1] + a * (w[1][1] - w[0][1]) - s[1],
+                    w[0][2] + a * (w[1][2] - w[0][2]) - s[2],
+                ];
+                let fwd = q[0] * ca + q[1] * sa;
+                if fwd <= 0.0 {
+                    continue;
+                }
+                let t = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
+                if t > self.range_max || t < 0.3 {
+                    continue;
+                }
+                let e = (q[2] / t).asin();
+                if e.abs() > 1.5 * self.vfov {
+                    continue;
+                }
+                let u = [w[1][0] - w[0][0], w[1][1] - w[0][1], w[1][2] - w[0][2]];
+                let un = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt().max(1e-9);
+                let along = (u[0] * q[0] + u[1] * q[1] + u[2] * q[2]) / (un * t);
+                let cosi = (1.0 - along * along).max(0.0).sqrt();
+                let fill = (teth.diameter_m / (t * self.vfov)).min(1.0);
+                let amp = fill.sqrt()
+                    * teth.sqrt_refl
+                    * cosi
+                    * self.vertical_pattern(e)
+                    * (-self.alpha2 * t).exp()
+                    / t;
+                if n_echo < echoes.len() {
+                    echoes[n_echo] = (t, amp as f32, false);
+                    n_echo += 1;
+                }
+                st.tether_echoes += 1;
+            }
+        }
+        if let (Some(col), true) = (self.world.structure.collar, structure) {
+            let c = self.world.structure.center;
+            let ox = s[0] - c[0];
+            let oy = s[1] - c[1];
+            let b = ox * ca + oy * sa;
+            let cc = ox * ox + oy * oy - col.radius_m * col.radius_m;
+            let disc = b * b - cc;
+            if disc > 0.0 {
+                let sq = disc.sqrt();
+                let tau = if -b - sq > 0.0 { -b - sq } else { -b + sq };
+                if tau > 0.0 {
+                    let dz = col.depth_m - s[2];
+                    let t = (tau * tau + dz * dz).sqrt();
+                    if t <= self.range_max {
+                        let e = dz.atan2(tau);
+                        let nx = (ox + tau * ca) / col.radius_m;
+                        let ny = (oy + tau * sa) / col.radius_m;
+                        let cosi = (nx * ca + ny * sa).abs() * e.cos();
+                        let fill = (col.pipe_diameter_m / (t * self.vfov)).min(1.0);
+                        let amp = fill.sqrt()
+                            * col.sqrt_refl
+                            * cosi
+                            * self.vertical_pattern(e)
+                            * (-self.alpha2 * t).exp()
+                            / t;
+                        if n_echo < echoes.len() {
+                            echoes[n_echo] = (t, amp as f32, true);
+                            n_echo += 1;
+                        }
+                        st.collar_echoes += 1;
+                    }
+                }
+            }
+        }
+        for &(t, amp32, bright) in &echoes[..n_echo] {
+            st.max_echo_amplitude = st.max_echo_amplitude.max(amp32);
+            let half = if bright && amp32 * self.side_peak > SIDELOBE_CUTOFF * nrms {
+                st.sidelobe_deposits += 1;
+                let reach = amp32 * self.side_peak * (1.5 * BEAM_NULL_BEAMS as f32)
+                    / (SIDELOBE_CUTOFF * nrms);
+                (reach as usize).clamp(MAIN_LOBE_HALF, SIDE_LOBE_HALF)
+            } else {
+                MAIN_LOBE_HALF
+            };
+            let g = self.gauss[(rng.next_u64() >> 48) as usize];
+            self.deposit(j, t, [amp32 * g[0], amp32 * g[1]], half);
+        }
+    }
+
+    /// Particles and bubbles of this ping: point echoes falling as 1/r².
+    fn deposit_volume(
+        &mut self,
+        s: &[f64; 3],
+        ctx: &PingContext,
+        seed: u64,
+        ping_seq: u64,
+        st: &mut RenderStats,
+    ) {
+        let _ = ctx;
+        if self.world.volume.is_empty() {
+            return;
+        }
+        let hfov = f64::from(self.beam_az[self.n_beams - 1] - self.beam_az[0]);
+        let mut sc = std::mem::take(&mut self.scatterers);
+        self.world.volume.draw(
+            s[2],
+            hfov,
+            self.vfov,
+            self.range_max,
+            seed,
+            ping_seq,
+            &mut sc,
+        );
+        let mut rng = Rng::new(seed ^ 0x7061_7274, ping_seq); // "part"
+        let b0 = f64::from(self.beam_az[0]);
+        let per_beam = (self.n_beams - 1) as f64 / hfov;
+        for p in &sc {
+            let j = ((p.azimuth_rad - b0) * per_beam).round();
+            if !(0.0..self.n_beams as f64).contains(&j) {
+                continue;
+            }
+            let r = p.range_m;
+            let amp = (p.amplitude_1m * (-self.alpha2 * r).exp() / (r * r)) as f32;
+            let g = self.gauss[(rng.next_u64() >> 48) as usize];
+            self.deposit(j as usize, r, [amp * g[0], amp * g[1]], MAIN_LOBE_HALF);
+            st.volume_scatterers += 1;
+        }
+        self.scatterers = sc;
     }
 
     /// Adds one complex echo at range `r` of beam `beam`, spread by the pulse

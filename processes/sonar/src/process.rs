@@ -7,7 +7,7 @@
 //! changes. It runs in the runtime's node harness
 //! ([`netinspect_runtime::node`]).
 
-use crate::{Simulator, SonarError, SonarPose};
+use crate::{PingContext, Simulator, SonarError, SonarPose};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
@@ -56,7 +56,7 @@ impl SonarNode {
         let gt = Latest::new_plant_state(Sub::<GroundTruth>::open(ctx, topic::GROUND_TRUTH)?);
         let frames = Pub::<SonarFrame>::open(ctx, topic::SONAR_FRAME, ProcessId::Sonar)?;
         let ev_pub = Pub::<MissionEvent>::open(ctx, topic::EVENTS, ProcessId::Sonar)?;
-        let sim = Simulator::new(&cfg.scene, &cfg.sonar)?;
+        let sim = Simulator::new(cfg)?;
         let replay = match cfg.sonar.producer.replay_path() {
             Some(p) => {
                 let r = crate::replay::Replay::open(p)?;
@@ -127,11 +127,16 @@ impl PeriodicNode for SonarNode {
             position_ned_m: g.position_ned_m,
             yaw_rad: g.yaw_rad(),
         };
+        let ctx = PingContext {
+            time_s: shared_types::time::ns_to_s(now),
+            velocity_rel_water_body_mps: g.body_velocity_rel_water_mps,
+            structure: true,
+        };
         let (seed, seq) = (self.seed, self.ping_seq);
         let sim = &mut self.sim;
-        let r = self
-            .frames
-            .publish_frame_in_place(now, now, |f| sim.render(&pose, seed, seq, f).map(|_| ()))?;
+        let r = self.frames.publish_frame_in_place(now, now, |f| {
+            sim.render_at(&pose, &ctx, seed, seq, f).map(|_| ())
+        })?;
         match r {
             Ok(_) => {
                 self.ping_seq += 1;

@@ -7,7 +7,7 @@ fn cfg() -> Config {
 }
 
 fn sim(c: &Config) -> Simulator {
-    Simulator::new(&c.scene, &c.sonar).unwrap()
+    Simulator::new(c).unwrap()
 }
 
 fn pose(x: f64, y: f64, z: f64, yaw: f64) -> SonarPose {
@@ -430,10 +430,7 @@ fn bad_poses() {
     ] {
         s.render(&p, 1, 1, &mut f).unwrap();
     }
-    let mut bad = c.sonar.clone();
-    bad.n_beams = 1000;
-    assert!(matches!(
-        Simulator::new(&c.scene, &bad),
-        Err(SonarError::Config(_))
-    ));
+    let mut bad = c.clone();
+    bad.sonar.n_beams = 1000;
+    assert!(matches!(Simulator::new(&bad), Err(SonarError::Config(_))));
 }
