@@ -198,6 +198,9 @@ enum Cmd {
         /// Scenario or config file.
         #[arg(long, default_value = "T1")]
         config: String,
+        /// Clutter level: none, typical or heavy (same as --set clutter.level=LEVEL).
+        #[arg(long)]
+        clutter: Option<String>,
         /// Override a config key.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
@@ -528,8 +531,12 @@ pub fn main() -> Result<()> {
             calibrate,
             write,
             config,
-            set,
+            clutter,
+            mut set,
         } => {
+            if let Some(level) = clutter {
+                set.insert(0, format!("clutter.level={level}"));
+            }
             let cfg = netinspect_config::Config::for_scenario(&config, &set)?;
             let off = match prior_offset {
                 Some(s) => {

@@ -32,6 +32,9 @@ pub const SCENARIOS: &[(&str, &str)] = &[
     ("T7", include_str!("../scenarios/T7.toml")),
     ("T8", include_str!("../scenarios/T8.toml")),
     ("T9", include_str!("../scenarios/T9.toml")),
+    ("R1", include_str!("../scenarios/R1.toml")),
+    ("R2", include_str!("../scenarios/R2.toml")),
+    ("pen50", include_str!("../scenarios/pen50.toml")),
     ("steps", include_str!("../scenarios/steps.toml")),
     ("smoke", include_str!("../scenarios/smoke.toml")),
 ];

@@ -224,7 +224,10 @@ fn scene(k: &mut Checker, s: &SceneConfig) {
         1.0,
         200.0,
     );
-    k.u("scene.post_count", u64::from(s.post_count), 3, 200);
+    // 0: a pen without posts (a commercial pen's net hangs from its collar).
+    if s.post_count != 0 {
+        k.u("scene.post_count", u64::from(s.post_count), 3, 200);
+    }
     k.f("scene.post_height_m", s.post_height_m, 0.5, 100.0);
     k.f("scene.post_diameter_m", s.post_diameter_m, 0.01, 2.0);
     k.f("scene.net_height_m", s.net_height_m, 0.1, 100.0);

@@ -170,7 +170,7 @@ impl ClutterLevel {
             ClutterLevel::Typical => ClutterParams {
                 fish_schools_per_1000m3: 7.0,
                 fish_per_school: 6,
-                fish_outside_per_100m: 8.0,
+                fish_outside_per_100m: 70.0,
                 particles_per_m3: 1.0,
                 bubbles_per_m3: 2.0,
                 bubble_layer_m: 0.5,
@@ -179,7 +179,7 @@ impl ClutterLevel {
             ClutterLevel::Heavy => ClutterParams {
                 fish_schools_per_1000m3: 18.0,
                 fish_per_school: 12,
-                fish_outside_per_100m: 25.0,
+                fish_outside_per_100m: 250.0,
                 particles_per_m3: 4.0,
                 bubbles_per_m3: 8.0,
                 bubble_layer_m: 1.2,

@@ -10,12 +10,19 @@
 //! ones the previous valid estimate carried through the vehicle's motion
 //! ([`PriorTracker`]). An estimate is accurate when it is valid and within
 //! 0.5 m of the true centre (Section 4.4.4); invalid detections are misses.
+//!
+//! Beyond Table 4.3 (issue 15): frames are rendered at their instant (ping
+//! `i` at `i` sonar periods, the vehicle swaying at 0.2 m/s), so with
+//! `clutter.level` set the fish swim through the lap; every pose is also
+//! rendered once more with the pen left out (fish and clutter only, no cage
+//! in view) and detected with its own tracker from the same first prior: the
+//! share of those reported valid is the false-valid share.
 
 use anyhow::{Context, Result};
 use netinspect_config::Config;
 use netinspect_detector::process::PriorTracker;
 use netinspect_detector::Detector;
-use netinspect_sonar::{Simulator, SonarPose};
+use netinspect_sonar::{PingContext, Simulator, SonarPose};
 use serde::Serialize;
 use serde_json::{json, Value};
 use shared_types::SonarFrame;
@@ -53,6 +60,16 @@ pub struct Row {
     pub valid_pct: f64,
     /// Median centre error of the valid estimates, m (NaN if none).
     pub median_error_m: f64,
+    /// Median |corrected distance − d_actual| (Eq. 6.13 vs Eq. 6.11) of the
+    /// valid estimates, m (NaN if none).
+    pub distance_error_median_m: f64,
+    /// Frames with no cage in view (fish and clutter only) reported valid, %.
+    pub false_valid_pct: f64,
+    /// Frames with at least one fish in view, %.
+    pub fish_frames_pct: f64,
+    /// Frames with a fish outside the net in view (between the vehicle and
+    /// the net), %.
+    pub fish_outside_frames_pct: f64,
 }
 
 /// splitmix64: a tiny seeded generator for the pose jitter.
@@ -117,8 +134,8 @@ pub fn accuracy_row_with_offset(
     n: usize,
     prior_offset_m: [f64; 2],
 ) -> Result<Row> {
-    let errors = row_errors(cfg, distance_m, depth_m, n, prior_offset_m)?;
-    Ok(summarise(distance_m, depth_m, n, &errors))
+    let frames = run_row(cfg, distance_m, depth_m, n, prior_offset_m)?;
+    Ok(summarise(distance_m, depth_m, n, &frames))
 }
 
 /// The centre error (m) of each frame of a row; `None` for an invalid
@@ -147,6 +164,14 @@ pub struct FrameResult {
     pub gamma_rad: f64,
     /// Measured (uncorrected) distance minus d_actual (Eq. 6.11), m.
     pub distance_error_m: f64,
+    /// Corrected distance (Eq. 6.13) minus d_actual, m; `None` if invalid.
+    pub corrected_distance_error_m: Option<f64>,
+    /// The same pose with no cage in view was reported valid.
+    pub no_cage_valid: bool,
+    /// A fish was in view.
+    pub fish_in_view: bool,
+    /// A fish outside the net was in view.
+    pub fish_outside_in_view: bool,
 }
 
 /// Runs the frames of a row (see [`row_errors`]).
@@ -163,6 +188,8 @@ pub fn run_row(
     tracker_cfg.scene.cage_center_ned_m[0] += prior_offset_m[0];
     tracker_cfg.scene.cage_center_ned_m[1] += prior_offset_m[1];
     let mut tracker = PriorTracker::new(&tracker_cfg);
+    let mut det_nc = Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
+    let mut tracker_nc = PriorTracker::new(&tracker_cfg);
     let mut frame = SonarFrame::new_boxed();
     // Distinct jitter per row, reproducible from the mission seed.
     let mut rng =
@@ -174,11 +201,23 @@ pub fn run_row(
             position_ned_m: [p[0], p[1], p[2]],
             yaw_rad: p[3],
         };
-        sim.render(&pose, cfg.mission.seed, i as u64, &mut frame)
+        let mut ctx = PingContext {
+            time_s: i as f64 * cfg.time.sonar_period_s,
+            velocity_rel_water_body_mps: [0.0, 0.2, 0.0],
+            structure: true,
+        };
+        let st = sim
+            .render_at(&pose, &ctx, cfg.mission.seed, i as u64, &mut frame)
             .with_context(|| format!("rendering frame {i} at {p:?}"))?;
         let prior = tracker.prior_px(&frame);
         let d = det.process_frame(&frame, prior);
         tracker.update(&frame, &d);
+        ctx.structure = false;
+        sim.render_at(&pose, &ctx, cfg.mission.seed, i as u64, &mut frame)
+            .with_context(|| format!("rendering frame {i} at {p:?} without the pen"))?;
+        let prior_nc = tracker_nc.prior_px(&frame);
+        let d_nc = det_nc.process_frame(&frame, prior_nc);
+        tracker_nc.update(&frame, &d_nc);
         let c = cfg.scene.cage_center_ned_m;
         let d_actual = (p[0] - c[0]).hypot(p[1] - c[1]) - cfg.scene.post_radius_m();
         out.push(FrameResult {
@@ -187,14 +226,28 @@ pub fn run_row(
                 .then(|| (d.center_m[0] - truth[0]).hypot(d.center_m[1] - truth[1])),
             gamma_rad: d.gamma_rad,
             distance_error_m: d.distance_m - d_actual,
+            corrected_distance_error_m: d.valid.then(|| d.distance_corrected_m - d_actual),
+            no_cage_valid: d_nc.valid,
+            fish_in_view: st.fish_in_view > 0,
+            fish_outside_in_view: st.fish_outside_in_view > 0,
         });
     }
     Ok(out)
 }
 
-fn summarise(distance_m: f64, depth_m: f64, n: usize, errors: &[Option<f64>]) -> Row {
-    let mut valid: Vec<f64> = errors.iter().flatten().copied().collect();
-    valid.sort_by(f64::total_cmp);
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        f64::NAN
+    } else if v.len() % 2 == 1 {
+        v[v.len() / 2]
+    } else {
+        0.5 * (v[v.len() / 2 - 1] + v[v.len() / 2])
+    }
+}
+
+fn summarise(distance_m: f64, depth_m: f64, n: usize, frames: &[FrameResult]) -> Row {
+    let valid: Vec<f64> = frames.iter().filter_map(|f| f.center_error_m).collect();
     let good = valid.iter().filter(|e| **e <= ACCURACY_BOUND_M).count();
     let pct = |k: usize| {
         if n == 0 {
@@ -203,20 +256,23 @@ fn summarise(distance_m: f64, depth_m: f64, n: usize, errors: &[Option<f64>]) ->
             100.0 * k as f64 / n as f64
         }
     };
-    let median = if valid.is_empty() {
-        f64::NAN
-    } else if valid.len() % 2 == 1 {
-        valid[valid.len() / 2]
-    } else {
-        0.5 * (valid[valid.len() / 2 - 1] + valid[valid.len() / 2])
-    };
+    let count = |p: fn(&FrameResult) -> bool| frames.iter().filter(|f| p(f)).count();
     Row {
         distance_m,
         depth_m,
         n,
         accuracy_pct: pct(good),
         valid_pct: pct(valid.len()),
-        median_error_m: median,
+        median_error_m: median(valid),
+        distance_error_median_m: median(
+            frames
+                .iter()
+                .filter_map(|f| f.corrected_distance_error_m.map(f64::abs))
+                .collect(),
+        ),
+        false_valid_pct: pct(count(|f| f.no_cage_valid)),
+        fish_frames_pct: pct(count(|f| f.fish_in_view)),
+        fish_outside_frames_pct: pct(count(|f| f.fish_outside_in_view)),
     }
 }
 
@@ -303,6 +359,9 @@ pub fn rows_json(rows: &[Row]) -> Value {
             "distance_m": r.distance_m, "depth_m": r.depth_m, "n": r.n,
             "accuracy_pct": r.accuracy_pct, "valid_pct": r.valid_pct,
             "median_error_m": if r.median_error_m.is_finite() { json!(r.median_error_m) } else { Value::Null },
+            "distance_error_median_m": if r.distance_error_median_m.is_finite() { json!(r.distance_error_median_m) } else { Value::Null },
+            "false_valid_pct": r.false_valid_pct, "fish_frames_pct": r.fish_frames_pct,
+            "fish_outside_frames_pct": r.fish_outside_frames_pct,
             "thesis_pct": thesis_pct(r.distance_m, r.depth_m),
         })).collect::<Vec<_>>()
     })
@@ -311,13 +370,23 @@ pub fn rows_json(rows: &[Row]) -> Value {
 /// Human table of [`rows_json`].
 pub fn rows_summary(v: &Value) -> String {
     let mut s = format!(
-        "{:>8} {:>8} {:>6} {:>10} {:>8} {:>10} {:>8}\n",
-        "dist_m", "depth_m", "n", "accuracy%", "valid%", "median_m", "thesis%"
+        "{:>8} {:>8} {:>6} {:>10} {:>8} {:>10} {:>8} {:>11} {:>12} {:>6} {:>9}\n",
+        "dist_m",
+        "depth_m",
+        "n",
+        "accuracy%",
+        "valid%",
+        "median_m",
+        "thesis%",
+        "dist_err_m",
+        "false_valid%",
+        "fish%",
+        "outside%"
     );
     let f = |x: &Value, p: usize| x.as_f64().map_or("-".to_string(), |v| format!("{v:.p$}"));
     for r in v["rows"].as_array().into_iter().flatten() {
         s.push_str(&format!(
-            "{:>8} {:>8} {:>6} {:>10} {:>8} {:>10} {:>8}\n",
+            "{:>8} {:>8} {:>6} {:>10} {:>8} {:>10} {:>8} {:>11} {:>12} {:>6} {:>9}\n",
             f(&r["distance_m"], 1),
             f(&r["depth_m"], 1),
             r["n"],
@@ -325,6 +394,10 @@ pub fn rows_summary(v: &Value) -> String {
             f(&r["valid_pct"], 2),
             f(&r["median_error_m"], 3),
             f(&r["thesis_pct"], 2),
+            f(&r["distance_error_median_m"], 3),
+            f(&r["false_valid_pct"], 2),
+            f(&r["fish_frames_pct"], 1),
+            f(&r["fish_outside_frames_pct"], 1),
         ));
     }
     s
@@ -394,9 +467,27 @@ mod tests {
 
     #[test]
     fn summary_counts_invalid_as_misses() {
-        let r = summarise(2.5, 2.0, 4, &[Some(0.1), None, Some(0.7), Some(0.3)]);
+        let f = |e: Option<f64>, nc: bool| FrameResult {
+            center_error_m: e,
+            gamma_rad: 0.0,
+            distance_error_m: 0.0,
+            corrected_distance_error_m: e.map(|x| -x),
+            no_cage_valid: nc,
+            fish_in_view: nc,
+            fish_outside_in_view: false,
+        };
+        let frames = [
+            f(Some(0.1), false),
+            f(None, true),
+            f(Some(0.7), false),
+            f(Some(0.3), false),
+        ];
+        let r = summarise(2.5, 2.0, 4, &frames);
         assert_eq!(r.accuracy_pct, 50.0);
         assert_eq!(r.valid_pct, 75.0);
         assert!((r.median_error_m - 0.3).abs() < 1e-12);
+        assert!((r.distance_error_median_m - 0.3).abs() < 1e-12);
+        assert_eq!(r.false_valid_pct, 25.0);
+        assert_eq!(r.fish_frames_pct, 25.0);
     }
 }

@@ -185,6 +185,11 @@ pub const REFERENCES: [Reference; 9] = [
 /// The thesis tests, T1…T9.
 pub const TESTS: [&str; 9] = ["T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9"];
 
+/// The realistic scenarios (issue 15): the thesis's tests in a sea that
+/// fights back, and the commercial pen. `compare` lists them without thesis
+/// numbers.
+pub const REALISTIC: [&str; 4] = ["R1", "R2", "R3", "pen50"];
+
 /// The thesis's results for a test (`None` for a scenario it has none for,
 /// e.g. `steps`, `smoke`).
 pub fn reference(test: &str) -> Option<&'static Reference> {

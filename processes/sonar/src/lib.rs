@@ -144,6 +144,8 @@ pub struct RenderStats {
     pub fish_echoes: u32,
     /// Distinct fish with an echo in this frame.
     pub fish_in_view: u32,
+    /// Of those, fish outside the net (between an outside vehicle and the net).
+    pub fish_outside_in_view: u32,
     /// Tether echoes deposited (beams).
     pub tether_echoes: u32,
     /// Collar echoes deposited (beams).
@@ -515,6 +517,16 @@ impl Simulator {
             scatterers: Vec::new(),
             ray_end_t: vec![0.0; nr],
         })
+    }
+
+    /// The world it renders.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The world it renders, to place things by hand (tests, figures).
+    pub fn world_mut(&mut self) -> &mut World {
+        &mut self.world
     }
 
     /// Number of beams of the frames this simulator renders.
@@ -1081,6 +1093,9 @@ impl Simulator {
             if !self.fish_seen[i] {
                 self.fish_seen[i] = true;
                 st.fish_in_view += 1;
+                if !f.inside {
+                    st.fish_outside_in_view += 1;
+                }
             }
         }
         if let Some(teth) = self.world.tether {

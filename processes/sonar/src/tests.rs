@@ -434,3 +434,215 @@ fn bad_poses() {
     bad.sonar.n_beams = 1000;
     assert!(matches!(Simulator::new(&bad), Err(SonarError::Config(_))));
 }
+
+// --- The world beyond the thesis (issue 15; ARCHITECTURE.md §13) ---
+
+use netinspect_world::FishState;
+
+/// Range along the world azimuth `az` from `s` to the net at depth s[2]
+/// (rigid or deformed), by marching the world model.
+fn net_range(sim: &Simulator, s: [f64; 3], az: f64) -> f64 {
+    let st = &sim.world().structure;
+    let c = st.center;
+    let mut r = 0.05;
+    while r < 15.0 {
+        let p = [s[0] + r * az.cos(), s[1] + r * az.sin()];
+        let b = (p[1] - c[1]).atan2(p[0] - c[0]);
+        if (p[0] - c[0]).hypot(p[1] - c[1]) <= st.net_radius_at(s[2], b) {
+            return r;
+        }
+        r += 0.005;
+    }
+    f64::NAN
+}
+
+/// Mean grey over beams around relative bearing `b` (rad, ±`db` beams) and
+/// bins around range `r` (±`dr` bins).
+fn mean_at(s: &Simulator, f: &SonarFrame, r: f64, b: f64, dr: usize, db: usize) -> f64 {
+    let bin = (r / s.range_step_m()).round() as usize;
+    window(f, bin, beam_of(s, b), dr, db).1
+}
+
+#[test]
+fn a_fish_between_the_vehicle_and_the_net_returns_above_the_net_and_shadows_it() {
+    let c = cfg();
+    let x = x_at_distance(&c, 3.0);
+    let p = pose(x, 0.0, 2.0, 0.0);
+    let b = 12f64.to_radians();
+    let mut plain = sim(&c);
+    let so = plain.sonar_position_ned(&p);
+    let fish_at = |r: f64| [so[0] + r * b.cos(), so[1] + r * b.sin(), 2.0];
+    let fish = FishState {
+        position_ned_m: fish_at(1.6),
+        heading: [-b.sin(), b.cos()], // broadside to the sonar
+        half_length_m: 0.35,
+        half_height_m: 0.08,
+        sqrt_refl: 0.7f64.sqrt(),
+        inside: false,
+    };
+    let mut with = sim(&c);
+    with.world_mut().fish.add_fixed(fish);
+    let (mut f0, mut f1) = (SonarFrame::new_boxed(), SonarFrame::new_boxed());
+    plain.render(&p, 1, 3, &mut f0).unwrap();
+    let st = with.render(&p, 1, 3, &mut f1).unwrap();
+    assert_eq!(st.fish_in_view, 1, "{st:?}");
+    assert!(st.fish_ray_hits > 0);
+    let front = 1.6 - 0.08;
+    let fish_grey = mean_at(&with, &f1, front, b, 2, 6);
+    let net_r = net_range(&plain, so, b);
+    // The net's level: its band at the same bearing without the fish.
+    let net_grey = mean_at(&plain, &f0, net_r + 0.03, b, 2, 6);
+    assert!(
+        fish_grey > net_grey + 25.0,
+        "fish {fish_grey:.0} vs net {net_grey:.0} (net at {net_r:.2} m)"
+    );
+    // Without the fish its place is background.
+    assert!(mean_at(&plain, &f0, front, b, 2, 6) < net_grey);
+    // Its shadow: the net behind it is darker.
+    let shadowed = mean_at(&with, &f1, net_r + 0.03, b, 2, 3);
+    let lit = mean_at(&plain, &f0, net_r + 0.03, b, 2, 3);
+    assert!(shadowed < lit - 10.0, "shadow {shadowed:.0} vs {lit:.0}");
+}
+
+/// Range of the first bin whose mean grey over beams [b0, b1] (deg) exceeds `level`.
+fn onset(s: &Simulator, f: &SonarFrame, b0: f64, b1: f64, level: f64) -> f64 {
+    let nb = f.n_beams as usize;
+    let (j0, j1) = (beam_of(s, b0.to_radians()), beam_of(s, b1.to_radians()));
+    for i in 10..f.n_bins as usize {
+        let m: f64 = (j0..=j1)
+            .map(|j| f64::from(f.data[i * nb + j]))
+            .sum::<f64>()
+            / (j1 - j0 + 1) as f64;
+        if m > level {
+            return i as f64 * s.range_step_m();
+        }
+    }
+    f64::NAN
+}
+
+#[test]
+fn the_deformed_net_comes_closer_on_its_downstream_side_by_the_model() {
+    let mut c = cfg();
+    let x = x_at_distance(&c, 3.0);
+    let p = pose(x, 0.0, 2.0, 0.0);
+    let mut rigid = sim(&c);
+    // Current towards the vehicle (south): the near wall is downstream.
+    c.environment.current_ned_mps = [-0.5, 0.0];
+    c.pen.drift_m_per_mps2 = 10.0;
+    let mut bent = sim(&c);
+    let so = rigid.sonar_position_ned(&p);
+    let st = &bent.world().structure;
+    let expected = 10.0 * 0.25 * (2.0 - st.net_top_m()) / (st.net_bottom_m() - st.net_top_m());
+    let b = (-12f64).to_radians();
+    let model = net_range(&rigid, so, b) - net_range(&bent, so, b);
+    assert!((model - expected).abs() < 0.05, "{model} vs {expected}");
+    let (mut f0, mut f1) = (SonarFrame::new_boxed(), SonarFrame::new_boxed());
+    rigid.render(&p, 1, 0, &mut f0).unwrap();
+    bent.render(&p, 1, 0, &mut f1).unwrap();
+    let (r0, r1) = (
+        onset(&rigid, &f0, -16.0, -8.0, 110.0),
+        onset(&bent, &f1, -16.0, -8.0, 110.0),
+    );
+    assert!(
+        ((r0 - r1) - expected).abs() < 0.12,
+        "band onset {r0:.2} -> {r1:.2} m, model {expected:.2} m"
+    );
+}
+
+#[test]
+fn the_tether_is_in_view_when_the_vehicle_backs_up() {
+    let mut c = cfg();
+    c.clutter.tether_length_m = 15.0;
+    c.clutter.tether_meander_m = 0.0;
+    let mut s = sim(&c);
+    let mut f = SonarFrame::new_boxed();
+    let p = pose(12.0, 0.0, 3.0, 0.0);
+    let at = |v: [f64; 3]| PingContext {
+        time_s: 10.0,
+        velocity_rel_water_body_mps: v,
+        structure: true,
+    };
+    let fwd = s.render_at(&p, &at([0.3, 0.0, 0.0]), 1, 0, &mut f).unwrap();
+    assert_eq!(fwd.tether_echoes, 0);
+    let back = s
+        .render_at(&p, &at([-0.3, 0.05, 0.0]), 1, 0, &mut f)
+        .unwrap();
+    assert!(back.tether_echoes > 20, "{back:?}");
+}
+
+#[test]
+fn the_collar_shows_through_the_vertical_side_lobes() {
+    let mut c = cfg();
+    c.pen.collar_pipe_diameter_m = 0.45;
+    let mut s = sim(&c);
+    let mut f = SonarFrame::new_boxed();
+    let p = pose(x_at_distance(&c, 3.0), 0.0, 1.5, 0.0);
+    let st = s.render(&p, 1, 0, &mut f).unwrap();
+    assert_eq!(st.collar_echoes, 512, "{st:?}");
+    // The collar is 0.5 m outside the posts' outer face, ahead of them.
+    let so = s.sonar_position_ned(&p);
+    let col = s.world().structure.collar.unwrap();
+    let b = (-20f64).to_radians();
+    let (ox, oy) = (so[0] - 30.0, so[1]);
+    let q = ox * b.cos() + oy * b.sin();
+    let tau = -q - (q * q - (ox * ox + oy * oy - col.radius_m * col.radius_m)).sqrt();
+    let r = (tau * tau + (1.5 - col.depth_m).powi(2)).sqrt();
+    let on = mean_at(&s, &f, r, b, 1, 8);
+    let before = mean_at(&s, &f, r - 0.3, b, 1, 8);
+    assert!(on > before + 15.0, "collar {on:.0} vs {before:.0}");
+}
+
+#[test]
+fn clutter_frames_are_deterministic_and_move_with_time() {
+    let mut c = cfg();
+    c.clutter.level = netinspect_config::ClutterLevel::Heavy;
+    c.pen.mesh_size_m = 0.05;
+    c.pen.mesh_contrast = 0.8;
+    c.pen.fouling_share = 0.25;
+    let p = pose(x_at_distance(&c, 2.5), 0.0, 2.0, 0.0);
+    let at = |t: f64| PingContext {
+        time_s: t,
+        velocity_rel_water_body_mps: [0.0, 0.2, 0.0],
+        structure: true,
+    };
+    let mut frames = Vec::new();
+    for t in [40.0, 40.0, 41.6] {
+        let mut s = sim(&c);
+        let mut f = SonarFrame::new_boxed();
+        s.render_at(&p, &at(t), 7, 2, &mut f).unwrap();
+        frames.push(f.data.to_vec());
+    }
+    assert!(frames[0] == frames[1], "same seed and instant: same bytes");
+    assert!(frames[0] != frames[2], "the fish swim");
+    // No cage in view: nothing of the pen is rendered.
+    let mut s = sim(&c);
+    let mut f = SonarFrame::new_boxed();
+    let mut ctx = at(40.0);
+    ctx.structure = false;
+    let st = s.render_at(&p, &ctx, 7, 2, &mut f).unwrap();
+    assert_eq!((st.post_hits, st.net_hits, st.collar_echoes), (0, 0, 0));
+}
+
+#[test]
+fn the_commercial_pen_shows_a_nearly_straight_net_and_no_posts() {
+    let c = Config::for_scenario("pen50", &[]).unwrap();
+    let mut s = sim(&c);
+    let mut f = SonarFrame::new_boxed();
+    // 1.5 m outside the net, facing the centre, at 5 m depth.
+    let x = 50.0 - 25.0 - 1.5 - c.sonar.mount_position_body_m[0];
+    let p = pose(x, 0.0, 5.0, 0.0);
+    let st = s
+        .render_at(&p, &PingContext::default(), 1, 0, &mut f)
+        .unwrap();
+    assert_eq!(st.post_hits, 0);
+    assert!(st.net_hits > 1000, "{st:?}");
+    // The band's onset: 1.5 m ahead, and at ±20° where a straight wall would
+    // be at 1.5 / cos 20° = 1.60 m (the 25 m arc bends it away by ~2 cm).
+    let ahead = onset(&s, &f, -3.0, 3.0, 110.0);
+    let side = onset(&s, &f, 17.0, 23.0, 110.0);
+    assert!((ahead - 1.5).abs() < 0.1, "{ahead}");
+    assert!(
+        (side - 1.5 / 20f64.to_radians().cos()).abs() < 0.12,
+        "{side}"
+    );
+}

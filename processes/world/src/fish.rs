@@ -55,6 +55,8 @@ pub struct Fish {
     swimmers: Vec<Swimmer>,
     /// Net radius limits for fish inside, at depth: (top, bottom).
     inside_depth_m: [f64; 2],
+    /// Fish placed by hand (tests, figures): they hold their state.
+    fixed: Vec<FishState>,
 }
 
 /// Body height / length of a salmon (a 0.7 m fish is ~0.15 m high).
@@ -141,17 +143,23 @@ impl Fish {
         Fish {
             swimmers,
             inside_depth_m: [top, bottom],
+            fixed: Vec::new(),
         }
+    }
+
+    /// Adds a fish that holds `state` at every instant (tests, figures).
+    pub fn add_fixed(&mut self, state: FishState) {
+        self.fixed.push(state);
     }
 
     /// Number of fish.
     pub fn len(&self) -> usize {
-        self.swimmers.len()
+        self.swimmers.len() + self.fixed.len()
     }
 
     /// No fish at all.
     pub fn is_empty(&self) -> bool {
-        self.swimmers.is_empty()
+        self.len() == 0
     }
 
     /// Every fish at time `t_s` (s since the mission's start) into `out`.
@@ -184,6 +192,7 @@ impl Fish {
                 inside: s.inside,
             });
         }
+        out.extend_from_slice(&self.fixed);
     }
 }
 

@@ -116,7 +116,7 @@ fn fish_counts_follow_the_level_and_stay_on_their_side_of_the_net() {
     let st = Structure::from_config(&c);
     let f = Fish::from_config(&c, &st);
     let schools = (7.0 * st.net_volume_m3() / 1000.0).round() as usize;
-    let outside = (8.0 * std::f64::consts::TAU * st.outer_radius_m() / 100.0).round() as usize;
+    let outside = (70.0 * std::f64::consts::TAU * st.outer_radius_m() / 100.0).round() as usize;
     assert_eq!(f.len(), schools * 6 + outside);
     let mut v = Vec::new();
     for t in [0.0, 100.0, 777.7] {

@@ -79,6 +79,7 @@ pub fn compare(dirs: &[PathBuf], run_missing: bool) -> Result<Value> {
         "6.7": table("Table 6.7: RMSE of the measured and actual distance", &TESTS,
             &[Metric::DRmse, Metric::DActualRmse], &runs),
     });
+    let realistic = realistic_table(&runs);
     let goals: Vec<Value> = thesis::goals()
         .into_iter()
         .map(|g| {
@@ -88,7 +89,34 @@ pub fn compare(dirs: &[PathBuf], run_missing: bool) -> Result<Value> {
                 "limit": g.limit, "value": value, "reached": reached})
         })
         .collect();
-    Ok(json!({"tables": tables, "goals": goals, "runs": sources}))
+    Ok(json!({"tables": tables, "realistic": realistic, "goals": goals, "runs": sources}))
+}
+
+/// The realistic scenarios (R1–R3, pen50; issue 15) that were given: no
+/// thesis numbers, the run's metrics and how many detections were valid.
+fn realistic_table(runs: &BTreeMap<String, Metrics>) -> Value {
+    let rows: Vec<Value> = thesis::REALISTIC
+        .iter()
+        .filter_map(|t| runs.get(*t).map(|m| (t, m)))
+        .map(|(t, m)| {
+            let valid_pct = if m.detections_total > 0 {
+                Some(100.0 * m.detections_valid as f64 / m.detections_total as f64)
+            } else {
+                None
+            };
+            json!({
+                "test": t,
+                "d_actual_rmse_m": Metric::DActualRmse.of(m),
+                "d_actual_steady_state_m": Metric::DActualSteadyState.of(m),
+                "d_rmse_m": Metric::DRmse.of(m),
+                "yaw_ref_error_rmse_deg": Metric::YawRefErrorRmse.of(m),
+                "laps_completed": m.laps_completed,
+                "detections_valid_pct": valid_pct,
+                "min_post_clearance_m": m.min_post_clearance_m,
+            })
+        })
+        .collect();
+    json!({"title": "Realistic scenarios (no thesis numbers)", "rows": rows})
 }
 
 /// Human text of [`compare`]'s result.
@@ -123,6 +151,35 @@ pub fn compare_summary(v: &Value) -> String {
                     " {:>24}",
                     format!("{} / {}", num(&c["thesis"]), num(&c["run"]))
                 );
+            }
+            let _ = writeln!(s);
+        }
+        let _ = writeln!(s);
+    }
+    if let Some(rows) = v["realistic"]["rows"].as_array().filter(|r| !r.is_empty()) {
+        let _ = writeln!(
+            s,
+            "{}",
+            v["realistic"]["title"].as_str().unwrap_or("Realistic")
+        );
+        let cols = [
+            "d_actual_rmse_m",
+            "d_actual_steady_state_m",
+            "d_rmse_m",
+            "yaw_ref_error_rmse_deg",
+            "laps_completed",
+            "detections_valid_pct",
+            "min_post_clearance_m",
+        ];
+        let _ = write!(s, "  {:<6}", "test");
+        for c in cols {
+            let _ = write!(s, " {c:>24}");
+        }
+        let _ = writeln!(s);
+        for r in rows {
+            let _ = write!(s, "  {:<6}", r["test"].as_str().unwrap_or("?"));
+            for c in cols {
+                let _ = write!(s, " {:>24}", num(&r[c]));
             }
             let _ = writeln!(s);
         }
