@@ -1022,6 +1022,17 @@ impl Simulator {
         }
     }
 
+    /// Echo amplitude of a thin horizontal object (tether, collar pipe) of
+    /// `diameter_m` crossing the beam's vertical plane at range `t` and
+    /// elevation `e`: the share of the vertical aperture it fills, the
+    /// vertical beam pattern, absorption and spreading as for a ray hit.
+    #[inline]
+    fn thin_echo(&self, t: f64, e: f64, cosi: f64, diameter_m: f64, sqrt_refl: f64) -> f32 {
+        let fill = (diameter_m / (t * self.vfov)).min(1.0);
+        (fill.sqrt() * sqrt_refl * cosi * self.vertical_pattern(e) * (-self.alpha2 * t).exp() / t)
+            as f32
+    }
+
     /// Echoes of beam `j` from the objects thinner than the ray spacing:
     /// fish (their outline in the beam's vertical plane, the share of the
     /// aperture they fill, dimmed by what blocks the beam before them and by
@@ -1129,15 +1140,9 @@ impl Simulator {
                 let un = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt().max(1e-9);
                 let along = (u[0] * q[0] + u[1] * q[1] + u[2] * q[2]) / (un * t);
                 let cosi = (1.0 - along * along).max(0.0).sqrt();
-                let fill = (teth.diameter_m / (t * self.vfov)).min(1.0);
-                let amp = fill.sqrt()
-                    * teth.sqrt_refl
-                    * cosi
-                    * self.vertical_pattern(e)
-                    * (-self.alpha2 * t).exp()
-                    / t;
+                let amp = self.thin_echo(t, e, cosi, teth.diameter_m, teth.sqrt_refl);
                 if n_echo < echoes.len() {
-                    echoes[n_echo] = (t, amp as f32, false);
+                    echoes[n_echo] = (t, amp, false);
                     n_echo += 1;
                 }
                 st.tether_echoes += 1;
@@ -1161,15 +1166,9 @@ impl Simulator {
                         let nx = (ox + tau * ca) / col.radius_m;
                         let ny = (oy + tau * sa) / col.radius_m;
                         let cosi = (nx * ca + ny * sa).abs() * e.cos();
-                        let fill = (col.pipe_diameter_m / (t * self.vfov)).min(1.0);
-                        let amp = fill.sqrt()
-                            * col.sqrt_refl
-                            * cosi
-                            * self.vertical_pattern(e)
-                            * (-self.alpha2 * t).exp()
-                            / t;
+                        let amp = self.thin_echo(t, e, cosi, col.pipe_diameter_m, col.sqrt_refl);
                         if n_echo < echoes.len() {
-                            echoes[n_echo] = (t, amp as f32, true);
+                            echoes[n_echo] = (t, amp, true);
                             n_echo += 1;
                         }
                         st.collar_echoes += 1;
