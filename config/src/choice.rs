@@ -122,6 +122,24 @@ string_enum! {
     }
 }
 
+string_enum! {
+    /// `faults.sensor[i].kind` and `--fault KIND:frames@Ts+Ds`: what a sonar
+    /// sensor fault does to the rendered frame (`netinspect_sonar::sensor_faults`).
+    pub enum SensorFaultKind {
+        /// Gain spike: every grey value raised by `faults.saturate_gain_db`
+        /// through the log law, so most of the frame is white.
+        Saturate = "saturate",
+        /// No returns (the sonar out of the water): every cell 0.
+        Blank = "blank",
+        /// Missing beams: seeded blocks of `faults.beams_block_width`
+        /// contiguous beams read 0.
+        Beams = "beams",
+        /// Another acoustic source: bright constant-range arcs across all
+        /// beams and diagonal streaks.
+        Interference = "interference",
+    }
+}
+
 /// `sonar.producer`: who publishes the sonar frames. In the TOML file
 /// `"sim"`, `"external"` or `"replay:FILE"`.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
@@ -208,6 +226,9 @@ mod tests {
         }
         for m in SwayMode::ALL {
             assert_eq!(m.to_string().parse::<SwayMode>(), Ok(*m));
+        }
+        for k in SensorFaultKind::ALL {
+            assert_eq!(k.as_str().parse::<SensorFaultKind>(), Ok(*k));
         }
         for p in ["sim", "external", "replay:/a/b.mcap", "replay:"] {
             assert_eq!(p.parse::<SonarProducer>().unwrap().to_string(), p);

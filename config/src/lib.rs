@@ -13,7 +13,9 @@ use std::path::{Path, PathBuf};
 mod choice;
 mod validate;
 mod world;
-pub use choice::{ChoiceError, ClutterLevel, MissionKind, NetShape, SonarProducer, SwayMode};
+pub use choice::{
+    ChoiceError, ClutterLevel, MissionKind, NetShape, SensorFaultKind, SonarProducer, SwayMode,
+};
 pub use validate::validate;
 pub use world::{ClutterConfig, ClutterParams, PenConfig};
 
@@ -130,26 +132,79 @@ pub struct Config {
     pub monitor: MonitorConfig,
     /// Supervision policy of the launcher.
     pub supervision: SupervisionConfig,
-    /// Faults injected into topics (`--fault drop:…`, `--fault corrupt:…`).
+    /// Faults injected into topics (`--fault drop:…`, `--fault corrupt:…`)
+    /// and into the sonar's frames (`--fault saturate:frames@…`, …).
     #[serde(default)]
     pub faults: FaultsConfig,
 }
 
-/// Topic faults of a run, written by the launcher from `--fault` so that the
-/// resolved config reproduces the run. Times are run-clock seconds
-/// (simulated in lockstep; since `origin_mono_ns` in realtime).
-#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
+/// Topic and sensor faults of a run, written by the launcher from `--fault`
+/// so that the resolved config reproduces the run. Times are run-clock
+/// seconds (simulated in lockstep; since `origin_mono_ns` in realtime).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
 pub struct FaultsConfig {
     /// Messages of a topic not published during a window.
-    #[serde(default)]
     pub drop: Vec<DropFault>,
     /// One message of a topic published corrupted.
-    #[serde(default)]
     pub corrupt: Vec<CorruptFault>,
+    /// Sonar sensor faults applied to every frame rendered in a window.
+    pub sensor: Vec<SensorFault>,
+    /// Share of the rendered frames (0–1) hit by a random sensor fault of a
+    /// random kind, both drawn from `mission.seed` and the ping number
+    /// (0 = off).
+    pub sensor_random_share: f64,
+    /// `saturate`: gain spike, dB (raises every grey value by
+    /// 255 · gain / `sonar.dynamic_range_db`).
+    pub saturate_gain_db: f64,
+    /// `beams`: width of one block of missing beams, beams.
+    pub beams_block_width: u32,
+    /// `beams`: number of blocks of missing beams per frame.
+    pub beams_block_count: u32,
+    /// `interference`: constant-range arcs across all beams per frame.
+    pub interference_arcs: u32,
+    /// `interference`: diagonal streaks per frame.
+    pub interference_streaks: u32,
     /// Realtime: CLOCK_MONOTONIC (ns) of time 0 for the fault times.
-    #[serde(default)]
     pub origin_mono_ns: u64,
+}
+
+impl Default for FaultsConfig {
+    /// No fault; the sensor-fault parameters at the values of `default.toml`.
+    fn default() -> Self {
+        Self {
+            drop: Vec::new(),
+            corrupt: Vec::new(),
+            sensor: Vec::new(),
+            sensor_random_share: 0.0,
+            saturate_gain_db: 50.0,
+            beams_block_width: 64,
+            beams_block_count: 1,
+            interference_arcs: 3,
+            interference_streaks: 2,
+            origin_mono_ns: 0,
+        }
+    }
+}
+
+impl FaultsConfig {
+    /// True when no sensor fault can hit a frame (no window, no random share).
+    pub fn sensor_faults_off(&self) -> bool {
+        self.sensor.is_empty() && self.sensor_random_share <= 0.0
+    }
+}
+
+/// `saturate|blank|beams|interference:frames@Ts+Ds`: a sonar sensor fault
+/// on every frame rendered with its ping in [start, start + duration).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SensorFault {
+    /// What it does to the frame.
+    pub kind: SensorFaultKind,
+    /// Start, s.
+    pub start_s: f64,
+    /// Length, s.
+    pub duration_s: f64,
 }
 
 /// `drop:TOPIC@Ts+Ds`.
@@ -297,14 +352,34 @@ pub struct NavConfig {
     pub yaw_noise_deg: f64,
     /// Standard deviation of white velocity noise, m/s (0 = off).
     pub velocity_noise_mps: f64,
+    /// Random-walk drift of the horizontal position (north and east, each),
+    /// m/√s: the bias grows as σ·√t (0 = off, no random draw).
+    #[serde(default)]
+    pub position_drift_m_per_sqrt_s: f64,
+    /// Random-walk drift of the yaw, degrees/√s (0 = off, no random draw).
+    #[serde(default)]
+    pub yaw_drift_deg_per_sqrt_s: f64,
+}
+
+impl NavConfig {
+    /// True when navigation drifts (a random-walk bias is integrated).
+    pub fn drift_on(&self) -> bool {
+        self.position_drift_m_per_sqrt_s > 0.0 || self.yaw_drift_deg_per_sqrt_s > 0.0
+    }
 }
 
 /// The net cage of Table 4.1 and the open assumptions of its model.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SceneConfig {
-    /// Centre of the cage in {U}, m (Section 6.2.2).
+    /// Centre of the cage in {U} on the map, m (Section 6.2.2): the
+    /// detector's prior and guidance's knowledge. The simulated cage is at
+    /// [`SceneConfig::true_cage_center_ned_m`].
     pub cage_center_ned_m: [f64; 2],
+    /// Error of the map: the true cage centre is `cage_center_ned_m` plus
+    /// this, north and east, m (0 = the map is exact).
+    #[serde(default)]
+    pub map_error_ned_m: [f64; 2],
     /// Diameter of the circle of posts, m (Table 4.1).
     pub post_circle_diameter_m: f64,
     /// Number of posts (Section 4.1).
@@ -336,6 +411,18 @@ pub struct SceneConfig {
 }
 
 impl SceneConfig {
+    /// Where the cage really is (what the simulator renders and the ground
+    /// truth metrics measure against): the map's centre plus the map error.
+    pub fn true_cage_center_ned_m(&self) -> [f64; 2] {
+        if self.map_error_ned_m == [0.0, 0.0] {
+            // Exactly the map's (the sign of a zero centre kept).
+            return self.cage_center_ned_m;
+        }
+        [
+            self.cage_center_ned_m[0] + self.map_error_ned_m[0],
+            self.cage_center_ned_m[1] + self.map_error_ned_m[1],
+        ]
+    }
     /// Radius of the circle of posts r_m, m.
     pub fn post_radius_m(&self) -> f64 {
         self.post_circle_diameter_m / 2.0
@@ -693,6 +780,26 @@ fn check_choice<T: std::str::FromStr<Err = ChoiceError>>(
     }
 }
 
+/// Checks `faults.sensor[i].kind` like [`check_choice`] (an array of tables
+/// has no dotted path of its own).
+fn check_sensor_fault_kinds(table: &toml::Table) -> Result<(), ConfigError> {
+    let Some(toml::Value::Array(list)) = table.get("faults").and_then(|f| f.get("sensor")) else {
+        return Ok(());
+    };
+    for (i, item) in list.iter().enumerate() {
+        if let Some(toml::Value::String(s)) = item.get("kind") {
+            if let Err(e) = s.parse::<SensorFaultKind>() {
+                return Err(ConfigError::OutOfRange {
+                    key: format!("faults.sensor[{i}].kind"),
+                    value: format!("\"{s}\""),
+                    allowed: e.allowed,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Builds a configuration in layers: defaults, then the scenario (a shipped
 /// name or a file path), then `key=value` overrides.
 #[derive(Debug, Clone)]
@@ -787,6 +894,7 @@ impl Loader {
         check_choice::<SwayMode>(&self.table, "guidance.sway_mode")?;
         check_choice::<ClutterLevel>(&self.table, "clutter.level")?;
         check_choice::<NetShape>(&self.table, "pen.net_shape")?;
+        check_sensor_fault_kinds(&self.table)?;
         let cfg: Config =
             toml::Value::Table(self.table.clone())
                 .try_into()
@@ -929,10 +1037,58 @@ mod tests {
                 "control.depth.output_limit=0",
                 "key `control.depth.output_limit` = 0 is out of range: allowed (0, 10000]",
             ),
+            (
+                "faults.sensor=[{kind=\"melt\", start_s=1.0, duration_s=1.0}]",
+                "key `faults.sensor[0].kind` = \"melt\" is out of range: allowed one of [\"saturate\", \"blank\", \"beams\", \"interference\"]",
+            ),
+            (
+                "faults.sensor=[{kind=\"blank\", start_s=1.0, duration_s=0.0}]",
+                "key `faults.sensor[0].duration_s` = 0 is out of range: allowed (0, 86400]",
+            ),
+            (
+                "faults.sensor_random_share=1.5",
+                "key `faults.sensor_random_share` = 1.5 is out of range: allowed [0, 1]",
+            ),
+            (
+                "faults.beams_block_width=0",
+                "key `faults.beams_block_width` = 0 is out of range: allowed [1, 512]",
+            ),
+            (
+                "nav.position_drift_m_per_sqrt_s=-0.1",
+                "key `nav.position_drift_m_per_sqrt_s` = -0.1 is out of range: allowed [0, 1]",
+            ),
+            (
+                "nav.yaw_drift_deg_per_sqrt_s=11",
+                "key `nav.yaw_drift_deg_per_sqrt_s` = 11 is out of range: allowed [0, 10]",
+            ),
+            (
+                "scene.map_error_ned_m=[0.0, -150.0]",
+                "key `scene.map_error_ned_m[1]` = -150 is out of range: allowed [-100, 100]",
+            ),
         ] {
             let e = Config::for_scenario("T1", &[set.into()]).unwrap_err();
             assert_eq!(e.to_string(), msg, "--set {set}");
         }
+    }
+
+    #[test]
+    fn new_features_are_off_by_default() {
+        let c = Config::default_config().unwrap();
+        assert_eq!(c.faults, FaultsConfig::default(), "Default = default.toml");
+        assert!(c.faults.sensor_faults_off());
+        assert!(!c.nav.drift_on());
+        assert_eq!(c.scene.map_error_ned_m, [0.0, 0.0]);
+        assert_eq!(c.scene.true_cage_center_ned_m(), c.scene.cage_center_ned_m);
+        let m = Config::for_scenario("T1", &["scene.map_error_ned_m=[1.0, -2.0]".into()]).unwrap();
+        assert_eq!(m.scene.cage_center_ned_m, [30.0, 0.0], "the map");
+        assert_eq!(m.scene.true_cage_center_ned_m(), [31.0, -2.0], "the truth");
+        let f = Config::for_scenario(
+            "T1",
+            &["faults.sensor=[{kind=\"interference\", start_s=1.0, duration_s=2.0}]".into()],
+        )
+        .unwrap();
+        assert_eq!(f.faults.sensor[0].kind, SensorFaultKind::Interference);
+        assert!(!f.faults.sensor_faults_off());
     }
 
     #[test]

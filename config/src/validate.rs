@@ -202,6 +202,18 @@ fn nav(k: &mut Checker, n: &NavConfig) {
     k.f("nav.position_noise_m", n.position_noise_m, 0.0, 10.0);
     k.f("nav.yaw_noise_deg", n.yaw_noise_deg, 0.0, 45.0);
     k.f("nav.velocity_noise_mps", n.velocity_noise_mps, 0.0, 1.0);
+    k.f(
+        "nav.position_drift_m_per_sqrt_s",
+        n.position_drift_m_per_sqrt_s,
+        0.0,
+        1.0,
+    );
+    k.f(
+        "nav.yaw_drift_deg_per_sqrt_s",
+        n.yaw_drift_deg_per_sqrt_s,
+        0.0,
+        10.0,
+    );
 }
 
 /// `[scene]`: the net cage.
@@ -218,6 +230,8 @@ fn scene(k: &mut Checker, s: &SceneConfig) {
         -1e4,
         1e4,
     );
+    k.f("scene.map_error_ned_m[0]", s.map_error_ned_m[0], -100.0, 100.0);
+    k.f("scene.map_error_ned_m[1]", s.map_error_ned_m[1], -100.0, 100.0);
     k.f(
         "scene.post_circle_diameter_m",
         s.post_circle_diameter_m,
@@ -596,7 +610,7 @@ fn supervision(k: &mut Checker, sv: &SupervisionConfig) {
     k.f("supervision.restart_delay_s", sv.restart_delay_s, 0.0, 60.0);
 }
 
-/// `[faults]`: topic faults.
+/// `[faults]`: topic and sensor faults.
 fn faults(k: &mut Checker, f: &FaultsConfig) {
     for (i, d) in f.drop.iter().enumerate() {
         if !crate::FAULT_TOPICS.iter().any(|(n, _)| *n == d.topic) {
@@ -629,6 +643,50 @@ fn faults(k: &mut Checker, f: &FaultsConfig) {
         }
         k.f(&format!("faults.corrupt[{i}].at_s"), d.at_s, 0.0, 86_400.0);
     }
+    for (i, w) in f.sensor.iter().enumerate() {
+        k.f(
+            &format!("faults.sensor[{i}].start_s"),
+            w.start_s,
+            0.0,
+            86_400.0,
+        );
+        k.pos(
+            &format!("faults.sensor[{i}].duration_s"),
+            w.duration_s,
+            86_400.0,
+        );
+    }
+    k.f(
+        "faults.sensor_random_share",
+        f.sensor_random_share,
+        0.0,
+        1.0,
+    );
+    k.pos("faults.saturate_gain_db", f.saturate_gain_db, 200.0);
+    k.u(
+        "faults.beams_block_width",
+        u64::from(f.beams_block_width),
+        1,
+        shared_max_beams(),
+    );
+    k.u(
+        "faults.beams_block_count",
+        u64::from(f.beams_block_count),
+        1,
+        64,
+    );
+    k.u(
+        "faults.interference_arcs",
+        u64::from(f.interference_arcs),
+        0,
+        64,
+    );
+    k.u(
+        "faults.interference_streaks",
+        u64::from(f.interference_streaks),
+        0,
+        64,
+    );
 }
 
 const fn shared_max_beams() -> u64 {

@@ -1,10 +1,11 @@
-//! Faults (`--fault KIND:TARGET@T[+D]`): parsing, the topic faults written
-//! into the run's config (the publishers inject them), and the process
-//! faults the launcher injects itself (kill, stall).
+//! Faults (`--fault KIND:TARGET@T[+D]`): parsing, the topic and sensor
+//! faults written into the run's config (the publishers inject them; the
+//! sonar applies and reports the sensor faults), and the process faults the
+//! launcher injects itself (kill, stall).
 
 use crate::supervise::{event, on_exit, Spawner, Supervised};
 use anyhow::{anyhow, bail, Result};
-use netinspect_config::Config;
+use netinspect_config::{Config, SensorFaultKind};
 use netinspect_runtime::ports::{Pub, Sub};
 use netinspect_runtime::RunContext;
 use shared_types::{event_code, MissionEvent, ProcessId, TickAck};
@@ -33,6 +34,14 @@ pub enum FaultKind {
     Corrupt {
         /// Short topic name.
         topic: String,
+    },
+    /// `saturate|blank|beams|interference:frames@T+D`: the sonar applies a
+    /// sensor fault to every frame it renders in [T, T + D).
+    Sensor {
+        /// What the fault does to a frame.
+        kind: SensorFaultKind,
+        /// Seconds.
+        duration_s: f64,
     },
 }
 
@@ -73,12 +82,14 @@ impl Fault {
             FaultKind::Stall { duration_s } => format!("fault: stall {target} {duration_s} s"),
             FaultKind::Drop { topic, duration_s } => format!("fault: drop {topic} {duration_s} s"),
             FaultKind::Corrupt { topic } => format!("fault: corrupt {topic}"),
+            FaultKind::Sensor { kind, duration_s } => format!("fault: {kind} frames {duration_s} s"),
         }
     }
 }
 
-const FAULT_SYNTAX: &str = "kill:PROCESS@Ts, stall:PROCESS@Ts+Ds, drop:TOPIC@Ts+Ds or corrupt:frames@Ts \
-(PROCESS: sonar, detector, guidance, control; TOPIC: frames, measurements, references, forces, nav)";
+const FAULT_SYNTAX: &str = "kill:PROCESS@Ts, stall:PROCESS@Ts+Ds, drop:TOPIC@Ts+Ds, corrupt:frames@Ts \
+or SENSOR:frames@Ts+Ds (PROCESS: sonar, detector, guidance, control; TOPIC: frames, measurements, \
+references, forces, nav; SENSOR: saturate, blank, beams, interference)";
 
 fn parse_seconds(s: &str, whole: &str) -> Result<f64> {
     let v: f64 = s
@@ -92,7 +103,8 @@ fn parse_seconds(s: &str, whole: &str) -> Result<f64> {
 }
 
 /// Parses `kill:detector@120s`, `stall:sonar@60s+5s`, `drop:frames@200s+10s`,
-/// `corrupt:frames@300s`.
+/// `corrupt:frames@300s`, `saturate:frames@100s+5s` (and `blank`, `beams`,
+/// `interference`).
 pub fn parse_fault(s: &str) -> Result<Fault> {
     let (kind, rest) = s
         .split_once(':')
@@ -162,7 +174,24 @@ pub fn parse_fault(s: &str) -> Result<Fault> {
             }
             (FaultKind::Corrupt { topic: topic()? }, None)
         }
-        _ => bail!("--fault `{s}`: unknown kind `{kind}`; expected {FAULT_SYNTAX}"),
+        _ => match kind.parse::<SensorFaultKind>() {
+            Ok(sensor) => {
+                if target != "frames" {
+                    bail!(
+                        "--fault `{s}`: a sensor fault acts on the sonar's frames \
+                         ({kind}:frames@Ts+Ds), not on `{target}`"
+                    );
+                }
+                (
+                    FaultKind::Sensor {
+                        kind: sensor,
+                        duration_s: duration(dur)?,
+                    },
+                    None,
+                )
+            }
+            Err(_) => bail!("--fault `{s}`: unknown kind `{kind}`; expected {FAULT_SYNTAX}"),
+        },
     };
     Ok(Fault {
         kind,
@@ -174,8 +203,8 @@ pub fn parse_fault(s: &str) -> Result<Fault> {
     })
 }
 
-/// Writes the topic faults into the run's config (the publishers inject
-/// them; the resolved config reproduces the run).
+/// Writes the topic and sensor faults into the run's config (the publishers
+/// and the sonar inject them; the resolved config reproduces the run).
 pub fn add_topic_faults(cfg: &mut Config, faults: &[Fault]) {
     for f in faults {
         match &f.kind {
@@ -190,6 +219,13 @@ pub fn add_topic_faults(cfg: &mut Config, faults: &[Fault]) {
                 cfg.faults.corrupt.push(netinspect_config::CorruptFault {
                     topic: topic.clone(),
                     at_s: f.at_s,
+                })
+            }
+            FaultKind::Sensor { kind, duration_s } => {
+                cfg.faults.sensor.push(netinspect_config::SensorFault {
+                    kind: *kind,
+                    start_s: f.at_s,
+                    duration_s: *duration_s,
                 })
             }
             _ => {}
@@ -212,6 +248,10 @@ pub(crate) fn inject_faults(
     tick: Option<(&Sub<TickAck>, u64, Duration)>,
 ) -> Result<()> {
     for f in faults.iter_mut() {
+        if matches!(f.kind, FaultKind::Sensor { .. }) {
+            // The sonar applies them and reports the frames it faulted.
+            continue;
+        }
         let target = f.process.unwrap_or(ProcessId::Launcher);
         if !f.done && sim_s >= f.at_s {
             f.done = true;
@@ -283,4 +323,112 @@ pub(crate) fn inject_faults(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sensor_faults_parse() {
+        for (text, kind, at, dur) in [
+            ("saturate:frames@100s+5s", SensorFaultKind::Saturate, 100.0, 5.0),
+            ("blank:frames@50s+2s", SensorFaultKind::Blank, 50.0, 2.0),
+            ("beams:frames@10+30", SensorFaultKind::Beams, 10.0, 30.0),
+            (
+                "interference:frames@0.8s+1.6s",
+                SensorFaultKind::Interference,
+                0.8,
+                1.6,
+            ),
+        ] {
+            let f = parse_fault(text).unwrap();
+            assert_eq!(
+                f.kind,
+                FaultKind::Sensor {
+                    kind,
+                    duration_s: dur
+                },
+                "{text}"
+            );
+            assert_eq!(f.at_s, at);
+            assert_eq!(f.process, None);
+        }
+    }
+
+    #[test]
+    fn bad_faults_are_clear_errors() {
+        for (text, expect) in [
+            ("melt:frames@3s+1s", "saturate, blank, beams, interference"),
+            ("melt:frames@3s+1s", "unknown kind `melt`"),
+            ("saturate:frames@3s", "missing +DURATION"),
+            ("blank:frames@3s+0s", "duration must be > 0"),
+            ("beams:nav@3s+1s", "acts on the sonar's frames"),
+            ("interference:frames@-1s+1s", "must be >= 0"),
+            ("blank:frames@xs+1s", "is not a time"),
+            ("blank:frames", "missing @TIME"),
+            ("blank", "expected"),
+        ] {
+            let e = parse_fault(text).unwrap_err().to_string();
+            assert!(e.contains(text), "{e}");
+            assert!(e.contains(expect), "{text}: {e}");
+        }
+        // The existing kinds still parse.
+        assert!(parse_fault("kill:detector@60s").is_ok());
+        assert!(parse_fault("drop:frames@60s+5s").is_ok());
+        assert!(parse_fault("corrupt:frames@60s").is_ok());
+    }
+
+    #[test]
+    fn resolved_config_reproduces_the_faults() {
+        let faults: Vec<Fault> = [
+            "saturate:frames@100s+5s",
+            "blank:frames@50s+2s",
+            "drop:nav@20s+1s",
+            "corrupt:frames@30s",
+            "kill:detector@60s",
+        ]
+        .iter()
+        .map(|f| parse_fault(f).unwrap())
+        .collect();
+        let mut cfg = Config::for_scenario(
+            "T4",
+            &[
+                "faults.sensor_random_share=0.01".into(),
+                "nav.position_drift_m_per_sqrt_s=0.02".into(),
+                "nav.yaw_drift_deg_per_sqrt_s=0.1".into(),
+                "scene.map_error_ned_m=[1.5, -0.5]".into(),
+            ],
+        )
+        .unwrap();
+        add_topic_faults(&mut cfg, &faults);
+        netinspect_config::validate(&cfg).unwrap();
+        assert_eq!(
+            cfg.faults.sensor,
+            vec![
+                netinspect_config::SensorFault {
+                    kind: SensorFaultKind::Saturate,
+                    start_s: 100.0,
+                    duration_s: 5.0
+                },
+                netinspect_config::SensorFault {
+                    kind: SensorFaultKind::Blank,
+                    start_s: 50.0,
+                    duration_s: 2.0
+                },
+            ]
+        );
+        let text = cfg.to_toml();
+        assert!(text.contains("kind = \"saturate\""), "{text}");
+        let dir = std::env::temp_dir().join(format!("netinspect-faults-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("config.resolved.toml");
+        std::fs::write(&p, &text).unwrap();
+        let back = Config::from_resolved_file(&p).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(back, cfg);
+        assert_eq!(back.faults.sensor_random_share, 0.01);
+        assert_eq!(back.scene.true_cage_center_ned_m(), [31.5, -0.5]);
+        assert_eq!(back.scene.cage_center_ned_m, [30.0, 0.0]);
+    }
 }

@@ -86,6 +86,8 @@ pub struct MeasSample {
 }
 
 /// Eq. 6.11: distance from the vehicle to the circle of posts.
+/// `center` is the TRUE cage centre (`SceneConfig::true_cage_center_ned_m`:
+/// the map's plus `scene.map_error_ned_m`).
 pub fn d_actual(x: f64, y: f64, center: [f64; 2], r_m: f64) -> f64 {
     ((x - center[0]).powi(2) + (y - center[1]).powi(2)).sqrt() - r_m
 }

@@ -338,7 +338,8 @@ impl Recorder {
             return Ok(());
         }
         let sc = &self.cfg.scene;
-        let c = sc.cage_center_ned_m;
+        // Ground truth: the cage where it really is (map + map error).
+        let c = sc.true_cage_center_ned_m();
         let r_m = sc.post_radius_m();
         let t0 = if self.realtime {
             *self.t0_ns.get_or_insert(g.header.stamp_ns)
@@ -390,7 +391,8 @@ impl Recorder {
     fn on_meas(&mut self, m: &NetMeasurement) {
         let t_s = ns_to_s(m.header.stamp_ns.saturating_sub(self.t0_ns.unwrap_or(0)));
         let sc = &self.cfg.scene;
-        let c = sc.cage_center_ned_m;
+        // The true cage (map + map error): what the detector should find.
+        let c = sc.true_cage_center_ned_m();
         // Truth at ping time: the pose carried by the measurement (sonar pose).
         let (d_act, cerr) = if m.ping_pose_valid == 1 {
             let [sx, sy, _] = m.ping_position_ned_m();

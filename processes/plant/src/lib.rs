@@ -550,6 +550,87 @@ impl Plant {
     }
 }
 
+/// Navigation drift (issue 15): random-walk biases on the horizontal
+/// position (north and east, each σ_p m/√s) and on the yaw (σ_ψ rad/√s) of
+/// NavState, as a dead-reckoning filter drifts. The biases start at 0 and
+/// are integrated at the nav period: `b += σ √Δt · N(0, 1)`, so after t
+/// seconds each has standard deviation σ √t. Its own generator, seeded from
+/// the mission seed, keeps the white noise's draws unchanged; with both σ at
+/// 0 nothing is drawn and the NavState is untouched.
+#[derive(Debug, Clone)]
+pub struct NavDrift {
+    position_sigma_m_per_sqrt_s: f64,
+    yaw_sigma_rad_per_sqrt_s: f64,
+    bias_ned_m: [f64; 2],
+    yaw_bias_rad: f64,
+    rng: rand_chacha::ChaCha8Rng,
+    draws: u64,
+}
+
+impl NavDrift {
+    /// XORed into the mission seed ("navdrift").
+    const SEED_TAG: u64 = 0x6e61_7664_7269_6674;
+
+    /// From `[nav]`; `seed` is `mission.seed`.
+    pub fn new(nav: &NavConfig, seed: u64) -> Self {
+        use rand::SeedableRng;
+        Self {
+            position_sigma_m_per_sqrt_s: nav.position_drift_m_per_sqrt_s,
+            yaw_sigma_rad_per_sqrt_s: nav.yaw_drift_deg_per_sqrt_s.to_radians(),
+            bias_ned_m: [0.0; 2],
+            yaw_bias_rad: 0.0,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ Self::SEED_TAG),
+            draws: 0,
+        }
+    }
+
+    /// True when either bias drifts.
+    pub fn is_on(&self) -> bool {
+        self.position_sigma_m_per_sqrt_s > 0.0 || self.yaw_sigma_rad_per_sqrt_s > 0.0
+    }
+
+    /// Integrates the biases over `dt_s` seconds (one nav period).
+    pub fn advance(&mut self, dt_s: f64) {
+        let sq = dt_s.max(0.0).sqrt();
+        if self.position_sigma_m_per_sqrt_s > 0.0 {
+            for b in &mut self.bias_ned_m {
+                *b += self.position_sigma_m_per_sqrt_s * sq * gaussian(&mut self.rng);
+                self.draws += 1;
+            }
+        }
+        if self.yaw_sigma_rad_per_sqrt_s > 0.0 {
+            self.yaw_bias_rad += self.yaw_sigma_rad_per_sqrt_s * sq * gaussian(&mut self.rng);
+            self.draws += 1;
+        }
+    }
+
+    /// Adds the biases to a NavState (yaw wrapped to [0, 2π) again); does
+    /// nothing when off.
+    pub fn apply(&self, nav: &mut NavState) {
+        if !self.is_on() {
+            return;
+        }
+        nav.position_ned_m[0] += self.bias_ned_m[0];
+        nav.position_ned_m[1] += self.bias_ned_m[1];
+        nav.roll_pitch_yaw_rad[2] = wrap_2pi(nav.roll_pitch_yaw_rad[2] + self.yaw_bias_rad);
+    }
+
+    /// Horizontal position bias now, north and east, m.
+    pub fn bias_ned_m(&self) -> [f64; 2] {
+        self.bias_ned_m
+    }
+
+    /// Yaw bias now, rad.
+    pub fn yaw_bias_rad(&self) -> f64 {
+        self.yaw_bias_rad
+    }
+
+    /// Gaussian samples drawn so far.
+    pub fn draws(&self) -> u64 {
+        self.draws
+    }
+}
+
 /// Standard normal sample (Box–Muller), so no extra distribution crate.
 fn gaussian<R: Rng + ?Sized>(rng: &mut R) -> f64 {
     let u1: f64 = rng.gen_range(f64::MIN_POSITIVE..1.0);
@@ -767,5 +848,75 @@ mod tests {
         assert_eq!(a, b);
         assert_ne!(a.position_ned_m, [0.0, 0.0, 3.0]);
         assert!((0.0..TAU).contains(&a.yaw_rad()));
+    }
+
+    #[test]
+    fn nav_drift_off_draws_nothing_and_changes_nothing() {
+        let c = cfg();
+        let mut d = NavDrift::new(&c.nav, 1);
+        assert!(!d.is_on());
+        let p = plant_with([0.0, 0.0]);
+        let n0 = p.nav_state(&c.nav, &mut ChaCha8Rng::seed_from_u64(1));
+        let mut n = n0;
+        for _ in 0..100 {
+            d.advance(0.1);
+            d.apply(&mut n);
+        }
+        assert_eq!(d.draws(), 0);
+        assert_eq!(n, n0);
+        assert_eq!(d.bias_ned_m(), [0.0, 0.0]);
+    }
+
+    #[test]
+    fn nav_drift_grows_as_sigma_sqrt_t_and_is_seeded() {
+        let mut nav = cfg().nav;
+        nav.position_drift_m_per_sqrt_s = 0.05;
+        nav.yaw_drift_deg_per_sqrt_s = 0.2;
+        // 400 seeds, 100 s at the 0.1 s nav period each: the spread of the
+        // biases at 25 s and 100 s is σ√t within sampling error (~5 % at
+        // n = 800 position samples, ~7 % at 400 yaw samples).
+        let (mut p25, mut p100, mut y100) = (0.0, 0.0, 0.0);
+        let seeds = 400u64;
+        for seed in 0..seeds {
+            let mut d = NavDrift::new(&nav, seed);
+            for k in 1..=1000 {
+                d.advance(0.1);
+                if k == 250 {
+                    p25 += d.bias_ned_m().iter().map(|b| b * b).sum::<f64>();
+                }
+            }
+            p100 += d.bias_ned_m().iter().map(|b| b * b).sum::<f64>();
+            y100 += d.yaw_bias_rad().powi(2);
+            assert_eq!(d.draws(), 3000);
+        }
+        let rms25 = (p25 / (2 * seeds) as f64).sqrt();
+        let rms100 = (p100 / (2 * seeds) as f64).sqrt();
+        let yrms100 = (y100 / seeds as f64).sqrt().to_degrees();
+        assert!((rms25 / (0.05 * 25f64.sqrt()) - 1.0).abs() < 0.12, "{rms25}");
+        assert!((rms100 / (0.05 * 10.0) - 1.0).abs() < 0.12, "{rms100}");
+        assert!((yrms100 / (0.2 * 10.0) - 1.0).abs() < 0.15, "{yrms100}");
+        // Deterministic for a seed, different across seeds.
+        let run = |seed| {
+            let mut d = NavDrift::new(&nav, seed);
+            (0..50).for_each(|_| d.advance(0.1));
+            (d.bias_ned_m(), d.yaw_bias_rad())
+        };
+        assert_eq!(run(7), run(7));
+        assert_ne!(run(7), run(8));
+        // Applied to the navigation output only: horizontal position and yaw.
+        let p = plant_with([0.0, 0.0]);
+        let mut d = NavDrift::new(&nav, 3);
+        (0..100).for_each(|_| d.advance(0.1));
+        let truth = p.nav_state(&cfg().nav, &mut ChaCha8Rng::seed_from_u64(1));
+        let mut n = truth;
+        d.apply(&mut n);
+        let b = d.bias_ned_m();
+        assert_eq!(n.position_ned_m[0], truth.position_ned_m[0] + b[0]);
+        assert_eq!(n.position_ned_m[1], truth.position_ned_m[1] + b[1]);
+        assert_eq!(n.position_ned_m[2], truth.position_ned_m[2]);
+        assert_eq!(n.depth_m, truth.depth_m);
+        assert!((n.yaw_rad() - wrap_2pi(truth.yaw_rad() + d.yaw_bias_rad())).abs() < 1e-15);
+        assert_eq!(n.body_velocity_mps, truth.body_velocity_mps);
+        assert_eq!(p.ground_truth().position_ned_m, truth.position_ned_m);
     }
 }

@@ -4,7 +4,7 @@
 //! t and integrates to the next barrier. In realtime it does the same on the
 //! wall clock without waiting.
 
-use crate::{Plant, PlantError};
+use crate::{NavDrift, Plant, PlantError};
 use netinspect_config::{Config, SonarProducer};
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
@@ -127,6 +127,7 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
         LoopSpec::periodic(ProcessId::Plant, t.control_period_s, cfg).monitor(&ctx)?;
     let mut plant = Plant::new(&cfg.vehicle, &cfg.thrusters, &cfg.environment)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.mission.seed ^ 0x6e61_7673_7461_7465);
+    let mut drift = NavDrift::new(&cfg.nav, cfg.mission.seed);
     let substeps = ((t.control_period_s / t.plant_step_s).round() as u64).max(1);
     let dt = t.control_period_s / substeps as f64;
     let nav_every = ns(t.nav_period_s).max(1);
@@ -193,7 +194,11 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
         let act_start = mono_ns();
         gt_pub.publish(plant.ground_truth(), base + now, base + now)?;
         if now.is_multiple_of(nav_every) {
-            nav_pub.publish(plant.nav_state(&cfg.nav, &mut rng), base + now, base + now)?;
+            let mut nav = plant.nav_state(&cfg.nav, &mut rng);
+            // Drift (off by default: no draw, NavState untouched).
+            drift.apply(&mut nav);
+            nav_pub.publish(nav, base + now, base + now)?;
+            drift.advance(t.nav_period_s);
         }
         let stop = stop_requested || now >= max_ns;
         let flags = if stop { tick_flags::STOP } else { 0 };

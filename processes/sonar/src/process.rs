@@ -6,8 +6,18 @@
 //! recording instead (see [`crate::replay`]); nothing else in the stack
 //! changes. It runs in the runtime's node harness
 //! ([`netinspect_runtime::node`]).
+//!
+//! Sensor faults (`[faults].sensor`, `sensor_random_share`; see
+//! [`sensor_faults`]) are applied to the rendered frame before it is sent,
+//! and reported as `fault` events.
+
+// The module lives in its own file beside this one; it is declared here so
+// that the simulator's `lib.rs` stays as it is.
+#[path = "sensor_faults.rs"]
+pub mod sensor_faults;
 
 use crate::{PingContext, Simulator, SonarError, SonarPose};
+use sensor_faults::SensorFaultPlan;
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
@@ -43,6 +53,9 @@ pub struct SonarNode {
     replay: Option<crate::replay::Replay>,
     ping_seq: u64,
     last_error: Option<String>,
+    faults: SensorFaultPlan,
+    /// Run-clock origin of the fault times (realtime: `faults.origin_mono_ns`).
+    fault_origin_ns: u64,
 }
 
 /// The loop of the sonar process.
@@ -65,6 +78,11 @@ impl SonarNode {
             }
             None => None,
         };
+        let origin_ns = if ctx.mode == Mode::Realtime {
+            cfg.faults.origin_mono_ns
+        } else {
+            0
+        };
         Ok(Self {
             lockstep: ctx.mode == Mode::Lockstep,
             period_ns: ns(cfg.time.sonar_period_s),
@@ -76,6 +94,8 @@ impl SonarNode {
             replay,
             ping_seq: 0,
             last_error: None,
+            faults: SensorFaultPlan::new(cfg, origin_ns),
+            fault_origin_ns: origin_ns,
         })
     }
 
@@ -134,11 +154,23 @@ impl PeriodicNode for SonarNode {
         };
         let (seed, seq) = (self.seed, self.ping_seq);
         let sim = &mut self.sim;
+        let fault = self.faults.fault_at(now, seq);
+        let params = self.faults.params();
+        let dropped = self.frames.dropped();
         let r = self.frames.publish_frame_in_place(now, now, |f| {
-            sim.render_at(&pose, &ctx, seed, seq, f).map(|_| ())
+            sim.render_at(&pose, &ctx, seed, seq, f)?;
+            if let Some((kind, _)) = fault {
+                sensor_faults::apply(kind, f, params, seed, seq);
+            }
+            Ok::<(), SonarError>(())
         })?;
         match r {
             Ok(_) => {
+                if !self.faults.is_off() {
+                    // A frame a `drop` fault swallowed was not faulted.
+                    let sent = self.frames.dropped() == dropped;
+                    self.report_faults(now, seq, if sent { fault } else { None })?;
+                }
                 self.ping_seq += 1;
                 self.last_error = None;
             }
@@ -158,6 +190,44 @@ impl PeriodicNode for SonarNode {
             }
         }
         Ok(Flow::Continue)
+    }
+}
+
+impl SonarNode {
+    /// `fault` events: the first frame of a sensor-fault window, its end,
+    /// and every frame the random share hit.
+    fn report_faults(
+        &mut self,
+        now: u64,
+        seq: u64,
+        applied: Option<(
+            netinspect_config::SensorFaultKind,
+            sensor_faults::FaultCause,
+        )>,
+    ) -> Result<(), SonarProcessError> {
+        let r = self.faults.commit(now, applied);
+        let mut texts: Vec<String> = r
+            .ended
+            .iter()
+            .map(|i| self.faults.describe_end(*i))
+            .collect();
+        if let Some((kind, cause)) = r.applied {
+            let new_window = matches!(cause, sensor_faults::FaultCause::Window(i) if r.started.contains(&i));
+            if new_window || cause == sensor_faults::FaultCause::Random {
+                texts.push(self.faults.describe(kind, cause, seq));
+            }
+        }
+        for text in texts {
+            let t_s = shared_types::time::ns_to_s(now.saturating_sub(self.fault_origin_ns));
+            tracing::warn!("sonar: {text} at {t_s:.1} s");
+            self.ev_pub.publish_with(now, now, |x| {
+                x.code = event_code::FAULT;
+                x.process = ProcessId::Sonar as u32;
+                x.value = seq as f64;
+                x.text = fixed_str(&text);
+            })?;
+        }
+        Ok(())
     }
 }
 
@@ -232,5 +302,54 @@ mod tests {
             .filter_map(|a| a.tick_seq)
             .collect();
         assert_eq!(ticks, (0..17).collect::<Vec<u64>>(), "every tick answered");
+    }
+
+    #[test]
+    fn sensor_fault_window_blanks_its_frames_and_is_reported() {
+        let cfg = Config::for_scenario(
+            "T1",
+            &["faults.sensor=[{kind=\"blank\", start_s=0.8, duration_s=0.8}]".into()],
+        )
+        .unwrap();
+        let bus = MemBus::new();
+        let mut clock = TestClock::new(&bus).unwrap();
+        let mut gt =
+            Pub::<GroundTruth>::open(&clock.ctx, topic::GROUND_TRUTH, ProcessId::Plant).unwrap();
+        let frames = Sub::<SonarFrame>::open(&clock.ctx, topic::SONAR_FRAME).unwrap();
+        let events = Sub::<MissionEvent>::open(&clock.ctx, topic::EVENTS).unwrap();
+        let ctx = RunContext::in_memory(&bus, "t", Mode::Lockstep);
+        let mut node =
+            Periodic::new(&ctx, &spec(&cfg), SonarNode::new(&ctx, &cfg).unwrap()).unwrap();
+        let mut lit = Vec::new();
+        let mut texts = Vec::new();
+        for k in 0..25u64 {
+            let t = k * 100 * MS;
+            gt.publish_with(t, t, |g| g.position_ned_m = [15.0, 0.0, 2.0])
+                .unwrap();
+            clock.run_tick(&mut node, t).unwrap();
+            while let Some(f) = frames.receive().unwrap() {
+                let f = f.payload();
+                let bytes = (f.n_beams * f.n_bins) as usize;
+                lit.push((f.header.stamp_ns, f.data[..bytes].iter().any(|&b| b > 0)));
+                assert_eq!(f.pose_valid, 1, "the pose is kept");
+            }
+            while let Some(e) = events.take().unwrap() {
+                assert_eq!(e.code, event_code::FAULT);
+                assert_eq!(e.process, ProcessId::Sonar as u32);
+                texts.push((e.header.stamp_ns, str_of(&e.text).to_string()));
+            }
+        }
+        assert_eq!(
+            lit,
+            vec![(0, true), (800 * MS, false), (1600 * MS, true), (2400 * MS, true)],
+            "only the 0.8 s ping is in [0.8, 1.6)"
+        );
+        assert_eq!(
+            texts,
+            vec![
+                (800 * MS, "fault: blank frames 0.8 s + 0.8 s".to_string()),
+                (1600 * MS, "fault end: blank frames 0.8 s + 0.8 s".to_string()),
+            ]
+        );
     }
 }

@@ -161,7 +161,7 @@ impl Structure {
     pub fn from_config(cfg: &Config) -> Structure {
         let sc = &cfg.scene;
         let pen = &cfg.pen;
-        let center = sc.cage_center_ned_m;
+        let center = sc.true_cage_center_ned_m();
         let rm = sc.post_radius_m();
         let np = sc.post_count as usize;
         let posts = (0..np)

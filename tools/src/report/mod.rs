@@ -305,7 +305,9 @@ fn refs_in_force(s: &Table) -> Vec<bool> {
 fn trajectory_plot(cfg: &Config, x: &[f64], y: &[f64]) -> Plot {
     // East (y) to the right, North (x) up.
     let sc = &cfg.scene;
-    let c = sc.cage_center_ned_m;
+    // The cage where it really is (map + `scene.map_error_ned_m`); the map's
+    // circle of posts, if it differs, dashed.
+    let c = sc.true_cage_center_ned_m();
     let mut p = Plot::new(
         &format!("Trajectory ({})", cfg.mission.name),
         "y (East) [m]",
@@ -323,6 +325,19 @@ fn trajectory_plot(cfg: &Config, x: &[f64], y: &[f64]) -> Plot {
     .equal_aspect()
     .circle(c[1], c[0], sc.net_equator_radius_m, false, "#555555")
     .circle(c[1], c[0], sc.post_radius_m(), false, "#bbbbbb");
+    if sc.map_error_ned_m != [0.0, 0.0] {
+        let m = sc.cage_center_ned_m;
+        let ring = (0..=90)
+            .map(|i| {
+                let a = std::f64::consts::TAU * f64::from(i) / 90.0;
+                (
+                    m[1] + sc.post_radius_m() * a.sin(),
+                    m[0] + sc.post_radius_m() * a.cos(),
+                )
+            })
+            .collect();
+        p = p.dashed("posts on the map", ring);
+    }
     let n = sc.post_count.max(1);
     for i in 0..n {
         let a = 2.0 * std::f64::consts::PI * f64::from(i) / f64::from(n);
