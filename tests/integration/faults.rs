@@ -214,6 +214,9 @@ fn malformed_faults_name_the_problem() {
         ("corrupt:forces@3s", "only frames"),
         ("drop:pressure@3s+1s", "not one of frames"),
         ("kill:plant@3s", "not one of sonar"),
+        ("blank:frames@3s", "missing +DURATION"),
+        ("saturate:nav@3s+1s", "acts on the sonar's frames"),
+        ("melt:frames@3s+1s", "saturate, blank, beams, interference"),
     ] {
         let o = netinspect()
             .args(["mission", "T4", "--fault", f])
@@ -223,4 +226,70 @@ fn malformed_faults_name_the_problem() {
         let e = String::from_utf8_lossy(&o.stderr);
         assert!(e.contains(f) && e.contains(want), "{f}: {e}");
     }
+}
+
+/// A blank sonar (no returns) for 2 s: the frames of the pings in the window
+/// are measured invalid (`no_blobs`), guidance holds and resumes, the lap
+/// completes; the sonar reports the window's first frame and its end; and
+/// the run's config.resolved.toml, run again as a scenario, reproduces the
+/// faulty run's ground truth byte for byte.
+#[test]
+fn blank_frames_are_invalid_measurements_and_survived() {
+    let (v, out) = run_with_fault("blank", "blank:frames@60s+2s");
+    assert!(v.laps_completed >= 1, "{v:?}");
+    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
+    let m = measurements(&out);
+    let bad: Vec<&(f64, bool, String)> = m.iter().filter(|x| !x.1).collect();
+    let in_window: Vec<f64> = m
+        .iter()
+        .filter(|(t, _, _)| (60.0..62.0).contains(t))
+        .map(|x| x.0)
+        .collect();
+    // Pings at 60.0, 60.8 and 61.6 s: each measured, each invalid.
+    assert_eq!(in_window.len(), 3, "{in_window:?}");
+    assert_eq!(bad.len(), 3, "only the window's frames: {bad:?}");
+    assert!(
+        bad.iter()
+            .all(|(t, _, r)| (60.0..62.0).contains(t) && r == "no_blobs"),
+        "{bad:?}"
+    );
+    assert!(
+        m.iter().any(|(t, ok, _)| *ok && (62.0..63.0).contains(t)),
+        "valid again after the window"
+    );
+    let faults: Vec<(f64, &str)> = v
+        .events_of("fault", "sonar")
+        .map(|e| (e.t_s(), e.text.as_str()))
+        .collect();
+    let texts: Vec<&str> = faults.iter().map(|f| f.1).collect();
+    assert_eq!(
+        texts,
+        ["fault: blank frames 60 s + 2 s", "fault end: blank frames 60 s + 2 s"],
+        "{faults:?}"
+    );
+    // The first frame of the window (ping 60.0 s), the first after it (62.4 s).
+    assert!((faults[0].0 - 60.0).abs() < 1e-6 && (faults[1].0 - 62.4).abs() < 1e-6);
+    let hold = event_times(&v, "failsafe_enter", "guidance");
+    assert!(hold.iter().any(|t| *t > 60.0 && *t < 62.0), "{hold:?}");
+    let resume = event_times(&v, "failsafe_exit", "guidance");
+    assert!(resume.iter().any(|t| *t > 62.0 && *t < 63.5), "{resume:?}");
+
+    // The resolved config carries the fault and reproduces the run.
+    let resolved = out.join("config.resolved.toml");
+    let text_cfg = std::fs::read_to_string(&resolved).unwrap();
+    assert!(text_cfg.contains("kind = \"blank\""), "{text_cfg}");
+    let out2 = tmp_dir("blank-again");
+    let o = netinspect()
+        .args(["mission", "--json", "--run", &run_name("blank-again")])
+        .arg(&resolved)
+        .arg("--out")
+        .arg(&out2)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(
+        std::fs::read(out.join("ground_truth.csv")).unwrap(),
+        std::fs::read(out2.join("ground_truth.csv")).unwrap(),
+        "the resolved config reproduces the faulty run"
+    );
 }
