@@ -230,8 +230,18 @@ fn scene(k: &mut Checker, s: &SceneConfig) {
         -1e4,
         1e4,
     );
-    k.f("scene.map_error_ned_m[0]", s.map_error_ned_m[0], -100.0, 100.0);
-    k.f("scene.map_error_ned_m[1]", s.map_error_ned_m[1], -100.0, 100.0);
+    k.f(
+        "scene.map_error_ned_m[0]",
+        s.map_error_ned_m[0],
+        -100.0,
+        100.0,
+    );
+    k.f(
+        "scene.map_error_ned_m[1]",
+        s.map_error_ned_m[1],
+        -100.0,
+        100.0,
+    );
     k.f(
         "scene.post_circle_diameter_m",
         s.post_circle_diameter_m,

@@ -715,7 +715,8 @@ pub mod event_code {
     pub const FAILSAFE_EXIT: u32 = 2;
     /// A lap was completed; `value` = laps.
     pub const LAP: u32 = 3;
-    /// A fault was injected by the launcher.
+    /// A fault was injected by the launcher, or a sensor fault hit a frame
+    /// (published by the sonar; `value` = ping number).
     pub const FAULT: u32 = 4;
     /// A process was restarted by the launcher.
     pub const RESTART: u32 = 5;

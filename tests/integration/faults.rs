@@ -264,7 +264,10 @@ fn blank_frames_are_invalid_measurements_and_survived() {
     let texts: Vec<&str> = faults.iter().map(|f| f.1).collect();
     assert_eq!(
         texts,
-        ["fault: blank frames 60 s + 2 s", "fault end: blank frames 60 s + 2 s"],
+        [
+            "fault: blank frames 60 s + 2 s",
+            "fault end: blank frames 60 s + 2 s"
+        ],
         "{faults:?}"
     );
     // The first frame of the window (ping 60.0 s), the first after it (62.4 s).

@@ -82,12 +82,15 @@ impl Fault {
             FaultKind::Stall { duration_s } => format!("fault: stall {target} {duration_s} s"),
             FaultKind::Drop { topic, duration_s } => format!("fault: drop {topic} {duration_s} s"),
             FaultKind::Corrupt { topic } => format!("fault: corrupt {topic}"),
-            FaultKind::Sensor { kind, duration_s } => format!("fault: {kind} frames {duration_s} s"),
+            FaultKind::Sensor { kind, duration_s } => {
+                format!("fault: {kind} frames {duration_s} s")
+            }
         }
     }
 }
 
-const FAULT_SYNTAX: &str = "kill:PROCESS@Ts, stall:PROCESS@Ts+Ds, drop:TOPIC@Ts+Ds, corrupt:frames@Ts \
+const FAULT_SYNTAX: &str =
+    "kill:PROCESS@Ts, stall:PROCESS@Ts+Ds, drop:TOPIC@Ts+Ds, corrupt:frames@Ts \
 or SENSOR:frames@Ts+Ds (PROCESS: sonar, detector, guidance, control; TOPIC: frames, measurements, \
 references, forces, nav; SENSOR: saturate, blank, beams, interference)";
 
@@ -332,7 +335,12 @@ mod tests {
     #[test]
     fn sensor_faults_parse() {
         for (text, kind, at, dur) in [
-            ("saturate:frames@100s+5s", SensorFaultKind::Saturate, 100.0, 5.0),
+            (
+                "saturate:frames@100s+5s",
+                SensorFaultKind::Saturate,
+                100.0,
+                5.0,
+            ),
             ("blank:frames@50s+2s", SensorFaultKind::Blank, 50.0, 2.0),
             ("beams:frames@10+30", SensorFaultKind::Beams, 10.0, 30.0),
             (

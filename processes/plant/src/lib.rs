@@ -892,7 +892,10 @@ mod tests {
         let rms25 = (p25 / (2 * seeds) as f64).sqrt();
         let rms100 = (p100 / (2 * seeds) as f64).sqrt();
         let yrms100 = (y100 / seeds as f64).sqrt().to_degrees();
-        assert!((rms25 / (0.05 * 25f64.sqrt()) - 1.0).abs() < 0.12, "{rms25}");
+        assert!(
+            (rms25 / (0.05 * 25f64.sqrt()) - 1.0).abs() < 0.12,
+            "{rms25}"
+        );
         assert!((rms100 / (0.05 * 10.0) - 1.0).abs() < 0.12, "{rms100}");
         assert!((yrms100 / (0.2 * 10.0) - 1.0).abs() < 0.15, "{yrms100}");
         // Deterministic for a seed, different across seeds.

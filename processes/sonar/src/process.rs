@@ -17,7 +17,6 @@
 pub mod sensor_faults;
 
 use crate::{PingContext, Simulator, SonarError, SonarPose};
-use sensor_faults::SensorFaultPlan;
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
@@ -25,6 +24,7 @@ use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::{
     Activation, Flow, LoopMonitor, LoopSpec, Mode, PeriodicNode, RunContext, RuntimeError,
 };
+use sensor_faults::SensorFaultPlan;
 use shared_types::*;
 
 /// Errors of the sonar process.
@@ -212,7 +212,8 @@ impl SonarNode {
             .map(|i| self.faults.describe_end(*i))
             .collect();
         if let Some((kind, cause)) = r.applied {
-            let new_window = matches!(cause, sensor_faults::FaultCause::Window(i) if r.started.contains(&i));
+            let new_window =
+                matches!(cause, sensor_faults::FaultCause::Window(i) if r.started.contains(&i));
             if new_window || cause == sensor_faults::FaultCause::Random {
                 texts.push(self.faults.describe(kind, cause, seq));
             }
@@ -341,14 +342,22 @@ mod tests {
         }
         assert_eq!(
             lit,
-            vec![(0, true), (800 * MS, false), (1600 * MS, true), (2400 * MS, true)],
+            vec![
+                (0, true),
+                (800 * MS, false),
+                (1600 * MS, true),
+                (2400 * MS, true)
+            ],
             "only the 0.8 s ping is in [0.8, 1.6)"
         );
         assert_eq!(
             texts,
             vec![
                 (800 * MS, "fault: blank frames 0.8 s + 0.8 s".to_string()),
-                (1600 * MS, "fault end: blank frames 0.8 s + 0.8 s".to_string()),
+                (
+                    1600 * MS,
+                    "fault end: blank frames 0.8 s + 0.8 s".to_string()
+                ),
             ]
         );
     }

@@ -320,7 +320,8 @@ impl SensorFaultPlan {
         {
             return Some((self.windows[i].kind, FaultCause::Window(i)));
         }
-        random_fault(self.random_share, self.mission_seed, ping_seq).map(|k| (k, FaultCause::Random))
+        random_fault(self.random_share, self.mission_seed, ping_seq)
+            .map(|k| (k, FaultCause::Random))
     }
 
     /// Records that the frame of `now_ns` was published with `applied`;
@@ -362,7 +363,10 @@ impl SensorFaultPlan {
     /// Event text of the end of window `i`.
     pub fn describe_end(&self, i: usize) -> String {
         let w = &self.windows[i];
-        format!("fault end: {} frames {} s + {} s", w.kind, w.start_s, w.duration_s)
+        format!(
+            "fault end: {} frames {} s + {} s",
+            w.kind, w.start_s, w.duration_s
+        )
     }
 }
 
@@ -452,7 +456,12 @@ mod tests {
         let orig = f.data;
         let p = SensorFaultParams::from_config(&cfg);
         apply(SensorFaultKind::Beams, &mut f, &p, 1, 0);
-        let blocks = beam_blocks(NB, p.beams_block_width, p.beams_block_count, mix_seed(1, TAG_BEAMS));
+        let blocks = beam_blocks(
+            NB,
+            p.beams_block_width,
+            p.beams_block_count,
+            mix_seed(1, TAG_BEAMS),
+        );
         assert_eq!(blocks.len(), 1);
         assert_eq!(blocks[0].len(), 64);
         let in_block = |b: usize| blocks.iter().any(|r| r.contains(&b));
@@ -494,7 +503,7 @@ mod tests {
             .filter(|&bin| bright_row(&f.data, bin) && !bright_row(&orig, bin))
             .count();
         assert!(
-            new_rows >= INTERFERENCE_THICKNESS_BINS && new_rows <= 3 * INTERFERENCE_THICKNESS_BINS,
+            (INTERFERENCE_THICKNESS_BINS..=3 * INTERFERENCE_THICKNESS_BINS).contains(&new_rows),
             "arc rows {new_rows}"
         );
         // Nothing got darker; streak cells brightened outside the arcs.
@@ -522,16 +531,25 @@ mod tests {
     #[test]
     fn random_share_is_seeded_and_about_right() {
         assert_eq!(random_fault(0.0, 1, 5), None);
-        let hits: Vec<_> = (0..20_000).filter_map(|k| random_fault(0.01, 1, k)).collect();
+        let hits: Vec<_> = (0..20_000)
+            .filter_map(|k| random_fault(0.01, 1, k))
+            .collect();
         assert!((150..250).contains(&hits.len()), "{} of 20000", hits.len());
         for k in SensorFaultKind::ALL {
             assert!(hits.contains(k), "{k} drawn");
         }
-        let again: Vec<_> = (0..20_000).filter_map(|k| random_fault(0.01, 1, k)).collect();
+        let again: Vec<_> = (0..20_000)
+            .filter_map(|k| random_fault(0.01, 1, k))
+            .collect();
         assert_eq!(hits, again);
-        let other: Vec<_> = (0..20_000).filter_map(|k| random_fault(0.01, 2, k)).collect();
+        let other: Vec<_> = (0..20_000)
+            .filter_map(|k| random_fault(0.01, 2, k))
+            .collect();
         assert_ne!(hits, other);
-        assert_eq!((0..100).filter_map(|k| random_fault(1.0, 3, k)).count(), 100);
+        assert_eq!(
+            (0..100).filter_map(|k| random_fault(1.0, 3, k)).count(),
+            100
+        );
     }
 
     #[test]
