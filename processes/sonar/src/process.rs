@@ -361,4 +361,43 @@ mod tests {
             ]
         );
     }
+
+    /// `scene.map_error_ned_m` moves the cage the simulator renders (the
+    /// truth), not the map: a frame from a pose shifted with the cage is the
+    /// frame of the exact map, to rounding.
+    #[test]
+    fn map_error_moves_the_rendered_cage() {
+        let exact = Config::for_scenario("T1", &[]).unwrap();
+        let err = [1.0, -0.5];
+        let moved =
+            Config::for_scenario("T1", &["scene.map_error_ned_m=[1.0, -0.5]".into()]).unwrap();
+        assert_eq!(moved.scene.cage_center_ned_m, exact.scene.cage_center_ned_m);
+        let st = netinspect_world::Structure::from_config(&moved);
+        assert_eq!(st.center, [31.0, -0.5]);
+        let render = |cfg: &Config, p: [f64; 3]| {
+            let mut sim = Simulator::new(cfg).unwrap();
+            let mut f = SonarFrame::new_boxed();
+            let pose = SonarPose {
+                position_ned_m: p,
+                yaw_rad: 0.0,
+            };
+            sim.render(&pose, 1, 0, &mut f).unwrap();
+            f
+        };
+        let p = [20.0, 0.0, 2.0];
+        let a = render(&exact, p);
+        let b = render(&moved, [p[0] + err[0], p[1] + err[1], p[2]]);
+        let c = render(&moved, p);
+        let n = (a.n_beams * a.n_bins) as usize;
+        let mad = |x: &SonarFrame, y: &SonarFrame| {
+            x.data[..n]
+                .iter()
+                .zip(&y.data[..n])
+                .map(|(u, v)| (i32::from(*u) - i32::from(*v)).abs() as f64)
+                .sum::<f64>()
+                / n as f64
+        };
+        assert!(mad(&a, &b) < 0.05, "shifted with the cage: {}", mad(&a, &b));
+        assert!(mad(&a, &c) > 1.0, "not shifted: {}", mad(&a, &c));
+    }
 }
