@@ -144,6 +144,10 @@ enum Cmd {
         /// no cage in view).
         #[arg(long)]
         no_structure: bool,
+        /// Apply a sensor fault to the frame: saturate, blank, beams or
+        /// interference (as `--fault KIND:frames@…` does in a mission).
+        #[arg(long)]
+        sensor_fault: Option<String>,
         /// Override a config key.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
@@ -456,6 +460,7 @@ pub fn main() -> Result<()> {
             velocity,
             clutter,
             no_structure,
+            sensor_fault,
             mut set,
         } => {
             if let Some(level) = clutter {
@@ -467,6 +472,12 @@ pub fn main() -> Result<()> {
             req.ping = ping;
             req.time_s = time;
             req.structure = !no_structure;
+            req.sensor_fault = sensor_fault
+                .map(|k| {
+                    k.parse::<netinspect_config::SensorFaultKind>()
+                        .map_err(|e| anyhow::anyhow!("--sensor-fault: {e}"))
+                })
+                .transpose()?;
             if let Some(v) = velocity {
                 let v = tools::offline::parse_floats(&v, 3, "--velocity")?;
                 req.velocity_body_mps = [v[0], v[1], v[2]];

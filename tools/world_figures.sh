@@ -22,3 +22,7 @@ r --pose=21.1,0,2,0 --clutter typical --set clutter.fish_outside_per_100m=0 \
   --velocity=-0.3,0.05,0 --out $D/tether_backing_up.png
 r --pose=23.3,0,5,0 --scenario pen50 --out $D/pen50_1.5m.png
 r --pose=13.3,0,5,0 --scenario pen50 --out $D/pen50_approach_10m.png
+# Sensor faults (as `--fault KIND:frames@…` applies them), on the T1 frame.
+for k in saturate blank beams interference; do
+  r --pose=$P --sensor-fault $k --out $D/fault_$k.png
+done

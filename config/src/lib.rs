@@ -36,6 +36,7 @@ pub const SCENARIOS: &[(&str, &str)] = &[
     ("T9", include_str!("../scenarios/T9.toml")),
     ("R1", include_str!("../scenarios/R1.toml")),
     ("R2", include_str!("../scenarios/R2.toml")),
+    ("R3", include_str!("../scenarios/R3.toml")),
     ("pen50", include_str!("../scenarios/pen50.toml")),
     ("steps", include_str!("../scenarios/steps.toml")),
     ("smoke", include_str!("../scenarios/smoke.toml")),

@@ -226,7 +226,7 @@ pub fn run_row(
                 .then(|| (d.center_m[0] - truth[0]).hypot(d.center_m[1] - truth[1])),
             gamma_rad: d.gamma_rad,
             distance_error_m: d.distance_m - d_actual,
-            corrected_distance_error_m: d.valid.then(|| d.distance_corrected_m - d_actual),
+            corrected_distance_error_m: d.valid.then_some(d.distance_corrected_m - d_actual),
             no_cage_valid: d_nc.valid,
             fish_in_view: st.fish_in_view > 0,
             fish_outside_in_view: st.fish_outside_in_view > 0,

@@ -38,6 +38,9 @@ pub struct RenderRequest {
     pub velocity_body_mps: [f64; 3],
     /// Render the pen's structure (false: only fish and clutter).
     pub structure: bool,
+    /// A sensor fault applied to the rendered frame, as the sonar process
+    /// applies `--fault KIND:frames@…`.
+    pub sensor_fault: Option<netinspect_config::SensorFaultKind>,
 }
 
 impl RenderRequest {
@@ -49,6 +52,7 @@ impl RenderRequest {
             time_s: 0.0,
             velocity_body_mps: [0.0; 3],
             structure: true,
+            sensor_fault: None,
         }
     }
 }
@@ -72,6 +76,16 @@ pub fn render_frame(
     let t0 = Instant::now();
     let stats = sim.render_at(&p, &ctx, cfg.mission.seed, req.ping, &mut frame)?;
     let ms = t0.elapsed().as_secs_f64() * 1e3;
+    if let Some(kind) = req.sensor_fault {
+        let params = netinspect_sonar::sensor_faults::SensorFaultParams::from_config(cfg);
+        netinspect_sonar::sensor_faults::apply(
+            kind,
+            &mut frame,
+            &params,
+            cfg.mission.seed,
+            req.ping,
+        );
+    }
     Ok((frame, ms, stats))
 }
 
@@ -159,6 +173,7 @@ pub fn render(
         "n_beams": frame.n_beams, "n_bins": frame.n_bins, "range_step_m": frame.range_step_m,
         "sonar_pose_ned": frame.pose_ned, "render_ms": ms,
         "time_s": req.time_s, "ping": req.ping, "structure": req.structure,
+        "sensor_fault": req.sensor_fault.map(|k| k.as_str()),
         "clutter_level": cfg.clutter.level.as_str(),
         "stats": {"rays": st.rays, "post_hits": st.post_hits, "net_hits": st.net_hits,
                   "surface_hits": st.surface_hits, "seabed_hits": st.seabed_hits,

@@ -45,6 +45,7 @@ pub mod debug_view;
 
 pub mod process;
 pub mod replay;
+pub mod sensor_faults;
 
 use netinspect_config::Config;
 use netinspect_world::{FishState, Rng, Scatterer, World};

@@ -13,8 +13,6 @@
 
 // The module lives in its own file beside this one; it is declared here so
 // that the simulator's `lib.rs` stays as it is.
-#[path = "sensor_faults.rs"]
-pub mod sensor_faults;
 
 use crate::{PingContext, Simulator, SonarError, SonarPose};
 use netinspect_config::Config;
@@ -24,7 +22,7 @@ use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::{
     Activation, Flow, LoopMonitor, LoopSpec, Mode, PeriodicNode, RunContext, RuntimeError,
 };
-use sensor_faults::SensorFaultPlan;
+use crate::sensor_faults::{self, SensorFaultPlan};
 use shared_types::*;
 
 /// Errors of the sonar process.
