@@ -49,7 +49,21 @@ pub fn assert_ground_truth(scenario: &str, out: &Path) {
 #[test]
 fn every_scenario_has_a_golden_hash() {
     for s in [
-        "T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9", "steps", "smoke",
+        "T1",
+        "T2",
+        "T3",
+        "T4",
+        "T5",
+        "T6",
+        "T7",
+        "T8",
+        "T9",
+        "steps",
+        "smoke",
+        "R1",
+        "R2",
+        "R3@150s",
+        "pen50@150s",
     ] {
         let h = golden(s).unwrap_or_else(|| panic!("{s} missing"));
         assert_eq!(h.len(), 64, "{s}: {h}");

@@ -117,3 +117,41 @@ fn t7_t9_steps_smoke_ground_truth() {
         assert_goals(s, &v);
     }
 }
+
+/// Runs `scenario` with `set`; its ground truth must be the one recorded
+/// under `golden_name`.
+fn run_with(scenario: &str, set: &[&str], golden_name: &str) -> Metrics {
+    let out = tmp_dir(&format!("mission-{}", golden_name.replace('@', "-")));
+    let mut cmd = netinspect();
+    cmd.args([
+        "mission",
+        scenario,
+        "--json",
+        "--run",
+        &run_name(&format!("m{scenario}")),
+    ]);
+    for s in set {
+        cmd.args(["--set", s]);
+    }
+    let o = cmd.arg("--out").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    crate::golden::assert_ground_truth(golden_name, &out);
+    metrics_of(&o)
+}
+
+// The realistic scenarios (issue 15) run end to end through the real stack
+// with their recorded ground truth (R3 and pen50 shortened to 150 s): the
+// world, its faults and the closed loop are deterministic. They are not held
+// to goals yet (the perception issue); R1 and R2 still complete their lap.
+#[test]
+fn realistic_scenarios_run_end_to_end() {
+    for s in ["R1", "R2"] {
+        let v = run_with(s, &[], s);
+        assert!(v.laps_completed >= 1, "{s}: {v:?}");
+        assert!(v.detections_total > 100, "{s}: {v:?}");
+    }
+    for s in ["R3", "pen50"] {
+        let v = run_with(s, &["mission.max_duration_s=150"], &format!("{s}@150s"));
+        assert!(v.detections_total > 100, "{s}: {v:?}");
+    }
+}

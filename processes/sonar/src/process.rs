@@ -14,6 +14,7 @@
 // The module lives in its own file beside this one; it is declared here so
 // that the simulator's `lib.rs` stays as it is.
 
+use crate::sensor_faults::{self, SensorFaultPlan};
 use crate::{PingContext, Simulator, SonarError, SonarPose};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
@@ -22,7 +23,6 @@ use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::{
     Activation, Flow, LoopMonitor, LoopSpec, Mode, PeriodicNode, RunContext, RuntimeError,
 };
-use crate::sensor_faults::{self, SensorFaultPlan};
 use shared_types::*;
 
 /// Errors of the sonar process.
