@@ -540,6 +540,24 @@ pub struct DetectorConfig {
     /// a handful of pixels). 0 = only `min_points` (the thesis).
     #[serde(default)]
     pub inner_filter_min_keep: f64,
+    /// Validity from evidence: a frame with fewer than this share of its fan
+    /// above 0 is blank (0 = off).
+    pub blank_share: f64,
+    /// A frame with more than this share of its fan at full scale is
+    /// saturated (0 = off).
+    pub saturated_share: f64,
+    /// A frame whose thresholded fan is white over more than this share is
+    /// cluttered (0 = off).
+    pub max_white_share: f64,
+    /// Half-width of the band around the fitted circle that must hold its
+    /// returns, m.
+    pub evidence_band_m: f64,
+    /// Smallest angular span of the circle supported by returns in the band,
+    /// degrees (0 = off).
+    pub min_support_deg: f64,
+    /// Smallest grey contrast of the band against the water just outside
+    /// it (0 = off).
+    pub min_contrast_grey: f64,
 }
 
 /// Outer loop parameters.

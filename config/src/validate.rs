@@ -466,6 +466,17 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         );
     }
     k.pos("detector.max_center_jump_m", d.max_center_jump_m, 1000.0);
+    k.f("detector.blank_share", d.blank_share, 0.0, 1.0);
+    k.f("detector.saturated_share", d.saturated_share, 0.0, 1.0);
+    k.f("detector.max_white_share", d.max_white_share, 0.0, 1.0);
+    k.pos("detector.evidence_band_m", d.evidence_band_m, 5.0);
+    k.f("detector.min_support_deg", d.min_support_deg, 0.0, 360.0);
+    k.f(
+        "detector.min_contrast_grey",
+        d.min_contrast_grey,
+        0.0,
+        255.0,
+    );
     k.f(
         "detector.distance_correction_per_m",
         d.distance_correction_per_m,

@@ -391,6 +391,17 @@ pub mod invalid_reason {
     pub const FIT_FAILED: u32 = 4;
     /// The estimate is not plausible (centre behind the sonar or too far).
     pub const IMPLAUSIBLE: u32 = 5;
+    /// Most of the fan at full scale (a gain spike): no image to detect in.
+    pub const SATURATED: u32 = 6;
+    /// Almost nothing in the fan above 0 (the sonar out of the water).
+    pub const BLANK: u32 = 7;
+    /// The thresholded fan is largely white (noise, clutter): no sparse
+    /// structure to fit.
+    pub const CLUTTERED: u32 = 8;
+    /// Too little of the fitted circle is supported by returns within its band.
+    pub const NO_SUPPORT: u32 = 9;
+    /// The circle's band is not brighter than the water outside it.
+    pub const LOW_CONTRAST: u32 = 10;
     /// Text of a reason code.
     pub const fn name(code: u32) -> &'static str {
         match code {
@@ -400,6 +411,11 @@ pub mod invalid_reason {
             TOO_FEW_POINTS => "too_few_points",
             FIT_FAILED => "fit_failed",
             IMPLAUSIBLE => "implausible",
+            SATURATED => "saturated",
+            BLANK => "blank",
+            CLUTTERED => "cluttered",
+            NO_SUPPORT => "no_support",
+            LOW_CONTRAST => "low_contrast",
             _ => "unknown",
         }
     }

@@ -229,7 +229,7 @@ fn malformed_faults_name_the_problem() {
 }
 
 /// A blank sonar (no returns) for 2 s: the frames of the pings in the window
-/// are measured invalid (`no_blobs`), guidance holds and resumes, the lap
+/// are measured invalid (`blank`), guidance holds and resumes, the lap
 /// completes; the sonar reports the window's first frame and its end; and
 /// the run's config.resolved.toml, run again as a scenario, reproduces the
 /// faulty run's ground truth byte for byte.
@@ -250,7 +250,7 @@ fn blank_frames_are_invalid_measurements_and_survived() {
     assert_eq!(bad.len(), 3, "only the window's frames: {bad:?}");
     assert!(
         bad.iter()
-            .all(|(t, _, r)| (60.0..62.0).contains(t) && r == "no_blobs"),
+            .all(|(t, _, r)| (60.0..62.0).contains(t) && r == "blank"),
         "{bad:?}"
     );
     assert!(

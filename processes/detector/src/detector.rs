@@ -7,6 +7,7 @@ use shared_types::{invalid_reason, stage, NetMeasurement, SonarFrame};
 
 use crate::bilateral::{threshold, Accumulation, Bilateral};
 use crate::blobs::{label_blobs, Blob};
+use crate::evidence;
 use crate::fit::{fit_with_inner_filter, FilteredFit};
 use crate::{DetectError, GrayCanvas, ScanConverter};
 
@@ -46,6 +47,13 @@ pub struct Detection {
     pub lm_iterations: u32,
     /// Inner-point filter rounds run.
     pub filter_rounds: u32,
+    /// Evidence (issue 16): angular span of the fitted circle supported by
+    /// returns within its band, degrees (0 when not computed).
+    pub support_deg: f64,
+    /// Evidence: grey contrast of the band against the water outside it.
+    pub contrast_grey: f64,
+    /// Evidence: share of the fan white after the threshold.
+    pub white_share: f64,
     /// ns per stage, [`shared_types::stage`] indices. In the fused fast path
     /// the threshold is part of BILATERAL and THRESHOLD is 0.
     pub stage_ns: [u64; stage::COUNT],
@@ -300,8 +308,9 @@ impl Detector {
         let mut gray = std::mem::take(&mut self.gray);
         let res = self.converter.convert(frame, &mut gray);
         let scan_ns = ns(t0);
+        let fan = Some(self.converter.fan_pixels());
         let mut det = match res {
-            Ok(()) => self.run(&gray, prior_px, None),
+            Ok(()) => self.run(&gray, fan, prior_px, None),
             Err(_) => Detection::invalid(invalid_reason::BAD_FRAME),
         };
         self.gray = gray;
@@ -313,7 +322,7 @@ impl Detector {
     /// Processes a Cartesian 512 × 598 canvas.
     pub fn process_canvas(&mut self, canvas: &GrayCanvas, prior_px: Option<[f64; 2]>) -> Detection {
         let t0 = Instant::now();
-        let mut det = self.run(canvas, prior_px, None);
+        let mut det = self.run(canvas, None, prior_px, None);
         det.stage_ns[stage::TOTAL] = ns(t0);
         det
     }
@@ -331,7 +340,7 @@ impl Detector {
             radius_px: self.r_px,
             ..Dump::default()
         };
-        let mut det = self.run(canvas, prior_px, Some(&mut dump));
+        let mut det = self.run(canvas, None, prior_px, Some(&mut dump));
         det.stage_ns[stage::TOTAL] = ns(t0);
         (det, dump)
     }
@@ -358,15 +367,27 @@ impl Detector {
         (det, dump)
     }
 
+    /// `fan_px`: pixels of the sonar's fan on the canvas, when known.
     fn run(
         &mut self,
         canvas: &GrayCanvas,
+        fan_px: Option<usize>,
         prior_px: Option<[f64; 2]>,
         mut dump: Option<&mut Dump>,
     ) -> Detection {
         let (w, h) = canvas_dims();
         if canvas.width() != w as usize || canvas.height() != h as usize {
             return Detection::invalid(invalid_reason::BAD_FRAME);
+        }
+        // Evidence (issue 16): is there an image at all?
+        let stats = evidence::frame_stats(canvas, fan_px);
+        if let Some(r) = evidence::frame_reason(
+            &stats,
+            self.cfg.blank_share,
+            self.cfg.saturated_share,
+            self.cfg.threshold,
+        ) {
+            return Detection::invalid(r);
         }
         let mut stage_ns = [0u64; stage::COUNT];
         let sonar = [w / 2.0, h];
@@ -397,6 +418,9 @@ impl Detector {
 
         let t = Instant::now();
         let mut det = self.fit_stage(&blobs, sonar, prior_px, dump);
+        if det.valid {
+            self.check_evidence(canvas, &stats, &mut det);
+        }
         stage_ns[stage::FIT] = ns(t);
         stage_ns[stage::SCAN_CONVERSION] = 0;
         det.stage_ns = stage_ns;
@@ -404,6 +428,44 @@ impl Detector {
             self.previous_px = Some(det.center_px);
         }
         det
+    }
+
+    /// Validity from the image's evidence (evidence.rs): a sparse
+    /// thresholded fan, and a fitted circle supported by returns in its band
+    /// that stand out from the water outside it.
+    fn check_evidence(
+        &self,
+        canvas: &GrayCanvas,
+        stats: &evidence::FrameStats,
+        det: &mut Detection,
+    ) {
+        let cfg = &self.cfg;
+        det.white_share = evidence::white_share(&self.binary, stats.fan_px);
+        let fail = |det: &mut Detection, reason| {
+            det.valid = false;
+            det.reason = reason;
+        };
+        if cfg.max_white_share > 0.0 && det.white_share > cfg.max_white_share {
+            return fail(det, invalid_reason::CLUTTERED);
+        }
+        let band = cfg.evidence_band_m / self.m_per_px;
+        let s = evidence::circle_support(
+            canvas,
+            &self.binary,
+            det.center_px,
+            self.r_px,
+            band,
+            0.1 / self.m_per_px,
+            0.3 / self.m_per_px,
+        );
+        det.support_deg = s.span_deg();
+        det.contrast_grey = s.contrast();
+        if cfg.min_support_deg > 0.0 && det.support_deg < cfg.min_support_deg {
+            return fail(det, invalid_reason::NO_SUPPORT);
+        }
+        if cfg.min_contrast_grey > 0.0 && det.contrast_grey < cfg.min_contrast_grey {
+            fail(det, invalid_reason::LOW_CONTRAST);
+        }
     }
 
     fn fit_stage(

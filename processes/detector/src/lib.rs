@@ -22,6 +22,7 @@ pub mod blobs;
 mod canvas;
 mod detector;
 mod error;
+pub mod evidence;
 pub mod fit;
 pub mod process;
 mod scan;

@@ -114,23 +114,43 @@ fn bad_frames_are_errors_not_panics() {
     assert!(sc.convert(&f, &mut out).is_err(), "duplicate azimuth");
     // Empty (all-zero) and saturated frames.
     let mut f = frame(512, 598, false);
-    assert_eq!(d.process_frame(&f, None).reason, invalid_reason::NO_BLOBS);
+    assert_eq!(d.process_frame(&f, None).reason, invalid_reason::BLANK);
     f.data.fill(255);
+    // A saturated frame is one blob, the whole fan, touching the sonar; the
+    // thesis's pipeline accepted it as the net at 0.025 m. The evidence
+    // checks name it (evidence.rs).
     let det = d.process_frame(&f, None);
-    // A saturated frame is one blob, the whole fan, touching the sonar: the
-    // distance is one pixel. KNOWN DEFECT, pinned as it is: the frame is
-    // accepted as a valid measurement (the fit of the fan's pixels ends far
-    // above mse_threshold_px2 since the inner-point filter stops at
-    // inner_filter_min_keep, and no plausibility rule looks at the final MSE
-    // or at a saturated fan), so guidance would see the net at 0.025 m.
-    assert_eq!(det.n_blobs, 1, "{det:?}");
-    assert!((det.distance_m - d.m_per_px()).abs() < 1e-12, "{det:?}");
-    assert!(!det.pole_detected, "{det:?}");
     assert!(
-        det.mse_px2 > 1000.0 * cfg().detector.mse_threshold_px2,
+        !det.valid && det.reason == invalid_reason::SATURATED,
         "{det:?}"
     );
-    assert!(det.valid && det.reason == invalid_reason::NONE, "{det:?}");
+    // With the saturation test off, the fan is white after the threshold.
+    let mut c = cfg().detector;
+    c.saturated_share = 0.0;
+    let mut d2 = Detector::new(&c, &cfg().scene, 15.0).unwrap();
+    let det = d2.process_frame(&f, None);
+    assert!(
+        !det.valid && det.reason == invalid_reason::CLUTTERED,
+        "{det:?}"
+    );
+    // And with that off too, no contrast between the band and the water.
+    c.max_white_share = 0.0;
+    let mut d3 = Detector::new(&c, &cfg().scene, 15.0).unwrap();
+    let det = d3.process_frame(&f, None);
+    assert!(
+        !det.valid && det.reason == invalid_reason::LOW_CONTRAST,
+        "{det:?}"
+    );
+    // Uniform noise: cluttered, or without a supported, contrasted circle.
+    let mut x = 0x1234_5678u32;
+    for v in f.data.iter_mut() {
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        *v = (x >> 24) as u8;
+    }
+    let det = d.process_frame(&f, None);
+    assert!(!det.valid, "uniform noise: {det:?}");
     // Wrong canvas size.
     let det = d.process_canvas(&GrayCanvas::new(10, 10), None);
     assert_eq!(det.reason, invalid_reason::BAD_FRAME);
@@ -372,7 +392,7 @@ fn degenerate_inputs_do_not_panic() {
     let mut d = detector();
     assert_eq!(
         d.process_canvas(&GrayCanvas::thesis(), None).reason,
-        invalid_reason::NO_BLOBS
+        invalid_reason::BLANK
     );
     let mut one = GrayCanvas::thesis();
     synth::draw_disk(&mut one, [256.0, 400.0], 1.0, 255);

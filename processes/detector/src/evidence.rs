@@ -1,0 +1,244 @@
+//! Validity from the image's evidence (beyond the thesis; issue 16 item 1,
+//! ARCHITECTURE.md §12). The thesis accepts any fit that converged; an
+//! all-white frame then "is" a cage at 0.03 m. Here a detection must also be
+//! supported by the image:
+//!
+//! * the frame holds an image: not blank (almost no pixel of the fan above
+//!   0) and not saturated (a gain spike: most of the fan at full scale);
+//! * the thresholded image is sparse, as a scene of posts and net is: a
+//!   frame whose fan is largely white after the threshold (noise, a gain
+//!   change) carries no circle;
+//! * the fitted circle is supported: white pixels within a band around it
+//!   over an angular span of the circle (the posts and net it explains),
+//!   and the band is brighter than the water just outside it, between it
+//!   and the sonar.
+//!
+//! Plain functions on the canvases, unit tested on synthetic frames.
+
+use crate::canvas::GrayCanvas;
+use shared_types::invalid_reason;
+
+/// Grey level counted as full scale.
+pub const SATURATED_GREY: u8 = 250;
+/// Angular bins of the support test around the circle.
+const SUPPORT_BINS: usize = 720;
+
+/// Counts of the grey canvas.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FrameStats {
+    /// Pixels of the sonar's fan (the converter's count, or the whole
+    /// canvas for a canvas read from a file).
+    pub fan_px: usize,
+    /// Fan pixels above 0.
+    pub nonzero_px: usize,
+    /// Pixels at or above [`SATURATED_GREY`].
+    pub saturated_px: usize,
+    /// Brightest pixel.
+    pub max_grey: u8,
+}
+
+/// Counts the canvas. `fan_px`: pixels of the fan, if known (else the whole
+/// canvas counts: a canvas read from a file does not say where its fan is).
+pub fn frame_stats(gray: &GrayCanvas, fan_px: Option<usize>) -> FrameStats {
+    let mut nonzero = 0usize;
+    let mut sat = 0usize;
+    let mut max = 0u8;
+    for &v in gray.data() {
+        nonzero += usize::from(v > 0);
+        sat += usize::from(v >= SATURATED_GREY);
+        max = max.max(v);
+    }
+    FrameStats {
+        fan_px: fan_px.unwrap_or(gray.data().len()).max(1),
+        nonzero_px: nonzero,
+        saturated_px: sat,
+        max_grey: max,
+    }
+}
+
+/// The frame-level reason a frame carries no cage: blank (fewer than
+/// `blank_share` of the fan above 0 and nothing reaching the detection
+/// threshold `xi`: a dark frame with a few strong returns is not blank) or
+/// saturated (more than `saturated_share` of it at full scale). A share of 0
+/// turns its test off.
+pub fn frame_reason(
+    st: &FrameStats,
+    blank_share: f64,
+    saturated_share: f64,
+    xi: u8,
+) -> Option<u32> {
+    let fan = st.fan_px as f64;
+    if blank_share > 0.0 && (st.nonzero_px as f64) < blank_share * fan && st.max_grey <= xi {
+        return Some(invalid_reason::BLANK);
+    }
+    if saturated_share > 0.0 && st.saturated_px as f64 > saturated_share * fan {
+        return Some(invalid_reason::SATURATED);
+    }
+    None
+}
+
+/// How well the image supports a fitted circle.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Support {
+    /// Angular bins (of 720) whose circle point lies in the fan.
+    pub visible_bins: u32,
+    /// Of those, bins with a white pixel within the band.
+    pub supported_bins: u32,
+    /// Mean grey in the band over the supported bins.
+    pub band_mean: f64,
+    /// Mean grey of the water just outside the circle (towards the sonar on
+    /// the near side), over the same bins.
+    pub outer_mean: f64,
+}
+
+impl Support {
+    /// Angular span of the supported bins, degrees.
+    pub fn span_deg(&self) -> f64 {
+        f64::from(self.supported_bins) * 360.0 / SUPPORT_BINS as f64
+    }
+
+    /// Band minus outside, grey levels.
+    pub fn contrast(&self) -> f64 {
+        self.band_mean - self.outer_mean
+    }
+}
+
+/// The support of the circle (centre `c`, radius `r_px`) in the binary
+/// and grey canvases: white pixels within ±`band_px`, the band's grey
+/// against the ring from `band_px + gap_px` to `band_px + gap_px + ring_px`
+/// outside it.
+pub fn circle_support(
+    gray: &GrayCanvas,
+    binary: &GrayCanvas,
+    c: [f64; 2],
+    r_px: f64,
+    band_px: f64,
+    gap_px: f64,
+    ring_px: f64,
+) -> Support {
+    let (w, h) = (gray.width() as isize, gray.height() as isize);
+    let at = |img: &GrayCanvas, x: f64, y: f64| -> Option<u8> {
+        let (xi, yi) = (x.round() as isize, y.round() as isize);
+        (xi >= 0 && yi >= 0 && xi < w && yi < h).then(|| img.get(xi as usize, yi as usize))
+    };
+    let band = band_px.max(0.5).ceil() as i32;
+    let (mut vis, mut sup) = (0u32, 0u32);
+    let (mut band_sum, mut band_n, mut out_sum, mut out_n) = (0.0, 0usize, 0.0, 0usize);
+    for k in 0..SUPPORT_BINS {
+        let th = std::f64::consts::TAU * k as f64 / SUPPORT_BINS as f64;
+        let (s, co) = th.sin_cos();
+        let (px, py) = (c[0] + r_px * co, c[1] + r_px * s);
+        if at(gray, px, py).is_none_or(|v| v == 0) {
+            continue; // off the canvas or outside the fan
+        }
+        vis += 1;
+        let mut white = false;
+        let (mut bs, mut bn) = (0.0, 0usize);
+        for d in -band..=band {
+            let rr = r_px + f64::from(d);
+            let (x, y) = (c[0] + rr * co, c[1] + rr * s);
+            if let (Some(g), Some(b)) = (at(gray, x, y), at(binary, x, y)) {
+                white |= b != 0;
+                bs += f64::from(g);
+                bn += 1;
+            }
+        }
+        if !white {
+            continue;
+        }
+        sup += 1;
+        band_sum += bs;
+        band_n += bn;
+        let mut d = band_px + gap_px;
+        while d <= band_px + gap_px + ring_px {
+            let rr = r_px + d;
+            if let Some(g) = at(gray, c[0] + rr * co, c[1] + rr * s).filter(|g| *g > 0) {
+                out_sum += f64::from(g);
+                out_n += 1;
+            }
+            d += 1.0;
+        }
+    }
+    Support {
+        visible_bins: vis,
+        supported_bins: sup,
+        band_mean: if band_n > 0 {
+            band_sum / band_n as f64
+        } else {
+            0.0
+        },
+        outer_mean: if out_n > 0 {
+            out_sum / out_n as f64
+        } else {
+            0.0
+        },
+    }
+}
+
+/// Share of the fan that is white in the binary canvas.
+pub fn white_share(binary: &GrayCanvas, fan_px: usize) -> f64 {
+    let white = binary.data().iter().filter(|v| **v != 0).count();
+    white as f64 / fan_px.max(1) as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn canvas(v: u8) -> GrayCanvas {
+        let mut c = GrayCanvas::thesis();
+        c.fill(v);
+        c
+    }
+
+    #[test]
+    fn blank_and_saturated_frames_are_named() {
+        let st = frame_stats(&canvas(0), Some(100_000));
+        assert_eq!(
+            frame_reason(&st, 0.02, 0.3, 90),
+            Some(invalid_reason::BLANK)
+        );
+        let st = frame_stats(&canvas(255), None);
+        assert_eq!(
+            frame_reason(&st, 0.02, 0.3, 90),
+            Some(invalid_reason::SATURATED)
+        );
+        let st = frame_stats(&canvas(60), None);
+        assert_eq!(frame_reason(&st, 0.02, 0.3, 90), None);
+        // A dark frame with one strong return is not blank.
+        let mut c = canvas(0);
+        c.set(100, 100, 200);
+        let st = frame_stats(&c, Some(100_000));
+        assert_eq!(frame_reason(&st, 0.02, 0.3, 90), None);
+        // Tests off.
+        let st = frame_stats(&canvas(255), None);
+        assert_eq!(frame_reason(&st, 0.0, 0.0, 90), None);
+    }
+
+    #[test]
+    fn a_drawn_arc_supports_its_circle_and_not_another() {
+        let mut gray = canvas(40);
+        let mut bin = canvas(0);
+        let (c, r) = ([256.0, 300.0], 200.0);
+        // An arc of 40° of bright band, 4 px thick, at the bottom (towards
+        // the sonar, y larger).
+        for k in 0..400 {
+            let th = (70.0 + 0.1 * k as f64).to_radians();
+            for d in -2..=2 {
+                let rr = r + f64::from(d);
+                let (x, y) = (c[0] + rr * th.cos(), c[1] + rr * th.sin());
+                gray.set(x.round() as usize, y.round() as usize, 200);
+                bin.set(x.round() as usize, y.round() as usize, 255);
+            }
+        }
+        let s = circle_support(&gray, &bin, c, r, 4.0, 4.0, 8.0);
+        assert!((s.span_deg() - 40.0).abs() < 2.0, "{s:?}");
+        assert!(s.contrast() > 60.0, "{s:?}");
+        let off = circle_support(&gray, &bin, [256.0, 250.0], r, 4.0, 4.0, 8.0);
+        assert!(off.span_deg() < 10.0, "{off:?}");
+        // A white frame: everything supported, no contrast.
+        let s = circle_support(&canvas(200), &canvas(255), c, r, 4.0, 4.0, 8.0);
+        assert!(s.contrast().abs() < 1e-9 && s.span_deg() > 100.0);
+        assert!((white_share(&canvas(255), 512 * 598) - 1.0).abs() < 1e-12);
+    }
+}
