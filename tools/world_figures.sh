@@ -26,3 +26,5 @@ r --pose=13.3,0,5,0 --scenario pen50 --out $D/pen50_approach_10m.png
 for k in saturate blank beams interference; do
   r --pose=$P --sensor-fault $k --out $D/fault_$k.png
 done
+# Seabed inside the vertical beam: 0.8 m below the sonar (reached from 9 m).
+r --pose=$P --set scene.seabed_depth_m=2.8 --set scene.seabed_reflectivity=0.3 --out $D/seabed_2.8m.png
