@@ -558,6 +558,12 @@ pub struct DetectorConfig {
     /// Smallest grey contrast of the band against the water just outside
     /// it (0 = off).
     pub min_contrast_grey: f64,
+    /// The distance is to the nearest blob whose nearest pixel lies within
+    /// this band of the fitted circle, m (0 = the thesis: any blob).
+    pub model_band_m: f64,
+    /// The pole adjustment (Eq. 4.21–4.23) only for a pole within this of
+    /// the fitted circle, m (0 = always, the thesis).
+    pub pole_adjust_max_m: f64,
 }
 
 /// Outer loop parameters.

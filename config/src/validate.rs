@@ -477,6 +477,8 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         0.0,
         255.0,
     );
+    k.f("detector.model_band_m", d.model_band_m, 0.0, 10.0);
+    k.f("detector.pole_adjust_max_m", d.pole_adjust_max_m, 0.0, 10.0);
     k.f(
         "detector.distance_correction_per_m",
         d.distance_correction_per_m,

@@ -463,7 +463,8 @@ pub struct NetMeasurement {
     pub center_m: [f64; 2],
     /// Bearing α to the centre (Eq. 5.26), rad, positive to starboard.
     pub alpha_rad: f64,
-    /// Distance to the nearest blob (Eq. 4.24), m.
+    /// Distance to the nearest blob on the fitted circle (Eq. 4.24 over the
+    /// blobs the model explains), m.
     pub distance_m: f64,
     /// Distance corrected with f(γ) (Eq. 6.13), m.
     pub distance_corrected_m: f64,
@@ -493,6 +494,10 @@ pub struct NetMeasurement {
     pub lm_iterations: u32,
     /// 1 when the frame carried a valid pose.
     pub ping_pose_valid: u32,
+    /// The thesis's distance (Eq. 4.24), uncorrected: to the nearest blob of
+    /// any kind, m. Kept for comparison: `distance_m` is to the nearest blob
+    /// on the fitted circle (a fish in front of the net does not shorten it).
+    pub thesis_distance_m: f64,
 }
 
 impl NetMeasurement {

@@ -70,7 +70,7 @@ class NetMeasurement(C.Structure):
                 ("mse_px2", C.c_double), ("ping_pose", C.c_double * 4), ("stage_ns", C.c_uint64 * 8),
                 ("valid", C.c_uint32), ("reason", C.c_uint32), ("n_points", C.c_uint32), ("n_blobs", C.c_uint32),
                 ("pole_detected", C.c_uint32), ("n_poles", C.c_uint32), ("lm_iterations", C.c_uint32),
-                ("ping_pose_valid", C.c_uint32)]
+                ("ping_pose_valid", C.c_uint32), ("thesis_distance_m", C.c_double)]
 
 
 class SonarFrame(C.Structure):

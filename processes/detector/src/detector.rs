@@ -54,6 +54,8 @@ pub struct Detection {
     pub contrast_grey: f64,
     /// Evidence: share of the fan white after the threshold.
     pub white_share: f64,
+    /// The thesis's distance (Eq. 4.24) to the nearest blob of any kind, m.
+    pub thesis_distance_m: f64,
     /// ns per stage, [`shared_types::stage`] indices. In the fused fast path
     /// the threshold is part of BILATERAL and THRESHOLD is 0.
     pub stage_ns: [u64; stage::COUNT],
@@ -72,6 +74,7 @@ impl Detection {
             gamma_rad: f64::NAN,
             nearest_blob_px: [f64::NAN; 2],
             mse_px2: f64::NAN,
+            thesis_distance_m: f64::NAN,
             ..Self::default()
         }
     }
@@ -95,6 +98,7 @@ impl Detection {
         m.pole_detected = u32::from(self.pole_detected);
         m.n_poles = self.n_poles;
         m.lm_iterations = self.lm_iterations;
+        m.thesis_distance_m = self.thesis_distance_m;
     }
 }
 
@@ -468,6 +472,30 @@ impl Detector {
         }
     }
 
+    /// Eq. 4.24 (to `blob`), 6.12 and 6.13 into `det`.
+    fn set_distance(&self, det: &mut Detection, blob: &Blob, sonar: [f64; 2]) {
+        let cfg = &self.cfg;
+        let w_c = blob.centroid;
+        det.nearest_blob_px = w_c;
+        // Eq. 4.24 with (x_sonar, y_sonar) (the print repeats y_sonar).
+        let d_px = if cfg.distance_to_centroid {
+            blob.centroid_dist(sonar)
+        } else {
+            blob.nearest_dist_px
+        };
+        det.distance_m = d_px * self.m_per_px;
+        // Eq. 6.12.
+        det.gamma_rad = (sonar[0] - w_c[0]).atan2(sonar[1] - w_c[1]);
+        let [c0, c1, c2] = cfg.distance_correction;
+        let g = det.gamma_rad;
+        // Eq. 6.13, plus a range-proportional term (improvement: the
+        // measurement bias grows with range, +0.05 m at 5 m with f fitted at
+        // 2.5 m); 0 = the thesis's f(γ) alone.
+        let k = cfg.distance_correction_per_m;
+        det.distance_corrected_m =
+            det.distance_m - (c0 + c1 * g + c2 * g * g + k * (det.distance_m - 2.5));
+    }
+
     fn fit_stage(
         &self,
         blobs: &[Blob],
@@ -489,24 +517,8 @@ impl Detector {
             return det;
         };
         let w_c = nearest.centroid;
-        det.nearest_blob_px = w_c;
-        // Eq. 4.24 with (x_sonar, y_sonar) (the print repeats y_sonar).
-        let d_px = if cfg.distance_to_centroid {
-            nearest.centroid_dist(sonar)
-        } else {
-            nearest.nearest_dist_px
-        };
-        det.distance_m = d_px * self.m_per_px;
-        // Eq. 6.12.
-        det.gamma_rad = (sonar[0] - w_c[0]).atan2(sonar[1] - w_c[1]);
-        let [c0, c1, c2] = cfg.distance_correction;
-        let g = det.gamma_rad;
-        // Eq. 6.13, plus a range-proportional term (improvement: the
-        // measurement bias grows with range, +0.05 m at 5 m with f fitted at
-        // 2.5 m); 0 = the thesis's f(γ) alone.
-        let k = cfg.distance_correction_per_m;
-        det.distance_corrected_m =
-            det.distance_m - (c0 + c1 * g + c2 * g * g + k * (det.distance_m - 2.5));
+        self.set_distance(&mut det, nearest, sonar);
+        det.thesis_distance_m = det.distance_m;
 
         // Initial condition (Section 4.4.1): explicit, else previous, else
         // straight behind the nearest blob at r_px.
@@ -620,7 +632,15 @@ impl Detector {
         // geometry (Fig. 4.11) is a translation by l along the line from the
         // fitted centre β' towards the pole centroid W, which puts W on the
         // circle: β = β' + l (W − β')/|W − β'|.
-        if pole_detected {
+        // IMPROVEMENT (`pole_adjust_max_m`): only a pole the fitted circle
+        // nearly passes through moves it; a nearest blob far off the circle
+        // (a fish in front of the net taken for a pole) does not.
+        let pole_on_model = |c: [f64; 2]| {
+            cfg.pole_adjust_max_m <= 0.0
+                || ((w_c[0] - c[0]).hypot(w_c[1] - c[1]) - self.r_px).abs() * self.m_per_px
+                    <= cfg.pole_adjust_max_m
+        };
+        if pole_detected && pole_on_model(center) {
             if let Some(d) = dump {
                 d.center_before_adjust_px = Some(center);
             }
@@ -634,6 +654,24 @@ impl Detector {
 
         det.center_px = center;
         det.center_m = px_to_m(center, self.m_per_px);
+        // IMPROVEMENT (`model_band_m`, issue 16 item 2): the distance is to
+        // the nearest blob the fitted circle explains (its nearest pixel
+        // within the band of the circle), not to the nearest blob of any
+        // kind; `thesis_distance_m` keeps Eq. 4.24 as printed.
+        if cfg.model_band_m > 0.0 {
+            let band = cfg.model_band_m / self.m_per_px;
+            let on_model = |b: &&Blob| {
+                ((b.nearest_px[0] - center[0]).hypot(b.nearest_px[1] - center[1]) - self.r_px).abs()
+                    <= band
+            };
+            if let Some(m) = blobs
+                .iter()
+                .filter(on_model)
+                .min_by(|a, b| a.centroid_dist(sonar).total_cmp(&b.centroid_dist(sonar)))
+            {
+                self.set_distance(&mut det, m, sonar);
+            }
+        }
         // Eq. 5.26.
         det.alpha_rad = (-(sonar[0] - center[0])).atan2(sonar[1] - center[1]);
 

@@ -579,3 +579,27 @@ fn fused_filter_computes_a_fraction_of_the_canvas_and_finds_the_centre() {
         assert!(fused == threshold(&full, dc.threshold), "bg {bg}");
     }
 }
+
+#[test]
+fn a_fish_in_front_of_the_posts_does_not_shorten_the_model_distance() {
+    // Posts 8 m ahead (centre 14.4 m), a fish-sized blob 5 m ahead on the axis.
+    let mut c = cfg().detector;
+    c.model_band_m = 0.5;
+    let mut d = Detector::new(&c, &cfg().scene, 15.0).unwrap();
+    let r = d.radius_px();
+    let m = d.m_per_px();
+    let truth = m_to_px([14.4, 0.0], m);
+    let mut img = synth::ring_of_disks(truth, r, 20, 4.0, 255);
+    let fish = m_to_px([5.0, 0.0], m);
+    synth::draw_disk(&mut img, fish, 4.0, 255);
+    let det = d.process_canvas(&img, Some(truth));
+    assert!(det.valid, "{det:?}");
+    // The thesis's Eq. 4.24 measures to the fish; the model to the post.
+    assert!((det.thesis_distance_m - 5.0).abs() < 0.2, "{det:?}");
+    assert!((det.distance_m - 8.0).abs() < 0.2, "{det:?}");
+    // Off (the default): the thesis's distance.
+    let mut d0 = detector();
+    let det0 = d0.process_canvas(&img, Some(truth));
+    assert!((det0.distance_m - det0.thesis_distance_m).abs() < 1e-12);
+    assert!((det0.distance_m - 5.0).abs() < 0.2, "{det0:?}");
+}

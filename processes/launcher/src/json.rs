@@ -158,6 +158,7 @@ impl ToJson for NetMeasurement {
                "valid": self.valid == 1, "reason": invalid_reason::name(self.reason),
                "center_px": self.center_px, "center_m": self.center_m, "alpha_rad": self.alpha_rad,
                "distance_m": self.distance_m, "distance_corrected_m": self.distance_corrected_m,
+               "thesis_distance_m": self.thesis_distance_m,
                "gamma_rad": self.gamma_rad, "nearest_blob_px": self.nearest_blob_px,
                "mse_px2": self.mse_px2, "ping_pose": self.ping_pose,
                "ping_pose_valid": self.ping_pose_valid == 1, "stage_ns": stages,
