@@ -243,18 +243,37 @@ mod tests {
     use netinspect_runtime::testing::{TestClock, MS};
     use netinspect_runtime::{MemBus, Periodic, Turn};
 
-    #[test]
-    fn one_frame_per_ping_rendered_from_the_pose_of_that_instant() {
-        let cfg = Config::for_scenario("T1", &[]).unwrap();
+    type Ports = (
+        MemBus,
+        TestClock,
+        Pub<GroundTruth>,
+        Sub<SonarFrame>,
+        Sub<MissionEvent>,
+    );
+
+    /// The bus, plant's clock, the ground truth it publishes and the
+    /// subscribers to what the sonar publishes.
+    fn ports() -> Ports {
         let bus = MemBus::new();
-        let mut clock = TestClock::new(&bus).unwrap();
-        let mut gt =
+        let clock = TestClock::new(&bus).unwrap();
+        let gt =
             Pub::<GroundTruth>::open(&clock.ctx, topic::GROUND_TRUTH, ProcessId::Plant).unwrap();
         let frames = Sub::<SonarFrame>::open(&clock.ctx, topic::SONAR_FRAME).unwrap();
         let events = Sub::<MissionEvent>::open(&clock.ctx, topic::EVENTS).unwrap();
-        let ctx = RunContext::in_memory(&bus, "t", Mode::Lockstep);
-        let mut node =
-            Periodic::new(&ctx, &spec(&cfg), SonarNode::new(&ctx, &cfg).unwrap()).unwrap();
+        (bus, clock, gt, frames, events)
+    }
+
+    /// The sonar node on the bus, in lockstep.
+    fn node(bus: &MemBus, cfg: &Config) -> Periodic<SonarNode> {
+        let ctx = RunContext::in_memory(bus, "t", Mode::Lockstep);
+        Periodic::new(&ctx, &spec(cfg), SonarNode::new(&ctx, cfg).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn one_frame_per_ping_rendered_from_the_pose_of_that_instant() {
+        let cfg = Config::for_scenario("T1", &[]).unwrap();
+        let (bus, mut clock, mut gt, frames, events) = ports();
+        let mut node = node(&bus, &cfg);
         let mut stamps = Vec::new();
         for k in 0..17u64 {
             let t = k * 100 * MS;
@@ -310,15 +329,8 @@ mod tests {
             &["faults.sensor=[{kind=\"blank\", start_s=0.8, duration_s=0.8}]".into()],
         )
         .unwrap();
-        let bus = MemBus::new();
-        let mut clock = TestClock::new(&bus).unwrap();
-        let mut gt =
-            Pub::<GroundTruth>::open(&clock.ctx, topic::GROUND_TRUTH, ProcessId::Plant).unwrap();
-        let frames = Sub::<SonarFrame>::open(&clock.ctx, topic::SONAR_FRAME).unwrap();
-        let events = Sub::<MissionEvent>::open(&clock.ctx, topic::EVENTS).unwrap();
-        let ctx = RunContext::in_memory(&bus, "t", Mode::Lockstep);
-        let mut node =
-            Periodic::new(&ctx, &spec(&cfg), SonarNode::new(&ctx, &cfg).unwrap()).unwrap();
+        let (bus, mut clock, mut gt, frames, events) = ports();
+        let mut node = node(&bus, &cfg);
         let mut lit = Vec::new();
         let mut texts = Vec::new();
         for k in 0..25u64 {
