@@ -874,7 +874,10 @@ mod tests {
         );
         assert_eq!(size_of::<ForceCommand>(), 40 + 5 * 8 + 8);
         assert_eq!(size_of::<References>(), 40 + 7 * 8 + 8 + 8 + 3 * 8);
-        assert_eq!(size_of::<NetMeasurement>(), 40 + 8 + 15 * 8 + 8 * 8 + 8 * 4);
+        assert_eq!(
+            size_of::<NetMeasurement>(),
+            40 + 8 + 15 * 8 + 8 * 8 + 8 * 4 + 8
+        );
         assert_eq!(size_of::<Health>(), 40 + 16 + 9 * 8 + 8);
         assert_eq!(size_of::<DeadlineMiss>(), 40 + 16 + 16 + 8);
         assert_eq!(size_of::<MissionEvent>(), 40 + 64 + 8 + 8);
