@@ -233,4 +233,32 @@ mod tests {
         assert!(txt.contains("not reached"));
         let _ = std::fs::remove_dir_all(&t1);
     }
+
+    #[test]
+    fn realistic_runs_are_listed_without_thesis_numbers() {
+        let base = std::env::temp_dir().join(format!("netinspect-cmp-r-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&base);
+        let (r1, pen) = (base.join("R1"), base.join("pen50"));
+        synthetic_run(&r1, "R1");
+        synthetic_run(&pen, "pen50");
+        let v = compare(&[r1, pen], false).unwrap();
+        let rows = v["realistic"]["rows"].as_array().unwrap();
+        let tests: Vec<&str> = rows.iter().filter_map(|r| r["test"].as_str()).collect();
+        assert_eq!(tests, ["R1", "pen50"], "in the order of thesis::REALISTIC");
+        assert_eq!(rows[0]["d_actual_rmse_m"], 0.8);
+        let pct = rows[0]["detections_valid_pct"].as_f64().unwrap();
+        assert!((pct - 200.0 / 3.0).abs() < 1e-9, "{pct}");
+        // Not in the thesis's tables.
+        assert!(v["tables"]["6.7"]["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| r["test"] != "R1"));
+        let txt = compare_summary(&v);
+        assert!(
+            txt.contains("Realistic scenarios") && txt.contains("pen50"),
+            "{txt}"
+        );
+        let _ = std::fs::remove_dir_all(&base);
+    }
 }
