@@ -263,6 +263,8 @@ pub struct Simulator {
     fish_cands: Vec<FishCand>,
     fish_beam: Vec<usize>,
     fish_seen: Vec<bool>,
+    /// This ping's sonar is outside the net (fish inside are seen through it).
+    sonar_outside_net: bool,
     tether_pts: Vec<[f64; 3]>,
     scatterers: Vec<Scatterer>,
     ray_end_t: Vec<f64>,
@@ -514,6 +516,7 @@ impl Simulator {
             fish_cands: Vec::new(),
             fish_beam: Vec::new(),
             fish_seen: Vec::new(),
+            sonar_outside_net: true,
             tether_pts: Vec::new(),
             scatterers: Vec::new(),
             ray_end_t: vec![0.0; nr],
@@ -837,7 +840,7 @@ impl Simulator {
         self.hits = hits;
         self.fish_beam = fish_beam;
         self.ray_end_t = ray_end_t;
-        self.deposit_volume(&s, ctx, seed, ping_seq, &mut st);
+        self.deposit_volume(&s, seed, ping_seq, &mut st);
 
         // Sonar–surface–sonar reverberation: lines of constant range at n·z.
         if self.surface_multipath && self.reverb_level > 0.0 && s[2] > 2.0 * self.range_step {
@@ -963,6 +966,15 @@ impl Simulator {
     fn prepare_objects(&mut self, s: &[f64; 3], pose: &SonarPose, ctx: &PingContext) {
         self.fish_cands.clear();
         self.tether_pts.clear();
+        self.sonar_outside_net = {
+            let c = self.world.structure.center;
+            let r = (s[0] - c[0]).hypot(s[1] - c[1]);
+            r > self
+                .world
+                .structure
+                .net_radius_at(s[2], (s[1] - c[1]).atan2(s[0] - c[0]))
+        };
+
         if !self.world.fish.is_empty() {
             self.world
                 .fish
@@ -1054,14 +1066,7 @@ impl Simulator {
     ) {
         let nrms = self.noise_rms.max(1e-12);
         let [ca, sa] = dir;
-        let sonar_outside = {
-            let c = self.world.structure.center;
-            let r = (s[0] - c[0]).hypot(s[1] - c[1]);
-            r > self
-                .world
-                .structure
-                .net_radius_at(s[2], (s[1] - c[1]).atan2(s[0] - c[0]))
-        };
+        let sonar_outside = self.sonar_outside_net;
         let mut echoes: [(f64, f32, bool); 8] = [(0.0, 0.0, false); 8];
         let mut n_echo = 0usize;
         for &i in fish {
@@ -1193,15 +1198,7 @@ impl Simulator {
     }
 
     /// Particles and bubbles of this ping: point echoes falling as 1/r².
-    fn deposit_volume(
-        &mut self,
-        s: &[f64; 3],
-        ctx: &PingContext,
-        seed: u64,
-        ping_seq: u64,
-        st: &mut RenderStats,
-    ) {
-        let _ = ctx;
+    fn deposit_volume(&mut self, s: &[f64; 3], seed: u64, ping_seq: u64, st: &mut RenderStats) {
         if self.world.volume.is_empty() {
             return;
         }

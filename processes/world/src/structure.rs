@@ -336,7 +336,7 @@ impl Structure {
     }
 
     /// The first post a ray hits before `t_end`: (t, world z, cos incidence).
-    /// `o`, `d`: world ray (unit `d`); `ou`, `du`: the same ray in the rigid
+    /// `d`: the world ray's unit direction; `ou`, `du`: the ray in the rigid
     /// frame ([`Structure::ray_to_rigid`]).
     #[inline]
     pub fn trace_posts(
