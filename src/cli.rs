@@ -189,8 +189,12 @@ enum Cmd {
         table: bool,
         /// Offset DN,DE (m) of the cage position the first prior is computed
         /// from (robustness to a wrong initial condition).
-        #[arg(long, allow_hyphen_values = true)]
+        #[arg(long, allow_hyphen_values = true, conflicts_with = "cold")]
         prior_offset: Option<String>,
+        /// Every frame on its own: no prior and no track, so each frame is
+        /// acquired from the image alone (`detector.acquisition`).
+        #[arg(long)]
+        cold: bool,
         /// Instead: fit detector.distance_correction (Eq. 6.13) from the
         /// frames of the row (or of the table) and print the coefficients.
         #[arg(long)]
@@ -540,6 +544,7 @@ pub fn main() -> Result<()> {
             n,
             table,
             prior_offset,
+            cold,
             calibrate,
             write,
             config,
@@ -553,9 +558,10 @@ pub fn main() -> Result<()> {
             let off = match prior_offset {
                 Some(s) => {
                     let v = tools::offline::parse_floats(&s, 2, "--prior-offset")?;
-                    [v[0], v[1]]
+                    Some([v[0], v[1]])
                 }
-                None => [0.0; 2],
+                None if cold => None,
+                None => Some([0.0; 2]),
             };
             let cases: Vec<(f64, f64)> = if table {
                 tools::accuracy::TABLE_4_3

@@ -112,6 +112,20 @@ string_enum! {
 }
 
 string_enum! {
+    /// `detector.acquisition`: where a detection's initial condition comes
+    /// from when the detector is not tracking (no valid estimate yet, or
+    /// `detector.reacquire_after_invalid` invalid pings in a row).
+    pub enum Acquisition {
+        /// The thesis (Section 4.4.1): the configured cage position through
+        /// the vehicle pose (Eq. 4.16–4.18), else behind the nearest blob.
+        Prior = "prior",
+        /// A Hough search for the known-radius circle over the whole image
+        /// (`acquire.rs`); the configured position is one more hypothesis.
+        Search = "search",
+    }
+}
+
+string_enum! {
     /// `pen.net_shape`: the net's surface.
     pub enum NetShape {
         /// The thesis's spheroid (`scene.net_*`).

@@ -14,7 +14,8 @@ mod choice;
 mod validate;
 mod world;
 pub use choice::{
-    ChoiceError, ClutterLevel, MissionKind, NetShape, SensorFaultKind, SonarProducer, SwayMode,
+    Acquisition, ChoiceError, ClutterLevel, MissionKind, NetShape, SensorFaultKind, SonarProducer,
+    SwayMode,
 };
 pub use validate::validate;
 pub use world::{ClutterConfig, ClutterParams, PenConfig};
@@ -564,6 +565,21 @@ pub struct DetectorConfig {
     /// The pole adjustment (Eq. 4.21–4.23) only for a pole within this of
     /// the fitted circle, m (0 = always, the thesis).
     pub pole_adjust_max_m: f64,
+    /// The initial condition when not tracking (issue 16 item 4).
+    pub acquisition: Acquisition,
+    /// Invalid pings in a row after which the track is dropped and the
+    /// detector acquires again.
+    pub reacquire_after_invalid: u32,
+    /// Hough accumulator cell of the acquisition search, m.
+    pub acquire_cell_m: f64,
+    /// Hypotheses (accumulator peaks) refined per acquisition.
+    pub acquire_candidates: u32,
+    /// Least evidence for an acquired circle: separate returns on it.
+    pub acquire_min_returns: f64,
+    /// While tracking, search again every this many pings (0 = never).
+    pub acquire_check_every: u32,
+    /// With `acquisition = "search"`, least returns on a tracked circle.
+    pub track_min_returns: f64,
 }
 
 /// Outer loop parameters.
@@ -919,6 +935,7 @@ impl Loader {
         check_choice::<SwayMode>(&self.table, "guidance.sway_mode")?;
         check_choice::<ClutterLevel>(&self.table, "clutter.level")?;
         check_choice::<NetShape>(&self.table, "pen.net_shape")?;
+        check_choice::<Acquisition>(&self.table, "detector.acquisition")?;
         check_sensor_fault_kinds(&self.table)?;
         let cfg: Config =
             toml::Value::Table(self.table.clone())

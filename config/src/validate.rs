@@ -479,6 +479,37 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
     );
     k.f("detector.model_band_m", d.model_band_m, 0.0, 10.0);
     k.f("detector.pole_adjust_max_m", d.pole_adjust_max_m, 0.0, 10.0);
+    k.u(
+        "detector.reacquire_after_invalid",
+        u64::from(d.reacquire_after_invalid),
+        1,
+        1000,
+    );
+    k.f("detector.acquire_cell_m", d.acquire_cell_m, 0.02, 1.0);
+    k.f(
+        "detector.acquire_min_returns",
+        d.acquire_min_returns,
+        0.0,
+        100.0,
+    );
+    k.f(
+        "detector.track_min_returns",
+        d.track_min_returns,
+        0.0,
+        100.0,
+    );
+    k.u(
+        "detector.acquire_check_every",
+        u64::from(d.acquire_check_every),
+        0,
+        100_000,
+    );
+    k.u(
+        "detector.acquire_candidates",
+        u64::from(d.acquire_candidates),
+        1,
+        16,
+    );
     k.f(
         "detector.distance_correction_per_m",
         d.distance_correction_per_m,

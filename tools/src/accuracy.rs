@@ -122,7 +122,7 @@ fn pose_of(
 
 /// One row of Table 4.3: `n` frames around the cage at `distance_m`, `depth_m`.
 pub fn accuracy_row(cfg: &Config, distance_m: f64, depth_m: f64, n: usize) -> Result<Row> {
-    accuracy_row_with_offset(cfg, distance_m, depth_m, n, [0.0; 2])
+    accuracy_row_with_offset(cfg, distance_m, depth_m, n, Some([0.0; 2]))
 }
 
 /// [`accuracy_row`] with the first prior computed from a cage position
@@ -132,7 +132,7 @@ pub fn accuracy_row_with_offset(
     distance_m: f64,
     depth_m: f64,
     n: usize,
-    prior_offset_m: [f64; 2],
+    prior_offset_m: Option<[f64; 2]>,
 ) -> Result<Row> {
     let frames = run_row(cfg, distance_m, depth_m, n, prior_offset_m)?;
     Ok(summarise(distance_m, depth_m, n, &frames))
@@ -141,13 +141,14 @@ pub fn accuracy_row_with_offset(
 /// The centre error (m) of each frame of a row; `None` for an invalid
 /// detection. `prior_offset_m` (NED) is added to the cage position the first
 /// prior is computed from (0 = the known position; non-zero tests how far off
-/// an initial condition the tracking recovers from).
+/// an initial condition the tracking recovers from); None = no prior and no
+/// track at all, every frame acquired alone.
 pub fn row_errors(
     cfg: &Config,
     distance_m: f64,
     depth_m: f64,
     n: usize,
-    prior_offset_m: [f64; 2],
+    prior_offset_m: Option<[f64; 2]>,
 ) -> Result<Vec<Option<f64>>> {
     Ok(run_row(cfg, distance_m, depth_m, n, prior_offset_m)?
         .into_iter()
@@ -180,13 +181,17 @@ pub fn run_row(
     distance_m: f64,
     depth_m: f64,
     n: usize,
-    prior_offset_m: [f64; 2],
+    prior_offset_m: Option<[f64; 2]>,
 ) -> Result<Vec<FrameResult>> {
     let mut sim = Simulator::new(cfg).context("sonar simulator")?;
     let mut det = Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
     let mut tracker_cfg = cfg.clone();
-    tracker_cfg.scene.cage_center_ned_m[0] += prior_offset_m[0];
-    tracker_cfg.scene.cage_center_ned_m[1] += prior_offset_m[1];
+    // None: every frame on its own, no prior and no track (the acquisition
+    // alone).
+    let cold = prior_offset_m.is_none();
+    let off = prior_offset_m.unwrap_or_default();
+    tracker_cfg.scene.cage_center_ned_m[0] += off[0];
+    tracker_cfg.scene.cage_center_ned_m[1] += off[1];
     let mut tracker = PriorTracker::new(&tracker_cfg);
     let mut det_nc = Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
     let mut tracker_nc = PriorTracker::new(&tracker_cfg);
@@ -209,13 +214,17 @@ pub fn run_row(
         let st = sim
             .render_at(&pose, &ctx, cfg.mission.seed, i as u64, &mut frame)
             .with_context(|| format!("rendering frame {i} at {p:?}"))?;
-        let prior = tracker.prior_px(&frame);
+        if cold {
+            det.set_previous_px(None);
+            det_nc.set_previous_px(None);
+        }
+        let prior = tracker.prior_px(&frame).filter(|_| !cold);
         let d = det.process_frame(&frame, prior);
         tracker.update(&frame, &d);
         ctx.structure = false;
         sim.render_at(&pose, &ctx, cfg.mission.seed, i as u64, &mut frame)
             .with_context(|| format!("rendering frame {i} at {p:?} without the pen"))?;
-        let prior_nc = tracker_nc.prior_px(&frame);
+        let prior_nc = tracker_nc.prior_px(&frame).filter(|_| !cold);
         let d_nc = det_nc.process_frame(&frame, prior_nc);
         tracker_nc.update(&frame, &d_nc);
         let c = cfg.scene.cage_center_ned_m;
@@ -278,7 +287,7 @@ fn summarise(distance_m: f64, depth_m: f64, n: usize, frames: &[FrameResult]) ->
 
 /// The 7 rows of Table 4.3 (rows run in parallel on the available cores).
 pub fn table(cfg: &Config, n: usize) -> Result<Vec<Row>> {
-    rows(cfg, &TABLE_4_3.map(|(d, z, _)| (d, z)), n, [0.0; 2])
+    rows(cfg, &TABLE_4_3.map(|(d, z, _)| (d, z)), n, Some([0.0; 2]))
 }
 
 /// Several rows, run in parallel on the available cores, in input order.
@@ -286,7 +295,7 @@ pub fn rows(
     cfg: &Config,
     cases: &[(f64, f64)],
     n: usize,
-    prior_offset_m: [f64; 2],
+    prior_offset_m: Option<[f64; 2]>,
 ) -> Result<Vec<Row>> {
     let workers = std::thread::available_parallelism()
         .map(|p| p.get())
@@ -324,7 +333,7 @@ pub fn rows(
 pub fn calibrate_distance(cfg: &Config, cases: &[(f64, f64)], n: usize) -> Result<Value> {
     let mut samples = Vec::new();
     for &(d, z) in cases {
-        for f in run_row(cfg, d, z, n, [0.0; 2])? {
+        for f in run_row(cfg, d, z, n, Some([0.0; 2]))? {
             if f.gamma_rad.is_finite() && f.distance_error_m.is_finite() {
                 samples.push((f.gamma_rad, f.distance_error_m));
             }

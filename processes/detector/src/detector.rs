@@ -2,9 +2,10 @@
 
 use std::time::Instant;
 
-use netinspect_config::{DetectorConfig, SceneConfig};
+use netinspect_config::{Acquisition, DetectorConfig, SceneConfig};
 use shared_types::{invalid_reason, stage, NetMeasurement, SonarFrame};
 
+use crate::acquire::{circle_candidates, HoughParams};
 use crate::bilateral::{threshold, Accumulation, Bilateral};
 use crate::blobs::{label_blobs, Blob};
 use crate::evidence;
@@ -56,6 +57,12 @@ pub struct Detection {
     pub white_share: f64,
     /// The thesis's distance (Eq. 4.24) to the nearest blob of any kind, m.
     pub thesis_distance_m: f64,
+    /// Hypotheses refined by an acquisition (0 = tracking, one fit).
+    pub hypotheses: u32,
+    /// Acquisition: separate returns the chosen circle explains (see
+    /// [`evidence::blobs_on_circle`]), plus its supported arc / 360°; 0 when
+    /// tracking.
+    pub acquire_score: f64,
     /// ns per stage, [`shared_types::stage`] indices. In the fused fast path
     /// the threshold is part of BILATERAL and THRESHOLD is 0.
     pub stage_ns: [u64; stage::COUNT],
@@ -200,6 +207,10 @@ fn ns(t: Instant) -> u64 {
     t.elapsed().as_nanos().min(u128::from(u64::MAX)) as u64
 }
 
+/// A blob of at least this many pixels counts as one whole return in the
+/// acquisition's vote and evidence (speckle counts less).
+const FULL_WEIGHT_AREA_PX: f64 = 16.0;
+
 /// The detector: configuration, cached tables and the previous estimate
 /// (the next initial condition, Section 4.4.1).
 #[derive(Debug)]
@@ -213,6 +224,12 @@ pub struct Detector {
     gray: GrayCanvas,
     binary: GrayCanvas,
     previous_px: Option<[f64; 2]>,
+    /// Invalid detections since the last valid one.
+    misses: u32,
+    /// Pings since the last acquisition search.
+    since_search: u32,
+    /// Angle between neighbouring posts seen from the centre, rad.
+    post_step_rad: f64,
 }
 
 impl Detector {
@@ -270,6 +287,13 @@ impl Detector {
             gray: GrayCanvas::thesis(),
             binary: GrayCanvas::thesis(),
             previous_px: None,
+            misses: 0,
+            since_search: 0,
+            post_step_rad: if scene.post_count > 0 {
+                std::f64::consts::TAU / f64::from(scene.post_count)
+            } else {
+                0.0
+            },
         })
     }
 
@@ -292,6 +316,7 @@ impl Detector {
     /// Sets or clears the stored initial condition, px.
     pub fn set_previous_px(&mut self, p: Option<[f64; 2]>) {
         self.previous_px = p;
+        self.misses = 0;
     }
     /// A prior in {M} metres converted to px (for `--prior-center-m`).
     pub fn prior_from_m(&self, center_m: [f64; 2]) -> [f64; 2] {
@@ -377,6 +402,23 @@ impl Detector {
         canvas: &GrayCanvas,
         fan_px: Option<usize>,
         prior_px: Option<[f64; 2]>,
+        dump: Option<&mut Dump>,
+    ) -> Detection {
+        let det = self.detect(canvas, fan_px, prior_px, dump);
+        if det.valid {
+            self.previous_px = Some(det.center_px);
+            self.misses = 0;
+        } else {
+            self.misses = self.misses.saturating_add(1);
+        }
+        det
+    }
+
+    fn detect(
+        &mut self,
+        canvas: &GrayCanvas,
+        fan_px: Option<usize>,
+        prior_px: Option<[f64; 2]>,
         mut dump: Option<&mut Dump>,
     ) -> Detection {
         let (w, h) = canvas_dims();
@@ -419,39 +461,206 @@ impl Detector {
         let blobs = label_blobs(&binary, self.cfg.min_blob_area_px, sonar);
         self.binary = binary;
         stage_ns[stage::BLOBS] = ns(t);
+        // Evidence: a fan mostly white after the threshold is no image of
+        // a net, whatever circle fits it.
+        let white_share = evidence::white_share(&self.binary, stats.fan_px);
+        if self.cfg.max_white_share > 0.0 && white_share > self.cfg.max_white_share {
+            let mut det = Detection::invalid(invalid_reason::CLUTTERED);
+            det.n_blobs = blobs.len() as u32;
+            det.white_share = white_share;
+            det.stage_ns = stage_ns;
+            return det;
+        }
 
         let t = Instant::now();
-        let mut det = self.fit_stage(&blobs, sonar, prior_px, dump);
-        if det.valid {
-            self.check_evidence(canvas, &stats, &mut det);
-        }
+        let prior = prior_px.filter(|p| p.iter().all(|v| v.is_finite()));
+        let tracking = self.previous_px.is_some() && self.misses < self.cfg.reacquire_after_invalid;
+        let search = self.cfg.acquisition == Acquisition::Search;
+        // While tracking, the search runs again every `acquire_check_every`
+        // pings with the track as the first hypothesis: a track locked on a
+        // wrong circle is corrected, a right one kept.
+        let check = tracking
+            && self.cfg.acquire_check_every > 0
+            && self.since_search + 1 >= self.cfg.acquire_check_every;
+        let mut det = if search && (!tracking || check) {
+            self.since_search = 0;
+            self.acquire(canvas, &blobs, sonar, prior.or(self.previous_px), dump)
+        } else {
+            self.since_search = self.since_search.saturating_add(1);
+            let mut det = self.fit_stage(&blobs, sonar, prior.or(self.previous_px), dump);
+            if det.valid {
+                self.check_evidence(canvas, &mut det);
+            }
+            if search && det.valid {
+                let returns = self.returns_on(&blobs, det.center_px);
+                if returns < self.cfg.track_min_returns {
+                    det.valid = false;
+                    det.reason = invalid_reason::NO_SUPPORT;
+                }
+            }
+            det
+        };
         stage_ns[stage::FIT] = ns(t);
         stage_ns[stage::SCAN_CONVERSION] = 0;
         det.stage_ns = stage_ns;
-        if det.valid {
-            self.previous_px = Some(det.center_px);
+        det.white_share = white_share;
+        det
+    }
+
+    /// Acquisition (issue 16 item 4, `detector.acquisition = "search"`): the
+    /// prior (if any) and the Hough search's peaks (acquire.rs) are each
+    /// refined by the gated fit and checked against the evidence; the
+    /// hypothesis whose circle explains the most separate returns (blobs
+    /// within `evidence_band_m` of it; ties by supported arc) wins. The prior
+    /// keeps its result unless another valid hypothesis, more than
+    /// `SAME_CIRCLE_M` from it, explains `PRIOR_MARGIN_BLOBS` more returns.
+    fn acquire(
+        &self,
+        canvas: &GrayCanvas,
+        blobs: &[Blob],
+        sonar: [f64; 2],
+        prior: Option<[f64; 2]>,
+        dump: Option<&mut Dump>,
+    ) -> Detection {
+        const SAME_CIRCLE_M: f64 = 0.5;
+        const PRIOR_MARGIN_BLOBS: f64 = 1.0;
+        const ACQUIRE_REFITS: usize = 4;
+        let (w, h) = canvas_dims();
+        let params = HoughParams {
+            r_px: self.r_px,
+            sonar_px: sonar,
+            canvas_px: [w as usize, h as usize],
+            cell_px: self.cfg.acquire_cell_m / self.m_per_px,
+            samples_per_blob: 48,
+            full_weight_area_px: FULL_WEIGHT_AREA_PX,
+            max_candidates: self.cfg.acquire_candidates as usize,
+            min_separation_px: 1.0 / self.m_per_px,
+        };
+        let hyps: Vec<[f64; 2]> = prior
+            .into_iter()
+            .chain(
+                circle_candidates(blobs, &params)
+                    .into_iter()
+                    .map(|c| c.center_px),
+            )
+            .collect();
+        let mut results: Vec<([f64; 2], Detection, f64)> = Vec::with_capacity(hyps.len());
+        for h0 in hyps {
+            // The gate around a coarse hypothesis cuts off part of the
+            // returns; refit from the refined centre until it settles.
+            let mut h = h0;
+            let mut det = self.fit_stage(blobs, sonar, Some(h), None);
+            for _ in 0..ACQUIRE_REFITS {
+                if !det.valid {
+                    break;
+                }
+                let moved = (det.center_px[0] - h[0]).hypot(det.center_px[1] - h[1]);
+                if moved * self.m_per_px < 0.02 {
+                    break;
+                }
+                h = det.center_px;
+                det = self.fit_stage(blobs, sonar, Some(h), None);
+            }
+            let mut score = f64::NEG_INFINITY;
+            if det.valid {
+                self.check_evidence(canvas, &mut det);
+                let returns = self.returns_on(blobs, det.center_px);
+                score = returns + det.support_deg / 360.0;
+            }
+            results.push((h, det, score));
+        }
+        let best = results
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.1.valid)
+            .max_by(|a, b| a.1 .2.total_cmp(&b.1 .2))
+            .map(|(i, _)| i);
+        // Without a valid hypothesis: the one that got furthest names why.
+        let furthest = |d: &Detection| match d.reason {
+            invalid_reason::LOW_CONTRAST | invalid_reason::NO_SUPPORT => 3,
+            invalid_reason::IMPLAUSIBLE => 2,
+            invalid_reason::FIT_FAILED => 1,
+            _ => 0,
+        };
+        let chosen = match (prior.is_some(), best) {
+            (_, None) => results
+                .iter()
+                .enumerate()
+                .max_by_key(|(i, r)| (furthest(&r.1), std::cmp::Reverse(*i)))
+                .map_or(0, |(i, _)| i),
+            (true, Some(b)) if results[0].1.valid => {
+                let (p, q) = (&results[0], &results[b]);
+                let apart_m = (p.1.center_px[0] - q.1.center_px[0])
+                    .hypot(p.1.center_px[1] - q.1.center_px[1])
+                    * self.m_per_px;
+                if apart_m <= SAME_CIRCLE_M || q.2 <= p.2 + PRIOR_MARGIN_BLOBS {
+                    0
+                } else {
+                    b
+                }
+            }
+            (_, Some(b)) => b,
+        };
+        let Some(&(h, det, score)) = results.get(chosen) else {
+            let mut det = Detection::invalid(invalid_reason::NO_BLOBS);
+            det.n_blobs = blobs.len() as u32;
+            return det;
+        };
+        let mut det = match dump {
+            // Again with the dump (the same inputs give the same result).
+            Some(d) => {
+                let mut det = self.fit_stage(blobs, sonar, Some(h), Some(d));
+                if det.valid {
+                    self.check_evidence(canvas, &mut det);
+                }
+                det
+            }
+            None => det,
+        };
+        det.hypotheses = results.len() as u32;
+        det.acquire_score = score.max(0.0);
+        // The prior (the map, or the track being checked) is evidence of
+        // its own: its circle needs only the tracking minimum.
+        let min_returns = if prior.is_some() && chosen == 0 {
+            self.cfg.track_min_returns
+        } else {
+            self.cfg.acquire_min_returns
+        };
+        if det.valid && score < min_returns {
+            det.valid = false;
+            det.reason = invalid_reason::NO_SUPPORT;
         }
         det
+    }
+
+    /// Separate returns the circle centred at `center` explains: posts on
+    /// the configured spacing (evidence::lattice_returns); without posts,
+    /// blobs on the circle (evidence::blobs_on_circle).
+    fn returns_on(&self, blobs: &[Blob], center: [f64; 2]) -> f64 {
+        let band_px = self.cfg.evidence_band_m / self.m_per_px;
+        if self.post_step_rad > 0.0 {
+            f64::from(evidence::lattice_returns(
+                blobs,
+                center,
+                self.r_px,
+                band_px,
+                self.post_step_rad,
+                band_px / self.r_px,
+            ))
+        } else {
+            evidence::blobs_on_circle(blobs, center, self.r_px, band_px, FULL_WEIGHT_AREA_PX)
+        }
     }
 
     /// Validity from the image's evidence (evidence.rs): a sparse
     /// thresholded fan, and a fitted circle supported by returns in its band
     /// that stand out from the water outside it.
-    fn check_evidence(
-        &self,
-        canvas: &GrayCanvas,
-        stats: &evidence::FrameStats,
-        det: &mut Detection,
-    ) {
+    fn check_evidence(&self, canvas: &GrayCanvas, det: &mut Detection) {
         let cfg = &self.cfg;
-        det.white_share = evidence::white_share(&self.binary, stats.fan_px);
         let fail = |det: &mut Detection, reason| {
             det.valid = false;
             det.reason = reason;
         };
-        if cfg.max_white_share > 0.0 && det.white_share > cfg.max_white_share {
-            return fail(det, invalid_reason::CLUTTERED);
-        }
         let band = cfg.evidence_band_m / self.m_per_px;
         let s = evidence::circle_support(
             canvas,
@@ -496,11 +705,14 @@ impl Detector {
             det.distance_m - (c0 + c1 * g + c2 * g * g + k * (det.distance_m - 2.5));
     }
 
+    /// The thesis's fit (Sections 4.4.1–4.4.3) from the initial condition
+    /// `given` (a prior or the previous estimate; None = behind the nearest
+    /// blob), gated around it.
     fn fit_stage(
         &self,
         blobs: &[Blob],
         sonar: [f64; 2],
-        prior_px: Option<[f64; 2]>,
+        given: Option<[f64; 2]>,
         mut dump: Option<&mut Dump>,
     ) -> Detection {
         let cfg = &self.cfg;
@@ -522,9 +734,6 @@ impl Detector {
 
         // Initial condition (Section 4.4.1): explicit, else previous, else
         // straight behind the nearest blob at r_px.
-        let given = prior_px
-            .filter(|p| p.iter().all(|v| v.is_finite()))
-            .or(self.previous_px);
         let init = given.unwrap_or_else(|| {
             let (dx, dy) = (w_c[0] - sonar[0], w_c[1] - sonar[1]);
             let n = dx.hypot(dy).max(1e-9);

@@ -15,6 +15,7 @@
 //!
 //! Plain functions on the canvases, unit tested on synthetic frames.
 
+use crate::blobs::Blob;
 use crate::canvas::GrayCanvas;
 use shared_types::invalid_reason;
 
@@ -173,6 +174,79 @@ pub fn circle_support(
             0.0
         },
     }
+}
+
+/// Blobs with a pixel within ±`band_px` of the circle (centre `c`, radius
+/// `r_px`), each weighted min(1, area / `full_weight_area_px`): how many
+/// separate returns (posts, net patches) the circle explains. A circle along
+/// one long band counts it once; a circle through the posts counts each.
+pub fn blobs_on_circle(
+    blobs: &[Blob],
+    c: [f64; 2],
+    r_px: f64,
+    band_px: f64,
+    full_weight_area_px: f64,
+) -> f64 {
+    blobs
+        .iter()
+        .filter(|b| {
+            b.pixels()
+                .any(|q| ((q[0] - c[0]).hypot(q[1] - c[1]) - r_px).abs() <= band_px)
+        })
+        .map(|b| (f64::from(b.area) / full_weight_area_px.max(1.0)).min(1.0))
+        .sum()
+}
+
+/// Returns on the circle (centre `c`, radius `r_px`, band ±`band_px`)
+/// spaced as the posts are: the largest number of blobs whose angles around
+/// the centre sit, within ±`tol_rad`, on one lattice of step `spacing_rad`
+/// (2π / post count). Each blob's angle is that of its pixels in the band.
+/// The posts of a cage line up on the lattice; fish, the tether and
+/// particles that a circle happens to pass through do not.
+pub fn lattice_returns(
+    blobs: &[Blob],
+    c: [f64; 2],
+    r_px: f64,
+    band_px: f64,
+    spacing_rad: f64,
+    tol_rad: f64,
+) -> u32 {
+    if !(spacing_rad.is_finite() && spacing_rad > 0.0) {
+        return 0;
+    }
+    let angles: Vec<f64> = blobs
+        .iter()
+        .filter_map(|b| {
+            let (mut sx, mut sy, mut n) = (0.0, 0.0, 0u32);
+            for q in b.pixels() {
+                let (dx, dy) = (q[0] - c[0], q[1] - c[1]);
+                if (dx.hypot(dy) - r_px).abs() <= band_px {
+                    let a = dy.atan2(dx);
+                    sx += a.cos();
+                    sy += a.sin();
+                    n += 1;
+                }
+            }
+            (n > 0).then(|| sy.atan2(sx))
+        })
+        .collect();
+    let off_lattice = |a: f64| {
+        let k = (a / spacing_rad).round();
+        (a - k * spacing_rad).abs()
+    };
+    angles
+        .iter()
+        .map(|a0| {
+            angles
+                .iter()
+                .filter(|a| {
+                    let d = (*a - a0).rem_euclid(std::f64::consts::TAU);
+                    off_lattice(d) <= tol_rad || off_lattice(d - std::f64::consts::TAU) <= tol_rad
+                })
+                .count() as u32
+        })
+        .max()
+        .unwrap_or(0)
 }
 
 /// Share of the fan that is white in the binary canvas.

@@ -17,6 +17,7 @@
 //! Image convention: pixel indices are image coordinates, the sonar is at
 //! (w/2, h) = (256, 598), and {M} ↔ image is Eq. 4.18/4.19.
 
+pub mod acquire;
 pub mod bilateral;
 pub mod blobs;
 mod canvas;

@@ -277,14 +277,19 @@ fn implausible_jump_and_prior_from_pose() {
     assert!(dist(px_to_m(m_to_px([3.0, -1.0], m), m), [3.0, -1.0]) < 1e-12);
     let truth = m_to_px([10.4, 0.0], m);
     let img = synth::ring_of_disks(truth, d.radius_px(), 20, 1.5, 255);
-    // A prior 5 m away: with the fit gate (default) no pixel is near the
-    // prior circle, so nothing is fitted.
+    // A prior 5 m away: the search (default) finds the cage anyway.
+    let det = d.process_canvas(&img, Some(d.prior_from_m([10.4, 5.0])));
+    assert!(det.valid && dist(det.center_px, truth) < 2.0, "{det:?}");
+    // The thesis's acquisition from the prior: with the fit gate (default)
+    // no pixel is near the prior circle, so nothing is fitted.
+    let mut c = cfg();
+    c.detector.acquisition = netinspect_config::Acquisition::Prior;
+    let mut d = Detector::new(&c.detector, &c.scene, c.sonar.range_max_m).unwrap();
     let det = d.process_canvas(&img, Some(d.prior_from_m([10.4, 5.0])));
     assert_eq!(det.reason, invalid_reason::TOO_FEW_POINTS, "{det:?}");
     assert!(d.previous_px().is_none());
     // Without the gate (the thesis): the fit converges to the truth but the
     // jump is implausible.
-    let mut c = cfg();
     c.detector.fit_gate_m = 0.0;
     let mut d = Detector::new(&c.detector, &c.scene, c.sonar.range_max_m).unwrap();
     let det = d.process_canvas(&img, Some(d.prior_from_m([10.4, 5.0])));
@@ -602,4 +607,82 @@ fn a_fish_in_front_of_the_posts_does_not_shorten_the_model_distance() {
     let det0 = d0.process_canvas(&img, Some(truth));
     assert!((det0.distance_m - det0.thesis_distance_m).abs() < 1e-12);
     assert!((det0.distance_m - 5.0).abs() < 0.2, "{det0:?}");
+}
+
+/// Issue 16 item 4: the search finds a cage 5 m from the prior, or with no
+/// prior at all, where the thesis's gated fit from the prior finds nothing.
+#[test]
+fn acquisition_finds_the_cage_far_from_the_prior_and_without_one() {
+    let c = cfg();
+    assert_eq!(
+        c.detector.acquisition,
+        netinspect_config::Acquisition::Search
+    );
+    let mut d = detector();
+    let (r, m) = (d.radius_px(), d.m_per_px());
+    let truth_m = [8.6, 0.4];
+    let truth = m_to_px(truth_m, m);
+    let img = synth::speckled_scene(5, truth, r, 30.0);
+    let wrong = d.prior_from_m([truth_m[0] + 3.0, truth_m[1] - 4.0]);
+    let det = d.process_canvas(&img, Some(wrong));
+    assert!(det.valid, "{det:?}");
+    assert!(dist(det.center_px, truth) * m < 0.2, "{det:?} vs {truth:?}");
+    assert!(det.hypotheses >= 2 && det.acquire_score >= 4.0, "{det:?}");
+    // Tracking: one fit, no search.
+    let det = d.process_canvas(&img, Some(det.center_px));
+    assert!(det.valid && det.hypotheses == 0, "{det:?}");
+    // No prior, no track.
+    let mut d = detector();
+    let det = d.process_canvas(&img, None);
+    assert!(det.valid && dist(det.center_px, truth) * m < 0.2, "{det:?}");
+    // The thesis's acquisition from the wrong prior fits nothing.
+    let mut t = c.detector.clone();
+    t.acquisition = netinspect_config::Acquisition::Prior;
+    let mut d = Detector::new(&t, &c.scene, c.sonar.range_max_m).unwrap();
+    let det = d.process_canvas(&img, Some(wrong));
+    assert!(!det.valid, "{det:?}");
+}
+
+/// Returns that are not a cage (fish-sized blobs at random) are not
+/// acquired: no lattice of posts explains them.
+#[test]
+fn scattered_returns_are_not_acquired_as_a_cage() {
+    let mut rng = synth::SplitMix::new(9);
+    let mut valid = 0;
+    for _ in 0..20 {
+        let mut img = GrayCanvas::thesis();
+        let mut placed = 0;
+        while placed < 12 {
+            let (x, y) = (rng.uniform() * 512.0, rng.uniform() * 598.0);
+            if synth::in_fan(x, y, 512.0, 598.0) {
+                synth::draw_disk(&mut img, [x, y], 4.0, 220);
+                placed += 1;
+            }
+        }
+        let mut d = detector();
+        valid += usize::from(d.process_canvas(&img, None).valid);
+    }
+    assert!(valid <= 1, "{valid} of 20 fish-only frames acquired");
+}
+
+/// After `reacquire_after_invalid` invalid pings the track is dropped and
+/// the search runs again.
+#[test]
+fn a_lost_track_is_acquired_again() {
+    let c = cfg();
+    let mut d = detector();
+    let m = d.m_per_px();
+    let first = m_to_px([8.6, 0.4], m);
+    let img = synth::speckled_scene(5, first, d.radius_px(), 30.0);
+    assert!(d.process_canvas(&img, None).valid);
+    let blank = GrayCanvas::thesis();
+    for _ in 0..c.detector.reacquire_after_invalid {
+        assert!(!d.process_canvas(&blank, Some(first)).valid);
+    }
+    // The cage is now 4 m to port: the old track's gate misses it.
+    let moved = m_to_px([8.6, -3.6], m);
+    let img = synth::speckled_scene(6, moved, d.radius_px(), 30.0);
+    let det = d.process_canvas(&img, Some(first));
+    assert!(det.valid && det.hypotheses >= 2, "{det:?}");
+    assert!(dist(det.center_px, moved) * m < 0.2, "{det:?}");
 }

@@ -1,0 +1,208 @@
+//! Acquisition without a prior (issue 16 item 4; the thesis's Section 7.1
+//! names an inaccurate initial guess as what compromises its fit): a Hough
+//! search for the centre of a circle of the known radius r_px (Eq. 4.10) over
+//! the blobs of the whole image, in the whole plane the circle can be seen
+//! from (the centre may lie far beyond the canvas).
+//!
+//! Each blob votes once per accumulator cell (a circle through many blobs
+//! beats one long blob or many pixels of one fish), with a weight that grows
+//! with its area up to `full_weight_area_px` (speckle barely votes). A pixel
+//! votes on the whole circle around it: the posts of the cage's far side,
+//! seen through the net, lie on the circle as well as the near ones (with the
+//! centre nearer the sonar than they are). The candidates
+//! are the accumulator's highest peaks, at least `min_separation_px` apart;
+//! the detector refines each with its gated fit and keeps the one the image
+//! supports best (see `Detector`).
+
+use crate::blobs::Blob;
+
+/// Parameters of [`circle_candidates`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HoughParams {
+    /// Circle radius, px.
+    pub r_px: f64,
+    /// The sonar on the canvas, px.
+    pub sonar_px: [f64; 2],
+    /// Canvas size, px.
+    pub canvas_px: [usize; 2],
+    /// Accumulator cell, px.
+    pub cell_px: f64,
+    /// Pixels of one blob that vote, at most (evenly strided).
+    pub samples_per_blob: usize,
+    /// A blob of at least this many pixels votes with weight 1, a smaller one
+    /// with area / this.
+    pub full_weight_area_px: f64,
+    /// Candidates returned, at most.
+    pub max_candidates: usize,
+    /// Least distance between two candidates, px.
+    pub min_separation_px: f64,
+}
+
+/// One peak of the accumulator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    /// Centre, px (canvas coordinates, may be off the canvas).
+    pub center_px: [f64; 2],
+    /// Summed blob weights on the circle (3 × 3 cells).
+    pub votes: f64,
+}
+
+/// The highest peaks of the known-radius Hough accumulator over `blobs`,
+/// best first. Empty without blobs or with bad parameters.
+pub fn circle_candidates(blobs: &[Blob], p: &HoughParams) -> Vec<Candidate> {
+    let r = p.r_px;
+    if blobs.is_empty()
+        || !(r.is_finite() && r > 0.0 && p.cell_px.is_finite() && p.cell_px > 0.0)
+        || p.max_candidates == 0
+    {
+        return Vec::new();
+    }
+    // Centres from (−r, −r) to (w + r, h + r).
+    let origin = [-r, -r];
+    let nx = ((p.canvas_px[0] as f64 + 2.0 * r) / p.cell_px).ceil() as usize + 1;
+    let ny = ((p.canvas_px[1] as f64 + 2.0 * r) / p.cell_px).ceil() as usize + 1;
+    let mut acc = vec![0f32; nx * ny];
+    let mut stamp = vec![u32::MAX; nx * ny];
+    // Angular step: at most 0.7 cell along the vote circle.
+    let dth = 0.7 * p.cell_px / r;
+    let steps = (std::f64::consts::TAU / dth).ceil() as usize;
+    for (bi, b) in blobs.iter().enumerate() {
+        let weight = (f64::from(b.area) / p.full_weight_area_px.max(1.0)).min(1.0) as f32;
+        let stride = (b.area as usize).div_ceil(p.samples_per_blob.max(1)).max(1);
+        for q in b.pixels().step_by(stride) {
+            for k in 0..steps {
+                let (s, c) = (k as f64 * dth).sin_cos();
+                let cx = (q[0] + r * c - origin[0]) / p.cell_px;
+                let cy = (q[1] + r * s - origin[1]) / p.cell_px;
+                if cx < 0.0 || cy < 0.0 {
+                    continue;
+                }
+                let (ix, iy) = (cx as usize, cy as usize);
+                if ix >= nx || iy >= ny {
+                    continue;
+                }
+                let i = iy * nx + ix;
+                if stamp[i] != bi as u32 {
+                    stamp[i] = bi as u32;
+                    acc[i] += weight;
+                }
+            }
+        }
+    }
+    // 3 × 3 sums: a circle's votes split over neighbouring cells.
+    let mut sum = vec![0f32; nx * ny];
+    for iy in 1..ny.saturating_sub(1) {
+        for ix in 1..nx.saturating_sub(1) {
+            let mut s = 0.0;
+            for jy in iy - 1..=iy + 1 {
+                s += acc[jy * nx + ix - 1] + acc[jy * nx + ix] + acc[jy * nx + ix + 1];
+            }
+            sum[iy * nx + ix] = s;
+        }
+    }
+    let sep_cells = (p.min_separation_px / p.cell_px).ceil() as isize;
+    let mut out = Vec::with_capacity(p.max_candidates);
+    while out.len() < p.max_candidates {
+        let Some((best, &v)) = sum.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) else {
+            break;
+        };
+        if v <= 0.0 {
+            break;
+        }
+        let (bx, by) = ((best % nx) as isize, (best / nx) as isize);
+        // The centre: weighted mean of the 3 × 3 raw votes.
+        let (mut wx, mut wy, mut ws) = (0.0, 0.0, 0.0);
+        for jy in (by - 1).max(0)..=(by + 1).min(ny as isize - 1) {
+            for jx in (bx - 1).max(0)..=(bx + 1).min(nx as isize - 1) {
+                let a = f64::from(acc[jy as usize * nx + jx as usize]);
+                wx += a * jx as f64;
+                wy += a * jy as f64;
+                ws += a;
+            }
+        }
+        let (fx, fy) = if ws > 0.0 {
+            (wx / ws, wy / ws)
+        } else {
+            (bx as f64, by as f64)
+        };
+        out.push(Candidate {
+            center_px: [
+                origin[0] + (fx + 0.5) * p.cell_px,
+                origin[1] + (fy + 0.5) * p.cell_px,
+            ],
+            votes: f64::from(v),
+        });
+        for jy in (by - sep_cells).max(0)..=(by + sep_cells).min(ny as isize - 1) {
+            for jx in (bx - sep_cells).max(0)..=(bx + sep_cells).min(nx as isize - 1) {
+                if (jx - bx).pow(2) + (jy - by).pow(2) <= sep_cells * sep_cells {
+                    sum[jy as usize * nx + jx as usize] = 0.0;
+                }
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::blobs::label_blobs;
+    use crate::GrayCanvas;
+
+    fn params(r_px: f64) -> HoughParams {
+        HoughParams {
+            r_px,
+            sonar_px: [256.0, 598.0],
+            canvas_px: [512, 598],
+            cell_px: 6.0,
+            samples_per_blob: 48,
+            full_weight_area_px: 40.0,
+            max_candidates: 3,
+            min_separation_px: 40.0,
+        }
+    }
+
+    fn disc(img: &mut GrayCanvas, c: [f64; 2], rad: f64) {
+        for y in 0..img.height() {
+            for x in 0..img.width() {
+                if (x as f64 - c[0]).hypot(y as f64 - c[1]) <= rad {
+                    img.set(x, y, 255);
+                }
+            }
+        }
+    }
+
+    /// Posts on a circle whose centre is beyond the canvas, among fish off
+    /// it: the best candidate is the centre, within a cell.
+    #[test]
+    fn posts_on_a_circle_beyond_the_canvas_give_its_centre() {
+        let r = 255.0;
+        let c = [300.0, -60.0];
+        let mut img = GrayCanvas::thesis();
+        for k in 0..5 {
+            let th = (60.0 + 18.0 * k as f64).to_radians();
+            disc(&mut img, [c[0] + r * th.cos(), c[1] + r * th.sin()], 6.0);
+        }
+        // Fish: off the circle, nearer the sonar.
+        for f in [[120.0, 420.0], [380.0, 450.0], [250.0, 330.0]] {
+            disc(&mut img, f, 7.0);
+        }
+        let blobs = label_blobs(&img, 4, [256.0, 598.0]);
+        let cands = circle_candidates(&blobs, &params(r));
+        assert!(!cands.is_empty());
+        let best = cands[0].center_px;
+        assert!(
+            (best[0] - c[0]).hypot(best[1] - c[1]) < 8.0,
+            "{cands:?} vs {c:?}"
+        );
+        assert!(cands[0].votes >= 4.5, "{cands:?}");
+    }
+
+    #[test]
+    fn nothing_to_vote_gives_no_candidates() {
+        assert!(circle_candidates(&[], &params(255.0)).is_empty());
+        let img = GrayCanvas::thesis();
+        let blobs = label_blobs(&img, 4, [256.0, 598.0]);
+        assert!(circle_candidates(&blobs, &params(f64::NAN)).is_empty());
+    }
+}
