@@ -287,6 +287,19 @@ enum BenchCmd {
     },
 }
 
+/// The scenario's config with `--clutter LEVEL` (an override that comes
+/// before the `--set` ones, so that those win) and the `--set` overrides.
+fn config_with_clutter(
+    scenario: &str,
+    clutter: Option<String>,
+    mut set: Vec<String>,
+) -> Result<netinspect_config::Config> {
+    if let Some(level) = clutter {
+        set.insert(0, format!("clutter.level={level}"));
+    }
+    Ok(netinspect_config::Config::for_scenario(scenario, &set)?)
+}
+
 fn print(json_out: bool, v: &Value, human: impl FnOnce(&Value) -> String) {
     if json_out {
         println!("{v}");
@@ -461,12 +474,9 @@ pub fn main() -> Result<()> {
             clutter,
             no_structure,
             sensor_fault,
-            mut set,
+            set,
         } => {
-            if let Some(level) = clutter {
-                set.insert(0, format!("clutter.level={level}"));
-            }
-            let cfg = netinspect_config::Config::for_scenario(&scenario, &set)?;
+            let cfg = config_with_clutter(&scenario, clutter, set)?;
             let p = tools::offline::parse_floats(&pose, 4, "--pose")?;
             let mut req = tools::offline::RenderRequest::at([p[0], p[1], p[2], p[3]]);
             req.ping = ping;
@@ -544,12 +554,9 @@ pub fn main() -> Result<()> {
             write,
             config,
             clutter,
-            mut set,
+            set,
         } => {
-            if let Some(level) = clutter {
-                set.insert(0, format!("clutter.level={level}"));
-            }
-            let cfg = netinspect_config::Config::for_scenario(&config, &set)?;
+            let cfg = config_with_clutter(&config, clutter, set)?;
             let off = match prior_offset {
                 Some(s) => {
                     let v = tools::offline::parse_floats(&s, 2, "--prior-offset")?;

@@ -377,6 +377,43 @@ pub struct References {
     pub sway_accel_mps2: f64,
 }
 
+/// The references the inner loops track: what guidance computes each step
+/// and control takes in ([`References`] without its header and guidance's
+/// bookkeeping).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RefInput {
+    /// u_d, m/s.
+    pub surge_mps: f64,
+    /// v_d, m/s (positive to starboard).
+    pub sway_mps: f64,
+    /// ψ_d, rad, in [0, 2π).
+    pub yaw_rad: f64,
+    /// z_d, m.
+    pub depth_m: f64,
+    /// ψ̇_d over the step that ends here, rad/s (the slope of Eq. 6.7 while
+    /// smoothing; 0 while ψ_d is held or when it steps): control's yaw D
+    /// term damps ψ̇ − ψ̇_d (`control.yaw_rate_feedforward`); 0 = none.
+    pub yaw_rate_radps: f64,
+    /// u̇_d over the step that ends here, m/s², in phase approach only
+    /// (guidance's `surge_accel`); 0 otherwise. Control feeds m_u·u̇_d
+    /// forward (`control.surge_accel_feedforward`).
+    pub surge_accel_mps2: f64,
+    /// v̇_d over the step that ends here, m/s²: the sway ramp's growth of
+    /// |v_d| (at most `sway_accel_limit_mps2`); 0 for a step or a decrease.
+    /// Control feeds m_v·v̇_d forward (`control.sway_accel_feedforward`).
+    pub sway_accel_mps2: f64,
+}
+
+impl RefInput {
+    /// u_d, v_d, ψ_d and z_d are all finite.
+    pub fn is_finite(&self) -> bool {
+        self.surge_mps.is_finite()
+            && self.sway_mps.is_finite()
+            && self.yaw_rad.is_finite()
+            && self.depth_m.is_finite()
+    }
+}
+
 /// Reasons a [`NetMeasurement`] is invalid.
 pub mod invalid_reason {
     /// Valid measurement.

@@ -1,6 +1,6 @@
 //! Command-line behaviour that needs no running stack.
 
-use crate::{netinspect, text, tmp_dir};
+use crate::{json_lines, netinspect, succeeded, text, tmp_dir};
 use std::io::Write;
 use std::process::Stdio;
 
@@ -98,18 +98,13 @@ fn render_and_detect_offline() {
     assert_eq!(v["width"], 512);
     assert_eq!(v["height"], 598);
     let dump = d.join("dump");
-    let o = netinspect()
-        .args(["detect", "--json", "--prior-center-m", "13.2,0", "--dump"])
-        .arg(&dump)
-        .arg(&raw)
-        .arg(&png)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines = json_lines(&succeeded(
+        netinspect()
+            .args(["detect", "--json", "--prior-center-m", "13.2,0", "--dump"])
+            .arg(&dump)
+            .arg(&raw)
+            .arg(&png),
+    ));
     assert_eq!(lines.len(), 2);
     for l in &lines {
         for k in [
@@ -139,17 +134,12 @@ fn render_and_detect_offline() {
     }
     // Without --dump, detect takes the stack's fast path (fused bilateral +
     // threshold, frames scan-converted by the detector): the same detections.
-    let o = netinspect()
-        .args(["detect", "--json", "--prior-center-m", "13.2,0"])
-        .arg(&raw)
-        .arg(&png)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    let fast: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let fast = json_lines(&succeeded(
+        netinspect()
+            .args(["detect", "--json", "--prior-center-m", "13.2,0"])
+            .arg(&raw)
+            .arg(&png),
+    ));
     assert_eq!(fast.len(), 2);
     for (a, b) in fast.iter().zip(&lines) {
         let (mut a, mut b) = (a.clone(), b.clone());

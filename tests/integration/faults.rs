@@ -2,7 +2,7 @@
 //! taken out of the lockstep barrier, restarted, and rejoins; guidance (or
 //! the plant's thruster watchdog) holds meanwhile; the lap completes.
 
-use crate::{csv_rows, metrics_of, netinspect, run_name, text, tmp_dir};
+use crate::{csv_rows, metrics_of, mission, run_name, stderr_of_failed, succeeded, tmp_dir};
 use netinspect_launcher::metrics::Metrics;
 
 fn run_with_fault(name: &str, fault: &str) -> (Metrics, std::path::PathBuf) {
@@ -11,14 +11,17 @@ fn run_with_fault(name: &str, fault: &str) -> (Metrics, std::path::PathBuf) {
 
 fn run_with_faults(name: &str, faults: &[&str]) -> (Metrics, std::path::PathBuf) {
     let out = tmp_dir(name);
-    let mut cmd = netinspect();
-    cmd.args(["mission", "T4", "--json", "--run", &run_name(name)]);
+    let mut cmd = mission("T4", &["--json"], &run_name(name), &out);
     for f in faults {
         cmd.args(["--fault", f]);
     }
-    let o = cmd.arg("--out").arg(&out).output().unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    (metrics_of(&o), out)
+    (metrics_of(&succeeded(&mut cmd)), out)
+}
+
+/// The lap completed and the vehicle kept more than 1 m from every post.
+fn assert_lap_without_collision(v: &Metrics) {
+    assert!(v.laps_completed >= 1, "{v:?}");
+    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
 }
 
 fn has_event(v: &Metrics, code: &str, process: &str) -> Option<f64> {
@@ -28,8 +31,7 @@ fn has_event(v: &Metrics, code: &str, process: &str) -> Option<f64> {
 #[test]
 fn detector_killed_mid_mission_is_restarted_and_guidance_holds() {
     let (v, out) = run_with_fault("kill-det", "kill:detector@60s");
-    assert!(v.laps_completed >= 1, "{v:?}");
-    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
+    assert_lap_without_collision(&v);
     assert!(has_event(&v, "fault", "detector").is_some(), "{v:?}");
     assert!(has_event(&v, "restart", "detector").is_some(), "{v:?}");
     let hold = has_event(&v, "failsafe_enter", "guidance").expect("guidance must hold");
@@ -58,19 +60,14 @@ fn detector_killed_mid_mission_is_restarted_and_guidance_holds() {
 #[test]
 fn control_killed_mid_mission_is_restarted() {
     let (v, _) = run_with_fault("kill-ctl", "kill:control@60s");
-    assert!(v.laps_completed >= 1, "{v:?}");
-    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
+    assert_lap_without_collision(&v);
     assert!(has_event(&v, "restart", "control").is_some(), "{v:?}");
 }
 
 #[test]
 fn unknown_fault_is_a_clear_error() {
-    let o = netinspect()
-        .args(["mission", "T4", "--fault", "melt:detector@3s"])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    assert!(text(&o).contains("melt:detector@3s"), "{}", text(&o));
+    let e = stderr_of_failed(&["mission", "T4", "--fault", "melt:detector@3s"]);
+    assert!(e.contains("melt:detector@3s"), "{e}");
 }
 
 /// Measurement stamps (s), validity and reason from measurements.csv.
@@ -97,8 +94,7 @@ fn event_times(v: &Metrics, code: &str, process: &str) -> Vec<f64> {
 #[test]
 fn sonar_stalled_by_sigstop_guidance_holds_and_resumes() {
     let (v, out) = run_with_fault("stall-sonar", "stall:sonar@60s+5s");
-    assert!(v.laps_completed >= 1, "{v:?}");
-    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
+    assert_lap_without_collision(&v);
     // The sonar finishes its 60.0 s ping, then stops: the first missing
     // measurement is the one of the 60.8 s ping, due at 61.0 s.
     let hold = event_times(&v, "failsafe_enter", "guidance");
@@ -140,8 +136,7 @@ fn control_stalled_by_sigstop_rejoins() {
     hog.join().unwrap();
     let gt = |d: &std::path::Path| std::fs::read_to_string(d.join("ground_truth.csv")).unwrap();
     assert!(gt(&out) == gt(&out2), "stall rejoin not deterministic");
-    assert!(v.laps_completed >= 1, "{v:?}");
-    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
+    assert_lap_without_collision(&v);
     assert_eq!(
         event_times(&v, "fault", "control").len(),
         2,
@@ -167,9 +162,8 @@ fn repeated_stall_and_kill_during_stall_rejoin() {
     assert!(v.laps_completed >= 1, "{v:?}");
     assert_eq!(event_times(&v, "fault", "control").len(), 4, "{v:?}");
     let (v, _) = run_with_faults("stall-kill", &["stall:control@60s+5s", "kill:control@62s"]);
-    assert!(v.laps_completed >= 1, "{v:?}");
+    assert_lap_without_collision(&v);
     assert!(has_event(&v, "restart", "control").is_some(), "{v:?}");
-    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
 }
 
 /// Dropped frames for 5 s and one corrupted frame later: no measurement in
@@ -181,8 +175,7 @@ fn dropped_and_corrupted_frames_are_survived_and_recorded() {
         "drop-corrupt",
         &["drop:frames@60s+5s", "corrupt:frames@100s"],
     );
-    assert!(v.laps_completed >= 1, "{v:?}");
-    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
+    assert_lap_without_collision(&v);
     let m = measurements(&out);
     assert!(
         m.iter().all(|(t, _, _)| !(60.0..65.0).contains(t)),
@@ -218,12 +211,7 @@ fn malformed_faults_name_the_problem() {
         ("saturate:nav@3s+1s", "acts on the sonar's frames"),
         ("melt:frames@3s+1s", "saturate, blank, beams, interference"),
     ] {
-        let o = netinspect()
-            .args(["mission", "T4", "--fault", f])
-            .output()
-            .unwrap();
-        assert!(!o.status.success(), "{f}");
-        let e = String::from_utf8_lossy(&o.stderr);
+        let e = stderr_of_failed(&["mission", "T4", "--fault", f]);
         assert!(e.contains(f) && e.contains(want), "{f}: {e}");
     }
 }
@@ -236,8 +224,7 @@ fn malformed_faults_name_the_problem() {
 #[test]
 fn blank_frames_are_invalid_measurements_and_survived() {
     let (v, out) = run_with_fault("blank", "blank:frames@60s+2s");
-    assert!(v.laps_completed >= 1, "{v:?}");
-    assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
+    assert_lap_without_collision(&v);
     let m = measurements(&out);
     let bad: Vec<&(f64, bool, String)> = m.iter().filter(|x| !x.1).collect();
     let in_window: Vec<f64> = m
@@ -282,14 +269,13 @@ fn blank_frames_are_invalid_measurements_and_survived() {
     let text_cfg = std::fs::read_to_string(&resolved).unwrap();
     assert!(text_cfg.contains("kind = \"blank\""), "{text_cfg}");
     let out2 = tmp_dir("blank-again");
-    let o = netinspect()
-        .args(["mission", "--json", "--run", &run_name("blank-again")])
-        .arg(&resolved)
-        .arg("--out")
-        .arg(&out2)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    let resolved = resolved.to_string_lossy();
+    succeeded(&mut mission(
+        &resolved,
+        &["--json"],
+        &run_name("blank-again"),
+        &out2,
+    ));
     assert_eq!(
         std::fs::read(out.join("ground_truth.csv")).unwrap(),
         std::fs::read(out2.join("ground_truth.csv")).unwrap(),

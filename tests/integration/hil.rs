@@ -2,7 +2,10 @@
 //! and an outside producer written in Python against the iceoryx2 package
 //! from PyPI. Nothing else in the stack changes between them.
 
-use crate::{csv_rows, metrics_of, netinspect, run_name, text, tmp_dir};
+use crate::{
+    csv_rows, metrics_of, mission, run_and_dir, run_name, spawned, stderr_of_failed, succeeded,
+    text, tmp_dir,
+};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -10,20 +13,12 @@ use std::time::{Duration, Instant};
 /// Runs the 20 s smoke mission with the simulated sonar; returns its folder.
 fn reference_run(name: &str) -> PathBuf {
     let out = tmp_dir(name);
-    let o = netinspect()
-        .args([
-            "mission",
-            "smoke",
-            "--quiet",
-            "--json",
-            "--run",
-            &run_name(name),
-        ])
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    succeeded(&mut mission(
+        "smoke",
+        &["--quiet", "--json"],
+        &run_name(name),
+        &out,
+    ));
     out
 }
 
@@ -40,15 +35,13 @@ fn replay_reproduces_the_original_measurements_exactly() {
     let a = reference_run("replay-src");
     let b = tmp_dir("replay-dst");
     let rec = a.join("recording.mcap");
-    let o = netinspect()
-        .args(["mission", "smoke", "--quiet", "--json"])
-        .arg("--sonar")
-        .arg(format!("replay:{}", rec.display()))
-        .args(["--run", &run_name("replay-dst"), "--out"])
-        .arg(&b)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    let replay = format!("replay:{}", rec.display());
+    let o = succeeded(&mut mission(
+        "smoke",
+        &["--quiet", "--json", "--sonar", &replay],
+        &run_name("replay-dst"),
+        &b,
+    ));
     assert!(text(&o).contains("replaying the frames of"), "{}", text(&o));
     let ma = std::fs::read_to_string(a.join("measurements.csv")).unwrap();
     let mb = std::fs::read_to_string(b.join("measurements.csv")).unwrap();
@@ -61,24 +54,15 @@ fn replay_reproduces_the_original_measurements_exactly() {
 
 #[test]
 fn replay_of_a_missing_or_bad_file_is_a_clear_error() {
-    let o = netinspect()
-        .args([
-            "mission",
-            "smoke",
-            "--sonar",
-            "replay:/nonexistent/recording.mcap",
-        ])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    let e = String::from_utf8_lossy(&o.stderr);
+    let e = stderr_of_failed(&[
+        "mission",
+        "smoke",
+        "--sonar",
+        "replay:/nonexistent/recording.mcap",
+    ]);
     assert!(e.contains("/nonexistent/recording.mcap"), "{e}");
-    let o = netinspect()
-        .args(["mission", "smoke", "--sonar", "sonarx"])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("expected sim, external or replay"));
+    let e = stderr_of_failed(&["mission", "smoke", "--sonar", "sonarx"]);
+    assert!(e.contains("expected sim, external or replay"), "{e}");
 }
 
 /// `--sonar external` fed by the Python producer (iceoryx2 from PyPI) with
@@ -91,18 +75,9 @@ fn python_producer_frames_give_the_rust_producer_measurements() {
     // Before the stack starts: the first call creates the virtual environment.
     let mut producer = crate::python::python();
     let a = reference_run("py-src");
-    let b = tmp_dir("py-dst");
-    let run = run_name("py-dst");
-    let mission = netinspect()
-        .args([
-            "mission", "smoke", "--quiet", "--json", "--sonar", "external",
-        ])
-        .args(["--run", &run, "--out"])
-        .arg(&b)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let (run, b) = run_and_dir("py-dst");
+    let args = ["--quiet", "--json", "--sonar", "external"];
+    let mission = spawned(&mut mission("smoke", &args, &run, &b), Stdio::piped());
     // Let the stack hold without frames (paced at wall time until the
     // producer joins) until the detector says it waits for them: read its
     // log as it comes, not after a fixed sleep (a loaded machine starts the

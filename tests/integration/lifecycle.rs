@@ -1,7 +1,11 @@
 //! Start, stop and crash behaviour of the launcher.
 
-use crate::{alive, metrics_of, netinspect, run_name, text, tmp_dir};
+use crate::{
+    alive, metrics_of, mission, netinspect, run_and_dir, stderr_of_failed, succeeded, text, tmp_dir,
+};
 use netinspect_launcher::metrics::Metrics;
+use std::path::PathBuf;
+use std::process::Child;
 use std::time::{Duration, Instant};
 
 fn wait_for_file(p: &std::path::Path, timeout: Duration) -> bool {
@@ -51,19 +55,27 @@ fn wait_children(pid: u32, n: usize) -> Vec<u32> {
     }
 }
 
+/// The five processes the launcher `child` starts.
+fn five_children(child: &Child) -> Vec<u32> {
+    let kids = wait_children(child.id(), 5);
+    assert_eq!(kids.len(), 5, "five processes expected, got {kids:?}");
+    kids
+}
+
+/// Starts mission T1 in the background as run `name`: the run name, its
+/// output folder, the launcher and its five processes.
+fn spawn_t1(name: &str) -> (String, PathBuf, Child, Vec<u32>) {
+    let (run, out) = run_and_dir(name);
+    let child = mission("T1", &["--quiet"], &run, &out).spawn().unwrap();
+    let kids = five_children(&child);
+    (run, out, child, kids)
+}
+
 /// SIGINT to the launcher: every process ends, no shared memory of the run
 /// is left, and the recording up to that moment is readable.
 #[test]
 fn sigint_leaves_no_process_and_no_shared_memory() {
-    let run = run_name("sigint");
-    let out = tmp_dir("sigint");
-    let mut child = netinspect()
-        .args(["mission", "T1", "--quiet", "--run", &run, "--out"])
-        .arg(&out)
-        .spawn()
-        .unwrap();
-    let kids = wait_children(child.id(), 5);
-    assert_eq!(kids.len(), 5, "five processes expected, got {kids:?}");
+    let (run, out, mut child, kids) = spawn_t1("sigint");
     std::thread::sleep(Duration::from_millis(1500));
     // SAFETY: signalling a child we spawned and have not reaped.
     unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
@@ -87,15 +99,7 @@ fn sigint_leaves_no_process_and_no_shared_memory() {
 /// starts without manual cleanup.
 #[test]
 fn run_after_kill9_of_everything_works() {
-    let run = run_name("kill9");
-    let out = tmp_dir("kill9");
-    let mut child = netinspect()
-        .args(["mission", "T1", "--quiet", "--run", &run, "--out"])
-        .arg(&out)
-        .spawn()
-        .unwrap();
-    let kids = wait_children(child.id(), 5);
-    assert_eq!(kids.len(), 5, "{kids:?}");
+    let (run, out, mut child, kids) = spawn_t1("kill9");
     assert!(wait_for_file(
         &out.join("config.resolved.toml"),
         Duration::from_secs(10)
@@ -114,12 +118,7 @@ fn run_after_kill9_of_everything_works() {
         "the crash should have left shared memory behind (else this test proves nothing)"
     );
     let out2 = tmp_dir("kill9-again");
-    let o = netinspect()
-        .args(["mission", "smoke", "--quiet", "--run", &run, "--out"])
-        .arg(&out2)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    succeeded(&mut mission("smoke", &["--quiet"], &run, &out2));
     assert!(netinspect_runtime::run::shm_files_of(&run).is_empty());
 }
 
@@ -128,8 +127,7 @@ fn run_after_kill9_of_everything_works() {
 /// no process or shared memory left, a readable recording.
 #[test]
 fn up_runs_until_sigterm_and_stops_cleanly() {
-    let run = run_name("up");
-    let out = tmp_dir("up");
+    let (run, out) = run_and_dir("up");
     let mut child = netinspect()
         .args(["up", "--config", "smoke", "--json", "--run", &run, "--out"])
         .arg(&out)
@@ -137,8 +135,7 @@ fn up_runs_until_sigterm_and_stops_cleanly() {
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let kids = wait_children(child.id(), 5);
-    assert_eq!(kids.len(), 5, "five processes expected, got {kids:?}");
+    let kids = five_children(&child);
     // Lockstep runs much faster than real time: well past 2 s simulated.
     let start = Instant::now();
     while start.elapsed() < Duration::from_secs(3) {
@@ -164,10 +161,6 @@ fn up_runs_until_sigterm_and_stops_cleanly() {
 
 #[test]
 fn up_without_plant_needs_realtime() {
-    let o = netinspect()
-        .args(["up", "--config", "smoke", "--no-plant"])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--no-plant needs --realtime"));
+    let e = stderr_of_failed(&["up", "--config", "smoke", "--no-plant"]);
+    assert!(e.contains("--no-plant needs --realtime"), "{e}");
 }

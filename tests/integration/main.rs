@@ -16,7 +16,7 @@ mod stack;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
 
 /// The `netinspect` binary under test.
 pub fn netinspect() -> Command {
@@ -36,6 +36,11 @@ pub fn tmp_dir(name: &str) -> PathBuf {
 /// A run name unique to this test process.
 pub fn run_name(name: &str) -> String {
     format!("it-{name}-{}", std::process::id())
+}
+
+/// A run name and a fresh output folder, both named after `name`.
+pub fn run_and_dir(name: &str) -> (String, PathBuf) {
+    (run_name(name), tmp_dir(name))
 }
 
 /// The rows of a CSV file with a header line (`series.csv`,
@@ -59,6 +64,43 @@ pub fn csv_rows(path: &Path) -> Vec<BTreeMap<String, String>> {
 /// the typed struct does not carry).
 pub fn metrics_of(o: &Output) -> netinspect_launcher::metrics::Metrics {
     serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(o)))
+}
+
+/// `netinspect mission SCENARIO ARGS… --run RUN --out OUT`.
+pub fn mission(scenario: &str, args: &[&str], run: &str, out: &Path) -> Command {
+    let mut c = netinspect();
+    c.args(["mission", scenario])
+        .args(args)
+        .args(["--run", run, "--out"])
+        .arg(out);
+    c
+}
+
+/// Starts `cmd` in the background, its stdout piped and its stderr to `stderr`.
+pub fn spawned(cmd: &mut Command, stderr: Stdio) -> Child {
+    cmd.stdout(Stdio::piped()).stderr(stderr).spawn().unwrap()
+}
+
+/// Runs `cmd`, which must succeed; its output.
+pub fn succeeded(cmd: &mut Command) -> Output {
+    let o = cmd.output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    o
+}
+
+/// Runs `netinspect ARGS`, which must fail; its stderr (the error message).
+pub fn stderr_of_failed(args: &[&str]) -> String {
+    let o = netinspect().args(args).output().unwrap();
+    assert!(!o.status.success(), "{}", text(&o));
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The JSON lines a command printed on stdout (`detect --json`).
+pub fn json_lines(o: &Output) -> Vec<serde_json::Value> {
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
 }
 
 /// Output as text, for assertion messages.

@@ -1,12 +1,16 @@
 //! The whole stack as separate processes exchanging real messages.
 
-use crate::{csv_rows, metrics_of, netinspect, run_name, text, tmp_dir};
+use crate::{
+    csv_rows, metrics_of, mission, netinspect, run_and_dir, run_name, spawned, succeeded, text,
+    tmp_dir,
+};
 use netinspect_launcher::latency::LatencySummary;
 use netinspect_launcher::metrics::Metrics;
 use netinspect_runtime::ports::{Message, Sub};
 use netinspect_runtime::{Mode, RunContext};
 use shared_types::*;
 use std::collections::{BTreeMap, BTreeSet};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 fn pids_of(v: &serde_json::Value) -> BTreeMap<String, u32> {
@@ -33,8 +37,7 @@ fn note<T: Message + Copy>(sub: &Sub<T>, seen: &mut BTreeSet<(u32, u32)>) {
 /// five different processes, whose PIDs are the ones the launcher reports.
 #[test]
 fn five_processes_talk_through_shared_memory() {
-    let run = run_name("stack");
-    let out = tmp_dir("stack");
+    let (run, out) = run_and_dir("stack");
     // Our own node and subscribers exist before the stack starts.
     let ctx = RunContext::new(&run, "observer", Mode::Lockstep).unwrap();
     let nav = Sub::<NavState>::open(&ctx, topic::NAV_STATE).unwrap();
@@ -42,22 +45,8 @@ fn five_processes_talk_through_shared_memory() {
     let meas = Sub::<NetMeasurement>::open(&ctx, topic::NET_MEASUREMENT).unwrap();
     let refs = Sub::<References>::open(&ctx, topic::REFERENCES).unwrap();
     let force = Sub::<ForceCommand>::open(&ctx, topic::FORCE_COMMAND).unwrap();
-    let mut child = netinspect()
-        .args([
-            "mission",
-            "smoke",
-            "--json",
-            "--set",
-            "mission.max_duration_s=40",
-            "--run",
-            &run,
-            "--out",
-        ])
-        .arg(&out)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let args = ["--json", "--set", "mission.max_duration_s=40"];
+    let mut child = spawned(&mut mission("smoke", &args, &run, &out), Stdio::piped());
     let mut seen = BTreeSet::new();
     let mut frame_pids = BTreeSet::new();
     let start = Instant::now();
@@ -157,18 +146,7 @@ fn ground_truth_of(name: &str, hog: bool) -> Vec<u8> {
             }
         })
     });
-    let o = netinspect()
-        .args([
-            "mission",
-            "smoke",
-            "--quiet",
-            "--seed",
-            "7",
-            "--run",
-            &run_name(name),
-            "--out",
-        ])
-        .arg(&out)
+    let o = mission("smoke", &["--quiet", "--seed", "7"], &run_name(name), &out)
         .output()
         .unwrap();
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
@@ -201,19 +179,7 @@ fn lockstep_is_deterministic_under_load() {
 #[test]
 fn steps_scenario_completes() {
     let out = tmp_dir("steps");
-    let o = netinspect()
-        .args([
-            "mission",
-            "steps",
-            "--json",
-            "--run",
-            &run_name("steps"),
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    succeeded(&mut mission("steps", &["--json"], &run_name("steps"), &out));
     // The surge reference steps away from zero and the vehicle follows.
     let max_u = csv_rows(&out.join("series.csv"))
         .iter()
@@ -224,22 +190,11 @@ fn steps_scenario_completes() {
 
 fn mission_json(name: &str, sets: &[&str]) -> Metrics {
     let out = tmp_dir(name);
-    let mut c = netinspect();
-    c.args([
-        "mission",
-        "smoke",
-        "--json",
-        "--run",
-        &run_name(name),
-        "--out",
-    ])
-    .arg(&out);
+    let mut c = mission("smoke", &["--json"], &run_name(name), &out);
     for s in sets {
         c.args(["--set", s]);
     }
-    let o = c.output().unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    metrics_of(&o)
+    metrics_of(&succeeded(&mut c))
 }
 
 /// A control loop made too slow (70 ms of work in a 100 ms period with a
@@ -285,21 +240,18 @@ fn rate_separation_violation_is_reported_and_holds() {
 #[test]
 fn external_sonar_without_producer_holds() {
     let out = tmp_dir("ext");
-    let o = netinspect()
-        .args([
-            "mission",
-            "smoke",
+    let o = succeeded(&mut mission(
+        "smoke",
+        &[
             "--sonar",
             "external",
             "--json",
             "--set",
             "mission.max_duration_s=8",
-        ])
-        .args(["--run", &run_name("ext"), "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+        ],
+        &run_name("ext"),
+        &out,
+    ));
     assert!(text(&o).contains("waiting for SonarFrame"), "{}", text(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(pids_of(&v).len(), 4, "{v}");
@@ -316,25 +268,9 @@ fn external_sonar_without_producer_holds() {
 /// same per-stage numbers as the recorder computes from the recording.
 #[test]
 fn latency_profiler_agrees_with_the_recording() {
-    let run = run_name("lat");
-    let out = tmp_dir("lat");
-    let mission = netinspect()
-        .args([
-            "mission",
-            "smoke",
-            "--quiet",
-            "--json",
-            "--set",
-            "mission.max_duration_s=150",
-            "--run",
-            &run,
-            "--out",
-        ])
-        .arg(&out)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let (run, out) = run_and_dir("lat");
+    let args = ["--quiet", "--json", "--set", "mission.max_duration_s=150"];
+    let mission = spawned(&mut mission("smoke", &args, &run, &out), Stdio::null());
     std::thread::sleep(Duration::from_millis(300));
     let prof = netinspect()
         .args(["latency", "--json", "--duration", "60", "--run", &run])

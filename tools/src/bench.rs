@@ -162,10 +162,7 @@ fn wait_ready(
     node: &Node<ipc::Service>,
     run_name: &str,
 ) -> Result<iceoryx2::port::listener::Listener<ipc::Service>> {
-    node.service_builder(&svc_name(run_name, "bench/ready")?)
-        .event()
-        .open_or_create()
-        .map_err(|e| anyhow!("{e:?}"))?
+    event_service(node, run_name, "bench/ready")?
         .listener_builder()
         .create()
         .map_err(|e| anyhow!("{e:?}"))
@@ -204,6 +201,18 @@ fn receive_n<T: std::fmt::Debug + ZeroCopySend>(
 type Factory<T> =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
 
+/// The event service `name` of the bench run.
+fn event_service(
+    node: &Node<ipc::Service>,
+    run_name: &str,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>> {
+    node.service_builder(&svc_name(run_name, name)?)
+        .event()
+        .open_or_create()
+        .map_err(|e| anyhow!("{e:?}"))
+}
+
 /// The 8-byte service of the bench run.
 fn small_service(node: &Node<ipc::Service>, run_name: &str) -> Result<Factory<u64>> {
     node.service_builder(&svc_name(run_name, "bench/small")?)
@@ -229,10 +238,7 @@ fn bench_notifier(
     run_name: &str,
     topic: &str,
 ) -> Result<iceoryx2::port::notifier::Notifier<ipc::Service>> {
-    node.service_builder(&svc_name(run_name, &format!("{topic}.event"))?)
-        .event()
-        .open_or_create()
-        .map_err(|e| anyhow!("{e:?}"))?
+    event_service(node, run_name, &format!("{topic}.event"))?
         .notifier_builder()
         .create()
         .map_err(|e| anyhow!("{e:?}"))

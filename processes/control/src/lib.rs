@@ -30,6 +30,7 @@ pub mod process;
 
 use netinspect_config::{ControlConfig, CurrentObserverConfig, PidConfig, VehicleConfig};
 use shared_types::angle::wrap_deg_180;
+pub use shared_types::RefInput;
 
 /// Errors of the inner loops.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -65,37 +66,6 @@ pub struct NavInput {
     /// current observer restarts its prediction instead of correcting the
     /// estimate with a wrong innovation.
     pub gap_before: bool,
-}
-
-/// References from the outer loop.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct RefInput {
-    /// u_d, m/s.
-    pub surge_mps: f64,
-    /// v_d, m/s.
-    pub sway_mps: f64,
-    /// ψ_d, rad.
-    pub yaw_rad: f64,
-    /// z_d, m.
-    pub depth_m: f64,
-    /// ψ̇_d, rad/s (guidance's `References.yaw_rate_radps`): the yaw D term
-    /// damps ψ̇ − ψ̇_d (`control.yaw_rate_feedforward`); 0 = none.
-    pub yaw_rate_radps: f64,
-    /// u̇_d, m/s² (`References.surge_accel_mps2`): m_u·u̇_d is fed forward
-    /// (`control.surge_accel_feedforward`); 0 = none.
-    pub surge_accel_mps2: f64,
-    /// v̇_d, m/s² (`References.sway_accel_mps2`): m_v·v̇_d is fed forward
-    /// (`control.sway_accel_feedforward`); 0 = none.
-    pub sway_accel_mps2: f64,
-}
-
-impl RefInput {
-    fn is_finite(&self) -> bool {
-        self.surge_mps.is_finite()
-            && self.sway_mps.is_finite()
-            && self.yaw_rad.is_finite()
-            && self.depth_m.is_finite()
-    }
 }
 
 /// Safe-hold transitions, reported once at the step they happen.

@@ -36,7 +36,7 @@ use netinspect_config::GuidanceConfig;
 /// Sway generation mode (`guidance.sway_mode`).
 pub use netinspect_config::SwayMode;
 use shared_types::angle::{wrap_2pi, wrap_pi};
-use shared_types::Phase;
+use shared_types::{Phase, RefInput};
 use std::f64::consts::TAU;
 
 /// Errors of guidance.
@@ -74,28 +74,6 @@ pub struct MeasurementInput {
     pub distance_m: f64,
     /// Vehicle yaw at ping time, rad; NaN when unknown.
     pub ping_yaw_rad: f64,
-}
-
-/// References for the inner loops.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Refs {
-    /// u_d, m/s.
-    pub surge_mps: f64,
-    /// v_d, m/s (positive to starboard).
-    pub sway_mps: f64,
-    /// ψ_d, rad, in [0, 2π).
-    pub yaw_rad: f64,
-    /// z_d, m.
-    pub depth_m: f64,
-    /// ψ̇_d over the step that ends here, rad/s (the slope of Eq. 6.7 while
-    /// smoothing; 0 while ψ_d is held or when it steps).
-    pub yaw_rate_radps: f64,
-    /// u̇_d over the step that ends here, m/s², in phase approach only
-    /// ([`surge_accel`]); 0 otherwise.
-    pub surge_accel_mps2: f64,
-    /// v̇_d over the step that ends here, m/s²: the sway ramp's growth of
-    /// |v_d| (at most `sway_accel_limit_mps2`); 0 for a step or a decrease.
-    pub sway_accel_mps2: f64,
 }
 
 /// u̇_d of the approach profile over one step `prev_mps` → `cur_mps`,
@@ -184,7 +162,7 @@ pub enum GuidanceEvent {
 #[derive(Debug, Clone, PartialEq)]
 pub struct GuidanceOutput {
     /// References.
-    pub refs: Refs,
+    pub refs: RefInput,
     /// ψ_ref of the last measurement (Eq. 5.25 + 6.6), rad, [0, 2π).
     pub yaw_ref_rad: f64,
     /// e_d = d − d_desired of the last valid measurement, m (0 before one),
@@ -231,7 +209,7 @@ pub const STEPS_DURATION_S: f64 = 125.0;
 /// Step-response schedule of Section 6.2.1 (Figs. 6.4–6.5): surge
 /// 0 → 0.2 → 0.4 → 0 m/s, then sway 0 → 0.2 → 0.4 → 0 m/s, then yaw
 /// 0 → 30° → 90° → 0, while depth goes 2 → 3 → 2.5 m.
-pub fn step_references(t_s: f64) -> Refs {
+pub fn step_references(t_s: f64) -> RefInput {
     let pick = |table: &[(f64, f64)]| {
         table
             .iter()
@@ -239,7 +217,7 @@ pub fn step_references(t_s: f64) -> Refs {
             .find(|(t0, _)| t_s >= *t0)
             .map_or(table[0].1, |(_, v)| *v)
     };
-    Refs {
+    RefInput {
         surge_mps: pick(&[(0.0, 0.0), (5.0, 0.2), (20.0, 0.4), (35.0, 0.0)]),
         sway_mps: pick(&[(0.0, 0.0), (45.0, 0.2), (60.0, 0.4), (75.0, 0.0)]),
         yaw_rad: wrap_2pi(
@@ -247,7 +225,7 @@ pub fn step_references(t_s: f64) -> Refs {
         ),
         depth_m: pick(&[(0.0, 2.0), (10.0, 3.0), (60.0, 2.5)]),
         // Steps: no rate to feed forward.
-        ..Refs::default()
+        ..RefInput::default()
     }
 }
 
@@ -468,7 +446,7 @@ impl Guidance {
         let yaw_err_deg = wrap_pi(yaw_now - self.psi_d).to_degrees();
         let e_t = self.bump_argument(yaw_err_deg);
         let depth_ref = self.cfg.depths_m[self.depth_idx.min(self.cfg.depths_m.len() - 1)];
-        let mut refs = Refs {
+        let mut refs = RefInput {
             surge_mps: 0.0,
             sway_mps: 0.0,
             yaw_rad: self.psi_d,
@@ -698,7 +676,7 @@ impl Guidance {
         dt: f64,
         yaw_err_deg: f64,
         e_t: f64,
-        refs: &mut Refs,
+        refs: &mut RefInput,
         ev: &mut Vec<GuidanceEvent>,
     ) {
         let condition = self.e_d.abs() < self.cfg.condition_distance_tol_m
@@ -745,7 +723,7 @@ impl Guidance {
     /// Lap counting: counts the heading from the first sway (or encircling)
     /// on; a full turn completes a lap, stops the sway and goes to the next
     /// depth (change depth) or, after the last, to done with ψ_d frozen.
-    fn count_laps(&mut self, depth_ref: f64, refs: &mut Refs, ev: &mut Vec<GuidanceEvent>) {
+    fn count_laps(&mut self, depth_ref: f64, refs: &mut RefInput, ev: &mut Vec<GuidanceEvent>) {
         if matches!(self.phase, Phase::Approach | Phase::Encircle)
             && (refs.sway_mps != 0.0 || self.phase == Phase::Encircle)
         {
@@ -783,7 +761,7 @@ impl Guidance {
 
     /// The ramp on the growth of |v_d| (`guidance.sway_accel_limit_mps2`)
     /// and the v̇_d it gives.
-    fn ramp_sway(&mut self, dt: f64, refs: &mut Refs) {
+    fn ramp_sway(&mut self, dt: f64, refs: &mut RefInput) {
         refs.sway_mps = ramp_growth(
             self.last_sway,
             refs.sway_mps,
@@ -801,7 +779,7 @@ impl Guidance {
     /// The ramp on the growth of |u_d| (`guidance.surge_accel_limit_mps2`)
     /// and the u̇_d it gives, fed forward only while this step and the last
     /// were published in phase approach.
-    fn ramp_surge(&mut self, dt: f64, phase_out: Phase, refs: &mut Refs) {
+    fn ramp_surge(&mut self, dt: f64, phase_out: Phase, refs: &mut RefInput) {
         refs.surge_mps = ramp_growth(
             self.last_surge,
             refs.surge_mps,
@@ -935,7 +913,7 @@ mod tests {
                 ping_yaw_rad: wrap_2pi(self.psi),
             }
         }
-        fn advance(&mut self, r: &Refs, dt: f64) {
+        fn advance(&mut self, r: &RefInput, dt: f64) {
             let n = 10;
             let h = dt / n as f64;
             self.u = r.surge_mps;

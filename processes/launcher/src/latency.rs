@@ -262,15 +262,8 @@ impl Analyzer {
 
     /// Loop health.
     pub fn on_health(&mut self, h: &Health) {
-        let name = format!(
-            "{}/{}",
-            ProcessId::from_u32(h.process)
-                .map(|p| p.name())
-                .unwrap_or("unknown"),
-            str_of(&h.loop_name)
-        );
         self.loops.insert(
-            name,
+            loop_key(h),
             LoopLatency {
                 jitter_p99_ns: h.jitter_p99_ns,
                 misses: h.misses,
@@ -448,6 +441,18 @@ pub fn attach(run: Option<&str>, duration: Duration, trace: Option<&Path>) -> Re
     let mut v = serde_json::to_value(a.summary())?;
     v["run"] = json!(run);
     Ok(v)
+}
+
+/// `process/loop` of a loop's health (`control/control`): the key of the
+/// loop tables.
+pub(crate) fn loop_key(h: &Health) -> String {
+    format!(
+        "{}/{}",
+        ProcessId::from_u32(h.process)
+            .map(|p| p.name())
+            .unwrap_or("unknown"),
+        str_of(&h.loop_name)
+    )
 }
 
 #[cfg(test)]

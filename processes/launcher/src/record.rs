@@ -268,14 +268,7 @@ impl Recorder {
         }
         while let Some(h) = self.health.take()? {
             self.rec(topic::HEALTH, "netinspect.Health", &h)?;
-            let key = format!(
-                "{}/{}",
-                ProcessId::from_u32(h.process)
-                    .map(|p| p.name())
-                    .unwrap_or("unknown"),
-                str_of(&h.loop_name)
-            );
-            self.health_last.insert(key, h);
+            self.health_last.insert(crate::latency::loop_key(&h), h);
             self.latency.on_health(&h);
         }
         while let Some(d) = self.miss.take()? {

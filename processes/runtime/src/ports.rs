@@ -461,10 +461,7 @@ impl<T: Message> Sub<T> {
                     .subscriber_builder()
                     .create()
                     .map_err(ipc_err(format!("subscriber {topic}")))?;
-                let listener = event_service(node, ctx, topic)?
-                    .listener_builder()
-                    .create()
-                    .map_err(ipc_err(format!("listener {topic}")))?;
+                let listener = listener(ctx, topic)?;
                 SubBackend::Shm {
                     subscriber,
                     listener,

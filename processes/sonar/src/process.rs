@@ -324,11 +324,7 @@ mod tests {
 
     #[test]
     fn sensor_fault_window_blanks_its_frames_and_is_reported() {
-        let cfg = Config::for_scenario(
-            "T1",
-            &["faults.sensor=[{kind=\"blank\", start_s=0.8, duration_s=0.8}]".into()],
-        )
-        .unwrap();
+        let cfg = crate::sensor_faults::tests::t1_with_blank_window(0.8, 0.8);
         let (bus, mut clock, mut gt, frames, events) = ports();
         let mut node = node(&bus, &cfg);
         let mut lit = Vec::new();

@@ -371,7 +371,7 @@ impl SensorFaultPlan {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::{Simulator, SonarPose};
 
@@ -395,6 +395,31 @@ mod tests {
         )
         .unwrap();
         (cfg, f)
+    }
+
+    /// The parameters of T1, the cells of [`rendered`]'s frame, and that
+    /// frame with `kind` applied (seed 1, ping `ping`).
+    fn with_fault(
+        kind: SensorFaultKind,
+        ping: u64,
+    ) -> (
+        SensorFaultParams,
+        [u8; shared_types::FRAME_DATA_LEN],
+        Box<SonarFrame>,
+    ) {
+        let (cfg, mut f) = rendered();
+        let orig = f.data;
+        let p = SensorFaultParams::from_config(&cfg);
+        apply(kind, &mut f, &p, 1, ping);
+        (p, orig, f)
+    }
+
+    /// T1 with one blank-sensor window.
+    pub(crate) fn t1_with_blank_window(start_s: f64, duration_s: f64) -> Config {
+        let window = format!(
+            "faults.sensor=[{{kind=\"blank\", start_s={start_s:?}, duration_s={duration_s:?}}}]"
+        );
+        Config::for_scenario("T1", &[window]).unwrap()
     }
 
     fn cells(f: &SonarFrame) -> &[u8] {
@@ -452,10 +477,7 @@ mod tests {
 
     #[test]
     fn missing_beams_are_zero_in_their_block_and_untouched_elsewhere() {
-        let (cfg, mut f) = rendered();
-        let orig = f.data;
-        let p = SensorFaultParams::from_config(&cfg);
-        apply(SensorFaultKind::Beams, &mut f, &p, 1, 0);
+        let (p, orig, f) = with_fault(SensorFaultKind::Beams, 0);
         let blocks = beam_blocks(
             NB,
             p.beams_block_width,
@@ -489,10 +511,7 @@ mod tests {
 
     #[test]
     fn interference_adds_bright_stripes() {
-        let (cfg, mut f) = rendered();
-        let orig = f.data;
-        let p = SensorFaultParams::from_config(&cfg);
-        apply(SensorFaultKind::Interference, &mut f, &p, 1, 7);
+        let (p, orig, f) = with_fault(SensorFaultKind::Interference, 7);
         // Arcs: whole rows (every beam) at >= 200 that were not before.
         let bright_row = |d: &[u8], bin: usize| {
             d[bin * NB..(bin + 1) * NB]
@@ -554,11 +573,7 @@ mod tests {
 
     #[test]
     fn plan_reports_window_start_and_end_once() {
-        let cfg = Config::for_scenario(
-            "T1",
-            &["faults.sensor=[{kind=\"blank\", start_s=1.0, duration_s=1.0}]".into()],
-        )
-        .unwrap();
+        let cfg = t1_with_blank_window(1.0, 1.0);
         let mut plan = SensorFaultPlan::new(&cfg, 0);
         assert!(!plan.is_off());
         let ms = 1_000_000u64;

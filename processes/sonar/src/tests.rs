@@ -17,6 +17,22 @@ fn pose(x: f64, y: f64, z: f64, yaw: f64) -> SonarPose {
     }
 }
 
+/// The frame `s` renders at `p` (`seed`, `ping_seq`).
+fn frame(s: &mut Simulator, p: &SonarPose, seed: u64, ping_seq: u64) -> Box<SonarFrame> {
+    let mut f = SonarFrame::new_boxed();
+    s.render(p, seed, ping_seq, &mut f).unwrap();
+    f
+}
+
+/// Pixels among the first `n` that differ between two frames.
+fn differing_px(a: &SonarFrame, b: &SonarFrame, n: usize) -> usize {
+    a.data[..n]
+        .iter()
+        .zip(&b.data[..n])
+        .filter(|(x, y)| x != y)
+        .count()
+}
+
 /// Vehicle x such that the SONAR is `d` m in front of the post circle (on the
 /// cage's west side, facing north).
 fn x_at_distance(c: &Config, d: f64) -> f64 {
@@ -117,11 +133,9 @@ fn px_of(step: f64, x: f64, y: f64) -> usize {
 
 #[test]
 fn frame_metadata() {
-    let c = cfg();
-    let mut s = sim(&c);
-    let mut f = SonarFrame::new_boxed();
+    let mut s = sim(&cfg());
     let p = pose(13.6, 0.0, 2.5, 0.3);
-    s.render(&p, 1, 0, &mut f).unwrap();
+    let f = frame(&mut s, &p, 1, 0);
     assert_eq!(f.n_beams, 512);
     assert_eq!(f.n_bins, 598);
     assert_eq!(f.range_start_m, 0.0);
@@ -144,9 +158,8 @@ fn frame_metadata() {
 fn posts_at_10m_where_geometry_predicts() {
     let c = cfg();
     let mut s = sim(&c);
-    let mut f = SonarFrame::new_boxed();
     let p = pose(13.6, 0.0, 2.5, 0.0);
-    s.render(&p, 42, 3, &mut f).unwrap();
+    let f = frame(&mut s, &p, 42, 3);
     let step = f.range_step_m;
     let r_post = c.scene.post_diameter_m / 2.0;
     let mut seen = 0;
@@ -215,10 +228,9 @@ fn posts_at_10m_where_geometry_predicts() {
 fn at_2m_nearest_post_and_net_arc() {
     let c = cfg();
     let mut s = sim(&c);
-    let mut f = SonarFrame::new_boxed();
     let z = 2.0;
     let p = pose(x_at_distance(&c, 2.0), 0.0, z, 0.0);
-    s.render(&p, 5, 11, &mut f).unwrap();
+    let f = frame(&mut s, &p, 5, 11);
     let step = f.range_step_m;
     let r_post = c.scene.post_diameter_m / 2.0;
     // Nearest post: straight ahead at 2 m (centre), front face at 1.85 m.
@@ -374,18 +386,10 @@ fn deterministic_and_seeded() {
     s.render(&p, 7, 100, &mut f1).unwrap();
     s.render(&p, 8, 100, &mut f2).unwrap();
     let n = 512 * 598;
-    let diff = f1.data[..n]
-        .iter()
-        .zip(&f2.data[..n])
-        .filter(|(a, b)| a != b)
-        .count();
+    let diff = differing_px(&f1, &f2, n);
     assert!(diff > n / 2, "other seed changes only {diff} px");
     s.render(&p, 7, 101, &mut f2).unwrap();
-    let diff = f1.data[..n]
-        .iter()
-        .zip(&f2.data[..n])
-        .filter(|(a, b)| a != b)
-        .count();
+    let diff = differing_px(&f1, &f2, n);
     assert!(diff > n / 2, "other ping changes only {diff} px");
     // A fresh simulator gives the same bytes.
     let mut s2 = sim(&c);
