@@ -10,6 +10,18 @@
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// `[(name, value); N]` of fields of one struct, each named `prefix` + the
+/// field's name (the dotted key of a config value, for error messages):
+/// `named_fields!("scene.", scene; post_reflectivity, net_reflectivity)` is
+/// `[("scene.post_reflectivity", scene.post_reflectivity),
+/// ("scene.net_reflectivity", scene.net_reflectivity)]`.
+#[macro_export]
+macro_rules! named_fields {
+    ($prefix:literal, $s:expr; $($field:ident),+ $(,)?) => {
+        [$((concat!($prefix, stringify!($field)), $s.$field)),+]
+    };
+}
+
 mod choice;
 mod validate;
 mod world;

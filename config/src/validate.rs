@@ -136,20 +136,11 @@ fn time(k: &mut Checker, t: &TimeConfig) {
 fn vehicle(k: &mut Checker, v: &VehicleConfig) {
     k.pos("vehicle.mass_kg", v.mass_kg, 1e4);
     k.pos("vehicle.inertia_z_kgm2", v.inertia_z_kgm2, 1e4);
-    for (key, x) in [
-        ("vehicle.x_udot_kg", v.x_udot_kg),
-        ("vehicle.y_vdot_kg", v.y_vdot_kg),
-        ("vehicle.z_wdot_kg", v.z_wdot_kg),
-        ("vehicle.n_rdot_kgm2", v.n_rdot_kgm2),
-        ("vehicle.x_u_kgps", v.x_u_kgps),
-        ("vehicle.y_v_kgps", v.y_v_kgps),
-        ("vehicle.z_w_kgps", v.z_w_kgps),
-        ("vehicle.n_r_kgmps", v.n_r_kgmps),
-        ("vehicle.x_uu_kgpm", v.x_uu_kgpm),
-        ("vehicle.y_vv_kgpm", v.y_vv_kgpm),
-        ("vehicle.z_ww_kgpm", v.z_ww_kgpm),
-        ("vehicle.n_rr_kgm", v.n_rr_kgm),
-    ] {
+    let derivatives = crate::named_fields!("vehicle.", v;
+        x_udot_kg, y_vdot_kg, z_wdot_kg, n_rdot_kgm2,
+        x_u_kgps, y_v_kgps, z_w_kgps, n_r_kgmps,
+        x_uu_kgpm, y_vv_kgpm, z_ww_kgpm, n_rr_kgm);
+    for (key, x) in derivatives {
         // SNAME hydrodynamic derivatives are non-positive.
         k.f(key, x, -1e4, 0.0);
     }

@@ -376,14 +376,9 @@ impl InnerLoops {
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return Err(ControlError::InvalidStep(dt_s));
         }
-        for (name, x) in [
-            ("yaw_rad", nav.yaw_rad),
-            ("r_radps", nav.r_radps),
-            ("u_mps", nav.u_mps),
-            ("v_mps", nav.v_mps),
-            ("w_mps", nav.w_mps),
-            ("z_m", nav.z_m),
-        ] {
+        let state =
+            netinspect_config::named_fields!("", nav; yaw_rad, r_radps, u_mps, v_mps, w_mps, z_m);
+        for (name, x) in state {
             if !x.is_finite() {
                 return Err(ControlError::NonFiniteNav(name));
             }
@@ -600,6 +595,13 @@ mod tests {
         }
     }
 
+    /// [`refs0`] changed by `edit`.
+    fn refs0_with(edit: fn(&mut RefInput)) -> RefInput {
+        let mut r = refs0();
+        edit(&mut r);
+        r
+    }
+
     fn init() -> Axes {
         Axes {
             z: 2.0,
@@ -622,6 +624,26 @@ mod tests {
             }
         }
         (over, settle)
+    }
+
+    /// The step `from_to` of the axis `x` under the constant references `r`,
+    /// from [`init`] for `t_end` s: (overshoot fraction, settle time, final
+    /// value), printed as `what`.
+    fn step_of(
+        r: RefInput,
+        t_end: f64,
+        x: fn(&Axes) -> f64,
+        from_to: (f64, f64),
+        what: &str,
+    ) -> (f64, f64, f64) {
+        let tr = simulate(|_| r, init(), t_end, &cfg().control);
+        let xs: Vec<(f64, f64)> = tr.iter().map(|(t, s, _)| (*t, x(s))).collect();
+        let (over, settle) = step_metrics(&xs, from_to.0, from_to.1);
+        eprintln!(
+            "{what}: overshoot {:.2} %, settle(2%) {settle:.1} s",
+            over * 100.0
+        );
+        (over, settle, xs.last().map_or(f64::NAN, |p| p.1))
     }
 
     #[test]
@@ -676,60 +698,19 @@ mod tests {
 
     #[test]
     fn depth_step_small_overshoot() {
-        let cc = cfg().control;
-        let tr = simulate(
-            |_| RefInput {
-                depth_m: 3.0,
-                ..refs0()
-            },
-            init(),
-            60.0,
-            &cc,
-        );
-        let xs: Vec<(f64, f64)> = tr.iter().map(|(t, s, _)| (*t, s.z)).collect();
-        let (over, settle) = step_metrics(&xs, 2.0, 3.0);
-        eprintln!(
-            "depth step 2→3 m: overshoot {:.2} %, settle(2%) {settle:.1} s",
-            over * 100.0
-        );
+        let r = refs0_with(|r| r.depth_m = 3.0);
+        let (over, _, last) = step_of(r, 60.0, |s| s.z, (2.0, 3.0), "depth step 2→3 m");
         assert!(over > 0.0 && over < 0.15, "overshoot {over}");
-        assert!((tr.last().unwrap().1.z - 3.0).abs() < 0.02);
+        assert!((last - 3.0).abs() < 0.02);
     }
 
     #[test]
     fn surge_and_sway_settle_in_seconds() {
-        let cc = cfg().control;
-        let tr = simulate(
-            |_| RefInput {
-                surge_mps: 0.2,
-                ..refs0()
-            },
-            init(),
-            30.0,
-            &cc,
-        );
-        let xs: Vec<(f64, f64)> = tr.iter().map(|(t, s, _)| (*t, s.u)).collect();
-        let (over, settle) = step_metrics(&xs, 0.0, 0.2);
-        eprintln!(
-            "surge 0→0.2: overshoot {:.2} %, settle(2%) {settle:.1} s",
-            over * 100.0
-        );
+        let r = refs0_with(|r| r.surge_mps = 0.2);
+        let (over, settle, _) = step_of(r, 30.0, |s| s.u, (0.0, 0.2), "surge 0→0.2");
         assert!(over < 0.05 && settle < 6.0, "{over} {settle}");
-        let tr = simulate(
-            |_| RefInput {
-                sway_mps: 0.4,
-                ..refs0()
-            },
-            init(),
-            30.0,
-            &cc,
-        );
-        let xs: Vec<(f64, f64)> = tr.iter().map(|(t, s, _)| (*t, s.v)).collect();
-        let (over, settle) = step_metrics(&xs, 0.0, 0.4);
-        eprintln!(
-            "sway 0→0.4: overshoot {:.2} %, settle(2%) {settle:.1} s",
-            over * 100.0
-        );
+        let r = refs0_with(|r| r.sway_mps = 0.4);
+        let (over, settle, _) = step_of(r, 30.0, |s| s.v, (0.0, 0.4), "sway 0→0.4");
         assert!(over < 0.05 && settle < 6.0, "{over} {settle}");
     }
 

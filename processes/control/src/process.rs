@@ -20,11 +20,7 @@ use std::time::Duration;
 /// Errors of the control process: the runtime's or the control law's.
 pub type ControlProcessError = NodeError<ControlError>;
 
-impl From<ControlError> for NodeError<ControlError> {
-    fn from(e: ControlError) -> Self {
-        NodeError::Node(e)
-    }
-}
+netinspect_runtime::node_error_from!(ControlError);
 
 /// The control node: its ports, the inner loops and the state kept between
 /// activations.
@@ -87,11 +83,7 @@ impl ControlNode {
 impl PeriodicNode for ControlNode {
     type Error = ControlProcessError;
 
-    fn step(
-        &mut self,
-        act: &Activation,
-        monitor: &mut LoopMonitor,
-    ) -> Result<Flow, ControlProcessError> {
+    fn step(&mut self, act: &Activation, monitor: &mut LoopMonitor) -> Result<Flow, Self::Error> {
         let lockstep = self.lockstep;
         let period_s = self.period_s;
         let now = act.now_ns;
@@ -205,7 +197,7 @@ impl PeriodicNode for ControlNode {
         Ok(Flow::Continue)
     }
 
-    fn finish(&mut self, _monitor: &mut LoopMonitor) -> Result<(), ControlProcessError> {
+    fn finish(&mut self, _monitor: &mut LoopMonitor) -> Result<(), Self::Error> {
         if self.cfg.control.current_observer.enabled {
             tracing::info!(
                 "control: current estimate at exit V_N {:.3} m/s, V_E {:.3} m/s",
@@ -228,7 +220,7 @@ mod tests {
     //! harness and the lockstep driver (no shared memory).
     use super::*;
     use netinspect_runtime::testing::{TestClock, MS};
-    use netinspect_runtime::{MemBus, Periodic, Turn};
+    use netinspect_runtime::{MemBus, Periodic};
 
     struct World {
         clock: TestClock,
@@ -260,8 +252,7 @@ mod tests {
         /// Plant's part of a barrier: navigation at t, the tick, control's turn.
         fn tick(&mut self, t: u64) -> ForceCommand {
             self.nav.publish_with(t, t, |n| n.depth_m = 2.0).unwrap();
-            let turn = self.clock.run_tick(&mut self.node, t).unwrap();
-            assert_eq!(turn, Turn::Ran(Flow::Continue));
+            self.clock.run_tick_continue(&mut self.node, t).unwrap();
             let f = self
                 .force
                 .take()

@@ -516,10 +516,9 @@ pub fn bilateral_filter(
     sigma_color: f64,
     sigma_space: f64,
 ) -> Result<GrayCanvas, DetectError> {
-    let mut f = Bilateral::new(d, sigma_color, sigma_space, Accumulation::Auto)?;
-    let mut out = GrayCanvas::new(src.width(), src.height());
-    f.filter(src, &mut out);
-    Ok(out)
+    filtered(src, d, sigma_color, sigma_space, |f, out| {
+        f.filter(src, out)
+    })
 }
 
 /// `threshold(bilateral_filter(src, …), xi)`, bit-identical, computing the
@@ -531,9 +530,23 @@ pub fn bilateral_threshold_fast(
     sigma_space: f64,
     xi: u8,
 ) -> Result<GrayCanvas, DetectError> {
+    filtered(src, d, sigma_color, sigma_space, |f, out| {
+        f.filter_threshold(src, xi, out)
+    })
+}
+
+/// A canvas of `src`'s size that `run` writes with a filter of these
+/// parameters.
+fn filtered(
+    src: &GrayCanvas,
+    d: i32,
+    sigma_color: f64,
+    sigma_space: f64,
+    run: impl FnOnce(&mut Bilateral, &mut GrayCanvas),
+) -> Result<GrayCanvas, DetectError> {
     let mut f = Bilateral::new(d, sigma_color, sigma_space, Accumulation::Auto)?;
     let mut out = GrayCanvas::new(src.width(), src.height());
-    f.filter_threshold(src, xi, &mut out);
+    run(&mut f, &mut out);
     Ok(out)
 }
 

@@ -234,14 +234,10 @@ impl Detector {
         if !(r_m.is_finite() && r_m > 0.0) {
             return Err(bad("scene.post_circle_diameter_m", r_m * 2.0));
         }
-        for (name, v) in [
-            ("detector.mse_threshold_px2", cfg.mse_threshold_px2),
-            ("detector.d_max_px", cfg.d_max_px),
-            ("detector.d_critical_m", cfg.d_critical_m),
-            ("detector.d_pole_tolerance_px", cfg.d_pole_tolerance_px),
-            ("detector.max_center_jump_m", cfg.max_center_jump_m),
-            ("detector.fit_gate_m", cfg.fit_gate_m),
-        ] {
+        let limits = netinspect_config::named_fields!("detector.", cfg;
+            mse_threshold_px2, d_max_px, d_critical_m,
+            d_pole_tolerance_px, max_center_jump_m, fit_gate_m);
+        for (name, v) in limits {
             if !v.is_finite() || v < 0.0 {
                 return Err(bad(name, v));
             }

@@ -31,11 +31,7 @@ use std::collections::VecDeque;
 /// Errors of the detector process: the runtime's or the detector's set-up.
 pub type DetectorProcessError = NodeError<DetectError>;
 
-impl From<DetectError> for NodeError<DetectError> {
-    fn from(e: DetectError) -> Self {
-        NodeError::Node(e)
-    }
-}
+netinspect_runtime::node_error_from!(DetectError);
 
 /// Carries the detector's estimate from one ping to the next.
 pub struct PriorTracker {
@@ -181,11 +177,7 @@ impl EventNode for DetectorNode {
 
     /// Processes every queued frame. Each frame is one activation of the
     /// monitor, which times the whole pipeline.
-    fn on_input(
-        &mut self,
-        now_ns: u64,
-        monitor: &mut LoopMonitor,
-    ) -> Result<(), DetectorProcessError> {
+    fn on_input(&mut self, now_ns: u64, monitor: &mut LoopMonitor) -> Result<(), Self::Error> {
         while let Some(sample) = self.frames.receive()? {
             let f = sample.payload();
             monitor.begin(
@@ -216,11 +208,7 @@ impl EventNode for DetectorNode {
 
     /// Publishes the measurements due at this tick (their frames were
     /// published before plant sent it).
-    fn on_tick(
-        &mut self,
-        act: &Activation,
-        _monitor: &mut LoopMonitor,
-    ) -> Result<(), DetectorProcessError> {
+    fn on_tick(&mut self, act: &Activation, _monitor: &mut LoopMonitor) -> Result<(), Self::Error> {
         while self.pending.front().is_some_and(|p| p.due_ns <= act.now_ns) {
             if let Some(p) = self.pending.pop_front() {
                 self.meas_pub
@@ -238,7 +226,7 @@ impl EventNode for DetectorNode {
         Ok(())
     }
 
-    fn finish(&mut self, _monitor: &mut LoopMonitor) -> Result<(), DetectorProcessError> {
+    fn finish(&mut self, _monitor: &mut LoopMonitor) -> Result<(), Self::Error> {
         tracing::info!("detector: {} frames processed", self.frames_seen);
         Ok(())
     }

@@ -762,17 +762,9 @@ impl Guidance {
     /// The ramp on the growth of |v_d| (`guidance.sway_accel_limit_mps2`)
     /// and the v̇_d it gives.
     fn ramp_sway(&mut self, dt: f64, refs: &mut RefInput) {
-        refs.sway_mps = ramp_growth(
-            self.last_sway,
-            refs.sway_mps,
-            self.cfg.sway_accel_limit_mps2 * dt,
-        );
-        refs.sway_accel_mps2 = sway_accel(
-            self.last_sway,
-            refs.sway_mps,
-            dt,
-            self.cfg.sway_accel_limit_mps2,
-        );
+        let limit_mps2 = self.cfg.sway_accel_limit_mps2;
+        refs.sway_mps = ramp_growth(self.last_sway, refs.sway_mps, limit_mps2 * dt);
+        refs.sway_accel_mps2 = sway_accel(self.last_sway, refs.sway_mps, dt, limit_mps2);
         self.last_sway = refs.sway_mps;
     }
 
@@ -780,19 +772,13 @@ impl Guidance {
     /// and the u̇_d it gives, fed forward only while this step and the last
     /// were published in phase approach.
     fn ramp_surge(&mut self, dt: f64, phase_out: Phase, refs: &mut RefInput) {
-        refs.surge_mps = ramp_growth(
-            self.last_surge,
-            refs.surge_mps,
-            self.cfg.surge_accel_limit_mps2 * dt,
-        );
-        refs.surge_accel_mps2 = surge_accel(
-            self.last_surge,
-            refs.surge_mps,
-            dt,
-            self.last_phase_out == Phase::Approach && phase_out == Phase::Approach,
-            self.cfg.surge_accel_limit_mps2,
-            2.0 * self.cfg.approach_brake_mps2,
-        );
+        let up_mps2 = self.cfg.surge_accel_limit_mps2;
+        let down_mps2 = 2.0 * self.cfg.approach_brake_mps2;
+        let in_approach = self.last_phase_out == Phase::Approach && phase_out == Phase::Approach;
+        let prev = self.last_surge;
+        refs.surge_mps = ramp_growth(prev, refs.surge_mps, up_mps2 * dt);
+        refs.surge_accel_mps2 =
+            surge_accel(prev, refs.surge_mps, dt, in_approach, up_mps2, down_mps2);
         self.last_surge = refs.surge_mps;
     }
 

@@ -21,11 +21,7 @@ use std::collections::VecDeque;
 /// Errors of the guidance process: the runtime's or the guidance law's.
 pub type GuidanceProcessError = NodeError<GuidanceError>;
 
-impl From<GuidanceError> for NodeError<GuidanceError> {
-    fn from(e: GuidanceError) -> Self {
-        NodeError::Node(e)
-    }
-}
+netinspect_runtime::node_error_from!(GuidanceError);
 
 /// Measured rate separation: inner-loop activations per second over new
 /// measurements per second, over a sliding window.
@@ -182,7 +178,7 @@ impl GuidanceNode {
 impl PeriodicNode for GuidanceNode {
     type Error = GuidanceProcessError;
 
-    fn observe(&mut self, act: &Activation) -> Result<(), GuidanceProcessError> {
+    fn observe(&mut self, act: &Activation) -> Result<(), Self::Error> {
         let now = act.now_ns;
         self.start_ns.get_or_insert(now);
         self.nav.update(now, self.lockstep)?;
@@ -196,11 +192,7 @@ impl PeriodicNode for GuidanceNode {
         !self.lockstep || act.seq.is_multiple_of(self.every)
     }
 
-    fn step(
-        &mut self,
-        act: &Activation,
-        monitor: &mut LoopMonitor,
-    ) -> Result<Flow, GuidanceProcessError> {
+    fn step(&mut self, act: &Activation, monitor: &mut LoopMonitor) -> Result<Flow, Self::Error> {
         let now = act.now_ns;
         let since_start_ns = now.saturating_sub(self.start_ns.unwrap_or(now));
         let new_meas = std::mem::take(&mut self.new_meas);
@@ -310,7 +302,7 @@ mod tests {
     //! harness and the lockstep driver (no shared memory).
     use super::*;
     use netinspect_runtime::testing::{TestClock, MS};
-    use netinspect_runtime::{MemBus, Periodic, Turn};
+    use netinspect_runtime::{MemBus, Periodic};
 
     struct World {
         clock: TestClock,
@@ -348,8 +340,7 @@ mod tests {
         /// of the previous tick, the tick, guidance's turn.
         fn tick(&mut self, t: u64) -> References {
             self.nav.publish_with(t, t, |n| n.depth_m = 2.0).unwrap();
-            let turn = self.clock.run_tick(&mut self.node, t).unwrap();
-            assert_eq!(turn, Turn::Ran(Flow::Continue));
+            self.clock.run_tick_continue(&mut self.node, t).unwrap();
             self.force.publish_with(t, t, |_| {}).unwrap();
             let r = self.refs.take().unwrap().expect("references every tick");
             assert!(self.refs.take().unwrap().is_none());

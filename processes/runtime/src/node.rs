@@ -374,6 +374,19 @@ pub enum NodeError<E: std::error::Error + 'static> {
     Node(E),
 }
 
+/// `impl From<E> for NodeError<E>`, for a node's error type `E` (one
+/// generic impl would overlap the `From<RuntimeError>` one).
+#[macro_export]
+macro_rules! node_error_from {
+    ($e:ty) => {
+        impl From<$e> for $crate::NodeError<$e> {
+            fn from(e: $e) -> Self {
+                $crate::NodeError::Node(e)
+            }
+        }
+    };
+}
+
 /// Runs the process `spec.process` of the run `args.run` as a periodic node
 /// built by `new` on its context, until the mission ends or a signal arrives.
 pub fn run_periodic<N: PeriodicNode>(

@@ -15,7 +15,7 @@
 
 use crate::clock::Mode;
 use crate::mem::MemBus;
-use crate::node::{EventNode, LoopSpec, Periodic, PeriodicNode, Reactive, Turn};
+use crate::node::{EventNode, Flow, LoopSpec, Periodic, PeriodicNode, Reactive, Turn};
 use crate::ports::{Message, Pub, Sub};
 use crate::run::RunContext;
 use crate::RuntimeError;
@@ -108,6 +108,18 @@ impl TestClock {
     ) -> Result<Turn, N::Error> {
         self.tick(now_ns)?;
         node.run_once()
+    }
+
+    /// [`TestClock::run_tick`] of a node that goes on: panics unless the
+    /// node's turn ran and asks to continue.
+    pub fn run_tick_continue<N: PeriodicNode>(
+        &mut self,
+        node: &mut Periodic<N>,
+        now_ns: u64,
+    ) -> Result<(), N::Error> {
+        let turn = self.run_tick(node, now_ns)?;
+        assert_eq!(turn, Turn::Ran(Flow::Continue), "tick at {now_ns} ns");
+        Ok(())
     }
 
     /// A publisher on the bus, as `source` (the process the test plays).

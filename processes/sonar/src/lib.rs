@@ -346,13 +346,10 @@ impl Simulator {
                 && scene.cage_center_ned_m.iter().all(|v| v.is_finite()),
             "scene geometry must be finite and positive",
         )?;
-        for (name, v) in [
-            ("scene.post_reflectivity", scene.post_reflectivity),
-            ("scene.net_reflectivity", scene.net_reflectivity),
-            ("scene.surface_reflectivity", scene.surface_reflectivity),
-            ("scene.seabed_reflectivity", scene.seabed_reflectivity),
-            ("scene.net_transmission", scene.net_transmission),
-        ] {
+        let shares = netinspect_config::named_fields!("scene.", scene;
+            post_reflectivity, net_reflectivity, surface_reflectivity,
+            seabed_reflectivity, net_transmission);
+        for (name, v) in shares {
             check(
                 v.is_finite() && (0.0..=1.0).contains(&v),
                 &format!("{name} must be in [0, 1]"),

@@ -106,7 +106,7 @@ impl SonarNode {
 impl PeriodicNode for SonarNode {
     type Error = SonarProcessError;
 
-    fn observe(&mut self, act: &Activation) -> Result<(), SonarProcessError> {
+    fn observe(&mut self, act: &Activation) -> Result<(), Self::Error> {
         self.gt.update(act.now_ns, self.lockstep)?;
         Ok(())
     }
@@ -116,11 +116,7 @@ impl PeriodicNode for SonarNode {
         !self.lockstep || act.now_ns.is_multiple_of(self.period_ns)
     }
 
-    fn step(
-        &mut self,
-        act: &Activation,
-        _monitor: &mut LoopMonitor,
-    ) -> Result<Flow, SonarProcessError> {
+    fn step(&mut self, act: &Activation, _monitor: &mut LoopMonitor) -> Result<Flow, Self::Error> {
         let now = act.now_ns;
         if let Some(r) = self.replay.as_mut() {
             if let Some(rec) = r.due(now)? {
@@ -241,7 +237,7 @@ mod tests {
     //! harness and the lockstep driver (no shared memory).
     use super::*;
     use netinspect_runtime::testing::{TestClock, MS};
-    use netinspect_runtime::{MemBus, Periodic, Turn};
+    use netinspect_runtime::{MemBus, Periodic};
 
     type Ports = (
         MemBus,
@@ -284,8 +280,7 @@ mod tests {
                 g.position_ned_m = [15.0 + 0.01 * k as f64, 0.0, z];
             })
             .unwrap();
-            let turn = clock.run_tick(&mut node, t).unwrap();
-            assert_eq!(turn, Turn::Ran(Flow::Continue));
+            clock.run_tick_continue(&mut node, t).unwrap();
             while let Some(f) = frames.receive().unwrap() {
                 let f = f.payload();
                 stamps.push(f.header.stamp_ns);
