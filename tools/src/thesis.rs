@@ -129,57 +129,18 @@ const fn test(
 
 /// Tests T1–T9 of the thesis: d RMSE, d_actual RMSE, d_actual steady state,
 /// yaw reference RMSE, surge RMSE, sway RMSE.
+#[rustfmt::skip]
 pub const REFERENCES: [Reference; 9] = [
-    test(
-        "T1",
-        [Some(0.85), Some(0.79), Some(0.03), Some(1.96), None, None],
-    ),
-    test(
-        "T2",
-        [Some(0.89), Some(0.83), Some(0.04), Some(2.21), None, None],
-    ),
-    test(
-        "T3",
-        [Some(1.35), Some(1.25), Some(0.09), Some(2.50), None, None],
-    ),
-    test(
-        "T4",
-        [Some(0.41), Some(0.36), Some(0.04), Some(1.60), None, None],
-    ),
-    test(
-        "T5",
-        [Some(0.62), Some(0.55), Some(0.05), Some(1.13), None, None],
-    ),
-    test(
-        "T6",
-        [Some(0.65), Some(0.57), Some(0.08), Some(1.76), None, None],
-    ),
-    test(
-        "T7",
-        [Some(0.48), Some(0.45), Some(0.06), Some(3.0), None, None],
-    ),
-    test(
-        "T8",
-        [
-            Some(0.63),
-            Some(0.55),
-            Some(0.08),
-            None,
-            Some(0.02),
-            Some(0.04),
-        ],
-    ),
-    test(
-        "T9",
-        [
-            Some(0.61),
-            Some(0.54),
-            Some(0.07),
-            None,
-            Some(0.02),
-            Some(0.03),
-        ],
-    ),
+    //        d      d_actual    steady      yaw         surge       sway
+    test("T1", [Some(0.85), Some(0.79), Some(0.03), Some(1.96), None,       None]),
+    test("T2", [Some(0.89), Some(0.83), Some(0.04), Some(2.21), None,       None]),
+    test("T3", [Some(1.35), Some(1.25), Some(0.09), Some(2.50), None,       None]),
+    test("T4", [Some(0.41), Some(0.36), Some(0.04), Some(1.60), None,       None]),
+    test("T5", [Some(0.62), Some(0.55), Some(0.05), Some(1.13), None,       None]),
+    test("T6", [Some(0.65), Some(0.57), Some(0.08), Some(1.76), None,       None]),
+    test("T7", [Some(0.48), Some(0.45), Some(0.06), Some(3.0),  None,       None]),
+    test("T8", [Some(0.63), Some(0.55), Some(0.08), None,       Some(0.02), Some(0.04)]),
+    test("T9", [Some(0.61), Some(0.54), Some(0.07), None,       Some(0.02), Some(0.03)]),
 ];
 
 /// The thesis tests, T1…T9.

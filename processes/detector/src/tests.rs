@@ -1,9 +1,27 @@
 use super::*;
-use netinspect_config::Config;
+use netinspect_config::{Config, DetectorConfig};
 use shared_types::{invalid_reason, SonarFrame, MAX_BEAMS};
 
 fn cfg() -> Config {
     Config::default_config().unwrap()
+}
+
+/// A detector with the detector config `c` (the default scene, 15 m range).
+fn with(c: &DetectorConfig) -> Detector {
+    Detector::new(c, &cfg().scene, 15.0).unwrap()
+}
+
+/// The measurement is invalid for `reason`.
+fn assert_invalid(det: &Detection, reason: u32) {
+    assert!(!det.valid && det.reason == reason, "{det:?}");
+}
+
+/// The default detector, its circle radius (px) and scale (m/px), the pixel
+/// of a cage centre `ahead_m` m straight ahead, and a black canvas to draw on.
+fn blank_scene(ahead_m: f64) -> (Detector, f64, f64, [f64; 2], GrayCanvas) {
+    let d = detector();
+    let (r, m) = (d.radius_px(), d.m_per_px());
+    (d, r, m, m_to_px([ahead_m, 0.0], m), GrayCanvas::thesis())
 }
 
 fn detector() -> Detector {
@@ -120,26 +138,16 @@ fn bad_frames_are_errors_not_panics() {
     // thesis's pipeline accepted it as the net at 0.025 m. The evidence
     // checks name it (evidence.rs).
     let det = d.process_frame(&f, None);
-    assert!(
-        !det.valid && det.reason == invalid_reason::SATURATED,
-        "{det:?}"
-    );
+    assert_invalid(&det, invalid_reason::SATURATED);
     // With the saturation test off, the fan is white after the threshold.
     let mut c = cfg().detector;
     c.saturated_share = 0.0;
-    let mut d2 = Detector::new(&c, &cfg().scene, 15.0).unwrap();
-    let det = d2.process_frame(&f, None);
-    assert!(
-        !det.valid && det.reason == invalid_reason::CLUTTERED,
-        "{det:?}"
-    );
+    assert_invalid(&with(&c).process_frame(&f, None), invalid_reason::CLUTTERED);
     // And with that off too, no contrast between the band and the water.
     c.max_white_share = 0.0;
-    let mut d3 = Detector::new(&c, &cfg().scene, 15.0).unwrap();
-    let det = d3.process_frame(&f, None);
-    assert!(
-        !det.valid && det.reason == invalid_reason::LOW_CONTRAST,
-        "{det:?}"
+    assert_invalid(
+        &with(&c).process_frame(&f, None),
+        invalid_reason::LOW_CONTRAST,
     );
     // Uniform noise: cluttered, or without a supported, contrasted circle.
     let mut x = 0x1234_5678u32;
@@ -294,12 +302,9 @@ fn implausible_jump_and_prior_from_pose() {
 
 #[test]
 fn fit_gate_ignores_the_net_band_inside_the_posts() {
-    let mut d = detector();
-    let (r, m) = (d.radius_px(), d.m_per_px());
     // 2.5 m from the posts: one post ahead, a thick net band 1.0-1.6 m inside
     // the post circle (the spheroid net at 2 m depth) and far posts.
-    let truth = m_to_px([8.7, 0.0], m);
-    let mut img = GrayCanvas::thesis();
+    let (mut d, r, m, truth, mut img) = blank_scene(8.7);
     for p in synth::post_positions(truth, r, 20, std::f64::consts::FRAC_PI_2) {
         if synth::in_fan(p[0], p[1], 512.0, 598.0) {
             synth::draw_disk(&mut img, p, 3.0, 255);
@@ -328,11 +333,8 @@ fn fit_gate_ignores_the_net_band_inside_the_posts() {
 
 #[test]
 fn pole_in_front_of_an_arc_is_detected_and_centre_adjusted() {
-    let mut d = detector();
-    let (r, m) = (d.radius_px(), d.m_per_px());
     // 1.8 m from the post circle: centre 8.2 m ahead.
-    let truth = m_to_px([8.2, 0.0], m);
-    let mut img = GrayCanvas::thesis();
+    let (mut d, r, m, truth, mut img) = blank_scene(8.2);
     let pole = [truth[0], truth[1] + r];
     synth::draw_disk(&mut img, pole, 7.0, 255);
     // Neighbouring posts (further poles) at the post spacing.

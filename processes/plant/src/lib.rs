@@ -657,6 +657,34 @@ mod tests {
         Plant::new(&c.vehicle, &c.thrusters, &env).unwrap()
     }
 
+    /// The plant in the current `current` after `t_s` s without thrust,
+    /// from the origin at yaw `yaw_rad`, turning at `r_radps`.
+    fn drifted(current: [f64; 2], yaw_rad: f64, r_radps: f64, t_s: f64) -> Plant {
+        let mut p = plant_with(current);
+        p.set_state(&VehicleState {
+            yaw_rad,
+            r_radps,
+            ..VehicleState::default()
+        });
+        p.advance(t_s, 0.01).unwrap();
+        p
+    }
+
+    /// The plant in still water after `t_s` s of the constant command `tau`.
+    fn after_command(tau: [f64; 4], t_s: f64) -> Plant {
+        let mut p = plant_with([0.0, 0.0]);
+        p.set_command(tau).unwrap();
+        p.advance(t_s, 0.01).unwrap();
+        p
+    }
+
+    /// The speed at which the (non-positive) damping `quadratic`·x|x| +
+    /// `linear`·x balances `force`.
+    fn terminal_speed(quadratic: f64, linear: f64, force: f64) -> f64 {
+        let (a, b) = (-quadratic, -linear);
+        (-b + (b * b + 4.0 * a * force).sqrt()) / (2.0 * a)
+    }
+
     #[test]
     fn coefficients_of_table_3_2() {
         let p = plant_with([0.0, 0.0]);
@@ -717,12 +745,7 @@ mod tests {
 
     #[test]
     fn pure_current_drifts_at_current_speed() {
-        let mut p = plant_with([0.0, 0.1]);
-        p.set_state(&VehicleState {
-            yaw_rad: 0.7,
-            ..VehicleState::default()
-        });
-        p.advance(200.0, 0.01).unwrap();
+        let mut p = drifted([0.0, 0.1], 0.7, 0.0, 200.0);
         let y0 = p.state().y_m;
         let x0 = p.state().x_m;
         p.advance(10.0, 0.01).unwrap();
@@ -743,12 +766,7 @@ mod tests {
     fn rotating_in_current_keeps_ground_velocity_consistent() {
         // Spin in a current with no thrust: the relative velocity decays, the
         // vehicle drifts with the current whatever its yaw does.
-        let mut p = plant_with([0.1, 0.0]);
-        p.set_state(&VehicleState {
-            r_radps: 1.0,
-            ..VehicleState::default()
-        });
-        p.advance(300.0, 0.01).unwrap();
+        let mut p = drifted([0.1, 0.0], 0.0, 1.0, 300.0);
         let x0 = p.state().x_m;
         p.advance(10.0, 0.01).unwrap();
         assert!(((p.state().x_m - x0) / 10.0 - 0.1).abs() < 1e-3);
@@ -805,12 +823,9 @@ mod tests {
 
     #[test]
     fn heave_terminal_speed_and_depth() {
-        let c = cfg();
-        let mut p = plant_with([0.0, 0.0]);
-        p.set_command([0.0, 0.0, 10.0, 0.0]).unwrap();
-        p.advance(60.0, 0.01).unwrap();
-        let (a, b) = (-c.vehicle.z_ww_kgpm, -c.vehicle.z_w_kgps);
-        let w_exp = (-b + (b * b + 4.0 * a * 10.0).sqrt()) / (2.0 * a);
+        let v = cfg().vehicle;
+        let p = after_command([0.0, 0.0, 10.0, 0.0], 60.0);
+        let w_exp = terminal_speed(v.z_ww_kgpm, v.z_w_kgps, 10.0);
         assert!((p.state().w_mps - w_exp).abs() / w_exp < 0.01);
         assert!(p.state().z_m > 2.0 + 0.9 * 50.0 * w_exp);
     }
@@ -818,12 +833,9 @@ mod tests {
     #[test]
     fn yaw_turn_kinematics() {
         // Constant yaw moment: r reaches N = d_r r; yaw integrates r.
-        let c = cfg();
-        let mut p = plant_with([0.0, 0.0]);
-        p.set_command([0.0, 0.0, 0.0, 2.0]).unwrap();
-        p.advance(30.0, 0.01).unwrap();
-        let (a, b) = (-c.vehicle.n_rr_kgm, -c.vehicle.n_r_kgmps);
-        let r_exp = (-b + (b * b + 8.0 * a).sqrt()) / (2.0 * a);
+        let v = cfg().vehicle;
+        let p = after_command([0.0, 0.0, 0.0, 2.0], 30.0);
+        let r_exp = terminal_speed(v.n_rr_kgm, v.n_r_kgmps, 2.0);
         assert!((p.state().r_radps - r_exp).abs() / r_exp < 0.01);
     }
 
