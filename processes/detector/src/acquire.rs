@@ -6,36 +6,35 @@
 //!
 //! Each blob votes once per accumulator cell (a circle through many blobs
 //! beats one long blob or many pixels of one fish), with a weight that grows
-//! with its area up to `full_weight_area_px` (speckle barely votes). A pixel
+//! with its area up to [`FULL_WEIGHT_AREA_PX`] (speckle barely votes). A pixel
 //! votes on the whole circle around it: the posts of the cage's far side,
 //! seen through the net, lie on the circle as well as the near ones (with the
 //! centre nearer the sonar than they are). The candidates
-//! are the accumulator's highest peaks, at least `min_separation_px` apart;
+//! are the accumulator's highest peaks, at least [`SEPARATION_CELLS`] apart;
 //! the detector refines each with its gated fit and keeps the one the image
 //! supports best (see `Detector`).
 
 use crate::blobs::Blob;
+use shared_types::{CANVAS_HEIGHT_PX, CANVAS_WIDTH_PX};
 
-/// Parameters of [`circle_candidates`].
+/// Pixels of one blob that vote, at most (evenly strided).
+pub const SAMPLES_PER_BLOB: usize = 48;
+/// A blob of at least this many pixels votes (and counts as a return) with
+/// weight 1, a smaller one with area / this: speckle barely counts.
+pub const FULL_WEIGHT_AREA_PX: f64 = 16.0;
+/// Least distance between two candidates, in cells (1 m at 0.15 m).
+pub const SEPARATION_CELLS: f64 = 7.0;
+
+/// Parameters of [`circle_candidates`]; the canvas is the thesis's with the
+/// sonar at (w/2, h).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HoughParams {
     /// Circle radius, px.
     pub r_px: f64,
-    /// The sonar on the canvas, px.
-    pub sonar_px: [f64; 2],
-    /// Canvas size, px.
-    pub canvas_px: [usize; 2],
     /// Accumulator cell, px.
     pub cell_px: f64,
-    /// Pixels of one blob that vote, at most (evenly strided).
-    pub samples_per_blob: usize,
-    /// A blob of at least this many pixels votes with weight 1, a smaller one
-    /// with area / this.
-    pub full_weight_area_px: f64,
     /// Candidates returned, at most.
     pub max_candidates: usize,
-    /// Least distance between two candidates, px.
-    pub min_separation_px: f64,
 }
 
 /// One peak of the accumulator.
@@ -59,16 +58,17 @@ pub fn circle_candidates(blobs: &[Blob], p: &HoughParams) -> Vec<Candidate> {
     }
     // Centres from (−r, −r) to (w + r, h + r).
     let origin = [-r, -r];
-    let nx = ((p.canvas_px[0] as f64 + 2.0 * r) / p.cell_px).ceil() as usize + 1;
-    let ny = ((p.canvas_px[1] as f64 + 2.0 * r) / p.cell_px).ceil() as usize + 1;
+    let (w, h) = (CANVAS_WIDTH_PX as f64, CANVAS_HEIGHT_PX as f64);
+    let nx = ((w + 2.0 * r) / p.cell_px).ceil() as usize + 1;
+    let ny = ((h + 2.0 * r) / p.cell_px).ceil() as usize + 1;
     let mut acc = vec![0f32; nx * ny];
     let mut stamp = vec![u32::MAX; nx * ny];
     // Angular step: at most 0.7 cell along the vote circle.
     let dth = 0.7 * p.cell_px / r;
     let steps = (std::f64::consts::TAU / dth).ceil() as usize;
     for (bi, b) in blobs.iter().enumerate() {
-        let weight = (f64::from(b.area) / p.full_weight_area_px.max(1.0)).min(1.0) as f32;
-        let stride = (b.area as usize).div_ceil(p.samples_per_blob.max(1)).max(1);
+        let weight = (f64::from(b.area) / FULL_WEIGHT_AREA_PX).min(1.0) as f32;
+        let stride = (b.area as usize).div_ceil(SAMPLES_PER_BLOB).max(1);
         for q in b.pixels().step_by(stride) {
             for k in 0..steps {
                 let (s, c) = (k as f64 * dth).sin_cos();
@@ -100,7 +100,7 @@ pub fn circle_candidates(blobs: &[Blob], p: &HoughParams) -> Vec<Candidate> {
             sum[iy * nx + ix] = s;
         }
     }
-    let sep_cells = (p.min_separation_px / p.cell_px).ceil() as isize;
+    let sep_cells = SEPARATION_CELLS as isize;
     let mut out = Vec::with_capacity(p.max_candidates);
     while out.len() < p.max_candidates {
         let Some((best, &v)) = sum.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) else {
@@ -152,13 +152,8 @@ mod tests {
     fn params(r_px: f64) -> HoughParams {
         HoughParams {
             r_px,
-            sonar_px: [256.0, 598.0],
-            canvas_px: [512, 598],
             cell_px: 6.0,
-            samples_per_blob: 48,
-            full_weight_area_px: 40.0,
             max_candidates: 3,
-            min_separation_px: 40.0,
         }
     }
 

@@ -5,7 +5,7 @@ use std::time::Instant;
 use netinspect_config::{Acquisition, DetectorConfig, SceneConfig};
 use shared_types::{invalid_reason, stage, NetMeasurement, SonarFrame};
 
-use crate::acquire::{circle_candidates, HoughParams};
+use crate::acquire::{circle_candidates, HoughParams, FULL_WEIGHT_AREA_PX};
 use crate::bilateral::{threshold, Accumulation, Bilateral};
 use crate::blobs::{label_blobs, Blob};
 use crate::evidence;
@@ -206,10 +206,6 @@ pub fn fit_distance_correction(samples: &[(f64, f64)]) -> Result<[f64; 3], Detec
 fn ns(t: Instant) -> u64 {
     t.elapsed().as_nanos().min(u128::from(u64::MAX)) as u64
 }
-
-/// A blob of at least this many pixels counts as one whole return in the
-/// acquisition's vote and evidence (speckle counts less).
-const FULL_WEIGHT_AREA_PX: f64 = 16.0;
 
 /// The detector: configuration, cached tables and the previous estimate
 /// (the next initial condition, Section 4.4.1).
@@ -521,16 +517,10 @@ impl Detector {
         const SAME_CIRCLE_M: f64 = 0.5;
         const PRIOR_MARGIN_BLOBS: f64 = 1.0;
         const ACQUIRE_REFITS: usize = 4;
-        let (w, h) = canvas_dims();
         let params = HoughParams {
             r_px: self.r_px,
-            sonar_px: sonar,
-            canvas_px: [w as usize, h as usize],
             cell_px: self.cfg.acquire_cell_m / self.m_per_px,
-            samples_per_blob: 48,
-            full_weight_area_px: FULL_WEIGHT_AREA_PX,
             max_candidates: self.cfg.acquire_candidates as usize,
-            min_separation_px: 1.0 / self.m_per_px,
         };
         let hyps: Vec<[f64; 2]> = prior
             .into_iter()
