@@ -2,9 +2,7 @@
 
 use shared_types::SonarFrame;
 
-use crate::polar::{
-    check_beam_count, check_data_len, check_start, check_step, check_table_len, fill, Polar,
-};
+use crate::polar::{check_beam_count, check_len, check_start, check_step, fill, Length, Polar};
 use crate::{AdapterError, ConvertOptions, FrameMeta, ARIS_PRODUCER};
 
 /// Beam counts of the ARIS ping modes (ARIS File SDK, `understanding-aris-data.md`).
@@ -56,7 +54,11 @@ pub fn aris_to_frame(
             supported: &ARIS_BEAM_COUNTS,
         });
     }
-    check_table_len("beam_centres_deg", ping.beam_centres_deg.len(), nb)?;
+    check_len(
+        Length::Table("beam_centres_deg"),
+        ping.beam_centres_deg.len(),
+        nb,
+    )?;
     if !ping.reordered {
         return Err(AdapterError::ArisNotReordered);
     }
@@ -64,10 +66,10 @@ pub fn aris_to_frame(
     if ns == 0 {
         return Err(AdapterError::TooFewBins { found: 0, min: 1 });
     }
-    check_data_len(
+    check_len(
+        Length::Data(format!("samples_per_beam {ns} × beam_count {nb} × 1 byte")),
         ping.samples.len(),
         ns.saturating_mul(nb),
-        format!("samples_per_beam {ns} × beam_count {nb} × 1 byte"),
     )?;
     check_start("window_start_m", ping.window_start_m)?;
     check_step("window_length_m", ping.window_length_m)?;

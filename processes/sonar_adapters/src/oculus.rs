@@ -2,7 +2,7 @@
 
 use shared_types::SonarFrame;
 
-use crate::polar::{check_beam_count, check_data_len, check_step, check_table_len, fill, Polar};
+use crate::polar::{check_beam_count, check_len, check_step, fill, Length, Polar};
 use crate::{AdapterError, ConvertOptions, FrameMeta, OCULUS_PRODUCER};
 
 /// Sample size of an Oculus image (`OculusSimplePingResult2::dataSize`).
@@ -57,7 +57,11 @@ pub fn oculus_to_frame(
 ) -> Result<(), AdapterError> {
     let nb = ping.n_beams;
     check_beam_count(nb)?;
-    check_table_len("bearings_centideg", ping.bearings_centideg.len(), nb)?;
+    check_len(
+        Length::Table("bearings_centideg"),
+        ping.bearings_centideg.len(),
+        nb,
+    )?;
     let nr = ping.n_ranges;
     if nr == 0 {
         return Err(AdapterError::TooFewBins { found: 0, min: 1 });
@@ -70,7 +74,11 @@ pub fn oculus_to_frame(
     } else {
         format!("n_ranges {nr} × n_beams {nb} × {bytes} bytes")
     };
-    check_data_len(ping.image.len(), nr.saturating_mul(stride), layout)?;
+    check_len(
+        Length::Data(layout),
+        ping.image.len(),
+        nr.saturating_mul(stride),
+    )?;
     check_step("range_resolution_m", ping.range_resolution_m)?;
     let az: Vec<f64> = ping
         .bearings_centideg

@@ -31,34 +31,30 @@ pub(crate) fn check_beam_count(nb: usize) -> Result<(), AdapterError> {
     Ok(())
 }
 
-pub(crate) fn check_table_len(
-    table: &'static str,
-    found: usize,
-    expected: usize,
-) -> Result<(), AdapterError> {
-    if found != expected {
-        return Err(AdapterError::BeamTableLength {
+/// What a length check is about: a per-beam table, or the sample buffer
+/// (with its layout for the message).
+pub(crate) enum Length {
+    Table(&'static str),
+    Data(String),
+}
+
+/// `Ok` when the length of `of` is the one expected, else its named error.
+pub(crate) fn check_len(of: Length, found: usize, expected: usize) -> Result<(), AdapterError> {
+    if found == expected {
+        return Ok(());
+    }
+    Err(match of {
+        Length::Table(table) => AdapterError::BeamTableLength {
             table,
             found,
             expected,
-        });
-    }
-    Ok(())
-}
-
-pub(crate) fn check_data_len(
-    found: usize,
-    expected: usize,
-    layout: String,
-) -> Result<(), AdapterError> {
-    if found != expected {
-        return Err(AdapterError::DataLength {
+        },
+        Length::Data(layout) => AdapterError::DataLength {
             found,
             expected,
             layout,
-        });
-    }
-    Ok(())
+        },
+    })
 }
 
 pub(crate) fn check_step(name: &'static str, value: f64) -> Result<(), AdapterError> {

@@ -2,7 +2,7 @@
 
 use shared_types::SonarFrame;
 
-use crate::polar::{check_beam_count, check_data_len, check_start, check_step, fill, Polar};
+use crate::polar::{check_beam_count, check_len, check_start, check_step, fill, Length, Polar};
 use crate::{AdapterError, ConvertOptions, FrameMeta, PROJECTED_SONAR_IMAGE_PRODUCER};
 
 /// `SonarImageData` dtype constants (`marine_acoustic_msgs/SonarImageData`).
@@ -122,13 +122,14 @@ pub fn projected_sonar_image_to_frame(
     if nr < 2 {
         return Err(AdapterError::TooFewBins { found: nr, min: 2 });
     }
-    check_data_len(
+    let layout = format!(
+        "ranges {nr} × beam_count {nb} × {elem} bytes ({})",
+        sonar_image_dtype::name(dtype)
+    );
+    check_len(
+        Length::Data(layout),
         msg.data.len(),
         nr.saturating_mul(nb).saturating_mul(elem),
-        format!(
-            "ranges {nr} × beam_count {nb} × {elem} bytes ({})",
-            sonar_image_dtype::name(dtype)
-        ),
     )?;
     let (range0, step) = uniform_ranges(msg.ranges)?;
     let mut az = Vec::with_capacity(nb);

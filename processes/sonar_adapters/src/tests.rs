@@ -185,111 +185,137 @@ fn aris_bad_inputs_are_named_errors() {
     let mut f = SonarFrame::new_boxed();
     let o = ConvertOptions::default();
     let m = meta();
-    let run = |p: &ArisPing<'_>, f: &mut SonarFrame| aris_to_frame(p, &m, &o, f);
-
-    let mut p = fx.ping();
-    p.reordered = false;
-    assert_eq!(run(&p, &mut f), Err(AdapterError::ArisNotReordered));
-
     let big = vec![0.0; 600];
-    let mut p = fx.ping();
-    p.beam_count = 600;
-    p.beam_centres_deg = &big;
-    let e = run(&p, &mut f).unwrap_err();
-    assert_eq!(
-        e,
-        AdapterError::TooManyBeams {
-            beams: 600,
-            max: 512
-        }
-    );
-    assert_eq!(
-        e.to_string(),
-        "beam table has 600 beams, at most 512 allowed"
-    );
-
     let odd = aris_table(130);
-    let mut p = fx.ping();
-    p.beam_count = 130;
-    p.beam_centres_deg = &odd;
-    assert!(matches!(
-        run(&p, &mut f),
-        Err(AdapterError::UnsupportedBeamCount { beams: 130, .. })
-    ));
-
-    let mut p = fx.ping();
-    p.beam_centres_deg = &fx.table[..127];
-    assert!(matches!(
-        run(&p, &mut f),
-        Err(AdapterError::BeamTableLength {
-            found: 127,
-            expected: 128,
-            ..
-        })
-    ));
-
-    let mut p = fx.ping();
-    p.samples = &fx.samples[..12_799];
-    let e = run(&p, &mut f).unwrap_err();
-    assert!(matches!(
-        e,
-        AdapterError::DataLength {
-            found: 12_799,
-            expected: 12_800,
-            ..
-        }
-    ));
-    assert!(
-        e.to_string().contains("intensity buffer has 12799 bytes"),
-        "{e}"
-    );
-
-    let mut nan = fx.table.clone();
-    nan[5] = f64::NAN;
-    let mut p = fx.ping();
-    p.beam_centres_deg = &nan;
-    assert!(matches!(
-        run(&p, &mut f),
-        Err(AdapterError::NonFiniteAngle { beam: 5, .. })
-    ));
-
-    let mut dup = fx.table.clone();
-    dup[9] = dup[8];
-    let mut p = fx.ping();
-    p.beam_centres_deg = &dup;
-    assert!(matches!(
-        run(&p, &mut f),
-        Err(AdapterError::NonMonotonicAngles {
-            beam: 9,
-            prev_beam: 8,
-            ..
-        })
-    ));
-
-    let mut p = fx.ping();
-    p.window_length_m = 0.0;
-    assert!(matches!(
-        run(&p, &mut f),
-        Err(AdapterError::BadRangeResolution {
-            name: "window_length_m",
-            ..
-        })
-    ));
-    let mut p = fx.ping();
-    p.window_start_m = -0.1;
-    assert!(matches!(
-        run(&p, &mut f),
-        Err(AdapterError::BadRangeStart { .. })
-    ));
-
-    let mut wide = fx.table.clone();
-    wide[0] = -95.0;
-    let mut p = fx.ping();
-    p.beam_centres_deg = &wide;
-    assert!(matches!(
-        run(&p, &mut f),
-        Err(AdapterError::AzimuthOutOfRange { beam: 0, .. })
-    ));
+    let with = |b: usize, v: f64| {
+        let mut t = fx.table.clone();
+        t[b] = v;
+        t
+    };
+    let nan = with(5, f64::NAN);
+    let dup = with(9, fx.table[8]);
+    let wide = with(0, -95.0);
+    let p0 = fx.ping();
+    // Each case: the ping, and what its error must match.
+    type Want = fn(&AdapterError) -> bool;
+    let cases: [(ArisPing<'_>, Want); 10] = [
+        (
+            ArisPing {
+                reordered: false,
+                ..p0
+            },
+            |e| *e == AdapterError::ArisNotReordered,
+        ),
+        (
+            ArisPing {
+                beam_count: 600,
+                beam_centres_deg: &big,
+                ..p0
+            },
+            |e| {
+                *e == AdapterError::TooManyBeams {
+                    beams: 600,
+                    max: 512,
+                } && e.to_string() == "beam table has 600 beams, at most 512 allowed"
+            },
+        ),
+        (
+            ArisPing {
+                beam_count: 130,
+                beam_centres_deg: &odd,
+                ..p0
+            },
+            |e| matches!(e, AdapterError::UnsupportedBeamCount { beams: 130, .. }),
+        ),
+        (
+            ArisPing {
+                beam_centres_deg: &fx.table[..127],
+                ..p0
+            },
+            |e| {
+                matches!(
+                    e,
+                    AdapterError::BeamTableLength {
+                        found: 127,
+                        expected: 128,
+                        ..
+                    }
+                )
+            },
+        ),
+        (
+            ArisPing {
+                samples: &fx.samples[..12_799],
+                ..p0
+            },
+            |e| {
+                matches!(
+                    e,
+                    AdapterError::DataLength {
+                        found: 12_799,
+                        expected: 12_800,
+                        ..
+                    }
+                ) && e.to_string().contains("intensity buffer has 12799 bytes")
+            },
+        ),
+        (
+            ArisPing {
+                beam_centres_deg: &nan,
+                ..p0
+            },
+            |e| matches!(e, AdapterError::NonFiniteAngle { beam: 5, .. }),
+        ),
+        (
+            ArisPing {
+                beam_centres_deg: &dup,
+                ..p0
+            },
+            |e| {
+                matches!(
+                    e,
+                    AdapterError::NonMonotonicAngles {
+                        beam: 9,
+                        prev_beam: 8,
+                        ..
+                    }
+                )
+            },
+        ),
+        (
+            ArisPing {
+                window_length_m: 0.0,
+                ..p0
+            },
+            |e| {
+                matches!(
+                    e,
+                    AdapterError::BadRangeResolution {
+                        name: "window_length_m",
+                        ..
+                    }
+                )
+            },
+        ),
+        (
+            ArisPing {
+                window_start_m: -0.1,
+                ..p0
+            },
+            |e| matches!(e, AdapterError::BadRangeStart { .. }),
+        ),
+        (
+            ArisPing {
+                beam_centres_deg: &wide,
+                ..p0
+            },
+            |e| matches!(e, AdapterError::AzimuthOutOfRange { beam: 0, .. }),
+        ),
+    ];
+    for (i, (p, want)) in cases.iter().enumerate() {
+        let e = aris_to_frame(p, &m, &o, &mut f).unwrap_err();
+        assert!(want(&e), "case {i}: {e:?} ({e})");
+    }
 
     // Errors leave the frame untouched.
     assert_eq!(f.n_beams, 0);
@@ -513,6 +539,25 @@ fn psi_data(nb: usize, nr: usize, dtype: u32, big: bool, target: (usize, usize, 
     d
 }
 
+/// An APL-convention message over `dirs`, `ranges` and `data`.
+fn psi_msg<'a>(
+    dirs: &'a [[f64; 3]],
+    ranges: &'a [f32],
+    data: &'a [u8],
+    dtype: u32,
+    big: bool,
+) -> ProjectedSonarImage<'a> {
+    ProjectedSonarImage {
+        beam_directions: dirs,
+        ranges,
+        is_bigendian: big,
+        dtype,
+        beam_count: dirs.len() as u32,
+        data,
+        convention: BeamDirectionConvention::AplDrivers,
+    }
+}
+
 fn uniform(nb: usize, half_deg: f64) -> Vec<f64> {
     (0..nb)
         .map(|b| (-half_deg + 2.0 * half_deg * b as f64 / (nb - 1) as f64) * DEG)
@@ -526,15 +571,7 @@ fn projected_point_target_both_conventions() {
     let dirs = apl_directions(&bearings);
     let ranges: Vec<f32> = (0..nr).map(|i| 0.3 + 0.05 * i as f32).collect();
     let data = psi_data(nb, nr, sonar_image_dtype::UINT8, false, (123, 50, 77.0));
-    let mut msg = ProjectedSonarImage {
-        beam_directions: &dirs,
-        ranges: &ranges,
-        is_bigendian: false,
-        dtype: sonar_image_dtype::UINT8,
-        beam_count: nb as u32,
-        data: &data,
-        convention: BeamDirectionConvention::AplDrivers,
-    };
+    let mut msg = psi_msg(&dirs, &ranges, &data, sonar_image_dtype::UINT8, false);
     let mut f = SonarFrame::new_boxed();
     let o = ConvertOptions::default();
     projected_sonar_image_to_frame(&msg, &meta(), &o, &mut f).unwrap();
@@ -570,15 +607,7 @@ fn projected_dtypes_scale_to_8_bit() {
     ];
     for (dtype, big, v, expect) in cases {
         let data = psi_data(nb, nr, dtype, big, (7, 3, v));
-        let msg = ProjectedSonarImage {
-            beam_directions: &dirs,
-            ranges: &ranges,
-            is_bigendian: big,
-            dtype,
-            beam_count: nb as u32,
-            data: &data,
-            convention: BeamDirectionConvention::AplDrivers,
-        };
+        let msg = psi_msg(&dirs, &ranges, &data, dtype, big);
         let mut f = SonarFrame::new_boxed();
         projected_sonar_image_to_frame(&msg, &meta(), &ConvertOptions::default(), &mut f).unwrap();
         assert_eq!(only_cell(&f), (7, 3, expect), "dtype {dtype} big {big}");
@@ -586,15 +615,7 @@ fn projected_dtypes_scale_to_8_bit() {
     // NaN and negative float samples are 0.
     let mut data = psi_data(nb, nr, sonar_image_dtype::FLOAT32, false, (1, 1, -3.0));
     data[..4].copy_from_slice(&f32::NAN.to_le_bytes());
-    let msg = ProjectedSonarImage {
-        beam_directions: &dirs,
-        ranges: &ranges,
-        is_bigendian: false,
-        dtype: sonar_image_dtype::FLOAT32,
-        beam_count: nb as u32,
-        data: &data,
-        convention: BeamDirectionConvention::AplDrivers,
-    };
+    let msg = psi_msg(&dirs, &ranges, &data, sonar_image_dtype::FLOAT32, false);
     let mut f = SonarFrame::new_boxed();
     f.data.fill(1);
     projected_sonar_image_to_frame(&msg, &meta(), &ConvertOptions::default(), &mut f).unwrap();
@@ -607,108 +628,136 @@ fn projected_bad_inputs_are_named_errors() {
     let dirs = apl_directions(&uniform(nb, 30.0));
     let ranges: Vec<f32> = (0..nr).map(|i| 0.5 + 0.1 * i as f32).collect();
     let data = psi_data(nb, nr, sonar_image_dtype::UINT8, false, (0, 0, 1.0));
-    let msg = ProjectedSonarImage {
-        beam_directions: &dirs,
-        ranges: &ranges,
-        is_bigendian: false,
-        dtype: sonar_image_dtype::UINT8,
-        beam_count: nb as u32,
-        data: &data,
-        convention: BeamDirectionConvention::AplDrivers,
-    };
+    let msg = psi_msg(&dirs, &ranges, &data, sonar_image_dtype::UINT8, false);
     let mut f = SonarFrame::new_boxed();
     let o = ConvertOptions::default();
     let run = |m: &ProjectedSonarImage<'_>, f: &mut SonarFrame| {
         projected_sonar_image_to_frame(m, &meta(), &o, f)
     };
 
-    let mut bent = ranges.clone();
-    bent[20] += 0.01;
-    let mut m = msg;
-    m.ranges = &bent;
-    assert!(matches!(
-        run(&m, &mut f),
-        Err(AdapterError::NonUniformRanges {
-            index: 20,
-            prev: 19,
-            ..
-        })
-    ));
     // f32 rounding of a long uniform table is not non-uniformity.
     let far: Vec<f32> = (0..nr).map(|i| 99.0 + 0.01 * i as f32).collect();
-    let mut m = msg;
-    m.ranges = &far;
+    let m = ProjectedSonarImage {
+        ranges: &far,
+        ..msg
+    };
     run(&m, &mut f).unwrap();
 
-    let mut m = msg;
-    m.dtype = sonar_image_dtype::INT16;
-    assert_eq!(
-        run(&m, &mut f),
-        Err(AdapterError::UnsupportedDtype {
-            dtype: 3,
-            name: "int16"
-        })
-    );
-    let mut m = msg;
-    m.beam_count = 31;
-    assert!(matches!(
-        run(&m, &mut f),
-        Err(AdapterError::BeamCountMismatch {
-            beam_count: 31,
-            directions: 32
-        })
-    ));
-    let mut m = msg;
-    m.data = &data[1..];
-    assert!(matches!(
-        run(&m, &mut f),
-        Err(AdapterError::DataLength {
-            found: 1599,
-            expected: 1600,
-            ..
-        })
-    ));
-    let mut zero = dirs.clone();
-    zero[4] = [1.0, 0.0, 0.0];
-    let mut m = msg;
-    m.beam_directions = &zero;
-    assert!(matches!(
-        run(&m, &mut f),
-        Err(AdapterError::BadBeamDirection { beam: 4, .. })
-    ));
-    let mut back = dirs.clone();
-    back[0] = [0.0, 0.1, -1.0];
-    let mut m = msg;
-    m.beam_directions = &back;
-    assert!(matches!(
-        run(&m, &mut f),
-        Err(AdapterError::AzimuthOutOfRange { beam: 0, .. })
-    ));
-    let mut neg = ranges.clone();
-    for r in &mut neg {
-        *r -= 1.0;
+    let with_range = |i: usize, v: f32| {
+        let mut t = ranges.clone();
+        t[i] = v;
+        t
+    };
+    let with_dir = |b: usize, d: [f64; 3]| {
+        let mut t = dirs.clone();
+        t[b] = d;
+        t
+    };
+    let bent = with_range(20, ranges[20] + 0.01);
+    let inf = with_range(3, f32::INFINITY);
+    let neg: Vec<f32> = ranges.iter().map(|r| r - 1.0).collect();
+    let zero = with_dir(4, [1.0, 0.0, 0.0]);
+    let back = with_dir(0, [0.0, 0.1, -1.0]);
+    // Each case: the message, and what its error must match.
+    type Want = fn(&AdapterError) -> bool;
+    let cases: [(ProjectedSonarImage<'_>, Want); 9] = [
+        (
+            ProjectedSonarImage {
+                ranges: &bent,
+                ..msg
+            },
+            |e| {
+                matches!(
+                    e,
+                    AdapterError::NonUniformRanges {
+                        index: 20,
+                        prev: 19,
+                        ..
+                    }
+                )
+            },
+        ),
+        (
+            ProjectedSonarImage {
+                dtype: sonar_image_dtype::INT16,
+                ..msg
+            },
+            |e| {
+                *e == AdapterError::UnsupportedDtype {
+                    dtype: 3,
+                    name: "int16",
+                }
+            },
+        ),
+        (
+            ProjectedSonarImage {
+                beam_count: 31,
+                ..msg
+            },
+            |e| {
+                *e == AdapterError::BeamCountMismatch {
+                    beam_count: 31,
+                    directions: 32,
+                }
+            },
+        ),
+        (
+            ProjectedSonarImage {
+                data: &data[1..],
+                ..msg
+            },
+            |e| {
+                matches!(
+                    e,
+                    AdapterError::DataLength {
+                        found: 1599,
+                        expected: 1600,
+                        ..
+                    }
+                )
+            },
+        ),
+        (
+            ProjectedSonarImage {
+                beam_directions: &zero,
+                ..msg
+            },
+            |e| matches!(e, AdapterError::BadBeamDirection { beam: 4, .. }),
+        ),
+        (
+            ProjectedSonarImage {
+                beam_directions: &back,
+                ..msg
+            },
+            |e| matches!(e, AdapterError::AzimuthOutOfRange { beam: 0, .. }),
+        ),
+        (
+            ProjectedSonarImage {
+                ranges: &neg,
+                ..msg
+            },
+            |e| matches!(e, AdapterError::BadRangeStart { .. }),
+        ),
+        (
+            ProjectedSonarImage {
+                ranges: &ranges[..1],
+                data: &data[..nb],
+                ..msg
+            },
+            |e| *e == AdapterError::TooFewBins { found: 1, min: 2 },
+        ),
+        (
+            ProjectedSonarImage {
+                ranges: &inf,
+                ..msg
+            },
+            |e| matches!(e, AdapterError::NonFiniteRange { index: 3, .. }),
+        ),
+    ];
+    for (i, (m, want)) in cases.iter().enumerate() {
+        let e = run(m, &mut f).unwrap_err();
+        assert!(want(&e), "case {i}: {e:?} ({e})");
     }
-    let mut m = msg;
-    m.ranges = &neg;
-    assert!(matches!(
-        run(&m, &mut f),
-        Err(AdapterError::BadRangeStart { .. })
-    ));
-    let mut m = msg;
-    m.ranges = &ranges[..1];
-    m.data = &data[..nb];
-    assert!(matches!(
-        run(&m, &mut f),
-        Err(AdapterError::TooFewBins { found: 1, min: 2 })
-    ));
-    let mut inf = ranges.clone();
-    inf[3] = f32::INFINITY;
-    let mut m = msg;
-    m.ranges = &inf;
-    assert!(matches!(
-        run(&m, &mut f),
-        Err(AdapterError::NonFiniteRange { index: 3, .. })
-    ));
 }
 
 #[test]
@@ -735,15 +784,7 @@ fn oculus_via_apl_projected_sonar_image_matches_direct_conversion() {
         .map(|d| d.map(|c| f64::from(c as f32))) // geometry_msgs via f32 math
         .collect();
     let ranges: Vec<f32> = (0..nr).map(|i| (i as f32 + 0.5) * 0.02).collect();
-    let msg = ProjectedSonarImage {
-        beam_directions: &dirs,
-        ranges: &ranges,
-        is_bigendian: false,
-        dtype: sonar_image_dtype::UINT8,
-        beam_count: nb as u32,
-        data: &img,
-        convention: BeamDirectionConvention::AplDrivers,
-    };
+    let msg = psi_msg(&dirs, &ranges, &img, sonar_image_dtype::UINT8, false);
     let mut via = SonarFrame::new_boxed();
     projected_sonar_image_to_frame(&msg, &meta(), &o, &mut via).unwrap();
     assert_eq!((via.n_beams, via.n_bins), (direct.n_beams, direct.n_bins));
