@@ -15,16 +15,13 @@
 //! supports best (see `Detector`).
 
 use crate::blobs::Blob;
+use shared_types::{CANVAS_HEIGHT_PX, CANVAS_WIDTH_PX};
 
 /// Parameters of [`circle_candidates`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HoughParams {
     /// Circle radius, px.
     pub r_px: f64,
-    /// The sonar on the canvas, px.
-    pub sonar_px: [f64; 2],
-    /// Canvas size, px.
-    pub canvas_px: [usize; 2],
     /// Accumulator cell, px.
     pub cell_px: f64,
     /// Pixels of one blob that vote, at most (evenly strided).
@@ -57,10 +54,10 @@ pub fn circle_candidates(blobs: &[Blob], p: &HoughParams) -> Vec<Candidate> {
     {
         return Vec::new();
     }
-    // Centres from (−r, −r) to (w + r, h + r).
+    // Centres from (−r, −r) to (w + r, h + r) of the canvas.
     let origin = [-r, -r];
-    let nx = ((p.canvas_px[0] as f64 + 2.0 * r) / p.cell_px).ceil() as usize + 1;
-    let ny = ((p.canvas_px[1] as f64 + 2.0 * r) / p.cell_px).ceil() as usize + 1;
+    let cells = |len_px: usize| ((len_px as f64 + 2.0 * r) / p.cell_px).ceil() as usize + 1;
+    let (nx, ny) = (cells(CANVAS_WIDTH_PX), cells(CANVAS_HEIGHT_PX));
     let mut acc = vec![0f32; nx * ny];
     let mut stamp = vec![u32::MAX; nx * ny];
     // Angular step: at most 0.7 cell along the vote circle.
@@ -152,8 +149,6 @@ mod tests {
     fn params(r_px: f64) -> HoughParams {
         HoughParams {
             r_px,
-            sonar_px: [256.0, 598.0],
-            canvas_px: [512, 598],
             cell_px: 6.0,
             samples_per_blob: 48,
             full_weight_area_px: 40.0,

@@ -521,11 +521,8 @@ impl Detector {
         const SAME_CIRCLE_M: f64 = 0.5;
         const PRIOR_MARGIN_BLOBS: f64 = 1.0;
         const ACQUIRE_REFITS: usize = 4;
-        let (w, h) = canvas_dims();
         let params = HoughParams {
             r_px: self.r_px,
-            sonar_px: sonar,
-            canvas_px: [w as usize, h as usize],
             cell_px: self.cfg.acquire_cell_m / self.m_per_px,
             samples_per_blob: 48,
             full_weight_area_px: FULL_WEIGHT_AREA_PX,
