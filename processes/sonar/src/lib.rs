@@ -880,10 +880,10 @@ impl Simulator {
         let mut t_end = tmax;
         let mut end: Option<Hit> = None;
         let st = &self.world.structure;
-        let (ou, du) = st.ray_to_rigid(o, d);
+        let ray = st.ray_to_rigid(o, d);
         // Posts: vertical cylinders (leaning with the net in current).
         if structure {
-            if let Some((t, z, cosi)) = st.trace_posts(d, &ou, &du, t_end) {
+            if let Some((t, z, cosi)) = st.trace_posts(&ray, t_end) {
                 t_end = t;
                 end = Some(Hit {
                     t,
@@ -937,7 +937,7 @@ impl Simulator {
         if structure {
             let sqrt_net_refl = self.sqrt_net_refl;
             let textured = st.texture.is_some();
-            st.trace_net(d, &ou, &du, t_end, |h| {
+            st.trace_net(&ray, t_end, |h| {
                 let w = if textured { h.weight.sqrt() } else { 1.0 };
                 hits.push(Hit {
                     t: h.t,

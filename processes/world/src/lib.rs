@@ -16,7 +16,7 @@ pub mod volume;
 
 pub use fish::{Fish, FishState};
 pub use rng::Rng;
-pub use structure::{Collar, NetGeom, NetHit, Structure};
+pub use structure::{Collar, NetGeom, NetHit, RigidRay, Structure};
 pub use tether::Tether;
 pub use volume::{Scatterer, Volume};
 

@@ -98,6 +98,18 @@ pub enum NetGeom {
     },
 }
 
+/// A world ray with its form in the rigid frame of the structure, as the
+/// tracers take it ([`Structure::ray_to_rigid`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidRay {
+    /// The world ray's unit direction.
+    pub d: [f64; 3],
+    /// Origin in the rigid frame.
+    pub ou: [f64; 3],
+    /// Unit direction in the rigid frame.
+    pub du: [f64; 3],
+}
+
 /// One crossing of the net by a ray.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NetHit {
@@ -317,11 +329,12 @@ impl Structure {
 
     /// A world ray in the rigid frame (same parameter t).
     #[inline]
-    pub fn ray_to_rigid(&self, o: &[f64; 3], d: &[f64; 3]) -> ([f64; 3], [f64; 3]) {
-        match &self.deform {
+    pub fn ray_to_rigid(&self, o: &[f64; 3], d: &[f64; 3]) -> RigidRay {
+        let (ou, du) = match &self.deform {
             Some(df) => (df.to_rigid(*o), df.dir_to_rigid(*d)),
             None => (*o, *d),
-        }
+        };
+        RigidRay { d: *d, ou, du }
     }
 
     /// |cos| of the incidence of world direction `d` on a rigid-frame normal.
@@ -336,16 +349,9 @@ impl Structure {
     }
 
     /// The first post a ray hits before `t_end`: (t, world z, cos incidence).
-    /// `d`: the world ray's unit direction; `ou`, `du`: the ray in the rigid
-    /// frame ([`Structure::ray_to_rigid`]).
     #[inline]
-    pub fn trace_posts(
-        &self,
-        d: &[f64; 3],
-        ou: &[f64; 3],
-        du: &[f64; 3],
-        t_end: f64,
-    ) -> Option<(f64, f64, f64)> {
+    pub fn trace_posts(&self, ray: &RigidRay, t_end: f64) -> Option<(f64, f64, f64)> {
+        let RigidRay { d, ou, du } = ray;
         let hh = du[0] * du[0] + du[1] * du[1];
         if hh <= 1e-12 {
             return None;
@@ -394,16 +400,10 @@ impl Structure {
     }
 
     /// Every crossing of the net by a ray before `t_end`, in the world, above
-    /// the water surface excluded. Arguments as [`Structure::trace_posts`].
+    /// the water surface excluded.
     #[inline]
-    pub fn trace_net(
-        &self,
-        d: &[f64; 3],
-        ou: &[f64; 3],
-        du: &[f64; 3],
-        t_end: f64,
-        mut hit: impl FnMut(NetHit),
-    ) {
+    pub fn trace_net(&self, ray: &RigidRay, t_end: f64, mut hit: impl FnMut(NetHit)) {
+        let RigidRay { d, ou, du } = ray;
         match self.net {
             NetGeom::Spheroid { a: na, c: nc, cz } => {
                 // Scale z by a/c to a sphere of radius a.

@@ -40,9 +40,9 @@ fn the_deformed_net_moves_downstream_by_the_model() {
     // A ray from the west along y hits the net where the model says.
     let o = [30.0, -20.0, 4.0];
     let d = [0.0, 1.0, 0.0];
-    let (ou, du) = st.ray_to_rigid(&o, &d);
+    let ray = st.ray_to_rigid(&o, &d);
     let mut hits = Vec::new();
-    st.trace_net(&d, &ou, &du, 100.0, |h| hits.push(h));
+    st.trace_net(&ray, 100.0, |h| hits.push(h));
     assert_eq!(hits.len(), 2);
     assert!((hits[0].t - (20.0 - up)).abs() < 1e-9, "{:?}", hits[0]);
     assert!((hits[1].t - (20.0 + down)).abs() < 1e-9);
@@ -69,14 +69,14 @@ fn the_cylinder_cone_net_is_a_wall_then_a_cone() {
     let o = [0.0, 0.0, 5.0];
     let d = [1.0, 0.0, 0.0];
     let mut hits = Vec::new();
-    st.trace_net(&d, &o, &d, 200.0, |h| hits.push(h));
+    st.trace_net(&RigidRay { d, ou: o, du: d }, 200.0, |h| hits.push(h));
     assert_eq!(hits.len(), 2);
     assert!((hits[0].t - 5.0).abs() < 1e-9 && (hits[0].cos_inc - 1.0).abs() < 1e-9);
     // Straight down through the cone from inside.
     let o = [30.0 + 12.5, 0.0, 16.0];
     let d = [0.0, 0.0, 1.0];
     hits.clear();
-    st.trace_net(&d, &o, &d, 200.0, |h| hits.push(h));
+    st.trace_net(&RigidRay { d, ou: o, du: d }, 200.0, |h| hits.push(h));
     assert_eq!(hits.len(), 1);
     assert!((hits[0].z - 17.5).abs() < 1e-9, "{:?}", hits[0]);
 }
