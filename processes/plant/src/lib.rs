@@ -822,21 +822,21 @@ mod tests {
     }
 
     #[test]
-    fn heave_terminal_speed_and_depth() {
+    fn heave_and_yaw_reach_terminal_speeds() {
         let v = cfg().vehicle;
-        let p = after_command([0.0, 0.0, 10.0, 0.0], 60.0);
-        let w_exp = terminal_speed(v.z_ww_kgpm, v.z_w_kgps, 10.0);
-        assert!((p.state().w_mps - w_exp).abs() / w_exp < 0.01);
-        assert!(p.state().z_m > 2.0 + 0.9 * 50.0 * w_exp);
-    }
-
-    #[test]
-    fn yaw_turn_kinematics() {
+        let heave = after_command([0.0, 0.0, 10.0, 0.0], 60.0).state();
         // Constant yaw moment: r reaches N = d_r r; yaw integrates r.
-        let v = cfg().vehicle;
-        let p = after_command([0.0, 0.0, 0.0, 2.0], 30.0);
-        let r_exp = terminal_speed(v.n_rr_kgm, v.n_r_kgmps, 2.0);
-        assert!((p.state().r_radps - r_exp).abs() / r_exp < 0.01);
+        let yaw = after_command([0.0, 0.0, 0.0, 2.0], 30.0).state();
+        let cases = [
+            ("heave", heave.w_mps, v.z_ww_kgpm, v.z_w_kgps, 10.0),
+            ("yaw", yaw.r_radps, v.n_rr_kgm, v.n_r_kgmps, 2.0),
+        ];
+        for (axis, speed, quadratic, linear, force) in cases {
+            let exp = terminal_speed(quadratic, linear, force);
+            assert!((speed - exp).abs() / exp < 0.01, "{axis}: {speed} vs {exp}");
+        }
+        let w_exp = terminal_speed(v.z_ww_kgpm, v.z_w_kgps, 10.0);
+        assert!(heave.z_m > 2.0 + 0.9 * 50.0 * w_exp);
     }
 
     #[test]
