@@ -57,11 +57,7 @@ pub fn peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Resul
                 .listener_builder()
                 .create()
                 .map_err(|e| anyhow!("{e:?}"))?;
-            let ready = node
-                .service_builder(&svc_name(run_name, "bench/ready")?)
-                .event()
-                .open_or_create()
-                .map_err(|e| anyhow!("{e:?}"))?
+            let ready = event_service(&node, run_name, "bench/ready")?
                 .notifier_builder()
                 .create()
                 .map_err(|e| anyhow!("{e:?}"))?;
@@ -213,23 +209,37 @@ fn event_service(
         .map_err(|e| anyhow!("{e:?}"))
 }
 
-/// The 8-byte service of the bench run.
-fn small_service(node: &Node<ipc::Service>, run_name: &str) -> Result<Factory<u64>> {
-    node.service_builder(&svc_name(run_name, "bench/small")?)
-        .publish_subscribe::<u64>()
-        .subscriber_max_buffer_size(4)
+/// The publish-subscribe service `name` of the bench run: subscribers
+/// buffer `buffer` samples; `max_subscribers`, when given, caps them
+/// (else iceoryx2's default).
+fn pubsub_service<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<ipc::Service>,
+    run_name: &str,
+    name: &str,
+    max_subscribers: Option<usize>,
+    buffer: usize,
+) -> Result<Factory<T>> {
+    let builder = node
+        .service_builder(&svc_name(run_name, name)?)
+        .publish_subscribe::<T>();
+    let builder = match max_subscribers {
+        Some(n) => builder.max_subscribers(n),
+        None => builder,
+    };
+    builder
+        .subscriber_max_buffer_size(buffer)
         .open_or_create()
         .map_err(|e| anyhow!("{e:?}"))
 }
 
+/// The 8-byte service of the bench run.
+fn small_service(node: &Node<ipc::Service>, run_name: &str) -> Result<Factory<u64>> {
+    pubsub_service(node, run_name, "bench/small", None, 4)
+}
+
 /// The frame service of the bench run.
 fn frame_service(node: &Node<ipc::Service>, run_name: &str) -> Result<Factory<SonarFrame>> {
-    node.service_builder(&svc_name(run_name, "bench/frame")?)
-        .publish_subscribe::<SonarFrame>()
-        .max_subscribers(2)
-        .subscriber_max_buffer_size(2)
-        .open_or_create()
-        .map_err(|e| anyhow!("{e:?}"))
+    pubsub_service(node, run_name, "bench/frame", Some(2), 2)
 }
 
 /// A notifier on the event service `<topic>.event` of the bench run.
@@ -259,10 +269,51 @@ fn start_peer(
     Ok(child)
 }
 
+/// The main side of one iceoryx2 measurement.
+struct Peer<'a> {
+    node: &'a Node<ipc::Service>,
+    ready: &'a iceoryx2::port::listener::Listener<ipc::Service>,
+    run_name: &'a str,
+    n: usize,
+    gap: Duration,
+}
+
+impl Peer<'_> {
+    /// Starts the peer of `topic` (`<topic>[-spin]`), then `n` times: `send`
+    /// message `i` on `bench/<topic>`, notify, wait `gap`; the peer's result.
+    fn drive(
+        &self,
+        topic: &str,
+        spin: bool,
+        mut send: impl FnMut(usize) -> Result<()>,
+    ) -> Result<Value> {
+        let notifier = bench_notifier(self.node, self.run_name, &format!("bench/{topic}"))?;
+        let kind = if spin {
+            format!("{topic}-spin")
+        } else {
+            topic.to_string()
+        };
+        let child = start_peer(self.ready, self.run_name, &kind, self.n)?;
+        for i in 0..self.n {
+            send(i)?;
+            notifier.notify().map_err(|e| anyhow!("{e:?}"))?;
+            std::thread::sleep(self.gap);
+        }
+        collect(child)
+    }
+}
+
 fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
     let node = node(run_name, "bench-main")?;
     let ready = wait_ready(&node, run_name)?;
     let mut results = Vec::new();
+    let peer = Peer {
+        node: &node,
+        ready: &ready,
+        run_name,
+        n,
+        gap,
+    };
 
     for spin in [false, true] {
         // 8-byte message.
@@ -271,17 +322,12 @@ fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
                 .publisher_builder()
                 .create()
                 .map_err(|e| anyhow!("{e:?}"))?;
-            let notifier = bench_notifier(&node, run_name, "bench/small")?;
-            let kind = if spin { "small-spin" } else { "small" };
-            let child = start_peer(&ready, run_name, kind, n)?;
-            for _ in 0..n {
+            results.push(peer.drive("small", spin, |_| {
                 publisher
                     .send_copy(mono_ns())
                     .map_err(|e| anyhow!("{e:?}"))?;
-                notifier.notify().map_err(|e| anyhow!("{e:?}"))?;
-                std::thread::sleep(gap);
-            }
-            results.push(collect(child)?);
+                Ok(())
+            })?);
         }
         // Full frame, written in place.
         {
@@ -290,10 +336,7 @@ fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
                 .max_loaned_samples(1)
                 .create()
                 .map_err(|e| anyhow!("{e:?}"))?;
-            let notifier = bench_notifier(&node, run_name, "bench/frame")?;
-            let kind = if spin { "frame-spin" } else { "frame" };
-            let child = start_peer(&ready, run_name, kind, n)?;
-            for i in 0..n {
+            results.push(peer.drive("frame", spin, |i| {
                 let mut sample = publisher.loan_uninit().map_err(|e| anyhow!("{e:?}"))?;
                 // SAFETY: the pointer is the loaned, aligned chunk of one frame;
                 // SonarFrame is plain old data, all-zero is valid.
@@ -304,10 +347,8 @@ fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
                 f.data[0] = (i & 0xff) as u8;
                 f.header.sent_mono_ns = mono_ns();
                 sample.send().map_err(|e| anyhow!("{e:?}"))?;
-                notifier.notify().map_err(|e| anyhow!("{e:?}"))?;
-                std::thread::sleep(gap);
-            }
-            results.push(collect(child)?);
+                Ok(())
+            })?);
         }
     }
     // Copying baseline: the same frame through a Unix-domain socket.
