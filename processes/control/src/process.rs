@@ -10,8 +10,8 @@ use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::{
-    mono_ns, run_periodic, Activation, Flow, LoopMonitor, LoopSpec, Mode, NodeError, PeriodicNode,
-    RunContext,
+    mono_ns, run_node, Activation, Flow, LoopMonitor, LoopSpec, Mode, NodeError, Periodic,
+    PeriodicNode, RunContext,
 };
 use shared_types::time::ns_to_s;
 use shared_types::*;
@@ -211,7 +211,7 @@ impl PeriodicNode for ControlNode {
 
 /// Runs the control process until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), ControlProcessError> {
-    run_periodic(args, cfg, &spec(cfg), |ctx| ControlNode::new(ctx, cfg))
+    run_node::<Periodic<_>>(args, cfg, &spec(cfg), |ctx| ControlNode::new(ctx, cfg))
 }
 
 #[cfg(test)]
@@ -220,7 +220,7 @@ mod tests {
     //! harness and the lockstep driver (no shared memory).
     use super::*;
     use netinspect_runtime::testing::{TestClock, MS};
-    use netinspect_runtime::{MemBus, Periodic};
+    use netinspect_runtime::MemBus;
 
     struct World {
         clock: TestClock,

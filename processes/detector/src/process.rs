@@ -23,7 +23,7 @@ use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Pub, Sub};
 use netinspect_runtime::{
-    run_reactive, Activation, EventNode, LoopMonitor, LoopSpec, Mode, NodeError, RunContext,
+    run_node, Activation, EventNode, LoopMonitor, LoopSpec, Mode, NodeError, Reactive, RunContext,
 };
 use shared_types::*;
 use std::collections::VecDeque;
@@ -234,7 +234,7 @@ impl EventNode for DetectorNode {
 
 /// Runs the detector process until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), DetectorProcessError> {
-    run_reactive(args, cfg, &spec(cfg), |ctx| DetectorNode::new(ctx, cfg))
+    run_node::<Reactive<_>>(args, cfg, &spec(cfg), |ctx| DetectorNode::new(ctx, cfg))
 }
 
 #[cfg(test)]
@@ -244,7 +244,7 @@ mod tests {
     //! simulator.
     use super::*;
     use netinspect_runtime::testing::{TestClock, MS};
-    use netinspect_runtime::{Flow, MemBus, Reactive, Turn};
+    use netinspect_runtime::{Flow, MemBus, Turn};
     use netinspect_sonar::{Simulator, SonarPose};
 
     /// The detector node on a bus with a clock, a sonar publisher (with the

@@ -11,7 +11,7 @@ use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::{
-    run_periodic, Activation, Flow, LoopMonitor, LoopSpec, Mode, NodeError, PeriodicNode,
+    run_node, Activation, Flow, LoopMonitor, LoopSpec, Mode, NodeError, Periodic, PeriodicNode,
     RunContext, RuntimeError,
 };
 use shared_types::time::ns_to_s;
@@ -293,7 +293,7 @@ impl PeriodicNode for GuidanceNode {
 
 /// Runs the guidance process until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), GuidanceProcessError> {
-    run_periodic(args, cfg, &spec(cfg), |ctx| GuidanceNode::new(ctx, cfg))
+    run_node::<Periodic<_>>(args, cfg, &spec(cfg), |ctx| GuidanceNode::new(ctx, cfg))
 }
 
 #[cfg(test)]
@@ -302,7 +302,7 @@ mod tests {
     //! harness and the lockstep driver (no shared memory).
     use super::*;
     use netinspect_runtime::testing::{TestClock, MS};
-    use netinspect_runtime::{MemBus, Periodic};
+    use netinspect_runtime::MemBus;
 
     struct World {
         clock: TestClock,

@@ -32,8 +32,8 @@ pub use clock::{mono_ns, Activation, Driver, Mode};
 pub use mem::MemBus;
 pub use monitor::LoopMonitor;
 pub use node::{
-    process_main, run_periodic, run_reactive, EventNode, Flow, LoopSpec, NodeError, Periodic,
-    PeriodicNode, Reactive, Turn,
+    process_main, run_node, EventNode, Flow, Harness, LoopSpec, NodeError, Periodic, PeriodicNode,
+    Reactive, Turn,
 };
 pub use ports::{Pub, Sub};
 pub use run::RunContext;

@@ -81,6 +81,21 @@ pub enum Flow {
     RequestStop,
 }
 
+/// The accessors of both harnesses: the node and its monitor.
+macro_rules! node_and_monitor {
+    () => {
+        /// The node (tests look at its state).
+        pub fn node(&self) -> &N {
+            &self.node
+        }
+
+        /// The loop's monitor.
+        pub fn monitor(&self) -> &LoopMonitor {
+            &self.monitor
+        }
+    };
+}
+
 /// A node woken by the clock.
 pub trait PeriodicNode {
     /// The node's error; runtime failures convert into it.
@@ -120,6 +135,21 @@ pub enum Turn {
     Stopped,
 }
 
+/// A node's harness, [`Periodic`] or [`Reactive`]: built around the node on
+/// its process's context, then run to the end ([`run_node`]).
+pub trait Harness: Sized {
+    /// The node it runs.
+    type Node;
+    /// The node's error; runtime failures convert into it.
+    type Error: From<RuntimeError>;
+
+    /// Wraps `node` (whose ports already exist) and announces it.
+    fn new(ctx: &RunContext, spec: &LoopSpec, node: Self::Node) -> Result<Self, Self::Error>;
+
+    /// Runs until the mission ends or a signal arrives; returns the node.
+    fn run(self) -> Result<Self::Node, Self::Error>;
+}
+
 /// A periodic node with its driver and monitor.
 pub struct Periodic<N: PeriodicNode> {
     node: N,
@@ -129,26 +159,6 @@ pub struct Periodic<N: PeriodicNode> {
 }
 
 impl<N: PeriodicNode> Periodic<N> {
-    /// Wraps `node` (whose ports already exist) and announces it: READY to
-    /// plant in lockstep.
-    pub fn new(ctx: &RunContext, spec: &LoopSpec, node: N) -> Result<Self, N::Error> {
-        let monitor = spec.monitor(ctx)?;
-        let mut driver = Driver::for_mode(
-            ctx,
-            spec.process,
-            spec.period_s,
-            Duration::from_secs_f64(spec.tick_timeout_s),
-        )?;
-        driver.ready()?;
-        let realtime = !driver.is_lockstep();
-        Ok(Self {
-            node,
-            driver,
-            monitor,
-            realtime,
-        })
-    }
-
     /// Waits for the next activation and runs it.
     pub fn run_once(&mut self) -> Result<Turn, N::Error> {
         let act = match self.driver.wait_next() {
@@ -175,8 +185,35 @@ impl<N: PeriodicNode> Periodic<N> {
         Ok(Turn::Ran(flow))
     }
 
+    node_and_monitor!();
+}
+
+impl<N: PeriodicNode> Harness for Periodic<N> {
+    type Node = N;
+    type Error = N::Error;
+
+    /// Wraps `node` (whose ports already exist) and announces it: READY to
+    /// plant in lockstep.
+    fn new(ctx: &RunContext, spec: &LoopSpec, node: N) -> Result<Self, N::Error> {
+        let monitor = spec.monitor(ctx)?;
+        let mut driver = Driver::for_mode(
+            ctx,
+            spec.process,
+            spec.period_s,
+            Duration::from_secs_f64(spec.tick_timeout_s),
+        )?;
+        driver.ready()?;
+        let realtime = !driver.is_lockstep();
+        Ok(Self {
+            node,
+            driver,
+            monitor,
+            realtime,
+        })
+    }
+
     /// Runs until the mission ends or a signal arrives; returns the node.
-    pub fn run(mut self) -> Result<N, N::Error> {
+    fn run(mut self) -> Result<N, N::Error> {
         loop {
             match self.run_once()? {
                 Turn::Stopped => break,
@@ -186,16 +223,6 @@ impl<N: PeriodicNode> Periodic<N> {
         }
         self.node.finish(&mut self.monitor)?;
         Ok(self.node)
-    }
-
-    /// The node (tests look at its state).
-    pub fn node(&self) -> &N {
-        &self.node
-    }
-
-    /// The loop's monitor.
-    pub fn monitor(&self) -> &LoopMonitor {
-        &self.monitor
     }
 }
 
@@ -239,9 +266,12 @@ pub struct Reactive<N: EventNode> {
     shared_memory: bool,
 }
 
-impl<N: EventNode> Reactive<N> {
+impl<N: EventNode> Harness for Reactive<N> {
+    type Node = N;
+    type Error = N::Error;
+
     /// Wraps `node` (whose ports already exist) and announces it.
-    pub fn new(ctx: &RunContext, spec: &LoopSpec, node: N) -> Result<Self, N::Error> {
+    fn new(ctx: &RunContext, spec: &LoopSpec, node: N) -> Result<Self, N::Error> {
         let monitor = spec.monitor(ctx)?;
         let timeout = Duration::from_secs_f64(spec.tick_timeout_s);
         let mut listeners = Vec::new();
@@ -274,41 +304,9 @@ impl<N: EventNode> Reactive<N> {
         })
     }
 
-    /// Handles what is queued now: inputs, then (lockstep) every queued tick.
-    /// Returns `Turn::Stopped` after answering a STOP tick.
-    pub fn run_once(&mut self) -> Result<Turn, N::Error> {
-        let now_rt = mono_ns();
-        let now_run = if self.driver.is_some() {
-            self.last_tick_ns
-        } else {
-            now_rt
-        };
-        self.node.on_input(now_run, &mut self.monitor)?;
-        let Some(drv) = self.driver.as_mut() else {
-            return Ok(Turn::Ran(Flow::Continue));
-        };
-        let mut got_tick = false;
-        while let Some(act) = drv.try_next()? {
-            got_tick = true;
-            self.last_tick_ns = act.now_ns;
-            self.node.on_input(act.now_ns, &mut self.monitor)?;
-            self.node.on_tick(&act, &mut self.monitor)?;
-            drv.done()?;
-            if act.stop {
-                return Ok(Turn::Stopped);
-            }
-        }
-        if got_tick {
-            self.last_tick_mono_ns = now_rt;
-        } else if now_rt.saturating_sub(self.last_tick_mono_ns) > self.tick_timeout_ns {
-            return Err(RuntimeError::ClockTimeout(ns_to_s(self.tick_timeout_ns)).into());
-        }
-        Ok(Turn::Ran(Flow::Continue))
-    }
-
     /// Runs until the mission ends or a signal arrives; returns the node.
     /// Sleeps on a WaitSet over the node's inputs and the tick service.
-    pub fn run(mut self) -> Result<N, N::Error> {
+    fn run(mut self) -> Result<N, N::Error> {
         if !self.shared_memory {
             return Err(RuntimeError::Ipc {
                 what: "event node".into(),
@@ -351,16 +349,42 @@ impl<N: EventNode> Reactive<N> {
         self.node.finish(&mut self.monitor)?;
         Ok(self.node)
     }
+}
 
-    /// The node (tests look at its state).
-    pub fn node(&self) -> &N {
-        &self.node
+impl<N: EventNode> Reactive<N> {
+    /// Handles what is queued now: inputs, then (lockstep) every queued tick.
+    /// Returns `Turn::Stopped` after answering a STOP tick.
+    pub fn run_once(&mut self) -> Result<Turn, N::Error> {
+        let now_rt = mono_ns();
+        let now_run = if self.driver.is_some() {
+            self.last_tick_ns
+        } else {
+            now_rt
+        };
+        self.node.on_input(now_run, &mut self.monitor)?;
+        let Some(drv) = self.driver.as_mut() else {
+            return Ok(Turn::Ran(Flow::Continue));
+        };
+        let mut got_tick = false;
+        while let Some(act) = drv.try_next()? {
+            got_tick = true;
+            self.last_tick_ns = act.now_ns;
+            self.node.on_input(act.now_ns, &mut self.monitor)?;
+            self.node.on_tick(&act, &mut self.monitor)?;
+            drv.done()?;
+            if act.stop {
+                return Ok(Turn::Stopped);
+            }
+        }
+        if got_tick {
+            self.last_tick_mono_ns = now_rt;
+        } else if now_rt.saturating_sub(self.last_tick_mono_ns) > self.tick_timeout_ns {
+            return Err(RuntimeError::ClockTimeout(ns_to_s(self.tick_timeout_ns)).into());
+        }
+        Ok(Turn::Ran(Flow::Continue))
     }
 
-    /// The loop's monitor.
-    pub fn monitor(&self) -> &LoopMonitor {
-        &self.monitor
-    }
+    node_and_monitor!();
 }
 
 /// The error of a process: its node's own, or the runtime's.
@@ -387,29 +411,18 @@ macro_rules! node_error_from {
     };
 }
 
-/// Runs the process `spec.process` of the run `args.run` as a periodic node
-/// built by `new` on its context, until the mission ends or a signal arrives.
-pub fn run_periodic<N: PeriodicNode>(
+/// Runs the process `spec.process` of the run `args.run`: the node built by
+/// `new` on its context, in the harness `H` ([`Periodic`] or [`Reactive`]),
+/// until the mission ends or a signal arrives.
+pub fn run_node<H: Harness>(
     args: &ProcessArgs,
     cfg: &Config,
     spec: &LoopSpec,
-    new: impl FnOnce(&RunContext) -> Result<N, N::Error>,
-) -> Result<(), N::Error> {
+    new: impl FnOnce(&RunContext) -> Result<H::Node, H::Error>,
+) -> Result<(), H::Error> {
     let ctx = RunContext::new(&args.run, spec.process.name(), args.mode)?.with_faults(&cfg.faults);
     let node = new(&ctx)?;
-    Periodic::new(&ctx, spec, node)?.run().map(drop)
-}
-
-/// As [`run_periodic`], for an event-driven node.
-pub fn run_reactive<N: EventNode>(
-    args: &ProcessArgs,
-    cfg: &Config,
-    spec: &LoopSpec,
-    new: impl FnOnce(&RunContext) -> Result<N, N::Error>,
-) -> Result<(), N::Error> {
-    let ctx = RunContext::new(&args.run, spec.process.name(), args.mode)?.with_faults(&cfg.faults);
-    let node = new(&ctx)?;
-    Reactive::new(&ctx, spec, node)?.run().map(drop)
+    H::new(&ctx, spec, node)?.run().map(drop)
 }
 
 /// The `main` of every process binary: logging, signal handling, real-time
@@ -520,6 +533,16 @@ mod tests {
         Periodic::new(&ctx, &spec(timeout_s), node).unwrap()
     }
 
+    /// The echo node on a fresh bus, its clock (READY taken) and its output.
+    fn echo_started(every: u64, timeout_s: f64) -> (TestClock, Sub<References>, Periodic<Echo>) {
+        let bus = MemBus::new();
+        let mut clock = TestClock::new(&bus).unwrap();
+        let refs = Sub::<References>::open(&clock.ctx, topic::REFERENCES).unwrap();
+        let node = echo(&bus, every, timeout_s);
+        clock.answers().unwrap();
+        (clock, refs, node)
+    }
+
     const G: u32 = ProcessId::Guidance as u32;
 
     #[test]
@@ -561,11 +584,7 @@ mod tests {
 
     #[test]
     fn slower_node_observes_every_tick_but_works_when_due() {
-        let bus = MemBus::new();
-        let mut clock = TestClock::new(&bus).unwrap();
-        let refs = Sub::<References>::open(&clock.ctx, topic::REFERENCES).unwrap();
-        let mut node = echo(&bus, 4, 5.0);
-        clock.answers().unwrap();
+        let (mut clock, refs, mut node) = echo_started(4, 5.0);
         for k in 0..8u64 {
             clock.tick(k * 100_000_000).unwrap();
             node.run_once().unwrap();
@@ -584,10 +603,7 @@ mod tests {
 
     #[test]
     fn stop_request_and_stop_tick() {
-        let bus = MemBus::new();
-        let mut clock = TestClock::new(&bus).unwrap();
-        let mut node = echo(&bus, 1, 5.0);
-        clock.answers().unwrap();
+        let (mut clock, _refs, mut node) = echo_started(1, 5.0);
         clock.tick(500_000_000).unwrap();
         assert_eq!(node.run_once().unwrap(), Turn::Ran(Flow::RequestStop));
         let a = clock.tick_answers().unwrap();
@@ -603,11 +619,7 @@ mod tests {
 
     #[test]
     fn left_out_node_sits_the_tick_out_and_announces_itself() {
-        let bus = MemBus::new();
-        let mut clock = TestClock::new(&bus).unwrap();
-        let refs = Sub::<References>::open(&clock.ctx, topic::REFERENCES).unwrap();
-        let mut node = echo(&bus, 1, 0.05);
-        clock.answers().unwrap();
+        let (mut clock, refs, mut node) = echo_started(1, 0.05);
         clock.participants = !(1 << G);
         clock.tick(0).unwrap();
         // Nothing else comes: after the (short) tick timeout the driver gives up.

@@ -15,7 +15,7 @@
 
 use crate::clock::Mode;
 use crate::mem::MemBus;
-use crate::node::{EventNode, Flow, LoopSpec, Periodic, PeriodicNode, Reactive, Turn};
+use crate::node::{EventNode, Flow, Harness, LoopSpec, Periodic, PeriodicNode, Reactive, Turn};
 use crate::ports::{Message, Pub, Sub};
 use crate::run::RunContext;
 use crate::RuntimeError;

@@ -21,7 +21,8 @@ use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::{
-    Activation, Flow, LoopMonitor, LoopSpec, Mode, PeriodicNode, RunContext, RuntimeError,
+    run_node, Activation, Flow, LoopMonitor, LoopSpec, Mode, Periodic, PeriodicNode, RunContext,
+    RuntimeError,
 };
 use shared_types::*;
 
@@ -228,7 +229,7 @@ impl SonarNode {
 
 /// Runs the sonar process until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), SonarProcessError> {
-    netinspect_runtime::run_periodic(args, cfg, &spec(cfg), |ctx| SonarNode::new(ctx, cfg))
+    run_node::<Periodic<_>>(args, cfg, &spec(cfg), |ctx| SonarNode::new(ctx, cfg))
 }
 
 #[cfg(test)]
@@ -237,7 +238,7 @@ mod tests {
     //! harness and the lockstep driver (no shared memory).
     use super::*;
     use netinspect_runtime::testing::{TestClock, MS};
-    use netinspect_runtime::{MemBus, Periodic};
+    use netinspect_runtime::{Harness, MemBus};
 
     type Ports = (
         MemBus,
