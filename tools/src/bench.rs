@@ -500,6 +500,7 @@ pub fn detector(n: usize) -> Result<Value> {
     let dc = &cfg.detector;
     let mut results = Vec::new();
     let mut all = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+    let mut cold = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
     for (name, x, z) in [
         ("d10m", 13.6, 2.5),
         ("d4m", 19.6, 2.5),
@@ -536,8 +537,21 @@ pub fn detector(n: usize) -> Result<Value> {
             all.record(dt)?;
         }
         results.push(row(&format!("pipeline_{name}"), &h));
+        // The acquisition alone: no prior and no track, every frame.
+        let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+        for _ in 0..n.max(1) {
+            det.set_previous_px(None);
+            let t0 = mono_ns();
+            let d = det.process_frame(&frame, None);
+            let dt = (mono_ns() - t0).max(1);
+            std::hint::black_box(d.valid);
+            h.record(dt)?;
+            cold.record(dt)?;
+        }
+        results.push(row(&format!("acquisition_{name}"), &h));
     }
     results.push(row("pipeline_all", &all));
+    results.push(row("acquisition_all", &cold));
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("python/check_bilateral.py");
     let out = Command::new("python3")
         .arg(&script)
@@ -574,6 +588,7 @@ pub fn detector(n: usize) -> Result<Value> {
     };
     let mad_max = mads.iter().cloned().fold(0.0, f64::max);
     let ours_ms = all.value_at_quantile(0.5) as f64 / 1e6;
+    let cold_ms = cold.value_at_quantile(0.5) as f64 / 1e6;
     results.push(
         json!({"name": "opencv_bilateral_1thread", "p50_ns": (cv_med * 1e6) as u64,
                         "p99_ns": (cv_med * 1e6) as u64, "n": n, "per_image": cv["images"]}),
@@ -582,6 +597,7 @@ pub fn detector(n: usize) -> Result<Value> {
     Ok(
         json!({"bench": "detector", "opencv": cv["opencv"], "results": results,
               "bilateral_mad_max_grey_levels": mad_max,
-              "ratios": {"pipeline_over_opencv_bilateral": ours_ms / cv_med}}),
+              "ratios": {"pipeline_over_opencv_bilateral": ours_ms / cv_med,
+                         "acquisition_over_opencv_bilateral": cold_ms / cv_med}}),
     )
 }

@@ -66,14 +66,23 @@ pub fn circle_candidates(blobs: &[Blob], p: &HoughParams) -> Vec<Candidate> {
     // Angular step: at most 0.7 cell along the vote circle.
     let dth = 0.7 * p.cell_px / r;
     let steps = (std::f64::consts::TAU / dth).ceil() as usize;
+    // The vote circle's offsets, in cells.
+    let ring: Vec<(f64, f64)> = (0..steps)
+        .map(|k| {
+            let (s, c) = (k as f64 * dth).sin_cos();
+            (r * c / p.cell_px, r * s / p.cell_px)
+        })
+        .collect();
     for (bi, b) in blobs.iter().enumerate() {
         let weight = (f64::from(b.area) / FULL_WEIGHT_AREA_PX).min(1.0) as f32;
         let stride = (b.area as usize).div_ceil(SAMPLES_PER_BLOB).max(1);
         for q in b.pixels().step_by(stride) {
-            for k in 0..steps {
-                let (s, c) = (k as f64 * dth).sin_cos();
-                let cx = (q[0] + r * c - origin[0]) / p.cell_px;
-                let cy = (q[1] + r * s - origin[1]) / p.cell_px;
+            let (qx, qy) = (
+                (q[0] - origin[0]) / p.cell_px,
+                (q[1] - origin[1]) / p.cell_px,
+            );
+            for &(ox, oy) in &ring {
+                let (cx, cy) = (qx + ox, qy + oy);
                 if cx < 0.0 || cy < 0.0 {
                     continue;
                 }
