@@ -592,6 +592,11 @@ pub struct DetectorConfig {
     pub acquire_check_every: u32,
     /// With `acquisition = "search"`, least returns on a tracked circle.
     pub track_min_returns: f64,
+    /// A new track is published valid after this many valid pings in a
+    /// row within `confirm_gate_m` of each other in NED (1 = at once).
+    pub confirm_pings: u32,
+    /// Largest move in NED between two confirming detections, m.
+    pub confirm_gate_m: f64,
 }
 
 /// Outer loop parameters.

@@ -489,6 +489,8 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         0.0,
         100.0,
     );
+    k.u("detector.confirm_pings", u64::from(d.confirm_pings), 1, 100);
+    k.f("detector.confirm_gate_m", d.confirm_gate_m, 0.01, 100.0);
     k.u(
         "detector.acquire_check_every",
         u64::from(d.acquire_check_every),

@@ -439,6 +439,9 @@ pub mod invalid_reason {
     pub const NO_SUPPORT: u32 = 9;
     /// The circle's band is not brighter than the water outside it.
     pub const LOW_CONTRAST: u32 = 10;
+    /// A new circle not yet confirmed by `detector.confirm_pings` pings in a
+    /// row at the same place in NED.
+    pub const TENTATIVE: u32 = 11;
     /// Text of a reason code.
     pub const fn name(code: u32) -> &'static str {
         match code {
@@ -453,6 +456,7 @@ pub mod invalid_reason {
             CLUTTERED => "cluttered",
             NO_SUPPORT => "no_support",
             LOW_CONTRAST => "low_contrast",
+            TENTATIVE => "tentative",
             _ => "unknown",
         }
     }

@@ -219,14 +219,14 @@ pub fn run_row(
             det_nc.set_previous_px(None);
         }
         let prior = tracker.prior_px(&frame).filter(|_| !cold);
-        let d = det.process_frame(&frame, prior);
-        tracker.update(&frame, &d);
+        let mut d = det.process_frame(&frame, prior);
+        tracker.update(&frame, &mut d);
         ctx.structure = false;
         sim.render_at(&pose, &ctx, cfg.mission.seed, i as u64, &mut frame)
             .with_context(|| format!("rendering frame {i} at {p:?} without the pen"))?;
         let prior_nc = tracker_nc.prior_px(&frame).filter(|_| !cold);
-        let d_nc = det_nc.process_frame(&frame, prior_nc);
-        tracker_nc.update(&frame, &d_nc);
+        let mut d_nc = det_nc.process_frame(&frame, prior_nc);
+        tracker_nc.update(&frame, &mut d_nc);
         let c = cfg.scene.cage_center_ned_m;
         let d_actual = (p[0] - c[0]).hypot(p[1] - c[1]) - cfg.scene.post_radius_m();
         out.push(FrameResult {

@@ -33,13 +33,23 @@ pub type DetectorProcessError = NodeError<DetectError>;
 
 netinspect_runtime::node_error_from!(DetectError);
 
-/// Carries the detector's estimate from one ping to the next.
+/// Carries the detector's estimate from one ping to the next, and confirms
+/// a new track before it is published (`detector.confirm_pings`).
 pub struct PriorTracker {
     cage_center_ned: [f64; 2],
     mount_body: [f64; 3],
     m_per_px: f64,
     /// Last valid centre in {U} (NED) as seen through the navigation solution.
     last_world: Option<[f64; 2]>,
+    confirm_pings: u32,
+    confirm_gate_m: f64,
+    reacquire_after_invalid: u32,
+    /// Valid pings in a row agreeing in NED.
+    streak: u32,
+    /// Invalid pings in a row.
+    misses: u32,
+    /// The track is confirmed (published valid).
+    confirmed: bool,
 }
 
 impl PriorTracker {
@@ -50,6 +60,12 @@ impl PriorTracker {
             mount_body: cfg.sonar.mount_position_body_m,
             m_per_px: cfg.sonar.range_max_m / CANVAS_HEIGHT_PX as f64,
             last_world: None,
+            confirm_pings: cfg.detector.confirm_pings,
+            confirm_gate_m: cfg.detector.confirm_gate_m,
+            reacquire_after_invalid: cfg.detector.reacquire_after_invalid,
+            streak: 0,
+            misses: 0,
+            confirmed: false,
         }
     }
 
@@ -78,17 +94,41 @@ impl PriorTracker {
         ))
     }
 
-    /// Remembers a valid estimate.
-    pub fn update(&mut self, f: &SonarFrame, d: &Detection) {
+    /// Remembers a valid estimate, and confirms a new track: a detection
+    /// of a track not yet confirmed is turned `tentative` (invalid) until
+    /// `confirm_pings` valid pings in a row agree within `confirm_gate_m`
+    /// in NED. A confirmed track stays confirmed until
+    /// `reacquire_after_invalid` invalid pings in a row.
+    pub fn update(&mut self, f: &SonarFrame, d: &mut Detection) {
         if !d.valid {
+            self.misses = self.misses.saturating_add(1);
+            if self.misses >= self.reacquire_after_invalid {
+                self.confirmed = false;
+                self.streak = 0;
+            }
             return;
         }
-        if let Some(([x, y], yaw)) = self.vehicle_pose(f) {
-            let (s, c) = yaw.sin_cos();
-            // {M} → {B} → {U}.
-            let bx = d.center_m[0] + self.mount_body[0];
-            let by = d.center_m[1] + self.mount_body[1];
-            self.last_world = Some([x + c * bx - s * by, y + s * bx + c * by]);
+        self.misses = 0;
+        let Some(([x, y], yaw)) = self.vehicle_pose(f) else {
+            return;
+        };
+        let (s, c) = yaw.sin_cos();
+        // {M} → {B} → {U}.
+        let bx = d.center_m[0] + self.mount_body[0];
+        let by = d.center_m[1] + self.mount_body[1];
+        let w = [x + c * bx - s * by, y + s * bx + c * by];
+        if !self.confirmed {
+            let agrees = self.streak > 0
+                && self
+                    .last_world
+                    .is_some_and(|p| (p[0] - w[0]).hypot(p[1] - w[1]) <= self.confirm_gate_m);
+            self.streak = if agrees { self.streak + 1 } else { 1 };
+            self.confirmed = self.streak >= self.confirm_pings;
+        }
+        self.last_world = Some(w);
+        if !self.confirmed {
+            d.valid = false;
+            d.reason = invalid_reason::TENTATIVE;
         }
     }
 }
@@ -156,8 +196,8 @@ impl DetectorNode {
     /// The measurement of one frame, read in place.
     fn measure(&mut self, f: &SonarFrame) -> NetMeasurement {
         let prior = self.tracker.prior_px(f);
-        let d = self.det.process_frame(f, prior);
-        self.tracker.update(f, &d);
+        let mut d = self.det.process_frame(f, prior);
+        self.tracker.update(f, &mut d);
         let mut m = NetMeasurement::default();
         d.write_to(&mut m);
         m.frame_seq = f.header.seq;
@@ -347,5 +387,45 @@ mod tests {
         assert_eq!(got.len(), 1, "a measurement, not a crash");
         assert_eq!(got[0].1.valid, 0);
         assert_eq!(got[0].1.reason, invalid_reason::BAD_FRAME);
+    }
+
+    /// `detector.confirm_pings`: a new track is `tentative` until it holds
+    /// still in NED; a confirmed one stays valid until the track is lost.
+    #[test]
+    fn a_new_track_is_tentative_until_confirmed_in_ned() {
+        let mut cfg = Config::default_config().unwrap();
+        cfg.detector.confirm_pings = 2;
+        cfg.sonar.mount_position_body_m = [0.0; 3];
+        let mut t = PriorTracker::new(&cfg);
+        let mut f = SonarFrame::new_boxed();
+        f.pose_valid = 1;
+        let seen = |center_m: [f64; 2]| Detection {
+            valid: true,
+            center_m,
+            ..Detection::default()
+        };
+        // Facing north from the origin: {M} x is north.
+        f.set_pose([0.0, 0.0, 2.0], 0.0);
+        let mut d = seen([9.0, 0.0]);
+        t.update(&f, &mut d);
+        assert!(!d.valid && d.reason == invalid_reason::TENTATIVE);
+        // 1 m further north, the centre 1 m nearer: the same place in NED.
+        f.set_pose([1.0, 0.0, 2.0], 0.0);
+        let mut d = seen([8.0, 0.1]);
+        t.update(&f, &mut d);
+        assert!(d.valid, "{d:?}");
+        // Confirmed: it stays valid where the estimate moves.
+        let mut d = seen([6.0, 2.0]);
+        t.update(&f, &mut d);
+        assert!(d.valid);
+        // Lost, then a circle elsewhere each ping: never confirmed.
+        for _ in 0..cfg.detector.reacquire_after_invalid {
+            t.update(&f, &mut Detection::default());
+        }
+        for k in 0..4 {
+            let mut d = seen([8.0, 3.0 * f64::from(k)]);
+            t.update(&f, &mut d);
+            assert!(!d.valid && d.reason == invalid_reason::TENTATIVE, "{k}");
+        }
     }
 }
