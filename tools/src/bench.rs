@@ -484,6 +484,31 @@ pub fn sim(scenario: &str, duration_s: f64) -> Result<Value> {
               "ratios": {"speedup_over_realtime": speedup}}))
 }
 
+/// `n` (at least 1) timed detections of `frame`, also recorded in `total`;
+/// `cold` forgets the track before each.
+fn time_detections(
+    det: &mut netinspect_detector::Detector,
+    frame: &SonarFrame,
+    prior: Option<[f64; 2]>,
+    cold: bool,
+    n: usize,
+    total: &mut Histogram<u64>,
+) -> Result<Histogram<u64>> {
+    let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+    for _ in 0..n.max(1) {
+        if cold {
+            det.set_previous_px(None);
+        }
+        let t0 = mono_ns();
+        let d = det.process_frame(frame, prior);
+        let dt = (mono_ns() - t0).max(1);
+        std::hint::black_box(d.valid);
+        h.record(dt)?;
+        total.record(dt)?;
+    }
+    Ok(h)
+}
+
 /// `netinspect bench detector`: the whole per-frame pipeline (scan
 /// conversion → measurement) on rendered frames, against OpenCV's
 /// `cv2.bilateralFilter` alone on the same canvases and parameters, both
@@ -527,27 +552,11 @@ pub fn detector(n: usize) -> Result<Value> {
             cfg.sonar.mount_position_body_m,
             cfg.sonar.range_max_m / shared_types::CANVAS_HEIGHT_PX as f64,
         ));
-        let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
-        for _ in 0..n.max(1) {
-            let t0 = mono_ns();
-            let d = det.process_frame(&frame, prior);
-            let dt = (mono_ns() - t0).max(1);
-            std::hint::black_box(d.valid);
-            h.record(dt)?;
-            all.record(dt)?;
-        }
+        // Tracking from the prior; then the acquisition alone (no prior, no
+        // track, every frame).
+        let h = time_detections(&mut det, &frame, prior, false, n, &mut all)?;
         results.push(row(&format!("pipeline_{name}"), &h));
-        // The acquisition alone: no prior and no track, every frame.
-        let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
-        for _ in 0..n.max(1) {
-            det.set_previous_px(None);
-            let t0 = mono_ns();
-            let d = det.process_frame(&frame, None);
-            let dt = (mono_ns() - t0).max(1);
-            std::hint::black_box(d.valid);
-            h.record(dt)?;
-            cold.record(dt)?;
-        }
+        let h = time_detections(&mut det, &frame, None, true, n, &mut cold)?;
         results.push(row(&format!("acquisition_{name}"), &h));
     }
     results.push(row("pipeline_all", &all));
