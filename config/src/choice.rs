@@ -126,6 +126,31 @@ string_enum! {
 }
 
 string_enum! {
+    /// `detector.model`: what the detector fits (issue 17).
+    pub enum NetModel {
+        /// The configured pen decides: `posts` when it has posts
+        /// (`scene.post_count` > 0), else `wall`.
+        Auto = "auto",
+        /// The thesis: a circle of the post circle's radius through the
+        /// posts (Sections 4.4.1–4.4.3).
+        Posts = "posts",
+        /// Net following: the net band in front of the vehicle, as an arc of
+        /// the pen's net radius or a line (`detector.wall_shape`; wall.rs).
+        Wall = "wall",
+    }
+}
+
+string_enum! {
+    /// `detector.wall_shape`: the model of the net band in `wall` mode.
+    pub enum WallShape {
+        /// An arc of radius `scene.net_equator_radius_m`, centre beyond it.
+        Arc = "arc",
+        /// A straight line (a pen of unknown radius, or a flat net).
+        Line = "line",
+    }
+}
+
+string_enum! {
     /// `pen.net_shape`: the net's surface.
     pub enum NetShape {
         /// The thesis's spheroid (`scene.net_*`).

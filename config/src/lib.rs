@@ -26,8 +26,8 @@ mod choice;
 mod validate;
 mod world;
 pub use choice::{
-    Acquisition, ChoiceError, ClutterLevel, MissionKind, NetShape, SensorFaultKind, SonarProducer,
-    SwayMode,
+    Acquisition, ChoiceError, ClutterLevel, MissionKind, NetModel, NetShape, SensorFaultKind,
+    SonarProducer, SwayMode, WallShape,
 };
 pub use validate::validate;
 pub use world::{ClutterConfig, ClutterParams, PenConfig};
@@ -597,6 +597,28 @@ pub struct DetectorConfig {
     pub confirm_pings: u32,
     /// Largest move in NED between two confirming detections, m.
     pub confirm_gate_m: f64,
+    /// What the detector fits: the post circle or the net wall (issue 17).
+    pub model: NetModel,
+    /// The wall's model: an arc of the pen's net radius or a line.
+    pub wall_shape: WallShape,
+    /// Half-width of the band of the wall model that holds its returns, m.
+    pub wall_band_m: f64,
+    /// RANSAC hypotheses (pairs of returns) per frame.
+    pub wall_ransac_iterations: u32,
+    /// Least bearing span (seen from the sonar) of the wall's returns, deg.
+    pub wall_min_span_deg: f64,
+    /// Least share of the 1° bearing bins within that span holding returns.
+    pub wall_min_fill: f64,
+    /// Least length of the visible wall (chord of its extreme returns), m.
+    pub wall_min_length_m: f64,
+    /// While tracking a wall, largest change of its distance per ping, m.
+    pub wall_gate_m: f64,
+    /// While tracking a wall, largest change of its normal's bearing per
+    /// ping, degrees.
+    pub wall_gate_deg: f64,
+    /// Added to the wall's model distance (the band's centre is behind the
+    /// net's front face by half the band's thickness), m.
+    pub wall_distance_offset_m: f64,
 }
 
 /// Outer loop parameters.
@@ -953,6 +975,8 @@ impl Loader {
         check_choice::<ClutterLevel>(&self.table, "clutter.level")?;
         check_choice::<NetShape>(&self.table, "pen.net_shape")?;
         check_choice::<Acquisition>(&self.table, "detector.acquisition")?;
+        check_choice::<NetModel>(&self.table, "detector.model")?;
+        check_choice::<WallShape>(&self.table, "detector.wall_shape")?;
         check_sensor_fault_kinds(&self.table)?;
         let cfg: Config =
             toml::Value::Table(self.table.clone())

@@ -509,6 +509,34 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         -1.0,
         1.0,
     );
+    k.f("detector.wall_band_m", d.wall_band_m, 0.01, 2.0);
+    k.u(
+        "detector.wall_ransac_iterations",
+        u64::from(d.wall_ransac_iterations),
+        1,
+        100_000,
+    );
+    k.f(
+        "detector.wall_min_span_deg",
+        d.wall_min_span_deg,
+        0.0,
+        180.0,
+    );
+    k.f("detector.wall_min_fill", d.wall_min_fill, 0.0, 1.0);
+    k.f(
+        "detector.wall_min_length_m",
+        d.wall_min_length_m,
+        0.0,
+        100.0,
+    );
+    k.f("detector.wall_gate_m", d.wall_gate_m, 0.01, 100.0);
+    k.f("detector.wall_gate_deg", d.wall_gate_deg, 0.1, 180.0);
+    k.f(
+        "detector.wall_distance_offset_m",
+        d.wall_distance_offset_m,
+        -1.0,
+        1.0,
+    );
     k.u(
         "detector.max_fit_points",
         u64::from(d.max_fit_points),

@@ -141,8 +141,10 @@ fn run_with(scenario: &str, set: &[&str], golden_name: &str) -> Metrics {
 
 // The realistic scenarios (issue 15) run end to end through the real stack
 // with their recorded ground truth (R3 and pen50 shortened to 150 s): the
-// world, its faults and the closed loop are deterministic. They are not held
-// to goals yet (the perception issue); R1 and R2 still complete their lap.
+// world, its faults and the closed loop are deterministic. R1 and R2
+// complete their lap; on pen50 (no posts) the detector follows the net wall
+// (issue 17): every ping valid, the distance held within 0.05 m after the
+// approach.
 #[test]
 fn realistic_scenarios_run_end_to_end() {
     for s in ["R1", "R2"] {
@@ -153,5 +155,13 @@ fn realistic_scenarios_run_end_to_end() {
     for s in ["R3", "pen50"] {
         let v = run_with(s, &["mission.max_duration_s=150"], &format!("{s}@150s"));
         assert!(v.detections_total > 100, "{s}: {v:?}");
+        if s == "pen50" {
+            assert!(
+                v.detections_valid * 100 >= v.detections_total * 95,
+                "net wall found in under 95 % of the pings: {v:?}"
+            );
+            let ss = v.d_actual_steady_state_m.unwrap_or(f64::INFINITY);
+            assert!(ss <= 0.05, "distance after the approach: RMS {ss} m");
+        }
     }
 }

@@ -2,7 +2,7 @@
 
 use std::time::Instant;
 
-use netinspect_config::{Acquisition, DetectorConfig, SceneConfig};
+use netinspect_config::{Acquisition, DetectorConfig, NetModel, SceneConfig, WallShape};
 use shared_types::{invalid_reason, stage, NetMeasurement, SonarFrame};
 
 use crate::acquire::{circle_candidates, HoughParams, FULL_WEIGHT_AREA_PX};
@@ -10,6 +10,7 @@ use crate::bilateral::{threshold, Accumulation, Bilateral};
 use crate::blobs::{label_blobs, Blob};
 use crate::evidence;
 use crate::fit::{fit_with_inner_filter, FilteredFit};
+use crate::wall::{fit_wall, WallModel, WallParams, WallPrior, WallReject};
 use crate::{DetectError, GrayCanvas, ScanConverter};
 
 /// Everything one frame yields (all of [`NetMeasurement`] but the header,
@@ -226,6 +227,11 @@ pub struct Detector {
     since_search: u32,
     /// Angle between neighbouring posts seen from the centre, rad.
     post_step_rad: f64,
+    /// Net-wall mode (issue 17): the wall model's parameters.
+    wall: Option<WallParams>,
+    /// The last valid wall: distance from the sonar (px) and bearing of
+    /// its normal (rad).
+    previous_wall: Option<(f64, f64)>,
 }
 
 impl Detector {
@@ -286,7 +292,47 @@ impl Detector {
             } else {
                 0.0
             },
+            wall: Self::wall_params(cfg, scene, m_per_px)?,
+            previous_wall: None,
         })
+    }
+
+    /// The wall model when `detector.model` (or, for `auto`, a pen without
+    /// posts) asks for net following.
+    fn wall_params(
+        cfg: &DetectorConfig,
+        scene: &SceneConfig,
+        m_per_px: f64,
+    ) -> Result<Option<WallParams>, DetectError> {
+        let wall = match cfg.model {
+            NetModel::Posts => false,
+            NetModel::Wall => true,
+            NetModel::Auto => scene.post_count == 0,
+        };
+        if !wall {
+            return Ok(None);
+        }
+        let model = match cfg.wall_shape {
+            WallShape::Line => WallModel::Line,
+            WallShape::Arc => {
+                let r = scene.net_equator_radius_m;
+                if !(r.is_finite() && r > 0.0) {
+                    return Err(DetectError::BadParameter {
+                        name: "scene.net_equator_radius_m",
+                        message: format!("{r} (the wall arc's radius must be > 0)"),
+                    });
+                }
+                WallModel::Arc { r_px: r / m_per_px }
+            }
+        };
+        Ok(Some(WallParams {
+            model,
+            band_px: cfg.wall_band_m / m_per_px,
+            iterations: cfg.wall_ransac_iterations,
+            min_span_rad: cfg.wall_min_span_deg.to_radians(),
+            min_fill: cfg.wall_min_fill,
+            min_length_px: cfg.wall_min_length_m / m_per_px,
+        }))
     }
 
     /// Metres per canvas pixel.
@@ -461,6 +507,33 @@ impl Detector {
             det.n_blobs = blobs.len() as u32;
             det.white_share = white_share;
             det.stage_ns = stage_ns;
+            return det;
+        }
+
+        if let Some(wp) = self.wall {
+            let t = Instant::now();
+            let tracking = self.misses < self.cfg.reacquire_after_invalid;
+            let prior = self
+                .previous_wall
+                .filter(|_| tracking)
+                .map(|(d, a)| WallPrior {
+                    distance_px: d,
+                    bearing_rad: a,
+                    gate_px: self.cfg.wall_gate_m / self.m_per_px,
+                    gate_rad: self.cfg.wall_gate_deg.to_radians(),
+                });
+            let mut det = self.wall_stage(canvas, &blobs, sonar, &wp, prior.as_ref(), dump);
+            self.previous_wall = if det.valid {
+                Some((
+                    (det.distance_m - self.cfg.wall_distance_offset_m) / self.m_per_px,
+                    det.alpha_rad,
+                ))
+            } else {
+                self.previous_wall.filter(|_| tracking)
+            };
+            stage_ns[stage::FIT] = ns(t);
+            det.stage_ns = stage_ns;
+            det.white_share = white_share;
             return det;
         }
 
@@ -665,6 +738,119 @@ impl Detector {
         if cfg.min_contrast_grey > 0.0 && det.contrast_grey < cfg.min_contrast_grey {
             fail(det, invalid_reason::LOW_CONTRAST);
         }
+    }
+
+    /// Net following (issue 17, wall.rs): the net band in front of the
+    /// vehicle, fitted to every blob's pixels without a prior. The
+    /// measurement is the post-circle one with the wall's geometry: the
+    /// centre is the arc's (for a line, the point a pen radius beyond the
+    /// net along its normal), so α (Eq. 5.26) is the bearing of the net's
+    /// normal; the distance is the model's, along that normal.
+    fn wall_stage(
+        &self,
+        canvas: &GrayCanvas,
+        blobs: &[Blob],
+        sonar: [f64; 2],
+        wp: &WallParams,
+        prior: Option<&WallPrior>,
+        dump: Option<&mut Dump>,
+    ) -> Detection {
+        let cfg = &self.cfg;
+        let mut det = Detection::invalid(invalid_reason::NO_BLOBS);
+        det.n_blobs = blobs.len() as u32;
+        let Some(nearest) = blobs
+            .iter()
+            .min_by(|a, b| a.centroid_dist(sonar).total_cmp(&b.centroid_dist(sonar)))
+        else {
+            return det;
+        };
+        // The thesis's distance (Eq. 4.24) for comparison.
+        self.set_distance(&mut det, nearest, sonar);
+        det.thesis_distance_m = det.distance_m;
+        let n_px: usize = blobs.iter().map(|b| b.area as usize).sum();
+        let stride = n_px.div_ceil(cfg.max_fit_points.max(1) as usize).max(1);
+        let points: Vec<[f64; 2]> = blobs
+            .iter()
+            .flat_map(|b| b.pixels())
+            .step_by(stride)
+            .collect();
+        det.n_points = points.len() as u32;
+        if points.len() < cfg.min_points.max(3) as usize {
+            det.reason = invalid_reason::TOO_FEW_POINTS;
+            return det;
+        }
+        let (w, h) = (canvas.width() as f64, canvas.height() as f64);
+        let in_view = |q: [f64; 2]| {
+            q[0] >= 0.0
+                && q[1] >= 0.0
+                && q[0] < w
+                && q[1] < h
+                && canvas.get(q[0] as usize, q[1] as usize) > 0
+        };
+        let f = match fit_wall(&points, sonar, &in_view, prior, wp) {
+            Ok(f) => f,
+            Err(e) => {
+                det.reason = match e {
+                    WallReject::TooFewPoints => invalid_reason::TOO_FEW_POINTS,
+                    WallReject::FitFailed => invalid_reason::FIT_FAILED,
+                    WallReject::NoSupport { span_rad, .. } => {
+                        det.support_deg = span_rad.to_degrees();
+                        invalid_reason::NO_SUPPORT
+                    }
+                };
+                return det;
+            }
+        };
+        let center = f.center_px.unwrap_or([
+            f.foot_px[0] + f.normal[0] * self.r_px,
+            f.foot_px[1] + f.normal[1] * self.r_px,
+        ]);
+        det.center_px = center;
+        det.center_m = px_to_m(center, self.m_per_px);
+        // Eq. 5.26.
+        det.alpha_rad = (-(sonar[0] - center[0])).atan2(sonar[1] - center[1]);
+        det.distance_m = f.distance_px * self.m_per_px + cfg.wall_distance_offset_m;
+        // Eq. 6.13's f(γ) corrects the nearest blob's distance; the model's
+        // needs none.
+        det.distance_corrected_m = det.distance_m;
+        det.nearest_blob_px = f.foot_px;
+        // Eq. 6.12 at the model's nearest point.
+        det.gamma_rad = (sonar[0] - f.foot_px[0]).atan2(sonar[1] - f.foot_px[1]);
+        det.mse_px2 = f.mse_px2;
+        det.n_points = f.inliers.len() as u32;
+        det.support_deg = f.span_rad.to_degrees();
+        if let WallModel::Arc { r_px } = wp.model {
+            let band = cfg.wall_band_m / self.m_per_px;
+            let s = evidence::circle_support(
+                canvas,
+                &self.binary,
+                center,
+                r_px,
+                band,
+                0.1 / self.m_per_px,
+                0.3 / self.m_per_px,
+            );
+            det.contrast_grey = s.contrast();
+        }
+        if let Some(d) = dump {
+            d.blobs = blobs.iter().map(|b| (b.centroid, b.area)).collect();
+            d.points = f.inliers;
+            d.radius_px = match wp.model {
+                WallModel::Arc { r_px } => r_px,
+                WallModel::Line => self.r_px,
+            };
+            d.prior_px = center;
+        }
+        if cfg.min_contrast_grey > 0.0
+            && matches!(wp.model, WallModel::Arc { .. })
+            && det.contrast_grey < cfg.min_contrast_grey
+        {
+            det.reason = invalid_reason::LOW_CONTRAST;
+            return det;
+        }
+        det.valid = true;
+        det.reason = invalid_reason::NONE;
+        det
     }
 
     /// Eq. 4.24 (to `blob`), 6.12 and 6.13 into `det`.

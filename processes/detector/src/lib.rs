@@ -28,6 +28,7 @@ pub mod fit;
 pub mod process;
 mod scan;
 pub mod synth;
+pub mod wall;
 
 pub use bilateral::{
     bilateral_filter, bilateral_threshold_fast, threshold, Accumulation, Bilateral,

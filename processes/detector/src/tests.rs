@@ -690,3 +690,70 @@ fn a_lost_track_is_acquired_again() {
     assert!(det.valid && det.hypotheses >= 2, "{det:?}");
     assert!(dist(det.center_px, moved) * m < 0.2, "{det:?}");
 }
+
+/// Issue 17: on pen50 (no posts) the detector fits the net wall: from 1.5,
+/// 3 and 6 m, facing the net or turned 20° from its normal, with the pen's
+/// fish and clutter, the distance and the normal's bearing come from the
+/// model; with only the fish and clutter in view no wall is reported.
+#[test]
+fn the_net_wall_of_a_commercial_pen_is_measured_from_the_model() {
+    use netinspect_sonar::{PingContext, Simulator, SonarPose};
+    let c = Config::for_scenario("pen50", &[]).unwrap();
+    let mut sim = Simulator::new(&c).unwrap();
+    let centre = c.scene.true_cage_center_ned_m();
+    let r = c.scene.net_equator_radius_m;
+    let mut frame = SonarFrame::new_boxed();
+    let (mut n, mut empty_valid) = (0, 0);
+    for (k, (d_m, turn_deg)) in [(1.5, 0.0f64), (1.5, 20.0), (3.0, -20.0), (6.0, 0.0)]
+        .into_iter()
+        .enumerate()
+    {
+        for az_deg in [180.0f64, 120.0, 250.0] {
+            // The vehicle outside the net at bearing az from the centre.
+            let az = az_deg.to_radians();
+            let p = [
+                centre[0] + (r + d_m) * az.cos(),
+                centre[1] + (r + d_m) * az.sin(),
+            ];
+            let to_centre = (centre[1] - p[1]).atan2(centre[0] - p[0]);
+            let pose = SonarPose {
+                position_ned_m: [p[0], p[1], 4.0],
+                yaw_rad: to_centre + turn_deg.to_radians(),
+            };
+            let seq = (k * 10) as u64 + az_deg as u64;
+            for structure in [true, false] {
+                let ctx = PingContext {
+                    time_s: 30.0 + seq as f64,
+                    structure,
+                    ..PingContext::default()
+                };
+                sim.render_at(&pose, &ctx, 3, seq, &mut frame).unwrap();
+                let mut d = Detector::new(&c.detector, &c.scene, c.sonar.range_max_m).unwrap();
+                let det = d.process_frame(&frame, None);
+                if !structure {
+                    empty_valid += usize::from(det.valid);
+                    continue;
+                }
+                n += 1;
+                assert!(det.valid, "{d_m} m, {turn_deg}°, az {az_deg}: {det:?}");
+                // The current (0.1 m/s) moves the net by a few cm.
+                let err = det.distance_corrected_m - d_m;
+                assert!(
+                    err.abs() < 0.1,
+                    "{d_m} m, {turn_deg}°: distance {err:+.3} m off"
+                );
+                let alpha_err = det.alpha_rad + turn_deg.to_radians();
+                assert!(
+                    alpha_err.abs() < 1.5f64.to_radians(),
+                    "{d_m} m, {turn_deg}°: normal {:.2}° off",
+                    alpha_err.to_degrees()
+                );
+            }
+        }
+    }
+    assert_eq!(n, 12);
+    assert!(
+        empty_valid <= 1,
+        "{empty_valid} of 12 frames without the net reported a wall"
+    );
+}

@@ -1,0 +1,666 @@
+//! Net-wall perception (issue 17): the net of a pen too large for its posts
+//! to be in view, seen as a band of returns across the fan.
+//!
+//! The model is an arc of the pen's known net radius whose centre lies
+//! beyond the net (the vehicle is outside the pen), or a straight line. A
+//! RANSAC over the thresholded returns draws pairs of returns, puts the
+//! model through each pair and scores it by the bearing bins (1°, seen from
+//! the sonar) that its returns within the band fill: a net in view crosses
+//! the whole fan, a fish, a school or a patch of particles covers a few
+//! degrees however bright it is. The best model is refined by least squares
+//! on its returns (Levenberg–Marquardt on Eq. 4.11–4.15 with the net radius
+//! for the arc, total least squares for the line). The distance to the net
+//! and the bearing of its normal come from the model; returns off the model
+//! never shorten the distance.
+
+use crate::fit::fit_circle;
+use crate::synth::SplitMix;
+
+/// The wall's geometric model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum WallModel {
+    /// An arc of radius `r_px`, centre on the far side of the net.
+    Arc {
+        /// Net radius, px.
+        r_px: f64,
+    },
+    /// A straight line.
+    Line,
+}
+
+/// Parameters of [`fit_wall`] (px and radians; see `detector.wall_*`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WallParams {
+    /// The model.
+    pub model: WallModel,
+    /// Half-width of the band holding the wall's returns, px.
+    pub band_px: f64,
+    /// RANSAC hypotheses.
+    pub iterations: u32,
+    /// Least bearing span of the returns, rad.
+    pub min_span_rad: f64,
+    /// Least share of the bearing bins within the span holding returns.
+    pub min_fill: f64,
+    /// Least chord between the extreme returns, px.
+    pub min_length_px: f64,
+}
+
+/// The previous wall while tracking: hypotheses farther from it than the
+/// gates are not considered (a school of fish swimming along the net, or a
+/// second structure, cannot take the track over in one ping).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WallPrior {
+    /// Distance from the sonar, px.
+    pub distance_px: f64,
+    /// Bearing of the normal, rad.
+    pub bearing_rad: f64,
+    /// Largest change of the distance, px.
+    pub gate_px: f64,
+    /// Largest change of the normal's bearing, rad.
+    pub gate_rad: f64,
+}
+
+/// A fitted wall.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WallFit {
+    /// Unit normal from the sonar towards the net (canvas axes).
+    pub normal: [f64; 2],
+    /// Distance from the sonar to the model along the normal, px.
+    pub distance_px: f64,
+    /// The model's point nearest the sonar, px.
+    pub foot_px: [f64; 2],
+    /// The arc's centre, px (None for a line).
+    pub center_px: Option<[f64; 2]>,
+    /// The returns within the band of the refined model, px.
+    pub inliers: Vec<[f64; 2]>,
+    /// Bearing span of the inliers seen from the sonar, rad.
+    pub span_rad: f64,
+    /// Share of the 1° bearing bins in which the model is in view that
+    /// hold inliers.
+    pub fill: f64,
+    /// Chord between the extreme inliers, px.
+    pub length_px: f64,
+    /// Mean residual of the middle third of the inliers (by bearing) minus
+    /// that of the outer thirds, px: a model bent against the returns (a
+    /// range ring taken for the net) bows; a net does not.
+    pub bow_px: f64,
+    /// Mean squared distance of the inliers to the model, px².
+    pub mse_px2: f64,
+}
+
+/// Why no wall was accepted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum WallReject {
+    /// Fewer than 2 returns, or no pair that determines a model.
+    TooFewPoints,
+    /// The refinement failed (LM did not converge, or a degenerate line).
+    FitFailed,
+    /// The best model's returns do not look like a net across the fan.
+    NoSupport {
+        /// Bearing span of its returns, rad.
+        span_rad: f64,
+        /// Share of the bins where the model is in view holding returns.
+        fill: f64,
+        /// Chord between the extreme returns, px.
+        length_px: f64,
+        /// Bow of the returns against the model, px.
+        bow_px: f64,
+    },
+}
+
+/// Bearing bin width, rad.
+const BIN_RAD: f64 = std::f64::consts::PI / 180.0;
+/// Bins over the half-plane in front of the sonar.
+const N_BINS: usize = 180;
+/// Least bearing separation of a RANSAC pair, bins: a pair closer in
+/// bearing determines the model's direction poorly.
+const MIN_PAIR_BINS: usize = 3;
+/// Length cell of the RANSAC score, px.
+const ALONG_CELL_PX: f64 = 2.0;
+/// Length cells (± 1024 cells of 2 px around the model's nearest point
+/// cover any chord of the 512 × 598 canvas).
+const ALONG_CELLS: usize = 1024;
+/// Largest bow of the returns against the model, as a share of the band's
+/// half-width: returns that fill the band's width from its middle to its
+/// edges bend the other way from the model.
+const MAX_BOW_OF_BAND: f64 = 0.5;
+
+/// A model hypothesis: the arc's centre, or the line's unit normal and
+/// offset (n·q = c).
+#[derive(Debug, Clone, Copy)]
+enum Hyp {
+    Arc { c: [f64; 2], r: f64 },
+    Line { n: [f64; 2], c: f64 },
+}
+
+impl Hyp {
+    /// Distance from the sonar and bearing of the normal.
+    fn geometry(&self, sonar: [f64; 2]) -> (f64, f64) {
+        match *self {
+            Hyp::Arc { c, r } => {
+                let (dx, dy) = (c[0] - sonar[0], c[1] - sonar[1]);
+                (dx.hypot(dy) - r, dx.atan2(-dy))
+            }
+            Hyp::Line { n, c } => (c - (n[0] * sonar[0] + n[1] * sonar[1]), n[0].atan2(-n[1])),
+        }
+    }
+
+    fn residual(&self, q: [f64; 2]) -> f64 {
+        match *self {
+            Hyp::Arc { c, r } => (q[0] - c[0]).hypot(q[1] - c[1]) - r,
+            Hyp::Line { n, c } => n[0] * q[0] + n[1] * q[1] - c,
+        }
+    }
+}
+
+/// Bearing of `q` seen from the sonar, rad, positive to starboard (canvas
+/// +x), 0 straight ahead (canvas −y).
+fn bearing(sonar: [f64; 2], q: [f64; 2]) -> f64 {
+    (q[0] - sonar[0]).atan2(sonar[1] - q[1])
+}
+
+fn bin_of(sonar: [f64; 2], q: [f64; 2]) -> usize {
+    let b = ((bearing(sonar, q) + std::f64::consts::FRAC_PI_2) / BIN_RAD).floor();
+    (b.max(0.0) as usize).min(N_BINS - 1)
+}
+
+/// The model through `p` and `q`; for the arc the centre on the far side
+/// from the sonar (of the two circles of radius r through both).
+fn hypothesis(model: WallModel, sonar: [f64; 2], p: [f64; 2], q: [f64; 2]) -> Option<Hyp> {
+    let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+    let chord = dx.hypot(dy);
+    if chord < 1e-9 {
+        return None;
+    }
+    // Unit perpendicular to the chord.
+    let perp = [-dy / chord, dx / chord];
+    let mid = [(p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0];
+    // Orient it away from the sonar.
+    let away = (mid[0] - sonar[0]) * perp[0] + (mid[1] - sonar[1]) * perp[1];
+    let n = if away >= 0.0 {
+        perp
+    } else {
+        [-perp[0], -perp[1]]
+    };
+    match model {
+        WallModel::Arc { r_px } => {
+            let h = chord / 2.0;
+            if h >= r_px {
+                return None;
+            }
+            let s = (r_px * r_px - h * h).sqrt();
+            Some(Hyp::Arc {
+                c: [mid[0] + s * n[0], mid[1] + s * n[1]],
+                r: r_px,
+            })
+        }
+        WallModel::Line => Some(Hyp::Line {
+            n,
+            c: n[0] * p[0] + n[1] * p[1],
+        }),
+    }
+}
+
+/// Position of `q` along the model from the model's point nearest the
+/// sonar, px of arc length (signed).
+fn along(h: &Hyp, sonar: [f64; 2], q: [f64; 2]) -> f64 {
+    match *h {
+        Hyp::Line { n, .. } => -n[1] * (q[0] - sonar[0]) + n[0] * (q[1] - sonar[1]),
+        Hyp::Arc { c, r } => {
+            let phi0 = (sonar[1] - c[1]).atan2(sonar[0] - c[0]);
+            let phi = (q[1] - c[1]).atan2(q[0] - c[0]);
+            let mut d = phi - phi0;
+            if d > std::f64::consts::PI {
+                d -= std::f64::consts::TAU;
+            } else if d < -std::f64::consts::PI {
+                d += std::f64::consts::TAU;
+            }
+            r * d
+        }
+    }
+}
+
+/// The RANSAC score of `h` over the returns within `band` of it: the
+/// length cells of the model its returns explain (how many metres of wall:
+/// a fish close to the sonar covers many bearings but little length) times
+/// the share of the bearings where the model is in view that hold returns
+/// (a row of fish along the net explains length but leaves gaps); then the
+/// returns.
+fn score(
+    h: &Hyp,
+    points: &[[f64; 2]],
+    bins: &[usize],
+    sonar: [f64; 2],
+    band: f64,
+    in_view: &dyn Fn([f64; 2]) -> bool,
+) -> (f64, u32) {
+    let mut cells = [0u64; ALONG_CELLS / 64];
+    let mut seen = [false; N_BINS];
+    let (mut filled, mut n) = (0u32, 0u32);
+    for (q, &b) in points.iter().zip(bins) {
+        if h.residual(*q).abs() <= band {
+            n += 1;
+            seen[b] = true;
+            let t = along(h, sonar, *q) / ALONG_CELL_PX + (ALONG_CELLS / 2) as f64;
+            if t >= 0.0 && t < ALONG_CELLS as f64 {
+                let k = t as usize;
+                let (w, bit) = (k / 64, 1u64 << (k % 64));
+                if cells[w] & bit == 0 {
+                    cells[w] |= bit;
+                    filled += 1;
+                }
+            }
+        }
+    }
+    if filled == 0 {
+        return (0.0, n);
+    }
+    (f64::from(filled) * bin_fill(h, &seen, sonar, in_view), n)
+}
+
+/// Share of the bearing bins where the model is in view that are `seen`
+/// (bins seen where the model's point is just off the fan count as in view).
+fn bin_fill(
+    h: &Hyp,
+    seen: &[bool; N_BINS],
+    sonar: [f64; 2],
+    in_view: &dyn Fn([f64; 2]) -> bool,
+) -> f64 {
+    let (mut visible, mut filled) = (0u32, 0u32);
+    for (k, s) in seen.iter().enumerate() {
+        let centre = (k as f64 + 0.5) * BIN_RAD - std::f64::consts::FRAC_PI_2;
+        if *s || on_ray(h, sonar, centre).is_some_and(in_view) {
+            visible += 1;
+            filled += u32::from(*s);
+        }
+    }
+    if visible > 0 {
+        f64::from(filled) / f64::from(visible)
+    } else {
+        0.0
+    }
+}
+
+/// Total least squares line through `points`: unit normal (towards +away
+/// from the sonar) and offset.
+fn fit_line(points: &[[f64; 2]], sonar: [f64; 2]) -> Option<Hyp> {
+    if points.len() < 2 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let (mx, my) = points
+        .iter()
+        .fold((0.0, 0.0), |(a, b), q| (a + q[0] / n, b + q[1] / n));
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for q in points {
+        let (x, y) = (q[0] - mx, q[1] - my);
+        sxx += x * x;
+        sxy += x * y;
+        syy += y * y;
+    }
+    // The normal is the eigenvector of the smaller eigenvalue of the scatter.
+    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy); // direction of the line
+    let (s, c) = theta.sin_cos();
+    let mut nrm = [-s, c];
+    if (mx - sonar[0]) * nrm[0] + (my - sonar[1]) * nrm[1] < 0.0 {
+        nrm = [-nrm[0], -nrm[1]];
+    }
+    let off = nrm[0] * mx + nrm[1] * my;
+    (off.is_finite() && nrm.iter().all(|v| v.is_finite())).then_some(Hyp::Line { n: nrm, c: off })
+}
+
+/// The point of the model on the ray from the sonar at `bearing_rad`
+/// nearest the sonar, if the ray meets it.
+fn on_ray(h: &Hyp, sonar: [f64; 2], bearing_rad: f64) -> Option<[f64; 2]> {
+    let u = [bearing_rad.sin(), -bearing_rad.cos()];
+    let t = match *h {
+        Hyp::Line { n, c } => {
+            let nu = n[0] * u[0] + n[1] * u[1];
+            if nu <= 1e-9 {
+                return None;
+            }
+            (c - (n[0] * sonar[0] + n[1] * sonar[1])) / nu
+        }
+        Hyp::Arc { c, r } => {
+            // |s + t u − c|² = r²: t² − 2 t (u·(c − s)) + |c − s|² − r² = 0.
+            let (wx, wy) = (c[0] - sonar[0], c[1] - sonar[1]);
+            let b = u[0] * wx + u[1] * wy;
+            let disc = b * b - (wx * wx + wy * wy - r * r);
+            if disc < 0.0 {
+                return None;
+            }
+            b - disc.sqrt()
+        }
+    };
+    (t > 0.0).then(|| [sonar[0] + t * u[0], sonar[1] + t * u[1]])
+}
+
+/// Span, fill (over the bins where the model is in view), chord and bow of
+/// `inliers` of the model `h`.
+fn extent(
+    h: &Hyp,
+    inliers: &[[f64; 2]],
+    sonar: [f64; 2],
+    in_view: &dyn Fn([f64; 2]) -> bool,
+) -> (f64, f64, f64, f64) {
+    if inliers.is_empty() {
+        return (0.0, 0.0, 0.0, 0.0);
+    }
+    let mut seen = [false; N_BINS];
+    let (mut qlo, mut qhi) = ([0.0; 2], [0.0; 2]);
+    let (mut blo, mut bhi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &q in inliers {
+        seen[bin_of(sonar, q)] = true;
+        let a = bearing(sonar, q);
+        if a < blo {
+            blo = a;
+            qlo = q;
+        }
+        if a > bhi {
+            bhi = a;
+            qhi = q;
+        }
+    }
+    let span = (bhi - blo).max(0.0);
+    let third = span / 3.0;
+    let (mut sum, mut cnt) = ([0.0f64; 3], [0u32; 3]);
+    for &q in inliers {
+        let k = if third > 0.0 {
+            (((bearing(sonar, q) - blo) / third).floor() as usize).min(2)
+        } else {
+            1
+        };
+        sum[k] += h.residual(q);
+        cnt[k] += 1;
+    }
+    let mean = |k: usize| {
+        if cnt[k] > 0 {
+            sum[k] / f64::from(cnt[k])
+        } else {
+            0.0
+        }
+    };
+    let bow = if cnt.iter().all(|c| *c > 0) {
+        mean(1) - 0.5 * (mean(0) + mean(2))
+    } else {
+        0.0
+    };
+    let fill = bin_fill(h, &seen, sonar, in_view);
+    (span, fill, (qhi[0] - qlo[0]).hypot(qhi[1] - qlo[1]), bow)
+}
+
+/// Fits the wall to `points` (the thresholded returns, px) seen from the
+/// sonar at `sonar` (px); `in_view` says whether a canvas point lies in the
+/// sonar's fan. Deterministic: the RANSAC's pairs come from a fixed-seed
+/// generator, so a frame gives the same wall every time.
+pub fn fit_wall(
+    points: &[[f64; 2]],
+    sonar: [f64; 2],
+    in_view: &dyn Fn([f64; 2]) -> bool,
+    prior: Option<&WallPrior>,
+    p: &WallParams,
+) -> Result<WallFit, WallReject> {
+    if points.len() < 2 {
+        return Err(WallReject::TooFewPoints);
+    }
+    let bins: Vec<usize> = points.iter().map(|q| bin_of(sonar, *q)).collect();
+    let mut rng = SplitMix::new(0x5741_4c4c ^ points.len() as u64);
+    let mut best: Option<(Hyp, (f64, u32))> = None;
+    let n = points.len() as u64;
+    for _ in 0..p.iterations {
+        let i = (rng.next_u64() % n) as usize;
+        let j = (rng.next_u64() % n) as usize;
+        if bins[i].abs_diff(bins[j]) < MIN_PAIR_BINS {
+            continue;
+        }
+        let Some(h) = hypothesis(p.model, sonar, points[i], points[j]) else {
+            continue;
+        };
+        if let Some(w) = prior {
+            let (d, a) = h.geometry(sonar);
+            let da = (a - w.bearing_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            if (d - w.distance_px).abs() > w.gate_px || da.abs() > w.gate_rad {
+                continue;
+            }
+        }
+        let s = score(&h, points, &bins, sonar, p.band_px, in_view);
+        if best
+            .as_ref()
+            .is_none_or(|(_, b)| s.0 > b.0 || (s.0 == b.0 && s.1 > b.1))
+        {
+            best = Some((h, s));
+        }
+    }
+    let Some((mut h, _)) = best else {
+        return Err(WallReject::TooFewPoints);
+    };
+    // Refine on the returns in the band, twice (the band moves with the
+    // model).
+    let mut inliers: Vec<[f64; 2]> = Vec::new();
+    for _ in 0..2 {
+        inliers = points
+            .iter()
+            .copied()
+            .filter(|q| h.residual(*q).abs() <= p.band_px)
+            .collect();
+        h = match h {
+            Hyp::Arc { c, r } => {
+                let f = fit_circle(&inliers, r, c);
+                if !f.converged {
+                    return Err(WallReject::FitFailed);
+                }
+                Hyp::Arc { c: f.center, r }
+            }
+            Hyp::Line { .. } => fit_line(&inliers, sonar).ok_or(WallReject::FitFailed)?,
+        };
+    }
+    inliers.retain(|q| h.residual(*q).abs() <= p.band_px);
+    let (span_rad, fill, length_px, bow_px) = extent(&h, &inliers, sonar, in_view);
+    if span_rad < p.min_span_rad
+        || fill < p.min_fill
+        || length_px < p.min_length_px
+        || bow_px.abs() > p.band_px * MAX_BOW_OF_BAND
+    {
+        return Err(WallReject::NoSupport {
+            span_rad,
+            fill,
+            length_px,
+            bow_px,
+        });
+    }
+    let mse_px2 =
+        inliers.iter().map(|q| h.residual(*q).powi(2)).sum::<f64>() / inliers.len().max(1) as f64;
+    let (normal, distance_px, center_px) = match h {
+        Hyp::Arc { c, r } => {
+            let (dx, dy) = (c[0] - sonar[0], c[1] - sonar[1]);
+            let dc = dx.hypot(dy);
+            if dc <= r || dc < 1e-9 {
+                // The sonar inside the pen: not this model's geometry.
+                return Err(WallReject::FitFailed);
+            }
+            ([dx / dc, dy / dc], dc - r, Some(c))
+        }
+        Hyp::Line { n, c } => {
+            let d = c - (n[0] * sonar[0] + n[1] * sonar[1]);
+            if d <= 0.0 {
+                return Err(WallReject::FitFailed);
+            }
+            (n, d, None)
+        }
+    };
+    Ok(WallFit {
+        normal,
+        distance_px,
+        foot_px: [
+            sonar[0] + normal[0] * distance_px,
+            sonar[1] + normal[1] * distance_px,
+        ],
+        center_px,
+        inliers,
+        span_rad,
+        fill,
+        length_px,
+        bow_px,
+        mse_px2,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SONAR: [f64; 2] = [256.0, 598.0];
+
+    /// The thesis canvas's 60° fan to 598 px.
+    fn fan(q: [f64; 2]) -> bool {
+        bearing(SONAR, q).abs() <= 30f64.to_radians()
+            && (q[0] - SONAR[0]).hypot(q[1] - SONAR[1]) <= 598.0
+    }
+
+    fn params(model: WallModel) -> WallParams {
+        WallParams {
+            model,
+            band_px: 6.0,
+            iterations: 200,
+            min_span_rad: 30f64.to_radians(),
+            min_fill: 0.5,
+            min_length_px: 32.0,
+        }
+    }
+
+    /// Points along the arc of centre `c`, radius `r`, within the 60° fan.
+    fn arc_points(c: [f64; 2], r: f64, jitter: f64, seed: u64) -> Vec<[f64; 2]> {
+        let mut rng = SplitMix::new(seed);
+        let mut out = Vec::new();
+        for k in 0..20_000 {
+            let th = std::f64::consts::TAU * f64::from(k) / 20_000.0;
+            let rr = r + jitter * (rng.uniform() - 0.5) * 2.0;
+            let q = [c[0] + rr * th.cos(), c[1] + rr * th.sin()];
+            if bearing(SONAR, q).abs() <= 30f64.to_radians() && q[1] >= 0.0 && q[1] <= SONAR[1] {
+                out.push(q);
+            }
+        }
+        out
+    }
+
+    /// Fish: compact clusters of returns in front of the net.
+    fn fish(out: &mut Vec<[f64; 2]>, at: [f64; 2], n: usize, seed: u64) {
+        let mut rng = SplitMix::new(seed);
+        for _ in 0..n {
+            out.push([
+                at[0] + (rng.uniform() - 0.5) * 20.0,
+                at[1] + (rng.uniform() - 0.5) * 6.0,
+            ]);
+        }
+    }
+
+    #[test]
+    fn an_arc_of_the_pen_radius_is_found_behind_fish() {
+        // The pen's net 1000 px (25 m at 0.025 m/px) in radius, 60 px (1.5 m)
+        // ahead and turned 10° to starboard.
+        let r = 1000.0;
+        let a = 10f64.to_radians();
+        let d = 60.0;
+        let c = [SONAR[0] + (d + r) * a.sin(), SONAR[1] - (d + r) * a.cos()];
+        let mut pts = arc_points(c, r, 2.0, 1);
+        let net = pts.len();
+        // Two fish between the vehicle and the net, bigger than the net's share
+        // of a few bins.
+        fish(&mut pts, [250.0, 570.0], net / 2, 2);
+        fish(&mut pts, [275.0, 565.0], net / 2, 3);
+        let f = fit_wall(&pts, SONAR, &fan, None, &params(WallModel::Arc { r_px: r })).unwrap();
+        assert!((f.distance_px - d).abs() < 1.0, "{}", f.distance_px);
+        let got_a = f.normal[0].atan2(-f.normal[1]);
+        assert!(
+            (got_a - a).abs() < 0.5f64.to_radians(),
+            "{}",
+            got_a.to_degrees()
+        );
+        let cc = f.center_px.unwrap();
+        assert!((cc[0] - c[0]).hypot(cc[1] - c[1]) < 10.0, "{cc:?} vs {c:?}");
+        assert!(f.fill > 0.9 && f.span_rad > 50f64.to_radians(), "{f:?}");
+    }
+
+    #[test]
+    fn a_straight_net_is_found_by_the_line_model() {
+        // A line 200 px (5 m) ahead, its normal 20° to port.
+        let a = -20f64.to_radians();
+        let n = [a.sin(), -a.cos()];
+        let d = 200.0;
+        let mut pts = Vec::new();
+        let mut rng = SplitMix::new(7);
+        for k in -3000..3000 {
+            let t = f64::from(k) * 0.2;
+            let j = (rng.uniform() - 0.5) * 4.0;
+            let q = [
+                SONAR[0] + n[0] * (d + j) - n[1] * t,
+                SONAR[1] + n[1] * (d + j) + n[0] * t,
+            ];
+            if bearing(SONAR, q).abs() <= 30f64.to_radians() && q[1] >= 0.0 {
+                pts.push(q);
+            }
+        }
+        fish(&mut pts, [300.0, 500.0], 400, 8);
+        let f = fit_wall(&pts, SONAR, &fan, None, &params(WallModel::Line)).unwrap();
+        assert!((f.distance_px - d).abs() < 0.5, "{}", f.distance_px);
+        assert!((f.normal[0] - n[0]).abs() < 0.005 && (f.normal[1] - n[1]).abs() < 0.005);
+        assert!(f.center_px.is_none());
+    }
+
+    #[test]
+    fn fish_alone_are_no_wall() {
+        let mut pts = Vec::new();
+        fish(&mut pts, [250.0, 450.0], 300, 4);
+        fish(&mut pts, [200.0, 300.0], 300, 5);
+        fish(&mut pts, [330.0, 350.0], 300, 6);
+        let r = fit_wall(
+            &pts,
+            SONAR,
+            &fan,
+            None,
+            &params(WallModel::Arc { r_px: 1000.0 }),
+        );
+        assert!(
+            matches!(r, Err(WallReject::NoSupport { .. })),
+            "three fish taken for a net: {r:?}"
+        );
+    }
+
+    #[test]
+    fn a_range_ring_is_no_wall() {
+        // Arcs centred on the sonar (a constant-range return: the surface,
+        // the collar through the side lobes) across the whole fan, at 2.5,
+        // 5 and 10 m.
+        for range_px in [100.0, 200.0, 400.0] {
+            let mut pts = Vec::new();
+            for k in -600..=600 {
+                let th = f64::from(k) * 0.05f64.to_radians();
+                pts.push([
+                    SONAR[0] + range_px * th.sin(),
+                    SONAR[1] - range_px * th.cos(),
+                ]);
+            }
+            for model in [WallModel::Arc { r_px: 1000.0 }, WallModel::Line] {
+                let r = fit_wall(&pts, SONAR, &fan, None, &params(model));
+                assert!(
+                    matches!(r, Err(WallReject::NoSupport { .. })),
+                    "{range_px} px, {model:?}: {r:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn too_few_returns_are_reported() {
+        let p = params(WallModel::Line);
+        assert_eq!(
+            fit_wall(&[], SONAR, &fan, None, &p),
+            Err(WallReject::TooFewPoints)
+        );
+        assert_eq!(
+            fit_wall(&[[1.0, 2.0]], SONAR, &fan, None, &p),
+            Err(WallReject::TooFewPoints)
+        );
+    }
+}
