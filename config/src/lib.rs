@@ -22,9 +22,11 @@ macro_rules! named_fields {
     };
 }
 
+mod camera;
 mod choice;
 mod validate;
 mod world;
+pub use camera::CameraConfig;
 pub use choice::{
     Acquisition, ChoiceError, ClutterLevel, MissionKind, NetModel, NetShape, SensorFaultKind,
     SonarProducer, SwayMode, WallShape,
@@ -140,6 +142,8 @@ pub struct Config {
     pub detector: DetectorConfig,
     /// The outer loop (Chapter 5.2–5.4, 6.1.3–6.1.4).
     pub guidance: GuidanceConfig,
+    /// The inspection camera: its coverage of the net (issue 17).
+    pub camera: CameraConfig,
     /// The inner loops (Chapter 5.1, Tables 6.2/6.3).
     pub control: ControlConfig,
     /// Deadline monitoring and failsafes.
@@ -631,6 +635,11 @@ pub struct GuidanceConfig {
     pub nominal_sway_mps: f64,
     /// Inspection depths, m; one lap at each (T7: 1.5, 2.5, 4, 5.5).
     pub depths_m: Vec<f64>,
+    /// `[from, to]`: plan the depths instead, from `from` to `to` m, spaced
+    /// by the camera's footprint at `desired_distance_m`
+    /// ([`CameraConfig::plan_depths`]; `depths_m` is replaced); `[]` = off.
+    #[serde(default)]
+    pub depth_plan_m: Vec<f64>,
     /// Distance PI K_P (Table 6.2).
     pub distance_kp: f64,
     /// Distance PI K_I (Table 6.2).
@@ -978,13 +987,20 @@ impl Loader {
         check_choice::<NetModel>(&self.table, "detector.model")?;
         check_choice::<WallShape>(&self.table, "detector.wall_shape")?;
         check_sensor_fault_kinds(&self.table)?;
-        let cfg: Config =
+        let mut cfg: Config =
             toml::Value::Table(self.table.clone())
                 .try_into()
                 .map_err(|e: toml::de::Error| ConfigError::BadValue {
                     key: String::new(),
                     message: e.message().to_string(),
                 })?;
+        if let [from, to] = cfg.guidance.depth_plan_m[..] {
+            if from.is_finite() && to.is_finite() && from <= to {
+                cfg.guidance.depths_m =
+                    cfg.camera
+                        .plan_depths(from, to, cfg.guidance.desired_distance_m);
+            }
+        }
         validate(&cfg)?;
         Ok(cfg)
     }

@@ -2,9 +2,10 @@
 //! the value and the allowed range.
 
 use crate::{
-    ClutterConfig, Config, ConfigError, ControlConfig, DetectorConfig, EnvironmentConfig,
-    FaultsConfig, GuidanceConfig, MissionConfig, MonitorConfig, NavConfig, PenConfig, PidConfig,
-    SceneConfig, SonarConfig, SupervisionConfig, ThrusterConfig, TimeConfig, VehicleConfig,
+    CameraConfig, ClutterConfig, Config, ConfigError, ControlConfig, DetectorConfig,
+    EnvironmentConfig, FaultsConfig, GuidanceConfig, MissionConfig, MonitorConfig, NavConfig,
+    PenConfig, PidConfig, SceneConfig, SonarConfig, SupervisionConfig, ThrusterConfig, TimeConfig,
+    VehicleConfig,
 };
 
 struct Checker {
@@ -81,6 +82,7 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     sonar(&mut k, &c.sonar);
     detector(&mut k, &c.detector);
     guidance(&mut k, &c.guidance);
+    camera(&mut k, &c.camera);
     control(&mut k, &c.control);
     monitor(&mut k, &c.monitor);
     supervision(&mut k, &c.supervision);
@@ -545,6 +547,32 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
     );
 }
 
+/// `[camera]`.
+fn camera(k: &mut Checker, c: &CameraConfig) {
+    k.f(
+        "camera.horizontal_fov_deg",
+        c.horizontal_fov_deg,
+        1.0,
+        180.0,
+    );
+    k.f("camera.vertical_fov_deg", c.vertical_fov_deg, 1.0, 180.0);
+    k.f("camera.max_range_m", c.max_range_m, 0.1, 100.0);
+    k.f("camera.max_incidence_deg", c.max_incidence_deg, 1.0, 89.0);
+    k.f("camera.depth_overlap", c.depth_overlap, 0.0, 0.9);
+    k.f(
+        "camera.coverage_azimuth_cell_deg",
+        c.coverage_azimuth_cell_deg,
+        0.1,
+        45.0,
+    );
+    k.f(
+        "camera.coverage_depth_cell_m",
+        c.coverage_depth_cell_m,
+        0.05,
+        5.0,
+    );
+}
+
 /// `[guidance]`.
 fn guidance(k: &mut Checker, g: &GuidanceConfig) {
     k.f(
@@ -563,6 +591,19 @@ fn guidance(k: &mut Checker, g: &GuidanceConfig) {
     }
     for (i, z) in g.depths_m.iter().enumerate() {
         k.f(&format!("guidance.depths_m[{i}]"), *z, 0.2, 100.0);
+    }
+    if !g.depth_plan_m.is_empty() {
+        let ok = matches!(g.depth_plan_m[..], [a, b] if a <= b);
+        if k.first.is_none() && !ok {
+            k.first = Some(ConfigError::OutOfRange {
+                key: "guidance.depth_plan_m".into(),
+                value: format!("{:?}", g.depth_plan_m),
+                allowed: "[] or [from, to] with from <= to".into(),
+            });
+        }
+        for (i, z) in g.depth_plan_m.iter().enumerate() {
+            k.f(&format!("guidance.depth_plan_m[{i}]"), *z, 0.2, 100.0);
+        }
     }
     k.f("guidance.distance_kp", g.distance_kp, 0.0, 10.0);
     k.f("guidance.distance_ki", g.distance_ki, 0.0, 10.0);

@@ -162,6 +162,11 @@ fn realistic_scenarios_run_end_to_end() {
             );
             let ss = v.d_actual_steady_state_m.unwrap_or(f64::INFINITY);
             assert!(ss <= 0.05, "distance after the approach: RMS {ss} m");
+            // The camera's coverage grid of the 15 m wall (1° × 0.25 m), and
+            // some of it seen in 130 s along the net.
+            let c = &v.coverage;
+            assert_eq!((c.azimuth_cells, c.depth_cells), (360, 60), "{c:?}");
+            assert!(c.coverage_pct > 1.0 && c.coverage_pct < 10.0, "{c:?}");
         }
     }
 }

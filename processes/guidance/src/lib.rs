@@ -867,6 +867,10 @@ mod tests {
         blackout: Option<(f64, f64)>,
         /// Smallest true distance to the post circle after a step, m.
         d_min_m: f64,
+        /// A straight net instead of the circle (issue 17): its unit normal
+        /// (pointing away from the vehicle's side) and offset, n·p = c on
+        /// the net.
+        line: Option<([f64; 2], f64)>,
     }
 
     impl World {
@@ -883,13 +887,24 @@ mod tests {
                 pending: vec![],
                 blackout: None,
                 d_min_m: f64::INFINITY,
+                line: None,
             }
         }
         fn distance_m(&self) -> f64 {
+            if let Some((n, c)) = self.line {
+                return c - (n[0] * self.x + n[1] * self.y);
+            }
             ((self.c[0] - self.x).powi(2) + (self.c[1] - self.y).powi(2)).sqrt() - self.r_m
         }
+        /// NED bearing of the net's normal (of the centre, for the circle).
+        fn normal_bearing(&self) -> f64 {
+            match self.line {
+                Some((n, _)) => n[1].atan2(n[0]),
+                None => (self.c[1] - self.y).atan2(self.c[0] - self.x),
+            }
+        }
         fn measure(&self, t: f64) -> MeasurementInput {
-            let bearing = (self.c[1] - self.y).atan2(self.c[0] - self.x);
+            let bearing = self.normal_bearing();
             let d = self.distance_m();
             MeasurementInput {
                 stamp_s: t,
@@ -1471,5 +1486,86 @@ mod tests {
         let mut gc = cfgs();
         gc.depths_m.clear();
         assert!(Guidance::new(&gc, 6.4, 0.8).is_err());
+    }
+
+    /// Issue 17: net following in the kinematic world, with the
+    /// measurement the detector's wall model gives (the distance along the
+    /// net's normal and the normal's bearing): from 10 m off the net the
+    /// vehicle approaches, then holds 1.5 m while moving along it at
+    /// v_n, facing it, on a straight net and on a 50 m pen's.
+    #[test]
+    fn following_a_straight_and_a_curved_net() {
+        for straight in [true, false] {
+            let mut gc = cfgs();
+            gc.desired_distance_m = 1.5;
+            let (radius_m, t_end) = if straight {
+                (1e6, 300.0)
+            } else {
+                (25.0, 900.0)
+            };
+            let mut g = Guidance::new(&gc, radius_m, 0.8).unwrap();
+            let mut w = World::new(20.0);
+            if straight {
+                // The net: the line x = 25 (normal north).
+                w.line = Some(([1.0, 0.0], 25.0));
+            } else {
+                w.c = [50.0, 0.0];
+                w.r_m = 25.0;
+            }
+            let tr = run(&mut g, &mut w, t_end);
+            let what = if straight { "straight" } else { "curved" };
+            let enc: Vec<usize> = (0..tr.len())
+                .filter(|k| tr[*k].1.phase == Phase::Encircle)
+                .collect();
+            assert!(!enc.is_empty(), "{what}: never followed: {:?}", phases(&tr));
+            assert!(
+                tr[enc[0]].0 < 60.0,
+                "{what}: approach took {} s",
+                tr[enc[0]].0
+            );
+            assert!(w.d_min_m > 1.0, "{what}: {} m from the net", w.d_min_m);
+            // Distance and heading in the last four fifths of the run.
+            let mut w2 = World::new(20.0);
+            w2.line = w.line;
+            w2.c = w.c;
+            w2.r_m = w.r_m;
+            let mut g2 = Guidance::new(&gc, radius_m, 0.8).unwrap();
+            let (mut se, mut sh, mut n) = (0.0, 0.0, 0.0);
+            let steps = (t_end / 0.1) as usize;
+            let mut start = (0.0, 0.0);
+            for k in 0..steps {
+                let t = k as f64 * 0.1;
+                let due = (k % 8 == 0).then(|| w2.measure(t));
+                let nav = NavInput {
+                    yaw_rad: wrap_2pi(w2.psi),
+                    z_m: w2.z,
+                    u_mps: w2.u,
+                    v_mps: w2.v,
+                };
+                let o = g2.step(t, &nav, due.as_ref());
+                w2.advance(&o.refs, 0.1);
+                if t >= t_end / 5.0 {
+                    if n == 0.0 {
+                        start = (w2.x, w2.y);
+                    }
+                    se += (w2.distance_m() - 1.5).powi(2);
+                    sh += wrap_pi(w2.psi - w2.normal_bearing()).to_degrees().powi(2);
+                    n += 1.0;
+                }
+            }
+            let (d_rms, h_rms) = ((se / n).sqrt(), (sh / n).sqrt());
+            assert!(d_rms < 0.05, "{what}: distance error RMS {d_rms} m");
+            assert!(h_rms < 2.0, "{what}: heading to the normal RMS {h_rms}°");
+            let moved = (w2.x - start.0).hypot(w2.y - start.1);
+            if straight {
+                // 0.2 m/s along the net for 240 s.
+                assert!(
+                    (moved - 48.0).abs() < 3.0,
+                    "{what}: moved {moved} m along it"
+                );
+            } else {
+                assert!(tr.iter().any(|(_, o)| o.laps >= 1), "{what}: no lap");
+            }
+        }
     }
 }

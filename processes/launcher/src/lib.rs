@@ -16,6 +16,7 @@
 //!   recorder during a mission or live by `netinspect latency`, an observer
 //!   attached to a running stack.
 
+pub mod coverage;
 pub mod faults;
 pub mod footprint;
 pub mod json;

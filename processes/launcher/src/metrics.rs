@@ -5,6 +5,7 @@
 //! (`metrics.json`) through [`crate::MissionOutcome`] to the command line,
 //! the report, `compare` and the tests.
 
+use crate::coverage::CoverageSummary;
 use crate::footprint::FootprintSummary;
 use crate::json::EventJson;
 use crate::latency::LatencySummary;
@@ -178,6 +179,14 @@ pub struct Metrics {
     pub events: Vec<EventJson>,
     /// CPU and memory of every process (wall clock).
     pub footprint: FootprintSummary,
+    /// What of the net the inspection camera saw (issue 17).
+    pub coverage: CoverageSummary,
+    /// RMSE of the yaw ψ against the net's normal (ψ_ideal, Eq. 6.9) after
+    /// the distance first reached d_desired, degrees.
+    pub yaw_to_normal_rmse_deg: Option<f64>,
+    /// Least Eq. 6.11 distance of the run (vehicle centre to the circle of
+    /// posts; on a pen without posts, to its rigid net), m.
+    pub min_d_actual_m: Option<f64>,
 }
 
 /// One loop's counters from its last Health (`loops` in metrics.json): the
@@ -250,6 +259,12 @@ pub fn compute(
                 .filter(|x| x.valid && x.t_s >= t0)
                 .map(|x| x.d_corr_m - d_desired_m),
         );
+        m.yaw_to_normal_rmse_deg = rmse(
+            samples
+                .iter()
+                .filter(|s| s.t_s >= t0)
+                .map(|s| wrap_pi(s.yaw_rad - s.yaw_ideal_rad).to_degrees()),
+        );
     }
     m.d_rmse_m = rmse(
         meas.iter()
@@ -279,6 +294,11 @@ pub fn compute(
     m.min_post_clearance_m = samples
         .iter()
         .map(|s| s.post_clearance_m)
+        .fold(None, |a: Option<f64>, x| Some(a.map_or(x, |a| a.min(x))));
+    m.min_d_actual_m = samples
+        .iter()
+        .map(|s| s.d_actual_m)
+        .filter(|d| d.is_finite())
         .fold(None, |a: Option<f64>, x| Some(a.map_or(x, |a| a.min(x))));
     m.detections_total = meas.len() as u64;
     m.detections_valid = meas.iter().filter(|x| x.valid).count() as u64;

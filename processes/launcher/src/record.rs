@@ -3,6 +3,7 @@
 //! `foxglove.RawImage`), keeps the series the metrics and the report need,
 //! and writes `metrics.json`, `series.csv` and `ground_truth.csv` at the end.
 
+use crate::coverage::{CameraPose, Coverage};
 use crate::footprint::FootprintSummary;
 use crate::json::{self, EventJson, ToJson};
 use crate::metrics::{self, LoopStats, MeasSample, Metrics, Sample};
@@ -137,7 +138,20 @@ pub struct Recorder {
     /// Realtime: first ground-truth stamp (CLOCK_MONOTONIC), so series start at 0.
     t0_ns: Option<u64>,
     realtime: bool,
+    /// The net the camera saw (issue 17).
+    coverage: Coverage,
+    /// Next ground-truth stamp at which the camera is sampled, and at which
+    /// the coverage is written to the recording.
+    coverage_next_ns: u64,
+    coverage_rec_next_ns: u64,
 }
+
+/// The camera is sampled every this many ns of the run's clock.
+const COVERAGE_SAMPLE_NS: u64 = 500_000_000;
+/// The `/coverage` channel gets a message every this many ns.
+const COVERAGE_RECORD_NS: u64 = 1_000_000_000;
+/// Topic of the coverage in the recording.
+pub const COVERAGE_TOPIC: &str = "coverage";
 
 impl Recorder {
     /// Opens every subscription and the output files.
@@ -186,6 +200,9 @@ impl Recorder {
             )?,
             t0_ns: None,
             realtime: ctx.mode == netinspect_runtime::Mode::Realtime,
+            coverage: Coverage::new(netinspect_world::Structure::from_config(cfg), &cfg.camera),
+            coverage_next_ns: 0,
+            coverage_rec_next_ns: 0,
         })
     }
 
@@ -324,6 +341,7 @@ impl Recorder {
             t[3]
         )?;
         self.last_gt = Some(*g);
+        self.observe_coverage(g)?;
         if !self.realtime
             && self.control_period_ns > 0
             && !g.header.stamp_ns.is_multiple_of(self.control_period_ns)
@@ -378,6 +396,33 @@ impl Recorder {
             s.laps = r.laps;
         }
         self.samples.push(s);
+        Ok(())
+    }
+
+    /// Samples the camera on the true pose every [`COVERAGE_SAMPLE_NS`] and
+    /// records the coverage every [`COVERAGE_RECORD_NS`].
+    fn observe_coverage(&mut self, g: &GroundTruth) -> Result<()> {
+        let t = g.header.stamp_ns;
+        if t < self.coverage_next_ns {
+            return Ok(());
+        }
+        self.coverage_next_ns = (t / COVERAGE_SAMPLE_NS + 1) * COVERAGE_SAMPLE_NS;
+        self.coverage.observe(&CameraPose {
+            position_ned_m: g.position_ned_m,
+            yaw_rad: g.yaw_rad(),
+        });
+        if t >= self.coverage_rec_next_ns {
+            self.coverage_rec_next_ns = (t / COVERAGE_RECORD_NS + 1) * COVERAGE_RECORD_NS;
+            let (a, d) = self.coverage.dims();
+            let v = serde_json::json!({
+                "stamp_ns": t,
+                "coverage_pct": self.coverage.coverage_pct(),
+                "cells_seen": self.coverage.cells_seen(),
+                "cells": (a * d) as u64,
+            });
+            self.mcap
+                .write(COVERAGE_TOPIC, "netinspect.Coverage", &v, t, t)?;
+        }
         Ok(())
     }
 
@@ -493,11 +538,20 @@ impl Recorder {
         m.latency = self.latency.summary();
         m.events = self.events_log.clone();
         m.footprint = footprint;
+        m.coverage = self.coverage.summary();
+        write_coverage_png(&self.out.join("coverage.png"), &self.coverage)?;
         m.write(&self.out.join("metrics.json"))?;
         write_series(&self.out.join("series.csv"), &self.samples)?;
         write_meas(&self.out.join("measurements.csv"), &self.meas_samples)?;
         Ok(m)
     }
+}
+
+/// The coverage map (azimuth × depth; 3 × 8 px per 1° × 0.25 m cell).
+fn write_coverage_png(path: &Path, c: &Coverage) -> Result<()> {
+    let (w, h, px) = c.image(3, 8);
+    image::save_buffer(path, &px, w, h, image::ExtendedColorType::Rgb8)
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 fn write_series(path: &Path, s: &[Sample]) -> Result<()> {

@@ -388,7 +388,18 @@ fn metric_rows(m: &Metrics) -> Vec<(&'static str, String, Option<Metric>)> {
             f3(m.sway_rmse_mps),
             Some(Metric::SwayRmse),
         ),
+        (
+            "yaw ψ − ψ_ideal (to the net's normal) RMSE after the approach [°]",
+            f3(m.yaw_to_normal_rmse_deg),
+            None,
+        ),
         ("laps completed", n(m.laps_completed.into()), None),
+        ("least d_actual [m]", f3(m.min_d_actual_m), None),
+        (
+            "net wall seen by the camera [%]",
+            f3((m.coverage.cells > 0).then_some(m.coverage.coverage_pct)),
+            None,
+        ),
         (
             "minimum post clearance [m]",
             f3(m.min_post_clearance_m),
@@ -468,6 +479,32 @@ fn markdown(
         }
     } else {
         let _ = writeln!(md, "metrics.json is missing.\n");
+    }
+    if let Some(c) = metrics.map(|m| &m.coverage).filter(|c| c.cells > 0) {
+        let _ = writeln!(md, "\n## Coverage\n");
+        let _ = writeln!(
+            md,
+            "The camera saw {:.1} % of the net wall ({} cells of azimuth x depth, {:.2}–{:.2} m deep; \
+             `[camera]` in config.resolved.toml). Azimuth 0–360° (NED bearing from the pen's centre) left \
+             to right, depth down; green seen, red not.\n\n![coverage](coverage.png)\n",
+            c.coverage_pct, c.cells, c.depth_from_m, c.depth_to_m
+        );
+        if c.gaps.is_empty() {
+            let _ = writeln!(md, "No gaps.");
+        } else {
+            let _ = writeln!(
+                md,
+                "{} gaps; the largest:\n\n| azimuth [°] | depth [m] | share of the wall [%] |\n|---|---|---:|",
+                c.gap_count
+            );
+            for g in c.gaps.iter().take(10) {
+                let _ = writeln!(
+                    md,
+                    "| {:.0}–{:.0} | {:.2}–{:.2} | {:.2} |",
+                    g.azimuth_from_deg, g.azimuth_to_deg, g.depth_from_m, g.depth_to_m, g.area_pct
+                );
+            }
+        }
     }
     let _ = writeln!(md, "\n## Events\n");
     match metrics.map(|m| &m.events) {
