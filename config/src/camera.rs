@@ -45,7 +45,7 @@ impl CameraConfig {
     pub fn plan_depths(&self, from_m: f64, to_m: f64, distance_m: f64) -> Vec<f64> {
         let step = 2.0 * self.footprint_half_height_m(distance_m) * (1.0 - self.depth_overlap);
         let span = (to_m - from_m).max(0.0);
-        if !(step > 0.0) || span == 0.0 {
+        if step.is_nan() || step <= 0.0 || span == 0.0 {
             return vec![from_m];
         }
         let gaps = (span / step - 1e-9).ceil().max(1.0) as usize;

@@ -490,6 +490,12 @@ pub mod stage {
 }
 
 /// Output of the detector for one sonar frame.
+///
+/// With the net-wall model (`detector.model`, ARCHITECTURE.md §14) the
+/// "centre" is the centre of the arc fitted to the net (for a line, the
+/// point a pen radius beyond the net along its normal): `alpha_rad` is then
+/// the bearing of the net's normal and `distance_m` the model's distance
+/// along it, from the vehicle centre.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("netinspect::NetMeasurement")]

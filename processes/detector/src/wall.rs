@@ -117,8 +117,8 @@ const N_BINS: usize = 180;
 const MIN_PAIR_BINS: usize = 3;
 /// Length cell of the RANSAC score, px.
 const ALONG_CELL_PX: f64 = 2.0;
-/// Length cells (± 1024 cells of 2 px around the model's nearest point
-/// cover any chord of the 512 × 598 canvas).
+/// Length cells: 1024 of 2 px, ±1024 px of the model around its point
+/// nearest the sonar, cover any chord of the 512 × 598 canvas.
 const ALONG_CELLS: usize = 1024;
 /// Largest bow of the returns against the model, as a share of the band's
 /// half-width: returns that fill the band's width from its middle to its

@@ -871,6 +871,9 @@ mod tests {
         /// (pointing away from the vehicle's side) and offset, n·p = c on
         /// the net.
         line: Option<([f64; 2], f64)>,
+        /// After each step: x, y, distance to the net, heading to the net's
+        /// normal (rad).
+        log: Vec<[f64; 4]>,
     }
 
     impl World {
@@ -888,6 +891,7 @@ mod tests {
                 blackout: None,
                 d_min_m: f64::INFINITY,
                 line: None,
+                log: vec![],
             }
         }
         fn distance_m(&self) -> f64 {
@@ -927,6 +931,8 @@ mod tests {
                 self.z += h * (0.8 * (r.depth_m - self.z)).clamp(-0.3, 0.3);
             }
             self.d_min_m = self.d_min_m.min(self.distance_m());
+            let psi_err = wrap_pi(self.psi - self.normal_bearing());
+            self.log.push([self.x, self.y, self.distance_m(), psi_err]);
         }
     }
 
@@ -1525,38 +1531,15 @@ mod tests {
             );
             assert!(w.d_min_m > 1.0, "{what}: {} m from the net", w.d_min_m);
             // Distance and heading in the last four fifths of the run.
-            let mut w2 = World::new(20.0);
-            w2.line = w.line;
-            w2.c = w.c;
-            w2.r_m = w.r_m;
-            let mut g2 = Guidance::new(&gc, radius_m, 0.8).unwrap();
-            let (mut se, mut sh, mut n) = (0.0, 0.0, 0.0);
-            let steps = (t_end / 0.1) as usize;
-            let mut start = (0.0, 0.0);
-            for k in 0..steps {
-                let t = k as f64 * 0.1;
-                let due = (k % 8 == 0).then(|| w2.measure(t));
-                let nav = NavInput {
-                    yaw_rad: wrap_2pi(w2.psi),
-                    z_m: w2.z,
-                    u_mps: w2.u,
-                    v_mps: w2.v,
-                };
-                let o = g2.step(t, &nav, due.as_ref());
-                w2.advance(&o.refs, 0.1);
-                if t >= t_end / 5.0 {
-                    if n == 0.0 {
-                        start = (w2.x, w2.y);
-                    }
-                    se += (w2.distance_m() - 1.5).powi(2);
-                    sh += wrap_pi(w2.psi - w2.normal_bearing()).to_degrees().powi(2);
-                    n += 1.0;
-                }
-            }
+            let tail = &w.log[w.log.len() / 5..];
+            let n = tail.len() as f64;
+            let se: f64 = tail.iter().map(|l| (l[2] - 1.5).powi(2)).sum();
+            let sh: f64 = tail.iter().map(|l| l[3].to_degrees().powi(2)).sum();
+            let (start, end) = (tail[0], tail[tail.len() - 1]);
             let (d_rms, h_rms) = ((se / n).sqrt(), (sh / n).sqrt());
             assert!(d_rms < 0.05, "{what}: distance error RMS {d_rms} m");
             assert!(h_rms < 2.0, "{what}: heading to the normal RMS {h_rms}°");
-            let moved = (w2.x - start.0).hypot(w2.y - start.1);
+            let moved = (end[0] - start[0]).hypot(end[1] - start[1]);
             if straight {
                 // 0.2 m/s along the net for 240 s.
                 assert!(

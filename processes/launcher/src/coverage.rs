@@ -290,7 +290,7 @@ impl Coverage {
             ));
         }
         let total = (na * nd).max(1) as f64;
-        out.sort_by(|a, b| b.0.cmp(&a.0));
+        out.sort_by_key(|g| std::cmp::Reverse(g.0));
         out.into_iter()
             .map(|(n, mut g)| {
                 g.area_pct = 100.0 * n as f64 / total;
@@ -324,12 +324,13 @@ impl Coverage {
         let az_step = ((30 * self.az_cells) / 360).max(1) * sx;
         for y in 0..h {
             let j = y / sy;
-            // Depth of the row's top edge, and whether a line is drawn there.
-            let top = j as f64 * self.cell_m + self.top_m;
-            let on_metre = y % sy == 0 && (top - top.round()).abs() < 1e-6;
+            // A line where the pixel row crosses a whole metre of depth.
+            let depth = |y: usize| self.top_m + y as f64 / sy as f64 * self.cell_m;
+            let metre = depth(y + 1).floor();
+            let on_metre = y + 1 < h && metre > depth(y).floor();
             for x in 0..w {
                 let i = x / sx;
-                let rgb = if on_metre && (top.round() as i64) % 5 == 0 {
+                let rgb = if on_metre && (metre as i64) % 5 == 0 {
                     [235, 235, 235]
                 } else if on_metre || x % az_step == 0 {
                     [150, 150, 150]
