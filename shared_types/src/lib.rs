@@ -131,6 +131,9 @@ pub struct Header {
 pub mod tick_flags {
     /// The mission ends: consumers finish and exit 0.
     pub const STOP: u32 = 1;
+    /// The stack runs in realtime: stamps are `CLOCK_MONOTONIC` ns and
+    /// nobody waits for the answers (observers tell the mode by it).
+    pub const REALTIME: u32 = 2;
 }
 
 /// Lockstep clock tick published by `plant` at every barrier instant.

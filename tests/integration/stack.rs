@@ -296,3 +296,54 @@ fn latency_profiler_agrees_with_the_recording() {
         );
     }
 }
+
+/// Issue 18: `netinspect latency` without `--run` finds the one running
+/// stack in the launcher's registry and, attached to a realtime stack,
+/// measures every stage (the realtime ticks say so in their flags).
+#[test]
+fn latency_profiler_finds_a_realtime_stack_and_measures_every_stage() {
+    let (run, out) = run_and_dir("lat-rt");
+    // A registry of this test's own, so other tests' stacks are not seen.
+    let reg = tmp_dir("lat-rt-registry");
+    let args = [
+        "--quiet",
+        "--json",
+        "--realtime",
+        "--set",
+        "mission.max_duration_s=24",
+    ];
+    let mut cmd = mission("smoke", &args, &run, &out);
+    cmd.env("NETINSPECT_REGISTRY_DIR", &reg);
+    let mission = spawned(&mut cmd, Stdio::null());
+    let entry = reg.join(format!("{run}.json"));
+    let t0 = std::time::Instant::now();
+    while !entry.exists() && t0.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(entry.exists(), "{} not written", entry.display());
+    let prof = netinspect()
+        .args(["latency", "--json", "--duration", "14"])
+        .env("NETINSPECT_REGISTRY_DIR", &reg)
+        .output()
+        .unwrap();
+    let m = mission.wait_with_output().unwrap();
+    assert!(m.status.success());
+    assert!(prof.status.success(), "{}", text(&prof));
+    assert!(!entry.exists(), "the registry entry outlived its run");
+    let v: serde_json::Value = serde_json::from_slice(&prof.stdout).unwrap();
+    assert_eq!(v["run"], run.as_str());
+    let p: LatencySummary = serde_json::from_value(v).unwrap();
+    let r = metrics_of(&m);
+    for (stage, s) in &p.stages {
+        assert!(s.n > 0 && s.p50_ns > 0, "{stage}: {s:?}");
+    }
+    // The detector's own time is the same number in both.
+    let (a, b) = (
+        p.stages["detector_processing"].p50_ns as f64,
+        r.latency.stages["detector_processing"].p50_ns as f64,
+    );
+    assert!(
+        (a - b).abs() <= 0.25 * b,
+        "profiler p50 {a} ns vs recording {b} ns"
+    );
+}

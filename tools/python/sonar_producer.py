@@ -46,6 +46,7 @@ import netinspect_abi as abi  # noqa: E402
 IOX_ROOT = "/tmp/netinspect/"
 TICK_ACK_READY = 2**64 - 1
 TICK_FLAG_STOP = 1
+TICK_FLAG_REALTIME = 2  # the stack runs on CLOCK_MONOTONIC (shared_types tick_flags)
 EVENT_PARTICIPANT_LEFT = 7
 
 

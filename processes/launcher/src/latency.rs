@@ -346,26 +346,33 @@ pub fn summary_table(v: &Value) -> String {
     s
 }
 
-/// Finds the single active run in /dev/shm when `--run` is not given.
+/// The single running stack of the registry ([`crate::registry`]) when
+/// `--run` is not given; stale entries of dead launchers are dropped.
 fn find_run() -> Result<String> {
-    let mut runs = std::collections::BTreeSet::new();
-    if let Ok(rd) = std::fs::read_dir("/dev/shm") {
-        for e in rd.flatten() {
-            if let Some(n) = e.file_name().to_str() {
-                if let Some(rest) = n.strip_prefix("ni_") {
-                    if let Some((run, _)) =
-                        rest.split_once("_iox2_").or_else(|| rest.rsplit_once('_'))
-                    {
-                        runs.insert(run.to_string());
-                    }
-                }
-            }
+    let dir = crate::registry::dir();
+    let runs = crate::registry::list(&dir);
+    match runs.as_slice() {
+        [one] => Ok(one.run.clone()),
+        [] => bail!(
+            "no running netinspect stack in the registry {}; pass --run NAME",
+            dir.display()
+        ),
+        many => {
+            let names: Vec<String> = many
+                .iter()
+                .map(|r| {
+                    format!(
+                        "{} ({}, {}, launcher pid {})",
+                        r.run, r.scenario, r.mode, r.launcher_pid
+                    )
+                })
+                .collect();
+            bail!(
+                "{} stacks are running: {}; pass --run NAME",
+                many.len(),
+                names.join(", ")
+            )
         }
-    }
-    match runs.len() {
-        1 => Ok(runs.into_iter().next().unwrap_or_default()),
-        0 => bail!("no running netinspect stack found; pass --run NAME"),
-        _ => bail!("several runs are active ({runs:?}); pass --run NAME"),
     }
 }
 
@@ -383,7 +390,7 @@ pub fn attach(run: Option<&str>, duration: Duration, trace: Option<&Path>) -> Re
     let refs = Sub::<References>::open(&ctx, topic::REFERENCES)?;
     let force = Sub::<ForceCommand>::open(&ctx, topic::FORCE_COMMAND)?;
     let health = Sub::<Health>::open(&ctx, topic::HEALTH)?;
-    // Realtime stacks publish no ticks; lockstep is detected from the first tick.
+    // The mode is told by the first tick's flags (or by no tick in 2 s).
     let mut an: Option<Analyzer> = None;
     let start = mono_ns();
     let mut seen_any = false;
@@ -396,7 +403,12 @@ pub fn attach(run: Option<&str>, duration: Duration, trace: Option<&Path>) -> Re
         let mut tick_batch = Vec::new();
         ticks.drain(&mut tick_batch)?;
         if an.is_none() && (!tick_batch.is_empty() || mono_ns() - start > 2_000_000_000) {
-            an = Some(Analyzer::new(!tick_batch.is_empty(), trace.is_some())?);
+            // Plant ticks in both modes; a realtime tick says so (its stamps
+            // are CLOCK_MONOTONIC, no barrier waits).
+            let lockstep = tick_batch
+                .first()
+                .is_some_and(|t| t.flags & tick_flags::REALTIME == 0);
+            an = Some(Analyzer::new(lockstep, trace.is_some())?);
         }
         let Some(a) = an.as_mut() else {
             ticks.wait(Duration::from_millis(20))?;

@@ -24,6 +24,7 @@ pub mod latency;
 pub mod metrics;
 pub mod mission;
 pub mod record;
+pub mod registry;
 mod supervise;
 
 pub use faults::{parse_fault, Fault, FaultKind};

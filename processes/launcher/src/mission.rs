@@ -133,6 +133,33 @@ pub fn run_mission(opts: &MissionOptions) -> Result<MissionOutcome> {
     } else {
         Mode::Lockstep
     };
+    // Observers find the stack in the registry (removed when this returns).
+    let entry = crate::registry::RunEntry {
+        run: run_name.clone(),
+        launcher_pid: std::process::id(),
+        started_unix_s: std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64()),
+        mode: if opts.realtime {
+            "realtime"
+        } else {
+            "lockstep"
+        }
+        .into(),
+        scenario: cfg.mission.name.clone(),
+        out: out.display().to_string(),
+    };
+    let registry_dir = crate::registry::dir();
+    let _registration = match crate::registry::Registration::register(&registry_dir, &entry) {
+        Ok(r) => Some(r),
+        Err(e) => {
+            tracing::warn!(
+                "run `{run_name}` not registered in {}: {e} (`netinspect latency` needs --run)",
+                registry_dir.display()
+            );
+            None
+        }
+    };
     let result = run_inner(opts, &cfg, &run_name, &out, &cfg_path, &processes, mode);
     // Whatever happened, leave no shared memory of this run behind (unless
     // an observer, e.g. `netinspect latency`, is still attached).

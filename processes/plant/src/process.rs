@@ -201,7 +201,8 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), PlantProcessError> {
             drift.advance(t.nav_period_s);
         }
         let stop = stop_requested || now >= max_ns;
-        let flags = if stop { tick_flags::STOP } else { 0 };
+        let flags = if stop { tick_flags::STOP } else { 0 }
+            | if lockstep { 0 } else { tick_flags::REALTIME };
         let mask = barrier
             .expected
             .iter()
