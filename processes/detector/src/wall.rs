@@ -112,18 +112,6 @@ pub enum WallReject {
 const BIN_RAD: f64 = std::f64::consts::PI / 180.0;
 /// Bins over the half-plane in front of the sonar.
 const N_BINS: usize = 180;
-/// Least bearing separation of a RANSAC pair, bins: a pair closer in
-/// bearing determines the model's direction poorly.
-const MIN_PAIR_BINS: usize = 3;
-/// Length cell of the RANSAC score, px.
-const ALONG_CELL_PX: f64 = 2.0;
-/// Length cells: 1024 of 2 px, ±1024 px of the model around its point
-/// nearest the sonar, cover any chord of the 512 × 598 canvas.
-const ALONG_CELLS: usize = 1024;
-/// Largest bow of the returns against the model, as a share of the band's
-/// half-width: returns that fill the band's width from its middle to its
-/// edges bend the other way from the model.
-const MAX_BOW_OF_BAND: f64 = 0.5;
 
 /// A model hypothesis: the arc's centre, or the line's unit normal and
 /// offset (n·q = c).
@@ -234,6 +222,11 @@ fn score(
     band: f64,
     in_view: &dyn Fn([f64; 2]) -> bool,
 ) -> (f64, u32) {
+    /// Length cell of the RANSAC score, px.
+    const ALONG_CELL_PX: f64 = 2.0;
+    /// Length cells: 1024 of 2 px, ±1024 px of the model around its point
+    /// nearest the sonar, cover any chord of the 512 × 598 canvas.
+    const ALONG_CELLS: usize = 1024;
     let mut cells = [0u64; ALONG_CELLS / 64];
     let mut seen = [false; N_BINS];
     let (mut filled, mut n) = (0u32, 0u32);
@@ -400,6 +393,13 @@ pub fn fit_wall(
     prior: Option<&WallPrior>,
     p: &WallParams,
 ) -> Result<WallFit, WallReject> {
+    /// Least bearing separation of a RANSAC pair, bins: a pair closer in
+    /// bearing determines the model's direction poorly.
+    const MIN_PAIR_BINS: usize = 3;
+    /// Largest bow of the returns against the model, as a share of the band's
+    /// half-width: returns that fill the band's width from its middle to its
+    /// edges bend the other way from the model.
+    const MAX_BOW_OF_BAND: f64 = 0.5;
     if points.len() < 2 {
         return Err(WallReject::TooFewPoints);
     }
