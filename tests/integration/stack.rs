@@ -115,7 +115,11 @@ fn five_processes_talk_through_shared_memory() {
     // official foxglove.RawImage schema (what Foxglove needs to open the
     // recording without conversion).
     python_tool("check_foxglove.py", &rec);
-    drop(ctx);
+    // The observer outlived the stack: leaving last, it leaves nothing.
+    drop((nav, frames, meas, refs, force, ctx));
+    netinspect_runtime::run::leave_run(&run);
+    let left = netinspect_runtime::run::shm_files_of(&run);
+    assert!(left.is_empty(), "left in /dev/shm: {left:?}");
 }
 
 /// Runs `tools/python/<script> <file>` (in the tests' virtual environment)
@@ -279,6 +283,9 @@ fn latency_profiler_agrees_with_the_recording() {
     let m = mission.wait_with_output().unwrap();
     assert!(m.status.success());
     assert!(prof.status.success(), "{}", text(&prof));
+    // Whichever of the two left last removed the run's files.
+    let left = netinspect_runtime::run::shm_files_of(&run);
+    assert!(left.is_empty(), "left in /dev/shm: {left:?}");
     let p: LatencySummary = serde_json::from_slice(&prof.stdout).unwrap();
     let r = metrics_of(&m);
     for stage in [

@@ -438,6 +438,9 @@ pub fn attach(run: Option<&str>, duration: Duration, trace: Option<&Path>) -> Re
         }
         force.wait(Duration::from_millis(5))?;
     }
+    // Our node goes; the last one out of the run removes its files.
+    drop((ticks, frames, meas, refs, force, health, ctx));
+    netinspect_runtime::run::leave_run(&run);
     let Some(a) = an else {
         bail!(
             "run `{run}`: no traffic seen in {:.1} s",

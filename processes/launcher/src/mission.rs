@@ -163,11 +163,7 @@ pub fn run_mission(opts: &MissionOptions) -> Result<MissionOutcome> {
     let result = run_inner(opts, &cfg, &run_name, &out, &cfg_path, &processes, mode);
     // Whatever happened, leave no shared memory of this run behind (unless
     // an observer, e.g. `netinspect latency`, is still attached).
-    if let Ok(r) = run::scan_nodes(&run_name) {
-        if r.alive_nodes == 0 {
-            run::remove_run_files(&run_name);
-        }
-    }
+    run::leave_run(&run_name);
     result
 }
 

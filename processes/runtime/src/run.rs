@@ -268,6 +268,18 @@ pub fn remove_run_files(run: &str) -> usize {
     removed
 }
 
+/// When a participant or an observer leaves a run (its node dropped): if no
+/// node of the run is alive any more, removes the run's files, so the last
+/// one out leaves nothing in `/dev/shm` whoever it is (the launcher, or
+/// `netinspect latency` still attached when the stack ended). Returns the
+/// files removed.
+pub fn leave_run(run: &str) -> usize {
+    match scan_nodes(run) {
+        Ok(r) if r.alive_nodes == 0 => remove_run_files(run),
+        _ => 0,
+    }
+}
+
 /// Before a run starts: cleans dead nodes, and when nothing of the run is
 /// alive removes every leftover file, so a crashed previous run never blocks
 /// this one.
