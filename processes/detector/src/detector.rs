@@ -617,8 +617,14 @@ impl Detector {
                 if moved * self.m_per_px < 0.02 {
                     break;
                 }
+                // A refit that fails (its gate lost the returns) keeps the
+                // last valid fit and the hypothesis it came from.
+                let next = self.fit_stage(blobs, sonar, Some(det.center_px), None);
+                if !next.valid {
+                    break;
+                }
                 h = det.center_px;
-                det = self.fit_stage(blobs, sonar, Some(h), None);
+                det = next;
             }
             let mut score = f64::NEG_INFINITY;
             if det.valid {
