@@ -144,6 +144,9 @@ pub struct Config {
     pub guidance: GuidanceConfig,
     /// The inspection camera: its coverage of the net (issue 17).
     pub camera: CameraConfig,
+    /// The recording's segments and disk bound (issue 18).
+    #[serde(default)]
+    pub recording: RecordingConfig,
     /// The inner loops (Chapter 5.1, Tables 6.2/6.3).
     pub control: ControlConfig,
     /// Deadline monitoring and failsafes.
@@ -761,6 +764,20 @@ pub struct MonitorConfig {
     pub health_period_s: f64,
     /// Artificial busy time per control activation, s (tests of the monitor).
     pub control_extra_exec_s: f64,
+}
+
+/// The recording (`recording.mcap`) of long runs: rotation into segments
+/// and a bound on their disk use. All off (0) by default: one file.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordingConfig {
+    /// A new segment after this many MB of messages (0 = never).
+    pub rotate_mb: f64,
+    /// A new segment after this many seconds of the run's clock (0 = never).
+    pub rotate_s: f64,
+    /// Finished segments beyond this many MB on disk are deleted, oldest
+    /// first, each with an event (0 = keep all).
+    pub max_total_mb: f64,
 }
 
 /// Supervision of the launcher.

@@ -83,6 +83,9 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     detector(&mut k, &c.detector);
     guidance(&mut k, &c.guidance);
     camera(&mut k, &c.camera);
+    k.f("recording.rotate_mb", c.recording.rotate_mb, 0.0, 1e6);
+    k.f("recording.rotate_s", c.recording.rotate_s, 0.0, 1e7);
+    k.f("recording.max_total_mb", c.recording.max_total_mb, 0.0, 1e9);
     control(&mut k, &c.control);
     monitor(&mut k, &c.monitor);
     supervision(&mut k, &c.supervision);

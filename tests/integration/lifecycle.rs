@@ -164,3 +164,70 @@ fn up_without_plant_needs_realtime() {
     let e = stderr_of_failed(&["up", "--config", "smoke", "--no-plant"]);
     assert!(e.contains("--no-plant needs --realtime"), "{e}");
 }
+
+/// Issue 18: a long run's recording rotates into segments, each a complete
+/// MCAP file, and the oldest finished ones are deleted past the disk bound,
+/// each with an event.
+#[test]
+fn the_recording_rotates_and_stays_within_its_disk_bound() {
+    let (run, out) = run_and_dir("rotate");
+    let args = [
+        "--json",
+        "--set",
+        "mission.max_duration_s=60",
+        "--set",
+        "recording.rotate_mb=5",
+        "--set",
+        "recording.max_total_mb=12",
+    ];
+    let o = succeeded(&mut mission("smoke", &args, &run, &out));
+    let m = metrics_of(&o);
+    let mut segs: Vec<PathBuf> = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    segs.sort();
+    assert!(!out.join("recording.mcap").exists());
+    let dropped: Vec<_> = m
+        .events
+        .iter()
+        .filter(|e| e.code == "recording_segment_dropped")
+        .collect();
+    assert!(
+        segs.len() >= 3 && !dropped.is_empty(),
+        "{segs:?} {dropped:?}"
+    );
+    // Numbered without gaps after the deleted ones.
+    let last = segs.len() + dropped.len() - 1;
+    assert!(
+        segs[segs.len() - 1].ends_with(format!("recording-{last:04}.mcap")),
+        "{segs:?}"
+    );
+    // The finished segments stay within 12 MB (the one written last adds
+    // at most one more).
+    let finished: u64 = segs[..segs.len() - 1]
+        .iter()
+        .map(|p| std::fs::metadata(p).unwrap().len())
+        .sum();
+    assert!(finished <= 12_000_000, "{finished} bytes");
+    // Each is a whole MCAP file with frames in it; together the frames of
+    // the last segments, none twice.
+    let mut frames = 0;
+    for p in &segs {
+        let bytes = std::fs::read(p).unwrap();
+        let mut n = 0;
+        for msg in mcap::MessageStream::new(&bytes).unwrap() {
+            let msg = msg.unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            n += usize::from(msg.channel.topic == "/sonar/frame");
+        }
+        assert!(n > 0, "{}: no frame", p.display());
+        frames += n;
+    }
+    assert!(
+        frames < m.frames_recorded as usize,
+        "{frames} of {}",
+        m.frames_recorded
+    );
+}

@@ -36,6 +36,10 @@ struct Mcap {
     writer: mcap::Writer<BufWriter<File>>,
     channels: BTreeMap<String, u16>,
     seq: u32,
+    /// Message bytes written (before compression).
+    bytes: u64,
+    /// Log time of the first message, ns.
+    first_log_ns: Option<u64>,
 }
 
 impl Mcap {
@@ -50,6 +54,8 @@ impl Mcap {
             writer,
             channels: BTreeMap::new(),
             seq: 0,
+            bytes: 0,
+            first_log_ns: None,
         })
     }
 
@@ -89,6 +95,8 @@ impl Mcap {
         };
         self.seq = self.seq.wrapping_add(1);
         let data = serde_json::to_vec(v)?;
+        self.bytes += data.len() as u64;
+        self.first_log_ns.get_or_insert(log_ns);
         self.writer.write_to_known_channel(
             &mcap::records::MessageHeader {
                 channel_id: cid,
@@ -102,11 +110,114 @@ impl Mcap {
     }
 }
 
+/// The recording as one file, or (`[recording]` rotation on) as a sequence
+/// of segments `recording-NNNN.mcap`, each a complete MCAP file, the oldest
+/// deleted while the segments exceed `recording.max_total_mb`.
+struct Recording {
+    dir: PathBuf,
+    cfg: netinspect_config::RecordingConfig,
+    cur: Mcap,
+    cur_path: PathBuf,
+    index: u32,
+    /// Finished segments and their sizes on disk, oldest first.
+    closed: std::collections::VecDeque<(PathBuf, u64)>,
+    /// Segments deleted to bound the disk (file names), not yet reported.
+    dropped: Vec<String>,
+}
+
+impl Recording {
+    fn rotating(cfg: &netinspect_config::RecordingConfig) -> bool {
+        cfg.rotate_mb > 0.0 || cfg.rotate_s > 0.0
+    }
+
+    fn segment_path(dir: &Path, cfg: &netinspect_config::RecordingConfig, index: u32) -> PathBuf {
+        if Self::rotating(cfg) {
+            dir.join(format!("recording-{index:04}.mcap"))
+        } else {
+            dir.join("recording.mcap")
+        }
+    }
+
+    fn create(dir: &Path, cfg: &netinspect_config::RecordingConfig) -> Result<Self> {
+        let cur_path = Self::segment_path(dir, cfg, 0);
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            cfg: cfg.clone(),
+            cur: Mcap::create(&cur_path)?,
+            cur_path,
+            index: 0,
+            closed: Default::default(),
+            dropped: Vec::new(),
+        })
+    }
+
+    fn write(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        v: &Value,
+        stamp_ns: u64,
+        log_ns: u64,
+    ) -> Result<()> {
+        if Self::rotating(&self.cfg) {
+            let by_size =
+                self.cfg.rotate_mb > 0.0 && self.cur.bytes as f64 >= self.cfg.rotate_mb * 1e6;
+            let by_time = self.cfg.rotate_s > 0.0
+                && self
+                    .cur
+                    .first_log_ns
+                    .is_some_and(|t0| log_ns.saturating_sub(t0) as f64 >= self.cfg.rotate_s * 1e9);
+            if by_size || by_time {
+                self.rotate()?;
+            }
+        }
+        self.cur.write(topic, schema_name, v, stamp_ns, log_ns)
+    }
+
+    /// Finishes the current segment, opens the next, and deletes the oldest
+    /// finished ones while they exceed the disk bound.
+    fn rotate(&mut self) -> Result<()> {
+        self.index += 1;
+        let next_path = Self::segment_path(&self.dir, &self.cfg, self.index);
+        let next = Mcap::create(&next_path)?;
+        let mut old = std::mem::replace(&mut self.cur, next);
+        old.writer
+            .finish()
+            .with_context(|| format!("finishing {}", self.cur_path.display()))?;
+        drop(old);
+        let size = std::fs::metadata(&self.cur_path).map_or(0, |m| m.len());
+        let done = std::mem::replace(&mut self.cur_path, next_path);
+        self.closed.push_back((done, size));
+        if self.cfg.max_total_mb > 0.0 {
+            let limit = (self.cfg.max_total_mb * 1e6) as u64;
+            while self.closed.iter().map(|c| c.1).sum::<u64>() > limit {
+                let Some((p, _)) = self.closed.pop_front() else {
+                    break;
+                };
+                std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
+                self.dropped.push(
+                    p.file_name()
+                        .map_or(String::new(), |n| n.to_string_lossy().into()),
+                );
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        self.cur
+            .writer
+            .finish()
+            .with_context(|| format!("finishing {}", self.cur_path.display()))?;
+        Ok(())
+    }
+}
+
 /// Records one run.
 pub struct Recorder {
     out: PathBuf,
     cfg: Config,
-    mcap: Mcap,
+    mcap: Recording,
     gt: Sub<GroundTruth>,
     nav: Sub<NavState>,
     force: Sub<ForceCommand>,
@@ -156,7 +267,7 @@ pub const COVERAGE_TOPIC: &str = "coverage";
 impl Recorder {
     /// Opens every subscription and the output files.
     pub fn open(ctx: &RunContext, cfg: &Config, out: &Path) -> Result<Self> {
-        let mcap = Mcap::create(&out.join("recording.mcap"))?;
+        let mcap = Recording::create(out, &cfg.recording)?;
         let gt_path = out.join("ground_truth.csv");
         let mut gt_csv = BufWriter::new(
             File::create(&gt_path).with_context(|| format!("creating {}", gt_path.display()))?,
@@ -304,6 +415,23 @@ impl Recorder {
                 self.failsafe_entries += 1;
             }
             self.events_log.push(EventJson::from(&e));
+        }
+        for name in std::mem::take(&mut self.mcap.dropped) {
+            let t = self.last_gt.map_or(0, |g| g.header.stamp_ns);
+            tracing::warn!("recording: {name} deleted (recording.max_total_mb)");
+            self.events_log.push(EventJson {
+                header: json::HeaderJson {
+                    stamp_ns: t,
+                    publish_ns: t,
+                    source: ProcessId::Launcher.name().into(),
+                    pid: std::process::id(),
+                    ..Default::default()
+                },
+                text: format!("recording: oldest segment {name} deleted to stay within recording.max_total_mb"),
+                value: None,
+                code: "recording_segment_dropped".into(),
+                process: ProcessId::Launcher.name().into(),
+            });
         }
         self.ticks.clear_notifications()?;
         self.gt.clear_notifications()?;
@@ -498,10 +626,7 @@ impl Recorder {
         interrupted: bool,
         footprint: FootprintSummary,
     ) -> Result<Metrics> {
-        self.mcap
-            .writer
-            .finish()
-            .context("finishing recording.mcap")?;
+        self.mcap.finish()?;
         self.gt_csv.flush()?;
         let mut m: Metrics = metrics::compute(
             &self.cfg.mission.name,
