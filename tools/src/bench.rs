@@ -561,6 +561,30 @@ pub fn detector(n: usize) -> Result<Value> {
     }
     results.push(row("pipeline_all", &all));
     results.push(row("acquisition_all", &cold));
+    // Net following (issue 17): pen50's wall model on its own frames (fish,
+    // clutter), 1.5, 3 and 10 m outside the net, facing it; no prior (the
+    // RANSAC needs none).
+    let pen = netinspect_config::Config::for_scenario("pen50", &[])?;
+    let mut psim = netinspect_sonar::Simulator::new(&pen)?;
+    let mut wdet =
+        netinspect_detector::Detector::new(&pen.detector, &pen.scene, pen.sonar.range_max_m)?;
+    let mut wall = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+    let c = pen.scene.true_cage_center_ned_m();
+    let r = pen.scene.net_equator_radius_m;
+    for (name, d) in [("d1_5m", 1.5), ("d3m", 3.0), ("d10m", 10.0)] {
+        let pose = netinspect_sonar::SonarPose {
+            position_ned_m: [c[0] - r - d, c[1], 4.0],
+            yaw_rad: 0.0,
+        };
+        let ctx = netinspect_sonar::PingContext {
+            time_s: 60.0,
+            ..netinspect_sonar::PingContext::default()
+        };
+        psim.render_at(&pose, &ctx, 1, 0, &mut frame)?;
+        let h = time_detections(&mut wdet, &frame, None, true, n, &mut wall)?;
+        results.push(row(&format!("wall_{name}"), &h));
+    }
+    results.push(row("wall_all", &wall));
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("python/check_bilateral.py");
     let out = Command::new("python3")
         .arg(&script)
@@ -598,6 +622,7 @@ pub fn detector(n: usize) -> Result<Value> {
     let mad_max = mads.iter().cloned().fold(0.0, f64::max);
     let ours_ms = all.value_at_quantile(0.5) as f64 / 1e6;
     let cold_ms = cold.value_at_quantile(0.5) as f64 / 1e6;
+    let wall_ms = wall.value_at_quantile(0.5) as f64 / 1e6;
     results.push(
         json!({"name": "opencv_bilateral_1thread", "p50_ns": (cv_med * 1e6) as u64,
                         "p99_ns": (cv_med * 1e6) as u64, "n": n, "per_image": cv["images"]}),
@@ -607,6 +632,7 @@ pub fn detector(n: usize) -> Result<Value> {
         json!({"bench": "detector", "opencv": cv["opencv"], "results": results,
               "bilateral_mad_max_grey_levels": mad_max,
               "ratios": {"pipeline_over_opencv_bilateral": ours_ms / cv_med,
-                         "acquisition_over_opencv_bilateral": cold_ms / cv_med}}),
+                         "acquisition_over_opencv_bilateral": cold_ms / cv_med,
+                         "wall_over_opencv_bilateral": wall_ms / cv_med}}),
     )
 }

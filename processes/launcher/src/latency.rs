@@ -211,9 +211,15 @@ impl Analyzer {
         let mut recs = Vec::new();
         for c in self.frames.values_mut() {
             if let (Some(mm), None) = (c.meas_mono_ns, c.refs) {
-                if r.header.publish_ns > c.meas_publish_ns
-                    || (!self.lockstep && r.header.sent_mono_ns > mm)
-                {
+                // Lockstep: published at a later instant of the run's clock;
+                // realtime: sent later on CLOCK_MONOTONIC (the processes'
+                // publish times are not one clock there).
+                let after = if self.lockstep {
+                    r.header.publish_ns > c.meas_publish_ns
+                } else {
+                    r.header.sent_mono_ns > mm
+                };
+                if after {
                     c.refs = Some((r.header.sent_mono_ns, r.header.publish_ns, r.header.pid));
                     recs.push((
                         "measurement_to_references",
@@ -235,7 +241,12 @@ impl Analyzer {
         let mut recs = Vec::new();
         for (seq, c) in &self.frames {
             if let Some((rm, rp, _)) = c.refs {
-                if f.header.publish_ns > rp || (!self.lockstep && f.header.sent_mono_ns > rm) {
+                let after = if self.lockstep {
+                    f.header.publish_ns > rp
+                } else {
+                    f.header.sent_mono_ns > rm
+                };
+                if after {
                     recs.push((
                         "references_to_force",
                         rm,
@@ -527,5 +538,46 @@ mod tests {
             );
         }
         assert_eq!(a.trace_json()["traceEvents"].as_array().unwrap().len(), 6);
+    }
+
+    /// Realtime: a stage closes at the first message *sent* after it on
+    /// CLOCK_MONOTONIC, whatever the processes' publish times say (they are
+    /// not one clock in realtime).
+    #[test]
+    fn realtime_chains_follow_the_monotonic_clock() {
+        let mut a = Analyzer::new(false, false).unwrap();
+        a.on_frame(&hdr(5, 1_000, 1_000, 3_000, 2));
+        let mut m = NetMeasurement {
+            header: hdr(0, 1_000, 900_000, 10_000, 3),
+            frame_seq: 5,
+            ..Default::default()
+        };
+        m.stage_ns[stage::TOTAL] = 4_000;
+        a.on_measurement(&m);
+        // Sent before the measurement, though "published" after it.
+        a.on_references(&References {
+            header: hdr(0, 0, 2_000_000, 9_000, 4),
+            ..Default::default()
+        });
+        a.on_references(&References {
+            header: hdr(1, 0, 10, 12_000, 4),
+            ..Default::default()
+        });
+        a.on_force(&ForceCommand {
+            header: hdr(0, 0, 5, 11_000, 5),
+            ..Default::default()
+        });
+        a.on_force(&ForceCommand {
+            header: hdr(1, 0, 6, 15_000, 5),
+            ..Default::default()
+        });
+        let s = a.summary();
+        let p50 = |k: &str| s.stages[k].p50_ns as f64;
+        assert!(
+            (p50("measurement_to_references") - 2_000.0).abs() <= 2.0,
+            "{s:?}"
+        );
+        assert!((p50("references_to_force") - 3_000.0).abs() <= 3.0, "{s:?}");
+        assert_eq!(s.stages["ping_to_force"].n, 1);
     }
 }
