@@ -778,6 +778,10 @@ pub struct RecordingConfig {
     /// Finished segments beyond this many MB on disk are deleted, oldest
     /// first, each with an event (0 = keep all).
     pub max_total_mb: f64,
+    /// Seconds of the series (control samples, measurements) the recorder
+    /// keeps in memory for the metrics (0 = all); the CSV files get every
+    /// row as it comes.
+    pub series_memory_s: f64,
 }
 
 /// Supervision of the launcher.

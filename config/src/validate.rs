@@ -86,6 +86,12 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     k.f("recording.rotate_mb", c.recording.rotate_mb, 0.0, 1e6);
     k.f("recording.rotate_s", c.recording.rotate_s, 0.0, 1e7);
     k.f("recording.max_total_mb", c.recording.max_total_mb, 0.0, 1e9);
+    k.f(
+        "recording.series_memory_s",
+        c.recording.series_memory_s,
+        0.0,
+        1e9,
+    );
     control(&mut k, &c.control);
     monitor(&mut k, &c.monitor);
     supervision(&mut k, &c.supervision);

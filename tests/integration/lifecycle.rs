@@ -167,7 +167,8 @@ fn up_without_plant_needs_realtime() {
 
 /// Issue 18: a long run's recording rotates into segments, each a complete
 /// MCAP file, and the oldest finished ones are deleted past the disk bound,
-/// each with an event.
+/// each with an event; the recorder keeps only a window of the series in
+/// memory.
 #[test]
 fn the_recording_rotates_and_stays_within_its_disk_bound() {
     let (run, out) = run_and_dir("rotate");
@@ -179,9 +180,21 @@ fn the_recording_rotates_and_stays_within_its_disk_bound() {
         "recording.rotate_mb=5",
         "--set",
         "recording.max_total_mb=12",
+        "--set",
+        "recording.series_memory_s=10",
     ];
     let o = succeeded(&mut mission("smoke", &args, &run, &out));
     let m = metrics_of(&o);
+    // Memory: the metrics over the last 10 s, the counts and the CSV files
+    // over the whole run.
+    assert_eq!(m.series_window_s, Some(10.0));
+    assert_eq!(m.detections_total, m.frames_recorded, "{m:?}");
+    let rows = crate::csv_rows(&out.join("series.csv"));
+    assert_eq!(
+        rows.len(),
+        601,
+        "one row per control period of 60 s, both ends"
+    );
     let mut segs: Vec<PathBuf> = std::fs::read_dir(&out)
         .unwrap()
         .flatten()

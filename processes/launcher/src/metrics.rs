@@ -184,6 +184,10 @@ pub struct Metrics {
     /// RMSE of the yaw ψ against the net's normal (ψ_ideal, Eq. 6.9) after
     /// the distance first reached d_desired, degrees.
     pub yaw_to_normal_rmse_deg: Option<f64>,
+    /// Set when the recorder kept only the last this many seconds of the
+    /// series in memory (`recording.series_memory_s`): the series metrics
+    /// are then over that window; the counts and the CSV files over the run.
+    pub series_window_s: Option<f64>,
     /// Least Eq. 6.11 distance of the run (vehicle centre to the circle of
     /// posts; on a pen without posts, to its rigid net), m.
     pub min_d_actual_m: Option<f64>,

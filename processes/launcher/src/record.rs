@@ -232,6 +232,15 @@ pub struct Recorder {
     samples: Vec<Sample>,
     meas_samples: Vec<MeasSample>,
     gt_csv: BufWriter<File>,
+    /// `series.csv` and `measurements.csv`, written as the samples come.
+    series_csv: BufWriter<File>,
+    meas_csv: BufWriter<File>,
+    /// Detector outputs and valid ones since the start (the in-memory
+    /// series may keep only a window, `recording.series_memory_s`).
+    meas_total: u64,
+    meas_valid: u64,
+    /// A sample of the series was dropped from memory.
+    windowed: bool,
     events_log: Vec<EventJson>,
     health_last: BTreeMap<String, Health>,
     deadline_misses: u64,
@@ -276,8 +285,15 @@ impl Recorder {
             gt_csv,
             "stamp_ns,x_m,y_m,z_m,yaw_rad,u_mps,v_mps,w_mps,r_radps,tau_u,tau_v,tau_w,tau_r"
         )?;
+        let series_csv = csv_with_header(&out.join("series.csv"), SERIES_HEADER)?;
+        let meas_csv = csv_with_header(&out.join("measurements.csv"), MEAS_HEADER)?;
         Ok(Self {
             out: out.to_path_buf(),
+            series_csv,
+            meas_csv,
+            meas_total: 0,
+            meas_valid: 0,
+            windowed: false,
             cfg: cfg.clone(),
             mcap,
             gt: Sub::open(ctx, topic::GROUND_TRUTH)?,
@@ -523,7 +539,14 @@ impl Recorder {
             s.phase = r.phase;
             s.laps = r.laps;
         }
+        write_series_row(&mut self.series_csv, &s)?;
         self.samples.push(s);
+        let keep = self.cfg.recording.series_memory_s / self.cfg.time.control_period_s;
+        if keep >= 1.0 && self.samples.len() as f64 > 2.0 * keep {
+            let cut = self.samples.len() - keep as usize;
+            self.samples.drain(..cut);
+            self.windowed = true;
+        }
         Ok(())
     }
 
@@ -575,7 +598,7 @@ impl Recorder {
         } else {
             (f64::NAN, f64::NAN)
         };
-        self.meas_samples.push(MeasSample {
+        let x = MeasSample {
             t_s,
             valid: m.valid == 1,
             d_m: m.distance_m,
@@ -585,7 +608,19 @@ impl Recorder {
             reason: m.reason,
             n_points: m.n_points,
             pole: m.pole_detected == 1,
-        });
+        };
+        self.meas_total += 1;
+        self.meas_valid += u64::from(x.valid);
+        if let Err(e) = write_meas_row(&mut self.meas_csv, &x) {
+            tracing::warn!("measurements.csv: {e}");
+        }
+        self.meas_samples.push(x);
+        let keep = self.cfg.recording.series_memory_s / self.cfg.time.sonar_period_s;
+        if keep >= 1.0 && self.meas_samples.len() as f64 > 2.0 * keep {
+            let cut = self.meas_samples.len() - keep as usize;
+            self.meas_samples.drain(..cut);
+            self.windowed = true;
+        }
     }
 
     /// True once guidance reported the mission done.
@@ -605,11 +640,9 @@ impl Recorder {
             .map(|p| p.name())
             .unwrap_or("-");
         let laps = self.last_refs.map(|r| r.laps).unwrap_or(0);
-        let valid = self.meas_samples.iter().filter(|m| m.valid).count();
         format!(
-            "phase {phase:<12} laps {laps} frames {} valid {valid}/{}",
-            self.frames_recorded,
-            self.meas_samples.len()
+            "phase {phase:<12} laps {laps} frames {} valid {}/{}",
+            self.frames_recorded, self.meas_valid, self.meas_total
         )
     }
 
@@ -634,6 +667,11 @@ impl Recorder {
             &self.meas_samples,
             self.cfg.guidance.desired_distance_m,
         );
+        m.detections_total = self.meas_total;
+        m.detections_valid = self.meas_valid;
+        if self.windowed {
+            m.series_window_s = Some(self.cfg.recording.series_memory_s);
+        }
         m.deadline_misses = self.deadline_misses;
         m.exec_overruns_wall = self.exec_overruns_wall;
         m.failsafe_entries = self.failsafe_entries;
@@ -666,8 +704,8 @@ impl Recorder {
         m.coverage = self.coverage.summary();
         write_coverage_png(&self.out.join("coverage.png"), &self.coverage)?;
         m.write(&self.out.join("metrics.json"))?;
-        write_series(&self.out.join("series.csv"), &self.samples)?;
-        write_meas(&self.out.join("measurements.csv"), &self.meas_samples)?;
+        self.series_csv.flush()?;
+        self.meas_csv.flush()?;
         Ok(m)
     }
 }
@@ -679,43 +717,38 @@ fn write_coverage_png(path: &Path, c: &Coverage) -> Result<()> {
         .with_context(|| format!("writing {}", path.display()))
 }
 
-fn write_series(path: &Path, s: &[Sample]) -> Result<()> {
-    let mut w = BufWriter::new(File::create(path)?);
-    writeln!(w, "t_s,x_m,y_m,z_m,yaw_rad,u_mps,v_mps,r_radps,uc_mps,vc_mps,surge_ref_mps,sway_ref_mps,yaw_d_rad,depth_ref_m,phase,laps,d_actual_m,yaw_ideal_rad,post_clearance_m,rpm0,rpm1,rpm2,rpm3")?;
-    for x in s {
-        writeln!(
-            w,
-            "{:.3},{:.5},{:.5},{:.5},{:.6},{:.5},{:.5},{:.6},{:.5},{:.5},{:.5},{:.5},{:.6},{:.4},{},{},{:.5},{:.6},{:.5},{:.1},{:.1},{:.1},{:.1}",
-            x.t_s, x.x_m, x.y_m, x.z_m, x.yaw_rad, x.u_mps, x.v_mps, x.r_radps, x.uc_mps, x.vc_mps,
-            x.surge_ref_mps, x.sway_ref_mps, x.yaw_d_rad, x.depth_ref_m, x.phase, x.laps,
-            x.d_actual_m, x.yaw_ideal_rad, x.post_clearance_m, x.rpm[0], x.rpm[1], x.rpm[2], x.rpm[3]
-        )?;
-    }
-    w.flush()?;
-    Ok(())
+const SERIES_HEADER: &str = "t_s,x_m,y_m,z_m,yaw_rad,u_mps,v_mps,r_radps,uc_mps,vc_mps,surge_ref_mps,sway_ref_mps,yaw_d_rad,depth_ref_m,phase,laps,d_actual_m,yaw_ideal_rad,post_clearance_m,rpm0,rpm1,rpm2,rpm3";
+const MEAS_HEADER: &str = "t_s,valid,reason,d_m,d_corr_m,d_actual_m,center_err_m,n_points,pole";
+
+fn csv_with_header(path: &Path, header: &str) -> Result<BufWriter<File>> {
+    let mut w =
+        BufWriter::new(File::create(path).with_context(|| format!("creating {}", path.display()))?);
+    writeln!(w, "{header}")?;
+    Ok(w)
 }
 
-fn write_meas(path: &Path, s: &[MeasSample]) -> Result<()> {
-    let mut w = BufWriter::new(File::create(path)?);
+fn write_series_row(w: &mut impl Write, x: &Sample) -> std::io::Result<()> {
     writeln!(
         w,
-        "t_s,valid,reason,d_m,d_corr_m,d_actual_m,center_err_m,n_points,pole"
-    )?;
-    for x in s {
-        writeln!(
-            w,
-            "{:.3},{},{},{:.5},{:.5},{:.5},{:.5},{},{}",
-            x.t_s,
-            u8::from(x.valid),
-            shared_types::invalid_reason::name(x.reason),
-            x.d_m,
-            x.d_corr_m,
-            x.d_actual_m,
-            x.center_err_m,
-            x.n_points,
-            u8::from(x.pole)
-        )?;
-    }
-    w.flush()?;
-    Ok(())
+        "{:.3},{:.5},{:.5},{:.5},{:.6},{:.5},{:.5},{:.6},{:.5},{:.5},{:.5},{:.5},{:.6},{:.4},{},{},{:.5},{:.6},{:.5},{:.1},{:.1},{:.1},{:.1}",
+        x.t_s, x.x_m, x.y_m, x.z_m, x.yaw_rad, x.u_mps, x.v_mps, x.r_radps, x.uc_mps, x.vc_mps,
+        x.surge_ref_mps, x.sway_ref_mps, x.yaw_d_rad, x.depth_ref_m, x.phase, x.laps,
+        x.d_actual_m, x.yaw_ideal_rad, x.post_clearance_m, x.rpm[0], x.rpm[1], x.rpm[2], x.rpm[3]
+    )
+}
+
+fn write_meas_row(w: &mut impl Write, x: &MeasSample) -> std::io::Result<()> {
+    writeln!(
+        w,
+        "{:.3},{},{},{:.5},{:.5},{:.5},{:.5},{},{}",
+        x.t_s,
+        u8::from(x.valid),
+        shared_types::invalid_reason::name(x.reason),
+        x.d_m,
+        x.d_corr_m,
+        x.d_actual_m,
+        x.center_err_m,
+        x.n_points,
+        u8::from(x.pole)
+    )
 }
