@@ -56,6 +56,10 @@ enum Cmd {
         /// (e.g. kill:detector@120s, stall:sonar@60s+5s, blank:frames@50s+2s).
         #[arg(long = "fault", value_name = "KIND:TARGET@TIME")]
         fault: Vec<String>,
+        /// Serve the live view on ADDR:PORT (Foxglove WebSocket and a web
+        /// page at http://ADDR:PORT/); sets live.bind.
+        #[arg(long, value_name = "ADDR:PORT")]
+        live: Option<String>,
     },
     /// Run the long-lived stack (on the vehicle): supervised, recorded, no
     /// mission end; stops cleanly on SIGTERM/SIGINT (exit 0). See deploy/.
@@ -82,6 +86,14 @@ enum Cmd {
         /// Override a config key.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Inject a fault (as `mission --fault`; times from the start), e.g.
+        /// a soak schedule: --fault kill:detector@600s --fault stall:sonar@1200s+5s.
+        #[arg(long = "fault", value_name = "KIND:TARGET@TIME")]
+        fault: Vec<String>,
+        /// Serve the live view on ADDR:PORT (default off; the tether
+        /// address to reach it topside); sets live.bind.
+        #[arg(long, value_name = "ADDR:PORT")]
+        live: Option<String>,
     },
     /// Write report.md and SVG plots (plots/) of a mission run folder.
     Report {
@@ -304,6 +316,12 @@ fn config_with_clutter(
     Ok(netinspect_config::Config::for_scenario(scenario, &set)?)
 }
 
+/// A TOML string literal (for `--set key=<value>`).
+fn toml_string(s: &str) -> String {
+    // A JSON string literal is a TOML basic string for every address.
+    serde_json::Value::String(s.to_string()).to_string()
+}
+
 fn print(json_out: bool, v: &Value, human: impl FnOnce(&Value) -> String) {
     if json_out {
         println!("{v}");
@@ -328,7 +346,11 @@ pub fn main() -> Result<()> {
             sonar,
             quiet,
             fault,
+            live,
         } => {
+            if let Some(addr) = live {
+                set.push(format!("live.bind={}", toml_string(&addr)));
+            }
             let faults = fault
                 .iter()
                 .map(|f| netinspect_launcher::parse_fault(f))
@@ -377,7 +399,16 @@ pub fn main() -> Result<()> {
             sonar,
             no_plant,
             mut set,
+            fault,
+            live,
         } => {
+            if let Some(addr) = live {
+                set.push(format!("live.bind={}", toml_string(&addr)));
+            }
+            let faults = fault
+                .iter()
+                .map(|f| netinspect_launcher::parse_fault(f))
+                .collect::<Result<Vec<_>>>()?;
             if no_plant && !realtime {
                 bail!("--no-plant needs --realtime: without plant there is no simulated clock");
             }
@@ -401,7 +432,7 @@ pub fn main() -> Result<()> {
                 realtime,
                 progress: false,
                 processes,
-                faults: Vec::new(),
+                faults,
                 report: Some(tools::report::write_report),
             };
             let o = run_mission(&opts)?;

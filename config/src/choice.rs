@@ -191,6 +191,18 @@ pub enum SonarProducer {
     Replay(PathBuf),
 }
 
+impl NetModel {
+    /// True when the detector fits the net wall for a pen with
+    /// `post_count` posts (`auto`: a pen without posts).
+    pub fn fits_wall(self, post_count: u32) -> bool {
+        match self {
+            NetModel::Posts => false,
+            NetModel::Wall => true,
+            NetModel::Auto => post_count == 0,
+        }
+    }
+}
+
 impl SonarProducer {
     const ALLOWED: &'static str = "\"sim\", \"external\" or \"replay:FILE\"";
     const REPLAY_PREFIX: &'static str = "replay:";

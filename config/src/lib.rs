@@ -147,6 +147,10 @@ pub struct Config {
     /// The recording's segments and disk bound (issue 18).
     #[serde(default)]
     pub recording: RecordingConfig,
+    /// The live operator view (issue 18): a Foxglove WebSocket server and a
+    /// web page, fed by the recorder.
+    #[serde(default)]
+    pub live: LiveConfig,
     /// The inner loops (Chapter 5.1, Tables 6.2/6.3).
     pub control: ControlConfig,
     /// Deadline monitoring and failsafes.
@@ -782,6 +786,36 @@ pub struct RecordingConfig {
     /// keeps in memory for the metrics (0 = all); the CSV files get every
     /// row as it comes.
     pub series_memory_s: f64,
+}
+
+/// The live operator view (`--live ADDR:PORT` sets `bind`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct LiveConfig {
+    /// `ADDR:PORT` the recorder serves the live view on; empty = off.
+    pub bind: String,
+    /// Sonar frames (with their metadata and annotations) sent per wall
+    /// second at most; the others are not sent live (all are recorded).
+    pub max_frame_hz: f64,
+    /// Messages of any other periodic channel sent per wall second at most
+    /// (events and deadline misses always go).
+    pub max_channel_hz: f64,
+    /// Messages queued per client before its oldest is dropped.
+    pub client_queue: u32,
+    /// Clients served at once.
+    pub max_clients: u32,
+}
+
+impl Default for LiveConfig {
+    fn default() -> Self {
+        Self {
+            bind: String::new(),
+            max_frame_hz: 2.0,
+            max_channel_hz: 20.0,
+            client_queue: 64,
+            max_clients: 4,
+        }
+    }
 }
 
 /// Supervision of the launcher.

@@ -8,6 +8,20 @@ use crate::{
     VehicleConfig,
 };
 
+fn live(k: &mut Checker, l: &crate::LiveConfig) {
+    if !l.bind.is_empty() && l.bind.parse::<std::net::SocketAddr>().is_err() {
+        k.bad(
+            "live.bind",
+            &l.bind,
+            "ADDR:PORT with a numeric address, e.g. 127.0.0.1:8765 or 0.0.0.0:8765 (empty = off)",
+        );
+    }
+    k.pos("live.max_frame_hz", l.max_frame_hz, 100.0);
+    k.pos("live.max_channel_hz", l.max_channel_hz, 1000.0);
+    k.u("live.client_queue", u64::from(l.client_queue), 1, 100_000);
+    k.u("live.max_clients", u64::from(l.max_clients), 1, 64);
+}
+
 struct Checker {
     first: Option<ConfigError>,
 }
@@ -92,6 +106,7 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
         0.0,
         1e9,
     );
+    live(&mut k, &c.live);
     control(&mut k, &c.control);
     monitor(&mut k, &c.monitor);
     supervision(&mut k, &c.supervision);

@@ -10,6 +10,7 @@ mod faults;
 mod golden;
 mod hil;
 mod lifecycle;
+mod live;
 mod missions;
 mod python;
 mod stack;

@@ -2,7 +2,7 @@
 
 use std::time::Instant;
 
-use netinspect_config::{Acquisition, DetectorConfig, NetModel, SceneConfig, WallShape};
+use netinspect_config::{Acquisition, DetectorConfig, SceneConfig, WallShape};
 use shared_types::{invalid_reason, stage, NetMeasurement, SonarFrame};
 
 use crate::acquire::{circle_candidates, HoughParams, FULL_WEIGHT_AREA_PX};
@@ -304,12 +304,7 @@ impl Detector {
         scene: &SceneConfig,
         m_per_px: f64,
     ) -> Result<Option<WallParams>, DetectError> {
-        let wall = match cfg.model {
-            NetModel::Posts => false,
-            NetModel::Wall => true,
-            NetModel::Auto => scene.post_count == 0,
-        };
-        if !wall {
+        if !cfg.model.fits_wall(scene.post_count) {
             return Ok(None);
         }
         let model = match cfg.wall_shape {

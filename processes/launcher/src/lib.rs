@@ -11,6 +11,9 @@
 //! - [`record`]: the recorder (`recording.mcap`, the series, `metrics.json`),
 //!   with the JSON views of the messages ([`json`]) and the metrics computed
 //!   from the series ([`metrics`]).
+//! - [`overlay`]: the measurement over the sonar image and the pen in 3D
+//!   (Foxglove annotations and scene), for the recording and the live view
+//!   (`netinspect-live`, fed by the recorder).
 //! - [`footprint`]: CPU and memory of every process of the run, from `/proc`.
 //! - [`latency`]: per-stage latency from the message headers, fed by the
 //!   recorder during a mission or live by `netinspect latency`, an observer
@@ -23,6 +26,7 @@ pub mod json;
 pub mod latency;
 pub mod metrics;
 pub mod mission;
+pub mod overlay;
 pub mod record;
 pub mod registry;
 mod supervise;

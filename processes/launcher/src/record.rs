@@ -7,6 +7,7 @@ use crate::coverage::{CameraPose, Coverage};
 use crate::footprint::FootprintSummary;
 use crate::json::{self, EventJson, ToJson};
 use crate::metrics::{self, LoopStats, MeasSample, Metrics, Sample};
+use crate::overlay::{self, FrameGeometry};
 use anyhow::{Context, Result};
 use netinspect_config::Config;
 use netinspect_runtime::ports::{Message, Sub};
@@ -79,22 +80,15 @@ impl Mcap {
         topic: &str,
         schema_name: &str,
         v: &Value,
+        data: &[u8],
         stamp_ns: u64,
         log_ns: u64,
     ) -> Result<()> {
         let cid = match self.channels.get(topic) {
             Some(c) => *c,
-            None => {
-                let s = if schema_name == "foxglove.RawImage" {
-                    json::raw_image_schema()
-                } else {
-                    json::schema_of(schema_name, v)
-                };
-                self.channel(topic, schema_name, &s)?
-            }
+            None => self.channel(topic, schema_name, &schema_for(schema_name, v))?,
         };
         self.seq = self.seq.wrapping_add(1);
-        let data = serde_json::to_vec(v)?;
         self.bytes += data.len() as u64;
         self.first_log_ns.get_or_insert(log_ns);
         self.writer.write_to_known_channel(
@@ -104,9 +98,111 @@ impl Mcap {
                 log_time: log_ns,
                 publish_time: stamp_ns,
             },
-            &data,
+            data,
         )?;
         Ok(())
+    }
+}
+
+/// The JSON schema of a channel: the official one for the Foxglove types,
+/// else inferred from its first message.
+fn schema_for(schema_name: &str, v: &Value) -> Value {
+    let official = match schema_name {
+        "foxglove.RawImage" => return json::raw_image_schema(),
+        "foxglove.ImageAnnotations" => overlay::IMAGE_ANNOTATIONS_SCHEMA,
+        "foxglove.SceneUpdate" => overlay::SCENE_UPDATE_SCHEMA,
+        _ => return json::schema_of(schema_name, v),
+    };
+    serde_json::from_str(official).unwrap_or_else(|_| json::schema_of(schema_name, v))
+}
+
+/// The live view's side of the recording: every message recorded is offered
+/// to the live server, decimated in wall time (`[live]`).
+struct LiveTap {
+    server: netinspect_live::Server,
+    ids: BTreeMap<String, u32>,
+    last_sent: BTreeMap<String, std::time::Instant>,
+    min_gap: std::time::Duration,
+    min_frame_gap: std::time::Duration,
+    /// Ping time of the last frame sent live (its metadata and annotations follow it).
+    frame_stamp_ns: Option<u64>,
+    frame_sent_at: Option<std::time::Instant>,
+}
+
+impl LiveTap {
+    fn start(cfg: &netinspect_config::LiveConfig, run: &str) -> Result<Self> {
+        let server = netinspect_live::Server::start(netinspect_live::Options {
+            bind: cfg.bind.clone(),
+            max_clients: cfg.max_clients as usize,
+            client_queue: cfg.client_queue as usize,
+            name: format!("netinspect {run}"),
+        })?;
+        Ok(Self {
+            server,
+            ids: BTreeMap::new(),
+            last_sent: BTreeMap::new(),
+            min_gap: std::time::Duration::from_secs_f64(1.0 / cfg.max_channel_hz),
+            min_frame_gap: std::time::Duration::from_secs_f64(1.0 / cfg.max_frame_hz),
+            frame_stamp_ns: None,
+            frame_sent_at: None,
+        })
+    }
+
+    fn offer(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        v: &Value,
+        data: &[u8],
+        stamp_ns: u64,
+        log_ns: u64,
+    ) {
+        let id = match self.ids.get(topic) {
+            Some(id) => *id,
+            None => {
+                let id = self.server.channel(
+                    &format!("/{topic}"),
+                    schema_name,
+                    &schema_for(schema_name, v),
+                );
+                self.ids.insert(topic.to_string(), id);
+                id
+            }
+        };
+        let now = std::time::Instant::now();
+        let due = match topic {
+            // The frame group: the metadata comes first and decides (also
+            // when nobody subscribed to the metadata itself).
+            "sonar/frame_meta" => {
+                let due = self
+                    .frame_sent_at
+                    .is_none_or(|t| now.duration_since(t) >= self.min_frame_gap);
+                if due {
+                    self.frame_sent_at = Some(now);
+                    self.frame_stamp_ns = Some(stamp_ns);
+                }
+                due
+            }
+            t if t == topic::SONAR_FRAME || t == overlay::ANNOTATIONS_TOPIC => {
+                self.frame_stamp_ns == Some(stamp_ns)
+            }
+            t if t == topic::EVENTS || t == topic::DEADLINE_MISS => true,
+            _ if !self.server.subscribed(id) => false,
+            _ => {
+                let due = self
+                    .last_sent
+                    .get(topic)
+                    .is_none_or(|t| now.duration_since(*t) >= self.min_gap);
+                if due {
+                    self.last_sent.insert(topic.to_string(), now);
+                }
+                due
+            }
+        };
+        // (`publish` copies nothing for a channel nobody subscribed to.)
+        if due {
+            self.server.publish(id, log_ns, data);
+        }
     }
 }
 
@@ -123,6 +219,8 @@ struct Recording {
     closed: std::collections::VecDeque<(PathBuf, u64)>,
     /// Segments deleted to bound the disk (file names), not yet reported.
     dropped: Vec<String>,
+    /// The live view (`live.bind`), fed with every message recorded.
+    live: Option<LiveTap>,
 }
 
 impl Recording {
@@ -138,7 +236,11 @@ impl Recording {
         }
     }
 
-    fn create(dir: &Path, cfg: &netinspect_config::RecordingConfig) -> Result<Self> {
+    fn create(
+        dir: &Path,
+        cfg: &netinspect_config::RecordingConfig,
+        live: Option<LiveTap>,
+    ) -> Result<Self> {
         let cur_path = Self::segment_path(dir, cfg, 0);
         Ok(Self {
             dir: dir.to_path_buf(),
@@ -148,6 +250,7 @@ impl Recording {
             index: 0,
             closed: Default::default(),
             dropped: Vec::new(),
+            live,
         })
     }
 
@@ -171,7 +274,13 @@ impl Recording {
                 self.rotate()?;
             }
         }
-        self.cur.write(topic, schema_name, v, stamp_ns, log_ns)
+        let data = serde_json::to_vec(v)?;
+        self.cur
+            .write(topic, schema_name, v, &data, stamp_ns, log_ns)?;
+        if let Some(l) = &mut self.live {
+            l.offer(topic, schema_name, v, &data, stamp_ns, log_ns);
+        }
+        Ok(())
     }
 
     /// Finishes the current segment, opens the next, and deletes the oldest
@@ -264,7 +373,22 @@ pub struct Recorder {
     /// the coverage is written to the recording.
     coverage_next_ns: u64,
     coverage_rec_next_ns: u64,
+    /// Geometry of the last frames, for the annotations of their measurements.
+    geoms: std::collections::VecDeque<FrameGeometry>,
+    /// Radius of the detector's model and the map's posts (annotations).
+    model_radius_m: f64,
+    map_posts: Vec<[f64; 2]>,
+    /// The vehicle's track for the 3D scene (one point per scene period).
+    track: std::collections::VecDeque<[f64; 3]>,
+    scene_next_ns: u64,
 }
+
+/// The `/scene` channel gets a message every this many ns of the run's clock.
+const SCENE_RECORD_NS: u64 = 1_000_000_000;
+/// Points of the track in the scene (one per `SCENE_RECORD_NS`).
+const SCENE_TRACK_POINTS: usize = 600;
+/// Frames whose geometry is kept for the annotations of late measurements.
+const GEOMETRIES_KEPT: usize = 8;
 
 /// The camera is sampled every this many ns of the run's clock.
 const COVERAGE_SAMPLE_NS: u64 = 500_000_000;
@@ -276,7 +400,20 @@ pub const COVERAGE_TOPIC: &str = "coverage";
 impl Recorder {
     /// Opens every subscription and the output files.
     pub fn open(ctx: &RunContext, cfg: &Config, out: &Path) -> Result<Self> {
-        let mcap = Recording::create(out, &cfg.recording)?;
+        let live = if cfg.live.bind.is_empty() {
+            None
+        } else {
+            let tap = LiveTap::start(&cfg.live, &ctx.run)?;
+            let addr = tap.server.local_addr();
+            let info = serde_json::json!({"ws": format!("ws://{addr}/"), "http": format!("http://{addr}/"),
+                                          "protocol": netinspect_live::SUBPROTOCOL});
+            let p = out.join("live.json");
+            std::fs::write(&p, info.to_string())
+                .with_context(|| format!("writing {}", p.display()))?;
+            eprintln!("live view: http://{addr}/ (web page), ws://{addr}/ (Foxglove WebSocket)");
+            Some(tap)
+        };
+        let mcap = Recording::create(out, &cfg.recording, live)?;
         let gt_path = out.join("ground_truth.csv");
         let mut gt_csv = BufWriter::new(
             File::create(&gt_path).with_context(|| format!("creating {}", gt_path.display()))?,
@@ -330,6 +467,11 @@ impl Recorder {
             coverage: Coverage::new(netinspect_world::Structure::from_config(cfg), &cfg.camera),
             coverage_next_ns: 0,
             coverage_rec_next_ns: 0,
+            geoms: Default::default(),
+            model_radius_m: overlay::model_radius_m(cfg),
+            map_posts: overlay::map_posts_ned_m(cfg),
+            track: Default::default(),
+            scene_next_ns: 0,
         })
     }
 
@@ -387,12 +529,17 @@ impl Recorder {
                 log,
             )?;
             self.frames_recorded += 1;
+            if self.geoms.len() >= GEOMETRIES_KEPT {
+                self.geoms.pop_front();
+            }
+            self.geoms.push_back(FrameGeometry::of(f));
         }
         for h in &frame_headers {
             self.latency.on_frame(h);
         }
         while let Some(m) = self.meas.take()? {
             self.rec(topic::NET_MEASUREMENT, "netinspect.NetMeasurement", &m)?;
+            self.annotate(&m)?;
             self.on_meas(&m);
             self.latency.on_measurement(&m);
         }
@@ -486,6 +633,7 @@ impl Recorder {
         )?;
         self.last_gt = Some(*g);
         self.observe_coverage(g)?;
+        self.record_scene(g)?;
         if !self.realtime
             && self.control_period_ns > 0
             && !g.header.stamp_ns.is_multiple_of(self.control_period_ns)
@@ -548,6 +696,50 @@ impl Recorder {
             self.windowed = true;
         }
         Ok(())
+    }
+
+    /// The measurement drawn over its frame (`/sonar/annotations`).
+    fn annotate(&mut self, m: &NetMeasurement) -> Result<()> {
+        let Some(g) = self.geoms.iter().find(|g| g.seq == m.frame_seq) else {
+            return Ok(());
+        };
+        let v = overlay::annotations(
+            g,
+            m,
+            self.model_radius_m,
+            &self.map_posts,
+            self.cfg.scene.post_diameter_m,
+        );
+        let (stamp, log) = (g.stamp_ns, m.header.publish_ns.max(g.stamp_ns));
+        self.mcap.write(
+            overlay::ANNOTATIONS_TOPIC,
+            "foxglove.ImageAnnotations",
+            &v,
+            stamp,
+            log,
+        )
+    }
+
+    /// The pen, the vehicle and its track in 3D (`/scene`), once a second.
+    fn record_scene(&mut self, g: &GroundTruth) -> Result<()> {
+        let t = g.header.stamp_ns;
+        if t < self.scene_next_ns {
+            return Ok(());
+        }
+        self.scene_next_ns = (t / SCENE_RECORD_NS + 1) * SCENE_RECORD_NS;
+        let p = g.position_ned_m;
+        if self.track.len() >= SCENE_TRACK_POINTS {
+            self.track.pop_front();
+        }
+        self.track.push_back(p);
+        let v = overlay::scene(&self.cfg, t, [p[0], p[1], p[2], g.yaw_rad()], &self.track);
+        self.mcap.write(
+            overlay::SCENE_TOPIC,
+            "foxglove.SceneUpdate",
+            &v,
+            t,
+            g.header.publish_ns.max(t),
+        )
     }
 
     /// Samples the camera on the true pose every [`COVERAGE_SAMPLE_NS`] and
