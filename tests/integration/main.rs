@@ -13,6 +13,7 @@ mod lifecycle;
 mod live;
 mod missions;
 mod python;
+mod soak;
 mod stack;
 
 use std::collections::BTreeMap;
@@ -20,8 +21,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 
 /// The `netinspect` binary under test.
+/// `NETINSPECT_BIN` runs another build instead (e.g. a copy of the
+/// binaries for an hour-long soak while the tree is rebuilt).
 pub fn netinspect() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_netinspect"));
+    let bin = std::env::var_os("NETINSPECT_BIN")
+        .unwrap_or_else(|| env!("CARGO_BIN_EXE_netinspect").into());
+    let mut c = Command::new(bin);
     c.env("RUST_BACKTRACE", "0");
     c
 }

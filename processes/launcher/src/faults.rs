@@ -63,16 +63,18 @@ pub struct Fault {
 }
 
 impl Fault {
-    fn end_s(&self) -> Option<f64> {
+    /// When a fault with a duration ends, s (None: a kill or a corruption).
+    pub fn end_s(&self) -> Option<f64> {
         match &self.kind {
-            FaultKind::Stall { duration_s } | FaultKind::Drop { duration_s, .. } => {
-                Some(self.at_s + duration_s)
-            }
+            FaultKind::Stall { duration_s }
+            | FaultKind::Drop { duration_s, .. }
+            | FaultKind::Sensor { duration_s, .. } => Some(self.at_s + duration_s),
             _ => None,
         }
     }
 
-    fn describe(&self) -> String {
+    /// One line naming the fault (`fault: stall sonar 5 s`).
+    pub fn describe(&self) -> String {
         let target = self
             .process
             .map(|p| p.name().to_string())

@@ -26,6 +26,13 @@ pub struct FootprintSummary {
     pub total_pss_max_mb: f64,
     /// Mean per-sample sum of PSS, MB.
     pub total_pss_mean_mb: f64,
+    /// Mean summed PSS over the first minute after a 30 s warm-up
+    /// (samples 30–89), MB: the baseline of the growth.
+    pub total_pss_early_mb: f64,
+    /// Mean summed PSS over the last minute (last 60 samples), MB.
+    pub total_pss_late_mb: f64,
+    /// `total_pss_late_mb − total_pss_early_mb`, MB (issue 18: ≤ 5 MB over an hour).
+    pub total_pss_growth_mb: f64,
 }
 
 /// The footprint of one process.
@@ -66,7 +73,18 @@ pub struct Footprint {
     total_pss_sum_kib: f64,
     total_samples: u64,
     started: Instant,
+    /// Summed PSS of the samples of the early window, KiB, and their count.
+    early_sum_kib: f64,
+    early_n: u64,
+    /// Summed PSS of the last `LATE_WINDOW` samples, KiB.
+    late: std::collections::VecDeque<u64>,
 }
+
+/// Samples (seconds) skipped before the early window, and its length.
+const WARMUP_SAMPLES: u64 = 30;
+const EARLY_WINDOW: u64 = 60;
+/// Samples in the late window.
+const LATE_WINDOW: usize = 60;
 
 impl Default for Footprint {
     fn default() -> Self {
@@ -109,6 +127,9 @@ impl Footprint {
             total_pss_sum_kib: 0.0,
             total_samples: 0,
             started: Instant::now(),
+            early_sum_kib: 0.0,
+            early_n: 0,
+            late: Default::default(),
         }
     }
 
@@ -135,6 +156,14 @@ impl Footprint {
         }
         self.total_pss_max_kib = self.total_pss_max_kib.max(total_pss);
         self.total_pss_sum_kib += total_pss as f64;
+        if (WARMUP_SAMPLES..WARMUP_SAMPLES + EARLY_WINDOW).contains(&self.total_samples) {
+            self.early_sum_kib += total_pss as f64;
+            self.early_n += 1;
+        }
+        if self.late.len() >= LATE_WINDOW {
+            self.late.pop_front();
+        }
+        self.late.push_back(total_pss);
         self.total_samples += 1;
     }
 
@@ -166,7 +195,25 @@ impl Footprint {
                 },
             );
         }
+        let mb = |kib: f64| kib / 1024.0;
+        let early = if self.early_n > 0 {
+            mb(self.early_sum_kib / self.early_n as f64)
+        } else {
+            0.0
+        };
+        let late = if self.late.is_empty() {
+            0.0
+        } else {
+            mb(self.late.iter().sum::<u64>() as f64 / self.late.len() as f64)
+        };
         FootprintSummary {
+            total_pss_early_mb: round2(early),
+            total_pss_late_mb: round2(late),
+            total_pss_growth_mb: if self.early_n > 0 {
+                round2(late - early)
+            } else {
+                0.0
+            },
             samples: self.total_samples,
             processes: per,
             total_cpu_pct_of_one_core: round2(cpu_total),

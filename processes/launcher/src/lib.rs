@@ -28,6 +28,7 @@ pub mod metrics;
 pub mod mission;
 pub mod overlay;
 pub mod record;
+pub mod recovery;
 pub mod registry;
 mod supervise;
 

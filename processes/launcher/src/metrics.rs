@@ -191,6 +191,9 @@ pub struct Metrics {
     /// Least Eq. 6.11 distance of the run (vehicle centre to the circle of
     /// posts; on a pen without posts, to its rigid net), m.
     pub min_d_actual_m: Option<f64>,
+    /// Each fault injected and the seconds until the chain worked again.
+    #[serde(default)]
+    pub faults: Vec<crate::recovery::FaultRecovery>,
 }
 
 /// One loop's counters from its last Health (`loops` in metrics.json): the

@@ -180,6 +180,7 @@ fn run_inner(
     let wall0 = Instant::now();
     let ctx = RunContext::new(run_name, "launcher", mode)?;
     let mut recorder = Recorder::open(&ctx, cfg, out)?;
+    recorder.watch_faults(&opts.faults);
     let mut driver = if opts.realtime {
         // Realtime: the recorder drains at the control rate.
         Driver::realtime(cfg.time.control_period_s, 0)

@@ -381,6 +381,8 @@ pub struct Recorder {
     /// The vehicle's track for the 3D scene (one point per scene period).
     track: std::collections::VecDeque<[f64; 3]>,
     scene_next_ns: u64,
+    /// Recovery from the faults of the run.
+    recovery: crate::recovery::RecoveryWatch,
 }
 
 /// The `/scene` channel gets a message every this many ns of the run's clock.
@@ -472,6 +474,7 @@ impl Recorder {
             map_posts: overlay::map_posts_ned_m(cfg),
             track: Default::default(),
             scene_next_ns: 0,
+            recovery: Default::default(),
         })
     }
 
@@ -540,11 +543,14 @@ impl Recorder {
         while let Some(m) = self.meas.take()? {
             self.rec(topic::NET_MEASUREMENT, "netinspect.NetMeasurement", &m)?;
             self.annotate(&m)?;
+            self.recovery
+                .on_measurement(m.header.stamp_ns, m.valid == 1);
             self.on_meas(&m);
             self.latency.on_measurement(&m);
         }
         for r in &refs {
             self.latency.on_references(r);
+            self.recovery.on_references(r.header.publish_ns);
             self.rec(topic::REFERENCES, "netinspect.References", r)?;
             if r.phase == Phase::Done as u32 && self.done_publish_ns.is_none() {
                 self.done_publish_ns = Some(r.header.publish_ns);
@@ -556,6 +562,7 @@ impl Recorder {
         while let Some(f) = self.force.take()? {
             self.rec(topic::FORCE_COMMAND, "netinspect.ForceCommand", &f)?;
             self.latency.on_force(&f);
+            self.recovery.on_force(f.header.publish_ns);
         }
         while let Some(h) = self.health.take()? {
             self.rec(topic::HEALTH, "netinspect.Health", &h)?;
@@ -696,6 +703,16 @@ impl Recorder {
             self.windowed = true;
         }
         Ok(())
+    }
+
+    /// Watches the recovery from `faults` (times from the run's origin).
+    pub fn watch_faults(&mut self, faults: &[crate::Fault]) {
+        let origin = if self.realtime {
+            self.cfg.faults.origin_mono_ns
+        } else {
+            0
+        };
+        self.recovery = crate::recovery::RecoveryWatch::new(faults, origin);
     }
 
     /// The measurement drawn over its frame (`/sonar/annotations`).
@@ -893,6 +910,7 @@ impl Recorder {
         m.latency = self.latency.summary();
         m.events = self.events_log.clone();
         m.footprint = footprint;
+        m.faults = self.recovery.summary();
         m.coverage = self.coverage.summary();
         write_coverage_png(&self.out.join("coverage.png"), &self.coverage)?;
         m.write(&self.out.join("metrics.json"))?;
