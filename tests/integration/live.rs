@@ -160,7 +160,14 @@ fn a_foxglove_client_and_the_web_page_follow_a_realtime_mission_live() {
                 png.len()
             );
         }
-        None => eprintln!("chromium not installed: the web page was not rendered"),
+        None => {
+            // .ci/run installs Chromium where it can and then requires it.
+            assert!(
+                std::env::var_os("NETINSPECT_REQUIRE_BROWSER").is_none(),
+                "NETINSPECT_REQUIRE_BROWSER is set but no chromium was found"
+            );
+            eprintln!("chromium not installed: the web page was not rendered");
+        }
     }
 }
 
