@@ -319,7 +319,7 @@ fn latency_profiler_finds_a_realtime_stack_and_measures_every_stage() {
         "--set",
         "mission.max_duration_s=24",
     ];
-    let mut cmd = mission("smoke", &args, &run, &out);
+    let mut cmd = mission("T1", &args, &run, &out);
     cmd.env("NETINSPECT_REGISTRY_DIR", &reg);
     let mission = spawned(&mut cmd, Stdio::null());
     let entry = reg.join(format!("{run}.json"));
@@ -330,7 +330,8 @@ fn latency_profiler_finds_a_realtime_stack_and_measures_every_stage() {
     assert!(entry.exists(), "{} not written", entry.display());
     let trace = reg.join("trace.json");
     let prof = netinspect()
-        .args(["latency", "--json", "--duration", "14", "--trace"])
+        // Longer than the mission: it attaches, and leaves when the run ends.
+        .args(["latency", "--json", "--duration", "40", "--trace"])
         .arg(&trace)
         .env("NETINSPECT_REGISTRY_DIR", &reg)
         .output()
@@ -359,15 +360,20 @@ fn latency_profiler_finds_a_realtime_stack_and_measures_every_stage() {
             "{e}"
         );
     }
-    // The detector's own time, measured by both over different windows of
-    // the run (the profiler sees 14 s of 24 s, on a shared machine): the
-    // same quantity, so the same order of magnitude.
-    let (a, b) = (
-        p.stages["detector_processing"].p50_ns as f64,
-        r.latency.stages["detector_processing"].p50_ns as f64,
-    );
-    assert!(
-        a <= 2.0 * b && b <= 2.0 * a,
-        "profiler p50 {a} ns vs recording {b} ns"
-    );
+    // The profiler saw the run from just after its start to its end: every
+    // stage's figures agree with the recording's within 25 %.
+    for (stage, rec) in &r.latency.stages {
+        let prof = &p.stages[stage];
+        assert!(
+            prof.n as f64 >= 0.8 * rec.n as f64,
+            "{stage}: profiler n {} vs recording n {}",
+            prof.n,
+            rec.n
+        );
+        let (a, b) = (prof.p50_ns as f64, rec.p50_ns as f64);
+        assert!(
+            (a - b).abs() <= 0.25 * b,
+            "{stage}: profiler p50 {a} ns vs recording {b} ns"
+        );
+    }
 }
