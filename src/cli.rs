@@ -322,6 +322,47 @@ fn toml_string(s: &str) -> String {
     serde_json::Value::String(s.to_string()).to_string()
 }
 
+/// What `mission` and `up` share: `--live`, `--sonar` and `--fault` turned
+/// into overrides, the processes to start and the parsed faults.
+fn stack_options(
+    set: &mut Vec<String>,
+    live: Option<String>,
+    sonar: Option<String>,
+    fault: &[String],
+) -> Result<(Vec<ProcessId>, Vec<netinspect_launcher::Fault>)> {
+    if let Some(addr) = live {
+        set.push(format!("live.bind={}", toml_string(&addr)));
+    }
+    let faults = fault
+        .iter()
+        .map(|f| netinspect_launcher::parse_fault(f))
+        .collect::<Result<Vec<_>>>()?;
+    let mut processes = ProcessId::STACK.to_vec();
+    if let Some(s) = sonar {
+        set.push(format!("sonar.producer=\"{}\"", sonar_producer(&s)?));
+        if s == "external" {
+            processes.retain(|p| *p != ProcessId::Sonar);
+        }
+    }
+    Ok((processes, faults))
+}
+
+/// Runs a mission (or `up`) and prints its metrics with `run` and `out`
+/// (and what `extra` adds) as JSON, or the human summary.
+fn run_printed(
+    j: bool,
+    opts: &MissionOptions,
+    extra: impl FnOnce(&mut Value, &netinspect_launcher::MissionOutcome),
+) -> Result<netinspect_launcher::MissionOutcome> {
+    let o = run_mission(opts)?;
+    let mut v = o.metrics.to_json();
+    v["run"] = json!(o.run);
+    v["out"] = json!(o.out.display().to_string());
+    extra(&mut v, &o);
+    print(j, &v, |_| mission_summary(&o.metrics, &o.out));
+    Ok(o)
+}
+
 fn print(json_out: bool, v: &Value, human: impl FnOnce(&Value) -> String) {
     if json_out {
         println!("{v}");
@@ -348,20 +389,7 @@ pub fn main() -> Result<()> {
             fault,
             live,
         } => {
-            if let Some(addr) = live {
-                set.push(format!("live.bind={}", toml_string(&addr)));
-            }
-            let faults = fault
-                .iter()
-                .map(|f| netinspect_launcher::parse_fault(f))
-                .collect::<Result<Vec<_>>>()?;
-            let mut processes = ProcessId::STACK.to_vec();
-            if let Some(s) = sonar {
-                set.push(format!("sonar.producer=\"{}\"", sonar_producer(&s)?));
-                if s == "external" {
-                    processes.retain(|p| *p != ProcessId::Sonar);
-                }
-            }
+            let (processes, faults) = stack_options(&mut set, live, sonar, &fault)?;
             let opts = MissionOptions {
                 scenario,
                 run,
@@ -374,16 +402,13 @@ pub fn main() -> Result<()> {
                 faults,
                 report: Some(tools::report::write_report),
             };
-            let o = run_mission(&opts)?;
-            let mut v = o.metrics.to_json();
-            v["run"] = json!(o.run);
-            v["out"] = json!(o.out.display().to_string());
-            v["pids"] = json!(o
-                .pids
-                .iter()
-                .map(|(p, pid)| json!({"process": p.name(), "pid": pid}))
-                .collect::<Vec<_>>());
-            print(j, &v, |_| mission_summary(&o.metrics, &o.out));
+            let o = run_printed(j, &opts, |v, o| {
+                v["pids"] = json!(o
+                    .pids
+                    .iter()
+                    .map(|(p, pid)| json!({"process": p.name(), "pid": pid}))
+                    .collect::<Vec<_>>());
+            })?;
             if o.interrupted {
                 bail!(
                     "mission interrupted by a signal; recording kept in {}",
@@ -402,26 +427,13 @@ pub fn main() -> Result<()> {
             fault,
             live,
         } => {
-            if let Some(addr) = live {
-                set.push(format!("live.bind={}", toml_string(&addr)));
-            }
-            let faults = fault
-                .iter()
-                .map(|f| netinspect_launcher::parse_fault(f))
-                .collect::<Result<Vec<_>>>()?;
             if no_plant && !realtime {
                 bail!("--no-plant needs --realtime: without plant there is no simulated clock");
             }
             set.push("mission.endless=true".to_string());
-            let mut processes = ProcessId::STACK.to_vec();
+            let (mut processes, faults) = stack_options(&mut set, live, sonar, &fault)?;
             if no_plant {
                 processes.retain(|p| *p != ProcessId::Plant);
-            }
-            if let Some(s) = sonar {
-                set.push(format!("sonar.producer=\"{}\"", sonar_producer(&s)?));
-                if s == "external" {
-                    processes.retain(|p| *p != ProcessId::Sonar);
-                }
             }
             let opts = MissionOptions {
                 scenario: config,
@@ -435,12 +447,9 @@ pub fn main() -> Result<()> {
                 faults,
                 report: Some(tools::report::write_report),
             };
-            let o = run_mission(&opts)?;
-            let mut v = o.metrics.to_json();
-            v["run"] = json!(o.run);
-            v["out"] = json!(o.out.display().to_string());
-            v["stopped_by_signal"] = json!(o.interrupted);
-            print(j, &v, |_| mission_summary(&o.metrics, &o.out));
+            run_printed(j, &opts, |v, o| {
+                v["stopped_by_signal"] = json!(o.interrupted)
+            })?;
         }
         Cmd::Report { dir } => {
             let r = tools::report::generate(&dir)?;

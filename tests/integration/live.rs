@@ -40,15 +40,12 @@ const TOPICS: [&str; 6] = [
 #[test]
 fn a_foxglove_client_and_the_web_page_follow_a_realtime_mission_live() {
     let (run, out) = run_and_dir("live");
-    let args = [
-        "--quiet",
-        "--json",
-        "--realtime",
-        "--live",
-        "127.0.0.1:0",
-        "--set",
-        "mission.max_duration_s=30",
-    ];
+    // 30 s of T1 in real time, served on a free port (live.json names it).
+    let realtime_30s = ["--realtime", "--set", "mission.max_duration_s=30"];
+    let args: Vec<&str> = ["--quiet", "--json", "--live", "127.0.0.1:0"]
+        .into_iter()
+        .chain(realtime_30s)
+        .collect();
     let mission = spawned(&mut mission("T1", &args, &run, &out), Stdio::null());
     let addr = live_addr(&out);
     let browser = std::thread::spawn({

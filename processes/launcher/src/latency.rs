@@ -496,6 +496,30 @@ mod tests {
         }
     }
 
+    fn meas(header: Header, frame_seq: u64, total_ns: u64) -> NetMeasurement {
+        let mut m = NetMeasurement {
+            header,
+            frame_seq,
+            ..Default::default()
+        };
+        m.stage_ns[stage::TOTAL] = total_ns;
+        m
+    }
+
+    fn refs(header: Header) -> References {
+        References {
+            header,
+            ..Default::default()
+        }
+    }
+
+    fn force(header: Header) -> ForceCommand {
+        ForceCommand {
+            header,
+            ..Default::default()
+        }
+    }
+
     #[test]
     fn chain_of_one_ping() {
         let mut a = Analyzer::new(true, true).unwrap();
@@ -505,21 +529,9 @@ mod tests {
             ..Default::default()
         });
         a.on_frame(&hdr(5, 800, 800, 3_000, 2));
-        let mut m = NetMeasurement {
-            header: hdr(0, 800, 1000, 10_000, 3),
-            frame_seq: 5,
-            ..Default::default()
-        };
-        m.stage_ns[stage::TOTAL] = 4_000;
-        a.on_measurement(&m);
-        a.on_references(&References {
-            header: hdr(0, 1100, 1100, 12_000, 4),
-            ..Default::default()
-        });
-        a.on_force(&ForceCommand {
-            header: hdr(0, 1200, 1200, 15_000, 5),
-            ..Default::default()
-        });
+        a.on_measurement(&meas(hdr(0, 800, 1000, 10_000, 3), 5, 4_000));
+        a.on_references(&refs(hdr(0, 1100, 1100, 12_000, 4)));
+        a.on_force(&force(hdr(0, 1200, 1200, 15_000, 5)));
         let s = a.summary();
         // HdrHistogram with 3 significant digits: within 0.1 %.
         let p50 = |k: &str| s.stages[k].p50_ns as f64;
@@ -547,30 +559,12 @@ mod tests {
     fn realtime_chains_follow_the_monotonic_clock() {
         let mut a = Analyzer::new(false, false).unwrap();
         a.on_frame(&hdr(5, 1_000, 1_000, 3_000, 2));
-        let mut m = NetMeasurement {
-            header: hdr(0, 1_000, 900_000, 10_000, 3),
-            frame_seq: 5,
-            ..Default::default()
-        };
-        m.stage_ns[stage::TOTAL] = 4_000;
-        a.on_measurement(&m);
+        a.on_measurement(&meas(hdr(0, 1_000, 900_000, 10_000, 3), 5, 4_000));
         // Sent before the measurement, though "published" after it.
-        a.on_references(&References {
-            header: hdr(0, 0, 2_000_000, 9_000, 4),
-            ..Default::default()
-        });
-        a.on_references(&References {
-            header: hdr(1, 0, 10, 12_000, 4),
-            ..Default::default()
-        });
-        a.on_force(&ForceCommand {
-            header: hdr(0, 0, 5, 11_000, 5),
-            ..Default::default()
-        });
-        a.on_force(&ForceCommand {
-            header: hdr(1, 0, 6, 15_000, 5),
-            ..Default::default()
-        });
+        a.on_references(&refs(hdr(0, 0, 2_000_000, 9_000, 4)));
+        a.on_references(&refs(hdr(1, 0, 10, 12_000, 4)));
+        a.on_force(&force(hdr(0, 0, 5, 11_000, 5)));
+        a.on_force(&force(hdr(1, 0, 6, 15_000, 5)));
         let s = a.summary();
         let p50 = |k: &str| s.stages[k].p50_ns as f64;
         assert!(

@@ -33,6 +33,18 @@ pub const CHANNELS: &[(&str, &str)] = &[
     (topic::EVENTS, "netinspect.MissionEvent"),
 ];
 
+/// One message on its way to the recording and the live view.
+struct Msg<'a> {
+    topic: &'a str,
+    schema_name: &'a str,
+    /// The message (its first one also gives the channel's schema).
+    v: &'a Value,
+    /// Its JSON bytes.
+    data: &'a [u8],
+    stamp_ns: u64,
+    log_ns: u64,
+}
+
 struct Mcap {
     writer: mcap::Writer<BufWriter<File>>,
     channels: BTreeMap<String, u16>,
@@ -75,30 +87,22 @@ impl Mcap {
         Ok(cid)
     }
 
-    fn write(
-        &mut self,
-        topic: &str,
-        schema_name: &str,
-        v: &Value,
-        data: &[u8],
-        stamp_ns: u64,
-        log_ns: u64,
-    ) -> Result<()> {
-        let cid = match self.channels.get(topic) {
+    fn write(&mut self, m: &Msg) -> Result<()> {
+        let cid = match self.channels.get(m.topic) {
             Some(c) => *c,
-            None => self.channel(topic, schema_name, &schema_for(schema_name, v))?,
+            None => self.channel(m.topic, m.schema_name, &schema_for(m.schema_name, m.v))?,
         };
         self.seq = self.seq.wrapping_add(1);
-        self.bytes += data.len() as u64;
-        self.first_log_ns.get_or_insert(log_ns);
+        self.bytes += m.data.len() as u64;
+        self.first_log_ns.get_or_insert(m.log_ns);
         self.writer.write_to_known_channel(
             &mcap::records::MessageHeader {
                 channel_id: cid,
                 sequence: self.seq,
-                log_time: log_ns,
-                publish_time: stamp_ns,
+                log_time: m.log_ns,
+                publish_time: m.stamp_ns,
             },
-            data,
+            m.data,
         )?;
         Ok(())
     }
@@ -148,22 +152,15 @@ impl LiveTap {
         })
     }
 
-    fn offer(
-        &mut self,
-        topic: &str,
-        schema_name: &str,
-        v: &Value,
-        data: &[u8],
-        stamp_ns: u64,
-        log_ns: u64,
-    ) {
+    fn offer(&mut self, m: &Msg) {
+        let (topic, stamp_ns) = (m.topic, m.stamp_ns);
         let id = match self.ids.get(topic) {
             Some(id) => *id,
             None => {
                 let id = self.server.channel(
                     &format!("/{topic}"),
-                    schema_name,
-                    &schema_for(schema_name, v),
+                    m.schema_name,
+                    &schema_for(m.schema_name, m.v),
                 );
                 self.ids.insert(topic.to_string(), id);
                 id
@@ -201,7 +198,7 @@ impl LiveTap {
         };
         // (`publish` copies nothing for a channel nobody subscribed to.)
         if due {
-            self.server.publish(id, log_ns, data);
+            self.server.publish(id, m.log_ns, m.data);
         }
     }
 }
@@ -275,10 +272,17 @@ impl Recording {
             }
         }
         let data = serde_json::to_vec(v)?;
-        self.cur
-            .write(topic, schema_name, v, &data, stamp_ns, log_ns)?;
+        let m = Msg {
+            topic,
+            schema_name,
+            v,
+            data: &data,
+            stamp_ns,
+            log_ns,
+        };
+        self.cur.write(&m)?;
         if let Some(l) = &mut self.live {
-            l.offer(topic, schema_name, v, &data, stamp_ns, log_ns);
+            l.offer(&m);
         }
         Ok(())
     }
@@ -696,12 +700,11 @@ impl Recorder {
         }
         write_series_row(&mut self.series_csv, &s)?;
         self.samples.push(s);
-        let keep = self.cfg.recording.series_memory_s / self.cfg.time.control_period_s;
-        if keep >= 1.0 && self.samples.len() as f64 > 2.0 * keep {
-            let cut = self.samples.len() - keep as usize;
-            self.samples.drain(..cut);
-            self.windowed = true;
-        }
+        let (mem_s, period_s) = (
+            self.cfg.recording.series_memory_s,
+            self.cfg.time.control_period_s,
+        );
+        self.windowed |= keep_window(&mut self.samples, mem_s, period_s);
         Ok(())
     }
 
@@ -824,12 +827,11 @@ impl Recorder {
             tracing::warn!("measurements.csv: {e}");
         }
         self.meas_samples.push(x);
-        let keep = self.cfg.recording.series_memory_s / self.cfg.time.sonar_period_s;
-        if keep >= 1.0 && self.meas_samples.len() as f64 > 2.0 * keep {
-            let cut = self.meas_samples.len() - keep as usize;
-            self.meas_samples.drain(..cut);
-            self.windowed = true;
-        }
+        let (mem_s, period_s) = (
+            self.cfg.recording.series_memory_s,
+            self.cfg.time.sonar_period_s,
+        );
+        self.windowed |= keep_window(&mut self.meas_samples, mem_s, period_s);
     }
 
     /// True once guidance reported the mission done.
@@ -929,6 +931,19 @@ fn write_coverage_png(path: &Path, c: &Coverage) -> Result<()> {
 
 const SERIES_HEADER: &str = "t_s,x_m,y_m,z_m,yaw_rad,u_mps,v_mps,r_radps,uc_mps,vc_mps,surge_ref_mps,sway_ref_mps,yaw_d_rad,depth_ref_m,phase,laps,d_actual_m,yaw_ideal_rad,post_clearance_m,rpm0,rpm1,rpm2,rpm3";
 const MEAS_HEADER: &str = "t_s,valid,reason,d_m,d_corr_m,d_actual_m,center_err_m,n_points,pole";
+
+/// Keeps the last `memory_s` of a series sampled every `period_s` (none
+/// dropped when `memory_s` is 0); trims only past twice that, so the cost is
+/// amortised. True when samples were dropped.
+fn keep_window<T>(v: &mut Vec<T>, memory_s: f64, period_s: f64) -> bool {
+    let keep = memory_s / period_s;
+    if keep >= 1.0 && v.len() as f64 > 2.0 * keep {
+        let cut = v.len() - keep as usize;
+        v.drain(..cut);
+        return true;
+    }
+    false
+}
 
 fn csv_with_header(path: &Path, header: &str) -> Result<BufWriter<File>> {
     let mut w =
