@@ -1,6 +1,6 @@
 //! Command-line behaviour that needs no running stack.
 
-use crate::{json_lines, netinspect, succeeded, text, tmp_dir};
+use crate::{json_lines, netinspect, stderr_of_failed, succeeded, text, tmp_dir};
 use std::io::Write;
 use std::process::Stdio;
 
@@ -197,4 +197,25 @@ fn accuracy_row_and_calibration_command() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
+}
+
+/// `--live` with an address that is not ADDR:PORT names the key; a port
+/// already taken fails before any process starts, naming the address.
+#[test]
+fn a_bad_live_address_is_named() {
+    let e = stderr_of_failed(&["mission", "smoke", "--live", "localhost:99999"]);
+    assert!(e.contains("live.bind") && e.contains("ADDR:PORT"), "{e}");
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    let out = tmp_dir("live-taken");
+    let e = stderr_of_failed(&[
+        "mission",
+        "smoke",
+        "--quiet",
+        "--live",
+        &addr,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(e.contains(&format!("cannot listen on `{addr}`")), "{e}");
 }
