@@ -339,8 +339,9 @@ fn stack_options(
         .collect::<Result<Vec<_>>>()?;
     let mut processes = ProcessId::STACK.to_vec();
     if let Some(s) = sonar {
-        set.push(format!("sonar.producer=\"{}\"", sonar_producer(&s)?));
-        if s == "external" {
+        let producer = sonar_producer(&s)?;
+        set.push(format!("sonar.producer=\"{producer}\""));
+        if producer == SonarProducer::External {
             processes.retain(|p| *p != ProcessId::Sonar);
         }
     }

@@ -20,6 +20,22 @@ pub fn s_to_ns(s: f64) -> u64 {
     (s * 1e9).round() as u64
 }
 
+/// Nanoseconds in a second.
+pub const NS_PER_S: u64 = 1_000_000_000;
+
+/// Nanoseconds as whole seconds and the nanoseconds beyond them (the
+/// `{sec, nsec}` of Foxglove's and ROS's time).
+#[inline]
+pub fn sec_nsec(ns: u64) -> (u64, u64) {
+    (ns / NS_PER_S, ns % NS_PER_S)
+}
+
+/// `{sec, nsec}` back to nanoseconds; None beyond `u64::MAX`.
+#[inline]
+pub fn from_sec_nsec(sec: u64, nsec: u64) -> Option<u64> {
+    sec.checked_mul(NS_PER_S)?.checked_add(nsec)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -36,6 +52,9 @@ mod tests {
         // the multiplication is the arithmetic of record, not the division
         let n = 123_456_789_u64;
         assert_eq!(ns_to_s(n).to_bits(), (n as f64 * 1e-9).to_bits());
+        assert_eq!(sec_nsec(12_000_000_007), (12, 7));
+        assert_eq!(from_sec_nsec(12, 7), Some(12_000_000_007));
+        assert_eq!(from_sec_nsec(u64::MAX, 0), None);
         for k in 0..1000_u64 {
             assert_eq!(s_to_ns(ns_to_s(k * 100_000_000)), k * 100_000_000);
         }

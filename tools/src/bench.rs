@@ -425,7 +425,7 @@ pub fn render(n: usize) -> Result<Value> {
     for (suffix, set) in worlds {
         let set: Vec<String> = set.iter().map(|x| x.to_string()).collect();
         let cfg = netinspect_config::Config::for_scenario("T1", &set)?;
-        period_ns = cfg.time.sonar_period_s * 1e9;
+        period_ns = shared_types::time::s_to_ns(cfg.time.sonar_period_s) as f64;
         let mut sim = netinspect_sonar::Simulator::new(&cfg)?;
         let mut frame = SonarFrame::new_boxed();
         let mut all = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
@@ -477,7 +477,7 @@ pub fn sim(scenario: &str, duration_s: f64) -> Result<Value> {
     };
     let o = netinspect_launcher::run_mission(&opts)?;
     let speedup = o.sim_time_s / o.wall_time_s;
-    let ns = (o.wall_time_s * 1e9) as u64;
+    let ns = shared_types::time::s_to_ns(o.wall_time_s);
     Ok(json!({"bench": "sim", "scenario": scenario,
               "results": [{"name": format!("mission_{scenario}_{duration_s}s"), "p50_ns": ns, "p99_ns": ns, "n": 1,
                            "sim_time_s": o.sim_time_s, "wall_time_s": o.wall_time_s}],

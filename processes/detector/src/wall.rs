@@ -418,8 +418,7 @@ pub fn fit_wall(
         };
         if let Some(w) = prior {
             let (d, a) = h.geometry(sonar);
-            let da = (a - w.bearing_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-                - std::f64::consts::PI;
+            let da = shared_types::angle::wrap_pi(a - w.bearing_rad);
             if (d - w.distance_px).abs() > w.gate_px || da.abs() > w.gate_rad {
                 continue;
             }

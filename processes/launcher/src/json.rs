@@ -68,7 +68,7 @@ impl From<&MissionEvent> for EventJson {
 impl EventJson {
     /// Run time of the event, s.
     pub fn t_s(&self) -> f64 {
-        self.header.stamp_ns as f64 * 1e-9
+        shared_types::time::ns_to_s(self.header.stamp_ns)
     }
 }
 
@@ -210,8 +210,9 @@ pub fn frame_raw_image(f: &SonarFrame) -> Value {
     let w = (f.n_beams as usize).min(MAX_BEAMS);
     let h = (f.n_bins as usize).min(MAX_BINS);
     let data = &f.data[..w * h];
+    let (sec, nsec) = shared_types::time::sec_nsec(f.header.stamp_ns);
     json!({
-        "timestamp": {"sec": f.header.stamp_ns / 1_000_000_000, "nsec": f.header.stamp_ns % 1_000_000_000},
+        "timestamp": {"sec": sec, "nsec": nsec},
         "frame_id": "sonar",
         "width": w, "height": h, "encoding": "mono8", "step": w,
         "data": base64(data),

@@ -87,7 +87,8 @@ fn color(r: f64, g: f64, b: f64, a: f64) -> Value {
 }
 
 fn time(ns: u64) -> Value {
-    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+    let (sec, nsec) = shared_types::time::sec_nsec(ns);
+    json!({"sec": sec, "nsec": nsec})
 }
 
 /// The radius of the model the detector fits: the post circle, or the net
@@ -255,14 +256,18 @@ fn circle_line(center: [f64; 2], r: f64, depth: f64, col: &Value, thickness: f64
            "scale_invariant": true, "points": pts, "color": col, "colors": [], "indices": []})
 }
 
+/// The vehicle's pose for the scene: NED position, m, and yaw, rad.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScenePose {
+    /// North, east, down, m.
+    pub position_ned_m: [f64; 3],
+    /// Yaw, rad, clockwise from north.
+    pub yaw_rad: f64,
+}
+
 /// The pen (posts and net outline where the map puts them), the vehicle at
 /// its pose and its track (NED positions, oldest first).
-pub fn scene(
-    cfg: &Config,
-    stamp_ns: u64,
-    pose_ned: [f64; 4],
-    track_ned: &VecDeque<[f64; 3]>,
-) -> Value {
+pub fn scene(cfg: &Config, stamp_ns: u64, at: ScenePose, track_ned: &VecDeque<[f64; 3]>) -> Value {
     let ts = time(stamp_ns);
     let sc = &cfg.scene;
     let mut pen = entity(&ts, "pen");
@@ -308,7 +313,8 @@ pub fn scene(
     let mut vehicle = entity(&ts, "vehicle");
     vehicle.insert(
         "cubes".into(),
-        json!([{"pose": pose(pose_ned[0], pose_ned[1], pose_ned[2], pose_ned[3]),
+        json!([{"pose": pose(at.position_ned_m[0], at.position_ned_m[1],
+                             at.position_ned_m[2], at.yaw_rad),
                 "size": {"x": 0.6, "y": 0.4, "z": 0.3}, "color": color(0.95, 0.95, 0.3, 1.0)}]),
     );
     let mut track = entity(&ts, "track");
@@ -414,7 +420,11 @@ mod tests {
         let cfg = Config::for_scenario("T1", &[]).unwrap();
         let mut track = VecDeque::new();
         track.push_back([1.0, 2.0, 3.0]);
-        let s = scene(&cfg, 1, [1.0, 2.0, 3.0, 0.0], &track);
+        let at = ScenePose {
+            position_ned_m: [1.0, 2.0, 3.0],
+            yaw_rad: 0.0,
+        };
+        let s = scene(&cfg, 1, at, &track);
         let v = &s["entities"][1]["cubes"][0]["pose"];
         assert_eq!(
             (

@@ -266,7 +266,7 @@ impl Recording {
                 && self
                     .cur
                     .first_log_ns
-                    .is_some_and(|t0| log_ns.saturating_sub(t0) as f64 >= self.cfg.rotate_s * 1e9);
+                    .is_some_and(|t0| ns_to_s(log_ns.saturating_sub(t0)) >= self.cfg.rotate_s);
             if by_size || by_time {
                 self.rotate()?;
             }
@@ -752,7 +752,11 @@ impl Recorder {
             self.track.pop_front();
         }
         self.track.push_back(p);
-        let v = overlay::scene(&self.cfg, t, [p[0], p[1], p[2], g.yaw_rad()], &self.track);
+        let at = overlay::ScenePose {
+            position_ned_m: p,
+            yaw_rad: g.yaw_rad(),
+        };
+        let v = overlay::scene(&self.cfg, t, at, &self.track);
         self.mcap.write(
             overlay::SCENE_TOPIC,
             "foxglove.SceneUpdate",

@@ -6,6 +6,7 @@
 
 use crate::faults::{Fault, FaultKind};
 use serde::{Deserialize, Serialize};
+use shared_types::time::{ns_to_s, s_to_ns};
 
 /// One fault and its recovery (`faults` in metrics.json).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -52,7 +53,7 @@ impl RecoveryWatch {
                         end_s,
                         recovered_after_s: None,
                     },
-                    end_ns: origin_ns.saturating_add((end_s * 1e9) as u64),
+                    end_ns: origin_ns.saturating_add(s_to_ns(end_s)),
                     meas_ns: None,
                     refs_ns: None,
                     force_ns: None,
@@ -95,8 +96,7 @@ impl RecoveryWatch {
                 let mut o = w.out.clone();
                 if let (Some(a), Some(b), Some(c)) = (w.meas_ns, w.refs_ns, w.force_ns) {
                     let t = a.max(b).max(c);
-                    o.recovered_after_s =
-                        Some(((t - w.end_ns) as f64 * 1e-9 * 1000.0).round() / 1000.0);
+                    o.recovered_after_s = Some((ns_to_s(t - w.end_ns) * 1000.0).round() / 1000.0);
                 }
                 o
             })

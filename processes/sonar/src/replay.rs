@@ -171,12 +171,11 @@ impl Replay {
                 self.meta = Some((stamp, v));
                 continue;
             }
-            let stamp = v["timestamp"]["sec"]
-                .as_u64()
-                .unwrap_or(0)
-                .checked_mul(1_000_000_000)
-                .and_then(|s| s.checked_add(v["timestamp"]["nsec"].as_u64().unwrap_or(0)))
-                .ok_or_else(|| self.bad(m.log_time, "image timestamp out of range"))?;
+            let stamp = shared_types::time::from_sec_nsec(
+                v["timestamp"]["sec"].as_u64().unwrap_or(0),
+                v["timestamp"]["nsec"].as_u64().unwrap_or(0),
+            )
+            .ok_or_else(|| self.bad(m.log_time, "image timestamp out of range"))?;
             let Some((meta_stamp, meta)) = self.meta.take() else {
                 return Err(self.bad(stamp, "image without frame_meta before it"));
             };
