@@ -311,11 +311,22 @@ impl Drop for Server {
     }
 }
 
+/// Connections beyond the clients (page loads, handshakes) served at once.
+const MAX_PENDING: usize = 8;
+
 fn accept_loop(listener: &TcpListener, shared: &Arc<Shared>) {
     let mut threads: Vec<JoinHandle<()>> = Vec::new();
     while !shared.stop.load(Ordering::Relaxed) {
         match listener.accept() {
             Ok((stream, peer)) => {
+                threads.retain(|h| !h.is_finished());
+                // Connections in progress (page loads, handshakes) are
+                // bounded too: beyond the clients plus a few, refused.
+                if threads.len() >= shared.opts.max_clients + MAX_PENDING {
+                    let _ = stream.set_nonblocking(false);
+                    http::refuse(stream, "503 Service Unavailable", "too many connections");
+                    continue;
+                }
                 let s2 = Arc::clone(shared);
                 match std::thread::Builder::new()
                     .name("live-client".into())
