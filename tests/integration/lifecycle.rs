@@ -225,17 +225,18 @@ fn the_recording_rotates_and_stays_within_its_disk_bound() {
         .map(|p| std::fs::metadata(p).unwrap().len())
         .sum();
     assert!(finished <= 12_000_000, "{finished} bytes");
-    // Each is a whole MCAP file with frames in it; together the frames of
-    // the last segments, none twice.
+    // Each is a whole MCAP file with frames in it (the last may hold only
+    // what came after the last rotation: the end of the run); together the
+    // frames of the last segments, none twice.
     let mut frames = 0;
-    for p in &segs {
+    for (i, p) in segs.iter().enumerate() {
         let bytes = std::fs::read(p).unwrap();
         let mut n = 0;
         for msg in mcap::MessageStream::new(&bytes).unwrap() {
             let msg = msg.unwrap_or_else(|e| panic!("{}: {e}", p.display()));
             n += usize::from(msg.channel.topic == "/sonar/frame");
         }
-        assert!(n > 0, "{}: no frame", p.display());
+        assert!(n > 0 || i + 1 == segs.len(), "{}: no frame", p.display());
         frames += n;
     }
     assert!(
