@@ -545,6 +545,49 @@ mod tests {
 
     const G: u32 = ProcessId::Guidance as u32;
 
+    /// Realtime on the in-memory bus: the same node runs on the wall-clock
+    /// timer, one activation per period, each stamped with CLOCK_MONOTONIC,
+    /// with no barrier to answer (a stop request is the launcher's business:
+    /// it ends realtime processes with SIGTERM).
+    #[test]
+    fn periodic_node_runs_on_the_realtime_timer() {
+        let bus = MemBus::new();
+        let ctx = RunContext::in_memory(&bus, "t", Mode::Realtime);
+        let refs = Sub::<References>::open(&ctx, topic::REFERENCES).unwrap();
+        let node = Echo {
+            nav: crate::ports::Latest::new_plant_state(Sub::open(&ctx, topic::NAV_STATE).unwrap()),
+            out: Pub::open(&ctx, topic::REFERENCES, ProcessId::Guidance).unwrap(),
+            observed: 0,
+            stop_at_ns: 0,
+            every: 1,
+        };
+        let spec = LoopSpec {
+            period_s: 0.02,
+            deadline_s: 0.01,
+            ..spec(5.0)
+        };
+        let t0 = crate::clock::mono_ns();
+        let mut p = Periodic::new(&ctx, &spec, node).unwrap();
+        for _ in 0..5 {
+            // Asked to stop at every step: realtime goes on regardless.
+            assert_eq!(p.run_once().unwrap(), Turn::Ran(Flow::RequestStop));
+        }
+        let mut stamps = Vec::new();
+        while let Some(r) = refs.take().unwrap() {
+            stamps.push(r.header.stamp_ns);
+        }
+        assert_eq!(stamps.len(), 5, "{stamps:?}");
+        assert!(stamps[0] > t0, "{stamps:?} vs {t0}");
+        // One per period: increasing, and five activations span at least
+        // four periods of 20 ms (the timer never fires early).
+        assert!(stamps.windows(2).all(|w| w[1] > w[0]), "{stamps:?}");
+        assert!(
+            stamps[4] - stamps[0] >= 4 * 20_000_000 - 1_000_000,
+            "{stamps:?}"
+        );
+        assert_eq!(p.node().observed, 5);
+    }
+
     #[test]
     fn periodic_node_answers_every_tick_and_sees_plant_state_of_its_instant() {
         let bus = MemBus::new();
