@@ -151,6 +151,9 @@ pub struct Config {
     /// web page, fed by the recorder.
     #[serde(default)]
     pub live: LiveConfig,
+    /// The cage track between detector and guidance (issue 16 item 5).
+    #[serde(default)]
+    pub track: TrackConfig,
     /// The inner loops (Chapter 5.1, Tables 6.2/6.3).
     pub control: ControlConfig,
     /// Deadline monitoring and failsafes.
@@ -452,6 +455,24 @@ impl SceneConfig {
     pub fn post_radius_m(&self) -> f64 {
         self.post_circle_diameter_m / 2.0
     }
+    /// The post centres around a cage centre `centre_ned_m` (the map's, the
+    /// true one or a tracked one), NED, m: post i at bearing 2π i / n from
+    /// north on the circle of radius r_m (Table 4.1's layout). The one
+    /// placement the world, the overlays, the metrics and guidance's
+    /// clearance use.
+    pub fn post_positions_ned_m(&self, centre_ned_m: [f64; 2]) -> Vec<[f64; 2]> {
+        let n = self.post_count as usize;
+        let rm = self.post_radius_m();
+        (0..n)
+            .map(|i| {
+                let a = std::f64::consts::TAU * i as f64 / n as f64;
+                [
+                    centre_ned_m[0] + rm * a.cos(),
+                    centre_ned_m[1] + rm * a.sin(),
+                ]
+            })
+            .collect()
+    }
     /// Distance between neighbouring posts d_pole, m (chord).
     pub fn post_spacing_m(&self) -> f64 {
         let n = f64::from(self.post_count.max(1));
@@ -520,6 +541,12 @@ pub struct DetectorConfig {
     pub bilateral_sigma_space: f64,
     /// Binary threshold ξ (Eq. 4.8), grey level. Assumption.
     pub threshold: u8,
+    /// > 0: ξ is this many grey levels above the median grey of the fan's
+    /// nonzero pixels of each frame instead of `threshold` (a threshold on
+    /// the returns' level over the water's, which a sonar's gain moves with
+    /// the returns). 0 = the fixed ξ.
+    #[serde(default)]
+    pub threshold_above_median_grey: f64,
     /// Pole detection applies below this distance, m (Section 6.2.2: 2.9).
     pub d_critical_m: f64,
     /// Minimum blob area for the pole, px (Section 6.2.2: 100).
@@ -694,6 +721,13 @@ pub struct GuidanceConfig {
     pub distance_prediction: bool,
     /// Hold when no valid measurement arrived for this many sonar periods.
     pub stale_measurement_periods: f64,
+    /// Clearance kept from every post remembered around the tracked centre,
+    /// m (0 = off; needs the cage track).
+    pub post_clearance_m: f64,
+    /// Back-off speed per metre of clearance missing, 1/s.
+    pub clearance_gain_per_s: f64,
+    /// Largest back-off speed, m/s.
+    pub clearance_speed_max_mps: f64,
 }
 
 /// One PID loop with output saturation.
@@ -786,6 +820,46 @@ pub struct RecordingConfig {
     /// keeps in memory for the metrics (0 = all); the CSV files get every
     /// row as it comes.
     pub series_memory_s: f64,
+}
+
+/// The cage track (crate `netinspect-track`): an EKF on the cage centre in
+/// NED that guidance feeds with every valid measurement and reads at 10 Hz.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackConfig {
+    /// false = guidance takes each valid measurement as it comes (the thesis).
+    pub enabled: bool,
+    /// Standard deviation of a measured centre, each axis, m.
+    pub centre_sigma_m: f64,
+    /// Standard deviation of a measured distance to the post circle, m.
+    pub distance_sigma_m: f64,
+    /// Random walk of the centre in NED (navigation drift, net motion), m/√s.
+    pub process_noise_m_per_sqrt_s: f64,
+    /// Mahalanobis gate on the innovation of (α, d) (χ², 2 dof).
+    pub gate_chi2: f64,
+    /// Rejected measurements in a row, each with its centre farther than
+    /// `restart_offset_m` from the track, after which the track restarts
+    /// from the last of them (the detector has re-acquired elsewhere).
+    pub reset_after_rejects: u32,
+    /// See `reset_after_rejects`, m.
+    pub restart_offset_m: f64,
+    /// A track without an accepted measurement for this long is dropped, s.
+    pub lost_after_s: f64,
+}
+
+impl Default for TrackConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            centre_sigma_m: 0.1,
+            distance_sigma_m: 0.05,
+            process_noise_m_per_sqrt_s: 0.05,
+            gate_chi2: 9.21,
+            reset_after_rejects: 3,
+            restart_offset_m: 1.0,
+            lost_after_s: 8.0,
+        }
+    }
 }
 
 /// The live operator view (`--live ADDR:PORT` sets `bind`).

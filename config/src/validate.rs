@@ -22,6 +22,26 @@ fn live(k: &mut Checker, l: &crate::LiveConfig) {
     k.u("live.max_clients", u64::from(l.max_clients), 1, 64);
 }
 
+fn track(k: &mut Checker, t: &crate::TrackConfig) {
+    k.pos("track.centre_sigma_m", t.centre_sigma_m, 10.0);
+    k.pos("track.distance_sigma_m", t.distance_sigma_m, 10.0);
+    k.f(
+        "track.process_noise_m_per_sqrt_s",
+        t.process_noise_m_per_sqrt_s,
+        0.0,
+        10.0,
+    );
+    k.f("track.gate_chi2", t.gate_chi2, 1.0, 1000.0);
+    k.u(
+        "track.reset_after_rejects",
+        u64::from(t.reset_after_rejects),
+        1,
+        1000,
+    );
+    k.f("track.restart_offset_m", t.restart_offset_m, 0.0, 100.0);
+    k.pos("track.lost_after_s", t.lost_after_s, 3600.0);
+}
+
 struct Checker {
     first: Option<ConfigError>,
 }
@@ -97,6 +117,7 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     detector(&mut k, &c.detector);
     guidance(&mut k, &c.guidance);
     camera(&mut k, &c.camera);
+    track(&mut k, &c.track);
     k.f("recording.rotate_mb", c.recording.rotate_mb, 0.0, 1e6);
     k.f("recording.rotate_s", c.recording.rotate_s, 0.0, 1e7);
     k.f("recording.max_total_mb", c.recording.max_total_mb, 0.0, 1e9);
@@ -437,6 +458,12 @@ fn sonar(k: &mut Checker, so: &SonarConfig) {
 
 /// `[detector]`.
 fn detector(k: &mut Checker, d: &DetectorConfig) {
+    k.f(
+        "detector.threshold_above_median_grey",
+        d.threshold_above_median_grey,
+        0.0,
+        254.0,
+    );
     k.u("detector.bilateral_d", d.bilateral_d.max(0) as u64, 1, 31);
     k.f(
         "detector.bilateral_sigma_color",
@@ -687,6 +714,17 @@ fn guidance(k: &mut Checker, g: &GuidanceConfig) {
         g.stale_measurement_periods,
         1.0,
         100.0,
+    );
+    k.f("guidance.post_clearance_m", g.post_clearance_m, 0.0, 20.0);
+    k.pos(
+        "guidance.clearance_gain_per_s",
+        g.clearance_gain_per_s,
+        100.0,
+    );
+    k.pos(
+        "guidance.clearance_speed_max_mps",
+        g.clearance_speed_max_mps,
+        5.0,
     );
 }
 

@@ -378,6 +378,36 @@ pub struct References {
     /// v̇_d over the interval that ends at this reference, m/s²: the sway
     /// ramp (`guidance.sway_accel_limit_mps2`); 0 for a step or a decrease.
     pub sway_accel_mps2: f64,
+    /// The cage track at this step (crate `netinspect-track`; NaN without a
+    /// track): distance from the vehicle centre to the post circle, m.
+    pub track_distance_m: f64,
+    /// The track's bearing α to the centre from the sonar, rad, positive to
+    /// starboard.
+    pub track_alpha_rad: f64,
+    /// ḋ of the track, m/s.
+    pub track_distance_rate_mps: f64,
+    /// α̇ of the track, rad/s.
+    pub track_alpha_rate_radps: f64,
+    /// Covariance of (d, α): var d (m²), cov (m·rad), var α (rad²).
+    pub track_cov_d_alpha: [f64; 3],
+    /// The tracked cage centre, NED (north, east), m.
+    pub track_centre_ned_m: [f64; 2],
+    /// `frame_seq` of the last measurement the track took in (0: none).
+    pub track_frame_seq: u64,
+    /// [`track_state`] of the track.
+    pub track_state: u32,
+    /// Measurements the track's gate rejected so far.
+    pub track_rejected: u32,
+}
+
+/// `References.track_state` values.
+pub mod track_state {
+    /// Tracking off (`track.enabled = false`).
+    pub const OFF: u32 = 0;
+    /// No track yet, or the track was lost (`track.lost_after_s`).
+    pub const NONE: u32 = 1;
+    /// Tracking: the track fields hold its read-out.
+    pub const TRACKING: u32 = 2;
 }
 
 /// The references the inner loops track: what guidance computes each step
@@ -923,7 +953,10 @@ mod tests {
             40 + (3 * 5 + 2 + 2 + 4 + 4 + 16) * 8 + 8
         );
         assert_eq!(size_of::<ForceCommand>(), 40 + 5 * 8 + 8);
-        assert_eq!(size_of::<References>(), 40 + 7 * 8 + 8 + 8 + 3 * 8);
+        assert_eq!(
+            size_of::<References>(),
+            40 + 7 * 8 + 8 + 8 + 3 * 8 + 9 * 8 + 8 + 8
+        );
         assert_eq!(
             size_of::<NetMeasurement>(),
             40 + 8 + 15 * 8 + 8 * 8 + 8 * 4 + 8

@@ -142,19 +142,38 @@ fn run_with(scenario: &str, set: &[&str], golden_name: &str) -> Metrics {
 // The realistic scenarios (issue 15) run end to end through the real stack
 // with their recorded ground truth (R3 and pen50 shortened to 150 s): the
 // world, its faults and the closed loop are deterministic. R1 and R2
-// complete their lap; on pen50 (no posts) the detector follows the net wall
-// (issue 17): every ping valid, the distance held within 0.05 m after the
-// approach.
+// complete their lap with the steady-state distance error (to the posts as
+// they lean in R2's current) within 0.05 m, more than 1.5 m from every post,
+// and guidance used no valid measurement whose centre was more than 0.5 m
+// wrong (issue 16: the cage track's gate); on pen50 (no posts) the detector
+// follows the net wall (issue 17): every ping valid, the distance held
+// within 0.05 m after the approach.
 #[test]
 fn realistic_scenarios_run_end_to_end() {
+    let posts_ok = |s: &str, v: &Metrics| {
+        let clearance = v.min_post_clearance_m.unwrap_or(0.0);
+        assert!(clearance > 1.5, "{s}: within {clearance} m of a post");
+        assert!(v.track.enabled, "{s}: no cage track");
+        assert_eq!(
+            v.track.wrong_used, 0,
+            "{s}: wrong measurements used: {:?}",
+            v.track
+        );
+    };
     for s in ["R1", "R2"] {
         let v = run_with(s, &[], s);
         assert!(v.laps_completed >= 1, "{s}: {v:?}");
         assert!(v.detections_total > 100, "{s}: {v:?}");
+        let ss = v.d_actual_steady_state_m.unwrap_or(f64::INFINITY);
+        assert!(ss <= 0.05, "{s}: steady-state distance error {ss} m");
+        posts_ok(s, &v);
     }
     for s in ["R3", "pen50"] {
         let v = run_with(s, &["mission.max_duration_s=150"], &format!("{s}@150s"));
         assert!(v.detections_total > 100, "{s}: {v:?}");
+        if s == "R3" {
+            posts_ok(s, &v);
+        }
         if s == "pen50" {
             assert!(
                 v.detections_valid * 100 >= v.detections_total * 95,
@@ -169,4 +188,44 @@ fn realistic_scenarios_run_end_to_end() {
             assert!(c.coverage_pct > 1.0 && c.coverage_pct < 10.0, "{c:?}");
         }
     }
+}
+
+/// Runs `scenario` with `set` (no golden ground truth).
+fn run_set(scenario: &str, set: &[&str], tag: &str) -> Metrics {
+    let out = tmp_dir(&format!("mission-{scenario}-{tag}"));
+    let mut cmd = netinspect();
+    cmd.args(["mission", scenario, "--json", "--run", &run_name(tag)]);
+    for s in set {
+        cmd.args(["--set", s]);
+    }
+    let o = cmd.arg("--out").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let _ = std::fs::remove_dir_all(&out);
+    metrics_of(&o)
+}
+
+// Issue 16 item 6: the posts are remembered around the tracked centre and
+// guidance keeps `guidance.post_clearance_m` from every one. T1 asked to
+// circle 1.0 m from the post circle (0.85 m from a post's face): without
+// the clearance the vehicle comes within 0.4 m of a post and completes no
+// lap; with 1.5 m it keeps more than 1.45 m and completes its lap.
+#[test]
+fn guidance_keeps_clear_of_the_remembered_posts() {
+    let near = "guidance.desired_distance_m=1.0";
+    let off = run_set("T1", &[near, "guidance.post_clearance_m=0"], "clear-off");
+    let on = run_set("T1", &[near, "guidance.post_clearance_m=1.5"], "clear-on");
+    let (c_off, c_on) = (
+        off.min_post_clearance_m.unwrap(),
+        on.min_post_clearance_m.unwrap(),
+    );
+    assert!(c_off < 1.0, "without the clearance: {c_off} m");
+    assert!(c_on > 1.45, "with 1.5 m of clearance: {c_on} m");
+    assert!(on.laps_completed >= 1, "{on:?}");
+    assert!(
+        on.events
+            .iter()
+            .any(|e| e.text.contains("keeping clear of a post")),
+        "{:?}",
+        on.events
+    );
 }

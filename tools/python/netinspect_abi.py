@@ -60,7 +60,10 @@ class References(C.Structure):
                 ("depth_m", C.c_double), ("yaw_ref_rad", C.c_double), ("distance_error_m", C.c_double),
                 ("heading_travelled_rad", C.c_double), ("phase", C.c_uint32), ("laps", C.c_uint32),
                 ("rate_ratio", C.c_double), ("yaw_rate_radps", C.c_double), ("surge_accel_mps2", C.c_double),
-                ("sway_accel_mps2", C.c_double)]
+                ("sway_accel_mps2", C.c_double), ("track_distance_m", C.c_double), ("track_alpha_rad", C.c_double),
+                ("track_distance_rate_mps", C.c_double), ("track_alpha_rate_radps", C.c_double),
+                ("track_cov_d_alpha", C.c_double * 3), ("track_centre_ned_m", C.c_double * 2),
+                ("track_frame_seq", C.c_uint64), ("track_state", C.c_uint32), ("track_rejected", C.c_uint32)]
 
 
 class NetMeasurement(C.Structure):

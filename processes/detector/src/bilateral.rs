@@ -550,6 +550,39 @@ fn filtered(
     Ok(out)
 }
 
+/// ξ of Eq. 4.8 for `canvas`: `fixed`, or with `above_median_grey` > 0 the
+/// median grey of its nonzero pixels (the fan's water: returns fill a few
+/// per cent of a fan) plus that much, clamped to 1–254. A log-compressed
+/// sonar image (grey ∝ dB) moves every level by the same amount when the
+/// gain or the source level changes, so this ξ keeps the returns it selects;
+/// the fixed one loses them in a weaker image and admits speckle in a
+/// stronger one. A canvas without nonzero pixels keeps `fixed`.
+pub fn frame_threshold(canvas: &GrayCanvas, fixed: u8, above_median_grey: f64) -> u8 {
+    if above_median_grey.is_nan() || above_median_grey <= 0.0 {
+        return fixed;
+    }
+    let mut hist = [0u32; 256];
+    for &v in canvas.data() {
+        hist[usize::from(v)] += 1;
+    }
+    let n: u64 = hist[1..].iter().map(|&c| u64::from(c)).sum();
+    if n == 0 {
+        return fixed;
+    }
+    let mut acc = 0u64;
+    let mut median = 255u8;
+    for (g, &c) in hist.iter().enumerate().skip(1) {
+        acc += u64::from(c);
+        if 2 * acc >= n {
+            median = g as u8;
+            break;
+        }
+    }
+    (f64::from(median) + above_median_grey)
+        .round()
+        .clamp(1.0, 254.0) as u8
+}
+
 /// Eq. 4.8: 255 where `v ≥ ξ`, else 0.
 pub fn threshold(src: &GrayCanvas, xi: u8) -> GrayCanvas {
     let mut out = src.clone();

@@ -471,7 +471,12 @@ impl Detector {
         let mut stage_ns = [0u64; stage::COUNT];
         let sonar = [w / 2.0, h];
 
-        // Bilateral + threshold (Eq. 4.5–4.8).
+        // Bilateral + threshold (Eq. 4.5–4.8); ξ fixed or over the water's level.
+        let xi = crate::bilateral::frame_threshold(
+            canvas,
+            self.cfg.threshold,
+            self.cfg.threshold_above_median_grey,
+        );
         let t = Instant::now();
         let mut binary = std::mem::take(&mut self.binary);
         if let Some(d) = dump.as_deref_mut() {
@@ -479,13 +484,12 @@ impl Detector {
             self.bilateral.filter(canvas, &mut bf);
             stage_ns[stage::BILATERAL] = ns(t);
             let t = Instant::now();
-            binary = threshold(&bf, self.cfg.threshold);
+            binary = threshold(&bf, xi);
             stage_ns[stage::THRESHOLD] = ns(t);
             d.bilateral = bf;
             d.binary = binary.clone();
         } else {
-            self.bilateral
-                .filter_threshold(canvas, self.cfg.threshold, &mut binary);
+            self.bilateral.filter_threshold(canvas, xi, &mut binary);
             stage_ns[stage::BILATERAL] = ns(t);
         }
 

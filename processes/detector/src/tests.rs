@@ -757,3 +757,34 @@ fn the_net_wall_of_a_commercial_pen_is_measured_from_the_model() {
         "{empty_valid} of 12 frames without the net reported a wall"
     );
 }
+
+#[test]
+fn the_frame_threshold_follows_the_waters_level() {
+    use crate::bilateral::frame_threshold;
+    // A fan of water at 51 grey (half the canvas; the rest 0, outside the
+    // fan) with 2 % returns at 150: ξ = 51 + 39 = 90, the thesis's.
+    let make = |water: u8, ret: u8| {
+        let mut c = GrayCanvas::thesis();
+        let n = c.data().len();
+        for (i, v) in c.data_mut().iter_mut().enumerate() {
+            *v = if i < n / 2 {
+                0
+            } else if i % 50 == 0 {
+                ret
+            } else {
+                water
+            };
+        }
+        c
+    };
+    assert_eq!(frame_threshold(&make(51, 150), 90, 39.0), 90);
+    // 6 dB weaker (25 grey lower everywhere): ξ follows, the returns stay.
+    let weak = frame_threshold(&make(26, 125), 90, 39.0);
+    assert_eq!(weak, 65);
+    assert!(125 >= weak && 26 < weak);
+    // 0 = the fixed ξ; a blank canvas keeps it too.
+    assert_eq!(frame_threshold(&make(26, 125), 90, 0.0), 90);
+    assert_eq!(frame_threshold(&GrayCanvas::thesis(), 90, 39.0), 90);
+    // Clamped below full scale.
+    assert_eq!(frame_threshold(&make(250, 255), 90, 39.0), 254);
+}

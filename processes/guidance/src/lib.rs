@@ -126,6 +126,84 @@ pub fn sway_accel(prev_mps: f64, cur_mps: f64, dt_s: f64, limit_mps2: f64) -> f6
     }
 }
 
+/// The nearest remembered post and what keeping clear of it does to the
+/// body velocity references (issue 16 item 6).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Clearance {
+    /// Distance from the vehicle centre to the nearest post's surface, m.
+    pub clearance_m: f64,
+    /// The surge and sway references after the filter, m/s.
+    pub surge_mps: f64,
+    /// See `surge_mps`.
+    pub sway_mps: f64,
+}
+
+/// Keeps `required_m` of clearance from every post (Section 7.1's collision
+/// risk near the net when no post is seen): posts at `posts_ned_m` (the
+/// remembered ones, placed around the tracked centre), of radius
+/// `post_radius_m`, around the cage centre `centre_ned_m`, the vehicle
+/// centre at `vehicle_ned_m` with yaw `yaw_rad` and body references
+/// (`surge_mps`, `sway_mps`). None while the nearest post is at least
+/// `required_m` away (references untouched). Closer, the part of the
+/// references toward that post is removed and a back-off added,
+/// `gain_per_s` × the violation, at most `max_mps`, outward from the cage
+/// centre (away from the post itself would, between two posts, lead
+/// through the gap into the net).
+#[allow(clippy::too_many_arguments)]
+pub fn keep_clear_of_posts(
+    vehicle_ned_m: [f64; 2],
+    yaw_rad: f64,
+    surge_mps: f64,
+    sway_mps: f64,
+    centre_ned_m: [f64; 2],
+    posts_ned_m: &[[f64; 2]],
+    post_radius_m: f64,
+    required_m: f64,
+    gain_per_s: f64,
+    max_mps: f64,
+) -> Option<Clearance> {
+    let (dist, post) = posts_ned_m
+        .iter()
+        .map(|p| ((p[0] - vehicle_ned_m[0]).hypot(p[1] - vehicle_ned_m[1]), *p))
+        .min_by(|a, b| a.0.total_cmp(&b.0))?;
+    let clearance_m = dist - post_radius_m;
+    if clearance_m.is_nan() || clearance_m >= required_m || dist <= 1e-9 || !yaw_rad.is_finite() {
+        return None;
+    }
+    // Unit vector toward the post, in the body frame.
+    let (s, c) = yaw_rad.sin_cos();
+    let (n, e) = (
+        (post[0] - vehicle_ned_m[0]) / dist,
+        (post[1] - vehicle_ned_m[1]) / dist,
+    );
+    let (ax, ay) = (c * n + s * e, -s * n + c * e);
+    let toward = surge_mps * ax + sway_mps * ay;
+    let (mut u, mut v) = (surge_mps, sway_mps);
+    if toward > 0.0 {
+        u -= toward * ax;
+        v -= toward * ay;
+    }
+    // Outward from the centre, in the body frame.
+    let (on, oe) = (
+        vehicle_ned_m[0] - centre_ned_m[0],
+        vehicle_ned_m[1] - centre_ned_m[1],
+    );
+    let r = on.hypot(oe);
+    let (bx, by) = if r > 1e-9 {
+        ((c * on + s * oe) / r, (-s * on + c * oe) / r)
+    } else {
+        (-ax, -ay)
+    };
+    let back = (gain_per_s * (required_m - clearance_m)).min(max_mps);
+    u += back * bx;
+    v += back * by;
+    Some(Clearance {
+        clearance_m,
+        surge_mps: u,
+        sway_mps: v,
+    })
+}
+
 /// Why guidance holds.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum HoldReason {
@@ -971,6 +1049,41 @@ mod tests {
             }
         }
         v
+    }
+
+    #[test]
+    fn a_post_too_close_removes_the_motion_toward_it_and_backs_off() {
+        // Vehicle at the origin facing north, the cage centre 7.4 m ahead; a
+        // post 1.0 m ahead (radius 0.15 m: clearance 0.85 m), another far.
+        let centre = [7.4, 0.0];
+        let posts = [[1.0, 0.0], [10.0, 10.0]];
+        let keep = |pos: [f64; 2], yaw: f64, u: f64, v: f64, c: [f64; 2], p: &[[f64; 2]], req| {
+            keep_clear_of_posts(pos, yaw, u, v, c, p, 0.15, req, 0.5, 0.3)
+        };
+        let c = keep([0.0, 0.0], 0.0, 0.3, 0.2, centre, &posts, 1.5).expect("too close");
+        assert!((c.clearance_m - 0.85).abs() < 1e-12);
+        // Forward (toward the post) removed, back-off 0.5 × 0.65 = 0.325 → 0.3.
+        assert!((c.surge_mps + 0.3).abs() < 1e-12, "{c:?}");
+        assert!((c.sway_mps - 0.2).abs() < 1e-12, "{c:?}");
+        // Moving away already: kept, plus the back-off.
+        let c = keep([0.0, 0.0], 0.0, -0.1, 0.0, centre, &posts, 1.0).unwrap();
+        assert!((c.surge_mps - (-0.1 - 0.5 * 0.15)).abs() < 1e-12, "{c:?}");
+        // Between two posts 2 m apart on the circle, 1 m outside it: the
+        // back-off is outward (south), not along the circle into a gap.
+        let between = [[0.0, 1.0], [0.0, -1.0]];
+        let c = keep([-1.0, 0.0], 0.0, 0.0, 0.0, [6.4, 0.0], &between, 1.5).unwrap();
+        assert!(c.surge_mps < 0.0 && c.sway_mps.abs() < 1e-9, "{c:?}");
+        // The post ahead of a vehicle facing west (yaw −90°), the centre
+        // beyond it: surge (toward it) is negative, sway kept.
+        let west = -std::f64::consts::FRAC_PI_2;
+        let c = keep([0.0, 0.0], west, 0.0, 0.2, [0.0, -7.4], &[[0.0, -1.0]], 1.5).unwrap();
+        assert!(
+            c.surge_mps < 0.0 && (c.sway_mps - 0.2).abs() < 1e-9,
+            "{c:?}"
+        );
+        // Far enough: untouched.
+        assert!(keep([0.0, 0.0], 0.0, 0.3, 0.0, centre, &posts, 0.8).is_none());
+        assert!(keep([0.0, 0.0], 0.0, 0.3, 0.0, centre, &[], 1.5).is_none());
     }
 
     #[test]

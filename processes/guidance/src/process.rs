@@ -14,6 +14,7 @@ use netinspect_runtime::{
     run_node, Activation, Flow, LoopMonitor, LoopSpec, Mode, NodeError, Periodic, PeriodicNode,
     RunContext, RuntimeError,
 };
+use netinspect_track::{NavPose, PingMeasurement, Tracker};
 use shared_types::time::ns_to_s;
 use shared_types::*;
 use std::collections::VecDeque;
@@ -92,6 +93,26 @@ pub struct GuidanceNode {
     /// due activation.
     new_meas: Vec<NetMeasurement>,
     new_force: usize,
+    /// The cage track (`track.enabled`), and the `frame_seq` of the last
+    /// measurement it took in.
+    track: Option<Tracker>,
+    track_frame_seq: u64,
+    /// The remembered posts are closer than `guidance.post_clearance_m`.
+    too_close: bool,
+}
+
+/// The track's view of a valid measurement with a ping pose.
+fn ping_measurement(m: &NetMeasurement) -> Option<PingMeasurement> {
+    (m.valid == 1 && m.ping_pose_valid == 1).then(|| {
+        let [x, y, _] = m.ping_position_ned_m();
+        PingMeasurement {
+            stamp_s: ns_to_s(m.header.stamp_ns),
+            sonar_ned_m: [x, y],
+            yaw_rad: m.ping_yaw_rad(),
+            centre_sonar_m: m.center_m,
+            distance_m: m.distance_corrected_m,
+        }
+    })
 }
 
 /// The loop of the guidance process.
@@ -102,11 +123,25 @@ pub fn spec(cfg: &Config) -> LoopSpec {
 impl GuidanceNode {
     /// Opens the node's ports on `ctx`.
     pub fn new(ctx: &RunContext, cfg: &Config) -> Result<Self, GuidanceProcessError> {
-        let g = Guidance::new(
-            &cfg.guidance,
-            cfg.scene.post_radius_m(),
-            cfg.time.sonar_period_s,
-        )?;
+        let tracked = cfg.track.enabled && !cfg.detector.model.fits_wall(cfg.scene.post_count);
+        let mut gc = cfg.guidance.clone();
+        // Circling at d from the post circle passes each post at d − its
+        // radius: a desired distance below the clearance would fight it.
+        let d_min = gc.post_clearance_m + cfg.scene.post_diameter_m / 2.0;
+        if tracked
+            && gc.post_clearance_m > 0.0
+            && cfg.scene.post_count > 0
+            && gc.desired_distance_m < d_min
+        {
+            tracing::warn!(
+                "guidance.desired_distance_m = {} would pass the posts closer than \
+                 guidance.post_clearance_m = {}: keeping {d_min:.2} m",
+                gc.desired_distance_m,
+                gc.post_clearance_m
+            );
+            gc.desired_distance_m = d_min;
+        }
+        let g = Guidance::new(&gc, cfg.scene.post_radius_m(), cfg.time.sonar_period_s)?;
         Ok(Self {
             cfg: cfg.clone(),
             lockstep: ctx.mode == Mode::Lockstep,
@@ -126,7 +161,161 @@ impl GuidanceNode {
             start_ns: None,
             new_meas: Vec::new(),
             new_force: 0,
+            // The track models the post circle; the net-wall model (a pen
+            // without posts) has no centre to track.
+            track: if tracked {
+                let [mx, my, _] = cfg.sonar.mount_position_body_m;
+                Some(
+                    Tracker::new(&cfg.track, cfg.scene.post_radius_m(), [mx, my])
+                        .map_err(|e| GuidanceError::InvalidParameter(e.to_string()))?,
+                )
+            } else {
+                None
+            },
+            track_frame_seq: 0,
+            too_close: false,
         })
+    }
+
+    /// What guidance is given for measurement `m`: with a track, a valid
+    /// measurement the gate takes in becomes the track's posterior distance
+    /// and bearing at its ping, one the gate rejects becomes invalid;
+    /// without a track (or without a ping pose) the measurement as it is.
+    fn measurement_input(&mut self, m: &NetMeasurement) -> MeasurementInput {
+        let ping_yaw_rad = if m.ping_pose_valid == 1 {
+            m.ping_yaw_rad()
+        } else {
+            f64::NAN
+        };
+        let mut mi = MeasurementInput {
+            stamp_s: ns_to_s(m.header.stamp_ns),
+            valid: m.valid == 1,
+            alpha_rad: m.alpha_rad,
+            distance_m: m.distance_corrected_m,
+            ping_yaw_rad,
+        };
+        let (Some(tr), Some(pm)) = (self.track.as_mut(), ping_measurement(m)) else {
+            return mi;
+        };
+        let outcome = tr.update(&pm);
+        if !outcome.taken() {
+            tracing::debug!(
+                "track: measurement of frame {} rejected ({outcome:?})",
+                m.frame_seq
+            );
+            mi.valid = false;
+            return mi;
+        }
+        self.track_frame_seq = m.frame_seq;
+        if let Some(e) = tr.estimate_at_ping(&pm) {
+            mi.alpha_rad = e.alpha_rad;
+            mi.distance_m = e.distance_m;
+        }
+        mi
+    }
+
+    /// Keeps `guidance.post_clearance_m` from every post remembered around
+    /// the tracked centre (while there has been a track, lost or not): the
+    /// references toward the nearest post are filtered ([`crate::keep_clear_of_posts`]);
+    /// an episode is reported as a `failsafe_enter`/`failsafe_exit` pair.
+    fn keep_clear_of_posts(
+        &mut self,
+        now: u64,
+        t_s: f64,
+        nav: &NavPose,
+        refs: &mut RefInput,
+    ) -> Result<(), RuntimeError> {
+        let g = &self.cfg.guidance;
+        let centre = self.track.as_ref().and_then(|t| t.centre());
+        let (Some((c, _)), true) = (centre, g.post_clearance_m > 0.0) else {
+            return Ok(());
+        };
+        let sc = &self.cfg.scene;
+        let posts = sc.post_positions_ned_m(c);
+        let kept = crate::keep_clear_of_posts(
+            nav.ned_m,
+            nav.yaw_rad,
+            refs.surge_mps,
+            refs.sway_mps,
+            c,
+            &posts,
+            sc.post_diameter_m / 2.0,
+            g.post_clearance_m,
+            g.clearance_gain_per_s,
+            g.clearance_speed_max_mps,
+        );
+        if let Some(k) = kept {
+            refs.surge_mps = k.surge_mps;
+            refs.sway_mps = k.sway_mps;
+            refs.surge_accel_mps2 = 0.0;
+            refs.sway_accel_mps2 = 0.0;
+        }
+        // An episode ends 0.25 m beyond the bound (no event chatter while
+        // passing post after post at the bound).
+        let clear_again = || {
+            posts.iter().all(|p| {
+                (p[0] - nav.ned_m[0]).hypot(p[1] - nav.ned_m[1]) - sc.post_diameter_m / 2.0
+                    >= g.post_clearance_m + 0.25
+            })
+        };
+        let episode = if self.too_close {
+            !clear_again()
+        } else {
+            kept.is_some()
+        };
+        if episode != self.too_close {
+            self.too_close = episode;
+            let (code, text) = match kept {
+                Some(k) => (
+                    event_code::FAILSAFE_ENTER,
+                    format!(
+                        "guidance: keeping clear of a post ({:.2} m < {:.2} m)",
+                        k.clearance_m, g.post_clearance_m
+                    ),
+                ),
+                None => (
+                    event_code::FAILSAFE_EXIT,
+                    "guidance: clear of the posts".to_string(),
+                ),
+            };
+            tracing::info!("{text} at {t_s:.1} s");
+            self.ev_pub.publish_with(now, now, |x| {
+                x.code = code;
+                x.process = ProcessId::Guidance as u32;
+                x.text = fixed_str(&text);
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Writes the track's read-out at `t_s` for the vehicle at `nav` into `x`.
+    fn write_track(&self, t_s: f64, nav: &NavPose, x: &mut References) {
+        let Some(tr) = &self.track else {
+            x.track_state = track_state::OFF;
+            return;
+        };
+        x.track_rejected = tr.rejected_total();
+        x.track_frame_seq = self.track_frame_seq;
+        match tr.estimate(t_s, nav) {
+            Some(e) => {
+                x.track_state = track_state::TRACKING;
+                x.track_distance_m = e.distance_m;
+                x.track_alpha_rad = e.alpha_rad;
+                x.track_distance_rate_mps = e.distance_rate_mps;
+                x.track_alpha_rate_radps = e.alpha_rate_radps;
+                x.track_cov_d_alpha = e.cov_d_alpha;
+                x.track_centre_ned_m = e.centre_ned_m;
+            }
+            None => {
+                x.track_state = track_state::NONE;
+                x.track_distance_m = f64::NAN;
+                x.track_alpha_rad = f64::NAN;
+                x.track_distance_rate_mps = f64::NAN;
+                x.track_alpha_rate_radps = f64::NAN;
+                x.track_cov_d_alpha = [f64::NAN; 3];
+                x.track_centre_ned_m = [f64::NAN; 2];
+            }
+        }
     }
 
     /// The outer loop's state (tests).
@@ -253,20 +442,28 @@ impl PeriodicNode for GuidanceNode {
             })?;
             return Ok(Flow::Continue);
         }
-        let m_in = new_meas.last().map(|m| MeasurementInput {
-            stamp_s: ns_to_s(m.header.stamp_ns),
-            valid: m.valid == 1,
-            alpha_rad: m.alpha_rad,
-            distance_m: m.distance_corrected_m,
-            ping_yaw_rad: if m.ping_pose_valid == 1 {
-                m.ping_yaw_rad()
-            } else {
-                f64::NAN
-            },
-        });
-        let out = self.g.step(t_s, &nav_in, m_in.as_ref());
+        // Every new measurement goes through the track in order; guidance
+        // takes the last (normally the only one).
+        let mut m_in = None;
+        for m in &new_meas {
+            m_in = Some(self.measurement_input(m));
+        }
+        let mut out = self.g.step(t_s, &nav_in, m_in.as_ref());
         let ratio = self.ratio;
+        let pose = NavPose {
+            ned_m: [n.position_ned_m[0], n.position_ned_m[1]],
+            yaw_rad: n.yaw_rad(),
+            body_velocity_mps: [vel(u_mps), vel(v_mps)],
+            yaw_rate_radps: vel(n.yaw_rate_radps()),
+        };
+        let mut track = References::default();
+        self.write_track(t_s, &pose, &mut track);
+        self.keep_clear_of_posts(now, t_s, &pose, &mut out.refs)?;
         self.refs_pub.publish_with(now, now, |x| {
+            *x = References {
+                header: x.header,
+                ..track
+            };
             x.surge_mps = out.refs.surge_mps;
             x.sway_mps = out.refs.sway_mps;
             x.yaw_rad = out.refs.yaw_rad;
@@ -312,6 +509,10 @@ mod tests {
         refs: Sub<References>,
         misses: Sub<DeadlineMiss>,
         node: Periodic<GuidanceNode>,
+        /// Sonar to centre minus the distance to the net: r_m − the mount.
+        centre_beyond_m: f64,
+        /// The sonar's pose for a vehicle at the origin facing north.
+        ping_pose: [f64; 4],
     }
 
     fn world(overrides: &[&str]) -> World {
@@ -328,6 +529,8 @@ mod tests {
                 .unwrap(),
             refs: clock.subscriber(topic::REFERENCES).unwrap(),
             misses: clock.subscriber(topic::DEADLINE_MISS).unwrap(),
+            centre_beyond_m: cfg.scene.post_radius_m() - cfg.sonar.mount_position_body_m[0],
+            ping_pose: [cfg.sonar.mount_position_body_m[0], 0.0, 2.0, 0.0],
             node: clock
                 .periodic(&spec(&cfg), |c| GuidanceNode::new(c, &cfg))
                 .unwrap(),
@@ -346,16 +549,20 @@ mod tests {
             assert!(self.refs.take().unwrap().is_none());
             r
         }
-        /// A valid detection of the cage straight ahead, `d` m to the net,
-        /// from a ping at `ping` published at `t`.
+        /// A valid detection of the cage straight ahead, `d` m to the net
+        /// (its centre r_m beyond, from the sonar at the origin facing
+        /// north), from a ping at `ping` published at `t`.
         fn detect(&mut self, ping: u64, t: u64, d: f64) {
+            let centre_m = [d + self.centre_beyond_m, 0.0];
             self.meas
                 .publish(
                     NetMeasurement {
                         valid: 1,
                         distance_m: d,
                         distance_corrected_m: d,
+                        center_m: centre_m,
                         ping_pose_valid: 1,
+                        ping_pose: self.ping_pose,
                         ..Default::default()
                     },
                     ping,
@@ -386,6 +593,55 @@ mod tests {
             r.distance_error_m
         );
         assert_eq!(r.depth_m, 2.0);
+    }
+
+    #[test]
+    fn references_carry_the_track_and_a_fit_off_the_track_is_not_used() {
+        let mut w = world(&[]);
+        let r = w.tick(0);
+        assert_eq!(r.track_state, track_state::NONE);
+        assert!(r.track_distance_m.is_nan());
+        let mut t = 0;
+        for k in 1..=40u64 {
+            if k % 8 == 1 {
+                w.detect(t, t + 50 * MS, 8.0);
+            }
+            t = k * 100 * MS;
+            w.tick(t);
+        }
+        t += 100 * MS;
+        let r = w.tick(t);
+        assert_eq!(r.track_state, track_state::TRACKING);
+        assert!(
+            (r.track_distance_m - 8.0).abs() < 0.05,
+            "{}",
+            r.track_distance_m
+        );
+        assert!(r.track_alpha_rad.abs() < 1e-6);
+        assert!(r.track_cov_d_alpha[0] > 0.0 && r.track_cov_d_alpha[2] > 0.0);
+        assert_eq!(r.track_rejected, 0);
+        let seq = r.track_frame_seq;
+        // A fit 1.5 m nearer (a fish before the net): rejected, not used.
+        w.meas
+            .publish(
+                NetMeasurement {
+                    valid: 1,
+                    frame_seq: 99,
+                    distance_corrected_m: 6.5,
+                    center_m: [6.5 + w.centre_beyond_m, 0.0],
+                    ping_pose_valid: 1,
+                    ping_pose: w.ping_pose,
+                    ..Default::default()
+                },
+                t,
+                t + 50 * MS,
+            )
+            .unwrap();
+        w.tick(t + 100 * MS);
+        let r = w.tick(t + 200 * MS);
+        assert_eq!(r.track_rejected, 1);
+        assert_eq!(r.track_frame_seq, seq, "the fish's frame was not taken in");
+        assert!((r.track_distance_m - 8.0).abs() < 0.05);
     }
 
     #[test]

@@ -144,7 +144,13 @@ impl ToJson for References {
                "phase": Phase::from_u32(self.phase).map(|p| p.name()).unwrap_or("unknown"),
                "laps": self.laps, "rate_ratio": self.rate_ratio,
                "yaw_rate_radps": self.yaw_rate_radps, "surge_accel_mps2": self.surge_accel_mps2,
-               "sway_accel_mps2": self.sway_accel_mps2})
+               "sway_accel_mps2": self.sway_accel_mps2,
+               "track_distance_m": self.track_distance_m, "track_alpha_rad": self.track_alpha_rad,
+               "track_distance_rate_mps": self.track_distance_rate_mps,
+               "track_alpha_rate_radps": self.track_alpha_rate_radps,
+               "track_cov_d_alpha": self.track_cov_d_alpha, "track_centre_ned_m": self.track_centre_ned_m,
+               "track_frame_seq": self.track_frame_seq, "track_state": self.track_state,
+               "track_rejected": self.track_rejected})
     }
 }
 

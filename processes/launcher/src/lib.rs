@@ -31,6 +31,7 @@ pub mod record;
 pub mod recovery;
 pub mod registry;
 mod supervise;
+pub mod trackaudit;
 
 pub use faults::{parse_fault, Fault, FaultKind};
 pub use mission::{resolve_config, run_mission, MissionOptions, MissionOutcome, ReportWriter};

@@ -194,6 +194,9 @@ pub struct Metrics {
     /// Each fault injected and the seconds until the chain worked again.
     #[serde(default)]
     pub faults: Vec<crate::recovery::FaultRecovery>,
+    /// The cage track and the wrong measurements guidance used (issue 16).
+    #[serde(default)]
+    pub track: crate::trackaudit::TrackSummary,
 }
 
 /// One loop's counters from its last Health (`loops` in metrics.json): the

@@ -103,17 +103,7 @@ pub fn model_radius_m(cfg: &Config) -> f64 {
 
 /// Where the map puts the posts, NED, m.
 pub fn map_posts_ned_m(cfg: &Config) -> Vec<[f64; 2]> {
-    let sc = &cfg.scene;
-    let n = sc.post_count as usize;
-    (0..n)
-        .map(|i| {
-            let a = std::f64::consts::TAU * i as f64 / n as f64;
-            [
-                sc.cage_center_ned_m[0] + sc.post_radius_m() * a.cos(),
-                sc.cage_center_ned_m[1] + sc.post_radius_m() * a.sin(),
-            ]
-        })
-        .collect()
+    cfg.scene.post_positions_ned_m(cfg.scene.cage_center_ned_m)
 }
 
 /// The measurement of a frame drawn over it: the fitted circle where the

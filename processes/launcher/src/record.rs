@@ -352,6 +352,7 @@ pub struct Recorder {
     /// series may keep only a window, `recording.series_memory_s`).
     meas_total: u64,
     meas_valid: u64,
+    track_audit: crate::trackaudit::TrackAudit,
     /// A sample of the series was dropped from memory.
     windowed: bool,
     events_log: Vec<EventJson>,
@@ -367,6 +368,11 @@ pub struct Recorder {
     drained_lockstep: bool,
     control_period_ns: u64,
     last_gt: Option<GroundTruth>,
+    /// The pen as it is (map error, deformation in current): the truth of
+    /// the distance metrics.
+    truth: netinspect_world::Structure,
+    /// Recent true vehicle poses (stamp, x, y, yaw): the truth at a ping.
+    truth_poses: std::collections::VecDeque<(u64, [f64; 3])>,
     latency: crate::latency::Analyzer,
     /// Realtime: first ground-truth stamp (CLOCK_MONOTONIC), so series start at 0.
     t0_ns: Option<u64>,
@@ -436,6 +442,9 @@ impl Recorder {
             meas_csv,
             meas_total: 0,
             meas_valid: 0,
+            track_audit: crate::trackaudit::TrackAudit::new(
+                cfg.detector.model.fits_wall(cfg.scene.post_count),
+            ),
             windowed: false,
             cfg: cfg.clone(),
             mcap,
@@ -464,12 +473,14 @@ impl Recorder {
             drained_lockstep: false,
             control_period_ns: s_to_ns(cfg.time.control_period_s),
             last_gt: None,
+            truth_poses: Default::default(),
             latency: crate::latency::Analyzer::new(
                 ctx.mode == netinspect_runtime::Mode::Lockstep,
                 false,
             )?,
             t0_ns: None,
             realtime: ctx.mode == netinspect_runtime::Mode::Realtime,
+            truth: netinspect_world::Structure::from_config(cfg),
             coverage: Coverage::new(netinspect_world::Structure::from_config(cfg), &cfg.camera),
             coverage_next_ns: 0,
             coverage_rec_next_ns: 0,
@@ -553,6 +564,7 @@ impl Recorder {
             self.latency.on_measurement(&m);
         }
         for r in &refs {
+            self.track_audit.on_references(r);
             self.latency.on_references(r);
             self.recovery.on_references(r.header.publish_ns);
             self.rec(topic::REFERENCES, "netinspect.References", r)?;
@@ -643,6 +655,11 @@ impl Recorder {
             t[3]
         )?;
         self.last_gt = Some(*g);
+        if self.truth_poses.len() == TRUTH_POSES {
+            self.truth_poses.pop_front();
+        }
+        self.truth_poses
+            .push_back((g.header.stamp_ns, [p[0], p[1], g.yaw_rad()]));
         self.observe_coverage(g)?;
         self.record_scene(g)?;
         if !self.realtime
@@ -652,8 +669,9 @@ impl Recorder {
             return Ok(());
         }
         let sc = &self.cfg.scene;
-        // Ground truth: the cage where it really is (map + map error).
-        let c = sc.true_cage_center_ned_m();
+        // Ground truth: the cage where it really is (map + map error), its
+        // post circle at the vehicle's depth (posts lean in current).
+        let c = self.truth.post_circle_centre_at(p[2]);
         let r_m = sc.post_radius_m();
         let t0 = if self.realtime {
             *self.t0_ns.get_or_insert(g.header.stamp_ns)
@@ -698,6 +716,8 @@ impl Recorder {
             s.phase = r.phase;
             s.laps = r.laps;
         }
+        self.track_audit
+            .on_truth(self.last_refs.as_ref(), g.header.stamp_ns, s.d_actual_m);
         write_series_row(&mut self.series_csv, &s)?;
         self.samples.push(s);
         let (mem_s, period_s) = (
@@ -793,18 +813,50 @@ impl Recorder {
         Ok(())
     }
 
+    /// The true vehicle pose (x, y, yaw) within half a control period of
+    /// `stamp_ns`, if still remembered.
+    fn truth_pose_at(&self, stamp_ns: u64) -> Option<[f64; 3]> {
+        let tol = (self.control_period_ns / 2).max(1);
+        self.truth_poses
+            .iter()
+            .rev()
+            .find(|(t, _)| t.abs_diff(stamp_ns) <= tol)
+            .map(|(_, p)| *p)
+    }
+
     fn on_meas(&mut self, m: &NetMeasurement) {
         let t_s = ns_to_s(m.header.stamp_ns.saturating_sub(self.t0_ns.unwrap_or(0)));
         let sc = &self.cfg.scene;
-        // The true cage (map + map error): what the detector should find.
-        let c = sc.true_cage_center_ned_m();
-        // Truth at ping time: the pose carried by the measurement (sonar pose).
-        let (d_act, cerr) = if m.ping_pose_valid == 1 {
-            let [sx, sy, _] = m.ping_position_ned_m();
-            let yaw = m.ping_yaw_rad();
-            let mount = self.cfg.sonar.mount_position_body_m;
-            let vx = sx - mount[0] * yaw.cos() + mount[1] * yaw.sin();
-            let vy = sy - mount[0] * yaw.sin() - mount[1] * yaw.cos();
+        // The true cage (map + map error), its post circle at the ping's
+        // depth (posts lean in current): what the detector should find.
+        let z = if m.ping_pose_valid == 1 {
+            m.ping_position_ned_m()[2]
+        } else {
+            self.last_gt.map_or(0.0, |g| g.position_ned_m[2])
+        };
+        let c = self.truth.post_circle_centre_at(z);
+        // Truth at ping time: the true vehicle pose of that instant (the
+        // frame carries navigation's, which drifts); without one, the pose
+        // carried by the measurement (sonar pose).
+        let mount = self.cfg.sonar.mount_position_body_m;
+        let truth = self.truth_pose_at(m.header.stamp_ns);
+        let (d_act, cerr) = if truth.is_some() || m.ping_pose_valid == 1 {
+            let ([vx, vy], yaw) = match truth {
+                Some([x, y, yaw]) => ([x, y], yaw),
+                None => {
+                    let [sx, sy, _] = m.ping_position_ned_m();
+                    let yaw = m.ping_yaw_rad();
+                    (
+                        [
+                            sx - mount[0] * yaw.cos() + mount[1] * yaw.sin(),
+                            sy - mount[0] * yaw.sin() - mount[1] * yaw.cos(),
+                        ],
+                        yaw,
+                    )
+                }
+            };
+            let sx = vx + mount[0] * yaw.cos() - mount[1] * yaw.sin();
+            let sy = vy + mount[0] * yaw.sin() + mount[1] * yaw.cos();
             let est_x = sx + m.center_m[0] * yaw.cos() - m.center_m[1] * yaw.sin();
             let est_y = sy + m.center_m[0] * yaw.sin() + m.center_m[1] * yaw.cos();
             (
@@ -827,6 +879,12 @@ impl Recorder {
         };
         self.meas_total += 1;
         self.meas_valid += u64::from(x.valid);
+        self.track_audit.on_measurement(
+            m.frame_seq,
+            x.valid,
+            x.center_err_m,
+            x.d_corr_m - x.d_actual_m,
+        );
         if let Err(e) = write_meas_row(&mut self.meas_csv, &x) {
             tracing::warn!("measurements.csv: {e}");
         }
@@ -884,6 +942,7 @@ impl Recorder {
         );
         m.detections_total = self.meas_total;
         m.detections_valid = self.meas_valid;
+        m.track = self.track_audit.summary();
         if self.windowed {
             m.series_window_s = Some(self.cfg.recording.series_memory_s);
         }
@@ -934,6 +993,10 @@ fn write_coverage_png(path: &Path, c: &Coverage) -> Result<()> {
 }
 
 const SERIES_HEADER: &str = "t_s,x_m,y_m,z_m,yaw_rad,u_mps,v_mps,r_radps,uc_mps,vc_mps,surge_ref_mps,sway_ref_mps,yaw_d_rad,depth_ref_m,phase,laps,d_actual_m,yaw_ideal_rad,post_clearance_m,rpm0,rpm1,rpm2,rpm3";
+/// True poses remembered for [`Recorder::truth_pose_at`]: measurements
+/// arrive within a few control periods of their ping.
+const TRUTH_POSES: usize = 256;
+
 const MEAS_HEADER: &str = "t_s,valid,reason,d_m,d_corr_m,d_actual_m,center_err_m,n_points,pole";
 
 /// Keeps the last `memory_s` of a series sampled every `period_s` (none

@@ -1,6 +1,10 @@
 //! The `sonar` process: the simulated FLS producer. At every ping instant it
 //! renders the scene from the ground-truth pose of that instant directly into
-//! a loaned shared-memory `SonarFrame` and publishes it (zero-copy).
+//! a loaned shared-memory `SonarFrame` and publishes it (zero-copy). The
+//! frame carries the pose the vehicle's navigation gives for that instant
+//! (`NavState`), as a real sonar's driver stamps its frames: with
+//! navigation drift the image is the truth's and the pose is not. Without
+//! a navigation state yet, the truth's pose stands in.
 //!
 //! With `sonar.producer = "replay:FILE"` it publishes the frames of a
 //! recording instead (see [`crate::replay`]); nothing else in the stack
@@ -46,6 +50,7 @@ pub struct SonarNode {
     period_ns: u64,
     seed: u64,
     gt: Latest<GroundTruth>,
+    nav: Latest<NavState>,
     frames: Pub<SonarFrame>,
     ev_pub: Pub<MissionEvent>,
     sim: Simulator,
@@ -66,6 +71,7 @@ impl SonarNode {
     /// Opens the node's ports on `ctx` (and the replayed recording, if any).
     pub fn new(ctx: &RunContext, cfg: &Config) -> Result<Self, SonarProcessError> {
         let gt = Latest::new_plant_state(Sub::<GroundTruth>::open(ctx, topic::GROUND_TRUTH)?);
+        let nav = Latest::new_plant_state(Sub::<NavState>::open(ctx, topic::NAV_STATE)?);
         let frames = Pub::<SonarFrame>::open(ctx, topic::SONAR_FRAME, ProcessId::Sonar)?;
         let ev_pub = Pub::<MissionEvent>::open(ctx, topic::EVENTS, ProcessId::Sonar)?;
         let sim = Simulator::new(cfg)?;
@@ -87,6 +93,7 @@ impl SonarNode {
             period_ns: ns(cfg.time.sonar_period_s),
             seed: cfg.mission.seed,
             gt,
+            nav,
             frames,
             ev_pub,
             sim,
@@ -109,6 +116,7 @@ impl PeriodicNode for SonarNode {
 
     fn observe(&mut self, act: &Activation) -> Result<(), Self::Error> {
         self.gt.update(act.now_ns, self.lockstep)?;
+        self.nav.update(act.now_ns, self.lockstep)?;
         Ok(())
     }
 
@@ -147,6 +155,15 @@ impl PeriodicNode for SonarNode {
             velocity_rel_water_body_mps: g.body_velocity_rel_water_mps,
             structure: true,
         };
+        // The pose stamped on the frame: navigation's at (or just before)
+        // the ping; the truth's while there is none.
+        let stamped = match self.nav.get() {
+            Some(n) if now.saturating_sub(n.header.stamp_ns) <= self.period_ns => SonarPose {
+                position_ned_m: n.position_ned_m,
+                yaw_rad: n.yaw_rad(),
+            },
+            _ => pose,
+        };
         let (seed, seq) = (self.seed, self.ping_seq);
         let sim = &mut self.sim;
         let fault = self.faults.fault_at(now, seq);
@@ -154,6 +171,7 @@ impl PeriodicNode for SonarNode {
         let dropped = self.frames.dropped();
         let r = self.frames.publish_frame_in_place(now, now, |f| {
             sim.render_at(&pose, &ctx, seed, seq, f)?;
+            f.set_pose(sim.sonar_position_ned(&stamped), stamped.yaw_rad);
             if let Some((kind, _)) = fault {
                 sensor_faults::apply(kind, f, params, seed, seq);
             }

@@ -174,14 +174,7 @@ impl Structure {
         let sc = &cfg.scene;
         let pen = &cfg.pen;
         let center = sc.true_cage_center_ned_m();
-        let rm = sc.post_radius_m();
-        let np = sc.post_count as usize;
-        let posts = (0..np)
-            .map(|i| {
-                let a = std::f64::consts::TAU * i as f64 / np as f64;
-                [center[0] + rm * a.cos(), center[1] + rm * a.sin()]
-            })
-            .collect();
+        let posts = sc.post_positions_ned_m(center);
         let net = match pen.net_shape {
             NetShape::Spheroid => NetGeom::Spheroid {
                 a: sc.net_equator_radius_m,
@@ -525,6 +518,23 @@ impl Structure {
                         weight: self.texture_weight(px, py, zu),
                     });
                 }
+            }
+        }
+    }
+
+    /// The centre of the post circle at world depth `z`, NED, m: the true
+    /// centre, moved downstream as far as the posts lean there in current
+    /// (the rigid centre above the net's top and without deformation).
+    pub fn post_circle_centre_at(&self, z: f64) -> [f64; 2] {
+        match &self.deform {
+            None => self.center,
+            Some(df) => {
+                let zu = df.to_rigid([0.0, 0.0, z])[2].max(df.z_top);
+                let sh = df.displacement_m(zu);
+                [
+                    self.center[0] + df.dir[0] * sh,
+                    self.center[1] + df.dir[1] * sh,
+                ]
             }
         }
     }

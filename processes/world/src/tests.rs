@@ -54,6 +54,20 @@ fn the_deformed_net_moves_downstream_by_the_model() {
     assert!(b[1] > 0.2 && b[2] < bottom - 0.3, "{b:?}");
     let back = df.to_rigid(b);
     assert!((back[2] - bottom).abs() < 1e-12 && back[1].abs() < 1e-12);
+    // The post circle's centre at a world depth moves with the posts (the
+    // truth of the distance metrics): the rigid centre at the top, the
+    // leaning posts' at the bottom.
+    assert_eq!(st.post_circle_centre_at(top), st.center);
+    assert_eq!(st.post_circle_centre_at(top - 1.0), st.center);
+    let cb = st.post_circle_centre_at(b[2]);
+    assert!(
+        (cb[0] - b[0]).abs() < 1e-9 && (cb[1] - b[1]).abs() < 1e-9,
+        "{cb:?} {b:?}"
+    );
+    assert_eq!(
+        Structure::from_config(&cfg()).post_circle_centre_at(5.0),
+        [30.0, 0.0]
+    );
 }
 
 #[test]
