@@ -541,7 +541,7 @@ pub struct DetectorConfig {
     pub bilateral_sigma_space: f64,
     /// Binary threshold ξ (Eq. 4.8), grey level. Assumption.
     pub threshold: u8,
-    /// > 0: ξ is this many grey levels above the median grey of the fan's
+    /// When positive, ξ is this many grey levels above the median grey of the fan's
     /// nonzero pixels of each frame instead of `threshold` (a threshold on
     /// the returns' level over the water's, which a sonar's gain moves with
     /// the returns). 0 = the fixed ξ.
