@@ -853,7 +853,7 @@ impl Default for TrackConfig {
             enabled: true,
             centre_sigma_m: 0.1,
             distance_sigma_m: 0.05,
-            process_noise_m_per_sqrt_s: 0.05,
+            process_noise_m_per_sqrt_s: 0.03,
             gate_chi2: 9.21,
             reset_after_rejects: 3,
             restart_offset_m: 1.0,

@@ -551,28 +551,52 @@ fn filtered(
 }
 
 /// ξ of Eq. 4.8 for `canvas`: `fixed`, or with `above_median_grey` > 0 the
-/// median grey of its nonzero pixels (the fan's water: returns fill a few
-/// per cent of a fan) plus that much, clamped to 1–254. A log-compressed
-/// sonar image (grey ∝ dB) moves every level by the same amount when the
-/// gain or the source level changes, so this ξ keeps the returns it selects;
-/// the fixed one loses them in a weaker image and admits speckle in a
-/// stronger one. A canvas without nonzero pixels keeps `fixed`.
-pub fn frame_threshold(canvas: &GrayCanvas, fixed: u8, above_median_grey: f64) -> u8 {
+/// water's level plus that much, clamped to 1–254. The water's level is the
+/// median grey of the fan (returns fill a few per cent of a fan): with
+/// `fan_px` (the fan's pixel count, the rest of the canvas 0) its zeros
+/// count as water; without, the median of the nonzero pixels, and when
+/// those are under a quarter of the canvas (a noise-gated or synthetic
+/// image whose water is black) there is no level to go by and ξ stays
+/// `fixed`. A log-compressed sonar image (grey ∝ dB) moves every level by
+/// the same amount when the gain or the source level changes, so this ξ
+/// keeps the returns it selects; the fixed one loses them in a weaker image
+/// and admits speckle in a stronger one.
+pub fn frame_threshold(
+    canvas: &GrayCanvas,
+    fan_px: Option<usize>,
+    fixed: u8,
+    above_median_grey: f64,
+) -> u8 {
     if above_median_grey.is_nan() || above_median_grey <= 0.0 {
         return fixed;
     }
-    let mut hist = [0u32; 256];
+    let mut hist = [0u64; 256];
     for &v in canvas.data() {
         hist[usize::from(v)] += 1;
     }
-    let n: u64 = hist[1..].iter().map(|&c| u64::from(c)).sum();
+    let total = canvas.data().len() as u64;
+    let n = match fan_px {
+        Some(f) if f > 0 => {
+            let f = (f as u64).min(total);
+            hist[0] = hist[0].saturating_sub(total - f);
+            hist.iter().sum::<u64>()
+        }
+        _ => {
+            hist[0] = 0;
+            let n: u64 = hist.iter().sum();
+            if 4 * n < total {
+                return fixed;
+            }
+            n
+        }
+    };
     if n == 0 {
         return fixed;
     }
     let mut acc = 0u64;
     let mut median = 255u8;
-    for (g, &c) in hist.iter().enumerate().skip(1) {
-        acc += u64::from(c);
+    for (g, &c) in hist.iter().enumerate() {
+        acc += c;
         if 2 * acc >= n {
             median = g as u8;
             break;

@@ -474,6 +474,7 @@ impl Detector {
         // Bilateral + threshold (Eq. 4.5–4.8); ξ fixed or over the water's level.
         let xi = crate::bilateral::frame_threshold(
             canvas,
+            fan_px,
             self.cfg.threshold,
             self.cfg.threshold_above_median_grey,
         );

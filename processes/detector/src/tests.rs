@@ -777,14 +777,22 @@ fn the_frame_threshold_follows_the_waters_level() {
         }
         c
     };
-    assert_eq!(frame_threshold(&make(51, 150), 90, 39.0), 90);
+    let half = Some(GrayCanvas::thesis().data().len() / 2);
+    assert_eq!(frame_threshold(&make(51, 150), None, 90, 39.0), 90);
+    assert_eq!(frame_threshold(&make(51, 150), half, 90, 39.0), 90);
     // 6 dB weaker (25 grey lower everywhere): ξ follows, the returns stay.
-    let weak = frame_threshold(&make(26, 125), 90, 39.0);
+    let weak = frame_threshold(&make(26, 125), None, 90, 39.0);
     assert_eq!(weak, 65);
     assert!(125 >= weak && 26 < weak);
     // 0 = the fixed ξ; a blank canvas keeps it too.
-    assert_eq!(frame_threshold(&make(26, 125), 90, 0.0), 90);
-    assert_eq!(frame_threshold(&GrayCanvas::thesis(), 90, 39.0), 90);
+    assert_eq!(frame_threshold(&make(26, 125), None, 90, 0.0), 90);
+    assert_eq!(frame_threshold(&GrayCanvas::thesis(), None, 90, 39.0), 90);
     // Clamped below full scale.
-    assert_eq!(frame_threshold(&make(250, 255), 90, 39.0), 254);
+    assert_eq!(frame_threshold(&make(250, 255), None, 90, 39.0), 254);
+    // Black water (noise-gated): without the fan's size there is no level
+    // (the nonzero pixels are the returns): fixed; with it, the fan's
+    // median is 0 and ξ = 39.
+    let black = make(0, 200);
+    assert_eq!(frame_threshold(&black, None, 90, 39.0), 90);
+    assert_eq!(frame_threshold(&black, half, 90, 39.0), 39);
 }
