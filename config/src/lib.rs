@@ -547,6 +547,10 @@ pub struct DetectorConfig {
     /// the returns). 0 = the fixed ξ.
     #[serde(default)]
     pub threshold_above_median_grey: f64,
+    /// Only blobs at most this elongated count as posts on the lattice
+    /// (0 = any blob).
+    #[serde(default)]
+    pub post_max_elongation: f64,
     /// Pole detection applies below this distance, m (Section 6.2.2: 2.9).
     pub d_critical_m: f64,
     /// Minimum blob area for the pole, px (Section 6.2.2: 100).

@@ -459,6 +459,12 @@ fn sonar(k: &mut Checker, so: &SonarConfig) {
 /// `[detector]`.
 fn detector(k: &mut Checker, d: &DetectorConfig) {
     k.f(
+        "detector.post_max_elongation",
+        d.post_max_elongation,
+        0.0,
+        100.0,
+    );
+    k.f(
         "detector.threshold_above_median_grey",
         d.threshold_above_median_grey,
         0.0,

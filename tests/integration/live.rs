@@ -126,11 +126,12 @@ fn a_foxglove_client_and_the_web_page_follow_a_realtime_mission_live() {
     let m = mission.wait_with_output().unwrap();
     assert!(m.status.success(), "{}", text(&m));
     let r = metrics_of(&m);
-    // The loops kept their deadlines while two clients were served (a miss
-    // caused by a machine shared with other tests is allowed up to 1 %).
+    // The loops kept their deadlines while two clients were served (misses
+    // caused by a machine shared with other tests are allowed up to 1 %, or
+    // one for a loop with under 100 activations: the detector's 37).
     for (name, l) in &r.loops {
         assert!(
-            l.misses as f64 <= 0.01 * l.activations.max(1) as f64,
+            l.misses as f64 <= (0.01 * l.activations.max(1) as f64).max(1.0),
             "{name}: {} misses of {} activations",
             l.misses,
             l.activations

@@ -41,6 +41,30 @@ impl Blob {
     pub fn centroid_dist(&self, p: [f64; 2]) -> f64 {
         (self.centroid[0] - p[0]).hypot(self.centroid[1] - p[1])
     }
+
+    /// Elongation: the ratio of the pixels' spread along their major and
+    /// minor axes (square root of the covariance's eigenvalues; a pixel's
+    /// own 1/12 px² counts, so a line one pixel thick is finite). 1 for a
+    /// disk; a fish's streak across the beams is 3–6, a post's return
+    /// 1.2–2.4 in the simulator's frames.
+    pub fn elongation(&self) -> f64 {
+        let [mx, my] = self.centroid;
+        let (mut sxx, mut syy, mut sxy, mut n) = (0.0, 0.0, 0.0, 0.0);
+        for [x, y] in self.pixels() {
+            let (dx, dy) = (x - mx, y - my);
+            sxx += dx * dx;
+            syy += dy * dy;
+            sxy += dx * dy;
+            n += 1.0;
+        }
+        if n < 1.0 {
+            return 1.0;
+        }
+        let (a, b, c) = (sxx / n + 1.0 / 12.0, syy / n + 1.0 / 12.0, sxy / n);
+        let mean = 0.5 * (a + b);
+        let d = (0.25 * (a - b) * (a - b) + c * c).sqrt();
+        ((mean + d) / (mean - d).max(1e-9)).sqrt()
+    }
 }
 
 fn find(parent: &mut [u32], mut i: u32) -> u32 {

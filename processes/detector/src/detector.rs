@@ -711,6 +711,7 @@ impl Detector {
                 band_px,
                 self.post_step_rad,
                 band_px / self.r_px,
+                self.cfg.post_max_elongation,
             ))
         } else {
             evidence::blobs_on_circle(blobs, center, self.r_px, band_px, FULL_WEIGHT_AREA_PX)

@@ -202,7 +202,9 @@ pub fn blobs_on_circle(
 /// the centre sit, within ±`tol_rad`, on one lattice of step `spacing_rad`
 /// (2π / post count). Each blob's angle is that of its pixels in the band.
 /// The posts of a cage line up on the lattice; fish, the tether and
-/// particles that a circle happens to pass through do not.
+/// particles that a circle happens to pass through do not. With
+/// `max_elongation` > 0 only compact blobs count (a post's return, not a
+/// fish's streak: Section 7.1's pole detection by shape).
 pub fn lattice_returns(
     blobs: &[Blob],
     c: [f64; 2],
@@ -210,12 +212,14 @@ pub fn lattice_returns(
     band_px: f64,
     spacing_rad: f64,
     tol_rad: f64,
+    max_elongation: f64,
 ) -> u32 {
     if !(spacing_rad.is_finite() && spacing_rad > 0.0) {
         return 0;
     }
     let angles: Vec<f64> = blobs
         .iter()
+        .filter(|b| max_elongation <= 0.0 || b.elongation() <= max_elongation)
         .filter_map(|b| {
             let (mut sx, mut sy, mut n) = (0.0, 0.0, 0u32);
             for q in b.pixels() {
@@ -258,6 +262,46 @@ pub fn white_share(binary: &GrayCanvas, fan_px: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_compact_blobs_count_as_posts_on_the_lattice() {
+        // Six returns on a circle of 150 px around (256, 300) at the posts'
+        // 18° spacing: three disks (posts) and three 40 × 5 px streaks
+        // across the radius's normal (fish broadside).
+        let mut c = canvas(0);
+        let (cx, cy, r) = (256.0f64, 300.0f64, 150.0f64);
+        for k in 0..6 {
+            let a = (k as f64 * 18.0 - 45.0).to_radians();
+            let (px, py) = (cx + r * a.cos(), cy + r * a.sin());
+            let (tx, ty) = (-a.sin(), a.cos());
+            for y in 0..c.height() {
+                for x in 0..c.width() {
+                    let (dx, dy) = (x as f64 - px, y as f64 - py);
+                    let inside = if k % 2 == 0 {
+                        dx.hypot(dy) <= 4.0
+                    } else {
+                        let along = dx * tx + dy * ty;
+                        let across = dx * a.cos() + dy * a.sin();
+                        along.abs() <= 20.0 && across.abs() <= 2.5
+                    };
+                    if inside {
+                        let w = c.width();
+                        c.data_mut()[y * w + x] = 255;
+                    }
+                }
+            }
+        }
+        let blobs = crate::blobs::label_blobs(&c, 4, [256.0, 598.0]);
+        assert_eq!(blobs.len(), 6);
+        let mut el: Vec<f64> = blobs.iter().map(|b| b.elongation()).collect();
+        el.sort_by(f64::total_cmp);
+        assert!(el[..3].iter().all(|e| *e < 1.3), "{el:?}");
+        assert!(el[3..].iter().all(|e| *e > 5.0), "{el:?}");
+        let step = 18f64.to_radians();
+        let count = |max_el| lattice_returns(&blobs, [cx, cy], r, 8.0, step, 0.05, max_el);
+        assert_eq!(count(0.0), 6);
+        assert_eq!(count(3.0), 3);
+    }
 
     fn canvas(v: u8) -> GrayCanvas {
         let mut c = GrayCanvas::thesis();
