@@ -796,3 +796,41 @@ fn the_frame_threshold_follows_the_waters_level() {
     assert_eq!(frame_threshold(&black, None, 90, 39.0), 90);
     assert_eq!(frame_threshold(&black, half, 90, 39.0), 39);
 }
+
+/// A frame with two circles of posts (a neighbouring cage 7 m to port,
+/// posts only): from either prior and without one the detector takes one
+/// of them whole, never a circle between them, and keeps it while it
+/// tracks it. (From the neighbour's prior it takes the cage that explains
+/// more returns: a map prior gives way to the image.)
+#[test]
+fn a_frame_with_two_cages_gives_one_of_them_never_a_mixture() {
+    let (r, m) = (detector().radius_px(), detector().m_per_px());
+    let (a, b) = (m_to_px([8.6, 3.5], m), m_to_px([8.6, -3.5], m));
+    let mut img = synth::speckled_scene(11, a, r, 30.0);
+    for p in synth::post_positions(b, r, 20, 0.1) {
+        if synth::in_fan(p[0], p[1], 512.0, 598.0) {
+            synth::draw_disk(&mut img, p, 5.0, 210);
+        }
+    }
+    let whole = |det: &Detection| {
+        let (ea, eb) = (dist(det.center_px, a) * m, dist(det.center_px, b) * m);
+        assert!(det.valid && ea.min(eb) < 0.3, "{det:?}: {ea} m / {eb} m");
+        if ea < eb {
+            a
+        } else {
+            b
+        }
+    };
+    for prior in [Some(a), Some(b), None] {
+        let mut d = detector();
+        let first = d.process_canvas(&img, prior);
+        let which = whole(&first);
+        // Tracking it: one fit in its gate, the same cage.
+        let next = d.process_canvas(&img, Some(first.center_px));
+        assert_eq!(next.hypotheses, 0, "{next:?}");
+        assert_eq!(whole(&next), which);
+    }
+    // From the cage's own prior, that cage.
+    let det = detector().process_canvas(&img, Some(a));
+    assert_eq!(whole(&det), a);
+}
