@@ -155,6 +155,12 @@ pub fn prior_from_pose(
     m_to_px(m, m_per_px)
 }
 
+/// A tracked circle that explains this many returns more than an acquired
+/// one needs (`detector.acquire_min_returns`) is a cage: the track's check
+/// keeps it (a wrong lock, on a circle through a few fish or the net band,
+/// explains fewer).
+const TRACK_KEEP_MARGIN_BLOBS: f64 = 2.0;
+
 /// {M} metres → canvas px (Eq. 4.18/4.19).
 pub fn m_to_px(m: [f64; 2], m_per_px: f64) -> [f64; 2] {
     let (w, h) = canvas_dims();
@@ -549,7 +555,15 @@ impl Detector {
             && self.since_search + 1 >= self.cfg.acquire_check_every;
         let mut det = if search && (!tracking || check) {
             self.since_search = 0;
-            self.acquire(canvas, &blobs, sonar, prior.or(self.previous_px), dump)
+            let keep = tracking.then_some(self.cfg.acquire_min_returns + TRACK_KEEP_MARGIN_BLOBS);
+            self.acquire(
+                canvas,
+                &blobs,
+                sonar,
+                prior.or(self.previous_px),
+                keep,
+                dump,
+            )
         } else {
             self.since_search = self.since_search.saturating_add(1);
             let mut det = self.fit_stage(&blobs, sonar, prior.or(self.previous_px), dump);
@@ -578,13 +592,17 @@ impl Detector {
     /// hypothesis whose circle explains the most separate returns (blobs
     /// within `evidence_band_m` of it; ties by supported arc) wins. The prior
     /// keeps its result unless another valid hypothesis, more than
-    /// `SAME_CIRCLE_M` from it, explains `PRIOR_MARGIN_BLOBS` more returns.
+    /// `SAME_CIRCLE_M` from it, explains `PRIOR_MARGIN_BLOBS` more returns;
+    /// with `keep_at` (a track being checked) a prior whose circle explains
+    /// at least that many returns is kept whatever else the image holds (a
+    /// neighbouring cage with more posts in view does not take the track).
     fn acquire(
         &self,
         canvas: &GrayCanvas,
         blobs: &[Blob],
         sonar: [f64; 2],
         prior: Option<[f64; 2]>,
+        keep_at: Option<f64>,
         dump: Option<&mut Dump>,
     ) -> Detection {
         const SAME_CIRCLE_M: f64 = 0.5;
@@ -658,7 +676,8 @@ impl Detector {
                 let apart_m = (p.1.center_px[0] - q.1.center_px[0])
                     .hypot(p.1.center_px[1] - q.1.center_px[1])
                     * self.m_per_px;
-                if apart_m <= SAME_CIRCLE_M || q.2 <= p.2 + PRIOR_MARGIN_BLOBS {
+                let solid = keep_at.is_some_and(|k| p.2 >= k);
+                if solid || apart_m <= SAME_CIRCLE_M || q.2 <= p.2 + PRIOR_MARGIN_BLOBS {
                     0
                 } else {
                     b

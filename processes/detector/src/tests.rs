@@ -800,8 +800,9 @@ fn the_frame_threshold_follows_the_waters_level() {
 /// A frame with two circles of posts (a neighbouring cage 7 m to port,
 /// posts only): from either prior and without one the detector takes one
 /// of them whole, never a circle between them, and keeps it while it
-/// tracks it. (From the neighbour's prior it takes the cage that explains
-/// more returns: a map prior gives way to the image.)
+/// tracks it, through the track's checks too. (From a map prior on the
+/// neighbour it takes the cage that explains more returns: a map gives way
+/// to the image, a track that explains enough posts does not.)
 #[test]
 fn a_frame_with_two_cages_gives_one_of_them_never_a_mixture() {
     let (r, m) = (detector().radius_px(), detector().m_per_px());
@@ -833,4 +834,18 @@ fn a_frame_with_two_cages_gives_one_of_them_never_a_mixture() {
     // From the cage's own prior, that cage.
     let det = detector().process_canvas(&img, Some(a));
     assert_eq!(whole(&det), a);
+    // A detector tracking the neighbour (it alone in view first) keeps it
+    // through the track's checks, though the other shows more posts.
+    let c = cfg();
+    let mut d = detector();
+    let alone = synth::speckled_scene(12, b, r, 30.0);
+    let mut last = d.process_canvas(&alone, Some(b));
+    assert_eq!(whole(&last), b);
+    let mut checks = 0;
+    for _ in 0..3 * c.detector.acquire_check_every {
+        last = d.process_canvas(&img, Some(last.center_px));
+        checks += usize::from(last.hypotheses > 0);
+        assert_eq!(whole(&last), b, "{last:?}");
+    }
+    assert!(checks >= 2, "{checks} checks");
 }
