@@ -138,6 +138,24 @@ pub struct Clearance {
     pub sway_mps: f64,
 }
 
+/// The nearest of `posts_ned_m` (radius `post_radius_m`) to `vehicle_ned_m`:
+/// the clearance to its surface, m, and the post; None without posts.
+pub fn nearest_post(
+    vehicle_ned_m: [f64; 2],
+    posts_ned_m: &[[f64; 2]],
+    post_radius_m: f64,
+) -> Option<(f64, [f64; 2])> {
+    posts_ned_m
+        .iter()
+        .map(|p| {
+            (
+                (p[0] - vehicle_ned_m[0]).hypot(p[1] - vehicle_ned_m[1]) - post_radius_m,
+                *p,
+            )
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+}
+
 /// Keeps `required_m` of clearance from every post (Section 7.1's collision
 /// risk near the net when no post is seen): posts at `posts_ned_m` (the
 /// remembered ones, placed around the tracked centre), of radius
@@ -162,11 +180,8 @@ pub fn keep_clear_of_posts(
     gain_per_s: f64,
     max_mps: f64,
 ) -> Option<Clearance> {
-    let (dist, post) = posts_ned_m
-        .iter()
-        .map(|p| ((p[0] - vehicle_ned_m[0]).hypot(p[1] - vehicle_ned_m[1]), *p))
-        .min_by(|a, b| a.0.total_cmp(&b.0))?;
-    let clearance_m = dist - post_radius_m;
+    let (clearance_m, post) = nearest_post(vehicle_ned_m, posts_ned_m, post_radius_m)?;
+    let dist = (post[0] - vehicle_ned_m[0]).hypot(post[1] - vehicle_ned_m[1]);
     if clearance_m.is_nan() || clearance_m >= required_m || dist <= 1e-9 || !yaw_rad.is_finite() {
         return None;
     }

@@ -253,10 +253,8 @@ impl GuidanceNode {
         // An episode ends 0.25 m beyond the bound (no event chatter while
         // passing post after post at the bound).
         let clear_again = || {
-            posts.iter().all(|p| {
-                (p[0] - nav.ned_m[0]).hypot(p[1] - nav.ned_m[1]) - sc.post_diameter_m / 2.0
-                    >= g.post_clearance_m + 0.25
-            })
+            crate::nearest_post(nav.ned_m, &posts, sc.post_diameter_m / 2.0)
+                .is_none_or(|(c, _)| c >= g.post_clearance_m + 0.25)
         };
         let episode = if self.too_close {
             !clear_again()

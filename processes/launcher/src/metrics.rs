@@ -13,7 +13,6 @@ use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use shared_types::angle::wrap_pi;
 use std::collections::BTreeMap;
-use std::f64::consts::PI;
 use std::path::Path;
 
 /// One sample per control period, from ground truth and the references in force.
@@ -98,17 +97,13 @@ pub fn yaw_ideal(x: f64, y: f64, center: [f64; 2]) -> f64 {
     (center[1] - y).atan2(center[0] - x)
 }
 
-/// Clearance from the vehicle centre to the nearest post surface.
-pub fn post_clearance(x: f64, y: f64, center: [f64; 2], r_m: f64, n: u32, post_d_m: f64) -> f64 {
-    let mut best = f64::INFINITY;
-    for i in 0..n {
-        let a = 2.0 * PI * f64::from(i) / f64::from(n);
-        let px = center[0] + r_m * a.cos();
-        let py = center[1] + r_m * a.sin();
-        let d = ((x - px).powi(2) + (y - py).powi(2)).sqrt() - post_d_m / 2.0;
-        best = best.min(d);
-    }
-    best
+/// Clearance from the vehicle centre to the nearest post surface, posts at
+/// `posts_ned_m` (`SceneConfig::post_positions_ned_m`); infinite without.
+pub fn post_clearance(x: f64, y: f64, posts_ned_m: &[[f64; 2]], post_d_m: f64) -> f64 {
+    posts_ned_m
+        .iter()
+        .map(|p| ((x - p[0]).powi(2) + (y - p[1]).powi(2)).sqrt() - post_d_m / 2.0)
+        .fold(f64::INFINITY, f64::min)
 }
 
 fn rmse(xs: impl Iterator<Item = f64>) -> Option<f64> {
@@ -329,7 +324,11 @@ mod tests {
         assert!((d_actual(15.0, 0.0, [30.0, 0.0], 6.4) - 8.6).abs() < 1e-12);
         assert!(yaw_ideal(15.0, 0.0, [30.0, 0.0]).abs() < 1e-12);
         // Post at angle 180°: (23.6, 0); vehicle at (21.6, 0) → 2 m − 0.15 m.
-        let c = post_clearance(21.6, 0.0, [30.0, 0.0], 6.4, 20, 0.3);
+        let posts = netinspect_config::Config::default_config()
+            .unwrap()
+            .scene
+            .post_positions_ned_m([30.0, 0.0]);
+        let c = post_clearance(21.6, 0.0, &posts, 0.3);
         assert!((c - 1.85).abs() < 1e-9, "{c}");
     }
 

@@ -694,9 +694,7 @@ impl Recorder {
             post_clearance_m: metrics::post_clearance(
                 p[0],
                 p[1],
-                c,
-                r_m,
-                sc.post_count,
+                &sc.post_positions_ned_m(c),
                 sc.post_diameter_m,
             ),
             rpm: [
