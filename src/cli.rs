@@ -216,6 +216,11 @@ enum Cmd {
         /// `distance_correction` line or adding a [detector] section.
         #[arg(long)]
         write: Option<PathBuf>,
+        /// Write an overlay PNG of every miss here: each cage frame not
+        /// within 0.5 m, each frame without the cage reported valid (the true
+        /// centre and post circle in magenta).
+        #[arg(long)]
+        dump_misses: Option<PathBuf>,
         /// Scenario or config file.
         #[arg(long, default_value = "T1")]
         config: String,
@@ -598,6 +603,7 @@ pub fn main() -> Result<()> {
             cold,
             calibrate,
             write,
+            dump_misses,
             config,
             clutter,
             set,
@@ -629,7 +635,7 @@ pub fn main() -> Result<()> {
                 print(j, &v, |v| v.to_string());
                 return Ok(());
             }
-            let rows = tools::accuracy::rows(&cfg, &cases, n, off)?;
+            let rows = tools::accuracy::rows(&cfg, &cases, n, off, dump_misses.as_deref())?;
             let v = tools::accuracy::rows_json(&rows);
             print(j, &v, tools::accuracy::rows_summary);
         }

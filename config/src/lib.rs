@@ -619,6 +619,10 @@ pub struct DetectorConfig {
     /// The pole adjustment (Eq. 4.21–4.23) only for a pole within this of
     /// the fitted circle, m (0 = always, the thesis).
     pub pole_adjust_max_m: f64,
+    /// With an initial condition, only a blob whose centroid lies within
+    /// this of the prior circle is taken for the pole (Section 4.4.3), m
+    /// (0 = the nearest blob, the thesis).
+    pub pole_gate_m: f64,
     /// The initial condition when not tracking (issue 16 item 4).
     pub acquisition: Acquisition,
     /// Invalid pings in a row after which the track is dropped and the

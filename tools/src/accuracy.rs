@@ -27,6 +27,7 @@ use serde::Serialize;
 use serde_json::{json, Value};
 use shared_types::SonarFrame;
 use std::f64::consts::TAU;
+use std::path::Path;
 
 /// Error bound of an accurate estimate (Section 4.4.4), m.
 pub const ACCURACY_BOUND_M: f64 = 0.5;
@@ -70,7 +71,19 @@ pub struct Row {
     /// Frames with a fish outside the net in view (between the vehicle and
     /// the net), %.
     pub fish_outside_frames_pct: f64,
+    /// Frames whose corrected distance (Eq. 6.13) is valid and within
+    /// [`DISTANCE_BOUND_M`] of d_actual (Eq. 6.11), % of `n`.
+    pub distance_within_pct: f64,
+    /// Why the cage frames that were not valid were rejected:
+    /// (`invalid_reason` name, frames), most frequent first.
+    pub invalid_reasons: Vec<(String, usize)>,
+    /// Why the frames without the cage were rejected, as above (`ok` =
+    /// reported valid).
+    pub no_cage_reasons: Vec<(String, usize)>,
 }
+
+/// Error bound of an accurate distance (issue 16), m.
+pub const DISTANCE_BOUND_M: f64 = 0.2;
 
 /// splitmix64: a tiny seeded generator for the pose jitter.
 struct Mix(u64);
@@ -122,7 +135,7 @@ fn pose_of(
 
 /// One row of Table 4.3: `n` frames around the cage at `distance_m`, `depth_m`.
 pub fn accuracy_row(cfg: &Config, distance_m: f64, depth_m: f64, n: usize) -> Result<Row> {
-    accuracy_row_with_offset(cfg, distance_m, depth_m, n, Some([0.0; 2]))
+    accuracy_row_with_offset(cfg, distance_m, depth_m, n, Some([0.0; 2]), None)
 }
 
 /// [`accuracy_row`] with the first prior computed from a cage position
@@ -133,8 +146,9 @@ pub fn accuracy_row_with_offset(
     depth_m: f64,
     n: usize,
     prior_offset_m: Option<[f64; 2]>,
+    dump_misses: Option<&Path>,
 ) -> Result<Row> {
-    let frames = run_row(cfg, distance_m, depth_m, n, prior_offset_m)?;
+    let frames = run_row(cfg, distance_m, depth_m, n, prior_offset_m, dump_misses)?;
     Ok(summarise(distance_m, depth_m, n, &frames))
 }
 
@@ -150,7 +164,7 @@ pub fn row_errors(
     n: usize,
     prior_offset_m: Option<[f64; 2]>,
 ) -> Result<Vec<Option<f64>>> {
-    Ok(run_row(cfg, distance_m, depth_m, n, prior_offset_m)?
+    Ok(run_row(cfg, distance_m, depth_m, n, prior_offset_m, None)?
         .into_iter()
         .map(|f| f.center_error_m)
         .collect())
@@ -167,22 +181,34 @@ pub struct FrameResult {
     pub distance_error_m: f64,
     /// Corrected distance (Eq. 6.13) minus d_actual, m; `None` if invalid.
     pub corrected_distance_error_m: Option<f64>,
+    /// `invalid_reason` of the detection (0 = valid).
+    pub reason: u32,
     /// The same pose with no cage in view was reported valid.
     pub no_cage_valid: bool,
+    /// `invalid_reason` of the detection with no cage in view.
+    pub no_cage_reason: u32,
     /// A fish was in view.
     pub fish_in_view: bool,
     /// A fish outside the net was in view.
     pub fish_outside_in_view: bool,
 }
 
-/// Runs the frames of a row (see [`row_errors`]).
+/// Runs the frames of a row (see [`row_errors`]). With `dump_misses`, every
+/// cage frame that is not accurate and every frame without the cage that is
+/// reported valid is written there as an overlay PNG
+/// (`D_Z_FRAME_{miss,false}_REASON.png`: the fit as `detect --dump` draws
+/// it, the true centre and post circle in magenta).
 pub fn run_row(
     cfg: &Config,
     distance_m: f64,
     depth_m: f64,
     n: usize,
     prior_offset_m: Option<[f64; 2]>,
+    dump_misses: Option<&Path>,
 ) -> Result<Vec<FrameResult>> {
+    if let Some(dir) = dump_misses {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
     let mut sim = Simulator::new(cfg).context("sonar simulator")?;
     let mut det = Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
     let mut tracker_cfg = cfg.clone();
@@ -219,13 +245,34 @@ pub fn run_row(
             det_nc.set_previous_px(None);
         }
         let prior = tracker.prior_px(&frame).filter(|_| !cold);
-        let mut d = det.process_frame(&frame, prior);
+        let (mut d, dump) = match dump_misses {
+            Some(_) => {
+                let (d, dump) = det.process_frame_with_dump(&frame, prior);
+                (d, Some(dump))
+            }
+            None => (det.process_frame(&frame, prior), None),
+        };
+        let truth_px = det.prior_from_m(truth);
+        let miss = !d.valid
+            || (d.center_m[0] - truth[0]).hypot(d.center_m[1] - truth[1]) > ACCURACY_BOUND_M;
+        if let (Some(dir), Some(dump), true) = (dump_misses, &dump, miss) {
+            write_miss(dir, distance_m, depth_m, i, "miss", &d, dump, truth_px)?;
+        }
         tracker.update(&frame, &mut d);
         ctx.structure = false;
         sim.render_at(&pose, &ctx, cfg.mission.seed, i as u64, &mut frame)
             .with_context(|| format!("rendering frame {i} at {p:?} without the pen"))?;
         let prior_nc = tracker_nc.prior_px(&frame).filter(|_| !cold);
-        let mut d_nc = det_nc.process_frame(&frame, prior_nc);
+        let mut d_nc = match dump_misses {
+            Some(dir) => {
+                let (d_nc, dump) = det_nc.process_frame_with_dump(&frame, prior_nc);
+                if d_nc.valid {
+                    write_miss(dir, distance_m, depth_m, i, "false", &d_nc, &dump, truth_px)?;
+                }
+                d_nc
+            }
+            None => det_nc.process_frame(&frame, prior_nc),
+        };
         tracker_nc.update(&frame, &mut d_nc);
         let c = cfg.scene.cage_center_ned_m;
         let d_actual = (p[0] - c[0]).hypot(p[1] - c[1]) - cfg.scene.post_radius_m();
@@ -236,12 +283,54 @@ pub fn run_row(
             gamma_rad: d.gamma_rad,
             distance_error_m: d.distance_m - d_actual,
             corrected_distance_error_m: d.valid.then_some(d.distance_corrected_m - d_actual),
+            reason: d.reason,
             no_cage_valid: d_nc.valid,
+            no_cage_reason: d_nc.reason,
             fish_in_view: st.fish_in_view > 0,
             fish_outside_in_view: st.fish_outside_in_view > 0,
         });
     }
     Ok(out)
+}
+
+/// Writes the overlay of a missed frame, with the true centre marked.
+#[allow(clippy::too_many_arguments)]
+fn write_miss(
+    dir: &Path,
+    distance_m: f64,
+    depth_m: f64,
+    i: usize,
+    what: &str,
+    d: &netinspect_detector::Detection,
+    dump: &netinspect_detector::Dump,
+    truth_px: [f64; 2],
+) -> Result<()> {
+    let mut img = crate::offline::overlay(d, dump);
+    let mut put = |x: f64, y: f64| {
+        if x >= 0.0 && y >= 0.0 && (x as u32) < img.width() && (y as u32) < img.height() {
+            img.put_pixel(x as u32, y as u32, image::Rgb([255, 0, 255]));
+        }
+    };
+    for k in -6i32..=6 {
+        for (dx, dy) in [(k, k), (k, -k)] {
+            put(truth_px[0] + f64::from(dx), truth_px[1] + f64::from(dy));
+        }
+    }
+    // The true post circle, dotted.
+    for k in 0..360 {
+        let (s, c) = (f64::from(k) * TAU / 360.0).sin_cos();
+        put(
+            truth_px[0] + dump.radius_px * c,
+            truth_px[1] + dump.radius_px * s,
+        );
+    }
+    let path = dir.join(format!(
+        "{distance_m:.1}_{depth_m:.1}_{i:04}_{what}_{}_{:.0}returns.png",
+        shared_types::invalid_reason::name(d.reason),
+        d.returns
+    ));
+    img.save(&path)
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -282,12 +371,41 @@ fn summarise(distance_m: f64, depth_m: f64, n: usize, frames: &[FrameResult]) ->
         false_valid_pct: pct(count(|f| f.no_cage_valid)),
         fish_frames_pct: pct(count(|f| f.fish_in_view)),
         fish_outside_frames_pct: pct(count(|f| f.fish_outside_in_view)),
+        distance_within_pct: pct(frames
+            .iter()
+            .filter(|f| {
+                f.corrected_distance_error_m
+                    .is_some_and(|e| e.abs() <= DISTANCE_BOUND_M)
+            })
+            .count()),
+        invalid_reasons: reason_counts(frames.iter().filter(|f| f.reason != 0).map(|f| f.reason)),
+        no_cage_reasons: reason_counts(frames.iter().map(|f| f.no_cage_reason)),
     }
+}
+
+/// (`invalid_reason` name, count), most frequent first.
+fn reason_counts(codes: impl Iterator<Item = u32>) -> Vec<(String, usize)> {
+    let mut m = std::collections::BTreeMap::<u32, usize>::new();
+    for c in codes {
+        *m.entry(c).or_default() += 1;
+    }
+    let mut v: Vec<(String, usize)> = m
+        .into_iter()
+        .map(|(c, k)| (shared_types::invalid_reason::name(c).to_string(), k))
+        .collect();
+    v.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
+    v
 }
 
 /// The 7 rows of Table 4.3 (rows run in parallel on the available cores).
 pub fn table(cfg: &Config, n: usize) -> Result<Vec<Row>> {
-    rows(cfg, &TABLE_4_3.map(|(d, z, _)| (d, z)), n, Some([0.0; 2]))
+    rows(
+        cfg,
+        &TABLE_4_3.map(|(d, z, _)| (d, z)),
+        n,
+        Some([0.0; 2]),
+        None,
+    )
 }
 
 /// Several rows, run in parallel on the available cores, in input order.
@@ -296,6 +414,7 @@ pub fn rows(
     cases: &[(f64, f64)],
     n: usize,
     prior_offset_m: Option<[f64; 2]>,
+    dump_misses: Option<&Path>,
 ) -> Result<Vec<Row>> {
     let workers = std::thread::available_parallelism()
         .map(|p| p.get())
@@ -310,7 +429,7 @@ pub fn rows(
             s.spawn(|| loop {
                 let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 let Some(&(d, z)) = cases.get(k) else { break };
-                let r = accuracy_row_with_offset(cfg, d, z, n, prior_offset_m);
+                let r = accuracy_row_with_offset(cfg, d, z, n, prior_offset_m, dump_misses);
                 if let Ok(mut slot) = results[k].lock() {
                     *slot = Some(r);
                 }
@@ -333,7 +452,7 @@ pub fn rows(
 pub fn calibrate_distance(cfg: &Config, cases: &[(f64, f64)], n: usize) -> Result<Value> {
     let mut samples = Vec::new();
     for &(d, z) in cases {
-        for f in run_row(cfg, d, z, n, Some([0.0; 2]))? {
+        for f in run_row(cfg, d, z, n, Some([0.0; 2]), None)? {
             if f.gamma_rad.is_finite() && f.distance_error_m.is_finite() {
                 samples.push((f.gamma_rad, f.distance_error_m));
             }
@@ -371,6 +490,9 @@ pub fn rows_json(rows: &[Row]) -> Value {
             "distance_error_median_m": if r.distance_error_median_m.is_finite() { json!(r.distance_error_median_m) } else { Value::Null },
             "false_valid_pct": r.false_valid_pct, "fish_frames_pct": r.fish_frames_pct,
             "fish_outside_frames_pct": r.fish_outside_frames_pct,
+            "distance_within_pct": r.distance_within_pct,
+            "invalid_reasons": r.invalid_reasons.iter().map(|(k, n)| json!([k, n])).collect::<Vec<_>>(),
+            "no_cage_reasons": r.no_cage_reasons.iter().map(|(k, n)| json!([k, n])).collect::<Vec<_>>(),
             "thesis_pct": thesis_pct(r.distance_m, r.depth_m),
         })).collect::<Vec<_>>()
     })
@@ -379,7 +501,7 @@ pub fn rows_json(rows: &[Row]) -> Value {
 /// Human table of [`rows_json`].
 pub fn rows_summary(v: &Value) -> String {
     let mut s = format!(
-        "{:>8} {:>8} {:>6} {:>10} {:>8} {:>10} {:>8} {:>11} {:>12} {:>6} {:>9}\n",
+        "{:>8} {:>8} {:>6} {:>10} {:>8} {:>10} {:>8} {:>11} {:>10} {:>12} {:>6} {:>9}\n",
         "dist_m",
         "depth_m",
         "n",
@@ -388,6 +510,7 @@ pub fn rows_summary(v: &Value) -> String {
         "median_m",
         "thesis%",
         "dist_err_m",
+        "dist<=0.2%",
         "false_valid%",
         "fish%",
         "outside%"
@@ -395,7 +518,7 @@ pub fn rows_summary(v: &Value) -> String {
     let f = |x: &Value, p: usize| x.as_f64().map_or("-".to_string(), |v| format!("{v:.p$}"));
     for r in v["rows"].as_array().into_iter().flatten() {
         s.push_str(&format!(
-            "{:>8} {:>8} {:>6} {:>10} {:>8} {:>10} {:>8} {:>11} {:>12} {:>6} {:>9}\n",
+            "{:>8} {:>8} {:>6} {:>10} {:>8} {:>10} {:>8} {:>11} {:>10} {:>12} {:>6} {:>9}\n",
             f(&r["distance_m"], 1),
             f(&r["depth_m"], 1),
             r["n"],
@@ -404,9 +527,29 @@ pub fn rows_summary(v: &Value) -> String {
             f(&r["median_error_m"], 3),
             f(&r["thesis_pct"], 2),
             f(&r["distance_error_median_m"], 3),
+            f(&r["distance_within_pct"], 1),
             f(&r["false_valid_pct"], 2),
             f(&r["fish_frames_pct"], 1),
             f(&r["fish_outside_frames_pct"], 1),
+        ));
+    }
+    // Why frames were rejected, per row (cage frames / frames without it).
+    let reasons = |x: &Value| {
+        x.as_array()
+            .into_iter()
+            .flatten()
+            .map(|p| format!("{} {}", p[0].as_str().unwrap_or("?"), p[1]))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    s.push_str("rejected: cage frames | frames without the cage (ok = reported valid)\n");
+    for r in v["rows"].as_array().into_iter().flatten() {
+        s.push_str(&format!(
+            "{:>8} {:>8}  {} | {}\n",
+            f(&r["distance_m"], 1),
+            f(&r["depth_m"], 1),
+            reasons(&r["invalid_reasons"]),
+            reasons(&r["no_cage_reasons"]),
         ));
     }
     s
@@ -481,7 +624,9 @@ mod tests {
             gamma_rad: 0.0,
             distance_error_m: 0.0,
             corrected_distance_error_m: e.map(|x| -x),
+            reason: if e.is_some() { 0 } else { 9 },
             no_cage_valid: nc,
+            no_cage_reason: if nc { 0 } else { 9 },
             fish_in_view: nc,
             fish_outside_in_view: false,
         };
@@ -498,5 +643,12 @@ mod tests {
         assert!((r.distance_error_median_m - 0.3).abs() < 1e-12);
         assert_eq!(r.false_valid_pct, 25.0);
         assert_eq!(r.fish_frames_pct, 25.0);
+        // |error| <= 0.2 m: 0.1 only (0.7 and 0.3 are beyond).
+        assert_eq!(r.distance_within_pct, 25.0);
+        assert_eq!(r.invalid_reasons, vec![("no_support".to_string(), 1)]);
+        assert_eq!(
+            r.no_cage_reasons,
+            vec![("no_support".to_string(), 3), ("ok".to_string(), 1)]
+        );
     }
 }

@@ -64,6 +64,9 @@ pub struct Detection {
     /// [`evidence::blobs_on_circle`]), plus its supported arc / 360°; 0 when
     /// tracking.
     pub acquire_score: f64,
+    /// Separate returns the circle explains (posts on the lattice, see
+    /// [`Detector::returns_on`]); 0 when not computed.
+    pub returns: f64,
     /// ns per stage, [`shared_types::stage`] indices. In the fused fast path
     /// the threshold is part of BILATERAL and THRESHOLD is 0.
     pub stage_ns: [u64; stage::COUNT],
@@ -572,6 +575,7 @@ impl Detector {
             }
             if search && det.valid {
                 let returns = self.returns_on(&blobs, det.center_px);
+                det.returns = returns;
                 if returns < self.cfg.track_min_returns {
                     det.valid = false;
                     det.reason = invalid_reason::NO_SUPPORT;
@@ -648,6 +652,7 @@ impl Detector {
             if det.valid {
                 self.check_evidence(canvas, &mut det);
                 let returns = self.returns_on(blobs, det.center_px);
+                det.returns = returns;
                 score = returns + det.support_deg / 360.0;
             }
             results.push((h, det, score));
@@ -696,6 +701,7 @@ impl Detector {
                 let mut det = self.fit_stage(blobs, sonar, Some(h), Some(d));
                 if det.valid {
                     self.check_evidence(canvas, &mut det);
+                    det.returns = self.returns_on(blobs, det.center_px);
                 }
                 det
             }
@@ -720,7 +726,7 @@ impl Detector {
     /// Separate returns the circle centred at `center` explains: posts on
     /// the configured spacing (evidence::lattice_returns); without posts,
     /// blobs on the circle (evidence::blobs_on_circle).
-    fn returns_on(&self, blobs: &[Blob], center: [f64; 2]) -> f64 {
+    pub fn returns_on(&self, blobs: &[Blob], center: [f64; 2]) -> f64 {
         let band_px = self.cfg.evidence_band_m / self.m_per_px;
         if self.post_step_rad > 0.0 {
             f64::from(evidence::lattice_returns(
@@ -942,9 +948,32 @@ impl Detector {
         }
 
         // Pole detection (Section 4.4.3, Fig. 4.9).
+        // IMPROVEMENT (`pole_gate_m`): with an initial condition the pole
+        // is the nearest blob on the prior circle, not a fish in front of it.
+        let pole = match given.filter(|_| cfg.pole_gate_m > 0.0) {
+            None => Some((ni, nearest)),
+            Some(p) => {
+                let gate = cfg.pole_gate_m / self.m_per_px;
+                blobs
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, b)| (b.centroid_dist(p) - self.r_px).abs() <= gate)
+                    .min_by(|a, b| {
+                        a.1.centroid_dist(sonar)
+                            .total_cmp(&b.1.centroid_dist(sonar))
+                    })
+            }
+        };
         let mut is_pole = vec![false; blobs.len()];
         let mut pole_detected = false;
-        if det.distance_m < cfg.d_critical_m && nearest.area > cfg.a_min_px {
+        let (ni, nearest) = pole.unwrap_or((ni, nearest));
+        let w_c = nearest.centroid;
+        let pole_range_m = if cfg.distance_to_centroid {
+            nearest.centroid_dist(sonar)
+        } else {
+            nearest.nearest_dist_px
+        } * self.m_per_px;
+        if pole.is_some() && pole_range_m < cfg.d_critical_m && nearest.area > cfg.a_min_px {
             let d_w = nearest.centroid_dist(sonar);
             let behind = blobs.iter().enumerate().any(|(i, b)| {
                 i != ni && b.centroid_dist(w_c) < cfg.d_max_px && b.centroid_dist(sonar) > d_w

@@ -198,9 +198,10 @@ pub fn blobs_on_circle(
 }
 
 /// Returns on the circle (centre `c`, radius `r_px`, band ±`band_px`)
-/// spaced as the posts are: the largest number of blobs whose angles around
-/// the centre sit, within ±`tol_rad`, on one lattice of step `spacing_rad`
-/// (2π / post count). Each blob's angle is that of its pixels in the band.
+/// spaced as the posts are: the largest number of sites of one lattice of
+/// step `spacing_rad` (2π / post count) occupied by a blob whose angle
+/// around the centre sits on the site within ±`tol_rad` (each site counts
+/// once). Each blob's angle is that of its pixels in the band.
 /// The posts of a cage line up on the lattice; fish, the tether and
 /// particles that a circle happens to pass through do not. With
 /// `max_elongation` > 0 only compact blobs count (a post's return, not a
@@ -234,20 +235,26 @@ pub fn lattice_returns(
             (n > 0).then(|| sy.atan2(sx))
         })
         .collect();
-    let off_lattice = |a: f64| {
-        let k = (a / spacing_rad).round();
-        (a - k * spacing_rad).abs()
+    // Each lattice site counts once: a post is one return, and a school of
+    // fish whose blobs crowd one site (or a post split in two) is not
+    // several posts.
+    let sites = ((std::f64::consts::TAU / spacing_rad).round() as i64).max(1);
+    let site_of = |d: f64| -> Option<i64> {
+        let k = (d / spacing_rad).round();
+        ((d - k * spacing_rad).abs() <= tol_rad).then(|| (k as i64).rem_euclid(sites))
     };
+    let mut occupied: Vec<i64> = Vec::with_capacity(angles.len());
     angles
         .iter()
         .map(|a0| {
-            angles
-                .iter()
-                .filter(|a| {
-                    let d = (*a - a0).rem_euclid(std::f64::consts::TAU);
-                    off_lattice(d) <= tol_rad || off_lattice(d - std::f64::consts::TAU) <= tol_rad
-                })
-                .count() as u32
+            occupied.clear();
+            occupied.extend(angles.iter().filter_map(|a| {
+                let d = (*a - a0).rem_euclid(std::f64::consts::TAU);
+                site_of(d).or_else(|| site_of(d - std::f64::consts::TAU))
+            }));
+            occupied.sort_unstable();
+            occupied.dedup();
+            occupied.len() as u32
         })
         .max()
         .unwrap_or(0)
@@ -301,6 +308,37 @@ mod tests {
         let count = |max_el| lattice_returns(&blobs, [cx, cy], r, 8.0, step, 0.05, max_el);
         assert_eq!(count(0.0), 6);
         assert_eq!(count(3.0), 3);
+    }
+
+    #[test]
+    fn a_school_crowding_one_lattice_site_is_one_return() {
+        // Three posts on the 18° lattice, and a school of 4 compact fish
+        // within ±1° of a fourth site, at different ranges in the band.
+        let mut c = canvas(0);
+        let (cx, cy, r) = (256.0f64, 300.0f64, 150.0f64);
+        let disk = |c: &mut GrayCanvas, a_deg: f64, dr: f64| {
+            let a = a_deg.to_radians();
+            crate::synth::draw_disk(
+                c,
+                [cx + (r + dr) * a.cos(), cy + (r + dr) * a.sin()],
+                2.0,
+                255,
+            );
+        };
+        for k in 0..3 {
+            disk(&mut c, f64::from(k) * 18.0 - 45.0, 0.0);
+        }
+        for (k, dr) in [-9.0, -4.0, 1.0, 6.0].into_iter().enumerate() {
+            disk(&mut c, 8.4 + 0.4 * k as f64, dr);
+        }
+        let blobs = crate::blobs::label_blobs(&c, 4, [256.0, 598.0]);
+        assert_eq!(blobs.len(), 7);
+        let step = 18f64.to_radians();
+        // The school's site counts once: 4, not 7.
+        assert_eq!(
+            lattice_returns(&blobs, [cx, cy], r, 10.0, step, 0.03, 3.0),
+            4
+        );
     }
 
     fn canvas(v: u8) -> GrayCanvas {

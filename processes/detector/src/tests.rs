@@ -394,6 +394,63 @@ fn pole_in_front_of_an_arc_is_detected_and_centre_adjusted() {
     assert!(dump.binary == bilateral_threshold_fast(&img, 9, 75.0, 75.0, 90).unwrap());
 }
 
+/// A fish between the sonar and the net (issue 16): with an initial
+/// condition it is not taken for the pole of Section 4.4.3, so it neither
+/// drags the centre onto itself (Eq. 4.21-4.23) nor removes the real posts
+/// from the fit; with the thesis (`pole_gate_m` = `pole_adjust_max_m` = 0)
+/// the fish is the pole and the cage is lost.
+#[test]
+fn a_fish_in_front_of_the_pole_is_not_taken_for_it() {
+    let draw = |truth: [f64; 2], r: f64, m: f64| {
+        let mut img = GrayCanvas::thesis();
+        for k in -2..=2 {
+            let a = std::f64::consts::FRAC_PI_2 + f64::from(k) * std::f64::consts::TAU / 20.0;
+            synth::draw_disk(
+                &mut img,
+                [truth[0] + r * a.cos(), truth[1] + r * a.sin()],
+                7.0,
+                255,
+            );
+        }
+        // Net: fragments of an arc 10 px (0.25 m) inside the posts.
+        let rn = r - 10.0;
+        for k in -14..=14 {
+            let a0 = std::f64::consts::FRAC_PI_2 + f64::from(k) * 0.035;
+            for t in 0..8 {
+                let a = a0 + f64::from(t) * 0.0035;
+                synth::draw_disk(
+                    &mut img,
+                    [truth[0] + rn * a.cos(), truth[1] + rn * a.sin()],
+                    1.0,
+                    200,
+                );
+            }
+        }
+        // A fish the size of a post, 0.8 m in front of the nearest one.
+        let fish = [truth[0], truth[1] + r + 0.8 / m];
+        synth::draw_disk(&mut img, fish, 7.0, 255);
+        (img, fish)
+    };
+    // 1.8 m from the post circle: centre 8.2 m ahead.
+    let (mut d, r, m, truth, _) = blank_scene(8.2);
+    let (img, fish) = draw(truth, r, m);
+    let prior = Some([truth[0] + 5.0, truth[1] - 5.0]);
+    let det = d.process_canvas(&img, prior);
+    assert!(det.valid, "{det:?}");
+    assert!(det.pole_detected, "{det:?}");
+    assert!(dist(det.center_px, truth) * m < 0.1, "{det:?} vs {truth:?}");
+    // The thesis: the fish is the pole, and the circle is moved through it.
+    let mut c = cfg().detector;
+    c.pole_gate_m = 0.0;
+    c.pole_adjust_max_m = 0.0;
+    let mut thesis = with(&c);
+    let det0 = thesis.process_canvas(&img, prior);
+    assert!(dist(det0.nearest_blob_px, fish) < 0.5, "{det0:?}");
+    // Moved through the fish, its circle misses the posts: the cage is lost.
+    assert!(dist(det0.center_px, truth) * m > 0.5, "{det0:?}");
+    assert_invalid(&det0, invalid_reason::NO_SUPPORT);
+}
+
 #[test]
 fn degenerate_inputs_do_not_panic() {
     let mut d = detector();
