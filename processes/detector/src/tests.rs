@@ -159,6 +159,25 @@ fn bad_frames_are_errors_not_panics() {
     }
     let det = d.process_frame(&f, None);
     assert!(!det.valid, "uniform noise: {det:?}");
+    // Also with the per-frame threshold (median + 39 = 167 here), which
+    // keeps sparse blobs of the noise: the band around any circle through
+    // them is no brighter than the water beside it; with or without a prior.
+    let mut c = cfg().detector;
+    c.threshold_above_median_grey = 39.0;
+    let mut valid = 0;
+    for seed in 0..16u32 {
+        let mut x = 0x1234_5678u32.wrapping_add(seed * 7919);
+        for v in f.data.iter_mut() {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            *v = (x >> 24) as u8;
+        }
+        let mut da = with(&c);
+        let prior = (seed % 2 == 1).then(|| da.prior_from_m([10.0, 0.0]));
+        valid += usize::from(da.process_frame(&f, prior).valid);
+    }
+    assert_eq!(valid, 0, "uniform noise with the per-frame threshold");
     // Wrong canvas size.
     let det = d.process_canvas(&GrayCanvas::new(10, 10), None);
     assert_eq!(det.reason, invalid_reason::BAD_FRAME);
