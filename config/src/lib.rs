@@ -623,6 +623,9 @@ pub struct DetectorConfig {
     /// this of the prior circle is taken for the pole (Section 4.4.3), m
     /// (0 = the nearest blob, the thesis).
     pub pole_gate_m: f64,
+    /// A circle must explain at least this share of the lattice sites
+    /// (posts) in the sonar's fan (0 = off).
+    pub min_visible_share: f64,
     /// The initial condition when not tracking (issue 16 item 4).
     pub acquisition: Acquisition,
     /// Invalid pings in a row after which the track is dropped and the

@@ -67,6 +67,9 @@ pub struct Detection {
     /// Separate returns the circle explains (posts on the lattice, see
     /// [`Detector::returns_on`]); 0 when not computed.
     pub returns: f64,
+    /// Sites of that lattice in the sonar's fan (where a post would be
+    /// seen); 0 when not computed.
+    pub sites_visible: u32,
     /// ns per stage, [`shared_types::stage`] indices. In the fused fast path
     /// the threshold is part of BILATERAL and THRESHOLD is 0.
     pub stage_ns: [u64; stage::COUNT],
@@ -574,9 +577,10 @@ impl Detector {
                 self.check_evidence(canvas, &mut det);
             }
             if search && det.valid {
-                let returns = self.returns_on(&blobs, det.center_px);
+                let (returns, visible) = self.lattice_on(Some(canvas), &blobs, det.center_px);
                 det.returns = returns;
-                if returns < self.cfg.track_min_returns {
+                det.sites_visible = visible;
+                if returns < self.cfg.track_min_returns || self.too_few_of_visible(&det) {
                     det.valid = false;
                     det.reason = invalid_reason::NO_SUPPORT;
                 }
@@ -651,8 +655,9 @@ impl Detector {
             let mut score = f64::NEG_INFINITY;
             if det.valid {
                 self.check_evidence(canvas, &mut det);
-                let returns = self.returns_on(blobs, det.center_px);
+                let (returns, visible) = self.lattice_on(Some(canvas), blobs, det.center_px);
                 det.returns = returns;
+                det.sites_visible = visible;
                 score = returns + det.support_deg / 360.0;
             }
             results.push((h, det, score));
@@ -701,7 +706,8 @@ impl Detector {
                 let mut det = self.fit_stage(blobs, sonar, Some(h), Some(d));
                 if det.valid {
                     self.check_evidence(canvas, &mut det);
-                    det.returns = self.returns_on(blobs, det.center_px);
+                    (det.returns, det.sites_visible) =
+                        self.lattice_on(Some(canvas), blobs, det.center_px);
                 }
                 det
             }
@@ -716,20 +722,39 @@ impl Detector {
         } else {
             self.cfg.acquire_min_returns
         };
-        if det.valid && score < min_returns {
+        if det.valid && (score < min_returns || self.too_few_of_visible(&det)) {
             det.valid = false;
             det.reason = invalid_reason::NO_SUPPORT;
         }
         det
     }
 
+    /// The circle explains fewer than `min_visible_share` of the posts its
+    /// lattice puts in the fan.
+    fn too_few_of_visible(&self, det: &Detection) -> bool {
+        self.cfg.min_visible_share > 0.0
+            && det.sites_visible > 0
+            && det.returns < self.cfg.min_visible_share * f64::from(det.sites_visible)
+    }
+
     /// Separate returns the circle centred at `center` explains: posts on
     /// the configured spacing (evidence::lattice_returns); without posts,
     /// blobs on the circle (evidence::blobs_on_circle).
     pub fn returns_on(&self, blobs: &[Blob], center: [f64; 2]) -> f64 {
+        self.lattice_on(None, blobs, center).0
+    }
+
+    /// [`Self::returns_on`] and, with the grey canvas, the lattice's sites
+    /// in the fan (see [`evidence::visible_sites`]; 0 without posts).
+    pub fn lattice_on(
+        &self,
+        canvas: Option<&GrayCanvas>,
+        blobs: &[Blob],
+        center: [f64; 2],
+    ) -> (f64, u32) {
         let band_px = self.cfg.evidence_band_m / self.m_per_px;
         if self.post_step_rad > 0.0 {
-            f64::from(evidence::lattice_returns(
+            let (n, phase) = evidence::lattice_fit(
                 blobs,
                 center,
                 self.r_px,
@@ -737,9 +762,16 @@ impl Detector {
                 self.post_step_rad,
                 band_px / self.r_px,
                 self.cfg.post_max_elongation,
-            ))
+            );
+            let visible = canvas.map_or(0, |g| {
+                evidence::visible_sites(g, center, self.r_px, self.post_step_rad, phase)
+            });
+            (f64::from(n), visible)
         } else {
-            evidence::blobs_on_circle(blobs, center, self.r_px, band_px, FULL_WEIGHT_AREA_PX)
+            (
+                evidence::blobs_on_circle(blobs, center, self.r_px, band_px, FULL_WEIGHT_AREA_PX),
+                0,
+            )
         }
     }
 

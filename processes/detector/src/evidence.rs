@@ -215,8 +215,31 @@ pub fn lattice_returns(
     tol_rad: f64,
     max_elongation: f64,
 ) -> u32 {
+    lattice_fit(
+        blobs,
+        c,
+        r_px,
+        band_px,
+        spacing_rad,
+        tol_rad,
+        max_elongation,
+    )
+    .0
+}
+
+/// [`lattice_returns`] and the lattice's phase: the angle (rad, around
+/// `c`, canvas axes) of one of its sites.
+pub fn lattice_fit(
+    blobs: &[Blob],
+    c: [f64; 2],
+    r_px: f64,
+    band_px: f64,
+    spacing_rad: f64,
+    tol_rad: f64,
+    max_elongation: f64,
+) -> (u32, f64) {
     if !(spacing_rad.is_finite() && spacing_rad > 0.0) {
-        return 0;
+        return (0, 0.0);
     }
     let angles: Vec<f64> = blobs
         .iter()
@@ -244,20 +267,44 @@ pub fn lattice_returns(
         ((d - k * spacing_rad).abs() <= tol_rad).then(|| (k as i64).rem_euclid(sites))
     };
     let mut occupied: Vec<i64> = Vec::with_capacity(angles.len());
-    angles
-        .iter()
-        .map(|a0| {
-            occupied.clear();
-            occupied.extend(angles.iter().filter_map(|a| {
-                let d = (*a - a0).rem_euclid(std::f64::consts::TAU);
-                site_of(d).or_else(|| site_of(d - std::f64::consts::TAU))
-            }));
-            occupied.sort_unstable();
-            occupied.dedup();
-            occupied.len() as u32
+    let mut best = (0u32, 0.0f64);
+    for a0 in &angles {
+        occupied.clear();
+        occupied.extend(angles.iter().filter_map(|a| {
+            let d = (*a - a0).rem_euclid(std::f64::consts::TAU);
+            site_of(d).or_else(|| site_of(d - std::f64::consts::TAU))
+        }));
+        occupied.sort_unstable();
+        occupied.dedup();
+        if occupied.len() as u32 > best.0 {
+            best = (occupied.len() as u32, *a0);
+        }
+    }
+    best
+}
+
+/// Sites of the lattice (step `spacing_rad`, one site at `phase_rad`) on the
+/// circle (centre `c`, radius `r_px`) that lie in the sonar's fan (a
+/// nonzero pixel of `gray`): where a post would be seen if it were there.
+pub fn visible_sites(
+    gray: &GrayCanvas,
+    c: [f64; 2],
+    r_px: f64,
+    spacing_rad: f64,
+    phase_rad: f64,
+) -> u32 {
+    if !(spacing_rad.is_finite() && spacing_rad > 0.0) {
+        return 0;
+    }
+    let sites = ((std::f64::consts::TAU / spacing_rad).round() as i64).max(1);
+    let (w, h) = (gray.width() as f64, gray.height() as f64);
+    (0..sites)
+        .filter(|k| {
+            let a = phase_rad + *k as f64 * spacing_rad;
+            let (x, y) = (c[0] + r_px * a.cos(), c[1] + r_px * a.sin());
+            x >= 0.0 && y >= 0.0 && x < w && y < h && gray.get(x as usize, y as usize) > 0
         })
-        .max()
-        .unwrap_or(0)
+        .count() as u32
 }
 
 /// Share of the fan that is white in the binary canvas.
@@ -308,6 +355,30 @@ mod tests {
         let count = |max_el| lattice_returns(&blobs, [cx, cy], r, 8.0, step, 0.05, max_el);
         assert_eq!(count(0.0), 6);
         assert_eq!(count(3.0), 3);
+    }
+
+    #[test]
+    fn visible_sites_are_the_lattice_sites_in_the_fan() {
+        // 20 sites on a circle of 150 px around (256, 300): all in a canvas
+        // of water, none where the canvas is 0 (outside the fan).
+        let step = 18f64.to_radians();
+        assert_eq!(
+            visible_sites(&canvas(30), [256.0, 300.0], 150.0, step, 0.05),
+            20
+        );
+        assert_eq!(
+            visible_sites(&canvas(0), [256.0, 300.0], 150.0, step, 0.05),
+            0
+        );
+        // Only the lower half (y > 300) in the fan: the 10 sites below.
+        let mut c = canvas(0);
+        for y in 301..c.height() {
+            for x in 0..c.width() {
+                c.set(x, y, 30);
+            }
+        }
+        assert_eq!(visible_sites(&c, [256.0, 300.0], 150.0, step, 0.05), 10);
+        assert_eq!(visible_sites(&c, [256.0, 300.0], 150.0, 0.0, 0.05), 0);
     }
 
     #[test]

@@ -470,6 +470,47 @@ fn a_fish_in_front_of_the_pole_is_not_taken_for_it() {
     assert_invalid(&det0, invalid_reason::NO_SUPPORT);
 }
 
+/// Three returns on three neighbouring post sites, with the lattice's
+/// other sites in the fan empty (fish that happen to line up), are not a
+/// cage (`min_visible_share`); the same three are accepted with the share
+/// test off (`track_min_returns` = 3 alone).
+#[test]
+fn a_circle_that_explains_few_of_the_posts_in_view_is_not_a_cage() {
+    let (mut d, r, _, truth, _) = blank_scene(9.0);
+    let mut img = GrayCanvas::thesis();
+    img.fill(30);
+    let step = std::f64::consts::TAU / 20.0;
+    for k in -1..=1 {
+        let a = std::f64::consts::FRAC_PI_2 + f64::from(k) * step;
+        synth::draw_disk(
+            &mut img,
+            [truth[0] + r * a.cos(), truth[1] + r * a.sin()],
+            4.0,
+            255,
+        );
+    }
+    let det = d.process_canvas(&img, Some(truth));
+    assert_invalid(&det, invalid_reason::NO_SUPPORT);
+    assert_eq!(det.returns, 3.0, "{det:?}");
+    assert!(det.sites_visible >= 9, "{det:?}");
+    let mut c = cfg().detector;
+    c.min_visible_share = 0.0;
+    let det0 = with(&c).process_canvas(&img, Some(truth));
+    assert!(det0.valid, "{det0:?}");
+    // A cage showing its posts in view: every site drawn.
+    let mut full = GrayCanvas::thesis();
+    full.fill(30);
+    for p in synth::post_positions(truth, r, 20, std::f64::consts::FRAC_PI_2) {
+        synth::draw_disk(&mut full, p, 4.0, 255);
+    }
+    let det1 = detector().process_canvas(&full, Some(truth));
+    assert!(det1.valid, "{det1:?}");
+    assert!(
+        det1.returns >= 0.35 * f64::from(det1.sites_visible),
+        "{det1:?}"
+    );
+}
+
 #[test]
 fn degenerate_inputs_do_not_panic() {
     let mut d = detector();
