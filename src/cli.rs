@@ -201,12 +201,16 @@ enum Cmd {
         table: bool,
         /// Offset DN,DE (m) of the cage position the first prior is computed
         /// from (robustness to a wrong initial condition).
-        #[arg(long, allow_hyphen_values = true, conflicts_with = "cold")]
+        #[arg(long, allow_hyphen_values = true, conflicts_with_all = ["cold", "no_map"])]
         prior_offset: Option<String>,
         /// Every frame on its own: no prior and no track, so each frame is
         /// acquired from the image alone (`detector.acquisition`).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "no_map")]
         cold: bool,
+        /// No map: no prior until the detector finds the cage in the image
+        /// alone, then the track (acquisition without a prior).
+        #[arg(long)]
+        no_map: bool,
         /// Instead: fit detector.distance_correction (Eq. 6.13) from the
         /// frames of the row (or of the table) and print the coefficients.
         #[arg(long)]
@@ -601,6 +605,7 @@ pub fn main() -> Result<()> {
             table,
             prior_offset,
             cold,
+            no_map,
             calibrate,
             write,
             dump_misses,
@@ -609,13 +614,15 @@ pub fn main() -> Result<()> {
             set,
         } => {
             let cfg = config_with_clutter(&config, clutter, set)?;
+            use tools::accuracy::Prior;
             let off = match prior_offset {
                 Some(s) => {
                     let v = tools::offline::parse_floats(&s, 2, "--prior-offset")?;
-                    Some([v[0], v[1]])
+                    Prior::Map([v[0], v[1]])
                 }
-                None if cold => None,
-                None => Some([0.0; 2]),
+                None if cold => Prior::Cold,
+                None if no_map => Prior::NoMap,
+                None => Prior::Map([0.0; 2]),
             };
             let cases: Vec<(f64, f64)> = if table {
                 tools::accuracy::TABLE_4_3

@@ -82,6 +82,19 @@ pub struct Row {
     pub no_cage_reasons: Vec<(String, usize)>,
 }
 
+/// Where a row's first prior comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Prior {
+    /// The map: the cage position offset by this (NED, m; 0 = the known
+    /// position), then the track.
+    Map([f64; 2]),
+    /// No map: no prior until the detector finds the cage in the image
+    /// alone, then the track.
+    NoMap,
+    /// Every frame on its own: no prior and no track.
+    Cold,
+}
+
 /// Error bound of an accurate distance (issue 16), m.
 pub const DISTANCE_BOUND_M: f64 = 0.2;
 
@@ -135,36 +148,36 @@ fn pose_of(
 
 /// One row of Table 4.3: `n` frames around the cage at `distance_m`, `depth_m`.
 pub fn accuracy_row(cfg: &Config, distance_m: f64, depth_m: f64, n: usize) -> Result<Row> {
-    accuracy_row_with_offset(cfg, distance_m, depth_m, n, Some([0.0; 2]), None)
+    accuracy_row_with_offset(cfg, distance_m, depth_m, n, Prior::Map([0.0; 2]), None)
 }
 
-/// [`accuracy_row`] with the first prior computed from a cage position
-/// offset by `prior_offset_m` (NED, m), see [`row_errors`].
+/// [`accuracy_row`] with the first prior from `prior`, see [`row_errors`].
 pub fn accuracy_row_with_offset(
     cfg: &Config,
     distance_m: f64,
     depth_m: f64,
     n: usize,
-    prior_offset_m: Option<[f64; 2]>,
+    prior: Prior,
     dump_misses: Option<&Path>,
 ) -> Result<Row> {
-    let frames = run_row(cfg, distance_m, depth_m, n, prior_offset_m, dump_misses)?;
+    let frames = run_row(cfg, distance_m, depth_m, n, prior, dump_misses)?;
     Ok(summarise(distance_m, depth_m, n, &frames))
 }
 
 /// The centre error (m) of each frame of a row; `None` for an invalid
-/// detection. `prior_offset_m` (NED) is added to the cage position the first
-/// prior is computed from (0 = the known position; non-zero tests how far off
-/// an initial condition the tracking recovers from); None = no prior and no
-/// track at all, every frame acquired alone.
+/// detection. [`Prior::Map`]'s offset (NED) is added to the cage position
+/// the first prior is computed from (0 = the known position; non-zero tests
+/// how far off an initial condition the tracking recovers from);
+/// [`Prior::NoMap`] starts with no prior at all, [`Prior::Cold`] has no
+/// prior and no track, every frame acquired alone.
 pub fn row_errors(
     cfg: &Config,
     distance_m: f64,
     depth_m: f64,
     n: usize,
-    prior_offset_m: Option<[f64; 2]>,
+    prior: Prior,
 ) -> Result<Vec<Option<f64>>> {
-    Ok(run_row(cfg, distance_m, depth_m, n, prior_offset_m, None)?
+    Ok(run_row(cfg, distance_m, depth_m, n, prior, None)?
         .into_iter()
         .map(|f| f.center_error_m)
         .collect())
@@ -203,7 +216,7 @@ pub fn run_row(
     distance_m: f64,
     depth_m: f64,
     n: usize,
-    prior_offset_m: Option<[f64; 2]>,
+    prior: Prior,
     dump_misses: Option<&Path>,
 ) -> Result<Vec<FrameResult>> {
     if let Some(dir) = dump_misses {
@@ -212,15 +225,20 @@ pub fn run_row(
     let mut sim = Simulator::new(cfg).context("sonar simulator")?;
     let mut det = Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
     let mut tracker_cfg = cfg.clone();
-    // None: every frame on its own, no prior and no track (the acquisition
+    // Cold: every frame on its own, no prior and no track (the acquisition
     // alone).
-    let cold = prior_offset_m.is_none();
-    let off = prior_offset_m.unwrap_or_default();
-    tracker_cfg.scene.cage_center_ned_m[0] += off[0];
-    tracker_cfg.scene.cage_center_ned_m[1] += off[1];
-    let mut tracker = PriorTracker::new(&tracker_cfg);
+    let cold = prior == Prior::Cold;
+    if let Prior::Map(off) = prior {
+        tracker_cfg.scene.cage_center_ned_m[0] += off[0];
+        tracker_cfg.scene.cage_center_ned_m[1] += off[1];
+    }
+    let new_tracker = || match prior {
+        Prior::NoMap => PriorTracker::without_map(&tracker_cfg),
+        _ => PriorTracker::new(&tracker_cfg),
+    };
+    let mut tracker = new_tracker();
     let mut det_nc = Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
-    let mut tracker_nc = PriorTracker::new(&tracker_cfg);
+    let mut tracker_nc = new_tracker();
     let mut frame = SonarFrame::new_boxed();
     // Distinct jitter per row, reproducible from the mission seed.
     let mut rng =
@@ -403,7 +421,7 @@ pub fn table(cfg: &Config, n: usize) -> Result<Vec<Row>> {
         cfg,
         &TABLE_4_3.map(|(d, z, _)| (d, z)),
         n,
-        Some([0.0; 2]),
+        Prior::Map([0.0; 2]),
         None,
     )
 }
@@ -413,7 +431,7 @@ pub fn rows(
     cfg: &Config,
     cases: &[(f64, f64)],
     n: usize,
-    prior_offset_m: Option<[f64; 2]>,
+    prior: Prior,
     dump_misses: Option<&Path>,
 ) -> Result<Vec<Row>> {
     let workers = std::thread::available_parallelism()
@@ -429,7 +447,7 @@ pub fn rows(
             s.spawn(|| loop {
                 let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 let Some(&(d, z)) = cases.get(k) else { break };
-                let r = accuracy_row_with_offset(cfg, d, z, n, prior_offset_m, dump_misses);
+                let r = accuracy_row_with_offset(cfg, d, z, n, prior, dump_misses);
                 if let Ok(mut slot) = results[k].lock() {
                     *slot = Some(r);
                 }
@@ -452,7 +470,7 @@ pub fn rows(
 pub fn calibrate_distance(cfg: &Config, cases: &[(f64, f64)], n: usize) -> Result<Value> {
     let mut samples = Vec::new();
     for &(d, z) in cases {
-        for f in run_row(cfg, d, z, n, Some([0.0; 2]), None)? {
+        for f in run_row(cfg, d, z, n, Prior::Map([0.0; 2]), None)? {
             if f.gamma_rad.is_finite() && f.distance_error_m.is_finite() {
                 samples.push((f.gamma_rad, f.distance_error_m));
             }

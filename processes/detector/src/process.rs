@@ -50,6 +50,9 @@ pub struct PriorTracker {
     misses: u32,
     /// The track is confirmed (published valid).
     confirmed: bool,
+    /// The configured cage position is a prior (false: no map, the first
+    /// prior is the first valid estimate).
+    map: bool,
 }
 
 impl PriorTracker {
@@ -66,6 +69,16 @@ impl PriorTracker {
             streak: 0,
             misses: 0,
             confirmed: false,
+            map: true,
+        }
+    }
+
+    /// A tracker with no map: no prior until the detector has found the
+    /// cage in the image (`detector.acquisition = "search"`).
+    pub fn without_map(cfg: &Config) -> Self {
+        Self {
+            map: false,
+            ..Self::new(cfg)
         }
     }
 
@@ -84,7 +97,9 @@ impl PriorTracker {
     /// The prior (px) for this frame, or None to let the detector use its own.
     pub fn prior_px(&self, f: &SonarFrame) -> Option<[f64; 2]> {
         let (xy, yaw) = self.vehicle_pose(f)?;
-        let target = self.last_world.unwrap_or(self.cage_center_ned);
+        let target = self
+            .last_world
+            .or(self.map.then_some(self.cage_center_ned))?;
         Some(prior_from_pose(
             target,
             xy,
@@ -427,5 +442,29 @@ mod tests {
             t.update(&f, &mut d);
             assert!(!d.valid && d.reason == invalid_reason::TENTATIVE, "{k}");
         }
+    }
+
+    #[test]
+    fn without_a_map_the_first_prior_is_the_first_estimate() {
+        let mut cfg = Config::default_config().unwrap();
+        cfg.sonar.mount_position_body_m = [0.0; 3];
+        let mut f = SonarFrame::new_boxed();
+        f.pose_valid = 1;
+        f.set_pose([0.0, 0.0, 2.0], 0.0);
+        assert!(PriorTracker::new(&cfg).prior_px(&f).is_some());
+        let mut t = PriorTracker::without_map(&cfg);
+        assert_eq!(t.prior_px(&f), None);
+        t.update(&f, &mut Detection::default());
+        assert_eq!(t.prior_px(&f), None);
+        let mut d = Detection {
+            valid: true,
+            center_m: [9.0, 0.0],
+            ..Detection::default()
+        };
+        t.update(&f, &mut d);
+        let p = t.prior_px(&f).unwrap();
+        let m_per_px = cfg.sonar.range_max_m / CANVAS_HEIGHT_PX as f64;
+        let q = crate::detector::px_to_m(p, m_per_px);
+        assert!((q[0] - 9.0).abs() < 1e-9 && q[1].abs() < 1e-9, "{q:?}");
     }
 }
