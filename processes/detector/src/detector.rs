@@ -754,7 +754,7 @@ impl Detector {
     ) -> (f64, u32) {
         let band_px = self.cfg.evidence_band_m / self.m_per_px;
         if self.post_step_rad > 0.0 {
-            let (n, phase) = evidence::lattice_fit(
+            let (n, phase) = evidence::lattice_returns(
                 blobs,
                 center,
                 self.r_px,

@@ -205,31 +205,10 @@ pub fn blobs_on_circle(
 /// The posts of a cage line up on the lattice; fish, the tether and
 /// particles that a circle happens to pass through do not. With
 /// `max_elongation` > 0 only compact blobs count (a post's return, not a
-/// fish's streak: Section 7.1's pole detection by shape).
+/// fish's streak: Section 7.1's pole detection by shape). Also returns the
+/// lattice's phase: the angle (rad, around `c`, canvas axes) of one of its
+/// sites.
 pub fn lattice_returns(
-    blobs: &[Blob],
-    c: [f64; 2],
-    r_px: f64,
-    band_px: f64,
-    spacing_rad: f64,
-    tol_rad: f64,
-    max_elongation: f64,
-) -> u32 {
-    lattice_fit(
-        blobs,
-        c,
-        r_px,
-        band_px,
-        spacing_rad,
-        tol_rad,
-        max_elongation,
-    )
-    .0
-}
-
-/// [`lattice_returns`] and the lattice's phase: the angle (rad, around
-/// `c`, canvas axes) of one of its sites.
-pub fn lattice_fit(
     blobs: &[Blob],
     c: [f64; 2],
     r_px: f64,
@@ -352,7 +331,7 @@ mod tests {
         assert!(el[..3].iter().all(|e| *e < 1.3), "{el:?}");
         assert!(el[3..].iter().all(|e| *e > 5.0), "{el:?}");
         let step = 18f64.to_radians();
-        let count = |max_el| lattice_returns(&blobs, [cx, cy], r, 8.0, step, 0.05, max_el);
+        let count = |max_el| lattice_returns(&blobs, [cx, cy], r, 8.0, step, 0.05, max_el).0;
         assert_eq!(count(0.0), 6);
         assert_eq!(count(3.0), 3);
     }
@@ -407,7 +386,7 @@ mod tests {
         let step = 18f64.to_radians();
         // The school's site counts once: 4, not 7.
         assert_eq!(
-            lattice_returns(&blobs, [cx, cy], r, 10.0, step, 0.03, 3.0),
+            lattice_returns(&blobs, [cx, cy], r, 10.0, step, 0.03, 3.0).0,
             4
         );
     }

@@ -355,6 +355,24 @@ fn fit_gate_ignores_the_net_band_inside_the_posts() {
     );
 }
 
+/// Net: fragments of an arc 10 px (0.25 m) inside the posts' circle
+/// (centre `truth`, radius `r` px), on the near side.
+fn draw_net_arc(img: &mut GrayCanvas, truth: [f64; 2], r: f64) {
+    let rn = r - 10.0;
+    for k in -14..=14 {
+        let a0 = std::f64::consts::FRAC_PI_2 + f64::from(k) * 0.035;
+        for t in 0..8 {
+            let a = a0 + f64::from(t) * 0.0035;
+            synth::draw_disk(
+                img,
+                [truth[0] + rn * a.cos(), truth[1] + rn * a.sin()],
+                1.0,
+                200,
+            );
+        }
+    }
+}
+
 #[test]
 fn pole_in_front_of_an_arc_is_detected_and_centre_adjusted() {
     // 1.8 m from the post circle: centre 8.2 m ahead.
@@ -371,20 +389,7 @@ fn pole_in_front_of_an_arc_is_detected_and_centre_adjusted() {
             255,
         );
     }
-    // Net: fragments of an arc 10 px (0.25 m) inside the posts.
-    let rn = r - 10.0;
-    for k in -14..=14 {
-        let a0 = std::f64::consts::FRAC_PI_2 + f64::from(k) * 0.035;
-        for t in 0..8 {
-            let a = a0 + f64::from(t) * 0.0035;
-            synth::draw_disk(
-                &mut img,
-                [truth[0] + rn * a.cos(), truth[1] + rn * a.sin()],
-                1.0,
-                200,
-            );
-        }
-    }
+    draw_net_arc(&mut img, truth, r);
     let (det, dump) = d.process_canvas_with_dump(&img, Some([truth[0] + 5.0, truth[1] - 5.0]));
     assert!(det.valid, "{det:?}");
     assert!(det.pole_detected);
@@ -431,20 +436,7 @@ fn a_fish_in_front_of_the_pole_is_not_taken_for_it() {
                 255,
             );
         }
-        // Net: fragments of an arc 10 px (0.25 m) inside the posts.
-        let rn = r - 10.0;
-        for k in -14..=14 {
-            let a0 = std::f64::consts::FRAC_PI_2 + f64::from(k) * 0.035;
-            for t in 0..8 {
-                let a = a0 + f64::from(t) * 0.0035;
-                synth::draw_disk(
-                    &mut img,
-                    [truth[0] + rn * a.cos(), truth[1] + rn * a.sin()],
-                    1.0,
-                    200,
-                );
-            }
-        }
+        draw_net_arc(&mut img, truth, r);
         // A fish the size of a post, 0.8 m in front of the nearest one.
         let fish = [truth[0], truth[1] + r + 0.8 / m];
         synth::draw_disk(&mut img, fish, 7.0, 255);
