@@ -65,7 +65,7 @@ pub struct Detection {
     /// tracking.
     pub acquire_score: f64,
     /// Separate returns the circle explains (posts on the lattice, see
-    /// [`Detector::returns_on`]); 0 when not computed.
+    /// [`Detector::lattice_on`]); 0 when not computed.
     pub returns: f64,
     /// Sites of that lattice in the sonar's fan (where a post would be
     /// seen); 0 when not computed.
@@ -703,13 +703,12 @@ impl Detector {
         let mut det = match dump {
             // Again with the dump (the same inputs give the same result).
             Some(d) => {
-                let mut det = self.fit_stage(blobs, sonar, Some(h), Some(d));
-                if det.valid {
-                    self.check_evidence(canvas, &mut det);
-                    (det.returns, det.sites_visible) =
-                        self.lattice_on(Some(canvas), blobs, det.center_px);
+                let mut again = self.fit_stage(blobs, sonar, Some(h), Some(d));
+                if again.valid {
+                    self.check_evidence(canvas, &mut again);
+                    (again.returns, again.sites_visible) = (det.returns, det.sites_visible);
                 }
-                det
+                again
             }
             None => det,
         };
@@ -740,12 +739,8 @@ impl Detector {
     /// Separate returns the circle centred at `center` explains: posts on
     /// the configured spacing (evidence::lattice_returns); without posts,
     /// blobs on the circle (evidence::blobs_on_circle).
-    pub fn returns_on(&self, blobs: &[Blob], center: [f64; 2]) -> f64 {
-        self.lattice_on(None, blobs, center).0
-    }
-
-    /// [`Self::returns_on`] and, with the grey canvas, the lattice's sites
-    /// in the fan (see [`evidence::visible_sites`]; 0 without posts).
+    /// With the grey canvas, also the lattice's sites in the fan (see
+    /// [`evidence::visible_sites`]; 0 without posts or canvas).
     pub fn lattice_on(
         &self,
         canvas: Option<&GrayCanvas>,
@@ -918,17 +913,22 @@ impl Detector {
     }
 
     /// Eq. 4.24 (to `blob`), 6.12 and 6.13 into `det`.
+    /// Eq. 4.24 with (x_sonar, y_sonar) (the print repeats y_sonar): the
+    /// sonar's distance to the blob (its nearest pixel, or its centroid
+    /// with `distance_to_centroid`), px.
+    fn blob_range_px(&self, blob: &Blob, sonar: [f64; 2]) -> f64 {
+        if self.cfg.distance_to_centroid {
+            blob.centroid_dist(sonar)
+        } else {
+            blob.nearest_dist_px
+        }
+    }
+
     fn set_distance(&self, det: &mut Detection, blob: &Blob, sonar: [f64; 2]) {
         let cfg = &self.cfg;
         let w_c = blob.centroid;
         det.nearest_blob_px = w_c;
-        // Eq. 4.24 with (x_sonar, y_sonar) (the print repeats y_sonar).
-        let d_px = if cfg.distance_to_centroid {
-            blob.centroid_dist(sonar)
-        } else {
-            blob.nearest_dist_px
-        };
-        det.distance_m = d_px * self.m_per_px;
+        det.distance_m = self.blob_range_px(blob, sonar) * self.m_per_px;
         // Eq. 6.12.
         det.gamma_rad = (sonar[0] - w_c[0]).atan2(sonar[1] - w_c[1]);
         let [c0, c1, c2] = cfg.distance_correction;
@@ -1000,11 +1000,7 @@ impl Detector {
         let mut pole_detected = false;
         let (ni, nearest) = pole.unwrap_or((ni, nearest));
         let w_c = nearest.centroid;
-        let pole_range_m = if cfg.distance_to_centroid {
-            nearest.centroid_dist(sonar)
-        } else {
-            nearest.nearest_dist_px
-        } * self.m_per_px;
+        let pole_range_m = self.blob_range_px(nearest, sonar) * self.m_per_px;
         if pole.is_some() && pole_range_m < cfg.d_critical_m && nearest.area > cfg.a_min_px {
             let d_w = nearest.centroid_dist(sonar);
             let behind = blobs.iter().enumerate().any(|(i, b)| {
