@@ -221,7 +221,8 @@ enum Cmd {
         #[arg(long)]
         write: Option<PathBuf>,
         /// Write an overlay PNG of every miss here: each cage frame not
-        /// within 0.5 m, each frame without the cage reported valid (the true
+        /// within 0.5 m, each accurate one whose distance is off by more
+        /// than 0.2 m, each frame without the cage reported valid (the true
         /// centre and post circle in magenta).
         #[arg(long)]
         dump_misses: Option<PathBuf>,

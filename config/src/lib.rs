@@ -626,6 +626,10 @@ pub struct DetectorConfig {
     /// A circle must explain at least this share of the lattice sites
     /// (posts) in the sonar's fan (0 = off).
     pub min_visible_share: f64,
+    /// The circle may slide along the sonar's line of sight by up to this
+    /// much to the centre whose post lattice explains the most posts, m
+    /// (0 = off).
+    pub lattice_search_m: f64,
     /// The initial condition when not tracking (issue 16 item 4).
     pub acquisition: Acquisition,
     /// Invalid pings in a row after which the track is dropped and the

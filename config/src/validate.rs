@@ -531,6 +531,7 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
     k.f("detector.pole_adjust_max_m", d.pole_adjust_max_m, 0.0, 10.0);
     k.f("detector.pole_gate_m", d.pole_gate_m, 0.0, 10.0);
     k.f("detector.min_visible_share", d.min_visible_share, 0.0, 1.0);
+    k.f("detector.lattice_search_m", d.lattice_search_m, 0.0, 2.0);
     k.u(
         "detector.reacquire_after_invalid",
         u64::from(d.reacquire_after_invalid),

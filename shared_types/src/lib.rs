@@ -537,16 +537,21 @@ pub struct NetMeasurement {
     pub header: Header,
     /// `seq` of the frame measured.
     pub frame_seq: u64,
-    /// Centre (a, b) on the 512 × 598 canvas, px.
+    /// Centre (a, b) on the 512 × 598 canvas of the circle fitted to the
+    /// returns (the posts' faces towards the sonar), px.
     pub center_px: [f64; 2],
-    /// Centre in {M}: x forward, y starboard, m.
+    /// The cage's centre (the posts' axes) in {M}: x forward, y starboard,
+    /// m; `center_px` moved one post radius away from the sonar.
     pub center_m: [f64; 2],
     /// Bearing α to the centre (Eq. 5.26), rad, positive to starboard.
     pub alpha_rad: f64,
     /// Distance to the nearest blob on the fitted circle (Eq. 4.24 over the
     /// blobs the model explains), m.
     pub distance_m: f64,
-    /// Distance corrected with f(γ) (Eq. 6.13), m.
+    /// Distance from the vehicle centre to the post circle, m:
+    /// `distance_m` corrected with f(γ) (Eq. 6.13), or the model's own
+    /// distance (from `center_m`) where the two disagree by more than
+    /// `detector.evidence_band_m`.
     pub distance_corrected_m: f64,
     /// Angle γ of the nearest blob (Eq. 6.12), rad.
     pub gamma_rad: f64,

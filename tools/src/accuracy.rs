@@ -207,10 +207,11 @@ pub struct FrameResult {
 }
 
 /// Runs the frames of a row (see [`row_errors`]). With `dump_misses`, every
-/// cage frame that is not accurate and every frame without the cage that is
-/// reported valid is written there as an overlay PNG
-/// (`D_Z_FRAME_{miss,false}_REASON.png`: the fit as `detect --dump` draws
-/// it, the true centre and post circle in magenta).
+/// cage frame that is not accurate, every accurate one whose distance is
+/// off by more than [`DISTANCE_BOUND_M`] and every frame without the cage
+/// that is reported valid is written there as an overlay PNG
+/// (`D_Z_FRAME_{miss,distance,false}_REASON.png`: the fit as `detect
+/// --dump` draws it, the true centre and post circle in magenta).
 pub fn run_row(
     cfg: &Config,
     distance_m: f64,
@@ -223,7 +224,7 @@ pub fn run_row(
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let mut sim = Simulator::new(cfg).context("sonar simulator")?;
-    let mut det = Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
+    let mut det = Detector::new(&cfg.detector, &cfg.scene, &cfg.sonar)?;
     let mut tracker_cfg = cfg.clone();
     // Cold: every frame on its own, no prior and no track (the acquisition
     // alone).
@@ -237,7 +238,7 @@ pub fn run_row(
         _ => PriorTracker::new(&tracker_cfg),
     };
     let mut tracker = new_tracker();
-    let mut det_nc = Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
+    let mut det_nc = Detector::new(&cfg.detector, &cfg.scene, &cfg.sonar)?;
     let mut tracker_nc = new_tracker();
     let mut frame = SonarFrame::new_boxed();
     // Distinct jitter per row, reproducible from the mission seed.
@@ -271,10 +272,17 @@ pub fn run_row(
             None => (det.process_frame(&frame, prior), None),
         };
         let truth_px = det.prior_from_m(truth);
+        let c = cfg.scene.cage_center_ned_m;
+        let d_actual = (p[0] - c[0]).hypot(p[1] - c[1]) - cfg.scene.post_radius_m();
         let miss = !d.valid
             || (d.center_m[0] - truth[0]).hypot(d.center_m[1] - truth[1]) > ACCURACY_BOUND_M;
-        if let (Some(dir), Some(dump), true) = (dump_misses, &dump, miss) {
-            write_miss(dir, distance_m, depth_m, i, "miss", &d, dump, truth_px)?;
+        let distance_miss = (d.distance_corrected_m - d_actual).abs() > DISTANCE_BOUND_M;
+        if let (Some(dir), Some(dump)) = (dump_misses, &dump) {
+            if miss {
+                write_miss(dir, distance_m, depth_m, i, "miss", &d, dump, truth_px)?;
+            } else if distance_miss {
+                write_miss(dir, distance_m, depth_m, i, "distance", &d, dump, truth_px)?;
+            }
         }
         tracker.update(&frame, &mut d);
         ctx.structure = false;
@@ -292,8 +300,6 @@ pub fn run_row(
             None => det_nc.process_frame(&frame, prior_nc),
         };
         tracker_nc.update(&frame, &mut d_nc);
-        let c = cfg.scene.cage_center_ned_m;
-        let d_actual = (p[0] - c[0]).hypot(p[1] - c[1]) - cfg.scene.post_radius_m();
         out.push(FrameResult {
             center_error_m: d
                 .valid

@@ -519,8 +519,7 @@ pub fn detector(n: usize) -> Result<Value> {
     let dir = std::env::temp_dir().join(format!("netinspect-bench-det-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let mut sim = netinspect_sonar::Simulator::new(&cfg)?;
-    let mut det =
-        netinspect_detector::Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
+    let mut det = netinspect_detector::Detector::new(&cfg.detector, &cfg.scene, &cfg.sonar)?;
     let mut frame = SonarFrame::new_boxed();
     let dc = &cfg.detector;
     let mut results = Vec::new();
@@ -566,8 +565,7 @@ pub fn detector(n: usize) -> Result<Value> {
     // RANSAC needs none).
     let pen = netinspect_config::Config::for_scenario("pen50", &[])?;
     let mut psim = netinspect_sonar::Simulator::new(&pen)?;
-    let mut wdet =
-        netinspect_detector::Detector::new(&pen.detector, &pen.scene, pen.sonar.range_max_m)?;
+    let mut wdet = netinspect_detector::Detector::new(&pen.detector, &pen.scene, &pen.sonar)?;
     let mut wall = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
     let c = pen.scene.true_cage_center_ned_m();
     let r = pen.scene.net_equator_radius_m;

@@ -286,7 +286,7 @@ pub fn detect(
     prior_px: Option<[f64; 2]>,
     dump: Option<&Path>,
 ) -> Result<Vec<Value>> {
-    let mut det = Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?;
+    let mut det = Detector::new(&cfg.detector, &cfg.scene, &cfg.sonar)?;
     let prior = match (prior_px, prior_m) {
         (Some(p), _) => Some(p),
         (None, Some(m)) => Some(det.prior_from_m(m)),

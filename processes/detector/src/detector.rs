@@ -2,7 +2,7 @@
 
 use std::time::Instant;
 
-use netinspect_config::{Acquisition, DetectorConfig, SceneConfig, WallShape};
+use netinspect_config::{Acquisition, DetectorConfig, SceneConfig, SonarConfig, WallShape};
 use shared_types::{invalid_reason, stage, NetMeasurement, SonarFrame};
 
 use crate::acquire::{circle_candidates, HoughParams, FULL_WEIGHT_AREA_PX};
@@ -21,15 +21,20 @@ pub struct Detection {
     pub valid: bool,
     /// Code of [`shared_types::invalid_reason`].
     pub reason: u32,
-    /// Centre (a, b) on the canvas, px.
+    /// Centre (a, b) on the canvas of the circle fitted to the returns,
+    /// px: the circle of the posts' faces towards the sonar.
     pub center_px: [f64; 2],
-    /// Centre in {M}: x forward, y starboard, m.
+    /// The cage's centre (the circle of the posts' axes) in {M}: x
+    /// forward, y starboard, m; `center_px` moved one post radius away from
+    /// the sonar.
     pub center_m: [f64; 2],
     /// Bearing to the centre (Eq. 5.26), rad, positive to starboard.
     pub alpha_rad: f64,
     /// Distance to the nearest blob (Eq. 4.24 + 4.3), m.
     pub distance_m: f64,
-    /// `distance_m − f(γ)` (Eq. 6.13), m.
+    /// `distance_m − f(γ)` (Eq. 6.13), m; the model's distance (vehicle
+    /// centre to the posts' circle about `center_m`) where the two disagree
+    /// by more than `evidence_band_m`.
     pub distance_corrected_m: f64,
     /// γ of the nearest blob (Eq. 6.12), rad.
     pub gamma_rad: f64,
@@ -239,6 +244,11 @@ pub struct Detector {
     since_search: u32,
     /// Angle between neighbouring posts seen from the centre, rad.
     post_step_rad: f64,
+    /// A post's radius, px: how far its face towards the sonar, which
+    /// returns the echo, lies in front of its axis (0 without posts).
+    face_px: f64,
+    /// The sonar's position on the vehicle, body x and y, m.
+    mount_body_m: [f64; 2],
     /// Net-wall mode (issue 17): the wall model's parameters.
     wall: Option<WallParams>,
     /// The last valid wall: distance from the sonar (px) and bearing of
@@ -247,12 +257,14 @@ pub struct Detector {
 }
 
 impl Detector {
-    /// A detector for the thesis canvas of a sonar of range `range_max_m`.
+    /// A detector for the thesis canvas of the sonar `sonar` (its range and
+    /// its mount on the vehicle).
     pub fn new(
         cfg: &DetectorConfig,
         scene: &SceneConfig,
-        range_max_m: f64,
+        sonar: &SonarConfig,
     ) -> Result<Self, DetectError> {
+        let range_max_m = sonar.range_max_m;
         let bad = |name: &'static str, v: f64| DetectError::BadParameter {
             name,
             message: format!("{v}"),
@@ -301,6 +313,15 @@ impl Detector {
             since_search: 0,
             post_step_rad: if scene.post_count > 0 {
                 std::f64::consts::TAU / f64::from(scene.post_count)
+            } else {
+                0.0
+            },
+            mount_body_m: [
+                sonar.mount_position_body_m[0],
+                sonar.mount_position_body_m[1],
+            ],
+            face_px: if scene.post_count > 0 {
+                0.5 * scene.post_diameter_m.max(0.0) / m_per_px
             } else {
                 0.0
             },
@@ -550,7 +571,11 @@ impl Detector {
         }
 
         let t = Instant::now();
-        let prior = prior_px.filter(|p| p.iter().all(|v| v.is_finite()));
+        // The prior is the cage's centre (the posts' axes); the circle of
+        // the returns is the posts' faces, one post radius nearer.
+        let prior = prior_px
+            .filter(|p| p.iter().all(|v| v.is_finite()))
+            .map(|p| self.along_sight(p, sonar, -self.face_px));
         let tracking = self.previous_px.is_some() && self.misses < self.cfg.reacquire_after_invalid;
         let search = self.cfg.acquisition == Acquisition::Search;
         // While tracking, the search runs again every `acquire_check_every`
@@ -577,10 +602,8 @@ impl Detector {
                 self.check_evidence(canvas, &mut det);
             }
             if search && det.valid {
-                let (returns, visible) = self.lattice_on(Some(canvas), &blobs, det.center_px);
-                det.returns = returns;
-                det.sites_visible = visible;
-                if returns < self.cfg.track_min_returns || self.too_few_of_visible(&det) {
+                self.count_posts(canvas, &blobs, sonar, true, &mut det);
+                if det.returns < self.cfg.track_min_returns || self.too_few_of_visible(&det) {
                     det.valid = false;
                     det.reason = invalid_reason::NO_SUPPORT;
                 }
@@ -630,7 +653,7 @@ impl Detector {
             )
             .collect();
         let mut results: Vec<([f64; 2], Detection, f64)> = Vec::with_capacity(hyps.len());
-        for h0 in hyps {
+        for (i, h0) in hyps.into_iter().enumerate() {
             // The gate around a coarse hypothesis cuts off part of the
             // returns; refit from the refined centre until it settles.
             let mut h = h0;
@@ -655,10 +678,11 @@ impl Detector {
             let mut score = f64::NEG_INFINITY;
             if det.valid {
                 self.check_evidence(canvas, &mut det);
-                let (returns, visible) = self.lattice_on(Some(canvas), blobs, det.center_px);
-                det.returns = returns;
-                det.sites_visible = visible;
-                score = returns + det.support_deg / 360.0;
+                // Only the prior's circle slides: a search peak is free
+                // enough already (a circle through fish finds posts).
+                let slide = prior.is_some() && i == 0;
+                self.count_posts(canvas, blobs, sonar, slide, &mut det);
+                score = det.returns + det.support_deg / 360.0;
             }
             results.push((h, det, score));
         }
@@ -706,6 +730,8 @@ impl Detector {
                 let mut again = self.fit_stage(blobs, sonar, Some(h), Some(d));
                 if again.valid {
                     self.check_evidence(canvas, &mut again);
+                    // The chosen hypothesis's post count and its slide.
+                    self.place_center(&mut again, blobs, sonar, det.center_px);
                     (again.returns, again.sites_visible) = (det.returns, det.sites_visible);
                 }
                 again
@@ -941,6 +967,130 @@ impl Detector {
             det.distance_m - (c0 + c1 * g + c2 * g * g + k * (det.distance_m - 2.5));
     }
 
+    /// `p` moved by `l_px` along the sonar's line of sight through it
+    /// (positive: away from the sonar).
+    fn along_sight(&self, p: [f64; 2], sonar: [f64; 2], l_px: f64) -> [f64; 2] {
+        let (dx, dy) = (p[0] - sonar[0], p[1] - sonar[1]);
+        let n = dx.hypot(dy);
+        if n < 1e-9 {
+            return p;
+        }
+        [p[0] + l_px * dx / n, p[1] + l_px * dy / n]
+    }
+
+    /// Puts the circle's centre at `center` (px) and derives what follows
+    /// from it: the cage's centre in metres, the distance and α (Eq. 5.26).
+    /// IMPROVEMENT: the sonar's echo of a post comes from its face towards
+    /// the sonar, one post radius (`scene.post_diameter_m` / 2) in front of
+    /// its axis, near and far posts alike (they all lie within the fan's
+    /// ±30° of the line of sight), so the circle fitted to the returns is
+    /// the axes' circle moved that far towards the sonar; the cage's centre
+    /// is the fitted one moved back. Measured (Table 4.3's poses, typical
+    /// clutter): the fitted centre lies 0.11–0.16 m short along the line
+    /// of sight, 0.00 m across; the moved one 0.02–0.10 m from the truth.
+    /// Along the line of sight α does not change.
+    fn place_center(&self, det: &mut Detection, blobs: &[Blob], sonar: [f64; 2], center: [f64; 2]) {
+        det.center_px = center;
+        det.center_m = px_to_m(self.along_sight(center, sonar, self.face_px), self.m_per_px);
+        // IMPROVEMENT (`model_band_m`, issue 16 item 2): the distance is to
+        // the nearest blob the fitted circle explains (its nearest pixel
+        // within the band of the circle), not to the nearest blob of any
+        // kind; `thesis_distance_m` keeps Eq. 4.24 as printed.
+        if self.cfg.model_band_m > 0.0 {
+            let band = self.cfg.model_band_m / self.m_per_px;
+            let on_model = |b: &&Blob| {
+                ((b.nearest_px[0] - center[0]).hypot(b.nearest_px[1] - center[1]) - self.r_px).abs()
+                    <= band
+            };
+            if let Some(m) = blobs
+                .iter()
+                .filter(on_model)
+                .min_by(|a, b| a.centroid_dist(sonar).total_cmp(&b.centroid_dist(sonar)))
+            {
+                self.set_distance(det, m, sonar);
+            }
+            // The model's own distance: from the vehicle centre to the
+            // posts' circle about the cage's centre. A blob whose corrected
+            // distance disagrees with it by more than `evidence_band_m` is
+            // not the posts (the net hanging inside them, a fish on the
+            // band): the model's distance is taken instead.
+            let c = det.center_m;
+            let [mx, my] = self.mount_body_m;
+            let model_m = (c[0] + mx).hypot(c[1] + my) - self.r_px * self.m_per_px;
+            if !(det.distance_corrected_m - model_m)
+                .abs()
+                .le(&self.cfg.evidence_band_m)
+            {
+                det.distance_corrected_m = model_m;
+            }
+        }
+        // Eq. 5.26.
+        det.alpha_rad = (-(sonar[0] - center[0])).atan2(sonar[1] - center[1]);
+    }
+
+    /// Counts the posts the valid circle `det` explains (`returns`,
+    /// `sites_visible`: [`Self::lattice_on`]). IMPROVEMENT
+    /// (`lattice_search_m`): the circle first slides along the sonar's line
+    /// of sight, up to that far in steps of `evidence_band_m` / 3, to the
+    /// centre whose lattice explains the most posts (the middle of the run
+    /// of such slides nearest to none) if that centre explains more than
+    /// the fitted one and `acquire_min_returns` posts; a circle
+    /// fitted to a net that hangs inside the posts sits beyond the near
+    /// posts and misses the far ones.
+    fn count_posts(
+        &self,
+        canvas: &GrayCanvas,
+        blobs: &[Blob],
+        sonar: [f64; 2],
+        slide: bool,
+        det: &mut Detection,
+    ) {
+        let (returns, visible) = self.lattice_on(Some(canvas), blobs, det.center_px);
+        (det.returns, det.sites_visible) = (returns, visible);
+        let step_m = self.cfg.evidence_band_m / 3.0;
+        if !slide || self.post_step_rad <= 0.0 || self.cfg.lattice_search_m <= 0.0 || step_m <= 0.0
+        {
+            return;
+        }
+        let c = det.center_px;
+        let k_max = (self.cfg.lattice_search_m / step_m).floor() as i32;
+        let at = |k: f64| self.along_sight(c, sonar, k * step_m / self.m_per_px);
+        let counts: Vec<(i32, f64)> = (-k_max..=k_max)
+            .map(|k| (k, self.lattice_on(Some(canvas), blobs, at(f64::from(k))).0))
+            .collect();
+        let best = counts.iter().map(|c| c.1).fold(returns, f64::max);
+        // A slide is a small search: it must meet the search's standard.
+        if best <= returns || best < self.cfg.acquire_min_returns {
+            return;
+        }
+        // The middle of the run of best slides nearest to none: the posts'
+        // band is as wide as the run, its centre the circle through them.
+        let Some(k0) = counts
+            .iter()
+            .filter(|c| c.1 == best)
+            .min_by_key(|c| c.0.abs())
+            .map(|c| c.0)
+        else {
+            return;
+        };
+        let in_run = |k: i32| counts.iter().any(|c| c.0 == k && c.1 == best);
+        let (mut lo, mut hi) = (k0, k0);
+        while in_run(lo - 1) {
+            lo -= 1;
+        }
+        while in_run(hi + 1) {
+            hi += 1;
+        }
+        let mut q = at(0.5 * f64::from(lo + hi));
+        let mut counted = self.lattice_on(Some(canvas), blobs, q);
+        if counted.0 < best {
+            q = at(f64::from(k0));
+            counted = self.lattice_on(Some(canvas), blobs, q);
+        }
+        self.place_center(det, blobs, sonar, q);
+        (det.returns, det.sites_visible) = counted;
+    }
+
     /// The thesis's fit (Sections 4.4.1–4.4.3) from the initial condition
     /// `given` (a prior or the previous estimate; None = behind the nearest
     /// blob), gated around it.
@@ -1116,28 +1266,7 @@ impl Detector {
             }
         }
 
-        det.center_px = center;
-        det.center_m = px_to_m(center, self.m_per_px);
-        // IMPROVEMENT (`model_band_m`, issue 16 item 2): the distance is to
-        // the nearest blob the fitted circle explains (its nearest pixel
-        // within the band of the circle), not to the nearest blob of any
-        // kind; `thesis_distance_m` keeps Eq. 4.24 as printed.
-        if cfg.model_band_m > 0.0 {
-            let band = cfg.model_band_m / self.m_per_px;
-            let on_model = |b: &&Blob| {
-                ((b.nearest_px[0] - center[0]).hypot(b.nearest_px[1] - center[1]) - self.r_px).abs()
-                    <= band
-            };
-            if let Some(m) = blobs
-                .iter()
-                .filter(on_model)
-                .min_by(|a, b| a.centroid_dist(sonar).total_cmp(&b.centroid_dist(sonar)))
-            {
-                self.set_distance(&mut det, m, sonar);
-            }
-        }
-        // Eq. 5.26.
-        det.alpha_rad = (-(sonar[0] - center[0])).atan2(sonar[1] - center[1]);
+        self.place_center(&mut det, blobs, sonar, center);
 
         // Plausibility: finite, in front of the sonar, no jump from the prior.
         let jump_m = given

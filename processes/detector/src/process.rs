@@ -188,7 +188,7 @@ impl DetectorNode {
                 topic::NET_MEASUREMENT,
                 ProcessId::Detector,
             )?,
-            det: Detector::new(&cfg.detector, &cfg.scene, cfg.sonar.range_max_m)?,
+            det: Detector::new(&cfg.detector, &cfg.scene, &cfg.sonar)?,
             tracker: PriorTracker::new(cfg),
             latency_ns: ns(cfg.time.detector_latency_s),
             pending: VecDeque::new(),

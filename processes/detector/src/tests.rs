@@ -8,7 +8,7 @@ fn cfg() -> Config {
 
 /// A detector with the detector config `c` (the default scene, 15 m range).
 fn with(c: &DetectorConfig) -> Detector {
-    Detector::new(c, &cfg().scene, 15.0).unwrap()
+    Detector::new(c, &cfg().scene, &cfg().sonar).unwrap()
 }
 
 /// The measurement is invalid for `reason`.
@@ -26,11 +26,21 @@ fn blank_scene(ahead_m: f64) -> (Detector, f64, f64, [f64; 2], GrayCanvas) {
 
 fn detector() -> Detector {
     let c = cfg();
-    Detector::new(&c.detector, &c.scene, c.sonar.range_max_m).unwrap()
+    Detector::new(&c.detector, &c.scene, &c.sonar).unwrap()
 }
 
 fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+/// The cage's centre (the posts' axes, what priors and `center_m` give)
+/// of a synthetic canvas whose returns (the posts' faces) lie on the
+/// circle centred at `faces` px: one post radius further from the sonar.
+fn axis_of(faces: [f64; 2], m_per_px: f64) -> [f64; 2] {
+    let face_px = 0.5 * cfg().scene.post_diameter_m / m_per_px;
+    let (dx, dy) = (faces[0] - 256.0, faces[1] - 598.0);
+    let n = dx.hypot(dy);
+    [faces[0] + face_px * dx / n, faces[1] + face_px * dy / n]
 }
 
 /// Uniform frame: `nb` beams over ±30°, optionally right to left.
@@ -260,14 +270,22 @@ fn ring_of_disks_recovers_centre() {
     // Vehicle ~4 m from the posts: centre 10.4 m ahead, 0.5 m to starboard.
     let truth = m_to_px([10.4, 0.5], d.m_per_px());
     let img = synth::ring_of_disks(truth, r, 20, 1.5, 255);
-    let det = d.process_canvas(&img, Some([truth[0] + 8.0, truth[1] - 6.0]));
+    let axis = axis_of(truth, d.m_per_px());
+    let det = d.process_canvas(&img, Some([axis[0] + 8.0, axis[1] - 6.0]));
     assert!(det.valid, "{det:?}");
     assert!(
         dist(det.center_px, truth) < 1.0,
         "{:?} vs {truth:?}",
         det.center_px
     );
-    assert!((det.center_m[0] - 10.4).abs() < 0.03 && (det.center_m[1] - 0.5).abs() < 0.03);
+    // The disks are the posts' faces: the cage's centre is one post radius
+    // (0.15 m) beyond the circle through them.
+    let k = 1.0 + 0.15 / 10.4f64.hypot(0.5);
+    assert!(
+        (det.center_m[0] - 10.4 * k).abs() < 0.03 && (det.center_m[1] - 0.5 * k).abs() < 0.03,
+        "{:?}",
+        det.center_m
+    );
     assert!(det.alpha_rad > 0.0, "centre to starboard: alpha > 0");
     assert!((det.alpha_rad - (0.5f64).atan2(10.4)).abs() < 0.01);
     assert!(!det.pole_detected);
@@ -311,14 +329,14 @@ fn implausible_jump_and_prior_from_pose() {
     // no pixel is near the prior circle, so nothing is fitted.
     let mut c = cfg();
     c.detector.acquisition = netinspect_config::Acquisition::Prior;
-    let mut d = Detector::new(&c.detector, &c.scene, c.sonar.range_max_m).unwrap();
+    let mut d = Detector::new(&c.detector, &c.scene, &c.sonar).unwrap();
     let det = d.process_canvas(&img, Some(d.prior_from_m([10.4, 5.0])));
     assert_eq!(det.reason, invalid_reason::TOO_FEW_POINTS, "{det:?}");
     assert!(d.previous_px().is_none());
     // Without the gate (the thesis): the fit converges to the truth but the
     // jump is implausible.
     c.detector.fit_gate_m = 0.0;
-    let mut d = Detector::new(&c.detector, &c.scene, c.sonar.range_max_m).unwrap();
+    let mut d = Detector::new(&c.detector, &c.scene, &c.sonar).unwrap();
     let det = d.process_canvas(&img, Some(d.prior_from_m([10.4, 5.0])));
     assert_eq!(det.reason, invalid_reason::IMPLAUSIBLE, "{det:?}");
     assert!(d.previous_px().is_none());
@@ -390,7 +408,8 @@ fn pole_in_front_of_an_arc_is_detected_and_centre_adjusted() {
         );
     }
     draw_net_arc(&mut img, truth, r);
-    let (det, dump) = d.process_canvas_with_dump(&img, Some([truth[0] + 5.0, truth[1] - 5.0]));
+    let axis = axis_of(truth, m);
+    let (det, dump) = d.process_canvas_with_dump(&img, Some([axis[0] + 5.0, axis[1] - 5.0]));
     assert!(det.valid, "{det:?}");
     assert!(det.pole_detected);
     // The pole, its two neighbours at d_pole and (as the thesis notes) any
@@ -533,8 +552,9 @@ fn degenerate_inputs_do_not_panic() {
     // Bad parameters are typed errors.
     assert!(Bilateral::new(9, f64::NAN, 1.0, Accumulation::Auto).is_err());
     assert!(ScanConverter::new(512, 598, 0.0).is_err());
-    let c = cfg();
-    assert!(Detector::new(&c.detector, &c.scene, -1.0).is_err());
+    let mut c = cfg();
+    c.sonar.range_max_m = -1.0;
+    assert!(Detector::new(&c.detector, &c.scene, &c.sonar).is_err());
 }
 
 #[test]
@@ -556,7 +576,7 @@ fn distance_correction_fit() {
     let mut c2 = cfg();
     c2.detector.distance_correction = [0.1, 0.0, 0.0];
     c2.detector.distance_correction_per_m = 0.0;
-    let mut d = Detector::new(&c2.detector, &c2.scene, 15.0).unwrap();
+    let mut d = Detector::new(&c2.detector, &c2.scene, &c2.sonar).unwrap();
     let truth = m_to_px([10.4, 0.0], d.m_per_px());
     let img = synth::ring_of_disks(truth, d.radius_px(), 20, 1.5, 255);
     let det = d.process_canvas(&img, Some(truth));
@@ -662,7 +682,7 @@ fn write_bilateral_fixtures() {
 fn fused_filter_computes_a_fraction_of_the_canvas_and_finds_the_centre() {
     let c = cfg();
     let dc = &c.detector;
-    let mut d = Detector::new(dc, &c.scene, 15.0).unwrap();
+    let mut d = Detector::new(dc, &c.scene, &c.sonar).unwrap();
     let truth = [290.0, 190.0];
     // Share of the canvas filtered exactly (measured: 12 % and 62 %).
     for (bg, max_share) in [(30.0, 0.25), (45.0, 0.75)] {
@@ -701,7 +721,7 @@ fn a_fish_in_front_of_the_posts_does_not_shorten_the_model_distance() {
     // Posts 8 m ahead (centre 14.4 m), a fish-sized blob 5 m ahead on the axis.
     let mut c = cfg().detector;
     c.model_band_m = 0.5;
-    let mut d = Detector::new(&c, &cfg().scene, 15.0).unwrap();
+    let mut d = Detector::new(&c, &cfg().scene, &cfg().sonar).unwrap();
     let r = d.radius_px();
     let m = d.m_per_px();
     let truth = m_to_px([14.4, 0.0], m);
@@ -716,7 +736,7 @@ fn a_fish_in_front_of_the_posts_does_not_shorten_the_model_distance() {
     // Off (model_band_m = 0): the thesis's distance.
     let mut c0 = cfg().detector;
     c0.model_band_m = 0.0;
-    let mut d0 = Detector::new(&c0, &cfg().scene, 15.0).unwrap();
+    let mut d0 = Detector::new(&c0, &cfg().scene, &cfg().sonar).unwrap();
     let det0 = d0.process_canvas(&img, Some(truth));
     assert!((det0.distance_m - det0.thesis_distance_m).abs() < 1e-12);
     assert!((det0.distance_m - 5.0).abs() < 0.2, "{det0:?}");
@@ -751,7 +771,7 @@ fn acquisition_finds_the_cage_far_from_the_prior_and_without_one() {
     // The thesis's acquisition from the wrong prior fits nothing.
     let mut t = c.detector.clone();
     t.acquisition = netinspect_config::Acquisition::Prior;
-    let mut d = Detector::new(&t, &c.scene, c.sonar.range_max_m).unwrap();
+    let mut d = Detector::new(&t, &c.scene, &c.sonar).unwrap();
     let det = d.process_canvas(&img, Some(wrong));
     assert!(!det.valid, "{det:?}");
 }
@@ -837,7 +857,7 @@ fn the_net_wall_of_a_commercial_pen_is_measured_from_the_model() {
                     ..PingContext::default()
                 };
                 sim.render_at(&pose, &ctx, 3, seq, &mut frame).unwrap();
-                let mut d = Detector::new(&c.detector, &c.scene, c.sonar.range_max_m).unwrap();
+                let mut d = Detector::new(&c.detector, &c.scene, &c.sonar).unwrap();
                 let det = d.process_frame(&frame, None);
                 if !structure {
                     empty_valid += usize::from(det.valid);
@@ -957,4 +977,50 @@ fn a_frame_with_two_cages_gives_one_of_them_never_a_mixture() {
         assert_eq!(whole(&last), b, "{last:?}");
     }
     assert!(checks >= 2, "{checks} checks");
+}
+
+/// The net hangs 0.25 m inside the posts (scene.net_equator_radius_m at
+/// 4 m depth) and its near band, many times the posts' pixels, pulls the
+/// fitted circle beyond the near posts: the far posts then fall out of its
+/// band. Sliding the circle along the line of sight
+/// (`lattice_search_m`) finds the centre whose lattice explains them.
+#[test]
+fn a_net_inside_the_posts_does_not_hide_the_far_posts() {
+    let (mut d, r, m, truth, mut img) = blank_scene(8.6);
+    img.fill(30);
+    let mut posts = 0;
+    for p in synth::post_positions(truth, r, 20, std::f64::consts::FRAC_PI_2) {
+        if synth::in_fan(p[0], p[1], 512.0, 598.0) && p[1] > 4.0 {
+            synth::draw_disk(&mut img, p, 3.0, 255);
+            posts += 1;
+        }
+    }
+    // A thick near band of net, 10 px (0.25 m) inside the posts.
+    for k in -60..=60 {
+        let a = std::f64::consts::FRAC_PI_2 + f64::from(k) * 0.003;
+        for t in 0..6 {
+            let rr = r - 0.25 / m - f64::from(t);
+            synth::draw_disk(
+                &mut img,
+                [truth[0] + rr * a.cos(), truth[1] + rr * a.sin()],
+                1.0,
+                230,
+            );
+        }
+    }
+    let prior = Some(axis_of(truth, m));
+    let mut c = cfg().detector;
+    c.lattice_search_m = 0.0;
+    let det0 = with(&c).process_canvas(&img, prior);
+    // The fit alone: on the net, 0.28 m beyond the near posts, explaining
+    // 2 of the 9 posts in view.
+    assert_invalid(&det0, invalid_reason::NO_SUPPORT);
+    assert!(dist(det0.center_px, truth) * m > 0.2, "{det0:?}");
+    assert!(det0.returns <= 2.0, "{det0:?}");
+    let det = d.process_canvas(&img, prior);
+    assert!(det.valid, "{det:?}");
+    assert_eq!(det.returns, f64::from(posts), "{det:?}");
+    assert!(dist(det.center_px, truth) * m < 0.1, "{det:?} vs {truth:?}");
+    // Along the line of sight: α is the fit's.
+    assert_eq!(det.alpha_rad, det0.alpha_rad);
 }
