@@ -602,7 +602,13 @@ impl Detector {
                 self.check_evidence(canvas, &mut det);
             }
             if search && det.valid {
-                self.count_posts(canvas, &blobs, sonar, true, &mut det);
+                self.count_posts(
+                    canvas,
+                    &blobs,
+                    sonar,
+                    self.cfg.acquire_min_returns,
+                    &mut det,
+                );
                 if det.returns < self.cfg.track_min_returns || self.too_few_of_visible(&det) {
                     det.valid = false;
                     det.reason = invalid_reason::NO_SUPPORT;
@@ -639,6 +645,10 @@ impl Detector {
         const SAME_CIRCLE_M: f64 = 0.5;
         const PRIOR_MARGIN_BLOBS: f64 = 1.0;
         const ACQUIRE_REFITS: usize = 4;
+        // Measured (`accuracy --table --n 100`, heavy clutter): with no
+        // margin a slid search peak raised no-cage false valid to 4/5/2 %
+        // in the 2.5 m rows; with 1, 2/0/0 % as without sliding them.
+        const SEARCH_SLIDE_MARGIN_RETURNS: f64 = 1.0;
         let params = HoughParams {
             r_px: self.r_px,
             cell_px: self.cfg.acquire_cell_m / self.m_per_px,
@@ -678,10 +688,17 @@ impl Detector {
             let mut score = f64::NEG_INFINITY;
             if det.valid {
                 self.check_evidence(canvas, &mut det);
-                // Only the prior's circle slides: a search peak is free
-                // enough already (a circle through fish finds posts).
-                let slide = prior.is_some() && i == 0;
-                self.count_posts(canvas, blobs, sonar, slide, &mut det);
+            }
+            if det.valid {
+                // A search peak is free enough already (a circle through
+                // fish finds posts): its slide must explain one post more
+                // than the prior's.
+                let slide_min = if prior.is_some() && i == 0 {
+                    self.cfg.acquire_min_returns
+                } else {
+                    self.cfg.acquire_min_returns + SEARCH_SLIDE_MARGIN_RETURNS
+                };
+                self.count_posts(canvas, blobs, sonar, slide_min, &mut det);
                 score = det.returns + det.support_deg / 360.0;
             }
             results.push((h, det, score));
@@ -1034,21 +1051,25 @@ impl Detector {
     /// of sight, up to that far in steps of `evidence_band_m` / 3, to the
     /// centre whose lattice explains the most posts (the middle of the run
     /// of such slides nearest to none) if that centre explains more than
-    /// the fitted one and `acquire_min_returns` posts; a circle
-    /// fitted to a net that hangs inside the posts sits beyond the near
-    /// posts and misses the far ones.
+    /// the fitted one and at least `slide_min` posts (infinite: no slide);
+    /// a circle fitted to a net that hangs inside the posts, or is pushed
+    /// in by the current, sits beyond the near posts and misses the far
+    /// ones.
     fn count_posts(
         &self,
         canvas: &GrayCanvas,
         blobs: &[Blob],
         sonar: [f64; 2],
-        slide: bool,
+        slide_min: f64,
         det: &mut Detection,
     ) {
         let (returns, visible) = self.lattice_on(Some(canvas), blobs, det.center_px);
         (det.returns, det.sites_visible) = (returns, visible);
         let step_m = self.cfg.evidence_band_m / 3.0;
-        if !slide || self.post_step_rad <= 0.0 || self.cfg.lattice_search_m <= 0.0 || step_m <= 0.0
+        if !slide_min.is_finite()
+            || self.post_step_rad <= 0.0
+            || self.cfg.lattice_search_m <= 0.0
+            || step_m <= 0.0
         {
             return;
         }
@@ -1060,7 +1081,7 @@ impl Detector {
             .collect();
         let best = counts.iter().map(|c| c.1).fold(returns, f64::max);
         // A slide is a small search: it must meet the search's standard.
-        if best <= returns || best < self.cfg.acquire_min_returns {
+        if best <= returns || best < slide_min {
             return;
         }
         // The middle of the run of best slides nearest to none: the posts'

@@ -464,7 +464,8 @@ fn a_fish_in_front_of_the_pole_is_not_taken_for_it() {
     // 1.8 m from the post circle: centre 8.2 m ahead.
     let (mut d, r, m, truth, _) = blank_scene(8.2);
     let (img, fish) = draw(truth, r, m);
-    let prior = Some([truth[0] + 5.0, truth[1] - 5.0]);
+    let axis = axis_of(truth, m);
+    let prior = Some([axis[0] + 5.0, axis[1] - 5.0]);
     let det = d.process_canvas(&img, prior);
     assert!(det.valid, "{det:?}");
     assert!(det.pole_detected, "{det:?}");
@@ -572,15 +573,35 @@ fn distance_correction_fit() {
     }
     assert!(fit_distance_correction(&s[..2]).is_err());
     assert!(fit_distance_correction(&[(0.1, 1.0), (0.1, 2.0), (0.1, 3.0), (0.2, 1.0)]).is_err());
-    // Applied as d' = d - f(gamma).
+    // Applied as d' = d - f(gamma), with f 0.05 m off the calibrated one
+    // (the blob's corrected distance then still agrees with the model's).
     let mut c2 = cfg();
-    c2.detector.distance_correction = [0.1, 0.0, 0.0];
+    let [k0, k1, k2] = c2.detector.distance_correction;
+    c2.detector.distance_correction = [k0 + 0.05, k1, k2];
     c2.detector.distance_correction_per_m = 0.0;
     let mut d = Detector::new(&c2.detector, &c2.scene, &c2.sonar).unwrap();
     let truth = m_to_px([10.4, 0.0], d.m_per_px());
     let img = synth::ring_of_disks(truth, d.radius_px(), 20, 1.5, 255);
-    let det = d.process_canvas(&img, Some(truth));
-    assert!((det.distance_m - det.distance_corrected_m - 0.1).abs() < 1e-12);
+    let det = d.process_canvas(&img, Some(axis_of(truth, d.m_per_px())));
+    let g = det.gamma_rad;
+    let f = k0 + 0.05 + k1 * g + k2 * g * g;
+    assert!(
+        (det.distance_m - det.distance_corrected_m - f).abs() < 1e-12,
+        "{det:?}"
+    );
+    // A correction that puts the blob 0.6 m off the model: the model's
+    // distance (vehicle centre, 0.2 m behind the sonar, to the posts'
+    // circle about the cage's centre) is taken instead.
+    c2.detector.distance_correction = [k0 + 0.6, k1, k2];
+    let mut d = Detector::new(&c2.detector, &c2.scene, &c2.sonar).unwrap();
+    let det = d.process_canvas(&img, Some(axis_of(truth, d.m_per_px())));
+    let c = det.center_m;
+    let model = (c[0] + 0.2).hypot(c[1]) - c2.scene.post_radius_m();
+    assert!(
+        det.valid && (det.distance_corrected_m - model).abs() < 1e-12,
+        "{det:?}"
+    );
+    assert!((det.distance_m - det.distance_corrected_m - 0.6 - k0).abs() > 0.1);
 }
 
 #[test]
