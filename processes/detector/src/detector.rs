@@ -1076,8 +1076,20 @@ impl Detector {
         let c = det.center_px;
         let k_max = (self.cfg.lattice_search_m / step_m).floor() as i32;
         let at = |k: f64| self.along_sight(c, sonar, k * step_m / self.m_per_px);
+        // Only blobs with a pixel within the band plus the slide of the
+        // circle can be on a slid circle's band (the same counts, fewer
+        // pixels to visit on each of the 2 k_max + 1 circles).
+        let reach_px = (self.cfg.evidence_band_m + self.cfg.lattice_search_m) / self.m_per_px;
+        let near: Vec<Blob> = blobs
+            .iter()
+            .filter(|b| {
+                b.pixels()
+                    .any(|q| ((q[0] - c[0]).hypot(q[1] - c[1]) - self.r_px).abs() <= reach_px)
+            })
+            .cloned()
+            .collect();
         let counts: Vec<(i32, f64)> = (-k_max..=k_max)
-            .map(|k| (k, self.lattice_on(Some(canvas), blobs, at(f64::from(k))).0))
+            .map(|k| (k, self.lattice_on(None, &near, at(f64::from(k))).0))
             .collect();
         let best = counts.iter().map(|c| c.1).fold(returns, f64::max);
         // A slide is a small search: it must meet the search's standard.
@@ -1103,10 +1115,10 @@ impl Detector {
             hi += 1;
         }
         let mut q = at(0.5 * f64::from(lo + hi));
-        let mut counted = self.lattice_on(Some(canvas), blobs, q);
+        let mut counted = self.lattice_on(Some(canvas), &near, q);
         if counted.0 < best {
             q = at(f64::from(k0));
-            counted = self.lattice_on(Some(canvas), blobs, q);
+            counted = self.lattice_on(Some(canvas), &near, q);
         }
         self.place_center(det, blobs, sonar, q);
         (det.returns, det.sites_visible) = counted;

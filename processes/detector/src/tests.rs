@@ -352,18 +352,7 @@ fn fit_gate_ignores_the_net_band_inside_the_posts() {
             synth::draw_disk(&mut img, p, 3.0, 255);
         }
     }
-    for k in -40..=40 {
-        let a = std::f64::consts::FRAC_PI_2 + f64::from(k) * 0.004;
-        for t in 0..24 {
-            let rr = r - 1.0 / m - f64::from(t);
-            synth::draw_disk(
-                &mut img,
-                [truth[0] + rr * a.cos(), truth[1] + rr * a.sin()],
-                1.0,
-                255,
-            );
-        }
-    }
+    draw_near_band(&mut img, truth, r - 1.0 / m, 24, 0.16, 255);
     let det = d.process_canvas(&img, Some([truth[0] + 4.0, truth[1] - 4.0]));
     assert!(det.valid, "{det:?}");
     assert!(
@@ -371,6 +360,32 @@ fn fit_gate_ignores_the_net_band_inside_the_posts() {
         "{:?} vs {truth:?}",
         det.center_px
     );
+}
+
+/// A solid band of net on the near side of the circle centred at `truth`:
+/// `thickness_px` rings inwards from radius `r0_px`, ±`half_span_rad`
+/// around the line of sight.
+fn draw_near_band(
+    img: &mut GrayCanvas,
+    truth: [f64; 2],
+    r0_px: f64,
+    thickness_px: u32,
+    half_span_rad: f64,
+    value: u8,
+) {
+    let steps = (half_span_rad / 0.003).round() as i32;
+    for k in -steps..=steps {
+        let a = std::f64::consts::FRAC_PI_2 + f64::from(k) * half_span_rad / f64::from(steps);
+        for t in 0..thickness_px {
+            let rr = r0_px - f64::from(t);
+            synth::draw_disk(
+                img,
+                [truth[0] + rr * a.cos(), truth[1] + rr * a.sin()],
+                1.0,
+                value,
+            );
+        }
+    }
 }
 
 /// Net: fragments of an arc 10 px (0.25 m) inside the posts' circle
@@ -1017,18 +1032,7 @@ fn a_net_inside_the_posts_does_not_hide_the_far_posts() {
         }
     }
     // A thick near band of net, 10 px (0.25 m) inside the posts.
-    for k in -60..=60 {
-        let a = std::f64::consts::FRAC_PI_2 + f64::from(k) * 0.003;
-        for t in 0..6 {
-            let rr = r - 0.25 / m - f64::from(t);
-            synth::draw_disk(
-                &mut img,
-                [truth[0] + rr * a.cos(), truth[1] + rr * a.sin()],
-                1.0,
-                230,
-            );
-        }
-    }
+    draw_near_band(&mut img, truth, r - 0.25 / m, 6, 0.18, 230);
     let prior = Some(axis_of(truth, m));
     let mut c = cfg().detector;
     c.lattice_search_m = 0.0;
