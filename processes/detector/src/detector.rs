@@ -1088,7 +1088,10 @@ impl Detector {
             })
             .cloned()
             .collect();
+        // The unslid circle's count is `returns`; a best slide beats it, so
+        // its run never contains k = 0.
         let counts: Vec<(i32, f64)> = (-k_max..=k_max)
+            .filter(|k| *k != 0)
             .map(|k| (k, self.lattice_on(None, &near, at(f64::from(k))).0))
             .collect();
         let best = counts.iter().map(|c| c.1).fold(returns, f64::max);
