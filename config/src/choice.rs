@@ -126,6 +126,19 @@ string_enum! {
 }
 
 string_enum! {
+    /// `detector.fit_estimator`: how the known-radius circle is fitted to
+    /// the gated points (issue 16 item 3).
+    pub enum FitEstimator {
+        /// The thesis (Eq. 4.11–4.20, Fig. 4.8): least squares by LM, then
+        /// the inner-point filter while the MSE exceeds ε.
+        InnerFilter = "inner_filter",
+        /// An M-estimator (Tukey's biweight, iteratively reweighted LM;
+        /// fit.rs `fit_tukey`).
+        Tukey = "tukey",
+    }
+}
+
+string_enum! {
     /// `detector.model`: what the detector fits (issue 17).
     pub enum NetModel {
         /// The configured pen decides: `posts` when it has posts

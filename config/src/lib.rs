@@ -28,8 +28,8 @@ mod validate;
 mod world;
 pub use camera::CameraConfig;
 pub use choice::{
-    Acquisition, ChoiceError, ClutterLevel, MissionKind, NetModel, NetShape, SensorFaultKind,
-    SonarProducer, SwayMode, WallShape,
+    Acquisition, ChoiceError, ClutterLevel, FitEstimator, MissionKind, NetModel, NetShape,
+    SensorFaultKind, SonarProducer, SwayMode, WallShape,
 };
 pub use validate::validate;
 pub use world::{ClutterConfig, ClutterParams, PenConfig};
@@ -632,6 +632,10 @@ pub struct DetectorConfig {
     pub lattice_search_m: f64,
     /// The initial condition when not tracking (issue 16 item 4).
     pub acquisition: Acquisition,
+    /// The circle fit's estimator.
+    pub fit_estimator: FitEstimator,
+    /// With `fit_estimator = "tukey"`: the biweight's final scale c, m.
+    pub tukey_c_m: f64,
     /// Invalid pings in a row after which the track is dropped and the
     /// detector acquires again.
     pub reacquire_after_invalid: u32,
@@ -650,6 +654,10 @@ pub struct DetectorConfig {
     pub confirm_pings: u32,
     /// Largest move in NED between two confirming detections, m.
     pub confirm_gate_m: f64,
+    /// A new track whose circle explains fewer posts than this on the
+    /// lattice (`returns`, counted with the search) needs at least two
+    /// confirming pings whatever `confirm_pings` says (0 = off).
+    pub confirm_strong_returns: f64,
     /// What the detector fits: the post circle or the net wall (issue 17).
     pub model: NetModel,
     /// The wall's model: an arc of the pen's net radius or a line.
@@ -1129,6 +1137,7 @@ impl Loader {
         check_choice::<NetShape>(&self.table, "pen.net_shape")?;
         check_choice::<Acquisition>(&self.table, "detector.acquisition")?;
         check_choice::<NetModel>(&self.table, "detector.model")?;
+        check_choice::<FitEstimator>(&self.table, "detector.fit_estimator")?;
         check_choice::<WallShape>(&self.table, "detector.wall_shape")?;
         check_sensor_fault_kinds(&self.table)?;
         let mut cfg: Config =

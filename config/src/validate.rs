@@ -553,6 +553,13 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
     );
     k.u("detector.confirm_pings", u64::from(d.confirm_pings), 1, 100);
     k.f("detector.confirm_gate_m", d.confirm_gate_m, 0.01, 100.0);
+    k.f("detector.tukey_c_m", d.tukey_c_m, 0.01, 5.0);
+    k.f(
+        "detector.confirm_strong_returns",
+        d.confirm_strong_returns,
+        0.0,
+        1000.0,
+    );
     k.u(
         "detector.acquire_check_every",
         u64::from(d.acquire_check_every),

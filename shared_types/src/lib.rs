@@ -473,7 +473,8 @@ pub mod invalid_reason {
     /// The circle's band is not brighter than the water outside it.
     pub const LOW_CONTRAST: u32 = 10;
     /// A new circle not yet confirmed by `detector.confirm_pings` pings in a
-    /// row at the same place in NED.
+    /// row at the same place in NED (two at least for a circle explaining
+    /// fewer than `detector.confirm_strong_returns` posts).
     pub const TENTATIVE: u32 = 11;
     /// Text of a reason code.
     pub const fn name(code: u32) -> &'static str {

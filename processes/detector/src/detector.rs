@@ -2,14 +2,16 @@
 
 use std::time::Instant;
 
-use netinspect_config::{Acquisition, DetectorConfig, SceneConfig, SonarConfig, WallShape};
+use netinspect_config::{
+    Acquisition, DetectorConfig, FitEstimator, SceneConfig, SonarConfig, WallShape,
+};
 use shared_types::{invalid_reason, stage, NetMeasurement, SonarFrame};
 
 use crate::acquire::{circle_candidates, HoughParams, FULL_WEIGHT_AREA_PX};
 use crate::bilateral::{threshold, Accumulation, Bilateral};
 use crate::blobs::{label_blobs, Blob};
 use crate::evidence;
-use crate::fit::{fit_with_inner_filter, FilteredFit};
+use crate::fit::{fit_tukey, fit_with_inner_filter, FilteredFit};
 use crate::wall::{fit_wall, WallModel, WallParams, WallPrior, WallReject};
 use crate::{DetectError, GrayCanvas, ScanConverter};
 
@@ -1250,19 +1252,33 @@ impl Detector {
         let min_keep = (cfg.min_points as usize)
             .max((cfg.inner_filter_min_keep * points.len() as f64).ceil() as usize);
 
-        // Fit + inner-point filter (Eq. 4.11–4.20, Fig. 4.8).
+        // Fit + inner-point filter (Eq. 4.11–4.20, Fig. 4.8), or the
+        // M-estimator (`fit_estimator`, fit.rs `fit_tukey`), which starts
+        // at the gate's scale (without a gate: at that of
+        // `model_band_m`, the widest band a return of the model lies in).
         let FilteredFit {
             fit,
             points,
             rounds,
-        } = fit_with_inner_filter(
-            points,
-            self.r_px,
-            init,
-            cfg.mse_threshold_px2,
-            cfg.max_filter_rounds,
-            min_keep,
-        );
+        } = match cfg.fit_estimator {
+            FitEstimator::InnerFilter => fit_with_inner_filter(
+                points,
+                self.r_px,
+                init,
+                cfg.mse_threshold_px2,
+                cfg.max_filter_rounds,
+                min_keep,
+            ),
+            FitEstimator::Tukey => fit_tukey(
+                &points,
+                self.r_px,
+                init,
+                gate_px.unwrap_or(cfg.model_band_m / self.m_per_px),
+                cfg.tukey_c_m / self.m_per_px,
+                cfg.max_filter_rounds,
+                cfg.min_points as usize,
+            ),
+        };
         det.n_points = points.len() as u32;
         det.lm_iterations = fit.iterations;
         det.filter_rounds = rounds;

@@ -22,8 +22,16 @@ pub struct CircleFit {
 
 struct Problem<'a> {
     points: &'a [[f64; 2]],
+    /// √wᵢ of each point (empty: all 1).
+    sqrt_w: &'a [f64],
     r: f64,
     p: Vector2<f64>,
+}
+
+impl Problem<'_> {
+    fn sqrt_w(&self, i: usize) -> f64 {
+        self.sqrt_w.get(i).copied().unwrap_or(1.0)
+    }
 }
 
 impl LeastSquaresProblem<f64, Dyn, U2> for Problem<'_> {
@@ -45,7 +53,8 @@ impl LeastSquaresProblem<f64, Dyn, U2> for Problem<'_> {
             self.points.len(),
             self.points
                 .iter()
-                .map(|q| self.r - (q[0] - a).hypot(q[1] - b)),
+                .enumerate()
+                .map(|(i, q)| self.sqrt_w(i) * (self.r - (q[0] - a).hypot(q[1] - b))),
         ))
     }
 
@@ -56,8 +65,9 @@ impl LeastSquaresProblem<f64, Dyn, U2> for Problem<'_> {
             let f = (q[0] - a).hypot(q[1] - b);
             if f > 1e-12 {
                 // d(r - f)/da = (x - a)/f, d(r - f)/db = (y - b)/f.
-                j[(i, 0)] = (q[0] - a) / f;
-                j[(i, 1)] = (q[1] - b) / f;
+                let s = self.sqrt_w(i);
+                j[(i, 0)] = s * (q[0] - a) / f;
+                j[(i, 1)] = s * (q[1] - b) / f;
             }
         }
         Some(j)
@@ -81,6 +91,12 @@ pub fn mse(points: &[[f64; 2]], r: f64, center: [f64; 2]) -> f64 {
 
 /// Fits a circle of radius `r` to `points` from the initial centre `init`.
 pub fn fit_circle(points: &[[f64; 2]], r: f64, init: [f64; 2]) -> CircleFit {
+    fit_weighted(points, &[], r, init)
+}
+
+/// [`fit_circle`] minimising Σ wᵢ eᵢ² (`sqrt_w` = √wᵢ, empty = all 1); the
+/// reported MSE is Eq. 4.20's, unweighted, over `points`.
+fn fit_weighted(points: &[[f64; 2]], sqrt_w: &[f64], r: f64, init: [f64; 2]) -> CircleFit {
     let failed = CircleFit {
         center: init,
         mse: f64::INFINITY,
@@ -93,6 +109,7 @@ pub fn fit_circle(points: &[[f64; 2]], r: f64, init: [f64; 2]) -> CircleFit {
     }
     let problem = Problem {
         points,
+        sqrt_w,
         r,
         p: Vector2::new(init[0], init[1]),
     };
@@ -159,6 +176,78 @@ pub fn fit_with_inner_filter(
     FilteredFit {
         fit,
         points: pts,
+        rounds,
+    }
+}
+
+/// IMPROVEMENT (issue 16 item 3, `detector.fit_estimator = "tukey"`): an
+/// M-estimator in front of LM instead of least squares and the inner-point
+/// filter. Iteratively reweighted least squares with Tukey's biweight
+/// wᵢ = (1 − (eᵢ/c)²)² for |eᵢ| < c, else 0 (eᵢ = r − |qᵢ − β|, Eq. 4.12's
+/// residual): each round fits the weighted problem by LM from the last
+/// centre. The scale c starts at `c_start` (the gate: every point counts)
+/// and halves each round down to `c_end` (graduated, so a start a gate
+/// width off still finds the circle); it stops once c is `c_end` and the
+/// centre moved less than 0.01 px, or after `max_rounds`. A fish or the net
+/// band beyond c of the circle has no weight at all, wherever it lies
+/// (the inner filter drops only the points inside the circle). The result
+/// is the last successful fit over the points with weight > 0 (its MSE is
+/// Eq. 4.20 over them); `rounds` counts the reweighted fits.
+pub fn fit_tukey(
+    points: &[[f64; 2]],
+    r: f64,
+    init: [f64; 2],
+    c_start: f64,
+    c_end: f64,
+    max_rounds: u32,
+    min_points: usize,
+) -> FilteredFit {
+    let mut fit = fit_circle(points, r, init);
+    let mut kept = points.to_vec();
+    if !(c_start.is_finite() && c_end.is_finite() && c_end > 0.0) {
+        return FilteredFit {
+            fit,
+            points: kept,
+            rounds: 0,
+        };
+    }
+    // The first weights are from the initial centre, not from the least
+    // squares fit that the outliers have already pulled.
+    let mut center = init;
+    let mut c = c_start.max(c_end);
+    let mut rounds = 0;
+    let mut pts: Vec<[f64; 2]> = Vec::with_capacity(points.len());
+    let mut sw: Vec<f64> = Vec::with_capacity(points.len());
+    while rounds < max_rounds {
+        pts.clear();
+        sw.clear();
+        for q in points {
+            let u = (r - (q[0] - center[0]).hypot(q[1] - center[1])) / c;
+            if u.abs() < 1.0 {
+                pts.push(*q);
+                sw.push(1.0 - u * u); // √w = 1 − u².
+            }
+        }
+        if pts.len() < min_points.max(3) {
+            break;
+        }
+        let next = fit_weighted(&pts, &sw, r, center);
+        if !next.converged {
+            break;
+        }
+        rounds += 1;
+        let moved = (next.center[0] - center[0]).hypot(next.center[1] - center[1]);
+        center = next.center;
+        fit = next;
+        kept.clone_from(&pts);
+        if c <= c_end && moved < 0.01 {
+            break;
+        }
+        c = (0.5 * c).max(c_end);
+    }
+    FilteredFit {
+        fit,
+        points: kept,
         rounds,
     }
 }

@@ -43,6 +43,7 @@ pub struct PriorTracker {
     last_world: Option<[f64; 2]>,
     confirm_pings: u32,
     confirm_gate_m: f64,
+    confirm_strong_returns: f64,
     reacquire_after_invalid: u32,
     /// Valid pings in a row agreeing in NED.
     streak: u32,
@@ -65,6 +66,7 @@ impl PriorTracker {
             last_world: None,
             confirm_pings: cfg.detector.confirm_pings,
             confirm_gate_m: cfg.detector.confirm_gate_m,
+            confirm_strong_returns: cfg.detector.confirm_strong_returns,
             reacquire_after_invalid: cfg.detector.reacquire_after_invalid,
             streak: 0,
             misses: 0,
@@ -112,7 +114,8 @@ impl PriorTracker {
     /// Remembers a valid estimate, and confirms a new track: a detection
     /// of a track not yet confirmed is turned `tentative` (invalid) until
     /// `confirm_pings` valid pings in a row agree within `confirm_gate_m`
-    /// in NED. A confirmed track stays confirmed until
+    /// in NED (at least two where the circle explains fewer than
+    /// `confirm_strong_returns` posts). A confirmed track stays confirmed until
     /// `reacquire_after_invalid` invalid pings in a row.
     pub fn update(&mut self, f: &SonarFrame, d: &mut Detection) {
         if !d.valid {
@@ -138,7 +141,19 @@ impl PriorTracker {
                     .last_world
                     .is_some_and(|p| (p[0] - w[0]).hypot(p[1] - w[1]) <= self.confirm_gate_m);
             self.streak = if agrees { self.streak + 1 } else { 1 };
-            self.confirmed = self.streak >= self.confirm_pings;
+            // A circle that explains few posts (a school of fish lines up
+            // with four sites of the lattice by chance in heavy clutter)
+            // must hold still in NED for a second ping; one that explains
+            // many is published at once. Detections without a post count
+            // (returns 0: the thesis's acquisition, the net wall) follow
+            // `confirm_pings` alone.
+            let weak = d.returns > 0.0 && d.returns < self.confirm_strong_returns;
+            let need = if weak {
+                self.confirm_pings.max(2)
+            } else {
+                self.confirm_pings
+            };
+            self.confirmed = self.streak >= need;
         }
         self.last_world = Some(w);
         if !self.confirmed {
@@ -442,6 +457,51 @@ mod tests {
             t.update(&f, &mut d);
             assert!(!d.valid && d.reason == invalid_reason::TENTATIVE, "{k}");
         }
+    }
+
+    /// `detector.confirm_strong_returns`: with `confirm_pings` = 1, a new
+    /// track from a circle that explains few posts waits one ping in NED;
+    /// one that explains many, or whose posts were not counted, is
+    /// published at once.
+    #[test]
+    fn a_weak_new_track_waits_a_ping_a_strong_one_does_not() {
+        let mut cfg = Config::default_config().unwrap();
+        cfg.detector.confirm_pings = 1;
+        cfg.detector.confirm_strong_returns = 5.0;
+        cfg.sonar.mount_position_body_m = [0.0; 3];
+        let mut f = SonarFrame::new_boxed();
+        f.pose_valid = 1;
+        f.set_pose([0.0, 0.0, 2.0], 0.0);
+        let seen = |center_m: [f64; 2], returns: f64| Detection {
+            valid: true,
+            center_m,
+            returns,
+            ..Detection::default()
+        };
+        let mut t = PriorTracker::new(&cfg);
+        let mut d = seen([9.0, 0.0], 4.0);
+        t.update(&f, &mut d);
+        assert!(!d.valid && d.reason == invalid_reason::TENTATIVE);
+        // A weak circle elsewhere: tentative again, not confirmed.
+        let mut d = seen([9.0, 3.0], 4.0);
+        t.update(&f, &mut d);
+        assert!(!d.valid && d.reason == invalid_reason::TENTATIVE);
+        // The same place again: confirmed.
+        let mut d = seen([9.0, 3.2], 4.0);
+        t.update(&f, &mut d);
+        assert!(d.valid, "{d:?}");
+        for (returns, what) in [(5.0, "strong"), (0.0, "not counted")] {
+            let mut t = PriorTracker::new(&cfg);
+            let mut d = seen([9.0, 0.0], returns);
+            t.update(&f, &mut d);
+            assert!(d.valid, "{what}: {d:?}");
+        }
+        // Off: a weak circle is published at once.
+        cfg.detector.confirm_strong_returns = 0.0;
+        let mut t = PriorTracker::new(&cfg);
+        let mut d = seen([9.0, 0.0], 3.0);
+        t.update(&f, &mut d);
+        assert!(d.valid);
     }
 
     #[test]

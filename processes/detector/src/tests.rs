@@ -303,6 +303,47 @@ fn ring_of_disks_recovers_centre() {
     assert!(f.converged && dist(f.center, truth) < 0.3, "{f:?}");
 }
 
+/// The M-estimator (`fit_estimator = "tukey"`): points on an arc with
+/// outliers on both sides of it (a fish in front, a band behind). Least
+/// squares is pulled; the inner filter drops only the points inside the
+/// circle, so the band behind still pulls it; Tukey's biweight, started a
+/// few px off, gives the outliers no weight.
+#[test]
+fn tukey_fit_ignores_outliers_on_both_sides() {
+    let (r, truth) = (200.0, [256.0, 100.0]);
+    let on = |deg: f64, dr: f64| {
+        let a = deg.to_radians();
+        [truth[0] + (r + dr) * a.cos(), truth[1] + (r + dr) * a.sin()]
+    };
+    let mut pts: Vec<[f64; 2]> = (0..60).map(|k| on(60.0 + f64::from(k), 0.0)).collect();
+    // A band 6 px outside the circle over a third of the arc, and a fish
+    // 8 px inside it.
+    pts.extend((0..25).map(|k| on(95.0 + 0.8 * f64::from(k), 6.0)));
+    pts.extend((0..10).map(|k| on(70.0 + 0.3 * f64::from(k), -8.0)));
+    let init = [truth[0] + 3.0, truth[1] - 2.0];
+    let ls = fit_circle(&pts, r, init);
+    let inner = crate::fit::fit_with_inner_filter(pts.clone(), r, init, 0.5, 10, 30).fit;
+    let tukey = crate::fit::fit_tukey(&pts, r, init, 12.0, 2.0, 10, 10);
+    assert!(dist(ls.center, truth) > 1.0, "{ls:?}");
+    assert!(dist(inner.center, truth) > 1.0, "{inner:?}");
+    assert!(
+        tukey.fit.converged && dist(tukey.fit.center, truth) < 0.2,
+        "{tukey:?}"
+    );
+    assert_eq!(tukey.points.len(), 60, "the outliers end with no weight");
+    assert!(tukey.fit.mse < 1e-6, "{tukey:?}");
+    // Through the detector, on a ring of posts with a prior.
+    let mut c = cfg();
+    c.detector.fit_estimator = netinspect_config::FitEstimator::Tukey;
+    let mut d = Detector::new(&c.detector, &c.scene, &c.sonar).unwrap();
+    let faces = m_to_px([10.4, 0.0], d.m_per_px());
+    let img = synth::ring_of_disks(faces, d.radius_px(), 20, 2.0, 255);
+    let prior = d.prior_from_m(px_to_m(axis_of(faces, d.m_per_px()), d.m_per_px()));
+    let det = d.process_canvas(&img, Some(prior));
+    assert!(det.valid && dist(det.center_px, faces) < 1.0, "{det:?}");
+    assert!(det.filter_rounds >= 1, "{det:?}");
+}
+
 #[test]
 fn implausible_jump_and_prior_from_pose() {
     let mut d = detector();
