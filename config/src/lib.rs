@@ -643,6 +643,8 @@ pub struct DetectorConfig {
     pub acquire_cell_m: f64,
     /// Hypotheses (accumulator peaks) refined per acquisition.
     pub acquire_candidates: u32,
+    /// Hypotheses refined per check of a track (`acquire_check_every`).
+    pub check_candidates: u32,
     /// Least evidence for an acquired circle: separate returns on it.
     pub acquire_min_returns: f64,
     /// While tracking, search again every this many pings (0 = never).

@@ -572,6 +572,12 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         1,
         16,
     );
+    k.u(
+        "detector.check_candidates",
+        u64::from(d.check_candidates),
+        1,
+        16,
+    );
     k.f(
         "detector.distance_correction_per_m",
         d.distance_correction_per_m,

@@ -654,7 +654,13 @@ impl Detector {
         let params = HoughParams {
             r_px: self.r_px,
             cell_px: self.cfg.acquire_cell_m / self.m_per_px,
-            max_candidates: self.cfg.acquire_candidates as usize,
+            // A track being checked needs fewer: its circle is the first
+            // hypothesis, and the check runs on tracked pings.
+            max_candidates: if keep_at.is_some() {
+                self.cfg.check_candidates
+            } else {
+                self.cfg.acquire_candidates
+            } as usize,
         };
         let hyps: Vec<[f64; 2]> = prior
             .into_iter()

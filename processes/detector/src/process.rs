@@ -113,13 +113,19 @@ impl PriorTracker {
 
     /// Remembers a valid estimate, and confirms a new track: a detection
     /// of a track not yet confirmed is turned `tentative` (invalid) until
-    /// `confirm_pings` valid pings in a row agree within `confirm_gate_m`
-    /// in NED (at least two where the circle explains fewer than
+    /// `confirm_pings` valid pings in a row (an invalid ping breaks the
+    /// streak) agree within `confirm_gate_m` in NED (at least two where the circle explains fewer than
     /// `confirm_strong_returns` posts). A confirmed track stays confirmed until
     /// `reacquire_after_invalid` invalid pings in a row.
     pub fn update(&mut self, f: &SonarFrame, d: &mut Detection) {
         if !d.valid {
             self.misses = self.misses.saturating_add(1);
+            // Confirming pings are in a row: a ping with nothing breaks
+            // the streak (a fish school that holds still for a few pings
+            // is found on some of them only).
+            if !self.confirmed {
+                self.streak = 0;
+            }
             if self.misses >= self.reacquire_after_invalid {
                 self.confirmed = false;
                 self.streak = 0;
@@ -486,7 +492,13 @@ mod tests {
         let mut d = seen([9.0, 3.0], 4.0);
         t.update(&f, &mut d);
         assert!(!d.valid && d.reason == invalid_reason::TENTATIVE);
-        // The same place again: confirmed.
+        // A ping with nothing between two at the same place: the streak
+        // is broken, the second is tentative again.
+        t.update(&f, &mut Detection::default());
+        let mut d = seen([9.0, 3.1], 4.0);
+        t.update(&f, &mut d);
+        assert!(!d.valid && d.reason == invalid_reason::TENTATIVE);
+        // The same place on the next ping: confirmed.
         let mut d = seen([9.0, 3.2], 4.0);
         t.update(&f, &mut d);
         assert!(d.valid, "{d:?}");
