@@ -272,6 +272,8 @@ pub fn run_row(
             None => (det.process_frame(&frame, prior), None),
         };
         let truth_px = det.prior_from_m(truth);
+        // Judged as published: after the track's confirmation.
+        tracker.update(&frame, &mut d);
         let c = cfg.scene.cage_center_ned_m;
         let d_actual = (p[0] - c[0]).hypot(p[1] - c[1]) - cfg.scene.post_radius_m();
         let miss = !d.valid
@@ -284,22 +286,23 @@ pub fn run_row(
                 write_miss(dir, distance_m, depth_m, i, "distance", &d, dump, truth_px)?;
             }
         }
-        tracker.update(&frame, &mut d);
         ctx.structure = false;
         sim.render_at(&pose, &ctx, cfg.mission.seed, i as u64, &mut frame)
             .with_context(|| format!("rendering frame {i} at {p:?} without the pen"))?;
         let prior_nc = tracker_nc.prior_px(&frame).filter(|_| !cold);
-        let mut d_nc = match dump_misses {
-            Some(dir) => {
+        let (mut d_nc, dump_nc) = match dump_misses {
+            Some(_) => {
                 let (d_nc, dump) = det_nc.process_frame_with_dump(&frame, prior_nc);
-                if d_nc.valid {
-                    write_miss(dir, distance_m, depth_m, i, "false", &d_nc, &dump, truth_px)?;
-                }
-                d_nc
+                (d_nc, Some(dump))
             }
-            None => det_nc.process_frame(&frame, prior_nc),
+            None => (det_nc.process_frame(&frame, prior_nc), None),
         };
+        // Reported valid after the track's confirmation (a tentative
+        // circle is not a false valid).
         tracker_nc.update(&frame, &mut d_nc);
+        if let (Some(dir), Some(dump), true) = (dump_misses, &dump_nc, d_nc.valid) {
+            write_miss(dir, distance_m, depth_m, i, "false", &d_nc, dump, truth_px)?;
+        }
         out.push(FrameResult {
             center_error_m: d
                 .valid

@@ -44,6 +44,7 @@ pub struct PriorTracker {
     confirm_pings: u32,
     confirm_gate_m: f64,
     confirm_strong_returns: f64,
+    acquire_min_returns: f64,
     reacquire_after_invalid: u32,
     /// Valid pings in a row agreeing in NED.
     streak: u32,
@@ -67,6 +68,7 @@ impl PriorTracker {
             confirm_pings: cfg.detector.confirm_pings,
             confirm_gate_m: cfg.detector.confirm_gate_m,
             confirm_strong_returns: cfg.detector.confirm_strong_returns,
+            acquire_min_returns: cfg.detector.acquire_min_returns,
             reacquire_after_invalid: cfg.detector.reacquire_after_invalid,
             streak: 0,
             misses: 0,
@@ -146,7 +148,18 @@ impl PriorTracker {
                 && self
                     .last_world
                     .is_some_and(|p| (p[0] - w[0]).hypot(p[1] - w[1]) <= self.confirm_gate_m);
-            self.streak = if agrees { self.streak + 1 } else { 1 };
+            // A confirming ping meets the acquisition's standard itself
+            // (`acquire_min_returns`): the prior a tentative circle hands
+            // the next ping needs only `track_min_returns`, which a school
+            // that holds still meets again.
+            let counts = self.confirm_strong_returns <= 0.0
+                || d.returns <= 0.0
+                || d.returns >= self.acquire_min_returns;
+            self.streak = match (counts, agrees) {
+                (false, _) => 0,
+                (true, true) => self.streak + 1,
+                (true, false) => 1,
+            };
             // A circle that explains few posts (a school of fish lines up
             // with four sites of the lattice by chance in heavy clutter)
             // must hold still in NED for a second ping; one that explains
@@ -507,6 +520,15 @@ mod tests {
             let mut d = seen([9.0, 0.0], returns);
             t.update(&f, &mut d);
             assert!(d.valid, "{what}: {d:?}");
+        }
+        // A confirming ping explains acquire_min_returns posts itself: the
+        // tentative circle's prior explaining only 3 does not confirm it.
+        let mut t = PriorTracker::new(&cfg);
+        let min = cfg.detector.acquire_min_returns;
+        for (returns, valid) in [(min, false), (min - 1.0, false), (min, false), (min, true)] {
+            let mut d = seen([9.0, 0.0], returns);
+            t.update(&f, &mut d);
+            assert_eq!(d.valid, valid, "{returns}: {d:?}");
         }
         // Off: a weak circle is published at once.
         cfg.detector.confirm_strong_returns = 0.0;
