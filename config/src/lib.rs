@@ -547,6 +547,9 @@ pub struct DetectorConfig {
     /// the returns). 0 = the fixed ξ.
     #[serde(default)]
     pub threshold_above_median_grey: f64,
+    /// The water's level for `threshold_above_median_grey`: this quantile
+    /// of the fan's grey (0.5 = the median).
+    pub threshold_level_quantile: f64,
     /// Only blobs at most this elongated count as posts on the lattice
     /// (0 = any blob).
     #[serde(default)]

@@ -555,6 +555,12 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
     k.f("detector.confirm_gate_m", d.confirm_gate_m, 0.01, 100.0);
     k.f("detector.tukey_c_m", d.tukey_c_m, 0.01, 5.0);
     k.f(
+        "detector.threshold_level_quantile",
+        d.threshold_level_quantile,
+        0.01,
+        0.999,
+    );
+    k.f(
         "detector.confirm_strong_returns",
         d.confirm_strong_returns,
         0.0,

@@ -567,6 +567,27 @@ pub fn frame_threshold(
     fixed: u8,
     above_median_grey: f64,
 ) -> u8 {
+    frame_threshold_at(canvas, fan_px, fixed, above_median_grey, 0.5)
+}
+
+/// [`frame_threshold`] with the water's level at the `quantile` (0–1) of
+/// the fan's grey instead of its median (0.5): a high quantile below the
+/// returns' share (0.99 with returns on about 0.5 % of the fan) follows the
+/// water's tail, which is what sets how much speckle a ξ admits, whatever
+/// the image's compression (a CFAR detector's threshold is a quantile of
+/// its noise).
+pub fn frame_threshold_at(
+    canvas: &GrayCanvas,
+    fan_px: Option<usize>,
+    fixed: u8,
+    above_median_grey: f64,
+    quantile: f64,
+) -> u8 {
+    let q = if quantile.is_finite() {
+        quantile.clamp(0.0, 1.0)
+    } else {
+        0.5
+    };
     if above_median_grey.is_nan() || above_median_grey <= 0.0 {
         return fixed;
     }
@@ -595,9 +616,10 @@ pub fn frame_threshold(
     }
     let mut acc = 0u64;
     let mut median = 255u8;
+    let need = (q * n as f64).ceil().max(1.0) as u64;
     for (g, &c) in hist.iter().enumerate() {
         acc += c;
-        if 2 * acc >= n {
+        if acc >= need {
             median = g as u8;
             break;
         }

@@ -507,11 +507,12 @@ impl Detector {
         let sonar = [w / 2.0, h];
 
         // Bilateral + threshold (Eq. 4.5–4.8); ξ fixed or over the water's level.
-        let xi = crate::bilateral::frame_threshold(
+        let xi = crate::bilateral::frame_threshold_at(
             canvas,
             fan_px,
             self.cfg.threshold,
             self.cfg.threshold_above_median_grey,
+            self.cfg.threshold_level_quantile,
         );
         let t = Instant::now();
         let mut binary = std::mem::take(&mut self.binary);

@@ -1001,6 +1001,17 @@ fn the_frame_threshold_follows_the_waters_level() {
     let black = make(0, 200);
     assert_eq!(frame_threshold(&black, None, 90, 39.0), 90);
     assert_eq!(frame_threshold(&black, half, 90, 39.0), 39);
+    // The level at a quantile (`threshold_level_quantile`): 2 % of the
+    // fan's pixels are returns, so its 0.95 quantile is water and its
+    // 0.99 quantile a return; 0.5 is the median.
+    let img = make(26, 125);
+    use crate::bilateral::frame_threshold_at;
+    assert_eq!(frame_threshold_at(&img, None, 90, 16.0, 0.95), 42);
+    assert_eq!(frame_threshold_at(&img, None, 90, 16.0, 0.99), 141);
+    assert_eq!(
+        frame_threshold_at(&img, None, 90, 39.0, 0.5),
+        frame_threshold(&img, None, 90, 39.0)
+    );
 }
 
 /// A frame with two circles of posts (a neighbouring cage 7 m to port,
