@@ -116,8 +116,9 @@ impl PriorTracker {
     /// Remembers a valid estimate, and confirms a new track: a detection
     /// of a track not yet confirmed is turned `tentative` (invalid) until
     /// `confirm_pings` valid pings in a row (an invalid ping breaks the
-    /// streak) agree within `confirm_gate_m` in NED (at least two where the circle explains fewer than
-    /// `confirm_strong_returns` posts). A confirmed track stays confirmed until
+    /// streak) agree within `confirm_gate_m` in NED (at least two where the
+    /// circle explains fewer than `confirm_strong_returns` posts, each of
+    /// them `acquire_min_returns`). A confirmed track stays confirmed until
     /// `reacquire_after_invalid` invalid pings in a row.
     pub fn update(&mut self, f: &SonarFrame, d: &mut Detection) {
         if !d.valid {
