@@ -295,6 +295,10 @@ enum BenchCmd {
         /// Runs per canvas.
         #[arg(long, default_value_t = 30)]
         n: usize,
+        /// Override a config key of the benchmarked detector (T1's and
+        /// pen50's): --set detector.threshold_false_alarm=0
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Per-frame render time of the sonar simulator at thesis poses.
     Render {
@@ -495,8 +499,8 @@ pub fn main() -> Result<()> {
                 let v = tools::bench::ipc(n, Duration::from_micros(gap_us))?;
                 print(j, &v, bench_summary);
             }
-            BenchCmd::Detector { n } => {
-                let v = tools::bench::detector(n)?;
+            BenchCmd::Detector { n, set } => {
+                let v = tools::bench::detector(n, &set)?;
                 print(j, &v, bench_summary);
             }
             BenchCmd::Render { n } => {

@@ -408,6 +408,11 @@ pub struct SceneConfig {
     /// this, north and east, m (0 = the map is exact).
     #[serde(default)]
     pub map_error_ned_m: [f64; 2],
+    /// Error of the map's post layout: the true posts stand at the map's
+    /// bearings (post i at 2π i / n from north) plus this, about the true
+    /// centre, degrees (0 = the map's layout is exact).
+    #[serde(default)]
+    pub map_post_rotation_deg: f64,
     /// Diameter of the circle of posts, m (Table 4.1).
     pub post_circle_diameter_m: f64,
     /// Number of posts (Section 4.1).
@@ -461,11 +466,27 @@ impl SceneConfig {
     /// placement the world, the overlays, the metrics and guidance's
     /// clearance use.
     pub fn post_positions_ned_m(&self, centre_ned_m: [f64; 2]) -> Vec<[f64; 2]> {
+        self.post_positions_at_phase_ned_m(centre_ned_m, 0.0)
+    }
+    /// The posts as they really stand around `centre_ned_m`: the map's
+    /// layout turned by `map_post_rotation_deg` (what the world renders and
+    /// the ground-truth clearance measures).
+    pub fn true_post_positions_ned_m(&self, centre_ned_m: [f64; 2]) -> Vec<[f64; 2]> {
+        self.post_positions_at_phase_ned_m(centre_ned_m, self.map_post_rotation_deg.to_radians())
+    }
+    /// The posts around `centre_ned_m` with post 0 at bearing `phase_rad`
+    /// from north and post i at `phase_rad` + 2π i / n (a lattice phase
+    /// tracked from the sonar's returns, or the map's 0).
+    pub fn post_positions_at_phase_ned_m(
+        &self,
+        centre_ned_m: [f64; 2],
+        phase_rad: f64,
+    ) -> Vec<[f64; 2]> {
         let n = self.post_count as usize;
         let rm = self.post_radius_m();
         (0..n)
             .map(|i| {
-                let a = std::f64::consts::TAU * i as f64 / n as f64;
+                let a = phase_rad + std::f64::consts::TAU * i as f64 / n as f64;
                 [
                     centre_ned_m[0] + rm * a.cos(),
                     centre_ned_m[1] + rm * a.sin(),
@@ -550,6 +571,12 @@ pub struct DetectorConfig {
     /// The water's level for `threshold_above_median_grey`: this quantile
     /// of the fan's grey (0.5 = the median).
     pub threshold_level_quantile: f64,
+    /// When positive, ξ is the grey that this share of the fan's water
+    /// exceeds, read from a Weibull distribution fitted to the fan's grey
+    /// at its quartiles each frame (a CFAR's false-alarm rate); it takes
+    /// precedence over `threshold_above_median_grey`. 0 = off.
+    #[serde(default)]
+    pub threshold_false_alarm: f64,
     /// Only blobs at most this elongated count as posts on the lattice
     /// (0 = any blob).
     #[serde(default)]

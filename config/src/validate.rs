@@ -281,6 +281,12 @@ fn scene(k: &mut Checker, s: &SceneConfig) {
         100.0,
     );
     k.f(
+        "scene.map_post_rotation_deg",
+        s.map_post_rotation_deg,
+        -180.0,
+        180.0,
+    );
+    k.f(
         "scene.post_circle_diameter_m",
         s.post_circle_diameter_m,
         1.0,
@@ -554,6 +560,12 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
     k.u("detector.confirm_pings", u64::from(d.confirm_pings), 1, 100);
     k.f("detector.confirm_gate_m", d.confirm_gate_m, 0.01, 100.0);
     k.f("detector.tukey_c_m", d.tukey_c_m, 0.01, 5.0);
+    k.f(
+        "detector.threshold_false_alarm",
+        d.threshold_false_alarm,
+        0.0,
+        0.2,
+    );
     k.f(
         "detector.threshold_level_quantile",
         d.threshold_level_quantile,

@@ -398,6 +398,11 @@ pub struct References {
     pub track_state: u32,
     /// Measurements the track's gate rejected so far.
     pub track_rejected: u32,
+    /// The remembered posts' phase (issue 16 item 6): the bearing from
+    /// north about the tracked centre of one post, in [0, 2π / posts), rad;
+    /// the map's layout (0) until the sonar has seen the lattice; NaN with
+    /// tracking off.
+    pub track_post_phase_rad: f64,
 }
 
 /// `References.track_state` values.
@@ -584,6 +589,12 @@ pub struct NetMeasurement {
     /// any kind, m. Kept for comparison: `distance_m` is to the nearest blob
     /// on the fitted circle (a fish in front of the net does not shorten it).
     pub thesis_distance_m: f64,
+    /// Phase of the post lattice the fitted circle explains (issue 16 item
+    /// 6), in {M}: the angle about the cage's centre, from x (forward)
+    /// towards y (starboard), of one post, in [0, 2π / posts), rad; the
+    /// posts stand at this angle plus multiples of 2π / posts. NaN when
+    /// invalid, without posts, or with fewer than two posts on the lattice.
+    pub post_phase_rad: f64,
 }
 
 impl NetMeasurement {
@@ -961,11 +972,11 @@ mod tests {
         assert_eq!(size_of::<ForceCommand>(), 40 + 5 * 8 + 8);
         assert_eq!(
             size_of::<References>(),
-            40 + 7 * 8 + 8 + 8 + 3 * 8 + 9 * 8 + 8 + 8
+            40 + 7 * 8 + 8 + 8 + 3 * 8 + 9 * 8 + 8 + 8 + 8
         );
         assert_eq!(
             size_of::<NetMeasurement>(),
-            40 + 8 + 15 * 8 + 8 * 8 + 8 * 4 + 8
+            40 + 8 + 15 * 8 + 8 * 8 + 8 * 4 + 8 + 8
         );
         assert_eq!(size_of::<Health>(), 40 + 16 + 9 * 8 + 8);
         assert_eq!(size_of::<DeadlineMiss>(), 40 + 16 + 16 + 8);

@@ -229,3 +229,30 @@ fn guidance_keeps_clear_of_the_remembered_posts() {
         on.events
     );
 }
+
+// Issue 16 item 6: the posts are remembered one by one, on the lattice the
+// sonar sees, not on the map's layout. T1 with the pen turned by half the
+// posts' spacing (9°) against the map: the map's layout puts every post in
+// a gap, 1.0 m along the circle from the true one; the lattice guidance
+// remembers stands within 0.25 m of the true posts (RMS over the run), and
+// guidance keeps clear of them.
+#[test]
+fn the_remembered_posts_follow_the_lattice_the_sonar_sees_not_the_map() {
+    let v = run_set(
+        "T1",
+        &[
+            "scene.map_post_rotation_deg=9",
+            "guidance.desired_distance_m=1.0",
+        ],
+        "posts-turned",
+    );
+    let map_error_m = 6.4 * 9f64.to_radians();
+    let rms = v.track.post_lattice_rmse_m.unwrap();
+    assert!(
+        rms < 0.25 && rms < map_error_m / 4.0,
+        "remembered posts {rms} m from the true ones (the map's {map_error_m} m)"
+    );
+    let c = v.min_post_clearance_m.unwrap();
+    assert!(c > 1.45, "within {c} m of a post");
+    assert!(v.laps_completed >= 1, "{v:?}");
+}

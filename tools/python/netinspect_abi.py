@@ -63,7 +63,8 @@ class References(C.Structure):
                 ("sway_accel_mps2", C.c_double), ("track_distance_m", C.c_double), ("track_alpha_rad", C.c_double),
                 ("track_distance_rate_mps", C.c_double), ("track_alpha_rate_radps", C.c_double),
                 ("track_cov_d_alpha", C.c_double * 3), ("track_centre_ned_m", C.c_double * 2),
-                ("track_frame_seq", C.c_uint64), ("track_state", C.c_uint32), ("track_rejected", C.c_uint32)]
+                ("track_frame_seq", C.c_uint64), ("track_state", C.c_uint32), ("track_rejected", C.c_uint32),
+                ("track_post_phase_rad", C.c_double)]
 
 
 class NetMeasurement(C.Structure):
@@ -73,7 +74,8 @@ class NetMeasurement(C.Structure):
                 ("mse_px2", C.c_double), ("ping_pose", C.c_double * 4), ("stage_ns", C.c_uint64 * 8),
                 ("valid", C.c_uint32), ("reason", C.c_uint32), ("n_points", C.c_uint32), ("n_blobs", C.c_uint32),
                 ("pole_detected", C.c_uint32), ("n_poles", C.c_uint32), ("lm_iterations", C.c_uint32),
-                ("ping_pose_valid", C.c_uint32), ("thesis_distance_m", C.c_double)]
+                ("ping_pose_valid", C.c_uint32), ("thesis_distance_m", C.c_double),
+                ("post_phase_rad", C.c_double)]
 
 
 class SonarFrame(C.Structure):

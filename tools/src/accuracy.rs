@@ -74,6 +74,13 @@ pub struct Row {
     /// Frames whose corrected distance (Eq. 6.13) is valid and within
     /// [`DISTANCE_BOUND_M`] of d_actual (Eq. 6.11), % of `n`.
     pub distance_within_pct: f64,
+    /// The first frame (0-based, in ping order) whose estimate was
+    /// accurate: the ping the cage was acquired at (None: never).
+    pub acquired_ping: Option<usize>,
+    /// Accurate estimates among the frames from `acquired_ping` on, % (NaN
+    /// if never acquired): the accuracy "within a few pings" of issue 16,
+    /// once the acquisition's own pings are past.
+    pub accuracy_after_acquisition_pct: f64,
     /// Why the cage frames that were not valid were rejected:
     /// (`invalid_reason` name, frames), most frequent first.
     pub invalid_reasons: Vec<(String, usize)>,
@@ -373,7 +380,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn summarise(distance_m: f64, depth_m: f64, n: usize, frames: &[FrameResult]) -> Row {
     let valid: Vec<f64> = frames.iter().filter_map(|f| f.center_error_m).collect();
-    let good = valid.iter().filter(|e| **e <= ACCURACY_BOUND_M).count();
+    let accurate = |f: &FrameResult| f.center_error_m.is_some_and(|e| e <= ACCURACY_BOUND_M);
+    let good = frames.iter().filter(|f| accurate(f)).count();
     let pct = |k: usize| {
         if n == 0 {
             0.0
@@ -382,7 +390,14 @@ fn summarise(distance_m: f64, depth_m: f64, n: usize, frames: &[FrameResult]) ->
         }
     };
     let count = |p: fn(&FrameResult) -> bool| frames.iter().filter(|f| p(f)).count();
+    let acquired_ping = frames.iter().position(accurate);
+    let accuracy_after_acquisition_pct = acquired_ping.map_or(f64::NAN, |k| {
+        let rest = &frames[k..];
+        100.0 * rest.iter().filter(|f| accurate(f)).count() as f64 / rest.len() as f64
+    });
     Row {
+        acquired_ping,
+        accuracy_after_acquisition_pct,
         distance_m,
         depth_m,
         n,
@@ -518,6 +533,8 @@ pub fn rows_json(rows: &[Row]) -> Value {
             "false_valid_pct": r.false_valid_pct, "fish_frames_pct": r.fish_frames_pct,
             "fish_outside_frames_pct": r.fish_outside_frames_pct,
             "distance_within_pct": r.distance_within_pct,
+            "acquired_ping": r.acquired_ping,
+            "accuracy_after_acquisition_pct": if r.accuracy_after_acquisition_pct.is_finite() { json!(r.accuracy_after_acquisition_pct) } else { Value::Null },
             "invalid_reasons": r.invalid_reasons.iter().map(|(k, n)| json!([k, n])).collect::<Vec<_>>(),
             "no_cage_reasons": r.no_cage_reasons.iter().map(|(k, n)| json!([k, n])).collect::<Vec<_>>(),
             "thesis_pct": thesis_pct(r.distance_m, r.depth_m),
@@ -528,7 +545,7 @@ pub fn rows_json(rows: &[Row]) -> Value {
 /// Human table of [`rows_json`].
 pub fn rows_summary(v: &Value) -> String {
     let mut s = format!(
-        "{:>8} {:>8} {:>6} {:>10} {:>8} {:>10} {:>8} {:>11} {:>10} {:>12} {:>6} {:>9}\n",
+        "{:>8} {:>8} {:>6} {:>10} {:>8} {:>10} {:>8} {:>11} {:>10} {:>12} {:>6} {:>9} {:>9} {:>11}\n",
         "dist_m",
         "depth_m",
         "n",
@@ -540,12 +557,14 @@ pub fn rows_summary(v: &Value) -> String {
         "dist<=0.2%",
         "false_valid%",
         "fish%",
-        "outside%"
+        "outside%",
+        "acq_ping",
+        "after_acq%"
     );
     let f = |x: &Value, p: usize| x.as_f64().map_or("-".to_string(), |v| format!("{v:.p$}"));
     for r in v["rows"].as_array().into_iter().flatten() {
         s.push_str(&format!(
-            "{:>8} {:>8} {:>6} {:>10} {:>8} {:>10} {:>8} {:>11} {:>10} {:>12} {:>6} {:>9}\n",
+            "{:>8} {:>8} {:>6} {:>10} {:>8} {:>10} {:>8} {:>11} {:>10} {:>12} {:>6} {:>9} {:>9} {:>11}\n",
             f(&r["distance_m"], 1),
             f(&r["depth_m"], 1),
             r["n"],
@@ -558,6 +577,10 @@ pub fn rows_summary(v: &Value) -> String {
             f(&r["false_valid_pct"], 2),
             f(&r["fish_frames_pct"], 1),
             f(&r["fish_outside_frames_pct"], 1),
+            r["acquired_ping"]
+                .as_u64()
+                .map_or("never".to_string(), |k| k.to_string()),
+            f(&r["accuracy_after_acquisition_pct"], 1),
         ));
     }
     // Why frames were rejected, per row (cage frames / frames without it).
@@ -672,6 +695,17 @@ mod tests {
         assert_eq!(r.fish_frames_pct, 25.0);
         // |error| <= 0.2 m: 0.1 only (0.7 and 0.3 are beyond).
         assert_eq!(r.distance_within_pct, 25.0);
+        // Accurate from the first frame: 2 of the 4 from there.
+        assert_eq!(r.acquired_ping, Some(0));
+        assert_eq!(r.accuracy_after_acquisition_pct, 50.0);
+        // Acquired at the fourth frame (after a miss and a wrong one): 1 of 1.
+        let r = summarise(2.5, 2.0, 4, &[frames[1], frames[2], frames[1], frames[3]]);
+        assert_eq!(r.acquired_ping, Some(3));
+        assert_eq!(r.accuracy_after_acquisition_pct, 100.0);
+        let r = summarise(2.5, 2.0, 1, &[frames[1]]);
+        assert_eq!(r.acquired_ping, None);
+        assert!(r.accuracy_after_acquisition_pct.is_nan());
+        let r = summarise(2.5, 2.0, 4, &frames);
         assert_eq!(r.invalid_reasons, vec![("no_support".to_string(), 1)]);
         assert_eq!(
             r.no_cage_reasons,

@@ -513,9 +513,10 @@ fn time_detections(
 /// conversion → measurement) on rendered frames, against OpenCV's
 /// `cv2.bilateralFilter` alone on the same canvases and parameters, both
 /// single-threaded, in one run (`tools/python/check_bilateral.py` drives
-/// OpenCV; it also reports the filter's mean absolute difference).
-pub fn detector(n: usize) -> Result<Value> {
-    let cfg = netinspect_config::Config::for_scenario("T1", &[])?;
+/// OpenCV; it also reports the filter's mean absolute difference). `set`
+/// overrides config keys of both scenarios benchmarked (T1, pen50).
+pub fn detector(n: usize, set: &[String]) -> Result<Value> {
+    let cfg = netinspect_config::Config::for_scenario("T1", set)?;
     let dir = std::env::temp_dir().join(format!("netinspect-bench-det-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let mut sim = netinspect_sonar::Simulator::new(&cfg)?;
@@ -563,7 +564,7 @@ pub fn detector(n: usize) -> Result<Value> {
     // Net following (issue 17): pen50's wall model on its own frames (fish,
     // clutter), 1.5, 3 and 10 m outside the net, facing it; no prior (the
     // RANSAC needs none).
-    let pen = netinspect_config::Config::for_scenario("pen50", &[])?;
+    let pen = netinspect_config::Config::for_scenario("pen50", set)?;
     let mut psim = netinspect_sonar::Simulator::new(&pen)?;
     let mut wdet = netinspect_detector::Detector::new(&pen.detector, &pen.scene, &pen.sonar)?;
     let mut wall = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;

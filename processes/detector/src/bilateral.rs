@@ -591,11 +591,59 @@ pub fn frame_threshold_at(
     if above_median_grey.is_nan() || above_median_grey <= 0.0 {
         return fixed;
     }
-    let mut hist = [0u64; 256];
-    for &v in canvas.data() {
-        hist[usize::from(v)] += 1;
+    let Some((hist, n)) = water_histogram(&grey_histogram(canvas), fan_px) else {
+        return fixed;
+    };
+    // The water's level: the first grey at which `q` of it is reached
+    // (whole greys, as the median was before the quantile; the CFAR's
+    // `hist_quantile` interpolates within a grey instead).
+    let mut acc = 0u64;
+    let mut level = 255u8;
+    let need = (q * n as f64).ceil().max(1.0) as u64;
+    for (g, &c) in hist.iter().enumerate() {
+        acc += c;
+        if acc >= need {
+            level = g as u8;
+            break;
+        }
     }
-    let total = canvas.data().len() as u64;
+    (f64::from(level) + above_median_grey)
+        .round()
+        .clamp(1.0, 254.0) as u8
+}
+
+/// The canvas's grey histogram (bin g: pixels of grey g), counted into
+/// four interleaved tallies so that runs of one grey do not serialise
+/// the increments.
+pub fn grey_histogram(canvas: &GrayCanvas) -> [u64; 256] {
+    let mut t = [[0u32; 256]; 4];
+    let chunks = canvas.data().chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        t[0][usize::from(c[0])] += 1;
+        t[1][usize::from(c[1])] += 1;
+        t[2][usize::from(c[2])] += 1;
+        t[3][usize::from(c[3])] += 1;
+    }
+    for &v in rest {
+        t[0][usize::from(v)] += 1;
+    }
+    let mut hist = [0u64; 256];
+    for (g, h) in hist.iter_mut().enumerate() {
+        *h = t.iter().map(|t| u64::from(t[g])).sum();
+    }
+    hist
+}
+
+/// The histogram of the fan's water out of the canvas's `hist`, and its
+/// pixel count: with `fan_px` (the fan's pixel count, the rest of the
+/// canvas 0) the fan's own zeros count as water; without, the nonzero
+/// pixels, and `None` when those are under a quarter of the canvas (a
+/// noise-gated or synthetic image whose water is black has no level to go
+/// by) or there are none.
+fn water_histogram(hist: &[u64; 256], fan_px: Option<usize>) -> Option<([u64; 256], u64)> {
+    let mut hist = *hist;
+    let total: u64 = hist.iter().sum();
     let n = match fan_px {
         Some(f) if f > 0 => {
             let f = (f as u64).min(total);
@@ -606,27 +654,97 @@ pub fn frame_threshold_at(
             hist[0] = 0;
             let n: u64 = hist.iter().sum();
             if 4 * n < total {
-                return fixed;
+                return None;
             }
             n
         }
     };
-    if n == 0 {
+    (n > 0).then_some((hist, n))
+}
+
+/// The grey below which a share `p` (0–1) of the `n` pixels of `hist`
+/// lie, each grey g spread evenly over [g − ½, g + ½) (so that an 8-bit
+/// image's quantiles move smoothly with its distribution).
+fn hist_quantile(hist: &[u64; 256], n: u64, p: f64) -> f64 {
+    let need = p.clamp(0.0, 1.0) * n as f64;
+    let mut acc = 0.0;
+    for (g, &c) in hist.iter().enumerate() {
+        let c = c as f64;
+        if c > 0.0 && acc + c >= need {
+            return g as f64 - 0.5 + (need - acc) / c;
+        }
+        acc += c;
+    }
+    255.5
+}
+
+/// The fan's quantiles that [`weibull_threshold`] fits: the lowest one
+/// above the darkest grey levels (a log-compressed image clips its water's
+/// low tail at 0), the highest one below the returns (returns may fill up
+/// to a quarter of the fan, the net band of a close pass included).
+const CFAR_QUANTILES: [f64; 3] = [0.10, 0.40, 0.75];
+
+/// ξ of Eq. 4.8 at a false-alarm share `pfa` of the water (issue 16 item 3:
+/// a CFAR's threshold on Weibull clutter): a three-parameter Weibull
+/// F(x) = 1 − exp(−((x − x₀)/λ)^k) through the fan's grey at its 10, 40
+/// and 75 % points (`CFAR_QUANTILES`), read where 1 − F = `pfa`. With
+/// L(p) = ln(−ln(1 − p)), ln(q_p − x₀) = ln λ + L(p)/k: the shift x₀ is
+/// the root of (ln(q₃ − x₀) − ln(q₂ − x₀)) / (ln(q₂ − x₀) − ln(q₁ − x₀))
+/// = (L₃ − L₂) / (L₂ − L₁) (bisection), then ln(ξ − x₀) = ln(q₁ − x₀) +
+/// (ln(q₃ − x₀) − ln(q₁ − x₀)) · (L(1 − pfa) − L₁) / (L₃ − L₁). When the
+/// water is as left-skewed as the limit x₀ → −∞ or more, the limit's
+/// Gumbel (minimum) law: ξ = q₁ + (q₃ − q₁) · (L(1 − pfa) − L₁) / (L₃ − L₁).
+/// The family holds a linear-amplitude sonar's Rayleigh speckle (x₀ = 0,
+/// k = 2), its heavier-tailed K-distributed clutter (k < 2) and, as the
+/// Gumbel limit, the logarithm of either (a log-compressed image, where a
+/// gain moves every grey by the same amount): the ξ follows the water's
+/// tail whatever the image's compression and gain, where a fixed ξ or a
+/// fixed offset above the median suits one of them only. `fixed` when
+/// there is no water to fit (see `water_histogram`), when the water's
+/// first point is under 1 grey (black or clipped water: a noise-gated
+/// image) and when its points are under 1 grey apart (no speckle: a
+/// synthetic image). Clamped to 1–254.
+pub fn weibull_threshold(hist: &[u64; 256], fan_px: Option<usize>, fixed: u8, pfa: f64) -> u8 {
+    if pfa.is_nan() || pfa <= 0.0 || pfa >= 1.0 {
         return fixed;
     }
-    let mut acc = 0u64;
-    let mut median = 255u8;
-    let need = (q * n as f64).ceil().max(1.0) as u64;
-    for (g, &c) in hist.iter().enumerate() {
-        acc += c;
-        if acc >= need {
-            median = g as u8;
-            break;
-        }
+    let Some((water, n)) = water_histogram(hist, fan_px) else {
+        return fixed;
+    };
+    let q = CFAR_QUANTILES.map(|p| hist_quantile(&water, n, p));
+    if q[0] < 1.0 || q[2] - q[0] < 1.0 {
+        return fixed;
     }
-    (f64::from(median) + above_median_grey)
-        .round()
-        .clamp(1.0, 254.0) as u8
+    let big_l = |p: f64| (-(1.0 - p).ln()).ln();
+    let l = CFAR_QUANTILES.map(big_l);
+    let (l_pfa, span) = ((-pfa.ln()).ln(), q[2] - q[0]);
+    let reach = (l_pfa - l[0]) / (l[2] - l[0]);
+    let target = (l[2] - l[1]) / (l[1] - l[0]);
+    let ratio =
+        |x0: f64| ((q[2] - x0).ln() - (q[1] - x0).ln()) / ((q[1] - x0).ln() - (q[0] - x0).ln());
+    let gumbel = (q[2] - q[1]) / (q[1] - q[0]).max(1e-9) <= target;
+    let xi = if gumbel {
+        q[0] + (q[2] - q[0]) * reach
+    } else {
+        // x₀ = q₁ − s · (q₃ − q₁); the ratio grows with s from 0 (x₀ at
+        // q₁) to its Gumbel limit, so bisect ln s.
+        let (mut lo, mut hi) = ((1e-6f64).ln(), (1e6f64).ln());
+        for _ in 0..60 {
+            let m = 0.5 * (lo + hi);
+            if ratio(q[0] - m.exp() * span) < target {
+                lo = m;
+            } else {
+                hi = m;
+            }
+        }
+        let x0 = q[0] - (0.5 * (lo + hi)).exp() * span;
+        x0 + ((q[0] - x0).ln() + ((q[2] - x0).ln() - (q[0] - x0).ln()) * reach).exp()
+    };
+    if xi.is_finite() {
+        xi.round().clamp(1.0, 254.0) as u8
+    } else {
+        254
+    }
 }
 
 /// Eq. 4.8: 255 where `v ≥ ξ`, else 0.

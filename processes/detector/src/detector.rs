@@ -77,6 +77,9 @@ pub struct Detection {
     /// Sites of that lattice in the sonar's fan (where a post would be
     /// seen); 0 when not computed.
     pub sites_visible: u32,
+    /// Phase of the post lattice in {M} (see [`NetMeasurement::post_phase_rad`]),
+    /// rad; NaN without one.
+    pub post_phase_rad: f64,
     /// ns per stage, [`shared_types::stage`] indices. In the fused fast path
     /// the threshold is part of BILATERAL and THRESHOLD is 0.
     pub stage_ns: [u64; stage::COUNT],
@@ -96,6 +99,7 @@ impl Detection {
             nearest_blob_px: [f64::NAN; 2],
             mse_px2: f64::NAN,
             thesis_distance_m: f64::NAN,
+            post_phase_rad: f64::NAN,
             ..Self::default()
         }
     }
@@ -120,6 +124,7 @@ impl Detection {
         m.n_poles = self.n_poles;
         m.lm_iterations = self.lm_iterations;
         m.thesis_distance_m = self.thesis_distance_m;
+        m.post_phase_rad = self.post_phase_rad;
     }
 }
 
@@ -494,7 +499,14 @@ impl Detector {
             return Detection::invalid(invalid_reason::BAD_FRAME);
         }
         // Evidence (issue 16): is there an image at all?
-        let stats = evidence::frame_stats(canvas, fan_px);
+        // The CFAR threshold reads the frame's histogram; the frame's
+        // counts then come from it too (one pass).
+        let hist = (self.cfg.threshold_false_alarm > 0.0)
+            .then(|| crate::bilateral::grey_histogram(canvas));
+        let stats = match &hist {
+            Some(h) => evidence::frame_stats_of(h, fan_px),
+            None => evidence::frame_stats(canvas, fan_px),
+        };
         if let Some(r) = evidence::frame_reason(
             &stats,
             self.cfg.blank_share,
@@ -506,14 +518,24 @@ impl Detector {
         let mut stage_ns = [0u64; stage::COUNT];
         let sonar = [w / 2.0, h];
 
-        // Bilateral + threshold (Eq. 4.5–4.8); ξ fixed or over the water's level.
-        let xi = crate::bilateral::frame_threshold_at(
-            canvas,
-            fan_px,
-            self.cfg.threshold,
-            self.cfg.threshold_above_median_grey,
-            self.cfg.threshold_level_quantile,
-        );
+        // Bilateral + threshold (Eq. 4.5–4.8); ξ fixed, at the water's
+        // false-alarm share (a Weibull CFAR) or over the water's level.
+        let xi = if let Some(h) = &hist {
+            crate::bilateral::weibull_threshold(
+                h,
+                fan_px,
+                self.cfg.threshold,
+                self.cfg.threshold_false_alarm,
+            )
+        } else {
+            crate::bilateral::frame_threshold_at(
+                canvas,
+                fan_px,
+                self.cfg.threshold,
+                self.cfg.threshold_above_median_grey,
+                self.cfg.threshold_level_quantile,
+            )
+        };
         let t = Instant::now();
         let mut binary = std::mem::take(&mut self.binary);
         if let Some(d) = dump.as_deref_mut() {
@@ -619,11 +641,47 @@ impl Detector {
             }
             det
         };
+        det.post_phase_rad = if det.valid {
+            self.post_phase_m(&blobs, det.center_px)
+        } else {
+            f64::NAN
+        };
         stage_ns[stage::FIT] = ns(t);
         stage_ns[stage::SCAN_CONVERSION] = 0;
         det.stage_ns = stage_ns;
         det.white_share = white_share;
         det
+    }
+
+    /// The post lattice of the configured cage: the post circle, the
+    /// evidence band, the posts' spacing within the band's angle, compact
+    /// blobs only.
+    fn lattice(&self) -> evidence::Lattice {
+        let band_px = self.cfg.evidence_band_m / self.m_per_px;
+        evidence::Lattice {
+            r_px: self.r_px,
+            band_px,
+            spacing_rad: self.post_step_rad,
+            tol_rad: band_px / self.r_px,
+            max_elongation: self.cfg.post_max_elongation,
+        }
+    }
+
+    /// The phase of the post lattice on the circle centred at `center`
+    /// (px) in {M}: the angle about the centre, from x (forward) towards y
+    /// (starboard), of one post, in [0, 2π / `post_count`); NaN without
+    /// posts or with fewer than two on the lattice. The fitted circle is
+    /// the posts' faces, the axes' circle moved along the line of sight:
+    /// the posts' angles about either centre are the same.
+    fn post_phase_m(&self, blobs: &[Blob], center: [f64; 2]) -> f64 {
+        if self.post_step_rad <= 0.0 {
+            return f64::NAN;
+        }
+        evidence::lattice_phase(blobs, center, &self.lattice())
+            // Canvas angle a (x right = starboard, y down = aft) → {M}: a + π/2.
+            .map_or(f64::NAN, |(a, _)| {
+                (a + std::f64::consts::FRAC_PI_2).rem_euclid(self.post_step_rad)
+            })
     }
 
     /// Acquisition (issue 16 item 4, `detector.acquisition = "search"`): the
@@ -801,15 +859,7 @@ impl Detector {
     ) -> (f64, u32) {
         let band_px = self.cfg.evidence_band_m / self.m_per_px;
         if self.post_step_rad > 0.0 {
-            let (n, phase) = evidence::lattice_returns(
-                blobs,
-                center,
-                self.r_px,
-                band_px,
-                self.post_step_rad,
-                band_px / self.r_px,
-                self.cfg.post_max_elongation,
-            );
+            let (n, phase) = evidence::lattice_returns(blobs, center, &self.lattice());
             let visible = canvas.map_or(0, |g| {
                 evidence::visible_sites(g, center, self.r_px, self.post_step_rad, phase)
             });
@@ -1089,12 +1139,10 @@ impl Detector {
         // circle can be on a slid circle's band (the same counts, fewer
         // pixels to visit on each of the 2 k_max + 1 circles).
         let reach_px = (self.cfg.evidence_band_m + self.cfg.lattice_search_m) / self.m_per_px;
+        let reach = evidence::Band::new(self.r_px, reach_px);
         let near: Vec<Blob> = blobs
             .iter()
-            .filter(|b| {
-                b.pixels()
-                    .any(|q| ((q[0] - c[0]).hypot(q[1] - c[1]) - self.r_px).abs() <= reach_px)
-            })
+            .filter(|b| b.pixels().any(|q| reach.holds(q[0] - c[0], q[1] - c[1])))
             .cloned()
             .collect();
         // The unslid circle's count is `returns`; a best slide beats it, so
@@ -1234,9 +1282,8 @@ impl Detector {
         // are used. Above max_fit_points they are subsampled with a stride.
         let gate_px =
             (cfg.fit_gate_m > 0.0 && given.is_some()).then_some(cfg.fit_gate_m / self.m_per_px);
-        let in_gate = |q: &[f64; 2]| {
-            gate_px.is_none_or(|g| ((q[0] - init[0]).hypot(q[1] - init[1]) - self.r_px).abs() <= g)
-        };
+        let gate = gate_px.map(|g| evidence::Band::new(self.r_px, g));
+        let in_gate = |q: &[f64; 2]| gate.is_none_or(|g| g.holds(q[0] - init[0], q[1] - init[1]));
         let candidates: Vec<[f64; 2]> = blobs
             .iter()
             .zip(&is_pole)

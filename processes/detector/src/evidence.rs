@@ -57,6 +57,22 @@ pub fn frame_stats(gray: &GrayCanvas, fan_px: Option<usize>) -> FrameStats {
     }
 }
 
+/// [`frame_stats`] from the canvas's grey histogram (`bilateral::
+/// grey_histogram`), for a detector that counts the histogram anyway (the
+/// CFAR threshold): one pass over the frame instead of two.
+pub fn frame_stats_of(hist: &[u64; 256], fan_px: Option<usize>) -> FrameStats {
+    let total: u64 = hist.iter().sum();
+    let count = |h: &[u64]| usize::try_from(h.iter().sum::<u64>()).unwrap_or(usize::MAX);
+    FrameStats {
+        fan_px: fan_px
+            .unwrap_or(usize::try_from(total).unwrap_or(usize::MAX))
+            .max(1),
+        nonzero_px: count(&hist[1..]),
+        saturated_px: count(&hist[usize::from(SATURATED_GREY)..]),
+        max_grey: hist.iter().rposition(|&c| c > 0).unwrap_or(0) as u8,
+    }
+}
+
 /// The frame-level reason a frame carries no cage: blank (fewer than
 /// `blank_share` of the fan above 0 and nothing reaching the detection
 /// threshold `xi`: a dark frame with a few strong returns is not blank) or
@@ -176,6 +192,57 @@ pub fn circle_support(
     }
 }
 
+/// The band ±`band_px` about a circle of radius `r_px`: `holds(dx, dy)` is
+/// exactly `(dx.hypot(dy) - r_px).abs() <= band_px`, with libm's `hypot`
+/// (a fifth of the acquisition's time) called only for offsets whose
+/// squared length lies within 1e-9 of the band's edges (the rest are
+/// certainly in or out).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Band {
+    r_px: f64,
+    band_px: f64,
+    /// Squared radii certainly outside (below `out_lo2`, above `out_hi2`)
+    /// and certainly inside (`in_lo2`..`in_hi2`) the band.
+    out_lo2: f64,
+    out_hi2: f64,
+    in_lo2: f64,
+    in_hi2: f64,
+    /// A finite, nonnegative radius and band (else the exact test alone).
+    fast: bool,
+}
+
+impl Band {
+    pub(crate) fn new(r_px: f64, band_px: f64) -> Self {
+        const MARGIN: f64 = 1e-9;
+        let lo = (r_px - band_px).max(0.0);
+        let hi = r_px + band_px;
+        Self {
+            r_px,
+            band_px,
+            out_lo2: lo * lo * (1.0 - MARGIN),
+            out_hi2: hi * hi * (1.0 + MARGIN),
+            in_lo2: lo * lo * (1.0 + MARGIN),
+            in_hi2: hi * hi * (1.0 - MARGIN),
+            fast: r_px.is_finite() && band_px.is_finite() && r_px >= 0.0 && band_px >= 0.0,
+        }
+    }
+
+    #[inline]
+    pub(crate) fn holds(&self, dx: f64, dy: f64) -> bool {
+        if self.fast {
+            let d2 = dx * dx + dy * dy;
+            if !(d2 >= self.out_lo2 && d2 <= self.out_hi2) {
+                // Certainly out (or NaN, which the exact test rejects too).
+                return false;
+            }
+            if d2 > self.in_lo2 && d2 < self.in_hi2 {
+                return true;
+            }
+        }
+        (dx.hypot(dy) - self.r_px).abs() <= self.band_px
+    }
+}
+
 /// Blobs with a pixel within ±`band_px` of the circle (centre `c`, radius
 /// `r_px`), each weighted min(1, area / `full_weight_area_px`): how many
 /// separate returns (posts, net patches) the circle explains. A circle along
@@ -187,12 +254,10 @@ pub fn blobs_on_circle(
     band_px: f64,
     full_weight_area_px: f64,
 ) -> f64 {
+    let band = Band::new(r_px, band_px);
     blobs
         .iter()
-        .filter(|b| {
-            b.pixels()
-                .any(|q| ((q[0] - c[0]).hypot(q[1] - c[1]) - r_px).abs() <= band_px)
-        })
+        .filter(|b| b.pixels().any(|q| band.holds(q[0] - c[0], q[1] - c[1])))
         .map(|b| (f64::from(b.area) / full_weight_area_px.max(1.0)).min(1.0))
         .sum()
 }
@@ -208,51 +273,96 @@ pub fn blobs_on_circle(
 /// fish's streak: Section 7.1's pole detection by shape). Also returns the
 /// lattice's phase: the angle (rad, around `c`, canvas axes) of one of its
 /// sites.
-pub fn lattice_returns(
+pub fn lattice_returns(blobs: &[Blob], c: [f64; 2], l: &Lattice) -> (u32, f64) {
+    if !(l.spacing_rad.is_finite() && l.spacing_rad > 0.0) {
+        return (0, 0.0);
+    }
+    let angles = return_angles(blobs, c, l.r_px, l.band_px, l.max_elongation);
+    best_lattice(&angles, l.spacing_rad, l.tol_rad)
+}
+
+/// The post lattice a circle's returns are counted on
+/// ([`lattice_returns`], [`lattice_phase`]): a circle of radius `r_px`, its
+/// band ±`band_px`, sites every `spacing_rad` (2π / post count) within
+/// ±`tol_rad`, only blobs at most `max_elongation` long for their width (0:
+/// every blob).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lattice {
+    /// Radius of the circle, px.
+    pub r_px: f64,
+    /// Half-width of its band, px.
+    pub band_px: f64,
+    /// Step between sites, rad.
+    pub spacing_rad: f64,
+    /// Angular tolerance of a site, rad.
+    pub tol_rad: f64,
+    /// Largest major/minor axis ratio of a post's blob (0 = off).
+    pub max_elongation: f64,
+}
+
+/// The canvas angle about `c` of each compact blob's pixels within
+/// `band_px` of the circle of radius `r_px` (their circular mean), rad.
+fn return_angles(
     blobs: &[Blob],
     c: [f64; 2],
     r_px: f64,
     band_px: f64,
-    spacing_rad: f64,
-    tol_rad: f64,
     max_elongation: f64,
-) -> (u32, f64) {
-    if !(spacing_rad.is_finite() && spacing_rad > 0.0) {
-        return (0, 0.0);
-    }
-    let angles: Vec<f64> = blobs
+) -> Vec<f64> {
+    let band = Band::new(r_px, band_px);
+    blobs
         .iter()
         .filter(|b| max_elongation <= 0.0 || b.elongation() <= max_elongation)
         .filter_map(|b| {
             let (mut sx, mut sy, mut n) = (0.0, 0.0, 0u32);
             for q in b.pixels() {
                 let (dx, dy) = (q[0] - c[0], q[1] - c[1]);
-                if (dx.hypot(dy) - r_px).abs() <= band_px {
-                    let a = dy.atan2(dx);
-                    sx += a.cos();
-                    sy += a.sin();
+                if band.holds(dx, dy) {
+                    // The pixel's unit vector (cos a, sin a) without atan2
+                    // and sin_cos (a third of the lattice count's time);
+                    // atan2(0, 0) = 0 at the centre itself.
+                    let h = (dx * dx + dy * dy).sqrt();
+                    if h > 0.0 {
+                        sx += dx / h;
+                        sy += dy / h;
+                    } else {
+                        sx += 1.0;
+                    }
                     n += 1;
                 }
             }
             (n > 0).then(|| sy.atan2(sx))
         })
-        .collect();
+        .collect()
+}
+
+/// The lattice site of angle `d` from the lattice's origin (step
+/// `spacing_rad`, `sites` sites), and the offset from it, when within
+/// `tol_rad` of one.
+fn lattice_site(d: f64, spacing_rad: f64, tol_rad: f64, sites: i64) -> Option<(i64, f64)> {
+    let d = d.rem_euclid(std::f64::consts::TAU);
+    [d, d - std::f64::consts::TAU].into_iter().find_map(|d| {
+        let k = (d / spacing_rad).round();
+        let off = d - k * spacing_rad;
+        (off.abs() <= tol_rad).then(|| ((k as i64).rem_euclid(sites), off))
+    })
+}
+
+/// [`lattice_returns`] on the returns' angles.
+fn best_lattice(angles: &[f64], spacing_rad: f64, tol_rad: f64) -> (u32, f64) {
     // Each lattice site counts once: a post is one return, and a school of
     // fish whose blobs crowd one site (or a post split in two) is not
     // several posts.
-    let sites = ((std::f64::consts::TAU / spacing_rad).round() as i64).max(1);
-    let site_of = |d: f64| -> Option<i64> {
-        let k = (d / spacing_rad).round();
-        ((d - k * spacing_rad).abs() <= tol_rad).then(|| (k as i64).rem_euclid(sites))
-    };
+    let sites = lattice_sites(spacing_rad);
     let mut occupied: Vec<i64> = Vec::with_capacity(angles.len());
     let mut best = (0u32, 0.0f64);
-    for a0 in &angles {
+    for a0 in angles {
         occupied.clear();
-        occupied.extend(angles.iter().filter_map(|a| {
-            let d = (*a - a0).rem_euclid(std::f64::consts::TAU);
-            site_of(d).or_else(|| site_of(d - std::f64::consts::TAU))
-        }));
+        occupied.extend(
+            angles
+                .iter()
+                .filter_map(|a| lattice_site(*a - a0, spacing_rad, tol_rad, sites).map(|(k, _)| k)),
+        );
         occupied.sort_unstable();
         occupied.dedup();
         if occupied.len() as u32 > best.0 {
@@ -260,6 +370,36 @@ pub fn lattice_returns(
         }
     }
     best
+}
+
+fn lattice_sites(spacing_rad: f64) -> i64 {
+    ((std::f64::consts::TAU / spacing_rad).round() as i64).max(1)
+}
+
+/// The phase of the post lattice on the circle (centre `c`, radius
+/// `r_px`; arguments as [`lattice_returns`]): the canvas angle of one of
+/// its sites, in [0, `spacing_rad`), placed by all the returns on it (the
+/// lattice [`lattice_returns`] finds, moved by the mean offset of the
+/// returns from their sites), and the sites occupied; `None` with fewer
+/// than two. Issue 16 item 6: guidance places the posts it remembers on
+/// this lattice, not on the map's layout.
+pub fn lattice_phase(blobs: &[Blob], c: [f64; 2], l: &Lattice) -> Option<(f64, u32)> {
+    let (spacing_rad, tol_rad) = (l.spacing_rad, l.tol_rad);
+    if !(spacing_rad.is_finite() && spacing_rad > 0.0) {
+        return None;
+    }
+    let angles = return_angles(blobs, c, l.r_px, l.band_px, l.max_elongation);
+    let (n, a0) = best_lattice(&angles, spacing_rad, tol_rad);
+    if n < 2 {
+        return None;
+    }
+    let sites = lattice_sites(spacing_rad);
+    let offsets: Vec<f64> = angles
+        .iter()
+        .filter_map(|a| lattice_site(*a - a0, spacing_rad, tol_rad, sites).map(|(_, off)| off))
+        .collect();
+    let mean = offsets.iter().sum::<f64>() / offsets.len().max(1) as f64;
+    Some(((a0 + mean).rem_euclid(spacing_rad), n))
 }
 
 /// Sites of the lattice (step `spacing_rad`, one site at `phase_rad`) on the
@@ -331,9 +471,112 @@ mod tests {
         assert!(el[..3].iter().all(|e| *e < 1.3), "{el:?}");
         assert!(el[3..].iter().all(|e| *e > 5.0), "{el:?}");
         let step = 18f64.to_radians();
-        let count = |max_el| lattice_returns(&blobs, [cx, cy], r, 8.0, step, 0.05, max_el).0;
+        let count = |max_el| {
+            lattice_returns(
+                &blobs,
+                [cx, cy],
+                &Lattice {
+                    r_px: r,
+                    band_px: 8.0,
+                    spacing_rad: step,
+                    tol_rad: 0.05,
+                    max_elongation: max_el,
+                },
+            )
+            .0
+        };
         assert_eq!(count(0.0), 6);
         assert_eq!(count(3.0), 3);
+    }
+
+    #[test]
+    fn the_band_test_is_the_exact_one_at_and_away_from_its_edges() {
+        let exact = |r: f64, b: f64, dx: f64, dy: f64| (dx.hypot(dy) - r).abs() <= b;
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for (r, b) in [
+            (150.0, 8.0),
+            (3.0, 5.0),
+            (0.0, 0.0),
+            (200.0, 0.5),
+            (-4.0, 6.0),
+        ] {
+            let band = Band::new(r, b);
+            for i in 0..20_000 {
+                let a = next() * std::f64::consts::TAU;
+                // Offsets spread over the plane, and on the band's edges
+                // to within a few ulps.
+                let h = if i % 2 == 0 {
+                    next() * 2.0 * (r.abs() + b + 1.0)
+                } else {
+                    let edge = if i % 4 == 1 { r - b } else { r + b };
+                    edge * (1.0 + (next() - 0.5) * 1e-14)
+                };
+                let (dx, dy) = (h * a.cos(), h * a.sin());
+                assert_eq!(band.holds(dx, dy), exact(r, b, dx, dy), "{r} {b} {dx} {dy}");
+            }
+            assert!(!band.holds(f64::NAN, 0.0));
+        }
+        assert!(Band::new(1.0, f64::INFINITY).holds(1e300, 0.0));
+    }
+
+    #[test]
+    fn the_lattice_phase_is_placed_by_every_post_on_it_not_by_one() {
+        // Five posts (disks of 4 px) on a circle of 150 px around (256, 300)
+        // at 7° + k·18°, each off its site by ±0.6° (their sum 0), and a
+        // compact fish in the band 8° off the lattice.
+        let mut c = canvas(0);
+        let (cx, cy, r) = (256.0f64, 300.0f64, 150.0f64);
+        let jitter = [0.6, -0.6, 0.3, -0.3, 0.0];
+        let mut disk = |a_deg: f64| {
+            let a = a_deg.to_radians();
+            let (px, py) = (cx + r * a.cos(), cy + r * a.sin());
+            for y in 0..c.height() {
+                for x in 0..c.width() {
+                    if (x as f64 - px).hypot(y as f64 - py) <= 4.0 {
+                        c.set(x, y, 255);
+                    }
+                }
+            }
+        };
+        for (k, j) in jitter.iter().enumerate() {
+            disk(7.0 + 18.0 * (k as f64 + 1.0) + j);
+        }
+        disk(7.0 + 18.0 * 7.0 + 8.0);
+        let blobs = crate::blobs::label_blobs(&c, 4, [256.0, 598.0]);
+        assert_eq!(blobs.len(), 6);
+        let step = 18f64.to_radians();
+        let lat = Lattice {
+            r_px: r,
+            band_px: 8.0,
+            spacing_rad: step,
+            tol_rad: 0.05,
+            max_elongation: 3.0,
+        };
+        let (phase, n) = lattice_phase(&blobs, [cx, cy], &lat).unwrap();
+        assert_eq!(n, 5);
+        // Within 0.1° of 7° (a single post's angle is up to 0.6° off).
+        assert!(
+            (phase.to_degrees() - 7.0).abs() < 0.1,
+            "{}",
+            phase.to_degrees()
+        );
+        // One post is no lattice; no spacing, no phase.
+        assert!(lattice_phase(&blobs[..1], [cx, cy], &lat).is_none());
+        assert!(lattice_phase(
+            &blobs,
+            [cx, cy],
+            &Lattice {
+                spacing_rad: 0.0,
+                ..lat
+            }
+        )
+        .is_none());
     }
 
     #[test]
@@ -386,7 +629,18 @@ mod tests {
         let step = 18f64.to_radians();
         // The school's site counts once: 4, not 7.
         assert_eq!(
-            lattice_returns(&blobs, [cx, cy], r, 10.0, step, 0.03, 3.0).0,
+            lattice_returns(
+                &blobs,
+                [cx, cy],
+                &Lattice {
+                    r_px: r,
+                    band_px: 10.0,
+                    spacing_rad: step,
+                    tol_rad: 0.03,
+                    max_elongation: 3.0
+                }
+            )
+            .0,
             4
         );
     }
@@ -419,6 +673,11 @@ mod tests {
         // Tests off.
         let st = frame_stats(&canvas(255), None);
         assert_eq!(frame_reason(&st, 0.0, 0.0, 90), None);
+        // The same counts from the histogram.
+        let hist = |c: &GrayCanvas| crate::bilateral::grey_histogram(c);
+        for (c, fan) in [(canvas(0), Some(100_000)), (canvas(255), None), (c, None)] {
+            assert_eq!(frame_stats_of(&hist(&c), fan), frame_stats(&c, fan));
+        }
     }
 
     #[test]

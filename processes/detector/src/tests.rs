@@ -964,6 +964,89 @@ fn the_net_wall_of_a_commercial_pen_is_measured_from_the_model() {
     );
 }
 
+/// The Weibull CFAR's ξ (`threshold_false_alarm`): on a linear sonar's
+/// Rayleigh speckle and on a log-compressed image of the same speckle at
+/// two gains, with 2 % of the fan returns, ξ admits the water's share it
+/// is set to (1e-3, within a factor of 2) and moves with the gain; a fixed
+/// offset over the median does not (it admits 2 % of the linear water);
+/// black, flat and uniformly random water have no tail to fit.
+#[test]
+fn the_weibull_threshold_admits_its_share_of_any_water() {
+    use crate::bilateral::{frame_threshold, grey_histogram, weibull_threshold};
+    let pfa = 1e-3;
+    // The water's pixels (every one but each 50th, a return at 230) from
+    // `grey`, a function of a unit-mean Rayleigh sample.
+    let make = |grey: &dyn Fn(f64) -> f64| {
+        let mut rng = synth::SplitMix::new(5);
+        let mut c = GrayCanvas::thesis();
+        for (i, v) in c.data_mut().iter_mut().enumerate() {
+            let g = grey(rng.rayleigh_unit_mean());
+            *v = if i % 50 == 0 {
+                230
+            } else {
+                g.round().clamp(1.0, 255.0) as u8
+            };
+        }
+        c
+    };
+    let share_above = |c: &GrayCanvas, xi: u8| {
+        let water = c.data().iter().enumerate().filter(|(i, _)| i % 50 != 0);
+        let (mut n, mut above) = (0usize, 0usize);
+        for (_, &v) in water {
+            n += 1;
+            above += usize::from(v >= xi);
+        }
+        above as f64 / n as f64
+    };
+    let xi_of = |c: &GrayCanvas| weibull_threshold(&grey_histogram(c), None, 90, pfa);
+    // Linear amplitude, mean 30: ξ near the speckle's 99.9 % point (88).
+    let linear = make(&|r| 30.0 * r);
+    let xi = xi_of(&linear);
+    let share = share_above(&linear, xi);
+    assert!((84..=94).contains(&xi), "linear: xi {xi}");
+    assert!(share > pfa / 2.0 && share < pfa * 2.0, "linear: {share}");
+    let offset = frame_threshold(&linear, None, 90, 39.0);
+    assert!(
+        share_above(&linear, offset) > 10.0 * pfa,
+        "median + 39 = {offset}"
+    );
+    // Log-compressed (4 grey per dB of amplitude): the same share, and 6 dB
+    // more gain moves ξ by the water's 24 grey.
+    let log_at = |gain_db: f64| make(&|r: f64| 50.0 + 4.0 * (20.0 * r.log10() + gain_db));
+    let (lo, hi) = (log_at(0.0), log_at(6.0));
+    let (xi_lo, xi_hi) = (xi_of(&lo), xi_of(&hi));
+    for (c, xi) in [(&lo, xi_lo), (&hi, xi_hi)] {
+        let share = share_above(c, xi);
+        assert!(
+            share > pfa / 2.0 && share < pfa * 2.0,
+            "log: xi {xi} admits {share}"
+        );
+        assert!(xi < 230, "log: xi {xi} loses the returns");
+    }
+    assert!((22..=26).contains(&(xi_hi - xi_lo)), "{xi_lo} -> {xi_hi}");
+    // No tail to fit: black water (fan known), flat water: the fixed ξ.
+    let flat = make(&|_| 60.0);
+    assert_eq!(xi_of(&flat), 90);
+    let half = Some(GrayCanvas::thesis().data().len() / 2);
+    let mut black = GrayCanvas::thesis();
+    for (i, v) in black.data_mut().iter_mut().enumerate() {
+        *v = if i % 50 == 0 { 200 } else { 0 };
+    }
+    assert_eq!(
+        weibull_threshold(&grey_histogram(&black), half, 90, pfa),
+        90
+    );
+    assert_eq!(
+        weibull_threshold(&grey_histogram(&linear), None, 90, 0.0),
+        90
+    );
+    // Uniformly random grey (no water at all): ξ at the top of the scale.
+    // (the Rayleigh sample through its own distribution function).
+    let h = std::f64::consts::PI / 4.0;
+    let noise = make(&|r: f64| 255.0 * (-h * r * r).exp());
+    assert!(xi_of(&noise) >= 250, "noise: {}", xi_of(&noise));
+}
+
 #[test]
 fn the_frame_threshold_follows_the_waters_level() {
     use crate::bilateral::frame_threshold;

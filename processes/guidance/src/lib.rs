@@ -138,6 +138,66 @@ pub struct Clearance {
     pub sway_mps: f64,
 }
 
+/// Measured phases a [`PostLattice`] averages over at most (the weight of
+/// a new one is at least 1 / this).
+pub const POST_PHASE_WINDOW: u32 = 20;
+
+/// The posts remembered one by one (issue 16 item 6): the bearing from
+/// north, about the cage's centre, of one post, modulo the posts' spacing
+/// 2π / n, tracked from the lattice the detector sees
+/// (`NetMeasurement::post_phase_rad` plus the ping's yaw); the map's
+/// layout (post 0 north, phase 0) until the first. A phase modulo the
+/// spacing is an angle on the full circle once multiplied by n: the
+/// estimate is the circular mean of n·phase, a running mean over the first
+/// [`POST_PHASE_WINDOW`] and then exponentially forgetting.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PostLattice {
+    n: f64,
+    mean: [f64; 2],
+    seen: u32,
+}
+
+impl PostLattice {
+    /// The map's layout of `post_count` posts (at least one).
+    pub fn new(post_count: u32) -> Self {
+        Self {
+            n: f64::from(post_count.max(1)),
+            mean: [1.0, 0.0],
+            seen: 0,
+        }
+    }
+
+    /// Takes in a measured phase, NED, rad (any multiple of the spacing
+    /// added or not); a non-finite one is ignored.
+    pub fn update(&mut self, phase_ned_rad: f64) {
+        if !phase_ned_rad.is_finite() {
+            return;
+        }
+        self.seen = self.seen.saturating_add(1);
+        let w = 1.0 / f64::from(self.seen.min(POST_PHASE_WINDOW));
+        let (s, c) = (self.n * phase_ned_rad).sin_cos();
+        self.mean = [
+            (1.0 - w) * self.mean[0] + w * c,
+            (1.0 - w) * self.mean[1] + w * s,
+        ];
+    }
+
+    /// The bearing from north of one post, rad, in [0, 2π / n): 0 (the
+    /// map's) until a phase is measured, or while the measured ones cancel.
+    pub fn phase_rad(&self) -> f64 {
+        if self.mean[0].hypot(self.mean[1]) < 1e-9 {
+            return 0.0;
+        }
+        let spacing = std::f64::consts::TAU / self.n;
+        (self.mean[1].atan2(self.mean[0]) / self.n).rem_euclid(spacing)
+    }
+
+    /// Phases taken in so far.
+    pub fn seen(&self) -> u32 {
+        self.seen
+    }
+}
+
 /// The nearest of `posts_ned_m` (radius `post_radius_m`) to `vehicle_ned_m`:
 /// the clearance to its surface, m, and the post; None without posts.
 pub fn nearest_post(
@@ -909,6 +969,29 @@ impl Guidance {
 mod tests {
     use super::*;
     use netinspect_config::Config;
+
+    #[test]
+    fn the_post_lattice_is_the_map_s_until_seen_then_the_circular_mean_of_the_seen() {
+        let spacing = 18f64.to_radians();
+        let mut l = PostLattice::new(20);
+        assert_eq!((l.phase_rad(), l.seen()), (0.0, 0));
+        l.update(f64::NAN);
+        assert_eq!(l.seen(), 0);
+        // Phases around 17.5° ≡ −0.5° and 0.5° (the wrap at the spacing),
+        // some given one or more spacings on: the mean is 0, not 9°.
+        for (i, p) in [17.5f64, 0.5, 35.5, 18.5, -0.5, 360.5].iter().enumerate() {
+            l.update(p.to_radians() + if i % 2 == 0 { 0.0 } else { spacing * 3.0 });
+        }
+        let d = l.phase_rad().to_degrees();
+        assert!(d.min(18.0 - d) < 0.05, "{d}");
+        // A lattice turned by 9°: after the window the old phase is
+        // forgotten.
+        for _ in 0..(4 * POST_PHASE_WINDOW) {
+            l.update(9f64.to_radians());
+        }
+        assert!((l.phase_rad().to_degrees() - 9.0).abs() < 0.1);
+        assert!(l.phase_rad() < spacing);
+    }
 
     #[test]
     fn surge_acceleration_only_for_ramps_and_braking_in_approach() {

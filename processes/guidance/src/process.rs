@@ -97,6 +97,9 @@ pub struct GuidanceNode {
     /// measurement it took in.
     track: Option<Tracker>,
     track_frame_seq: u64,
+    /// The phase of the remembered posts (the map's until the sonar sees
+    /// the lattice).
+    posts: crate::PostLattice,
     /// The remembered posts are closer than `guidance.post_clearance_m`.
     too_close: bool,
 }
@@ -173,6 +176,7 @@ impl GuidanceNode {
                 None
             },
             track_frame_seq: 0,
+            posts: crate::PostLattice::new(cfg.scene.post_count),
             too_close: false,
         })
     }
@@ -207,6 +211,8 @@ impl GuidanceNode {
             return mi;
         }
         self.track_frame_seq = m.frame_seq;
+        // The posts' lattice in NED: {M}'s phase plus the ping's yaw.
+        self.posts.update(m.post_phase_rad + pm.yaw_rad);
         if let Some(e) = tr.estimate_at_ping(&pm) {
             mi.alpha_rad = e.alpha_rad;
             mi.distance_m = e.distance_m;
@@ -231,7 +237,7 @@ impl GuidanceNode {
             return Ok(());
         };
         let sc = &self.cfg.scene;
-        let posts = sc.post_positions_ned_m(c);
+        let posts = sc.post_positions_at_phase_ned_m(c, self.posts.phase_rad());
         let kept = crate::keep_clear_of_posts(
             nav.ned_m,
             nav.yaw_rad,
@@ -290,10 +296,12 @@ impl GuidanceNode {
     fn write_track(&self, t_s: f64, nav: &NavPose, x: &mut References) {
         let Some(tr) = &self.track else {
             x.track_state = track_state::OFF;
+            x.track_post_phase_rad = f64::NAN;
             return;
         };
         x.track_rejected = tr.rejected_total();
         x.track_frame_seq = self.track_frame_seq;
+        x.track_post_phase_rad = self.posts.phase_rad();
         match tr.estimate(t_s, nav) {
             Some(e) => {
                 x.track_state = track_state::TRACKING;

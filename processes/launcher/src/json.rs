@@ -150,7 +150,8 @@ impl ToJson for References {
                "track_alpha_rate_radps": self.track_alpha_rate_radps,
                "track_cov_d_alpha": self.track_cov_d_alpha, "track_centre_ned_m": self.track_centre_ned_m,
                "track_frame_seq": self.track_frame_seq, "track_state": self.track_state,
-               "track_rejected": self.track_rejected})
+               "track_rejected": self.track_rejected,
+               "track_post_phase_rad": self.track_post_phase_rad})
     }
 }
 
@@ -164,7 +165,7 @@ impl ToJson for NetMeasurement {
                "valid": self.valid == 1, "reason": invalid_reason::name(self.reason),
                "center_px": self.center_px, "center_m": self.center_m, "alpha_rad": self.alpha_rad,
                "distance_m": self.distance_m, "distance_corrected_m": self.distance_corrected_m,
-               "thesis_distance_m": self.thesis_distance_m,
+               "thesis_distance_m": self.thesis_distance_m, "post_phase_rad": self.post_phase_rad,
                "gamma_rad": self.gamma_rad, "nearest_blob_px": self.nearest_blob_px,
                "mse_px2": self.mse_px2, "ping_pose": self.ping_pose,
                "ping_pose_valid": self.ping_pose_valid == 1, "stage_ns": stages,

@@ -185,9 +185,25 @@ pub fn annotations(
             );
         }
     }
+    // The posts of the lattice the detector saw (issue 16 item 6: what
+    // guidance remembers), around the fitted centre, in {M}.
+    let n_posts = map_posts_ned_m.len();
+    if has_fit && valid && m.post_phase_rad.is_finite() && n_posts > 0 {
+        let step = std::f64::consts::TAU / n_posts as f64;
+        for k in 0..n_posts {
+            let a = m.post_phase_rad + step * k as f64;
+            let (fwd, stbd) = (c[0] + radius_m * a.cos(), c[1] + radius_m * a.sin());
+            if let Some((x, y)) = g.pixel(fwd.hypot(stbd), stbd.atan2(fwd)) {
+                circles.push(
+                    json!({"timestamp": ts, "position": {"x": x, "y": y}, "diameter": post_px,
+                    "thickness": 1.5, "fill_color": none, "outline_color": color(0.2, 0.85, 1.0, 0.9)}),
+                );
+            }
+        }
+    }
     let text = if valid {
         format!(
-            "valid  d {:.2} m  alpha {:.1} deg  (orange: posts on the map)",
+            "valid  d {:.2} m  alpha {:.1} deg  (posts: orange map, cyan seen)",
             m.distance_corrected_m,
             m.alpha_rad.to_degrees()
         )
@@ -382,6 +398,49 @@ mod tests {
             "the nearest point"
         );
         assert!(a["texts"][0]["text"].as_str().unwrap().starts_with("valid"));
+    }
+
+    #[test]
+    fn the_posts_of_the_seen_lattice_are_drawn_around_the_fitted_centre() {
+        let g = geometry();
+        // Centre 8 m ahead, posts on a 3 m circle, one at π from x (5 m
+        // dead ahead), four in all; the map's four posts are behind the
+        // vehicle (not drawn).
+        let m = NetMeasurement {
+            center_m: [8.0, 0.0],
+            valid: 1,
+            post_phase_rad: std::f64::consts::PI,
+            ..Default::default()
+        };
+        let behind = [[-50.0, 0.0], [-50.0, 1.0], [-51.0, 0.0], [-50.0, -1.0]];
+        let a = annotations(&g, &m, 3.0, &behind, 0.2);
+        let circles = a["circles"].as_array().unwrap();
+        let cyan: Vec<&Value> = circles
+            .iter()
+            .filter(|c| c["outline_color"]["r"].as_f64() == Some(0.2))
+            .collect();
+        // 5 m ahead, 8.5 m at ±20.6°, 11 m ahead: all in the fan.
+        assert_eq!(cyan.len(), 4, "{circles:?}");
+        let ahead = cyan
+            .iter()
+            .filter(|c| (c["position"]["x"].as_f64().unwrap() - 256.0).abs() < 0.6)
+            .count();
+        assert_eq!(ahead, 2);
+        assert!(cyan
+            .iter()
+            .any(|c| (c["position"]["y"].as_f64().unwrap() - 200.5).abs() < 1e-9));
+        // No phase, no lattice.
+        let m = NetMeasurement {
+            post_phase_rad: f64::NAN,
+            ..m
+        };
+        assert_eq!(
+            annotations(&g, &m, 3.0, &behind, 0.2)["circles"]
+                .as_array()
+                .unwrap()
+                .len(),
+            1
+        );
     }
 
     #[test]

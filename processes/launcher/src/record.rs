@@ -444,6 +444,11 @@ impl Recorder {
             meas_valid: 0,
             track_audit: crate::trackaudit::TrackAudit::new(
                 cfg.detector.model.fits_wall(cfg.scene.post_count),
+            )
+            .with_posts(
+                cfg.scene.post_count,
+                cfg.scene.map_post_rotation_deg.to_radians(),
+                cfg.scene.post_radius_m(),
             ),
             windowed: false,
             cfg: cfg.clone(),
@@ -694,7 +699,7 @@ impl Recorder {
             post_clearance_m: metrics::post_clearance(
                 p[0],
                 p[1],
-                &sc.post_positions_ned_m(c),
+                &sc.true_post_positions_ned_m(c),
                 sc.post_diameter_m,
             ),
             rpm: [

@@ -30,6 +30,11 @@ pub struct TrackAudit {
     track_n: u64,
     meas_sq: f64,
     meas_n: u64,
+    /// The true post lattice: spacing 2π / n, phase (the map's plus
+    /// `scene.map_post_rotation_deg`) and radius of the post circle.
+    lattice: Option<(f64, f64, f64)>,
+    lattice_sq: f64,
+    lattice_n: u64,
 }
 
 /// The audit's figures (metrics.json `track`).
@@ -50,6 +55,11 @@ pub struct TrackSummary {
     /// RMSE of the valid measurements' corrected distance against the true
     /// distance at their pings, m (the same run, for comparison).
     pub measured_distance_rmse_m: Option<f64>,
+    /// RMS, over every control step with a track, of how far along the
+    /// post circle guidance's remembered posts (`track_post_phase_rad`)
+    /// stand from the true ones, m (issue 16 item 6).
+    #[serde(default)]
+    pub post_lattice_rmse_m: Option<f64>,
 }
 
 impl TrackAudit {
@@ -60,6 +70,20 @@ impl TrackAudit {
             wall,
             ..Self::default()
         }
+    }
+
+    /// The true lattice of `post_count` posts on a circle of radius
+    /// `radius_m`, post 0 at bearing `phase_rad` from north (none without
+    /// posts).
+    pub fn with_posts(mut self, post_count: u32, phase_rad: f64, radius_m: f64) -> Self {
+        self.lattice = (post_count > 0 && !self.wall).then(|| {
+            (
+                std::f64::consts::TAU / f64::from(post_count),
+                phase_rad,
+                radius_m,
+            )
+        });
+        self
     }
 
     /// A measurement: its `frame_seq`, validity, centre error and the
@@ -101,7 +125,18 @@ impl TrackAudit {
     /// distance at `stamp_ns`.
     pub fn on_truth(&mut self, r: Option<&References>, stamp_ns: u64, d_actual_m: f64) {
         let Some(r) = r else { return };
-        if r.track_state != track_state::TRACKING || !d_actual_m.is_finite() {
+        if r.track_state != track_state::TRACKING {
+            return;
+        }
+        if let (Some((spacing, phase, radius)), true) =
+            (self.lattice, r.track_post_phase_rad.is_finite())
+        {
+            let d = (r.track_post_phase_rad - phase + spacing / 2.0).rem_euclid(spacing)
+                - spacing / 2.0;
+            self.lattice_sq += (radius * d).powi(2);
+            self.lattice_n += 1;
+        }
+        if !d_actual_m.is_finite() {
             return;
         }
         let dt = ns_to_s(stamp_ns) - ns_to_s(r.header.stamp_ns);
@@ -126,6 +161,7 @@ impl TrackAudit {
             rejected: self.rejected,
             track_distance_rmse_m: rmse(self.track_sq, self.track_n),
             measured_distance_rmse_m: rmse(self.meas_sq, self.meas_n),
+            post_lattice_rmse_m: rmse(self.lattice_sq, self.lattice_n),
         }
     }
 }
@@ -187,5 +223,24 @@ mod tests {
         r.track_distance_rate_mps = -0.5;
         a.on_truth(Some(&r), 1_100_000_000, 2.95);
         assert!(a.summary().track_distance_rmse_m.unwrap() < 1e-9);
+    }
+
+    #[test]
+    fn the_remembered_lattice_is_judged_along_the_circle_modulo_the_spacing() {
+        // 20 posts on r = 6.4 m, truly turned by 3°; guidance remembers
+        // 2°, then 22° (one spacing, 18°, beyond 4°): 1° off each time.
+        let mut a = TrackAudit::default().with_posts(20, 3f64.to_radians(), 6.4);
+        let mut r = refs(1, track_state::TRACKING);
+        r.track_post_phase_rad = 2f64.to_radians();
+        a.on_truth(Some(&r), 0, f64::NAN);
+        r.track_post_phase_rad = 22f64.to_radians();
+        a.on_truth(Some(&r), 0, f64::NAN);
+        let arc = 6.4 * 1f64.to_radians();
+        assert!((a.summary().post_lattice_rmse_m.unwrap() - arc).abs() < 1e-9);
+        assert!(TrackAudit::new(true)
+            .with_posts(20, 0.0, 6.4)
+            .summary()
+            .post_lattice_rmse_m
+            .is_none());
     }
 }

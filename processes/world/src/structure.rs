@@ -174,7 +174,7 @@ impl Structure {
         let sc = &cfg.scene;
         let pen = &cfg.pen;
         let center = sc.true_cage_center_ned_m();
-        let posts = sc.post_positions_ned_m(center);
+        let posts = sc.true_post_positions_ned_m(center);
         let net = match pen.net_shape {
             NetShape::Spheroid => NetGeom::Spheroid {
                 a: sc.net_equator_radius_m,
