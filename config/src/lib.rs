@@ -548,6 +548,16 @@ pub struct SonarConfig {
     /// Floor of the vertical beam pattern (amplitude) for echoes arriving from
     /// outside the vertical aperture, e.g. surface-multipath ghosts.
     pub vertical_sidelobe_level: f64,
+    /// The receiver's time-varied gain off the echo's loss, dB per metre of
+    /// range about mid-range (0 = none): the water's grey rises along range
+    /// (> 0) or falls (< 0), as a real sonar's TVG that over- or
+    /// under-compensates spreading and absorption makes it.
+    #[serde(default)]
+    pub tvg_slope_db_per_m: f64,
+}
+
+fn one_ring() -> u32 {
+    1
 }
 
 /// Detector parameters (Sections 4.3–4.5, 6.1.8).
@@ -577,6 +587,11 @@ pub struct DetectorConfig {
     /// precedence over `threshold_above_median_grey`. 0 = off.
     #[serde(default)]
     pub threshold_false_alarm: f64,
+    /// The CFAR along range: `threshold_false_alarm`'s fit is made on this
+    /// many annuli of the fan about the sonar, ξ interpolated between them
+    /// (1 = one fit for the whole fan).
+    #[serde(default = "one_ring")]
+    pub threshold_range_rings: u32,
     /// Only blobs at most this elongated count as posts on the lattice
     /// (0 = any blob).
     #[serde(default)]
@@ -1155,6 +1170,26 @@ impl Loader {
         }
         let origin = format!("--set {assignment}");
         check_keys(&layer, &self.reference, "", &origin)?;
+        // A value of another kind than the key's own (a string for an
+        // array, say) names the key and the form it takes.
+        let mut reference = Some(&self.reference);
+        for p in &parts[..parts.len() - 1] {
+            reference = reference.and_then(|t| t.get(*p)).and_then(|v| v.as_table());
+        }
+        if let Some(expected) = reference.and_then(|t| t.get(parts[parts.len() - 1])) {
+            let number = |v: &toml::Value| v.is_integer() || v.is_float();
+            let same =
+                expected.type_str() == value.type_str() || (number(expected) && number(&value));
+            if !same {
+                return Err(ConfigError::BadValue {
+                    key: key.to_string(),
+                    message: format!(
+                        "expected {} like `{key}={expected}`, got `{raw}`",
+                        expected.type_str()
+                    ),
+                });
+            }
+        }
         merge(&mut self.table, layer);
         Ok(self)
     }
@@ -1379,6 +1414,21 @@ mod tests {
     fn overrides_apply() {
         let c = Config::for_scenario("T1", &["guidance.nominal_sway_mps=0.3".into()]).unwrap();
         assert_eq!(c.guidance.nominal_sway_mps, 0.3);
+    }
+
+    #[test]
+    fn an_override_of_the_wrong_kind_names_its_key_and_form() {
+        let e = Config::for_scenario("T1", &["scene.cage_center_ned_m=10.9,0".into()]).unwrap_err();
+        let text = e.to_string();
+        assert!(
+            text.contains("`scene.cage_center_ned_m`")
+                && text.contains("array")
+                && text.contains("10.9,0"),
+            "{text}"
+        );
+        let c = Config::for_scenario("T1", &["scene.cage_center_ned_m=[10.9,0]".into()]).unwrap();
+        assert_eq!(c.scene.cage_center_ned_m, [10.9, 0.0]);
+        assert!(Config::for_scenario("T1", &["mission.seed=7".into()]).is_ok());
     }
 
     #[test]

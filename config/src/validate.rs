@@ -445,6 +445,12 @@ fn sonar(k: &mut Checker, so: &SonarConfig) {
     );
     k.f("sonar.noise_level", so.noise_level, 0.0, 10.0);
     k.f("sonar.gain_db", so.gain_db, -100.0, 100.0);
+    k.f(
+        "sonar.tvg_slope_db_per_m",
+        so.tvg_slope_db_per_m,
+        -10.0,
+        10.0,
+    );
     k.f("sonar.dynamic_range_db", so.dynamic_range_db, 1.0, 200.0);
     k.f("sonar.beam_coupling", so.beam_coupling, 0.0, 1.0);
     k.f("sonar.pulse_sigma_bins", so.pulse_sigma_bins, 0.1, 20.0);
@@ -565,6 +571,12 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         d.threshold_false_alarm,
         0.0,
         0.2,
+    );
+    k.u(
+        "detector.threshold_range_rings",
+        u64::from(d.threshold_range_rings),
+        1,
+        32,
     );
     k.f(
         "detector.threshold_level_quantile",

@@ -255,6 +255,27 @@ impl Bilateral {
     /// where the minimum is ≥ ξ. The remaining pixels are filtered exactly, so
     /// the result is bit-identical to thresholding [`Bilateral::filter`].
     pub fn filter_threshold(&mut self, src: &GrayCanvas, xi: u8, dst: &mut GrayCanvas) {
+        self.filter_threshold_by(src, |_| xi, dst);
+    }
+
+    /// [`Bilateral::filter_threshold`] with a ξ per pixel (`xi_map`, the
+    /// canvas's size; a CFAR along range, `cfar::RangeCfar`): the same
+    /// bounds decide each pixel against its own ξ. A map of another size
+    /// thresholds every pixel at 255.
+    pub fn filter_threshold_map(&mut self, src: &GrayCanvas, xi_map: &[u8], dst: &mut GrayCanvas) {
+        if xi_map.len() == src.data().len() {
+            self.filter_threshold_by(src, |i| xi_map[i], dst);
+        } else {
+            self.filter_threshold_by(src, |_| 255, dst);
+        }
+    }
+
+    fn filter_threshold_by(
+        &mut self,
+        src: &GrayCanvas,
+        xi_at: impl Fn(usize) -> u8,
+        dst: &mut GrayCanvas,
+    ) {
         let (w, h) = (src.width(), src.height());
         dst.ensure_size(w, h);
         if w == 0 || h == 0 {
@@ -268,6 +289,7 @@ impl Bilateral {
             let mut x = 0;
             while x < w {
                 let i = y * w + x;
+                let xi = xi_at(i);
                 if self.nmax[i] < xi {
                     row[x] = 0;
                     x += 1;
@@ -281,6 +303,7 @@ impl Bilateral {
                     // them gives the value the bounds would have given.
                     let undecided = |x: usize| {
                         let i = y * w + x;
+                        let xi = xi_at(i);
                         self.nmax[i] >= xi && self.nmin[i] < xi
                     };
                     let mut x0 = x;
@@ -302,8 +325,8 @@ impl Bilateral {
                         }
                     }
                     self.span(y, x0, x, &mut row);
-                    for v in &mut row[x0..x] {
-                        *v = if *v >= xi { 255 } else { 0 };
+                    for (j, v) in row[x0..x].iter_mut().enumerate() {
+                        *v = if *v >= xi_at(y * w + x0 + j) { 255 } else { 0 };
                     }
                     evaluated += x - x0;
                 }
@@ -705,15 +728,30 @@ const CFAR_QUANTILES: [f64; 3] = [0.10, 0.40, 0.75];
 /// image) and when its points are under 1 grey apart (no speckle: a
 /// synthetic image). Clamped to 1–254.
 pub fn weibull_threshold(hist: &[u64; 256], fan_px: Option<usize>, fixed: u8, pfa: f64) -> u8 {
-    if pfa.is_nan() || pfa <= 0.0 || pfa >= 1.0 {
-        return fixed;
+    match weibull_fit(hist, fan_px, pfa) {
+        Some(xi) if xi.is_finite() => xi.round().clamp(1.0, 254.0) as u8,
+        Some(_) => 254,
+        None => fixed,
     }
-    let Some((water, n)) = water_histogram(hist, fan_px) else {
-        return fixed;
-    };
+}
+
+/// The water's grey at its `CFAR_QUANTILES[0]` point (`None` where
+/// [`water_histogram`] finds no water).
+pub fn water_low_quantile(hist: &[u64; 256], fan_px: Option<usize>) -> Option<f64> {
+    let (water, n) = water_histogram(hist, fan_px)?;
+    Some(hist_quantile(&water, n, CFAR_QUANTILES[0]))
+}
+
+/// [`weibull_threshold`]'s ξ, not rounded or clamped; `None` where it
+/// takes the fixed ξ.
+pub fn weibull_fit(hist: &[u64; 256], fan_px: Option<usize>, pfa: f64) -> Option<f64> {
+    if pfa.is_nan() || pfa <= 0.0 || pfa >= 1.0 {
+        return None;
+    }
+    let (water, n) = water_histogram(hist, fan_px)?;
     let q = CFAR_QUANTILES.map(|p| hist_quantile(&water, n, p));
     if q[0] < 1.0 || q[2] - q[0] < 1.0 {
-        return fixed;
+        return None;
     }
     let big_l = |p: f64| (-(1.0 - p).ln()).ln();
     let l = CFAR_QUANTILES.map(big_l);
@@ -740,11 +778,7 @@ pub fn weibull_threshold(hist: &[u64; 256], fan_px: Option<usize>, fixed: u8, pf
         let x0 = q[0] - (0.5 * (lo + hi)).exp() * span;
         x0 + ((q[0] - x0).ln() + ((q[2] - x0).ln() - (q[0] - x0).ln()) * reach).exp()
     };
-    if xi.is_finite() {
-        xi.round().clamp(1.0, 254.0) as u8
-    } else {
-        254
-    }
+    Some(xi)
 }
 
 /// Eq. 4.8: 255 where `v ≥ ξ`, else 0.

@@ -10,6 +10,7 @@ use shared_types::{invalid_reason, stage, NetMeasurement, SonarFrame};
 use crate::acquire::{circle_candidates, HoughParams, FULL_WEIGHT_AREA_PX};
 use crate::bilateral::{threshold, Accumulation, Bilateral};
 use crate::blobs::{label_blobs, Blob};
+use crate::cfar::RangeCfar;
 use crate::evidence;
 use crate::fit::{fit_tukey, fit_with_inner_filter, FilteredFit};
 use crate::wall::{fit_wall, WallModel, WallParams, WallPrior, WallReject};
@@ -261,6 +262,11 @@ pub struct Detector {
     /// The last valid wall: distance from the sonar (px) and bearing of
     /// its normal (rad).
     previous_wall: Option<(f64, f64)>,
+    /// The CFAR along range (`detector.threshold_range_rings` > 1).
+    cfar: Option<RangeCfar>,
+    /// The scan geometry (converter rebuild) whose fan `cfar` counts;
+    /// `None`: a canvas, its nonzero pixels.
+    cfar_fan: Option<u64>,
 }
 
 impl Detector {
@@ -334,6 +340,16 @@ impl Detector {
             },
             wall: Self::wall_params(cfg, scene, m_per_px)?,
             previous_wall: None,
+            cfar: (cfg.threshold_range_rings > 1 && cfg.threshold_false_alarm > 0.0).then(|| {
+                let (w, h) = canvas_dims();
+                RangeCfar::new(
+                    w as usize,
+                    h as usize,
+                    range_max_m / m_per_px,
+                    cfg.threshold_range_rings as usize,
+                )
+            }),
+            cfar_fan: None,
         })
     }
 
@@ -477,6 +493,13 @@ impl Detector {
         prior_px: Option<[f64; 2]>,
         dump: Option<&mut Dump>,
     ) -> Detection {
+        if let Some(c) = &mut self.cfar {
+            let want = fan_px.map(|_| self.converter.rebuilds());
+            if self.cfar_fan != want {
+                c.set_fan(fan_px.map(|_| self.converter.fan_pixel_indices()));
+                self.cfar_fan = want;
+            }
+        }
         let det = self.detect(canvas, fan_px, prior_px, dump);
         if det.valid {
             self.previous_px = Some(det.center_px);
@@ -501,8 +524,11 @@ impl Detector {
         // Evidence (issue 16): is there an image at all?
         // The CFAR threshold reads the frame's histogram; the frame's
         // counts then come from it too (one pass).
-        let hist = (self.cfg.threshold_false_alarm > 0.0)
-            .then(|| crate::bilateral::grey_histogram(canvas));
+        let t_xi = Instant::now();
+        let hist = (self.cfg.threshold_false_alarm > 0.0).then(|| match &mut self.cfar {
+            Some(c) => c.count(canvas),
+            None => crate::bilateral::grey_histogram(canvas),
+        });
         let stats = match &hist {
             Some(h) => evidence::frame_stats_of(h, fan_px),
             None => evidence::frame_stats(canvas, fan_px),
@@ -536,6 +562,19 @@ impl Detector {
                 self.cfg.threshold_level_quantile,
             )
         };
+        // Along range: each ring's own ξ, the whole fan's where it has none.
+        let xi_map = match (&mut self.cfar, &hist) {
+            (Some(c), Some(h)) => Some(c.thresholds(
+                h,
+                fan_px,
+                self.cfg.threshold,
+                self.cfg.threshold_false_alarm,
+            )),
+            _ => None,
+        };
+        // The threshold stage: ξ's computation (and, with a dump, the
+        // thresholding of the full filter's image).
+        stage_ns[stage::THRESHOLD] = ns(t_xi);
         let t = Instant::now();
         let mut binary = std::mem::take(&mut self.binary);
         if let Some(d) = dump.as_deref_mut() {
@@ -543,12 +582,18 @@ impl Detector {
             self.bilateral.filter(canvas, &mut bf);
             stage_ns[stage::BILATERAL] = ns(t);
             let t = Instant::now();
-            binary = threshold(&bf, xi);
-            stage_ns[stage::THRESHOLD] = ns(t);
+            binary = match xi_map {
+                Some(m) => crate::cfar::threshold_map(&bf, m),
+                None => threshold(&bf, xi),
+            };
+            stage_ns[stage::THRESHOLD] += ns(t);
             d.bilateral = bf;
             d.binary = binary.clone();
         } else {
-            self.bilateral.filter_threshold(canvas, xi, &mut binary);
+            match xi_map {
+                Some(m) => self.bilateral.filter_threshold_map(canvas, m, &mut binary),
+                None => self.bilateral.filter_threshold(canvas, xi, &mut binary),
+            }
             stage_ns[stage::BILATERAL] = ns(t);
         }
 

@@ -21,6 +21,7 @@ pub mod acquire;
 pub mod bilateral;
 pub mod blobs;
 mod canvas;
+pub mod cfar;
 mod detector;
 mod error;
 pub mod evidence;

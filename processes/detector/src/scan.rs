@@ -146,6 +146,11 @@ impl ScanConverter {
         self.lut.len()
     }
 
+    /// The canvas indices of the fan's pixels of the last geometry.
+    pub fn fan_pixel_indices(&self) -> impl Iterator<Item = usize> + '_ {
+        self.lut.iter().map(|e| e.pix as usize)
+    }
+
     fn geometry_of(&self, frame: &SonarFrame) -> Geometry {
         let nb = (frame.n_beams as usize).min(MAX_BEAMS);
         Geometry {

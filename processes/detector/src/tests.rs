@@ -1184,3 +1184,171 @@ fn a_net_inside_the_posts_does_not_hide_the_far_posts() {
     // Along the line of sight: α is the fit's.
     assert_eq!(det.alpha_rad, det0.alpha_rad);
 }
+
+/// The CFAR along range (`threshold_range_rings`): on log-compressed
+/// Rayleigh water whose level rises 60 grey from the sonar to the fan's
+/// range (a TVG off the echo's loss), with 2 % returns, six rings admit
+/// the share of the water they are set to in every ring (1e-3, within a
+/// factor of 3), where the whole fan's one ξ (the mixture's broad tail
+/// puts it at the brightest water's) admits less than a tenth in the two
+/// near ones. With a bright band (a
+/// close pass's net, 10 dB over its water) over half of the second ring
+/// no ring admits more than 3× the share and the band stands over its ξ.
+/// One ring is the whole fan's ξ everywhere; the fused filter + threshold
+/// against the per-pixel map is bit-identical to thresholding the full
+/// filter.
+#[test]
+fn the_cfar_along_range_admits_its_share_in_every_ring() {
+    use crate::bilateral::{grey_histogram, weibull_threshold};
+    use crate::cfar::{threshold_map, RangeCfar};
+    let pfa = 1e-3;
+    let (w, h) = (GrayCanvas::thesis().width(), GrayCanvas::thesis().height());
+    let range_px = h as f64;
+    let range_of = |i: usize| {
+        let (x, y) = ((i % w) as f64, (i / w) as f64);
+        (h as f64 - y).hypot(x - w as f64 / 2.0)
+    };
+    let ring = |i: usize| ((range_of(i) / range_px * 6.0) as usize).min(5);
+    let in_band = |i: usize| (1.0..1.5).contains(&(range_of(i) / range_px * 6.0));
+    let make = |band: bool| {
+        let mut rng = synth::SplitMix::new(9);
+        let mut c = GrayCanvas::thesis();
+        for (i, v) in c.data_mut().iter_mut().enumerate() {
+            let level = 50.0 + 60.0 * (range_of(i) / range_px).min(1.0);
+            let g = level + 4.0 * 20.0 * rng.rayleigh_unit_mean().log10();
+            let g = if band && in_band(i) { g + 40.0 } else { g };
+            *v = if i % 50 == 0 {
+                250
+            } else {
+                g.round().clamp(1.0, 255.0) as u8
+            };
+        }
+        c
+    };
+    // The share of ring r's water (not the returns, not the band) at or
+    // over its ξ.
+    let share = |c: &GrayCanvas, xi: &dyn Fn(usize) -> u8, r: usize, band: bool| {
+        let (mut n, mut above) = (0usize, 0usize);
+        for (i, &v) in c.data().iter().enumerate() {
+            if i % 50 != 0 && ring(i) == r && !(band && in_band(i)) {
+                n += 1;
+                above += usize::from(v >= xi(i));
+            }
+        }
+        above as f64 / n as f64
+    };
+    let mut cfar = RangeCfar::new(w, h, range_px, 6);
+    cfar.set_fan(None::<std::iter::Empty<usize>>);
+    for band in [false, true] {
+        let c = make(band);
+        let total = cfar.count(&c);
+        assert_eq!(total, grey_histogram(&c));
+        let map = cfar.thresholds(&total, None, 90, pfa).to_vec();
+        for r in 0..6 {
+            let s = share(&c, &|i| map[i], r, band);
+            let low = if band { 0.0 } else { pfa / 3.0 };
+            assert!(
+                s > low && s < pfa * 3.0,
+                "band {band}, ring {r}: {s} (rings' levels {:?})",
+                cfar.ring_levels()
+            );
+        }
+        let levels = cfar.ring_levels();
+        assert!(levels.windows(2).all(|p| p[0] < p[1]), "{levels:?}");
+        if band {
+            let (mut n, mut above) = (0usize, 0usize);
+            for (i, &v) in c.data().iter().enumerate() {
+                if i % 50 != 0 && in_band(i) {
+                    n += 1;
+                    above += usize::from(v >= map[i]);
+                }
+            }
+            assert!(
+                above as f64 > 0.3 * n as f64,
+                "band: {above} of {n} over xi"
+            );
+            continue;
+        }
+        let whole = weibull_threshold(&total, None, 90, pfa);
+        // The mixture's broad tail puts one ξ at the brightest water's.
+        assert!(
+            share(&c, &|_| whole, 0, false) < pfa / 10.0,
+            "whole fan xi {whole}, near ring"
+        );
+        assert!(
+            share(&c, &|_| whole, 1, false) < pfa / 10.0,
+            "whole fan xi {whole}, ring 1"
+        );
+        // One ring: the whole fan's ξ.
+        let mut one = RangeCfar::new(w, h, range_px, 1);
+        one.count(&c);
+        let xi_one = one.thresholds(&total, None, 90, pfa)[0];
+        assert!(one.map().iter().all(|&x| x == xi_one));
+        assert!(
+            xi_one.abs_diff(whole) <= 1,
+            "one ring {xi_one}, whole {whole}"
+        );
+        // The fused kernel against the map.
+        let dc = cfg().detector;
+        let mut f = Bilateral::new(
+            dc.bilateral_d,
+            dc.bilateral_sigma_color,
+            dc.bilateral_sigma_space,
+            Accumulation::Auto,
+        )
+        .unwrap();
+        let mut full = GrayCanvas::thesis();
+        f.filter(&c, &mut full);
+        let mut fused = GrayCanvas::thesis();
+        f.filter_threshold_map(&c, &map, &mut fused);
+        assert!(fused == threshold_map(&full, &map));
+    }
+}
+
+/// The CFAR along range through the detector, on the simulator's frames
+/// with a time-varied gain 2 dB/m off the echo's loss (the far water 15 dB
+/// brighter than the near): from 2.5 m and 4 m in front of the posts, the
+/// cage's centre is found within 0.5 m with 12 rings (the default) on
+/// every ping, where the whole fan's one ξ, set by the far water, loses
+/// the near returns from 2.5 m on most.
+#[test]
+fn the_cfar_along_range_finds_the_cage_through_a_time_varied_gain() {
+    use netinspect_sonar::{PingContext, Simulator, SonarPose};
+    let mut c = cfg();
+    c.sonar.tvg_slope_db_per_m = 2.0;
+    let mut sim = Simulator::new(&c).unwrap();
+    let centre = c.scene.true_cage_center_ned_m();
+    let r = c.scene.post_radius_m();
+    let mut frame = SonarFrame::new_boxed();
+    // Accurate pings per (distance, ring count).
+    let mut found = [[0usize; 2]; 2];
+    let n = 4;
+    for (i, d_m) in [2.5, 4.0].into_iter().enumerate() {
+        for ping in 0..4u64 {
+            // The sonar d_m in front of the post circle, facing the centre.
+            let x = centre[0] - r - d_m - c.sonar.mount_position_body_m[0];
+            let pose = SonarPose {
+                position_ned_m: [x, centre[1], 2.5],
+                yaw_rad: 0.0,
+            };
+            let ctx = PingContext {
+                time_s: 10.0 + ping as f64,
+                structure: true,
+                ..PingContext::default()
+            };
+            sim.render_at(&pose, &ctx, 7, ping, &mut frame).unwrap();
+            for (k, rings) in [12u32, 1].into_iter().enumerate() {
+                let mut dc = c.detector.clone();
+                dc.threshold_range_rings = rings;
+                let mut det = Detector::new(&dc, &c.scene, &c.sonar).unwrap();
+                let truth_m = [d_m + r, 0.0];
+                let prior = det.prior_from_m(truth_m);
+                let out = det.process_frame(&frame, Some(prior));
+                let err = dist(out.center_m, truth_m);
+                found[i][k] += usize::from(out.valid && err < 0.5);
+            }
+        }
+    }
+    assert_eq!([found[0][0], found[1][0]], [n, n], "12 rings: {found:?}");
+    assert!(found[0][1] * 2 < n, "one fit at 2.5 m: {found:?}");
+}

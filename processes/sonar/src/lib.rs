@@ -31,7 +31,10 @@
 //!   reverberation makes lines of constant range at multiples of the depth;
 //! * complex Gaussian background noise (rms `noise_level`) is added per cell,
 //!   the magnitude is log-compressed to 8 bits: grey = 255 · (1 + (20 log10 A +
-//!   gain_db) / dynamic_range_db), clamped.
+//!   gain_db + tvg(r)) / dynamic_range_db), clamped, where tvg(r) =
+//!   `tvg_slope_db_per_m` · (r − range_max / 2) is a time-varied gain off
+//!   the echo's loss (0 by default; the gain of a 4-cell chunk is its first
+//!   cell's bin, exact when n_beams is a multiple of 4).
 //!
 //! Bin `i` has range `i · range_step_m` (`range_start_m` = 0), with
 //! `range_step_m = range_max_m / n_bins`.
@@ -234,6 +237,9 @@ pub struct Simulator {
     alpha2: f64,
     noise_rms: f32,
     gain_sq: f32,
+    /// Power gain of each range bin's time-varied gain
+    /// (`sonar.tvg_slope_db_per_m`); empty when there is none.
+    tvg_power: Vec<f32>,
     beam_coupling: f64,
     surface_multipath: bool,
     reverb_level: f64,
@@ -329,8 +335,9 @@ impl Simulator {
                 && sonar.surface_reverb_level.is_finite()
                 && sonar.surface_reverb_level >= 0.0
                 && sonar.vertical_sidelobe_level.is_finite()
-                && (0.0..=1.0).contains(&sonar.vertical_sidelobe_level),
-            "sonar gain/noise/absorption/coupling/reverb/sidelobe values out of range",
+                && (0.0..=1.0).contains(&sonar.vertical_sidelobe_level)
+                && sonar.tvg_slope_db_per_m.is_finite(),
+            "sonar gain/noise/absorption/coupling/reverb/sidelobe/tvg values out of range",
         )?;
         check(
             sonar.mount_position_body_m.iter().all(|v| v.is_finite()),
@@ -489,6 +496,18 @@ impl Simulator {
             alpha2: 2.0 * sonar.absorption_db_per_m * std::f64::consts::LN_10 / 20.0,
             noise_rms: sonar.noise_level as f32,
             gain_sq: (gain * gain) as f32,
+            tvg_power: if sonar.tvg_slope_db_per_m == 0.0 {
+                Vec::new()
+            } else {
+                let step = sonar.range_max_m / n_bins as f64;
+                (0..n_bins)
+                    .map(|b| {
+                        let db =
+                            sonar.tvg_slope_db_per_m * (b as f64 * step - 0.5 * sonar.range_max_m);
+                        10f64.powf(db / 10.0) as f32
+                    })
+                    .collect()
+            },
             beam_coupling: sonar.beam_coupling,
             surface_multipath: sonar.surface_multipath,
             reverb_level: sonar.surface_reverb_level,
@@ -651,16 +670,22 @@ impl Simulator {
     fn compress_into(&self, seed: u64, ping_seq: u64, data: &mut [u8]) {
         let mut rng = Rng::new(seed, ping_seq ^ 0x8000_0000_0000_0000);
         let nrms = self.noise_rms;
-        let g2 = self.gain_sq;
         let n = self.field_re.len();
+        // The gain of the cell at `i` (range-major: bin i / n_beams).
+        let nb = self.n_beams.max(1);
+        let gain_at = |i: usize| match self.tvg_power.get(i / nb) {
+            Some(t) => self.gain_sq * t,
+            None => self.gain_sq,
+        };
         let out = &mut data[..n];
         let gauss = &self.gauss[..GAUSS_TABLE_LEN];
         let lut = &self.grey_lut[..=usize::from(u16::MAX)];
         let mut rc = self.field_re.chunks_exact(4);
         let mut ic = self.field_im.chunks_exact(4);
         let mut ochunks = out.chunks_exact_mut(4);
-        for ((r4, i4), o4) in (&mut rc).zip(&mut ic).zip(&mut ochunks) {
+        for (k, ((r4, i4), o4)) in (&mut rc).zip(&mut ic).zip(&mut ochunks).enumerate() {
             let r = rng.next_u64();
+            let g2 = gain_at(4 * k);
             for i in 0..4 {
                 let g = gauss[((r >> (16 * i)) & 0xFFFF) as usize];
                 let re = r4[i] + nrms * g[0];
@@ -669,16 +694,18 @@ impl Simulator {
                 o4[i] = lut[(p.to_bits() >> 16) as usize];
             }
         }
-        for ((fr, fi), o) in rc
+        let rest = n - rc.remainder().len();
+        for (k, ((fr, fi), o)) in rc
             .remainder()
             .iter()
             .zip(ic.remainder())
             .zip(ochunks.into_remainder())
+            .enumerate()
         {
             let g = gauss[(rng.next_u64() >> 48) as usize];
             let re = fr + nrms * g[0];
             let im = fi + nrms * g[1];
-            let p = (re * re + im * im) * g2;
+            let p = (re * re + im * im) * gain_at(rest + k);
             *o = lut[(p.to_bits() >> 16) as usize];
         }
     }

@@ -650,3 +650,42 @@ fn the_commercial_pen_shows_a_nearly_straight_net_and_no_posts() {
         "{side}"
     );
 }
+
+/// `sonar.tvg_slope_db_per_m`: the time-varied gain moves each range's
+/// water by slope · (r − range_max / 2) dB, 255 / dynamic_range_db grey
+/// per dB (the median grey of the water facing away from the cage, near
+/// and far, against the frame without it); 0 leaves the frame as it was.
+#[test]
+fn the_time_varied_gain_moves_the_water_along_range() {
+    let base = cfg();
+    let p = pose(0.0, 0.0, 3.0, std::f64::consts::PI);
+    let mut flat = sim(&base);
+    let f0 = frame(&mut flat, &p, 5, 1);
+    let mut c = cfg();
+    c.sonar.tvg_slope_db_per_m = 2.0;
+    let mut tvg = sim(&c);
+    let f2 = frame(&mut tvg, &p, 5, 1);
+    let nb = f0.n_beams as usize;
+    let step = f0.range_step_m;
+    let median_at = |f: &SonarFrame, r_m: f64| {
+        let bin = (r_m / step) as usize;
+        let mut v: Vec<u8> = (bin - 10..bin + 10)
+            .flat_map(|b| f.data[b * nb..(b + 1) * nb].iter().copied())
+            .collect();
+        v.sort_unstable();
+        f64::from(v[v.len() / 2])
+    };
+    let grey_per_db = 255.0 / c.sonar.dynamic_range_db;
+    let mid = c.sonar.range_max_m / 2.0;
+    for r_m in [3.0, 12.0] {
+        let moved = median_at(&f2, r_m) - median_at(&f0, r_m);
+        let want = 2.0 * (r_m - mid) * grey_per_db;
+        assert!(
+            (moved - want).abs() < 3.0,
+            "{r_m} m: moved {moved}, want {want}"
+        );
+    }
+    c.sonar.tvg_slope_db_per_m = 0.0;
+    let f00 = frame(&mut sim(&c), &p, 5, 1);
+    assert_eq!(differing_px(&f0, &f00, f0.data.len()), 0);
+}
