@@ -587,7 +587,7 @@ pub fn main() -> Result<()> {
                     println!("{r}");
                 } else {
                     println!(
-                        "{}: {} centre_m {} distance {:.3} m ({} points, {} blobs, pole {})",
+                        "{}: {} centre_m {} distance {:.3} m ({} points, {} blobs, pole {}, xi {}-{})",
                         r["file"].as_str().unwrap_or("?"),
                         if r["valid"].as_bool() == Some(true) {
                             "valid"
@@ -598,7 +598,9 @@ pub fn main() -> Result<()> {
                         r["distance_corrected_m"].as_f64().unwrap_or(f64::NAN),
                         r["n_points"],
                         r["n_blobs"],
-                        r["pole_detected"]
+                        r["pole_detected"],
+                        r["xi_grey"][0],
+                        r["xi_grey"][1]
                     );
                 }
             }

@@ -197,6 +197,7 @@ pub fn detection_json(file: &str, d: &Detection, cfg: &Config) -> Value {
         "gamma_rad": d.gamma_rad, "nearest_blob_px": d.nearest_blob_px,
         "n_points": d.n_points, "n_blobs": d.n_blobs, "pole_detected": d.pole_detected,
         "n_poles": d.n_poles, "mse": d.mse_px2, "lm_iterations": d.lm_iterations,
+        "xi_grey": d.xi_grey,
         "params": {"d": dc.bilateral_d, "sigma_color": dc.bilateral_sigma_color,
                    "sigma_space": dc.bilateral_sigma_space, "threshold": dc.threshold},
         "stage_ns": stages,

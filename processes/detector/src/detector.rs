@@ -64,6 +64,10 @@ pub struct Detection {
     pub contrast_grey: f64,
     /// Evidence: share of the fan white after the threshold.
     pub white_share: f64,
+    /// The lowest and highest ξ of Eq. 4.8 this frame used (the same
+    /// with one ξ for the fan; the CFAR along range's span otherwise),
+    /// grey; [0, 0] when the frame was rejected before the threshold.
+    pub xi_grey: [u8; 2],
     /// The thesis's distance (Eq. 4.24) to the nearest blob of any kind, m.
     pub thesis_distance_m: f64,
     /// Hypotheses refined by an acquisition (0 = tracking, one fit).
@@ -572,6 +576,12 @@ impl Detector {
             )),
             _ => None,
         };
+        let xi_grey = xi_map.as_ref().map_or([xi, xi], |m| {
+            [
+                m.iter().copied().min().unwrap_or(xi),
+                m.iter().copied().max().unwrap_or(xi),
+            ]
+        });
         // The threshold stage: ξ's computation (and, with a dump, the
         // thresholding of the full filter's image).
         stage_ns[stage::THRESHOLD] = ns(t_xi);
@@ -609,6 +619,7 @@ impl Detector {
             let mut det = Detection::invalid(invalid_reason::CLUTTERED);
             det.n_blobs = blobs.len() as u32;
             det.white_share = white_share;
+            det.xi_grey = xi_grey;
             det.stage_ns = stage_ns;
             return det;
         }
@@ -637,6 +648,7 @@ impl Detector {
             stage_ns[stage::FIT] = ns(t);
             det.stage_ns = stage_ns;
             det.white_share = white_share;
+            det.xi_grey = xi_grey;
             return det;
         }
 
@@ -695,6 +707,7 @@ impl Detector {
         stage_ns[stage::SCAN_CONVERSION] = 0;
         det.stage_ns = stage_ns;
         det.white_share = white_share;
+        det.xi_grey = xi_grey;
         det
     }
 
