@@ -6,6 +6,17 @@ fn cfg() -> Config {
     Config::default_config().unwrap()
 }
 
+/// The configuration's bilateral filter, the accumulation chosen by the CPU.
+fn config_bilateral(dc: &DetectorConfig) -> Bilateral {
+    Bilateral::new(
+        dc.bilateral_d,
+        dc.bilateral_sigma_color,
+        dc.bilateral_sigma_space,
+        Accumulation::Auto,
+    )
+    .unwrap()
+}
+
 /// A detector with the detector config `c` (the default scene, 15 m range).
 fn with(c: &DetectorConfig) -> Detector {
     Detector::new(c, &cfg().scene, &cfg().sonar).unwrap()
@@ -781,13 +792,7 @@ fn fused_filter_computes_a_fraction_of_the_canvas_and_finds_the_centre() {
         )
         .unwrap();
         let mut fused = GrayCanvas::thesis();
-        let mut f = Bilateral::new(
-            dc.bilateral_d,
-            dc.bilateral_sigma_color,
-            dc.bilateral_sigma_space,
-            Accumulation::Auto,
-        )
-        .unwrap();
+        let mut f = config_bilateral(dc);
         f.filter_threshold(&img, dc.threshold, &mut fused);
         assert!(fused == threshold(&full, dc.threshold), "bg {bg}");
     }
@@ -1289,14 +1294,7 @@ fn the_cfar_along_range_admits_its_share_in_every_ring() {
             "one ring {xi_one}, whole {whole}"
         );
         // The fused kernel against the map.
-        let dc = cfg().detector;
-        let mut f = Bilateral::new(
-            dc.bilateral_d,
-            dc.bilateral_sigma_color,
-            dc.bilateral_sigma_space,
-            Accumulation::Auto,
-        )
-        .unwrap();
+        let mut f = config_bilateral(&cfg().detector);
         let mut full = GrayCanvas::thesis();
         f.filter(&c, &mut full);
         let mut fused = GrayCanvas::thesis();
