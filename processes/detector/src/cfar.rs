@@ -28,7 +28,7 @@
 //! with black water (its level under 1 grey) takes its nearest ring's
 //! level; with no ring's level, or no fit, ξ is the whole fan's.
 
-use crate::bilateral::{water_low_quantile, weibull_fit, weibull_threshold};
+use crate::bilateral::{water_low_quantile, weibull_fit};
 use crate::GrayCanvas;
 
 /// Range levels of the per-pixel threshold map over the sonar's range.
@@ -111,11 +111,6 @@ impl RangeCfar {
         }
     }
 
-    /// The number of rings.
-    pub fn rings(&self) -> usize {
-        self.rings
-    }
-
     fn ring_of(&self, level: usize) -> usize {
         level * self.rings / RANGE_LEVELS
     }
@@ -159,17 +154,10 @@ impl RangeCfar {
     }
 
     /// The per-pixel ξ at the false-alarm share `pfa` of the water, read
-    /// as the module says (call after [`Self::count`]; `total` is what it
-    /// returned, `fan_px` the whole fan's pixels when known, `fixed` the ξ
-    /// where nothing can be fitted).
-    pub fn thresholds(
-        &mut self,
-        total: &[u64; 256],
-        fan_px: Option<usize>,
-        fixed: u8,
-        pfa: f64,
-    ) -> &[u8] {
-        let whole = weibull_threshold(total, fan_px, fixed, pfa);
+    /// as the module says (call after [`Self::count`]; `whole` is the whole
+    /// fan's ξ, [`crate::bilateral::weibull_threshold`] of the histogram `count` returned,
+    /// which stands where nothing can be fitted).
+    pub fn thresholds(&mut self, whole: u8, pfa: f64) -> &[u8] {
         let by_level = self.levels().and_then(|level| self.flattened(&level, pfa));
         self.map.clear();
         self.map.resize(self.level.len(), whole);

@@ -1248,7 +1248,8 @@ fn the_cfar_along_range_admits_its_share_in_every_ring() {
         let c = make(band);
         let total = cfar.count(&c);
         assert_eq!(total, grey_histogram(&c));
-        let map = cfar.thresholds(&total, None, 90, pfa).to_vec();
+        let whole = weibull_threshold(&total, None, 90, pfa);
+        let map = cfar.thresholds(whole, pfa).to_vec();
         for r in 0..6 {
             let s = share(&c, &|i| map[i], r, band);
             let low = if band { 0.0 } else { pfa / 3.0 };
@@ -1274,7 +1275,6 @@ fn the_cfar_along_range_admits_its_share_in_every_ring() {
             );
             continue;
         }
-        let whole = weibull_threshold(&total, None, 90, pfa);
         // The mixture's broad tail puts one ξ at the brightest water's.
         assert!(
             share(&c, &|_| whole, 0, false) < pfa / 10.0,
@@ -1287,7 +1287,7 @@ fn the_cfar_along_range_admits_its_share_in_every_ring() {
         // One ring: the whole fan's ξ.
         let mut one = RangeCfar::new(w, h, range_px, 1);
         one.count(&c);
-        let xi_one = one.thresholds(&total, None, 90, pfa)[0];
+        let xi_one = one.thresholds(whole, pfa)[0];
         assert!(one.map().iter().all(|&x| x == xi_one));
         assert!(
             xi_one.abs_diff(whole) <= 1,
