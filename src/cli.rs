@@ -184,6 +184,38 @@ enum Cmd {
         /// Override a config key.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// How the PNG inputs are laid out: `canvas` (this project's 512x598
+        /// fan), `polar` (another sonar's image: columns = beams over the
+        /// field of view, port to starboard; rows = range, nearest first) or
+        /// `fan` (another sonar's Cartesian display: the sonar at --apex-px,
+        /// --m-per-px, forward up). Images of any size; the detector's canvas
+        /// is then built for --range-m and --fov-deg.
+        #[arg(long, value_enum, default_value_t = LayoutArg::Canvas)]
+        layout: LayoutArg,
+        /// polar, fan: horizontal field of view, degrees [default: the
+        /// config's sonar.horizontal_fov_deg].
+        #[arg(long)]
+        fov_deg: Option<f64>,
+        /// polar: START,END, the nearest row's range and the far edge of the
+        /// last row, m; fan: the maximum range shown, m [default: 0 and the
+        /// config's sonar.range_max_m].
+        #[arg(long, allow_hyphen_values = true)]
+        range_m: Option<String>,
+        /// fan: the sonar's pixel X,Y (x right, y down) [default: the middle
+        /// of the bottom edge, or of the top edge with --flip-range].
+        #[arg(long, allow_hyphen_values = true)]
+        apex_px: Option<String>,
+        /// fan: metres per pixel [default: the range over the apex's
+        /// distance to the image's far edge].
+        #[arg(long)]
+        m_per_px: Option<f64>,
+        /// polar: the first row is the farthest; fan: range grows down the
+        /// image (the apex at the top).
+        #[arg(long)]
+        flip_range: bool,
+        /// polar, fan: starboard on the left (columns starboard to port).
+        #[arg(long)]
+        mirror: bool,
     },
     /// Centre-estimation accuracy around the cage (Table 4.3).
     Accuracy {
@@ -226,6 +258,11 @@ enum Cmd {
         /// centre and post circle in magenta).
         #[arg(long)]
         dump_misses: Option<PathBuf>,
+        /// Hand every frame to the detector as another viewer's display:
+        /// scan-converted, resized by this factor (0.25-4) and read back as
+        /// a fan image (`detect --layout fan`).
+        #[arg(long)]
+        display_scale: Option<f64>,
         /// Scenario or config file.
         #[arg(long, default_value = "T1")]
         config: String,
@@ -569,8 +606,26 @@ pub fn main() -> Result<()> {
             config,
             dump,
             set,
+            layout,
+            fov_deg,
+            range_m,
+            apex_px,
+            m_per_px,
+            flip_range,
+            mirror,
         } => {
-            let cfg = netinspect_config::Config::for_scenario(&config, &set)?;
+            let mut cfg = netinspect_config::Config::for_scenario(&config, &set)?;
+            let layout = image_layout(
+                &cfg,
+                layout,
+                fov_deg,
+                range_m.as_deref(),
+                apex_px.as_deref(),
+                m_per_px,
+                flip_range,
+                mirror,
+            )?;
+            layout.apply_to(&mut cfg);
             let pm = prior_center_m
                 .map(|s| {
                     tools::offline::parse_floats(&s, 2, "--prior-center-m").map(|v| [v[0], v[1]])
@@ -581,7 +636,7 @@ pub fn main() -> Result<()> {
                     tools::offline::parse_floats(&s, 2, "--prior-center-px").map(|v| [v[0], v[1]])
                 })
                 .transpose()?;
-            let rows = tools::offline::detect(&cfg, &files, pm, pp, dump.as_deref())?;
+            let rows = tools::offline::detect(&cfg, &files, pm, pp, dump.as_deref(), layout)?;
             for r in rows {
                 if j {
                     println!("{r}");
@@ -616,11 +671,17 @@ pub fn main() -> Result<()> {
             calibrate,
             write,
             dump_misses,
+            display_scale,
             config,
             clutter,
             set,
         } => {
             let cfg = config_with_clutter(&config, clutter, set)?;
+            if let Some(s) = display_scale {
+                if !(0.25..=4.0).contains(&s) {
+                    bail!("--display-scale {s}: allowed 0.25 to 4");
+                }
+            }
             use tools::accuracy::Prior;
             let off = match prior_offset {
                 Some(s) => {
@@ -649,7 +710,8 @@ pub fn main() -> Result<()> {
                 print(j, &v, |v| v.to_string());
                 return Ok(());
             }
-            let rows = tools::accuracy::rows(&cfg, &cases, n, off, dump_misses.as_deref())?;
+            let rows =
+                tools::accuracy::rows(&cfg, &cases, n, off, dump_misses.as_deref(), display_scale)?;
             let v = tools::accuracy::rows_json(&rows);
             print(j, &v, tools::accuracy::rows_summary);
         }
@@ -782,4 +844,95 @@ fn mission_summary(m: &Metrics, out: &Path) -> String {
         fp.total_pss_max_mb
     ));
     s
+}
+
+/// `detect --layout`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum LayoutArg {
+    Canvas,
+    Polar,
+    Fan,
+}
+
+/// The image layout of `detect`'s flags, each checked (the flag named in
+/// the error), with the config's sonar geometry for what is not given.
+#[allow(clippy::too_many_arguments)]
+fn image_layout(
+    cfg: &netinspect_config::Config,
+    layout: LayoutArg,
+    fov_deg: Option<f64>,
+    range_m: Option<&str>,
+    apex_px: Option<&str>,
+    m_per_px: Option<f64>,
+    flip: bool,
+    mirror: bool,
+) -> Result<tools::offline::ImageLayout> {
+    use tools::offline::{parse_floats, ImageLayout};
+    if layout == LayoutArg::Canvas {
+        let given = [
+            ("--fov-deg", fov_deg.is_some()),
+            ("--range-m", range_m.is_some()),
+            ("--apex-px", apex_px.is_some()),
+            ("--m-per-px", m_per_px.is_some()),
+            ("--flip-range", flip),
+            ("--mirror", mirror),
+        ];
+        if let Some((flag, _)) = given.iter().find(|(_, g)| *g) {
+            bail!("{flag} describes a polar or fan image: add --layout polar or --layout fan");
+        }
+        return Ok(ImageLayout::Canvas);
+    }
+    let fov = fov_deg.unwrap_or(cfg.sonar.horizontal_fov_deg);
+    if !(fov.is_finite() && fov > 0.0 && fov < 180.0) {
+        bail!("--fov-deg {fov}: the field of view must be in (0, 180) degrees");
+    }
+    let fov_rad = fov.to_radians();
+    if layout == LayoutArg::Polar {
+        if apex_px.is_some() || m_per_px.is_some() {
+            bail!("--apex-px and --m-per-px describe a fan image (--layout fan)");
+        }
+        let range = match range_m {
+            Some(s) => {
+                let v = parse_floats(s, 2, "--range-m (polar: START,END)")?;
+                [v[0], v[1]]
+            }
+            None => [0.0, cfg.sonar.range_max_m],
+        };
+        if !(range[0] >= 0.0 && range[1] > range[0]) {
+            bail!(
+                "--range-m {},{}: need 0 <= START < END (m)",
+                range[0],
+                range[1]
+            );
+        }
+        return Ok(ImageLayout::Polar {
+            fov_rad,
+            range_m: range,
+            flip,
+            mirror,
+        });
+    }
+    let range_max_m = match range_m {
+        Some(s) => parse_floats(s, 1, "--range-m (fan: the maximum range)")?[0],
+        None => cfg.sonar.range_max_m,
+    };
+    if range_max_m <= 0.0 {
+        bail!("--range-m {range_max_m}: the maximum range must be > 0 m");
+    }
+    let apex = apex_px
+        .map(|s| parse_floats(s, 2, "--apex-px").map(|v| [v[0], v[1]]))
+        .transpose()?;
+    if let Some(s) = m_per_px {
+        if !(s.is_finite() && s > 0.0) {
+            bail!("--m-per-px {s}: the scale must be > 0");
+        }
+    }
+    Ok(ImageLayout::Fan {
+        fov_rad,
+        range_max_m,
+        apex_px: apex,
+        m_per_px,
+        flip,
+        mirror,
+    })
 }

@@ -592,6 +592,10 @@ pub struct DetectorConfig {
     /// (1 = one fit for the whole fan).
     #[serde(default = "one_ring")]
     pub threshold_range_rings: u32,
+    /// With the CFAR, ξ stands at least this far above the water's median
+    /// grey (of the flattened fan), grey; 0 = no floor.
+    #[serde(default)]
+    pub threshold_floor_above_median_grey: f64,
     /// Only blobs at most this elongated count as posts on the lattice
     /// (0 = any blob).
     #[serde(default)]

@@ -572,6 +572,12 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         0.0,
         0.2,
     );
+    k.f(
+        "detector.threshold_floor_above_median_grey",
+        d.threshold_floor_above_median_grey,
+        0.0,
+        255.0,
+    );
     k.u(
         "detector.threshold_range_rings",
         u64::from(d.threshold_range_rings),

@@ -2,6 +2,7 @@
 
 use crate::{json_lines, netinspect, stderr_of_failed, succeeded, text, tmp_dir};
 use std::io::Write;
+use std::path::Path;
 use std::process::Stdio;
 
 #[test]
@@ -154,6 +155,88 @@ fn render_and_detect_offline() {
     assert!(!o.status.success());
     let t = text(&o);
     assert!(t.contains("bad.png") && !t.contains("panicked"), "{t}");
+}
+
+// Another sonar's images (`detect --layout polar|fan`): the frame written
+// by `render --polar` comes back bit for bit; the canvas scaled by 1.5 and
+// shown apex-up and mirrored (another viewer's display) still gives the
+// cage within 0.25 m.
+#[test]
+fn detect_reads_another_sonars_polar_and_fan_images() {
+    let d = tmp_dir("layouts");
+    let (png, polar, raw) = (d.join("f.png"), d.join("p.png"), d.join("f.bin"));
+    let pose = ["--pose", "22,-1,3,5", "--clutter", "typical"];
+    for (out, extra) in [(&png, vec!["--raw"]), (&polar, vec!["--polar"])] {
+        let mut c = netinspect();
+        c.arg("render").args(pose).arg("--out").arg(out);
+        match extra[0] {
+            "--raw" => c.arg("--raw").arg(&raw),
+            _ => c.arg("--polar"),
+        };
+        succeeded(&mut c);
+    }
+    let detect = |file: &Path, args: &[&str]| {
+        let mut l = json_lines(&succeeded(
+            netinspect().args(["detect", "--json"]).args(args).arg(file),
+        ));
+        let mut v = l.remove(0);
+        let o = v.as_object_mut().unwrap();
+        o.remove("stage_ns");
+        o.remove("file");
+        v
+    };
+    let direct = detect(&raw, &[]);
+    assert_eq!(direct["valid"], true, "{direct}");
+    assert_eq!(detect(&polar, &["--layout", "polar"]), direct);
+    // Another display: 1.5 times the size, range growing downward,
+    // starboard on the left.
+    let img = image::open(&png).unwrap().to_luma8();
+    let big = image::imageops::resize(&img, 768, 897, image::imageops::FilterType::Triangle);
+    let shown = image::imageops::rotate180(&big);
+    let other = d.join("other.png");
+    shown.save(&other).unwrap();
+    let v = detect(
+        &other,
+        &[
+            "--layout",
+            "fan",
+            "--flip-range",
+            "--mirror",
+            "--range-m",
+            "15",
+        ],
+    );
+    // The true centre in {M}: the cage at (30, 0) seen from (22, -1) at 5°,
+    // the sonar 0.2 m ahead.
+    let (s, c) = 5f64.to_radians().sin_cos();
+    let truth = [8.0 * c + 1.0 * s - 0.2, -8.0 * s + 1.0 * c];
+    let x = v["center_m"][0].as_f64().unwrap();
+    let y = v["center_m"][1].as_f64().unwrap();
+    assert_eq!(v["valid"], true, "{v}");
+    assert!(
+        (x - truth[0]).hypot(y - truth[1]) < 0.25,
+        "{v} vs {truth:?}"
+    );
+    // The flags of an image layout without one, and an image of another
+    // size read as the canvas: errors that say what to do.
+    for (args, says) in [
+        (vec!["--fov-deg", "130"], "--layout"),
+        (vec![], "--layout polar|fan"),
+        (vec!["--layout", "polar", "--range-m", "5,2"], "START < END"),
+        (vec!["--layout", "fan", "--m-per-px", "0"], "--m-per-px"),
+    ] {
+        let o = netinspect()
+            .arg("detect")
+            .args(&args)
+            .arg(&other)
+            .output()
+            .unwrap();
+        let t = text(&o);
+        assert!(
+            !o.status.success() && t.contains(says) && !t.contains("panicked"),
+            "{args:?}: {t}"
+        );
+    }
 }
 
 #[test]

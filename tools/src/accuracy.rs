@@ -155,7 +155,15 @@ fn pose_of(
 
 /// One row of Table 4.3: `n` frames around the cage at `distance_m`, `depth_m`.
 pub fn accuracy_row(cfg: &Config, distance_m: f64, depth_m: f64, n: usize) -> Result<Row> {
-    accuracy_row_with_offset(cfg, distance_m, depth_m, n, Prior::Map([0.0; 2]), None)
+    accuracy_row_with_offset(
+        cfg,
+        distance_m,
+        depth_m,
+        n,
+        Prior::Map([0.0; 2]),
+        None,
+        None,
+    )
 }
 
 /// [`accuracy_row`] with the first prior from `prior`, see [`row_errors`].
@@ -166,8 +174,17 @@ pub fn accuracy_row_with_offset(
     n: usize,
     prior: Prior,
     dump_misses: Option<&Path>,
+    display_scale: Option<f64>,
 ) -> Result<Row> {
-    let frames = run_row(cfg, distance_m, depth_m, n, prior, dump_misses)?;
+    let frames = run_row(
+        cfg,
+        distance_m,
+        depth_m,
+        n,
+        prior,
+        dump_misses,
+        display_scale,
+    )?;
     Ok(summarise(distance_m, depth_m, n, &frames))
 }
 
@@ -184,7 +201,7 @@ pub fn row_errors(
     n: usize,
     prior: Prior,
 ) -> Result<Vec<Option<f64>>> {
-    Ok(run_row(cfg, distance_m, depth_m, n, prior, None)?
+    Ok(run_row(cfg, distance_m, depth_m, n, prior, None, None)?
         .into_iter()
         .map(|f| f.center_error_m)
         .collect())
@@ -218,7 +235,10 @@ pub struct FrameResult {
 /// off by more than [`DISTANCE_BOUND_M`] and every frame without the cage
 /// that is reported valid is written there as an overlay PNG
 /// (`D_Z_FRAME_{miss,distance,false}_REASON.png`: the fit as `detect
-/// --dump` draws it, the true centre and post circle in magenta).
+/// --dump` draws it, the true centre and post circle in magenta). With
+/// `display_scale`, every frame reaches the detector as another viewer's
+/// display would hand it over: scan-converted, resized by that factor and
+/// read back as a fan image ([`crate::offline::as_display`]).
 pub fn run_row(
     cfg: &Config,
     distance_m: f64,
@@ -226,6 +246,7 @@ pub fn run_row(
     n: usize,
     prior: Prior,
     dump_misses: Option<&Path>,
+    display_scale: Option<f64>,
 ) -> Result<Vec<FrameResult>> {
     if let Some(dir) = dump_misses {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -270,17 +291,21 @@ pub fn run_row(
             det.set_previous_px(None);
             det_nc.set_previous_px(None);
         }
-        let prior = tracker.prior_px(&frame).filter(|_| !cold);
+        let shown = display_scale
+            .map(|s| crate::offline::as_display(cfg, &frame, s))
+            .transpose()?;
+        let frame_in: &SonarFrame = shown.as_deref().unwrap_or(&frame);
+        let prior = tracker.prior_px(frame_in).filter(|_| !cold);
         let (mut d, dump) = match dump_misses {
             Some(_) => {
-                let (d, dump) = det.process_frame_with_dump(&frame, prior);
+                let (d, dump) = det.process_frame_with_dump(frame_in, prior);
                 (d, Some(dump))
             }
-            None => (det.process_frame(&frame, prior), None),
+            None => (det.process_frame(frame_in, prior), None),
         };
         let truth_px = det.prior_from_m(truth);
         // Judged as published: after the track's confirmation.
-        tracker.update(&frame, &mut d);
+        tracker.update(frame_in, &mut d);
         let c = cfg.scene.cage_center_ned_m;
         let d_actual = (p[0] - c[0]).hypot(p[1] - c[1]) - cfg.scene.post_radius_m();
         let miss = !d.valid
@@ -296,17 +321,21 @@ pub fn run_row(
         ctx.structure = false;
         sim.render_at(&pose, &ctx, cfg.mission.seed, i as u64, &mut frame)
             .with_context(|| format!("rendering frame {i} at {p:?} without the pen"))?;
-        let prior_nc = tracker_nc.prior_px(&frame).filter(|_| !cold);
+        let shown = display_scale
+            .map(|s| crate::offline::as_display(cfg, &frame, s))
+            .transpose()?;
+        let frame_in: &SonarFrame = shown.as_deref().unwrap_or(&frame);
+        let prior_nc = tracker_nc.prior_px(frame_in).filter(|_| !cold);
         let (mut d_nc, dump_nc) = match dump_misses {
             Some(_) => {
-                let (d_nc, dump) = det_nc.process_frame_with_dump(&frame, prior_nc);
+                let (d_nc, dump) = det_nc.process_frame_with_dump(frame_in, prior_nc);
                 (d_nc, Some(dump))
             }
-            None => (det_nc.process_frame(&frame, prior_nc), None),
+            None => (det_nc.process_frame(frame_in, prior_nc), None),
         };
         // Reported valid after the track's confirmation (a tentative
         // circle is not a false valid).
-        tracker_nc.update(&frame, &mut d_nc);
+        tracker_nc.update(frame_in, &mut d_nc);
         if let (Some(dir), Some(dump), true) = (dump_misses, &dump_nc, d_nc.valid) {
             write_miss(dir, distance_m, depth_m, i, "false", &d_nc, dump, truth_px)?;
         }
@@ -447,6 +476,7 @@ pub fn table(cfg: &Config, n: usize) -> Result<Vec<Row>> {
         n,
         Prior::Map([0.0; 2]),
         None,
+        None,
     )
 }
 
@@ -457,6 +487,7 @@ pub fn rows(
     n: usize,
     prior: Prior,
     dump_misses: Option<&Path>,
+    display_scale: Option<f64>,
 ) -> Result<Vec<Row>> {
     let workers = std::thread::available_parallelism()
         .map(|p| p.get())
@@ -471,7 +502,7 @@ pub fn rows(
             s.spawn(|| loop {
                 let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 let Some(&(d, z)) = cases.get(k) else { break };
-                let r = accuracy_row_with_offset(cfg, d, z, n, prior, dump_misses);
+                let r = accuracy_row_with_offset(cfg, d, z, n, prior, dump_misses, display_scale);
                 if let Ok(mut slot) = results[k].lock() {
                     *slot = Some(r);
                 }
@@ -494,7 +525,7 @@ pub fn rows(
 pub fn calibrate_distance(cfg: &Config, cases: &[(f64, f64)], n: usize) -> Result<Value> {
     let mut samples = Vec::new();
     for &(d, z) in cases {
-        for f in run_row(cfg, d, z, n, Prior::Map([0.0; 2]), None)? {
+        for f in run_row(cfg, d, z, n, Prior::Map([0.0; 2]), None, None)? {
             if f.gamma_rad.is_finite() && f.distance_error_m.is_finite() {
                 samples.push((f.gamma_rad, f.distance_error_m));
             }

@@ -97,6 +97,53 @@ pub fn canvas_of(cfg: &Config, frame: &SonarFrame) -> Result<GrayCanvas> {
     Ok(canvas)
 }
 
+/// `frame` as another viewer's display would hand it over: scan-converted
+/// onto this project's canvas, resized by `scale` (a triangle filter, as
+/// an image viewer resamples) and read back as a fan image
+/// ([`netinspect_sonar_adapters::fan_image_to_frame`]); the ping's pose
+/// and header are kept.
+pub fn as_display(cfg: &Config, frame: &SonarFrame, scale: f64) -> Result<Box<SonarFrame>> {
+    let canvas = canvas_of(cfg, frame)?;
+    let img = image::GrayImage::from_raw(
+        canvas.width() as u32,
+        canvas.height() as u32,
+        canvas.data().to_vec(),
+    )
+    .ok_or_else(|| anyhow!("canvas of {}x{}", canvas.width(), canvas.height()))?;
+    let (w, h) = (
+        ((canvas.width() as f64 * scale).round() as u32).max(2),
+        ((canvas.height() as f64 * scale).round() as u32).max(2),
+    );
+    let shown = image::imageops::resize(&img, w, h, image::imageops::FilterType::Triangle);
+    let mut out = SonarFrame::new_boxed();
+    let meta = netinspect_sonar_adapters::FrameMeta {
+        seq: frame.header.seq,
+        stamp_ns: frame.header.stamp_ns,
+        sound_speed_mps: frame.sound_speed_mps,
+        frequency_hz: frame.frequency_hz,
+        vertical_fov_rad: frame.vertical_fov_rad,
+        pose_ned: (frame.pose_valid != 0).then_some(frame.pose_ned),
+    };
+    netinspect_sonar_adapters::fan_image_to_frame(
+        &netinspect_sonar_adapters::FanImage {
+            width: w as usize,
+            height: h as usize,
+            grey: shown.as_raw(),
+            apex_px: [f64::from(w) / 2.0, f64::from(h)],
+            m_per_px: cfg.sonar.range_max_m / f64::from(h),
+            fov_rad: cfg.sonar.horizontal_fov_deg.to_radians(),
+            range_max_m: cfg.sonar.range_max_m,
+            range_down: false,
+            starboard_left: false,
+        },
+        &meta,
+        &netinspect_sonar_adapters::ConvertOptions::default(),
+        &mut out,
+    )?;
+    out.header = frame.header;
+    Ok(out)
+}
+
 /// Writes the polar frame as a PNG (rows = range bins, nearest at the top).
 pub fn write_polar_png(frame: &SonarFrame, path: &Path) -> Result<()> {
     let w = frame.n_beams as usize;
@@ -258,12 +305,143 @@ pub enum Input {
     Frame(Box<SonarFrame>),
 }
 
-/// Loads an input: a Cartesian PNG canvas, or a raw polar frame (`.bin`/`.frame`).
-pub fn load_input(path: &Path) -> Result<Input> {
+/// How a PNG input of `detect` is laid out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ImageLayout {
+    /// This project's 512 × 598 canvas (`render`'s output, the thesis's).
+    Canvas,
+    /// Another sonar's polar image: columns are beams over `fov_rad` (the
+    /// first at −FOV/2, the last at +FOV/2), rows range samples from
+    /// `range_m[0]` (the nearest row) to `range_m[1]` (the far edge).
+    Polar {
+        /// Horizontal field of view, rad.
+        fov_rad: f64,
+        /// Nearest row's range and far edge of the last row, m.
+        range_m: [f64; 2],
+        /// The first row is the farthest.
+        flip: bool,
+        /// The first column is the starboard beam.
+        mirror: bool,
+    },
+    /// Another sonar's Cartesian fan display.
+    Fan {
+        /// Horizontal field of view, rad.
+        fov_rad: f64,
+        /// Maximum range shown, m.
+        range_max_m: f64,
+        /// The sonar's pixel; `None`: the middle of the bottom edge (of the
+        /// top edge with `flip`), as on this project's canvas.
+        apex_px: Option<[f64; 2]>,
+        /// Metres per pixel; `None`: the range over the apex's distance to
+        /// the far edge of the image.
+        m_per_px: Option<f64>,
+        /// Range grows down the image (the apex at the top).
+        flip: bool,
+        /// Starboard is to the left.
+        mirror: bool,
+    },
+}
+
+impl ImageLayout {
+    /// The sonar geometry the detector must be built for: the canvas's
+    /// range (`sonar.range_max_m`) and the field of view
+    /// (`sonar.horizontal_fov_deg`) of the images, written into `cfg`.
+    pub fn apply_to(&self, cfg: &mut Config) {
+        match *self {
+            ImageLayout::Canvas => {}
+            ImageLayout::Polar {
+                fov_rad, range_m, ..
+            } => {
+                cfg.sonar.horizontal_fov_deg = fov_rad.to_degrees();
+                cfg.sonar.range_max_m = range_m[1];
+            }
+            ImageLayout::Fan {
+                fov_rad,
+                range_max_m,
+                ..
+            } => {
+                cfg.sonar.horizontal_fov_deg = fov_rad.to_degrees();
+                cfg.sonar.range_max_m = range_max_m;
+            }
+        }
+    }
+}
+
+/// Loads an input: a PNG laid out as `layout`, or a raw polar frame
+/// (`.bin`/`.frame`, whose own header gives its geometry).
+pub fn load_input(path: &Path, layout: &ImageLayout) -> Result<Input> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
     if ext.eq_ignore_ascii_case("png") {
-        Ok(Input::Canvas(GrayCanvas::from_png(path)?))
+        if *layout == ImageLayout::Canvas {
+            return Ok(Input::Canvas(GrayCanvas::from_png(path)?));
+        }
+        let img = GrayCanvas::from_png_any(path)?;
+        let mut frame = SonarFrame::new_boxed();
+        let meta = netinspect_sonar_adapters::FrameMeta::default();
+        let opts = netinspect_sonar_adapters::ConvertOptions::default();
+        let (w, h) = (img.width(), img.height());
+        let converted = match *layout {
+            // Read as the canvas above.
+            ImageLayout::Canvas => Ok(()),
+            ImageLayout::Polar {
+                fov_rad,
+                range_m,
+                flip,
+                mirror,
+            } => netinspect_sonar_adapters::polar_image_to_frame(
+                &netinspect_sonar_adapters::PolarImage {
+                    width: w,
+                    height: h,
+                    grey: img.data(),
+                    fov_rad,
+                    range_start_m: range_m[0],
+                    range_end_m: range_m[1],
+                    far_row_first: flip,
+                    starboard_column_first: mirror,
+                },
+                &meta,
+                &opts,
+                &mut frame,
+            ),
+            ImageLayout::Fan {
+                fov_rad,
+                range_max_m,
+                apex_px,
+                m_per_px,
+                flip,
+                mirror,
+            } => {
+                let apex = apex_px.unwrap_or([w as f64 / 2.0, if flip { 0.0 } else { h as f64 }]);
+                let far_px = if flip { h as f64 - apex[1] } else { apex[1] };
+                let m_per_px = m_per_px.unwrap_or(range_max_m / far_px.max(1.0));
+                netinspect_sonar_adapters::fan_image_to_frame(
+                    &netinspect_sonar_adapters::FanImage {
+                        width: w,
+                        height: h,
+                        grey: img.data(),
+                        apex_px: apex,
+                        m_per_px,
+                        fov_rad,
+                        range_max_m,
+                        range_down: flip,
+                        starboard_left: mirror,
+                    },
+                    &meta,
+                    &opts,
+                    &mut frame,
+                )
+            }
+        };
+        converted.with_context(|| format!("{} ({w}x{h}, {layout:?})", path.display()))?;
+        validate_frame(&frame).with_context(|| format!("{}", path.display()))?;
+        Ok(Input::Frame(frame))
     } else {
+        if *layout != ImageLayout::Canvas {
+            bail!(
+                "{}: --layout applies to PNG images; a raw frame carries its own geometry",
+                path.display()
+            );
+        }
         let f = read_raw_frame(path)?;
         // A frame the scan conversion rejects is an error naming the file,
         // as for a canvas that does not decode.
@@ -286,6 +464,7 @@ pub fn detect(
     prior_m: Option<[f64; 2]>,
     prior_px: Option<[f64; 2]>,
     dump: Option<&Path>,
+    layout: ImageLayout,
 ) -> Result<Vec<Value>> {
     let mut det = Detector::new(&cfg.detector, &cfg.scene, &cfg.sonar)?;
     let prior = match (prior_px, prior_m) {
@@ -298,7 +477,7 @@ pub fn detect(
         scope.spawn(move || {
             for f in files {
                 // A closed channel: the detection loop stopped at an error.
-                if tx.send(load_input(f)).is_err() {
+                if tx.send(load_input(f, &layout)).is_err() {
                     break;
                 }
             }

@@ -726,9 +726,16 @@ const CFAR_QUANTILES: [f64; 3] = [0.10, 0.40, 0.75];
 /// there is no water to fit (see `water_histogram`), when the water's
 /// first point is under 1 grey (black or clipped water: a noise-gated
 /// image) and when its points are under 1 grey apart (no speckle: a
-/// synthetic image). Clamped to 1–254.
-pub fn weibull_threshold(hist: &[u64; 256], fan_px: Option<usize>, fixed: u8, pfa: f64) -> u8 {
-    match weibull_fit(hist, fan_px, pfa) {
+/// synthetic image). Clamped to 1–254. With `floor_grey` > 0, ξ is at
+/// least that far above the water's median ([`cfar_fit`]).
+pub fn weibull_threshold(
+    hist: &[u64; 256],
+    fan_px: Option<usize>,
+    fixed: u8,
+    pfa: f64,
+    floor_grey: f64,
+) -> u8 {
+    match cfar_fit(hist, fan_px, pfa, floor_grey) {
         Some(xi) if xi.is_finite() => xi.round().clamp(1.0, 254.0) as u8,
         Some(_) => 254,
         None => fixed,
@@ -740,6 +747,32 @@ pub fn weibull_threshold(hist: &[u64; 256], fan_px: Option<usize>, fixed: u8, pf
 pub fn water_low_quantile(hist: &[u64; 256], fan_px: Option<usize>) -> Option<f64> {
     let (water, n) = water_histogram(hist, fan_px)?;
     Some(hist_quantile(&water, n, CFAR_QUANTILES[0]))
+}
+
+/// [`weibull_fit`] held at least `floor_grey` above the water's median
+/// (`floor_grey` ≤ 0: no floor). The fit reads the tail of the pixels'
+/// speckle, but ξ is applied to the bilateral filter's output, whose water
+/// is the same whatever the speckle's grain: an image whose speckle is
+/// smoothed or correlated (a display resampled from the sonar's own grid,
+/// an interpolated scan conversion, a sonar of many looks) has a short
+/// tail, the fit falls toward the filtered water, and the skirts of the
+/// echoes pass and merge the posts into the net. The floor is a least
+/// contrast in grey above the water, a return's strength over the
+/// reverberation in dB on a log-compressed image (`detector.
+/// threshold_floor_above_median_grey`).
+pub fn cfar_fit(
+    hist: &[u64; 256],
+    fan_px: Option<usize>,
+    pfa: f64,
+    floor_grey: f64,
+) -> Option<f64> {
+    let xi = weibull_fit(hist, fan_px, pfa)?;
+    if floor_grey > 0.0 && xi.is_finite() {
+        if let Some((water, n)) = water_histogram(hist, fan_px) {
+            return Some(xi.max(hist_quantile(&water, n, 0.5) + floor_grey));
+        }
+    }
+    Some(xi)
 }
 
 /// [`weibull_threshold`]'s ξ, not rounded or clamped; `None` where it

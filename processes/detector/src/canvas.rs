@@ -115,17 +115,29 @@ impl GrayCanvas {
 
     /// [`GrayCanvas::from_png`] for another expected size.
     pub fn from_png_sized(path: &Path, width: usize, height: usize) -> Result<Self, DetectError> {
+        let c = Self::from_png_any(path)?;
+        if (c.width, c.height) != (width, height) {
+            return Err(DetectError::Image {
+                path: path.to_path_buf(),
+                message: format!(
+                    "is {}x{}, expected {width}x{height} (the detector's canvas; \
+                     an image of another size or layout: `detect --layout polar|fan`)",
+                    c.width, c.height
+                ),
+            });
+        }
+        Ok(c)
+    }
+
+    /// [`GrayCanvas::from_png`] for an image of any size (another sonar's
+    /// polar image or fan display, converted by `netinspect-sonar-adapters`).
+    pub fn from_png_any(path: &Path) -> Result<Self, DetectError> {
         let err = |message: String| DetectError::Image {
             path: path.to_path_buf(),
             message,
         };
         let img = image::open(path).map_err(|e| err(e.to_string()))?;
         let (w, h) = (img.width() as usize, img.height() as usize);
-        if (w, h) != (width, height) {
-            return Err(err(format!(
-                "is {w}x{h}, expected {width}x{height} (the detector's canvas)"
-            )));
-        }
         let data = match img {
             image::DynamicImage::ImageLuma8(g) => g.into_raw(),
             other => {

@@ -28,7 +28,7 @@
 //! with black water (its level under 1 grey) takes its nearest ring's
 //! level; with no ring's level, or no fit, ξ is the whole fan's.
 
-use crate::bilateral::{water_low_quantile, weibull_fit};
+use crate::bilateral::{cfar_fit, water_low_quantile};
 use crate::GrayCanvas;
 
 /// Range levels of the per-pixel threshold map over the sonar's range.
@@ -157,8 +157,10 @@ impl RangeCfar {
     /// as the module says (call after [`Self::count`]; `whole` is the whole
     /// fan's ξ, [`crate::bilateral::weibull_threshold`] of the histogram `count` returned,
     /// which stands where nothing can be fitted).
-    pub fn thresholds(&mut self, whole: u8, pfa: f64) -> &[u8] {
-        let by_level = self.levels().and_then(|level| self.flattened(&level, pfa));
+    pub fn thresholds(&mut self, whole: u8, pfa: f64, floor_grey: f64) -> &[u8] {
+        let by_level = self
+            .levels()
+            .and_then(|level| self.flattened(&level, pfa, floor_grey));
         self.map.clear();
         self.map.resize(self.level.len(), whole);
         if let Some(xi) = by_level {
@@ -241,7 +243,12 @@ impl RangeCfar {
 
     /// ξ per range level: the Weibull fit on the fan with every range's
     /// grey moved up by its level's distance below the brightest level.
-    fn flattened(&self, level: &[f64; RANGE_LEVELS], pfa: f64) -> Option<[u8; RANGE_LEVELS]> {
+    fn flattened(
+        &self,
+        level: &[f64; RANGE_LEVELS],
+        pfa: f64,
+        floor_grey: f64,
+    ) -> Option<[u8; RANGE_LEVELS]> {
         let top = level.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let mut flat = [0u64; 256];
         for (l, h) in self.hists.iter().enumerate() {
@@ -261,7 +268,7 @@ impl RangeCfar {
             }
         }
         let n = usize::try_from(flat.iter().sum::<u64>()).unwrap_or(usize::MAX);
-        let fit = weibull_fit(&flat, Some(n), pfa)?;
+        let fit = cfar_fit(&flat, Some(n), pfa, floor_grey)?;
         if !fit.is_finite() {
             return None;
         }

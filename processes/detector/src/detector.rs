@@ -556,6 +556,7 @@ impl Detector {
                 fan_px,
                 self.cfg.threshold,
                 self.cfg.threshold_false_alarm,
+                self.cfg.threshold_floor_above_median_grey,
             )
         } else {
             crate::bilateral::frame_threshold_at(
@@ -568,7 +569,11 @@ impl Detector {
         };
         // Along range: each ring's own ξ, the whole fan's where it has none.
         let xi_map = match (&mut self.cfar, &hist) {
-            (Some(c), Some(_)) => Some(c.thresholds(xi, self.cfg.threshold_false_alarm)),
+            (Some(c), Some(_)) => Some(c.thresholds(
+                xi,
+                self.cfg.threshold_false_alarm,
+                self.cfg.threshold_floor_above_median_grey,
+            )),
             _ => None,
         };
         let xi_grey = xi_map.as_ref().map_or([xi, xi], |m| {

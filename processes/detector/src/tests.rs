@@ -1003,7 +1003,7 @@ fn the_weibull_threshold_admits_its_share_of_any_water() {
         }
         above as f64 / n as f64
     };
-    let xi_of = |c: &GrayCanvas| weibull_threshold(&grey_histogram(c), None, 90, pfa);
+    let xi_of = |c: &GrayCanvas| weibull_threshold(&grey_histogram(c), None, 90, pfa, 0.0);
     // Linear amplitude, mean 30: ξ near the speckle's 99.9 % point (88).
     let linear = make(&|r| 30.0 * r);
     let xi = xi_of(&linear);
@@ -1038,11 +1038,11 @@ fn the_weibull_threshold_admits_its_share_of_any_water() {
         *v = if i % 50 == 0 { 200 } else { 0 };
     }
     assert_eq!(
-        weibull_threshold(&grey_histogram(&black), half, 90, pfa),
+        weibull_threshold(&grey_histogram(&black), half, 90, pfa, 0.0),
         90
     );
     assert_eq!(
-        weibull_threshold(&grey_histogram(&linear), None, 90, 0.0),
+        weibull_threshold(&grey_histogram(&linear), None, 90, 0.0, 0.0),
         90
     );
     // Uniformly random grey (no water at all): ξ at the top of the scale.
@@ -1050,6 +1050,55 @@ fn the_weibull_threshold_admits_its_share_of_any_water() {
     let h = std::f64::consts::PI / 4.0;
     let noise = make(&|r: f64| 255.0 * (-h * r * r).exp());
     assert!(xi_of(&noise) >= 250, "noise: {}", xi_of(&noise));
+}
+
+// The floor over the water's median (`threshold_floor_above_median_grey`):
+// speckle smoothed over 4 looks (a display resampled from the sonar's
+// grid) has a short tail, and the fit falls to 29 grey over the median;
+// the floor holds ξ 35 over it. On single-look speckle, log or linear, the
+// fit is already above the floor, which changes nothing.
+#[test]
+fn the_floor_holds_xi_over_a_smoothed_waters_median() {
+    use crate::bilateral::{grey_histogram, weibull_threshold};
+    let pfa = 1e-4;
+    let mut rng = synth::SplitMix::new(9);
+    let log_grey = |r: f64| 50.0 + 4.0 * 20.0 * r.log10();
+    let mut make = |looks: usize, grey: &dyn Fn(f64) -> f64| {
+        let mut c = GrayCanvas::thesis();
+        for v in c.data_mut().iter_mut() {
+            let g: f64 = (0..looks)
+                .map(|_| grey(rng.rayleigh_unit_mean()))
+                .sum::<f64>()
+                / looks as f64;
+            *v = g.round().clamp(1.0, 255.0) as u8;
+        }
+        c
+    };
+    let smoothed = make(4, &log_grey);
+    let median = {
+        let mut v = smoothed.data().to_vec();
+        v.sort_unstable();
+        f64::from(v[v.len() / 2])
+    };
+    let h = grey_histogram(&smoothed);
+    let fit = weibull_threshold(&h, None, 90, pfa, 0.0);
+    let floored = weibull_threshold(&h, None, 90, pfa, 35.0);
+    assert!(f64::from(fit) < median + 32.0, "fit {fit}, median {median}");
+    assert!(
+        (f64::from(floored) - (median + 35.0)).abs() <= 1.0,
+        "floored {floored}, median {median}"
+    );
+    for (name, c) in [
+        ("log", make(1, &log_grey)),
+        ("linear", make(1, &|r: f64| 30.0 * r)),
+    ] {
+        let h = grey_histogram(&c);
+        assert_eq!(
+            weibull_threshold(&h, None, 90, pfa, 35.0),
+            weibull_threshold(&h, None, 90, pfa, 0.0),
+            "{name}"
+        );
+    }
 }
 
 #[test]
@@ -1248,8 +1297,8 @@ fn the_cfar_along_range_admits_its_share_in_every_ring() {
         let c = make(band);
         let total = cfar.count(&c);
         assert_eq!(total, grey_histogram(&c));
-        let whole = weibull_threshold(&total, None, 90, pfa);
-        let map = cfar.thresholds(whole, pfa).to_vec();
+        let whole = weibull_threshold(&total, None, 90, pfa, 0.0);
+        let map = cfar.thresholds(whole, pfa, 0.0).to_vec();
         for r in 0..6 {
             let s = share(&c, &|i| map[i], r, band);
             let low = if band { 0.0 } else { pfa / 3.0 };
@@ -1287,7 +1336,7 @@ fn the_cfar_along_range_admits_its_share_in_every_ring() {
         // One ring: the whole fan's ξ.
         let mut one = RangeCfar::new(w, h, range_px, 1);
         one.count(&c);
-        let xi_one = one.thresholds(whole, pfa)[0];
+        let xi_one = one.thresholds(whole, pfa, 0.0)[0];
         assert!(one.map().iter().all(|&x| x == xi_one));
         assert!(
             xi_one.abs_diff(whole) <= 1,

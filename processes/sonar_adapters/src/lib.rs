@@ -3,7 +3,7 @@
 //! consumes (`ADAPTERS.md` next to this crate's `Cargo.toml` explains every
 //! conversion on paper).
 //!
-//! Three inputs, each a plain struct that an I/O driver fills from the
+//! Five inputs, each a plain struct that an I/O driver fills from the
 //! device's own packets (no device I/O here):
 //!
 //! * [`ArisPing`]: Sound Metrics ARIS (48/64/96/128 beams, beam 0 at the
@@ -16,6 +16,9 @@
 //! * [`ProjectedSonarImage`]: the ROS message
 //!   `marine_acoustic_msgs/ProjectedSonarImage` (beam direction vectors,
 //!   per-sample ranges, `SonarImageData` sample-major).
+//! * [`PolarImage`] and [`FanImage`]: an image of any size exported by
+//!   another sonar's software or a dataset, polar (columns = beams, rows =
+//!   range) or a Cartesian fan display (apex pixel, metres per pixel).
 //!
 //! Every adapter writes beams in ascending azimuth, port to starboard (the
 //! order of the simulator; the detector's scan conversion sorts the beams
@@ -26,12 +29,17 @@
 
 mod aris;
 mod error;
+mod image;
 mod oculus;
 mod polar;
 mod projected;
 
 pub use aris::{aris_to_frame, ArisPing, ARIS_BEAM_COUNTS};
 pub use error::AdapterError;
+pub use image::{
+    fan_image_to_frame, polar_image_to_frame, FanImage, PolarImage, FAN_IMAGE_PRODUCER,
+    POLAR_IMAGE_PRODUCER,
+};
 pub use oculus::{oculus_to_frame, OculusPing, OculusSampleSize};
 pub use projected::{
     projected_sonar_image_to_frame, sonar_image_dtype, BeamDirectionConvention,

@@ -796,3 +796,167 @@ fn oculus_via_apl_projected_sonar_image_matches_direct_conversion() {
     assert!((via.range_start_m - direct.range_start_m).abs() < 1e-6);
     assert!((via.range_step_m - direct.range_step_m).abs() < 1e-7);
 }
+
+// ---- images of any size (polar and fan) ----
+
+fn polar_image(width: usize, height: usize, grey: &[u8]) -> PolarImage<'_> {
+    PolarImage {
+        width,
+        height,
+        grey,
+        fov_rad: 60.0 * DEG,
+        range_start_m: 0.0,
+        range_end_m: 15.0,
+        far_row_first: false,
+        starboard_column_first: false,
+    }
+}
+
+#[test]
+fn a_polar_image_keeps_each_echo_at_its_range_and_bearing() {
+    let (w, h) = (96, 400);
+    let mut grey = vec![0u8; w * h];
+    grey[100 * w + 70] = 200; // row 100, column 70
+    let img = polar_image(w, h, &grey);
+    let mut f = SonarFrame::new_boxed();
+    polar_image_to_frame(&img, &meta(), &ConvertOptions::default(), &mut f).unwrap();
+    assert_detector_accepts(&f);
+    assert_eq!((f.n_beams, f.n_bins), (96, 400));
+    assert_eq!(f.producer_name(), POLAR_IMAGE_PRODUCER);
+    assert_eq!(only_cell(&f), (100, 70, 200));
+    let r = f.range_start_m + 100.0 * f.range_step_m;
+    assert!((r - 100.0 * 15.0 / 400.0).abs() < 1e-9, "{r}");
+    let az = f64::from(f.beam_azimuth_rad[70]) / DEG;
+    assert!((az - (-30.0 + 60.0 * 70.0 / 95.0)).abs() < 1e-4, "{az}");
+    assert!((f64::from(f.beam_azimuth_rad[0]) / DEG + 30.0).abs() < 1e-4);
+    // Flipped rows and mirrored columns put the echo at the mirror cell.
+    let flipped = PolarImage {
+        far_row_first: true,
+        starboard_column_first: true,
+        ..img
+    };
+    polar_image_to_frame(&flipped, &meta(), &ConvertOptions::default(), &mut f).unwrap();
+    assert_eq!(only_cell(&f), (h - 1 - 100, w - 1 - 70, 200));
+}
+
+#[test]
+fn a_polar_image_larger_than_a_frame_is_reduced_by_its_maximum() {
+    let (w, h) = (1024, 1500);
+    let mut grey = vec![0u8; w * h];
+    grey[1001 * w + 513] = 180; // a thin echo: one pixel
+    let img = polar_image(w, h, &grey);
+    let mut f = SonarFrame::new_boxed();
+    polar_image_to_frame(&img, &meta(), &ConvertOptions::default(), &mut f).unwrap();
+    assert_detector_accepts(&f);
+    // 1024 columns two at a time, 1500 rows three at a time.
+    assert_eq!((f.n_beams, f.n_bins), (512, 500));
+    assert_eq!(only_cell(&f), (333, 256, 180));
+    // The bin's range is the centre of its rows; its beam the mean azimuth
+    // of its columns.
+    let r = f.range_start_m + 333.0 * f.range_step_m;
+    assert!((r - 1000.0 * 0.01).abs() < 1e-9, "{r}");
+    let az = f64::from(f.beam_azimuth_rad[256]) / DEG;
+    let expect = -30.0 + 60.0 * 512.5 / 1023.0;
+    assert!((az - expect).abs() < 1e-4, "{az} vs {expect}");
+}
+
+#[test]
+fn a_fan_image_keeps_each_echo_at_its_range_and_bearing() {
+    // A 300 × 200 display, apex at (150, 190), 0.05 m per pixel, 90° fan to
+    // 9 m: an echo at 6 m, 20° to starboard.
+    let (w, h) = (300, 200);
+    let (r, az) = (6.0, 20.0 * DEG);
+    let (s, apex) = (0.05, [150.0, 190.0]);
+    let (x, y) = (apex[0] + r * az.sin() / s, apex[1] - r * az.cos() / s);
+    let mut grey = vec![0u8; w * h];
+    for dy in -1..=1 {
+        for dx in -1..=1 {
+            let (xi, yi) = (
+                (x.round() as i64 + dx) as usize,
+                (y.round() as i64 + dy) as usize,
+            );
+            grey[yi * w + xi] = 250;
+        }
+    }
+    let img = FanImage {
+        width: w,
+        height: h,
+        grey: &grey,
+        apex_px: apex,
+        m_per_px: s,
+        fov_rad: 90.0 * DEG,
+        range_max_m: 9.0,
+        range_down: false,
+        starboard_left: false,
+    };
+    let mut f = SonarFrame::new_boxed();
+    fan_image_to_frame(&img, &meta(), &ConvertOptions::default(), &mut f).unwrap();
+    assert_detector_accepts(&f);
+    assert_eq!(f.producer_name(), FAN_IMAGE_PRODUCER);
+    assert_eq!(f.n_bins, 180);
+    let nb = f.n_beams as usize;
+    let (bin, beam) = (0..f.n_bins as usize * nb)
+        .max_by_key(|&i| f.data[i])
+        .map(|i| (i / nb, i % nb))
+        .unwrap();
+    let r_found = f.range_start_m + bin as f64 * f.range_step_m;
+    let az_found = f64::from(f.beam_azimuth_rad[beam]);
+    assert!((r_found - r).abs() <= 0.06, "range {r_found}");
+    assert!(
+        (az_found - az).abs() <= 0.6 * DEG,
+        "azimuth {}",
+        az_found / DEG
+    );
+    // Mirrored (starboard to the left): the echo comes back to port.
+    let mirrored = FanImage {
+        starboard_left: true,
+        ..img
+    };
+    fan_image_to_frame(&mirrored, &meta(), &ConvertOptions::default(), &mut f).unwrap();
+    let beam = (0..f.n_bins as usize * nb)
+        .max_by_key(|&i| f.data[i])
+        .map(|i| i % nb)
+        .unwrap();
+    assert!((f64::from(f.beam_azimuth_rad[beam]) + az).abs() <= 0.6 * DEG);
+}
+
+#[test]
+fn image_geometry_errors_name_what_was_wrong() {
+    let grey = vec![0u8; 64 * 64];
+    let mut f = SonarFrame::new_boxed();
+    f.n_beams = 7;
+    let opts = ConvertOptions::default();
+    let bad_fov = PolarImage {
+        fov_rad: 190.0 * DEG,
+        ..polar_image(64, 64, &grey)
+    };
+    let e = polar_image_to_frame(&bad_fov, &meta(), &opts, &mut f).unwrap_err();
+    assert!(e.to_string().contains("fov"), "{e}");
+    let bad_range = PolarImage {
+        range_end_m: 0.0,
+        ..polar_image(64, 64, &grey)
+    };
+    let e = polar_image_to_frame(&bad_range, &meta(), &opts, &mut f).unwrap_err();
+    assert!(e.to_string().contains("range"), "{e}");
+    let short = polar_image(64, 65, &grey);
+    let e = polar_image_to_frame(&short, &meta(), &opts, &mut f).unwrap_err();
+    assert!(matches!(e, AdapterError::DataLength { .. }), "{e}");
+    let one_beam = polar_image(1, 64, &grey[..64]);
+    let e = polar_image_to_frame(&one_beam, &meta(), &opts, &mut f).unwrap_err();
+    assert!(matches!(e, AdapterError::TooFewBeams { .. }), "{e}");
+    let fan = FanImage {
+        width: 64,
+        height: 64,
+        grey: &grey,
+        apex_px: [32.0, 63.0],
+        m_per_px: 0.0,
+        fov_rad: 60.0 * DEG,
+        range_max_m: 3.0,
+        range_down: false,
+        starboard_left: false,
+    };
+    let e = fan_image_to_frame(&fan, &meta(), &opts, &mut f).unwrap_err();
+    assert!(e.to_string().contains("m_per_px"), "{e}");
+    // Untouched on error.
+    assert_eq!(f.n_beams, 7);
+}
