@@ -103,6 +103,20 @@ fn reduction(n: usize, max: usize) -> usize {
     n.div_ceil(max).max(1)
 }
 
+/// [`fill`] with `bin_decimation` raised until the samples fit [`MAX_BINS`].
+fn fill_within_frame<F: Fn(usize, usize) -> u8>(
+    p: &Polar<'_, F>,
+    meta: &FrameMeta,
+    opts: &ConvertOptions,
+    out: &mut SonarFrame,
+) -> Result<(), AdapterError> {
+    let opts = ConvertOptions {
+        bin_decimation: opts.bin_decimation.max(reduction(p.n_samples, MAX_BINS)),
+        ..*opts
+    };
+    fill(p, meta, &opts, out)
+}
+
 /// Converts a polar image. Beams beyond [`MAX_BEAMS`] are taken `kb` columns
 /// at a time (the maximum of each group, its azimuth the group's mean, a
 /// trailing partial group kept); rows beyond [`MAX_BINS`] through
@@ -150,10 +164,6 @@ pub fn polar_image_to_frame(
             .max()
             .unwrap_or(0)
     };
-    let opts = ConvertOptions {
-        bin_decimation: opts.bin_decimation.max(reduction(h, MAX_BINS)),
-        ..*opts
-    };
     let p = Polar {
         producer: POLAR_IMAGE_PRODUCER,
         azimuth_rad: &az,
@@ -162,7 +172,7 @@ pub fn polar_image_to_frame(
         step_m: span / h as f64,
         read,
     };
-    fill(&p, meta, &opts, out)
+    fill_within_frame(&p, meta, opts, out)
 }
 
 /// Converts a fan image: the fan is sampled (bilinear, 0 outside the
@@ -247,10 +257,6 @@ pub fn fan_image_to_frame(
             }
         }
     }
-    let opts = ConvertOptions {
-        bin_decimation: opts.bin_decimation.max(reduction(n_samples, MAX_BINS)),
-        ..*opts
-    };
     let p = Polar {
         producer: FAN_IMAGE_PRODUCER,
         azimuth_rad: &az,
@@ -259,5 +265,5 @@ pub fn fan_image_to_frame(
         step_m: step,
         read: |s: usize, b: usize| polar[s * nb + b],
     };
-    fill(&p, meta, &opts, out)
+    fill_within_frame(&p, meta, opts, out)
 }
