@@ -657,6 +657,15 @@ pub fn main() -> Result<()> {
                         r["xi_grey"][0],
                         r["xi_grey"][1]
                     );
+                    let g = &r["frame"];
+                    if let (Some(b), Some(n), Some(r1), Some(fov)) = (
+                        g["n_beams"].as_u64(),
+                        g["n_bins"].as_u64(),
+                        g["range_m"][1].as_f64(),
+                        g["fov_deg"].as_f64(),
+                    ) {
+                        println!("  frame: {b} beams x {n} bins to {r1:.2} m over {fov:.1} deg");
+                    }
                 }
             }
         }

@@ -187,6 +187,8 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
     };
     let direct = detect(&raw, &[]);
     assert_eq!(direct["valid"], true, "{direct}");
+    assert_eq!(direct["frame"]["n_beams"], 512, "{direct}");
+    assert_eq!(direct["frame"]["range_m"][1], 15.0, "{direct}");
     assert_eq!(detect(&polar, &["--layout", "polar"]), direct);
     // Another display: 1.5 times the size, range growing downward,
     // starboard on the left.

@@ -530,7 +530,27 @@ fn detect_one(
             d
         }
     };
-    Ok(detection_json(&f.display().to_string(), &d, cfg))
+    let mut v = detection_json(&f.display().to_string(), &d, cfg);
+    if let Input::Frame(fr) = input {
+        v["frame"] = frame_geometry_json(fr);
+    }
+    Ok(v)
+}
+
+/// What the detector was handed: beams, bins, the range they span and the
+/// field of view between the outer beams (for an imported image, to check
+/// the geometry given on the command line).
+pub fn frame_geometry_json(f: &SonarFrame) -> Value {
+    let nb = (f.n_beams as usize).min(f.beam_azimuth_rad.len());
+    let az = &f.beam_azimuth_rad[..nb];
+    let lo = az.iter().copied().fold(f32::INFINITY, f32::min);
+    let hi = az.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    json!({
+        "n_beams": f.n_beams,
+        "n_bins": f.n_bins,
+        "range_m": [f.range_start_m, f.range_start_m + f64::from(f.n_bins) * f.range_step_m],
+        "fov_deg": f64::from(hi - lo).to_degrees(),
+    })
 }
 
 /// Writes the intermediate images of one detection into `dir`.
