@@ -19,8 +19,11 @@
 //! [`LEVEL_BULGE_GREY`] above the line through its neighbours' (returns
 //! only lift a level),
 //! every pixel's grey is moved by its range's level against the brightest
-//! ring's, and the one Weibull fit of [`weibull_fit`] is made on the
-//! flattened fan; ξ at each range is that fit's ξ moved back by the level.
+//! ring's, and the one Weibull fit of [`crate::bilateral::weibull_fit`] is
+//! made on the flattened fan, held at least
+//! `detector.threshold_floor_above_median_grey` over the flattened water's
+//! median ([`crate::bilateral::cfar_fit`]); ξ at each range is that ξ moved
+//! back by the level.
 //! ASSUMPTION: the range dependence moves every grey of a range by the
 //! same amount, as a gain does on a log-compressed (dB) image, which is
 //! what a sonar's 8-bit display is; on a linear-amplitude image it is
