@@ -115,7 +115,6 @@ pub fn as_display(cfg: &Config, frame: &SonarFrame, scale: f64) -> Result<Box<So
         ((canvas.height() as f64 * scale).round() as u32).max(2),
     );
     let shown = image::imageops::resize(&img, w, h, image::imageops::FilterType::Triangle);
-    let mut out = SonarFrame::new_boxed();
     let meta = netinspect_sonar_adapters::FrameMeta {
         seq: frame.header.seq,
         stamp_ns: frame.header.stamp_ns,
@@ -124,22 +123,17 @@ pub fn as_display(cfg: &Config, frame: &SonarFrame, scale: f64) -> Result<Box<So
         vertical_fov_rad: frame.vertical_fov_rad,
         pose_ned: (frame.pose_valid != 0).then_some(frame.pose_ned),
     };
-    netinspect_sonar_adapters::fan_image_to_frame(
-        &netinspect_sonar_adapters::FanImage {
-            width: w as usize,
-            height: h as usize,
-            grey: shown.as_raw(),
-            apex_px: [f64::from(w) / 2.0, f64::from(h)],
-            m_per_px: cfg.sonar.range_max_m / f64::from(h),
-            fov_rad: cfg.sonar.horizontal_fov_deg.to_radians(),
-            range_max_m: cfg.sonar.range_max_m,
-            range_down: false,
-            starboard_left: false,
-        },
-        &meta,
-        &netinspect_sonar_adapters::ConvertOptions::default(),
-        &mut out,
-    )?;
+    // This project's canvas, scaled: the apex at the bottom centre, the
+    // range over the image's height (the fan layout's defaults).
+    let layout = ImageLayout::Fan {
+        fov_rad: cfg.sonar.horizontal_fov_deg.to_radians(),
+        range_max_m: cfg.sonar.range_max_m,
+        apex_px: None,
+        m_per_px: None,
+        flip: false,
+        mirror: false,
+    };
+    let mut out = layout.to_frame(w as usize, h as usize, shown.as_raw(), &meta)?;
     out.header = frame.header;
     Ok(out)
 }
@@ -365,24 +359,20 @@ impl ImageLayout {
             }
         }
     }
-}
 
-/// Loads an input: a PNG laid out as `layout`, or a raw polar frame
-/// (`.bin`/`.frame`, whose own header gives its geometry).
-pub fn load_input(path: &Path, layout: &ImageLayout) -> Result<Input> {
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
-    if ext.eq_ignore_ascii_case("png") {
-        if *layout == ImageLayout::Canvas {
-            return Ok(Input::Canvas(GrayCanvas::from_png(path)?));
-        }
-        let img = GrayCanvas::from_png_any(path)?;
+    /// The frame of a `w` × `h` grey image laid out as `self` (polar or
+    /// fan; the canvas is read as a canvas, not through a frame).
+    pub fn to_frame(
+        &self,
+        w: usize,
+        h: usize,
+        grey: &[u8],
+        meta: &netinspect_sonar_adapters::FrameMeta,
+    ) -> Result<Box<SonarFrame>> {
         let mut frame = SonarFrame::new_boxed();
-        let meta = netinspect_sonar_adapters::FrameMeta::default();
         let opts = netinspect_sonar_adapters::ConvertOptions::default();
-        let (w, h) = (img.width(), img.height());
-        let converted = match *layout {
-            // Read as the canvas above.
-            ImageLayout::Canvas => Ok(()),
+        match *self {
+            ImageLayout::Canvas => bail!("the canvas layout is read as a canvas, not a frame"),
             ImageLayout::Polar {
                 fov_rad,
                 range_m,
@@ -392,17 +382,17 @@ pub fn load_input(path: &Path, layout: &ImageLayout) -> Result<Input> {
                 &netinspect_sonar_adapters::PolarImage {
                     width: w,
                     height: h,
-                    grey: img.data(),
+                    grey,
                     fov_rad,
                     range_start_m: range_m[0],
                     range_end_m: range_m[1],
                     far_row_first: flip,
                     starboard_column_first: mirror,
                 },
-                &meta,
+                meta,
                 &opts,
                 &mut frame,
-            ),
+            )?,
             ImageLayout::Fan {
                 fov_rad,
                 range_max_m,
@@ -418,7 +408,7 @@ pub fn load_input(path: &Path, layout: &ImageLayout) -> Result<Input> {
                     &netinspect_sonar_adapters::FanImage {
                         width: w,
                         height: h,
-                        grey: img.data(),
+                        grey,
                         apex_px: apex,
                         m_per_px,
                         fov_rad,
@@ -426,13 +416,34 @@ pub fn load_input(path: &Path, layout: &ImageLayout) -> Result<Input> {
                         range_down: flip,
                         starboard_left: mirror,
                     },
-                    &meta,
+                    meta,
                     &opts,
                     &mut frame,
-                )
+                )?
             }
-        };
-        converted.with_context(|| format!("{} ({w}x{h}, {layout:?})", path.display()))?;
+        }
+        Ok(frame)
+    }
+}
+
+/// Loads an input: a PNG laid out as `layout`, or a raw polar frame
+/// (`.bin`/`.frame`, whose own header gives its geometry).
+pub fn load_input(path: &Path, layout: &ImageLayout) -> Result<Input> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    if ext.eq_ignore_ascii_case("png") {
+        if *layout == ImageLayout::Canvas {
+            return Ok(Input::Canvas(GrayCanvas::from_png(path)?));
+        }
+        let img = GrayCanvas::from_png_any(path)?;
+        let (w, h) = (img.width(), img.height());
+        let frame = layout
+            .to_frame(
+                w,
+                h,
+                img.data(),
+                &netinspect_sonar_adapters::FrameMeta::default(),
+            )
+            .with_context(|| format!("{} ({w}x{h}, {layout:?})", path.display()))?;
         validate_frame(&frame).with_context(|| format!("{}", path.display()))?;
         Ok(Input::Frame(frame))
     } else {
