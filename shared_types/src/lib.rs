@@ -6,12 +6,14 @@
 //! can publish them. This crate holds no logic beyond constructors of empty
 //! messages, name tables and named accessors of the array fields (e.g.
 //! [`SonarFrame::pose_yaw_rad`] for `pose_ned[5]`), plus the pure helpers
-//! every process shares: [`angle`] wrapping and [`time`] conversions.
+//! every process shares: [`angle`] wrapping, [`time`] conversions and the
+//! coordinate [`frames`] (the sonar mount and the {M}/{B}/{U} transforms).
 //!
 //! Conventions: SI units, radians, NED world frame {U}, body {B} (x fore,
 //! y starboard, z down), sonar {M} (same axes as {B}, translated).
 
 pub mod angle;
+pub mod frames;
 pub mod time;
 
 use iceoryx2_bb_derive_macros::ZeroCopySend;
