@@ -1,7 +1,7 @@
 //! Command line shared by every process binary:
 //! `--run NAME --config FILE [--realtime] [--participants a,b,c]`.
 
-use crate::clock::Mode;
+use crate::time::Mode;
 use std::path::PathBuf;
 
 /// Parsed process arguments.

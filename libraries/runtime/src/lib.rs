@@ -5,8 +5,14 @@
 //!   of resources left by dead nodes or crashed runs.
 //! - [`ports`]: publishers and subscribers paired with an event service so
 //!   consumers are woken, never busy-poll; deliberate sizing per topic.
-//! - [`clock`]: `CLOCK_MONOTONIC`, and the lockstep/realtime [`clock::Driver`]
-//!   that activates a process's periodic work.
+//! - [`time`]: `CLOCK_MONOTONIC`, seconds to nanoseconds, the time mode and
+//!   one activation of a loop.
+//! - [`driver`]: a participant's side of the clock, the lockstep/realtime
+//!   [`Driver`] that activates a process's periodic work.
+//! - [`barrier`]: the clock owner's side (plant, or a vehicle bridge in its
+//!   place): the [`ClockNode`] trait and its harness [`Clock`] (state, tick,
+//!   wait for every answer, step; or the wall clock in realtime).
+//! - [`error`]: [`RuntimeError`].
 //! - [`monitor`]: the deadline monitor carried by every periodic loop.
 //! - [`node`]: the node harness every process runs in (periodic and
 //!   event-driven nodes, lockstep and realtime), and `process_main`.
@@ -18,7 +24,9 @@
 //!   `NETINSPECT_*` environment variables, with a quiet fallback.
 
 pub mod args;
-pub mod clock;
+pub mod barrier;
+pub mod driver;
+pub mod error;
 pub mod mem;
 pub mod monitor;
 pub mod node;
@@ -27,47 +35,20 @@ pub mod rt;
 pub mod run;
 pub mod shutdown;
 pub mod testing;
+pub mod time;
 
-pub use clock::{mono_ns, Activation, Driver, Mode};
+pub use barrier::{Clock, ClockNode, ClockSpec, RunInstant};
+pub use driver::Driver;
+pub use error::{ipc_err, RuntimeError};
 pub use mem::MemBus;
 pub use monitor::LoopMonitor;
 pub use node::{
-    process_main, run_node, EventNode, Flow, Harness, LoopSpec, NodeError, Periodic, PeriodicNode,
-    Reactive, Turn,
+    process_main, run_clock, run_node, EventNode, Flow, Harness, LoopSpec, NodeError, Periodic,
+    PeriodicNode, Reactive, Turn,
 };
 pub use ports::{Pub, Sub};
 pub use run::RunContext;
-
-/// Errors of the runtime kit.
-#[derive(Debug, thiserror::Error)]
-pub enum RuntimeError {
-    /// An iceoryx2 call failed.
-    #[error("iceoryx2 {what}: {detail}")]
-    Ipc {
-        /// The operation.
-        what: String,
-        /// iceoryx2's error, formatted.
-        detail: String,
-    },
-    /// A run name that cannot be used in file and service names.
-    #[error("invalid run name `{0}`: use 1-40 characters of [A-Za-z0-9_-]")]
-    BadRunName(String),
-    /// The lockstep clock did not answer in time.
-    #[error("no tick from plant for {0:.1} s")]
-    ClockTimeout(f64),
-    /// A shutdown was requested (SIGINT/SIGTERM).
-    #[error("shutdown requested")]
-    Shutdown,
-}
-
-/// Formats an iceoryx2 error into [`RuntimeError::Ipc`].
-pub fn ipc_err<E: core::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> RuntimeError {
-    let what = what.into();
-    move |e| RuntimeError::Ipc {
-        what,
-        detail: format!("{e:?}"),
-    }
-}
+pub use time::{mono_ns, ns, Activation, Mode};
 
 /// Installs the tracing subscriber writing to stderr (stdout is kept for
 /// `--json` output). `RUST_LOG` overrides the level.

@@ -6,10 +6,10 @@
 //! (deterministic); execution times are wall time and are reported, not acted
 //! on. In realtime everything is wall time.
 
-use crate::clock::{mono_ns, Activation};
+use crate::error::RuntimeError;
 use crate::ports::Pub;
 use crate::run::RunContext;
-use crate::RuntimeError;
+use crate::time::{mono_ns, Activation};
 use hdrhistogram::Histogram;
 use shared_types::{
     fixed_str, health_state, miss_kind, str_of, topic, DeadlineMiss, Health, ProcessId,
@@ -58,7 +58,7 @@ pub struct LoopMonitor {
 
 fn hist() -> Result<Histogram<u64>, RuntimeError> {
     // 1 ns .. 100 s, 3 significant digits.
-    Histogram::new_with_bounds(1, 100_000_000_000, 3).map_err(crate::ipc_err("histogram"))
+    Histogram::new_with_bounds(1, 100_000_000_000, 3).map_err(crate::error::ipc_err("histogram"))
 }
 
 impl LoopMonitor {

@@ -15,10 +15,13 @@
 //! "Node harness".
 
 use crate::args::ProcessArgs;
-use crate::clock::{mono_ns, ns, Activation, Driver};
+use crate::barrier::{Clock, ClockNode, ClockSpec};
+use crate::driver::Driver;
+use crate::error::{ipc_err, RuntimeError};
 use crate::monitor::LoopMonitor;
 use crate::run::RunContext;
-use crate::{ipc_err, shutdown, RuntimeError};
+use crate::shutdown;
+use crate::time::{mono_ns, ns, Activation};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::{ipc, CallbackProgression, SignalHandlingMode, WaitSetBuilder};
 use netinspect_config::Config;
@@ -103,17 +106,13 @@ pub trait PeriodicNode {
 
     /// At every activation, also those the node is not due at: take in what
     /// became visible at `act.now_ns` (lockstep drains its queues at every
-    /// barrier).
+    /// barrier). The harness decides what is due from the loop's period
+    /// ([`LoopSpec::period_s`]): in lockstep, ticks come at the barrier's
+    /// rate and the node works at those on its own period's grid; in
+    /// realtime its timer runs at its period, so every activation is due.
     fn observe(&mut self, act: &Activation) -> Result<(), Self::Error> {
         let _ = act;
         Ok(())
-    }
-
-    /// Whether the node works at this activation (lockstep ticks come at the
-    /// control rate; a slower node is due at its own). Default: always.
-    fn due(&self, act: &Activation) -> bool {
-        let _ = act;
-        true
     }
 
     /// The node's work at a due activation, timed by the monitor.
@@ -156,6 +155,9 @@ pub struct Periodic<N: PeriodicNode> {
     driver: Driver,
     monitor: LoopMonitor,
     realtime: bool,
+    /// The node's period, ns: in lockstep it works at the ticks on this
+    /// grid of the run clock.
+    period_ns: u64,
 }
 
 impl<N: PeriodicNode> Periodic<N> {
@@ -171,7 +173,7 @@ impl<N: PeriodicNode> Periodic<N> {
             return Ok(Turn::Stopped);
         }
         self.node.observe(&act)?;
-        if !self.node.due(&act) {
+        if !self.is_due(&act) {
             self.driver.done()?;
             return Ok(Turn::Ran(Flow::Continue));
         }
@@ -183,6 +185,12 @@ impl<N: PeriodicNode> Periodic<N> {
             Flow::RequestStop => self.driver.done_requesting_stop()?,
         }
         Ok(Turn::Ran(flow))
+    }
+
+    /// Whether the node works at `act`: always in realtime (its own timer);
+    /// in lockstep at the ticks on the grid of its period.
+    fn is_due(&self, act: &Activation) -> bool {
+        self.realtime || act.now_ns.is_multiple_of(self.period_ns)
     }
 
     node_and_monitor!();
@@ -209,6 +217,7 @@ impl<N: PeriodicNode> Harness for Periodic<N> {
             driver,
             monitor,
             realtime,
+            period_ns: ns(spec.period_s).max(1),
         })
     }
 
@@ -277,7 +286,7 @@ impl<N: EventNode> Harness for Reactive<N> {
         let mut listeners = Vec::new();
         if ctx.is_shared_memory() {
             let mut topics = node.wake_topics();
-            if ctx.mode == crate::Mode::Lockstep {
+            if ctx.mode == crate::time::Mode::Lockstep {
                 topics.push(shared_types::topic::TICK);
             }
             for t in topics {
@@ -285,12 +294,12 @@ impl<N: EventNode> Harness for Reactive<N> {
             }
         }
         let driver = match ctx.mode {
-            crate::Mode::Lockstep => {
+            crate::time::Mode::Lockstep => {
                 let mut d = Driver::lockstep(ctx, spec.process, timeout)?;
                 d.ready()?;
                 Some(d)
             }
-            crate::Mode::Realtime => None,
+            crate::time::Mode::Realtime => None,
         };
         Ok(Self {
             node,
@@ -425,6 +434,22 @@ pub fn run_node<H: Harness>(
     H::new(&ctx, spec, node)?.run().map(drop)
 }
 
+/// Runs the run clock's owner `spec.spec.process` (plant, or a vehicle
+/// bridge in its place) of the run `args.run`: the node built by `new` on
+/// its context, in the [`Clock`] harness, until the run ends or a signal
+/// arrives.
+pub fn run_clock<N: ClockNode>(
+    args: &ProcessArgs,
+    cfg: &Config,
+    spec: &ClockSpec,
+    new: impl FnOnce(&RunContext) -> Result<N, N::Error>,
+) -> Result<(), N::Error> {
+    let ctx =
+        RunContext::new(&args.run, spec.spec.process.name(), args.mode)?.with_faults(&cfg.faults);
+    let node = new(&ctx)?;
+    Clock::new(&ctx, spec, node)?.run().map(drop)
+}
+
 /// The `main` of every process binary: logging, signal handling, real-time
 /// set-up (`NETINSPECT_RT_PRIORITY`, `NETINSPECT_CPUS`; what the OS refuses
 /// is logged once and the process runs on), the command line, the resolved
@@ -475,7 +500,7 @@ mod tests {
     use crate::mem::MemBus;
     use crate::ports::{Pub, Sub};
     use crate::testing::{Answer, TestClock};
-    use crate::Mode;
+    use crate::time::Mode;
     use shared_types::{ack_flags, topic, NavState, References};
 
     /// Publishes one `References` per due activation, echoing the newest
@@ -485,18 +510,14 @@ mod tests {
         out: Pub<References>,
         observed: u32,
         stop_at_ns: u64,
-        every: u64,
     }
 
     impl PeriodicNode for Echo {
         type Error = RuntimeError;
         fn observe(&mut self, act: &Activation) -> Result<(), RuntimeError> {
             self.observed += 1;
-            self.nav.update(act.now_ns, true)?;
+            self.nav.update(act.now_ns)?;
             Ok(())
-        }
-        fn due(&self, act: &Activation) -> bool {
-            act.seq.is_multiple_of(self.every)
         }
         fn step(&mut self, act: &Activation, _m: &mut LoopMonitor) -> Result<Flow, RuntimeError> {
             let depth = self.nav.get().map_or(-1.0, |n| n.depth_m);
@@ -521,6 +542,7 @@ mod tests {
         }
     }
 
+    /// The echo node due every `every` ticks of 0.1 s (its period).
     fn echo(bus: &MemBus, every: u64, timeout_s: f64) -> Periodic<Echo> {
         let ctx = RunContext::in_memory(bus, "t", Mode::Lockstep);
         let node = Echo {
@@ -528,9 +550,12 @@ mod tests {
             out: Pub::open(&ctx, topic::REFERENCES, ProcessId::Guidance).unwrap(),
             observed: 0,
             stop_at_ns: 500_000_000,
-            every,
         };
-        Periodic::new(&ctx, &spec(timeout_s), node).unwrap()
+        let spec = LoopSpec {
+            period_s: 0.1 * every as f64,
+            ..spec(timeout_s)
+        };
+        Periodic::new(&ctx, &spec, node).unwrap()
     }
 
     /// The echo node on a fresh bus, its clock (READY taken) and its output.
@@ -559,14 +584,13 @@ mod tests {
             out: Pub::open(&ctx, topic::REFERENCES, ProcessId::Guidance).unwrap(),
             observed: 0,
             stop_at_ns: 0,
-            every: 1,
         };
         let spec = LoopSpec {
             period_s: 0.02,
             deadline_s: 0.01,
             ..spec(5.0)
         };
-        let t0 = crate::clock::mono_ns();
+        let t0 = crate::time::mono_ns();
         let mut p = Periodic::new(&ctx, &spec, node).unwrap();
         for _ in 0..5 {
             // Asked to stop at every step: realtime goes on regardless.

@@ -4,10 +4,10 @@
 //! Every publish is `send` + `notify`; every subscriber owns a listener that a
 //! process blocks on (or attaches to a WaitSet). Nothing busy-polls.
 
-use crate::clock::mono_ns;
+use crate::error::{ipc_err, RuntimeError};
 use crate::mem::{self, MemBus};
 use crate::run::{RunContext, Transport};
-use crate::{ipc_err, RuntimeError};
+use crate::time::{mono_ns, Mode};
 use core::fmt::Debug;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -450,6 +450,9 @@ enum SubBackend<T: Message> {
 pub struct Sub<T: Message> {
     backend: SubBackend<T>,
     topic: String,
+    /// The run's time mode (from the context it was opened on): in
+    /// lockstep a [`Latest`] over it applies the visibility rule.
+    mode: Mode,
 }
 
 impl<T: Message> Sub<T> {
@@ -472,7 +475,13 @@ impl<T: Message> Sub<T> {
         Ok(Self {
             backend,
             topic: topic.to_string(),
+            mode: ctx.mode,
         })
+    }
+
+    /// The time mode of the run it was opened in.
+    pub fn mode(&self) -> Mode {
+        self.mode
     }
 
     /// Next sample, zero-copy (the caller holds it in shared memory).
@@ -594,9 +603,11 @@ impl<T: Message + Copy> Latest<T> {
     }
 
     /// Updates from the queue; in lockstep only messages published before
-    /// `now_ns` count; in realtime (`lockstep = false`) everything does.
-    /// Returns the messages that became current, oldest first.
-    pub fn update(&mut self, now_ns: u64, lockstep: bool) -> Result<Vec<T>, RuntimeError> {
+    /// `now_ns` count; in realtime everything does (the mode is the run's,
+    /// from the context the subscriber was opened on). Returns the messages
+    /// that became current, oldest first.
+    pub fn update(&mut self, now_ns: u64) -> Result<Vec<T>, RuntimeError> {
+        let lockstep = self.sub.mode == Mode::Lockstep;
         while let Some(m) = self.sub.take()? {
             if self.pending.len() >= self.cap {
                 self.pending.pop_front();

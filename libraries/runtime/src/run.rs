@@ -1,9 +1,9 @@
 //! Per-run iceoryx2 setup: explicit configuration, per-run prefix, node
 //! creation and cleanup of what dead nodes or crashed runs left behind.
 
-use crate::clock::Mode;
+use crate::error::{ipc_err, RuntimeError};
 use crate::mem::MemBus;
-use crate::{ipc_err, RuntimeError};
+use crate::time::Mode;
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
@@ -57,7 +57,7 @@ impl TopicFaults {
                 .find(|(n, _)| *n == short)
                 .map(|(_, t)| t.to_string())
         };
-        let ns = |s: f64| origin + crate::clock::ns(s);
+        let ns = |s: f64| origin + crate::time::ns(s);
         TopicFaults {
             drops: f
                 .drop

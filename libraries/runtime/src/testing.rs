@@ -13,12 +13,12 @@
 //! assert_eq!(clock.answers()?, vec![0]);
 //! ```
 
-use crate::clock::Mode;
+use crate::error::RuntimeError;
 use crate::mem::MemBus;
 use crate::node::{EventNode, Flow, Harness, LoopSpec, Periodic, PeriodicNode, Reactive, Turn};
 use crate::ports::{Message, Pub, Sub};
 use crate::run::RunContext;
-use crate::RuntimeError;
+use crate::time::Mode;
 use shared_types::{tick_flags, topic, ProcessId, Tick, TickAck, TICK_ACK_READY};
 
 /// One millisecond in run-clock nanoseconds (tick times in tests).

@@ -7,11 +7,11 @@
 use crate::{ControlError, HoldTransition, InnerLoops, NavInput, RefInput};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
-use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
+use netinspect_runtime::time::ns;
 use netinspect_runtime::{
-    mono_ns, run_node, Activation, Flow, LoopMonitor, LoopSpec, Mode, NodeError, Periodic,
-    PeriodicNode, RunContext,
+    mono_ns, run_node, Activation, Flow, LoopMonitor, LoopSpec, NodeError, Periodic, PeriodicNode,
+    RunContext,
 };
 use shared_types::time::ns_to_s;
 use shared_types::*;
@@ -26,7 +26,6 @@ netinspect_runtime::node_error_from!(ControlError);
 /// activations.
 pub struct ControlNode {
     cfg: Config,
-    lockstep: bool,
     period_s: f64,
     nav: Latest<NavState>,
     refs: Latest<References>,
@@ -58,7 +57,6 @@ impl ControlNode {
         );
         Ok(Self {
             cfg: cfg.clone(),
-            lockstep: ctx.mode == Mode::Lockstep,
             period_s,
             nav: Latest::new_plant_state(Sub::<NavState>::open(ctx, topic::NAV_STATE)?),
             refs: Latest::new(Sub::<References>::open(ctx, topic::REFERENCES)?),
@@ -84,7 +82,6 @@ impl PeriodicNode for ControlNode {
     type Error = ControlProcessError;
 
     fn step(&mut self, act: &Activation, monitor: &mut LoopMonitor) -> Result<Flow, Self::Error> {
-        let lockstep = self.lockstep;
         let period_s = self.period_s;
         let now = act.now_ns;
         let since_start_ns = now.saturating_sub(*self.start_ns.get_or_insert(now));
@@ -92,7 +89,7 @@ impl PeriodicNode for ControlNode {
         // control period apart; anything else (no new sample, a gap after a
         // stall or a dropped topic) restarts it instead.
         let mut nav_step_ok = false;
-        if let Some(n) = self.nav.update(now, lockstep)?.last() {
+        if let Some(n) = self.nav.update(now)?.last() {
             let stamp = n.header.stamp_ns;
             nav_step_ok = self.last_nav_stamp_ns.is_some_and(|s: u64| {
                 let gap = ns_to_s(stamp.saturating_sub(s));
@@ -102,7 +99,7 @@ impl PeriodicNode for ControlNode {
         }
         // The rates a reference carries belong to the step it arrived at;
         // a reference held (none new) has none.
-        let new_ref = !self.refs.update(now, lockstep)?.is_empty();
+        let new_ref = !self.refs.update(now)?.is_empty();
         let r = self.refs.get().copied();
         let age_ns = r
             .map(|r| now.saturating_sub(r.header.stamp_ns))

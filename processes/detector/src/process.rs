@@ -20,8 +20,8 @@
 use crate::{prior_from_pose, DetectError, Detection, Detector};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
-use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Pub, Sub};
+use netinspect_runtime::time::ns;
 use netinspect_runtime::{
     run_node, Activation, EventNode, LoopMonitor, LoopSpec, Mode, NodeError, Reactive, RunContext,
 };
@@ -191,12 +191,14 @@ struct Pending {
 /// The detector node: the pipeline, the prior tracker and the measurements
 /// waiting for their modelled latency (lockstep).
 pub struct DetectorNode {
-    lockstep: bool,
     frames: Sub<SonarFrame>,
     meas_pub: Pub<NetMeasurement>,
     det: Detector,
     tracker: PriorTracker,
-    latency_ns: u64,
+    /// Lockstep: the modelled processing delay (`time.detector_latency_s`)
+    /// a measurement waits before it is published; realtime: None (the
+    /// delay is the real one, published at once).
+    modelled_latency_ns: Option<u64>,
     pending: VecDeque<Pending>,
     frames_seen: u64,
     next_wait_note_ns: u64,
@@ -216,7 +218,6 @@ impl DetectorNode {
     /// Opens the node's ports on `ctx`.
     pub fn new(ctx: &RunContext, cfg: &Config) -> Result<Self, DetectorProcessError> {
         Ok(Self {
-            lockstep: ctx.mode == Mode::Lockstep,
             frames: Sub::<SonarFrame>::open(ctx, topic::SONAR_FRAME)?,
             meas_pub: Pub::<NetMeasurement>::open(
                 ctx,
@@ -225,7 +226,8 @@ impl DetectorNode {
             )?,
             det: Detector::new(&cfg.detector, &cfg.scene, &cfg.sonar)?,
             tracker: PriorTracker::new(cfg),
-            latency_ns: ns(cfg.time.detector_latency_s),
+            modelled_latency_ns: (ctx.mode == Mode::Lockstep)
+                .then(|| ns(cfg.time.detector_latency_s)),
             pending: VecDeque::new(),
             frames_seen: 0,
             next_wait_note_ns: 2_000_000_000,
@@ -281,9 +283,9 @@ impl EventNode for DetectorNode {
             )?;
             let m = self.measure(f);
             drop(sample);
-            if self.lockstep {
+            if let Some(latency_ns) = self.modelled_latency_ns {
                 self.pending.push_back(Pending {
-                    due_ns: m.header.stamp_ns + self.latency_ns,
+                    due_ns: m.header.stamp_ns + latency_ns,
                     msg: m,
                 });
             } else {

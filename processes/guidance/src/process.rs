@@ -8,10 +8,10 @@
 use crate::{step_references, Guidance, GuidanceError, GuidanceEvent, MeasurementInput, NavInput};
 use netinspect_config::{Config, MissionKind};
 use netinspect_runtime::args::ProcessArgs;
-use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
+use netinspect_runtime::time::ns;
 use netinspect_runtime::{
-    run_node, Activation, Flow, LoopMonitor, LoopSpec, Mode, NodeError, Periodic, PeriodicNode,
+    run_node, Activation, Flow, LoopMonitor, LoopSpec, NodeError, Periodic, PeriodicNode,
     RunContext, RuntimeError,
 };
 use netinspect_track::{NavPose, PingMeasurement, Tracker};
@@ -71,7 +71,6 @@ impl RateSeparation {
 /// monitor.
 pub struct GuidanceNode {
     cfg: Config,
-    lockstep: bool,
     period_s: f64,
     nav: Latest<NavState>,
     meas: Latest<NetMeasurement>,
@@ -84,8 +83,6 @@ pub struct GuidanceNode {
     rates: RateSeparation,
     rate_hold: bool,
     stale_ns: u64,
-    /// Lockstep: guidance is due every `every` barriers.
-    every: u64,
     ratio: f64,
     /// Run-clock time of the first activation (realtime clocks do not start at 0).
     start_ns: Option<u64>,
@@ -147,7 +144,6 @@ impl GuidanceNode {
         let g = Guidance::new(&gc, cfg.scene.post_radius_m(), cfg.time.sonar_period_s)?;
         Ok(Self {
             cfg: cfg.clone(),
-            lockstep: ctx.mode == Mode::Lockstep,
             period_s: cfg.time.guidance_period_s,
             nav: Latest::new_plant_state(Sub::<NavState>::open(ctx, topic::NAV_STATE)?),
             meas: Latest::new(Sub::<NetMeasurement>::open(ctx, topic::NET_MEASUREMENT)?),
@@ -159,7 +155,6 @@ impl GuidanceNode {
             rates: RateSeparation::new(5.0 * cfg.time.sonar_period_s),
             rate_hold: false,
             stale_ns: ns(cfg.guidance.stale_measurement_periods * cfg.time.sonar_period_s),
-            every: ((cfg.time.guidance_period_s / cfg.time.control_period_s).round() as u64).max(1),
             ratio: 0.0,
             start_ns: None,
             new_meas: Vec::new(),
@@ -376,15 +371,11 @@ impl PeriodicNode for GuidanceNode {
     fn observe(&mut self, act: &Activation) -> Result<(), Self::Error> {
         let now = act.now_ns;
         self.start_ns.get_or_insert(now);
-        self.nav.update(now, self.lockstep)?;
-        let fresh = self.meas.update(now, self.lockstep)?;
+        self.nav.update(now)?;
+        let fresh = self.meas.update(now)?;
         self.new_meas.extend(fresh);
-        self.new_force += self.force.update(now, self.lockstep)?.len();
+        self.new_force += self.force.update(now)?.len();
         Ok(())
-    }
-
-    fn due(&self, act: &Activation) -> bool {
-        !self.lockstep || act.seq.is_multiple_of(self.every)
     }
 
     fn step(&mut self, act: &Activation, monitor: &mut LoopMonitor) -> Result<Flow, Self::Error> {

@@ -11,8 +11,8 @@ use crate::supervise::{
 };
 use anyhow::{anyhow, bail, Context, Result};
 use netinspect_config::{Config, SonarProducer};
-use netinspect_runtime::clock::Driver;
 use netinspect_runtime::ports::{Pub, Sub};
+use netinspect_runtime::Driver;
 use netinspect_runtime::{run, shutdown, Mode, RunContext, RuntimeError};
 use shared_types::time::ns_to_s;
 use shared_types::{topic, MissionEvent, ProcessId, TickAck};
@@ -240,7 +240,7 @@ fn run_inner(
         realtime: opts.realtime,
         participants: &participants,
         max_restarts: cfg.supervision.max_restarts,
-        restart_delay_ns: netinspect_runtime::clock::ns(cfg.supervision.restart_delay_s),
+        restart_delay_ns: netinspect_runtime::time::ns(cfg.supervision.restart_delay_s),
     };
     // READY answers of restarted processes (lockstep).
     let acks = Sub::<TickAck>::open(&ctx, topic::TICK_ACK)?;

@@ -22,8 +22,8 @@ use crate::sensor_faults::{self, SensorFaultPlan};
 use crate::{PingContext, Simulator, SonarError, SonarPose};
 use netinspect_config::Config;
 use netinspect_runtime::args::ProcessArgs;
-use netinspect_runtime::clock::ns;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
+use netinspect_runtime::time::ns;
 use netinspect_runtime::{
     run_node, Activation, Flow, LoopMonitor, LoopSpec, Mode, Periodic, PeriodicNode, RunContext,
     RuntimeError,
@@ -46,7 +46,6 @@ pub enum SonarProcessError {
 
 /// The sonar node: the simulator (or a replayed recording) and its ports.
 pub struct SonarNode {
-    lockstep: bool,
     period_ns: u64,
     seed: u64,
     gt: Latest<GroundTruth>,
@@ -89,7 +88,6 @@ impl SonarNode {
             0
         };
         Ok(Self {
-            lockstep: ctx.mode == Mode::Lockstep,
             period_ns: ns(cfg.time.sonar_period_s),
             seed: cfg.mission.seed,
             gt,
@@ -115,14 +113,9 @@ impl PeriodicNode for SonarNode {
     type Error = SonarProcessError;
 
     fn observe(&mut self, act: &Activation) -> Result<(), Self::Error> {
-        self.gt.update(act.now_ns, self.lockstep)?;
-        self.nav.update(act.now_ns, self.lockstep)?;
+        self.gt.update(act.now_ns)?;
+        self.nav.update(act.now_ns)?;
         Ok(())
-    }
-
-    /// Lockstep ticks come every control period; a ping every sonar period.
-    fn due(&self, act: &Activation) -> bool {
-        !self.lockstep || act.now_ns.is_multiple_of(self.period_ns)
     }
 
     fn step(&mut self, act: &Activation, _monitor: &mut LoopMonitor) -> Result<Flow, Self::Error> {

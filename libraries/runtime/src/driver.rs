@@ -1,52 +1,17 @@
-//! Clocks. In lockstep, `plant` owns simulated time and publishes a
-//! [`shared_types::Tick`] at every barrier; every participant answers with a
-//! [`shared_types::TickAck`] once it has published what it produces at that
-//! instant, and plant advances only when all have answered. In realtime the
-//! same processes are activated by a periodic timer on `CLOCK_MONOTONIC`.
+//! A participant's side of the clock. In lockstep the clock owner (plant,
+//! [`crate::barrier`]) publishes a [`shared_types::Tick`] at every barrier;
+//! every participant answers with a [`shared_types::TickAck`] once it has
+//! published what it produces at that instant, and the owner advances only
+//! when all have answered. In realtime the same processes are activated by a
+//! periodic timer on `CLOCK_MONOTONIC`.
 
+use crate::error::RuntimeError;
 use crate::ports::{Pub, Sub};
 use crate::run::RunContext;
-use crate::{shutdown, RuntimeError};
+use crate::shutdown;
+use crate::time::{mono_ns, ns, Activation, Mode};
 use shared_types::{topic, ProcessId, Tick, TickAck, TICK_ACK_READY};
 use std::time::Duration;
-
-/// `CLOCK_MONOTONIC` in nanoseconds.
-pub fn mono_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC is always
-    // available on Linux, so the call cannot fail.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    (ts.tv_sec as u64) * 1_000_000_000 + ts.tv_nsec as u64
-}
-
-/// Seconds to nanoseconds, rounded (config periods to clock units):
-/// [`shared_types::time::s_to_ns`] under its short name.
-pub use shared_types::time::s_to_ns as ns;
-
-/// Time mode of a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Mode {
-    /// Simulated time, advanced by plant after every participant answered.
-    Lockstep,
-    /// Wall clock.
-    Realtime,
-}
-
-/// One activation of a periodic process.
-#[derive(Debug, Clone, Copy)]
-pub struct Activation {
-    /// Run-clock time of this activation, ns.
-    pub now_ns: u64,
-    /// Tick number (lockstep) or activation count (realtime).
-    pub seq: u64,
-    /// Lateness of the activation against its schedule (wall clock), ns.
-    pub lateness_ns: u64,
-    /// The mission is ending: finish and exit.
-    pub stop: bool,
-}
 
 /// What one look at the tick queue found.
 enum Poll {
