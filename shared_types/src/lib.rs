@@ -845,6 +845,10 @@ pub mod event_code {
     /// A lockstep participant is gone (crashed or killed): plant stops
     /// waiting for it; `process` names it. It rejoins by announcing READY.
     pub const PARTICIPANT_LEFT: u32 = 7;
+    /// The launcher removed the shared memory of another run, every node of
+    /// which was dead (a stack killed outright); `text` names the run,
+    /// `value` = files removed.
+    pub const STALE_RUN_REMOVED: u32 = 8;
     /// Text of a code.
     pub const fn name(code: u32) -> &'static str {
         match code {
@@ -856,6 +860,7 @@ pub mod event_code {
             RESTART => "restart",
             REJECTED_COMMAND => "rejected_command",
             PARTICIPANT_LEFT => "participant_left",
+            STALE_RUN_REMOVED => "stale_run_removed",
             _ => "unknown",
         }
     }

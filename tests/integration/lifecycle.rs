@@ -122,6 +122,50 @@ fn run_after_kill9_of_everything_works() {
     assert!(netinspect_runtime::run::shm_files_of(&run).is_empty());
 }
 
+/// `kill -9` of a whole stack, then another run under another name: the
+/// next launcher removes every file of the dead run (all its nodes dead)
+/// and records an event naming it (issue 31: before, each crash left its
+/// files in /dev/shm for good).
+#[test]
+fn the_next_run_removes_a_killed_stacks_shared_memory() {
+    let (run, out, mut child, kids) = spawn_t1("killed-stack");
+    assert!(wait_for_file(
+        &out.join("config.resolved.toml"),
+        Duration::from_secs(10)
+    ));
+    std::thread::sleep(Duration::from_millis(1000));
+    for k in &kids {
+        // SAFETY: SIGKILL to processes of our own test run.
+        unsafe { libc::kill(*k as libc::pid_t, libc::SIGKILL) };
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    std::thread::sleep(Duration::from_millis(200));
+    let left = netinspect_runtime::run::shm_files_of(&run);
+    assert!(
+        !left.is_empty(),
+        "the crash should have left shared memory behind (else this test proves nothing)"
+    );
+    // A run younger than the launcher's grace (5 s) may be one setting up.
+    std::thread::sleep(Duration::from_millis(5500));
+    let (run2, out2) = run_and_dir("after-killed-stack");
+    succeeded(&mut mission("smoke", &["--quiet"], &run2, &out2));
+    let left = netinspect_runtime::run::shm_files_of(&run);
+    assert!(
+        left.is_empty(),
+        "{} files of {run} left: {left:?}",
+        left.len()
+    );
+    // The event is in the recording and the report's event list.
+    let report = std::fs::read_to_string(out2.join("report.md")).unwrap();
+    assert!(
+        report.contains(&format!(
+            "removed dead run {run} (stale_run_removed, launcher"
+        )),
+        "no event names {run}:\n{report}"
+    );
+}
+
 /// `netinspect up`: the long-lived stack has no mission end (it runs past
 /// the scenario's `max_duration_s`), and SIGTERM stops it cleanly: exit 0,
 /// no process or shared memory left, a readable recording.

@@ -240,13 +240,8 @@ pub fn scan_nodes(run: &str) -> Result<CleanupReport, RuntimeError> {
 pub fn remove_run_files(run: &str) -> usize {
     let prefix = prefix_of(run);
     let mut removed = 0;
-    for dir in [
-        "/dev/shm",
-        IOX_ROOT,
-        &format!("{IOX_ROOT}services"),
-        &format!("{IOX_ROOT}nodes"),
-    ] {
-        let Ok(entries) = std::fs::read_dir(dir) else {
+    for dir in run_file_dirs() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;
         };
         for e in entries.flatten() {
@@ -291,6 +286,105 @@ pub fn prepare_run(run: &str) -> Result<CleanupReport, RuntimeError> {
     Ok(report)
 }
 
+/// The folders where a run's files live: `/dev/shm` and the iceoryx2 root.
+fn run_file_dirs() -> [String; 4] {
+    [
+        "/dev/shm".to_string(),
+        IOX_ROOT.to_string(),
+        format!("{IOX_ROOT}services"),
+        format!("{IOX_ROOT}nodes"),
+    ]
+}
+
+/// The run a file of ours belongs to: `ni_<run>_<iceoryx2's part>`, where
+/// iceoryx2's part begins with a 40-digit hex hash (services) or a decimal
+/// id of at least 20 digits (nodes, ports). A run name may hold `_`, so the
+/// run is the shortest valid name followed by such a part.
+pub fn run_of_file(name: &str) -> Option<String> {
+    let rest = name.strip_prefix("ni_")?;
+    let iox_part = |tail: &str| {
+        let hex = tail.bytes().take_while(u8::is_ascii_hexdigit).count();
+        let dec = tail.bytes().take_while(u8::is_ascii_digit).count();
+        let ends = |n: usize| matches!(tail.as_bytes().get(n), None | Some(b'_' | b'.'));
+        (hex == 40 && ends(40)) || (dec >= 20 && ends(dec))
+    };
+    rest.match_indices('_').find_map(|(i, _)| {
+        let run = &rest[..i];
+        (check_run_name(run).is_ok() && iox_part(&rest[i + 1..])).then(|| run.to_string())
+    })
+}
+
+/// A dead run whose resources [`cleanup_dead_runs`] removed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DeadRun {
+    /// The run's name.
+    pub run: String,
+    /// Dead nodes whose resources iceoryx2 removed.
+    pub dead_nodes_cleaned: usize,
+    /// Files removed from /dev/shm and the iceoryx2 root.
+    pub files_removed: usize,
+}
+
+/// Removes what stacks killed outright (`kill -9`, a power cut of the
+/// launcher) left behind: every run but `except` that has files in
+/// `/dev/shm` or the iceoryx2 root, no live node (iceoryx2's dead-node
+/// check: the node's owner lock is not held), and no file touched in the
+/// last `grace` (a run being set up may have files before its nodes are
+/// listed). Each such run's dead nodes are cleaned with iceoryx2's
+/// `try_remove_stale_resources`, then its remaining files removed.
+pub fn cleanup_dead_runs(except: &str, grace: std::time::Duration) -> Vec<DeadRun> {
+    use std::collections::BTreeMap;
+    let now = std::time::SystemTime::now();
+    // Run → its newest file's age.
+    let mut runs: BTreeMap<String, std::time::Duration> = BTreeMap::new();
+    for dir in run_file_dirs() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let Some(run) = e.file_name().to_str().and_then(run_of_file) else {
+                continue;
+            };
+            if run == except {
+                continue;
+            }
+            let age = e
+                .metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|t| now.duration_since(t).ok())
+                .unwrap_or_default();
+            runs.entry(run)
+                .and_modify(|a| *a = (*a).min(age))
+                .or_insert(age);
+        }
+    }
+    let mut cleaned = Vec::new();
+    for (run, age) in runs {
+        if age < grace {
+            continue;
+        }
+        // A run whose name is a prefix of another's sees that one's nodes
+        // too (`ni_a_` matches `ni_a_b_`): then it is kept while either
+        // lives, never removed while one of them is alive.
+        let Ok(report) = scan_nodes(&run) else {
+            continue;
+        };
+        if report.alive_nodes > 0 {
+            continue;
+        }
+        let files_removed = remove_run_files(&run);
+        if report.dead_nodes_cleaned + files_removed > 0 {
+            cleaned.push(DeadRun {
+                run,
+                dead_nodes_cleaned: report.dead_nodes_cleaned,
+                files_removed,
+            });
+        }
+    }
+    cleaned
+}
+
 /// Lists the files of a run left in /dev/shm (for tests and diagnostics).
 pub fn shm_files_of(run: &str) -> Vec<String> {
     let prefix = prefix_of(run);
@@ -302,4 +396,36 @@ pub fn shm_files_of(run: &str) -> Vec<String> {
                 .collect()
         })
         .unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_run_of_a_file_is_read_from_its_name() {
+        let h = "0354a209029e7d094a819e2d4030ea331e6caaf0";
+        let id = "1029966255613425684015696840414";
+        for run in ["T1-4242", "kx_a-b", "a_1", "it-kill9-77"] {
+            for name in [
+                format!("ni_{run}_{h}_{id}.data"),
+                format!("ni_{run}_{h}.service"),
+                format!("ni_{run}_{h}_node.0_10_0.global_mgmt"),
+                format!("ni_{run}_{id}.node_monitor"),
+                format!("ni_{run}_{id}.event"),
+            ] {
+                assert_eq!(run_of_file(&name).as_deref(), Some(run), "{name}");
+            }
+        }
+        for other in [
+            "nodes",
+            "services",
+            "ni_",
+            "ni_x",
+            "foo_T1_123.data",
+            "ni__12.data",
+        ] {
+            assert_eq!(run_of_file(other), None, "{other}");
+        }
+    }
 }

@@ -15,9 +15,14 @@ use netinspect_runtime::ports::{Pub, Sub};
 use netinspect_runtime::Driver;
 use netinspect_runtime::{run, shutdown, Mode, RunContext, RuntimeError};
 use shared_types::time::ns_to_s;
-use shared_types::{topic, MissionEvent, ProcessId, TickAck};
+use shared_types::{event_code, fixed_str, topic, MissionEvent, ProcessId, TickAck};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+
+/// A run whose files were all touched longer ago than this, and none of
+/// whose nodes is alive, is a dead stack's: the next launcher removes it
+/// (younger files may be a run still setting up its nodes).
+const DEAD_RUN_GRACE: Duration = Duration::from_secs(5);
 
 /// Writes the report of a finished run folder (`netinspect-tools`'
 /// `report::write_report`); the launcher calls it after the recording is
@@ -127,6 +132,18 @@ pub fn run_mission(opts: &MissionOptions) -> Result<MissionOutcome> {
             report.files_removed
         );
     }
+    // Stacks killed outright under other run names (the default name is
+    // the scenario and the launcher's pid) leave their files for good
+    // unless someone removes them: every run none of whose nodes is alive.
+    let dead_runs = run::cleanup_dead_runs(&run_name, DEAD_RUN_GRACE);
+    for d in &dead_runs {
+        tracing::info!(
+            "removed dead run `{}`: {} dead nodes, {} files",
+            d.run,
+            d.dead_nodes_cleaned,
+            d.files_removed
+        );
+    }
     shutdown::install();
     let mode = if opts.realtime {
         Mode::Realtime
@@ -160,7 +177,9 @@ pub fn run_mission(opts: &MissionOptions) -> Result<MissionOutcome> {
             None
         }
     };
-    let result = run_inner(opts, &cfg, &run_name, &out, &cfg_path, &processes, mode);
+    let result = run_inner(
+        opts, &cfg, &run_name, &out, &cfg_path, &processes, mode, &dead_runs,
+    );
     // Whatever happened, leave no shared memory of this run behind (unless
     // an observer, e.g. `netinspect latency`, is still attached).
     run::leave_run(&run_name);
@@ -176,6 +195,7 @@ fn run_inner(
     cfg_path: &Path,
     processes: &[ProcessId],
     mode: Mode,
+    dead_runs: &[run::DeadRun],
 ) -> Result<MissionOutcome> {
     let wall0 = Instant::now();
     let ctx = RunContext::new(run_name, "launcher", mode)?;
@@ -234,6 +254,14 @@ fn run_inner(
     let mut rt_origin: Option<u64> = None;
     let max_s = cfg.mission.max_duration_s;
     let mut events = Pub::<MissionEvent>::open(&ctx, topic::EVENTS, ProcessId::Launcher)?;
+    for d in dead_runs {
+        events.publish_with(0, 0, |e| {
+            e.code = event_code::STALE_RUN_REMOVED;
+            e.process = ProcessId::Launcher as u32;
+            e.value = d.files_removed as f64;
+            e.text = fixed_str(&format!("removed dead run {}", d.run));
+        })?;
+    }
     let spawner = Spawner {
         run_name,
         cfg_path,
