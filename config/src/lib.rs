@@ -556,6 +556,14 @@ pub struct SonarConfig {
     pub tvg_slope_db_per_m: f64,
 }
 
+impl SonarConfig {
+    /// The sonar's mount on the vehicle: {M} is {B} translated by
+    /// `mount_position_body_m`.
+    pub fn mount(&self) -> shared_types::frames::Mount {
+        shared_types::frames::Mount::new(self.mount_position_body_m)
+    }
+}
+
 fn one_ring() -> u32 {
     1
 }
@@ -1218,6 +1226,19 @@ impl Loader {
                     key: String::new(),
                     message: e.message().to_string(),
                 })?;
+        // The desired distance is resolved once, here, so that guidance
+        // flies and the metrics and the report score the same value.
+        if let Some(d_min) = cfg.min_desired_distance_m() {
+            if cfg.guidance.desired_distance_m < d_min {
+                tracing::warn!(
+                    "guidance.desired_distance_m = {} would pass the posts closer than \
+                     guidance.post_clearance_m = {}: keeping {d_min:.2} m",
+                    cfg.guidance.desired_distance_m,
+                    cfg.guidance.post_clearance_m
+                );
+                cfg.guidance.desired_distance_m = d_min;
+            }
+        }
         if let [from, to] = cfg.guidance.depth_plan_m[..] {
             if from.is_finite() && to.is_finite() && from <= to {
                 cfg.guidance.depths_m =
@@ -1231,6 +1252,18 @@ impl Loader {
 }
 
 impl Config {
+    /// The closest the desired distance may be, m, where guidance keeps
+    /// clear of the posts (the cage track on, a post model, a clearance
+    /// above 0): circling at d from the post circle passes each post at
+    /// d − its radius, so a desired distance below
+    /// `guidance.post_clearance_m` + the post's radius would fight the
+    /// clearance. None where no such bound applies.
+    pub fn min_desired_distance_m(&self) -> Option<f64> {
+        let tracked = self.track.enabled && !self.detector.model.fits_wall(self.scene.post_count);
+        (tracked && self.guidance.post_clearance_m > 0.0 && self.scene.post_count > 0)
+            .then(|| self.guidance.post_clearance_m + self.scene.post_diameter_m / 2.0)
+    }
+
     /// The defaults alone.
     pub fn default_config() -> Result<Config, ConfigError> {
         Loader::new()?.build()
@@ -1262,6 +1295,37 @@ impl Config {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The desired distance is resolved once, in the config: guidance, the
+    /// metrics and the report all read the distance actually flown.
+    #[test]
+    fn a_desired_distance_inside_the_post_clearance_is_resolved_once() {
+        let near = "guidance.desired_distance_m=1.0".to_string();
+        let c = Config::for_scenario("T1", std::slice::from_ref(&near)).unwrap();
+        assert!(
+            (c.guidance.desired_distance_m - 1.65).abs() < 1e-12,
+            "{}",
+            c.guidance.desired_distance_m
+        );
+        // The resolved file keeps it (every process reads that file).
+        let again: Config = toml::from_str(&c.to_toml()).unwrap();
+        assert_eq!(
+            again.guidance.desired_distance_m,
+            c.guidance.desired_distance_m
+        );
+        let off = Config::for_scenario(
+            "T1",
+            &[near.clone(), "guidance.post_clearance_m=0".to_string()],
+        )
+        .unwrap();
+        assert_eq!(off.guidance.desired_distance_m, 1.0);
+        let no_track =
+            Config::for_scenario("T1", &[near, "track.enabled=false".to_string()]).unwrap();
+        assert_eq!(no_track.guidance.desired_distance_m, 1.0);
+        // Outside the clearance: untouched.
+        let t1 = Config::for_scenario("T1", &[]).unwrap();
+        assert_eq!(t1.guidance.desired_distance_m, 2.5);
+    }
 
     #[test]
     fn defaults_and_every_scenario_load() {

@@ -32,6 +32,7 @@
 use nalgebra::{Matrix2, Vector2};
 use netinspect_config::TrackConfig;
 use shared_types::angle::wrap_pi;
+use shared_types::frames::Mount;
 
 /// Errors of the track.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -115,7 +116,7 @@ pub struct Estimate {
 pub struct Tracker {
     cfg: TrackConfig,
     post_radius_m: f64,
-    mount_body_m: [f64; 2],
+    mount: Mount,
     /// State: centre NED, and its covariance, at `t_s`.
     x: Vector2<f64>,
     p: Matrix2<f64>,
@@ -141,19 +142,14 @@ fn finite_or_zero(x: f64) -> f64 {
 
 impl Tracker {
     /// A track of a cage whose posts stand on a circle of `post_radius_m`
-    /// (r_m), seen by a sonar mounted at `mount_body_m` (x forward, y
-    /// starboard) from the vehicle centre.
-    pub fn new(
-        cfg: &TrackConfig,
-        post_radius_m: f64,
-        mount_body_m: [f64; 2],
-    ) -> Result<Self, TrackError> {
+    /// (r_m), seen by a sonar on the vehicle at `mount`.
+    pub fn new(cfg: &TrackConfig, post_radius_m: f64, mount: Mount) -> Result<Self, TrackError> {
         let bad = |s: String| Err(TrackError::InvalidParameter(s));
         if !(post_radius_m.is_finite() && post_radius_m > 0.0) {
             return bad(format!("post radius {post_radius_m}"));
         }
-        if !mount_body_m.iter().all(|x| x.is_finite()) {
-            return bad(format!("sonar mount {mount_body_m:?}"));
+        if !mount.position_body_m.iter().all(|x| x.is_finite()) {
+            return bad(format!("sonar mount {:?}", mount.position_body_m));
         }
         for (key, v) in [
             ("centre_sigma_m", cfg.centre_sigma_m),
@@ -172,7 +168,7 @@ impl Tracker {
         Ok(Self {
             cfg: cfg.clone(),
             post_radius_m,
-            mount_body_m,
+            mount,
             x: Vector2::zeros(),
             p: Matrix2::identity(),
             t_s: 0.0,
@@ -207,11 +203,11 @@ impl Tracker {
 
     /// The vehicle centre, NED, from the sonar's position and the yaw.
     fn vehicle_from_sonar(&self, sonar: [f64; 2], yaw: f64) -> Vector2<f64> {
-        Vector2::from(sonar) - rot(yaw) * Vector2::from(self.mount_body_m)
+        Vector2::from(self.mount.vehicle_ned(sonar, yaw))
     }
 
     fn sonar_from_vehicle(&self, vehicle: [f64; 2], yaw: f64) -> Vector2<f64> {
-        Vector2::from(vehicle) + rot(yaw) * Vector2::from(self.mount_body_m)
+        Vector2::from(self.mount.sonar_ned(vehicle, yaw))
     }
 
     /// P grown by the random walk over `dt_s`.
@@ -351,7 +347,7 @@ impl Tracker {
             );
         let yaw_rate = finite_or_zero(nav.yaw_rate_radps);
         // The sonar's velocity: the vehicle's plus r × (the mount, in NED).
-        let lever = r_yaw * Vector2::from(self.mount_body_m);
+        let lever = Vector2::from(self.mount.offset_ned_m(nav.yaw_rad));
         let v_s = v_ned + Vector2::new(-lever[1], lever[0]) * yaw_rate;
 
         let dv = self.x - p_v;

@@ -5,7 +5,7 @@ use rand_chacha::ChaCha8Rng;
 
 const CENTRE: [f64; 2] = [30.0, 0.0];
 const R_M: f64 = 6.4;
-const MOUNT: [f64; 2] = [0.2, 0.0];
+const MOUNT: Mount = Mount::new([0.2, 0.0, 0.0]);
 
 fn tracker() -> Tracker {
     Tracker::new(&TrackConfig::default(), R_M, MOUNT).unwrap()
@@ -35,10 +35,7 @@ fn measure(
     dist_err: f64,
 ) -> PingMeasurement {
     let (s, c) = nav.yaw_rad.sin_cos();
-    let sonar = [
-        nav.ned_m[0] + c * MOUNT[0] - s * MOUNT[1],
-        nav.ned_m[1] + s * MOUNT[0] + c * MOUNT[1],
-    ];
+    let sonar = MOUNT.sonar_ned(nav.ned_m, nav.yaw_rad);
     let dn = centre[0] + centre_err[0] - sonar[0];
     let de = centre[1] + centre_err[1] - sonar[1];
     let dist =

@@ -124,24 +124,13 @@ impl GuidanceNode {
     /// Opens the node's ports on `ctx`.
     pub fn new(ctx: &RunContext, cfg: &Config) -> Result<Self, GuidanceProcessError> {
         let tracked = cfg.track.enabled && !cfg.detector.model.fits_wall(cfg.scene.post_count);
-        let mut gc = cfg.guidance.clone();
-        // Circling at d from the post circle passes each post at d − its
-        // radius: a desired distance below the clearance would fight it.
-        let d_min = gc.post_clearance_m + cfg.scene.post_diameter_m / 2.0;
-        if tracked
-            && gc.post_clearance_m > 0.0
-            && cfg.scene.post_count > 0
-            && gc.desired_distance_m < d_min
-        {
-            tracing::warn!(
-                "guidance.desired_distance_m = {} would pass the posts closer than \
-                 guidance.post_clearance_m = {}: keeping {d_min:.2} m",
-                gc.desired_distance_m,
-                gc.post_clearance_m
-            );
-            gc.desired_distance_m = d_min;
-        }
-        let g = Guidance::new(&gc, cfg.scene.post_radius_m(), cfg.time.sonar_period_s)?;
+        // The desired distance is already clear of the posts
+        // (`Config::min_desired_distance_m`, resolved by the config).
+        let g = Guidance::new(
+            &cfg.guidance,
+            cfg.scene.post_radius_m(),
+            cfg.time.sonar_period_s,
+        )?;
         Ok(Self {
             cfg: cfg.clone(),
             period_s: cfg.time.guidance_period_s,
@@ -162,9 +151,8 @@ impl GuidanceNode {
             // The track models the post circle; the net-wall model (a pen
             // without posts) has no centre to track.
             track: if tracked {
-                let [mx, my, _] = cfg.sonar.mount_position_body_m;
                 Some(
-                    Tracker::new(&cfg.track, cfg.scene.post_radius_m(), [mx, my])
+                    Tracker::new(&cfg.track, cfg.scene.post_radius_m(), cfg.sonar.mount())
                         .map_err(|e| GuidanceError::InvalidParameter(e.to_string()))?,
                 )
             } else {
@@ -526,8 +514,8 @@ mod tests {
                 .unwrap(),
             refs: clock.subscriber(topic::REFERENCES).unwrap(),
             misses: clock.subscriber(topic::DEADLINE_MISS).unwrap(),
-            centre_beyond_m: cfg.scene.post_radius_m() - cfg.sonar.mount_position_body_m[0],
-            ping_pose: [cfg.sonar.mount_position_body_m[0], 0.0, 2.0, 0.0],
+            centre_beyond_m: cfg.scene.post_radius_m() - cfg.sonar.mount().forward_m(),
+            ping_pose: [cfg.sonar.mount().forward_m(), 0.0, 2.0, 0.0],
             node: clock
                 .periodic(&spec(&cfg), |c| GuidanceNode::new(c, &cfg))
                 .unwrap(),

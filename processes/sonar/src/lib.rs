@@ -52,6 +52,7 @@ pub mod sensor_faults;
 
 use netinspect_config::Config;
 use netinspect_world::{FishState, Rng, Scatterer, World};
+use shared_types::frames::Mount;
 use shared_types::{SonarFrame, MAX_BEAMS, MAX_BINS};
 
 /// Producer name written into every frame.
@@ -232,7 +233,7 @@ pub struct Simulator {
     sound_speed: f64,
     frequency: f64,
     vfov: f64,
-    mount: [f64; 3],
+    mount: Mount,
     /// Two-way amplitude absorption, Np per m of one-way range.
     alpha2: f64,
     noise_rms: f32,
@@ -492,7 +493,7 @@ impl Simulator {
             sound_speed: sonar.sound_speed_mps,
             frequency: sonar.frequency_hz,
             vfov,
-            mount: sonar.mount_position_body_m,
+            mount: sonar.mount(),
             alpha2: 2.0 * sonar.absorption_db_per_m * std::f64::consts::LN_10 / 20.0,
             noise_rms: sonar.noise_level as f32,
             gain_sq: (gain * gain) as f32,
@@ -571,13 +572,8 @@ impl Simulator {
 
     /// Sonar position in {U} for a vehicle pose (mount offset applied).
     pub fn sonar_position_ned(&self, pose: &SonarPose) -> [f64; 3] {
-        let (s, c) = pose.yaw_rad.sin_cos();
-        let m = self.mount;
-        [
-            pose.position_ned_m[0] + c * m[0] - s * m[1],
-            pose.position_ned_m[1] + s * m[0] + c * m[1],
-            pose.position_ned_m[2] + m[2],
-        ]
+        self.mount
+            .sonar_position_ned(pose.position_ned_m, pose.yaw_rad)
     }
 
     fn check_pose(&self, pose: &SonarPose) -> Result<[f64; 3], SonarError> {
