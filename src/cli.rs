@@ -52,7 +52,7 @@ enum Cmd {
         #[arg(long)]
         quiet: bool,
         /// Inject a fault: kill:PROCESS@Ts, stall:PROCESS@Ts+Ds, drop:TOPIC@Ts+Ds,
-        /// corrupt:frames@Ts, saturate|blank|beams|interference:frames@Ts+Ds
+        /// corrupt:frames@Ts, slow:PROCESS@Ts+Ds, saturate|blank|beams|interference:frames@Ts+Ds
         /// (e.g. kill:detector@120s, stall:sonar@60s+5s, blank:frames@50s+2s).
         #[arg(long = "fault", value_name = "KIND:TARGET@TIME")]
         fault: Vec<String>,

@@ -178,6 +178,12 @@ pub struct FaultsConfig {
     pub corrupt: Vec<CorruptFault>,
     /// Sonar sensor faults applied to every frame rendered in a window.
     pub sensor: Vec<SensorFault>,
+    /// Loops made slow: every activation of the process in a window works
+    /// `slow_extra_exec_s` longer (wall clock), as an overloaded computer
+    /// would make it (`--fault slow:PROCESS@Ts+Ds`).
+    pub slow: Vec<SlowFault>,
+    /// `slow`: extra execution time of each activation, s.
+    pub slow_extra_exec_s: f64,
     /// Share of the rendered frames (0–1) hit by a random sensor fault of a
     /// random kind, both drawn from `mission.seed` and the ping number
     /// (0 = off).
@@ -204,6 +210,8 @@ impl Default for FaultsConfig {
             drop: Vec::new(),
             corrupt: Vec::new(),
             sensor: Vec::new(),
+            slow: Vec::new(),
+            slow_extra_exec_s: 0.07,
             sensor_random_share: 0.0,
             saturate_gain_db: 50.0,
             beams_block_width: 64,
@@ -234,6 +242,23 @@ pub struct SensorFault {
     /// Length, s.
     pub duration_s: f64,
 }
+
+/// `slow:PROCESS@Ts+Ds`: every activation of PROCESS's loop whose run time
+/// is in [start, start + duration) takes `faults.slow_extra_exec_s` longer.
+/// The loop's monitor applies it, so it acts in every process alike.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SlowFault {
+    /// The process (`FAULT_PROCESSES`).
+    pub process: String,
+    /// Start, s.
+    pub start_s: f64,
+    /// Length, s.
+    pub duration_s: f64,
+}
+
+/// The processes a `slow` fault may name.
+pub const FAULT_PROCESSES: [&str; 5] = ["plant", "sonar", "detector", "guidance", "control"];
 
 /// `drop:TOPIC@Ts+Ds`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -882,8 +907,6 @@ pub struct MonitorConfig {
     pub min_rate_ratio: f64,
     /// Health publication period, s.
     pub health_period_s: f64,
-    /// Artificial busy time per control activation, s (tests of the monitor).
-    pub control_extra_exec_s: f64,
 }
 
 /// The recording (`recording.mcap`) of long runs: rotation into segments

@@ -826,12 +826,6 @@ fn monitor(k: &mut Checker, m: &MonitorConfig) {
     k.f("monitor.deadline_fraction", m.deadline_fraction, 0.01, 10.0);
     k.f("monitor.min_rate_ratio", m.min_rate_ratio, 0.0, 100.0);
     k.f("monitor.health_period_s", m.health_period_s, 0.1, 60.0);
-    k.f(
-        "monitor.control_extra_exec_s",
-        m.control_extra_exec_s,
-        0.0,
-        10.0,
-    );
 }
 
 /// `[supervision]`.
@@ -846,7 +840,7 @@ fn supervision(k: &mut Checker, sv: &SupervisionConfig) {
     k.f("supervision.restart_delay_s", sv.restart_delay_s, 0.0, 60.0);
 }
 
-/// `[faults]`: topic and sensor faults.
+/// `[faults]`: topic, sensor and process faults.
 fn faults(k: &mut Checker, f: &FaultsConfig) {
     for (i, d) in f.drop.iter().enumerate() {
         if !crate::FAULT_TOPICS.iter().any(|(n, _)| *n == d.topic) {
@@ -892,6 +886,27 @@ fn faults(k: &mut Checker, f: &FaultsConfig) {
             86_400.0,
         );
     }
+    for (i, w) in f.slow.iter().enumerate() {
+        if !crate::FAULT_PROCESSES.contains(&w.process.as_str()) {
+            k.bad(
+                &format!("faults.slow[{i}].process"),
+                &format!("\"{}\"", w.process),
+                "one of plant, sonar, detector, guidance, control",
+            );
+        }
+        k.f(
+            &format!("faults.slow[{i}].start_s"),
+            w.start_s,
+            0.0,
+            86_400.0,
+        );
+        k.pos(
+            &format!("faults.slow[{i}].duration_s"),
+            w.duration_s,
+            86_400.0,
+        );
+    }
+    k.f("faults.slow_extra_exec_s", f.slow_extra_exec_s, 0.0, 10.0);
     k.f(
         "faults.sensor_random_share",
         f.sensor_random_share,

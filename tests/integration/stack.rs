@@ -201,22 +201,29 @@ fn mission_json(name: &str, sets: &[&str]) -> Metrics {
     metrics_of(&succeeded(&mut c))
 }
 
-/// A control loop made too slow (70 ms of work in a 100 ms period with a
-/// 50 ms deadline) is reported as missing its deadline. In lockstep the
-/// overrun is wall time: recorded as a DeadlineMiss, counted apart from the
-/// deterministic misses.
+/// A control loop made too slow by the launcher (`--fault slow:control`:
+/// 70 ms more work in a 100 ms period with a 50 ms deadline) is reported as
+/// missing its deadline. In lockstep the overrun is wall time: recorded as a
+/// DeadlineMiss, counted apart from the deterministic misses. The fault acts
+/// through the loop's monitor, so plant's loop is made slow the same way.
 #[test]
 fn slow_loop_misses_its_deadline() {
-    let v = mission_json(
-        "slow",
-        &[
-            "mission.max_duration_s=3",
-            "monitor.control_extra_exec_s=0.07",
-        ],
-    );
-    assert!(v.exec_overruns_wall >= 10, "{v:?}");
-    assert_eq!(v.deadline_misses, 0, "{v:?}");
-    assert!(v.loops["control/control"].misses >= 10, "{v:?}");
+    for (process, key) in [("control", "control/control"), ("plant", "plant/plant")] {
+        let out = tmp_dir(&format!("slow-{process}"));
+        let mut c = mission(
+            "smoke",
+            &["--json"],
+            &run_name(&format!("slow-{process}")),
+            &out,
+        );
+        c.args(["--set", "mission.max_duration_s=3"])
+            .args(["--set", "faults.slow_extra_exec_s=0.07"])
+            .args(["--fault", &format!("slow:{process}@0s+3s")]);
+        let v = metrics_of(&succeeded(&mut c));
+        assert!(v.exec_overruns_wall >= 10, "{process}: {v:?}");
+        assert_eq!(v.deadline_misses, 0, "{process}: {v:?}");
+        assert!(v.loops[key].misses >= 10, "{process}: {v:?}");
+    }
 }
 
 /// Measurements as fast as the inner loop (sonar at 10 Hz): the rate

@@ -91,8 +91,11 @@ pub fn peer(run_name: &str, kind: &str, n: usize, socket: Option<&str>) -> Resul
             let mut buf = vec![0u8; len];
             for _ in 0..n {
                 s.read_exact(&mut buf)?;
+                // The frame's header.sent_mono_ns, wherever the ABI puts it.
+                const AT: usize = std::mem::offset_of!(SonarFrame, header)
+                    + std::mem::offset_of!(shared_types::Header, sent_mono_ns);
                 let mut stamp = [0u8; 8];
-                stamp.copy_from_slice(&buf[24..32]);
+                stamp.copy_from_slice(&buf[AT..AT + 8]);
                 let lat = mono_ns().saturating_sub(u64::from_le_bytes(stamp));
                 h.record(lat.max(1))?;
             }

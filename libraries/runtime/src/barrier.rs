@@ -282,8 +282,9 @@ impl<N: ClockNode> Clock<N> {
                 k.flags = flags;
                 k.participants = mask;
             })?;
+            // The monitor stamps Health and misses on the run clock.
             let act = Activation {
-                now_ns: now,
+                now_ns: base + now,
                 seq,
                 lateness_ns: if self.lockstep {
                     0
@@ -303,11 +304,11 @@ impl<N: ClockNode> Clock<N> {
             // bounds; waiting for the barrier is not.
             self.monitor.begin(&act, !self.lockstep)?;
             if stop {
-                self.monitor.end(now)?;
+                self.monitor.end(base + now)?;
                 break;
             }
             self.node.step(at, self.period_ns, &mut self.monitor)?;
-            self.monitor.end(now)?;
+            self.monitor.end(base + now)?;
             now += self.period_ns;
             seq += 1;
             if !self.lockstep {
@@ -333,7 +334,7 @@ impl<N: ClockNode> Clock<N> {
             run_ns: base + now,
         };
         self.node.finish(end, &mut self.monitor)?;
-        self.monitor.publish_health(now)?;
+        self.monitor.publish_health(base + now)?;
         Ok(self.node)
     }
 

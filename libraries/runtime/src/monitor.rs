@@ -50,6 +50,10 @@ pub struct LoopMonitor {
     stale: Vec<(String, bool)>,
     health: Pub<Health>,
     miss: Pub<DeadlineMiss>,
+    /// `--fault slow:` windows of this process (run clock, ns) and the
+    /// extra execution time of an activation in one, ns.
+    slow: Vec<(u64, u64)>,
+    slow_extra_ns: u64,
     /// Extra state reported in Health (degraded, rate ratio).
     pub state: u32,
     /// Rate ratio reported in Health (guidance).
@@ -88,6 +92,14 @@ impl LoopMonitor {
             stale: Vec::new(),
             health: Pub::open(ctx, topic::HEALTH, process)?,
             miss: Pub::open(ctx, topic::DEADLINE_MISS, process)?,
+            slow: ctx
+                .faults
+                .slow
+                .iter()
+                .filter(|(p, _, _)| p == process.name())
+                .map(|(_, a, b)| (*a, *b))
+                .collect(),
+            slow_extra_ns: ctx.faults.slow_extra_ns,
             state: health_state::OK,
             rate_ratio: 0.0,
         })
@@ -140,6 +152,14 @@ impl LoopMonitor {
 
     /// End of an activation: execution time against the deadline, Health when due.
     pub fn end(&mut self, now_ns: u64) -> Result<(), RuntimeError> {
+        if self.slow.iter().any(|(a, b)| (*a..*b).contains(&now_ns)) {
+            // `--fault slow:`: the activation works longer, as on an
+            // overloaded computer.
+            let until = mono_ns() + self.slow_extra_ns;
+            while mono_ns() < until {
+                std::hint::spin_loop();
+            }
+        }
         let exec = mono_ns().saturating_sub(self.started_mono);
         let _ = self.exec.record(exec.max(1));
         self.exec_max_ns = self.exec_max_ns.max(exec);

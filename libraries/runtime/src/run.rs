@@ -34,13 +34,19 @@ pub struct RunContext {
     pub faults: TopicFaults,
 }
 
-/// Topic faults, by service topic, on the run clock (ns).
+/// Topic and process faults, by service topic or process, on the run clock
+/// (ns).
 #[derive(Debug, Clone, Default)]
 pub struct TopicFaults {
     /// (topic, start, end): messages published in [start, end) are dropped.
     pub drops: Vec<(String, u64, u64)>,
     /// (topic, at): the first message published at or after `at` is corrupted.
     pub corrupt: Vec<(String, u64)>,
+    /// (process, start, end): the process's loop activations at run times
+    /// in [start, end) work `slow_extra_ns` longer (its monitor spins).
+    pub slow: Vec<(String, u64, u64)>,
+    /// Extra execution time of a slow activation, ns.
+    pub slow_extra_ns: u64,
 }
 
 impl TopicFaults {
@@ -71,6 +77,18 @@ impl TopicFaults {
                 .iter()
                 .filter_map(|c| service(&c.topic).map(|t| (t, ns(c.at_s))))
                 .collect(),
+            slow: f
+                .slow
+                .iter()
+                .map(|w| {
+                    (
+                        w.process.clone(),
+                        ns(w.start_s),
+                        ns(w.start_s + w.duration_s),
+                    )
+                })
+                .collect(),
+            slow_extra_ns: crate::time::ns(f.slow_extra_exec_s),
         }
     }
 }

@@ -348,11 +348,6 @@ impl InnerLoops {
         self.period_s
     }
 
-    /// True while in safe hold.
-    pub fn in_safe_hold(&self) -> bool {
-        self.hold.is_some()
-    }
-
     /// The loops' integrals [surge, sway, yaw (deg s), depth].
     pub fn integrals(&self) -> [f64; 4] {
         [

@@ -10,12 +10,11 @@ use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::time::ns;
 use netinspect_runtime::{
-    mono_ns, run_node, Activation, Flow, LoopMonitor, LoopSpec, NodeError, Periodic, PeriodicNode,
+    run_node, Activation, Flow, LoopMonitor, LoopSpec, NodeError, Periodic, PeriodicNode,
     RunContext,
 };
 use shared_types::time::ns_to_s;
 use shared_types::*;
-use std::time::Duration;
 
 /// Errors of the control process: the runtime's or the control law's.
 pub type ControlProcessError = NodeError<ControlError>;
@@ -33,7 +32,6 @@ pub struct ControlNode {
     ev_pub: Pub<MissionEvent>,
     loops: InnerLoops,
     timeout_ns: u64,
-    extra: Duration,
     hold_reported: bool,
     /// Run-clock time of the first activation (realtime clocks do not start at 0).
     start_ns: Option<u64>,
@@ -64,7 +62,6 @@ impl ControlNode {
             ev_pub: Pub::<MissionEvent>::open(ctx, topic::EVENTS, ProcessId::Control)?,
             loops,
             timeout_ns: ns(cfg.control.references_timeout_s),
-            extra: Duration::from_secs_f64(cfg.monitor.control_extra_exec_s),
             hold_reported: false,
             start_ns: None,
             current_ned_mps: [0.0; 2],
@@ -139,13 +136,6 @@ impl PeriodicNode for ControlNode {
             f64::INFINITY
         };
         let out = self.loops.step(&input, ref_in.as_ref(), age_s, period_s)?;
-        if !self.extra.is_zero() {
-            // Test hook: an artificially slow loop (deadline monitor tests).
-            let until = mono_ns() + self.extra.as_nanos() as u64;
-            while mono_ns() < until {
-                std::hint::spin_loop();
-            }
-        }
         self.force_pub.publish_with(now, now, |f| {
             f.tau_surge_n = out.tau[0];
             f.tau_sway_n = out.tau[1];

@@ -35,6 +35,13 @@ pub enum FaultKind {
         /// Short topic name.
         topic: String,
     },
+    /// `slow:PROCESS@T+D`: every activation of PROCESS's loop in [T, T + D)
+    /// works `faults.slow_extra_exec_s` longer (its monitor spins), as on an
+    /// overloaded computer; the monitor reports the overruns.
+    Slow {
+        /// Seconds.
+        duration_s: f64,
+    },
     /// `saturate|blank|beams|interference:frames@T+D`: the sonar applies a
     /// sensor fault to every frame it renders in [T, T + D).
     Sensor {
@@ -67,6 +74,7 @@ impl Fault {
     pub fn end_s(&self) -> Option<f64> {
         match &self.kind {
             FaultKind::Stall { duration_s }
+            | FaultKind::Slow { duration_s }
             | FaultKind::Drop { duration_s, .. }
             | FaultKind::Sensor { duration_s, .. } => Some(self.at_s + duration_s),
             _ => None,
@@ -82,6 +90,7 @@ impl Fault {
         match &self.kind {
             FaultKind::Kill => format!("fault: kill {target}"),
             FaultKind::Stall { duration_s } => format!("fault: stall {target} {duration_s} s"),
+            FaultKind::Slow { duration_s } => format!("fault: slow {target} {duration_s} s"),
             FaultKind::Drop { topic, duration_s } => format!("fault: drop {topic} {duration_s} s"),
             FaultKind::Corrupt { topic } => format!("fault: corrupt {topic}"),
             FaultKind::Sensor { kind, duration_s } => {
@@ -92,9 +101,9 @@ impl Fault {
 }
 
 const FAULT_SYNTAX: &str =
-    "kill:PROCESS@Ts, stall:PROCESS@Ts+Ds, drop:TOPIC@Ts+Ds, corrupt:frames@Ts \
-or SENSOR:frames@Ts+Ds (PROCESS: sonar, detector, guidance, control; TOPIC: frames, measurements, \
-references, forces, nav; SENSOR: saturate, blank, beams, interference)";
+    "kill:PROCESS@Ts, stall:PROCESS@Ts+Ds, slow:LOOP@Ts+Ds, drop:TOPIC@Ts+Ds, corrupt:frames@Ts \
+or SENSOR:frames@Ts+Ds (PROCESS: sonar, detector, guidance, control; LOOP: plant or a PROCESS; \
+TOPIC: frames, measurements, references, forces, nav; SENSOR: saturate, blank, beams, interference)";
 
 fn parse_seconds(s: &str, whole: &str) -> Result<f64> {
     let v: f64 = s
@@ -166,6 +175,22 @@ pub fn parse_fault(s: &str) -> Result<Fault> {
             },
             Some(process()?),
         ),
+        "slow" => {
+            let p = ProcessId::from_name(target)
+                .filter(|p| netinspect_config::FAULT_PROCESSES.contains(&p.name()))
+                .ok_or_else(|| {
+                    anyhow!(
+                        "--fault `{s}`: `{target}` is not one of plant, sonar, detector, \
+                         guidance, control"
+                    )
+                })?;
+            (
+                FaultKind::Slow {
+                    duration_s: duration(dur)?,
+                },
+                Some(p),
+            )
+        }
         "drop" => (
             FaultKind::Drop {
                 topic: topic()?,
@@ -208,7 +233,7 @@ pub fn parse_fault(s: &str) -> Result<Fault> {
     })
 }
 
-/// Writes the topic and sensor faults into the run's config (the publishers
+/// Writes the topic, sensor and slow-loop faults into the run's config (the publishers
 /// and the sonar inject them; the resolved config reproduces the run).
 pub fn add_topic_faults(cfg: &mut Config, faults: &[Fault]) {
     for f in faults {
@@ -232,6 +257,15 @@ pub fn add_topic_faults(cfg: &mut Config, faults: &[Fault]) {
                     start_s: f.at_s,
                     duration_s: *duration_s,
                 })
+            }
+            FaultKind::Slow { duration_s } => {
+                if let Some(p) = f.process {
+                    cfg.faults.slow.push(netinspect_config::SlowFault {
+                        process: p.name().to_string(),
+                        start_s: f.at_s,
+                        duration_s: *duration_s,
+                    })
+                }
             }
             _ => {}
         }
