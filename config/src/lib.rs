@@ -728,9 +728,6 @@ pub struct DetectorConfig {
     /// While tracking a wall, largest change of its normal's bearing per
     /// ping, degrees.
     pub wall_gate_deg: f64,
-    /// Added to the wall's model distance (the band's centre is behind the
-    /// net's front face by half the band's thickness), m.
-    pub wall_distance_offset_m: f64,
 }
 
 /// Outer loop parameters.

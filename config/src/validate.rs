@@ -642,12 +642,6 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
     );
     k.f("detector.wall_gate_m", d.wall_gate_m, 0.01, 100.0);
     k.f("detector.wall_gate_deg", d.wall_gate_deg, 0.1, 180.0);
-    k.f(
-        "detector.wall_distance_offset_m",
-        d.wall_distance_offset_m,
-        -1.0,
-        1.0,
-    );
     k.u(
         "detector.max_fit_points",
         u64::from(d.max_fit_points),

@@ -20,11 +20,12 @@
 
 use anyhow::{Context, Result};
 use netinspect_config::Config;
-use netinspect_detector::process::PriorTracker;
+use netinspect_detector::prior::PriorTracker;
 use netinspect_detector::Detector;
 use netinspect_sonar::{PingContext, Simulator, SonarPose};
 use serde::Serialize;
 use serde_json::{json, Value};
+use shared_types::frames::Mount;
 use shared_types::SonarFrame;
 use std::f64::consts::TAU;
 use std::path::Path;
@@ -146,10 +147,7 @@ fn pose_of(
     // Facing the centre (Eq. 6.9) with a yaw error.
     let yaw = (c[1] - y).atan2(c[0] - x) + JITTER.0 * rng.sym();
     // True centre in {M} (Eq. 4.16–4.17).
-    let (dn, de) = (c[0] - x, c[1] - y);
-    let (sy, cy) = yaw.sin_cos();
-    let m = cfg.sonar.mount_position_body_m;
-    let truth = [cy * dn + sy * de - m[0], -sy * dn + cy * de - m[1]];
+    let truth = Mount::new(cfg.sonar.mount_position_body_m).ned_to_sonar([x, y], yaw, c);
     ([x, y, depth_m, yaw], truth)
 }
 

@@ -549,8 +549,8 @@ pub fn detector(n: usize, set: &[String]) -> Result<Value> {
             cfg.scene.cage_center_ned_m,
             [x, 0.0],
             0.0,
-            cfg.sonar.mount_position_body_m,
-            cfg.sonar.range_max_m / shared_types::CANVAS_HEIGHT_PX as f64,
+            det.mount(),
+            det.m_per_px(),
         ));
         // Tracking from the prior; then the acquisition alone (no prior, no
         // track, every frame).

@@ -12,10 +12,11 @@
 //! centre nearer the sonar than they are). The candidates
 //! are the accumulator's highest peaks, at least [`SEPARATION_CELLS`] apart;
 //! the detector refines each with its gated fit and keeps the one the image
-//! supports best (see `Detector`).
+//! supports best (`Detector::acquire`, stage 2 of the search acquisition).
 
 use crate::blobs::Blob;
-use shared_types::{CANVAS_HEIGHT_PX, CANVAS_WIDTH_PX};
+use crate::{Detection, Detector, Dump, GrayCanvas};
+use shared_types::{invalid_reason, CANVAS_HEIGHT_PX, CANVAS_WIDTH_PX};
 
 /// Pixels of one blob that vote, at most (evenly strided).
 pub const SAMPLES_PER_BLOB: usize = 48;
@@ -150,6 +151,162 @@ pub fn circle_candidates(blobs: &[Blob], p: &HoughParams) -> Vec<Candidate> {
         }
     }
     out
+}
+
+impl Detector {
+    /// Acquisition (issue 16 item 4, `detector.acquisition = "search"`): the
+    /// prior (if any) and the Hough search's peaks (acquire.rs) are each
+    /// refined by the gated fit and checked against the evidence; the
+    /// hypothesis whose circle explains the most separate returns (blobs
+    /// within `evidence_band_m` of it; ties by supported arc) wins. The prior
+    /// keeps its result unless another valid hypothesis, more than
+    /// `SAME_CIRCLE_M` from it, explains `PRIOR_MARGIN_BLOBS` more returns;
+    /// with `keep_at` (a track being checked) a prior whose circle explains
+    /// at least that many returns is kept whatever else the image holds (a
+    /// neighbouring cage with more posts in view does not take the track).
+    pub(crate) fn acquire(
+        &self,
+        canvas: &GrayCanvas,
+        blobs: &[Blob],
+        sonar: [f64; 2],
+        prior: Option<[f64; 2]>,
+        keep_at: Option<f64>,
+        dump: Option<&mut Dump>,
+    ) -> Detection {
+        const SAME_CIRCLE_M: f64 = 0.5;
+        const PRIOR_MARGIN_BLOBS: f64 = 1.0;
+        const ACQUIRE_REFITS: usize = 4;
+        // Measured (`accuracy --table --n 100`, heavy clutter): with no
+        // margin a slid search peak raised no-cage false valid to 4/5/2 %
+        // in the 2.5 m rows; with 1, 2/0/0 % as without sliding them.
+        const SEARCH_SLIDE_MARGIN_RETURNS: f64 = 1.0;
+        let params = HoughParams {
+            r_px: self.r_px,
+            cell_px: self.cfg.acquire_cell_m / self.m_per_px,
+            // A track being checked needs fewer: its circle is the first
+            // hypothesis, and the check runs on tracked pings.
+            max_candidates: if keep_at.is_some() {
+                self.cfg.check_candidates
+            } else {
+                self.cfg.acquire_candidates
+            } as usize,
+        };
+        let hyps: Vec<[f64; 2]> = prior
+            .into_iter()
+            .chain(
+                circle_candidates(blobs, &params)
+                    .into_iter()
+                    .map(|c| c.center_px),
+            )
+            .collect();
+        let mut results: Vec<([f64; 2], Detection, f64)> = Vec::with_capacity(hyps.len());
+        for (i, h0) in hyps.into_iter().enumerate() {
+            // The gate around a coarse hypothesis cuts off part of the
+            // returns; refit from the refined centre until it settles.
+            let mut h = h0;
+            let mut det = self.fit_stage(blobs, sonar, Some(h), None);
+            for _ in 0..ACQUIRE_REFITS {
+                if !det.valid {
+                    break;
+                }
+                let moved = (det.center_px[0] - h[0]).hypot(det.center_px[1] - h[1]);
+                if moved * self.m_per_px < 0.02 {
+                    break;
+                }
+                // A refit that fails (its gate lost the returns) keeps the
+                // last valid fit and the hypothesis it came from.
+                let next = self.fit_stage(blobs, sonar, Some(det.center_px), None);
+                if !next.valid {
+                    break;
+                }
+                h = det.center_px;
+                det = next;
+            }
+            let mut score = f64::NEG_INFINITY;
+            if det.valid {
+                self.check_evidence(canvas, &mut det);
+            }
+            if det.valid {
+                // A search peak is free enough already (a circle through
+                // fish finds posts): its slide must explain one post more
+                // than the prior's.
+                let slide_min = if prior.is_some() && i == 0 {
+                    self.cfg.acquire_min_returns
+                } else {
+                    self.cfg.acquire_min_returns + SEARCH_SLIDE_MARGIN_RETURNS
+                };
+                self.count_posts(canvas, blobs, sonar, slide_min, &mut det);
+                score = det.returns + det.support_deg / 360.0;
+            }
+            results.push((h, det, score));
+        }
+        let best = results
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.1.valid)
+            .max_by(|a, b| a.1 .2.total_cmp(&b.1 .2))
+            .map(|(i, _)| i);
+        // Without a valid hypothesis: the one that got furthest names why.
+        let furthest = |d: &Detection| match d.reason {
+            invalid_reason::LOW_CONTRAST | invalid_reason::NO_SUPPORT => 3,
+            invalid_reason::IMPLAUSIBLE => 2,
+            invalid_reason::FIT_FAILED => 1,
+            _ => 0,
+        };
+        let chosen = match (prior.is_some(), best) {
+            (_, None) => results
+                .iter()
+                .enumerate()
+                .max_by_key(|(i, r)| (furthest(&r.1), std::cmp::Reverse(*i)))
+                .map_or(0, |(i, _)| i),
+            (true, Some(b)) if results[0].1.valid => {
+                let (p, q) = (&results[0], &results[b]);
+                let apart_m = (p.1.center_px[0] - q.1.center_px[0])
+                    .hypot(p.1.center_px[1] - q.1.center_px[1])
+                    * self.m_per_px;
+                let solid = keep_at.is_some_and(|k| p.2 >= k);
+                if solid || apart_m <= SAME_CIRCLE_M || q.2 <= p.2 + PRIOR_MARGIN_BLOBS {
+                    0
+                } else {
+                    b
+                }
+            }
+            (_, Some(b)) => b,
+        };
+        let Some(&(h, det, score)) = results.get(chosen) else {
+            let mut det = Detection::invalid(invalid_reason::NO_BLOBS);
+            det.n_blobs = blobs.len() as u32;
+            return det;
+        };
+        let mut det = match dump {
+            // Again with the dump (the same inputs give the same result).
+            Some(d) => {
+                let mut again = self.fit_stage(blobs, sonar, Some(h), Some(d));
+                if again.valid {
+                    self.check_evidence(canvas, &mut again);
+                    // The chosen hypothesis's post count and its slide.
+                    self.place_center(&mut again, blobs, sonar, det.center_px);
+                    (again.returns, again.sites_visible) = (det.returns, det.sites_visible);
+                }
+                again
+            }
+            None => det,
+        };
+        det.hypotheses = results.len() as u32;
+        det.acquire_score = score.max(0.0);
+        // The prior (the map, or the track being checked) is evidence of
+        // its own: its circle needs only the tracking minimum.
+        let min_returns = if prior.is_some() && chosen == 0 {
+            self.cfg.track_min_returns
+        } else {
+            self.cfg.acquire_min_returns
+        };
+        if det.valid && (score < min_returns || self.too_few_of_visible(&det)) {
+            det.valid = false;
+            det.reason = invalid_reason::NO_SUPPORT;
+        }
+        det
+    }
 }
 
 #[cfg(test)]

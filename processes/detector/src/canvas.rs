@@ -1,10 +1,36 @@
-//! The Cartesian grey canvas the thesis's image-space equations run on.
+//! The Cartesian grey canvas the thesis's image-space equations run on, and
+//! its geometry: the scale (m per px) and {M} ↔ canvas (Eq. 4.18/4.19).
 
 use std::path::Path;
 
 use shared_types::{CANVAS_HEIGHT_PX, CANVAS_WIDTH_PX};
 
 use crate::DetectError;
+
+/// Metres per pixel of the thesis canvas for a sonar whose fan reaches
+/// `range_max_m` (Eq. 4.3): the fan's far edge on the canvas's top row, the
+/// sonar at its bottom. The one place the canvas scale is computed (the
+/// detector, its scan converter, the prior tracker and the tools call it).
+pub fn canvas_m_per_px(range_max_m: f64) -> f64 {
+    range_max_m / CANVAS_HEIGHT_PX as f64
+}
+
+/// {M} metres → canvas px (Eq. 4.18/4.19).
+pub fn m_to_px(m: [f64; 2], m_per_px: f64) -> [f64; 2] {
+    let (w, h) = canvas_dims();
+    [m[1] / m_per_px + w / 2.0, -m[0] / m_per_px + h]
+}
+
+/// Canvas px → {M} metres (inverse of [`m_to_px`]).
+pub fn px_to_m(p: [f64; 2], m_per_px: f64) -> [f64; 2] {
+    let (w, h) = canvas_dims();
+    [(h - p[1]) * m_per_px, (p[0] - w / 2.0) * m_per_px]
+}
+
+/// The thesis canvas's width and height, px.
+pub(crate) fn canvas_dims() -> (f64, f64) {
+    (CANVAS_WIDTH_PX as f64, CANVAS_HEIGHT_PX as f64)
+}
 
 /// A row-major 8-bit grey image. The thesis's canvas is 512 × 598 with the
 /// sonar at (w/2, h); other sizes are allowed for tests and tools.

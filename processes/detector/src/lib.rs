@@ -7,8 +7,11 @@
 //! distance (Eq. 4.24, 6.12–6.13) → pole detection (Section 4.4.3) → circle
 //! fit of known radius by Levenberg–Marquardt with the inner-point filter
 //! (Eq. 4.9–4.20, Fig. 4.8) → centre adjustment (Eq. 4.21–4.23) → bearing
-//! (Eq. 5.26) and plausibility. [`Detector`] wires them and keeps the previous
-//! estimate as the next initial condition (Section 4.4.1).
+//! (Eq. 5.26) and plausibility. [`Detector`] (detector.rs) runs the stages,
+//! one file each (segment.rs, wall.rs, acquire.rs, circle.rs, posts.rs,
+//! distance.rs), and keeps the previous estimate as the next initial
+//! condition (Section 4.4.1); [`PriorTracker`] (prior.rs) carries it between
+//! pings through the vehicle's motion; process.rs is the process's node.
 //!
 //! Departures (config `[detector]`, 0 = the thesis): `fit_gate_m` fits only
 //! the pixels near the prior circle (validation gate), `inner_filter_min_keep`
@@ -22,12 +25,18 @@ pub mod bilateral;
 pub mod blobs;
 mod canvas;
 pub mod cfar;
+mod circle;
+mod detection;
 mod detector;
+mod distance;
 mod error;
 pub mod evidence;
 pub mod fit;
+mod posts;
+pub mod prior;
 pub mod process;
 mod scan;
+mod segment;
 pub mod synth;
 pub mod wall;
 
@@ -35,12 +44,13 @@ pub use bilateral::{
     bilateral_filter, bilateral_threshold_fast, threshold, Accumulation, Bilateral,
 };
 pub use blobs::{label_blobs, Blob, Run};
-pub use canvas::GrayCanvas;
-pub use detector::{
-    fit_distance_correction, m_to_px, prior_from_pose, px_to_m, Detection, Detector, Dump,
-};
+pub use canvas::{canvas_m_per_px, m_to_px, px_to_m, GrayCanvas};
+pub use detection::{Detection, Dump};
+pub use detector::Detector;
+pub use distance::fit_distance_correction;
 pub use error::DetectError;
 pub use fit::{fit_circle, fit_with_inner_filter, CircleFit};
+pub use prior::{prior_from_pose, PriorTracker};
 pub use scan::{validate_frame, ScanConverter};
 
 #[cfg(test)]

@@ -127,7 +127,7 @@ impl ScanConverter {
         Self::new(
             shared_types::CANVAS_WIDTH_PX,
             shared_types::CANVAS_HEIGHT_PX,
-            range_max_m / shared_types::CANVAS_HEIGHT_PX as f64,
+            crate::canvas::canvas_m_per_px(range_max_m),
         )
     }
 

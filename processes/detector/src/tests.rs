@@ -1,5 +1,6 @@
 use super::*;
 use netinspect_config::{Config, DetectorConfig};
+use shared_types::frames::Mount;
 use shared_types::{invalid_reason, SonarFrame, MAX_BEAMS};
 
 fn cfg() -> Config {
@@ -360,14 +361,15 @@ fn implausible_jump_and_prior_from_pose() {
     let mut d = detector();
     let m = d.m_per_px();
     // Eq. 4.16-4.18: start of Section 6.2.2, cage 15 m north, sonar 0.2 m forward.
-    let p = prior_from_pose([30.0, 0.0], [15.0, 0.0], 0.0, [0.2, 0.0, 0.0], m);
+    let sonar_ahead = Mount::new([0.2, 0.0, 0.0]);
+    let p = prior_from_pose([30.0, 0.0], [15.0, 0.0], 0.0, &sonar_ahead, m);
     assert!(dist(p, [256.0, 598.0 - 14.8 / m]) < 1e-9);
     // Facing east, the cage to the north is on the port side (x < w/2).
     let p = prior_from_pose(
         [30.0, 0.0],
         [20.0, 0.0],
         std::f64::consts::FRAC_PI_2,
-        [0.0; 3],
+        &Mount::new([0.0; 3]),
         m,
     );
     assert!(dist(p, [256.0 - 10.0 / m, 598.0]) < 1e-6);
@@ -1373,7 +1375,7 @@ fn the_cfar_along_range_finds_the_cage_through_a_time_varied_gain() {
     for (i, d_m) in [2.5, 4.0].into_iter().enumerate() {
         for ping in 0..4u64 {
             // The sonar d_m in front of the post circle, facing the centre.
-            let x = centre[0] - r - d_m - c.sonar.mount_position_body_m[0];
+            let x = centre[0] - r - d_m - Mount::new(c.sonar.mount_position_body_m).forward_m();
             let pose = SonarPose {
                 position_ned_m: [x, centre[1], 2.5],
                 yaw_rad: 0.0,

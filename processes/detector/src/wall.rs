@@ -12,9 +12,18 @@
 //! for the arc, total least squares for the line). The distance to the net
 //! and the bearing of its normal come from the model; returns off the model
 //! never shorten the distance.
+//!
+//! In the detector this is stage 2 in net-following mode
+//! (`Detector::follow_wall`, with the last wall's gates while tracking);
+//! the distance is the sonar's plus the mount's forward offset (the
+//! vehicle centre's, Eq. 6.11).
 
+use crate::blobs::Blob;
+use crate::canvas::px_to_m;
 use crate::fit::fit_circle;
 use crate::synth::SplitMix;
+use crate::{evidence, Detection, Detector, Dump, GrayCanvas};
+use shared_types::invalid_reason;
 
 /// The wall's geometric model.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -503,6 +512,156 @@ pub fn fit_wall(
         bow_px,
         mse_px2,
     })
+}
+
+impl Detector {
+    /// Net following: the wall from the last valid one's gates while
+    /// tracking (a valid wall within `reacquire_after_invalid` pings), else
+    /// from the whole image; the wall kept for the next ping.
+    pub(crate) fn follow_wall(
+        &mut self,
+        canvas: &GrayCanvas,
+        blobs: &[Blob],
+        sonar: [f64; 2],
+        wp: &WallParams,
+        dump: Option<&mut Dump>,
+    ) -> Detection {
+        let tracking = self.misses < self.cfg.reacquire_after_invalid;
+        let prior = self
+            .previous_wall
+            .filter(|_| tracking)
+            .map(|(d, a)| WallPrior {
+                distance_px: d,
+                bearing_rad: a,
+                gate_px: self.cfg.wall_gate_m / self.m_per_px,
+                gate_rad: self.cfg.wall_gate_deg.to_radians(),
+            });
+        let det = self.wall_stage(canvas, blobs, sonar, wp, prior.as_ref(), dump);
+        self.previous_wall = if det.valid {
+            Some((
+                (det.distance_m - self.mount.forward_m()) / self.m_per_px,
+                det.alpha_rad,
+            ))
+        } else {
+            self.previous_wall.filter(|_| tracking)
+        };
+        det
+    }
+
+    /// Net following (issue 17, wall.rs): the net band in front of the
+    /// vehicle, fitted to every blob's pixels without a prior. The
+    /// measurement is the post-circle one with the wall's geometry: the
+    /// centre is the arc's (for a line, the point a pen radius beyond the
+    /// net along its normal), so α (Eq. 5.26) is the bearing of the net's
+    /// normal; the distance is the model's, along that normal.
+    fn wall_stage(
+        &self,
+        canvas: &GrayCanvas,
+        blobs: &[Blob],
+        sonar: [f64; 2],
+        wp: &WallParams,
+        prior: Option<&WallPrior>,
+        dump: Option<&mut Dump>,
+    ) -> Detection {
+        let cfg = &self.cfg;
+        let mut det = Detection::invalid(invalid_reason::NO_BLOBS);
+        det.n_blobs = blobs.len() as u32;
+        let Some(nearest) = blobs
+            .iter()
+            .min_by(|a, b| a.centroid_dist(sonar).total_cmp(&b.centroid_dist(sonar)))
+        else {
+            return det;
+        };
+        // The thesis's distance (Eq. 4.24) for comparison.
+        self.set_distance(&mut det, nearest, sonar);
+        det.thesis_distance_m = det.distance_m;
+        let n_px: usize = blobs.iter().map(|b| b.area as usize).sum();
+        let stride = n_px.div_ceil(cfg.max_fit_points.max(1) as usize).max(1);
+        let points: Vec<[f64; 2]> = blobs
+            .iter()
+            .flat_map(|b| b.pixels())
+            .step_by(stride)
+            .collect();
+        det.n_points = points.len() as u32;
+        if points.len() < cfg.min_points.max(3) as usize {
+            det.reason = invalid_reason::TOO_FEW_POINTS;
+            return det;
+        }
+        let (w, h) = (canvas.width() as f64, canvas.height() as f64);
+        let in_view = |q: [f64; 2]| {
+            q[0] >= 0.0
+                && q[1] >= 0.0
+                && q[0] < w
+                && q[1] < h
+                && canvas.get(q[0] as usize, q[1] as usize) > 0
+        };
+        let f = match fit_wall(&points, sonar, &in_view, prior, wp) {
+            Ok(f) => f,
+            Err(e) => {
+                det.reason = match e {
+                    WallReject::TooFewPoints => invalid_reason::TOO_FEW_POINTS,
+                    WallReject::FitFailed => invalid_reason::FIT_FAILED,
+                    WallReject::NoSupport { span_rad, .. } => {
+                        det.support_deg = span_rad.to_degrees();
+                        invalid_reason::NO_SUPPORT
+                    }
+                };
+                return det;
+            }
+        };
+        let center = f.center_px.unwrap_or([
+            f.foot_px[0] + f.normal[0] * self.r_px,
+            f.foot_px[1] + f.normal[1] * self.r_px,
+        ]);
+        det.center_px = center;
+        det.center_m = px_to_m(center, self.m_per_px);
+        // Eq. 5.26.
+        det.alpha_rad = (-(sonar[0] - center[0])).atan2(sonar[1] - center[1]);
+        // The model's distance is the sonar's; the vehicle centre's (Eq.
+        // 6.11, guidance's d_desired) is the mount's forward offset more.
+        det.distance_m = f.distance_px * self.m_per_px + self.mount.forward_m();
+        // Eq. 6.13's f(γ) corrects the nearest blob's distance; the model's
+        // needs none.
+        det.distance_corrected_m = det.distance_m;
+        det.nearest_blob_px = f.foot_px;
+        // Eq. 6.12 at the model's nearest point.
+        det.gamma_rad = (sonar[0] - f.foot_px[0]).atan2(sonar[1] - f.foot_px[1]);
+        det.mse_px2 = f.mse_px2;
+        det.n_points = f.inliers.len() as u32;
+        det.support_deg = f.span_rad.to_degrees();
+        if let WallModel::Arc { r_px } = wp.model {
+            let band = cfg.wall_band_m / self.m_per_px;
+            let s = evidence::circle_support(
+                canvas,
+                &self.binary,
+                center,
+                r_px,
+                band,
+                0.1 / self.m_per_px,
+                0.3 / self.m_per_px,
+            );
+            det.contrast_grey = s.contrast();
+        }
+        if let Some(d) = dump {
+            d.blobs = blobs.iter().map(|b| (b.centroid, b.area)).collect();
+            d.points = f.inliers;
+            d.radius_px = match wp.model {
+                WallModel::Arc { r_px } => r_px,
+                WallModel::Line => self.r_px,
+            };
+            d.prior_px = center;
+        }
+        if cfg.min_contrast_grey > 0.0
+            && matches!(wp.model, WallModel::Arc { .. })
+            && det.contrast_grey < cfg.min_contrast_grey
+        {
+            det.reason = invalid_reason::LOW_CONTRAST;
+            return det;
+        }
+        det.valid = true;
+        det.reason = invalid_reason::NONE;
+        det
+    }
 }
 
 #[cfg(test)]

@@ -1,0 +1,185 @@
+//! Stage 3, the circle's evidence (issue 16, evidence.rs): its support and
+//! contrast in the image, and the posts it explains on the configured
+//! lattice (with the slide along the line of sight, `lattice_search_m`),
+//! the share of the visible sites, and the lattice's phase.
+
+use crate::acquire::FULL_WEIGHT_AREA_PX;
+use crate::blobs::Blob;
+use crate::{evidence, Detection, Detector, GrayCanvas};
+use shared_types::invalid_reason;
+
+impl Detector {
+    /// The post lattice of the configured cage: the post circle, the
+    /// evidence band, the posts' spacing within the band's angle, compact
+    /// blobs only.
+    pub(crate) fn lattice(&self) -> evidence::Lattice {
+        let band_px = self.cfg.evidence_band_m / self.m_per_px;
+        evidence::Lattice {
+            r_px: self.r_px,
+            band_px,
+            spacing_rad: self.post_step_rad,
+            tol_rad: band_px / self.r_px,
+            max_elongation: self.cfg.post_max_elongation,
+        }
+    }
+
+    /// The phase of the post lattice on the circle centred at `center`
+    /// (px) in {M}: the angle about the centre, from x (forward) towards y
+    /// (starboard), of one post, in [0, 2π / `post_count`); NaN without
+    /// posts or with fewer than two on the lattice. The fitted circle is
+    /// the posts' faces, the axes' circle moved along the line of sight:
+    /// the posts' angles about either centre are the same.
+    pub(crate) fn post_phase_m(&self, blobs: &[Blob], center: [f64; 2]) -> f64 {
+        if self.post_step_rad <= 0.0 {
+            return f64::NAN;
+        }
+        evidence::lattice_phase(blobs, center, &self.lattice())
+            // Canvas angle a (x right = starboard, y down = aft) → {M}: a + π/2.
+            .map_or(f64::NAN, |(a, _)| {
+                (a + std::f64::consts::FRAC_PI_2).rem_euclid(self.post_step_rad)
+            })
+    }
+
+    /// The circle explains fewer than `min_visible_share` of the posts its
+    /// lattice puts in the fan.
+    pub(crate) fn too_few_of_visible(&self, det: &Detection) -> bool {
+        self.cfg.min_visible_share > 0.0
+            && det.sites_visible > 0
+            && det.returns < self.cfg.min_visible_share * f64::from(det.sites_visible)
+    }
+
+    /// Separate returns the circle centred at `center` explains: posts on
+    /// the configured spacing (evidence::lattice_returns); without posts,
+    /// blobs on the circle (evidence::blobs_on_circle).
+    /// With the grey canvas, also the lattice's sites in the fan (see
+    /// [`evidence::visible_sites`]; 0 without posts or canvas).
+    pub fn lattice_on(
+        &self,
+        canvas: Option<&GrayCanvas>,
+        blobs: &[Blob],
+        center: [f64; 2],
+    ) -> (f64, u32) {
+        let band_px = self.cfg.evidence_band_m / self.m_per_px;
+        if self.post_step_rad > 0.0 {
+            let (n, phase) = evidence::lattice_returns(blobs, center, &self.lattice());
+            let visible = canvas.map_or(0, |g| {
+                evidence::visible_sites(g, center, self.r_px, self.post_step_rad, phase)
+            });
+            (f64::from(n), visible)
+        } else {
+            (
+                evidence::blobs_on_circle(blobs, center, self.r_px, band_px, FULL_WEIGHT_AREA_PX),
+                0,
+            )
+        }
+    }
+
+    /// Validity from the image's evidence (evidence.rs): a sparse
+    /// thresholded fan, and a fitted circle supported by returns in its band
+    /// that stand out from the water outside it.
+    pub(crate) fn check_evidence(&self, canvas: &GrayCanvas, det: &mut Detection) {
+        let cfg = &self.cfg;
+        let fail = |det: &mut Detection, reason| {
+            det.valid = false;
+            det.reason = reason;
+        };
+        let band = cfg.evidence_band_m / self.m_per_px;
+        let s = evidence::circle_support(
+            canvas,
+            &self.binary,
+            det.center_px,
+            self.r_px,
+            band,
+            0.1 / self.m_per_px,
+            0.3 / self.m_per_px,
+        );
+        det.support_deg = s.span_deg();
+        det.contrast_grey = s.contrast();
+        if cfg.min_support_deg > 0.0 && det.support_deg < cfg.min_support_deg {
+            return fail(det, invalid_reason::NO_SUPPORT);
+        }
+        if cfg.min_contrast_grey > 0.0 && det.contrast_grey < cfg.min_contrast_grey {
+            fail(det, invalid_reason::LOW_CONTRAST);
+        }
+    }
+
+    /// Counts the posts the valid circle `det` explains (`returns`,
+    /// `sites_visible`: [`Self::lattice_on`]). IMPROVEMENT
+    /// (`lattice_search_m`): the circle first slides along the sonar's line
+    /// of sight, up to that far in steps of `evidence_band_m` / 3, to the
+    /// centre whose lattice explains the most posts (the middle of the run
+    /// of such slides nearest to none) if that centre explains more than
+    /// the fitted one and at least `slide_min` posts (infinite: no slide);
+    /// a circle fitted to a net that hangs inside the posts, or is pushed
+    /// in by the current, sits beyond the near posts and misses the far
+    /// ones.
+    pub(crate) fn count_posts(
+        &self,
+        canvas: &GrayCanvas,
+        blobs: &[Blob],
+        sonar: [f64; 2],
+        slide_min: f64,
+        det: &mut Detection,
+    ) {
+        let (returns, visible) = self.lattice_on(Some(canvas), blobs, det.center_px);
+        (det.returns, det.sites_visible) = (returns, visible);
+        let step_m = self.cfg.evidence_band_m / 3.0;
+        if !slide_min.is_finite()
+            || self.post_step_rad <= 0.0
+            || self.cfg.lattice_search_m <= 0.0
+            || step_m <= 0.0
+        {
+            return;
+        }
+        let c = det.center_px;
+        let k_max = (self.cfg.lattice_search_m / step_m).floor() as i32;
+        let at = |k: f64| self.along_sight(c, sonar, k * step_m / self.m_per_px);
+        // Only blobs with a pixel within the band plus the slide of the
+        // circle can be on a slid circle's band (the same counts, fewer
+        // pixels to visit on each of the 2 k_max + 1 circles).
+        let reach_px = (self.cfg.evidence_band_m + self.cfg.lattice_search_m) / self.m_per_px;
+        let reach = evidence::Band::new(self.r_px, reach_px);
+        let near: Vec<Blob> = blobs
+            .iter()
+            .filter(|b| b.pixels().any(|q| reach.holds(q[0] - c[0], q[1] - c[1])))
+            .cloned()
+            .collect();
+        // The unslid circle's count is `returns`; a best slide beats it, so
+        // its run never contains k = 0.
+        let counts: Vec<(i32, f64)> = (-k_max..=k_max)
+            .filter(|k| *k != 0)
+            .map(|k| (k, self.lattice_on(None, &near, at(f64::from(k))).0))
+            .collect();
+        let best = counts.iter().map(|c| c.1).fold(returns, f64::max);
+        // A slide is a small search: it must meet the search's standard.
+        if best <= returns || best < slide_min {
+            return;
+        }
+        // The middle of the run of best slides nearest to none: the posts'
+        // band is as wide as the run, its centre the circle through them.
+        let Some(k0) = counts
+            .iter()
+            .filter(|c| c.1 == best)
+            .min_by_key(|c| c.0.abs())
+            .map(|c| c.0)
+        else {
+            return;
+        };
+        let in_run = |k: i32| counts.iter().any(|c| c.0 == k && c.1 == best);
+        let (mut lo, mut hi) = (k0, k0);
+        while in_run(lo - 1) {
+            lo -= 1;
+        }
+        while in_run(hi + 1) {
+            hi += 1;
+        }
+        let mut q = at(0.5 * f64::from(lo + hi));
+        let mut counted = self.lattice_on(Some(canvas), &near, q);
+        if counted.0 < best {
+            q = at(f64::from(k0));
+            counted = self.lattice_on(Some(canvas), &near, q);
+        }
+        self.place_center(det, blobs, sonar, q);
+        (det.returns, det.sites_visible) = counted;
+    }
+}

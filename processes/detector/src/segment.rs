@@ -1,0 +1,142 @@
+//! Stage 1, the image: evidence that the frame holds an image (issue 16,
+//! evidence.rs), ξ of Eq. 4.8 (fixed, over the water's level, or the CFAR
+//! along range: bilateral.rs, cfar.rs), the bilateral filter fused with the
+//! threshold (Eq. 4.5–4.8) and the 8-connected blobs (blobs.rs).
+
+use std::time::Instant;
+
+use shared_types::stage;
+
+use crate::bilateral::threshold;
+use crate::blobs::{label_blobs, Blob};
+use crate::detector::ns;
+use crate::{evidence, Detection, Detector, Dump, GrayCanvas};
+
+/// What the image stage hands the model stage.
+pub(crate) struct Segmented {
+    /// The blobs of the binary image (at least `min_blob_area_px`).
+    pub(crate) blobs: Vec<Blob>,
+    /// Share of the fan white after the threshold.
+    pub(crate) white_share: f64,
+    /// The lowest and highest ξ used, grey.
+    pub(crate) xi_grey: [u8; 2],
+    /// ns per stage so far.
+    pub(crate) stage_ns: [u64; stage::COUNT],
+}
+
+impl Segmented {
+    /// `det` with this image's figures (stage times, white share, ξ).
+    pub(crate) fn stamp(&self, mut det: Detection) -> Detection {
+        det.stage_ns = self.stage_ns;
+        det.white_share = self.white_share;
+        det.xi_grey = self.xi_grey;
+        det
+    }
+}
+
+impl Detector {
+    /// The binary image of `canvas` (kept in `self.binary`) and its blobs;
+    /// `Err`: the frame holds no image (`invalid_reason` of
+    /// [`evidence::frame_reason`]).
+    pub(crate) fn segment(
+        &mut self,
+        canvas: &GrayCanvas,
+        fan_px: Option<usize>,
+        sonar: [f64; 2],
+        dump: Option<&mut Dump>,
+    ) -> Result<Segmented, u32> {
+        // Evidence (issue 16): is there an image at all?
+        // The CFAR threshold reads the frame's histogram; the frame's
+        // counts then come from it too (one pass).
+        let t_xi = Instant::now();
+        let hist = (self.cfg.threshold_false_alarm > 0.0).then(|| match &mut self.cfar {
+            Some(c) => c.count(canvas),
+            None => crate::bilateral::grey_histogram(canvas),
+        });
+        let stats = match &hist {
+            Some(h) => evidence::frame_stats_of(h, fan_px),
+            None => evidence::frame_stats(canvas, fan_px),
+        };
+        if let Some(r) = evidence::frame_reason(
+            &stats,
+            self.cfg.blank_share,
+            self.cfg.saturated_share,
+            self.cfg.threshold,
+        ) {
+            return Err(r);
+        }
+        let mut stage_ns = [0u64; stage::COUNT];
+
+        // Bilateral + threshold (Eq. 4.5–4.8); ξ fixed, at the water's
+        // false-alarm share (a Weibull CFAR) or over the water's level.
+        let xi = if let Some(h) = &hist {
+            crate::bilateral::weibull_threshold(
+                h,
+                fan_px,
+                self.cfg.threshold,
+                self.cfg.threshold_false_alarm,
+                self.cfg.threshold_floor_above_median_grey,
+            )
+        } else {
+            crate::bilateral::frame_threshold_at(
+                canvas,
+                fan_px,
+                self.cfg.threshold,
+                self.cfg.threshold_above_median_grey,
+                self.cfg.threshold_level_quantile,
+            )
+        };
+        // Along range: each ring's own ξ, the whole fan's where it has none.
+        let xi_map = match (&mut self.cfar, &hist) {
+            (Some(c), Some(_)) => Some(c.thresholds(
+                xi,
+                self.cfg.threshold_false_alarm,
+                self.cfg.threshold_floor_above_median_grey,
+            )),
+            _ => None,
+        };
+        let xi_grey = xi_map.as_ref().map_or([xi, xi], |m| {
+            [
+                m.iter().copied().min().unwrap_or(xi),
+                m.iter().copied().max().unwrap_or(xi),
+            ]
+        });
+        // The threshold stage: ξ's computation (and, with a dump, the
+        // thresholding of the full filter's image).
+        stage_ns[stage::THRESHOLD] = ns(t_xi);
+        let t = Instant::now();
+        let mut binary = std::mem::take(&mut self.binary);
+        if let Some(d) = dump {
+            let mut bf = GrayCanvas::thesis();
+            self.bilateral.filter(canvas, &mut bf);
+            stage_ns[stage::BILATERAL] = ns(t);
+            let t = Instant::now();
+            binary = match xi_map {
+                Some(m) => crate::cfar::threshold_map(&bf, m),
+                None => threshold(&bf, xi),
+            };
+            stage_ns[stage::THRESHOLD] += ns(t);
+            d.bilateral = bf;
+            d.binary = binary.clone();
+        } else {
+            match xi_map {
+                Some(m) => self.bilateral.filter_threshold_map(canvas, m, &mut binary),
+                None => self.bilateral.filter_threshold(canvas, xi, &mut binary),
+            }
+            stage_ns[stage::BILATERAL] = ns(t);
+        }
+
+        // Blobs.
+        let t = Instant::now();
+        let blobs = label_blobs(&binary, self.cfg.min_blob_area_px, sonar);
+        self.binary = binary;
+        stage_ns[stage::BLOBS] = ns(t);
+        let white_share = evidence::white_share(&self.binary, stats.fan_px);
+        Ok(Segmented {
+            blobs,
+            white_share,
+            xi_grey,
+            stage_ns,
+        })
+    }
+}
