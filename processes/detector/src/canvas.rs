@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use shared_types::{CANVAS_HEIGHT_PX, CANVAS_WIDTH_PX};
+use shared_types::{SonarFrame, CANVAS_HEIGHT_PX, CANVAS_WIDTH_PX};
 
 use crate::DetectError;
 
@@ -13,6 +13,22 @@ use crate::DetectError;
 /// detector, its scan converter, the prior tracker and the tools call it).
 pub fn canvas_m_per_px(range_max_m: f64) -> f64 {
     range_max_m / CANVAS_HEIGHT_PX as f64
+}
+
+/// The range the canvas spans for `frame`, m, for a detector set up for a
+/// sonar of `nominal_m` (`sonar.range_max_m`): the frame's far edge
+/// (`range_start_m + range_step_m · n_bins`), or `nominal_m` where that
+/// agrees with it to rounding (the simulator's frames: range / bins × bins;
+/// an image read back at another size) or is no range at all (a corrupt
+/// frame, rejected by the scan conversion). The detector and the prior
+/// tracker both scale a frame by [`canvas_m_per_px`] of this range.
+pub fn frame_canvas_range_m(nominal_m: f64, frame: &SonarFrame) -> f64 {
+    let far = frame.range_start_m + frame.range_step_m * f64::from(frame.n_bins);
+    if far.is_finite() && far > 0.0 && (far - nominal_m).abs() > 1e-9 * nominal_m {
+        far
+    } else {
+        nominal_m
+    }
 }
 
 /// {M} metres → canvas px (Eq. 4.18/4.19).

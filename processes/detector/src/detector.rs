@@ -18,10 +18,10 @@ use shared_types::frames::Mount;
 use shared_types::{invalid_reason, stage, SonarFrame};
 
 use crate::bilateral::{Accumulation, Bilateral};
-use crate::canvas::{canvas_dims, canvas_m_per_px, m_to_px};
+use crate::canvas::{canvas_dims, canvas_m_per_px, frame_canvas_range_m, m_to_px, px_to_m};
 use crate::cfar::RangeCfar;
 use crate::wall::{WallModel, WallParams};
-use crate::{DetectError, Detection, Dump, GrayCanvas, ScanConverter};
+use crate::{validate_frame, DetectError, Detection, Dump, GrayCanvas, ScanConverter};
 
 /// A tracked circle that explains this many returns more than an acquired
 /// one needs (`detector.acquire_min_returns`) is a cage: the track's check
@@ -39,7 +39,14 @@ pub(crate) fn ns(t: Instant) -> u64 {
 #[derive(Debug)]
 pub struct Detector {
     pub(crate) cfg: DetectorConfig,
-    /// Metres per canvas pixel ([`canvas_m_per_px`]).
+    /// The pen (the posts' geometry in metres, for a rescale).
+    scene: SceneConfig,
+    /// The configured sonar (its nominal range and its mount).
+    sonar: SonarConfig,
+    /// The range the canvas spans now, m: the configured one, or that of
+    /// the last frame of another range ([`frame_canvas_range_m`]).
+    range_m: f64,
+    /// Metres per canvas pixel ([`canvas_m_per_px`] of `range_m`).
     pub(crate) m_per_px: f64,
     /// r_px of Eq. 4.10.
     pub(crate) r_px: f64,
@@ -114,6 +121,9 @@ impl Detector {
         }
         Ok(Self {
             cfg: cfg.clone(),
+            scene: scene.clone(),
+            sonar: sonar.clone(),
+            range_m: range_max_m,
             m_per_px,
             r_px: r_m / m_per_px,
             d_pole_px: scene.post_spacing_m() / m_per_px,
@@ -188,7 +198,7 @@ impl Detector {
         }))
     }
 
-    /// Metres per canvas pixel.
+    /// Metres per canvas pixel (of the last frame's range).
     pub fn m_per_px(&self) -> f64 {
         self.m_per_px
     }
@@ -222,9 +232,37 @@ impl Detector {
         &self.bilateral
     }
 
+    /// The canvas scaled for `frame` ([`frame_canvas_range_m`]): a valid
+    /// frame of another range than the canvas's now rebuilds everything
+    /// measured in pixels (converter, radii, gates, CFAR rings) for its
+    /// range, the previous circle and wall carried over in metres.
+    fn scale_to(&mut self, frame: &SonarFrame) -> Result<(), DetectError> {
+        let range_m = frame_canvas_range_m(self.sonar.range_max_m, frame);
+        if range_m.to_bits() == self.range_m.to_bits() {
+            return Ok(());
+        }
+        validate_frame(frame)?;
+        let mut sonar = self.sonar.clone();
+        sonar.range_max_m = range_m;
+        let fresh = Self::new(&self.cfg, &self.scene, &sonar)?;
+        let (old, new) = (self.m_per_px, fresh.m_per_px);
+        *self = Self {
+            sonar: self.sonar.clone(),
+            previous_px: self.previous_px.map(|p| m_to_px(px_to_m(p, old), new)),
+            previous_wall: self.previous_wall.map(|(d, a)| (d * old / new, a)),
+            misses: self.misses,
+            since_search: self.since_search,
+            ..fresh
+        };
+        Ok(())
+    }
+
     /// Scan-converts and processes one polar frame.
     pub fn process_frame(&mut self, frame: &SonarFrame, prior_px: Option<[f64; 2]>) -> Detection {
         let t0 = Instant::now();
+        if self.scale_to(frame).is_err() {
+            return Detection::invalid(invalid_reason::BAD_FRAME);
+        }
         let mut gray = std::mem::take(&mut self.gray);
         let res = self.converter.convert(frame, &mut gray);
         let scan_ns = ns(t0);
@@ -274,7 +312,7 @@ impl Detector {
     ) -> (Detection, Dump) {
         let mut gray = GrayCanvas::thesis();
         let t0 = Instant::now();
-        if self.converter.convert(frame, &mut gray).is_err() {
+        if self.scale_to(frame).is_err() || self.converter.convert(frame, &mut gray).is_err() {
             return (
                 Detection::invalid(invalid_reason::BAD_FRAME),
                 Dump::default(),

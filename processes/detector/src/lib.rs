@@ -44,7 +44,7 @@ pub use bilateral::{
     bilateral_filter, bilateral_threshold_fast, threshold, Accumulation, Bilateral,
 };
 pub use blobs::{label_blobs, Blob, Run};
-pub use canvas::{canvas_m_per_px, m_to_px, px_to_m, GrayCanvas};
+pub use canvas::{canvas_m_per_px, frame_canvas_range_m, m_to_px, px_to_m, GrayCanvas};
 pub use detection::{Detection, Dump};
 pub use detector::Detector;
 pub use distance::fit_distance_correction;

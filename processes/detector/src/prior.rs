@@ -11,7 +11,7 @@ use netinspect_config::Config;
 use shared_types::frames::Mount;
 use shared_types::{invalid_reason, SonarFrame};
 
-use crate::canvas::{canvas_m_per_px, m_to_px};
+use crate::canvas::{canvas_m_per_px, frame_canvas_range_m, m_to_px};
 use crate::Detection;
 
 /// Eq. 4.16–4.18: the cage centre on the canvas from the vehicle pose:
@@ -36,8 +36,10 @@ pub struct PriorTracker {
     cage_center_ned: [f64; 2],
     /// The sonar on the vehicle ({M} ↔ {B}).
     mount: Mount,
-    /// The canvas scale ([`canvas_m_per_px`] of the sonar's range).
-    m_per_px: f64,
+    /// The sonar's configured range (`sonar.range_max_m`): the canvas
+    /// scale is [`canvas_m_per_px`] of [`frame_canvas_range_m`], as the
+    /// detector's.
+    range_max_m: f64,
     /// Last valid centre in {U} (NED) as seen through the navigation solution.
     last_world: Option<[f64; 2]>,
     confirm_pings: u32,
@@ -62,7 +64,7 @@ impl PriorTracker {
         Self {
             cage_center_ned: cfg.scene.cage_center_ned_m,
             mount: Mount::new(cfg.sonar.mount_position_body_m),
-            m_per_px: canvas_m_per_px(cfg.sonar.range_max_m),
+            range_max_m: cfg.sonar.range_max_m,
             last_world: None,
             confirm_pings: cfg.detector.confirm_pings,
             confirm_gate_m: cfg.detector.confirm_gate_m,
@@ -101,7 +103,8 @@ impl PriorTracker {
         let target = self
             .last_world
             .or(self.map.then_some(self.cage_center_ned))?;
-        Some(prior_from_pose(target, xy, yaw, &self.mount, self.m_per_px))
+        let m_per_px = canvas_m_per_px(frame_canvas_range_m(self.range_max_m, f));
+        Some(prior_from_pose(target, xy, yaw, &self.mount, m_per_px))
     }
 
     /// Remembers a valid estimate, and confirms a new track: a detection

@@ -1401,3 +1401,48 @@ fn the_cfar_along_range_finds_the_cage_through_a_time_varied_gain() {
     assert_eq!([found[0][0], found[1][0]], [n, n], "12 rings: {found:?}");
     assert!(found[0][1] * 2 < n, "one fit at 2.5 m: {found:?}");
 }
+
+/// A frame of another range than the configured one (a 30 m sonar through
+/// a detector and tracker configured for 15 m): the canvas is scaled from
+/// the frame, so the detector and the prior tracker measure it as those
+/// configured for 30 m do, and a frame of the configured range gives the
+/// configured scale back.
+#[test]
+fn a_frame_of_another_range_is_scaled_from_the_frame() {
+    use crate::PriorTracker;
+    use netinspect_sonar::{Simulator, SonarPose};
+    let c15 = cfg();
+    let mut c30 = cfg();
+    c30.sonar.range_max_m = 30.0;
+    let pose = SonarPose {
+        position_ned_m: [21.1, 0.0, 2.0],
+        yaw_rad: 0.0,
+    };
+    let mut f30 = SonarFrame::new_boxed();
+    Simulator::new(&c30)
+        .unwrap()
+        .render(&pose, 1, 0, &mut f30)
+        .unwrap();
+    f30.pose_valid = 1;
+    f30.set_pose(pose.position_ned_m, pose.yaw_rad);
+    assert_eq!(frame_canvas_range_m(15.0, &f30), 30.0);
+    let p15 = PriorTracker::new(&c15).prior_px(&f30).unwrap();
+    let p30 = PriorTracker::new(&c30).prior_px(&f30).unwrap();
+    assert_eq!(p15, p30);
+    let mut d15 = Detector::new(&c15.detector, &c15.scene, &c15.sonar).unwrap();
+    let mut d30 = Detector::new(&c30.detector, &c30.scene, &c30.sonar).unwrap();
+    let a = d15.process_frame(&f30, Some(p15));
+    let b = d30.process_frame(&f30, Some(p30));
+    assert!(a.valid, "{a:?}");
+    assert_eq!((a.center_m, a.distance_m), (b.center_m, b.distance_m));
+    assert_eq!(d15.m_per_px(), d30.m_per_px());
+    // The configured range again: the configured scale.
+    let mut f15 = SonarFrame::new_boxed();
+    Simulator::new(&c15)
+        .unwrap()
+        .render(&pose, 1, 0, &mut f15)
+        .unwrap();
+    assert_eq!(frame_canvas_range_m(15.0, &f15), 15.0);
+    d15.process_frame(&f15, None);
+    assert_eq!(d15.m_per_px(), canvas_m_per_px(15.0));
+}
