@@ -1,10 +1,52 @@
-//! The Cartesian grey canvas the thesis's image-space equations run on.
+//! The Cartesian grey canvas the thesis's image-space equations run on, and
+//! its geometry: the scale (m per px) and {M} ↔ canvas (Eq. 4.18/4.19).
 
 use std::path::Path;
 
-use shared_types::{CANVAS_HEIGHT_PX, CANVAS_WIDTH_PX};
+use shared_types::{SonarFrame, CANVAS_HEIGHT_PX, CANVAS_WIDTH_PX};
 
 use crate::DetectError;
+
+/// Metres per pixel of the thesis canvas for a sonar whose fan reaches
+/// `range_max_m` (Eq. 4.3): the fan's far edge on the canvas's top row, the
+/// sonar at its bottom. The one place the canvas scale is computed (the
+/// detector, its scan converter, the prior tracker and the tools call it).
+pub fn canvas_m_per_px(range_max_m: f64) -> f64 {
+    range_max_m / CANVAS_HEIGHT_PX as f64
+}
+
+/// The range the canvas spans for `frame`, m, for a detector set up for a
+/// sonar of `nominal_m` (`sonar.range_max_m`): the frame's far edge
+/// (`range_start_m + range_step_m · n_bins`), or `nominal_m` where that
+/// agrees with it to rounding (the simulator's frames: range / bins × bins;
+/// an image read back at another size) or is no range at all (a corrupt
+/// frame, rejected by the scan conversion). The detector and the prior
+/// tracker both scale a frame by [`canvas_m_per_px`] of this range.
+pub fn frame_canvas_range_m(nominal_m: f64, frame: &SonarFrame) -> f64 {
+    let far = frame.range_start_m + frame.range_step_m * f64::from(frame.n_bins);
+    if far.is_finite() && far > 0.0 && (far - nominal_m).abs() > 1e-9 * nominal_m {
+        far
+    } else {
+        nominal_m
+    }
+}
+
+/// {M} metres → canvas px (Eq. 4.18/4.19).
+pub fn m_to_px(m: [f64; 2], m_per_px: f64) -> [f64; 2] {
+    let (w, h) = canvas_dims();
+    [m[1] / m_per_px + w / 2.0, -m[0] / m_per_px + h]
+}
+
+/// Canvas px → {M} metres (inverse of [`m_to_px`]).
+pub fn px_to_m(p: [f64; 2], m_per_px: f64) -> [f64; 2] {
+    let (w, h) = canvas_dims();
+    [(h - p[1]) * m_per_px, (p[0] - w / 2.0) * m_per_px]
+}
+
+/// The thesis canvas's width and height, px.
+pub(crate) fn canvas_dims() -> (f64, f64) {
+    (CANVAS_WIDTH_PX as f64, CANVAS_HEIGHT_PX as f64)
+}
 
 /// A row-major 8-bit grey image. The thesis's canvas is 512 × 598 with the
 /// sonar at (w/2, h); other sizes are allowed for tests and tools.

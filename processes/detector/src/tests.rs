@@ -1,5 +1,6 @@
 use super::*;
 use netinspect_config::{Config, DetectorConfig};
+use shared_types::frames::Mount;
 use shared_types::{invalid_reason, SonarFrame, MAX_BEAMS};
 
 fn cfg() -> Config {
@@ -360,14 +361,15 @@ fn implausible_jump_and_prior_from_pose() {
     let mut d = detector();
     let m = d.m_per_px();
     // Eq. 4.16-4.18: start of Section 6.2.2, cage 15 m north, sonar 0.2 m forward.
-    let p = prior_from_pose([30.0, 0.0], [15.0, 0.0], 0.0, [0.2, 0.0, 0.0], m);
+    let sonar_ahead = Mount::new([0.2, 0.0, 0.0]);
+    let p = prior_from_pose([30.0, 0.0], [15.0, 0.0], 0.0, &sonar_ahead, m);
     assert!(dist(p, [256.0, 598.0 - 14.8 / m]) < 1e-9);
     // Facing east, the cage to the north is on the port side (x < w/2).
     let p = prior_from_pose(
         [30.0, 0.0],
         [20.0, 0.0],
         std::f64::consts::FRAC_PI_2,
-        [0.0; 3],
+        &Mount::new([0.0; 3]),
         m,
     );
     assert!(dist(p, [256.0 - 10.0 / m, 598.0]) < 1e-6);
@@ -1373,7 +1375,7 @@ fn the_cfar_along_range_finds_the_cage_through_a_time_varied_gain() {
     for (i, d_m) in [2.5, 4.0].into_iter().enumerate() {
         for ping in 0..4u64 {
             // The sonar d_m in front of the post circle, facing the centre.
-            let x = centre[0] - r - d_m - c.sonar.mount_position_body_m[0];
+            let x = centre[0] - r - d_m - Mount::new(c.sonar.mount_position_body_m).forward_m();
             let pose = SonarPose {
                 position_ned_m: [x, centre[1], 2.5],
                 yaw_rad: 0.0,
@@ -1398,4 +1400,49 @@ fn the_cfar_along_range_finds_the_cage_through_a_time_varied_gain() {
     }
     assert_eq!([found[0][0], found[1][0]], [n, n], "12 rings: {found:?}");
     assert!(found[0][1] * 2 < n, "one fit at 2.5 m: {found:?}");
+}
+
+/// A frame of another range than the configured one (a 30 m sonar through
+/// a detector and tracker configured for 15 m): the canvas is scaled from
+/// the frame, so the detector and the prior tracker measure it as those
+/// configured for 30 m do, and a frame of the configured range gives the
+/// configured scale back.
+#[test]
+fn a_frame_of_another_range_is_scaled_from_the_frame() {
+    use crate::PriorTracker;
+    use netinspect_sonar::{Simulator, SonarPose};
+    let c15 = cfg();
+    let mut c30 = cfg();
+    c30.sonar.range_max_m = 30.0;
+    let pose = SonarPose {
+        position_ned_m: [21.1, 0.0, 2.0],
+        yaw_rad: 0.0,
+    };
+    let mut f30 = SonarFrame::new_boxed();
+    Simulator::new(&c30)
+        .unwrap()
+        .render(&pose, 1, 0, &mut f30)
+        .unwrap();
+    f30.pose_valid = 1;
+    f30.set_pose(pose.position_ned_m, pose.yaw_rad);
+    assert_eq!(frame_canvas_range_m(15.0, &f30), 30.0);
+    let p15 = PriorTracker::new(&c15).prior_px(&f30).unwrap();
+    let p30 = PriorTracker::new(&c30).prior_px(&f30).unwrap();
+    assert_eq!(p15, p30);
+    let mut d15 = Detector::new(&c15.detector, &c15.scene, &c15.sonar).unwrap();
+    let mut d30 = Detector::new(&c30.detector, &c30.scene, &c30.sonar).unwrap();
+    let a = d15.process_frame(&f30, Some(p15));
+    let b = d30.process_frame(&f30, Some(p30));
+    assert!(a.valid, "{a:?}");
+    assert_eq!((a.center_m, a.distance_m), (b.center_m, b.distance_m));
+    assert_eq!(d15.m_per_px(), d30.m_per_px());
+    // The configured range again: the configured scale.
+    let mut f15 = SonarFrame::new_boxed();
+    Simulator::new(&c15)
+        .unwrap()
+        .render(&pose, 1, 0, &mut f15)
+        .unwrap();
+    assert_eq!(frame_canvas_range_m(15.0, &f15), 15.0);
+    d15.process_frame(&f15, None);
+    assert_eq!(d15.m_per_px(), canvas_m_per_px(15.0));
 }
