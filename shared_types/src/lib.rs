@@ -8,13 +8,21 @@
 //! [`SonarFrame::pose_yaw_rad`] for `pose_ned[5]`), plus the pure helpers
 //! every process shares: [`angle`] wrapping, [`time`] conversions and the
 //! coordinate [`frames`] (the sonar mount and the {M}/{B}/{U} transforms).
+//! With the feature `serde`, the messages are `Serialize` and `Deserialize`
+//! as their JSON views (names for codes, booleans for flags, text for byte
+//! strings: `serde_views`), those of the recording and of `--json`.
 //!
 //! Conventions: SI units, radians, NED world frame {U}, body {B} (x fore,
 //! y starboard, z down), sonar {M} (same axes as {B}, translated).
 
 pub mod angle;
 pub mod frames;
+#[cfg(feature = "serde")]
+pub mod serde_views;
 pub mod time;
+
+#[cfg(feature = "serde")]
+use serde_views as sv;
 
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
@@ -114,6 +122,8 @@ impl ProcessId {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("netinspect::Header")]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
 pub struct Header {
     /// Per-publisher sequence number, starting at 0.
     pub seq: u64,
@@ -124,6 +134,7 @@ pub struct Header {
     /// `CLOCK_MONOTONIC` at publish, ns.
     pub sent_mono_ns: u64,
     /// [`ProcessId`] of the publisher, as `u32`.
+    #[cfg_attr(feature = "serde", serde(with = "sv::process"))]
     pub source: u32,
     /// OS process id of the publisher.
     pub pid: u32,
@@ -142,6 +153,7 @@ pub mod tick_flags {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("netinspect::Tick")]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Tick {
     /// Common header; `stamp_ns` equals `sim_time_ns`.
     pub header: Header,
@@ -165,12 +177,14 @@ pub const TICK_ACK_READY: u64 = u64::MAX;
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("netinspect::TickAck")]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct TickAck {
     /// Common header.
     pub header: Header,
     /// The tick answered, or [`TICK_ACK_READY`].
     pub tick_seq: u64,
     /// [`ProcessId`] of the participant.
+    #[cfg_attr(feature = "serde", serde(with = "sv::process"))]
     pub process: u32,
     /// Bit set of [`ack_flags`].
     pub flags: u32,
@@ -186,6 +200,7 @@ pub mod ack_flags {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("netinspect::NavState")]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct NavState {
     /// Common header.
     pub header: Header,
@@ -233,6 +248,7 @@ pub const N_THRUSTERS: usize = 8;
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("netinspect::GroundTruth")]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GroundTruth {
     /// Common header.
     pub header: Header,
@@ -273,6 +289,7 @@ yaw_accessors!(
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("netinspect::ForceCommand")]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ForceCommand {
     /// Common header.
     pub header: Header,
@@ -348,6 +365,7 @@ impl Phase {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("netinspect::References")]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct References {
     /// Common header.
     pub header: Header,
@@ -366,6 +384,7 @@ pub struct References {
     /// Heading turned since encircling started, rad (lap counting).
     pub heading_travelled_rad: f64,
     /// [`Phase`] as u32.
+    #[cfg_attr(feature = "serde", serde(with = "sv::phase"))]
     pub phase: u32,
     /// Completed laps.
     pub laps: u32,
@@ -382,17 +401,23 @@ pub struct References {
     pub sway_accel_mps2: f64,
     /// The cage track at this step (crate `netinspect-track`; NaN without a
     /// track): distance from the vehicle centre to the post circle, m.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub track_distance_m: f64,
     /// The track's bearing α to the centre from the sonar, rad, positive to
     /// starboard.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub track_alpha_rad: f64,
     /// ḋ of the track, m/s.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub track_distance_rate_mps: f64,
     /// α̇ of the track, rad/s.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub track_alpha_rate_radps: f64,
     /// Covariance of (d, α): var d (m²), cov (m·rad), var α (rad²).
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub track_cov_d_alpha: [f64; 3],
     /// The tracked cage centre, NED (north, east), m.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub track_centre_ned_m: [f64; 2],
     /// `frame_seq` of the last measurement the track took in (0: none).
     pub track_frame_seq: u64,
@@ -404,6 +429,7 @@ pub struct References {
     /// north about the tracked centre of one post, in [0, 2π / posts), rad;
     /// the map's layout (0) until the sonar has seen the lattice; NaN with
     /// tracking off.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub track_post_phase_rad: f64,
 }
 
@@ -540,6 +566,7 @@ pub mod stage {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("netinspect::NetMeasurement")]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct NetMeasurement {
     /// Common header; `stamp_ns` is the ping time of the frame.
     pub header: Header,
@@ -547,55 +574,70 @@ pub struct NetMeasurement {
     pub frame_seq: u64,
     /// Centre (a, b) on the 512 × 598 canvas of the circle fitted to the
     /// returns (the posts' faces towards the sonar), px.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub center_px: [f64; 2],
     /// The cage's centre (the posts' axes) in {M}: x forward, y starboard,
     /// m; `center_px` moved one post radius away from the sonar.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub center_m: [f64; 2],
     /// Bearing α to the centre (Eq. 5.26), rad, positive to starboard.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub alpha_rad: f64,
     /// Distance to the nearest blob on the fitted circle (Eq. 4.24 over the
     /// blobs the model explains), m.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub distance_m: f64,
     /// Distance from the vehicle centre to the post circle, m:
     /// `distance_m` corrected with f(γ) (Eq. 6.13), or the model's own
     /// distance (from `center_m`) where the two disagree by more than
     /// `detector.evidence_band_m`.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub distance_corrected_m: f64,
     /// Angle γ of the nearest blob (Eq. 6.12), rad.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub gamma_rad: f64,
     /// Centroid of the nearest blob, px.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub nearest_blob_px: [f64; 2],
     /// Mean squared error of the final fit (Eq. 4.20), px².
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub mse_px2: f64,
     /// Sonar pose at ping time carried by the frame: x, y, z (NED, m), yaw (rad).
     pub ping_pose: [f64; 4],
     /// Time per stage, ns (indices in [`stage`]).
+    #[cfg_attr(feature = "serde", serde(with = "sv::stages"))]
     pub stage_ns: [u64; stage::COUNT],
     /// 1 when the estimate may be used.
+    #[cfg_attr(feature = "serde", serde(with = "sv::flag"))]
     pub valid: u32,
     /// Code from [`invalid_reason`].
+    #[cfg_attr(feature = "serde", serde(with = "sv::reason"))]
     pub reason: u32,
     /// Points used in the final fit.
     pub n_points: u32,
     /// Blobs found.
     pub n_blobs: u32,
     /// 1 when the pole detection of Section 4.4.3 ran and found the nearest pole.
+    #[cfg_attr(feature = "serde", serde(with = "sv::flag"))]
     pub pole_detected: u32,
     /// Blobs excluded as poles.
     pub n_poles: u32,
     /// LM iterations of the final fit.
     pub lm_iterations: u32,
     /// 1 when the frame carried a valid pose.
+    #[cfg_attr(feature = "serde", serde(with = "sv::flag"))]
     pub ping_pose_valid: u32,
     /// The thesis's distance (Eq. 4.24), uncorrected: to the nearest blob of
     /// any kind, m. Kept for comparison: `distance_m` is to the nearest blob
     /// on the fitted circle (a fish in front of the net does not shorten it).
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub thesis_distance_m: f64,
     /// Phase of the post lattice the fitted circle explains (issue 16 item
     /// 6), in {M}: the angle about the cage's centre, from x (forward)
     /// towards y (starboard), of one post, in [0, 2π / posts), rad; the
     /// posts stand at this angle plus multiples of 2π / posts. NaN when
     /// invalid, without posts, or with fewer than two posts on the lattice.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub post_phase_rad: f64,
 }
 
@@ -755,10 +797,12 @@ pub mod health_state {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("netinspect::Health")]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Health {
     /// Common header.
     pub header: Header,
     /// Loop name, NUL-padded.
+    #[cfg_attr(feature = "serde", serde(with = "sv::text"))]
     pub loop_name: [u8; 16],
     /// Configured period, ns.
     pub period_ns: u64,
@@ -781,6 +825,7 @@ pub struct Health {
     /// [`health_state`].
     pub state: u32,
     /// [`ProcessId`].
+    #[cfg_attr(feature = "serde", serde(with = "sv::process"))]
     pub process: u32,
 }
 
@@ -810,18 +855,22 @@ pub mod miss_kind {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("netinspect::DeadlineMiss")]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct DeadlineMiss {
     /// Common header.
     pub header: Header,
     /// Loop or input name, NUL-padded.
+    #[cfg_attr(feature = "serde", serde(with = "sv::text"))]
     pub name: [u8; 16],
     /// Bound that was missed, ns.
     pub bound_ns: u64,
     /// Measured value, ns.
     pub measured_ns: u64,
     /// [`miss_kind`].
+    #[cfg_attr(feature = "serde", serde(with = "sv::miss_kind"))]
     pub kind: u32,
     /// [`ProcessId`].
+    #[cfg_attr(feature = "serde", serde(with = "sv::process"))]
     pub process: u32,
 }
 
@@ -865,16 +914,21 @@ pub mod event_code {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("netinspect::MissionEvent")]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct MissionEvent {
     /// Common header.
     pub header: Header,
     /// Free text, NUL-padded UTF-8.
+    #[cfg_attr(feature = "serde", serde(with = "sv::text"))]
     pub text: [u8; 64],
     /// Numeric payload.
+    #[cfg_attr(feature = "serde", serde(with = "sv::nan_null"))]
     pub value: f64,
     /// [`event_code`].
+    #[cfg_attr(feature = "serde", serde(with = "sv::event_code"))]
     pub code: u32,
     /// [`ProcessId`].
+    #[cfg_attr(feature = "serde", serde(with = "sv::process"))]
     pub process: u32,
 }
 

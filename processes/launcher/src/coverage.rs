@@ -219,9 +219,7 @@ impl Coverage {
                 }
                 // A rectilinear (pinhole) camera: the image coordinates
                 // y/x and z/x in the camera frame within tan(fov/2).
-                let (sy, cy) = pose.yaw_rad.sin_cos();
-                let xc = cy * v[0] + sy * v[1];
-                let yc = -sy * v[0] + cy * v[1];
+                let [xc, yc] = shared_types::frames::rotate_ned_to_body([v[0], v[1]], pose.yaw_rad);
                 if xc <= 0.0 || (yc / xc).abs() > tan_h || (v[2] / xc).abs() > tan_v {
                     continue;
                 }

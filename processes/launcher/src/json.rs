@@ -1,48 +1,21 @@
 //! JSON views of the messages (MCAP recording, `--json` output) and JSON
-//! schemas derived from them.
+//! schemas derived from them. The messages' own views are their serde
+//! forms (`shared_types` feature `serde`: names for codes, booleans for
+//! flags, text for byte strings); here are the views of a frame (its
+//! geometry, its image) and of an event in `metrics.json`.
 
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
 use shared_types::*;
 
-/// The JSON view of a message [`Header`] (every recorded message has one).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct HeaderJson {
-    /// Per-publisher sequence number.
-    pub seq: u64,
-    /// Run time the data refers to, ns.
-    pub stamp_ns: u64,
-    /// Run time of publication, ns.
-    pub publish_ns: u64,
-    /// `CLOCK_MONOTONIC` at publish, ns.
-    pub sent_mono_ns: u64,
-    /// Publisher's process name (`unknown` for an unknown id).
-    pub source: String,
-    /// Publisher's OS pid.
-    pub pid: u32,
-}
-
-impl From<&Header> for HeaderJson {
-    fn from(h: &Header) -> Self {
-        Self {
-            seq: h.seq,
-            stamp_ns: h.stamp_ns,
-            publish_ns: h.publish_ns,
-            sent_mono_ns: h.sent_mono_ns,
-            source: process_name(h.source).to_string(),
-            pid: h.pid,
-        }
-    }
-}
-
 /// The JSON view of a [`MissionEvent`] (the recording, `events` in
-/// metrics.json).
+/// metrics.json). Its `code` is a name, also of events that are no
+/// `event_code` (the recorder's `recording_segment_dropped`).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct EventJson {
-    /// Its header.
-    pub header: HeaderJson,
+    /// Its header (`source` by name).
+    pub header: Header,
     /// Text.
     pub text: String,
     /// Value (None when not finite, `null` in JSON).
@@ -56,11 +29,14 @@ pub struct EventJson {
 impl From<&MissionEvent> for EventJson {
     fn from(e: &MissionEvent) -> Self {
         Self {
-            header: HeaderJson::from(&e.header),
+            header: e.header,
             text: str_of(&e.text).to_string(),
             value: e.value.is_finite().then_some(e.value),
             code: event_code::name(e.code).to_string(),
-            process: process_name(e.process).to_string(),
+            process: ProcessId::from_u32(e.process)
+                .map(|p| p.name())
+                .unwrap_or("unknown")
+                .to_string(),
         }
     }
 }
@@ -72,144 +48,49 @@ impl EventJson {
     }
 }
 
-fn process_name(id: u32) -> &'static str {
-    ProcessId::from_u32(id)
-        .map(|p| p.name())
-        .unwrap_or("unknown")
+/// The JSON object of a message: its serde view (serde_json's map, keys
+/// sorted).
+pub fn to_json<T: Serialize>(m: &T) -> Value {
+    // Numbers, strings, booleans and maps with string keys cannot fail.
+    serde_json::to_value(m).unwrap_or_default()
 }
 
-fn header(h: &Header) -> Value {
-    serde_json::to_value(HeaderJson::from(h)).unwrap_or_default()
-}
-
-/// A message with a JSON form.
-pub trait ToJson {
-    /// JSON object of the message.
-    fn to_json(&self) -> Value;
-}
-
-impl ToJson for Tick {
-    fn to_json(&self) -> Value {
-        json!({"header": header(&self.header), "tick_seq": self.tick_seq,
-               "sim_time_ns": self.sim_time_ns, "flags": self.flags,
-               "participants": self.participants})
-    }
-}
-
-impl ToJson for TickAck {
-    fn to_json(&self) -> Value {
-        json!({"header": header(&self.header), "tick_seq": self.tick_seq,
-               "process": ProcessId::from_u32(self.process).map(|p| p.name()).unwrap_or("unknown"),
-               "flags": self.flags})
-    }
-}
-
-impl ToJson for NavState {
-    fn to_json(&self) -> Value {
-        json!({"header": header(&self.header), "position_ned_m": self.position_ned_m,
-               "roll_pitch_yaw_rad": self.roll_pitch_yaw_rad, "body_velocity_mps": self.body_velocity_mps,
-               "body_rate_radps": self.body_rate_radps, "depth_m": self.depth_m})
-    }
-}
-
-impl ToJson for GroundTruth {
-    fn to_json(&self) -> Value {
-        json!({"header": header(&self.header), "position_ned_m": self.position_ned_m,
-               "roll_pitch_yaw_rad": self.roll_pitch_yaw_rad, "body_velocity_mps": self.body_velocity_mps,
-               "body_rate_radps": self.body_rate_radps,
-               "body_velocity_rel_water_mps": self.body_velocity_rel_water_mps,
-               "current_body_mps": self.current_body_mps, "current_ned_mps": self.current_ned_mps,
-               "tau_commanded": self.tau_commanded, "tau_achieved": self.tau_achieved,
-               "thruster_force_n": self.thruster_force_n, "thruster_rpm": self.thruster_rpm,
-               "thruster_saturated_mask": self.thruster_saturated_mask,
-               "rejected_commands": self.rejected_commands})
-    }
-}
-
-impl ToJson for ForceCommand {
-    fn to_json(&self) -> Value {
-        json!({"header": header(&self.header), "tau_surge_n": self.tau_surge_n,
-               "tau_sway_n": self.tau_sway_n, "tau_heave_n": self.tau_heave_n,
-               "tau_yaw_nm": self.tau_yaw_nm, "references_age_ns": self.references_age_ns,
-               "saturated_mask": self.saturated_mask, "safe_hold": self.safe_hold})
-    }
-}
-
-impl ToJson for References {
-    fn to_json(&self) -> Value {
-        json!({"header": header(&self.header), "surge_mps": self.surge_mps, "sway_mps": self.sway_mps,
-               "yaw_rad": self.yaw_rad, "depth_m": self.depth_m, "yaw_ref_rad": self.yaw_ref_rad,
-               "distance_error_m": self.distance_error_m,
-               "heading_travelled_rad": self.heading_travelled_rad,
-               "phase": Phase::from_u32(self.phase).map(|p| p.name()).unwrap_or("unknown"),
-               "laps": self.laps, "rate_ratio": self.rate_ratio,
-               "yaw_rate_radps": self.yaw_rate_radps, "surge_accel_mps2": self.surge_accel_mps2,
-               "sway_accel_mps2": self.sway_accel_mps2,
-               "track_distance_m": self.track_distance_m, "track_alpha_rad": self.track_alpha_rad,
-               "track_distance_rate_mps": self.track_distance_rate_mps,
-               "track_alpha_rate_radps": self.track_alpha_rate_radps,
-               "track_cov_d_alpha": self.track_cov_d_alpha, "track_centre_ned_m": self.track_centre_ned_m,
-               "track_frame_seq": self.track_frame_seq, "track_state": self.track_state,
-               "track_rejected": self.track_rejected,
-               "track_post_phase_rad": self.track_post_phase_rad})
-    }
-}
-
-impl ToJson for NetMeasurement {
-    fn to_json(&self) -> Value {
-        let mut stages = Map::new();
-        for (i, n) in stage::NAMES.iter().enumerate() {
-            stages.insert((*n).to_string(), json!(self.stage_ns[i]));
-        }
-        json!({"header": header(&self.header), "frame_seq": self.frame_seq,
-               "valid": self.valid == 1, "reason": invalid_reason::name(self.reason),
-               "center_px": self.center_px, "center_m": self.center_m, "alpha_rad": self.alpha_rad,
-               "distance_m": self.distance_m, "distance_corrected_m": self.distance_corrected_m,
-               "thesis_distance_m": self.thesis_distance_m, "post_phase_rad": self.post_phase_rad,
-               "gamma_rad": self.gamma_rad, "nearest_blob_px": self.nearest_blob_px,
-               "mse_px2": self.mse_px2, "ping_pose": self.ping_pose,
-               "ping_pose_valid": self.ping_pose_valid == 1, "stage_ns": stages,
-               "n_points": self.n_points, "n_blobs": self.n_blobs,
-               "pole_detected": self.pole_detected == 1, "n_poles": self.n_poles,
-               "lm_iterations": self.lm_iterations})
-    }
-}
-
-impl ToJson for Health {
-    fn to_json(&self) -> Value {
-        json!({"header": header(&self.header), "loop_name": str_of(&self.loop_name),
-               "period_ns": self.period_ns, "deadline_ns": self.deadline_ns,
-               "activations": self.activations, "misses": self.misses,
-               "jitter_p99_ns": self.jitter_p99_ns, "exec_p99_ns": self.exec_p99_ns,
-               "exec_max_ns": self.exec_max_ns, "input_age_max_ns": self.input_age_max_ns,
-               "rate_ratio": self.rate_ratio, "state": self.state,
-               "process": ProcessId::from_u32(self.process).map(|p| p.name()).unwrap_or("unknown")})
-    }
-}
-
-impl ToJson for DeadlineMiss {
-    fn to_json(&self) -> Value {
-        json!({"header": header(&self.header), "name": str_of(&self.name),
-               "bound_ns": self.bound_ns, "measured_ns": self.measured_ns,
-               "kind": miss_kind::name(self.kind),
-               "process": ProcessId::from_u32(self.process).map(|p| p.name()).unwrap_or("unknown")})
-    }
-}
-
-impl ToJson for MissionEvent {
-    fn to_json(&self) -> Value {
-        serde_json::to_value(EventJson::from(self)).unwrap_or_default()
-    }
+/// Geometry of a frame without the intensities (channel `/sonar/frame_meta`,
+/// `netinspect.SonarFrameMeta`; read back by the replay producer).
+#[derive(Serialize)]
+struct FrameMeta<'a> {
+    header: &'a Header,
+    producer: &'a str,
+    n_beams: u32,
+    n_bins: u32,
+    range_start_m: f64,
+    range_step_m: f64,
+    sound_speed_mps: f64,
+    frequency_hz: f64,
+    vertical_fov_rad: f64,
+    pose_ned: [f64; 6],
+    pose_valid: bool,
+    /// The `n_beams` azimuths in use.
+    beam_azimuth_rad: &'a [f32],
 }
 
 /// Geometry of a frame without the intensities (channel `/sonar/frame_meta`).
 pub fn frame_meta(f: &SonarFrame) -> Value {
     let n = (f.n_beams as usize).min(MAX_BEAMS);
-    json!({"header": header(&f.header), "producer": f.producer_name(), "n_beams": f.n_beams,
-           "n_bins": f.n_bins, "range_start_m": f.range_start_m, "range_step_m": f.range_step_m,
-           "sound_speed_mps": f.sound_speed_mps, "frequency_hz": f.frequency_hz,
-           "vertical_fov_rad": f.vertical_fov_rad, "pose_ned": f.pose_ned,
-           "pose_valid": f.pose_valid == 1, "beam_azimuth_rad": &f.beam_azimuth_rad[..n]})
+    to_json(&FrameMeta {
+        header: &f.header,
+        producer: f.producer_name(),
+        n_beams: f.n_beams,
+        n_bins: f.n_bins,
+        range_start_m: f.range_start_m,
+        range_step_m: f.range_step_m,
+        sound_speed_mps: f.sound_speed_mps,
+        frequency_hz: f.frequency_hz,
+        vertical_fov_rad: f.vertical_fov_rad,
+        pose_ned: f.pose_ned,
+        pose_valid: f.pose_valid == 1,
+        beam_azimuth_rad: &f.beam_azimuth_rad[..n],
+    })
 }
 
 /// The frame as a `foxglove.RawImage` (mono8, rows = range bins, columns = beams).
@@ -313,7 +194,7 @@ mod tests {
 
     #[test]
     fn schema_has_every_field() {
-        let v = NavState::default().to_json();
+        let v = to_json(&NavState::default());
         let s = schema_of("netinspect.NavState", &v);
         for k in ["header", "position_ned_m", "depth_m"] {
             assert!(s["properties"].get(k).is_some(), "{k}");

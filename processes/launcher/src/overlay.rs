@@ -175,9 +175,7 @@ pub fn annotations(
     let yaw = m.ping_yaw_rad();
     let post_px = (post_diameter_m / g.range_step_m.max(1e-6)).max(6.0);
     for p in map_posts_ned_m {
-        let (dn, de) = (p[0] - px, p[1] - py);
-        let fwd = dn * yaw.cos() + de * yaw.sin();
-        let stbd = -dn * yaw.sin() + de * yaw.cos();
+        let [fwd, stbd] = shared_types::frames::ned_to_body([px, py], yaw, *p);
         if let Some((x, y)) = g.pixel(fwd.hypot(stbd), stbd.atan2(fwd)) {
             circles.push(
                 json!({"timestamp": ts, "position": {"x": x, "y": y}, "diameter": post_px,

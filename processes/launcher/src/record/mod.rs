@@ -2,23 +2,37 @@
 //! to `recording.mcap` (JSON with JSON schemas; sonar frames as
 //! `foxglove.RawImage`), keeps the series the metrics and the report need,
 //! and writes `metrics.json`, `series.csv` and `ground_truth.csv` at the end.
+//!
+//! Parts: `mcap` (one MCAP file and its channels), `live_tap` (the live
+//! view fed with every message recorded), `rotation` (the recording as
+//! segments, the oldest deleted past the disk bound), `truth` (the pen as it
+//! is and the true poses: the truth of the metrics), [`csv`] (the CSV
+//! files); this module is the recorder itself.
+
+pub mod csv;
+mod live_tap;
+mod mcap;
+mod rotation;
+mod truth;
 
 use crate::coverage::{CameraPose, Coverage};
 use crate::footprint::FootprintSummary;
-use crate::json::{self, EventJson, ToJson};
+use crate::json::{self, EventJson};
 use crate::metrics::{self, LoopStats, MeasSample, Metrics, Sample};
 use crate::overlay::{self, FrameGeometry};
 use anyhow::{Context, Result};
+use live_tap::LiveTap;
 use netinspect_config::Config;
 use netinspect_runtime::ports::{Message, Sub};
 use netinspect_runtime::RunContext;
-use serde_json::Value;
+use rotation::Recording;
 use shared_types::time::{ns_to_s, s_to_ns};
 use shared_types::*;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use truth::Truth;
 
 /// Topics of the recording (MCAP channel names).
 pub const CHANNELS: &[(&str, &str)] = &[
@@ -32,299 +46,6 @@ pub const CHANNELS: &[(&str, &str)] = &[
     (topic::DEADLINE_MISS, "netinspect.DeadlineMiss"),
     (topic::EVENTS, "netinspect.MissionEvent"),
 ];
-
-/// One message on its way to the recording and the live view.
-struct Msg<'a> {
-    topic: &'a str,
-    schema_name: &'a str,
-    /// The message (its first one also gives the channel's schema).
-    v: &'a Value,
-    /// Its JSON bytes.
-    data: &'a [u8],
-    stamp_ns: u64,
-    log_ns: u64,
-}
-
-struct Mcap {
-    writer: mcap::Writer<BufWriter<File>>,
-    channels: BTreeMap<String, u16>,
-    seq: u32,
-    /// Message bytes written (before compression).
-    bytes: u64,
-    /// Log time of the first message, ns.
-    first_log_ns: Option<u64>,
-}
-
-impl Mcap {
-    fn create(path: &Path) -> Result<Self> {
-        let f = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        let writer = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .profile("")
-            .create(BufWriter::new(f))
-            .context("starting the MCAP writer")?;
-        Ok(Self {
-            writer,
-            channels: BTreeMap::new(),
-            seq: 0,
-            bytes: 0,
-            first_log_ns: None,
-        })
-    }
-
-    fn channel(&mut self, topic: &str, schema_name: &str, schema: &Value) -> Result<u16> {
-        if let Some(id) = self.channels.get(topic) {
-            return Ok(*id);
-        }
-        let schema_bytes = serde_json::to_vec(schema)?;
-        let sid = self
-            .writer
-            .add_schema(schema_name, "jsonschema", &schema_bytes)?;
-        let cid = self
-            .writer
-            .add_channel(sid, &format!("/{topic}"), "json", &BTreeMap::new())?;
-        self.channels.insert(topic.to_string(), cid);
-        Ok(cid)
-    }
-
-    fn write(&mut self, m: &Msg) -> Result<()> {
-        let cid = match self.channels.get(m.topic) {
-            Some(c) => *c,
-            None => self.channel(m.topic, m.schema_name, &schema_for(m.schema_name, m.v))?,
-        };
-        self.seq = self.seq.wrapping_add(1);
-        self.bytes += m.data.len() as u64;
-        self.first_log_ns.get_or_insert(m.log_ns);
-        self.writer.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: cid,
-                sequence: self.seq,
-                log_time: m.log_ns,
-                publish_time: m.stamp_ns,
-            },
-            m.data,
-        )?;
-        Ok(())
-    }
-}
-
-/// The JSON schema of a channel: the official one for the Foxglove types,
-/// else inferred from its first message.
-fn schema_for(schema_name: &str, v: &Value) -> Value {
-    let official = match schema_name {
-        "foxglove.RawImage" => return json::raw_image_schema(),
-        "foxglove.ImageAnnotations" => overlay::IMAGE_ANNOTATIONS_SCHEMA,
-        "foxglove.SceneUpdate" => overlay::SCENE_UPDATE_SCHEMA,
-        _ => return json::schema_of(schema_name, v),
-    };
-    serde_json::from_str(official).unwrap_or_else(|_| json::schema_of(schema_name, v))
-}
-
-/// The live view's side of the recording: every message recorded is offered
-/// to the live server, decimated in wall time (`[live]`).
-struct LiveTap {
-    server: netinspect_live::Server,
-    ids: BTreeMap<String, u32>,
-    last_sent: BTreeMap<String, std::time::Instant>,
-    min_gap: std::time::Duration,
-    min_frame_gap: std::time::Duration,
-    /// Ping time of the last frame sent live (its metadata and annotations follow it).
-    frame_stamp_ns: Option<u64>,
-    frame_sent_at: Option<std::time::Instant>,
-}
-
-impl LiveTap {
-    fn start(cfg: &netinspect_config::LiveConfig, run: &str) -> Result<Self> {
-        let server = netinspect_live::Server::start(netinspect_live::Options {
-            bind: cfg.bind.clone(),
-            max_clients: cfg.max_clients as usize,
-            client_queue: cfg.client_queue as usize,
-            name: format!("netinspect {run}"),
-        })?;
-        Ok(Self {
-            server,
-            ids: BTreeMap::new(),
-            last_sent: BTreeMap::new(),
-            min_gap: std::time::Duration::from_secs_f64(1.0 / cfg.max_channel_hz),
-            min_frame_gap: std::time::Duration::from_secs_f64(1.0 / cfg.max_frame_hz),
-            frame_stamp_ns: None,
-            frame_sent_at: None,
-        })
-    }
-
-    fn offer(&mut self, m: &Msg) {
-        let (topic, stamp_ns) = (m.topic, m.stamp_ns);
-        let id = match self.ids.get(topic) {
-            Some(id) => *id,
-            None => {
-                let id = self.server.channel(
-                    &format!("/{topic}"),
-                    m.schema_name,
-                    &schema_for(m.schema_name, m.v),
-                );
-                self.ids.insert(topic.to_string(), id);
-                id
-            }
-        };
-        let now = std::time::Instant::now();
-        let due = match topic {
-            // The frame group: the metadata comes first and decides (also
-            // when nobody subscribed to the metadata itself).
-            "sonar/frame_meta" => {
-                let due = self
-                    .frame_sent_at
-                    .is_none_or(|t| now.duration_since(t) >= self.min_frame_gap);
-                if due {
-                    self.frame_sent_at = Some(now);
-                    self.frame_stamp_ns = Some(stamp_ns);
-                }
-                due
-            }
-            t if t == topic::SONAR_FRAME || t == overlay::ANNOTATIONS_TOPIC => {
-                self.frame_stamp_ns == Some(stamp_ns)
-            }
-            t if t == topic::EVENTS || t == topic::DEADLINE_MISS => true,
-            _ if !self.server.subscribed(id) => false,
-            _ => {
-                let due = self
-                    .last_sent
-                    .get(topic)
-                    .is_none_or(|t| now.duration_since(*t) >= self.min_gap);
-                if due {
-                    self.last_sent.insert(topic.to_string(), now);
-                }
-                due
-            }
-        };
-        // (`publish` copies nothing for a channel nobody subscribed to.)
-        if due {
-            self.server.publish(id, m.log_ns, m.data);
-        }
-    }
-}
-
-/// The recording as one file, or (`[recording]` rotation on) as a sequence
-/// of segments `recording-NNNN.mcap`, each a complete MCAP file, the oldest
-/// deleted while the segments exceed `recording.max_total_mb`.
-struct Recording {
-    dir: PathBuf,
-    cfg: netinspect_config::RecordingConfig,
-    cur: Mcap,
-    cur_path: PathBuf,
-    index: u32,
-    /// Finished segments and their sizes on disk, oldest first.
-    closed: std::collections::VecDeque<(PathBuf, u64)>,
-    /// Segments deleted to bound the disk (file names), not yet reported.
-    dropped: Vec<String>,
-    /// The live view (`live.bind`), fed with every message recorded.
-    live: Option<LiveTap>,
-}
-
-impl Recording {
-    fn rotating(cfg: &netinspect_config::RecordingConfig) -> bool {
-        cfg.rotate_mb > 0.0 || cfg.rotate_s > 0.0
-    }
-
-    fn segment_path(dir: &Path, cfg: &netinspect_config::RecordingConfig, index: u32) -> PathBuf {
-        if Self::rotating(cfg) {
-            dir.join(format!("recording-{index:04}.mcap"))
-        } else {
-            dir.join("recording.mcap")
-        }
-    }
-
-    fn create(
-        dir: &Path,
-        cfg: &netinspect_config::RecordingConfig,
-        live: Option<LiveTap>,
-    ) -> Result<Self> {
-        let cur_path = Self::segment_path(dir, cfg, 0);
-        Ok(Self {
-            dir: dir.to_path_buf(),
-            cfg: cfg.clone(),
-            cur: Mcap::create(&cur_path)?,
-            cur_path,
-            index: 0,
-            closed: Default::default(),
-            dropped: Vec::new(),
-            live,
-        })
-    }
-
-    fn write(
-        &mut self,
-        topic: &str,
-        schema_name: &str,
-        v: &Value,
-        stamp_ns: u64,
-        log_ns: u64,
-    ) -> Result<()> {
-        if Self::rotating(&self.cfg) {
-            let by_size =
-                self.cfg.rotate_mb > 0.0 && self.cur.bytes as f64 >= self.cfg.rotate_mb * 1e6;
-            let by_time = self.cfg.rotate_s > 0.0
-                && self
-                    .cur
-                    .first_log_ns
-                    .is_some_and(|t0| ns_to_s(log_ns.saturating_sub(t0)) >= self.cfg.rotate_s);
-            if by_size || by_time {
-                self.rotate()?;
-            }
-        }
-        let data = serde_json::to_vec(v)?;
-        let m = Msg {
-            topic,
-            schema_name,
-            v,
-            data: &data,
-            stamp_ns,
-            log_ns,
-        };
-        self.cur.write(&m)?;
-        if let Some(l) = &mut self.live {
-            l.offer(&m);
-        }
-        Ok(())
-    }
-
-    /// Finishes the current segment, opens the next, and deletes the oldest
-    /// finished ones while they exceed the disk bound.
-    fn rotate(&mut self) -> Result<()> {
-        self.index += 1;
-        let next_path = Self::segment_path(&self.dir, &self.cfg, self.index);
-        let next = Mcap::create(&next_path)?;
-        let mut old = std::mem::replace(&mut self.cur, next);
-        old.writer
-            .finish()
-            .with_context(|| format!("finishing {}", self.cur_path.display()))?;
-        drop(old);
-        let size = std::fs::metadata(&self.cur_path).map_or(0, |m| m.len());
-        let done = std::mem::replace(&mut self.cur_path, next_path);
-        self.closed.push_back((done, size));
-        if self.cfg.max_total_mb > 0.0 {
-            let limit = (self.cfg.max_total_mb * 1e6) as u64;
-            while self.closed.iter().map(|c| c.1).sum::<u64>() > limit {
-                let Some((p, _)) = self.closed.pop_front() else {
-                    break;
-                };
-                std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
-                self.dropped.push(
-                    p.file_name()
-                        .map_or(String::new(), |n| n.to_string_lossy().into()),
-                );
-            }
-        }
-        Ok(())
-    }
-
-    fn finish(&mut self) -> Result<()> {
-        self.cur
-            .writer
-            .finish()
-            .with_context(|| format!("finishing {}", self.cur_path.display()))?;
-        Ok(())
-    }
-}
 
 /// Records one run.
 pub struct Recorder {
@@ -368,11 +89,9 @@ pub struct Recorder {
     drained_lockstep: bool,
     control_period_ns: u64,
     last_gt: Option<GroundTruth>,
-    /// The pen as it is (map error, deformation in current): the truth of
-    /// the distance metrics.
-    truth: netinspect_world::Structure,
-    /// Recent true vehicle poses (stamp, x, y, yaw): the truth at a ping.
-    truth_poses: std::collections::VecDeque<(u64, [f64; 3])>,
+    /// The pen as it is and the recent true poses: the truth of the
+    /// distance metrics.
+    truth: Truth,
     latency: crate::latency::Analyzer,
     /// Realtime: first ground-truth stamp (CLOCK_MONOTONIC), so series start at 0.
     t0_ns: Option<u64>,
@@ -426,16 +145,9 @@ impl Recorder {
             Some(tap)
         };
         let mcap = Recording::create(out, &cfg.recording, live)?;
-        let gt_path = out.join("ground_truth.csv");
-        let mut gt_csv = BufWriter::new(
-            File::create(&gt_path).with_context(|| format!("creating {}", gt_path.display()))?,
-        );
-        writeln!(
-            gt_csv,
-            "stamp_ns,x_m,y_m,z_m,yaw_rad,u_mps,v_mps,w_mps,r_radps,tau_u,tau_v,tau_w,tau_r"
-        )?;
-        let series_csv = csv_with_header(&out.join("series.csv"), SERIES_HEADER)?;
-        let meas_csv = csv_with_header(&out.join("measurements.csv"), MEAS_HEADER)?;
+        let gt_csv = csv::csv_with_header(&out.join("ground_truth.csv"), csv::GROUND_TRUTH_HEADER)?;
+        let series_csv = csv::csv_with_header(&out.join("series.csv"), csv::SERIES_HEADER)?;
+        let meas_csv = csv::csv_with_header(&out.join("measurements.csv"), csv::MEAS_HEADER)?;
         Ok(Self {
             out: out.to_path_buf(),
             series_csv,
@@ -478,14 +190,13 @@ impl Recorder {
             drained_lockstep: false,
             control_period_ns: s_to_ns(cfg.time.control_period_s),
             last_gt: None,
-            truth_poses: Default::default(),
             latency: crate::latency::Analyzer::new(
                 ctx.mode == netinspect_runtime::Mode::Lockstep,
                 false,
             )?,
             t0_ns: None,
             realtime: ctx.mode == netinspect_runtime::Mode::Realtime,
-            truth: netinspect_world::Structure::from_config(cfg),
+            truth: Truth::new(cfg, s_to_ns(cfg.time.control_period_s)),
             coverage: Coverage::new(netinspect_world::Structure::from_config(cfg), &cfg.camera),
             coverage_next_ns: 0,
             coverage_rec_next_ns: 0,
@@ -498,9 +209,14 @@ impl Recorder {
         })
     }
 
-    fn rec<T: Message + Copy + ToJson>(&mut self, topic: &str, schema: &str, m: &T) -> Result<()> {
+    fn rec<T: Message + Copy + serde::Serialize>(
+        &mut self,
+        topic: &str,
+        schema: &str,
+        m: &T,
+    ) -> Result<()> {
         let h = m.header();
-        let v = m.to_json();
+        let v = json::to_json(m);
         self.mcap
             .write(topic, schema, &v, h.stamp_ns, h.publish_ns.max(h.stamp_ns))
     }
@@ -611,10 +327,10 @@ impl Recorder {
             let t = self.last_gt.map_or(0, |g| g.header.stamp_ns);
             tracing::warn!("recording: {name} deleted (recording.max_total_mb)");
             self.events_log.push(EventJson {
-                header: json::HeaderJson {
+                header: Header {
                     stamp_ns: t,
                     publish_ns: t,
-                    source: ProcessId::Launcher.name().into(),
+                    source: ProcessId::Launcher as u32,
                     pid: std::process::id(),
                     ..Default::default()
                 },
@@ -639,32 +355,9 @@ impl Recorder {
 
     fn on_gt(&mut self, g: &GroundTruth) -> Result<()> {
         self.rec(topic::GROUND_TRUTH, "netinspect.GroundTruth", g)?;
-        let p = g.position_ned_m;
-        let bv = g.body_velocity_mps;
-        let t = g.tau_achieved;
-        writeln!(
-            self.gt_csv,
-            "{},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.6},{:.6},{:.6},{:.6}",
-            g.header.stamp_ns,
-            p[0],
-            p[1],
-            p[2],
-            g.yaw_rad(),
-            bv[0],
-            bv[1],
-            bv[2],
-            g.yaw_rate_radps(),
-            t[0],
-            t[1],
-            t[2],
-            t[3]
-        )?;
+        csv::write_ground_truth_row(&mut self.gt_csv, g)?;
         self.last_gt = Some(*g);
-        if self.truth_poses.len() == TRUTH_POSES {
-            self.truth_poses.pop_front();
-        }
-        self.truth_poses
-            .push_back((g.header.stamp_ns, [p[0], p[1], g.yaw_rad()]));
+        self.truth.remember(g);
         self.observe_coverage(g)?;
         self.record_scene(g)?;
         if !self.realtime
@@ -673,43 +366,14 @@ impl Recorder {
         {
             return Ok(());
         }
-        let sc = &self.cfg.scene;
-        // Ground truth: the cage where it really is (map + map error), its
-        // post circle at the vehicle's depth (posts lean in current).
-        let c = self.truth.post_circle_centre_at(p[2]);
-        let r_m = sc.post_radius_m();
         let t0 = if self.realtime {
             *self.t0_ns.get_or_insert(g.header.stamp_ns)
         } else {
             0
         };
-        let mut s = Sample {
-            t_s: ns_to_s(g.header.stamp_ns.saturating_sub(t0)),
-            x_m: p[0],
-            y_m: p[1],
-            z_m: p[2],
-            yaw_rad: g.yaw_rad(),
-            u_mps: bv[0],
-            v_mps: bv[1],
-            r_radps: g.yaw_rate_radps(),
-            uc_mps: g.current_body_mps[0],
-            vc_mps: g.current_body_mps[1],
-            d_actual_m: metrics::d_actual(p[0], p[1], c, r_m),
-            yaw_ideal_rad: metrics::yaw_ideal(p[0], p[1], c),
-            post_clearance_m: metrics::post_clearance(
-                p[0],
-                p[1],
-                &sc.true_post_positions_ned_m(c),
-                sc.post_diameter_m,
-            ),
-            rpm: [
-                g.thruster_rpm[0],
-                g.thruster_rpm[1],
-                g.thruster_rpm[2],
-                g.thruster_rpm[3],
-            ],
-            ..Default::default()
-        };
+        let mut s = self
+            .truth
+            .sample(g, ns_to_s(g.header.stamp_ns.saturating_sub(t0)));
         if let Some(r) = &self.last_refs {
             s.has_refs = true;
             s.surge_ref_mps = r.surge_mps;
@@ -721,7 +385,7 @@ impl Recorder {
         }
         self.track_audit
             .on_truth(self.last_refs.as_ref(), g.header.stamp_ns, s.d_actual_m);
-        write_series_row(&mut self.series_csv, &s)?;
+        csv::write_series_row(&mut self.series_csv, &s)?;
         self.samples.push(s);
         let (mem_s, period_s) = (
             self.cfg.recording.series_memory_s,
@@ -816,70 +480,10 @@ impl Recorder {
         Ok(())
     }
 
-    /// The true vehicle pose (x, y, yaw) within half a control period of
-    /// `stamp_ns`, if still remembered.
-    fn truth_pose_at(&self, stamp_ns: u64) -> Option<[f64; 3]> {
-        let tol = (self.control_period_ns / 2).max(1);
-        self.truth_poses
-            .iter()
-            .rev()
-            .find(|(t, _)| t.abs_diff(stamp_ns) <= tol)
-            .map(|(_, p)| *p)
-    }
-
     fn on_meas(&mut self, m: &NetMeasurement) {
         let t_s = ns_to_s(m.header.stamp_ns.saturating_sub(self.t0_ns.unwrap_or(0)));
-        let sc = &self.cfg.scene;
-        // The true cage (map + map error), its post circle at the ping's
-        // depth (posts lean in current): what the detector should find.
-        let z = if m.ping_pose_valid == 1 {
-            m.ping_position_ned_m()[2]
-        } else {
-            self.last_gt.map_or(0.0, |g| g.position_ned_m[2])
-        };
-        let c = self.truth.post_circle_centre_at(z);
-        // Truth at ping time: the true vehicle pose of that instant (the
-        // frame carries navigation's, which drifts); without one, the pose
-        // carried by the measurement (sonar pose).
-        let mount = self.cfg.sonar.mount_position_body_m;
-        let truth = self.truth_pose_at(m.header.stamp_ns);
-        let (d_act, cerr) = if truth.is_some() || m.ping_pose_valid == 1 {
-            let ([vx, vy], yaw) = match truth {
-                Some([x, y, yaw]) => ([x, y], yaw),
-                None => {
-                    let [sx, sy, _] = m.ping_position_ned_m();
-                    let yaw = m.ping_yaw_rad();
-                    (
-                        [
-                            sx - mount[0] * yaw.cos() + mount[1] * yaw.sin(),
-                            sy - mount[0] * yaw.sin() - mount[1] * yaw.cos(),
-                        ],
-                        yaw,
-                    )
-                }
-            };
-            let sx = vx + mount[0] * yaw.cos() - mount[1] * yaw.sin();
-            let sy = vy + mount[0] * yaw.sin() + mount[1] * yaw.cos();
-            let est_x = sx + m.center_m[0] * yaw.cos() - m.center_m[1] * yaw.sin();
-            let est_y = sy + m.center_m[0] * yaw.sin() + m.center_m[1] * yaw.cos();
-            (
-                metrics::d_actual(vx, vy, c, sc.post_radius_m()),
-                ((est_x - c[0]).powi(2) + (est_y - c[1]).powi(2)).sqrt(),
-            )
-        } else {
-            (f64::NAN, f64::NAN)
-        };
-        let x = MeasSample {
-            t_s,
-            valid: m.valid == 1,
-            d_m: m.distance_m,
-            d_corr_m: m.distance_corrected_m,
-            d_actual_m: d_act,
-            center_err_m: if m.valid == 1 { cerr } else { f64::NAN },
-            reason: m.reason,
-            n_points: m.n_points,
-            pole: m.pole_detected == 1,
-        };
+        let depth_m = self.last_gt.map_or(0.0, |g| g.position_ned_m[2]);
+        let x = self.truth.measurement(m, t_s, depth_m);
         self.meas_total += 1;
         self.meas_valid += u64::from(x.valid);
         self.track_audit.on_measurement(
@@ -888,7 +492,7 @@ impl Recorder {
             x.center_err_m,
             x.d_corr_m - x.d_actual_m,
         );
-        if let Err(e) = write_meas_row(&mut self.meas_csv, &x) {
+        if let Err(e) = csv::write_meas_row(&mut self.meas_csv, &x) {
             tracing::warn!("measurements.csv: {e}");
         }
         self.meas_samples.push(x);
@@ -995,13 +599,6 @@ fn write_coverage_png(path: &Path, c: &Coverage) -> Result<()> {
         .with_context(|| format!("writing {}", path.display()))
 }
 
-const SERIES_HEADER: &str = "t_s,x_m,y_m,z_m,yaw_rad,u_mps,v_mps,r_radps,uc_mps,vc_mps,surge_ref_mps,sway_ref_mps,yaw_d_rad,depth_ref_m,phase,laps,d_actual_m,yaw_ideal_rad,post_clearance_m,rpm0,rpm1,rpm2,rpm3";
-/// True poses remembered for [`Recorder::truth_pose_at`]: measurements
-/// arrive within a few control periods of their ping.
-const TRUTH_POSES: usize = 256;
-
-const MEAS_HEADER: &str = "t_s,valid,reason,d_m,d_corr_m,d_actual_m,center_err_m,n_points,pole";
-
 /// Keeps the last `memory_s` of a series sampled every `period_s` (none
 /// dropped when `memory_s` is 0); trims only past twice that, so the cost is
 /// amortised. True when samples were dropped.
@@ -1013,37 +610,4 @@ fn keep_window<T>(v: &mut Vec<T>, memory_s: f64, period_s: f64) -> bool {
         return true;
     }
     false
-}
-
-fn csv_with_header(path: &Path, header: &str) -> Result<BufWriter<File>> {
-    let mut w =
-        BufWriter::new(File::create(path).with_context(|| format!("creating {}", path.display()))?);
-    writeln!(w, "{header}")?;
-    Ok(w)
-}
-
-fn write_series_row(w: &mut impl Write, x: &Sample) -> std::io::Result<()> {
-    writeln!(
-        w,
-        "{:.3},{:.5},{:.5},{:.5},{:.6},{:.5},{:.5},{:.6},{:.5},{:.5},{:.5},{:.5},{:.6},{:.4},{},{},{:.5},{:.6},{:.5},{:.1},{:.1},{:.1},{:.1}",
-        x.t_s, x.x_m, x.y_m, x.z_m, x.yaw_rad, x.u_mps, x.v_mps, x.r_radps, x.uc_mps, x.vc_mps,
-        x.surge_ref_mps, x.sway_ref_mps, x.yaw_d_rad, x.depth_ref_m, x.phase, x.laps,
-        x.d_actual_m, x.yaw_ideal_rad, x.post_clearance_m, x.rpm[0], x.rpm[1], x.rpm[2], x.rpm[3]
-    )
-}
-
-fn write_meas_row(w: &mut impl Write, x: &MeasSample) -> std::io::Result<()> {
-    writeln!(
-        w,
-        "{:.3},{},{},{:.5},{:.5},{:.5},{:.5},{},{}",
-        x.t_s,
-        u8::from(x.valid),
-        shared_types::invalid_reason::name(x.reason),
-        x.d_m,
-        x.d_corr_m,
-        x.d_actual_m,
-        x.center_err_m,
-        x.n_points,
-        u8::from(x.pole)
-    )
 }

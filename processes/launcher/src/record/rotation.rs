@@ -1,0 +1,132 @@
+//! The recording as one file, or (`[recording]` rotation on) as a sequence
+//! of segments `recording-NNNN.mcap`, each a complete MCAP file, the oldest
+//! deleted while the segments exceed `recording.max_total_mb`.
+
+use super::live_tap::LiveTap;
+use super::mcap::{Mcap, Msg};
+use anyhow::{Context, Result};
+use netinspect_config::RecordingConfig;
+use serde_json::Value;
+use shared_types::time::ns_to_s;
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+
+/// The segments of the recording and the live view it feeds.
+pub(super) struct Recording {
+    dir: PathBuf,
+    cfg: RecordingConfig,
+    cur: Mcap,
+    cur_path: PathBuf,
+    index: u32,
+    /// Finished segments and their sizes on disk, oldest first.
+    closed: VecDeque<(PathBuf, u64)>,
+    /// Segments deleted to bound the disk (file names), not yet reported.
+    pub dropped: Vec<String>,
+    /// The live view (`live.bind`), fed with every message recorded.
+    live: Option<LiveTap>,
+}
+
+impl Recording {
+    fn rotating(cfg: &RecordingConfig) -> bool {
+        cfg.rotate_mb > 0.0 || cfg.rotate_s > 0.0
+    }
+
+    fn segment_path(dir: &Path, cfg: &RecordingConfig, index: u32) -> PathBuf {
+        if Self::rotating(cfg) {
+            dir.join(format!("recording-{index:04}.mcap"))
+        } else {
+            dir.join("recording.mcap")
+        }
+    }
+
+    pub fn create(dir: &Path, cfg: &RecordingConfig, live: Option<LiveTap>) -> Result<Self> {
+        let cur_path = Self::segment_path(dir, cfg, 0);
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            cfg: cfg.clone(),
+            cur: Mcap::create(&cur_path)?,
+            cur_path,
+            index: 0,
+            closed: Default::default(),
+            dropped: Vec::new(),
+            live,
+        })
+    }
+
+    /// Writes one message (rotating first when the segment is full) and
+    /// offers it to the live view.
+    pub fn write(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        v: &Value,
+        stamp_ns: u64,
+        log_ns: u64,
+    ) -> Result<()> {
+        if Self::rotating(&self.cfg) {
+            let by_size =
+                self.cfg.rotate_mb > 0.0 && self.cur.bytes as f64 >= self.cfg.rotate_mb * 1e6;
+            let by_time = self.cfg.rotate_s > 0.0
+                && self
+                    .cur
+                    .first_log_ns
+                    .is_some_and(|t0| ns_to_s(log_ns.saturating_sub(t0)) >= self.cfg.rotate_s);
+            if by_size || by_time {
+                self.rotate()?;
+            }
+        }
+        let data = serde_json::to_vec(v)?;
+        let m = Msg {
+            topic,
+            schema_name,
+            v,
+            data: &data,
+            stamp_ns,
+            log_ns,
+        };
+        self.cur.write(&m)?;
+        if let Some(l) = &mut self.live {
+            l.offer(&m);
+        }
+        Ok(())
+    }
+
+    /// Finishes the current segment, opens the next, and deletes the oldest
+    /// finished ones while they exceed the disk bound.
+    fn rotate(&mut self) -> Result<()> {
+        self.index += 1;
+        let next_path = Self::segment_path(&self.dir, &self.cfg, self.index);
+        let next = Mcap::create(&next_path)?;
+        let mut old = std::mem::replace(&mut self.cur, next);
+        old.writer
+            .finish()
+            .with_context(|| format!("finishing {}", self.cur_path.display()))?;
+        drop(old);
+        let size = std::fs::metadata(&self.cur_path).map_or(0, |m| m.len());
+        let done = std::mem::replace(&mut self.cur_path, next_path);
+        self.closed.push_back((done, size));
+        if self.cfg.max_total_mb > 0.0 {
+            let limit = (self.cfg.max_total_mb * 1e6) as u64;
+            while self.closed.iter().map(|c| c.1).sum::<u64>() > limit {
+                let Some((p, _)) = self.closed.pop_front() else {
+                    break;
+                };
+                std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
+                self.dropped.push(
+                    p.file_name()
+                        .map_or(String::new(), |n| n.to_string_lossy().into()),
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// Finishes the current segment.
+    pub fn finish(&mut self) -> Result<()> {
+        self.cur
+            .writer
+            .finish()
+            .with_context(|| format!("finishing {}", self.cur_path.display()))?;
+        Ok(())
+    }
+}
