@@ -3,22 +3,23 @@
 //! plots in `plots/` (thesis Figs. 6.4-6.54), and the cross-test comparison
 //! of Tables 6.4-6.7 (`netinspect compare`).
 //!
-//! Parts: [`svg`] (the plot helper), [`csv_table`] (the run folder's CSV
-//! columns), [`compare`](mod@compare) (Tables 6.4-6.7 across runs); this module writes
-//! the report of one run.
+//! Parts: [`svg`] (the plot helper), [`compare`](mod@compare) (Tables
+//! 6.4-6.7 across runs); this module writes the report of one run. The CSV
+//! files are read back as the recorder's typed rows
+//! (`netinspect_launcher::record::csv`): a column missing from a file is an
+//! error naming it.
 
 pub mod compare;
-pub mod csv_table;
 pub mod svg;
 
 pub use compare::{compare, compare_summary};
-pub use csv_table::Table;
 pub use svg::{Axes, Circle, Plot, Series, Style, PALETTE};
 
 use crate::thesis::{self, Metric};
 use anyhow::{bail, Context, Result};
 use netinspect_config::{Config, MissionKind};
-use netinspect_launcher::metrics::Metrics;
+use netinspect_launcher::metrics::{MeasSample, Metrics, Sample};
+use netinspect_launcher::record::csv;
 use serde_json::{json, Value};
 use shared_types::angle::{wrap_deg_360, wrap_pi_upper};
 use std::fmt::Write as _;
@@ -72,12 +73,12 @@ pub fn generate(dir: &Path) -> Result<Report> {
             dir.display()
         );
     }
-    let s = Table::read(&series_path)?;
+    let s: Vec<Sample> = csv::read(&series_path)?;
     let meas_path = dir.join("measurements.csv");
-    let m = if meas_path.is_file() {
-        Table::read(&meas_path)?
+    let m: Vec<MeasSample> = if meas_path.is_file() {
+        csv::read(&meas_path)?
     } else {
-        Table::default()
+        Vec::new()
     };
     let metrics_path = dir.join("metrics.json");
     let metrics = if metrics_path.is_file() {
@@ -112,64 +113,59 @@ pub fn generate(dir: &Path) -> Result<Report> {
     std::fs::create_dir_all(&plots_dir)
         .with_context(|| format!("creating {}", plots_dir.display()))?;
 
-    let t = s.col("t_s");
-    let col = |n: &str| s.col(n);
-    let deg = |n: &str| s.col(n).into_iter().map(deg360).collect::<Vec<_>>();
-    let deg180 = |n: &str| {
-        s.col(n)
-            .into_iter()
-            .map(|a| wrap_pi_upper(a).to_degrees())
+    let col = |f: fn(&Sample) -> f64| s.iter().map(f).collect::<Vec<f64>>();
+    let t = col(|r| r.t_s);
+    let deg = |f: fn(&Sample) -> f64| s.iter().map(|r| deg360(f(r))).collect::<Vec<_>>();
+    let deg180 = |f: fn(&Sample) -> f64| {
+        s.iter()
+            .map(|r| wrap_pi_upper(f(r)).to_degrees())
             .collect::<Vec<_>>()
     };
     let mut figs: Vec<(&str, String, Plot)> = Vec::new();
-    let traj = trajectory_plot(&cfg, &col("x_m"), &col("y_m"));
+    let traj = trajectory_plot(&cfg, &col(|r| r.x_m), &col(|r| r.y_m));
     let rpm = Plot::new("Horizontal thruster commands", "t [s]", "RPM")
-        .line("thruster 0", zip(&t, &col("rpm0")))
-        .line("thruster 1", zip(&t, &col("rpm1")))
-        .line("thruster 2", zip(&t, &col("rpm2")))
-        .line("thruster 3", zip(&t, &col("rpm3")));
+        .line("thruster 0", zip(&t, &col(|r| r.rpm[0])))
+        .line("thruster 1", zip(&t, &col(|r| r.rpm[1])))
+        .line("thruster 2", zip(&t, &col(|r| r.rpm[2])))
+        .line("thruster 3", zip(&t, &col(|r| r.rpm[3])));
     if steps {
         figs.push((
             "step_surge",
             "Surge step response (cf. thesis Fig. 6.4a)".into(),
             Plot::new("Surge step response", "t [s]", "u [m/s]")
-                .line("u", zip(&t, &col("u_mps")))
-                .dashed("u_d", zip(&t, &col("surge_ref_mps"))),
+                .line("u", zip(&t, &col(|r| r.u_mps)))
+                .dashed("u_d", zip(&t, &col(|r| r.surge_ref_mps))),
         ));
         figs.push((
             "step_sway",
             "Sway step response (cf. thesis Fig. 6.4b)".into(),
             Plot::new("Sway step response", "t [s]", "v [m/s]")
-                .line("v", zip(&t, &col("v_mps")))
-                .dashed("v_d", zip(&t, &col("sway_ref_mps"))),
+                .line("v", zip(&t, &col(|r| r.v_mps)))
+                .dashed("v_d", zip(&t, &col(|r| r.sway_ref_mps))),
         ));
         figs.push((
             "step_yaw",
             "Yaw step response (cf. thesis Fig. 6.5a)".into(),
             Plot::new("Yaw step response", "t [s]", "ψ [deg]")
-                .line("ψ", zip(&t, &deg180("yaw_rad")))
-                .dashed("ψ_d", zip(&t, &deg180("yaw_d_rad")))
+                .line("ψ", zip(&t, &deg180(|r| r.yaw_rad)))
+                .dashed("ψ_d", zip(&t, &deg180(|r| r.yaw_d_rad)))
                 .break_jumps(180.0),
         ));
         figs.push((
             "step_depth",
             "Depth step response (cf. thesis Fig. 6.5b)".into(),
             Plot::new("Depth step response", "t [s]", "z [m]")
-                .line("z", zip(&t, &col("z_m")))
-                .dashed("z_d", zip(&t, &col("depth_ref_m"))),
+                .line("z", zip(&t, &col(|r| r.z_m)))
+                .dashed("z_d", zip(&t, &col(|r| r.depth_ref_m))),
         ));
         figs.push(("trajectory", "Trajectory in the x-y plane".into(), traj));
         figs.push(("rpm", "Horizontal thruster RPM commands".into(), rpm));
     } else {
         let d_des = cfg.guidance.desired_distance_m;
-        let mt = m.col("t_s");
-        let valid = m.col("valid");
-        let d_corr = m.col("d_corr_m");
-        let meas_pts: Vec<(f64, f64)> = mt
+        let meas_pts: Vec<(f64, f64)> = m
             .iter()
-            .zip(valid.iter().zip(d_corr.iter()))
-            .filter(|(_, (v, _))| **v == 1.0)
-            .map(|(t, (_, d))| (*t, *d))
+            .filter(|x| x.valid)
+            .map(|x| (x.t_s, x.d_corr_m))
             .collect();
         let t_span: Vec<(f64, f64)> = match (t.first(), t.last()) {
             (Some(a), Some(b)) => vec![(*a, d_des), (*b, d_des)],
@@ -185,37 +181,37 @@ pub fn generate(dir: &Path) -> Result<Report> {
             "Measured, actual and desired distance to the net (cf. Fig. 6.8)".into(),
             Plot::new("Distance to the net", "t [s]", "d [m]")
                 .scatter("d measured (valid)", meas_pts)
-                .line("d actual", zip(&t, &col("d_actual_m")))
+                .line("d actual", zip(&t, &col(|r| r.d_actual_m)))
                 .dashed("d desired", t_span),
         ));
         figs.push((
             "surge",
             "Surge velocity and its reference (cf. Fig. 6.9)".into(),
             Plot::new("Surge", "t [s]", "u [m/s]")
-                .line("u", zip(&t, &col("u_mps")))
-                .dashed("u_d", zip(&t, &col("surge_ref_mps"))),
+                .line("u", zip(&t, &col(|r| r.u_mps)))
+                .dashed("u_d", zip(&t, &col(|r| r.surge_ref_mps))),
         ));
         figs.push((
             "sway",
             "Sway velocity and its reference (cf. Fig. 6.10)".into(),
             Plot::new("Sway", "t [s]", "v [m/s]")
-                .line("v", zip(&t, &col("v_mps")))
-                .dashed("v_d", zip(&t, &col("sway_ref_mps"))),
+                .line("v", zip(&t, &col(|r| r.v_mps)))
+                .dashed("v_d", zip(&t, &col(|r| r.sway_ref_mps))),
         ));
         figs.push((
             "yaw",
             "Yaw ψ and desired yaw ψ_d (cf. Fig. 6.11)".into(),
             Plot::new("Yaw", "t [s]", "ψ [deg]")
-                .line("ψ", zip(&t, &deg("yaw_rad")))
-                .dashed("ψ_d", zip(&t, &deg("yaw_d_rad")))
+                .line("ψ", zip(&t, &deg(|r| r.yaw_rad)))
+                .dashed("ψ_d", zip(&t, &deg(|r| r.yaw_d_rad)))
                 .break_jumps(180.0)
                 .y_range(0.0, 360.0)
                 .y_step(60.0),
         ));
         // Yaw reference error (Eq. 6.10) while references were in force.
         let has_refs = refs_in_force(&s);
-        let yd = col("yaw_d_rad");
-        let yi = col("yaw_ideal_rad");
+        let yd = col(|r| r.yaw_d_rad);
+        let yi = col(|r| r.yaw_ideal_rad);
         let err: Vec<(f64, f64)> = (0..t.len())
             .map(|i| {
                 let e = if has_refs[i] {
@@ -237,16 +233,16 @@ pub fn generate(dir: &Path) -> Result<Report> {
             "depth",
             "Depth and its reference (cf. Fig. 6.37)".into(),
             Plot::new("Depth", "t [s]", "z [m]")
-                .line("z", zip(&t, &col("z_m")))
-                .dashed("z_d", zip(&t, &col("depth_ref_m"))),
+                .line("z", zip(&t, &col(|r| r.z_m)))
+                .dashed("z_d", zip(&t, &col(|r| r.depth_ref_m))),
         ));
         figs.push((
             "rpm",
             "Horizontal thruster RPM commands (cf. Fig. 6.34)".into(),
             rpm,
         ));
-        let uc = col("uc_mps");
-        let vc = col("vc_mps");
+        let uc = col(|r| r.uc_mps);
+        let vc = col(|r| r.vc_mps);
         if uc
             .iter()
             .chain(vc.iter())
@@ -281,22 +277,17 @@ pub fn generate(dir: &Path) -> Result<Report> {
 }
 
 /// Rows where guidance references had been received (any reference field set).
-fn refs_in_force(s: &Table) -> Vec<bool> {
-    let cols: Vec<Vec<f64>> = [
-        "surge_ref_mps",
-        "sway_ref_mps",
-        "yaw_d_rad",
-        "depth_ref_m",
-        "phase",
-        "laps",
-    ]
-    .iter()
-    .map(|c| s.col(c))
-    .collect();
+fn refs_in_force(s: &[Sample]) -> Vec<bool> {
+    let set = |x: f64| x.is_finite() && x != 0.0;
     let mut seen = false;
-    (0..s.len())
-        .map(|i| {
-            seen = seen || cols.iter().any(|c| c[i].is_finite() && c[i] != 0.0);
+    s.iter()
+        .map(|r| {
+            seen = seen
+                || [r.surge_ref_mps, r.sway_ref_mps, r.yaw_d_rad, r.depth_ref_m]
+                    .into_iter()
+                    .any(set)
+                || r.phase != 0
+                || r.laps != 0;
             seen
         })
         .collect()

@@ -145,9 +145,9 @@ impl Recorder {
             Some(tap)
         };
         let mcap = Recording::create(out, &cfg.recording, live)?;
-        let gt_csv = csv::csv_with_header(&out.join("ground_truth.csv"), csv::GROUND_TRUTH_HEADER)?;
-        let series_csv = csv::csv_with_header(&out.join("series.csv"), csv::SERIES_HEADER)?;
-        let meas_csv = csv::csv_with_header(&out.join("measurements.csv"), csv::MEAS_HEADER)?;
+        let gt_csv = csv::create::<GroundTruth>(&out.join("ground_truth.csv"))?;
+        let series_csv = csv::create::<Sample>(&out.join("series.csv"))?;
+        let meas_csv = csv::create::<MeasSample>(&out.join("measurements.csv"))?;
         Ok(Self {
             out: out.to_path_buf(),
             series_csv,
@@ -355,7 +355,7 @@ impl Recorder {
 
     fn on_gt(&mut self, g: &GroundTruth) -> Result<()> {
         self.rec(topic::GROUND_TRUTH, "netinspect.GroundTruth", g)?;
-        csv::write_ground_truth_row(&mut self.gt_csv, g)?;
+        csv::write_row(&mut self.gt_csv, g)?;
         self.last_gt = Some(*g);
         self.truth.remember(g);
         self.observe_coverage(g)?;
@@ -385,7 +385,7 @@ impl Recorder {
         }
         self.track_audit
             .on_truth(self.last_refs.as_ref(), g.header.stamp_ns, s.d_actual_m);
-        csv::write_series_row(&mut self.series_csv, &s)?;
+        csv::write_row(&mut self.series_csv, &s)?;
         self.samples.push(s);
         let (mem_s, period_s) = (
             self.cfg.recording.series_memory_s,
@@ -492,7 +492,7 @@ impl Recorder {
             x.center_err_m,
             x.d_corr_m - x.d_actual_m,
         );
-        if let Err(e) = csv::write_meas_row(&mut self.meas_csv, &x) {
+        if let Err(e) = csv::write_row(&mut self.meas_csv, &x) {
             tracing::warn!("measurements.csv: {e}");
         }
         self.meas_samples.push(x);
