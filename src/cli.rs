@@ -515,8 +515,8 @@ pub fn main() -> Result<()> {
             });
         }
         Cmd::Compare { runs, run_missing } => {
-            let v = tools::report::compare(&runs, run_missing)?;
-            print(j, &v, tools::report::compare_summary);
+            let c = tools::report::compare(&runs, run_missing)?;
+            print(j, &c.to_json(), |_| tools::report::compare_summary(&c));
         }
         Cmd::Config { cmd } => match cmd {
             ConfigCmd::Check { file, set } => {
