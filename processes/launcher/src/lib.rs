@@ -8,9 +8,12 @@
 //! - [`faults`]: `--fault` parsing and injection (kill, stall, drop, corrupt).
 //! - `supervise` (private): the children: spawn, reap, restart, rejoin the
 //!   barrier, terminate.
-//! - [`record`]: the recorder (`recording.mcap`, the series, `metrics.json`),
-//!   with the JSON views of the messages ([`json`]) and the metrics computed
-//!   from the series ([`metrics`]).
+//! - [`record`]: the recorder (`recording.mcap`, the series, `metrics.json`)
+//!   in parts (one MCAP file, the live tap, rotation, the truth of the
+//!   metrics, the CSV rows: [`record::csv`]), with the JSON views of frames
+//!   and events ([`json`]; the messages' own views are their serde forms,
+//!   `shared_types` feature `serde`) and the metrics computed from the
+//!   series ([`metrics`]).
 //! - [`overlay`]: the measurement over the sonar image and the pen in 3D
 //!   (Foxglove annotations and scene), for the recording and the live view
 //!   (`netinspect-live`, fed by the recorder).
