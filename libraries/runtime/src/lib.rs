@@ -12,7 +12,7 @@
 //! - [`barrier`]: the clock owner's side (plant, or a vehicle bridge in its
 //!   place): the [`ClockNode`] trait and its harness [`Clock`] (state, tick,
 //!   wait for every answer, step; or the wall clock in realtime).
-//! - [`error`]: [`RuntimeError`].
+//! - [`error`]: the kit's error type, [`RuntimeError`] (its own module).
 //! - [`monitor`]: the deadline monitor carried by every periodic loop.
 //! - [`node`]: the node harness every process runs in (periodic and
 //!   event-driven nodes, lockstep and realtime), and `process_main`.

@@ -1,0 +1,141 @@
+//! `report`, `compare`, `config`, `bench`, `abi`, `latency`: tools on run
+//! folders, the configuration and the machine.
+
+use super::*;
+
+/// Human table of a benchmark result.
+pub(super) fn bench_summary(v: &Value) -> String {
+    let mut s = String::new();
+    s.push_str(&format!(
+        "{:<24} {:>10} {:>10} {:>10} {:>8}\n",
+        "case", "p50 µs", "p99 µs", "max µs", "n"
+    ));
+    if let Some(rows) = v["results"].as_array() {
+        for r in rows {
+            let us = |k: &str| r[k].as_f64().unwrap_or(f64::NAN) / 1000.0;
+            s.push_str(&format!(
+                "{:<24} {:>10.2} {:>10.2} {:>10.2} {:>8}\n",
+                r["name"].as_str().unwrap_or("?"),
+                us("p50_ns"),
+                us("p99_ns"),
+                us("max_ns"),
+                r["n"]
+            ));
+        }
+    }
+    if let Some(o) = v["ratios"].as_object() {
+        for (k, x) in o {
+            s.push_str(&format!(
+                "ratio {k}: {:.2}\n",
+                x.as_f64().unwrap_or(f64::NAN)
+            ));
+        }
+    }
+    s
+}
+
+/// `netinspect report`.
+pub(super) fn report(j: bool, a: ReportArgs) -> Result<()> {
+    let ReportArgs { dir } = a;
+    let r = tools::report::generate(&dir)?;
+    print(j, &r.to_json(), |v| {
+        let n = v["plots"].as_array().map_or(0, |a| a.len());
+        format!(
+            "wrote {} and {n} plots in {}",
+            r.report.display(),
+            dir.join("plots").display()
+        )
+    });
+    Ok(())
+}
+
+/// `netinspect compare`.
+pub(super) fn compare(j: bool, a: CompareArgs) -> Result<()> {
+    let CompareArgs { runs, run_missing } = a;
+    let c = tools::report::compare(&runs, run_missing)?;
+    print(j, &c.to_json(), |_| tools::report::compare_summary(&c));
+    Ok(())
+}
+
+/// `netinspect config`.
+pub(super) fn config(j: bool, a: ConfigArgs) -> Result<()> {
+    let ConfigArgs { cmd } = a;
+    match cmd {
+        ConfigCmd::Check { file, set } => {
+            let c = netinspect_config::Config::for_scenario(&file, &set)?;
+            let v = json!({"file": file, "valid": true, "scenario": c.mission.name});
+            print(j, &v, |_| {
+                format!("{file}: ok (scenario {})", c.mission.name)
+            });
+        }
+        ConfigCmd::Show { scenario } => {
+            let c = netinspect_config::Config::for_scenario(&scenario, &[])?;
+            println!("{}", c.to_toml());
+        }
+    }
+    Ok(())
+}
+
+/// `netinspect bench`.
+pub(super) fn bench(j: bool, a: BenchArgs) -> Result<()> {
+    let BenchArgs { cmd } = a;
+    match cmd {
+        BenchCmd::Ipc { n, gap_us } => {
+            let v = tools::bench::ipc(n, Duration::from_micros(gap_us))?;
+            print(j, &v, bench_summary);
+        }
+        BenchCmd::Detector { n, set } => {
+            let v = tools::bench::detector(n, &set)?;
+            print(j, &v, bench_summary);
+        }
+        BenchCmd::Render { n } => {
+            let v = tools::bench::render(n)?;
+            print(j, &v, bench_summary);
+        }
+        BenchCmd::Sim {
+            duration_s,
+            scenario,
+        } => {
+            let v = tools::bench::sim(&scenario, duration_s)?;
+            print(j, &v, bench_summary);
+        }
+    }
+    Ok(())
+}
+
+/// `netinspect abi`.
+pub(super) fn abi(j: bool) -> Result<()> {
+    let v = json!({"layout": tools::abi::layout(), "type_names": tools::abi::type_names()});
+    print(j, &v, |v| {
+        serde_json::to_string_pretty(v).unwrap_or_default()
+    });
+    Ok(())
+}
+
+/// `netinspect latency`.
+pub(super) fn latency(j: bool, a: LatencyArgs) -> Result<()> {
+    let LatencyArgs {
+        run,
+        duration,
+        trace,
+    } = a;
+    let v = netinspect_launcher::latency::attach(
+        run.as_deref(),
+        Duration::from_secs_f64(duration),
+        trace.as_deref(),
+    )?;
+    print(j, &v, netinspect_launcher::latency::summary_table);
+    Ok(())
+}
+
+/// `netinspect bench-peer`.
+pub(super) fn bench_peer(a: BenchPeerArgs) -> Result<()> {
+    let BenchPeerArgs {
+        run,
+        kind,
+        n,
+        socket,
+    } = a;
+    tools::bench::peer(&run, &kind, n, socket.as_deref())?;
+    Ok(())
+}
