@@ -9,6 +9,7 @@ mod cli;
 mod faults;
 mod golden;
 mod hil;
+mod layering;
 mod lifecycle;
 mod live;
 mod missions;
