@@ -71,6 +71,31 @@ fn spawn_t1(name: &str) -> (String, PathBuf, Child, Vec<u32>) {
     (run, out, child, kids)
 }
 
+/// Starts T1 as run `name`, then `kill -9` of the launcher and its five
+/// processes a second in; returns the run, whose files the crash left in
+/// /dev/shm (checked, else a test of their removal proves nothing).
+fn kill_whole_t1(name: &str) -> String {
+    let (run, out, mut child, kids) = spawn_t1(name);
+    assert!(wait_for_file(
+        &out.join("config.resolved.toml"),
+        Duration::from_secs(10)
+    ));
+    std::thread::sleep(Duration::from_millis(1000));
+    for k in &kids {
+        // SAFETY: SIGKILL to processes of our own test run.
+        unsafe { libc::kill(*k as libc::pid_t, libc::SIGKILL) };
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    // Reap-free orphans die with SIGKILL; give the kernel a moment.
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(
+        !netinspect_runtime::run::shm_files_of(&run).is_empty(),
+        "the crash should have left shared memory behind (else this test proves nothing)"
+    );
+    run
+}
+
 /// SIGINT to the launcher: every process ends, no shared memory of the run
 /// is left, and the recording up to that moment is readable.
 #[test]
@@ -99,24 +124,7 @@ fn sigint_leaves_no_process_and_no_shared_memory() {
 /// starts without manual cleanup.
 #[test]
 fn run_after_kill9_of_everything_works() {
-    let (run, out, mut child, kids) = spawn_t1("kill9");
-    assert!(wait_for_file(
-        &out.join("config.resolved.toml"),
-        Duration::from_secs(10)
-    ));
-    std::thread::sleep(Duration::from_millis(1000));
-    for k in &kids {
-        // SAFETY: SIGKILL to processes of our own test run.
-        unsafe { libc::kill(*k as libc::pid_t, libc::SIGKILL) };
-    }
-    let _ = child.kill();
-    let _ = child.wait();
-    // Reap-free orphans die with SIGKILL; give the kernel a moment.
-    std::thread::sleep(Duration::from_millis(200));
-    assert!(
-        !netinspect_runtime::run::shm_files_of(&run).is_empty(),
-        "the crash should have left shared memory behind (else this test proves nothing)"
-    );
+    let run = kill_whole_t1("kill9");
     let out2 = tmp_dir("kill9-again");
     succeeded(&mut mission("smoke", &["--quiet"], &run, &out2));
     assert!(netinspect_runtime::run::shm_files_of(&run).is_empty());
@@ -128,24 +136,7 @@ fn run_after_kill9_of_everything_works() {
 /// files in /dev/shm for good).
 #[test]
 fn the_next_run_removes_a_killed_stacks_shared_memory() {
-    let (run, out, mut child, kids) = spawn_t1("killed-stack");
-    assert!(wait_for_file(
-        &out.join("config.resolved.toml"),
-        Duration::from_secs(10)
-    ));
-    std::thread::sleep(Duration::from_millis(1000));
-    for k in &kids {
-        // SAFETY: SIGKILL to processes of our own test run.
-        unsafe { libc::kill(*k as libc::pid_t, libc::SIGKILL) };
-    }
-    let _ = child.kill();
-    let _ = child.wait();
-    std::thread::sleep(Duration::from_millis(200));
-    let left = netinspect_runtime::run::shm_files_of(&run);
-    assert!(
-        !left.is_empty(),
-        "the crash should have left shared memory behind (else this test proves nothing)"
-    );
+    let run = kill_whole_t1("killed-stack");
     // A run younger than the launcher's grace (5 s) may be one setting up.
     std::thread::sleep(Duration::from_millis(5500));
     let (run2, out2) = run_and_dir("after-killed-stack");
