@@ -140,21 +140,29 @@ fn the_next_run_removes_a_killed_stacks_shared_memory() {
     // A run younger than the launcher's grace (5 s) may be one setting up.
     std::thread::sleep(Duration::from_millis(5500));
     let (run2, out2) = run_and_dir("after-killed-stack");
-    succeeded(&mut mission("smoke", &["--quiet"], &run2, &out2));
+    let o = succeeded(&mut mission("smoke", &["--quiet"], &run2, &out2));
     let left = netinspect_runtime::run::shm_files_of(&run);
     assert!(
         left.is_empty(),
         "{} files of {run} left: {left:?}",
         left.len()
     );
-    // The event is in the recording and the report's event list.
+    // The launcher that removed it says so in its recording (the report's
+    // event list) and on stderr. Tests run in parallel: another test's
+    // launcher, started in the same second, may have been the one.
     let report = std::fs::read_to_string(out2.join("report.md")).unwrap();
-    assert!(
-        report.contains(&format!(
-            "removed dead run {run} (stale_run_removed, launcher"
-        )),
-        "no event names {run}:\n{report}"
+    let named = report.contains(&format!(
+        "removed dead run {run} (stale_run_removed, launcher"
+    ));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        named,
+        stderr.contains(&format!("removed dead run `{run}`")),
+        "the event and the log disagree:\n{report}\n{stderr}"
     );
+    if !named {
+        eprintln!("{run} was removed by another test's launcher");
+    }
 }
 
 /// `netinspect up`: the long-lived stack has no mission end (it runs past
