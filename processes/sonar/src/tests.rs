@@ -36,7 +36,7 @@ fn differing_px(a: &SonarFrame, b: &SonarFrame, n: usize) -> usize {
 /// Vehicle x such that the SONAR is `d` m in front of the post circle (on the
 /// cage's west side, facing north).
 fn x_at_distance(c: &Config, d: f64) -> f64 {
-    c.scene.cage_center_ned_m[0] - c.scene.post_radius_m() - d - c.sonar.mount_position_body_m[0]
+    c.scene.cage_center_ned_m[0] - c.scene.post_radius_m() - d - c.sonar.mount().forward_m()
 }
 
 /// Post centres in {M}: (range to the centre, bearing).
@@ -633,7 +633,7 @@ fn the_commercial_pen_shows_a_nearly_straight_net_and_no_posts() {
     let mut s = sim(&c);
     let mut f = SonarFrame::new_boxed();
     // 1.5 m outside the net, facing the centre, at 5 m depth.
-    let x = 50.0 - 25.0 - 1.5 - c.sonar.mount_position_body_m[0];
+    let x = 50.0 - 25.0 - 1.5 - c.sonar.mount().forward_m();
     let p = pose(x, 0.0, 5.0, 0.0);
     let st = s
         .render_at(&p, &PingContext::default(), 1, 0, &mut f)
