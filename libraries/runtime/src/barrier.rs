@@ -48,16 +48,6 @@ pub struct RunInstant {
     pub run_ns: u64,
 }
 
-impl RunInstant {
-    /// The instant `dt_ns` later.
-    pub fn after(self, dt_ns: u64) -> RunInstant {
-        RunInstant {
-            elapsed_ns: self.elapsed_ns + dt_ns,
-            run_ns: self.run_ns + dt_ns,
-        }
-    }
-}
-
 /// The per-barrier work of the run clock's owner.
 pub trait ClockNode {
     /// The node's error; runtime failures convert into it.
@@ -356,10 +346,5 @@ impl<N: ClockNode> Clock<N> {
                 target.saturating_sub(mono_ns()).min(20_000_000),
             ));
         }
-    }
-
-    /// The node (tests look at its state).
-    pub fn node(&self) -> &N {
-        &self.node
     }
 }

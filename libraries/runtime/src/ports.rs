@@ -479,11 +479,6 @@ impl<T: Message> Sub<T> {
         })
     }
 
-    /// The time mode of the run it was opened in.
-    pub fn mode(&self) -> Mode {
-        self.mode
-    }
-
     /// Next sample, zero-copy (the caller holds it in shared memory).
     pub fn receive(&self) -> Result<Option<Received<T>>, RuntimeError> {
         match &self.backend {
