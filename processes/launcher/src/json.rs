@@ -93,8 +93,38 @@ pub fn frame_meta(f: &SonarFrame) -> Value {
     })
 }
 
-/// The frame as a `foxglove.RawImage` (mono8, rows = range bins, columns = beams).
+/// The frame as a `foxglove.RawImage` (mono8, rows = range bins, columns =
+/// beams), as JSON bytes. Written directly (the 306 KB image as base64 is
+/// no `Value` string to copy and scan for escapes): the same bytes as
+/// `serde_json::to_vec` of [`frame_raw_image`] (keys in serde_json's sorted
+/// order; a test checks it).
+pub fn frame_raw_image_bytes(f: &SonarFrame) -> Vec<u8> {
+    use base64::Engine as _;
+    use std::io::Write as _;
+    let w = (f.n_beams as usize).min(MAX_BEAMS);
+    let h = (f.n_bins as usize).min(MAX_BINS);
+    let data = &f.data[..w * h];
+    let (sec, nsec) = shared_types::time::sec_nsec(f.header.stamp_ns);
+    let mut out = Vec::with_capacity(data.len().div_ceil(3) * 4 + 160);
+    out.extend_from_slice(b"{\"data\":\"");
+    let at = out.len();
+    out.resize(at + base64::encoded_len(data.len(), true).unwrap_or(0), 0);
+    let n = base64::engine::general_purpose::STANDARD
+        .encode_slice(data, &mut out[at..])
+        .unwrap_or(0);
+    out.truncate(at + n);
+    // Writing into a Vec cannot fail.
+    let _ = write!(
+        out,
+        "\",\"encoding\":\"mono8\",\"frame_id\":\"sonar\",\"height\":{h},\"step\":{w},\"timestamp\":{{\"nsec\":{nsec},\"sec\":{sec}}},\"width\":{w}}}"
+    );
+    out
+}
+
+/// The frame as a `foxglove.RawImage` value (what
+/// [`frame_raw_image_bytes`] writes).
 pub fn frame_raw_image(f: &SonarFrame) -> Value {
+    use base64::Engine as _;
     let w = (f.n_beams as usize).min(MAX_BEAMS);
     let h = (f.n_bins as usize).min(MAX_BINS);
     let data = &f.data[..w * h];
@@ -103,7 +133,7 @@ pub fn frame_raw_image(f: &SonarFrame) -> Value {
         "timestamp": {"sec": sec, "nsec": nsec},
         "frame_id": "sonar",
         "width": w, "height": h, "encoding": "mono8", "step": w,
-        "data": base64(data),
+        "data": base64::engine::general_purpose::STANDARD.encode(data),
     })
 }
 
@@ -156,40 +186,25 @@ pub fn schema_of(title: &str, example: &Value) -> Value {
     s
 }
 
-/// Standard base64 with padding.
-pub fn base64(data: &[u8]) -> String {
-    const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut out = String::with_capacity(data.len().div_ceil(3) * 4);
-    for c in data.chunks(3) {
-        let b = [c[0], *c.get(1).unwrap_or(&0), *c.get(2).unwrap_or(&0)];
-        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
-        out.push(T[(n >> 18) as usize & 63] as char);
-        out.push(T[(n >> 12) as usize & 63] as char);
-        out.push(if c.len() > 1 {
-            T[(n >> 6) as usize & 63] as char
-        } else {
-            '='
-        });
-        out.push(if c.len() > 2 {
-            T[n as usize & 63] as char
-        } else {
-            '='
-        });
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn base64_known_vectors() {
-        assert_eq!(base64(b""), "");
-        assert_eq!(base64(b"f"), "Zg==");
-        assert_eq!(base64(b"fo"), "Zm8=");
-        assert_eq!(base64(b"foo"), "Zm9v");
-        assert_eq!(base64(b"foobar"), "Zm9vYmFy");
+    fn raw_image_bytes_are_serde_jsons() {
+        let mut f = SonarFrame::new_boxed();
+        f.n_beams = 7;
+        f.n_bins = 5;
+        f.header.stamp_ns = 12_345_678_901;
+        for (i, b) in f.data.iter_mut().take(35).enumerate() {
+            *b = (i * 37) as u8;
+        }
+        for (beams, bins) in [(7, 5), (512, 598), (1, 1)] {
+            f.n_beams = beams;
+            f.n_bins = bins;
+            let via_value = serde_json::to_vec(&frame_raw_image(&f)).unwrap();
+            assert_eq!(frame_raw_image_bytes(&f), via_value);
+        }
     }
 
     #[test]

@@ -8,6 +8,18 @@
 //! segments, the oldest deleted past the disk bound), `truth` (the pen as it
 //! is and the true poses: the truth of the metrics), [`csv`] (the CSV
 //! files); this module is the recorder itself.
+//!
+//! Two halves (issue 35): the mission loop's thread only takes every
+//! message out of its subscription ([`Recorder::drain`], a copy each: the
+//! frames into boxes recycled through a pool) and keeps what the loop
+//! needs (the mission's end, the status line); a writer thread behind a
+//! bounded channel does the rest in the same order (JSON, MCAP and its
+//! zstd, the live view, the CSV files, the truth, the coverage, the
+//! latency analysis). So a lockstep tick never waits on the recording, and
+//! the recording uses the core the stack leaves idle. When the writer falls
+//! behind by [`QUEUED_DRAINS`] drains the loop waits for it (nothing is
+//! dropped); its outputs depend only on the order of the drains, so they are
+//! the same as when one thread did it all.
 
 pub mod csv;
 mod live_tap;
@@ -21,6 +33,7 @@ use crate::json::{self, EventJson};
 use crate::metrics::{self, LoopStats, MeasSample, Metrics, Sample};
 use crate::overlay::{self, FrameGeometry};
 use anyhow::{Context, Result};
+use crossbeam_channel::{Receiver, Sender};
 use live_tap::LiveTap;
 use netinspect_config::Config;
 use netinspect_runtime::ports::{Message, Sub};
@@ -47,11 +60,26 @@ pub const CHANNELS: &[(&str, &str)] = &[
     (topic::EVENTS, "netinspect.MissionEvent"),
 ];
 
-/// Records one run.
+/// Records one run: the subscriptions and what the mission loop asks of
+/// the recording (on the loop's thread), and the writer (on its own).
 pub struct Recorder {
-    out: PathBuf,
-    cfg: Config,
-    mcap: Recording,
+    taps: Taps,
+    writer: WriterSlot,
+    /// Frame boxes the writer is done with, for the next drains.
+    free_frames: Receiver<Box<SonarFrame>>,
+    last_refs: Option<References>,
+    /// publish_ns of the first `Done` references seen.
+    done_publish_ns: Option<u64>,
+    /// The instant of the last drain and its mode.
+    drained_at_ns: u64,
+    drained_lockstep: bool,
+    frames_recorded: u64,
+    meas_total: u64,
+    meas_valid: u64,
+}
+
+/// The subscriptions of every service of the run.
+struct Taps {
     gt: Sub<GroundTruth>,
     nav: Sub<NavState>,
     force: Sub<ForceCommand>,
@@ -62,6 +90,46 @@ pub struct Recorder {
     events: Sub<MissionEvent>,
     frames: Sub<SonarFrame>,
     ticks: Sub<Tick>,
+}
+
+/// The writer before its thread starts (at the first drain), while it runs,
+/// and after it stopped.
+enum WriterSlot {
+    Idle(Box<Writer>),
+    Running {
+        tx: Sender<Batch>,
+        handle: std::thread::JoinHandle<(Box<Writer>, Option<anyhow::Error>)>,
+    },
+    Stopped(Box<Writer>),
+    Gone,
+}
+
+/// Drains the writer may be behind before the loop waits for it.
+pub const QUEUED_DRAINS: usize = 32;
+/// Frame boxes kept for reuse (a 306 KB allocation each otherwise).
+const FRAME_POOL: usize = 16;
+
+/// What one drain took out of the subscriptions.
+#[derive(Default)]
+struct Batch {
+    ticks: Vec<Tick>,
+    refs: Vec<References>,
+    gts: Vec<GroundTruth>,
+    frames: Vec<Box<SonarFrame>>,
+    meas: Vec<NetMeasurement>,
+    nav: Vec<NavState>,
+    force: Vec<ForceCommand>,
+    health: Vec<Health>,
+    miss: Vec<DeadlineMiss>,
+    events: Vec<MissionEvent>,
+}
+
+/// Everything the recording writes and computes (the writer thread).
+struct Writer {
+    out: PathBuf,
+    cfg: Config,
+    mcap: Recording,
+    recycle: Sender<Box<SonarFrame>>,
     last_refs: Option<References>,
     samples: Vec<Sample>,
     meas_samples: Vec<MeasSample>,
@@ -82,11 +150,6 @@ pub struct Recorder {
     exec_overruns_wall: u64,
     failsafe_entries: u64,
     frames_recorded: u64,
-    /// publish_ns of the first `Done` references seen.
-    done_publish_ns: Option<u64>,
-    /// The instant of the last drain and its mode.
-    drained_at_ns: u64,
-    drained_lockstep: bool,
     control_period_ns: u64,
     last_gt: Option<GroundTruth>,
     /// The pen as it is and the recent true poses: the truth of the
@@ -131,6 +194,213 @@ pub const COVERAGE_TOPIC: &str = "coverage";
 impl Recorder {
     /// Opens every subscription and the output files.
     pub fn open(ctx: &RunContext, cfg: &Config, out: &Path) -> Result<Self> {
+        let (recycle, free_frames) = crossbeam_channel::bounded(FRAME_POOL);
+        let taps = Taps {
+            gt: Sub::open(ctx, topic::GROUND_TRUTH)?,
+            nav: Sub::open(ctx, topic::NAV_STATE)?,
+            force: Sub::open(ctx, topic::FORCE_COMMAND)?,
+            refs: Sub::open(ctx, topic::REFERENCES)?,
+            meas: Sub::open(ctx, topic::NET_MEASUREMENT)?,
+            health: Sub::open(ctx, topic::HEALTH)?,
+            miss: Sub::open(ctx, topic::DEADLINE_MISS)?,
+            events: Sub::open(ctx, topic::EVENTS)?,
+            frames: Sub::open(ctx, topic::SONAR_FRAME)?,
+            ticks: Sub::open(ctx, topic::TICK)?,
+        };
+        let writer = Writer::open(ctx, cfg, out, recycle)?;
+        Ok(Self {
+            taps,
+            writer: WriterSlot::Idle(Box::new(writer)),
+            free_frames,
+            last_refs: None,
+            done_publish_ns: None,
+            drained_at_ns: 0,
+            drained_lockstep: false,
+            frames_recorded: 0,
+            meas_total: 0,
+            meas_valid: 0,
+        })
+    }
+
+    /// Watches the recovery from `faults` (times from the run's origin).
+    /// Called before the first drain.
+    pub fn watch_faults(&mut self, faults: &[crate::Fault]) {
+        if let WriterSlot::Idle(w) = &mut self.writer {
+            w.watch_faults(faults);
+        }
+    }
+
+    /// Drains every subscription (called at every tick; `u64::MAX` at the
+    /// end) and hands the messages to the writer thread, in their order.
+    pub fn drain(&mut self, now_ns: u64, lockstep: bool) -> Result<()> {
+        self.drained_at_ns = now_ns;
+        self.drained_lockstep = lockstep;
+        let t = &self.taps;
+        let mut b = Batch::default();
+        t.ticks.drain(&mut b.ticks)?;
+        t.refs.drain(&mut b.refs)?;
+        t.gt.drain(&mut b.gts)?;
+        while let Some(s) = t.frames.receive()? {
+            let mut f = match self.free_frames.try_recv() {
+                Ok(f) => f,
+                Err(_) => SonarFrame::new_boxed(),
+            };
+            // One copy out of shared memory (the sample goes back to the
+            // sonar's pool at once).
+            // SAFETY: both are valid, aligned, non-overlapping SonarFrames.
+            unsafe { core::ptr::copy_nonoverlapping(s.payload() as *const SonarFrame, &mut *f, 1) };
+            b.frames.push(f);
+        }
+        t.meas.drain(&mut b.meas)?;
+        t.nav.drain(&mut b.nav)?;
+        t.force.drain(&mut b.force)?;
+        t.health.drain(&mut b.health)?;
+        t.miss.drain(&mut b.miss)?;
+        t.events.drain(&mut b.events)?;
+        t.ticks.clear_notifications()?;
+        t.gt.clear_notifications()?;
+        t.refs.clear_notifications()?;
+        t.nav.clear_notifications()?;
+        t.force.clear_notifications()?;
+        t.meas.clear_notifications()?;
+        t.health.clear_notifications()?;
+        t.miss.clear_notifications()?;
+        t.events.clear_notifications()?;
+        t.frames.clear_notifications()?;
+        // What the loop needs: the mission's end and the status line.
+        if let Some(r) = b.refs.last() {
+            self.last_refs = Some(*r);
+        }
+        if self.done_publish_ns.is_none() {
+            self.done_publish_ns = b
+                .refs
+                .iter()
+                .find(|r| r.phase == Phase::Done as u32)
+                .map(|r| r.header.publish_ns);
+        }
+        self.frames_recorded += b.frames.len() as u64;
+        self.meas_total += b.meas.len() as u64;
+        self.meas_valid += b.meas.iter().filter(|m| m.valid == 1).count() as u64;
+        self.send(b)
+    }
+
+    /// Hands a batch to the writer thread (started at the first one). An
+    /// error of the writer is returned here, at the next drain.
+    fn send(&mut self, b: Batch) -> Result<()> {
+        if let WriterSlot::Idle(_) = self.writer {
+            let WriterSlot::Idle(mut w) = std::mem::replace(&mut self.writer, WriterSlot::Gone)
+            else {
+                unreachable!("matched above")
+            };
+            let (tx, rx) = crossbeam_channel::bounded::<Batch>(QUEUED_DRAINS);
+            let handle = std::thread::Builder::new()
+                .name("recorder".into())
+                .spawn(move || {
+                    for b in rx {
+                        if let Err(e) = w.record(b) {
+                            return (w, Some(e));
+                        }
+                    }
+                    (w, None)
+                })
+                .context("starting the recorder's writer thread")?;
+            self.writer = WriterSlot::Running { tx, handle };
+        }
+        let WriterSlot::Running { tx, .. } = &self.writer else {
+            return match self.writer {
+                WriterSlot::Stopped(_) | WriterSlot::Gone => Err(anyhow::anyhow!(
+                    "recorder: the writer stopped after an error"
+                )),
+                _ => Ok(()),
+            };
+        };
+        if tx.send(b).is_ok() {
+            return Ok(());
+        }
+        // The writer stopped on an error: take it back and report the error.
+        match self.stop_writer() {
+            Some(e) => Err(e),
+            None => Err(anyhow::anyhow!("recorder: the writer thread ended")),
+        }
+    }
+
+    /// Closes the queue, waits for the writer to record what it holds, and
+    /// returns its error, if any.
+    fn stop_writer(&mut self) -> Option<anyhow::Error> {
+        match std::mem::replace(&mut self.writer, WriterSlot::Gone) {
+            WriterSlot::Running { tx, handle } => {
+                drop(tx);
+                match handle.join() {
+                    Ok((w, err)) => {
+                        self.writer = WriterSlot::Stopped(w);
+                        err
+                    }
+                    Err(_) => Some(anyhow::anyhow!("recorder: the writer thread panicked")),
+                }
+            }
+            WriterSlot::Idle(w) => {
+                self.writer = WriterSlot::Stopped(w);
+                None
+            }
+            other => {
+                self.writer = other;
+                None
+            }
+        }
+    }
+
+    /// True once guidance reported the mission done.
+    /// In lockstep by the visibility rule (published before this tick), so
+    /// the mission ends at the same tick whether guidance's `Done` of this
+    /// tick has already arrived or not.
+    pub fn mission_done(&self) -> bool {
+        self.done_publish_ns
+            .is_some_and(|p| !self.drained_lockstep || p < self.drained_at_ns)
+    }
+
+    /// One short status line for the progress bar.
+    pub fn status_line(&self) -> String {
+        let phase = self
+            .last_refs
+            .and_then(|r| Phase::from_u32(r.phase))
+            .map(|p| p.name())
+            .unwrap_or("-");
+        let laps = self.last_refs.map(|r| r.laps).unwrap_or(0);
+        format!(
+            "phase {phase:<12} laps {laps} frames {} valid {}/{}",
+            self.frames_recorded, self.meas_valid, self.meas_total
+        )
+    }
+
+    /// Waits for the writer, finishes the MCAP file and writes the metrics
+    /// and series.
+    pub fn finish(
+        &mut self,
+        sim_time_s: f64,
+        wall_time_s: f64,
+        interrupted: bool,
+        footprint: FootprintSummary,
+    ) -> Result<Metrics> {
+        let err = self.stop_writer();
+        let WriterSlot::Stopped(w) = &mut self.writer else {
+            return Err(err.unwrap_or_else(|| anyhow::anyhow!("recorder: no writer")));
+        };
+        // What was recorded before an error is finished all the same.
+        let m = w.finish(sim_time_s, wall_time_s, interrupted, footprint)?;
+        match err {
+            Some(e) => Err(e),
+            None => Ok(m),
+        }
+    }
+}
+
+impl Writer {
+    fn open(
+        ctx: &RunContext,
+        cfg: &Config,
+        out: &Path,
+        recycle: Sender<Box<SonarFrame>>,
+    ) -> Result<Self> {
         let live = if cfg.live.bind.is_empty() {
             None
         } else {
@@ -165,16 +435,7 @@ impl Recorder {
             windowed: false,
             cfg: cfg.clone(),
             mcap,
-            gt: Sub::open(ctx, topic::GROUND_TRUTH)?,
-            nav: Sub::open(ctx, topic::NAV_STATE)?,
-            force: Sub::open(ctx, topic::FORCE_COMMAND)?,
-            refs: Sub::open(ctx, topic::REFERENCES)?,
-            meas: Sub::open(ctx, topic::NET_MEASUREMENT)?,
-            health: Sub::open(ctx, topic::HEALTH)?,
-            miss: Sub::open(ctx, topic::DEADLINE_MISS)?,
-            events: Sub::open(ctx, topic::EVENTS)?,
-            frames: Sub::open(ctx, topic::SONAR_FRAME)?,
-            ticks: Sub::open(ctx, topic::TICK)?,
+            recycle,
             last_refs: None,
             samples: Vec::new(),
             meas_samples: Vec::new(),
@@ -185,9 +446,6 @@ impl Recorder {
             exec_overruns_wall: 0,
             failsafe_entries: 0,
             frames_recorded: 0,
-            done_publish_ns: None,
-            drained_at_ns: 0,
-            drained_lockstep: false,
             control_period_ns: s_to_ns(cfg.time.control_period_s),
             last_gt: None,
             latency: crate::latency::Analyzer::new(
@@ -221,22 +479,18 @@ impl Recorder {
             .write(topic, schema, &v, h.stamp_ns, h.publish_ns.max(h.stamp_ns))
     }
 
-    /// Drains every subscription (called at every tick; `u64::MAX` at the end).
-    pub fn drain(&mut self, now_ns: u64, lockstep: bool) -> Result<()> {
-        self.drained_at_ns = now_ns;
-        self.drained_lockstep = lockstep;
-        while let Some(t) = self.ticks.take()? {
-            self.rec(topic::TICK, "netinspect.Tick", &t)?;
-            self.latency.on_tick(&t);
+    /// Records one drain's messages, in the order one thread recorded
+    /// them as they were received.
+    fn record(&mut self, b: Batch) -> Result<()> {
+        for t in &b.ticks {
+            self.rec(topic::TICK, "netinspect.Tick", t)?;
+            self.latency.on_tick(t);
         }
         // References before ground truth: a sample at tick t uses the
         // references in force at t (published at an earlier tick).
-        let mut refs = Vec::new();
-        self.refs.drain(&mut refs)?;
-        let mut gts = Vec::new();
-        self.gt.drain(&mut gts)?;
+        let (refs, gts) = (&b.refs, &b.gts);
         let mut ri = 0;
-        for g in &gts {
+        for g in gts {
             while ri < refs.len() && refs[ri].header.publish_ns < g.header.stamp_ns {
                 self.last_refs = Some(refs[ri]);
                 ri += 1;
@@ -247,23 +501,21 @@ impl Recorder {
             self.last_refs = Some(*r);
         }
         // Latency chain order: frames, measurements, references, forces.
-        let mut frame_headers = Vec::new();
-        while let Some(s) = self.frames.receive()? {
-            let f = s.payload();
-            frame_headers.push(f.header);
+        for f in b.frames {
             let stamp = f.header.stamp_ns;
             let log = f.header.publish_ns.max(stamp);
             self.mcap.write(
                 "sonar/frame_meta",
                 "netinspect.SonarFrameMeta",
-                &json::frame_meta(f),
+                &json::frame_meta(&f),
                 stamp,
                 log,
             )?;
-            self.mcap.write(
+            self.mcap.write_bytes(
                 topic::SONAR_FRAME,
                 "foxglove.RawImage",
-                &json::frame_raw_image(f),
+                &serde_json::Value::Null,
+                &json::frame_raw_image_bytes(&f),
                 stamp,
                 log,
             )?;
@@ -271,43 +523,40 @@ impl Recorder {
             if self.geoms.len() >= GEOMETRIES_KEPT {
                 self.geoms.pop_front();
             }
-            self.geoms.push_back(FrameGeometry::of(f));
+            self.geoms.push_back(FrameGeometry::of(&f));
+            self.latency.on_frame(&f.header);
+            // Back to the pool (dropped when the pool is full).
+            let _ = self.recycle.try_send(f);
         }
-        for h in &frame_headers {
-            self.latency.on_frame(h);
-        }
-        while let Some(m) = self.meas.take()? {
-            self.rec(topic::NET_MEASUREMENT, "netinspect.NetMeasurement", &m)?;
-            self.annotate(&m)?;
+        for m in &b.meas {
+            self.rec(topic::NET_MEASUREMENT, "netinspect.NetMeasurement", m)?;
+            self.annotate(m)?;
             self.recovery
                 .on_measurement(m.header.stamp_ns, m.valid == 1);
-            self.on_meas(&m);
-            self.latency.on_measurement(&m);
+            self.on_meas(m);
+            self.latency.on_measurement(m);
         }
-        for r in &refs {
+        for r in refs {
             self.track_audit.on_references(r);
             self.latency.on_references(r);
             self.recovery.on_references(r.header.publish_ns);
             self.rec(topic::REFERENCES, "netinspect.References", r)?;
-            if r.phase == Phase::Done as u32 && self.done_publish_ns.is_none() {
-                self.done_publish_ns = Some(r.header.publish_ns);
-            }
         }
-        while let Some(n) = self.nav.take()? {
-            self.rec(topic::NAV_STATE, "netinspect.NavState", &n)?;
+        for n in &b.nav {
+            self.rec(topic::NAV_STATE, "netinspect.NavState", n)?;
         }
-        while let Some(f) = self.force.take()? {
-            self.rec(topic::FORCE_COMMAND, "netinspect.ForceCommand", &f)?;
-            self.latency.on_force(&f);
+        for f in &b.force {
+            self.rec(topic::FORCE_COMMAND, "netinspect.ForceCommand", f)?;
+            self.latency.on_force(f);
             self.recovery.on_force(f.header.publish_ns);
         }
-        while let Some(h) = self.health.take()? {
-            self.rec(topic::HEALTH, "netinspect.Health", &h)?;
-            self.health_last.insert(crate::latency::loop_key(&h), h);
-            self.latency.on_health(&h);
+        for h in &b.health {
+            self.rec(topic::HEALTH, "netinspect.Health", h)?;
+            self.health_last.insert(crate::latency::loop_key(h), *h);
+            self.latency.on_health(h);
         }
-        while let Some(d) = self.miss.take()? {
-            self.rec(topic::DEADLINE_MISS, "netinspect.DeadlineMiss", &d)?;
+        for d in &b.miss {
+            self.rec(topic::DEADLINE_MISS, "netinspect.DeadlineMiss", d)?;
             // In lockstep, execution times are wall time: reported (recorded,
             // counted apart), not part of the deterministic miss count.
             if !self.realtime && d.kind == miss_kind::EXECUTION {
@@ -316,12 +565,12 @@ impl Recorder {
                 self.deadline_misses += 1;
             }
         }
-        while let Some(e) = self.events.take()? {
-            self.rec(topic::EVENTS, "netinspect.MissionEvent", &e)?;
+        for e in &b.events {
+            self.rec(topic::EVENTS, "netinspect.MissionEvent", e)?;
             if e.code == event_code::FAILSAFE_ENTER {
                 self.failsafe_entries += 1;
             }
-            self.events_log.push(EventJson::from(&e));
+            self.events_log.push(EventJson::from(e));
         }
         for name in std::mem::take(&mut self.mcap.dropped) {
             let t = self.last_gt.map_or(0, |g| g.header.stamp_ns);
@@ -340,16 +589,6 @@ impl Recorder {
                 process: ProcessId::Launcher.name().into(),
             });
         }
-        self.ticks.clear_notifications()?;
-        self.gt.clear_notifications()?;
-        self.refs.clear_notifications()?;
-        self.nav.clear_notifications()?;
-        self.force.clear_notifications()?;
-        self.meas.clear_notifications()?;
-        self.health.clear_notifications()?;
-        self.miss.clear_notifications()?;
-        self.events.clear_notifications()?;
-        self.frames.clear_notifications()?;
         Ok(())
     }
 
@@ -396,7 +635,7 @@ impl Recorder {
     }
 
     /// Watches the recovery from `faults` (times from the run's origin).
-    pub fn watch_faults(&mut self, faults: &[crate::Fault]) {
+    fn watch_faults(&mut self, faults: &[crate::Fault]) {
         let origin = if self.realtime {
             self.cfg.faults.origin_mono_ns
         } else {
@@ -503,36 +742,8 @@ impl Recorder {
         self.windowed |= keep_window(&mut self.meas_samples, mem_s, period_s);
     }
 
-    /// True once guidance reported the mission done.
-    /// In lockstep by the visibility rule (published before this tick), so
-    /// the mission ends at the same tick whether guidance's `Done` of this
-    /// tick has already arrived or not.
-    pub fn mission_done(&self) -> bool {
-        self.done_publish_ns
-            .is_some_and(|p| !self.drained_lockstep || p < self.drained_at_ns)
-    }
-
-    /// One short status line for the progress bar.
-    pub fn status_line(&self) -> String {
-        let phase = self
-            .last_refs
-            .and_then(|r| Phase::from_u32(r.phase))
-            .map(|p| p.name())
-            .unwrap_or("-");
-        let laps = self.last_refs.map(|r| r.laps).unwrap_or(0);
-        format!(
-            "phase {phase:<12} laps {laps} frames {} valid {}/{}",
-            self.frames_recorded, self.meas_valid, self.meas_total
-        )
-    }
-
-    /// The recorded samples.
-    pub fn samples(&self) -> &[Sample] {
-        &self.samples
-    }
-
     /// Finishes the MCAP file and writes the metrics and series.
-    pub fn finish(
+    fn finish(
         &mut self,
         sim_time_s: f64,
         wall_time_s: f64,

@@ -63,6 +63,21 @@ impl Recording {
         stamp_ns: u64,
         log_ns: u64,
     ) -> Result<()> {
+        let data = serde_json::to_vec(v)?;
+        self.write_bytes(topic, schema_name, v, &data, stamp_ns, log_ns)
+    }
+
+    /// Writes one message already encoded as JSON (`data`); `v` gives the
+    /// channel's schema where no official one exists (else `Null`).
+    pub fn write_bytes(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        v: &Value,
+        data: &[u8],
+        stamp_ns: u64,
+        log_ns: u64,
+    ) -> Result<()> {
         if Self::rotating(&self.cfg) {
             let by_size =
                 self.cfg.rotate_mb > 0.0 && self.cur.bytes as f64 >= self.cfg.rotate_mb * 1e6;
@@ -75,12 +90,11 @@ impl Recording {
                 self.rotate()?;
             }
         }
-        let data = serde_json::to_vec(v)?;
         let m = Msg {
             topic,
             schema_name,
             v,
-            data: &data,
+            data,
             stamp_ns,
             log_ns,
         };
