@@ -75,7 +75,15 @@ pub struct Coverage {
     cell_m: f64,
     seen: Vec<bool>,
     n_seen: u64,
+    /// Each cell's net point and normal, computed the first time the
+    /// camera could see it (the net does not move: the same values each
+    /// time; a cell is looked at every half second while in reach).
+    points: Vec<Option<CellPoint>>,
 }
+
+/// A cell's point on the net and its outward normal (None: the net does
+/// not reach the cell's depth).
+type CellPoint = Option<([f64; 3], [f64; 3])>;
 
 impl Coverage {
     /// The grid of `net` for the camera `cam`.
@@ -99,6 +107,7 @@ impl Coverage {
             cell_m,
             seen: vec![false; az_cells * depth_cells],
             n_seen: 0,
+            points: vec![None; az_cells * depth_cells],
         }
     }
 
@@ -165,7 +174,7 @@ impl Coverage {
     /// Marks the cells the camera sees from `pose`; returns how many were
     /// new.
     pub fn observe(&mut self, pose: &CameraPose) -> u64 {
-        let cam = &self.cam;
+        let cam = self.cam.clone();
         let p = pose.position_ned_m;
         let ctr = self.net.center;
         let rho = (p[0] - ctr[0]).hypot(p[1] - ctr[1]);
@@ -209,7 +218,15 @@ impl Coverage {
                 if self.seen[k] {
                     continue;
                 }
-                let Some((q, n)) = self.net_point(az, self.depth_of(j)) else {
+                let point = match self.points[k] {
+                    Some(p) => p,
+                    None => {
+                        let p = self.net_point(az, self.depth_of(j));
+                        self.points[k] = Some(p);
+                        p
+                    }
+                };
+                let Some((q, n)) = point else {
                     continue;
                 };
                 let v = [q[0] - p[0], q[1] - p[1], q[2] - p[2]];
@@ -465,6 +482,27 @@ mod tests {
             yaw_rad: 0.0,
         });
         assert_eq!(far.cells_seen(), 0);
+    }
+
+    #[test]
+    fn cached_net_points_see_what_fresh_ones_see() {
+        let (c, mut cached) = pen50();
+        let (_, mut fresh) = pen50();
+        let ctr = c.scene.true_cage_center_ned_m();
+        for (k, (depth, d)) in [(5.0, 1.5), (6.0, 2.5), (5.5, 1.0)].into_iter().enumerate() {
+            let r = c.scene.net_equator_radius_m + d;
+            for step in 0..200 {
+                let az = (k as f64 * 7.0 + step as f64 * 0.9).to_radians();
+                let pose = CameraPose {
+                    position_ned_m: [ctr[0] + r * az.cos(), ctr[1] + r * az.sin(), depth],
+                    yaw_rad: az + std::f64::consts::PI + 0.2 * (step as f64 * 0.1).sin(),
+                };
+                fresh.points.iter_mut().for_each(|p| *p = None);
+                assert_eq!(cached.observe(&pose), fresh.observe(&pose));
+            }
+        }
+        assert_eq!(cached.seen, fresh.seen);
+        assert!(cached.cells_seen() > 0);
     }
 
     #[test]
