@@ -731,6 +731,9 @@ pub struct DetectorConfig {
     pub acquire_min_returns: f64,
     /// While tracking, search again every this many pings (0 = never).
     pub acquire_check_every: u32,
+    /// Threads of the data-parallel stages (the acquisition's hypotheses);
+    /// the result is the same for any count, 1 = all on the caller's thread.
+    pub threads: u32,
     /// With `acquisition = "search"`, least returns on a tracked circle.
     pub track_min_returns: f64,
     /// A new track is published valid after this many valid pings in a

@@ -596,6 +596,7 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         0.0,
         1000.0,
     );
+    k.u("detector.threads", u64::from(d.threads), 1, 16);
     k.u(
         "detector.acquire_check_every",
         u64::from(d.acquire_check_every),

@@ -394,14 +394,21 @@ enum BenchCmd {
         #[arg(long, default_value_t = 100)]
         n: usize,
     },
-    /// Speed-up over real time of a lockstep mission with all processes.
+    /// Speed-up over real time of lockstep missions with all processes, and
+    /// each process's CPU time per sonar ping
     Sim {
-        /// Simulated seconds.
+        /// Simulated seconds (at most; a mission that ends sooner ends).
         #[arg(long, default_value_t = 300.0)]
         duration_s: f64,
-        /// Scenario.
-        #[arg(long, default_value = "T1")]
-        scenario: String,
+        /// Scenarios, comma-separated (T1,T4,pen50).
+        #[arg(long, default_value = "T1", value_delimiter = ',')]
+        scenario: Vec<String>,
+        /// Missions per scenario; the median is the figure.
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        /// Override a config key of every run: --set detector.threads=1
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
 }
 

@@ -95,8 +95,10 @@ pub(super) fn bench(j: bool, a: BenchArgs) -> Result<()> {
         BenchCmd::Sim {
             duration_s,
             scenario,
+            runs,
+            set,
         } => {
-            let v = tools::bench::sim(&scenario, duration_s)?;
+            let v = tools::bench::sim(&scenario, duration_s, runs, &set)?;
             print(j, &v, bench_summary);
         }
     }

@@ -9,6 +9,7 @@ use iceoryx2::prelude::*;
 use netinspect_runtime::{mono_ns, run};
 use serde_json::{json, Value};
 use shared_types::SonarFrame;
+use std::collections::BTreeMap;
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::process::{Command, Stdio};
@@ -462,29 +463,84 @@ pub fn render(n: usize) -> Result<Value> {
                          "ping_period_over_heavy_p50": period_ns / p50[2]}}))
 }
 
-/// `netinspect bench sim`: a whole lockstep mission with all processes.
-pub fn sim(scenario: &str, duration_s: f64) -> Result<Value> {
-    let opts = netinspect_launcher::MissionOptions {
-        scenario: scenario.to_string(),
-        run: Some(format!("bench-sim-{}", std::process::id())),
-        out: Some(
-            std::env::temp_dir().join(format!("netinspect-bench-sim-{}", std::process::id())),
-        ),
-        seed: None,
-        set: vec![format!("mission.max_duration_s={duration_s}")],
-        realtime: false,
-        progress: false,
-        processes: shared_types::ProcessId::STACK.to_vec(),
-        faults: Vec::new(),
-        report: Some(crate::report::write_report),
-    };
-    let o = netinspect_launcher::run_mission(&opts)?;
-    let speedup = o.sim_time_s / o.wall_time_s;
-    let ns = shared_types::time::s_to_ns(o.wall_time_s);
-    Ok(json!({"bench": "sim", "scenario": scenario,
-              "results": [{"name": format!("mission_{scenario}_{duration_s}s"), "p50_ns": ns, "p99_ns": ns, "n": 1,
-                           "sim_time_s": o.sim_time_s, "wall_time_s": o.wall_time_s}],
-              "ratios": {"speedup_over_realtime": speedup}}))
+/// `netinspect bench sim`: whole lockstep missions with all processes,
+/// `runs` times each scenario (the machine is shared and noisy: the median
+/// run is the figure), and each process's CPU time per sonar ping in the
+/// mission (`metrics.json` footprint over the frames recorded: the next
+/// regression shows as a number). `set` overrides config keys of every run
+/// (e.g. `detector.threads=1`, to compare in one session).
+pub fn sim(scenarios: &[String], duration_s: f64, runs: usize, set: &[String]) -> Result<Value> {
+    let mut results = Vec::new();
+    let mut ratios = serde_json::Map::new();
+    for scenario in scenarios {
+        let mut walls = Vec::new();
+        let mut sims = Vec::new();
+        let mut per_ping: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+        for k in 0..runs.max(1) {
+            let tag = format!("{}-{k}", std::process::id());
+            let mut overrides = vec![format!("mission.max_duration_s={duration_s}")];
+            overrides.extend(set.iter().cloned());
+            let out = std::env::temp_dir().join(format!("netinspect-bench-sim-{tag}"));
+            let opts = netinspect_launcher::MissionOptions {
+                scenario: scenario.clone(),
+                run: Some(format!("bench-sim-{tag}")),
+                out: Some(out.clone()),
+                seed: None,
+                set: overrides,
+                realtime: false,
+                progress: false,
+                processes: shared_types::ProcessId::STACK.to_vec(),
+                faults: Vec::new(),
+                report: Some(crate::report::write_report),
+            };
+            let o = netinspect_launcher::run_mission(&opts)?;
+            walls.push(o.wall_time_s);
+            sims.push(o.sim_time_s);
+            let pings = o.metrics.frames_recorded.max(1) as f64;
+            for (name, p) in &o.metrics.footprint.processes {
+                per_ping
+                    .entry(name.clone())
+                    .or_default()
+                    .push(p.cpu_s / pings);
+            }
+            let _ = std::fs::remove_dir_all(&out);
+        }
+        let wall = median(&mut walls.clone());
+        let sim_s = median(&mut sims);
+        let (lo, hi) = walls
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), w| (a.min(*w), b.max(*w)));
+        let ns = |s: f64| shared_types::time::s_to_ns(s.max(0.0));
+        results.push(
+            json!({"name": format!("mission_{scenario}"), "p50_ns": ns(wall),
+                            "min_ns": ns(lo), "max_ns": ns(hi), "p99_ns": ns(hi), "n": walls.len(),
+                            "sim_time_s": sim_s, "wall_time_s": wall, "wall_times_s": walls}),
+        );
+        for (name, mut v) in per_ping {
+            let m = median(&mut v);
+            results.push(json!({"name": format!("{scenario}_cpu_per_ping_{name}"), "p50_ns": ns(m),
+                                "p99_ns": ns(m), "max_ns": ns(v.iter().cloned().fold(0.0, f64::max)),
+                                "n": v.len()}));
+        }
+        ratios.insert(
+            format!("speedup_over_realtime_{scenario}"),
+            json!(sim_s / wall),
+        );
+    }
+    Ok(
+        json!({"bench": "sim", "runs": runs, "duration_s": duration_s, "set": set,
+              "results": results, "ratios": ratios}),
+    )
+}
+
+/// The median of `v` (sorted in place); NaN when empty.
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
 }
 
 /// `n` (at least 1) timed detections of `frame`, also recorded in `total`;

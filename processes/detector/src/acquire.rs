@@ -199,47 +199,50 @@ impl Detector {
                     .map(|c| c.center_px),
             )
             .collect();
-        let mut results: Vec<([f64; 2], Detection, f64)> = Vec::with_capacity(hyps.len());
-        for (i, h0) in hyps.into_iter().enumerate() {
-            // The gate around a coarse hypothesis cuts off part of the
-            // returns; refit from the refined centre until it settles.
-            let mut h = h0;
-            let mut det = self.fit_stage(blobs, sonar, Some(h), None);
-            for _ in 0..ACQUIRE_REFITS {
-                if !det.valid {
-                    break;
+        // Each hypothesis on its own (side by side on `detector.threads`),
+        // taken in order: the same result for any thread count.
+        let threads = self.cfg.threads as usize;
+        let results: Vec<([f64; 2], Detection, f64)> =
+            crate::par::map_in_order(threads, &hyps, |i, &h0| {
+                // The gate around a coarse hypothesis cuts off part of the
+                // returns; refit from the refined centre until it settles.
+                let mut h = h0;
+                let mut det = self.fit_stage(blobs, sonar, Some(h), None);
+                for _ in 0..ACQUIRE_REFITS {
+                    if !det.valid {
+                        break;
+                    }
+                    let moved = (det.center_px[0] - h[0]).hypot(det.center_px[1] - h[1]);
+                    if moved * self.m_per_px < 0.02 {
+                        break;
+                    }
+                    // A refit that fails (its gate lost the returns) keeps the
+                    // last valid fit and the hypothesis it came from.
+                    let next = self.fit_stage(blobs, sonar, Some(det.center_px), None);
+                    if !next.valid {
+                        break;
+                    }
+                    h = det.center_px;
+                    det = next;
                 }
-                let moved = (det.center_px[0] - h[0]).hypot(det.center_px[1] - h[1]);
-                if moved * self.m_per_px < 0.02 {
-                    break;
+                let mut score = f64::NEG_INFINITY;
+                if det.valid {
+                    self.check_evidence(canvas, &mut det);
                 }
-                // A refit that fails (its gate lost the returns) keeps the
-                // last valid fit and the hypothesis it came from.
-                let next = self.fit_stage(blobs, sonar, Some(det.center_px), None);
-                if !next.valid {
-                    break;
+                if det.valid {
+                    // A search peak is free enough already (a circle through
+                    // fish finds posts): its slide must explain one post more
+                    // than the prior's.
+                    let slide_min = if prior.is_some() && i == 0 {
+                        self.cfg.acquire_min_returns
+                    } else {
+                        self.cfg.acquire_min_returns + SEARCH_SLIDE_MARGIN_RETURNS
+                    };
+                    self.count_posts(canvas, blobs, sonar, slide_min, &mut det);
+                    score = det.returns + det.support_deg / 360.0;
                 }
-                h = det.center_px;
-                det = next;
-            }
-            let mut score = f64::NEG_INFINITY;
-            if det.valid {
-                self.check_evidence(canvas, &mut det);
-            }
-            if det.valid {
-                // A search peak is free enough already (a circle through
-                // fish finds posts): its slide must explain one post more
-                // than the prior's.
-                let slide_min = if prior.is_some() && i == 0 {
-                    self.cfg.acquire_min_returns
-                } else {
-                    self.cfg.acquire_min_returns + SEARCH_SLIDE_MARGIN_RETURNS
-                };
-                self.count_posts(canvas, blobs, sonar, slide_min, &mut det);
-                score = det.returns + det.support_deg / 360.0;
-            }
-            results.push((h, det, score));
-        }
+                (h, det, score)
+            });
         let best = results
             .iter()
             .enumerate()

@@ -32,6 +32,7 @@ mod distance;
 mod error;
 pub mod evidence;
 pub mod fit;
+mod par;
 mod posts;
 pub mod prior;
 pub mod process;

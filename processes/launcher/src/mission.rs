@@ -357,7 +357,9 @@ fn run_inner(
             }
         }
         recorder.drain(act.now_ns, driver.is_lockstep())?;
-        if last_footprint.elapsed() >= Duration::from_secs(1) {
+        // Once a second, and at the end (the children still run): their
+        // CPU times up to the last tick (`bench sim`'s CPU per ping).
+        if act.stop || last_footprint.elapsed() >= Duration::from_secs(1) {
             last_footprint = Instant::now();
             let mut pids: Vec<(&str, u32)> = children
                 .iter()
