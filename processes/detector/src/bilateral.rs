@@ -45,6 +45,9 @@ pub struct Bilateral {
     tmp: Vec<u8>,
     sum: Vec<f32>,
     wsum: Vec<f32>,
+    /// Threads of [`Bilateral::filter_threshold_map`] (bands of rows; the
+    /// same result for any count).
+    threads: usize,
     /// Pixels computed exactly by the last [`Bilateral::filter_threshold`].
     pub last_evaluated: usize,
 }
@@ -150,6 +153,7 @@ impl Bilateral {
             tmp: Vec::new(),
             sum: Vec::new(),
             wsum: Vec::new(),
+            threads: 1,
             last_evaluated: 0,
         })
     }
@@ -191,13 +195,38 @@ impl Bilateral {
         }
     }
 
+    /// Threads of the thresholded filter (at least 1): bands of rows
+    /// filtered side by side, bit for bit what one thread gives.
+    pub fn with_threads(mut self, threads: usize) -> Self {
+        self.threads = threads.max(1);
+        self
+    }
+
     /// Exact filter of the pixels `x0..x1` of row `y` into `out[x0..x1]`.
     fn span(&mut self, y: usize, x0: usize, x1: usize, out: &mut [u8]) {
+        let (mut sum, mut wsum) = (
+            std::mem::take(&mut self.sum),
+            std::mem::take(&mut self.wsum),
+        );
+        self.span_with(y, x0, x1, out, &mut sum, &mut wsum);
+        (self.sum, self.wsum) = (sum, wsum);
+    }
+
+    /// [`Bilateral::span`] with the caller's accumulators.
+    fn span_with(
+        &self,
+        y: usize,
+        x0: usize,
+        x1: usize,
+        out: &mut [u8],
+        sum: &mut Vec<f32>,
+        wsum: &mut Vec<f32>,
+    ) {
         let n = x1 - x0;
-        self.sum.clear();
-        self.sum.resize(n, 0.0);
-        self.wsum.clear();
-        self.wsum.resize(n, 0.0);
+        sum.clear();
+        sum.resize(n, 0.0);
+        wsum.clear();
+        wsum.resize(n, 0.0);
         let args = SpanArgs {
             padded: &self.padded,
             pw: self.pw,
@@ -213,24 +242,24 @@ impl Bilateral {
         if self.fused && avx2_fma_available() {
             // SAFETY: the CPU supports AVX2 and FMA (checked at runtime just
             // above), the only requirement of `span_avx2`'s target features.
-            unsafe { span_avx2(&args, &mut self.sum, &mut self.wsum) };
-            finish(&self.sum, &self.wsum, &mut out[x0..x1]);
+            unsafe { span_avx2(&args, sum, wsum) };
+            finish(sum, wsum, &mut out[x0..x1]);
             return;
         }
         #[cfg(target_arch = "x86_64")]
         if self.fused && fma_available() {
             // SAFETY: the CPU supports FMA (checked at runtime just above),
             // which is the only requirement of `span_fma`'s target feature.
-            unsafe { span_fma(&args, &mut self.sum, &mut self.wsum) };
-            finish(&self.sum, &self.wsum, &mut out[x0..x1]);
+            unsafe { span_fma(&args, sum, wsum) };
+            finish(sum, wsum, &mut out[x0..x1]);
             return;
         }
         if self.fused {
-            span_generic::<true>(&args, &mut self.sum, &mut self.wsum);
+            span_generic::<true>(&args, sum, wsum);
         } else {
-            span_generic::<false>(&args, &mut self.sum, &mut self.wsum);
+            span_generic::<false>(&args, sum, wsum);
         }
-        finish(&self.sum, &self.wsum, &mut out[x0..x1]);
+        finish(sum, wsum, &mut out[x0..x1]);
     }
 
     /// Full filter of `src` into `dst` (resized as needed).
@@ -273,7 +302,7 @@ impl Bilateral {
     fn filter_threshold_by(
         &mut self,
         src: &GrayCanvas,
-        xi_at: impl Fn(usize) -> u8,
+        xi_at: impl Fn(usize) -> u8 + Sync,
         dst: &mut GrayCanvas,
     ) {
         let (w, h) = (src.width(), src.height());
@@ -283,9 +312,43 @@ impl Bilateral {
         }
         self.pad(src);
         self.neighbourhood_range(w, h);
+        // Bands of rows, each written by one thread into its own rows of
+        // `dst`: every pixel is decided or filtered as by one thread.
+        let threads = self.threads.clamp(1, h);
+        let band = h.div_ceil(threads);
+        let this = &*self;
+        let xi_at = &xi_at;
+        let evaluated: usize = if threads == 1 {
+            this.threshold_rows(0, dst.data_mut(), xi_at)
+        } else {
+            std::thread::scope(|s| {
+                let mut bands = dst.data_mut().chunks_mut(band * w).enumerate();
+                let first = bands.next();
+                let handles: Vec<_> = bands
+                    .map(|(k, rows)| s.spawn(move || this.threshold_rows(k * band, rows, xi_at)))
+                    .collect();
+                let mut n = first.map_or(0, |(_, rows)| this.threshold_rows(0, rows, xi_at));
+                for hd in handles {
+                    match hd.join() {
+                        Ok(k) => n += k,
+                        Err(p) => std::panic::resume_unwind(p),
+                    }
+                }
+                n
+            })
+        };
+        self.last_evaluated = evaluated;
+    }
+
+    /// The thresholded filter of the rows `y0..` that `rows` holds (whole
+    /// rows of the output); returns the pixels filtered exactly.
+    fn threshold_rows(&self, y0: usize, rows: &mut [u8], xi_at: &impl Fn(usize) -> u8) -> usize {
+        let w = self.pw - 2 * self.radius;
+        let (mut sum, mut wsum) = (Vec::new(), Vec::new());
         let mut evaluated = 0;
         let mut row = vec![0u8; w];
-        for y in 0..h {
+        for (dy, out) in rows.chunks_mut(w).enumerate() {
+            let y = y0 + dy;
             let mut x = 0;
             while x < w {
                 let i = y * w + x;
@@ -324,16 +387,16 @@ impl Bilateral {
                             x0 = w - len;
                         }
                     }
-                    self.span(y, x0, x, &mut row);
+                    self.span_with(y, x0, x, &mut row, &mut sum, &mut wsum);
                     for (j, v) in row[x0..x].iter_mut().enumerate() {
                         *v = if *v >= xi_at(y * w + x0 + j) { 255 } else { 0 };
                     }
                     evaluated += x - x0;
                 }
             }
-            dst.data_mut()[y * w..(y + 1) * w].copy_from_slice(&row);
+            out.copy_from_slice(&row);
         }
-        self.last_evaluated = evaluated;
+        evaluated
     }
 
     /// Max and min over the (2r+1)² square around each pixel (separable).

@@ -133,7 +133,8 @@ impl Detector {
                 cfg.bilateral_sigma_color,
                 cfg.bilateral_sigma_space,
                 Accumulation::Auto,
-            )?,
+            )?
+            .with_threads(cfg.threads as usize),
             gray: GrayCanvas::thesis(),
             binary: GrayCanvas::thesis(),
             previous_px: None,

@@ -1446,3 +1446,34 @@ fn a_frame_of_another_range_is_scaled_from_the_frame() {
     d15.process_frame(&f15, None);
     assert_eq!(d15.m_per_px(), canvas_m_per_px(15.0));
 }
+
+/// The thresholded bilateral filter in bands of rows on several threads is
+/// bit for bit the one-thread filter (a per-pixel ξ map, as the CFAR gives).
+#[test]
+fn banded_threshold_filter_is_the_one_thread_filter() {
+    let c = cfg().detector;
+    let img = synth::speckled_scene(5, [250.0, 200.0], 255.2, 40.0);
+    let xi: Vec<u8> = (0..img.data().len())
+        .map(|i| 60 + ((i / img.width()) % 70) as u8)
+        .collect();
+    let run = |threads: usize| {
+        let mut f = Bilateral::new(
+            c.bilateral_d,
+            c.bilateral_sigma_color,
+            c.bilateral_sigma_space,
+            Accumulation::Auto,
+        )
+        .unwrap()
+        .with_threads(threads);
+        let mut out = GrayCanvas::thesis();
+        f.filter_threshold_map(&img, &xi, &mut out);
+        (out, f.last_evaluated)
+    };
+    let (one, n1) = run(1);
+    assert!(n1 > 0);
+    for t in [2, 3, 7] {
+        let (many, n) = run(t);
+        assert!(many == one, "{t} threads");
+        assert_eq!(n, n1, "{t} threads");
+    }
+}

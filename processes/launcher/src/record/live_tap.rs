@@ -39,6 +39,10 @@ impl LiveTap {
         })
     }
 
+    pub fn has_channel(&self, topic: &str) -> bool {
+        self.ids.contains_key(topic)
+    }
+
     pub fn offer(&mut self, m: &Msg) {
         let (topic, stamp_ns) = (m.topic, m.stamp_ns);
         let id = match self.ids.get(topic) {

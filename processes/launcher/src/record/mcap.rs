@@ -22,6 +22,9 @@ pub(super) struct Msg<'a> {
     pub log_ns: u64,
 }
 
+/// zstd level of the recording's chunks.
+pub const ZSTD_LEVEL: u32 = 1;
+
 /// An MCAP file being written (zstd chunks).
 pub(super) struct Mcap {
     pub writer: ::mcap::Writer<BufWriter<File>>,
@@ -36,8 +39,14 @@ pub(super) struct Mcap {
 impl Mcap {
     pub fn create(path: &Path) -> Result<Self> {
         let f = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        // zstd level 1 on the writer's own thread (issue 35): the default
+        // (level 3, one compression thread per core) took the core the
+        // detector runs its second thread on; level 1 writes T1's
+        // recording about as fast as the stack makes it.
         let writer = ::mcap::WriteOptions::new()
             .compression(Some(::mcap::Compression::Zstd))
+            .compression_level(ZSTD_LEVEL)
+            .compression_threads(0)
             .profile("")
             .create(BufWriter::new(f))
             .context("starting the MCAP writer")?;
@@ -63,6 +72,10 @@ impl Mcap {
             .add_channel(sid, &format!("/{topic}"), "json", &BTreeMap::new())?;
         self.channels.insert(topic.to_string(), cid);
         Ok(cid)
+    }
+
+    pub fn has_channel(&self, topic: &str) -> bool {
+        self.channels.contains_key(topic)
     }
 
     pub fn write(&mut self, m: &Msg) -> Result<()> {

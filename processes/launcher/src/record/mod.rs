@@ -474,9 +474,19 @@ impl Writer {
         m: &T,
     ) -> Result<()> {
         let h = m.header();
-        let v = json::to_json(m);
+        // Serialized directly (fields in their declared order); the value
+        // tree only for a channel's first message, whose schema it gives.
+        let data = serde_json::to_vec(m)?;
+        let log_ns = h.publish_ns.max(h.stamp_ns);
+        // (A new segment starts before the check: its channels are new.)
+        self.mcap.rotate_if_due(log_ns)?;
+        let v = if self.mcap.has_channel(topic) {
+            serde_json::Value::Null
+        } else {
+            json::to_json(m)
+        };
         self.mcap
-            .write(topic, schema, &v, h.stamp_ns, h.publish_ns.max(h.stamp_ns))
+            .write_bytes(topic, schema, &v, &data, h.stamp_ns, log_ns)
     }
 
     /// Records one drain's messages, in the order one thread recorded

@@ -78,18 +78,7 @@ impl Recording {
         stamp_ns: u64,
         log_ns: u64,
     ) -> Result<()> {
-        if Self::rotating(&self.cfg) {
-            let by_size =
-                self.cfg.rotate_mb > 0.0 && self.cur.bytes as f64 >= self.cfg.rotate_mb * 1e6;
-            let by_time = self.cfg.rotate_s > 0.0
-                && self
-                    .cur
-                    .first_log_ns
-                    .is_some_and(|t0| ns_to_s(log_ns.saturating_sub(t0)) >= self.cfg.rotate_s);
-            if by_size || by_time {
-                self.rotate()?;
-            }
-        }
+        self.rotate_if_due(log_ns)?;
         let m = Msg {
             topic,
             schema_name,
@@ -103,6 +92,30 @@ impl Recording {
             l.offer(&m);
         }
         Ok(())
+    }
+
+    /// Starts the next segment if the current one is full (by size or by
+    /// the log time `log_ns`).
+    pub fn rotate_if_due(&mut self, log_ns: u64) -> Result<()> {
+        if Self::rotating(&self.cfg) {
+            let by_size =
+                self.cfg.rotate_mb > 0.0 && self.cur.bytes as f64 >= self.cfg.rotate_mb * 1e6;
+            let by_time = self.cfg.rotate_s > 0.0
+                && self
+                    .cur
+                    .first_log_ns
+                    .is_some_and(|t0| ns_to_s(log_ns.saturating_sub(t0)) >= self.cfg.rotate_s);
+            if by_size || by_time {
+                self.rotate()?;
+            }
+        }
+        Ok(())
+    }
+
+    /// True once `topic` has its channel in the current segment and the
+    /// live view (its schema is known).
+    pub fn has_channel(&self, topic: &str) -> bool {
+        self.cur.has_channel(topic) && self.live.as_ref().is_none_or(|l| l.has_channel(topic))
     }
 
     /// Finishes the current segment, opens the next, and deletes the oldest
