@@ -409,6 +409,9 @@ enum BenchCmd {
         /// Override a config key of every run: --set detector.threads=1
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Print the README's table (Markdown) instead of the summary
+        #[arg(long)]
+        markdown: bool,
     },
 }
 

@@ -97,12 +97,62 @@ pub(super) fn bench(j: bool, a: BenchArgs) -> Result<()> {
             scenario,
             runs,
             set,
+            markdown,
         } => {
             let v = tools::bench::sim(&scenario, duration_s, runs, &set)?;
-            print(j, &v, bench_summary);
+            if markdown && !j {
+                print!("{}", sim_markdown(&v));
+            } else {
+                print(j, &v, bench_summary);
+            }
         }
     }
     Ok(())
+}
+
+/// `bench sim --markdown`: one row per scenario, the speed-up of the
+/// median run and each process's CPU per ping.
+fn sim_markdown(v: &Value) -> String {
+    const PROCS: [&str; 6] = [
+        "detector", "launcher", "sonar", "plant", "guidance", "control",
+    ];
+    let rows = v["results"].as_array().cloned().unwrap_or_default();
+    let ms = |name: &str| {
+        rows.iter()
+            .find(|r| r["name"] == name)
+            .and_then(|r| r["p50_ns"].as_f64())
+            .map_or("-".to_string(), |ns| format!("{:.2}", ns / 1e6))
+    };
+    let mut s = format!(
+        "| scenario | simulated | wall (median of {}) | × real time | CPU ms per ping: {} |\n|---|---|---|---|{}\n",
+        v["runs"],
+        PROCS.join(" | "),
+        "---|".repeat(PROCS.len())
+    );
+    for r in rows.iter().filter(|r| {
+        r["name"]
+            .as_str()
+            .is_some_and(|n| n.starts_with("mission_"))
+    }) {
+        let name = r["name"]
+            .as_str()
+            .unwrap_or("?")
+            .trim_start_matches("mission_");
+        let (sim, wall) = (
+            r["sim_time_s"].as_f64().unwrap_or(f64::NAN),
+            r["wall_time_s"].as_f64().unwrap_or(f64::NAN),
+        );
+        let lo = r["min_ns"].as_f64().unwrap_or(f64::NAN) / 1e9;
+        let hi = r["max_ns"].as_f64().unwrap_or(f64::NAN) / 1e9;
+        s.push_str(&format!(
+            "| {name} | {sim:.1} s | {wall:.2} s ({lo:.2}–{hi:.2}) | {:.0}× | {} |\n",
+            sim / wall,
+            PROCS
+                .map(|p| ms(&format!("{name}_cpu_per_ping_{p}")))
+                .join(" | ")
+        ));
+    }
+    s
 }
 
 /// `netinspect abi`.

@@ -17,7 +17,8 @@ use std::time::Duration;
 
 /// One benchmark result row.
 pub fn row(name: &str, h: &Histogram<u64>) -> Value {
-    json!({"name": name, "p50_ns": h.value_at_quantile(0.5), "p90_ns": h.value_at_quantile(0.9),
+    json!({"name": name, "mean_ns": h.mean().round() as u64,
+           "p50_ns": h.value_at_quantile(0.5), "p90_ns": h.value_at_quantile(0.9),
            "p99_ns": h.value_at_quantile(0.99), "max_ns": h.max(), "n": h.len()})
 }
 
@@ -575,6 +576,12 @@ fn time_detections(
 /// OpenCV; it also reports the filter's mean absolute difference). `set`
 /// overrides config keys of both scenarios benchmarked (T1, pen50).
 pub fn detector(n: usize, set: &[String]) -> Result<Value> {
+    // One thread, as OpenCV is given (a `--set detector.threads=N` after it
+    // wins).
+    let set: Vec<String> = std::iter::once("detector.threads=1".to_string())
+        .chain(set.iter().cloned())
+        .collect();
+    let set = &set[..];
     let cfg = netinspect_config::Config::for_scenario("T1", set)?;
     let dir = std::env::temp_dir().join(format!("netinspect-bench-det-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
@@ -643,19 +650,32 @@ pub fn detector(n: usize, set: &[String]) -> Result<Value> {
         results.push(row(&format!("wall_{name}"), &h));
     }
     results.push(row("wall_all", &wall));
-    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("python/check_bilateral.py");
-    let out = Command::new("python3")
+    let tools_py = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("python");
+    let script = tools_py.join("check_bilateral.py");
+    // OpenCV in a virtual environment of the build directory, made once
+    // (never a `pip install` into the system Python).
+    let venv = crate::pyenv::target_dir().join("py-venv-bench");
+    let python = crate::pyenv::ensure(&venv, &tools_py.join("requirements-bench.txt"))
+        .context("preparing OpenCV for bench detector")?;
+    let out = Command::new(&python)
         .arg(&script)
         .arg(&dir)
         .args(["--d", &dc.bilateral_d.to_string()])
         .args(["--sigma-color", &dc.bilateral_sigma_color.to_string()])
         .args(["--sigma-space", &dc.bilateral_sigma_space.to_string()])
-        .args(["--threshold", &dc.threshold.to_string(), "--runs", &n.max(5).to_string()])
+        .args([
+            "--threshold",
+            &dc.threshold.to_string(),
+            "--runs",
+            &n.max(5).to_string(),
+        ])
         .output()
-        .context("running python3 tools/python/check_bilateral.py (needs: pip install opencv-python-headless numpy)")?;
+        .with_context(|| format!("running {} {}", python.display(), script.display()))?;
     if !out.status.success() {
         bail!(
-            "OpenCV side failed (pip install opencv-python-headless numpy): {}",
+            "OpenCV side failed ({} {}): {}",
+            python.display(),
+            script.display(),
             String::from_utf8_lossy(&out.stderr)
         );
     }
@@ -679,6 +699,9 @@ pub fn detector(n: usize, set: &[String]) -> Result<Value> {
     };
     let mad_max = mads.iter().cloned().fold(0.0, f64::max);
     let ours_ms = all.value_at_quantile(0.5) as f64 / 1e6;
+    // As a mission runs it: tracked frames and, every
+    // `detector.acquire_check_every` of them, the search's check: the mean.
+    let ours_mean_ms = all.mean() / 1e6;
     let cold_ms = cold.value_at_quantile(0.5) as f64 / 1e6;
     let wall_ms = wall.value_at_quantile(0.5) as f64 / 1e6;
     results.push(
@@ -690,6 +713,7 @@ pub fn detector(n: usize, set: &[String]) -> Result<Value> {
         json!({"bench": "detector", "opencv": cv["opencv"], "results": results,
               "bilateral_mad_max_grey_levels": mad_max,
               "ratios": {"pipeline_over_opencv_bilateral": ours_ms / cv_med,
+                         "pipeline_mean_over_opencv_bilateral": ours_mean_ms / cv_med,
                          "acquisition_over_opencv_bilateral": cold_ms / cv_med,
                          "wall_over_opencv_bilateral": wall_ms / cv_med}}),
     )

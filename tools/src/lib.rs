@@ -8,5 +8,6 @@ pub mod abi;
 pub mod accuracy;
 pub mod bench;
 pub mod offline;
+pub mod pyenv;
 pub mod report;
 pub mod thesis;
