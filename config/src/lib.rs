@@ -828,6 +828,19 @@ pub struct GuidanceConfig {
     pub distance_prediction: bool,
     /// Hold when no valid measurement arrived for this many sonar periods.
     pub stale_measurement_periods: f64,
+    /// Lost-track recovery (issue 36): seconds in a stale hold before it
+    /// starts (0 = never: the thesis's hold, until data returns).
+    pub recovery_after_s: f64,
+    /// Recovery: sway travel along the circle the track predicts, m.
+    pub recovery_coast_m: f64,
+    /// Recovery: half-width of the yaw sweep about the heading, deg.
+    pub recovery_sweep_deg: f64,
+    /// Recovery: duration of the sweep (one full period), s.
+    pub recovery_sweep_s: f64,
+    /// Recovery: stand-off added by backing away from the net, m.
+    pub recovery_backoff_m: f64,
+    /// Recovery: the back-off's speed, m/s.
+    pub recovery_backoff_mps: f64,
     /// Clearance kept from every post remembered around the tracked centre,
     /// m (0 = off; needs the cage track).
     pub post_clearance_m: f64,

@@ -768,6 +768,27 @@ fn guidance(k: &mut Checker, g: &GuidanceConfig) {
         1.0,
         100.0,
     );
+    k.f("guidance.recovery_after_s", g.recovery_after_s, 0.0, 3600.0);
+    k.f("guidance.recovery_coast_m", g.recovery_coast_m, 0.0, 100.0);
+    k.f(
+        "guidance.recovery_sweep_deg",
+        g.recovery_sweep_deg,
+        0.0,
+        90.0,
+    );
+    k.f("guidance.recovery_sweep_s", g.recovery_sweep_s, 1.0, 600.0);
+    k.f(
+        "guidance.recovery_backoff_m",
+        g.recovery_backoff_m,
+        0.0,
+        20.0,
+    );
+    k.f(
+        "guidance.recovery_backoff_mps",
+        g.recovery_backoff_mps,
+        0.01,
+        1.0,
+    );
     k.f("guidance.post_clearance_m", g.post_clearance_m, 0.0, 20.0);
     k.pos(
         "guidance.clearance_gain_per_s",

@@ -898,6 +898,9 @@ pub mod event_code {
     /// which was dead (a stack killed outright); `text` names the run,
     /// `value` = files removed.
     pub const STALE_RUN_REMOVED: u32 = 8;
+    /// Guidance's lost-track recovery took a step (issue 36); `value` =
+    /// the step (0 coast, 1 sweep, 2 back-off, 3 retrace, 4 give up).
+    pub const RECOVERY: u32 = 9;
     /// Text of a code.
     pub const fn name(code: u32) -> &'static str {
         match code {
@@ -910,6 +913,7 @@ pub mod event_code {
             REJECTED_COMMAND => "rejected_command",
             PARTICIPANT_LEFT => "participant_left",
             STALE_RUN_REMOVED => "stale_run_removed",
+            RECOVERY => "recovery",
             _ => "unknown",
         }
     }

@@ -309,6 +309,55 @@ pub enum GuidanceEvent {
     HoldEntered(HoldReason),
     /// Hold left.
     HoldExited(HoldReason),
+    /// The lost-track recovery took a step.
+    Recovery(RecoveryStep),
+}
+
+/// The steps of the lost-track recovery (issue 36 item 3), in their order;
+/// each is bounded, so a hold always ends: by a valid measurement, or by
+/// the plan going on after [`RecoveryStep::GiveUp`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RecoveryStep {
+    /// Following the net the track predicts (while encircling): sway on,
+    /// e_d propagated from the vehicle's motion, ψ_d turning at the
+    /// nominal rate, for `recovery_coast_m`.
+    Coast = 0,
+    /// A yaw sweep of ±`recovery_sweep_deg` about the heading.
+    Sweep = 1,
+    /// Backing away from the net by `recovery_backoff_m` (a wider view).
+    BackOff = 2,
+    /// Back along the path coasted.
+    Retrace = 3,
+    /// Nothing found: the plan goes on (the next depth, or done).
+    GiveUp = 4,
+}
+
+impl RecoveryStep {
+    /// The step's name in events.
+    pub fn name(self) -> &'static str {
+        match self {
+            RecoveryStep::Coast => "coast along the predicted net",
+            RecoveryStep::Sweep => "yaw sweep",
+            RecoveryStep::BackOff => "back off from the net",
+            RecoveryStep::Retrace => "back along the path",
+            RecoveryStep::GiveUp => "give up: the plan goes on",
+        }
+    }
+}
+
+/// A recovery in progress.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Recovery {
+    step: RecoveryStep,
+    /// When the step started, s.
+    since_t: f64,
+    /// Travel in the step so far, m.
+    moved_m: f64,
+    /// Sway travel of the coast (retraced), m.
+    coasted_m: f64,
+    /// ψ_d at the step's start, and now, rad.
+    yaw0: f64,
+    yaw: f64,
 }
 
 /// Output of one step.
@@ -443,6 +492,10 @@ pub struct Guidance {
     last_phase_out: Phase,
     // hold
     stale: bool,
+    /// When the stale hold started, s.
+    stale_since_t: f64,
+    /// The lost-track recovery, once the stale hold lasted `recovery_after_s`.
+    recovery: Option<Recovery>,
     forced: Option<String>,
     pending: Vec<GuidanceEvent>,
 }
@@ -523,6 +576,8 @@ impl Guidance {
             last_surge: 0.0,
             last_phase_out: Phase::Detect,
             stale: false,
+            stale_since_t: 0.0,
+            recovery: None,
             forced: None,
             pending: vec![],
         })
@@ -611,6 +666,9 @@ impl Guidance {
         if self.in_hold() {
             refs.yaw_rad = self.frozen_yaw;
             refs.yaw_rate_radps = 0.0;
+            if self.stale && self.forced.is_none() {
+                self.recover(t_s, nav, dt, &mut refs, &mut ev);
+            }
         } else {
             self.run_phases(nav, dt, yaw_err_deg, e_t, &mut refs, &mut ev);
             self.count_laps(depth_ref, &mut refs, &mut ev);
@@ -679,8 +737,9 @@ impl Guidance {
     /// measurements of an active mission (not in a stale hold, whose horizon
     /// would be unbounded).
     fn predict_distance_error(&mut self, nav: &NavInput, dt: f64) {
+        // (In a recovery the vehicle moves on purpose: e_d follows it.)
         let predicting = self.last_valid_t.is_some()
-            && !self.stale
+            && (!self.stale || self.recovery.is_some())
             && !matches!(self.phase, Phase::Detect | Phase::Done);
         if predicting {
             self.e_d -= self.closing_speed_mps(nav, self.alpha) * dt;
@@ -718,6 +777,11 @@ impl Guidance {
         }
         self.last_stamp = mi.stamp_s;
         self.last_valid_t = Some(t_s);
+        // A recovery ends where it turned the vehicle: the smoothing toward
+        // the new ψ_ref starts from there.
+        if let Some(r) = self.recovery.take() {
+            self.frozen_yaw = r.yaw;
+        }
         self.alpha = mi.alpha_rad;
         // Eq. 5.27 at the ping, propagated to now.
         self.e_d = mi.distance_m
@@ -778,6 +842,140 @@ impl Guidance {
         }
     }
 
+    /// The lost-track recovery (issue 36 item 3), once the stale hold has
+    /// lasted `recovery_after_s`: its steps in order, each bounded and
+    /// reported, the references of the current one in `refs`.
+    fn recover(
+        &mut self,
+        t_s: f64,
+        nav: &NavInput,
+        dt: f64,
+        refs: &mut RefInput,
+        ev: &mut Vec<GuidanceEvent>,
+    ) {
+        let after_s = self.cfg.recovery_after_s;
+        if after_s <= 0.0 || t_s - self.stale_since_t < after_s {
+            return;
+        }
+        let cfg = self.cfg.clone();
+        let circling = matches!(self.phase, Phase::Encircle | Phase::ChangeDepth);
+        let mut r = match self.recovery {
+            Some(r) => r,
+            None => {
+                let step = if circling && cfg.recovery_coast_m > 0.0 {
+                    RecoveryStep::Coast
+                } else {
+                    RecoveryStep::Sweep
+                };
+                ev.push(GuidanceEvent::Recovery(step));
+                Recovery {
+                    step,
+                    since_t: t_s,
+                    moved_m: 0.0,
+                    coasted_m: 0.0,
+                    yaw0: self.frozen_yaw,
+                    yaw: self.frozen_yaw,
+                }
+            }
+        };
+        let speed = |x: f64, reference: f64| {
+            if x.is_finite() {
+                x.abs()
+            } else {
+                reference.abs()
+            }
+        };
+        let radius = self.radius_m + cfg.desired_distance_m;
+        let next = match r.step {
+            RecoveryStep::Coast | RecoveryStep::Retrace => {
+                let coast = r.step == RecoveryStep::Coast;
+                let v = if coast {
+                    cfg.nominal_sway_mps
+                } else {
+                    -cfg.nominal_sway_mps
+                };
+                let rate = nominal_yaw_rate(v, radius);
+                r.yaw = wrap_2pi(r.yaw + rate * dt);
+                refs.sway_mps = v;
+                refs.yaw_rate_radps = rate;
+                // Coasting the distance PI holds the predicted stand-off;
+                // retracing keeps the one backed off to.
+                if coast {
+                    refs.surge_mps = self.distance_pi(dt);
+                }
+                r.moved_m += speed(nav.v_mps, v) * dt;
+                match (coast, r.moved_m >= cfg.recovery_coast_m) {
+                    (true, true) => {
+                        r.coasted_m = r.moved_m;
+                        Some(RecoveryStep::Sweep)
+                    }
+                    (false, true) => Some(RecoveryStep::GiveUp),
+                    _ => None,
+                }
+            }
+            RecoveryStep::Sweep => {
+                let (a, period) = (cfg.recovery_sweep_deg.to_radians(), cfg.recovery_sweep_s);
+                let tau = t_s - r.since_t;
+                let w = TAU / period;
+                r.yaw = wrap_2pi(r.yaw0 + a * (w * tau).sin());
+                refs.yaw_rate_radps = a * w * (w * tau).cos();
+                (tau >= period).then_some(RecoveryStep::BackOff)
+            }
+            RecoveryStep::BackOff => {
+                let u = -cfg.recovery_backoff_mps;
+                refs.surge_mps = u;
+                r.yaw = r.yaw0;
+                r.moved_m += speed(nav.u_mps, u) * dt;
+                (r.moved_m >= cfg.recovery_backoff_m).then_some(if r.coasted_m > 0.0 {
+                    RecoveryStep::Retrace
+                } else {
+                    RecoveryStep::GiveUp
+                })
+            }
+            RecoveryStep::GiveUp => None,
+        };
+        refs.yaw_rad = r.yaw;
+        if let Some(step) = next {
+            ev.push(GuidanceEvent::Recovery(step));
+            r = Recovery {
+                step,
+                since_t: t_s,
+                moved_m: 0.0,
+                yaw0: r.yaw,
+                ..r
+            };
+        }
+        if r.step == RecoveryStep::GiveUp {
+            self.give_up(t_s, r.yaw, refs, ev);
+        } else {
+            self.recovery = Some(r);
+        }
+    }
+
+    /// The recovery found nothing: the plan goes on from where the vehicle
+    /// is, at the next depth (still holding until a measurement, with a new
+    /// recovery after `recovery_after_s`), or, after the last, done.
+    fn give_up(&mut self, t_s: f64, yaw: f64, refs: &mut RefInput, ev: &mut Vec<GuidanceEvent>) {
+        self.recovery = None;
+        self.frozen_yaw = yaw;
+        self.psi_d = yaw;
+        self.counting = false;
+        self.heading_acc = 0.0;
+        refs.surge_mps = 0.0;
+        refs.sway_mps = 0.0;
+        refs.yaw_rate_radps = 0.0;
+        if self.depth_idx + 1 < self.cfg.depths_m.len() {
+            self.depth_idx += 1;
+            refs.depth_m = self.cfg.depths_m[self.depth_idx];
+            self.stale_since_t = t_s;
+            self.set_phase(Phase::ChangeDepth, ev);
+        } else {
+            self.stale = false;
+            ev.push(GuidanceEvent::HoldExited(HoldReason::StaleMeasurements));
+            self.set_phase(Phase::Done, ev);
+        }
+    }
+
     /// Enters the stale-measurement hold when an active mission had no valid
     /// measurement for `stale_measurement_periods` sonar periods, freezing
     /// ψ_d (unless already holding).
@@ -792,6 +990,7 @@ impl Guidance {
                     self.frozen_yaw = self.psi_d;
                 }
                 self.stale = true;
+                self.stale_since_t = t_s;
                 ev.push(GuidanceEvent::HoldEntered(HoldReason::StaleMeasurements));
             }
         }
@@ -1526,7 +1725,11 @@ mod tests {
 
     #[test]
     fn stale_measurements_hold_and_recover() {
-        let gc = cfgs();
+        // The plain hold (no recovery within its 10 s).
+        let gc = GuidanceConfig {
+            recovery_after_s: 0.0,
+            ..cfgs()
+        };
         let mut g = Guidance::new(&gc, 6.4, 0.8).unwrap();
         let mut w = World::new(0.0);
         w.blackout = Some((100.0, 110.0));
@@ -1576,6 +1779,89 @@ mod tests {
         assert!(after.refs.sway_mps > 0.0 && after.refs.sway_mps < 0.2);
         let later = &tr.iter().find(|(t, _)| *t > ev[1].0 + 2.5).unwrap().1;
         assert_eq!(later.refs.sway_mps, 0.2);
+    }
+
+    /// Issue 36 item 3: the net never comes back (a blackout to the end),
+    /// and the hold still ends: coast along the predicted circle, sweep,
+    /// back off, retrace, give up; the next depth gets its own recovery,
+    /// and the mission is done, all within a bounded time.
+    #[test]
+    fn a_hold_without_data_recovers_step_by_step_and_the_plan_goes_on() {
+        let gc = GuidanceConfig {
+            depths_m: vec![2.0, 4.0],
+            ..cfgs()
+        };
+        let mut g = Guidance::new(&gc, 6.4, 0.8).unwrap();
+        let mut w = World::new(0.0);
+        w.blackout = Some((100.0, f64::INFINITY));
+        let tr = run(&mut g, &mut w, 400.0);
+        let steps: Vec<(f64, RecoveryStep)> = tr
+            .iter()
+            .flat_map(|(t, o)| o.events.iter().map(move |e| (*t, e.clone())))
+            .filter_map(|(t, e)| match e {
+                GuidanceEvent::Recovery(s) => Some((t, s)),
+                _ => None,
+            })
+            .collect();
+        use RecoveryStep::*;
+        let names: Vec<RecoveryStep> = steps.iter().map(|s| s.1).collect();
+        // (The second depth's recovery, in change depth, coasts too.)
+        assert_eq!(
+            names,
+            vec![Coast, Sweep, BackOff, Retrace, GiveUp, Coast, Sweep, BackOff, Retrace, GiveUp],
+            "{steps:?}"
+        );
+        // The first step waits recovery_after_s into the hold.
+        let hold_t = 99.2 + gc.stale_measurement_periods * 0.8;
+        assert!(
+            (steps[0].0 - hold_t - gc.recovery_after_s).abs() < 0.35,
+            "{steps:?}"
+        );
+        // Coasting sways along the circle the whole time.
+        let coast: Vec<&GuidanceOutput> = tr
+            .iter()
+            .filter(|(t, _)| *t > steps[0].0 + 3.0 && *t < steps[1].0)
+            .map(|(_, o)| o)
+            .collect();
+        assert!(!coast.is_empty());
+        for o in &coast {
+            assert_eq!(o.phase, Phase::Hold);
+            assert!((o.refs.sway_mps - gc.nominal_sway_mps).abs() < 1e-9);
+            assert!(o.refs.yaw_rate_radps < 0.0);
+        }
+        // The sweep turns the heading ±recovery_sweep_deg.
+        let yaws: Vec<f64> = tr
+            .iter()
+            .filter(|(t, _)| *t > steps[1].0 && *t < steps[2].0)
+            .map(|(_, o)| {
+                wrap_pi(
+                    o.refs.yaw_rad
+                        - tr.iter()
+                            .find(|(t, _)| *t >= steps[1].0)
+                            .unwrap()
+                            .1
+                            .refs
+                            .yaw_rad,
+                )
+            })
+            .collect();
+        let span = yaws.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+            - yaws.iter().cloned().fold(f64::INFINITY, f64::min);
+        assert!(
+            (span.to_degrees() - 2.0 * gc.recovery_sweep_deg).abs() < 2.0,
+            "{span}"
+        );
+        // Backing off: negative surge.
+        let back = &tr.iter().find(|(t, _)| *t > steps[2].0 + 3.0).unwrap().1;
+        assert!(back.refs.surge_mps < 0.0);
+        // The plan went on: the second depth, then done.
+        let last = &tr.last().unwrap().1;
+        assert_eq!(last.phase, Phase::Done);
+        assert_eq!(last.refs.depth_m, 4.0);
+        let done_t = tr.iter().find(|(_, o)| o.phase == Phase::Done).unwrap().0;
+        assert!(done_t < 300.0, "{done_t}");
+        // Never closer to the net than the stand-off minus half a metre.
+        assert!(w.d_min_m > gc.desired_distance_m - 0.5, "{}", w.d_min_m);
     }
 
     #[test]

@@ -340,6 +340,11 @@ impl GuidanceNode {
                     0.0,
                     format!("guidance: hold released ({r:?})"),
                 ),
+                GuidanceEvent::Recovery(step) => (
+                    event_code::RECOVERY,
+                    f64::from(*step as u32),
+                    format!("guidance: lost-track recovery: {}", step.name()),
+                ),
             };
             tracing::info!("{text} at {t_s:.1} s");
             self.ev_pub.publish_with(now, now, |x| {
