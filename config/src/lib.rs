@@ -741,6 +741,9 @@ pub struct DetectorConfig {
     pub confirm_pings: u32,
     /// Largest move in NED between two confirming detections, m.
     pub confirm_gate_m: f64,
+    /// After a confirmed track was lost, a detection farther than this from
+    /// its last centre in NED is confirmed over a second ping, m (0 = off).
+    pub reacquire_gate_m: f64,
     /// A new track whose circle explains fewer posts than this on the
     /// lattice (`returns`, counted with the search) needs at least two
     /// confirming pings whatever `confirm_pings` says (0 = off).

@@ -597,6 +597,7 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         1000.0,
     );
     k.u("detector.threads", u64::from(d.threads), 1, 16);
+    k.f("detector.reacquire_gate_m", d.reacquire_gate_m, 0.0, 100.0);
     k.u(
         "detector.acquire_check_every",
         u64::from(d.acquire_check_every),

@@ -42,6 +42,10 @@ pub struct PriorTracker {
     range_max_m: f64,
     /// Last valid centre in {U} (NED) as seen through the navigation solution.
     last_world: Option<[f64; 2]>,
+    /// The centre of the last confirmed track in NED, kept through its
+    /// loss: what a re-acquisition must agree with to be trusted at once.
+    anchor: Option<[f64; 2]>,
+    reacquire_gate_m: f64,
     confirm_pings: u32,
     confirm_gate_m: f64,
     confirm_strong_returns: f64,
@@ -66,6 +70,8 @@ impl PriorTracker {
             mount: Mount::new(cfg.sonar.mount_position_body_m),
             range_max_m: cfg.sonar.range_max_m,
             last_world: None,
+            anchor: None,
+            reacquire_gate_m: cfg.detector.reacquire_gate_m,
             confirm_pings: cfg.detector.confirm_pings,
             confirm_gate_m: cfg.detector.confirm_gate_m,
             confirm_strong_returns: cfg.detector.confirm_strong_returns,
@@ -159,7 +165,15 @@ impl PriorTracker {
             // (returns 0: the thesis's acquisition, the net wall) follow
             // `confirm_pings` alone.
             let weak = d.returns > 0.0 && d.returns < self.confirm_strong_returns;
-            let need = if weak {
+            // After a loss (issue 36 item 4): a hypothesis away from the
+            // lost track (a fish taken for the net, a wall whose normal
+            // jumped) earns trust over a second ping before guidance acts
+            // on it; one where the track was is trusted as the first was.
+            let elsewhere = self.reacquire_gate_m > 0.0
+                && self
+                    .anchor
+                    .is_some_and(|p| (p[0] - w[0]).hypot(p[1] - w[1]) > self.reacquire_gate_m);
+            let need = if weak || elsewhere {
                 self.confirm_pings.max(2)
             } else {
                 self.confirm_pings
@@ -167,6 +181,9 @@ impl PriorTracker {
             self.confirmed = self.streak >= need;
         }
         self.last_world = Some(w);
+        if self.confirmed {
+            self.anchor = Some(w);
+        }
         if !self.confirmed {
             d.valid = false;
             d.reason = invalid_reason::TENTATIVE;
@@ -216,6 +233,59 @@ mod tests {
             t.update(&f, &mut d);
             assert!(!d.valid && d.reason == invalid_reason::TENTATIVE, "{k}");
         }
+    }
+
+    /// Issue 36 item 4 (`detector.reacquire_gate_m`): after a confirmed
+    /// track was lost, a detection where it was is trusted at once; one
+    /// elsewhere is tentative until a second ping agrees with it.
+    #[test]
+    fn after_a_loss_a_detection_elsewhere_waits_a_ping_one_where_the_track_was_does_not() {
+        let mut cfg = Config::default_config().unwrap();
+        cfg.detector.confirm_pings = 1;
+        cfg.detector.confirm_strong_returns = 0.0;
+        cfg.sonar.mount_position_body_m = [0.0; 3];
+        let gate = cfg.detector.reacquire_gate_m;
+        assert!(gate > 0.0);
+        let mut f = SonarFrame::new_boxed();
+        f.pose_valid = 1;
+        f.set_pose([0.0, 0.0, 2.0], 0.0);
+        let seen = |center_m: [f64; 2]| Detection {
+            valid: true,
+            center_m,
+            ..Detection::default()
+        };
+        let lose = |t: &mut PriorTracker| {
+            for _ in 0..cfg.detector.reacquire_after_invalid {
+                t.update(&f, &mut Detection::default());
+            }
+        };
+        let mut t = PriorTracker::new(&cfg);
+        // The first acquisition: published at once (confirm_pings = 1).
+        let mut d = seen([9.0, 0.0]);
+        t.update(&f, &mut d);
+        assert!(d.valid);
+        // Lost; found again within the gate of where it was: at once.
+        lose(&mut t);
+        let mut d = seen([9.0, 0.5 * gate]);
+        t.update(&f, &mut d);
+        assert!(d.valid, "{d:?}");
+        // Lost; found 5 gates away (the fish ahead of the net): tentative,
+        // then trusted when the next ping agrees with it.
+        lose(&mut t);
+        let mut d = seen([9.0, 5.0 * gate]);
+        t.update(&f, &mut d);
+        assert!(!d.valid && d.reason == invalid_reason::TENTATIVE, "{d:?}");
+        let mut d = seen([9.0, 5.0 * gate + 0.1]);
+        t.update(&f, &mut d);
+        assert!(d.valid, "{d:?}");
+        // Off (0): the detection elsewhere is published at once.
+        cfg.detector.reacquire_gate_m = 0.0;
+        let mut t = PriorTracker::new(&cfg);
+        t.update(&f, &mut seen([9.0, 0.0]));
+        lose(&mut t);
+        let mut d = seen([9.0, 5.0 * gate]);
+        t.update(&f, &mut d);
+        assert!(d.valid);
     }
 
     /// `detector.confirm_strong_returns`: with `confirm_pings` = 1, a new
