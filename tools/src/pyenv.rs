@@ -1,9 +1,11 @@
-//! A Python virtual environment in the build directory for a tool's Python
-//! side (`bench detector`'s OpenCV), made with `python3 -m venv` and given a
-//! requirements file once, the way the tests make theirs
-//! (`tests/integration/python.rs`): no `pip install` into the system Python,
+//! A Python virtual environment in the build directory for the Python side
+//! of a tool (`bench detector`'s OpenCV) or of the tests, made with
+//! `python3 -m venv` and given a requirements file once: no `pip install`
+//! into the system Python,
 //! which a Debian or Ubuntu refuses (PEP 668). A marker file holds the
 //! requirements it was installed with; changed requirements install again.
+//! A file lock beside the environment serialises the processes making it
+//! (the tests' processes run in parallel; `tests/integration/python.rs`).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -62,7 +64,17 @@ pub fn ensure(venv: &Path, requirements: &Path) -> Result<PathBuf, PyEnvError> {
     let python = venv.join("bin").join("python");
     let marker = venv.join("netinspect-requirements.txt");
     let wanted = std::fs::read_to_string(requirements).map_err(io(requirements))?;
-    if python.is_file() && std::fs::read_to_string(&marker).ok().as_deref() == Some(&wanted) {
+    let ready =
+        || python.is_file() && std::fs::read_to_string(&marker).ok().as_deref() == Some(&wanted);
+    if ready() {
+        return Ok(python);
+    }
+    // A lock beside it serialises processes (parallel tests) making it.
+    let lock_path = venv.with_extension("lock");
+    let lock = std::fs::File::create(&lock_path).map_err(io(&lock_path))?;
+    lock.lock().map_err(io(&lock_path))?;
+    // Another process may have finished it while this one waited.
+    if ready() {
         return Ok(python);
     }
     if !python.is_file() {
