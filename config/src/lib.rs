@@ -741,6 +741,9 @@ pub struct DetectorConfig {
     pub confirm_pings: u32,
     /// Largest move in NED between two confirming detections, m.
     pub confirm_gate_m: f64,
+    /// The net wall's distance from the leading edge of its return (the
+    /// onset along each beam), not the middle of its band.
+    pub wall_leading_edge: bool,
     /// After a confirmed track was lost, a detection farther than this from
     /// its last centre in NED is confirmed over a second ping, m (0 = off).
     pub reacquire_gate_m: f64,

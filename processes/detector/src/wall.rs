@@ -514,6 +514,106 @@ pub fn fit_wall(
     })
 }
 
+/// Rays a leading edge needs before it moves the model's distance.
+const LEADING_EDGE_MIN_RAYS: usize = 5;
+
+/// Range from the leading edge (issue 36 item 2): how far the onset of the
+/// net's return lies from the fitted model, along the model's normal, px
+/// (negative: nearer the sonar). The model runs through the middle of the
+/// thresholded band; a pulse with a sharp rise and a long tail puts that
+/// middle behind the net, where the tail ends. Per ray from the sonar at
+/// each of `bearings_rad` (one per bearing bin holding the fit's returns):
+/// the grey profile of `canvas` around the model's crossing, its peak
+/// within `band_px` of it, the water in front of the peak (the lowest
+/// grey between 2 `band_px` before the crossing and the peak), and the
+/// onset where the profile, walking back from the peak, falls below half
+/// way between them (interpolated between samples); the onset's range
+/// less the crossing's, times the cosine of the incidence. The median over
+/// the rays; None with fewer than [`LEADING_EDGE_MIN_RAYS`] usable ones. A
+/// pulse symmetric about the net puts its half-way point half its rise
+/// before the net (a bin or less for the simulator's pulse).
+pub fn leading_edge_shift_px(
+    canvas: &GrayCanvas,
+    sonar: [f64; 2],
+    fit: &WallFit,
+    bearings_rad: &[f64],
+    band_px: f64,
+) -> Option<f64> {
+    const STEP_PX: f64 = 0.5;
+    let h = match fit.center_px {
+        Some(c) => Hyp::Arc {
+            c,
+            r: (c[0] - fit.foot_px[0]).hypot(c[1] - fit.foot_px[1]),
+        },
+        None => Hyp::Line {
+            n: fit.normal,
+            c: fit.distance_px + fit.normal[0] * sonar[0] + fit.normal[1] * sonar[1],
+        },
+    };
+    let (w, hgt) = (canvas.width() as f64, canvas.height() as f64);
+    let grey = |q: [f64; 2]| -> Option<f64> {
+        (q[0] >= 0.0 && q[1] >= 0.0 && q[0] < w && q[1] < hgt)
+            .then(|| f64::from(canvas.get(q[0] as usize, q[1] as usize)))
+    };
+    let mut shifts: Vec<f64> = Vec::new();
+    for &b in bearings_rad {
+        let u = [b.sin(), -b.cos()];
+        let Some(x) = on_ray(&h, sonar, b) else {
+            continue;
+        };
+        let t_cross = (x[0] - sonar[0]) * u[0] + (x[1] - sonar[1]) * u[1];
+        // The model's normal at the crossing, towards the sonar's side.
+        let n = match h {
+            Hyp::Line { n, .. } => n,
+            Hyp::Arc { c, r } => [(c[0] - x[0]) / r, (c[1] - x[1]) / r],
+        };
+        let cos_inc = (n[0] * u[0] + n[1] * u[1]).abs();
+        if cos_inc < 0.2 {
+            continue;
+        }
+        let k0 = ((2.0 * band_px) / STEP_PX).ceil() as i64;
+        let k1 = (band_px / STEP_PX).ceil() as i64;
+        let samples: Option<Vec<(f64, f64)>> = (-k0..=k1)
+            .map(|k| {
+                let t = t_cross + k as f64 * STEP_PX;
+                grey([sonar[0] + t * u[0], sonar[1] + t * u[1]]).map(|g| (t, g))
+            })
+            .collect();
+        let Some(samples) = samples else {
+            continue;
+        };
+        let in_band = |t: f64| (t - t_cross).abs() <= band_px;
+        let Some((ip, &(_, peak))) = samples
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| in_band(s.0))
+            .max_by(|a, b| a.1 .1.total_cmp(&b.1 .1).then(b.0.cmp(&a.0)))
+        else {
+            continue;
+        };
+        let water = samples[..=ip]
+            .iter()
+            .map(|s| s.1)
+            .fold(f64::INFINITY, f64::min);
+        if peak - water < 8.0 {
+            continue;
+        }
+        let half = 0.5 * (water + peak);
+        let Some(j) = (0..ip).rev().find(|&j| samples[j].1 < half) else {
+            continue;
+        };
+        let (ta, ga) = samples[j];
+        let (tb, gb) = samples[j + 1];
+        let t_on = ta + (half - ga) / (gb - ga).max(1e-9) * (tb - ta);
+        shifts.push((t_on - t_cross) * cos_inc);
+    }
+    if shifts.len() < LEADING_EDGE_MIN_RAYS {
+        return None;
+    }
+    shifts.sort_by(f64::total_cmp);
+    Some(shifts[shifts.len() / 2])
+}
+
 impl Detector {
     /// Net following: the wall from the last valid one's gates while
     /// tracking (a valid wall within `reacquire_after_invalid` pings), else
@@ -619,7 +719,17 @@ impl Detector {
         det.alpha_rad = (-(sonar[0] - center[0])).atan2(sonar[1] - center[1]);
         // The model's distance is the sonar's; the vehicle centre's (Eq.
         // 6.11, guidance's d_desired) is the mount's forward offset more.
-        det.distance_m = f.distance_px * self.m_per_px + self.mount.forward_m();
+        // From the leading edge of the net's return (issue 36 item 2), not
+        // the middle of its band.
+        let mut bearings: Vec<f64> = f.inliers.iter().map(|q| bearing(sonar, *q)).collect();
+        bearings.sort_by(f64::total_cmp);
+        bearings.dedup_by(|a, b| (*a - *b).abs() < BIN_RAD);
+        let edge_px = if cfg.wall_leading_edge {
+            leading_edge_shift_px(canvas, sonar, &f, &bearings, wp.band_px).unwrap_or(0.0)
+        } else {
+            0.0
+        };
+        det.distance_m = (f.distance_px + edge_px) * self.m_per_px + self.mount.forward_m();
         // Eq. 6.13's f(γ) corrects the nearest blob's distance; the model's
         // needs none.
         det.distance_corrected_m = det.distance_m;
@@ -667,6 +777,72 @@ impl Detector {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A straight net `d_px` ahead of the sonar across the whole canvas,
+    /// its return `pulse(range − d_px)` over water of grey 20 (each pixel
+    /// at its centre's range along the normal, straight ahead).
+    fn wall_canvas(d_px: f64, pulse: impl Fn(f64) -> f64) -> (GrayCanvas, [f64; 2]) {
+        let mut c = GrayCanvas::thesis();
+        let sonar = [c.width() as f64 / 2.0, c.height() as f64];
+        for y in 0..c.height() {
+            let range = sonar[1] - (y as f64 + 0.5);
+            let g = (20.0 + pulse(range - d_px)).clamp(0.0, 255.0);
+            for x in 0..c.width() {
+                c.set(x, y, g.round() as u8);
+            }
+        }
+        (c, sonar)
+    }
+
+    /// A fit of that net through `d_px + offset` (where the band's middle
+    /// put it).
+    fn fit_at(sonar: [f64; 2], d_px: f64) -> WallFit {
+        WallFit {
+            normal: [0.0, -1.0],
+            distance_px: d_px,
+            foot_px: [sonar[0], sonar[1] - d_px],
+            center_px: None,
+            inliers: vec![],
+            span_rad: 1.0,
+            fill: 1.0,
+            length_px: 100.0,
+            bow_px: 0.0,
+            mse_px2: 0.0,
+        }
+    }
+
+    /// Issue 36 item 2: a pulse with a sharp rise and a long tail (the
+    /// band's middle 6 px behind the net): the leading edge gives the net's
+    /// distance within 0.6 px, 1 cm at the 10 m canvas (0.0167 m/px); a
+    /// pulse symmetric about the net reads at most its half-width at half
+    /// maximum short.
+    #[test]
+    fn the_leading_edge_of_an_asymmetric_pulse_is_the_nets_distance() {
+        let d = 240.0;
+        let bearings: Vec<f64> = (-20..=20).map(|k| f64::from(k).to_radians()).collect();
+        let tail = |tau: f64| {
+            if tau < 0.0 {
+                0.0
+            } else {
+                200.0 * (-tau / 8.0).exp()
+            }
+        };
+        let (c, sonar) = wall_canvas(d, tail);
+        let fit = fit_at(sonar, d + 6.0);
+        let shift = leading_edge_shift_px(&c, sonar, &fit, &bearings, 12.0).unwrap();
+        let got = fit.distance_px + shift;
+        assert!((got - d).abs() <= 0.6, "{got} vs {d}");
+        assert!(0.6 * 10.0 / 598.0 < 0.0101);
+        // Symmetric (Gaussian, sigma 1.5 px: HWHM 1.77 px) centred on the net.
+        let gauss = |tau: f64| 200.0 * (-0.5 * (tau / 1.5).powi(2)).exp();
+        let (c, sonar) = wall_canvas(d, gauss);
+        let fit = fit_at(sonar, d);
+        let got =
+            fit.distance_px + leading_edge_shift_px(&c, sonar, &fit, &bearings, 12.0).unwrap();
+        assert!(got <= d + 0.3 && got >= d - 1.77 - 0.6, "{got} vs {d}");
+        // Too few rays: no shift.
+        assert!(leading_edge_shift_px(&c, sonar, &fit, &bearings[..3], 12.0).is_none());
+    }
 
     const SONAR: [f64; 2] = [256.0, 598.0];
 
