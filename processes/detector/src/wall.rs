@@ -832,7 +832,6 @@ mod tests {
         let shift = leading_edge_shift_px(&c, sonar, &fit, &bearings, 12.0).unwrap();
         let got = fit.distance_px + shift;
         assert!((got - d).abs() <= 0.6, "{got} vs {d}");
-        assert!(0.6 * 10.0 / 598.0 < 0.0101);
         // Symmetric (Gaussian, sigma 1.5 px: HWHM 1.77 px) centred on the net.
         let gauss = |tau: f64| 200.0 * (-0.5 * (tau / 1.5).powi(2)).exp();
         let (c, sonar) = wall_canvas(d, gauss);
