@@ -213,7 +213,7 @@ struct RenderArgs {
 /// The arguments of `netinspect detect`.
 #[derive(Debug, Args)]
 struct DetectArgs {
-    /// Input files (.png canvases, or raw frames written by `render --raw`).
+    /// Input files (.png or .jpg images, or raw frames written by `render --raw`).
     #[arg(required = true)]
     files: Vec<PathBuf>,
     /// Initial condition: centre in the sonar frame {M}, X,Y metres (x forward, y starboard).
@@ -239,13 +239,12 @@ struct DetectArgs {
     /// is then built for --range-m and --fov-deg.
     #[arg(long, value_enum, default_value_t = LayoutArg::Canvas)]
     layout: LayoutArg,
-    /// polar, fan: horizontal field of view, degrees [default: the
-    /// config's sonar.horizontal_fov_deg].
+    /// polar, fan: horizontal field of view, degrees (required: the
+    /// image's, not the scenario's sonar).
     #[arg(long)]
     fov_deg: Option<f64>,
     /// polar: START,END, the nearest row's range and the far edge of the
-    /// last row, m; fan: the maximum range shown, m [default: 0 and the
-    /// config's sonar.range_max_m].
+    /// last row, m; fan: the maximum range shown, m (required).
     #[arg(long, allow_hyphen_values = true)]
     range_m: Option<String>,
     /// fan: the sonar's pixel X,Y (x right, y down) [default: the middle
@@ -263,6 +262,10 @@ struct DetectArgs {
     /// polar, fan: starboard on the left (columns starboard to port).
     #[arg(long)]
     mirror: bool,
+    /// The files are one sequence of pings, in order: the track and its
+    /// gates carry from file to file (default: each file on its own).
+    #[arg(long)]
+    sequence: bool,
 }
 
 /// The arguments of `netinspect accuracy`.
@@ -416,10 +419,24 @@ enum BenchCmd {
 }
 
 fn print(json_out: bool, v: &Value, human: impl FnOnce(&Value) -> String) {
-    if json_out {
-        println!("{v}");
+    let written = if json_out {
+        out_line(v)
     } else {
-        println!("{}", human(v));
+        out_line(human(v))
+    };
+    if let Err(e) = written {
+        eprintln!("netinspect: writing the result: {e}");
+    }
+}
+
+/// Writes one line to stdout. A closed stdout (`netinspect detect … | head`)
+/// ends the command quietly with status 0: the reader has what it wanted.
+pub(crate) fn out_line(line: impl std::fmt::Display) -> Result<()> {
+    use std::io::Write;
+    let mut o = std::io::stdout().lock();
+    match writeln!(o, "{line}") {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
+        r => Ok(r?),
     }
 }
 

@@ -20,7 +20,6 @@ pub(super) fn config_with_clutter(
 /// the error), with the config's sonar geometry for what is not given.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn image_layout(
-    cfg: &netinspect_config::Config,
     layout: LayoutArg,
     fov_deg: Option<f64>,
     range_m: Option<&str>,
@@ -44,7 +43,19 @@ pub(super) fn image_layout(
         }
         return Ok(ImageLayout::Canvas);
     }
-    let fov = fov_deg.unwrap_or(cfg.sonar.horizontal_fov_deg);
+    // The image's geometry, never the scenario's sonar: a guess would give
+    // a confident, wrong distance.
+    let what = if layout == LayoutArg::Polar {
+        "--layout polar needs the image's geometry: --fov-deg (the field of view \
+         between the outer columns) and --range-m START,END (the nearest row's \
+         range and the far edge of the last row)"
+    } else {
+        "--layout fan needs the image's geometry: --fov-deg (the fan's opening) \
+         and --range-m (the maximum range shown)"
+    };
+    let (Some(fov), Some(_)) = (fov_deg, range_m) else {
+        bail!("{what}");
+    };
     if !(fov.is_finite() && fov > 0.0 && fov < 180.0) {
         bail!("--fov-deg {fov}: the field of view must be in (0, 180) degrees");
     }
@@ -58,7 +69,7 @@ pub(super) fn image_layout(
                 let v = parse_floats(s, 2, "--range-m (polar: START,END)")?;
                 [v[0], v[1]]
             }
-            None => [0.0, cfg.sonar.range_max_m],
+            None => bail!("{what}"),
         };
         if !(range[0] >= 0.0 && range[1] > range[0]) {
             bail!(
@@ -76,7 +87,7 @@ pub(super) fn image_layout(
     }
     let range_max_m = match range_m {
         Some(s) => parse_floats(s, 1, "--range-m (fan: the maximum range)")?[0],
-        None => cfg.sonar.range_max_m,
+        None => bail!("{what}"),
     };
     if range_max_m <= 0.0 {
         bail!("--range-m {range_max_m}: the maximum range must be > 0 m");
@@ -168,10 +179,10 @@ pub(super) fn detect(j: bool, a: DetectArgs) -> Result<()> {
         m_per_px,
         flip_range,
         mirror,
+        sequence,
     } = a;
     let mut cfg = netinspect_config::Config::for_scenario(&config, &set)?;
     let layout = image_layout(
-        &cfg,
         layout,
         fov_deg,
         range_m.as_deref(),
@@ -187,12 +198,12 @@ pub(super) fn detect(j: bool, a: DetectArgs) -> Result<()> {
     let pp = prior_center_px
         .map(|s| tools::offline::parse_floats(&s, 2, "--prior-center-px").map(|v| [v[0], v[1]]))
         .transpose()?;
-    let rows = tools::offline::detect(&cfg, &files, pm, pp, dump.as_deref(), layout)?;
+    let rows = tools::offline::detect(&cfg, &files, pm, pp, dump.as_deref(), layout, sequence)?;
     for r in rows {
         if j {
-            println!("{r}");
+            super::out_line(&r)?;
         } else {
-            println!(
+            super::out_line(format_args!(
                 "{}: {} centre_m {} distance {:.3} m ({} points, {} blobs, pole {}, xi {}-{})",
                 r["file"].as_str().unwrap_or("?"),
                 if r["valid"].as_bool() == Some(true) {
@@ -207,7 +218,7 @@ pub(super) fn detect(j: bool, a: DetectArgs) -> Result<()> {
                 r["pole_detected"],
                 r["xi_grey"][0],
                 r["xi_grey"][1]
-            );
+            ))?;
             let g = &r["frame"];
             if let (Some(b), Some(n), Some(r1), Some(fov)) = (
                 g["n_beams"].as_u64(),
@@ -215,7 +226,9 @@ pub(super) fn detect(j: bool, a: DetectArgs) -> Result<()> {
                 g["range_m"][1].as_f64(),
                 g["fov_deg"].as_f64(),
             ) {
-                println!("  frame: {b} beams x {n} bins to {r1:.2} m over {fov:.1} deg");
+                super::out_line(format_args!(
+                    "  frame: {b} beams x {n} bins to {r1:.2} m over {fov:.1} deg"
+                ))?;
             }
         }
     }

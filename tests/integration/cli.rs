@@ -189,7 +189,13 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
     assert_eq!(direct["valid"], true, "{direct}");
     assert_eq!(direct["frame"]["n_beams"], 512, "{direct}");
     assert_eq!(direct["frame"]["range_m"][1], 15.0, "{direct}");
-    assert_eq!(detect(&polar, &["--layout", "polar"]), direct);
+    assert_eq!(
+        detect(
+            &polar,
+            &["--layout", "polar", "--fov-deg", "60", "--range-m", "0,15"]
+        ),
+        direct
+    );
     // Another display: 1.5 times the size, range growing downward,
     // starboard on the left.
     let img = image::open(&png).unwrap().to_luma8();
@@ -204,6 +210,8 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
             "fan",
             "--flip-range",
             "--mirror",
+            "--fov-deg",
+            "60",
             "--range-m",
             "15",
         ],
@@ -224,8 +232,26 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
     for (args, says) in [
         (vec!["--fov-deg", "130"], "--layout"),
         (vec![], "--layout polar|fan"),
-        (vec!["--layout", "polar", "--range-m", "5,2"], "START < END"),
-        (vec!["--layout", "fan", "--m-per-px", "0"], "--m-per-px"),
+        (
+            vec!["--layout", "polar", "--fov-deg", "60", "--range-m", "5,2"],
+            "START < END",
+        ),
+        (
+            vec![
+                "--layout",
+                "fan",
+                "--fov-deg",
+                "60",
+                "--range-m",
+                "15",
+                "--m-per-px",
+                "0",
+            ],
+            "--m-per-px",
+        ),
+        // The image's geometry is required, never the scenario's sonar's.
+        (vec!["--layout", "polar", "--range-m", "0,15"], "--fov-deg"),
+        (vec!["--layout", "fan", "--fov-deg", "60"], "--range-m"),
     ] {
         let o = netinspect()
             .arg("detect")
@@ -303,4 +329,62 @@ fn a_bad_live_address_is_named() {
         out.to_str().unwrap(),
     ]);
     assert!(e.contains(&format!("cannot listen on `{addr}`")), "{e}");
+}
+
+// `detect` on a user's images (issue 33 item 4): a JPEG is an image, each
+// file is a frame on its own unless --sequence, and a closed stdout ends the
+// command quietly.
+#[test]
+fn detect_reads_jpeg_and_takes_each_file_on_its_own() {
+    let d = tmp_dir("detect-jpeg");
+    let jpg = d.join("f.jpg");
+    succeeded(
+        netinspect()
+            .args(["render", "--pose", "22,-1,3,5", "--out"])
+            .arg(&jpg),
+    );
+    let files: Vec<_> = (0..4)
+        .map(|k| {
+            let p = d.join(format!("f{k}.jpg"));
+            std::fs::copy(&jpg, &p).unwrap();
+            p
+        })
+        .collect();
+    let strip = |mut v: serde_json::Value| {
+        let o = v.as_object_mut().unwrap();
+        o.remove("stage_ns");
+        o.remove("file");
+        v
+    };
+    let lines: Vec<_> = json_lines(&succeeded(
+        netinspect().args(["detect", "--json"]).args(&files),
+    ))
+    .into_iter()
+    .map(strip)
+    .collect();
+    assert_eq!(lines.len(), 4);
+    assert_eq!(lines[0]["valid"], true, "{}", lines[0]);
+    // Each file alone: the same frame gives the same answer every time.
+    for l in &lines[1..] {
+        assert_eq!(*l, lines[0]);
+    }
+    // A reader that takes one line and goes: status 0, no panic.
+    let mut child = netinspect()
+        .args(["detect", "--json"])
+        .args(std::iter::repeat_n(&files[0], 40))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    {
+        use std::io::BufRead;
+        let mut first = String::new();
+        std::io::BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut first)
+            .unwrap();
+        assert!(first.contains("\"valid\""), "{first}");
+    }
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(!text(&o).contains("panicked"), "{}", text(&o));
 }

@@ -430,7 +430,10 @@ impl ImageLayout {
 /// (`.bin`/`.frame`, whose own header gives its geometry).
 pub fn load_input(path: &Path, layout: &ImageLayout) -> Result<Input> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
-    if ext.eq_ignore_ascii_case("png") {
+    let image = ["png", "jpg", "jpeg"]
+        .iter()
+        .any(|x| ext.eq_ignore_ascii_case(x));
+    if image {
         if *layout == ImageLayout::Canvas {
             return Ok(Input::Canvas(GrayCanvas::from_png(path)?));
         }
@@ -449,7 +452,7 @@ pub fn load_input(path: &Path, layout: &ImageLayout) -> Result<Input> {
     } else {
         if *layout != ImageLayout::Canvas {
             bail!(
-                "{}: --layout applies to PNG images; a raw frame carries its own geometry",
+                "{}: --layout applies to PNG and JPEG images; this file (not .png, .jpg or .jpeg) is read as a raw frame, which carries its own geometry",
                 path.display()
             );
         }
@@ -469,6 +472,11 @@ pub fn load_input(path: &Path, layout: &ImageLayout) -> Result<Input> {
 /// and the other intermediate images are only computed for `--dump`. A
 /// second thread reads and decodes the next inputs meanwhile (at most
 /// [`DECODE_AHEAD`] ahead).
+///
+/// Each file is a frame on its own (the detector forgets the track before
+/// each, as for a first frame) unless `sequence`: then the files are one
+/// sequence of pings, the track and its gates carried from file to file.
+#[allow(clippy::too_many_arguments)]
 pub fn detect(
     cfg: &Config,
     files: &[PathBuf],
@@ -476,6 +484,7 @@ pub fn detect(
     prior_px: Option<[f64; 2]>,
     dump: Option<&Path>,
     layout: ImageLayout,
+    sequence: bool,
 ) -> Result<Vec<Value>> {
     let mut det = Detector::new(&cfg.detector, &cfg.scene, &cfg.sonar)?;
     let prior = match (prior_px, prior_m) {
@@ -502,6 +511,9 @@ pub fn detect(
                     dir.to_path_buf()
                 }
             });
+            if !sequence {
+                det.forget_track();
+            }
             out.push(detect_one(
                 &mut det,
                 cfg,

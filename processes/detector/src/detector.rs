@@ -215,6 +215,15 @@ impl Detector {
     pub fn previous_px(&self) -> Option<[f64; 2]> {
         self.previous_px
     }
+    /// Forgets the track (the last circle or wall, the misses, the
+    /// pings since the last search): the next frame is processed as a
+    /// first one.
+    pub fn forget_track(&mut self) {
+        self.previous_px = None;
+        self.previous_wall = None;
+        self.misses = 0;
+        self.since_search = 0;
+    }
     /// Sets or clears the stored initial condition, px.
     pub fn set_previous_px(&mut self, p: Option<[f64; 2]>) {
         self.previous_px = p;
