@@ -235,20 +235,28 @@ mod tests {
         }
     }
 
+    /// A configuration with `confirm_pings` and `confirm_strong_returns`,
+    /// the sonar at the vehicle's centre, and a frame posed at the origin
+    /// facing north.
+    fn confirming(pings: u32, strong: f64) -> (Config, Box<SonarFrame>) {
+        let mut cfg = Config::default_config().unwrap();
+        cfg.detector.confirm_pings = pings;
+        cfg.detector.confirm_strong_returns = strong;
+        cfg.sonar.mount_position_body_m = [0.0; 3];
+        let mut f = SonarFrame::new_boxed();
+        f.pose_valid = 1;
+        f.set_pose([0.0, 0.0, 2.0], 0.0);
+        (cfg, f)
+    }
+
     /// Issue 36 item 4 (`detector.reacquire_gate_m`): after a confirmed
     /// track was lost, a detection where it was is trusted at once; one
     /// elsewhere is tentative until a second ping agrees with it.
     #[test]
     fn after_a_loss_a_detection_elsewhere_waits_a_ping_one_where_the_track_was_does_not() {
-        let mut cfg = Config::default_config().unwrap();
-        cfg.detector.confirm_pings = 1;
-        cfg.detector.confirm_strong_returns = 0.0;
-        cfg.sonar.mount_position_body_m = [0.0; 3];
+        let (mut cfg, f) = confirming(1, 0.0);
         let gate = cfg.detector.reacquire_gate_m;
         assert!(gate > 0.0);
-        let mut f = SonarFrame::new_boxed();
-        f.pose_valid = 1;
-        f.set_pose([0.0, 0.0, 2.0], 0.0);
         let seen = |center_m: [f64; 2]| Detection {
             valid: true,
             center_m,
@@ -294,13 +302,7 @@ mod tests {
     /// published at once.
     #[test]
     fn a_weak_new_track_waits_a_ping_a_strong_one_does_not() {
-        let mut cfg = Config::default_config().unwrap();
-        cfg.detector.confirm_pings = 1;
-        cfg.detector.confirm_strong_returns = 5.0;
-        cfg.sonar.mount_position_body_m = [0.0; 3];
-        let mut f = SonarFrame::new_boxed();
-        f.pose_valid = 1;
-        f.set_pose([0.0, 0.0, 2.0], 0.0);
+        let (mut cfg, f) = confirming(1, 5.0);
         let seen = |center_m: [f64; 2], returns: f64| Detection {
             valid: true,
             center_m,

@@ -104,6 +104,14 @@ enum WriterSlot {
     Gone,
 }
 
+/// How the run ended, for the metrics.
+struct RunEnd {
+    sim_time_s: f64,
+    wall_time_s: f64,
+    interrupted: bool,
+    footprint: FootprintSummary,
+}
+
 /// Drains the writer may be behind before the loop waits for it.
 pub const QUEUED_DRAINS: usize = 32;
 /// Frame boxes kept for reuse (a 306 KB allocation each otherwise).
@@ -386,7 +394,12 @@ impl Recorder {
             return Err(err.unwrap_or_else(|| anyhow::anyhow!("recorder: no writer")));
         };
         // What was recorded before an error is finished all the same.
-        let m = w.finish(sim_time_s, wall_time_s, interrupted, footprint)?;
+        let m = w.finish(RunEnd {
+            sim_time_s,
+            wall_time_s,
+            interrupted,
+            footprint,
+        })?;
         match err {
             Some(e) => Err(e),
             None => Ok(m),
@@ -753,13 +766,13 @@ impl Writer {
     }
 
     /// Finishes the MCAP file and writes the metrics and series.
-    fn finish(
-        &mut self,
-        sim_time_s: f64,
-        wall_time_s: f64,
-        interrupted: bool,
-        footprint: FootprintSummary,
-    ) -> Result<Metrics> {
+    fn finish(&mut self, end: RunEnd) -> Result<Metrics> {
+        let RunEnd {
+            sim_time_s,
+            wall_time_s,
+            interrupted,
+            footprint,
+        } = end;
         self.mcap.finish()?;
         self.gt_csv.flush()?;
         let mut m: Metrics = metrics::compute(
