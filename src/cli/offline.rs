@@ -204,7 +204,7 @@ pub(super) fn detect(j: bool, a: DetectArgs) -> Result<()> {
             super::out_line(&r)?;
         } else {
             super::out_line(format_args!(
-                "{}: {} centre_m {} distance {:.3} m ({} points, {} blobs, pole {}, xi {}-{})",
+                "{}: {} centre_m {} distance {:.3} m from the vehicle centre, {:.3} m from the sonar ({} points, {} blobs, pole {}, xi {}-{}, support {:.0} deg)",
                 r["file"].as_str().unwrap_or("?"),
                 if r["valid"].as_bool() == Some(true) {
                     "valid"
@@ -212,12 +212,14 @@ pub(super) fn detect(j: bool, a: DetectArgs) -> Result<()> {
                     r["reason"].as_str().unwrap_or("invalid")
                 },
                 r["center_m"],
-                r["distance_corrected_m"].as_f64().unwrap_or(f64::NAN),
+                r["distance_from_vehicle_m"].as_f64().unwrap_or(f64::NAN),
+                r["distance_from_sonar_m"].as_f64().unwrap_or(f64::NAN),
                 r["n_points"],
                 r["n_blobs"],
                 r["pole_detected"],
                 r["xi_grey"][0],
-                r["xi_grey"][1]
+                r["xi_grey"][1],
+                r["evidence"]["support_deg"].as_f64().unwrap_or(f64::NAN)
             ))?;
             let g = &r["frame"];
             if let (Some(b), Some(n), Some(r1), Some(fov)) = (

@@ -364,6 +364,16 @@ fn detect_reads_jpeg_and_takes_each_file_on_its_own() {
     .collect();
     assert_eq!(lines.len(), 4);
     assert_eq!(lines[0]["valid"], true, "{}", lines[0]);
+    // Both distances, named: the vehicle centre's and the sonar's (the
+    // mount 0.2 m ahead), and the evidence behind the verdict.
+    let (dv, ds) = (
+        lines[0]["distance_from_vehicle_m"].as_f64().unwrap(),
+        lines[0]["distance_from_sonar_m"].as_f64().unwrap(),
+    );
+    assert!((dv - ds - 0.2).abs() < 1e-9, "{}", lines[0]);
+    for k in ["support_deg", "contrast_grey", "returns", "xi_grey"] {
+        assert!(lines[0]["evidence"].get(k).is_some(), "{k}: {}", lines[0]);
+    }
     // Each file alone: the same frame gives the same answer every time.
     for l in &lines[1..] {
         assert_eq!(*l, lines[0]);

@@ -231,8 +231,20 @@ pub fn detection_json(file: &str, d: &Detection, cfg: &Config) -> Value {
         stages.insert((*n).to_string(), json!(d.stage_ns[i]));
     }
     let dc = &cfg.detector;
+    // The measurement's distances are the vehicle centre's (d' of Eq. 6.13,
+    // guidance's d_desired); the sonar sits the mount's forward offset
+    // ahead of it (`sonar.mount_position_body_m`).
+    let forward_m = cfg.sonar.mount().forward_m();
     json!({
         "file": file, "valid": d.valid, "reason": invalid_reason::name(d.reason),
+        "distance_from_vehicle_m": d.distance_corrected_m,
+        "distance_from_sonar_m": d.distance_corrected_m - forward_m,
+        "sonar_forward_of_vehicle_m": forward_m,
+        "evidence": {"support_deg": d.support_deg, "contrast_grey": d.contrast_grey,
+                     "returns": d.returns,
+                     "hypotheses": d.hypotheses, "acquire_score": d.acquire_score,
+                     "xi_grey": d.xi_grey},
+        "thesis_distance_m": d.thesis_distance_m,
         "center_px": d.center_px, "center_m": d.center_m, "alpha_rad": d.alpha_rad,
         "distance_m": d.distance_m, "distance_corrected_m": d.distance_corrected_m,
         "gamma_rad": d.gamma_rad, "nearest_blob_px": d.nearest_blob_px,
