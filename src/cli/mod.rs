@@ -247,12 +247,10 @@ struct DetectArgs {
     /// last row, m; fan: the maximum range shown, m (required).
     #[arg(long, allow_hyphen_values = true)]
     range_m: Option<String>,
-    /// fan: the sonar's pixel X,Y (x right, y down) [default: the middle
-    /// of the bottom edge, or of the top edge with --flip-range].
+    /// fan: the sonar's pixel X,Y (x right, y down; required).
     #[arg(long, allow_hyphen_values = true)]
     apex_px: Option<String>,
-    /// fan: metres per pixel [default: the range over the apex's
-    /// distance to the image's far edge].
+    /// fan: metres per pixel of the display (required).
     #[arg(long)]
     m_per_px: Option<f64>,
     /// polar: the first row is the farthest; fan: range grows down the

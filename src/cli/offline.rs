@@ -50,8 +50,9 @@ pub(super) fn image_layout(
          between the outer columns) and --range-m START,END (the nearest row's \
          range and the far edge of the last row)"
     } else {
-        "--layout fan needs the image's geometry: --fov-deg (the fan's opening) \
-         and --range-m (the maximum range shown)"
+        "--layout fan needs the image's geometry: --fov-deg (the fan's opening), \
+         --range-m (the maximum range shown), --apex-px X,Y (the sonar's pixel) \
+         and --m-per-px (the display's scale)"
     };
     let (Some(fov), Some(_)) = (fov_deg, range_m) else {
         bail!("{what}");
@@ -92,9 +93,10 @@ pub(super) fn image_layout(
     if range_max_m <= 0.0 {
         bail!("--range-m {range_max_m}: the maximum range must be > 0 m");
     }
-    let apex = apex_px
-        .map(|s| parse_floats(s, 2, "--apex-px").map(|v| [v[0], v[1]]))
-        .transpose()?;
+    let (Some(apex_s), Some(_)) = (apex_px, m_per_px) else {
+        bail!("{what}");
+    };
+    let apex = Some(parse_floats(apex_s, 2, "--apex-px").map(|v| [v[0], v[1]])?);
     if let Some(s) = m_per_px {
         if !(s.is_finite() && s > 0.0) {
             bail!("--m-per-px {s}: the scale must be > 0");

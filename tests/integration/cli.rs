@@ -214,6 +214,12 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
             "60",
             "--range-m",
             "15",
+            // Apex-up after the turn: the sonar at the top centre, 15 m
+            // over the 897 rows.
+            "--apex-px",
+            "384,0",
+            "--m-per-px",
+            "0.016722408",
         ],
     );
     // The true centre in {M}: the cage at (30, 0) seen from (22, -1) at 5°,
@@ -252,6 +258,10 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
         // The image's geometry is required, never the scenario's sonar's.
         (vec!["--layout", "polar", "--range-m", "0,15"], "--fov-deg"),
         (vec!["--layout", "fan", "--fov-deg", "60"], "--range-m"),
+        (
+            vec!["--layout", "fan", "--fov-deg", "60", "--range-m", "15"],
+            "--apex-px",
+        ),
     ] {
         let o = netinspect()
             .arg("detect")
