@@ -223,6 +223,9 @@ pub(super) fn detect(j: bool, a: DetectArgs) -> Result<()> {
                 r["xi_grey"][1],
                 r["evidence"]["support_deg"].as_f64().unwrap_or(f64::NAN)
             ))?;
+            if let Some(h) = r["hint"].as_str() {
+                super::out_line(format_args!("  hint: {h}"))?;
+            }
             let g = &r["frame"];
             if let (Some(b), Some(n), Some(r1), Some(fov)) = (
                 g["n_beams"].as_u64(),

@@ -388,6 +388,42 @@ fn detect_reads_jpeg_and_takes_each_file_on_its_own() {
     for l in &lines[1..] {
         assert_eq!(*l, lines[0]);
     }
+    // A pen's net wall under the post-circle model: invalid, with a hint
+    // naming the wall model.
+    let wall = d.join("wall.png");
+    succeeded(
+        netinspect()
+            .args([
+                "render",
+                "--scenario",
+                "pen50",
+                "--pose=52.73,26.56,2,-95.5",
+            ])
+            .args(["--time", "255", "--ping", "319", "--out"])
+            .arg(&wall),
+    );
+    let v = json_lines(&succeeded(
+        netinspect().args(["detect", "--json"]).arg(&wall),
+    ))
+    .remove(0);
+    assert_eq!(v["valid"], false, "{v}");
+    assert!(
+        v["hint"]
+            .as_str()
+            .is_some_and(|h| h.contains("detector.model=wall")),
+        "{v}"
+    );
+    let v = json_lines(&succeeded(
+        netinspect()
+            .args(["detect", "--json", "--config", "pen50"])
+            .arg(&wall),
+    ))
+    .remove(0);
+    assert_eq!(
+        (v["valid"].clone(), v["hint"].clone()),
+        (true.into(), serde_json::Value::Null),
+        "{v}"
+    );
     // A reader that takes one line and goes: status 0, no panic.
     let mut child = netinspect()
         .args(["detect", "--json"])

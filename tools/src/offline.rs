@@ -245,6 +245,8 @@ pub fn detection_json(file: &str, d: &Detection, cfg: &Config) -> Value {
                      "hypotheses": d.hypotheses, "acquire_score": d.acquire_score,
                      "xi_grey": d.xi_grey},
         "thesis_distance_m": d.thesis_distance_m,
+        "model": if dc.model.fits_wall(cfg.scene.post_count) { "wall" } else { "posts" },
+        "hint": model_hint(d, cfg),
         "center_px": d.center_px, "center_m": d.center_m, "alpha_rad": d.alpha_rad,
         "distance_m": d.distance_m, "distance_corrected_m": d.distance_corrected_m,
         "gamma_rad": d.gamma_rad, "nearest_blob_px": d.nearest_blob_px,
@@ -254,6 +256,28 @@ pub fn detection_json(file: &str, d: &Detection, cfg: &Config) -> Value {
         "params": {"d": dc.bilateral_d, "sigma_color": dc.bilateral_sigma_color,
                    "sigma_space": dc.bilateral_sigma_space, "threshold": dc.threshold},
         "stage_ns": stages,
+    })
+}
+
+/// What to try when the post-circle model found no circle in an image
+/// with returns: a net pen without posts in view is the wall model's
+/// (`detector.model`); None otherwise.
+fn model_hint(d: &Detection, cfg: &Config) -> Option<String> {
+    let posts = !cfg.detector.model.fits_wall(cfg.scene.post_count);
+    let circle_failed = matches!(
+        d.reason,
+        invalid_reason::NO_SUPPORT
+            | invalid_reason::TOO_FEW_POINTS
+            | invalid_reason::FIT_FAILED
+            | invalid_reason::IMPLAUSIBLE
+            | invalid_reason::LOW_CONTRAST
+    );
+    (posts && !d.valid && circle_failed && d.n_blobs > 0).then(|| {
+        format!(
+            "the post-circle model ({} posts, scene.post_circle_diameter_m {} m) found no \
+             circle; for the net wall of a pen try --set detector.model=wall (or --config pen50)",
+            cfg.scene.post_count, cfg.scene.post_circle_diameter_m
+        )
     })
 }
 
