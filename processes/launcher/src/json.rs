@@ -96,8 +96,8 @@ pub fn frame_meta(f: &SonarFrame) -> Value {
 /// The frame as a `foxglove.RawImage` (mono8, rows = range bins, columns =
 /// beams), as JSON bytes. Written directly (the 306 KB image as base64 is
 /// no `Value` string to copy and scan for escapes): the same bytes as
-/// `serde_json::to_vec` of [`frame_raw_image`] (keys in serde_json's sorted
-/// order; a test checks it).
+/// `serde_json::to_vec` of the same object built as a `Value` (keys in
+/// serde_json's sorted order; a test compares them).
 pub fn frame_raw_image_bytes(f: &SonarFrame) -> Vec<u8> {
     use base64::Engine as _;
     use std::io::Write as _;
@@ -119,22 +119,6 @@ pub fn frame_raw_image_bytes(f: &SonarFrame) -> Vec<u8> {
         "\",\"encoding\":\"mono8\",\"frame_id\":\"sonar\",\"height\":{h},\"step\":{w},\"timestamp\":{{\"nsec\":{nsec},\"sec\":{sec}}},\"width\":{w}}}"
     );
     out
-}
-
-/// The frame as a `foxglove.RawImage` value (what
-/// [`frame_raw_image_bytes`] writes).
-pub fn frame_raw_image(f: &SonarFrame) -> Value {
-    use base64::Engine as _;
-    let w = (f.n_beams as usize).min(MAX_BEAMS);
-    let h = (f.n_bins as usize).min(MAX_BINS);
-    let data = &f.data[..w * h];
-    let (sec, nsec) = shared_types::time::sec_nsec(f.header.stamp_ns);
-    json!({
-        "timestamp": {"sec": sec, "nsec": nsec},
-        "frame_id": "sonar",
-        "width": w, "height": h, "encoding": "mono8", "step": w,
-        "data": base64::engine::general_purpose::STANDARD.encode(data),
-    })
 }
 
 /// The JSON schema of `foxglove.RawImage`.
@@ -189,6 +173,22 @@ pub fn schema_of(title: &str, example: &Value) -> Value {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The frame as a `foxglove.RawImage` value: what
+    /// [`frame_raw_image_bytes`] must write.
+    fn frame_raw_image(f: &SonarFrame) -> Value {
+        use base64::Engine as _;
+        let w = (f.n_beams as usize).min(MAX_BEAMS);
+        let h = (f.n_bins as usize).min(MAX_BINS);
+        let data = &f.data[..w * h];
+        let (sec, nsec) = shared_types::time::sec_nsec(f.header.stamp_ns);
+        json!({
+            "timestamp": {"sec": sec, "nsec": nsec},
+            "frame_id": "sonar",
+            "width": w, "height": h, "encoding": "mono8", "step": w,
+            "data": base64::engine::general_purpose::STANDARD.encode(data),
+        })
+    }
 
     #[test]
     fn raw_image_bytes_are_serde_jsons() {

@@ -73,6 +73,8 @@ pub struct Recorder {
     /// The instant of the last drain and its mode.
     drained_at_ns: u64,
     drained_lockstep: bool,
+    /// Frames, detector outputs and valid ones drained since the start (the
+    /// status line, and the metrics at the end).
     frames_recorded: u64,
     meas_total: u64,
     meas_valid: u64,
@@ -104,12 +106,18 @@ enum WriterSlot {
     Gone,
 }
 
-/// How the run ended, for the metrics.
+/// How the run ended, for the metrics, with the counts the loop's side
+/// keeps of every message drained (the frames, the detector's outputs and
+/// the valid ones since the start: the in-memory series may keep only a
+/// window, `recording.series_memory_s`).
 struct RunEnd {
     sim_time_s: f64,
     wall_time_s: f64,
     interrupted: bool,
     footprint: FootprintSummary,
+    frames_recorded: u64,
+    meas_total: u64,
+    meas_valid: u64,
 }
 
 /// Drains the writer may be behind before the loop waits for it.
@@ -145,10 +153,6 @@ struct Writer {
     /// `series.csv` and `measurements.csv`, written as the samples come.
     series_csv: BufWriter<File>,
     meas_csv: BufWriter<File>,
-    /// Detector outputs and valid ones since the start (the in-memory
-    /// series may keep only a window, `recording.series_memory_s`).
-    meas_total: u64,
-    meas_valid: u64,
     track_audit: crate::trackaudit::TrackAudit,
     /// A sample of the series was dropped from memory.
     windowed: bool,
@@ -157,7 +161,6 @@ struct Writer {
     deadline_misses: u64,
     exec_overruns_wall: u64,
     failsafe_entries: u64,
-    frames_recorded: u64,
     control_period_ns: u64,
     last_gt: Option<GroundTruth>,
     /// The pen as it is and the recent true poses: the truth of the
@@ -295,32 +298,14 @@ impl Recorder {
     /// Hands a batch to the writer thread (started at the first one). An
     /// error of the writer is returned here, at the next drain.
     fn send(&mut self, b: Batch) -> Result<()> {
-        if let WriterSlot::Idle(_) = self.writer {
-            let WriterSlot::Idle(mut w) = std::mem::replace(&mut self.writer, WriterSlot::Gone)
-            else {
-                unreachable!("matched above")
-            };
-            let (tx, rx) = crossbeam_channel::bounded::<Batch>(QUEUED_DRAINS);
-            let handle = std::thread::Builder::new()
-                .name("recorder".into())
-                .spawn(move || {
-                    for b in rx {
-                        if let Err(e) = w.record(b) {
-                            return (w, Some(e));
-                        }
-                    }
-                    (w, None)
-                })
-                .context("starting the recorder's writer thread")?;
-            self.writer = WriterSlot::Running { tx, handle };
-        }
+        self.writer = match std::mem::replace(&mut self.writer, WriterSlot::Gone) {
+            WriterSlot::Idle(w) => Self::start_writer(w)?,
+            other => other,
+        };
         let WriterSlot::Running { tx, .. } = &self.writer else {
-            return match self.writer {
-                WriterSlot::Stopped(_) | WriterSlot::Gone => Err(anyhow::anyhow!(
-                    "recorder: the writer stopped after an error"
-                )),
-                _ => Ok(()),
-            };
+            return Err(anyhow::anyhow!(
+                "recorder: the writer stopped after an error"
+            ));
         };
         if tx.send(b).is_ok() {
             return Ok(());
@@ -330,6 +315,23 @@ impl Recorder {
             Some(e) => Err(e),
             None => Err(anyhow::anyhow!("recorder: the writer thread ended")),
         }
+    }
+
+    /// Starts the writer's thread, fed by a queue of [`QUEUED_DRAINS`].
+    fn start_writer(mut w: Box<Writer>) -> Result<WriterSlot> {
+        let (tx, rx) = crossbeam_channel::bounded::<Batch>(QUEUED_DRAINS);
+        let handle = std::thread::Builder::new()
+            .name("recorder".into())
+            .spawn(move || {
+                for b in rx {
+                    if let Err(e) = w.record(b) {
+                        return (w, Some(e));
+                    }
+                }
+                (w, None)
+            })
+            .context("starting the recorder's writer thread")?;
+        Ok(WriterSlot::Running { tx, handle })
     }
 
     /// Closes the queue, waits for the writer to record what it holds, and
@@ -399,6 +401,9 @@ impl Recorder {
             wall_time_s,
             interrupted,
             footprint,
+            frames_recorded: self.frames_recorded,
+            meas_total: self.meas_total,
+            meas_valid: self.meas_valid,
         })?;
         match err {
             Some(e) => Err(e),
@@ -435,8 +440,6 @@ impl Writer {
             out: out.to_path_buf(),
             series_csv,
             meas_csv,
-            meas_total: 0,
-            meas_valid: 0,
             track_audit: crate::trackaudit::TrackAudit::new(
                 cfg.detector.model.fits_wall(cfg.scene.post_count),
             )
@@ -458,7 +461,6 @@ impl Writer {
             deadline_misses: 0,
             exec_overruns_wall: 0,
             failsafe_entries: 0,
-            frames_recorded: 0,
             control_period_ns: s_to_ns(cfg.time.control_period_s),
             last_gt: None,
             latency: crate::latency::Analyzer::new(
@@ -542,7 +544,6 @@ impl Writer {
                 stamp,
                 log,
             )?;
-            self.frames_recorded += 1;
             if self.geoms.len() >= GEOMETRIES_KEPT {
                 self.geoms.pop_front();
             }
@@ -746,8 +747,6 @@ impl Writer {
         let t_s = ns_to_s(m.header.stamp_ns.saturating_sub(self.t0_ns.unwrap_or(0)));
         let depth_m = self.last_gt.map_or(0.0, |g| g.position_ned_m[2]);
         let x = self.truth.measurement(m, t_s, depth_m);
-        self.meas_total += 1;
-        self.meas_valid += u64::from(x.valid);
         self.track_audit.on_measurement(
             m.frame_seq,
             x.valid,
@@ -772,6 +771,7 @@ impl Writer {
             wall_time_s,
             interrupted,
             footprint,
+            ..
         } = end;
         self.mcap.finish()?;
         self.gt_csv.flush()?;
@@ -781,8 +781,8 @@ impl Writer {
             &self.meas_samples,
             self.cfg.guidance.desired_distance_m,
         );
-        m.detections_total = self.meas_total;
-        m.detections_valid = self.meas_valid;
+        m.detections_total = end.meas_total;
+        m.detections_valid = end.meas_valid;
         m.track = self.track_audit.summary();
         if self.windowed {
             m.series_window_s = Some(self.cfg.recording.series_memory_s);
@@ -812,7 +812,7 @@ impl Writer {
                 (k.clone(), stats)
             })
             .collect();
-        m.frames_recorded = self.frames_recorded;
+        m.frames_recorded = end.frames_recorded;
         m.latency = self.latency.summary();
         m.events = self.events_log.clone();
         m.footprint = footprint;
