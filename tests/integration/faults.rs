@@ -2,14 +2,16 @@
 //! taken out of the lockstep barrier, restarted, and rejoins; guidance (or
 //! the plant's thruster watchdog) holds meanwhile; the lap completes.
 
-use crate::{csv_rows, metrics_of, mission, run_name, stderr_of_failed, succeeded, tmp_dir};
+use crate::{
+    csv_rows, metrics_of, mission, run_name, stderr_of_failed, succeeded, tmp_dir, TmpDir,
+};
 use netinspect_launcher::metrics::Metrics;
 
-fn run_with_fault(name: &str, fault: &str) -> (Metrics, std::path::PathBuf) {
+fn run_with_fault(name: &str, fault: &str) -> (Metrics, TmpDir) {
     run_with_faults(name, &[fault])
 }
 
-fn run_with_faults(name: &str, faults: &[&str]) -> (Metrics, std::path::PathBuf) {
+fn run_with_faults(name: &str, faults: &[&str]) -> (Metrics, TmpDir) {
     let out = tmp_dir(name);
     let mut cmd = mission("T4", &["--json"], &run_name(name), &out);
     for f in faults {

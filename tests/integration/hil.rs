@@ -4,14 +4,14 @@
 
 use crate::{
     csv_rows, metrics_of, mission, run_and_dir, run_name, spawned, stderr_of_failed, succeeded,
-    text, tmp_dir,
+    text, tmp_dir, TmpDir,
 };
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 /// Runs the 20 s smoke mission with the simulated sonar; returns its folder.
-fn reference_run(name: &str) -> PathBuf {
+fn reference_run(name: &str) -> TmpDir {
     let out = tmp_dir(name);
     succeeded(&mut mission(
         "smoke",

@@ -1,7 +1,8 @@
 //! Start, stop and crash behaviour of the launcher.
 
 use crate::{
-    alive, metrics_of, mission, netinspect, run_and_dir, stderr_of_failed, succeeded, text, tmp_dir,
+    alive, metrics_of, mission, netinspect, run_and_dir, stderr_of_failed, succeeded, text,
+    tmp_dir, TmpDir,
 };
 use netinspect_launcher::metrics::Metrics;
 use std::path::PathBuf;
@@ -64,7 +65,7 @@ fn five_children(child: &Child) -> Vec<u32> {
 
 /// Starts mission T1 in the background as run `name`: the run name, its
 /// output folder, the launcher and its five processes.
-fn spawn_t1(name: &str) -> (String, PathBuf, Child, Vec<u32>) {
+fn spawn_t1(name: &str) -> (String, TmpDir, Child, Vec<u32>) {
     let (run, out) = run_and_dir(name);
     let child = mission("T1", &["--quiet"], &run, &out).spawn().unwrap();
     let kids = five_children(&child);

@@ -32,12 +32,53 @@ pub fn netinspect() -> Command {
     c
 }
 
-/// A fresh temporary folder for a test.
-pub fn tmp_dir(name: &str) -> PathBuf {
+/// A fresh temporary folder for a test, removed when the test passes.
+///
+/// A mission's recording is 100–500 MB of frames: a whole run left 3.3 GB
+/// behind in the temporary folder, which filled a CI machine's disk. The
+/// folder stays when the test fails (it is what one reads to see why), or
+/// when `NETINSPECT_KEEP_TEST_DIRS` is set.
+pub struct TmpDir(PathBuf);
+
+impl TmpDir {
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl std::ops::Deref for TmpDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for TmpDir {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for TmpDir {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.as_os_str()
+    }
+}
+
+impl Drop for TmpDir {
+    fn drop(&mut self) {
+        if !std::thread::panicking() && std::env::var_os("NETINSPECT_KEEP_TEST_DIRS").is_none() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// A fresh temporary folder for a test (see [`TmpDir`]).
+pub fn tmp_dir(name: &str) -> TmpDir {
     let d = std::env::temp_dir().join(format!("netinspect-it-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("tmp dir");
-    d
+    TmpDir(d)
 }
 
 /// A run name unique to this test process.
@@ -46,7 +87,7 @@ pub fn run_name(name: &str) -> String {
 }
 
 /// A run name and a fresh output folder, both named after `name`.
-pub fn run_and_dir(name: &str) -> (String, PathBuf) {
+pub fn run_and_dir(name: &str) -> (String, TmpDir) {
     (run_name(name), tmp_dir(name))
 }
 
