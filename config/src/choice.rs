@@ -80,6 +80,20 @@ macro_rules! string_enum {
 }
 
 string_enum! {
+    /// `autopilot.vehicle`: what stands behind the stack (issue 32).
+    pub enum VehicleKind {
+        /// The embedded simulator (`netinspect-plant`), no MAVLink.
+        Plant = "plant",
+        /// The ArduSub-like simulator (`netinspect-sitl`) behind a loopback
+        /// MAVLink link, flown through the vehicle bridge.
+        Sitl = "sitl",
+        /// A real ArduSub autopilot at `autopilot.endpoint`, flown through
+        /// the vehicle bridge.
+        Mavlink = "mavlink",
+    }
+}
+
+string_enum! {
     /// `mission.kind`: what guidance does.
     pub enum MissionKind {
         /// Detect → align → approach → encircle (→ change depth) → done.

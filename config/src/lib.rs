@@ -29,7 +29,7 @@ mod world;
 pub use camera::CameraConfig;
 pub use choice::{
     Acquisition, ChoiceError, ClutterLevel, FitEstimator, MissionKind, NetModel, NetShape,
-    SensorFaultKind, SonarProducer, SwayMode, WallShape,
+    SensorFaultKind, SonarProducer, SwayMode, VehicleKind, WallShape,
 };
 pub use validate::validate;
 pub use world::{ClutterConfig, ClutterParams, PenConfig};
@@ -164,6 +164,83 @@ pub struct Config {
     /// and into the sonar's frames (`--fault saturate:frames@…`, …).
     #[serde(default)]
     pub faults: FaultsConfig,
+    /// The vehicle behind the stack: the plant, or ArduSub over MAVLink
+    /// through the vehicle bridge (issue 32).
+    #[serde(default)]
+    pub autopilot: AutopilotConfig,
+}
+
+/// The vehicle bridge and the ArduSub-like simulator (issue 32).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct AutopilotConfig {
+    /// What stands behind the stack.
+    pub vehicle: VehicleKind,
+    /// The bridge's end of the link (`udpin:HOST:PORT`, `udpout:HOST:PORT`,
+    /// `serial:DEVICE:BAUD`).
+    pub endpoint: String,
+    /// `sitl`: the simulator's end (the launcher sets both to a free
+    /// loopback port).
+    pub sitl_endpoint: String,
+    /// The bridge's MAVLink system id. ArduSub takes MANUAL_CONTROL only
+    /// from `SYSID_MYGCS` (255 by default); the bridge checks it.
+    pub sysid: u32,
+    /// The bridge's component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER).
+    pub compid: u32,
+    /// The autopilot's system id.
+    pub autopilot_sysid: u32,
+    /// The ArduSub mode the stack flies in (its pilot input goes straight to
+    /// the mixer only in MANUAL).
+    pub engage_mode: String,
+    /// No telemetry for this long: the link is lost (neutral, hold), s.
+    pub link_timeout_s: f64,
+    /// Companion heartbeat period, s.
+    pub heartbeat_period_s: f64,
+    /// ATTITUDE / LOCAL_POSITION_NED asked for at this rate, Hz.
+    pub telemetry_rate_hz: f64,
+    /// Waiting for the autopilot's heartbeat and parameters at start, s.
+    pub connect_timeout_s: f64,
+    /// Lockstep with `sitl`: a step not confirmed after this long (wall
+    /// clock) is asked for again, s.
+    pub step_resend_s: f64,
+    /// Lockstep with `sitl`: no confirmation after this long fails the run, s.
+    pub step_timeout_s: f64,
+    /// `sitl`: the simulated pilot arms and selects `engage_mode` at the
+    /// start (the bridge never arms).
+    pub sitl_pilot_arms: bool,
+    /// `sitl`: share of the link's frames lost, each way (0–0.5).
+    pub sitl_loss_share: f64,
+    /// `sitl`: one-way latency of the link, s.
+    pub sitl_latency_s: f64,
+    /// `sitl`: the link is cut both ways from this run time, s…
+    pub sitl_cut_at_s: f64,
+    /// …for this long, s (0 = never).
+    pub sitl_cut_for_s: f64,
+}
+
+impl Default for AutopilotConfig {
+    fn default() -> Self {
+        Self {
+            vehicle: VehicleKind::Plant,
+            endpoint: "udpin:0.0.0.0:14770".into(),
+            sitl_endpoint: "udpin:127.0.0.1:14770".into(),
+            sysid: 255,
+            compid: 191,
+            autopilot_sysid: 1,
+            engage_mode: "MANUAL".into(),
+            link_timeout_s: 0.5,
+            heartbeat_period_s: 1.0,
+            telemetry_rate_hz: 10.0,
+            connect_timeout_s: 10.0,
+            step_resend_s: 0.3,
+            step_timeout_s: 30.0,
+            sitl_pilot_arms: true,
+            sitl_loss_share: 0.0,
+            sitl_latency_s: 0.0,
+            sitl_cut_at_s: 0.0,
+            sitl_cut_for_s: 0.0,
+        }
+    }
 }
 
 /// Topic and sensor faults of a run, written by the launcher from `--fault`
@@ -1252,6 +1329,7 @@ impl Loader {
     /// (as serde checks types), then every range in [`validate`].
     pub fn build(&self) -> Result<Config, ConfigError> {
         check_choice::<MissionKind>(&self.table, "mission.kind")?;
+        check_choice::<VehicleKind>(&self.table, "autopilot.vehicle")?;
         check_choice::<SonarProducer>(&self.table, "sonar.producer")?;
         check_choice::<SwayMode>(&self.table, "guidance.sway_mode")?;
         check_choice::<ClutterLevel>(&self.table, "clutter.level")?;

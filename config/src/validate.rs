@@ -22,6 +22,56 @@ fn live(k: &mut Checker, l: &crate::LiveConfig) {
     k.u("live.max_clients", u64::from(l.max_clients), 1, 64);
 }
 
+fn autopilot(k: &mut Checker, a: &crate::AutopilotConfig) {
+    for (key, v) in [
+        ("autopilot.endpoint", &a.endpoint),
+        ("autopilot.sitl_endpoint", &a.sitl_endpoint),
+    ] {
+        let ok = match v.split_once(':') {
+            Some(("udpin" | "udp" | "udpout", hp)) => hp
+                .rsplit_once(':')
+                .is_some_and(|(_, p)| p.parse::<u16>().is_ok()),
+            Some(("serial", rest)) => rest
+                .rsplit_once(':')
+                .is_some_and(|(d, b)| !d.is_empty() && b.parse::<u32>().is_ok()),
+            _ => false,
+        };
+        if !ok {
+            k.bad(
+                key,
+                v,
+                "udpin:HOST:PORT, udpout:HOST:PORT or serial:DEVICE:BAUD",
+            );
+        }
+    }
+    k.u("autopilot.sysid", u64::from(a.sysid), 1, 255);
+    k.u("autopilot.compid", u64::from(a.compid), 1, 255);
+    k.u(
+        "autopilot.autopilot_sysid",
+        u64::from(a.autopilot_sysid),
+        1,
+        255,
+    );
+    const MODES: [&str; 4] = ["MANUAL", "STABILIZE", "ALT_HOLD", "ACRO"];
+    if !MODES.iter().any(|m| m.eq_ignore_ascii_case(&a.engage_mode)) {
+        k.bad(
+            "autopilot.engage_mode",
+            &a.engage_mode,
+            "MANUAL (the force mapping holds in MANUAL only; STABILIZE, ALT_HOLD, ACRO are accepted but add ArduSub's own loops)",
+        );
+    }
+    k.pos("autopilot.link_timeout_s", a.link_timeout_s, 60.0);
+    k.pos("autopilot.heartbeat_period_s", a.heartbeat_period_s, 10.0);
+    k.pos("autopilot.telemetry_rate_hz", a.telemetry_rate_hz, 100.0);
+    k.pos("autopilot.connect_timeout_s", a.connect_timeout_s, 600.0);
+    k.pos("autopilot.step_resend_s", a.step_resend_s, 60.0);
+    k.pos("autopilot.step_timeout_s", a.step_timeout_s, 3600.0);
+    k.f("autopilot.sitl_loss_share", a.sitl_loss_share, 0.0, 0.5);
+    k.f("autopilot.sitl_latency_s", a.sitl_latency_s, 0.0, 2.0);
+    k.f("autopilot.sitl_cut_at_s", a.sitl_cut_at_s, 0.0, 1e7);
+    k.f("autopilot.sitl_cut_for_s", a.sitl_cut_for_s, 0.0, 3600.0);
+}
+
 fn track(k: &mut Checker, t: &crate::TrackConfig) {
     k.pos("track.centre_sigma_m", t.centre_sigma_m, 10.0);
     k.pos("track.distance_sigma_m", t.distance_sigma_m, 10.0);
@@ -132,6 +182,7 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     monitor(&mut k, &c.monitor);
     supervision(&mut k, &c.supervision);
     faults(&mut k, &c.faults);
+    autopilot(&mut k, &c.autopilot);
     match k.first {
         Some(e) => Err(e),
         None => Ok(()),

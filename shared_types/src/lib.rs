@@ -901,6 +901,10 @@ pub mod event_code {
     /// Guidance's lost-track recovery took a step (issue 36); `value` =
     /// the step (0 coast, 1 sweep, 2 back-off, 3 retrace, 4 give up).
     pub const RECOVERY: u32 = 9;
+    /// The vehicle bridge's state with the autopilot changed (issue 32);
+    /// `value` = the new state (0 waiting, 1 engaged, 2 yielded to the
+    /// pilot, 3 link lost, 4 aborted), `text` says why.
+    pub const VEHICLE: u32 = 10;
     /// Text of a code.
     pub const fn name(code: u32) -> &'static str {
         match code {
@@ -914,6 +918,7 @@ pub mod event_code {
             PARTICIPANT_LEFT => "participant_left",
             STALE_RUN_REMOVED => "stale_run_removed",
             RECOVERY => "recovery",
+            VEHICLE => "vehicle",
             _ => "unknown",
         }
     }

@@ -84,6 +84,12 @@ struct MissionArgs {
     /// Sonar producer: sim (default), external, replay:FILE.
     #[arg(long)]
     sonar: Option<String>,
+    /// The vehicle: plant (the embedded simulator, default), sitl (the
+    /// ArduSub-like simulator behind a loopback MAVLink link), or
+    /// mavlink:ENDPOINT (a real ArduSub: udpin:0.0.0.0:14770,
+    /// udpout:HOST:PORT, serial:/dev/ttyACM0:115200; needs --realtime).
+    #[arg(long, value_name = "plant|sitl|mavlink:ENDPOINT")]
+    vehicle: Option<String>,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -116,6 +122,12 @@ struct UpArgs {
     /// Sonar producer: sim, external (the sonar driver is another process), replay:FILE.
     #[arg(long)]
     sonar: Option<String>,
+    /// The vehicle: plant (the embedded simulator, default), sitl (the
+    /// ArduSub-like simulator behind a loopback MAVLink link), or
+    /// mavlink:ENDPOINT (a real ArduSub: udpin:0.0.0.0:14770,
+    /// udpout:HOST:PORT, serial:/dev/ttyACM0:115200; needs --realtime).
+    #[arg(long, value_name = "plant|sitl|mavlink:ENDPOINT")]
+    vehicle: Option<String>,
     /// Do not start plant: a vehicle bridge publishes NavState and
     /// GroundTruth and consumes ForceCommand on the run's services (needs --realtime).
     #[arg(long)]

@@ -8,10 +8,25 @@ pub(super) fn stack_options(
     set: &mut Vec<String>,
     live: Option<String>,
     sonar: Option<String>,
+    vehicle: Option<String>,
     fault: &[String],
 ) -> Result<(Vec<ProcessId>, Vec<netinspect_launcher::Fault>)> {
     if let Some(addr) = live {
         set.push(format!("live.bind={}", toml_string(&addr)));
+    }
+    match vehicle.as_deref() {
+        None => {}
+        Some("plant") => set.push("autopilot.vehicle=\"plant\"".into()),
+        Some("sitl") => set.push("autopilot.vehicle=\"sitl\"".into()),
+        Some(v) => match v.strip_prefix("mavlink:") {
+            Some(ep) if !ep.is_empty() => {
+                set.push("autopilot.vehicle=\"mavlink\"".into());
+                set.push(format!("autopilot.endpoint={}", toml_string(ep)));
+            }
+            _ => bail!(
+                "--vehicle `{v}`: expected plant, sitl or mavlink:ENDPOINT (e.g. mavlink:udpin:0.0.0.0:14770)"
+            ),
+        },
     }
     let faults = fault
         .iter()
@@ -136,11 +151,12 @@ pub(super) fn mission(j: bool, a: MissionArgs) -> Result<()> {
         mut set,
         realtime,
         sonar,
+        vehicle,
         quiet,
         fault,
         live,
     } = a;
-    let (processes, faults) = stack_options(&mut set, live, sonar, &fault)?;
+    let (processes, faults) = stack_options(&mut set, live, sonar, vehicle, &fault)?;
     let opts = MissionOptions {
         scenario,
         run,
@@ -177,6 +193,7 @@ pub(super) fn up(j: bool, a: UpArgs) -> Result<()> {
         run,
         out,
         sonar,
+        vehicle,
         no_plant,
         mut set,
         fault,
@@ -186,7 +203,7 @@ pub(super) fn up(j: bool, a: UpArgs) -> Result<()> {
         bail!("--no-plant needs --realtime: without plant there is no simulated clock");
     }
     set.push("mission.endless=true".to_string());
-    let (mut processes, faults) = stack_options(&mut set, live, sonar, &fault)?;
+    let (mut processes, faults) = stack_options(&mut set, live, sonar, vehicle, &fault)?;
     if no_plant {
         processes.retain(|p| *p != ProcessId::Plant);
     }

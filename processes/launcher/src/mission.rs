@@ -7,10 +7,11 @@ use crate::faults::{add_topic_faults, inject_faults, Fault};
 use crate::metrics::Metrics;
 use crate::record::Recorder;
 use crate::supervise::{
-    await_rejoin, process_binary, spawn, supervise, terminate, Spawner, Supervised,
+    await_rejoin, named_binary, process_binary, spawn, spawn_binary, supervise, terminate, Spawner,
+    Supervised,
 };
 use anyhow::{anyhow, bail, Context, Result};
-use netinspect_config::{Config, SonarProducer};
+use netinspect_config::{Config, SonarProducer, VehicleKind};
 use netinspect_runtime::ports::{Pub, Sub};
 use netinspect_runtime::Driver;
 use netinspect_runtime::{run, shutdown, Mode, RunContext, RuntimeError};
@@ -116,6 +117,26 @@ pub fn run_mission(opts: &MissionOptions) -> Result<MissionOutcome> {
     };
     for p in &processes {
         process_binary(*p)?;
+    }
+    let vehicle = cfg.autopilot.vehicle;
+    if vehicle != VehicleKind::Plant {
+        named_binary("bridge")?;
+    }
+    if vehicle == VehicleKind::Sitl {
+        named_binary("sitl")?;
+        // A free loopback port for the link: the simulator listens
+        // (udpin, as a flight controller's endpoint), the bridge sends to it.
+        let port = std::net::UdpSocket::bind("127.0.0.1:0")
+            .and_then(|s| s.local_addr())
+            .context("finding a free UDP port for the sitl link")?
+            .port();
+        cfg.autopilot.sitl_endpoint = format!("udpin:127.0.0.1:{port}");
+        cfg.autopilot.endpoint = format!("udpout:127.0.0.1:{port}");
+        std::fs::write(&cfg_path, cfg.to_toml())
+            .with_context(|| format!("writing {}", cfg_path.display()))?;
+    }
+    if vehicle == VehicleKind::Mavlink && !opts.realtime {
+        bail!("--vehicle mavlink:… flies a real vehicle: it needs --realtime");
     }
 
     let report = run::prepare_run(&run_name)?;
@@ -225,14 +246,45 @@ fn run_inner(
     // Plant first: its answer subscriber must exist before the participants
     // announce themselves (the ack service also keeps one sample of history).
     if processes.contains(&ProcessId::Plant) {
-        let child = spawn(
-            ProcessId::Plant,
-            run_name,
-            cfg_path,
-            opts.realtime,
-            &participants,
-        )?;
-        children.push(Supervised::new(ProcessId::Plant, child));
+        let vehicle = cfg.autopilot.vehicle;
+        if vehicle == VehicleKind::Sitl {
+            // The simulated vehicle first: its endpoint listens before the
+            // bridge connects. It stands in the plant's role (its exit ends
+            // the mission).
+            let child = spawn_binary(
+                &named_binary("sitl")?,
+                false,
+                run_name,
+                cfg_path,
+                opts.realtime,
+                &participants,
+            )?;
+            children.push(Supervised::new(ProcessId::Plant, child).labelled("sitl"));
+        }
+        let child = if vehicle == VehicleKind::Plant {
+            spawn(
+                ProcessId::Plant,
+                run_name,
+                cfg_path,
+                opts.realtime,
+                &participants,
+            )?
+        } else {
+            spawn_binary(
+                &named_binary("bridge")?,
+                true,
+                run_name,
+                cfg_path,
+                opts.realtime,
+                &participants,
+            )?
+        };
+        let label = if vehicle == VehicleKind::Plant {
+            "plant"
+        } else {
+            "bridge"
+        };
+        children.push(Supervised::new(ProcessId::Plant, child).labelled(label));
     }
     for p in processes.iter().filter(|p| **p != ProcessId::Plant) {
         let child = spawn(*p, run_name, cfg_path, opts.realtime, &participants)?;
@@ -241,8 +293,9 @@ fn run_inner(
     let pids: Vec<(ProcessId, u32)> = children.iter().map(|c| (c.process, c.child.id())).collect();
     tracing::info!(
         "run `{run_name}`: {}",
-        pids.iter()
-            .map(|(p, pid)| format!("{}={pid}", p.name()))
+        children
+            .iter()
+            .map(|c| format!("{}={}", c.label, c.child.id()))
             .collect::<Vec<_>>()
             .join(" ")
     );
@@ -396,9 +449,11 @@ fn run_inner(
         Duration::from_secs(5)
     };
     let start = Instant::now();
+    // (The ArduSub-like simulator is outside the barrier: it gets no STOP.)
     while start.elapsed() < grace
         && !children
             .iter_mut()
+            .filter(|c| c.label != "sitl")
             .all(|c| matches!(c.child.try_wait(), Ok(Some(_))))
     {
         std::thread::sleep(Duration::from_millis(10));

@@ -13,12 +13,18 @@ use std::time::{Duration, Instant};
 
 /// Path of a process binary: next to the running `netinspect` executable.
 pub fn process_binary(p: ProcessId) -> Result<PathBuf> {
+    named_binary(p.name())
+}
+
+/// Path of the binary `netinspect-NAME` next to the running executable
+/// (`bridge` and `sitl` stand in the plant's place with `--vehicle`).
+pub fn named_binary(short: &str) -> Result<PathBuf> {
     let exe = std::env::current_exe().context("locating the netinspect executable")?;
     let dir = exe
         .parent()
         .ok_or_else(|| anyhow!("executable {} has no parent folder", exe.display()))?;
     // `cargo test` runs from target/<profile>/deps; the binaries are one level up.
-    let name = format!("netinspect-{}", p.name());
+    let name = format!("netinspect-{short}");
     for d in [dir.to_path_buf(), dir.join("..")] {
         let c = d.join(&name);
         if c.is_file() {
@@ -34,6 +40,8 @@ pub fn process_binary(p: ProcessId) -> Result<PathBuf> {
 /// One child process and its supervision state.
 pub(crate) struct Supervised {
     pub(crate) process: ProcessId,
+    /// Its name in logs (`bridge`, `sitl` in the plant's role).
+    pub(crate) label: &'static str,
     pub(crate) child: Child,
     restarts: u32,
     /// Crashed: restart at this run time (lockstep: simulated, after
@@ -44,9 +52,16 @@ pub(crate) struct Supervised {
 }
 
 impl Supervised {
+    /// Named `label` in logs.
+    pub(crate) fn labelled(mut self, label: &'static str) -> Self {
+        self.label = label;
+        self
+    }
+
     pub(crate) fn new(process: ProcessId, child: Child) -> Self {
         Self {
             process,
+            label: process.name(),
             child,
             restarts: 0,
             restart_at_ns: None,
@@ -63,8 +78,27 @@ pub(crate) fn spawn(
     realtime: bool,
     participants: &str,
 ) -> Result<Child> {
-    let bin = process_binary(p)?;
-    let mut cmd = Command::new(&bin);
+    spawn_binary(
+        &process_binary(p)?,
+        p == ProcessId::Plant,
+        run,
+        cfg_path,
+        realtime,
+        participants,
+    )
+}
+
+/// Starts `bin` as a process of the run; `clock`: it owns the run clock
+/// (plant, or the vehicle bridge in its place) and gets the participants.
+pub(crate) fn spawn_binary(
+    bin: &Path,
+    clock: bool,
+    run: &str,
+    cfg_path: &Path,
+    realtime: bool,
+    participants: &str,
+) -> Result<Child> {
+    let mut cmd = Command::new(bin);
     cmd.arg("--run")
         .arg(run)
         .arg("--config")
@@ -75,7 +109,7 @@ pub(crate) fn spawn(
     if realtime {
         cmd.arg("--realtime");
     }
-    if p == ProcessId::Plant {
+    if clock {
         cmd.arg("--participants").arg(participants);
     }
     cmd.spawn()
@@ -162,7 +196,11 @@ pub(crate) fn on_exit(
 ) -> Result<()> {
     let name = c.process.name();
     if c.process == ProcessId::Plant {
-        bail!("process plant (pid {}) exited with {status}", c.child.id());
+        bail!(
+            "process {} (pid {}) exited with {status}",
+            c.label,
+            c.child.id()
+        );
     }
     if c.restarts >= sp.max_restarts {
         bail!(

@@ -48,6 +48,7 @@
 //! zero), then per-thruster saturation, then `τ_achieved = T f_sat`.
 
 pub mod process;
+pub mod sitl;
 
 use nalgebra::{DMatrix, DVector};
 use netinspect_config::{EnvironmentConfig, NavConfig, ThrusterConfig, VehicleConfig};
@@ -261,9 +262,19 @@ impl ThrusterAllocator {
     pub fn allocate(&self, tau: [f64; 4]) -> Allocation {
         let tau6 = DVector::from_column_slice(&[tau[0], tau[1], tau[2], 0.0, 0.0, tau[3]]);
         let f = &self.t_pinv * tau6;
+        let mut forces = [0.0; N_THRUSTERS];
+        for (i, fi) in forces.iter_mut().enumerate() {
+            *fi = f[i];
+        }
+        self.of_forces(forces)
+    }
+
+    /// The thrusters driven at forces `f` (N, each saturated at its
+    /// limits): what they achieve. The ArduSub-like simulator drives them
+    /// so, from its mixer's PWM through the T200 curve.
+    pub fn of_forces(&self, f: [f64; N_THRUSTERS]) -> Allocation {
         let mut a = Allocation::default();
-        for i in 0..N_THRUSTERS {
-            let fi = f[i];
+        for (i, &fi) in f.iter().enumerate() {
             a.force_unsat_n[i] = fi;
             let fs = fi.clamp(-self.max_reverse_n, self.max_forward_n);
             if fs != fi {
@@ -400,6 +411,19 @@ impl Plant {
         }
         self.tau_commanded = tau;
         self.last = self.alloc.allocate(tau);
+        Ok(())
+    }
+
+    /// Drives the thrusters at forces `f` (N, plant thruster order) instead
+    /// of allocating a commanded τ: the ArduSub-like simulator's path. A
+    /// non-finite force is rejected (the last forces kept).
+    pub fn set_thruster_forces(&mut self, f: [f64; N_THRUSTERS]) -> Result<(), PlantError> {
+        if let Some((index, &value)) = f.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            self.rejected = self.rejected.saturating_add(1);
+            return Err(PlantError::NonFiniteCommand { index, value });
+        }
+        self.last = self.alloc.of_forces(f);
+        self.tau_commanded = self.last.tau_achieved;
         Ok(())
     }
 

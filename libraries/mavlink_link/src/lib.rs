@@ -1,0 +1,29 @@
+//! netinspect-mavlink: one MAVLink 2 link.
+//!
+//! - [`endpoint`]: the endpoints as BlueOS, mavlink-router and MAVProxy
+//!   write them (`udpin:0.0.0.0:14770`, `udpout:192.168.2.1:14550`,
+//!   `serial:/dev/ttyACM0:115200`).
+//! - [`framing`]: MAVLink 1 and 2 frames out of a byte stream, every frame
+//!   dropped for a wrong CRC, an unknown id or a bad payload counted
+//!   ([`DecodeStats`]), never a panic; messages of the `ardupilotmega`
+//!   dialect (the `mavlink` crate's) in and out.
+//! - [`link`]: a [`Link`] on one endpoint: send, receive with a timeout.
+
+pub mod endpoint;
+pub mod framing;
+pub mod link;
+
+pub use endpoint::{Endpoint, EndpointError};
+pub use framing::{encode, DecodeStats, Framer};
+pub use link::{Link, LinkError};
+pub use mavlink::dialects::ardupilotmega as dialect;
+pub use mavlink::{MavHeader, Message};
+
+/// A message of the dialect.
+pub type Msg = dialect::MavMessage;
+
+/// Text of a MAVLink char array (up to its first NUL), lossy.
+pub fn text_of(bytes: &[u8]) -> String {
+    let end = bytes.iter().position(|b| *b == 0).unwrap_or(bytes.len());
+    String::from_utf8_lossy(&bytes[..end]).into_owned()
+}
