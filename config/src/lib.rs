@@ -179,8 +179,9 @@ pub struct AutopilotConfig {
     /// The bridge's end of the link (`udpin:HOST:PORT`, `udpout:HOST:PORT`,
     /// `serial:DEVICE:BAUD`).
     pub endpoint: String,
-    /// `sitl`: the simulator's end (the launcher sets both to a free
-    /// loopback port).
+    /// `sitl`: the simulator's end. `auto`: the launcher picks a free
+    /// loopback port and points `endpoint` at it; anything else is used as
+    /// given, with `endpoint` (a router such as MAVProxy stands between).
     pub sitl_endpoint: String,
     /// The bridge's MAVLink system id. ArduSub takes MANUAL_CONTROL only
     /// from `SYSID_MYGCS` (255 by default); the bridge checks it.
@@ -216,6 +217,9 @@ pub struct AutopilotConfig {
     pub sitl_cut_at_s: f64,
     /// …for this long, s (0 = never).
     pub sitl_cut_for_s: f64,
+    /// `sitl`: ArduSub parameters other than the defaults, `NAME=VALUE`
+    /// (e.g. `FS_PILOT_TIMEOUT=0.5`).
+    pub sitl_params: Vec<String>,
 }
 
 impl Default for AutopilotConfig {
@@ -223,7 +227,7 @@ impl Default for AutopilotConfig {
         Self {
             vehicle: VehicleKind::Plant,
             endpoint: "udpin:0.0.0.0:14770".into(),
-            sitl_endpoint: "udpin:127.0.0.1:14770".into(),
+            sitl_endpoint: "auto".into(),
             sysid: 255,
             compid: 191,
             autopilot_sysid: 1,
@@ -239,6 +243,7 @@ impl Default for AutopilotConfig {
             sitl_latency_s: 0.0,
             sitl_cut_at_s: 0.0,
             sitl_cut_for_s: 0.0,
+            sitl_params: vec!["JS_GAIN_DEFAULT=1.0".into()],
         }
     }
 }

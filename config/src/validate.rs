@@ -27,6 +27,9 @@ fn autopilot(k: &mut Checker, a: &crate::AutopilotConfig) {
         ("autopilot.endpoint", &a.endpoint),
         ("autopilot.sitl_endpoint", &a.sitl_endpoint),
     ] {
+        if key == "autopilot.sitl_endpoint" && v == "auto" {
+            continue;
+        }
         let ok = match v.split_once(':') {
             Some(("udpin" | "udp" | "udpout", hp)) => hp
                 .rsplit_once(':')
@@ -70,6 +73,18 @@ fn autopilot(k: &mut Checker, a: &crate::AutopilotConfig) {
     k.f("autopilot.sitl_latency_s", a.sitl_latency_s, 0.0, 2.0);
     k.f("autopilot.sitl_cut_at_s", a.sitl_cut_at_s, 0.0, 1e7);
     k.f("autopilot.sitl_cut_for_s", a.sitl_cut_for_s, 0.0, 3600.0);
+    for p in &a.sitl_params {
+        let ok = p.split_once('=').is_some_and(|(n, v)| {
+            !n.is_empty() && v.trim().parse::<f64>().is_ok_and(f64::is_finite)
+        });
+        if !ok {
+            k.bad(
+                "autopilot.sitl_params",
+                p,
+                "NAME=VALUE entries with a finite number, e.g. FS_PILOT_TIMEOUT=0.5",
+            );
+        }
+    }
 }
 
 fn track(k: &mut Checker, t: &crate::TrackConfig) {

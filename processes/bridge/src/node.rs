@@ -254,6 +254,29 @@ pub fn check(info: &VehicleInfo, cfg: &Config) -> Result<(), BridgeError> {
     Ok(())
 }
 
+/// What is allowed but costs the stack something (printed by the bridge
+/// at connection and by `netinspect vehicle check`).
+pub fn advisories(info: &VehicleInfo, cfg: &Config) -> Vec<String> {
+    let mut v = Vec::new();
+    if info.gain < 1.0 {
+        v.push(format!(
+            "pilot gain {:.0} %: the stack reaches only that share of each thruster's PWM range (set JS_GAIN_DEFAULT = 1 or raise the gain before engaging)",
+            info.gain * 100.0
+        ));
+    }
+    let p = &info.params;
+    if p.fs_pilot_timeout_s > cfg.autopilot.link_timeout_s {
+        v.push(format!(
+            "FS_PILOT_TIMEOUT = {} s: with the uplink cut, ArduSub keeps the last pilot input that long (the bridge's link timeout is {} s)",
+            p.fs_pilot_timeout_s, cfg.autopilot.link_timeout_s
+        ));
+    }
+    if p.fs_pilot_input == 2.0 {
+        v.push("FS_PILOT_INPUT = 2: a lost link disarms the vehicle (the pilot re-arms to resume); 1 holds neutral and lets the stack resume".into());
+    }
+    v
+}
+
 /// The vehicle behind a MAVLink link as the run clock's node.
 pub struct BridgeNode {
     link: Link,
@@ -342,12 +365,15 @@ impl BridgeNode {
         )?;
         check(&info, &self.cfg)?;
         let now = self.now_ns;
-        if let Some(a) = info.attitude {
+        if let Some(a) = info.attitude.clone() {
             self.telemetry.attitude(a, now);
         }
-        if let Some(p) = info.position {
+        if let Some(p) = info.position.clone() {
             self.telemetry.position(p, now);
         }
+        // The pilot's state as connect read it (the next heartbeat may be
+        // a second away).
+        let c = self.engagement.heartbeat(info.armed, info.mode, now);
         tracing::info!(
             "bridge: ArduSub system {} on {}: {} {}, pilot gain {:.2}; the stack engages when the pilot arms in {}",
             info.sysid,
@@ -366,7 +392,10 @@ impl BridgeNode {
             ),
             self.cfg.thrusters.horizontal_arm_m,
         ));
-        Ok(())
+        for a in advisories(&info, &self.cfg) {
+            tracing::warn!("bridge: {a}");
+        }
+        self.changed(c)
     }
 
     fn event(&mut self, s: State, why: &str) -> Result<(), BridgeError> {

@@ -124,6 +124,8 @@ pub fn run_mission(opts: &MissionOptions) -> Result<MissionOutcome> {
     }
     if vehicle == VehicleKind::Sitl {
         named_binary("sitl")?;
+    }
+    if vehicle == VehicleKind::Sitl && cfg.autopilot.sitl_endpoint == "auto" {
         // A free loopback port for the link: the simulator listens
         // (udpin, as a flight controller's endpoint), the bridge sends to it.
         let port = std::net::UdpSocket::bind("127.0.0.1:0")

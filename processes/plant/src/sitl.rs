@@ -128,6 +128,11 @@ impl Sitl {
     /// The simulator on its endpoint (`autopilot.sitl_endpoint`).
     pub fn new(ctx: &RunContext, cfg: &Config, lockstep: bool) -> Result<Self, SitlError> {
         let a = &cfg.autopilot;
+        if a.sitl_endpoint == "auto" {
+            return Err(SitlError::Config(
+                "autopilot.sitl_endpoint = \"auto\": the launcher sets the port; started by hand, give udpin:HOST:PORT".into(),
+            ));
+        }
         let ep: Endpoint = a
             .sitl_endpoint
             .parse()
@@ -135,7 +140,23 @@ impl Sitl {
         let sysid = u8::try_from(a.autopilot_sysid)
             .map_err(|_| SitlError::Config("autopilot.autopilot_sysid > 255".into()))?;
         let link = Link::open(&ep, sysid, 1)?;
-        let params = Params::default();
+        let mut params = Params::default();
+        for p in &a.sitl_params {
+            let (name, v) = p
+                .split_once('=')
+                .ok_or_else(|| SitlError::Config(format!("autopilot.sitl_params `{p}`")))?;
+            let i = Params::index(name.trim()).ok_or_else(|| {
+                SitlError::Config(format!(
+                    "autopilot.sitl_params: `{name}` is not one of {}",
+                    NAMES.join(", ")
+                ))
+            })?;
+            let v: f64 = v
+                .trim()
+                .parse()
+                .map_err(|_| SitlError::Config(format!("autopilot.sitl_params `{p}`")))?;
+            params.set(i, v);
+        }
         let gain = params.js_gain_default;
         let model = Model::new(
             &params,
@@ -477,7 +498,15 @@ impl Sitl {
         match d.command {
             STEP_COMMAND if self.mode_lockstep => {
                 let target_ms = u64::from(d.param1 as u32) * 65536 + u64::from(d.param2 as u32);
-                self.step_to(target_ms * 1_000_000)?;
+                let target_ns = target_ms * 1_000_000;
+                if target_ns <= self.t_ns {
+                    // Asked for the present (the state of t = 0 once the
+                    // stack's subscribers exist): its ground truth again.
+                    let stamp = self.run_ns();
+                    self.gt_pub
+                        .publish(self.plant.ground_truth(), stamp, stamp)?;
+                }
+                self.step_to(target_ns)?;
                 // What is due now (at t = 0: everything), then the step's
                 // end: always sent, never lost (the clock).
                 self.send_due();
