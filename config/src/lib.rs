@@ -234,7 +234,7 @@ impl Default for AutopilotConfig {
             engage_mode: "MANUAL".into(),
             link_timeout_s: 0.5,
             heartbeat_period_s: 1.0,
-            telemetry_rate_hz: 10.0,
+            telemetry_rate_hz: 50.0,
             connect_timeout_s: 10.0,
             step_resend_s: 0.3,
             step_timeout_s: 30.0,

@@ -64,6 +64,9 @@ fn every_scenario_has_a_golden_hash() {
         "R2",
         "R3@150s",
         "pen50@150s",
+        "T1@sitl",
+        "T4@sitl",
+        "T8@sitl",
     ] {
         let h = golden(s).unwrap_or_else(|| panic!("{s} missing"));
         assert_eq!(h.len(), 64, "{s}: {h}");

@@ -15,21 +15,29 @@ use netinspect_tools::thesis;
 /// Runs a scenario; its ground truth must be the recorded one
 /// (`crate::golden`).
 fn run(scenario: &str) -> Metrics {
-    let out = tmp_dir(&format!("mission-{scenario}"));
+    run_args(scenario, &[], scenario, "")
+}
+
+/// Runs `scenario` with `args`; its ground truth must be the one recorded
+/// under `golden_name`. `tag` tells apart two tests of the same golden run.
+pub fn run_args(scenario: &str, args: &[&str], golden_name: &str, tag: &str) -> Metrics {
+    let name = format!("{}{tag}", golden_name.replace('@', "-"));
+    let out = tmp_dir(&format!("mission-{name}"));
     let o = netinspect()
         .args([
             "mission",
             scenario,
             "--json",
             "--run",
-            &run_name(&format!("m{scenario}")),
-            "--out",
+            &run_name(&format!("m{name}")),
         ])
+        .args(args)
+        .arg("--out")
         .arg(&out)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
-    crate::golden::assert_ground_truth(scenario, &out);
+    crate::golden::assert_ground_truth(golden_name, &out);
     metrics_of(&o)
 }
 
@@ -38,7 +46,12 @@ fn run(scenario: &str) -> Metrics {
 /// gives for it (`netinspect_tools::thesis`) and reaches the beyond-thesis
 /// goals set on it.
 fn check(scenario: &str) -> Metrics {
-    let v = run(scenario);
+    check_metrics(scenario, &run(scenario))
+}
+
+/// [`check`] of a run's metrics.
+pub fn check_metrics(scenario: &str, v: &Metrics) -> Metrics {
+    let v = v.clone();
     assert!(v.laps_completed >= 1, "{scenario}: no full lap: {v:?}");
     let clearance = v.min_post_clearance_m.unwrap();
     assert!(

@@ -129,7 +129,11 @@ pub fn connect(
             link.send(&companion_heartbeat())?;
             if lockstep_sitl {
                 // The simulator's clock stands: its state of t = 0.
-                link.send(&command(target, MavCmd::MAV_CMD_USER_1, [0.0; 7]))?;
+                link.send(&command(
+                    target,
+                    MavCmd::MAV_CMD_USER_1,
+                    [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+                ))?;
             }
             last_hb = Some(Instant::now());
         }

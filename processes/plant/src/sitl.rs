@@ -28,7 +28,8 @@
 //!
 //! Not ArduSub: in lockstep (no `--realtime`) simulated time advances only
 //! when the bridge asks, with COMMAND_LONG `MAV_CMD_USER_1` (31010), param1
-//! and param2 the target `time_boot_ms` as `hi · 65536 + lo`; the simulator
+//! and param2 the target `time_boot_ms` as `hi · 65536 + lo` (param3 = 1
+//! while the bridge connects: telemetry of the present only); the simulator
 //! steps there, sends what fell due, then SYSTEM_TIME with that
 //! `time_boot_ms` as the step's end. A real autopilot never sees it (the
 //! bridge sends it only to `--vehicle sitl` in lockstep). Ground truth goes
@@ -122,6 +123,11 @@ pub struct Sitl {
     cut: Option<(u64, u64)>,
     /// Frames the link faults dropped (out, in).
     pub dropped: (u64, u64),
+    /// The cut's start and the first instant after it with neutral motors
+    /// (neutral input or disarmed), ns.
+    cut_neutral: Option<(u64, Option<u64>)>,
+    /// Elapsed time of the last ground truth published, ns.
+    gt_at_ns: Option<u64>,
 }
 
 impl Sitl {
@@ -203,6 +209,8 @@ impl Sitl {
             latency_ns: ns(a.sitl_latency_s),
             cut,
             dropped: (0, 0),
+            cut_neutral: None,
+            gt_at_ns: None,
         })
     }
 
@@ -226,6 +234,11 @@ impl Sitl {
     /// Whether the link's faults lose this message, drawn from its id and
     /// its time (the same message at the same time has the same fate).
     fn lost(&self, dir: u64, id: u32, key: u64) -> bool {
+        // At t = 0 the vehicle sits connected on the deck: the faults
+        // start with the mission's clock.
+        if self.t_ns == 0 {
+            return false;
+        }
         if self.link_down() {
             return true;
         }
@@ -243,7 +256,8 @@ impl Sitl {
             self.dropped.0 += 1;
             return;
         }
-        self.outbox.push_back((self.t_ns + self.latency_ns, msg));
+        let delay = if self.t_ns == 0 { 0 } else { self.latency_ns };
+        self.outbox.push_back((self.t_ns + delay, msg));
     }
 
     fn flush(&mut self) -> Result<(), SitlError> {
@@ -402,6 +416,15 @@ impl Sitl {
                 self.statustext(MavSeverity::MAV_SEVERITY_INFO, "Disarming motors");
             }
         }
+        if self.link_down() && self.cut_neutral.is_none() {
+            self.cut_neutral = Some((self.t_ns, None));
+        }
+        let neutral = !self.armed || self.pilot.is_neutral();
+        if let Some((_, n @ None)) = self.cut_neutral.as_mut() {
+            if neutral {
+                *n = Some(self.t_ns);
+            }
+        }
         let pwm = if self.armed && self.flight_mode == mode::MANUAL {
             self.model.motor_pwm(self.pilot)
         } else {
@@ -415,11 +438,17 @@ impl Sitl {
         self.plant.set_thruster_forces(f)?;
         self.plant.step(self.dt_s)?;
         self.t_ns += self.dt_ns;
+        self.publish_gt()?;
+        self.send_due();
+        self.flush()
+    }
+
+    fn publish_gt(&mut self) -> Result<(), SitlError> {
         let stamp = self.run_ns();
         self.gt_pub
             .publish(self.plant.ground_truth(), stamp, stamp)?;
-        self.send_due();
-        self.flush()
+        self.gt_at_ns = Some(self.t_ns);
+        Ok(())
     }
 
     fn step_to(&mut self, target_ns: u64) -> Result<(), SitlError> {
@@ -499,12 +528,12 @@ impl Sitl {
             STEP_COMMAND if self.mode_lockstep => {
                 let target_ms = u64::from(d.param1 as u32) * 65536 + u64::from(d.param2 as u32);
                 let target_ns = target_ms * 1_000_000;
-                if target_ns <= self.t_ns {
-                    // Asked for the present (the state of t = 0 once the
-                    // stack's subscribers exist): its ground truth again.
-                    let stamp = self.run_ns();
-                    self.gt_pub
-                        .publish(self.plant.ground_truth(), stamp, stamp)?;
+                // param3 = 1: the bridge connecting (telemetry only). A
+                // step to the present is the clock's first barrier: the
+                // stack's subscribers exist, so the present's ground truth
+                // goes out, once.
+                if d.param3 == 0.0 && target_ns <= self.t_ns && self.gt_at_ns != Some(self.t_ns) {
+                    self.publish_gt()?;
                 }
                 self.step_to(target_ns)?;
                 // What is due now (at t = 0: everything), then the step's
@@ -555,9 +584,6 @@ impl Sitl {
 
     /// Runs until SIGTERM/SIGINT.
     pub fn run(&mut self) -> Result<(), SitlError> {
-        let stamp = self.run_ns();
-        self.gt_pub
-            .publish(self.plant.ground_truth(), stamp, stamp)?;
         if self.mode_lockstep {
             while !shutdown::requested() {
                 if let Some((h, m)) = self.link.recv(Duration::from_millis(50))? {
@@ -566,6 +592,7 @@ impl Sitl {
             }
         } else {
             self.origin_mono_ns = mono_ns();
+            self.publish_gt()?;
             while !shutdown::requested() {
                 let next = self.origin_mono_ns + self.t_ns + self.dt_ns;
                 let now = mono_ns();
@@ -577,6 +604,19 @@ impl Sitl {
                 if let Some((h, m)) = self.link.recv(wait)? {
                     self.handle(h, m)?;
                 }
+            }
+        }
+        if let Some((cut, neutral)) = self.cut_neutral {
+            match neutral {
+                Some(n) => tracing::info!(
+                    "sitl: link cut at {:.2} s: motors neutral after {:.2} s",
+                    cut as f64 / 1e9,
+                    n.saturating_sub(cut) as f64 / 1e9
+                ),
+                None => tracing::warn!(
+                    "sitl: link cut at {:.2} s: motors never neutral",
+                    cut as f64 / 1e9
+                ),
             }
         }
         let s = self.link.stats;
