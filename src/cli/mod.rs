@@ -56,6 +56,8 @@ enum Cmd {
     Accuracy(AccuracyArgs),
     /// Per-stage latency of a running stack (attaches as an observer).
     Latency(LatencyArgs),
+    /// The vehicle over MAVLink (ArduSub): `vehicle check ENDPOINT`.
+    Vehicle(VehicleArgs),
     /// Internal: the receiving side of `bench ipc`.
     #[command(hide = true)]
     BenchPeer(BenchPeerArgs),
@@ -363,6 +365,31 @@ struct BenchPeerArgs {
     socket: Option<String>,
 }
 
+/// The arguments of `netinspect vehicle`.
+#[derive(Debug, Args)]
+struct VehicleArgs {
+    #[command(subcommand)]
+    cmd: VehicleCmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum VehicleCmd {
+    /// Connect to an ArduSub vehicle and say whether the stack can fly it:
+    /// autopilot, firmware, mode, armed, battery, leak, navigation and
+    /// velocity source, the parameters the force mapping needs. Exits
+    /// non-zero with the reason when it cannot.
+    Check {
+        /// The link: udpin:0.0.0.0:14770, udpout:HOST:PORT, serial:/dev/ttyACM0:115200.
+        endpoint: String,
+        /// Seconds to wait for the vehicle.
+        #[arg(long, default_value_t = 10.0)]
+        timeout_s: f64,
+        /// Override a config key (autopilot.sysid, …).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+}
+
 #[derive(Debug, Subcommand)]
 enum ConfigCmd {
     /// Validate a config or scenario file (merged over the defaults).
@@ -467,6 +494,7 @@ pub fn main() -> Result<()> {
         Cmd::Detect(a) => detect(j, a),
         Cmd::Accuracy(a) => accuracy(j, a),
         Cmd::Latency(a) => latency(j, a),
+        Cmd::Vehicle(a) => vehicle(j, a),
         Cmd::BenchPeer(a) => bench_peer(a),
     }
 }

@@ -191,3 +191,91 @@ pub(super) fn bench_peer(a: BenchPeerArgs) -> Result<()> {
     tools::bench::peer(&run, &kind, n, socket.as_deref())?;
     Ok(())
 }
+
+/// `netinspect vehicle check ENDPOINT`.
+pub(super) fn vehicle(j: bool, a: VehicleArgs) -> Result<()> {
+    let VehicleCmd::Check {
+        endpoint,
+        timeout_s,
+        mut set,
+    } = a.cmd;
+    set.push("autopilot.vehicle=\"mavlink\"".into());
+    set.push(format!(
+        "autopilot.endpoint={}",
+        super::run::toml_string(&endpoint)
+    ));
+    set.push(format!("autopilot.connect_timeout_s={timeout_s}"));
+    let cfg = netinspect_config::Config::for_scenario("T1", &set)?;
+    let (info, verdict) = netinspect_bridge::vehicle::vehicle_check(&cfg)?;
+    let advisories = netinspect_bridge::vehicle::advisories(&info, &cfg);
+    let mode = netinspect_ardusub::mode::name(info.mode);
+    let battery = info
+        .battery
+        .map(|(v, pct)| format!("{v:.2} V, {pct} %"))
+        .unwrap_or_else(|| "not reported".into());
+    let verdict_text = match &verdict {
+        Ok(()) => "the stack can fly this vehicle".to_string(),
+        Err(e) => format!("the stack cannot fly this vehicle: {e}"),
+    };
+    if j {
+        println!(
+            "{}",
+            json!({
+                "endpoint": endpoint,
+                "autopilot": "ArduSub",
+                "sysid": info.sysid,
+                "firmware": info.firmware,
+                "mode": mode,
+                "armed": info.armed,
+                "battery_v": info.battery.map(|b| b.0),
+                "battery_pct": info.battery.map(|b| b.1),
+                "leak": info.leak,
+                "position_estimate": info.has_position,
+                "velocity_source": if info.has_position { "LOCAL_POSITION_NED" } else { "none" },
+                "pilot_gain": info.gain,
+                "sonar": "not visible over MAVLink",
+                "advisories": advisories,
+                "ok": verdict.is_ok(),
+                "verdict": verdict_text,
+            })
+        );
+    } else {
+        println!("vehicle on {endpoint}");
+        println!("  autopilot     ArduSub, system {}", info.sysid);
+        println!(
+            "  firmware      {}",
+            info.firmware.as_deref().unwrap_or("not reported")
+        );
+        println!(
+            "  mode          {mode}, {}",
+            if info.armed { "armed" } else { "disarmed" }
+        );
+        println!("  battery       {battery}");
+        println!(
+            "  leak          {}",
+            if info.leak {
+                "LEAK REPORTED"
+            } else {
+                "none reported"
+            }
+        );
+        println!(
+            "  navigation    {}",
+            if info.has_position {
+                "LOCAL_POSITION_NED (position and velocity estimate)"
+            } else {
+                "attitude only: no position or velocity estimate"
+            }
+        );
+        println!("  pilot gain    {:.0} %", info.gain * 100.0);
+        println!("  sonar         not visible over MAVLink (check the sonar driver)");
+        for a in &advisories {
+            println!("  advisory      {a}");
+        }
+        println!("{verdict_text}");
+    }
+    match verdict {
+        Ok(()) => Ok(()),
+        Err(e) => bail!("vehicle check: {e}"),
+    }
+}

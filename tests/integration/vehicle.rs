@@ -6,7 +6,7 @@
 
 use crate::missions::{check_metrics, run_args};
 use crate::python::python;
-use crate::{metrics_of, mission, run_name, text, tmp_dir};
+use crate::{metrics_of, mission, netinspect, run_name, text, tmp_dir};
 use netinspect_launcher::metrics::Metrics;
 use std::path::PathBuf;
 use std::process::{Child, Stdio};
@@ -117,6 +117,14 @@ fn pymavlink_checks_the_wire_and_the_pilots_takeover_wins() {
     ] {
         assert!(fb["counts"][id].as_u64().unwrap_or(0) > 0, "{id}: {r}");
     }
+    // The inspection in the pilot's GCS.
+    assert_eq!(
+        fb["named_values"],
+        serde_json::json!(["NI_ALPHA", "NI_DIST", "NI_LAP", "NI_PHASE"]),
+        "{r}"
+    );
+    let texts = fb["statustexts"].to_string();
+    assert!(texts.contains("approach -> encircle"), "{r}");
     let hz = r["manual_control_hz"].as_f64().unwrap();
     assert!((hz - 10.0).abs() < 0.5, "MANUAL_CONTROL at {hz} Hz: {r}");
     let hb = r["heartbeat_hz"].as_f64().unwrap();
@@ -239,4 +247,132 @@ fn a_cut_link_goes_neutral_holds_and_resumes() {
     assert!(back.0 < 65.0, "{ev:?}");
     assert!(v.laps_completed >= 1, "{v:?}");
     assert!(v.min_post_clearance_m.unwrap() > 1.0, "{v:?}");
+}
+
+/// Starts the ArduSub-like simulator by hand in realtime on `port` with
+/// `sitl_params`, as a user without a vehicle would (`netinspect-sitl`).
+fn standalone_sitl(name: &str, port: u16, sitl_params: &str) -> (Child, crate::TmpDir) {
+    let dir = tmp_dir(name);
+    let o = netinspect()
+        .args(["config", "show", "T1"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let cfg = String::from_utf8_lossy(&o.stdout)
+        .replace(
+            "sitl_endpoint = \"auto\"",
+            &format!("sitl_endpoint = \"udpin:127.0.0.1:{port}\""),
+        )
+        .lines()
+        .map(|l| {
+            if l.starts_with("sitl_params") {
+                format!("sitl_params = {sitl_params}")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let path = dir.join("sitl.toml");
+    std::fs::write(&path, cfg).unwrap();
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_netinspect-sitl"))
+        .args(["--run", &run_name(name), "--realtime", "--config"])
+        .arg(&path)
+        .env("RUST_BACKTRACE", "0")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    (child, dir)
+}
+
+/// `netinspect vehicle check` on the simulator: what it found, and a
+/// refusal naming the parameter when ArduSub would ignore the bridge.
+#[test]
+fn vehicle_check_reports_and_refuses_with_the_reason() {
+    let port = free_udp_port();
+    let (sitl, _dir) = standalone_sitl("vcheck", port, "[\"JS_GAIN_DEFAULT=1.0\"]");
+    let o = netinspect()
+        .args([
+            "--json",
+            "vehicle",
+            "check",
+            &format!("udpout:127.0.0.1:{port}"),
+        ])
+        .output()
+        .unwrap();
+    stop(sitl);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["autopilot"], "ArduSub", "{v}");
+    assert_eq!(v["firmware"], "4.5.0", "{v}");
+    assert_eq!(v["mode"], "MANUAL", "{v}");
+    assert_eq!(v["velocity_source"], "LOCAL_POSITION_NED", "{v}");
+    assert_eq!(v["ok"], true, "{v}");
+    assert!(v["battery_v"].as_f64().is_some(), "{v}");
+
+    let port = free_udp_port();
+    let (sitl, _dir) = standalone_sitl("vcheck-bad", port, "[\"SYSID_MYGCS=254\"]");
+    let o = netinspect()
+        .args(["vehicle", "check", &format!("udpout:127.0.0.1:{port}")])
+        .output()
+        .unwrap();
+    stop(sitl);
+    assert!(!o.status.success(), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("SYSID_MYGCS = 254"), "{err}");
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("pilot gain    50 %"), "{out}");
+    // Nobody there: the reason, not a hang.
+    let o = netinspect()
+        .args([
+            "vehicle",
+            "check",
+            &format!("udpout:127.0.0.1:{}", free_udp_port()),
+            "--timeout-s",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("no heartbeat"),
+        "{}",
+        text(&o)
+    );
+}
+
+/// The same path on the wall clock: simulator and bridge in realtime, the
+/// 20 s smoke mission engaged from the start, every ping a valid detection,
+/// MANUAL_CONTROL all along (no lost link).
+#[test]
+fn realtime_through_the_simulator() {
+    let out = tmp_dir("rt-sitl");
+    let o = mission(
+        "smoke",
+        &["--vehicle", "sitl", "--realtime", "--json"],
+        &run_name("rt-sitl"),
+        &out,
+    )
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let v = metrics_of(&o);
+    assert!(v.detections_total >= 20, "{v:?}");
+    assert_eq!(v.detections_total, v.detections_valid, "{v:?}");
+    let ev = vehicle_events(&v);
+    assert_eq!(ev.len(), 1, "engaged once, never lost: {ev:?}");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let sent: u64 = stderr
+        .lines()
+        .find_map(|l| {
+            l.split("bridge: ")
+                .nth(1)?
+                .split(" pilot inputs sent")
+                .next()?
+                .parse()
+                .ok()
+        })
+        .unwrap_or_else(|| panic!("{stderr}"));
+    assert!(sent >= 150, "{sent} pilot inputs in 20 s");
 }

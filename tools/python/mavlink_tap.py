@@ -44,6 +44,8 @@ class Side:
         self.bad = 0
         self.v1 = 0
         self.frames = 0
+        self.named = set()
+        self.texts = []
 
     def take(self, data):
         if data[:1] == b"\xfe":
@@ -62,6 +64,10 @@ class Side:
             name = m.get_type()
             self.counts[name] = self.counts.get(name, 0) + 1
             self.sources.add((m.get_srcSystem(), m.get_srcComponent()))
+            if name == "NAMED_VALUE_FLOAT":
+                self.named.add(m.name)
+            elif name == "STATUSTEXT" and len(self.texts) < 50:
+                self.texts.append(m.text)
             out.append(m)
         return out
 
@@ -157,6 +163,8 @@ def main():
             "v1": from_bridge.v1,
             "counts": from_bridge.counts,
             "sources": sorted(from_bridge.sources),
+            "named_values": sorted(from_bridge.named),
+            "statustexts": from_bridge.texts,
         },
         "from_vehicle": {
             "frames": from_vehicle.frames,

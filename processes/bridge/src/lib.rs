@@ -27,6 +27,7 @@
 //! link; [`node::BridgeNode`] wires them to the link and the stack.
 
 pub mod node;
+pub mod vehicle;
 
 use netinspect_mavlink::dialect::{ATTITUDE_DATA, LOCAL_POSITION_NED_DATA};
 use shared_types::angle::wrap_2pi;
@@ -264,10 +265,13 @@ impl Engagement {
                 r
             }
             (State::LinkLost, false) => None,
-            (_, false) => {
-                let _ = now_ns;
-                self.to(State::LinkLost, "no telemetry: neutral input, hold".into())
-            }
+            (_, false) => self.to(
+                State::LinkLost,
+                format!(
+                    "no telemetry at {:.2} s: neutral input, hold",
+                    now_ns as f64 / 1e9
+                ),
+            ),
             (_, true) => None,
         }
     }

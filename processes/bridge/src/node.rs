@@ -8,278 +8,27 @@
 //! (`MAV_CMD_USER_1`, see `netinspect_plant::sitl`) and waiting for its
 //! SYSTEM_TIME.
 
+use crate::vehicle::{advisories, check, command, companion_heartbeat, connect};
 use crate::{Engagement, State, Telemetry};
 use netinspect_ardusub::inverse::Model;
-use netinspect_ardusub::params::{ParamError, Params, NAMES};
 use netinspect_ardusub::t200::Curve;
 use netinspect_ardusub::{mode, PilotInput};
 use netinspect_config::{Config, VehicleKind};
 use netinspect_mavlink::dialect::*;
-use netinspect_mavlink::{text_of, Endpoint, Link, LinkError, MavHeader, Msg};
+use netinspect_mavlink::{text_of, Endpoint, Link, MavHeader, Msg};
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::time::ns;
 use netinspect_runtime::{
     ClockNode, ClockSpec, LoopMonitor, LoopSpec, Mode, RunContext, RunInstant, RuntimeError,
 };
-use shared_types::{event_code, fixed_str, topic, ForceCommand, MissionEvent, NavState, ProcessId};
+use shared_types::{
+    event_code, fixed_str, topic, ForceCommand, MissionEvent, NavState, NetMeasurement, ProcessId,
+    References,
+};
 use std::time::{Duration, Instant};
 
-/// Errors of the bridge.
-#[derive(Debug, thiserror::Error)]
-pub enum BridgeError {
-    /// Runtime / IPC failure.
-    #[error(transparent)]
-    Runtime(#[from] RuntimeError),
-    /// The MAVLink link.
-    #[error(transparent)]
-    Link(#[from] LinkError),
-    /// The autopilot cannot be flown with (named reason).
-    #[error("vehicle: {0}")]
-    Vehicle(String),
-    /// The autopilot's parameters do not allow the force mapping.
-    #[error("vehicle parameters: {0}")]
-    Params(#[from] ParamError),
-    /// Bad arguments or config.
-    #[error("{0}")]
-    Config(String),
-}
-
-/// What the autopilot said of itself at connection.
-#[derive(Debug, Clone)]
-pub struct VehicleInfo {
-    /// Its system id.
-    pub sysid: u8,
-    /// Armed at the last heartbeat.
-    pub armed: bool,
-    /// Its mode at the last heartbeat.
-    pub mode: u32,
-    /// The parameters read.
-    pub params: Params,
-    /// The pilot gain in effect (PilotGain, else JS_GAIN_DEFAULT).
-    pub gain: f64,
-    /// A position estimate (LOCAL_POSITION_NED) arrived.
-    pub has_position: bool,
-    /// Battery voltage, V, and remaining, %, from SYS_STATUS.
-    pub battery: Option<(f64, i8)>,
-    /// STATUSTEXTs seen while connecting.
-    pub texts: Vec<String>,
-    /// The newest attitude and position estimate seen while connecting.
-    pub attitude: Option<ATTITUDE_DATA>,
-    /// See `attitude`.
-    pub position: Option<LOCAL_POSITION_NED_DATA>,
-}
-
-fn companion_heartbeat() -> Msg {
-    Msg::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
-        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-        base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_ACTIVE,
-        mavlink_version: 3,
-    })
-}
-
-fn command(target: u8, cmd: MavCmd, p: [f32; 7]) -> Msg {
-    Msg::COMMAND_LONG(COMMAND_LONG_DATA {
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        param5: p[4],
-        param6: p[5],
-        param7: p[6],
-        command: cmd,
-        target_system: target,
-        target_component: 1,
-        confirmation: 0,
-    })
-}
-
-/// Connects: the autopilot's heartbeat (an ArduSub submarine), its
-/// parameters, the telemetry rates. Fails with the reason when the vehicle
-/// cannot be flown with.
-/// `lockstep_sitl`: the simulator's clock stands until asked, so the
-/// telemetry of t = 0 is asked for with a step to 0.
-pub fn connect(
-    link: &mut Link,
-    cfg: &Config,
-    timeout: Duration,
-    lockstep_sitl: bool,
-) -> Result<VehicleInfo, BridgeError> {
-    let a = &cfg.autopilot;
-    let target = u8::try_from(a.autopilot_sysid)
-        .map_err(|_| BridgeError::Config("autopilot.autopilot_sysid > 255".into()))?;
-    let start = Instant::now();
-    let mut last_hb: Option<Instant> = None;
-    let mut hb: Option<HEARTBEAT_DATA> = None;
-    let mut params = Params::default();
-    let mut got = [false; NAMES.len()];
-    let mut last_req: Option<Instant> = None;
-    let mut gain: Option<f64> = None;
-    let mut has_position = false;
-    let mut attitude = None;
-    let mut position = None;
-    let mut battery = None;
-    let mut texts = Vec::new();
-    let rate_us = (1e6 / a.telemetry_rate_hz) as f32;
-    while start.elapsed() < timeout {
-        if last_hb.is_none_or(|t| t.elapsed() >= Duration::from_millis(500)) {
-            link.send(&companion_heartbeat())?;
-            if lockstep_sitl {
-                // The simulator's clock stands: its state of t = 0.
-                link.send(&command(
-                    target,
-                    MavCmd::MAV_CMD_USER_1,
-                    [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-                ))?;
-            }
-            last_hb = Some(Instant::now());
-        }
-        if hb.is_some() && last_req.is_none_or(|t| t.elapsed() >= Duration::from_millis(300)) {
-            for (i, name) in NAMES.iter().enumerate() {
-                if !got[i] {
-                    link.send(&Msg::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
-                        param_index: -1,
-                        target_system: target,
-                        target_component: 1,
-                        param_id: (*name).into(),
-                    }))?;
-                }
-            }
-            for id in [30u32, 32] {
-                link.send(&command(
-                    target,
-                    MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-                    [id as f32, rate_us, 0.0, 0.0, 0.0, 0.0, 0.0],
-                ))?;
-            }
-            link.send(&command(
-                target,
-                MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-                [1.0, 1e6, 0.0, 0.0, 0.0, 0.0, 0.0],
-            ))?;
-            last_req = Some(Instant::now());
-        }
-        let Some((h, m)) = link.recv(Duration::from_millis(50))? else {
-            continue;
-        };
-        if h.system_id != u32::from(target) {
-            continue;
-        }
-        match m {
-            Msg::HEARTBEAT(d) if h.component_id == 1 => {
-                if d.autopilot != MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA
-                    || d.mavtype != MavType::MAV_TYPE_SUBMARINE
-                {
-                    return Err(BridgeError::Vehicle(format!(
-                        "system {target} is {:?} / {:?}, not an ArduSub submarine",
-                        d.mavtype, d.autopilot
-                    )));
-                }
-                hb = Some(d);
-            }
-            Msg::PARAM_VALUE(d) => {
-                let name = text_of(&d.param_id[..]);
-                if let Some(i) = Params::index(&name) {
-                    params.set(i, f64::from(d.param_value));
-                    got[i] = true;
-                }
-            }
-            Msg::NAMED_VALUE_FLOAT(d) if text_of(&d.name[..]) == "PilotGain" => {
-                gain = Some(f64::from(d.value));
-            }
-            Msg::LOCAL_POSITION_NED(d) => {
-                has_position = true;
-                position = Some(d);
-            }
-            Msg::ATTITUDE(d) => attitude = Some(d),
-            Msg::SYS_STATUS(d) => {
-                battery = Some((f64::from(d.voltage_battery) / 1000.0, d.battery_remaining))
-            }
-            Msg::STATUSTEXT(d) => texts.push(text_of(&d.text[..])),
-            _ => {}
-        }
-        if hb.is_some() && got.iter().all(|g| *g) && has_position {
-            break;
-        }
-    }
-    let Some(hb) = hb else {
-        return Err(BridgeError::Vehicle(format!(
-            "no heartbeat from system {target} on {} within {:.0} s",
-            link.name(),
-            timeout.as_secs_f64()
-        )));
-    };
-    let missing: Vec<&str> = NAMES
-        .iter()
-        .zip(got)
-        .filter(|(_, g)| !g)
-        .map(|(n, _)| *n)
-        .collect();
-    if !missing.is_empty() {
-        return Err(BridgeError::Vehicle(format!(
-            "parameters not read back: {}",
-            missing.join(", ")
-        )));
-    }
-    Ok(VehicleInfo {
-        sysid: target,
-        armed: hb
-            .base_mode
-            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
-        mode: hb.custom_mode,
-        gain: gain.unwrap_or(params.js_gain_default),
-        params,
-        has_position,
-        battery,
-        texts,
-        attitude,
-        position,
-    })
-}
-
-/// Checks what the force mapping needs; the reason when the vehicle cannot
-/// be flown by the stack.
-pub fn check(info: &VehicleInfo, cfg: &Config) -> Result<(), BridgeError> {
-    info.params.check()?;
-    if info.params.sysid_mygcs != f64::from(cfg.autopilot.sysid) {
-        return Err(BridgeError::Vehicle(format!(
-            "SYSID_MYGCS = {}: ArduSub obeys MANUAL_CONTROL from that system only, the bridge sends as {} (autopilot.sysid)",
-            info.params.sysid_mygcs, cfg.autopilot.sysid
-        )));
-    }
-    if !info.has_position {
-        return Err(BridgeError::Vehicle(
-            "no LOCAL_POSITION_NED: no position or velocity estimate (a DVL), the surge and sway loops cannot run on attitude alone".into(),
-        ));
-    }
-    Ok(())
-}
-
-/// What is allowed but costs the stack something (printed by the bridge
-/// at connection and by `netinspect vehicle check`).
-pub fn advisories(info: &VehicleInfo, cfg: &Config) -> Vec<String> {
-    let mut v = Vec::new();
-    if info.gain < 1.0 {
-        v.push(format!(
-            "pilot gain {:.0} %: the stack reaches only that share of each thruster's PWM range (set JS_GAIN_DEFAULT = 1 or raise the gain before engaging)",
-            info.gain * 100.0
-        ));
-    }
-    let p = &info.params;
-    if p.fs_pilot_timeout_s > cfg.autopilot.link_timeout_s {
-        v.push(format!(
-            "FS_PILOT_TIMEOUT = {} s: with the uplink cut, ArduSub keeps the last pilot input that long (the bridge's link timeout is {} s)",
-            p.fs_pilot_timeout_s, cfg.autopilot.link_timeout_s
-        ));
-    }
-    if p.fs_pilot_input == 2.0 {
-        v.push("FS_PILOT_INPUT = 2: a lost link disarms the vehicle (the pilot re-arms to resume); 1 holds neutral and lets the stack resume".into());
-    }
-    v
-}
+pub use crate::vehicle::BridgeError;
 
 /// The vehicle behind a MAVLink link as the run clock's node.
 pub struct BridgeNode {
@@ -289,6 +38,12 @@ pub struct BridgeNode {
     nav_pub: Pub<NavState>,
     ev_pub: Pub<MissionEvent>,
     force: Latest<ForceCommand>,
+    /// What the pilot's GCS is shown: the detector's distance and angle,
+    /// guidance's phase and lap, the stack's events.
+    measurements: Latest<NetMeasurement>,
+    references: Latest<References>,
+    events: Latest<MissionEvent>,
+    last_status_ns: Option<u64>,
     telemetry: Telemetry,
     engagement: Engagement,
     /// Set once connected (at the first barrier, after the clock's ports
@@ -307,6 +62,7 @@ pub struct BridgeNode {
     now_ns: u64,
     sent_inputs: u64,
     last_input: PilotInput,
+    step_seq: u32,
 }
 
 impl BridgeNode {
@@ -340,6 +96,10 @@ impl BridgeNode {
             nav_pub: Pub::<NavState>::open(ctx, topic::NAV_STATE, ProcessId::Plant)?,
             ev_pub: Pub::<MissionEvent>::open(ctx, topic::EVENTS, ProcessId::Plant)?,
             force: Latest::new_plant_state(Sub::<ForceCommand>::open(ctx, topic::FORCE_COMMAND)?),
+            measurements: Latest::new(Sub::<NetMeasurement>::open(ctx, topic::NET_MEASUREMENT)?),
+            references: Latest::new(Sub::<References>::open(ctx, topic::REFERENCES)?),
+            events: Latest::new(Sub::<MissionEvent>::open(ctx, topic::EVENTS)?),
+            last_status_ns: None,
             telemetry: Telemetry::default(),
             engagement: Engagement::new(engage_mode),
             model: None,
@@ -356,6 +116,7 @@ impl BridgeNode {
             now_ns: 0,
             sent_inputs: 0,
             last_input: PilotInput::NEUTRAL,
+            step_seq: 0,
         })
     }
 
@@ -368,7 +129,7 @@ impl BridgeNode {
             self.lockstep_sitl,
         )?;
         check(&info, &self.cfg)?;
-        let now = self.now_ns;
+        let now = self.link_ns();
         if let Some(a) = info.attitude.clone() {
             self.telemetry.attitude(a, now);
         }
@@ -421,9 +182,21 @@ impl BridgeNode {
         Ok(())
     }
 
-    /// Takes one message in; a SYSTEM_TIME returns its time_boot_ms.
-    fn take(&mut self, h: MavHeader, m: Msg) -> Result<Option<u32>, BridgeError> {
-        let now = self.now_ns;
+    /// The link's clock: the run time in lockstep, `CLOCK_MONOTONIC` in
+    /// realtime (where the harness may run late barriers back to back after
+    /// a stall: their instants are not when telemetry arrived).
+    fn link_ns(&self) -> u64 {
+        if self.lockstep_sitl {
+            self.now_ns
+        } else {
+            netinspect_runtime::mono_ns()
+        }
+    }
+
+    /// Takes one message in; a SYSTEM_TIME returns its `time_unix_usec`
+    /// (the simulator's echo of a step request's number).
+    fn take(&mut self, h: MavHeader, m: Msg) -> Result<Option<u64>, BridgeError> {
+        let now = self.link_ns();
         if h.system_id == self.own_sysid && h.component_id != self.own_compid {
             if let Msg::MANUAL_CONTROL(_) = m {
                 let c = self.engagement.foreign_input(now);
@@ -457,7 +230,7 @@ impl BridgeNode {
                 let t = text_of(&d.text[..]);
                 tracing::warn!("bridge: autopilot says: {t}");
             }
-            Msg::SYSTEM_TIME(d) => return Ok(Some(d.time_boot_ms)),
+            Msg::SYSTEM_TIME(d) => return Ok(Some(d.time_unix_usec)),
             _ => {}
         }
         Ok(None)
@@ -471,11 +244,22 @@ impl BridgeNode {
     }
 
     fn link_check(&mut self) -> Result<(), BridgeError> {
+        // Up while both estimates are fresh (lost when either is older
+        // than the link timeout).
+        let now = self.link_ns();
         let up = self
             .telemetry
             .oldest_ns()
-            .is_some_and(|t| self.now_ns <= t + self.link_timeout_ns);
-        let c = self.engagement.link(up, self.now_ns);
+            .is_none_or(|t| now <= t + self.link_timeout_ns);
+        if !up {
+            tracing::debug!(
+                "bridge: telemetry {:?} / {:?} at {}",
+                self.telemetry.attitude.as_ref().map(|a| a.1),
+                self.telemetry.position.as_ref().map(|p| p.1),
+                self.now_ns
+            );
+        }
+        let c = self.engagement.link(up, now);
         self.changed(c)
     }
 
@@ -493,9 +277,64 @@ impl BridgeNode {
         Ok(())
     }
 
+    fn named(&mut self, name: &str, value: f64) -> Result<(), BridgeError> {
+        self.link
+            .send(&Msg::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA {
+                time_boot_ms: (self.now_ns / 1_000_000) as u32,
+                value: value as f32,
+                name: name.into(),
+            }))?;
+        Ok(())
+    }
+
+    /// The inspection in the pilot's own GCS (QGroundControl, Cockpit):
+    /// NAMED_VALUE_FLOAT `NI_DIST` (m to the net), `NI_ALPHA` (deg), each
+    /// measurement; `NI_PHASE`, `NI_LAP` once a second; the stack's phase
+    /// changes, laps, failsafes and faults as STATUSTEXT.
+    fn gcs_telemetry(&mut self, now_ns: u64) -> Result<(), BridgeError> {
+        for m in self.measurements.update(now_ns)? {
+            if m.valid != 0 {
+                self.named("NI_DIST", m.distance_corrected_m)?;
+                self.named("NI_ALPHA", m.alpha_rad.to_degrees())?;
+            }
+        }
+        self.references.update(now_ns)?;
+        if self
+            .last_status_ns
+            .is_none_or(|t| now_ns >= t + 1_000_000_000)
+        {
+            if let Some(r) = self.references.get().copied() {
+                self.named("NI_PHASE", f64::from(r.phase))?;
+                self.named("NI_LAP", f64::from(r.laps))?;
+                self.last_status_ns = Some(now_ns);
+            }
+        }
+        for e in self.events.update(now_ns)? {
+            let severity = match e.code {
+                event_code::FAILSAFE_ENTER | event_code::FAULT | event_code::RECOVERY => {
+                    MavSeverity::MAV_SEVERITY_WARNING
+                }
+                event_code::PHASE | event_code::LAP | event_code::FAILSAFE_EXIT => {
+                    MavSeverity::MAV_SEVERITY_INFO
+                }
+                _ => continue,
+            };
+            let text = shared_types::str_of(&e.text);
+            let text: String = format!("NI {text}").chars().take(50).collect();
+            self.link.send(&Msg::STATUSTEXT(STATUSTEXT_DATA {
+                severity,
+                text: text.as_str().into(),
+            }))?;
+        }
+        Ok(())
+    }
+
     /// Lockstep with the simulator: step to `target_ns` and wait for its end.
     fn step_sitl(&mut self, target_ns: u64) -> Result<(), BridgeError> {
         let ms = (target_ns / 1_000_000) as u32;
+        // Numbered 1, 2, … (below 2^24, exact in an f32); 0 is the probe's.
+        self.step_seq = self.step_seq % 16_777_215 + 1;
+        let seq = self.step_seq;
         let ask = command(
             self.target,
             netinspect_mavlink::dialect::MavCmd::MAV_CMD_USER_1,
@@ -503,7 +342,7 @@ impl BridgeNode {
                 (ms >> 16) as f32,
                 (ms & 0xffff) as f32,
                 0.0,
-                0.0,
+                seq as f32,
                 0.0,
                 0.0,
                 0.0,
@@ -517,10 +356,8 @@ impl BridgeNode {
                 return Err(BridgeError::Runtime(RuntimeError::Shutdown));
             }
             if let Some((h, m)) = self.link.recv(Duration::from_millis(20))? {
-                if let Some(t) = self.take(h, m)? {
-                    if t >= ms {
-                        return Ok(());
-                    }
+                if self.take(h, m)? == Some(u64::from(seq)) {
+                    return Ok(());
                 }
             }
             if start.elapsed() > self.step_timeout {
@@ -571,6 +408,7 @@ impl ClockNode for BridgeNode {
     ) -> Result<(), BridgeError> {
         self.now_ns = at.run_ns;
         self.force.update(at.run_ns)?;
+        self.gcs_telemetry(at.run_ns)?;
         if self
             .last_heartbeat_ns
             .is_none_or(|t| at.run_ns >= t + self.heartbeat_ns)

@@ -31,7 +31,8 @@
 //! and param2 the target `time_boot_ms` as `hi · 65536 + lo` (param3 = 1
 //! while the bridge connects: telemetry of the present only); the simulator
 //! steps there, sends what fell due, then SYSTEM_TIME with that
-//! `time_boot_ms` as the step's end. A real autopilot never sees it (the
+//! `time_boot_ms` as the step's end and the request's number (param4) as
+//! `time_unix_usec`. A real autopilot never sees it (the
 //! bridge sends it only to `--vehicle sitl` in lockstep). Ground truth goes
 //! to the stack over iceoryx2 as the plant's does (truth is the
 //! simulation's, never the vehicle link's).
@@ -541,8 +542,11 @@ impl Sitl {
                 self.send_due();
                 let ms = self.time_boot_ms();
                 self.flush()?;
+                // time_unix_usec echoes the request's number (param4): the
+                // bridge takes the end of the step it asked for, not a late
+                // answer to an earlier one.
                 self.link.send(&Msg::SYSTEM_TIME(SYSTEM_TIME_DATA {
-                    time_unix_usec: 0,
+                    time_unix_usec: d.param4 as u64,
                     time_boot_ms: ms,
                 }))?;
             }
@@ -559,6 +563,14 @@ impl Sitl {
                 };
                 self.statustext(MavSeverity::MAV_SEVERITY_INFO, text);
                 self.ack(d.command, MavResult::MAV_RESULT_ACCEPTED);
+            }
+            MavCmd::MAV_CMD_REQUEST_MESSAGE if d.param1 == 148.0 => {
+                self.ack(d.command, MavResult::MAV_RESULT_ACCEPTED);
+                // ArduSub 4.5.0, official release (FIRMWARE_VERSION_TYPE 255).
+                self.emit(Msg::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+                    flight_sw_version: (4 << 24) | (5 << 16) | 255,
+                    ..Default::default()
+                }));
             }
             MavCmd::MAV_CMD_DO_SET_MODE => {
                 self.flight_mode = d.param2 as u32;
