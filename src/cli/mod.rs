@@ -409,6 +409,13 @@ enum ConfigCmd {
 
 #[derive(Debug, Subcommand)]
 enum BenchCmd {
+    /// ForceCommand → MANUAL_CONTROL on the wire (inverse, MAVLink 2 framing,
+    /// loopback UDP, decode), against a bare datagram on the same sockets.
+    Bridge {
+        /// Forces.
+        #[arg(long, default_value_t = 5000)]
+        n: usize,
+    },
     /// Publish → receive latency: 8-byte message, SonarFrame zero-copy, SonarFrame over a socket.
     Ipc {
         /// Messages per case.

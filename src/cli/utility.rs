@@ -84,6 +84,10 @@ pub(super) fn bench(j: bool, a: BenchArgs) -> Result<()> {
             let v = tools::bench::ipc(n, Duration::from_micros(gap_us))?;
             print(j, &v, bench_summary);
         }
+        BenchCmd::Bridge { n } => {
+            let v = tools::bench::bridge(n)?;
+            print(j, &v, bench_summary);
+        }
         BenchCmd::Detector { n, set } => {
             let v = tools::bench::detector(n, &set)?;
             print(j, &v, bench_summary);

@@ -65,8 +65,9 @@ fn thesis_tests_through_the_ardusub_simulator() {
 
 /// pymavlink decodes every frame the bridge sends: MAVLink 2, one source
 /// (255/191), no CRC error, MANUAL_CONTROL at the control rate and the
-/// companion heartbeat at 1 Hz. Garbage, a wrong CRC and a NaN attitude
-/// sent to the bridge are dropped and counted; the pilot's MANUAL_CONTROL
+/// companion heartbeat at 1 Hz. Garbage, a wrong CRC, a NaN attitude and a
+/// second autopilot's heartbeat sent to the bridge are dropped and counted
+/// (the second autopilot's "disarmed" is not taken); the pilot's MANUAL_CONTROL
 /// (QGroundControl's component) makes the stack yield within one control
 /// period: no input of the bridge after it, a `vehicle` event.
 #[test]
@@ -139,6 +140,12 @@ fn pymavlink_checks_the_wire_and_the_pilots_takeover_wins() {
     assert!(stderr.contains("1 telemetry values refused"), "{stderr}");
     let v = metrics_of(&o);
     let ev = vehicle_events(&v);
+    assert!(
+        stderr.contains(" skipped, 1 from other systems"),
+        "{stderr}"
+    );
+    // The second autopilot's "disarmed" did not make the bridge yield.
+    assert_eq!(ev.iter().filter(|e| e.1 == 2.0).count(), 1, "{ev:?}");
     let yielded = ev
         .iter()
         .find(|e| e.1 == 2.0)

@@ -9,9 +9,10 @@ SYSTEM_TIME / ATTITUDE time_boot_ms, so rates are per simulated second
 (lockstep) or per wall second (realtime: the same clock).
 
 Injections, each once, when the vehicle's time reaches them:
-  --garbage-at-s T  random bytes, a HEARTBEAT with a wrong CRC and an
-                    ATTITUDE with NaN angles (from the vehicle's id) to the
-                    bridge: it must drop and count them, never fail;
+  --garbage-at-s T  random bytes, a HEARTBEAT with a wrong CRC, an
+                    ATTITUDE with NaN angles (from the vehicle's id) and a
+                    second autopilot's heartbeat (system 2, disarmed) to the
+                    bridge: it must drop and count them, never fail or yield;
   --pilot-at-s T    a MANUAL_CONTROL from the pilot's GCS (system 255,
                     component 190, QGroundControl's) to both sides: the
                     bridge must yield within one control period.
@@ -116,6 +117,10 @@ def main():
             nan = float("nan")
             att = as_vehicle.attitude_encode(sim_ms, nan, nan, nan, 0.0, 0.0, 0.0).pack(as_vehicle)
             to_bridge.sendto(att, bridge_addr)
+            # A second autopilot on the link (system 2), disarmed in
+            # STABILIZE: not the vehicle the bridge flies.
+            other = mav.MAVLink(None, srcSystem=2, srcComponent=1)
+            to_bridge.sendto(other.heartbeat_encode(12, 3, 0x51, 0, 3).pack(other), bridge_addr)
             injected["garbage"] = sim_ms
         if a.pilot_at_s is not None and "pilot" not in injected and sim_ms >= a.pilot_at_s * 1e3:
             mc = as_pilot.manual_control_encode(1, 0, 0, 500, 0, 0).pack(as_pilot)

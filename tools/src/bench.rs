@@ -718,3 +718,96 @@ pub fn detector(n: usize, set: &[String]) -> Result<Value> {
                          "wall_over_opencv_bilateral": wall_ms / cv_med}}),
     )
 }
+
+/// `netinspect bench bridge`: from control's force to the pilot input on
+/// the wire. Each of `n` forces (a sweep over the reachable range, T1's
+/// thrusters) is inverted into a MANUAL_CONTROL (`force_to_pilot_input`),
+/// framed as MAVLink 2, sent over loopback UDP and decoded by the receiving
+/// link (`pilot_input_to_wire`), and both in one (`force_to_wire`). The
+/// baseline, in the same run, is a MANUAL_CONTROL frame encoded beforehand,
+/// sent and decoded the same way (`udp_loopback_baseline`): the ratio says
+/// what the bridge's inverse and framing add to the link.
+pub fn bridge(n: usize) -> Result<Value> {
+    use netinspect_ardusub::inverse::Model;
+    use netinspect_ardusub::params::Params;
+    use netinspect_ardusub::t200::Curve;
+    use netinspect_mavlink::dialect::{MavMessage, MANUAL_CONTROL_DATA};
+    use netinspect_mavlink::Link;
+    let cfg = netinspect_config::Config::for_scenario("T1", &[])?;
+    let model = Model::new(
+        &Params::default(),
+        1.0,
+        Curve::t200(cfg.thrusters.max_forward_n, cfg.thrusters.max_reverse_n),
+        cfg.thrusters.horizontal_arm_m,
+    );
+    let mut rx = Link::open(&"udpin:127.0.0.1:0".parse()?, 1, 1)?;
+    let port = rx
+        .local_addr()
+        .ok_or_else(|| anyhow!("no local address"))?
+        .port();
+    let mut tx = Link::open(&format!("udpout:127.0.0.1:{port}").parse()?, 255, 191)?;
+    let hist = || Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3);
+    let (mut inv, mut wire, mut both, mut base) = (hist()?, hist()?, hist()?, hist()?);
+    let n = n.max(1);
+    let ready = netinspect_mavlink::encode(
+        0,
+        255,
+        191,
+        &MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA {
+            target: 1,
+            x: 0,
+            y: 0,
+            z: 500,
+            r: 0,
+            buttons: 0,
+        }),
+    );
+    for i in 0..n {
+        // A deterministic sweep: surge, sway, heave, yaw within ±60 % of
+        // what the thrusters give each alone.
+        let f = |k: usize, full: f64| {
+            let x = ((i * (2 * k + 3)) % 97) as f64 / 96.0 * 2.0 - 1.0;
+            0.6 * full * x
+        };
+        let tau = [f(0, 140.0), f(1, 140.0), f(2, 160.0), f(3, 20.0)];
+        let t0 = mono_ns();
+        let p = model.pilot_for(tau);
+        let t1 = mono_ns();
+        tx.send(&MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA {
+            target: 1,
+            x: p.x,
+            y: p.y,
+            z: p.z,
+            r: p.r,
+            buttons: 0,
+        }))?;
+        let got = rx.recv(Duration::from_secs(1))?;
+        let t2 = mono_ns();
+        if got.is_none() {
+            bail!("a MANUAL_CONTROL did not arrive over loopback within 1 s");
+        }
+        inv.record((t1 - t0).max(1))?;
+        wire.record((t2 - t1).max(1))?;
+        both.record((t2 - t0).max(1))?;
+        // Baseline: the same sockets and receiving call, a frame encoded
+        // beforehand (what the link costs without the bridge's work).
+        let t3 = mono_ns();
+        tx.send_bytes(&ready)?;
+        if rx.recv(Duration::from_secs(1))?.is_none() {
+            bail!("the baseline frame did not arrive over loopback within 1 s");
+        }
+        base.record((mono_ns() - t3).max(1))?;
+    }
+    let p50 = |h: &Histogram<u64>| h.value_at_quantile(0.5) as f64;
+    let p99 = |h: &Histogram<u64>| h.value_at_quantile(0.99) as f64;
+    Ok(json!({"bench": "bridge", "results": [
+        row("force_to_pilot_input", &inv),
+        row("pilot_input_to_wire", &wire),
+        row("force_to_wire", &both),
+        row("udp_loopback_baseline", &base),
+    ], "ratios": {
+        "force_to_wire_over_baseline_p50": p50(&both) / p50(&base),
+        "force_to_wire_over_baseline_p99": p99(&both) / p99(&base),
+        "control_period_over_force_to_wire_p99": 1e8 / p99(&both),
+    }}))
+}

@@ -63,6 +63,7 @@ pub struct BridgeNode {
     sent_inputs: u64,
     last_input: PilotInput,
     step_seq: u32,
+    other_systems: u64,
 }
 
 impl BridgeNode {
@@ -117,6 +118,7 @@ impl BridgeNode {
             sent_inputs: 0,
             last_input: PilotInput::NEUTRAL,
             step_seq: 0,
+            other_systems: 0,
         })
     }
 
@@ -205,6 +207,9 @@ impl BridgeNode {
             return Ok(None);
         }
         if h.system_id != u32::from(self.target) {
+            // Another system (a second autopilot, a GCS's own traffic):
+            // never the vehicle's state.
+            self.other_systems += 1;
             return Ok(None);
         }
         match m {
@@ -450,13 +455,14 @@ impl ClockNode for BridgeNode {
         }
         let s = self.link.stats;
         tracing::info!(
-            "bridge: {} pilot inputs sent; {} frames in ({} bad CRC, {} unknown, {} malformed, {} bytes skipped); {} telemetry values refused",
+            "bridge: {} pilot inputs sent; {} frames in ({} bad CRC, {} unknown, {} malformed, {} bytes skipped, {} from other systems); {} telemetry values refused",
             self.sent_inputs,
             s.frames,
             s.bad_crc,
             s.unknown_id,
             s.malformed,
             s.bytes_skipped,
+            self.other_systems,
             self.telemetry.rejected
         );
         Ok(())
