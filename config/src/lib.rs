@@ -220,6 +220,18 @@ pub struct AutopilotConfig {
     /// `sitl`: ArduSub parameters other than the defaults, `NAME=VALUE`
     /// (e.g. `FS_PILOT_TIMEOUT=0.5`).
     pub sitl_params: Vec<String>,
+    /// `sitl`: the autopilot reports a leak from this run time on, s (0 = never).
+    pub sitl_leak_at_s: f64,
+    /// What the bridge asks of ArduSub when the flight must end (a leak,
+    /// a low battery, the navigation filter lost, the keep-out radius):
+    /// `hold` (ALT_HOLD: depth and heading held) or `surface` (SURFACE).
+    pub abort_action: String,
+    /// Abort below this battery voltage, V (0 = off).
+    pub min_battery_v: f64,
+    /// Abort below this battery share, % (0 = off).
+    pub min_battery_pct: f64,
+    /// Abort closer than this to the map's circle of posts, m (0 = off).
+    pub keep_out_m: f64,
 }
 
 impl Default for AutopilotConfig {
@@ -244,6 +256,11 @@ impl Default for AutopilotConfig {
             sitl_cut_at_s: 0.0,
             sitl_cut_for_s: 0.0,
             sitl_params: vec!["JS_GAIN_DEFAULT=1.0".into()],
+            sitl_leak_at_s: 0.0,
+            abort_action: "hold".into(),
+            min_battery_v: 13.2,
+            min_battery_pct: 15.0,
+            keep_out_m: 1.0,
         }
     }
 }

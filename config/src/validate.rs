@@ -73,6 +73,17 @@ fn autopilot(k: &mut Checker, a: &crate::AutopilotConfig) {
     k.f("autopilot.sitl_latency_s", a.sitl_latency_s, 0.0, 2.0);
     k.f("autopilot.sitl_cut_at_s", a.sitl_cut_at_s, 0.0, 1e7);
     k.f("autopilot.sitl_cut_for_s", a.sitl_cut_for_s, 0.0, 3600.0);
+    k.f("autopilot.sitl_leak_at_s", a.sitl_leak_at_s, 0.0, 1e7);
+    if !["hold", "surface"].contains(&a.abort_action.as_str()) {
+        k.bad(
+            "autopilot.abort_action",
+            &a.abort_action,
+            "hold (ALT_HOLD) or surface (SURFACE)",
+        );
+    }
+    k.f("autopilot.min_battery_v", a.min_battery_v, 0.0, 60.0);
+    k.f("autopilot.min_battery_pct", a.min_battery_pct, 0.0, 100.0);
+    k.f("autopilot.keep_out_m", a.keep_out_m, 0.0, 100.0);
     for p in &a.sitl_params {
         let ok = p.split_once('=').is_some_and(|(n, v)| {
             !n.is_empty() && v.trim().parse::<f64>().is_ok_and(f64::is_finite)

@@ -383,3 +383,42 @@ fn realtime_through_the_simulator() {
         .unwrap_or_else(|| panic!("{stderr}"));
     assert!(sent >= 150, "{sent} pilot inputs in 20 s");
 }
+
+/// A leak at 60 s with `abort_action = "surface"`: the bridge aborts at
+/// once (a `vehicle` event naming the leak and SURFACE), asks ArduSub for
+/// SURFACE, sends no more input, and the vehicle is at the surface 20 s
+/// later.
+#[test]
+fn a_leak_ends_the_flight_at_the_surface() {
+    let out = tmp_dir("leak");
+    let o = mission(
+        "T1",
+        &["--vehicle", "sitl", "--json"],
+        &run_name("leak"),
+        &out,
+    )
+    .args(["--set", "autopilot.sitl_leak_at_s=60"])
+    .args(["--set", "autopilot.abort_action=\"surface\""])
+    .args(["--set", "mission.max_duration_s=80"])
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let v = metrics_of(&o);
+    let ev = vehicle_events(&v);
+    let abort = ev
+        .iter()
+        .find(|e| e.1 == 4.0)
+        .unwrap_or_else(|| panic!("{ev:?}"));
+    assert!((60.0..=60.2).contains(&abort.0), "{ev:?}");
+    assert!(
+        abort.2.contains("leak") && abort.2.contains("SURFACE"),
+        "{ev:?}"
+    );
+    let gt = std::fs::read_to_string(out.join("ground_truth.csv")).unwrap();
+    let last = gt.lines().last().unwrap();
+    let depth: f64 = last.split(',').nth(3).unwrap().parse().unwrap();
+    assert!(
+        depth.abs() < 0.2,
+        "at {depth} m 20 s after the leak: {last}"
+    );
+}

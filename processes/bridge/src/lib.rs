@@ -126,6 +126,9 @@ pub enum State {
     Yielded,
     /// No telemetry: neutral input, no NavState.
     LinkLost,
+    /// The flight ended (leak, battery, navigation filter, keep-out): the
+    /// abort action asked of ArduSub, no more input, never re-engaged.
+    Aborted,
 }
 
 impl State {
@@ -136,6 +139,7 @@ impl State {
             State::Engaged => 1.0,
             State::Yielded => 2.0,
             State::LinkLost => 3.0,
+            State::Aborted => 4.0,
         }
     }
 }
@@ -185,7 +189,7 @@ impl Engagement {
         let old_mode = self.mode;
         self.armed = armed;
         self.mode = Some(mode);
-        if self.state == State::LinkLost {
+        if matches!(self.state, State::LinkLost | State::Aborted) {
             return None;
         }
         if self.state == State::Engaged {
@@ -244,6 +248,9 @@ impl Engagement {
     /// Another source's MANUAL_CONTROL (the pilot's joystick).
     pub fn foreign_input(&mut self, now_ns: u64) -> Option<(State, String)> {
         self.foreign_at_ns = Some(now_ns);
+        if self.state == State::Aborted {
+            return None;
+        }
         if self.state == State::Engaged {
             self.needs_reselect = true;
             return self.to(
@@ -257,6 +264,7 @@ impl Engagement {
     /// The link's state: `up` false when telemetry stopped.
     pub fn link(&mut self, up: bool, now_ns: u64) -> Option<(State, String)> {
         match (self.state, up) {
+            (State::Aborted, _) => None,
             (State::LinkLost, true) => {
                 self.needs_reselect = false;
                 let r = self.to(State::Waiting, "telemetry is back".into());
@@ -276,6 +284,11 @@ impl Engagement {
         }
     }
 
+    /// The flight must end: from any state, for good.
+    pub fn abort(&mut self, why: String) -> Option<(State, String)> {
+        self.to(State::Aborted, why)
+    }
+
     fn to(&mut self, s: State, why: String) -> Option<(State, String)> {
         if self.state == s {
             return None;
@@ -285,10 +298,129 @@ impl Engagement {
     }
 }
 
+/// When the stack's flight must end (each check a plain function of what
+/// the autopilot said, `None` while all is well).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Limits {
+    /// Below this battery voltage, V (0 = off).
+    pub min_battery_v: f64,
+    /// Below this battery share, % (0 = off).
+    pub min_battery_pct: f64,
+    /// The map's cage centre (NED) and the radius of its circle of posts, m.
+    pub cage_center_ned_m: [f64; 2],
+    /// See `cage_center_ned_m`.
+    pub post_circle_radius_m: f64,
+    /// Closer than this to the circle of posts, m (0 = off).
+    pub keep_out_m: f64,
+}
+
+impl Limits {
+    /// A STATUSTEXT that ends the flight: ArduSub's "Leak Detected".
+    pub fn statustext(&self, text: &str) -> Option<String> {
+        text.to_ascii_lowercase()
+            .contains("leak")
+            .then(|| format!("the autopilot reports a leak (\"{text}\")"))
+    }
+
+    /// SYS_STATUS's battery: voltage (V, None when not measured) and
+    /// remaining share (%, None when not estimated).
+    pub fn battery(&self, volts: Option<f64>, pct: Option<f64>) -> Option<String> {
+        if let Some(v) = volts {
+            if self.min_battery_v > 0.0 && v > 0.0 && v < self.min_battery_v {
+                return Some(format!(
+                    "battery at {v:.2} V, below {:.2} V (autopilot.min_battery_v)",
+                    self.min_battery_v
+                ));
+            }
+        }
+        if let Some(p) = pct {
+            if self.min_battery_pct > 0.0 && p < self.min_battery_pct {
+                return Some(format!(
+                    "battery at {p:.0} %, below {:.0} % (autopilot.min_battery_pct)",
+                    self.min_battery_pct
+                ));
+            }
+        }
+        None
+    }
+
+    /// EKF_STATUS_REPORT's flags: without a horizontal velocity (bit 1)
+    /// or relative position (bit 3) estimate the surge and sway loops fly
+    /// blind.
+    pub fn ekf(&self, flags: u16) -> Option<String> {
+        let (vel, pos) = (flags & 2 != 0, flags & 8 != 0);
+        (!vel || !pos).then(|| {
+            format!(
+                "ArduSub's EKF lost its horizontal {} (EKF_STATUS_REPORT flags {flags:#06x})",
+                if vel { "position" } else { "velocity" }
+            )
+        })
+    }
+
+    /// The vehicle's horizontal position (NED): inside the keep-out radius
+    /// around the map's circle of posts?
+    pub fn keep_out(&self, pos_ned_m: [f64; 2]) -> Option<String> {
+        if self.keep_out_m <= 0.0 {
+            return None;
+        }
+        let r = (pos_ned_m[0] - self.cage_center_ned_m[0])
+            .hypot(pos_ned_m[1] - self.cage_center_ned_m[1]);
+        let gap = (r - self.post_circle_radius_m).abs();
+        (gap < self.keep_out_m).then(|| {
+            format!(
+                "{gap:.2} m from the map's circle of posts, inside the keep-out of {:.2} m",
+                self.keep_out_m
+            )
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use netinspect_ardusub::mode;
+
+    fn limits() -> Limits {
+        Limits {
+            min_battery_v: 13.2,
+            min_battery_pct: 15.0,
+            cage_center_ned_m: [20.0, 0.0],
+            post_circle_radius_m: 3.0,
+            keep_out_m: 1.0,
+        }
+    }
+
+    #[test]
+    fn each_reason_to_end_the_flight_is_named() {
+        let l = limits();
+        assert!(l.statustext("Leak Detected").unwrap().contains("leak"));
+        assert!(l.statustext("Arming motors").is_none());
+        assert!(l.battery(Some(16.0), Some(80.0)).is_none());
+        assert!(l
+            .battery(Some(13.0), Some(80.0))
+            .unwrap()
+            .contains("13.00 V"));
+        assert!(l.battery(None, Some(10.0)).unwrap().contains("10 %"));
+        assert!(l.battery(Some(0.0), None).is_none(), "not measured");
+        assert!(l.ekf(0x1f).is_none());
+        assert!(l.ekf(0x1f & !2).unwrap().contains("velocity"));
+        assert!(l.ekf(0x1f & !8).unwrap().contains("position"));
+        assert!(l.keep_out([15.0, 0.0]).is_none(), "2 m outside the posts");
+        assert!(l.keep_out([16.5, 0.0]).is_some(), "0.5 m outside");
+        assert!(l.keep_out([20.0, 2.5]).is_some(), "0.5 m inside");
+    }
+
+    #[test]
+    fn an_abort_is_for_good() {
+        let mut e = Engagement::new(mode::MANUAL);
+        e.heartbeat(true, mode::MANUAL, 0);
+        assert_eq!(e.abort("leak".into()).unwrap().0, State::Aborted);
+        assert!(e.heartbeat(true, mode::MANUAL, 1).is_none());
+        assert!(e.link(false, 2).is_none());
+        assert!(e.link(true, 3).is_none());
+        assert!(e.foreign_input(4).is_none());
+        assert_eq!(e.state, State::Aborted);
+    }
 
     #[test]
     fn engages_when_the_pilot_arms_in_manual_and_yields_to_every_takeover() {

@@ -9,7 +9,7 @@
 //! SYSTEM_TIME.
 
 use crate::vehicle::{advisories, check, command, companion_heartbeat, connect};
-use crate::{Engagement, State, Telemetry};
+use crate::{Engagement, Limits, State, Telemetry};
 use netinspect_ardusub::inverse::Model;
 use netinspect_ardusub::t200::Curve;
 use netinspect_ardusub::{mode, PilotInput};
@@ -46,6 +46,12 @@ pub struct BridgeNode {
     last_status_ns: Option<u64>,
     telemetry: Telemetry,
     engagement: Engagement,
+    limits: Limits,
+    abort_mode: u32,
+    /// Aborted while flying: neutral input goes on (ArduSub's SURFACE and
+    /// ALT_HOLD read the sticks, and its pilot-input failsafe would disarm
+    /// after FS_PILOT_TIMEOUT), until the pilot's own input is seen.
+    abort_neutral: bool,
     /// Set once connected (at the first barrier, after the clock's ports
     /// exist: the participants' READY is not missed while connecting).
     model: Option<Model>,
@@ -103,6 +109,19 @@ impl BridgeNode {
             last_status_ns: None,
             telemetry: Telemetry::default(),
             engagement: Engagement::new(engage_mode),
+            limits: Limits {
+                min_battery_v: a.min_battery_v,
+                min_battery_pct: a.min_battery_pct,
+                cage_center_ned_m: cfg.scene.cage_center_ned_m,
+                post_circle_radius_m: cfg.scene.post_circle_diameter_m / 2.0,
+                keep_out_m: a.keep_out_m,
+            },
+            abort_neutral: false,
+            abort_mode: if a.abort_action == "surface" {
+                mode::SURFACE
+            } else {
+                mode::ALT_HOLD
+            },
             model: None,
             cfg: cfg.clone(),
             own_sysid: u32::from(sysid),
@@ -177,6 +196,40 @@ impl BridgeNode {
         Ok(())
     }
 
+    /// The flight must end for `why`: while the stack flies, ask ArduSub
+    /// for the abort mode and tell the pilot; while the pilot has the
+    /// vehicle, only never engage again (the pilot's command wins).
+    fn abort(&mut self, why: Option<String>) -> Result<(), BridgeError> {
+        let Some(why) = why else {
+            return Ok(());
+        };
+        let flying = matches!(self.engagement.state, State::Engaged | State::LinkLost);
+        let c = self.engagement.abort(why.clone());
+        if c.is_none() {
+            return Ok(());
+        }
+        if flying {
+            self.abort_neutral = true;
+            self.send_input(PilotInput::NEUTRAL)?;
+            self.link.send(&command(
+                self.target,
+                MavCmd::MAV_CMD_DO_SET_MODE,
+                [1.0, self.abort_mode as f32, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ))?;
+        }
+        let text: String = format!("NI abort: {why}").chars().take(50).collect();
+        self.link.send(&Msg::STATUSTEXT(STATUSTEXT_DATA {
+            severity: MavSeverity::MAV_SEVERITY_CRITICAL,
+            text: text.as_str().into(),
+        }))?;
+        let why = if flying {
+            format!("{why}: {} asked", mode::name(self.abort_mode))
+        } else {
+            format!("{why} (the pilot has the vehicle)")
+        };
+        self.event(State::Aborted, &why)
+    }
+
     fn changed(&mut self, c: Option<(State, String)>) -> Result<(), BridgeError> {
         if let Some((s, why)) = c {
             self.event(s, &why)?;
@@ -201,6 +254,8 @@ impl BridgeNode {
         let now = self.link_ns();
         if h.system_id == self.own_sysid && h.component_id != self.own_compid {
             if let Msg::MANUAL_CONTROL(_) = m {
+                // The pilot's joystick: after an abort too, the pilot wins.
+                self.abort_neutral = false;
                 let c = self.engagement.foreign_input(now);
                 self.changed(c)?;
             }
@@ -234,6 +289,19 @@ impl BridgeNode {
             Msg::STATUSTEXT(d) => {
                 let t = text_of(&d.text[..]);
                 tracing::warn!("bridge: autopilot says: {t}");
+                let why = self.limits.statustext(&t);
+                self.abort(why)?;
+            }
+            Msg::SYS_STATUS(d) => {
+                let volts =
+                    (d.voltage_battery != u16::MAX).then(|| f64::from(d.voltage_battery) / 1e3);
+                let pct = (d.battery_remaining >= 0).then(|| f64::from(d.battery_remaining));
+                let why = self.limits.battery(volts, pct);
+                self.abort(why)?;
+            }
+            Msg::EKF_STATUS_REPORT(d) => {
+                let why = self.limits.ekf(d.flags.bits());
+                self.abort(why)?;
             }
             Msg::SYSTEM_TIME(d) => return Ok(Some(d.time_unix_usec)),
             _ => {}
@@ -400,6 +468,11 @@ impl ClockNode for BridgeNode {
         {
             if let Some(nav) = self.telemetry.nav_state() {
                 self.nav_pub.publish(nav, at.run_ns, at.run_ns)?;
+                if self.engagement.state == State::Engaged {
+                    let p = nav.position_ned_m;
+                    let why = self.limits.keep_out([p[0], p[1]]);
+                    self.abort(why)?;
+                }
             }
         }
         Ok(())
@@ -441,7 +514,8 @@ impl ClockNode for BridgeNode {
             // the vehicle stops at once (ArduSub would keep the last input
             // until its pilot-input failsafe).
             State::LinkLost => self.send_input(PilotInput::NEUTRAL)?,
-            State::Waiting | State::Yielded => {}
+            State::Aborted if self.abort_neutral => self.send_input(PilotInput::NEUTRAL)?,
+            State::Waiting | State::Yielded | State::Aborted => {}
         }
         if self.lockstep_sitl {
             self.step_sitl(at.run_ns + period_ns)?;

@@ -129,6 +129,11 @@ pub struct Sitl {
     cut_neutral: Option<(u64, Option<u64>)>,
     /// Elapsed time of the last ground truth published, ns.
     gt_at_ns: Option<u64>,
+    /// `autopilot.sitl_leak_at_s`, ns, and when the leak was last announced.
+    leak_at_ns: Option<u64>,
+    leak_said_ns: Option<u64>,
+    /// ALT_HOLD's target depth, m (set on entering the mode).
+    hold_depth_m: Option<f64>,
 }
 
 impl Sitl {
@@ -212,6 +217,9 @@ impl Sitl {
             dropped: (0, 0),
             cut_neutral: None,
             gt_at_ns: None,
+            leak_at_ns: (a.sitl_leak_at_s > 0.0).then(|| ns(a.sitl_leak_at_s)),
+            leak_said_ns: None,
+            hold_depth_m: None,
         })
     }
 
@@ -368,6 +376,11 @@ impl Sitl {
                 value: g,
                 name: "PilotGain".into(),
             }));
+            // An EKF with a DVL: attitude, velocity and position good.
+            self.emit(Msg::EKF_STATUS_REPORT(EKF_STATUS_REPORT_DATA {
+                flags: EkfStatusFlags::from_bits_truncate(0x1f),
+                ..Default::default()
+            }));
         }
         let due: Vec<u32> = self
             .intervals_us
@@ -426,11 +439,28 @@ impl Sitl {
                 *n = Some(self.t_ns);
             }
         }
-        let pwm = if self.armed && self.flight_mode == mode::MANUAL {
-            self.model.motor_pwm(self.pilot)
-        } else {
+        // The leak detector: CRITICAL "Leak Detected" every 20 s
+        // (ArduSub/failsafe.cpp, `failsafe_leak_check`).
+        if self.leak_at_ns.is_some_and(|t| self.t_ns >= t)
+            && self
+                .leak_said_ns
+                .is_none_or(|t| self.t_ns >= t + 20_000_000_000)
+        {
+            self.leak_said_ns = Some(self.t_ns);
+            self.statustext(MavSeverity::MAV_SEVERITY_CRITICAL, "Leak Detected");
+        }
+        let pwm = if !self.armed {
             [1500; mix::MOTORS]
+        } else {
+            match self.flight_mode {
+                mode::MANUAL => self.model.motor_pwm(self.pilot),
+                mode::SURFACE | mode::ALT_HOLD => self.depth_mode_pwm(),
+                _ => [1500; mix::MOTORS],
+            }
         };
+        if self.flight_mode != mode::ALT_HOLD {
+            self.hold_depth_m = None;
+        }
         let along = self.model.motor_forces_n(&pwm);
         let mut f = [0.0; N_THRUSTERS];
         for (i, (j, sign)) in mix::PLANT_THRUSTER_OF_MOTOR.iter().enumerate() {
@@ -442,6 +472,34 @@ impl Sitl {
         self.publish_gt()?;
         self.send_due();
         self.flush()
+    }
+
+    /// SURFACE and ALT_HOLD, simplified (not ArduSub's position
+    /// controller): no horizontal thrust; the throttle from a PD law on
+    /// depth, towards the surface at 0.5 m/s (SURFACE, slowing within 1 m
+    /// of it) or holding the depth the mode was entered at (ALT_HOLD).
+    fn depth_mode_pwm(&mut self) -> [i32; mix::MOTORS] {
+        let st = self.plant.state();
+        // Throttle > 0 is up (z in NED is down, w positive sinking).
+        let throttle = if self.flight_mode == mode::SURFACE {
+            // Rise at 0.5 m/s, slowing within 1 m of the surface (the
+            // plant has no surface: it would fly out of the water).
+            let rise_mps = (0.5 * st.z_m).clamp(-0.5, 0.5);
+            (st.w_mps + rise_mps) * 2.0
+        } else {
+            let target = *self.hold_depth_m.get_or_insert(st.z_m);
+            (st.z_m - target) * 0.8 + st.w_mps * 1.5
+        }
+        .clamp(-0.6, 0.6);
+        let z = (500.0 + throttle * 500.0 / self.gain.max(0.01))
+            .round()
+            .clamp(0.0, 1000.0) as i16;
+        self.model.motor_pwm(PilotInput {
+            x: 0,
+            y: 0,
+            z,
+            r: 0,
+        })
     }
 
     fn publish_gt(&mut self) -> Result<(), SitlError> {
