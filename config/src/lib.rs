@@ -207,8 +207,11 @@ pub struct AutopilotConfig {
     /// Lockstep with `sitl`: no confirmation after this long fails the run, s.
     pub step_timeout_s: f64,
     /// `sitl`: the simulated pilot arms and selects `engage_mode` at the
-    /// start (the bridge never arms).
+    /// start (the bridge never arms by itself).
     pub sitl_pilot_arms: bool,
+    /// The bridge arms the vehicle (in `engage_mode`) once connected: set by
+    /// `--arm` after the operator confirmed it (a prompt, or `--yes`).
+    pub arm: bool,
     /// `sitl`: share of the link's frames lost, each way (0–0.5).
     pub sitl_loss_share: f64,
     /// `sitl`: one-way latency of the link, s.
@@ -251,6 +254,7 @@ impl Default for AutopilotConfig {
             step_resend_s: 0.3,
             step_timeout_s: 30.0,
             sitl_pilot_arms: true,
+            arm: false,
             sitl_loss_share: 0.0,
             sitl_latency_s: 0.0,
             sitl_cut_at_s: 0.0,

@@ -92,6 +92,14 @@ struct MissionArgs {
     /// udpout:HOST:PORT, serial:/dev/ttyACM0:115200; needs --realtime).
     #[arg(long, value_name = "plant|sitl|mavlink:ENDPOINT")]
     vehicle: Option<String>,
+    /// Arm the vehicle (with --vehicle mavlink:… or sitl) once the bridge is
+    /// connected, in autopilot.engage_mode; asks for a confirmation first.
+    #[arg(long)]
+    arm: bool,
+    /// With --arm: confirmed beforehand (no prompt; for a script run by the
+    /// pilot).
+    #[arg(long, requires = "arm")]
+    yes: bool,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -130,6 +138,14 @@ struct UpArgs {
     /// udpout:HOST:PORT, serial:/dev/ttyACM0:115200; needs --realtime).
     #[arg(long, value_name = "plant|sitl|mavlink:ENDPOINT")]
     vehicle: Option<String>,
+    /// Arm the vehicle (with --vehicle mavlink:… or sitl) once the bridge is
+    /// connected, in autopilot.engage_mode; asks for a confirmation first.
+    #[arg(long)]
+    arm: bool,
+    /// With --arm: confirmed beforehand (no prompt; for a script run by the
+    /// pilot).
+    #[arg(long, requires = "arm")]
+    yes: bool,
     /// Do not start plant: a vehicle bridge publishes NavState and
     /// GroundTruth and consumes ForceCommand on the run's services (needs --realtime).
     #[arg(long)]

@@ -4,13 +4,40 @@ use super::*;
 
 /// What `mission` and `up` share: `--live`, `--sonar` and `--fault` turned
 /// into overrides, the processes to start and the parsed faults.
+/// `--arm`: the operator confirms (a prompt on a terminal, or `--yes`)
+/// that the stack may arm the vehicle; the bridge never arms otherwise.
+fn confirm_arm(set: &mut Vec<String>, vehicle: Option<&str>, yes: bool) -> Result<()> {
+    let Some(v) = vehicle.filter(|v| *v != "plant") else {
+        bail!("--arm needs --vehicle sitl or mavlink:ENDPOINT: only a vehicle bridge can arm");
+    };
+    if !yes {
+        use std::io::{BufRead, IsTerminal, Write};
+        if !std::io::stdin().is_terminal() {
+            bail!("--arm needs a confirmation: answer the prompt on a terminal, or add --yes");
+        }
+        eprint!("The stack will ARM the vehicle on {v}: its thrusters can spin. Clear the vehicle, then type ARM: ");
+        std::io::stderr().flush()?;
+        let mut line = String::new();
+        std::io::stdin().lock().read_line(&mut line)?;
+        if line.trim() != "ARM" {
+            bail!("not confirmed: the vehicle is not armed");
+        }
+    }
+    set.push("autopilot.arm=true".into());
+    Ok(())
+}
+
 pub(super) fn stack_options(
     set: &mut Vec<String>,
     live: Option<String>,
     sonar: Option<String>,
     vehicle: Option<String>,
+    (arm, yes): (bool, bool),
     fault: &[String],
 ) -> Result<(Vec<ProcessId>, Vec<netinspect_launcher::Fault>)> {
+    if arm {
+        confirm_arm(set, vehicle.as_deref(), yes)?;
+    }
     if let Some(addr) = live {
         set.push(format!("live.bind={}", toml_string(&addr)));
     }
@@ -152,11 +179,13 @@ pub(super) fn mission(j: bool, a: MissionArgs) -> Result<()> {
         realtime,
         sonar,
         vehicle,
+        arm,
+        yes,
         quiet,
         fault,
         live,
     } = a;
-    let (processes, faults) = stack_options(&mut set, live, sonar, vehicle, &fault)?;
+    let (processes, faults) = stack_options(&mut set, live, sonar, vehicle, (arm, yes), &fault)?;
     let opts = MissionOptions {
         scenario,
         run,
@@ -194,6 +223,8 @@ pub(super) fn up(j: bool, a: UpArgs) -> Result<()> {
         out,
         sonar,
         vehicle,
+        arm,
+        yes,
         no_plant,
         mut set,
         fault,
@@ -203,7 +234,8 @@ pub(super) fn up(j: bool, a: UpArgs) -> Result<()> {
         bail!("--no-plant needs --realtime: without plant there is no simulated clock");
     }
     set.push("mission.endless=true".to_string());
-    let (mut processes, faults) = stack_options(&mut set, live, sonar, vehicle, &fault)?;
+    let (mut processes, faults) =
+        stack_options(&mut set, live, sonar, vehicle, (arm, yes), &fault)?;
     if no_plant {
         processes.retain(|p| *p != ProcessId::Plant);
     }

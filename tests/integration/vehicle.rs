@@ -422,3 +422,62 @@ fn a_leak_ends_the_flight_at_the_surface() {
         "at {depth} m 20 s after the leak: {last}"
     );
 }
+
+/// The bridge never arms by itself: with the simulated pilot away, the stack
+/// waits disarmed; `--arm` needs a confirmation (refused without a terminal
+/// or --yes); with `--arm --yes` the bridge arms in MANUAL and the stack
+/// engages at the next heartbeat.
+#[test]
+fn the_bridge_arms_only_when_told_and_confirmed() {
+    let out = tmp_dir("noarm");
+    let o = mission(
+        "smoke",
+        &["--vehicle", "sitl", "--json"],
+        &run_name("noarm"),
+        &out,
+    )
+    .args(["--set", "autopilot.sitl_pilot_arms=false"])
+    .args(["--set", "mission.max_duration_s=5"])
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let ev = vehicle_events(&metrics_of(&o));
+    assert!(ev.is_empty(), "nobody armed, nothing engaged: {ev:?}");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains(" 0 pilot inputs sent"), "{stderr}");
+
+    let o = mission(
+        "smoke",
+        &["--vehicle", "sitl", "--arm"],
+        &run_name("arm-no"),
+        &out,
+    )
+    .stdin(Stdio::null())
+    .output()
+    .unwrap();
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("needs a confirmation"),
+        "{}",
+        text(&o)
+    );
+
+    let out = tmp_dir("arm");
+    let o = mission(
+        "smoke",
+        &["--vehicle", "sitl", "--arm", "--yes", "--json"],
+        &run_name("arm"),
+        &out,
+    )
+    .args(["--set", "autopilot.sitl_pilot_arms=false"])
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let ev = vehicle_events(&metrics_of(&o));
+    assert!(ev.first().is_some_and(|e| e.2.contains("--arm")), "{ev:?}");
+    let engaged = ev
+        .iter()
+        .find(|e| e.1 == 1.0)
+        .unwrap_or_else(|| panic!("{ev:?}"));
+    assert!(engaged.0 <= 1.1, "{ev:?}");
+}

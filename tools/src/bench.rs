@@ -731,7 +731,6 @@ pub fn bridge(n: usize) -> Result<Value> {
     use netinspect_ardusub::inverse::Model;
     use netinspect_ardusub::params::Params;
     use netinspect_ardusub::t200::Curve;
-    use netinspect_mavlink::dialect::{MavMessage, MANUAL_CONTROL_DATA};
     use netinspect_mavlink::Link;
     let cfg = netinspect_config::Config::for_scenario("T1", &[])?;
     let model = Model::new(
@@ -753,14 +752,7 @@ pub fn bridge(n: usize) -> Result<Value> {
         0,
         255,
         191,
-        &MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA {
-            target: 1,
-            x: 0,
-            y: 0,
-            z: 500,
-            r: 0,
-            buttons: 0,
-        }),
+        &netinspect_mavlink::manual_control(1, 0, 0, 500, 0),
     );
     for i in 0..n {
         // A deterministic sweep: surge, sway, heave, yaw within ±60 % of
@@ -773,14 +765,7 @@ pub fn bridge(n: usize) -> Result<Value> {
         let t0 = mono_ns();
         let p = model.pilot_for(tau);
         let t1 = mono_ns();
-        tx.send(&MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA {
-            target: 1,
-            x: p.x,
-            y: p.y,
-            z: p.z,
-            r: p.r,
-            buttons: 0,
-        }))?;
+        tx.send(&netinspect_mavlink::manual_control(1, p.x, p.y, p.z, p.r))?;
         let got = rx.recv(Duration::from_secs(1))?;
         let t2 = mono_ns();
         if got.is_none() {

@@ -27,3 +27,16 @@ pub fn text_of(bytes: &[u8]) -> String {
     let end = bytes.iter().position(|b| *b == 0).unwrap_or(bytes.len());
     String::from_utf8_lossy(&bytes[..end]).into_owned()
 }
+
+/// A MANUAL_CONTROL (#69) to `target`: x, y, r in −1000…1000, z in
+/// 0…1000 (500 neutral), no buttons.
+pub fn manual_control(target: u8, x: i16, y: i16, z: i16, r: i16) -> Msg {
+    Msg::MANUAL_CONTROL(dialect::MANUAL_CONTROL_DATA {
+        target,
+        x,
+        y,
+        z,
+        r,
+        buttons: 0,
+    })
+}

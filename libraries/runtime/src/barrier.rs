@@ -92,6 +92,35 @@ pub struct ClockSpec {
     pub pace_while_absent: Option<ProcessId>,
 }
 
+impl ClockSpec {
+    /// The run clock of its owner (plant, or a vehicle bridge in its
+    /// place): the barrier at `time.control_period_s`, the participants
+    /// the launcher passes (`--participants`), the mission's time limit.
+    pub fn of_run(
+        args: &crate::args::ProcessArgs,
+        cfg: &netinspect_config::Config,
+        pace_while_absent: Option<ProcessId>,
+    ) -> Result<ClockSpec, RuntimeError> {
+        let mut participants = Vec::new();
+        for p in &args.participants {
+            participants.push(
+                ProcessId::from_name(p)
+                    .ok_or_else(|| RuntimeError::Barrier(format!("unknown participant `{p}`")))?,
+            );
+        }
+        Ok(ClockSpec {
+            spec: LoopSpec::periodic(ProcessId::Plant, cfg.time.control_period_s, cfg),
+            participants,
+            end_ns: if cfg.mission.endless {
+                u64::MAX
+            } else {
+                ns(cfg.mission.max_duration_s)
+            },
+            pace_while_absent,
+        })
+    }
+}
+
 /// The answers to the ticks: who is waited for, who is joining.
 struct Answers {
     acks: Sub<TickAck>,

@@ -20,7 +20,7 @@ use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::time::ns;
 use netinspect_runtime::{
-    ClockNode, ClockSpec, LoopMonitor, LoopSpec, Mode, RunContext, RunInstant, RuntimeError,
+    ClockNode, ClockSpec, LoopMonitor, Mode, RunContext, RunInstant, RuntimeError,
 };
 use shared_types::{
     event_code, fixed_str, topic, ForceCommand, MissionEvent, NavState, NetMeasurement, ProcessId,
@@ -142,7 +142,7 @@ impl BridgeNode {
     }
 
     fn connect_now(&mut self) -> Result<(), BridgeError> {
-        let a = &self.cfg.autopilot;
+        let a = self.cfg.autopilot.clone();
         let info = connect(
             &mut self.link,
             &self.cfg,
@@ -160,6 +160,29 @@ impl BridgeNode {
         // The pilot's state as connect read it (the next heartbeat may be
         // a second away).
         let c = self.engagement.heartbeat(info.armed, info.mode, now);
+        if a.arm && !info.armed {
+            // `--arm`, confirmed by the operator: the engage mode, then arm;
+            // the stack engages on the heartbeat that shows it armed.
+            let engage =
+                netinspect_ardusub::mode::from_name(&a.engage_mode).unwrap_or(mode::MANUAL);
+            self.link.send(&command(
+                self.target,
+                MavCmd::MAV_CMD_DO_SET_MODE,
+                [1.0, engage as f32, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ))?;
+            self.link.send(&command(
+                self.target,
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ))?;
+            self.event(
+                State::Waiting,
+                &format!(
+                    "arming in {} (--arm, confirmed by the operator)",
+                    a.engage_mode
+                ),
+            )?;
+        }
         tracing::info!(
             "bridge: ArduSub system {} on {}: {} {}, pilot gain {:.2}; the stack engages when the pilot arms in {}",
             info.sysid,
@@ -337,14 +360,13 @@ impl BridgeNode {
     }
 
     fn send_input(&mut self, p: PilotInput) -> Result<(), BridgeError> {
-        self.link.send(&Msg::MANUAL_CONTROL(MANUAL_CONTROL_DATA {
-            target: self.target,
-            x: p.x,
-            y: p.y,
-            z: p.z,
-            r: p.r,
-            buttons: 0,
-        }))?;
+        self.link.send(&netinspect_mavlink::manual_control(
+            self.target,
+            p.x,
+            p.y,
+            p.z,
+            p.r,
+        ))?;
         self.sent_inputs += 1;
         self.last_input = p;
         Ok(())
@@ -543,30 +565,9 @@ impl ClockNode for BridgeNode {
     }
 }
 
-/// The bridge's run clock: as plant's (the barrier at
-/// `time.control_period_s`, the participants the launcher passes).
-pub fn clock_spec(args: &ProcessArgs, cfg: &Config) -> Result<ClockSpec, BridgeError> {
-    let mut participants = Vec::new();
-    for p in &args.participants {
-        participants.push(
-            ProcessId::from_name(p)
-                .ok_or_else(|| BridgeError::Config(format!("unknown participant `{p}`")))?,
-        );
-    }
-    Ok(ClockSpec {
-        spec: LoopSpec::periodic(ProcessId::Plant, cfg.time.control_period_s, cfg),
-        participants,
-        end_ns: if cfg.mission.endless {
-            u64::MAX
-        } else {
-            ns(cfg.mission.max_duration_s)
-        },
-        pace_while_absent: None,
-    })
-}
-
 /// Runs the bridge until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), BridgeError> {
-    let spec = clock_spec(args, cfg)?;
+    // The run clock as plant's (`ClockSpec::of_run`).
+    let spec = ClockSpec::of_run(args, cfg, None)?;
     netinspect_runtime::run_clock(args, cfg, &spec, |ctx| BridgeNode::new(ctx, cfg, args.mode))
 }

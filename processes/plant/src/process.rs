@@ -11,7 +11,7 @@ use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::time::ns;
 use netinspect_runtime::{
-    ClockNode, ClockSpec, LoopMonitor, LoopSpec, RunContext, RunInstant, RuntimeError,
+    ClockNode, ClockSpec, LoopMonitor, RunContext, RunInstant, RuntimeError,
 };
 use rand::SeedableRng;
 use shared_types::*;
@@ -25,9 +25,6 @@ pub enum PlantProcessError {
     /// Model failure.
     #[error(transparent)]
     Plant(#[from] PlantError),
-    /// Bad arguments.
-    #[error("{0}")]
-    Args(String),
 }
 
 /// The vehicle model as the run clock's node.
@@ -135,30 +132,13 @@ impl ClockNode for PlantNode {
     }
 }
 
-/// The plant's run clock: the barrier at `time.control_period_s`, the
-/// participants the launcher passes, the mission's time limit.
+/// The plant's run clock ([`ClockSpec::of_run`]). `--sonar external` in
+/// lockstep: while no outside producer takes part in the barrier,
+/// simulated time runs no faster than the wall clock, so a producer started
+/// by hand finds the stack holding.
 pub fn clock_spec(args: &ProcessArgs, cfg: &Config) -> Result<ClockSpec, PlantProcessError> {
-    let mut participants = Vec::new();
-    for p in &args.participants {
-        participants.push(
-            ProcessId::from_name(p)
-                .ok_or_else(|| PlantProcessError::Args(format!("unknown participant `{p}`")))?,
-        );
-    }
-    Ok(ClockSpec {
-        spec: LoopSpec::periodic(ProcessId::Plant, cfg.time.control_period_s, cfg),
-        participants,
-        end_ns: if cfg.mission.endless {
-            u64::MAX
-        } else {
-            ns(cfg.mission.max_duration_s)
-        },
-        // `--sonar external` in lockstep: while no outside producer takes
-        // part in the barrier, simulated time runs no faster than the wall
-        // clock, so a producer started by hand finds the stack holding.
-        pace_while_absent: (cfg.sonar.producer == SonarProducer::External)
-            .then_some(ProcessId::Sonar),
-    })
+    let pace = (cfg.sonar.producer == SonarProducer::External).then_some(ProcessId::Sonar);
+    Ok(ClockSpec::of_run(args, cfg, pace)?)
 }
 
 /// Runs the plant process until the mission ends or a signal arrives.
