@@ -10,9 +10,7 @@ use netinspect_config::{Config, SonarProducer};
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::time::ns;
-use netinspect_runtime::{
-    ClockNode, ClockSpec, LoopMonitor, RunContext, RunInstant, RuntimeError,
-};
+use netinspect_runtime::{ClockNode, ClockSpec, LoopMonitor, RunContext, RunInstant, RuntimeError};
 use rand::SeedableRng;
 use shared_types::*;
 
