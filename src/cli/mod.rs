@@ -86,6 +86,25 @@ struct MissionArgs {
     /// Sonar producer: sim (default), external, replay:FILE.
     #[arg(long)]
     sonar: Option<String>,
+    #[command(flatten)]
+    vehicle: VehicleFlags,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// Inject a fault: kill:PROCESS@Ts, stall:PROCESS@Ts+Ds, drop:TOPIC@Ts+Ds,
+    /// corrupt:frames@Ts, slow:PROCESS@Ts+Ds, saturate|blank|beams|interference:frames@Ts+Ds
+    /// (e.g. kill:detector@120s, stall:sonar@60s+5s, blank:frames@50s+2s).
+    #[arg(long = "fault", value_name = "KIND:TARGET@TIME")]
+    fault: Vec<String>,
+    /// Serve the live view on ADDR:PORT (Foxglove WebSocket and a web
+    /// page at http://ADDR:PORT/); sets live.bind.
+    #[arg(long, value_name = "ADDR:PORT")]
+    live: Option<String>,
+}
+
+/// `--vehicle`, `--arm`, `--yes` of `mission` and `up`.
+#[derive(Debug, Args)]
+struct VehicleFlags {
     /// The vehicle: plant (the embedded simulator, default), sitl (the
     /// ArduSub-like simulator behind a loopback MAVLink link), or
     /// mavlink:ENDPOINT (a real ArduSub: udpin:0.0.0.0:14770,
@@ -100,18 +119,6 @@ struct MissionArgs {
     /// pilot).
     #[arg(long, requires = "arm")]
     yes: bool,
-    /// No progress bar.
-    #[arg(long)]
-    quiet: bool,
-    /// Inject a fault: kill:PROCESS@Ts, stall:PROCESS@Ts+Ds, drop:TOPIC@Ts+Ds,
-    /// corrupt:frames@Ts, slow:PROCESS@Ts+Ds, saturate|blank|beams|interference:frames@Ts+Ds
-    /// (e.g. kill:detector@120s, stall:sonar@60s+5s, blank:frames@50s+2s).
-    #[arg(long = "fault", value_name = "KIND:TARGET@TIME")]
-    fault: Vec<String>,
-    /// Serve the live view on ADDR:PORT (Foxglove WebSocket and a web
-    /// page at http://ADDR:PORT/); sets live.bind.
-    #[arg(long, value_name = "ADDR:PORT")]
-    live: Option<String>,
 }
 
 /// The arguments of `netinspect up`.
@@ -132,20 +139,8 @@ struct UpArgs {
     /// Sonar producer: sim, external (the sonar driver is another process), replay:FILE.
     #[arg(long)]
     sonar: Option<String>,
-    /// The vehicle: plant (the embedded simulator, default), sitl (the
-    /// ArduSub-like simulator behind a loopback MAVLink link), or
-    /// mavlink:ENDPOINT (a real ArduSub: udpin:0.0.0.0:14770,
-    /// udpout:HOST:PORT, serial:/dev/ttyACM0:115200; needs --realtime).
-    #[arg(long, value_name = "plant|sitl|mavlink:ENDPOINT")]
-    vehicle: Option<String>,
-    /// Arm the vehicle (with --vehicle mavlink:… or sitl) once the bridge is
-    /// connected, in autopilot.engage_mode; asks for a confirmation first.
-    #[arg(long)]
-    arm: bool,
-    /// With --arm: confirmed beforehand (no prompt; for a script run by the
-    /// pilot).
-    #[arg(long, requires = "arm")]
-    yes: bool,
+    #[command(flatten)]
+    vehicle: VehicleFlags,
     /// Do not start plant: a vehicle bridge publishes NavState and
     /// GroundTruth and consumes ForceCommand on the run's services (needs --realtime).
     #[arg(long)]

@@ -31,10 +31,10 @@ pub(super) fn stack_options(
     set: &mut Vec<String>,
     live: Option<String>,
     sonar: Option<String>,
-    vehicle: Option<String>,
-    (arm, yes): (bool, bool),
+    vehicle: VehicleFlags,
     fault: &[String],
 ) -> Result<(Vec<ProcessId>, Vec<netinspect_launcher::Fault>)> {
+    let VehicleFlags { vehicle, arm, yes } = vehicle;
     if arm {
         confirm_arm(set, vehicle.as_deref(), yes)?;
     }
@@ -179,13 +179,11 @@ pub(super) fn mission(j: bool, a: MissionArgs) -> Result<()> {
         realtime,
         sonar,
         vehicle,
-        arm,
-        yes,
         quiet,
         fault,
         live,
     } = a;
-    let (processes, faults) = stack_options(&mut set, live, sonar, vehicle, (arm, yes), &fault)?;
+    let (processes, faults) = stack_options(&mut set, live, sonar, vehicle, &fault)?;
     let opts = MissionOptions {
         scenario,
         run,
@@ -223,8 +221,6 @@ pub(super) fn up(j: bool, a: UpArgs) -> Result<()> {
         out,
         sonar,
         vehicle,
-        arm,
-        yes,
         no_plant,
         mut set,
         fault,
@@ -234,8 +230,7 @@ pub(super) fn up(j: bool, a: UpArgs) -> Result<()> {
         bail!("--no-plant needs --realtime: without plant there is no simulated clock");
     }
     set.push("mission.endless=true".to_string());
-    let (mut processes, faults) =
-        stack_options(&mut set, live, sonar, vehicle, (arm, yes), &fault)?;
+    let (mut processes, faults) = stack_options(&mut set, live, sonar, vehicle, &fault)?;
     if no_plant {
         processes.retain(|p| *p != ProcessId::Plant);
     }
