@@ -682,6 +682,15 @@ pub struct SonarConfig {
     /// under-compensates spreading and absorption makes it.
     #[serde(default)]
     pub tvg_slope_db_per_m: f64,
+    /// Threads of the simulator's data-parallel render stages (the echoes
+    /// laid into the field, speckle and compression, each in a band of
+    /// range bins): the same frame for any count, 1 = the caller's thread.
+    #[serde(default = "one_thread")]
+    pub render_threads: u32,
+}
+
+fn one_thread() -> u32 {
+    1
 }
 
 impl SonarConfig {

@@ -514,6 +514,7 @@ fn sonar(k: &mut Checker, so: &SonarConfig) {
         k.f(&format!("sonar.mount_position_body_m[{i}]"), *p, -2.0, 2.0);
     }
     k.u("sonar.rays_per_beam", u64::from(so.rays_per_beam), 1, 64);
+    k.u("sonar.render_threads", u64::from(so.render_threads), 1, 16);
     k.f(
         "sonar.absorption_db_per_m",
         so.absorption_db_per_m,

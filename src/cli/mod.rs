@@ -451,6 +451,10 @@ enum BenchCmd {
         /// Frames per pose.
         #[arg(long, default_value_t = 100)]
         n: usize,
+        /// Override a config key of the rendered scenes (T1's):
+        /// --set sonar.render_threads=4
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Speed-up over real time of lockstep missions with all processes, and
     /// each process's CPU time per sonar ping

@@ -92,8 +92,8 @@ pub(super) fn bench(j: bool, a: BenchArgs) -> Result<()> {
             let v = tools::bench::detector(n, &set)?;
             print(j, &v, bench_summary);
         }
-        BenchCmd::Render { n } => {
-            let v = tools::bench::render(n)?;
+        BenchCmd::Render { n, set } => {
+            let v = tools::bench::render(n, &set)?;
             print(j, &v, bench_summary);
         }
         BenchCmd::Sim {

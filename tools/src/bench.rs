@@ -398,10 +398,13 @@ fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
 }
 
 /// `netinspect bench render`: render time per frame at the thesis's poses
-/// (10 m, 2 m, and 2.5 m at 4 m depth from the net), one core, on the clean
-/// scene and at each clutter level (the "heavy" world also has the textured,
-/// fouled net deformed in 0.15 m/s current and the collar: the R2 world).
-pub fn render(n: usize) -> Result<Value> {
+/// (10 m, 2 m, and 2.5 m at 4 m depth from the net) on the clean scene and
+/// at each clutter level (the "heavy" world also has the textured, fouled
+/// net deformed in 0.15 m/s current and the collar: the R2 world), with
+/// `sonar.render_threads` as configured (`set` overrides keys), against one
+/// thread in the same run (frames alternated, both checked to be the same
+/// bytes): the ratio is the banded stages' gain.
+pub fn render(n: usize, set: &[String]) -> Result<Value> {
     let poses = [
         ("render_10m", 13.6, 2.5),
         ("render_2m", 21.4, 2.0),
@@ -424,18 +427,27 @@ pub fn render(n: usize) -> Result<Value> {
             ],
         ),
     ];
+    let hist = || Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3);
     let mut results = Vec::new();
     let mut p50 = Vec::new();
+    let mut p50_one = Vec::new();
     let mut period_ns = 0.8e9;
-    for (suffix, set) in worlds {
-        let set: Vec<String> = set.iter().map(|x| x.to_string()).collect();
-        let cfg = netinspect_config::Config::for_scenario("T1", &set)?;
+    let mut threads = 1;
+    for (suffix, world) in worlds {
+        let mut keys: Vec<String> = world.iter().map(|x| x.to_string()).collect();
+        keys.extend(set.iter().cloned());
+        let cfg = netinspect_config::Config::for_scenario("T1", &keys)?;
+        threads = cfg.sonar.render_threads;
+        let mut one_cfg = cfg.clone();
+        one_cfg.sonar.render_threads = 1;
         period_ns = shared_types::time::s_to_ns(cfg.time.sonar_period_s) as f64;
         let mut sim = netinspect_sonar::Simulator::new(&cfg)?;
+        let mut one = netinspect_sonar::Simulator::new(&one_cfg)?;
         let mut frame = SonarFrame::new_boxed();
-        let mut all = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+        let mut frame_one = SonarFrame::new_boxed();
+        let (mut all, mut all_one) = (hist()?, hist()?);
         for (name, x, z) in poses {
-            let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3)?;
+            let mut h = hist()?;
             let pose = netinspect_sonar::SonarPose {
                 position_ned_m: [x, 0.0, z],
                 yaw_rad: 0.0,
@@ -451,17 +463,31 @@ pub fn render(n: usize) -> Result<Value> {
                 let dt = (mono_ns() - t0).max(1);
                 h.record(dt)?;
                 all.record(dt)?;
+                let t0 = mono_ns();
+                one.render_at(&pose, &ctx, 1, i as u64, &mut frame_one)?;
+                all_one.record((mono_ns() - t0).max(1))?;
+                if frame.data[..] != frame_one.data[..] {
+                    anyhow::bail!(
+                        "bench render: {name}{suffix} frame {i} differs between {threads} threads and 1"
+                    );
+                }
             }
             results.push(row(&format!("{name}{suffix}"), &h));
         }
         results.push(row(&format!("render_all{suffix}"), &all));
+        results.push(row(&format!("render_all{suffix}_1_thread"), &all_one));
         p50.push(all.value_at_quantile(0.5) as f64);
+        p50_one.push(all_one.value_at_quantile(0.5) as f64);
     }
-    Ok(json!({"bench": "render", "results": results,
+    Ok(
+        json!({"bench": "render", "render_threads": threads, "results": results,
               "ratios": {"ping_period_over_render_p50": period_ns / p50[0],
                          "typical_over_clean_p50": p50[1] / p50[0],
                          "heavy_over_clean_p50": p50[2] / p50[0],
-                         "ping_period_over_heavy_p50": period_ns / p50[2]}}))
+                         "ping_period_over_heavy_p50": period_ns / p50[2],
+                         "threads_over_1_thread_p50_clean": p50[0] / p50_one[0],
+                         "threads_over_1_thread_p50_heavy": p50[2] / p50_one[2]}}),
+    )
 }
 
 /// `netinspect bench sim`: whole lockstep missions with all processes,

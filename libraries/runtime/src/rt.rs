@@ -534,6 +534,34 @@ pub fn apply_realtime(policy: &RtPolicy) -> RtOutcome {
     out
 }
 
+/// Nice value of a background thread ([`background_thread`]).
+pub const BACKGROUND_NICE: i32 = 10;
+
+/// Makes the calling thread a background thread: `SCHED_OTHER` (a thread of
+/// a `SCHED_FIFO` process inherits FIFO) at nice [`BACKGROUND_NICE`], so it
+/// takes a core only where the loops leave it idle (the recorder's writer,
+/// issue 35). Linux applies both to the thread alone. Refused settings are
+/// returned, never fatal.
+pub fn background_thread() -> Result<(), String> {
+    // SAFETY: plain syscalls on the calling thread with valid arguments.
+    unsafe {
+        let param: libc::sched_param = std::mem::zeroed();
+        if libc::sched_getscheduler(0) != libc::SCHED_OTHER
+            && libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) != 0
+        {
+            return Err(format!("SCHED_OTHER refused ({})", errno_name(errno())));
+        }
+        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+        if libc::setpriority(libc::PRIO_PROCESS, tid, BACKGROUND_NICE) != 0 {
+            return Err(format!(
+                "nice {BACKGROUND_NICE} refused ({})",
+                errno_name(errno())
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// For a process main: reads the variables for `process`, applies them and
 /// logs the outcome once. A bad value is an error (the unit is misconfigured);
 /// a refused setting is not.

@@ -127,7 +127,7 @@ impl Detector {
             m_per_px,
             r_px: r_m / m_per_px,
             d_pole_px: scene.post_spacing_m() / m_per_px,
-            converter: ScanConverter::thesis(range_max_m)?,
+            converter: ScanConverter::thesis(range_max_m)?.with_threads(cfg.threads as usize),
             bilateral: Bilateral::new(
                 cfg.bilateral_d,
                 cfg.bilateral_sigma_color,

@@ -55,6 +55,8 @@ pub struct ScanConverter {
     geometry: Option<Geometry>,
     lut: Vec<Entry>,
     rebuilds: u64,
+    /// Threads of [`ScanConverter::convert`] (bands of canvas pixels).
+    threads: usize,
 }
 
 /// Checks a frame header; returns the beam order sorted by azimuth.
@@ -119,7 +121,16 @@ impl ScanConverter {
             geometry: None,
             lut: Vec::new(),
             rebuilds: 0,
+            threads: 1,
         })
+    }
+
+    /// Converts in bands of canvas pixels on up to `threads` threads (the
+    /// caller's among them): every pixel is computed on its own, so the
+    /// canvas is the same for any count.
+    pub fn with_threads(mut self, threads: usize) -> Self {
+        self.threads = threads.max(1);
+        self
     }
 
     /// The thesis canvas (512 × 598) for a sonar of maximum range `range_max_m`.
@@ -253,18 +264,50 @@ impl ScanConverter {
         let dst = out.data_mut();
         dst.fill(0);
         let data = &frame.data[..frame.n_beams as usize * frame.n_bins as usize];
-        for e in &self.lut {
-            let i0 = e.i0 as usize;
-            let i1 = (e.i0 as i64 + i64::from(e.db)) as usize;
-            let dr = e.dr as usize;
-            let (wb, wr) = (u32::from(e.wb), u32::from(e.wr));
-            let (v00, v01) = (u32::from(data[i0]), u32::from(data[i1]));
-            let (v10, v11) = (u32::from(data[i0 + dr]), u32::from(data[i1 + dr]));
-            let top = v00 * (WONE - wb) + v01 * wb;
-            let bot = v10 * (WONE - wb) + v11 * wb;
-            let v = (top * (WONE - wr) + bot * wr + (1 << (2 * WBITS - 1))) >> (2 * WBITS);
-            dst[e.pix as usize] = v.min(255) as u8;
+        // Bands of the table (ascending pixels), each with its own part of
+        // the canvas.
+        let per = self
+            .lut
+            .len()
+            .div_ceil(self.threads.clamp(1, self.lut.len().max(1)))
+            .max(1);
+        let mut rest = dst;
+        let mut base = 0usize;
+        let mut bands = Vec::with_capacity(self.threads);
+        for part in self.lut.chunks(per) {
+            let end = part.last().map_or(base, |e| e.pix as usize + 1);
+            let (mine, tail) = std::mem::take(&mut rest).split_at_mut(end - base);
+            bands.push((part, base, mine));
+            rest = tail;
+            base = end;
         }
+        let mut bands = bands.into_iter();
+        let first = bands.next();
+        std::thread::scope(|sc| {
+            for (part, base, mine) in bands {
+                sc.spawn(move || convert_band(part, data, base, mine));
+            }
+            if let Some((part, base, mine)) = first {
+                convert_band(part, data, base, mine);
+            }
+        });
         Ok(())
+    }
+}
+
+/// The pixels of table entries `lut` into `dst`, the canvas from pixel
+/// `base` on.
+fn convert_band(lut: &[Entry], data: &[u8], base: usize, dst: &mut [u8]) {
+    for e in lut {
+        let i0 = e.i0 as usize;
+        let i1 = (e.i0 as i64 + i64::from(e.db)) as usize;
+        let dr = e.dr as usize;
+        let (wb, wr) = (u32::from(e.wb), u32::from(e.wr));
+        let (v00, v01) = (u32::from(data[i0]), u32::from(data[i1]));
+        let (v10, v11) = (u32::from(data[i0 + dr]), u32::from(data[i1 + dr]));
+        let top = v00 * (WONE - wb) + v01 * wb;
+        let bot = v10 * (WONE - wb) + v11 * wb;
+        let v = (top * (WONE - wr) + bot * wr + (1 << (2 * WBITS - 1))) >> (2 * WBITS);
+        dst[e.pix as usize - base] = v.min(255) as u8;
     }
 }

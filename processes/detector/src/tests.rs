@@ -1477,3 +1477,24 @@ fn banded_threshold_filter_is_the_one_thread_filter() {
         assert_eq!(n, n1, "{t} threads");
     }
 }
+
+/// The scan conversion in bands of pixels gives the same canvas for any
+/// thread count.
+#[test]
+fn scan_conversion_in_bands_is_the_same_canvas() {
+    let mut f = frame(301, 598, true);
+    for (i, v) in f.data.iter_mut().enumerate() {
+        *v = (i.wrapping_mul(2_654_435_761) >> 13) as u8;
+    }
+    let convert = |threads: usize| {
+        let mut sc = ScanConverter::thesis(15.0).unwrap().with_threads(threads);
+        let mut out = GrayCanvas::thesis();
+        sc.convert(&f, &mut out).unwrap();
+        out.data().to_vec()
+    };
+    let one = convert(1);
+    assert!(one.iter().any(|&v| v > 0));
+    for t in [2, 3, 7] {
+        assert!(convert(t) == one, "{t} threads");
+    }
+}

@@ -183,6 +183,128 @@ const SIDELOBE_CUTOFF: f32 = 0.25;
 const GHOST_CUTOFF: f32 = 0.3;
 
 /// One primitive hit along a ray.
+/// What the speckle, the gain and the log compression of a cell read.
+struct Speckle<'a> {
+    nrms: f32,
+    n_beams: usize,
+    gain_sq: f32,
+    tvg_power: &'a [f32],
+    gauss: &'a [[f32; 2]],
+    lut: &'a [u8],
+}
+
+impl Speckle<'_> {
+    /// The power gain of the cell at `i` (range-major: bin i / n_beams).
+    #[inline]
+    fn gain(&self, i: usize) -> f32 {
+        match self.tvg_power.get(i / self.n_beams) {
+            Some(t) => self.gain_sq * t,
+            None => self.gain_sq,
+        }
+    }
+
+    /// The grey of a cell of field `re`, `im`, power gain `g2` and unit
+    /// normal pair `g`.
+    #[inline]
+    fn cell(&self, re: f32, im: f32, g2: f32, g: [f32; 2]) -> u8 {
+        let re = re + self.nrms * g[0];
+        let im = im + self.nrms * g[1];
+        let p = (re * re + im * im) * g2;
+        self.lut[(p.to_bits() >> 16) as usize]
+    }
+
+    /// Four-cell groups from cell `i0` on, one draw per group (and the gain
+    /// of its first cell).
+    fn groups(&self, i0: usize, re: &[f32], im: &[f32], out: &mut [u8], draws: &[u64]) {
+        for (k, (((r4, i4), o4), &r)) in re
+            .chunks_exact(4)
+            .zip(im.chunks_exact(4))
+            .zip(out.chunks_exact_mut(4))
+            .zip(draws)
+            .enumerate()
+        {
+            let g2 = self.gain(i0 + 4 * k);
+            for m in 0..4 {
+                let g = self.gauss[((r >> (16 * m)) & 0xFFFF) as usize];
+                o4[m] = self.cell(r4[m], i4[m], g2, g);
+            }
+        }
+    }
+}
+
+/// One echo of a ping, as drawn: laid into the field afterwards.
+#[derive(Debug, Clone, Copy)]
+struct Echo {
+    beam: usize,
+    r: f64,
+    a: [f32; 2],
+    half: usize,
+}
+
+/// What laying an echo into the field reads (the pulse and beam tables).
+struct Lay<'a> {
+    range_step: f64,
+    pulse_half: isize,
+    pulse_taps: usize,
+    n_bins: usize,
+    n_beams: usize,
+    pulse: &'a [f32],
+    kern_main: &'a [f32],
+    kern_side: &'a [f32],
+}
+
+impl Lay<'_> {
+    /// Lays `echoes`, in order, into the band of the field that starts at
+    /// bin `bin0` (`re`, `im`: its cells, range-major).
+    fn band(&self, echoes: &[Echo], bin0: usize, re: &mut [f32], im: &mut [f32]) {
+        let n_beams = self.n_beams;
+        let bin1 = (bin0 + re.len() / n_beams.max(1)) as isize;
+        let nb = self.n_bins as isize;
+        for e in echoes {
+            let f = e.r / self.range_step;
+            let i0 = f.floor();
+            let frac = f - i0;
+            let q = ((frac * PULSE_PHASES as f64) as usize).min(PULSE_PHASES - 1);
+            let first_bin = i0 as isize - self.pulse_half;
+            let t_lo = (-first_bin).max(0) as usize;
+            let t_hi = ((nb - first_bin).max(0) as usize).min(self.pulse_taps);
+            if t_lo >= t_hi {
+                continue;
+            }
+            // This band's part of the pulse.
+            let t_lo = t_lo.max((bin0 as isize - first_bin).max(0) as usize);
+            let t_hi = t_hi.min((bin1 - first_bin).max(0) as usize);
+            if t_lo >= t_hi {
+                continue;
+            }
+            let taps = &self.pulse[q * self.pulse_taps..(q + 1) * self.pulse_taps];
+            let (kern, kc) = if e.half > MAIN_LOBE_HALF {
+                (self.kern_side, SIDE_LOBE_HALF)
+            } else {
+                (self.kern_main, MAIN_LOBE_HALF)
+            };
+            let half = e.half.min(kc);
+            let beam = e.beam;
+            let j_lo = beam.saturating_sub(half);
+            let j_hi = (beam + half + 1).min(n_beams);
+            let kofs = kc + j_lo - beam;
+            let k = &kern[kofs..kofs + (j_hi - j_lo)];
+            for (t, &w) in taps.iter().enumerate().take(t_hi).skip(t_lo) {
+                let bin = (first_bin + t as isize) as usize;
+                let o = (bin - bin0) * n_beams;
+                let ar = e.a[0] * w;
+                let ai = e.a[1] * w;
+                for (cell, &kw) in re[o + j_lo..o + j_hi].iter_mut().zip(k) {
+                    *cell += ar * kw;
+                }
+                for (cell, &kw) in im[o + j_lo..o + j_hi].iter_mut().zip(k) {
+                    *cell += ai * kw;
+                }
+            }
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy)]
 struct Hit {
     t: f64,
@@ -265,6 +387,13 @@ pub struct Simulator {
     /// Complex field, real and imaginary planes, range-major.
     field_re: Vec<f32>,
     field_im: Vec<f32>,
+    /// This ping's echoes, in the order they were drawn; laid into the
+    /// field once the rays are traced (`lay_echoes`), in bands of bins.
+    echoes: Vec<Echo>,
+    /// The speckle's random draws of one ping, in order (`compress_into`).
+    draws: Vec<u64>,
+    /// Threads of the banded stages (`sonar.render_threads`).
+    threads: usize,
     hits: Vec<Hit>,
     fish_now: Vec<FishState>,
     fish_cands: Vec<FishCand>,
@@ -528,6 +657,9 @@ impl Simulator {
             grey_lut,
             field_re: vec![0.0; n_beams * n_bins],
             field_im: vec![0.0; n_beams * n_bins],
+            echoes: Vec::new(),
+            draws: Vec::new(),
+            threads: sonar.render_threads.max(1) as usize,
             hits: Vec::with_capacity(16),
             fish_now: Vec::new(),
             fish_cands: Vec::new(),
@@ -662,48 +794,52 @@ impl Simulator {
         Ok(out)
     }
 
-    /// Adds noise, compresses and writes the 8-bit image.
-    fn compress_into(&self, seed: u64, ping_seq: u64, data: &mut [u8]) {
+    /// Adds noise, compresses and writes the 8-bit image. The random draws
+    /// are taken first, in order (one per four cells, then one per cell of
+    /// the remainder); the cells then in bands of four-cell groups, each on
+    /// its own thread: the same bytes for any thread count.
+    fn compress_into(&mut self, seed: u64, ping_seq: u64, data: &mut [u8]) {
         let mut rng = Rng::new(seed, ping_seq ^ 0x8000_0000_0000_0000);
-        let nrms = self.noise_rms;
         let n = self.field_re.len();
-        // The gain of the cell at `i` (range-major: bin i / n_beams).
-        let nb = self.n_beams.max(1);
-        let gain_at = |i: usize| match self.tvg_power.get(i / nb) {
-            Some(t) => self.gain_sq * t,
-            None => self.gain_sq,
+        let groups = n / 4;
+        let mut draws = std::mem::take(&mut self.draws);
+        draws.clear();
+        draws.extend((0..groups + n % 4).map(|_| rng.next_u64()));
+        let px = Speckle {
+            nrms: self.noise_rms,
+            n_beams: self.n_beams.max(1),
+            gain_sq: self.gain_sq,
+            tvg_power: &self.tvg_power,
+            gauss: &self.gauss[..GAUSS_TABLE_LEN],
+            lut: &self.grey_lut[..=usize::from(u16::MAX)],
         };
         let out = &mut data[..n];
-        let gauss = &self.gauss[..GAUSS_TABLE_LEN];
-        let lut = &self.grey_lut[..=usize::from(u16::MAX)];
-        let mut rc = self.field_re.chunks_exact(4);
-        let mut ic = self.field_im.chunks_exact(4);
-        let mut ochunks = out.chunks_exact_mut(4);
-        for (k, ((r4, i4), o4)) in (&mut rc).zip(&mut ic).zip(&mut ochunks).enumerate() {
-            let r = rng.next_u64();
-            let g2 = gain_at(4 * k);
-            for i in 0..4 {
-                let g = gauss[((r >> (16 * i)) & 0xFFFF) as usize];
-                let re = r4[i] + nrms * g[0];
-                let im = i4[i] + nrms * g[1];
-                let p = (re * re + im * im) * g2;
-                o4[i] = lut[(p.to_bits() >> 16) as usize];
+        let band_groups = groups.div_ceil(self.threads.clamp(1, groups.max(1))).max(1);
+        let (re4, re_rest) = self.field_re.split_at(4 * groups);
+        let (im4, im_rest) = self.field_im.split_at(4 * groups);
+        let (out4, out_rest) = out.split_at_mut(4 * groups);
+        let cells = 4 * band_groups;
+        let mut bands = re4
+            .chunks(cells)
+            .zip(im4.chunks(cells))
+            .zip(out4.chunks_mut(cells))
+            .zip(draws[..groups].chunks(band_groups));
+        let first = bands.next();
+        std::thread::scope(|sc| {
+            for (b, (((re, im), o), d)) in bands.enumerate() {
+                let px = &px;
+                sc.spawn(move || px.groups((b + 1) * cells, re, im, o, d));
             }
+            if let Some((((re, im), o), d)) = first {
+                px.groups(0, re, im, o, d);
+            }
+        });
+        let rest = 4 * groups;
+        for (k, ((fr, fi), o)) in re_rest.iter().zip(im_rest).zip(out_rest).enumerate() {
+            let g = px.gauss[(draws[groups + k] >> 48) as usize];
+            *o = px.cell(*fr, *fi, px.gain(rest + k), g);
         }
-        let rest = n - rc.remainder().len();
-        for (k, ((fr, fi), o)) in rc
-            .remainder()
-            .iter()
-            .zip(ic.remainder())
-            .zip(ochunks.into_remainder())
-            .enumerate()
-        {
-            let g = gauss[(rng.next_u64() >> 48) as usize];
-            let re = fr + nrms * g[0];
-            let im = fi + nrms * g[1];
-            let p = (re * re + im * im) * gain_at(rest + k);
-            *o = lut[(p.to_bits() >> 16) as usize];
-        }
+        self.draws = draws;
     }
 
     /// Traces all rays and fills the complex field (signal only).
@@ -718,6 +854,7 @@ impl Simulator {
         let s = self.check_pose(pose)?;
         self.field_re.fill(0.0);
         self.field_im.fill(0.0);
+        self.echoes.clear();
         let mut st = RenderStats::default();
         if !scene {
             return Ok(st);
@@ -884,6 +1021,7 @@ impl Simulator {
                 n += 1;
             }
         }
+        self.lay_echoes();
         Ok(st)
     }
 
@@ -1251,46 +1389,55 @@ impl Simulator {
     }
 
     /// Adds one complex echo at range `r` of beam `beam`, spread by the pulse
-    /// along range and by the beam pattern across beams.
-    #[inline]
+    /// along range and by the beam pattern across beams (laid into the field
+    /// by [`Simulator::lay_echoes`] once the ping's rays are traced).
     /// `half`: beams each side; the main-lobe kernel when ≤ `MAIN_LOBE_HALF`,
     /// else the side-lobe kernel truncated to `half`.
+    #[inline]
     fn deposit(&mut self, beam: usize, r: f64, a: [f32; 2], half: usize) {
-        let f = r / self.range_step;
-        let i0 = f.floor();
-        let frac = f - i0;
-        let q = ((frac * PULSE_PHASES as f64) as usize).min(PULSE_PHASES - 1);
-        let first_bin = i0 as isize - self.pulse_half;
-        let nb = self.n_bins as isize;
-        let t_lo = (-first_bin).max(0) as usize;
-        let t_hi = ((nb - first_bin).max(0) as usize).min(self.pulse_taps);
-        if t_lo >= t_hi {
-            return;
-        }
-        let taps = &self.pulse[q * self.pulse_taps..(q + 1) * self.pulse_taps];
-        let (kern, kc) = if half > MAIN_LOBE_HALF {
-            (&self.kern_side, SIDE_LOBE_HALF)
-        } else {
-            (&self.kern_main, MAIN_LOBE_HALF)
+        self.echoes.push(Echo { beam, r, a, half });
+    }
+
+    /// Lays this ping's echoes into the field, in the order they were drawn,
+    /// each band of range bins on its own thread (`sonar.render_threads`):
+    /// every cell receives the same sums in the same order as on one thread,
+    /// so the field is bit-identical for any thread count.
+    fn lay_echoes(&mut self) {
+        let Simulator {
+            field_re,
+            field_im,
+            echoes,
+            pulse,
+            kern_main,
+            kern_side,
+            ..
+        } = self;
+        let lay = Lay {
+            range_step: self.range_step,
+            pulse_half: self.pulse_half,
+            pulse_taps: self.pulse_taps,
+            n_bins: self.n_bins,
+            n_beams: self.n_beams,
+            pulse,
+            kern_main,
+            kern_side,
         };
-        let half = half.min(kc);
-        let j_lo = beam.saturating_sub(half);
-        let j_hi = (beam + half + 1).min(self.n_beams);
-        let n_beams = self.n_beams;
-        for (t, &w) in taps.iter().enumerate().take(t_hi).skip(t_lo) {
-            let bin = (first_bin + t as isize) as usize;
-            let o = bin * n_beams;
-            let ar = a[0] * w;
-            let ai = a[1] * w;
-            let kofs = kc + j_lo - beam;
-            let k = &kern[kofs..kofs + (j_hi - j_lo)];
-            for (cell, &kw) in self.field_re[o + j_lo..o + j_hi].iter_mut().zip(k) {
-                *cell += ar * kw;
+        let band_bins = self
+            .n_bins
+            .div_ceil(self.threads.clamp(1, self.n_bins.max(1)));
+        let cells = (band_bins * self.n_beams).max(1);
+        let echoes = &echoes[..];
+        let mut bands = field_re.chunks_mut(cells).zip(field_im.chunks_mut(cells));
+        let first = bands.next();
+        std::thread::scope(|sc| {
+            for (b, (re, im)) in bands.enumerate() {
+                let lay = &lay;
+                sc.spawn(move || lay.band(echoes, (b + 1) * band_bins, re, im));
             }
-            for (cell, &kw) in self.field_im[o + j_lo..o + j_hi].iter_mut().zip(k) {
-                *cell += ai * kw;
+            if let Some((re, im)) = first {
+                lay.band(echoes, 0, re, im);
             }
-        }
+        });
     }
 
     /// Beam coupling (first side-lobe relative amplitude) in use.

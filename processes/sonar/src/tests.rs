@@ -689,3 +689,35 @@ fn the_time_varied_gain_moves_the_water_along_range() {
     let f00 = frame(&mut sim(&c), &p, 5, 1);
     assert_eq!(differing_px(&f0, &f00, f0.data.len()), 0);
 }
+
+/// The render's banded stages (`sonar.render_threads`) give the same bytes
+/// for any thread count: heavy clutter (fish, side lobes, volume), a TVG,
+/// and a beam count that is no multiple of four (the groups' remainder).
+#[test]
+fn any_render_thread_count_gives_the_same_frame() {
+    let mut c = cfg();
+    c.clutter.level = netinspect_config::ClutterLevel::Heavy;
+    c.sonar.tvg_slope_db_per_m = 0.5;
+    c.sonar.surface_reverb_level = 0.01;
+    let p = pose(x_at_distance(&c, 2.5), 0.0, 2.0, 0.1);
+    let ctx = PingContext {
+        time_s: 40.0,
+        velocity_rel_water_body_mps: [0.0, 0.2, 0.0],
+        structure: true,
+    };
+    for n_beams in [512, 301] {
+        c.sonar.n_beams = n_beams;
+        let render = |threads: u32| {
+            let mut c = c.clone();
+            c.sonar.render_threads = threads;
+            let mut s = sim(&c);
+            let mut f = SonarFrame::new_boxed();
+            s.render_at(&p, &ctx, 7, 3, &mut f).unwrap();
+            f.data.to_vec()
+        };
+        let one = render(1);
+        for t in [2, 3, 16] {
+            assert!(render(t) == one, "{n_beams} beams, {t} threads");
+        }
+    }
+}

@@ -323,6 +323,12 @@ impl Recorder {
         let handle = std::thread::Builder::new()
             .name("recorder".into())
             .spawn(move || {
+                // The recording takes a core only where the loops leave one
+                // idle; the bounded queue makes the loop wait if it falls
+                // behind, so nothing is lost.
+                if let Err(e) = netinspect_runtime::rt::background_thread() {
+                    tracing::debug!("recorder: writer thread stays in the foreground: {e}");
+                }
                 for b in rx {
                     if let Err(e) = w.record(b) {
                         return (w, Some(e));
