@@ -18,8 +18,8 @@ fn live(k: &mut Checker, l: &crate::LiveConfig) {
     }
     k.pos("live.max_frame_hz", l.max_frame_hz, 100.0);
     k.pos("live.max_channel_hz", l.max_channel_hz, 1000.0);
-    k.u("live.client_queue", u64::from(l.client_queue), 1, 100_000);
-    k.u("live.max_clients", u64::from(l.max_clients), 1, 64);
+    k.u("live.client_queue", l.client_queue, 1, 100_000);
+    k.u("live.max_clients", l.max_clients, 1, 64);
 }
 
 fn autopilot(k: &mut Checker, a: &crate::AutopilotConfig) {
@@ -47,14 +47,9 @@ fn autopilot(k: &mut Checker, a: &crate::AutopilotConfig) {
             );
         }
     }
-    k.u("autopilot.sysid", u64::from(a.sysid), 1, 255);
-    k.u("autopilot.compid", u64::from(a.compid), 1, 255);
-    k.u(
-        "autopilot.autopilot_sysid",
-        u64::from(a.autopilot_sysid),
-        1,
-        255,
-    );
+    k.u("autopilot.sysid", a.sysid, 1, 255);
+    k.u("autopilot.compid", a.compid, 1, 255);
+    k.u("autopilot.autopilot_sysid", a.autopilot_sysid, 1, 255);
     const MODES: [&str; 4] = ["MANUAL", "STABILIZE", "ALT_HOLD", "ACRO"];
     if !MODES.iter().any(|m| m.eq_ignore_ascii_case(&a.engage_mode)) {
         k.bad(
@@ -108,12 +103,7 @@ fn track(k: &mut Checker, t: &crate::TrackConfig) {
         10.0,
     );
     k.f("track.gate_chi2", t.gate_chi2, 1.0, 1000.0);
-    k.u(
-        "track.reset_after_rejects",
-        u64::from(t.reset_after_rejects),
-        1,
-        1000,
-    );
+    k.u("track.reset_after_rejects", t.reset_after_rejects, 1, 1000);
     k.f("track.restart_offset_m", t.restart_offset_m, 0.0, 100.0);
     k.pos("track.lost_after_s", t.lost_after_s, 3600.0);
 }
@@ -156,10 +146,11 @@ impl Checker {
             });
         }
     }
-    fn u(&mut self, key: &str, v: u64, lo: u64, hi: u64) {
+    fn u(&mut self, key: &str, v: impl Into<u64>, lo: u64, hi: u64) {
         if self.first.is_some() {
             return;
         }
+        let v: u64 = v.into();
         if v < lo || v > hi {
             self.first = Some(ConfigError::OutOfRange {
                 key: key.to_string(),
@@ -371,7 +362,7 @@ fn scene(k: &mut Checker, s: &SceneConfig) {
     );
     // 0: a pen without posts (a commercial pen's net hangs from its collar).
     if s.post_count != 0 {
-        k.u("scene.post_count", u64::from(s.post_count), 3, 200);
+        k.u("scene.post_count", s.post_count, 3, 200);
     }
     k.f("scene.post_height_m", s.post_height_m, 0.5, 100.0);
     k.f("scene.post_diameter_m", s.post_diameter_m, 0.01, 2.0);
@@ -500,20 +491,15 @@ fn sonar(k: &mut Checker, so: &SonarConfig) {
         170.0,
     );
     k.f("sonar.vertical_fov_deg", so.vertical_fov_deg, 0.1, 90.0);
-    k.u(
-        "sonar.n_beams",
-        u64::from(so.n_beams),
-        2,
-        shared_max_beams(),
-    );
-    k.u("sonar.n_bins", u64::from(so.n_bins), 2, shared_max_bins());
+    k.u("sonar.n_beams", so.n_beams, 2, shared_max_beams());
+    k.u("sonar.n_bins", so.n_bins, 2, shared_max_bins());
     k.f("sonar.range_max_m", so.range_max_m, 0.5, 200.0);
     k.f("sonar.bandwidth_hz", so.bandwidth_hz, 100.0, 1e7);
     k.f("sonar.sound_speed_mps", so.sound_speed_mps, 1300.0, 1700.0);
     for (i, p) in so.mount_position_body_m.iter().enumerate() {
         k.f(&format!("sonar.mount_position_body_m[{i}]"), *p, -2.0, 2.0);
     }
-    k.u("sonar.rays_per_beam", u64::from(so.rays_per_beam), 1, 64);
+    k.u("sonar.rays_per_beam", so.rays_per_beam, 1, 64);
     k.f(
         "sonar.absorption_db_per_m",
         so.absorption_db_per_m,
@@ -572,9 +558,9 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         0.1,
         1000.0,
     );
-    k.u("detector.threshold", u64::from(d.threshold), 1, 255);
+    k.u("detector.threshold", d.threshold, 1, 255);
     k.f("detector.d_critical_m", d.d_critical_m, 0.0, 50.0);
-    k.u("detector.a_min_px", u64::from(d.a_min_px), 1, 100_000);
+    k.u("detector.a_min_px", d.a_min_px, 1, 100_000);
     k.f("detector.d_max_px", d.d_max_px, 1.0, 600.0);
     k.f(
         "detector.d_pole_tolerance_px",
@@ -583,19 +569,9 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         300.0,
     );
     k.pos("detector.mse_threshold_px2", d.mse_threshold_px2, 1e6);
-    k.u(
-        "detector.max_filter_rounds",
-        u64::from(d.max_filter_rounds),
-        1,
-        100,
-    );
-    k.u("detector.min_points", u64::from(d.min_points), 3, 100_000);
-    k.u(
-        "detector.min_blob_area_px",
-        u64::from(d.min_blob_area_px),
-        1,
-        100_000,
-    );
+    k.u("detector.max_filter_rounds", d.max_filter_rounds, 1, 100);
+    k.u("detector.min_points", d.min_points, 3, 100_000);
+    k.u("detector.min_blob_area_px", d.min_blob_area_px, 1, 100_000);
     for (i, x) in d.distance_correction.iter().enumerate() {
         k.f(
             &format!("detector.distance_correction[{i}]"),
@@ -623,7 +599,7 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
     k.f("detector.lattice_search_m", d.lattice_search_m, 0.0, 2.0);
     k.u(
         "detector.reacquire_after_invalid",
-        u64::from(d.reacquire_after_invalid),
+        d.reacquire_after_invalid,
         1,
         1000,
     );
@@ -640,7 +616,7 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         0.0,
         100.0,
     );
-    k.u("detector.confirm_pings", u64::from(d.confirm_pings), 1, 100);
+    k.u("detector.confirm_pings", d.confirm_pings, 1, 100);
     k.f("detector.confirm_gate_m", d.confirm_gate_m, 0.01, 100.0);
     k.f("detector.tukey_c_m", d.tukey_c_m, 0.01, 5.0);
     k.f(
@@ -657,7 +633,7 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
     );
     k.u(
         "detector.threshold_range_rings",
-        u64::from(d.threshold_range_rings),
+        d.threshold_range_rings,
         1,
         32,
     );
@@ -673,26 +649,16 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         0.0,
         1000.0,
     );
-    k.u("detector.threads", u64::from(d.threads), 1, 16);
+    k.u("detector.threads", d.threads, 1, 16);
     k.f("detector.reacquire_gate_m", d.reacquire_gate_m, 0.0, 100.0);
     k.u(
         "detector.acquire_check_every",
-        u64::from(d.acquire_check_every),
+        d.acquire_check_every,
         0,
         100_000,
     );
-    k.u(
-        "detector.acquire_candidates",
-        u64::from(d.acquire_candidates),
-        1,
-        16,
-    );
-    k.u(
-        "detector.check_candidates",
-        u64::from(d.check_candidates),
-        1,
-        16,
-    );
+    k.u("detector.acquire_candidates", d.acquire_candidates, 1, 16);
+    k.u("detector.check_candidates", d.check_candidates, 1, 16);
     k.f(
         "detector.distance_correction_per_m",
         d.distance_correction_per_m,
@@ -702,7 +668,7 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
     k.f("detector.wall_band_m", d.wall_band_m, 0.01, 2.0);
     k.u(
         "detector.wall_ransac_iterations",
-        u64::from(d.wall_ransac_iterations),
+        d.wall_ransac_iterations,
         1,
         100_000,
     );
@@ -721,12 +687,7 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
     );
     k.f("detector.wall_gate_m", d.wall_gate_m, 0.01, 100.0);
     k.f("detector.wall_gate_deg", d.wall_gate_deg, 0.1, 180.0);
-    k.u(
-        "detector.max_fit_points",
-        u64::from(d.max_fit_points),
-        3,
-        1_000_000,
-    );
+    k.u("detector.max_fit_points", d.max_fit_points, 3, 1_000_000);
 }
 
 /// `[camera]`.
@@ -924,12 +885,7 @@ fn monitor(k: &mut Checker, m: &MonitorConfig) {
 
 /// `[supervision]`.
 fn supervision(k: &mut Checker, sv: &SupervisionConfig) {
-    k.u(
-        "supervision.max_restarts",
-        u64::from(sv.max_restarts),
-        0,
-        100,
-    );
+    k.u("supervision.max_restarts", sv.max_restarts, 0, 100);
     k.f("supervision.tick_timeout_s", sv.tick_timeout_s, 0.1, 600.0);
     k.f("supervision.restart_delay_s", sv.restart_delay_s, 0.0, 60.0);
 }
@@ -1010,28 +966,13 @@ fn faults(k: &mut Checker, f: &FaultsConfig) {
     k.pos("faults.saturate_gain_db", f.saturate_gain_db, 200.0);
     k.u(
         "faults.beams_block_width",
-        u64::from(f.beams_block_width),
+        f.beams_block_width,
         1,
         shared_max_beams(),
     );
-    k.u(
-        "faults.beams_block_count",
-        u64::from(f.beams_block_count),
-        1,
-        64,
-    );
-    k.u(
-        "faults.interference_arcs",
-        u64::from(f.interference_arcs),
-        0,
-        64,
-    );
-    k.u(
-        "faults.interference_streaks",
-        u64::from(f.interference_streaks),
-        0,
-        64,
-    );
+    k.u("faults.beams_block_count", f.beams_block_count, 1, 64);
+    k.u("faults.interference_arcs", f.interference_arcs, 0, 64);
+    k.u("faults.interference_streaks", f.interference_streaks, 0, 64);
 }
 
 const fn shared_max_beams() -> u64 {
