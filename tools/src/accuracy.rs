@@ -21,7 +21,7 @@
 use anyhow::{Context, Result};
 use netinspect_config::Config;
 use netinspect_detector::prior::PriorTracker;
-use netinspect_detector::Detector;
+use netinspect_detector::{Detection, Detector, Dump};
 use netinspect_sonar::{PingContext, Simulator, SonarPose};
 use serde::Serialize;
 use serde_json::{json, Value};
@@ -153,7 +153,7 @@ fn pose_of(
 
 /// One row of Table 4.3: `n` frames around the cage at `distance_m`, `depth_m`.
 pub fn accuracy_row(cfg: &Config, distance_m: f64, depth_m: f64, n: usize) -> Result<Row> {
-    accuracy_row_with_offset(
+    let frames = run_row(
         cfg,
         distance_m,
         depth_m,
@@ -161,27 +161,6 @@ pub fn accuracy_row(cfg: &Config, distance_m: f64, depth_m: f64, n: usize) -> Re
         Prior::Map([0.0; 2]),
         None,
         None,
-    )
-}
-
-/// [`accuracy_row`] with the first prior from `prior`, see [`row_errors`].
-pub fn accuracy_row_with_offset(
-    cfg: &Config,
-    distance_m: f64,
-    depth_m: f64,
-    n: usize,
-    prior: Prior,
-    dump_misses: Option<&Path>,
-    display_scale: Option<f64>,
-) -> Result<Row> {
-    let frames = run_row(
-        cfg,
-        distance_m,
-        depth_m,
-        n,
-        prior,
-        dump_misses,
-        display_scale,
     )?;
     Ok(summarise(distance_m, depth_m, n, &frames))
 }
@@ -289,21 +268,17 @@ pub fn run_row(
             det.set_previous_px(None);
             det_nc.set_previous_px(None);
         }
-        let shown = display_scale
-            .map(|s| crate::offline::as_display(cfg, &frame, s))
-            .transpose()?;
-        let frame_in: &SonarFrame = shown.as_deref().unwrap_or(&frame);
-        let prior = tracker.prior_px(frame_in).filter(|_| !cold);
-        let (mut d, dump) = match dump_misses {
-            Some(_) => {
-                let (d, dump) = det.process_frame_with_dump(frame_in, prior);
-                (d, Some(dump))
-            }
-            None => (det.process_frame(frame_in, prior), None),
-        };
-        let truth_px = det.prior_from_m(truth);
         // Judged as published: after the track's confirmation.
-        tracker.update(frame_in, &mut d);
+        let (d, dump) = detect_tracked(
+            cfg,
+            &frame,
+            display_scale,
+            &mut det,
+            &mut tracker,
+            cold,
+            dump_misses.is_some(),
+        )?;
+        let truth_px = det.prior_from_m(truth);
         let c = cfg.scene.cage_center_ned_m;
         let d_actual = (p[0] - c[0]).hypot(p[1] - c[1]) - cfg.scene.post_radius_m();
         let miss = !d.valid
@@ -319,21 +294,17 @@ pub fn run_row(
         ctx.structure = false;
         sim.render_at(&pose, &ctx, cfg.mission.seed, i as u64, &mut frame)
             .with_context(|| format!("rendering frame {i} at {p:?} without the pen"))?;
-        let shown = display_scale
-            .map(|s| crate::offline::as_display(cfg, &frame, s))
-            .transpose()?;
-        let frame_in: &SonarFrame = shown.as_deref().unwrap_or(&frame);
-        let prior_nc = tracker_nc.prior_px(frame_in).filter(|_| !cold);
-        let (mut d_nc, dump_nc) = match dump_misses {
-            Some(_) => {
-                let (d_nc, dump) = det_nc.process_frame_with_dump(frame_in, prior_nc);
-                (d_nc, Some(dump))
-            }
-            None => (det_nc.process_frame(frame_in, prior_nc), None),
-        };
         // Reported valid after the track's confirmation (a tentative
         // circle is not a false valid).
-        tracker_nc.update(frame_in, &mut d_nc);
+        let (d_nc, dump_nc) = detect_tracked(
+            cfg,
+            &frame,
+            display_scale,
+            &mut det_nc,
+            &mut tracker_nc,
+            cold,
+            dump_misses.is_some(),
+        )?;
         if let (Some(dir), Some(dump), true) = (dump_misses, &dump_nc, d_nc.valid) {
             write_miss(dir, distance_m, depth_m, i, "false", &d_nc, dump, truth_px)?;
         }
@@ -354,6 +325,34 @@ pub fn run_row(
     Ok(out)
 }
 
+/// Detects one rendered frame as the detector process would (shown as
+/// another viewer's display with `display_scale`; the prior from
+/// `tracker`, none when `cold`), then confirms it through the track. With
+/// `dump`, the detector's dump comes back too.
+fn detect_tracked(
+    cfg: &Config,
+    frame: &SonarFrame,
+    display_scale: Option<f64>,
+    det: &mut Detector,
+    tracker: &mut PriorTracker,
+    cold: bool,
+    dump: bool,
+) -> Result<(Detection, Option<Dump>)> {
+    let shown = display_scale
+        .map(|s| crate::offline::as_display(cfg, frame, s))
+        .transpose()?;
+    let frame_in: &SonarFrame = shown.as_deref().unwrap_or(frame);
+    let prior = tracker.prior_px(frame_in).filter(|_| !cold);
+    let (mut d, dump) = if dump {
+        let (d, dump) = det.process_frame_with_dump(frame_in, prior);
+        (d, Some(dump))
+    } else {
+        (det.process_frame(frame_in, prior), None)
+    };
+    tracker.update(frame_in, &mut d);
+    Ok((d, dump))
+}
+
 /// Writes the overlay of a missed frame, with the true centre marked.
 #[allow(clippy::too_many_arguments)]
 fn write_miss(
@@ -362,8 +361,8 @@ fn write_miss(
     depth_m: f64,
     i: usize,
     what: &str,
-    d: &netinspect_detector::Detection,
-    dump: &netinspect_detector::Dump,
+    d: &Detection,
+    dump: &Dump,
     truth_px: [f64; 2],
 ) -> Result<()> {
     let mut img = crate::offline::overlay(d, dump);
@@ -500,7 +499,8 @@ pub fn rows(
             s.spawn(|| loop {
                 let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 let Some(&(d, z)) = cases.get(k) else { break };
-                let r = accuracy_row_with_offset(cfg, d, z, n, prior, dump_misses, display_scale);
+                let r = run_row(cfg, d, z, n, prior, dump_misses, display_scale)
+                    .map(|frames| summarise(d, z, n, &frames));
                 if let Ok(mut slot) = results[k].lock() {
                     *slot = Some(r);
                 }
