@@ -70,7 +70,14 @@ pub struct FanImage<'a> {
     pub starboard_left: bool,
 }
 
-fn check_fov(fov_rad: f64) -> Result<(), AdapterError> {
+/// What every image is checked for: `width · height` grey bytes, and a
+/// field of view in (0, 180) deg.
+fn check_image(width: usize, height: usize, grey: &[u8], fov_rad: f64) -> Result<(), AdapterError> {
+    check_len(
+        Length::Data(format!("width {width} × height {height} × 1 byte")),
+        grey.len(),
+        width.saturating_mul(height),
+    )?;
     if fov_rad.is_finite() && fov_rad > 0.0 && fov_rad < std::f64::consts::PI {
         return Ok(());
     }
@@ -79,14 +86,6 @@ fn check_fov(fov_rad: f64) -> Result<(), AdapterError> {
         value: format!("{} deg", fov_rad.to_degrees()),
         reason: "the field of view must be in (0, 180) deg",
     })
-}
-
-fn check_size(width: usize, height: usize, grey: &[u8]) -> Result<(), AdapterError> {
-    check_len(
-        Length::Data(format!("width {width} × height {height} × 1 byte")),
-        grey.len(),
-        width.saturating_mul(height),
-    )
 }
 
 /// Azimuths of `n` beams spread evenly over `fov_rad`, edge to edge (the
@@ -127,8 +126,7 @@ pub fn polar_image_to_frame(
     opts: &ConvertOptions,
     out: &mut SonarFrame,
 ) -> Result<(), AdapterError> {
-    check_size(img.width, img.height, img.grey)?;
-    check_fov(img.fov_rad)?;
+    check_image(img.width, img.height, img.grey, img.fov_rad)?;
     if img.height == 0 {
         return Err(AdapterError::TooFewBins { found: 0, min: 1 });
     }
@@ -186,8 +184,7 @@ pub fn fan_image_to_frame(
     opts: &ConvertOptions,
     out: &mut SonarFrame,
 ) -> Result<(), AdapterError> {
-    check_size(img.width, img.height, img.grey)?;
-    check_fov(img.fov_rad)?;
+    check_image(img.width, img.height, img.grey, img.fov_rad)?;
     let bad = |name: &'static str, value: String, reason: &'static str| {
         Err(AdapterError::BadOption {
             name,
