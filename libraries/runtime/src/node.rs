@@ -512,6 +512,20 @@ mod tests {
         stop_at_ns: u64,
     }
 
+    impl Echo {
+        /// Reading navigation and publishing references on `ctx`.
+        fn new(ctx: &RunContext, stop_at_ns: u64) -> Echo {
+            Echo {
+                nav: crate::ports::Latest::new_plant_state(
+                    Sub::open(ctx, topic::NAV_STATE).unwrap(),
+                ),
+                out: Pub::open(ctx, topic::REFERENCES, ProcessId::Guidance).unwrap(),
+                observed: 0,
+                stop_at_ns,
+            }
+        }
+    }
+
     impl PeriodicNode for Echo {
         type Error = RuntimeError;
         fn observe(&mut self, act: &Activation) -> Result<(), RuntimeError> {
@@ -545,12 +559,7 @@ mod tests {
     /// The echo node due every `every` ticks of 0.1 s (its period).
     fn echo(bus: &MemBus, every: u64, timeout_s: f64) -> Periodic<Echo> {
         let ctx = RunContext::in_memory(bus, "t", Mode::Lockstep);
-        let node = Echo {
-            nav: crate::ports::Latest::new_plant_state(Sub::open(&ctx, topic::NAV_STATE).unwrap()),
-            out: Pub::open(&ctx, topic::REFERENCES, ProcessId::Guidance).unwrap(),
-            observed: 0,
-            stop_at_ns: 500_000_000,
-        };
+        let node = Echo::new(&ctx, 500_000_000);
         let spec = LoopSpec {
             period_s: 0.1 * every as f64,
             ..spec(timeout_s)
@@ -579,12 +588,7 @@ mod tests {
         let bus = MemBus::new();
         let ctx = RunContext::in_memory(&bus, "t", Mode::Realtime);
         let refs = Sub::<References>::open(&ctx, topic::REFERENCES).unwrap();
-        let node = Echo {
-            nav: crate::ports::Latest::new_plant_state(Sub::open(&ctx, topic::NAV_STATE).unwrap()),
-            out: Pub::open(&ctx, topic::REFERENCES, ProcessId::Guidance).unwrap(),
-            observed: 0,
-            stop_at_ns: 0,
-        };
+        let node = Echo::new(&ctx, 0);
         let spec = LoopSpec {
             period_s: 0.02,
             deadline_s: 0.01,
