@@ -137,34 +137,21 @@ mod tests {
 
     #[test]
     fn each_input_moves_the_vehicle_its_own_way_only() {
-        let f = wrench(DofInput {
-            forward: 0.5,
-            ..Default::default()
-        });
-        assert!(
-            f[0] > 0.0 && f[1].abs() < 1e-12 && f[3].abs() < 1e-12,
-            "{f:?}"
-        );
-        let l = wrench(DofInput {
-            lateral: 0.5,
-            ..Default::default()
-        });
-        assert!(
-            l[1] > 0.0 && l[0].abs() < 1e-12 && l[3].abs() < 1e-12,
-            "{l:?}"
-        );
-        let y = wrench(DofInput {
-            yaw: 0.5,
-            ..Default::default()
-        });
-        assert!(
-            y[3] > 0.0 && y[0].abs() < 1e-12 && y[1].abs() < 1e-12,
-            "{y:?}"
-        );
-        let up = wrench(DofInput {
-            throttle: 0.5,
-            ..Default::default()
-        });
+        // Each horizontal input: its own axis (surge 0, sway 1, yaw 3)
+        // positive, the other two untouched.
+        let z = DofInput::default();
+        for (input, own, others) in [
+            (DofInput { forward: 0.5, ..z }, 0, [1, 3]),
+            (DofInput { lateral: 0.5, ..z }, 1, [0, 3]),
+            (DofInput { yaw: 0.5, ..z }, 3, [0, 1]),
+        ] {
+            let w = wrench(input);
+            assert!(
+                w[own] > 0.0 && others.iter().all(|&k| w[k].abs() < 1e-12),
+                "{input:?}: {w:?}"
+            );
+        }
+        let up = wrench(DofInput { throttle: 0.5, ..z });
         // Up is negative heave (NED z down).
         assert!(up[2] < 0.0 && up[0].abs() < 1e-12, "{up:?}");
     }
