@@ -380,6 +380,11 @@ mod tests {
     use super::*;
     use netinspect_ardusub::mode;
 
+    /// The state a heartbeat moves the engagement to (`None`: no change).
+    fn beat(e: &mut Engagement, armed: bool, m: u32, now_ns: u64) -> Option<State> {
+        e.heartbeat(armed, m, now_ns).map(|(state, _)| state)
+    }
+
     fn limits() -> Limits {
         Limits {
             min_battery_v: 13.2,
@@ -415,7 +420,7 @@ mod tests {
         let mut e = Engagement::new(mode::MANUAL);
         e.heartbeat(true, mode::MANUAL, 0);
         assert_eq!(e.abort("leak".into()).unwrap().0, State::Aborted);
-        assert!(e.heartbeat(true, mode::MANUAL, 1).is_none());
+        assert_eq!(beat(&mut e, true, mode::MANUAL, 1), None);
         assert!(e.link(false, 2).is_none());
         assert!(e.link(true, 3).is_none());
         assert!(e.foreign_input(4).is_none());
@@ -425,44 +430,27 @@ mod tests {
     #[test]
     fn engages_when_the_pilot_arms_in_manual_and_yields_to_every_takeover() {
         let mut e = Engagement::new(mode::MANUAL);
-        assert!(e.heartbeat(false, mode::MANUAL, 0).is_none());
-        assert_eq!(
-            e.heartbeat(true, mode::MANUAL, 1).unwrap().0,
-            State::Engaged
-        );
+        assert_eq!(beat(&mut e, false, mode::MANUAL, 0), None);
+        assert_eq!(beat(&mut e, true, mode::MANUAL, 1), Some(State::Engaged));
         // A mode change yields; going back to MANUAL hands the vehicle back.
-        assert_eq!(
-            e.heartbeat(true, mode::ALT_HOLD, 2).unwrap().0,
-            State::Yielded
-        );
-        assert!(e.heartbeat(true, mode::ALT_HOLD, 3).is_none());
-        assert_eq!(
-            e.heartbeat(true, mode::MANUAL, 4).unwrap().0,
-            State::Engaged
-        );
+        assert_eq!(beat(&mut e, true, mode::ALT_HOLD, 2), Some(State::Yielded));
+        assert_eq!(beat(&mut e, true, mode::ALT_HOLD, 3), None);
+        assert_eq!(beat(&mut e, true, mode::MANUAL, 4), Some(State::Engaged));
         // The pilot's joystick yields at once; MANUAL again after 2 s of quiet.
         assert_eq!(e.foreign_input(5).unwrap().0, State::Yielded);
-        assert!(
-            e.heartbeat(true, mode::MANUAL, 6).is_none(),
-            "no reselect yet"
-        );
-        assert!(e.heartbeat(true, mode::STABILIZE, 7).is_none());
-        assert!(
-            e.heartbeat(true, mode::MANUAL, 8).is_none(),
+        assert_eq!(beat(&mut e, true, mode::MANUAL, 6), None, "no reselect yet");
+        assert_eq!(beat(&mut e, true, mode::STABILIZE, 7), None);
+        assert_eq!(
+            beat(&mut e, true, mode::MANUAL, 8),
+            None,
             "input too recent"
         );
         // A disarm yields; arming again re-engages.
         let mut e = Engagement::new(mode::MANUAL);
         e.heartbeat(true, mode::MANUAL, 0);
-        assert_eq!(
-            e.heartbeat(false, mode::MANUAL, 1).unwrap().0,
-            State::Yielded
-        );
-        assert!(e.heartbeat(false, mode::MANUAL, 2).is_none());
-        assert_eq!(
-            e.heartbeat(true, mode::MANUAL, 3).unwrap().0,
-            State::Engaged
-        );
+        assert_eq!(beat(&mut e, false, mode::MANUAL, 1), Some(State::Yielded));
+        assert_eq!(beat(&mut e, false, mode::MANUAL, 2), None);
+        assert_eq!(beat(&mut e, true, mode::MANUAL, 3), Some(State::Engaged));
     }
 
     #[test]
@@ -470,12 +458,9 @@ mod tests {
         let mut e = Engagement::new(mode::MANUAL);
         e.heartbeat(true, mode::MANUAL, 0);
         assert_eq!(e.link(false, 1).unwrap().0, State::LinkLost);
-        assert!(e.heartbeat(true, mode::MANUAL, 2).is_none());
+        assert_eq!(beat(&mut e, true, mode::MANUAL, 2), None);
         assert_eq!(e.link(true, 3).unwrap().0, State::Waiting);
-        assert_eq!(
-            e.heartbeat(true, mode::MANUAL, 4).unwrap().0,
-            State::Engaged
-        );
+        assert_eq!(beat(&mut e, true, mode::MANUAL, 4), Some(State::Engaged));
     }
 
     fn att(yaw: f32) -> ATTITUDE_DATA {
