@@ -22,6 +22,17 @@ pub use mavlink::{MavHeader, Message};
 /// A message of the dialect.
 pub type Msg = dialect::MavMessage;
 
+/// A system or component id from the configuration as MAVLink carries it
+/// (one byte); the error names `key`.
+pub fn system_id(key: &str, id: u32) -> Result<u8, String> {
+    u8::try_from(id).map_err(|_| format!("{key} > 255"))
+}
+
+/// An endpoint from the configuration; the error names `key`.
+pub fn endpoint_at(key: &str, value: &str) -> Result<Endpoint, String> {
+    value.parse().map_err(|e| format!("{key}: {e}"))
+}
+
 /// Text of a MAVLink char array (up to its first NUL), lossy.
 pub fn text_of(bytes: &[u8]) -> String {
     let end = bytes.iter().position(|b| *b == 0).unwrap_or(bytes.len());

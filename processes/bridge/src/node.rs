@@ -15,7 +15,7 @@ use netinspect_ardusub::t200::Curve;
 use netinspect_ardusub::{mode, PilotInput};
 use netinspect_config::{Config, VehicleKind};
 use netinspect_mavlink::dialect::*;
-use netinspect_mavlink::{text_of, Endpoint, Link, MavHeader, Msg};
+use netinspect_mavlink::{endpoint_at, system_id, text_of, Link, MavHeader, Msg};
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::time::ns;
@@ -76,14 +76,9 @@ impl BridgeNode {
     /// Opens the link, connects, checks the vehicle.
     pub fn new(ctx: &RunContext, cfg: &Config, mode_: Mode) -> Result<Self, BridgeError> {
         let a = &cfg.autopilot;
-        let ep: Endpoint = a
-            .endpoint
-            .parse()
-            .map_err(|e| BridgeError::Config(format!("autopilot.endpoint: {e}")))?;
-        let sysid = u8::try_from(a.sysid)
-            .map_err(|_| BridgeError::Config("autopilot.sysid > 255".into()))?;
-        let compid = u8::try_from(a.compid)
-            .map_err(|_| BridgeError::Config("autopilot.compid > 255".into()))?;
+        let ep = endpoint_at("autopilot.endpoint", &a.endpoint).map_err(BridgeError::Config)?;
+        let sysid = system_id("autopilot.sysid", a.sysid).map_err(BridgeError::Config)?;
+        let compid = system_id("autopilot.compid", a.compid).map_err(BridgeError::Config)?;
         let link = Link::open(&ep, sysid, compid)?;
         let lockstep_sitl = mode_ == Mode::Lockstep && a.vehicle == VehicleKind::Sitl;
         if mode_ == Mode::Lockstep && !lockstep_sitl {
@@ -94,8 +89,8 @@ impl BridgeNode {
         let engage_mode = mode::from_name(&a.engage_mode).ok_or_else(|| {
             BridgeError::Config(format!("autopilot.engage_mode `{}`", a.engage_mode))
         })?;
-        let target = u8::try_from(a.autopilot_sysid)
-            .map_err(|_| BridgeError::Config("autopilot.autopilot_sysid > 255".into()))?;
+        let target = system_id("autopilot.autopilot_sysid", a.autopilot_sysid)
+            .map_err(BridgeError::Config)?;
         Ok(Self {
             link,
             lockstep_sitl,
@@ -168,12 +163,12 @@ impl BridgeNode {
             self.link.send(&command(
                 self.target,
                 MavCmd::MAV_CMD_DO_SET_MODE,
-                [1.0, engage as f32, 0.0, 0.0, 0.0, 0.0, 0.0],
+                &[1.0, engage as f32],
             ))?;
             self.link.send(&command(
                 self.target,
                 MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                &[1.0],
             ))?;
             self.event(
                 State::Waiting,
@@ -237,7 +232,7 @@ impl BridgeNode {
             self.link.send(&command(
                 self.target,
                 MavCmd::MAV_CMD_DO_SET_MODE,
-                [1.0, self.abort_mode as f32, 0.0, 0.0, 0.0, 0.0, 0.0],
+                &[1.0, self.abort_mode as f32],
             ))?;
         }
         let text: String = format!("NI abort: {why}").chars().take(50).collect();
@@ -433,15 +428,7 @@ impl BridgeNode {
         let ask = command(
             self.target,
             netinspect_mavlink::dialect::MavCmd::MAV_CMD_USER_1,
-            [
-                (ms >> 16) as f32,
-                (ms & 0xffff) as f32,
-                0.0,
-                seq as f32,
-                0.0,
-                0.0,
-                0.0,
-            ],
+            &[(ms >> 16) as f32, (ms & 0xffff) as f32, 0.0, seq as f32],
         );
         let start = Instant::now();
         let mut asked = Instant::now();

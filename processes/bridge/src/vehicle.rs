@@ -6,7 +6,7 @@
 use netinspect_ardusub::params::{ParamError, Params, NAMES};
 use netinspect_config::Config;
 use netinspect_mavlink::dialect::*;
-use netinspect_mavlink::{text_of, Link, LinkError, Msg};
+use netinspect_mavlink::{system_id, text_of, Link, LinkError, Msg};
 use std::time::{Duration, Instant};
 
 /// Errors of the bridge.
@@ -69,7 +69,11 @@ pub(crate) fn companion_heartbeat() -> Msg {
     })
 }
 
-pub(crate) fn command(target: u8, cmd: MavCmd, p: [f32; 7]) -> Msg {
+pub(crate) fn command(target: u8, cmd: MavCmd, given: &[f32]) -> Msg {
+    let mut p = [0.0; 7];
+    for (to, from) in p.iter_mut().zip(given) {
+        *to = *from;
+    }
     Msg::COMMAND_LONG(COMMAND_LONG_DATA {
         param1: p[0],
         param2: p[1],
@@ -97,8 +101,8 @@ pub fn connect(
     lockstep_sitl: bool,
 ) -> Result<VehicleInfo, BridgeError> {
     let a = &cfg.autopilot;
-    let target = u8::try_from(a.autopilot_sysid)
-        .map_err(|_| BridgeError::Config("autopilot.autopilot_sysid > 255".into()))?;
+    let target =
+        system_id("autopilot.autopilot_sysid", a.autopilot_sysid).map_err(BridgeError::Config)?;
     let start = Instant::now();
     let mut last_hb: Option<Instant> = None;
     let mut hb: Option<HEARTBEAT_DATA> = None;
@@ -118,11 +122,7 @@ pub fn connect(
             link.send(&companion_heartbeat())?;
             if lockstep_sitl {
                 // The simulator's clock stands: its state of t = 0.
-                link.send(&command(
-                    target,
-                    MavCmd::MAV_CMD_USER_1,
-                    [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-                ))?;
+                link.send(&command(target, MavCmd::MAV_CMD_USER_1, &[0.0, 0.0, 1.0]))?;
             }
             last_hb = Some(Instant::now());
         }
@@ -141,21 +141,17 @@ pub fn connect(
                 link.send(&command(
                     target,
                     MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-                    [id as f32, rate_us, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    &[id as f32, rate_us],
                 ))?;
             }
             link.send(&command(
                 target,
                 MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-                [1.0, 1e6, 0.0, 0.0, 0.0, 0.0, 0.0],
+                &[1.0, 1e6],
             ))?;
             if firmware.is_none() {
                 // AUTOPILOT_VERSION (148).
-                link.send(&command(
-                    target,
-                    MavCmd::MAV_CMD_REQUEST_MESSAGE,
-                    [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-                ))?;
+                link.send(&command(target, MavCmd::MAV_CMD_REQUEST_MESSAGE, &[148.0]))?;
             }
             last_req = Some(Instant::now());
         }
@@ -310,10 +306,8 @@ pub fn vehicle_check(cfg: &Config) -> Result<(VehicleInfo, Result<(), BridgeErro
         .endpoint
         .parse()
         .map_err(|e| BridgeError::Config(format!("{e}")))?;
-    let sysid =
-        u8::try_from(a.sysid).map_err(|_| BridgeError::Config("autopilot.sysid > 255".into()))?;
-    let compid =
-        u8::try_from(a.compid).map_err(|_| BridgeError::Config("autopilot.compid > 255".into()))?;
+    let sysid = system_id("autopilot.sysid", a.sysid).map_err(BridgeError::Config)?;
+    let compid = system_id("autopilot.compid", a.compid).map_err(BridgeError::Config)?;
     let mut link = Link::open(&ep, sysid, compid)?;
     let info = connect(
         &mut link,

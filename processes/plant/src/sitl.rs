@@ -49,7 +49,7 @@ use netinspect_ardusub::t200::Curve;
 use netinspect_ardusub::{mix, mode, PilotInput};
 use netinspect_config::Config;
 use netinspect_mavlink::dialect::*;
-use netinspect_mavlink::{Endpoint, Link, LinkError, MavHeader, Message, Msg};
+use netinspect_mavlink::{endpoint_at, system_id, Link, LinkError, MavHeader, Message, Msg};
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::ports::Pub;
 use netinspect_runtime::time::ns;
@@ -145,12 +145,10 @@ impl Sitl {
                 "autopilot.sitl_endpoint = \"auto\": the launcher sets the port; started by hand, give udpin:HOST:PORT".into(),
             ));
         }
-        let ep: Endpoint = a
-            .sitl_endpoint
-            .parse()
-            .map_err(|e| SitlError::Config(format!("autopilot.sitl_endpoint: {e}")))?;
-        let sysid = u8::try_from(a.autopilot_sysid)
-            .map_err(|_| SitlError::Config("autopilot.autopilot_sysid > 255".into()))?;
+        let ep =
+            endpoint_at("autopilot.sitl_endpoint", &a.sitl_endpoint).map_err(SitlError::Config)?;
+        let sysid =
+            system_id("autopilot.autopilot_sysid", a.autopilot_sysid).map_err(SitlError::Config)?;
         let link = Link::open(&ep, sysid, 1)?;
         let mut params = Params::default();
         for p in &a.sitl_params {
