@@ -8,8 +8,8 @@ use crate::missions::{check_metrics, run_args};
 use crate::python::python;
 use crate::{metrics_of, mission, netinspect, run_name, text, tmp_dir};
 use netinspect_launcher::metrics::Metrics;
-use std::path::PathBuf;
-use std::process::{Child, Stdio};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
@@ -37,6 +37,23 @@ fn vehicle_events(v: &Metrics) -> Vec<(f64, f64, String)> {
     v.events_of("vehicle", "plant")
         .map(|e| (e.t_s(), e.value.unwrap_or(f64::NAN), e.text.clone()))
         .collect()
+}
+
+/// `mission` flown against the simulator: `scenario` with `--vehicle sitl`
+/// and `flags`, as run `name` into `out`.
+fn on_sitl(scenario: &str, flags: &[&str], name: &str, out: &Path) -> Command {
+    let args: Vec<&str> = ["--vehicle", "sitl"]
+        .into_iter()
+        .chain(flags.iter().copied())
+        .collect();
+    mission(scenario, &args, &run_name(name), out)
+}
+
+/// Runs `cmd` and checks that it succeeded.
+fn succeeded(cmd: &mut Command) -> Output {
+    let o = cmd.output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    o
 }
 
 fn stop(mut c: Child) {
@@ -92,16 +109,11 @@ fn pymavlink_checks_the_wire_and_the_pilots_takeover_wins() {
     .unwrap();
     assert_eq!(line.trim(), "ready");
     let mission_out = out.join("run");
-    let o = mission(
-        "T1",
-        &["--vehicle", "sitl", "--json"],
-        &run_name("tap"),
-        &mission_out,
-    )
-    .args(via(a, b))
-    .args(["--set", "mission.max_duration_s=60"])
-    .output()
-    .unwrap();
+    let o = on_sitl("T1", &["--json"], "tap", &mission_out)
+        .args(via(a, b))
+        .args(["--set", "mission.max_duration_s=60"])
+        .output()
+        .unwrap();
     stop(tap);
     assert!(o.status.success(), "{}", text(&o));
     let r: serde_json::Value =
@@ -196,17 +208,11 @@ fn t1_through_mavproxy_is_the_same_run() {
 #[test]
 fn a_lossy_slow_link_still_flies_the_lap() {
     let out = tmp_dir("lossy");
-    let o = mission(
-        "T1",
-        &["--vehicle", "sitl", "--json"],
-        &run_name("lossy"),
-        &out,
-    )
-    .args(["--set", "autopilot.sitl_loss_share=0.1"])
-    .args(["--set", "autopilot.sitl_latency_s=0.05"])
-    .output()
-    .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    let o = succeeded(
+        on_sitl("T1", &["--json"], "lossy", &out)
+            .args(["--set", "autopilot.sitl_loss_share=0.1"])
+            .args(["--set", "autopilot.sitl_latency_s=0.05"]),
+    );
     let v = metrics_of(&o);
     assert!(v.laps_completed >= 1, "{v:?}");
     let ss = v.d_actual_steady_state_m.unwrap();
@@ -223,16 +229,15 @@ fn a_lossy_slow_link_still_flies_the_lap() {
 #[test]
 fn a_cut_link_goes_neutral_holds_and_resumes() {
     let out = tmp_dir("cut");
-    let o = mission("T1", &["--vehicle", "sitl", "--json"], &run_name("cut"), &out)
-        .args(["--set", "autopilot.sitl_cut_at_s=60"])
-        .args(["--set", "autopilot.sitl_cut_for_s=3"])
-        .args([
-            "--set",
-            "autopilot.sitl_params=[\"JS_GAIN_DEFAULT=1\",\"FS_PILOT_TIMEOUT=0.5\",\"FS_PILOT_INPUT=1\"]",
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    let o = succeeded(
+        on_sitl("T1", &["--json"], "cut", &out)
+            .args(["--set", "autopilot.sitl_cut_at_s=60"])
+            .args(["--set", "autopilot.sitl_cut_for_s=3"])
+            .args([
+                "--set",
+                "autopilot.sitl_params=[\"JS_GAIN_DEFAULT=1\",\"FS_PILOT_TIMEOUT=0.5\",\"FS_PILOT_INPUT=1\"]",
+            ]),
+    );
     let stderr = String::from_utf8_lossy(&o.stderr);
     let neutral_s: f64 = stderr
         .lines()
@@ -355,15 +360,12 @@ fn vehicle_check_reports_and_refuses_with_the_reason() {
 #[test]
 fn realtime_through_the_simulator() {
     let out = tmp_dir("rt-sitl");
-    let o = mission(
+    let o = succeeded(&mut on_sitl(
         "smoke",
-        &["--vehicle", "sitl", "--realtime", "--json"],
-        &run_name("rt-sitl"),
+        &["--realtime", "--json"],
+        "rt-sitl",
         &out,
-    )
-    .output()
-    .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    ));
     let v = metrics_of(&o);
     assert!(v.detections_total >= 20, "{v:?}");
     assert_eq!(v.detections_total, v.detections_valid, "{v:?}");
@@ -391,18 +393,12 @@ fn realtime_through_the_simulator() {
 #[test]
 fn a_leak_ends_the_flight_at_the_surface() {
     let out = tmp_dir("leak");
-    let o = mission(
-        "T1",
-        &["--vehicle", "sitl", "--json"],
-        &run_name("leak"),
-        &out,
-    )
-    .args(["--set", "autopilot.sitl_leak_at_s=60"])
-    .args(["--set", "autopilot.abort_action=\"surface\""])
-    .args(["--set", "mission.max_duration_s=80"])
-    .output()
-    .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    let o = succeeded(
+        on_sitl("T1", &["--json"], "leak", &out)
+            .args(["--set", "autopilot.sitl_leak_at_s=60"])
+            .args(["--set", "autopilot.abort_action=\"surface\""])
+            .args(["--set", "mission.max_duration_s=80"]),
+    );
     let v = metrics_of(&o);
     let ev = vehicle_events(&v);
     let abort = ev
@@ -430,31 +426,20 @@ fn a_leak_ends_the_flight_at_the_surface() {
 #[test]
 fn the_bridge_arms_only_when_told_and_confirmed() {
     let out = tmp_dir("noarm");
-    let o = mission(
-        "smoke",
-        &["--vehicle", "sitl", "--json"],
-        &run_name("noarm"),
-        &out,
-    )
-    .args(["--set", "autopilot.sitl_pilot_arms=false"])
-    .args(["--set", "mission.max_duration_s=5"])
-    .output()
-    .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    let o = succeeded(
+        on_sitl("smoke", &["--json"], "noarm", &out)
+            .args(["--set", "autopilot.sitl_pilot_arms=false"])
+            .args(["--set", "mission.max_duration_s=5"]),
+    );
     let ev = vehicle_events(&metrics_of(&o));
     assert!(ev.is_empty(), "nobody armed, nothing engaged: {ev:?}");
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(stderr.contains(" 0 pilot inputs sent"), "{stderr}");
 
-    let o = mission(
-        "smoke",
-        &["--vehicle", "sitl", "--arm"],
-        &run_name("arm-no"),
-        &out,
-    )
-    .stdin(Stdio::null())
-    .output()
-    .unwrap();
+    let o = on_sitl("smoke", &["--arm"], "arm-no", &out)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
     assert!(!o.status.success());
     assert!(
         String::from_utf8_lossy(&o.stderr).contains("needs a confirmation"),
@@ -463,16 +448,10 @@ fn the_bridge_arms_only_when_told_and_confirmed() {
     );
 
     let out = tmp_dir("arm");
-    let o = mission(
-        "smoke",
-        &["--vehicle", "sitl", "--arm", "--yes", "--json"],
-        &run_name("arm"),
-        &out,
-    )
-    .args(["--set", "autopilot.sitl_pilot_arms=false"])
-    .output()
-    .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    let o = succeeded(
+        on_sitl("smoke", &["--arm", "--yes", "--json"], "arm", &out)
+            .args(["--set", "autopilot.sitl_pilot_arms=false"]),
+    );
     let ev = vehicle_events(&metrics_of(&o));
     assert!(ev.first().is_some_and(|e| e.2.contains("--arm")), "{ev:?}");
     let engaged = ev
