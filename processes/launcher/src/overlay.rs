@@ -351,6 +351,15 @@ mod tests {
         }
     }
 
+    /// A valid measurement of a centre 8 m dead ahead.
+    fn valid_8m_ahead() -> NetMeasurement {
+        NetMeasurement {
+            center_m: [8.0, 0.0],
+            valid: 1,
+            ..Default::default()
+        }
+    }
+
     #[test]
     fn a_point_straight_ahead_is_in_the_middle_column_at_its_range_bin() {
         let g = geometry();
@@ -368,11 +377,7 @@ mod tests {
     fn the_circle_is_drawn_at_the_range_where_each_beam_meets_it() {
         let g = geometry();
         // A circle of radius 3 m centred 8 m ahead: the nearest point 5 m ahead.
-        let m = NetMeasurement {
-            center_m: [8.0, 0.0],
-            valid: 1,
-            ..Default::default()
-        };
+        let m = valid_8m_ahead();
         let a = annotations(&g, &m, 3.0, &[], 0.2);
         let strips = a["points"].as_array().unwrap();
         assert_eq!(strips.len(), 1);
@@ -405,10 +410,8 @@ mod tests {
         // dead ahead), four in all; the map's four posts are behind the
         // vehicle (not drawn).
         let m = NetMeasurement {
-            center_m: [8.0, 0.0],
-            valid: 1,
             post_phase_rad: std::f64::consts::PI,
-            ..Default::default()
+            ..valid_8m_ahead()
         };
         let behind = [[-50.0, 0.0], [-50.0, 1.0], [-51.0, 0.0], [-50.0, -1.0]];
         let a = annotations(&g, &m, 3.0, &behind, 0.2);
