@@ -64,6 +64,13 @@ fn f3(v: Option<f64>) -> String {
     }
 }
 
+/// A loop's variable and its reference in the series: the axis label,
+/// their names, and each one's column.
+type Tracked = (&'static str, [&'static str; 2], [fn(&Sample) -> f64; 2]);
+const SURGE: Tracked = ("u [m/s]", ["u", "u_d"], [|r| r.u_mps, |r| r.surge_ref_mps]);
+const SWAY: Tracked = ("v [m/s]", ["v", "v_d"], [|r| r.v_mps, |r| r.sway_ref_mps]);
+const DEPTH: Tracked = ("z [m]", ["z", "z_d"], [|r| r.z_m, |r| r.depth_ref_m]);
+
 /// Writes the report and plots of one run folder.
 pub fn generate(dir: &Path) -> Result<Report> {
     let series_path = dir.join("series.csv");
@@ -128,35 +135,39 @@ pub fn generate(dir: &Path) -> Result<Report> {
         .line("thruster 1", zip(&t, &col(|r| r.rpm[1])))
         .line("thruster 2", zip(&t, &col(|r| r.rpm[2])))
         .line("thruster 3", zip(&t, &col(|r| r.rpm[3])));
+    // A loop's variable against its reference, titled `title`.
+    let versus = |title: &str, (axis, names, of): Tracked| {
+        Plot::new(title, "t [s]", axis)
+            .line(names[0], zip(&t, &col(of[0])))
+            .dashed(names[1], zip(&t, &col(of[1])))
+    };
+    // Yaw and desired yaw, degrees by `angle` (wrapped to ±180° or to 0–360°).
+    let yaw = |title, angle: &dyn Fn(fn(&Sample) -> f64) -> Vec<f64>| {
+        Plot::new(title, "t [s]", "ψ [deg]")
+            .line("ψ", zip(&t, &angle(|r| r.yaw_rad)))
+            .dashed("ψ_d", zip(&t, &angle(|r| r.yaw_d_rad)))
+            .break_jumps(180.0)
+    };
     if steps {
         figs.push((
             "step_surge",
             "Surge step response (cf. thesis Fig. 6.4a)".into(),
-            Plot::new("Surge step response", "t [s]", "u [m/s]")
-                .line("u", zip(&t, &col(|r| r.u_mps)))
-                .dashed("u_d", zip(&t, &col(|r| r.surge_ref_mps))),
+            versus("Surge step response", SURGE),
         ));
         figs.push((
             "step_sway",
             "Sway step response (cf. thesis Fig. 6.4b)".into(),
-            Plot::new("Sway step response", "t [s]", "v [m/s]")
-                .line("v", zip(&t, &col(|r| r.v_mps)))
-                .dashed("v_d", zip(&t, &col(|r| r.sway_ref_mps))),
+            versus("Sway step response", SWAY),
         ));
         figs.push((
             "step_yaw",
             "Yaw step response (cf. thesis Fig. 6.5a)".into(),
-            Plot::new("Yaw step response", "t [s]", "ψ [deg]")
-                .line("ψ", zip(&t, &deg180(|r| r.yaw_rad)))
-                .dashed("ψ_d", zip(&t, &deg180(|r| r.yaw_d_rad)))
-                .break_jumps(180.0),
+            yaw("Yaw step response", &deg180),
         ));
         figs.push((
             "step_depth",
             "Depth step response (cf. thesis Fig. 6.5b)".into(),
-            Plot::new("Depth step response", "t [s]", "z [m]")
-                .line("z", zip(&t, &col(|r| r.z_m)))
-                .dashed("z_d", zip(&t, &col(|r| r.depth_ref_m))),
+            versus("Depth step response", DEPTH),
         ));
         figs.push(("trajectory", "Trajectory in the x-y plane".into(), traj));
         figs.push(("rpm", "Horizontal thruster RPM commands".into(), rpm));
@@ -187,26 +198,17 @@ pub fn generate(dir: &Path) -> Result<Report> {
         figs.push((
             "surge",
             "Surge velocity and its reference (cf. Fig. 6.9)".into(),
-            Plot::new("Surge", "t [s]", "u [m/s]")
-                .line("u", zip(&t, &col(|r| r.u_mps)))
-                .dashed("u_d", zip(&t, &col(|r| r.surge_ref_mps))),
+            versus("Surge", SURGE),
         ));
         figs.push((
             "sway",
             "Sway velocity and its reference (cf. Fig. 6.10)".into(),
-            Plot::new("Sway", "t [s]", "v [m/s]")
-                .line("v", zip(&t, &col(|r| r.v_mps)))
-                .dashed("v_d", zip(&t, &col(|r| r.sway_ref_mps))),
+            versus("Sway", SWAY),
         ));
         figs.push((
             "yaw",
             "Yaw ψ and desired yaw ψ_d (cf. Fig. 6.11)".into(),
-            Plot::new("Yaw", "t [s]", "ψ [deg]")
-                .line("ψ", zip(&t, &deg(|r| r.yaw_rad)))
-                .dashed("ψ_d", zip(&t, &deg(|r| r.yaw_d_rad)))
-                .break_jumps(180.0)
-                .y_range(0.0, 360.0)
-                .y_step(60.0),
+            yaw("Yaw", &deg).y_range(0.0, 360.0).y_step(60.0),
         ));
         // Yaw reference error (Eq. 6.10) while references were in force.
         let has_refs = refs_in_force(&s);
@@ -232,9 +234,7 @@ pub fn generate(dir: &Path) -> Result<Report> {
         figs.push((
             "depth",
             "Depth and its reference (cf. Fig. 6.37)".into(),
-            Plot::new("Depth", "t [s]", "z [m]")
-                .line("z", zip(&t, &col(|r| r.z_m)))
-                .dashed("z_d", zip(&t, &col(|r| r.depth_ref_m))),
+            versus("Depth", DEPTH),
         ));
         figs.push((
             "rpm",
@@ -347,38 +347,22 @@ fn trajectory_plot(cfg: &Config, x: &[f64], y: &[f64]) -> Plot {
 /// the thesis's it is compared with.
 fn metric_rows(m: &Metrics) -> Vec<(&'static str, String, Option<Metric>)> {
     let n = |x: u64| x.to_string();
+    // A metric the thesis gives: its value as the comparison reads it.
+    let compared = |label, c: Metric| (label, f3(c.of(m)), Some(c));
     vec![
-        (
-            "measured distance d RMSE [m]",
-            f3(m.d_rmse_m),
-            Some(Metric::DRmse),
-        ),
-        (
-            "actual distance d_actual RMSE [m]",
-            f3(m.d_actual_rmse_m),
-            Some(Metric::DActualRmse),
-        ),
-        (
+        compared("measured distance d RMSE [m]", Metric::DRmse),
+        compared("actual distance d_actual RMSE [m]", Metric::DActualRmse),
+        compared(
             "d_actual steady-state error [m]",
-            f3(m.d_actual_steady_state_m),
-            Some(Metric::DActualSteadyState),
+            Metric::DActualSteadyState,
         ),
         ("d steady-state error [m]", f3(m.d_steady_state_m), None),
-        (
+        compared(
             "yaw reference error ψ_d − ψ_ideal RMSE [°]",
-            f3(m.yaw_ref_error_rmse_deg),
-            Some(Metric::YawRefErrorRmse),
+            Metric::YawRefErrorRmse,
         ),
-        (
-            "surge u RMSE [m/s]",
-            f3(m.surge_rmse_mps),
-            Some(Metric::SurgeRmse),
-        ),
-        (
-            "sway v RMSE [m/s]",
-            f3(m.sway_rmse_mps),
-            Some(Metric::SwayRmse),
-        ),
+        compared("surge u RMSE [m/s]", Metric::SurgeRmse),
+        compared("sway v RMSE [m/s]", Metric::SwayRmse),
         (
             "yaw ψ − ψ_ideal (to the net's normal) RMSE after the approach [°]",
             f3(m.yaw_to_normal_rmse_deg),
