@@ -567,12 +567,19 @@ pub(crate) mod tests {
         std::fs::write(dir.join("metrics.json"), metrics.to_string()).unwrap();
     }
 
+    /// The report of a synthetic run of `scenario`, in a fresh temporary
+    /// folder named after `tag`.
+    fn generated(tag: &str, scenario: &str) -> (PathBuf, Report) {
+        let dir = std::env::temp_dir().join(format!("netinspect-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        synthetic_run(&dir, scenario);
+        let r = generate(&dir).unwrap();
+        (dir, r)
+    }
+
     #[test]
     fn report_of_a_synthetic_run() {
-        let dir = std::env::temp_dir().join(format!("netinspect-report-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        synthetic_run(&dir, "T1");
-        let r = generate(&dir).unwrap();
+        let (dir, r) = generated("report", "T1");
         assert_eq!(r.report, dir.join("report.md"));
         let md = std::fs::read_to_string(&r.report).unwrap();
         assert!(md.contains("# Mission report: T1"));
@@ -608,10 +615,7 @@ pub(crate) mod tests {
 
     #[test]
     fn report_of_steps() {
-        let dir = std::env::temp_dir().join(format!("netinspect-steps-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        synthetic_run(&dir, "steps");
-        let r = generate(&dir).unwrap();
+        let (dir, r) = generated("steps", "steps");
         let names: Vec<String> = r
             .plots
             .iter()
