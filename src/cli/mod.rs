@@ -275,9 +275,10 @@ struct DetectArgs {
     /// fan: the sonar's pixel X,Y (x right, y down; required).
     #[arg(long, allow_hyphen_values = true)]
     apex_px: Option<String>,
-    /// fan: metres per pixel of the display (required).
+    /// fan: metres per pixel of the display (required): S, or X,Y for a
+    /// display whose pixels are not square (across, down).
     #[arg(long)]
-    m_per_px: Option<f64>,
+    m_per_px: Option<String>,
     /// polar: the first row is the farthest; fan: range grows down the
     /// image (the apex at the top).
     #[arg(long)]

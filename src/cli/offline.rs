@@ -24,7 +24,7 @@ pub(super) fn image_layout(
     fov_deg: Option<f64>,
     range_m: Option<&str>,
     apex_px: Option<&str>,
-    m_per_px: Option<f64>,
+    m_per_px: Option<&str>,
     flip: bool,
     mirror: bool,
 ) -> Result<tools::offline::ImageLayout> {
@@ -97,11 +97,7 @@ pub(super) fn image_layout(
         bail!("{what}");
     };
     let apex = Some(parse_floats(apex_s, 2, "--apex-px").map(|v| [v[0], v[1]])?);
-    if let Some(s) = m_per_px {
-        if !(s.is_finite() && s > 0.0) {
-            bail!("--m-per-px {s}: the scale must be > 0");
-        }
-    }
+    let m_per_px = m_per_px.map(m_per_px_of).transpose()?;
     Ok(ImageLayout::Fan {
         fov_rad,
         range_max_m,
@@ -110,6 +106,18 @@ pub(super) fn image_layout(
         flip,
         mirror,
     })
+}
+
+/// `--m-per-px S` (square pixels) or `X,Y` (across, down), each > 0.
+fn m_per_px_of(s: &str) -> Result<[f64; 2]> {
+    let n = s.split(',').count();
+    let what = "--m-per-px (S, or X,Y across and down)";
+    let v = tools::offline::parse_floats(s, if n == 1 { 1 } else { 2 }, what)?;
+    let xy = [v[0], *v.get(1).unwrap_or(&v[0])];
+    if !xy.iter().all(|m| *m > 0.0) {
+        bail!("--m-per-px {s}: each scale must be > 0 m per pixel");
+    }
+    Ok(xy)
 }
 
 /// `detect --layout`.
@@ -189,7 +197,7 @@ pub(super) fn detect(j: bool, a: DetectArgs) -> Result<()> {
         fov_deg,
         range_m.as_deref(),
         apex_px.as_deref(),
-        m_per_px,
+        m_per_px.as_deref(),
         flip_range,
         mirror,
     )?;

@@ -233,6 +233,43 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
         (x - truth[0]).hypot(y - truth[1]) < 0.25,
         "{v} vs {truth:?}"
     );
+    // A display whose pixels are not square: 4/3 taller than wide, read
+    // with the scale across and down.
+    let tall = image::imageops::rotate180(&image::imageops::resize(
+        &img,
+        768,
+        1196,
+        image::imageops::FilterType::Triangle,
+    ));
+    let tall_png = d.join("tall.png");
+    tall.save(&tall_png).unwrap();
+    let fan = |m_per_px: &str| {
+        detect(
+            &tall_png,
+            &[
+                "--layout",
+                "fan",
+                "--flip-range",
+                "--mirror",
+                "--fov-deg",
+                "60",
+                "--range-m",
+                "15",
+                "--apex-px",
+                "384,0",
+                "--m-per-px",
+                m_per_px,
+            ],
+        )
+    };
+    let v = fan("0.016722408,0.012541806");
+    let x = v["center_m"][0].as_f64().unwrap();
+    let y = v["center_m"][1].as_f64().unwrap();
+    assert_eq!(v["valid"], true, "{v}");
+    assert!(
+        (x - truth[0]).hypot(y - truth[1]) < 0.25,
+        "non-square pixels: {v} vs {truth:?}"
+    );
     // The flags of an image layout without one, and an image of another
     // size read as the canvas: errors that say what to do.
     for (args, says) in [
@@ -254,6 +291,21 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
                 "0",
             ],
             "--m-per-px",
+        ),
+        (
+            vec![
+                "--layout",
+                "fan",
+                "--fov-deg",
+                "60",
+                "--range-m",
+                "15",
+                "--apex-px",
+                "384,0",
+                "--m-per-px",
+                "0.02,0",
+            ],
+            "each scale must be > 0",
         ),
         // The image's geometry is required, never the scenario's sonar's.
         (vec!["--layout", "polar", "--range-m", "0,15"], "--fov-deg"),

@@ -362,9 +362,9 @@ pub enum ImageLayout {
         /// The sonar's pixel; `None`: the middle of the bottom edge (of the
         /// top edge with `flip`), as on this project's canvas.
         apex_px: Option<[f64; 2]>,
-        /// Metres per pixel; `None`: the range over the apex's distance to
-        /// the far edge of the image.
-        m_per_px: Option<f64>,
+        /// Metres per pixel across and down the image; `None`: the range
+        /// over the apex's distance to the far edge of the image, both ways.
+        m_per_px: Option<[f64; 2]>,
         /// Range grows down the image (the apex at the top).
         flip: bool,
         /// Starboard is to the left.
@@ -439,7 +439,7 @@ impl ImageLayout {
             } => {
                 let apex = apex_px.unwrap_or([w as f64 / 2.0, if flip { 0.0 } else { h as f64 }]);
                 let far_px = if flip { h as f64 - apex[1] } else { apex[1] };
-                let m_per_px = m_per_px.unwrap_or(range_max_m / far_px.max(1.0));
+                let m_per_px = m_per_px.unwrap_or([range_max_m / far_px.max(1.0); 2]);
                 netinspect_sonar_adapters::fan_image_to_frame(
                     &netinspect_sonar_adapters::FanImage {
                         width: w,

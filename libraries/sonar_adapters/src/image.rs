@@ -58,8 +58,9 @@ pub struct FanImage<'a> {
     /// The sonar's position on the image, pixels (x right, y down; this
     /// project's canvas: (256, 598)).
     pub apex_px: [f64; 2],
-    /// Scale, metres per pixel (the same along both axes).
-    pub m_per_px: f64,
+    /// Scale, metres per pixel across (x) and down (y) the image: a display
+    /// whose pixels are not square has two.
+    pub m_per_px: [f64; 2],
     /// Horizontal field of view, rad.
     pub fov_rad: f64,
     /// Maximum range shown, m.
@@ -192,11 +193,11 @@ pub fn fan_image_to_frame(
             reason,
         })
     };
-    if !(img.m_per_px.is_finite() && img.m_per_px > 0.0) {
+    if !img.m_per_px.iter().all(|s| s.is_finite() && *s > 0.0) {
         return bad(
             "m_per_px",
-            img.m_per_px.to_string(),
-            "the scale must be finite and > 0",
+            format!("{:?}", img.m_per_px),
+            "each scale (x, y) must be finite and > 0",
         );
     }
     if !(img.range_max_m.is_finite() && img.range_max_m > 0.0) {
@@ -213,7 +214,10 @@ pub fn fan_image_to_frame(
             "the apex must be finite",
         );
     }
-    let n_samples = (img.range_max_m / img.m_per_px).round() as usize;
+    // One range sample and one beam per pixel of the finer axis.
+    let [mx, my] = img.m_per_px;
+    let fine = mx.min(my);
+    let n_samples = (img.range_max_m / fine).round() as usize;
     if n_samples < 2 {
         return Err(AdapterError::TooFewBins {
             found: n_samples,
@@ -221,7 +225,7 @@ pub fn fan_image_to_frame(
         });
     }
     let step = img.range_max_m / n_samples as f64;
-    let arc_px = img.fov_rad * img.range_max_m / img.m_per_px;
+    let arc_px = img.fov_rad * img.range_max_m / fine;
     let nb = ((arc_px.round() as usize) + 1).clamp(2, MAX_BEAMS);
     let az = even_azimuths(nb, img.fov_rad);
     let (w, h) = (img.width, img.height);
@@ -245,11 +249,11 @@ pub fn fan_image_to_frame(
     let mut polar = vec![0u8; n_samples * nb];
     if w > 0 && h > 0 {
         for (s, row) in polar.chunks_exact_mut(nb).enumerate() {
-            let r_px = s as f64 * step / img.m_per_px;
+            let (rx_px, ry_px) = (s as f64 * step / mx, s as f64 * step / my);
             for (cell, [sin, cos]) in row.iter_mut().zip(&trig) {
                 *cell = bilinear(
-                    img.apex_px[0] + sx * r_px * sin,
-                    img.apex_px[1] + sy * r_px * cos,
+                    img.apex_px[0] + sx * rx_px * sin,
+                    img.apex_px[1] + sy * ry_px * cos,
                 );
             }
         }

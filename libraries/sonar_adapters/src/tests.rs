@@ -883,7 +883,7 @@ fn a_fan_image_keeps_each_echo_at_its_range_and_bearing() {
         height: h,
         grey: &grey,
         apex_px: apex,
-        m_per_px: s,
+        m_per_px: [s, s],
         fov_rad: 90.0 * DEG,
         range_max_m: 9.0,
         range_down: false,
@@ -920,6 +920,54 @@ fn a_fan_image_keeps_each_echo_at_its_range_and_bearing() {
     assert!((f64::from(f.beam_azimuth_rad[beam]) + az).abs() <= 0.6 * DEG);
 }
 
+/// A display whose pixels are not square: 0.05 m across, 0.03 m down; the
+/// echo comes back at its range and bearing.
+#[test]
+fn a_fan_image_with_non_square_pixels_keeps_its_echo_in_place() {
+    let (w, h) = (300, 320);
+    let (r, az) = (6.0, -25.0 * DEG);
+    let ([mx, my], apex) = ([0.05, 0.03], [150.0, 310.0]);
+    let (x, y) = (apex[0] + r * az.sin() / mx, apex[1] - r * az.cos() / my);
+    let mut grey = vec![0u8; w * h];
+    for dy in -2..=2 {
+        for dx in -1..=1 {
+            let (xi, yi) = (
+                (x.round() as i64 + dx) as usize,
+                (y.round() as i64 + dy) as usize,
+            );
+            grey[yi * w + xi] = 250;
+        }
+    }
+    let img = FanImage {
+        width: w,
+        height: h,
+        grey: &grey,
+        apex_px: apex,
+        m_per_px: [mx, my],
+        fov_rad: 90.0 * DEG,
+        range_max_m: 9.0,
+        range_down: false,
+        starboard_left: false,
+    };
+    let mut f = SonarFrame::new_boxed();
+    fan_image_to_frame(&img, &meta(), &ConvertOptions::default(), &mut f).unwrap();
+    // One sample per pixel of the finer axis.
+    assert_eq!(f.n_bins, 300);
+    let nb = f.n_beams as usize;
+    let (bin, beam) = (0..f.n_bins as usize * nb)
+        .max_by_key(|&i| f.data[i])
+        .map(|i| (i / nb, i % nb))
+        .unwrap();
+    let r_found = f.range_start_m + bin as f64 * f.range_step_m;
+    let az_found = f64::from(f.beam_azimuth_rad[beam]);
+    assert!((r_found - r).abs() <= 0.06, "range {r_found}");
+    assert!(
+        (az_found - az).abs() <= 0.6 * DEG,
+        "azimuth {}",
+        az_found / DEG
+    );
+}
+
 #[test]
 fn image_geometry_errors_name_what_was_wrong() {
     let grey = vec![0u8; 64 * 64];
@@ -949,7 +997,7 @@ fn image_geometry_errors_name_what_was_wrong() {
         height: 64,
         grey: &grey,
         apex_px: [32.0, 63.0],
-        m_per_px: 0.0,
+        m_per_px: [0.05, 0.0],
         fov_rad: 60.0 * DEG,
         range_max_m: 3.0,
         range_down: false,
