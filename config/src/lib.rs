@@ -635,6 +635,10 @@ impl SceneConfig {
 pub struct SonarConfig {
     /// `sim`, `replay:FILE` or `external`.
     pub producer: SonarProducer,
+    /// `producer = "external"` in lockstep: how long the first tick waits
+    /// for the outside producer to join, s (0: start at once and hold).
+    #[serde(default = "external_wait_s")]
+    pub external_wait_s: f64,
     /// Operating frequency, Hz.
     pub frequency_hz: f64,
     /// Horizontal field of view, degrees.
@@ -691,6 +695,10 @@ pub struct SonarConfig {
 
 fn one_thread() -> u32 {
     1
+}
+
+fn external_wait_s() -> f64 {
+    30.0
 }
 
 impl SonarConfig {

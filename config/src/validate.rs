@@ -501,6 +501,7 @@ fn sonar(k: &mut Checker, so: &SonarConfig) {
     }
     k.u("sonar.rays_per_beam", so.rays_per_beam, 1, 64);
     k.u("sonar.render_threads", so.render_threads, 1, 16);
+    k.f("sonar.external_wait_s", so.external_wait_s, 0.0, 3600.0);
     k.f(
         "sonar.absorption_db_per_m",
         so.absorption_db_per_m,

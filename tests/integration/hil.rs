@@ -65,50 +65,47 @@ fn replay_of_a_missing_or_bad_file_is_a_clear_error() {
     assert!(e.contains("expected sim, external or replay"), "{e}");
 }
 
-/// `--sonar external` fed by the Python producer (iceoryx2 from PyPI) with
-/// the frames the Rust producer rendered: the detector's measurements equal
-/// those of the same frames through the Rust producer. Before the producer
-/// joins, the stack holds and says it waits for frames; then the mission
-/// proceeds.
-#[test]
-fn python_producer_frames_give_the_rust_producer_measurements() {
+/// A mission with `--sonar external` (and `extra` arguments) fed by the
+/// Python producer (iceoryx2 from PyPI) with the frames of `reference`'s
+/// recording, the producer started once the mission's log has a line
+/// containing `start_when` (read as it comes, not after a fixed sleep: a
+/// loaded machine starts the stack slower). Returns the mission's output
+/// (its log in stderr) and folder.
+fn with_python_producer(
+    name: &str,
+    reference: &Path,
+    extra: &[&str],
+    start_when: &'static str,
+) -> (std::process::Output, TmpDir) {
     // Before the stack starts: the first call creates the virtual environment.
     let mut producer = crate::python::python();
-    let a = reference_run("py-src");
-    let (run, b) = run_and_dir("py-dst");
-    let args = ["--quiet", "--json", "--sonar", "external"];
-    let mission = spawned(&mut mission("smoke", &args, &run, &b), Stdio::piped());
-    // Let the stack hold without frames (paced at wall time until the
-    // producer joins) until the detector says it waits for them: read its
-    // log as it comes, not after a fixed sleep (a loaded machine starts the
-    // stack slower).
-    let mut mission = mission;
+    let (run, b) = run_and_dir(name);
+    let mut args = vec!["--quiet", "--json", "--sonar", "external"];
+    args.extend_from_slice(extra);
+    let mut mission = spawned(&mut mission("smoke", &args, &run, &b), Stdio::piped());
     let stderr = mission.stderr.take().unwrap();
-    let (waiting_tx, waiting_rx) = std::sync::mpsc::sync_channel::<()>(1);
+    let (seen_tx, seen_rx) = std::sync::mpsc::sync_channel::<()>(1);
     let reader = std::thread::spawn(move || {
         use std::io::BufRead;
         let mut all = Vec::new();
         for line in std::io::BufReader::new(stderr).lines() {
             let Ok(line) = line else { break };
-            if line.contains("waiting for SonarFrame") {
-                let _ = waiting_tx.try_send(());
+            if line.contains(start_when) {
+                let _ = seen_tx.try_send(());
             }
             all.extend_from_slice(line.as_bytes());
             all.push(b'\n');
         }
         all
     });
-    let waited = waiting_rx.recv_timeout(Duration::from_secs(60));
-    assert!(
-        waited.is_ok(),
-        "the detector never said it waits for frames"
-    );
+    let seen = seen_rx.recv_timeout(Duration::from_secs(60));
+    assert!(seen.is_ok(), "the mission never logged `{start_when}`");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/python/sonar_producer.py");
     let started = Instant::now();
     let producer = producer
         .arg(&script)
         .args(["--run", &run, "--mcap"])
-        .arg(a.join("recording.mcap"))
+        .arg(reference.join("recording.mcap"))
         .output()
         .unwrap();
     let mut o = mission.wait_with_output().unwrap();
@@ -120,6 +117,50 @@ fn python_producer_frames_give_the_rust_producer_measurements() {
         text(&producer)
     );
     assert!(o.status.success(), "{}", text(&o));
+    (o, b)
+}
+
+/// An outside producer started while the stack waits for it before its
+/// first tick (`sonar.external_wait_s`, issue 33 item 5) is in the barrier
+/// from t = 0: two runs of it give the same measurements, stamps included,
+/// and both are the measurements of the same frames through the Rust
+/// producer.
+#[test]
+fn python_producer_joining_before_the_first_tick_is_reproducible() {
+    let a = reference_run("py-ref");
+    let wait = "before the first tick";
+    let runs: Vec<_> = ["py-first", "py-second"]
+        .iter()
+        .map(|n| with_python_producer(n, &a, &[], wait))
+        .collect();
+    let ra = measurements(&a);
+    for (o, b) in &runs {
+        let log = text(o);
+        assert!(
+            log.contains("is in the barrier from the first tick"),
+            "{log}"
+        );
+        let rb = measurements(b);
+        assert_eq!(rb.len(), ra.len(), "{log}");
+        assert!(rb.len() >= 10, "only {} measurements: {log}", rb.len());
+        assert!(rb == ra, "the measurements differ from the reference run's");
+    }
+    assert!(measurements(&runs[0].1) == measurements(&runs[1].1));
+}
+
+/// With `sonar.external_wait_s = 0` the stack starts at once: before the
+/// producer joins it holds and says it waits for frames; then the mission
+/// proceeds, and the detector's measurements equal those of the same
+/// frames through the Rust producer (the stamps shifted by the hold).
+#[test]
+fn python_producer_frames_give_the_rust_producer_measurements() {
+    let a = reference_run("py-src");
+    let (o, b) = with_python_producer(
+        "py-dst",
+        &a,
+        &["--set", "sonar.external_wait_s=0"],
+        "waiting for SonarFrame",
+    );
     let log = text(&o);
     assert!(log.contains("waiting for SonarFrame"), "{log}");
     assert!(log.contains("sonar joins the lockstep barrier"), "{log}");

@@ -41,7 +41,9 @@ pub enum OculusError {
         expected: &'static str,
     },
     /// `imageOffset` points into the ping struct or its bearing table.
-    #[error("image_offset {offset} overlaps the ping struct and bearing table, which end at byte {min}")]
+    #[error(
+        "image_offset {offset} overlaps the ping struct and bearing table, which end at byte {min}"
+    )]
     ImageOverlapsBearings { offset: u32, min: usize },
     /// `imageOffset + imageSize` lies past the end of the message.
     #[error("image (image_offset {offset}, image_size {size}) extends past the end of the {message_len}-byte message")]

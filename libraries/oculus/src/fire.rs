@@ -174,8 +174,14 @@ impl SimpleFire {
     /// Header (`msgId` 0x15, `msgVersion` 0, `payloadSize` 37) and payload.
     pub fn encode(&self, src: u16, dst: u16) -> Vec<u8> {
         let mut out = Vec::with_capacity(Self::SIZE);
-        MessageHeader::new(src, dst, msg_id::SIMPLE_FIRE, Self::MSG_VERSION, V1_PAYLOAD as u32)
-            .write_to(&mut out);
+        MessageHeader::new(
+            src,
+            dst,
+            msg_id::SIMPLE_FIRE,
+            Self::MSG_VERSION,
+            V1_PAYLOAD as u32,
+        )
+        .write_to(&mut out);
         self.write_payload(&mut out);
         out
     }
@@ -228,8 +234,14 @@ impl SimpleFire2 {
     /// Header (`msgId` 0x15, `msgVersion` 2, `payloadSize` 73) and payload.
     pub fn encode(&self, src: u16, dst: u16) -> Vec<u8> {
         let mut out = Vec::with_capacity(Self::SIZE);
-        MessageHeader::new(src, dst, msg_id::SIMPLE_FIRE, Self::MSG_VERSION, V2_PAYLOAD as u32)
-            .write_to(&mut out);
+        MessageHeader::new(
+            src,
+            dst,
+            msg_id::SIMPLE_FIRE,
+            Self::MSG_VERSION,
+            V2_PAYLOAD as u32,
+        )
+        .write_to(&mut out);
         self.write_payload(&mut out);
         out
     }
@@ -363,7 +375,10 @@ mod tests {
             ping_rate: ping_rate::HIGHEST,
             network_speed: 0xff,
             gamma_correction: 127,
-            flags: flags::RANGE_AS_METERS | flags::DATA_16BIT | flags::SIMPLE_RETURN | flags::BEAMS_512,
+            flags: flags::RANGE_AS_METERS
+                | flags::DATA_16BIT
+                | flags::SIMPLE_RETURN
+                | flags::BEAMS_512,
             range_m: 12.5,
             gain_percent: 60.0,
             speed_of_sound_mps: 1500.0,
@@ -400,11 +415,17 @@ mod tests {
         assert_eq!(f64::from_le_bytes(b[29..37].try_into().unwrap()), 60.0);
         assert_eq!(f64::from_le_bytes(b[37..45].try_into().unwrap()), 1500.0);
         assert_eq!(f64::from_le_bytes(b[45..53].try_into().unwrap()), 35.0);
-        assert_eq!(u32::from_le_bytes(b[53..57].try_into().unwrap()), 0x1234_5678);
+        assert_eq!(
+            u32::from_le_bytes(b[53..57].try_into().unwrap()),
+            0x1234_5678
+        );
         assert_eq!(u32::from_le_bytes(b[57..61].try_into().unwrap()), 1);
         assert_eq!(u32::from_le_bytes(b[85..89].try_into().unwrap()), 8);
         assert_eq!(SimpleFire2::decode(&h, &b[16..]).unwrap(), f);
-        assert_eq!(FireMessage::decode(&h, &b[16..]).unwrap(), FireMessage::V2(f));
+        assert_eq!(
+            FireMessage::decode(&h, &b[16..]).unwrap(),
+            FireMessage::V2(f)
+        );
     }
 
     #[test]
@@ -416,7 +437,10 @@ mod tests {
         assert_eq!(h.payload_size, 37);
         assert_eq!(h.msg_version, 0);
         assert_eq!(SimpleFire::decode(&h, &b[16..]).unwrap(), f);
-        assert_eq!(FireMessage::decode(&h, &b[16..]).unwrap(), FireMessage::V1(f));
+        assert_eq!(
+            FireMessage::decode(&h, &b[16..]).unwrap(),
+            FireMessage::V1(f)
+        );
         assert!(f.range_is_metres());
     }
 
@@ -431,9 +455,16 @@ mod tests {
         let wrong = MessageHeader { msg_id: 0x23, ..h };
         assert!(matches!(
             SimpleFire2::decode(&wrong, &b[16..]),
-            Err(OculusError::WrongMessageId { found: 0x23, expected: 0x15, .. })
+            Err(OculusError::WrongMessageId {
+                found: 0x23,
+                expected: 0x15,
+                ..
+            })
         ));
-        let v1 = MessageHeader { msg_version: 1, ..h };
+        let v1 = MessageHeader {
+            msg_version: 1,
+            ..h
+        };
         assert!(matches!(
             SimpleFire2::decode(&v1, &b[16..]),
             Err(OculusError::UnknownVersion { found: 1, .. })

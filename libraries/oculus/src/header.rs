@@ -138,7 +138,11 @@ mod tests {
         ));
         assert!(matches!(
             MessageHeader::parse(&b[..15]),
-            Err(OculusError::Truncated { needed: 16, found: 15, .. })
+            Err(OculusError::Truncated {
+                needed: 16,
+                found: 15,
+                ..
+            })
         ));
     }
 }

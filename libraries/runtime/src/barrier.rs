@@ -90,6 +90,11 @@ pub struct ClockSpec {
     /// hand finds the stack holding, not finished); once it joins, full
     /// speed and deterministic again.
     pub pace_while_absent: Option<ProcessId>,
+    /// Lockstep: how long the first tick waits for the paced process
+    /// (`pace_while_absent`) to announce itself. One that joins within it
+    /// is in the barrier from the first tick, so the run is the same every
+    /// time (`sonar.external_wait_s`); zero: the run starts at once.
+    pub absent_wait: Duration,
 }
 
 impl ClockSpec {
@@ -117,6 +122,11 @@ impl ClockSpec {
                 ns(cfg.mission.max_duration_s)
             },
             pace_while_absent,
+            absent_wait: if pace_while_absent.is_some() {
+                Duration::from_secs_f64(cfg.sonar.external_wait_s)
+            } else {
+                Duration::ZERO
+            },
         })
     }
 }
@@ -186,6 +196,32 @@ impl Answers {
         }
     }
 
+    /// Waits up to `max` for a READY of `p` (not expected yet): it then
+    /// joins at the first tick. Returns whether it announced itself.
+    fn await_joining(&mut self, p: ProcessId, max: Duration) -> Result<bool, RuntimeError> {
+        let start = mono_ns();
+        let p = p as u32;
+        loop {
+            while let Some(a) = self.acks.take()? {
+                if a.tick_seq == TICK_ACK_READY && !self.expected.contains(&a.process) {
+                    self.joining.insert(a.process);
+                }
+            }
+            if self.joining.contains(&p) {
+                return Ok(true);
+            }
+            if shutdown::requested() {
+                return Err(RuntimeError::Shutdown);
+            }
+            let waited = Duration::from_nanos(mono_ns() - start);
+            if waited >= max {
+                return Ok(false);
+            }
+            self.acks
+                .wait((max - waited).min(Duration::from_millis(100)))?;
+        }
+    }
+
     /// The participants joining now are waited for from this tick on.
     fn admit(&mut self) {
         for p in std::mem::take(&mut self.joining) {
@@ -214,6 +250,7 @@ pub struct Clock<N: ClockNode> {
     period_ns: u64,
     end_ns: u64,
     pace_while_absent: Option<ProcessId>,
+    absent_wait: Duration,
 }
 
 impl<N: ClockNode> Clock<N> {
@@ -238,6 +275,7 @@ impl<N: ClockNode> Clock<N> {
             period_ns: ns(spec.spec.period_s).max(1),
             end_ns: spec.end_ns,
             pace_while_absent: spec.pace_while_absent,
+            absent_wait: spec.absent_wait,
         })
     }
 
@@ -249,6 +287,27 @@ impl<N: ClockNode> Clock<N> {
                 Err(RuntimeError::Shutdown) => return Ok(self.node),
                 other => {
                     other?;
+                }
+            }
+            if let Some(p) = self.pace_while_absent {
+                if !self.absent_wait.is_zero() {
+                    tracing::info!(
+                        "clock: waiting up to {:.1} s for {} (an outside producer) before the first tick",
+                        self.absent_wait.as_secs_f64(),
+                        p.name()
+                    );
+                    match self.answers.await_joining(p, self.absent_wait) {
+                        Err(RuntimeError::Shutdown) => return Ok(self.node),
+                        Ok(true) => {
+                            tracing::info!("clock: {} is in the barrier from the first tick", p.name())
+                        }
+                        Ok(false) => tracing::warn!(
+                            "clock: no {} within {:.1} s: the run starts without it (paced at the wall clock until it joins)",
+                            p.name(),
+                            self.absent_wait.as_secs_f64()
+                        ),
+                        Err(e) => return Err(e.into()),
+                    }
                 }
             }
         }
