@@ -216,6 +216,10 @@ pub enum SonarProducer {
     External,
     /// The frames of a recording (`recording.mcap`), at their instants.
     Replay(PathBuf),
+    /// A Blueprint Subsea Oculus M-series sonar over its network protocol
+    /// (`oculus:HOST[:PORT]`, port 52100 by default), or `oculus:emu`: the
+    /// project's device emulator, started by the launcher on a free port.
+    Oculus(String),
 }
 
 impl NetModel {
@@ -231,8 +235,18 @@ impl NetModel {
 }
 
 impl SonarProducer {
-    const ALLOWED: &'static str = "\"sim\", \"external\" or \"replay:FILE\"";
+    const ALLOWED: &'static str =
+        "\"sim\", \"external\", \"replay:FILE\", \"oculus:HOST[:PORT]\" or \"oculus:emu\"";
     const REPLAY_PREFIX: &'static str = "replay:";
+    const OCULUS_PREFIX: &'static str = "oculus:";
+
+    /// The device of an Oculus producer (`HOST[:PORT]` or `emu`).
+    pub fn oculus_target(&self) -> Option<&str> {
+        match self {
+            SonarProducer::Oculus(t) => Some(t),
+            _ => None,
+        }
+    }
 
     /// The recording of a replay producer.
     pub fn replay_path(&self) -> Option<&Path> {
@@ -249,6 +263,7 @@ impl fmt::Display for SonarProducer {
             SonarProducer::Sim => f.write_str("sim"),
             SonarProducer::External => f.write_str("external"),
             SonarProducer::Replay(p) => write!(f, "{}{}", Self::REPLAY_PREFIX, p.display()),
+            SonarProducer::Oculus(t) => write!(f, "{}{t}", Self::OCULUS_PREFIX),
         }
     }
 }
@@ -259,13 +274,20 @@ impl FromStr for SonarProducer {
         match s {
             "sim" => Ok(SonarProducer::Sim),
             "external" => Ok(SonarProducer::External),
-            _ => match s.strip_prefix(Self::REPLAY_PREFIX) {
-                Some(file) => Ok(SonarProducer::Replay(PathBuf::from(file))),
-                None => Err(ChoiceError {
-                    value: s.to_string(),
-                    allowed: Self::ALLOWED.to_string(),
-                }),
-            },
+            _ => {
+                if let Some(file) = s.strip_prefix(Self::REPLAY_PREFIX) {
+                    return Ok(SonarProducer::Replay(PathBuf::from(file)));
+                }
+                match s.strip_prefix(Self::OCULUS_PREFIX) {
+                    Some(t) if !t.trim().is_empty() => {
+                        Ok(SonarProducer::Oculus(t.trim().to_string()))
+                    }
+                    _ => Err(ChoiceError {
+                        value: s.to_string(),
+                        allowed: Self::ALLOWED.to_string(),
+                    }),
+                }
+            }
         }
     }
 }

@@ -639,6 +639,24 @@ pub struct SonarConfig {
     /// for the outside producer to join, s (0: start at once and hold).
     #[serde(default = "external_wait_s")]
     pub external_wait_s: f64,
+    /// `producer = "oculus:…"`: the fire's gain, percent.
+    #[serde(default = "oculus_gain_percent")]
+    pub oculus_gain_percent: f64,
+    /// The fire's gamma correction (0–255; 127 ≈ 0.5).
+    #[serde(default = "oculus_gamma")]
+    pub oculus_gamma: u8,
+    /// The fire's salinity, ppt (35 sea water, 0 fresh).
+    #[serde(default = "oculus_salinity_ppt")]
+    pub oculus_salinity_ppt: f64,
+    /// How long a fire waits for its ping (and a connection), s.
+    #[serde(default = "oculus_timeout_s")]
+    pub oculus_timeout_s: f64,
+    /// The emulator restarts (drops the link) at this run time, s (0: never).
+    #[serde(default)]
+    pub oculus_emu_restart_at_s: f64,
+    /// ... and refuses connections for this long, s.
+    #[serde(default = "oculus_emu_restart_for_s")]
+    pub oculus_emu_restart_for_s: f64,
     /// Operating frequency, Hz.
     pub frequency_hz: f64,
     /// Horizontal field of view, degrees.
@@ -699,6 +717,26 @@ fn one_thread() -> u32 {
 
 fn external_wait_s() -> f64 {
     30.0
+}
+
+fn oculus_gain_percent() -> f64 {
+    50.0
+}
+
+fn oculus_gamma() -> u8 {
+    127
+}
+
+fn oculus_salinity_ppt() -> f64 {
+    35.0
+}
+
+fn oculus_timeout_s() -> f64 {
+    2.0
+}
+
+fn oculus_emu_restart_for_s() -> f64 {
+    1.0
 }
 
 impl SonarConfig {

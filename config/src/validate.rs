@@ -503,6 +503,31 @@ fn sonar(k: &mut Checker, so: &SonarConfig) {
     k.u("sonar.render_threads", so.render_threads, 1, 16);
     k.f("sonar.external_wait_s", so.external_wait_s, 0.0, 3600.0);
     k.f(
+        "sonar.oculus_gain_percent",
+        so.oculus_gain_percent,
+        0.0,
+        100.0,
+    );
+    k.f(
+        "sonar.oculus_salinity_ppt",
+        so.oculus_salinity_ppt,
+        0.0,
+        50.0,
+    );
+    k.f("sonar.oculus_timeout_s", so.oculus_timeout_s, 0.05, 60.0);
+    k.f(
+        "sonar.oculus_emu_restart_at_s",
+        so.oculus_emu_restart_at_s,
+        0.0,
+        1e6,
+    );
+    k.f(
+        "sonar.oculus_emu_restart_for_s",
+        so.oculus_emu_restart_for_s,
+        0.0,
+        600.0,
+    );
+    k.f(
         "sonar.absorption_db_per_m",
         so.absorption_db_per_m,
         0.0,

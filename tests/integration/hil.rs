@@ -184,3 +184,59 @@ fn python_producer_frames_give_the_rust_producer_measurements() {
     let last_d: f64 = rb.last().unwrap()["d_actual_m"].parse().unwrap();
     assert!(last_d < 8.0, "vehicle did not approach: d = {last_d}");
 }
+
+/// T1 with the sonar behind the Oculus M-series protocol
+/// (`--sonar oculus:emu`: the device emulator renders each ping, the sonar
+/// fires, reads the Simple Ping Result over TCP and converts it): the
+/// thesis's T1 values, and the same ground truth every time (golden
+/// `T1@oculus`).
+#[test]
+fn t1_through_the_oculus_protocol_meets_the_thesis() {
+    let v = crate::missions::run_args("T1", &["--sonar", "oculus:emu"], "T1@oculus", "");
+    crate::missions::check_metrics("T1", &v);
+}
+
+/// The emulated sonar restarts at 8 s (drops the link, refuses connections
+/// for 1 s): the pings of 8.0 and 8.8 s give no frame, each with a named
+/// event, and the sonar is back at the next ping (within 2 pings).
+#[test]
+fn an_oculus_restart_mid_mission_recovers_within_two_pings() {
+    let (run, out) = run_and_dir("oculus-restart");
+    let o = succeeded(&mut mission(
+        "smoke",
+        &[
+            "--quiet",
+            "--json",
+            "--sonar",
+            "oculus:emu",
+            "--set",
+            "sonar.oculus_emu_restart_at_s=8.0",
+        ],
+        &run,
+        &out,
+    ));
+    let log = text(&o);
+    assert!(log.contains("oculus-emu: restarting at 8.0 s"), "{log}");
+    assert!(log.contains("answers again"), "{log}");
+    let stamps: Vec<f64> = measurements(&out)
+        .iter()
+        .map(|r| r["t_s"].parse().unwrap())
+        .collect();
+    let missing: Vec<f64> = (0..25)
+        .map(|k| k as f64 * 0.8)
+        .filter(|t| *t < stamps.last().copied().unwrap_or(0.0))
+        .filter(|t| !stamps.iter().any(|s| (s - t).abs() < 1e-6))
+        .collect();
+    assert_eq!(missing.len(), 2, "pings without a frame: {missing:?}");
+    assert!(
+        missing.iter().all(|t| (8.0..9.0).contains(t)),
+        "{missing:?}"
+    );
+    let v = metrics_of(&o);
+    let lost: Vec<_> = v
+        .events
+        .iter()
+        .filter(|e| e.text.contains("no frame: oculus"))
+        .collect();
+    assert!(!lost.is_empty(), "no event named the lost link: {v:?}");
+}

@@ -137,6 +137,22 @@ pub fn run_mission(opts: &MissionOptions) -> Result<MissionOutcome> {
         std::fs::write(&cfg_path, cfg.to_toml())
             .with_context(|| format!("writing {}", cfg_path.display()))?;
     }
+    if cfg.sonar.producer.oculus_target() == Some("emu") {
+        // The device emulator on a free loopback port: it listens there
+        // (the configured address), the sonar connects to it.
+        named_binary("oculus-emu")?;
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|s| s.local_addr())
+            .context("finding a free TCP port for the Oculus emulator")?
+            .port();
+        // The children's config names the port; the launcher's keeps
+        // `emu` (it starts the emulator).
+        let mut children_cfg = cfg.clone();
+        children_cfg.sonar.producer =
+            netinspect_config::SonarProducer::Oculus(format!("127.0.0.1:{port}"));
+        std::fs::write(&cfg_path, children_cfg.to_toml())
+            .with_context(|| format!("writing {}", cfg_path.display()))?;
+    }
     if vehicle == VehicleKind::Mavlink && !opts.realtime {
         bail!("--vehicle mavlink:… flies a real vehicle: it needs --realtime");
     }
@@ -287,6 +303,19 @@ fn run_inner(
             "bridge"
         };
         children.push(Supervised::new(ProcessId::Plant, child).labelled(label));
+    }
+    if cfg.sonar.producer.oculus_target() == Some("emu") && processes.contains(&ProcessId::Sonar) {
+        // The emulated device before the sonar that connects to it; like a
+        // vehicle simulator, its exit ends the mission.
+        let child = spawn_binary(
+            &named_binary("oculus-emu")?,
+            false,
+            run_name,
+            cfg_path,
+            opts.realtime,
+            &participants,
+        )?;
+        children.push(Supervised::new(ProcessId::Plant, child).labelled("oculus-emu"));
     }
     for p in processes.iter().filter(|p| **p != ProcessId::Plant) {
         let child = spawn(*p, run_name, cfg_path, opts.realtime, &participants)?;
@@ -451,11 +480,12 @@ fn run_inner(
         Duration::from_secs(5)
     };
     let start = Instant::now();
-    // (The ArduSub-like simulator is outside the barrier: it gets no STOP.)
+    // (The ArduSub-like simulator and the Oculus emulator are outside the
+    // barrier: they get no STOP.)
     while start.elapsed() < grace
         && !children
             .iter_mut()
-            .filter(|c| c.label != "sitl")
+            .filter(|c| c.label != "sitl" && c.label != "oculus-emu")
             .all(|c| matches!(c.child.try_wait(), Ok(Some(_))))
     {
         std::thread::sleep(Duration::from_millis(10));

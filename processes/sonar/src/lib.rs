@@ -46,6 +46,8 @@
 
 pub mod debug_view;
 
+pub mod oculus;
+pub mod oculus_emu;
 pub mod process;
 pub mod replay;
 pub mod sensor_faults;

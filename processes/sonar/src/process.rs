@@ -42,6 +42,9 @@ pub enum SonarProcessError {
     /// Replay file failure.
     #[error(transparent)]
     Replay(#[from] crate::replay::ReplayError),
+    /// The Oculus producer's set-up (its address).
+    #[error(transparent)]
+    Oculus(#[from] crate::oculus::OculusLinkError),
 }
 
 /// The sonar node: the simulator (or a replayed recording) and its ports.
@@ -54,6 +57,8 @@ pub struct SonarNode {
     ev_pub: Pub<MissionEvent>,
     sim: Simulator,
     replay: Option<crate::replay::Replay>,
+    oculus: Option<crate::oculus::OculusLink>,
+    vertical_fov_rad: f64,
     ping_seq: u64,
     last_error: Option<String>,
     faults: SensorFaultPlan,
@@ -82,6 +87,14 @@ impl SonarNode {
             }
             None => None,
         };
+        let oculus = match cfg.sonar.producer.oculus_target() {
+            Some(t) => {
+                let l = crate::oculus::OculusLink::new(t, cfg)?;
+                tracing::info!("sonar: frames from the Oculus at {}", l.addr());
+                Some(l)
+            }
+            None => None,
+        };
         let origin_ns = if ctx.mode == Mode::Realtime {
             cfg.faults.origin_mono_ns
         } else {
@@ -96,6 +109,8 @@ impl SonarNode {
             ev_pub,
             sim,
             replay,
+            oculus,
+            vertical_fov_rad: cfg.sonar.vertical_fov_deg.to_radians(),
             ping_seq: 0,
             last_error: None,
             faults: SensorFaultPlan::new(cfg, origin_ns),
@@ -135,6 +150,9 @@ impl PeriodicNode for SonarNode {
                 }
             }
             return Ok(Flow::Continue);
+        }
+        if self.oculus.is_some() {
+            return self.oculus_ping(now);
         }
         let Some(g) = self.gt.get().copied() else {
             return Ok(Flow::Continue);
@@ -200,6 +218,61 @@ impl PeriodicNode for SonarNode {
 }
 
 impl SonarNode {
+    /// One ping of the Oculus: fire, the first ping after it into the
+    /// loaned frame, stamped at this ping instant with navigation's pose
+    /// (the truth's while there is none). A link that fails gives no frame
+    /// and one named event per episode; the next ping reconnects.
+    fn oculus_ping(&mut self, now: u64) -> Result<Flow, SonarProcessError> {
+        let stamped = match (self.nav.get(), self.gt.get()) {
+            (Some(n), _) if now.saturating_sub(n.header.stamp_ns) <= self.period_ns => {
+                Some((n.position_ned_m, n.yaw_rad()))
+            }
+            (_, Some(g)) => Some((g.position_ned_m, g.yaw_rad())),
+            _ => None,
+        };
+        let pose_ned = stamped.map(|(p, yaw)| {
+            let s = self.sim.sonar_position_ned(&SonarPose {
+                position_ned_m: p,
+                yaw_rad: yaw,
+            });
+            [s[0], s[1], s[2], 0.0, 0.0, yaw]
+        });
+        let meta = netinspect_sonar_adapters::FrameMeta {
+            seq: self.ping_seq,
+            stamp_ns: now,
+            vertical_fov_rad: self.vertical_fov_rad,
+            pose_ned,
+            ..Default::default()
+        };
+        let Some(link) = self.oculus.as_mut() else {
+            return Ok(Flow::Continue);
+        };
+        let r = self
+            .frames
+            .publish_frame_in_place(now, now, |f| link.ping_into(&meta, f).map(|_| ()))?;
+        match r {
+            Ok(_) => {
+                if self.last_error.take().is_some() {
+                    tracing::info!("sonar: the Oculus at {} answers again", link.addr());
+                }
+                self.ping_seq += 1;
+            }
+            Err(e) => {
+                let text = format!("sonar: no frame: {e}");
+                if self.last_error.as_deref() != Some(text.as_str()) {
+                    tracing::warn!("{text}");
+                    self.ev_pub.publish_with(now, now, |x| {
+                        x.code = event_code::FAILSAFE_ENTER;
+                        x.process = ProcessId::Sonar as u32;
+                        x.text = fixed_str(&text);
+                    })?;
+                    self.last_error = Some(text);
+                }
+            }
+        }
+        Ok(Flow::Continue)
+    }
+
     /// `fault` events: the first frame of a sensor-fault window, its end,
     /// and every frame the random share hit.
     fn report_faults(
