@@ -860,17 +860,25 @@ fn a_polar_image_larger_than_a_frame_is_reduced_by_its_maximum() {
     assert!((az - expect).abs() < 1e-4, "{az} vs {expect}");
 }
 
-#[test]
-fn a_fan_image_keeps_each_echo_at_its_range_and_bearing() {
-    // A 300 × 200 display, apex at (150, 190), 0.05 m per pixel, 90° fan to
-    // 9 m: an echo at 6 m, 20° to starboard.
-    let (w, h) = (300, 200);
-    let (r, az) = (6.0, 20.0 * DEG);
-    let (s, apex) = (0.05, [150.0, 190.0]);
-    let (x, y) = (apex[0] + r * az.sin() / s, apex[1] - r * az.cos() / s);
+/// A `w` × `h` fan display with the sonar at `apex` and `m_per_px`
+/// (across, down), 90° to 9 m, black but for an echo at range `r` and
+/// bearing `az` (a spot of ±`spot` pixels); its frame, and the echo's range
+/// and bearing found in it.
+fn fan_echo(
+    (w, h): (usize, usize),
+    apex: [f64; 2],
+    m_per_px: [f64; 2],
+    (r, az): (f64, f64),
+    spot: [i64; 2],
+    check: impl Fn(&FanImage<'_>, &mut SonarFrame),
+) -> (Box<SonarFrame>, f64, f64) {
+    let (x, y) = (
+        apex[0] + r * az.sin() / m_per_px[0],
+        apex[1] - r * az.cos() / m_per_px[1],
+    );
     let mut grey = vec![0u8; w * h];
-    for dy in -1..=1 {
-        for dx in -1..=1 {
+    for dy in -spot[1]..=spot[1] {
+        for dx in -spot[0]..=spot[0] {
             let (xi, yi) = (
                 (x.round() as i64 + dx) as usize,
                 (y.round() as i64 + dy) as usize,
@@ -883,7 +891,7 @@ fn a_fan_image_keeps_each_echo_at_its_range_and_bearing() {
         height: h,
         grey: &grey,
         apex_px: apex,
-        m_per_px: [s, s],
+        m_per_px,
         fov_rad: 90.0 * DEG,
         range_max_m: 9.0,
         range_down: false,
@@ -891,9 +899,6 @@ fn a_fan_image_keeps_each_echo_at_its_range_and_bearing() {
     };
     let mut f = SonarFrame::new_boxed();
     fan_image_to_frame(&img, &meta(), &ConvertOptions::default(), &mut f).unwrap();
-    assert_detector_accepts(&f);
-    assert_eq!(f.producer_name(), FAN_IMAGE_PRODUCER);
-    assert_eq!(f.n_bins, 180);
     let nb = f.n_beams as usize;
     let (bin, beam) = (0..f.n_bins as usize * nb)
         .max_by_key(|&i| f.data[i])
@@ -901,65 +906,62 @@ fn a_fan_image_keeps_each_echo_at_its_range_and_bearing() {
         .unwrap();
     let r_found = f.range_start_m + bin as f64 * f.range_step_m;
     let az_found = f64::from(f.beam_azimuth_rad[beam]);
+    check(&img, &mut f);
+    (f, r_found, az_found)
+}
+
+#[test]
+fn a_fan_image_keeps_each_echo_at_its_range_and_bearing() {
+    // A 300 × 200 display, apex at (150, 190), 0.05 m per pixel, 90° fan to
+    // 9 m: an echo at 6 m, 20° to starboard.
+    let (r, az) = (6.0, 20.0 * DEG);
+    let (f, r_found, az_found) = fan_echo(
+        (300, 200),
+        [150.0, 190.0],
+        [0.05, 0.05],
+        (r, az),
+        [1, 1],
+        |img, f| {
+            // Mirrored (starboard to the left): the echo comes back to port.
+            let mirrored = FanImage {
+                starboard_left: true,
+                ..*img
+            };
+            fan_image_to_frame(&mirrored, &meta(), &ConvertOptions::default(), f).unwrap();
+            let nb = f.n_beams as usize;
+            let beam = (0..f.n_bins as usize * nb)
+                .max_by_key(|&i| f.data[i])
+                .map(|i| i % nb)
+                .unwrap();
+            assert!((f64::from(f.beam_azimuth_rad[beam]) + az).abs() <= 0.6 * DEG);
+        },
+    );
+    assert_detector_accepts(&f);
+    assert_eq!(f.producer_name(), FAN_IMAGE_PRODUCER);
+    assert_eq!(f.n_bins, 180);
     assert!((r_found - r).abs() <= 0.06, "range {r_found}");
     assert!(
         (az_found - az).abs() <= 0.6 * DEG,
         "azimuth {}",
         az_found / DEG
     );
-    // Mirrored (starboard to the left): the echo comes back to port.
-    let mirrored = FanImage {
-        starboard_left: true,
-        ..img
-    };
-    fan_image_to_frame(&mirrored, &meta(), &ConvertOptions::default(), &mut f).unwrap();
-    let beam = (0..f.n_bins as usize * nb)
-        .max_by_key(|&i| f.data[i])
-        .map(|i| i % nb)
-        .unwrap();
-    assert!((f64::from(f.beam_azimuth_rad[beam]) + az).abs() <= 0.6 * DEG);
 }
 
 /// A display whose pixels are not square: 0.05 m across, 0.03 m down; the
 /// echo comes back at its range and bearing.
 #[test]
 fn a_fan_image_with_non_square_pixels_keeps_its_echo_in_place() {
-    let (w, h) = (300, 320);
     let (r, az) = (6.0, -25.0 * DEG);
-    let ([mx, my], apex) = ([0.05, 0.03], [150.0, 310.0]);
-    let (x, y) = (apex[0] + r * az.sin() / mx, apex[1] - r * az.cos() / my);
-    let mut grey = vec![0u8; w * h];
-    for dy in -2..=2 {
-        for dx in -1..=1 {
-            let (xi, yi) = (
-                (x.round() as i64 + dx) as usize,
-                (y.round() as i64 + dy) as usize,
-            );
-            grey[yi * w + xi] = 250;
-        }
-    }
-    let img = FanImage {
-        width: w,
-        height: h,
-        grey: &grey,
-        apex_px: apex,
-        m_per_px: [mx, my],
-        fov_rad: 90.0 * DEG,
-        range_max_m: 9.0,
-        range_down: false,
-        starboard_left: false,
-    };
-    let mut f = SonarFrame::new_boxed();
-    fan_image_to_frame(&img, &meta(), &ConvertOptions::default(), &mut f).unwrap();
+    let (f, r_found, az_found) = fan_echo(
+        (300, 320),
+        [150.0, 310.0],
+        [0.05, 0.03],
+        (r, az),
+        [1, 2],
+        |_, _| {},
+    );
     // One sample per pixel of the finer axis.
     assert_eq!(f.n_bins, 300);
-    let nb = f.n_beams as usize;
-    let (bin, beam) = (0..f.n_bins as usize * nb)
-        .max_by_key(|&i| f.data[i])
-        .map(|i| (i / nb, i % nb))
-        .unwrap();
-    let r_found = f.range_start_m + bin as f64 * f.range_step_m;
-    let az_found = f64::from(f.beam_azimuth_rad[beam]);
     assert!((r_found - r).abs() <= 0.06, "range {r_found}");
     assert!(
         (az_found - az).abs() <= 0.6 * DEG,

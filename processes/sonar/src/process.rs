@@ -198,20 +198,9 @@ impl PeriodicNode for SonarNode {
                 self.ping_seq += 1;
                 self.last_error = None;
             }
-            Err(e) => {
-                // A pose the simulator cannot render (above the surface,
-                // inside the cage): no frame, reported once per episode.
-                let text = format!("sonar: no frame: {e}");
-                if self.last_error.as_deref() != Some(text.as_str()) {
-                    tracing::warn!("{text}");
-                    self.ev_pub.publish_with(now, now, |x| {
-                        x.code = event_code::FAILSAFE_ENTER;
-                        x.process = ProcessId::Sonar as u32;
-                        x.text = fixed_str(&text);
-                    })?;
-                    self.last_error = Some(text);
-                }
-            }
+            // A pose the simulator cannot render (above the surface, inside
+            // the cage): no frame, reported once per episode.
+            Err(e) => self.no_frame(now, &e)?,
         }
         Ok(Flow::Continue)
     }
@@ -257,20 +246,25 @@ impl SonarNode {
                 }
                 self.ping_seq += 1;
             }
-            Err(e) => {
-                let text = format!("sonar: no frame: {e}");
-                if self.last_error.as_deref() != Some(text.as_str()) {
-                    tracing::warn!("{text}");
-                    self.ev_pub.publish_with(now, now, |x| {
-                        x.code = event_code::FAILSAFE_ENTER;
-                        x.process = ProcessId::Sonar as u32;
-                        x.text = fixed_str(&text);
-                    })?;
-                    self.last_error = Some(text);
-                }
-            }
+            Err(e) => self.no_frame(now, &e)?,
         }
         Ok(Flow::Continue)
+    }
+
+    /// No frame at this ping: a `failsafe_enter` event naming why, once per
+    /// episode (a new reason is a new episode).
+    fn no_frame(&mut self, now: u64, e: &dyn std::fmt::Display) -> Result<(), SonarProcessError> {
+        let text = format!("sonar: no frame: {e}");
+        if self.last_error.as_deref() != Some(text.as_str()) {
+            tracing::warn!("{text}");
+            self.ev_pub.publish_with(now, now, |x| {
+                x.code = event_code::FAILSAFE_ENTER;
+                x.process = ProcessId::Sonar as u32;
+                x.text = fixed_str(&text);
+            })?;
+            self.last_error = Some(text);
+        }
+        Ok(())
     }
 
     /// `fault` events: the first frame of a sensor-fault window, its end,
