@@ -148,6 +148,20 @@ fn write_common(f: &SimpleFire, out: &mut Vec<u8>) {
     put_f64(out, f.salinity_ppt);
 }
 
+/// A Simple Fire message: the header (`msgId` 0x15, `version`, `payload`
+/// bytes) from `src` to `dst`, then what `write` puts after it.
+fn message(
+    (src, dst): (u16, u16),
+    version: u16,
+    payload: usize,
+    write: impl FnOnce(&mut Vec<u8>),
+) -> Vec<u8> {
+    let mut out = Vec::with_capacity(MessageHeader::SIZE + payload);
+    MessageHeader::new(src, dst, msg_id::SIMPLE_FIRE, version, payload as u32).write_to(&mut out);
+    write(&mut out);
+    out
+}
+
 fn check_id(header: &MessageHeader, what: &'static str) -> Result<(), OculusError> {
     if header.msg_id != msg_id::SIMPLE_FIRE {
         return Err(OculusError::WrongMessageId {
@@ -173,17 +187,9 @@ impl SimpleFire {
 
     /// Header (`msgId` 0x15, `msgVersion` 0, `payloadSize` 37) and payload.
     pub fn encode(&self, src: u16, dst: u16) -> Vec<u8> {
-        let mut out = Vec::with_capacity(Self::SIZE);
-        MessageHeader::new(
-            src,
-            dst,
-            msg_id::SIMPLE_FIRE,
-            Self::MSG_VERSION,
-            V1_PAYLOAD as u32,
-        )
-        .write_to(&mut out);
-        self.write_payload(&mut out);
-        out
+        message((src, dst), Self::MSG_VERSION, V1_PAYLOAD, |out| {
+            self.write_payload(out)
+        })
     }
 
     pub(crate) fn write_payload(&self, out: &mut Vec<u8>) {
@@ -233,17 +239,9 @@ impl SimpleFire2 {
 
     /// Header (`msgId` 0x15, `msgVersion` 2, `payloadSize` 73) and payload.
     pub fn encode(&self, src: u16, dst: u16) -> Vec<u8> {
-        let mut out = Vec::with_capacity(Self::SIZE);
-        MessageHeader::new(
-            src,
-            dst,
-            msg_id::SIMPLE_FIRE,
-            Self::MSG_VERSION,
-            V2_PAYLOAD as u32,
-        )
-        .write_to(&mut out);
-        self.write_payload(&mut out);
-        out
+        message((src, dst), Self::MSG_VERSION, V2_PAYLOAD, |out| {
+            self.write_payload(out)
+        })
     }
 
     pub(crate) fn write_payload(&self, out: &mut Vec<u8>) {
