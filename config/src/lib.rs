@@ -716,7 +716,7 @@ fn one_thread() -> u32 {
 }
 
 fn external_wait_s() -> f64 {
-    30.0
+    10.0
 }
 
 fn oculus_gain_percent() -> f64 {
@@ -1619,7 +1619,7 @@ mod tests {
             ),
             (
                 "sonar.producer=camera",
-                "key `sonar.producer` = \"camera\" is out of range: allowed \"sim\", \"external\" or \"replay:FILE\"",
+                "key `sonar.producer` = \"camera\" is out of range: allowed \"sim\", \"external\", \"replay:FILE\", \"oculus:HOST[:PORT]\" or \"oculus:emu\"",
             ),
             (
                 "control.depth.output_limit=0",

@@ -198,6 +198,16 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     control(&mut k, &c.control);
     monitor(&mut k, &c.monitor);
     supervision(&mut k, &c.supervision);
+    // The participants wait `tick_timeout_s` for their first tick, which
+    // comes after plant's wait for an outside producer.
+    let half = c.supervision.tick_timeout_s / 2.0;
+    if c.sonar.external_wait_s > half {
+        k.bad(
+            "sonar.external_wait_s",
+            &c.sonar.external_wait_s.to_string(),
+            &format!("at most half of supervision.tick_timeout_s ({half} s)"),
+        );
+    }
     faults(&mut k, &c.faults);
     autopilot(&mut k, &c.autopilot);
     match k.first {

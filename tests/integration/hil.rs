@@ -131,7 +131,8 @@ fn python_producer_joining_before_the_first_tick_is_reproducible() {
     let wait = "before the first tick";
     let runs: Vec<_> = ["py-first", "py-second"]
         .iter()
-        .map(|n| with_python_producer(n, &a, &[], wait))
+        // (15 s: a loaded machine starts the Python producer slower.)
+        .map(|n| with_python_producer(n, &a, &["--set", "sonar.external_wait_s=15"], wait))
         .collect();
     let ra = measurements(&a);
     for (o, b) in &runs {

@@ -259,6 +259,9 @@ fn external_sonar_without_producer_holds() {
             "--json",
             "--set",
             "mission.max_duration_s=8",
+            // Starts at once (no wait for a producer): the stack holds.
+            "--set",
+            "sonar.external_wait_s=0",
         ],
         &run_name("ext"),
         &out,
