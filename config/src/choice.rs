@@ -348,7 +348,10 @@ mod tests {
         let e = "zigzag".parse::<SwayMode>().unwrap_err();
         assert_eq!(e.allowed, "one of [\"on_condition\", \"bump\"]");
         let e = "camera".parse::<SonarProducer>().unwrap_err();
-        assert_eq!(e.allowed, "\"sim\", \"external\", \"replay:FILE\", \"oculus:HOST[:PORT]\" or \"oculus:emu\"");
+        assert_eq!(
+            e.allowed,
+            "\"sim\", \"external\", \"replay:FILE\", \"oculus:HOST[:PORT]\" or \"oculus:emu\""
+        );
         assert_eq!(
             e.to_string(),
             "\"camera\" is not allowed: \"sim\", \"external\", \"replay:FILE\", \"oculus:HOST[:PORT]\" or \"oculus:emu\""
