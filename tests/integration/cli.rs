@@ -196,56 +196,26 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
         ),
         direct
     );
-    // Another display: 1.5 times the size, range growing downward,
-    // starboard on the left.
-    let img = image::open(&png).unwrap().to_luma8();
-    let big = image::imageops::resize(&img, 768, 897, image::imageops::FilterType::Triangle);
-    let shown = image::imageops::rotate180(&big);
-    let other = d.join("other.png");
-    shown.save(&other).unwrap();
-    let v = detect(
-        &other,
-        &[
-            "--layout",
-            "fan",
-            "--flip-range",
-            "--mirror",
-            "--fov-deg",
-            "60",
-            "--range-m",
-            "15",
-            // Apex-up after the turn: the sonar at the top centre, 15 m
-            // over the 897 rows.
-            "--apex-px",
-            "384,0",
-            "--m-per-px",
-            "0.016722408",
-        ],
-    );
     // The true centre in {M}: the cage at (30, 0) seen from (22, -1) at 5°,
     // the sonar 0.2 m ahead.
     let (s, c) = 5f64.to_radians().sin_cos();
     let truth = [8.0 * c + 1.0 * s - 0.2, -8.0 * s + 1.0 * c];
-    let x = v["center_m"][0].as_f64().unwrap();
-    let y = v["center_m"][1].as_f64().unwrap();
-    assert_eq!(v["valid"], true, "{v}");
-    assert!(
-        (x - truth[0]).hypot(y - truth[1]) < 0.25,
-        "{v} vs {truth:?}"
-    );
-    // A display whose pixels are not square: 4/3 taller than wide, read
-    // with the scale across and down.
-    let tall = image::imageops::rotate180(&image::imageops::resize(
-        &img,
-        768,
-        1196,
-        image::imageops::FilterType::Triangle,
-    ));
-    let tall_png = d.join("tall.png");
-    tall.save(&tall_png).unwrap();
-    let fan = |m_per_px: &str| {
-        detect(
-            &tall_png,
+    let img = image::open(&png).unwrap().to_luma8();
+    // The canvas shown `w` × `h` by another viewer, range growing downward
+    // and starboard on the left (apex-up after the turn: the sonar at the
+    // top centre, 15 m over the rows), read with `m_per_px`: the cage
+    // within 0.25 m.
+    let shown_as = |w: u32, h: u32, m_per_px: &str, what: &str| {
+        let shown = image::imageops::rotate180(&image::imageops::resize(
+            &img,
+            w,
+            h,
+            image::imageops::FilterType::Triangle,
+        ));
+        let file = d.join(format!("{}.png", what.replace(' ', "-")));
+        shown.save(&file).unwrap();
+        let v = detect(
+            &file,
             &[
                 "--layout",
                 "fan",
@@ -260,16 +230,20 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
                 "--m-per-px",
                 m_per_px,
             ],
-        )
+        );
+        let x = v["center_m"][0].as_f64().unwrap();
+        let y = v["center_m"][1].as_f64().unwrap();
+        assert_eq!(v["valid"], true, "{what}: {v}");
+        assert!(
+            (x - truth[0]).hypot(y - truth[1]) < 0.25,
+            "{what}: {v} vs {truth:?}"
+        );
+        file
     };
-    let v = fan("0.016722408,0.012541806");
-    let x = v["center_m"][0].as_f64().unwrap();
-    let y = v["center_m"][1].as_f64().unwrap();
-    assert_eq!(v["valid"], true, "{v}");
-    assert!(
-        (x - truth[0]).hypot(y - truth[1]) < 0.25,
-        "non-square pixels: {v} vs {truth:?}"
-    );
+    // 1.5 times the size.
+    let other = shown_as(768, 897, "0.016722408", "other");
+    // Pixels not square: 4/3 taller than wide, the scale across and down.
+    shown_as(768, 1196, "0.016722408,0.012541806", "non-square pixels");
     // The flags of an image layout without one, and an image of another
     // size read as the canvas: errors that say what to do.
     for (args, says) in [

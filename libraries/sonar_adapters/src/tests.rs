@@ -862,8 +862,8 @@ fn a_polar_image_larger_than_a_frame_is_reduced_by_its_maximum() {
 
 /// A `w` × `h` fan display with the sonar at `apex` and `m_per_px`
 /// (across, down), 90° to 9 m, black but for an echo at range `r` and
-/// bearing `az` (a spot of ±`spot` pixels); its frame, and the echo's range
-/// and bearing found in it.
+/// bearing `az` (a spot of ±`spot` pixels): its frame, in which the echo is
+/// found within 0.06 m of its range and 0.6° of its bearing.
 fn fan_echo(
     (w, h): (usize, usize),
     apex: [f64; 2],
@@ -871,7 +871,7 @@ fn fan_echo(
     (r, az): (f64, f64),
     spot: [i64; 2],
     check: impl Fn(&FanImage<'_>, &mut SonarFrame),
-) -> (Box<SonarFrame>, f64, f64) {
+) -> Box<SonarFrame> {
     let (x, y) = (
         apex[0] + r * az.sin() / m_per_px[0],
         apex[1] - r * az.cos() / m_per_px[1],
@@ -906,8 +906,14 @@ fn fan_echo(
         .unwrap();
     let r_found = f.range_start_m + bin as f64 * f.range_step_m;
     let az_found = f64::from(f.beam_azimuth_rad[beam]);
+    assert!((r_found - r).abs() <= 0.06, "range {r_found}");
+    assert!(
+        (az_found - az).abs() <= 0.6 * DEG,
+        "azimuth {}",
+        az_found / DEG
+    );
     check(&img, &mut f);
-    (f, r_found, az_found)
+    f
 }
 
 #[test]
@@ -915,7 +921,7 @@ fn a_fan_image_keeps_each_echo_at_its_range_and_bearing() {
     // A 300 × 200 display, apex at (150, 190), 0.05 m per pixel, 90° fan to
     // 9 m: an echo at 6 m, 20° to starboard.
     let (r, az) = (6.0, 20.0 * DEG);
-    let (f, r_found, az_found) = fan_echo(
+    let f = fan_echo(
         (300, 200),
         [150.0, 190.0],
         [0.05, 0.05],
@@ -939,12 +945,6 @@ fn a_fan_image_keeps_each_echo_at_its_range_and_bearing() {
     assert_detector_accepts(&f);
     assert_eq!(f.producer_name(), FAN_IMAGE_PRODUCER);
     assert_eq!(f.n_bins, 180);
-    assert!((r_found - r).abs() <= 0.06, "range {r_found}");
-    assert!(
-        (az_found - az).abs() <= 0.6 * DEG,
-        "azimuth {}",
-        az_found / DEG
-    );
 }
 
 /// A display whose pixels are not square: 0.05 m across, 0.03 m down; the
@@ -952,7 +952,7 @@ fn a_fan_image_keeps_each_echo_at_its_range_and_bearing() {
 #[test]
 fn a_fan_image_with_non_square_pixels_keeps_its_echo_in_place() {
     let (r, az) = (6.0, -25.0 * DEG);
-    let (f, r_found, az_found) = fan_echo(
+    let f = fan_echo(
         (300, 320),
         [150.0, 310.0],
         [0.05, 0.03],
@@ -962,12 +962,6 @@ fn a_fan_image_with_non_square_pixels_keeps_its_echo_in_place() {
     );
     // One sample per pixel of the finer axis.
     assert_eq!(f.n_bins, 300);
-    assert!((r_found - r).abs() <= 0.06, "range {r_found}");
-    assert!(
-        (az_found - az).abs() <= 0.6 * DEG,
-        "azimuth {}",
-        az_found / DEG
-    );
 }
 
 #[test]
