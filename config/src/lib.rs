@@ -709,6 +709,50 @@ pub struct SonarConfig {
     /// range bins): the same frame for any count, 1 = the caller's thread.
     #[serde(default = "one_thread")]
     pub render_threads: u32,
+    /// LOOK (issue 36: images made another way; none of these is on by
+    /// default). The display law of the 8-bit image: "log" (grey ∝ dB over
+    /// `dynamic_range_db`) or "linear" (grey ∝ amplitude, full scale at 0 dB
+    /// after `gain_db`).
+    #[serde(default = "display_law_log")]
+    pub display_law: String,
+    /// Gamma applied to the normalised grey (grey = 255 · x^γ; 1 = none).
+    #[serde(default = "unit_gamma")]
+    pub display_gamma: f64,
+    /// The pulse's exponential tail behind a sharp rise, bins (e-folding;
+    /// 0 = the symmetric Gaussian of `pulse_sigma_bins`).
+    #[serde(default)]
+    pub pulse_tail_bins: f64,
+    /// Correlation of the background noise along range, bins (a moving
+    /// average of this many cells; 0 or 1 = white, as by default).
+    #[serde(default)]
+    pub noise_corr_bins: f64,
+    /// ... and across beams, beams.
+    #[serde(default)]
+    pub noise_corr_beams: f64,
+    /// Volume reverberation (plankton, bubbles, a turbid layer): a diffuse
+    /// complex Gaussian return in every cell, this rms amplitude relative to
+    /// a unit echo at 1 m (0 = none).
+    #[serde(default)]
+    pub volume_reverb_level: f64,
+    /// Size of its patches, m (along range; across at mid-range).
+    #[serde(default = "reverb_patch_m")]
+    pub volume_reverb_patch_m: f64,
+    /// Patchiness: the standard deviation of the patches' log-amplitude,
+    /// nepers (0 = uniform; 1 = patches ~e times the mean and ~1/e).
+    #[serde(default)]
+    pub volume_reverb_patchiness: f64,
+}
+
+fn display_law_log() -> String {
+    "log".into()
+}
+
+fn unit_gamma() -> f64 {
+    1.0
+}
+
+fn reverb_patch_m() -> f64 {
+    2.0
 }
 
 fn one_thread() -> u32 {

@@ -511,6 +511,35 @@ fn sonar(k: &mut Checker, so: &SonarConfig) {
     }
     k.u("sonar.rays_per_beam", so.rays_per_beam, 1, 64);
     k.u("sonar.render_threads", so.render_threads, 1, 16);
+    if !matches!(so.display_law.as_str(), "log" | "linear") {
+        k.bad(
+            "sonar.display_law",
+            &so.display_law,
+            "\"log\" or \"linear\"",
+        );
+    }
+    k.f("sonar.display_gamma", so.display_gamma, 0.1, 10.0);
+    k.f("sonar.pulse_tail_bins", so.pulse_tail_bins, 0.0, 50.0);
+    k.f("sonar.noise_corr_bins", so.noise_corr_bins, 0.0, 32.0);
+    k.f("sonar.noise_corr_beams", so.noise_corr_beams, 0.0, 32.0);
+    k.f(
+        "sonar.volume_reverb_level",
+        so.volume_reverb_level,
+        0.0,
+        10.0,
+    );
+    k.f(
+        "sonar.volume_reverb_patch_m",
+        so.volume_reverb_patch_m,
+        0.05,
+        100.0,
+    );
+    k.f(
+        "sonar.volume_reverb_patchiness",
+        so.volume_reverb_patchiness,
+        0.0,
+        3.0,
+    );
     k.f("sonar.external_wait_s", so.external_wait_s, 0.0, 3600.0);
     k.f(
         "sonar.oculus_gain_percent",

@@ -5,7 +5,7 @@ mod offline;
 mod run;
 mod utility;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use netinspect_config::SonarProducer;
 use netinspect_launcher::metrics::Metrics;
@@ -54,6 +54,9 @@ enum Cmd {
     Detect(DetectArgs),
     /// Centre-estimation accuracy around the cage (Table 4.3).
     Accuracy(AccuracyArgs),
+    /// Perception under a family of sonar looks it was not tuned to
+    /// (issue 36): valid share, distance bias and false valids per look.
+    Looks(LooksArgs),
     /// Per-stage latency of a running stack (attaches as an observer).
     Latency(LatencyArgs),
     /// The vehicle over MAVLink (ArduSub): `vehicle check ENDPOINT`.
@@ -292,6 +295,24 @@ struct DetectArgs {
     sequence: bool,
 }
 
+/// The arguments of `netinspect looks`.
+#[derive(Debug, Args)]
+struct LooksArgs {
+    /// Frames per row (each row is rendered with and without the pen).
+    #[arg(long, default_value_t = 30)]
+    n: usize,
+    /// Only the looks whose name contains this.
+    #[arg(long)]
+    only: Option<String>,
+    /// Also write the sweep's JSON here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Override a config key after each look's own (e.g. a detector
+    /// parameter under test).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
 /// The arguments of `netinspect accuracy`.
 #[derive(Debug, Args)]
 struct AccuracyArgs {
@@ -516,6 +537,7 @@ pub fn main() -> Result<()> {
         Cmd::Render(a) => render(j, a),
         Cmd::Detect(a) => detect(j, a),
         Cmd::Accuracy(a) => accuracy(j, a),
+        Cmd::Looks(a) => looks(j, a),
         Cmd::Latency(a) => latency(j, a),
         Cmd::Vehicle(a) => vehicle(j, a),
         Cmd::BenchPeer(a) => bench_peer(a),

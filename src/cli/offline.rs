@@ -307,3 +307,27 @@ pub(super) fn accuracy(j: bool, a: AccuracyArgs) -> Result<()> {
     print(j, &v, tools::accuracy::rows_summary);
     Ok(())
 }
+
+/// `netinspect looks`.
+pub(super) fn looks(j: bool, a: LooksArgs) -> Result<()> {
+    let LooksArgs { n, only, out, set } = a;
+    if n == 0 {
+        bail!("--n 0: at least one frame per row");
+    }
+    let looks = tools::looks::select(only.as_deref());
+    if looks.is_empty() {
+        let names: Vec<&str> = tools::looks::LOOKS.iter().map(|l| l.name).collect();
+        bail!(
+            "--only {only:?} matches no look; the looks: {}",
+            names.join(", ")
+        );
+    }
+    let rows = tools::looks::sweep(&looks, n, &set)?;
+    let v = tools::looks::sweep_json(&rows, n);
+    if let Some(path) = out {
+        let text = serde_json::to_string_pretty(&v)?;
+        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+    }
+    print(j, &v, tools::looks::sweep_markdown);
+    Ok(())
+}

@@ -234,6 +234,159 @@ impl Speckle<'_> {
     }
 }
 
+/// Issue 36's looks beyond the default render: background noise correlated
+/// over `corr` cells (range, beams; a normalised moving average of white
+/// complex noise) and patchy volume reverberation (a log-normal amplitude
+/// field, bilinear over a grid of `patch` cells, times complex noise).
+#[derive(Debug)]
+struct LookNoise {
+    n_beams: usize,
+    n_bins: usize,
+    /// Moving-average window along range (bins) and across beams.
+    corr: [usize; 2],
+    reverb_level: f32,
+    /// Grid cell of the reverberation's patches: bins, beams.
+    patch: [f64; 2],
+    patchiness: f64,
+    wr: Vec<f32>,
+    wi: Vec<f32>,
+    tmp: Vec<f32>,
+    amp: Vec<f32>,
+}
+
+impl LookNoise {
+    /// The look of `sonar`, or None when it has none of these effects.
+    fn of(
+        sonar: &netinspect_config::SonarConfig,
+        n_beams: usize,
+        n_bins: usize,
+    ) -> Option<LookNoise> {
+        let win = |c: f64| (c.round().max(1.0)) as usize;
+        let corr = [win(sonar.noise_corr_bins), win(sonar.noise_corr_beams)];
+        let reverb = sonar.volume_reverb_level;
+        if corr == [1, 1] && reverb <= 0.0 {
+            return None;
+        }
+        let step = sonar.range_max_m / n_bins.max(1) as f64;
+        let beam_rad = sonar.horizontal_fov_deg.to_radians() / n_beams.max(1) as f64;
+        let patch_m = sonar.volume_reverb_patch_m;
+        Some(LookNoise {
+            n_beams,
+            n_bins,
+            corr,
+            reverb_level: reverb as f32,
+            patch: [
+                (patch_m / step).max(1.0),
+                (patch_m / (0.5 * sonar.range_max_m * beam_rad)).max(1.0),
+            ],
+            patchiness: sonar.volume_reverb_patchiness,
+            wr: Vec::new(),
+            wi: Vec::new(),
+            tmp: Vec::new(),
+            amp: Vec::new(),
+        })
+    }
+
+    /// The noise is correlated (the per-cell white noise is replaced).
+    fn correlated(&self) -> bool {
+        self.corr != [1, 1]
+    }
+
+    /// Adds this ping's look noise to the field (range-major).
+    fn add(
+        &mut self,
+        seed: u64,
+        ping_seq: u64,
+        noise_rms: f32,
+        gauss: &[[f32; 2]],
+        re: &mut [f32],
+        im: &mut [f32],
+    ) {
+        let (nb, nr) = (self.n_beams, self.n_bins);
+        let n = nb * nr;
+        let mut rng = Rng::new(seed ^ 0x6C6F_6F6B_0000_0000, ping_seq);
+        let mut draw = |out: &mut Vec<f32>, out2: &mut Vec<f32>| {
+            out.clear();
+            out2.clear();
+            for _ in 0..n {
+                let g = gauss[(rng.next_u64() >> 48) as usize];
+                out.push(g[0]);
+                out2.push(g[1]);
+            }
+        };
+        if self.correlated() {
+            let (mut wr, mut wi) = (std::mem::take(&mut self.wr), std::mem::take(&mut self.wi));
+            draw(&mut wr, &mut wi);
+            let scale = noise_rms / ((self.corr[0] * self.corr[1]) as f32).sqrt();
+            for w in [&mut wr, &mut wi] {
+                box_filter(w, &mut self.tmp, nb, nr, self.corr);
+            }
+            for k in 0..n {
+                re[k] += scale * wr[k];
+                im[k] += scale * wi[k];
+            }
+            self.wr = wr;
+            self.wi = wi;
+        }
+        if self.reverb_level > 0.0 {
+            // Patches: N(0, 1) on a grid, bilinear, exp(σ G), scaled so that
+            // the mean power over the frame is the level's.
+            let gr = (nr as f64 / self.patch[0]).ceil() as usize + 2;
+            let gb = (nb as f64 / self.patch[1]).ceil() as usize + 2;
+            let grid: Vec<f64> = (0..gr * gb)
+                .map(|_| f64::from(gauss[(rng.next_u64() >> 48) as usize][0]) * 2f64.sqrt())
+                .collect();
+            self.amp.clear();
+            for i in 0..nr {
+                let fi = i as f64 / self.patch[0];
+                let (i0, ti) = (fi.floor() as usize, fi.fract());
+                for j in 0..nb {
+                    let fj = j as f64 / self.patch[1];
+                    let (j0, tj) = (fj.floor() as usize, fj.fract());
+                    let g = |a: usize, b: usize| grid[a * gb + b];
+                    let v = (1.0 - ti) * ((1.0 - tj) * g(i0, j0) + tj * g(i0, j0 + 1))
+                        + ti * ((1.0 - tj) * g(i0 + 1, j0) + tj * g(i0 + 1, j0 + 1));
+                    self.amp.push((self.patchiness * v).exp() as f32);
+                }
+            }
+            let mean_p = self.amp.iter().map(|a| f64::from(a * a)).sum::<f64>() / n.max(1) as f64;
+            let k = self.reverb_level / mean_p.sqrt().max(1e-12) as f32;
+            for c in 0..n {
+                let g = gauss[(rng.next_u64() >> 48) as usize];
+                let a = k * self.amp[c];
+                re[c] += a * g[0];
+                im[c] += a * g[1];
+            }
+        }
+    }
+}
+
+/// A moving sum of `win` = [bins, beams] cells over a range-major plane of
+/// `nb` beams × `nr` bins, in place (edges: the window shrinks).
+fn box_filter(w: &mut [f32], tmp: &mut Vec<f32>, nb: usize, nr: usize, win: [usize; 2]) {
+    tmp.clear();
+    tmp.resize(w.len(), 0.0);
+    // Along range, per beam.
+    let (lo_r, hi_r) = (win[0] / 2, win[0] - win[0] / 2);
+    for j in 0..nb {
+        for i in 0..nr {
+            let a = i.saturating_sub(lo_r);
+            let b = (i + hi_r).min(nr);
+            tmp[i * nb + j] = (a..b).map(|k| w[k * nb + j]).sum();
+        }
+    }
+    // Across beams, per bin.
+    let (lo_b, hi_b) = (win[1] / 2, win[1] - win[1] / 2);
+    for i in 0..nr {
+        let row = &tmp[i * nb..(i + 1) * nb];
+        for j in 0..nb {
+            let a = j.saturating_sub(lo_b);
+            let b = (j + hi_b).min(nb);
+            w[i * nb + j] = row[a..b].iter().sum();
+        }
+    }
+}
+
 /// One echo of a ping, as drawn: laid into the field afterwards.
 #[derive(Debug, Clone, Copy)]
 struct Echo {
@@ -396,6 +549,8 @@ pub struct Simulator {
     draws: Vec<u64>,
     /// Threads of the banded stages (`sonar.render_threads`).
     threads: usize,
+    /// Correlated noise and volume reverberation (issue 36's looks).
+    look: Option<LookNoise>,
     hits: Vec<Hit>,
     fish_now: Vec<FishState>,
     fish_cands: Vec<FishCand>,
@@ -529,15 +684,27 @@ impl Simulator {
 
         // Pulse: Gaussian of sigma `pulse_sigma_bins`, peak 1, ±2.7 sigma
         // (tails below 2.6 %), per sub-bin phase.
+        // With `pulse_tail_bins` τ > 0 (issue 36's looks): the Gaussian's
+        // leading half, then exp(−x/τ) behind the peak, out to 4τ (1.8 %).
         let sigma = sonar.pulse_sigma_bins;
+        let tail = sonar.pulse_tail_bins;
         let pulse_half = (2.7 * sigma).ceil() as isize;
-        let pulse_taps = (2 * pulse_half + 2) as usize;
+        let trail = if tail > 0.0 {
+            pulse_half.max((4.0 * tail).ceil() as isize)
+        } else {
+            pulse_half
+        };
+        let pulse_taps = (pulse_half + trail + 2) as usize;
         let mut pulse = vec![0.0f32; PULSE_PHASES * pulse_taps];
         for q in 0..PULSE_PHASES {
             let frac = (q as f64 + 0.5) / PULSE_PHASES as f64;
             for t in 0..pulse_taps {
                 let x = (t as isize - pulse_half) as f64 - frac;
-                pulse[q * pulse_taps + t] = (-0.5 * (x / sigma).powi(2)).exp() as f32;
+                pulse[q * pulse_taps + t] = if tail > 0.0 && x > 0.0 {
+                    (-x / tail).exp() as f32
+                } else {
+                    (-0.5 * (x / sigma).powi(2)).exp() as f32
+                };
             }
         }
 
@@ -590,6 +757,8 @@ impl Simulator {
 
         // Log compression table indexed by the top 16 bits of the f32 power.
         let dr = sonar.dynamic_range_db;
+        let log_display = sonar.display_law != "linear";
+        let gamma = sonar.display_gamma;
         let grey_lut = (0..=u16::MAX)
             .map(|hi| {
                 let p = f32::from_bits((u32::from(hi) << 16) | 0x8000);
@@ -600,8 +769,17 @@ impl Simulator {
                     return 0;
                 }
                 let db = 10.0 * f64::from(p).log10();
-                let g = 255.0 * (1.0 + db / dr);
-                g.clamp(0.0, 255.0).round() as u8
+                if log_display && gamma == 1.0 {
+                    let g = 255.0 * (1.0 + db / dr);
+                    return g.clamp(0.0, 255.0).round() as u8;
+                }
+                // Issue 36's looks: another law, a gamma.
+                let x = if log_display {
+                    1.0 + db / dr
+                } else {
+                    f64::from(p).sqrt()
+                };
+                (255.0 * x.clamp(0.0, 1.0).powf(gamma)).round() as u8
             })
             .collect();
 
@@ -662,6 +840,7 @@ impl Simulator {
             echoes: Vec::new(),
             draws: Vec::new(),
             threads: sonar.render_threads.max(1) as usize,
+            look: LookNoise::of(sonar, n_beams, n_bins),
             hits: Vec::with_capacity(16),
             fish_now: Vec::new(),
             fish_cands: Vec::new(),
@@ -807,8 +986,25 @@ impl Simulator {
         let mut draws = std::mem::take(&mut self.draws);
         draws.clear();
         draws.extend((0..groups + n % 4).map(|_| rng.next_u64()));
+        // Issue 36's looks: correlated noise (then no white noise per cell)
+        // and volume reverberation, added to the field first, from their own
+        // random stream.
+        let white = match self.look.as_mut() {
+            Some(look) => {
+                look.add(
+                    seed,
+                    ping_seq,
+                    self.noise_rms,
+                    &self.gauss,
+                    &mut self.field_re,
+                    &mut self.field_im,
+                );
+                !look.correlated()
+            }
+            None => true,
+        };
         let px = Speckle {
-            nrms: self.noise_rms,
+            nrms: if white { self.noise_rms } else { 0.0 },
             n_beams: self.n_beams.max(1),
             gain_sq: self.gain_sq,
             tvg_power: &self.tvg_power,
