@@ -346,6 +346,42 @@ fn accuracy_row_and_calibration_command() {
     assert!(o.status.success(), "{}", text(&o));
 }
 
+/// `netinspect looks` (issue 36 item 1): the sweep's table for the looks
+/// asked for, its JSON with every scene per look, and a look that does
+/// not exist named with the ones that do.
+#[test]
+fn the_looks_sweep_reports_each_look() {
+    let d = tmp_dir("looks");
+    let out = d.join("looks.json");
+    let o = netinspect()
+        .args(["looks", "--only", "pulse tail 3", "--n", "4", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let t = String::from_utf8_lossy(&o.stdout);
+    assert!(t.contains("| pulse tail 3 bins |"), "{t}");
+    assert!(
+        t.contains("1 looks meet") || t.contains("of 1 looks"),
+        "{t}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let look = &v["looks"][0];
+    assert_eq!(look["frames"], 20, "{v}");
+    assert_eq!(look["scenes"].as_array().unwrap().len(), 2, "{v}");
+    assert!(look["valid_pct"].as_f64().unwrap() > 50.0, "{v}");
+    let o = netinspect()
+        .args(["looks", "--only", "no such look"])
+        .output()
+        .unwrap();
+    let t = text(&o);
+    assert!(
+        !o.status.success() && t.contains("matches no look") && t.contains("another sonar A"),
+        "{t}"
+    );
+}
+
 /// `--live` with an address that is not ADDR:PORT names the key; a port
 /// already taken fails before any process starts, naming the address.
 #[test]

@@ -770,6 +770,10 @@ fn hist_quantile(hist: &[u64; 256], n: u64, p: f64) -> f64 {
 /// to a quarter of the fan, the net band of a close pass included).
 const CFAR_QUANTILES: [f64; 3] = [0.10, 0.40, 0.75];
 
+/// A fan whose water is at least this share black (grey 0) has no tail
+/// above the clip to fit: its ξ is the floor above black ([`cfar_fit`]).
+const BLACK_WATER_SHARE: f64 = 0.6;
+
 /// ξ of Eq. 4.8 at a false-alarm share `pfa` of the water (issue 16 item 3:
 /// a CFAR's threshold on Weibull clutter): a three-parameter Weibull
 /// F(x) = 1 − exp(−((x − x₀)/λ)^k) through the fan's grey at its 10, 40
@@ -829,7 +833,18 @@ pub fn cfar_fit(
     pfa: f64,
     floor_grey: f64,
 ) -> Option<f64> {
-    let xi = weibull_fit(hist, fan_px, pfa)?;
+    let Some(xi) = weibull_fit(hist, fan_px, pfa) else {
+        // Black water (issue 36: a display that clips the water to 0, a
+        // narrow dynamic range, a linear law): no tail to fit, and the
+        // thesis's fixed ξ would lose every return dimmer than it. A
+        // return is then one at least `floor_grey` above the black,
+        // where the water has speckle above the clip at all.
+        let (water, n) = water_histogram(hist, fan_px)?;
+        let black = water[0] as f64 / n as f64;
+        let speckle = water[1..].iter().sum::<u64>() > 0;
+        return (floor_grey > 0.0 && black >= BLACK_WATER_SHARE && speckle && fan_px.is_some())
+            .then(|| hist_quantile(&water, n, 0.5).max(0.0) + floor_grey);
+    };
     if floor_grey > 0.0 && xi.is_finite() {
         if let Some((water, n)) = water_histogram(hist, fan_px) {
             return Some(xi.max(hist_quantile(&water, n, 0.5) + floor_grey));
@@ -845,12 +860,26 @@ pub fn weibull_fit(hist: &[u64; 256], fan_px: Option<usize>, pfa: f64) -> Option
         return None;
     }
     let (water, n) = water_histogram(hist, fan_px)?;
-    let q = CFAR_QUANTILES.map(|p| hist_quantile(&water, n, p));
+    let mut levels = CFAR_QUANTILES;
+    let mut q = levels.map(|p| hist_quantile(&water, n, p));
+    if q[0] < 1.0 {
+        // Water clipped at 0 below its 10 % point (issue 36: a darker
+        // display): the clip hides only the low end, so the fit reads the
+        // distribution above it (censored quantiles), if enough remains.
+        let black = water[0] as f64 / n as f64;
+        if black >= BLACK_WATER_SHARE {
+            return None;
+        }
+        let p0 = black + 0.03;
+        let p2 = CFAR_QUANTILES[2].max(p0 + 0.2).min(0.9);
+        levels = [p0, 0.5 * (p0 + p2), p2];
+        q = levels.map(|p| hist_quantile(&water, n, p));
+    }
     if q[0] < 1.0 || q[2] - q[0] < 1.0 {
         return None;
     }
     let big_l = |p: f64| (-(1.0 - p).ln()).ln();
-    let l = CFAR_QUANTILES.map(big_l);
+    let l = levels.map(big_l);
     let (l_pfa, span) = ((-pfa.ln()).ln(), q[2] - q[0]);
     let reach = (l_pfa - l[0]) / (l[2] - l[0]);
     let target = (l[2] - l[1]) / (l[1] - l[0]);

@@ -1498,3 +1498,46 @@ fn scan_conversion_in_bands_is_the_same_canvas() {
         assert!(convert(t) == one, "{t} threads");
     }
 }
+
+// Issue 36: a display that clips the water. Half the fan at 0 (a darker
+// display): the fit reads the water above the clip and ξ admits about its
+// share of it, as on the same water unclipped. Nine tenths at 0 (a 40 dB
+// display): no tail to fit, ξ is the floor above black (not the thesis's
+// fixed 90, which loses every dimmer return); with no speckle at all (a
+// synthetic canvas), or without a known fan, the fixed ξ as before.
+#[test]
+fn clipped_water_gets_a_threshold_from_what_is_above_the_clip() {
+    use crate::bilateral::{grey_histogram, weibull_threshold};
+    let pfa = 1e-3;
+    let mut rng = synth::SplitMix::new(11);
+    let mut make = |offset: f64| {
+        let mut c = GrayCanvas::thesis();
+        for v in c.data_mut().iter_mut() {
+            let g = offset + 4.0 * 20.0 * rng.rayleigh_unit_mean().log10();
+            *v = g.round().clamp(0.0, 255.0) as u8;
+        }
+        c
+    };
+    let fan = Some(GrayCanvas::thesis().data().len());
+    let exceed = |c: &GrayCanvas, xi: u8| {
+        c.data().iter().filter(|&&v| v >= xi).count() as f64 / c.data().len() as f64
+    };
+    let half = make(5.0);
+    let black = half.data().iter().filter(|&&v| v == 0).count() as f64 / half.data().len() as f64;
+    assert!(black > 0.2 && black < 0.6, "{black}");
+    let xi = weibull_threshold(&grey_histogram(&half), fan, 90, pfa, 0.0);
+    let share = exceed(&half, xi);
+    assert!(share > 0.2 * pfa && share < 5.0 * pfa, "xi {xi}: {share}");
+    let dark = make(-20.0);
+    let xi = weibull_threshold(&grey_histogram(&dark), fan, 90, pfa, 40.0);
+    assert_eq!(xi, 40);
+    assert_eq!(
+        weibull_threshold(&grey_histogram(&dark), None, 90, pfa, 40.0),
+        90
+    );
+    let synthetic = GrayCanvas::thesis();
+    assert_eq!(
+        weibull_threshold(&grey_histogram(&synthetic), fan, 90, pfa, 40.0),
+        90
+    );
+}

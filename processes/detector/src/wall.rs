@@ -523,15 +523,18 @@ const LEADING_EDGE_MIN_RAYS: usize = 5;
 /// thresholded band; a pulse with a sharp rise and a long tail puts that
 /// middle behind the net, where the tail ends. Per ray from the sonar at
 /// each of `bearings_rad` (one per bearing bin holding the fit's returns):
-/// the grey profile of `canvas` around the model's crossing, its peak
-/// within `band_px` of it, the water in front of the peak (the lowest
-/// grey between 2 `band_px` before the crossing and the peak), and the
-/// onset where the profile, walking back from the peak, falls below half
-/// way between them (interpolated between samples); the onset's range
-/// less the crossing's, times the cosine of the incidence. The median over
-/// the rays; None with fewer than [`LEADING_EDGE_MIN_RAYS`] usable ones. A
-/// pulse symmetric about the net puts its half-way point half its rise
-/// before the net (a bin or less for the simulator's pulse).
+/// the grey profile of `canvas` around the model's crossing and its peak
+/// within `band_px` of it (refined by a parabola through its neighbours),
+/// used where it stands at least 8 grey above the water in front of it
+/// (the lowest grey between 2 `band_px` before the crossing and the peak);
+/// the peak's range less the crossing's, times the cosine of the
+/// incidence. The median over the rays; None with fewer than
+/// [`LEADING_EDGE_MIN_RAYS`] usable ones. The peak, not the point half
+/// way up the rise: a pulse with a sharp rise peaks at its onset, a
+/// symmetric one at its middle, and both are the net's range; the peak
+/// is where it is under any monotone display law (log or linear, any
+/// gain or gamma), the half-way point is not, and it reads a symmetric
+/// pulse half its rise short (0.099 m on pen50, issue 36).
 pub fn leading_edge_shift_px(
     canvas: &GrayCanvas,
     sonar: [f64; 2],
@@ -551,9 +554,20 @@ pub fn leading_edge_shift_px(
         },
     };
     let (w, hgt) = (canvas.width() as f64, canvas.height() as f64);
+    // Bilinear between pixel centres (a peak between samples moves
+    // smoothly with the net).
     let grey = |q: [f64; 2]| -> Option<f64> {
-        (q[0] >= 0.0 && q[1] >= 0.0 && q[0] < w && q[1] < hgt)
-            .then(|| f64::from(canvas.get(q[0] as usize, q[1] as usize)))
+        let (x, y) = (q[0] - 0.5, q[1] - 0.5);
+        if !(x >= 0.0 && y >= 0.0 && x < w - 1.0 && y < hgt - 1.0) {
+            return None;
+        }
+        let (x0, y0) = (x as usize, y as usize);
+        let (tx, ty) = (x - x0 as f64, y - y0 as f64);
+        let g = |a: usize, b: usize| f64::from(canvas.get(a, b));
+        Some(
+            (1.0 - ty) * ((1.0 - tx) * g(x0, y0) + tx * g(x0 + 1, y0))
+                + ty * ((1.0 - tx) * g(x0, y0 + 1) + tx * g(x0 + 1, y0 + 1)),
+        )
     };
     let mut shifts: Vec<f64> = Vec::new();
     for &b in bearings_rad {
@@ -598,13 +612,19 @@ pub fn leading_edge_shift_px(
         if peak - water < 8.0 {
             continue;
         }
-        let half = 0.5 * (water + peak);
-        let Some(j) = (0..ip).rev().find(|&j| samples[j].1 < half) else {
-            continue;
+        // The peak, refined by the parabola through it and its neighbours.
+        let t_on = match (samples.get(ip.wrapping_sub(1)), samples.get(ip + 1)) {
+            (Some(&(_, ga)), Some(&(_, gb))) => {
+                let den = ga - 2.0 * peak + gb;
+                let off = if den < -1e-9 {
+                    (0.5 * (ga - gb) / den).clamp(-0.5, 0.5)
+                } else {
+                    0.0
+                };
+                samples[ip].0 + off * STEP_PX
+            }
+            _ => samples[ip].0,
         };
-        let (ta, ga) = samples[j];
-        let (tb, gb) = samples[j + 1];
-        let t_on = ta + (half - ga) / (gb - ga).max(1e-9) * (tb - ta);
         shifts.push((t_on - t_cross) * cos_inc);
     }
     if shifts.len() < LEADING_EDGE_MIN_RAYS {
@@ -813,16 +833,16 @@ mod tests {
 
     /// Issue 36 item 2: a pulse with a sharp rise and a long tail (the
     /// band's middle 6 px behind the net): the leading edge gives the net's
-    /// distance within 0.6 px, 1 cm at the 10 m canvas (0.0167 m/px); a
-    /// pulse symmetric about the net reads at most its half-width at half
-    /// maximum short.
+    /// distance within 0.6 px, 1 cm at the 10 m canvas (0.0167 m/px); so
+    /// does a pulse symmetric about the net.
     #[test]
     fn the_leading_edge_of_an_asymmetric_pulse_is_the_nets_distance() {
         let d = 240.0;
         let bearings: Vec<f64> = (-20..=20).map(|k| f64::from(k).to_radians()).collect();
+        // A rise of 1.5 px (sigma) and an 8 px tail behind it.
         let tail = |tau: f64| {
             if tau < 0.0 {
-                0.0
+                200.0 * (-0.5 * (tau / 1.5).powi(2)).exp()
             } else {
                 200.0 * (-tau / 8.0).exp()
             }
@@ -838,7 +858,7 @@ mod tests {
         let fit = fit_at(sonar, d);
         let got =
             fit.distance_px + leading_edge_shift_px(&c, sonar, &fit, &bearings, 12.0).unwrap();
-        assert!(got <= d + 0.3 && got >= d - 1.77 - 0.6, "{got} vs {d}");
+        assert!((got - d).abs() <= 0.6, "{got} vs {d}");
         // Too few rays: no shift.
         assert!(leading_edge_shift_px(&c, sonar, &fit, &bearings[..3], 12.0).is_none());
     }

@@ -721,3 +721,86 @@ fn any_render_thread_count_gives_the_same_frame() {
         }
     }
 }
+
+/// Issue 36's looks. A pulse tail: a post's return along its beam rises
+/// as before and lasts longer behind its peak (the grey 4 bins behind the
+/// peak brighter than 4 bins in front). A linear display: the water
+/// darker than on the log display at the same gain. Correlated noise and
+/// volume reverberation: the water's mean power is the configured one
+/// (noise rms², plus the reverberation's level²), and neighbouring cells
+/// of correlated noise are alike. Each look is its own: the default frame
+/// is unchanged by a look that is off.
+#[test]
+fn the_looks_change_the_frame_as_configured() {
+    let base = cfg();
+    let p = pose(x_at_distance(&base, 2.5), 0.0, 2.0, 0.0);
+    let f0 = frame(&mut sim(&base), &p, 5, 1);
+    let nb = f0.n_beams as usize;
+    // The brightest cell of the frame (a post, not saturated at a lower
+    // gain) and the profile along its beam.
+    let mut dim = cfg();
+    dim.sonar.gain_db = -10.0;
+    let fd = frame(&mut sim(&dim), &p, 5, 1);
+    let (k, _) = fd.data[..nb * fd.n_bins as usize]
+        .iter()
+        .enumerate()
+        .max_by_key(|(_, &g)| g)
+        .unwrap();
+    let (bin, beam) = (k / nb, k % nb);
+    let mut c = dim.clone();
+    c.sonar.pulse_tail_bins = 4.0;
+    let ft = frame(&mut sim(&c), &p, 5, 1);
+    let at = |f: &SonarFrame, b: usize| i32::from(f.data[b * nb + beam]);
+    let peak = (bin - 3..=bin + 3).max_by_key(|&b| at(&ft, b)).unwrap();
+    assert!(
+        at(&ft, peak + 4) > at(&ft, peak - 4) + 20,
+        "tail: {} behind, {} in front",
+        at(&ft, peak + 4),
+        at(&ft, peak - 4)
+    );
+    let mut c = cfg();
+    c.sonar.display_law = "linear".into();
+    let fl = frame(&mut sim(&c), &p, 5, 1);
+    let water = |f: &SonarFrame| {
+        let mut v: Vec<u8> = f.data[nb * 100..nb * 200].to_vec();
+        v.sort_unstable();
+        v[v.len() / 2]
+    };
+    assert!(
+        water(&fl) + 20 < water(&f0),
+        "{} {}",
+        water(&fl),
+        water(&f0)
+    );
+    // The water's power, from the linear amplitudes of an empty scene.
+    let mut c = cfg();
+    c.sonar.noise_corr_bins = 3.0;
+    c.sonar.noise_corr_beams = 3.0;
+    c.sonar.volume_reverb_level = 2.0 * c.sonar.noise_level;
+    c.sonar.volume_reverb_patchiness = 1.0;
+    c.sonar.display_law = "linear".into();
+    c.sonar.gain_db = 0.0;
+    let mut s = sim(&c);
+    let mut f = SonarFrame::new_boxed();
+    let far = pose(0.0, 0.0, 3.0, std::f64::consts::PI);
+    s.render(&far, 9, 2, &mut f).unwrap();
+    let n = c.sonar.noise_level;
+    let want = n * n * (1.0 + 4.0);
+    // Amplitude from the linear grey: a = grey / 255 (gain 0 dB).
+    let cells = &f.data[nb * 50..nb * 550];
+    let power = cells
+        .iter()
+        .map(|&g| (f64::from(g) / 255.0).powi(2))
+        .sum::<f64>()
+        / cells.len() as f64;
+    assert!(
+        power > 0.6 * want && power < 1.6 * want,
+        "{power} vs {want}"
+    );
+    let mut c = cfg();
+    c.sonar.volume_reverb_patchiness = 2.0; // off without a level
+    assert_eq!(
+        differing_px(&f0, &frame(&mut sim(&c), &p, 5, 1), f0.data.len()),
+        0
+    );
+}
