@@ -426,6 +426,123 @@ pub fn visible_sites(
         .count() as u32
 }
 
+/// How far (robust standard deviations of the water around it) a lattice
+/// site's brightest smoothed grey must stand above that water's median to
+/// count as a post without a blob ([`local_returns`]). MEASURED on the
+/// 5 × 5 mean of the grey canvas (`netinspect looks`, noise ×3 and the
+/// default look at 2.5 m): the far posts 6.5–19, the water's own local
+/// maxima at most 5.2.
+pub const LOCAL_RETURN_Z: f64 = 8.0;
+
+/// Side of the mean that smooths the speckle before [`local_returns`]
+/// reads it, px.
+const LOCAL_BOX_PX: i64 = 5;
+
+/// Returns the threshold missed (issue 36 item 1: evidence that scales
+/// with the image): the sites of the lattice (phase `phase_rad`, as
+/// [`lattice_returns`] found it around `c`) in the fan with no blob on
+/// them whose brightest grey (of the canvas's 5 × 5 mean) within the
+/// lattice's band of the site stands at least [`LOCAL_RETURN_Z`] robust
+/// standard deviations (the interquartile range / 1.349, at least 1 grey)
+/// above the median of the water around it (the annulus from 2 to 4 bands
+/// from the site, fan pixels only, at least 40 of them). The water's
+/// statistics are the site's own (its range and bearing), so a post that
+/// stands out to the eye counts at any display gain, dynamic range or
+/// noise level, where a fan-wide ξ set for the brightest water misses it.
+pub fn local_returns(
+    gray: &GrayCanvas,
+    blobs: &[Blob],
+    c: [f64; 2],
+    l: &Lattice,
+    phase_rad: f64,
+) -> u32 {
+    if !(l.spacing_rad.is_finite() && l.spacing_rad > 0.0 && phase_rad.is_finite()) {
+        return 0;
+    }
+    let sites = lattice_sites(l.spacing_rad);
+    let angles = return_angles(blobs, c, l.r_px, l.band_px, l.max_elongation);
+    let taken: Vec<i64> = angles
+        .iter()
+        .filter_map(|a| lattice_site(*a - phase_rad, l.spacing_rad, l.tol_rad, sites).map(|s| s.0))
+        .collect();
+    let (w, h) = (gray.width() as i64, gray.height() as i64);
+    let rho = l.band_px.max(2.0);
+    let (r_in, r_out) = (2.0 * rho, 4.0 * rho);
+    let reach = r_out.ceil() as i64;
+    let half_box = LOCAL_BOX_PX / 2;
+    // The window's integral image (the box means), reused per site.
+    let side = (2 * (reach + half_box) + 2) as usize;
+    let mut integral = vec![0u32; side * side];
+    let mut water: Vec<f64> = Vec::new();
+    let mut found = 0;
+    for k in 0..sites {
+        if taken.contains(&k) {
+            continue;
+        }
+        let a = phase_rad + k as f64 * l.spacing_rad;
+        let (sx, sy) = (c[0] + l.r_px * a.cos(), c[1] + l.r_px * a.sin());
+        if !(sx.is_finite() && sy.is_finite()) {
+            continue;
+        }
+        let (xi, yi) = (sx.round() as i64, sy.round() as i64);
+        if xi < 0 || yi < 0 || xi >= w || yi >= h || gray.get(xi as usize, yi as usize) == 0 {
+            continue; // outside the fan
+        }
+        // integral[(y + 1) * side + (x + 1)]: the sum over the window's
+        // pixels before (x, y), from its corner (x0, y0).
+        let (x0, y0) = (xi - reach - half_box, yi - reach - half_box);
+        let px = |x: i64, y: i64| -> u32 {
+            if x < 0 || y < 0 || x >= w || y >= h {
+                0
+            } else {
+                u32::from(gray.get(x as usize, y as usize))
+            }
+        };
+        for v in 0..side - 1 {
+            let mut row = 0u32;
+            for u in 0..side - 1 {
+                row += px(x0 + u as i64, y0 + v as i64);
+                integral[(v + 1) * side + u + 1] = integral[v * side + u + 1] + row;
+            }
+        }
+        let boxed = |x: i64, y: i64| -> f64 {
+            // The box of side LOCAL_BOX_PX centred on (x, y), window coords.
+            let (u0, v0) = ((x - half_box - x0) as usize, (y - half_box - y0) as usize);
+            let (u1, v1) = (u0 + LOCAL_BOX_PX as usize, v0 + LOCAL_BOX_PX as usize);
+            let s = integral[v1 * side + u1] + integral[v0 * side + u0]
+                - integral[v0 * side + u1]
+                - integral[v1 * side + u0];
+            f64::from(s) / (LOCAL_BOX_PX * LOCAL_BOX_PX) as f64
+        };
+        water.clear();
+        let mut peak = 0.0f64;
+        for dy in -reach..=reach {
+            for dx in -reach..=reach {
+                let (x, y) = (xi + dx, yi + dy);
+                if x < 0 || y < 0 || x >= w || y >= h || gray.get(x as usize, y as usize) == 0 {
+                    continue;
+                }
+                let d = ((dx * dx + dy * dy) as f64).sqrt();
+                if d <= rho {
+                    peak = peak.max(boxed(x, y));
+                } else if d >= r_in && d <= r_out {
+                    water.push(boxed(x, y));
+                }
+            }
+        }
+        if water.len() < 40 {
+            continue;
+        }
+        water.sort_by(f64::total_cmp);
+        let q = |p: f64| water[((water.len() - 1) as f64 * p).round() as usize];
+        let sigma = ((q(0.75) - q(0.25)) / 1.349).max(1.0);
+        if peak >= q(0.5) + LOCAL_RETURN_Z * sigma {
+            found += 1;
+        }
+    }
+    found
+}
+
 /// Share of the fan that is white in the binary canvas.
 pub fn white_share(binary: &GrayCanvas, fan_px: usize) -> f64 {
     let white = binary.data().iter().filter(|v| **v != 0).count();

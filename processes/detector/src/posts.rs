@@ -121,6 +121,34 @@ impl Detector {
         slide_min: f64,
         det: &mut Detection,
     ) {
+        self.count_post_blobs(canvas, blobs, sonar, slide_min, det);
+        // The lattice's sites the threshold missed, by the water around
+        // each (evidence::local_returns): counted after the slide, which
+        // compares blobs with blobs.
+        if self.post_step_rad > 0.0 {
+            let l = self.lattice();
+            let (n, phase) = evidence::lattice_returns(blobs, det.center_px, &l);
+            if n > 0 {
+                det.returns += f64::from(evidence::local_returns(
+                    canvas,
+                    blobs,
+                    det.center_px,
+                    &l,
+                    phase,
+                ));
+            }
+        }
+    }
+
+    /// [`Self::count_posts`] from the blobs alone.
+    fn count_post_blobs(
+        &self,
+        canvas: &GrayCanvas,
+        blobs: &[Blob],
+        sonar: [f64; 2],
+        slide_min: f64,
+        det: &mut Detection,
+    ) {
         let (returns, visible) = self.lattice_on(Some(canvas), blobs, det.center_px);
         (det.returns, det.sites_visible) = (returns, visible);
         let step_m = self.cfg.evidence_band_m / 3.0;

@@ -1541,3 +1541,49 @@ fn clipped_water_gets_a_threshold_from_what_is_above_the_clip() {
         90
     );
 }
+
+// Issue 36 item 1: posts the threshold missed, found against the water
+// around each. Log-compressed speckle water (median ~60 grey) with, on a
+// lattice of 18° around (256, 300), r 200 px, four faint posts (disks of
+// 4 px, +40 grey, two speckle standard deviations: most of their pixels
+// below a fan-wide ξ at the detector's false-alarm rate, plain to the eye)
+// and no blob anywhere: the four count and the empty sites do not; the
+// same water without the posts counts none, at any gain (the whole
+// canvas 40 grey brighter).
+#[test]
+fn faint_posts_stand_out_of_the_water_around_them() {
+    use crate::evidence::{local_returns, Lattice};
+    let (c, r, step) = ([256.0f64, 300.0f64], 200.0f64, 18f64.to_radians());
+    let make = |posts: bool, offset: f64| {
+        let mut rng = synth::SplitMix::new(21);
+        let mut g = GrayCanvas::thesis();
+        for y in 0..g.height() {
+            for x in 0..g.width() {
+                let mut v = offset + 60.0 + 4.0 * 20.0 * rng.rayleigh_unit_mean().log10();
+                if posts {
+                    for k in [-2.0f64, -1.0, 1.0, 3.0] {
+                        let a = -std::f64::consts::FRAC_PI_2 + k * step;
+                        let (px, py) = (c[0] + r * a.cos(), c[1] + r * a.sin());
+                        if (x as f64 - px).hypot(y as f64 - py) <= 4.0 {
+                            v += 40.0;
+                        }
+                    }
+                }
+                g.set(x, y, v.round().clamp(1.0, 255.0) as u8);
+            }
+        }
+        g
+    };
+    let l = Lattice {
+        r_px: r,
+        band_px: 6.0,
+        spacing_rad: step,
+        tol_rad: 6.0 / r,
+        max_elongation: 0.0,
+    };
+    let phase = -std::f64::consts::FRAC_PI_2;
+    assert_eq!(local_returns(&make(true, 0.0), &[], c, &l, phase), 4);
+    assert_eq!(local_returns(&make(true, 40.0), &[], c, &l, phase), 4);
+    assert_eq!(local_returns(&make(false, 0.0), &[], c, &l, phase), 0);
+    assert_eq!(local_returns(&make(false, 40.0), &[], c, &l, phase), 0);
+}
