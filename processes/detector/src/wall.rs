@@ -517,24 +517,23 @@ pub fn fit_wall(
 /// Rays a leading edge needs before it moves the model's distance.
 const LEADING_EDGE_MIN_RAYS: usize = 5;
 
-/// Range from the leading edge (issue 36 item 2): how far the onset of the
-/// net's return lies from the fitted model, along the model's normal, px
+/// Range from the leading edge (issue 36 item 2): how far the net's
+/// return peaks from the fitted model, along the model's normal, px
 /// (negative: nearer the sonar). The model runs through the middle of the
 /// thresholded band; a pulse with a sharp rise and a long tail puts that
-/// middle behind the net, where the tail ends. Per ray from the sonar at
-/// each of `bearings_rad` (one per bearing bin holding the fit's returns):
-/// the grey profile of `canvas` around the model's crossing and its peak
-/// within `band_px` of it (refined by a parabola through its neighbours),
-/// used where it stands at least 8 grey above the water in front of it
-/// (the lowest grey between 2 `band_px` before the crossing and the peak);
-/// the peak's range less the crossing's, times the cosine of the
-/// incidence. The median over the rays; None with fewer than
-/// [`LEADING_EDGE_MIN_RAYS`] usable ones. The peak, not the point half
-/// way up the rise: a pulse with a sharp rise peaks at its onset, a
-/// symmetric one at its middle, and both are the net's range; the peak
-/// is where it is under any monotone display law (log or linear, any
-/// gain or gamma), the half-way point is not, and it reads a symmetric
-/// pulse half its rise short (0.099 m on pen50, issue 36).
+/// middle behind the net, where the tail ends. Along each ray from the
+/// sonar at `bearings_rad` (one per bearing bin holding the fit's
+/// returns): the grey profile of `canvas` (bilinear) about the model's
+/// crossing, from 3 `band_px` before it to `band_px` behind, used where its
+/// peak (from 2 `band_px` before the crossing to `band_px` behind it)
+/// stands at least 8 grey above the water in front of it; the profiles of those rays averaged, the mean profile's peak
+/// within the band ([`profile_peak`]), times the mean cosine of the
+/// incidence. None with fewer than [`LEADING_EDGE_MIN_RAYS`] usable rays.
+/// The peak, not the point half way up the rise: a pulse with a sharp
+/// rise peaks at its onset, a symmetric one at its middle, and both are
+/// the net's range; the peak is where it is under any monotone display
+/// law (log or linear, any gain or gamma), the half-way point is not, and
+/// it reads a symmetric pulse half its rise short (0.099 m on pen50).
 pub fn leading_edge_shift_px(
     canvas: &GrayCanvas,
     sonar: [f64; 2],
@@ -569,7 +568,7 @@ pub fn leading_edge_shift_px(
                 + ty * ((1.0 - tx) * g(x0, y0 + 1) + tx * g(x0 + 1, y0 + 1)),
         )
     };
-    let mut shifts: Vec<f64> = Vec::new();
+    let (mut sum, mut cos_sum, mut rays): (Vec<f64>, f64, usize) = (Vec::new(), 0.0, 0);
     for &b in bearings_rad {
         let u = [b.sin(), -b.cos()];
         let Some(x) = on_ray(&h, sonar, b) else {
@@ -585,7 +584,7 @@ pub fn leading_edge_shift_px(
         if cos_inc < 0.2 {
             continue;
         }
-        let k0 = ((2.0 * band_px) / STEP_PX).ceil() as i64;
+        let k0 = ((3.0 * band_px) / STEP_PX).ceil() as i64;
         let k1 = (band_px / STEP_PX).ceil() as i64;
         let samples: Option<Vec<(f64, f64)>> = (-k0..=k1)
             .map(|k| {
@@ -596,15 +595,19 @@ pub fn leading_edge_shift_px(
         let Some(samples) = samples else {
             continue;
         };
-        let in_band = |t: f64| (t - t_cross).abs() <= band_px;
-        let Some((ip, &(_, peak))) = samples
+        let in_band = |t: f64| (-2.0 * band_px..=band_px).contains(&(t - t_cross));
+        let Some(peak) = samples
             .iter()
-            .enumerate()
-            .filter(|(_, s)| in_band(s.0))
-            .max_by(|a, b| a.1 .1.total_cmp(&b.1 .1).then(b.0.cmp(&a.0)))
+            .filter(|s| in_band(s.0))
+            .map(|s| s.1)
+            .max_by(f64::total_cmp)
         else {
             continue;
         };
+        let ip = samples
+            .iter()
+            .position(|s| in_band(s.0) && s.1 == peak)
+            .unwrap_or(0);
         let water = samples[..=ip]
             .iter()
             .map(|s| s.1)
@@ -612,26 +615,69 @@ pub fn leading_edge_shift_px(
         if peak - water < 8.0 {
             continue;
         }
-        // The peak, refined by the parabola through it and its neighbours.
-        let t_on = match (samples.get(ip.wrapping_sub(1)), samples.get(ip + 1)) {
-            (Some(&(_, ga)), Some(&(_, gb))) => {
-                let den = ga - 2.0 * peak + gb;
-                let off = if den < -1e-9 {
-                    (0.5 * (ga - gb) / den).clamp(-0.5, 0.5)
-                } else {
-                    0.0
-                };
-                samples[ip].0 + off * STEP_PX
-            }
-            _ => samples[ip].0,
-        };
-        shifts.push((t_on - t_cross) * cos_inc);
+        // The rays' profiles about their crossings, summed.
+        if sum.is_empty() {
+            sum = vec![0.0; samples.len()];
+        }
+        for (acc, s) in sum.iter_mut().zip(&samples) {
+            *acc += s.1;
+        }
+        cos_sum += cos_inc;
+        rays += 1;
     }
-    if shifts.len() < LEADING_EDGE_MIN_RAYS {
+    if rays < LEADING_EDGE_MIN_RAYS {
         return None;
     }
-    shifts.sort_by(f64::total_cmp);
-    Some(shifts[shifts.len() / 2])
+    // The mean profile's peak within the band (the speckle of one ray
+    // moves its own peak by a pixel either way).
+    let k0 = ((3.0 * band_px) / STEP_PX).ceil() as i64;
+    let mean: Vec<(f64, f64)> = sum
+        .iter()
+        .enumerate()
+        .map(|(i, g)| ((i as i64 - k0) as f64 * STEP_PX, g / rays as f64))
+        .collect();
+    let t = profile_peak(&mean, band_px)?;
+    Some(t * cos_sum / rays as f64)
+}
+
+/// The peak of `profile` ((offset px, grey), in order of offset) from
+/// 2 `band_px` before offset 0 to `band_px` behind it (a long tail puts the
+/// band's middle behind the onset by more than the band): a flat-topped (saturated) peak at the middle of
+/// its plateau (the samples within half a grey of it that follow it; its
+/// first sample would read a flat-topped pulse short by half its width,
+/// 5 cm on pen50 in a linear display), else refined by the parabola
+/// through it and its neighbours.
+fn profile_peak(profile: &[(f64, f64)], band_px: f64) -> Option<f64> {
+    let in_band = |t: f64| (-2.0 * band_px..=band_px).contains(&t);
+    let (ip, peak) = profile
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| in_band(s.0))
+        .map(|(i, s)| (i, s.1))
+        .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))?;
+    let plateau_end = (ip..profile.len())
+        .take_while(|&j| in_band(profile[j].0) && profile[j].1 >= peak - 0.5)
+        .last()
+        .unwrap_or(ip);
+    if plateau_end > ip {
+        return Some(0.5 * (profile[ip].0 + profile[plateau_end].0));
+    }
+    let step = match (profile.get(ip.wrapping_sub(1)), profile.get(ip + 1)) {
+        (Some(a), Some(b)) => Some((a.1, b.1, profile[ip + 1].0 - profile[ip].0)),
+        _ => None,
+    };
+    Some(match step {
+        Some((ga, gb, dt)) => {
+            let den = ga - 2.0 * peak + gb;
+            let off = if den < -1e-9 {
+                (0.5 * (ga - gb) / den).clamp(-0.5, 0.5)
+            } else {
+                0.0
+            };
+            profile[ip].0 + off * dt
+        }
+        None => profile[ip].0,
+    })
 }
 
 impl Detector {
@@ -729,18 +775,13 @@ impl Detector {
                 return det;
             }
         };
-        let center = f.center_px.unwrap_or([
-            f.foot_px[0] + f.normal[0] * self.r_px,
-            f.foot_px[1] + f.normal[1] * self.r_px,
-        ]);
-        det.center_px = center;
-        det.center_m = px_to_m(center, self.m_per_px);
-        // Eq. 5.26.
-        det.alpha_rad = (-(sonar[0] - center[0])).atan2(sonar[1] - center[1]);
         // The model's distance is the sonar's; the vehicle centre's (Eq.
         // 6.11, guidance's d_desired) is the mount's forward offset more.
         // From the leading edge of the net's return (issue 36 item 2), not
-        // the middle of its band.
+        // the middle of its band: the model moved along its normal by the
+        // edge's shift, its centre with it (a long pulse tail fills the
+        // band's front with the return, and the contrast is measured in
+        // front of the onset).
         let mut bearings: Vec<f64> = f.inliers.iter().map(|q| bearing(sonar, *q)).collect();
         bearings.sort_by(f64::total_cmp);
         bearings.dedup_by(|a, b| (*a - *b).abs() < BIN_RAD);
@@ -749,6 +790,18 @@ impl Detector {
         } else {
             0.0
         };
+        let center = f.center_px.unwrap_or([
+            f.foot_px[0] + f.normal[0] * self.r_px,
+            f.foot_px[1] + f.normal[1] * self.r_px,
+        ]);
+        let center = [
+            center[0] + f.normal[0] * edge_px,
+            center[1] + f.normal[1] * edge_px,
+        ];
+        det.center_px = center;
+        det.center_m = px_to_m(center, self.m_per_px);
+        // Eq. 5.26.
+        det.alpha_rad = (-(sonar[0] - center[0])).atan2(sonar[1] - center[1]);
         det.distance_m = (f.distance_px + edge_px) * self.m_per_px + self.mount.forward_m();
         // Eq. 6.13's f(γ) corrects the nearest blob's distance; the model's
         // needs none.
