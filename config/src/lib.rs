@@ -743,6 +743,14 @@ pub struct SonarConfig {
     pub volume_reverb_patchiness: f64,
 }
 
+fn reacquire_confirm_pings() -> u32 {
+    5
+}
+
+fn map_gate_m() -> f64 {
+    4.0
+}
+
 fn display_law_log() -> String {
     "log".into()
 }
@@ -947,8 +955,18 @@ pub struct DetectorConfig {
     /// onset along each beam), not the middle of its band.
     pub wall_leading_edge: bool,
     /// After a confirmed track was lost, a detection farther than this from
-    /// its last centre in NED is confirmed over a second ping, m (0 = off).
+    /// its last centre in NED is confirmed over `reacquire_confirm_pings`
+    /// pings in a row, m (0 = off).
     pub reacquire_gate_m: f64,
+    /// Pings in a row at the same place in NED that confirm such a
+    /// re-acquisition away from the lost track, without a map.
+    #[serde(default = "reacquire_confirm_pings")]
+    pub reacquire_confirm_pings: u32,
+    /// With a map: a re-acquisition away from the lost track whose centre
+    /// in NED is also farther than this from the map's is never trusted
+    /// (both contradict it), m (0 = off).
+    #[serde(default = "map_gate_m")]
+    pub map_gate_m: f64,
     /// A new track whose circle explains fewer posts than this on the
     /// lattice (`returns`, counted with the search) needs at least two
     /// confirming pings whatever `confirm_pings` says (0 = off).

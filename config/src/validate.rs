@@ -422,6 +422,15 @@ fn pen(k: &mut Checker, p: &PenConfig) {
     k.f("pen.collar_offset_m", p.collar_offset_m, 0.0, 10.0);
     k.f("pen.collar_depth_m", p.collar_depth_m, -1.0, 2.0);
     k.f("pen.collar_reflectivity", p.collar_reflectivity, 0.0, 1.0);
+    for (i, a) in p.dim_azimuth_deg.iter().enumerate() {
+        k.f(&format!("pen.dim_azimuth_deg[{i}]"), *a, -360.0, 360.0);
+    }
+    for (i, z) in p.dim_depth_m.iter().enumerate() {
+        k.f(&format!("pen.dim_depth_m[{i}]"), *z, 0.0, 200.0);
+    }
+    k.f("pen.dim_db", p.dim_db, 0.0, 60.0);
+    k.f("pen.hole_share", p.hole_share, 0.0, 1.0);
+    k.pos("pen.hole_size_m", p.hole_size_m, 50.0);
 }
 
 /// A density key: −1 (the level's value) or a value in [0, hi].
@@ -717,6 +726,13 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
     );
     k.u("detector.threads", d.threads, 1, 16);
     k.f("detector.reacquire_gate_m", d.reacquire_gate_m, 0.0, 100.0);
+    k.f("detector.map_gate_m", d.map_gate_m, 0.0, 1000.0);
+    k.u(
+        "detector.reacquire_confirm_pings",
+        d.reacquire_confirm_pings,
+        1,
+        100,
+    );
     k.u(
         "detector.acquire_check_every",
         d.acquire_check_every,

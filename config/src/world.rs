@@ -42,6 +42,21 @@ pub struct PenConfig {
     pub collar_depth_m: f64,
     /// Collar reflectivity (0–1).
     pub collar_reflectivity: f64,
+    /// A stretch of net that returns weakly (issue 36: older netting, a
+    /// clean panel among fouled ones, a flatter incidence): compass
+    /// bearings from the pen's centre, from → to clockwise, degrees;
+    /// equal = none.
+    pub dim_azimuth_deg: [f64; 2],
+    /// ... between these depths, m (to <= from: at every depth).
+    pub dim_depth_m: [f64; 2],
+    /// ... this much dimmer, dB of echo power.
+    pub dim_db: f64,
+    /// Share of the net torn away (issue 36: holes): square patches of
+    /// `hole_size_m` that return nothing, at random places frozen to the
+    /// net (0–1).
+    pub hole_share: f64,
+    /// Side of a hole, m.
+    pub hole_size_m: f64,
 }
 
 impl Default for PenConfig {
@@ -61,6 +76,11 @@ impl Default for PenConfig {
             collar_offset_m: 0.5,
             collar_depth_m: 0.15,
             collar_reflectivity: 0.8,
+            dim_azimuth_deg: [0.0, 0.0],
+            dim_depth_m: [0.0, 0.0],
+            dim_db: 0.0,
+            hole_share: 0.0,
+            hole_size_m: 1.0,
         }
     }
 }

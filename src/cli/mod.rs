@@ -241,7 +241,8 @@ struct RenderArgs {
 /// The arguments of `netinspect detect`.
 #[derive(Debug, Args)]
 struct DetectArgs {
-    /// Input files (.png or .jpg images, or raw frames written by `render --raw`).
+    /// Input files (.png or .jpg images, raw frames written by `render --raw`,
+    /// or Oculus `.oculus` logs: every ping of a log, in order, as one sequence).
     #[arg(required = true)]
     files: Vec<PathBuf>,
     /// Initial condition: centre in the sonar frame {M}, X,Y metres (x forward, y starboard).

@@ -529,38 +529,147 @@ pub fn detect(
         (None, None) => None,
     };
     std::thread::scope(|scope| {
-        let (tx, rx) = std::sync::mpsc::sync_channel(DECODE_AHEAD);
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Loaded>(DECODE_AHEAD);
         scope.spawn(move || {
             for f in files {
                 // A closed channel: the detection loop stopped at an error.
-                if tx.send(load_input(f, &layout)).is_err() {
+                let sent = if is_oculus_log(f) {
+                    send_oculus_pings(f, &tx)
+                } else {
+                    tx.send(Loaded {
+                        name: f.clone(),
+                        first_of_file: true,
+                        input: load_input(f, &layout),
+                    })
+                    .is_ok()
+                };
+                if !sent {
                     break;
                 }
             }
         });
+        let several = files.len() > 1 || files.iter().any(|f| is_oculus_log(f));
         let mut out = Vec::with_capacity(files.len());
-        for (i, (f, input)) in files.iter().zip(rx).enumerate() {
+        for (i, l) in rx.into_iter().enumerate() {
             let sub = dump.map(|dir| {
-                if files.len() > 1 {
+                if several {
                     dir.join(format!("{i:04}"))
                 } else {
                     dir.to_path_buf()
                 }
             });
-            if !sequence {
+            // The pings of one log are one sequence whatever `sequence`.
+            if !sequence && l.first_of_file {
                 det.forget_track();
             }
             out.push(detect_one(
                 &mut det,
                 cfg,
-                f,
-                &input?,
+                &l.name,
+                &l.input?,
                 prior,
                 sub.as_deref(),
             )?);
         }
         Ok(out)
     })
+}
+
+/// One input of `detect` as its reader thread hands it over: a file, or
+/// one ping of a `.oculus` log (named `FILE#PING_ID`).
+struct Loaded {
+    name: PathBuf,
+    first_of_file: bool,
+    input: Result<Input>,
+}
+
+/// A Blueprint Subsea Oculus log (ViewPoint's `.oculus`).
+fn is_oculus_log(f: &Path) -> bool {
+    f.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("oculus"))
+}
+
+/// Sends every Simple Ping Result of the `.oculus` log `f` as a frame (its
+/// other messages skipped); an error (unreadable, truncated, a ping that
+/// does not convert, no ping at all) as the last item, naming the file and
+/// the ping. False once the receiver is gone.
+fn send_oculus_pings(f: &Path, tx: &std::sync::mpsc::SyncSender<Loaded>) -> bool {
+    let fail = |e: anyhow::Error, first: bool| Loaded {
+        name: f.to_path_buf(),
+        first_of_file: first,
+        input: Err(e),
+    };
+    let reader = std::fs::File::open(f)
+        .with_context(|| format!("opening {}", f.display()))
+        .and_then(|file| {
+            netinspect_oculus::LogReader::new(std::io::BufReader::new(file))
+                .with_context(|| format!("{}: not an Oculus log", f.display()))
+        });
+    let mut reader = match reader {
+        Ok(r) => r,
+        Err(e) => return tx.send(fail(e, true)).is_ok(),
+    };
+    let mut pings = 0usize;
+    while let Some(m) = reader.next_message() {
+        let m = match m {
+            Ok(m) => m,
+            Err(e) => {
+                let e = anyhow!(e).context(format!("{}: after {pings} pings", f.display()));
+                return tx.send(fail(e, pings == 0)).is_ok();
+            }
+        };
+        if m.header.msg_id != netinspect_oculus::msg_id::SIMPLE_PING_RESULT {
+            continue;
+        }
+        let mut frame = SonarFrame::new_boxed();
+        let meta = netinspect_sonar_adapters::FrameMeta {
+            stamp_ns: (m.time_s.max(0.0) * 1e9) as u64,
+            seq: pings as u64,
+            ..Default::default()
+        };
+        let input =
+            match netinspect_sonar::oculus::ping_to_frame(&m.header, &m.payload, &meta, &mut frame)
+            {
+                Ok(id) => {
+                    let name = PathBuf::from(format!("{}#{id}", f.display()));
+                    let input = validate_frame(&frame)
+                        .map(|_| Input::Frame(frame))
+                        .with_context(|| name.display().to_string());
+                    (name, input)
+                }
+                Err((id, why)) => (
+                    f.to_path_buf(),
+                    Err(anyhow!(
+                        "{}: ping {id} (the {}th): {why}",
+                        f.display(),
+                        pings + 1
+                    )),
+                ),
+            };
+        let (name, input) = input;
+        let stop = input.is_err();
+        if tx
+            .send(Loaded {
+                name,
+                first_of_file: pings == 0,
+                input,
+            })
+            .is_err()
+            || stop
+        {
+            return false;
+        }
+        pings += 1;
+    }
+    if pings == 0 {
+        let e = anyhow!(
+            "{}: no Simple Ping Result message (0x23) in this Oculus log",
+            f.display()
+        );
+        return tx.send(fail(e, true)).is_ok();
+    }
+    true
 }
 
 /// Inputs decoded ahead of the detection by `detect`'s reader thread.
@@ -622,4 +731,91 @@ fn write_dump(dir: &Path, d: &Detection, dmp: &Dump) -> Result<()> {
     overlay(d, dmp)
         .save(&overlay_png)
         .with_context(|| format!("writing {}", overlay_png.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A `.oculus` log of `n` simulated pings of T1, 2.5 m from the posts
+    /// facing the centre (the emulator's message for each frame), and the
+    /// distance to expect from the vehicle centre.
+    fn oculus_log(path: &Path, n: u32) -> (Config, f64) {
+        let cfg = Config::for_scenario("T1", &[]).unwrap();
+        let mut sim = Simulator::new(&cfg).unwrap();
+        let c = cfg.scene.cage_center_ned_m;
+        let x = c[0] - cfg.scene.post_radius_m() - 2.5;
+        let pose = SonarPose {
+            position_ned_m: [x, c[1], 2.0],
+            yaw_rad: 0.0,
+        };
+        let mut w = netinspect_oculus::LogWriter::new(
+            std::io::BufWriter::new(std::fs::File::create(path).unwrap()),
+            1.7e9,
+        )
+        .unwrap();
+        let mut f = SonarFrame::new_boxed();
+        for k in 0..n {
+            sim.render(&pose, 7, u64::from(k), &mut f).unwrap();
+            let msg = netinspect_sonar::oculus_emu::frame_to_ping_message(
+                &f,
+                Default::default(),
+                100 + k,
+                2.0,
+                0.0,
+                f64::from(k) * 0.8,
+            );
+            w.write_message(1.7e9 + f64::from(k) * 0.8, &msg).unwrap();
+        }
+        w.into_inner().unwrap();
+        (cfg, 2.5)
+    }
+
+    /// Issue 33 item 4: `detect` reads an Oculus log's pings as one
+    /// sequence (each named FILE#PING_ID); a log cut short names the file
+    /// and how far it got; a file that is not a log says so.
+    #[test]
+    fn detect_reads_the_pings_of_an_oculus_log() {
+        let dir = std::env::temp_dir().join(format!("ni-oculus-log-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = dir.join("pass.oculus");
+        let (cfg, want_m) = oculus_log(&log, 4);
+        let rows = detect(
+            &cfg,
+            std::slice::from_ref(&log),
+            None,
+            None,
+            None,
+            ImageLayout::Canvas,
+            false,
+        )
+        .unwrap();
+        assert_eq!(rows.len(), 4);
+        for (k, r) in rows.iter().enumerate() {
+            assert!(
+                r["file"]
+                    .as_str()
+                    .unwrap()
+                    .ends_with(&format!("pass.oculus#{}", 100 + k)),
+                "{r}"
+            );
+            assert_eq!(r["valid"], true, "{r}");
+            let d = r["distance_from_vehicle_m"].as_f64().unwrap();
+            assert!((d - want_m).abs() < 0.3, "{d}");
+        }
+        let bytes = std::fs::read(&log).unwrap();
+        let cut = dir.join("cut.oculus");
+        std::fs::write(&cut, &bytes[..bytes.len() - 1000]).unwrap();
+        let e = detect(&cfg, &[cut], None, None, None, ImageLayout::Canvas, false).unwrap_err();
+        let t = format!("{e:#}");
+        assert!(
+            t.contains("cut.oculus") && t.contains("after 3 pings"),
+            "{t}"
+        );
+        let not = dir.join("not.oculus");
+        std::fs::write(&not, b"hello, this is no sonar log at all, not even close").unwrap();
+        let e = detect(&cfg, &[not], None, None, None, ImageLayout::Canvas, false).unwrap_err();
+        assert!(format!("{e:#}").contains("not an Oculus log"), "{e:#}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }

@@ -132,6 +132,13 @@ pub struct Texture {
     fouling_gain: f64,
     patch_m: f64,
     seed: u64,
+    /// The dim stretch: bearings (rad, from north clockwise, from → to),
+    /// depths (m; to <= from: all) and its power factor (1 = none).
+    dim_az_rad: [f64; 2],
+    dim_z_m: [f64; 2],
+    dim_factor: f64,
+    hole_share: f64,
+    hole_m: f64,
 }
 
 /// The floating collar: a pipe ring at the surface.
@@ -210,7 +217,8 @@ impl Structure {
                 z_top: top,
             });
         }
-        if pen.mesh_size_m > 0.0 || pen.fouling_share > 0.0 {
+        let dim = pen.dim_db > 0.0 && pen.dim_azimuth_deg[0] != pen.dim_azimuth_deg[1];
+        if pen.mesh_size_m > 0.0 || pen.fouling_share > 0.0 || dim || pen.hole_share > 0.0 {
             s.texture = Some(Texture {
                 mesh_m: pen.mesh_size_m,
                 contrast: pen.mesh_contrast,
@@ -218,6 +226,15 @@ impl Structure {
                 fouling_gain: pen.fouling_gain,
                 patch_m: pen.fouling_patch_m,
                 seed: cfg.mission.seed ^ 0x6E65_745F_7465_7874,
+                dim_az_rad: pen.dim_azimuth_deg.map(f64::to_radians),
+                dim_z_m: pen.dim_depth_m,
+                dim_factor: if dim {
+                    10f64.powf(-pen.dim_db / 10.0)
+                } else {
+                    1.0
+                },
+                hole_share: pen.hole_share,
+                hole_m: pen.hole_size_m,
             });
         }
         if pen.collar_pipe_diameter_m > 0.0 {
@@ -580,6 +597,24 @@ impl Structure {
             let f = (corner(0, 0) * (1.0 - su) + corner(1, 0) * su) * (1.0 - sz)
                 + (corner(0, 1) * (1.0 - su) + corner(1, 1) * su) * sz;
             w *= 1.0 + (tx.fouling_gain - 1.0) * f;
+        }
+        if tx.dim_factor < 1.0 {
+            let az = y.atan2(x);
+            let from = tx.dim_az_rad[0];
+            let span = (tx.dim_az_rad[1] - from).rem_euclid(std::f64::consts::TAU);
+            let in_az = (az - from).rem_euclid(std::f64::consts::TAU) <= span;
+            let [z0, z1] = tx.dim_z_m;
+            let in_z = z1 <= z0 || (z0..=z1).contains(&zu);
+            if in_az && in_z {
+                w *= tx.dim_factor;
+            }
+        }
+        if tx.hole_share > 0.0 {
+            let i = (arc / tx.hole_m).floor() as i64;
+            let j = (zu / tx.hole_m).floor() as i64;
+            if unit(hash3(tx.seed ^ 0x686F_6C65, i, j)) < tx.hole_share {
+                w = 0.0;
+            }
         }
         w
     }

@@ -123,6 +123,48 @@ fn texture_keeps_the_mean_power_and_fouling_its_share() {
     assert!((0.1..0.45).contains(&fouled), "{fouled}");
 }
 
+/// Issue 36: a dim stretch is `dim_db` dimmer exactly in its bearings
+/// (compass, clockwise, across north too) and depths, and holes take their
+/// share of the net to nothing.
+#[test]
+fn a_dim_stretch_and_holes_are_where_they_are_configured() {
+    let mut c = cfg();
+    c.pen.dim_azimuth_deg = [350.0, 20.0];
+    c.pen.dim_depth_m = [2.0, 4.0];
+    c.pen.dim_db = 10.0;
+    let st = Structure::from_config(&c);
+    let at = |az_deg: f64, z: f64| {
+        let a = az_deg.to_radians();
+        st.texture_weight(6.15 * a.cos(), 6.15 * a.sin(), z)
+    };
+    for (az, z, want) in [
+        (0.0, 3.0, 0.1),
+        (355.0, 2.5, 0.1),
+        (15.0, 3.9, 0.1),
+        (25.0, 3.0, 1.0),
+        (0.0, 1.0, 1.0),
+        (180.0, 3.0, 1.0),
+    ] {
+        assert!(
+            (at(az, z) - want).abs() < 1e-9,
+            "{az} deg, {z} m: {}",
+            at(az, z)
+        );
+    }
+    let mut c = cfg();
+    c.pen.hole_share = 0.2;
+    let st = Structure::from_config(&c);
+    let n = 20_000;
+    let torn = (0..n)
+        .filter(|i| {
+            let a = *i as f64 * 0.0003;
+            st.texture_weight(6.15 * a.cos(), 6.15 * a.sin(), (i % 89) as f64 * 0.08) == 0.0
+        })
+        .count() as f64
+        / n as f64;
+    assert!((0.1..0.3).contains(&torn), "{torn}");
+}
+
 #[test]
 fn fish_counts_follow_the_level_and_stay_on_their_side_of_the_net() {
     let mut c = cfg();

@@ -438,12 +438,17 @@ pub const LOCAL_RETURN_Z: f64 = 8.0;
 /// reads it, px.
 const LOCAL_BOX_PX: i64 = 5;
 
+/// The least robust standard deviation of the water [`local_returns`]
+/// divides by, grey (a flat synthetic water has none).
+const LOCAL_MIN_SIGMA_GREY: f64 = 2.0;
+
 /// Returns the threshold missed (issue 36 item 1: evidence that scales
 /// with the image): the sites of the lattice (phase `phase_rad`, as
-/// [`lattice_returns`] found it around `c`) in the fan with no blob on
-/// them whose brightest grey (of the canvas's 5 × 5 mean) within the
-/// lattice's band of the site stands at least [`LOCAL_RETURN_Z`] robust
-/// standard deviations (the interquartile range / 1.349, at least 1 grey)
+/// [`lattice_returns`] found it around `c`) in the fan with no blob
+/// within the band of them whose brightest grey (of the canvas's 5 × 5 mean, the boxes
+/// centred within half the lattice's band of the site) stands at least
+/// [`LOCAL_RETURN_Z`] robust standard deviations (the interquartile range /
+/// 1.349, at least [`LOCAL_MIN_SIGMA_GREY`])
 /// above the median of the water around it (the annulus from 2 to 4 bands
 /// from the site, fan pixels only, at least 40 of them). The water's
 /// statistics are the site's own (its range and bearing), so a post that
@@ -488,6 +493,14 @@ pub fn local_returns(
         if xi < 0 || yi < 0 || xi >= w || yi >= h || gray.get(xi as usize, yi as usize) == 0 {
             continue; // outside the fan
         }
+        // A site on a blob that is no post (the net's band, a fish's
+        // streak: too elongated for the lattice) is not a missed post.
+        let on_blob = blobs
+            .iter()
+            .any(|b| b.pixels().any(|q| (q[0] - sx).hypot(q[1] - sy) <= rho));
+        if on_blob {
+            continue;
+        }
         // integral[(y + 1) * side + (x + 1)]: the sum over the window's
         // pixels before (x, y), from its corner (x0, y0).
         let (x0, y0) = (xi - reach - half_box, yi - reach - half_box);
@@ -523,7 +536,10 @@ pub fn local_returns(
                     continue;
                 }
                 let d = ((dx * dx + dy * dy) as f64).sqrt();
-                if d <= rho {
+                // Boxes centred within half a band of the site (a post
+                // beside the site, as the blob lattice's tolerance would
+                // miss it, is not taken).
+                if d <= 0.5 * rho {
                     peak = peak.max(boxed(x, y));
                 } else if d >= r_in && d <= r_out {
                     water.push(boxed(x, y));
@@ -535,7 +551,7 @@ pub fn local_returns(
         }
         water.sort_by(f64::total_cmp);
         let q = |p: f64| water[((water.len() - 1) as f64 * p).round() as usize];
-        let sigma = ((q(0.75) - q(0.25)) / 1.349).max(1.0);
+        let sigma = ((q(0.75) - q(0.25)) / 1.349).max(LOCAL_MIN_SIGMA_GREY);
         if peak >= q(0.5) + LOCAL_RETURN_Z * sigma {
             found += 1;
         }

@@ -46,6 +46,8 @@ pub struct PriorTracker {
     /// loss: what a re-acquisition must agree with to be trusted at once.
     anchor: Option<[f64; 2]>,
     reacquire_gate_m: f64,
+    reacquire_confirm_pings: u32,
+    map_gate_m: f64,
     confirm_pings: u32,
     confirm_gate_m: f64,
     confirm_strong_returns: f64,
@@ -72,6 +74,8 @@ impl PriorTracker {
             last_world: None,
             anchor: None,
             reacquire_gate_m: cfg.detector.reacquire_gate_m,
+            reacquire_confirm_pings: cfg.detector.reacquire_confirm_pings,
+            map_gate_m: cfg.detector.map_gate_m,
             confirm_pings: cfg.detector.confirm_pings,
             confirm_gate_m: cfg.detector.confirm_gate_m,
             confirm_strong_returns: cfg.detector.confirm_strong_returns,
@@ -155,7 +159,7 @@ impl PriorTracker {
                 || d.returns >= self.acquire_min_returns;
             self.streak = match (counts, agrees) {
                 (false, _) => 0,
-                (true, true) => self.streak + 1,
+                (true, true) => self.streak.saturating_add(1),
                 (true, false) => 1,
             };
             // A circle that explains few posts (a school of fish lines up
@@ -167,13 +171,29 @@ impl PriorTracker {
             let weak = d.returns > 0.0 && d.returns < self.confirm_strong_returns;
             // After a loss (issue 36 item 4): a hypothesis away from the
             // lost track (a fish taken for the net, a wall whose normal
-            // jumped) earns trust over a second ping before guidance acts
-            // on it; one where the track was is trusted as the first was.
+            // jumped) earns trust over `reacquire_confirm_pings` pings in a
+            // row before guidance acts on it; one where the track was is
+            // trusted as the first was.
             let elsewhere = self.reacquire_gate_m > 0.0
                 && self
                     .anchor
                     .is_some_and(|p| (p[0] - w[0]).hypot(p[1] - w[1]) > self.reacquire_gate_m);
-            let need = if weak || elsewhere {
+            // Away from the lost track the net would have moved. With a
+            // map, one that also lies off the map (`map_gate_m`) is never
+            // trusted: a school of salmon circling behind the net lines up
+            // as an arc (pen50 in heavy clutter: 5.8 m behind the net,
+            // still in NED for 8 pings; the vehicle drove through the net
+            // to it); one on the map waits a second ping. Without a map it
+            // must hold still over `reacquire_confirm_pings` in a row.
+            let off_map = self.map
+                && self.map_gate_m > 0.0
+                && (self.cage_center_ned[0] - w[0]).hypot(self.cage_center_ned[1] - w[1])
+                    > self.map_gate_m;
+            let need = if elsewhere && off_map {
+                u32::MAX
+            } else if elsewhere && !self.map {
+                self.confirm_pings.max(self.reacquire_confirm_pings).max(2)
+            } else if weak || elsewhere {
                 self.confirm_pings.max(2)
             } else {
                 self.confirm_pings
@@ -250,16 +270,22 @@ mod tests {
     }
 
     /// Issue 36 item 4 (`detector.reacquire_gate_m`): after a confirmed
-    /// track was lost, a detection where it was is trusted at once; one
-    /// elsewhere is tentative until a second ping agrees with it.
+    /// track was lost, a detection where it was is trusted at once. One
+    /// elsewhere: with a map, on the map after a second ping, off it
+    /// (`detector.map_gate_m`) never; without a map after
+    /// `reacquire_confirm_pings` pings in a row (a ping with nothing
+    /// starts the count again).
     #[test]
     fn after_a_loss_a_detection_elsewhere_waits_a_ping_one_where_the_track_was_does_not() {
         let (mut cfg, f) = confirming(1, 0.0);
         let gate = cfg.detector.reacquire_gate_m;
-        assert!(gate > 0.0);
-        let seen = |center_m: [f64; 2]| Detection {
+        let map_gate = cfg.detector.map_gate_m;
+        assert!(gate > 0.0 && map_gate > gate);
+        // Facing north from the origin: {M} is NED; the map's centre.
+        let c = cfg.scene.cage_center_ned_m;
+        let seen = |dx: f64, dy: f64| Detection {
             valid: true,
-            center_m,
+            center_m: [c[0] + dx, c[1] + dy],
             ..Detection::default()
         };
         let lose = |t: &mut PriorTracker| {
@@ -269,29 +295,60 @@ mod tests {
         };
         let mut t = PriorTracker::new(&cfg);
         // The first acquisition: published at once (confirm_pings = 1).
-        let mut d = seen([9.0, 0.0]);
+        let mut d = seen(0.0, 0.0);
         t.update(&f, &mut d);
         assert!(d.valid);
         // Lost; found again within the gate of where it was: at once.
         lose(&mut t);
-        let mut d = seen([9.0, 0.5 * gate]);
+        let mut d = seen(0.0, 0.5 * gate);
         t.update(&f, &mut d);
         assert!(d.valid, "{d:?}");
-        // Lost; found 5 gates away (the fish ahead of the net): tentative,
-        // then trusted when the next ping agrees with it.
+        // Lost (the track at +0.5 gate); found elsewhere, 1.5 gates the
+        // other way, but on the map: after a second ping.
         lose(&mut t);
-        let mut d = seen([9.0, 5.0 * gate]);
+        let mut d = seen(0.0, -gate);
         t.update(&f, &mut d);
         assert!(!d.valid && d.reason == invalid_reason::TENTATIVE, "{d:?}");
-        let mut d = seen([9.0, 5.0 * gate + 0.1]);
+        let mut d = seen(0.0, -gate - 0.05);
         t.update(&f, &mut d);
         assert!(d.valid, "{d:?}");
+        // Lost; found elsewhere and off the map (fish behind the net):
+        // never, however long it holds still.
+        lose(&mut t);
+        for k in 0..20 {
+            let mut d = seen(0.0, 3.0 * map_gate + 0.01 * f64::from(k));
+            t.update(&f, &mut d);
+            assert!(
+                !d.valid && d.reason == invalid_reason::TENTATIVE,
+                "{k}: {d:?}"
+            );
+        }
+        // Without a map: reacquire_confirm_pings in a row.
+        let mut t = PriorTracker::without_map(&cfg);
+        t.update(&f, &mut seen(0.0, 0.0));
+        lose(&mut t);
+        let n = cfg.detector.reacquire_confirm_pings;
+        assert!(n >= 3);
+        for k in 0..n - 1 {
+            let mut d = seen(0.0, 5.0 * gate + 0.01 * f64::from(k));
+            t.update(&f, &mut d);
+            assert!(
+                !d.valid && d.reason == invalid_reason::TENTATIVE,
+                "{k}: {d:?}"
+            );
+        }
+        t.update(&f, &mut Detection::default());
+        for k in 0..n {
+            let mut d = seen(0.0, 5.0 * gate + 0.01 * f64::from(k));
+            t.update(&f, &mut d);
+            assert_eq!(d.valid, k == n - 1, "{k}: {d:?}");
+        }
         // Off (0): the detection elsewhere is published at once.
         cfg.detector.reacquire_gate_m = 0.0;
         let mut t = PriorTracker::new(&cfg);
-        t.update(&f, &mut seen([9.0, 0.0]));
+        t.update(&f, &mut seen(0.0, 0.0));
         lose(&mut t);
-        let mut d = seen([9.0, 5.0 * gate]);
+        let mut d = seen(0.0, 5.0 * gate);
         t.update(&f, &mut d);
         assert!(d.valid);
     }

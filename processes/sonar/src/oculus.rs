@@ -312,38 +312,54 @@ impl OculusLink {
         out: &mut SonarFrame,
     ) -> Result<u32, OculusLinkError> {
         let addr = self.addr;
-        let p = SimplePingResult::parse(h, payload).map_err(|e| OculusLinkError::BadPing {
-            addr,
-            ping_id: 0,
-            reason: e.to_string(),
+        let id = ping_to_frame(h, payload, meta, out).map_err(|(ping_id, reason)| {
+            OculusLinkError::BadPing {
+                addr,
+                ping_id,
+                reason,
+            }
         })?;
-        let bad = |reason: String| OculusLinkError::BadPing {
-            addr,
-            ping_id: p.ping_id,
-            reason,
-        };
-        let sample_size = match p.data_size {
-            DataSize::Bits8 => netinspect_sonar_adapters::OculusSampleSize::U8,
-            DataSize::Bits16 => netinspect_sonar_adapters::OculusSampleSize::U16,
-            other => return Err(bad(format!("{other:?} samples (8 or 16 bits supported)"))),
-        };
-        let ping = OculusPing {
-            n_beams: p.n_beams as usize,
-            n_ranges: p.n_ranges as usize,
-            bearings_centideg: &p.bearings_centideg,
-            range_resolution_m: p.range_resolution_m,
-            sample_size,
-            has_gain: p.has_row_gain,
-            image: p.image,
-        };
-        let meta = FrameMeta {
-            sound_speed_mps: p.speed_of_sound_used_mps,
-            frequency_hz: p.frequency_hz,
-            ..*meta
-        };
-        oculus_to_frame(&ping, &meta, &ConvertOptions::default(), out)
-            .map_err(|e| bad(e.to_string()))?;
         self.stats.frames += 1;
-        Ok(p.ping_id)
+        Ok(id)
     }
+}
+
+/// One Simple Ping Result message (its header and payload, as on the wire
+/// or in a `.oculus` log) into `out`, with the device's sound speed and
+/// frequency over `meta`'s; its ping id. The error: the ping id (0 when the
+/// message did not parse) and what was wrong.
+pub fn ping_to_frame(
+    h: &MessageHeader,
+    payload: &[u8],
+    meta: &FrameMeta,
+    out: &mut SonarFrame,
+) -> Result<u32, (u32, String)> {
+    let p = SimplePingResult::parse(h, payload).map_err(|e| (0, e.to_string()))?;
+    let sample_size = match p.data_size {
+        DataSize::Bits8 => netinspect_sonar_adapters::OculusSampleSize::U8,
+        DataSize::Bits16 => netinspect_sonar_adapters::OculusSampleSize::U16,
+        other => {
+            return Err((
+                p.ping_id,
+                format!("{other:?} samples (8 or 16 bits supported)"),
+            ))
+        }
+    };
+    let ping = OculusPing {
+        n_beams: p.n_beams as usize,
+        n_ranges: p.n_ranges as usize,
+        bearings_centideg: &p.bearings_centideg,
+        range_resolution_m: p.range_resolution_m,
+        sample_size,
+        has_gain: p.has_row_gain,
+        image: p.image,
+    };
+    let meta = FrameMeta {
+        sound_speed_mps: p.speed_of_sound_used_mps,
+        frequency_hz: p.frequency_hz,
+        ..*meta
+    };
+    oculus_to_frame(&ping, &meta, &ConvertOptions::default(), out)
+        .map_err(|e| (p.ping_id, e.to_string()))?;
+    Ok(p.ping_id)
 }

@@ -92,35 +92,16 @@ impl Emu {
             tracing::warn!("oculus-emu: no ping: {e}");
             return Ok(None);
         }
-        let f = &self.frame;
-        let nb = f.n_beams as usize;
-        let nr = f.n_bins as usize;
-        let bearings: Vec<i16> = f.beam_azimuth_rad[..nb]
-            .iter()
-            .map(|a| (f64::from(*a).to_degrees() * 100.0).round() as i16)
-            .collect();
-        let p = SimplePingResult {
-            version: PingVersion::V2,
+        let msg = frame_to_ping_message(
+            &self.frame,
             fire,
-            ping_id: self.ping_id,
-            frequency_hz: f.frequency_hz,
-            temperature_c: 12.0,
-            pressure_bar: 1.0 + g.position_ned_m[2] / 10.0,
-            heading_deg: Some(g.yaw_rad().to_degrees()),
-            pitch_deg: Some(0.0),
-            roll_deg: Some(0.0),
-            speed_of_sound_used_mps: f.sound_speed_mps,
-            ping_start_time_s: Some(shared_types::time::ns_to_s(g.header.stamp_ns)),
-            data_size: DataSize::Bits8,
-            range_resolution_m: f.range_step_m,
-            n_ranges: nr as u16,
-            n_beams: nb as u16,
-            bearings_centideg: bearings,
-            image: &f.data[..nb * nr],
-            ..Default::default()
-        };
+            self.ping_id,
+            g.position_ned_m[2],
+            g.yaw_rad().to_degrees(),
+            shared_types::time::ns_to_s(g.header.stamp_ns),
+        );
         self.ping_id = self.ping_id.wrapping_add(1);
-        Ok(Some(p.encode_v2(0, 0)))
+        Ok(Some(msg))
     }
 
     /// Serves one client until it leaves, the device restarts or the run
@@ -241,4 +222,45 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), EmuError> {
     }
     tracing::info!("oculus-emu: {} pings served", emu.ping_id);
     Ok(())
+}
+
+/// A frame as an Oculus Simple Ping Result v2 message (header included):
+/// 8-bit samples, the frame's beam table in centidegrees, its range step,
+/// the answer to `fire`, the sonar at `depth_m` heading `heading_deg` at
+/// `time_s`. What the emulator sends, and what a `.oculus` log holds.
+pub fn frame_to_ping_message(
+    f: &SonarFrame,
+    fire: FireMessage,
+    ping_id: u32,
+    depth_m: f64,
+    heading_deg: f64,
+    time_s: f64,
+) -> Vec<u8> {
+    let nb = f.n_beams as usize;
+    let nr = f.n_bins as usize;
+    let bearings: Vec<i16> = f.beam_azimuth_rad[..nb]
+        .iter()
+        .map(|a| (f64::from(*a).to_degrees() * 100.0).round() as i16)
+        .collect();
+    let p = SimplePingResult {
+        version: PingVersion::V2,
+        fire,
+        ping_id,
+        frequency_hz: f.frequency_hz,
+        temperature_c: 12.0,
+        pressure_bar: 1.0 + depth_m / 10.0,
+        heading_deg: Some(heading_deg),
+        pitch_deg: Some(0.0),
+        roll_deg: Some(0.0),
+        speed_of_sound_used_mps: f.sound_speed_mps,
+        ping_start_time_s: Some(time_s),
+        data_size: DataSize::Bits8,
+        range_resolution_m: f.range_step_m,
+        n_ranges: nr as u16,
+        n_beams: nb as u16,
+        bearings_centideg: bearings,
+        image: &f.data[..nb * nr],
+        ..Default::default()
+    };
+    p.encode_v2(0, 0)
 }
