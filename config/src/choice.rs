@@ -217,7 +217,8 @@ pub enum SonarProducer {
     /// The frames of a recording (`recording.mcap`), at their instants.
     Replay(PathBuf),
     /// A Blueprint Subsea Oculus M-series sonar over its network protocol
-    /// (`oculus:HOST[:PORT]`, port 52100 by default), or `oculus:emu`: the
+    /// (`oculus:HOST[:PORT]`, port 52100 by default; `oculus:auto`: the first
+    /// sonar heard on its status broadcast), or `oculus:emu`: the
     /// project's device emulator, started by the launcher on a free port.
     Oculus(String),
 }
@@ -236,7 +237,7 @@ impl NetModel {
 
 impl SonarProducer {
     const ALLOWED: &'static str =
-        "\"sim\", \"external\", \"replay:FILE\", \"oculus:HOST[:PORT]\" or \"oculus:emu\"";
+        "\"sim\", \"external\", \"replay:FILE\", \"oculus:HOST[:PORT]\", \"oculus:auto\" or \"oculus:emu\"";
     const REPLAY_PREFIX: &'static str = "replay:";
     const OCULUS_PREFIX: &'static str = "oculus:";
 
@@ -350,11 +351,11 @@ mod tests {
         let e = "camera".parse::<SonarProducer>().unwrap_err();
         assert_eq!(
             e.allowed,
-            "\"sim\", \"external\", \"replay:FILE\", \"oculus:HOST[:PORT]\" or \"oculus:emu\""
+            "\"sim\", \"external\", \"replay:FILE\", \"oculus:HOST[:PORT]\", \"oculus:auto\" or \"oculus:emu\""
         );
         assert_eq!(
             e.to_string(),
-            "\"camera\" is not allowed: \"sim\", \"external\", \"replay:FILE\", \"oculus:HOST[:PORT]\" or \"oculus:emu\""
+            "\"camera\" is not allowed: \"sim\", \"external\", \"replay:FILE\", \"oculus:HOST[:PORT]\", \"oculus:auto\" or \"oculus:emu\""
         );
     }
 }

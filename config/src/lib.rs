@@ -648,9 +648,13 @@ pub struct SonarConfig {
     /// The fire's salinity, ppt (35 sea water, 0 fresh).
     #[serde(default = "oculus_salinity_ppt")]
     pub oculus_salinity_ppt: f64,
-    /// How long a fire waits for its ping (and a connection), s.
+    /// How long a fire waits for its ping (and a connection, and with
+    /// `oculus:auto` a status broadcast), s.
     #[serde(default = "oculus_timeout_s")]
     pub oculus_timeout_s: f64,
+    /// `oculus:auto`: the UDP port of the sonar's status broadcast.
+    #[serde(default = "oculus_status_port")]
+    pub oculus_status_port: u16,
     /// The emulator restarts (drops the link) at this run time, s (0: never).
     #[serde(default)]
     pub oculus_emu_restart_at_s: f64,
@@ -785,6 +789,11 @@ fn oculus_salinity_ppt() -> f64 {
 
 fn oculus_timeout_s() -> f64 {
     2.0
+}
+
+/// liboculus `StatusBroadcastPort`.
+fn oculus_status_port() -> u16 {
+    52102
 }
 
 fn oculus_emu_restart_for_s() -> f64 {
@@ -1681,7 +1690,7 @@ mod tests {
             ),
             (
                 "sonar.producer=camera",
-                "key `sonar.producer` = \"camera\" is out of range: allowed \"sim\", \"external\", \"replay:FILE\", \"oculus:HOST[:PORT]\" or \"oculus:emu\"",
+                "key `sonar.producer` = \"camera\" is out of range: allowed \"sim\", \"external\", \"replay:FILE\", \"oculus:HOST[:PORT]\", \"oculus:auto\" or \"oculus:emu\"",
             ),
             (
                 "control.depth.output_limit=0",

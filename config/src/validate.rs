@@ -550,6 +550,7 @@ fn sonar(k: &mut Checker, so: &SonarConfig) {
         3.0,
     );
     k.f("sonar.external_wait_s", so.external_wait_s, 0.0, 3600.0);
+    k.u("sonar.oculus_status_port", so.oculus_status_port, 1, 65535);
     k.f(
         "sonar.oculus_gain_percent",
         so.oculus_gain_percent,

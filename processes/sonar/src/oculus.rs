@@ -1,4 +1,4 @@
-//! The Oculus producer (`sonar.producer = "oculus:HOST[:PORT]"`): a
+//! The Oculus producer (`sonar.producer = "oculus:HOST[:PORT]"` or `"oculus:auto"`): a
 //! Blueprint Subsea Oculus M-series sonar over its TCP data port (52100),
 //! through the protocol of `netinspect-oculus` (Blueprint's `Oculus.h`).
 //!
@@ -58,6 +58,27 @@ pub enum OculusLinkError {
     Closed {
         /// The device.
         addr: SocketAddr,
+    },
+    /// `oculus:auto`: no status broadcast heard.
+    #[error(
+        "oculus:auto: no Oculus status broadcast on UDP port {port} within {wait_s:.1} s \
+         (is the sonar powered and on this network? sonar.oculus_status_port)"
+    )]
+    NotFound {
+        /// `sonar.oculus_status_port`.
+        port: u16,
+        /// How long it listened.
+        wait_s: f64,
+    },
+    /// `oculus:auto`: the status port cannot be listened on.
+    #[error(
+        "oculus:auto: listening on UDP port {port}: {source} (another Oculus viewer holding it?)"
+    )]
+    Listen {
+        /// `sonar.oculus_status_port`.
+        port: u16,
+        /// Cause.
+        source: std::io::Error,
     },
     /// A ping that cannot become a frame.
     #[error("oculus {addr}: ping {ping_id}: {reason}")]
@@ -148,16 +169,29 @@ pub struct OculusLink {
     stream: Option<TcpStream>,
     rx: Reassembler,
     buf: Vec<u8>,
+    /// `oculus:auto`: the status port the device is discovered on.
+    discover_port: Option<u16>,
+    /// The device's address is known (always, but with `auto` before its
+    /// first broadcast is heard).
+    found: bool,
     /// Counters.
     pub stats: LinkStats,
 }
 
 impl OculusLink {
-    /// The link to `target` (`HOST[:PORT]`), configured from `cfg`; it
-    /// connects at the first ping.
+    /// The link to `target` (`HOST[:PORT]`, or `auto`: the first sonar
+    /// heard on the status port), configured from `cfg`; it connects (and
+    /// with `auto` discovers) at the first ping.
     pub fn new(target: &str, cfg: &Config) -> Result<Self, OculusLinkError> {
+        let auto = target.eq_ignore_ascii_case("auto");
         Ok(Self {
-            addr: data_addr(target)?,
+            addr: if auto {
+                SocketAddr::from(([0, 0, 0, 0], DATA_TCP_PORT))
+            } else {
+                data_addr(target)?
+            },
+            discover_port: auto.then_some(cfg.sonar.oculus_status_port),
+            found: !auto,
             fire: fire_of(cfg),
             timeout: Duration::from_secs_f64(cfg.sonar.oculus_timeout_s),
             stream: None,
@@ -167,9 +201,19 @@ impl OculusLink {
         })
     }
 
-    /// The device's address.
+    /// The device's address (with `auto`, once found).
     pub fn addr(&self) -> SocketAddr {
         self.addr
+    }
+
+    /// Where the frames come from, for the log.
+    pub fn describe(&self) -> String {
+        match (self.discover_port, self.found) {
+            (Some(port), false) => {
+                format!("the first Oculus heard on its status broadcast (UDP port {port})")
+            }
+            _ => format!("the Oculus at {}", self.addr),
+        }
     }
 
     fn io(&self, what: &'static str) -> impl Fn(std::io::Error) -> OculusLinkError {
@@ -181,7 +225,26 @@ impl OculusLink {
         if self.stream.is_some() {
             return Ok(());
         }
-        let s = TcpStream::connect_timeout(&self.addr, self.timeout).map_err(self.io("connect"))?;
+        if let (Some(port), false) = (self.discover_port, self.found) {
+            let (addr, st) = discover(port, self.timeout)?;
+            tracing::info!(
+                "sonar: oculus:auto: found an Oculus (device id {}, part {}, it says {}) at {addr}",
+                st.device_id,
+                st.part_number,
+                st.ip_addr
+            );
+            self.addr = addr;
+            self.found = true;
+        }
+        let s = match TcpStream::connect_timeout(&self.addr, self.timeout) {
+            Ok(s) => s,
+            Err(e) => {
+                // A device that moved (a new address by DHCP) is looked for
+                // again at the next ping.
+                self.found = self.discover_port.is_none();
+                return Err(self.io("connect")(e));
+            }
+        };
         s.set_nodelay(true).map_err(self.io("set TCP_NODELAY"))?;
         self.rx.clear();
         self.stats.connects += 1;
@@ -362,4 +425,100 @@ pub fn ping_to_frame(
     oculus_to_frame(&ping, &meta, &ConvertOptions::default(), out)
         .map_err(|e| (p.ping_id, e.to_string()))?;
     Ok(p.ping_id)
+}
+
+/// `oculus:auto`: listens on UDP `port` (the Oculus status broadcast,
+/// 52102) for up to `wait` and returns the data address (the sender's IP,
+/// port 52100) of the first datagram that parses as a status message, with
+/// the message; other datagrams are skipped.
+pub fn discover(
+    port: u16,
+    wait: Duration,
+) -> Result<(SocketAddr, netinspect_oculus::StatusMessage), OculusLinkError> {
+    let sock = std::net::UdpSocket::bind(("0.0.0.0", port))
+        .map_err(|source| OculusLinkError::Listen { port, source })?;
+    let deadline = Instant::now() + wait;
+    let mut buf = [0u8; 2048];
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return Err(OculusLinkError::NotFound {
+                port,
+                wait_s: wait.as_secs_f64(),
+            });
+        }
+        sock.set_read_timeout(Some(left.max(Duration::from_millis(1))))
+            .map_err(|source| OculusLinkError::Listen { port, source })?;
+        match sock.recv_from(&mut buf) {
+            Ok((n, from)) => {
+                if let Ok(st) = netinspect_oculus::StatusMessage::parse(&buf[..n]) {
+                    return Ok((SocketAddr::new(from.ip(), DATA_TCP_PORT), st));
+                }
+                tracing::debug!("sonar: oculus:auto: {n} bytes from {from} are no status");
+            }
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock
+                        | std::io::ErrorKind::TimedOut
+                        | std::io::ErrorKind::Interrupted
+                ) => {}
+            Err(source) => return Err(OculusLinkError::Listen { port, source }),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::net::UdpSocket;
+
+    /// A free UDP port on this machine (bound, read, released).
+    fn free_udp_port() -> u16 {
+        UdpSocket::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port()
+    }
+
+    /// `oculus:auto`: the first status datagram names the device (its
+    /// sender, data port 52100); junk before it is skipped; nothing heard
+    /// within the wait is an error that names the port; a port already
+    /// held is named too.
+    #[test]
+    fn auto_finds_the_sonar_by_its_status_broadcast() {
+        let port = free_udp_port();
+        let sender = std::thread::spawn(move || {
+            let s = UdpSocket::bind("127.0.0.1:0").unwrap();
+            let status = netinspect_oculus::StatusMessage {
+                device_id: 4242,
+                part_number: 1042,
+                ip_addr: std::net::Ipv4Addr::new(169, 254, 37, 93),
+                ..Default::default()
+            }
+            .encode();
+            // The listener may not be bound yet: send for a while.
+            for _ in 0..40 {
+                let _ = s.send_to(b"not a status message", ("127.0.0.1", port));
+                let _ = s.send_to(&status, ("127.0.0.1", port));
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        });
+        let (addr, st) = discover(port, Duration::from_secs(5)).unwrap();
+        assert_eq!(addr, SocketAddr::from(([127, 0, 0, 1], DATA_TCP_PORT)));
+        assert_eq!((st.device_id, st.part_number), (4242, 1042));
+        sender.join().unwrap();
+        let quiet = free_udp_port();
+        let e = discover(quiet, Duration::from_millis(200)).unwrap_err();
+        assert!(
+            matches!(e, OculusLinkError::NotFound { port, .. } if port == quiet),
+            "{e}"
+        );
+        assert!(e.to_string().contains(&quiet.to_string()), "{e}");
+        let held = UdpSocket::bind(("0.0.0.0", 0)).unwrap();
+        let held_port = held.local_addr().unwrap().port();
+        let e = discover(held_port, Duration::from_millis(200)).unwrap_err();
+        assert!(matches!(e, OculusLinkError::Listen { .. }), "{e}");
+    }
 }

@@ -90,7 +90,7 @@ impl SonarNode {
         let oculus = match cfg.sonar.producer.oculus_target() {
             Some(t) => {
                 let l = crate::oculus::OculusLink::new(t, cfg)?;
-                tracing::info!("sonar: frames from the Oculus at {}", l.addr());
+                tracing::info!("sonar: frames from {}", l.describe());
                 Some(l)
             }
             None => None,
