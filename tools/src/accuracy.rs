@@ -393,7 +393,8 @@ fn write_miss(
         .with_context(|| format!("writing {}", path.display()))
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// The median of `v` (NaN if empty).
+pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     if v.is_empty() {
         f64::NAN
@@ -452,7 +453,7 @@ fn summarise(distance_m: f64, depth_m: f64, n: usize, frames: &[FrameResult]) ->
 }
 
 /// (`invalid_reason` name, count), most frequent first.
-fn reason_counts(codes: impl Iterator<Item = u32>) -> Vec<(String, usize)> {
+pub(crate) fn reason_counts(codes: impl Iterator<Item = u32>) -> Vec<(String, usize)> {
     let mut m = std::collections::BTreeMap::<u32, usize>::new();
     for c in codes {
         *m.entry(c).or_default() += 1;
@@ -486,21 +487,35 @@ pub fn rows(
     dump_misses: Option<&Path>,
     display_scale: Option<f64>,
 ) -> Result<Vec<Row>> {
+    in_parallel(cases, |&(d, z)| {
+        run_row(cfg, d, z, n, prior, dump_misses, display_scale)
+            .map(|frames| summarise(d, z, n, &frames))
+    })
+}
+
+/// `f` of every job, on as many threads as the machine has cores, each
+/// thread taking the next job when it is done with one (rows differ in
+/// cost); the results in the jobs' order, the first error returned.
+pub fn in_parallel<T, R, F>(jobs: &[T], f: F) -> Result<Vec<R>>
+where
+    T: Sync,
+    R: Send,
+    F: Fn(&T) -> Result<R> + Sync,
+{
     let workers = std::thread::available_parallelism()
         .map(|p| p.get())
         .unwrap_or(1)
-        .min(cases.len())
+        .min(jobs.len())
         .max(1);
     let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: Vec<std::sync::Mutex<Option<Result<Row>>>> =
-        cases.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    let results: Vec<std::sync::Mutex<Option<Result<R>>>> =
+        jobs.iter().map(|_| std::sync::Mutex::new(None)).collect();
     std::thread::scope(|s| {
         for _ in 0..workers {
             s.spawn(|| loop {
                 let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                let Some(&(d, z)) = cases.get(k) else { break };
-                let r = run_row(cfg, d, z, n, prior, dump_misses, display_scale)
-                    .map(|frames| summarise(d, z, n, &frames));
+                let Some(job) = jobs.get(k) else { break };
+                let r = f(job);
                 if let Ok(mut slot) = results[k].lock() {
                     *slot = Some(r);
                 }
@@ -513,7 +528,7 @@ pub fn rows(
             m.into_inner()
                 .ok()
                 .flatten()
-                .unwrap_or_else(|| Err(anyhow::anyhow!("accuracy worker panicked")))
+                .unwrap_or_else(|| Err(anyhow::anyhow!("a worker thread panicked")))
         })
         .collect()
 }

@@ -12,7 +12,7 @@
 //! The detector's parameters are never changed per look: the point is a
 //! method that holds on images it was not tuned to.
 
-use crate::accuracy::{run_row, FrameResult, Prior};
+use crate::accuracy::{in_parallel, run_row, FrameResult, Prior};
 use anyhow::{Context, Result};
 use netinspect_config::Config;
 use serde::Serialize;
@@ -196,18 +196,10 @@ pub struct LookRow {
     pub pass: bool,
 }
 
+/// The median of the finite values of `v` (NaN if none).
 fn median(mut v: Vec<f64>) -> f64 {
     v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
+    crate::accuracy::median(v)
 }
 
 fn pct(k: usize, n: usize) -> f64 {
@@ -243,15 +235,8 @@ fn summarise(look: &Look, per_scene: &[(String, Vec<FrameResult>)]) -> LookRow {
         .iter()
         .map(|s: &(String, f64, f64)| s.2.abs())
         .fold(bias_m.abs(), f64::max);
-    let mut reasons = std::collections::BTreeMap::<u32, usize>::new();
-    for f in all.iter().filter(|f| f.reason != 0) {
-        *reasons.entry(f.reason).or_default() += 1;
-    }
-    let mut reasons: Vec<(String, usize)> = reasons
-        .into_iter()
-        .map(|(c, k)| (shared_types::invalid_reason::name(c).to_string(), k))
-        .collect();
-    reasons.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
+    let reasons =
+        crate::accuracy::reason_counts(all.iter().filter(|f| f.reason != 0).map(|f| f.reason));
     LookRow {
         reasons,
         look: look.name.to_string(),
@@ -293,31 +278,12 @@ pub fn sweep(looks: &[Look], n: usize, extra: &[String]) -> Result<Vec<LookRow>>
                 .flat_map(move |(s, sc)| sc.rows.iter().map(move |&r| (l, s, r)))
         })
         .collect();
-    let workers = std::thread::available_parallelism()
-        .map(|p| p.get())
-        .unwrap_or(1)
-        .min(jobs.len())
-        .max(1);
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    type Slot = std::sync::Mutex<Option<Result<Vec<FrameResult>>>>;
-    let results: Vec<Slot> = jobs.iter().map(|_| std::sync::Mutex::new(None)).collect();
-    std::thread::scope(|sc| {
-        for _ in 0..workers {
-            sc.spawn(|| loop {
-                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                let Some(&(l, s, (d, z))) = jobs.get(k) else {
-                    break;
-                };
-                let r = look_config(SCENES[s].scenario, &looks[l], extra).and_then(|cfg| {
-                    run_row(&cfg, d, z, n, Prior::Map([0.0; 2]), None, None)
-                        .with_context(|| format!("look {:?} at {d} m, {z} m deep", looks[l].name))
-                });
-                if let Ok(mut slot) = results[k].lock() {
-                    *slot = Some(r);
-                }
-            });
-        }
-    });
+    let results = in_parallel(&jobs, |&(l, s, (d, z))| {
+        look_config(SCENES[s].scenario, &looks[l], extra).and_then(|cfg| {
+            run_row(&cfg, d, z, n, Prior::Map([0.0; 2]), None, None)
+                .with_context(|| format!("look {:?} at {d} m, {z} m deep", looks[l].name))
+        })
+    })?;
     let mut frames: Vec<Vec<(String, Vec<FrameResult>)>> = looks
         .iter()
         .map(|_| {
@@ -327,12 +293,7 @@ pub fn sweep(looks: &[Look], n: usize, extra: &[String]) -> Result<Vec<LookRow>>
                 .collect()
         })
         .collect();
-    for ((l, s, _), slot) in jobs.into_iter().zip(results) {
-        let r = slot
-            .into_inner()
-            .ok()
-            .flatten()
-            .unwrap_or_else(|| Err(anyhow::anyhow!("looks worker panicked")))?;
+    for ((l, s, _), r) in jobs.into_iter().zip(results) {
         frames[l][s].1.extend(r);
     }
     Ok(looks

@@ -338,15 +338,7 @@ impl OculusLink {
                 self.rx.push(&self.buf[..n]);
                 Ok(true)
             }
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) =>
-            {
-                Ok(false)
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => Ok(false),
+            Err(e) if no_data_yet(&e) => Ok(false),
             Err(e) => Err(io(e)),
         }
     }
@@ -427,6 +419,17 @@ pub fn ping_to_frame(
     Ok(p.ping_id)
 }
 
+/// A read that found nothing yet (a timeout, a non-blocking socket with
+/// nothing in it, a signal): not a failure of the link.
+pub(crate) fn no_data_yet(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::WouldBlock
+            | std::io::ErrorKind::TimedOut
+            | std::io::ErrorKind::Interrupted
+    )
+}
+
 /// `oculus:auto`: listens on UDP `port` (the Oculus status broadcast,
 /// 52102) for up to `wait` and returns the data address (the sender's IP,
 /// port 52100) of the first datagram that parses as a status message, with
@@ -456,13 +459,7 @@ pub fn discover(
                 }
                 tracing::debug!("sonar: oculus:auto: {n} bytes from {from} are no status");
             }
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock
-                        | std::io::ErrorKind::TimedOut
-                        | std::io::ErrorKind::Interrupted
-                ) => {}
+            Err(e) if no_data_yet(&e) => {}
             Err(source) => return Err(OculusLinkError::Listen { port, source }),
         }
     }

@@ -115,16 +115,7 @@ impl Emu {
             match s.read(&mut buf) {
                 Ok(0) => return Ok(false),
                 Ok(n) => rx.push(&buf[..n]),
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::WouldBlock
-                            | std::io::ErrorKind::TimedOut
-                            | std::io::ErrorKind::Interrupted
-                    ) =>
-                {
-                    continue
-                }
+                Err(e) if crate::oculus::no_data_yet(&e) => continue,
                 Err(_) => return Ok(false),
             }
             while let Some(m) = rx.next_message() {
