@@ -976,6 +976,11 @@ pub struct DetectorConfig {
     /// (both contradict it), m (0 = off).
     #[serde(default = "map_gate_m")]
     pub map_gate_m: f64,
+    /// Post sites with no blob count as returns where they stand this many
+    /// robust sd over the water around them (`evidence::local_returns`);
+    /// 0 = off.
+    #[serde(default)]
+    pub local_return_z: f64,
     /// A new track whose circle explains fewer posts than this on the
     /// lattice (`returns`, counted with the search) needs at least two
     /// confirming pings whatever `confirm_pings` says (0 = off).

@@ -728,6 +728,7 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
     k.u("detector.threads", d.threads, 1, 16);
     k.f("detector.reacquire_gate_m", d.reacquire_gate_m, 0.0, 100.0);
     k.f("detector.map_gate_m", d.map_gate_m, 0.0, 1000.0);
+    k.f("detector.local_return_z", d.local_return_z, 0.0, 100.0);
     k.u(
         "detector.reacquire_confirm_pings",
         d.reacquire_confirm_pings,

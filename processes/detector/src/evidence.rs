@@ -426,14 +426,6 @@ pub fn visible_sites(
         .count() as u32
 }
 
-/// How far (robust standard deviations of the water around it) a lattice
-/// site's brightest smoothed grey must stand above that water's median to
-/// count as a post without a blob ([`local_returns`]). MEASURED on the
-/// 5 × 5 mean of the grey canvas (`netinspect looks`, noise ×3 and the
-/// default look at 2.5 m): the far posts 6.5–19, the water's own local
-/// maxima at most 5.2.
-pub const LOCAL_RETURN_Z: f64 = 8.0;
-
 /// Side of the mean that smooths the speckle before [`local_returns`]
 /// reads it, px.
 const LOCAL_BOX_PX: i64 = 5;
@@ -447,7 +439,7 @@ const LOCAL_MIN_SIGMA_GREY: f64 = 2.0;
 /// [`lattice_returns`] found it around `c`) in the fan with no blob
 /// within the band of them whose brightest grey (of the canvas's 5 × 5 mean, the boxes
 /// centred within half the lattice's band of the site) stands at least
-/// [`LOCAL_RETURN_Z`] robust standard deviations (the interquartile range /
+/// `z` robust standard deviations (the interquartile range /
 /// 1.349, at least [`LOCAL_MIN_SIGMA_GREY`])
 /// above the median of the water around it (the annulus from 2 to 4 bands
 /// from the site, fan pixels only, at least 40 of them). The water's
@@ -460,8 +452,9 @@ pub fn local_returns(
     c: [f64; 2],
     l: &Lattice,
     phase_rad: f64,
+    z: f64,
 ) -> u32 {
-    if !(l.spacing_rad.is_finite() && l.spacing_rad > 0.0 && phase_rad.is_finite()) {
+    if !(l.spacing_rad.is_finite() && l.spacing_rad > 0.0 && phase_rad.is_finite() && z > 0.0) {
         return 0;
     }
     let sites = lattice_sites(l.spacing_rad);
@@ -552,7 +545,7 @@ pub fn local_returns(
         water.sort_by(f64::total_cmp);
         let q = |p: f64| water[((water.len() - 1) as f64 * p).round() as usize];
         let sigma = ((q(0.75) - q(0.25)) / 1.349).max(LOCAL_MIN_SIGMA_GREY);
-        if peak >= q(0.5) + LOCAL_RETURN_Z * sigma {
+        if peak >= q(0.5) + z * sigma {
             found += 1;
         }
     }

@@ -125,7 +125,7 @@ impl Detector {
         // The lattice's sites the threshold missed, by the water around
         // each (evidence::local_returns): counted after the slide, which
         // compares blobs with blobs.
-        if self.post_step_rad > 0.0 {
+        if self.post_step_rad > 0.0 && self.cfg.local_return_z > 0.0 {
             let l = self.lattice();
             let (n, phase) = evidence::lattice_returns(blobs, det.center_px, &l);
             if n > 0 {
@@ -135,6 +135,7 @@ impl Detector {
                     det.center_px,
                     &l,
                     phase,
+                    self.cfg.local_return_z,
                 ));
             }
         }

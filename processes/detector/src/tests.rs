@@ -1582,8 +1582,8 @@ fn faint_posts_stand_out_of_the_water_around_them() {
         max_elongation: 0.0,
     };
     let phase = -std::f64::consts::FRAC_PI_2;
-    assert_eq!(local_returns(&make(true, 0.0), &[], c, &l, phase), 4);
-    assert_eq!(local_returns(&make(true, 40.0), &[], c, &l, phase), 4);
-    assert_eq!(local_returns(&make(false, 0.0), &[], c, &l, phase), 0);
-    assert_eq!(local_returns(&make(false, 40.0), &[], c, &l, phase), 0);
+    assert_eq!(local_returns(&make(true, 0.0), &[], c, &l, phase, 8.0), 4);
+    assert_eq!(local_returns(&make(true, 40.0), &[], c, &l, phase, 8.0), 4);
+    assert_eq!(local_returns(&make(false, 0.0), &[], c, &l, phase, 8.0), 0);
+    assert_eq!(local_returns(&make(false, 40.0), &[], c, &l, phase, 8.0), 0);
 }
