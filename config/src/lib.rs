@@ -655,6 +655,11 @@ pub struct SonarConfig {
     /// `oculus:auto`: the UDP port of the sonar's status broadcast.
     #[serde(default = "oculus_status_port")]
     pub oculus_status_port: u16,
+    /// `producer = "oculus:…"`: write every message the sonar sent to
+    /// `sonar.oculus` in the run directory, in the Oculus viewer's log
+    /// format (replayable with `--sonar replay:FILE.oculus`).
+    #[serde(default)]
+    pub oculus_log: bool,
     /// The emulator restarts (drops the link) at this run time, s (0: never).
     #[serde(default)]
     pub oculus_emu_restart_at_s: f64,

@@ -86,7 +86,7 @@ struct MissionArgs {
     /// Wall-clock time instead of lockstep simulated time.
     #[arg(long)]
     realtime: bool,
-    /// Sonar producer: sim (default), external, replay:FILE.
+    /// Sonar producer: sim (default), external, replay:FILE (recording.mcap or .oculus log), oculus:HOST[:PORT], oculus:auto, oculus:emu.
     #[arg(long)]
     sonar: Option<String>,
     #[command(flatten)]
@@ -139,7 +139,7 @@ struct UpArgs {
     /// Output folder (default runs/<run>).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Sonar producer: sim, external (the sonar driver is another process), replay:FILE.
+    /// Sonar producer: sim, external (the sonar driver is another process), replay:FILE (recording.mcap or .oculus log), oculus:HOST[:PORT], oculus:auto, oculus:emu.
     #[arg(long)]
     sonar: Option<String>,
     #[command(flatten)]

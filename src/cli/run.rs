@@ -144,7 +144,10 @@ pub(super) fn mission_summary(m: &Metrics, out: &Path) -> String {
 /// may run elsewhere) and must exist.
 pub(super) fn sonar_producer(s: &str) -> Result<SonarProducer> {
     let producer: SonarProducer = s.parse().map_err(|_| {
-        anyhow::anyhow!("--sonar `{s}`: expected sim, external or replay:RUN_DIR/recording.mcap")
+        anyhow::anyhow!(
+            "--sonar `{s}`: expected sim, external, replay:FILE (a run's recording.mcap or an \
+             Oculus viewer .oculus log), oculus:HOST[:PORT], oculus:auto or oculus:emu"
+        )
     })?;
     let Some(p) = producer.replay_path() else {
         return Ok(producer);
@@ -156,6 +159,7 @@ pub(super) fn sonar_producer(s: &str) -> Result<SonarProducer> {
     let abs = abs
         .to_str()
         .ok_or_else(|| anyhow::anyhow!("--sonar replay:{file}: the path is not valid UTF-8"))?;
+    netinspect_sonar::replay::ReplayKind::of(Path::new(abs))?;
     if abs.contains('"') || abs.contains('\\') {
         bail!("--sonar replay:{file}: quotes and backslashes are not supported in the path");
     }

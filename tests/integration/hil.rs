@@ -62,7 +62,20 @@ fn replay_of_a_missing_or_bad_file_is_a_clear_error() {
     ]);
     assert!(e.contains("/nonexistent/recording.mcap"), "{e}");
     let e = stderr_of_failed(&["mission", "smoke", "--sonar", "sonarx"]);
-    assert!(e.contains("expected sim, external or replay"), "{e}");
+    assert!(e.contains("expected sim, external, replay:FILE"), "{e}");
+    // A file that is neither a recording nor an Oculus log: refused before
+    // the stack starts, naming the file and what it holds.
+    let junk = tmp_dir("replay-junk");
+    let f = junk.join("frames.bin");
+    std::fs::write(&f, b"not a sonar log").unwrap();
+    let e = stderr_of_failed(&[
+        "mission",
+        "smoke",
+        "--sonar",
+        &format!("replay:{}", f.display()),
+    ]);
+    assert!(e.contains("neither a netinspect recording"), "{e}");
+    assert!(!e.contains("restarting"), "the stack was started: {e}");
 }
 
 /// A mission with `--sonar external` (and `extra` arguments) fed by the
@@ -190,11 +203,45 @@ fn python_producer_frames_give_the_rust_producer_measurements() {
 /// (`--sonar oculus:emu`: the device emulator renders each ping, the sonar
 /// fires, reads the Simple Ping Result over TCP and converts it): the
 /// thesis's T1 values, and the same ground truth every time (golden
-/// `T1@oculus`).
+/// `T1@oculus`). The run logs what the sonar sent (`sonar.oculus_log`, the
+/// Oculus viewer's `.oculus` format); replaying that log
+/// (`--sonar replay:sonar.oculus`) gives the same measurements, row for
+/// row, and so the same trajectory (the same golden hash).
 #[test]
-fn t1_through_the_oculus_protocol_meets_the_thesis() {
-    let v = crate::missions::run_args("T1", &["--sonar", "oculus:emu"], "T1@oculus", "");
-    crate::missions::check_metrics("T1", &v);
+fn t1_through_the_oculus_protocol_meets_the_thesis_and_its_log_replays() {
+    let live = tmp_dir("oculus-live");
+    let o = succeeded(&mut mission(
+        "T1",
+        &[
+            "--json",
+            "--sonar",
+            "oculus:emu",
+            "--set",
+            "sonar.oculus_log=true",
+        ],
+        &run_name("oculus-live"),
+        &live,
+    ));
+    crate::golden::assert_ground_truth("T1@oculus", &live);
+    crate::missions::check_metrics("T1", &metrics_of(&o));
+
+    let log = live.join("sonar.oculus");
+    let replayed = tmp_dir("oculus-replay");
+    let o = succeeded(&mut mission(
+        "T1",
+        &["--json", "--sonar", &format!("replay:{}", log.display())],
+        &run_name("oculus-replay"),
+        &replayed,
+    ));
+    let t = text(&o);
+    assert!(t.contains("replaying the pings of the Oculus log"), "{t}");
+    let (a, b) = (measurements(&live), measurements(&replayed));
+    assert!(a.len() > 300, "{} measurements", a.len());
+    assert_eq!(
+        a, b,
+        "the replayed log's measurements differ from the live ones"
+    );
+    crate::golden::assert_ground_truth("T1@oculus", &replayed);
 }
 
 /// The emulated sonar restarts at 8 s (drops the link, refuses connections

@@ -519,6 +519,12 @@ impl<W: Write> LogWriter<W> {
         self.write_record(record_type::OCULUS_SONAR, 0, time_s, message)
     }
 
+    /// Flushes what was written to the underlying writer.
+    pub fn flush(&mut self) -> Result<(), OculusError> {
+        self.inner.flush()?;
+        Ok(())
+    }
+
     /// Flushes and returns the writer.
     pub fn into_inner(mut self) -> Result<W, OculusError> {
         self.inner.flush()?;

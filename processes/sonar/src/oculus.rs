@@ -80,6 +80,14 @@ pub enum OculusLinkError {
         /// Cause.
         source: std::io::Error,
     },
+    /// `sonar.oculus_log`: the log file cannot be created.
+    #[error("sonar.oculus_log: {path}: {reason}")]
+    Log {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Cause.
+        reason: String,
+    },
     /// A ping that cannot become a frame.
     #[error("oculus {addr}: ping {ping_id}: {reason}")]
     BadPing {
@@ -90,6 +98,85 @@ pub enum OculusLinkError {
         /// What was wrong.
         reason: String,
     },
+}
+
+/// The Oculus log's name in the run directory (`sonar.oculus_log`).
+pub const LOG_FILE_NAME: &str = "sonar.oculus";
+
+/// `sonar.oculus_log`: every message the sonar sent, in the Oculus
+/// viewer's log format (`netinspect_oculus::LogWriter`, one `rt_oculusSonar`
+/// record per network message, header included).
+///
+/// Item times: in realtime the wall clock when the message was read (as the
+/// viewer stamps its records); in lockstep the file's creation time plus the
+/// ping's run-clock instant, so a replay (`--sonar replay:FILE.oculus`)
+/// finds each ping at the instant it was used.
+pub struct LinkLog {
+    path: std::path::PathBuf,
+    w: Option<netinspect_oculus::LogWriter<std::io::BufWriter<std::fs::File>>>,
+    /// Lockstep: creation time, s since the Unix epoch; realtime: `None`.
+    base_s: Option<f64>,
+}
+
+/// Now, seconds since the Unix epoch.
+fn epoch_now_s() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+impl LinkLog {
+    /// Creates `path` (the file header written at once). `lockstep`: item
+    /// times from the run clock.
+    pub fn create(path: &std::path::Path, lockstep: bool) -> Result<Self, OculusLinkError> {
+        let bad = |e: String| OculusLinkError::Log {
+            path: path.to_path_buf(),
+            reason: e,
+        };
+        let f = std::fs::File::create(path).map_err(|e| bad(e.to_string()))?;
+        let now = epoch_now_s();
+        let w = netinspect_oculus::LogWriter::new(std::io::BufWriter::new(f), now)
+            .map_err(|e| bad(e.to_string()))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            w: Some(w),
+            base_s: lockstep.then_some(now),
+        })
+    }
+
+    /// Appends one message read at run time `now_ns`. A write that fails
+    /// stops the log (once, with a warning): the mission goes on.
+    fn write(&mut self, now_ns: u64, h: &MessageHeader, payload: &[u8]) {
+        let Some(w) = self.w.as_mut() else {
+            return;
+        };
+        let t = match self.base_s {
+            Some(b) => b + shared_types::time::ns_to_s(now_ns),
+            None => epoch_now_s(),
+        };
+        let mut msg = Vec::with_capacity(MessageHeader::SIZE + payload.len());
+        msg.extend_from_slice(&h.to_bytes());
+        msg.extend_from_slice(payload);
+        if let Err(e) = w.write_message(t, &msg) {
+            tracing::warn!(
+                "sonar: oculus log {}: {e}; logging stops here",
+                self.path.display()
+            );
+            self.w = None;
+        }
+    }
+
+    /// Flushes the records written so far (after each ping, so a crash
+    /// loses at most the ping in flight).
+    fn flush(&mut self) {
+        if let Some(Err(e)) = self.w.as_mut().map(|w| w.flush()) {
+            tracing::warn!(
+                "sonar: oculus log {}: {e}; logging stops here",
+                self.path.display()
+            );
+            self.w = None;
+        }
+    }
 }
 
 /// Counters of the link (logged at the end).
@@ -174,6 +261,10 @@ pub struct OculusLink {
     /// The device's address is known (always, but with `auto` before its
     /// first broadcast is heard).
     found: bool,
+    /// `sonar.oculus_log`.
+    log: Option<LinkLog>,
+    /// Run time of the ping in progress (the log's lockstep item time).
+    now_ns: u64,
     /// Counters.
     pub stats: LinkStats,
 }
@@ -197,8 +288,20 @@ impl OculusLink {
             stream: None,
             rx: Reassembler::new(),
             buf: vec![0; 1 << 16],
+            log: None,
+            now_ns: 0,
             stats: LinkStats::default(),
         })
+    }
+
+    /// Writes every message the sonar sends to `log` (`sonar.oculus_log`).
+    pub fn with_log(mut self, log: LinkLog) -> Self {
+        tracing::info!(
+            "sonar: logging the Oculus's messages to {}",
+            log.path.display()
+        );
+        self.log = Some(log);
+        self
     }
 
     /// The device's address (with `auto`, once found).
@@ -262,7 +365,11 @@ impl OculusLink {
         meta: &FrameMeta,
         out: &mut SonarFrame,
     ) -> Result<u32, OculusLinkError> {
+        self.now_ns = meta.stamp_ns;
         let r = self.try_ping_into(meta, out);
+        if let Some(l) = self.log.as_mut() {
+            l.flush();
+        }
         if matches!(
             r,
             Err(OculusLinkError::Io { .. }
@@ -347,6 +454,9 @@ impl OculusLink {
     /// and refused bytes are skipped and counted).
     fn next_ping(&mut self) -> Result<Option<(MessageHeader, Vec<u8>)>, OculusLinkError> {
         while let Some(m) = self.rx.next_message() {
+            if let (Ok((h, p)), Some(l)) = (&m, self.log.as_mut()) {
+                l.write(self.now_ns, h, p);
+            }
             match m {
                 Ok((h, p)) if h.msg_id == msg_id::SIMPLE_PING_RESULT => return Ok(Some((h, p))),
                 Ok(_) => {}

@@ -56,7 +56,7 @@ pub struct SonarNode {
     frames: Pub<SonarFrame>,
     ev_pub: Pub<MissionEvent>,
     sim: Simulator,
-    replay: Option<crate::replay::Replay>,
+    replay: Option<crate::replay::ReplaySource>,
     oculus: Option<crate::oculus::OculusLink>,
     vertical_fov_rad: f64,
     ping_seq: u64,
@@ -73,7 +73,12 @@ pub fn spec(cfg: &Config) -> LoopSpec {
 
 impl SonarNode {
     /// Opens the node's ports on `ctx` (and the replayed recording, if any).
-    pub fn new(ctx: &RunContext, cfg: &Config) -> Result<Self, SonarProcessError> {
+    /// `run_dir`: where the run's outputs go (the Oculus log).
+    pub fn new(
+        ctx: &RunContext,
+        cfg: &Config,
+        run_dir: Option<&std::path::Path>,
+    ) -> Result<Self, SonarProcessError> {
         let gt = Latest::new_plant_state(Sub::<GroundTruth>::open(ctx, topic::GROUND_TRUTH)?);
         let nav = Latest::new_plant_state(Sub::<NavState>::open(ctx, topic::NAV_STATE)?);
         let frames = Pub::<SonarFrame>::open(ctx, topic::SONAR_FRAME, ProcessId::Sonar)?;
@@ -81,15 +86,24 @@ impl SonarNode {
         let sim = Simulator::new(cfg)?;
         let replay = match cfg.sonar.producer.replay_path() {
             Some(p) => {
-                let r = crate::replay::Replay::open(p)?;
-                tracing::info!("sonar: replaying the frames of {}", p.display());
+                let r = crate::replay::ReplaySource::open(p)?;
+                let what = match r {
+                    crate::replay::ReplaySource::Recording(_) => "the frames of the recording",
+                    crate::replay::ReplaySource::OculusLog(_) => "the pings of the Oculus log",
+                };
+                tracing::info!("sonar: replaying {what} {}", p.display());
                 Some(r)
             }
             None => None,
         };
         let oculus = match cfg.sonar.producer.oculus_target() {
             Some(t) => {
-                let l = crate::oculus::OculusLink::new(t, cfg)?;
+                let mut l = crate::oculus::OculusLink::new(t, cfg)?;
+                if let (true, Some(dir)) = (cfg.sonar.oculus_log, run_dir) {
+                    let path = dir.join(crate::oculus::LOG_FILE_NAME);
+                    let lockstep = ctx.mode == Mode::Lockstep;
+                    l = l.with_log(crate::oculus::LinkLog::create(&path, lockstep)?);
+                }
                 tracing::info!("sonar: frames from {}", l.describe());
                 Some(l)
             }
@@ -136,18 +150,27 @@ impl PeriodicNode for SonarNode {
     fn step(&mut self, act: &Activation, _monitor: &mut LoopMonitor) -> Result<Flow, Self::Error> {
         let now = act.now_ns;
         if let Some(r) = self.replay.as_mut() {
-            if let Some(rec) = r.due(now)? {
-                let stamp = rec.header.stamp_ns;
-                self.frames.publish_frame_in_place(stamp, now, |f| {
-                    // One copy from the decoded recording into shared memory.
-                    // SAFETY: both point to valid, aligned, non-overlapping
-                    // SonarFrames (one on the heap, one loaned).
-                    unsafe { core::ptr::copy_nonoverlapping(&*rec as *const SonarFrame, f, 1) };
-                    Ok::<(), SonarError>(())
-                })??;
-                if r.finished() {
-                    tracing::info!("sonar: replay finished after {} frames", r.published());
+            match r {
+                crate::replay::ReplaySource::Recording(r) => {
+                    if let Some(rec) = r.due(now)? {
+                        let stamp = rec.header.stamp_ns;
+                        self.frames.publish_frame_in_place(stamp, now, |f| {
+                            // One copy from the decoded recording into shared
+                            // memory.
+                            // SAFETY: both point to valid, aligned,
+                            // non-overlapping SonarFrames (one on the heap,
+                            // one loaned).
+                            unsafe {
+                                core::ptr::copy_nonoverlapping(&*rec as *const SonarFrame, f, 1)
+                            };
+                            Ok::<(), SonarError>(())
+                        })??;
+                        if r.finished() {
+                            tracing::info!("sonar: replay finished after {} frames", r.published());
+                        }
+                    }
                 }
+                crate::replay::ReplaySource::OculusLog(_) => self.oculus_log_ping(now)?,
             }
             return Ok(Flow::Continue);
         }
@@ -212,27 +235,7 @@ impl SonarNode {
     /// (the truth's while there is none). A link that fails gives no frame
     /// and one named event per episode; the next ping reconnects.
     fn oculus_ping(&mut self, now: u64) -> Result<Flow, SonarProcessError> {
-        let stamped = match (self.nav.get(), self.gt.get()) {
-            (Some(n), _) if now.saturating_sub(n.header.stamp_ns) <= self.period_ns => {
-                Some((n.position_ned_m, n.yaw_rad()))
-            }
-            (_, Some(g)) => Some((g.position_ned_m, g.yaw_rad())),
-            _ => None,
-        };
-        let pose_ned = stamped.map(|(p, yaw)| {
-            let s = self.sim.sonar_position_ned(&SonarPose {
-                position_ned_m: p,
-                yaw_rad: yaw,
-            });
-            [s[0], s[1], s[2], 0.0, 0.0, yaw]
-        });
-        let meta = netinspect_sonar_adapters::FrameMeta {
-            seq: self.ping_seq,
-            stamp_ns: now,
-            vertical_fov_rad: self.vertical_fov_rad,
-            pose_ned,
-            ..Default::default()
-        };
+        let meta = self.oculus_meta(now, now);
         let Some(link) = self.oculus.as_mut() else {
             return Ok(Flow::Continue);
         };
@@ -249,6 +252,71 @@ impl SonarNode {
             Err(e) => self.no_frame(now, &e)?,
         }
         Ok(Flow::Continue)
+    }
+
+    /// The metadata of an Oculus ping (live or logged) stamped at
+    /// `stamp_ns`: navigation's pose at the ping instant `now` (the truth's
+    /// while there is none), moved to the sonar's mount.
+    fn oculus_meta(&self, now: u64, stamp_ns: u64) -> netinspect_sonar_adapters::FrameMeta {
+        let stamped = match (self.nav.get(), self.gt.get()) {
+            (Some(n), _) if now.saturating_sub(n.header.stamp_ns) <= self.period_ns => {
+                Some((n.position_ned_m, n.yaw_rad()))
+            }
+            (_, Some(g)) => Some((g.position_ned_m, g.yaw_rad())),
+            _ => None,
+        };
+        let pose_ned = stamped.map(|(p, yaw)| {
+            let s = self.sim.sonar_position_ned(&SonarPose {
+                position_ned_m: p,
+                yaw_rad: yaw,
+            });
+            [s[0], s[1], s[2], 0.0, 0.0, yaw]
+        });
+        netinspect_sonar_adapters::FrameMeta {
+            seq: self.ping_seq,
+            stamp_ns,
+            vertical_fov_rad: self.vertical_fov_rad,
+            pose_ned,
+            ..Default::default()
+        }
+    }
+
+    /// `replay:FILE.oculus`: the newest logged ping due now, through the
+    /// live driver's conversion, stamped at its logged instant with
+    /// navigation's pose; a ping that cannot become a frame gives no frame
+    /// and an event, as live.
+    fn oculus_log_ping(&mut self, now: u64) -> Result<(), SonarProcessError> {
+        let Some(crate::replay::ReplaySource::OculusLog(r)) = self.replay.as_mut() else {
+            return Ok(());
+        };
+        let ping = r.due(now);
+        if let Some(why) = r.take_end_error() {
+            tracing::warn!("sonar: replay: {why}");
+        }
+        let (finished, published, skipped) = (r.finished(), r.published(), r.skipped());
+        let Some(ping) = ping else {
+            return Ok(());
+        };
+        let meta = self.oculus_meta(now, ping.stamp_ns);
+        let r = self
+            .frames
+            .publish_frame_in_place(ping.stamp_ns, now, |f| {
+                crate::oculus::ping_to_frame(&ping.header, &ping.payload, &meta, f).map(|_| ())
+            })?;
+        match r {
+            Ok(_) => {
+                self.ping_seq += 1;
+                self.last_error = None;
+            }
+            Err((id, why)) => self.no_frame(now, &format!("oculus log ping {id}: {why}"))?,
+        }
+        if finished {
+            tracing::info!(
+                "sonar: replay finished after {published} pings ({skipped} skipped: \
+                 due with a newer one at the same ping instant)"
+            );
+        }
+        Ok(())
     }
 
     /// No frame at this ping: a `failsafe_enter` event naming why, once per
@@ -307,7 +375,9 @@ impl SonarNode {
 
 /// Runs the sonar process until the mission ends or a signal arrives.
 pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), SonarProcessError> {
-    run_node::<Periodic<_>>(args, cfg, &spec(cfg), |ctx| SonarNode::new(ctx, cfg))
+    run_node::<Periodic<_>>(args, cfg, &spec(cfg), |ctx| {
+        SonarNode::new(ctx, cfg, args.config.parent())
+    })
 }
 
 #[cfg(test)]
@@ -341,7 +411,7 @@ mod tests {
     /// The sonar node on the bus, in lockstep.
     fn node(bus: &MemBus, cfg: &Config) -> Periodic<SonarNode> {
         let ctx = RunContext::in_memory(bus, "t", Mode::Lockstep);
-        Periodic::new(&ctx, &spec(cfg), SonarNode::new(&ctx, cfg).unwrap()).unwrap()
+        Periodic::new(&ctx, &spec(cfg), SonarNode::new(&ctx, cfg, None).unwrap()).unwrap()
     }
 
     #[test]

@@ -13,6 +13,17 @@
 //! the run; every later frame keeps its original spacing,
 //! `stamp = original stamp + (first ping instant − first original stamp)`,
 //! and is published at the first activation at or after that stamp.
+//!
+//! The Oculus viewer's `.oculus` logs replay the same way
+//! ([`OculusLogReplay`]; the file is told apart by its first four bytes,
+//! not its name): each Simple Ping Result at its logged instant (the
+//! spacing rounded to the microsecond), through the same conversion as the
+//! live driver. A log holds no pose: the frame is stamped with
+//! navigation's pose at the ping instant, as the live driver stamps it.
+//! When several pings are due at one activation (a log made at a faster
+//! ping rate than `time.sonar_period_s`) the newest is published and the
+//! others are counted as skipped, as the live driver drops the pings queued
+//! before its fire.
 
 use shared_types::{SonarFrame, FRAME_DATA_LEN, MAX_BEAMS, MAX_BINS};
 use std::path::{Path, PathBuf};
@@ -52,6 +63,266 @@ pub enum ReplayError {
         /// File.
         path: PathBuf,
     },
+    /// An Oculus log that cannot be read before its first ping.
+    #[error("replay {path}: not a readable Oculus log: {reason}")]
+    OculusLog {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        reason: String,
+    },
+    /// An Oculus log without a Simple Ping Result.
+    #[error("replay {path}: the Oculus log holds no Simple Ping Result (message id 0x23)")]
+    NoPings {
+        /// File.
+        path: PathBuf,
+    },
+    /// A file that is neither.
+    #[error(
+        "replay {path}: neither a netinspect recording (MCAP) nor an Oculus viewer log \
+         (.oculus); its first bytes are {head:02x?}"
+    )]
+    Unknown {
+        /// File.
+        path: PathBuf,
+        /// Its first bytes.
+        head: Vec<u8>,
+    },
+}
+
+/// What a replayed file is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReplayKind {
+    /// A netinspect recording (MCAP).
+    Recording,
+    /// An Oculus viewer log (`.oculus`).
+    OculusLog,
+}
+
+impl ReplayKind {
+    /// The kind of `path`, from its first bytes (the MCAP magic
+    /// `\x89MCAP`, the Oculus log's `0x11223344`), whatever its name; only
+    /// those bytes are read.
+    pub fn of(path: &Path) -> Result<Self, ReplayError> {
+        use std::io::Read as _;
+        let io = |source| ReplayError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut head = Vec::with_capacity(8);
+        std::fs::File::open(path)
+            .map_err(io)?
+            .take(8)
+            .read_to_end(&mut head)
+            .map_err(io)?;
+        if head.starts_with(&netinspect_oculus::log::LOG_FILE_MAGIC.to_le_bytes()) {
+            Ok(ReplayKind::OculusLog)
+        } else if head.starts_with(b"\x89MCAP") {
+            Ok(ReplayKind::Recording)
+        } else {
+            Err(ReplayError::Unknown {
+                path: path.to_path_buf(),
+                head,
+            })
+        }
+    }
+}
+
+/// A replayed file: a netinspect recording or an Oculus viewer log.
+pub enum ReplaySource {
+    /// `recording.mcap`: frames with their recorded pose.
+    Recording(Box<Replay>),
+    /// `.oculus`: the sonar's own messages.
+    OculusLog(Box<OculusLogReplay>),
+}
+
+impl ReplaySource {
+    /// Opens `path`, told apart by its first bytes ([`ReplayKind::of`]).
+    pub fn open(path: &Path) -> Result<Self, ReplayError> {
+        match ReplayKind::of(path)? {
+            ReplayKind::OculusLog => {
+                OculusLogReplay::open(path).map(|r| ReplaySource::OculusLog(Box::new(r)))
+            }
+            ReplayKind::Recording => {
+                Replay::open(path).map(|r| ReplaySource::Recording(Box::new(r)))
+            }
+        }
+    }
+
+    /// Items handed out so far.
+    pub fn published(&self) -> u64 {
+        match self {
+            ReplaySource::Recording(r) => r.published(),
+            ReplaySource::OculusLog(r) => r.published(),
+        }
+    }
+
+    /// True when everything was handed out.
+    pub fn finished(&self) -> bool {
+        match self {
+            ReplaySource::Recording(r) => r.finished(),
+            ReplaySource::OculusLog(r) => r.finished(),
+        }
+    }
+}
+
+/// One Simple Ping Result of a log, due now.
+#[derive(Debug)]
+pub struct LoggedPing {
+    /// Its logged instant on the run clock, ns.
+    pub stamp_ns: u64,
+    /// The message, as on the wire.
+    pub header: netinspect_oculus::MessageHeader,
+    /// Its payload.
+    pub payload: Vec<u8>,
+}
+
+/// The Simple Ping Results of an Oculus viewer log, at their logged
+/// instants.
+pub struct OculusLogReplay {
+    path: PathBuf,
+    reader: netinspect_oculus::LogReader<std::io::BufReader<std::fs::File>>,
+    /// Logged time of the first ping, s since the epoch.
+    first_s: Option<f64>,
+    /// Run clock of the first ping, ns.
+    origin_ns: Option<u64>,
+    /// Next ping (logged time, message), read ahead.
+    next: Option<netinspect_oculus::LoggedMessage>,
+    /// Stamp of the last ping handed out (stamps never go back).
+    last_stamp_ns: u64,
+    published: u64,
+    skipped: u64,
+    /// Why the log ended early (a damaged tail), once.
+    end_error: Option<String>,
+}
+
+impl OculusLogReplay {
+    /// Opens a log and reads up to its first ping (so a file without one
+    /// fails at start-up).
+    pub fn open(path: &Path) -> Result<Self, ReplayError> {
+        let f = std::fs::File::open(path).map_err(|source| ReplayError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let reader =
+            netinspect_oculus::LogReader::new(std::io::BufReader::new(f)).map_err(|e| {
+                ReplayError::OculusLog {
+                    path: path.to_path_buf(),
+                    reason: e.to_string(),
+                }
+            })?;
+        let mut r = Self {
+            path: path.to_path_buf(),
+            reader,
+            first_s: None,
+            origin_ns: None,
+            next: None,
+            last_stamp_ns: 0,
+            published: 0,
+            skipped: 0,
+            end_error: None,
+        };
+        r.advance();
+        if r.next.is_none() {
+            return Err(match r.end_error.take() {
+                Some(reason) => ReplayError::OculusLog {
+                    path: path.to_path_buf(),
+                    reason,
+                },
+                None => ReplayError::NoPings {
+                    path: path.to_path_buf(),
+                },
+            });
+        }
+        Ok(r)
+    }
+
+    /// Pings handed out so far.
+    pub fn published(&self) -> u64 {
+        self.published
+    }
+
+    /// Pings that were due with a newer one at the same activation.
+    pub fn skipped(&self) -> u64 {
+        self.skipped
+    }
+
+    /// True when every ping was handed out (or the log ended early).
+    pub fn finished(&self) -> bool {
+        self.next.is_none()
+    }
+
+    /// Why the log ended before its end of file (a damaged or truncated
+    /// record), if it did: taken once, for the log.
+    pub fn take_end_error(&mut self) -> Option<String> {
+        self.end_error.take()
+    }
+
+    /// Run-clock stamp of a logged time: the first ping at the run's
+    /// first activation, the rest at their logged spacing, rounded to the
+    /// microsecond (the viewer stamps in milliseconds; f64 seconds since
+    /// the epoch hold about 0.2 µs).
+    fn stamp_of(&mut self, time_s: f64, now_ns: u64) -> u64 {
+        let first = *self.first_s.get_or_insert(time_s);
+        let origin = *self.origin_ns.get_or_insert(now_ns);
+        let rel_us = ((time_s - first) * 1e6).round();
+        let rel_ns = if rel_us.is_finite() && rel_us > 0.0 {
+            (rel_us as u64).saturating_mul(1000)
+        } else {
+            0
+        };
+        origin.saturating_add(rel_ns).max(self.last_stamp_ns)
+    }
+
+    /// The newest ping due at run time `now_ns` (older ones due at the
+    /// same time are skipped and counted).
+    pub fn due(&mut self, now_ns: u64) -> Option<LoggedPing> {
+        let mut out = None;
+        while let Some(m) = self.next.as_ref() {
+            let stamp = self.stamp_of(m.time_s, now_ns);
+            if stamp > now_ns {
+                break;
+            }
+            let Some(m) = self.next.take() else {
+                break;
+            };
+            if out.is_some() {
+                self.skipped += 1;
+            } else {
+                self.published += 1;
+            }
+            self.last_stamp_ns = stamp;
+            out = Some(LoggedPing {
+                stamp_ns: stamp,
+                header: m.header,
+                payload: m.payload,
+            });
+            self.advance();
+        }
+        out
+    }
+
+    /// Reads up to the next Simple Ping Result; a damaged record ends the
+    /// log (its reason kept for the log).
+    fn advance(&mut self) {
+        while let Some(m) = self.reader.next_message() {
+            match m {
+                Ok(m) if m.header.msg_id == netinspect_oculus::msg_id::SIMPLE_PING_RESULT => {
+                    self.next = Some(m);
+                    return;
+                }
+                Ok(_) => {}
+                Err(e) => {
+                    self.end_error = Some(format!(
+                        "{}: the log ends in a damaged record after {} pings: {e}",
+                        self.path.display(),
+                        self.published + self.skipped
+                    ));
+                    return;
+                }
+            }
+        }
+    }
 }
 
 /// Topic of the frame metadata in a recording.
@@ -282,6 +553,85 @@ mod tests {
         std::fs::write(&p, b"not an mcap file").unwrap();
         let e = Replay::open(&p).err().unwrap();
         assert!(matches!(e, ReplayError::Mcap { .. }), "{e}");
+        let _ = std::fs::remove_file(&p);
+    }
+
+    /// A log of messages `(time_s, msg_id)` with 4-byte payloads.
+    fn oculus_log(name: &str, msgs: &[(f64, u16)], tail: &[u8]) -> PathBuf {
+        use netinspect_oculus::{LogWriter, MessageHeader};
+        let p = std::env::temp_dir().join(format!("ni_{name}_{}.oculus", std::process::id()));
+        let mut w = LogWriter::new(Vec::new(), 1.7e9).unwrap();
+        for (k, (t, id)) in msgs.iter().enumerate() {
+            let mut m = MessageHeader::new(0, 0, *id, 2, 4).to_bytes().to_vec();
+            m.extend_from_slice(&(k as u32).to_le_bytes());
+            w.write_message(*t, &m).unwrap();
+        }
+        let mut bytes = w.into_inner().unwrap();
+        bytes.extend_from_slice(tail);
+        std::fs::write(&p, bytes).unwrap();
+        p
+    }
+
+    /// The pings of a log at their logged spacing from the first
+    /// activation (other messages skipped); two due at one activation: the
+    /// newer is handed out and the older counted; a truncated last record
+    /// ends the log with its reason; the file kind is read from its bytes.
+    #[test]
+    fn an_oculus_log_replays_its_pings_at_their_logged_spacing() {
+        let ping = netinspect_oculus::msg_id::SIMPLE_PING_RESULT;
+        let t0 = 1.7e9 + 12.345;
+        let p = oculus_log(
+            "replay_log",
+            &[
+                (t0, ping),
+                (t0 + 0.1, 0x55),
+                (t0 + 0.8, ping),
+                (t0 + 1.5, ping),
+                (t0 + 1.6, ping),
+            ],
+            &[0xdd, 0xcc, 0xbb, 0xaa, 40, 0],
+        );
+        let ReplaySource::OculusLog(mut r) = ReplaySource::open(&p).unwrap() else {
+            panic!("not read as an Oculus log");
+        };
+        let s = 1_000_000_000u64;
+        let first = r.due(10 * s).unwrap();
+        assert_eq!(first.stamp_ns, 10 * s);
+        assert_eq!(first.payload, 0u32.to_le_bytes());
+        assert!(r.due(10 * s + 700_000_000).is_none());
+        let second = r.due(10 * s + 800_000_000).unwrap();
+        assert_eq!(second.stamp_ns, 10 * s + 800_000_000);
+        assert_eq!(second.payload, 2u32.to_le_bytes());
+        // 1.5 and 1.6 s are both due at 1.6 s: the newer one.
+        let third = r.due(10 * s + 1_600_000_000).unwrap();
+        assert_eq!(third.stamp_ns, 10 * s + 1_600_000_000);
+        assert_eq!(third.payload, 4u32.to_le_bytes());
+        assert_eq!((r.published(), r.skipped()), (3, 1));
+        assert!(r.finished());
+        let why = r.take_end_error().unwrap();
+        assert!(why.contains("damaged record after 4 pings"), "{why}");
+        let _ = std::fs::remove_file(&p);
+    }
+
+    /// A log without pings, one cut inside its file header, and a file of
+    /// neither kind: named errors.
+    #[test]
+    fn oculus_logs_without_pings_and_unknown_files_are_named_errors() {
+        let p = oculus_log("replay_noping", &[(1.7e9, 0x55)], &[]);
+        let e = ReplaySource::open(&p).err().unwrap();
+        assert!(matches!(e, ReplayError::NoPings { .. }), "{e}");
+        assert!(e.to_string().contains("no Simple Ping Result"), "{e}");
+        let cut = std::fs::read(&p).unwrap()[..20].to_vec();
+        std::fs::write(&p, cut).unwrap();
+        let e = ReplaySource::open(&p).err().unwrap();
+        assert!(matches!(e, ReplayError::OculusLog { .. }), "{e}");
+        std::fs::write(&p, b"GIF89a...").unwrap();
+        let e = ReplaySource::open(&p).err().unwrap();
+        assert!(matches!(e, ReplayError::Unknown { .. }), "{e}");
+        assert!(
+            e.to_string().contains("neither a netinspect recording"),
+            "{e}"
+        );
         let _ = std::fs::remove_file(&p);
     }
 }
