@@ -52,6 +52,9 @@ enum Cmd {
     Render(RenderArgs),
     /// Offline detection on Cartesian PNG canvases or raw polar frames.
     Detect(DetectArgs),
+    /// A sonar log (.oculus, .aris) as an MCAP file for Foxglove: every
+    /// ping's frame beside its detection.
+    Convert(ConvertArgs),
     /// Centre-estimation accuracy around the cage (Table 4.3).
     Accuracy(AccuracyArgs),
     /// Perception under a family of sonar looks it was not tuned to
@@ -242,7 +245,7 @@ struct RenderArgs {
 #[derive(Debug, Args)]
 struct DetectArgs {
     /// Input files (.png or .jpg images, raw frames written by `render --raw`,
-    /// or Oculus `.oculus` logs: every ping of a log, in order, as one sequence).
+    /// Oculus `.oculus` logs or ARIS `.aris` recordings: every ping of a log, in order, as one sequence).
     #[arg(required = true)]
     files: Vec<PathBuf>,
     /// Initial condition: centre in the sonar frame {M}, X,Y metres (x forward, y starboard).
@@ -294,6 +297,34 @@ struct DetectArgs {
     /// gates carry from file to file (default: each file on its own).
     #[arg(long)]
     sequence: bool,
+}
+
+/// The arguments of `netinspect convert`.
+#[derive(Debug, Args)]
+struct ConvertArgs {
+    /// A sonar log: an Oculus viewer `.oculus` log or an ARIS `.aris`
+    /// recording (told apart by its first bytes).
+    file: PathBuf,
+    /// Output format (mcap: frames as foxglove.RawImage, their geometry and
+    /// each ping's detection, replayable with --sonar replay:FILE).
+    #[arg(long, value_enum, default_value_t = ConvertTo::Mcap)]
+    to: ConvertTo,
+    /// Output file (default: the input with the extension .mcap).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Scenario or config file for the detector parameters.
+    #[arg(long, default_value = "T1")]
+    config: String,
+    /// Override a config key.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+/// `convert --to`.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum ConvertTo {
+    /// MCAP (Foxglove).
+    Mcap,
 }
 
 /// The arguments of `netinspect looks`.
@@ -537,6 +568,7 @@ pub fn main() -> Result<()> {
         Cmd::Abi => abi(j),
         Cmd::Render(a) => render(j, a),
         Cmd::Detect(a) => detect(j, a),
+        Cmd::Convert(a) => convert(j, a),
         Cmd::Accuracy(a) => accuracy(j, a),
         Cmd::Looks(a) => looks(j, a),
         Cmd::Latency(a) => latency(j, a),

@@ -174,6 +174,44 @@ pub(super) fn render(j: bool, a: RenderArgs) -> Result<()> {
 }
 
 /// `netinspect detect`.
+/// `netinspect convert`.
+pub(super) fn convert(j: bool, a: ConvertArgs) -> Result<()> {
+    let ConvertArgs {
+        file,
+        to: ConvertTo::Mcap,
+        out,
+        config,
+        set,
+    } = a;
+    let cfg = netinspect_config::Config::for_scenario(&config, &set)?;
+    let out = out.unwrap_or_else(|| file.with_extension("mcap"));
+    if out == file {
+        anyhow::bail!(
+            "--out {}: the output would overwrite the input",
+            out.display()
+        );
+    }
+    let done = tools::convert::log_to_mcap(&cfg, &file, &out)?;
+    if j {
+        let mut v = serde_json::to_value(&done)?;
+        v["out"] = serde_json::json!(out.display().to_string());
+        super::out_line(&v)?;
+    } else {
+        super::out_line(format_args!(
+            "{}: {} pings ({} valid, {} skipped) -> {}",
+            file.display(),
+            done.pings,
+            done.valid,
+            done.bad_pings,
+            out.display()
+        ))?;
+    }
+    if let Some(why) = &done.damaged {
+        eprintln!("warning: the log ends early, every ping before it was written: {why}");
+    }
+    Ok(())
+}
+
 pub(super) fn detect(j: bool, a: DetectArgs) -> Result<()> {
     let DetectArgs {
         files,

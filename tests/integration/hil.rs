@@ -244,6 +244,65 @@ fn t1_through_the_oculus_protocol_meets_the_thesis_and_its_log_replays() {
     crate::golden::assert_ground_truth("T1@oculus", &replayed);
 }
 
+/// A sonar log as a user hands it over (the smoke mission's own Oculus
+/// log, what the emulated sonar sent): `convert --to mcap` writes every
+/// ping's frame beside its detection, the file passes the Foxglove schema
+/// check, and the stack replays it (`--sonar replay:FILE.mcap`); a log cut
+/// inside its last record keeps every ping before the cut, with a warning.
+#[test]
+fn an_oculus_log_converts_to_an_mcap_that_foxglove_opens_and_the_stack_replays() {
+    let (run, live) = run_and_dir("oculus-log-smoke");
+    succeeded(&mut mission(
+        "smoke",
+        &[
+            "--quiet",
+            "--json",
+            "--sonar",
+            "oculus:emu",
+            "--set",
+            "sonar.oculus_log=true",
+        ],
+        &run,
+        &live,
+    ));
+    let log = live.join("sonar.oculus");
+    let converted = live.join("sonar.mcap");
+    let convert = |input: &Path| {
+        succeeded(
+            crate::netinspect()
+                .arg("convert")
+                .arg(input)
+                .arg("--out")
+                .arg(&converted)
+                .arg("--json"),
+        )
+    };
+    let o = convert(&log);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let pings = v["pings"].as_u64().unwrap();
+    assert_eq!(pings as usize, measurements(&live).len(), "{v}");
+    assert!(v["valid"].as_u64().unwrap() * 10 >= pings * 8, "{v}");
+    crate::stack::python_tool("check_foxglove.py", &converted);
+
+    let (run, replayed) = run_and_dir("oculus-mcap-replay");
+    let replay = format!("replay:{}", converted.display());
+    succeeded(&mut mission(
+        "smoke",
+        &["--quiet", "--json", "--sonar", &replay],
+        &run,
+        &replayed,
+    ));
+    assert!(!measurements(&replayed).is_empty());
+
+    let bytes = std::fs::read(&log).unwrap();
+    let cut = live.join("cut.oculus");
+    std::fs::write(&cut, &bytes[..bytes.len() - 1000]).unwrap();
+    let o = convert(&cut);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["pings"].as_u64(), Some(pings - 1), "{v}");
+    assert!(text(&o).contains("the log ends early"), "{}", text(&o));
+}
+
 /// The emulated sonar restarts at 8 s (drops the link, refuses connections
 /// for 1 s): the pings of 8.0 and 8.8 s give no frame, each with a named
 /// event, and the sonar is back at the next ping (within 2 pings).

@@ -124,7 +124,7 @@ fn five_processes_talk_through_shared_memory() {
 
 /// Runs `tools/python/<script> <file>` (in the tests' virtual environment)
 /// and asserts that it succeeded.
-fn python_tool(script: &str, file: &std::path::Path) -> std::process::Output {
+pub(crate) fn python_tool(script: &str, file: &std::path::Path) -> std::process::Output {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tools/python")
         .join(script);

@@ -7,6 +7,7 @@
 pub mod abi;
 pub mod accuracy;
 pub mod bench;
+pub mod convert;
 pub mod looks;
 pub mod offline;
 pub mod pyenv;

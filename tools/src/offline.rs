@@ -533,8 +533,8 @@ pub fn detect(
         scope.spawn(move || {
             for f in files {
                 // A closed channel: the detection loop stopped at an error.
-                let sent = if is_oculus_log(f) {
-                    send_oculus_pings(f, &tx)
+                let sent = if is_sonar_log(f) {
+                    send_log_pings(f, &tx)
                 } else {
                     tx.send(Loaded {
                         name: f.clone(),
@@ -548,7 +548,7 @@ pub fn detect(
                 }
             }
         });
-        let several = files.len() > 1 || files.iter().any(|f| is_oculus_log(f));
+        let several = files.len() > 1 || files.iter().any(|f| is_sonar_log(f));
         let mut out = Vec::with_capacity(files.len());
         for (i, l) in rx.into_iter().enumerate() {
             let sub = dump.map(|dir| {
@@ -583,71 +583,60 @@ struct Loaded {
     input: Result<Input>,
 }
 
-/// A Blueprint Subsea Oculus log (ViewPoint's `.oculus`).
-fn is_oculus_log(f: &Path) -> bool {
-    f.extension()
+/// A sonar log (an Oculus viewer `.oculus` log, an ARIS `.aris`
+/// recording): by its first bytes whatever its name, or named as one (a
+/// file named `.oculus` or `.aris` that is not one is refused as a log).
+fn is_sonar_log(f: &Path) -> bool {
+    let named = f
+        .extension()
         .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("oculus"))
+        .is_some_and(|e| e.eq_ignore_ascii_case("oculus") || e.eq_ignore_ascii_case("aris"));
+    named
+        || netinspect_sonar::logs::head_of(f, 8)
+            .ok()
+            .and_then(|h| netinspect_sonar::logs::LogFormat::of_head(&h))
+            .is_some()
 }
 
-/// Sends every Simple Ping Result of the `.oculus` log `f` as a frame (its
-/// other messages skipped); an error (unreadable, truncated, a ping that
-/// does not convert, no ping at all) as the last item, naming the file and
-/// the ping. False once the receiver is gone.
-fn send_oculus_pings(f: &Path, tx: &std::sync::mpsc::SyncSender<Loaded>) -> bool {
+/// Sends every ping of the sonar log `f` as a frame (an Oculus log's other
+/// messages skipped), named `FILE#ID` (the Oculus ping id, the ARIS frame
+/// index); an error (unreadable, truncated, a ping that does not convert,
+/// no ping at all) as the last item, naming the file and the ping. False
+/// once the receiver is gone.
+fn send_log_pings(f: &Path, tx: &std::sync::mpsc::SyncSender<Loaded>) -> bool {
     let fail = |e: anyhow::Error, first: bool| Loaded {
         name: f.to_path_buf(),
         first_of_file: first,
         input: Err(e),
     };
-    let reader = std::fs::File::open(f)
-        .with_context(|| format!("opening {}", f.display()))
-        .and_then(|file| {
-            netinspect_oculus::LogReader::new(std::io::BufReader::new(file))
-                .with_context(|| format!("{}: not an Oculus log", f.display()))
-        });
-    let mut reader = match reader {
-        Ok(r) => r,
-        Err(e) => return tx.send(fail(e, true)).is_ok(),
+    let mut log = match netinspect_sonar::logs::SonarLog::open(f) {
+        Ok(l) => l,
+        Err(e) => return tx.send(fail(anyhow!(e), true)).is_ok(),
     };
-    let mut pings = 0usize;
-    while let Some(m) = reader.next_message() {
-        let m = match m {
-            Ok(m) => m,
-            Err(e) => {
-                let e = anyhow!(e).context(format!("{}: after {pings} pings", f.display()));
-                return tx.send(fail(e, pings == 0)).is_ok();
-            }
+    let mut pings = 0u64;
+    while let Some(p) = log.next_ping() {
+        let p = match p {
+            Ok(p) => p,
+            Err(e) => return tx.send(fail(anyhow!(e), pings == 0)).is_ok(),
         };
-        if m.header.msg_id != netinspect_oculus::msg_id::SIMPLE_PING_RESULT {
-            continue;
-        }
         let mut frame = SonarFrame::new_boxed();
         let meta = netinspect_sonar_adapters::FrameMeta {
-            stamp_ns: (m.time_s.max(0.0) * 1e9) as u64,
-            seq: pings as u64,
+            stamp_ns: (p.time_s.max(0.0) * 1e9) as u64,
+            seq: pings,
             ..Default::default()
         };
-        let input =
-            match netinspect_sonar::oculus::ping_to_frame(&m.header, &m.payload, &meta, &mut frame)
-            {
-                Ok(id) => {
-                    let name = PathBuf::from(format!("{}#{id}", f.display()));
-                    let input = validate_frame(&frame)
-                        .map(|_| Input::Frame(frame))
-                        .with_context(|| name.display().to_string());
-                    (name, input)
-                }
-                Err((id, why)) => (
-                    f.to_path_buf(),
-                    Err(anyhow!(
-                        "{}: ping {id} (the {}th): {why}",
-                        f.display(),
-                        pings + 1
-                    )),
-                ),
-            };
-        let (name, input) = input;
+        let name = PathBuf::from(format!("{}#{}", f.display(), p.id));
+        let input = match p.to_frame(&meta, &mut frame) {
+            Ok(()) => validate_frame(&frame)
+                .map(|_| Input::Frame(frame))
+                .with_context(|| name.display().to_string()),
+            Err(why) => Err(anyhow!(
+                "{}: ping {} (the {}th): {why}",
+                f.display(),
+                p.id,
+                pings + 1
+            )),
+        };
         let stop = input.is_err();
         if tx
             .send(Loaded {
@@ -663,10 +652,7 @@ fn send_oculus_pings(f: &Path, tx: &std::sync::mpsc::SyncSender<Loaded>) -> bool
         pings += 1;
     }
     if pings == 0 {
-        let e = anyhow!(
-            "{}: no Simple Ping Result message (0x23) in this Oculus log",
-            f.display()
-        );
+        let e = anyhow!("{}: the {} holds no ping", f.display(), log.format().name());
         return tx.send(fail(e, true)).is_ok();
     }
     true
@@ -815,7 +801,78 @@ mod tests {
         let not = dir.join("not.oculus");
         std::fs::write(&not, b"hello, this is no sonar log at all, not even close").unwrap();
         let e = detect(&cfg, &[not], None, None, None, ImageLayout::Canvas, false).unwrap_err();
-        assert!(format!("{e:#}").contains("not an Oculus log"), "{e:#}");
+        assert!(format!("{e:#}").contains("not a sonar log"), "{e:#}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// Issue 33 item 2: an ARIS recording (ARIS 3000, 128 beams, its lens
+    /// table, written by `netinspect_aris::Writer` from simulator frames
+    /// rendered over a wider fan): `detect` reads every frame as one
+    /// sequence, named FILE#FRAME_INDEX, and finds pen50's net wall at its
+    /// range through the ARIS geometry (sample period and start delay in
+    /// microseconds, beams right to left; a 30° fan sees no three posts of
+    /// a cage, so the scene is a net wall).
+    #[test]
+    fn detect_reads_the_frames_of_an_aris_recording() {
+        let dir = std::env::temp_dir().join(format!("ni-aris-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("pass.aris");
+        let want_m = 4.0;
+        let cfg = Config::for_scenario(
+            "pen50",
+            &[
+                "sonar.horizontal_fov_deg=34".into(),
+                "sonar.n_beams=340".into(),
+            ],
+        )
+        .unwrap();
+        let mut sim = Simulator::new(&cfg).unwrap();
+        let c = cfg.scene.cage_center_ned_m;
+        let x = c[0] - cfg.scene.net_equator_radius_m - want_m;
+        let pose = SonarPose {
+            position_ned_m: [x, c[1], 4.0],
+            yaw_rad: 0.0,
+        };
+        let mut w =
+            netinspect_aris::Writer::new(std::fs::File::create(&path).unwrap(), 77).unwrap();
+        let mut f = SonarFrame::new_boxed();
+        for k in 0..3u32 {
+            sim.render(&pose, 7, u64::from(k), &mut f).unwrap();
+            let t_us = 1_700_000_000_000_000 + u64::from(k) * 200_000;
+            let (h, samples) = netinspect_sonar::logs::frame_to_aris(
+                &f,
+                netinspect_aris::beams::system::ARIS_3000,
+                128,
+                k,
+                t_us,
+            )
+            .unwrap();
+            w.write_frame(&h, &samples).unwrap();
+        }
+        w.into_inner().unwrap();
+        let rows = detect(
+            &cfg,
+            std::slice::from_ref(&path),
+            None,
+            None,
+            None,
+            ImageLayout::Canvas,
+            false,
+        )
+        .unwrap();
+        assert_eq!(rows.len(), 3);
+        for (k, r) in rows.iter().enumerate() {
+            assert!(
+                r["file"]
+                    .as_str()
+                    .unwrap()
+                    .ends_with(&format!("pass.aris#{k}")),
+                "{r}"
+            );
+            assert_eq!(r["valid"], true, "{r}");
+            let d = r["distance_from_vehicle_m"].as_f64().unwrap();
+            assert!((d - want_m).abs() < 0.05, "{d}");
+        }
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -45,6 +45,7 @@
 //! log compression is a table indexed by the high bits of the f32 power.
 
 pub mod debug_view;
+pub mod logs;
 
 pub mod oculus;
 pub mod oculus_emu;

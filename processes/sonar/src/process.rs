@@ -87,9 +87,12 @@ impl SonarNode {
         let replay = match cfg.sonar.producer.replay_path() {
             Some(p) => {
                 let r = crate::replay::ReplaySource::open(p)?;
-                let what = match r {
+                let what = match &r {
                     crate::replay::ReplaySource::Recording(_) => "the frames of the recording",
-                    crate::replay::ReplaySource::OculusLog(_) => "the pings of the Oculus log",
+                    crate::replay::ReplaySource::Log(l) => match l.format() {
+                        crate::logs::LogFormat::Oculus => "the pings of the Oculus log",
+                        crate::logs::LogFormat::Aris => "the frames of the ARIS recording",
+                    },
                 };
                 tracing::info!("sonar: replaying {what} {}", p.display());
                 Some(r)
@@ -170,7 +173,7 @@ impl PeriodicNode for SonarNode {
                         }
                     }
                 }
-                crate::replay::ReplaySource::OculusLog(_) => self.oculus_log_ping(now)?,
+                crate::replay::ReplaySource::Log(_) => self.log_ping(now)?,
             }
             return Ok(Flow::Continue);
         }
@@ -235,7 +238,7 @@ impl SonarNode {
     /// (the truth's while there is none). A link that fails gives no frame
     /// and one named event per episode; the next ping reconnects.
     fn oculus_ping(&mut self, now: u64) -> Result<Flow, SonarProcessError> {
-        let meta = self.oculus_meta(now, now);
+        let meta = self.ping_meta(now, now);
         let Some(link) = self.oculus.as_mut() else {
             return Ok(Flow::Continue);
         };
@@ -254,10 +257,10 @@ impl SonarNode {
         Ok(Flow::Continue)
     }
 
-    /// The metadata of an Oculus ping (live or logged) stamped at
+    /// The metadata of a device's ping (live or logged) stamped at
     /// `stamp_ns`: navigation's pose at the ping instant `now` (the truth's
     /// while there is none), moved to the sonar's mount.
-    fn oculus_meta(&self, now: u64, stamp_ns: u64) -> netinspect_sonar_adapters::FrameMeta {
+    fn ping_meta(&self, now: u64, stamp_ns: u64) -> netinspect_sonar_adapters::FrameMeta {
         let stamped = match (self.nav.get(), self.gt.get()) {
             (Some(n), _) if now.saturating_sub(n.header.stamp_ns) <= self.period_ns => {
                 Some((n.position_ned_m, n.yaw_rad()))
@@ -281,12 +284,12 @@ impl SonarNode {
         }
     }
 
-    /// `replay:FILE.oculus`: the newest logged ping due now, through the
-    /// live driver's conversion, stamped at its logged instant with
+    /// `replay:FILE.oculus|.aris`: the newest logged ping due now, through
+    /// the live driver's conversion, stamped at its logged instant with
     /// navigation's pose; a ping that cannot become a frame gives no frame
     /// and an event, as live.
-    fn oculus_log_ping(&mut self, now: u64) -> Result<(), SonarProcessError> {
-        let Some(crate::replay::ReplaySource::OculusLog(r)) = self.replay.as_mut() else {
+    fn log_ping(&mut self, now: u64) -> Result<(), SonarProcessError> {
+        let Some(crate::replay::ReplaySource::Log(r)) = self.replay.as_mut() else {
             return Ok(());
         };
         let ping = r.due(now);
@@ -294,21 +297,20 @@ impl SonarNode {
             tracing::warn!("sonar: replay: {why}");
         }
         let (finished, published, skipped) = (r.finished(), r.published(), r.skipped());
-        let Some(ping) = ping else {
+        let Some(due) = ping else {
             return Ok(());
         };
-        let meta = self.oculus_meta(now, ping.stamp_ns);
+        let meta = self.ping_meta(now, due.stamp_ns);
+        let id = due.ping.id;
         let r = self
             .frames
-            .publish_frame_in_place(ping.stamp_ns, now, |f| {
-                crate::oculus::ping_to_frame(&ping.header, &ping.payload, &meta, f).map(|_| ())
-            })?;
+            .publish_frame_in_place(due.stamp_ns, now, |f| due.ping.to_frame(&meta, f))?;
         match r {
             Ok(_) => {
                 self.ping_seq += 1;
                 self.last_error = None;
             }
-            Err((id, why)) => self.no_frame(now, &format!("oculus log ping {id}: {why}"))?,
+            Err(why) => self.no_frame(now, &format!("logged ping {id}: {why}"))?,
         }
         if finished {
             tracing::info!(

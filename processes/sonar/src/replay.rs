@@ -14,11 +14,11 @@
 //! `stamp = original stamp + (first ping instant − first original stamp)`,
 //! and is published at the first activation at or after that stamp.
 //!
-//! The Oculus viewer's `.oculus` logs replay the same way
-//! ([`OculusLogReplay`]; the file is told apart by its first four bytes,
-//! not its name): each Simple Ping Result at its logged instant (the
-//! spacing rounded to the microsecond), through the same conversion as the
-//! live driver. A log holds no pose: the frame is stamped with
+//! Sonar logs replay the same way ([`LogReplay`], [`crate::logs`]: the
+//! Oculus viewer's `.oculus` logs and ARIS `.aris` recordings; the file is
+//! told apart by its first bytes, not its name): each ping at its logged
+//! instant (the spacing rounded to the microsecond), through the same
+//! conversion as the live driver. A log holds no pose: the frame is stamped with
 //! navigation's pose at the ping instant, as the live driver stamps it.
 //! When several pings are due at one activation (a log made at a faster
 //! ping rate than `time.sonar_period_s`) the newest is published and the
@@ -63,24 +63,21 @@ pub enum ReplayError {
         /// File.
         path: PathBuf,
     },
-    /// An Oculus log that cannot be read before its first ping.
-    #[error("replay {path}: not a readable Oculus log: {reason}")]
-    OculusLog {
-        /// File.
-        path: PathBuf,
-        /// Cause.
-        reason: String,
-    },
-    /// An Oculus log without a Simple Ping Result.
-    #[error("replay {path}: the Oculus log holds no Simple Ping Result (message id 0x23)")]
+    /// A sonar log that cannot be read before its first ping.
+    #[error("replay: {0}")]
+    Log(#[from] crate::logs::LogError),
+    /// A sonar log without a ping.
+    #[error("replay {path}: the {format} holds no ping")]
     NoPings {
         /// File.
         path: PathBuf,
+        /// Its format's name.
+        format: &'static str,
     },
     /// A file that is neither.
     #[error(
-        "replay {path}: neither a netinspect recording (MCAP) nor an Oculus viewer log \
-         (.oculus); its first bytes are {head:02x?}"
+        "replay {path}: neither a netinspect recording (MCAP) nor a sonar log (an Oculus \
+         viewer .oculus log, an ARIS .aris recording); its first bytes are {head:02x?}"
     )]
     Unknown {
         /// File.
@@ -95,54 +92,44 @@ pub enum ReplayError {
 pub enum ReplayKind {
     /// A netinspect recording (MCAP).
     Recording,
-    /// An Oculus viewer log (`.oculus`).
-    OculusLog,
+    /// A sonar log.
+    Log(crate::logs::LogFormat),
 }
 
 impl ReplayKind {
-    /// The kind of `path`, from its first bytes (the MCAP magic
-    /// `\x89MCAP`, the Oculus log's `0x11223344`), whatever its name; only
-    /// those bytes are read.
+    /// The kind of `path`, from its first bytes (the MCAP magic `\x89MCAP`,
+    /// a sonar log's, [`crate::logs::LogFormat::of_head`]), whatever its
+    /// name; only those bytes are read.
     pub fn of(path: &Path) -> Result<Self, ReplayError> {
-        use std::io::Read as _;
-        let io = |source| ReplayError::Io {
+        let head = crate::logs::head_of(path, 8).map_err(|source| ReplayError::Io {
             path: path.to_path_buf(),
             source,
-        };
-        let mut head = Vec::with_capacity(8);
-        std::fs::File::open(path)
-            .map_err(io)?
-            .take(8)
-            .read_to_end(&mut head)
-            .map_err(io)?;
-        if head.starts_with(&netinspect_oculus::log::LOG_FILE_MAGIC.to_le_bytes()) {
-            Ok(ReplayKind::OculusLog)
-        } else if head.starts_with(b"\x89MCAP") {
-            Ok(ReplayKind::Recording)
-        } else {
-            Err(ReplayError::Unknown {
+        })?;
+        if head.starts_with(b"\x89MCAP") {
+            return Ok(ReplayKind::Recording);
+        }
+        crate::logs::LogFormat::of_head(&head)
+            .map(ReplayKind::Log)
+            .ok_or_else(|| ReplayError::Unknown {
                 path: path.to_path_buf(),
                 head,
             })
-        }
     }
 }
 
-/// A replayed file: a netinspect recording or an Oculus viewer log.
+/// A replayed file: a netinspect recording or a sonar log.
 pub enum ReplaySource {
     /// `recording.mcap`: frames with their recorded pose.
     Recording(Box<Replay>),
-    /// `.oculus`: the sonar's own messages.
-    OculusLog(Box<OculusLogReplay>),
+    /// `.oculus`, `.aris`: the sonar's own pings.
+    Log(Box<LogReplay>),
 }
 
 impl ReplaySource {
     /// Opens `path`, told apart by its first bytes ([`ReplayKind::of`]).
     pub fn open(path: &Path) -> Result<Self, ReplayError> {
         match ReplayKind::of(path)? {
-            ReplayKind::OculusLog => {
-                OculusLogReplay::open(path).map(|r| ReplaySource::OculusLog(Box::new(r)))
-            }
+            ReplayKind::Log(_) => LogReplay::open(path).map(|r| ReplaySource::Log(Box::new(r))),
             ReplayKind::Recording => {
                 Replay::open(path).map(|r| ReplaySource::Recording(Box::new(r)))
             }
@@ -153,7 +140,7 @@ impl ReplaySource {
     pub fn published(&self) -> u64 {
         match self {
             ReplaySource::Recording(r) => r.published(),
-            ReplaySource::OculusLog(r) => r.published(),
+            ReplaySource::Log(r) => r.published(),
         }
     }
 
@@ -161,33 +148,21 @@ impl ReplaySource {
     pub fn finished(&self) -> bool {
         match self {
             ReplaySource::Recording(r) => r.finished(),
-            ReplaySource::OculusLog(r) => r.finished(),
+            ReplaySource::Log(r) => r.finished(),
         }
     }
 }
 
-/// One Simple Ping Result of a log, due now.
-#[derive(Debug)]
-pub struct LoggedPing {
-    /// Its logged instant on the run clock, ns.
-    pub stamp_ns: u64,
-    /// The message, as on the wire.
-    pub header: netinspect_oculus::MessageHeader,
-    /// Its payload.
-    pub payload: Vec<u8>,
-}
-
-/// The Simple Ping Results of an Oculus viewer log, at their logged
+/// The pings of a sonar log (`.oculus`, `.aris`), at their logged
 /// instants.
-pub struct OculusLogReplay {
-    path: PathBuf,
-    reader: netinspect_oculus::LogReader<std::io::BufReader<std::fs::File>>,
+pub struct LogReplay {
+    log: crate::logs::SonarLog,
     /// Logged time of the first ping, s since the epoch.
     first_s: Option<f64>,
     /// Run clock of the first ping, ns.
     origin_ns: Option<u64>,
-    /// Next ping (logged time, message), read ahead.
-    next: Option<netinspect_oculus::LoggedMessage>,
+    /// Next ping, read ahead.
+    next: Option<crate::logs::LoggedPing>,
     /// Stamp of the last ping handed out (stamps never go back).
     last_stamp_ns: u64,
     published: u64,
@@ -196,24 +171,21 @@ pub struct OculusLogReplay {
     end_error: Option<String>,
 }
 
-impl OculusLogReplay {
-    /// Opens a log and reads up to its first ping (so a file without one
-    /// fails at start-up).
+/// A ping of a log due now, with its run-clock stamp.
+pub struct DuePing {
+    /// Its logged instant on the run clock, ns.
+    pub stamp_ns: u64,
+    /// The ping.
+    pub ping: crate::logs::LoggedPing,
+}
+
+impl LogReplay {
+    /// Opens a log and reads its first ping (so a file without one fails
+    /// at start-up).
     pub fn open(path: &Path) -> Result<Self, ReplayError> {
-        let f = std::fs::File::open(path).map_err(|source| ReplayError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let reader =
-            netinspect_oculus::LogReader::new(std::io::BufReader::new(f)).map_err(|e| {
-                ReplayError::OculusLog {
-                    path: path.to_path_buf(),
-                    reason: e.to_string(),
-                }
-            })?;
+        let log = crate::logs::SonarLog::open(path)?;
         let mut r = Self {
-            path: path.to_path_buf(),
-            reader,
+            log,
             first_s: None,
             origin_ns: None,
             next: None,
@@ -222,19 +194,22 @@ impl OculusLogReplay {
             skipped: 0,
             end_error: None,
         };
-        r.advance();
-        if r.next.is_none() {
-            return Err(match r.end_error.take() {
-                Some(reason) => ReplayError::OculusLog {
+        match r.log.next_ping() {
+            Some(Ok(p)) => r.next = Some(p),
+            Some(Err(e)) => return Err(e.into()),
+            None => {
+                return Err(ReplayError::NoPings {
                     path: path.to_path_buf(),
-                    reason,
-                },
-                None => ReplayError::NoPings {
-                    path: path.to_path_buf(),
-                },
-            });
+                    format: r.log.format().name(),
+                })
+            }
         }
         Ok(r)
+    }
+
+    /// The log's format.
+    pub fn format(&self) -> crate::logs::LogFormat {
+        self.log.format()
     }
 
     /// Pings handed out so far.
@@ -260,8 +235,8 @@ impl OculusLogReplay {
 
     /// Run-clock stamp of a logged time: the first ping at the run's
     /// first activation, the rest at their logged spacing, rounded to the
-    /// microsecond (the viewer stamps in milliseconds; f64 seconds since
-    /// the epoch hold about 0.2 µs).
+    /// microsecond (the Oculus viewer stamps in milliseconds, ARIS in
+    /// microseconds; f64 seconds since the epoch hold about 0.2 µs).
     fn stamp_of(&mut self, time_s: f64, now_ns: u64) -> u64 {
         let first = *self.first_s.get_or_insert(time_s);
         let origin = *self.origin_ns.get_or_insert(now_ns);
@@ -276,14 +251,14 @@ impl OculusLogReplay {
 
     /// The newest ping due at run time `now_ns` (older ones due at the
     /// same time are skipped and counted).
-    pub fn due(&mut self, now_ns: u64) -> Option<LoggedPing> {
+    pub fn due(&mut self, now_ns: u64) -> Option<DuePing> {
         let mut out = None;
-        while let Some(m) = self.next.as_ref() {
-            let stamp = self.stamp_of(m.time_s, now_ns);
+        while let Some(t) = self.next.as_ref().map(|p| p.time_s) {
+            let stamp = self.stamp_of(t, now_ns);
             if stamp > now_ns {
                 break;
             }
-            let Some(m) = self.next.take() else {
+            let Some(ping) = self.next.take() else {
                 break;
             };
             if out.is_some() {
@@ -292,36 +267,19 @@ impl OculusLogReplay {
                 self.published += 1;
             }
             self.last_stamp_ns = stamp;
-            out = Some(LoggedPing {
+            out = Some(DuePing {
                 stamp_ns: stamp,
-                header: m.header,
-                payload: m.payload,
+                ping,
             });
-            self.advance();
-        }
-        out
-    }
-
-    /// Reads up to the next Simple Ping Result; a damaged record ends the
-    /// log (its reason kept for the log).
-    fn advance(&mut self) {
-        while let Some(m) = self.reader.next_message() {
-            match m {
-                Ok(m) if m.header.msg_id == netinspect_oculus::msg_id::SIMPLE_PING_RESULT => {
-                    self.next = Some(m);
-                    return;
+            match self.log.next_ping() {
+                Some(Ok(p)) => self.next = Some(p),
+                Some(Err(e)) => {
+                    self.end_error = Some(format!("the log ends early: {e}"));
                 }
-                Ok(_) => {}
-                Err(e) => {
-                    self.end_error = Some(format!(
-                        "{}: the log ends in a damaged record after {} pings: {e}",
-                        self.path.display(),
-                        self.published + self.skipped
-                    ));
-                    return;
-                }
+                None => {}
             }
         }
+        out
     }
 }
 
@@ -591,25 +549,29 @@ mod tests {
             ],
             &[0xdd, 0xcc, 0xbb, 0xaa, 40, 0],
         );
-        let ReplaySource::OculusLog(mut r) = ReplaySource::open(&p).unwrap() else {
+        let ReplaySource::Log(mut r) = ReplaySource::open(&p).unwrap() else {
             panic!("not read as an Oculus log");
         };
         let s = 1_000_000_000u64;
+        let payload = |d: &DuePing| match &d.ping.body {
+            crate::logs::PingBody::Oculus { payload, .. } => payload.clone(),
+            other => panic!("{other:?}"),
+        };
         let first = r.due(10 * s).unwrap();
         assert_eq!(first.stamp_ns, 10 * s);
-        assert_eq!(first.payload, 0u32.to_le_bytes());
+        assert_eq!(payload(&first), 0u32.to_le_bytes());
         assert!(r.due(10 * s + 700_000_000).is_none());
         let second = r.due(10 * s + 800_000_000).unwrap();
         assert_eq!(second.stamp_ns, 10 * s + 800_000_000);
-        assert_eq!(second.payload, 2u32.to_le_bytes());
+        assert_eq!(payload(&second), 2u32.to_le_bytes());
         // 1.5 and 1.6 s are both due at 1.6 s: the newer one.
         let third = r.due(10 * s + 1_600_000_000).unwrap();
         assert_eq!(third.stamp_ns, 10 * s + 1_600_000_000);
-        assert_eq!(third.payload, 4u32.to_le_bytes());
+        assert_eq!(payload(&third), 4u32.to_le_bytes());
         assert_eq!((r.published(), r.skipped()), (3, 1));
         assert!(r.finished());
         let why = r.take_end_error().unwrap();
-        assert!(why.contains("damaged record after 4 pings"), "{why}");
+        assert!(why.contains("Oculus log after 4 pings"), "{why}");
         let _ = std::fs::remove_file(&p);
     }
 
@@ -620,11 +582,11 @@ mod tests {
         let p = oculus_log("replay_noping", &[(1.7e9, 0x55)], &[]);
         let e = ReplaySource::open(&p).err().unwrap();
         assert!(matches!(e, ReplayError::NoPings { .. }), "{e}");
-        assert!(e.to_string().contains("no Simple Ping Result"), "{e}");
+        assert!(e.to_string().contains("Oculus log holds no ping"), "{e}");
         let cut = std::fs::read(&p).unwrap()[..20].to_vec();
         std::fs::write(&p, cut).unwrap();
         let e = ReplaySource::open(&p).err().unwrap();
-        assert!(matches!(e, ReplayError::OculusLog { .. }), "{e}");
+        assert!(matches!(e, ReplayError::Log(_)), "{e}");
         std::fs::write(&p, b"GIF89a...").unwrap();
         let e = ReplaySource::open(&p).err().unwrap();
         assert!(matches!(e, ReplayError::Unknown { .. }), "{e}");
@@ -632,6 +594,48 @@ mod tests {
             e.to_string().contains("neither a netinspect recording"),
             "{e}"
         );
+        let _ = std::fs::remove_file(&p);
+    }
+
+    /// An ARIS recording replays its frames at their `FrameTime` spacing
+    /// (microseconds), each converting to a frame through the lens table.
+    #[test]
+    fn an_aris_recording_replays_its_frames_at_their_frame_times() {
+        let p = std::env::temp_dir().join(format!("ni_replay_{}.aris", std::process::id()));
+        let mut w = netinspect_aris::Writer::new(std::fs::File::create(&p).unwrap(), 5).unwrap();
+        for k in 0..3u32 {
+            let h = netinspect_aris::FrameHeader {
+                frame_index: k,
+                frame_time_us: 1_700_000_000_000_000 + u64::from(k) * 400_000,
+                ping_mode: 1,
+                sample_period_us: 40,
+                sound_speed_mps: 1500.0,
+                samples_per_beam: 300,
+                sample_start_delay_us: 1000,
+                system_type: netinspect_aris::beams::system::ARIS_1200,
+                frequency_hi_low: 1,
+                reordered: 1,
+                ..Default::default()
+            };
+            w.write_frame(&h, &vec![k as u8; 48 * 300]).unwrap();
+        }
+        w.into_inner().unwrap();
+        let ReplaySource::Log(mut r) = ReplaySource::open(&p).unwrap() else {
+            panic!("not read as a log");
+        };
+        assert_eq!(r.format(), crate::logs::LogFormat::Aris);
+        let ms = 1_000_000u64;
+        assert!(r.due(0).is_some());
+        assert!(r.due(300 * ms).is_none());
+        let d = r.due(400 * ms).unwrap();
+        assert_eq!((d.stamp_ns, d.ping.id), (400 * ms, 1));
+        let mut f = SonarFrame::new_boxed();
+        d.ping.to_frame(&Default::default(), &mut f).unwrap();
+        assert_eq!((f.n_beams, f.n_bins), (48, 300));
+        assert!((f.range_start_m - 0.75).abs() < 1e-9, "{}", f.range_start_m);
+        assert!((f.range_step_m - 0.03).abs() < 1e-9, "{}", f.range_step_m);
+        assert_eq!(f.frequency_hz, 1.2e6);
+        assert!(r.due(800 * ms).is_some() && r.finished());
         let _ = std::fs::remove_file(&p);
     }
 }

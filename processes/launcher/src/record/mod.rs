@@ -27,6 +27,8 @@ mod mcap;
 mod rotation;
 mod truth;
 
+pub use self::mcap::ZSTD_LEVEL;
+
 use crate::coverage::{CameraPose, Coverage};
 use crate::footprint::FootprintSummary;
 use crate::json::{self, EventJson};
