@@ -206,6 +206,29 @@ string_enum! {
     }
 }
 
+string_enum! {
+    /// `sonar.oculus_emu_fault`: what the Oculus emulator does to every
+    /// `sonar.oculus_emu_fault_every`-th ping, as a real link does
+    /// (`netinspect_sonar::oculus_emu`).
+    pub enum OculusEmuFault {
+        /// Nothing.
+        None = "none",
+        /// The ping arrives in 8 pieces over `sonar.oculus_emu_slow_s`.
+        Slow = "slow",
+        /// Only the first half of the ping is sent; the rest never comes.
+        Truncated = "truncated",
+        /// A header that claims a payload larger than any message (past the
+        /// reassembler's cap), 64 bytes after it, then the ping.
+        Oversized = "oversized",
+        /// A message of an unknown id before the ping.
+        WrongId = "wrong_id",
+        /// The ping under message version 9 (neither 1 nor 2).
+        WrongVersion = "wrong_version",
+        /// 300 bytes of noise before the ping.
+        Garbage = "garbage",
+    }
+}
+
 /// `sonar.producer`: who publishes the sonar frames. In the TOML file
 /// `"sim"`, `"external"` or `"replay:FILE"`.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]

@@ -29,7 +29,7 @@ mod world;
 pub use camera::CameraConfig;
 pub use choice::{
     Acquisition, ChoiceError, ClutterLevel, FitEstimator, MissionKind, NetModel, NetShape,
-    SensorFaultKind, SonarProducer, SwayMode, VehicleKind, WallShape,
+    OculusEmuFault, SensorFaultKind, SonarProducer, SwayMode, VehicleKind, WallShape,
 };
 pub use validate::validate;
 pub use world::{ClutterConfig, ClutterParams, PenConfig};
@@ -666,6 +666,15 @@ pub struct SonarConfig {
     /// ... and refuses connections for this long, s.
     #[serde(default = "oculus_emu_restart_for_s")]
     pub oculus_emu_restart_for_s: f64,
+    /// The emulator's link fault, on every `oculus_emu_fault_every`-th ping.
+    #[serde(default = "oculus_emu_fault")]
+    pub oculus_emu_fault: OculusEmuFault,
+    /// ... every this many pings (0: never).
+    #[serde(default)]
+    pub oculus_emu_fault_every: u32,
+    /// `slow`: how long the ping takes to arrive, s.
+    #[serde(default = "oculus_emu_slow_s")]
+    pub oculus_emu_slow_s: f64,
     /// Operating frequency, Hz.
     pub frequency_hz: f64,
     /// Horizontal field of view, degrees.
@@ -803,6 +812,14 @@ fn oculus_status_port() -> u16 {
 
 fn oculus_emu_restart_for_s() -> f64 {
     1.0
+}
+
+fn oculus_emu_fault() -> OculusEmuFault {
+    OculusEmuFault::None
+}
+
+fn oculus_emu_slow_s() -> f64 {
+    0.5
 }
 
 impl SonarConfig {

@@ -576,6 +576,13 @@ fn sonar(k: &mut Checker, so: &SonarConfig) {
         0.0,
         600.0,
     );
+    k.u(
+        "sonar.oculus_emu_fault_every",
+        so.oculus_emu_fault_every,
+        0,
+        1_000_000,
+    );
+    k.f("sonar.oculus_emu_slow_s", so.oculus_emu_slow_s, 0.0, 60.0);
     k.f(
         "sonar.absorption_db_per_m",
         so.absorption_db_per_m,

@@ -303,6 +303,82 @@ fn an_oculus_log_converts_to_an_mcap_that_foxglove_opens_and_the_stack_replays()
     assert!(text(&o).contains("the log ends early"), "{}", text(&o));
 }
 
+/// The emulated link's faults on every 4th ping of the smoke mission
+/// (`sonar.oculus_emu_fault`): a slow link (under the timeout), a header
+/// past any size cap, a message of an unknown id and noise bytes cost
+/// nothing: the driver skips or resynchronises and the ground truth is the
+/// unfaulted run's, byte for byte. A truncated ping (the rest never comes)
+/// and a ping of an unknown message version cost that ping only: no frame,
+/// a named event, and the next ping is back; both runs are the same run.
+#[test]
+fn oculus_link_faults_cost_at_most_the_faulted_ping() {
+    let run_with = |name: &str, fault: Option<&str>| {
+        let (run, out) = run_and_dir(name);
+        let mut args = vec!["--quiet", "--json", "--sonar", "oculus:emu"];
+        let sets;
+        if let Some(f) = fault {
+            sets = [
+                format!("sonar.oculus_emu_fault={f}"),
+                "sonar.oculus_emu_fault_every=4".to_string(),
+                "sonar.oculus_timeout_s=0.3".to_string(),
+                "sonar.oculus_emu_slow_s=0.2".to_string(),
+            ];
+            for s in &sets {
+                args.extend(["--set", s.as_str()]);
+            }
+        }
+        let o = succeeded(&mut mission("smoke", &args, &run, &out));
+        let gt = std::fs::read(out.join("ground_truth.csv")).unwrap();
+        (o, out, gt)
+    };
+    let (_, clean, clean_gt) = run_with("emu-clean", None);
+    let n = measurements(&clean).len();
+    assert!(n >= 20, "{n} measurements");
+    for f in ["slow", "oversized", "wrong_id", "garbage"] {
+        let (o, _, gt) = run_with(&format!("emu-{f}"), Some(f));
+        assert!(text(&o).contains(&format!("sent {f}")), "{f}: {}", text(&o));
+        assert!(
+            gt == clean_gt,
+            "{f}: the ground truth differs from the unfaulted run"
+        );
+    }
+    let mut lossy = Vec::new();
+    for (f, why) in [
+        ("truncated", "no ping within"),
+        ("wrong_version", "msg_version 9"),
+    ] {
+        let (o, out, gt) = run_with(&format!("emu-{f}"), Some(f));
+        let stamps: Vec<String> = measurements(&out)
+            .iter()
+            .map(|r| r["t_s"].clone())
+            .collect();
+        let all: Vec<String> = measurements(&clean)
+            .iter()
+            .map(|r| r["t_s"].clone())
+            .collect();
+        // Pings 3, 7, 11, ... (from 0) are faulted: exactly those are missing.
+        let missing: Vec<usize> = (0..all.len())
+            .filter(|k| !stamps.contains(&all[*k]))
+            .collect();
+        let want: Vec<usize> = (0..all.len()).filter(|k| (k + 1) % 4 == 0).collect();
+        assert_eq!(missing, want, "{f}");
+        let v = metrics_of(&o);
+        let named = v
+            .events
+            .iter()
+            .filter(|e| e.text.contains("no frame: oculus"))
+            .count();
+        assert_eq!(named, want.len(), "{f}: {:?}", v.events);
+        // The event's text is cut at 64 bytes; the log has the reason.
+        assert!(text(&o).contains(why), "{f}: {}", text(&o));
+        lossy.push(gt);
+    }
+    assert!(
+        lossy[0] == lossy[1],
+        "a lost ping is a lost ping, whatever the cause"
+    );
+}
+
 /// The emulated sonar restarts at 8 s (drops the link, refuses connections
 /// for 1 s): the pings of 8.0 and 8.8 s give no frame, each with a named
 /// event, and the sonar is back at the next ping (within 2 pings).

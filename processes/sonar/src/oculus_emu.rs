@@ -14,10 +14,17 @@
 //!
 //! Link faults, as a real link has them (`sonar.oculus_emu_restart_at_s`):
 //! the device "restarts" at that ping instant: it closes the connection and
-//! refuses new ones for `sonar.oculus_emu_restart_for_s` of run time.
+//! refuses new ones for `sonar.oculus_emu_restart_for_s` of run time. And
+//! on every `sonar.oculus_emu_fault_every`-th ping `sonar.oculus_emu_fault`
+//! ([`OculusEmuFault`]): a slow link, a truncated message, a header past any
+//! size cap, an unknown message id, a wrong message version, noise bytes.
+//! What each costs the driver is tested end to end
+//! (`tests/integration/hil.rs`): the skipped or resynchronised ones nothing
+//! (the same ground truth as without the fault), the truncated and the
+//! wrong-version ping that ping only.
 
 use crate::{PingContext, Simulator, SonarError, SonarPose};
-use netinspect_config::Config;
+use netinspect_config::{Config, OculusEmuFault};
 use netinspect_oculus::fire::FireMessage;
 use netinspect_oculus::{msg_id, DataSize, PingVersion, Reassembler, SimplePingResult};
 use netinspect_runtime::args::ProcessArgs;
@@ -60,6 +67,70 @@ struct Emu {
     restart_at_ns: Option<u64>,
     restart_for_ns: u64,
     down_until_ns: Option<u64>,
+    fault: OculusEmuFault,
+    fault_every: u32,
+    slow: Duration,
+    faults_sent: u64,
+}
+
+/// How ping `k` (from 0) goes on the wire under `fault` every `every`-th
+/// ping: the byte runs to send in order, with the pause before each.
+pub fn faulted_ping(
+    msg: &[u8],
+    k: u32,
+    fault: OculusEmuFault,
+    every: u32,
+    slow: Duration,
+) -> Vec<(Duration, Vec<u8>)> {
+    use netinspect_oculus::MessageHeader;
+    let hit = every > 0 && (k + 1) % every == 0;
+    if !hit {
+        return vec![(Duration::ZERO, msg.to_vec())];
+    }
+    let now = |b: Vec<u8>| (Duration::ZERO, b);
+    match fault {
+        OculusEmuFault::None => vec![now(msg.to_vec())],
+        OculusEmuFault::Slow => {
+            let piece = msg.len().div_ceil(8).max(1);
+            msg.chunks(piece).map(|c| (slow / 8, c.to_vec())).collect()
+        }
+        OculusEmuFault::Truncated => vec![now(msg[..msg.len() / 2].to_vec())],
+        OculusEmuFault::Oversized => {
+            let mut b = MessageHeader::new(0, 0, msg_id::SIMPLE_PING_RESULT, 2, u32::MAX - 7)
+                .to_bytes()
+                .to_vec();
+            b.extend_from_slice(&[0x5a; 64]);
+            b.extend_from_slice(msg);
+            vec![now(b)]
+        }
+        OculusEmuFault::WrongId => {
+            let mut b = MessageHeader::new(0, 0, 0x77, 1, 12).to_bytes().to_vec();
+            b.extend_from_slice(&[0x11; 12]);
+            b.extend_from_slice(msg);
+            vec![now(b)]
+        }
+        OculusEmuFault::WrongVersion => {
+            let mut b = msg.to_vec();
+            if let Ok(mut h) = MessageHeader::parse(msg) {
+                h.msg_version = 9;
+                b[..MessageHeader::SIZE].copy_from_slice(&h.to_bytes());
+            }
+            vec![now(b)]
+        }
+        OculusEmuFault::Garbage => {
+            let mut x = 0x9e37_79b9_7f4a_7c15u64 ^ u64::from(k);
+            let mut b: Vec<u8> = (0..300)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    x as u8
+                })
+                .collect();
+            b.extend_from_slice(msg);
+            vec![now(b)]
+        }
+    }
 }
 
 impl Emu {
@@ -140,9 +211,18 @@ impl Emu {
                         return Ok(true);
                     }
                 }
+                let k = self.ping_id;
                 if let Some(msg) = self.ping(fire)? {
-                    if s.write_all(&msg).is_err() {
-                        return Ok(false);
+                    let runs = faulted_ping(&msg, k, self.fault, self.fault_every, self.slow);
+                    if runs.len() != 1 || runs[0].1 != msg {
+                        self.faults_sent += 1;
+                        tracing::info!("oculus-emu: ping {k} sent {}", self.fault);
+                    }
+                    for (pause, bytes) in runs {
+                        std::thread::sleep(pause);
+                        if s.write_all(&bytes).is_err() {
+                            return Ok(false);
+                        }
                     }
                 }
             }
@@ -182,6 +262,10 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), EmuError> {
             .then(|| ns(cfg.sonar.oculus_emu_restart_at_s)),
         restart_for_ns: ns(cfg.sonar.oculus_emu_restart_for_s),
         down_until_ns: None,
+        fault: cfg.sonar.oculus_emu_fault,
+        fault_every: cfg.sonar.oculus_emu_fault_every,
+        slow: Duration::from_secs_f64(cfg.sonar.oculus_emu_slow_s),
+        faults_sent: 0,
     };
     tracing::info!("oculus-emu: an Oculus M-series on {target}");
     let mut served = 0u32;
@@ -211,7 +295,11 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), EmuError> {
             }
         }
     }
-    tracing::info!("oculus-emu: {} pings served", emu.ping_id);
+    tracing::info!(
+        "oculus-emu: {} pings served, {} of them faulted",
+        emu.ping_id,
+        emu.faults_sent
+    );
     Ok(())
 }
 
