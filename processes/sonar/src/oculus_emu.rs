@@ -83,7 +83,7 @@ pub fn faulted_ping(
     slow: Duration,
 ) -> Vec<(Duration, Vec<u8>)> {
     use netinspect_oculus::MessageHeader;
-    let hit = every > 0 && (k + 1) % every == 0;
+    let hit = every > 0 && (k + 1).is_multiple_of(every);
     if !hit {
         return vec![(Duration::ZERO, msg.to_vec())];
     }
