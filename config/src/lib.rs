@@ -814,6 +814,10 @@ fn oculus_emu_restart_for_s() -> f64 {
     1.0
 }
 
+fn wall_oblique_length_m() -> f64 {
+    4.0
+}
+
 fn oculus_emu_fault() -> OculusEmuFault {
     OculusEmuFault::None
 }
@@ -1021,6 +1025,11 @@ pub struct DetectorConfig {
     pub wall_min_fill: f64,
     /// Least length of the visible wall (chord of its extreme returns), m.
     pub wall_min_length_m: f64,
+    /// While tracking, a wall spanning less than `wall_min_span_deg` is
+    /// still one when its chord is at least this long, m (a net turned
+    /// towards the line of sight).
+    #[serde(default = "wall_oblique_length_m")]
+    pub wall_oblique_length_m: f64,
     /// While tracking a wall, largest change of its distance per ping, m.
     pub wall_gate_m: f64,
     /// While tracking a wall, largest change of its normal's bearing per

@@ -776,6 +776,12 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         0.0,
         100.0,
     );
+    k.f(
+        "detector.wall_oblique_length_m",
+        d.wall_oblique_length_m,
+        0.0,
+        1000.0,
+    );
     k.f("detector.wall_gate_m", d.wall_gate_m, 0.01, 100.0);
     k.f("detector.wall_gate_deg", d.wall_gate_deg, 0.1, 180.0);
     k.u("detector.max_fit_points", d.max_fit_points, 3, 1_000_000);

@@ -196,6 +196,7 @@ impl Detector {
             min_span_rad: cfg.wall_min_span_deg.to_radians(),
             min_fill: cfg.wall_min_fill,
             min_length_px: cfg.wall_min_length_m / m_per_px,
+            oblique_length_px: cfg.wall_oblique_length_m / m_per_px,
         }))
     }
 

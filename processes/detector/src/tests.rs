@@ -1587,3 +1587,142 @@ fn faint_posts_stand_out_of_the_water_around_them() {
     assert_eq!(local_returns(&make(false, 0.0), &[], c, &l, phase, 8.0), 0);
     assert_eq!(local_returns(&make(false, 40.0), &[], c, &l, phase, 8.0), 0);
 }
+
+/// A canvas of pen50's net wall for issue 33 item 6: Rayleigh water (mean
+/// 30) in the fan; the net an arc of the pen's radius whose normal is at
+/// bearing `a_rad` (to starboard) `d_m` from the sonar, drawn as 2.5 px
+/// returns (a band 0.13 m deep) of grey `grey(r)` kept with probability `keep(r)` (`r`: the
+/// return's range from the sonar, m); `school`:
+/// that many 2.5 px returns of grey 220 scattered over a box (m, sonar
+/// frame: x forward, y starboard, centre and half-sizes).
+fn pen_wall_canvas(
+    c: &Config,
+    d_m: f64,
+    a_rad: f64,
+    keep: &dyn Fn(f64) -> f64,
+    grey: &dyn Fn(f64) -> u8,
+    school: Option<([f64; 2], [f64; 2], usize)>,
+    seed: u64,
+) -> GrayCanvas {
+    let m = c.sonar.range_max_m / 598.0;
+    let sonar = [256.0, 598.0];
+    let mut rng = synth::SplitMix::new(seed);
+    let mut img = GrayCanvas::thesis();
+    for y in 0..598 {
+        for x in 0..512 {
+            if synth::in_fan(x as f64, y as f64, 512.0, 598.0) {
+                let g = 30.0 * rng.rayleigh_unit_mean();
+                img.set(x, y, g.round().clamp(1.0, 255.0) as u8);
+            }
+        }
+    }
+    // The pen's centre beyond the net along the normal.
+    let r_px = c.scene.net_equator_radius_m / m;
+    let n = [a_rad.sin(), -a_rad.cos()];
+    let ctr = [
+        sonar[0] + n[0] * (d_m / m + r_px),
+        sonar[1] + n[1] * (d_m / m + r_px),
+    ];
+    for k in -4000..4000 {
+        let t_px = f64::from(k) * 0.25;
+        let th = t_px / r_px;
+        // From the centre back towards the sonar, turned by th.
+        let (s, co) = th.sin_cos();
+        let u = [-n[0] * co + n[1] * s, -n[1] * co - n[0] * s];
+        let q = [ctr[0] + r_px * u[0], ctr[1] + r_px * u[1]];
+        let r_m = (q[0] - sonar[0]).hypot(q[1] - sonar[1]) * m;
+        if synth::in_fan(q[0], q[1], 512.0, 598.0) && rng.uniform() < keep(r_m) {
+            synth::draw_disk(&mut img, q, 2.5, grey(r_m));
+        }
+    }
+    if let Some((at, half, count)) = school {
+        for _ in 0..count {
+            let x_m = at[0] + (rng.uniform() - 0.5) * 2.0 * half[0];
+            let y_m = at[1] + (rng.uniform() - 0.5) * 2.0 * half[1];
+            let q = [sonar[0] + y_m / m, sonar[1] - x_m / m];
+            synth::draw_disk(&mut img, q, 2.5, 220);
+        }
+    }
+    img
+}
+
+/// Issue 33 item 6, through the whole detector (pen50's wall model): a net
+/// seen obliquely, its normal 25° to starboard 4 m ahead (it runs from
+/// 4.4 m at the fan's starboard edge to 9 m at its port edge), whose far
+/// half (beyond 6 m) returns faintly (grey 110 against 210) and broken
+/// (0.5 m pieces, 0.5 m gaps, a third of the returns kept in the pieces):
+/// the distance within 5 cm and the normal within 2°.
+#[test]
+fn an_oblique_net_with_a_faint_broken_far_half_is_measured() {
+    let c = Config::for_scenario("pen50", &[]).unwrap();
+    let a = 25f64.to_radians();
+    let d_m = 4.0;
+    let far = 6.0;
+    let far_piece = |r: f64| ((r - far) / 0.5).floor() as i64 % 2 == 0;
+    let img = pen_wall_canvas(
+        &c,
+        d_m,
+        a,
+        &|r| {
+            if r < far {
+                1.0
+            } else if far_piece(r) {
+                0.33
+            } else {
+                0.0
+            }
+        },
+        &|r| if r < far { 210 } else { 110 },
+        None,
+        21,
+    );
+    let mut d = Detector::new(&c.detector, &c.scene, &c.sonar).unwrap();
+    let det = d.process_canvas(&img, None);
+    assert!(det.valid, "{det:?}");
+    let from_sonar = det.distance_corrected_m - c.sonar.mount().forward_m();
+    assert!((from_sonar - d_m).abs() < 0.05, "{from_sonar} m: {det:?}");
+    assert!(
+        (det.alpha_rad - a).abs() < 2f64.to_radians(),
+        "normal {:.1}°",
+        det.alpha_rad.to_degrees()
+    );
+}
+
+/// Issue 33 item 6, through the whole detector: the vehicle turns until
+/// the net runs nearly along the line of sight (its normal from 20° to 70°
+/// to port, 10° a ping, 2.5 m away) beside a fish school 6 m ahead (3 m ×
+/// 1.6 m, 400 returns brighter than the net): the track follows the net all
+/// the way, never the school, though at 70° the net spans only 10° of
+/// bearing (`detector.wall_oblique_length_m`); the same frame on
+/// acquisition, without the track, is not taken for a wall.
+#[test]
+fn a_net_along_the_line_of_sight_beside_a_school_is_measured() {
+    let c = Config::for_scenario("pen50", &[]).unwrap();
+    let d_m = 2.5;
+    let frame = |deg: f64| {
+        pen_wall_canvas(
+            &c,
+            d_m,
+            -deg.to_radians(),
+            &|_| 1.0,
+            &|_| 200,
+            Some(([6.0, 1.5], [1.5, 0.8], 400)),
+            22 + deg as u64,
+        )
+    };
+    let mut d = Detector::new(&c.detector, &c.scene, &c.sonar).unwrap();
+    for deg in [20.0f64, 30.0, 40.0, 50.0, 60.0, 70.0] {
+        let det = d.process_canvas(&frame(deg), None);
+        assert!(det.valid, "{deg}°: {det:?}");
+        let from_sonar = det.distance_corrected_m - c.sonar.mount().forward_m();
+        assert!((from_sonar - d_m).abs() < 0.05, "{deg}°: {from_sonar} m");
+        assert!(
+            (det.alpha_rad + deg.to_radians()).abs() < 2f64.to_radians(),
+            "{deg}°: normal {:.1}°",
+            det.alpha_rad.to_degrees()
+        );
+    }
+    let mut fresh = Detector::new(&c.detector, &c.scene, &c.sonar).unwrap();
+    let det = fresh.process_canvas(&frame(70.0), None);
+    assert!(!det.valid, "acquired end-on: {det:?}");
+}

@@ -52,6 +52,12 @@ pub struct WallParams {
     pub min_fill: f64,
     /// Least chord between the extreme returns, px.
     pub min_length_px: f64,
+    /// While tracking (a prior given), a wall whose returns span less than
+    /// `min_span_rad` of bearing is still one when its chord is at least
+    /// this long, px: a net turned towards the line of sight covers few
+    /// bearings but many metres. Never on acquisition: a tether or another
+    /// long thin return seen end-on looks the same.
+    pub oblique_length_px: f64,
 }
 
 /// The previous wall while tracking: hypotheses farther from it than the
@@ -465,7 +471,8 @@ pub fn fit_wall(
     }
     inliers.retain(|q| h.residual(*q).abs() <= p.band_px);
     let (span_rad, fill, length_px, bow_px) = extent(&h, &inliers, sonar, in_view);
-    if span_rad < p.min_span_rad
+    let oblique = prior.is_some() && length_px >= p.oblique_length_px;
+    if (span_rad < p.min_span_rad && !oblique)
         || fill < p.min_fill
         || length_px < p.min_length_px
         || bow_px.abs() > p.band_px * MAX_BOW_OF_BAND
@@ -932,6 +939,7 @@ mod tests {
             min_span_rad: 30f64.to_radians(),
             min_fill: 0.5,
             min_length_px: 32.0,
+            oblique_length_px: 160.0,
         }
     }
 
@@ -1012,6 +1020,90 @@ mod tests {
         assert!((f.distance_px - d).abs() < 0.5, "{}", f.distance_px);
         assert!((f.normal[0] - n[0]).abs() < 0.005 && (f.normal[1] - n[1]).abs() < 0.005);
         assert!(f.center_px.is_none());
+    }
+
+    /// Points of a straight net at distance `d` px with normal bearing `a`
+    /// (from the sonar's axis), kept with probability `keep(t)` along it
+    /// (`t` px from the foot of the normal, positive to starboard).
+    fn line_points(d: f64, a: f64, keep: impl Fn(f64) -> f64, seed: u64) -> Vec<[f64; 2]> {
+        let n = [a.sin(), -a.cos()];
+        let mut rng = SplitMix::new(seed);
+        let mut pts = Vec::new();
+        for k in -6000..6000 {
+            let t = f64::from(k) * 0.2;
+            let j = (rng.uniform() - 0.5) * 4.0;
+            let q = [
+                SONAR[0] + n[0] * (d + j) - n[1] * t,
+                SONAR[1] + n[1] * (d + j) + n[0] * t,
+            ];
+            if fan(q) && q[1] >= 0.0 && rng.uniform() < keep(t) {
+                pts.push(q);
+            }
+        }
+        pts
+    }
+
+    /// Issue 33 item 6: a net seen obliquely (its normal 40° to starboard)
+    /// whose far half returns faintly and broken (a fifth of the returns,
+    /// in 40 px pieces with 40 px gaps): the line model finds its
+    /// distance within 1 px and its normal within 1°.
+    #[test]
+    fn an_oblique_net_with_a_faint_broken_far_half_is_found() {
+        let a = 40f64.to_radians();
+        let d = 150.0;
+        let pts = line_points(
+            d,
+            a,
+            |t| {
+                // t < 0 runs away from the sonar (the far half).
+                if t >= 0.0 {
+                    1.0
+                } else if (t / 40.0).floor() as i64 % 2 == 0 {
+                    0.2
+                } else {
+                    0.0
+                }
+            },
+            11,
+        );
+        let f = fit_wall(&pts, SONAR, &fan, None, &params(WallModel::Line)).unwrap();
+        assert!((f.distance_px - d).abs() < 1.0, "{}", f.distance_px);
+        let got_a = f.normal[0].atan2(-f.normal[1]);
+        assert!(
+            (got_a - a).abs() < 1f64.to_radians(),
+            "{}",
+            got_a.to_degrees()
+        );
+    }
+
+    /// Issue 33 item 6: a net running nearly along the line of sight (its
+    /// normal 75° to port, so it crosses the fan's port edge at a slant)
+    /// beside a fish school (a dense cluster, 3 m across, 5 m ahead, with
+    /// as many returns as the net): the wall is the net, not the school.
+    #[test]
+    fn a_net_along_the_line_of_sight_beside_a_school_is_the_net() {
+        let a = -75f64.to_radians();
+        let d = 120.0;
+        let mut pts = line_points(d, a, |_| 1.0, 12);
+        let net = pts.len();
+        let mut rng = SplitMix::new(13);
+        while pts.len() < 2 * net {
+            let q = [
+                300.0 + (rng.uniform() - 0.5) * 120.0,
+                398.0 + (rng.uniform() - 0.5) * 60.0,
+            ];
+            if fan(q) {
+                pts.push(q);
+            }
+        }
+        let f = fit_wall(&pts, SONAR, &fan, None, &params(WallModel::Line)).unwrap();
+        assert!((f.distance_px - d).abs() < 1.5, "{}", f.distance_px);
+        let got_a = f.normal[0].atan2(-f.normal[1]);
+        assert!(
+            (got_a - a).abs() < 1.5f64.to_radians(),
+            "{}",
+            got_a.to_degrees()
+        );
     }
 
     #[test]
