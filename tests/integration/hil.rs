@@ -244,6 +244,14 @@ fn t1_through_the_oculus_protocol_meets_the_thesis_and_its_log_replays() {
     crate::golden::assert_ground_truth("T1@oculus", &replayed);
 }
 
+/// The smoke mission through the Oculus emulator with one `--set`: its
+/// output and folder.
+fn emulated_smoke(name: &str, set: &str) -> (std::process::Output, TmpDir) {
+    let (run, out) = run_and_dir(name);
+    let args = ["--quiet", "--json", "--sonar", "oculus:emu", "--set", set];
+    (succeeded(&mut mission("smoke", &args, &run, &out)), out)
+}
+
 /// A sonar log as a user hands it over (the smoke mission's own Oculus
 /// log, what the emulated sonar sent): `convert --to mcap` writes every
 /// ping's frame beside its detection, the file passes the Foxglove schema
@@ -251,20 +259,7 @@ fn t1_through_the_oculus_protocol_meets_the_thesis_and_its_log_replays() {
 /// inside its last record keeps every ping before the cut, with a warning.
 #[test]
 fn an_oculus_log_converts_to_an_mcap_that_foxglove_opens_and_the_stack_replays() {
-    let (run, live) = run_and_dir("oculus-log-smoke");
-    succeeded(&mut mission(
-        "smoke",
-        &[
-            "--quiet",
-            "--json",
-            "--sonar",
-            "oculus:emu",
-            "--set",
-            "sonar.oculus_log=true",
-        ],
-        &run,
-        &live,
-    ));
+    let (_, live) = emulated_smoke("oculus-log-smoke", "sonar.oculus_log=true");
     let log = live.join("sonar.oculus");
     let converted = live.join("sonar.mcap");
     let convert = |input: &Path| {
@@ -384,20 +379,7 @@ fn oculus_link_faults_cost_at_most_the_faulted_ping() {
 /// event, and the sonar is back at the next ping (within 2 pings).
 #[test]
 fn an_oculus_restart_mid_mission_recovers_within_two_pings() {
-    let (run, out) = run_and_dir("oculus-restart");
-    let o = succeeded(&mut mission(
-        "smoke",
-        &[
-            "--quiet",
-            "--json",
-            "--sonar",
-            "oculus:emu",
-            "--set",
-            "sonar.oculus_emu_restart_at_s=8.0",
-        ],
-        &run,
-        &out,
-    ));
+    let (o, out) = emulated_smoke("oculus-restart", "sonar.oculus_emu_restart_at_s=8.0");
     let log = text(&o);
     assert!(log.contains("oculus-emu: restarting at 8.0 s"), "{log}");
     assert!(log.contains("answers again"), "{log}");

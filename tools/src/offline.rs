@@ -757,6 +757,20 @@ mod tests {
         (cfg, 2.5)
     }
 
+    /// `detect` on one sonar log, as the CLI runs it by default.
+    fn detect_log(cfg: &Config, log: &Path) -> Vec<Value> {
+        detect(
+            cfg,
+            std::slice::from_ref(&log.to_path_buf()),
+            None,
+            None,
+            None,
+            ImageLayout::Canvas,
+            false,
+        )
+        .unwrap()
+    }
+
     /// Issue 33 item 4: `detect` reads an Oculus log's pings as one
     /// sequence (each named FILE#PING_ID); a log cut short names the file
     /// and how far it got; a file that is not a log says so.
@@ -766,16 +780,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let log = dir.join("pass.oculus");
         let (cfg, want_m) = oculus_log(&log, 4);
-        let rows = detect(
-            &cfg,
-            std::slice::from_ref(&log),
-            None,
-            None,
-            None,
-            ImageLayout::Canvas,
-            false,
-        )
-        .unwrap();
+        let rows = detect_log(&cfg, &log);
         assert_eq!(rows.len(), 4);
         for (k, r) in rows.iter().enumerate() {
             assert!(
@@ -850,16 +855,7 @@ mod tests {
             w.write_frame(&h, &samples).unwrap();
         }
         w.into_inner().unwrap();
-        let rows = detect(
-            &cfg,
-            std::slice::from_ref(&path),
-            None,
-            None,
-            None,
-            ImageLayout::Canvas,
-            false,
-        )
-        .unwrap();
+        let rows = detect_log(&cfg, &path);
         assert_eq!(rows.len(), 3);
         for (k, r) in rows.iter().enumerate() {
             assert!(

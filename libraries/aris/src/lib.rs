@@ -350,16 +350,10 @@ pub struct Frame {
 
 /// Reads `buf.len()` bytes or up to the end; how many were read.
 fn read_full<R: Read>(r: &mut R, buf: &mut [u8]) -> Result<usize, ArisError> {
-    let mut n = 0;
-    while n < buf.len() {
-        match r.read(&mut buf[n..]) {
-            Ok(0) => break,
-            Ok(k) => n += k,
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(e.into()),
-        }
-    }
-    Ok(n)
+    let mut v = Vec::with_capacity(buf.len());
+    r.by_ref().take(buf.len() as u64).read_to_end(&mut v)?;
+    buf[..v.len()].copy_from_slice(&v);
+    Ok(v.len())
 }
 
 /// The frames of a `.aris` file, one at a time. As an iterator it stops
