@@ -7,8 +7,11 @@
 //! `netinspect-sonar-adapters` turns into a `SonarFrame` in the loaned
 //! shared-memory sample. The fire is the sonar's configuration, and the
 //! next ping after it is the first one made with it. A real sonar pings
-//! continuously at the fire's rate: every ping already queued before the
-//! fire is read and dropped, so the frame is the newest the sonar made.
+//! continuously at the fire's rate (up to 40 Hz, ~300 KB a ping, against
+//! the stack's ping every 0.8 s): a reader thread per connection keeps the
+//! socket drained and holds only the newest ping (a one-slot mailbox, so
+//! nothing queues in the kernel or here), and the node takes the first ping
+//! that arrived after its fire; the pings in between are counted as stale.
 //! A lost link (refused, reset, silent for `sonar.oculus_timeout_s`) gives
 //! no frame for that ping and a named event (the node's "no frame" path);
 //! the next ping reconnects.
@@ -22,6 +25,8 @@ use netinspect_sonar_adapters::{oculus_to_frame, ConvertOptions, FrameMeta, Ocul
 use shared_types::SonarFrame;
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 /// Errors of the Oculus link; each names the device and what went wrong.
@@ -184,7 +189,8 @@ impl LinkLog {
 pub struct LinkStats {
     /// Frames made from pings.
     pub frames: u64,
-    /// Pings read and dropped (older than the newest at a ping instant).
+    /// Pings no fire took, of the connections closed so far (see
+    /// [`OculusLink::stale_pings`] for the open one too).
     pub stale_pings: u64,
     /// Connections made (the first included).
     pub connects: u64,
@@ -253,20 +259,118 @@ pub struct OculusLink {
     addr: SocketAddr,
     fire: SimpleFire2,
     timeout: Duration,
-    stream: Option<TcpStream>,
-    rx: Reassembler,
-    buf: Vec<u8>,
+    /// The connection and its reader thread.
+    conn: Option<Conn>,
     /// `oculus:auto`: the status port the device is discovered on.
     discover_port: Option<u16>,
     /// The device's address is known (always, but with `auto` before its
     /// first broadcast is heard).
     found: bool,
-    /// `sonar.oculus_log`.
-    log: Option<LinkLog>,
-    /// Run time of the ping in progress (the log's lockstep item time).
-    now_ns: u64,
+    /// `sonar.oculus_log` (written by the reader thread).
+    log: Arc<Mutex<Option<LinkLog>>>,
     /// Counters.
     pub stats: LinkStats,
+}
+
+/// What the reader thread hands over: the newest ping, how many came, how
+/// the reading ended.
+#[derive(Default)]
+struct Slot {
+    /// Pings received on this connection.
+    seq: u64,
+    /// The newest one.
+    newest: Option<(MessageHeader, Vec<u8>)>,
+    /// Pings replaced before the node took them.
+    stale: u64,
+    /// Messages the reassembler refused.
+    bad: u64,
+    /// The read that ended the connection (`None` with the socket closed by
+    /// the peer).
+    ended: Option<Option<std::io::Error>>,
+}
+
+/// State shared with the reader thread.
+struct Shared {
+    slot: Mutex<Slot>,
+    cv: Condvar,
+    /// Run time of the ping in progress (the log's lockstep item time).
+    now_ns: AtomicU64,
+    stop: AtomicBool,
+}
+
+/// One connection: the stream the fires go out on and its reader thread.
+struct Conn {
+    stream: TcpStream,
+    shared: Arc<Shared>,
+    reader: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Drop for Conn {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::Relaxed);
+        let _ = self.stream.shutdown(std::net::Shutdown::Both);
+        if let Some(h) = self.reader.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+/// The slot, whatever a panicking holder left (it holds plain data).
+fn lock_slot(sh: &Shared) -> std::sync::MutexGuard<'_, Slot> {
+    sh.slot.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// The reader thread: reassembles what the socket brings, logs every
+/// message, keeps the newest Simple Ping Result in the slot, and ends at
+/// the first failed read (or when told to stop).
+fn read_loop(mut s: TcpStream, shared: Arc<Shared>, log: Arc<Mutex<Option<LinkLog>>>) {
+    let mut rx = Reassembler::new();
+    let mut buf = vec![0u8; 1 << 16];
+    // A short timeout so a stop is seen within 100 ms.
+    let _ = s.set_read_timeout(Some(Duration::from_millis(100)));
+    let lock = lock_slot;
+    loop {
+        if shared.stop.load(Ordering::Relaxed) {
+            return;
+        }
+        let n = match s.read(&mut buf) {
+            Ok(0) => {
+                lock(&shared).ended = Some(None);
+                shared.cv.notify_all();
+                return;
+            }
+            Ok(n) => n,
+            Err(e) if no_data_yet(&e) => continue,
+            Err(e) => {
+                lock(&shared).ended = Some(Some(e));
+                shared.cv.notify_all();
+                return;
+            }
+        };
+        rx.push(&buf[..n]);
+        while let Some(m) = rx.next_message() {
+            match m {
+                Ok((h, p)) => {
+                    if let Some(l) = log.lock().unwrap_or_else(|p| p.into_inner()).as_mut() {
+                        l.write(shared.now_ns.load(Ordering::Relaxed), &h, &p);
+                    }
+                    if h.msg_id == msg_id::SIMPLE_PING_RESULT {
+                        let mut slot = lock(&shared);
+                        slot.seq += 1;
+                        if slot.newest.replace((h, p)).is_some() {
+                            slot.stale += 1;
+                        }
+                        drop(slot);
+                        shared.cv.notify_all();
+                    }
+                }
+                Err(e) => {
+                    lock(&shared).bad += 1;
+                    tracing::debug!("sonar: oculus: {e}");
+                }
+            }
+        }
+    }
 }
 
 impl OculusLink {
@@ -285,22 +389,19 @@ impl OculusLink {
             found: !auto,
             fire: fire_of(cfg),
             timeout: Duration::from_secs_f64(cfg.sonar.oculus_timeout_s),
-            stream: None,
-            rx: Reassembler::new(),
-            buf: vec![0; 1 << 16],
-            log: None,
-            now_ns: 0,
+            conn: None,
+            log: Arc::new(Mutex::new(None)),
             stats: LinkStats::default(),
         })
     }
 
     /// Writes every message the sonar sends to `log` (`sonar.oculus_log`).
-    pub fn with_log(mut self, log: LinkLog) -> Self {
+    pub fn with_log(self, log: LinkLog) -> Self {
         tracing::info!(
             "sonar: logging the Oculus's messages to {}",
             log.path.display()
         );
-        self.log = Some(log);
+        *self.log.lock().unwrap_or_else(|p| p.into_inner()) = Some(log);
         self
     }
 
@@ -325,7 +426,7 @@ impl OculusLink {
     }
 
     fn connect(&mut self) -> Result<(), OculusLinkError> {
-        if self.stream.is_some() {
+        if self.conn.is_some() {
             return Ok(());
         }
         if let (Some(port), false) = (self.discover_port, self.found) {
@@ -349,10 +450,27 @@ impl OculusLink {
             }
         };
         s.set_nodelay(true).map_err(self.io("set TCP_NODELAY"))?;
-        self.rx.clear();
+        let r = s
+            .try_clone()
+            .map_err(self.io("clone the socket for reading"))?;
+        let shared = Arc::new(Shared {
+            slot: Mutex::new(Slot::default()),
+            cv: Condvar::new(),
+            now_ns: AtomicU64::new(0),
+            stop: AtomicBool::new(false),
+        });
+        let (sh, log) = (shared.clone(), self.log.clone());
+        let reader = std::thread::Builder::new()
+            .name("oculus-rx".into())
+            .spawn(move || read_loop(r, sh, log))
+            .map_err(self.io("start the reader thread"))?;
         self.stats.connects += 1;
         tracing::info!("sonar: connected to the Oculus at {}", self.addr);
-        self.stream = Some(s);
+        self.conn = Some(Conn {
+            stream: s,
+            shared,
+            reader: Some(reader),
+        });
         Ok(())
     }
 
@@ -365,9 +483,8 @@ impl OculusLink {
         meta: &FrameMeta,
         out: &mut SonarFrame,
     ) -> Result<u32, OculusLinkError> {
-        self.now_ns = meta.stamp_ns;
         let r = self.try_ping_into(meta, out);
-        if let Some(l) = self.log.as_mut() {
+        if let Some(l) = self.log.lock().unwrap_or_else(|p| p.into_inner()).as_mut() {
             l.flush();
         }
         if matches!(
@@ -376,9 +493,27 @@ impl OculusLink {
                 | OculusLinkError::Timeout { .. }
                 | OculusLinkError::Closed { .. })
         ) {
-            self.stream = None;
+            self.disconnect();
         }
         r
+    }
+
+    /// Pings the sonar sent that no fire took (replaced by a newer one
+    /// before the node asked, or made before its fire), all connections.
+    pub fn stale_pings(&self) -> u64 {
+        self.stats.stale_pings + self.conn.as_ref().map_or(0, |c| lock_slot(&c.shared).stale)
+    }
+
+    /// Drops the connection (its reader thread joined), keeping its counts.
+    fn disconnect(&mut self) {
+        if let Some(c) = self.conn.take() {
+            let (stale, bad) = {
+                let slot = lock_slot(&c.shared);
+                (slot.stale, slot.bad)
+            };
+            self.stats.stale_pings += stale;
+            self.stats.bad_messages += bad;
+        }
     }
 
     fn try_ping_into(
@@ -387,86 +522,52 @@ impl OculusLink {
         out: &mut SonarFrame,
     ) -> Result<u32, OculusLinkError> {
         self.connect()?;
-        // Pings made before this fire: read and dropped.
-        self.drain_queued()?;
-        let msg = self.fire.encode(0, 0);
+        let (addr, timeout) = (self.addr, self.timeout);
         let io = self.io("send the fire");
-        if let Some(s) = self.stream.as_mut() {
-            s.write_all(&msg).map_err(io)?;
-        }
-        let deadline = Instant::now() + self.timeout;
-        loop {
-            if let Some((h, payload)) = self.next_ping()? {
-                return self.convert(&h, &payload, meta, out);
-            }
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                return Err(OculusLinkError::Timeout {
-                    addr: self.addr,
-                    timeout_s: self.timeout.as_secs_f64(),
-                });
-            }
-            self.read(Some(left))?;
-        }
-    }
-
-    /// Reads what the socket holds now and drops the pings in it.
-    fn drain_queued(&mut self) -> Result<(), OculusLinkError> {
-        while self.read(None)? {
-            while self.next_ping()?.is_some() {
-                self.stats.stale_pings += 1;
-            }
-        }
-        while self.next_ping()?.is_some() {
-            self.stats.stale_pings += 1;
-        }
-        Ok(())
-    }
-
-    /// One read: blocking up to `wait`, or without blocking (`None`).
-    /// Returns whether bytes came.
-    fn read(&mut self, wait: Option<Duration>) -> Result<bool, OculusLinkError> {
-        let addr = self.addr;
-        let io = self.io("receive");
-        let Some(s) = self.stream.as_mut() else {
-            return Ok(false);
+        let Some(conn) = self.conn.as_mut() else {
+            return Err(OculusLinkError::Closed { addr });
         };
-        match wait {
-            Some(w) => {
-                s.set_nonblocking(false).map_err(&io)?;
-                s.set_read_timeout(Some(w.max(Duration::from_millis(1))))
-                    .map_err(&io)?;
-            }
-            None => s.set_nonblocking(true).map_err(&io)?,
-        }
-        match s.read(&mut self.buf) {
-            Ok(0) => Err(OculusLinkError::Closed { addr }),
-            Ok(n) => {
-                self.rx.push(&self.buf[..n]);
-                Ok(true)
-            }
-            Err(e) if no_data_yet(&e) => Ok(false),
-            Err(e) => Err(io(e)),
-        }
-    }
-
-    /// The next complete Simple Ping Result in the stream (other messages
-    /// and refused bytes are skipped and counted).
-    fn next_ping(&mut self) -> Result<Option<(MessageHeader, Vec<u8>)>, OculusLinkError> {
-        while let Some(m) = self.rx.next_message() {
-            if let (Ok((h, p)), Some(l)) = (&m, self.log.as_mut()) {
-                l.write(self.now_ns, h, p);
-            }
-            match m {
-                Ok((h, p)) if h.msg_id == msg_id::SIMPLE_PING_RESULT => return Ok(Some((h, p))),
-                Ok(_) => {}
-                Err(e) => {
-                    self.stats.bad_messages += 1;
-                    tracing::debug!("sonar: oculus {}: {e}", self.addr);
+        conn.shared.now_ns.store(meta.stamp_ns, Ordering::Relaxed);
+        let lock = lock_slot;
+        // The pings before this fire are not the answer to it.
+        let before = lock(&conn.shared).seq;
+        let msg = self.fire.encode(0, 0);
+        conn.stream.write_all(&msg).map_err(io)?;
+        let deadline = Instant::now() + timeout;
+        let (h, payload) = {
+            let mut slot = lock(&conn.shared);
+            loop {
+                if slot.seq > before {
+                    if let Some(p) = slot.newest.take() {
+                        break p;
+                    }
                 }
+                if let Some(end) = slot.ended.take() {
+                    return Err(match end {
+                        None => OculusLinkError::Closed { addr },
+                        Some(source) => OculusLinkError::Io {
+                            addr,
+                            what: "receive",
+                            source,
+                        },
+                    });
+                }
+                let left = deadline.saturating_duration_since(Instant::now());
+                if left.is_zero() {
+                    return Err(OculusLinkError::Timeout {
+                        addr,
+                        timeout_s: timeout.as_secs_f64(),
+                    });
+                }
+                slot = conn
+                    .shared
+                    .cv
+                    .wait_timeout(slot, left)
+                    .map(|(g, _)| g)
+                    .unwrap_or_else(|p| p.into_inner().0);
             }
-        }
-        Ok(None)
+        };
+        self.convert(&h, &payload, meta, out)
     }
 
     fn convert(
@@ -587,6 +688,76 @@ mod tests {
             .local_addr()
             .unwrap()
             .port()
+    }
+
+    /// A sonar that pings continuously at 50 Hz while the node fires every
+    /// 150 ms: every frame is the ping in flight at its fire or a later one
+    /// (never one queued before it), the pings in between are counted
+    /// stale, and nothing piles up.
+    #[test]
+    fn a_streaming_sonar_gives_the_first_ping_after_each_fire() {
+        use std::sync::atomic::AtomicU32;
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = listener.local_addr().unwrap().port();
+        let sent = Arc::new(AtomicU32::new(0));
+        let at_fire = Arc::new(AtomicU32::new(0));
+        let (sent2, at_fire2) = (sent.clone(), at_fire.clone());
+        let server = std::thread::spawn(move || {
+            let (mut s, _) = listener.accept().unwrap();
+            s.set_nonblocking(true).unwrap();
+            let mut f = SonarFrame::new_boxed();
+            f.n_beams = 8;
+            f.n_bins = 10;
+            for b in 0..8 {
+                f.beam_azimuth_rad[b] = -0.3 + 0.6 * b as f32 / 7.0;
+            }
+            f.range_step_m = 0.1;
+            f.sound_speed_mps = 1500.0;
+            f.frequency_hz = 1.2e6;
+            let mut buf = [0u8; 4096];
+            for id in 1..=120u32 {
+                // A fire seen: remember the last ping sent before it.
+                match s.read(&mut buf) {
+                    Ok(0) => break,
+                    Ok(_) => at_fire2.store(id - 1, Ordering::SeqCst),
+                    Err(_) => {}
+                }
+                let msg = crate::oculus_emu::frame_to_ping_message(
+                    &f,
+                    Default::default(),
+                    id,
+                    1.0,
+                    0.0,
+                    0.0,
+                );
+                if s.write_all(&msg).is_err() {
+                    break;
+                }
+                sent2.store(id, Ordering::SeqCst);
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        });
+        let cfg = Config::for_scenario("T1", &[]).unwrap();
+        let mut link = OculusLink::new(&format!("127.0.0.1:{port}"), &cfg).unwrap();
+        let mut out = SonarFrame::new_boxed();
+        let mut ids = Vec::new();
+        for _ in 0..5 {
+            let id = link.ping_into(&FrameMeta::default(), &mut out).unwrap();
+            // The server saw the fire after ping `at_fire` went out: the
+            // frame is that one (in flight as the fire went) or a later one
+            // (2 pings of slack for a starved reader on a loaded machine),
+            // never one of the pings queued since the last fire.
+            let seen = at_fire.load(Ordering::SeqCst);
+            assert!(id + 2 >= seen, "ping {id}, fire seen after ping {seen}");
+            ids.push(id);
+            std::thread::sleep(Duration::from_millis(150));
+        }
+        assert!(ids.windows(2).all(|w| w[1] >= w[0] + 5), "{ids:?}");
+        assert!(link.stale_pings() >= 20, "{} stale", link.stale_pings());
+        assert_eq!((out.n_beams, out.n_bins), (8, 10));
+        drop(link);
+        server.join().unwrap();
+        assert!(sent.load(Ordering::SeqCst) > 30);
     }
 
     /// `oculus:auto`: the first status datagram names the device (its

@@ -9,8 +9,9 @@
 //! ground truth is the one of that instant: the run is deterministic.
 //!
 //! One ping per fire is the emulator's own simplification (a real Oculus
-//! pings continuously at the fire's rate; the driver reads and drops the
-//! pings queued before its fire, so it works with both).
+//! pings continuously at the fire's rate; the driver's reader thread keeps
+//! the newest and the node takes the first after its fire, so it works
+//! with both).
 //!
 //! Link faults, as a real link has them (`sonar.oculus_emu_restart_at_s`):
 //! the device "restarts" at that ping instant: it closes the connection and
