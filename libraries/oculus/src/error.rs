@@ -73,9 +73,12 @@ pub enum OculusError {
     /// The `.oculus` file is encrypted (header `encryption` != 0).
     #[error("log file: encryption {found}, expected 0 (unencrypted)")]
     LogEncrypted { found: u16 },
-    /// A `.oculus` record is compressed (qCompress) and cannot be decoded here.
-    #[error("log record: compression {found}, expected 0 (only uncompressed records are decoded)")]
+    /// A `.oculus` record compressed other than by qCompress (1).
+    #[error("log record: compression {found}, expected 0 (none) or 1 (qCompress)")]
     LogCompressed { found: u16 },
+    /// A qCompress'ed record that does not inflate.
+    #[error("log record: qCompress payload: {reason}")]
+    LogInflate { reason: String },
     /// An I/O error from the underlying reader or writer.
     #[error("i/o: {0}")]
     Io(#[from] std::io::Error),

@@ -46,7 +46,10 @@
 //! | 36 | 4 pad | |
 //!
 //! The reader honours a `sizeHeader` larger than 48 / 40 by skipping the
-//! extra bytes. Compressed records are returned raw (no zlib dependency).
+//! extra bytes. A record with `compression` 1 is inflated as Qt's
+//! `qUncompress` reads `qCompress`: a 4-byte big-endian length of the
+//! data, then a zlib stream; the inflated size is capped by the reader's
+//! record cap (a bomb is an error, not an allocation).
 
 use std::io::{Read, Write};
 
@@ -256,8 +259,32 @@ impl LogItemHeader {
 #[derive(Debug, Clone, PartialEq)]
 pub struct LogRecord {
     pub item: LogItemHeader,
-    /// `item.payload_size` bytes (compressed if `item.compression` != 0).
+    /// The record's data: the `item.payload_size` bytes of the file, or,
+    /// for a qCompress'ed record (`item.compression` 1), those bytes
+    /// inflated.
     pub payload: Vec<u8>,
+}
+
+/// `compression` of a qCompress'ed record.
+pub const QCOMPRESS: u16 = 1;
+
+/// Qt's `qUncompress`: `data` = 4-byte big-endian length, then a zlib
+/// stream; at most `cap` bytes come out.
+pub fn q_uncompress(data: &[u8], cap: usize) -> Result<Vec<u8>, OculusError> {
+    let bad = |reason: String| OculusError::LogInflate { reason };
+    let Some((len, z)) = data.split_first_chunk::<4>() else {
+        return Err(bad(format!("{} bytes, no 4-byte length", data.len())));
+    };
+    let len = u32::from_be_bytes(*len) as usize;
+    if len > cap {
+        return Err(bad(format!("says {len} bytes, over the cap of {cap}")));
+    }
+    let out = miniz_oxide::inflate::decompress_to_vec_zlib_with_limit(z, len.max(1))
+        .map_err(|e| bad(format!("zlib: {:?}", e.status)))?;
+    if out.len() != len {
+        return Err(bad(format!("inflates to {} bytes, says {len}", out.len())));
+    }
+    Ok(out)
 }
 
 impl LogRecord {
@@ -267,7 +294,7 @@ impl LogRecord {
         if self.item.record_type != record_type::OCULUS_SONAR {
             return None;
         }
-        if self.item.compression != 0 {
+        if self.item.compression > QCOMPRESS {
             return Some(Err(OculusError::LogCompressed {
                 found: self.item.compression,
             }));
@@ -444,6 +471,9 @@ impl<R: Read> LogReader<R> {
                 needed: payload.len(),
                 found: got,
             });
+        }
+        if item.compression == QCOMPRESS {
+            payload = q_uncompress(&payload, self.max_record as usize)?;
         }
         Ok(LogRecord { item, payload })
     }
@@ -635,6 +665,8 @@ mod tests {
             Err(OculusError::LogEncrypted { found: 1 })
         ));
 
+        // A qCompress'ed record that does not inflate, and a compression
+        // that is not qCompress.
         let mut f = b.clone();
         let mut it = LogItemHeader::new(record_type::OCULUS_SONAR, 0, 1.0, 2);
         it.compression = 1;
@@ -643,9 +675,18 @@ mod tests {
         let mut r = LogReader::new(&f[..]).unwrap();
         assert!(matches!(
             r.next_message(),
-            Some(Err(OculusError::LogCompressed { found: 1 }))
+            Some(Err(OculusError::LogInflate { .. }))
         ));
         assert!(r.next_message().is_none());
+        let mut f = b.clone();
+        let mut it = LogItemHeader::new(record_type::OCULUS_SONAR, 0, 1.0, 0);
+        it.compression = 7;
+        it.write_to(&mut f);
+        let mut r = LogReader::new(&f[..]).unwrap();
+        assert!(matches!(
+            r.next_message(),
+            Some(Err(OculusError::LogCompressed { found: 7 }))
+        ));
 
         let mut g = b.clone();
         LogItemHeader::new(record_type::OCULUS_SONAR, 0, 1.0, 100).write_to(&mut g);
@@ -657,5 +698,34 @@ mod tests {
                 cap: 99
             }))
         ));
+    }
+
+    /// A record written as the viewer's qCompress writes it (4-byte
+    /// big-endian length, then zlib) reads back as the message; a length
+    /// over the record cap is refused before inflating.
+    #[test]
+    fn qcompressed_records_are_inflated() {
+        let msg = {
+            let mut m = MessageHeader::new(0, 0, 0x23, 2, 300).to_bytes().to_vec();
+            m.extend((0..300u32).map(|i| (i % 7) as u8));
+            m
+        };
+        let mut z = (msg.len() as u32).to_be_bytes().to_vec();
+        z.extend(miniz_oxide::deflate::compress_to_vec_zlib(&msg, 6));
+        let mut f = Vec::new();
+        LogFileHeader::new(1.7e9).write_to(&mut f);
+        let mut it = LogItemHeader::new(record_type::OCULUS_SONAR, 0, 1.7e9 + 1.0, z.len() as u32);
+        it.compression = QCOMPRESS;
+        it.write_to(&mut f);
+        f.extend_from_slice(&z);
+        let m = LogReader::new(&f[..])
+            .unwrap()
+            .next_message()
+            .unwrap()
+            .unwrap();
+        assert_eq!((m.header.msg_id, m.payload.len()), (0x23, 300));
+        assert_eq!(m.payload[..], msg[MessageHeader::SIZE..]);
+        let e = q_uncompress(&z, 100).unwrap_err();
+        assert!(e.to_string().contains("over the cap"), "{e}");
     }
 }
