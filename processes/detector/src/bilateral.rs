@@ -870,7 +870,10 @@ pub fn weibull_fit(hist: &[u64; 256], fan_px: Option<usize>, pfa: f64) -> Option
         if black >= BLACK_WATER_SHARE {
             return None;
         }
-        let p0 = black + 0.03;
+        // Above the clip and the grey next to it: a dark display puts a
+        // tenth of its water at grey 1 too (look "another sonar B": 31 %
+        // at 0, 9 % at 1), whose interpolated quantile is still under 1.
+        let p0 = (water[0] + water[1]) as f64 / n as f64 + 0.03;
         let p2 = CFAR_QUANTILES[2].max(p0 + 0.2).min(0.9);
         levels = [p0, 0.5 * (p0 + p2), p2];
         q = levels.map(|p| hist_quantile(&water, n, p));

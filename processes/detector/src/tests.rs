@@ -1726,3 +1726,26 @@ fn a_net_along_the_line_of_sight_beside_a_school_is_measured() {
     let det = fresh.process_canvas(&frame(70.0), None);
     assert!(!det.valid, "acquired end-on: {det:?}");
 }
+
+/// Issue 36, look "another sonar B": a dark display with 31 % of its water
+/// at grey 0 and 9 % at grey 1 (the interpolated quantile just above the
+/// clip is still under 1 grey) is fitted above the clip and the grey next
+/// to it, not sent to the fixed ξ; the ξ lies in the water's upper tail.
+#[test]
+fn a_dark_display_with_water_at_grey_one_is_fitted_above_it() {
+    use crate::bilateral::weibull_fit;
+    let n = 100_000u64;
+    let mut hist = [0u64; 256];
+    hist[0] = 31_000;
+    hist[1] = 9_000;
+    // The rest of the water falls off exponentially from grey 2 (a log
+    // display's speckle tail), mean about 5 grey above it.
+    let mut rng = synth::SplitMix::new(9);
+    for _ in 0..(n - 40_000) {
+        let g = 2.0 - 5.0 * rng.uniform().ln();
+        hist[(g as usize).min(255)] += 1;
+    }
+    let xi = weibull_fit(&hist, Some(n as usize), 1e-4).expect("fitted");
+    // The water's 99.99 % point is about 2 + 5 ln(6e3) = 45.5 grey.
+    assert!((30.0..70.0).contains(&xi), "ξ {xi}");
+}
