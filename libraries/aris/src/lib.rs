@@ -134,6 +134,31 @@ pub fn beams_of_ping_mode(mode: u32) -> Option<usize> {
     }
 }
 
+/// The channel of each of a ping's 16 beams as the device sends them
+/// (ARIS integration SDK, `common/code/Reordering/Reorder.cpp`, `chRvMap`).
+const CHANNEL_BEAM: [usize; 16] = [10, 2, 14, 6, 8, 0, 12, 4, 11, 3, 15, 7, 9, 1, 13, 5];
+
+/// Live device data (`ReorderedSamples` 0) into the recordings' order,
+/// `out[sample · beams + beam]` (the integration SDK's `Reorder`): the
+/// device sends `beams / 16` pings a frame; ping `p` brings, sample by
+/// sample, 16 bytes whose byte `c` is beam `p + CHANNEL_BEAM[c] · pings`.
+/// `None` for an unknown ping mode or data of another length.
+pub fn reorder_samples(ping_mode: u32, samples_per_beam: usize, raw: &[u8]) -> Option<Vec<u8>> {
+    let beams = beams_of_ping_mode(ping_mode)?;
+    if raw.len() != beams.checked_mul(samples_per_beam)? {
+        return None;
+    }
+    let pings = beams / 16;
+    let mut out = vec![0u8; raw.len()];
+    for (k, run) in raw.chunks_exact(16).enumerate() {
+        let (p, s) = (k / samples_per_beam, k % samples_per_beam);
+        for (c, &v) in run.iter().enumerate() {
+            out[s * beams + p + CHANNEL_BEAM[c] * pings] = v;
+        }
+    }
+    Some(out)
+}
+
 fn u32_at(b: &[u8], at: usize) -> u32 {
     let mut w = [0u8; 4];
     w.copy_from_slice(&b[at..at + 4]);
@@ -696,5 +721,33 @@ mod tests {
             "{e}"
         );
         assert!(r.next_frame().is_none());
+    }
+
+    /// The device's order (written here as the SDK's reorder reads it,
+    /// from recordings' order) comes back to the recordings' order for
+    /// every ping mode; wrong lengths and modes are `None`.
+    #[test]
+    fn live_device_order_is_reordered() {
+        for mode in [1u32, 3, 6, 9] {
+            let beams = beams_of_ping_mode(mode).unwrap();
+            let spb = 37;
+            let ordered: Vec<u8> = (0..beams * spb).map(|i| (i * 31 % 251) as u8).collect();
+            let pings = beams / 16;
+            let mut raw = Vec::with_capacity(ordered.len());
+            for p in 0..pings {
+                for s in 0..spb {
+                    for c in CHANNEL_BEAM {
+                        raw.push(ordered[s * beams + p + c * pings]);
+                    }
+                }
+            }
+            assert_eq!(
+                reorder_samples(mode, spb, &raw).unwrap(),
+                ordered,
+                "mode {mode}"
+            );
+        }
+        assert!(reorder_samples(13, 10, &[0; 480]).is_none());
+        assert!(reorder_samples(1, 10, &[0; 479]).is_none());
     }
 }

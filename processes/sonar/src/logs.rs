@@ -132,7 +132,9 @@ impl LoggedPing {
 
 /// An ARIS frame into `out`: its lens's beam table, the SDK's range
 /// formulas, range samples beyond [`MAX_BINS`] folded by their maximum
-/// (`ConvertOptions::bin_decimation`, the smallest factor that fits).
+/// (`ConvertOptions::bin_decimation`, the smallest factor that fits);
+/// samples in the device's order (`ReorderedSamples` 0, as live frames
+/// come) reordered first.
 pub fn aris_frame_to_frame(
     f: &netinspect_aris::Frame,
     meta: &FrameMeta,
@@ -152,14 +154,23 @@ pub fn aris_frame_to_frame(
         )
     })?;
     let spb = h.samples_per_beam as usize;
+    // Live device data (`ReorderedSamples` 0) into the recordings' order.
+    let reordered;
+    let samples = if h.reordered == 0 {
+        reordered = netinspect_aris::reorder_samples(h.ping_mode, spb, &f.samples)
+            .ok_or_else(|| format!("ping mode {}: samples cannot be reordered", h.ping_mode))?;
+        &reordered
+    } else {
+        &f.samples
+    };
     let ping = ArisPing {
         beam_count: f.beams,
         samples_per_beam: spb,
         beam_centres_deg: centres,
         window_start_m: h.window_start_m(),
         window_length_m: h.sample_length_m() * spb as f64,
-        reordered: h.reordered != 0,
-        samples: &f.samples,
+        reordered: true,
+        samples,
     };
     let opts = ConvertOptions {
         bin_decimation: spb.div_ceil(MAX_BINS).max(1),
@@ -360,4 +371,55 @@ pub fn frame_to_aris(
         }
     }
     Some((h, samples))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An ARIS frame as the device sends it (`ReorderedSamples` 0, the
+    /// integration SDK's order) converts to the same frame, byte for byte,
+    /// as the same ping in a recording's order.
+    #[test]
+    fn a_live_order_aris_frame_converts_as_the_recorded_one() {
+        let header = netinspect_aris::FrameHeader {
+            ping_mode: 3,
+            sample_period_us: 20,
+            sound_speed_mps: 1480.0,
+            samples_per_beam: 200,
+            sample_start_delay_us: 1200,
+            system_type: netinspect_aris::beams::system::ARIS_1800,
+            frequency_hi_low: 1,
+            reordered: 1,
+            ..Default::default()
+        };
+        let beams = 96;
+        let ordered: Vec<u8> = (0..beams * 200).map(|i| (i * 13 % 241) as u8).collect();
+        // Into the device's order: ping p, sample s, channel c holds beam
+        // p + CHANNEL_BEAM[c] · pings (the inverse of the reorder).
+        let map = [10, 2, 14, 6, 8, 0, 12, 4, 11, 3, 15, 7, 9, 1, 13, 5];
+        let mut raw = Vec::new();
+        for p in 0..6 {
+            for s in 0..200 {
+                for c in map {
+                    raw.push(ordered[s * beams + p + c * 6]);
+                }
+            }
+        }
+        let frame = |h: netinspect_aris::FrameHeader, samples: Vec<u8>| netinspect_aris::Frame {
+            index: 0,
+            header: h,
+            beams,
+            samples,
+        };
+        let live = netinspect_aris::FrameHeader {
+            reordered: 0,
+            ..header
+        };
+        let (mut a, mut b) = (SonarFrame::new_boxed(), SonarFrame::new_boxed());
+        aris_frame_to_frame(&frame(header, ordered), &FrameMeta::default(), &mut a).unwrap();
+        aris_frame_to_frame(&frame(live, raw), &FrameMeta::default(), &mut b).unwrap();
+        assert_eq!(a.data[..], b.data[..]);
+        assert_eq!((a.n_beams, a.n_bins), (96, 200));
+    }
 }
