@@ -242,6 +242,39 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
     };
     // 1.5 times the size.
     let other = shown_as(768, 897, "0.016722408", "other");
+    // The same display exported as a JPEG (quality 90, as a viewer's
+    // export): read with the same geometry, the same answer within 2 cm.
+    let jpg = d.join("other.jpg");
+    {
+        let rgb = image::open(&other).unwrap().to_rgb8();
+        let mut f = std::io::BufWriter::new(std::fs::File::create(&jpg).unwrap());
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut f, 90)
+            .encode_image(&rgb)
+            .unwrap();
+    }
+    let fan_args = [
+        "--layout",
+        "fan",
+        "--flip-range",
+        "--mirror",
+        "--fov-deg",
+        "60",
+        "--range-m",
+        "15",
+        "--apex-px",
+        "384,0",
+        "--m-per-px",
+        "0.016722408",
+    ];
+    let (a, b) = (detect(&other, &fan_args), detect(&jpg, &fan_args));
+    assert_eq!(
+        (a["valid"].clone(), b["valid"].clone()),
+        (true.into(), true.into()),
+        "{a} {b}"
+    );
+    let da = a["distance_from_vehicle_m"].as_f64().unwrap();
+    let db = b["distance_from_vehicle_m"].as_f64().unwrap();
+    assert!((da - db).abs() < 0.02, "PNG {da} m, JPEG {db} m");
     // Pixels not square: 4/3 taller than wide, the scale across and down.
     shown_as(768, 1196, "0.016722408,0.012541806", "non-square pixels");
     // The flags of an image layout without one, and an image of another
@@ -289,17 +322,19 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
             "--apex-px",
         ),
     ] {
-        let o = netinspect()
-            .arg("detect")
-            .args(&args)
-            .arg(&other)
-            .output()
-            .unwrap();
-        let t = text(&o);
-        assert!(
-            !o.status.success() && t.contains(says) && !t.contains("panicked"),
-            "{args:?}: {t}"
-        );
+        for file in [&other, &jpg] {
+            let o = netinspect()
+                .arg("detect")
+                .args(&args)
+                .arg(file)
+                .output()
+                .unwrap();
+            let t = text(&o);
+            assert!(
+                !o.status.success() && t.contains(says) && !t.contains("panicked"),
+                "{args:?}: {t}"
+            );
+        }
     }
 }
 
