@@ -83,3 +83,25 @@ pub enum OculusError {
     #[error("i/o: {0}")]
     Io(#[from] std::io::Error),
 }
+
+impl OculusError {
+    /// A short name of the kind of error (for counts).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            OculusError::Truncated { .. } => "truncated",
+            OculusError::BadOculusId { .. } => "bad_oculus_id",
+            OculusError::WrongMessageId { .. } => "wrong_message_id",
+            OculusError::UnknownVersion { .. } => "unknown_version",
+            OculusError::PayloadTooLarge { .. } => "payload_too_large",
+            OculusError::InvalidField { .. } => "invalid_field",
+            OculusError::ImageOverlapsBearings { .. } => "image_overlaps_bearings",
+            OculusError::ImagePastEnd { .. } => "image_past_end",
+            OculusError::ImageSizeMismatch { .. } => "image_size_mismatch",
+            OculusError::BadLogMagic { .. } => "bad_log_magic",
+            OculusError::LogEncrypted { .. } => "log_encrypted",
+            OculusError::LogCompressed { .. } => "log_compressed",
+            OculusError::LogInflate { .. } => "log_inflate",
+            OculusError::Io(_) => "io",
+        }
+    }
+}

@@ -107,6 +107,33 @@ mod tests {
         }
     }
 
+    /// Counts of the rejections by kind, over every `exercise`.
+    type Counts = std::collections::BTreeMap<&'static str, usize>;
+
+    fn count<T>(c: &mut Counts, r: Result<T, OculusError>) {
+        if let Err(e) = r {
+            *c.entry(e.kind()).or_default() += 1;
+        }
+    }
+
+    /// Every parser on `buf`; the ping parser's and the log reader's
+    /// rejections counted into `c`.
+    fn exercise_counted(buf: &[u8], c: &mut Counts) {
+        exercise(buf);
+        match MessageHeader::parse(buf) {
+            Ok(h) => count(c, SimplePingResult::parse(&h, buf.get(16..).unwrap_or(&[]))),
+            Err(e) => count::<()>(c, Err(e)),
+        }
+        match LogReader::new(buf) {
+            Ok(mut l) => {
+                while let Some(m) = l.next_message() {
+                    count(c, m);
+                }
+            }
+            Err(e) => count::<()>(c, Err(e)),
+        }
+    }
+
     fn exercise(buf: &[u8]) {
         let _ = MessageHeader::parse(buf);
         let _ = StatusMessage::parse(buf);
@@ -149,6 +176,7 @@ mod tests {
 
     #[test]
     fn random_and_truncated_buffers_never_panic() {
+        let mut counts = Counts::new();
         let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
         for _ in 0..3000 {
             let n = (rng.next() % 400) as usize;
@@ -159,7 +187,7 @@ mod tests {
                 1 if b.len() >= 4 => b[..4].copy_from_slice(&log::LOG_FILE_MAGIC.to_le_bytes()),
                 _ => {}
             }
-            exercise(&b);
+            exercise_counted(&b, &mut counts);
         }
         // Valid messages, every truncation and single-byte corruption.
         let image: Vec<u8> = (0..3 * (4 * 2 + 4)).map(|i| i as u8).collect();
@@ -183,13 +211,25 @@ mod tests {
         ];
         for m in &msgs {
             for cut in 0..=m.len() {
-                exercise(&m[..cut]);
+                exercise_counted(&m[..cut], &mut counts);
             }
             for i in 0..m.len() {
                 let mut c = m.clone();
                 c[i] ^= 0xff;
-                exercise(&c);
+                exercise_counted(&c, &mut counts);
             }
+        }
+        eprintln!("Oculus parsers' rejections by kind: {counts:?}");
+        for kind in [
+            "truncated",
+            "bad_oculus_id",
+            "wrong_message_id",
+            "bad_log_magic",
+        ] {
+            assert!(
+                counts.get(kind).copied().unwrap_or(0) > 0,
+                "{kind}: {counts:?}"
+            );
         }
         let h = MessageHeader::parse(&msgs[0]).unwrap();
         let p = SimplePingResult::parse(&h, &msgs[0][16..]).unwrap();
