@@ -112,6 +112,7 @@ fn render_and_detect_offline() {
             "file",
             "valid",
             "reason",
+            "invalid_reason",
             "center_px",
             "center_m",
             "alpha_rad",

@@ -236,7 +236,10 @@ pub fn detection_json(file: &str, d: &Detection, cfg: &Config) -> Value {
     // ahead of it (`sonar.mount_position_body_m`).
     let forward_m = cfg.sonar.mount().forward_m();
     json!({
+        // `reason` is NetMeasurement's field name (ABI.md); `invalid_reason`
+        // the name of its codes (`shared_types::invalid_reason`): both.
         "file": file, "valid": d.valid, "reason": invalid_reason::name(d.reason),
+        "invalid_reason": invalid_reason::name(d.reason),
         "distance_from_vehicle_m": d.distance_corrected_m,
         "distance_from_sonar_m": d.distance_corrected_m - forward_m,
         "sonar_forward_of_vehicle_m": forward_m,
