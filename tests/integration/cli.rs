@@ -206,7 +206,24 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
     // and starboard on the left (apex-up after the turn: the sonar at the
     // top centre, 15 m over the rows), read with `m_per_px`: the cage
     // within 0.25 m.
-    let shown_as = |w: u32, h: u32, m_per_px: &str, what: &str| {
+    // Apex-up, mirrored, 60° to 15 m, the sonar at (384, 0).
+    let fan_args = |m_per_px: &'static str| {
+        [
+            "--layout",
+            "fan",
+            "--flip-range",
+            "--mirror",
+            "--fov-deg",
+            "60",
+            "--range-m",
+            "15",
+            "--apex-px",
+            "384,0",
+            "--m-per-px",
+            m_per_px,
+        ]
+    };
+    let shown_as = |w: u32, h: u32, m_per_px: &'static str, what: &str| {
         let shown = image::imageops::rotate180(&image::imageops::resize(
             &img,
             w,
@@ -215,23 +232,7 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
         ));
         let file = d.join(format!("{}.png", what.replace(' ', "-")));
         shown.save(&file).unwrap();
-        let v = detect(
-            &file,
-            &[
-                "--layout",
-                "fan",
-                "--flip-range",
-                "--mirror",
-                "--fov-deg",
-                "60",
-                "--range-m",
-                "15",
-                "--apex-px",
-                "384,0",
-                "--m-per-px",
-                m_per_px,
-            ],
-        );
+        let v = detect(&file, &fan_args(m_per_px));
         let x = v["center_m"][0].as_f64().unwrap();
         let y = v["center_m"][1].as_f64().unwrap();
         assert_eq!(v["valid"], true, "{what}: {v}");
@@ -253,21 +254,8 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
             .encode_image(&rgb)
             .unwrap();
     }
-    let fan_args = [
-        "--layout",
-        "fan",
-        "--flip-range",
-        "--mirror",
-        "--fov-deg",
-        "60",
-        "--range-m",
-        "15",
-        "--apex-px",
-        "384,0",
-        "--m-per-px",
-        "0.016722408",
-    ];
-    let (a, b) = (detect(&other, &fan_args), detect(&jpg, &fan_args));
+    let args = fan_args("0.016722408");
+    let (a, b) = (detect(&other, &args), detect(&jpg, &args));
     assert_eq!(
         (a["valid"].clone(), b["valid"].clone()),
         (true.into(), true.into()),
