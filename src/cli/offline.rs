@@ -173,7 +173,6 @@ pub(super) fn render(j: bool, a: RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// `netinspect detect`.
 /// `netinspect convert`.
 pub(super) fn convert(j: bool, a: ConvertArgs) -> Result<()> {
     let ConvertArgs {
@@ -185,12 +184,6 @@ pub(super) fn convert(j: bool, a: ConvertArgs) -> Result<()> {
     } = a;
     let cfg = netinspect_config::Config::for_scenario(&config, &set)?;
     let out = out.unwrap_or_else(|| file.with_extension("mcap"));
-    if out == file {
-        anyhow::bail!(
-            "--out {}: the output would overwrite the input",
-            out.display()
-        );
-    }
     let done = tools::convert::log_to_mcap(&cfg, &file, &out)?;
     if j {
         let mut v = serde_json::to_value(&done)?;
@@ -212,6 +205,7 @@ pub(super) fn convert(j: bool, a: ConvertArgs) -> Result<()> {
     Ok(())
 }
 
+/// `netinspect detect`.
 pub(super) fn detect(j: bool, a: DetectArgs) -> Result<()> {
     let DetectArgs {
         files,

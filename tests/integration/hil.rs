@@ -290,6 +290,21 @@ fn an_oculus_log_converts_to_an_mcap_that_foxglove_opens_and_the_stack_replays()
     assert!(!measurements(&replayed).is_empty());
 
     let bytes = std::fs::read(&log).unwrap();
+    // The output named as the input by another path: refused, the log
+    // untouched.
+    let o = crate::netinspect()
+        .arg("convert")
+        .arg(&log)
+        .arg("--out")
+        .arg(live.join(".").join("sonar.oculus"))
+        .output()
+        .unwrap();
+    assert!(
+        !o.status.success() && text(&o).contains("the output is the input"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(std::fs::read(&log).unwrap(), bytes);
     let cut = live.join("cut.oculus");
     std::fs::write(&cut, &bytes[..bytes.len() - 1000]).unwrap();
     let o = convert(&cut);

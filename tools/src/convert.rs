@@ -77,8 +77,39 @@ impl Channels {
 }
 
 /// Converts the sonar log `input` into the MCAP file `out`, detecting each
-/// ping with `cfg`'s detector.
+/// ping with `cfg`'s detector. The file is written as `OUT.part` and
+/// renamed when complete, so a failure leaves no half-written `out` (and
+/// an `out` that already exists is replaced only then); `out` naming the
+/// input itself (by any path) is refused.
 pub fn log_to_mcap(cfg: &Config, input: &Path, out: &Path) -> Result<Converted> {
+    let same = match (std::fs::canonicalize(input), std::fs::canonicalize(out)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if same {
+        bail!(
+            "{}: the output is the input ({}); name another --out",
+            out.display(),
+            input.display()
+        );
+    }
+    let mut part = out.as_os_str().to_owned();
+    part.push(".part");
+    let part = std::path::PathBuf::from(part);
+    match write_mcap(cfg, input, &part) {
+        Ok(done) => {
+            std::fs::rename(&part, out)
+                .with_context(|| format!("renaming {} to {}", part.display(), out.display()))?;
+            Ok(done)
+        }
+        Err(e) => {
+            let _ = std::fs::remove_file(&part);
+            Err(e)
+        }
+    }
+}
+
+fn write_mcap(cfg: &Config, input: &Path, out: &Path) -> Result<Converted> {
     let mut log = netinspect_sonar::logs::SonarLog::open(input)?;
     let mut det = Detector::new(&cfg.detector, &cfg.scene, &cfg.sonar)?;
     let file = std::fs::File::create(out).with_context(|| format!("creating {}", out.display()))?;

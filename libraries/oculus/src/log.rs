@@ -260,8 +260,9 @@ impl LogItemHeader {
 pub struct LogRecord {
     pub item: LogItemHeader,
     /// The record's data: the `item.payload_size` bytes of the file, or,
-    /// for a qCompress'ed record (`item.compression` 1), those bytes
-    /// inflated.
+    /// for a qCompress'ed sonar record (`item.compression` 1, type
+    /// `OCULUS_SONAR`), those bytes inflated (other records stay as
+    /// stored).
     pub payload: Vec<u8>,
 }
 
@@ -276,6 +277,10 @@ pub fn q_uncompress(data: &[u8], cap: usize) -> Result<Vec<u8>, OculusError> {
         return Err(bad(format!("{} bytes, no 4-byte length", data.len())));
     };
     let len = u32::from_be_bytes(*len) as usize;
+    // qCompress of nothing: the length 0 and no stream.
+    if len == 0 && z.is_empty() {
+        return Ok(Vec::new());
+    }
     if len > cap {
         return Err(bad(format!("says {len} bytes, over the cap of {cap}")));
     }
@@ -472,7 +477,9 @@ impl<R: Read> LogReader<R> {
                 found: got,
             });
         }
-        if item.compression == QCOMPRESS {
+        // Only the sonar's records are inflated: another record type that
+        // does not inflate is still skipped, not the end of the log.
+        if item.compression == QCOMPRESS && item.record_type == record_type::OCULUS_SONAR {
             payload = q_uncompress(&payload, self.max_record as usize)?;
         }
         Ok(LogRecord { item, payload })
@@ -727,5 +734,7 @@ mod tests {
         assert_eq!(m.payload[..], msg[MessageHeader::SIZE..]);
         let e = q_uncompress(&z, 100).unwrap_err();
         assert!(e.to_string().contains("over the cap"), "{e}");
+        // qCompress of nothing is 4 zero bytes.
+        assert_eq!(q_uncompress(&[0, 0, 0, 0], 100).unwrap(), Vec::<u8>::new());
     }
 }

@@ -650,10 +650,14 @@ impl Sitl {
         Ok(())
     }
 
-    /// Runs until SIGTERM/SIGINT.
+    /// Runs until SIGTERM/SIGINT, or until the launcher that started it is
+    /// gone (this process re-parented: outside the barrier, it would
+    /// otherwise run for ever).
     pub fn run(&mut self) -> Result<(), SitlError> {
+        let parent = std::os::unix::process::parent_id();
+        let orphan = || std::os::unix::process::parent_id() != parent;
         if self.mode_lockstep {
-            while !shutdown::requested() {
+            while !shutdown::requested() && !orphan() {
                 if let Some((h, m)) = self.link.recv(Duration::from_millis(50))? {
                     self.handle(h, m)?;
                 }
@@ -661,7 +665,7 @@ impl Sitl {
         } else {
             self.origin_mono_ns = mono_ns();
             self.publish_gt()?;
-            while !shutdown::requested() {
+            while !shutdown::requested() && !orphan() {
                 let next = self.origin_mono_ns + self.t_ns + self.dt_ns;
                 let now = mono_ns();
                 if now >= next {

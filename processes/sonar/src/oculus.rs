@@ -425,7 +425,18 @@ impl OculusLink {
         move |source| OculusLinkError::Io { addr, what, source }
     }
 
-    fn connect(&mut self) -> Result<(), OculusLinkError> {
+    /// Connects (and with `auto` discovers) unless connected; `now_ns`: the
+    /// ping instant the reader logs the first messages at.
+    fn connect(&mut self, now_ns: u64) -> Result<(), OculusLinkError> {
+        // A device that closed the link since the last ping: reconnect now,
+        // not after a fire into the dead socket.
+        if self
+            .conn
+            .as_ref()
+            .is_some_and(|c| lock_slot(&c.shared).ended.is_some())
+        {
+            self.disconnect();
+        }
         if self.conn.is_some() {
             return Ok(());
         }
@@ -456,7 +467,7 @@ impl OculusLink {
         let shared = Arc::new(Shared {
             slot: Mutex::new(Slot::default()),
             cv: Condvar::new(),
-            now_ns: AtomicU64::new(0),
+            now_ns: AtomicU64::new(now_ns),
             stop: AtomicBool::new(false),
         });
         let (sh, log) = (shared.clone(), self.log.clone());
@@ -521,7 +532,7 @@ impl OculusLink {
         meta: &FrameMeta,
         out: &mut SonarFrame,
     ) -> Result<u32, OculusLinkError> {
-        self.connect()?;
+        self.connect(meta.stamp_ns)?;
         let (addr, timeout) = (self.addr, self.timeout);
         let io = self.io("send the fire");
         let Some(conn) = self.conn.as_mut() else {
@@ -529,7 +540,9 @@ impl OculusLink {
         };
         conn.shared.now_ns.store(meta.stamp_ns, Ordering::Relaxed);
         let lock = lock_slot;
-        // The pings before this fire are not the answer to it.
+        // The pings completed before this fire are not the answer to it
+        // (one in flight as the fire goes out may be: with the same
+        // configuration every fire, it is as good as the next one).
         let before = lock(&conn.shared).seq;
         let msg = self.fire.encode(0, 0);
         conn.stream.write_all(&msg).map_err(io)?;
@@ -539,6 +552,13 @@ impl OculusLink {
             loop {
                 if slot.seq > before {
                     if let Some(p) = slot.newest.take() {
+                        // Pings the reader logs from now on belong to the
+                        // next fire's ping instant, not this one: one µs
+                        // later, so a replay's newest ping due at this
+                        // instant is the one taken here.
+                        conn.shared
+                            .now_ns
+                            .store(meta.stamp_ns.saturating_add(1_000), Ordering::Relaxed);
                         break p;
                     }
                 }
@@ -758,6 +778,50 @@ mod tests {
         drop(link);
         server.join().unwrap();
         assert!(sent.load(Ordering::SeqCst) > 30);
+    }
+
+    /// A device that closes the link between two pings (a restart, a cable
+    /// pulled and put back): the next ping reconnects before it fires and
+    /// loses nothing.
+    #[test]
+    fn a_link_closed_between_pings_costs_no_ping() {
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = listener.local_addr().unwrap().port();
+        let server = std::thread::spawn(move || {
+            let mut f = SonarFrame::new_boxed();
+            f.n_beams = 8;
+            f.n_bins = 10;
+            for b in 0..8 {
+                f.beam_azimuth_rad[b] = -0.3 + 0.6 * b as f32 / 7.0;
+            }
+            f.range_step_m = 0.1;
+            f.sound_speed_mps = 1500.0;
+            for id in [1u32, 2] {
+                // One client, one fire, one ping, then the link closes.
+                let (mut s, _) = listener.accept().unwrap();
+                let mut buf = [0u8; 256];
+                let _ = s.read(&mut buf).unwrap();
+                let msg = crate::oculus_emu::frame_to_ping_message(
+                    &f,
+                    Default::default(),
+                    id,
+                    1.0,
+                    0.0,
+                    0.0,
+                );
+                s.write_all(&msg).unwrap();
+                s.shutdown(std::net::Shutdown::Both).unwrap();
+            }
+        });
+        let cfg = Config::for_scenario("T1", &[]).unwrap();
+        let mut link = OculusLink::new(&format!("127.0.0.1:{port}"), &cfg).unwrap();
+        let mut out = SonarFrame::new_boxed();
+        assert_eq!(link.ping_into(&FrameMeta::default(), &mut out).unwrap(), 1);
+        // Let the reader see the close before the next ping.
+        std::thread::sleep(Duration::from_millis(300));
+        assert_eq!(link.ping_into(&FrameMeta::default(), &mut out).unwrap(), 2);
+        assert_eq!(link.stats.connects, 2);
+        server.join().unwrap();
     }
 
     /// `oculus:auto`: the first status datagram names the device (its

@@ -270,7 +270,16 @@ pub fn run(args: &ProcessArgs, cfg: &Config) -> Result<(), EmuError> {
     };
     tracing::info!("oculus-emu: an Oculus M-series on {target}");
     let mut served = 0u32;
+    // The launcher that started it: when it is gone (this process was
+    // re-parented), so is the mission; the emulator is outside the barrier
+    // and would otherwise serve nobody for ever, holding the launcher's
+    // output pipes open.
+    let parent = std::os::unix::process::parent_id();
     while !shutdown::requested() {
+        if std::os::unix::process::parent_id() != parent {
+            tracing::warn!("oculus-emu: the launcher is gone; exiting");
+            break;
+        }
         match listener.accept() {
             Ok((s, peer)) => {
                 let now = emu.latest_gt()?.map_or(0, |g| g.header.stamp_ns);

@@ -238,6 +238,12 @@ impl LogReplay {
     /// microsecond (the Oculus viewer stamps in milliseconds, ARIS in
     /// microseconds; f64 seconds since the epoch hold about 0.2 µs).
     fn stamp_of(&mut self, time_s: f64, now_ns: u64) -> u64 {
+        // A ping without a time (not finite) is due with the last one.
+        if !time_s.is_finite() {
+            return self
+                .last_stamp_ns
+                .max(*self.origin_ns.get_or_insert(now_ns));
+        }
         let first = *self.first_s.get_or_insert(time_s);
         let origin = *self.origin_ns.get_or_insert(now_ns);
         let rel_us = ((time_s - first) * 1e6).round();
