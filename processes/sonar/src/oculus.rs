@@ -710,6 +710,21 @@ mod tests {
             .port()
     }
 
+    /// A small frame (8 beams over ±0.3 rad, 10 bins of 0.1 m) for a test
+    /// device to send as pings.
+    fn tiny_frame() -> Box<SonarFrame> {
+        let mut f = SonarFrame::new_boxed();
+        f.n_beams = 8;
+        f.n_bins = 10;
+        for b in 0..8 {
+            f.beam_azimuth_rad[b] = -0.3 + 0.6 * b as f32 / 7.0;
+        }
+        f.range_step_m = 0.1;
+        f.sound_speed_mps = 1500.0;
+        f.frequency_hz = 1.2e6;
+        f
+    }
+
     /// A sonar that pings continuously at 50 Hz while the node fires every
     /// 150 ms: every frame is the ping in flight at its fire or a later one
     /// (never one queued before it), the pings in between are counted
@@ -725,15 +740,7 @@ mod tests {
         let server = std::thread::spawn(move || {
             let (mut s, _) = listener.accept().unwrap();
             s.set_nonblocking(true).unwrap();
-            let mut f = SonarFrame::new_boxed();
-            f.n_beams = 8;
-            f.n_bins = 10;
-            for b in 0..8 {
-                f.beam_azimuth_rad[b] = -0.3 + 0.6 * b as f32 / 7.0;
-            }
-            f.range_step_m = 0.1;
-            f.sound_speed_mps = 1500.0;
-            f.frequency_hz = 1.2e6;
+            let f = tiny_frame();
             let mut buf = [0u8; 4096];
             for id in 1..=120u32 {
                 // A fire seen: remember the last ping sent before it.
@@ -788,14 +795,7 @@ mod tests {
         let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
         let port = listener.local_addr().unwrap().port();
         let server = std::thread::spawn(move || {
-            let mut f = SonarFrame::new_boxed();
-            f.n_beams = 8;
-            f.n_bins = 10;
-            for b in 0..8 {
-                f.beam_azimuth_rad[b] = -0.3 + 0.6 * b as f32 / 7.0;
-            }
-            f.range_step_m = 0.1;
-            f.sound_speed_mps = 1500.0;
+            let f = tiny_frame();
             for id in [1u32, 2] {
                 // One client, one fire, one ping, then the link closes.
                 let (mut s, _) = listener.accept().unwrap();
