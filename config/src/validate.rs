@@ -4,9 +4,26 @@
 use crate::{
     CameraConfig, ClutterConfig, Config, ConfigError, ControlConfig, DetectorConfig,
     EnvironmentConfig, FaultsConfig, GuidanceConfig, MissionConfig, MonitorConfig, NavConfig,
-    PenConfig, PidConfig, SceneConfig, SonarConfig, SupervisionConfig, ThrusterConfig, TimeConfig,
-    VehicleConfig,
+    PenConfig, PidConfig, RecordingConfig, SceneConfig, SonarConfig, SupervisionConfig,
+    ThrusterConfig, TimeConfig, VehicleConfig,
 };
+
+/// Range checks of one section's fields, in the order written. Each key is
+/// the section's prefix and the field's name (and index):
+/// `checks!(k, "nav.", n; yaw_noise_deg: f(0.0, 45.0), drift[1]: pos(1.0))`
+/// is `k.f("nav.yaw_noise_deg", n.yaw_noise_deg, 0.0, 45.0);`
+/// `k.pos("nav.drift[1]", n.drift[1], 1.0);`.
+macro_rules! checks {
+    ($k:ident, $prefix:literal, $s:ident;
+        $($field:ident $([$i:literal])?: $check:ident($($arg:expr),+)),+ $(,)?
+    ) => {
+        $($k.$check(
+            concat!($prefix, stringify!($field) $(, "[", $i, "]")?),
+            $s.$field $([$i])?,
+            $($arg),+
+        );)+
+    };
+}
 
 fn live(k: &mut Checker, l: &crate::LiveConfig) {
     if !l.bind.is_empty() && l.bind.parse::<std::net::SocketAddr>().is_err() {
@@ -16,10 +33,12 @@ fn live(k: &mut Checker, l: &crate::LiveConfig) {
             "ADDR:PORT with a numeric address, e.g. 127.0.0.1:8765 or 0.0.0.0:8765 (empty = off)",
         );
     }
-    k.pos("live.max_frame_hz", l.max_frame_hz, 100.0);
-    k.pos("live.max_channel_hz", l.max_channel_hz, 1000.0);
-    k.u("live.client_queue", l.client_queue, 1, 100_000);
-    k.u("live.max_clients", l.max_clients, 1, 64);
+    checks!(k, "live.", l;
+        max_frame_hz: pos(100.0),
+        max_channel_hz: pos(1000.0),
+        client_queue: u(1, 100_000),
+        max_clients: u(1, 64),
+    );
 }
 
 fn autopilot(k: &mut Checker, a: &crate::AutopilotConfig) {
@@ -47,9 +66,11 @@ fn autopilot(k: &mut Checker, a: &crate::AutopilotConfig) {
             );
         }
     }
-    k.u("autopilot.sysid", a.sysid, 1, 255);
-    k.u("autopilot.compid", a.compid, 1, 255);
-    k.u("autopilot.autopilot_sysid", a.autopilot_sysid, 1, 255);
+    checks!(k, "autopilot.", a;
+        sysid: u(1, 255),
+        compid: u(1, 255),
+        autopilot_sysid: u(1, 255),
+    );
     const MODES: [&str; 4] = ["MANUAL", "STABILIZE", "ALT_HOLD", "ACRO"];
     if !MODES.iter().any(|m| m.eq_ignore_ascii_case(&a.engage_mode)) {
         k.bad(
@@ -58,17 +79,19 @@ fn autopilot(k: &mut Checker, a: &crate::AutopilotConfig) {
             "MANUAL (the force mapping holds in MANUAL only; STABILIZE, ALT_HOLD, ACRO are accepted but add ArduSub's own loops)",
         );
     }
-    k.pos("autopilot.link_timeout_s", a.link_timeout_s, 60.0);
-    k.pos("autopilot.heartbeat_period_s", a.heartbeat_period_s, 10.0);
-    k.pos("autopilot.telemetry_rate_hz", a.telemetry_rate_hz, 100.0);
-    k.pos("autopilot.connect_timeout_s", a.connect_timeout_s, 600.0);
-    k.pos("autopilot.step_resend_s", a.step_resend_s, 60.0);
-    k.pos("autopilot.step_timeout_s", a.step_timeout_s, 3600.0);
-    k.f("autopilot.sitl_loss_share", a.sitl_loss_share, 0.0, 0.5);
-    k.f("autopilot.sitl_latency_s", a.sitl_latency_s, 0.0, 2.0);
-    k.f("autopilot.sitl_cut_at_s", a.sitl_cut_at_s, 0.0, 1e7);
-    k.f("autopilot.sitl_cut_for_s", a.sitl_cut_for_s, 0.0, 3600.0);
-    k.f("autopilot.sitl_leak_at_s", a.sitl_leak_at_s, 0.0, 1e7);
+    checks!(k, "autopilot.", a;
+        link_timeout_s: pos(60.0),
+        heartbeat_period_s: pos(10.0),
+        telemetry_rate_hz: pos(100.0),
+        connect_timeout_s: pos(600.0),
+        step_resend_s: pos(60.0),
+        step_timeout_s: pos(3600.0),
+        sitl_loss_share: f(0.0, 0.5),
+        sitl_latency_s: f(0.0, 2.0),
+        sitl_cut_at_s: f(0.0, 1e7),
+        sitl_cut_for_s: f(0.0, 3600.0),
+        sitl_leak_at_s: f(0.0, 1e7),
+    );
     if !["hold", "surface"].contains(&a.abort_action.as_str()) {
         k.bad(
             "autopilot.abort_action",
@@ -76,9 +99,11 @@ fn autopilot(k: &mut Checker, a: &crate::AutopilotConfig) {
             "hold (ALT_HOLD) or surface (SURFACE)",
         );
     }
-    k.f("autopilot.min_battery_v", a.min_battery_v, 0.0, 60.0);
-    k.f("autopilot.min_battery_pct", a.min_battery_pct, 0.0, 100.0);
-    k.f("autopilot.keep_out_m", a.keep_out_m, 0.0, 100.0);
+    checks!(k, "autopilot.", a;
+        min_battery_v: f(0.0, 60.0),
+        min_battery_pct: f(0.0, 100.0),
+        keep_out_m: f(0.0, 100.0),
+    );
     for p in &a.sitl_params {
         let ok = p.split_once('=').is_some_and(|(n, v)| {
             !n.is_empty() && v.trim().parse::<f64>().is_ok_and(f64::is_finite)
@@ -94,18 +119,15 @@ fn autopilot(k: &mut Checker, a: &crate::AutopilotConfig) {
 }
 
 fn track(k: &mut Checker, t: &crate::TrackConfig) {
-    k.pos("track.centre_sigma_m", t.centre_sigma_m, 10.0);
-    k.pos("track.distance_sigma_m", t.distance_sigma_m, 10.0);
-    k.f(
-        "track.process_noise_m_per_sqrt_s",
-        t.process_noise_m_per_sqrt_s,
-        0.0,
-        10.0,
+    checks!(k, "track.", t;
+        centre_sigma_m: pos(10.0),
+        distance_sigma_m: pos(10.0),
+        process_noise_m_per_sqrt_s: f(0.0, 10.0),
+        gate_chi2: f(1.0, 1000.0),
+        reset_after_rejects: u(1, 1000),
+        restart_offset_m: f(0.0, 100.0),
+        lost_after_s: pos(3600.0),
     );
-    k.f("track.gate_chi2", t.gate_chi2, 1.0, 1000.0);
-    k.u("track.reset_after_rejects", t.reset_after_rejects, 1, 1000);
-    k.f("track.restart_offset_m", t.restart_offset_m, 0.0, 100.0);
-    k.pos("track.lost_after_s", t.lost_after_s, 3600.0);
 }
 
 struct Checker {
@@ -159,6 +181,23 @@ impl Checker {
             });
         }
     }
+    /// A density key: −1 (the level's value) or a value in [0, hi].
+    fn level_or(&mut self, key: &str, v: f64, hi: f64) {
+        if v != -1.0 {
+            self.f(key, v, 0.0, hi);
+        }
+    }
+    /// A range [lo, hi] with lo <= hi, both within [min, max].
+    fn span(&mut self, key: &str, v: [f64; 2], min: f64, max: f64) {
+        self.f(&format!("{key}[0]"), v[0], min, max);
+        self.f(&format!("{key}[1]"), v[1], v[0], max);
+    }
+    /// Each element of a list within [lo, hi], keyed `key[i]`.
+    fn elements(&mut self, key: &str, v: &[f64], lo: f64, hi: f64) {
+        for (i, x) in v.iter().enumerate() {
+            self.f(&format!("{key}[{i}]"), *x, lo, hi);
+        }
+    }
     fn pid(&mut self, key: &str, p: &PidConfig) {
         self.f(&format!("{key}.kp"), p.kp, 0.0, 1e4);
         self.f(&format!("{key}.ki"), p.ki, 0.0, 1e4);
@@ -185,15 +224,7 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     guidance(&mut k, &c.guidance);
     camera(&mut k, &c.camera);
     track(&mut k, &c.track);
-    k.f("recording.rotate_mb", c.recording.rotate_mb, 0.0, 1e6);
-    k.f("recording.rotate_s", c.recording.rotate_s, 0.0, 1e7);
-    k.f("recording.max_total_mb", c.recording.max_total_mb, 0.0, 1e9);
-    k.f(
-        "recording.series_memory_s",
-        c.recording.series_memory_s,
-        0.0,
-        1e9,
-    );
+    recording(&mut k, &c.recording);
     live(&mut k, &c.live);
     control(&mut k, &c.control);
     monitor(&mut k, &c.monitor);
@@ -216,6 +247,16 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     }
 }
 
+/// `[recording]`.
+fn recording(k: &mut Checker, r: &RecordingConfig) {
+    checks!(k, "recording.", r;
+        rotate_mb: f(0.0, 1e6),
+        rotate_s: f(0.0, 1e7),
+        max_total_mb: f(0.0, 1e9),
+        series_memory_s: f(0.0, 1e9),
+    );
+}
+
 /// `[mission]`.
 fn mission(k: &mut Checker, mi: &MissionConfig) {
     k.pos("mission.max_duration_s", mi.max_duration_s, 86_400.0);
@@ -223,12 +264,14 @@ fn mission(k: &mut Checker, mi: &MissionConfig) {
 
 /// `[time]`: the loop periods, each a whole multiple of the lockstep barrier's.
 fn time(k: &mut Checker, t: &TimeConfig) {
-    k.f("time.plant_step_s", t.plant_step_s, 1e-4, 0.01);
-    k.f("time.control_period_s", t.control_period_s, 0.01, 1.0);
-    k.f("time.guidance_period_s", t.guidance_period_s, 0.01, 1.0);
-    k.f("time.sonar_period_s", t.sonar_period_s, 0.05, 10.0);
-    k.f("time.nav_period_s", t.nav_period_s, 0.01, 1.0);
-    k.f("time.detector_latency_s", t.detector_latency_s, 0.0, 5.0);
+    checks!(k, "time.", t;
+        plant_step_s: f(1e-4, 0.01),
+        control_period_s: f(0.01, 1.0),
+        guidance_period_s: f(0.01, 1.0),
+        sonar_period_s: f(0.05, 10.0),
+        nav_period_s: f(0.01, 1.0),
+        detector_latency_s: f(0.0, 5.0),
+    );
     // The lockstep barrier runs at the control period; every other period must
     // be a whole multiple of it and of the plant step.
     for (key, p, base) in [
@@ -259,8 +302,10 @@ fn time(k: &mut Checker, t: &TimeConfig) {
 
 /// `[vehicle]`: mass, inertia and the (non-positive) hydrodynamic derivatives.
 fn vehicle(k: &mut Checker, v: &VehicleConfig) {
-    k.pos("vehicle.mass_kg", v.mass_kg, 1e4);
-    k.pos("vehicle.inertia_z_kgm2", v.inertia_z_kgm2, 1e4);
+    checks!(k, "vehicle.", v;
+        mass_kg: pos(1e4),
+        inertia_z_kgm2: pos(1e4),
+    );
     let derivatives = crate::named_fields!("vehicle.", v;
         x_udot_kg, y_vdot_kg, z_wdot_kg, n_rdot_kgm2,
         x_u_kgps, y_v_kgps, z_w_kgps, n_r_kgmps,
@@ -273,186 +318,105 @@ fn vehicle(k: &mut Checker, v: &VehicleConfig) {
 
 /// `[thrusters]`.
 fn thrusters(k: &mut Checker, th: &ThrusterConfig) {
-    k.pos("thrusters.max_forward_n", th.max_forward_n, 1e3);
-    k.pos("thrusters.max_reverse_n", th.max_reverse_n, 1e3);
-    k.pos("thrusters.max_rpm", th.max_rpm, 1e5);
-    k.pos("thrusters.horizontal_arm_m[0]", th.horizontal_arm_m[0], 5.0);
-    k.pos("thrusters.horizontal_arm_m[1]", th.horizontal_arm_m[1], 5.0);
-    k.pos("thrusters.vertical_arm_m[0]", th.vertical_arm_m[0], 5.0);
-    k.pos("thrusters.vertical_arm_m[1]", th.vertical_arm_m[1], 5.0);
-    k.pos("thrusters.command_timeout_s", th.command_timeout_s, 60.0);
+    checks!(k, "thrusters.", th;
+        max_forward_n: pos(1e3),
+        max_reverse_n: pos(1e3),
+        max_rpm: pos(1e5),
+        horizontal_arm_m[0]: pos(5.0),
+        horizontal_arm_m[1]: pos(5.0),
+        vertical_arm_m[0]: pos(5.0),
+        vertical_arm_m[1]: pos(5.0),
+        command_timeout_s: pos(60.0),
+    );
 }
 
 /// `[environment]`: current and initial state.
 fn environment(k: &mut Checker, e: &EnvironmentConfig) {
-    k.f(
-        "environment.current_ned_mps[0]",
-        e.current_ned_mps[0],
-        -3.0,
-        3.0,
+    checks!(k, "environment.", e;
+        current_ned_mps[0]: f(-3.0, 3.0),
+        current_ned_mps[1]: f(-3.0, 3.0),
     );
-    k.f(
-        "environment.current_ned_mps[1]",
-        e.current_ned_mps[1],
-        -3.0,
-        3.0,
+    k.elements(
+        "environment.initial_position_ned_m",
+        &e.initial_position_ned_m,
+        -1e4,
+        1e4,
     );
-    for (i, p) in e.initial_position_ned_m.iter().enumerate() {
-        k.f(
-            &format!("environment.initial_position_ned_m[{i}]"),
-            *p,
-            -1e4,
-            1e4,
-        );
-    }
-    k.f(
-        "environment.initial_yaw_deg",
-        e.initial_yaw_deg,
-        -360.0,
-        360.0,
+    checks!(k, "environment.", e;
+        initial_yaw_deg: f(-360.0, 360.0),
     );
 }
 
 /// `[nav]`: navigation noise.
 fn nav(k: &mut Checker, n: &NavConfig) {
-    k.f("nav.position_noise_m", n.position_noise_m, 0.0, 10.0);
-    k.f("nav.yaw_noise_deg", n.yaw_noise_deg, 0.0, 45.0);
-    k.f("nav.velocity_noise_mps", n.velocity_noise_mps, 0.0, 1.0);
-    k.f(
-        "nav.position_drift_m_per_sqrt_s",
-        n.position_drift_m_per_sqrt_s,
-        0.0,
-        1.0,
-    );
-    k.f(
-        "nav.yaw_drift_deg_per_sqrt_s",
-        n.yaw_drift_deg_per_sqrt_s,
-        0.0,
-        10.0,
+    checks!(k, "nav.", n;
+        position_noise_m: f(0.0, 10.0),
+        yaw_noise_deg: f(0.0, 45.0),
+        velocity_noise_mps: f(0.0, 1.0),
+        position_drift_m_per_sqrt_s: f(0.0, 1.0),
+        yaw_drift_deg_per_sqrt_s: f(0.0, 10.0),
     );
 }
 
 /// `[scene]`: the net cage.
 fn scene(k: &mut Checker, s: &SceneConfig) {
-    k.f(
-        "scene.cage_center_ned_m[0]",
-        s.cage_center_ned_m[0],
-        -1e4,
-        1e4,
-    );
-    k.f(
-        "scene.cage_center_ned_m[1]",
-        s.cage_center_ned_m[1],
-        -1e4,
-        1e4,
-    );
-    k.f(
-        "scene.map_error_ned_m[0]",
-        s.map_error_ned_m[0],
-        -100.0,
-        100.0,
-    );
-    k.f(
-        "scene.map_error_ned_m[1]",
-        s.map_error_ned_m[1],
-        -100.0,
-        100.0,
-    );
-    k.f(
-        "scene.map_post_rotation_deg",
-        s.map_post_rotation_deg,
-        -180.0,
-        180.0,
-    );
-    k.f(
-        "scene.post_circle_diameter_m",
-        s.post_circle_diameter_m,
-        1.0,
-        200.0,
+    checks!(k, "scene.", s;
+        cage_center_ned_m[0]: f(-1e4, 1e4),
+        cage_center_ned_m[1]: f(-1e4, 1e4),
+        map_error_ned_m[0]: f(-100.0, 100.0),
+        map_error_ned_m[1]: f(-100.0, 100.0),
+        map_post_rotation_deg: f(-180.0, 180.0),
+        post_circle_diameter_m: f(1.0, 200.0),
     );
     // 0: a pen without posts (a commercial pen's net hangs from its collar).
     if s.post_count != 0 {
         k.u("scene.post_count", s.post_count, 3, 200);
     }
-    k.f("scene.post_height_m", s.post_height_m, 0.5, 100.0);
-    k.f("scene.post_diameter_m", s.post_diameter_m, 0.01, 2.0);
-    k.f("scene.net_height_m", s.net_height_m, 0.1, 100.0);
-    k.f(
-        "scene.net_equator_depth_m",
-        s.net_equator_depth_m,
-        0.0,
-        100.0,
+    checks!(k, "scene.", s;
+        post_height_m: f(0.5, 100.0),
+        post_diameter_m: f(0.01, 2.0),
+        net_height_m: f(0.1, 100.0),
+        net_equator_depth_m: f(0.0, 100.0),
+        net_equator_radius_m: f(0.1, s.post_circle_diameter_m / 2.0),
+        post_reflectivity: f(0.0, 1.0),
+        net_reflectivity: f(0.0, 1.0),
+        surface_reflectivity: f(0.0, 1.0),
+        seabed_depth_m: f(0.0, 1e4),
+        seabed_reflectivity: f(0.0, 1.0),
+        net_transmission: f(0.0, 1.0),
     );
-    k.f(
-        "scene.net_equator_radius_m",
-        s.net_equator_radius_m,
-        0.1,
-        s.post_circle_diameter_m / 2.0,
-    );
-    k.f("scene.post_reflectivity", s.post_reflectivity, 0.0, 1.0);
-    k.f("scene.net_reflectivity", s.net_reflectivity, 0.0, 1.0);
-    k.f(
-        "scene.surface_reflectivity",
-        s.surface_reflectivity,
-        0.0,
-        1.0,
-    );
-    k.f("scene.seabed_depth_m", s.seabed_depth_m, 0.0, 1e4);
-    k.f("scene.seabed_reflectivity", s.seabed_reflectivity, 0.0, 1.0);
-    k.f("scene.net_transmission", s.net_transmission, 0.0, 1.0);
 }
 
 /// `[pen]`: the net as it is.
 fn pen(k: &mut Checker, p: &PenConfig) {
-    k.pos("pen.wall_depth_m", p.wall_depth_m, 200.0);
-    k.f("pen.cone_depth_m", p.cone_depth_m, 0.0, 200.0);
-    k.f("pen.mesh_size_m", p.mesh_size_m, 0.0, 1.0);
-    k.f("pen.mesh_contrast", p.mesh_contrast, 0.0, 1.0);
-    k.f("pen.fouling_share", p.fouling_share, 0.0, 1.0);
-    k.f("pen.fouling_gain", p.fouling_gain, 1.0, 100.0);
-    k.pos("pen.fouling_patch_m", p.fouling_patch_m, 100.0);
-    k.f("pen.drift_m_per_mps2", p.drift_m_per_mps2, 0.0, 100.0);
-    k.f("pen.lift_per_mps2", p.lift_per_mps2, 0.0, 10.0);
-    k.f(
-        "pen.collar_pipe_diameter_m",
-        p.collar_pipe_diameter_m,
-        0.0,
-        2.0,
+    checks!(k, "pen.", p;
+        wall_depth_m: pos(200.0),
+        cone_depth_m: f(0.0, 200.0),
+        mesh_size_m: f(0.0, 1.0),
+        mesh_contrast: f(0.0, 1.0),
+        fouling_share: f(0.0, 1.0),
+        fouling_gain: f(1.0, 100.0),
+        fouling_patch_m: pos(100.0),
+        drift_m_per_mps2: f(0.0, 100.0),
+        lift_per_mps2: f(0.0, 10.0),
+        collar_pipe_diameter_m: f(0.0, 2.0),
+        collar_offset_m: f(0.0, 10.0),
+        collar_depth_m: f(-1.0, 2.0),
+        collar_reflectivity: f(0.0, 1.0),
     );
-    k.f("pen.collar_offset_m", p.collar_offset_m, 0.0, 10.0);
-    k.f("pen.collar_depth_m", p.collar_depth_m, -1.0, 2.0);
-    k.f("pen.collar_reflectivity", p.collar_reflectivity, 0.0, 1.0);
-    for (i, a) in p.dim_azimuth_deg.iter().enumerate() {
-        k.f(&format!("pen.dim_azimuth_deg[{i}]"), *a, -360.0, 360.0);
-    }
-    for (i, z) in p.dim_depth_m.iter().enumerate() {
-        k.f(&format!("pen.dim_depth_m[{i}]"), *z, 0.0, 200.0);
-    }
-    k.f("pen.dim_db", p.dim_db, 0.0, 60.0);
-    k.f("pen.hole_share", p.hole_share, 0.0, 1.0);
-    k.pos("pen.hole_size_m", p.hole_size_m, 50.0);
-}
-
-/// A density key: −1 (the level's value) or a value in [0, hi].
-fn level_or(k: &mut Checker, key: &str, v: f64, hi: f64) {
-    if v != -1.0 {
-        k.f(key, v, 0.0, hi);
-    }
-}
-
-/// A range [lo, hi] with lo <= hi, both within [min, max].
-fn span(k: &mut Checker, key: &str, v: [f64; 2], min: f64, max: f64) {
-    k.f(&format!("{key}[0]"), v[0], min, max);
-    k.f(&format!("{key}[1]"), v[1], v[0], max);
+    k.elements("pen.dim_azimuth_deg", &p.dim_azimuth_deg, -360.0, 360.0);
+    k.elements("pen.dim_depth_m", &p.dim_depth_m, 0.0, 200.0);
+    checks!(k, "pen.", p;
+        dim_db: f(0.0, 60.0),
+        hole_share: f(0.0, 1.0),
+        hole_size_m: pos(50.0),
+    );
 }
 
 /// `[clutter]`.
 fn clutter(k: &mut Checker, c: &ClutterConfig) {
-    level_or(
-        k,
-        "clutter.fish_schools_per_1000m3",
-        c.fish_schools_per_1000m3,
-        1000.0,
+    checks!(k, "clutter.", c;
+        fish_schools_per_1000m3: level_or(1000.0),
     );
     if c.fish_per_school != -1 {
         k.u(
@@ -462,64 +426,47 @@ fn clutter(k: &mut Checker, c: &ClutterConfig) {
             500,
         );
     }
-    level_or(
-        k,
-        "clutter.fish_outside_per_100m",
-        c.fish_outside_per_100m,
-        1000.0,
+    checks!(k, "clutter.", c;
+        fish_outside_per_100m: level_or(1000.0),
+        particles_per_m3: level_or(1000.0),
+        bubbles_per_m3: level_or(1000.0),
+        bubble_layer_m: level_or(20.0),
+        tether_length_m: level_or(500.0),
+        school_radius_m: pos(50.0),
+        fish_length_m: span(0.05, 5.0),
+        fish_reflectivity: span(0.0, 1.0),
+        fish_speed_mps: span(0.0, 5.0),
+        particle_range_m: pos(100.0),
+        particle_amplitude: f(0.0, 10.0),
+        bubble_amplitude: f(0.0, 10.0),
+        tether_diameter_m: pos(0.5),
+        tether_reflectivity: f(0.0, 1.0),
+        tether_meander_m: f(0.0, 50.0),
     );
-    level_or(k, "clutter.particles_per_m3", c.particles_per_m3, 1000.0);
-    level_or(k, "clutter.bubbles_per_m3", c.bubbles_per_m3, 1000.0);
-    level_or(k, "clutter.bubble_layer_m", c.bubble_layer_m, 20.0);
-    level_or(k, "clutter.tether_length_m", c.tether_length_m, 500.0);
-    k.pos("clutter.school_radius_m", c.school_radius_m, 50.0);
-    span(k, "clutter.fish_length_m", c.fish_length_m, 0.05, 5.0);
-    span(
-        k,
-        "clutter.fish_reflectivity",
-        c.fish_reflectivity,
-        0.0,
-        1.0,
-    );
-    span(k, "clutter.fish_speed_mps", c.fish_speed_mps, 0.0, 5.0);
-    k.pos("clutter.particle_range_m", c.particle_range_m, 100.0);
-    k.f(
-        "clutter.particle_amplitude",
-        c.particle_amplitude,
-        0.0,
-        10.0,
-    );
-    k.f("clutter.bubble_amplitude", c.bubble_amplitude, 0.0, 10.0);
-    k.pos("clutter.tether_diameter_m", c.tether_diameter_m, 0.5);
-    k.f(
-        "clutter.tether_reflectivity",
-        c.tether_reflectivity,
-        0.0,
-        1.0,
-    );
-    k.f("clutter.tether_meander_m", c.tether_meander_m, 0.0, 50.0);
 }
 
 /// `[sonar]`: the simulator (the producer is typed, [`crate::SonarProducer`]).
 fn sonar(k: &mut Checker, so: &SonarConfig) {
-    k.f("sonar.frequency_hz", so.frequency_hz, 1e4, 1e7);
-    k.f(
-        "sonar.horizontal_fov_deg",
-        so.horizontal_fov_deg,
-        1.0,
-        170.0,
+    checks!(k, "sonar.", so;
+        frequency_hz: f(1e4, 1e7),
+        horizontal_fov_deg: f(1.0, 170.0),
+        vertical_fov_deg: f(0.1, 90.0),
+        n_beams: u(2, shared_max_beams()),
+        n_bins: u(2, shared_max_bins()),
+        range_max_m: f(0.5, 200.0),
+        bandwidth_hz: f(100.0, 1e7),
+        sound_speed_mps: f(1300.0, 1700.0),
     );
-    k.f("sonar.vertical_fov_deg", so.vertical_fov_deg, 0.1, 90.0);
-    k.u("sonar.n_beams", so.n_beams, 2, shared_max_beams());
-    k.u("sonar.n_bins", so.n_bins, 2, shared_max_bins());
-    k.f("sonar.range_max_m", so.range_max_m, 0.5, 200.0);
-    k.f("sonar.bandwidth_hz", so.bandwidth_hz, 100.0, 1e7);
-    k.f("sonar.sound_speed_mps", so.sound_speed_mps, 1300.0, 1700.0);
-    for (i, p) in so.mount_position_body_m.iter().enumerate() {
-        k.f(&format!("sonar.mount_position_body_m[{i}]"), *p, -2.0, 2.0);
-    }
-    k.u("sonar.rays_per_beam", so.rays_per_beam, 1, 64);
-    k.u("sonar.render_threads", so.render_threads, 1, 16);
+    k.elements(
+        "sonar.mount_position_body_m",
+        &so.mount_position_body_m,
+        -2.0,
+        2.0,
+    );
+    checks!(k, "sonar.", so;
+        rays_per_beam: u(1, 64),
+        render_threads: u(1, 16),
+    );
     if !matches!(so.display_law.as_str(), "log" | "linear") {
         k.bad(
             "sonar.display_law",
@@ -527,301 +474,126 @@ fn sonar(k: &mut Checker, so: &SonarConfig) {
             "\"log\" or \"linear\"",
         );
     }
-    k.f("sonar.display_gamma", so.display_gamma, 0.1, 10.0);
-    k.f("sonar.pulse_tail_bins", so.pulse_tail_bins, 0.0, 50.0);
-    k.f("sonar.noise_corr_bins", so.noise_corr_bins, 0.0, 32.0);
-    k.f("sonar.noise_corr_beams", so.noise_corr_beams, 0.0, 32.0);
-    k.f(
-        "sonar.volume_reverb_level",
-        so.volume_reverb_level,
-        0.0,
-        10.0,
-    );
-    k.f(
-        "sonar.volume_reverb_patch_m",
-        so.volume_reverb_patch_m,
-        0.05,
-        100.0,
-    );
-    k.f(
-        "sonar.volume_reverb_patchiness",
-        so.volume_reverb_patchiness,
-        0.0,
-        3.0,
-    );
-    k.f("sonar.external_wait_s", so.external_wait_s, 0.0, 3600.0);
-    k.u("sonar.oculus_status_port", so.oculus_status_port, 1, 65535);
-    k.f(
-        "sonar.oculus_gain_percent",
-        so.oculus_gain_percent,
-        0.0,
-        100.0,
-    );
-    k.f(
-        "sonar.oculus_salinity_ppt",
-        so.oculus_salinity_ppt,
-        0.0,
-        50.0,
-    );
-    k.f("sonar.oculus_timeout_s", so.oculus_timeout_s, 0.05, 60.0);
-    k.f(
-        "sonar.oculus_emu_restart_at_s",
-        so.oculus_emu_restart_at_s,
-        0.0,
-        1e6,
-    );
-    k.f(
-        "sonar.oculus_emu_restart_for_s",
-        so.oculus_emu_restart_for_s,
-        0.0,
-        600.0,
-    );
-    k.u(
-        "sonar.oculus_emu_fault_every",
-        so.oculus_emu_fault_every,
-        0,
-        1_000_000,
-    );
-    k.f("sonar.oculus_emu_slow_s", so.oculus_emu_slow_s, 0.0, 60.0);
-    k.f(
-        "sonar.absorption_db_per_m",
-        so.absorption_db_per_m,
-        0.0,
-        10.0,
-    );
-    k.f("sonar.noise_level", so.noise_level, 0.0, 10.0);
-    k.f("sonar.gain_db", so.gain_db, -100.0, 100.0);
-    k.f(
-        "sonar.tvg_slope_db_per_m",
-        so.tvg_slope_db_per_m,
-        -10.0,
-        10.0,
-    );
-    k.f("sonar.dynamic_range_db", so.dynamic_range_db, 1.0, 200.0);
-    k.f("sonar.beam_coupling", so.beam_coupling, 0.0, 1.0);
-    k.f("sonar.pulse_sigma_bins", so.pulse_sigma_bins, 0.1, 20.0);
-    k.f(
-        "sonar.surface_reverb_level",
-        so.surface_reverb_level,
-        0.0,
-        10.0,
-    );
-    k.f(
-        "sonar.vertical_sidelobe_level",
-        so.vertical_sidelobe_level,
-        0.0,
-        1.0,
+    checks!(k, "sonar.", so;
+        display_gamma: f(0.1, 10.0),
+        pulse_tail_bins: f(0.0, 50.0),
+        noise_corr_bins: f(0.0, 32.0),
+        noise_corr_beams: f(0.0, 32.0),
+        volume_reverb_level: f(0.0, 10.0),
+        volume_reverb_patch_m: f(0.05, 100.0),
+        volume_reverb_patchiness: f(0.0, 3.0),
+        external_wait_s: f(0.0, 3600.0),
+        oculus_status_port: u(1, 65535),
+        oculus_gain_percent: f(0.0, 100.0),
+        oculus_salinity_ppt: f(0.0, 50.0),
+        oculus_timeout_s: f(0.05, 60.0),
+        oculus_emu_restart_at_s: f(0.0, 1e6),
+        oculus_emu_restart_for_s: f(0.0, 600.0),
+        oculus_emu_fault_every: u(0, 1_000_000),
+        oculus_emu_slow_s: f(0.0, 60.0),
+        absorption_db_per_m: f(0.0, 10.0),
+        noise_level: f(0.0, 10.0),
+        gain_db: f(-100.0, 100.0),
+        tvg_slope_db_per_m: f(-10.0, 10.0),
+        dynamic_range_db: f(1.0, 200.0),
+        beam_coupling: f(0.0, 1.0),
+        pulse_sigma_bins: f(0.1, 20.0),
+        surface_reverb_level: f(0.0, 10.0),
+        vertical_sidelobe_level: f(0.0, 1.0),
     );
 }
 
 /// `[detector]`.
 fn detector(k: &mut Checker, d: &DetectorConfig) {
-    k.f(
-        "detector.post_max_elongation",
-        d.post_max_elongation,
-        0.0,
-        100.0,
-    );
-    k.f(
-        "detector.threshold_above_median_grey",
-        d.threshold_above_median_grey,
-        0.0,
-        254.0,
+    checks!(k, "detector.", d;
+        post_max_elongation: f(0.0, 100.0),
+        threshold_above_median_grey: f(0.0, 254.0),
     );
     k.u("detector.bilateral_d", d.bilateral_d.max(0) as u64, 1, 31);
-    k.f(
-        "detector.bilateral_sigma_color",
-        d.bilateral_sigma_color,
-        0.1,
-        1000.0,
+    checks!(k, "detector.", d;
+        bilateral_sigma_color: f(0.1, 1000.0),
+        bilateral_sigma_space: f(0.1, 1000.0),
+        threshold: u(1, 255),
+        d_critical_m: f(0.0, 50.0),
+        a_min_px: u(1, 100_000),
+        d_max_px: f(1.0, 600.0),
+        d_pole_tolerance_px: f(0.0, 300.0),
+        mse_threshold_px2: pos(1e6),
+        max_filter_rounds: u(1, 100),
+        min_points: u(3, 100_000),
+        min_blob_area_px: u(1, 100_000),
     );
-    k.f(
-        "detector.bilateral_sigma_space",
-        d.bilateral_sigma_space,
-        0.1,
-        1000.0,
+    k.elements(
+        "detector.distance_correction",
+        &d.distance_correction,
+        -10.0,
+        10.0,
     );
-    k.u("detector.threshold", d.threshold, 1, 255);
-    k.f("detector.d_critical_m", d.d_critical_m, 0.0, 50.0);
-    k.u("detector.a_min_px", d.a_min_px, 1, 100_000);
-    k.f("detector.d_max_px", d.d_max_px, 1.0, 600.0);
-    k.f(
-        "detector.d_pole_tolerance_px",
-        d.d_pole_tolerance_px,
-        0.0,
-        300.0,
+    checks!(k, "detector.", d;
+        max_center_jump_m: pos(1000.0),
+        blank_share: f(0.0, 1.0),
+        saturated_share: f(0.0, 1.0),
+        max_white_share: f(0.0, 1.0),
+        evidence_band_m: pos(5.0),
+        min_support_deg: f(0.0, 360.0),
+        min_contrast_grey: f(0.0, 255.0),
+        model_band_m: f(0.0, 10.0),
+        pole_adjust_max_m: f(0.0, 10.0),
+        pole_gate_m: f(0.0, 10.0),
+        min_visible_share: f(0.0, 1.0),
+        lattice_search_m: f(0.0, 2.0),
+        reacquire_after_invalid: u(1, 1000),
+        acquire_cell_m: f(0.02, 1.0),
+        acquire_min_returns: f(0.0, 100.0),
+        track_min_returns: f(0.0, 100.0),
+        confirm_pings: u(1, 100),
+        confirm_gate_m: f(0.01, 100.0),
+        tukey_c_m: f(0.01, 5.0),
+        threshold_false_alarm: f(0.0, 0.2),
+        threshold_floor_above_median_grey: f(0.0, 255.0),
+        threshold_range_rings: u(1, 32),
+        threshold_level_quantile: f(0.01, 0.999),
+        confirm_strong_returns: f(0.0, 1000.0),
+        threads: u(1, 16),
+        reacquire_gate_m: f(0.0, 100.0),
+        map_gate_m: f(0.0, 1000.0),
+        local_return_z: f(0.0, 100.0),
+        reacquire_confirm_pings: u(1, 100),
+        acquire_check_every: u(0, 100_000),
+        acquire_candidates: u(1, 16),
+        check_candidates: u(1, 16),
+        distance_correction_per_m: f(-1.0, 1.0),
+        wall_band_m: f(0.01, 2.0),
+        wall_ransac_iterations: u(1, 100_000),
+        wall_min_span_deg: f(0.0, 180.0),
+        wall_min_fill: f(0.0, 1.0),
+        wall_min_length_m: f(0.0, 100.0),
+        wall_oblique_length_m: f(0.0, 1000.0),
+        wall_gate_m: f(0.01, 100.0),
+        wall_gate_deg: f(0.1, 180.0),
+        max_fit_points: u(3, 1_000_000),
     );
-    k.pos("detector.mse_threshold_px2", d.mse_threshold_px2, 1e6);
-    k.u("detector.max_filter_rounds", d.max_filter_rounds, 1, 100);
-    k.u("detector.min_points", d.min_points, 3, 100_000);
-    k.u("detector.min_blob_area_px", d.min_blob_area_px, 1, 100_000);
-    for (i, x) in d.distance_correction.iter().enumerate() {
-        k.f(
-            &format!("detector.distance_correction[{i}]"),
-            *x,
-            -10.0,
-            10.0,
-        );
-    }
-    k.pos("detector.max_center_jump_m", d.max_center_jump_m, 1000.0);
-    k.f("detector.blank_share", d.blank_share, 0.0, 1.0);
-    k.f("detector.saturated_share", d.saturated_share, 0.0, 1.0);
-    k.f("detector.max_white_share", d.max_white_share, 0.0, 1.0);
-    k.pos("detector.evidence_band_m", d.evidence_band_m, 5.0);
-    k.f("detector.min_support_deg", d.min_support_deg, 0.0, 360.0);
-    k.f(
-        "detector.min_contrast_grey",
-        d.min_contrast_grey,
-        0.0,
-        255.0,
-    );
-    k.f("detector.model_band_m", d.model_band_m, 0.0, 10.0);
-    k.f("detector.pole_adjust_max_m", d.pole_adjust_max_m, 0.0, 10.0);
-    k.f("detector.pole_gate_m", d.pole_gate_m, 0.0, 10.0);
-    k.f("detector.min_visible_share", d.min_visible_share, 0.0, 1.0);
-    k.f("detector.lattice_search_m", d.lattice_search_m, 0.0, 2.0);
-    k.u(
-        "detector.reacquire_after_invalid",
-        d.reacquire_after_invalid,
-        1,
-        1000,
-    );
-    k.f("detector.acquire_cell_m", d.acquire_cell_m, 0.02, 1.0);
-    k.f(
-        "detector.acquire_min_returns",
-        d.acquire_min_returns,
-        0.0,
-        100.0,
-    );
-    k.f(
-        "detector.track_min_returns",
-        d.track_min_returns,
-        0.0,
-        100.0,
-    );
-    k.u("detector.confirm_pings", d.confirm_pings, 1, 100);
-    k.f("detector.confirm_gate_m", d.confirm_gate_m, 0.01, 100.0);
-    k.f("detector.tukey_c_m", d.tukey_c_m, 0.01, 5.0);
-    k.f(
-        "detector.threshold_false_alarm",
-        d.threshold_false_alarm,
-        0.0,
-        0.2,
-    );
-    k.f(
-        "detector.threshold_floor_above_median_grey",
-        d.threshold_floor_above_median_grey,
-        0.0,
-        255.0,
-    );
-    k.u(
-        "detector.threshold_range_rings",
-        d.threshold_range_rings,
-        1,
-        32,
-    );
-    k.f(
-        "detector.threshold_level_quantile",
-        d.threshold_level_quantile,
-        0.01,
-        0.999,
-    );
-    k.f(
-        "detector.confirm_strong_returns",
-        d.confirm_strong_returns,
-        0.0,
-        1000.0,
-    );
-    k.u("detector.threads", d.threads, 1, 16);
-    k.f("detector.reacquire_gate_m", d.reacquire_gate_m, 0.0, 100.0);
-    k.f("detector.map_gate_m", d.map_gate_m, 0.0, 1000.0);
-    k.f("detector.local_return_z", d.local_return_z, 0.0, 100.0);
-    k.u(
-        "detector.reacquire_confirm_pings",
-        d.reacquire_confirm_pings,
-        1,
-        100,
-    );
-    k.u(
-        "detector.acquire_check_every",
-        d.acquire_check_every,
-        0,
-        100_000,
-    );
-    k.u("detector.acquire_candidates", d.acquire_candidates, 1, 16);
-    k.u("detector.check_candidates", d.check_candidates, 1, 16);
-    k.f(
-        "detector.distance_correction_per_m",
-        d.distance_correction_per_m,
-        -1.0,
-        1.0,
-    );
-    k.f("detector.wall_band_m", d.wall_band_m, 0.01, 2.0);
-    k.u(
-        "detector.wall_ransac_iterations",
-        d.wall_ransac_iterations,
-        1,
-        100_000,
-    );
-    k.f(
-        "detector.wall_min_span_deg",
-        d.wall_min_span_deg,
-        0.0,
-        180.0,
-    );
-    k.f("detector.wall_min_fill", d.wall_min_fill, 0.0, 1.0);
-    k.f(
-        "detector.wall_min_length_m",
-        d.wall_min_length_m,
-        0.0,
-        100.0,
-    );
-    k.f(
-        "detector.wall_oblique_length_m",
-        d.wall_oblique_length_m,
-        0.0,
-        1000.0,
-    );
-    k.f("detector.wall_gate_m", d.wall_gate_m, 0.01, 100.0);
-    k.f("detector.wall_gate_deg", d.wall_gate_deg, 0.1, 180.0);
-    k.u("detector.max_fit_points", d.max_fit_points, 3, 1_000_000);
 }
 
 /// `[camera]`.
 fn camera(k: &mut Checker, c: &CameraConfig) {
-    k.f(
-        "camera.horizontal_fov_deg",
-        c.horizontal_fov_deg,
-        1.0,
-        180.0,
-    );
-    k.f("camera.vertical_fov_deg", c.vertical_fov_deg, 1.0, 180.0);
-    k.f("camera.max_range_m", c.max_range_m, 0.1, 100.0);
-    k.f("camera.max_incidence_deg", c.max_incidence_deg, 1.0, 89.0);
-    k.f("camera.depth_overlap", c.depth_overlap, 0.0, 0.9);
-    k.f(
-        "camera.coverage_azimuth_cell_deg",
-        c.coverage_azimuth_cell_deg,
-        0.1,
-        45.0,
-    );
-    k.f(
-        "camera.coverage_depth_cell_m",
-        c.coverage_depth_cell_m,
-        0.05,
-        5.0,
+    checks!(k, "camera.", c;
+        horizontal_fov_deg: f(1.0, 180.0),
+        vertical_fov_deg: f(1.0, 180.0),
+        max_range_m: f(0.1, 100.0),
+        max_incidence_deg: f(1.0, 89.0),
+        depth_overlap: f(0.0, 0.9),
+        coverage_azimuth_cell_deg: f(0.1, 45.0),
+        coverage_depth_cell_m: f(0.05, 5.0),
     );
 }
 
 /// `[guidance]`.
 fn guidance(k: &mut Checker, g: &GuidanceConfig) {
-    k.f(
-        "guidance.desired_distance_m",
-        g.desired_distance_m,
-        1.0,
-        12.0,
+    checks!(k, "guidance.", g;
+        desired_distance_m: f(1.0, 12.0),
+        nominal_sway_mps: f(-1.0, 1.0),
     );
-    k.f("guidance.nominal_sway_mps", g.nominal_sway_mps, -1.0, 1.0);
     if k.first.is_none() && g.depths_m.is_empty() {
         k.first = Some(ConfigError::OutOfRange {
             key: "guidance.depths_m".into(),
@@ -829,9 +601,7 @@ fn guidance(k: &mut Checker, g: &GuidanceConfig) {
             allowed: "at least one depth".into(),
         });
     }
-    for (i, z) in g.depths_m.iter().enumerate() {
-        k.f(&format!("guidance.depths_m[{i}]"), *z, 0.2, 100.0);
-    }
+    k.elements("guidance.depths_m", &g.depths_m, 0.2, 100.0);
     if !g.depth_plan_m.is_empty() {
         let ok = matches!(g.depth_plan_m[..], [a, b] if a <= b);
         if k.first.is_none() && !ok {
@@ -841,100 +611,34 @@ fn guidance(k: &mut Checker, g: &GuidanceConfig) {
                 allowed: "[] or [from, to] with from <= to".into(),
             });
         }
-        for (i, z) in g.depth_plan_m.iter().enumerate() {
-            k.f(&format!("guidance.depth_plan_m[{i}]"), *z, 0.2, 100.0);
-        }
+        k.elements("guidance.depth_plan_m", &g.depth_plan_m, 0.2, 100.0);
     }
-    k.f("guidance.distance_kp", g.distance_kp, 0.0, 10.0);
-    k.f("guidance.distance_ki", g.distance_ki, 0.0, 10.0);
-    k.pos("guidance.surge_ref_max_mps", g.surge_ref_max_mps, 2.0);
-    k.f("guidance.bump_c_d", g.bump_c_d, 0.0, 1e3);
-    k.f("guidance.bump_c_psi", g.bump_c_psi, 0.0, 1e3);
-    k.pos(
-        "guidance.condition_distance_tol_m",
-        g.condition_distance_tol_m,
-        5.0,
-    );
-    k.pos(
-        "guidance.condition_yaw_tol_deg",
-        g.condition_yaw_tol_deg,
-        90.0,
-    );
-    k.pos("guidance.align_tol_deg", g.align_tol_deg, 90.0);
-    k.pos("guidance.depth_tol_m", g.depth_tol_m, 5.0);
-    k.f(
-        "guidance.sway_accel_limit_mps2",
-        g.sway_accel_limit_mps2,
-        0.0,
-        10.0,
-    );
-    k.f(
-        "guidance.approach_speed_max_mps",
-        g.approach_speed_max_mps,
-        0.0,
-        2.0,
-    );
-    k.f(
-        "guidance.approach_gain_per_s",
-        g.approach_gain_per_s,
-        0.01,
-        5.0,
-    );
-    k.f(
-        "guidance.approach_brake_mps2",
-        g.approach_brake_mps2,
-        0.001,
-        2.0,
-    );
-    k.f(
-        "guidance.distance_anti_windup_ka",
-        g.distance_anti_windup_ka,
-        0.0,
-        1e4,
-    );
-    k.f(
-        "guidance.surge_accel_limit_mps2",
-        g.surge_accel_limit_mps2,
-        0.0,
-        10.0,
-    );
-    k.f(
-        "guidance.stale_measurement_periods",
-        g.stale_measurement_periods,
-        1.0,
-        100.0,
-    );
-    k.f("guidance.recovery_after_s", g.recovery_after_s, 0.0, 3600.0);
-    k.f("guidance.recovery_coast_m", g.recovery_coast_m, 0.0, 100.0);
-    k.f(
-        "guidance.recovery_sweep_deg",
-        g.recovery_sweep_deg,
-        0.0,
-        90.0,
-    );
-    k.f("guidance.recovery_sweep_s", g.recovery_sweep_s, 1.0, 600.0);
-    k.f(
-        "guidance.recovery_backoff_m",
-        g.recovery_backoff_m,
-        0.0,
-        20.0,
-    );
-    k.f(
-        "guidance.recovery_backoff_mps",
-        g.recovery_backoff_mps,
-        0.01,
-        1.0,
-    );
-    k.f("guidance.post_clearance_m", g.post_clearance_m, 0.0, 20.0);
-    k.pos(
-        "guidance.clearance_gain_per_s",
-        g.clearance_gain_per_s,
-        100.0,
-    );
-    k.pos(
-        "guidance.clearance_speed_max_mps",
-        g.clearance_speed_max_mps,
-        5.0,
+    checks!(k, "guidance.", g;
+        distance_kp: f(0.0, 10.0),
+        distance_ki: f(0.0, 10.0),
+        surge_ref_max_mps: pos(2.0),
+        bump_c_d: f(0.0, 1e3),
+        bump_c_psi: f(0.0, 1e3),
+        condition_distance_tol_m: pos(5.0),
+        condition_yaw_tol_deg: pos(90.0),
+        align_tol_deg: pos(90.0),
+        depth_tol_m: pos(5.0),
+        sway_accel_limit_mps2: f(0.0, 10.0),
+        approach_speed_max_mps: f(0.0, 2.0),
+        approach_gain_per_s: f(0.01, 5.0),
+        approach_brake_mps2: f(0.001, 2.0),
+        distance_anti_windup_ka: f(0.0, 1e4),
+        surge_accel_limit_mps2: f(0.0, 10.0),
+        stale_measurement_periods: f(1.0, 100.0),
+        recovery_after_s: f(0.0, 3600.0),
+        recovery_coast_m: f(0.0, 100.0),
+        recovery_sweep_deg: f(0.0, 90.0),
+        recovery_sweep_s: f(1.0, 600.0),
+        recovery_backoff_m: f(0.0, 20.0),
+        recovery_backoff_mps: f(0.01, 1.0),
+        post_clearance_m: f(0.0, 20.0),
+        clearance_gain_per_s: pos(100.0),
+        clearance_speed_max_mps: pos(5.0),
     );
 }
 
@@ -944,71 +648,53 @@ fn control(k: &mut Checker, ct: &ControlConfig) {
     k.pid("control.sway", &ct.sway);
     k.pid("control.yaw", &ct.yaw);
     k.pid("control.depth", &ct.depth);
-    k.f("control.anti_windup_ka", ct.anti_windup_ka, 0.0, 1e4);
-    k.f(
-        "control.references_timeout_s",
-        ct.references_timeout_s,
-        0.05,
-        60.0,
+    checks!(k, "control.", ct;
+        anti_windup_ka: f(0.0, 1e4),
+        references_timeout_s: f(0.05, 60.0),
     );
 
     let co = &ct.current_observer;
-    k.f(
-        "control.current_observer.velocity_gain_per_s",
-        co.velocity_gain_per_s,
-        0.01,
-        100.0,
-    );
-    k.f(
-        "control.current_observer.current_gain_per_s",
-        co.current_gain_per_s,
-        0.0,
-        100.0,
-    );
-    k.f(
-        "control.current_observer.max_current_mps",
-        co.max_current_mps,
-        0.0,
-        5.0,
+    checks!(k, "control.current_observer.", co;
+        velocity_gain_per_s: f(0.01, 100.0),
+        current_gain_per_s: f(0.0, 100.0),
+        max_current_mps: f(0.0, 5.0),
     );
 }
 
 /// `[monitor]`.
 fn monitor(k: &mut Checker, m: &MonitorConfig) {
-    k.f("monitor.deadline_fraction", m.deadline_fraction, 0.01, 10.0);
-    k.f("monitor.min_rate_ratio", m.min_rate_ratio, 0.0, 100.0);
-    k.f("monitor.health_period_s", m.health_period_s, 0.1, 60.0);
+    checks!(k, "monitor.", m;
+        deadline_fraction: f(0.01, 10.0),
+        min_rate_ratio: f(0.0, 100.0),
+        health_period_s: f(0.1, 60.0),
+    );
 }
 
 /// `[supervision]`.
 fn supervision(k: &mut Checker, sv: &SupervisionConfig) {
-    k.u("supervision.max_restarts", sv.max_restarts, 0, 100);
-    k.f("supervision.tick_timeout_s", sv.tick_timeout_s, 0.1, 600.0);
-    k.f("supervision.restart_delay_s", sv.restart_delay_s, 0.0, 60.0);
+    checks!(k, "supervision.", sv;
+        max_restarts: u(0, 100),
+        tick_timeout_s: f(0.1, 600.0),
+        restart_delay_s: f(0.0, 60.0),
+    );
 }
+
+/// The longest a fault window may start after the run's start or last, s.
+const DAY_S: f64 = 86_400.0;
 
 /// `[faults]`: topic, sensor and process faults.
 fn faults(k: &mut Checker, f: &FaultsConfig) {
     for (i, d) in f.drop.iter().enumerate() {
+        let key = format!("faults.drop[{i}]");
         if !crate::FAULT_TOPICS.iter().any(|(n, _)| *n == d.topic) {
             k.bad(
-                &format!("faults.drop[{i}].topic"),
+                &format!("{key}.topic"),
                 &format!("\"{}\"", d.topic),
                 "one of frames, measurements, references, forces, nav",
             );
         }
-        k.f(
-            &format!("faults.drop[{i}].start_s"),
-            d.start_s,
-            0.0,
-            86_400.0,
-        );
-        k.f(
-            &format!("faults.drop[{i}].duration_s"),
-            d.duration_s,
-            0.0,
-            86_400.0,
-        );
+        k.f(&format!("{key}.start_s"), d.start_s, 0.0, DAY_S);
+        k.f(&format!("{key}.duration_s"), d.duration_s, 0.0, DAY_S);
     }
     for (i, d) in f.corrupt.iter().enumerate() {
         if d.topic != "frames" {
@@ -1018,58 +704,34 @@ fn faults(k: &mut Checker, f: &FaultsConfig) {
                 "frames (the only topic with a corruption model)",
             );
         }
-        k.f(&format!("faults.corrupt[{i}].at_s"), d.at_s, 0.0, 86_400.0);
+        k.f(&format!("faults.corrupt[{i}].at_s"), d.at_s, 0.0, DAY_S);
     }
     for (i, w) in f.sensor.iter().enumerate() {
-        k.f(
-            &format!("faults.sensor[{i}].start_s"),
-            w.start_s,
-            0.0,
-            86_400.0,
-        );
-        k.pos(
-            &format!("faults.sensor[{i}].duration_s"),
-            w.duration_s,
-            86_400.0,
-        );
+        let key = format!("faults.sensor[{i}]");
+        k.f(&format!("{key}.start_s"), w.start_s, 0.0, DAY_S);
+        k.pos(&format!("{key}.duration_s"), w.duration_s, DAY_S);
     }
     for (i, w) in f.slow.iter().enumerate() {
+        let key = format!("faults.slow[{i}]");
         if !crate::FAULT_PROCESSES.contains(&w.process.as_str()) {
             k.bad(
-                &format!("faults.slow[{i}].process"),
+                &format!("{key}.process"),
                 &format!("\"{}\"", w.process),
                 "one of plant, sonar, detector, guidance, control",
             );
         }
-        k.f(
-            &format!("faults.slow[{i}].start_s"),
-            w.start_s,
-            0.0,
-            86_400.0,
-        );
-        k.pos(
-            &format!("faults.slow[{i}].duration_s"),
-            w.duration_s,
-            86_400.0,
-        );
+        k.f(&format!("{key}.start_s"), w.start_s, 0.0, DAY_S);
+        k.pos(&format!("{key}.duration_s"), w.duration_s, DAY_S);
     }
-    k.f("faults.slow_extra_exec_s", f.slow_extra_exec_s, 0.0, 10.0);
-    k.f(
-        "faults.sensor_random_share",
-        f.sensor_random_share,
-        0.0,
-        1.0,
+    checks!(k, "faults.", f;
+        slow_extra_exec_s: f(0.0, 10.0),
+        sensor_random_share: f(0.0, 1.0),
+        saturate_gain_db: pos(200.0),
+        beams_block_width: u(1, shared_max_beams()),
+        beams_block_count: u(1, 64),
+        interference_arcs: u(0, 64),
+        interference_streaks: u(0, 64),
     );
-    k.pos("faults.saturate_gain_db", f.saturate_gain_db, 200.0);
-    k.u(
-        "faults.beams_block_width",
-        f.beams_block_width,
-        1,
-        shared_max_beams(),
-    );
-    k.u("faults.beams_block_count", f.beams_block_count, 1, 64);
-    k.u("faults.interference_arcs", f.interference_arcs, 0, 64);
-    k.u("faults.interference_streaks", f.interference_streaks, 0, 64);
 }
 
 const fn shared_max_beams() -> u64 {

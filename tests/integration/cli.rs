@@ -162,6 +162,11 @@ fn render_and_detect_offline() {
 // by `render --polar` comes back bit for bit; the canvas scaled by 1.5 and
 // shown apex-up and mirrored (another viewer's display) still gives the
 // cage within 0.25 m.
+/// The command-line arguments in `line`, split at spaces.
+fn words(line: &str) -> Vec<&str> {
+    line.split_whitespace().collect()
+}
+
 #[test]
 fn detect_reads_another_sonars_polar_and_fan_images() {
     let d = tmp_dir("layouts");
@@ -191,10 +196,7 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
     assert_eq!(direct["frame"]["n_beams"], 512, "{direct}");
     assert_eq!(direct["frame"]["range_m"][1], 15.0, "{direct}");
     assert_eq!(
-        detect(
-            &polar,
-            &["--layout", "polar", "--fov-deg", "60", "--range-m", "0,15"]
-        ),
+        detect(&polar, &words("--layout polar --fov-deg 60 --range-m 0,15")),
         direct
     );
     // The true centre in {M}: the cage at (30, 0) seen from (22, -1) at 5°,
@@ -208,20 +210,11 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
     // within 0.25 m.
     // Apex-up, mirrored, 60° to 15 m, the sonar at (384, 0).
     let fan_args = |m_per_px: &'static str| {
-        [
-            "--layout",
-            "fan",
-            "--flip-range",
-            "--mirror",
-            "--fov-deg",
-            "60",
-            "--range-m",
-            "15",
-            "--apex-px",
-            "384,0",
-            "--m-per-px",
-            m_per_px,
-        ]
+        let mut args = words(
+            "--layout fan --flip-range --mirror --fov-deg 60 --range-m 15 --apex-px 384,0 --m-per-px",
+        );
+        args.push(m_per_px);
+        args
     };
     let shown_as = |w: u32, h: u32, m_per_px: &'static str, what: &str| {
         let shown = image::imageops::rotate180(&image::imageops::resize(
@@ -269,52 +262,26 @@ fn detect_reads_another_sonars_polar_and_fan_images() {
     // The flags of an image layout without one, and an image of another
     // size read as the canvas: errors that say what to do.
     for (args, says) in [
-        (vec!["--fov-deg", "130"], "--layout"),
-        (vec![], "--layout polar|fan"),
+        ("--fov-deg 130", "--layout"),
+        ("", "--layout polar|fan"),
+        ("--layout polar --fov-deg 60 --range-m 5,2", "START < END"),
         (
-            vec!["--layout", "polar", "--fov-deg", "60", "--range-m", "5,2"],
-            "START < END",
-        ),
-        (
-            vec![
-                "--layout",
-                "fan",
-                "--fov-deg",
-                "60",
-                "--range-m",
-                "15",
-                "--m-per-px",
-                "0",
-            ],
+            "--layout fan --fov-deg 60 --range-m 15 --m-per-px 0",
             "--m-per-px",
         ),
         (
-            vec![
-                "--layout",
-                "fan",
-                "--fov-deg",
-                "60",
-                "--range-m",
-                "15",
-                "--apex-px",
-                "384,0",
-                "--m-per-px",
-                "0.02,0",
-            ],
+            "--layout fan --fov-deg 60 --range-m 15 --apex-px 384,0 --m-per-px 0.02,0",
             "each scale must be > 0",
         ),
         // The image's geometry is required, never the scenario's sonar's.
-        (vec!["--layout", "polar", "--range-m", "0,15"], "--fov-deg"),
-        (vec!["--layout", "fan", "--fov-deg", "60"], "--range-m"),
-        (
-            vec!["--layout", "fan", "--fov-deg", "60", "--range-m", "15"],
-            "--apex-px",
-        ),
+        ("--layout polar --range-m 0,15", "--fov-deg"),
+        ("--layout fan --fov-deg 60", "--range-m"),
+        ("--layout fan --fov-deg 60 --range-m 15", "--apex-px"),
     ] {
         for file in [&other, &jpg] {
             let o = netinspect()
                 .arg("detect")
-                .args(&args)
+                .args(words(args))
                 .arg(file)
                 .output()
                 .unwrap();

@@ -403,7 +403,10 @@ fn ipc_inner(run_name: &str, n: usize, gap: Duration) -> Result<Value> {
 /// net deformed in 0.15 m/s current and the collar: the R2 world), with
 /// `sonar.render_threads` as configured (`set` overrides keys), against one
 /// thread in the same run (frames alternated, both checked to be the same
-/// bytes): the ratio is the banded stages' gain.
+/// bytes): the ratio is the banded stages' gain. A third simulator draws
+/// each ping's speckle ahead (`Simulator::prepare_speckle`, untimed, as the
+/// sonar process does between pings) and is timed on the render alone:
+/// the part of the render that leaves the ping's critical path.
 pub fn render(n: usize, set: &[String]) -> Result<Value> {
     let poses = [
         ("render_10m", 13.6, 2.5),
@@ -431,6 +434,7 @@ pub fn render(n: usize, set: &[String]) -> Result<Value> {
     let mut results = Vec::new();
     let mut p50 = Vec::new();
     let mut p50_one = Vec::new();
+    let mut p50_ahead = Vec::new();
     let mut period_ns = 0.8e9;
     let mut threads = 1;
     for (suffix, world) in worlds {
@@ -443,9 +447,11 @@ pub fn render(n: usize, set: &[String]) -> Result<Value> {
         period_ns = shared_types::time::s_to_ns(cfg.time.sonar_period_s) as f64;
         let mut sim = netinspect_sonar::Simulator::new(&cfg)?;
         let mut one = netinspect_sonar::Simulator::new(&one_cfg)?;
+        let mut ahead = netinspect_sonar::Simulator::new(&cfg)?;
         let mut frame = SonarFrame::new_boxed();
         let mut frame_one = SonarFrame::new_boxed();
-        let (mut all, mut all_one) = (hist()?, hist()?);
+        let mut frame_ahead = SonarFrame::new_boxed();
+        let (mut all, mut all_one, mut all_ahead) = (hist()?, hist()?, hist()?);
         for (name, x, z) in poses {
             let mut h = hist()?;
             let pose = netinspect_sonar::SonarPose {
@@ -466,9 +472,13 @@ pub fn render(n: usize, set: &[String]) -> Result<Value> {
                 let t0 = mono_ns();
                 one.render_at(&pose, &ctx, 1, i as u64, &mut frame_one)?;
                 all_one.record((mono_ns() - t0).max(1))?;
-                if frame.data[..] != frame_one.data[..] {
+                ahead.prepare_speckle(1, i as u64);
+                let t0 = mono_ns();
+                ahead.render_at(&pose, &ctx, 1, i as u64, &mut frame_ahead)?;
+                all_ahead.record((mono_ns() - t0).max(1))?;
+                if frame.data[..] != frame_one.data[..] || frame.data[..] != frame_ahead.data[..] {
                     anyhow::bail!(
-                        "bench render: {name}{suffix} frame {i} differs between {threads} threads and 1"
+                        "bench render: {name}{suffix} frame {i} differs between {threads} threads, 1 thread and the speckle drawn ahead"
                     );
                 }
             }
@@ -476,8 +486,13 @@ pub fn render(n: usize, set: &[String]) -> Result<Value> {
         }
         results.push(row(&format!("render_all{suffix}"), &all));
         results.push(row(&format!("render_all{suffix}_1_thread"), &all_one));
+        results.push(row(
+            &format!("render_all{suffix}_speckle_ahead"),
+            &all_ahead,
+        ));
         p50.push(all.value_at_quantile(0.5) as f64);
         p50_one.push(all_one.value_at_quantile(0.5) as f64);
+        p50_ahead.push(all_ahead.value_at_quantile(0.5) as f64);
     }
     Ok(
         json!({"bench": "render", "render_threads": threads, "results": results,
@@ -486,7 +501,9 @@ pub fn render(n: usize, set: &[String]) -> Result<Value> {
                          "heavy_over_clean_p50": p50[2] / p50[0],
                          "ping_period_over_heavy_p50": period_ns / p50[2],
                          "threads_over_1_thread_p50_clean": p50[0] / p50_one[0],
-                         "threads_over_1_thread_p50_heavy": p50[2] / p50_one[2]}}),
+                         "threads_over_1_thread_p50_heavy": p50[2] / p50_one[2],
+                         "speckle_ahead_over_at_ping_p50_clean": p50_ahead[0] / p50[0],
+                         "speckle_ahead_over_at_ping_p50_heavy": p50_ahead[2] / p50[2]}}),
     )
 }
 

@@ -74,6 +74,21 @@ impl Channels {
         )?;
         Ok(())
     }
+
+    /// The JSON `value` on `topic`, as a `type_name` (its schema drawn from
+    /// `value`).
+    fn write_json(
+        &mut self,
+        w: &mut mcap::Writer<BufWriter<std::fs::File>>,
+        topic: &'static str,
+        type_name: &str,
+        value: &serde_json::Value,
+        t_ns: u64,
+    ) -> Result<()> {
+        let schema = json::schema_of(type_name, value);
+        let data = serde_json::to_vec(value)?;
+        self.write(w, topic, (type_name, &schema), &data, t_ns)
+    }
 }
 
 /// Converts the sonar log `input` into the MCAP file `out`, detecting each
@@ -151,14 +166,11 @@ fn write_mcap(cfg: &Config, input: &Path, out: &Path) -> Result<Converted> {
             continue;
         }
         let fm = json::frame_meta(&frame);
-        ch.write(
+        ch.write_json(
             &mut w,
             "/sonar/frame_meta",
-            (
-                "netinspect.SonarFrameMeta",
-                &json::schema_of("netinspect.SonarFrameMeta", &fm),
-            ),
-            &serde_json::to_vec(&fm)?,
+            "netinspect.SonarFrameMeta",
+            &fm,
             t_ns,
         )?;
         ch.write(
@@ -170,16 +182,7 @@ fn write_mcap(cfg: &Config, input: &Path, out: &Path) -> Result<Converted> {
         )?;
         let d = det.process_frame(&frame, None);
         let v = detection_json(&name, &d, cfg);
-        ch.write(
-            &mut w,
-            "/net/detection",
-            (
-                "netinspect.Detection",
-                &json::schema_of("netinspect.Detection", &v),
-            ),
-            &serde_json::to_vec(&v)?,
-            t_ns,
-        )?;
+        ch.write_json(&mut w, "/net/detection", "netinspect.Detection", &v, t_ns)?;
         done.pings += 1;
         done.valid += u64::from(d.valid);
     }

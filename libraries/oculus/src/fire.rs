@@ -148,20 +148,6 @@ fn write_common(f: &SimpleFire, out: &mut Vec<u8>) {
     put_f64(out, f.salinity_ppt);
 }
 
-/// A Simple Fire message: the header (`msgId` 0x15, `version`, `payload`
-/// bytes) from `src` to `dst`, then what `write` puts after it.
-fn message(
-    (src, dst): (u16, u16),
-    version: u16,
-    payload: usize,
-    write: impl FnOnce(&mut Vec<u8>),
-) -> Vec<u8> {
-    let mut out = Vec::with_capacity(MessageHeader::SIZE + payload);
-    MessageHeader::new(src, dst, msg_id::SIMPLE_FIRE, version, payload as u32).write_to(&mut out);
-    write(&mut out);
-    out
-}
-
 fn check_id(header: &MessageHeader, what: &'static str) -> Result<(), OculusError> {
     if header.msg_id != msg_id::SIMPLE_FIRE {
         return Err(OculusError::WrongMessageId {
@@ -173,24 +159,39 @@ fn check_id(header: &MessageHeader, what: &'static str) -> Result<(), OculusErro
     Ok(())
 }
 
+/// `range_is_metres` and `encode` of either version (`payload`: the bytes
+/// after the header).
+macro_rules! shared_methods {
+    ($fire:ident, $payload:ident) => {
+        impl $fire {
+            /// Whether `range_m` is in metres (else percent).
+            pub fn range_is_metres(&self) -> bool {
+                self.flags & flags::RANGE_AS_METERS != 0
+            }
+
+            /// Header (`msgId` 0x15, [`MSG_VERSION`](Self::MSG_VERSION),
+            /// `payloadSize` [`SIZE`](Self::SIZE) − 16) and payload.
+            pub fn encode(&self, src: u16, dst: u16) -> Vec<u8> {
+                let mut out = Vec::with_capacity(MessageHeader::SIZE + $payload);
+                let size = $payload as u32;
+                MessageHeader::new(src, dst, msg_id::SIMPLE_FIRE, Self::MSG_VERSION, size)
+                    .write_to(&mut out);
+                self.write_payload(&mut out);
+                out
+            }
+        }
+    };
+}
+
+shared_methods!(SimpleFire, V1_PAYLOAD);
+shared_methods!(SimpleFire2, V2_PAYLOAD);
+
 impl SimpleFire {
     /// `sizeof(OculusSimpleFireMessage)`, header included.
     pub const SIZE: usize = MessageHeader::SIZE + V1_PAYLOAD;
     /// `msgVersion` written by [`encode`](Self::encode) (liboculus
     /// `SonarConfiguration.cpp` sends v1 with 0).
     pub const MSG_VERSION: u16 = 0;
-
-    /// Whether `range_m` is in metres (else percent).
-    pub fn range_is_metres(&self) -> bool {
-        self.flags & flags::RANGE_AS_METERS != 0
-    }
-
-    /// Header (`msgId` 0x15, `msgVersion` 0, `payloadSize` 37) and payload.
-    pub fn encode(&self, src: u16, dst: u16) -> Vec<u8> {
-        message((src, dst), Self::MSG_VERSION, V1_PAYLOAD, |out| {
-            self.write_payload(out)
-        })
-    }
 
     pub(crate) fn write_payload(&self, out: &mut Vec<u8>) {
         write_common(self, out);
@@ -207,23 +208,6 @@ impl SimpleFire {
         let mut r = Reader::new(payload, "simple fire v1 payload");
         read_common(&mut r)
     }
-
-    /// The v2 message with the same settings, `ext_flags` and `reserved` 0.
-    pub fn to_v2(&self) -> SimpleFire2 {
-        SimpleFire2 {
-            master_mode: self.master_mode,
-            ping_rate: self.ping_rate,
-            network_speed: self.network_speed,
-            gamma_correction: self.gamma_correction,
-            flags: self.flags,
-            range_m: self.range_m,
-            gain_percent: self.gain_percent,
-            speed_of_sound_mps: self.speed_of_sound_mps,
-            salinity_ppt: self.salinity_ppt,
-            ext_flags: 0,
-            reserved: [0; 8],
-        }
-    }
 }
 
 impl SimpleFire2 {
@@ -231,18 +215,6 @@ impl SimpleFire2 {
     pub const SIZE: usize = MessageHeader::SIZE + V2_PAYLOAD;
     /// `msgVersion` of the v2 message.
     pub const MSG_VERSION: u16 = 2;
-
-    /// Whether `range_m` is in metres (else percent).
-    pub fn range_is_metres(&self) -> bool {
-        self.flags & flags::RANGE_AS_METERS != 0
-    }
-
-    /// Header (`msgId` 0x15, `msgVersion` 2, `payloadSize` 73) and payload.
-    pub fn encode(&self, src: u16, dst: u16) -> Vec<u8> {
-        message((src, dst), Self::MSG_VERSION, V2_PAYLOAD, |out| {
-            self.write_payload(out)
-        })
-    }
 
     pub(crate) fn write_payload(&self, out: &mut Vec<u8>) {
         write_common(&self.to_v1(), out);
@@ -254,23 +226,10 @@ impl SimpleFire2 {
 
     pub(crate) fn read_payload(r: &mut Reader<'_>) -> Result<Self, OculusError> {
         let c = read_common(r)?;
-        let ext_flags = r.u32()?;
-        let mut reserved = [0u32; 8];
-        for v in &mut reserved {
-            *v = r.u32()?;
-        }
         Ok(Self {
-            master_mode: c.master_mode,
-            ping_rate: c.ping_rate,
-            network_speed: c.network_speed,
-            gamma_correction: c.gamma_correction,
-            flags: c.flags,
-            range_m: c.range_m,
-            gain_percent: c.gain_percent,
-            speed_of_sound_mps: c.speed_of_sound_mps,
-            salinity_ppt: c.salinity_ppt,
-            ext_flags,
-            reserved,
+            ext_flags: r.u32()?,
+            reserved: r.array(Reader::u32)?,
+            ..c.to_v2()
         })
     }
 
@@ -287,22 +246,45 @@ impl SimpleFire2 {
         let mut r = Reader::new(payload, "simple fire v2 payload");
         Self::read_payload(&mut r)
     }
-
-    /// The v1 fields (drops `ext_flags` and `reserved`).
-    pub fn to_v1(&self) -> SimpleFire {
-        SimpleFire {
-            master_mode: self.master_mode,
-            ping_rate: self.ping_rate,
-            network_speed: self.network_speed,
-            gamma_correction: self.gamma_correction,
-            flags: self.flags,
-            range_m: self.range_m,
-            gain_percent: self.gain_percent,
-            speed_of_sound_mps: self.speed_of_sound_mps,
-            salinity_ppt: self.salinity_ppt,
-        }
-    }
 }
+
+/// `SimpleFire::to_v2` and `SimpleFire2::to_v1`, copying the fields both
+/// versions have (a field left out of the list does not compile).
+macro_rules! conversions {
+    ($($field:ident),+ $(,)?) => {
+        impl SimpleFire {
+            /// The v2 message with the same settings, `ext_flags` and `reserved` 0.
+            pub fn to_v2(&self) -> SimpleFire2 {
+                SimpleFire2 {
+                    $($field: self.$field,)+
+                    ext_flags: 0,
+                    reserved: [0; 8],
+                }
+            }
+        }
+
+        impl SimpleFire2 {
+            /// The v1 fields (drops `ext_flags` and `reserved`).
+            pub fn to_v1(&self) -> SimpleFire {
+                SimpleFire {
+                    $($field: self.$field,)+
+                }
+            }
+        }
+    };
+}
+
+conversions!(
+    master_mode,
+    ping_rate,
+    network_speed,
+    gamma_correction,
+    flags,
+    range_m,
+    gain_percent,
+    speed_of_sound_mps,
+    salinity_ppt,
+);
 
 /// A Simple Fire message of either version.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -94,6 +94,19 @@ pub mod record_type {
     pub const OCULUS_SONAR_STAMP: u16 = 1010;
 }
 
+/// Reads a header's first `u32`, which must be `expected`.
+fn magic(r: &mut Reader<'_>, expected: u32, what: &'static str) -> Result<u32, OculusError> {
+    let found = r.u32()?;
+    if found != expected {
+        return Err(OculusError::BadLogMagic {
+            what,
+            found,
+            expected,
+        });
+    }
+    Ok(found)
+}
+
 /// `RmLogHeader`, the file header.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LogFileHeader {
@@ -129,14 +142,7 @@ impl LogFileHeader {
     /// Parses the 48 bytes (magic checked).
     pub fn parse(buf: &[u8]) -> Result<Self, OculusError> {
         let mut r = Reader::new(buf, "RmLogHeader");
-        let file_header = r.u32()?;
-        if file_header != LOG_FILE_MAGIC {
-            return Err(OculusError::BadLogMagic {
-                what: "log file header",
-                found: file_header,
-                expected: LOG_FILE_MAGIC,
-            });
-        }
+        let file_header = magic(&mut r, LOG_FILE_MAGIC, "log file header")?;
         let size_header = r.u32()?;
         let source = r.bytes::<16>()?;
         let version = r.u16()?;
@@ -210,14 +216,7 @@ impl LogItemHeader {
     /// Parses the 40 bytes (magic checked).
     pub fn parse(buf: &[u8]) -> Result<Self, OculusError> {
         let mut r = Reader::new(buf, "RmLogItem");
-        let item_header = r.u32()?;
-        if item_header != LOG_ITEM_MAGIC {
-            return Err(OculusError::BadLogMagic {
-                what: "log item header",
-                found: item_header,
-                expected: LOG_ITEM_MAGIC,
-            });
-        }
+        let item_header = magic(&mut r, LOG_ITEM_MAGIC, "log item header")?;
         let size_header = r.u32()?;
         let record_type = r.u16()?;
         let version = r.u16()?;

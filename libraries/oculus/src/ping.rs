@@ -259,9 +259,7 @@ impl<'a> SimplePingResult<'a> {
         p.n_ranges = r.u16()?;
         p.n_beams = r.u16()?;
         if version == PingVersion::V2 {
-            for s in &mut p.spare {
-                *s = r.u32()?;
-            }
+            p.spare = r.array(Reader::u32)?;
         }
         p.image_offset = r.u32()?;
         p.image_size = r.u32()?;

@@ -145,40 +145,28 @@ impl StatusMessage {
         let header = MessageHeader::parse(buf)?;
         let mut r = Reader::new(buf, "OculusStatusMsg");
         r.skip(MessageHeader::SIZE)?;
-        let device_id = r.u32()?;
-        let device_type = r.u16()?;
-        let part_number = r.u16()?;
-        let status = r.u32()?;
-        let version_info = VersionInfo {
-            firmware_version0: r.u32()?,
-            firmware_date0: r.u32()?,
-            firmware_version1: r.u32()?,
-            firmware_date1: r.u32()?,
-            firmware_version2: r.u32()?,
-            firmware_date2: r.u32()?,
-        };
-        let ip_addr = ip(&mut r)?;
-        let ip_mask = ip(&mut r)?;
-        let connected_ip_addr = ip(&mut r)?;
-        let mac_addr = r.bytes::<6>()?;
-        let mut temperatures = [0.0; 8];
-        for t in &mut temperatures {
-            *t = r.f64()?;
-        }
-        let pressure = r.f64()?;
+        // The fields in wire order (a struct expression evaluates its fields
+        // in the order written).
         Ok(Self {
             header,
-            device_id,
-            device_type,
-            part_number,
-            status,
-            version_info,
-            ip_addr,
-            ip_mask,
-            connected_ip_addr,
-            mac_addr,
-            temperatures,
-            pressure,
+            device_id: r.u32()?,
+            device_type: r.u16()?,
+            part_number: r.u16()?,
+            status: r.u32()?,
+            version_info: VersionInfo {
+                firmware_version0: r.u32()?,
+                firmware_date0: r.u32()?,
+                firmware_version1: r.u32()?,
+                firmware_date1: r.u32()?,
+                firmware_version2: r.u32()?,
+                firmware_date2: r.u32()?,
+            },
+            ip_addr: ip(&mut r)?,
+            ip_mask: ip(&mut r)?,
+            connected_ip_addr: ip(&mut r)?,
+            mac_addr: r.bytes()?,
+            temperatures: r.array(Reader::f64)?,
+            pressure: r.f64()?,
         })
     }
 

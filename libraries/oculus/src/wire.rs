@@ -63,6 +63,18 @@ impl<'a> Reader<'a> {
     pub(crate) fn f64(&mut self) -> Result<f64, OculusError> {
         Ok(f64::from_le_bytes(self.bytes()?))
     }
+
+    /// `N` values, each read by `read` (e.g. `r.array(Reader::u32)`).
+    pub(crate) fn array<T: Copy + Default, const N: usize>(
+        &mut self,
+        mut read: impl FnMut(&mut Self) -> Result<T, OculusError>,
+    ) -> Result<[T; N], OculusError> {
+        let mut a = [T::default(); N];
+        for v in &mut a {
+            *v = read(self)?;
+        }
+        Ok(a)
+    }
 }
 
 pub(crate) fn put_u8(out: &mut Vec<u8>, v: u8) {

@@ -259,7 +259,7 @@ impl<N: ClockNode> Clock<N> {
     pub fn new(ctx: &RunContext, spec: &ClockSpec, node: N) -> Result<Self, N::Error> {
         let process = spec.spec.process;
         let answers = Answers {
-            acks: Sub::<TickAck>::open(ctx, topic::TICK_ACK)?,
+            acks: Sub::<TickAck>::open_waitable(ctx, topic::TICK_ACK)?,
             events: Sub::<MissionEvent>::open(ctx, topic::EVENTS)?,
             expected: spec.participants.iter().map(|p| *p as u32).collect(),
             joining: BTreeSet::new(),

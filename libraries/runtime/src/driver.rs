@@ -197,7 +197,7 @@ impl Driver {
     ) -> Result<Driver, RuntimeError> {
         Ok(Driver {
             kind: Kind::Lockstep(LockstepState {
-                ticks: Sub::<Tick>::open(ctx, topic::TICK)?,
+                ticks: Sub::<Tick>::open_waitable(ctx, topic::TICK)?,
                 acks: Pub::<TickAck>::open(ctx, topic::TICK_ACK, process)?,
                 process,
                 timeout,

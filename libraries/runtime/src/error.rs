@@ -26,6 +26,19 @@ pub enum RuntimeError {
     Shutdown,
 }
 
+/// `ipc_err` of `"{verb} {topic}"`, formatted only on an error: the hot
+/// paths (every send, notify and receive) allocate nothing when they
+/// succeed (issue 35).
+pub fn ipc_err_on<'a, E: core::fmt::Debug>(
+    verb: &'static str,
+    topic: &'a str,
+) -> impl FnOnce(E) -> RuntimeError + 'a {
+    move |e| RuntimeError::Ipc {
+        what: format!("{verb} {topic}"),
+        detail: format!("{e:?}"),
+    }
+}
+
 /// Formats an iceoryx2 error into [`RuntimeError::Ipc`].
 pub fn ipc_err<E: core::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> RuntimeError {
     let what = what.into();

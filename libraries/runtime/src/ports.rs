@@ -1,10 +1,11 @@
 //! Publishers and subscribers paired with an event service, with deliberate
 //! sizing per topic.
 //!
-//! Every publish is `send` + `notify`; every subscriber owns a listener that a
-//! process blocks on (or attaches to a WaitSet). Nothing busy-polls.
+//! Every publish is `send` + `notify`; a subscriber that a process blocks on
+//! (or attaches to a WaitSet) makes its listener at the first wait, one that
+//! is only drained has none. Nothing busy-polls.
 
-use crate::error::{ipc_err, RuntimeError};
+use crate::error::{ipc_err, ipc_err_on, RuntimeError};
 use crate::mem::{self, MemBus};
 use crate::run::{RunContext, Transport};
 use crate::time::{mono_ns, Mode};
@@ -289,7 +290,7 @@ impl<T: Message> Pub<T> {
         notifier
             .notify()
             .map(|_| ())
-            .map_err(ipc_err(format!("notify {topic}")))
+            .map_err(ipc_err_on("notify", topic))
     }
 }
 
@@ -314,7 +315,7 @@ impl<T: Message + Copy> Pub<T> {
             } => {
                 publisher
                     .send_copy(msg)
-                    .map_err(ipc_err(format!("send {}", self.topic)))?;
+                    .map_err(ipc_err_on("send", &self.topic))?;
                 Self::notify(notifier, &self.topic)?;
             }
             PubBackend::Mem(bus) => {
@@ -357,7 +358,7 @@ impl Pub<SonarFrame> {
             PubBackend::Shm { publisher, .. } => {
                 let mut sample = publisher
                     .loan_uninit()
-                    .map_err(ipc_err(format!("loan {}", self.topic)))?;
+                    .map_err(ipc_err_on("loan", &self.topic))?;
                 // SAFETY: `as_mut_ptr` points to the loaned, properly aligned
                 // shared-memory chunk of one SonarFrame; SonarFrame is plain
                 // old data, so all-zero bytes are a valid value.
@@ -368,9 +369,7 @@ impl Pub<SonarFrame> {
                     Ok(seq) => seq,
                     Err(e) => return Ok(Err(e)),
                 };
-                sample
-                    .send()
-                    .map_err(ipc_err(format!("send {}", self.topic)))?;
+                sample.send().map_err(ipc_err_on("send", &self.topic))?;
                 if let PubBackend::Shm { notifier, .. } = &self.backend {
                     Self::notify(notifier, &self.topic)?;
                 }
@@ -437,10 +436,16 @@ impl<T: Message> Received<T> {
 // As for `PubBackend`: the shared-memory variant is the hot one.
 #[allow(clippy::large_enum_variant)]
 enum SubBackend<T: Message> {
-    /// iceoryx2 shared memory, with a listener on the paired event service.
+    /// iceoryx2 shared memory, with a listener on the paired event service
+    /// made at the first wait: a subscriber that is only drained (at every
+    /// barrier, in lockstep) has none, so a publish does not send it a
+    /// wake-up that nobody reads (every listener costs each notify a
+    /// datagram, and each drain a `recvfrom`).
     Shm {
         subscriber: Subscriber<ipc::Service, T, ()>,
-        listener: Listener<ipc::Service>,
+        listener: std::cell::OnceCell<Listener<ipc::Service>>,
+        /// The paired event service, to make the listener.
+        event: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
     },
     /// A queue on the in-memory bus of a unit test.
     Mem(mem::Queue),
@@ -464,10 +469,10 @@ impl<T: Message> Sub<T> {
                     .subscriber_builder()
                     .create()
                     .map_err(ipc_err(format!("subscriber {topic}")))?;
-                let listener = listener(ctx, topic)?;
                 SubBackend::Shm {
                     subscriber,
-                    listener,
+                    listener: std::cell::OnceCell::new(),
+                    event: event_service(node, ctx, topic)?,
                 }
             }
             Transport::Mem(bus) => SubBackend::Mem(bus.subscribe(topic, qos(topic).buffer)),
@@ -479,12 +484,20 @@ impl<T: Message> Sub<T> {
         })
     }
 
+    /// Opens a subscriber that a process will block on: its listener is
+    /// made now, so no wake-up published after this call is missed.
+    pub fn open_waitable(ctx: &RunContext, topic: &str) -> Result<Self, RuntimeError> {
+        let sub = Self::open(ctx, topic)?;
+        sub.listener()?;
+        Ok(sub)
+    }
+
     /// Next sample, zero-copy (the caller holds it in shared memory).
     pub fn receive(&self) -> Result<Option<Received<T>>, RuntimeError> {
         match &self.backend {
             SubBackend::Shm { subscriber, .. } => Ok(subscriber
                 .receive()
-                .map_err(ipc_err(format!("receive {}", self.topic)))?
+                .map_err(ipc_err_on("receive", &self.topic))?
                 .map(Received::Shm)),
             SubBackend::Mem(q) => {
                 let Some(item) = mem::lock(q).pop_front() else {
@@ -507,11 +520,11 @@ impl<T: Message> Sub<T> {
     /// queued, else after at most 1 ms, since nothing else runs meanwhile.)
     pub fn wait(&self, timeout: Duration) -> Result<(), RuntimeError> {
         match &self.backend {
-            SubBackend::Shm { listener, .. } => match listener.timed_wait(|_| {}, timeout) {
+            SubBackend::Shm { .. } => match self.shm_listener()?.timed_wait(|_| {}, timeout) {
                 Ok(_) => Ok(()),
                 // A signal interrupted the wait: the caller checks the shutdown flag.
                 Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(()),
-                Err(e) => Err(ipc_err(format!("wait {}", self.topic))(e)),
+                Err(e) => Err(ipc_err_on("wait", &self.topic)(e)),
             },
             SubBackend::Mem(q) => {
                 if mem::lock(q).is_empty() {
@@ -522,23 +535,50 @@ impl<T: Message> Sub<T> {
         }
     }
 
-    /// Consumes pending notifications without blocking.
+    /// Consumes pending notifications without blocking (none to consume
+    /// before the first wait: the listener does not exist yet).
     pub fn clear_notifications(&self) -> Result<(), RuntimeError> {
         match &self.backend {
-            SubBackend::Shm { listener, .. } => listener
-                .try_wait(|_| {})
-                .map(|_| ())
-                .map_err(ipc_err(format!("try_wait {}", self.topic))),
+            SubBackend::Shm { listener, .. } => match listener.get() {
+                Some(l) => l
+                    .try_wait(|_| {})
+                    .map(|_| ())
+                    .map_err(ipc_err_on("try_wait", &self.topic)),
+                None => Ok(()),
+            },
             SubBackend::Mem(_) => Ok(()),
         }
     }
 
     /// The listener, to attach to a WaitSet (None on the in-memory bus).
-    pub fn listener(&self) -> Option<&Listener<ipc::Service>> {
+    /// Made at the first call: a wake-up published before it is not seen,
+    /// so take what is queued after attaching and before waiting.
+    pub fn listener(&self) -> Result<Option<&Listener<ipc::Service>>, RuntimeError> {
         match &self.backend {
-            SubBackend::Shm { listener, .. } => Some(listener),
-            SubBackend::Mem(_) => None,
+            SubBackend::Shm { .. } => self.shm_listener().map(Some),
+            SubBackend::Mem(_) => Ok(None),
         }
+    }
+
+    /// The shared-memory listener, made at the first call.
+    fn shm_listener(&self) -> Result<&Listener<ipc::Service>, RuntimeError> {
+        let SubBackend::Shm {
+            listener, event, ..
+        } = &self.backend
+        else {
+            return Err(RuntimeError::Ipc {
+                what: format!("listener {}", self.topic),
+                detail: "not a shared-memory subscriber".into(),
+            });
+        };
+        if let Some(l) = listener.get() {
+            return Ok(l);
+        }
+        let l = event
+            .listener_builder()
+            .create()
+            .map_err(ipc_err(format!("listener {}", self.topic)))?;
+        Ok(listener.get_or_init(|| l))
     }
 
     /// Topic name.

@@ -202,47 +202,63 @@ impl Detector {
         // Each hypothesis on its own (side by side on `detector.threads`),
         // taken in order: the same result for any thread count.
         let threads = self.cfg.threads as usize;
-        let results: Vec<([f64; 2], Detection, f64)> =
-            crate::par::map_in_order(threads, &hyps, |i, &h0| {
-                // The gate around a coarse hypothesis cuts off part of the
-                // returns; refit from the refined centre until it settles.
-                let mut h = h0;
-                let mut det = self.fit_stage(blobs, sonar, Some(h), None);
-                for _ in 0..ACQUIRE_REFITS {
-                    if !det.valid {
-                        break;
-                    }
-                    let moved = (det.center_px[0] - h[0]).hypot(det.center_px[1] - h[1]);
-                    if moved * self.m_per_px < 0.02 {
-                        break;
-                    }
-                    // A refit that fails (its gate lost the returns) keeps the
-                    // last valid fit and the hypothesis it came from.
-                    let next = self.fit_stage(blobs, sonar, Some(det.center_px), None);
-                    if !next.valid {
-                        break;
-                    }
-                    h = det.center_px;
-                    det = next;
+        let evaluate = |i: usize, &h0: &[f64; 2]| -> ([f64; 2], Detection, f64) {
+            // The gate around a coarse hypothesis cuts off part of the
+            // returns; refit from the refined centre until it settles.
+            let mut h = h0;
+            let mut det = self.fit_stage(blobs, sonar, Some(h), None);
+            for _ in 0..ACQUIRE_REFITS {
+                if !det.valid {
+                    break;
                 }
-                let mut score = f64::NEG_INFINITY;
-                if det.valid {
-                    self.check_evidence(canvas, &mut det);
+                let moved = (det.center_px[0] - h[0]).hypot(det.center_px[1] - h[1]);
+                if moved * self.m_per_px < 0.02 {
+                    break;
                 }
-                if det.valid {
-                    // A search peak is free enough already (a circle through
-                    // fish finds posts): its slide must explain one post more
-                    // than the prior's.
-                    let slide_min = if prior.is_some() && i == 0 {
-                        self.cfg.acquire_min_returns
-                    } else {
-                        self.cfg.acquire_min_returns + SEARCH_SLIDE_MARGIN_RETURNS
-                    };
-                    self.count_posts(canvas, blobs, sonar, slide_min, &mut det);
-                    score = det.returns + det.support_deg / 360.0;
+                // A refit that fails (its gate lost the returns) keeps the
+                // last valid fit and the hypothesis it came from.
+                let next = self.fit_stage(blobs, sonar, Some(det.center_px), None);
+                if !next.valid {
+                    break;
                 }
-                (h, det, score)
-            });
+                h = det.center_px;
+                det = next;
+            }
+            let mut score = f64::NEG_INFINITY;
+            if det.valid {
+                self.check_evidence(canvas, &mut det);
+            }
+            if det.valid {
+                // A search peak is free enough already (a circle through
+                // fish finds posts): its slide must explain one post more
+                // than the prior's.
+                let slide_min = if prior.is_some() && i == 0 {
+                    self.cfg.acquire_min_returns
+                } else {
+                    self.cfg.acquire_min_returns + SEARCH_SLIDE_MARGIN_RETURNS
+                };
+                self.count_posts(canvas, blobs, sonar, slide_min, &mut det);
+                score = det.returns + det.support_deg / 360.0;
+            }
+            (h, det, score)
+        };
+        // A track being checked whose own circle already explains
+        // `keep_at` returns is kept whatever the other hypotheses find
+        // (`solid` below), so they are not fitted (issue 35: most of a
+        // check ping's time): the choice below, made over the prior alone,
+        // is the one it makes over all of them.
+        let results: Vec<([f64; 2], Detection, f64)> = match (prior, keep_at) {
+            (Some(_), Some(k)) if !hyps.is_empty() => {
+                let mut results = vec![evaluate(0, &hyps[0])];
+                if !(results[0].1.valid && results[0].2 >= k) {
+                    results.extend(crate::par::map_in_order(threads, &hyps[1..], |i, h| {
+                        evaluate(i + 1, h)
+                    }));
+                }
+                results
+            }
+            _ => crate::par::map_in_order(threads, &hyps, evaluate),
+        };
         let best = results
             .iter()
             .enumerate()
@@ -295,7 +311,7 @@ impl Detector {
             }
             None => det,
         };
-        det.hypotheses = results.len() as u32;
+        det.hypotheses = hyps.len() as u32;
         det.acquire_score = score.max(0.0);
         // The prior (the map, or the track being checked) is evidence of
         // its own: its circle needs only the tracking minimum.

@@ -395,11 +395,11 @@ pub fn attach(run: Option<&str>, duration: Duration, trace: Option<&Path>) -> Re
     };
     shutdown::install();
     let ctx = RunContext::new(&run, "latency", Mode::Lockstep)?;
-    let ticks = Sub::<Tick>::open(&ctx, topic::TICK)?;
+    let ticks = Sub::<Tick>::open_waitable(&ctx, topic::TICK)?;
     let frames = Sub::<SonarFrame>::open(&ctx, topic::SONAR_FRAME)?;
     let meas = Sub::<NetMeasurement>::open(&ctx, topic::NET_MEASUREMENT)?;
     let refs = Sub::<References>::open(&ctx, topic::REFERENCES)?;
-    let force = Sub::<ForceCommand>::open(&ctx, topic::FORCE_COMMAND)?;
+    let force = Sub::<ForceCommand>::open_waitable(&ctx, topic::FORCE_COMMAND)?;
     let health = Sub::<Health>::open(&ctx, topic::HEALTH)?;
     // The mode is told by the first tick's flags (or by no tick in 2 s).
     let mut an: Option<Analyzer> = None;

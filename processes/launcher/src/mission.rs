@@ -261,6 +261,19 @@ fn run_inner(
     // Our ports exist before any child starts, so nothing is missed.
     driver.ready()?;
     let mut children: Vec<Supervised> = Vec::new();
+    // Starts a helper binary of the run by name (`clock`: it owns the run
+    // clock and gets the participants).
+    let start_binary = |name: &str, clock: bool| {
+        let bin = named_binary(name)?;
+        spawn_binary(
+            &bin,
+            clock,
+            run_name,
+            cfg_path,
+            opts.realtime,
+            &participants,
+        )
+    };
     // Plant first: its answer subscriber must exist before the participants
     // announce themselves (the ack service also keeps one sample of history).
     if processes.contains(&ProcessId::Plant) {
@@ -269,14 +282,7 @@ fn run_inner(
             // The simulated vehicle first: its endpoint listens before the
             // bridge connects. It stands in the plant's role (its exit ends
             // the mission).
-            let child = spawn_binary(
-                &named_binary("sitl")?,
-                false,
-                run_name,
-                cfg_path,
-                opts.realtime,
-                &participants,
-            )?;
+            let child = start_binary("sitl", false)?;
             children.push(Supervised::new(ProcessId::Plant, child).labelled("sitl"));
         }
         let child = if vehicle == VehicleKind::Plant {
@@ -288,14 +294,7 @@ fn run_inner(
                 &participants,
             )?
         } else {
-            spawn_binary(
-                &named_binary("bridge")?,
-                true,
-                run_name,
-                cfg_path,
-                opts.realtime,
-                &participants,
-            )?
+            start_binary("bridge", true)?
         };
         let label = if vehicle == VehicleKind::Plant {
             "plant"
@@ -307,14 +306,7 @@ fn run_inner(
     if cfg.sonar.producer.oculus_target() == Some("emu") && processes.contains(&ProcessId::Sonar) {
         // The emulated device before the sonar that connects to it; like a
         // vehicle simulator, its exit ends the mission.
-        let child = spawn_binary(
-            &named_binary("oculus-emu")?,
-            false,
-            run_name,
-            cfg_path,
-            opts.realtime,
-            &participants,
-        )?;
+        let child = start_binary("oculus-emu", false)?;
         children.push(Supervised::new(ProcessId::Plant, child).labelled("oculus-emu"));
     }
     for p in processes.iter().filter(|p| **p != ProcessId::Plant) {
@@ -355,7 +347,7 @@ fn run_inner(
         restart_delay_ns: netinspect_runtime::time::ns(cfg.supervision.restart_delay_s),
     };
     // READY answers of restarted processes (lockstep).
-    let acks = Sub::<TickAck>::open(&ctx, topic::TICK_ACK)?;
+    let acks = Sub::<TickAck>::open_waitable(&ctx, topic::TICK_ACK)?;
     let mut faults = opts.faults.clone();
     let tick_timeout = Duration::from_secs_f64(cfg.supervision.tick_timeout_s);
     let mut now_ns = 0u64;

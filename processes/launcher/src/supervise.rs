@@ -230,6 +230,25 @@ pub(crate) fn on_exit(
     Ok(())
 }
 
+/// Whether a child of this process has exited and is not reaped yet
+/// (`waitid(P_ALL, WEXITED | WNOHANG | WNOWAIT)`: nothing is reaped, so
+/// `Child::try_wait` still sees its status). An error of the call counts
+/// as "yes": the caller then asks every child, as before.
+fn any_child_exited() -> bool {
+    // SAFETY: waitid(2) with a zeroed siginfo_t it fills in; WNOWAIT leaves
+    // the child waitable, so no pid is reaped behind `Child`'s back.
+    unsafe {
+        let mut info: libc::siginfo_t = std::mem::zeroed();
+        let r = libc::waitid(
+            libc::P_ALL,
+            0,
+            &mut info,
+            libc::WEXITED | libc::WNOHANG | libc::WNOWAIT,
+        );
+        r != 0 || info.si_pid() != 0
+    }
+}
+
 /// Reaps crashed children and restarts those whose restart is due.
 pub(crate) fn supervise(
     children: &mut [Supervised],
@@ -238,8 +257,12 @@ pub(crate) fn supervise(
     now_ns: u64,
     sp: &Spawner,
 ) -> Result<()> {
+    // One `waitid` that reaps nothing tells whether any child has exited;
+    // only then is each one asked (issue 35: six `wait4` at every tick
+    // were most of the launcher's system calls).
+    let exited = any_child_exited();
     for c in children.iter_mut() {
-        if c.restart_at_ns.is_some() {
+        if c.restart_at_ns.is_some() || !exited {
             continue;
         }
         let Ok(Some(status)) = c.child.try_wait() else {

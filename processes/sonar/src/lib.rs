@@ -192,7 +192,6 @@ struct Speckle<'a> {
     n_beams: usize,
     gain_sq: f32,
     tvg_power: &'a [f32],
-    gauss: &'a [[f32; 2]],
     lut: &'a [u8],
 }
 
@@ -216,22 +215,59 @@ impl Speckle<'_> {
         self.lut[(p.to_bits() >> 16) as usize]
     }
 
-    /// Four-cell groups from cell `i0` on, one draw per group (and the gain
-    /// of its first cell).
-    fn groups(&self, i0: usize, re: &[f32], im: &[f32], out: &mut [u8], draws: &[u64]) {
-        for (k, (((r4, i4), o4), &r)) in re
+    /// Four-cell groups from cell `i0` on, with each cell's unit normal
+    /// pair `g` (drawn ahead, [`SpeckleDraws`]) and the gain of the group's
+    /// first cell.
+    fn groups(&self, i0: usize, re: &[f32], im: &[f32], out: &mut [u8], g: &[[f32; 2]]) {
+        for (k, (((r4, i4), o4), g4)) in re
             .chunks_exact(4)
             .zip(im.chunks_exact(4))
             .zip(out.chunks_exact_mut(4))
-            .zip(draws)
+            .zip(g.chunks_exact(4))
             .enumerate()
         {
             let g2 = self.gain(i0 + 4 * k);
             for m in 0..4 {
-                let g = self.gauss[((r >> (16 * m)) & 0xFFFF) as usize];
-                o4[m] = self.cell(r4[m], i4[m], g2, g);
+                o4[m] = self.cell(r4[m], i4[m], g2, g4[m]);
             }
         }
+    }
+}
+
+/// The speckle's unit normal pairs of one ping, one per cell: a function of
+/// the seed and the ping number only (their own random stream, drawn in
+/// order: one draw per four cells, its four 16-bit quarters indexing the
+/// Gaussian table, then one draw per cell of the remainder). So they can be
+/// drawn before the ping, off its critical path ([`Simulator::prepare_speckle`],
+/// issue 35), and the frame is the same bytes as when drawn at the ping.
+#[derive(Debug, Default)]
+struct SpeckleDraws {
+    /// The (seed, ping) they were drawn for.
+    key: Option<(u64, u64)>,
+    /// Per cell, range-major.
+    g: Vec<[f32; 2]>,
+}
+
+impl SpeckleDraws {
+    /// Draws the pairs of `(seed, ping_seq)` for `n` cells.
+    fn draw(&mut self, seed: u64, ping_seq: u64, n: usize, gauss: &[[f32; 2]]) {
+        if self.key == Some((seed, ping_seq)) && self.g.len() == n {
+            return;
+        }
+        let mut rng = Rng::new(seed, ping_seq ^ 0x8000_0000_0000_0000);
+        let groups = n / 4;
+        self.g.clear();
+        self.g.reserve(n);
+        for _ in 0..groups {
+            let r = rng.next_u64();
+            for m in 0..4 {
+                self.g.push(gauss[((r >> (16 * m)) & 0xFFFF) as usize]);
+            }
+        }
+        for _ in 0..n % 4 {
+            self.g.push(gauss[(rng.next_u64() >> 48) as usize]);
+        }
+        self.key = Some((seed, ping_seq));
     }
 }
 
@@ -546,8 +582,9 @@ pub struct Simulator {
     /// This ping's echoes, in the order they were drawn; laid into the
     /// field once the rays are traced (`lay_echoes`), in bands of bins.
     echoes: Vec<Echo>,
-    /// The speckle's random draws of one ping, in order (`compress_into`).
-    draws: Vec<u64>,
+    /// The speckle's draws of the next ping to compress (`compress_into`),
+    /// drawn ahead when the caller asks ([`Simulator::prepare_speckle`]).
+    speckle: SpeckleDraws,
     /// Threads of the banded stages (`sonar.render_threads`).
     threads: usize,
     /// Correlated noise and volume reverberation (issue 36's looks).
@@ -839,7 +876,7 @@ impl Simulator {
             field_re: vec![0.0; n_beams * n_bins],
             field_im: vec![0.0; n_beams * n_bins],
             echoes: Vec::new(),
-            draws: Vec::new(),
+            speckle: SpeckleDraws::default(),
             threads: sonar.render_threads.max(1) as usize,
             look: LookNoise::of(sonar, n_beams, n_bins),
             hits: Vec::with_capacity(16),
@@ -981,12 +1018,10 @@ impl Simulator {
     /// the remainder); the cells then in bands of four-cell groups, each on
     /// its own thread: the same bytes for any thread count.
     fn compress_into(&mut self, seed: u64, ping_seq: u64, data: &mut [u8]) {
-        let mut rng = Rng::new(seed, ping_seq ^ 0x8000_0000_0000_0000);
         let n = self.field_re.len();
         let groups = n / 4;
-        let mut draws = std::mem::take(&mut self.draws);
-        draws.clear();
-        draws.extend((0..groups + n % 4).map(|_| rng.next_u64()));
+        let mut speckle = std::mem::take(&mut self.speckle);
+        speckle.draw(seed, ping_seq, n, &self.gauss[..GAUSS_TABLE_LEN]);
         // Issue 36's looks: correlated noise (then no white noise per cell)
         // and volume reverberation, added to the field first, from their own
         // random stream.
@@ -1009,7 +1044,6 @@ impl Simulator {
             n_beams: self.n_beams.max(1),
             gain_sq: self.gain_sq,
             tvg_power: &self.tvg_power,
-            gauss: &self.gauss[..GAUSS_TABLE_LEN],
             lut: &self.grey_lut[..=usize::from(u16::MAX)],
         };
         let out = &mut data[..n];
@@ -1017,28 +1051,44 @@ impl Simulator {
         let (re4, re_rest) = self.field_re.split_at(4 * groups);
         let (im4, im_rest) = self.field_im.split_at(4 * groups);
         let (out4, out_rest) = out.split_at_mut(4 * groups);
+        let (g4, g_rest) = speckle.g.split_at(4 * groups);
         let cells = 4 * band_groups;
         let mut bands = re4
             .chunks(cells)
             .zip(im4.chunks(cells))
             .zip(out4.chunks_mut(cells))
-            .zip(draws[..groups].chunks(band_groups));
+            .zip(g4.chunks(cells));
         let first = bands.next();
         std::thread::scope(|sc| {
-            for (b, (((re, im), o), d)) in bands.enumerate() {
+            for (b, (((re, im), o), g)) in bands.enumerate() {
                 let px = &px;
-                sc.spawn(move || px.groups((b + 1) * cells, re, im, o, d));
+                sc.spawn(move || px.groups((b + 1) * cells, re, im, o, g));
             }
-            if let Some((((re, im), o), d)) = first {
-                px.groups(0, re, im, o, d);
+            if let Some((((re, im), o), g)) = first {
+                px.groups(0, re, im, o, g);
             }
         });
         let rest = 4 * groups;
-        for (k, ((fr, fi), o)) in re_rest.iter().zip(im_rest).zip(out_rest).enumerate() {
-            let g = px.gauss[(draws[groups + k] >> 48) as usize];
-            *o = px.cell(*fr, *fi, px.gain(rest + k), g);
+        for (k, (((fr, fi), o), g)) in re_rest
+            .iter()
+            .zip(im_rest)
+            .zip(out_rest)
+            .zip(g_rest)
+            .enumerate()
+        {
+            *o = px.cell(*fr, *fi, px.gain(rest + k), *g);
         }
-        self.draws = draws;
+        self.speckle = speckle;
+    }
+
+    /// Draws the speckle of ping `ping_seq` now, so that its render does not
+    /// (issue 35: the sonar calls it between pings, while the detector
+    /// works on the last frame). The frame is the same bytes whether this
+    /// was called or not; a render of another ping draws its own.
+    pub fn prepare_speckle(&mut self, seed: u64, ping_seq: u64) {
+        let n = self.field_re.len();
+        self.speckle
+            .draw(seed, ping_seq, n, &self.gauss[..GAUSS_TABLE_LEN]);
     }
 
     /// Traces all rays and fills the complex field (signal only).

@@ -725,6 +725,24 @@ mod tests {
         f
     }
 
+    /// Ping `id` of frame `f`, as a test device sends it.
+    fn ping_message(f: &SonarFrame, id: u32) -> Vec<u8> {
+        crate::oculus_emu::frame_to_ping_message(f, Default::default(), id, 1.0, 0.0, 0.0)
+    }
+
+    /// A test device's data listener on a free local port, and the port.
+    fn device_listener() -> (std::net::TcpListener, u16) {
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = listener.local_addr().unwrap().port();
+        (listener, port)
+    }
+
+    /// A link (T1's settings) to the test device on local `port`.
+    fn link_to(port: u16) -> OculusLink {
+        let cfg = Config::for_scenario("T1", &[]).unwrap();
+        OculusLink::new(&format!("127.0.0.1:{port}"), &cfg).unwrap()
+    }
+
     /// A sonar that pings continuously at 50 Hz while the node fires every
     /// 150 ms: every frame is the ping in flight at its fire or a later one
     /// (never one queued before it), the pings in between are counted
@@ -732,8 +750,7 @@ mod tests {
     #[test]
     fn a_streaming_sonar_gives_the_first_ping_after_each_fire() {
         use std::sync::atomic::AtomicU32;
-        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-        let port = listener.local_addr().unwrap().port();
+        let (listener, port) = device_listener();
         let sent = Arc::new(AtomicU32::new(0));
         let at_fire = Arc::new(AtomicU32::new(0));
         let (sent2, at_fire2) = (sent.clone(), at_fire.clone());
@@ -749,14 +766,7 @@ mod tests {
                     Ok(_) => at_fire2.store(id - 1, Ordering::SeqCst),
                     Err(_) => {}
                 }
-                let msg = crate::oculus_emu::frame_to_ping_message(
-                    &f,
-                    Default::default(),
-                    id,
-                    1.0,
-                    0.0,
-                    0.0,
-                );
+                let msg = ping_message(&f, id);
                 if s.write_all(&msg).is_err() {
                     break;
                 }
@@ -764,8 +774,7 @@ mod tests {
                 std::thread::sleep(Duration::from_millis(20));
             }
         });
-        let cfg = Config::for_scenario("T1", &[]).unwrap();
-        let mut link = OculusLink::new(&format!("127.0.0.1:{port}"), &cfg).unwrap();
+        let mut link = link_to(port);
         let mut out = SonarFrame::new_boxed();
         let mut ids = Vec::new();
         for _ in 0..5 {
@@ -792,8 +801,7 @@ mod tests {
     /// loses nothing.
     #[test]
     fn a_link_closed_between_pings_costs_no_ping() {
-        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-        let port = listener.local_addr().unwrap().port();
+        let (listener, port) = device_listener();
         let server = std::thread::spawn(move || {
             let f = tiny_frame();
             for id in [1u32, 2] {
@@ -801,20 +809,12 @@ mod tests {
                 let (mut s, _) = listener.accept().unwrap();
                 let mut buf = [0u8; 256];
                 let _ = s.read(&mut buf).unwrap();
-                let msg = crate::oculus_emu::frame_to_ping_message(
-                    &f,
-                    Default::default(),
-                    id,
-                    1.0,
-                    0.0,
-                    0.0,
-                );
+                let msg = ping_message(&f, id);
                 s.write_all(&msg).unwrap();
                 s.shutdown(std::net::Shutdown::Both).unwrap();
             }
         });
-        let cfg = Config::for_scenario("T1", &[]).unwrap();
-        let mut link = OculusLink::new(&format!("127.0.0.1:{port}"), &cfg).unwrap();
+        let mut link = link_to(port);
         let mut out = SonarFrame::new_boxed();
         assert_eq!(link.ping_into(&FrameMeta::default(), &mut out).unwrap(), 1);
         // Let the reader see the close before the next ping.

@@ -60,6 +60,10 @@ pub struct SonarNode {
     oculus: Option<crate::oculus::OculusLink>,
     vertical_fov_rad: f64,
     ping_seq: u64,
+    /// The simulator rendered a ping: draw the next one's speckle at the
+    /// next activation (lockstep: the tick after the ping, while the
+    /// detector works on the frame; issue 35).
+    speckle_due: bool,
     last_error: Option<String>,
     faults: SensorFaultPlan,
     /// Run-clock origin of the fault times (realtime: `faults.origin_mono_ns`).
@@ -129,6 +133,7 @@ impl SonarNode {
             oculus,
             vertical_fov_rad: cfg.sonar.vertical_fov_deg.to_radians(),
             ping_seq: 0,
+            speckle_due: false,
             last_error: None,
             faults: SensorFaultPlan::new(cfg, origin_ns),
             fault_origin_ns: origin_ns,
@@ -147,6 +152,9 @@ impl PeriodicNode for SonarNode {
     fn observe(&mut self, act: &Activation) -> Result<(), Self::Error> {
         self.gt.update(act.now_ns)?;
         self.nav.update(act.now_ns)?;
+        if std::mem::take(&mut self.speckle_due) {
+            self.sim.prepare_speckle(self.seed, self.ping_seq);
+        }
         Ok(())
     }
 
@@ -222,6 +230,7 @@ impl PeriodicNode for SonarNode {
                     self.report_faults(now, seq, if sent { fault } else { None })?;
                 }
                 self.ping_seq += 1;
+                self.speckle_due = true;
                 self.last_error = None;
             }
             // A pose the simulator cannot render (above the surface, inside
