@@ -3,8 +3,8 @@
 //! from PyPI. Nothing else in the stack changes between them.
 
 use crate::{
-    csv_rows, metrics_of, mission, run_and_dir, run_name, spawned, stderr_of_failed, succeeded,
-    text, tmp_dir, TmpDir,
+    csv_rows, metrics_of, mission, mission_named, run_and_dir, spawned, stderr_of_failed,
+    succeeded, text, tmp_dir, TmpDir,
 };
 use std::path::Path;
 use std::process::Stdio;
@@ -12,14 +12,7 @@ use std::time::{Duration, Instant};
 
 /// Runs the 20 s smoke mission with the simulated sonar; returns its folder.
 fn reference_run(name: &str) -> TmpDir {
-    let out = tmp_dir(name);
-    succeeded(&mut mission(
-        "smoke",
-        &["--quiet", "--json"],
-        &run_name(name),
-        &out,
-    ));
-    out
+    mission_named("smoke", &["--quiet", "--json"], name).1
 }
 
 /// measurements.csv rows as columns by name.
@@ -33,15 +26,13 @@ fn measurements(dir: &Path) -> Vec<std::collections::BTreeMap<String, String>> {
 #[test]
 fn replay_reproduces_the_original_measurements_exactly() {
     let a = reference_run("replay-src");
-    let b = tmp_dir("replay-dst");
     let rec = a.join("recording.mcap");
     let replay = format!("replay:{}", rec.display());
-    let o = succeeded(&mut mission(
+    let (o, b) = mission_named(
         "smoke",
         &["--quiet", "--json", "--sonar", &replay],
-        &run_name("replay-dst"),
-        &b,
-    ));
+        "replay-dst",
+    );
     assert!(text(&o).contains("replaying the frames of"), "{}", text(&o));
     let ma = std::fs::read_to_string(a.join("measurements.csv")).unwrap();
     let mb = std::fs::read_to_string(b.join("measurements.csv")).unwrap();
@@ -209,8 +200,7 @@ fn python_producer_frames_give_the_rust_producer_measurements() {
 /// row, and so the same trajectory (the same golden hash).
 #[test]
 fn t1_through_the_oculus_protocol_meets_the_thesis_and_its_log_replays() {
-    let live = tmp_dir("oculus-live");
-    let o = succeeded(&mut mission(
+    let (o, live) = mission_named(
         "T1",
         &[
             "--json",
@@ -219,20 +209,17 @@ fn t1_through_the_oculus_protocol_meets_the_thesis_and_its_log_replays() {
             "--set",
             "sonar.oculus_log=true",
         ],
-        &run_name("oculus-live"),
-        &live,
-    ));
+        "oculus-live",
+    );
     crate::golden::assert_ground_truth("T1@oculus", &live);
     crate::missions::check_metrics("T1", &metrics_of(&o));
 
     let log = live.join("sonar.oculus");
-    let replayed = tmp_dir("oculus-replay");
-    let o = succeeded(&mut mission(
+    let (o, replayed) = mission_named(
         "T1",
         &["--json", "--sonar", &format!("replay:{}", log.display())],
-        &run_name("oculus-replay"),
-        &replayed,
-    ));
+        "oculus-replay",
+    );
     let t = text(&o);
     assert!(t.contains("replaying the pings of the Oculus log"), "{t}");
     let (a, b) = (measurements(&live), measurements(&replayed));
@@ -247,9 +234,8 @@ fn t1_through_the_oculus_protocol_meets_the_thesis_and_its_log_replays() {
 /// The smoke mission through the Oculus emulator with one `--set`: its
 /// output and folder.
 fn emulated_smoke(name: &str, set: &str) -> (std::process::Output, TmpDir) {
-    let (run, out) = run_and_dir(name);
     let args = ["--quiet", "--json", "--sonar", "oculus:emu", "--set", set];
-    (succeeded(&mut mission("smoke", &args, &run, &out)), out)
+    mission_named("smoke", &args, name)
 }
 
 /// A sonar log as a user hands it over (the smoke mission's own Oculus
@@ -279,14 +265,12 @@ fn an_oculus_log_converts_to_an_mcap_that_foxglove_opens_and_the_stack_replays()
     assert!(v["valid"].as_u64().unwrap() * 10 >= pings * 8, "{v}");
     crate::stack::python_tool("check_foxglove.py", &converted);
 
-    let (run, replayed) = run_and_dir("oculus-mcap-replay");
     let replay = format!("replay:{}", converted.display());
-    succeeded(&mut mission(
+    let (_, replayed) = mission_named(
         "smoke",
         &["--quiet", "--json", "--sonar", &replay],
-        &run,
-        &replayed,
-    ));
+        "oculus-mcap-replay",
+    );
     assert!(!measurements(&replayed).is_empty());
 
     let bytes = std::fs::read(&log).unwrap();
@@ -323,7 +307,6 @@ fn an_oculus_log_converts_to_an_mcap_that_foxglove_opens_and_the_stack_replays()
 #[test]
 fn oculus_link_faults_cost_at_most_the_faulted_ping() {
     let run_with = |name: &str, fault: Option<&str>| {
-        let (run, out) = run_and_dir(name);
         let mut args = vec!["--quiet", "--json", "--sonar", "oculus:emu"];
         let sets;
         if let Some(f) = fault {
@@ -337,7 +320,7 @@ fn oculus_link_faults_cost_at_most_the_faulted_ping() {
                 args.extend(["--set", s.as_str()]);
             }
         }
-        let o = succeeded(&mut mission("smoke", &args, &run, &out));
+        let (o, out) = mission_named("smoke", &args, name);
         let gt = std::fs::read(out.join("ground_truth.csv")).unwrap();
         (o, out, gt)
     };

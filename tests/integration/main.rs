@@ -125,6 +125,13 @@ pub fn mission(scenario: &str, args: &[&str], run: &str, out: &Path) -> Command 
     c
 }
 
+/// [`mission`] as a run and into a fresh output folder both named after
+/// `name` ([`run_and_dir`]), which must succeed: its output and the folder.
+pub fn mission_named(scenario: &str, args: &[&str], name: &str) -> (Output, TmpDir) {
+    let (run, out) = run_and_dir(name);
+    (succeeded(&mut mission(scenario, args, &run, &out)), out)
+}
+
 /// Starts `cmd` in the background, its stdout piped and its stderr to `stderr`.
 pub fn spawned(cmd: &mut Command, stderr: Stdio) -> Child {
     cmd.stdout(Stdio::piped()).stderr(stderr).spawn().unwrap()

@@ -1,8 +1,8 @@
 //! The whole stack as separate processes exchanging real messages.
 
 use crate::{
-    csv_rows, metrics_of, mission, netinspect, run_and_dir, run_name, spawned, succeeded, text,
-    tmp_dir,
+    csv_rows, metrics_of, mission, mission_named, netinspect, run_and_dir, run_name, spawned,
+    succeeded, text, tmp_dir,
 };
 use netinspect_launcher::latency::LatencySummary;
 use netinspect_launcher::metrics::Metrics;
@@ -182,8 +182,7 @@ fn lockstep_is_deterministic_under_load() {
 /// and completes.
 #[test]
 fn steps_scenario_completes() {
-    let out = tmp_dir("steps");
-    succeeded(&mut mission("steps", &["--json"], &run_name("steps"), &out));
+    let (_, out) = mission_named("steps", &["--json"], "steps");
     // The surge reference steps away from zero and the vehicle follows.
     let max_u = csv_rows(&out.join("series.csv"))
         .iter()
@@ -250,8 +249,7 @@ fn rate_separation_violation_is_reported_and_holds() {
 /// the vehicle stays where it started (guidance never leaves Detect).
 #[test]
 fn external_sonar_without_producer_holds() {
-    let out = tmp_dir("ext");
-    let o = succeeded(&mut mission(
+    let (o, _out) = mission_named(
         "smoke",
         &[
             "--sonar",
@@ -263,9 +261,8 @@ fn external_sonar_without_producer_holds() {
             "--set",
             "sonar.external_wait_s=0",
         ],
-        &run_name("ext"),
-        &out,
-    ));
+        "ext",
+    );
     assert!(text(&o).contains("waiting for SonarFrame"), "{}", text(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(pids_of(&v).len(), 4, "{v}");

@@ -6,7 +6,7 @@
 
 use crate::missions::{check_metrics, run_args};
 use crate::python::python;
-use crate::{metrics_of, mission, netinspect, run_name, text, tmp_dir};
+use crate::{metrics_of, mission, netinspect, run_name, succeeded, text, tmp_dir, TmpDir};
 use netinspect_launcher::metrics::Metrics;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -39,6 +39,13 @@ fn vehicle_events(v: &Metrics) -> Vec<(f64, f64, String)> {
         .collect()
 }
 
+/// The first of the `vehicle` events `ev` into the state `state`.
+fn first_in(ev: &[(f64, f64, String)], state: f64) -> &(f64, f64, String) {
+    ev.iter()
+        .find(|e| e.1 == state)
+        .unwrap_or_else(|| panic!("{ev:?}"))
+}
+
 /// `mission` flown against the simulator: `scenario` with `--vehicle sitl`
 /// and `flags`, as run `name` into `out`.
 fn on_sitl(scenario: &str, flags: &[&str], name: &str, out: &Path) -> Command {
@@ -49,11 +56,15 @@ fn on_sitl(scenario: &str, flags: &[&str], name: &str, out: &Path) -> Command {
     mission(scenario, &args, &run_name(name), out)
 }
 
-/// Runs `cmd` and checks that it succeeded.
-fn succeeded(cmd: &mut Command) -> Output {
-    let o = cmd.output().unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    o
+/// [`on_sitl`] with `--set` for each of `sets`, as run `name` into a fresh
+/// folder of that name, which must succeed: its output and the folder.
+fn flown(scenario: &str, flags: &[&str], name: &str, sets: &[&str]) -> (Output, TmpDir) {
+    let out = tmp_dir(name);
+    let mut c = on_sitl(scenario, flags, name, &out);
+    for s in sets {
+        c.args(["--set", s]);
+    }
+    (succeeded(&mut c), out)
 }
 
 fn stop(mut c: Child) {
@@ -158,10 +169,7 @@ fn pymavlink_checks_the_wire_and_the_pilots_takeover_wins() {
     );
     // The second autopilot's "disarmed" did not make the bridge yield.
     assert_eq!(ev.iter().filter(|e| e.1 == 2.0).count(), 1, "{ev:?}");
-    let yielded = ev
-        .iter()
-        .find(|e| e.1 == 2.0)
-        .unwrap_or_else(|| panic!("{ev:?}"));
+    let yielded = first_in(&ev, 2.0);
     assert!((39.85..=40.05).contains(&yielded.0), "{ev:?}");
     assert!(yielded.2.contains("another source"), "{ev:?}");
 }
@@ -207,11 +215,14 @@ fn t1_through_mavproxy_is_the_same_run() {
 /// steady-state distance error within 0.05 m, more than 1 m from every post.
 #[test]
 fn a_lossy_slow_link_still_flies_the_lap() {
-    let out = tmp_dir("lossy");
-    let o = succeeded(
-        on_sitl("T1", &["--json"], "lossy", &out)
-            .args(["--set", "autopilot.sitl_loss_share=0.1"])
-            .args(["--set", "autopilot.sitl_latency_s=0.05"]),
+    let (o, _out) = flown(
+        "T1",
+        &["--json"],
+        "lossy",
+        &[
+            "autopilot.sitl_loss_share=0.1",
+            "autopilot.sitl_latency_s=0.05",
+        ],
     );
     let v = metrics_of(&o);
     assert!(v.laps_completed >= 1, "{v:?}");
@@ -228,15 +239,15 @@ fn a_lossy_slow_link_still_flies_the_lap() {
 /// reports the lost link and holds, then flies on: the lap is completed.
 #[test]
 fn a_cut_link_goes_neutral_holds_and_resumes() {
-    let out = tmp_dir("cut");
-    let o = succeeded(
-        on_sitl("T1", &["--json"], "cut", &out)
-            .args(["--set", "autopilot.sitl_cut_at_s=60"])
-            .args(["--set", "autopilot.sitl_cut_for_s=3"])
-            .args([
-                "--set",
-                "autopilot.sitl_params=[\"JS_GAIN_DEFAULT=1\",\"FS_PILOT_TIMEOUT=0.5\",\"FS_PILOT_INPUT=1\"]",
-            ]),
+    let (o, _out) = flown(
+        "T1",
+        &["--json"],
+        "cut",
+        &[
+            "autopilot.sitl_cut_at_s=60",
+            "autopilot.sitl_cut_for_s=3",
+            "autopilot.sitl_params=[\"JS_GAIN_DEFAULT=1\",\"FS_PILOT_TIMEOUT=0.5\",\"FS_PILOT_INPUT=1\"]",
+        ],
     );
     let stderr = String::from_utf8_lossy(&o.stderr);
     let neutral_s: f64 = stderr
@@ -247,10 +258,7 @@ fn a_cut_link_goes_neutral_holds_and_resumes() {
     assert!(neutral_s <= 0.5, "neutral {neutral_s} s after the cut");
     let v = metrics_of(&o);
     let ev = vehicle_events(&v);
-    let lost = ev
-        .iter()
-        .find(|e| e.1 == 3.0)
-        .unwrap_or_else(|| panic!("{ev:?}"));
+    let lost = first_in(&ev, 3.0);
     assert!((60.0..=60.7).contains(&lost.0), "{ev:?}");
     let back = ev
         .iter()
@@ -359,13 +367,7 @@ fn vehicle_check_reports_and_refuses_with_the_reason() {
 /// MANUAL_CONTROL all along (no lost link).
 #[test]
 fn realtime_through_the_simulator() {
-    let out = tmp_dir("rt-sitl");
-    let o = succeeded(&mut on_sitl(
-        "smoke",
-        &["--realtime", "--json"],
-        "rt-sitl",
-        &out,
-    ));
+    let (o, _out) = flown("smoke", &["--realtime", "--json"], "rt-sitl", &[]);
     let v = metrics_of(&o);
     assert!(v.detections_total >= 20, "{v:?}");
     assert_eq!(v.detections_total, v.detections_valid, "{v:?}");
@@ -392,19 +394,19 @@ fn realtime_through_the_simulator() {
 /// later.
 #[test]
 fn a_leak_ends_the_flight_at_the_surface() {
-    let out = tmp_dir("leak");
-    let o = succeeded(
-        on_sitl("T1", &["--json"], "leak", &out)
-            .args(["--set", "autopilot.sitl_leak_at_s=60"])
-            .args(["--set", "autopilot.abort_action=\"surface\""])
-            .args(["--set", "mission.max_duration_s=80"]),
+    let (o, out) = flown(
+        "T1",
+        &["--json"],
+        "leak",
+        &[
+            "autopilot.sitl_leak_at_s=60",
+            "autopilot.abort_action=\"surface\"",
+            "mission.max_duration_s=80",
+        ],
     );
     let v = metrics_of(&o);
     let ev = vehicle_events(&v);
-    let abort = ev
-        .iter()
-        .find(|e| e.1 == 4.0)
-        .unwrap_or_else(|| panic!("{ev:?}"));
+    let abort = first_in(&ev, 4.0);
     assert!((60.0..=60.2).contains(&abort.0), "{ev:?}");
     assert!(
         abort.2.contains("leak") && abort.2.contains("SURFACE"),
@@ -425,11 +427,14 @@ fn a_leak_ends_the_flight_at_the_surface() {
 /// engages at the next heartbeat.
 #[test]
 fn the_bridge_arms_only_when_told_and_confirmed() {
-    let out = tmp_dir("noarm");
-    let o = succeeded(
-        on_sitl("smoke", &["--json"], "noarm", &out)
-            .args(["--set", "autopilot.sitl_pilot_arms=false"])
-            .args(["--set", "mission.max_duration_s=5"]),
+    let (o, out) = flown(
+        "smoke",
+        &["--json"],
+        "noarm",
+        &[
+            "autopilot.sitl_pilot_arms=false",
+            "mission.max_duration_s=5",
+        ],
     );
     let ev = vehicle_events(&metrics_of(&o));
     assert!(ev.is_empty(), "nobody armed, nothing engaged: {ev:?}");
@@ -447,16 +452,14 @@ fn the_bridge_arms_only_when_told_and_confirmed() {
         text(&o)
     );
 
-    let out = tmp_dir("arm");
-    let o = succeeded(
-        on_sitl("smoke", &["--arm", "--yes", "--json"], "arm", &out)
-            .args(["--set", "autopilot.sitl_pilot_arms=false"]),
+    let (o, _out) = flown(
+        "smoke",
+        &["--arm", "--yes", "--json"],
+        "arm",
+        &["autopilot.sitl_pilot_arms=false"],
     );
     let ev = vehicle_events(&metrics_of(&o));
     assert!(ev.first().is_some_and(|e| e.2.contains("--arm")), "{ev:?}");
-    let engaged = ev
-        .iter()
-        .find(|e| e.1 == 1.0)
-        .unwrap_or_else(|| panic!("{ev:?}"));
+    let engaged = first_in(&ev, 1.0);
     assert!(engaged.0 <= 1.1, "{ev:?}");
 }

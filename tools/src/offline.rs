@@ -774,6 +774,23 @@ mod tests {
         .unwrap()
     }
 
+    /// Checks `detect`'s rows of the log `file`: row k is FILE#(`first` + k)
+    /// and valid, its distance `want_m` ± `tol_m`.
+    fn assert_valid_at(rows: &[Value], file: &str, first: usize, want_m: f64, tol_m: f64) {
+        for (k, r) in rows.iter().enumerate() {
+            assert!(
+                r["file"]
+                    .as_str()
+                    .unwrap()
+                    .ends_with(&format!("{file}#{}", first + k)),
+                "{r}"
+            );
+            assert_eq!(r["valid"], true, "{r}");
+            let d = r["distance_from_vehicle_m"].as_f64().unwrap();
+            assert!((d - want_m).abs() < tol_m, "{d}");
+        }
+    }
+
     /// Issue 33 item 4: `detect` reads an Oculus log's pings as one
     /// sequence (each named FILE#PING_ID); a log cut short names the file
     /// and how far it got; a file that is not a log says so.
@@ -785,18 +802,7 @@ mod tests {
         let (cfg, want_m) = oculus_log(&log, 4);
         let rows = detect_log(&cfg, &log);
         assert_eq!(rows.len(), 4);
-        for (k, r) in rows.iter().enumerate() {
-            assert!(
-                r["file"]
-                    .as_str()
-                    .unwrap()
-                    .ends_with(&format!("pass.oculus#{}", 100 + k)),
-                "{r}"
-            );
-            assert_eq!(r["valid"], true, "{r}");
-            let d = r["distance_from_vehicle_m"].as_f64().unwrap();
-            assert!((d - want_m).abs() < 0.3, "{d}");
-        }
+        assert_valid_at(&rows, "pass.oculus", 100, want_m, 0.3);
         let bytes = std::fs::read(&log).unwrap();
         let cut = dir.join("cut.oculus");
         std::fs::write(&cut, &bytes[..bytes.len() - 1000]).unwrap();
@@ -860,18 +866,7 @@ mod tests {
         w.into_inner().unwrap();
         let rows = detect_log(&cfg, &path);
         assert_eq!(rows.len(), 3);
-        for (k, r) in rows.iter().enumerate() {
-            assert!(
-                r["file"]
-                    .as_str()
-                    .unwrap()
-                    .ends_with(&format!("pass.aris#{k}")),
-                "{r}"
-            );
-            assert_eq!(r["valid"], true, "{r}");
-            let d = r["distance_from_vehicle_m"].as_f64().unwrap();
-            assert!((d - want_m).abs() < 0.05, "{d}");
-        }
+        assert_valid_at(&rows, "pass.aris", 0, want_m, 0.05);
         std::fs::remove_dir_all(&dir).ok();
     }
 }

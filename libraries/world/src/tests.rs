@@ -95,6 +95,19 @@ fn the_cylinder_cone_net_is_a_wall_then_a_cone() {
     assert!((hits[0].z - 17.5).abs() < 1e-9, "{:?}", hits[0]);
 }
 
+/// The share of 20 000 points on the net (radius 6.15 m, bearings 0 to
+/// 6 rad, depths 0 to 7 m) whose texture weight passes `keep`.
+fn share_of_net(st: &Structure, keep: impl Fn(f64) -> bool) -> f64 {
+    let n = 20_000;
+    (0..n)
+        .filter(|i| {
+            let a = *i as f64 * 0.0003;
+            keep(st.texture_weight(6.15 * a.cos(), 6.15 * a.sin(), (i % 89) as f64 * 0.08))
+        })
+        .count() as f64
+        / n as f64
+}
+
 #[test]
 fn texture_keeps_the_mean_power_and_fouling_its_share() {
     let mut c = cfg();
@@ -112,14 +125,7 @@ fn texture_keeps_the_mean_power_and_fouling_its_share() {
     assert!((mean - 1.0).abs() < 0.05, "{mean}");
     c.pen.mesh_size_m = 0.0;
     c.pen.fouling_share = 0.25;
-    let st = Structure::from_config(&c);
-    let fouled = (0..n)
-        .filter(|i| {
-            let a = *i as f64 * 0.0003;
-            st.texture_weight(6.15 * a.cos(), 6.15 * a.sin(), (i % 89) as f64 * 0.08) > 2.5
-        })
-        .count() as f64
-        / n as f64;
+    let fouled = share_of_net(&Structure::from_config(&c), |w| w > 2.5);
     assert!((0.1..0.45).contains(&fouled), "{fouled}");
 }
 
@@ -153,15 +159,7 @@ fn a_dim_stretch_and_holes_are_where_they_are_configured() {
     }
     let mut c = cfg();
     c.pen.hole_share = 0.2;
-    let st = Structure::from_config(&c);
-    let n = 20_000;
-    let torn = (0..n)
-        .filter(|i| {
-            let a = *i as f64 * 0.0003;
-            st.texture_weight(6.15 * a.cos(), 6.15 * a.sin(), (i % 89) as f64 * 0.08) == 0.0
-        })
-        .count() as f64
-        / n as f64;
+    let torn = share_of_net(&Structure::from_config(&c), |w| w == 0.0);
     assert!((0.1..0.3).contains(&torn), "{torn}");
 }
 

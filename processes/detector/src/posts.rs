@@ -121,7 +121,14 @@ impl Detector {
         slide_min: f64,
         det: &mut Detection,
     ) {
-        self.count_post_blobs(canvas, blobs, sonar, slide_min, det);
+        let (returns, visible) = self.lattice_on(Some(canvas), blobs, det.center_px);
+        (det.returns, det.sites_visible) = (returns, visible);
+        if let Some((q, counted)) =
+            self.best_slide(canvas, blobs, sonar, slide_min, det.center_px, returns)
+        {
+            self.place_center(det, blobs, sonar, q);
+            (det.returns, det.sites_visible) = counted;
+        }
         // The lattice's sites the threshold missed, by the water around
         // each (evidence::local_returns): counted after the slide, which
         // compares blobs with blobs.
@@ -141,26 +148,27 @@ impl Detector {
         }
     }
 
-    /// [`Self::count_posts`] from the blobs alone.
-    fn count_post_blobs(
+    /// The slide of [`Self::count_posts`], from the blobs alone: the centre
+    /// on the line of sight through `c` (whose lattice explains `returns`
+    /// posts) and its lattice's count, if a slide explains more than
+    /// `returns` and at least `slide_min` posts.
+    fn best_slide(
         &self,
         canvas: &GrayCanvas,
         blobs: &[Blob],
         sonar: [f64; 2],
         slide_min: f64,
-        det: &mut Detection,
-    ) {
-        let (returns, visible) = self.lattice_on(Some(canvas), blobs, det.center_px);
-        (det.returns, det.sites_visible) = (returns, visible);
+        c: [f64; 2],
+        returns: f64,
+    ) -> Option<([f64; 2], (f64, u32))> {
         let step_m = self.cfg.evidence_band_m / 3.0;
         if !slide_min.is_finite()
             || self.post_step_rad <= 0.0
             || self.cfg.lattice_search_m <= 0.0
             || step_m <= 0.0
         {
-            return;
+            return None;
         }
-        let c = det.center_px;
         let k_max = (self.cfg.lattice_search_m / step_m).floor() as i32;
         let at = |k: f64| self.along_sight(c, sonar, k * step_m / self.m_per_px);
         // Only blobs with a pixel within the band plus the slide of the
@@ -182,18 +190,15 @@ impl Detector {
         let best = counts.iter().map(|c| c.1).fold(returns, f64::max);
         // A slide is a small search: it must meet the search's standard.
         if best <= returns || best < slide_min {
-            return;
+            return None;
         }
         // The middle of the run of best slides nearest to none: the posts'
         // band is as wide as the run, its centre the circle through them.
-        let Some(k0) = counts
+        let k0 = counts
             .iter()
             .filter(|c| c.1 == best)
             .min_by_key(|c| c.0.abs())
-            .map(|c| c.0)
-        else {
-            return;
-        };
+            .map(|c| c.0)?;
         let in_run = |k: i32| counts.iter().any(|c| c.0 == k && c.1 == best);
         let (mut lo, mut hi) = (k0, k0);
         while in_run(lo - 1) {
@@ -208,7 +213,6 @@ impl Detector {
             q = at(f64::from(k0));
             counted = self.lattice_on(Some(canvas), &near, q);
         }
-        self.place_center(det, blobs, sonar, q);
-        (det.returns, det.sites_visible) = counted;
+        Some((q, counted))
     }
 }

@@ -442,6 +442,27 @@ fn draw_near_band(
     }
 }
 
+/// Posts of radius `radius_px` on the posts' circle (centre `truth`,
+/// radius `r` px), `k` post spacings (τ / 20) from the one nearest the
+/// sonar for each `k` of `ks`.
+fn draw_posts_at(
+    img: &mut GrayCanvas,
+    truth: [f64; 2],
+    r: f64,
+    ks: impl IntoIterator<Item = i32>,
+    radius_px: f64,
+) {
+    for k in ks {
+        let a = std::f64::consts::FRAC_PI_2 + f64::from(k) * std::f64::consts::TAU / 20.0;
+        synth::draw_disk(
+            img,
+            [truth[0] + r * a.cos(), truth[1] + r * a.sin()],
+            radius_px,
+            255,
+        );
+    }
+}
+
 /// Net: fragments of an arc 10 px (0.25 m) inside the posts' circle
 /// (centre `truth`, radius `r` px), on the near side.
 fn draw_net_arc(img: &mut GrayCanvas, truth: [f64; 2], r: f64) {
@@ -467,15 +488,7 @@ fn pole_in_front_of_an_arc_is_detected_and_centre_adjusted() {
     let pole = [truth[0], truth[1] + r];
     synth::draw_disk(&mut img, pole, 7.0, 255);
     // Neighbouring posts (further poles) at the post spacing.
-    for s in [-1.0f64, 1.0] {
-        let a = std::f64::consts::FRAC_PI_2 + s * std::f64::consts::TAU / 20.0;
-        synth::draw_disk(
-            &mut img,
-            [truth[0] + r * a.cos(), truth[1] + r * a.sin()],
-            7.0,
-            255,
-        );
-    }
+    draw_posts_at(&mut img, truth, r, [-1, 1], 7.0);
     draw_net_arc(&mut img, truth, r);
     let axis = axis_of(truth, m);
     let (det, dump) = d.process_canvas_with_dump(&img, Some([axis[0] + 5.0, axis[1] - 5.0]));
@@ -515,15 +528,7 @@ fn pole_in_front_of_an_arc_is_detected_and_centre_adjusted() {
 fn a_fish_in_front_of_the_pole_is_not_taken_for_it() {
     let draw = |truth: [f64; 2], r: f64, m: f64| {
         let mut img = GrayCanvas::thesis();
-        for k in -2..=2 {
-            let a = std::f64::consts::FRAC_PI_2 + f64::from(k) * std::f64::consts::TAU / 20.0;
-            synth::draw_disk(
-                &mut img,
-                [truth[0] + r * a.cos(), truth[1] + r * a.sin()],
-                7.0,
-                255,
-            );
-        }
+        draw_posts_at(&mut img, truth, r, -2..=2, 7.0);
         draw_net_arc(&mut img, truth, r);
         // A fish the size of a post, 0.8 m in front of the nearest one.
         let fish = [truth[0], truth[1] + r + 0.8 / m];
@@ -560,16 +565,7 @@ fn a_circle_that_explains_few_of_the_posts_in_view_is_not_a_cage() {
     let (mut d, r, _, truth, _) = blank_scene(9.0);
     let mut img = GrayCanvas::thesis();
     img.fill(30);
-    let step = std::f64::consts::TAU / 20.0;
-    for k in -1..=1 {
-        let a = std::f64::consts::FRAC_PI_2 + f64::from(k) * step;
-        synth::draw_disk(
-            &mut img,
-            [truth[0] + r * a.cos(), truth[1] + r * a.sin()],
-            4.0,
-            255,
-        );
-    }
+    draw_posts_at(&mut img, truth, r, -1..=1, 4.0);
     let det = d.process_canvas(&img, Some(truth));
     assert_invalid(&det, invalid_reason::NO_SUPPORT);
     assert_eq!(det.returns, 3.0, "{det:?}");

@@ -10,20 +10,15 @@ use netinspect_config::{Config, SonarProducer};
 use netinspect_runtime::args::ProcessArgs;
 use netinspect_runtime::ports::{Latest, Pub, Sub};
 use netinspect_runtime::time::ns;
-use netinspect_runtime::{ClockNode, ClockSpec, LoopMonitor, RunContext, RunInstant, RuntimeError};
+use netinspect_runtime::{ClockNode, ClockSpec, LoopMonitor, NodeError, RunContext, RunInstant};
 use rand::SeedableRng;
 use shared_types::*;
 
-/// Errors of the plant process.
-#[derive(Debug, thiserror::Error)]
-pub enum PlantProcessError {
-    /// Runtime / IPC failure (a participant that did not answer included).
-    #[error(transparent)]
-    Runtime(#[from] RuntimeError),
-    /// Model failure.
-    #[error(transparent)]
-    Plant(#[from] PlantError),
-}
+/// Errors of the plant process: the runtime's (a participant that did not
+/// answer included) or the model's.
+pub type PlantProcessError = NodeError<PlantError>;
+
+netinspect_runtime::node_error_from!(PlantError);
 
 /// The vehicle model as the run clock's node.
 pub struct PlantNode {

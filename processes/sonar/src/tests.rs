@@ -24,6 +24,24 @@ fn frame(s: &mut Simulator, p: &SonarPose, seed: u64, ping_seq: u64) -> Box<Sona
     f
 }
 
+/// A ping `time_s` into the mission, the vehicle swaying at 0.2 m/s
+/// through the water, the pen's structure rendered.
+fn swaying_at(time_s: f64) -> PingContext {
+    PingContext {
+        time_s,
+        velocity_rel_water_body_mps: [0.0, 0.2, 0.0],
+        structure: true,
+    }
+}
+
+/// The bytes of the frame a fresh simulator of `c` renders at `p` in `ctx`
+/// (seed 7, `ping_seq`).
+fn fresh_render(c: &Config, p: &SonarPose, ctx: &PingContext, ping_seq: u64) -> Vec<u8> {
+    let mut f = SonarFrame::new_boxed();
+    sim(c).render_at(p, ctx, 7, ping_seq, &mut f).unwrap();
+    f.data.to_vec()
+}
+
 /// Pixels among the first `n` that differ between two frames.
 fn differing_px(a: &SonarFrame, b: &SonarFrame, n: usize) -> usize {
     a.data[..n]
@@ -604,24 +622,16 @@ fn clutter_frames_are_deterministic_and_move_with_time() {
     c.pen.mesh_contrast = 0.8;
     c.pen.fouling_share = 0.25;
     let p = pose(x_at_distance(&c, 2.5), 0.0, 2.0, 0.0);
-    let at = |t: f64| PingContext {
-        time_s: t,
-        velocity_rel_water_body_mps: [0.0, 0.2, 0.0],
-        structure: true,
-    };
-    let mut frames = Vec::new();
-    for t in [40.0, 40.0, 41.6] {
-        let mut s = sim(&c);
-        let mut f = SonarFrame::new_boxed();
-        s.render_at(&p, &at(t), 7, 2, &mut f).unwrap();
-        frames.push(f.data.to_vec());
-    }
+    let frames: Vec<Vec<u8>> = [40.0, 40.0, 41.6]
+        .into_iter()
+        .map(|t| fresh_render(&c, &p, &swaying_at(t), 2))
+        .collect();
     assert!(frames[0] == frames[1], "same seed and instant: same bytes");
     assert!(frames[0] != frames[2], "the fish swim");
     // No cage in view: nothing of the pen is rendered.
     let mut s = sim(&c);
     let mut f = SonarFrame::new_boxed();
-    let mut ctx = at(40.0);
+    let mut ctx = swaying_at(40.0);
     ctx.structure = false;
     let st = s.render_at(&p, &ctx, 7, 2, &mut f).unwrap();
     assert_eq!((st.post_hits, st.net_hits, st.collar_echoes), (0, 0, 0));
@@ -700,20 +710,12 @@ fn any_render_thread_count_gives_the_same_frame() {
     c.sonar.tvg_slope_db_per_m = 0.5;
     c.sonar.surface_reverb_level = 0.01;
     let p = pose(x_at_distance(&c, 2.5), 0.0, 2.0, 0.1);
-    let ctx = PingContext {
-        time_s: 40.0,
-        velocity_rel_water_body_mps: [0.0, 0.2, 0.0],
-        structure: true,
-    };
     for n_beams in [512, 301] {
         c.sonar.n_beams = n_beams;
         let render = |threads: u32| {
             let mut c = c.clone();
             c.sonar.render_threads = threads;
-            let mut s = sim(&c);
-            let mut f = SonarFrame::new_boxed();
-            s.render_at(&p, &ctx, 7, 3, &mut f).unwrap();
-            f.data.to_vec()
+            fresh_render(&c, &p, &swaying_at(40.0), 3)
         };
         let one = render(1);
         for t in [2, 3, 16] {
