@@ -154,6 +154,43 @@ impl Hyp {
             Hyp::Line { n, c } => n[0] * q[0] + n[1] * q[1] - c,
         }
     }
+
+    /// The test `residual(q).abs() <= band_px`, decided as it decides it
+    /// (issue 35: for the arc, libm's `hypot` only near the band's edges,
+    /// [`crate::evidence::Band`]; RANSAC scores every return against every
+    /// hypothesis).
+    fn in_band(&self, band_px: f64) -> InBand {
+        match *self {
+            Hyp::Arc { c, r } => InBand::Arc {
+                c,
+                band: crate::evidence::Band::new(r, band_px),
+            },
+            Hyp::Line { .. } => InBand::Line { h: *self, band_px },
+        }
+    }
+}
+
+/// [`Hyp::in_band`].
+#[derive(Debug, Clone, Copy)]
+enum InBand {
+    Arc {
+        c: [f64; 2],
+        band: crate::evidence::Band,
+    },
+    Line {
+        h: Hyp,
+        band_px: f64,
+    },
+}
+
+impl InBand {
+    #[inline]
+    fn holds(&self, q: [f64; 2]) -> bool {
+        match self {
+            InBand::Arc { c, band } => band.holds(q[0] - c[0], q[1] - c[1]),
+            InBand::Line { h, band_px } => h.residual(q).abs() <= *band_px,
+        }
+    }
 }
 
 /// Bearing of `q` seen from the sonar, rad, positive to starboard (canvas
@@ -204,21 +241,41 @@ fn hypothesis(model: WallModel, sonar: [f64; 2], p: [f64; 2], q: [f64; 2]) -> Op
     }
 }
 
-/// Position of `q` along the model from the model's point nearest the
-/// sonar, px of arc length (signed).
-fn along(h: &Hyp, sonar: [f64; 2], q: [f64; 2]) -> f64 {
-    match *h {
-        Hyp::Line { n, .. } => -n[1] * (q[0] - sonar[0]) + n[0] * (q[1] - sonar[1]),
-        Hyp::Arc { c, r } => {
-            let phi0 = (sonar[1] - c[1]).atan2(sonar[0] - c[0]);
-            let phi = (q[1] - c[1]).atan2(q[0] - c[0]);
-            let mut d = phi - phi0;
-            if d > std::f64::consts::PI {
-                d -= std::f64::consts::TAU;
-            } else if d < -std::f64::consts::PI {
-                d += std::f64::consts::TAU;
+/// Position along the model from the model's point nearest the sonar, px
+/// of arc length (signed): the model's own part, computed once for all the
+/// returns a score measures (issue 35: the arc's reference angle was an
+/// `atan2` per return).
+struct Along {
+    h: Hyp,
+    sonar: [f64; 2],
+    /// Arc: the angle of the sonar seen from the centre, rad.
+    phi0: f64,
+}
+
+impl Along {
+    fn of(h: &Hyp, sonar: [f64; 2]) -> Along {
+        let phi0 = match *h {
+            Hyp::Line { .. } => 0.0,
+            Hyp::Arc { c, .. } => (sonar[1] - c[1]).atan2(sonar[0] - c[0]),
+        };
+        Along { h: *h, sonar, phi0 }
+    }
+
+    /// Position of `q` along the model, px.
+    fn at(&self, q: [f64; 2]) -> f64 {
+        let sonar = self.sonar;
+        match self.h {
+            Hyp::Line { n, .. } => -n[1] * (q[0] - sonar[0]) + n[0] * (q[1] - sonar[1]),
+            Hyp::Arc { c, r } => {
+                let phi = (q[1] - c[1]).atan2(q[0] - c[0]);
+                let mut d = phi - self.phi0;
+                if d > std::f64::consts::PI {
+                    d -= std::f64::consts::TAU;
+                } else if d < -std::f64::consts::PI {
+                    d += std::f64::consts::TAU;
+                }
+                r * d
             }
-            r * d
         }
     }
 }
@@ -245,11 +302,13 @@ fn score(
     let mut cells = [0u64; ALONG_CELLS / 64];
     let mut seen = [false; N_BINS];
     let (mut filled, mut n) = (0u32, 0u32);
+    let along = Along::of(h, sonar);
+    let in_band = h.in_band(band);
     for (q, &b) in points.iter().zip(bins) {
-        if h.residual(*q).abs() <= band {
+        if in_band.holds(*q) {
             n += 1;
             seen[b] = true;
-            let t = along(h, sonar, *q) / ALONG_CELL_PX + (ALONG_CELLS / 2) as f64;
+            let t = along.at(*q) / ALONG_CELL_PX + (ALONG_CELLS / 2) as f64;
             if t >= 0.0 && t < ALONG_CELLS as f64 {
                 let k = t as usize;
                 let (w, bit) = (k / 64, 1u64 << (k % 64));
@@ -453,10 +512,11 @@ pub fn fit_wall(
     // model).
     let mut inliers: Vec<[f64; 2]> = Vec::new();
     for _ in 0..2 {
+        let in_band = h.in_band(p.band_px);
         inliers = points
             .iter()
             .copied()
-            .filter(|q| h.residual(*q).abs() <= p.band_px)
+            .filter(|q| in_band.holds(*q))
             .collect();
         h = match h {
             Hyp::Arc { c, r } => {
@@ -469,7 +529,8 @@ pub fn fit_wall(
             Hyp::Line { .. } => fit_line(&inliers, sonar).ok_or(WallReject::FitFailed)?,
         };
     }
-    inliers.retain(|q| h.residual(*q).abs() <= p.band_px);
+    let in_band = h.in_band(p.band_px);
+    inliers.retain(|q| in_band.holds(*q));
     let (span_rad, fill, length_px, bow_px) = extent(&h, &inliers, sonar, in_view);
     let oblique = prior.is_some() && length_px >= p.oblique_length_px;
     if (span_rad < p.min_span_rad && !oblique)
