@@ -592,6 +592,10 @@ pub struct Simulator {
     hits: Vec<Hit>,
     fish_now: Vec<FishState>,
     fish_cands: Vec<FishCand>,
+    /// Per fish of this ping (candidates only): its elevation from the
+    /// sonar, rad, and that angle's sine and cosine, computed once for all
+    /// the beams it covers (issue 35).
+    fish_elev: Vec<[f64; 3]>,
     fish_beam: Vec<usize>,
     fish_seen: Vec<bool>,
     /// This ping's sonar is outside the net (fish inside are seen through it).
@@ -882,6 +886,7 @@ impl Simulator {
             hits: Vec::with_capacity(16),
             fish_now: Vec::new(),
             fish_cands: Vec::new(),
+            fish_elev: Vec::new(),
             fish_beam: Vec::new(),
             fish_seen: Vec::new(),
             sonar_outside_net: true,
@@ -1390,6 +1395,8 @@ impl Simulator {
             let hfov = f64::from(self.beam_az[self.n_beams - 1] - self.beam_az[0]);
             let b0 = f64::from(self.beam_az[0]);
             let per_beam = (self.n_beams - 1) as f64 / hfov;
+            self.fish_elev.clear();
+            self.fish_elev.resize(self.fish_now.len(), [0.0; 3]);
             for (idx, f) in self.fish_now.iter().enumerate() {
                 let p = f.position_ned_m;
                 let (dx, dy, dz) = (p[0] - s[0], p[1] - s[1], p[2] - s[2]);
@@ -1412,6 +1419,9 @@ impl Simulator {
                 if hi < 0.0 || lo > (self.n_beams - 1) as f64 {
                     continue;
                 }
+                let e = dz.atan2(h);
+                let (se, ce) = e.sin_cos();
+                self.fish_elev[idx] = [e, se, ce];
                 self.fish_cands.push(FishCand {
                     idx,
                     j_lo: lo.max(0.0).floor() as usize,
@@ -1478,10 +1488,9 @@ impl Simulator {
         let mut n_echo = 0usize;
         for &i in fish {
             let f = self.fish_now[i];
-            let p = f.position_ned_m;
-            let h = (p[0] - s[0]).hypot(p[1] - s[1]);
-            let e = (p[2] - s[2]).atan2(h);
-            let (se, ce) = e.sin_cos();
+            // The fish's elevation from the sonar, the same in every beam
+            // it covers (`prepare_objects`).
+            let [e, se, ce] = self.fish_elev[i];
             let d = [ce * ca, ce * sa, se];
             let Some((t, cosi)) = f.intersect(s, &d) else {
                 continue;
