@@ -242,15 +242,17 @@ impl Detector {
             }
             (h, det, score)
         };
-        // A track being checked whose own circle already explains
-        // `keep_at` returns is kept whatever the other hypotheses find
-        // (`solid` below), so they are not fitted (issue 35: most of a
-        // check ping's time): the choice below, made over the prior alone,
-        // is the one it makes over all of them.
+        // A track being checked is kept whatever the other hypotheses find
+        // once its own circle explains `keep_at` returns (the one rule of
+        // the choice below and of this shortcut).
+        let solid = |r: &([f64; 2], Detection, f64)| keep_at.is_some_and(|k| r.2 >= k);
+        // So a valid, solid prior's rivals are not fitted (issue 35: most
+        // of a check ping's time): the choice below, made over the prior
+        // alone, is the one it makes over all of them.
         let results: Vec<([f64; 2], Detection, f64)> = match (prior, keep_at) {
-            (Some(_), Some(k)) if !hyps.is_empty() => {
+            (Some(_), Some(_)) if !hyps.is_empty() => {
                 let mut results = vec![evaluate(0, &hyps[0])];
-                if !(results[0].1.valid && results[0].2 >= k) {
+                if !(results[0].1.valid && solid(&results[0])) {
                     results.extend(crate::par::map_in_order(threads, &hyps[1..], |i, h| {
                         evaluate(i + 1, h)
                     }));
@@ -283,8 +285,7 @@ impl Detector {
                 let apart_m = (p.1.center_px[0] - q.1.center_px[0])
                     .hypot(p.1.center_px[1] - q.1.center_px[1])
                     * self.m_per_px;
-                let solid = keep_at.is_some_and(|k| p.2 >= k);
-                if solid || apart_m <= SAME_CIRCLE_M || q.2 <= p.2 + PRIOR_MARGIN_BLOBS {
+                if solid(p) || apart_m <= SAME_CIRCLE_M || q.2 <= p.2 + PRIOR_MARGIN_BLOBS {
                     0
                 } else {
                     b
