@@ -989,6 +989,10 @@ pub struct DetectorConfig {
     /// The net wall's distance from the leading edge of its return (the
     /// onset along each beam), not the middle of its band.
     pub wall_leading_edge: bool,
+    /// The post circle fitted to each blob's pixels moved so the blob is
+    /// centred on the peak of its return along the line of sight, not on
+    /// its middle.
+    pub post_leading_edge: bool,
     /// After a confirmed track was lost, a detection farther than this from
     /// its last centre in NED is confirmed over `reacquire_confirm_pings`
     /// pings in a row, m (0 = off).

@@ -27,6 +27,11 @@ pub struct Blob {
     pub nearest_dist_px: f64,
     /// The pixels, as runs in raster order.
     pub runs: Vec<Run>,
+    /// How far the peak of the blob's return lies along the sonar's line
+    /// of sight from the mean range of its pixels, px (negative: nearer;
+    /// [`crate::profile::blob_peak_shift_px`]); 0 until the detector
+    /// measures it (`detector.post_leading_edge`).
+    pub lead_px: f64,
 }
 
 impl Blob {
@@ -135,6 +140,7 @@ pub fn label_blobs(binary: &GrayCanvas, min_area: u32, reference: [f64; 2]) -> V
                     nearest_px: [0.0; 2],
                     nearest_dist_px: f64::INFINITY,
                     runs: Vec::new(),
+                    lead_px: 0.0,
                 },
                 0.0,
                 0.0,

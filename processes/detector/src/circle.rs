@@ -104,7 +104,7 @@ impl Detector {
 
         let gate_px =
             (cfg.fit_gate_m > 0.0 && given.is_some()).then_some(cfg.fit_gate_m / self.m_per_px);
-        let points = self.fit_points(blobs, &poles.is_pole, init, gate_px);
+        let points = self.fit_points(blobs, &poles.is_pole, sonar, init, gate_px);
         det.n_points = points.len() as u32;
         if points.len() < cfg.min_points.max(3) as usize {
             det.reason = invalid_reason::TOO_FEW_POINTS;
@@ -224,16 +224,29 @@ impl Detector {
         &self,
         blobs: &[Blob],
         is_pole: &[bool],
+        sonar: [f64; 2],
         init: [f64; 2],
         gate_px: Option<f64>,
     ) -> Vec<[f64; 2]> {
         let gate = gate_px.map(|g| evidence::Band::new(self.r_px, g));
         let in_gate = |q: &[f64; 2]| gate.is_none_or(|g| g.holds(q[0] - init[0], q[1] - init[1]));
+        // IMPROVEMENT (`post_leading_edge`, issue 36 item 2): each blob's
+        // pixels moved along the line of sight by its `lead_px`, so the
+        // cloud is centred on the peak of the post's return, not on the
+        // middle of its thresholded blob (a tail's).
         let candidates: Vec<[f64; 2]> = blobs
             .iter()
             .zip(is_pole)
             .filter(|(_, p)| !**p)
-            .flat_map(|(b, _)| b.pixels())
+            .flat_map(|(b, _)| {
+                b.pixels().map(move |q| {
+                    if b.lead_px == 0.0 {
+                        q
+                    } else {
+                        self.along_sight(q, sonar, b.lead_px)
+                    }
+                })
+            })
             .filter(|q| in_gate(q))
             .collect();
         let stride = candidates

@@ -36,6 +36,7 @@ mod par;
 mod posts;
 pub mod prior;
 pub mod process;
+pub mod profile;
 mod scan;
 mod segment;
 pub mod synth;

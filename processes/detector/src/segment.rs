@@ -34,6 +34,10 @@ impl Segmented {
     }
 }
 
+/// The widest blob, across the line of sight, whose return is taken for a
+/// post's (`detector.post_leading_edge`), in post diameters.
+const POST_BLOB_MAX_WIDTH_DIAMETERS: f64 = 3.0;
+
 impl Detector {
     /// The binary image of `canvas` (kept in `self.binary`) and its blobs;
     /// `Err`: the frame holds no image (`invalid_reason` of
@@ -128,7 +132,34 @@ impl Detector {
 
         // Blobs.
         let t = Instant::now();
-        let blobs = label_blobs(&binary, self.cfg.min_blob_area_px, sonar);
+        let mut blobs = label_blobs(&binary, self.cfg.min_blob_area_px, sonar);
+        if self.cfg.post_leading_edge && self.wall.is_none() {
+            // A post's blob spans its diameter and the beam's width; a
+            // wider one is the net band. Every return of a ping has the
+            // same pulse: the posts' blobs move by their median lead (one
+            // blob's own profile is speckle's; moved each by its own, the
+            // fitted circle turned from ping to ping).
+            let max_width_px = POST_BLOB_MAX_WIDTH_DIAMETERS * 2.0 * self.face_px;
+            let leads: Vec<Option<f64>> = blobs
+                .iter()
+                .map(|b| crate::profile::blob_peak_shift_px(canvas, b, sonar, max_width_px))
+                .collect();
+            let mut posts: Vec<f64> = leads.iter().flatten().copied().collect();
+            if !posts.is_empty() {
+                posts.sort_by(f64::total_cmp);
+                let m = posts.len() / 2;
+                let median = if posts.len() % 2 == 1 {
+                    posts[m]
+                } else {
+                    0.5 * (posts[m - 1] + posts[m])
+                };
+                for (b, l) in blobs.iter_mut().zip(&leads) {
+                    if l.is_some() {
+                        b.lead_px = median;
+                    }
+                }
+            }
+        }
         self.binary = binary;
         stage_ns[stage::BLOBS] = ns(t);
         let white_share = evidence::white_share(&self.binary, stats.fan_px);

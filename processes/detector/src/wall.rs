@@ -585,6 +585,12 @@ pub fn fit_wall(
 /// Rays a leading edge needs before it moves the model's distance.
 const LEADING_EDGE_MIN_RAYS: usize = 5;
 
+/// How far in front of the model's crossing the profile reaches, in bands:
+/// a long tail in a log display puts the band's middle many bands behind
+/// its onset (a 6-bin tail 40 dB over the water: 28 bins, 4.7 bands on
+/// pen50's canvas).
+const LEADING_EDGE_LOOK_BANDS: f64 = 20.0;
+
 /// Range from the leading edge (issue 36 item 2): how far the net's
 /// return peaks from the fitted model, along the model's normal, px
 /// (negative: nearer the sonar). The model runs through the middle of the
@@ -592,11 +598,13 @@ const LEADING_EDGE_MIN_RAYS: usize = 5;
 /// middle behind the net, where the tail ends. Along each ray from the
 /// sonar at `bearings_rad` (one per bearing bin holding the fit's
 /// returns): the grey profile of `canvas` (bilinear) about the model's
-/// crossing, from 3 `band_px` before it to `band_px` behind, used where its
-/// peak (from 2 `band_px` before the crossing to `band_px` behind it)
-/// stands at least 8 grey above the water in front of it; the profiles of those rays averaged, the mean profile's peak
-/// within the band ([`profile_peak`]), times the mean cosine of the
-/// incidence. None with fewer than [`LEADING_EDGE_MIN_RAYS`] usable rays.
+/// crossing, sampled in steps of distance along the model's normal, from
+/// [`LEADING_EDGE_LOOK_BANDS`] `band_px` in front of it (or as far as the
+/// ray stays in front of the sonar) to `band_px` behind, used where its
+/// peak stands at least 8 grey above the water in front of it; the
+/// profiles of those rays averaged, and the mean profile's peak
+/// ([`profile_peak`]: the band's brightest, then back along its return to
+/// the onset). None with fewer than [`LEADING_EDGE_MIN_RAYS`] usable rays.
 /// The peak, not the point half way up the rise: a pulse with a sharp
 /// rise peaks at its onset, a symmetric one at its middle, and both are
 /// the net's range; the peak is where it is under any monotone display
@@ -636,7 +644,11 @@ pub fn leading_edge_shift_px(
                 + ty * ((1.0 - tx) * g(x0, y0 + 1) + tx * g(x0 + 1, y0 + 1)),
         )
     };
-    let (mut sum, mut cos_sum, mut rays): (Vec<f64>, f64, usize) = (Vec::new(), 0.0, 0);
+    let (mut sum, mut rays): (Vec<f64>, usize) = (Vec::new(), 0);
+    // Samples in front of the profile's first, towards the sonar.
+    let ext_k = (((LEADING_EDGE_LOOK_BANDS - 3.0) * band_px) / STEP_PX).ceil() as i64;
+    let mut ext_sum = vec![0.0; ext_k.max(0) as usize];
+    let mut ext_reach = ext_sum.len();
     for &b in bearings_rad {
         let u = [b.sin(), -b.cos()];
         let Some(x) = on_ray(&h, sonar, b) else {
@@ -654,32 +666,37 @@ pub fn leading_edge_shift_px(
         }
         let k0 = ((3.0 * band_px) / STEP_PX).ceil() as i64;
         let k1 = (band_px / STEP_PX).ceil() as i64;
-        let samples: Option<Vec<(f64, f64)>> = (-k0..=k1)
-            .map(|k| {
-                let t = t_cross + k as f64 * STEP_PX;
-                grey([sonar[0] + t * u[0], sonar[1] + t * u[1]]).map(|g| (t, g))
-            })
-            .collect();
+        // Sampled in steps of the distance along the model's normal (a ray
+        // at incidence i crosses the band 1 / cos i times as long), so
+        // that the rays' profiles line up: averaged along the ray, an
+        // onset 40 px in front of the model spreads over 2.6 px between
+        // 0 and 20 degrees.
+        let at = |k: i64| {
+            let t = t_cross + k as f64 * STEP_PX / cos_inc;
+            grey([sonar[0] + t * u[0], sonar[1] + t * u[1]]).map(|g| (t, g))
+        };
+        let samples: Option<Vec<(f64, f64)>> = (-k0..=k1).map(at).collect();
         let Some(samples) = samples else {
             continue;
         };
-        let in_band = |t: f64| (-2.0 * band_px..=band_px).contains(&(t - t_cross));
-        let Some(peak) = samples
-            .iter()
-            .filter(|s| in_band(s.0))
+        // Further towards the sonar, as far as the ray stays on the
+        // canvas in front of the sonar's own pixel (nearest last).
+        let ext: Vec<f64> = (1..=ext_k)
+            .map_while(|j| at(-k0 - j).filter(|s| s.0 >= 1.0))
             .map(|s| s.1)
-            .max_by(f64::total_cmp)
+            .collect();
+        // A return on the ray: from the water in front of it, its peak
+        // (from the far end of the look to `band_px` behind the crossing)
+        // rises at least 8 grey. A long tail's band has no water in front
+        // of its middle, only the tail's brighter start.
+        let profile = || ext.iter().rev().copied().chain(samples.iter().map(|s| s.1));
+        let Some((ip, peak)) = profile()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
         else {
             continue;
         };
-        let ip = samples
-            .iter()
-            .position(|s| in_band(s.0) && s.1 == peak)
-            .unwrap_or(0);
-        let water = samples[..=ip]
-            .iter()
-            .map(|s| s.1)
-            .fold(f64::INFINITY, f64::min);
+        let water = profile().take(ip + 1).fold(f64::INFINITY, f64::min);
         if peak - water < 8.0 {
             continue;
         }
@@ -690,62 +707,59 @@ pub fn leading_edge_shift_px(
         for (acc, s) in sum.iter_mut().zip(&samples) {
             *acc += s.1;
         }
-        cos_sum += cos_inc;
+        for (acc, g) in ext_sum.iter_mut().zip(&ext) {
+            *acc += g;
+        }
+        ext_reach = ext_reach.min(ext.len());
         rays += 1;
     }
     if rays < LEADING_EDGE_MIN_RAYS {
         return None;
     }
-    // The mean profile's peak within the band (the speckle of one ray
-    // moves its own peak by a pixel either way).
+    // The mean profile (the speckle of one ray moves its own peak by a
+    // pixel either way), extended towards the sonar as far as every ray
+    // reached, and its peak.
     let k0 = ((3.0 * band_px) / STEP_PX).ceil() as i64;
-    let mean: Vec<(f64, f64)> = sum
-        .iter()
-        .enumerate()
-        .map(|(i, g)| ((i as i64 - k0) as f64 * STEP_PX, g / rays as f64))
+    let n = rays as f64;
+    let mean: Vec<(f64, f64)> = (0..ext_reach)
+        .rev()
+        .map(|j| ((-k0 - 1 - j as i64) as f64 * STEP_PX, ext_sum[j] / n))
+        .chain(
+            sum.iter()
+                .enumerate()
+                .map(|(i, g)| ((i as i64 - k0) as f64 * STEP_PX, g / n)),
+        )
         .collect();
     let t = profile_peak(&mean, band_px)?;
-    Some(t * cos_sum / rays as f64)
+    Some(t)
 }
 
-/// The peak of `profile` ((offset px, grey), in order of offset) from
-/// 2 `band_px` before offset 0 to `band_px` behind it (a long tail puts the
-/// band's middle behind the onset by more than the band): a flat-topped (saturated) peak at the middle of
-/// its plateau (the samples within half a grey of it that follow it; its
-/// first sample would read a flat-topped pulse short by half its width,
-/// 5 cm on pen50 in a linear display), else refined by the parabola
-/// through it and its neighbours.
+/// The peak of `profile` ((offset px, grey), in order of offset): first
+/// the maximum from 2 `band_px` before offset 0 to `band_px` behind it,
+/// then, towards the sonar, the return it belongs to as long as the profile
+/// stays above half way between the water in front of it and the highest
+/// sample so far (in a log display a long tail puts the band's middle many
+/// bands behind the onset: a 6-bin tail 40 dB over the water, 28 bins); the
+/// peak of that stretch by [`crate::profile::peak_in`].
 fn profile_peak(profile: &[(f64, f64)], band_px: f64) -> Option<f64> {
     let in_band = |t: f64| (-2.0 * band_px..=band_px).contains(&t);
-    let (ip, peak) = profile
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| in_band(s.0))
-        .map(|(i, s)| (i, s.1))
+    let lo = profile.iter().position(|s| in_band(s.0))?;
+    let hi = profile.iter().rposition(|s| in_band(s.0))?;
+    let (i0, g0) = (lo..=hi)
+        .map(|i| (i, profile[i].1))
         .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))?;
-    let plateau_end = (ip..profile.len())
-        .take_while(|&j| in_band(profile[j].0) && profile[j].1 >= peak - 0.5)
-        .last()
-        .unwrap_or(ip);
-    if plateau_end > ip {
-        return Some(0.5 * (profile[ip].0 + profile[plateau_end].0));
+    let water = profile[..=i0]
+        .iter()
+        .map(|s| s.1)
+        .fold(f64::INFINITY, f64::min);
+    let (mut start, mut top) = (lo.min(i0), g0);
+    let mut j = i0;
+    while j > 0 && profile[j - 1].1 >= water + 0.5 * (top - water) {
+        j -= 1;
+        top = top.max(profile[j].1);
     }
-    let step = match (profile.get(ip.wrapping_sub(1)), profile.get(ip + 1)) {
-        (Some(a), Some(b)) => Some((a.1, b.1, profile[ip + 1].0 - profile[ip].0)),
-        _ => None,
-    };
-    Some(match step {
-        Some((ga, gb, dt)) => {
-            let den = ga - 2.0 * peak + gb;
-            let off = if den < -1e-9 {
-                (0.5 * (ga - gb) / den).clamp(-0.5, 0.5)
-            } else {
-                0.0
-            };
-            profile[ip].0 + off * dt
-        }
-        None => profile[ip].0,
-    })
+    start = start.min(j);
+    crate::profile::peak_in(profile, start, hi)
 }
 
 impl Detector {
@@ -982,6 +996,33 @@ mod tests {
         assert!((got - d).abs() <= 0.6, "{got} vs {d}");
         // Too few rays: no shift.
         assert!(leading_edge_shift_px(&c, sonar, &fit, &bearings[..3], 12.0).is_none());
+    }
+
+    /// Issue 36 item 2, a log display (55 dB): a sharp rise and a 12 px
+    /// exponential tail whose top saturates (3 dB over full scale), the
+    /// tail visible for 80 px, so the band's middle lies 40 px (3.3 bands)
+    /// behind the net, beyond the band's own reach: the profile reaches
+    /// back to the onset, and the flat top is read where its flanks' lines
+    /// meet, 1.2 px in front of the net (the clip hides the rise's last
+    /// 3 dB; 2 cm at 0.0167 m/px), where the band's middle reads 40 px
+    /// (0.67 m) behind it.
+    #[test]
+    fn a_long_saturated_tail_in_a_log_display_is_read_at_the_net() {
+        let d = 240.0;
+        let bearings: Vec<f64> = (-20..=20).map(|k| f64::from(k).to_radians()).collect();
+        let db = |tau: f64| {
+            if tau < 0.0 {
+                3.0 - 8.686 * 0.5 * (tau / 1.5).powi(2)
+            } else {
+                3.0 - 8.686 * tau / 12.0
+            }
+        };
+        let log_display = |tau: f64| (235.0 + 255.0 / 55.0 * db(tau)).max(0.0);
+        let (c, sonar) = wall_canvas(d, log_display);
+        let fit = fit_at(sonar, d + 40.0);
+        let got = fit.distance_px
+            + leading_edge_shift_px(&c, sonar, &fit, &bearings, 12.0).expect("usable rays");
+        assert!((got - d).abs() <= 1.25, "{got} vs {d}");
     }
 
     const SONAR: [f64; 2] = [256.0, 598.0];
