@@ -818,6 +818,10 @@ fn wall_oblique_length_m() -> f64 {
     4.0
 }
 
+fn wall_track_support_share() -> f64 {
+    0.5
+}
+
 fn oculus_emu_fault() -> OculusEmuFault {
     OculusEmuFault::None
 }
@@ -1034,6 +1038,11 @@ pub struct DetectorConfig {
     /// towards the line of sight).
     #[serde(default = "wall_oblique_length_m")]
     pub wall_oblique_length_m: f64,
+    /// While tracking, the share of `wall_min_span_deg`, `wall_min_fill`
+    /// and `wall_min_length_m` a stretch of net needs where it lies on the
+    /// tracked one (the net beside a hole).
+    #[serde(default = "wall_track_support_share")]
+    pub wall_track_support_share: f64,
     /// While tracking a wall, largest change of its distance per ping, m.
     pub wall_gate_m: f64,
     /// While tracking a wall, largest change of its normal's bearing per

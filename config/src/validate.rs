@@ -569,6 +569,7 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         wall_min_fill: f(0.0, 1.0),
         wall_min_length_m: f(0.0, 100.0),
         wall_oblique_length_m: f(0.0, 1000.0),
+        wall_track_support_share: f(0.0, 1.0),
         wall_gate_m: f(0.01, 100.0),
         wall_gate_deg: f(0.1, 180.0),
         max_fit_points: u(3, 1_000_000),

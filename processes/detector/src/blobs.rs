@@ -29,8 +29,8 @@ pub struct Blob {
     pub runs: Vec<Run>,
     /// How far the peak of the blob's return lies along the sonar's line
     /// of sight from the mean range of its pixels, px (negative: nearer;
-    /// [`crate::profile::blob_peak_shift_px`]); 0 until the detector
-    /// measures it (`detector.post_leading_edge`).
+    /// [`crate::profile::blob_peak_shift_px`]; NaN: not a post's blob); 0
+    /// until the detector measures it (`detector.post_leading_edge`).
     pub lead_px: f64,
 }
 

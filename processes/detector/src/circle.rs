@@ -230,20 +230,37 @@ impl Detector {
     ) -> Vec<[f64; 2]> {
         let gate = gate_px.map(|g| evidence::Band::new(self.r_px, g));
         let in_gate = |q: &[f64; 2]| gate.is_none_or(|g| g.holds(q[0] - init[0], q[1] - init[1]));
-        // IMPROVEMENT (`post_leading_edge`, issue 36 item 2): each blob's
-        // pixels moved along the line of sight by its `lead_px`, so the
-        // cloud is centred on the peak of the post's return, not on the
-        // middle of its thresholded blob (a tail's).
+        // IMPROVEMENT (`post_leading_edge`, issue 36 item 2): the pixels
+        // of the posts' blobs in the gate moved along the line of sight by
+        // the median of their leads, so the cloud is centred on the peaks
+        // of the posts' returns, not on the middles of their thresholded
+        // blobs (a tail's). One pulse per ping: moved each by its own
+        // (speckle's), the fitted circle turned from ping to ping.
+        let fitted = |(b, p): &(&Blob, &bool)| !**p && b.pixels().any(|q| in_gate(&q));
+        let mut leads: Vec<f64> = blobs
+            .iter()
+            .zip(is_pole)
+            .filter(fitted)
+            .map(|(b, _)| b.lead_px)
+            .filter(|l| l.is_finite())
+            .collect();
+        leads.sort_by(f64::total_cmp);
+        let lead = match leads.len() {
+            0 => 0.0,
+            n if n % 2 == 1 => leads[n / 2],
+            n => 0.5 * (leads[n / 2 - 1] + leads[n / 2]),
+        };
         let candidates: Vec<[f64; 2]> = blobs
             .iter()
             .zip(is_pole)
             .filter(|(_, p)| !**p)
             .flat_map(|(b, _)| {
+                let moved = lead != 0.0 && b.lead_px.is_finite();
                 b.pixels().map(move |q| {
-                    if b.lead_px == 0.0 {
-                        q
+                    if moved {
+                        self.along_sight(q, sonar, lead)
                     } else {
-                        self.along_sight(q, sonar, b.lead_px)
+                        q
                     }
                 })
             })

@@ -197,6 +197,7 @@ impl Detector {
             min_fill: cfg.wall_min_fill,
             min_length_px: cfg.wall_min_length_m / m_per_px,
             oblique_length_px: cfg.wall_oblique_length_m / m_per_px,
+            track_support_share: cfg.wall_track_support_share,
         }))
     }
 

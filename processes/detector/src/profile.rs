@@ -23,13 +23,7 @@ use crate::GrayCanvas;
 /// fall to half within the profile, where the rise's line reaches the top.
 pub fn peak_in(profile: &[(f64, f64)], lo: usize, hi: usize) -> Option<f64> {
     let hi = hi.min(profile.len().checked_sub(1)?);
-    let (ip, peak) = (lo..=hi)
-        .map(|i| (i, profile[i].1))
-        .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))?;
-    let base = profile[..=ip]
-        .iter()
-        .map(|s| s.1)
-        .fold(f64::INFINITY, f64::min);
+    let (ip, peak, base) = top_and_water(profile, lo, hi)?;
     let height = peak - base;
     let tol = (0.02 * height).max(0.5);
     let plateau_end = (ip..=hi)
@@ -73,6 +67,19 @@ pub fn peak_in(profile: &[(f64, f64)], lo: usize, hi: usize) -> Option<f64> {
         }
         None => profile[ip].0,
     })
+}
+
+/// The first maximum of `profile` within `lo..=hi` (its index and grey)
+/// and the least grey in front of it (the water's).
+pub fn top_and_water(profile: &[(f64, f64)], lo: usize, hi: usize) -> Option<(usize, f64, f64)> {
+    let (ip, peak) = (lo..=hi)
+        .filter_map(|i| profile.get(i).map(|s| (i, s.1)))
+        .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))?;
+    let water = profile[..=ip]
+        .iter()
+        .map(|s| s.1)
+        .fold(f64::INFINITY, f64::min);
+    Some((ip, peak, water))
 }
 
 /// Where `profile`, walked from sample `from` towards the sonar (`ahead`

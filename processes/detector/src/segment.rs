@@ -135,29 +135,11 @@ impl Detector {
         let mut blobs = label_blobs(&binary, self.cfg.min_blob_area_px, sonar);
         if self.cfg.post_leading_edge && self.wall.is_none() {
             // A post's blob spans its diameter and the beam's width; a
-            // wider one is the net band. Every return of a ping has the
-            // same pulse: the posts' blobs move by their median lead (one
-            // blob's own profile is speckle's; moved each by its own, the
-            // fitted circle turned from ping to ping).
+            // wider one is the net band (NaN: no lead).
             let max_width_px = POST_BLOB_MAX_WIDTH_DIAMETERS * 2.0 * self.face_px;
-            let leads: Vec<Option<f64>> = blobs
-                .iter()
-                .map(|b| crate::profile::blob_peak_shift_px(canvas, b, sonar, max_width_px))
-                .collect();
-            let mut posts: Vec<f64> = leads.iter().flatten().copied().collect();
-            if !posts.is_empty() {
-                posts.sort_by(f64::total_cmp);
-                let m = posts.len() / 2;
-                let median = if posts.len() % 2 == 1 {
-                    posts[m]
-                } else {
-                    0.5 * (posts[m - 1] + posts[m])
-                };
-                for (b, l) in blobs.iter_mut().zip(&leads) {
-                    if l.is_some() {
-                        b.lead_px = median;
-                    }
-                }
+            for b in &mut blobs {
+                b.lead_px = crate::profile::blob_peak_shift_px(canvas, b, sonar, max_width_px)
+                    .unwrap_or(f64::NAN);
             }
         }
         self.binary = binary;

@@ -58,6 +58,12 @@ pub struct WallParams {
     /// bearings but many metres. Never on acquisition: a tether or another
     /// long thin return seen end-on looks the same.
     pub oblique_length_px: f64,
+    /// While tracking, the share of `min_span_rad`, `min_fill` and
+    /// `min_length_px` a stretch of net needs where it lies on the tracked
+    /// one (within `band_px` of its distance, a third of the bearing gate
+    /// of its normal): a hole in the net leaves a stretch of the band
+    /// beside it.
+    pub track_support_share: f64,
 }
 
 /// The previous wall while tracking: hypotheses farther from it than the
@@ -533,11 +539,23 @@ pub fn fit_wall(
     inliers.retain(|q| in_band.holds(*q));
     let (span_rad, fill, length_px, bow_px) = extent(&h, &inliers, sonar, in_view);
     let oblique = prior.is_some() && length_px >= p.oblique_length_px;
-    if (span_rad < p.min_span_rad && !oblique)
-        || fill < p.min_fill
-        || length_px < p.min_length_px
-        || bow_px.abs() > p.band_px * MAX_BOW_OF_BAND
-    {
+    let supported = (span_rad >= p.min_span_rad || oblique)
+        && fill >= p.min_fill
+        && length_px >= p.min_length_px;
+    // While tracking, a stretch of net beside a hole with
+    // `track_support_share` of the support is the net when it lies where
+    // the tracked one did: within the band of its distance and a third of
+    // the bearing gate of its normal.
+    let share = p.track_support_share;
+    let stretch = span_rad >= p.min_span_rad * share
+        && fill >= p.min_fill * share
+        && length_px >= p.min_length_px * share;
+    let on_track = prior.is_some_and(|w| {
+        let (d, a) = h.geometry(sonar);
+        (d - w.distance_px).abs() <= p.band_px
+            && shared_types::angle::wrap_pi(a - w.bearing_rad).abs() <= w.gate_rad / 3.0
+    });
+    if !(supported || (on_track && stretch)) || bow_px.abs() > p.band_px * MAX_BOW_OF_BAND {
         return Err(WallReject::NoSupport {
             span_rad,
             fill,
@@ -745,13 +763,7 @@ fn profile_peak(profile: &[(f64, f64)], band_px: f64) -> Option<f64> {
     let in_band = |t: f64| (-2.0 * band_px..=band_px).contains(&t);
     let lo = profile.iter().position(|s| in_band(s.0))?;
     let hi = profile.iter().rposition(|s| in_band(s.0))?;
-    let (i0, g0) = (lo..=hi)
-        .map(|i| (i, profile[i].1))
-        .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))?;
-    let water = profile[..=i0]
-        .iter()
-        .map(|s| s.1)
-        .fold(f64::INFINITY, f64::min);
+    let (i0, g0, water) = crate::profile::top_and_water(profile, lo, hi)?;
     let (mut start, mut top) = (lo.min(i0), g0);
     let mut j = i0;
     while j > 0 && profile[j - 1].1 >= water + 0.5 * (top - water) {
@@ -1042,6 +1054,7 @@ mod tests {
             min_fill: 0.5,
             min_length_px: 32.0,
             oblique_length_px: 160.0,
+            track_support_share: 0.5,
         }
     }
 
@@ -1206,6 +1219,40 @@ mod tests {
             "{}",
             got_a.to_degrees()
         );
+    }
+
+    /// Issue 36: a 1 m hole in the net 1.5 m ahead leaves a stretch of the
+    /// band on one side of the fan (18° of bearing, 22 px of chord): no
+    /// wall on acquisition, the wall while tracking where the tracked one
+    /// lay, and no wall where the tracked one lay more than a band away.
+    #[test]
+    fn the_net_beside_a_hole_is_the_tracked_wall() {
+        let d = 60.0;
+        let pts = line_points(
+            d,
+            0.0,
+            |t| {
+                if (-34.0..=-12.0).contains(&t) {
+                    1.0
+                } else {
+                    0.0
+                }
+            },
+            21,
+        );
+        let p = params(WallModel::Line);
+        let r = fit_wall(&pts, SONAR, &fan, None, &p);
+        assert!(matches!(r, Err(WallReject::NoSupport { .. })), "{r:?}");
+        let tracked = |distance_px: f64| WallPrior {
+            distance_px,
+            bearing_rad: 0.0,
+            gate_px: 20.0,
+            gate_rad: 15f64.to_radians(),
+        };
+        let f = fit_wall(&pts, SONAR, &fan, Some(&tracked(d + 2.0)), &p).unwrap();
+        assert!((f.distance_px - d).abs() < 1.0, "{}", f.distance_px);
+        let r = fit_wall(&pts, SONAR, &fan, Some(&tracked(d + 10.0)), &p);
+        assert!(matches!(r, Err(WallReject::NoSupport { .. })), "{r:?}");
     }
 
     #[test]
