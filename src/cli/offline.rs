@@ -328,7 +328,8 @@ pub(super) fn accuracy(j: bool, a: AccuracyArgs) -> Result<()> {
         let mut v = tools::accuracy::calibrate_distance(&cfg, &cases, n)?;
         if let Some(path) = write {
             let c = &v["distance_correction"];
-            tools::accuracy::write_distance_correction(&path, c)?;
+            let per_m = v["distance_correction_per_m"].as_f64();
+            tools::accuracy::write_distance_correction(&path, c, per_m)?;
             v["written_to"] = json!(path.display().to_string());
         }
         print(j, &v, |v| v.to_string());

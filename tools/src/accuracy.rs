@@ -65,6 +65,9 @@ pub struct Row {
     /// Median |corrected distance − d_actual| (Eq. 6.13 vs Eq. 6.11) of the
     /// valid estimates, m (NaN if none).
     pub distance_error_median_m: f64,
+    /// Median signed corrected distance − d_actual of the valid
+    /// estimates, m (the bias; NaN if none).
+    pub distance_bias_m: f64,
     /// Frames with no cage in view (fish and clutter only) reported valid, %.
     pub false_valid_pct: f64,
     /// Frames with at least one fish in view, %.
@@ -191,6 +194,8 @@ pub struct FrameResult {
     pub center_error_m: Option<f64>,
     /// γ of the nearest blob (Eq. 6.12), rad (NaN without blobs).
     pub gamma_rad: f64,
+    /// Measured (uncorrected) distance (Eq. 4.24), m.
+    pub distance_m: f64,
     /// Measured (uncorrected) distance minus d_actual (Eq. 6.11), m.
     pub distance_error_m: f64,
     /// Corrected distance (Eq. 6.13) minus d_actual, m; `None` if invalid.
@@ -313,6 +318,7 @@ pub fn run_row(
                 .valid
                 .then(|| (d.center_m[0] - truth[0]).hypot(d.center_m[1] - truth[1])),
             gamma_rad: d.gamma_rad,
+            distance_m: d.distance_m,
             distance_error_m: d.distance_m - d_actual,
             corrected_distance_error_m: d.valid.then_some(d.distance_corrected_m - d_actual),
             reason: d.reason,
@@ -437,6 +443,12 @@ fn summarise(distance_m: f64, depth_m: f64, n: usize, frames: &[FrameResult]) ->
                 .filter_map(|f| f.corrected_distance_error_m.map(f64::abs))
                 .collect(),
         ),
+        distance_bias_m: median(
+            frames
+                .iter()
+                .filter_map(|f| f.corrected_distance_error_m)
+                .collect(),
+        ),
         false_valid_pct: pct(count(|f| f.no_cage_valid)),
         fish_frames_pct: pct(count(|f| f.fish_in_view)),
         fish_outside_frames_pct: pct(count(|f| f.fish_outside_in_view)),
@@ -540,22 +552,35 @@ pub fn calibrate_distance(cfg: &Config, cases: &[(f64, f64)], n: usize) -> Resul
     for &(d, z) in cases {
         for f in run_row(cfg, d, z, n, Prior::Map([0.0; 2]), None, None)? {
             if f.gamma_rad.is_finite() && f.distance_error_m.is_finite() {
-                samples.push((f.gamma_rad, f.distance_error_m));
+                samples.push((f.gamma_rad, f.distance_m, f.distance_error_m));
             }
         }
     }
-    let c = netinspect_detector::fit_distance_correction(&samples)?;
+    // Several distances: f(γ) and the range term together; one: f(γ)
+    // alone, the range term as configured.
+    let several = cases.iter().any(|c| (c.0 - cases[0].0).abs() > 1e-9);
+    let (c, k) = if several {
+        let (c, k) = netinspect_detector::fit_distance_correction_with_range(&samples)?;
+        (c, Some(k))
+    } else {
+        let s: Vec<(f64, f64)> = samples.iter().map(|s| (s.0, s.2)).collect();
+        (netinspect_detector::fit_distance_correction(&s)?, None)
+    };
     let resid: Vec<f64> = samples
         .iter()
-        .map(|(g, e)| e - (c[0] + c[1] * g + c[2] * g * g))
+        .map(|(g, d, e)| e - (c[0] + c[1] * g + c[2] * g * g + k.unwrap_or(0.0) * (d - 2.5)))
         .collect();
     let rms = (resid.iter().map(|r| r * r).sum::<f64>() / resid.len().max(1) as f64).sqrt();
-    let mean_err = samples.iter().map(|s| s.1).sum::<f64>() / samples.len().max(1) as f64;
-    Ok(json!({
+    let mean_err = samples.iter().map(|s| s.2).sum::<f64>() / samples.len().max(1) as f64;
+    let mut v = json!({
         "distance_correction": c, "samples": samples.len(),
         "mean_error_m": mean_err, "residual_rms_m": rms,
         "cases": cases.iter().map(|(d, z)| json!([d, z])).collect::<Vec<_>>(),
-    }))
+    });
+    if let Some(k) = k {
+        v["distance_correction_per_m"] = json!(k);
+    }
+    Ok(v)
 }
 
 /// Thesis accuracy of a Table 4.3 row, %.
@@ -574,6 +599,7 @@ pub fn rows_json(rows: &[Row]) -> Value {
             "accuracy_pct": r.accuracy_pct, "valid_pct": r.valid_pct,
             "median_error_m": if r.median_error_m.is_finite() { json!(r.median_error_m) } else { Value::Null },
             "distance_error_median_m": if r.distance_error_median_m.is_finite() { json!(r.distance_error_median_m) } else { Value::Null },
+            "distance_bias_m": if r.distance_bias_m.is_finite() { json!(r.distance_bias_m) } else { Value::Null },
             "false_valid_pct": r.false_valid_pct, "fish_frames_pct": r.fish_frames_pct,
             "fish_outside_frames_pct": r.fish_outside_frames_pct,
             "distance_within_pct": r.distance_within_pct,
@@ -649,38 +675,59 @@ pub fn rows_summary(v: &Value) -> String {
     s
 }
 
-/// Writes `distance_correction = [c0, c1, c2]` into a TOML file: replaces
-/// the existing line, or appends a `[detector]` section. The result is
-/// validated as a config layer before it is written.
-pub fn write_distance_correction(path: &std::path::Path, c: &Value) -> Result<()> {
+/// Writes `distance_correction = [c0, c1, c2]` (and, where the calibration
+/// fitted it, `distance_correction_per_m = k`) into a TOML file: replaces
+/// the existing lines, or appends them in a `[detector]` section. The
+/// result is validated as a config layer before it is written.
+pub fn write_distance_correction(
+    path: &std::path::Path,
+    c: &Value,
+    per_m: Option<f64>,
+) -> Result<()> {
     let arr = c
         .as_array()
         .filter(|a| a.len() == 3 && a.iter().all(|x| x.as_f64().is_some_and(f64::is_finite)))
         .ok_or_else(|| anyhow::anyhow!("calibration produced no finite coefficients: {c}"))?;
-    let line = format!(
-        "distance_correction = [{:.4}, {:.4}, {:.4}]",
-        arr[0].as_f64().unwrap_or(0.0),
-        arr[1].as_f64().unwrap_or(0.0),
-        arr[2].as_f64().unwrap_or(0.0)
-    );
+    let mut lines = vec![(
+        "distance_correction =",
+        format!(
+            "distance_correction = [{:.4}, {:.4}, {:.4}]",
+            arr[0].as_f64().unwrap_or(0.0),
+            arr[1].as_f64().unwrap_or(0.0),
+            arr[2].as_f64().unwrap_or(0.0)
+        ),
+        false,
+    )];
+    if let Some(k) = per_m.filter(|k| k.is_finite()) {
+        lines.push((
+            "distance_correction_per_m =",
+            format!("distance_correction_per_m = {k:.4}"),
+            false,
+        ));
+    }
     let text = std::fs::read_to_string(path).unwrap_or_default();
-    let mut replaced = false;
     let mut out: Vec<String> = text
         .lines()
         .map(|l| {
-            if !replaced && l.trim_start().starts_with("distance_correction =") {
-                replaced = true;
-                line.clone()
-            } else {
-                l.to_string()
+            for (key, line, replaced) in lines.iter_mut() {
+                if !*replaced && l.trim_start().starts_with(*key) {
+                    *replaced = true;
+                    return line.clone();
+                }
             }
+            l.to_string()
         })
         .collect();
-    if !replaced {
+    let missing: Vec<String> = lines
+        .iter()
+        .filter(|(_, _, replaced)| !replaced)
+        .map(|(_, line, _)| line.clone())
+        .collect();
+    if !missing.is_empty() {
         out.push(String::new());
         out.push("[detector]".to_string());
         out.push("# fitted by `netinspect accuracy --calibrate --write`".to_string());
-        out.push(line);
+        out.extend(missing);
     }
     let new_text = out.join("\n") + "\n";
     netinspect_config::Loader::new()?.layer(
@@ -716,6 +763,7 @@ mod tests {
         let f = |e: Option<f64>, nc: bool| FrameResult {
             center_error_m: e,
             gamma_rad: 0.0,
+            distance_m: 2.5,
             distance_error_m: 0.0,
             corrected_distance_error_m: e.map(|x| -x),
             reason: if e.is_some() { 0 } else { 9 },

@@ -447,6 +447,7 @@ mod tests {
         let f = |err: Option<f64>, fv: bool| FrameResult {
             center_error_m: err.map(|_| 0.1),
             gamma_rad: 0.0,
+            distance_m: 2.5,
             distance_error_m: 0.0,
             corrected_distance_error_m: err,
             reason: u32::from(err.is_none()),

@@ -32,6 +32,11 @@ pub struct Blob {
     /// [`crate::profile::blob_peak_shift_px`]; NaN: not a post's blob); 0
     /// until the detector measures it (`detector.post_leading_edge`).
     pub lead_px: f64,
+    /// The range of the peak of the front of the blob's return, px from
+    /// the sonar ([`crate::profile::blob_front_peak_px`]): the distance of
+    /// Eq. 4.24 from the leading edge; None until the detector measures it
+    /// (`detector.post_leading_edge`) or where it cannot.
+    pub front_peak_px: Option<f64>,
 }
 
 impl Blob {
@@ -141,6 +146,7 @@ pub fn label_blobs(binary: &GrayCanvas, min_area: u32, reference: [f64; 2]) -> V
                     nearest_dist_px: f64::INFINITY,
                     runs: Vec::new(),
                     lead_px: 0.0,
+                    front_peak_px: None,
                 },
                 0.0,
                 0.0,

@@ -34,6 +34,11 @@ pub(crate) fn ns(t: Instant) -> u64 {
     t.elapsed().as_nanos().min(u128::from(u64::MAX)) as u64
 }
 
+/// The largest step of the track's own prediction ([`Detector`]'s circle
+/// between two pings without navigation), m. ASSUMPTION: a vehicle at 0.6
+/// m/s for one 0.8 s ping.
+pub const MAX_TRACK_STEP_M: f64 = 0.5;
+
 /// The detector: configuration, cached tables and the previous estimate
 /// (the next initial condition, Section 4.4.1).
 #[derive(Debug)]
@@ -58,6 +63,10 @@ pub struct Detector {
     /// The binary image (Eq. 4.8) of the frame being processed.
     pub(crate) binary: GrayCanvas,
     pub(crate) previous_px: Option<[f64; 2]>,
+    /// How far the circle moved between the last two valid detections of
+    /// consecutive pings, px: the track's own motion, for a sequence
+    /// without navigation (a sonar log handed to `detect`).
+    pub(crate) previous_step_px: Option<[f64; 2]>,
     /// Invalid detections since the last valid one.
     pub(crate) misses: u32,
     /// Pings since the last acquisition search.
@@ -138,6 +147,7 @@ impl Detector {
             gray: GrayCanvas::thesis(),
             binary: GrayCanvas::thesis(),
             previous_px: None,
+            previous_step_px: None,
             misses: 0,
             since_search: 0,
             post_step_rad: if scene.post_count > 0 {
@@ -222,13 +232,31 @@ impl Detector {
     /// first one.
     pub fn forget_track(&mut self) {
         self.previous_px = None;
+        self.previous_step_px = None;
         self.previous_wall = None;
         self.misses = 0;
         self.since_search = 0;
     }
+    /// The track's own prediction of the circle (without a prior from
+    /// navigation): the previous valid circle moved on by its last step
+    /// once per ping since (a constant velocity in the sonar's frame; a
+    /// vehicle approaching at 0.3 m/s moves the circle 0.24 m a ping, about
+    /// `fit_gate_m`, so a still prediction loses it), the step at most
+    /// [`MAX_TRACK_STEP_M`].
+    fn predicted_px(&self) -> Option<[f64; 2]> {
+        let p = self.previous_px?;
+        let Some(v) = self.previous_step_px else {
+            return Some(p);
+        };
+        let cap = MAX_TRACK_STEP_M / self.m_per_px;
+        let n = v[0].hypot(v[1]);
+        let k = if n > cap { cap / n } else { 1.0 } * f64::from(self.misses.saturating_add(1));
+        Some([p[0] + k * v[0], p[1] + k * v[1]])
+    }
     /// Sets or clears the stored initial condition, px.
     pub fn set_previous_px(&mut self, p: Option<[f64; 2]>) {
         self.previous_px = p;
+        self.previous_step_px = None;
         self.misses = 0;
     }
     /// A prior in {M} metres converted to px (for `--prior-center-m`).
@@ -261,6 +289,7 @@ impl Detector {
         *self = Self {
             sonar: self.sonar.clone(),
             previous_px: self.previous_px.map(|p| m_to_px(px_to_m(p, old), new)),
+            previous_step_px: self.previous_step_px.map(|v| v.map(|c| c * old / new)),
             previous_wall: self.previous_wall.map(|(d, a)| (d * old / new, a)),
             misses: self.misses,
             since_search: self.since_search,
@@ -354,6 +383,12 @@ impl Detector {
         }
         let det = self.detect(canvas, fan_px, prior_px, dump);
         if det.valid {
+            self.previous_step_px = match self.previous_px {
+                Some(p) if self.misses == 0 => {
+                    Some([det.center_px[0] - p[0], det.center_px[1] - p[1]])
+                }
+                _ => None,
+            };
             self.previous_px = Some(det.center_px);
             self.misses = 0;
         } else {
@@ -413,7 +448,7 @@ impl Detector {
         let prior = prior_px
             .filter(|p| p.iter().all(|v| v.is_finite()))
             .map(|p| self.along_sight(p, sonar, -self.face_px));
-        let given = prior.or(self.previous_px);
+        let given = prior.or_else(|| self.predicted_px());
         let tracking = self.previous_px.is_some() && self.misses < self.cfg.reacquire_after_invalid;
         let search = self.cfg.acquisition == Acquisition::Search;
         // While tracking, the search runs again every `acquire_check_every`

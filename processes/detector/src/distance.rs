@@ -10,31 +10,64 @@ use crate::{DetectError, Detection, Detector};
 /// Least-squares quadratic f(γ) = c0 + c1 γ + c2 γ² through `(γ, error)`
 /// samples (Fig. 6.3b), for the correction of Eq. 6.13.
 pub fn fit_distance_correction(samples: &[(f64, f64)]) -> Result<[f64; 3], DetectError> {
-    let good: Vec<(f64, f64)> = samples
+    let rows: Vec<(Vec<f64>, f64)> = samples
         .iter()
-        .copied()
-        .filter(|(g, e)| g.is_finite() && e.is_finite())
+        .map(|&(g, e)| (vec![1.0, g, g * g], e))
         .collect();
-    if good.len() < 3 {
+    let x = least_squares(
+        &rows,
+        "gamma samples do not determine a quadratic (fewer than 3 distinct values)",
+    )?;
+    Ok([x[0], x[1], x[2]])
+}
+
+/// f(γ) and the range term together (`distance_correction` and
+/// `distance_correction_per_m`): error = c0 + c1 γ + c2 γ² + k (d − 2.5)
+/// through `(γ, measured distance d m, error)` samples taken at several
+/// distances (Table 4.3's rows). f fitted at 2.5 m alone confounds the
+/// range with γ: the nearest post is off the axis at 2.5 m and on it at
+/// 10 m.
+pub fn fit_distance_correction_with_range(
+    samples: &[(f64, f64, f64)],
+) -> Result<([f64; 3], f64), DetectError> {
+    let rows: Vec<(Vec<f64>, f64)> = samples
+        .iter()
+        .map(|&(g, d, e)| (vec![1.0, g, g * g, d - 2.5], e))
+        .collect();
+    let x = least_squares(
+        &rows,
+        "samples do not determine f(gamma) and the range term (too few distinct gammas or distances)",
+    )?;
+    Ok(([x[0], x[1], x[2]], x[3]))
+}
+
+/// Least squares of `(design row, value)` rows, the rows with a non-finite
+/// entry left out; `degenerate` names what is missing when the rows do not
+/// determine the solution.
+fn least_squares(rows: &[(Vec<f64>, f64)], degenerate: &str) -> Result<Vec<f64>, DetectError> {
+    let good: Vec<&(Vec<f64>, f64)> = rows
+        .iter()
+        .filter(|(a, b)| b.is_finite() && a.iter().all(|x| x.is_finite()))
+        .collect();
+    let cols = rows.first().map_or(0, |r| r.0.len());
+    if good.len() < cols.max(1) {
         return Err(DetectError::Degenerate(format!(
-            "{} finite samples, need at least 3",
+            "{} finite samples, need at least {cols}",
             good.len()
         )));
     }
-    let a = nalgebra::DMatrix::from_fn(good.len(), 3, |i, j| good[i].0.powi(j as i32));
+    let a = nalgebra::DMatrix::from_fn(good.len(), cols, |i, j| good[i].0[j]);
     let b = nalgebra::DVector::from_iterator(good.len(), good.iter().map(|s| s.1));
     let svd = a.svd(true, true);
     let smax = svd.singular_values.max();
     let smin = svd.singular_values.min();
     if smax.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) || smin <= smax * 1e-10 {
-        return Err(DetectError::Degenerate(
-            "gamma samples do not determine a quadratic (fewer than 3 distinct values)".into(),
-        ));
+        return Err(DetectError::Degenerate(degenerate.into()));
     }
     let x = svd
         .solve(&b, smax * 1e-12)
         .map_err(|e| DetectError::Degenerate(e.to_string()))?;
-    Ok([x[0], x[1], x[2]])
+    Ok(x.iter().copied().collect())
 }
 
 impl Detector {
@@ -54,7 +87,16 @@ impl Detector {
         let cfg = &self.cfg;
         let w_c = blob.centroid;
         det.nearest_blob_px = w_c;
-        det.distance_m = self.blob_range_px(blob, sonar) * self.m_per_px;
+        // IMPROVEMENT (`post_leading_edge`, issue 36 item 2): the range of
+        // the peak of the blob's front, not its nearest pixel above ξ
+        // (which a brighter display moves towards the sonar, a tail or a
+        // long pulse away from it); the nearest pixel where the front has
+        // no profile. f(γ) is calibrated for this range.
+        let range_px = match blob.front_peak_px {
+            Some(r) if !cfg.distance_to_centroid => r,
+            _ => self.blob_range_px(blob, sonar),
+        };
+        det.distance_m = range_px * self.m_per_px;
         // Eq. 6.12.
         det.gamma_rad = (sonar[0] - w_c[0]).atan2(sonar[1] - w_c[1]);
         let [c0, c1, c2] = cfg.distance_correction;

@@ -49,7 +49,7 @@ pub use blobs::{label_blobs, Blob, Run};
 pub use canvas::{canvas_m_per_px, frame_canvas_range_m, m_to_px, px_to_m, GrayCanvas};
 pub use detection::{Detection, Dump};
 pub use detector::Detector;
-pub use distance::fit_distance_correction;
+pub use distance::{fit_distance_correction, fit_distance_correction_with_range};
 pub use error::DetectError;
 pub use fit::{fit_circle, fit_with_inner_filter, CircleFit};
 pub use prior::{prior_from_pose, PriorTracker};

@@ -100,6 +100,110 @@ fn crossing(profile: &[(f64, f64)], from: usize, ahead: bool, level: f64) -> Opt
     }
 }
 
+/// The range profile of `pixels` on `canvas` about `sonar`: the pixels
+/// binned into rings of 1 px from the nearest of them (`r_min`), each
+/// ring's (mean range, mean grey), nearest first; empty rings left out.
+/// None for fewer than 3 rings (the empty ones counted).
+fn ring_profile(
+    canvas: &GrayCanvas,
+    pixels: impl Iterator<Item = [f64; 2]>,
+    sonar: [f64; 2],
+    r_min: f64,
+) -> Option<Vec<(f64, f64)>> {
+    // Per ring: grey, range and pixels summed.
+    let mut sum: Vec<(f64, f64, f64)> = Vec::new();
+    for q in pixels {
+        let r = (q[0] - sonar[0]).hypot(q[1] - sonar[1]);
+        let i = (r - r_min).max(0.0) as usize;
+        if sum.len() <= i {
+            sum.resize(i + 1, (0.0, 0.0, 0.0));
+        }
+        sum[i].0 += f64::from(canvas.get(q[0] as usize, q[1] as usize));
+        sum[i].1 += r;
+        sum[i].2 += 1.0;
+    }
+    (sum.len() >= 3).then(|| {
+        sum.iter()
+            .filter(|s| s.2 > 0.0)
+            .map(|s| (s.1 / s.2, s.0 / s.2))
+            .collect()
+    })
+}
+
+/// The range of the peak of the front of `blob`'s return, px from
+/// `sonar` (issue 36 item 2, the distance of Eq. 4.24 from the leading
+/// edge): the canvas's pixels within `half_width_px` across the line of
+/// sight of the blob's nearest pixel, from [`FRONT_WATER_PX`] in front of
+/// it (the water the return rises from: a saturated blob holds no rise of
+/// its own) to `depth_px` behind it (the post's face and the pulse's
+/// length; a net merged behind the post, Fig. 4.12, stays out), their ring
+/// profile ([`ring_profile`]) and its peak behind the nearest pixel by
+/// [`peak_in`]. The nearest pixel above the threshold moves with the gain and the pulse's energy (a
+/// brighter display grows the blob towards the sonar, a tail or a long
+/// pulse lowers the rise); the peak does not. None for fewer than 3 rings.
+pub fn blob_front_peak_px(
+    canvas: &GrayCanvas,
+    blob: &Blob,
+    sonar: [f64; 2],
+    half_width_px: f64,
+    depth_px: f64,
+) -> Option<f64> {
+    let r0 = blob.nearest_dist_px;
+    if !r0.is_finite() || r0 < 1.0 {
+        return None;
+    }
+    // The unit vector along the line of sight of the nearest pixel.
+    let (ux, uy) = (
+        (blob.nearest_px[0] - sonar[0]) / r0,
+        (blob.nearest_px[1] - sonar[1]) / r0,
+    );
+    let (near, far) = ((r0 - FRONT_WATER_PX).max(0.0), r0 + depth_px);
+    // The sector's bounding box on the canvas.
+    let corners = [near, far].map(|r| {
+        [-half_width_px, half_width_px]
+            .map(|c| [sonar[0] + r * ux + c * uy, sonar[1] + r * uy - c * ux])
+    });
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for p in corners.iter().flatten() {
+        x0 = x0.min(p[0]);
+        x1 = x1.max(p[0]);
+        y0 = y0.min(p[1]);
+        y1 = y1.max(p[1]);
+    }
+    let clip = |v: f64, n: usize| v.clamp(0.0, n.saturating_sub(1) as f64) as usize;
+    let (x0, x1) = (
+        clip(x0.floor(), canvas.width()),
+        clip(x1.ceil(), canvas.width()),
+    );
+    let (y0, y1) = (
+        clip(y0.floor(), canvas.height()),
+        clip(y1.ceil(), canvas.height()),
+    );
+    let sector = (y0..=y1)
+        .flat_map(|y| (x0..=x1).map(move |x| [x as f64, y as f64]))
+        .filter(|q| {
+            let (dx, dy) = (q[0] - sonar[0], q[1] - sonar[1]);
+            let along = dx * ux + dy * uy;
+            let across = (dx * uy - dy * ux).abs();
+            across <= half_width_px && (near..=far).contains(&along)
+        });
+    let profile = ring_profile(canvas, sector, sonar, near)?;
+    // The peak is the blob's (a speckle in the water in front is not); the
+    // water in front only gives the rise its foot.
+    let lo = profile.iter().position(|s| s.0 >= r0 - 0.5)?;
+    peak_in(&profile, lo, profile.len().saturating_sub(1))
+}
+
+/// How far in front of a blob's nearest pixel its front profile starts
+/// ([`blob_front_peak_px`]), px: the water the return rises from, beyond
+/// the threshold's and the filter's spread.
+pub const FRONT_WATER_PX: f64 = 6.0;
+
 /// How far the peak of `blob`'s return lies in front of the mean range of
 /// its pixels, px (negative: nearer the sonar at `sonar`): the blob's
 /// pixels binned into rings of 1 px about the sonar, each ring's mean grey
@@ -132,26 +236,7 @@ pub fn blob_peak_shift_px(
     if n < 1.0 || (b_max - b_min) * r_sum / n > max_width_px {
         return None;
     }
-    // Per ring: grey, range and pixels summed.
-    let mut sum: Vec<(f64, f64, f64)> = Vec::new();
-    for q in blob.pixels() {
-        let r = range(q);
-        let i = (r - r_min) as usize;
-        if sum.len() <= i {
-            sum.resize(i + 1, (0.0, 0.0, 0.0));
-        }
-        sum[i].0 += f64::from(canvas.get(q[0] as usize, q[1] as usize));
-        sum[i].1 += r;
-        sum[i].2 += 1.0;
-    }
-    if sum.len() < 3 {
-        return None;
-    }
-    let profile: Vec<(f64, f64)> = sum
-        .iter()
-        .filter(|s| s.2 > 0.0)
-        .map(|s| (s.1 / s.2, s.0 / s.2))
-        .collect();
+    let profile = ring_profile(canvas, blob.pixels(), sonar, r_min)?;
     peak_in(&profile, 0, profile.len().saturating_sub(1)).map(|r_peak| r_peak - r_sum / n)
 }
 
@@ -214,5 +299,44 @@ mod tests {
         // obliquity across 12 columns.
         assert!((lead + 1.5).abs() < 0.15, "{lead}");
         assert!(blob_peak_shift_px(&c, &blobs[0], sonar, 8.0).is_none());
+    }
+
+    /// A post's return in a log display, a Gaussian in range about the
+    /// post's face at 200 px (sigma 6 px) over 12 columns, shown at two
+    /// gains 6 dB apart (+15 grey): thresholded at the same grey, the
+    /// nearest pixel moves towards the sonar by a pixel or more, the
+    /// front's peak stays within 0.1 px of the face.
+    #[test]
+    fn the_front_of_a_post_is_read_at_its_face_at_any_gain() {
+        let sonar = [256.0, 598.0];
+        let face = 200.0;
+        let read = |gain_grey: f64| {
+            let mut c = GrayCanvas::thesis();
+            let mut bin = GrayCanvas::thesis();
+            for y in 370..420 {
+                for x in 250..263 {
+                    let r = (f64::from(x) - sonar[0]).hypot(f64::from(y) - sonar[1]);
+                    // 40 dB over 255 grey; the peak 30 dB over the water.
+                    let db = 30.0 * (-0.5 * ((r - face) / 6.0).powi(2)).exp();
+                    let g = (40.0 + gain_grey + db * 255.0 / 40.0).clamp(0.0, 255.0);
+                    c.set(x as usize, y as usize, g as u8);
+                    if g >= 80.0 {
+                        bin.set(x as usize, y as usize, 255);
+                    }
+                }
+            }
+            let blobs = label_blobs(&bin, 4, sonar);
+            assert_eq!(blobs.len(), 1);
+            let b = &blobs[0];
+            (
+                b.nearest_dist_px,
+                blob_front_peak_px(&c, b, sonar, 3.0, 24.0).unwrap(),
+            )
+        };
+        let (near_dim, front_dim) = read(0.0);
+        let (near_bright, front_bright) = read(15.0);
+        assert!(near_dim - near_bright >= 1.0, "{near_dim} {near_bright}");
+        assert!((front_dim - face).abs() < 0.1, "{front_dim}");
+        assert!((front_bright - face).abs() < 0.1, "{front_bright}");
     }
 }

@@ -140,6 +140,17 @@ impl Detector {
             for b in &mut blobs {
                 b.lead_px = crate::profile::blob_peak_shift_px(canvas, b, sonar, max_width_px)
                     .unwrap_or(f64::NAN);
+                // The middle of the post's face across (half a radius
+                // each side: its curve recedes 0.13 radii there) and one
+                // post diameter deep: the net hanging behind it (0.4 m
+                // behind the face at the equator) stays out.
+                b.front_peak_px = crate::profile::blob_front_peak_px(
+                    canvas,
+                    b,
+                    sonar,
+                    (0.5 * self.face_px).max(2.0),
+                    (4.0 * self.face_px).max(8.0),
+                );
             }
         }
         self.binary = binary;

@@ -498,10 +498,14 @@ fn pole_in_front_of_an_arc_is_detected_and_centre_adjusted() {
     // net fragment at that distance.
     assert!(det.n_poles >= 3, "{det:?}");
     assert!(dist(det.nearest_blob_px, pole) < 0.5);
-    // Distance to the nearest pixel of the pole: (598 - pole_y - 7) px.
+    // Distance to the front of the pole (`post_leading_edge`): its
+    // nearest pixel is (598 - pole_y - 7) px away. A solid saturated disk
+    // is one flat top 14 px deep (no real post returns from behind its
+    // face), read where its flanks' lines meet: within the disk.
+    let behind_px = det.distance_m / m - (598.0 - pole[1] - 7.0);
     assert!(
-        (det.distance_m - (598.0 - pole[1] - 7.0) * m).abs() < 0.03,
-        "{det:?}"
+        (-0.5..14.0).contains(&behind_px),
+        "{behind_px} px behind the nearest pixel: {det:?}"
     );
     let before = dump.center_before_adjust_px.unwrap();
     assert!(
@@ -1744,4 +1748,31 @@ fn a_dark_display_with_water_at_grey_one_is_fitted_above_it() {
     let xi = weibull_fit(&hist, Some(n as usize), 1e-4).expect("fitted");
     // The water's 99.99 % point is about 2 + 5 ln(6e3) = 45.5 grey.
     assert!((30.0..70.0).contains(&xi), "ξ {xi}");
+}
+
+/// A log without navigation (`detect` on a sonar log): the vehicle
+/// speeds up towards the cage to 0.3 m a ping, more than the fit's gate
+/// (0.25 m) from where the cage was. The track predicts it by its own last
+/// step (`Detector::predicted_px`) and holds it on every ping, near the
+/// truth; a still prediction loses it once the step passes the gate.
+#[test]
+fn a_track_without_navigation_follows_an_approach_by_its_own_motion() {
+    let (mut d, r, m, _, _) = blank_scene(11.5);
+    let mut ahead_m = 11.5;
+    // The near post from 5.1 m to 2.6 m.
+    for i in 0..10 {
+        ahead_m -= (0.1 * f64::from(i)).min(0.3);
+        let truth = m_to_px([ahead_m, 0.0], m);
+        let mut img = GrayCanvas::thesis();
+        draw_posts_at(&mut img, truth, r, -2..=2, 6.0);
+        draw_net_arc(&mut img, truth, r);
+        let prior = (i == 0).then(|| axis_of(truth, m));
+        let det = d.process_canvas(&img, prior);
+        assert!(det.valid, "ping {i}: {det:?}");
+        assert!(
+            dist(det.center_px, truth) < 0.1 / m,
+            "ping {i}: {:?} against {truth:?}",
+            det.center_px
+        );
+    }
 }
