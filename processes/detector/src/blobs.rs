@@ -29,9 +29,10 @@ pub struct Blob {
     pub runs: Vec<Run>,
     /// How far the peak of the blob's return lies along the sonar's line
     /// of sight from the mean range of its pixels, px (negative: nearer;
-    /// [`crate::profile::blob_peak_shift_px`]; NaN: not a post's blob); 0
-    /// until the detector measures it (`detector.post_leading_edge`).
-    pub lead_px: f64,
+    /// [`crate::profile::blob_peak_shift_px`]); None until the detector
+    /// measures it (`detector.post_leading_edge`) and for a blob that is
+    /// not a post's.
+    pub lead_px: Option<f64>,
     /// The range of the peak of the front of the blob's return, px from
     /// the sonar ([`crate::profile::blob_front_peak_px`]): the distance of
     /// Eq. 4.24 from the leading edge; None until the detector measures it
@@ -145,7 +146,7 @@ pub fn label_blobs(binary: &GrayCanvas, min_area: u32, reference: [f64; 2]) -> V
                     nearest_px: [0.0; 2],
                     nearest_dist_px: f64::INFINITY,
                     runs: Vec::new(),
-                    lead_px: 0.0,
+                    lead_px: None,
                     front_peak_px: None,
                 },
                 0.0,

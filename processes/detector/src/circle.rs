@@ -241,7 +241,7 @@ impl Detector {
             .iter()
             .zip(is_pole)
             .filter(fitted)
-            .map(|(b, _)| b.lead_px)
+            .filter_map(|(b, _)| b.lead_px)
             .filter(|l| l.is_finite())
             .collect();
         leads.sort_by(f64::total_cmp);
@@ -255,7 +255,7 @@ impl Detector {
             .zip(is_pole)
             .filter(|(_, p)| !**p)
             .flat_map(|(b, _)| {
-                let moved = lead != 0.0 && b.lead_px.is_finite();
+                let moved = lead != 0.0 && b.lead_px.is_some();
                 b.pixels().map(move |q| {
                     if moved {
                         self.along_sight(q, sonar, lead)

@@ -136,7 +136,7 @@ fn ring_profile(
 /// sight of the blob's nearest pixel, from [`FRONT_WATER_PX`] in front of
 /// it (the water the return rises from: a saturated blob holds no rise of
 /// its own) to `depth_px` behind it (the post's face and the pulse's
-/// length; a net merged behind the post, Fig. 4.12, stays out), their ring
+/// length, with its fall), their ring
 /// profile ([`ring_profile`]) and its peak behind the nearest pixel by
 /// [`peak_in`]. The nearest pixel above the threshold moves with the gain and the pulse's energy (a
 /// brighter display grows the blob towards the sonar, a tail or a long

@@ -135,15 +135,17 @@ impl Detector {
         let mut blobs = label_blobs(&binary, self.cfg.min_blob_area_px, sonar);
         if self.cfg.post_leading_edge && self.wall.is_none() {
             // A post's blob spans its diameter and the beam's width; a
-            // wider one is the net band (NaN: no lead).
+            // wider one is the net band (no lead).
             let max_width_px = POST_BLOB_MAX_WIDTH_DIAMETERS * 2.0 * self.face_px;
             for b in &mut blobs {
-                b.lead_px = crate::profile::blob_peak_shift_px(canvas, b, sonar, max_width_px)
-                    .unwrap_or(f64::NAN);
+                b.lead_px = crate::profile::blob_peak_shift_px(canvas, b, sonar, max_width_px);
                 // The middle of the post's face across (half a radius
-                // each side: its curve recedes 0.13 radii there) and one
-                // post diameter deep: the net hanging behind it (0.4 m
-                // behind the face at the equator) stays out.
+                // each side: its curve recedes 0.13 radii there) and two
+                // post diameters deep, enough for a long pulse's fall
+                // (a long pulse read T1 -3.0 cm with one diameter, +0.4
+                // with two). The net hanging 0.4 m behind the face at the
+                // equator can fall inside: the peak is the first maximum,
+                // the post's (brighter; a saturated tie goes to the nearer).
                 b.front_peak_px = crate::profile::blob_front_peak_px(
                     canvas,
                     b,

@@ -764,14 +764,12 @@ fn profile_peak(profile: &[(f64, f64)], band_px: f64) -> Option<f64> {
     let lo = profile.iter().position(|s| in_band(s.0))?;
     let hi = profile.iter().rposition(|s| in_band(s.0))?;
     let (i0, g0, water) = crate::profile::top_and_water(profile, lo, hi)?;
-    let (mut start, mut top) = (lo.min(i0), g0);
-    let mut j = i0;
+    let (mut j, mut top) = (i0, g0);
     while j > 0 && profile[j - 1].1 >= water + 0.5 * (top - water) {
         j -= 1;
         top = top.max(profile[j].1);
     }
-    start = start.min(j);
-    crate::profile::peak_in(profile, start, hi)
+    crate::profile::peak_in(profile, lo.min(j), hi)
 }
 
 impl Detector {
