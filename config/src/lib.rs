@@ -995,7 +995,9 @@ pub struct DetectorConfig {
     pub wall_leading_edge: bool,
     /// The post circle fitted to each blob's pixels moved so the blob is
     /// centred on the peak of its return along the line of sight, not on
-    /// its middle.
+    /// its middle; and the distance (Eq. 4.24) read at the peak of the
+    /// nearest post's front, not at its nearest pixel (`distance_correction`
+    /// is calibrated for it: c0 −0.316 m on, −0.458 m off).
     pub post_leading_edge: bool,
     /// After a confirmed track was lost, a detection farther than this from
     /// its last centre in NED is confirmed over `reacquire_confirm_pings`

@@ -546,7 +546,10 @@ where
 }
 
 /// Fits f(γ) of Eq. 6.13 (`detector.distance_correction`) from `(γ, d − d_actual)`
-/// of the frames of rows at the given (distance, depth) cases.
+/// of the frames of rows at the given (distance, depth) cases; where the
+/// cases span several distances, the range term
+/// (`detector.distance_correction_per_m`) with it, else f alone against the
+/// errors less the configured range term.
 pub fn calibrate_distance(cfg: &Config, cases: &[(f64, f64)], n: usize) -> Result<Value> {
     let mut samples = Vec::new();
     for &(d, z) in cases {
@@ -559,16 +562,21 @@ pub fn calibrate_distance(cfg: &Config, cases: &[(f64, f64)], n: usize) -> Resul
     // Several distances: f(γ) and the range term together; one: f(γ)
     // alone, the range term as configured.
     let several = cases.iter().any(|c| (c.0 - cases[0].0).abs() > 1e-9);
+    let k_cfg = cfg.detector.distance_correction_per_m;
     let (c, k) = if several {
         let (c, k) = netinspect_detector::fit_distance_correction_with_range(&samples)?;
         (c, Some(k))
     } else {
-        let s: Vec<(f64, f64)> = samples.iter().map(|s| (s.0, s.2)).collect();
+        let s: Vec<(f64, f64)> = samples
+            .iter()
+            .map(|s| (s.0, s.2 - k_cfg * (s.1 - 2.5)))
+            .collect();
         (netinspect_detector::fit_distance_correction(&s)?, None)
     };
+    let k_used = k.unwrap_or(k_cfg);
     let resid: Vec<f64> = samples
         .iter()
-        .map(|(g, d, e)| e - (c[0] + c[1] * g + c[2] * g * g + k.unwrap_or(0.0) * (d - 2.5)))
+        .map(|(g, d, e)| e - (c[0] + c[1] * g + c[2] * g * g + k_used * (d - 2.5)))
         .collect();
     let rms = (resid.iter().map(|r| r * r).sum::<f64>() / resid.len().max(1) as f64).sqrt();
     let mean_err = samples.iter().map(|s| s.2).sum::<f64>() / samples.len().max(1) as f64;
@@ -677,7 +685,8 @@ pub fn rows_summary(v: &Value) -> String {
 
 /// Writes `distance_correction = [c0, c1, c2]` (and, where the calibration
 /// fitted it, `distance_correction_per_m = k`) into a TOML file: replaces
-/// the existing lines, or appends them in a `[detector]` section. The
+/// the existing lines; a line the file lacks goes right after its
+/// `[detector]` header, or with a new `[detector]` section at the end. The
 /// result is validated as a config layer before it is written.
 pub fn write_distance_correction(
     path: &std::path::Path,
@@ -724,10 +733,18 @@ pub fn write_distance_correction(
         .map(|(_, line, _)| line.clone())
         .collect();
     if !missing.is_empty() {
-        out.push(String::new());
-        out.push("[detector]".to_string());
-        out.push("# fitted by `netinspect accuracy --calibrate --write`".to_string());
-        out.extend(missing);
+        match out.iter().position(|l| l.trim() == "[detector]") {
+            Some(i) => {
+                let at = i + 1;
+                out.splice(at..at, missing);
+            }
+            None => {
+                out.push(String::new());
+                out.push("[detector]".to_string());
+                out.push("# fitted by `netinspect accuracy --calibrate --write`".to_string());
+                out.extend(missing);
+            }
+        }
     }
     let new_text = out.join("\n") + "\n";
     netinspect_config::Loader::new()?.layer(
@@ -741,6 +758,37 @@ pub fn write_distance_correction(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The writer replaces the lines it finds, puts a missing one under
+    /// the file's own `[detector]` (never a second table) and adds a
+    /// `[detector]` section to a file without one.
+    #[test]
+    fn the_correction_is_written_into_the_files_detector_table() {
+        let dir = std::env::temp_dir().join(format!("ni-writecorr-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let c = json!([-0.3, 0.01, 1.5]);
+        let with = dir.join("with.toml");
+        std::fs::write(
+            &with,
+            "[detector]\ndistance_correction = [0.0, 0.0, 0.0]\n\n[guidance]\n",
+        )
+        .unwrap();
+        write_distance_correction(&with, &c, Some(0.004)).unwrap();
+        let t = std::fs::read_to_string(&with).unwrap();
+        assert_eq!(t.matches("[detector]").count(), 1, "{t}");
+        assert!(
+            t.contains("distance_correction = [-0.3000, 0.0100, 1.5000]"),
+            "{t}"
+        );
+        assert!(t.contains("distance_correction_per_m = 0.0040"), "{t}");
+        let without = dir.join("without.toml");
+        std::fs::write(&without, "[guidance]\n").unwrap();
+        write_distance_correction(&without, &c, None).unwrap();
+        let t = std::fs::read_to_string(&without).unwrap();
+        assert_eq!(t.matches("[detector]").count(), 1, "{t}");
+        assert!(!t.contains("distance_correction_per_m"), "{t}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn poses_are_at_the_distance_and_face_the_centre() {

@@ -78,7 +78,7 @@ impl Detector {
             return det;
         };
         self.set_distance(&mut det, nearest.1, sonar);
-        det.thesis_distance_m = det.distance_m;
+        det.thesis_distance_m = self.blob_range_px(nearest.1, sonar) * self.m_per_px;
 
         let init = self.initial_condition(nearest.1.centroid, sonar, given);
         if let Some(d) = dump.as_deref_mut() {

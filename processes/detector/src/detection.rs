@@ -25,7 +25,9 @@ pub struct Detection {
     pub center_m: [f64; 2],
     /// Bearing to the centre (Eq. 5.26), rad, positive to starboard.
     pub alpha_rad: f64,
-    /// Distance to the nearest blob (Eq. 4.24 + 4.3), m.
+    /// Distance to the nearest blob (Eq. 4.24 + 4.3; with
+    /// `post_leading_edge` at the peak of its front, not its nearest
+    /// pixel), m.
     pub distance_m: f64,
     /// `distance_m − f(γ)` (Eq. 6.13), m; the model's distance (vehicle
     /// centre to the posts' circle about `center_m`) where the two disagree

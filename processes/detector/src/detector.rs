@@ -39,6 +39,10 @@ pub(crate) fn ns(t: Instant) -> u64 {
 /// m/s for one 0.8 s ping.
 pub const MAX_TRACK_STEP_M: f64 = 0.5;
 
+/// The most pings the track's own prediction moves on by its step, and the
+/// longest gap (invalid pings and one) it learns a step over.
+pub const TRACK_STEP_MAX_PINGS: u32 = 3;
+
 /// The detector: configuration, cached tables and the previous estimate
 /// (the next initial condition, Section 4.4.1).
 #[derive(Debug)]
@@ -238,20 +242,48 @@ impl Detector {
         self.since_search = 0;
     }
     /// The track's own prediction of the circle (without a prior from
-    /// navigation): the previous valid circle moved on by its last step
-    /// once per ping since (a constant velocity in the sonar's frame; a
-    /// vehicle approaching at 0.3 m/s moves the circle 0.24 m a ping, about
-    /// `fit_gate_m`, so a still prediction loses it), the step at most
-    /// [`MAX_TRACK_STEP_M`].
+    /// navigation): the previous valid circle moved on by its step per ping
+    /// once for each ping since, at most [`TRACK_STEP_MAX_PINGS`] times (a
+    /// constant velocity in the sonar's frame; a vehicle approaching at 0.3
+    /// m/s moves the circle 0.24 m a ping, about `fit_gate_m`, so a still
+    /// prediction loses it; a long gap does not send the prediction away).
     fn predicted_px(&self) -> Option<[f64; 2]> {
         let p = self.previous_px?;
         let Some(v) = self.previous_step_px else {
             return Some(p);
         };
-        let cap = MAX_TRACK_STEP_M / self.m_per_px;
-        let n = v[0].hypot(v[1]);
-        let k = if n > cap { cap / n } else { 1.0 } * f64::from(self.misses.saturating_add(1));
+        let k = f64::from(self.misses.min(TRACK_STEP_MAX_PINGS - 1) + 1);
         Some([p[0] + k * v[0], p[1] + k * v[1]])
+            .filter(|q| q.iter().all(|c| c.is_finite()))
+            .or(Some(p))
+    }
+
+    /// The step per ping the track learns from a valid detection at
+    /// `center` when it predicted `predicted` ([`Self::predicted_px`]): the
+    /// move from the previous valid circle over the pings since, kept only
+    /// where the detection lies within [`MAX_TRACK_STEP_M`] of the
+    /// prediction (consistent motion: a search that moved the track to
+    /// another circle teaches no step), shortened to at most
+    /// [`MAX_TRACK_STEP_M`], the gap at most [`TRACK_STEP_MAX_PINGS`] pings.
+    fn learned_step_px(&self, center: [f64; 2], predicted: Option<[f64; 2]>) -> Option<[f64; 2]> {
+        let (p, q) = (self.previous_px?, predicted?);
+        let pings = self
+            .misses
+            .checked_add(1)
+            .filter(|n| *n <= TRACK_STEP_MAX_PINGS)?;
+        // Measured on the smoke mission's Oculus log: bound by the fit's
+        // gate (0.25 m) the fits' own scatter taught no step on 6 of 25
+        // pings, and those 6 were lost; by the step's bound, 25 of 25.
+        let gate_m = MAX_TRACK_STEP_M;
+        let v = [center[0] - p[0], center[1] - p[1]].map(|c| c / f64::from(pings));
+        let consistent = (center[0] - q[0]).hypot(center[1] - q[1]) * self.m_per_px <= gate_m;
+        let n_m = v[0].hypot(v[1]) * self.m_per_px;
+        let shorten = if n_m > MAX_TRACK_STEP_M {
+            MAX_TRACK_STEP_M / n_m
+        } else {
+            1.0
+        };
+        consistent.then_some(v.map(|c| c * shorten))
     }
     /// Sets or clears the stored initial condition, px.
     pub fn set_previous_px(&mut self, p: Option<[f64; 2]>) {
@@ -381,14 +413,10 @@ impl Detector {
                 self.cfar_fan = want;
             }
         }
+        let predicted = self.predicted_px();
         let det = self.detect(canvas, fan_px, prior_px, dump);
         if det.valid {
-            self.previous_step_px = match self.previous_px {
-                Some(p) if self.misses == 0 => {
-                    Some([det.center_px[0] - p[0], det.center_px[1] - p[1]])
-                }
-                _ => None,
-            };
+            self.previous_step_px = self.learned_step_px(det.center_px, predicted);
             self.previous_px = Some(det.center_px);
             self.misses = 0;
         } else {

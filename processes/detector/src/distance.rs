@@ -16,6 +16,7 @@ pub fn fit_distance_correction(samples: &[(f64, f64)]) -> Result<[f64; 3], Detec
         .collect();
     let x = least_squares(
         &rows,
+        3,
         "gamma samples do not determine a quadratic (fewer than 3 distinct values)",
     )?;
     Ok([x[0], x[1], x[2]])
@@ -36,20 +37,24 @@ pub fn fit_distance_correction_with_range(
         .collect();
     let x = least_squares(
         &rows,
+        4,
         "samples do not determine f(gamma) and the range term (too few distinct gammas or distances)",
     )?;
     Ok(([x[0], x[1], x[2]], x[3]))
 }
 
-/// Least squares of `(design row, value)` rows, the rows with a non-finite
-/// entry left out; `degenerate` names what is missing when the rows do not
-/// determine the solution.
-fn least_squares(rows: &[(Vec<f64>, f64)], degenerate: &str) -> Result<Vec<f64>, DetectError> {
+/// Least squares of `(design row, value)` rows of `cols` unknowns, the rows
+/// with a non-finite entry left out; `degenerate` names what is missing
+/// when the rows do not determine the solution.
+fn least_squares(
+    rows: &[(Vec<f64>, f64)],
+    cols: usize,
+    degenerate: &str,
+) -> Result<Vec<f64>, DetectError> {
     let good: Vec<&(Vec<f64>, f64)> = rows
         .iter()
-        .filter(|(a, b)| b.is_finite() && a.iter().all(|x| x.is_finite()))
+        .filter(|(a, b)| a.len() == cols && b.is_finite() && a.iter().all(|x| x.is_finite()))
         .collect();
-    let cols = rows.first().map_or(0, |r| r.0.len());
     if good.len() < cols.max(1) {
         return Err(DetectError::Degenerate(format!(
             "{} finite samples, need at least {cols}",
@@ -102,8 +107,9 @@ impl Detector {
         let [c0, c1, c2] = cfg.distance_correction;
         let g = det.gamma_rad;
         // Eq. 6.13, plus a range-proportional term (improvement: the
-        // measurement bias grows with range, +0.05 m at 5 m with f fitted at
-        // 2.5 m); 0 = the thesis's f(γ) alone.
+        // measurement bias grows with range; both fitted together over
+        // Table 4.3's rows, `fit_distance_correction_with_range`); 0 = the
+        // thesis's f(γ) alone.
         let k = cfg.distance_correction_per_m;
         det.distance_corrected_m =
             det.distance_m - (c0 + c1 * g + c2 * g * g + k * (det.distance_m - 2.5));

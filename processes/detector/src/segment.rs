@@ -144,8 +144,11 @@ impl Detector {
                 // post diameters deep, enough for a long pulse's fall
                 // (a long pulse read T1 -3.0 cm with one diameter, +0.4
                 // with two). The net hanging 0.4 m behind the face at the
-                // equator can fall inside: the peak is the first maximum,
-                // the post's (brighter; a saturated tie goes to the nearer).
+                // equator can fall inside: the peak is the profile's
+                // maximum (of equal ones the nearest), the post's where it
+                // is brighter than the net; a brighter net would read up
+                // to 0.4 m long (Table 4.3's 2.5 m row at 4 m deep, where
+                // they merge, reads -1.0 cm).
                 b.front_peak_px = crate::profile::blob_front_peak_px(
                     canvas,
                     b,

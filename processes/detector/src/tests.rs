@@ -817,12 +817,17 @@ fn a_fish_in_front_of_the_posts_does_not_shorten_the_model_distance() {
     // The thesis's Eq. 4.24 measures to the fish; the model to the post.
     assert!((det.thesis_distance_m - 5.0).abs() < 0.2, "{det:?}");
     assert!((det.distance_m - 8.0).abs() < 0.2, "{det:?}");
-    // Off (model_band_m = 0): the thesis's distance.
+    // Off (model_band_m = 0): the thesis's blob, the fish (read at its
+    // front's peak; `thesis_distance_m` at its nearest pixel, Eq. 4.24 as
+    // printed).
     let mut c0 = cfg().detector;
     c0.model_band_m = 0.0;
     let mut d0 = Detector::new(&c0, &cfg().scene, &cfg().sonar).unwrap();
     let det0 = d0.process_canvas(&img, Some(truth));
-    assert!((det0.distance_m - det0.thesis_distance_m).abs() < 1e-12);
+    assert!(
+        (det0.distance_m - det0.thesis_distance_m).abs() < 0.1,
+        "{det0:?}"
+    );
     assert!((det0.distance_m - 5.0).abs() < 0.2, "{det0:?}");
 }
 
