@@ -237,7 +237,8 @@ impl Detector {
                 } else {
                     self.cfg.acquire_min_returns + SEARCH_SLIDE_MARGIN_RETURNS
                 };
-                self.count_posts(canvas, blobs, sonar, slide_min, &mut det);
+                let local = self.local_ok && prior.is_some() && i == 0;
+                self.count_posts(canvas, blobs, sonar, slide_min, local, &mut det);
                 score = det.returns + det.support_deg / 360.0;
             }
             (h, det, score)
@@ -313,6 +314,7 @@ impl Detector {
             None => det,
         };
         det.hypotheses = hyps.len() as u32;
+        det.from_search = !(prior.is_some() && chosen == 0);
         det.acquire_score = score.max(0.0);
         // The prior (the map, or the track being checked) is evidence of
         // its own: its circle needs only the tracking minimum.

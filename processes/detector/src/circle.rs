@@ -49,7 +49,15 @@ impl Detector {
             self.check_evidence(canvas, &mut det);
         }
         if count && det.valid {
-            self.count_posts(canvas, blobs, sonar, self.cfg.acquire_min_returns, &mut det);
+            let min = self.cfg.acquire_min_returns;
+            self.count_posts(
+                canvas,
+                blobs,
+                sonar,
+                min,
+                self.local_ok && given.is_some(),
+                &mut det,
+            );
             if det.returns < self.cfg.track_min_returns || self.too_few_of_visible(&det) {
                 det.valid = false;
                 det.reason = invalid_reason::NO_SUPPORT;

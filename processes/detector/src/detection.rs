@@ -66,6 +66,9 @@ pub struct Detection {
     pub thesis_distance_m: f64,
     /// Hypotheses refined by an acquisition (0 = tracking, one fit).
     pub hypotheses: u32,
+    /// The circle is a search peak's (an acquisition chose it over the
+    /// prior or the track, or had neither), not the prior's or the track's.
+    pub from_search: bool,
     /// Acquisition: separate returns the chosen circle explains (see
     /// [`crate::evidence::blobs_on_circle`]), plus its supported arc / 360°; 0 when
     /// tracking.
@@ -99,6 +102,7 @@ impl Detection {
             nearest_blob_px: [f64::NAN; 2],
             mse_px2: f64::NAN,
             thesis_distance_m: f64::NAN,
+            from_search: false,
             post_phase_rad: f64::NAN,
             ..Self::default()
         }

@@ -43,6 +43,16 @@ pub const MAX_TRACK_STEP_M: f64 = 0.5;
 /// longest gap (invalid pings and one) it learns a step over.
 pub const TRACK_STEP_MAX_PINGS: u32 = 3;
 
+/// Valid pings in a row (the search's that founded it included) a track
+/// founded by a search needs, on the blobs alone, before its circle counts
+/// the sites the threshold missed ([`Detector`]'s local evidence,
+/// `local_return_z`). ASSUMPTION: 2, measured (`accuracy --distance 2.5
+/// --depth 2.0 --n 40 --clutter heavy --set mission.seed=777`): a new
+/// track through a school of fish, founded by a search on 4 fish, held its
+/// second ping only by one faint fish at a site (no-cage false valid 7.5 %
+/// when a search's track counted the sites at once, 0 % with this).
+pub const LOCAL_TRACK_MIN_PINGS: u32 = 2;
+
 /// The detector: configuration, cached tables and the previous estimate
 /// (the next initial condition, Section 4.4.1).
 #[derive(Debug)]
@@ -73,6 +83,17 @@ pub struct Detector {
     pub(crate) previous_step_px: Option<[f64; 2]>,
     /// Invalid detections since the last valid one.
     pub(crate) misses: u32,
+    /// The track is one whose circle may count the sites the threshold
+    /// missed ([`Self::local_evidence`]): founded on the first prior (the
+    /// map's), or held on the blobs alone for [`LOCAL_TRACK_MIN_PINGS`]
+    /// pings in a row since a search founded it.
+    pub(crate) trusted: bool,
+    /// Valid detections in a row up to the last ping.
+    pub(crate) valid_run: u32,
+    /// The circle being counted may take the sites the threshold missed
+    /// from the water around them (`local_return_z`): set per frame by
+    /// [`Self::local_evidence`].
+    pub(crate) local_ok: bool,
     /// Pings since the last acquisition search.
     pub(crate) since_search: u32,
     /// Angle between neighbouring posts seen from the centre, rad.
@@ -153,6 +174,9 @@ impl Detector {
             previous_px: None,
             previous_step_px: None,
             misses: 0,
+            valid_run: 0,
+            trusted: false,
+            local_ok: false,
             since_search: 0,
             post_step_rad: if scene.post_count > 0 {
                 std::f64::consts::TAU / f64::from(scene.post_count)
@@ -239,6 +263,8 @@ impl Detector {
         self.previous_step_px = None;
         self.previous_wall = None;
         self.misses = 0;
+        self.valid_run = 0;
+        self.trusted = false;
         self.since_search = 0;
     }
     /// The track's own prediction of the circle (without a prior from
@@ -290,6 +316,8 @@ impl Detector {
         self.previous_px = p;
         self.previous_step_px = None;
         self.misses = 0;
+        self.valid_run = 0;
+        self.trusted = false;
     }
     /// A prior in {M} metres converted to px (for `--prior-center-m`).
     pub fn prior_from_m(&self, center_m: [f64; 2]) -> [f64; 2] {
@@ -414,15 +442,38 @@ impl Detector {
             }
         }
         let predicted = self.predicted_px();
+        let first = self.previous_px.is_none();
         let det = self.detect(canvas, fan_px, prior_px, dump);
         if det.valid {
+            self.trusted = if det.from_search {
+                false
+            } else {
+                self.trusted
+                    || (first && prior_px.is_some())
+                    || self.valid_run + 1 >= LOCAL_TRACK_MIN_PINGS
+            };
             self.previous_step_px = self.learned_step_px(det.center_px, predicted);
             self.previous_px = Some(det.center_px);
             self.misses = 0;
+            self.valid_run = self.valid_run.saturating_add(1);
         } else {
             self.misses = self.misses.saturating_add(1);
+            self.valid_run = 0;
         }
         det
+    }
+
+    /// Whether this frame's circle may count the lattice's sites the
+    /// threshold missed from the water around them (issue 36 item 1,
+    /// `local_return_z`): a circle that is evidence of its own, a trusted
+    /// track ([`Self::trusted`]) or the first prior (the map's, before any
+    /// track). A circle found by a search, or
+    /// a new track through a school of fish, is counted from the blobs
+    /// alone: measured (`accuracy --distance 2.5 --depth 2.0 --n 40
+    /// --clutter heavy --set mission.seed=777`), a faint fish at one site
+    /// of a tentative track through fish otherwise made it a cage.
+    fn local_evidence(&self, prior: Option<[f64; 2]>) -> bool {
+        self.trusted || (prior.is_some() && self.previous_px.is_none())
     }
 
     /// One canvas through the stages.
@@ -476,6 +527,7 @@ impl Detector {
         let prior = prior_px
             .filter(|p| p.iter().all(|v| v.is_finite()))
             .map(|p| self.along_sight(p, sonar, -self.face_px));
+        self.local_ok = self.local_evidence(prior);
         let given = prior.or_else(|| self.predicted_px());
         let tracking = self.previous_px.is_some() && self.misses < self.cfg.reacquire_after_invalid;
         let search = self.cfg.acquisition == Acquisition::Search;

@@ -437,15 +437,19 @@ const LOCAL_MIN_SIGMA_GREY: f64 = 2.0;
 /// Returns the threshold missed (issue 36 item 1: evidence that scales
 /// with the image): the sites of the lattice (phase `phase_rad`, as
 /// [`lattice_returns`] found it around `c`) in the fan with no blob
-/// within the band of them whose brightest grey (of the canvas's 5 × 5 mean, the boxes
-/// centred within half the lattice's band of the site) stands at least
-/// `z` robust standard deviations (the interquartile range /
-/// 1.349, at least [`LOCAL_MIN_SIGMA_GREY`])
-/// above the median of the water around it (the annulus from 2 to 4 bands
-/// from the site, fan pixels only, at least 40 of them). The water's
+/// within the band of them where the water around the site shows a post
+/// ([`LocalTest`]: its brightest 5 × 5 mean near the site stands `z`
+/// robust standard deviations above the water 2–4 bands around it, and
+/// its half-maximum region is a post's, compact and small). The water's
 /// statistics are the site's own (its range and bearing), so a post that
 /// stands out to the eye counts at any display gain, dynamic range or
 /// noise level, where a fan-wide ξ set for the brightest water misses it.
+///
+/// Less the circle's own background rate: the same test at the midpoints
+/// between the sites (a compact blob on one counts as a hit there too). A
+/// cage puts nothing between its posts; a circle through a school of fish
+/// or clutter crosses as many faint returns between the sites as on
+/// them, and those are not evidence of posts.
 pub fn local_returns(
     gray: &GrayCanvas,
     blobs: &[Blob],
@@ -459,41 +463,93 @@ pub fn local_returns(
     }
     let sites = lattice_sites(l.spacing_rad);
     let angles = return_angles(blobs, c, l.r_px, l.band_px, l.max_elongation);
-    let taken: Vec<i64> = angles
-        .iter()
-        .filter_map(|a| lattice_site(*a - phase_rad, l.spacing_rad, l.tol_rad, sites).map(|s| s.0))
-        .collect();
-    let (w, h) = (gray.width() as i64, gray.height() as i64);
-    let rho = l.band_px.max(2.0);
-    let (r_in, r_out) = (2.0 * rho, 4.0 * rho);
-    let reach = r_out.ceil() as i64;
-    let half_box = LOCAL_BOX_PX / 2;
-    // The window's integral image (the box means), reused per site.
-    let side = (2 * (reach + half_box) + 2) as usize;
-    let mut integral = vec![0u32; side * side];
-    let mut water: Vec<f64> = Vec::new();
-    let mut found = 0;
-    for k in 0..sites {
-        if taken.contains(&k) {
-            continue;
+    let taken_at = |offset: f64| -> Vec<i64> {
+        angles
+            .iter()
+            .filter_map(|a| {
+                lattice_site(*a - phase_rad - offset, l.spacing_rad, l.tol_rad, sites).map(|s| s.0)
+            })
+            .collect()
+    };
+    let mut test = LocalTest::new(gray, l.band_px, z, l.max_elongation);
+    let mut hits = |offset: f64| -> u32 {
+        let taken = taken_at(offset);
+        let mut n = 0;
+        for k in 0..sites {
+            let a = phase_rad + offset + k as f64 * l.spacing_rad;
+            let at = [c[0] + l.r_px * a.cos(), c[1] + l.r_px * a.sin()];
+            if taken.contains(&k) {
+                // A compact blob on it: a return the lattice counts (at a
+                // site), or clutter (between the sites).
+                n += u32::from(offset != 0.0);
+            } else if test.site(blobs, at) == Some(true) {
+                // None: outside the fan, or on a blob that is no post (the
+                // net's band, a fish's streak: too elongated for the
+                // lattice).
+                n += 1;
+            }
         }
-        let a = phase_rad + k as f64 * l.spacing_rad;
-        let (sx, sy) = (c[0] + l.r_px * a.cos(), c[1] + l.r_px * a.sin());
+        n
+    };
+    let on_sites = hits(0.0);
+    if on_sites == 0 {
+        return 0;
+    }
+    let mid = hits(0.5 * l.spacing_rad);
+    on_sites.saturating_sub(mid)
+}
+
+/// The local test of [`local_returns`] at one place of the canvas, with
+/// its buffers.
+struct LocalTest<'a> {
+    gray: &'a GrayCanvas,
+    /// The lattice's band, at least 2 px.
+    rho: f64,
+    z: f64,
+    max_elongation: f64,
+    /// The window's integral image (the box means), reused per place.
+    integral: Vec<u32>,
+    water: Vec<f64>,
+}
+
+impl<'a> LocalTest<'a> {
+    fn new(gray: &'a GrayCanvas, band_px: f64, z: f64, max_elongation: f64) -> Self {
+        Self {
+            gray,
+            rho: band_px.max(2.0),
+            z,
+            max_elongation,
+            integral: Vec::new(),
+            water: Vec::new(),
+        }
+    }
+
+    /// At `at` (px): None outside the fan, on a blob's pixels or without
+    /// enough water around it; else whether a post's return stands there.
+    fn site(&mut self, blobs: &[Blob], at: [f64; 2]) -> Option<bool> {
+        let gray = self.gray;
+        let (sx, sy) = (at[0], at[1]);
         if !(sx.is_finite() && sy.is_finite()) {
-            continue;
+            return None;
         }
+        let (w, h) = (gray.width() as i64, gray.height() as i64);
         let (xi, yi) = (sx.round() as i64, sy.round() as i64);
         if xi < 0 || yi < 0 || xi >= w || yi >= h || gray.get(xi as usize, yi as usize) == 0 {
-            continue; // outside the fan
+            return None;
         }
-        // A site on a blob that is no post (the net's band, a fish's
-        // streak: too elongated for the lattice) is not a missed post.
-        let on_blob = blobs
+        let rho = self.rho;
+        if blobs
             .iter()
-            .any(|b| b.pixels().any(|q| (q[0] - sx).hypot(q[1] - sy) <= rho));
-        if on_blob {
-            continue;
+            .any(|b| b.pixels().any(|q| (q[0] - sx).hypot(q[1] - sy) <= rho))
+        {
+            return None;
         }
+        let (r_in, r_out) = (2.0 * rho, 4.0 * rho);
+        let reach = r_out.ceil() as i64;
+        let half_box = LOCAL_BOX_PX / 2;
+        let side = (2 * (reach + half_box) + 2) as usize;
+        self.integral.resize(side * side, 0);
+        let integral = &mut self.integral;
         // integral[(y + 1) * side + (x + 1)]: the sum over the window's
         // pixels before (x, y), from its corner (x0, y0).
         let (x0, y0) = (xi - reach - half_box, yi - reach - half_box);
@@ -511,6 +567,7 @@ pub fn local_returns(
                 integral[(v + 1) * side + u + 1] = integral[v * side + u + 1] + row;
             }
         }
+        let integral = &self.integral;
         let boxed = |x: i64, y: i64| -> f64 {
             // The box of side LOCAL_BOX_PX centred on (x, y), window coords.
             let (u0, v0) = ((x - half_box - x0) as usize, (y - half_box - y0) as usize);
@@ -520,8 +577,9 @@ pub fn local_returns(
                 - integral[v1 * side + u0];
             f64::from(s) / (LOCAL_BOX_PX * LOCAL_BOX_PX) as f64
         };
+        let water = &mut self.water;
         water.clear();
-        let mut peak = 0.0f64;
+        let mut peak = (0.0f64, 0i64, 0i64);
         for dy in -reach..=reach {
             for dx in -reach..=reach {
                 let (x, y) = (xi + dx, yi + dy);
@@ -533,23 +591,97 @@ pub fn local_returns(
                 // beside the site, as the blob lattice's tolerance would
                 // miss it, is not taken).
                 if d <= 0.5 * rho {
-                    peak = peak.max(boxed(x, y));
+                    let v = boxed(x, y);
+                    if v > peak.0 {
+                        peak = (v, dx, dy);
+                    }
                 } else if d >= r_in && d <= r_out {
                     water.push(boxed(x, y));
                 }
             }
         }
         if water.len() < 40 {
-            continue;
+            return None;
         }
         water.sort_by(f64::total_cmp);
         let q = |p: f64| water[((water.len() - 1) as f64 * p).round() as usize];
         let sigma = ((q(0.75) - q(0.25)) / 1.349).max(LOCAL_MIN_SIGMA_GREY);
-        if peak >= q(0.5) + z * sigma {
-            found += 1;
+        let median = q(0.5);
+        Some(
+            peak.0 >= median + self.z * sigma
+                && compact_return(
+                    &boxed,
+                    [xi, yi],
+                    [peak.1, peak.2],
+                    r_in,
+                    0.5 * (peak.0 + median),
+                    self.max_elongation,
+                ),
+        )
+    }
+}
+
+/// Largest elongation of a local return's half-maximum region in the box
+/// means (the 5 × 5 mean rounds every shape: a post's return reads 1–1.5,
+/// a fish's streak across the beams 2 or more), when the lattice itself
+/// has no limit.
+const LOCAL_MAX_ELONGATION: f64 = 2.0;
+
+/// The local return at `peak` (offset from the site `site`, px) is a
+/// post's: the 4-connected region of box means at least `level` around it
+/// stays inside the disc of radius `r_in` about the site (a fish's streak
+/// or the net's band runs out of it) and is at most `max_elongation` (the
+/// lattice's, [`LOCAL_MAX_ELONGATION`] where that is 0 or looser) long for
+/// its width, by its second moments.
+fn compact_return(
+    boxed: &dyn Fn(i64, i64) -> f64,
+    site: [i64; 2],
+    peak: [i64; 2],
+    r_in: f64,
+    level: f64,
+    max_elongation: f64,
+) -> bool {
+    let reach = r_in.floor() as i64;
+    let side = (2 * reach + 1) as usize;
+    let mut seen = vec![false; side * side];
+    let idx = |dx: i64, dy: i64| ((dy + reach) as usize) * side + (dx + reach) as usize;
+    let mut stack = vec![peak];
+    seen[idx(peak[0], peak[1])] = true;
+    let (mut n, mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
+    while let Some([dx, dy]) = stack.pop() {
+        if ((dx * dx + dy * dy) as f64).sqrt() >= r_in - 1.0 {
+            return false; // runs out of the post's disc
+        }
+        let (fx, fy) = (dx as f64, dy as f64);
+        n += 1.0;
+        sx += fx;
+        sy += fy;
+        sxx += fx * fx;
+        syy += fy * fy;
+        sxy += fx * fy;
+        for [ex, ey] in [[1, 0], [-1, 0], [0, 1], [0, -1]] {
+            let (ux, uy) = (dx + ex, dy + ey);
+            let (x, y) = (site[0] + ux, site[1] + uy);
+            if ux.abs() > reach || uy.abs() > reach || seen[idx(ux, uy)] {
+                continue;
+            }
+            seen[idx(ux, uy)] = true;
+            if boxed(x, y) >= level {
+                stack.push([ux, uy]);
+            }
         }
     }
-    found
+    let (mx, my) = (sx / n, sy / n);
+    let (cxx, cyy, cxy) = (sxx / n - mx * mx, syy / n - my * my, sxy / n - mx * my);
+    let tr = cxx + cyy;
+    let disc = ((cxx - cyy).powi(2) + 4.0 * cxy * cxy).sqrt();
+    let (l1, l2) = (0.5 * (tr + disc), (0.5 * (tr - disc)).max(1.0 / 12.0));
+    let limit = if max_elongation > 0.0 {
+        max_elongation.min(LOCAL_MAX_ELONGATION)
+    } else {
+        LOCAL_MAX_ELONGATION
+    };
+    (l1 / l2).sqrt() <= limit
 }
 
 /// Share of the fan that is white in the binary canvas.

@@ -112,13 +112,18 @@ impl Detector {
     /// the fitted one and at least `slide_min` posts (infinite: no slide);
     /// a circle fitted to a net that hangs inside the posts, or is pushed
     /// in by the current, sits beyond the near posts and misses the far
-    /// ones.
+    /// ones. With `local` (a circle that is evidence of its own: the track,
+    /// or the map's prior), the sites the threshold missed count too where
+    /// the water around them shows a post (`local_return_z`); a search
+    /// peak's circle is counted from the blobs alone, so a faint fish at a
+    /// site of a circle through fish never founds a track.
     pub(crate) fn count_posts(
         &self,
         canvas: &GrayCanvas,
         blobs: &[Blob],
         sonar: [f64; 2],
         slide_min: f64,
+        local: bool,
         det: &mut Detection,
     ) {
         let (returns, visible) = self.lattice_on(Some(canvas), blobs, det.center_px);
@@ -132,7 +137,7 @@ impl Detector {
         // The lattice's sites the threshold missed, by the water around
         // each (evidence::local_returns): counted after the slide, which
         // compares blobs with blobs.
-        if self.post_step_rad > 0.0 && self.cfg.local_return_z > 0.0 {
+        if local && self.post_step_rad > 0.0 && self.cfg.local_return_z > 0.0 {
             let l = self.lattice();
             let (n, phase) = evidence::lattice_returns(blobs, det.center_px, &l);
             if n > 0 {

@@ -1593,6 +1593,61 @@ fn faint_posts_stand_out_of_the_water_around_them() {
     assert_eq!(local_returns(&make(false, 40.0), &[], c, &l, phase, 8.0), 0);
 }
 
+// The same water and lattice as above, with faint returns (+40 grey) of
+// other shapes: streaks 24 px along the circle and 3 px across (a fish
+// seen across the beams) at four sites are no posts; compact returns at
+// four sites and at the four midpoints beside them (a circle through a
+// school, returns everywhere on it) are the circle's background and count
+// none; the four posts alone count four.
+#[test]
+fn a_site_counts_only_a_compact_return_that_stands_out_of_its_circle() {
+    use crate::evidence::{local_returns, Lattice};
+    let (c, r, step) = ([256.0f64, 300.0f64], 200.0f64, 18f64.to_radians());
+    let phase = -std::f64::consts::FRAC_PI_2;
+    // Each return: (angle in lattice steps from the phase, half-length
+    // along the circle px, half-width across px).
+    let make = |returns: &[(f64, f64, f64)]| {
+        let mut rng = synth::SplitMix::new(21);
+        let mut g = GrayCanvas::thesis();
+        for y in 0..g.height() {
+            for x in 0..g.width() {
+                let mut v = 60.0 + 4.0 * 20.0 * rng.rayleigh_unit_mean().log10();
+                for &(k, along, across) in returns {
+                    let a = phase + k * step;
+                    let (dx, dy) = (
+                        x as f64 - (c[0] + r * a.cos()),
+                        y as f64 - (c[1] + r * a.sin()),
+                    );
+                    // Along the circle's tangent (-sin a, cos a), across its radius.
+                    let (t, n) = (-dx * a.sin() + dy * a.cos(), dx * a.cos() + dy * a.sin());
+                    if (t / along).powi(2) + (n / across).powi(2) <= 1.0 {
+                        v += 40.0;
+                    }
+                }
+                g.set(x, y, v.round().clamp(1.0, 255.0) as u8);
+            }
+        }
+        g
+    };
+    let l = Lattice {
+        r_px: r,
+        band_px: 6.0,
+        spacing_rad: step,
+        tol_rad: 6.0 / r,
+        max_elongation: 3.0,
+    };
+    let sites = [-2.0, -1.0, 1.0, 3.0];
+    let posts: Vec<_> = sites.iter().map(|&k| (k, 4.0, 4.0)).collect();
+    assert_eq!(local_returns(&make(&posts), &[], c, &l, phase, 6.0), 4);
+    let streaks: Vec<_> = sites.iter().map(|&k| (k, 12.0, 1.5)).collect();
+    assert_eq!(local_returns(&make(&streaks), &[], c, &l, phase, 6.0), 0);
+    let everywhere: Vec<_> = sites
+        .iter()
+        .flat_map(|&k| [(k, 4.0, 4.0), (k + 0.5, 4.0, 4.0)])
+        .collect();
+    assert_eq!(local_returns(&make(&everywhere), &[], c, &l, phase, 6.0), 0);
+}
+
 /// A canvas of pen50's net wall for issue 33 item 6: Rayleigh water (mean
 /// 30) in the fan; the net an arc of the pen's radius whose normal is at
 /// bearing `a_rad` (to starboard) `d_m` from the sonar, drawn as 2.5 px
