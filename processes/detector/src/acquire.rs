@@ -228,6 +228,13 @@ impl Detector {
             if det.valid {
                 self.check_evidence(canvas, &mut det);
             }
+            // The prior's circle where the threshold left too little of it
+            // (posts.rs fit_to_local_returns; counted there).
+            if let (false, Some(p), 0) = (det.valid, prior, i) {
+                if let Some(d) = self.fit_to_local_returns(canvas, blobs, sonar, p, &det) {
+                    return (h, d, d.returns + d.support_deg / 360.0);
+                }
+            }
             if det.valid {
                 // A search peak is free enough already (a circle through
                 // fish finds posts): its slide must explain one post more

@@ -48,6 +48,11 @@ impl Detector {
         if det.valid {
             self.check_evidence(canvas, &mut det);
         }
+        if let (false, Some(g)) = (det.valid, given) {
+            if let Some(d) = self.fit_to_local_returns(canvas, blobs, sonar, g, &det) {
+                return d;
+            }
+        }
         if count && det.valid {
             let min = self.cfg.acquire_min_returns;
             self.count_posts(

@@ -458,8 +458,27 @@ pub fn local_returns(
     phase_rad: f64,
     z: f64,
 ) -> u32 {
+    let half_band = 0.5 * l.band_px.max(2.0);
+    let (peaks, background) = local_return_peaks(gray, blobs, c, l, phase_rad, z, half_band);
+    (peaks.len() as u32).saturating_sub(background)
+}
+
+/// The returns of [`local_returns`] before the background is subtracted,
+/// their peaks taken up to `peak_reach_px` from each site (at most the
+/// lattice's band; [`local_returns`] half of it): each hit's peak (the
+/// brightest box mean's centre, canvas px), in site order, and the hits
+/// between the sites (0 where no site has one).
+pub fn local_return_peaks(
+    gray: &GrayCanvas,
+    blobs: &[Blob],
+    c: [f64; 2],
+    l: &Lattice,
+    phase_rad: f64,
+    z: f64,
+    peak_reach_px: f64,
+) -> (Vec<[f64; 2]>, u32) {
     if !(l.spacing_rad.is_finite() && l.spacing_rad > 0.0 && phase_rad.is_finite() && z > 0.0) {
-        return 0;
+        return (Vec::new(), 0);
     }
     let sites = lattice_sites(l.spacing_rad);
     let angles = return_angles(blobs, c, l.r_px, l.band_px, l.max_elongation);
@@ -471,32 +490,32 @@ pub fn local_returns(
             })
             .collect()
     };
-    let mut test = LocalTest::new(gray, l.band_px, z, l.max_elongation);
-    let mut hits = |offset: f64| -> u32 {
+    let mut test = LocalTest::new(gray, l.band_px, peak_reach_px, z, l.max_elongation);
+    let mut hits = |offset: f64| -> (Vec<[f64; 2]>, u32) {
         let taken = taken_at(offset);
-        let mut n = 0;
+        let (mut peaks, mut blobs_on) = (Vec::new(), 0);
         for k in 0..sites {
             let a = phase_rad + offset + k as f64 * l.spacing_rad;
             let at = [c[0] + l.r_px * a.cos(), c[1] + l.r_px * a.sin()];
             if taken.contains(&k) {
                 // A compact blob on it: a return the lattice counts (at a
                 // site), or clutter (between the sites).
-                n += u32::from(offset != 0.0);
-            } else if test.site(blobs, at) == Some(true) {
+                blobs_on += u32::from(offset != 0.0);
+            } else if let Some(Some(p)) = test.site(blobs, at) {
                 // None: outside the fan, or on a blob that is no post (the
                 // net's band, a fish's streak: too elongated for the
                 // lattice).
-                n += 1;
+                peaks.push(p);
             }
         }
-        n
+        (peaks, blobs_on)
     };
-    let on_sites = hits(0.0);
-    if on_sites == 0 {
-        return 0;
+    let (on_sites, _) = hits(0.0);
+    if on_sites.is_empty() {
+        return (on_sites, 0);
     }
-    let mid = hits(0.5 * l.spacing_rad);
-    on_sites.saturating_sub(mid)
+    let (between, blobs_between) = hits(0.5 * l.spacing_rad);
+    (on_sites, between.len() as u32 + blobs_between)
 }
 
 /// The local test of [`local_returns`] at one place of the canvas, with
@@ -505,6 +524,9 @@ struct LocalTest<'a> {
     gray: &'a GrayCanvas,
     /// The lattice's band, at least 2 px.
     rho: f64,
+    /// How far from the place its return's peak may lie, px (at most the
+    /// band: the water's annulus starts at two).
+    peak_reach_px: f64,
     z: f64,
     max_elongation: f64,
     /// The window's integral image (the box means), reused per place.
@@ -513,10 +535,18 @@ struct LocalTest<'a> {
 }
 
 impl<'a> LocalTest<'a> {
-    fn new(gray: &'a GrayCanvas, band_px: f64, z: f64, max_elongation: f64) -> Self {
+    fn new(
+        gray: &'a GrayCanvas,
+        band_px: f64,
+        peak_reach_px: f64,
+        z: f64,
+        max_elongation: f64,
+    ) -> Self {
+        let rho = band_px.max(2.0);
         Self {
             gray,
-            rho: band_px.max(2.0),
+            rho,
+            peak_reach_px: peak_reach_px.min(rho),
             z,
             max_elongation,
             integral: Vec::new(),
@@ -525,8 +555,9 @@ impl<'a> LocalTest<'a> {
     }
 
     /// At `at` (px): None outside the fan, on a blob's pixels or without
-    /// enough water around it; else whether a post's return stands there.
-    fn site(&mut self, blobs: &[Blob], at: [f64; 2]) -> Option<bool> {
+    /// enough water around it; else the peak of a post's return standing
+    /// there (canvas px), if one does.
+    fn site(&mut self, blobs: &[Blob], at: [f64; 2]) -> Option<Option<[f64; 2]>> {
         let gray = self.gray;
         let (sx, sy) = (at[0], at[1]);
         if !(sx.is_finite() && sy.is_finite()) {
@@ -569,6 +600,9 @@ impl<'a> LocalTest<'a> {
         }
         let integral = &self.integral;
         let boxed = |x: i64, y: i64| -> f64 {
+            if (x - xi).abs() > reach || (y - yi).abs() > reach {
+                return f64::NEG_INFINITY; // beyond the window
+            }
             // The box of side LOCAL_BOX_PX centred on (x, y), window coords.
             let (u0, v0) = ((x - half_box - x0) as usize, (y - half_box - y0) as usize);
             let (u1, v1) = (u0 + LOCAL_BOX_PX as usize, v0 + LOCAL_BOX_PX as usize);
@@ -590,7 +624,7 @@ impl<'a> LocalTest<'a> {
                 // Boxes centred within half a band of the site (a post
                 // beside the site, as the blob lattice's tolerance would
                 // miss it, is not taken).
-                if d <= 0.5 * rho {
+                if d <= self.peak_reach_px {
                     let v = boxed(x, y);
                     if v > peak.0 {
                         peak = (v, dx, dy);
@@ -607,17 +641,16 @@ impl<'a> LocalTest<'a> {
         let q = |p: f64| water[((water.len() - 1) as f64 * p).round() as usize];
         let sigma = ((q(0.75) - q(0.25)) / 1.349).max(LOCAL_MIN_SIGMA_GREY);
         let median = q(0.5);
-        Some(
-            peak.0 >= median + self.z * sigma
-                && compact_return(
-                    &boxed,
-                    [xi, yi],
-                    [peak.1, peak.2],
-                    r_in,
-                    0.5 * (peak.0 + median),
-                    self.max_elongation,
-                ),
-        )
+        let post = peak.0 >= median + self.z * sigma
+            && compact_return(
+                &boxed,
+                [xi + peak.1, yi + peak.2],
+                [0, 0],
+                r_in,
+                0.5 * (peak.0 + median),
+                self.max_elongation,
+            );
+        Some(post.then_some([(xi + peak.1) as f64, (yi + peak.2) as f64]))
     }
 }
 

@@ -8,6 +8,11 @@ use crate::blobs::Blob;
 use crate::{evidence, Detection, Detector, GrayCanvas};
 use shared_types::invalid_reason;
 
+/// The posts the threshold missed a circle must have, above its background,
+/// before it is refitted to them ([`Detector::fit_to_local_returns`]).
+/// ASSUMPTION: 2 (with the near post, three points of the lattice).
+pub const LOCAL_FIT_MIN_SITES: u32 = 2;
+
 impl Detector {
     /// The post lattice of the configured cage: the post circle, the
     /// evidence band, the posts' spacing within the band's angle, compact
@@ -151,6 +156,96 @@ impl Detector {
                 ));
             }
         }
+    }
+
+    /// IMPROVEMENT (issue 36 item 1): the circle of `given` (the track's,
+    /// or the map's prior; the posts' faces) refitted to the posts the
+    /// threshold missed, where the thresholded image alone gave too little
+    /// to fit or to support (`det`, invalid): with only the near post above
+    /// ξ the fit turns about that post and misses the far ones, and its
+    /// support spans a post's width. The lattice's phase from the blob
+    /// posts on the given circle (at least one), the sites that stand out
+    /// of their water ([`evidence::local_return_peaks`], at least
+    /// [`LOCAL_FIT_MIN_SITES`] more than the circle's background between
+    /// the sites), then the fit of the known radius (Eq. 4.9–4.20) to the
+    /// blob posts' gated pixels and each local peak as many times as the
+    /// mean blob post has pixels; the result must stay within the fit's
+    /// gate of `given` and explain `acquire_min_returns` posts, blobs and
+    /// local returns together, and the visible share. None otherwise.
+    pub(crate) fn fit_to_local_returns(
+        &self,
+        canvas: &GrayCanvas,
+        blobs: &[Blob],
+        sonar: [f64; 2],
+        given: [f64; 2],
+        det: &Detection,
+    ) -> Option<Detection> {
+        let cfg = &self.cfg;
+        if self.post_step_rad <= 0.0 || cfg.local_return_z <= 0.0 || !self.local_ok {
+            return None;
+        }
+        let l = self.lattice();
+        let (n, phase) = evidence::lattice_returns(blobs, given, &l);
+        if n == 0 {
+            return None;
+        }
+        // The peaks up to two bands from each site: the given circle may be
+        // off by the fit's gate, and its lattice turned about the near post
+        // by as much again at the far side (the water's annulus and the
+        // return's disc widen with it).
+        let wide = evidence::Lattice {
+            band_px: 2.0 * l.band_px,
+            tol_rad: 2.0 * l.tol_rad,
+            ..l
+        };
+        let z = cfg.local_return_z;
+        let (peaks, background) =
+            evidence::local_return_peaks(canvas, blobs, given, &wide, phase, z, wide.band_px);
+        if (peaks.len() as u32).saturating_sub(background) < LOCAL_FIT_MIN_SITES {
+            return None;
+        }
+        // The blob posts' pixels in the lattice's band (compact blobs, as
+        // the lattice counts them).
+        let band = evidence::Band::new(self.r_px, l.band_px);
+        let compact = |b: &&Blob| l.max_elongation <= 0.0 || b.elongation() <= l.max_elongation;
+        let mut points: Vec<[f64; 2]> = blobs
+            .iter()
+            .filter(compact)
+            .flat_map(|b| b.pixels())
+            .filter(|q| band.holds(q[0] - given[0], q[1] - given[1]))
+            .collect();
+        let weight = (points.len() / n as usize).max(1);
+        for p in &peaks {
+            points.extend(std::iter::repeat_n(*p, weight));
+        }
+        let fit = crate::fit::fit_circle(&points, self.r_px, given);
+        let moved_m = (fit.center[0] - given[0]).hypot(fit.center[1] - given[1]) * self.m_per_px;
+        if !fit.converged || moved_m > cfg.fit_gate_m.max(cfg.evidence_band_m) {
+            return None;
+        }
+        let mut out = *det;
+        self.place_center(&mut out, blobs, sonar, fit.center);
+        let (returns, visible) = self.lattice_on(Some(canvas), blobs, fit.center);
+        let (_, phase) = evidence::lattice_returns(blobs, fit.center, &l);
+        out.returns = returns
+            + f64::from(evidence::local_returns(
+                canvas,
+                blobs,
+                fit.center,
+                &l,
+                phase,
+                cfg.local_return_z,
+            ));
+        out.sites_visible = visible;
+        out.n_points = points.len() as u32;
+        out.mse_px2 = fit.mse;
+        out.lm_iterations = fit.iterations;
+        out.valid = true;
+        out.reason = invalid_reason::NONE;
+        if out.returns < cfg.acquire_min_returns || self.too_few_of_visible(&out) {
+            return None;
+        }
+        Some(out)
     }
 
     /// The slide of [`Self::count_posts`], from the blobs alone: the centre

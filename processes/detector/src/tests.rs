@@ -1364,7 +1364,9 @@ fn the_cfar_along_range_admits_its_share_in_every_ring() {
 /// brighter than the near): from 2.5 m and 4 m in front of the posts, the
 /// cage's centre is found within 0.5 m with 12 rings (the default) on
 /// every ping, where the whole fan's one ξ, set by the far water, loses
-/// the near returns from 2.5 m on most.
+/// the near returns from 2.5 m on most. The threshold alone is compared:
+/// the posts the threshold missed (`local_return_z`) are off here (with
+/// them one ξ finds the cage on 3 of the 4 pings from 2.5 m).
 #[test]
 fn the_cfar_along_range_finds_the_cage_through_a_time_varied_gain() {
     use netinspect_sonar::{PingContext, Simulator, SonarPose};
@@ -1394,6 +1396,7 @@ fn the_cfar_along_range_finds_the_cage_through_a_time_varied_gain() {
             for (k, rings) in [12u32, 1].into_iter().enumerate() {
                 let mut dc = c.detector.clone();
                 dc.threshold_range_rings = rings;
+                dc.local_return_z = 0.0;
                 let mut det = Detector::new(&dc, &c.scene, &c.sonar).unwrap();
                 let truth_m = [d_m + r, 0.0];
                 let prior = det.prior_from_m(truth_m);
@@ -1591,6 +1594,71 @@ fn faint_posts_stand_out_of_the_water_around_them() {
     assert_eq!(local_returns(&make(true, 40.0), &[], c, &l, phase, 8.0), 4);
     assert_eq!(local_returns(&make(false, 0.0), &[], c, &l, phase, 8.0), 0);
     assert_eq!(local_returns(&make(false, 40.0), &[], c, &l, phase, 8.0), 0);
+}
+
+// The thesis's cage 9 m ahead (the near post 2.6 m away) in Rayleigh
+// water: the near post bright, the far posts in the fan faint (+40 grey,
+// two speckle standard deviations), the prior 0.15 m to the side. Only the
+// near post is a blob, so the thesis's fit turns about it; refitted to
+// the far posts that stand out of their water
+// (`Detector::fit_to_local_returns`) the circle is valid and within 2 px
+// of the truth. The same canvas without the faint posts, or with the
+// local evidence off (`local_return_z = 0`), is not valid.
+#[test]
+fn a_circle_with_only_its_near_post_above_the_threshold_is_fitted_to_the_faint_ones() {
+    let make = |faint: bool, d: &Detector| {
+        let (r, m) = (d.radius_px(), d.m_per_px());
+        let truth = m_to_px([9.0, 0.0], m);
+        let posts = synth::post_positions(truth, r, 20, std::f64::consts::FRAC_PI_2);
+        let mut rng = synth::SplitMix::new(5);
+        let mut g = GrayCanvas::thesis();
+        let (w, h) = (g.width() as f64, g.height() as f64);
+        for y in 0..g.height() {
+            for x in 0..g.width() {
+                let (xf, yf) = (x as f64, y as f64);
+                if !synth::in_fan(xf, yf, w, h) {
+                    continue;
+                }
+                let mut v = 60.0 + 4.0 * 20.0 * rng.rayleigh_unit_mean().log10();
+                for (k, p) in posts.iter().enumerate() {
+                    let near = k == 0;
+                    if (xf - p[0]).hypot(yf - p[1]) <= if near { 5.0 } else { 4.0 } {
+                        v = if near {
+                            230.0
+                        } else if faint {
+                            v + 40.0
+                        } else {
+                            v
+                        };
+                    }
+                }
+                g.set(x, y, v.round().clamp(1.0, 255.0) as u8);
+            }
+        }
+        (g, truth)
+    };
+    let with_z = |z: f64| {
+        let mut c = cfg();
+        c.detector.local_return_z = z;
+        Detector::new(&c.detector, &c.scene, &c.sonar).unwrap()
+    };
+    let mut d = with_z(6.0);
+    let (img, truth) = make(true, &d);
+    let axis = axis_of(truth, d.m_per_px());
+    let prior = [axis[0] + 0.15 / d.m_per_px(), axis[1]];
+    let det = d.process_canvas(&img, Some(prior));
+    assert!(det.valid, "{det:?}");
+    assert!(
+        dist(det.center_px, truth) < 2.0,
+        "{:?} vs {truth:?}",
+        det.center_px
+    );
+    assert!(det.returns >= 4.0, "{det:?}");
+    let (blank, _) = make(false, &d);
+    let mut d = with_z(6.0);
+    assert!(!d.process_canvas(&blank, Some(prior)).valid);
+    let mut d = with_z(0.0);
+    assert!(!d.process_canvas(&img, Some(prior)).valid);
 }
 
 // The same water and lattice as above, with faint returns (+40 grey) of
