@@ -228,13 +228,6 @@ impl Detector {
             if det.valid {
                 self.check_evidence(canvas, &mut det);
             }
-            // The prior's circle where the threshold left too little of it
-            // (posts.rs fit_to_local_returns; counted there).
-            if let (false, Some(p), 0) = (det.valid, prior, i) {
-                if let Some(d) = self.fit_to_local_returns(canvas, blobs, sonar, p, &det) {
-                    return (h, d, d.returns + d.support_deg / 360.0);
-                }
-            }
             if det.valid {
                 // A search peak is free enough already (a circle through
                 // fish finds posts): its slide must explain one post more
@@ -247,6 +240,22 @@ impl Detector {
                 let local = self.local_ok && prior.is_some() && i == 0;
                 self.count_posts(canvas, blobs, sonar, slide_min, local, &mut det);
                 score = det.returns + det.support_deg / 360.0;
+            }
+            // The prior's circle where the threshold left too little of it,
+            // or its fit left the posts (posts.rs fit_to_local_returns;
+            // counted there): taken where it explains more.
+            if let (Some(p), 0) = (prior, i) {
+                let weak = !det.valid
+                    || score < self.cfg.track_min_returns
+                    || self.too_few_of_visible(&det);
+                if weak {
+                    if let Some(d) = self.fit_to_local_returns(canvas, blobs, sonar, p, &det) {
+                        let s = d.returns + d.support_deg / 360.0;
+                        if !det.valid || s > score {
+                            return (h, d, s);
+                        }
+                    }
+                }
             }
             (h, det, score)
         };

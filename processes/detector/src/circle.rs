@@ -48,11 +48,6 @@ impl Detector {
         if det.valid {
             self.check_evidence(canvas, &mut det);
         }
-        if let (false, Some(g)) = (det.valid, given) {
-            if let Some(d) = self.fit_to_local_returns(canvas, blobs, sonar, g, &det) {
-                return d;
-            }
-        }
         if count && det.valid {
             let min = self.cfg.acquire_min_returns;
             self.count_posts(
@@ -66,6 +61,14 @@ impl Detector {
             if det.returns < self.cfg.track_min_returns || self.too_few_of_visible(&det) {
                 det.valid = false;
                 det.reason = invalid_reason::NO_SUPPORT;
+            }
+        }
+        // The fit or its evidence failed (the thresholded image gave too
+        // little of the circle, or a fit off the posts): the given circle
+        // refitted to the posts the threshold missed.
+        if let (false, Some(g)) = (det.valid, given) {
+            if let Some(d) = self.fit_to_local_returns(canvas, blobs, sonar, g, &det) {
+                return d;
             }
         }
         det
