@@ -13,6 +13,13 @@ use shared_types::invalid_reason;
 /// ASSUMPTION: 2 (with the near post, three points of the lattice).
 pub const LOCAL_FIT_MIN_SITES: u32 = 2;
 
+/// How far [`Detector::fit_to_local_returns`] turns the given circle about
+/// its near post either way, rad. ASSUMPTION: 0.08 (the centre moves 0.5 m
+/// on a 6.4 m circle: a track lost to the side by the fit that turned
+/// about the near post, Table 4.3's 2.5 m rows with patchy
+/// reverberation).
+pub const LOCAL_FIT_TURN_RAD: f64 = 0.08;
+
 impl Detector {
     /// The post lattice of the configured cage: the post circle, the
     /// evidence band, the posts' spacing within the band's angle, compact
@@ -161,17 +168,20 @@ impl Detector {
     /// IMPROVEMENT (issue 36 item 1): the circle of `given` (the track's,
     /// or the map's prior; the posts' faces) refitted to the posts the
     /// threshold missed, where the thresholded image alone gave too little
-    /// to fit or to support (`det`, invalid): with only the near post above
-    /// ξ the fit turns about that post and misses the far ones, and its
-    /// support spans a post's width. The lattice's phase from the blob
-    /// posts on the given circle (at least one), the sites that stand out
-    /// of their water ([`evidence::local_return_peaks`], at least
-    /// [`LOCAL_FIT_MIN_SITES`] more than the circle's background between
-    /// the sites), then the fit of the known radius (Eq. 4.9–4.20) to the
-    /// blob posts' gated pixels and each local peak as many times as the
-    /// mean blob post has pixels; the result must stay within the fit's
-    /// gate of `given` and explain `acquire_min_returns` posts, blobs and
-    /// local returns together, and the visible share. None otherwise.
+    /// to fit or to support, or a fit off the posts (`det`): with only the
+    /// near post above ξ the fit turns about that post and misses the far
+    /// ones, and its support spans a post's width. The given circle turned
+    /// about its nearest blob post by up to [`LOCAL_FIT_TURN_RAD`] either
+    /// way; at each turn the lattice's phase from the blob posts on it and
+    /// the sites that stand out of their water
+    /// ([`evidence::local_return_peaks`], two bands about each site); the
+    /// turn with the most over the circle's background between the sites
+    /// (at least [`LOCAL_FIT_MIN_SITES`]), then the fit of the known radius
+    /// (Eq. 4.9–4.20) to the blob posts' gated pixels and each local peak
+    /// as many times as the mean blob post has pixels; the result must
+    /// stay within the fit's gate of that turn and explain
+    /// `acquire_min_returns` posts, blobs and local returns together, and
+    /// the visible share. None otherwise.
     pub(crate) fn fit_to_local_returns(
         &self,
         canvas: &GrayCanvas,
@@ -185,7 +195,7 @@ impl Detector {
             return None;
         }
         let l = self.lattice();
-        let (n, phase) = evidence::lattice_returns(blobs, given, &l);
+        let (n, _) = evidence::lattice_returns(blobs, given, &l);
         if n == 0 {
             return None;
         }
@@ -199,15 +209,47 @@ impl Detector {
             ..l
         };
         let z = cfg.local_return_z;
-        let (peaks, background) =
-            evidence::local_return_peaks(canvas, blobs, given, &wide, phase, z, wide.band_px);
-        if (peaks.len() as u32).saturating_sub(background) < LOCAL_FIT_MIN_SITES {
-            return None;
-        }
-        // The blob posts' pixels in the lattice's band (compact blobs, as
-        // the lattice counts them).
+        // The given circle turned about its nearest blob post, in steps
+        // that move its far side by less than the peaks' reach (a track
+        // lost to the side keeps its near post; the fit that lost it turned
+        // about that post): the turn whose far sites show the most posts
+        // over the background, the least turn among equals.
         let band = evidence::Band::new(self.r_px, l.band_px);
         let compact = |b: &&Blob| l.max_elongation <= 0.0 || b.elongation() <= l.max_elongation;
+        let pivot = blobs
+            .iter()
+            .filter(compact)
+            .filter(|b| {
+                b.pixels()
+                    .any(|q| band.holds(q[0] - given[0], q[1] - given[1]))
+            })
+            .min_by(|a, b| a.centroid_dist(sonar).total_cmp(&b.centroid_dist(sonar)))?
+            .centroid;
+        let step = wide.band_px / (2.0 * self.r_px);
+        let turns = (LOCAL_FIT_TURN_RAD / step).ceil() as i32;
+        let mut best: Option<(u32, i32, [f64; 2], Vec<[f64; 2]>)> = None;
+        for k in (0..=2 * turns).map(|k| if k % 2 == 0 { k / 2 } else { -(k + 1) / 2 }) {
+            let (sn, cs) = (f64::from(k) * step).sin_cos();
+            let (gx, gy) = (given[0] - pivot[0], given[1] - pivot[1]);
+            let cand = [pivot[0] + cs * gx - sn * gy, pivot[1] + sn * gx + cs * gy];
+            let (m, phase) = evidence::lattice_returns(blobs, cand, &l);
+            if m == 0 {
+                continue;
+            }
+            let (peaks, background) =
+                evidence::local_return_peaks(canvas, blobs, cand, &wide, phase, z, wide.band_px);
+            let net = (peaks.len() as u32).saturating_sub(background);
+            if best.as_ref().is_none_or(|b| net > b.0) {
+                best = Some((net, k, cand, peaks));
+            }
+        }
+        let (net, _, start, peaks) = best?;
+        if net < LOCAL_FIT_MIN_SITES {
+            return None;
+        }
+        let given = start;
+        // The blob posts' pixels in the lattice's band (compact blobs, as
+        // the lattice counts them).
         let mut points: Vec<[f64; 2]> = blobs
             .iter()
             .filter(compact)

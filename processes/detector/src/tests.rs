@@ -1598,11 +1598,11 @@ fn faint_posts_stand_out_of_the_water_around_them() {
 
 // The thesis's cage 9 m ahead (the near post 2.6 m away) in Rayleigh
 // water: the near post bright, the far posts in the fan faint (+40 grey,
-// two speckle standard deviations), the prior 0.15 m to the side. Only the
-// near post is a blob, so the thesis's fit turns about it; refitted to
-// the far posts that stand out of their water
-// (`Detector::fit_to_local_returns`) the circle is valid and within 2 px
-// of the truth. The same canvas without the faint posts, or with the
+// two speckle standard deviations), the prior 0.15 m or 0.4 m to the side.
+// Only the near post is a blob, so the thesis's fit turns about it;
+// refitted to the far posts that stand out of their water
+// (`Detector::fit_to_local_returns`, the circle turned about the near post)
+// the circle is valid and within 2 px of the truth. The same canvas without the faint posts, or with the
 // local evidence off (`local_return_z = 0`), is not valid.
 #[test]
 fn a_circle_with_only_its_near_post_above_the_threshold_is_fitted_to_the_faint_ones() {
@@ -1654,6 +1654,17 @@ fn a_circle_with_only_its_near_post_above_the_threshold_is_fitted_to_the_faint_o
         det.center_px
     );
     assert!(det.returns >= 4.0, "{det:?}");
+    // 0.4 m to the side: the far sites 20-30 px off the posts, beyond the
+    // peaks' reach; the circle turned about the near post finds them.
+    let mut d = with_z(6.0);
+    let far = [axis[0] + 0.4 / d.m_per_px(), axis[1]];
+    let det = d.process_canvas(&img, Some(far));
+    assert!(det.valid, "{det:?}");
+    assert!(
+        dist(det.center_px, truth) < 2.0,
+        "{:?} vs {truth:?}",
+        det.center_px
+    );
     let (blank, _) = make(false, &d);
     let mut d = with_z(6.0);
     assert!(!d.process_canvas(&blank, Some(prior)).valid);
