@@ -227,7 +227,8 @@ impl Detector {
             .centroid;
         let step = wide.band_px / (2.0 * self.r_px);
         let turns = (LOCAL_FIT_TURN_RAD / step).ceil() as i32;
-        let mut best: Option<(u32, i32, [f64; 2], Vec<[f64; 2]>)> = None;
+        // (posts over the background, the turn's centre, its peaks)
+        let mut best: Option<(u32, [f64; 2], Vec<[f64; 2]>)> = None;
         for k in (0..=2 * turns).map(|k| if k % 2 == 0 { k / 2 } else { -(k + 1) / 2 }) {
             let (sn, cs) = (f64::from(k) * step).sin_cos();
             let (gx, gy) = (given[0] - pivot[0], given[1] - pivot[1]);
@@ -240,10 +241,10 @@ impl Detector {
                 evidence::local_return_peaks(canvas, blobs, cand, &wide, phase, z, wide.band_px);
             let net = (peaks.len() as u32).saturating_sub(background);
             if best.as_ref().is_none_or(|b| net > b.0) {
-                best = Some((net, k, cand, peaks));
+                best = Some((net, cand, peaks));
             }
         }
-        let (net, _, start, peaks) = best?;
+        let (net, start, peaks) = best?;
         if net < LOCAL_FIT_MIN_SITES {
             return None;
         }
