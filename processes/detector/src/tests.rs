@@ -1550,6 +1550,38 @@ fn clipped_water_gets_a_threshold_from_what_is_above_the_clip() {
     );
 }
 
+/// A 512 × 598 canvas of log-compressed Rayleigh water (`60 + 80
+/// log10(R)` grey, R of unit mean, speckle sd ≈ 19 grey) plus `offset`
+/// and `extra(x, y)` grey, in the thesis's fan only (`fan`) or everywhere.
+fn log_water(offset: f64, fan: bool, extra: impl Fn(f64, f64) -> f64) -> GrayCanvas {
+    let mut rng = synth::SplitMix::new(21);
+    let mut g = GrayCanvas::thesis();
+    let (w, h) = (g.width() as f64, g.height() as f64);
+    for y in 0..g.height() {
+        for x in 0..g.width() {
+            let (xf, yf) = (x as f64, y as f64);
+            if fan && !synth::in_fan(xf, yf, w, h) {
+                continue;
+            }
+            let v = offset + 60.0 + 4.0 * 20.0 * rng.rayleigh_unit_mean().log10() + extra(xf, yf);
+            g.set(x, y, v.round().clamp(1.0, 255.0) as u8);
+        }
+    }
+    g
+}
+
+/// The post lattice of the local-return tests: radius `r` px, band 6 px,
+/// sites every `step` rad.
+fn test_lattice(r: f64, step: f64, max_elongation: f64) -> crate::evidence::Lattice {
+    crate::evidence::Lattice {
+        r_px: r,
+        band_px: 6.0,
+        spacing_rad: step,
+        tol_rad: 6.0 / r,
+        max_elongation,
+    }
+}
+
 // Issue 36 item 1: posts the threshold missed, found against the water
 // around each. Log-compressed speckle water (median ~60 grey) with, on a
 // lattice of 18° around (256, 300), r 200 px, four faint posts (disks of
@@ -1560,35 +1592,22 @@ fn clipped_water_gets_a_threshold_from_what_is_above_the_clip() {
 // canvas 40 grey brighter).
 #[test]
 fn faint_posts_stand_out_of_the_water_around_them() {
-    use crate::evidence::{local_returns, Lattice};
+    use crate::evidence::local_returns;
     let (c, r, step) = ([256.0f64, 300.0f64], 200.0f64, 18f64.to_radians());
     let make = |posts: bool, offset: f64| {
-        let mut rng = synth::SplitMix::new(21);
-        let mut g = GrayCanvas::thesis();
-        for y in 0..g.height() {
-            for x in 0..g.width() {
-                let mut v = offset + 60.0 + 4.0 * 20.0 * rng.rayleigh_unit_mean().log10();
-                if posts {
-                    for k in [-2.0f64, -1.0, 1.0, 3.0] {
-                        let a = -std::f64::consts::FRAC_PI_2 + k * step;
-                        let (px, py) = (c[0] + r * a.cos(), c[1] + r * a.sin());
-                        if (x as f64 - px).hypot(y as f64 - py) <= 4.0 {
-                            v += 40.0;
-                        }
-                    }
-                }
-                g.set(x, y, v.round().clamp(1.0, 255.0) as u8);
+        log_water(offset, false, |x, y| {
+            let on_post = [-2.0f64, -1.0, 1.0, 3.0].iter().any(|k| {
+                let a = -std::f64::consts::FRAC_PI_2 + k * step;
+                (x - (c[0] + r * a.cos())).hypot(y - (c[1] + r * a.sin())) <= 4.0
+            });
+            if posts && on_post {
+                40.0
+            } else {
+                0.0
             }
-        }
-        g
+        })
     };
-    let l = Lattice {
-        r_px: r,
-        band_px: 6.0,
-        spacing_rad: step,
-        tol_rad: 6.0 / r,
-        max_elongation: 0.0,
-    };
+    let l = test_lattice(r, step, 0.0);
     let phase = -std::f64::consts::FRAC_PI_2;
     assert_eq!(local_returns(&make(true, 0.0), &[], c, &l, phase, 8.0), 4);
     assert_eq!(local_returns(&make(true, 40.0), &[], c, &l, phase, 8.0), 4);
@@ -1597,7 +1616,7 @@ fn faint_posts_stand_out_of_the_water_around_them() {
 }
 
 // The thesis's cage 9 m ahead (the near post 2.6 m away) in Rayleigh
-// water: the near post bright, the far posts in the fan faint (+40 grey,
+// water: the near post saturated, the far posts in the fan faint (+40 grey,
 // two speckle standard deviations), the prior 0.15 m or 0.4 m to the side.
 // Only the near post is a blob, so the thesis's fit turns about it;
 // refitted to the far posts that stand out of their water
@@ -1610,31 +1629,16 @@ fn a_circle_with_only_its_near_post_above_the_threshold_is_fitted_to_the_faint_o
         let (r, m) = (d.radius_px(), d.m_per_px());
         let truth = m_to_px([9.0, 0.0], m);
         let posts = synth::post_positions(truth, r, 20, std::f64::consts::FRAC_PI_2);
-        let mut rng = synth::SplitMix::new(5);
-        let mut g = GrayCanvas::thesis();
-        let (w, h) = (g.width() as f64, g.height() as f64);
-        for y in 0..g.height() {
-            for x in 0..g.width() {
-                let (xf, yf) = (x as f64, y as f64);
-                if !synth::in_fan(xf, yf, w, h) {
-                    continue;
-                }
-                let mut v = 60.0 + 4.0 * 20.0 * rng.rayleigh_unit_mean().log10();
-                for (k, p) in posts.iter().enumerate() {
-                    let near = k == 0;
-                    if (xf - p[0]).hypot(yf - p[1]) <= if near { 5.0 } else { 4.0 } {
-                        v = if near {
-                            230.0
-                        } else if faint {
-                            v + 40.0
-                        } else {
-                            v
-                        };
-                    }
-                }
-                g.set(x, y, v.round().clamp(1.0, 255.0) as u8);
+        let g = log_water(0.0, true, |x, y| {
+            let at = |k: usize, rad: f64| (x - posts[k][0]).hypot(y - posts[k][1]) <= rad;
+            if at(0, 5.0) {
+                200.0 // the near post, saturated
+            } else if faint && (1..posts.len()).any(|k| at(k, 4.0)) {
+                40.0
+            } else {
+                0.0
             }
-        }
+        });
         (g, truth)
     };
     let with_z = |z: f64| {
@@ -1680,41 +1684,28 @@ fn a_circle_with_only_its_near_post_above_the_threshold_is_fitted_to_the_faint_o
 // none; the four posts alone count four.
 #[test]
 fn a_site_counts_only_a_compact_return_that_stands_out_of_its_circle() {
-    use crate::evidence::{local_returns, Lattice};
+    use crate::evidence::local_returns;
     let (c, r, step) = ([256.0f64, 300.0f64], 200.0f64, 18f64.to_radians());
     let phase = -std::f64::consts::FRAC_PI_2;
     // Each return: (angle in lattice steps from the phase, half-length
     // along the circle px, half-width across px).
     let make = |returns: &[(f64, f64, f64)]| {
-        let mut rng = synth::SplitMix::new(21);
-        let mut g = GrayCanvas::thesis();
-        for y in 0..g.height() {
-            for x in 0..g.width() {
-                let mut v = 60.0 + 4.0 * 20.0 * rng.rayleigh_unit_mean().log10();
-                for &(k, along, across) in returns {
-                    let a = phase + k * step;
-                    let (dx, dy) = (
-                        x as f64 - (c[0] + r * a.cos()),
-                        y as f64 - (c[1] + r * a.sin()),
-                    );
-                    // Along the circle's tangent (-sin a, cos a), across its radius.
-                    let (t, n) = (-dx * a.sin() + dy * a.cos(), dx * a.cos() + dy * a.sin());
-                    if (t / along).powi(2) + (n / across).powi(2) <= 1.0 {
-                        v += 40.0;
-                    }
-                }
-                g.set(x, y, v.round().clamp(1.0, 255.0) as u8);
+        log_water(0.0, false, |x, y| {
+            let on = returns.iter().any(|&(k, along, across)| {
+                let a = phase + k * step;
+                let (dx, dy) = (x - (c[0] + r * a.cos()), y - (c[1] + r * a.sin()));
+                // Along the circle's tangent (-sin a, cos a), across its radius.
+                let (t, n) = (-dx * a.sin() + dy * a.cos(), dx * a.cos() + dy * a.sin());
+                (t / along).powi(2) + (n / across).powi(2) <= 1.0
+            });
+            if on {
+                40.0
+            } else {
+                0.0
             }
-        }
-        g
+        })
     };
-    let l = Lattice {
-        r_px: r,
-        band_px: 6.0,
-        spacing_rad: step,
-        tol_rad: 6.0 / r,
-        max_elongation: 3.0,
-    };
+    let l = test_lattice(r, step, 3.0);
     let sites = [-2.0, -1.0, 1.0, 3.0];
     let posts: Vec<_> = sites.iter().map(|&k| (k, 4.0, 4.0)).collect();
     assert_eq!(local_returns(&make(&posts), &[], c, &l, phase, 6.0), 4);
