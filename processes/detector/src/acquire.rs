@@ -316,8 +316,10 @@ impl Detector {
             return det;
         };
         let mut det = match dump {
-            // Again with the dump (the same inputs give the same result).
-            Some(d) => {
+            // Again with the dump (the same inputs give the same result); a
+            // circle refitted to the posts the threshold missed is not the
+            // blob fit of its hypothesis and is kept as it is.
+            Some(d) if !det.local_refit => {
                 let mut again = self.fit_stage(blobs, sonar, Some(h), Some(d));
                 if again.valid {
                     self.check_evidence(canvas, &mut again);
@@ -327,7 +329,7 @@ impl Detector {
                 }
                 again
             }
-            None => det,
+            _ => det,
         };
         det.hypotheses = hyps.len() as u32;
         det.from_search = !(prior.is_some() && chosen == 0);

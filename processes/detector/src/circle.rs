@@ -65,8 +65,10 @@ impl Detector {
         }
         // The fit or its evidence failed (the thresholded image gave too
         // little of the circle, or a fit off the posts): the given circle
-        // refitted to the posts the threshold missed.
-        if let (false, Some(g)) = (det.valid, given) {
+        // refitted to the posts the threshold missed (with the posts'
+        // count, as the search acquisition counts them; never in the
+        // thesis's own acquisition).
+        if let (true, false, Some(g)) = (count, det.valid, given) {
             if let Some(d) = self.fit_to_local_returns(canvas, blobs, sonar, g, &det) {
                 return d;
             }

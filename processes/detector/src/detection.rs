@@ -66,9 +66,14 @@ pub struct Detection {
     pub thesis_distance_m: f64,
     /// Hypotheses refined by an acquisition (0 = tracking, one fit).
     pub hypotheses: u32,
-    /// The circle is a search peak's (an acquisition chose it over the
-    /// prior or the track, or had neither), not the prior's or the track's.
+    /// An acquisition chose a search peak's circle (over the prior or the
+    /// track, or with neither), not the prior's or the track's; false when
+    /// tracking.
     pub from_search: bool,
+    /// The circle was refitted to the posts the threshold missed
+    /// ([`crate::Detector`]'s `fit_to_local_returns`), not fitted to the
+    /// blobs alone.
+    pub local_refit: bool,
     /// Acquisition: separate returns the chosen circle explains (see
     /// [`crate::evidence::blobs_on_circle`]), plus its supported arc / 360°; 0 when
     /// tracking.
@@ -103,6 +108,7 @@ impl Detection {
             mse_px2: f64::NAN,
             thesis_distance_m: f64::NAN,
             from_search: false,
+            local_refit: false,
             post_phase_rad: f64::NAN,
             ..Self::default()
         }

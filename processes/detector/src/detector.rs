@@ -442,15 +442,14 @@ impl Detector {
             }
         }
         let predicted = self.predicted_px();
-        let first = self.previous_px.is_none();
+        let first =
+            self.previous_px.is_none() && prior_px.is_some_and(|p| p.iter().all(|v| v.is_finite()));
         let det = self.detect(canvas, fan_px, prior_px, dump);
         if det.valid {
             self.trusted = if det.from_search {
                 false
             } else {
-                self.trusted
-                    || (first && prior_px.is_some())
-                    || self.valid_run + 1 >= LOCAL_TRACK_MIN_PINGS
+                self.trusted || first || self.valid_run + 1 >= LOCAL_TRACK_MIN_PINGS
             };
             self.previous_step_px = self.learned_step_px(det.center_px, predicted);
             self.previous_px = Some(det.center_px);
@@ -459,6 +458,11 @@ impl Detector {
         } else {
             self.misses = self.misses.saturating_add(1);
             self.valid_run = 0;
+            // A dropped track keeps no trust: what re-acquires it earns its
+            // own.
+            if self.misses >= self.cfg.reacquire_after_invalid {
+                self.trusted = false;
+            }
         }
         det
     }

@@ -645,7 +645,6 @@ impl<'a> LocalTest<'a> {
             && compact_return(
                 &boxed,
                 [xi + peak.1, yi + peak.2],
-                [0, 0],
                 r_in,
                 0.5 * (peak.0 + median),
                 self.max_elongation,
@@ -660,15 +659,14 @@ impl<'a> LocalTest<'a> {
 /// has no limit.
 const LOCAL_MAX_ELONGATION: f64 = 2.0;
 
-/// The local return at `peak` (offset from the site `site`, px) is a
-/// post's: the 4-connected region of box means at least `level` around it
-/// stays inside the disc of radius `r_in` about the site (a fish's streak
-/// or the net's band runs out of it) and is at most `max_elongation` (the
-/// lattice's, [`LOCAL_MAX_ELONGATION`] where that is 0 or looser) long for
-/// its width, by its second moments.
+/// The local return whose brightest box mean is at `peak` (canvas px) is
+/// a post's: the 4-connected region of box means at least `level` around
+/// it stays inside the disc of radius `r_in` about the peak (a fish's
+/// streak or the net's band runs out of it) and is at most
+/// `max_elongation` (the lattice's, [`LOCAL_MAX_ELONGATION`] where that is
+/// 0 or looser) long for its width, by its second moments.
 fn compact_return(
     boxed: &dyn Fn(i64, i64) -> f64,
-    site: [i64; 2],
     peak: [i64; 2],
     r_in: f64,
     level: f64,
@@ -678,8 +676,8 @@ fn compact_return(
     let side = (2 * reach + 1) as usize;
     let mut seen = vec![false; side * side];
     let idx = |dx: i64, dy: i64| ((dy + reach) as usize) * side + (dx + reach) as usize;
-    let mut stack = vec![peak];
-    seen[idx(peak[0], peak[1])] = true;
+    let mut stack = vec![[0i64, 0i64]];
+    seen[idx(0, 0)] = true;
     let (mut n, mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
     while let Some([dx, dy]) = stack.pop() {
         if ((dx * dx + dy * dy) as f64).sqrt() >= r_in - 1.0 {
@@ -694,7 +692,7 @@ fn compact_return(
         sxy += fx * fy;
         for [ex, ey] in [[1, 0], [-1, 0], [0, 1], [0, -1]] {
             let (ux, uy) = (dx + ex, dy + ey);
-            let (x, y) = (site[0] + ux, site[1] + uy);
+            let (x, y) = (peak[0] + ux, peak[1] + uy);
             if ux.abs() > reach || uy.abs() > reach || seen[idx(ux, uy)] {
                 continue;
             }

@@ -13,6 +13,18 @@ use shared_types::invalid_reason;
 /// ASSUMPTION: 2 (with the near post, three points of the lattice).
 pub const LOCAL_FIT_MIN_SITES: u32 = 2;
 
+/// One turn of the given circle in [`Detector::fit_to_local_returns`].
+struct Turn {
+    /// Local returns over the circle's background.
+    net: u32,
+    /// The turned circle's centre, px.
+    center: [f64; 2],
+    /// Blob posts on its lattice.
+    blob_posts: u32,
+    /// Its local returns' peaks, px.
+    peaks: Vec<[f64; 2]>,
+}
+
 /// How far [`Detector::fit_to_local_returns`] turns the given circle about
 /// its near post either way, rad. ASSUMPTION: 0.08 (the centre moves 0.5 m
 /// on a 6.4 m circle: a track lost to the side by the fit that turned
@@ -179,9 +191,10 @@ impl Detector {
     /// (at least [`LOCAL_FIT_MIN_SITES`]), then the fit of the known radius
     /// (Eq. 4.9–4.20) to the blob posts' gated pixels and each local peak
     /// as many times as the mean blob post has pixels; the result must
-    /// stay within the fit's gate of that turn and explain
-    /// `acquire_min_returns` posts, blobs and local returns together, and
-    /// the visible share. None otherwise.
+    /// stay within the fit's gate of that turn, keep the evidence's
+    /// contrast (`min_contrast_grey`; the support gate is the one this
+    /// answers) and explain `acquire_min_returns` posts, blobs and local
+    /// returns together, and the visible share. None otherwise.
     pub(crate) fn fit_to_local_returns(
         &self,
         canvas: &GrayCanvas,
@@ -226,9 +239,8 @@ impl Detector {
             .min_by(|a, b| a.centroid_dist(sonar).total_cmp(&b.centroid_dist(sonar)))?
             .centroid;
         let step = wide.band_px / (2.0 * self.r_px);
-        let turns = (LOCAL_FIT_TURN_RAD / step).ceil() as i32;
-        // (posts over the background, the turn's centre, its peaks)
-        let mut best: Option<(u32, [f64; 2], Vec<[f64; 2]>)> = None;
+        let turns = (LOCAL_FIT_TURN_RAD / step).ceil().clamp(0.0, 64.0) as i32;
+        let mut best: Option<Turn> = None;
         for k in (0..=2 * turns).map(|k| if k % 2 == 0 { k / 2 } else { -(k + 1) / 2 }) {
             let (sn, cs) = (f64::from(k) * step).sin_cos();
             let (gx, gy) = (given[0] - pivot[0], given[1] - pivot[1]);
@@ -240,11 +252,21 @@ impl Detector {
             let (peaks, background) =
                 evidence::local_return_peaks(canvas, blobs, cand, &wide, phase, z, wide.band_px);
             let net = (peaks.len() as u32).saturating_sub(background);
-            if best.as_ref().is_none_or(|b| net > b.0) {
-                best = Some((net, cand, peaks));
+            if best.as_ref().is_none_or(|b| net > b.net) {
+                best = Some(Turn {
+                    net,
+                    center: cand,
+                    blob_posts: m,
+                    peaks,
+                });
             }
         }
-        let (net, start, peaks) = best?;
+        let Turn {
+            net,
+            center: start,
+            blob_posts: n,
+            peaks,
+        } = best?;
         if net < LOCAL_FIT_MIN_SITES {
             return None;
         }
@@ -263,13 +285,17 @@ impl Detector {
         }
         let fit = crate::fit::fit_circle(&points, self.r_px, given);
         let moved_m = (fit.center[0] - given[0]).hypot(fit.center[1] - given[1]) * self.m_per_px;
-        if !fit.converged || moved_m > cfg.fit_gate_m.max(cfg.evidence_band_m) {
+        let gate_m = cfg.fit_gate_m.max(cfg.evidence_band_m);
+        if !fit.converged || moved_m.is_nan() || moved_m > gate_m {
             return None;
         }
         let mut out = *det;
         self.place_center(&mut out, blobs, sonar, fit.center);
         let (returns, visible) = self.lattice_on(Some(canvas), blobs, fit.center);
-        let (_, phase) = evidence::lattice_returns(blobs, fit.center, &l);
+        let (m, phase) = evidence::lattice_returns(blobs, fit.center, &l);
+        if m == 0 {
+            return None;
+        }
         out.returns = returns
             + f64::from(evidence::local_returns(
                 canvas,
@@ -283,6 +309,16 @@ impl Detector {
         out.n_points = points.len() as u32;
         out.mse_px2 = fit.mse;
         out.lm_iterations = fit.iterations;
+        (out.pole_detected, out.n_poles, out.filter_rounds) = (false, 0, 0);
+        out.local_refit = true;
+        // The evidence at the new centre: its support and contrast. The
+        // support gate is the one the refit answers (the near post spans a
+        // post's width of arc); the contrast gate stands.
+        self.check_evidence(canvas, &mut out);
+        let contrast = out.contrast_grey;
+        if cfg.min_contrast_grey > 0.0 && (contrast.is_nan() || contrast < cfg.min_contrast_grey) {
+            return None;
+        }
         out.valid = true;
         out.reason = invalid_reason::NONE;
         if out.returns < cfg.acquire_min_returns || self.too_few_of_visible(&out) {
