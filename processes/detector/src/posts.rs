@@ -208,10 +208,6 @@ impl Detector {
             return None;
         }
         let l = self.lattice();
-        let (n, _) = evidence::lattice_returns(blobs, given, &l);
-        if n == 0 {
-            return None;
-        }
         // The peaks up to two bands from each site: the given circle may be
         // off by the fit's gate, and its lattice turned about the near post
         // by as much again at the far side (the water's annulus and the
@@ -226,7 +222,8 @@ impl Detector {
         // that move its far side by less than the peaks' reach (a track
         // lost to the side keeps its near post; the fit that lost it turned
         // about that post): the turn whose far sites show the most posts
-        // over the background, the least turn among equals.
+        // over the background, the least turn among equals. No compact blob
+        // on the given circle: no post to turn about, and no phase.
         let band = evidence::Band::new(self.r_px, l.band_px);
         let compact = |b: &&Blob| l.max_elongation <= 0.0 || b.elongation() <= l.max_elongation;
         let pivot = blobs
