@@ -1017,6 +1017,11 @@ pub struct DetectorConfig {
     /// 0 = off.
     #[serde(default)]
     pub local_return_z: f64,
+    /// The sonar's horizontal −3 dB beam width, deg: a far post's local
+    /// return may be longer across the beams by its widening there
+    /// (`evidence::Beam`); 0 = no widening.
+    #[serde(default)]
+    pub beam_width_deg: f64,
     /// A new track whose circle explains fewer posts than this on the
     /// lattice (`returns`, counted with the search) needs at least two
     /// confirming pings whatever `confirm_pings` says (0 = off).

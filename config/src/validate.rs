@@ -558,6 +558,7 @@ fn detector(k: &mut Checker, d: &DetectorConfig) {
         reacquire_gate_m: f(0.0, 100.0),
         map_gate_m: f(0.0, 1000.0),
         local_return_z: f(0.0, 100.0),
+        beam_width_deg: f(0.0, 30.0),
         reacquire_confirm_pings: u(1, 100),
         acquire_check_every: u(0, 100_000),
         acquire_candidates: u(1, 16),

@@ -298,6 +298,21 @@ pub struct Lattice {
     pub tol_rad: f64,
     /// Largest major/minor axis ratio of a post's blob (0 = off).
     pub max_elongation: f64,
+    /// The sonar's beam, which widens a far post's return across the
+    /// beams ([`compact_return`]); None: no widening allowed.
+    pub beam: Option<Beam>,
+}
+
+/// The sonar's horizontal beam on the canvas (issue 36 item 1): a point at
+/// range R (px) returns across about R · `width_rad` (the −3 dB width) of
+/// arc, so a post at the far side of the cage reads as long across the
+/// beams as a fish's streak does near the sonar.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Beam {
+    /// The sonar's position on the canvas, px.
+    pub sonar_px: [f64; 2],
+    /// The −3 dB horizontal beam width, rad.
+    pub width_rad: f64,
 }
 
 /// The canvas angle about `c` of each compact blob's pixels within
@@ -384,11 +399,26 @@ fn lattice_sites(spacing_rad: f64) -> i64 {
 /// than two. Issue 16 item 6: guidance places the posts it remembers on
 /// this lattice, not on the map's layout.
 pub fn lattice_phase(blobs: &[Blob], c: [f64; 2], l: &Lattice) -> Option<(f64, u32)> {
+    lattice_phase_with(blobs, &[], c, l)
+}
+
+/// [`lattice_phase`] placed by the compact blobs on the circle and also by
+/// `peaks` (canvas px: the returns the threshold missed,
+/// [`local_return_peaks`]), each one return: one blob post alone leaves
+/// the phase to its blob's centroid, whose error is the far sites' error
+/// times nothing less than one (the sites' offsets are angles about `c`).
+pub fn lattice_phase_with(
+    blobs: &[Blob],
+    peaks: &[[f64; 2]],
+    c: [f64; 2],
+    l: &Lattice,
+) -> Option<(f64, u32)> {
     let (spacing_rad, tol_rad) = (l.spacing_rad, l.tol_rad);
     if !(spacing_rad.is_finite() && spacing_rad > 0.0) {
         return None;
     }
-    let angles = return_angles(blobs, c, l.r_px, l.band_px, l.max_elongation);
+    let mut angles = return_angles(blobs, c, l.r_px, l.band_px, l.max_elongation);
+    angles.extend(peaks.iter().map(|p| (p[1] - c[1]).atan2(p[0] - c[0])));
     let (n, a0) = best_lattice(&angles, spacing_rad, tol_rad);
     if n < 2 {
         return None;
@@ -490,7 +520,7 @@ pub fn local_return_peaks(
             })
             .collect()
     };
-    let mut test = LocalTest::new(gray, l.band_px, peak_reach_px, z, l.max_elongation);
+    let mut test = LocalTest::new(gray, l.band_px, peak_reach_px, z, l.max_elongation, l.beam);
     let mut hits = |offset: f64| -> (Vec<[f64; 2]>, u32) {
         let taken = taken_at(offset);
         let (mut peaks, mut blobs_on) = (Vec::new(), 0);
@@ -529,6 +559,7 @@ struct LocalTest<'a> {
     peak_reach_px: f64,
     z: f64,
     max_elongation: f64,
+    beam: Option<Beam>,
     /// The window's integral image (the box means), reused per place.
     integral: Vec<u32>,
     water: Vec<f64>,
@@ -541,6 +572,7 @@ impl<'a> LocalTest<'a> {
         peak_reach_px: f64,
         z: f64,
         max_elongation: f64,
+        beam: Option<Beam>,
     ) -> Self {
         let rho = band_px.max(2.0);
         Self {
@@ -549,6 +581,7 @@ impl<'a> LocalTest<'a> {
             peak_reach_px: peak_reach_px.min(rho),
             z,
             max_elongation,
+            beam,
             integral: Vec::new(),
             water: Vec::new(),
         }
@@ -648,6 +681,7 @@ impl<'a> LocalTest<'a> {
                 r_in,
                 0.5 * (peak.0 + median),
                 self.max_elongation,
+                self.beam,
             );
         Some(post.then_some([(xi + peak.1) as f64, (yi + peak.2) as f64]))
     }
@@ -659,18 +693,30 @@ impl<'a> LocalTest<'a> {
 /// has no limit.
 const LOCAL_MAX_ELONGATION: f64 = 2.0;
 
+/// Largest angle between a local return's long axis and the sonar's arc
+/// through it for the beam's widening to count ([`compact_return`]), rad.
+const BEAM_AXIS_TOL_RAD: f64 = 0.5;
+
 /// The local return whose brightest box mean is at `peak` (canvas px) is
 /// a post's: the 4-connected region of box means at least `level` around
 /// it stays inside the disc of radius `r_in` about the peak (a fish's
 /// streak or the net's band runs out of it) and is at most
 /// `max_elongation` (the lattice's, [`LOCAL_MAX_ELONGATION`] where that is
-/// 0 or looser) long for its width, by its second moments.
+/// 0 or looser) long for its width, by its second moments. With `beam`,
+/// a region long across the beams (its long axis within
+/// [`BEAM_AXIS_TOL_RAD`] of the sonar's arc) may be longer by a point's
+/// widening there: √(1 + σ_b² / σ_0²), σ_b the beam's spread at the
+/// peak's range (its −3 dB width over 2.355) and σ_0² what a post's return
+/// is as wide as without it (the 5 × 5 box and the band, each a uniform
+/// width: (5² + (r_in / 2)²) / 12). A post 17 m off reads 2.0–2.6 long
+/// across the beams (a 1° beam) where one at 3 m reads 1–1.5.
 fn compact_return(
     boxed: &dyn Fn(i64, i64) -> f64,
     peak: [i64; 2],
     r_in: f64,
     level: f64,
     max_elongation: f64,
+    beam: Option<Beam>,
 ) -> bool {
     let reach = r_in.floor() as i64;
     let side = (2 * reach + 1) as usize;
@@ -707,11 +753,27 @@ fn compact_return(
     let tr = cxx + cyy;
     let disc = ((cxx - cyy).powi(2) + 4.0 * cxy * cxy).sqrt();
     let (l1, l2) = (0.5 * (tr + disc), (0.5 * (tr - disc)).max(1.0 / 12.0));
-    let limit = if max_elongation > 0.0 {
+    let mut limit = if max_elongation > 0.0 {
         max_elongation.min(LOCAL_MAX_ELONGATION)
     } else {
         LOCAL_MAX_ELONGATION
     };
+    if let Some(b) = beam {
+        let (px, py) = (peak[0] as f64 + mx, peak[1] as f64 + my);
+        let (sx, sy) = (px - b.sonar_px[0], py - b.sonar_px[1]);
+        let range_px = sx.hypot(sy);
+        // The long axis's angle, and the arc's (across the line of sight).
+        let axis = 0.5 * (2.0 * cxy).atan2(cxx - cyy);
+        let arc = sx.atan2(-sy);
+        let off = (axis - arc).rem_euclid(std::f64::consts::PI);
+        let off = off.min(std::f64::consts::PI - off);
+        if range_px > 0.0 && off <= BEAM_AXIS_TOL_RAD {
+            let sigma_b = range_px * b.width_rad.max(0.0) / 2.355;
+            let rho = 0.5 * r_in;
+            let sigma0_sq = ((LOCAL_BOX_PX * LOCAL_BOX_PX) as f64 + rho * rho) / 12.0;
+            limit *= (1.0 + sigma_b * sigma_b / sigma0_sq).sqrt();
+        }
+    }
     (l1 / l2).sqrt() <= limit
 }
 
@@ -770,6 +832,7 @@ mod tests {
                     spacing_rad: step,
                     tol_rad: 0.05,
                     max_elongation: max_el,
+                    beam: None,
                 },
             )
             .0
@@ -846,6 +909,7 @@ mod tests {
             spacing_rad: step,
             tol_rad: 0.05,
             max_elongation: 3.0,
+            beam: None,
         };
         let (phase, n) = lattice_phase(&blobs, [cx, cy], &lat).unwrap();
         assert_eq!(n, 5);
@@ -926,7 +990,8 @@ mod tests {
                     band_px: 10.0,
                     spacing_rad: step,
                     tol_rad: 0.03,
-                    max_elongation: 3.0
+                    max_elongation: 3.0,
+                    beam: None,
                 }
             )
             .0,

@@ -44,6 +44,13 @@ impl Detector {
             spacing_rad: self.post_step_rad,
             tol_rad: band_px / self.r_px,
             max_elongation: self.cfg.post_max_elongation,
+            beam: (self.cfg.beam_width_deg > 0.0).then(|| {
+                let (w, h) = crate::canvas::canvas_dims();
+                evidence::Beam {
+                    sonar_px: [w / 2.0, h],
+                    width_rad: self.cfg.beam_width_deg.to_radians(),
+                }
+            }),
         }
     }
 
@@ -293,6 +300,10 @@ impl Detector {
         if m == 0 {
             return None;
         }
+        // The lattice's phase from the blob posts and the peaks together
+        // (one blob post alone places the far sites by its centroid).
+        let phase =
+            evidence::lattice_phase_with(blobs, &peaks, fit.center, &wide).map_or(phase, |p| p.0);
         out.returns = returns
             + f64::from(evidence::local_returns(
                 canvas,

@@ -1579,6 +1579,7 @@ fn test_lattice(r: f64, step: f64, max_elongation: f64) -> crate::evidence::Latt
         spacing_rad: step,
         tol_rad: 6.0 / r,
         max_elongation,
+        beam: None,
     }
 }
 
@@ -1716,6 +1717,54 @@ fn a_site_counts_only_a_compact_return_that_stands_out_of_its_circle() {
         .flat_map(|&k| [(k, 4.0, 4.0), (k + 0.5, 4.0, 4.0)])
         .collect();
     assert_eq!(local_returns(&make(&everywhere), &[], c, &l, phase, 6.0), 0);
+}
+
+// A sonar's beam widens a far post across the beams (issue 36 item 1):
+// at the top of the same lattice, 400-500 px from the sonar at (256,
+// 598), a 1 deg beam spreads a point over 7-9 px of arc. Four posts drawn
+// `along` px (half-length) across the beams and `across` px along the
+// line of sight are too long for the shape test without the beam and
+// count with it; a fish's streak 24 px long and 3 px thick, as the test
+// above draws them but across the beams, still counts none.
+#[test]
+fn a_far_post_widened_across_the_beams_is_a_post() {
+    use crate::evidence::{local_returns, Beam};
+    let (c, r, step) = ([256.0f64, 300.0f64], 200.0f64, 18f64.to_radians());
+    let sonar = [256.0f64, 598.0f64];
+    let phase = -std::f64::consts::FRAC_PI_2;
+    let make = |along: f64, across: f64| {
+        log_water(0.0, false, |x, y| {
+            let on = [-2.0, -1.0, 1.0, 3.0].iter().any(|&k: &f64| {
+                let a = phase + k * step;
+                let p = [c[0] + r * a.cos(), c[1] + r * a.sin()];
+                // The line of sight's unit vector, and the arc across it.
+                let (lx, ly) = (p[0] - sonar[0], p[1] - sonar[1]);
+                let l = lx.hypot(ly);
+                let (ux, uy) = (lx / l, ly / l);
+                let (dx, dy) = (x - p[0], y - p[1]);
+                let (t, n) = (-dx * uy + dy * ux, dx * ux + dy * uy);
+                (t / along).powi(2) + (n / across).powi(2) <= 1.0
+            });
+            if on {
+                40.0
+            } else {
+                0.0
+            }
+        })
+    };
+    let bare = test_lattice(r, step, 3.0);
+    let beam = crate::evidence::Lattice {
+        beam: Some(Beam {
+            sonar_px: sonar,
+            width_rad: 1f64.to_radians(),
+        }),
+        ..bare
+    };
+    let wide = make(8.0, 3.0);
+    assert_eq!(local_returns(&wide, &[], c, &bare, phase, 6.0), 0);
+    assert_eq!(local_returns(&wide, &[], c, &beam, phase, 6.0), 4);
+    let streaks = make(12.0, 1.5);
+    assert_eq!(local_returns(&streaks, &[], c, &beam, phase, 6.0), 0);
 }
 
 /// A canvas of pen50's net wall for issue 33 item 6: Rayleigh water (mean

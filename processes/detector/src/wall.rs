@@ -647,10 +647,13 @@ pub fn leading_edge_shift_px(
         },
     };
     let (w, hgt) = (canvas.width() as f64, canvas.height() as f64);
-    // Bilinear between pixel centres (a peak between samples moves
-    // smoothly with the net).
+    // Bilinear between pixels (a peak between samples moves smoothly with
+    // the net). Pixel (x, y) is the canvas point (x, y), the sonar at
+    // (w / 2, h), as the scan conversion samples it (scan.rs): no half
+    // pixel (read from the pixel centres at +0.5, the profile stood half
+    // a pixel nearer, pen50's wall 0.9 cm short in every look).
     let grey = |q: [f64; 2]| -> Option<f64> {
-        let (x, y) = (q[0] - 0.5, q[1] - 0.5);
+        let (x, y) = (q[0], q[1]);
         if !(x >= 0.0 && y >= 0.0 && x < w - 1.0 && y < hgt - 1.0) {
             return None;
         }
@@ -944,13 +947,14 @@ mod tests {
     use super::*;
 
     /// A straight net `d_px` ahead of the sonar across the whole canvas,
-    /// its return `pulse(range − d_px)` over water of grey 20 (each pixel
-    /// at its centre's range along the normal, straight ahead).
+    /// its return `pulse(range − d_px)` over water of grey 20 (pixel (x,
+    /// y) at the canvas point (x, y), as the scan conversion samples it:
+    /// its range along the normal, straight ahead, is h − y).
     fn wall_canvas(d_px: f64, pulse: impl Fn(f64) -> f64) -> (GrayCanvas, [f64; 2]) {
         let mut c = GrayCanvas::thesis();
         let sonar = [c.width() as f64 / 2.0, c.height() as f64];
         for y in 0..c.height() {
-            let range = sonar[1] - (y as f64 + 0.5);
+            let range = sonar[1] - y as f64;
             let g = (20.0 + pulse(range - d_px)).clamp(0.0, 255.0);
             for x in 0..c.width() {
                 c.set(x, y, g.round() as u8);
@@ -1003,7 +1007,9 @@ mod tests {
         let fit = fit_at(sonar, d);
         let got =
             fit.distance_px + leading_edge_shift_px(&c, sonar, &fit, &bearings, 12.0).unwrap();
-        assert!((got - d).abs() <= 0.6, "{got} vs {d}");
+        // Within a sixth of a pixel: read at the pixel centres (+0.5 px),
+        // as it was until 2026-12-25, it stood 0.5 px short.
+        assert!((got - d).abs() <= 0.15, "{got} vs {d}");
         // Too few rays: no shift.
         assert!(leading_edge_shift_px(&c, sonar, &fit, &bearings[..3], 12.0).is_none());
     }
