@@ -693,6 +693,17 @@ impl<'a> LocalTest<'a> {
 /// has no limit.
 const LOCAL_MAX_ELONGATION: f64 = 2.0;
 
+/// A post's local return as long for its width as it may read before the
+/// beam widens it ([`compact_return`]: 1–1.5 near the sonar).
+const LOCAL_POST_ELONGATION: f64 = 1.5;
+
+/// The most a widened local return may be long for its width (or the
+/// lattice's `max_elongation`, if less). Measured: posts 14–15 m off read
+/// 2.0–2.6 in the box means; a fish's streak 0.6 m long (24 px) and 3 px
+/// thick 450–500 px off reads more (one 0.4 m long reads about as long as
+/// a widened post: shape alone cannot tell them apart there).
+const LOCAL_WIDE_MAX_ELONGATION: f64 = 2.6;
+
 /// Largest angle between a local return's long axis and the sonar's arc
 /// through it for the beam's widening to count ([`compact_return`]), rad.
 const BEAM_AXIS_TOL_RAD: f64 = 0.5;
@@ -704,12 +715,15 @@ const BEAM_AXIS_TOL_RAD: f64 = 0.5;
 /// `max_elongation` (the lattice's, [`LOCAL_MAX_ELONGATION`] where that is
 /// 0 or looser) long for its width, by its second moments. With `beam`,
 /// a region long across the beams (its long axis within
-/// [`BEAM_AXIS_TOL_RAD`] of the sonar's arc) may be longer by a point's
-/// widening there: √(1 + σ_b² / σ_0²), σ_b the beam's spread at the
-/// peak's range (its −3 dB width over 2.355) and σ_0² what a post's return
-/// is as wide as without it (the 5 × 5 box and the band, each a uniform
-/// width: (5² + (r_in / 2)²) / 12). A post 17 m off reads 2.0–2.6 long
-/// across the beams (a 1° beam) where one at 3 m reads 1–1.5.
+/// [`BEAM_AXIS_TOL_RAD`] of the sonar's arc) may be as long as a post's
+/// shape ([`LOCAL_POST_ELONGATION`]) widened by a point's spread there,
+/// √(1 + σ_b² / σ_0²) (σ_b the beam's spread at the peak's range, its −3
+/// dB width over 2.355; σ_0² what a post's return is as wide as without
+/// it, the 5 × 5 box and the band each a uniform width: (5² + (r_in /
+/// 2)²) / 12), at most the lattice's `max_elongation`
+/// ([`LOCAL_WIDE_MAX_ELONGATION`] without one). A post 14–15 m off reads
+/// 2.0–2.6 long across the beams (a 1° beam) where one at 3 m reads
+/// 1–1.5; a fish is widened as much, so the cap stands.
 fn compact_return(
     boxed: &dyn Fn(i64, i64) -> f64,
     peak: [i64; 2],
@@ -771,7 +785,15 @@ fn compact_return(
             let sigma_b = range_px * b.width_rad.max(0.0) / 2.355;
             let rho = 0.5 * r_in;
             let sigma0_sq = ((LOCAL_BOX_PX * LOCAL_BOX_PX) as f64 + rho * rho) / 12.0;
-            limit *= (1.0 + sigma_b * sigma_b / sigma0_sq).sqrt();
+            let widening = (1.0 + sigma_b * sigma_b / sigma0_sq).sqrt();
+            // A post's own shape widened, never more than a blob post may
+            // be long: the beam widens a fish as much as a post.
+            let cap = if max_elongation > 0.0 {
+                max_elongation.min(LOCAL_WIDE_MAX_ELONGATION)
+            } else {
+                LOCAL_WIDE_MAX_ELONGATION
+            };
+            limit = limit.max((LOCAL_POST_ELONGATION * widening).min(cap));
         }
     }
     (l1 / l2).sqrt() <= limit

@@ -1722,10 +1722,10 @@ fn a_site_counts_only_a_compact_return_that_stands_out_of_its_circle() {
 // A sonar's beam widens a far post across the beams (issue 36 item 1):
 // at the top of the same lattice, 400-500 px from the sonar at (256,
 // 598), a 1 deg beam spreads a point over 7-9 px of arc. Four posts drawn
-// `along` px (half-length) across the beams and `across` px along the
-// line of sight are too long for the shape test without the beam and
-// count with it; a fish's streak 24 px long and 3 px thick, as the test
-// above draws them but across the beams, still counts none.
+// 15 px across the beams and 6.4 px along the line of sight are too long
+// for the shape test without the beam and count with it; a fish's streak
+// 24 px long and 3 px thick, as the test above draws them but across the
+// beams, still counts none.
 #[test]
 fn a_far_post_widened_across_the_beams_is_a_post() {
     use crate::evidence::{local_returns, Beam};
@@ -1760,11 +1760,15 @@ fn a_far_post_widened_across_the_beams_is_a_post() {
         }),
         ..bare
     };
-    let wide = make(8.0, 3.0);
+    let wide = make(7.5, 3.2);
     assert_eq!(local_returns(&wide, &[], c, &bare, phase, 6.0), 0);
     assert_eq!(local_returns(&wide, &[], c, &beam, phase, 6.0), 4);
+    // Fish across the beams, 24 px long and 3 px thick: no posts with the
+    // beam either. (One 16 px long reads as long as a widened post there:
+    // 1 of 4 counts, which the circle's background and the lattice answer.)
     let streaks = make(12.0, 1.5);
     assert_eq!(local_returns(&streaks, &[], c, &beam, phase, 6.0), 0);
+    assert!(local_returns(&make(8.0, 1.5), &[], c, &beam, phase, 6.0) <= 1);
 }
 
 /// A canvas of pen50's net wall for issue 33 item 6: Rayleigh water (mean

@@ -982,8 +982,8 @@ mod tests {
 
     /// Issue 36 item 2: a pulse with a sharp rise and a long tail (the
     /// band's middle 6 px behind the net): the leading edge gives the net's
-    /// distance within 0.6 px, 1 cm at the 10 m canvas (0.0167 m/px); so
-    /// does a pulse symmetric about the net.
+    /// distance within 0.6 px, 1 cm at the 10 m canvas (0.0167 m/px); a
+    /// pulse symmetric about the net within 0.15 px.
     #[test]
     fn the_leading_edge_of_an_asymmetric_pulse_is_the_nets_distance() {
         let d = 240.0;
