@@ -1022,6 +1022,10 @@ pub struct DetectorConfig {
     /// (`evidence::Beam`); 0 = no widening.
     #[serde(default)]
     pub beam_width_deg: f64,
+    /// A blob's elongation (`post_max_elongation`) from its brighter half
+    /// (`Blob::measure_core`) rather than all its pixels.
+    #[serde(default)]
+    pub post_core_elongation: bool,
     /// A new track whose circle explains fewer posts than this on the
     /// lattice (`returns`, counted with the search) needs at least two
     /// confirming pings whatever `confirm_pings` says (0 = off).

@@ -7,7 +7,8 @@
 //! its own track; every pose rendered once more without the pen). Per
 //! look: the share of frames with the net in view reported valid, the
 //! distance bias (median signed error of the corrected distance, Eq. 6.13
-//! against Eq. 6.11), and the share of frames without a net reported valid.
+//! against Eq. 6.11), the share of the post circle's valid centres more
+//! than 0.5 m off, and the share of frames without a net reported valid.
 //!
 //! The detector's parameters are never changed per look: the point is a
 //! method that holds on images it was not tuned to.
@@ -24,6 +25,12 @@ pub const GOAL_VALID_PCT: f64 = 95.0;
 pub const GOAL_BIAS_M: f64 = 0.02;
 /// Frames without a net reported valid, at most this, %.
 pub const GOAL_FALSE_VALID_PCT: f64 = 1.0;
+/// Valid frames of a post circle whose centre is more than
+/// [`WRONG_CENTRE_M`] off, at most this share of them, % (a wrong valid
+/// is worse than none: guidance turns to it).
+pub const GOAL_WRONG_VALID_PCT: f64 = 1.0;
+/// A post circle's centre this far off is wrong, m (Table 4.3's 0.5 m).
+pub const WRONG_CENTRE_M: f64 = 0.5;
 
 /// One look: a name and the `--set` overrides that make it.
 #[derive(Debug, Clone, PartialEq)]
@@ -121,6 +128,26 @@ pub const LOOKS: &[Look] = &[
             "sonar.volume_reverb_patchiness=1",
         ],
     },
+    // The sonar's geometry (2026-12-25): half the beams over the same
+    // fan (each beam, its main lobe and a far post's arc twice as wide),
+    // side lobes at -9 dB (the arcs about bright returns), twice the range
+    // on the same canvas (everything half the pixels), a 130 deg fan.
+    Look {
+        name: "256 beams",
+        set: &["sonar.n_beams=256"],
+    },
+    Look {
+        name: "side lobes -9 dB",
+        set: &["sonar.beam_coupling=0.35"],
+    },
+    Look {
+        name: "range 30 m",
+        set: &["sonar.range_max_m=30", "sonar.bandwidth_hz=14.95e3"],
+    },
+    Look {
+        name: "fan 130 deg",
+        set: &["sonar.horizontal_fov_deg=130"],
+    },
     Look {
         name: "another sonar A",
         set: &[
@@ -156,6 +183,10 @@ pub struct Scene {
     pub scenario: &'static str,
     /// (distance m, depth m) rows.
     pub rows: &'static [(f64, f64)],
+    /// Its valid centres are scored against [`WRONG_CENTRE_M`] (the post
+    /// circle's; the net wall's centre is the pen's, 25 m behind it, where
+    /// a degree of the wall's normal is 0.44 m).
+    pub centre_scored: bool,
 }
 
 /// The thesis's cage (posts and net) and the 50 m pen (its net wall).
@@ -163,10 +194,12 @@ pub const SCENES: &[Scene] = &[
     Scene {
         scenario: "T1",
         rows: &[(2.5, 2.0), (6.0, 2.5), (10.0, 2.5)],
+        centre_scored: true,
     },
     Scene {
         scenario: "pen50",
         rows: &[(1.5, 2.0), (4.0, 8.0)],
+        centre_scored: false,
     },
 ];
 
@@ -187,12 +220,15 @@ pub struct LookRow {
     pub abs_error_median_m: f64,
     /// Frames without a net reported valid, %.
     pub false_valid_pct: f64,
+    /// Valid frames of the scored scenes whose centre is more than
+    /// [`WRONG_CENTRE_M`] off, % of those valid frames.
+    pub wrong_valid_pct: f64,
     /// Per scene: (scenario, valid %, bias m).
     pub scenes: Vec<(String, f64, f64)>,
     /// Why the frames with the net that were not valid were rejected:
     /// (`invalid_reason` name, frames), most frequent first.
     pub reasons: Vec<(String, usize)>,
-    /// All three goals met (the bias in every scene).
+    /// All four goals met (the bias in every scene).
     pub pass: bool,
 }
 
@@ -235,6 +271,15 @@ fn summarise(look: &Look, per_scene: &[(String, Vec<FrameResult>)]) -> LookRow {
         .iter()
         .map(|s: &(String, f64, f64)| s.2.abs())
         .fold(bias_m.abs(), f64::max);
+    let scored: Vec<f64> = per_scene
+        .iter()
+        .filter(|(s, _)| SCENES.iter().any(|c| c.scenario == s && c.centre_scored))
+        .flat_map(|(_, f)| f.iter().filter_map(|r| r.center_error_m))
+        .collect();
+    let wrong_valid_pct = pct(
+        scored.iter().filter(|e| **e > WRONG_CENTRE_M).count(),
+        scored.len(),
+    );
     let reasons =
         crate::accuracy::reason_counts(all.iter().filter(|f| f.reason != 0).map(|f| f.reason));
     LookRow {
@@ -246,10 +291,12 @@ fn summarise(look: &Look, per_scene: &[(String, Vec<FrameResult>)]) -> LookRow {
         bias_m,
         abs_error_median_m: median(e.iter().map(|x| x.abs()).collect()),
         false_valid_pct,
+        wrong_valid_pct,
         scenes,
         pass: valid_pct >= GOAL_VALID_PCT
             && worst_bias <= GOAL_BIAS_M
-            && false_valid_pct <= GOAL_FALSE_VALID_PCT,
+            && false_valid_pct <= GOAL_FALSE_VALID_PCT
+            && wrong_valid_pct <= GOAL_WRONG_VALID_PCT,
     }
 }
 
@@ -308,7 +355,7 @@ pub fn sweep_json(rows: &[LookRow], n: usize) -> Value {
     json!({
         "frames_per_row": n,
         "scenes": SCENES.iter().map(|s| json!({"scenario": s.scenario, "rows": s.rows})).collect::<Vec<_>>(),
-        "goals": {"valid_pct_min": GOAL_VALID_PCT, "bias_m_max": GOAL_BIAS_M, "false_valid_pct_max": GOAL_FALSE_VALID_PCT},
+        "goals": {"valid_pct_min": GOAL_VALID_PCT, "bias_m_max": GOAL_BIAS_M, "false_valid_pct_max": GOAL_FALSE_VALID_PCT, "wrong_valid_pct_max": GOAL_WRONG_VALID_PCT, "wrong_centre_m": WRONG_CENTRE_M},
         "looks": rows,
         "passed": rows.iter().filter(|r| r.pass).count(),
     })
@@ -334,26 +381,33 @@ pub fn sweep_markdown(v: &Value) -> String {
     for s in &scenes {
         out.push_str(&format!(" {s} valid % | {s} bias cm |"));
     }
-    out.push_str(" no-net valid % | goals | rejected (net in view) |\n|---|---|");
+    out.push_str(&format!(
+        " centre > {WRONG_CENTRE_M} m % | no-net valid % | goals | rejected (net in view) |\n|---|---|"
+    ));
     for _ in &scenes {
         out.push_str("---|---|");
     }
-    out.push_str("---|---|---|\n");
+    out.push_str("---|---|---|---|\n");
     for r in &rows {
         out.push_str(&format!("| {} | {:.1} |", r.look, r.valid_pct));
         for (_, v, b) in &r.scenes {
             out.push_str(&format!(" {v:.1} | {} |", cm(*b)));
         }
         let why: Vec<String> = r.reasons.iter().map(|(n, k)| format!("{n} {k}")).collect();
+        let wrong = if r.wrong_valid_pct.is_finite() {
+            format!("{:.1}", r.wrong_valid_pct)
+        } else {
+            "-".into()
+        };
         out.push_str(&format!(
-            " {:.1} | {} | {} |\n",
+            " {wrong} | {:.1} | {} | {} |\n",
             r.false_valid_pct,
             if r.pass { "met" } else { "not met" },
             why.join(", ")
         ));
     }
     out.push_str(&format!(
-        "\n{} of {} looks meet all three goals (valid >= {GOAL_VALID_PCT} %, |bias| <= {} cm in every scene, no-net valid <= {GOAL_FALSE_VALID_PCT} %); {} frames with the net per look, as many without.\n",
+        "\n{} of {} looks meet all four goals (valid >= {GOAL_VALID_PCT} %, |bias| <= {} cm in every scene, of the post circle's valid centres <= {GOAL_WRONG_VALID_PCT} % more than {WRONG_CENTRE_M} m off, no-net valid <= {GOAL_FALSE_VALID_PCT} %); {} frames with the net per look, as many without.\n",
         rows.iter().filter(|r| r.pass).count(),
         rows.len(),
         100.0 * GOAL_BIAS_M,
@@ -372,6 +426,7 @@ fn row_of(v: &Value) -> Option<LookRow> {
         bias_m: f("bias_m"),
         abs_error_median_m: f("abs_error_median_m"),
         false_valid_pct: f("false_valid_pct"),
+        wrong_valid_pct: f("wrong_valid_pct"),
         scenes: v["scenes"]
             .as_array()?
             .iter()
@@ -473,5 +528,20 @@ mod tests {
         let md = sweep_markdown(&sweep_json(&[r], 4));
         assert!(md.contains("| default | 75.0 |"), "{md}");
         assert!(md.contains("0 of 1 looks"), "{md}");
+        // A valid centre 0.7 m off on the post circle is a wrong valid; on
+        // the net wall (the pen's centre) it is not scored.
+        let off = FrameResult {
+            center_error_m: Some(0.7),
+            ..f(Some(0.0), false)
+        };
+        let good = f(Some(0.0), false);
+        let mut frames = vec![("T1".to_string(), vec![off, good])];
+        let r = summarise(&LOOKS[0], &frames);
+        assert_eq!(r.wrong_valid_pct, 50.0);
+        assert!(!r.pass);
+        frames[0].0 = "pen50".to_string();
+        let r = summarise(&LOOKS[0], &frames);
+        assert_eq!(r.wrong_valid_pct, 0.0);
+        assert!(r.pass, "{r:?}");
     }
 }

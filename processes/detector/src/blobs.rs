@@ -38,6 +38,9 @@ pub struct Blob {
     /// Eq. 4.24 from the leading edge; None until the detector measures it
     /// (`detector.post_leading_edge`) or where it cannot.
     pub front_peak_px: Option<f64>,
+    /// [`Self::elongation`] of the blob's brighter half
+    /// ([`Self::measure_core`]); None until measured.
+    pub core_elongation: Option<f64>,
 }
 
 impl Blob {
@@ -57,25 +60,108 @@ impl Blob {
     /// minor axes (square root of the covariance's eigenvalues; a pixel's
     /// own 1/12 px² counts, so a line one pixel thick is finite). 1 for a
     /// disk; a fish's streak across the beams is 3–6, a post's return
-    /// 1.2–2.4 in the simulator's frames.
+    /// 1.2–2.4 in the simulator's frames. The brighter half's where it was
+    /// measured ([`Self::measure_core`]), else all the pixels'.
     pub fn elongation(&self) -> f64 {
-        let [mx, my] = self.centroid;
-        let (mut sxx, mut syy, mut sxy, mut n) = (0.0, 0.0, 0.0, 0.0);
-        for [x, y] in self.pixels() {
-            let (dx, dy) = (x - mx, y - my);
-            sxx += dx * dx;
-            syy += dy * dy;
-            sxy += dx * dy;
-            n += 1.0;
-        }
-        if n < 1.0 {
-            return 1.0;
-        }
-        let (a, b, c) = (sxx / n + 1.0 / 12.0, syy / n + 1.0 / 12.0, sxy / n);
-        let mean = 0.5 * (a + b);
-        let d = (0.25 * (a - b) * (a - b) + c * c).sqrt();
-        ((mean + d) / (mean - d).max(1e-9)).sqrt()
+        self.core_elongation
+            .unwrap_or_else(|| elongation_about(self.pixels(), self.centroid))
     }
+
+    /// Measures [`Self::core_elongation`] on `canvas` (the frame's raw grey
+    /// canvas, before the bilateral filter): the elongation of the pixels whose 3 × 3
+    /// mean grey is at least the blob's median. A bright post's return is
+    /// spread across the beams by the beam's side lobes, dimmer than its
+    /// main lobe (the arcs about bright returns): its brighter half is the
+    /// main lobe's, compact; a fish's streak is as bright along its length,
+    /// and its brighter half as long. Ranks, not levels: the same under any
+    /// monotone display law.
+    pub fn measure_core(&mut self, canvas: &GrayCanvas) {
+        let Some(y0) = self.runs.iter().map(|r| r.y).min() else {
+            self.core_elongation = None;
+            return;
+        };
+        let y1 = self.runs.iter().map(|r| r.y).max().unwrap_or(y0);
+        let x0 = self.runs.iter().map(|r| r.x0).min().unwrap_or(0);
+        let x1 = self.runs.iter().map(|r| r.x1).max().unwrap_or(x0);
+        // The blob's own pixels on its bounding box (the 3 x 3 mean is
+        // over the blob's pixels only: the water around would darken its
+        // edge and thin the brighter half).
+        let (bw, bh) = ((x1 - x0) as usize, (y1 - y0 + 1) as usize);
+        let mut inside = vec![false; bw * bh];
+        for r in &self.runs {
+            for x in r.x0..r.x1 {
+                inside[(r.y - y0) as usize * bw + (x - x0) as usize] = true;
+            }
+        }
+        let grey = |x: u32, y: u32| f64::from(canvas.get(x as usize, y as usize));
+        let mean3 = |x: u32, y: u32| -> f64 {
+            let (mut s, mut n) = (0.0f64, 0.0f64);
+            for dy in -1i64..=1 {
+                for dx in -1i64..=1 {
+                    let (u, v) = (i64::from(x) + dx, i64::from(y) + dy);
+                    if u < i64::from(x0)
+                        || v < i64::from(y0)
+                        || u >= i64::from(x1)
+                        || v > i64::from(y1)
+                    {
+                        continue;
+                    }
+                    let (u, v) = (u as u32, v as u32);
+                    if inside[(v - y0) as usize * bw + (u - x0) as usize] {
+                        s += grey(u, v);
+                        n += 1.0;
+                    }
+                }
+            }
+            s / n.max(1.0)
+        };
+        let means: Vec<f64> = self
+            .runs
+            .iter()
+            .flat_map(|r| (r.x0..r.x1).map(move |x| (x, r.y)))
+            .map(|(x, y)| mean3(x, y))
+            .collect();
+        if means.len() < 4 {
+            self.core_elongation = None;
+            return;
+        }
+        let mut sorted = means.clone();
+        sorted.sort_by(f64::total_cmp);
+        let median = sorted[(sorted.len() - 1) / 2];
+        let core = self
+            .pixels()
+            .zip(&means)
+            .filter(|(_, g)| **g >= median)
+            .map(|(p, _)| p);
+        let core: Vec<[f64; 2]> = core.collect();
+        let n = core.len() as f64;
+        let mean = [
+            core.iter().map(|p| p[0]).sum::<f64>() / n,
+            core.iter().map(|p| p[1]).sum::<f64>() / n,
+        ];
+        self.core_elongation = Some(elongation_about(core.into_iter(), mean));
+    }
+}
+
+/// The elongation of a set of pixels about their mean `m`
+/// ([`Blob::elongation`]); 1 for none.
+fn elongation_about(pixels: impl Iterator<Item = [f64; 2]>, m: [f64; 2]) -> f64 {
+    let [mx, my] = m;
+    let (mut sxx, mut syy, mut sxy, mut n) = (0.0, 0.0, 0.0, 0.0);
+    for [x, y] in pixels {
+        let (dx, dy) = (x - mx, y - my);
+        sxx += dx * dx;
+        syy += dy * dy;
+        sxy += dx * dy;
+        n += 1.0;
+    }
+    if n < 1.0 {
+        return 1.0;
+    }
+    let (a, b, c) = (sxx / n + 1.0 / 12.0, syy / n + 1.0 / 12.0, sxy / n);
+    let mean = 0.5 * (a + b);
+    let d = (0.25 * (a - b) * (a - b) + c * c).sqrt();
+    ((mean + d) / (mean - d).max(1e-9)).sqrt()
 }
 
 fn find(parent: &mut [u32], mut i: u32) -> u32 {
@@ -148,6 +234,7 @@ pub fn label_blobs(binary: &GrayCanvas, min_area: u32, reference: [f64; 2]) -> V
                     runs: Vec::new(),
                     lead_px: None,
                     front_peak_px: None,
+                    core_elongation: None,
                 },
                 0.0,
                 0.0,

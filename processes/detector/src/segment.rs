@@ -133,6 +133,12 @@ impl Detector {
         // Blobs.
         let t = Instant::now();
         let mut blobs = label_blobs(&binary, self.cfg.min_blob_area_px, sonar);
+        // The posts' shape (the net wall's fit does not use it).
+        if self.cfg.post_core_elongation && self.wall.is_none() {
+            for b in &mut blobs {
+                b.measure_core(canvas);
+            }
+        }
         if self.cfg.post_leading_edge && self.wall.is_none() {
             // A post's blob spans its diameter and the beam's width; a
             // wider one is the net band (no lead).

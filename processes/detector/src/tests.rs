@@ -1959,3 +1959,33 @@ fn a_track_without_navigation_follows_an_approach_by_its_own_motion() {
         );
     }
 }
+
+// Issue 36 (`detector.post_core_elongation`): a bright post whose return
+// the side lobes spread across the beams (a 36 × 7 px arc, its middle 22
+// px at grey 230, the wings at 160) is too long for `post_max_elongation`
+// by all its pixels and within it by its brighter half; the streak (all
+// 230) is long either way.
+#[test]
+fn a_posts_side_lobes_leave_its_brighter_half_compact() {
+    let make = |wing: u8| {
+        let (mut grey, mut binary) = (GrayCanvas::thesis(), GrayCanvas::thesis());
+        for y in 290..=296u32 {
+            for x in 238..=273u32 {
+                let g = if (245..=266).contains(&x) { 230 } else { wing };
+                grey.set(x as usize, y as usize, g);
+                binary.set(x as usize, y as usize, 255);
+            }
+        }
+        let mut blobs = crate::label_blobs(&binary, 4, [256.0, 598.0]);
+        assert_eq!(blobs.len(), 1);
+        let mut b = blobs.remove(0);
+        let all = b.elongation();
+        b.measure_core(&grey);
+        (all, b.elongation())
+    };
+    let (all, core) = make(160);
+    let limit = cfg().detector.post_max_elongation;
+    assert!(all > limit && core <= limit, "post: {all} {core}");
+    let (all, core) = make(230);
+    assert!(all > 4.0 && core > 3.0, "streak: {all} {core}");
+}
