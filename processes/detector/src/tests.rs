@@ -1677,6 +1677,41 @@ fn a_circle_with_only_its_near_post_above_the_threshold_is_fitted_to_the_faint_o
     assert!(!d.process_canvas(&img, Some(prior)).valid);
 }
 
+/// The lattice of the two local-return shape tests below: centre (256,
+/// 300), radius 200 px, a site every 18°, one at the top.
+const SHAPE_C: [f64; 2] = [256.0, 300.0];
+const SHAPE_R: f64 = 200.0;
+const SHAPE_PHASE: f64 = -std::f64::consts::FRAC_PI_2;
+
+/// Log-Rayleigh water with faint returns (+40 grey) on that lattice: each
+/// (angle in lattice steps from the phase, half-length px, half-width px)
+/// an ellipse at its site whose width lies along `across(site, angle)`
+/// (a unit vector) and its length across that.
+fn shape_canvas(
+    returns: &[(f64, f64, f64)],
+    across: impl Fn([f64; 2], f64) -> [f64; 2],
+) -> GrayCanvas {
+    let step = 18f64.to_radians();
+    log_water(0.0, false, |x, y| {
+        let on = returns.iter().any(|&(k, along, wide)| {
+            let a = SHAPE_PHASE + k * step;
+            let p = [
+                SHAPE_C[0] + SHAPE_R * a.cos(),
+                SHAPE_C[1] + SHAPE_R * a.sin(),
+            ];
+            let [nx, ny] = across(p, a);
+            let (dx, dy) = (x - p[0], y - p[1]);
+            let (t, n) = (-dx * ny + dy * nx, dx * nx + dy * ny);
+            (t / along).powi(2) + (n / wide).powi(2) <= 1.0
+        });
+        if on {
+            40.0
+        } else {
+            0.0
+        }
+    })
+}
+
 // The same water and lattice as above, with faint returns (+40 grey) of
 // other shapes: streaks 24 px along the circle and 3 px across (a fish
 // seen across the beams) at four sites are no posts; compact returns at
@@ -1686,26 +1721,9 @@ fn a_circle_with_only_its_near_post_above_the_threshold_is_fitted_to_the_faint_o
 #[test]
 fn a_site_counts_only_a_compact_return_that_stands_out_of_its_circle() {
     use crate::evidence::local_returns;
-    let (c, r, step) = ([256.0f64, 300.0f64], 200.0f64, 18f64.to_radians());
-    let phase = -std::f64::consts::FRAC_PI_2;
-    // Each return: (angle in lattice steps from the phase, half-length
-    // along the circle px, half-width across px).
-    let make = |returns: &[(f64, f64, f64)]| {
-        log_water(0.0, false, |x, y| {
-            let on = returns.iter().any(|&(k, along, across)| {
-                let a = phase + k * step;
-                let (dx, dy) = (x - (c[0] + r * a.cos()), y - (c[1] + r * a.sin()));
-                // Along the circle's tangent (-sin a, cos a), across its radius.
-                let (t, n) = (-dx * a.sin() + dy * a.cos(), dx * a.cos() + dy * a.sin());
-                (t / along).powi(2) + (n / across).powi(2) <= 1.0
-            });
-            if on {
-                40.0
-            } else {
-                0.0
-            }
-        })
-    };
+    let (c, r, step, phase) = (SHAPE_C, SHAPE_R, 18f64.to_radians(), SHAPE_PHASE);
+    // Along the circle's tangent, across its radius.
+    let make = |returns: &[(f64, f64, f64)]| shape_canvas(returns, |_, a| [a.cos(), a.sin()]);
     let l = test_lattice(r, step, 3.0);
     let sites = [-2.0, -1.0, 1.0, 3.0];
     let posts: Vec<_> = sites.iter().map(|&k| (k, 4.0, 4.0)).collect();
@@ -1729,27 +1747,18 @@ fn a_site_counts_only_a_compact_return_that_stands_out_of_its_circle() {
 #[test]
 fn a_far_post_widened_across_the_beams_is_a_post() {
     use crate::evidence::{local_returns, Beam};
-    let (c, r, step) = ([256.0f64, 300.0f64], 200.0f64, 18f64.to_radians());
+    let (c, r, step, phase) = (SHAPE_C, SHAPE_R, 18f64.to_radians(), SHAPE_PHASE);
     let sonar = [256.0f64, 598.0f64];
-    let phase = -std::f64::consts::FRAC_PI_2;
+    // Across the beams, along the line of sight.
     let make = |along: f64, across: f64| {
-        log_water(0.0, false, |x, y| {
-            let on = [-2.0, -1.0, 1.0, 3.0].iter().any(|&k: &f64| {
-                let a = phase + k * step;
-                let p = [c[0] + r * a.cos(), c[1] + r * a.sin()];
-                // The line of sight's unit vector, and the arc across it.
-                let (lx, ly) = (p[0] - sonar[0], p[1] - sonar[1]);
-                let l = lx.hypot(ly);
-                let (ux, uy) = (lx / l, ly / l);
-                let (dx, dy) = (x - p[0], y - p[1]);
-                let (t, n) = (-dx * uy + dy * ux, dx * ux + dy * uy);
-                (t / along).powi(2) + (n / across).powi(2) <= 1.0
-            });
-            if on {
-                40.0
-            } else {
-                0.0
-            }
+        let returns: Vec<_> = [-2.0, -1.0, 1.0, 3.0]
+            .iter()
+            .map(|&k| (k, along, across))
+            .collect();
+        shape_canvas(&returns, |p, _| {
+            let (lx, ly) = (p[0] - sonar[0], p[1] - sonar[1]);
+            let l = lx.hypot(ly);
+            [lx / l, ly / l]
         })
     };
     let bare = test_lattice(r, step, 3.0);
