@@ -1647,29 +1647,27 @@ fn a_circle_with_only_its_near_post_above_the_threshold_is_fitted_to_the_faint_o
         c.detector.local_return_z = z;
         Detector::new(&c.detector, &c.scene, &c.sonar).unwrap()
     };
-    let mut d = with_z(6.0);
+    let d = with_z(6.0);
     let (img, truth) = make(true, &d);
     let axis = axis_of(truth, d.m_per_px());
     let prior = [axis[0] + 0.15 / d.m_per_px(), axis[1]];
-    let det = d.process_canvas(&img, Some(prior));
-    assert!(det.valid, "{det:?}");
-    assert!(
-        dist(det.center_px, truth) < 2.0,
-        "{:?} vs {truth:?}",
-        det.center_px
-    );
-    assert!(det.returns >= 4.0, "{det:?}");
-    // 0.4 m to the side: the far sites 20-30 px off the posts, beyond the
-    // peaks' reach; the circle turned about the near post finds them.
-    let mut d = with_z(6.0);
-    let far = [axis[0] + 0.4 / d.m_per_px(), axis[1]];
-    let det = d.process_canvas(&img, Some(far));
-    assert!(det.valid, "{det:?}");
-    assert!(
-        dist(det.center_px, truth) < 2.0,
-        "{:?} vs {truth:?}",
-        det.center_px
-    );
+    // 0.15 m to the side; and 0.4 m: the far sites 20-30 px off the posts,
+    // beyond the peaks' reach, where the circle turned about the near post
+    // finds them.
+    for side_m in [0.15, 0.4] {
+        let mut d = with_z(6.0);
+        let given = [axis[0] + side_m / d.m_per_px(), axis[1]];
+        let det = d.process_canvas(&img, Some(given));
+        assert!(det.valid, "{side_m} m: {det:?}");
+        assert!(
+            dist(det.center_px, truth) < 2.0,
+            "{side_m} m: {:?} vs {truth:?}",
+            det.center_px
+        );
+        if side_m < 0.2 {
+            assert!(det.returns >= 4.0, "{det:?}");
+        }
+    }
     let (blank, _) = make(false, &d);
     let mut d = with_z(6.0);
     assert!(!d.process_canvas(&blank, Some(prior)).valid);
