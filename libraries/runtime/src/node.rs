@@ -118,6 +118,15 @@ pub trait PeriodicNode {
     /// The node's work at a due activation, timed by the monitor.
     fn step(&mut self, act: &Activation, monitor: &mut LoopMonitor) -> Result<Flow, Self::Error>;
 
+    /// After the activation was answered, before the next is waited for:
+    /// work whose result nobody needs at this instant (issue 35: in
+    /// lockstep it runs beside the rest of the barrier instead of holding
+    /// it). Not timed by the monitor; not called at the STOP tick.
+    fn after_answer(&mut self, act: &Activation) -> Result<(), Self::Error> {
+        let _ = act;
+        Ok(())
+    }
+
     /// After the last activation (STOP, shutdown).
     fn finish(&mut self, monitor: &mut LoopMonitor) -> Result<(), Self::Error> {
         let _ = monitor;
@@ -175,6 +184,7 @@ impl<N: PeriodicNode> Periodic<N> {
         self.node.observe(&act)?;
         if !self.is_due(&act) {
             self.driver.done()?;
+            self.node.after_answer(&act)?;
             return Ok(Turn::Ran(Flow::Continue));
         }
         self.monitor.begin(&act, self.realtime)?;
@@ -184,6 +194,7 @@ impl<N: PeriodicNode> Periodic<N> {
             Flow::Continue => self.driver.done()?,
             Flow::RequestStop => self.driver.done_requesting_stop()?,
         }
+        self.node.after_answer(&act)?;
         Ok(Turn::Ran(flow))
     }
 

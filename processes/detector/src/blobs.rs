@@ -83,51 +83,43 @@ impl Blob {
         let y1 = self.runs.iter().map(|r| r.y).max().unwrap_or(y0);
         let x0 = self.runs.iter().map(|r| r.x0).min().unwrap_or(0);
         let x1 = self.runs.iter().map(|r| r.x1).max().unwrap_or(x0);
-        // The blob's own pixels on its bounding box (the 3 x 3 mean is
-        // over the blob's pixels only: the water around would darken its
-        // edge and thin the brighter half).
-        let (bw, bh) = ((x1 - x0) as usize, (y1 - y0 + 1) as usize);
-        let mut inside = vec![false; bw * bh];
+        // The blob's own pixels on its bounding box, one cell of margin
+        // all round (the 3 x 3 mean is over the blob's pixels only: the
+        // water around would darken its edge and thin the brighter half).
+        // A cell holds its grey and, from bit 12 up, whether it is the
+        // blob's: a 3 x 3 sum of cells is the sum of the blob's greys there
+        // (at most 9 x 255 < 4096) and how many they are, in integers, so
+        // the mean is the same f64 as summing them one by one.
+        let (bw, bh) = ((x1 - x0) as usize + 2, (y1 - y0) as usize + 3);
+        let mut cells = vec![0u16; bw * bh];
         for r in &self.runs {
+            let row = (r.y - y0) as usize + 1;
             for x in r.x0..r.x1 {
-                inside[(r.y - y0) as usize * bw + (x - x0) as usize] = true;
+                let g = u16::from(canvas.get(x as usize, r.y as usize));
+                cells[row * bw + (x - x0) as usize + 1] = g | INSIDE;
             }
         }
-        let grey = |x: u32, y: u32| f64::from(canvas.get(x as usize, y as usize));
-        let mean3 = |x: u32, y: u32| -> f64 {
-            let (mut s, mut n) = (0.0f64, 0.0f64);
-            for dy in -1i64..=1 {
-                for dx in -1i64..=1 {
-                    let (u, v) = (i64::from(x) + dx, i64::from(y) + dy);
-                    if u < i64::from(x0)
-                        || v < i64::from(y0)
-                        || u >= i64::from(x1)
-                        || v > i64::from(y1)
-                    {
-                        continue;
-                    }
-                    let (u, v) = (u as u32, v as u32);
-                    if inside[(v - y0) as usize * bw + (u - x0) as usize] {
-                        s += grey(u, v);
-                        n += 1.0;
-                    }
+        let mut means = Vec::with_capacity(self.area as usize);
+        for r in &self.runs {
+            let row = (r.y - y0) as usize + 1;
+            for x in r.x0..r.x1 {
+                let at = row * bw + (x - x0) as usize + 1;
+                let mut t = 0u32;
+                for k in [at - bw, at, at + bw] {
+                    t += u32::from(cells[k - 1]) + u32::from(cells[k]) + u32::from(cells[k + 1]);
                 }
+                let (sum, n) = (t & (u32::from(INSIDE) - 1), t >> INSIDE.trailing_zeros());
+                means.push(f64::from(sum) / f64::from(n.max(1)));
             }
-            s / n.max(1.0)
-        };
-        let means: Vec<f64> = self
-            .runs
-            .iter()
-            .flat_map(|r| (r.x0..r.x1).map(move |x| (x, r.y)))
-            .map(|(x, y)| mean3(x, y))
-            .collect();
+        }
         if means.len() < 4 {
             self.core_elongation = None;
             return;
         }
-        let mut sorted = means.clone();
-        sorted.sort_by(f64::total_cmp);
-        let median = sorted[(sorted.len() - 1) / 2];
+        // The median by selection: the same element a full sort puts there.
+        let mut ranked = means.clone();
+        let mid = (ranked.len() - 1) / 2;
+        let median = *ranked.select_nth_unstable_by(mid, f64::total_cmp).1;
         let core = self
             .pixels()
             .zip(&means)
@@ -142,6 +134,28 @@ impl Blob {
         self.core_elongation = Some(elongation_about(core.into_iter(), mean));
     }
 }
+
+/// The first non-zero byte of `row` at or after `x` (`row.len()` if none),
+/// eight bytes at a time over the empty stretches.
+fn next_set(row: &[u8], mut x: usize) -> usize {
+    while let Some(word) = row.get(x..x + 8) {
+        let Ok(bytes) = <[u8; 8]>::try_from(word) else {
+            break;
+        };
+        let w = u64::from_le_bytes(bytes);
+        if w != 0 {
+            return x + (w.trailing_zeros() / 8) as usize;
+        }
+        x += 8;
+    }
+    while x < row.len() && row[x] == 0 {
+        x += 1;
+    }
+    x
+}
+
+/// Bit 12 of a [`Blob::measure_core`] cell: the pixel is the blob's.
+const INSIDE: u16 = 1 << 12;
 
 /// The elongation of a set of pixels about their mean `m`
 /// ([`Blob::elongation`]); 1 for none.
@@ -186,12 +200,11 @@ pub fn label_blobs(binary: &GrayCanvas, min_area: u32, reference: [f64; 2]) -> V
     for y in 0..h {
         let row = &data[y * w..(y + 1) * w];
         let start = runs.len();
-        let mut x = 0;
+        // The previous row's runs, in order of x: those ending before a
+        // run cannot touch it or any run after it on this row.
+        let mut p0 = prev_row.start;
+        let mut x = next_set(row, 0);
         while x < w {
-            if row[x] == 0 {
-                x += 1;
-                continue;
-            }
             let x0 = x;
             while x < w && row[x] != 0 {
                 x += 1;
@@ -203,18 +216,23 @@ pub fn label_blobs(binary: &GrayCanvas, min_area: u32, reference: [f64; 2]) -> V
             });
             let id = (runs.len() - 1) as u32;
             parent.push(id);
-            // 8-connectivity: a previous-row run (a0..a1) touches x0..x iff a0 <= x && x0 <= a1.
-            for p in prev_row.clone() {
-                let pr = runs[p];
-                if (pr.x0 as usize) <= x && x0 <= pr.x1 as usize {
-                    let a = find(&mut parent, p as u32);
-                    let b = find(&mut parent, id);
-                    if a != b {
-                        let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-                        parent[hi as usize] = lo;
-                    }
-                }
+            // 8-connectivity: a previous-row run (a0..a1) touches x0..x iff
+            // a0 <= x && x0 <= a1. The roots are each component's least run
+            // whatever order the unions come in.
+            while p0 < prev_row.end && (runs[p0].x1 as usize) < x0 {
+                p0 += 1;
             }
+            let mut p = p0;
+            while p < prev_row.end && runs[p].x0 as usize <= x {
+                let a = find(&mut parent, p as u32);
+                let b = find(&mut parent, id);
+                if a != b {
+                    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+                    parent[hi as usize] = lo;
+                }
+                p += 1;
+            }
+            x = next_set(row, x);
         }
         prev_row = start..runs.len();
     }

@@ -256,16 +256,18 @@ impl SpeckleDraws {
         }
         let mut rng = Rng::new(seed, ping_seq ^ 0x8000_0000_0000_0000);
         let groups = n / 4;
-        self.g.clear();
-        self.g.reserve(n);
-        for _ in 0..groups {
+        // Written in place (pushed one by one, the capacity check was
+        // half the draw's time).
+        self.g.resize(n, [0.0; 2]);
+        let (g4, rest) = self.g.split_at_mut(4 * groups);
+        for four in g4.chunks_exact_mut(4) {
             let r = rng.next_u64();
-            for m in 0..4 {
-                self.g.push(gauss[((r >> (16 * m)) & 0xFFFF) as usize]);
+            for (m, g) in four.iter_mut().enumerate() {
+                *g = gauss[((r >> (16 * m)) & 0xFFFF) as usize];
             }
         }
-        for _ in 0..n % 4 {
-            self.g.push(gauss[(rng.next_u64() >> 48) as usize]);
+        for g in rest {
+            *g = gauss[(rng.next_u64() >> 48) as usize];
         }
         self.key = Some((seed, ping_seq));
     }
@@ -573,7 +575,8 @@ pub struct Simulator {
     kern_side: Vec<f32>,
     /// Largest |side lobe| of `kern_side` outside the main lobe.
     side_peak: f32,
-    gauss: Vec<[f32; 2]>,
+    /// Shared with the thread that draws a ping's speckle ahead.
+    gauss: std::sync::Arc<[[f32; 2]]>,
     grey_lut: Vec<u8>,
     // Buffers.
     /// Complex field, real and imaginary planes, range-major.
@@ -585,6 +588,9 @@ pub struct Simulator {
     /// The speckle's draws of the next ping to compress (`compress_into`),
     /// drawn ahead when the caller asks ([`Simulator::prepare_speckle`]).
     speckle: SpeckleDraws,
+    /// The draws being made on a thread of their own
+    /// ([`Simulator::draw_speckle_ahead`]); joined by the next render.
+    speckle_ahead: Option<std::thread::JoinHandle<SpeckleDraws>>,
     /// Threads of the banded stages (`sonar.render_threads`).
     threads: usize,
     /// Correlated noise and volume reverberation (issue 36's looks).
@@ -787,7 +793,7 @@ impl Simulator {
         // Complex Gaussian table, E|g|² = 1, from a fixed seed (Box–Muller
         // here, once, not in the hot loop).
         let mut trng = Rng::new(0x5eed_5eed, 0);
-        let gauss = (0..GAUSS_TABLE_LEN)
+        let gauss: std::sync::Arc<[[f32; 2]]> = (0..GAUSS_TABLE_LEN)
             .map(|_| {
                 let u1 = trng.uniform_open0();
                 let u2 = trng.uniform_open0();
@@ -881,6 +887,7 @@ impl Simulator {
             field_im: vec![0.0; n_beams * n_bins],
             echoes: Vec::new(),
             speckle: SpeckleDraws::default(),
+            speckle_ahead: None,
             threads: sonar.render_threads.max(1) as usize,
             look: LookNoise::of(sonar, n_beams, n_bins),
             hits: Vec::with_capacity(16),
@@ -1025,6 +1032,7 @@ impl Simulator {
     fn compress_into(&mut self, seed: u64, ping_seq: u64, data: &mut [u8]) {
         let n = self.field_re.len();
         let groups = n / 4;
+        self.join_speckle_ahead();
         let mut speckle = std::mem::take(&mut self.speckle);
         speckle.draw(seed, ping_seq, n, &self.gauss[..GAUSS_TABLE_LEN]);
         // Issue 36's looks: correlated noise (then no white noise per cell)
@@ -1091,9 +1099,42 @@ impl Simulator {
     /// works on the last frame). The frame is the same bytes whether this
     /// was called or not; a render of another ping draws its own.
     pub fn prepare_speckle(&mut self, seed: u64, ping_seq: u64) {
+        self.join_speckle_ahead();
         let n = self.field_re.len();
         self.speckle
             .draw(seed, ping_seq, n, &self.gauss[..GAUSS_TABLE_LEN]);
+    }
+
+    /// [`Self::prepare_speckle`] on a thread of its own, in the background
+    /// (it takes a core only where the loops leave one idle), so the caller
+    /// goes on at once; the next render (or preparation) waits for it. The
+    /// frame is the same bytes: the draws are a function of the seed and
+    /// the ping alone.
+    pub fn draw_speckle_ahead(&mut self, seed: u64, ping_seq: u64) {
+        self.join_speckle_ahead();
+        let mut speckle = std::mem::take(&mut self.speckle);
+        let gauss = std::sync::Arc::clone(&self.gauss);
+        let n = self.field_re.len();
+        let spawned = std::thread::Builder::new()
+            .name("speckle".into())
+            .spawn(move || {
+                // Refused (no permission to lower it): drawn at full priority.
+                let _ = netinspect_runtime::rt::background_thread();
+                speckle.draw(seed, ping_seq, n, &gauss[..GAUSS_TABLE_LEN]);
+                speckle
+            });
+        // No thread to be had: the render draws them itself.
+        self.speckle_ahead = spawned.ok();
+    }
+
+    /// Takes back the draws of [`Self::draw_speckle_ahead`], if any (a
+    /// thread that panicked leaves none: the render draws its own).
+    fn join_speckle_ahead(&mut self) {
+        if let Some(h) = self.speckle_ahead.take() {
+            if let Ok(s) = h.join() {
+                self.speckle = s;
+            }
+        }
     }
 
     /// Traces all rays and fills the complex field (signal only).

@@ -60,9 +60,11 @@ pub struct SonarNode {
     oculus: Option<crate::oculus::OculusLink>,
     vertical_fov_rad: f64,
     ping_seq: u64,
-    /// The simulator rendered a ping: draw the next one's speckle at the
-    /// next activation (lockstep: the tick after the ping, while the
-    /// detector works on the frame; issue 35).
+    /// The simulator rendered a ping: the next one's speckle is drawn in
+    /// the background once this activation is answered (issue 35: off
+    /// the ping's path in both modes; drawn in the foreground at the tick
+    /// after the ping, it slowed the detection it ran beside, and in
+    /// realtime it came just before the next render).
     speckle_due: bool,
     last_error: Option<String>,
     faults: SensorFaultPlan,
@@ -152,8 +154,12 @@ impl PeriodicNode for SonarNode {
     fn observe(&mut self, act: &Activation) -> Result<(), Self::Error> {
         self.gt.update(act.now_ns)?;
         self.nav.update(act.now_ns)?;
+        Ok(())
+    }
+
+    fn after_answer(&mut self, _act: &Activation) -> Result<(), Self::Error> {
         if std::mem::take(&mut self.speckle_due) {
-            self.sim.prepare_speckle(self.seed, self.ping_seq);
+            self.sim.draw_speckle_ahead(self.seed, self.ping_seq);
         }
         Ok(())
     }
