@@ -13,6 +13,14 @@ use crate::time::{mono_ns, ns, Activation, Mode};
 use shared_types::{topic, ProcessId, Tick, TickAck, TICK_ACK_READY};
 use std::time::Duration;
 
+/// How often READY is repeated until the first tick, ns. A READY sent
+/// before plant subscribed reaches it only with the publisher's next
+/// sample (iceoryx2 delivers the history when a publisher next updates its
+/// connections), so every repeat can start the run sooner: at 100 ms a
+/// lockstep mission spent ~0.1 s of wall time before its first tick
+/// (issue 35).
+const READY_REPEAT_NS: u64 = 10_000_000;
+
 /// What one look at the tick queue found.
 enum Poll {
     Activation(Activation),
@@ -79,8 +87,8 @@ impl LockstepState {
     }
 
     fn poll(&mut self) -> Result<Poll, RuntimeError> {
-        // Repeat READY every 100 ms until the first tick arrives.
-        if !self.started && mono_ns().saturating_sub(self.last_ready_ns) > 100_000_000 {
+        // Repeat READY until the first tick arrives.
+        if !self.started && mono_ns().saturating_sub(self.last_ready_ns) > READY_REPEAT_NS {
             self.send_ready()?;
         }
         // Normally at most one tick is queued (plant waits for us). After a
@@ -136,7 +144,11 @@ impl LockstepState {
             if waited > self.timeout {
                 return Err(RuntimeError::ClockTimeout(waited.as_secs_f64()));
             }
-            self.ticks.wait(Duration::from_millis(100))?;
+            self.ticks.wait(if self.started {
+                Duration::from_millis(100)
+            } else {
+                Duration::from_nanos(READY_REPEAT_NS)
+            })?;
         }
     }
 

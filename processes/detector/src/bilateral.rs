@@ -40,9 +40,6 @@ pub struct Bilateral {
     padded: Vec<u8>,
     pw: usize,
     ph: usize,
-    nmax: Vec<u8>,
-    nmin: Vec<u8>,
-    tmp: Vec<u8>,
     sum: Vec<f32>,
     wsum: Vec<f32>,
     /// Threads of [`Bilateral::filter_threshold_map`] (bands of rows; the
@@ -148,9 +145,6 @@ impl Bilateral {
             padded: Vec::new(),
             pw: 0,
             ph: 0,
-            nmax: Vec::new(),
-            nmin: Vec::new(),
-            tmp: Vec::new(),
             sum: Vec::new(),
             wsum: Vec::new(),
             threads: 1,
@@ -311,7 +305,6 @@ impl Bilateral {
             return;
         }
         self.pad(src);
-        self.neighbourhood_range(w, h);
         // Bands of rows, each written by one thread into its own rows of
         // `dst`: every pixel is decided or filtered as by one thread.
         let threads = self.threads.clamp(1, h);
@@ -347,16 +340,27 @@ impl Bilateral {
         let (mut sum, mut wsum) = (Vec::new(), Vec::new());
         let mut evaluated = 0;
         let mut row = vec![0u8; w];
+        // The bounds of this band's rows, on this band's thread (issue 35:
+        // computed for the whole image up front, they were the filter's
+        // largest single-threaded part).
+        let (nmax, nmin) = square_range(
+            &self.padded,
+            self.pw,
+            self.radius,
+            y0,
+            y0 + rows.len() / w.max(1),
+        );
+        let base = y0 * w;
         for (dy, out) in rows.chunks_mut(w).enumerate() {
             let y = y0 + dy;
             let mut x = 0;
             while x < w {
                 let i = y * w + x;
                 let xi = xi_at(i);
-                if self.nmax[i] < xi {
+                if nmax[i - base] < xi {
                     row[x] = 0;
                     x += 1;
-                } else if self.nmin[i] >= xi {
+                } else if nmin[i - base] >= xi {
                     row[x] = 255;
                     x += 1;
                 } else {
@@ -367,7 +371,7 @@ impl Bilateral {
                     let undecided = |x: usize| {
                         let i = y * w + x;
                         let xi = xi_at(i);
-                        self.nmax[i] >= xi && self.nmin[i] < xi
+                        nmax[i - base] >= xi && nmin[i - base] < xi
                     };
                     let mut x0 = x;
                     let mut last = x;
@@ -398,48 +402,62 @@ impl Bilateral {
         }
         evaluated
     }
+}
 
-    /// Max and min over the (2r+1)² square around each pixel (separable).
-    fn neighbourhood_range(&mut self, w: usize, h: usize) {
-        let (pw, r) = (self.pw, self.radius);
-        let k = 2 * r + 1;
-        // Horizontal pass on every padded row: tmp holds max then min.
-        self.tmp.resize(2 * self.ph * w, 0);
-        let (tmax, tmin) = self.tmp.split_at_mut(self.ph * w);
-        for py in 0..self.ph {
-            let prow = &self.padded[py * pw..(py + 1) * pw];
-            let omax = &mut tmax[py * w..(py + 1) * w];
-            let omin = &mut tmin[py * w..(py + 1) * w];
-            omax.copy_from_slice(&prow[..w]);
-            omin.copy_from_slice(&prow[..w]);
-            for d in 1..k {
-                let s = &prow[d..d + w];
-                for ((a, b), &v) in omax.iter_mut().zip(omin.iter_mut()).zip(s) {
-                    *a = (*a).max(v);
-                    *b = (*b).min(v);
-                }
+/// Max and min over the (2r+1)² square about each pixel of the output rows
+/// `y0..y1` (separable, on the padded image's rows `y0..y1 + 2r`), row by
+/// row, `pw - 2r` a row: bounds on every value the disk's filter can give,
+/// for the threshold's pruning.
+fn square_range(padded: &[u8], pw: usize, r: usize, y0: usize, y1: usize) -> (Vec<u8>, Vec<u8>) {
+    let w = pw - 2 * r;
+    let k = 2 * r + 1;
+    let rows = y1.saturating_sub(y0);
+    if w == 0 || rows == 0 {
+        return (Vec::new(), Vec::new());
+    }
+    // Along the rows, then down the columns; each pass a slice against a
+    // slice (vectorised), max and min apart.
+    let mut hmax = vec![0u8; (rows + 2 * r) * w];
+    let mut hmin = vec![0u8; (rows + 2 * r) * w];
+    for (i, (omax, omin)) in hmax
+        .chunks_exact_mut(w)
+        .zip(hmin.chunks_exact_mut(w))
+        .enumerate()
+    {
+        let py = y0 + i;
+        let prow = &padded[py * pw..(py + 1) * pw];
+        omax.copy_from_slice(&prow[..w]);
+        omin.copy_from_slice(&prow[..w]);
+        for d in 1..k {
+            let s = &prow[d..d + w];
+            for (a, &v) in omax.iter_mut().zip(s) {
+                *a = (*a).max(v);
             }
-        }
-        self.nmax.resize(w * h, 0);
-        self.nmin.resize(w * h, 0);
-        for y in 0..h {
-            let omax = &mut self.nmax[y * w..(y + 1) * w];
-            let omin = &mut self.nmin[y * w..(y + 1) * w];
-            omax.copy_from_slice(&tmax[y * w..(y + 1) * w]);
-            omin.copy_from_slice(&tmin[y * w..(y + 1) * w]);
-            for d in 1..k {
-                let py = y + d;
-                let smax = &tmax[py * w..(py + 1) * w];
-                let smin = &tmin[py * w..(py + 1) * w];
-                for (a, &v) in omax.iter_mut().zip(smax) {
-                    *a = (*a).max(v);
-                }
-                for (b, &v) in omin.iter_mut().zip(smin) {
-                    *b = (*b).min(v);
-                }
+            for (b, &v) in omin.iter_mut().zip(s) {
+                *b = (*b).min(v);
             }
         }
     }
+    let mut nmax = vec![0u8; rows * w];
+    let mut nmin = vec![0u8; rows * w];
+    for (y, (omax, omin)) in nmax
+        .chunks_exact_mut(w)
+        .zip(nmin.chunks_exact_mut(w))
+        .enumerate()
+    {
+        omax.copy_from_slice(&hmax[y * w..(y + 1) * w]);
+        omin.copy_from_slice(&hmin[y * w..(y + 1) * w]);
+        for d in 1..k {
+            let at = (y + d) * w;
+            for (a, &v) in omax.iter_mut().zip(&hmax[at..at + w]) {
+                *a = (*a).max(v);
+            }
+            for (b, &v) in omin.iter_mut().zip(&hmin[at..at + w]) {
+                *b = (*b).min(v);
+            }
+        }
+    }
+    (nmax, nmin)
 }
 
 #[derive(Clone, Copy)]
