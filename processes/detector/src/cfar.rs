@@ -64,6 +64,10 @@ pub struct RangeCfar {
     level_fan_px: Option<Vec<usize>>,
     /// Each range level's grey histogram of the last frame.
     hists: Box<[[u32; 256]; RANGE_LEVELS]>,
+    /// A second set the odd pixels of each run are counted into, added to
+    /// `hists` after (two chains of increments: a run of one grey level
+    /// made each count wait for the last; issue 35).
+    hists_odd: Box<[[u32; 256]; RANGE_LEVELS]>,
     /// Each ring's water level (grey) of the last frame; NaN: none.
     ring_level: Vec<f64>,
     /// ξ per pixel of the last frame.
@@ -109,6 +113,7 @@ impl RangeCfar {
             level_px,
             level_fan_px: None,
             hists: Box::new([[0; 256]; RANGE_LEVELS]),
+            hists_odd: Box::new([[0; 256]; RANGE_LEVELS]),
             ring_level: vec![f64::NAN; rings],
             map: Vec::new(),
         }
@@ -135,15 +140,27 @@ impl RangeCfar {
     /// Counts `canvas` into the range levels' histograms (one pass) and
     /// returns the whole canvas's histogram (their sum).
     pub fn count(&mut self, canvas: &GrayCanvas) -> [u64; 256] {
-        for h in self.hists.iter_mut() {
+        for h in self.hists.iter_mut().chain(self.hists_odd.iter_mut()) {
             h.fill(0);
         }
         let data = canvas.data();
         if data.len() == self.level.len() {
             for &(a, b, l) in &self.runs {
-                let h = &mut self.hists[usize::from(l) % RANGE_LEVELS];
-                for &v in &data[a..b] {
+                let at = usize::from(l) % RANGE_LEVELS;
+                let (h, h_odd) = (&mut self.hists[at], &mut self.hists_odd[at]);
+                let pairs = data[a..b].chunks_exact(2);
+                let rest = pairs.remainder();
+                for p in pairs {
+                    h[usize::from(p[0])] += 1;
+                    h_odd[usize::from(p[1])] += 1;
+                }
+                for &v in rest {
                     h[usize::from(v)] += 1;
+                }
+            }
+            for (h, h_odd) in self.hists.iter_mut().zip(self.hists_odd.iter()) {
+                for (c, &o) in h.iter_mut().zip(h_odd.iter()) {
+                    *c += o;
                 }
             }
         }

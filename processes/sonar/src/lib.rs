@@ -448,9 +448,11 @@ struct Lay<'a> {
 }
 
 impl Lay<'_> {
-    /// Lays `echoes`, in order, into the band of the field that starts at
-    /// bin `bin0` (`re`, `im`: its cells, range-major).
+    /// Clears the band of the field that starts at bin `bin0` (`re`, `im`:
+    /// its cells, range-major) and lays `echoes` into it, in order.
     fn band(&self, echoes: &[Echo], bin0: usize, re: &mut [f32], im: &mut [f32]) {
+        re.fill(0.0);
+        im.fill(0.0);
         let n_beams = self.n_beams;
         let bin1 = (bin0 + re.len() / n_beams.max(1)) as isize;
         let nb = self.n_bins as isize;
@@ -1147,11 +1149,12 @@ impl Simulator {
         scene: bool,
     ) -> Result<RenderStats, SonarError> {
         let s = self.check_pose(pose)?;
-        self.field_re.fill(0.0);
-        self.field_im.fill(0.0);
         self.echoes.clear();
         let mut st = RenderStats::default();
         if !scene {
+            // No echoes: the field is cleared (lay_echoes clears it in its
+            // bands otherwise).
+            self.lay_echoes();
             return Ok(st);
         }
         let mut rng = Rng::new(seed, ping_seq);
@@ -1697,8 +1700,9 @@ impl Simulator {
         self.echoes.push(Echo { beam, r, a, half });
     }
 
-    /// Lays this ping's echoes into the field, in the order they were drawn,
-    /// each band of range bins on its own thread (`sonar.render_threads`):
+    /// Clears the field and lays this ping's echoes into it, in the order
+    /// they were drawn, each band of range bins on its own thread (the
+    /// band's clearing too; `sonar.render_threads`):
     /// every cell receives the same sums in the same order as on one thread,
     /// so the field is bit-identical for any thread count.
     fn lay_echoes(&mut self) {
