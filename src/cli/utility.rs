@@ -127,8 +127,13 @@ fn sim_markdown(v: &Value) -> String {
             .and_then(|r| r["p50_ns"].as_f64())
             .map_or("-".to_string(), |ns| format!("{:.2}", ns / 1e6))
     };
+    let ns_of = |name: &str| {
+        rows.iter()
+            .find(|r| r["name"] == name)
+            .and_then(|r| r["p50_ns"].as_f64())
+    };
     let mut s = format!(
-        "| scenario | simulated | wall (median of {}) | × real time | CPU ms per ping: {} |\n|---|---|---|---|{}\n",
+        "| scenario | simulated | wall (median of {}) | × real time | CPU ms per ping: {} | wall ms per ping (median round): at the ping (render) | the next (detection) | the others |\n|---|---|---|---|{}---|---|---|\n",
         v["runs"],
         PROCS.join(" | "),
         "---|".repeat(PROCS.len())
@@ -148,12 +153,20 @@ fn sim_markdown(v: &Value) -> String {
         );
         let lo = r["min_ns"].as_f64().unwrap_or(f64::NAN) / 1e9;
         let hi = r["max_ns"].as_f64().unwrap_or(f64::NAN) / 1e9;
+        let round = |k: usize| ns_of(&format!("{name}_round_{k}"));
+        let others: Option<f64> = (2..)
+            .map_while(round)
+            .fold(None, |a, ns| Some(a.unwrap_or(0.0) + ns));
+        let show = |ns: Option<f64>| ns.map_or("-".to_string(), |ns| format!("{:.2}", ns / 1e6));
         s.push_str(&format!(
-            "| {name} | {sim:.1} s | {wall:.2} s ({lo:.2}–{hi:.2}) | {:.0}× | {} |\n",
+            "| {name} | {sim:.1} s | {wall:.2} s ({lo:.2}–{hi:.2}) | {:.0}× | {} | {} | {} | {} |\n",
             sim / wall,
             PROCS
                 .map(|p| ms(&format!("{name}_cpu_per_ping_{p}")))
-                .join(" | ")
+                .join(" | "),
+            show(round(0)),
+            show(round(1)),
+            show(others)
         ));
     }
     s

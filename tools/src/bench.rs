@@ -509,9 +509,11 @@ pub fn render(n: usize, set: &[String]) -> Result<Value> {
 
 /// `netinspect bench sim`: whole lockstep missions with all processes,
 /// `runs` times each scenario (the machine is shared and noisy: the median
-/// run is the figure), and each process's CPU time per sonar ping in the
+/// run is the figure), each process's CPU time per sonar ping in the
 /// mission (`metrics.json` footprint over the frames recorded: the next
-/// regression shows as a number). `set` overrides config keys of every run
+/// regression shows as a number) and the median wall time of the barrier
+/// rounds at each offset into the ping period (`{scenario}_round_{k}`: 0
+/// holds the render, 1 the detection; the recorder's `latency.rounds`). `set` overrides config keys of every run
 /// (e.g. `detector.threads=1`, to compare in one session).
 pub fn sim(scenarios: &[String], duration_s: f64, runs: usize, set: &[String]) -> Result<Value> {
     let mut results = Vec::new();
@@ -520,6 +522,9 @@ pub fn sim(scenarios: &[String], duration_s: f64, runs: usize, set: &[String]) -
         let mut walls = Vec::new();
         let mut sims = Vec::new();
         let mut per_ping: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+        // Median wall time of the rounds at each offset into the ping
+        // period, per run.
+        let mut rounds: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
         for k in 0..runs.max(1) {
             let tag = format!("{}-{k}", std::process::id());
             let mut overrides = vec![format!("mission.max_duration_s={duration_s}")];
@@ -547,6 +552,9 @@ pub fn sim(scenarios: &[String], duration_s: f64, runs: usize, set: &[String]) -
                     .or_default()
                     .push(p.cpu_s / pings);
             }
+            for (i, r) in o.metrics.latency.rounds.iter().enumerate() {
+                rounds.entry(i).or_default().push(r.p50_ns as f64 * 1e-9);
+            }
             let _ = std::fs::remove_dir_all(&out);
         }
         let wall = median(&mut walls.clone());
@@ -563,6 +571,12 @@ pub fn sim(scenarios: &[String], duration_s: f64, runs: usize, set: &[String]) -
         for (name, mut v) in per_ping {
             let m = median(&mut v);
             results.push(json!({"name": format!("{scenario}_cpu_per_ping_{name}"), "p50_ns": ns(m),
+                                "p99_ns": ns(m), "max_ns": ns(v.iter().cloned().fold(0.0, f64::max)),
+                                "n": v.len()}));
+        }
+        for (i, mut v) in rounds {
+            let m = median(&mut v);
+            results.push(json!({"name": format!("{scenario}_round_{i}"), "p50_ns": ns(m),
                                 "p99_ns": ns(m), "max_ns": ns(v.iter().cloned().fold(0.0, f64::max)),
                                 "n": v.len()}));
         }

@@ -49,6 +49,66 @@ pub struct LatencySummary {
     pub stages: BTreeMap<String, StageLatency>,
     /// The last Health of every loop, by `process/loop`.
     pub loops: BTreeMap<String, LoopLatency>,
+    /// Lockstep: the wall time of the barrier rounds, by where their tick
+    /// falls in the sonar's period (empty in realtime and for an observer):
+    /// where a ping's wall time goes (issue 35).
+    pub rounds: Vec<RoundLatency>,
+}
+
+/// The barrier rounds that start at one offset into the sonar's period
+/// (tick to next tick, `CLOCK_MONOTONIC`): the round at offset 0 holds the
+/// render, the next the detection.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RoundLatency {
+    /// The offset of the round's tick into the sonar period, s.
+    pub offset_s: f64,
+    /// Median wall time, ns.
+    pub p50_ns: u64,
+    /// Mean wall time, ns.
+    pub mean_ns: u64,
+    /// Rounds measured.
+    pub n: u64,
+}
+
+/// The wall time of each lockstep barrier round, by offset into the ping
+/// period.
+struct Rounds {
+    period_ns: u64,
+    barrier_ns: u64,
+    by_offset: Vec<Vec<u64>>,
+    last: Option<(u64, u64)>,
+}
+
+impl Rounds {
+    fn on_tick(&mut self, sim_ns: u64, mono_ns: u64) {
+        if let Some((s0, m0)) = self.last {
+            if sim_ns > s0 && mono_ns >= m0 && !self.by_offset.is_empty() {
+                let last = self.by_offset.len() - 1;
+                let k = ((s0 % self.period_ns) / self.barrier_ns) as usize;
+                self.by_offset[k.min(last)].push(mono_ns - m0);
+            }
+        }
+        self.last = Some((sim_ns, mono_ns));
+    }
+
+    fn summary(&self) -> Vec<RoundLatency> {
+        self.by_offset
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| !v.is_empty())
+            .map(|(k, v)| {
+                let mut sorted = v.clone();
+                sorted.sort_unstable();
+                RoundLatency {
+                    offset_s: (k as u64 * self.barrier_ns) as f64 * 1e-9,
+                    p50_ns: sorted[(sorted.len() - 1) / 2],
+                    mean_ns: v.iter().sum::<u64>() / v.len() as u64,
+                    n: v.len() as u64,
+                }
+            })
+            .collect()
+    }
 }
 
 /// The latency of one stage, ns.
@@ -107,6 +167,7 @@ pub struct Analyzer {
     trace: Vec<TraceEvent>,
     keep_trace: bool,
     lockstep: bool,
+    rounds: Option<Rounds>,
 }
 
 impl Analyzer {
@@ -127,7 +188,22 @@ impl Analyzer {
             trace: Vec::new(),
             keep_trace,
             lockstep,
+            rounds: None,
         })
+    }
+
+    /// Lockstep: also times every barrier round, by its offset into the
+    /// sonar's period (`sonar_period_ns`, barriers every `barrier_ns`).
+    pub fn with_rounds(mut self, sonar_period_ns: u64, barrier_ns: u64) -> Self {
+        if self.lockstep && sonar_period_ns > 0 && barrier_ns > 0 {
+            self.rounds = Some(Rounds {
+                period_ns: sonar_period_ns,
+                barrier_ns,
+                by_offset: vec![Vec::new(); sonar_period_ns.div_ceil(barrier_ns) as usize],
+                last: None,
+            });
+        }
+        self
     }
 
     fn rec(&mut self, stage: &'static str, start: u64, end: u64, pid: u32) {
@@ -150,6 +226,9 @@ impl Analyzer {
 
     /// A lockstep tick (gives the mono time of each simulated instant).
     pub fn on_tick(&mut self, t: &Tick) {
+        if let Some(r) = self.rounds.as_mut() {
+            r.on_tick(t.sim_time_ns, t.header.sent_mono_ns);
+        }
         self.tick_mono
             .push_back((t.sim_time_ns, t.header.sent_mono_ns));
         if self.tick_mono.len() > 4096 {
@@ -306,6 +385,11 @@ impl Analyzer {
         LatencySummary {
             stages,
             loops: self.loops.clone(),
+            rounds: self
+                .rounds
+                .as_ref()
+                .map(Rounds::summary)
+                .unwrap_or_default(),
         }
     }
 
@@ -484,6 +568,45 @@ pub(crate) fn loop_key(h: &Health) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn barrier_rounds_are_timed_by_their_offset_into_the_ping_period() {
+        // Pings every 0.4 s, barriers every 0.1 s: the round at the ping
+        // takes 3 ms of wall time, the next 5 ms, the other two 1 ms each.
+        let mut a = Analyzer::new(true, false)
+            .expect("analyser")
+            .with_rounds(400_000_000, 100_000_000);
+        let wall_ms = [3, 5, 1, 1];
+        let mut mono = 1_000_000_000u64;
+        for k in 0..41u64 {
+            let t = Tick {
+                header: Header {
+                    sent_mono_ns: mono,
+                    ..Default::default()
+                },
+                tick_seq: k,
+                sim_time_ns: k * 100_000_000,
+                ..Default::default()
+            };
+            a.on_tick(&t);
+            mono += wall_ms[(k % 4) as usize] * 1_000_000;
+        }
+        let r = a.summary().rounds;
+        assert_eq!(r.len(), 4);
+        for (k, round) in r.iter().enumerate() {
+            assert!((round.offset_s - 0.1 * k as f64).abs() < 1e-9, "{round:?}");
+            assert_eq!(round.n, 10);
+            assert_eq!(round.p50_ns, wall_ms[k] * 1_000_000);
+            assert_eq!(round.mean_ns, wall_ms[k] * 1_000_000);
+        }
+        // An observer (no rounds asked for) and realtime have none.
+        assert!(Analyzer::new(false, false)
+            .expect("analyser")
+            .with_rounds(400_000_000, 100_000_000)
+            .summary()
+            .rounds
+            .is_empty());
+    }
 
     fn hdr(seq: u64, stamp: u64, publish: u64, mono: u64, pid: u32) -> Header {
         Header {

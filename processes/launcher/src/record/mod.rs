@@ -474,7 +474,11 @@ impl Writer {
             latency: crate::latency::Analyzer::new(
                 ctx.mode == netinspect_runtime::Mode::Lockstep,
                 false,
-            )?,
+            )?
+            .with_rounds(
+                s_to_ns(cfg.time.sonar_period_s),
+                s_to_ns(cfg.time.control_period_s),
+            ),
             t0_ns: None,
             realtime: ctx.mode == netinspect_runtime::Mode::Realtime,
             truth: Truth::new(cfg, s_to_ns(cfg.time.control_period_s)),
