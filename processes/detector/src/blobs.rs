@@ -51,6 +51,23 @@ impl Blob {
             .flat_map(|r| (r.x0..r.x1).map(move |x| [f64::from(x), f64::from(r.y)]))
     }
 
+    /// Whether any of the blob's pixels q lies within `rho` of `p`
+    /// (`(q - p).hypot() <= rho`, the same answer as testing every pixel):
+    /// a run whose nearest pixel is clearly farther (its squared distance
+    /// over rho², with a margin far above the rounding of either) is
+    /// passed over without a `hypot` per pixel (issue 35).
+    pub fn any_pixel_within(&self, p: [f64; 2], rho: f64) -> bool {
+        let far2 = rho * rho * (1.0 + 1e-9);
+        self.runs.iter().any(|r| {
+            let dy = f64::from(r.y) - p[1];
+            let dx = p[0].clamp(f64::from(r.x0), f64::from(r.x1 - 1)) - p[0];
+            if dx * dx + dy * dy > far2 {
+                return false;
+            }
+            (r.x0..r.x1).any(|x| (f64::from(x) - p[0]).hypot(dy) <= rho)
+        })
+    }
+
     /// Distance from the centroid to `p`, px.
     pub fn centroid_dist(&self, p: [f64; 2]) -> f64 {
         (self.centroid[0] - p[0]).hypot(self.centroid[1] - p[1])

@@ -148,11 +148,19 @@ impl RangeCfar {
             for &(a, b, l) in &self.runs {
                 let at = usize::from(l) % RANGE_LEVELS;
                 let (h, h_odd) = (&mut self.hists[at], &mut self.hists_odd[at]);
-                let pairs = data[a..b].chunks_exact(2);
-                let rest = pairs.remainder();
-                for p in pairs {
-                    h[usize::from(p[0])] += 1;
-                    h_odd[usize::from(p[1])] += 1;
+                // Eight at a time where all are 0 (outside the fan, the
+                // blank water): one count of eight.
+                let words = data[a..b].chunks_exact(8);
+                let rest = words.remainder();
+                for word in words {
+                    if word.iter().all(|&v| v == 0) {
+                        h[0] += 8;
+                    } else {
+                        for p in word.chunks_exact(2) {
+                            h[usize::from(p[0])] += 1;
+                            h_odd[usize::from(p[1])] += 1;
+                        }
+                    }
                 }
                 for &v in rest {
                     h[usize::from(v)] += 1;

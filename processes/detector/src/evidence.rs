@@ -602,10 +602,7 @@ impl<'a> LocalTest<'a> {
             return None;
         }
         let rho = self.rho;
-        if blobs
-            .iter()
-            .any(|b| b.pixels().any(|q| (q[0] - sx).hypot(q[1] - sy) <= rho))
-        {
+        if blobs.iter().any(|b| b.any_pixel_within([sx, sy], rho)) {
             return None;
         }
         let (r_in, r_out) = (2.0 * rho, 4.0 * rho);

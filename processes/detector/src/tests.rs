@@ -1996,3 +1996,43 @@ fn a_posts_side_lobes_leave_its_brighter_half_compact() {
     let (all, core) = make(230);
     assert!(all > 4.0 && core > 3.0, "streak: {all} {core}");
 }
+
+#[test]
+fn a_blobs_pixels_within_a_distance_as_testing_each_pixel() {
+    // Blobs of several shapes; points all over and near them, at radii
+    // whose circle passes through pixel centres exactly (ties) and not.
+    let mut img = GrayCanvas::new(64, 64);
+    for y in 0..64usize {
+        for x in 0..64usize {
+            let disk = (x as f64 - 20.0).hypot(y as f64 - 20.0) <= 6.0;
+            let bar = (40..55).contains(&x) && (10..13).contains(&y);
+            let ring = ((x as f64 - 44.0).hypot(y as f64 - 44.0) - 9.0).abs() <= 1.0;
+            if disk || bar || ring {
+                img.set(x, y, 255);
+            }
+        }
+    }
+    let blobs = crate::label_blobs(&img, 1, [32.0, 63.0]);
+    assert_eq!(blobs.len(), 3);
+    let mut tested = 0;
+    for b in &blobs {
+        for i in 0..260 {
+            let p = [(i % 26) as f64 * 2.5 - 0.3, (i / 26) as f64 * 6.5 + 0.25];
+            for rho in [2.0, 2.5, 3.0, 5.0, (2.0f64).sqrt() * 3.0, 13.0] {
+                let brute = b.pixels().any(|q| (q[0] - p[0]).hypot(q[1] - p[1]) <= rho);
+                assert_eq!(b.any_pixel_within(p, rho), brute, "{p:?} {rho}");
+                tested += usize::from(brute);
+            }
+        }
+        // Exactly on pixel centres, at integer distances.
+        for q in b.pixels().step_by(7) {
+            for (dx, dy, rho) in [(3.0, 4.0, 5.0), (0.0, 2.0, 2.0), (6.0, 8.0, 10.0)] {
+                let p = [q[0] + dx, q[1] + dy];
+                let brute = b.pixels().any(|q| (q[0] - p[0]).hypot(q[1] - p[1]) <= rho);
+                assert!(brute);
+                assert!(b.any_pixel_within(p, rho), "{p:?} {rho}");
+            }
+        }
+    }
+    assert!(tested > 100, "{tested}");
+}
