@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Regenerates README.md's speed table (between the `bench:sim` markers) from
 # `netinspect bench sim`: lockstep missions T1, T4 and pen50 (its first
-# 300 s), RUNS times each (default 3), the median run's speed-up and each
-# process's CPU time per sonar ping. Run it on an idle machine; it says
+# 300 s), RUNS times each (default 3), the median run's speed-up, each
+# process's CPU time per sonar ping and the wall time of its barrier rounds
+# (the render's, the detection's, the others). Run it on an idle machine; it says
 # which machine in the table's caption.
 set -euo pipefail
 cd "$(dirname "$0")/.."
