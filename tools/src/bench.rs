@@ -553,7 +553,9 @@ pub fn sim(scenarios: &[String], duration_s: f64, runs: usize, set: &[String]) -
                     .push(p.cpu_s / pings);
             }
             for (i, r) in o.metrics.latency.rounds.iter().enumerate() {
-                rounds.entry(i).or_default().push(r.p50_ns as f64 * 1e-9);
+                if r.n > 0 {
+                    rounds.entry(i).or_default().push(r.p50_ns as f64 * 1e-9);
+                }
             }
             let _ = std::fs::remove_dir_all(&out);
         }

@@ -83,7 +83,9 @@ struct Rounds {
 impl Rounds {
     fn on_tick(&mut self, sim_ns: u64, mono_ns: u64) {
         if let Some((s0, m0)) = self.last {
-            if sim_ns > s0 && mono_ns >= m0 && !self.by_offset.is_empty() {
+            // Only a round from one tick to the next (a tick the recorder
+            // missed, or a stall over several barriers, is not one round).
+            if sim_ns == s0 + self.barrier_ns && mono_ns >= m0 && !self.by_offset.is_empty() {
                 let last = self.by_offset.len() - 1;
                 let k = ((s0 % self.period_ns) / self.barrier_ns) as usize;
                 self.by_offset[k.min(last)].push(mono_ns - m0);
@@ -93,17 +95,21 @@ impl Rounds {
     }
 
     fn summary(&self) -> Vec<RoundLatency> {
+        // Every offset, measured or not (n = 0), so the k-th entry is the
+        // round k barriers after the ping.
         self.by_offset
             .iter()
             .enumerate()
-            .filter(|(_, v)| !v.is_empty())
             .map(|(k, v)| {
                 let mut sorted = v.clone();
                 sorted.sort_unstable();
                 RoundLatency {
                     offset_s: (k as u64 * self.barrier_ns) as f64 * 1e-9,
-                    p50_ns: sorted[(sorted.len() - 1) / 2],
-                    mean_ns: v.iter().sum::<u64>() / v.len() as u64,
+                    p50_ns: sorted
+                        .get(sorted.len().saturating_sub(1) / 2)
+                        .copied()
+                        .unwrap_or(0),
+                    mean_ns: v.iter().sum::<u64>() / (v.len() as u64).max(1),
                     n: v.len() as u64,
                 }
             })

@@ -164,6 +164,9 @@ pub struct RenderStats {
     pub max_echo_amplitude: f32,
 }
 
+/// Stack of the thread that draws a ping's speckle ahead, bytes.
+const SPECKLE_THREAD_STACK_BYTES: usize = 64 * 1024;
+
 /// Number of complex Gaussians in the speckle / noise table (16-bit index).
 const GAUSS_TABLE_LEN: usize = 1 << 16;
 /// Sub-positions of each ray inside its cell of the vertical aperture; a ray
@@ -1097,9 +1100,9 @@ impl Simulator {
     }
 
     /// Draws the speckle of ping `ping_seq` now, so that its render does not
-    /// (issue 35: the sonar calls it between pings, while the detector
-    /// works on the last frame). The frame is the same bytes whether this
-    /// was called or not; a render of another ping draws its own.
+    /// (issue 35; the sonar process draws it ahead on a thread,
+    /// [`Self::draw_speckle_ahead`]). The frame is the same bytes whether
+    /// this was called or not; a render of another ping draws its own.
     pub fn prepare_speckle(&mut self, seed: u64, ping_seq: u64) {
         self.join_speckle_ahead();
         let n = self.field_re.len();
@@ -1119,6 +1122,9 @@ impl Simulator {
         let n = self.field_re.len();
         let spawned = std::thread::Builder::new()
             .name("speckle".into())
+            // Its own work needs little stack (a locked 2 MiB default under
+            // NETINSPECT_MLOCK would be faulted in at every ping).
+            .stack_size(SPECKLE_THREAD_STACK_BYTES)
             .spawn(move || {
                 // Refused (no permission to lower it): drawn at full priority.
                 let _ = netinspect_runtime::rt::background_thread();
@@ -1129,10 +1135,16 @@ impl Simulator {
         self.speckle_ahead = spawned.ok();
     }
 
-    /// Takes back the draws of [`Self::draw_speckle_ahead`], if any (a
-    /// thread that panicked leaves none: the render draws its own).
+    /// Takes back the draws of [`Self::draw_speckle_ahead`] if its thread
+    /// has finished. One still drawing (a low-priority thread on a busy
+    /// machine) is not waited for: it is left to end on its own and the
+    /// render draws its own, the same draws (a thread that panicked leaves
+    /// none either).
     fn join_speckle_ahead(&mut self) {
         if let Some(h) = self.speckle_ahead.take() {
+            if !h.is_finished() {
+                return;
+            }
             if let Ok(s) = h.join() {
                 self.speckle = s;
             }
