@@ -16,8 +16,8 @@ use std::time::Duration;
 /// How often READY is repeated until the first tick, ns. A READY sent
 /// before plant subscribed reaches it only with the publisher's next
 /// sample (iceoryx2 delivers the history when a publisher next updates its
-/// connections), so every repeat can start the run sooner: at 100 ms a
-/// lockstep mission spent ~0.1 s of wall time before its first tick
+/// connections), so every repeat can start the run sooner: at 100 ms the
+/// first tick could come up to 0.1 s after every process was ready
 /// (issue 35).
 const READY_REPEAT_NS: u64 = 10_000_000;
 
