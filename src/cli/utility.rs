@@ -121,17 +121,13 @@ fn sim_markdown(v: &Value) -> String {
         "detector", "launcher", "sonar", "plant", "guidance", "control",
     ];
     let rows = v["results"].as_array().cloned().unwrap_or_default();
-    let ms = |name: &str| {
-        rows.iter()
-            .find(|r| r["name"] == name)
-            .and_then(|r| r["p50_ns"].as_f64())
-            .map_or("-".to_string(), |ns| format!("{:.2}", ns / 1e6))
-    };
     let ns_of = |name: &str| {
         rows.iter()
             .find(|r| r["name"] == name)
             .and_then(|r| r["p50_ns"].as_f64())
     };
+    let show = |ns: Option<f64>| ns.map_or("-".to_string(), |ns| format!("{:.2}", ns / 1e6));
+    let ms = |name: &str| show(ns_of(name));
     let mut s = format!(
         "| scenario | simulated | wall (median of {}) | × real time | CPU ms per ping: {} | wall ms per ping (median round): at the ping (render) | the next (detection) | the others |\n|---|---|---|---|{}---|---|---|\n",
         v["runs"],
@@ -157,7 +153,6 @@ fn sim_markdown(v: &Value) -> String {
         let others: Option<f64> = (2..)
             .map_while(round)
             .fold(None, |a, ns| Some(a.unwrap_or(0.0) + ns));
-        let show = |ns: Option<f64>| ns.map_or("-".to_string(), |ns| format!("{:.2}", ns / 1e6));
         s.push_str(&format!(
             "| {name} | {sim:.1} s | {wall:.2} s ({lo:.2}–{hi:.2}) | {:.0}× | {} | {} | {} | {} |\n",
             sim / wall,

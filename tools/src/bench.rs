@@ -570,17 +570,18 @@ pub fn sim(scenarios: &[String], duration_s: f64, runs: usize, set: &[String]) -
                             "min_ns": ns(lo), "max_ns": ns(hi), "p99_ns": ns(hi), "n": walls.len(),
                             "sim_time_s": sim_s, "wall_time_s": wall, "wall_times_s": walls}),
         );
-        for (name, mut v) in per_ping {
+        // One row per series of seconds across the runs: the median, and
+        // the largest.
+        let mut median_row = |name: String, mut v: Vec<f64>| {
             let m = median(&mut v);
-            results.push(json!({"name": format!("{scenario}_cpu_per_ping_{name}"), "p50_ns": ns(m),
-                                "p99_ns": ns(m), "max_ns": ns(v.iter().cloned().fold(0.0, f64::max)),
-                                "n": v.len()}));
+            results.push(json!({"name": name, "p50_ns": ns(m), "p99_ns": ns(m),
+                                "max_ns": ns(v.iter().cloned().fold(0.0, f64::max)), "n": v.len()}));
+        };
+        for (name, v) in per_ping {
+            median_row(format!("{scenario}_cpu_per_ping_{name}"), v);
         }
-        for (i, mut v) in rounds {
-            let m = median(&mut v);
-            results.push(json!({"name": format!("{scenario}_round_{i}"), "p50_ns": ns(m),
-                                "p99_ns": ns(m), "max_ns": ns(v.iter().cloned().fold(0.0, f64::max)),
-                                "n": v.len()}));
+        for (i, v) in rounds {
+            median_row(format!("{scenario}_round_{i}"), v);
         }
         ratios.insert(
             format!("speedup_over_realtime_{scenario}"),

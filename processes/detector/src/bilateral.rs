@@ -415,8 +415,7 @@ fn square_range(padded: &[u8], pw: usize, r: usize, y0: usize, y1: usize) -> (Ve
     if w == 0 || rows == 0 {
         return (Vec::new(), Vec::new());
     }
-    // Along the rows, then down the columns; each pass a slice against a
-    // slice (vectorised), max and min apart.
+    // Along the rows, then down the columns ([`widen`]).
     let mut hmax = vec![0u8; (rows + 2 * r) * w];
     let mut hmin = vec![0u8; (rows + 2 * r) * w];
     for (i, (omax, omin)) in hmax
@@ -430,12 +429,7 @@ fn square_range(padded: &[u8], pw: usize, r: usize, y0: usize, y1: usize) -> (Ve
         omin.copy_from_slice(&prow[..w]);
         for d in 1..k {
             let s = &prow[d..d + w];
-            for (a, &v) in omax.iter_mut().zip(s) {
-                *a = (*a).max(v);
-            }
-            for (b, &v) in omin.iter_mut().zip(s) {
-                *b = (*b).min(v);
-            }
+            widen(omax, omin, s, s);
         }
     }
     let mut nmax = vec![0u8; rows * w];
@@ -449,15 +443,21 @@ fn square_range(padded: &[u8], pw: usize, r: usize, y0: usize, y1: usize) -> (Ve
         omin.copy_from_slice(&hmin[y * w..(y + 1) * w]);
         for d in 1..k {
             let at = (y + d) * w;
-            for (a, &v) in omax.iter_mut().zip(&hmax[at..at + w]) {
-                *a = (*a).max(v);
-            }
-            for (b, &v) in omin.iter_mut().zip(&hmin[at..at + w]) {
-                *b = (*b).min(v);
-            }
+            widen(omax, omin, &hmax[at..at + w], &hmin[at..at + w]);
         }
     }
     (nmax, nmin)
+}
+
+/// `omax` and `omin` widened by `smax` and `smin`, element by element
+/// (each a slice against a slice, vectorised; max and min apart).
+fn widen(omax: &mut [u8], omin: &mut [u8], smax: &[u8], smin: &[u8]) {
+    for (a, &v) in omax.iter_mut().zip(smax) {
+        *a = (*a).max(v);
+    }
+    for (b, &v) in omin.iter_mut().zip(smin) {
+        *b = (*b).min(v);
+    }
 }
 
 #[derive(Clone, Copy)]

@@ -594,7 +594,8 @@ pub struct Simulator {
     /// drawn ahead when the caller asks ([`Simulator::prepare_speckle`]).
     speckle: SpeckleDraws,
     /// The draws being made on a thread of their own
-    /// ([`Simulator::draw_speckle_ahead`]); joined by the next render.
+    /// ([`Simulator::draw_speckle_ahead`]); taken by the next render if
+    /// finished.
     speckle_ahead: Option<std::thread::JoinHandle<SpeckleDraws>>,
     /// Threads of the banded stages (`sonar.render_threads`).
     threads: usize,
@@ -1112,9 +1113,9 @@ impl Simulator {
 
     /// [`Self::prepare_speckle`] on a thread of its own, in the background
     /// (it takes a core only where the loops leave one idle), so the caller
-    /// goes on at once; the next render (or preparation) waits for it. The
-    /// frame is the same bytes: the draws are a function of the seed and
-    /// the ping alone.
+    /// goes on at once; the next render (or preparation) takes its draws if
+    /// it has finished ([`Self::join_speckle_ahead`]). The frame is the
+    /// same bytes: the draws are a function of the seed and the ping alone.
     pub fn draw_speckle_ahead(&mut self, seed: u64, ping_seq: u64) {
         self.join_speckle_ahead();
         let mut speckle = std::mem::take(&mut self.speckle);
