@@ -151,6 +151,10 @@ pub struct Config {
     /// web page, fed by the recorder.
     #[serde(default)]
     pub live: LiveConfig,
+    /// The vehicle beyond its host (issue 34): the recorder's channels to a
+    /// topside over Zenoh (off while `connect` and `listen` are empty).
+    #[serde(default)]
+    pub tether: TetherConfig,
     /// The cage track between detector and guidance (issue 16 item 5).
     #[serde(default)]
     pub track: TrackConfig,
@@ -1301,6 +1305,71 @@ impl Default for LiveConfig {
             max_channel_hz: 20.0,
             client_queue: 64,
             max_clients: 4,
+        }
+    }
+}
+
+/// The uplink to the topside over Zenoh (issue 34). What goes is what the
+/// recorder records, decimated in run time (deterministic: the same
+/// messages for the same scenario and seed), then paid from a byte budget
+/// in wall time.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct TetherConfig {
+    /// Zenoh endpoints to connect to (`tcp/HOST:PORT`, `tls/HOST:PORT`).
+    pub connect: Vec<String>,
+    /// Zenoh endpoints to listen on (a topside connects to the vehicle).
+    pub listen: Vec<String>,
+    /// A Zenoh config file (json5) the session starts from: TLS
+    /// certificates, access control; empty = Zenoh's defaults.
+    pub zenoh_config: String,
+    /// The vehicle's name on the network (`netinspect/<vehicle>/…`); empty
+    /// = the run name.
+    pub vehicle: String,
+    /// Sonar frames (with their metadata and annotations) per run second at
+    /// most.
+    pub max_frame_hz: f64,
+    /// Messages of any other periodic channel per run second at most
+    /// (events and deadline misses always go).
+    pub max_channel_hz: f64,
+    /// Wire size of one frame at most, kB: it is reduced by 2, 4, 8 (block
+    /// maximum) until it fits, else not sent.
+    pub frame_max_kb: f64,
+    /// Bytes on the wire per wall second at most, kB/s (1 kB = 1000 B).
+    pub budget_kb_per_s: f64,
+    /// Sent messages kept for a topside's gaps, MB.
+    pub buffer_mb: f64,
+    /// Messages the recorder may queue for the uplink thread.
+    pub queue: u32,
+    /// zstd level of the payloads.
+    pub zstd_level: u32,
+    /// Wall seconds the end of a run waits for the topside to acknowledge
+    /// everything (not at all when no topside is attached).
+    pub flush_timeout_s: f64,
+}
+
+impl TetherConfig {
+    /// Whether the uplink runs.
+    pub fn enabled(&self) -> bool {
+        !self.connect.is_empty() || !self.listen.is_empty()
+    }
+}
+
+impl Default for TetherConfig {
+    fn default() -> Self {
+        Self {
+            connect: Vec::new(),
+            listen: Vec::new(),
+            zenoh_config: String::new(),
+            vehicle: String::new(),
+            max_frame_hz: 0.5,
+            max_channel_hz: 2.0,
+            frame_max_kb: 60.0,
+            budget_kb_per_s: 250.0,
+            buffer_mb: 64.0,
+            queue: 1024,
+            zstd_level: 3,
+            flush_timeout_s: 3.0,
         }
     }
 }

@@ -41,6 +41,51 @@ fn live(k: &mut Checker, l: &crate::LiveConfig) {
     );
 }
 
+fn tether(k: &mut Checker, t: &crate::TetherConfig) {
+    for (key, list) in [("tether.connect", &t.connect), ("tether.listen", &t.listen)] {
+        for e in list {
+            let ok = e.split_once('/').is_some_and(|(proto, addr)| {
+                matches!(proto, "tcp" | "tls")
+                    && addr
+                        .rsplit_once(':')
+                        .is_some_and(|(_, p)| p.parse::<u16>().is_ok())
+            });
+            if !ok {
+                k.bad(key, e, "Zenoh endpoints PROTO/HOST:PORT with PROTO tcp or tls, e.g. [\"tcp/192.168.2.1:7447\"]");
+            }
+        }
+    }
+    let name_ok = t.vehicle.len() <= 40
+        && !t.vehicle.starts_with('_')
+        && t.vehicle
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+    if !name_ok {
+        k.bad(
+            "tether.vehicle",
+            &t.vehicle,
+            "1–40 characters of [A-Za-z0-9_-], not starting with _ (empty = the run name)",
+        );
+    }
+    checks!(k, "tether.", t;
+        max_frame_hz: pos(100.0),
+        max_channel_hz: pos(1000.0),
+        frame_max_kb: f(1.0, 10_000.0),
+        budget_kb_per_s: f(1.0, 1_000_000.0),
+        buffer_mb: f(0.0, 100_000.0),
+        queue: u(1, 1_000_000),
+        zstd_level: u(1, 19),
+        flush_timeout_s: f(0.0, 600.0),
+    );
+    if t.frame_max_kb > t.budget_kb_per_s {
+        k.bad(
+            "tether.frame_max_kb",
+            &t.frame_max_kb.to_string(),
+            "at most tether.budget_kb_per_s (a frame larger than one second's budget never goes)",
+        );
+    }
+}
+
 fn autopilot(k: &mut Checker, a: &crate::AutopilotConfig) {
     for (key, v) in [
         ("autopilot.endpoint", &a.endpoint),
@@ -226,6 +271,7 @@ pub fn validate(c: &Config) -> Result<(), ConfigError> {
     track(&mut k, &c.track);
     recording(&mut k, &c.recording);
     live(&mut k, &c.live);
+    tether(&mut k, &c.tether);
     control(&mut k, &c.control);
     monitor(&mut k, &c.monitor);
     supervision(&mut k, &c.supervision);

@@ -64,6 +64,10 @@ enum Cmd {
     Latency(LatencyArgs),
     /// The vehicle over MAVLink (ArduSub): `vehicle check ENDPOINT`.
     Vehicle(VehicleArgs),
+    /// The topside computer (issue 34): receives every vehicle's uplink over
+    /// Zenoh, records each (a second copy) and serves one live view of them
+    /// all; stops on SIGINT/SIGTERM or after --duration-s.
+    Topside(TopsideArgs),
     /// Internal: the receiving side of `bench ipc`.
     #[command(hide = true)]
     BenchPeer(BenchPeerArgs),
@@ -106,6 +110,49 @@ struct MissionArgs {
     /// page at http://ADDR:PORT/); sets live.bind.
     #[arg(long, value_name = "ADDR:PORT")]
     live: Option<String>,
+    #[command(flatten)]
+    tether: TetherFlags,
+}
+
+/// `--tether`, `--tether-name` of `mission` and `up`.
+#[derive(Debug, Args)]
+struct TetherFlags {
+    /// Uplink to a topside over Zenoh: the topside's endpoint
+    /// (tcp/HOST:PORT or tls/HOST:PORT); sets tether.connect.
+    #[arg(long, value_name = "PROTO/HOST:PORT")]
+    tether: Option<String>,
+    /// The vehicle's name on the network (default the run name); sets
+    /// tether.vehicle.
+    #[arg(long, value_name = "NAME")]
+    tether_name: Option<String>,
+}
+
+/// The arguments of `netinspect topside`.
+#[derive(Debug, Args)]
+struct TopsideArgs {
+    /// Zenoh endpoint to listen on (the vehicles connect to it), repeatable.
+    #[arg(
+        long,
+        value_name = "PROTO/HOST:PORT",
+        default_value = "tcp/0.0.0.0:7447"
+    )]
+    listen: Vec<String>,
+    /// Zenoh endpoint to connect to (a vehicle that listens), repeatable.
+    #[arg(long, value_name = "PROTO/HOST:PORT")]
+    connect: Vec<String>,
+    /// A Zenoh config file (json5): TLS, access control.
+    #[arg(long, value_name = "FILE")]
+    zenoh_config: Option<String>,
+    /// Folder of the recordings (<out>/<vehicle>/<stream>.mcap) and topside.json.
+    #[arg(long, default_value = "runs/topside")]
+    out: PathBuf,
+    /// Serve the live view of every vehicle on ADDR:PORT (Foxglove
+    /// WebSocket, channels /<vehicle>/<topic>).
+    #[arg(long, value_name = "ADDR:PORT")]
+    live: Option<String>,
+    /// Stop after this many wall seconds (default: at SIGINT/SIGTERM).
+    #[arg(long)]
+    duration_s: Option<f64>,
 }
 
 /// `--vehicle`, `--arm`, `--yes` of `mission` and `up`.
@@ -162,6 +209,8 @@ struct UpArgs {
     /// address to reach it topside); sets live.bind.
     #[arg(long, value_name = "ADDR:PORT")]
     live: Option<String>,
+    #[command(flatten)]
+    tether: TetherFlags,
 }
 
 /// The arguments of `netinspect report`.
@@ -573,6 +622,7 @@ pub fn main() -> Result<()> {
         Cmd::Looks(a) => looks(j, a),
         Cmd::Latency(a) => latency(j, a),
         Cmd::Vehicle(a) => vehicle(j, a),
+        Cmd::Topside(a) => topside(j, a),
         Cmd::BenchPeer(a) => bench_peer(a),
     }
 }

@@ -32,9 +32,20 @@ pub(super) fn stack_options(
     live: Option<String>,
     sonar: Option<String>,
     vehicle: VehicleFlags,
+    tether: TetherFlags,
     fault: &[String],
 ) -> Result<(Vec<ProcessId>, Vec<netinspect_launcher::Fault>)> {
     let VehicleFlags { vehicle, arm, yes } = vehicle;
+    let TetherFlags {
+        tether,
+        tether_name,
+    } = tether;
+    if let Some(ep) = tether {
+        set.push(format!("tether.connect=[{}]", toml_string(&ep)));
+    }
+    if let Some(n) = tether_name {
+        set.push(format!("tether.vehicle={}", toml_string(&n)));
+    }
     if arm {
         confirm_arm(set, vehicle.as_deref(), yes)?;
     }
@@ -186,8 +197,9 @@ pub(super) fn mission(j: bool, a: MissionArgs) -> Result<()> {
         quiet,
         fault,
         live,
+        tether,
     } = a;
-    let (processes, faults) = stack_options(&mut set, live, sonar, vehicle, &fault)?;
+    let (processes, faults) = stack_options(&mut set, live, sonar, vehicle, tether, &fault)?;
     let opts = MissionOptions {
         scenario,
         run,
@@ -229,12 +241,13 @@ pub(super) fn up(j: bool, a: UpArgs) -> Result<()> {
         mut set,
         fault,
         live,
+        tether,
     } = a;
     if no_plant && !realtime {
         bail!("--no-plant needs --realtime: without plant there is no simulated clock");
     }
     set.push("mission.endless=true".to_string());
-    let (mut processes, faults) = stack_options(&mut set, live, sonar, vehicle, &fault)?;
+    let (mut processes, faults) = stack_options(&mut set, live, sonar, vehicle, tether, &fault)?;
     if no_plant {
         processes.retain(|p| *p != ProcessId::Plant);
     }

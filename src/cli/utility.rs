@@ -291,3 +291,69 @@ pub(super) fn vehicle(j: bool, a: VehicleArgs) -> Result<()> {
         Err(e) => bail!("vehicle check: {e}"),
     }
 }
+
+/// `netinspect topside`.
+pub(super) fn topside(j: bool, a: TopsideArgs) -> Result<()> {
+    use netinspect_tether::topside::{Topside, TopsideOptions};
+    let TopsideArgs {
+        listen,
+        connect,
+        zenoh_config,
+        out,
+        live,
+        duration_s,
+    } = a;
+    netinspect_runtime::shutdown::install();
+    let opts = TopsideOptions {
+        endpoints: netinspect_tether::Endpoints {
+            connect,
+            listen: listen.clone(),
+            zenoh_config: zenoh_config.unwrap_or_default(),
+        },
+        out: out.clone(),
+        live: live.map(|bind| netinspect_live::Options {
+            bind,
+            max_clients: 8,
+            client_queue: 256,
+            name: "netinspect topside".into(),
+            farm: true,
+        }),
+        ..TopsideOptions::default()
+    };
+    let t = Topside::start(opts)?;
+    if let Some(addr) = t.live_addr() {
+        let info = json!({"http": format!("http://{addr}/"), "ws": format!("ws://{addr}/"),
+                          "protocol": netinspect_live::SUBPROTOCOL});
+        let p = out.join("live.json");
+        std::fs::write(&p, info.to_string()).with_context(|| format!("writing {}", p.display()))?;
+        eprintln!("topside live view: http://{addr}/ (every vehicle), ws://{addr}/ (Foxglove WebSocket, channels /<vehicle>/<topic>)");
+    }
+    eprintln!(
+        "topside: listening on {}; recording into {}",
+        listen.join(", "),
+        out.display()
+    );
+    let until = duration_s.map(|d| std::time::Instant::now() + Duration::from_secs_f64(d));
+    let r = t.run(|| {
+        netinspect_runtime::shutdown::requested()
+            || until.is_some_and(|u| std::time::Instant::now() >= u)
+    })?;
+    let v = serde_json::to_value(&r)?;
+    print(j, &v, |v| {
+        let mut s = String::new();
+        for x in v["vehicles"].as_array().into_iter().flatten() {
+            s += &format!(
+                "{}: {} messages recorded ({} repaired, {} lost), {:.0} B/s, measurement latency p50 {:.1} ms p99 {:.1} ms\n",
+                x["vehicle"].as_str().unwrap_or("?"),
+                x["recorded"],
+                x["repaired"],
+                x["lost"],
+                x["bytes_per_s"].as_f64().unwrap_or(0.0),
+                x["measurement_latency_ms_p50"].as_f64().unwrap_or(0.0),
+                x["measurement_latency_ms_p99"].as_f64().unwrap_or(0.0),
+            );
+        }
+        s
+    });
+    Ok(())
+}

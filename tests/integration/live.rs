@@ -184,6 +184,34 @@ fn chromium() -> Option<&'static str> {
 /// Opens the live page in headless Chromium, waits until it has drawn
 /// every panel, saves a screenshot; the page's counters (None: no browser).
 fn screenshot(addr: &str, png: &Path) -> Option<serde_json::Value> {
+    let ready = |stats: &serde_json::Value| {
+        [
+            "frames",
+            "annotations",
+            "measurements",
+            "references",
+            "health",
+        ]
+        .iter()
+        .all(|k| stats[*k].as_u64().unwrap_or(0) >= 3)
+    };
+    screenshot_page(
+        &format!("http://{addr}/"),
+        png,
+        "JSON.stringify(window.liveStats || {})",
+        ready,
+    )
+}
+
+/// Opens `url` in headless Chromium (`None` where it is not installed),
+/// evaluates `stats_js` (a JSON string) until `ready` says so or 25 s
+/// pass, writes a screenshot to `png` and returns the last stats.
+pub fn screenshot_page(
+    url: &str,
+    png: &Path,
+    stats_js: &str,
+    ready: impl Fn(&serde_json::Value) -> bool,
+) -> Option<serde_json::Value> {
     let bin = chromium()?;
     let profile = tmp_dir("live-chromium");
     let mut child = Command::new(bin)
@@ -272,31 +300,18 @@ fn screenshot(addr: &str, png: &Path) -> Option<serde_json::Value> {
             }
         }
     };
-    call(
-        &mut cdp,
-        "Page.navigate",
-        serde_json::json!({"url": format!("http://{addr}/")}),
-    );
+    call(&mut cdp, "Page.navigate", serde_json::json!({"url": url}));
     let t0 = Instant::now();
     let mut stats = serde_json::Value::Null;
     while t0.elapsed() < Duration::from_secs(25) {
         let r = call(
             &mut cdp,
             "Runtime.evaluate",
-            serde_json::json!({"expression": "JSON.stringify(window.liveStats || {})", "returnByValue": true}),
+            serde_json::json!({"expression": stats_js, "returnByValue": true}),
         );
         stats =
             serde_json::from_str(r["result"]["value"].as_str().unwrap_or("{}")).unwrap_or_default();
-        let ready = [
-            "frames",
-            "annotations",
-            "measurements",
-            "references",
-            "health",
-        ]
-        .iter()
-        .all(|k| stats[*k].as_u64().unwrap_or(0) >= 3);
-        if ready {
+        if ready(&stats) {
             break;
         }
         std::thread::sleep(Duration::from_millis(300));

@@ -16,6 +16,7 @@ mod missions;
 mod python;
 mod soak;
 mod stack;
+mod topside;
 mod vehicle;
 
 use std::collections::BTreeMap;

@@ -1,6 +1,6 @@
 //! The plain-HTTP side of the port: the web page and a channel list.
 
-use crate::{lock, Shared, PAGE_HTML};
+use crate::{lock, Shared, FARM_HTML, PAGE_HTML};
 use std::io::Write;
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
@@ -87,7 +87,18 @@ pub(crate) fn respond(stream: TcpStream, head: &Head, shared: &Shared) {
             s,
             "200 OK",
             "text/html; charset=utf-8",
-            PAGE_HTML.as_bytes(),
+            if shared.opts.farm {
+                FARM_HTML
+            } else {
+                PAGE_HTML
+            }
+            .as_bytes(),
+        ),
+        "/farm" => write_response(
+            s,
+            "200 OK",
+            "text/html; charset=utf-8",
+            FARM_HTML.as_bytes(),
         ),
         "/channels" => {
             let chans: Vec<_> = lock(&shared.channels)

@@ -32,8 +32,12 @@ use std::time::Duration;
 /// The subprotocol of the Foxglove WebSocket protocol this server speaks.
 pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
 
-/// The operator's web page served at `GET /`.
+/// The operator's web page of one vehicle, served at `GET /`.
 pub const PAGE_HTML: &str = include_str!("page.html");
+
+/// The topside's page of every vehicle (channels `/<vehicle>/<topic>`),
+/// served at `GET /farm`, and at `GET /` when [`Options::farm`] is set.
+pub const FARM_HTML: &str = include_str!("farm.html");
 
 /// Errors of the live server.
 #[derive(Debug, thiserror::Error)]
@@ -62,6 +66,9 @@ pub struct Options {
     pub client_queue: usize,
     /// Name in `serverInfo`.
     pub name: String,
+    /// `GET /` serves the farm page ([`FARM_HTML`], the topside) instead
+    /// of the vehicle's.
+    pub farm: bool,
 }
 
 /// Counters of the server.

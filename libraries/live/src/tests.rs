@@ -9,6 +9,7 @@ fn server(queue: usize) -> Server {
         max_clients: 2,
         client_queue: queue,
         name: "test".into(),
+        farm: false,
     })
     .unwrap()
 }
@@ -170,6 +171,7 @@ fn a_bad_bind_address_names_the_key() {
         max_clients: 1,
         client_queue: 1,
         name: "t".into(),
+        farm: false,
     })
     .unwrap_err();
     assert!(e.to_string().contains("live.bind"), "{e}");

@@ -1,23 +1,18 @@
 //! The live view's side of the recording: every message recorded is offered
 //! to the live server (`netinspect-live`), decimated in wall time (`[live]`).
 
+use super::decimate::Decimator;
 use super::mcap::{schema_for, Msg};
-use crate::overlay;
 use anyhow::Result;
-use shared_types::topic;
 use std::collections::BTreeMap;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// The live server and what was last sent on each channel.
 pub(super) struct LiveTap {
     pub server: netinspect_live::Server,
     ids: BTreeMap<String, u32>,
-    last_sent: BTreeMap<String, Instant>,
-    min_gap: Duration,
-    min_frame_gap: Duration,
-    /// Ping time of the last frame sent live (its metadata and annotations follow it).
-    frame_stamp_ns: Option<u64>,
-    frame_sent_at: Option<Instant>,
+    decimator: Decimator,
+    started: Instant,
 }
 
 impl LiveTap {
@@ -27,15 +22,13 @@ impl LiveTap {
             max_clients: cfg.max_clients as usize,
             client_queue: cfg.client_queue as usize,
             name: format!("netinspect {run}"),
+            farm: false,
         })?;
         Ok(Self {
             server,
             ids: BTreeMap::new(),
-            last_sent: BTreeMap::new(),
-            min_gap: Duration::from_secs_f64(1.0 / cfg.max_channel_hz),
-            min_frame_gap: Duration::from_secs_f64(1.0 / cfg.max_frame_hz),
-            frame_stamp_ns: None,
-            frame_sent_at: None,
+            decimator: Decimator::new(cfg.max_channel_hz, cfg.max_frame_hz),
+            started: Instant::now(),
         })
     }
 
@@ -44,51 +37,22 @@ impl LiveTap {
     }
 
     pub fn offer(&mut self, m: &Msg) {
-        let (topic, stamp_ns) = (m.topic, m.stamp_ns);
-        let id = match self.ids.get(topic) {
+        let id = match self.ids.get(m.topic) {
             Some(id) => *id,
             None => {
                 let id = self.server.channel(
-                    &format!("/{topic}"),
+                    &format!("/{}", m.topic),
                     m.schema_name,
                     &schema_for(m.schema_name, m.v),
                 );
-                self.ids.insert(topic.to_string(), id);
+                self.ids.insert(m.topic.to_string(), id);
                 id
             }
         };
-        let now = Instant::now();
-        let due = match topic {
-            // The frame group: the metadata comes first and decides (also
-            // when nobody subscribed to the metadata itself).
-            "sonar/frame_meta" => {
-                let due = self
-                    .frame_sent_at
-                    .is_none_or(|t| now.duration_since(t) >= self.min_frame_gap);
-                if due {
-                    self.frame_sent_at = Some(now);
-                    self.frame_stamp_ns = Some(stamp_ns);
-                }
-                due
-            }
-            t if t == topic::SONAR_FRAME || t == overlay::ANNOTATIONS_TOPIC => {
-                self.frame_stamp_ns == Some(stamp_ns)
-            }
-            t if t == topic::EVENTS || t == topic::DEADLINE_MISS => true,
-            _ if !self.server.subscribed(id) => false,
-            _ => {
-                let due = self
-                    .last_sent
-                    .get(topic)
-                    .is_none_or(|t| now.duration_since(*t) >= self.min_gap);
-                if due {
-                    self.last_sent.insert(topic.to_string(), now);
-                }
-                due
-            }
-        };
+        let now_ns = self.started.elapsed().as_nanos() as u64;
+        let wanted = self.server.subscribed(id);
         // (`publish` copies nothing for a channel nobody subscribed to.)
-        if due {
+        if self.decimator.due(m.topic, m.stamp_ns, now_ns, wanted) {
             self.server.publish(id, m.log_ns, m.data);
         }
     }

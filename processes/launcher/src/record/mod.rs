@@ -4,7 +4,8 @@
 //! and writes `metrics.json`, `series.csv` and `ground_truth.csv` at the end.
 //!
 //! Parts: `mcap` (one MCAP file and its channels), `live_tap` (the live
-//! view fed with every message recorded), `rotation` (the recording as
+//! view fed with every message recorded), `uplink_tap` (the tether to the
+//! topside, likewise; both decimated by `decimate`), `rotation` (the recording as
 //! segments, the oldest deleted past the disk bound), `truth` (the pen as it
 //! is and the true poses: the truth of the metrics), [`csv`] (the CSV
 //! files); this module is the recorder itself.
@@ -22,10 +23,12 @@
 //! the same as when one thread did it all.
 
 pub mod csv;
+mod decimate;
 mod live_tap;
 mod mcap;
 mod rotation;
 mod truth;
+mod uplink_tap;
 
 pub use self::mcap::ZSTD_LEVEL;
 
@@ -440,7 +443,12 @@ impl Writer {
             eprintln!("live view: http://{addr}/ (web page), ws://{addr}/ (Foxglove WebSocket)");
             Some(tap)
         };
-        let mcap = Recording::create(out, &cfg.recording, live)?;
+        let uplink = if cfg.tether.enabled() {
+            Some(uplink_tap::UplinkTap::start(&cfg.tether, &ctx.run)?)
+        } else {
+            None
+        };
+        let mcap = Recording::create(out, &cfg.recording, live, uplink)?;
         let gt_csv = csv::create::<GroundTruth>(&out.join("ground_truth.csv"))?;
         let series_csv = csv::create::<Sample>(&out.join("series.csv"))?;
         let meas_csv = csv::create::<MeasSample>(&out.join("measurements.csv"))?;

@@ -4,6 +4,7 @@
 
 use super::live_tap::LiveTap;
 use super::mcap::{Mcap, Msg};
+use super::uplink_tap::UplinkTap;
 use anyhow::{Context, Result};
 use netinspect_config::RecordingConfig;
 use serde_json::Value;
@@ -24,6 +25,8 @@ pub(super) struct Recording {
     pub dropped: Vec<String>,
     /// The live view (`live.bind`), fed with every message recorded.
     live: Option<LiveTap>,
+    /// The tether's uplink (`[tether]`), fed likewise.
+    uplink: Option<UplinkTap>,
 }
 
 impl Recording {
@@ -39,7 +42,12 @@ impl Recording {
         }
     }
 
-    pub fn create(dir: &Path, cfg: &RecordingConfig, live: Option<LiveTap>) -> Result<Self> {
+    pub fn create(
+        dir: &Path,
+        cfg: &RecordingConfig,
+        live: Option<LiveTap>,
+        uplink: Option<UplinkTap>,
+    ) -> Result<Self> {
         let cur_path = Self::segment_path(dir, cfg, 0);
         Ok(Self {
             dir: dir.to_path_buf(),
@@ -50,6 +58,7 @@ impl Recording {
             closed: Default::default(),
             dropped: Vec::new(),
             live,
+            uplink,
         })
     }
 
@@ -90,6 +99,9 @@ impl Recording {
         self.cur.write(&m)?;
         if let Some(l) = &mut self.live {
             l.offer(&m);
+        }
+        if let Some(u) = &mut self.uplink {
+            u.offer(&m);
         }
         Ok(())
     }
@@ -148,12 +160,19 @@ impl Recording {
         Ok(())
     }
 
-    /// Finishes the current segment.
+    /// Finishes the current segment, then flushes the tether's uplink and
+    /// writes its report (`tether.json`).
     pub fn finish(&mut self) -> Result<()> {
         self.cur
             .writer
             .finish()
             .with_context(|| format!("finishing {}", self.cur_path.display()))?;
+        if let Some(u) = self.uplink.take() {
+            let r = u.finish()?;
+            let p = self.dir.join("tether.json");
+            std::fs::write(&p, serde_json::to_string_pretty(&r)?)
+                .with_context(|| format!("writing {}", p.display()))?;
+        }
         Ok(())
     }
 }

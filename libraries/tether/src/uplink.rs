@@ -1,0 +1,480 @@
+//! The vehicle's side of the tether: a thread that owns the Zenoh session.
+//!
+//! The recorder calls [`Uplink::offer`] with a message it has recorded (the
+//! same JSON bytes, already decimated); `offer` is a `try_send` into a
+//! bounded queue and never waits. The thread:
+//! - reduces a sonar frame until it fits `frame_max_bytes`, compresses the
+//!   rest where that pays;
+//! - spends the byte budget: a message the bucket cannot pay for is dropped
+//!   (counted) and gets no sequence number, except events and deadline
+//!   misses, which always go;
+//! - numbers what it sends in one stream and keeps the last `buffer_bytes`
+//!   of it, so a topside that reports a gap (`_replay?from=a;to=b`) gets it
+//!   again, paced by what the budget leaves; what is no longer kept is
+//!   answered `_lost`;
+//! - answers `_schema/<topic>` with the topic's schema, holds the vehicle's
+//!   liveliness token, and reads the topsides' acknowledgements (`_ack`).
+//!
+//! [`Uplink::finish`] closes the queue; the thread sends what is left, then
+//! waits up to `flush_timeout` for a topside to acknowledge the last message
+//! (none attached: it does not wait) and returns its [`UplinkReport`].
+
+use crate::wire::{self, Budget, Header};
+use crate::{unix_ns, zerr, Endpoints, TetherError};
+use crossbeam_channel::{Receiver, Sender, TrySendError};
+use serde::Serialize;
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use zenoh::Wait as _;
+
+/// The uplink's settings (`[tether]`).
+#[derive(Debug, Clone)]
+pub struct UplinkOptions {
+    /// The vehicle's name on the network.
+    pub vehicle: String,
+    /// The session's endpoints.
+    pub endpoints: Endpoints,
+    /// Bytes per second on the wire at most (payload and header).
+    pub budget_bytes_per_s: f64,
+    /// Bytes of sent messages kept for a topside's gaps.
+    pub buffer_bytes: usize,
+    /// Messages the recorder may queue before the newest is dropped.
+    pub queue: usize,
+    /// Wire bytes of one sonar frame at most (it is reduced until it fits).
+    pub frame_max_bytes: usize,
+    /// zstd level of the payloads.
+    pub zstd_level: i32,
+    /// How long [`Uplink::finish`] waits for the last acknowledgement.
+    pub flush_timeout: Duration,
+    /// Topics that always go, whatever the budget.
+    pub always: Vec<String>,
+    /// The topic whose messages are sonar frames (`foxglove.RawImage`).
+    pub frame_topic: String,
+}
+
+/// One message from the recorder.
+#[derive(Debug, Clone)]
+pub struct Offer {
+    /// Topic (the recording's channel without its `/`).
+    pub topic: String,
+    /// The schema's name (`netinspect.NetMeasurement`, `foxglove.RawImage`).
+    pub schema_name: String,
+    /// The channel's JSON schema, with the topic's first message (later
+    /// ones: `None`).
+    pub schema: Option<Vec<u8>>,
+    /// The recording's JSON bytes.
+    pub data: Vec<u8>,
+    /// The recording's publish and log time.
+    pub stamp_ns: u64,
+    /// The recording's log time.
+    pub log_ns: u64,
+}
+
+/// What the uplink did, for `tether.json`.
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct UplinkReport {
+    /// The vehicle's name.
+    pub vehicle: String,
+    /// Messages the recorder offered.
+    pub offered: u64,
+    /// Messages dropped because the queue was full (the thread was behind).
+    pub dropped_queue: u64,
+    /// Messages dropped because the budget could not pay for them.
+    pub dropped_budget: u64,
+    /// Sonar frames that did not fit `frame_max_bytes` even reduced by 8.
+    pub dropped_frame_size: u64,
+    /// Messages sent (each with a sequence number: 0 … sent − 1).
+    pub sent: u64,
+    /// Their bytes on the wire (payload and header).
+    pub sent_bytes: u64,
+    /// Of them, sonar frames, and those reduced to fit.
+    pub frames_sent: u64,
+    /// Frames sent reduced.
+    pub frames_reduced: u64,
+    /// Messages sent again for a topside's gap, and their bytes.
+    pub replayed: u64,
+    /// Their bytes on the wire.
+    pub replayed_bytes: u64,
+    /// Messages a topside asked for that were no longer kept.
+    pub lost_answered: u64,
+    /// Messages pushed out of the buffer by newer ones.
+    pub evicted: u64,
+    /// Sent while the budget was below zero (events, deadline misses).
+    pub forced: u64,
+    /// The highest acknowledgement (the next sequence number a topside
+    /// waits for); `sent` when the topside has everything.
+    pub acked: u64,
+    /// Seconds from the start to the end of the flush.
+    pub wall_s: f64,
+    /// Wire bytes per second over `wall_s` (sent and replayed).
+    pub bytes_per_s: f64,
+    /// The budget, for comparison.
+    pub budget_bytes_per_s: f64,
+}
+
+/// The running uplink.
+pub struct Uplink {
+    tx: Option<Sender<Offer>>,
+    thread: Option<JoinHandle<Result<UplinkReport, TetherError>>>,
+    offered: u64,
+    dropped_queue: u64,
+}
+
+impl Uplink {
+    /// Opens the session, declares the token and queryables and starts the
+    /// thread.
+    pub fn start(opts: UplinkOptions) -> Result<Self, TetherError> {
+        wire::check_vehicle(&opts.vehicle)?;
+        let session = opts.endpoints.open()?;
+        let (tx, rx) = crossbeam_channel::bounded(opts.queue.max(1));
+        let state = State::declare(session, opts)?;
+        let thread = std::thread::Builder::new()
+            .name("tether-uplink".into())
+            .spawn(move || state.run(rx))
+            .map_err(TetherError::Thread)?;
+        Ok(Self {
+            tx: Some(tx),
+            thread: Some(thread),
+            offered: 0,
+            dropped_queue: 0,
+        })
+    }
+
+    /// Hands a message to the thread; never waits (a full queue drops it,
+    /// counted).
+    pub fn offer(&mut self, o: Offer) {
+        self.offered += 1;
+        if let Some(tx) = &self.tx {
+            match tx.try_send(o) {
+                Ok(()) => {}
+                Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
+                    self.dropped_queue += 1
+                }
+            }
+        }
+    }
+
+    /// Closes the queue, lets the thread flush and returns its report.
+    pub fn finish(mut self) -> Result<UplinkReport, TetherError> {
+        self.tx = None;
+        let Some(t) = self.thread.take() else {
+            return Err(TetherError::Wire("uplink already finished".into()));
+        };
+        let mut r = t
+            .join()
+            .map_err(|_| TetherError::Wire("the uplink thread panicked".into()))??;
+        r.offered = self.offered;
+        r.dropped_queue = self.dropped_queue;
+        Ok(r)
+    }
+}
+
+impl Drop for Uplink {
+    fn drop(&mut self) {
+        self.tx = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// One sent message, kept for replays.
+struct Kept {
+    header: Header,
+    key: String,
+    payload: Arc<Vec<u8>>,
+}
+
+/// A topside's request for a range, served as the budget allows.
+struct Replay {
+    query: zenoh::query::Query,
+    next: u64,
+    to: u64,
+}
+
+/// What a queryable was asked.
+enum Asked {
+    Schema(zenoh::query::Query),
+    Replay(zenoh::query::Query),
+}
+
+/// The thread's state.
+struct State {
+    opts: UplinkOptions,
+    session: zenoh::Session,
+    _token: zenoh::liveliness::LivelinessToken,
+    _queryables: Vec<zenoh::query::Queryable<()>>,
+    _ack_sub: zenoh::pubsub::Subscriber<()>,
+    asked: Receiver<Asked>,
+    acked: Arc<AtomicU64>,
+    publishers: HashMap<String, zenoh::pubsub::Publisher<'static>>,
+    schemas: BTreeMap<String, (String, Vec<u8>)>,
+    kept: VecDeque<Kept>,
+    kept_bytes: usize,
+    replays: VecDeque<Replay>,
+    budget: Budget,
+    report: UplinkReport,
+    started: Instant,
+    /// This run's stream ([`Header::stream`]).
+    stream: u32,
+}
+
+impl State {
+    fn declare(session: zenoh::Session, opts: UplinkOptions) -> Result<Self, TetherError> {
+        let v = opts.vehicle.clone();
+        let token = session
+            .liveliness()
+            .declare_token(wire::alive_key(&v))
+            .wait()
+            .map_err(zerr)?;
+        let (atx, arx) = crossbeam_channel::bounded::<Asked>(256);
+        let t1 = atx.clone();
+        let schema_q = session
+            .declare_queryable(wire::schemas_key(&v))
+            .callback(move |q| {
+                let _ = t1.try_send(Asked::Schema(q));
+            })
+            .wait()
+            .map_err(zerr)?;
+        let replay_q = session
+            .declare_queryable(wire::replay_key(&v))
+            .callback(move |q| {
+                let _ = atx.try_send(Asked::Replay(q));
+            })
+            .wait()
+            .map_err(zerr)?;
+        let acked = Arc::new(AtomicU64::new(0));
+        let a = acked.clone();
+        let ack_sub = session
+            .declare_subscriber(wire::ack_key(&v))
+            .callback(move |s| {
+                let b = s.payload().to_bytes();
+                if b.len() == 8 {
+                    let mut w = [0u8; 8];
+                    w.copy_from_slice(&b);
+                    a.fetch_max(u64::from_le_bytes(w), Ordering::Relaxed);
+                }
+            })
+            .wait()
+            .map_err(zerr)?;
+        let now = Instant::now();
+        Ok(Self {
+            budget: Budget::new(opts.budget_bytes_per_s, now),
+            report: UplinkReport {
+                vehicle: v,
+                budget_bytes_per_s: opts.budget_bytes_per_s,
+                ..Default::default()
+            },
+            opts,
+            session,
+            _token: token,
+            _queryables: vec![schema_q, replay_q],
+            _ack_sub: ack_sub,
+            asked: arx,
+            acked,
+            publishers: HashMap::new(),
+            schemas: BTreeMap::new(),
+            kept: VecDeque::new(),
+            kept_bytes: 0,
+            replays: VecDeque::new(),
+            started: now,
+            stream: ((unix_ns() / 1000) as u32) ^ std::process::id().rotate_left(16),
+        })
+    }
+
+    fn run(mut self, rx: Receiver<Offer>) -> Result<UplinkReport, TetherError> {
+        loop {
+            match rx.recv_timeout(Duration::from_millis(5)) {
+                Ok(o) => self.send(o)?,
+                Err(crossbeam_channel::RecvTimeoutError::Timeout) => {}
+                Err(crossbeam_channel::RecvTimeoutError::Disconnected) => break,
+            }
+            self.serve()?;
+        }
+        // Flush: keep answering until a topside holds everything, or the
+        // timeout (a topside that never attached is not waited for).
+        let deadline = Instant::now() + self.opts.flush_timeout;
+        while Instant::now() < deadline {
+            let acked = self.acked.load(Ordering::Relaxed);
+            if acked >= self.report.sent && self.replays.is_empty() {
+                break;
+            }
+            if acked == 0 && self.report.sent > 0 && !self.topside_attached() {
+                break;
+            }
+            self.serve()?;
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        self.report.acked = self.acked.load(Ordering::Relaxed);
+        self.report.wall_s = self.started.elapsed().as_secs_f64();
+        self.report.bytes_per_s = (self.report.sent_bytes + self.report.replayed_bytes) as f64
+            / self.report.wall_s.max(1e-9);
+        Ok(self.report)
+    }
+
+    /// Whether any topside subscribes to the vehicle's keys now.
+    fn topside_attached(&self) -> bool {
+        self.publishers
+            .values()
+            .any(|p| p.matching_status().wait().is_ok_and(|m| m.matching()))
+    }
+
+    fn send(&mut self, o: Offer) -> Result<(), TetherError> {
+        if let Some(s) = o.schema {
+            self.schemas
+                .insert(o.topic.clone(), (o.schema_name.clone(), s));
+        }
+        let now = Instant::now();
+        let (payload, flags) = if o.topic == self.opts.frame_topic {
+            match wire::fit_frame(&o.data, self.opts.frame_max_bytes, self.opts.zstd_level) {
+                Ok(Some((p, f, k))) => {
+                    self.report.frames_sent += 1;
+                    if k > 1 {
+                        self.report.frames_reduced += 1;
+                    }
+                    (p, f)
+                }
+                Ok(None) | Err(_) => {
+                    self.report.dropped_frame_size += 1;
+                    return Ok(());
+                }
+            }
+        } else {
+            wire::pack(&o.data, self.opts.zstd_level)
+        };
+        let wire_bytes = payload.len() + wire::HEADER_LEN;
+        if self.opts.always.contains(&o.topic) {
+            if self.budget.fill(now) * self.opts.budget_bytes_per_s < wire_bytes as f64 {
+                self.report.forced += 1;
+            }
+            self.budget.force(wire_bytes, now);
+        } else if !self.budget.take(wire_bytes, now) {
+            self.report.dropped_budget += 1;
+            return Ok(());
+        }
+        let header = Header {
+            flags,
+            stream: self.stream,
+            seq: self.report.sent,
+            stamp_ns: o.stamp_ns,
+            log_ns: o.log_ns,
+            sent_unix_ns: unix_ns(),
+        };
+        let key = wire::data_key(&self.opts.vehicle, &o.topic);
+        let payload = Arc::new(payload);
+        if !self.publishers.contains_key(&o.topic) {
+            let p = self
+                .session
+                .declare_publisher(key.clone())
+                .congestion_control(zenoh::qos::CongestionControl::Drop)
+                .wait()
+                .map_err(zerr)?;
+            self.publishers.insert(o.topic.clone(), p);
+        }
+        if let Some(p) = self.publishers.get(&o.topic) {
+            // A put that fails (no route now) is not an error: the topside
+            // asks for it again by its sequence number.
+            let _ = p
+                .put(payload.as_slice().to_vec())
+                .attachment(header.encode().to_vec())
+                .wait();
+        }
+        self.report.sent += 1;
+        self.report.sent_bytes += wire_bytes as u64;
+        self.keep(Kept {
+            header,
+            key,
+            payload,
+        });
+        Ok(())
+    }
+
+    fn keep(&mut self, k: Kept) {
+        self.kept_bytes += k.payload.len() + wire::HEADER_LEN;
+        self.kept.push_back(k);
+        while self.kept_bytes > self.opts.buffer_bytes && self.kept.len() > 1 {
+            if let Some(old) = self.kept.pop_front() {
+                self.kept_bytes -= old.payload.len() + wire::HEADER_LEN;
+                self.report.evicted += 1;
+            }
+        }
+    }
+
+    /// Answers the queryables; serves the replays the budget allows.
+    fn serve(&mut self) -> Result<(), TetherError> {
+        while let Ok(a) = self.asked.try_recv() {
+            match a {
+                Asked::Schema(q) => self.answer_schema(&q),
+                Asked::Replay(q) => {
+                    let p = q.parameters();
+                    let num = |k: &str| p.get(k).and_then(|v| v.parse::<u64>().ok());
+                    if let (Some(from), Some(to)) = (num("from"), num("to")) {
+                        if from <= to {
+                            self.replays.push_back(Replay {
+                                query: q,
+                                next: from,
+                                to,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        // Replays take what the live stream leaves: only while the bucket
+        // is at least half full.
+        while let Some(r) = self.replays.front_mut() {
+            let oldest = self.kept.front().map_or(self.report.sent, |k| k.header.seq);
+            if r.next < oldest {
+                let lost_to = r.to.min(oldest.saturating_sub(1));
+                let mut b = Vec::with_capacity(16);
+                b.extend_from_slice(&r.next.to_le_bytes());
+                b.extend_from_slice(&lost_to.to_le_bytes());
+                let _ = r
+                    .query
+                    .reply(format!("{}/{}/_lost", wire::ROOT, self.opts.vehicle), b)
+                    .wait();
+                self.report.lost_answered += lost_to + 1 - r.next;
+                r.next = lost_to + 1;
+            }
+            if r.next > r.to || r.next >= self.report.sent {
+                self.replays.pop_front();
+                continue;
+            }
+            let now = Instant::now();
+            if self.budget.fill(now) < 0.5 {
+                break;
+            }
+            let k = &self.kept[(r.next - oldest) as usize];
+            let n = k.payload.len() + wire::HEADER_LEN;
+            self.budget.force(n, now);
+            let _ = r
+                .query
+                .reply(k.key.clone(), k.payload.as_slice().to_vec())
+                .attachment(k.header.encode().to_vec())
+                .wait();
+            self.report.replayed += 1;
+            self.report.replayed_bytes += n as u64;
+            r.next += 1;
+        }
+        Ok(())
+    }
+
+    fn answer_schema(&self, q: &zenoh::query::Query) {
+        let ke = q.key_expr().clone();
+        for (topic, (name, schema)) in &self.schemas {
+            let key = wire::schema_key(&self.opts.vehicle, topic);
+            let Ok(k) = zenoh::key_expr::KeyExpr::try_from(key.as_str()) else {
+                continue;
+            };
+            if !ke.intersects(&k) {
+                continue;
+            }
+            let body = serde_json::json!({"schema_name": name,
+                "schema": String::from_utf8_lossy(schema)});
+            let _ = q.reply(key, body.to_string()).wait();
+        }
+    }
+}

@@ -1,0 +1,418 @@
+//! The vehicle beyond its host (issue 34): two vehicles (two stacks, two
+//! pens, two run names and so two iceoryx2 domains) uplink to one
+//! `netinspect topside` over loopback Zenoh; the topside's recordings hold
+//! what each vehicle sent, byte for byte.
+
+use crate::*;
+use std::collections::BTreeMap;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+/// A TCP port free at the time of asking.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Waits until something accepts TCP connections on `port`.
+fn wait_listening(port: u16) {
+    let t0 = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "nothing listens on {port}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Every message of an MCAP file: (channel topic, log time) → payloads.
+fn messages(path: &Path) -> BTreeMap<(String, u64), Vec<Vec<u8>>> {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut m: BTreeMap<(String, u64), Vec<Vec<u8>>> = BTreeMap::new();
+    for msg in mcap::MessageStream::new(&bytes).unwrap() {
+        let msg = msg.unwrap();
+        m.entry((msg.channel.topic.clone(), msg.log_time))
+            .or_default()
+            .push(msg.data.into_owned());
+    }
+    m
+}
+
+fn sigterm(c: &std::process::Child) {
+    // SAFETY: a signal to our own child.
+    unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGTERM) };
+}
+
+#[test]
+fn a_topside_records_two_vehicles_over_loopback_byte_for_byte() {
+    let port = free_port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let top = tmp_dir("topside");
+    let mut topside = spawned(
+        netinspect()
+            .args(["--json", "topside", "--listen", &ep, "--out"])
+            .arg(top.path()),
+        Stdio::piped(),
+    );
+    wait_listening(port);
+
+    // Two vehicles at once: T1 (the thesis's cage) and T4 (its other
+    // distance), with a budget that a lockstep mission at 100× real time
+    // does not exhaust.
+    let vehicles = [("T1", "v1"), ("T4", "v2")];
+    let runs: Vec<_> = vehicles
+        .iter()
+        .map(|(scenario, name)| {
+            let (run, out) = run_and_dir(&format!("tether-{name}"));
+            let args = [
+                "--quiet",
+                "--json",
+                "--tether",
+                &ep,
+                "--tether-name",
+                name,
+                "--set",
+                "tether.budget_kb_per_s=200000",
+                "--set",
+                "tether.frame_max_kb=200",
+            ];
+            let child = spawned(&mut mission(scenario, &args, &run, &out), Stdio::piped());
+            (child, out, *name)
+        })
+        .collect();
+    let mut done = Vec::new();
+    for (child, out, name) in runs {
+        let o = child.wait_with_output().unwrap();
+        assert!(o.status.success(), "{name}: {}", text(&o));
+        done.push((metrics_of(&o), out, name));
+    }
+    sigterm(&topside);
+    let t0 = Instant::now();
+    while topside.try_wait().unwrap().is_none() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "topside did not stop"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let o = topside.wait_with_output().unwrap();
+    assert!(o.status.success(), "topside: {}", text(&o));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+
+    for (metrics, out, name) in &done {
+        // The control loops did not notice the tether.
+        assert_eq!(metrics.deadline_misses, 0, "{name}");
+        let up: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("tether.json")).unwrap())
+                .unwrap();
+        let sent = up["sent"].as_u64().unwrap();
+        assert!(sent > 500, "{name}: only {sent} messages sent: {up}");
+        assert_eq!(up["dropped_queue"], 0, "{name}: {up}");
+        assert_eq!(up["dropped_budget"], 0, "{name}: {up}");
+        assert_eq!(up["acked"].as_u64(), Some(sent), "{name}: {up}");
+        let v = report["vehicles"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|v| v["vehicle"] == *name)
+            .unwrap_or_else(|| panic!("{name} not in the topside's report: {report}"));
+        assert_eq!(v["recorded"].as_u64(), Some(sent), "{name}: {v}");
+        assert_eq!(v["lost"], 0, "{name}: {v}");
+        assert!(v["latency_samples"].as_u64().unwrap() > 100, "{name}: {v}");
+        let recs = v["recordings"].as_array().unwrap();
+        assert_eq!(recs.len(), 1, "{name}: {v}");
+
+        // Message by message: every one the topside holds is the vehicle's
+        // (frames: the same ping, reduced to fit the frame budget).
+        let theirs = messages(&top.join(recs[0].as_str().unwrap()));
+        let ours = messages(&out.join("recording.mcap"));
+        let mut frames = 0;
+        let mut n = 0;
+        for ((topic, log), payloads) in &theirs {
+            let mine = ours
+                .get(&(topic.clone(), *log))
+                .unwrap_or_else(|| panic!("{name}: {topic}@{log} not in the vehicle's recording"));
+            for p in payloads {
+                n += 1;
+                if topic == "/sonar/frame" {
+                    frames += 1;
+                    let a: serde_json::Value = serde_json::from_slice(p).unwrap();
+                    let b: serde_json::Value = serde_json::from_slice(&mine[0]).unwrap();
+                    assert_eq!(a["timestamp"], b["timestamp"], "{name}");
+                } else {
+                    assert!(mine.contains(p), "{name}: {topic}@{log} differs");
+                }
+            }
+        }
+        assert_eq!(n as u64, sent, "{name}");
+        assert!(frames > 50, "{name}: {frames} frames");
+        for t in [
+            "/detector/measurement",
+            "/guidance/references",
+            "/monitor/health",
+            "/monitor/events",
+            "/plant/nav_state",
+        ] {
+            assert!(theirs.keys().any(|(k, _)| k == t), "{name}: no {t}");
+        }
+    }
+}
+
+/// A TCP relay on loopback standing in for the tether: `cut` makes it a
+/// black hole (nothing forwarded, nothing closed: as a severed cable, the
+/// peers notice only by their own timeouts); when the cut ends, the
+/// connections of before it are closed and new ones go through.
+struct Tether {
+    port: u16,
+    cut: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    /// Incremented at the end of each cut: connections of an older epoch close.
+    epoch: std::sync::Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl Tether {
+    fn to(target: u16) -> Self {
+        use std::io::{Read, Write};
+        use std::sync::atomic::Ordering::SeqCst;
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = l.local_addr().unwrap().port();
+        let cut = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let epoch = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let (c, e) = (cut.clone(), epoch.clone());
+        std::thread::spawn(move || {
+            for s in l.incoming().flatten() {
+                let Ok(t) = std::net::TcpStream::connect(("127.0.0.1", target)) else {
+                    continue;
+                };
+                let mine = e.load(SeqCst);
+                for (mut a, mut b) in [(s.try_clone().unwrap(), t.try_clone().unwrap()), (t, s)] {
+                    let (c, e) = (c.clone(), e.clone());
+                    std::thread::spawn(move || {
+                        a.set_read_timeout(Some(Duration::from_millis(50))).unwrap();
+                        let mut buf = vec![0u8; 64 << 10];
+                        loop {
+                            if e.load(SeqCst) != mine {
+                                let _ = a.shutdown(std::net::Shutdown::Both);
+                                let _ = b.shutdown(std::net::Shutdown::Both);
+                                return;
+                            }
+                            if c.load(SeqCst) {
+                                std::thread::sleep(Duration::from_millis(20));
+                                continue;
+                            }
+                            match a.read(&mut buf) {
+                                Ok(0) => {
+                                    let _ = b.shutdown(std::net::Shutdown::Both);
+                                    return;
+                                }
+                                Ok(n) => {
+                                    if b.write_all(&buf[..n]).is_err() {
+                                        return;
+                                    }
+                                }
+                                Err(e)
+                                    if matches!(
+                                        e.kind(),
+                                        std::io::ErrorKind::WouldBlock
+                                            | std::io::ErrorKind::TimedOut
+                                    ) => {}
+                                Err(_) => {
+                                    let _ = b.shutdown(std::net::Shutdown::Both);
+                                    return;
+                                }
+                            }
+                        }
+                    });
+                }
+            }
+        });
+        Self { port, cut, epoch }
+    }
+
+    fn set_cut(&self, on: bool) {
+        use std::sync::atomic::Ordering::SeqCst;
+        self.cut.store(on, SeqCst);
+        if !on {
+            self.epoch.fetch_add(1, SeqCst);
+        }
+    }
+}
+
+/// Waits for `<dir>/live.json` and returns its `http` URL.
+fn live_url(dir: &Path) -> String {
+    let p = dir.join("live.json");
+    let t0 = Instant::now();
+    loop {
+        if let Ok(v) = std::fs::read_to_string(&p)
+            .map_err(|_| ())
+            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).map_err(|_| ()))
+        {
+            return v["http"].as_str().unwrap().to_string();
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "{} not written",
+            p.display()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn two_realtime_vehicles_one_cut_for_30_s_and_the_topsides_copy_has_no_gap() {
+    let port = free_port();
+    let top = tmp_dir("topside-cut");
+    let mut topside = spawned(
+        netinspect()
+            .args([
+                "--json",
+                "topside",
+                "--listen",
+                &format!("tcp/127.0.0.1:{port}"),
+            ])
+            .args(["--live", "127.0.0.1:0", "--out"])
+            .arg(top.path()),
+        Stdio::piped(),
+    );
+    wait_listening(port);
+    let url = live_url(top.path());
+    let tether = Tether::to(port);
+
+    // 70 s of T1 and pen50 (two pens) in real time; "cut"'s tether is cut from 15 s to
+    // 45 s, "v2"'s is not.
+    let vehicles = [("T1", "cut", tether.port), ("pen50", "v2", port)];
+    let t0 = Instant::now();
+    let runs: Vec<_> = vehicles
+        .iter()
+        .map(|(scenario, name, p)| {
+            let (run, out) = run_and_dir(&format!("tether-rt-{name}"));
+            let ep = format!("tcp/127.0.0.1:{p}");
+            let args = [
+                "--quiet",
+                "--json",
+                "--realtime",
+                "--set",
+                "mission.max_duration_s=70",
+                "--tether",
+                &ep,
+                "--tether-name",
+                name,
+            ];
+            let child = spawned(&mut mission(scenario, &args, &run, &out), Stdio::piped());
+            (child, out, *name)
+        })
+        .collect();
+    let at = |s: u64| {
+        while t0.elapsed() < Duration::from_secs(s) {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    };
+    // The farm page with both vehicles on it, before the cut.
+    at(4);
+    let png = top.join("farm_page.png");
+    let shot =
+        crate::live::screenshot_page(&url, &png, "JSON.stringify(window.farmStats || {})", |s| {
+            s["vehicles"].as_u64().unwrap_or(0) >= 2 && s["messages"].as_u64().unwrap_or(0) >= 60
+        });
+    match &shot {
+        Some(s) => {
+            assert!(s["vehicles"].as_u64().unwrap_or(0) >= 2, "farm page: {s}");
+            if let Some(d) = std::env::var_os("NETINSPECT_FARM_PNG") {
+                std::fs::copy(&png, d).unwrap();
+            }
+        }
+        None => assert!(
+            std::env::var_os("NETINSPECT_REQUIRE_BROWSER").is_none(),
+            "no headless browser, and NETINSPECT_REQUIRE_BROWSER is set"
+        ),
+    }
+    at(15);
+    tether.set_cut(true);
+    at(45);
+    tether.set_cut(false);
+    let mut done = Vec::new();
+    for (child, out, name) in runs {
+        let o = child.wait_with_output().unwrap();
+        assert!(o.status.success(), "{name}: {}", text(&o));
+        done.push((metrics_of(&o), out, name));
+    }
+    sigterm(&topside);
+    let t1 = Instant::now();
+    while topside.try_wait().unwrap().is_none() {
+        assert!(
+            t1.elapsed() < Duration::from_secs(30),
+            "topside did not stop"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let o = topside.wait_with_output().unwrap();
+    assert!(o.status.success(), "topside: {}", text(&o));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for (metrics, out, name) in &done {
+        let up: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("tether.json")).unwrap())
+                .unwrap();
+        let v = report["vehicles"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|v| v["vehicle"] == *name)
+            .unwrap_or_else(|| panic!("{name} not in the topside's report: {report}"));
+        let loops: serde_json::Value = metrics
+            .loops
+            .iter()
+            .map(|(k, l)| (k.clone(), serde_json::json!({"misses": l.misses, "jitter_p99_ms": l.jitter_p99_ns as f64 / 1e6})))
+            .collect::<serde_json::Map<_, _>>()
+            .into();
+        println!(
+            "{}",
+            serde_json::json!({"vehicle": name, "uplink": up, "topside": v, "loops": loops})
+        );
+        let sent = up["sent"].as_u64().unwrap();
+        // The vehicle carried on: the link's loss cost the loops nothing
+        // (a machine shared with other tests: 1 % as in the live test).
+        for (loop_name, l) in &metrics.loops {
+            assert!(
+                l.misses as f64 <= (0.01 * l.activations.max(1) as f64).max(1.0),
+                "{name} {loop_name}: {} misses of {} activations",
+                l.misses,
+                l.activations
+            );
+        }
+        // Every message sent is in the topside's recording, once.
+        assert_eq!(v["lost"], 0, "{name}: {v}");
+        assert_eq!(v["recorded"].as_u64(), Some(sent), "{name}: {v} / {up}");
+        assert_eq!(up["acked"].as_u64(), Some(sent), "{name}: {up}");
+        assert_eq!(up["dropped_budget"], 0, "{name}: {up}");
+        let theirs = messages(&top.join(v["recordings"][0].as_str().unwrap()));
+        let ours = messages(&out.join("recording.mcap"));
+        let n: usize = theirs.values().map(Vec::len).sum();
+        assert_eq!(n as u64, sent, "{name}");
+        for ((topic, log), payloads) in &theirs {
+            let mine = &ours[&(topic.clone(), *log)];
+            if topic != "/sonar/frame" {
+                for p in payloads {
+                    assert!(mine.contains(p), "{name}: {topic}@{log} differs");
+                }
+            }
+        }
+        // The budget held on the wire, replays included (averaged over
+        // the run; the bucket allows one second's burst).
+        let bps = up["bytes_per_s"].as_f64().unwrap();
+        assert!(
+            bps <= up["budget_bytes_per_s"].as_f64().unwrap(),
+            "{name}: {up}"
+        );
+        if *name == "cut" {
+            // The topside saw the vehicle go and come back, asked for the
+            // gap and got it.
+            assert!(v["detached"].as_u64().unwrap() >= 1, "{v}");
+            assert!(v["attached"].as_u64().unwrap() >= 2, "{v}");
+            assert!(up["replayed"].as_u64().unwrap() > 100, "{up}");
+            assert!(v["repaired"].as_u64().unwrap() > 100, "{v}");
+        }
+    }
+}
