@@ -1147,6 +1147,14 @@ pub struct GuidanceConfig {
     pub clearance_gain_per_s: f64,
     /// Largest back-off speed, m/s.
     pub clearance_speed_max_mps: f64,
+    /// What an operator's abort from the topside does (issue 34): `hold`
+    /// (stop where it is, for good) or `surface` (stop and rise to 0 m).
+    #[serde(default = "default_operator_abort")]
+    pub operator_abort: String,
+}
+
+fn default_operator_abort() -> String {
+    "hold".into()
 }
 
 /// One PID loop with output saturation.

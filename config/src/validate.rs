@@ -638,6 +638,13 @@ fn camera(k: &mut Checker, c: &CameraConfig) {
 
 /// `[guidance]`.
 fn guidance(k: &mut Checker, g: &GuidanceConfig) {
+    if !matches!(g.operator_abort.as_str(), "hold" | "surface") {
+        k.bad(
+            "guidance.operator_abort",
+            &g.operator_abort,
+            "hold or surface",
+        );
+    }
     checks!(k, "guidance.", g;
         desired_distance_m: f(1.0, 12.0),
         nominal_sway_mps: f(-1.0, 1.0),

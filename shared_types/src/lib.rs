@@ -874,6 +874,73 @@ pub struct DeadlineMiss {
     pub process: u32,
 }
 
+/// An operator's command to guidance (issue 34): from a topside over the
+/// tether, published by the launcher, taken in by guidance at its next step;
+/// guidance answers each with an [`event_code::OPERATOR`] event whose
+/// `value` is the command's `id` and whose text says `accepted: …` or
+/// `refused: …`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("netinspect::OperatorCommand")]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct OperatorCommand {
+    /// Common header.
+    pub header: Header,
+    /// The command's number, given by the topside (echoed in the answer).
+    pub id: u64,
+    /// [`operator_command::SET_DEPTHS`]: the new depth plan from the
+    /// current lap on, m (the first `n_depths`).
+    pub depths_m: [f64; 8],
+    /// [`operator_command`].
+    pub kind: u32,
+    /// Depths used of `depths_m`.
+    pub n_depths: u32,
+    /// Who sent it (the topside's name), NUL-padded UTF-8.
+    #[cfg_attr(feature = "serde", serde(with = "sv::text"))]
+    pub from: [u8; 32],
+}
+
+impl Default for OperatorCommand {
+    fn default() -> Self {
+        Self {
+            header: Header::default(),
+            id: 0,
+            depths_m: [0.0; 8],
+            kind: 0,
+            n_depths: 0,
+            from: [0; 32],
+        }
+    }
+}
+
+/// Kinds of [`OperatorCommand::kind`].
+pub mod operator_command {
+    /// Hold where it is (guidance's hold) until resumed.
+    pub const PAUSE: u32 = 1;
+    /// Leave an operator's pause; refused without a valid track.
+    pub const RESUME: u32 = 2;
+    /// End the inspection by `tether.abort_action` (for good).
+    pub const ABORT: u32 = 3;
+    /// Replace the depth plan from the current lap on.
+    pub const SET_DEPTHS: u32 = 4;
+    /// Text of a kind.
+    pub const fn name(kind: u32) -> &'static str {
+        match kind {
+            PAUSE => "pause",
+            RESUME => "resume",
+            ABORT => "abort",
+            SET_DEPTHS => "set_depths",
+            _ => "unknown",
+        }
+    }
+    /// The kind of a name.
+    pub fn parse(name: &str) -> Option<u32> {
+        [PAUSE, RESUME, ABORT, SET_DEPTHS]
+            .into_iter()
+            .find(|k| self::name(*k) == name)
+    }
+}
+
 /// Codes of [`MissionEvent::code`].
 pub mod event_code {
     /// Guidance changed phase; `value` = new [`crate::Phase`].
@@ -905,6 +972,9 @@ pub mod event_code {
     /// `value` = the new state (0 waiting, 1 engaged, 2 yielded to the
     /// pilot, 3 link lost, 4 aborted), `text` says why.
     pub const VEHICLE: u32 = 10;
+    /// Guidance's answer to an [`crate::OperatorCommand`] (issue 34);
+    /// `value` = the command's id, `text` = `accepted: …` or `refused: …`.
+    pub const OPERATOR: u32 = 11;
     /// Text of a code.
     pub const fn name(code: u32) -> &'static str {
         match code {
@@ -919,6 +989,7 @@ pub mod event_code {
             STALE_RUN_REMOVED => "stale_run_removed",
             RECOVERY => "recovery",
             VEHICLE => "vehicle",
+            OPERATOR => "operator",
             _ => "unknown",
         }
     }
@@ -996,6 +1067,8 @@ pub mod topic {
     pub const DEADLINE_MISS: &str = "monitor/deadline_miss";
     /// Mission events.
     pub const EVENTS: &str = "monitor/events";
+    /// Operator's commands (launcher → guidance, issue 34).
+    pub const OPERATOR_COMMAND: &str = "operator/command";
 }
 
 #[cfg(test)]
@@ -1051,6 +1124,9 @@ mod tests {
         assert_eq!(size_of::<Health>(), 40 + 16 + 9 * 8 + 8);
         assert_eq!(size_of::<DeadlineMiss>(), 40 + 16 + 16 + 8);
         assert_eq!(size_of::<MissionEvent>(), 40 + 64 + 8 + 8);
+        assert_eq!(size_of::<OperatorCommand>(), 40 + 8 + 64 + 8 + 32);
+        assert_eq!(offset_of!(OperatorCommand, kind), 112);
+        assert_eq!(offset_of!(OperatorCommand, from), 120);
     }
 
     #[test]

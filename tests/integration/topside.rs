@@ -416,3 +416,114 @@ fn two_realtime_vehicles_one_cut_for_30_s_and_the_topsides_copy_has_no_gap() {
         }
     }
 }
+
+/// `POST /command?QUERY` to the topside's live server; the JSON answer.
+fn command(url: &str, query: &str) -> serde_json::Value {
+    use std::io::{Read, Write};
+    let host = url.trim_start_matches("http://").trim_end_matches('/');
+    let mut s = std::net::TcpStream::connect(host).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    write!(
+        s,
+        "POST /command?{query} HTTP/1.1\r\nHost: {host}\r\nContent-Length: 0\r\n\r\n"
+    )
+    .unwrap();
+    let mut r = String::new();
+    s.read_to_string(&mut r).unwrap();
+    let body = r.split("\r\n\r\n").nth(1).unwrap_or("");
+    serde_json::from_str(body).unwrap_or_else(|e| panic!("{e}: {r}"))
+}
+
+#[test]
+fn the_topside_commands_a_vehicle_and_guidance_refuses_what_is_unsafe() {
+    let port = free_port();
+    let top = tmp_dir("topside-cmd");
+    let topside = spawned(
+        netinspect()
+            .args([
+                "--json",
+                "topside",
+                "--listen",
+                &format!("tcp/127.0.0.1:{port}"),
+            ])
+            .args(["--live", "127.0.0.1:0", "--out"])
+            .arg(top.path()),
+        Stdio::piped(),
+    );
+    wait_listening(port);
+    let url = live_url(top.path());
+    // T1 in real time; the frames are blank for the first 12 s (no valid
+    // track then).
+    let (run, out) = run_and_dir("tether-cmd");
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let args = [
+        "--quiet",
+        "--json",
+        "--realtime",
+        "--set",
+        "mission.max_duration_s=90",
+        "--fault",
+        "blank:frames@0s+12s",
+        "--tether",
+        &ep,
+        "--tether-name",
+        "op",
+    ];
+    let t0 = Instant::now();
+    let child = spawned(&mut mission("T1", &args, &run, &out), Stdio::piped());
+    let at = |s: u64| {
+        while t0.elapsed() < Duration::from_secs(s) {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    };
+    at(4);
+    let pause = command(&url, "vehicle=op&kind=pause");
+    assert_eq!(pause["accepted"], true, "{pause}");
+    let resume = command(&url, "vehicle=op&kind=resume");
+    assert_eq!(resume["accepted"], false, "{resume}");
+    assert!(
+        resume["text"].as_str().unwrap().contains("no valid track"),
+        "{resume}"
+    );
+    let deep = command(&url, "vehicle=op&kind=set_depths&depths=2.5,500");
+    assert_eq!(deep["accepted"], false, "{deep}");
+    assert!(deep["text"].as_str().unwrap().contains("500"), "{deep}");
+    let bad = command(&url, "vehicle=op&kind=dive");
+    assert_eq!(bad["accepted"], false, "{bad}");
+    let nobody = command(&url, "vehicle=ghost&kind=pause");
+    assert_eq!(nobody["accepted"], false, "{nobody}");
+    // Frames back: a valid track again, resume is taken; then the depth
+    // plan and the abort.
+    at(24);
+    let resume = command(&url, "vehicle=op&kind=resume");
+    assert_eq!(resume["accepted"], true, "{resume}");
+    let depths = command(&url, "vehicle=op&kind=set_depths&depths=2.5,3.0");
+    assert_eq!(depths["accepted"], true, "{depths}");
+    let abort = command(&url, "vehicle=op&kind=abort");
+    assert_eq!(abort["accepted"], true, "{abort}");
+    let again = command(&url, "vehicle=op&kind=resume");
+    assert_eq!(again["accepted"], false, "{again}");
+    // The abort ended the mission (phase done) well before its 90 s.
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let m = metrics_of(&o);
+    assert!(t0.elapsed() < Duration::from_secs(60), "{:?}", t0.elapsed());
+    let answers: Vec<&str> = m
+        .events
+        .iter()
+        .filter(|e| e.code == "operator")
+        .map(|e| e.text.as_str())
+        .collect();
+    // Guidance answered each command that reached it (the last resume may
+    // find the stack already ending).
+    assert!(answers.len() >= 6, "{answers:?}");
+    assert!(
+        answers.iter().any(|t| t.starts_with("accepted: abort")),
+        "{answers:?}"
+    );
+    sigterm(&topside);
+    let o = topside.wait_with_output().unwrap();
+    assert!(o.status.success(), "topside: {}", text(&o));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(report["commands"].as_array().unwrap().len(), 9, "{report}");
+}

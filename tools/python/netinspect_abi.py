@@ -105,8 +105,14 @@ class MissionEvent(C.Structure):
                 ("process", C.c_uint32)]
 
 
+class OperatorCommand(C.Structure):
+    _fields_ = [("header", Header), ("id", C.c_uint64), ("depths_m", C.c_double * 8), ("kind", C.c_uint32),
+                ("n_depths", C.c_uint32), ("from", C.c_uint8 * 32)]
+
+
 STRUCTS = {c.__name__: c for c in [Header, Tick, TickAck, NavState, GroundTruth, ForceCommand, References,
-                                    NetMeasurement, SonarFrame, Health, DeadlineMiss, MissionEvent]}
+                                    NetMeasurement, SonarFrame, Health, DeadlineMiss, MissionEvent,
+                                    OperatorCommand]}
 
 TYPE_NAMES = {name: "netinspect::" + name for name in STRUCTS}
 

@@ -48,6 +48,7 @@ pub fn layout() -> Value {
             rate_ratio: "f64", state: "u32", process: "u32"),
         "DeadlineMiss": fields!(DeadlineMiss; header: "Header", name: "u8[16]", bound_ns: "u64", measured_ns: "u64", kind: "u32", process: "u32"),
         "MissionEvent": fields!(MissionEvent; header: "Header", text: "u8[64]", value: "f64", code: "u32", process: "u32"),
+        "OperatorCommand": fields!(OperatorCommand; header: "Header", id: "u64", depths_m: "f64[8]", kind: "u32", n_depths: "u32", from: "u8[32]"),
     })
 }
 
@@ -64,6 +65,7 @@ pub fn type_names() -> Value {
             "NetMeasurement": NetMeasurement::type_name(), "SonarFrame": SonarFrame::type_name(),
             "Health": Health::type_name(), "DeadlineMiss": DeadlineMiss::type_name(),
             "MissionEvent": MissionEvent::type_name(),
+            "OperatorCommand": OperatorCommand::type_name(),
         })
     }
 }

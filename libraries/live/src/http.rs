@@ -71,6 +71,27 @@ pub(crate) fn refuse(stream: TcpStream, status: &str, why: &str) {
     write_response(stream, status, "text/plain; charset=utf-8", why.as_bytes());
 }
 
+/// `POST /command?QUERY`: hands the query to the topside and answers its
+/// reply (JSON), 503 when commands queue up, 504 when no reply comes in 20 s.
+fn command(s: TcpStream, query: &str, shared: &Shared) {
+    let (tx, rx) = crossbeam_channel::bounded(1);
+    let req = crate::CommandRequest {
+        query: query.to_string(),
+        reply: tx,
+    };
+    if shared.commands.0.try_send(req).is_err() {
+        return refuse(s, "503 Service Unavailable", "too many commands waiting");
+    }
+    match rx.recv_timeout(Duration::from_secs(20)) {
+        Ok(body) => write_response(s, "200 OK", "application/json", body.as_bytes()),
+        Err(_) => refuse(
+            s,
+            "504 Gateway Timeout",
+            "no answer from the vehicle in 20 s",
+        ),
+    }
+}
+
 /// Answers a plain HTTP request: `/` the page, `/channels` the channels.
 pub(crate) fn respond(stream: TcpStream, head: &Head, shared: &Shared) {
     // Consume the request so that closing does not reset the connection.
@@ -78,10 +99,20 @@ pub(crate) fn respond(stream: TcpStream, head: &Head, shared: &Shared) {
     let mut sink = [0u8; 8192];
     let _ = s.set_read_timeout(Some(Duration::from_millis(50)));
     let _ = std::io::Read::read(&mut s, &mut sink);
-    if head.method != "GET" {
-        return refuse(s, "405 Method Not Allowed", "only GET");
+    let (path, query) = head
+        .path
+        .split_once('?')
+        .unwrap_or((head.path.as_str(), ""));
+    if head.method == "POST" && path == "/command" && shared.opts.farm {
+        return command(s, query, shared);
     }
-    let path = head.path.split('?').next().unwrap_or("/");
+    if head.method != "GET" {
+        return refuse(
+            s,
+            "405 Method Not Allowed",
+            "only GET (and POST /command on a topside)",
+        );
+    }
     match path {
         "/" | "/index.html" => write_response(
             s,

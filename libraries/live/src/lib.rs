@@ -66,9 +66,20 @@ pub struct Options {
     pub client_queue: usize,
     /// Name in `serverInfo`.
     pub name: String,
-    /// `GET /` serves the farm page ([`FARM_HTML`], the topside) instead
-    /// of the vehicle's.
+    /// The topside's server: `GET /` serves the farm page ([`FARM_HTML`])
+    /// instead of the vehicle's, and `POST /command?…` hands the query to
+    /// [`Server::commands`] and answers what its reply says.
     pub farm: bool,
+}
+
+/// An operator's command posted to `POST /command?QUERY` (the topside):
+/// the query string as posted, and where its answer (JSON) goes.
+#[derive(Debug)]
+pub struct CommandRequest {
+    /// The request's query string (`vehicle=v1&kind=pause`).
+    pub query: String,
+    /// The answer, one JSON text.
+    pub reply: Sender<String>,
 }
 
 /// Counters of the server.
@@ -141,6 +152,8 @@ struct Shared {
     sent: AtomicU64,
     dropped: AtomicU64,
     session: String,
+    /// Posted commands (`farm` servers only).
+    commands: (Sender<CommandRequest>, Receiver<CommandRequest>),
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -211,6 +224,7 @@ impl Server {
             sent: AtomicU64::new(0),
             dropped: AtomicU64::new(0),
             session,
+            commands: crossbeam_channel::bounded(16),
         });
         let s2 = Arc::clone(&shared);
         let accept = std::thread::Builder::new()
@@ -225,6 +239,12 @@ impl Server {
             local,
             accept: Some(accept),
         })
+    }
+
+    /// The operator's posted commands (a farm server's; others never get
+    /// any).
+    pub fn commands(&self) -> Receiver<CommandRequest> {
+        self.shared.commands.1.clone()
     }
 
     /// The address the server listens on.

@@ -18,7 +18,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use shared_types::{topic, Header, ProcessId};
 use shared_types::{DeadlineMiss, ForceCommand, GroundTruth, Health, MissionEvent, NavState};
-use shared_types::{NetMeasurement, References, SonarFrame, Tick, TickAck};
+use shared_types::{NetMeasurement, OperatorCommand, References, SonarFrame, Tick, TickAck};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -49,7 +49,8 @@ message!(
     SonarFrame,
     Health,
     DeadlineMiss,
-    MissionEvent
+    MissionEvent,
+    OperatorCommand
 );
 
 /// Sizing of one service.
@@ -118,6 +119,11 @@ pub fn qos(topic: &str) -> Qos {
             max_publishers: 16,
             max_subscribers: 4,
             buffer: 128,
+            history: 0,
+            ..small
+        },
+        // No history: a restarted guidance must not take an old command again.
+        topic::OPERATOR_COMMAND => Qos {
             history: 0,
             ..small
         },

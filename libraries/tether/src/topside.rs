@@ -179,6 +179,8 @@ pub struct TopsideReport {
     pub malformed: u64,
     /// Wall seconds it ran.
     pub wall_s: f64,
+    /// Every operator's command sent and what the vehicle answered.
+    pub commands: Vec<wire::CommandAnswer>,
 }
 
 /// One uplink stream of one vehicle being recorded.
@@ -230,6 +232,45 @@ pub struct Topside {
     dropped: std::sync::Arc<std::sync::atomic::AtomicU64>,
     malformed: u64,
     started: Instant,
+    /// Posted commands (from the live server's `POST /command`).
+    command_rx: Option<Receiver<netinspect_live::CommandRequest>>,
+    next_command_id: u64,
+    /// Answers to log: filled by the queries' callbacks.
+    answers_tx: Sender<wire::CommandAnswer>,
+    answers_rx: Receiver<wire::CommandAnswer>,
+    commands: Vec<wire::CommandAnswer>,
+}
+
+/// Answers a posted command once: with the vehicle's reply, or (when the
+/// query ends without one) with a refusal that says so.
+struct AnswerOnce {
+    reply: Sender<String>,
+    log: Sender<wire::CommandAnswer>,
+    sent: std::sync::atomic::AtomicBool,
+    id: u64,
+    vehicle: String,
+}
+
+impl AnswerOnce {
+    fn send(&self, a: wire::CommandAnswer) {
+        if !self.sent.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            let _ = self
+                .reply
+                .try_send(serde_json::to_string(&a).unwrap_or_default());
+            let _ = self.log.try_send(a);
+        }
+    }
+}
+
+impl Drop for AnswerOnce {
+    fn drop(&mut self) {
+        self.send(wire::CommandAnswer {
+            id: self.id,
+            vehicle: self.vehicle.clone(),
+            accepted: false,
+            text: "no answer: the vehicle is not on the tether".into(),
+        });
+    }
 }
 
 impl Topside {
@@ -274,7 +315,14 @@ impl Topside {
             })
             .wait()
             .map_err(zerr)?;
+        let command_rx = live.as_ref().map(|l| l.commands());
+        let (answers_tx, answers_rx) = crossbeam_channel::bounded(256);
         Ok(Self {
+            command_rx,
+            next_command_id: 1,
+            answers_tx,
+            answers_rx,
+            commands: Vec::new(),
             opts,
             session,
             tx,
@@ -305,6 +353,7 @@ impl Topside {
                 Err(crossbeam_channel::RecvTimeoutError::Timeout) => {}
                 Err(crossbeam_channel::RecvTimeoutError::Disconnected) => break,
             }
+            self.send_commands();
             if last_ack.elapsed() >= self.opts.ack_period {
                 last_ack = Instant::now();
                 self.ack_and_repair();
@@ -324,8 +373,87 @@ impl Topside {
         self.write_report()
     }
 
+    /// Sends the posted commands to their vehicles; logs the answers.
+    fn send_commands(&mut self) {
+        while let Ok(a) = self.answers_rx.try_recv() {
+            tracing::info!(
+                vehicle = a.vehicle,
+                id = a.id,
+                accepted = a.accepted,
+                "command: {}",
+                a.text
+            );
+            self.commands.push(a);
+        }
+        let Some(rx) = &self.command_rx else {
+            return;
+        };
+        while let Ok(req) = rx.try_recv() {
+            let id = self.next_command_id;
+            self.next_command_id += 1;
+            let vehicle = req
+                .query
+                .split('&')
+                .find_map(|kv| kv.strip_prefix("vehicle="))
+                .unwrap_or("")
+                .to_string();
+            let once = std::sync::Arc::new(AnswerOnce {
+                reply: req.reply,
+                log: self.answers_tx.clone(),
+                sent: std::sync::atomic::AtomicBool::new(false),
+                id,
+                vehicle: vehicle.clone(),
+            });
+            let refuse = |text: String| {
+                once.send(wire::CommandAnswer {
+                    id,
+                    vehicle: vehicle.clone(),
+                    accepted: false,
+                    text,
+                })
+            };
+            if let Err(e) = wire::check_vehicle(&vehicle) {
+                refuse(format!("refused: {e}"));
+                continue;
+            }
+            let c = match wire::Command::parse(&req.query) {
+                Ok(c) => wire::Command {
+                    id,
+                    from: "topside".into(),
+                    ..c
+                },
+                Err(e) => {
+                    refuse(format!("refused: {e}"));
+                    continue;
+                }
+            };
+            tracing::info!(vehicle, id, kind = c.kind, "command sent");
+            let o = once.clone();
+            let sel = format!("{}?{}", wire::command_key(&vehicle), c.params());
+            let sent = self
+                .session
+                .get(sel)
+                .timeout(Duration::from_secs(15))
+                .callback(move |r| {
+                    let Ok(s) = r.result() else {
+                        return;
+                    };
+                    if let Ok(a) =
+                        serde_json::from_slice::<wire::CommandAnswer>(&s.payload().to_bytes())
+                    {
+                        o.send(a);
+                    }
+                })
+                .wait();
+            if let Err(e) = sent {
+                refuse(format!("refused: {e}"));
+            }
+        }
+    }
+
     fn write_report(&mut self) -> Result<TopsideReport, TetherError> {
         let r = TopsideReport {
+            commands: self.commands.clone(),
             vehicles: self.vehicles.values().map(Vehicle::report).collect(),
             dropped_queue: self.dropped.load(std::sync::atomic::Ordering::Relaxed),
             malformed: self.malformed,

@@ -28,6 +28,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+pub use wire::Command;
 use zenoh::Wait as _;
 
 /// The uplink's settings (`[tether]`).
@@ -53,7 +54,15 @@ pub struct UplinkOptions {
     pub always: Vec<String>,
     /// The topic whose messages are sonar frames (`foxglove.RawImage`).
     pub frame_topic: String,
+    /// Where an operator's commands go (the launcher, which publishes them
+    /// to guidance); `None`: every command is refused.
+    pub commands: Option<Sender<wire::Command>>,
+    /// The topic of the events that carry guidance's answers.
+    pub events_topic: String,
 }
+
+/// How long a command waits for guidance's answer.
+const COMMAND_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// One message from the recorder.
 #[derive(Debug, Clone)]
@@ -199,6 +208,7 @@ struct Replay {
 enum Asked {
     Schema(zenoh::query::Query),
     Replay(zenoh::query::Query),
+    Command(zenoh::query::Query),
 }
 
 /// The thread's state.
@@ -215,6 +225,8 @@ struct State {
     kept: VecDeque<Kept>,
     kept_bytes: usize,
     replays: VecDeque<Replay>,
+    /// Commands handed on, waiting for guidance's answer: id, query, deadline.
+    commands: Vec<(u64, zenoh::query::Query, Instant)>,
     budget: Budget,
     report: UplinkReport,
     started: Instant,
@@ -239,10 +251,18 @@ impl State {
             })
             .wait()
             .map_err(zerr)?;
+        let t2 = atx.clone();
         let replay_q = session
             .declare_queryable(wire::replay_key(&v))
             .callback(move |q| {
-                let _ = atx.try_send(Asked::Replay(q));
+                let _ = t2.try_send(Asked::Replay(q));
+            })
+            .wait()
+            .map_err(zerr)?;
+        let command_q = session
+            .declare_queryable(wire::command_key(&v))
+            .callback(move |q| {
+                let _ = atx.try_send(Asked::Command(q));
             })
             .wait()
             .map_err(zerr)?;
@@ -271,7 +291,7 @@ impl State {
             opts,
             session,
             _token: token,
-            _queryables: vec![schema_q, replay_q],
+            _queryables: vec![schema_q, replay_q, command_q],
             _ack_sub: ack_sub,
             asked: arx,
             acked,
@@ -280,6 +300,7 @@ impl State {
             kept: VecDeque::new(),
             kept_bytes: 0,
             replays: VecDeque::new(),
+            commands: Vec::new(),
             started: now,
             stream: ((unix_ns() / 1000) as u32) ^ std::process::id().rotate_left(16),
         })
@@ -322,7 +343,68 @@ impl State {
             .any(|p| p.matching_status().wait().is_ok_and(|m| m.matching()))
     }
 
+    /// Answers a command's query.
+    fn answer(&self, q: &zenoh::query::Query, id: u64, accepted: bool, text: String) {
+        let a = wire::CommandAnswer {
+            id,
+            vehicle: self.opts.vehicle.clone(),
+            accepted,
+            text,
+        };
+        let body = serde_json::to_string(&a).unwrap_or_default();
+        let _ = q.reply(wire::command_key(&self.opts.vehicle), body).wait();
+    }
+
+    /// A command from a topside: handed on, or refused at once.
+    fn take_command(&mut self, q: zenoh::query::Query) {
+        let c = match wire::Command::parse(q.parameters().as_str()) {
+            Ok(c) => c,
+            Err(e) => return self.answer(&q, 0, false, format!("refused: {e}")),
+        };
+        tracing::info!(
+            id = c.id,
+            kind = c.kind,
+            from = c.from,
+            "tether: operator command"
+        );
+        let Some(tx) = &self.opts.commands else {
+            return self.answer(
+                &q,
+                c.id,
+                false,
+                "refused: this vehicle takes no commands".into(),
+            );
+        };
+        let id = c.id;
+        match tx.try_send(c) {
+            Ok(()) => self
+                .commands
+                .push((id, q, Instant::now() + COMMAND_TIMEOUT)),
+            Err(_) => self.answer(&q, id, false, "refused: commands are queued up".into()),
+        }
+    }
+
+    /// Guidance's answer among the events (`operator`, value = the id).
+    fn command_answered(&mut self, data: &[u8]) {
+        let Ok(v) = serde_json::from_slice::<serde_json::Value>(data) else {
+            return;
+        };
+        if v["code"] != "operator" {
+            return;
+        }
+        let (Some(id), Some(text)) = (v["value"].as_f64(), v["text"].as_str()) else {
+            return;
+        };
+        if let Some(i) = self.commands.iter().position(|c| c.0 == id as u64) {
+            let (id, q, _) = self.commands.swap_remove(i);
+            self.answer(&q, id, text.starts_with("accepted"), text.to_string());
+        }
+    }
+
     fn send(&mut self, o: Offer) -> Result<(), TetherError> {
+        if o.topic == self.opts.events_topic && !self.commands.is_empty() {
+            self.command_answered(&o.data);
+        }
         if let Some(s) = o.schema {
             self.schemas
                 .insert(o.topic.clone(), (o.schema_name.clone(), s));
@@ -408,6 +490,7 @@ impl State {
         while let Ok(a) = self.asked.try_recv() {
             match a {
                 Asked::Schema(q) => self.answer_schema(&q),
+                Asked::Command(q) => self.take_command(q),
                 Asked::Replay(q) => {
                     let p = q.parameters();
                     let num = |k: &str| p.get(k).and_then(|v| v.parse::<u64>().ok());
@@ -422,6 +505,11 @@ impl State {
                     }
                 }
             }
+        }
+        let now = Instant::now();
+        while let Some(i) = self.commands.iter().position(|c| c.2 <= now) {
+            let (id, q, _) = self.commands.swap_remove(i);
+            self.answer(&q, id, false, "no answer from guidance in 10 s".into());
         }
         // Replays take what the live stream leaves: only while the bucket
         // is at least half full.

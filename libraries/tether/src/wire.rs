@@ -53,6 +53,103 @@ pub fn replay_key(vehicle: &str) -> String {
     format!("{ROOT}/{vehicle}/_replay")
 }
 
+/// The vehicle's queryable for an operator's command (parameters `id`,
+/// `kind`, `depths` comma-separated, `from`); its one reply is
+/// [`CommandAnswer`] as JSON.
+pub fn command_key(vehicle: &str) -> String {
+    format!("{ROOT}/{vehicle}/_command")
+}
+
+/// An operator's command as the tether carries it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Command {
+    /// The topside's number for it (echoed in the answer).
+    pub id: u64,
+    /// `pause`, `resume`, `abort` or `set_depths`.
+    pub kind: String,
+    /// `set_depths`: the new plan, m.
+    pub depths_m: Vec<f64>,
+    /// Who sent it.
+    pub from: String,
+}
+
+/// The kinds of command a vehicle takes.
+pub const COMMAND_KINDS: [&str; 4] = ["pause", "resume", "abort", "set_depths"];
+
+impl Command {
+    /// Reads a command from a query's parameters (`id=7;kind=set_depths;
+    /// depths=2.0,3.5;from=topside`, `&` also separates); an error names
+    /// what is wrong.
+    pub fn parse(params: &str) -> Result<Self, String> {
+        let mut c = Command {
+            id: 0,
+            kind: String::new(),
+            depths_m: Vec::new(),
+            from: String::new(),
+        };
+        for kv in params.split([';', '&']).filter(|s| !s.is_empty()) {
+            let (k, v) = kv.split_once('=').unwrap_or((kv, ""));
+            match k {
+                "id" => c.id = v.parse().map_err(|_| format!("id `{v}` is not a number"))?,
+                "kind" => c.kind = v.to_string(),
+                "depths" => {
+                    c.depths_m = v
+                        .split(',')
+                        .filter(|s| !s.is_empty())
+                        .map(|d| {
+                            d.parse::<f64>()
+                                .map_err(|_| format!("depth `{d}` is not a number"))
+                        })
+                        .collect::<Result<_, _>>()?
+                }
+                "from" => c.from = v.to_string(),
+                "vehicle" | "_anyke" => {}
+                _ => return Err(format!("unknown parameter `{k}`")),
+            }
+        }
+        if !COMMAND_KINDS.contains(&c.kind.as_str()) {
+            return Err(format!(
+                "kind `{}`: one of {}",
+                c.kind,
+                COMMAND_KINDS.join(", ")
+            ));
+        }
+        if c.kind == "set_depths" && !(1..=8).contains(&c.depths_m.len()) {
+            return Err(format!(
+                "set_depths takes 1 to 8 depths, got {}",
+                c.depths_m.len()
+            ));
+        }
+        Ok(c)
+    }
+
+    /// The query's parameters of the command.
+    pub fn params(&self) -> String {
+        let d: Vec<String> = self.depths_m.iter().map(|d| d.to_string()).collect();
+        format!(
+            "id={};kind={};depths={};from={}",
+            self.id,
+            self.kind,
+            d.join(","),
+            self.from
+        )
+    }
+}
+
+/// A vehicle's answer to a command.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CommandAnswer {
+    /// The command's id.
+    pub id: u64,
+    /// The vehicle.
+    pub vehicle: String,
+    /// Whether guidance took it.
+    pub accepted: bool,
+    /// Guidance's word (`accepted: pause: holding`, `refused: resume: no
+    /// valid track …`), or why it never reached guidance.
+    pub text: String,
+}
+
 /// Where a topside says how far it holds the vehicle's stream without a
 /// gap (a u64 LE: the next sequence number it waits for).
 pub fn ack_key(vehicle: &str) -> String {
@@ -394,6 +491,27 @@ mod tests {
         assert!(check_vehicle("v1").is_ok());
         for bad in ["", "a/b", "a*", "_x", &"x".repeat(41)] {
             assert!(check_vehicle(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn commands_read_back_and_bad_ones_say_why() {
+        let c = Command::parse("id=7;kind=set_depths;depths=2,3.5;from=top").unwrap();
+        assert_eq!(c.depths_m, vec![2.0, 3.5]);
+        assert_eq!(Command::parse(&c.params()).unwrap(), c);
+        assert_eq!(
+            Command::parse("vehicle=v1&kind=pause").unwrap().kind,
+            "pause"
+        );
+        for (bad, says) in [
+            ("kind=dive", "one of pause"),
+            ("kind=set_depths", "1 to 8 depths"),
+            ("kind=pause;id=x", "not a number"),
+            ("kind=pause;speed=3", "unknown parameter `speed`"),
+            ("kind=set_depths;depths=2,deep", "`deep`"),
+        ] {
+            let e = Command::parse(bad).unwrap_err();
+            assert!(e.contains(says), "{bad}: {e}");
         }
     }
 

@@ -497,8 +497,15 @@ pub struct Guidance {
     /// The lost-track recovery, once the stale hold lasted `recovery_after_s`.
     recovery: Option<Recovery>,
     forced: Option<String>,
+    /// An operator's pause (issue 34): held until [`Guidance::resume`].
+    paused: bool,
+    /// An operator's abort, for good: `Some(surface)`.
+    aborted: Option<bool>,
     pending: Vec<GuidanceEvent>,
 }
+
+/// What the operator's pause is called in the hold events.
+const OPERATOR_PAUSE: &str = "operator pause";
 
 impl Guidance {
     /// `post_radius_m` is r_m (half the post circle diameter, Table 4.1);
@@ -579,6 +586,8 @@ impl Guidance {
             stale_since_t: 0.0,
             recovery: None,
             forced: None,
+            paused: false,
+            aborted: None,
             pending: vec![],
         })
     }
@@ -588,9 +597,109 @@ impl Guidance {
         self.phase
     }
 
-    /// True while holding (stale measurements or external).
+    /// True while holding (stale measurements, external, or the operator's pause).
     pub fn in_hold(&self) -> bool {
-        self.stale || self.forced.is_some()
+        self.stale || self.forced.is_some() || self.paused
+    }
+
+    /// The operator's pause (issue 34): guidance holds where it is (as in
+    /// any hold: sway and surge stopped, heading and depth kept) until
+    /// [`Guidance::resume`]. Refused after an abort or while paused.
+    pub fn pause(&mut self) -> Result<String, String> {
+        if self.aborted.is_some() {
+            return Err("the inspection was aborted".into());
+        }
+        if self.paused {
+            return Err("already paused".into());
+        }
+        if !self.in_hold() {
+            self.frozen_yaw = self.psi_d;
+        }
+        self.paused = true;
+        self.pending
+            .push(GuidanceEvent::HoldEntered(HoldReason::External(
+                OPERATOR_PAUSE.into(),
+            )));
+        Ok("holding".into())
+    }
+
+    /// Leaves the operator's pause. Refused unless paused, and without a
+    /// valid track: no valid measurement yet, or none for the stale bound
+    /// (guidance would turn toward a centre it no longer sees).
+    pub fn resume(&mut self) -> Result<String, String> {
+        if self.aborted.is_some() {
+            return Err("the inspection was aborted".into());
+        }
+        if !self.paused {
+            return Err("not paused".into());
+        }
+        if self.stale || self.last_valid_t.is_none() {
+            return Err("no valid track (no recent valid measurement)".into());
+        }
+        self.paused = false;
+        self.pending
+            .push(GuidanceEvent::HoldExited(HoldReason::External(
+                OPERATOR_PAUSE.into(),
+            )));
+        if !self.in_hold() {
+            self.psi_d = self.frozen_yaw;
+        }
+        Ok(format!("{} resumed", self.phase.name()))
+    }
+
+    /// The operator's abort, for good: phase done, surge and sway stopped,
+    /// heading kept, the depth kept (`surface` = false) or 0 m.
+    pub fn abort(&mut self, surface: bool) -> Result<String, String> {
+        if self.aborted.is_some() {
+            return Err("already aborted".into());
+        }
+        if !self.in_hold() {
+            self.frozen_yaw = self.psi_d;
+        }
+        self.aborted = Some(surface);
+        if self.phase != Phase::Done {
+            self.pending.push(GuidanceEvent::PhaseChanged {
+                from: self.phase,
+                to: Phase::Done,
+            });
+            self.phase = Phase::Done;
+        }
+        Ok(if surface {
+            "surfacing"
+        } else {
+            "holding for good"
+        }
+        .into())
+    }
+
+    /// Replaces the depth plan from the current lap on (the laps done keep
+    /// theirs). Refused after an abort, and for an empty plan or a depth
+    /// outside 0.2–100 m (`guidance.depths_m`'s range).
+    pub fn set_depths(&mut self, depths_m: &[f64]) -> Result<String, String> {
+        if self.aborted.is_some() {
+            return Err("the inspection was aborted".into());
+        }
+        if depths_m.is_empty() {
+            return Err("an empty depth plan".into());
+        }
+        if let Some(d) = depths_m
+            .iter()
+            .find(|d| !(d.is_finite() && (0.2..=100.0).contains(*d)))
+        {
+            return Err(format!("depth {d} m outside 0.2–100 m"));
+        }
+        let keep = self.depth_idx.min(self.cfg.depths_m.len());
+        self.cfg.depths_m.truncate(keep);
+        self.cfg.depths_m.extend_from_slice(depths_m);
+        Ok(format!(
+            "depths from lap {} on: {depths_m:?} m",
+            self.laps + 1
+        ))
+    }
+
+    /// True once the operator aborted.
+    pub fn aborted(&self) -> bool {
+        self.aborted.is_some()
     }
 
     /// Puts guidance in hold until [`Guidance::release_hold`] (reported at the next step).
@@ -663,10 +772,16 @@ impl Guidance {
             surge_accel_mps2: 0.0,
             sway_accel_mps2: 0.0,
         };
-        if self.in_hold() {
+        if let Some(surface) = self.aborted {
             refs.yaw_rad = self.frozen_yaw;
             refs.yaw_rate_radps = 0.0;
-            if self.stale && self.forced.is_none() {
+            if surface {
+                refs.depth_m = 0.0;
+            }
+        } else if self.in_hold() {
+            refs.yaw_rad = self.frozen_yaw;
+            refs.yaw_rate_radps = 0.0;
+            if self.stale && self.forced.is_none() && !self.paused {
                 self.recover(t_s, nav, dt, &mut refs, &mut ev);
             }
         } else {
@@ -1104,7 +1219,9 @@ impl Guidance {
 
     /// The phase this step publishes: Hold while holding.
     fn published_phase(&self) -> Phase {
-        if self.in_hold() {
+        if self.aborted.is_some() {
+            Phase::Done
+        } else if self.in_hold() {
             Phase::Hold
         } else {
             self.phase
@@ -1721,6 +1838,40 @@ mod tests {
             * 0.1;
         assert!((enc - 3.0 * 112.0).abs() < 25.0, "{enc}");
         assert!((w.z - 4.0).abs() < 0.1);
+    }
+
+    #[test]
+    fn the_operator_pauses_resumes_only_with_a_track_and_aborts_for_good() {
+        let mut g = Guidance::new(&cfgs(), 6.4, 0.8).unwrap();
+        // No valid measurement yet: a pause is taken, a resume is not.
+        assert!(g.pause().is_ok());
+        assert!(g.in_hold());
+        assert!(g.pause().unwrap_err().contains("already"));
+        assert!(g.resume().unwrap_err().contains("no valid track"));
+        assert!(g.set_depths(&[]).is_err());
+        assert!(g.set_depths(&[2.0, 0.1]).unwrap_err().contains("0.1"));
+        assert!(g.set_depths(&[2.0, 3.5]).is_ok());
+        g.last_valid_t = Some(1.0);
+        assert!(g.resume().is_ok());
+        assert!(!g.in_hold());
+        assert!(g.resume().unwrap_err().contains("not paused"));
+        // The abort: done for good, nothing more taken.
+        assert!(g.abort(true).is_ok());
+        assert!(g.aborted());
+        assert_eq!(g.published_phase(), Phase::Done);
+        assert!(g.abort(false).is_err());
+        assert!(g.pause().is_err() && g.resume().is_err() && g.set_depths(&[2.0]).is_err());
+        // Surfacing: the depth reference is 0, surge and sway stopped.
+        let nav = NavInput {
+            yaw_rad: 0.0,
+            z_m: 2.0,
+            u_mps: 0.0,
+            v_mps: 0.0,
+        };
+        let out = g.step(2.0, &nav, None);
+        assert_eq!(out.refs.depth_m, 0.0);
+        assert_eq!(out.phase, Phase::Done);
+        assert_eq!((out.refs.surge_mps, out.refs.sway_mps), (0.0, 0.0));
     }
 
     #[test]

@@ -75,6 +75,9 @@ pub struct GuidanceNode {
     nav: Latest<NavState>,
     meas: Latest<NetMeasurement>,
     force: Latest<ForceCommand>,
+    /// The operator's commands (issue 34), taken in at the next step.
+    cmds: Latest<OperatorCommand>,
+    new_cmds: Vec<OperatorCommand>,
     refs_pub: Pub<References>,
     ev_pub: Pub<MissionEvent>,
     g: Guidance,
@@ -137,6 +140,8 @@ impl GuidanceNode {
             nav: Latest::new_plant_state(Sub::<NavState>::open(ctx, topic::NAV_STATE)?),
             meas: Latest::new(Sub::<NetMeasurement>::open(ctx, topic::NET_MEASUREMENT)?),
             force: Latest::new(Sub::<ForceCommand>::open(ctx, topic::FORCE_COMMAND)?),
+            cmds: Latest::new(Sub::<OperatorCommand>::open(ctx, topic::OPERATOR_COMMAND)?),
+            new_cmds: Vec::new(),
             refs_pub: Pub::<References>::open(ctx, topic::REFERENCES, ProcessId::Guidance)?,
             ev_pub: Pub::<MissionEvent>::open(ctx, topic::EVENTS, ProcessId::Guidance)?,
             g,
@@ -312,6 +317,44 @@ impl GuidanceNode {
         &self.g
     }
 
+    /// Applies an operator's command (issue 34) and answers it with an
+    /// `operator` event: `value` = its id, the text `accepted: …` or
+    /// `refused: …` (the refusal's reason).
+    fn operator_command(
+        &mut self,
+        now: u64,
+        t_s: f64,
+        c: &OperatorCommand,
+    ) -> Result<(), RuntimeError> {
+        let kind = operator_command::name(c.kind);
+        let r = match c.kind {
+            operator_command::PAUSE => self.g.pause(),
+            operator_command::RESUME => self.g.resume(),
+            operator_command::ABORT => self.g.abort(self.cfg.guidance.operator_abort == "surface"),
+            operator_command::SET_DEPTHS => {
+                let n = (c.n_depths as usize).min(c.depths_m.len());
+                self.g.set_depths(&c.depths_m[..n])
+            }
+            k => Err(format!("unknown command {k}")),
+        };
+        let text = match &r {
+            Ok(what) => format!("accepted: {kind}: {what}"),
+            Err(why) => format!("refused: {kind}: {why}"),
+        };
+        tracing::info!(
+            "operator command {} from {}: {text} at {t_s:.1} s",
+            c.id,
+            str_of(&c.from)
+        );
+        self.ev_pub.publish_with(now, now, |x| {
+            x.code = event_code::OPERATOR;
+            x.value = c.id as f64;
+            x.process = ProcessId::Guidance as u32;
+            x.text = fixed_str(&text);
+        })?;
+        Ok(())
+    }
+
     fn publish_events(
         &mut self,
         now: u64,
@@ -368,6 +411,8 @@ impl PeriodicNode for GuidanceNode {
         let fresh = self.meas.update(now)?;
         self.new_meas.extend(fresh);
         self.new_force += self.force.update(now)?.len();
+        let cmds = self.cmds.update(now)?;
+        self.new_cmds.extend(cmds);
         Ok(())
     }
 
@@ -437,6 +482,9 @@ impl PeriodicNode for GuidanceNode {
         let mut m_in = None;
         for m in &new_meas {
             m_in = Some(self.measurement_input(m));
+        }
+        for c in std::mem::take(&mut self.new_cmds) {
+            self.operator_command(now, t_s, &c)?;
         }
         let mut out = self.g.step(t_s, &nav_in, m_in.as_ref());
         let ratio = self.ratio;

@@ -16,7 +16,9 @@ use netinspect_runtime::ports::{Pub, Sub};
 use netinspect_runtime::Driver;
 use netinspect_runtime::{run, shutdown, Mode, RunContext, RuntimeError};
 use shared_types::time::ns_to_s;
-use shared_types::{event_code, fixed_str, topic, MissionEvent, ProcessId, TickAck};
+use shared_types::{
+    event_code, fixed_str, topic, MissionEvent, OperatorCommand, ProcessId, TickAck,
+};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -330,6 +332,9 @@ fn run_inner(
     let mut rt_origin: Option<u64> = None;
     let max_s = cfg.mission.max_duration_s;
     let mut events = Pub::<MissionEvent>::open(&ctx, topic::EVENTS, ProcessId::Launcher)?;
+    // The operator's commands from the tether, to guidance (issue 34).
+    let mut commands =
+        Pub::<OperatorCommand>::open(&ctx, topic::OPERATOR_COMMAND, ProcessId::Launcher)?;
     for d in dead_runs {
         events.publish_with(0, 0, |e| {
             e.code = event_code::STALE_RUN_REMOVED;
@@ -433,6 +438,14 @@ fn run_inner(
             }
         }
         recorder.drain(act.now_ns, driver.is_lockstep())?;
+        for c in recorder.take_commands() {
+            commands.publish_with(act.now_ns, act.now_ns, |x| {
+                *x = OperatorCommand {
+                    header: x.header,
+                    ..c
+                }
+            })?;
+        }
         // Once a second, and at the end (the children still run): their
         // CPU times up to the last tick (`bench sim`'s CPU per ping).
         if act.stop || last_footprint.elapsed() >= Duration::from_secs(1) {

@@ -72,6 +72,9 @@ pub struct Recorder {
     writer: WriterSlot,
     /// Frame boxes the writer is done with, for the next drains.
     free_frames: Receiver<Box<SonarFrame>>,
+    /// The operator's commands from the tether (issue 34), for the mission
+    /// loop to publish to guidance.
+    commands: Receiver<netinspect_tether::uplink::Command>,
     last_refs: Option<References>,
     /// publish_ns of the first `Done` references seen.
     done_publish_ns: Option<u64>,
@@ -223,11 +226,13 @@ impl Recorder {
             frames: Sub::open(ctx, topic::SONAR_FRAME)?,
             ticks: Sub::open(ctx, topic::TICK)?,
         };
-        let writer = Writer::open(ctx, cfg, out, recycle)?;
+        let (commands_tx, commands) = crossbeam_channel::bounded(16);
+        let writer = Writer::open(ctx, cfg, out, recycle, commands_tx)?;
         Ok(Self {
             taps,
             writer: WriterSlot::Idle(Box::new(writer)),
             free_frames,
+            commands,
             last_refs: None,
             done_publish_ns: None,
             drained_at_ns: 0,
@@ -395,6 +400,26 @@ impl Recorder {
 
     /// Waits for the writer, finishes the MCAP file and writes the metrics
     /// and series.
+    /// The operator's commands that arrived over the tether since the last
+    /// call, as guidance takes them.
+    pub fn take_commands(&mut self) -> Vec<OperatorCommand> {
+        let mut v = Vec::new();
+        while let Ok(c) = self.commands.try_recv() {
+            let mut o = OperatorCommand {
+                id: c.id,
+                kind: operator_command::parse(&c.kind).unwrap_or(0),
+                from: fixed_str(&c.from),
+                ..Default::default()
+            };
+            for (d, x) in o.depths_m.iter_mut().zip(&c.depths_m) {
+                *d = *x;
+            }
+            o.n_depths = c.depths_m.len().min(o.depths_m.len()) as u32;
+            v.push(o);
+        }
+        v
+    }
+
     pub fn finish(
         &mut self,
         sim_time_s: f64,
@@ -429,6 +454,7 @@ impl Writer {
         cfg: &Config,
         out: &Path,
         recycle: Sender<Box<SonarFrame>>,
+        commands: Sender<netinspect_tether::uplink::Command>,
     ) -> Result<Self> {
         let live = if cfg.live.bind.is_empty() {
             None
@@ -444,7 +470,11 @@ impl Writer {
             Some(tap)
         };
         let uplink = if cfg.tether.enabled() {
-            Some(uplink_tap::UplinkTap::start(&cfg.tether, &ctx.run)?)
+            Some(uplink_tap::UplinkTap::start(
+                &cfg.tether,
+                &ctx.run,
+                commands,
+            )?)
         } else {
             None
         };

@@ -7,8 +7,9 @@
 use super::decimate::Decimator;
 use super::mcap::{schema_for, Msg};
 use anyhow::{Context, Result};
+use crossbeam_channel::Sender;
 use netinspect_config::TetherConfig;
-use netinspect_tether::uplink::{Offer, Uplink, UplinkOptions, UplinkReport};
+use netinspect_tether::uplink::{Command, Offer, Uplink, UplinkOptions, UplinkReport};
 use shared_types::topic;
 use std::collections::BTreeSet;
 use std::time::Duration;
@@ -21,7 +22,7 @@ pub(super) struct UplinkTap {
 }
 
 impl UplinkTap {
-    pub fn start(cfg: &TetherConfig, run: &str) -> Result<Self> {
+    pub fn start(cfg: &TetherConfig, run: &str, commands: Sender<Command>) -> Result<Self> {
         let vehicle = if cfg.vehicle.is_empty() {
             run.to_string()
         } else {
@@ -42,6 +43,8 @@ impl UplinkTap {
             flush_timeout: Duration::from_secs_f64(cfg.flush_timeout_s),
             always: vec![topic::EVENTS.into(), topic::DEADLINE_MISS.into()],
             frame_topic: topic::SONAR_FRAME.into(),
+            commands: Some(commands),
+            events_topic: topic::EVENTS.into(),
         })
         .with_context(|| format!("starting the tether's uplink as vehicle `{vehicle}`"))?;
         Ok(Self {
