@@ -1354,6 +1354,14 @@ pub struct TetherConfig {
     /// Wall seconds the end of a run waits for the topside to acknowledge
     /// everything (not at all when no topside is attached).
     pub flush_timeout_s: f64,
+    /// When no topside is attached any more: `carry_on`, or `hold` (the
+    /// uplink pauses the inspection after `hold_after_s` and resumes it
+    /// when a topside is back).
+    pub on_loss: String,
+    /// Wall seconds without a topside before the hold; Zenoh notices a
+    /// severed link after its lease (10 s), so the hold starts about
+    /// 10 s + this after the cut.
+    pub hold_after_s: f64,
 }
 
 impl TetherConfig {
@@ -1378,6 +1386,8 @@ impl Default for TetherConfig {
             queue: 1024,
             zstd_level: 3,
             flush_timeout_s: 3.0,
+            on_loss: "carry_on".into(),
+            hold_after_s: 5.0,
         }
     }
 }

@@ -76,7 +76,11 @@ fn tether(k: &mut Checker, t: &crate::TetherConfig) {
         queue: u(1, 1_000_000),
         zstd_level: u(1, 19),
         flush_timeout_s: f(0.0, 600.0),
+        hold_after_s: f(0.0, 3600.0),
     );
+    if !matches!(t.on_loss.as_str(), "carry_on" | "hold") {
+        k.bad("tether.on_loss", &t.on_loss, "carry_on or hold");
+    }
     if t.frame_max_kb > t.budget_kb_per_s {
         k.bad(
             "tether.frame_max_kb",

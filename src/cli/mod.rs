@@ -130,12 +130,9 @@ struct TetherFlags {
 /// The arguments of `netinspect topside`.
 #[derive(Debug, Args)]
 struct TopsideArgs {
-    /// Zenoh endpoint to listen on (the vehicles connect to it), repeatable.
-    #[arg(
-        long,
-        value_name = "PROTO/HOST:PORT",
-        default_value = "tcp/0.0.0.0:7447"
-    )]
+    /// Zenoh endpoint to listen on (the vehicles connect to it), repeatable;
+    /// without --listen and --connect: tcp/0.0.0.0:7447.
+    #[arg(long, value_name = "PROTO/HOST:PORT")]
     listen: Vec<String>,
     /// Zenoh endpoint to connect to (a vehicle that listens), repeatable.
     #[arg(long, value_name = "PROTO/HOST:PORT")]

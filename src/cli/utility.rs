@@ -304,6 +304,12 @@ pub(super) fn topside(j: bool, a: TopsideArgs) -> Result<()> {
         duration_s,
     } = a;
     netinspect_runtime::shutdown::install();
+    let listen = if listen.is_empty() && connect.is_empty() {
+        vec!["tcp/0.0.0.0:7447".to_string()]
+    } else {
+        listen
+    };
+    let connect_shown = connect.join(", ");
     let opts = TopsideOptions {
         endpoints: netinspect_tether::Endpoints {
             connect,
@@ -329,8 +335,9 @@ pub(super) fn topside(j: bool, a: TopsideArgs) -> Result<()> {
         eprintln!("topside live view: http://{addr}/ (every vehicle), ws://{addr}/ (Foxglove WebSocket, channels /<vehicle>/<topic>)");
     }
     eprintln!(
-        "topside: listening on {}; recording into {}",
+        "topside: listening on [{}], connecting to [{}]; recording into {}",
         listen.join(", "),
+        connect_shown,
         out.display()
     );
     let until = duration_s.map(|d| std::time::Instant::now() + Duration::from_secs_f64(d));

@@ -59,7 +59,7 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
 fn each_layer_imports_only_the_layers_below_it() {
     let libraries = crates_in("libraries");
     let processes = crates_in("processes");
-    assert_eq!(libraries.len(), 9, "{libraries:?}");
+    assert_eq!(libraries.len(), 10, "{libraries:?}");
     assert_eq!(processes.len(), 7, "{processes:?}");
     let process_names: Vec<&str> = processes.iter().map(|(n, _)| n.as_str()).collect();
     assert!(deps(&Path::new(ROOT).join("shared_types/Cargo.toml")).is_empty());

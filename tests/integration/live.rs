@@ -126,17 +126,8 @@ fn a_foxglove_client_and_the_web_page_follow_a_realtime_mission_live() {
     let m = mission.wait_with_output().unwrap();
     assert!(m.status.success(), "{}", text(&m));
     let r = metrics_of(&m);
-    // The loops kept their deadlines while two clients were served (misses
-    // caused by a machine shared with other tests are allowed up to 1 %, or
-    // one for a loop with under 100 activations: the detector's 37).
-    for (name, l) in &r.loops {
-        assert!(
-            l.misses as f64 <= (0.01 * l.activations.max(1) as f64).max(1.0),
-            "{name}: {} misses of {} activations",
-            l.misses,
-            l.activations
-        );
-    }
+    // The loops kept their deadlines while two clients were served.
+    loops_kept_their_deadlines(&r, "live");
     match browser.join().unwrap() {
         Some(stats) => {
             for k in [
@@ -170,6 +161,20 @@ fn a_foxglove_client_and_the_web_page_follow_a_realtime_mission_live() {
 }
 
 /// The browser on this machine, if any.
+/// Every loop of a realtime run kept its deadlines: misses caused by a
+/// machine shared with other tests are allowed up to 1 %, or one for a loop
+/// with under 100 activations (the detector's 37 in 30 s).
+pub fn loops_kept_their_deadlines(m: &netinspect_launcher::metrics::Metrics, run: &str) {
+    for (name, l) in &m.loops {
+        assert!(
+            l.misses as f64 <= (0.01 * l.activations.max(1) as f64).max(1.0),
+            "{run} {name}: {} misses of {} activations",
+            l.misses,
+            l.activations
+        );
+    }
+}
+
 fn chromium() -> Option<&'static str> {
     ["chromium", "chromium-browser", "google-chrome"]
         .into_iter()

@@ -47,12 +47,86 @@ fn sigterm(c: &std::process::Child) {
     unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGTERM) };
 }
 
+/// Stops a topside (SIGTERM, 30 s at most) and returns its report.
+fn stop_topside(mut t: std::process::Child) -> serde_json::Value {
+    sigterm(&t);
+    let t0 = Instant::now();
+    while t.try_wait().unwrap().is_none() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "topside did not stop"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let o = t.wait_with_output().unwrap();
+    assert!(o.status.success(), "topside: {}", text(&o));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// Waits for the missions; their metrics, folders and names.
+fn finished(
+    runs: Vec<(std::process::Child, TmpDir, &'static str)>,
+) -> Vec<(netinspect_launcher::metrics::Metrics, TmpDir, &'static str)> {
+    runs.into_iter()
+        .map(|(child, out, name)| {
+            let o = child.wait_with_output().unwrap();
+            assert!(o.status.success(), "{name}: {}", text(&o));
+            (metrics_of(&o), out, name)
+        })
+        .collect()
+}
+
+/// The vehicle's `tether.json` and its entry in the topside's report.
+fn uplink_and_topside(
+    out: &Path,
+    name: &str,
+    report: &serde_json::Value,
+) -> (serde_json::Value, serde_json::Value) {
+    let up: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("tether.json")).unwrap()).unwrap();
+    let v = report["vehicles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|v| v["vehicle"] == name)
+        .unwrap_or_else(|| panic!("{name} not in the topside's report: {report}"))
+        .clone();
+    (up, v)
+}
+
+/// The topside's recording against the vehicle's, message by message:
+/// every one is the vehicle's (a frame: the same ping, reduced to fit the
+/// frame budget), `sent` in all. The frames compared.
+fn same_messages(theirs: &Path, ours: &Path, sent: u64, name: &str) -> usize {
+    let (theirs, ours) = (messages(theirs), messages(ours));
+    let mut frames = 0;
+    let mut n = 0u64;
+    for ((topic, log), payloads) in &theirs {
+        let mine = ours
+            .get(&(topic.clone(), *log))
+            .unwrap_or_else(|| panic!("{name}: {topic}@{log} not in the vehicle's recording"));
+        for p in payloads {
+            n += 1;
+            if topic == "/sonar/frame" {
+                frames += 1;
+                let a: serde_json::Value = serde_json::from_slice(p).unwrap();
+                let b: serde_json::Value = serde_json::from_slice(&mine[0]).unwrap();
+                assert_eq!(a["timestamp"], b["timestamp"], "{name}");
+            } else {
+                assert!(mine.contains(p), "{name}: {topic}@{log} differs");
+            }
+        }
+    }
+    assert_eq!(n, sent, "{name}");
+    frames
+}
+
 #[test]
 fn a_topside_records_two_vehicles_over_loopback_byte_for_byte() {
     let port = free_port();
     let ep = format!("tcp/127.0.0.1:{port}");
     let top = tmp_dir("topside");
-    let mut topside = spawned(
+    let topside = spawned(
         netinspect()
             .args(["--json", "topside", "--listen", &ep, "--out"])
             .arg(top.path()),
@@ -84,72 +158,27 @@ fn a_topside_records_two_vehicles_over_loopback_byte_for_byte() {
             (child, out, *name)
         })
         .collect();
-    let mut done = Vec::new();
-    for (child, out, name) in runs {
-        let o = child.wait_with_output().unwrap();
-        assert!(o.status.success(), "{name}: {}", text(&o));
-        done.push((metrics_of(&o), out, name));
-    }
-    sigterm(&topside);
-    let t0 = Instant::now();
-    while topside.try_wait().unwrap().is_none() {
-        assert!(
-            t0.elapsed() < Duration::from_secs(30),
-            "topside did not stop"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let o = topside.wait_with_output().unwrap();
-    assert!(o.status.success(), "topside: {}", text(&o));
-    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let done = finished(runs);
+    let report = stop_topside(topside);
 
     for (metrics, out, name) in &done {
         // The control loops did not notice the tether.
         assert_eq!(metrics.deadline_misses, 0, "{name}");
-        let up: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("tether.json")).unwrap())
-                .unwrap();
+        let (up, v) = uplink_and_topside(out, name, &report);
         let sent = up["sent"].as_u64().unwrap();
         assert!(sent > 500, "{name}: only {sent} messages sent: {up}");
         assert_eq!(up["dropped_queue"], 0, "{name}: {up}");
         assert_eq!(up["dropped_budget"], 0, "{name}: {up}");
         assert_eq!(up["acked"].as_u64(), Some(sent), "{name}: {up}");
-        let v = report["vehicles"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|v| v["vehicle"] == *name)
-            .unwrap_or_else(|| panic!("{name} not in the topside's report: {report}"));
         assert_eq!(v["recorded"].as_u64(), Some(sent), "{name}: {v}");
         assert_eq!(v["lost"], 0, "{name}: {v}");
         assert!(v["latency_samples"].as_u64().unwrap() > 100, "{name}: {v}");
         let recs = v["recordings"].as_array().unwrap();
         assert_eq!(recs.len(), 1, "{name}: {v}");
-
-        // Message by message: every one the topside holds is the vehicle's
-        // (frames: the same ping, reduced to fit the frame budget).
-        let theirs = messages(&top.join(recs[0].as_str().unwrap()));
-        let ours = messages(&out.join("recording.mcap"));
-        let mut frames = 0;
-        let mut n = 0;
-        for ((topic, log), payloads) in &theirs {
-            let mine = ours
-                .get(&(topic.clone(), *log))
-                .unwrap_or_else(|| panic!("{name}: {topic}@{log} not in the vehicle's recording"));
-            for p in payloads {
-                n += 1;
-                if topic == "/sonar/frame" {
-                    frames += 1;
-                    let a: serde_json::Value = serde_json::from_slice(p).unwrap();
-                    let b: serde_json::Value = serde_json::from_slice(&mine[0]).unwrap();
-                    assert_eq!(a["timestamp"], b["timestamp"], "{name}");
-                } else {
-                    assert!(mine.contains(p), "{name}: {topic}@{log} differs");
-                }
-            }
-        }
-        assert_eq!(n as u64, sent, "{name}");
+        let rec = top.join(recs[0].as_str().unwrap());
+        let frames = same_messages(&rec, &out.join("recording.mcap"), sent, name);
         assert!(frames > 50, "{name}: {frames} frames");
+        let theirs = messages(&rec);
         for t in [
             "/detector/measurement",
             "/guidance/references",
@@ -171,6 +200,9 @@ struct Tether {
     cut: std::sync::Arc<std::sync::atomic::AtomicBool>,
     /// Incremented at the end of each cut: connections of an older epoch close.
     epoch: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    /// Bytes forwarded, both ways: the wire's count (Zenoh's framing and
+    /// TCP payload, not the uplink's own).
+    bytes: std::sync::Arc<std::sync::atomic::AtomicU64>,
 }
 
 impl Tether {
@@ -181,7 +213,8 @@ impl Tether {
         let port = l.local_addr().unwrap().port();
         let cut = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let epoch = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
-        let (c, e) = (cut.clone(), epoch.clone());
+        let bytes = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let (c, e, n) = (cut.clone(), epoch.clone(), bytes.clone());
         std::thread::spawn(move || {
             for s in l.incoming().flatten() {
                 let Ok(t) = std::net::TcpStream::connect(("127.0.0.1", target)) else {
@@ -189,7 +222,7 @@ impl Tether {
                 };
                 let mine = e.load(SeqCst);
                 for (mut a, mut b) in [(s.try_clone().unwrap(), t.try_clone().unwrap()), (t, s)] {
-                    let (c, e) = (c.clone(), e.clone());
+                    let (c, e, n) = (c.clone(), e.clone(), n.clone());
                     std::thread::spawn(move || {
                         a.set_read_timeout(Some(Duration::from_millis(50))).unwrap();
                         let mut buf = vec![0u8; 64 << 10];
@@ -208,10 +241,11 @@ impl Tether {
                                     let _ = b.shutdown(std::net::Shutdown::Both);
                                     return;
                                 }
-                                Ok(n) => {
-                                    if b.write_all(&buf[..n]).is_err() {
+                                Ok(k) => {
+                                    if b.write_all(&buf[..k]).is_err() {
                                         return;
                                     }
+                                    n.fetch_add(k as u64, SeqCst);
                                 }
                                 Err(e)
                                     if matches!(
@@ -229,7 +263,12 @@ impl Tether {
                 }
             }
         });
-        Self { port, cut, epoch }
+        Self {
+            port,
+            cut,
+            epoch,
+            bytes,
+        }
     }
 
     fn set_cut(&self, on: bool) {
@@ -262,10 +301,10 @@ fn live_url(dir: &Path) -> String {
 }
 
 #[test]
-fn two_realtime_vehicles_one_cut_for_30_s_and_the_topsides_copy_has_no_gap() {
+fn vehicles_cut_for_30_s_carry_on_or_hold_and_the_topsides_copy_has_no_gap() {
     let port = free_port();
     let top = tmp_dir("topside-cut");
-    let mut topside = spawned(
+    let topside = spawned(
         netinspect()
             .args([
                 "--json",
@@ -281,21 +320,29 @@ fn two_realtime_vehicles_one_cut_for_30_s_and_the_topsides_copy_has_no_gap() {
     let url = live_url(top.path());
     let tether = Tether::to(port);
 
-    // 70 s of T1 and pen50 (two pens) in real time; "cut"'s tether is cut from 15 s to
-    // 45 s, "v2"'s is not.
-    let vehicles = [("T1", "cut", tether.port), ("pen50", "v2", port)];
+    // 70 s of T1, T4 and pen50 (two pens) in real time; the tethers of
+    // "cut" (which carries on, the default) and "held" (`tether.on_loss =
+    // "hold"`) are cut from 15 s to 45 s, "v2"'s is not.
+    let vehicles = [
+        ("T1", "cut", tether.port, "carry_on"),
+        ("T4", "held", tether.port, "hold"),
+        ("pen50", "v2", port, "carry_on"),
+    ];
     let t0 = Instant::now();
     let runs: Vec<_> = vehicles
         .iter()
-        .map(|(scenario, name, p)| {
+        .map(|(scenario, name, p, on_loss)| {
             let (run, out) = run_and_dir(&format!("tether-rt-{name}"));
             let ep = format!("tcp/127.0.0.1:{p}");
+            let on_loss = format!("tether.on_loss=\"{on_loss}\"");
             let args = [
                 "--quiet",
                 "--json",
                 "--realtime",
                 "--set",
                 "mission.max_duration_s=70",
+                "--set",
+                &on_loss,
                 "--tether",
                 &ep,
                 "--tether-name",
@@ -319,7 +366,7 @@ fn two_realtime_vehicles_one_cut_for_30_s_and_the_topsides_copy_has_no_gap() {
         });
     match &shot {
         Some(s) => {
-            assert!(s["vehicles"].as_u64().unwrap_or(0) >= 2, "farm page: {s}");
+            assert!(s["vehicles"].as_u64().unwrap_or(0) >= 3, "farm page: {s}");
             if let Some(d) = std::env::var_os("NETINSPECT_FARM_PNG") {
                 std::fs::copy(&png, d).unwrap();
             }
@@ -333,34 +380,19 @@ fn two_realtime_vehicles_one_cut_for_30_s_and_the_topsides_copy_has_no_gap() {
     tether.set_cut(true);
     at(45);
     tether.set_cut(false);
-    let mut done = Vec::new();
-    for (child, out, name) in runs {
-        let o = child.wait_with_output().unwrap();
-        assert!(o.status.success(), "{name}: {}", text(&o));
-        done.push((metrics_of(&o), out, name));
-    }
-    sigterm(&topside);
-    let t1 = Instant::now();
-    while topside.try_wait().unwrap().is_none() {
-        assert!(
-            t1.elapsed() < Duration::from_secs(30),
-            "topside did not stop"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let o = topside.wait_with_output().unwrap();
-    assert!(o.status.success(), "topside: {}", text(&o));
-    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let done = finished(runs);
+    let wall_s = t0.elapsed().as_secs_f64();
+    let report = stop_topside(topside);
+    // On the wire: the two cut vehicles' tether (the relay), replays
+    // included, within their two budgets.
+    let wire_bytes_per_s = tether.bytes.load(std::sync::atomic::Ordering::SeqCst) as f64 / wall_s;
+    println!(
+        "{}",
+        serde_json::json!({"relay_bytes_per_s_two_vehicles": wire_bytes_per_s})
+    );
+    assert!(wire_bytes_per_s <= 2.0 * 250e3, "{wire_bytes_per_s} B/s");
     for (metrics, out, name) in &done {
-        let up: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("tether.json")).unwrap())
-                .unwrap();
-        let v = report["vehicles"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|v| v["vehicle"] == *name)
-            .unwrap_or_else(|| panic!("{name} not in the topside's report: {report}"));
+        let (up, v) = uplink_and_topside(out, name, &report);
         let loops: serde_json::Value = metrics
             .loops
             .iter()
@@ -374,31 +406,14 @@ fn two_realtime_vehicles_one_cut_for_30_s_and_the_topsides_copy_has_no_gap() {
         let sent = up["sent"].as_u64().unwrap();
         // The vehicle carried on: the link's loss cost the loops nothing
         // (a machine shared with other tests: 1 % as in the live test).
-        for (loop_name, l) in &metrics.loops {
-            assert!(
-                l.misses as f64 <= (0.01 * l.activations.max(1) as f64).max(1.0),
-                "{name} {loop_name}: {} misses of {} activations",
-                l.misses,
-                l.activations
-            );
-        }
+        crate::live::loops_kept_their_deadlines(metrics, name);
         // Every message sent is in the topside's recording, once.
         assert_eq!(v["lost"], 0, "{name}: {v}");
         assert_eq!(v["recorded"].as_u64(), Some(sent), "{name}: {v} / {up}");
         assert_eq!(up["acked"].as_u64(), Some(sent), "{name}: {up}");
         assert_eq!(up["dropped_budget"], 0, "{name}: {up}");
-        let theirs = messages(&top.join(v["recordings"][0].as_str().unwrap()));
-        let ours = messages(&out.join("recording.mcap"));
-        let n: usize = theirs.values().map(Vec::len).sum();
-        assert_eq!(n as u64, sent, "{name}");
-        for ((topic, log), payloads) in &theirs {
-            let mine = &ours[&(topic.clone(), *log)];
-            if topic != "/sonar/frame" {
-                for p in payloads {
-                    assert!(mine.contains(p), "{name}: {topic}@{log} differs");
-                }
-            }
-        }
+        let rec = top.join(v["recordings"][0].as_str().unwrap());
+        same_messages(&rec, &out.join("recording.mcap"), sent, name);
         // The budget held on the wire, replays included (averaged over
         // the run; the bucket allows one second's burst).
         let bps = up["bytes_per_s"].as_f64().unwrap();
@@ -406,7 +421,29 @@ fn two_realtime_vehicles_one_cut_for_30_s_and_the_topsides_copy_has_no_gap() {
             bps <= up["budget_bytes_per_s"].as_f64().unwrap(),
             "{name}: {up}"
         );
-        if *name == "cut" {
+        let operator: Vec<&str> = metrics
+            .events
+            .iter()
+            .filter(|e| e.code == "operator")
+            .map(|e| e.text.as_str())
+            .collect();
+        if *name == "held" {
+            // Paused once the loss was noticed, resumed when it was over.
+            assert_eq!(up["loss_holds"], 1, "{up}");
+            assert_eq!(up["loss_resumes"], 1, "{up}");
+            assert!(
+                operator.iter().any(|t| t.starts_with("accepted: pause")),
+                "{operator:?}"
+            );
+            assert!(
+                operator.iter().any(|t| t.starts_with("accepted: resume")),
+                "{operator:?}"
+            );
+        } else {
+            assert_eq!(up["loss_holds"], 0, "{up}");
+            assert!(operator.is_empty(), "{operator:?}");
+        }
+        if *name != "v2" {
             // The topside saw the vehicle go and come back, asked for the
             // gap and got it.
             assert!(v["detached"].as_u64().unwrap() >= 1, "{v}");
@@ -521,9 +558,115 @@ fn the_topside_commands_a_vehicle_and_guidance_refuses_what_is_unsafe() {
         answers.iter().any(|t| t.starts_with("accepted: abort")),
         "{answers:?}"
     );
-    sigterm(&topside);
-    let o = topside.wait_with_output().unwrap();
-    assert!(o.status.success(), "topside: {}", text(&o));
-    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let report = stop_topside(topside);
     assert_eq!(report["commands"].as_array().unwrap().len(), 9, "{report}");
+}
+
+#[test]
+fn only_a_topside_with_the_credentials_gets_anything_from_the_vehicle() {
+    // The vehicle listens with a dictionary of one user (deploy/tether/
+    // vehicle.json5's scheme); three topsides connect to it: with the
+    // credentials, with a wrong password, with none.
+    let dir = tmp_dir("tether-auth-top");
+    let port = free_port();
+    std::fs::write(dir.join("users.txt"), "topside:s3cret\n").unwrap();
+    let vehicle_cfg = dir.join("vehicle.json5");
+    std::fs::write(
+        &vehicle_cfg,
+        format!(
+            r#"{{ mode: "peer", listen: {{ endpoints: ["tcp/127.0.0.1:{port}"] }},
+                 scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
+                 transport: {{ auth: {{ usrpwd: {{ dictionary_file: "{}" }} }} }} }}"#,
+            dir.join("users.txt").display()
+        ),
+    )
+    .unwrap();
+    let cred = |name: &str, pwd: &str| {
+        let p = dir.join(format!("{name}.json5"));
+        std::fs::write(
+            &p,
+            format!(
+                r#"{{ mode: "peer", listen: {{ endpoints: [] }},
+                     scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
+                     transport: {{ auth: {{ usrpwd: {{ user: "topside", password: "{pwd}" }} }} }} }}"#
+            ),
+        )
+        .unwrap();
+        p
+    };
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let topside = |name: &str, cfg: Option<PathBuf>| {
+        let out = dir.join(name);
+        let mut c = netinspect();
+        c.args([
+            "--json",
+            "topside",
+            "--connect",
+            &ep,
+            "--live",
+            "127.0.0.1:0",
+            "--out",
+        ])
+        .arg(&out);
+        if let Some(cfg) = cfg {
+            c.arg("--zenoh-config").arg(cfg);
+        }
+        (spawned(&mut c, Stdio::null()), out)
+    };
+    let (good, good_out) = topside("good", Some(cred("good", "s3cret")));
+    let (wrong, wrong_out) = topside("wrong", Some(cred("wrong", "guess")));
+    let (none, none_out) = topside("none", None);
+    let (good_url, wrong_url, none_url) = (
+        live_url(&good_out),
+        live_url(&wrong_out),
+        live_url(&none_out),
+    );
+
+    let (run, out) = run_and_dir("tether-auth");
+    let args = [
+        "--quiet",
+        "--json",
+        "--realtime",
+        "--set",
+        "mission.max_duration_s=20",
+        "--set",
+        &format!("tether.listen=[\"{ep}\"]"),
+        "--set",
+        &format!(
+            "tether.zenoh_config={:?}",
+            vehicle_cfg.display().to_string()
+        ),
+        "--tether-name",
+        "guarded",
+    ];
+    let child = spawned(&mut mission("T1", &args, &run, &out), Stdio::piped());
+    std::thread::sleep(Duration::from_secs(8));
+    // Only the topside with the credentials can command the vehicle.
+    let a = command(&good_url, "vehicle=guarded&kind=pause");
+    assert_eq!(a["accepted"], true, "{a}");
+    for url in [&wrong_url, &none_url] {
+        let a = command(url, "vehicle=guarded&kind=abort");
+        assert_eq!(a["accepted"], false, "{a}");
+        assert!(
+            a["text"].as_str().unwrap().contains("not on the tether"),
+            "{a}"
+        );
+    }
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let up: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("tether.json")).unwrap()).unwrap();
+    let reports: Vec<serde_json::Value> =
+        [good, wrong, none].into_iter().map(stop_topside).collect();
+    // The topside with the credentials holds everything; the others nothing.
+    let v = &reports[0]["vehicles"][0];
+    assert_eq!(v["recorded"], up["sent"], "{v} / {up}");
+    assert_eq!(v["lost"], 0, "{v}");
+    for r in &reports[1..] {
+        assert_eq!(r["vehicles"].as_array().unwrap().len(), 0, "{r}");
+    }
+    // The refusals are in the vehicle's log.
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(log.contains("Invalid password"), "{log}");
+    assert!(log.contains("Expected extension"), "{log}");
 }

@@ -52,12 +52,13 @@ pub use time::{mono_ns, ns, Activation, Mode};
 
 /// Installs the tracing subscriber writing to stderr (stdout is kept for
 /// `--json` output). `RUST_LOG` overrides the level. Zenoh's own log (the
-/// tether, issue 34) is kept to warnings: at info it lists every address and
-/// session it opens.
+/// tether, issue 34) is kept to warnings (at info it lists every address
+/// and session it opens), but for the handshakes it refuses (a peer without
+/// the credentials: `Invalid password`, `Expected extension`).
 pub fn init_logging(process: &str) {
     use tracing_subscriber::EnvFilter;
     let filter = EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| EnvFilter::new("info,zenoh=warn,zenoh_transport=warn,zenoh_link_commons=warn,zenoh_link_tcp=warn,zenoh_link_tls=warn,zenoh_runtime=warn"));
+        .unwrap_or_else(|_| EnvFilter::new("info,zenoh=warn,zenoh_transport=warn,zenoh_link_commons=warn,zenoh_link_tcp=warn,zenoh_link_tls=warn,zenoh_runtime=warn,zenoh_transport::unicast::establishment::accept=debug"));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)

@@ -201,6 +201,8 @@ struct Stream {
 struct Vehicle {
     name: String,
     streams_done: Vec<String>,
+    /// The ids of the streams finished (a newer one began).
+    done_streams: BTreeSet<u32>,
     cur: Option<Stream>,
     schemas: BTreeMap<String, (String, Vec<u8>)>,
     schema_asked: Option<Instant>,
@@ -530,6 +532,11 @@ impl Topside {
                 let v = self.vehicle(&vehicle);
                 // A new stream (the vehicle's uplink started again): the
                 // current recording is finished, the new one begins.
+                if v.done_streams.contains(&header.stream) {
+                    // A late reply of a stream already finished.
+                    v.report.duplicates += 1;
+                    return Ok(());
+                }
                 if v.cur.as_ref().is_none_or(|s| s.id != header.stream) {
                     v.close_stream()?;
                     v.cur = Some(Stream::create(&out, &vehicle, header.stream)?);
@@ -736,7 +743,14 @@ impl Stream {
             path: dir.display().to_string(),
             source: e,
         })?;
-        let path = dir.join(format!("{id:08x}.mcap"));
+        // A topside started again over the same folder keeps what the
+        // previous one wrote: the next free name.
+        let mut path = dir.join(format!("{id:08x}.mcap"));
+        let mut n = 1;
+        while path.exists() {
+            path = dir.join(format!("{id:08x}-{n}.mcap"));
+            n += 1;
+        }
         let f = File::create(&path).map_err(|e| TetherError::Io {
             path: path.display().to_string(),
             source: e,
@@ -783,6 +797,7 @@ impl Vehicle {
         Self {
             name: name.to_string(),
             streams_done: Vec::new(),
+            done_streams: BTreeSet::new(),
             cur: None,
             schemas: BTreeMap::new(),
             schema_asked: None,
@@ -800,6 +815,7 @@ impl Vehicle {
 
     fn close_stream(&mut self) -> Result<(), TetherError> {
         if let Some(mut s) = self.cur.take() {
+            self.done_streams.insert(s.id);
             s.writer.finish().map_err(|e| TetherError::Mcap {
                 path: s.path.display().to_string(),
                 message: e.to_string(),

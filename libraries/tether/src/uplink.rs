@@ -59,6 +59,34 @@ pub struct UplinkOptions {
     pub commands: Option<Sender<wire::Command>>,
     /// The topic of the events that carry guidance's answers.
     pub events_topic: String,
+    /// `Some(d)`: when no topside has been attached for `d` (after one
+    /// was), the uplink pauses the inspection itself (a `pause` from
+    /// "tether lost") and resumes it when a topside is back (guidance
+    /// refuses that resume without a valid track; the operator then
+    /// resumes). `None`: the vehicle carries on.
+    pub hold_on_loss_after: Option<Duration>,
+}
+
+/// The uplink's own commands (the hold on a lost tether) are numbered from
+/// here (a topside's from 1; both below 2^53, as the answer's f64 carries them).
+const INTERNAL_COMMAND_IDS: u64 = 1 << 50;
+
+/// How often the uplink looks whether a topside is attached.
+const LINK_CHECK: Duration = Duration::from_millis(500);
+
+/// The tether's state as the hold on a lost tether sees it.
+struct LinkWatch {
+    attached: bool,
+    /// A topside was attached at least once.
+    ever: bool,
+    /// Since when `attached` is what it is.
+    since: Instant,
+    checked: Instant,
+    /// The uplink's pause waiting for guidance's answer.
+    pause_id: Option<u64>,
+    /// Guidance took the uplink's pause: resume when a topside is back.
+    paused: bool,
+    next_id: u64,
 }
 
 /// How long a command waits for guidance's answer.
@@ -116,6 +144,11 @@ pub struct UplinkReport {
     /// The highest acknowledgement (the next sequence number a topside
     /// waits for); `sent` when the topside has everything.
     pub acked: u64,
+    /// Times the uplink paused the inspection because no topside was
+    /// attached (`tether.on_loss = "hold"`), and resumed it on return.
+    pub loss_holds: u64,
+    /// Resumes sent when a topside came back.
+    pub loss_resumes: u64,
     /// Seconds from the start to the end of the flush.
     pub wall_s: f64,
     /// Wire bytes per second over `wall_s` (sent and replayed).
@@ -227,6 +260,8 @@ struct State {
     replays: VecDeque<Replay>,
     /// Commands handed on, waiting for guidance's answer: id, query, deadline.
     commands: Vec<(u64, zenoh::query::Query, Instant)>,
+    /// Whether a topside is attached, as last looked at.
+    link: LinkWatch,
     budget: Budget,
     report: UplinkReport,
     started: Instant,
@@ -301,6 +336,15 @@ impl State {
             kept_bytes: 0,
             replays: VecDeque::new(),
             commands: Vec::new(),
+            link: LinkWatch {
+                attached: false,
+                ever: false,
+                since: now,
+                checked: now,
+                pause_id: None,
+                paused: false,
+                next_id: INTERNAL_COMMAND_IDS,
+            },
             started: now,
             stream: ((unix_ns() / 1000) as u32) ^ std::process::id().rotate_left(16),
         })
@@ -341,6 +385,62 @@ impl State {
         self.publishers
             .values()
             .any(|p| p.matching_status().wait().is_ok_and(|m| m.matching()))
+    }
+
+    /// The hold on a lost tether (`hold_on_loss_after`): a pause once no
+    /// topside has been attached for that long, a resume when one is back.
+    fn watch_link(&mut self, now: Instant) {
+        let Some(after) = self.opts.hold_on_loss_after else {
+            return;
+        };
+        if now.duration_since(self.link.checked) < LINK_CHECK {
+            return;
+        }
+        self.link.checked = now;
+        let attached = self.topside_attached();
+        if attached != self.link.attached {
+            self.link.attached = attached;
+            self.link.since = now;
+            self.link.ever |= attached;
+        }
+        let internal = |kind: &str, from: &str, link: &mut LinkWatch| {
+            let id = link.next_id;
+            link.next_id += 1;
+            let c = wire::Command {
+                id,
+                kind: kind.into(),
+                depths_m: Vec::new(),
+                from: from.into(),
+            };
+            let sent = self
+                .opts
+                .commands
+                .as_ref()
+                .is_some_and(|tx| tx.try_send(c).is_ok());
+            sent.then_some(id)
+        };
+        let lost_for = now.duration_since(self.link.since);
+        if self.link.ever
+            && !attached
+            && lost_for >= after
+            && !self.link.paused
+            && self.link.pause_id.is_none()
+        {
+            tracing::warn!(
+                "tether: no topside for {:.0} s: pausing the inspection",
+                lost_for.as_secs_f64()
+            );
+            self.link.pause_id = internal("pause", "tether lost", &mut self.link);
+            if self.link.pause_id.is_some() {
+                self.report.loss_holds += 1;
+            }
+        } else if attached && self.link.paused {
+            tracing::info!("tether: a topside is back: resuming the inspection");
+            if internal("resume", "tether back", &mut self.link).is_some() {
+                self.link.paused = false;
+                self.report.loss_resumes += 1;
+            }
+        }
     }
 
     /// Answers a command's query.
@@ -395,6 +495,11 @@ impl State {
         let (Some(id), Some(text)) = (v["value"].as_f64(), v["text"].as_str()) else {
             return;
         };
+        if self.link.pause_id == Some(id as u64) {
+            self.link.pause_id = None;
+            self.link.paused = text.starts_with("accepted");
+            tracing::info!("tether: the hold on a lost tether: {text}");
+        }
         if let Some(i) = self.commands.iter().position(|c| c.0 == id as u64) {
             let (id, q, _) = self.commands.swap_remove(i);
             self.answer(&q, id, text.starts_with("accepted"), text.to_string());
@@ -402,7 +507,9 @@ impl State {
     }
 
     fn send(&mut self, o: Offer) -> Result<(), TetherError> {
-        if o.topic == self.opts.events_topic && !self.commands.is_empty() {
+        if o.topic == self.opts.events_topic
+            && (!self.commands.is_empty() || self.link.pause_id.is_some())
+        {
             self.command_answered(&o.data);
         }
         if let Some(s) = o.schema {
@@ -507,6 +614,7 @@ impl State {
             }
         }
         let now = Instant::now();
+        self.watch_link(now);
         while let Some(i) = self.commands.iter().position(|c| c.2 <= now) {
             let (id, q, _) = self.commands.swap_remove(i);
             self.answer(&q, id, false, "no answer from guidance in 10 s".into());

@@ -45,6 +45,8 @@ impl UplinkTap {
             frame_topic: topic::SONAR_FRAME.into(),
             commands: Some(commands),
             events_topic: topic::EVENTS.into(),
+            hold_on_loss_after: (cfg.on_loss == "hold")
+                .then(|| Duration::from_secs_f64(cfg.hold_after_s)),
         })
         .with_context(|| format!("starting the tether's uplink as vehicle `{vehicle}`"))?;
         Ok(Self {
