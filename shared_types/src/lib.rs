@@ -919,7 +919,7 @@ pub mod operator_command {
     pub const PAUSE: u32 = 1;
     /// Leave an operator's pause; refused without a valid track.
     pub const RESUME: u32 = 2;
-    /// End the inspection by `tether.abort_action` (for good).
+    /// End the inspection for good, by `guidance.operator_abort`.
     pub const ABORT: u32 = 3;
     /// Replace the depth plan from the current lap on.
     pub const SET_DEPTHS: u32 = 4;

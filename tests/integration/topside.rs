@@ -462,7 +462,7 @@ fn command(url: &str, query: &str) -> serde_json::Value {
     s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
     write!(
         s,
-        "POST /command?{query} HTTP/1.1\r\nHost: {host}\r\nContent-Length: 0\r\n\r\n"
+        "POST /command?{query} HTTP/1.1\r\nHost: {host}\r\nX-Netinspect-Command: 1\r\nContent-Length: 0\r\n\r\n"
     )
     .unwrap();
     let mut r = String::new();

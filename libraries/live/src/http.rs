@@ -12,7 +12,14 @@ pub(crate) struct Head {
     pub path: String,
     /// `Upgrade: websocket` was asked for.
     pub websocket: bool,
+    /// The request carries [`COMMAND_HEADER`].
+    pub command: bool,
 }
+
+/// The header a `POST /command` must carry. A page of another origin
+/// cannot send it without a CORS preflight, which this server never grants,
+/// so a web page open in the operator's browser cannot command a vehicle.
+pub const COMMAND_HEADER: &str = "X-Netinspect-Command";
 
 /// Reads the request head without consuming it (the WebSocket handshake
 /// reads it again). None when the peer sends no complete head within 2 s.
@@ -44,15 +51,20 @@ pub(crate) fn parse_head(bytes: &[u8]) -> Option<Head> {
     let mut first = lines.next()?.split_whitespace();
     let method = first.next()?.to_string();
     let path = first.next()?.to_string();
-    let websocket = lines.any(|l| {
-        l.split_once(':').is_some_and(|(k, v)| {
-            k.trim().eq_ignore_ascii_case("upgrade") && v.trim().eq_ignore_ascii_case("websocket")
-        })
-    });
+    let (mut websocket, mut command) = (false, false);
+    for l in lines {
+        if let Some((k, v)) = l.split_once(':') {
+            let k = k.trim();
+            websocket |=
+                k.eq_ignore_ascii_case("upgrade") && v.trim().eq_ignore_ascii_case("websocket");
+            command |= k.eq_ignore_ascii_case(COMMAND_HEADER);
+        }
+    }
     Some(Head {
         method,
         path,
         websocket,
+        command,
     })
 }
 
@@ -104,6 +116,13 @@ pub(crate) fn respond(stream: TcpStream, head: &Head, shared: &Shared) {
         .split_once('?')
         .unwrap_or((head.path.as_str(), ""));
     if head.method == "POST" && path == "/command" && shared.opts.farm {
+        if !head.command {
+            return refuse(
+                s,
+                "403 Forbidden",
+                "a command needs the header X-Netinspect-Command: 1",
+            );
+        }
         return command(s, query, shared);
     }
     if head.method != "GET" {

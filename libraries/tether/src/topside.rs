@@ -79,9 +79,18 @@ enum In {
     },
     Lost {
         vehicle: String,
+        stream: u32,
         from: u64,
         to: u64,
     },
+    /// How far a vehicle's stream goes (`_head`).
+    Head {
+        vehicle: String,
+        stream: u32,
+        sent: u64,
+    },
+    /// A message that did not read.
+    Malformed,
 }
 
 /// Takes a received sample apart (`None`: not one of ours).
@@ -89,8 +98,9 @@ fn incoming(s: &zenoh::sample::Sample) -> Option<In> {
     let key = s.key_expr().as_str();
     match wire::parse_key(key)? {
         Key::Data { vehicle, topic } => {
-            let att = s.attachment()?.to_bytes();
-            let header = Header::decode(&att).ok()?;
+            let Some(Ok(header)) = s.attachment().map(|a| Header::decode(&a.to_bytes())) else {
+                return Some(In::Malformed);
+            };
             Some(In::Data {
                 vehicle: vehicle.into(),
                 topic: topic.into(),
@@ -102,8 +112,8 @@ fn incoming(s: &zenoh::sample::Sample) -> Option<In> {
         Key::Control { vehicle, name } => {
             if name == "_lost" {
                 let b = s.payload().to_bytes();
-                if b.len() != 16 {
-                    return None;
+                if b.len() != 20 {
+                    return Some(In::Malformed);
                 }
                 let u = |i: usize| {
                     let mut w = [0u8; 8];
@@ -112,8 +122,17 @@ fn incoming(s: &zenoh::sample::Sample) -> Option<In> {
                 };
                 return Some(In::Lost {
                     vehicle: vehicle.into(),
-                    from: u(0),
-                    to: u(8),
+                    stream: u32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+                    from: u(4),
+                    to: u(12),
+                });
+            }
+            if name == "_head" {
+                let (stream, sent) = wire::decode_ack(&s.payload().to_bytes())?;
+                return Some(In::Head {
+                    vehicle: vehicle.into(),
+                    stream,
+                    sent,
                 });
             }
             let topic = name.strip_prefix("_schema/")?;
@@ -175,7 +194,8 @@ pub struct TopsideReport {
     pub vehicles: Vec<VehicleReport>,
     /// Messages dropped because the queue from the network was full.
     pub dropped_queue: u64,
-    /// Messages that did not read (bad header, bad payload).
+    /// Messages that did not read (no or a bad header, a bad payload, a
+    /// bad `_lost`).
     pub malformed: u64,
     /// Wall seconds it ran.
     pub wall_s: f64,
@@ -195,6 +215,8 @@ struct Stream {
     /// The last replay asked: when it was asked or last brought a
     /// message, and its range.
     asked: Option<(Instant, u64, u64)>,
+    /// How far the vehicle says the stream goes (`_head`).
+    head: u64,
 }
 
 /// A vehicle the topside knows.
@@ -214,6 +236,10 @@ struct Vehicle {
     last_recv: u64,
     report: VehicleReport,
 }
+
+/// Messages asked for in one replay at most (about 1.2 MB: ten seconds of
+/// the default budget).
+const REPLAY_CHUNK: u64 = 1000;
 
 /// Latencies kept per vehicle for the percentiles.
 const LATENCY_KEPT: usize = 1 << 20;
@@ -293,7 +319,8 @@ impl Topside {
         let data = session
             .declare_subscriber(format!("{}/*/**", wire::ROOT))
             .callback(move |s| {
-                if let Some(i @ In::Data { .. }) = incoming(&s) {
+                if let Some(i @ (In::Data { .. } | In::Head { .. } | In::Malformed)) = incoming(&s)
+                {
                     if t.try_send(i).is_err() {
                         d.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     }
@@ -435,6 +462,7 @@ impl Topside {
             let sent = self
                 .session
                 .get(sel)
+                .congestion_control(zenoh::qos::CongestionControl::Drop)
                 .timeout(Duration::from_secs(15))
                 .callback(move |r| {
                     let Ok(s) = r.result() else {
@@ -504,10 +532,29 @@ impl Topside {
                     self.record(&vehicle, &topic, h, data)?;
                 }
             }
-            In::Lost { vehicle, from, to } => {
+            In::Malformed => self.malformed += 1,
+            In::Head {
+                vehicle,
+                stream,
+                sent,
+            } => {
                 let v = self.vehicle(&vehicle);
                 if let Some(s) = &mut v.cur {
-                    if from <= s.next && to >= s.next {
+                    if s.id == stream {
+                        s.head = s.head.max(sent);
+                    }
+                }
+                self.repair(&vehicle);
+            }
+            In::Lost {
+                vehicle,
+                stream,
+                from,
+                to,
+            } => {
+                let v = self.vehicle(&vehicle);
+                if let Some(s) = &mut v.cur {
+                    if s.id == stream && from <= s.next && to >= s.next {
                         v.report.lost += to + 1 - s.next;
                         s.next = to + 1;
                         s.settle();
@@ -656,6 +703,7 @@ impl Topside {
         let _ = self
             .session
             .get(key)
+            .congestion_control(zenoh::qos::CongestionControl::Drop)
             .consolidation(zenoh::query::ConsolidationMode::None)
             .timeout(Duration::from_secs(10))
             .callback(move |r| {
@@ -677,11 +725,18 @@ impl Topside {
         let Some(s) = &mut v.cur else {
             return;
         };
-        let Some(&first_above) = s.above.first() else {
-            s.asked = None;
-            return;
+        // The first gap: up to the first message held beyond it, or (none
+        // held) up to the end of the stream the vehicle announced.
+        let end = match s.above.first() {
+            Some(&a) => a,
+            None if s.head > s.next => s.head,
+            None => {
+                s.asked = None;
+                return;
+            }
         };
-        let (from, to) = (s.next, first_above - 1);
+        // In pieces the vehicle serves well within the query's timeout.
+        let (from, to) = (s.next, (end - 1).min(s.next + REPLAY_CHUNK - 1));
         // A request whose range reaches this gap and whose replies still
         // arrive (the last less than `replay_retry` ago) is being served:
         // it is not asked again.
@@ -698,6 +753,9 @@ impl Topside {
             .session
             .get(sel)
             .accept_replies(zenoh::query::ReplyKeyExpr::Any)
+            // The replies come with the query's QoS: never block on a
+            // stalled link.
+            .congestion_control(zenoh::qos::CongestionControl::Drop)
             // Every reply: the default consolidation keeps one per key
             // (the replies of a range share a few topics' keys).
             .consolidation(zenoh::query::ConsolidationMode::None)
@@ -723,7 +781,7 @@ impl Topside {
             if let Some(s) = &self.vehicles[&n].cur {
                 let _ = self
                     .session
-                    .put(wire::ack_key(&n), s.next.to_le_bytes().to_vec())
+                    .put(wire::ack_key(&n), wire::encode_ack(s.id, s.next).to_vec())
                     .wait();
             }
         }
@@ -774,6 +832,7 @@ impl Stream {
             next: 0,
             above: BTreeSet::new(),
             asked: None,
+            head: 0,
         })
     }
 

@@ -17,7 +17,8 @@
 //!
 //! [`Uplink::finish`] closes the queue; the thread sends what is left, then
 //! waits up to `flush_timeout` for a topside to acknowledge the last message
-//! (none attached: it does not wait) and returns its [`UplinkReport`].
+//! (none that acknowledged anything and none attached: it does not wait) and
+//! returns its [`UplinkReport`].
 
 use crate::wire::{self, Budget, Header};
 use crate::{unix_ns, zerr, Endpoints, TetherError};
@@ -86,8 +87,17 @@ struct LinkWatch {
     pause_id: Option<u64>,
     /// Guidance took the uplink's pause: resume when a topside is back.
     paused: bool,
+    /// The pause of this outage was sent.
+    held_this_outage: bool,
     next_id: u64,
 }
+
+/// Replay requests waiting at most (the oldest is dropped beyond).
+const MAX_REPLAYS: usize = 8;
+
+/// How often the uplink says how far its stream goes (`_head`), so that a
+/// topside sees a gap at the end of the stream too.
+const HEAD_PERIOD: Duration = Duration::from_millis(500);
 
 /// How long a command waits for guidance's answer.
 const COMMAND_TIMEOUT: Duration = Duration::from_secs(10);
@@ -187,16 +197,17 @@ impl Uplink {
 
     /// Hands a message to the thread; never waits (a full queue drops it,
     /// counted).
-    pub fn offer(&mut self, o: Offer) {
+    /// Whether it was queued.
+    pub fn offer(&mut self, o: Offer) -> bool {
         self.offered += 1;
-        if let Some(tx) = &self.tx {
-            match tx.try_send(o) {
-                Ok(()) => {}
-                Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
-                    self.dropped_queue += 1
-                }
-            }
+        let queued = self.tx.as_ref().is_some_and(|tx| match tx.try_send(o) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => false,
+        });
+        if !queued {
+            self.dropped_queue += 1;
         }
+        queued
     }
 
     /// Closes the queue, lets the thread flush and returns its report.
@@ -258,8 +269,13 @@ struct State {
     kept: VecDeque<Kept>,
     kept_bytes: usize,
     replays: VecDeque<Replay>,
-    /// Commands handed on, waiting for guidance's answer: id, query, deadline.
-    commands: Vec<(u64, zenoh::query::Query, Instant)>,
+    /// Commands handed on, waiting for guidance's answer: our id, the
+    /// topside's, the query, the deadline.
+    commands: Vec<(u64, u64, zenoh::query::Query, Instant)>,
+    /// The next id of a topside's command on its way to guidance.
+    next_command_id: u64,
+    /// When `_head` was last put.
+    head_at: Instant,
     /// Whether a topside is attached, as last looked at.
     link: LinkWatch,
     budget: Budget,
@@ -301,16 +317,18 @@ impl State {
             })
             .wait()
             .map_err(zerr)?;
+        let stream = ((unix_ns() / 1000) as u32) ^ std::process::id().rotate_left(16);
         let acked = Arc::new(AtomicU64::new(0));
         let a = acked.clone();
         let ack_sub = session
             .declare_subscriber(wire::ack_key(&v))
             .callback(move |s| {
-                let b = s.payload().to_bytes();
-                if b.len() == 8 {
-                    let mut w = [0u8; 8];
-                    w.copy_from_slice(&b);
-                    a.fetch_max(u64::from_le_bytes(w), Ordering::Relaxed);
+                // Only this stream's (a topside may still hold an earlier
+                // run of the same vehicle).
+                if let Some((st, next)) = wire::decode_ack(&s.payload().to_bytes()) {
+                    if st == stream {
+                        a.fetch_max(next, Ordering::Relaxed);
+                    }
                 }
             })
             .wait()
@@ -336,6 +354,8 @@ impl State {
             kept_bytes: 0,
             replays: VecDeque::new(),
             commands: Vec::new(),
+            next_command_id: 1,
+            head_at: now,
             link: LinkWatch {
                 attached: false,
                 ever: false,
@@ -343,10 +363,11 @@ impl State {
                 checked: now,
                 pause_id: None,
                 paused: false,
+                held_this_outage: false,
                 next_id: INTERNAL_COMMAND_IDS,
             },
             started: now,
-            stream: ((unix_ns() / 1000) as u32) ^ std::process::id().rotate_left(16),
+            stream,
         })
     }
 
@@ -402,6 +423,9 @@ impl State {
             self.link.attached = attached;
             self.link.since = now;
             self.link.ever |= attached;
+            if attached {
+                self.link.held_this_outage = false;
+            }
         }
         let internal = |kind: &str, from: &str, link: &mut LinkWatch| {
             let id = link.next_id;
@@ -420,12 +444,10 @@ impl State {
             sent.then_some(id)
         };
         let lost_for = now.duration_since(self.link.since);
-        if self.link.ever
-            && !attached
-            && lost_for >= after
-            && !self.link.paused
-            && self.link.pause_id.is_none()
-        {
+        if self.link.ever && !attached && lost_for >= after && !self.link.held_this_outage {
+            // Once per outage: a pause guidance refused (the operator's
+            // own pause, an abort) is not sent again.
+            self.link.held_this_outage = true;
             tracing::warn!(
                 "tether: no topside for {:.0} s: pausing the inspection",
                 lost_for.as_secs_f64()
@@ -475,12 +497,16 @@ impl State {
                 "refused: this vehicle takes no commands".into(),
             );
         };
-        let id = c.id;
-        match tx.try_send(c) {
-            Ok(()) => self
-                .commands
-                .push((id, q, Instant::now() + COMMAND_TIMEOUT)),
-            Err(_) => self.answer(&q, id, false, "refused: commands are queued up".into()),
+        // Numbered here for the hop to guidance: topsides number theirs
+        // each from 1.
+        let (theirs, ours) = (c.id, self.next_command_id);
+        match tx.try_send(wire::Command { id: ours, ..c }) {
+            Ok(()) => {
+                self.next_command_id += 1;
+                self.commands
+                    .push((ours, theirs, q, Instant::now() + COMMAND_TIMEOUT))
+            }
+            Err(_) => self.answer(&q, theirs, false, "refused: commands are queued up".into()),
         }
     }
 
@@ -501,8 +527,8 @@ impl State {
             tracing::info!("tether: the hold on a lost tether: {text}");
         }
         if let Some(i) = self.commands.iter().position(|c| c.0 == id as u64) {
-            let (id, q, _) = self.commands.swap_remove(i);
-            self.answer(&q, id, text.starts_with("accepted"), text.to_string());
+            let (_, theirs, q, _) = self.commands.remove(i);
+            self.answer(&q, theirs, text.starts_with("accepted"), text.to_string());
         }
     }
 
@@ -603,6 +629,13 @@ impl State {
                     let num = |k: &str| p.get(k).and_then(|v| v.parse::<u64>().ok());
                     if let (Some(from), Some(to)) = (num("from"), num("to")) {
                         if from <= to {
+                            // A request again for what a queued one covers
+                            // (the topside asked again): the new one
+                            // replaces it. At most MAX_REPLAYS wait.
+                            self.replays.retain(|r| !(r.next >= from && r.to <= to));
+                            if self.replays.len() >= MAX_REPLAYS {
+                                self.replays.pop_front();
+                            }
                             self.replays.push_back(Replay {
                                 query: q,
                                 next: from,
@@ -615,9 +648,21 @@ impl State {
         }
         let now = Instant::now();
         self.watch_link(now);
-        while let Some(i) = self.commands.iter().position(|c| c.2 <= now) {
-            let (id, q, _) = self.commands.swap_remove(i);
-            self.answer(&q, id, false, "no answer from guidance in 10 s".into());
+        while let Some(i) = self.commands.iter().position(|c| c.3 <= now) {
+            let (_, theirs, q, _) = self.commands.remove(i);
+            self.answer(&q, theirs, false, "no answer from guidance in 10 s".into());
+        }
+        // How far the stream goes: a gap at its end shows too.
+        if now.duration_since(self.head_at) >= HEAD_PERIOD && self.report.sent > 0 {
+            self.head_at = now;
+            let _ = self
+                .session
+                .put(
+                    wire::head_key(&self.opts.vehicle),
+                    wire::encode_ack(self.stream, self.report.sent).to_vec(),
+                )
+                .congestion_control(zenoh::qos::CongestionControl::Drop)
+                .wait();
         }
         // Replays take what the live stream leaves: only while the bucket
         // is at least half full.
@@ -625,7 +670,8 @@ impl State {
             let oldest = self.kept.front().map_or(self.report.sent, |k| k.header.seq);
             if r.next < oldest {
                 let lost_to = r.to.min(oldest.saturating_sub(1));
-                let mut b = Vec::with_capacity(16);
+                let mut b = Vec::with_capacity(20);
+                b.extend_from_slice(&self.stream.to_le_bytes());
                 b.extend_from_slice(&r.next.to_le_bytes());
                 b.extend_from_slice(&lost_to.to_le_bytes());
                 let _ = r

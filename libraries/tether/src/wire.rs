@@ -151,9 +151,37 @@ pub struct CommandAnswer {
 }
 
 /// Where a topside says how far it holds the vehicle's stream without a
-/// gap (a u64 LE: the next sequence number it waits for).
+/// gap ([`encode_ack`]: the stream and the next sequence number it waits
+/// for).
 pub fn ack_key(vehicle: &str) -> String {
     format!("{ROOT}/{vehicle}/_ack")
+}
+
+/// Where the vehicle says how far its stream goes ([`encode_ack`]: the
+/// stream and the number of messages sent), twice a second.
+pub fn head_key(vehicle: &str) -> String {
+    format!("{ROOT}/{vehicle}/_head")
+}
+
+/// A stream and a sequence number, 12 bytes LE (`_ack`, `_head`).
+pub fn encode_ack(stream: u32, seq: u64) -> [u8; 12] {
+    let mut b = [0u8; 12];
+    b[..4].copy_from_slice(&stream.to_le_bytes());
+    b[4..].copy_from_slice(&seq.to_le_bytes());
+    b
+}
+
+/// [`encode_ack`] read back; `None` for any other length.
+pub fn decode_ack(b: &[u8]) -> Option<(u32, u64)> {
+    if b.len() != 12 {
+        return None;
+    }
+    let mut w = [0u8; 8];
+    w.copy_from_slice(&b[4..]);
+    Some((
+        u32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+        u64::from_le_bytes(w),
+    ))
 }
 
 /// A key of the tether, taken apart.
@@ -485,6 +513,8 @@ mod tests {
                 name: "_ack"
             })
         );
+        assert_eq!(decode_ack(&encode_ack(7, 1 << 40)), Some((7, 1 << 40)));
+        assert_eq!(decode_ack(&[0; 8]), None);
         assert_eq!(parse_key("other/v1/x"), None);
         assert_eq!(parse_key("netinspect/v1"), None);
         assert_eq!(parse_key("netinspect/*/x"), None);

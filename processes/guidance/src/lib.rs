@@ -612,9 +612,7 @@ impl Guidance {
         if self.paused {
             return Err("already paused".into());
         }
-        if !self.in_hold() {
-            self.frozen_yaw = self.psi_d;
-        }
+        self.freeze_here();
         self.paused = true;
         self.pending
             .push(GuidanceEvent::HoldEntered(HoldReason::External(
@@ -653,9 +651,7 @@ impl Guidance {
         if self.aborted.is_some() {
             return Err("already aborted".into());
         }
-        if !self.in_hold() {
-            self.frozen_yaw = self.psi_d;
-        }
+        self.freeze_here();
         self.aborted = Some(surface);
         if self.phase != Phase::Done {
             self.pending.push(GuidanceEvent::PhaseChanged {
@@ -695,6 +691,17 @@ impl Guidance {
             "depths from lap {} on: {depths_m:?} m",
             self.laps + 1
         ))
+    }
+
+    /// The heading an operator's hold keeps: the reference now, or the
+    /// recovery's heading if one was sweeping (it ends: no turn back to
+    /// the heading from before it).
+    fn freeze_here(&mut self) {
+        if let Some(r) = self.recovery.take() {
+            self.frozen_yaw = r.yaw;
+        } else if !self.in_hold() {
+            self.frozen_yaw = self.psi_d;
+        }
     }
 
     /// True once the operator aborted.

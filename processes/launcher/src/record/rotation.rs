@@ -168,10 +168,17 @@ impl Recording {
             .finish()
             .with_context(|| format!("finishing {}", self.cur_path.display()))?;
         if let Some(u) = self.uplink.take() {
-            let r = u.finish()?;
+            // The tether's failure costs the run nothing of its own
+            // results: it is written down, and the run's files follow.
+            let text = match u.finish() {
+                Ok(r) => serde_json::to_string_pretty(&r)?,
+                Err(e) => {
+                    tracing::error!("{e}");
+                    serde_json::json!({"error": e.to_string()}).to_string()
+                }
+            };
             let p = self.dir.join("tether.json");
-            std::fs::write(&p, serde_json::to_string_pretty(&r)?)
-                .with_context(|| format!("writing {}", p.display()))?;
+            std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
         }
         Ok(())
     }

@@ -67,13 +67,15 @@ impl UplinkTap {
         if m.topic != topic::HEALTH && !self.decimator.due(m.topic, m.stamp_ns, m.log_ns, true) {
             return;
         }
+        // The schema goes with a topic's first message the uplink queued
+        // (one the full queue dropped does not count).
         let schema = if self.announced.contains(m.topic) {
             None
         } else {
-            self.announced.insert(m.topic.to_string());
             serde_json::to_vec(&schema_for(m.schema_name, m.v)).ok()
         };
-        self.uplink.offer(Offer {
+        let announces = schema.is_some();
+        let queued = self.uplink.offer(Offer {
             topic: m.topic.to_string(),
             schema_name: m.schema_name.to_string(),
             schema,
@@ -81,6 +83,9 @@ impl UplinkTap {
             stamp_ns: m.stamp_ns,
             log_ns: m.log_ns,
         });
+        if queued && announces {
+            self.announced.insert(m.topic.to_string());
+        }
     }
 
     /// Flushes the uplink (waiting at most `tether.flush_timeout_s` for the
