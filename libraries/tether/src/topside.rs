@@ -215,8 +215,11 @@ struct Stream {
     /// The last replay asked: when it was asked or last brought a
     /// message, and its range.
     asked: Option<(Instant, u64, u64)>,
-    /// How far the vehicle says the stream goes (`_head`).
+    /// How far the vehicle said the stream went, one `_head` ago (the
+    /// gap at the end of the stream is asked for up to there).
     head: u64,
+    /// The last `_head`.
+    head_now: u64,
 }
 
 /// A vehicle the topside knows.
@@ -541,7 +544,11 @@ impl Topside {
                 let v = self.vehicle(&vehicle);
                 if let Some(s) = &mut v.cur {
                     if s.id == stream {
-                        s.head = s.head.max(sent);
+                        // One announcement late: what was sent half a
+                        // second ago has had the time to arrive (a newer
+                        // one may still be on its way behind the others).
+                        s.head = s.head.max(s.head_now);
+                        s.head_now = s.head_now.max(sent);
                     }
                 }
                 self.repair(&vehicle);
@@ -833,6 +840,7 @@ impl Stream {
             above: BTreeSet::new(),
             asked: None,
             head: 0,
+            head_now: 0,
         })
     }
 
