@@ -300,10 +300,11 @@ fn live_url(dir: &Path) -> String {
     }
 }
 
-#[test]
-fn vehicles_cut_for_30_s_carry_on_or_hold_and_the_topsides_copy_has_no_gap() {
+/// A topside listening on a free loopback port with its live view on: the
+/// process, its folder, the port and the live view's URL.
+fn live_topside(name: &str) -> (std::process::Child, TmpDir, u16, String) {
     let port = free_port();
-    let top = tmp_dir("topside-cut");
+    let top = tmp_dir(name);
     let topside = spawned(
         netinspect()
             .args([
@@ -318,6 +319,12 @@ fn vehicles_cut_for_30_s_carry_on_or_hold_and_the_topsides_copy_has_no_gap() {
     );
     wait_listening(port);
     let url = live_url(top.path());
+    (topside, top, port, url)
+}
+
+#[test]
+fn vehicles_cut_for_30_s_carry_on_or_hold_and_the_topsides_copy_has_no_gap() {
+    let (topside, top, port, url) = live_topside("topside-cut");
     let tether = Tether::to(port);
 
     // 70 s of T1, T4 and pen50 (two pens) in real time; the tethers of
@@ -473,22 +480,7 @@ fn command(url: &str, query: &str) -> serde_json::Value {
 
 #[test]
 fn the_topside_commands_a_vehicle_and_guidance_refuses_what_is_unsafe() {
-    let port = free_port();
-    let top = tmp_dir("topside-cmd");
-    let topside = spawned(
-        netinspect()
-            .args([
-                "--json",
-                "topside",
-                "--listen",
-                &format!("tcp/127.0.0.1:{port}"),
-            ])
-            .args(["--live", "127.0.0.1:0", "--out"])
-            .arg(top.path()),
-        Stdio::piped(),
-    );
-    wait_listening(port);
-    let url = live_url(top.path());
+    let (topside, _top, port, url) = live_topside("topside-cmd");
     // T1 in real time; the frames are blank for the first 12 s (no valid
     // track then).
     let (run, out) = run_and_dir("tether-cmd");
