@@ -79,14 +79,16 @@ pub(crate) fn serve(stream: TcpStream, peer: SocketAddr, shared: &Arc<Shared>) {
         ctrl_rx,
         alive: true.into(),
     });
-    // The greeting goes before the slot is visible, so that an advertise of
-    // a new channel cannot arrive before the serverInfo.
+    // The slot is visible before the channels are listed, so a channel made
+    // in between is in the list or in the slot's protocol queue (perhaps in
+    // both: a repeated advertise is harmless), never in neither. The queue
+    // is written only after the greeting, so nothing comes before serverInfo.
+    lock(&shared.clients).push(Arc::clone(&slot));
     let hello = [shared.server_info(), shared.advertise_all()];
     let mut ok = hello
         .into_iter()
         .all(|t| ws.write(Message::text(t)).is_ok())
         && ws.flush().is_ok();
-    lock(&shared.clients).push(Arc::clone(&slot));
     tracing::info!("live view: client {peer} connected");
     while ok && !shared.stop.load(Ordering::Relaxed) && slot.alive.load(Ordering::Relaxed) {
         ok = session_step(&mut ws, &slot, shared);
