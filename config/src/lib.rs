@@ -1151,10 +1151,27 @@ pub struct GuidanceConfig {
     /// (stop where it is, for good) or `surface` (stop and rise to 0 m).
     #[serde(default = "default_operator_abort")]
     pub operator_abort: String,
+    /// What guidance does after the last lap of the plan (issue 34): `stay`
+    /// (phase done where the last lap ended, the thesis's end) or `return`
+    /// (a return to start, as the operator's `return` command, then done).
+    #[serde(default = "default_on_plan_done")]
+    pub on_plan_done: String,
+    /// A return to start ends its arc around the cage when the vehicle's
+    /// bearing from the centre is within this of the start's, deg.
+    #[serde(default = "default_return_bearing_tol_deg")]
+    pub return_bearing_tol_deg: f64,
 }
 
 fn default_operator_abort() -> String {
     "hold".into()
+}
+
+fn default_on_plan_done() -> String {
+    "stay".into()
+}
+
+fn default_return_bearing_tol_deg() -> f64 {
+    1.0
 }
 
 /// One PID loop with output saturation.

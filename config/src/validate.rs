@@ -649,9 +649,13 @@ fn guidance(k: &mut Checker, g: &GuidanceConfig) {
             "hold or surface",
         );
     }
+    if !matches!(g.on_plan_done.as_str(), "stay" | "return") {
+        k.bad("guidance.on_plan_done", &g.on_plan_done, "stay or return");
+    }
     checks!(k, "guidance.", g;
         desired_distance_m: f(1.0, 12.0),
         nominal_sway_mps: f(-1.0, 1.0),
+        return_bearing_tol_deg: f(0.1, 30.0),
     );
     if k.first.is_none() && g.depths_m.is_empty() {
         k.first = Some(ConfigError::OutOfRange {

@@ -329,6 +329,9 @@ pub enum Phase {
     Done = 6,
     /// Open-loop step scenario (Section 6.2.1).
     Steps = 7,
+    /// Going back to where the cage was first acquired (issue 34): the
+    /// operator's `return`, or `guidance.on_plan_done = "return"`.
+    Return = 8,
 }
 
 impl Phase {
@@ -343,6 +346,7 @@ impl Phase {
             5 => Some(Phase::Hold),
             6 => Some(Phase::Done),
             7 => Some(Phase::Steps),
+            8 => Some(Phase::Return),
             _ => None,
         }
     }
@@ -357,6 +361,7 @@ impl Phase {
             Phase::Hold => "hold",
             Phase::Done => "done",
             Phase::Steps => "steps",
+            Phase::Return => "return",
         }
     }
 }
@@ -923,6 +928,9 @@ pub mod operator_command {
     pub const ABORT: u32 = 3;
     /// Replace the depth plan from the current lap on.
     pub const SET_DEPTHS: u32 = 4;
+    /// Go back to where the cage was first acquired, then hold there
+    /// (phase done); refused without a valid track.
+    pub const RETURN: u32 = 5;
     /// Text of a kind.
     pub const fn name(kind: u32) -> &'static str {
         match kind {
@@ -930,12 +938,13 @@ pub mod operator_command {
             RESUME => "resume",
             ABORT => "abort",
             SET_DEPTHS => "set_depths",
+            RETURN => "return",
             _ => "unknown",
         }
     }
     /// The kind of a name.
     pub fn parse(name: &str) -> Option<u32> {
-        [PAUSE, RESUME, ABORT, SET_DEPTHS]
+        [PAUSE, RESUME, ABORT, SET_DEPTHS, RETURN]
             .into_iter()
             .find(|k| self::name(*k) == name)
     }
@@ -975,6 +984,10 @@ pub mod event_code {
     /// Guidance's answer to an [`crate::OperatorCommand`] (issue 34);
     /// `value` = the command's id, `text` = `accepted: …` or `refused: …`.
     pub const OPERATOR: u32 = 11;
+    /// A return to start took a leg (issue 34); `value` = the leg (0 arc
+    /// around the cage, 1 out to the start's distance, 2 to the start's
+    /// depth, 3 arrived).
+    pub const RETURN: u32 = 12;
     /// Text of a code.
     pub const fn name(code: u32) -> &'static str {
         match code {
@@ -990,6 +1003,7 @@ pub mod event_code {
             RECOVERY => "recovery",
             VEHICLE => "vehicle",
             OPERATOR => "operator",
+            RETURN => "return",
             _ => "unknown",
         }
     }
@@ -1162,7 +1176,7 @@ mod tests {
             assert_eq!(ProcessId::from_name(p.name()), Some(p));
             assert_eq!(ProcessId::from_u32(p as u32), Some(p));
         }
-        for v in 0..8 {
+        for v in 0..9 {
             let p = Phase::from_u32(v).map(|p| p as u32);
             assert_eq!(p, Some(v));
         }

@@ -556,6 +556,20 @@ enum BenchCmd {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// The loops' period jitter (p99) in realtime missions without and with
+    /// the tether to a topside (in this process, loopback), in alternated
+    /// pairs
+    Tether {
+        /// Seconds of each mission (real time).
+        #[arg(long, default_value_t = 60.0)]
+        duration_s: f64,
+        /// Scenario.
+        #[arg(long, default_value = "T1")]
+        scenario: String,
+        /// Pairs of missions (without, with).
+        #[arg(long, default_value_t = 2)]
+        pairs: usize,
+    },
     /// Speed-up over real time of lockstep missions with all processes, and
     /// each process's CPU time per sonar ping
     Sim {

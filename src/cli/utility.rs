@@ -96,6 +96,14 @@ pub(super) fn bench(j: bool, a: BenchArgs) -> Result<()> {
             let v = tools::bench::render(n, &set)?;
             print(j, &v, bench_summary);
         }
+        BenchCmd::Tether {
+            duration_s,
+            scenario,
+            pairs,
+        } => {
+            let v = tools::bench::tether(&scenario, duration_s, pairs)?;
+            print(j, &v, bench_summary);
+        }
         BenchCmd::Sim {
             duration_s,
             scenario,

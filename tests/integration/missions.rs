@@ -269,3 +269,78 @@ fn the_remembered_posts_follow_the_lattice_the_sonar_sees_not_the_map() {
     assert!(c > 1.45, "within {c} m of a post");
     assert!(v.laps_completed >= 1, "{v:?}");
 }
+
+// Issue 34: `guidance.on_plan_done = "return"`. After T1's lap the stack
+// goes back to where it acquired the cage (by the sonar and the compass:
+// its bearing from the centre and its distance to the net), around the cage
+// the short way at the inspection distance and out along the line from the
+// centre, and ends there. The inspection is scored up to the return: its
+// figures are the plain T1's.
+#[test]
+fn t1_may_end_where_it_started() {
+    let out = tmp_dir("mission-T1-return");
+    let o = netinspect()
+        .args(["mission", "T1", "--json", "--run", &run_name("t1-return")])
+        .args(["--set", "guidance.on_plan_done=return"])
+        .args(["--set", "mission.max_duration_s=700"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let back = metrics_of(&o);
+    let legs: Vec<&str> = back
+        .events
+        .iter()
+        .filter(|e| e.code == "return")
+        .map(|e| e.text.as_str())
+        .collect();
+    assert_eq!(
+        legs,
+        [
+            "guidance: return: around the cage to the start's bearing",
+            "guidance: return: out to the start's distance",
+            "guidance: return: to the start's depth",
+            "guidance: return: at the start"
+        ]
+    );
+    let truth = crate::csv_rows(&out.join("ground_truth.csv"));
+    let xy = |r: &std::collections::BTreeMap<String, String>| {
+        let f = |k: &str| r[k].parse::<f64>().unwrap();
+        (f("x_m"), f("y_m"), f("z_m"))
+    };
+    let (x0, y0, z0) = xy(&truth[0]);
+    let (x1, y1, z1) = xy(truth.last().unwrap());
+    let miss_m = (x1 - x0).hypot(y1 - y0);
+    eprintln!(
+        "T1 return: ended {miss_m:.2} m from the start, {:.2} m deep (started at {z0:.2}), \
+         {:.1} s, closest to the net {:.2} m, to a post {:.2} m",
+        z1,
+        back.sim_time_s,
+        back.min_d_actual_m.unwrap(),
+        back.min_post_clearance_m.unwrap()
+    );
+    assert!(miss_m < 0.5, "ended {miss_m} m from the start");
+    assert!((z1 - z0).abs() < 0.2, "at {z1} m, started at {z0} m");
+    assert!(back.min_post_clearance_m.unwrap() > 1.0, "{back:?}");
+    let plain = run_args("T1", &[], "T1", "-beside-return");
+    for (what, a, b) in [
+        (
+            "d_actual_steady_state_m",
+            back.d_actual_steady_state_m.unwrap(),
+            plain.d_actual_steady_state_m.unwrap(),
+        ),
+        ("d_rmse_m", back.d_rmse_m.unwrap(), plain.d_rmse_m.unwrap()),
+        (
+            "yaw_to_normal_rmse_deg",
+            back.yaw_to_normal_rmse_deg.unwrap(),
+            plain.yaw_to_normal_rmse_deg.unwrap(),
+        ),
+    ] {
+        assert!(
+            (a - b).abs() <= 0.02 * b.abs() + 1e-9,
+            "{what}: {a} with the return, {b} without"
+        );
+    }
+    assert_eq!(back.laps_completed, plain.laps_completed);
+}

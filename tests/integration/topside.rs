@@ -517,6 +517,12 @@ fn the_topside_commands_a_vehicle_and_guidance_refuses_what_is_unsafe() {
     let deep = command(&url, "vehicle=op&kind=set_depths&depths=2.5,500");
     assert_eq!(deep["accepted"], false, "{deep}");
     assert!(deep["text"].as_str().unwrap().contains("500"), "{deep}");
+    let home = command(&url, "vehicle=op&kind=return");
+    assert_eq!(home["accepted"], false, "{home}");
+    assert!(
+        home["text"].as_str().unwrap().contains("never acquired"),
+        "{home}"
+    );
     let bad = command(&url, "vehicle=op&kind=dive");
     assert_eq!(bad["accepted"], false, "{bad}");
     let nobody = command(&url, "vehicle=ghost&kind=pause");
@@ -528,6 +534,19 @@ fn the_topside_commands_a_vehicle_and_guidance_refuses_what_is_unsafe() {
     assert_eq!(resume["accepted"], true, "{resume}");
     let depths = command(&url, "vehicle=op&kind=set_depths&depths=2.5,3.0");
     assert_eq!(depths["accepted"], true, "{depths}");
+    // Some metres into the approach: the way back out to where the cage
+    // was acquired takes several seconds, an abort is taken during it.
+    at(30);
+    let home = command(&url, "vehicle=op&kind=return");
+    assert_eq!(home["accepted"], true, "{home}");
+    let twice = command(&url, "vehicle=op&kind=return");
+    assert!(
+        twice["text"]
+            .as_str()
+            .unwrap()
+            .contains("already returning"),
+        "{twice}"
+    );
     let abort = command(&url, "vehicle=op&kind=abort");
     assert_eq!(abort["accepted"], true, "{abort}");
     let again = command(&url, "vehicle=op&kind=resume");
@@ -545,45 +564,45 @@ fn the_topside_commands_a_vehicle_and_guidance_refuses_what_is_unsafe() {
         .collect();
     // Guidance answered each command that reached it (the last resume may
     // find the stack already ending).
-    assert!(answers.len() >= 6, "{answers:?}");
+    assert!(answers.len() >= 9, "{answers:?}");
+    assert!(
+        answers.iter().any(|t| t.starts_with("accepted: return")),
+        "{answers:?}"
+    );
     assert!(
         answers.iter().any(|t| t.starts_with("accepted: abort")),
         "{answers:?}"
     );
     let report = stop_topside(topside);
-    assert_eq!(report["commands"].as_array().unwrap().len(), 9, "{report}");
+    assert_eq!(report["commands"].as_array().unwrap().len(), 12, "{report}");
 }
 
 #[test]
 fn only_a_topside_with_the_credentials_gets_anything_from_the_vehicle() {
-    // The vehicle listens with a dictionary of one user (deploy/tether/
-    // vehicle.json5's scheme); three topsides connect to it: with the
-    // credentials, with a wrong password, with none.
+    // The vehicle runs deploy/tether/vehicle.json5 as shipped (its address
+    // and dictionary file put here): a dictionary of two users, `topside`
+    // who commands and `viewer` who only watches (Zenoh's access control).
+    // Four topsides connect to it: the operator's, the viewer's, one with
+    // a wrong password, one with no credentials.
     let dir = tmp_dir("tether-auth-top");
     let port = free_port();
-    std::fs::write(dir.join("users.txt"), "topside:s3cret\n").unwrap();
+    std::fs::write(dir.join("users.txt"), "topside:s3cret\nviewer:look\n").unwrap();
+    let deploy = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/tether");
+    let shipped = std::fs::read_to_string(deploy.join("vehicle.json5")).unwrap();
     let vehicle_cfg = dir.join("vehicle.json5");
-    std::fs::write(
-        &vehicle_cfg,
-        format!(
-            r#"{{ mode: "peer", listen: {{ endpoints: ["tcp/127.0.0.1:{port}"] }},
-                 scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
-                 transport: {{ auth: {{ usrpwd: {{ dictionary_file: "{}" }} }} }} }}"#,
-            dir.join("users.txt").display()
-        ),
-    )
-    .unwrap();
-    let cred = |name: &str, pwd: &str| {
+    let users = dir.join("users.txt").display().to_string();
+    let here = shipped
+        .replace("tcp/192.168.2.2:7447", &format!("tcp/127.0.0.1:{port}"))
+        .replace("/etc/netinspect/tether-users.txt", &users);
+    assert!(here != shipped && here.contains(&users));
+    std::fs::write(&vehicle_cfg, here).unwrap();
+    let topside_shipped = std::fs::read_to_string(deploy.join("topside.json5")).unwrap();
+    let cred = |name: &str, user: &str, pwd: &str| {
         let p = dir.join(format!("{name}.json5"));
-        std::fs::write(
-            &p,
-            format!(
-                r#"{{ mode: "peer", listen: {{ endpoints: [] }},
-                     scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
-                     transport: {{ auth: {{ usrpwd: {{ user: "topside", password: "{pwd}" }} }} }} }}"#
-            ),
-        )
-        .unwrap();
+        let c = topside_shipped
+            .replace(r#"user: "topside""#, &format!(r#"user: "{user}""#))
+            .replace("change-me", pwd);
+        std::fs::write(&p, c).unwrap();
         p
     };
     let ep = format!("tcp/127.0.0.1:{port}");
@@ -605,11 +624,13 @@ fn only_a_topside_with_the_credentials_gets_anything_from_the_vehicle() {
         }
         (spawned(&mut c, Stdio::null()), out)
     };
-    let (good, good_out) = topside("good", Some(cred("good", "s3cret")));
-    let (wrong, wrong_out) = topside("wrong", Some(cred("wrong", "guess")));
+    let (good, good_out) = topside("good", Some(cred("good", "topside", "s3cret")));
+    let (viewer, viewer_out) = topside("viewer", Some(cred("viewer", "viewer", "look")));
+    let (wrong, wrong_out) = topside("wrong", Some(cred("wrong", "topside", "guess")));
     let (none, none_out) = topside("none", None);
-    let (good_url, wrong_url, none_url) = (
+    let (good_url, viewer_url, wrong_url, none_url) = (
         live_url(&good_out),
+        live_url(&viewer_out),
         live_url(&wrong_out),
         live_url(&none_out),
     );
@@ -636,7 +657,35 @@ fn only_a_topside_with_the_credentials_gets_anything_from_the_vehicle() {
     // Only the topside with the credentials can command the vehicle.
     let a = command(&good_url, "vehicle=guarded&kind=pause");
     assert_eq!(a["accepted"], true, "{a}");
-    for url in [&wrong_url, &none_url] {
+    // A viewer's own session asking on a wildcard that covers the command
+    // key, with a command's parameters: refused by the access control (and
+    // the uplink takes commands on the exact key only).
+    let raw = netinspect_tether::Endpoints {
+        connect: vec![ep.clone()],
+        listen: vec![],
+        zenoh_config: cred("raw", "viewer", "look").display().to_string(),
+    }
+    .open()
+    .unwrap();
+    let replies = {
+        use zenoh::Wait as _;
+        raw.get("netinspect/guarded/*?id=99;kind=abort;from=intruder")
+            .timeout(Duration::from_secs(3))
+            .wait()
+            .unwrap()
+    };
+    let mut answered = vec![];
+    while let Ok(r) = replies.recv() {
+        if let Ok(s) = r.result() {
+            answered.push(String::from_utf8_lossy(&s.payload().to_bytes()).to_string());
+        }
+    }
+    let taken = |a: &String| {
+        serde_json::from_str::<serde_json::Value>(a).is_ok_and(|v| v["accepted"] == true)
+    };
+    assert!(!answered.iter().any(taken), "{answered:?}");
+    drop(raw);
+    for url in [&viewer_url, &wrong_url, &none_url] {
         let a = command(url, "vehicle=guarded&kind=abort");
         assert_eq!(a["accepted"], false, "{a}");
         assert!(
@@ -648,13 +697,27 @@ fn only_a_topside_with_the_credentials_gets_anything_from_the_vehicle() {
     assert!(o.status.success(), "{}", text(&o));
     let up: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("tether.json")).unwrap()).unwrap();
-    let reports: Vec<serde_json::Value> =
-        [good, wrong, none].into_iter().map(stop_topside).collect();
-    // The topside with the credentials holds everything; the others nothing.
-    let v = &reports[0]["vehicles"][0];
-    assert_eq!(v["recorded"], up["sent"], "{v} / {up}");
-    assert_eq!(v["lost"], 0, "{v}");
-    for r in &reports[1..] {
+    let reports: Vec<serde_json::Value> = [good, viewer, wrong, none]
+        .into_iter()
+        .map(stop_topside)
+        .collect();
+    // The operator's and the viewer's topsides hold everything; the others
+    // nothing.
+    for r in &reports[..2] {
+        let v = &r["vehicles"][0];
+        assert_eq!(v["recorded"], up["sent"], "{v} / {up}");
+        assert_eq!(v["lost"], 0, "{v}");
+    }
+    // Guidance saw one command: the operator's pause.
+    let m = metrics_of(&o);
+    let answers: Vec<&str> = m
+        .events
+        .iter()
+        .filter(|e| e.code == "operator")
+        .map(|e| e.text.as_str())
+        .collect();
+    assert_eq!(answers, ["accepted: pause: holding"], "{answers:?}");
+    for r in &reports[2..] {
         assert_eq!(r["vehicles"].as_array().unwrap().len(), 0, "{r}");
     }
     // The refusals are in the vehicle's log.

@@ -507,6 +507,126 @@ pub fn render(n: usize, set: &[String]) -> Result<Value> {
     )
 }
 
+/// `bench tether` (issue 34): each loop's period jitter, p99 from its
+/// Health, in realtime missions of `scenario` without and with the tether
+/// to a topside started in this process (loopback), in `pairs` alternated
+/// pairs (without, then with), so a slow spell of the machine falls on
+/// both. Rows: per periodic loop and case, the median over the pairs of
+/// the run's p99 (`p50_ns`) and the largest (`max_ns`); per loop the ratio
+/// with / without of the medians; the deadline misses of each case.
+pub fn tether(scenario: &str, duration_s: f64, pairs: usize) -> Result<Value> {
+    use netinspect_tether::topside::{Topside, TopsideOptions};
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let tag = std::process::id();
+    let out = std::env::temp_dir().join(format!("netinspect-bench-tether-{tag}"));
+    let topside = Topside::start(TopsideOptions {
+        endpoints: netinspect_tether::Endpoints {
+            listen: vec![endpoint.clone()],
+            connect: vec![],
+            zenoh_config: String::new(),
+        },
+        out: out.join("topside"),
+        live: None,
+        ..TopsideOptions::default()
+    })?;
+    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    let stopped = stop.clone();
+    let top = std::thread::spawn(move || topside.run(|| stopped.load(Ordering::Relaxed)));
+    let mut jitter: BTreeMap<(String, &str), Vec<f64>> = BTreeMap::new();
+    let mut misses: BTreeMap<&str, u64> = BTreeMap::new();
+    let mut sent = 0u64;
+    let mut run_all = || -> Result<()> {
+        for k in 0..pairs.max(1) {
+            for case in ["without", "with"] {
+                let mut set = vec![format!("mission.max_duration_s={duration_s}")];
+                if case == "with" {
+                    set.push(format!("tether.connect=[\"{endpoint}\"]"));
+                    set.push(format!("tether.vehicle=\"bench{k}\""));
+                }
+                let run_out = out.join(format!("{case}-{k}"));
+                let o = netinspect_launcher::run_mission(&netinspect_launcher::MissionOptions {
+                    scenario: scenario.to_string(),
+                    run: Some(format!("bench-tether-{tag}-{case}-{k}")),
+                    out: Some(run_out.clone()),
+                    seed: None,
+                    set,
+                    realtime: true,
+                    progress: false,
+                    processes: shared_types::ProcessId::STACK.to_vec(),
+                    faults: Vec::new(),
+                    report: None,
+                })?;
+                for (name, l) in &o.metrics.loops {
+                    jitter
+                        .entry((name.clone(), case))
+                        .or_default()
+                        .push(l.jitter_p99_ns as f64 * 1e-9);
+                    *misses.entry(case).or_default() += l.misses;
+                }
+                if case == "with" {
+                    let up: Value = serde_json::from_str(&std::fs::read_to_string(
+                        run_out.join("tether.json"),
+                    )?)?;
+                    if up.get("error").is_some() {
+                        bail!("the tether failed: {up}");
+                    }
+                    sent += up["sent"].as_u64().unwrap_or(0);
+                }
+            }
+        }
+        Ok(())
+    };
+    let ran = run_all();
+    stop.store(true, Ordering::Relaxed);
+    let received = top
+        .join()
+        .map_err(|_| anyhow!("the topside's thread panicked"))??;
+    let _ = std::fs::remove_dir_all(&out);
+    ran?;
+    let recorded: u64 = received.vehicles.iter().map(|v| v.recorded).sum();
+    let ns = |s: f64| shared_types::time::s_to_ns(s.max(0.0));
+    let mut results = Vec::new();
+    let mut medians = BTreeMap::new();
+    for ((name, case), v) in &jitter {
+        // An event-driven loop (the detector's) has no period to miss.
+        let periodic = |c: &str| {
+            jitter
+                .get(&(name.clone(), c))
+                .is_some_and(|v| v.iter().any(|x| *x >= 1e-6))
+        };
+        if !periodic("with") && !periodic("without") {
+            continue;
+        }
+        let m = median(&mut v.clone());
+        medians.insert((name.clone(), *case), m);
+        results.push(
+            json!({"name": format!("jitter_p99 {name} {case}"), "p50_ns": ns(m),
+                            "p99_ns": ns(m), "max_ns": ns(v.iter().cloned().fold(0.0, f64::max)),
+                            "n": v.len()}),
+        );
+    }
+    let mut ratios = serde_json::Map::new();
+    for ((name, case), m) in &medians {
+        if *case == "with" {
+            if let Some(w) = medians
+                .get(&(name.clone(), "without"))
+                .filter(|w| **w > 0.0)
+            {
+                ratios.insert(format!("{name} jitter p99 with / without"), json!(m / w));
+            }
+        }
+    }
+    Ok(
+        json!({"benchmark": "tether", "scenario": scenario, "duration_s": duration_s,
+              "pairs": pairs.max(1), "results": results, "ratios": ratios,
+              "deadline_misses": misses, "tether_sent": sent, "topside_recorded": recorded}),
+    )
+}
+
 /// `netinspect bench sim`: whole lockstep missions with all processes,
 /// `runs` times each scenario (the machine is shared and noisy: the median
 /// run is the figure), each process's CPU time per sonar ping in the

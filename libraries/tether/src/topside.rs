@@ -299,7 +299,8 @@ impl Drop for AnswerOnce {
             id: self.id,
             vehicle: self.vehicle.clone(),
             accepted: false,
-            text: "no answer: the vehicle is not on the tether".into(),
+            text: "no answer: the vehicle is not on the tether, or takes no commands from this topside"
+                .into(),
         });
     }
 }

@@ -51,7 +51,10 @@ pub struct UplinkOptions {
     pub zstd_level: i32,
     /// How long [`Uplink::finish`] waits for the last acknowledgement.
     pub flush_timeout: Duration,
-    /// Topics that always go, whatever the budget.
+    /// Topics that always go, whatever the budget; the last quarter of the
+    /// queue ([`reserved_slots`]) is kept for them, so frames and telemetry
+    /// that fill the queue do not crowd out an event (guidance's answers
+    /// to the operator among them); only a reserve full of them drops one.
     pub always: Vec<String>,
     /// The topic whose messages are sonar frames (`foxglove.RawImage`).
     pub frame_topic: String,
@@ -167,9 +170,34 @@ pub struct UplinkReport {
     pub budget_bytes_per_s: f64,
 }
 
+/// Queue slots kept for the `always` topics, at most.
+pub const RESERVED_SLOTS: usize = 64;
+
+/// The slots of a queue of `queue` kept for the `always` topics: a
+/// quarter, at least 1 and at most [`RESERVED_SLOTS`], never the whole
+/// queue; none without such topics.
+pub fn reserved_slots(queue: usize, any_always: bool) -> usize {
+    if any_always {
+        (queue / 4)
+            .clamp(1, RESERVED_SLOTS)
+            .min(queue.saturating_sub(1))
+    } else {
+        0
+    }
+}
+
+/// Whether an offer may take one of `free` slots: an `always` topic any,
+/// another only beyond the `reserved`.
+pub fn may_queue(free: usize, reserved: usize, always: bool) -> bool {
+    free > 0 && (always || free > reserved)
+}
+
 /// The running uplink.
 pub struct Uplink {
     tx: Option<Sender<Offer>>,
+    always: Vec<String>,
+    /// Slots of the queue only the `always` topics may take.
+    reserved: usize,
     thread: Option<JoinHandle<Result<UplinkReport, TetherError>>>,
     offered: u64,
     dropped_queue: u64,
@@ -182,6 +210,8 @@ impl Uplink {
         wire::check_vehicle(&opts.vehicle)?;
         let session = opts.endpoints.open()?;
         let (tx, rx) = crossbeam_channel::bounded(opts.queue.max(1));
+        let always = opts.always.clone();
+        let reserved = reserved_slots(opts.queue, !always.is_empty());
         let state = State::declare(session, opts)?;
         let thread = std::thread::Builder::new()
             .name("tether-uplink".into())
@@ -189,6 +219,8 @@ impl Uplink {
             .map_err(TetherError::Thread)?;
         Ok(Self {
             tx: Some(tx),
+            always,
+            reserved,
             thread: Some(thread),
             offered: 0,
             dropped_queue: 0,
@@ -200,7 +232,12 @@ impl Uplink {
     /// Whether it was queued.
     pub fn offer(&mut self, o: Offer) -> bool {
         self.offered += 1;
-        let queued = self.tx.as_ref().is_some_and(|tx| match tx.try_send(o) {
+        let room = |tx: &Sender<Offer>| {
+            let free = tx.capacity().unwrap_or(usize::MAX).saturating_sub(tx.len());
+            may_queue(free, self.reserved, self.always.contains(&o.topic))
+        };
+        let tx = self.tx.as_ref().filter(|tx| room(tx));
+        let queued = tx.is_some_and(|tx| match tx.try_send(o) {
             Ok(()) => true,
             Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => false,
         });
@@ -479,6 +516,14 @@ impl State {
 
     /// A command from a topside: handed on, or refused at once.
     fn take_command(&mut self, q: zenoh::query::Query) {
+        // Only a query on the command key itself: a wildcard that reaches
+        // this queryable (`netinspect/<v>/*`) is not a command, whatever
+        // its parameters (and an access control's deny on the key would
+        // not cover it).
+        if q.key_expr().as_str() != wire::command_key(&self.opts.vehicle) {
+            tracing::warn!(key = %q.key_expr(), "tether: a query on a wildcard of the command key, not taken");
+            return;
+        }
         let c = match wire::Command::parse(q.parameters().as_str()) {
             Ok(c) => c,
             Err(e) => return self.answer(&q, 0, false, format!("refused: {e}")),
@@ -718,5 +763,31 @@ impl State {
                 "schema": String::from_utf8_lossy(schema)});
             let _ = q.reply(key, body.to_string()).wait();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_queue_keeps_a_reserve_for_the_topics_that_always_go() {
+        assert_eq!(reserved_slots(1024, true), 64);
+        assert_eq!(reserved_slots(40, true), 10);
+        assert_eq!(reserved_slots(3, true), 1);
+        assert_eq!(reserved_slots(1, true), 0, "never the whole queue");
+        assert_eq!(reserved_slots(1024, false), 0);
+        // A queue of 40 filled by telemetry: it stops with 10 slots free,
+        // which events may still take, down to the last.
+        let reserved = reserved_slots(40, true);
+        let mut used = 0;
+        while may_queue(40 - used, reserved, false) {
+            used += 1;
+        }
+        assert_eq!(used, 30);
+        while may_queue(40 - used, reserved, true) {
+            used += 1;
+        }
+        assert_eq!(used, 40);
     }
 }

@@ -65,7 +65,7 @@ pub fn command_key(vehicle: &str) -> String {
 pub struct Command {
     /// The topside's number for it (echoed in the answer).
     pub id: u64,
-    /// `pause`, `resume`, `abort` or `set_depths`.
+    /// `pause`, `resume`, `abort`, `set_depths` or `return`.
     pub kind: String,
     /// `set_depths`: the new plan, m.
     pub depths_m: Vec<f64>,
@@ -74,7 +74,7 @@ pub struct Command {
 }
 
 /// The kinds of command a vehicle takes.
-pub const COMMAND_KINDS: [&str; 4] = ["pause", "resume", "abort", "set_depths"];
+pub const COMMAND_KINDS: [&str; 5] = ["pause", "resume", "abort", "set_depths", "return"];
 
 impl Command {
     /// Reads a command from a query's parameters (`id=7;kind=set_depths;

@@ -37,7 +37,7 @@ use netinspect_config::GuidanceConfig;
 pub use netinspect_config::SwayMode;
 use shared_types::angle::{wrap_2pi, wrap_pi};
 use shared_types::{Phase, RefInput};
-use std::f64::consts::TAU;
+use std::f64::consts::{PI, TAU};
 
 /// Errors of guidance.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -311,6 +311,59 @@ pub enum GuidanceEvent {
     HoldExited(HoldReason),
     /// The lost-track recovery took a step.
     Recovery(RecoveryStep),
+    /// A return to start took a leg.
+    Return(ReturnLeg),
+}
+
+/// The legs of a return to start (issue 34), in their order. The start is
+/// where the cage was first acquired, in the cage's own terms: the
+/// vehicle's bearing from the centre (the ping's yaw + α + π) and its
+/// distance to the net, both from the sonar and the compass, so no position
+/// fix is needed. The way back never crosses the cage: around it at the
+/// inspection distance, then out along the line from the centre.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReturnLeg {
+    /// Around the cage at the inspection distance, the short way, facing
+    /// the centre, to the start's bearing (`guidance.return_bearing_tol_deg`).
+    Arc = 0,
+    /// Along the line from the centre (facing it, no sway) to the start's
+    /// distance from the net.
+    Radial = 1,
+    /// To the depth guidance started at, keeping that distance.
+    Climb = 2,
+    /// At the start: phase done, held there.
+    Arrived = 3,
+}
+
+impl ReturnLeg {
+    /// The leg's name in events.
+    pub fn name(self) -> &'static str {
+        match self {
+            ReturnLeg::Arc => "around the cage to the start's bearing",
+            ReturnLeg::Radial => "out to the start's distance",
+            ReturnLeg::Climb => "to the start's depth",
+            ReturnLeg::Arrived => "at the start",
+        }
+    }
+}
+
+/// Where the cage was first acquired (the start of a return to start).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StartPoint {
+    /// The vehicle's bearing from the centre, NED, rad, [0, 2π).
+    bearing_rad: f64,
+    /// Its distance to the net (d' of Eq. 6.13), m.
+    distance_m: f64,
+}
+
+/// A return to start in progress.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Return {
+    leg: ReturnLeg,
+    /// The arc's sway, m/s (its sign turns the vehicle toward the start).
+    sway_mps: f64,
+    /// The arc's angle when it began, rad (signed).
+    arc_rad: f64,
 }
 
 /// The steps of the lost-track recovery (issue 36 item 3), in their order;
@@ -328,7 +381,8 @@ pub enum RecoveryStep {
     BackOff = 2,
     /// Back along the path coasted.
     Retrace = 3,
-    /// Nothing found: the plan goes on (the next depth, or done).
+    /// Nothing found: the plan goes on (the next depth, or done; a return
+    /// to start ends where it is, done).
     GiveUp = 4,
 }
 
@@ -501,6 +555,19 @@ pub struct Guidance {
     paused: bool,
     /// An operator's abort, for good: `Some(surface)`.
     aborted: Option<bool>,
+    /// A surfacing abort reached the surface (within `depth_tol_m` of 0 m).
+    surfaced: bool,
+    /// Where the cage was first acquired (issue 34, return to start).
+    start: Option<StartPoint>,
+    /// The depth at the first step, m (NaN until known).
+    start_depth_m: f64,
+    /// A return to start in progress.
+    returning: Option<Return>,
+    /// The stand-off e_d is taken against, m: `desired_distance_m`, or the
+    /// start's from a return's radial leg on.
+    target_distance_m: f64,
+    /// A depth that replaces the plan's (a return's last legs), m.
+    depth_override_m: Option<f64>,
     pending: Vec<GuidanceEvent>,
 }
 
@@ -588,6 +655,12 @@ impl Guidance {
             forced: None,
             paused: false,
             aborted: None,
+            surfaced: false,
+            start: None,
+            start_depth_m: f64::NAN,
+            returning: None,
+            target_distance_m: cfg.desired_distance_m,
+            depth_override_m: None,
             pending: vec![],
         })
     }
@@ -631,7 +704,7 @@ impl Guidance {
         if !self.paused {
             return Err("not paused".into());
         }
-        if self.stale || self.last_valid_t.is_none() {
+        if !self.track_fresh() {
             return Err("no valid track (no recent valid measurement)".into());
         }
         self.paused = false;
@@ -653,13 +726,16 @@ impl Guidance {
         }
         self.freeze_here();
         self.aborted = Some(surface);
-        if self.phase != Phase::Done {
+        // Surfacing, the phase published is hold until the surface, then
+        // done (an event each).
+        let to = if surface { Phase::Hold } else { Phase::Done };
+        if self.phase != to {
             self.pending.push(GuidanceEvent::PhaseChanged {
                 from: self.phase,
-                to: Phase::Done,
+                to,
             });
-            self.phase = Phase::Done;
         }
+        self.phase = Phase::Done;
         Ok(if surface {
             "surfacing"
         } else {
@@ -691,6 +767,152 @@ impl Guidance {
             "depths from lap {} on: {depths_m:?} m",
             self.laps + 1
         ))
+    }
+
+    /// A valid track: a valid measurement within the stale bound
+    /// (`stale_measurement_periods` sonar periods) of the last step, and no
+    /// stale hold. (The stale hold alone does not say it: it is not kept
+    /// in phase done, after the plan or a recovery that gave up.)
+    fn track_fresh(&self) -> bool {
+        let bound_s = self.cfg.stale_measurement_periods * self.sonar_period_s;
+        match (self.last_valid_t, self.last_t) {
+            (Some(tv), Some(t)) => !self.stale && t - tv <= bound_s,
+            (Some(_), None) => !self.stale,
+            (None, _) => false,
+        }
+    }
+
+    /// The operator's return to start (issue 34): back to where the cage
+    /// was first acquired (see [`ReturnLeg`]), then done, held there. It
+    /// leaves an operator's pause. Refused after an abort, while returning,
+    /// before the cage was acquired and without a valid track (as resume).
+    pub fn return_to_start(&mut self) -> Result<String, String> {
+        if self.aborted.is_some() {
+            return Err("the inspection was aborted".into());
+        }
+        match self.returning {
+            Some(r) if r.leg == ReturnLeg::Arrived => return Err("already at the start".into()),
+            Some(_) if self.phase == Phase::Done => {
+                return Err("the return lost the cage and ended".into());
+            }
+            Some(_) => return Err("already returning".into()),
+            None => {}
+        }
+        let Some(start) = self.start else {
+            return Err("no start (the cage was never acquired)".into());
+        };
+        if !self.track_fresh() {
+            return Err("no valid track (no recent valid measurement)".into());
+        }
+        if self.paused {
+            self.paused = false;
+            self.pending
+                .push(GuidanceEvent::HoldExited(HoldReason::External(
+                    OPERATOR_PAUSE.into(),
+                )));
+            if !self.in_hold() {
+                self.psi_d = self.frozen_yaw;
+            }
+        }
+        let mut ev = std::mem::take(&mut self.pending);
+        let arc = self.begin_return(&mut ev);
+        self.pending = ev;
+        Ok(format!(
+            "{:.0} deg around, then {:.1} m from the net",
+            arc.to_degrees().abs(),
+            start.distance_m
+        ))
+    }
+
+    /// Starts a return to start: phase return, its arc leg; returns the
+    /// arc's signed angle, rad. The arc is the short way round; its sway
+    /// has the sign whose yaw rate ([`nominal_yaw_rate`]) turns ψ, and
+    /// with it the bearing from the centre θ = ψ − π, toward the start's.
+    fn begin_return(&mut self, ev: &mut Vec<GuidanceEvent>) -> f64 {
+        let Some(start) = self.start else {
+            return 0.0;
+        };
+        let arc = wrap_pi(start.bearing_rad - (self.psi_d - PI));
+        let v = self.cfg.nominal_sway_mps.abs();
+        let rate = nominal_yaw_rate(v, self.radius_m + self.target_distance_m);
+        let sway_mps = if rate * arc >= 0.0 { v } else { -v };
+        self.counting = false;
+        self.heading_acc = 0.0;
+        self.set_phase(Phase::Return, ev);
+        ev.push(GuidanceEvent::Return(ReturnLeg::Arc));
+        self.returning = Some(Return {
+            leg: ReturnLeg::Arc,
+            sway_mps,
+            arc_rad: arc,
+        });
+        arc
+    }
+
+    /// The legs of a return to start (phase return, not holding).
+    fn run_return(
+        &mut self,
+        nav: &NavInput,
+        dt: f64,
+        yaw_err_deg: f64,
+        refs: &mut RefInput,
+        ev: &mut Vec<GuidanceEvent>,
+    ) {
+        let (Some(mut r), Some(start)) = (self.returning, self.start) else {
+            return;
+        };
+        let next = match r.leg {
+            ReturnLeg::Arc => {
+                refs.surge_mps = self.distance_pi(dt);
+                refs.sway_mps = r.sway_mps;
+                let left = wrap_pi(start.bearing_rad - (self.psi_d - PI));
+                // Passed: the start's bearing is now behind the way the
+                // sway turns the vehicle (θ̇ has the sign of ψ̇).
+                let turning =
+                    nominal_yaw_rate(r.sway_mps, self.radius_m + self.target_distance_m).signum();
+                let passed = left * turning < 0.0 && left.abs() < 0.5 * PI;
+                let there = left.abs() < self.cfg.return_bearing_tol_deg.to_radians();
+                (there || passed || r.sway_mps == 0.0).then_some(ReturnLeg::Radial)
+            }
+            ReturnLeg::Radial => {
+                refs.surge_mps = self.approach_surge(dt);
+                let there = self.e_d.abs() < self.cfg.condition_distance_tol_m
+                    && yaw_err_deg.abs() < self.cfg.condition_yaw_tol_deg;
+                there.then_some(ReturnLeg::Climb)
+            }
+            ReturnLeg::Climb => {
+                refs.surge_mps = self.distance_pi(dt);
+                let there = self
+                    .depth_override_m
+                    .is_none_or(|z| (nav.z_m - z).abs() < self.cfg.depth_tol_m);
+                there.then_some(ReturnLeg::Arrived)
+            }
+            ReturnLeg::Arrived => None,
+        };
+        let Some(leg) = next else {
+            return;
+        };
+        ev.push(GuidanceEvent::Return(leg));
+        r.leg = leg;
+        self.returning = Some(r);
+        match leg {
+            ReturnLeg::Radial => {
+                // e_d = d − target (Eq. 5.27 against the start's distance).
+                refs.sway_mps = 0.0;
+                self.e_d += self.target_distance_m - start.distance_m;
+                self.target_distance_m = start.distance_m;
+            }
+            ReturnLeg::Climb => {
+                if self.start_depth_m.is_finite() {
+                    self.depth_override_m = Some(self.start_depth_m);
+                    refs.depth_m = self.start_depth_m;
+                }
+            }
+            ReturnLeg::Arrived => {
+                self.frozen_yaw = self.psi_d;
+                self.set_phase(Phase::Done, ev);
+            }
+            ReturnLeg::Arc => {}
+        }
     }
 
     /// The heading an operator's hold keeps: the reference now, or the
@@ -754,6 +976,9 @@ impl Guidance {
     ) -> GuidanceOutput {
         let mut ev = std::mem::take(&mut self.pending);
         let dt = self.advance_clock(t_s, nav);
+        if self.start_depth_m.is_nan() && nav.z_m.is_finite() {
+            self.start_depth_m = nav.z_m;
+        }
         let yaw_now = if nav.yaw_rad.is_finite() {
             nav.yaw_rad
         } else {
@@ -769,7 +994,8 @@ impl Guidance {
 
         let yaw_err_deg = wrap_pi(yaw_now - self.psi_d).to_degrees();
         let e_t = self.bump_argument(yaw_err_deg);
-        let depth_ref = self.cfg.depths_m[self.depth_idx.min(self.cfg.depths_m.len() - 1)];
+        let plan_depth_m = self.cfg.depths_m[self.depth_idx.min(self.cfg.depths_m.len() - 1)];
+        let depth_ref = self.depth_override_m.unwrap_or(plan_depth_m);
         let mut refs = RefInput {
             surge_mps: 0.0,
             sway_mps: 0.0,
@@ -784,6 +1010,13 @@ impl Guidance {
             refs.yaw_rate_radps = 0.0;
             if surface {
                 refs.depth_m = 0.0;
+                if !self.surfaced && nav.z_m.is_finite() && nav.z_m < self.cfg.depth_tol_m {
+                    self.surfaced = true;
+                    ev.push(GuidanceEvent::PhaseChanged {
+                        from: Phase::Hold,
+                        to: Phase::Done,
+                    });
+                }
             }
         } else if self.in_hold() {
             refs.yaw_rad = self.frozen_yaw;
@@ -905,9 +1138,21 @@ impl Guidance {
             self.frozen_yaw = r.yaw;
         }
         self.alpha = mi.alpha_rad;
+        if self.start.is_none() {
+            // ψ = θ + π facing the centre (see [`nominal_yaw_rate`]).
+            let yaw = if mi.ping_yaw_rad.is_finite() {
+                mi.ping_yaw_rad
+            } else {
+                yaw_now
+            };
+            self.start = Some(StartPoint {
+                bearing_rad: wrap_2pi(yaw + mi.alpha_rad - PI),
+                distance_m: mi.distance_m,
+            });
+        }
         // Eq. 5.27 at the ping, propagated to now.
         self.e_d = mi.distance_m
-            - self.cfg.desired_distance_m
+            - self.target_distance_m
             - self.closing_speed_mps(nav, mi.alpha_rad) * (t_s - mi.stamp_s).max(0.0);
         self.psi_ref = self.yaw_reference(t_s, yaw_now, mi);
         self.start_yaw_smoothing();
@@ -935,7 +1180,7 @@ impl Guidance {
         };
         let psi_ref0 = psi_base + mi.alpha_rad;
         let psi_c = if self.cfg.yaw_correction && self.last_sway != 0.0 {
-            nominal_yaw_rate(self.last_sway, self.radius_m + self.cfg.desired_distance_m) * dt_corr
+            nominal_yaw_rate(self.last_sway, self.radius_m + self.target_distance_m) * dt_corr
         } else {
             0.0
         };
@@ -1086,12 +1331,13 @@ impl Guidance {
         refs.surge_mps = 0.0;
         refs.sway_mps = 0.0;
         refs.yaw_rate_radps = 0.0;
-        if self.depth_idx + 1 < self.cfg.depths_m.len() {
+        if self.phase != Phase::Return && self.depth_idx + 1 < self.cfg.depths_m.len() {
             self.depth_idx += 1;
             refs.depth_m = self.cfg.depths_m[self.depth_idx];
             self.stale_since_t = t_s;
             self.set_phase(Phase::ChangeDepth, ev);
         } else {
+            // (A return that lost the cage ends where it is.)
             self.stale = false;
             ev.push(GuidanceEvent::HoldExited(HoldReason::StaleMeasurements));
             self.set_phase(Phase::Done, ev);
@@ -1158,6 +1404,7 @@ impl Guidance {
         let bump_sway = self.cfg.nominal_sway_mps * bump(e_t); // Eq. 5.34
         match self.phase {
             Phase::Detect | Phase::Done | Phase::Hold | Phase::Steps => {}
+            Phase::Return => self.run_return(nav, dt, yaw_err_deg, refs, ev),
             Phase::Align => {
                 if self.alpha.abs() < self.cfg.align_tol_deg.to_radians() {
                     self.set_phase(Phase::Approach, ev);
@@ -1216,6 +1463,8 @@ impl Guidance {
                 self.depth_idx += 1;
                 refs.depth_m = self.cfg.depths_m[self.depth_idx];
                 self.set_phase(Phase::ChangeDepth, ev);
+            } else if self.cfg.on_plan_done == "return" && self.start.is_some() {
+                self.begin_return(ev);
             } else {
                 self.frozen_yaw = self.psi_d;
                 refs.surge_mps = 0.0;
@@ -1224,10 +1473,16 @@ impl Guidance {
         }
     }
 
-    /// The phase this step publishes: Hold while holding.
+    /// The phase this step publishes: Hold while holding, and while an
+    /// abort rises to the surface (done once there: a `mission` ends at
+    /// the surface, not at the depth of the abort).
     fn published_phase(&self) -> Phase {
-        if self.aborted.is_some() {
-            Phase::Done
+        if let Some(surface) = self.aborted {
+            if surface && !self.surfaced {
+                Phase::Hold
+            } else {
+                Phase::Done
+            }
         } else if self.in_hold() {
             Phase::Hold
         } else {
@@ -1246,11 +1501,17 @@ impl Guidance {
 
     /// The ramp on the growth of |u_d| (`guidance.surge_accel_limit_mps2`)
     /// and the u̇_d it gives, fed forward only while this step and the last
-    /// were published in phase approach.
+    /// were published in phase approach (or in a return's leg out: the
+    /// same profile).
     fn ramp_surge(&mut self, dt: f64, phase_out: Phase, refs: &mut RefInput) {
         let up_mps2 = self.cfg.surge_accel_limit_mps2;
         let down_mps2 = 2.0 * self.cfg.approach_brake_mps2;
-        let in_approach = self.last_phase_out == Phase::Approach && phase_out == Phase::Approach;
+        // (The approach profile's phases: approach, and a return's leg out.)
+        let radial = self
+            .returning
+            .is_some_and(|r| r.leg == ReturnLeg::Radial && self.phase == Phase::Return);
+        let profiled = |p: Phase| p == Phase::Approach || (radial && p == Phase::Return);
+        let in_approach = profiled(self.last_phase_out) && profiled(phase_out);
         let prev = self.last_surge;
         refs.surge_mps = ramp_growth(prev, refs.surge_mps, up_mps2 * dt);
         refs.surge_accel_mps2 =
@@ -1436,9 +1697,19 @@ mod tests {
     }
 
     fn run(g: &mut Guidance, w: &mut World, t_end: f64) -> Vec<(f64, GuidanceOutput)> {
+        run_span(g, w, 0.0, t_end)
+    }
+
+    /// [`run`] from `t0_s` on (steps of 0.1 s, a measurement every 8th).
+    fn run_span(
+        g: &mut Guidance,
+        w: &mut World,
+        t0_s: f64,
+        t_end: f64,
+    ) -> Vec<(f64, GuidanceOutput)> {
         let mut out = vec![];
         let n = (t_end / 0.1).round() as usize;
-        for k in 0..n {
+        for k in (t0_s / 0.1).round() as usize..n {
             let t = k as f64 * 0.1;
             if k % 8 == 0 && !w.blackout.is_some_and(|(a, b)| t >= a && t < b) {
                 let m = w.measure(t);
@@ -1865,7 +2136,6 @@ mod tests {
         // The abort: done for good, nothing more taken.
         assert!(g.abort(true).is_ok());
         assert!(g.aborted());
-        assert_eq!(g.published_phase(), Phase::Done);
         assert!(g.abort(false).is_err());
         assert!(g.pause().is_err() && g.resume().is_err() && g.set_depths(&[2.0]).is_err());
         // Surfacing: the depth reference is 0, surge and sway stopped.
@@ -1877,8 +2147,177 @@ mod tests {
         };
         let out = g.step(2.0, &nav, None);
         assert_eq!(out.refs.depth_m, 0.0);
-        assert_eq!(out.phase, Phase::Done);
+        // Holding on the way up; done at the surface.
+        assert_eq!(out.phase, Phase::Hold);
         assert_eq!((out.refs.surge_mps, out.refs.sway_mps), (0.0, 0.0));
+        let up = NavInput { z_m: 0.05, ..nav };
+        assert_eq!(g.step(2.1, &up, None).phase, Phase::Done);
+        assert_eq!(g.step(2.2, &nav, None).phase, Phase::Done, "for good");
+    }
+
+    /// The events of guidance's return legs in a trace, in order.
+    fn return_legs(tr: &[(f64, GuidanceOutput)]) -> Vec<ReturnLeg> {
+        tr.iter()
+            .flat_map(|(_, o)| o.events.iter())
+            .filter_map(|e| match e {
+                GuidanceEvent::Return(l) => Some(*l),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_operator_s_return_goes_around_the_short_way_then_out_and_up_to_the_start() {
+        let mut gc = cfgs();
+        gc.depths_m = vec![3.0];
+        let mut g = Guidance::new(&gc, 6.4, 0.8).unwrap();
+        // Nothing acquired yet: no start to go back to.
+        assert!(g.return_to_start().unwrap_err().contains("never acquired"));
+        let mut w = World::new(0.0);
+        let (x0, y0, z0) = (w.x, w.y, w.z);
+        let before = run(&mut g, &mut w, 200.0);
+        assert_eq!(before.last().unwrap().1.phase, Phase::Encircle);
+        // Past half a lap: the short way back is the other way round.
+        let theta = |w: &World| (w.y - w.c[1]).atan2(w.x - w.c[0]);
+        let (theta0, theta_cmd) = (PI, theta(&w));
+        let arc_left = wrap_pi(theta0 - theta_cmd);
+        assert!(arc_left.abs() > 20f64.to_radians(), "{arc_left}");
+        assert!(g.pause().is_ok());
+        let said = g.return_to_start().unwrap();
+        assert!(said.contains("around"), "{said}");
+        assert!(g.return_to_start().unwrap_err().contains("already"));
+        assert!(!g.in_hold(), "the return leaves the pause");
+        w.d_min_m = f64::INFINITY;
+        let mut swept = 0.0;
+        let mut last = theta(&w);
+        let mut tr = vec![];
+        let mut t = 200.0;
+        while t < 900.0 && g.mission_phase() != Phase::Done {
+            let part = run_span(&mut g, &mut w, t, t + 1.0);
+            t += 1.0;
+            swept += wrap_pi(theta(&w) - last);
+            last = theta(&w);
+            tr.extend(part);
+        }
+        assert_eq!(g.mission_phase(), Phase::Done, "not back by {t} s");
+        assert_eq!(
+            return_legs(&tr),
+            vec![
+                ReturnLeg::Arc,
+                ReturnLeg::Radial,
+                ReturnLeg::Climb,
+                ReturnLeg::Arrived
+            ]
+        );
+        // The short way, never closer to the net than the inspection.
+        assert!(swept * arc_left > 0.0 && swept.abs() < arc_left.abs() + 0.1);
+        assert!(w.d_min_m > gc.desired_distance_m - 0.3, "{}", w.d_min_m);
+        let miss_m = ((w.x - x0).powi(2) + (w.y - y0).powi(2)).sqrt();
+        eprintln!(
+            "return: {:.1} deg to go, {:.1} deg swept, back at {t:.0} s, {miss_m:.3} m \
+             from the start, {:.2} m deep, {:.2} m from the net at the closest",
+            arc_left.to_degrees(),
+            swept.to_degrees(),
+            w.z,
+            w.d_min_m
+        );
+        assert!(miss_m < 0.4, "{miss_m} m from the start ({}, {})", w.x, w.y);
+        assert!((w.z - z0).abs() < 0.15, "{} m", w.z);
+        // Done there: held, and the depth stays the start's.
+        let after = run_span(&mut g, &mut w, t, t + 20.0);
+        let o = &after.last().unwrap().1;
+        assert_eq!((o.phase, o.refs.depth_m), (Phase::Done, z0));
+        assert_eq!((o.refs.surge_mps, o.refs.sway_mps), (0.0, 0.0));
+        assert!(g.return_to_start().unwrap_err().contains("at the start"));
+    }
+
+    /// The world's inspection up to `t_cmd_s`, the operator's return then,
+    /// run to done: (the arc from the vehicle's bearing about the centre
+    /// to the start's at the command, the arc it swept, its inspection's
+    /// arc up to the command, its miss from the start in m), arcs in rad.
+    fn returned_from(t_cmd_s: f64) -> (f64, f64, f64, f64) {
+        let mut g = Guidance::new(&cfgs(), 6.4, 0.8).unwrap();
+        let mut w = World::new(0.0);
+        let theta = |w: &World| (w.y - w.c[1]).atan2(w.x - w.c[0]);
+        let mut inspected = 0.0;
+        let mut last = theta(&w);
+        let mut t = 0.0;
+        while t < t_cmd_s {
+            run_span(&mut g, &mut w, t, t + 1.0);
+            t += 1.0;
+            inspected += wrap_pi(theta(&w) - last);
+            last = theta(&w);
+        }
+        let arc_left = wrap_pi(PI - theta(&w));
+        g.return_to_start().unwrap();
+        let mut swept = 0.0;
+        while t < t_cmd_s + 600.0 && g.mission_phase() != Phase::Done {
+            run_span(&mut g, &mut w, t, t + 1.0);
+            t += 1.0;
+            swept += wrap_pi(theta(&w) - last);
+            last = theta(&w);
+        }
+        assert_eq!(g.mission_phase(), Phase::Done, "not back by {t} s");
+        let miss_m = ((w.x - 15.0).powi(2) + w.y.powi(2)).sqrt();
+        (arc_left, swept, inspected, miss_m)
+    }
+
+    #[test]
+    fn the_return_turns_the_short_way_on_either_side_of_half_a_lap() {
+        // A lap is about 280 s: at 100 s the short way is back the way it
+        // came, at 200 s on round the way it went.
+        let (early, late) = (returned_from(100.0), returned_from(200.0));
+        for (arc, swept, inspected, miss_m) in [early, late] {
+            assert!(arc.abs() > 30f64.to_radians(), "{arc}");
+            assert!(
+                swept * arc > 0.0 && swept.abs() < arc.abs() + 0.1,
+                "swept {swept} for {arc}"
+            );
+            assert!(inspected.abs() > 0.5, "{inspected}");
+            assert!(miss_m < 0.4, "{miss_m} m from the start");
+        }
+        assert!(early.1 * early.2 < 0.0, "early: back the way it came");
+        assert!(late.1 * late.2 > 0.0, "late: on the way it went");
+    }
+
+    #[test]
+    fn the_plan_may_end_with_a_return_and_a_lost_cage_ends_it_where_it_is() {
+        let mut gc = cfgs();
+        gc.on_plan_done = "return".into();
+        let mut g = Guidance::new(&gc, 6.4, 0.8).unwrap();
+        let mut w = World::new(0.0);
+        let tr = run(&mut g, &mut w, 500.0);
+        let ph = phases(&tr);
+        assert_eq!(
+            &ph[ph.len() - 3..],
+            &[Phase::Encircle, Phase::Return, Phase::Done],
+            "{ph:?}"
+        );
+        assert_eq!(tr.last().unwrap().1.laps, 1);
+        let miss_m = ((w.x - 15.0).powi(2) + w.y.powi(2)).sqrt();
+        assert!(miss_m < 0.4, "{miss_m} m from the start");
+        // A return that loses the cage: the hold, the recovery, then done
+        // where it is (not the next depth).
+        let mut gc = cfgs();
+        gc.depths_m = vec![2.0, 3.0];
+        let mut g = Guidance::new(&gc, 6.4, 0.8).unwrap();
+        let mut w = World::new(0.0);
+        run(&mut g, &mut w, 150.0);
+        assert!(g.return_to_start().is_ok());
+        w.blackout = Some((151.0, 1e9));
+        let tr = run_span(&mut g, &mut w, 150.0, 400.0);
+        assert_eq!(g.mission_phase(), Phase::Done);
+        assert!(!tr.iter().any(|(_, o)| o.phase == Phase::ChangeDepth));
+        assert!(g.return_to_start().unwrap_err().contains("lost the cage"));
+        // After the plan (phase done, no stale hold kept there), a return
+        // needs a track as fresh as anywhere.
+        let mut g = Guidance::new(&cfgs(), 6.4, 0.8).unwrap();
+        let mut w = World::new(0.0);
+        run(&mut g, &mut w, 400.0);
+        assert_eq!(g.mission_phase(), Phase::Done);
+        w.blackout = Some((400.0, 1e9));
+        run_span(&mut g, &mut w, 400.0, 410.0);
+        assert!(g.return_to_start().unwrap_err().contains("no valid track"));
     }
 
     #[test]

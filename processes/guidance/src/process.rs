@@ -331,6 +331,7 @@ impl GuidanceNode {
             operator_command::PAUSE => self.g.pause(),
             operator_command::RESUME => self.g.resume(),
             operator_command::ABORT => self.g.abort(self.cfg.guidance.operator_abort == "surface"),
+            operator_command::RETURN => self.g.return_to_start(),
             operator_command::SET_DEPTHS => {
                 let n = (c.n_depths as usize).min(c.depths_m.len());
                 self.g.set_depths(&c.depths_m[..n])
@@ -387,6 +388,11 @@ impl GuidanceNode {
                     event_code::RECOVERY,
                     f64::from(*step as u32),
                     format!("guidance: lost-track recovery: {}", step.name()),
+                ),
+                GuidanceEvent::Return(leg) => (
+                    event_code::RETURN,
+                    f64::from(*leg as u32),
+                    format!("guidance: return: {}", leg.name()),
                 ),
             };
             tracing::info!("{text} at {t_s:.1} s");

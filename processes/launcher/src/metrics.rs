@@ -118,7 +118,9 @@ fn rmse(xs: impl Iterator<Item = f64>) -> Option<f64> {
 }
 
 /// The metrics of a run (`metrics.json`). The field names are the file's
-/// keys; a key missing from a file reads as its default.
+/// keys; a key missing from a file reads as its default. The RMSE figures
+/// (distance, yaw, surge, sway) score the inspection: up to a return to
+/// start (phase return, issue 34), if there is one; the rest take the run.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Metrics {
@@ -245,6 +247,19 @@ pub fn compute(
         scenario: scenario.to_string(),
         ..Default::default()
     };
+    // The inspection is scored up to a return to start (issue 34): the way
+    // back leaves the desired distance on purpose. The safety figures
+    // (clearances, laps) take the whole run.
+    let (all, all_meas) = (samples, meas);
+    let n_inspection = samples
+        .iter()
+        .position(|s| s.phase == shared_types::Phase::Return as u32)
+        .unwrap_or(samples.len());
+    let t_return = samples.get(n_inspection).map_or(f64::INFINITY, |s| s.t_s);
+    let samples = &samples[..n_inspection];
+    let inspection_meas: Vec<MeasSample> =
+        meas.iter().filter(|x| x.t_s < t_return).copied().collect();
+    let meas = &inspection_meas[..];
     m.d_actual_rmse_m = rmse(samples.iter().map(|s| s.d_actual_m - d_desired_m));
     // "Steady state": after the distance first reaches the desired value
     // (within REACH_TOL_M, so that a small steady offset still counts).
@@ -295,6 +310,7 @@ pub fn compute(
             .filter(|s| s.has_refs && s.sway_ref_mps != 0.0)
             .map(|s| s.v_mps - s.sway_ref_mps),
     );
+    let (samples, meas) = (all, all_meas);
     m.laps_completed = samples.iter().map(|s| s.laps).max().unwrap_or(0);
     m.min_post_clearance_m = samples
         .iter()
