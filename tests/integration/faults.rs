@@ -193,12 +193,7 @@ fn dropped_and_corrupted_frames_are_survived_and_recorded() {
         (bad[0].0 - 100.0).abs() < 0.85 && bad[0].2 == "bad_frame",
         "{bad:?}"
     );
-    let faults: Vec<&str> = v
-        .events
-        .iter()
-        .filter(|e| e.code == "fault")
-        .map(|e| e.text.as_str())
-        .collect();
+    let faults: Vec<&str> = crate::event_texts(&v, "fault");
     assert_eq!(faults.len(), 3, "drop, its end, corrupt: {faults:?}");
 }
 

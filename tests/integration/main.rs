@@ -116,6 +116,15 @@ pub fn metrics_of(o: &Output) -> netinspect_launcher::metrics::Metrics {
     serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(o)))
 }
 
+/// The texts of a run's events of one code (`fault`, `operator`, …), in order.
+pub fn event_texts<'a>(m: &'a netinspect_launcher::metrics::Metrics, code: &str) -> Vec<&'a str> {
+    m.events
+        .iter()
+        .filter(|e| e.code == code)
+        .map(|e| e.text.as_str())
+        .collect()
+}
+
 /// `netinspect mission SCENARIO ARGS… --run RUN --out OUT`.
 pub fn mission(scenario: &str, args: &[&str], run: &str, out: &Path) -> Command {
     let mut c = netinspect();

@@ -289,12 +289,7 @@ fn t1_may_end_where_it_started() {
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
     let back = metrics_of(&o);
-    let legs: Vec<&str> = back
-        .events
-        .iter()
-        .filter(|e| e.code == "return")
-        .map(|e| e.text.as_str())
-        .collect();
+    let legs: Vec<&str> = crate::event_texts(&back, "return");
     assert_eq!(
         legs,
         [

@@ -428,12 +428,7 @@ fn vehicles_cut_for_30_s_carry_on_or_hold_and_the_topsides_copy_has_no_gap() {
             bps <= up["budget_bytes_per_s"].as_f64().unwrap(),
             "{name}: {up}"
         );
-        let operator: Vec<&str> = metrics
-            .events
-            .iter()
-            .filter(|e| e.code == "operator")
-            .map(|e| e.text.as_str())
-            .collect();
+        let operator: Vec<&str> = crate::event_texts(metrics, "operator");
         if *name == "held" {
             // Paused once the loss was noticed, resumed when it was over.
             assert_eq!(up["loss_holds"], 1, "{up}");
@@ -556,12 +551,7 @@ fn the_topside_commands_a_vehicle_and_guidance_refuses_what_is_unsafe() {
     assert!(o.status.success(), "{}", text(&o));
     let m = metrics_of(&o);
     assert!(t0.elapsed() < Duration::from_secs(60), "{:?}", t0.elapsed());
-    let answers: Vec<&str> = m
-        .events
-        .iter()
-        .filter(|e| e.code == "operator")
-        .map(|e| e.text.as_str())
-        .collect();
+    let answers: Vec<&str> = crate::event_texts(&m, "operator");
     // Guidance answered each command that reached it (the last resume may
     // find the stack already ending).
     assert!(answers.len() >= 9, "{answers:?}");
@@ -575,6 +565,65 @@ fn the_topside_commands_a_vehicle_and_guidance_refuses_what_is_unsafe() {
     );
     let report = stop_topside(topside);
     assert_eq!(report["commands"].as_array().unwrap().len(), 12, "{report}");
+}
+
+/// `netinspect topside --connect EP --live 127.0.0.1:0 --out DIR/NAME
+/// [--zenoh-config CFG]`: the child and its folder.
+fn connecting_topside(
+    dir: &Path,
+    name: &str,
+    ep: &str,
+    cfg: Option<PathBuf>,
+) -> (std::process::Child, PathBuf) {
+    let out = dir.join(name);
+    let mut c = netinspect();
+    c.args([
+        "--json",
+        "topside",
+        "--connect",
+        ep,
+        "--live",
+        "127.0.0.1:0",
+        "--out",
+    ])
+    .arg(&out);
+    if let Some(cfg) = cfg {
+        c.arg("--zenoh-config").arg(cfg);
+    }
+    (spawned(&mut c, Stdio::null()), out)
+}
+
+/// A realtime T1 of `duration_s` as vehicle `name`, its tether listening on
+/// `ep` with the Zenoh config `cfg`: the child (stdout and stderr piped) and
+/// its output folder.
+fn listening_vehicle(
+    name: &str,
+    ep: &str,
+    cfg: &Path,
+    duration_s: u32,
+) -> (std::process::Child, TmpDir) {
+    let (run, out) = run_and_dir(&format!("tether-{name}"));
+    let args = [
+        "--quiet".to_string(),
+        "--json".into(),
+        "--realtime".into(),
+        "--set".into(),
+        format!("mission.max_duration_s={duration_s}"),
+        "--set".into(),
+        format!("tether.listen=[\"{ep}\"]"),
+        "--set".into(),
+        format!("tether.zenoh_config={:?}", cfg.display().to_string()),
+        "--tether-name".into(),
+        name.into(),
+    ];
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut cmd = mission("T1", &args, &run, &out);
+    let child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    (child, out)
 }
 
 #[test]
@@ -606,24 +655,7 @@ fn only_a_topside_with_the_credentials_gets_anything_from_the_vehicle() {
         p
     };
     let ep = format!("tcp/127.0.0.1:{port}");
-    let topside = |name: &str, cfg: Option<PathBuf>| {
-        let out = dir.join(name);
-        let mut c = netinspect();
-        c.args([
-            "--json",
-            "topside",
-            "--connect",
-            &ep,
-            "--live",
-            "127.0.0.1:0",
-            "--out",
-        ])
-        .arg(&out);
-        if let Some(cfg) = cfg {
-            c.arg("--zenoh-config").arg(cfg);
-        }
-        (spawned(&mut c, Stdio::null()), out)
-    };
+    let topside = |name: &str, cfg: Option<PathBuf>| connecting_topside(&dir, name, &ep, cfg);
     let (good, good_out) = topside("good", Some(cred("good", "topside", "s3cret")));
     let (viewer, viewer_out) = topside("viewer", Some(cred("viewer", "viewer", "look")));
     let (wrong, wrong_out) = topside("wrong", Some(cred("wrong", "topside", "guess")));
@@ -635,24 +667,7 @@ fn only_a_topside_with_the_credentials_gets_anything_from_the_vehicle() {
         live_url(&none_out),
     );
 
-    let (run, out) = run_and_dir("tether-auth");
-    let args = [
-        "--quiet",
-        "--json",
-        "--realtime",
-        "--set",
-        "mission.max_duration_s=20",
-        "--set",
-        &format!("tether.listen=[\"{ep}\"]"),
-        "--set",
-        &format!(
-            "tether.zenoh_config={:?}",
-            vehicle_cfg.display().to_string()
-        ),
-        "--tether-name",
-        "guarded",
-    ];
-    let child = spawned(&mut mission("T1", &args, &run, &out), Stdio::piped());
+    let (child, out) = listening_vehicle("guarded", &ep, &vehicle_cfg, 20);
     std::thread::sleep(Duration::from_secs(8));
     // Only the topside with the credentials can command the vehicle.
     let a = command(&good_url, "vehicle=guarded&kind=pause");
@@ -710,12 +725,7 @@ fn only_a_topside_with_the_credentials_gets_anything_from_the_vehicle() {
     }
     // Guidance saw one command: the operator's pause.
     let m = metrics_of(&o);
-    let answers: Vec<&str> = m
-        .events
-        .iter()
-        .filter(|e| e.code == "operator")
-        .map(|e| e.text.as_str())
-        .collect();
+    let answers: Vec<&str> = crate::event_texts(&m, "operator");
     assert_eq!(answers, ["accepted: pause: holding"], "{answers:?}");
     for r in &reports[2..] {
         assert_eq!(r["vehicles"].as_array().unwrap().len(), 0, "{r}");
@@ -724,4 +734,99 @@ fn only_a_topside_with_the_credentials_gets_anything_from_the_vehicle() {
     let log = String::from_utf8_lossy(&o.stderr);
     assert!(log.contains("Invalid password"), "{log}");
     assert!(log.contains("Expected extension"), "{log}");
+}
+
+#[test]
+fn over_tls_only_a_topside_with_a_certificate_of_the_farm_s_ca_gets_anything() {
+    // The vehicle runs deploy/tether/vehicle-tls.json5 as shipped (mutual
+    // TLS), with tests/data/tls's test-only certificates in place of
+    // /etc/netinspect/tls. Four topsides: the farm's (topside-tls.json5 as
+    // shipped: a certificate of the farm's CA), a stranger's (a certificate
+    // of another CA), one with the CA but no certificate of its own, one in
+    // plain TCP.
+    let dir = tmp_dir("tether-tls-top");
+    let port = free_port();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let certs = root.join("tests/data/tls").display().to_string();
+    let ship = |file: &str, as_name: &str, swaps: &[(&str, &str)]| -> PathBuf {
+        let shipped = std::fs::read_to_string(root.join("deploy/tether").join(file)).unwrap();
+        let mut s = shipped.replace("/etc/netinspect/tls", &certs);
+        for (a, b) in swaps {
+            assert!(s.contains(a), "{file}: no {a}");
+            s = s.replace(a, b);
+        }
+        assert_ne!(s, shipped);
+        let p = dir.join(as_name);
+        std::fs::write(&p, s).unwrap();
+        p
+    };
+    let ep = format!("tls/127.0.0.1:{port}");
+    let vehicle_cfg = ship(
+        "vehicle-tls.json5",
+        "vehicle.json5",
+        &[("tls/192.168.2.2:7447", &ep)],
+    );
+    let farm = ship("topside-tls.json5", "farm.json5", &[]);
+    let stranger = ship(
+        "topside-tls.json5",
+        "stranger.json5",
+        &[
+            ("topside.key", "stranger.key"),
+            ("topside.pem", "stranger.pem"),
+        ],
+    );
+    let no_cert = ship(
+        "topside-tls.json5",
+        "no-cert.json5",
+        &[
+            (
+                &format!(r#"connect_private_key: "{certs}/topside.key","#),
+                "",
+            ),
+            (
+                &format!(r#"connect_certificate: "{certs}/topside.pem","#),
+                "",
+            ),
+            ("enable_mtls: true,", ""),
+        ],
+    );
+    let tcp = format!("tcp/127.0.0.1:{port}");
+    let tops = [
+        connecting_topside(&dir, "farm", &ep, Some(farm)),
+        connecting_topside(&dir, "stranger", &ep, Some(stranger)),
+        connecting_topside(&dir, "no-cert", &ep, Some(no_cert)),
+        connecting_topside(&dir, "plain", &tcp, None),
+    ];
+    let urls: Vec<String> = tops.iter().map(|(_, out)| live_url(out)).collect();
+    let (child, out) = listening_vehicle("sealed", &ep, &vehicle_cfg, 15);
+    std::thread::sleep(Duration::from_secs(7));
+    let a = command(&urls[0], "vehicle=sealed&kind=pause");
+    assert_eq!(a["accepted"], true, "{a}");
+    for url in &urls[1..] {
+        let a = command(url, "vehicle=sealed&kind=abort");
+        assert_eq!(a["accepted"], false, "{a}");
+    }
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let up: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("tether.json")).unwrap()).unwrap();
+    let reports: Vec<serde_json::Value> = tops.into_iter().map(|(c, _)| stop_topside(c)).collect();
+    let v = &reports[0]["vehicles"][0];
+    assert_eq!(v["recorded"], up["sent"], "{v} / {up}");
+    assert_eq!(v["lost"], 0, "{v}");
+    for r in &reports[1..] {
+        assert_eq!(r["vehicles"].as_array().unwrap().len(), 0, "{r}");
+    }
+    let m = metrics_of(&o);
+    let answers: Vec<&str> = crate::event_texts(&m, "operator");
+    assert_eq!(answers, ["accepted: pause: holding"], "{answers:?}");
+    // The refusals are in the vehicle's log (rustls's, through Zenoh's).
+    let log = String::from_utf8_lossy(&o.stderr);
+    for why in [
+        "UnknownIssuer",
+        "peer sent no certificates",
+        "InvalidContentType",
+    ] {
+        assert!(log.contains(why), "no {why}: {log}");
+    }
 }
