@@ -616,6 +616,8 @@ pub(crate) fn out_line(line: impl std::fmt::Display) -> Result<()> {
 /// Entry point of the `netinspect` binary: one function per subcommand.
 pub fn main() -> Result<()> {
     netinspect_runtime::init_logging("netinspect");
+    // The recorder's buffers, as the processes' (issue 35).
+    let _ = netinspect_runtime::rt::retain_freed_heap();
     let cli = Cli::parse();
     let j = cli.json;
     match cli.command {

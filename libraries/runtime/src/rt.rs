@@ -562,10 +562,45 @@ pub fn background_thread() -> Result<(), String> {
     Ok(())
 }
 
-/// For a process main: reads the variables for `process`, applies them and
-/// logs the outcome once. A bad value is an error (the unit is misconfigured);
-/// a refused setting is not.
+/// Largest allocation served from the heap rather than by its own `mmap`
+/// ([`retain_freed_heap`]): glibc's upper bound for the threshold on 64 bits.
+pub const HEAP_MMAP_THRESHOLD_BYTES: i32 = 32 << 20;
+/// Free memory at the top of a heap that is kept rather than given back to
+/// the OS ([`retain_freed_heap`]).
+pub const HEAP_TRIM_THRESHOLD_BYTES: i32 = 256 << 20;
+
+/// Keeps freed memory in the process for the next allocation instead of
+/// giving it back to the OS (glibc's `mallopt`: `M_MMAP_THRESHOLD`
+/// [`HEAP_MMAP_THRESHOLD_BYTES`], `M_TRIM_THRESHOLD`
+/// [`HEAP_TRIM_THRESHOLD_BYTES`]), as real-time Linux practice asks. Without
+/// it a buffer of a few hundred KiB made and dropped each frame comes back
+/// as fresh pages every time: a page fault and a zeroing per 4 KiB (issue
+/// 35: 230 faults a frame in the detector, ≈ 12 % of its time). Only where
+/// memory comes from is changed, never what is computed. Returns false where
+/// the C library refused or is not glibc (nothing else changes then).
+pub fn retain_freed_heap() -> bool {
+    #[cfg(target_env = "gnu")]
+    {
+        // SAFETY: mallopt takes two integers; called before the process
+        // spawns threads, as its documentation prefers.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, HEAP_MMAP_THRESHOLD_BYTES) == 1
+                && libc::mallopt(libc::M_TRIM_THRESHOLD, HEAP_TRIM_THRESHOLD_BYTES) == 1
+        }
+    }
+    #[cfg(not(target_env = "gnu"))]
+    {
+        false
+    }
+}
+
+/// For a process main: keeps freed memory ([`retain_freed_heap`]), reads the
+/// variables for `process`, applies them and logs the outcome once. A bad
+/// value is an error (the unit is misconfigured); a refused setting is not.
 pub fn setup(process: &str) -> Result<RtOutcome, RtError> {
+    if !retain_freed_heap() {
+        tracing::debug!("{process}: mallopt refused; freed memory goes back to the OS");
+    }
     let policy = RtPolicy::from_env_for(process)?;
     let outcome = apply_realtime(&policy);
     outcome.log(process);
@@ -890,5 +925,12 @@ mod tests {
         assert!(!matches!(s.policy, SchedPolicy::Unknown(_)), "{s:?}");
         assert!(!s.cpus.is_empty());
         assert!(s.to_string().contains("CPUs"), "{s}");
+    }
+
+    #[test]
+    #[cfg(target_env = "gnu")]
+    fn glibc_takes_the_heap_thresholds() {
+        // mallopt refuses a threshold above its bound (32 MiB on 64 bits).
+        assert!(retain_freed_heap());
     }
 }

@@ -188,7 +188,73 @@ const SIDELOBE_CUTOFF: f32 = 0.25;
 /// (invisible under the speckle).
 const GHOST_CUTOFF: f32 = 0.3;
 
-/// One primitive hit along a ray.
+/// Draws by which a stream is read ahead of its use ([`Ahead`]).
+const DRAWS_AHEAD: usize = 16;
+
+/// A random stream read [`DRAWS_AHEAD`] draws ahead of its use, the
+/// Gaussian table's entry of each draw prefetched as it is drawn (issue 35:
+/// the table, 512 KiB, is out of the cache by each ping, and the load of its
+/// entry was half the ray tracing's time). The draws come in the stream's
+/// order, so they are the same draws, and the frame the same bytes.
+struct Ahead<'a> {
+    rng: Rng,
+    ring: [u64; DRAWS_AHEAD],
+    head: usize,
+    table: &'a [[f32; 2]],
+}
+
+impl<'a> Ahead<'a> {
+    fn new(mut rng: Rng, table: &'a [[f32; 2]]) -> Self {
+        let mut ring = [0u64; DRAWS_AHEAD];
+        for r in &mut ring {
+            *r = rng.next_u64();
+            prefetch(table, *r);
+        }
+        Ahead {
+            rng,
+            ring,
+            head: 0,
+            table,
+        }
+    }
+
+    /// The stream's next draw.
+    #[inline(always)]
+    fn next_u64(&mut self) -> u64 {
+        let v = self.ring[self.head];
+        let n = self.rng.next_u64();
+        prefetch(self.table, n);
+        self.ring[self.head] = n;
+        self.head = (self.head + 1) % DRAWS_AHEAD;
+        v
+    }
+
+    /// The table's complex Gaussian of the next draw (its top 16 bits).
+    #[inline(always)]
+    fn gauss(&mut self) -> [f32; 2] {
+        let i = (self.next_u64() >> 48) as usize;
+        self.table[i]
+    }
+}
+
+/// Asks the CPU to bring the table's entry of draw `r` (its top 16 bits)
+/// into the cache; no effect on any value (nothing on other CPUs).
+#[inline(always)]
+fn prefetch(table: &[[f32; 2]], r: u64) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(e) = table.get((r >> 48) as usize) {
+        // SAFETY: a prefetch reads nothing the program sees and cannot
+        // fault; the address is of a live element.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                (e as *const [f32; 2]).cast(),
+            );
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (table, r);
+}
+
 /// What the speckle, the gain and the log compression of a cell read.
 struct Speckle<'a> {
     nrms: f32,
@@ -1170,7 +1236,8 @@ impl Simulator {
             self.lay_echoes();
             return Ok(st);
         }
-        let mut rng = Rng::new(seed, ping_seq);
+        let gauss = std::sync::Arc::clone(&self.gauss);
+        let mut rng = Ahead::new(Rng::new(seed, ping_seq), &gauss);
         let (sy, cy) = pose.yaw_rad.sin_cos();
         let mirror_z = -s[2];
         let nrms = self.noise_rms.max(1e-12);
@@ -1246,7 +1313,7 @@ impl Simulator {
                     } else {
                         MAIN_LOBE_HALF
                     };
-                    let g = self.gauss[(rng.next_u64() >> 48) as usize];
+                    let g = rng.gauss();
                     self.deposit(j, r, [amp32 * g[0], amp32 * g[1]], half);
                     // Surface multipath ghosts via the mirror image of the
                     // sonar: one-bounce path (range (r + r2)/2) and two-bounce
@@ -1280,7 +1347,7 @@ impl Simulator {
                             if ag32 < GHOST_CUTOFF * nrms {
                                 continue;
                             }
-                            let g = self.gauss[(rng.next_u64() >> 48) as usize];
+                            let g = rng.gauss();
                             self.deposit(j, rg, [ag32 * g[0], ag32 * g[1]], MAIN_LOBE_HALF);
                         }
                     }
@@ -1324,7 +1391,7 @@ impl Simulator {
                     break;
                 }
                 for j in 0..self.n_beams {
-                    let g = self.gauss[(rng.next_u64() >> 48) as usize];
+                    let g = rng.gauss();
                     let a32 = a as f32;
                     self.deposit(j, r, [a32 * g[0], a32 * g[1]], MAIN_LOBE_HALF);
                 }
@@ -1686,7 +1753,8 @@ impl Simulator {
             ping_seq,
             &mut sc,
         );
-        let mut rng = Rng::new(seed ^ 0x7061_7274, ping_seq); // "part"
+        let gauss = std::sync::Arc::clone(&self.gauss);
+        let mut rng = Ahead::new(Rng::new(seed ^ 0x7061_7274, ping_seq), &gauss); // "part"
         let b0 = f64::from(self.beam_az[0]);
         let per_beam = (self.n_beams - 1) as f64 / hfov;
         for p in &sc {
@@ -1696,7 +1764,7 @@ impl Simulator {
             }
             let r = p.range_m;
             let amp = (p.amplitude_1m * (-self.alpha2 * r).exp() / (r * r)) as f32;
-            let g = self.gauss[(rng.next_u64() >> 48) as usize];
+            let g = rng.gauss();
             self.deposit(j as usize, r, [amp * g[0], amp * g[1]], MAIN_LOBE_HALF);
             st.volume_scatterers += 1;
         }

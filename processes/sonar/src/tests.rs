@@ -806,3 +806,21 @@ fn the_looks_change_the_frame_as_configured() {
         0
     );
 }
+
+#[test]
+fn a_stream_read_ahead_gives_the_stream_s_draws_in_order() {
+    let table: Vec<[f32; 2]> = (0..GAUSS_TABLE_LEN)
+        .map(|i| [i as f32, -(i as f32)])
+        .collect();
+    let mut plain = Rng::new(7, 11);
+    let mut ahead = Ahead::new(Rng::new(7, 11), &table);
+    // More draws than the ring holds, the two kinds interleaved.
+    for k in 0..5 * DRAWS_AHEAD {
+        if k % 3 == 0 {
+            assert_eq!(ahead.next_u64(), plain.next_u64(), "draw {k}");
+        } else {
+            let i = (plain.next_u64() >> 48) as usize;
+            assert_eq!(ahead.gauss(), table[i], "draw {k}");
+        }
+    }
+}
