@@ -5,7 +5,7 @@ ctypes' default layout equals Rust's #[repr(C)] layout. `check_abi.py`
 compares these sizes and offsets with `netinspect abi --json`.
 
 Service names: netinspect/<run>/<topic>, iceoryx2 prefix "ni_<run>_",
-root path /tmp/netinspect/; the type names are in TYPE_NAMES.
+root path /dev/shm/ni/; the type names are in TYPE_NAMES.
 """
 import ctypes as C
 

@@ -43,7 +43,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import netinspect_abi as abi  # noqa: E402
 
-IOX_ROOT = "/tmp/netinspect/"
+IOX_ROOT = "/dev/shm/ni/"
 TICK_ACK_READY = 2**64 - 1
 TICK_FLAG_STOP = 1
 TICK_FLAG_REALTIME = 2  # the stack runs on CLOCK_MONOTONIC (shared_types tick_flags)

@@ -9,7 +9,7 @@ use iceoryx2::prelude::*;
 
 /// Root directory of iceoryx2's files for every netinspect run. Short, since a
 /// listener's unix socket path must fit in 108 bytes.
-pub const IOX_ROOT: &str = "/tmp/netinspect/";
+pub const IOX_ROOT: &str = "/dev/shm/ni/";
 
 /// How a process's ports talk.
 pub(crate) enum Transport {
