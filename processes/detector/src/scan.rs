@@ -196,6 +196,10 @@ impl ScanConverter {
                 .all(|(b, a)| *b == a.to_bits())
     }
 
+    /// Builds the table of `frame`'s geometry: the rows in bands on the
+    /// converter's threads, joined in row order (the table is the same for
+    /// any thread count; issue 35: ≈ 50 ms of `atan2` and square roots on one
+    /// thread, at the first frame of every run).
     fn build(&mut self, frame: &SonarFrame, order: &[usize]) {
         let nb = frame.n_beams as usize;
         let nr = frame.n_bins as usize;
@@ -208,47 +212,60 @@ impl ScanConverter {
         let (r0, dr) = (frame.range_start_m, frame.range_step_m);
         let (w, h) = (self.width, self.height);
         let half_w = w as f64 / 2.0;
-        self.lut.clear();
-        for y in 0..h {
-            let mx = (h - y) as f64 * self.m_per_px;
-            for x in 0..w {
-                let my = (x as f64 - half_w) * self.m_per_px;
-                let theta = my.atan2(mx);
-                if theta < lo || theta > hi {
-                    continue;
+        let m_per_px = self.m_per_px;
+        let threads = self.threads.max(1);
+        let bands: Vec<std::ops::Range<usize>> = (0..threads)
+            .map(|b| b * h / threads..(b + 1) * h / threads)
+            .collect();
+        let row_entries = |ys: &std::ops::Range<usize>| {
+            let mut lut = Vec::new();
+            for y in ys.clone() {
+                let mx = (h - y) as f64 * m_per_px;
+                for x in 0..w {
+                    let my = (x as f64 - half_w) * m_per_px;
+                    let theta = my.atan2(mx);
+                    if theta < lo || theta > hi {
+                        continue;
+                    }
+                    let rho = ((mx * mx + my * my).sqrt() - r0) / dr;
+                    if !(-0.5..=nr as f64 - 0.5).contains(&rho) {
+                        continue;
+                    }
+                    let rho = rho.clamp(0.0, (nr - 1) as f64);
+                    let m = (rho.floor() as usize).min(nr - 1);
+                    let (dr_off, wr) = if m + 1 < nr {
+                        (nb as u32, rho - m as f64)
+                    } else {
+                        (0, 0.0)
+                    };
+                    // Sorted index s with az[s] <= theta < az[s+1].
+                    let s_hi = az.partition_point(|&a| a <= theta);
+                    let (s, db, wb) = if s_hi == 0 {
+                        (0, 0, 0.0)
+                    } else if s_hi >= nb {
+                        (nb - 1, 0, 0.0)
+                    } else {
+                        let s = s_hi - 1;
+                        let f = (theta - az[s]) / (az[s + 1] - az[s]);
+                        (s, order[s + 1] as i32 - order[s] as i32, f)
+                    };
+                    let q = |f: f64| ((f * f64::from(WONE)).round() as u32).min(WONE) as u16;
+                    lut.push(Entry {
+                        pix: (y * w + x) as u32,
+                        i0: (m * nb + order[s]) as u32,
+                        db,
+                        dr: dr_off,
+                        wb: q(wb),
+                        wr: q(wr),
+                    });
                 }
-                let rho = ((mx * mx + my * my).sqrt() - r0) / dr;
-                if !(-0.5..=nr as f64 - 0.5).contains(&rho) {
-                    continue;
-                }
-                let rho = rho.clamp(0.0, (nr - 1) as f64);
-                let m = (rho.floor() as usize).min(nr - 1);
-                let (dr_off, wr) = if m + 1 < nr {
-                    (nb as u32, rho - m as f64)
-                } else {
-                    (0, 0.0)
-                };
-                // Sorted index s with az[s] <= theta < az[s+1].
-                let s_hi = az.partition_point(|&a| a <= theta);
-                let (s, db, wb) = if s_hi == 0 {
-                    (0, 0, 0.0)
-                } else if s_hi >= nb {
-                    (nb - 1, 0, 0.0)
-                } else {
-                    let s = s_hi - 1;
-                    let f = (theta - az[s]) / (az[s + 1] - az[s]);
-                    (s, order[s + 1] as i32 - order[s] as i32, f)
-                };
-                let q = |f: f64| ((f * f64::from(WONE)).round() as u32).min(WONE) as u16;
-                self.lut.push(Entry {
-                    pix: (y * w + x) as u32,
-                    i0: (m * nb + order[s]) as u32,
-                    db,
-                    dr: dr_off,
-                    wb: q(wb),
-                    wr: q(wr),
-                });
             }
+            lut
+        };
+        let parts = crate::par::map_in_order(threads, &bands, |_, ys| row_entries(ys));
+        self.lut.clear();
+        for part in parts {
+            self.lut.extend_from_slice(&part);
         }
         self.geometry = Some(self.geometry_of(frame));
         self.rebuilds += 1;
