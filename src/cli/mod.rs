@@ -616,8 +616,6 @@ pub(crate) fn out_line(line: impl std::fmt::Display) -> Result<()> {
 /// Entry point of the `netinspect` binary: one function per subcommand.
 pub fn main() -> Result<()> {
     netinspect_runtime::init_logging("netinspect");
-    // The recorder's buffers, as the processes' (issue 35).
-    let _ = netinspect_runtime::rt::retain_freed_heap();
     let cli = Cli::parse();
     let j = cli.json;
     match cli.command {
@@ -626,7 +624,14 @@ pub fn main() -> Result<()> {
         Cmd::Report(a) => report(j, a),
         Cmd::Compare(a) => compare(j, a),
         Cmd::Config(a) => config(j, a),
-        Cmd::Bench(a) => bench(j, a),
+        Cmd::Bench(a) => {
+            // In-process benchmarks (the detector's, the render's) take
+            // their memory as the processes do (issue 35); the launcher's
+            // recorder keeps glibc's defaults (its memory is bounded by the
+            // soak test).
+            let _ = netinspect_runtime::rt::retain_freed_heap();
+            bench(j, a)
+        }
         Cmd::Abi => abi(j),
         Cmd::Render(a) => render(j, a),
         Cmd::Detect(a) => detect(j, a),

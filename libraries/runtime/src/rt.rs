@@ -563,8 +563,13 @@ pub fn background_thread() -> Result<(), String> {
 }
 
 /// Largest allocation served from the heap rather than by its own `mmap`
-/// ([`retain_freed_heap`]): glibc's upper bound for the threshold on 64 bits.
-pub const HEAP_MMAP_THRESHOLD_BYTES: i32 = 32 << 20;
+/// ([`retain_freed_heap`]): glibc's upper bound for the threshold (32 MiB on
+/// 64 bits, 512 KiB on 32).
+pub const HEAP_MMAP_THRESHOLD_BYTES: i32 = if usize::BITS >= 64 {
+    32 << 20
+} else {
+    512 << 10
+};
 /// Free memory at the top of a heap that is kept rather than given back to
 /// the OS ([`retain_freed_heap`]).
 pub const HEAP_TRIM_THRESHOLD_BYTES: i32 = 256 << 20;
@@ -576,19 +581,21 @@ pub const HEAP_TRIM_THRESHOLD_BYTES: i32 = 256 << 20;
 /// it a buffer of a few hundred KiB made and dropped each frame comes back
 /// as fresh pages every time: a page fault and a zeroing per 4 KiB (issue
 /// 35: 230 faults a frame in the detector, ≈ 12 % of its time). Only where
-/// memory comes from is changed, never what is computed. Returns false where
-/// the C library refused or is not glibc (nothing else changes then).
+/// memory comes from is changed, never what is computed; a process's
+/// resident memory stays at its peak. Returns false where the C library
+/// refused either setting or is not glibc on Linux (the other still
+/// applies; nothing else changes).
 pub fn retain_freed_heap() -> bool {
-    #[cfg(target_env = "gnu")]
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
         // SAFETY: mallopt takes two integers; called before the process
         // spawns threads, as its documentation prefers.
-        unsafe {
-            libc::mallopt(libc::M_MMAP_THRESHOLD, HEAP_MMAP_THRESHOLD_BYTES) == 1
-                && libc::mallopt(libc::M_TRIM_THRESHOLD, HEAP_TRIM_THRESHOLD_BYTES) == 1
-        }
+        let mmap = unsafe { libc::mallopt(libc::M_MMAP_THRESHOLD, HEAP_MMAP_THRESHOLD_BYTES) };
+        // SAFETY: as above.
+        let trim = unsafe { libc::mallopt(libc::M_TRIM_THRESHOLD, HEAP_TRIM_THRESHOLD_BYTES) };
+        mmap == 1 && trim == 1
     }
-    #[cfg(not(target_env = "gnu"))]
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
     {
         false
     }
@@ -928,9 +935,10 @@ mod tests {
     }
 
     #[test]
-    #[cfg(target_env = "gnu")]
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
     fn glibc_takes_the_heap_thresholds() {
-        // mallopt refuses a threshold above its bound (32 MiB on 64 bits).
+        // mallopt refuses a threshold above its bound (32 MiB on 64 bits,
+        // 512 KiB on 32).
         assert!(retain_freed_heap());
     }
 }

@@ -11,6 +11,10 @@ use iceoryx2::prelude::*;
 /// listener's unix socket path must fit in 108 bytes.
 pub const IOX_ROOT: &str = "/dev/shm/ni/";
 
+// A listener's socket, `<root>ni_<run>_<u128 id>.event` with a run name of
+// up to 40 characters, fits in `sun_path` (108 bytes with its NUL).
+const _: () = assert!(IOX_ROOT.len() + "ni_".len() + 40 + 1 + 39 + ".event".len() < 108);
+
 /// How a process's ports talk.
 pub(crate) enum Transport {
     /// iceoryx2 shared memory: this process's node (created with the
@@ -403,17 +407,29 @@ pub fn cleanup_dead_runs(except: &str, grace: std::time::Duration) -> Vec<DeadRu
     cleaned
 }
 
-/// Lists the files of a run left in /dev/shm (for tests and diagnostics).
+/// Lists the files of a run left in /dev/shm and the iceoryx2 root (for
+/// tests and diagnostics): the names in `/dev/shm`, the paths elsewhere.
 pub fn shm_files_of(run: &str) -> Vec<String> {
     let prefix = prefix_of(run);
-    std::fs::read_dir("/dev/shm")
-        .map(|rd| {
-            rd.flatten()
-                .filter_map(|e| e.file_name().to_str().map(str::to_string))
-                .filter(|n| n.starts_with(&prefix))
-                .collect()
-        })
-        .unwrap_or_default()
+    let mut left = Vec::new();
+    for dir in run_file_dirs() {
+        let Ok(rd) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for n in rd
+            .flatten()
+            .filter_map(|e| e.file_name().to_str().map(str::to_string))
+        {
+            if n.starts_with(&prefix) {
+                left.push(if dir == "/dev/shm" {
+                    n
+                } else {
+                    format!("{}/{n}", dir.trim_end_matches('/'))
+                });
+            }
+        }
+    }
+    left
 }
 
 #[cfg(test)]
