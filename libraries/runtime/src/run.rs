@@ -260,29 +260,40 @@ pub fn scan_nodes(run: &str) -> Result<CleanupReport, RuntimeError> {
 /// Removes every file of a run from /dev/shm and the iceoryx2 root. Only call
 /// when no node of the run is alive.
 pub fn remove_run_files(run: &str) -> usize {
-    let prefix = prefix_of(run);
     let mut removed = 0;
-    for dir in run_file_dirs() {
-        let Ok(entries) = std::fs::read_dir(&dir) else {
-            continue;
+    for (dir, name) in run_entries(run) {
+        let p = std::path::Path::new(&dir).join(name);
+        let r = if p.is_dir() {
+            std::fs::remove_dir_all(&p)
+        } else {
+            std::fs::remove_file(&p)
         };
-        for e in entries.flatten() {
-            let name = e.file_name();
-            let Some(name) = name.to_str() else { continue };
-            if name.starts_with(&prefix) {
-                let p = e.path();
-                let r = if p.is_dir() {
-                    std::fs::remove_dir_all(&p)
-                } else {
-                    std::fs::remove_file(&p)
-                };
-                if r.is_ok() {
-                    removed += 1;
-                }
-            }
+        if r.is_ok() {
+            removed += 1;
         }
     }
     removed
+}
+
+/// The entries of a run (named with its prefix) in the folders where a
+/// run's files live: (the folder, the entry's name).
+fn run_entries(run: &str) -> Vec<(String, String)> {
+    let prefix = prefix_of(run);
+    let mut out = Vec::new();
+    for dir in run_file_dirs() {
+        let Ok(rd) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for name in rd
+            .flatten()
+            .filter_map(|e| e.file_name().to_str().map(str::to_string))
+        {
+            if name.starts_with(&prefix) {
+                out.push((dir.clone(), name));
+            }
+        }
+    }
+    out
 }
 
 /// When a participant or an observer leaves a run (its node dropped): if no
@@ -410,26 +421,16 @@ pub fn cleanup_dead_runs(except: &str, grace: std::time::Duration) -> Vec<DeadRu
 /// Lists the files of a run left in /dev/shm and the iceoryx2 root (for
 /// tests and diagnostics): the names in `/dev/shm`, the paths elsewhere.
 pub fn shm_files_of(run: &str) -> Vec<String> {
-    let prefix = prefix_of(run);
-    let mut left = Vec::new();
-    for dir in run_file_dirs() {
-        let Ok(rd) = std::fs::read_dir(&dir) else {
-            continue;
-        };
-        for n in rd
-            .flatten()
-            .filter_map(|e| e.file_name().to_str().map(str::to_string))
-        {
-            if n.starts_with(&prefix) {
-                left.push(if dir == "/dev/shm" {
-                    n
-                } else {
-                    format!("{}/{n}", dir.trim_end_matches('/'))
-                });
+    run_entries(run)
+        .into_iter()
+        .map(|(dir, name)| {
+            if dir == "/dev/shm" {
+                name
+            } else {
+                format!("{}/{name}", dir.trim_end_matches('/'))
             }
-        }
-    }
-    left
+        })
+        .collect()
 }
 
 #[cfg(test)]
